@@ -1,0 +1,1 @@
+//! The spindle engine: pipeline files, planning, execution, caching, table IO.

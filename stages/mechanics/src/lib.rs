@@ -1,0 +1,1 @@
+//! Mechanics: deburring forces, arm compliance and the Mozzi axis, under-actuated arms.

@@ -1,0 +1,1 @@
+//! Modal analysis: FRFs, modal identification, joint stiffness.

@@ -1,0 +1,1 @@
+//! Movement costs: redundancy-aware, collision-free motions between tasks.

@@ -1,0 +1,1 @@
+//! Sequencing: clustered, constrained travelling-salesman problems.
