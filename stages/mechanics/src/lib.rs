@@ -1,1 +1,25 @@
-//! Mechanics: deburring forces, arm compliance and the Mozzi axis, under-actuated arms.
+//! Mechanics stages of spindle: deburring forces (thesis 2.3), arm compliance
+//! and the Mozzi axis (5.3), under-actuated vs fully actuated planar arms
+//! (5.4, App. A.2). Pure computation: typed inputs in, row structs out.
+//!
+//! # Public API for the pipeline
+//!
+//! - `deburr_forces`: [`deburr::deburr_force`]`(&Burr, &DeburrParams) ->
+//!   Result<DeburrForceRow, BurrError>`, one call per input row.
+
+pub mod deburr;
+
+use serde::{Deserialize, Serialize};
+
+pub use deburr::{deburr_force, Burr, BurrError, BurrFieldError, DeburrForceRow, DeburrParams};
+
+/// Identifier of a task (a grinding/deburring spot of a part).
+#[derive(Debug, Clone, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(transparent)]
+pub struct TaskId(pub String);
+
+impl std::fmt::Display for TaskId {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
