@@ -1,0 +1,459 @@
+//! Motion laws and sampled joint trajectories (thesis 3.3.2 eq. 10-11, 3.6.1
+//! eq. 20-21, 3.6.2).
+//!
+//! A move between two joint vectors is timed by its slowest joint. The cubic
+//! law `q(s) = q_A + dq (3 s^2 - 2 s^3)` with zero end velocities peaks at 1.5x
+//! its mean speed, so its time is `T = c_v |dq| / qdot_max` with `c_v = 1.5`
+//! (eq. 10). The trapezoidal law adds an acceleration limit and is time-optimal
+//! for a rest-to-rest move under both limits. Every other joint is slowed to
+//! the slowest joint's time. Moves through via points are one clamped cubic
+//! spline (zero velocity at both ends), uniformly time-scaled until the fastest
+//! joint just reaches its speed limit (3.6.2).
+
+use serde::Deserialize;
+
+/// Velocity coefficient of the cubic law (eq. 10): peak speed / mean speed.
+pub const CUBIC_VELOCITY_COEFFICIENT: f64 = 1.5;
+
+/// Which rest-to-rest law times a joint move.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum MotionLaw {
+    /// Cubic polynomial with zero end velocities (eq. 20-21), `c_v = 1.5`.
+    #[default]
+    Cubic,
+    /// Trapezoidal velocity profile with per-joint speed and acceleration limits.
+    Trapezoidal,
+}
+
+/// Speed and acceleration limits of the joints, rad/s and rad/s^2.
+#[derive(Debug, Clone, PartialEq)]
+pub struct JointLimits {
+    /// Maximum speed per joint, rad/s.
+    pub qdot_max_rad_s: Vec<f64>,
+    /// Maximum acceleration per joint, rad/s^2 (used by the trapezoidal law).
+    pub qddot_max_rad_s2: Vec<f64>,
+}
+
+/// Time one joint needs for a rest-to-rest move of `dq_rad` under `law`.
+pub fn joint_time_s(law: MotionLaw, dq_rad: f64, qdot_max: f64, qddot_max: f64) -> f64 {
+    let dq = dq_rad.abs();
+    match law {
+        MotionLaw::Cubic => CUBIC_VELOCITY_COEFFICIENT * dq / qdot_max,
+        MotionLaw::Trapezoidal => {
+            if dq * qddot_max >= qdot_max * qdot_max {
+                dq / qdot_max + qdot_max / qddot_max
+            } else {
+                2.0 * (dq / qddot_max).sqrt()
+            }
+        }
+    }
+}
+
+/// Time of a rest-to-rest move over joints `joints` (indices), slowest joint
+/// (eq. 10 with `joints = 0..3`, the full move with `0..n`).
+pub fn move_time_s(
+    law: MotionLaw,
+    limits: &JointLimits,
+    q_from: &[f64],
+    q_to: &[f64],
+    joints: std::ops::Range<usize>,
+) -> f64 {
+    joints
+        .map(|j| {
+            joint_time_s(
+                law,
+                q_to[j] - q_from[j],
+                limits.qdot_max_rad_s[j],
+                limits.qddot_max_rad_s2[j],
+            )
+        })
+        .fold(0.0, f64::max)
+}
+
+/// One piece of one joint's profile between two knots.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Piece {
+    /// Cubic Hermite from `q0` to `q1` with end velocities `v0`, `v1` (rad/s).
+    Hermite {
+        /// Start position, rad.
+        q0: f64,
+        /// End position, rad.
+        q1: f64,
+        /// Start velocity, rad/s.
+        v0: f64,
+        /// End velocity, rad/s.
+        v1: f64,
+    },
+    /// Rest-to-rest trapezoid from `q0` to `q1` with cruise speed `v_rad_s`.
+    Trapezoid {
+        /// Start position, rad.
+        q0: f64,
+        /// End position, rad.
+        q1: f64,
+        /// Cruise speed magnitude, rad/s.
+        v_rad_s: f64,
+    },
+}
+
+impl Piece {
+    fn eval(&self, tau_s: f64, h_s: f64) -> f64 {
+        match *self {
+            Piece::Hermite { q0, q1, v0, v1 } => {
+                if h_s <= 0.0 {
+                    return q1;
+                }
+                let s = (tau_s / h_s).clamp(0.0, 1.0);
+                let s2 = s * s;
+                let s3 = s2 * s;
+                (2.0 * s3 - 3.0 * s2 + 1.0) * q0
+                    + (s3 - 2.0 * s2 + s) * h_s * v0
+                    + (-2.0 * s3 + 3.0 * s2) * q1
+                    + (s3 - s2) * h_s * v1
+            }
+            Piece::Trapezoid { q0, q1, v_rad_s } => {
+                let dq = q1 - q0;
+                if h_s <= 0.0 || dq == 0.0 || v_rad_s <= 0.0 {
+                    return if tau_s >= h_s { q1 } else { q0 };
+                }
+                let sign = dq.signum();
+                let dist = dq.abs();
+                // Ramp time from the cruise speed: dist = v (h - t_a).
+                let t_a = (h_s - dist / v_rad_s).clamp(0.0, h_s / 2.0);
+                let a = if t_a > 0.0 { v_rad_s / t_a } else { f64::INFINITY };
+                let t = tau_s.clamp(0.0, h_s);
+                let x = if t < t_a {
+                    0.5 * a * t * t
+                } else if t <= h_s - t_a {
+                    0.5 * v_rad_s * t_a + v_rad_s * (t - t_a)
+                } else {
+                    let r = h_s - t;
+                    dist - 0.5 * a * r * r
+                };
+                q0 + sign * x.min(dist)
+            }
+        }
+    }
+
+    fn peak_speed(&self, h_s: f64) -> f64 {
+        match *self {
+            Piece::Hermite { q0, q1, v0, v1 } => {
+                if h_s <= 0.0 {
+                    return 0.0;
+                }
+                // qdot(s) h = a s^2 + b s + c, a quadratic in s in [0, 1].
+                let a = 6.0 * (q0 - q1) + 3.0 * h_s * (v0 + v1);
+                let b = 6.0 * (q1 - q0) - h_s * (4.0 * v0 + 2.0 * v1);
+                let c = h_s * v0;
+                let f = |s: f64| ((a * s + b) * s + c).abs() / h_s;
+                let mut best = f(0.0).max(f(1.0));
+                if a != 0.0 {
+                    let s = -b / (2.0 * a);
+                    if (0.0..=1.0).contains(&s) {
+                        best = best.max(f(s));
+                    }
+                }
+                best
+            }
+            Piece::Trapezoid { v_rad_s, .. } => v_rad_s,
+        }
+    }
+}
+
+/// A joint trajectory: per joint, pieces between shared knot times.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Trajectory {
+    /// Knot times, s, from 0 to the duration (at least two).
+    pub knots_s: Vec<f64>,
+    /// `pieces[j][k]` is joint `j` between knots `k` and `k + 1`.
+    pub pieces: Vec<Vec<Piece>>,
+}
+
+impl Trajectory {
+    /// Total duration, s.
+    pub fn duration_s(&self) -> f64 {
+        *self.knots_s.last().unwrap_or(&0.0)
+    }
+
+    /// Number of joints.
+    pub fn dof(&self) -> usize {
+        self.pieces.len()
+    }
+
+    /// Joint positions at time `t_s` (clamped to the duration), written into `out`.
+    pub fn eval_into(&self, t_s: f64, out: &mut [f64]) {
+        let n = self.knots_s.len() - 1;
+        let t = t_s.clamp(0.0, self.duration_s());
+        let k = match self
+            .knots_s
+            .binary_search_by(|x| x.partial_cmp(&t).unwrap_or(std::cmp::Ordering::Less))
+        {
+            Ok(i) => i.min(n - 1),
+            Err(i) => i.saturating_sub(1).min(n - 1),
+        };
+        let h = self.knots_s[k + 1] - self.knots_s[k];
+        for (j, o) in out.iter_mut().enumerate() {
+            *o = self.pieces[j][k].eval(t - self.knots_s[k], h);
+        }
+    }
+
+    /// Joint positions at time `t_s`.
+    pub fn eval(&self, t_s: f64) -> Vec<f64> {
+        let mut q = vec![0.0; self.dof()];
+        self.eval_into(t_s, &mut q);
+        q
+    }
+
+    /// Largest ratio of joint speed to its limit over the whole trajectory.
+    pub fn peak_speed_ratio(&self, qdot_max_rad_s: &[f64]) -> f64 {
+        let mut r: f64 = 0.0;
+        for (j, pieces) in self.pieces.iter().enumerate() {
+            for (k, p) in pieces.iter().enumerate() {
+                let h = self.knots_s[k + 1] - self.knots_s[k];
+                r = r.max(p.peak_speed(h) / qdot_max_rad_s[j]);
+            }
+        }
+        r
+    }
+
+    /// Samples `(t_s, q)` at a fixed period, always including both ends.
+    pub fn sample(&self, period_s: f64) -> Vec<(f64, Vec<f64>)> {
+        let d = self.duration_s();
+        let n = ((d / period_s).ceil() as usize).max(1);
+        (0..=n)
+            .map(|i| {
+                let t = d * i as f64 / n as f64;
+                (t, self.eval(t))
+            })
+            .collect()
+    }
+
+    /// Sample count such that no joint moves more than `max_step_rad` between
+    /// consecutive samples (a bound from the peak speeds).
+    pub fn samples_for_step(&self, max_step_rad: f64) -> usize {
+        let mut worst: f64 = 0.0;
+        for pieces in &self.pieces {
+            for (k, p) in pieces.iter().enumerate() {
+                let h = self.knots_s[k + 1] - self.knots_s[k];
+                worst = worst.max(p.peak_speed(h));
+            }
+        }
+        ((worst * self.duration_s() / max_step_rad).ceil() as usize).max(1)
+    }
+}
+
+/// Rest-to-rest move from `q_from` to `q_to`, timed by its slowest joint.
+pub fn point_to_point(
+    law: MotionLaw,
+    limits: &JointLimits,
+    q_from: &[f64],
+    q_to: &[f64],
+) -> Trajectory {
+    let n = q_from.len();
+    let t = move_time_s(law, limits, q_from, q_to, 0..n);
+    let pieces = (0..n)
+        .map(|j| {
+            let (q0, q1) = (q_from[j], q_to[j]);
+            vec![match law {
+                MotionLaw::Cubic => Piece::Hermite { q0, q1, v0: 0.0, v1: 0.0 },
+                MotionLaw::Trapezoidal => Piece::Trapezoid {
+                    q0,
+                    q1,
+                    v_rad_s: trapezoid_cruise(
+                        (q1 - q0).abs(),
+                        t,
+                        limits.qddot_max_rad_s2[j],
+                    ),
+                },
+            }]
+        })
+        .collect();
+    Trajectory { knots_s: vec![0.0, t], pieces }
+}
+
+/// Cruise speed that covers `dist` in `t` with acceleration `a` (the slower,
+/// synchronised joints of a trapezoidal move).
+fn trapezoid_cruise(dist: f64, t: f64, a: f64) -> f64 {
+    if dist == 0.0 || t <= 0.0 {
+        return 0.0;
+    }
+    let disc = (a * t).powi(2) - 4.0 * a * dist;
+    if disc <= 0.0 {
+        a * t / 2.0
+    } else {
+        (a * t - disc.sqrt()) / 2.0
+    }
+}
+
+/// Clamped cubic spline through `waypoints` (zero velocity at both ends),
+/// uniformly time-scaled so that the fastest joint just reaches its limit
+/// (3.6.2). With two waypoints this is exactly the cubic law.
+pub fn spline_through(limits: &JointLimits, waypoints: &[Vec<f64>]) -> Trajectory {
+    let n_seg = waypoints.len() - 1;
+    let dof = waypoints[0].len();
+    // Initial segment durations: the cubic-law time of each segment; a floor
+    // keeps repeated via points from producing zero-length segments.
+    let mut h: Vec<f64> = (0..n_seg)
+        .map(|k| {
+            move_time_s(MotionLaw::Cubic, limits, &waypoints[k], &waypoints[k + 1], 0..dof)
+                .max(1e-6)
+        })
+        .collect();
+    let mut pieces: Vec<Vec<Piece>> = Vec::with_capacity(dof);
+    for j in 0..dof {
+        let q: Vec<f64> = waypoints.iter().map(|w| w[j]).collect();
+        let v = clamped_velocities(&q, &h);
+        pieces.push(
+            (0..n_seg)
+                .map(|k| Piece::Hermite { q0: q[k], q1: q[k + 1], v0: v[k], v1: v[k + 1] })
+                .collect(),
+        );
+    }
+    let mut knots = vec![0.0];
+    for hk in &h {
+        knots.push(knots.last().unwrap() + hk);
+    }
+    let traj = Trajectory { knots_s: knots, pieces };
+    let ratio = traj.peak_speed_ratio(&limits.qdot_max_rad_s);
+    if ratio <= 0.0 {
+        return traj;
+    }
+    // Uniform time scaling by `ratio` divides every speed by `ratio`.
+    for hk in h.iter_mut() {
+        *hk *= ratio;
+    }
+    let mut knots = vec![0.0];
+    for hk in &h {
+        knots.push(knots.last().unwrap() + hk);
+    }
+    let pieces = traj
+        .pieces
+        .into_iter()
+        .map(|ps| {
+            ps.into_iter()
+                .map(|p| match p {
+                    Piece::Hermite { q0, q1, v0, v1 } => {
+                        Piece::Hermite { q0, q1, v0: v0 / ratio, v1: v1 / ratio }
+                    }
+                    other => other,
+                })
+                .collect()
+        })
+        .collect();
+    Trajectory { knots_s: knots, pieces }
+}
+
+/// Knot velocities of the C2 cubic spline through `q` with durations `h` and
+/// zero end velocities (tridiagonal system, Thomas algorithm).
+fn clamped_velocities(q: &[f64], h: &[f64]) -> Vec<f64> {
+    let n = q.len();
+    let mut v = vec![0.0; n];
+    if n <= 2 {
+        return v;
+    }
+    let m = n - 2;
+    // Continuity of acceleration at interior knot i (1..n-1):
+    // h_i v_{i-1} + 2 (h_{i-1} + h_i) v_i + h_{i-1} v_{i+1}
+    //   = 3 [h_{i-1} (q_{i+1}-q_i)/h_i + h_i (q_i - q_{i-1})/h_{i-1}]
+    let mut a = vec![0.0; m];
+    let mut b = vec![0.0; m];
+    let mut c = vec![0.0; m];
+    let mut d = vec![0.0; m];
+    for r in 0..m {
+        let i = r + 1;
+        a[r] = h[i];
+        b[r] = 2.0 * (h[i - 1] + h[i]);
+        c[r] = h[i - 1];
+        d[r] = 3.0
+            * (h[i - 1] * (q[i + 1] - q[i]) / h[i] + h[i] * (q[i] - q[i - 1]) / h[i - 1]);
+    }
+    for r in 1..m {
+        let w = a[r] / b[r - 1];
+        b[r] -= w * c[r - 1];
+        d[r] -= w * d[r - 1];
+    }
+    v[m] = d[m - 1] / b[m - 1];
+    for r in (0..m - 1).rev() {
+        v[r + 1] = (d[r] - c[r] * v[r + 2]) / b[r];
+    }
+    v
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn limits() -> JointLimits {
+        JointLimits {
+            qdot_max_rad_s: vec![2.0, 1.5, 3.0],
+            qddot_max_rad_s2: vec![10.0, 8.0, 12.0],
+        }
+    }
+
+    #[test]
+    fn eq_10_cubic_law_peaks_at_the_speed_limit() {
+        let l = limits();
+        let t = point_to_point(MotionLaw::Cubic, &l, &[0.0, 0.0, 0.0], &[1.0, -1.2, 0.3]);
+        assert!((t.duration_s() - 1.5 * 1.2 / 1.5).abs() < 1e-12);
+        assert!((t.peak_speed_ratio(&l.qdot_max_rad_s) - 1.0).abs() < 1e-9);
+        assert_eq!(t.eval(t.duration_s()), vec![1.0, -1.2, 0.3]);
+    }
+
+    #[test]
+    fn trapezoid_reaches_end_and_respects_limits() {
+        let l = limits();
+        let t = point_to_point(MotionLaw::Trapezoidal, &l, &[0.0, 0.0, 0.0], &[2.0, 0.1, -1.0]);
+        let q = t.eval(t.duration_s());
+        for (a, b) in q.iter().zip([2.0, 0.1, -1.0]) {
+            assert!((a - b).abs() < 1e-9);
+        }
+        // Slowest joint: 2 rad at 2 rad/s with 10 rad/s^2 -> 1 + 0.2 s.
+        assert!((t.duration_s() - 1.2).abs() < 1e-12);
+    }
+
+    #[test]
+    fn spline_with_two_waypoints_is_the_cubic_law() {
+        let l = limits();
+        let a = vec![0.1, 0.2, 0.3];
+        let b = vec![-0.4, 0.9, 0.0];
+        let s = spline_through(&l, &[a.clone(), b.clone()]);
+        let p = point_to_point(MotionLaw::Cubic, &l, &a, &b);
+        assert!((s.duration_s() - p.duration_s()).abs() < 1e-12);
+    }
+
+    proptest! {
+        #[test]
+        fn spline_passes_through_waypoints_within_speed_limits(
+            pts in proptest::collection::vec(proptest::collection::vec(-3.0f64..3.0, 3), 2..6)
+        ) {
+            let l = limits();
+            let s = spline_through(&l, &pts);
+            for (k, w) in pts.iter().enumerate() {
+                let q = s.eval(s.knots_s[k]);
+                for j in 0..3 { prop_assert!((q[j] - w[j]).abs() < 1e-9); }
+            }
+            prop_assert!(s.peak_speed_ratio(&l.qdot_max_rad_s) <= 1.0 + 1e-9);
+            // Sampled finite differences agree with the analytic peak bound.
+            let n = 400;
+            let d = s.duration_s();
+            let mut prev = s.eval(0.0);
+            for i in 1..=n {
+                let t = d * i as f64 / n as f64;
+                let q = s.eval(t);
+                for j in 0..3 {
+                    prop_assert!((q[j] - prev[j]).abs() / (d / n as f64) <= l.qdot_max_rad_s[j] * (1.0 + 1e-6));
+                }
+                prev = q;
+            }
+        }
+
+        #[test]
+        fn trapezoid_is_never_slower_than_needed(dq in -4.0f64..4.0) {
+            let l = limits();
+            let t = point_to_point(MotionLaw::Trapezoidal, &l, &[0.0, 0.0, 0.0], &[dq, 0.0, 0.0]);
+            prop_assert!(t.duration_s() >= dq.abs() / l.qdot_max_rad_s[0] - 1e-12);
+            prop_assert!((t.eval(t.duration_s())[0] - dq).abs() < 1e-9);
+        }
+    }
+}

@@ -1,0 +1,274 @@
+//! Redundancy search over the tool-axis angles theta_A, theta_B (thesis 3.3.2,
+//! Tables 1-2): a coarse-to-fine grid, then a continuous local refinement.
+//!
+//! Step 1 always covers the whole turn [-180, 180] deg (Table 1); step k >= 2
+//! uses a window of +-`window_multipliers[k]` x dtheta_k around the previous
+//! step's optimum (Table 2: x3 for step 2, x4 after). Within a step the grid is
+//! searched best-first on a lower bound (`PairObjective::lower_bound`) and only
+//! the most promising combinations are verified exactly
+//! (`PairObjective::evaluate`), which returns the same optimum as verifying
+//! every combination. The refinement is Nelder-Mead on (theta_A, theta_B) from
+//! the grid optimum, accepted only when it improves the verified time.
+
+use crate::nelder_mead::{self, NelderMeadOptions};
+use serde::Deserialize;
+use std::collections::BinaryHeap;
+
+/// An exact evaluation of one (theta_A, theta_B) combination.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Candidate<D> {
+    /// Movement time, s.
+    pub time_s: f64,
+    /// IK branch chosen at A.
+    pub branch_a: u8,
+    /// IK branch chosen at B.
+    pub branch_b: u8,
+    /// Method-specific detail (path, via points).
+    pub detail: D,
+}
+
+/// What a method provides to the redundancy search.
+pub trait PairObjective {
+    /// Method-specific detail of a candidate.
+    type Detail: Clone;
+    /// A lower bound on `evaluate`'s time (infinite when surely infeasible).
+    fn lower_bound(&mut self, theta_a_rad: f64, theta_b_rad: f64) -> f64;
+    /// The exact, verified result, or `None` when no feasible motion exists.
+    fn evaluate(&mut self, theta_a_rad: f64, theta_b_rad: f64) -> Option<Candidate<Self::Detail>>;
+}
+
+/// Redundancy-search parameters (defaults: thesis Table 2).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RedundancyParams {
+    /// Grid steps dtheta, deg, coarse to fine.
+    pub steps_deg: Vec<f64>,
+    /// Window half-width as a multiple of dtheta per step (entry 0 unused:
+    /// step 1 covers the whole turn); missing entries repeat the last one.
+    pub window_multipliers: Vec<f64>,
+    /// Run the continuous refinement after the grid.
+    pub refine: bool,
+    /// Function-evaluation budget of the refinement.
+    pub refine_max_evals: usize,
+}
+
+impl Default for RedundancyParams {
+    fn default() -> Self {
+        Self {
+            steps_deg: vec![60.0, 45.0, 30.0, 20.0, 10.0, 5.0, 2.0, 1.0],
+            window_multipliers: vec![3.0, 3.0, 4.0],
+            refine: true,
+            refine_max_evals: 40,
+        }
+    }
+}
+
+/// Best combination after one grid step.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StepBest {
+    /// dtheta of the step, deg.
+    pub step_deg: f64,
+    /// Bounds of theta_A searched, deg.
+    pub bounds_a_deg: (f64, f64),
+    /// Bounds of theta_B searched, deg.
+    pub bounds_b_deg: (f64, f64),
+    /// Optimum theta_A, rad.
+    pub theta_a_rad: f64,
+    /// Optimum theta_B, rad.
+    pub theta_b_rad: f64,
+    /// Lowest movement time, s (infinite when nothing was feasible).
+    pub time_s: f64,
+    /// Combinations on the grid.
+    pub combinations: usize,
+    /// Combinations verified exactly.
+    pub verified: usize,
+}
+
+/// Outcome of the search: the grid optimum, the refined optimum, the history.
+#[derive(Debug, Clone)]
+pub struct RedundancyResult<D> {
+    /// Per-step optimum (Table 2 / Table 4 rows).
+    pub steps: Vec<StepBest>,
+    /// Best on the grid, with its angles.
+    pub coarse: Option<(f64, f64, Candidate<D>)>,
+    /// Best after refinement (equal to `coarse` when refinement did not help).
+    pub best: Option<(f64, f64, Candidate<D>)>,
+}
+
+fn grid(center_deg: f64, half_deg: f64, step_deg: f64) -> Vec<f64> {
+    let n = (half_deg / step_deg + 1e-9).floor() as i64;
+    (-n..=n).map(|k| center_deg + k as f64 * step_deg).collect()
+}
+
+#[derive(PartialEq)]
+struct Item(f64, bool, usize, usize);
+impl Eq for Item {}
+impl PartialOrd for Item {
+    fn partial_cmp(&self, o: &Self) -> Option<std::cmp::Ordering> {
+        Some(self.cmp(o))
+    }
+}
+impl Ord for Item {
+    fn cmp(&self, o: &Self) -> std::cmp::Ordering {
+        // Min-heap on time; exact items before bounds of equal value; then
+        // the grid order for determinism.
+        o.0.total_cmp(&self.0)
+            .then_with(|| self.1.cmp(&o.1))
+            .then_with(|| o.2.cmp(&self.2))
+            .then_with(|| o.3.cmp(&self.3))
+    }
+}
+
+/// Runs the coarse-to-fine search and the refinement on `obj`.
+pub fn search<O: PairObjective>(obj: &mut O, params: &RedundancyParams) -> RedundancyResult<O::Detail> {
+    let mut steps = Vec::new();
+    let (mut ca, mut cb) = (0.0f64, 0.0f64);
+    let mut best: Option<(f64, f64, Candidate<O::Detail>)> = None;
+    for (k, &step) in params.steps_deg.iter().enumerate() {
+        let (ga, gb) = if k == 0 {
+            (grid(0.0, 180.0, step), grid(0.0, 180.0, step))
+        } else {
+            let m = *params
+                .window_multipliers
+                .get(k)
+                .or(params.window_multipliers.last())
+                .unwrap_or(&4.0);
+            (grid(ca, m * step, step), grid(cb, m * step, step))
+        };
+        let mut heap = BinaryHeap::new();
+        for (i, &a) in ga.iter().enumerate() {
+            for (j, &b) in gb.iter().enumerate() {
+                let lb = obj.lower_bound(a.to_radians(), b.to_radians());
+                if lb.is_finite() {
+                    heap.push(Item(lb, false, i, j));
+                }
+            }
+        }
+        let mut verified = 0;
+        let mut step_best: Option<(f64, f64, Candidate<O::Detail>)> = None;
+        let mut exact: std::collections::HashMap<(usize, usize), Candidate<O::Detail>> =
+            std::collections::HashMap::new();
+        while let Some(Item(_, is_exact, i, j)) = heap.pop() {
+            if is_exact {
+                let c = exact.remove(&(i, j)).expect("exact item has a candidate");
+                step_best = Some((ga[i].to_radians(), gb[j].to_radians(), c));
+                break;
+            }
+            verified += 1;
+            if let Some(c) = obj.evaluate(ga[i].to_radians(), gb[j].to_radians()) {
+                heap.push(Item(c.time_s, true, i, j));
+                exact.insert((i, j), c);
+            }
+        }
+        steps.push(StepBest {
+            step_deg: step,
+            bounds_a_deg: (ga[0], *ga.last().unwrap_or(&ga[0])),
+            bounds_b_deg: (gb[0], *gb.last().unwrap_or(&gb[0])),
+            theta_a_rad: step_best.as_ref().map_or(ca.to_radians(), |s| s.0),
+            theta_b_rad: step_best.as_ref().map_or(cb.to_radians(), |s| s.1),
+            time_s: step_best.as_ref().map_or(f64::INFINITY, |s| s.2.time_s),
+            combinations: ga.len() * gb.len(),
+            verified,
+        });
+        if let Some(sb) = step_best {
+            ca = sb.0.to_degrees();
+            cb = sb.1.to_degrees();
+            if best.as_ref().is_none_or(|b| sb.2.time_s < b.2.time_s) {
+                best = Some(sb);
+            }
+        }
+    }
+    let coarse = best.clone();
+    if params.refine {
+        if let Some((a0, b0, c0)) = &best {
+            let step = params.steps_deg.last().copied().unwrap_or(1.0).to_radians() / 2.0;
+            let incumbent = c0.time_s;
+            let mut found: Option<(f64, f64, Candidate<O::Detail>)> = None;
+            let mut best_t = incumbent;
+            let opts = NelderMeadOptions {
+                max_evals: params.refine_max_evals,
+                f_tol: 1e-7,
+                x_tol: 1e-4,
+                initial_step: step,
+            };
+            nelder_mead::minimize(
+                |x| {
+                    let lb = obj.lower_bound(x[0], x[1]);
+                    if lb >= best_t {
+                        // Cannot improve: the bound steers the simplex without a
+                        // costly verification.
+                        return lb;
+                    }
+                    match obj.evaluate(x[0], x[1]) {
+                        Some(c) => {
+                            let t = c.time_s;
+                            if t < best_t {
+                                best_t = t;
+                                found = Some((x[0], x[1], c));
+                            }
+                            t
+                        }
+                        None => f64::INFINITY,
+                    }
+                },
+                &[*a0, *b0],
+                &[step, step],
+                &opts,
+            );
+            if let Some(f) = found {
+                best = Some(f);
+            }
+        }
+    }
+    RedundancyResult { steps, coarse, best }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    struct Bowl {
+        evals: usize,
+    }
+    impl PairObjective for Bowl {
+        type Detail = ();
+        fn lower_bound(&mut self, a: f64, b: f64) -> f64 {
+            0.9 * self.exact(a, b)
+        }
+        fn evaluate(&mut self, a: f64, b: f64) -> Option<Candidate<()>> {
+            self.evals += 1;
+            Some(Candidate { time_s: self.exact(a, b), branch_a: 0, branch_b: 0, detail: () })
+        }
+    }
+    impl Bowl {
+        fn exact(&self, a: f64, b: f64) -> f64 {
+            1.0 + (a + 14.2f64.to_radians()).powi(2) + (b - 23.3f64.to_radians()).powi(2)
+        }
+    }
+
+    #[test]
+    fn table_2_redundancy_schedule_bounds() {
+        let mut o = Bowl { evals: 0 };
+        let r = search(&mut o, &RedundancyParams { refine: false, ..Default::default() });
+        let bounds: Vec<_> = r.steps.iter().map(|s| (s.step_deg, s.bounds_a_deg)).collect();
+        assert_eq!(bounds[0], (60.0, (-180.0, 180.0)));
+        assert_eq!(bounds[1], (45.0, (-135.0, 135.0)));
+        assert_eq!(r.steps[2].combinations, 81);
+        let (a, b, _) = r.best.unwrap();
+        assert!((a.to_degrees() + 14.0).abs() < 1e-9 && (b.to_degrees() - 23.0).abs() < 1e-9);
+        // Best-first verification needs far fewer exact evaluations than the grid.
+        let total: usize = r.steps.iter().map(|s| s.combinations).sum();
+        assert!(o.evals < total / 2, "{} of {}", o.evals, total);
+    }
+
+    #[test]
+    fn refinement_improves_on_the_grid() {
+        let mut o = Bowl { evals: 0 };
+        let p = RedundancyParams { steps_deg: vec![30.0, 5.0], ..Default::default() };
+        let r = search(&mut o, &p);
+        let coarse = r.coarse.unwrap().2.time_s;
+        let best = r.best.unwrap();
+        assert!(best.2.time_s <= coarse);
+        assert!((best.0.to_degrees() + 14.2).abs() < 0.5, "{}", best.0.to_degrees());
+    }
+}
