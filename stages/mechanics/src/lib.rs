@@ -7,10 +7,15 @@
 //! - `deburr_forces`: [`deburr::deburr_force`]`(&Burr, &DeburrParams) ->
 //!   Result<DeburrForceRow, BurrError>`, one call per input row.
 
+pub mod compliance;
 pub mod deburr;
 
 use serde::{Deserialize, Serialize};
 
+pub use compliance::{
+    deflection, mozzi_axis, ComplianceError, ComplianceParams, Deflection, JointStiffness,
+    ScrewAxis, Wrench,
+};
 pub use deburr::{deburr_force, Burr, BurrError, BurrFieldError, DeburrForceRow, DeburrParams};
 
 /// Identifier of a task (a grinding/deburring spot of a part).
