@@ -9,6 +9,8 @@
 
 pub mod compliance;
 pub mod deburr;
+pub mod modes;
+pub mod planar;
 
 use serde::{Deserialize, Serialize};
 
