@@ -160,40 +160,54 @@ impl Piece {
     }
 }
 
-/// A joint trajectory: per joint, pieces between shared knot times.
+/// One joint's profile: pieces between its own knot times.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Trajectory {
+pub struct JointProfile {
     /// Knot times, s, from 0 to the duration (at least two).
     pub knots_s: Vec<f64>,
-    /// `pieces[j][k]` is joint `j` between knots `k` and `k + 1`.
-    pub pieces: Vec<Vec<Piece>>,
+    /// `pieces[k]` runs between knots `k` and `k + 1`.
+    pub pieces: Vec<Piece>,
+}
+
+impl JointProfile {
+    fn eval(&self, t_s: f64) -> f64 {
+        let n = self.pieces.len();
+        let t = t_s.clamp(0.0, self.knots_s[n]);
+        let k = self.knots_s[1..n].partition_point(|&x| x <= t);
+        self.pieces[k].eval(t - self.knots_s[k], self.knots_s[k + 1] - self.knots_s[k])
+    }
+
+    fn peak_speed(&self) -> f64 {
+        self.pieces
+            .iter()
+            .enumerate()
+            .map(|(k, p)| p.peak_speed(self.knots_s[k + 1] - self.knots_s[k]))
+            .fold(0.0, f64::max)
+    }
+}
+
+/// A joint trajectory: one profile per joint, all of the same duration.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Trajectory {
+    /// Profiles, one per joint.
+    pub joints: Vec<JointProfile>,
 }
 
 impl Trajectory {
     /// Total duration, s.
     pub fn duration_s(&self) -> f64 {
-        *self.knots_s.last().unwrap_or(&0.0)
+        self.joints.first().map_or(0.0, |j| *j.knots_s.last().unwrap_or(&0.0))
     }
 
     /// Number of joints.
     pub fn dof(&self) -> usize {
-        self.pieces.len()
+        self.joints.len()
     }
 
     /// Joint positions at time `t_s` (clamped to the duration), written into `out`.
     pub fn eval_into(&self, t_s: f64, out: &mut [f64]) {
-        let n = self.knots_s.len() - 1;
-        let t = t_s.clamp(0.0, self.duration_s());
-        let k = match self
-            .knots_s
-            .binary_search_by(|x| x.partial_cmp(&t).unwrap_or(std::cmp::Ordering::Less))
-        {
-            Ok(i) => i.min(n - 1),
-            Err(i) => i.saturating_sub(1).min(n - 1),
-        };
-        let h = self.knots_s[k + 1] - self.knots_s[k];
-        for (j, o) in out.iter_mut().enumerate() {
-            *o = self.pieces[j][k].eval(t - self.knots_s[k], h);
+        for (o, j) in out.iter_mut().zip(&self.joints) {
+            *o = j.eval(t_s);
         }
     }
 
@@ -206,14 +220,11 @@ impl Trajectory {
 
     /// Largest ratio of joint speed to its limit over the whole trajectory.
     pub fn peak_speed_ratio(&self, qdot_max_rad_s: &[f64]) -> f64 {
-        let mut r: f64 = 0.0;
-        for (j, pieces) in self.pieces.iter().enumerate() {
-            for (k, p) in pieces.iter().enumerate() {
-                let h = self.knots_s[k + 1] - self.knots_s[k];
-                r = r.max(p.peak_speed(h) / qdot_max_rad_s[j]);
-            }
-        }
-        r
+        self.joints
+            .iter()
+            .zip(qdot_max_rad_s)
+            .map(|(j, v)| j.peak_speed() / v)
+            .fold(0.0, f64::max)
     }
 
     /// Samples `(t_s, q)` at a fixed period, always including both ends.
@@ -231,15 +242,45 @@ impl Trajectory {
     /// Sample count such that no joint moves more than `max_step_rad` between
     /// consecutive samples (a bound from the peak speeds).
     pub fn samples_for_step(&self, max_step_rad: f64) -> usize {
-        let mut worst: f64 = 0.0;
-        for pieces in &self.pieces {
-            for (k, p) in pieces.iter().enumerate() {
-                let h = self.knots_s[k + 1] - self.knots_s[k];
-                worst = worst.max(p.peak_speed(h));
-            }
-        }
+        let worst = self.joints.iter().map(|j| j.peak_speed()).fold(0.0, f64::max);
         ((worst * self.duration_s() / max_step_rad).ceil() as usize).max(1)
     }
+}
+
+/// Profile of one joint split at `knots_s` from a single rest-to-rest cubic
+/// from `q0` to `q1` over the whole duration (the wrist joints of eq. 11).
+pub fn cubic_profile(q0: f64, q1: f64, duration_s: f64) -> JointProfile {
+    JointProfile {
+        knots_s: vec![0.0, duration_s],
+        pieces: vec![Piece::Hermite { q0, q1, v0: 0.0, v1: 0.0 }],
+    }
+}
+
+/// Rest-to-rest profile of one joint under `law` lasting `duration_s`.
+pub fn law_profile(law: MotionLaw, q0: f64, q1: f64, duration_s: f64, qddot_max: f64) -> JointProfile {
+    match law {
+        MotionLaw::Cubic => cubic_profile(q0, q1, duration_s),
+        MotionLaw::Trapezoidal => JointProfile {
+            knots_s: vec![0.0, duration_s],
+            pieces: vec![Piece::Trapezoid {
+                q0,
+                q1,
+                v_rad_s: trapezoid_cruise((q1 - q0).abs(), duration_s, qddot_max),
+            }],
+        },
+    }
+}
+
+/// Profile of one joint stopping at every waypoint, with given segment times.
+pub fn stop_and_go_profile(law: MotionLaw, q: &[f64], seg_s: &[f64], qddot_max: f64) -> JointProfile {
+    let mut knots = vec![0.0];
+    let mut pieces = Vec::with_capacity(seg_s.len());
+    for (k, h) in seg_s.iter().enumerate() {
+        knots.push(knots[k] + h);
+        let p = law_profile(law, q[k], q[k + 1], *h, qddot_max);
+        pieces.push(p.pieces[0]);
+    }
+    JointProfile { knots_s: knots, pieces }
 }
 
 /// Rest-to-rest move from `q_from` to `q_to`, timed by its slowest joint.
@@ -251,24 +292,11 @@ pub fn point_to_point(
 ) -> Trajectory {
     let n = q_from.len();
     let t = move_time_s(law, limits, q_from, q_to, 0..n);
-    let pieces = (0..n)
-        .map(|j| {
-            let (q0, q1) = (q_from[j], q_to[j]);
-            vec![match law {
-                MotionLaw::Cubic => Piece::Hermite { q0, q1, v0: 0.0, v1: 0.0 },
-                MotionLaw::Trapezoidal => Piece::Trapezoid {
-                    q0,
-                    q1,
-                    v_rad_s: trapezoid_cruise(
-                        (q1 - q0).abs(),
-                        t,
-                        limits.qddot_max_rad_s2[j],
-                    ),
-                },
-            }]
-        })
-        .collect();
-    Trajectory { knots_s: vec![0.0, t], pieces }
+    Trajectory {
+        joints: (0..n)
+            .map(|j| law_profile(law, q_from[j], q_to[j], t, limits.qddot_max_rad_s2[j]))
+            .collect(),
+    }
 }
 
 /// Cruise speed that covers `dist` in `t` with acceleration `a` (the slower,
@@ -299,48 +327,37 @@ pub fn spline_through(limits: &JointLimits, waypoints: &[Vec<f64>]) -> Trajector
                 .max(1e-6)
         })
         .collect();
-    let mut pieces: Vec<Vec<Piece>> = Vec::with_capacity(dof);
-    for j in 0..dof {
-        let q: Vec<f64> = waypoints.iter().map(|w| w[j]).collect();
-        let v = clamped_velocities(&q, &h);
-        pieces.push(
-            (0..n_seg)
-                .map(|k| Piece::Hermite { q0: q[k], q1: q[k + 1], v0: v[k], v1: v[k + 1] })
-                .collect(),
-        );
-    }
-    let mut knots = vec![0.0];
-    for hk in &h {
-        knots.push(knots.last().unwrap() + hk);
-    }
-    let traj = Trajectory { knots_s: knots, pieces };
+    let traj = spline_profiles(waypoints, &h);
     let ratio = traj.peak_speed_ratio(&limits.qdot_max_rad_s);
-    if ratio <= 0.0 {
-        return traj;
+    if ratio > 0.0 {
+        // Uniform time scaling by `ratio` divides every speed by `ratio`.
+        for hk in h.iter_mut() {
+            *hk *= ratio;
+        }
+        return spline_profiles(waypoints, &h);
     }
-    // Uniform time scaling by `ratio` divides every speed by `ratio`.
-    for hk in h.iter_mut() {
-        *hk *= ratio;
-    }
+    traj
+}
+
+fn spline_profiles(waypoints: &[Vec<f64>], h: &[f64]) -> Trajectory {
     let mut knots = vec![0.0];
-    for hk in &h {
+    for hk in h {
         knots.push(knots.last().unwrap() + hk);
     }
-    let pieces = traj
-        .pieces
-        .into_iter()
-        .map(|ps| {
-            ps.into_iter()
-                .map(|p| match p {
-                    Piece::Hermite { q0, q1, v0, v1 } => {
-                        Piece::Hermite { q0, q1, v0: v0 / ratio, v1: v1 / ratio }
-                    }
-                    other => other,
-                })
-                .collect()
+    let dof = waypoints[0].len();
+    let joints = (0..dof)
+        .map(|j| {
+            let q: Vec<f64> = waypoints.iter().map(|w| w[j]).collect();
+            let v = clamped_velocities(&q, h);
+            JointProfile {
+                knots_s: knots.clone(),
+                pieces: (0..h.len())
+                    .map(|k| Piece::Hermite { q0: q[k], q1: q[k + 1], v0: v[k], v1: v[k + 1] })
+                    .collect(),
+            }
         })
         .collect();
-    Trajectory { knots_s: knots, pieces }
+    Trajectory { joints }
 }
 
 /// Knot velocities of the C2 cubic spline through `q` with durations `h` and
@@ -430,7 +447,7 @@ mod tests {
             let l = limits();
             let s = spline_through(&l, &pts);
             for (k, w) in pts.iter().enumerate() {
-                let q = s.eval(s.knots_s[k]);
+                let q = s.eval(s.joints[0].knots_s[k]);
                 for j in 0..3 { prop_assert!((q[j] - w[j]).abs() < 1e-9); }
             }
             prop_assert!(s.peak_speed_ratio(&l.qdot_max_rad_s) <= 1.0 + 1e-9);
