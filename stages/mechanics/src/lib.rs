@@ -9,8 +9,10 @@
 
 pub mod compliance;
 pub mod deburr;
+pub mod flatness;
 pub mod modes;
 pub mod planar;
+pub mod response;
 
 use serde::{Deserialize, Serialize};
 
@@ -28,5 +30,25 @@ pub struct TaskId(pub String);
 impl std::fmt::Display for TaskId {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.write_str(&self.0)
+    }
+}
+
+/// Which of the two planar arms of thesis 5.4 a row describes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ArmSystem {
+    /// 3-DOF arm, joint 3 passive with a spring.
+    Underactuated,
+    /// 2-DOF arm, joint 3 locked.
+    FullyActuated,
+}
+
+impl ArmSystem {
+    /// Name used in tables.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            ArmSystem::Underactuated => "underactuated",
+            ArmSystem::FullyActuated => "fully_actuated",
+        }
     }
 }
