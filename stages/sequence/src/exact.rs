@@ -1,0 +1,492 @@
+//! Exact solvers with a certificate.
+//!
+//! * [`held_karp_dp`]: Held-Karp dynamic programming over subsets, O(2^n n^2),
+//!   for very small instances, run on the violation-shifted costs of
+//!   [`crate::heuristic::Shifted`] (exact: the cheapest shifted tour is
+//!   feasible whenever any feasible tour exists).
+//! * [`branch_and_bound`]: depth-first branch-and-bound whose bound is the
+//!   Lagrangian 1-tree of Held & Karp (1970/71), maximised by subgradient
+//!   ascent, generalised to clusters: each cluster S adds the relaxed
+//!   equality x(delta(S)) = 2 (contiguity, eq. 31-33) with its own
+//!   multiplier, exactly as the node-degree equalities (eq. 28) carry theirs.
+//!   Forced edges (eq. 29) are kept in every 1-tree, forbidden ones (eq. 30)
+//!   never enter it; branching fixes edges at a node or cluster boundary
+//!   crossed more than twice (Volgenant & Jonker 1982); reduced-cost edge
+//!   elimination and constraint propagation shrink every subproblem.
+
+use std::time::Instant;
+
+use crate::constraints::{propagate, EdgeState};
+use crate::heuristic::Shifted;
+use crate::problem::Instance;
+
+/// Held-Karp DP on shifted costs; returns the optimal internal cycle.
+///
+/// # Performance
+/// O(2^(n-1) n^2) time and O(2^(n-1) n) memory: use for n <= 13 or so.
+pub(crate) fn held_karp_dp(n: usize, shifted: &Shifted) -> Vec<usize> {
+    if n <= 3 {
+        return (0..n).collect();
+    }
+    let m = n - 1;
+    let full = 1usize << m;
+    let mut best = vec![f64::INFINITY; full * m];
+    let mut from = vec![u8::MAX; full * m];
+    for j in 0..m {
+        best[(1 << j) * m + j] = shifted.cost(0, j + 1);
+    }
+    for set in 1..full {
+        for j in 0..m {
+            if set & (1 << j) == 0 {
+                continue;
+            }
+            let cur = best[set * m + j];
+            if !cur.is_finite() {
+                continue;
+            }
+            for k in 0..m {
+                if set & (1 << k) != 0 {
+                    continue;
+                }
+                let next = set | (1 << k);
+                let v = cur + shifted.cost(j + 1, k + 1);
+                if v < best[next * m + k] {
+                    best[next * m + k] = v;
+                    from[next * m + k] = j as u8;
+                }
+            }
+        }
+    }
+    let last = (0..m)
+        .min_by(|&a, &b| {
+            (best[(full - 1) * m + a] + shifted.cost(a + 1, 0)).total_cmp(&(best[(full - 1) * m + b] + shifted.cost(b + 1, 0)))
+        })
+        .unwrap_or(0);
+    let mut cycle = vec![0];
+    let (mut set, mut j) = (full - 1, last);
+    loop {
+        cycle.push(j + 1);
+        let p = from[set * m + j];
+        set &= !(1 << j);
+        if p == u8::MAX {
+            break;
+        }
+        j = p as usize;
+    }
+    cycle
+}
+
+/// Outcome of the branch-and-bound.
+pub(crate) struct ExactRun {
+    /// Best feasible internal cycle known (the incumbent or better).
+    pub cycle: Option<Vec<usize>>,
+    /// Its cost.
+    pub upper: f64,
+    /// Proven lower bound on every feasible tour.
+    pub lower_bound: f64,
+    /// Whether the search finished, proving `upper` optimal (or infeasibility when `cycle` is None).
+    pub proven: bool,
+    /// Search nodes processed.
+    pub nodes: u64,
+}
+
+/// A 1-tree: parent links over nodes 1..n-1 and the two edges of node 0.
+struct OneTree {
+    value: f64,
+    parent: Vec<usize>,
+    zero: [usize; 2],
+    deg: Vec<u32>,
+}
+
+impl OneTree {
+    fn edges(&self) -> impl Iterator<Item = (usize, usize)> + '_ {
+        (2..self.parent.len()).map(|v| (self.parent[v], v)).chain(self.zero.iter().map(|&u| (0, u)))
+    }
+}
+
+/// One open subproblem.
+struct Node {
+    state: Vec<EdgeState>,
+    pi: Vec<f64>,
+    mu: Vec<f64>,
+    lb: f64,
+}
+
+/// What a subgradient ascent concluded.
+enum Ascent {
+    /// The subproblem cannot hold a better tour (or none at all).
+    Pruned,
+    /// Bound and 1-tree at the best multipliers; branch on it.
+    Open { lb: f64, tree: OneTree },
+    /// The deadline passed before any bound was computed.
+    TimedOut,
+}
+
+struct Bnb<'a> {
+    inst: &'a Instance,
+    n: usize,
+    w: Vec<f64>,
+    ub: f64,
+    best: Option<Vec<usize>>,
+    nodes: u64,
+    deadline: Instant,
+}
+
+impl Bnb<'_> {
+    fn can_prune(&self, lb: f64) -> bool {
+        if self.inst.integral {
+            lb > self.ub - 1.0 + 1e-7
+        } else {
+            lb >= self.ub - 1e-9 * self.ub.abs().max(1.0)
+        }
+    }
+
+    fn fill_weights(&mut self, pi: &[f64], mu: &[f64]) {
+        let n = self.n;
+        for i in 0..n {
+            for j in 0..n {
+                self.w[i * n + j] = self.inst.cost[i * n + j] + pi[i] + pi[j];
+            }
+        }
+        for (k, s) in self.inst.sets.iter().enumerate() {
+            if mu[k] == 0.0 {
+                continue;
+            }
+            let m = &self.inst.member[k];
+            for &a in s {
+                for b in 0..n {
+                    if !m[b] {
+                        self.w[a * n + b] += mu[k];
+                        self.w[b * n + a] += mu[k];
+                    }
+                }
+            }
+        }
+    }
+
+    /// Minimum 1-tree under the current weights with forced edges kept and forbidden ones excluded.
+    fn one_tree(&self, state: &[EdgeState]) -> Option<OneTree> {
+        let n = self.n;
+        let w = &self.w;
+        let mut sel = vec![f64::INFINITY; n];
+        let mut parent = vec![usize::MAX; n];
+        let mut in_tree = vec![false; n];
+        let mut deg = vec![0u32; n];
+        let mut value = 0.0;
+        in_tree[1] = true;
+        let mut last = 1;
+        for _ in 2..n {
+            for j in 2..n {
+                if in_tree[j] {
+                    continue;
+                }
+                let s = match state[last * n + j] {
+                    EdgeState::Out => continue,
+                    EdgeState::In => f64::NEG_INFINITY,
+                    EdgeState::Free => w[last * n + j],
+                };
+                if s < sel[j] {
+                    sel[j] = s;
+                    parent[j] = last;
+                }
+            }
+            let mut pick = usize::MAX;
+            let mut key = f64::INFINITY;
+            for j in 2..n {
+                if !in_tree[j] && sel[j] < key {
+                    key = sel[j];
+                    pick = j;
+                }
+            }
+            if pick == usize::MAX {
+                return None;
+            }
+            in_tree[pick] = true;
+            let p = parent[pick];
+            value += w[p * n + pick];
+            deg[p] += 1;
+            deg[pick] += 1;
+            last = pick;
+        }
+        let mut zero = [usize::MAX; 2];
+        let mut taken = 0;
+        for u in 1..n {
+            if state[u] == EdgeState::In && taken < 2 {
+                zero[taken] = u;
+                taken += 1;
+            }
+        }
+        while taken < 2 {
+            let mut pick = usize::MAX;
+            for u in 1..n {
+                if state[u] == EdgeState::Free && !zero.contains(&u) && (pick == usize::MAX || w[u] < w[pick]) {
+                    pick = u;
+                }
+            }
+            if pick == usize::MAX {
+                return None;
+            }
+            zero[taken] = pick;
+            taken += 1;
+        }
+        for &u in &zero {
+            value += w[u];
+            deg[u] += 1;
+        }
+        deg[0] = 2;
+        Some(OneTree { value, parent, zero, deg })
+    }
+
+    /// Subgradient ascent on node and cluster multipliers (Polyak steps towards the incumbent).
+    fn ascent(&mut self, state: &[EdgeState], pi: &mut [f64], mu: &mut [f64], root: bool) -> Ascent {
+        let n = self.n;
+        let k_sets = self.inst.sets.len();
+        let (max_iter, patience, mut lambda) = if root { (50 * n + 500, 30, 2.0) } else { (60, 6, 0.5) };
+        let mut best_lb = f64::NEG_INFINITY;
+        let mut best_pi = pi.to_vec();
+        let mut best_mu = mu.to_vec();
+        let mut since = 0;
+        let mut g = vec![0.0; n];
+        let mut gs = vec![0.0; k_sets];
+        for _ in 0..max_iter {
+            if Instant::now() >= self.deadline {
+                break;
+            }
+            self.fill_weights(pi, mu);
+            let Some(tree) = self.one_tree(state) else { return Ascent::Pruned };
+            let lb = tree.value - 2.0 * pi.iter().sum::<f64>() - 2.0 * mu.iter().sum::<f64>();
+            let mut norm = 0.0;
+            for v in 0..n {
+                g[v] = tree.deg[v] as f64 - 2.0;
+                norm += g[v] * g[v];
+            }
+            for (k, m) in self.inst.member.iter().enumerate() {
+                gs[k] = tree.edges().filter(|&(a, b)| m[a] != m[b]).count() as f64 - 2.0;
+                norm += gs[k] * gs[k];
+            }
+            if lb > best_lb + 1e-12 * lb.abs().max(1.0) {
+                best_lb = lb;
+                best_pi.copy_from_slice(pi);
+                best_mu.copy_from_slice(mu);
+                since = 0;
+            } else {
+                since += 1;
+                if since >= patience {
+                    lambda *= 0.5;
+                    since = 0;
+                }
+            }
+            if self.can_prune(lb) {
+                return Ascent::Pruned;
+            }
+            if norm == 0.0 {
+                self.record_tour(&tree);
+                return Ascent::Pruned;
+            }
+            if lambda < 1e-3 {
+                break;
+            }
+            let target = if self.ub.is_finite() { self.ub } else { lb + 0.05 * lb.abs() + 1.0 };
+            let step = lambda * (target - lb).max(1e-9 * lb.abs().max(1.0)) / norm;
+            for v in 0..n {
+                pi[v] += step * g[v];
+            }
+            for k in 0..k_sets {
+                mu[k] += step * gs[k];
+            }
+        }
+        if !best_lb.is_finite() {
+            return Ascent::TimedOut;
+        }
+        pi.copy_from_slice(&best_pi);
+        mu.copy_from_slice(&best_mu);
+        self.fill_weights(pi, mu);
+        let Some(tree) = self.one_tree(state) else { return Ascent::Pruned };
+        Ascent::Open { lb: best_lb, tree }
+    }
+
+    /// A 1-tree with all degrees 2 and every cluster crossed twice is a feasible tour.
+    fn record_tour(&mut self, tree: &OneTree) {
+        let n = self.n;
+        let mut adj = vec![Vec::with_capacity(2); n];
+        for (a, b) in tree.edges() {
+            adj[a].push(b);
+            adj[b].push(a);
+        }
+        let mut cycle = vec![0];
+        let (mut prev, mut cur) = (0, adj[0][0]);
+        while cur != 0 {
+            cycle.push(cur);
+            let next = if adj[cur][0] == prev { adj[cur][1] } else { adj[cur][0] };
+            prev = cur;
+            cur = next;
+        }
+        let cost = self.inst.cycle_cost(&cycle);
+        if cycle.len() == n && cost < self.ub && self.inst.is_feasible(&cycle) {
+            self.ub = cost;
+            self.best = Some(cycle);
+        }
+    }
+
+    /// Forbids every free edge whose reduced cost lifts the bound past the incumbent.
+    fn eliminate(&self, state: &mut [EdgeState], tree: &OneTree, lb: f64) {
+        let n = self.n;
+        let w = &self.w;
+        let mut adj: Vec<Vec<usize>> = vec![Vec::new(); n];
+        for v in 2..n {
+            adj[v].push(tree.parent[v]);
+            adj[tree.parent[v]].push(v);
+        }
+        let removable_zero = tree
+            .zero
+            .iter()
+            .filter(|&&u| state[u] != EdgeState::In)
+            .map(|&u| w[u])
+            .fold(f64::NEG_INFINITY, f64::max);
+        for u in 1..n {
+            if state[u] == EdgeState::Free && !tree.zero.contains(&u) && removable_zero.is_finite() && self.can_prune(lb + w[u] - removable_zero) {
+                state[u] = EdgeState::Out;
+                state[u * n] = EdgeState::Out;
+            }
+        }
+        let mut max_on_path = vec![f64::NEG_INFINITY; n];
+        let mut stack = Vec::with_capacity(n);
+        let mut seen = vec![usize::MAX; n];
+        for s in 1..n {
+            max_on_path[s] = f64::NEG_INFINITY;
+            seen[s] = s;
+            stack.push(s);
+            while let Some(v) = stack.pop() {
+                for &u in &adj[v] {
+                    if seen[u] != s {
+                        seen[u] = s;
+                        let e = if state[v * n + u] == EdgeState::In { f64::NEG_INFINITY } else { w[v * n + u] };
+                        max_on_path[u] = max_on_path[v].max(e);
+                        stack.push(u);
+                    }
+                }
+            }
+            for t in (s + 1)..n {
+                if state[s * n + t] == EdgeState::Free
+                    && tree.parent[t] != s
+                    && tree.parent[s] != t
+                    && max_on_path[t].is_finite()
+                    && self.can_prune(lb + w[s * n + t] - max_on_path[t])
+                {
+                    state[s * n + t] = EdgeState::Out;
+                    state[t * n + s] = EdgeState::Out;
+                }
+            }
+        }
+    }
+
+    /// Children of an open node: fix edges at a node (or cluster) crossed more than twice.
+    fn branch(&self, state: &[EdgeState], tree: &OneTree) -> Vec<Vec<EdgeState>> {
+        let n = self.n;
+        let edges: Vec<(usize, usize)> = tree.edges().collect();
+        let mut choice: Option<(Vec<(usize, usize)>, usize)> = None;
+        if let Some(v) = (0..n).filter(|&v| tree.deg[v] > 2).max_by_key(|&v| (tree.deg[v], std::cmp::Reverse(v))) {
+            let incident: Vec<(usize, usize)> = edges.iter().copied().filter(|&(a, b)| a == v || b == v).collect();
+            let ins = (0..n).filter(|&u| state[v * n + u] == EdgeState::In).count();
+            choice = Some((incident, ins));
+        } else {
+            for m in &self.inst.member {
+                let crossing: Vec<(usize, usize)> = edges.iter().copied().filter(|&(a, b)| m[a] != m[b]).collect();
+                if crossing.len() > 2 {
+                    let ins = (0..n)
+                        .filter(|&a| m[a])
+                        .flat_map(|a| (0..n).filter(|&b| !m[b]).map(move |b| (a, b)))
+                        .filter(|&(a, b)| state[a * n + b] == EdgeState::In)
+                        .count();
+                    choice = Some((crossing, ins));
+                    break;
+                }
+            }
+        }
+        let Some((cands, ins)) = choice else { return Vec::new() };
+        let mut free: Vec<(usize, usize)> = cands.into_iter().filter(|&(a, b)| state[a * n + b] == EdgeState::Free).collect();
+        free.sort_by(|&(a, b), &(c, d)| self.w[c * n + d].total_cmp(&self.w[a * n + b]));
+        let fix = |base: &[EdgeState], e: (usize, usize), s: EdgeState| {
+            let mut st = base.to_vec();
+            st[e.0 * n + e.1] = s;
+            st[e.1 * n + e.0] = s;
+            st
+        };
+        match (free.first(), free.get(1), ins) {
+            (Some(&e1), Some(&e2), 0) => {
+                let with_e1 = fix(state, e1, EdgeState::In);
+                vec![fix(state, e1, EdgeState::Out), fix(&with_e1, e2, EdgeState::Out), fix(&with_e1, e2, EdgeState::In)]
+            }
+            (Some(&e1), _, _) => vec![fix(state, e1, EdgeState::Out), fix(state, e1, EdgeState::In)],
+            _ => Vec::new(),
+        }
+    }
+}
+
+/// Proves optimality (or improves `incumbent`) by branch-and-bound until `deadline`.
+///
+/// # Performance
+/// Each search node costs a few dozen O(n^2) 1-tree evaluations; the root ascent runs up to 50 n + 500.
+pub(crate) fn branch_and_bound(inst: &Instance, incumbent: Option<Vec<usize>>, deadline: Instant) -> ExactRun {
+    let n = inst.n;
+    let ub = incumbent.as_ref().map_or(f64::INFINITY, |c| inst.cycle_cost(c));
+    let mut bnb = Bnb { inst, n, w: vec![0.0; n * n], ub, best: incumbent, nodes: 0, deadline };
+    let mut stack = vec![Node { state: inst.state.clone(), pi: vec![0.0; n], mu: vec![0.0; inst.sets.len()], lb: f64::NEG_INFINITY }];
+    let mut root = true;
+    let mut root_lb = f64::NEG_INFINITY;
+    while let Some(mut node) = stack.pop() {
+        if Instant::now() >= deadline {
+            let open = stack.iter().map(|s| s.lb).chain([node.lb]).fold(f64::INFINITY, f64::min);
+            let lower_bound = open.max(root_lb).min(bnb.ub);
+            return ExactRun { cycle: bnb.best, upper: bnb.ub, lower_bound, proven: false, nodes: bnb.nodes };
+        }
+        if bnb.can_prune(node.lb) {
+            continue;
+        }
+        bnb.nodes += 1;
+        let outcome = bnb.ascent(&node.state, &mut node.pi, &mut node.mu, root);
+        let was_root = root;
+        root = false;
+        let (lb, tree) = match outcome {
+            Ascent::Open { lb, tree } => (lb, tree),
+            Ascent::Pruned => continue,
+            Ascent::TimedOut => {
+                stack.push(node);
+                continue;
+            }
+        };
+        let lb = lb.max(node.lb);
+        if was_root {
+            root_lb = lb;
+        }
+        bnb.eliminate(&mut node.state, &tree, lb);
+        if propagate(n, &inst.sets, &inst.member, &mut node.state).is_err() {
+            continue;
+        }
+        let children = bnb.branch(&node.state, &tree);
+        for state in children.into_iter().rev() {
+            let mut st = state;
+            if propagate(n, &inst.sets, &inst.member, &mut st).is_ok() {
+                stack.push(Node { state: st, pi: node.pi.clone(), mu: node.mu.clone(), lb });
+            }
+        }
+    }
+    let lower_bound = if bnb.best.is_some() { bnb.ub } else { f64::INFINITY };
+    ExactRun { cycle: bnb.best, upper: bnb.ub, lower_bound, proven: true, nodes: bnb.nodes }
+}
+
+/// Lagrangian (Held-Karp) lower bound of the root alone, for instances too large to search.
+pub(crate) fn root_bound(inst: &Instance, incumbent_cost: f64, deadline: Instant) -> f64 {
+    let n = inst.n;
+    let mut bnb = Bnb { inst, n, w: vec![0.0; n * n], ub: incumbent_cost, best: None, nodes: 0, deadline };
+    if Instant::now() >= deadline {
+        return 0.0;
+    }
+    let mut pi = vec![0.0; n];
+    let mut mu = vec![0.0; inst.sets.len()];
+    match bnb.ascent(&inst.state, &mut pi, &mut mu, true) {
+        Ascent::Open { lb, .. } => lb.min(incumbent_cost),
+        Ascent::Pruned => incumbent_cost,
+        Ascent::TimedOut => 0.0,
+    }
+}

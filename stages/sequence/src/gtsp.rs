@@ -1,0 +1,457 @@
+//! Configuration-consistent sequencing: the generalized TSP (E-GTSP). Each
+//! task is a set of candidate configurations (tool angle x IK branch, or a
+//! GTSPLIB cluster); the tour visits every task once in exactly one of its
+//! configurations, and leg costs are those between the chosen configurations.
+//!
+//! The thesis costs a pair of tasks with the best angles at both ends chosen
+//! independently (ch. 3-4), so a tour may arrive at a task in one
+//! configuration and be costed as leaving it in another;
+//! [`configuration_gap`] measures how much that underestimates the
+//! executable cycle.
+//!
+//! Heuristic: iterated local search over the task order with exact
+//! configuration choices (Karapetyan & Gutin's "cluster optimisation" DP over
+//! a fixed order, on windows and on the whole tour), task reinsertion at the
+//! best position and configuration, and 2-opt; kicks alternate a segment
+//! swap with the removal and best reinsertion of a few random tasks (GLNS,
+//! Smith & Imeson 2017).
+
+use std::time::{Duration, Instant};
+
+use rand::seq::SliceRandom;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use crate::error::SequenceError;
+use crate::matrix::CostMatrix;
+use crate::problem::Problem;
+use crate::{solve, SolveOptions};
+
+/// A GTSP instance: costs between configurations and the configurations of each task.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GtspProblem {
+    costs: CostMatrix,
+    sets: Vec<Vec<usize>>,
+}
+
+impl GtspProblem {
+    /// Validates disjoint, non-empty sets of configuration ids within the matrix.
+    pub fn new(costs: CostMatrix, sets: Vec<Vec<usize>>) -> Result<Self, SequenceError> {
+        let mut owner = vec![usize::MAX; costs.n()];
+        if sets.len() < 2 {
+            return Err(SequenceError::BadSet { set: 0, message: format!("a tour needs at least two tasks, got {}", sets.len()) });
+        }
+        for (k, s) in sets.iter().enumerate() {
+            if s.is_empty() {
+                return Err(SequenceError::BadSet { set: k, message: "has no configurations".into() });
+            }
+            for &v in s {
+                if v >= costs.n() {
+                    return Err(SequenceError::UnknownNode { constraint: format!("GTSP set #{k}"), id: v, n: costs.n() });
+                }
+                if owner[v] != usize::MAX {
+                    return Err(SequenceError::BadSet { set: k, message: format!("configuration {v} is also in set #{}", owner[v]) });
+                }
+                owner[v] = k;
+            }
+        }
+        Ok(Self { costs, sets })
+    }
+
+    /// Costs between configurations.
+    pub fn costs(&self) -> &CostMatrix {
+        &self.costs
+    }
+
+    /// Configurations of each task.
+    pub fn sets(&self) -> &[Vec<usize>] {
+        &self.sets
+    }
+
+    /// Task-level costs of the thesis: for each pair of tasks, the cheapest pair of configurations chosen independently.
+    pub fn independent_choice_costs(&self) -> CostMatrix {
+        let m = self.sets.len();
+        let mut data = vec![0.0; m * m];
+        for a in 0..m {
+            for b in (a + 1)..m {
+                let mut best = f64::INFINITY;
+                for &u in &self.sets[a] {
+                    for &v in &self.sets[b] {
+                        best = best.min(self.costs.get(u, v));
+                    }
+                }
+                data[a * m + b] = best;
+                data[b * m + a] = best;
+            }
+        }
+        CostMatrix::from_flat(m, data).expect("minima of a validated matrix are valid costs")
+    }
+
+    /// Best configurations for a fixed cyclic task order (exact DP) and the resulting length.
+    ///
+    /// # Performance
+    /// O(min |set| * sum of |set_i| |set_i+1|).
+    pub fn best_configurations(&self, order: &[usize]) -> (Vec<usize>, f64) {
+        let d = Dist { c: &self.costs };
+        cluster_optimisation(&d, &self.sets, order)
+    }
+}
+
+/// A configuration-consistent tour.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GtspSolution {
+    /// Task (set) indices in visiting order; closed tour.
+    pub order: Vec<usize>,
+    /// Chosen configuration at each position of `order`.
+    pub configurations: Vec<usize>,
+    /// Leg costs in order; the last leg returns to the first task.
+    pub legs: Vec<f64>,
+    /// Sum of `legs`.
+    pub length: f64,
+    /// Kicks performed.
+    pub iterations: u64,
+}
+
+/// How much independent per-pair configuration choices underestimate the executable cycle.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ConfigurationGap {
+    /// Task order of the thesis method (TSP on the independent-choice costs).
+    pub thesis_order: Vec<usize>,
+    /// Cycle length the thesis method reports for it.
+    pub thesis_length: f64,
+    /// Length of that order when executed with one configuration per task (best such choice).
+    pub executable_length: f64,
+    /// Best configuration-consistent tour found by [`solve_gtsp`] (seeded with the thesis order).
+    pub consistent: GtspSolution,
+    /// `executable_length - thesis_length`: the underestimate.
+    pub underestimate: f64,
+    /// `underestimate / executable_length`.
+    pub underestimate_rel: f64,
+}
+
+struct Dist<'a> {
+    c: &'a CostMatrix,
+}
+
+impl Dist<'_> {
+    #[inline]
+    fn d(&self, a: usize, b: usize) -> f64 {
+        self.c.get(a, b)
+    }
+}
+
+fn cluster_optimisation(d: &Dist, sets: &[Vec<usize>], order: &[usize]) -> (Vec<usize>, f64) {
+    let m = order.len();
+    let shift = (0..m).min_by_key(|&i| sets[order[i]].len()).unwrap_or(0);
+    let rot: Vec<usize> = (0..m).map(|k| order[(shift + k) % m]).collect();
+    let mut best_total = f64::INFINITY;
+    let mut best_nodes = Vec::new();
+    let mut cost: Vec<f64> = Vec::new();
+    let mut back: Vec<Vec<usize>> = vec![Vec::new(); m];
+    for &s in &sets[rot[0]] {
+        cost.clear();
+        cost.push(0.0);
+        let mut prev_nodes: &[usize] = std::slice::from_ref(&s);
+        for k in 1..m {
+            let nodes = &sets[rot[k]];
+            let mut next = vec![f64::INFINITY; nodes.len()];
+            back[k] = vec![0; nodes.len()];
+            for (j, &v) in nodes.iter().enumerate() {
+                for (i, &u) in prev_nodes.iter().enumerate() {
+                    let c = cost[i] + d.d(u, v);
+                    if c < next[j] {
+                        next[j] = c;
+                        back[k][j] = i;
+                    }
+                }
+            }
+            cost = next;
+            prev_nodes = nodes;
+        }
+        let (j_best, total) = prev_nodes
+            .iter()
+            .enumerate()
+            .map(|(j, &u)| (j, cost[j] + d.d(u, s)))
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+            .unwrap_or((0, f64::INFINITY));
+        if total < best_total {
+            best_total = total;
+            let mut nodes = vec![0; m];
+            let mut j = j_best;
+            for k in (1..m).rev() {
+                nodes[k] = sets[rot[k]][j];
+                j = back[k][j];
+            }
+            nodes[0] = s;
+            best_nodes = nodes;
+        }
+    }
+    let mut out = vec![0; m];
+    for k in 0..m {
+        out[(shift + k) % m] = best_nodes[k];
+    }
+    (out, best_total)
+}
+
+/// Local-search state: order of tasks and chosen configuration per position.
+struct State<'a> {
+    d: &'a Dist<'a>,
+    sets: &'a [Vec<usize>],
+    order: Vec<usize>,
+    nodes: Vec<usize>,
+    eps: f64,
+}
+
+impl State<'_> {
+    fn length(&self) -> f64 {
+        let m = self.order.len();
+        (0..m).map(|i| self.d.d(self.nodes[i], self.nodes[(i + 1) % m])).sum()
+    }
+
+    /// Best position and configuration to insert task `s` into the current (partial) tour.
+    fn best_insertion(&self, s: usize) -> (usize, usize, f64) {
+        let m = self.order.len();
+        let mut best = (0, self.sets[s][0], f64::INFINITY);
+        for i in 0..m {
+            let (a, b) = (self.nodes[i], self.nodes[(i + 1) % m]);
+            let dab = self.d.d(a, b);
+            for &v in &self.sets[s] {
+                let delta = self.d.d(a, v) + self.d.d(v, b) - dab;
+                if delta < best.2 {
+                    best = (i + 1, v, delta);
+                }
+            }
+        }
+        best
+    }
+
+    fn remove(&mut self, i: usize) -> (usize, usize) {
+        (self.order.remove(i), self.nodes.remove(i))
+    }
+
+    fn reinsertion_pass(&mut self) -> bool {
+        let mut improved = false;
+        let m = self.order.len();
+        for k in 0..m {
+            let Some(i) = self.order.iter().position(|&s| s == k) else { continue };
+            let (a, x, b) = (self.nodes[(i + m - 1) % m], self.nodes[i], self.nodes[(i + 1) % m]);
+            let saved = self.d.d(a, x) + self.d.d(x, b) - self.d.d(a, b);
+            let (s, _) = self.remove(i);
+            let (pos, v, delta) = self.best_insertion(s);
+            if delta < saved - self.eps {
+                self.order.insert(pos, s);
+                self.nodes.insert(pos, v);
+                improved = true;
+            } else {
+                self.order.insert(i, s);
+                self.nodes.insert(i, x);
+            }
+        }
+        improved
+    }
+
+    fn two_opt_pass(&mut self) -> bool {
+        let m = self.order.len();
+        let mut improved = false;
+        for i in 0..m.saturating_sub(2) {
+            for j in (i + 2)..m {
+                if i == 0 && j == m - 1 {
+                    continue;
+                }
+                let (a, b) = (self.nodes[i], self.nodes[i + 1]);
+                let (c, e) = (self.nodes[j], self.nodes[(j + 1) % m]);
+                if self.d.d(a, c) + self.d.d(b, e) < self.d.d(a, b) + self.d.d(c, e) - self.eps {
+                    self.order[i + 1..=j].reverse();
+                    self.nodes[i + 1..=j].reverse();
+                    improved = true;
+                }
+            }
+        }
+        improved
+    }
+
+    /// Exact configuration choice on windows of `w` consecutive tasks with fixed neighbours.
+    fn window_pass(&mut self, w: usize) -> bool {
+        let m = self.order.len();
+        if m < w + 2 {
+            let before = self.length();
+            let (nodes, total) = cluster_optimisation(self.d, self.sets, &self.order);
+            if total < before - self.eps {
+                self.nodes = nodes;
+                return true;
+            }
+            return false;
+        }
+        let mut improved = false;
+        let mut start = 0;
+        while start < m {
+            let left = self.nodes[start];
+            let right = self.nodes[(start + w + 1) % m];
+            let idx: Vec<usize> = (1..=w).map(|k| (start + k) % m).collect();
+            let current: f64 = {
+                let mut c = self.d.d(left, self.nodes[idx[0]]);
+                for k in 1..w {
+                    c += self.d.d(self.nodes[idx[k - 1]], self.nodes[idx[k]]);
+                }
+                c + self.d.d(self.nodes[idx[w - 1]], right)
+            };
+            let mut cost: Vec<f64> = vec![0.0];
+            let mut prev: Vec<usize> = vec![left];
+            let mut back: Vec<Vec<usize>> = Vec::with_capacity(w);
+            for &p in &idx {
+                let cand = &self.sets[self.order[p]];
+                let mut next = vec![f64::INFINITY; cand.len()];
+                let mut bk = vec![0; cand.len()];
+                for (j, &v) in cand.iter().enumerate() {
+                    for (i, &u) in prev.iter().enumerate() {
+                        let c = cost[i] + self.d.d(u, v);
+                        if c < next[j] {
+                            next[j] = c;
+                            bk[j] = i;
+                        }
+                    }
+                }
+                back.push(bk);
+                cost = next;
+                prev = cand.clone();
+            }
+            let (mut j, total) = prev
+                .iter()
+                .enumerate()
+                .map(|(j, &u)| (j, cost[j] + self.d.d(u, right)))
+                .min_by(|a, b| a.1.total_cmp(&b.1))
+                .unwrap_or((0, f64::INFINITY));
+            if total < current - self.eps {
+                for k in (0..w).rev() {
+                    self.nodes[idx[k]] = self.sets[self.order[idx[k]]][j];
+                    j = back[k][j];
+                }
+                improved = true;
+            }
+            start += w.div_ceil(2).max(1);
+        }
+        improved
+    }
+
+    fn local_search(&mut self) {
+        loop {
+            let a = self.reinsertion_pass();
+            let b = self.two_opt_pass();
+            let c = self.window_pass(6);
+            if !(a || b || c) {
+                break;
+            }
+        }
+    }
+}
+
+/// Solves a GTSP instance with the iterated local search until the time limit or `max_iterations` kicks.
+///
+/// # Performance
+/// One kick costs O(m^2 |set|) for reinsertion plus O(m |set|^2) for the windowed DP.
+pub fn solve_gtsp(problem: &GtspProblem, opts: &SolveOptions) -> Result<GtspSolution, SequenceError> {
+    solve_gtsp_from(problem, opts, None)
+}
+
+fn solve_gtsp_from(problem: &GtspProblem, opts: &SolveOptions, initial: Option<&[usize]>) -> Result<GtspSolution, SequenceError> {
+    if !(opts.time_limit_s.is_finite() && opts.time_limit_s > 0.0) {
+        return Err(SequenceError::BadParameter { name: "time_limit_s", message: format!("{} is not positive", opts.time_limit_s) });
+    }
+    let deadline = Instant::now() + Duration::from_secs_f64(opts.time_limit_s);
+    let max_iterations = opts.max_iterations.unwrap_or(u64::MAX);
+    let d = Dist { c: &problem.costs };
+    let sets = &problem.sets;
+    let m = sets.len();
+    let mut rng = ChaCha8Rng::seed_from_u64(opts.seed);
+    let order = match initial {
+        Some(o) => o.to_vec(),
+        None => nearest_task_order(&problem.independent_choice_costs()),
+    };
+    let (nodes, _) = cluster_optimisation(&d, sets, &order);
+    let max_c = problem.costs.as_slice().iter().copied().fold(0.0, f64::max);
+    let eps = 1e-9 * max_c.max(1.0);
+    let mut st = State { d: &d, sets, order, nodes, eps };
+    st.local_search();
+    let (nodes, _) = cluster_optimisation(&d, sets, &st.order);
+    st.nodes = nodes;
+    let mut cur = st.length();
+    let mut best = (st.order.clone(), st.nodes.clone(), cur);
+    let mut iterations = 0;
+    while iterations < max_iterations && Instant::now() < deadline && m > 3 {
+        iterations += 1;
+        let saved = (st.order.clone(), st.nodes.clone());
+        if iterations % 2 == 0 && m >= 8 {
+            let i = rng.random_range(0..m);
+            let span = 30.min(m - 2);
+            let o1 = rng.random_range(1..span);
+            let o2 = rng.random_range(o1 + 1..=span);
+            let idx: Vec<usize> = (1..=o2).map(|k| (i + k) % m).collect();
+            let perm: Vec<usize> = idx[o1..].iter().chain(idx[..o1].iter()).copied().collect();
+            let (o, n): (Vec<usize>, Vec<usize>) = perm.iter().map(|&p| (st.order[p], st.nodes[p])).unzip();
+            for (k, &p) in idx.iter().enumerate() {
+                st.order[p] = o[k];
+                st.nodes[p] = n[k];
+            }
+        } else {
+            let k = rng.random_range(2..=(m / 8).max(2));
+            let mut removed = Vec::with_capacity(k);
+            for _ in 0..k.min(m - 2) {
+                let i = rng.random_range(0..st.order.len());
+                removed.push(st.remove(i).0);
+            }
+            removed.shuffle(&mut rng);
+            for s in removed {
+                let (pos, v, _) = st.best_insertion(s);
+                st.order.insert(pos, s);
+                st.nodes.insert(pos, v);
+            }
+        }
+        st.local_search();
+        let len = st.length();
+        if len <= cur + eps {
+            cur = len;
+            if len < best.2 - eps {
+                let (nodes, total) = cluster_optimisation(&d, sets, &st.order);
+                if total < len - eps {
+                    st.nodes = nodes;
+                    cur = total;
+                }
+                best = (st.order.clone(), st.nodes.clone(), cur);
+            }
+        } else {
+            st.order = saved.0;
+            st.nodes = saved.1;
+        }
+    }
+    let (order, configurations, _) = best;
+    let legs: Vec<f64> = (0..m).map(|i| d.d(configurations[i], configurations[(i + 1) % m])).collect();
+    let length = legs.iter().sum();
+    Ok(GtspSolution { order, configurations, legs, length, iterations })
+}
+
+fn nearest_task_order(c: &CostMatrix) -> Vec<usize> {
+    let m = c.n();
+    let mut used = vec![false; m];
+    let mut order = vec![0];
+    used[0] = true;
+    for _ in 1..m {
+        let last = order[order.len() - 1];
+        let next = (0..m).filter(|&v| !used[v]).min_by(|&a, &b| c.get(last, a).total_cmp(&c.get(last, b))).unwrap_or(0);
+        used[next] = true;
+        order.push(next);
+    }
+    order
+}
+
+/// Compares the thesis method (independent configuration choice per pair) with executable, consistent tours.
+///
+/// Half of `time_limit_s` goes to the task-level TSP, half to the GTSP search seeded with its order.
+pub fn configuration_gap(problem: &GtspProblem, opts: &SolveOptions) -> Result<ConfigurationGap, SequenceError> {
+    let half = SolveOptions { time_limit_s: opts.time_limit_s / 2.0, ..opts.clone() };
+    let thesis = solve(&Problem::new(problem.independent_choice_costs()), &half)?;
+    let (_, executable_length) = problem.best_configurations(&thesis.tour);
+    let consistent = solve_gtsp_from(problem, &half, Some(&thesis.tour))?;
+    let underestimate = executable_length - thesis.length;
+    let underestimate_rel = if executable_length > 0.0 { underestimate / executable_length } else { 0.0 };
+    Ok(ConfigurationGap { thesis_order: thesis.tour, thesis_length: thesis.length, executable_length, consistent, underestimate, underestimate_rel })
+}

@@ -1,0 +1,363 @@
+//! Iterated local search for large instances: neighbour lists, 2-opt and
+//! Or-opt (segments of 1-3 nodes, both orientations) with don't-look bits,
+//! perturbed by a seeded segment-swap (double-bridge) kick, accepting
+//! better-or-equal tours (Lourenço, Martin & Stützle, "Iterated local search").
+//!
+//! Constraints are exact, not soft: the search runs on costs shifted by a
+//! constant M > n * max cost per unit of violation (an edge crossing a cluster
+//! boundary, a missing forced edge, a forbidden edge). Every feasible tour has
+//! the same, minimal violation count and any infeasible one has at least one
+//! more, so once a feasible tour is held no accepted move can leave the
+//! feasible set, and the caller re-checks the final tour anyway.
+
+use std::collections::VecDeque;
+use std::time::Instant;
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use crate::constraints::EdgeState;
+use crate::problem::Instance;
+
+/// Neighbours kept per node, by shifted cost.
+const NEIGHBOURS_SHIFTED: usize = 10;
+/// Extra neighbours per node by raw cost, so that cluster exits have candidates.
+const NEIGHBOURS_RAW: usize = 5;
+/// Longest stretch a kick rearranges.
+const KICK_SPAN: usize = 50;
+
+/// Costs with constraint violations priced in, plus neighbour lists.
+pub(crate) struct Shifted {
+    n: usize,
+    d: Vec<f64>,
+    neigh: Vec<Vec<u32>>,
+    eps: f64,
+}
+
+impl Shifted {
+    /// Builds the shifted matrix and neighbour lists of `inst`.
+    ///
+    /// # Performance
+    /// O(n^2 (1 + depth of the cluster family) + n^2 log n) time, n^2 f64 memory.
+    pub fn new(inst: &Instance) -> Self {
+        let n = inst.n;
+        let max_c = inst.cost.iter().copied().fold(0.0, f64::max);
+        let m = (n as f64) * max_c.max(1.0) * 2.0 + 1.0;
+        let mut d = inst.cost.clone();
+        for a in 0..n {
+            for b in 0..n {
+                if a == b {
+                    continue;
+                }
+                let mut v = 0.0;
+                match inst.state[a * n + b] {
+                    EdgeState::In => v -= m,
+                    EdgeState::Out => v += m,
+                    EdgeState::Free => {}
+                }
+                for mem in &inst.member {
+                    if mem[a] != mem[b] {
+                        v += m;
+                    }
+                }
+                d[a * n + b] += v;
+            }
+        }
+        let mut neigh = Vec::with_capacity(n);
+        for a in 0..n {
+            let mut by_shift: Vec<u32> = (0..n as u32).filter(|&b| b as usize != a).collect();
+            by_shift.sort_by(|&x, &y| d[a * n + x as usize].total_cmp(&d[a * n + y as usize]).then(x.cmp(&y)));
+            let mut list: Vec<u32> = by_shift.iter().copied().take(NEIGHBOURS_SHIFTED).collect();
+            let mut by_raw: Vec<u32> = by_shift
+                .iter()
+                .copied()
+                .filter(|&b| inst.state[a * n + b as usize] != EdgeState::Out)
+                .collect();
+            by_raw.sort_by(|&x, &y| inst.c(a, x as usize).total_cmp(&inst.c(a, y as usize)).then(x.cmp(&y)));
+            for b in by_raw.into_iter().take(NEIGHBOURS_RAW) {
+                if !list.contains(&b) {
+                    list.push(b);
+                }
+            }
+            neigh.push(list);
+        }
+        let eps = 1e-9 * (max_c.max(1.0)) * (n as f64).max(1.0);
+        Self { n, d, neigh, eps }
+    }
+
+    /// Shifted cost of the edge a-b.
+    #[inline]
+    pub fn cost(&self, a: usize, b: usize) -> f64 {
+        self.d[a * self.n + b]
+    }
+
+    fn cycle_cost(&self, t: &[u32]) -> f64 {
+        let n = t.len();
+        (0..n).map(|p| self.cost(t[p] as usize, t[(p + 1) % n] as usize)).sum()
+    }
+}
+
+/// Array tour with node positions.
+#[derive(Clone)]
+struct Tour {
+    t: Vec<u32>,
+    pos: Vec<u32>,
+}
+
+impl Tour {
+    fn from_order(order: &[usize]) -> Self {
+        let t: Vec<u32> = order.iter().map(|&v| v as u32).collect();
+        let mut pos = vec![0u32; t.len()];
+        for (p, &v) in t.iter().enumerate() {
+            pos[v as usize] = p as u32;
+        }
+        Self { t, pos }
+    }
+
+    #[inline]
+    fn next(&self, v: usize) -> usize {
+        let p = self.pos[v] as usize + 1;
+        self.t[if p == self.t.len() { 0 } else { p }] as usize
+    }
+
+    #[inline]
+    fn prev(&self, v: usize) -> usize {
+        let p = self.pos[v] as usize;
+        self.t[if p == 0 { self.t.len() - 1 } else { p - 1 }] as usize
+    }
+
+    /// Reverses the stretch of positions i..=j (forward, circular), or its complement when shorter.
+    fn reverse(&mut self, i: usize, j: usize) {
+        let n = self.t.len();
+        let len = (j + n - i) % n + 1;
+        let (mut a, mut b, len) = if 2 * len > n { ((j + 1) % n, (i + n - 1) % n, n - len) } else { (i, j, len) };
+        for _ in 0..len / 2 {
+            self.t.swap(a, b);
+            self.pos[self.t[a] as usize] = a as u32;
+            self.pos[self.t[b] as usize] = b as u32;
+            a = if a + 1 == n { 0 } else { a + 1 };
+            b = if b == 0 { n - 1 } else { b - 1 };
+        }
+    }
+
+    /// Replaces edges {a,b}, {c,d} by {a,c}, {b,d}; b, d both successors or both predecessors of a, c.
+    fn two_opt_move(&mut self, a: usize, b: usize, c: usize, d: usize) {
+        if self.next(a) == b {
+            self.reverse(self.pos[b] as usize, self.pos[c] as usize);
+        } else {
+            self.reverse(self.pos[a] as usize, self.pos[d] as usize);
+        }
+    }
+}
+
+/// Local search state: shifted costs, tour, don't-look-bit queue.
+struct Search<'a> {
+    s: &'a Shifted,
+    tour: Tour,
+    queue: VecDeque<u32>,
+    queued: Vec<bool>,
+}
+
+impl Search<'_> {
+    fn push(&mut self, v: usize) {
+        if !self.queued[v] {
+            self.queued[v] = true;
+            self.queue.push_back(v as u32);
+        }
+    }
+
+    fn run(&mut self) {
+        while let Some(v) = self.queue.pop_front() {
+            let v = v as usize;
+            self.queued[v] = false;
+            while self.improve_two_opt(v) || self.improve_or_opt(v) {}
+        }
+    }
+
+    fn improve_two_opt(&mut self, a: usize) -> bool {
+        let s = self.s;
+        for forward in [true, false] {
+            let b = if forward { self.tour.next(a) } else { self.tour.prev(a) };
+            let dab = s.cost(a, b);
+            for &c in &s.neigh[a] {
+                let c = c as usize;
+                let d = if forward { self.tour.next(c) } else { self.tour.prev(c) };
+                if c == b || d == a {
+                    continue;
+                }
+                let gain = dab + s.cost(c, d) - s.cost(a, c) - s.cost(b, d);
+                if gain > s.eps {
+                    self.tour.two_opt_move(a, b, c, d);
+                    for v in [a, b, c, d] {
+                        self.push(v);
+                    }
+                    return true;
+                }
+            }
+        }
+        false
+    }
+
+    fn improve_or_opt(&mut self, v: usize) -> bool {
+        let n = self.tour.t.len();
+        let s = self.s;
+        for k in 1..=3usize.min(n.saturating_sub(5)) {
+            for v_is_first in [true, false] {
+                if k == 1 && !v_is_first {
+                    continue;
+                }
+                let (s1, s2) = if v_is_first {
+                    let mut e = v;
+                    for _ in 1..k {
+                        e = self.tour.next(e);
+                    }
+                    (v, e)
+                } else {
+                    let mut b = v;
+                    for _ in 1..k {
+                        b = self.tour.prev(b);
+                    }
+                    (b, v)
+                };
+                let p = self.tour.prev(s1);
+                let nx = self.tour.next(s2);
+                let removal = s.cost(p, s1) + s.cost(s2, nx) - s.cost(p, nx);
+                if removal <= s.eps {
+                    continue;
+                }
+                let (ps1, pp) = (self.tour.pos[s1] as usize, self.tour.prev(p));
+                let in_segment = |x: usize| (self.tour.pos[x] as usize + n - ps1) % n < k;
+                for (end, other) in [(s1, s2), (s2, s1)] {
+                    for &c in &s.neigh[end] {
+                        let c = c as usize;
+                        if in_segment(c) {
+                            continue;
+                        }
+                        for x in [c, self.tour.prev(c)] {
+                            let y = self.tour.next(x);
+                            if x == p || x == nx || x == pp || in_segment(x) || in_segment(y) {
+                                continue;
+                            }
+                            let (xa, ya) = if x == c { (end, other) } else { (other, end) };
+                            let gain = removal + s.cost(x, y) - s.cost(x, xa) - s.cost(ya, y);
+                            if gain > s.eps {
+                                let reversed = xa == s2;
+                                self.apply_or_opt(s1, s2, p, nx, x, y, reversed);
+                                for w in [s1, s2, p, nx, x, y] {
+                                    self.push(w);
+                                }
+                                return true;
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        false
+    }
+
+    /// Moves segment s1..s2 (forward) between x and y = next(x), reversed when x-s2 becomes an edge.
+    #[allow(clippy::too_many_arguments)]
+    fn apply_or_opt(&mut self, s1: usize, s2: usize, p: usize, nx: usize, x: usize, y: usize, reversed: bool) {
+        self.tour.two_opt_move(p, s1, x, y);
+        self.tour.two_opt_move(p, x, nx, s2);
+        if !reversed {
+            self.tour.two_opt_move(x, s2, s1, y);
+        }
+    }
+}
+
+/// Result of a heuristic run on the internal instance.
+pub(crate) struct HeuristicRun {
+    /// Best internal cycle found.
+    pub cycle: Vec<usize>,
+    /// Kicks performed.
+    pub iterations: u64,
+}
+
+/// Nearest-neighbour start on the shifted costs.
+fn nearest_neighbour(s: &Shifted) -> Vec<usize> {
+    let n = s.n;
+    let mut used = vec![false; n];
+    let mut order = Vec::with_capacity(n);
+    let mut cur = 0;
+    used[0] = true;
+    order.push(0);
+    for _ in 1..n {
+        let from_list = s.neigh[cur].iter().map(|&v| v as usize).filter(|&v| !used[v]).min_by(|&a, &b| s.cost(cur, a).total_cmp(&s.cost(cur, b)));
+        let next = from_list.unwrap_or_else(|| {
+            (0..n).filter(|&v| !used[v]).min_by(|&a, &b| s.cost(cur, a).total_cmp(&s.cost(cur, b))).unwrap_or(0)
+        });
+        used[next] = true;
+        order.push(next);
+        cur = next;
+    }
+    order
+}
+
+/// Runs the iterated local search until `deadline` or `max_iterations` kicks.
+///
+/// Deterministic for a given seed and number of kicks.
+pub(crate) fn iterated_local_search(
+    shifted: &Shifted,
+    start: Option<&[usize]>,
+    seed: u64,
+    deadline: Instant,
+    max_iterations: u64,
+) -> HeuristicRun {
+    let n = shifted.n;
+    let order = start.map(|s| s.to_vec()).unwrap_or_else(|| nearest_neighbour(shifted));
+    if n < 8 {
+        return HeuristicRun { cycle: order, iterations: 0 };
+    }
+    let mut search = Search { s: shifted, tour: Tour::from_order(&order), queue: VecDeque::new(), queued: vec![false; n] };
+    for v in 0..n {
+        search.push(v);
+    }
+    search.run();
+    let mut cur = shifted.cycle_cost(&search.tour.t);
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut saved = search.tour.clone();
+    let mut iterations = 0;
+    while iterations < max_iterations && Instant::now() < deadline {
+        iterations += 1;
+        saved.t.copy_from_slice(&search.tour.t);
+        saved.pos.copy_from_slice(&search.tour.pos);
+        kick(&mut search, &mut rng);
+        search.run();
+        let cost = shifted.cycle_cost(&search.tour.t);
+        if cost <= cur + shifted.eps * 1e-3 {
+            cur = cost;
+        } else {
+            search.tour.t.copy_from_slice(&saved.t);
+            search.tour.pos.copy_from_slice(&saved.pos);
+        }
+    }
+    HeuristicRun { cycle: search.tour.t.iter().map(|&v| v as usize).collect(), iterations }
+}
+
+/// Segment swap X Y -> Y X of two adjacent stretches after a random position.
+fn kick(search: &mut Search, rng: &mut ChaCha8Rng) {
+    let n = search.tour.t.len();
+    let span = KICK_SPAN.min(n - 2);
+    let p0 = rng.random_range(0..n);
+    let o1 = rng.random_range(1..span);
+    let o2 = rng.random_range(o1 + 1..=span);
+    let window: Vec<u32> = (1..=o2).map(|k| search.tour.t[(p0 + k) % n]).collect();
+    let ends = [
+        search.tour.t[p0] as usize,
+        window[0] as usize,
+        window[o1 - 1] as usize,
+        window[o1] as usize,
+        window[o2 - 1] as usize,
+        search.tour.t[(p0 + o2 + 1) % n] as usize,
+    ];
+    for (k, &v) in window[o1..].iter().chain(window[..o1].iter()).enumerate() {
+        let p = (p0 + 1 + k) % n;
+        search.tour.t[p] = v;
+        search.tour.pos[v as usize] = p as u32;
+    }
+    for v in ends {
+        search.push(v);
+    }
+}
