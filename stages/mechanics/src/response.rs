@@ -52,8 +52,8 @@ impl Default for SweepParams {
     fn default() -> Self {
         Self {
             freq_start_hz: 0.25,
-            freq_stop_hz: 40.0,
-            points: 80,
+            freq_stop_hz: 70.0,
+            points: 60,
             damping_ratio: 0.02,
             force_angle_deg: 90.0,
             force_n: 1.0,
@@ -480,9 +480,10 @@ fn quantity(r: &ResponseRow, joint: usize) -> f64 {
 }
 
 /// Peak reduction of the two active modes: for each, the largest response of
-/// each arm within the band between the neighbouring natural frequencies'
-/// midpoints (`ua_natural_hz` has the passive mode first, then the two
-/// active ones; `fa_natural_hz` the two active ones).
+/// each arm within +-10 % of its own natural frequency (and no further than
+/// the midpoints to the neighbouring ones), so that the passive mode's tail
+/// is not taken for an active peak. `ua_natural_hz` has the passive mode
+/// first, then the two active ones; `fa_natural_hz` the two active ones.
 pub fn active_peak_reduction(
     ua: &[ResponseRow],
     fa: &[ResponseRow],
@@ -500,7 +501,7 @@ pub fn active_peak_reduction(
         } else {
             (nat[i] + nat[i + 1]) / 2.0
         };
-        (lo, hi)
+        (lo.max(0.9 * nat[i]), hi.min(1.1 * nat[i]))
     };
     let peak = |rows: &[ResponseRow], (lo, hi): (f64, f64), joint: usize| {
         rows.iter()
