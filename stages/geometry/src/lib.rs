@@ -1,1 +1,62 @@
-//! Robots, kinematics and collision geometry.
+//! Robots, kinematics and collision geometry (thesis 3.2, 3.3.1, 3.5, App. A.1).
+//!
+//! Pure computation: parsers take `&str` / `&[u8]`, files are resolved by the
+//! caller. SI units inside (m, rad); the model file uses mm and degrees.
+//!
+//! # API for the pipeline and the motion planners
+//!
+//! Models
+//! - [`RobotModel::from_toml`]`(text, file) -> Result<RobotModel, ModelError>`;
+//!   [`RobotModel::shipped`]`("viper_s650" | "kuka_kr180_r2500")`;
+//!   [`urdf::load`]`(xml, file, resolver, &UrdfOptions) -> Result<UrdfImport, UrdfError>`
+//!   (resolver: `Fn(&str) -> Result<Vec<u8>, String>` maps a mesh file name to its bytes;
+//!   the import reports each link's fitted capsule radius and volume overshoot).
+//! - [`RobotFile`] is the serde/JSON-Schema type of the TOML file.
+//!
+//! Kinematics
+//! - [`fk::fk`]`(&model, &q) -> Result<Fk, ModelError>` (every link frame + flange + tool, `Isometry3<f64>`);
+//!   [`fk::fk_tool`]; [`fk::jacobian`]`(&model, &q) -> Matrix6xX` (tool point, linear rows first).
+//! - [`ik::solve`]`(&model, &world_from_tool) -> Result<Vec<IkSolution>, Unreachable>`:
+//!   closed form for 6R spherical-wrist arms (all branches, multi-turn, limits),
+//!   numeric otherwise; [`IkSolution`]` { joints, branch: Option<Branch> }`,
+//!   [`Unreachable`]` { by_m, cause }`.
+//! - [`ik::solve_wrist_centre`]`(&model, &world_wrist) -> Result<Vec<ArmSolution>, Unreachable>` (joints 1-3);
+//!   [`ik::wrist_centre`]`(&model, &world_from_tool)`; [`ik::wrist_centre_in_tool`].
+//! - [`ik::solve_numeric`]`(&model, &target, initial, &NumericIkParams{seed, ..})`; [`ik::branch_of`]`(&model, &q)`.
+//! - [`redundancy::tool_target`]`(&world_from_task, theta_rad)` = task frame rotated about its z;
+//!   [`redundancy::window`], [`redundancy::sweep`].
+//!
+//! Collision
+//! - Obstacles: [`Obb`] (from six eq. 63 planes or centre/half-extents/rotation), [`HalfSpace`],
+//!   [`MeshObstacle`] (STL via [`stl::parse_stl`], automatic OBB); [`Obstacle`], [`Scene`].
+//! - [`collision::check`]`(&model, &scene, &q) -> Result<CollisionReport, ModelError>` (contacts with
+//!   signed distance and closest points), [`collision::check_with`], [`collision::is_free`],
+//!   [`collision::distances`], [`collision::min_distance`], [`collision::point_distances`].
+//! - [`collision::check_segment`]`(&model, &scene, &qa, &qb, &SegmentParams) -> Result<SegmentCheck, _>`:
+//!   certified straight joint moves (bound documented there and in [`motion_bound`]).
+//! - Batches: [`batch::PlaneSet`], [`batch::CapsuleSoa`], [`batch::candidates`] (eq. 65, SIMD layout).
+//!
+//! Output for the CLI: [`report::PoseReport`], [`report::SolutionsReport`] (serde `Serialize`).
+
+pub mod batch;
+pub mod capsule;
+pub mod collision;
+pub mod error;
+pub mod exact;
+pub mod fk;
+pub mod ik;
+pub mod model;
+pub mod motion_bound;
+pub mod obstacle;
+pub mod redundancy;
+pub mod report;
+pub mod stl;
+
+pub use capsule::{Capsule, CapsuleFit};
+pub use collision::{CollisionParams, CollisionReport, Contact, Other, PairDistance, SegmentCheck, SegmentParams};
+pub use error::{MeshError, ModelError, ObstacleError, UrdfError};
+pub use fk::Fk;
+pub use ik::{ArmSolution, Branch, Elbow, IkSolution, NumericIkParams, Shoulder, Unreachable, UnreachableCause, Wrist};
+pub use model::{Body, JointSpec, LinkCapsule, LinkId, LinkMesh, Motion, RobotFile, RobotModel, SHIPPED_MODELS};
+pub use motion_bound::SweepBound;
+pub use obstacle::{HalfSpace, MeshObstacle, Obb, Obstacle, ObstacleId, Plane, Scene};

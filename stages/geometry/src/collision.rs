@@ -1,0 +1,417 @@
+//! Collision queries of a robot configuration against a [`Scene`] and
+//! against itself.
+//!
+//! [`check`] runs the fast plane test of eq. 65 ([`crate::batch`]) on all
+//! capsules x all obstacles, asks the exact query (parry3d, via
+//! [`crate::exact`]) only for the pairs it cannot separate, and, when the
+//! link has an exact mesh, confirms the capsule hit on the mesh (the
+//! thesis' "point cloud only on an SSV hit"). Self-collision: capsules of
+//! links that are not joined by a joint, excluding pairs already touching
+//! in the reference configuration (joint values clamped from zero into the
+//! limits), which are structural overlaps. [`distances`] gives signed
+//! distances and closest points for the repulsion method.
+//! [`check_segment`] certifies a straight joint-space move (see its docs for
+//! the guarantee).
+
+use nalgebra::Point3;
+use serde::Serialize;
+
+use crate::batch::{candidates, CapsuleSoa, PlaneSet};
+use crate::capsule::{capsule_capsule, Capsule};
+use crate::error::ModelError;
+use crate::exact::{intersects, proximity, Placed, Proximity};
+use crate::fk::{fk_unchecked, Fk};
+use crate::model::{LinkId, RobotModel};
+use crate::obstacle::{Obstacle, ObstacleId, Plane, Scene};
+
+/// Options of a collision check.
+#[derive(Debug, Clone, PartialEq, serde::Deserialize, Serialize, schemars::JsonSchema)]
+#[serde(deny_unknown_fields, default)]
+pub struct CollisionParams {
+    /// Check link capsules against each other (non-adjacent links).
+    pub self_collision: bool,
+    /// Confirm capsule hits on the link's exact mesh when it has one.
+    pub refine_meshes: bool,
+    /// Safety margin added to every capsule radius [m].
+    pub margin_m: f64,
+}
+
+impl Default for CollisionParams {
+    fn default() -> Self {
+        CollisionParams { self_collision: true, refine_meshes: true, margin_m: 0.0 }
+    }
+}
+
+/// What a link touches.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub enum Other {
+    /// An obstacle of the scene.
+    Obstacle(ObstacleId),
+    /// Another link of the robot.
+    Link(LinkId),
+}
+
+/// One contact (or near contact within the margin).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Contact {
+    /// The robot link.
+    pub link: LinkId,
+    /// Index into [`RobotModel::capsules`].
+    pub capsule: usize,
+    /// What it touches.
+    pub other: Other,
+    /// Signed distance of the capsules/boxes [m] (negative = penetration).
+    pub distance_m: f64,
+    /// Closest point on the link capsule (world).
+    pub point_on_link: Point3<f64>,
+    /// Closest point on the other body (world).
+    pub point_on_other: Point3<f64>,
+}
+
+/// Result of [`check`].
+#[derive(Debug, Clone, PartialEq, Serialize, Default)]
+pub struct CollisionReport {
+    /// Every contact found.
+    pub contacts: Vec<Contact>,
+    /// Capsule-obstacle pairs the plane test could not separate (exact queries run).
+    pub exact_queries: usize,
+}
+
+impl CollisionReport {
+    /// True when nothing touches.
+    pub fn is_free(&self) -> bool {
+        self.contacts.is_empty()
+    }
+}
+
+/// Signed distance between one link capsule and one obstacle or link.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct PairDistance {
+    /// The robot link.
+    pub link: LinkId,
+    /// Index into [`RobotModel::capsules`].
+    pub capsule: usize,
+    /// The other body.
+    pub other: Other,
+    /// Signed distance [m].
+    pub distance_m: f64,
+    /// Closest point on the capsule (world).
+    pub point_on_link: Point3<f64>,
+    /// Closest point on the other body (world).
+    pub point_on_other: Point3<f64>,
+}
+
+/// Capsules of a configuration in world coordinates, in [`RobotModel::capsules`] order.
+pub fn world_capsules(model: &RobotModel, fk: &Fk) -> Vec<Capsule> {
+    model.capsules.iter().map(|c| c.capsule.transformed(&fk.world_from_link[c.link.0])).collect()
+}
+
+fn halfspace_proximity(c: &Capsule, plane: &Plane) -> Proximity {
+    let (la, lb) = (plane.eval(&c.a), plane.eval(&c.b));
+    let x = if la >= lb { c.a } else { c.b };
+    let l = la.max(lb);
+    let n = plane.normal();
+    Proximity { distance_m: -l - c.radius_m, point_a: x + n * c.radius_m, point_b: x - n * l }
+}
+
+/// Exact signed distance and closest points between a world capsule and an obstacle.
+pub fn capsule_obstacle(c: &Capsule, o: &Obstacle) -> Proximity {
+    let exact = match o {
+        Obstacle::HalfSpace(h) => return halfspace_proximity(c, &h.plane),
+        Obstacle::Box(b) => proximity(Placed::Capsule(c), Placed::Obb(b)),
+        Obstacle::Mesh(m) => proximity(Placed::Capsule(c), Placed::Mesh(&m.mesh, &nalgebra::Isometry3::identity())),
+    };
+    exact.unwrap_or(Proximity { distance_m: 0.0, point_a: c.a, point_b: c.a })
+}
+
+fn mesh_confirms(model: &RobotModel, fk: &Fk, link: usize, o: &Obstacle, margin_m: f64) -> bool {
+    let meshes: Vec<_> = model.meshes.iter().filter(|m| m.link.0 == link).collect();
+    if meshes.is_empty() {
+        return true;
+    }
+    meshes.iter().any(|m| {
+        let pose = fk.world_from_link[link];
+        match o {
+            Obstacle::HalfSpace(h) => m.mesh.vertices().iter().any(|v| h.plane.eval(&(pose * v)) > -margin_m),
+            Obstacle::Box(b) => {
+                if margin_m > 0.0 {
+                    proximity(Placed::Mesh(&m.mesh, &pose), Placed::Obb(b)).is_none_or(|p| p.distance_m <= margin_m)
+                } else {
+                    intersects(Placed::Mesh(&m.mesh, &pose), Placed::Obb(b))
+                }
+            }
+            Obstacle::Mesh(om) => {
+                let id = nalgebra::Isometry3::identity();
+                if margin_m > 0.0 {
+                    proximity(Placed::Mesh(&m.mesh, &pose), Placed::Mesh(&om.mesh, &id)).is_none_or(|p| p.distance_m <= margin_m)
+                } else {
+                    intersects(Placed::Mesh(&m.mesh, &pose), Placed::Mesh(&om.mesh, &id))
+                }
+            }
+        }
+    })
+}
+
+/// Collision check of one configuration with default [`CollisionParams`].
+pub fn check(model: &RobotModel, scene: &Scene, q: &[f64]) -> Result<CollisionReport, ModelError> {
+    check_with(model, scene, q, &CollisionParams::default())
+}
+
+/// Collision check of one configuration: all contacts, robot vs scene and robot vs itself.
+///
+/// # Performance
+/// One FK, one vectorised plane pass (eq. 65), exact queries only for the pairs the planes cannot separate.
+pub fn check_with(model: &RobotModel, scene: &Scene, q: &[f64], params: &CollisionParams) -> Result<CollisionReport, ModelError> {
+    model.check_joints(q)?;
+    let fk = fk_unchecked(model, q);
+    Ok(check_fk(model, scene, &PlaneSet::from_scene(scene), &fk, params, false))
+}
+
+/// True when the configuration is collision free (stops at the first contact).
+pub fn is_free(model: &RobotModel, scene: &Scene, q: &[f64], params: &CollisionParams) -> Result<bool, ModelError> {
+    model.check_joints(q)?;
+    let fk = fk_unchecked(model, q);
+    Ok(check_fk(model, scene, &PlaneSet::from_scene(scene), &fk, params, true).is_free())
+}
+
+/// [`check_with`] on precomputed FK and planes (for batches: build the [`PlaneSet`] once per scene).
+pub fn check_fk(model: &RobotModel, scene: &Scene, planes: &PlaneSet, fk: &Fk, params: &CollisionParams, stop_at_first: bool) -> CollisionReport {
+    let caps = world_capsules(model, fk);
+    let mut soa = CapsuleSoa::with_capacity(caps.len());
+    for c in &caps {
+        soa.push(c, params.margin_m);
+    }
+    let (mut cand, mut scratch) = (Vec::new(), Vec::new());
+    candidates(planes, &soa, &mut cand, &mut scratch);
+    let m = caps.len();
+    let mut report = CollisionReport::default();
+    for (o, obstacle) in scene.obstacles.iter().enumerate() {
+        for k in 0..m {
+            if cand[o * m + k] == 0 {
+                continue;
+            }
+            report.exact_queries += 1;
+            let p = capsule_obstacle(&caps[k], obstacle);
+            if p.distance_m > params.margin_m {
+                continue;
+            }
+            let link = model.capsules[k].link;
+            if params.refine_meshes && !mesh_confirms(model, fk, link.0, obstacle, params.margin_m) {
+                continue;
+            }
+            report.contacts.push(Contact {
+                link,
+                capsule: k,
+                other: Other::Obstacle(ObstacleId(o)),
+                distance_m: p.distance_m,
+                point_on_link: p.point_a,
+                point_on_other: p.point_b,
+            });
+            if stop_at_first {
+                return report;
+            }
+        }
+    }
+    if params.self_collision {
+        for &(i, j) in &model.self_pairs {
+            let (d, pa, pb) = capsule_capsule(&caps[i], &caps[j]);
+            if d <= 2.0 * params.margin_m {
+                report.contacts.push(Contact {
+                    link: model.capsules[i].link,
+                    capsule: i,
+                    other: Other::Link(model.capsules[j].link),
+                    distance_m: d,
+                    point_on_link: pa,
+                    point_on_other: pb,
+                });
+                if stop_at_first {
+                    return report;
+                }
+            }
+        }
+    }
+    report
+}
+
+/// Capsule pairs checked for self-collision (indices into [`RobotModel::capsules`]).
+pub(crate) fn derive_self_pairs(model: &RobotModel) -> Vec<(usize, usize)> {
+    let q: Vec<f64> = model.joints.iter().map(|j| 0.0f64.clamp(j.limits[0], j.limits[1])).collect();
+    let fk = fk_unchecked(model, &q);
+    let caps = world_capsules(model, &fk);
+    let adjacent = |a: usize, b: usize| a == b || model.adjacent.iter().any(|&(p, c)| (p == a && c == b) || (p == b && c == a));
+    // Bodies joined by fixed joints move as one: compare their nearest moving ancestors.
+    let rigid_root = |mut k: usize| {
+        while model.bodies[k].joint().is_none() {
+            match model.bodies[k].parent {
+                Some(p) => k = p,
+                None => break,
+            }
+        }
+        k
+    };
+    let mut out = Vec::new();
+    for i in 0..caps.len() {
+        for j in (i + 1)..caps.len() {
+            let (li, lj) = (model.capsules[i].link.0, model.capsules[j].link.0);
+            let (ri, rj) = (rigid_root(li), rigid_root(lj));
+            if adjacent(li, lj) || adjacent(ri, rj) || ri == rj {
+                continue;
+            }
+            let (d, _, _) = capsule_capsule(&caps[i], &caps[j]);
+            if d > 0.0 {
+                out.push((i, j));
+            }
+        }
+    }
+    out
+}
+
+/// Signed distance and closest points for every capsule x obstacle pair.
+pub fn distances(model: &RobotModel, scene: &Scene, q: &[f64]) -> Result<Vec<PairDistance>, ModelError> {
+    model.check_joints(q)?;
+    let fk = fk_unchecked(model, q);
+    let caps = world_capsules(model, &fk);
+    let mut out = Vec::with_capacity(caps.len() * scene.obstacles.len());
+    for (o, obstacle) in scene.obstacles.iter().enumerate() {
+        for (k, c) in caps.iter().enumerate() {
+            let p = capsule_obstacle(c, obstacle);
+            out.push(PairDistance {
+                link: model.capsules[k].link,
+                capsule: k,
+                other: Other::Obstacle(ObstacleId(o)),
+                distance_m: p.distance_m,
+                point_on_link: p.point_a,
+                point_on_other: p.point_b,
+            });
+        }
+    }
+    Ok(out)
+}
+
+/// The smallest signed distance between the robot capsules and the scene (`None` for an empty scene or no capsules).
+pub fn min_distance(model: &RobotModel, scene: &Scene, q: &[f64]) -> Result<Option<PairDistance>, ModelError> {
+    Ok(distances(model, scene, q)?.into_iter().min_by(|a, b| a.distance_m.total_cmp(&b.distance_m)))
+}
+
+/// Signed distance from every capsule to an obstacle point (thesis 3.5 repulsion), with the closest capsule surface point.
+pub fn point_distances(model: &RobotModel, q: &[f64], point: &Point3<f64>) -> Result<Vec<(LinkId, f64, Point3<f64>)>, ModelError> {
+    model.check_joints(q)?;
+    let fk = fk_unchecked(model, q);
+    Ok(world_capsules(model, &fk)
+        .iter()
+        .zip(&model.capsules)
+        .map(|(c, lc)| {
+            let (d, axis_point) = c.point_distance(point);
+            let dir = (point - axis_point).try_normalize(1e-15).unwrap_or(nalgebra::Vector3::z());
+            (lc.link, d, axis_point + dir * c.radius_m)
+        })
+        .collect())
+}
+
+/// Options of [`check_segment`].
+#[derive(Debug, Clone, PartialEq, serde::Deserialize, Serialize, schemars::JsonSchema)]
+#[serde(deny_unknown_fields, default)]
+pub struct SegmentParams {
+    /// Sub-segments whose displacement bound falls below this without a certificate are declared blocked [m].
+    pub resolution_m: f64,
+    /// Include self-collision.
+    pub self_collision: bool,
+    /// Maximum number of configurations evaluated before giving up (declared blocked).
+    pub max_evaluations: usize,
+}
+
+impl Default for SegmentParams {
+    fn default() -> Self {
+        SegmentParams { resolution_m: 1e-3, self_collision: true, max_evaluations: 4096 }
+    }
+}
+
+/// Result of [`check_segment`].
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct SegmentCheck {
+    /// True only when the whole segment is certified free (see [`check_segment`]).
+    pub free: bool,
+    /// Fraction in [0, 1] of a configuration in contact, or where certification failed.
+    pub blocked_at: Option<f64>,
+    /// True when `blocked_at` is an actual contact (false: clearance below the resolution).
+    pub contact: bool,
+    /// Configurations evaluated.
+    pub evaluations: usize,
+    /// Smallest clearance seen at the evaluated configurations [m].
+    pub min_clearance_m: f64,
+}
+
+fn clearance(model: &RobotModel, scene: &Scene, q: &[f64], self_collision: bool) -> f64 {
+    let fk = fk_unchecked(model, q);
+    let caps = world_capsules(model, &fk);
+    let mut d = f64::INFINITY;
+    for o in &scene.obstacles {
+        for c in &caps {
+            d = d.min(capsule_obstacle(c, o).distance_m);
+        }
+    }
+    if self_collision {
+        for &(i, j) in &model.self_pairs {
+            // Both capsules move: half the pair distance is each one's share.
+            d = d.min(0.5 * capsule_capsule(&caps[i], &caps[j]).0);
+        }
+    }
+    d
+}
+
+/// Certifies the straight joint-space move `qa -> qb` against the scene (capsule geometry).
+///
+/// Guarantee: with `D(s0, s1)` the bound of [`crate::SweepBound::displacement_bound_m`]
+/// on how far any capsule point travels between fractions s0 and s1, a
+/// sub-segment is free when the clearances at its ends satisfy
+/// `d(s0) + d(s1) > D(s0, s1)` (a point cannot travel farther than D, so it
+/// cannot close both gaps). Sub-segments are bisected until certified; a
+/// configuration with `d <= 0` is a contact; a sub-segment whose bound falls
+/// below `resolution_m` uncertified is "blocked" (the robot passes within
+/// `resolution_m` of an obstacle). `free == true` therefore means no capsule
+/// touches any obstacle anywhere on the segment, with no thickness
+/// assumption on the obstacles.
+pub fn check_segment(model: &RobotModel, scene: &Scene, qa: &[f64], qb: &[f64], params: &SegmentParams) -> Result<SegmentCheck, ModelError> {
+    model.check_joints(qa)?;
+    model.check_joints(qb)?;
+    let dq: Vec<f64> = qa.iter().zip(qb).map(|(a, b)| b - a).collect();
+    let at = |s: f64| -> Vec<f64> { qa.iter().zip(&dq).map(|(a, d)| a + d * s).collect() };
+    let total = model.sweep.displacement_bound_m(&dq);
+    let mut evaluations = 2;
+    let da = clearance(model, scene, qa, params.self_collision);
+    let db = clearance(model, scene, qb, params.self_collision);
+    let mut min_clearance_m = da.min(db);
+    let blocked = |s: f64, contact: bool, evaluations: usize, min_clearance_m: f64| SegmentCheck {
+        free: false,
+        blocked_at: Some(s),
+        contact,
+        evaluations,
+        min_clearance_m,
+    };
+    if da <= 0.0 {
+        return Ok(blocked(0.0, true, evaluations, min_clearance_m));
+    }
+    if db <= 0.0 {
+        return Ok(blocked(1.0, true, evaluations, min_clearance_m));
+    }
+    let mut stack = vec![(0.0f64, da, 1.0f64, db)];
+    while let Some((s0, d0, s1, d1)) = stack.pop() {
+        let bound = total * (s1 - s0);
+        if d0 + d1 > bound {
+            continue;
+        }
+        if bound < params.resolution_m || evaluations >= params.max_evaluations {
+            return Ok(blocked(s0, false, evaluations, min_clearance_m));
+        }
+        let sm = 0.5 * (s0 + s1);
+        let dm = clearance(model, scene, &at(sm), params.self_collision);
+        evaluations += 1;
+        min_clearance_m = min_clearance_m.min(dm);
+        if dm <= 0.0 {
+            return Ok(blocked(sm, true, evaluations, min_clearance_m));
+        }
+        stack.push((sm, dm, s1, d1));
+        stack.push((s0, d0, sm, dm));
+    }
+    Ok(SegmentCheck { free: true, blocked_at: None, contact: false, evaluations, min_clearance_m })
+}
