@@ -26,6 +26,7 @@ pub mod blows;
 pub mod csv;
 pub mod error;
 pub mod frf;
+pub mod frf_text;
 pub mod identify;
 pub mod lscf;
 pub mod lsfd;
