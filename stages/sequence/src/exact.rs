@@ -164,73 +164,93 @@ impl Bnb<'_> {
         }
     }
 
-    /// Minimum 1-tree under the current weights with forced edges kept and forbidden ones excluded.
-    fn one_tree(&self, state: &[EdgeState]) -> Option<OneTree> {
+    /// Lagrangian weight of edge i-j: cost plus node and cluster multipliers.
+    #[inline]
+    fn weight(&self, i: usize, j: usize, pi: &[f64], mu: &[f64]) -> f64 {
+        let mut w = self.inst.cost[i * self.n + j] + pi[i] + pi[j];
+        for (k, m) in self.inst.member.iter().enumerate() {
+            if m[i] != m[j] {
+                w += mu[k];
+            }
+        }
+        w
+    }
+
+    /// Minimum 1-tree under the Lagrangian weights, forced edges kept, forbidden ones excluded.
+    ///
+    /// `adj` lists the non-forbidden edges of every node, so each call is O(|E| + n^2 / 2) with
+    /// cheap comparisons only.
+    fn one_tree(&self, state: &[EdgeState], adj: &[Vec<u32>], pi: &[f64], mu: &[f64]) -> Option<OneTree> {
         let n = self.n;
-        let w = &self.w;
         let mut sel = vec![f64::INFINITY; n];
+        let mut key = vec![0.0; n];
         let mut parent = vec![usize::MAX; n];
         let mut in_tree = vec![false; n];
         let mut deg = vec![0u32; n];
+        let mut rest: Vec<u32> = (2..n as u32).collect();
         let mut value = 0.0;
+        in_tree[0] = true;
         in_tree[1] = true;
         let mut last = 1;
-        for _ in 2..n {
-            for j in 2..n {
+        while !rest.is_empty() {
+            for &j in &adj[last] {
+                let j = j as usize;
                 if in_tree[j] {
                     continue;
                 }
-                let s = match state[last * n + j] {
-                    EdgeState::Out => continue,
-                    EdgeState::In => f64::NEG_INFINITY,
-                    EdgeState::Free => w[last * n + j],
-                };
+                let w = self.weight(last, j, pi, mu);
+                let s = if state[last * n + j] == EdgeState::In { f64::NEG_INFINITY } else { w };
                 if s < sel[j] {
                     sel[j] = s;
+                    key[j] = w;
                     parent[j] = last;
                 }
             }
-            let mut pick = usize::MAX;
-            let mut key = f64::INFINITY;
-            for j in 2..n {
-                if !in_tree[j] && sel[j] < key {
-                    key = sel[j];
-                    pick = j;
+            let mut best = 0;
+            for k in 1..rest.len() {
+                if sel[rest[k] as usize] < sel[rest[best] as usize] {
+                    best = k;
                 }
             }
-            if pick == usize::MAX {
+            let pick = rest.swap_remove(best) as usize;
+            if sel[pick] == f64::INFINITY {
                 return None;
             }
             in_tree[pick] = true;
-            let p = parent[pick];
-            value += w[p * n + pick];
-            deg[p] += 1;
+            value += key[pick];
+            deg[parent[pick]] += 1;
             deg[pick] += 1;
             last = pick;
         }
         let mut zero = [usize::MAX; 2];
-        let mut taken = 0;
-        for u in 1..n {
-            if state[u] == EdgeState::In && taken < 2 {
-                zero[taken] = u;
-                taken += 1;
+        let mut zero_w = [f64::INFINITY; 2];
+        let mut forced = 0;
+        for &u in &adj[0] {
+            let u = u as usize;
+            let w = self.weight(0, u, pi, mu);
+            if state[u] == EdgeState::In {
+                zero[forced] = u;
+                zero_w[forced] = f64::NEG_INFINITY;
+                forced += 1;
+                continue;
             }
-        }
-        while taken < 2 {
-            let mut pick = usize::MAX;
-            for u in 1..n {
-                if state[u] == EdgeState::Free && !zero.contains(&u) && (pick == usize::MAX || w[u] < w[pick]) {
-                    pick = u;
+            if w < zero_w[1] {
+                if w < zero_w[0] && forced == 0 {
+                    zero[1] = zero[0];
+                    zero_w[1] = zero_w[0];
+                    zero[0] = u;
+                    zero_w[0] = w;
+                } else {
+                    zero[1] = u;
+                    zero_w[1] = w;
                 }
             }
-            if pick == usize::MAX {
-                return None;
-            }
-            zero[taken] = pick;
-            taken += 1;
+        }
+        if forced > 2 || zero.contains(&usize::MAX) {
+            return None;
         }
         for &u in &zero {
-            value += w[u];
+            value += self.weight(0, u, pi, mu);
             deg[u] += 1;
         }
         deg[0] = 2;
@@ -240,8 +260,10 @@ impl Bnb<'_> {
     /// Subgradient ascent on node and cluster multipliers (Polyak steps towards the incumbent).
     fn ascent(&mut self, state: &[EdgeState], pi: &mut [f64], mu: &mut [f64], root: bool) -> Ascent {
         let n = self.n;
+        let adj: Vec<Vec<u32>> =
+            (0..n).map(|i| (0..n as u32).filter(|&j| state[i * n + j as usize] != EdgeState::Out).collect()).collect();
         let k_sets = self.inst.sets.len();
-        let (max_iter, patience, mut lambda) = if root { (50 * n + 500, 30, 2.0) } else { (60, 6, 0.5) };
+        let (max_iter, patience, mut lambda) = if root { (50 * n + 500, 30, 2.0) } else { (100, 10, 1.0) };
         let mut best_lb = f64::NEG_INFINITY;
         let mut best_pi = pi.to_vec();
         let mut best_mu = mu.to_vec();
@@ -252,8 +274,7 @@ impl Bnb<'_> {
             if Instant::now() >= self.deadline {
                 break;
             }
-            self.fill_weights(pi, mu);
-            let Some(tree) = self.one_tree(state) else { return Ascent::Pruned };
+            let Some(tree) = self.one_tree(state, &adj, pi, mu) else { return Ascent::Pruned };
             let lb = tree.value - 2.0 * pi.iter().sum::<f64>() - 2.0 * mu.iter().sum::<f64>();
             let mut norm = 0.0;
             for v in 0..n {
@@ -301,7 +322,7 @@ impl Bnb<'_> {
         pi.copy_from_slice(&best_pi);
         mu.copy_from_slice(&best_mu);
         self.fill_weights(pi, mu);
-        let Some(tree) = self.one_tree(state) else { return Ascent::Pruned };
+        let Some(tree) = self.one_tree(state, &adj, pi, mu) else { return Ascent::Pruned };
         Ascent::Open { lb: best_lb, tree }
     }
 
@@ -385,7 +406,9 @@ impl Bnb<'_> {
         let n = self.n;
         let edges: Vec<(usize, usize)> = tree.edges().collect();
         let mut choice: Option<(Vec<(usize, usize)>, usize)> = None;
-        if let Some(v) = (0..n).filter(|&v| tree.deg[v] > 2).max_by_key(|&v| (tree.deg[v], std::cmp::Reverse(v))) {
+        // The most constrained over-full node (fewest free edges) gives the smallest trees.
+        let free_edges = |v: usize| (0..n).filter(|&u| state[v * n + u] == EdgeState::Free).count();
+        if let Some(v) = (0..n).filter(|&v| tree.deg[v] > 2).min_by_key(|&v| (free_edges(v), std::cmp::Reverse(v))) {
             let incident: Vec<(usize, usize)> = edges.iter().copied().filter(|&(a, b)| a == v || b == v).collect();
             let ins = (0..n).filter(|&u| state[v * n + u] == EdgeState::In).count();
             choice = Some((incident, ins));

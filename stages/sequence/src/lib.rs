@@ -181,7 +181,7 @@ pub fn solve(problem: &Problem, opts: &SolveOptions) -> Result<Solution, Sequenc
     };
     let budget = opts.time_limit_s;
     let (h_deadline, h_iters) = if exact_planned {
-        (started + Duration::from_secs_f64(0.1 * budget), opts.max_iterations.unwrap_or(100 * n as u64))
+        (started + Duration::from_secs_f64(0.1 * budget), opts.max_iterations.unwrap_or((n * n / 10) as u64))
     } else {
         (started + Duration::from_secs_f64(0.85 * budget), opts.max_iterations.unwrap_or(u64::MAX))
     };
