@@ -272,3 +272,28 @@ fn circumcircle(a: &Point2<f64>, b: &Point2<f64>, c: &Point2<f64>) -> Option<(Po
     let centre = Point2::new(ux, uy);
     Some((centre, (a - centre).norm()))
 }
+
+/// Several capsules covering all vertices: the vertices are split into `pieces` runs of equal count along
+/// the principal axis and each run gets its own tight capsule (Figure 79 uses several SSVs per link).
+pub fn fit_capsule_pieces(vertices: &[Point3<f64>], pieces: usize) -> Vec<Capsule> {
+    if vertices.is_empty() || pieces == 0 {
+        return Vec::new();
+    }
+    let n = vertices.len() as f64;
+    let mean = vertices.iter().fold(Vector3::zeros(), |s, p| s + p.coords) / n;
+    let mut cov = Matrix3::zeros();
+    for p in vertices {
+        let d = p.coords - mean;
+        cov += d * d.transpose();
+    }
+    let eig = SymmetricEigen::new(cov / n);
+    let k = eig.eigenvalues.imax();
+    let axis = eig.eigenvectors.column(k).normalize();
+    let mut sorted: Vec<Point3<f64>> = vertices.to_vec();
+    sorted.sort_by(|a, b| a.coords.dot(&axis).total_cmp(&b.coords.dot(&axis)));
+    let chunk = sorted.len().div_ceil(pieces);
+    sorted
+        .chunks(chunk.max(1))
+        .filter_map(|c| fit_capsule(c, &[]).map(|f| f.capsule))
+        .collect()
+}

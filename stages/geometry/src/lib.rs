@@ -51,6 +51,7 @@ pub mod obstacle;
 pub mod redundancy;
 pub mod report;
 pub mod stl;
+pub mod urdf;
 
 pub use capsule::{Capsule, CapsuleFit};
 pub use collision::{CollisionParams, CollisionReport, Contact, Other, PairDistance, SegmentCheck, SegmentParams};
