@@ -14,7 +14,7 @@
 //! Works on a plain 6 x n geometric Jacobian in the world frame: rows 0-2 the
 //! linear velocity of the reference point, rows 3-5 the angular velocity.
 
-use nalgebra::{DMatrix, DVector, Point3, Unit, Vector3, Vector6};
+use nalgebra::{DVector, Matrix6xX, Point3, Unit, Vector3, Vector6};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
@@ -50,12 +50,6 @@ impl Default for ComplianceParams {
 /// Errors of the compliance computation, naming the input at fault.
 #[derive(Debug, Clone, PartialEq, Error)]
 pub enum ComplianceError {
-    /// The Jacobian is not 6 x n.
-    #[error("jacobian has {rows} rows, expected 6")]
-    JacobianRows {
-        /// Rows found.
-        rows: usize,
-    },
     /// The stiffness list does not have one entry per joint.
     #[error("stiffness_n_m_rad has {got} entries for a {joints}-joint jacobian")]
     StiffnessLength {
@@ -230,9 +224,9 @@ pub struct Deflection {
 
 /// Condition number (largest over smallest singular value) of the Jacobian
 /// with its linear rows divided by `length_m`; infinite when rank deficient.
-pub fn scaled_condition(jacobian: &DMatrix<f64>, length_m: f64) -> f64 {
+pub fn scaled_condition(jacobian: &Matrix6xX<f64>, length_m: f64) -> f64 {
     let mut scaled = jacobian.clone();
-    for r in 0..3.min(scaled.nrows()) {
+    for r in 0..3 {
         scaled.row_mut(r).scale_mut(1.0 / length_m);
     }
     let sv = scaled.singular_values();
@@ -292,15 +286,10 @@ fn compliant_indices(
 /// Cartesian compliance matrix J K^-1 J^T [m/N, rad/(N m)] of eq. 47 at the
 /// Jacobian's reference point, only the compliant joints contributing.
 pub fn cartesian_compliance(
-    jacobian: &DMatrix<f64>,
+    jacobian: &Matrix6xX<f64>,
     stiffness: &JointStiffness,
     params: &ComplianceParams,
 ) -> Result<nalgebra::Matrix6<f64>, ComplianceError> {
-    if jacobian.nrows() != 6 {
-        return Err(ComplianceError::JacobianRows {
-            rows: jacobian.nrows(),
-        });
-    }
     let joints = compliant_indices(params, stiffness, jacobian.ncols())?;
     let mut c = nalgebra::Matrix6::zeros();
     for j in joints {
@@ -318,18 +307,13 @@ pub fn cartesian_compliance(
 /// # Performance
 /// One SVD of the 6 x n Jacobian plus O(n) work.
 pub fn deflection(
-    jacobian: &DMatrix<f64>,
+    jacobian: &Matrix6xX<f64>,
     reference_point_m: &Point3<f64>,
     stiffness: &JointStiffness,
     wrench: &Wrench,
     params: &ComplianceParams,
 ) -> Result<Deflection, ComplianceError> {
     check_params(params)?;
-    if jacobian.nrows() != 6 {
-        return Err(ComplianceError::JacobianRows {
-            rows: jacobian.nrows(),
-        });
-    }
     if jacobian.iter().any(|x| !x.is_finite()) {
         return Err(ComplianceError::NotFinite { field: "jacobian" });
     }
@@ -394,7 +378,7 @@ mod tests {
 
     /// Jacobian of a planar RRR arm in the x-y plane (joint axes along z)
     /// at the end point, for hand-checkable cases.
-    fn planar_rrr(q: [f64; 3], a: [f64; 3]) -> (DMatrix<f64>, Point3<f64>, Vec<Point3<f64>>) {
+    fn planar_rrr(q: [f64; 3], a: [f64; 3]) -> (Matrix6xX<f64>, Point3<f64>, Vec<Point3<f64>>) {
         let mut p = Point3::origin();
         let mut th = 0.0;
         let mut joints = Vec::new();
@@ -404,7 +388,7 @@ mod tests {
             p += Vector3::new(th.cos(), th.sin(), 0.0) * a[i];
         }
         let z = Vector3::z();
-        let mut j = DMatrix::zeros(6, 3);
+        let mut j = Matrix6xX::zeros(3);
         for (i, pj) in joints.iter().enumerate() {
             let lin = z.cross(&(p - pj));
             j.fixed_view_mut::<3, 1>(0, i).copy_from(&lin);

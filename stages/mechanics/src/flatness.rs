@@ -248,8 +248,8 @@ mod tests {
         let s1 = rest_to_rest(1.0);
         assert_eq!(s0, [0.0; 5]);
         assert!((s1[0] - 1.0).abs() < 1e-12);
-        for k in 1..5 {
-            assert!(s1[k].abs() < 1e-9, "s^({k})(1) = {}", s1[k]);
+        for (k, sk) in s1.iter().enumerate().skip(1) {
+            assert!(sk.abs() < 1e-9, "s^({k})(1) = {sk}");
         }
         // Derivatives agree with finite differences of the lower one.
         let h = 1e-6;

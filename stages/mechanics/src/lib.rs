@@ -13,6 +13,7 @@ pub mod flatness;
 pub mod modes;
 pub mod planar;
 pub mod response;
+pub mod tasks;
 pub mod underactuated;
 
 use serde::{Deserialize, Serialize};

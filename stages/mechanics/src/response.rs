@@ -230,6 +230,9 @@ pub fn linear_response(model: &LinearModel, freq_hz: f64) -> (Vec<f64>, f64) {
     (amps, ee)
 }
 
+/// Applied joint torques as a function of time and joint angles.
+pub(crate) type TorqueFn<'a> = Box<dyn Fn(f64, &[f64]) -> DVector<f64> + 'a>;
+
 /// The arm's equation of motion as a first-order system in (q, q'):
 /// M q'' + C q' + D q' + k (q - q_rest) + G(q) = torque(t, q).
 pub(crate) struct ArmOde<'a> {
@@ -237,7 +240,7 @@ pub(crate) struct ArmOde<'a> {
     pub(crate) spring_n_m_rad: Vec<f64>,
     pub(crate) q_rest: Vec<f64>,
     pub(crate) damping: DMatrix<f64>,
-    pub(crate) torque: Box<dyn Fn(f64, &[f64]) -> DVector<f64> + 'a>,
+    pub(crate) torque: TorqueFn<'a>,
 }
 
 impl System<f64, OdeState> for ArmOde<'_> {
