@@ -80,8 +80,6 @@ pub(crate) fn held_karp_dp(n: usize, shifted: &Shifted) -> Vec<usize> {
 pub(crate) struct ExactRun {
     /// Best feasible internal cycle known (the incumbent or better).
     pub cycle: Option<Vec<usize>>,
-    /// Its cost.
-    pub upper: f64,
     /// Proven lower bound on every feasible tour.
     pub lower_bound: f64,
     /// Whether the search finished, proving `upper` optimal (or infeasibility when `cycle` is None).
@@ -227,15 +225,23 @@ impl Bnb<'_> {
         let mut forced = 0;
         for &u in &adj[0] {
             let u = u as usize;
-            let w = self.weight(0, u, pi, mu);
             if state[u] == EdgeState::In {
+                if forced == 2 {
+                    return None;
+                }
                 zero[forced] = u;
                 zero_w[forced] = f64::NEG_INFINITY;
                 forced += 1;
+            }
+        }
+        for &u in &adj[0] {
+            let u = u as usize;
+            if state[u] == EdgeState::In {
                 continue;
             }
+            let w = self.weight(0, u, pi, mu);
             if w < zero_w[1] {
-                if w < zero_w[0] && forced == 0 {
+                if w < zero_w[0] {
                     zero[1] = zero[0];
                     zero_w[1] = zero_w[0];
                     zero[0] = u;
@@ -246,7 +252,7 @@ impl Bnb<'_> {
                 }
             }
         }
-        if forced > 2 || zero.contains(&usize::MAX) {
+        if zero.contains(&usize::MAX) {
             return None;
         }
         for &u in &zero {
@@ -452,7 +458,10 @@ impl Bnb<'_> {
 /// Each search node costs a few dozen O(n^2) 1-tree evaluations; the root ascent runs up to 50 n + 500.
 pub(crate) fn branch_and_bound(inst: &Instance, incumbent: Option<Vec<usize>>, deadline: Instant) -> ExactRun {
     let n = inst.n;
-    let ub = incumbent.as_ref().map_or(f64::INFINITY, |c| inst.cycle_cost(c));
+    // Without an incumbent, any tour costs less than the sum of each node's dearest edge: a
+    // finite cut-off lets the (then unbounded) Lagrangian prune infeasible subproblems.
+    let any_tour = (0..n).map(|i| (0..n).map(|j| inst.c(i, j)).fold(0.0, f64::max)).sum::<f64>() + 1.0;
+    let ub = incumbent.as_ref().map_or(any_tour, |c| inst.cycle_cost(c));
     let mut bnb = Bnb { inst, n, w: vec![0.0; n * n], ub, best: incumbent, nodes: 0, deadline };
     let mut stack = vec![Node { state: inst.state.clone(), pi: vec![0.0; n], mu: vec![0.0; inst.sets.len()], lb: f64::NEG_INFINITY }];
     let mut root = true;
@@ -461,7 +470,7 @@ pub(crate) fn branch_and_bound(inst: &Instance, incumbent: Option<Vec<usize>>, d
         if Instant::now() >= deadline {
             let open = stack.iter().map(|s| s.lb).chain([node.lb]).fold(f64::INFINITY, f64::min);
             let lower_bound = open.max(root_lb).min(bnb.ub);
-            return ExactRun { cycle: bnb.best, upper: bnb.ub, lower_bound, proven: false, nodes: bnb.nodes };
+            return ExactRun { cycle: bnb.best, lower_bound, proven: false, nodes: bnb.nodes };
         }
         if bnb.can_prune(node.lb) {
             continue;
@@ -495,7 +504,7 @@ pub(crate) fn branch_and_bound(inst: &Instance, incumbent: Option<Vec<usize>>, d
         }
     }
     let lower_bound = if bnb.best.is_some() { bnb.ub } else { f64::INFINITY };
-    ExactRun { cycle: bnb.best, upper: bnb.ub, lower_bound, proven: true, nodes: bnb.nodes }
+    ExactRun { cycle: bnb.best, lower_bound, proven: true, nodes: bnb.nodes }
 }
 
 /// Lagrangian (Held-Karp) lower bound of the root alone, for instances too large to search.

@@ -199,8 +199,6 @@ fn node_tools(p: &Problem) -> Vec<Option<u32>> {
 pub(crate) struct Instance {
     /// Internal nodes: the problem's nodes plus, for open paths, one dummy node.
     pub n: usize,
-    /// Nodes of the original problem.
-    pub n_real: usize,
     /// The dummy node of an open path.
     pub dummy: Option<usize>,
     /// Effective leg costs, `n * n`.
@@ -211,8 +209,6 @@ pub(crate) struct Instance {
     pub sets: Vec<Vec<usize>>,
     /// `member[k][v]`: node v lies in set k.
     pub member: Vec<Vec<bool>>,
-    /// Index into `Problem::clusters` of each set.
-    pub set_origin: Vec<usize>,
     /// All costs are integers, so bounds may be rounded up.
     pub integral: bool,
     /// Node to report a closed tour from.
@@ -371,7 +367,7 @@ impl Instance {
             (true, Some(s)) => s,
             _ => 0,
         };
-        Ok(Self { n, n_real, dummy, cost, state, sets, member, set_origin, integral, first, start, end })
+        Ok(Self { n, dummy, cost, state, sets, member, integral, first, start, end })
     }
 
     /// Cost of internal edge i-j.
