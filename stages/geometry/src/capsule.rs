@@ -273,9 +273,11 @@ fn circumcircle(a: &Point2<f64>, b: &Point2<f64>, c: &Point2<f64>) -> Option<(Po
     Some((centre, (a - centre).norm()))
 }
 
-/// Several capsules covering all vertices: the vertices are split into `pieces` runs of equal count along
-/// the principal axis and each run gets its own tight capsule (Figure 79 uses several SSVs per link).
-pub fn fit_capsule_pieces(vertices: &[Point3<f64>], pieces: usize) -> Vec<Capsule> {
+/// Several capsules covering the mesh: it is cut into `pieces` slabs of equal length along its principal
+/// axis; each slab's capsule contains the slab's vertices and the points where triangle edges cross the
+/// slab's cut planes, hence (capsules being convex) every triangle part inside the slab.
+/// Figure 79 uses several SSVs per link.
+pub fn fit_capsule_pieces(vertices: &[Point3<f64>], triangles: &[[u32; 3]], pieces: usize) -> Vec<Capsule> {
     if vertices.is_empty() || pieces == 0 {
         return Vec::new();
     }
@@ -287,13 +289,28 @@ pub fn fit_capsule_pieces(vertices: &[Point3<f64>], pieces: usize) -> Vec<Capsul
         cov += d * d.transpose();
     }
     let eig = SymmetricEigen::new(cov / n);
-    let k = eig.eigenvalues.imax();
-    let axis = eig.eigenvectors.column(k).normalize();
-    let mut sorted: Vec<Point3<f64>> = vertices.to_vec();
-    sorted.sort_by(|a, b| a.coords.dot(&axis).total_cmp(&b.coords.dot(&axis)));
-    let chunk = sorted.len().div_ceil(pieces);
-    sorted
-        .chunks(chunk.max(1))
-        .filter_map(|c| fit_capsule(c, &[]).map(|f| f.capsule))
-        .collect()
+    let axis = eig.eigenvectors.column(eig.eigenvalues.imax()).normalize();
+    let t: Vec<f64> = vertices.iter().map(|p| p.coords.dot(&axis)).collect();
+    let (lo, hi) = t.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(*v), b.max(*v)));
+    let cuts: Vec<f64> = (0..=pieces).map(|k| lo + (hi - lo) * k as f64 / pieces as f64).collect();
+    let mut out = Vec::with_capacity(pieces);
+    for k in 0..pieces {
+        let (c0, c1) = (cuts[k], cuts[k + 1]);
+        let mut pts: Vec<Point3<f64>> = vertices.iter().zip(&t).filter(|(_, tv)| **tv >= c0 && **tv <= c1).map(|(p, _)| *p).collect();
+        for tri in triangles {
+            for e in 0..3 {
+                let (i, j) = (tri[e] as usize, tri[(e + 1) % 3] as usize);
+                for c in [c0, c1] {
+                    if (t[i] - c) * (t[j] - c) < 0.0 {
+                        let s = (c - t[i]) / (t[j] - t[i]);
+                        pts.push(vertices[i] + (vertices[j] - vertices[i]) * s);
+                    }
+                }
+            }
+        }
+        if let Some(f) = fit_capsule(&pts, &[]) {
+            out.push(f.capsule);
+        }
+    }
+    out
 }

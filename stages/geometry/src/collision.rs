@@ -8,7 +8,10 @@
 //! thesis' "point cloud only on an SSV hit"). Self-collision: capsules of
 //! links that are not joined by a joint, excluding pairs already touching
 //! in the reference configuration (joint values clamped from zero into the
-//! limits), which are structural overlaps. [`distances`] gives signed
+//! limits), which are structural overlaps. Capsules of static bodies (the
+//! base and anything rigidly fixed to it) are not checked against the scene:
+//! a static pair is in contact either always or never, and no motion can
+//! change it; they still take part in self-collision. [`distances`] gives signed
 //! distances and closest points for the repulsion method.
 //! [`check_segment`] certifies a straight joint-space move (see its docs for
 //! the guarantee).
@@ -106,6 +109,11 @@ pub fn world_capsules(model: &RobotModel, fk: &Fk) -> Vec<Capsule> {
     model.capsules.iter().map(|c| c.capsule.transformed(&fk.world_from_link[c.link.0])).collect()
 }
 
+/// True when the capsule's body moves with some joint (static bodies are skipped against the scene).
+fn moves(model: &RobotModel, capsule: usize) -> bool {
+    model.moving[model.capsules[capsule].link.0]
+}
+
 fn halfspace_proximity(c: &Capsule, plane: &Plane) -> Proximity {
     let (la, lb) = (plane.eval(&c.a), plane.eval(&c.b));
     let x = if la >= lb { c.a } else { c.b };
@@ -187,7 +195,7 @@ pub fn check_fk(model: &RobotModel, scene: &Scene, planes: &PlaneSet, fk: &Fk, p
     let mut report = CollisionReport::default();
     for (o, obstacle) in scene.obstacles.iter().enumerate() {
         for k in 0..m {
-            if cand[o * m + k] == 0 {
+            if cand[o * m + k] == 0 || !moves(model, k) {
                 continue;
             }
             report.exact_queries += 1;
@@ -274,6 +282,9 @@ pub fn distances(model: &RobotModel, scene: &Scene, q: &[f64]) -> Result<Vec<Pai
     let mut out = Vec::with_capacity(caps.len() * scene.obstacles.len());
     for (o, obstacle) in scene.obstacles.iter().enumerate() {
         for (k, c) in caps.iter().enumerate() {
+            if !moves(model, k) {
+                continue;
+            }
             let p = capsule_obstacle(c, obstacle);
             out.push(PairDistance {
                 link: model.capsules[k].link,
@@ -346,8 +357,10 @@ fn clearance(model: &RobotModel, scene: &Scene, q: &[f64], self_collision: bool)
     let caps = world_capsules(model, &fk);
     let mut d = f64::INFINITY;
     for o in &scene.obstacles {
-        for c in &caps {
-            d = d.min(capsule_obstacle(c, o).distance_m);
+        for (k, c) in caps.iter().enumerate() {
+            if moves(model, k) {
+                d = d.min(capsule_obstacle(c, o).distance_m);
+            }
         }
     }
     if self_collision {

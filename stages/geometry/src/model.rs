@@ -126,6 +126,7 @@ pub struct RobotModel {
     pub(crate) closed_form: Option<crate::ik::ClosedForm>,
     pub(crate) sweep: crate::motion_bound::SweepBound,
     pub(crate) self_pairs: Vec<(usize, usize)>,
+    pub(crate) moving: Vec<bool>,
 }
 
 impl RobotModel {
@@ -191,7 +192,13 @@ impl RobotModel {
             closed_form: None,
             sweep: crate::motion_bound::SweepBound::default(),
             self_pairs: Vec::new(),
+            moving: Vec::new(),
         };
+        for k in 0..model.bodies.len() {
+            let own = model.bodies[k].joint().is_some();
+            let parent = model.bodies[k].parent.is_some_and(|p| model.moving[p]);
+            model.moving.push(own || parent);
+        }
         model.closed_form = crate::ik::ClosedForm::derive(&model);
         model.sweep = crate::motion_bound::SweepBound::derive(&model);
         model.self_pairs = crate::collision::derive_self_pairs(&model);

@@ -242,7 +242,7 @@ pub fn load(
             link: link.name.clone(),
             source: crate::error::MeshError::Degenerate { file: link.name.clone(), reason: "no vertices".into() },
         })?;
-        let pieces = if options.capsules_per_link > 1 { fit_capsule_pieces(&vertices, options.capsules_per_link) } else { vec![fit.capsule] };
+        let pieces = if options.capsules_per_link > 1 { fit_capsule_pieces(&vertices, &triangles, options.capsules_per_link) } else { vec![fit.capsule] };
         for c in pieces {
             capsules.push(LinkCapsule { link: LinkId(body), capsule: c });
         }
