@@ -35,6 +35,7 @@ pub mod recording;
 pub mod sidecar;
 pub mod stiffness;
 pub mod synth;
+pub mod uff;
 
 use serde::{Deserialize, Serialize};
 
