@@ -1,5 +1,7 @@
-//! Iterated local search for large instances: neighbour lists, 2-opt and
-//! Or-opt (segments of 1-3 nodes, both orientations) with don't-look bits,
+//! Iterated local search for large instances: neighbour lists, Lin-Kernighan
+//! style chains of 2-opt flips (Lin & Kernighan 1973, in the flip formulation
+//! of Johnson & McGeoch) and Or-opt (segments of 1-3 nodes, both
+//! orientations) with don't-look bits,
 //! perturbed by a seeded segment-swap (double-bridge) kick, accepting
 //! better-or-equal tours (Lourenço, Martin & Stützle, "Iterated local search").
 //!
@@ -23,6 +25,10 @@ use crate::problem::Instance;
 const NEIGHBOURS_SHIFTED: usize = 10;
 /// Extra neighbours per node by raw cost, so that cluster exits have candidates.
 const NEIGHBOURS_RAW: usize = 5;
+/// First-level alternatives tried by a Lin-Kernighan move.
+const LK_BREADTH: usize = 5;
+/// Most flips in one Lin-Kernighan move.
+const LK_DEPTH: usize = 25;
 /// Longest stretch a kick rearranges.
 const KICK_SPAN: usize = 50;
 
@@ -170,32 +176,83 @@ impl Search<'_> {
         while let Some(v) = self.queue.pop_front() {
             let v = v as usize;
             self.queued[v] = false;
-            while self.improve_two_opt(v) || self.improve_or_opt(v) {}
+            while self.improve_lk(v) || self.improve_or_opt(v) {}
         }
     }
 
-    fn improve_two_opt(&mut self, a: usize) -> bool {
+    /// Lin-Kernighan-style move from `t1`: a chain of 2-opt flips, each keeping a Hamiltonian
+    /// cycle, guided by the positive-gain criterion with one-step lookahead; breadth
+    /// [`LK_BREADTH`] at the first level, greedy below, and the chain is cut back to its best
+    /// prefix. Depth 1 is plain 2-opt.
+    fn improve_lk(&mut self, t1: usize) -> bool {
         let s = self.s;
         for forward in [true, false] {
-            let b = if forward { self.tour.next(a) } else { self.tour.prev(a) };
-            let dab = s.cost(a, b);
-            for &c in &s.neigh[a] {
-                let c = c as usize;
-                let d = if forward { self.tour.next(c) } else { self.tour.prev(c) };
-                if c == b || d == a {
-                    continue;
+            let t2 = if forward { self.tour.next(t1) } else { self.tour.prev(t1) };
+            let g0 = s.cost(t1, t2);
+            let mut first: Vec<(f64, usize, usize)> = Vec::with_capacity(s.neigh[t2].len());
+            self.candidates(t1, t2, g0, &[], &mut first);
+            first.sort_by(|a, b| b.0.total_cmp(&a.0));
+            for &(_, t3, t4) in first.iter().take(LK_BREADTH) {
+                let mut log: Vec<[usize; 4]> = Vec::new();
+                let mut added: Vec<(usize, usize)> = Vec::new();
+                let (mut t2c, mut t3c, mut t4c, mut g) = (t2, t3, t4, g0);
+                let (mut best_gain, mut best_len) = (s.eps, 0);
+                let mut next: Vec<(f64, usize, usize)> = Vec::new();
+                loop {
+                    g += s.cost(t3c, t4c) - s.cost(t2c, t3c);
+                    self.tour.two_opt_move(t2c, t1, t3c, t4c);
+                    log.push([t2c, t1, t3c, t4c]);
+                    added.push((t2c, t3c));
+                    let close = g - s.cost(t4c, t1);
+                    if close > best_gain {
+                        best_gain = close;
+                        best_len = log.len();
+                    }
+                    if log.len() >= LK_DEPTH {
+                        break;
+                    }
+                    t2c = t4c;
+                    next.clear();
+                    self.candidates(t1, t2c, g, &added, &mut next);
+                    let Some(&(_, a, b)) = next.iter().max_by(|x, y| x.0.total_cmp(&y.0)) else { break };
+                    t3c = a;
+                    t4c = b;
                 }
-                let gain = dab + s.cost(c, d) - s.cost(a, c) - s.cost(b, d);
-                if gain > s.eps {
-                    self.tour.two_opt_move(a, b, c, d);
-                    for v in [a, b, c, d] {
-                        self.push(v);
+                while log.len() > best_len {
+                    let [a, b, c, d] = log.pop().expect("non-empty log");
+                    self.tour.two_opt_move(a, c, b, d);
+                }
+                if best_len > 0 {
+                    for v in log.iter().flatten() {
+                        self.push(*v);
                     }
                     return true;
                 }
             }
         }
         false
+    }
+
+    /// Next flips from the chain end `t2` (tour edge t1-t2 to be removed, cumulative gain `g`).
+    fn candidates(&self, t1: usize, t2: usize, g: f64, added: &[(usize, usize)], out: &mut Vec<(f64, usize, usize)>) {
+        let s = self.s;
+        let t1_after_t2 = self.tour.next(t2) == t1;
+        let (n2, p2) = (self.tour.next(t2), self.tour.prev(t2));
+        for &t3 in &s.neigh[t2] {
+            let t3 = t3 as usize;
+            if t3 == t1 || t3 == n2 || t3 == p2 {
+                continue;
+            }
+            let g1 = g - s.cost(t2, t3);
+            if g1 <= s.eps {
+                continue;
+            }
+            let t4 = if t1_after_t2 { self.tour.next(t3) } else { self.tour.prev(t3) };
+            if t4 == t1 || added.iter().any(|&(a, b)| (a, b) == (t3, t4) || (a, b) == (t4, t3)) {
+                continue;
+            }
+            out.push((g1 + s.cost(t3, t4), t3, t4));
+        }
     }
 
     fn improve_or_opt(&mut self, v: usize) -> bool {
