@@ -333,7 +333,7 @@ pub fn shipped_toml(name: &str) -> Option<&'static str> {
 
 fn validate_joints(file: &str, joints: &[JointSpec]) -> Result<(), ModelError> {
     for (i, j) in joints.iter().enumerate() {
-        let f = |name: &str| format!("joints[{i}].{name}");
+        let f = |name: &str| format!("joints[{i}] `{}`.{name}", j.name);
         for (name, v) in [("limits", j.limits[0]), ("limits", j.limits[1]), ("speed", j.speed)] {
             if v.is_nan() {
                 return Err(ModelError::NotFinite { file: file.into(), field: f(name) });
