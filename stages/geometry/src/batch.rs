@@ -98,34 +98,44 @@ impl CapsuleSoa {
 ///
 /// # Performance
 /// 2 x (planes x capsules) fused plane evaluations, vectorised; no allocation when `out` and `scratch` are reused.
-pub fn candidates(planes: &PlaneSet, caps: &CapsuleSoa, out: &mut Vec<u8>, scratch: &mut Vec<u8>) {
+pub fn candidates(planes: &PlaneSet, caps: &CapsuleSoa, out: &mut Vec<u8>, scratch: &mut Vec<f64>) {
     let m = caps.len();
     out.clear();
     out.resize(planes.groups.len() * m, 0);
     scratch.clear();
-    scratch.resize(m, 0);
+    scratch.resize(m, 0.0);
     let (ax, ay, az) = (&caps.ax[..m], &caps.ay[..m], &caps.az[..m]);
     let (bx, by, bz, r) = (&caps.bx[..m], &caps.by[..m], &caps.bz[..m], &caps.r[..m]);
     for (g, &(start, len)) in planes.groups.iter().enumerate() {
-        let sep = &mut scratch[..m];
-        sep.fill(0);
-        for p in start..start + len {
-            let (pa, pb, pc, pl) = (planes.a[p], planes.b[p], planes.c[p], planes.l[p]);
-            for k in 0..m {
-                let la = pa * ax[k] + pb * ay[k] + pc * az[k] + pl;
-                let lb = pa * bx[k] + pb * by[k] + pc * bz[k] + pl;
-                sep[k] |= (la.max(lb) < -r[k]) as u8;
+        // margin[k] = min over planes of (max(l_a, l_b) + R): negative means one plane separates.
+        // Capsules go in blocks that stay in L1 while all planes of the obstacle pass over them.
+        let margin = &mut scratch[..m];
+        margin.fill(f64::INFINITY);
+        const BLOCK: usize = 256;
+        let mut s0 = 0;
+        while s0 < m {
+            let s1 = (s0 + BLOCK).min(m);
+            let (ax, ay, az, bx, by, bz, r) = (&ax[s0..s1], &ay[s0..s1], &az[s0..s1], &bx[s0..s1], &by[s0..s1], &bz[s0..s1], &r[s0..s1]);
+            let mg = &mut margin[s0..s1];
+            for p in start..start + len {
+                let (pa, pb, pc, pl) = (planes.a[p], planes.b[p], planes.c[p], planes.l[p]);
+                for k in 0..mg.len() {
+                    let la = pa * ax[k] + pb * ay[k] + pc * az[k] + pl;
+                    let lb = pa * bx[k] + pb * by[k] + pc * bz[k] + pl;
+                    mg[k] = mg[k].min(la.max(lb) + r[k]);
+                }
             }
+            s0 = s1;
         }
         let row = &mut out[g * m..(g + 1) * m];
         for k in 0..m {
-            row[k] = 1 - sep[k];
+            row[k] = (margin[k] >= 0.0) as u8;
         }
     }
 }
 
 /// Number of (capsule, obstacle) pairs the plane test cannot separate.
-pub fn count_candidates(planes: &PlaneSet, caps: &CapsuleSoa, out: &mut Vec<u8>, scratch: &mut Vec<u8>) -> usize {
+pub fn count_candidates(planes: &PlaneSet, caps: &CapsuleSoa, out: &mut Vec<u8>, scratch: &mut Vec<f64>) -> usize {
     candidates(planes, caps, out, scratch);
     out.iter().map(|v| *v as usize).sum()
 }

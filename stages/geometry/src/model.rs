@@ -59,13 +59,24 @@ impl Body {
             Motion::Fixed => self.pre * self.post,
             Motion::Revolute { joint, axis, scale, offset_rad } => {
                 let rot = UnitQuaternion::from_axis_angle(axis, scale * q[*joint] + offset_rad);
-                self.pre * Isometry3::from_parts(Translation3::identity(), rot) * self.post
+                // R * post without a full isometry product; pre is the identity for standard DH.
+                let moved = Isometry3::from_parts(Translation3::from(rot * self.post.translation.vector), rot * self.post.rotation);
+                if self.pre_is_identity() {
+                    moved
+                } else {
+                    self.pre * moved
+                }
             }
             Motion::Prismatic { joint, axis, scale, offset_m } => {
                 let t = Translation3::from(axis.into_inner() * (scale * q[*joint] + offset_m));
                 self.pre * Isometry3::from_parts(t, UnitQuaternion::identity()) * self.post
             }
         }
+    }
+
+    #[inline]
+    fn pre_is_identity(&self) -> bool {
+        self.pre.translation.vector == Vector3::zeros() && self.pre.rotation == UnitQuaternion::identity()
     }
 
     /// The actuated joint this body follows, if any.

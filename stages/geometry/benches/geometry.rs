@@ -1,0 +1,152 @@
+//! Criterion benches (release, one thread): FK per pose, IK (all branches)
+//! per pose, capsule-box plane checks per second, and the Table 18 workload
+//! (2200 poses x 12 capsules against the Test 1 scene; thesis: 0.311 s for
+//! the SSV stage in MATLAB on an i7-2700K).
+//!
+//! CARGO_TARGET_DIR=/work/target-geometry cargo bench -p spindle-geometry --bench geometry
+
+use std::hint::black_box;
+use std::time::Duration;
+
+use criterion::{criterion_group, criterion_main, Criterion, Throughput};
+use nalgebra::{Point3, UnitQuaternion, Vector3};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use spindle_geometry::batch::{candidates, CapsuleSoa, PlaneSet};
+use spindle_geometry::collision::{check_fk, CollisionParams};
+use spindle_geometry::{fk, ik, Capsule, HalfSpace, LinkCapsule, Obb, Obstacle, Plane, RobotModel, Scene};
+
+fn configs(model: &RobotModel, n: usize, seed: u64) -> Vec<Vec<f64>> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    (0..n).map(|_| model.joints().iter().map(|j| rng.random_range(j.limits[0]..=j.limits[1])).collect()).collect()
+}
+
+fn test1_scene() -> Scene {
+    let mut s = Scene::new();
+    s.push(Obstacle::Box(Obb::from_aabb(Point3::new(0.368, -0.067, -0.0016), Point3::new(0.532, 0.167, 0.0554)).unwrap()));
+    s.push(Obstacle::HalfSpace(HalfSpace::new(Plane::new(0.0, 0.0, -1.0, 0.0016)).unwrap()));
+    s
+}
+
+/// The Viper with 12 capsules (Table 18 uses 12 SSVs): the shipped 8 plus copies of the arm capsules.
+fn viper_12() -> RobotModel {
+    let m = RobotModel::shipped("viper_s650").unwrap();
+    let mut caps: Vec<LinkCapsule> = m.capsules().to_vec();
+    let extra: Vec<LinkCapsule> = caps.iter().filter(|c| c.link.0 >= 2).take(12 - caps.len()).copied().collect();
+    caps.extend(extra);
+    assert_eq!(caps.len(), 12);
+    m.with_capsules(caps).unwrap()
+}
+
+fn bench(c: &mut Criterion) {
+    let viper = RobotModel::shipped("viper_s650").unwrap();
+    let qs = configs(&viper, 1024, 1);
+    let poses: Vec<_> = qs.iter().map(|q| fk::fk_tool(&viper, q).unwrap()).collect();
+    let mut g = c.benchmark_group("kinematics");
+    g.throughput(Throughput::Elements(1));
+    let mut i = 0;
+    g.bench_function("fk_tool_viper", |b| {
+        b.iter(|| {
+            i = (i + 1) % qs.len();
+            black_box(fk::fk_tool(&viper, black_box(&qs[i])).unwrap())
+        })
+    });
+    g.bench_function("fk_all_links_viper", |b| {
+        b.iter(|| {
+            i = (i + 1) % qs.len();
+            black_box(fk::fk(&viper, black_box(&qs[i])).unwrap())
+        })
+    });
+    g.bench_function("ik_all_branches_viper", |b| {
+        b.iter(|| {
+            i = (i + 1) % poses.len();
+            black_box(ik::solve(&viper, black_box(&poses[i])).ok())
+        })
+    });
+    let wrist: Vec<_> = poses.iter().map(|p| ik::wrist_centre(&viper, p).unwrap()).collect();
+    g.bench_function("ik_wrist_centre_viper", |b| {
+        b.iter(|| {
+            i = (i + 1) % wrist.len();
+            black_box(ik::solve_wrist_centre(&viper, black_box(&wrist[i])).ok())
+        })
+    });
+    g.finish();
+
+    let mut rng = ChaCha8Rng::seed_from_u64(2);
+    let mut scene = Scene::new();
+    for _ in 0..8 {
+        let centre = Point3::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), rng.random_range(0.0..1.0));
+        let half = Vector3::new(rng.random_range(0.05..0.2), rng.random_range(0.05..0.2), rng.random_range(0.05..0.2));
+        let rot = UnitQuaternion::from_scaled_axis(Vector3::new(rng.random_range(-1.0..1.0), 0.3, 0.1));
+        scene.push(Obstacle::Box(Obb::new(centre, half, rot).unwrap()));
+    }
+    let planes = PlaneSet::from_scene(&scene);
+    let mut soa = CapsuleSoa::with_capacity(1200);
+    for _ in 0..1200 {
+        let a = Point3::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), rng.random_range(0.0..1.0));
+        soa.push(&Capsule::new(a, a + Vector3::new(0.1, 0.2, 0.05), 0.05), 0.0);
+    }
+    let (mut out, mut scratch) = (Vec::new(), Vec::new());
+    let mut g = c.benchmark_group("capsule_box");
+    g.throughput(Throughput::Elements((soa.len() * scene.obstacles.len()) as u64));
+    g.bench_function("plane_test_1200_capsules_x_8_boxes", |b| {
+        b.iter(|| {
+            candidates(black_box(&planes), black_box(&soa), &mut out, &mut scratch);
+            black_box(out[0])
+        })
+    });
+    g.finish();
+
+    let model = viper_12();
+    let scene = test1_scene();
+    let planes = PlaneSet::from_scene(&scene);
+    let qs = configs(&model, 2200, 18);
+    let mut world = CapsuleSoa::with_capacity(2200 * 12);
+    for q in &qs {
+        let f = fk::fk(&model, q).unwrap();
+        for c in model.capsules() {
+            world.push(&c.capsule.transformed(&f.world_from_link[c.link.0]), 0.0);
+        }
+    }
+    let mut g = c.benchmark_group("table_18");
+    g.throughput(Throughput::Elements(2200));
+    g.bench_function("plane_test_2200x12_world_capsules", |b| {
+        b.iter(|| {
+            candidates(black_box(&planes), black_box(&world), &mut out, &mut scratch);
+            black_box(out.iter().map(|v| *v as usize).sum::<usize>())
+        })
+    });
+    let mut soa = CapsuleSoa::with_capacity(2200 * 12);
+    g.bench_function("fk_and_plane_test_2200x12", |b| {
+        b.iter(|| {
+            soa.clear();
+            for q in &qs {
+                let f = fk::fk_unchecked(&model, q);
+                for c in model.capsules() {
+                    soa.push(&c.capsule.transformed(&f.world_from_link[c.link.0]), 0.0);
+                }
+            }
+            candidates(&planes, &soa, &mut out, &mut scratch);
+            black_box(out.iter().map(|v| *v as usize).sum::<usize>())
+        })
+    });
+    let params = CollisionParams { self_collision: false, ..CollisionParams::default() };
+    g.bench_function("full_check_with_exact_followup_2200", |b| {
+        b.iter(|| {
+            let mut hits = 0;
+            for q in &qs {
+                let f = fk::fk_unchecked(&model, q);
+                hits += check_fk(&model, &scene, &planes, &f, &params, true).contacts.len();
+            }
+            black_box(hits)
+        })
+    });
+    g.finish();
+}
+
+criterion_group! {
+    name = benches;
+    config = Criterion::default().sample_size(20).warm_up_time(Duration::from_millis(500)).measurement_time(Duration::from_secs(2));
+    targets = bench
+}
+criterion_main!(benches);
