@@ -129,6 +129,8 @@ pub struct ConfigurationGap {
     pub underestimate_rel: f64,
 }
 
+/// Cost lookups; loops read `d(row, varying column)` so that a set's configurations, usually
+/// contiguous ids, are read from one cache-friendly stretch of a row.
 struct Dist<'a> {
     c: &'a CostMatrix,
 }
@@ -158,7 +160,7 @@ fn cluster_optimisation(d: &Dist, sets: &[Vec<usize>], order: &[usize]) -> (Vec<
             back[k] = vec![0; nodes.len()];
             for (j, &v) in nodes.iter().enumerate() {
                 for (i, &u) in prev_nodes.iter().enumerate() {
-                    let c = cost[i] + d.d(u, v);
+                    let c = cost[i] + d.d(v, u);
                     if c < next[j] {
                         next[j] = c;
                         back[k][j] = i;
@@ -216,7 +218,7 @@ impl State<'_> {
             let (a, b) = (self.nodes[i], self.nodes[(i + 1) % m]);
             let dab = self.d.d(a, b);
             for &v in &self.sets[s] {
-                let delta = self.d.d(a, v) + self.d.d(v, b) - dab;
+                let delta = self.d.d(a, v) + self.d.d(b, v) - dab;
                 if delta < best.2 {
                     best = (i + 1, v, delta);
                 }
@@ -304,7 +306,7 @@ impl State<'_> {
                 let mut bk = vec![0; cand.len()];
                 for (j, &v) in cand.iter().enumerate() {
                     for (i, &u) in prev.iter().enumerate() {
-                        let c = cost[i] + self.d.d(u, v);
+                        let c = cost[i] + self.d.d(v, u);
                         if c < next[j] {
                             next[j] = c;
                             bk[j] = i;

@@ -162,6 +162,8 @@ struct Search<'a> {
     tour: Tour,
     queue: VecDeque<u32>,
     queued: Vec<bool>,
+    /// Shifted-cost gain of the moves applied since the last reset.
+    gained: f64,
 }
 
 impl Search<'_> {
@@ -223,6 +225,7 @@ impl Search<'_> {
                     self.tour.two_opt_move(a, c, b, d);
                 }
                 if best_len > 0 {
+                    self.gained += best_gain;
                     for v in log.iter().flatten() {
                         self.push(*v);
                     }
@@ -300,6 +303,7 @@ impl Search<'_> {
                             if gain > s.eps {
                                 let reversed = xa == s2;
                                 self.apply_or_opt(s1, s2, p, nx, x, y, reversed);
+                                self.gained += gain;
                                 for w in [s1, s2, p, nx, x, y] {
                                     self.push(w);
                                 }
@@ -367,7 +371,7 @@ pub(crate) fn iterated_local_search(
     if n < 8 {
         return HeuristicRun { cycle: order, iterations: 0 };
     }
-    let mut search = Search { s: shifted, tour: Tour::from_order(&order), queue: VecDeque::new(), queued: vec![false; n] };
+    let mut search = Search { s: shifted, tour: Tour::from_order(&order), queue: VecDeque::new(), queued: vec![false; n], gained: 0.0 };
     for v in 0..n {
         search.push(v);
     }
@@ -380,21 +384,26 @@ pub(crate) fn iterated_local_search(
         iterations += 1;
         saved.t.copy_from_slice(&search.tour.t);
         saved.pos.copy_from_slice(&search.tour.pos);
-        kick(&mut search, &mut rng);
+        search.gained = 0.0;
+        let delta = kick(&mut search, &mut rng);
         search.run();
-        let cost = shifted.cycle_cost(&search.tour.t);
+        // Tracked incrementally: a full recomputation is n cache misses on large matrices.
+        let cost = cur + delta - search.gained;
         if cost <= cur + shifted.eps * 1e-3 {
             cur = cost;
         } else {
             search.tour.t.copy_from_slice(&saved.t);
             search.tour.pos.copy_from_slice(&saved.pos);
         }
+        if iterations % 1024 == 0 {
+            cur = shifted.cycle_cost(&search.tour.t);
+        }
     }
     HeuristicRun { cycle: search.tour.t.iter().map(|&v| v as usize).collect(), iterations }
 }
 
-/// Segment swap X Y -> Y X of two adjacent stretches after a random position.
-fn kick(search: &mut Search, rng: &mut ChaCha8Rng) {
+/// Segment swap X Y -> Y X of two adjacent stretches after a random position; returns the cost change.
+fn kick(search: &mut Search, rng: &mut ChaCha8Rng) -> f64 {
     let n = search.tour.t.len();
     let span = KICK_SPAN.min(n - 2);
     let p0 = rng.random_range(0..n);
@@ -417,4 +426,7 @@ fn kick(search: &mut Search, rng: &mut ChaCha8Rng) {
     for v in ends {
         search.push(v);
     }
+    let [a, x0, x1, y0, y1, z0] = ends;
+    let c = |p: usize, q: usize| search.s.cost(p, q);
+    c(a, y0) + c(y1, x0) + c(x1, z0) - c(a, x0) - c(x1, y0) - c(y1, z0)
 }

@@ -60,3 +60,39 @@ pub fn table_9_clusters() -> Vec<Cluster> {
         .map(|&(a, b)| Cluster { nodes: ((a - 1)..b).collect(), tool: None })
         .collect()
 }
+
+/// A configuration-consistent sequencing case of our own size: `tasks` grinding
+/// positions at seeded random places on a 400 x 300 x 100 mm part, each with
+/// `angles` tool angles about the spindle axis x `branches` IK branches.
+///
+/// Leg time between configurations (task t, angle a, branch b) and (u, a', b'):
+/// max(distance / 0.5 m/s, |a - a'| / 3 rad/s) + 0.25 s per branch change, plus
+/// half of each end's posture penalty (0.1 s per rad away from a per-task
+/// preferred angle, and 0.05 s per branch index): symmetric and, like real
+/// movement times, favouring some configurations over others per task.
+pub fn configuration_case(tasks: usize, angles: usize, branches: usize, seed: u64) -> crate::gtsp::GtspProblem {
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let pos: Vec<[f64; 3]> = (0..tasks)
+        .map(|_| [rng.random_range(0.0..0.4), rng.random_range(0.0..0.3), rng.random_range(0.0..0.1)])
+        .collect();
+    let preferred: Vec<f64> = (0..tasks).map(|_| rng.random_range(0.0..std::f64::consts::TAU)).collect();
+    let per_task = angles * branches;
+    let config = |k: usize| (k / per_task, (k % per_task) / branches, k % branches);
+    let angle = |a: usize| std::f64::consts::TAU * a as f64 / angles as f64;
+    let wrap = |d: f64| {
+        let d = d.rem_euclid(std::f64::consts::TAU);
+        d.min(std::f64::consts::TAU - d)
+    };
+    let penalty = |t: usize, a: usize, b: usize| 0.1 * wrap(angle(a) - preferred[t]) + 0.05 * b as f64;
+    let n = tasks * per_task;
+    let costs = CostMatrix::from_fn(n, |i, j| {
+        let ((t, a, b), (u, a2, b2)) = (config(i), config(j));
+        let dist = ((pos[t][0] - pos[u][0]).powi(2) + (pos[t][1] - pos[u][1]).powi(2) + (pos[t][2] - pos[u][2]).powi(2)).sqrt();
+        let motion = (dist / 0.5).max(wrap(angle(a) - angle(a2)) / 3.0) + if b != b2 { 0.25 } else { 0.0 };
+        motion + 0.5 * (penalty(t, a, b) + penalty(u, a2, b2))
+    })
+    .expect("finite costs");
+    let sets = (0..tasks).map(|t| (t * per_task..(t + 1) * per_task).collect()).collect();
+    crate::gtsp::GtspProblem::new(costs, sets).expect("disjoint sets")
+}

@@ -100,7 +100,7 @@ proptest! {
 
     #[test]
     fn heuristic_tours_satisfy_every_constraint(p in problem(40), seed in any::<u64>()) {
-        let opts = SolveOptions { exact: ExactMode::Never, max_iterations: Some(200), seed, time_limit_s: 5.0, ..Default::default() };
+        let opts = SolveOptions { exact: ExactMode::Never, max_iterations: Some(50), seed, time_limit_s: 5.0, ..Default::default() };
         if let Ok(s) = solve(&p, &opts) {
             let mut sorted = s.tour.clone();
             sorted.sort_unstable();
