@@ -171,8 +171,10 @@ fn clip_run(x: &[f64], min_run: usize) -> Option<usize> {
     }
     let max = x.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
     let min = x.iter().cloned().fold(f64::INFINITY, f64::min);
+    let peak = max.abs().max(min.abs());
     let mut longest = 0;
-    for extreme in [max, min] {
+    // Only an extreme near the channel's peak can be a rail (runs of exact zeros are not clipping).
+    for extreme in [max, min].into_iter().filter(|e| e.abs() >= 0.5 * peak && *e != 0.0) {
         let tol = 1e-9 * extreme.abs().max(f64::MIN_POSITIVE);
         let mut run = 0;
         for &v in x {

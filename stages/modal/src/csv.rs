@@ -230,7 +230,7 @@ pub fn write_csv_recording(rec: &Recording) -> String {
             if segmented {
                 let _ = write!(out, "{},", b + 1);
             }
-            let _ = write!(out, "{:.7},{:.6e}", (i - seg.start) as f64 / rec.sample_rate_hz, rec.force.samples[i]);
+            let _ = write!(out, "{:.10},{:.6e}", (i - seg.start) as f64 / rec.sample_rate_hz, rec.force.samples[i]);
             for r in &rec.responses {
                 let _ = write!(out, ",{:.5e}", r.channel.samples[i]);
             }

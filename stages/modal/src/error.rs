@@ -60,6 +60,9 @@ pub enum ModalError {
     /// FRF channels disagree in length or frequency axis.
     #[error("FRF `{channel}` has {len} lines, expected {expected}")]
     FrfShape { channel: String, len: usize, expected: usize },
+    /// Drawing a plot failed.
+    #[error("plot `{plot}`: {reason}")]
+    Plot { plot: String, reason: String },
     /// A linear solve failed (rank-deficient data).
     #[error("singular system in {stage}")]
     Singular { stage: String },

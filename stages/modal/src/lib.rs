@@ -30,6 +30,7 @@ pub mod frf_text;
 pub mod identify;
 pub mod lscf;
 pub mod lsfd;
+pub mod plot;
 pub mod quick;
 pub mod recording;
 pub mod sidecar;
