@@ -122,11 +122,27 @@ fn halfspace_proximity(c: &Capsule, plane: &Plane) -> Proximity {
     Proximity { distance_m: -l - c.radius_m, point_a: x + n * c.radius_m, point_b: x - n * l }
 }
 
+/// Tolerance of parry's mesh distances [m]; subtracted where a distance must not be overestimated.
+pub const MESH_DISTANCE_TOL_M: f64 = 1e-4;
+
+/// Capsule-box: closed form outside the box (exact), parry's EPA depth once the axis enters the box.
+fn box_proximity(c: &Capsule, b: &crate::obstacle::Obb) -> Option<Proximity> {
+    let (d, on_axis, on_box) = crate::obstacle::segment_obb_distance(&c.a, &c.b, b);
+    if d > 0.0 {
+        let dir = (on_box - on_axis) / d;
+        return Some(Proximity { distance_m: d - c.radius_m, point_a: on_axis + dir * c.radius_m, point_b: on_box });
+    }
+    proximity(Placed::Capsule(c), Placed::Obb(b)).map(|p| Proximity { distance_m: p.distance_m.min(-c.radius_m), ..p })
+}
+
 /// Exact signed distance and closest points between a world capsule and an obstacle.
+///
+/// Boxes and half-spaces: closed form while separated. Meshes: parry3d (BVH + GJK), within
+/// [`MESH_DISTANCE_TOL_M`]. Penetration depths come from parry's EPA.
 pub fn capsule_obstacle(c: &Capsule, o: &Obstacle) -> Proximity {
     let exact = match o {
         Obstacle::HalfSpace(h) => return halfspace_proximity(c, &h.plane),
-        Obstacle::Box(b) => proximity(Placed::Capsule(c), Placed::Obb(b)),
+        Obstacle::Box(b) => box_proximity(c, b),
         Obstacle::Mesh(m) => proximity(Placed::Capsule(c), Placed::Mesh(&m.mesh, &nalgebra::Isometry3::identity())),
     };
     exact.unwrap_or(Proximity { distance_m: 0.0, point_a: c.a, point_b: c.a })
@@ -357,9 +373,11 @@ fn clearance(model: &RobotModel, scene: &Scene, q: &[f64], self_collision: bool)
     let caps = world_capsules(model, &fk);
     let mut d = f64::INFINITY;
     for o in &scene.obstacles {
+        // Mesh distances are only good to parry's tolerance: never let them overstate the clearance.
+        let tol = if matches!(o, Obstacle::Mesh(_)) { MESH_DISTANCE_TOL_M } else { 0.0 };
         for (k, c) in caps.iter().enumerate() {
             if moves(model, k) {
-                d = d.min(capsule_obstacle(c, o).distance_m);
+                d = d.min(capsule_obstacle(c, o).distance_m - tol);
             }
         }
     }

@@ -250,3 +250,58 @@ impl Scene {
         ObstacleId(self.obstacles.len() - 1)
     }
 }
+
+/// Exact distance between segment a-b and a box (0 when they meet), with the closest points (segment, box).
+///
+/// In box coordinates the squared distance `f(t) = sum_k max(|p_k(t)| - h_k, 0)^2` is convex and piecewise
+/// quadratic in the segment parameter t, with breakpoints where `p_k(t) = +-h_k`; the minimum is found
+/// exactly by minimising each quadratic piece in closed form.
+pub fn segment_obb_distance(a: &Point3<f64>, b: &Point3<f64>, obb: &Obb) -> (f64, Point3<f64>, Point3<f64>) {
+    let inv = obb.rotation.inverse();
+    let pa = inv * (a - obb.centre);
+    let d = inv * (b - a);
+    let h = obb.half_extents_m;
+    let mut breaks = vec![0.0, 1.0];
+    for k in 0..3 {
+        if d[k].abs() > 1e-300 {
+            for s in [-h[k], h[k]] {
+                let t = (s - pa[k]) / d[k];
+                if t > 0.0 && t < 1.0 {
+                    breaks.push(t);
+                }
+            }
+        }
+    }
+    breaks.sort_by(f64::total_cmp);
+    let f = |t: f64| {
+        let p = pa + d * t;
+        (0..3).map(|k| (p[k].abs() - h[k]).max(0.0).powi(2)).sum::<f64>()
+    };
+    let mut best_t = 0.0;
+    let mut best_f = f(0.0);
+    for w in breaks.windows(2) {
+        let (t0, t1) = (w[0], w[1]);
+        let mid = pa + d * (0.5 * (t0 + t1));
+        // On this piece each axis is either inside its slab or beyond one face (fixed sign): f is quadratic.
+        let (mut qa, mut qb) = (0.0, 0.0);
+        for k in 0..3 {
+            if mid[k].abs() > h[k] {
+                let face = h[k] * mid[k].signum();
+                qa += d[k] * d[k];
+                qb += d[k] * (pa[k] - face);
+            }
+        }
+        let t = if qa > 0.0 { (-qb / qa).clamp(t0, t1) } else { t0 };
+        for cand in [t, t1] {
+            let v = f(cand);
+            if v < best_f {
+                best_f = v;
+                best_t = cand;
+            }
+        }
+    }
+    let p = pa + d * best_t;
+    let q = Vector3::from_fn(|k, _| p[k].clamp(-h[k], h[k]));
+    let to_world = |v: Vector3<f64>| obb.centre + obb.rotation * v;
+    (best_f.sqrt(), to_world(p), to_world(q))
+}

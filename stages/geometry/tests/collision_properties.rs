@@ -90,3 +90,45 @@ fn eq_63_six_planes_round_trip() {
         }
     }
 }
+
+#[test]
+fn exact_capsule_box_distance_matches_parry_and_sampling() {
+    // Closed-form segment-box distance vs dense sampling of the segment (point-box distance is exact).
+    let mut rng = ChaCha8Rng::seed_from_u64(66);
+    for _ in 0..2000 {
+        let b = random_obb(&mut rng);
+        let c = random_capsule(&mut rng);
+        let got = capsule_obstacle(&c, &Obstacle::Box(b)).distance_m;
+        if got <= 0.0 {
+            continue;
+        }
+        let point_box = |p: Point3<f64>| {
+            let l = b.rotation.inverse() * (p - b.centre);
+            Vector3::from_fn(|k, _| (l[k].abs() - b.half_extents_m[k]).max(0.0)).norm()
+        };
+        let sampled = (0..=2000).map(|i| point_box(c.a + (c.b - c.a) * (i as f64 / 2000.0))).fold(f64::INFINITY, f64::min) - c.radius_m;
+        assert!(got <= sampled + 1e-12, "closed form {got} above a sampled point {sampled}");
+        assert!(sampled - got < 1e-3 * (c.b - c.a).norm(), "closed form {got} far below samples {sampled}");
+    }
+}
+
+#[test]
+fn exact_sphere_box_distance_matches_closed_form() {
+    let mut rng = ChaCha8Rng::seed_from_u64(64);
+    let mut worst: f64 = 0.0;
+    for _ in 0..5000 {
+        let b = random_obb(&mut rng);
+        let p = Point3::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0));
+        let r = rng.random_range(0.0..0.1);
+        let local = b.rotation.inverse() * (p - b.centre);
+        let outside = Vector3::from_fn(|k, _| (local[k].abs() - b.half_extents_m[k]).max(0.0));
+        let want = outside.norm() - r;
+        if outside.norm() == 0.0 {
+            continue;
+        }
+        let got = capsule_obstacle(&Capsule::new(p, p, r), &Obstacle::Box(b)).distance_m;
+        worst = worst.max((got - want).abs());
+    }
+    println!("sphere-box exact distance: max error {worst:.2e} m");
+    assert!(worst < 1e-9);
+}

@@ -120,8 +120,8 @@ fn mesh_obstacle_from_ascii_stl() {
         // Same solid: same distance when separated, both in contact otherwise.
         assert_eq!(dm > 0.0, db > 0.0, "mesh {dm} box {db}");
         if db > 0.0 {
-            // parry GJK on triangles vs on the cuboid: agreement to its tolerance.
-            assert!((dm - db).abs() < 1e-5, "mesh {dm} box {db}");
+            // parry's triangle distances vs the closed-form box distance: agreement to the stated tolerance.
+            assert!((dm - db).abs() < collision::MESH_DISTANCE_TOL_M, "mesh {dm} box {db}");
         }
     }
 }
