@@ -117,12 +117,13 @@ pub fn viper_points() -> Vec<PointId> {
     (1..=11).map(|i| PointId(format!("p{i}"))).collect()
 }
 
-/// Point positions along the Viper s650 in configuration T1 (base to tool), metres.
+/// Nominal point positions along the Viper s650 in configuration T1 (base to tool), metres, to the millimetre.
 pub fn viper_positions_m() -> Vec<[f64; 3]> {
     (0..11)
         .map(|i| {
             let s = i as f64 / 10.0;
-            [0.075 + 0.3 * s, 0.02 * (i % 3) as f64, 0.335 + 0.27 * s.min(0.5) * 2.0 - 0.2 * (s - 0.5).max(0.0)]
+            let p = [0.075 + 0.3 * s, 0.02 * (i % 3) as f64, 0.335 + 0.27 * s.min(0.5) * 2.0 - 0.2 * (s - 0.5).max(0.0)];
+            p.map(|v| (v * 1000.0).round() / 1000.0)
         })
         .collect()
 }
