@@ -13,6 +13,7 @@ pub mod flatness;
 pub mod modes;
 pub mod planar;
 pub mod response;
+pub mod robot;
 pub mod tasks;
 pub mod underactuated;
 
