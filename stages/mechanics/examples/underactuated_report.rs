@@ -1,16 +1,113 @@
-//! Prints the under-actuated stage's key figures (natural frequencies,
-//! passive swing, torques, peak reductions) for bench/mechanics/RESULTS.md:
-//! `cargo run -p spindle-mechanics --release --example underactuated_report`.
+//! Prints the mechanics stages' key figures for bench/mechanics/RESULTS.md,
+//! or one SVG figure on stdout:
+//! `cargo run -p spindle-mechanics --release --example underactuated_report [FIGURE]`
+//! with FIGURE one of fig63 fig64 fig65 fig66 fig67 fig68 fig69 fig71 fig72
+//! fig73 fig74 fig75 fig76a fig76b fig77a fig77b.
 
+use nalgebra::Vector3;
+use spindle_geometry::{fk, RobotModel};
+use spindle_mechanics::compliance::{ComplianceParams, Wrench};
+use spindle_mechanics::plots;
+use spindle_mechanics::robot::{mozzi_scene, viper_s650_table_13_stiffness};
 use spindle_mechanics::underactuated::{
     natural_frequencies_hz, passive_mode_estimate_hz, run, UnderactuatedParams,
 };
 use spindle_mechanics::ArmSystem;
 
+/// Configurations A and B of 5.3.2 on the Viper (the thesis prints no joint
+/// values): the same joints, B's grinding equipment puts the force 0.12 m
+/// off the arm plane.
+fn mozzi(figure: &str) -> String {
+    let model = RobotModel::shipped("viper_s650").expect("shipped model");
+    let q: Vec<f64> = [0.0f64, -60.0, 150.0, 0.0, 40.0, 0.0]
+        .iter()
+        .map(|d| d.to_radians())
+        .collect();
+    let tool = fk::fk_tool(&model, &q).expect("valid joints");
+    let a = nalgebra::Point3::from(tool.translation.vector);
+    let b = a + Vector3::new(0.0, 0.12, 0.0);
+    let (force, point, title) = match figure {
+        "fig63" => (Vector3::new(-60.0, 0.0, 0.0), a, "Figure 63: A, F along x0"),
+        "fig64" => (Vector3::new(0.0, 60.0, 0.0), a, "Figure 64: A, F along y0"),
+        "fig65" => (Vector3::new(0.0, 0.0, 60.0), a, "Figure 65: A, F along z0"),
+        "fig66" => (Vector3::new(-60.0, 0.0, 0.0), b, "Figure 66: B, F along x0"),
+        "fig67" => (Vector3::new(0.0, 60.0, 0.0), b, "Figure 67: B, F along y0"),
+        "fig68" => (Vector3::new(0.0, 0.0, 60.0), b, "Figure 68: B, F along z0"),
+        _ => (
+            Vector3::new(0.0, 15.0, -60.0),
+            a,
+            "Figure 69: A, F in a y0-z0 plane",
+        ),
+    };
+    let scene = mozzi_scene(
+        &model,
+        &q,
+        &viper_s650_table_13_stiffness(),
+        &Wrench::force_at(force, point),
+        &ComplianceParams::default(),
+    )
+    .expect("configuration A is regular");
+    plots::mozzi_svg(&scene, title).expect("plot draws")
+}
+
 fn main() {
+    let figure = std::env::args().nth(1);
     let params = UnderactuatedParams::default();
     let ua = params.arm.underactuated().expect("Table 17 arm");
     let fa = params.arm.fully_actuated().expect("Table 17 arm");
+    if let Some(f) = figure.as_deref() {
+        if f.starts_with("fig6") {
+            print!("{}", mozzi(f));
+            return;
+        }
+    }
+    let t0 = std::time::Instant::now();
+    let out = run(&params).expect("default stage runs");
+    let elapsed = t0.elapsed().as_secs_f64();
+    let response = |sys, q2_deg: f64| {
+        let arm = if sys == ArmSystem::Underactuated {
+            &ua
+        } else {
+            &fa
+        };
+        let q2 = q2_deg.to_radians();
+        plots::response_svg(
+            &out.responses,
+            sys,
+            q2,
+            &natural_frequencies_hz(arm, q2).unwrap(),
+        )
+        .unwrap()
+    };
+    match figure.as_deref() {
+        Some("fig71") => {
+            return print!("{}", plots::trajectory_svg(&out.trajectories, 0.5).unwrap())
+        }
+        Some("fig72") => {
+            return print!("{}", plots::trajectory_svg(&out.trajectories, 2.0).unwrap())
+        }
+        Some("fig73") => {
+            return print!("{}", plots::trajectory_svg(&out.trajectories, 5.0).unwrap())
+        }
+        Some("fig74") => {
+            return print!(
+                "{}",
+                plots::end_effector_paths_svg(&out.trajectories).unwrap()
+            )
+        }
+        Some("fig75") => {
+            return print!(
+                "{}",
+                plots::natural_frequencies_svg(&out.natural_frequencies).unwrap()
+            )
+        }
+        Some("fig76a") => return print!("{}", response(ArmSystem::Underactuated, 0.0)),
+        Some("fig76b") => return print!("{}", response(ArmSystem::FullyActuated, 0.0)),
+        Some("fig77a") => return print!("{}", response(ArmSystem::Underactuated, 90.0)),
+        Some("fig77b") => return print!("{}", response(ArmSystem::FullyActuated, 90.0)),
+        Some(other) => panic!("unknown figure {other}"),
+        None => {}
+    }
     println!(
         "passive estimate sqrt(k3/I3): {:.4} Hz",
         passive_mode_estimate_hz(&params.arm).unwrap()
@@ -23,11 +120,8 @@ fn main() {
             "q2 = {q2_deg:6.1} deg: under-actuated {f_ua:.3?} Hz, fully actuated {f_fa:.3?} Hz"
         );
     }
-    let t0 = std::time::Instant::now();
-    let out = run(&params).expect("default stage runs");
     println!(
-        "stage run: {:.2} s, {} response rows",
-        t0.elapsed().as_secs_f64(),
+        "stage run: {elapsed:.2} s, {} response rows",
         out.responses.len()
     );
     for &t_f in &params.ptp.t_f_s {

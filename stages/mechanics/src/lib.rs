@@ -12,6 +12,7 @@ pub mod deburr;
 pub mod flatness;
 pub mod modes;
 pub mod planar;
+pub mod plots;
 pub mod response;
 pub mod robot;
 pub mod tasks;

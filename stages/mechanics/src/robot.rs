@@ -10,6 +10,7 @@ use spindle_geometry::{fk, ik, redundancy, ModelError, RobotModel};
 use thiserror::Error;
 
 use crate::compliance::{ComplianceError, ComplianceParams, JointStiffness, Wrench};
+use crate::plots::MozziScene;
 use crate::tasks::{
     deburr_wrench, task_deflection, AngleScore, ComplianceRow, Spin, TaskDeflection,
 };
@@ -55,6 +56,38 @@ pub fn tool_deflection(
         surface_normal,
         params,
     )?)
+}
+
+/// The scene of a Mozzi-axis figure (Figures 63-69) for `model` at `q`
+/// under `wrench`: joint frame origins, the tool point, the force, dO_t and
+/// the axis.
+pub fn mozzi_scene(
+    model: &RobotModel,
+    q: &[f64],
+    stiffness: &JointStiffness,
+    wrench: &Wrench,
+    params: &ComplianceParams,
+) -> Result<MozziScene, RobotComplianceError> {
+    let frames = fk::fk(model, q)?;
+    let tool = Point3::from(frames.world_from_tool.translation.vector);
+    let mut arm_points_m = vec![Point3::from(model.world_from_base().translation.vector)];
+    arm_points_m.extend(
+        frames
+            .world_from_link
+            .iter()
+            .map(|f| Point3::from(f.translation.vector)),
+    );
+    arm_points_m.push(tool);
+    arm_points_m.dedup_by(|a, b| (*a - *b).norm() < 1e-9);
+    let jacobian = fk::jacobian(model, q)?;
+    let d = crate::compliance::deflection(&jacobian, &tool, stiffness, wrench, params)?;
+    Ok(MozziScene {
+        arm_points_m,
+        point_m: wrench.point_m,
+        force_n: wrench.force_n,
+        displacement_m: d.application_displacement_m,
+        axis: d.axis,
+    })
 }
 
 /// One task of the `compliance` stage: its configuration and its deburring
@@ -403,6 +436,26 @@ mod tests {
         }
         // 5.3.2: dO_t lies in the half-space of F.
         assert!(d_ot.dot(&force) > 0.0);
+    }
+
+    #[test]
+    fn figure_66_mozzi_scene_plots() {
+        let m = viper();
+        let q = q_a();
+        let point = tool_point(&m, &q) + Vector3::new(0.0, 0.12, 0.0);
+        let w = Wrench::force_at(Vector3::new(-60.0, 0.0, 0.0), point);
+        let scene = mozzi_scene(
+            &m,
+            &q,
+            &viper_s650_table_13_stiffness(),
+            &w,
+            &ComplianceParams::default(),
+        )
+        .unwrap();
+        assert!(scene.arm_points_m.len() >= 4);
+        assert!((scene.arm_points_m.last().unwrap() - tool_point(&m, &q)).norm() < 1e-12);
+        let svg = crate::plots::mozzi_svg(&scene, "Figure 66").unwrap();
+        assert!(svg.contains("Mozzi axis") && svg.contains("top view"));
     }
 
     #[test]
