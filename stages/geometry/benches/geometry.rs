@@ -14,17 +14,35 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use spindle_geometry::batch::{candidates, CapsuleSoa, PlaneSet};
 use spindle_geometry::collision::{check_fk, CollisionParams};
-use spindle_geometry::{fk, ik, Capsule, HalfSpace, LinkCapsule, Obb, Obstacle, Plane, RobotModel, Scene};
+use spindle_geometry::{
+    fk, ik, Capsule, HalfSpace, LinkCapsule, Obb, Obstacle, Plane, RobotModel, Scene,
+};
 
 fn configs(model: &RobotModel, n: usize, seed: u64) -> Vec<Vec<f64>> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    (0..n).map(|_| model.joints().iter().map(|j| rng.random_range(j.limits[0]..=j.limits[1])).collect()).collect()
+    (0..n)
+        .map(|_| {
+            model
+                .joints()
+                .iter()
+                .map(|j| rng.random_range(j.limits[0]..=j.limits[1]))
+                .collect()
+        })
+        .collect()
 }
 
 fn test1_scene() -> Scene {
     let mut s = Scene::new();
-    s.push(Obstacle::Box(Obb::from_aabb(Point3::new(0.368, -0.067, -0.0016), Point3::new(0.532, 0.167, 0.0554)).unwrap()));
-    s.push(Obstacle::HalfSpace(HalfSpace::new(Plane::new(0.0, 0.0, -1.0, 0.0016)).unwrap()));
+    s.push(Obstacle::Box(
+        Obb::from_aabb(
+            Point3::new(0.368, -0.067, -0.0016),
+            Point3::new(0.532, 0.167, 0.0554),
+        )
+        .unwrap(),
+    ));
+    s.push(Obstacle::HalfSpace(
+        HalfSpace::new(Plane::new(0.0, 0.0, -1.0, 0.0016)).unwrap(),
+    ));
     s
 }
 
@@ -32,7 +50,12 @@ fn test1_scene() -> Scene {
 fn viper_12() -> RobotModel {
     let m = RobotModel::shipped("viper_s650").unwrap();
     let mut caps: Vec<LinkCapsule> = m.capsules().to_vec();
-    let extra: Vec<LinkCapsule> = caps.iter().filter(|c| c.link.0 >= 2).take(12 - caps.len()).copied().collect();
+    let extra: Vec<LinkCapsule> = caps
+        .iter()
+        .filter(|c| c.link.0 >= 2)
+        .take(12 - caps.len())
+        .copied()
+        .collect();
     caps.extend(extra);
     assert_eq!(caps.len(), 12);
     m.with_capsules(caps).unwrap()
@@ -63,7 +86,10 @@ fn bench(c: &mut Criterion) {
             black_box(ik::solve(&viper, black_box(&poses[i])).ok())
         })
     });
-    let wrist: Vec<_> = poses.iter().map(|p| ik::wrist_centre(&viper, p).unwrap()).collect();
+    let wrist: Vec<_> = poses
+        .iter()
+        .map(|p| ik::wrist_centre(&viper, p).unwrap())
+        .collect();
     g.bench_function("ik_wrist_centre_viper", |b| {
         b.iter(|| {
             i = (i + 1) % wrist.len();
@@ -75,20 +101,38 @@ fn bench(c: &mut Criterion) {
     let mut rng = ChaCha8Rng::seed_from_u64(2);
     let mut scene = Scene::new();
     for _ in 0..8 {
-        let centre = Point3::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), rng.random_range(0.0..1.0));
-        let half = Vector3::new(rng.random_range(0.05..0.2), rng.random_range(0.05..0.2), rng.random_range(0.05..0.2));
-        let rot = UnitQuaternion::from_scaled_axis(Vector3::new(rng.random_range(-1.0..1.0), 0.3, 0.1));
+        let centre = Point3::new(
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-1.0..1.0),
+            rng.random_range(0.0..1.0),
+        );
+        let half = Vector3::new(
+            rng.random_range(0.05..0.2),
+            rng.random_range(0.05..0.2),
+            rng.random_range(0.05..0.2),
+        );
+        let rot =
+            UnitQuaternion::from_scaled_axis(Vector3::new(rng.random_range(-1.0..1.0), 0.3, 0.1));
         scene.push(Obstacle::Box(Obb::new(centre, half, rot).unwrap()));
     }
     let planes = PlaneSet::from_scene(&scene);
     let mut soa = CapsuleSoa::with_capacity(1200);
     for _ in 0..1200 {
-        let a = Point3::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), rng.random_range(0.0..1.0));
-        soa.push(&Capsule::new(a, a + Vector3::new(0.1, 0.2, 0.05), 0.05), 0.0);
+        let a = Point3::new(
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-1.0..1.0),
+            rng.random_range(0.0..1.0),
+        );
+        soa.push(
+            &Capsule::new(a, a + Vector3::new(0.1, 0.2, 0.05), 0.05),
+            0.0,
+        );
     }
     let (mut out, mut scratch) = (Vec::new(), Vec::new());
     let mut g = c.benchmark_group("capsule_box");
-    g.throughput(Throughput::Elements((soa.len() * scene.obstacles.len()) as u64));
+    g.throughput(Throughput::Elements(
+        (soa.len() * scene.obstacles.len()) as u64,
+    ));
     g.bench_function("plane_test_1200_capsules_x_8_boxes", |b| {
         b.iter(|| {
             candidates(black_box(&planes), black_box(&soa), &mut out, &mut scratch);
@@ -112,7 +156,12 @@ fn bench(c: &mut Criterion) {
     g.throughput(Throughput::Elements(2200));
     g.bench_function("plane_test_2200x12_world_capsules", |b| {
         b.iter(|| {
-            candidates(black_box(&planes), black_box(&world), &mut out, &mut scratch);
+            candidates(
+                black_box(&planes),
+                black_box(&world),
+                &mut out,
+                &mut scratch,
+            );
             black_box(out.iter().map(|v| *v as usize).sum::<usize>())
         })
     });
@@ -130,13 +179,18 @@ fn bench(c: &mut Criterion) {
             black_box(out.iter().map(|v| *v as usize).sum::<usize>())
         })
     });
-    let params = CollisionParams { self_collision: false, ..CollisionParams::default() };
+    let params = CollisionParams {
+        self_collision: false,
+        ..CollisionParams::default()
+    };
     g.bench_function("full_check_with_exact_followup_2200", |b| {
         b.iter(|| {
             let mut hits = 0;
             for q in &qs {
                 let f = fk::fk_unchecked(&model, q);
-                hits += check_fk(&model, &scene, &planes, &f, &params, true).contacts.len();
+                hits += check_fk(&model, &scene, &planes, &f, &params, true)
+                    .contacts
+                    .len();
             }
             black_box(hits)
         })

@@ -66,7 +66,15 @@ impl CapsuleSoa {
     /// Empty set with room for `n` capsules.
     pub fn with_capacity(n: usize) -> Self {
         let v = || Vec::with_capacity(n);
-        CapsuleSoa { ax: v(), ay: v(), az: v(), bx: v(), by: v(), bz: v(), r: v() }
+        CapsuleSoa {
+            ax: v(),
+            ay: v(),
+            az: v(),
+            bx: v(),
+            by: v(),
+            bz: v(),
+            r: v(),
+        }
     }
     /// Appends a capsule grown by `margin_m`.
     pub fn push(&mut self, c: &Capsule, margin_m: f64) {
@@ -80,7 +88,15 @@ impl CapsuleSoa {
     }
     /// Removes all capsules (keeps the allocation).
     pub fn clear(&mut self) {
-        for v in [&mut self.ax, &mut self.ay, &mut self.az, &mut self.bx, &mut self.by, &mut self.bz, &mut self.r] {
+        for v in [
+            &mut self.ax,
+            &mut self.ay,
+            &mut self.az,
+            &mut self.bx,
+            &mut self.by,
+            &mut self.bz,
+            &mut self.r,
+        ] {
             v.clear();
         }
     }
@@ -115,7 +131,15 @@ pub fn candidates(planes: &PlaneSet, caps: &CapsuleSoa, out: &mut Vec<u8>, scrat
         let mut s0 = 0;
         while s0 < m {
             let s1 = (s0 + BLOCK).min(m);
-            let (ax, ay, az, bx, by, bz, r) = (&ax[s0..s1], &ay[s0..s1], &az[s0..s1], &bx[s0..s1], &by[s0..s1], &bz[s0..s1], &r[s0..s1]);
+            let (ax, ay, az, bx, by, bz, r) = (
+                &ax[s0..s1],
+                &ay[s0..s1],
+                &az[s0..s1],
+                &bx[s0..s1],
+                &by[s0..s1],
+                &bz[s0..s1],
+                &r[s0..s1],
+            );
             let mg = &mut margin[s0..s1];
             for p in start..start + len {
                 let (pa, pb, pc, pl) = (planes.a[p], planes.b[p], planes.c[p], planes.l[p]);
@@ -135,7 +159,12 @@ pub fn candidates(planes: &PlaneSet, caps: &CapsuleSoa, out: &mut Vec<u8>, scrat
 }
 
 /// Number of (capsule, obstacle) pairs the plane test cannot separate.
-pub fn count_candidates(planes: &PlaneSet, caps: &CapsuleSoa, out: &mut Vec<u8>, scratch: &mut Vec<f64>) -> usize {
+pub fn count_candidates(
+    planes: &PlaneSet,
+    caps: &CapsuleSoa,
+    out: &mut Vec<u8>,
+    scratch: &mut Vec<f64>,
+) -> usize {
     candidates(planes, caps, out, scratch);
     out.iter().map(|v| *v as usize).sum()
 }

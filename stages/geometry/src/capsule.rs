@@ -25,15 +25,27 @@ impl Capsule {
     }
     /// True when all coordinates and the radius are finite.
     pub fn is_finite(&self) -> bool {
-        self.a.coords.iter().chain(self.b.coords.iter()).all(|v| v.is_finite()) && self.radius_m.is_finite()
+        self.a
+            .coords
+            .iter()
+            .chain(self.b.coords.iter())
+            .all(|v| v.is_finite())
+            && self.radius_m.is_finite()
     }
     /// The capsule moved by `iso`.
     pub fn transformed(&self, iso: &Isometry3<f64>) -> Capsule {
-        Capsule { a: iso * self.a, b: iso * self.b, radius_m: self.radius_m }
+        Capsule {
+            a: iso * self.a,
+            b: iso * self.b,
+            radius_m: self.radius_m,
+        }
     }
     /// The capsule grown by `margin_m`.
     pub fn inflated(&self, margin_m: f64) -> Capsule {
-        Capsule { radius_m: self.radius_m + margin_m, ..*self }
+        Capsule {
+            radius_m: self.radius_m + margin_m,
+            ..*self
+        }
     }
     /// Volume pi r^2 L + 4/3 pi r^3 [m^3].
     pub fn volume_m3(&self) -> f64 {
@@ -59,7 +71,12 @@ pub fn closest_on_segment(a: &Point3<f64>, b: &Point3<f64>, p: &Point3<f64>) -> 
 }
 
 /// Closest points between segments p1-q1 and p2-q2 (Ericson, Real-Time Collision Detection 5.1.9).
-pub fn segment_segment(p1: &Point3<f64>, q1: &Point3<f64>, p2: &Point3<f64>, q2: &Point3<f64>) -> (Point3<f64>, Point3<f64>) {
+pub fn segment_segment(
+    p1: &Point3<f64>,
+    q1: &Point3<f64>,
+    p2: &Point3<f64>,
+    q2: &Point3<f64>,
+) -> (Point3<f64>, Point3<f64>) {
     let d1 = q1 - p1;
     let d2 = q2 - p2;
     let r = p1 - p2;
@@ -82,7 +99,11 @@ pub fn segment_segment(p1: &Point3<f64>, q1: &Point3<f64>, p2: &Point3<f64>, q2:
         } else {
             let b = d1.dot(&d2);
             let denom = a * e - b * b;
-            let mut s0 = if denom > 1e-18 * a * e { ((b * f - c * e) / denom).clamp(0.0, 1.0) } else { 0.0 };
+            let mut s0 = if denom > 1e-18 * a * e {
+                ((b * f - c * e) / denom).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
             let mut t0 = (b * s0 + f) / e;
             if t0 < 0.0 {
                 t0 = 0.0;
@@ -104,7 +125,11 @@ pub fn capsule_capsule(c1: &Capsule, c2: &Capsule) -> (f64, Point3<f64>, Point3<
     let d = x2 - x1;
     let n = d.norm();
     let dir = if n > 1e-15 { d / n } else { Vector3::z() };
-    (n - c1.radius_m - c2.radius_m, x1 + dir * c1.radius_m, x2 - dir * c2.radius_m)
+    (
+        n - c1.radius_m - c2.radius_m,
+        x1 + dir * c1.radius_m,
+        x2 - dir * c2.radius_m,
+    )
 }
 
 /// Result of a capsule fit to a mesh.
@@ -127,7 +152,11 @@ pub fn mesh_volume_m3(vertices: &[Point3<f64>], triangles: &[[u32; 3]]) -> f64 {
     let v: f64 = triangles
         .iter()
         .map(|t| {
-            let (a, b, c) = (vertices[t[0] as usize].coords, vertices[t[1] as usize].coords, vertices[t[2] as usize].coords);
+            let (a, b, c) = (
+                vertices[t[0] as usize].coords,
+                vertices[t[1] as usize].coords,
+                vertices[t[2] as usize].coords,
+            );
             a.dot(&b.cross(&c)) / 6.0
         })
         .sum();
@@ -162,15 +191,32 @@ pub fn fit_capsule(vertices: &[Point3<f64>], triangles: &[[u32; 3]]) -> Option<C
     let capsule = best?;
     let capsule_volume_m3 = capsule.volume_m3();
     let mesh_volume_m3 = mesh_volume_m3(vertices, triangles);
-    let overshoot = if mesh_volume_m3 > 1e-15 { capsule_volume_m3 / mesh_volume_m3 - 1.0 } else { f64::INFINITY };
-    Some(CapsuleFit { capsule, radius_m: capsule.radius_m, capsule_volume_m3, mesh_volume_m3, overshoot })
+    let overshoot = if mesh_volume_m3 > 1e-15 {
+        capsule_volume_m3 / mesh_volume_m3 - 1.0
+    } else {
+        f64::INFINITY
+    };
+    Some(CapsuleFit {
+        capsule,
+        radius_m: capsule.radius_m,
+        capsule_volume_m3,
+        mesh_volume_m3,
+        overshoot,
+    })
 }
 
 fn fit_along(vertices: &[Point3<f64>], axis: &Vector3<f64>) -> Option<Capsule> {
-    let helper = if axis.x.abs() < 0.9 { Vector3::x() } else { Vector3::y() };
+    let helper = if axis.x.abs() < 0.9 {
+        Vector3::x()
+    } else {
+        Vector3::y()
+    };
     let u = axis.cross(&helper).normalize();
     let v = axis.cross(&u);
-    let projected: Vec<Point2<f64>> = vertices.iter().map(|p| Point2::new(p.coords.dot(&u), p.coords.dot(&v))).collect();
+    let projected: Vec<Point2<f64>> = vertices
+        .iter()
+        .map(|p| Point2::new(p.coords.dot(&u), p.coords.dot(&v)))
+        .collect();
     let (centre, _) = min_enclosing_circle(&projected);
     let tv: Vec<(f64, f64)> = vertices
         .iter()
@@ -179,7 +225,11 @@ fn fit_along(vertices: &[Point3<f64>], axis: &Vector3<f64>) -> Option<Capsule> {
         .collect();
     // The radius is re-measured so containment never depends on the circle's rounding.
     let rho_max = tv.iter().fold(0.0f64, |m, (_, rho)| m.max(*rho));
-    let (tmin, tmax) = tv.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), (t, _)| (lo.min(*t), hi.max(*t)));
+    let (tmin, tmax) = tv
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), (t, _)| {
+            (lo.min(*t), hi.max(*t))
+        });
     let extent = (tmax - tmin).max(0.0);
     let segment_for = |r: f64| {
         let mut t0 = f64::INFINITY;
@@ -224,17 +274,26 @@ fn fit_along(vertices: &[Point3<f64>], axis: &Vector3<f64>) -> Option<Capsule> {
             lo = m1;
         }
     }
-    let r = if volume(0.5 * (lo + hi)) < best_v { 0.5 * (lo + hi) } else { best_r };
+    let r = if volume(0.5 * (lo + hi)) < best_v {
+        0.5 * (lo + hi)
+    } else {
+        best_r
+    };
     let (t0, t1) = segment_for(r);
     let base = u * centre.x + v * centre.y;
-    Some(Capsule::new(Point3::from(base + axis * t0), Point3::from(base + axis * t1), r))
+    Some(Capsule::new(
+        Point3::from(base + axis * t0),
+        Point3::from(base + axis * t1),
+        r,
+    ))
 }
 
 /// Minimal enclosing circle of 2-D points (Welzl, iterative; deterministic order).
 fn min_enclosing_circle(points: &[Point2<f64>]) -> (Point2<f64>, f64) {
     let mut c = points[0];
     let mut r = 0.0;
-    let inside = |c: &Point2<f64>, r: f64, p: &Point2<f64>| (p - c).norm() <= r * (1.0 + 1e-12) + 1e-15;
+    let inside =
+        |c: &Point2<f64>, r: f64, p: &Point2<f64>| (p - c).norm() <= r * (1.0 + 1e-12) + 1e-15;
     for i in 0..points.len() {
         if inside(&c, r, &points[i]) {
             continue;
@@ -266,7 +325,11 @@ fn circumcircle(a: &Point2<f64>, b: &Point2<f64>, c: &Point2<f64>) -> Option<(Po
     if d.abs() < 1e-300 {
         return None;
     }
-    let (a2, b2, c2) = (a.coords.norm_squared(), b.coords.norm_squared(), c.coords.norm_squared());
+    let (a2, b2, c2) = (
+        a.coords.norm_squared(),
+        b.coords.norm_squared(),
+        c.coords.norm_squared(),
+    );
     let ux = (a2 * (b.y - c.y) + b2 * (c.y - a.y) + c2 * (a.y - b.y)) / d;
     let uy = (a2 * (c.x - b.x) + b2 * (a.x - c.x) + c2 * (b.x - a.x)) / d;
     let centre = Point2::new(ux, uy);
@@ -277,7 +340,11 @@ fn circumcircle(a: &Point2<f64>, b: &Point2<f64>, c: &Point2<f64>) -> Option<(Po
 /// axis; each slab's capsule contains the slab's vertices and the points where triangle edges cross the
 /// slab's cut planes, hence (capsules being convex) every triangle part inside the slab.
 /// Figure 79 uses several SSVs per link.
-pub fn fit_capsule_pieces(vertices: &[Point3<f64>], triangles: &[[u32; 3]], pieces: usize) -> Vec<Capsule> {
+pub fn fit_capsule_pieces(
+    vertices: &[Point3<f64>],
+    triangles: &[[u32; 3]],
+    pieces: usize,
+) -> Vec<Capsule> {
     if vertices.is_empty() || pieces == 0 {
         return Vec::new();
     }
@@ -291,12 +358,23 @@ pub fn fit_capsule_pieces(vertices: &[Point3<f64>], triangles: &[[u32; 3]], piec
     let eig = SymmetricEigen::new(cov / n);
     let axis = eig.eigenvectors.column(eig.eigenvalues.imax()).normalize();
     let t: Vec<f64> = vertices.iter().map(|p| p.coords.dot(&axis)).collect();
-    let (lo, hi) = t.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(*v), b.max(*v)));
-    let cuts: Vec<f64> = (0..=pieces).map(|k| lo + (hi - lo) * k as f64 / pieces as f64).collect();
+    let (lo, hi) = t
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+            (a.min(*v), b.max(*v))
+        });
+    let cuts: Vec<f64> = (0..=pieces)
+        .map(|k| lo + (hi - lo) * k as f64 / pieces as f64)
+        .collect();
     let mut out = Vec::with_capacity(pieces);
     for k in 0..pieces {
         let (c0, c1) = (cuts[k], cuts[k + 1]);
-        let mut pts: Vec<Point3<f64>> = vertices.iter().zip(&t).filter(|(_, tv)| **tv >= c0 && **tv <= c1).map(|(p, _)| *p).collect();
+        let mut pts: Vec<Point3<f64>> = vertices
+            .iter()
+            .zip(&t)
+            .filter(|(_, tv)| **tv >= c0 && **tv <= c1)
+            .map(|(p, _)| *p)
+            .collect();
         for tri in triangles {
             for e in 0..3 {
                 let (i, j) = (tri[e] as usize, tri[(e + 1) % 3] as usize);

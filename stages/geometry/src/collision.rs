@@ -41,7 +41,11 @@ pub struct CollisionParams {
 
 impl Default for CollisionParams {
     fn default() -> Self {
-        CollisionParams { self_collision: true, refine_meshes: true, margin_m: 0.0 }
+        CollisionParams {
+            self_collision: true,
+            refine_meshes: true,
+            margin_m: 0.0,
+        }
     }
 }
 
@@ -106,7 +110,11 @@ pub struct PairDistance {
 
 /// Capsules of a configuration in world coordinates, in [`RobotModel::capsules`] order.
 pub fn world_capsules(model: &RobotModel, fk: &Fk) -> Vec<Capsule> {
-    model.capsules.iter().map(|c| c.capsule.transformed(&fk.world_from_link[c.link.0])).collect()
+    model
+        .capsules
+        .iter()
+        .map(|c| c.capsule.transformed(&fk.world_from_link[c.link.0]))
+        .collect()
 }
 
 /// True when the capsule's body moves with some joint (static bodies are skipped against the scene).
@@ -119,7 +127,11 @@ fn halfspace_proximity(c: &Capsule, plane: &Plane) -> Proximity {
     let x = if la >= lb { c.a } else { c.b };
     let l = la.max(lb);
     let n = plane.normal();
-    Proximity { distance_m: -l - c.radius_m, point_a: x + n * c.radius_m, point_b: x - n * l }
+    Proximity {
+        distance_m: -l - c.radius_m,
+        point_a: x + n * c.radius_m,
+        point_b: x - n * l,
+    }
 }
 
 /// Tolerance of parry's mesh distances [m]; subtracted where a distance must not be overestimated.
@@ -130,9 +142,16 @@ fn box_proximity(c: &Capsule, b: &crate::obstacle::Obb) -> Option<Proximity> {
     let (d, on_axis, on_box) = crate::obstacle::segment_obb_distance(&c.a, &c.b, b);
     if d > 0.0 {
         let dir = (on_box - on_axis) / d;
-        return Some(Proximity { distance_m: d - c.radius_m, point_a: on_axis + dir * c.radius_m, point_b: on_box });
+        return Some(Proximity {
+            distance_m: d - c.radius_m,
+            point_a: on_axis + dir * c.radius_m,
+            point_b: on_box,
+        });
     }
-    proximity(Placed::Capsule(c), Placed::Obb(b)).map(|p| Proximity { distance_m: p.distance_m.min(-c.radius_m), ..p })
+    proximity(Placed::Capsule(c), Placed::Obb(b)).map(|p| Proximity {
+        distance_m: p.distance_m.min(-c.radius_m),
+        ..p
+    })
 }
 
 /// Exact signed distance and closest points between a world capsule and an obstacle.
@@ -143,9 +162,16 @@ pub fn capsule_obstacle(c: &Capsule, o: &Obstacle) -> Proximity {
     let exact = match o {
         Obstacle::HalfSpace(h) => return halfspace_proximity(c, &h.plane),
         Obstacle::Box(b) => box_proximity(c, b),
-        Obstacle::Mesh(m) => proximity(Placed::Capsule(c), Placed::Mesh(&m.mesh, &nalgebra::Isometry3::identity())),
+        Obstacle::Mesh(m) => proximity(
+            Placed::Capsule(c),
+            Placed::Mesh(&m.mesh, &nalgebra::Isometry3::identity()),
+        ),
     };
-    exact.unwrap_or(Proximity { distance_m: 0.0, point_a: c.a, point_b: c.a })
+    exact.unwrap_or(Proximity {
+        distance_m: 0.0,
+        point_a: c.a,
+        point_b: c.a,
+    })
 }
 
 fn mesh_confirms(model: &RobotModel, fk: &Fk, link: usize, o: &Obstacle, margin_m: f64) -> bool {
@@ -156,10 +182,15 @@ fn mesh_confirms(model: &RobotModel, fk: &Fk, link: usize, o: &Obstacle, margin_
     meshes.iter().any(|m| {
         let pose = fk.world_from_link[link];
         match o {
-            Obstacle::HalfSpace(h) => m.mesh.vertices().iter().any(|v| h.plane.eval(&(pose * v)) > -margin_m),
+            Obstacle::HalfSpace(h) => m
+                .mesh
+                .vertices()
+                .iter()
+                .any(|v| h.plane.eval(&(pose * v)) > -margin_m),
             Obstacle::Box(b) => {
                 if margin_m > 0.0 {
-                    proximity(Placed::Mesh(&m.mesh, &pose), Placed::Obb(b)).is_none_or(|p| p.distance_m <= margin_m)
+                    proximity(Placed::Mesh(&m.mesh, &pose), Placed::Obb(b))
+                        .is_none_or(|p| p.distance_m <= margin_m)
                 } else {
                     intersects(Placed::Mesh(&m.mesh, &pose), Placed::Obb(b))
                 }
@@ -167,7 +198,8 @@ fn mesh_confirms(model: &RobotModel, fk: &Fk, link: usize, o: &Obstacle, margin_
             Obstacle::Mesh(om) => {
                 let id = nalgebra::Isometry3::identity();
                 if margin_m > 0.0 {
-                    proximity(Placed::Mesh(&m.mesh, &pose), Placed::Mesh(&om.mesh, &id)).is_none_or(|p| p.distance_m <= margin_m)
+                    proximity(Placed::Mesh(&m.mesh, &pose), Placed::Mesh(&om.mesh, &id))
+                        .is_none_or(|p| p.distance_m <= margin_m)
                 } else {
                     intersects(Placed::Mesh(&m.mesh, &pose), Placed::Mesh(&om.mesh, &id))
                 }
@@ -185,21 +217,53 @@ pub fn check(model: &RobotModel, scene: &Scene, q: &[f64]) -> Result<CollisionRe
 ///
 /// # Performance
 /// One FK, one vectorised plane pass (eq. 65), exact queries only for the pairs the planes cannot separate.
-pub fn check_with(model: &RobotModel, scene: &Scene, q: &[f64], params: &CollisionParams) -> Result<CollisionReport, ModelError> {
+pub fn check_with(
+    model: &RobotModel,
+    scene: &Scene,
+    q: &[f64],
+    params: &CollisionParams,
+) -> Result<CollisionReport, ModelError> {
     model.check_joints(q)?;
     let fk = fk_unchecked(model, q);
-    Ok(check_fk(model, scene, &PlaneSet::from_scene(scene), &fk, params, false))
+    Ok(check_fk(
+        model,
+        scene,
+        &PlaneSet::from_scene(scene),
+        &fk,
+        params,
+        false,
+    ))
 }
 
 /// True when the configuration is collision free (stops at the first contact).
-pub fn is_free(model: &RobotModel, scene: &Scene, q: &[f64], params: &CollisionParams) -> Result<bool, ModelError> {
+pub fn is_free(
+    model: &RobotModel,
+    scene: &Scene,
+    q: &[f64],
+    params: &CollisionParams,
+) -> Result<bool, ModelError> {
     model.check_joints(q)?;
     let fk = fk_unchecked(model, q);
-    Ok(check_fk(model, scene, &PlaneSet::from_scene(scene), &fk, params, true).is_free())
+    Ok(check_fk(
+        model,
+        scene,
+        &PlaneSet::from_scene(scene),
+        &fk,
+        params,
+        true,
+    )
+    .is_free())
 }
 
 /// [`check_with`] on precomputed FK and planes (for batches: build the [`PlaneSet`] once per scene).
-pub fn check_fk(model: &RobotModel, scene: &Scene, planes: &PlaneSet, fk: &Fk, params: &CollisionParams, stop_at_first: bool) -> CollisionReport {
+pub fn check_fk(
+    model: &RobotModel,
+    scene: &Scene,
+    planes: &PlaneSet,
+    fk: &Fk,
+    params: &CollisionParams,
+    stop_at_first: bool,
+) -> CollisionReport {
     let caps = world_capsules(model, fk);
     let mut soa = CapsuleSoa::with_capacity(caps.len());
     for c in &caps {
@@ -220,7 +284,8 @@ pub fn check_fk(model: &RobotModel, scene: &Scene, planes: &PlaneSet, fk: &Fk, p
                 continue;
             }
             let link = model.capsules[k].link;
-            if params.refine_meshes && !mesh_confirms(model, fk, link.0, obstacle, params.margin_m) {
+            if params.refine_meshes && !mesh_confirms(model, fk, link.0, obstacle, params.margin_m)
+            {
                 continue;
             }
             report.contacts.push(Contact {
@@ -259,10 +324,20 @@ pub fn check_fk(model: &RobotModel, scene: &Scene, planes: &PlaneSet, fk: &Fk, p
 
 /// Capsule pairs checked for self-collision (indices into [`RobotModel::capsules`]).
 pub(crate) fn derive_self_pairs(model: &RobotModel) -> Vec<(usize, usize)> {
-    let q: Vec<f64> = model.joints.iter().map(|j| 0.0f64.clamp(j.limits[0], j.limits[1])).collect();
+    let q: Vec<f64> = model
+        .joints
+        .iter()
+        .map(|j| 0.0f64.clamp(j.limits[0], j.limits[1]))
+        .collect();
     let fk = fk_unchecked(model, &q);
     let caps = world_capsules(model, &fk);
-    let adjacent = |a: usize, b: usize| a == b || model.adjacent.iter().any(|&(p, c)| (p == a && c == b) || (p == b && c == a));
+    let adjacent = |a: usize, b: usize| {
+        a == b
+            || model
+                .adjacent
+                .iter()
+                .any(|&(p, c)| (p == a && c == b) || (p == b && c == a))
+    };
     // Bodies joined by fixed joints move as one: compare their nearest moving ancestors.
     let rigid_root = |mut k: usize| {
         while model.bodies[k].joint().is_none() {
@@ -291,7 +366,11 @@ pub(crate) fn derive_self_pairs(model: &RobotModel) -> Vec<(usize, usize)> {
 }
 
 /// Signed distance and closest points for every capsule x obstacle pair.
-pub fn distances(model: &RobotModel, scene: &Scene, q: &[f64]) -> Result<Vec<PairDistance>, ModelError> {
+pub fn distances(
+    model: &RobotModel,
+    scene: &Scene,
+    q: &[f64],
+) -> Result<Vec<PairDistance>, ModelError> {
     model.check_joints(q)?;
     let fk = fk_unchecked(model, q);
     let caps = world_capsules(model, &fk);
@@ -316,12 +395,22 @@ pub fn distances(model: &RobotModel, scene: &Scene, q: &[f64]) -> Result<Vec<Pai
 }
 
 /// The smallest signed distance between the robot capsules and the scene (`None` for an empty scene or no capsules).
-pub fn min_distance(model: &RobotModel, scene: &Scene, q: &[f64]) -> Result<Option<PairDistance>, ModelError> {
-    Ok(distances(model, scene, q)?.into_iter().min_by(|a, b| a.distance_m.total_cmp(&b.distance_m)))
+pub fn min_distance(
+    model: &RobotModel,
+    scene: &Scene,
+    q: &[f64],
+) -> Result<Option<PairDistance>, ModelError> {
+    Ok(distances(model, scene, q)?
+        .into_iter()
+        .min_by(|a, b| a.distance_m.total_cmp(&b.distance_m)))
 }
 
 /// Signed distance from every capsule to an obstacle point (thesis 3.5 repulsion), with the closest capsule surface point.
-pub fn point_distances(model: &RobotModel, q: &[f64], point: &Point3<f64>) -> Result<Vec<(LinkId, f64, Point3<f64>)>, ModelError> {
+pub fn point_distances(
+    model: &RobotModel,
+    q: &[f64],
+    point: &Point3<f64>,
+) -> Result<Vec<(LinkId, f64, Point3<f64>)>, ModelError> {
     model.check_joints(q)?;
     let fk = fk_unchecked(model, q);
     Ok(world_capsules(model, &fk)
@@ -329,7 +418,9 @@ pub fn point_distances(model: &RobotModel, q: &[f64], point: &Point3<f64>) -> Re
         .zip(&model.capsules)
         .map(|(c, lc)| {
             let (d, axis_point) = c.point_distance(point);
-            let dir = (point - axis_point).try_normalize(1e-15).unwrap_or(nalgebra::Vector3::z());
+            let dir = (point - axis_point)
+                .try_normalize(1e-15)
+                .unwrap_or(nalgebra::Vector3::z());
             (lc.link, d, axis_point + dir * c.radius_m)
         })
         .collect())
@@ -349,7 +440,11 @@ pub struct SegmentParams {
 
 impl Default for SegmentParams {
     fn default() -> Self {
-        SegmentParams { resolution_m: 1e-3, self_collision: true, max_evaluations: 4096 }
+        SegmentParams {
+            resolution_m: 1e-3,
+            self_collision: true,
+            max_evaluations: 4096,
+        }
     }
 }
 
@@ -374,7 +469,11 @@ fn clearance(model: &RobotModel, scene: &Scene, q: &[f64], self_collision: bool)
     let mut d = f64::INFINITY;
     for o in &scene.obstacles {
         // Mesh distances are only good to parry's tolerance: never let them overstate the clearance.
-        let tol = if matches!(o, Obstacle::Mesh(_)) { MESH_DISTANCE_TOL_M } else { 0.0 };
+        let tol = if matches!(o, Obstacle::Mesh(_)) {
+            MESH_DISTANCE_TOL_M
+        } else {
+            0.0
+        };
         for (k, c) in caps.iter().enumerate() {
             if moves(model, k) {
                 d = d.min(capsule_obstacle(c, o).distance_m - tol);
@@ -402,7 +501,13 @@ fn clearance(model: &RobotModel, scene: &Scene, q: &[f64], self_collision: bool)
 /// `resolution_m` of an obstacle). `free == true` therefore means no capsule
 /// touches any obstacle anywhere on the segment, with no thickness
 /// assumption on the obstacles.
-pub fn check_segment(model: &RobotModel, scene: &Scene, qa: &[f64], qb: &[f64], params: &SegmentParams) -> Result<SegmentCheck, ModelError> {
+pub fn check_segment(
+    model: &RobotModel,
+    scene: &Scene,
+    qa: &[f64],
+    qb: &[f64],
+    params: &SegmentParams,
+) -> Result<SegmentCheck, ModelError> {
     model.check_joints(qa)?;
     model.check_joints(qb)?;
     let dq: Vec<f64> = qa.iter().zip(qb).map(|(a, b)| b - a).collect();
@@ -444,5 +549,11 @@ pub fn check_segment(model: &RobotModel, scene: &Scene, qa: &[f64], qb: &[f64], 
         stack.push((sm, dm, s1, d1));
         stack.push((s0, d0, sm, dm));
     }
-    Ok(SegmentCheck { free: true, blocked_at: None, contact: false, evaluations, min_clearance_m })
+    Ok(SegmentCheck {
+        free: true,
+        blocked_at: None,
+        contact: false,
+        evaluations,
+        min_clearance_m,
+    })
 }

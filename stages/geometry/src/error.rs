@@ -14,25 +14,49 @@ pub enum ModelError {
     NotFinite { file: String, field: String },
     /// The number of per-joint entries does not match the number of joints.
     #[error("robot model {file}: `{field}` has {found} entries, expected {expected}")]
-    WrongCount { file: String, field: String, expected: usize, found: usize },
+    WrongCount {
+        file: String,
+        field: String,
+        expected: usize,
+        found: usize,
+    },
     /// A joint's lower limit exceeds its upper limit.
     #[error("robot model {file}: `{field}` has min {min} > max {max}")]
-    LimitsInverted { file: String, field: String, min: f64, max: f64 },
+    LimitsInverted {
+        file: String,
+        field: String,
+        min: f64,
+        max: f64,
+    },
     /// A speed or acceleration is zero or negative.
     #[error("robot model {file}: `{field}` must be > 0, got {value}")]
-    NotPositive { file: String, field: String, value: f64 },
+    NotPositive {
+        file: String,
+        field: String,
+        value: f64,
+    },
     /// The DH convention is neither `standard` nor `modified`.
-    #[error("robot model {file}: unknown DH convention `{value}` (expected `standard` or `modified`)")]
+    #[error(
+        "robot model {file}: unknown DH convention `{value}` (expected `standard` or `modified`)"
+    )]
     UnknownConvention { file: String, value: String },
     /// A capsule or mesh refers to a link that does not exist.
     #[error("robot model {file}: `{field}` refers to link {link}, which does not exist")]
-    UnknownLink { file: String, field: String, link: String },
+    UnknownLink {
+        file: String,
+        field: String,
+        link: String,
+    },
     /// A shipped model name that is not embedded in the crate.
     #[error("unknown shipped robot model `{0}` (known: viper_s650, kuka_kr180_r2500)")]
     UnknownShipped(String),
     /// A joint vector of the wrong length was passed to a kinematic function.
     #[error("joint vector has {found} values, robot `{robot}` has {expected} joints")]
-    JointCount { robot: String, expected: usize, found: usize },
+    JointCount {
+        robot: String,
+        expected: usize,
+        found: usize,
+    },
     /// A joint vector contains NaN or infinity.
     #[error("joint vector value {index} is not finite")]
     JointNotFinite { index: usize },
@@ -46,10 +70,18 @@ pub enum UrdfError {
     Parse { file: String, message: String },
     /// A joint refers to a link that is not declared.
     #[error("URDF {file}: joint `{joint}` refers to missing link `{link}`")]
-    MissingLink { file: String, joint: String, link: String },
+    MissingLink {
+        file: String,
+        joint: String,
+        link: String,
+    },
     /// A link has two parent joints, or the joints form a cycle.
     #[error("URDF {file}: link `{link}` closes a kinematic loop (second parent joint `{joint}`)")]
-    Loop { file: String, link: String, joint: String },
+    Loop {
+        file: String,
+        link: String,
+        joint: String,
+    },
     /// No root link, or several.
     #[error("URDF {file}: expected exactly one root link, found {found:?}")]
     Root { file: String, found: Vec<String> },
@@ -57,14 +89,28 @@ pub enum UrdfError {
     #[error("URDF {file}: tip link `{link}` not found")]
     MissingTip { file: String, link: String },
     /// A mimic joint refers to an unknown or non-actuated joint.
-    #[error("URDF {file}: joint `{joint}` mimics `{target}`, which is not an actuated chain joint")]
-    BadMimic { file: String, joint: String, target: String },
+    #[error(
+        "URDF {file}: joint `{joint}` mimics `{target}`, which is not an actuated chain joint"
+    )]
+    BadMimic {
+        file: String,
+        joint: String,
+        target: String,
+    },
     /// A joint type the kinematics does not support (floating, planar).
     #[error("URDF {file}: joint `{joint}` has unsupported type {kind}")]
-    UnsupportedJoint { file: String, joint: String, kind: String },
+    UnsupportedJoint {
+        file: String,
+        joint: String,
+        kind: String,
+    },
     /// A collision mesh could not be read or is degenerate.
     #[error("URDF {file}: link `{link}`: {source}")]
-    Mesh { file: String, link: String, source: MeshError },
+    Mesh {
+        file: String,
+        link: String,
+        source: MeshError,
+    },
     /// The resulting model fails validation (limits, speeds, NaN).
     #[error("URDF {file}: {source}")]
     Model { file: String, source: ModelError },
@@ -95,7 +141,11 @@ pub enum ObstacleError {
     NotABox { index: usize },
     /// Opposite planes whose inside regions do not overlap.
     #[error("obstacle planes {first} and {second}: empty slab (width {width_m} m)")]
-    EmptySlab { first: usize, second: usize, width_m: f64 },
+    EmptySlab {
+        first: usize,
+        second: usize,
+        width_m: f64,
+    },
     /// A half-extent is negative or not finite.
     #[error("obstacle box: half extent {axis} = {value} is not a finite number >= 0")]
     BadExtent { axis: usize, value: f64 },

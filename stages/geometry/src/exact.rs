@@ -22,7 +22,10 @@ fn back(x: Vector) -> Point3<f64> {
 }
 fn pose(iso: &Isometry3<f64>) -> Pose {
     let q = iso.rotation.quaternion();
-    Pose::from_parts(v(&iso.translation.vector), Rotation::from_xyzw(q.i, q.j, q.k, q.w))
+    Pose::from_parts(
+        v(&iso.translation.vector),
+        Rotation::from_xyzw(q.i, q.j, q.k, q.w),
+    )
 }
 
 /// A triangle mesh with its BVH, for exact queries. Vertices in metres, in the owner's frame.
@@ -35,7 +38,10 @@ pub struct ExactMesh {
 
 impl std::fmt::Debug for ExactMesh {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("ExactMesh").field("vertices", &self.vertices.len()).field("triangles", &self.triangles.len()).finish()
+        f.debug_struct("ExactMesh")
+            .field("vertices", &self.vertices.len())
+            .field("triangles", &self.triangles.len())
+            .finish()
     }
 }
 
@@ -44,11 +50,23 @@ impl ExactMesh {
     pub fn new(vertices: Vec<Point3<f64>>, triangles: Vec<[u32; 3]>) -> Result<Self, String> {
         let pv: Vec<Vector> = vertices.iter().map(p).collect();
         // Oriented pseudo-normals let point queries tell inside from outside; fall back when the topology is not manifold.
-        let (trimesh, oriented) = match TriMesh::with_flags(pv.clone(), triangles.clone(), TriMeshFlags::ORIENTED | TriMeshFlags::MERGE_DUPLICATE_VERTICES) {
+        let (trimesh, oriented) = match TriMesh::with_flags(
+            pv.clone(),
+            triangles.clone(),
+            TriMeshFlags::ORIENTED | TriMeshFlags::MERGE_DUPLICATE_VERTICES,
+        ) {
             Ok(m) => (m, true),
-            Err(_) => (TriMesh::new(pv, triangles.clone()).map_err(|e| format!("{e:?}"))?, false),
+            Err(_) => (
+                TriMesh::new(pv, triangles.clone()).map_err(|e| format!("{e:?}"))?,
+                false,
+            ),
         };
-        Ok(ExactMesh { vertices, triangles, trimesh, oriented })
+        Ok(ExactMesh {
+            vertices,
+            triangles,
+            trimesh,
+            oriented,
+        })
     }
     /// Vertices [m].
     pub fn vertices(&self) -> &[Point3<f64>] {
@@ -108,8 +126,14 @@ impl Owned<'_> {
 
 fn lower<'a>(s: &Placed<'a>) -> (Pose, Owned<'a>) {
     match s {
-        Placed::Capsule(c) => (Pose::identity(), Owned::Capsule(PCapsule::new(p(&c.a), p(&c.b), c.radius_m))),
-        Placed::Obb(b) => (pose(&b.world_from_box()), Owned::Cuboid(Cuboid::new(v(&b.half_extents_m)))),
+        Placed::Capsule(c) => (
+            Pose::identity(),
+            Owned::Capsule(PCapsule::new(p(&c.a), p(&c.b), c.radius_m)),
+        ),
+        Placed::Obb(b) => (
+            pose(&b.world_from_box()),
+            Owned::Cuboid(Cuboid::new(v(&b.half_extents_m))),
+        ),
         Placed::Mesh(m, iso) => (pose(iso), Owned::Mesh(&m.trimesh)),
     }
 }
@@ -138,19 +162,37 @@ pub fn proximity(a: Placed<'_>, b: Placed<'_>) -> Option<Proximity> {
     let (pa, sa) = lower(&a);
     let (pb, sb) = lower(&b);
     let contained = inside_mesh(&a, &b) || inside_mesh(&b, &a);
-    let d = query::distance(&pa, sa.shape(), &pb, sb.shape()).ok()?.distance;
+    let d = query::distance(&pa, sa.shape(), &pb, sb.shape())
+        .ok()?
+        .distance;
     if d > 0.0 && !contained {
         return match query::closest_points(&pa, sa.shape(), &pb, sb.shape(), f64::MAX).ok()? {
-            query::ClosestPoints::WithinMargin(x, y) => Some(Proximity { distance_m: d, point_a: back(x), point_b: back(y) }),
-            _ => Some(Proximity { distance_m: d, point_a: back(pa.translation), point_b: back(pb.translation) }),
+            query::ClosestPoints::WithinMargin(x, y) => Some(Proximity {
+                distance_m: d,
+                point_a: back(x),
+                point_b: back(y),
+            }),
+            _ => Some(Proximity {
+                distance_m: d,
+                point_a: back(pa.translation),
+                point_b: back(pb.translation),
+            }),
         };
     }
     match query::contact(&pa, sa.shape(), &pb, sb.shape(), 0.0) {
-        Ok(Some(c)) => Some(Proximity { distance_m: c.dist.min(0.0), point_a: back(c.point1), point_b: back(c.point2) }),
+        Ok(Some(c)) => Some(Proximity {
+            distance_m: c.dist.min(0.0),
+            point_a: back(c.point1),
+            point_b: back(c.point2),
+        }),
         _ => {
             let x = interior_point(&a);
             let y = interior_point(&b);
-            Some(Proximity { distance_m: 0.0, point_a: x, point_b: y })
+            Some(Proximity {
+                distance_m: 0.0,
+                point_a: x,
+                point_b: y,
+            })
         }
     }
 }
@@ -162,5 +204,7 @@ pub fn intersects(a: Placed<'_>, b: Placed<'_>) -> bool {
     if inside_mesh(&a, &b) || inside_mesh(&b, &a) {
         return true;
     }
-    query::intersection_test(&pa, sa.shape(), &pb, sb.shape()).map(|s| s.intersecting).unwrap_or(true)
+    query::intersection_test(&pa, sa.shape(), &pb, sb.shape())
+        .map(|s| s.intersecting)
+        .unwrap_or(true)
 }

@@ -38,7 +38,11 @@ pub fn fk_unchecked(model: &RobotModel, q: &[f64]) -> Fk {
         world_from_link.push(parent * b.parent_from_body(q));
     }
     let world_from_flange = world_from_link[model.flange];
-    Fk { world_from_link, world_from_flange, world_from_tool: world_from_flange * model.flange_from_tool }
+    Fk {
+        world_from_link,
+        world_from_flange,
+        world_from_tool: world_from_flange * model.flange_from_tool,
+    }
 }
 
 /// Only the tool pose (skips storing the link frames).
@@ -47,8 +51,11 @@ pub fn fk_tool(model: &RobotModel, q: &[f64]) -> Result<Isometry3<f64>, ModelErr
     Ok(fk_unchecked(model, q).world_from_tool)
 }
 
+/// Joint axis of a body: unit direction (world), a point on it, scale, joint index, prismatic flag.
+pub(crate) type AxisInfo = (Vector3<f64>, Point3<f64>, f64, usize, bool);
+
 /// Axis (unit, world) and a point on it, for each body that moves, at configuration `q`.
-pub(crate) fn joint_axes(model: &RobotModel, fk: &Fk) -> Vec<Option<(Vector3<f64>, Point3<f64>, f64, usize, bool)>> {
+pub(crate) fn joint_axes(model: &RobotModel, fk: &Fk) -> Vec<Option<AxisInfo>> {
     model
         .bodies
         .iter()
@@ -60,12 +67,24 @@ pub(crate) fn joint_axes(model: &RobotModel, fk: &Fk) -> Vec<Option<(Vector3<f64
             let frame = parent * b.pre;
             match &b.motion {
                 Motion::Fixed => None,
-                Motion::Revolute { joint, axis, scale, .. } => {
-                    Some((frame.rotation * axis.into_inner(), Point3::from(frame.translation.vector), *scale, *joint, false))
-                }
-                Motion::Prismatic { joint, axis, scale, .. } => {
-                    Some((frame.rotation * axis.into_inner(), Point3::from(frame.translation.vector), *scale, *joint, true))
-                }
+                Motion::Revolute {
+                    joint, axis, scale, ..
+                } => Some((
+                    frame.rotation * axis.into_inner(),
+                    Point3::from(frame.translation.vector),
+                    *scale,
+                    *joint,
+                    false,
+                )),
+                Motion::Prismatic {
+                    joint, axis, scale, ..
+                } => Some((
+                    frame.rotation * axis.into_inner(),
+                    Point3::from(frame.translation.vector),
+                    *scale,
+                    *joint,
+                    true,
+                )),
             }
         })
         .collect()
@@ -87,16 +106,30 @@ pub(crate) fn path_to(model: &RobotModel, body: usize) -> Vec<usize> {
 pub fn jacobian(model: &RobotModel, q: &[f64]) -> Result<Matrix6xX<f64>, ModelError> {
     model.check_joints(q)?;
     let f = fk_unchecked(model, q);
-    Ok(jacobian_at(model, &f, model.flange, &Point3::from(f.world_from_tool.translation.vector)))
+    Ok(jacobian_at(
+        model,
+        &f,
+        model.flange,
+        &Point3::from(f.world_from_tool.translation.vector),
+    ))
 }
 
 /// Jacobian of a point fixed to `body` (world coordinates), from an existing FK.
-pub fn jacobian_at(model: &RobotModel, fk: &Fk, body: usize, point: &Point3<f64>) -> Matrix6xX<f64> {
+pub fn jacobian_at(
+    model: &RobotModel,
+    fk: &Fk,
+    body: usize,
+    point: &Point3<f64>,
+) -> Matrix6xX<f64> {
     let mut jac = Matrix6xX::zeros(model.dof());
     let axes = joint_axes(model, fk);
     for k in path_to(model, body) {
         if let Some((w, o, scale, joint, prismatic)) = axes[k] {
-            let (lin, ang) = if prismatic { (w * scale, Vector3::zeros()) } else { (w.cross(&(point - o)) * scale, w * scale) };
+            let (lin, ang) = if prismatic {
+                (w * scale, Vector3::zeros())
+            } else {
+                (w.cross(&(point - o)) * scale, w * scale)
+            };
             for r in 0..3 {
                 jac[(r, joint)] += lin[r];
                 jac[(r + 3, joint)] += ang[r];

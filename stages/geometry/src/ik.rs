@@ -149,7 +149,13 @@ pub struct NumericIkParams {
 
 impl Default for NumericIkParams {
     fn default() -> Self {
-        NumericIkParams { seed: 0, restarts: 24, max_iters: 300, tol_m: 1e-10, tol_rad: 1e-10 }
+        NumericIkParams {
+            seed: 0,
+            restarts: 24,
+            max_iters: 300,
+            tol_m: 1e-10,
+            tol_rad: 1e-10,
+        }
     }
 }
 
@@ -193,7 +199,11 @@ impl ClosedForm {
             return None;
         }
         let path = crate::fk::path_to(model, model.flange);
-        let moving: Vec<usize> = path.iter().copied().filter(|k| model.bodies[*k].joint().is_some()).collect();
+        let moving: Vec<usize> = path
+            .iter()
+            .copied()
+            .filter(|k| model.bodies[*k].joint().is_some())
+            .collect();
         if moving.len() != 6 {
             return None;
         }
@@ -272,7 +282,11 @@ impl ClosedForm {
         let r3 = o + r1 * (r3_after2 - o);
         let pw = self.wrist_point(&r1, q);
         let f = r1 * self.forward0;
-        let shoulder = if (pw - o).dot(&f) >= 0.0 { Shoulder::Front } else { Shoulder::Back };
+        let shoulder = if (pw - o).dot(&f) >= 0.0 {
+            Shoulder::Front
+        } else {
+            Shoulder::Back
+        };
         let f_arm = if shoulder == Shoulder::Front { f } else { -f };
         let s = (r3 - r2).cross(&(pw - r3)).dot(&f_arm.cross(&self.up));
         let elbow = if s < 0.0 { Elbow::Up } else { Elbow::Down };
@@ -328,7 +342,11 @@ impl ClosedForm {
             }
             let k = (nu * nu + nv * nv - dp * dp) / (2.0 * nu * nv);
             if k.abs() > 1.0 + 1e-12 {
-                let miss = if k < -1.0 { dp - (nu + nv) } else { (nu - nv).abs() - dp };
+                let miss = if k < -1.0 {
+                    dp - (nu + nv)
+                } else {
+                    (nu - nv).abs() - dp
+                };
                 deficit = deficit.min(miss.max(0.0));
                 continue;
             }
@@ -354,7 +372,13 @@ impl ClosedForm {
     /// Wrist joints (q4..q6) for a given arm and target flange rotation (base frame).
     fn wrist(&self, arm: &[f64; 3], target: &Rotation3<f64>) -> Vec<[f64; 3]> {
         let r123 = rot(&self.w[0], arm[0]) * rot(&self.w[1], arm[1]) * rot(&self.w[2], arm[2]);
-        let rw = r123.inverse() * target * self.base_from_flange0.rotation.to_rotation_matrix().inverse();
+        let rw = r123.inverse()
+            * target
+            * self
+                .base_from_flange0
+                .rotation
+                .to_rotation_matrix()
+                .inverse();
         let (w4, w5, w6) = (self.w[3], self.w[4], self.w[5]);
         let u = w6;
         let tgt = rw * w6;
@@ -363,7 +387,8 @@ impl ClosedForm {
         let alpha = (c45 * w5.dot(&u) - w4.dot(&tgt)) / den;
         let beta = (c45 * w4.dot(&tgt) - w5.dot(&u)) / den;
         let cr = w4.cross(&w5);
-        let g2 = (u.norm_squared() - alpha * alpha - beta * beta - 2.0 * alpha * beta * c45) / cr.norm_squared();
+        let g2 = (u.norm_squared() - alpha * alpha - beta * beta - 2.0 * alpha * beta * c45)
+            / cr.norm_squared();
         if g2 < -1e-9 {
             return Vec::new();
         }
@@ -373,7 +398,11 @@ impl ClosedForm {
             gs.push(-g);
         }
         let perp = {
-            let h = if w6.x.abs() < 0.9 { Vector3::x() } else { Vector3::y() };
+            let h = if w6.x.abs() < 0.9 {
+                Vector3::x()
+            } else {
+                Vector3::y()
+            };
             w6.cross(&h).normalize()
         };
         gs.into_iter()
@@ -409,12 +438,21 @@ pub fn branch_of(model: &RobotModel, q: &[f64]) -> Option<Branch> {
         return None;
     }
     let (shoulder, elbow) = cf.arm_labels(q);
-    let wrist = if cf.wrist_measure(q) * cf.wrist_sign >= 0.0 { Wrist::NoFlip } else { Wrist::Flip };
+    let wrist = if cf.wrist_measure(q) * cf.wrist_sign >= 0.0 {
+        Wrist::NoFlip
+    } else {
+        Wrist::Flip
+    };
     let mut turns = [0i8; 6];
     for (t, v) in turns.iter_mut().zip(q) {
         *t = ((v - wrap(*v)) / (2.0 * PI)).round() as i8;
     }
-    Some(Branch { shoulder, elbow, wrist, turns })
+    Some(Branch {
+        shoulder,
+        elbow,
+        wrist,
+        turns,
+    })
 }
 
 /// Copies of a geometric solution shifted by whole turns that fit the limits; else the smallest violation.
@@ -444,7 +482,12 @@ fn expand_turns(model: &RobotModel, base: &[f64], out: &mut Vec<Vec<f64>>) -> Op
     }
     let mut idx = vec![0usize; options.len()];
     loop {
-        out.push(idx.iter().enumerate().map(|(j, i)| options[j][*i]).collect());
+        out.push(
+            idx.iter()
+                .enumerate()
+                .map(|(j, i)| options[j][*i])
+                .collect(),
+        );
         let mut j = 0;
         while j < idx.len() {
             idx[j] += 1;
@@ -461,14 +504,20 @@ fn expand_turns(model: &RobotModel, base: &[f64], out: &mut Vec<Vec<f64>>) -> Op
 }
 
 fn pose_error(a: &Isometry3<f64>, b: &Isometry3<f64>) -> (f64, f64) {
-    ((a.translation.vector - b.translation.vector).norm(), a.rotation.angle_to(&b.rotation))
+    (
+        (a.translation.vector - b.translation.vector).norm(),
+        a.rotation.angle_to(&b.rotation),
+    )
 }
 
 /// All IK solutions of a tool pose: closed form when the model has one, else [`solve_numeric`] with defaults.
 ///
 /// # Performance
 /// Closed form: 8 geometric branches, each checked by one FK (a few microseconds per pose).
-pub fn solve(model: &RobotModel, world_from_tool: &Isometry3<f64>) -> Result<Vec<IkSolution>, Unreachable> {
+pub fn solve(
+    model: &RobotModel,
+    world_from_tool: &Isometry3<f64>,
+) -> Result<Vec<IkSolution>, Unreachable> {
     if model.closed_form.is_some() {
         solve_closed_form(model, world_from_tool)
     } else {
@@ -477,13 +526,23 @@ pub fn solve(model: &RobotModel, world_from_tool: &Isometry3<f64>) -> Result<Vec
 }
 
 /// Closed-form IK (see module docs); `Unreachable` with `OutOfReach` if the model has no closed form.
-pub fn solve_closed_form(model: &RobotModel, world_from_tool: &Isometry3<f64>) -> Result<Vec<IkSolution>, Unreachable> {
+pub fn solve_closed_form(
+    model: &RobotModel,
+    world_from_tool: &Isometry3<f64>,
+) -> Result<Vec<IkSolution>, Unreachable> {
     let Some(cf) = model.closed_form.as_ref() else {
-        return Err(Unreachable { by_m: f64::INFINITY, cause: UnreachableCause::NoConvergence });
+        return Err(Unreachable {
+            by_m: f64::INFINITY,
+            cause: UnreachableCause::NoConvergence,
+        });
     };
-    let base_from_flange = model.world_from_base.inverse() * world_from_tool * model.flange_from_tool.inverse();
+    let base_from_flange =
+        model.world_from_base.inverse() * world_from_tool * model.flange_from_tool.inverse();
     let pw = base_from_flange * cf.wrist_in_flange;
-    let arms = cf.arm(&pw).map_err(|by_m| Unreachable { by_m, cause: UnreachableCause::OutOfReach })?;
+    let arms = cf.arm(&pw).map_err(|by_m| Unreachable {
+        by_m,
+        cause: UnreachableCause::OutOfReach,
+    })?;
     let target_rot = base_from_flange.rotation.to_rotation_matrix();
     let mut expanded = Vec::new();
     let mut worst_limit: Option<(usize, f64)> = None;
@@ -505,11 +564,17 @@ pub fn solve_closed_form(model: &RobotModel, world_from_tool: &Isometry3<f64>) -
         }
     }
     if geometric == 0 {
-        return Err(Unreachable { by_m: 0.0, cause: UnreachableCause::OutOfReach });
+        return Err(Unreachable {
+            by_m: 0.0,
+            cause: UnreachableCause::OutOfReach,
+        });
     }
     let mut out: Vec<IkSolution> = Vec::with_capacity(expanded.len());
     for q in expanded {
-        if out.iter().any(|s| s.joints.iter().zip(&q).all(|(a, b)| (a - b).abs() < 1e-9)) {
+        if out
+            .iter()
+            .any(|s| s.joints.iter().zip(&q).all(|(a, b)| (a - b).abs() < 1e-9))
+        {
             continue;
         }
         let branch = branch_of(model, &q);
@@ -517,18 +582,30 @@ pub fn solve_closed_form(model: &RobotModel, world_from_tool: &Isometry3<f64>) -
     }
     if out.is_empty() {
         let (joint, by_rad) = worst_limit.unwrap_or((0, 0.0));
-        return Err(Unreachable { by_m: 0.0, cause: UnreachableCause::JointLimits { joint, by_rad } });
+        return Err(Unreachable {
+            by_m: 0.0,
+            cause: UnreachableCause::JointLimits { joint, by_rad },
+        });
     }
     Ok(out)
 }
 
 /// Wrist-centre IK: joints 1-3 placing the wrist centre at `world_wrist` (limits of J1-J3 applied, multi-turn copies included).
-pub fn solve_wrist_centre(model: &RobotModel, world_wrist: &Point3<f64>) -> Result<Vec<ArmSolution>, Unreachable> {
+pub fn solve_wrist_centre(
+    model: &RobotModel,
+    world_wrist: &Point3<f64>,
+) -> Result<Vec<ArmSolution>, Unreachable> {
     let Some(cf) = model.closed_form.as_ref() else {
-        return Err(Unreachable { by_m: f64::INFINITY, cause: UnreachableCause::NoConvergence });
+        return Err(Unreachable {
+            by_m: f64::INFINITY,
+            cause: UnreachableCause::NoConvergence,
+        });
     };
     let pw = model.world_from_base.inverse() * world_wrist;
-    let arms = cf.arm(&pw).map_err(|by_m| Unreachable { by_m, cause: UnreachableCause::OutOfReach })?;
+    let arms = cf.arm(&pw).map_err(|by_m| Unreachable {
+        by_m,
+        cause: UnreachableCause::OutOfReach,
+    })?;
     let mut out: Vec<ArmSolution> = Vec::new();
     let mut worst: Option<(usize, f64)> = None;
     for arm in arms {
@@ -536,7 +613,10 @@ pub fn solve_wrist_centre(model: &RobotModel, world_wrist: &Point3<f64>) -> Resu
         let mut ok = true;
         for (j, v) in arm.iter().enumerate() {
             let [lo, hi] = model.joints[j].limits;
-            let o: Vec<f64> = (-3i32..=3).map(|k| v + 2.0 * PI * k as f64).filter(|c| *c >= lo - 1e-9 && *c <= hi + 1e-9).collect();
+            let o: Vec<f64> = (-3i32..=3)
+                .map(|k| v + 2.0 * PI * k as f64)
+                .filter(|c| *c >= lo - 1e-9 && *c <= hi + 1e-9)
+                .collect();
             if o.is_empty() {
                 let viol = (-3i32..=3)
                     .map(|k| v + 2.0 * PI * k as f64)
@@ -558,14 +638,21 @@ pub fn solve_wrist_centre(model: &RobotModel, world_wrist: &Point3<f64>) -> Resu
                 for c in &opts[2] {
                     let q = [*a, *b, *c, 0.0, 0.0, 0.0];
                     let (shoulder, elbow) = cf.arm_labels(&q);
-                    out.push(ArmSolution { joints: [*a, *b, *c], shoulder, elbow });
+                    out.push(ArmSolution {
+                        joints: [*a, *b, *c],
+                        shoulder,
+                        elbow,
+                    });
                 }
             }
         }
     }
     if out.is_empty() {
         let (joint, by_rad) = worst.unwrap_or((0, 0.0));
-        return Err(Unreachable { by_m: 0.0, cause: UnreachableCause::JointLimits { joint, by_rad } });
+        return Err(Unreachable {
+            by_m: 0.0,
+            cause: UnreachableCause::JointLimits { joint, by_rad },
+        });
     }
     Ok(out)
 }
@@ -616,7 +703,9 @@ pub fn solve_numeric(
         let mut e = twist_error(world_from_tool, &f.world_from_tool);
         let mut cost = e.norm_squared();
         for _ in 0..params.max_iters {
-            if e.fixed_rows::<3>(0).norm() < params.tol_m && e.fixed_rows::<3>(3).norm() < params.tol_rad {
+            if e.fixed_rows::<3>(0).norm() < params.tol_m
+                && e.fixed_rows::<3>(3).norm() < params.tol_rad
+            {
                 break;
             }
             let tcp = Point3::from(f.world_from_tool.translation.vector);
@@ -652,14 +741,27 @@ pub fn solve_numeric(
         }
         let ep = e.fixed_rows::<3>(0).norm();
         best_residual = best_residual.min(ep);
-        if ep < params.tol_m.max(1e-9) * 10.0 && e.fixed_rows::<3>(3).norm() < params.tol_rad.max(1e-9) * 10.0 {
-            if !found.iter().any(|s| s.iter().zip(&q).all(|(a, b)| (a - b).abs() < 1e-6)) {
-                found.push(q);
-            }
+        let converged = ep < params.tol_m.max(1e-9) * 10.0
+            && e.fixed_rows::<3>(3).norm() < params.tol_rad.max(1e-9) * 10.0;
+        if converged
+            && !found
+                .iter()
+                .any(|s| s.iter().zip(&q).all(|(a, b)| (a - b).abs() < 1e-6))
+        {
+            found.push(q);
         }
     }
     if found.is_empty() {
-        return Err(Unreachable { by_m: best_residual, cause: UnreachableCause::NoConvergence });
+        return Err(Unreachable {
+            by_m: best_residual,
+            cause: UnreachableCause::NoConvergence,
+        });
     }
-    Ok(found.into_iter().map(|joints| IkSolution { branch: branch_of(model, &joints), joints }).collect())
+    Ok(found
+        .into_iter()
+        .map(|joints| IkSolution {
+            branch: branch_of(model, &joints),
+            joints,
+        })
+        .collect())
 }

@@ -31,9 +31,19 @@ pub enum Motion {
     /// Rigidly attached to its parent.
     Fixed,
     /// Rotation by `theta = scale * q[joint] + offset_rad` about `axis`.
-    Revolute { joint: usize, axis: UnitVector3<f64>, scale: f64, offset_rad: f64 },
+    Revolute {
+        joint: usize,
+        axis: UnitVector3<f64>,
+        scale: f64,
+        offset_rad: f64,
+    },
     /// Translation by `theta = scale * q[joint] + offset_m` along `axis`.
-    Prismatic { joint: usize, axis: UnitVector3<f64>, scale: f64, offset_m: f64 },
+    Prismatic {
+        joint: usize,
+        axis: UnitVector3<f64>,
+        scale: f64,
+        offset_m: f64,
+    },
 }
 
 /// One rigid body of the kinematic tree.
@@ -57,17 +67,30 @@ impl Body {
     pub fn parent_from_body(&self, q: &[f64]) -> Isometry3<f64> {
         match &self.motion {
             Motion::Fixed => self.pre * self.post,
-            Motion::Revolute { joint, axis, scale, offset_rad } => {
+            Motion::Revolute {
+                joint,
+                axis,
+                scale,
+                offset_rad,
+            } => {
                 let rot = UnitQuaternion::from_axis_angle(axis, scale * q[*joint] + offset_rad);
                 // R * post without a full isometry product; pre is the identity for standard DH.
-                let moved = Isometry3::from_parts(Translation3::from(rot * self.post.translation.vector), rot * self.post.rotation);
+                let moved = Isometry3::from_parts(
+                    Translation3::from(rot * self.post.translation.vector),
+                    rot * self.post.rotation,
+                );
                 if self.pre_is_identity() {
                     moved
                 } else {
                     self.pre * moved
                 }
             }
-            Motion::Prismatic { joint, axis, scale, offset_m } => {
+            Motion::Prismatic {
+                joint,
+                axis,
+                scale,
+                offset_m,
+            } => {
                 let t = Translation3::from(axis.into_inner() * (scale * q[*joint] + offset_m));
                 self.pre * Isometry3::from_parts(t, UnitQuaternion::identity()) * self.post
             }
@@ -76,7 +99,8 @@ impl Body {
 
     #[inline]
     fn pre_is_identity(&self) -> bool {
-        self.pre.translation.vector == Vector3::zeros() && self.pre.rotation == UnitQuaternion::identity()
+        self.pre.translation.vector == Vector3::zeros()
+            && self.pre.rotation == UnitQuaternion::identity()
     }
 
     /// The actuated joint this body follows, if any.
@@ -159,30 +183,56 @@ impl RobotModel {
         for (k, b) in bodies.iter().enumerate() {
             if let Some(p) = b.parent {
                 if p >= k {
-                    return Err(ModelError::UnknownLink { file, field: format!("bodies[{k}].parent"), link: p.to_string() });
+                    return Err(ModelError::UnknownLink {
+                        file,
+                        field: format!("bodies[{k}].parent"),
+                        link: p.to_string(),
+                    });
                 }
             } else if k != 0 {
-                return Err(ModelError::UnknownLink { file, field: format!("bodies[{k}].parent"), link: "none".into() });
+                return Err(ModelError::UnknownLink {
+                    file,
+                    field: format!("bodies[{k}].parent"),
+                    link: "none".into(),
+                });
             }
             if let Some(j) = b.joint() {
                 if j >= joints.len() {
-                    return Err(ModelError::UnknownLink { file, field: format!("bodies[{k}].joint"), link: j.to_string() });
+                    return Err(ModelError::UnknownLink {
+                        file,
+                        field: format!("bodies[{k}].joint"),
+                        link: j.to_string(),
+                    });
                 }
             }
         }
         if flange.0 >= bodies.len() {
-            return Err(ModelError::UnknownLink { file, field: "flange".into(), link: flange.0.to_string() });
+            return Err(ModelError::UnknownLink {
+                file,
+                field: "flange".into(),
+                link: flange.0.to_string(),
+            });
         }
         for (i, c) in capsules.iter().enumerate() {
             if c.link.0 >= bodies.len() {
-                return Err(ModelError::UnknownLink { file, field: format!("capsules[{i}].link"), link: c.link.0.to_string() });
+                return Err(ModelError::UnknownLink {
+                    file,
+                    field: format!("capsules[{i}].link"),
+                    link: c.link.0.to_string(),
+                });
             }
             if !c.capsule.is_finite() || c.capsule.radius_m < 0.0 {
-                return Err(ModelError::NotFinite { file, field: format!("capsules[{i}]") });
+                return Err(ModelError::NotFinite {
+                    file,
+                    field: format!("capsules[{i}]"),
+                });
             }
         }
         if !r_tool_m.is_finite() || r_tool_m < 0.0 {
-            return Err(ModelError::NotFinite { file, field: "tool.r_tool_mm".into() });
+            return Err(ModelError::NotFinite {
+                file,
+                field: "tool.r_tool_mm".into(),
+            });
         }
         let adjacent = bodies
             .iter()
@@ -273,7 +323,11 @@ impl RobotModel {
         &self.adjacent
     }
     /// The same robot with another tool.
-    pub fn with_tool(&self, flange_from_tool: Isometry3<f64>, r_tool_m: f64) -> Result<Self, ModelError> {
+    pub fn with_tool(
+        &self,
+        flange_from_tool: Isometry3<f64>,
+        r_tool_m: f64,
+    ) -> Result<Self, ModelError> {
         self.rebuild(|m| {
             m.flange_from_tool = flange_from_tool;
             m.r_tool_m = r_tool_m;
@@ -305,7 +359,11 @@ impl RobotModel {
     /// Checks a joint vector's length and finiteness.
     pub fn check_joints(&self, q: &[f64]) -> Result<(), ModelError> {
         if q.len() != self.joints.len() {
-            return Err(ModelError::JointCount { robot: self.name.clone(), expected: self.joints.len(), found: q.len() });
+            return Err(ModelError::JointCount {
+                robot: self.name.clone(),
+                expected: self.joints.len(),
+                found: q.len(),
+            });
         }
         if let Some(index) = q.iter().position(|v| !v.is_finite()) {
             return Err(ModelError::JointNotFinite { index });
@@ -314,12 +372,17 @@ impl RobotModel {
     }
     /// True when every joint lies within its limits (with `tol` slack).
     pub fn within_limits(&self, q: &[f64], tol: f64) -> bool {
-        q.iter().zip(&self.joints).all(|(v, j)| *v >= j.limits[0] - tol && *v <= j.limits[1] + tol)
+        q.iter()
+            .zip(&self.joints)
+            .all(|(v, j)| *v >= j.limits[0] - tol && *v <= j.limits[1] + tol)
     }
 
     /// Parses and validates a TOML robot model file; `file` names it in errors.
     pub fn from_toml(text: &str, file: &str) -> Result<Self, ModelError> {
-        let raw: RobotFile = toml::from_str(text).map_err(|e| ModelError::Toml { file: file.into(), message: e.to_string() })?;
+        let raw: RobotFile = toml::from_str(text).map_err(|e| ModelError::Toml {
+            file: file.into(),
+            message: e.to_string(),
+        })?;
         raw.build(file)
     }
 
@@ -337,28 +400,55 @@ pub const SHIPPED_MODELS: [&str; 2] = ["viper_s650", "kuka_kr180_r2500"];
 pub fn shipped_toml(name: &str) -> Option<&'static str> {
     match name {
         "viper_s650" => Some(include_str!("../../../datasets/robots/viper_s650.toml")),
-        "kuka_kr180_r2500" => Some(include_str!("../../../datasets/robots/kuka_kr180_r2500.toml")),
+        "kuka_kr180_r2500" => Some(include_str!(
+            "../../../datasets/robots/kuka_kr180_r2500.toml"
+        )),
         _ => None,
     }
+}
+
+/// True for a finite number > 0.
+fn is_positive(v: f64) -> bool {
+    v.is_finite() && v > 0.0
 }
 
 fn validate_joints(file: &str, joints: &[JointSpec]) -> Result<(), ModelError> {
     for (i, j) in joints.iter().enumerate() {
         let f = |name: &str| format!("joints[{i}] `{}`.{name}", j.name);
-        for (name, v) in [("limits", j.limits[0]), ("limits", j.limits[1]), ("speed", j.speed)] {
+        for (name, v) in [
+            ("limits", j.limits[0]),
+            ("limits", j.limits[1]),
+            ("speed", j.speed),
+        ] {
             if v.is_nan() {
-                return Err(ModelError::NotFinite { file: file.into(), field: f(name) });
+                return Err(ModelError::NotFinite {
+                    file: file.into(),
+                    field: f(name),
+                });
             }
         }
         if j.limits[0] > j.limits[1] {
-            return Err(ModelError::LimitsInverted { file: file.into(), field: f("limits"), min: j.limits[0], max: j.limits[1] });
+            return Err(ModelError::LimitsInverted {
+                file: file.into(),
+                field: f("limits"),
+                min: j.limits[0],
+                max: j.limits[1],
+            });
         }
-        if !(j.speed > 0.0) || !j.speed.is_finite() {
-            return Err(ModelError::NotPositive { file: file.into(), field: f("speed"), value: j.speed });
+        if !is_positive(j.speed) {
+            return Err(ModelError::NotPositive {
+                file: file.into(),
+                field: f("speed"),
+                value: j.speed,
+            });
         }
         if let Some(a) = j.accel {
-            if !(a > 0.0) || !a.is_finite() {
-                return Err(ModelError::NotPositive { file: file.into(), field: f("accel"), value: a });
+            if !is_positive(a) {
+                return Err(ModelError::NotPositive {
+                    file: file.into(),
+                    field: f("accel"),
+                    value: a,
+                });
             }
         }
     }
@@ -468,7 +558,10 @@ fn finite(file: &str, field: String, vals: &[f64]) -> Result<(), ModelError> {
     if vals.iter().all(|v| v.is_finite()) {
         Ok(())
     } else {
-        Err(ModelError::NotFinite { file: file.into(), field })
+        Err(ModelError::NotFinite {
+            file: file.into(),
+            field,
+        })
     }
 }
 
@@ -478,10 +571,20 @@ impl RobotFile {
         let modified = match self.convention.as_str() {
             "standard" => false,
             "modified" => true,
-            other => return Err(ModelError::UnknownConvention { file: file.into(), value: other.into() }),
+            other => {
+                return Err(ModelError::UnknownConvention {
+                    file: file.into(),
+                    value: other.into(),
+                })
+            }
         };
         if self.joints.is_empty() {
-            return Err(ModelError::WrongCount { file: file.into(), field: "joints".into(), expected: 1, found: 0 });
+            return Err(ModelError::WrongCount {
+                file: file.into(),
+                field: "joints".into(),
+                expected: 1,
+                found: 0,
+            });
         }
         let z = Vector3::z_axis();
         let mut bodies = vec![Body {
@@ -499,15 +602,24 @@ impl RobotFile {
             finite(file, f("d_mm"), &[row.d_mm])?;
             finite(file, f("theta_offset_deg"), &[row.theta_offset_deg])?;
             if row.sign != 1.0 && row.sign != -1.0 {
-                return Err(ModelError::NotFinite { file: file.into(), field: f("sign (must be +1 or -1)") });
+                return Err(ModelError::NotFinite {
+                    file: file.into(),
+                    field: f("sign (must be +1 or -1)"),
+                });
             }
             for v in row.limits_deg {
                 if v.is_nan() {
-                    return Err(ModelError::NotFinite { file: file.into(), field: f("limits_deg") });
+                    return Err(ModelError::NotFinite {
+                        file: file.into(),
+                        field: f("limits_deg"),
+                    });
                 }
             }
             if row.speed_deg_s.is_nan() {
-                return Err(ModelError::NotFinite { file: file.into(), field: f("speed_deg_s") });
+                return Err(ModelError::NotFinite {
+                    file: file.into(),
+                    field: f("speed_deg_s"),
+                });
             }
             if row.limits_deg[0] > row.limits_deg[1] {
                 return Err(ModelError::LimitsInverted {
@@ -517,31 +629,54 @@ impl RobotFile {
                     max: row.limits_deg[1],
                 });
             }
-            if !(row.speed_deg_s > 0.0) || !row.speed_deg_s.is_finite() {
-                return Err(ModelError::NotPositive { file: file.into(), field: f("speed_deg_s"), value: row.speed_deg_s });
+            if !is_positive(row.speed_deg_s) {
+                return Err(ModelError::NotPositive {
+                    file: file.into(),
+                    field: f("speed_deg_s"),
+                    value: row.speed_deg_s,
+                });
             }
             if let Some(a) = row.accel_deg_s2 {
-                if !(a > 0.0) || !a.is_finite() {
-                    return Err(ModelError::NotPositive { file: file.into(), field: f("accel_deg_s2"), value: a });
+                if !is_positive(a) {
+                    return Err(ModelError::NotPositive {
+                        file: file.into(),
+                        field: f("accel_deg_s2"),
+                        value: a,
+                    });
                 }
             }
             let a = row.a_mm * 1e-3;
             let d = row.d_mm * 1e-3;
             let alpha = row.alpha_deg.to_radians();
-            let rx = Isometry3::from_parts(Translation3::identity(), UnitQuaternion::from_axis_angle(&Vector3::x_axis(), alpha));
+            let rx = Isometry3::from_parts(
+                Translation3::identity(),
+                UnitQuaternion::from_axis_angle(&Vector3::x_axis(), alpha),
+            );
             let tx = Isometry3::translation(a, 0.0, 0.0);
             let tz = Isometry3::translation(0.0, 0.0, d);
-            let (pre, post) = if modified { (rx * tx, tz) } else { (Isometry3::identity(), tz * tx * rx) };
+            let (pre, post) = if modified {
+                (rx * tx, tz)
+            } else {
+                (Isometry3::identity(), tz * tx * rx)
+            };
             bodies.push(Body {
                 name: format!("link{}", i + 1),
                 parent: Some(i),
                 pre,
-                motion: Motion::Revolute { joint: i, axis: z, scale: row.sign, offset_rad: row.theta_offset_deg.to_radians() },
+                motion: Motion::Revolute {
+                    joint: i,
+                    axis: z,
+                    scale: row.sign,
+                    offset_rad: row.theta_offset_deg.to_radians(),
+                },
                 post,
             });
             joints.push(JointSpec {
                 name: row.name.clone().unwrap_or_else(|| format!("J{}", i + 1)),
-                limits: [row.limits_deg[0].to_radians(), row.limits_deg[1].to_radians()],
+                limits: [
+                    row.limits_deg[0].to_radians(),
+                    row.limits_deg[1].to_radians(),
+                ],
                 speed: row.speed_deg_s.to_radians(),
                 accel: row.accel_deg_s2.map(f64::to_radians),
                 prismatic: false,
@@ -551,7 +686,11 @@ impl RobotFile {
         finite(file, "tool.rpy_deg".into(), &self.tool.rpy_deg)?;
         finite(file, "tool.r_tool_mm".into(), &[self.tool.r_tool_mm])?;
         if self.tool.r_tool_mm < 0.0 {
-            return Err(ModelError::NotPositive { file: file.into(), field: "tool.r_tool_mm".into(), value: self.tool.r_tool_mm });
+            return Err(ModelError::NotPositive {
+                file: file.into(),
+                field: "tool.r_tool_mm".into(),
+                value: self.tool.r_tool_mm,
+            });
         }
         let world_from_base = match &self.base {
             Some(b) => {
@@ -565,16 +704,27 @@ impl RobotFile {
         for (i, c) in self.capsules.iter().enumerate() {
             let f = |n: &str| format!("capsules[{i}].{n}");
             if c.link >= bodies.len() {
-                return Err(ModelError::UnknownLink { file: file.into(), field: f("link"), link: c.link.to_string() });
+                return Err(ModelError::UnknownLink {
+                    file: file.into(),
+                    field: f("link"),
+                    link: c.link.to_string(),
+                });
             }
             finite(file, f("a_mm"), &c.a_mm)?;
             finite(file, f("b_mm"), &c.b_mm)?;
             finite(file, f("radius_mm"), &[c.radius_mm])?;
-            if !(c.radius_mm > 0.0) {
-                return Err(ModelError::NotPositive { file: file.into(), field: f("radius_mm"), value: c.radius_mm });
+            if !is_positive(c.radius_mm) {
+                return Err(ModelError::NotPositive {
+                    file: file.into(),
+                    field: f("radius_mm"),
+                    value: c.radius_mm,
+                });
             }
             let p = |v: [f64; 3]| Point3::new(v[0] * 1e-3, v[1] * 1e-3, v[2] * 1e-3);
-            capsules.push(LinkCapsule { link: LinkId(c.link), capsule: Capsule::new(p(c.a_mm), p(c.b_mm), c.radius_mm * 1e-3) });
+            capsules.push(LinkCapsule {
+                link: LinkId(c.link),
+                capsule: Capsule::new(p(c.a_mm), p(c.b_mm), c.radius_mm * 1e-3),
+            });
         }
         let flange = LinkId(bodies.len() - 1);
         RobotModel::from_parts(
@@ -589,7 +739,10 @@ impl RobotFile {
             Vec::new(),
         )
         .map_err(|e| match e {
-            ModelError::NotFinite { field, .. } => ModelError::NotFinite { file: file.into(), field },
+            ModelError::NotFinite { field, .. } => ModelError::NotFinite {
+                file: file.into(),
+                field,
+            },
             other => other,
         })
     }

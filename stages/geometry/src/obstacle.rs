@@ -6,7 +6,9 @@
 
 use std::sync::Arc;
 
-use nalgebra::{Isometry3, Matrix3, Point3, Rotation3, SymmetricEigen, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{
+    Isometry3, Matrix3, Point3, Rotation3, SymmetricEigen, Translation3, UnitQuaternion, Vector3,
+};
 use serde::Serialize;
 
 use crate::error::ObstacleError;
@@ -45,10 +47,15 @@ impl Plane {
     /// Same plane with a unit normal; `None` if the normal is zero or not finite.
     pub fn normalized(&self) -> Option<Plane> {
         let n = self.normal().norm();
-        if !(n > 1e-300) || !n.is_finite() || !self.lambda_m.is_finite() {
+        if n.is_nan() || n <= 1e-300 || !n.is_finite() || !self.lambda_m.is_finite() {
             return None;
         }
-        Some(Plane { a: self.a / n, b: self.b / n, c: self.c / n, lambda_m: self.lambda_m / n })
+        Some(Plane {
+            a: self.a / n,
+            b: self.b / n,
+            c: self.c / n,
+            lambda_m: self.lambda_m / n,
+        })
     }
 }
 
@@ -65,18 +72,30 @@ pub struct Obb {
 
 impl Obb {
     /// A box from centre, half-extents and rotation.
-    pub fn new(centre: Point3<f64>, half_extents_m: Vector3<f64>, rotation: UnitQuaternion<f64>) -> Result<Self, ObstacleError> {
+    pub fn new(
+        centre: Point3<f64>,
+        half_extents_m: Vector3<f64>,
+        rotation: UnitQuaternion<f64>,
+    ) -> Result<Self, ObstacleError> {
         for axis in 0..3 {
             let value = half_extents_m[axis];
-            if !(value >= 0.0) || !value.is_finite() {
+            if value.is_nan() || value < 0.0 || !value.is_finite() {
                 return Err(ObstacleError::BadExtent { axis, value });
             }
         }
-        Ok(Obb { centre, half_extents_m, rotation })
+        Ok(Obb {
+            centre,
+            half_extents_m,
+            rotation,
+        })
     }
     /// Axis-aligned box between two corners [m].
     pub fn from_aabb(min: Point3<f64>, max: Point3<f64>) -> Result<Self, ObstacleError> {
-        Obb::new(nalgebra::center(&min, &max), (max - min) * 0.5, UnitQuaternion::identity())
+        Obb::new(
+            nalgebra::center(&min, &max),
+            (max - min) * 0.5,
+            UnitQuaternion::identity(),
+        )
     }
     /// World from box frame.
     pub fn world_from_box(&self) -> Isometry3<f64> {
@@ -100,7 +119,9 @@ impl Obb {
     pub fn from_planes(planes: &[Plane; 6]) -> Result<Self, ObstacleError> {
         let mut unit = [Plane::new(0.0, 0.0, 1.0, 0.0); 6];
         for (i, pl) in planes.iter().enumerate() {
-            unit[i] = pl.normalized().ok_or(ObstacleError::BadPlane { index: i })?;
+            unit[i] = pl
+                .normalized()
+                .ok_or(ObstacleError::BadPlane { index: i })?;
         }
         let mut used = [false; 6];
         let mut pairs: Vec<(usize, usize)> = Vec::with_capacity(3);
@@ -108,8 +129,12 @@ impl Obb {
             if used[i] {
                 continue;
             }
-            let partner = (0..6).find(|&j| j != i && !used[j] && unit[i].normal().dot(&unit[j].normal()) < -1.0 + 1e-9);
-            let Some(j) = partner else { return Err(ObstacleError::NotABox { index: i }) };
+            let partner = (0..6).find(|&j| {
+                j != i && !used[j] && unit[i].normal().dot(&unit[j].normal()) < -1.0 + 1e-9
+            });
+            let Some(j) = partner else {
+                return Err(ObstacleError::NotABox { index: i });
+            };
             used[i] = true;
             used[j] = true;
             pairs.push((i, j));
@@ -130,7 +155,11 @@ impl Obb {
             let (lo, hi) = (-unit[*i].lambda_m, unit[*j].lambda_m);
             let width_m = hi - lo;
             if width_m < 0.0 {
-                return Err(ObstacleError::EmptySlab { first: *i, second: *j, width_m });
+                return Err(ObstacleError::EmptySlab {
+                    first: *i,
+                    second: *j,
+                    width_m,
+                });
             }
             cols[k] = axes[k];
             mids[k] = 0.5 * (lo + hi);
@@ -189,7 +218,11 @@ pub struct HalfSpace {
 impl HalfSpace {
     /// A half-space from a plane (normalised); errors on a zero normal.
     pub fn new(plane: Plane) -> Result<Self, ObstacleError> {
-        Ok(HalfSpace { plane: plane.normalized().ok_or(ObstacleError::BadPlane { index: 0 })? })
+        Ok(HalfSpace {
+            plane: plane
+                .normalized()
+                .ok_or(ObstacleError::BadPlane { index: 0 })?,
+        })
     }
 }
 
@@ -206,7 +239,10 @@ impl MeshObstacle {
     /// Wraps a mesh (world coordinates) and fits its OBB.
     pub fn new(mesh: ExactMesh) -> Option<Self> {
         let obb = Obb::fit(mesh.vertices())?;
-        Some(MeshObstacle { obb, mesh: Arc::new(mesh) })
+        Some(MeshObstacle {
+            obb,
+            mesh: Arc::new(mesh),
+        })
     }
 }
 
@@ -256,7 +292,11 @@ impl Scene {
 /// In box coordinates the squared distance `f(t) = sum_k max(|p_k(t)| - h_k, 0)^2` is convex and piecewise
 /// quadratic in the segment parameter t, with breakpoints where `p_k(t) = +-h_k`; the minimum is found
 /// exactly by minimising each quadratic piece in closed form.
-pub fn segment_obb_distance(a: &Point3<f64>, b: &Point3<f64>, obb: &Obb) -> (f64, Point3<f64>, Point3<f64>) {
+pub fn segment_obb_distance(
+    a: &Point3<f64>,
+    b: &Point3<f64>,
+    obb: &Obb,
+) -> (f64, Point3<f64>, Point3<f64>) {
     let inv = obb.rotation.inverse();
     let pa = inv * (a - obb.centre);
     let d = inv * (b - a);
@@ -275,7 +315,9 @@ pub fn segment_obb_distance(a: &Point3<f64>, b: &Point3<f64>, obb: &Obb) -> (f64
     breaks.sort_by(f64::total_cmp);
     let f = |t: f64| {
         let p = pa + d * t;
-        (0..3).map(|k| (p[k].abs() - h[k]).max(0.0).powi(2)).sum::<f64>()
+        (0..3)
+            .map(|k| (p[k].abs() - h[k]).max(0.0).powi(2))
+            .sum::<f64>()
     };
     let mut best_t = 0.0;
     let mut best_f = f(0.0);
@@ -291,7 +333,11 @@ pub fn segment_obb_distance(a: &Point3<f64>, b: &Point3<f64>, obb: &Obb) -> (f64
                 qb += d[k] * (pa[k] - face);
             }
         }
-        let t = if qa > 0.0 { (-qb / qa).clamp(t0, t1) } else { t0 };
+        let t = if qa > 0.0 {
+            (-qb / qa).clamp(t0, t1)
+        } else {
+            t0
+        };
         for cand in [t, t1] {
             let v = f(cand);
             if v < best_f {

@@ -6,7 +6,11 @@ use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 
 /// Tool target of a task frame rotated by `theta_rad` about its z (spindle) axis.
 pub fn tool_target(world_from_task: &Isometry3<f64>, theta_rad: f64) -> Isometry3<f64> {
-    world_from_task * Isometry3::from_parts(Translation3::identity(), UnitQuaternion::from_axis_angle(&Vector3::z_axis(), theta_rad))
+    world_from_task
+        * Isometry3::from_parts(
+            Translation3::identity(),
+            UnitQuaternion::from_axis_angle(&Vector3::z_axis(), theta_rad),
+        )
 }
 
 /// Angles `centre + k * step` for k = -n..=n (a window of +-n steps about the last optimum, thesis Table 2).
@@ -17,7 +21,12 @@ pub fn window(centre_rad: f64, step_rad: f64, n: usize) -> Vec<f64> {
 
 /// Angles from `start` to `end` (inclusive when it falls on the grid) by `step` (> 0).
 pub fn sweep(start_rad: f64, end_rad: f64, step_rad: f64) -> Vec<f64> {
-    if !(step_rad > 0.0) || !(end_rad >= start_rad) {
+    if step_rad.is_nan()
+        || step_rad <= 0.0
+        || start_rad.is_nan()
+        || end_rad.is_nan()
+        || end_rad < start_rad
+    {
         return vec![start_rad];
     }
     let n = ((end_rad - start_rad) / step_rad + 1e-9).floor() as usize;

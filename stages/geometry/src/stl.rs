@@ -20,35 +20,63 @@ pub struct TriangleMesh {
 /// Parses STL bytes and multiplies every coordinate by `scale` (e.g. 0.001 for mm files).
 pub fn parse_stl(bytes: &[u8], file: &str, scale: [f64; 3]) -> Result<TriangleMesh, MeshError> {
     let mut cursor = Cursor::new(bytes);
-    let mesh = stl_io::read_stl(&mut cursor).map_err(|e| MeshError::BadStl { file: file.into(), message: e.to_string() })?;
-    let degenerate = |reason: String| MeshError::Degenerate { file: file.into(), reason };
+    let mesh = stl_io::read_stl(&mut cursor).map_err(|e| MeshError::BadStl {
+        file: file.into(),
+        message: e.to_string(),
+    })?;
+    let degenerate = |reason: String| MeshError::Degenerate {
+        file: file.into(),
+        reason,
+    };
     if mesh.faces.is_empty() {
         return Err(degenerate("no triangles".into()));
     }
     let vertices: Vec<Point3<f64>> = mesh
         .vertices
         .iter()
-        .map(|v| Point3::new(v[0] as f64 * scale[0], v[1] as f64 * scale[1], v[2] as f64 * scale[2]))
+        .map(|v| {
+            Point3::new(
+                v[0] as f64 * scale[0],
+                v[1] as f64 * scale[1],
+                v[2] as f64 * scale[2],
+            )
+        })
         .collect();
-    if let Some(i) = vertices.iter().position(|p| !p.coords.iter().all(|c| c.is_finite())) {
+    if let Some(i) = vertices
+        .iter()
+        .position(|p| !p.coords.iter().all(|c| c.is_finite()))
+    {
         return Err(degenerate(format!("vertex {i} is not finite")));
     }
     let mut triangles = Vec::with_capacity(mesh.faces.len());
     let mut area = 0.0;
     for (i, f) in mesh.faces.iter().enumerate() {
         if f.vertices.iter().any(|&k| k >= vertices.len()) {
-            return Err(degenerate(format!("triangle {i} refers to a missing vertex")));
+            return Err(degenerate(format!(
+                "triangle {i} refers to a missing vertex"
+            )));
         }
-        let t = [f.vertices[0] as u32, f.vertices[1] as u32, f.vertices[2] as u32];
-        let (a, b, c) = (vertices[t[0] as usize], vertices[t[1] as usize], vertices[t[2] as usize]);
+        let t = [
+            f.vertices[0] as u32,
+            f.vertices[1] as u32,
+            f.vertices[2] as u32,
+        ];
+        let (a, b, c) = (
+            vertices[t[0] as usize],
+            vertices[t[1] as usize],
+            vertices[t[2] as usize],
+        );
         let ar = 0.5 * (b - a).cross(&(c - a)).norm();
         if ar > 0.0 {
             area += ar;
             triangles.push(t);
         }
     }
-    if !(area > 0.0) || triangles.is_empty() {
+    if area.is_nan() || area <= 0.0 || triangles.is_empty() {
         return Err(degenerate("zero total area".into()));
     }
-    Ok(TriangleMesh { vertices, triangles })
+    Ok(TriangleMesh {
+        vertices,
+        triangles,
+    })
 }

@@ -74,7 +74,10 @@ pub struct UrdfImport {
 fn iso(pose: &urdf_rs::Pose) -> Isometry3<f64> {
     let [x, y, z] = pose.xyz.0;
     let [r, p, w] = pose.rpy.0;
-    Isometry3::from_parts(Translation3::new(x, y, z), UnitQuaternion::from_euler_angles(r, p, w))
+    Isometry3::from_parts(
+        Translation3::new(x, y, z),
+        UnitQuaternion::from_euler_angles(r, p, w),
+    )
 }
 
 /// Imports a URDF; `file` names it in errors, `resolver` maps a mesh file name to its bytes.
@@ -84,24 +87,45 @@ pub fn load(
     resolver: &dyn Fn(&str) -> Result<Vec<u8>, String>,
     options: &UrdfOptions,
 ) -> Result<UrdfImport, UrdfError> {
-    let robot = urdf_rs::read_from_string(xml).map_err(|e| UrdfError::Parse { file: file.into(), message: e.to_string() })?;
-    let link_index: HashMap<&str, usize> = robot.links.iter().enumerate().map(|(i, l)| (l.name.as_str(), i)).collect();
+    let robot = urdf_rs::read_from_string(xml).map_err(|e| UrdfError::Parse {
+        file: file.into(),
+        message: e.to_string(),
+    })?;
+    let link_index: HashMap<&str, usize> = robot
+        .links
+        .iter()
+        .enumerate()
+        .map(|(i, l)| (l.name.as_str(), i))
+        .collect();
     let mut parent_joint: Vec<Option<usize>> = vec![None; robot.links.len()];
     for (ji, j) in robot.joints.iter().enumerate() {
         for name in [&j.parent.link, &j.child.link] {
             if !link_index.contains_key(name.as_str()) {
-                return Err(UrdfError::MissingLink { file: file.into(), joint: j.name.clone(), link: name.clone() });
+                return Err(UrdfError::MissingLink {
+                    file: file.into(),
+                    joint: j.name.clone(),
+                    link: name.clone(),
+                });
             }
         }
         let c = link_index[j.child.link.as_str()];
         if parent_joint[c].is_some() {
-            return Err(UrdfError::Loop { file: file.into(), link: j.child.link.clone(), joint: j.name.clone() });
+            return Err(UrdfError::Loop {
+                file: file.into(),
+                link: j.child.link.clone(),
+                joint: j.name.clone(),
+            });
         }
         parent_joint[c] = Some(ji);
     }
-    let roots: Vec<usize> = (0..robot.links.len()).filter(|i| parent_joint[*i].is_none()).collect();
+    let roots: Vec<usize> = (0..robot.links.len())
+        .filter(|i| parent_joint[*i].is_none())
+        .collect();
     if roots.len() != 1 {
-        return Err(UrdfError::Root { file: file.into(), found: roots.iter().map(|i| robot.links[*i].name.clone()).collect() });
+        return Err(UrdfError::Root {
+            file: file.into(),
+            found: roots.iter().map(|i| robot.links[*i].name.clone()).collect(),
+        });
     }
     let root = roots[0];
     let mut children: Vec<Vec<usize>> = vec![Vec::new(); robot.links.len()];
@@ -118,12 +142,25 @@ pub fn load(
         k += 1;
     }
     if order.len() != robot.links.len() {
-        let lost = (0..robot.links.len()).find(|i| !order.contains(i)).unwrap_or(0);
-        let joint = parent_joint[lost].map(|j| robot.joints[j].name.clone()).unwrap_or_default();
-        return Err(UrdfError::Loop { file: file.into(), link: robot.links[lost].name.clone(), joint });
+        let lost = (0..robot.links.len())
+            .find(|i| !order.contains(i))
+            .unwrap_or(0);
+        let joint = parent_joint[lost]
+            .map(|j| robot.joints[j].name.clone())
+            .unwrap_or_default();
+        return Err(UrdfError::Loop {
+            file: file.into(),
+            link: robot.links[lost].name.clone(),
+            joint,
+        });
     }
     let moving = |j: &urdf_rs::Joint| {
-        matches!(j.joint_type, urdf_rs::JointType::Revolute | urdf_rs::JointType::Continuous | urdf_rs::JointType::Prismatic)
+        matches!(
+            j.joint_type,
+            urdf_rs::JointType::Revolute
+                | urdf_rs::JointType::Continuous
+                | urdf_rs::JointType::Prismatic
+        )
     };
     let path_of = |mut link: usize| {
         let mut joints = Vec::new();
@@ -134,19 +171,37 @@ pub fn load(
         joints.reverse();
         joints
     };
-    let actuated_on = |path: &[usize]| path.iter().filter(|&&j| moving(&robot.joints[j]) && robot.joints[j].mimic.is_none()).count();
+    let actuated_on = |path: &[usize]| {
+        path.iter()
+            .filter(|&&j| moving(&robot.joints[j]) && robot.joints[j].mimic.is_none())
+            .count()
+    };
     let tip = match &options.tip_link {
-        Some(t) => *link_index.get(t.as_str()).ok_or_else(|| UrdfError::MissingTip { file: file.into(), link: t.clone() })?,
+        Some(t) => *link_index
+            .get(t.as_str())
+            .ok_or_else(|| UrdfError::MissingTip {
+                file: file.into(),
+                link: t.clone(),
+            })?,
         None => match link_index.get("tool0") {
             Some(t) => *t,
             None => {
                 let leaves = (0..robot.links.len()).filter(|i| children[*i].is_empty());
-                leaves.max_by_key(|l| (actuated_on(&path_of(*l)), std::cmp::Reverse(*l))).unwrap_or(root)
+                leaves
+                    .max_by_key(|l| (actuated_on(&path_of(*l)), std::cmp::Reverse(*l)))
+                    .unwrap_or(root)
             }
         },
     };
-    let chain: Vec<usize> = path_of(tip).into_iter().filter(|&j| moving(&robot.joints[j]) && robot.joints[j].mimic.is_none()).collect();
-    let joint_slot: HashMap<&str, usize> = chain.iter().enumerate().map(|(i, &j)| (robot.joints[j].name.as_str(), i)).collect();
+    let chain: Vec<usize> = path_of(tip)
+        .into_iter()
+        .filter(|&j| moving(&robot.joints[j]) && robot.joints[j].mimic.is_none())
+        .collect();
+    let joint_slot: HashMap<&str, usize> = chain
+        .iter()
+        .enumerate()
+        .map(|(i, &j)| (robot.joints[j].name.as_str(), i))
+        .collect();
     let mut joints = Vec::with_capacity(chain.len());
     for &j in &chain {
         let jt = &robot.joints[j];
@@ -172,7 +227,13 @@ pub fn load(
         body_of[l] = idx;
         let name = robot.links[l].name.clone();
         let Some(j) = parent_joint[l] else {
-            bodies.push(Body { name, parent: None, pre: Isometry3::identity(), motion: Motion::Fixed, post: Isometry3::identity() });
+            bodies.push(Body {
+                name,
+                parent: None,
+                pre: Isometry3::identity(),
+                motion: Motion::Fixed,
+                post: Isometry3::identity(),
+            });
             continue;
         };
         let jt = &robot.joints[j];
@@ -180,29 +241,64 @@ pub fn load(
         let axis_v = Vector3::from(jt.axis.xyz.0);
         let motion = match jt.joint_type {
             urdf_rs::JointType::Fixed => Motion::Fixed,
-            urdf_rs::JointType::Revolute | urdf_rs::JointType::Continuous | urdf_rs::JointType::Prismatic => {
-                let axis = nalgebra::Unit::try_new(axis_v, 1e-12)
-                    .ok_or_else(|| UrdfError::UnsupportedJoint { file: file.into(), joint: jt.name.clone(), kind: "zero axis".into() })?;
+            urdf_rs::JointType::Revolute
+            | urdf_rs::JointType::Continuous
+            | urdf_rs::JointType::Prismatic => {
+                let axis = nalgebra::Unit::try_new(axis_v, 1e-12).ok_or_else(|| {
+                    UrdfError::UnsupportedJoint {
+                        file: file.into(),
+                        joint: jt.name.clone(),
+                        kind: "zero axis".into(),
+                    }
+                })?;
                 let (slot, scale, offset) = match &jt.mimic {
                     Some(m) => {
-                        let slot = *joint_slot
-                            .get(m.joint.as_str())
-                            .ok_or_else(|| UrdfError::BadMimic { file: file.into(), joint: jt.name.clone(), target: m.joint.clone() })?;
-                        (Some(slot), m.multiplier.unwrap_or(1.0), m.offset.unwrap_or(0.0))
+                        let slot = *joint_slot.get(m.joint.as_str()).ok_or_else(|| {
+                            UrdfError::BadMimic {
+                                file: file.into(),
+                                joint: jt.name.clone(),
+                                target: m.joint.clone(),
+                            }
+                        })?;
+                        (
+                            Some(slot),
+                            m.multiplier.unwrap_or(1.0),
+                            m.offset.unwrap_or(0.0),
+                        )
                     }
                     None => (joint_slot.get(jt.name.as_str()).copied(), 1.0, 0.0),
                 };
                 match (slot, jt.joint_type == urdf_rs::JointType::Prismatic) {
                     (None, _) => Motion::Fixed,
-                    (Some(joint), false) => Motion::Revolute { joint, axis, scale, offset_rad: offset },
-                    (Some(joint), true) => Motion::Prismatic { joint, axis, scale, offset_m: offset },
+                    (Some(joint), false) => Motion::Revolute {
+                        joint,
+                        axis,
+                        scale,
+                        offset_rad: offset,
+                    },
+                    (Some(joint), true) => Motion::Prismatic {
+                        joint,
+                        axis,
+                        scale,
+                        offset_m: offset,
+                    },
                 }
             }
             ref other => {
-                return Err(UrdfError::UnsupportedJoint { file: file.into(), joint: jt.name.clone(), kind: format!("{other:?}") });
+                return Err(UrdfError::UnsupportedJoint {
+                    file: file.into(),
+                    joint: jt.name.clone(),
+                    kind: format!("{other:?}"),
+                });
             }
         };
-        bodies.push(Body { name, parent: Some(parent), pre: iso(&jt.origin), motion, post: Isometry3::identity() });
+        bodies.push(Body {
+            name,
+            parent: Some(parent),
+            pre: iso(&jt.origin),
+            motion,
+            post: Isometry3::identity(),
+        });
     }
     let mut capsules = Vec::new();
     let mut meshes = Vec::new();
@@ -217,19 +313,34 @@ pub fn load(
             let origin = iso(&col.origin);
             match &col.geometry {
                 urdf_rs::Geometry::Mesh { filename, scale } => {
-                    let mesh_err = |source| UrdfError::Mesh { file: file.into(), link: link.name.clone(), source };
-                    let bytes = resolver(filename)
-                        .map_err(|message| mesh_err(crate::error::MeshError::Unreadable { file: filename.clone(), message }))?;
+                    let mesh_err = |source| UrdfError::Mesh {
+                        file: file.into(),
+                        link: link.name.clone(),
+                        source,
+                    };
+                    let bytes = resolver(filename).map_err(|message| {
+                        mesh_err(crate::error::MeshError::Unreadable {
+                            file: filename.clone(),
+                            message,
+                        })
+                    })?;
                     let s = scale.as_ref().map_or([1.0; 3], |v| v.0);
                     let m = parse_stl(&bytes, filename, s).map_err(mesh_err)?;
                     let base = vertices.len() as u32;
                     vertices.extend(m.vertices.iter().map(|p| origin * p));
-                    triangles.extend(m.triangles.iter().map(|t| [t[0] + base, t[1] + base, t[2] + base]));
+                    triangles.extend(
+                        m.triangles
+                            .iter()
+                            .map(|t| [t[0] + base, t[1] + base, t[2] + base]),
+                    );
                 }
                 g if options.primitive_capsules => {
                     let c = primitive_capsule(g).transformed(&origin);
                     primitives.push((link.name.clone(), c));
-                    capsules.push(LinkCapsule { link: LinkId(body), capsule: c });
+                    capsules.push(LinkCapsule {
+                        link: LinkId(body),
+                        capsule: c,
+                    });
                 }
                 _ => {}
             }
@@ -240,19 +351,40 @@ pub fn load(
         let fit = fit_capsule(&vertices, &triangles).ok_or_else(|| UrdfError::Mesh {
             file: file.into(),
             link: link.name.clone(),
-            source: crate::error::MeshError::Degenerate { file: link.name.clone(), reason: "no vertices".into() },
+            source: crate::error::MeshError::Degenerate {
+                file: link.name.clone(),
+                reason: "no vertices".into(),
+            },
         })?;
-        let pieces = if options.capsules_per_link > 1 { fit_capsule_pieces(&vertices, &triangles, options.capsules_per_link) } else { vec![fit.capsule] };
+        let pieces = if options.capsules_per_link > 1 {
+            fit_capsule_pieces(&vertices, &triangles, options.capsules_per_link)
+        } else {
+            vec![fit.capsule]
+        };
         for c in pieces {
-            capsules.push(LinkCapsule { link: LinkId(body), capsule: c });
+            capsules.push(LinkCapsule {
+                link: LinkId(body),
+                capsule: c,
+            });
         }
-        fits.push(LinkFit { link: link.name.clone(), body: LinkId(body), fit, triangles: triangles.len() });
+        fits.push(LinkFit {
+            link: link.name.clone(),
+            body: LinkId(body),
+            fit,
+            triangles: triangles.len(),
+        });
         let exact = ExactMesh::new(vertices, triangles).map_err(|reason| UrdfError::Mesh {
             file: file.into(),
             link: link.name.clone(),
-            source: crate::error::MeshError::Degenerate { file: link.name.clone(), reason },
+            source: crate::error::MeshError::Degenerate {
+                file: link.name.clone(),
+                reason,
+            },
         })?;
-        meshes.push(LinkMesh { link: LinkId(body), mesh: Arc::new(exact) });
+        meshes.push(LinkMesh {
+            link: LinkId(body),
+            mesh: Arc::new(exact),
+        });
     }
     let model = RobotModel::from_parts(
         &robot.name,
@@ -265,22 +397,47 @@ pub fn load(
         capsules,
         meshes,
     )
-    .map_err(|source: ModelError| UrdfError::Model { file: file.into(), source })?;
-    Ok(UrdfImport { model, fits, primitives })
+    .map_err(|source: ModelError| UrdfError::Model {
+        file: file.into(),
+        source,
+    })?;
+    Ok(UrdfImport {
+        model,
+        fits,
+        primitives,
+    })
 }
 
 fn primitive_capsule(g: &urdf_rs::Geometry) -> Capsule {
     match g {
-        urdf_rs::Geometry::Cylinder { radius, length } | urdf_rs::Geometry::Capsule { radius, length } => {
-            Capsule::new(Point3::new(0.0, 0.0, -0.5 * length), Point3::new(0.0, 0.0, 0.5 * length), *radius)
+        urdf_rs::Geometry::Cylinder { radius, length }
+        | urdf_rs::Geometry::Capsule { radius, length } => Capsule::new(
+            Point3::new(0.0, 0.0, -0.5 * length),
+            Point3::new(0.0, 0.0, 0.5 * length),
+            *radius,
+        ),
+        urdf_rs::Geometry::Sphere { radius } => {
+            Capsule::new(Point3::origin(), Point3::origin(), *radius)
         }
-        urdf_rs::Geometry::Sphere { radius } => Capsule::new(Point3::origin(), Point3::origin(), *radius),
         urdf_rs::Geometry::Box { size } => {
             let [x, y, z] = size.0;
             let corners: Vec<Point3<f64>> = (0..8)
-                .map(|i| Point3::new(if i & 1 == 0 { -x } else { x }, if i & 2 == 0 { -y } else { y }, if i & 4 == 0 { -z } else { z }) * 0.5)
+                .map(|i| {
+                    Point3::new(
+                        if i & 1 == 0 { -x } else { x },
+                        if i & 2 == 0 { -y } else { y },
+                        if i & 4 == 0 { -z } else { z },
+                    ) * 0.5
+                })
                 .collect();
-            fit_capsule(&corners, &[]).map_or(Capsule::new(Point3::origin(), Point3::origin(), 0.5 * size.0.iter().fold(0.0f64, |a, b| a.hypot(*b))), |f| f.capsule)
+            fit_capsule(&corners, &[]).map_or(
+                Capsule::new(
+                    Point3::origin(),
+                    Point3::origin(),
+                    0.5 * size.0.iter().fold(0.0f64, |a, b| a.hypot(*b)),
+                ),
+                |f| f.capsule,
+            )
         }
         urdf_rs::Geometry::Mesh { .. } => Capsule::new(Point3::origin(), Point3::origin(), 0.0),
     }

@@ -20,20 +20,59 @@ fn edit(from: &str, to: &str) -> String {
 
 #[test]
 fn model_errors_name_the_field() {
-    let e = RobotModel::from_toml(&edit("limits_deg = [-170.0, 170.0]", "limits_deg = [170.0, -170.0]"), "m.toml").unwrap_err();
-    assert!(matches!(&e, ModelError::LimitsInverted { field, .. } if field == "joints[0].limits_deg"), "{e}");
+    let e = RobotModel::from_toml(
+        &edit(
+            "limits_deg = [-170.0, 170.0]",
+            "limits_deg = [170.0, -170.0]",
+        ),
+        "m.toml",
+    )
+    .unwrap_err();
+    assert!(
+        matches!(&e, ModelError::LimitsInverted { field, .. } if field == "joints[0].limits_deg"),
+        "{e}"
+    );
     assert!(e.to_string().contains("m.toml"));
-    let e = RobotModel::from_toml(&edit("speed_deg_s = 328.0", "speed_deg_s = 0.0"), "m.toml").unwrap_err();
-    assert!(matches!(&e, ModelError::NotPositive { field, .. } if field == "joints[0].speed_deg_s"), "{e}");
-    let e = RobotModel::from_toml(&edit("speed_deg_s = 300.0", "speed_deg_s = -5.0"), "m.toml").unwrap_err();
-    assert!(matches!(&e, ModelError::NotPositive { field, .. } if field == "joints[1].speed_deg_s"), "{e}");
+    let e = RobotModel::from_toml(&edit("speed_deg_s = 328.0", "speed_deg_s = 0.0"), "m.toml")
+        .unwrap_err();
+    assert!(
+        matches!(&e, ModelError::NotPositive { field, .. } if field == "joints[0].speed_deg_s"),
+        "{e}"
+    );
+    let e = RobotModel::from_toml(&edit("speed_deg_s = 300.0", "speed_deg_s = -5.0"), "m.toml")
+        .unwrap_err();
+    assert!(
+        matches!(&e, ModelError::NotPositive { field, .. } if field == "joints[1].speed_deg_s"),
+        "{e}"
+    );
     let e = RobotModel::from_toml(&edit("a_mm = 270.0", "a_mm = nan"), "m.toml").unwrap_err();
-    assert!(matches!(&e, ModelError::NotFinite { field, .. } if field == "joints[1].a_mm"), "{e}");
-    let e = RobotModel::from_toml(&edit("convention = \"standard\"", "convention = \"craig2\""), "m.toml").unwrap_err();
-    assert!(matches!(&e, ModelError::UnknownConvention { value, .. } if value == "craig2"), "{e}");
-    let e = RobotModel::from_toml(&edit("a_mm = 270.0", "a_mm = 270.0\nlength_mm = 3.0"), "m.toml").unwrap_err();
-    assert!(matches!(&e, ModelError::Toml { .. }) && e.to_string().contains("length_mm"), "{e}");
-    let e = RobotModel::from_toml(&edit("link = 6\na_mm = [21.0", "link = 9\na_mm = [21.0"), "m.toml").unwrap_err();
+    assert!(
+        matches!(&e, ModelError::NotFinite { field, .. } if field == "joints[1].a_mm"),
+        "{e}"
+    );
+    let e = RobotModel::from_toml(
+        &edit("convention = \"standard\"", "convention = \"craig2\""),
+        "m.toml",
+    )
+    .unwrap_err();
+    assert!(
+        matches!(&e, ModelError::UnknownConvention { value, .. } if value == "craig2"),
+        "{e}"
+    );
+    let e = RobotModel::from_toml(
+        &edit("a_mm = 270.0", "a_mm = 270.0\nlength_mm = 3.0"),
+        "m.toml",
+    )
+    .unwrap_err();
+    assert!(
+        matches!(&e, ModelError::Toml { .. }) && e.to_string().contains("length_mm"),
+        "{e}"
+    );
+    let e = RobotModel::from_toml(
+        &edit("link = 6\na_mm = [21.0", "link = 9\na_mm = [21.0"),
+        "m.toml",
+    )
+    .unwrap_err();
     assert!(matches!(&e, ModelError::UnknownLink { .. }), "{e}");
     let e = RobotModel::shipped("viper_s6500").unwrap_err();
     assert!(matches!(e, ModelError::UnknownShipped(_)));
@@ -43,7 +82,17 @@ fn model_errors_name_the_field() {
 fn joint_vector_errors() {
     let m = RobotModel::shipped("viper_s650").unwrap();
     let e = fk::fk(&m, &[0.0; 5]).unwrap_err();
-    assert!(matches!(e, ModelError::JointCount { expected: 6, found: 5, .. }), "{e}");
+    assert!(
+        matches!(
+            e,
+            ModelError::JointCount {
+                expected: 6,
+                found: 5,
+                ..
+            }
+        ),
+        "{e}"
+    );
     let e = fk::fk(&m, &[0.0, f64::NAN, 0.0, 0.0, 0.0, 0.0]).unwrap_err();
     assert!(matches!(e, ModelError::JointNotFinite { index: 1 }), "{e}");
 }
@@ -65,13 +114,22 @@ fn unreachable_pose_is_typed_with_distance() {
 #[test]
 fn stl_errors_name_the_file() {
     let e = parse_stl(b"not an stl at all", "bad.stl", [1.0; 3]).unwrap_err();
-    assert!(matches!(&e, MeshError::BadStl { file, .. } | MeshError::Degenerate { file, .. } if file == "bad.stl"), "{e}");
+    assert!(
+        matches!(&e, MeshError::BadStl { file, .. } | MeshError::Degenerate { file, .. } if file == "bad.stl"),
+        "{e}"
+    );
     let flat = "solid t\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0 0\nvertex 2 0 0\nendloop\nendfacet\nendsolid t\n";
     let e = parse_stl(flat.as_bytes(), "flat.stl", [1.0; 3]).unwrap_err();
-    assert!(matches!(&e, MeshError::Degenerate { file, .. } if file == "flat.stl"), "{e}");
+    assert!(
+        matches!(&e, MeshError::Degenerate { file, .. } if file == "flat.stl"),
+        "{e}"
+    );
     let ok = "solid t\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1000 0 0\nvertex 0 1000 0\nendloop\nendfacet\nendsolid t\n";
     let m = parse_stl(ok.as_bytes(), "ok.stl", [1e-3; 3]).unwrap();
-    assert!(m.vertices.iter().any(|v| (v.x - 1.0).abs() < 1e-12), "ASCII STL read and scaled");
+    assert!(
+        m.vertices.iter().any(|v| (v.x - 1.0).abs() < 1e-12),
+        "ASCII STL read and scaled"
+    );
 }
 
 const CHAIN: &str = r#"<robot name="r">
@@ -92,25 +150,46 @@ fn urdf_errors_name_the_element() {
     assert_eq!(ok.model.dof(), 2);
     let missing = CHAIN.replace(r#"<child link="c"/>"#, r#"<child link="zz"/>"#);
     let e = load(&missing, "r.urdf", &no_files, &UrdfOptions::default()).unwrap_err();
-    assert!(matches!(&e, UrdfError::MissingLink { link, joint, .. } if link == "zz" && joint == "j2"), "{e}");
+    assert!(
+        matches!(&e, UrdfError::MissingLink { link, joint, .. } if link == "zz" && joint == "j2"),
+        "{e}"
+    );
     let looped = CHAIN.replace(
         "</robot>",
         r#"<joint name="j3" type="fixed"><parent link="c"/><child link="b"/></joint></robot>"#,
     );
     let e = load(&looped, "r.urdf", &no_files, &UrdfOptions::default()).unwrap_err();
-    assert!(matches!(&e, UrdfError::Loop { link, .. } if link == "b"), "{e}");
+    assert!(
+        matches!(&e, UrdfError::Loop { link, .. } if link == "b"),
+        "{e}"
+    );
     let with_mesh = CHAIN.replace(
         r#"<link name="c"/>"#,
         r#"<link name="c"><collision><geometry><mesh filename="meshes/c.stl"/></geometry></collision></link>"#,
     );
     let e = load(&with_mesh, "r.urdf", &no_files, &UrdfOptions::default()).unwrap_err();
-    assert!(matches!(&e, UrdfError::Mesh { link, source: MeshError::Unreadable { file, .. }, .. } if link == "c" && file == "meshes/c.stl"), "{e}");
+    assert!(
+        matches!(&e, UrdfError::Mesh { link, source: MeshError::Unreadable { file, .. }, .. } if link == "c" && file == "meshes/c.stl"),
+        "{e}"
+    );
     let garbage = |_: &str| Ok(b"garbage".to_vec());
     let e = load(&with_mesh, "r.urdf", &garbage, &UrdfOptions::default()).unwrap_err();
     assert!(e.to_string().contains("meshes/c.stl"), "{e}");
     let zero_speed = CHAIN.replacen(r#"velocity="1""#, r#"velocity="0""#, 1);
     let e = load(&zero_speed, "r.urdf", &no_files, &UrdfOptions::default()).unwrap_err();
-    assert!(matches!(&e, UrdfError::Model { source: ModelError::NotPositive { .. }, .. }), "{e}");
+    assert!(
+        matches!(
+            &e,
+            UrdfError::Model {
+                source: ModelError::NotPositive { .. },
+                ..
+            }
+        ),
+        "{e}"
+    );
     let e = load("<robot", "r.urdf", &no_files, &UrdfOptions::default()).unwrap_err();
-    assert!(matches!(&e, UrdfError::Parse { file, .. } if file == "r.urdf"), "{e}");
+    assert!(
+        matches!(&e, UrdfError::Parse { file, .. } if file == "r.urdf"),
+        "{e}"
+    );
 }

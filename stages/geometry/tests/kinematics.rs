@@ -11,7 +11,11 @@ use spindle_geometry::redundancy::{sweep, tool_target, window};
 use spindle_geometry::{fk, ik, Elbow, RobotModel, Shoulder, Wrist, SHIPPED_MODELS};
 
 fn random_q(model: &RobotModel, rng: &mut ChaCha8Rng) -> Vec<f64> {
-    model.joints().iter().map(|j| rng.random_range(j.limits[0]..=j.limits[1])).collect()
+    model
+        .joints()
+        .iter()
+        .map(|j| rng.random_range(j.limits[0]..=j.limits[1]))
+        .collect()
 }
 
 #[test]
@@ -32,7 +36,10 @@ fn jacobian_matches_finite_differences() {
                 let w = (t1.rotation * t0.rotation.inverse()).scaled_axis() / h;
                 for r in 0..3 {
                     assert!((jac[(r, j)] - v[r]).abs() < 1e-5, "{name} linear {r},{j}");
-                    assert!((jac[(r + 3, j)] - w[r]).abs() < 1e-5, "{name} angular {r},{j}");
+                    assert!(
+                        (jac[(r + 3, j)] - w[r]).abs() < 1e-5,
+                        "{name} angular {r},{j}"
+                    );
                 }
             }
         }
@@ -45,16 +52,32 @@ fn multi_turn_j6_gives_extra_solutions() {
     let m = RobotModel::shipped("viper_s650").unwrap();
     let q = [0.3, -1.2, 2.0, 0.4, 0.8, 0.5];
     let sols = ik::solve(&m, &fk::fk_tool(&m, &q).unwrap()).unwrap();
-    let copies = sols.iter().filter(|s| s.joints[..5].iter().zip(&q[..5]).all(|(a, b)| (a - b).abs() < 1e-9)).count();
+    let copies = sols
+        .iter()
+        .filter(|s| {
+            s.joints[..5]
+                .iter()
+                .zip(&q[..5])
+                .all(|(a, b)| (a - b).abs() < 1e-9)
+        })
+        .count();
     assert_eq!(copies, 2, "q6 = 0.5 and 0.5 - 2 pi");
-    let turned: Vec<_> = sols.iter().filter_map(|s| s.branch).filter(|b| b.turns[5] != 0).collect();
+    let turned: Vec<_> = sols
+        .iter()
+        .filter_map(|s| s.branch)
+        .filter(|b| b.turns[5] != 0)
+        .collect();
     assert!(!turned.is_empty());
     assert!(turned[0].to_string().contains("/j6"), "{}", turned[0]);
     // Every solution is distinct and within limits.
     for (i, a) in sols.iter().enumerate() {
         assert!(m.within_limits(&a.joints, 0.0));
         for b in &sols[i + 1..] {
-            assert!(a.joints.iter().zip(&b.joints).any(|(x, y)| (x - y).abs() > 1e-9));
+            assert!(a
+                .joints
+                .iter()
+                .zip(&b.joints)
+                .any(|(x, y)| (x - y).abs() > 1e-9));
         }
     }
 }
@@ -76,9 +99,18 @@ fn section_3_3_1_wrist_centre_ik_recovers_the_arm() {
             let wc2 = ik::wrist_centre(&m, &fk::fk_tool(&m, &q2).unwrap()).unwrap();
             assert!((wc - wc2).norm() < 1e-12, "{name}");
             let arms = ik::solve_wrist_centre(&m, &wc).unwrap();
-            assert!(arms.iter().any(|a| a.joints.iter().zip(&q[..3]).all(|(x, y)| (x - y).abs() < 1e-7)), "{name} {q:?}");
+            assert!(
+                arms.iter().any(|a| a
+                    .joints
+                    .iter()
+                    .zip(&q[..3])
+                    .all(|(x, y)| (x - y).abs() < 1e-7)),
+                "{name} {q:?}"
+            );
             let b = ik::branch_of(&m, &q).unwrap();
-            assert!(arms.iter().any(|a| a.shoulder == b.shoulder && a.elbow == b.elbow));
+            assert!(arms
+                .iter()
+                .any(|a| a.shoulder == b.shoulder && a.elbow == b.elbow));
         }
     }
 }
@@ -89,15 +121,22 @@ fn branch_labels_of_known_poses() {
     // KUKA home of Table 6 (0, -90, 90, 0, 0, 0) with a slight wrist bend: arm up, forearm forward.
     let home = [0.0, -PI / 2.0, PI / 2.0, 0.0, 0.3, 0.0];
     let b = ik::branch_of(&m, &home).unwrap();
-    assert_eq!((b.shoulder, b.elbow, b.wrist), (Shoulder::Front, Elbow::Up, Wrist::NoFlip), "{b}");
+    assert_eq!(
+        (b.shoulder, b.elbow, b.wrist),
+        (Shoulder::Front, Elbow::Up, Wrist::NoFlip),
+        "{b}"
+    );
     let mut flipped = home;
     flipped[4] = -0.3;
     assert_eq!(ik::branch_of(&m, &flipped).unwrap().wrist, Wrist::Flip);
     let sols = ik::solve(&m, &fk::fk_tool(&m, &home).unwrap()).unwrap();
-    let labels: std::collections::HashSet<_> = sols.iter().map(|s| {
-        let b = s.branch.unwrap();
-        (b.shoulder, b.elbow, b.wrist)
-    }).collect();
+    let labels: std::collections::HashSet<_> = sols
+        .iter()
+        .map(|s| {
+            let b = s.branch.unwrap();
+            (b.shoulder, b.elbow, b.wrist)
+        })
+        .collect();
     assert!(labels.len() >= 4, "{labels:?}");
 }
 
@@ -122,7 +161,15 @@ fn redundant_tool_targets_rotate_about_the_spindle_axis() {
 fn robot_file_json_schema_lists_the_keys() {
     let schema = schemars::schema_for!(spindle_geometry::RobotFile);
     let text = serde_json::to_string(&schema).unwrap();
-    for key in ["a_mm", "alpha_deg", "limits_deg", "speed_deg_s", "r_tool_mm", "radius_mm", "convention"] {
+    for key in [
+        "a_mm",
+        "alpha_deg",
+        "limits_deg",
+        "speed_deg_s",
+        "r_tool_mm",
+        "radius_mm",
+        "convention",
+    ] {
         assert!(text.contains(key), "{key}");
     }
 }

@@ -23,7 +23,9 @@ fn thesis_test1() -> Scene {
     ];
     let mut scene = Scene::new();
     scene.push(Obstacle::Box(Obb::from_planes(&planes).unwrap()));
-    scene.push(Obstacle::HalfSpace(HalfSpace::new(Plane::new(0.0, 0.0, -1.0, 0.0016)).unwrap()));
+    scene.push(Obstacle::HalfSpace(
+        HalfSpace::new(Plane::new(0.0, 0.0, -1.0, 0.0016)).unwrap(),
+    ));
     scene
 }
 
@@ -34,7 +36,12 @@ fn task_b() -> Isometry3<f64> {
     task_from_mm_cardan_deg([410.0, -67.5, 48.4], [0.0, 90.0, 90.0])
 }
 
-fn free_configs(model: &RobotModel, scene: &Scene, task: &Isometry3<f64>, thetas: &[f64]) -> Vec<Vec<f64>> {
+fn free_configs(
+    model: &RobotModel,
+    scene: &Scene,
+    task: &Isometry3<f64>,
+    thetas: &[f64],
+) -> Vec<Vec<f64>> {
     let mut out = Vec::new();
     for &theta in thetas {
         if let Ok(sols) = ik::solve(model, &tool_target(task, theta)) {
@@ -51,7 +58,9 @@ fn free_configs(model: &RobotModel, scene: &Scene, task: &Isometry3<f64>, thetas
 #[test]
 fn section_3_4_test1_scene_loads() {
     let scene = thesis_test1();
-    let Obstacle::Box(b) = &scene.obstacles[0] else { panic!() };
+    let Obstacle::Box(b) = &scene.obstacles[0] else {
+        panic!()
+    };
     assert!((b.centre - nalgebra::Point3::new(0.450, 0.050, 0.0269)).norm() < 1e-12);
     assert!((b.half_extents_m - nalgebra::Vector3::new(0.082, 0.117, 0.0285)).norm() < 1e-12);
     // The tool axis points into the face each point lies 0.5 mm outside of.
@@ -68,14 +77,26 @@ fn section_3_4_test1_poses_reachable_and_direct_move_collides() {
     let grid = sweep(0.0, 2.0 * std::f64::consts::PI - 1e-9, 5f64.to_radians());
     let a_all = free_configs(&model, &scene, &task_a(), &grid);
     let b_all = free_configs(&model, &scene, &task_b(), &grid);
-    println!("collision-free IK solutions over theta (5 deg grid): A {}, B {}", a_all.len(), b_all.len());
+    println!(
+        "collision-free IK solutions over theta (5 deg grid): A {}, B {}",
+        a_all.len(),
+        b_all.len()
+    );
     let a = free_configs(&model, &scene, &task_a(), &[0.0]);
     let b = free_configs(&model, &scene, &task_b(), &[0.0]);
-    println!("collision-free IK solutions at theta = 0: A {}, B {}", a.len(), b.len());
+    println!(
+        "collision-free IK solutions at theta = 0: A {}, B {}",
+        a.len(),
+        b.len()
+    );
     assert!(!a.is_empty() && !b.is_empty());
     // Eq. 10 with c_v = 1: the planner that ignores obstacles takes the fastest pair.
     let time = |qa: &[f64], qb: &[f64]| {
-        qa.iter().zip(qb).zip(model.joints()).map(|((x, y), j)| (x - y).abs() / j.speed).fold(0.0, f64::max)
+        qa.iter()
+            .zip(qb)
+            .zip(model.joints())
+            .map(|((x, y), j)| (x - y).abs() / j.speed)
+            .fold(0.0, f64::max)
     };
     let mut best = (f64::INFINITY, 0, 0);
     for (i, qa) in a.iter().enumerate() {
@@ -87,7 +108,11 @@ fn section_3_4_test1_poses_reachable_and_direct_move_collides() {
         }
     }
     let (t, i, k) = best;
-    let check = collision::check_segment(&model, &scene, &a[i], &b[k], &SegmentParams::default()).unwrap();
+    let check =
+        collision::check_segment(&model, &scene, &a[i], &b[k], &SegmentParams::default()).unwrap();
     println!("fastest direct move {t:.4} s: {check:?}");
-    assert!(!check.free && check.contact, "the direct move of Test 1 must collide");
+    assert!(
+        !check.free && check.contact,
+        "the direct move of Test 1 must collide"
+    );
 }

@@ -21,11 +21,17 @@ const ROBOTS: [(&str, &str); 7] = [
 ];
 
 fn datasets() -> Option<PathBuf> {
-    let p = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/datasets/robots"));
+    let p = Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../../shared/datasets/robots"
+    ));
     if p.is_dir() {
         Some(p.to_path_buf())
     } else {
-        eprintln!("skip: {} not found (shared robot datasets absent)", p.display());
+        eprintln!(
+            "skip: {} not found (shared robot datasets absent)",
+            p.display()
+        );
         None
     }
 }
@@ -44,13 +50,26 @@ fn urdf_all_seven_robots_load_fit_and_solve() {
     for (folder, file) in ROBOTS {
         let imp = import(&dir, folder, file, &UrdfOptions::default());
         let model = &imp.model;
-        assert!(imp.fits.len() >= 7, "{folder}: only {} links with meshes", imp.fits.len());
+        assert!(
+            imp.fits.len() >= 7,
+            "{folder}: only {} links with meshes",
+            imp.fits.len()
+        );
         for f in &imp.fits {
-            assert!(f.fit.radius_m > 0.0 && f.fit.radius_m < 0.8, "{folder}/{}: radius {}", f.link, f.fit.radius_m);
+            assert!(
+                f.fit.radius_m > 0.0 && f.fit.radius_m < 0.8,
+                "{folder}/{}: radius {}",
+                f.link,
+                f.fit.radius_m
+            );
             // Every vertex lies inside its fitted capsule.
             let mesh = model.meshes().iter().find(|m| m.link == f.body).unwrap();
             for v in mesh.mesh.vertices() {
-                assert!(f.fit.capsule.point_distance(v).0 <= 1e-9, "{folder}/{}: vertex outside capsule", f.link);
+                assert!(
+                    f.fit.capsule.point_distance(v).0 <= 1e-9,
+                    "{folder}/{}: vertex outside capsule",
+                    f.link
+                );
             }
             println!(
                 "{folder:24} {:22} tris {:6} radius {:7.1} mm  overshoot {:6.1} %",
@@ -60,25 +79,44 @@ fn urdf_all_seven_robots_load_fit_and_solve() {
                 f.fit.overshoot * 100.0
             );
         }
-        let expect_closed = matches!(folder, "adept_viper_s650" | "kuka_kr120r2500pro" | "abb_irb2400_12_155" | "fanuc_m10ia");
+        let expect_closed = matches!(
+            folder,
+            "adept_viper_s650" | "kuka_kr120r2500pro" | "abb_irb2400_12_155" | "fanuc_m10ia"
+        );
         assert_eq!(model.has_closed_form_ik(), expect_closed, "{folder}");
         for _ in 0..20 {
-            let q: Vec<f64> = model.joints().iter().map(|j| rng.random_range(j.limits[0]..=j.limits[1])).collect();
+            let q: Vec<f64> = model
+                .joints()
+                .iter()
+                .map(|j| rng.random_range(j.limits[0]..=j.limits[1]))
+                .collect();
             let target = fk::fk_tool(model, &q).unwrap();
             let sols = if expect_closed {
                 ik::solve(model, &target).unwrap()
             } else {
-                let params = NumericIkParams { seed: 11, restarts: 12, ..NumericIkParams::default() };
-                ik::solve_numeric(model, &target, None, &params).unwrap_or_else(|u| panic!("{folder}: {u:?}"))
+                let params = NumericIkParams {
+                    seed: 11,
+                    restarts: 12,
+                    ..NumericIkParams::default()
+                };
+                ik::solve_numeric(model, &target, None, &params)
+                    .unwrap_or_else(|u| panic!("{folder}: {u:?}"))
             };
             assert!(!sols.is_empty());
             for s in &sols {
                 let got = fk::fk_tool(model, &s.joints).unwrap();
-                assert!((got.translation.vector - target.translation.vector).norm() < 1e-8, "{folder}");
+                assert!(
+                    (got.translation.vector - target.translation.vector).norm() < 1e-8,
+                    "{folder}"
+                );
                 assert!(got.rotation.angle_to(&target.rotation) < 1e-8, "{folder}");
             }
             if expect_closed && q[4].sin().abs() > 1e-3 {
-                assert!(sols.iter().any(|s| s.joints.iter().zip(&q).all(|(a, b)| (a - b).abs() < 1e-6)), "{folder}: {q:?}");
+                assert!(
+                    sols.iter()
+                        .any(|s| s.joints.iter().zip(&q).all(|(a, b)| (a - b).abs() < 1e-6)),
+                    "{folder}: {q:?}"
+                );
             }
         }
     }
@@ -87,30 +125,61 @@ fn urdf_all_seven_robots_load_fit_and_solve() {
 #[test]
 fn urdf_viper_matches_shipped_dh_model() {
     let Some(dir) = datasets() else { return };
-    let urdf = import(&dir, "adept_viper_s650", "viper_s650.urdf", &UrdfOptions::default()).model;
+    let urdf = import(
+        &dir,
+        "adept_viper_s650",
+        "viper_s650.urdf",
+        &UrdfOptions::default(),
+    )
+    .model;
     let dh = RobotModel::shipped("viper_s650").unwrap();
     let dh = dh.with_tool(nalgebra::Isometry3::identity(), 0.0).unwrap();
     let mut rng = ChaCha8Rng::seed_from_u64(3);
     for _ in 0..500 {
-        let q: Vec<f64> = dh.joints().iter().map(|j| rng.random_range(j.limits[0]..=j.limits[1])).collect();
+        let q: Vec<f64> = dh
+            .joints()
+            .iter()
+            .map(|j| rng.random_range(j.limits[0]..=j.limits[1]))
+            .collect();
         let a = fk::fk_tool(&urdf, &q).unwrap();
         let b = fk::fk_tool(&dh, &q).unwrap();
         assert!((a.translation.vector - b.translation.vector).norm() < 1e-12);
         assert!(a.rotation.angle_to(&b.rotation) < 1e-12);
     }
     for (u, d) in urdf.joints().iter().zip(dh.joints()) {
-        assert!((u.limits[0] - d.limits[0]).abs() < 1e-4 && (u.limits[1] - d.limits[1]).abs() < 1e-4);
-        assert!((u.speed - d.speed).abs() / d.speed < 2e-3, "{} vs {}", u.speed, d.speed);
+        assert!(
+            (u.limits[0] - d.limits[0]).abs() < 1e-4 && (u.limits[1] - d.limits[1]).abs() < 1e-4
+        );
+        assert!(
+            (u.speed - d.speed).abs() / d.speed < 2e-3,
+            "{} vs {}",
+            u.speed,
+            d.speed
+        );
     }
 }
 
 #[test]
 fn urdf_abb_levers_follow_joint_3() {
     let Some(dir) = datasets() else { return };
-    let model = import(&dir, "abb_irb2400_12_155", "irb2400_12_155.urdf", &UrdfOptions::default()).model;
+    let model = import(
+        &dir,
+        "abb_irb2400_12_155",
+        "irb2400_12_155.urdf",
+        &UrdfOptions::default(),
+    )
+    .model;
     assert_eq!(model.dof(), 6);
-    let lever_a = model.bodies().iter().position(|b| b.name == "link_lever_a").unwrap();
-    let link_2 = model.bodies().iter().position(|b| b.name == "link_2").unwrap();
+    let lever_a = model
+        .bodies()
+        .iter()
+        .position(|b| b.name == "link_lever_a")
+        .unwrap();
+    let link_2 = model
+        .bodies()
+        .iter()
+        .position(|b| b.name == "link_2")
+        .unwrap();
     let q0 = [0.0, 0.3, 0.0, 0.0, 0.0, 0.0];
     let q1 = [0.0, 0.3, 0.5, 0.0, 0.0, 0.0];
     let f0 = fk::fk(&model, &q0).unwrap();
@@ -126,14 +195,27 @@ fn urdf_abb_levers_follow_joint_3() {
 #[test]
 fn urdf_panda_fitted_capsules_vs_franka_primitives() {
     let Some(dir) = datasets() else { return };
-    let options = UrdfOptions { primitive_capsules: true, ..UrdfOptions::default() };
+    let options = UrdfOptions {
+        primitive_capsules: true,
+        ..UrdfOptions::default()
+    };
     let imp = import(&dir, "franka_panda", "panda.urdf", &options);
     assert!(!imp.primitives.is_empty());
     for f in &imp.fits {
         let sc = format!("{}_sc", f.link);
-        let vendor: Vec<f64> = imp.primitives.iter().filter(|(l, _)| *l == sc).map(|(_, c)| c.radius_m).collect();
+        let vendor: Vec<f64> = imp
+            .primitives
+            .iter()
+            .filter(|(l, _)| *l == sc)
+            .map(|(_, c)| c.radius_m)
+            .collect();
         if let Some(r) = vendor.iter().copied().reduce(f64::max) {
-            println!("panda {:12} fitted radius {:5.1} mm, Franka self-collision capsule {:5.1} mm", f.link, f.fit.radius_m * 1e3, r * 1e3);
+            println!(
+                "panda {:12} fitted radius {:5.1} mm, Franka self-collision capsule {:5.1} mm",
+                f.link,
+                f.fit.radius_m * 1e3,
+                r * 1e3
+            );
             // Franka's capsules are deliberately generous; a tight fit is never larger than 1.3x of them.
             assert!(f.fit.radius_m <= 1.3 * r, "{}", f.link);
         }
