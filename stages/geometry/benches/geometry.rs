@@ -166,14 +166,12 @@ fn bench(c: &mut Criterion) {
         })
     });
     let mut soa = CapsuleSoa::with_capacity(2200 * 12);
+    let mut links = Vec::new();
     g.bench_function("fk_and_plane_test_2200x12", |b| {
         b.iter(|| {
             soa.clear();
             for q in &qs {
-                let f = fk::fk_unchecked(&model, q);
-                for c in model.capsules() {
-                    soa.push(&c.capsule.transformed(&f.world_from_link[c.link.0]), 0.0);
-                }
+                soa.push_configuration(&model, q, &mut links, 0.0);
             }
             candidates(&planes, &soa, &mut out, &mut scratch);
             black_box(out.iter().map(|v| *v as usize).sum::<usize>())

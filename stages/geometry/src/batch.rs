@@ -7,7 +7,10 @@
 //! reported as a candidate when only its edge region is near; the caller
 //! then asks the exact query (parry3d) about that pair only.
 
+use nalgebra::Isometry3;
+
 use crate::capsule::Capsule;
+use crate::model::RobotModel;
 use crate::obstacle::{Obstacle, Scene};
 
 /// All planes of a scene, structure-of-arrays, grouped by obstacle.
@@ -85,6 +88,32 @@ impl CapsuleSoa {
         self.by.push(c.b.y);
         self.bz.push(c.b.z);
         self.r.push(c.radius_m + margin_m);
+    }
+    /// Appends the world capsules of configuration `q` (FK into the reused `links` buffer).
+    ///
+    /// The caller guarantees `q` has the model's length and is finite (see [`RobotModel::check_joints`]).
+    pub fn push_configuration(
+        &mut self,
+        model: &RobotModel,
+        q: &[f64],
+        links: &mut Vec<Isometry3<f64>>,
+        margin_m: f64,
+    ) {
+        crate::fk::links_into(model, q, links);
+        for c in model.capsules() {
+            let iso = &links[c.link.0];
+            let m = iso.rotation.to_rotation_matrix();
+            let t = iso.translation.vector;
+            let a = m * c.capsule.a.coords + t;
+            let b = m * c.capsule.b.coords + t;
+            self.ax.push(a.x);
+            self.ay.push(a.y);
+            self.az.push(a.z);
+            self.bx.push(b.x);
+            self.by.push(b.y);
+            self.bz.push(b.z);
+            self.r.push(c.capsule.radius_m + margin_m);
+        }
     }
     /// Removes all capsules (keeps the allocation).
     pub fn clear(&mut self) {

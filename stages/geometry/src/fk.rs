@@ -30,13 +30,7 @@ pub fn fk(model: &RobotModel, q: &[f64]) -> Result<Fk, ModelError> {
 /// [`fk`] without the joint-vector check (caller guarantees length and finiteness).
 pub fn fk_unchecked(model: &RobotModel, q: &[f64]) -> Fk {
     let mut world_from_link = Vec::with_capacity(model.bodies.len());
-    for b in &model.bodies {
-        let parent = match b.parent {
-            Some(p) => world_from_link[p],
-            None => model.world_from_base,
-        };
-        world_from_link.push(parent * b.parent_from_body(q));
-    }
+    links_into(model, q, &mut world_from_link);
     let world_from_flange = world_from_link[model.flange];
     Fk {
         world_from_link,
@@ -45,7 +39,19 @@ pub fn fk_unchecked(model: &RobotModel, q: &[f64]) -> Fk {
     }
 }
 
-/// Only the tool pose (skips storing the link frames).
+/// Link frames into a reused buffer (no allocation in batch loops); length and finiteness of `q` unchecked.
+pub fn links_into(model: &RobotModel, q: &[f64], world_from_link: &mut Vec<Isometry3<f64>>) {
+    world_from_link.clear();
+    for b in &model.bodies {
+        let parent = match b.parent {
+            Some(p) => world_from_link[p],
+            None => model.world_from_base,
+        };
+        world_from_link.push(parent * b.parent_from_body(q));
+    }
+}
+
+/// Only the tool pose.
 pub fn fk_tool(model: &RobotModel, q: &[f64]) -> Result<Isometry3<f64>, ModelError> {
     model.check_joints(q)?;
     Ok(fk_unchecked(model, q).world_from_tool)

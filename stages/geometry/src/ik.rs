@@ -63,7 +63,8 @@ pub struct Branch {
     pub elbow: Elbow,
     /// Wrist flag.
     pub wrist: Wrist,
-    /// Whole turns k of each joint: q = wrap(q) + 2 pi k, wrap into (-pi, pi].
+    /// Whole turns k of each joint relative to the 2 pi window centred on its range:
+    /// k = floor((q - mid + pi) / 2 pi), mid = (min + max) / 2; 0 for joints spanning at most 2 pi.
     pub turns: [i8; 6],
 }
 
@@ -444,8 +445,9 @@ pub fn branch_of(model: &RobotModel, q: &[f64]) -> Option<Branch> {
         Wrist::Flip
     };
     let mut turns = [0i8; 6];
-    for (t, v) in turns.iter_mut().zip(q) {
-        *t = ((v - wrap(*v)) / (2.0 * PI)).round() as i8;
+    for ((t, v), j) in turns.iter_mut().zip(q).zip(&model.joints) {
+        let mid = 0.5 * (j.limits[0] + j.limits[1]);
+        *t = ((v - mid + PI) / (2.0 * PI)).floor() as i8;
     }
     Some(Branch {
         shoulder,
@@ -666,7 +668,7 @@ fn twist_error(target: &Isometry3<f64>, current: &Isometry3<f64>) -> Vector6<f64
 
 /// Numeric IK by damped least squares (Levenberg-Marquardt damping) from `initial` and seeded random starts.
 ///
-/// Returns every distinct converged solution (limits enforced by clamping), sorted by distance to the first start.
+/// Returns every distinct converged solution (limits enforced by clamping), in the order found.
 ///
 /// # Performance
 /// About `restarts x iterations` FK + Jacobian evaluations (~1 us each); tens of milliseconds worst case.

@@ -69,6 +69,11 @@ fn multi_turn_j6_gives_extra_solutions() {
         .collect();
     assert!(!turned.is_empty());
     assert!(turned[0].to_string().contains("/j6"), "{}", turned[0]);
+    // Turns count from the window centred on each joint's range: J3 (-29..256 deg) never wraps.
+    let a = ik::branch_of(&m, &[0.3, -1.2, 170f64.to_radians(), 0.4, 0.8, 0.5]).unwrap();
+    let b = ik::branch_of(&m, &[0.3, -1.2, 190f64.to_radians(), 0.4, 0.8, 0.5]).unwrap();
+    assert_eq!(a.turns, b.turns);
+    assert_eq!(a.turns, [0; 6]);
     // Every solution is distinct and within limits.
     for (i, a) in sols.iter().enumerate() {
         assert!(m.within_limits(&a.joints, 0.0));
