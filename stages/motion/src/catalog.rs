@@ -18,7 +18,8 @@
 //! Example:
 //! ```toml
 //! id = "test1"
-//! robot = "adept_viper_s650"
+//! robot = "viper_s650"
+//! tool = { xyz_mm = [0, 0, 100] }
 //! [[obstacles]]
 //! id = "workpiece"
 //! role = "workpiece"
@@ -58,6 +59,9 @@ pub struct Part {
     /// World pose of the robot base (default: identity).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub base: Option<PoseSpec>,
+    /// Tool mounted for this part (default: the robot model's tool).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tool: Option<PartTool>,
     /// Obstacles: workpiece bodies and fixtures.
     #[serde(default)]
     pub obstacles: Vec<Obstacle>,
@@ -70,6 +74,17 @@ pub struct Part {
     /// Safe home positions (joint vectors), deg.
     #[serde(default)]
     pub homes: Vec<Home>,
+}
+
+/// The tool of a part: flange -> tool centre point (tool z = spindle axis).
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct PartTool {
+    /// Flange -> TCP translation, mm (flange frame).
+    pub xyz_mm: [f64; 3],
+    /// Flange -> TCP rotation, Cardan `[x, y, z]`, deg (`R = Rz Ry Rx`).
+    #[serde(default)]
+    pub rpy_deg: [f64; 3],
 }
 
 /// A pose given by position and orientation.
@@ -382,6 +397,8 @@ pub struct ResolvedPart {
     pub id: PartId,
     /// World pose of the robot base.
     pub world_from_base: Isometry3<f64>,
+    /// Flange -> TCP of the part's tool, when the part overrides the robot's.
+    pub flange_from_tool: Option<Isometry3<f64>>,
     /// Convex obstacles (meshes replaced by their boxes).
     pub obstacles: Vec<ConvexObstacle>,
     /// Tasks.
@@ -555,6 +572,10 @@ impl Part {
             Some(b) => pose(part, "base", b.position_mm, b.rpy_deg, b.rotation, &mut errs)
                 .unwrap_or_else(Isometry3::identity),
         };
+        let flange_from_tool = self
+            .tool
+            .as_ref()
+            .and_then(|t| pose(part, "tool", t.xyz_mm, Some(t.rpy_deg), None, &mut errs));
         let mut seen = HashSet::new();
         let mut tasks = Vec::new();
         for t in &self.tasks {
@@ -681,7 +702,7 @@ impl Part {
             .map(|h| (h.id.clone(), h.joints_deg.iter().map(|d| d.to_radians()).collect()))
             .collect();
         if errs.is_empty() {
-            Ok(ResolvedPart { id: self.id.clone(), world_from_base, obstacles, tasks, connections, homes })
+            Ok(ResolvedPart { id: self.id.clone(), world_from_base, flange_from_tool, obstacles, tasks, connections, homes })
         } else {
             Err(CatalogErrors(errs))
         }

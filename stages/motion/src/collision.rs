@@ -11,17 +11,7 @@
 
 use crate::catalog::{ConvexObstacle, Obb};
 use nalgebra::{Point3, Vector3};
-
-/// A segment swept by a sphere, in world coordinates.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Capsule {
-    /// First end, m.
-    pub a: Point3<f64>,
-    /// Second end, m.
-    pub b: Point3<f64>,
-    /// Radius, m.
-    pub radius_m: f64,
-}
+use spindle_geometry::capsule::Capsule;
 
 /// Distance from a point to the box (0 inside).
 fn point_box_distance(obb: &Obb, p: &Point3<f64>) -> f64 {
@@ -60,41 +50,6 @@ pub fn capsule_hits(obstacle: &ConvexObstacle, c: &Capsule, margin_m: f64) -> bo
     }
 }
 
-/// Distance between two segments (Ericson, Real-Time Collision Detection 5.1.9).
-pub fn segment_segment_distance(p1: &Point3<f64>, q1: &Point3<f64>, p2: &Point3<f64>, q2: &Point3<f64>) -> f64 {
-    let d1 = q1 - p1;
-    let d2 = q2 - p2;
-    let r = p1 - p2;
-    let a = d1.dot(&d1);
-    let e = d2.dot(&d2);
-    let f = d2.dot(&r);
-    let eps = 1e-15;
-    let (s, t) = if a <= eps && e <= eps {
-        (0.0, 0.0)
-    } else if a <= eps {
-        (0.0, (f / e).clamp(0.0, 1.0))
-    } else {
-        let c = d1.dot(&r);
-        if e <= eps {
-            ((-c / a).clamp(0.0, 1.0), 0.0)
-        } else {
-            let b = d1.dot(&d2);
-            let denom = a * e - b * b;
-            let mut s = if denom > eps { ((b * f - c * e) / denom).clamp(0.0, 1.0) } else { 0.0 };
-            let mut t = (b * s + f) / e;
-            if t < 0.0 {
-                t = 0.0;
-                s = (-c / a).clamp(0.0, 1.0);
-            } else if t > 1.0 {
-                t = 1.0;
-                s = ((b - c) / a).clamp(0.0, 1.0);
-            }
-            (s, t)
-        }
-    };
-    ((p1 + d1 * s) - (p2 + d2 * t)).norm()
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -126,17 +81,5 @@ mod tests {
             prop_assert_eq!(capsule_hits(&o, &c, 0.0), dense <= r);
         }
 
-        #[test]
-        fn segment_distance_matches_sampling(p in proptest::collection::vec(-1.0f64..1.0, 12)) {
-            let pt = |i: usize| Point3::new(p[i], p[i + 1], p[i + 2]);
-            let d = segment_segment_distance(&pt(0), &pt(3), &pt(6), &pt(9));
-            let mut best = f64::INFINITY;
-            for i in 0..=200 { for j in 0..=200 {
-                let x = pt(0) + (pt(3) - pt(0)) * (i as f64 / 200.0);
-                let y = pt(6) + (pt(9) - pt(6)) * (j as f64 / 200.0);
-                best = best.min((x - y).norm());
-            }}
-            prop_assert!(d <= best + 1e-9 && best - d < 0.02);
-        }
     }
 }

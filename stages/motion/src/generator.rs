@@ -5,7 +5,7 @@
 //! Same seed and parameters, same catalog (ChaCha8).
 
 use crate::catalog::{
-    Connection, ConnectionKind, Obstacle, ObstacleRole, Part, PartId, Shape, Task, TaskId,
+    Connection, ConnectionKind, Obstacle, ObstacleRole, Part, PartId, PartTool, Shape, Task, TaskId,
 };
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -31,6 +31,8 @@ pub struct GeneratorParams {
     pub stepped_probability: f64,
     /// Forced connections per part (pairs inside one cluster).
     pub forced_per_part: usize,
+    /// Straight tool written into every part (flange -> TCP along flange z), mm.
+    pub tool_xyz_mm: Option<[f64; 3]>,
 }
 
 impl Default for GeneratorParams {
@@ -44,6 +46,7 @@ impl Default for GeneratorParams {
             table_z_mm: 1.6,
             stepped_probability: 0.5,
             forced_per_part: 2,
+            tool_xyz_mm: Some([0.0, 0.0, 100.0]),
         }
     }
 }
@@ -158,6 +161,7 @@ fn part(index: usize, p: &GeneratorParams, rng: &mut ChaCha8Rng) -> Part {
         id: PartId(format!("gen{index:05}")),
         robot: p.robot.clone(),
         base: None,
+        tool: p.tool_xyz_mm.map(|xyz_mm| PartTool { xyz_mm, rpy_deg: [0.0; 3] }),
         obstacles,
         tasks,
         connections,

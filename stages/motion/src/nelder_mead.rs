@@ -4,8 +4,6 @@
 /// Options of the simplex search.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct NelderMeadOptions {
-    /// Initial simplex edge along each coordinate (absolute, per coordinate unit).
-    pub initial_step: f64,
     /// Stop when the simplex's value spread falls below this.
     pub f_tol: f64,
     /// Stop when the simplex's extent falls below this.
@@ -16,7 +14,7 @@ pub struct NelderMeadOptions {
 
 impl Default for NelderMeadOptions {
     fn default() -> Self {
-        Self { initial_step: 0.05, f_tol: 1e-6, x_tol: 1e-5, max_evals: 200 }
+        Self { f_tol: 1e-6, x_tol: 1e-5, max_evals: 200 }
     }
 }
 

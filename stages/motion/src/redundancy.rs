@@ -20,9 +20,9 @@ pub struct Candidate<D> {
     /// Movement time, s.
     pub time_s: f64,
     /// IK branch chosen at A.
-    pub branch_a: u8,
+    pub branch_a: String,
     /// IK branch chosen at B.
-    pub branch_b: u8,
+    pub branch_b: String,
     /// Method-specific detail (path, via points).
     pub detail: D,
 }
@@ -33,8 +33,9 @@ pub trait PairObjective {
     type Detail: Clone;
     /// A lower bound on `evaluate`'s time (infinite when surely infeasible).
     fn lower_bound(&mut self, theta_a_rad: f64, theta_b_rad: f64) -> f64;
-    /// The exact, verified result, or `None` when no feasible motion exists.
-    fn evaluate(&mut self, theta_a_rad: f64, theta_b_rad: f64) -> Option<Candidate<Self::Detail>>;
+    /// The exact, verified result, or `None` when no feasible motion faster
+    /// than `bound_s` exists (the caller already has one of `bound_s`).
+    fn evaluate(&mut self, theta_a_rad: f64, theta_b_rad: f64, bound_s: f64) -> Option<Candidate<Self::Detail>>;
 }
 
 /// Redundancy-search parameters (defaults: thesis Table 2).
@@ -145,6 +146,7 @@ pub fn search<O: PairObjective>(obj: &mut O, params: &RedundancyParams) -> Redun
             }
         }
         let mut verified = 0;
+        let mut incumbent = f64::INFINITY;
         let mut step_best: Option<(f64, f64, Candidate<O::Detail>)> = None;
         let mut exact: std::collections::HashMap<(usize, usize), Candidate<O::Detail>> =
             std::collections::HashMap::new();
@@ -155,7 +157,8 @@ pub fn search<O: PairObjective>(obj: &mut O, params: &RedundancyParams) -> Redun
                 break;
             }
             verified += 1;
-            if let Some(c) = obj.evaluate(ga[i].to_radians(), gb[j].to_radians()) {
+            if let Some(c) = obj.evaluate(ga[i].to_radians(), gb[j].to_radians(), incumbent) {
+                incumbent = incumbent.min(c.time_s);
                 heap.push(Item(c.time_s, true, i, j));
                 exact.insert((i, j), c);
             }
@@ -189,7 +192,6 @@ pub fn search<O: PairObjective>(obj: &mut O, params: &RedundancyParams) -> Redun
                 max_evals: params.refine_max_evals,
                 f_tol: 1e-7,
                 x_tol: 1e-4,
-                initial_step: step,
             };
             nelder_mead::minimize(
                 |x| {
@@ -199,7 +201,7 @@ pub fn search<O: PairObjective>(obj: &mut O, params: &RedundancyParams) -> Redun
                         // costly verification.
                         return lb;
                     }
-                    match obj.evaluate(x[0], x[1]) {
+                    match obj.evaluate(x[0], x[1], best_t) {
                         Some(c) => {
                             let t = c.time_s;
                             if t < best_t {
@@ -235,9 +237,9 @@ mod tests {
         fn lower_bound(&mut self, a: f64, b: f64) -> f64 {
             0.9 * self.exact(a, b)
         }
-        fn evaluate(&mut self, a: f64, b: f64) -> Option<Candidate<()>> {
+        fn evaluate(&mut self, a: f64, b: f64, _bound: f64) -> Option<Candidate<()>> {
             self.evals += 1;
-            Some(Candidate { time_s: self.exact(a, b), branch_a: 0, branch_b: 0, detail: () })
+            Some(Candidate { time_s: self.exact(a, b), branch_a: String::new(), branch_b: String::new(), detail: () })
         }
     }
     impl Bowl {

@@ -1,0 +1,352 @@
+//! The `movement_costs` stage for one part: validation, per-task reachability,
+//! the roadmap built once, every unordered task pair planned in parallel
+//! (rayon), and the rows the pipeline writes (costs, via points, task
+//! reports, sampled joint trajectories for MCAP `JointState`).
+
+use crate::adaptive;
+use crate::catalog::{CatalogErrors, Part, ResolvedPart};
+use crate::methods::{DirectObjective, Plan, RoadmapObjective};
+use crate::params::{Method, MotionParams};
+use crate::redundancy::{search, Candidate, RedundancyResult, StepBest};
+use crate::roadmap::{NetStats, Roadmap};
+use crate::scene::Scene;
+use nalgebra::Point3;
+use rayon::prelude::*;
+use spindle_geometry::model::RobotModel;
+
+/// Why a part could not be processed at all.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum MotionError {
+    /// The part's data is invalid (every problem listed).
+    #[error(transparent)]
+    Catalog(#[from] CatalogErrors),
+    /// The robot could not be mounted or lacks what the method needs.
+    #[error("part {part}: robot {robot}: {reason}")]
+    Robot {
+        /// Part id.
+        part: String,
+        /// Robot name.
+        robot: String,
+        /// What is wrong.
+        reason: String,
+    },
+}
+
+/// One row of `costs.parquet`: the best motion between two tasks.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CostRow {
+    /// Part id.
+    pub part_id: String,
+    /// First task id (the motion starts here).
+    pub task_a: String,
+    /// Second task id.
+    pub task_b: String,
+    /// Movement time, s (infinite when infeasible).
+    pub time_s: f64,
+    /// Redundant angle at A, rad.
+    pub theta_a_rad: f64,
+    /// Redundant angle at B, rad.
+    pub theta_b_rad: f64,
+    /// IK branch at A.
+    pub branch_a: String,
+    /// IK branch at B.
+    pub branch_b: String,
+    /// Method name.
+    pub method: String,
+    /// Number of via points of the motion.
+    pub via_count: u32,
+    /// True when the motion is collision-free by the planner's check.
+    pub feasible: bool,
+    /// Why the pair is infeasible (or why the direct move is flagged).
+    pub reason: Option<String>,
+    /// Best time on the redundancy grid before refinement, s.
+    pub coarse_time_s: f64,
+    /// theta_A of the grid optimum, rad.
+    pub coarse_theta_a_rad: f64,
+    /// theta_B of the grid optimum, rad.
+    pub coarse_theta_b_rad: f64,
+}
+
+/// One row of `via_points.parquet`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ViaPointRow {
+    /// Part id.
+    pub part_id: String,
+    /// First task id.
+    pub task_a: String,
+    /// Second task id.
+    pub task_b: String,
+    /// Order along the motion, from 0.
+    pub index: u32,
+    /// Joint vector, rad.
+    pub joints_rad: Vec<f64>,
+    /// Wrist-centre position (world), m.
+    pub wrist_m: [f64; 3],
+}
+
+/// Reachability of one task.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TaskReport {
+    /// Part id.
+    pub part_id: String,
+    /// Task id.
+    pub task: String,
+    /// True when some theta and branch reach it without collision.
+    pub reachable: bool,
+    /// Grid angles (step 1 of the schedule) with at least one collision-free branch.
+    pub feasible_thetas: u32,
+    /// Grid angles tried.
+    pub thetas_tried: u32,
+    /// Why the task is unreachable.
+    pub reason: Option<String>,
+    /// Duration of the task's own path, s.
+    pub task_duration_s: f64,
+}
+
+/// The best motion of a pair, sampled for `sensor_msgs/msg/JointState`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PairMotion {
+    /// First task id.
+    pub task_a: String,
+    /// Second task id.
+    pub task_b: String,
+    /// Sample times from the motion's start, s.
+    pub time_s: Vec<f64>,
+    /// Joint positions per sample, rad.
+    pub positions_rad: Vec<Vec<f64>>,
+}
+
+/// Everything `movement_costs` produces for one part.
+#[derive(Debug, Clone)]
+pub struct PartCosts {
+    /// Part id.
+    pub part_id: String,
+    /// One row per unordered task pair (i < j in task order).
+    pub rows: Vec<CostRow>,
+    /// Via points of every feasible pair.
+    pub via_points: Vec<ViaPointRow>,
+    /// Per-task reachability.
+    pub tasks: Vec<TaskReport>,
+    /// Best motion of every pair with a motion (feasible or, for `direct`, flagged).
+    pub motions: Vec<PairMotion>,
+    /// Counts of the graph net or PRM roadmap.
+    pub roadmap: Option<NetStats>,
+    /// Per-step redundancy history of every pair, same order as `rows`.
+    pub schedules: Vec<Vec<StepBest>>,
+}
+
+/// Computes the movement costs of every task pair of `part` (no mesh obstacles).
+///
+/// `seed` drives the PRM; every other method is deterministic.
+pub fn movement_costs(part: &Part, robot: &RobotModel, params: &MotionParams, seed: u64) -> Result<PartCosts, MotionError> {
+    movement_costs_with_meshes(part, &|_| None, robot, params, seed)
+}
+
+/// [`movement_costs`] with mesh obstacles: `meshes(path)` returns the world
+/// vertices (m) of the STL a mesh obstacle names.
+pub fn movement_costs_with_meshes(
+    part: &Part,
+    meshes: &dyn Fn(&str) -> Option<Vec<Point3<f64>>>,
+    robot: &RobotModel,
+    params: &MotionParams,
+    seed: u64,
+) -> Result<PartCosts, MotionError> {
+    let resolved = part.validate(robot.name(), meshes)?;
+    costs_resolved(&resolved, robot, params, seed)
+}
+
+fn robot_err(part: &ResolvedPart, robot: &RobotModel, reason: String) -> MotionError {
+    MotionError::Robot { part: part.id.0.clone(), robot: robot.name().into(), reason }
+}
+
+/// The pipeline's per-part work on an already validated part.
+pub fn costs_resolved(part: &ResolvedPart, robot: &RobotModel, params: &MotionParams, seed: u64) -> Result<PartCosts, MotionError> {
+    let scene = Scene::new(robot, part, params).map_err(|r| robot_err(part, robot, r))?;
+    if matches!(params.method, Method::Graph) && (scene.dof() != 6 || !scene.model.has_closed_form_ik()) {
+        return Err(robot_err(part, robot, "the graph method needs a 6-axis arm with a spherical wrist".into()));
+    }
+    let part_id = part.id.0.clone();
+    let tasks = task_reports(&scene);
+    let roadmap = match params.method {
+        Method::Graph => Roadmap::graph(&scene),
+        Method::Prm => {
+            let configs: Vec<Vec<f64>> = (0..part.tasks.len())
+                .flat_map(|t| scene.task_configs(t, 0.0).iter().map(|c| c.q.clone()).collect::<Vec<_>>())
+                .collect();
+            Some(Roadmap::prm(&scene, &configs, seed))
+        }
+        _ => None,
+    };
+    let n = part.tasks.len();
+    let pairs: Vec<(usize, usize)> = (0..n).flat_map(|i| (i + 1..n).map(move |j| (i, j))).collect();
+    let results: Vec<PairOutcome> = pairs
+        .par_iter()
+        .map(|&(a, b)| plan_pair(&scene, roadmap.as_ref(), &tasks, a, b))
+        .collect();
+    let mut out = PartCosts {
+        part_id: part_id.clone(),
+        rows: Vec::with_capacity(pairs.len()),
+        via_points: Vec::new(),
+        tasks,
+        motions: Vec::new(),
+        roadmap: roadmap.as_ref().map(|r| r.stats),
+        schedules: Vec::with_capacity(pairs.len()),
+    };
+    for ((a, b), r) in pairs.into_iter().zip(results) {
+        let (ta, tb) = (part.tasks[a].id.0.clone(), part.tasks[b].id.0.clone());
+        let (coarse_t, cta, ctb) = r.coarse.map_or((f64::INFINITY, 0.0, 0.0), |c| c);
+        let mut row = CostRow {
+            part_id: part_id.clone(),
+            task_a: ta.clone(),
+            task_b: tb.clone(),
+            time_s: f64::INFINITY,
+            theta_a_rad: 0.0,
+            theta_b_rad: 0.0,
+            branch_a: String::new(),
+            branch_b: String::new(),
+            method: params.method.name().into(),
+            via_count: 0,
+            feasible: false,
+            reason: r.reason.clone(),
+            coarse_time_s: coarse_t,
+            coarse_theta_a_rad: cta,
+            coarse_theta_b_rad: ctb,
+        };
+        if let Some((th_a, th_b, c)) = r.best {
+            row.time_s = c.time_s;
+            row.theta_a_rad = th_a;
+            row.theta_b_rad = th_b;
+            row.branch_a = c.branch_a;
+            row.branch_b = c.branch_b;
+            row.via_count = c.detail.via_points.len() as u32;
+            row.feasible = !c.detail.collides;
+            if c.detail.collides {
+                row.reason = Some("direct move collides".into());
+            }
+            for (k, q) in c.detail.via_points.iter().enumerate() {
+                let w = scene.arm_wrist_centre(q);
+                out.via_points.push(ViaPointRow {
+                    part_id: part_id.clone(),
+                    task_a: ta.clone(),
+                    task_b: tb.clone(),
+                    index: k as u32,
+                    joints_rad: q.clone(),
+                    wrist_m: [w.x, w.y, w.z],
+                });
+            }
+            let samples = c.detail.trajectory.sample(params.trajectory_period_s);
+            out.motions.push(PairMotion {
+                task_a: ta,
+                task_b: tb,
+                time_s: samples.iter().map(|s| s.0).collect(),
+                positions_rad: samples.into_iter().map(|s| s.1).collect(),
+            });
+        }
+        out.rows.push(row);
+        out.schedules.push(r.steps);
+    }
+    Ok(out)
+}
+
+/// The outcome of one pair before it becomes rows.
+struct PairOutcome {
+    best: Option<(f64, f64, Candidate<Plan>)>,
+    coarse: Option<(f64, f64, f64)>,
+    steps: Vec<StepBest>,
+    reason: Option<String>,
+}
+
+fn plan_pair(scene: &Scene, roadmap: Option<&Roadmap>, tasks: &[TaskReport], a: usize, b: usize) -> PairOutcome {
+    let unreachable: Vec<String> = [a, b]
+        .iter()
+        .filter(|&&t| !tasks[t].reachable)
+        .map(|&t| format!("task {} unreachable: {}", tasks[t].task, tasks[t].reason.clone().unwrap_or_default()))
+        .collect();
+    if !unreachable.is_empty() {
+        return PairOutcome { best: None, coarse: None, steps: Vec::new(), reason: Some(unreachable.join("; ")) };
+    }
+    let params = scene.params;
+    let summarize = |r: RedundancyResult<Plan>, none_reason: &str| {
+        let coarse = r.coarse.as_ref().map(|(x, y, c)| (c.time_s, *x, *y));
+        let reason = r.best.is_none().then(|| none_reason.to_string());
+        PairOutcome { best: r.best, coarse, steps: r.steps, reason }
+    };
+    match params.method {
+        Method::Direct => {
+            let mut obj = DirectObjective::new(scene, a, b);
+            summarize(search(&mut obj, &params.redundancy), "no branch pair reachable")
+        }
+        Method::Graph | Method::Prm => {
+            let Some(map) = roadmap else {
+                // No workpiece body to build a net around: only direct moves.
+                let mut obj = DirectObjective::new(scene, a, b);
+                let mut r = summarize(search(&mut obj, &params.redundancy), "no branch pair reachable");
+                if r.best.as_ref().is_some_and(|b| b.2.detail.collides) {
+                    r.reason = Some("no net (no workpiece body) and the direct move collides".into());
+                    r.best = None;
+                }
+                return r;
+            };
+            let max_re = if params.method == Method::Graph { params.graph.max_recompute } else { params.prm.max_recompute };
+            let mut obj = RoadmapObjective::new(scene, map, a, b, max_re);
+            summarize(search(&mut obj, &params.redundancy), "no collision-free path over the roadmap")
+        }
+        Method::Adaptive => {
+            let mut obj = DirectObjective::new(scene, a, b);
+            let mut grid_params = params.redundancy.clone();
+            grid_params.refine = false;
+            let first = search(&mut obj, &grid_params);
+            let Some((ta, tb, c)) = first.best else {
+                return PairOutcome { best: None, coarse: None, steps: first.steps, reason: Some("no branch pair reachable".into()) };
+            };
+            let (start, best) = adaptive::plan(scene, a, b, (ta, tb, &c.branch_a, &c.branch_b));
+            let coarse = start.as_ref().map(|s| (s.candidate.time_s, s.theta_a_rad, s.theta_b_rad));
+            let reason = best.is_none().then(|| "repulsion found no collision-free path".to_string());
+            PairOutcome {
+                best: best.map(|r| (r.theta_a_rad, r.theta_b_rad, r.candidate)),
+                coarse,
+                steps: first.steps,
+                reason,
+            }
+        }
+    }
+}
+
+/// Reachability of every task over step 1 of the redundancy grid.
+fn task_reports(scene: &Scene) -> Vec<TaskReport> {
+    let step = scene.params.redundancy.steps_deg.first().copied().unwrap_or(30.0);
+    let n = (360.0 / step).round().max(1.0) as usize;
+    let thetas: Vec<f64> = (0..n).map(|k| (-180.0 + k as f64 * step).to_radians()).collect();
+    scene
+        .part
+        .tasks
+        .iter()
+        .enumerate()
+        .map(|(t, task)| {
+            let p = Point3::from(task.world_from_tool.translation.vector);
+            let inside = scene.part.obstacles.iter().find(|o| o.depth(&p) > 0.0);
+            let feasible = thetas.iter().filter(|&&th| !scene.task_configs(t, th).is_empty()).count();
+            let reason = if let Some(o) = inside {
+                Some(format!("contact point inside obstacle {}", o.id))
+            } else if feasible == 0 {
+                let ik: usize = thetas.iter().map(|&th| scene.task_ik_count(t, th)).sum();
+                Some(if ik == 0 {
+                    "no theta and branch reaches the pose (out of reach or joint limits)".to_string()
+                } else {
+                    format!("all {ik} IK solutions over theta collide")
+                })
+            } else {
+                None
+            };
+            TaskReport {
+                part_id: scene.part.id.0.clone(),
+                task: task.id.0.clone(),
+                reachable: reason.is_none(),
+                feasible_thetas: feasible as u32,
+                thetas_tried: thetas.len() as u32,
+                reason,
+                task_duration_s: task.task_duration_s,
+            }
+        })
+        .collect()
+}

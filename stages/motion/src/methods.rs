@@ -1,0 +1,422 @@
+//! The per-pair planners as objectives of the redundancy search: `direct`
+//! (joint move, obstacles ignored), and the roadmap methods `graph` (3.3) and
+//! `prm` (3.4.1), which share the entry/exit-branch Dijkstra and the
+//! full-path check with recomputation.
+//!
+//! Roadmap time of a pair (eq. 11): `max(T_Dijkstra, T_straight)`, where
+//! `T_Dijkstra` is the shortest A -> via points -> B time over the roadmap's
+//! joints (eq. 10 weights; A and B connect to every node) and `T_straight`
+//! the time of the remaining joints (the wrist, for the graph method) moved
+//! straight from A to B. The roadmap's joints stop at each via point; the
+//! straight joints run one rest-to-rest move over the whole time. The
+//! candidate path is then checked in full (every joint, tool included); when
+//! it collides, the colliding branch is removed for this pair and the path
+//! recomputed. A direct A -> B move is a candidate too.
+
+use crate::law::{law_profile, move_time_s, point_to_point, stop_and_go_profile, Trajectory};
+use crate::redundancy::{Candidate, PairObjective};
+use crate::roadmap::Roadmap;
+use crate::scene::{Config, Exemption, Scene};
+use std::collections::{BinaryHeap, HashMap, HashSet};
+use std::sync::Arc;
+
+/// What a method found for one (theta_A, theta_B): the motion and its via points.
+#[derive(Debug, Clone)]
+pub struct Plan {
+    /// The motion.
+    pub trajectory: Trajectory,
+    /// Full joint vectors at the via points, rad.
+    pub via_points: Vec<Vec<f64>>,
+    /// The planner's check found a collision (only the direct method returns such plans).
+    pub collides: bool,
+}
+
+/// Direct method: the fastest joint move over the IK branches.
+pub struct DirectObjective<'s, 'a> {
+    scene: &'s Scene<'a>,
+    a: usize,
+    b: usize,
+    exempt: Exemption,
+}
+
+impl<'s, 'a> DirectObjective<'s, 'a> {
+    /// Objective for the move from task `a` to task `b`.
+    pub fn new(scene: &'s Scene<'a>, a: usize, b: usize) -> Self {
+        Self { scene, a, b, exempt: scene.exemption(a, b) }
+    }
+
+    fn best(&self, ta: f64, tb: f64) -> Option<(f64, Config, Config)> {
+        let ca = self.scene.task_configs(self.a, ta);
+        let cb = self.scene.task_configs(self.b, tb);
+        let dof = self.scene.dof();
+        let mut best: Option<(f64, &Config, &Config)> = None;
+        for x in ca.iter() {
+            for y in cb.iter() {
+                let t = move_time_s(self.scene.params.law, &self.scene.limits, &x.q, &y.q, 0..dof);
+                if best.as_ref().is_none_or(|b| t < b.0) {
+                    best = Some((t, x, y));
+                }
+            }
+        }
+        best.map(|(t, x, y)| (t, x.clone(), y.clone()))
+    }
+}
+
+impl PairObjective for DirectObjective<'_, '_> {
+    type Detail = Plan;
+    fn lower_bound(&mut self, ta: f64, tb: f64) -> f64 {
+        self.best(ta, tb).map_or(f64::INFINITY, |b| b.0)
+    }
+    fn evaluate(&mut self, ta: f64, tb: f64, _bound_s: f64) -> Option<Candidate<Plan>> {
+        let (t, x, y) = self.best(ta, tb)?;
+        let traj = point_to_point(self.scene.params.law, &self.scene.limits, &x.q, &y.q);
+        let collides = self.scene.trajectory_collides(&traj, Some(&self.exempt)).is_some();
+        Some(Candidate {
+            time_s: t,
+            branch_a: x.branch,
+            branch_b: y.branch,
+            detail: Plan { trajectory: traj, via_points: Vec::new(), collides },
+        })
+    }
+}
+
+/// Entry times of one configuration: `e[j] = min_i T(c, node_i) + D(i, j)`,
+/// with the argmin entry node.
+struct Entry {
+    e: Vec<f64>,
+    via: Vec<u32>,
+    first_hop: Vec<f64>,
+}
+
+/// Graph or PRM method over a prebuilt roadmap.
+pub struct RoadmapObjective<'s, 'a> {
+    scene: &'s Scene<'a>,
+    map: &'s Roadmap,
+    a: usize,
+    b: usize,
+    exempt: Exemption,
+    entries: HashMap<Vec<u64>, Arc<Entry>>,
+    direct_free: HashMap<(Vec<u64>, Vec<u64>), bool>,
+    entry_bans: HashSet<(Vec<u64>, usize)>,
+    max_recompute: usize,
+}
+
+#[derive(PartialEq)]
+struct Item(f64, bool, usize);
+impl Eq for Item {}
+impl PartialOrd for Item {
+    fn partial_cmp(&self, o: &Self) -> Option<std::cmp::Ordering> {
+        Some(self.cmp(o))
+    }
+}
+impl Ord for Item {
+    fn cmp(&self, o: &Self) -> std::cmp::Ordering {
+        o.0.total_cmp(&self.0).then_with(|| self.1.cmp(&o.1)).then_with(|| o.2.cmp(&self.2))
+    }
+}
+
+impl<'s, 'a> RoadmapObjective<'s, 'a> {
+    /// Objective for the move from task `a` to task `b` over `map`.
+    pub fn new(scene: &'s Scene<'a>, map: &'s Roadmap, a: usize, b: usize, max_recompute: usize) -> Self {
+        Self {
+            scene,
+            map,
+            a,
+            b,
+            exempt: scene.exemption(a, b),
+            entries: HashMap::new(),
+            direct_free: HashMap::new(),
+            entry_bans: HashSet::new(),
+            max_recompute,
+        }
+    }
+
+    fn entry(&mut self, q: &[f64]) -> Arc<Entry> {
+        let k = self.map.k;
+        let key: Vec<u64> = q[..k].iter().map(|v| v.to_bits()).collect();
+        if let Some(e) = self.entries.get(&key) {
+            return e.clone();
+        }
+        let n = self.map.nodes.len();
+        let law = self.scene.params.law;
+        let mut full = q.to_vec();
+        let first_hop: Vec<f64> = self
+            .map
+            .nodes
+            .iter()
+            .enumerate()
+            .map(|(i, node)| {
+                if self.entry_bans.contains(&(key.clone(), i)) {
+                    return f64::INFINITY;
+                }
+                full[..k].copy_from_slice(node);
+                move_time_s(law, &self.scene.limits, q, &full, 0..k)
+            })
+            .collect();
+        let mut e = vec![f64::INFINITY; n];
+        let mut via = vec![u32::MAX; n];
+        for (i, &t) in first_hop.iter().enumerate() {
+            if !t.is_finite() {
+                continue;
+            }
+            for j in 0..n {
+                let d = t + self.map.apsp.time_s(i, j);
+                if d < e[j] {
+                    e[j] = d;
+                    via[j] = i as u32;
+                }
+            }
+        }
+        let entry = Arc::new(Entry { e, via, first_hop });
+        self.entries.insert(key, entry.clone());
+        entry
+    }
+
+    /// Best roadmap time between two configurations and its meeting node.
+    fn net_time(&mut self, x: &[f64], y: &[f64]) -> (f64, usize) {
+        let ea = self.entry(x);
+        let eb = self.entry(y);
+        let mut best = (f64::INFINITY, usize::MAX);
+        for j in 0..ea.e.len() {
+            let t = ea.e[j] + eb.e[j];
+            if t < best.0 {
+                best = (t, j);
+            }
+        }
+        best
+    }
+
+    /// Whether the direct move between two configurations is free (cached).
+    fn direct_is_free(&mut self, x: &[f64], y: &[f64]) -> bool {
+        let key = (x.iter().map(|v| v.to_bits()).collect(), y.iter().map(|v| v.to_bits()).collect());
+        if let Some(&f) = self.direct_free.get(&key) {
+            return f;
+        }
+        let traj = point_to_point(self.scene.params.law, &self.scene.limits, x, y);
+        let free = self.scene.trajectory_collides(&traj, Some(&self.exempt)).is_none();
+        self.direct_free.insert(key, free);
+        free
+    }
+
+    fn straight_time(&self, x: &[f64], y: &[f64]) -> f64 {
+        move_time_s(self.scene.params.law, &self.scene.limits, x, y, self.map.k..self.scene.dof())
+    }
+
+    /// Node path of the unbanned optimum through meeting node `j`.
+    fn path_through(&mut self, x: &[f64], y: &[f64], j: usize) -> Vec<usize> {
+        let ea = self.entry(x);
+        let eb = self.entry(y);
+        let i = ea.via[j] as usize;
+        let i2 = eb.via[j] as usize;
+        let mut p = self.map.apsp.path(i, j).unwrap_or_default();
+        let mut back = self.map.apsp.path(i2, j).unwrap_or_default();
+        back.reverse();
+        p.extend(back.into_iter().skip(1));
+        p
+    }
+
+    /// Dijkstra over the roadmap plus A (index n) and B (n + 1) without `bans`.
+    fn banned_path(&mut self, x: &[f64], y: &[f64], bans: &HashSet<(usize, usize)>) -> Option<(f64, Vec<usize>)> {
+        let n = self.map.nodes.len();
+        let ea = self.entry(x);
+        let eb = self.entry(y);
+        let mut adj: crate::dijkstra::Adjacency = self.map.adj.clone();
+        adj.push(Vec::new());
+        adj.push(Vec::new());
+        let banned = |u: usize, v: usize| bans.contains(&(u.min(v), u.max(v)));
+        for u in 0..n {
+            adj[u].retain(|&(v, _)| !banned(u, v));
+            if ea.first_hop[u].is_finite() && !banned(n, u) {
+                adj[n].push((u, ea.first_hop[u]));
+            }
+            if eb.first_hop[u].is_finite() && !banned(u, n + 1) {
+                adj[u].push((n + 1, eb.first_hop[u]));
+            }
+        }
+        let (dist, prev) = crate::dijkstra::shortest_from(&adj, n);
+        if !dist[n + 1].is_finite() {
+            return None;
+        }
+        let p = crate::dijkstra::path_to(&prev, n, n + 1)?;
+        Some((dist[n + 1], p[1..p.len() - 1].to_vec()))
+    }
+
+    /// The trajectory A -> nodes -> B (eq. 11 timing).
+    fn trajectory(&self, x: &[f64], y: &[f64], path: &[usize]) -> Trajectory {
+        let k = self.map.k;
+        let dof = self.scene.dof();
+        let law = self.scene.params.law;
+        let mut pts: Vec<Vec<f64>> = vec![x[..k].to_vec()];
+        pts.extend(path.iter().map(|&i| self.map.nodes[i].clone()));
+        pts.push(y[..k].to_vec());
+        let mut seg: Vec<f64> = pts
+            .windows(2)
+            .map(|w| {
+                let mut a = x.to_vec();
+                let mut b = x.to_vec();
+                a[..k].copy_from_slice(&w[0]);
+                b[..k].copy_from_slice(&w[1]);
+                move_time_s(law, &self.scene.limits, &a, &b, 0..k).max(1e-9)
+            })
+            .collect();
+        let t_net: f64 = seg.iter().sum();
+        let t_straight = self.straight_time(x, y);
+        if t_straight > t_net {
+            for s in &mut seg {
+                *s *= t_straight / t_net;
+            }
+        }
+        let total: f64 = seg.iter().sum();
+        let mut joints = Vec::with_capacity(dof);
+        for j in 0..dof {
+            let acc = self.scene.limits.qddot_max_rad_s2[j];
+            if j < k {
+                let q: Vec<f64> = pts.iter().map(|p| p[j]).collect();
+                joints.push(stop_and_go_profile(law, &q, &seg, acc));
+            } else {
+                joints.push(law_profile(law, x[j], y[j], total, acc));
+            }
+        }
+        Trajectory { joints }
+    }
+}
+
+/// Candidate kinds of one combination: a configuration pair, through the roadmap or direct.
+#[derive(Clone, Copy)]
+struct Cand {
+    x: usize,
+    y: usize,
+    direct: bool,
+}
+
+impl PairObjective for RoadmapObjective<'_, '_> {
+    type Detail = Plan;
+
+    fn lower_bound(&mut self, ta: f64, tb: f64) -> f64 {
+        let ca = self.scene.task_configs(self.a, ta);
+        let cb = self.scene.task_configs(self.b, tb);
+        let dof = self.scene.dof();
+        let law = self.scene.params.law;
+        let mut best = f64::INFINITY;
+        for x in ca.iter() {
+            for y in cb.iter() {
+                let straight = self.straight_time(&x.q, &y.q);
+                if straight >= best {
+                    continue;
+                }
+                let (net, _) = self.net_time(&x.q, &y.q);
+                best = best.min(net.max(straight));
+                let direct = move_time_s(law, &self.scene.limits, &x.q, &y.q, 0..dof);
+                if direct < best && self.direct_is_free(&x.q, &y.q) {
+                    best = direct;
+                }
+            }
+        }
+        best
+    }
+
+    fn evaluate(&mut self, ta: f64, tb: f64, bound_s: f64) -> Option<Candidate<Plan>> {
+        let ca = self.scene.task_configs(self.a, ta);
+        let cb = self.scene.task_configs(self.b, tb);
+        let dof = self.scene.dof();
+        let law = self.scene.params.law;
+        let mut cands = Vec::new();
+        let mut heap = BinaryHeap::new();
+        for (xi, x) in ca.iter().enumerate() {
+            for (yi, y) in cb.iter().enumerate() {
+                let direct = move_time_s(law, &self.scene.limits, &x.q, &y.q, 0..dof);
+                if direct < bound_s && self.direct_is_free(&x.q, &y.q) {
+                    heap.push(Item(direct, false, cands.len()));
+                    cands.push((Cand { x: xi, y: yi, direct: true }, HashSet::new()));
+                }
+                let (net, _) = self.net_time(&x.q, &y.q);
+                let t = net.max(self.straight_time(&x.q, &y.q));
+                if t < bound_s {
+                    heap.push(Item(t, false, cands.len()));
+                    cands.push((Cand { x: xi, y: yi, direct: false }, HashSet::new()));
+                }
+            }
+        }
+        let mut verified: HashMap<usize, Plan> = HashMap::new();
+        let mut attempts: HashMap<usize, usize> = HashMap::new();
+        while let Some(Item(t, exact, id)) = heap.pop() {
+            if t >= bound_s {
+                return None;
+            }
+            let c = cands[id].0;
+            let bans = cands[id].1.clone();
+            let (x, y) = (&ca[c.x], &cb[c.y]);
+            if exact {
+                let plan = verified.remove(&id)?;
+                return Some(Candidate { time_s: t, branch_a: x.branch.clone(), branch_b: y.branch.clone(), detail: plan });
+            }
+            if c.direct {
+                // Only free direct moves become candidates.
+                let traj = point_to_point(law, &self.scene.limits, &x.q, &y.q);
+                verified.insert(id, Plan { trajectory: traj, via_points: Vec::new(), collides: false });
+                heap.push(Item(t, true, id));
+                continue;
+            }
+            let path = if bans.is_empty() {
+                let (_, j) = self.net_time(&x.q, &y.q);
+                self.path_through(&x.q, &y.q, j)
+            } else {
+                match self.banned_path(&x.q, &y.q, &bans) {
+                    Some((_, p)) => p,
+                    None => continue,
+                }
+            };
+            if path.is_empty() {
+                continue;
+            }
+            let traj = self.trajectory(&x.q, &y.q, &path);
+            match self.scene.trajectory_collides(&traj, Some(&self.exempt)) {
+                None => {
+                    let knots = &traj.joints[0].knots_s;
+                    let via = knots[1..knots.len() - 1].iter().map(|&kt| traj.eval(kt)).collect();
+                    let time = traj.duration_s();
+                    verified.insert(id, Plan { trajectory: traj, via_points: via, collides: false });
+                    heap.push(Item(time, true, id));
+                }
+                Some(hit_t) => {
+                    let n_att = attempts.entry(id).or_insert(0);
+                    *n_att += 1;
+                    if *n_att > self.max_recompute {
+                        continue;
+                    }
+                    // The branch (segment) being travelled at the collision.
+                    let knots = &traj.joints[0].knots_s;
+                    let s = knots[1..].partition_point(|&kt| kt < hit_t).min(path.len());
+                    let n = self.map.nodes.len();
+                    let mut full = vec![n];
+                    full.extend(path.iter().copied());
+                    full.push(n + 1);
+                    let (u, v) = (full[s], full[s + 1]);
+                    // A colliding entry or exit branch is removed for that
+                    // task configuration (every later combination reuses the
+                    // verdict); a colliding inner branch only for this pair.
+                    let k = self.map.k;
+                    if u == n || v == n + 1 {
+                        let (q, node) = if u == n { (&x.q, v) } else { (&y.q, u) };
+                        let key: Vec<u64> = q[..k].iter().map(|v| v.to_bits()).collect();
+                        self.entries.remove(&key);
+                        self.entry_bans.insert((key, node));
+                    } else {
+                        cands[id].1.insert((u.min(v), u.max(v)));
+                    }
+                    let bans = cands[id].1.clone();
+                    let t_new = if bans.is_empty() {
+                        let (net, _) = self.net_time(&x.q, &y.q);
+                        net.max(self.straight_time(&x.q, &y.q))
+                    } else {
+                        self.banned_path(&x.q, &y.q, &bans).map_or(f64::INFINITY, |(_, p)| self.trajectory(&x.q, &y.q, &p).duration_s())
+                    };
+                    if t_new < bound_s {
+                        heap.push(Item(t_new, false, id));
+                    }
+                }
+            }
+        }
+        None
+    }
+}

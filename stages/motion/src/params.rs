@@ -1,0 +1,190 @@
+//! Parameters of the `movement_costs` stage (serde, `deny_unknown_fields`,
+//! thesis defaults). Human units at this edge (mm, deg), as the keys say.
+
+use crate::law::MotionLaw;
+use crate::redundancy::RedundancyParams;
+use crate::repulsion::RepulsionParams;
+use serde::Deserialize;
+
+/// Which planner computes each pair's motion.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Method {
+    /// Best joint-interpolated move, obstacles ignored; reports whether it collides.
+    Direct,
+    /// Wrist-centre via-point net and Dijkstra (3.3).
+    #[default]
+    Graph,
+    /// Repulsion via points, splines and Nelder-Mead (3.5-3.6).
+    Adaptive,
+    /// Probabilistic roadmap baseline (3.4.1).
+    Prm,
+}
+
+impl Method {
+    /// The name written into the costs table.
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::Direct => "direct",
+            Method::Graph => "graph",
+            Method::Adaptive => "adaptive",
+            Method::Prm => "prm",
+        }
+    }
+}
+
+/// The tool's collision envelope and contact zone (the tool pose itself comes
+/// from the robot model's flange -> TCP transform).
+///
+/// The tool adds to the robot's capsules the contact zone (the wheel): a
+/// capsule from the TCP back along the spindle axis (tool -z) by
+/// `contact_length_mm`, radius `contact_radius_mm`. When the robot model has
+/// no capsule on its flange (no tool geometry), the spindle body is added
+/// too: from the flange to the far end of the contact zone, radius
+/// `body_radius_mm`. Exempt from collision
+/// checks: only the contact-zone capsule, only against obstacles whose role is
+/// `workpiece`, and only while the TCP is within `approach_mm` of the start
+/// or end task's contact point (the endpoints and the approach/departure).
+/// Everything else — links, flange, spindle body, the wheel against fixtures
+/// and the wheel anywhere else on the path — is always checked.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ToolParams {
+    /// Spindle body radius, mm.
+    pub body_radius_mm: f64,
+    /// Length of the contact zone along the tool axis, ending at the TCP, mm.
+    pub contact_length_mm: f64,
+    /// Contact-zone (wheel) radius, mm.
+    pub contact_radius_mm: f64,
+    /// TCP distance from a task's contact point within which the contact zone is exempt, mm.
+    pub approach_mm: f64,
+}
+
+impl Default for ToolParams {
+    fn default() -> Self {
+        Self { body_radius_mm: 25.0, contact_length_mm: 20.0, contact_radius_mm: 10.0, approach_mm: 25.0 }
+    }
+}
+
+/// Graph-method parameters (3.3.1, Test 1: m1 = 11, m2 = 25).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct GraphParams {
+    /// Points per section of the safe surface (poles included).
+    pub m1: usize,
+    /// Sections around the SSV axis.
+    pub m2: usize,
+    /// Path re-computations per candidate after a failed full-path check.
+    pub max_recompute: usize,
+}
+
+impl Default for GraphParams {
+    fn default() -> Self {
+        Self { m1: 11, m2: 25, max_recompute: 12 }
+    }
+}
+
+/// Adaptive-method parameters (3.6).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct AdaptiveParams {
+    /// Remove unnecessary via points (3.6.5).
+    pub remove_via_points: bool,
+    /// Maximum number of via points before a pair is declared infeasible.
+    pub max_via_points: usize,
+    /// Repulsion steps applied to one colliding configuration before giving up.
+    pub max_repulsions: usize,
+    /// Nelder-Mead budget over (d, theta_A, theta_B).
+    pub nm_max_evals: usize,
+    /// Lower bound on d, mm (eq. 22 can give 0.5 mm at a face).
+    pub d_min_mm: f64,
+    /// Repulsion parameters; default Table 6 (joints 1-5, 4 deg caps).
+    pub repulsion: Option<RepulsionParams>,
+}
+
+impl Default for AdaptiveParams {
+    fn default() -> Self {
+        Self {
+            remove_via_points: false,
+            max_via_points: 10,
+            max_repulsions: 60,
+            nm_max_evals: 40,
+            d_min_mm: 5.0,
+            repulsion: None,
+        }
+    }
+}
+
+/// PRM parameters (3.4.1: 227 samples, 8 neighbours, joints 1-3 range limited).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PrmParams {
+    /// Random configurations drawn.
+    pub samples: usize,
+    /// Nearest neighbours (in C-space) each sample is connected to.
+    pub neighbours: usize,
+    /// Margin around the tasks' joint 1-3 range that samples are drawn in, deg.
+    pub j123_margin_deg: f64,
+    /// Path re-computations per candidate after a failed check.
+    pub max_recompute: usize,
+}
+
+impl Default for PrmParams {
+    fn default() -> Self {
+        Self { samples: 227, neighbours: 8, j123_margin_deg: 30.0, max_recompute: 12 }
+    }
+}
+
+/// All parameters of the `movement_costs` stage.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MotionParams {
+    /// Planner.
+    pub method: Method,
+    /// Motion law timing each joint move.
+    pub law: MotionLaw,
+    /// Acceleration used by the trapezoidal law when the robot gives none, as
+    /// a multiple of the joint's speed per second.
+    pub default_accel_per_s: f64,
+    /// Redundancy search over theta_A, theta_B.
+    pub redundancy: RedundancyParams,
+    /// Tool envelope and contact zone.
+    pub tool: ToolParams,
+    /// Largest joint step between collision checks along a motion, deg.
+    pub check_step_deg: f64,
+    /// Clearance added to every capsule, mm.
+    pub safety_margin_mm: f64,
+    /// Check the wrist and tool against the base and upper arm.
+    pub self_collision: bool,
+    /// Radius of the skeleton capsules used when the robot model has no
+    /// collision capsules, mm (default: 4% of the summed link lengths).
+    pub link_radius_mm: Option<f64>,
+    /// Graph method.
+    pub graph: GraphParams,
+    /// Adaptive method.
+    pub adaptive: AdaptiveParams,
+    /// PRM baseline.
+    pub prm: PrmParams,
+    /// Sampling period of the output trajectories, s.
+    pub trajectory_period_s: f64,
+}
+
+impl Default for MotionParams {
+    fn default() -> Self {
+        Self {
+            method: Method::Graph,
+            law: MotionLaw::Cubic,
+            default_accel_per_s: 5.0,
+            redundancy: RedundancyParams::default(),
+            tool: ToolParams::default(),
+            check_step_deg: 1.0,
+            safety_margin_mm: 0.0,
+            self_collision: true,
+            link_radius_mm: None,
+            graph: GraphParams::default(),
+            adaptive: AdaptiveParams::default(),
+            prm: PrmParams::default(),
+            trajectory_period_s: 0.01,
+        }
+    }
+}

@@ -1,0 +1,475 @@
+//! The planner's view of one part: the robot mounted for the part, its
+//! capsules plus the tool's, the obstacles, cached task IK and the planner's
+//! own collision checks (configurations, arm-only configurations, whole
+//! trajectories). Built over `spindle-geometry`'s public API (FK, IK,
+//! wrist-centre IK, link capsules).
+
+use crate::catalog::{ConvexObstacle, ObstacleRole, ResolvedPart};
+use crate::collision::{capsule_hits, segment_box_distance};
+use crate::law::{JointLimits, Trajectory};
+use crate::params::MotionParams;
+use nalgebra::{Isometry3, Point3, Vector3};
+use spindle_geometry::capsule::Capsule;
+use spindle_geometry::fk::fk_unchecked;
+use spindle_geometry::ik;
+use spindle_geometry::model::RobotModel;
+use std::collections::HashMap;
+use std::sync::RwLock;
+
+/// What a capsule belongs to, for the exemption and self-collision rules.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Group {
+    /// The fixed base: never checked against obstacles (the base plate sits on
+    /// the table; an enclosed base is rejected at validation).
+    Base,
+    /// Bodies moved by joints 1-3 only.
+    Arm,
+    /// Bodies moved by the wrist joints.
+    Wrist,
+    /// The spindle body.
+    Tool,
+    /// The tool's contact zone (the wheel).
+    Contact,
+}
+
+#[derive(Debug, Clone, Copy)]
+struct BodyCapsule {
+    body: usize,
+    local: Capsule,
+    group: Group,
+}
+
+/// One IK solution of a task for one redundant angle.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Config {
+    /// Joint vector, rad.
+    pub q: Vec<f64>,
+    /// Branch label (shoulder/elbow/wrist and turns).
+    pub branch: String,
+}
+
+/// A collision found by the planner's check.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Hit {
+    /// Index of the obstacle in the part, or `None` for a self-collision.
+    pub obstacle: Option<usize>,
+    /// The obstacle point nearest to the colliding capsule (world, m).
+    pub point: Point3<f64>,
+    /// The colliding capsule's body index (the tool's capsules: the flange).
+    pub body: usize,
+}
+
+/// Contact points near which the tool's contact zone is exempt.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Exemption {
+    /// TCP positions of the start and end tasks (world, m).
+    pub points: [Point3<f64>; 2],
+    /// Radius of the exempt approach zone, m.
+    pub radius_m: f64,
+}
+
+/// A robot, a part and the parameters, ready to plan.
+pub struct Scene<'a> {
+    /// Robot mounted at the part's base pose.
+    pub model: RobotModel,
+    /// The validated part.
+    pub part: &'a ResolvedPart,
+    /// Stage parameters.
+    pub params: &'a MotionParams,
+    /// Joint speed/acceleration limits.
+    pub limits: JointLimits,
+    /// Lower position limits, rad.
+    pub q_min: Vec<f64>,
+    /// Upper position limits, rad.
+    pub q_max: Vec<f64>,
+    /// Radius of the sphere about the wrist centre containing the tool, m.
+    pub r_tool_m: f64,
+    wrist_in_tool: Point3<f64>,
+    capsules: Vec<BodyCapsule>,
+    self_pairs: Vec<(usize, usize)>,
+    margin_m: f64,
+    ik_cache: RwLock<HashMap<(usize, u64), std::sync::Arc<Vec<Config>>>>,
+}
+
+/// The pose the tool must take at a task for redundant angle `theta_rad`:
+/// the task frame turned about its own z (the spindle axis).
+pub fn tool_pose(task: &Isometry3<f64>, theta_rad: f64) -> Isometry3<f64> {
+    task * nalgebra::UnitQuaternion::from_axis_angle(&Vector3::z_axis(), theta_rad)
+}
+
+impl<'a> Scene<'a> {
+    /// Mounts `robot` for `part` and adds the tool envelope of `params`.
+    pub fn new(robot: &RobotModel, part: &'a ResolvedPart, params: &'a MotionParams) -> Result<Self, String> {
+        let mut model = robot
+            .with_base(part.world_from_base * robot.world_from_base())
+            .map_err(|e| e.to_string())?;
+        if let Some(t) = part.flange_from_tool {
+            model = model.with_tool(t, model.r_tool_m()).map_err(|e| e.to_string())?;
+        }
+        let joints = model.joints();
+        let limits = JointLimits {
+            qdot_max_rad_s: joints.iter().map(|j| j.speed).collect(),
+            qddot_max_rad_s2: joints
+                .iter()
+                .map(|j| j.accel.unwrap_or(j.speed * params.default_accel_per_s))
+                .collect(),
+        };
+        let q_min = joints.iter().map(|j| j.limits[0]).collect();
+        let q_max = joints.iter().map(|j| j.limits[1]).collect();
+        let bodies = model.bodies();
+        let depth: Vec<usize> = (0..bodies.len())
+            .map(|k| {
+                let (mut d, mut cur) = (0, bodies[k].parent);
+                while let Some(c) = cur {
+                    d += 1;
+                    cur = bodies[c].parent;
+                }
+                d
+            })
+            .collect();
+        let local_capsules: Vec<(usize, Capsule)> = if model.capsules().is_empty() {
+            skeleton_capsules(&model, params)
+        } else {
+            model.capsules().iter().map(|lc| (lc.link.0, lc.capsule)).collect()
+        };
+        // A capsule belongs to the arm when the wrist joints do not move it:
+        // compare its world position with the wrist joints at zero and turned.
+        let dof = model.dof();
+        let q0 = vec![0.0; dof];
+        let mut q1 = q0.clone();
+        for (j, v) in q1.iter_mut().enumerate().skip(3) {
+            *v = 0.7 + 0.3 * j as f64;
+        }
+        let (f0, f1) = (fk_unchecked(&model, &q0), fk_unchecked(&model, &q1));
+        let mut capsules: Vec<BodyCapsule> = local_capsules
+            .into_iter()
+            .map(|(body, local)| {
+                let (w0, w1) = (local.transformed(&f0.world_from_link[body]), local.transformed(&f1.world_from_link[body]));
+                let still = (w0.a - w1.a).norm() < 1e-9 && (w0.b - w1.b).norm() < 1e-9;
+                let group = if bodies[body].joint().is_none() && bodies[body].parent.is_none() {
+                    Group::Base
+                } else if still {
+                    Group::Arm
+                } else {
+                    Group::Wrist
+                };
+                BodyCapsule { body, local, group }
+            })
+            .collect();
+        let flange = model.flange().0;
+        let tcp = Point3::from(model.flange_from_tool().translation.vector);
+        let t = &params.tool;
+        // The contact zone runs back from the TCP along the spindle (tool z),
+        // so a right-angle head keeps its body off the face it grinds.
+        let split = tcp - model.flange_from_tool().rotation * Vector3::z() * (t.contact_length_mm * 1e-3);
+        // The spindle body, unless the model already carries tool geometry on its flange.
+        if !capsules.iter().any(|c| c.body == flange) || model.capsules().is_empty() {
+            capsules.push(BodyCapsule {
+                body: flange,
+                local: Capsule::new(Point3::origin(), split, t.body_radius_mm * 1e-3),
+                group: Group::Tool,
+            });
+        }
+        capsules.push(BodyCapsule {
+            body: flange,
+            local: Capsule::new(split, tcp, t.contact_radius_mm * 1e-3),
+            group: Group::Contact,
+        });
+        let wrist_in_tool = ik::wrist_centre_in_tool(&model);
+        let r_tool_m = match wrist_in_tool {
+            // The tool envelope about the wrist centre: farthest capsule point.
+            Some(w) => {
+                let world_w = model.flange_from_tool() * w;
+                capsules
+                    .iter()
+                    .filter(|c| matches!(c.group, Group::Tool | Group::Contact))
+                    .map(|c| (c.local.a - world_w).norm().max((c.local.b - world_w).norm()) + c.local.radius_m)
+                    .fold(model.r_tool_m(), f64::max)
+            }
+            None => model.r_tool_m(),
+        };
+        let mut self_pairs = Vec::new();
+        if params.self_collision {
+            // Wrist and tool against base and arm, skipping bodies within two
+            // joints of each other along the chain (they meet by design).
+            for (i, ci) in capsules.iter().enumerate() {
+                for (j, cj) in capsules.iter().enumerate() {
+                    let wrist_side = matches!(ci.group, Group::Wrist | Group::Tool | Group::Contact);
+                    let arm_side = matches!(cj.group, Group::Base | Group::Arm);
+                    if wrist_side && arm_side && depth[ci.body].abs_diff(depth[cj.body]) > 2 {
+                        self_pairs.push((i, j));
+                    }
+                }
+            }
+        }
+        Ok(Self {
+            model,
+            part,
+            params,
+            limits,
+            q_min,
+            q_max,
+            r_tool_m,
+            wrist_in_tool: wrist_in_tool.unwrap_or_else(Point3::origin),
+            capsules,
+            self_pairs,
+            margin_m: params.safety_margin_mm * 1e-3,
+            ik_cache: RwLock::new(HashMap::new()),
+        })
+    }
+
+    /// Number of joints.
+    pub fn dof(&self) -> usize {
+        self.model.dof()
+    }
+
+    /// World capsules of configuration `q`, with the TCP position.
+    fn world_capsules(&self, q: &[f64]) -> (Vec<Capsule>, Point3<f64>) {
+        let fk = fk_unchecked(&self.model, q);
+        let caps = self
+            .capsules
+            .iter()
+            .map(|c| c.local.transformed(&fk.world_from_link[c.body]))
+            .collect();
+        (caps, Point3::from(fk.world_from_tool.translation.vector))
+    }
+
+    /// The planner's check of one configuration (obstacles and self-collision).
+    pub fn check_config(&self, q: &[f64], exempt: Option<&Exemption>) -> Option<Hit> {
+        if !self.model.within_limits(q, 1e-9) {
+            return Some(Hit { obstacle: None, point: Point3::origin(), body: 0 });
+        }
+        let (caps, tcp) = self.world_capsules(q);
+        let exempt_now = exempt.is_some_and(|e| e.points.iter().any(|p| (p - tcp).norm() <= e.radius_m));
+        for (ci, c) in caps.iter().enumerate() {
+            let group = self.capsules[ci].group;
+            if group == Group::Base {
+                continue;
+            }
+            for (oi, o) in self.part.obstacles.iter().enumerate() {
+                if exempt_now && group == Group::Contact && o.role == ObstacleRole::Workpiece {
+                    continue;
+                }
+                if capsule_hits(o, c, self.margin_m) {
+                    return Some(Hit { obstacle: Some(oi), point: nearest_obstacle_point(o, c), body: self.capsules[ci].body });
+                }
+            }
+        }
+        for &(i, j) in &self.self_pairs {
+            let (d, p, _) = spindle_geometry::capsule::capsule_capsule(&caps[i], &caps[j]);
+            if d <= self.margin_m {
+                return Some(Hit { obstacle: None, point: p, body: self.capsules[i].body });
+            }
+        }
+        None
+    }
+
+    /// Check of the arm only (bodies moved by joints 1-3) plus a sphere of
+    /// radius `r_tool_m` about the wrist centre against the fixtures: the
+    /// graph method's via points and branches (3.3.1-3.3.2). `q` has the
+    /// robot's dof; its wrist joints do not matter.
+    pub fn check_arm(&self, q: &[f64], wrist: &Point3<f64>) -> bool {
+        let fk = fk_unchecked(&self.model, q);
+        for c in self.capsules.iter().filter(|c| c.group == Group::Arm) {
+            let w = c.local.transformed(&fk.world_from_link[c.body]);
+            if self.part.obstacles.iter().any(|o| capsule_hits(o, &w, self.margin_m)) {
+                return false;
+            }
+        }
+        let sphere = Capsule::new(*wrist, *wrist, self.r_tool_m);
+        !self
+            .part
+            .obstacles
+            .iter()
+            .filter(|o| o.role == ObstacleRole::Fixture)
+            .any(|o| capsule_hits(o, &sphere, self.margin_m))
+    }
+
+    /// Samples of `traj` such that no joint moves more than the check step.
+    pub fn check_samples(&self, traj: &Trajectory) -> usize {
+        traj.samples_for_step(self.params.check_step_deg.to_radians())
+    }
+
+    /// First collision along a trajectory: `(time_s, configuration, hit)`.
+    pub fn check_trajectory(&self, traj: &Trajectory, exempt: Option<&Exemption>) -> Option<(f64, Vec<f64>, Hit)> {
+        let n = self.check_samples(traj);
+        let d = traj.duration_s();
+        let mut q = vec![0.0; traj.dof()];
+        for i in 0..=n {
+            let t = d * i as f64 / n as f64;
+            traj.eval_into(t, &mut q);
+            if let Some(h) = self.check_config(&q, exempt) {
+                return Some((t, q, h));
+            }
+        }
+        None
+    }
+
+    /// Some collision time along a trajectory, if any: samples are visited
+    /// coarse to fine (stride 16, 8, 4, 2, 1), so a collision is usually
+    /// found after a few checks; a free trajectory costs the same as
+    /// [`Scene::check_trajectory`].
+    pub fn trajectory_collides(&self, traj: &Trajectory, exempt: Option<&Exemption>) -> Option<f64> {
+        let n = self.check_samples(traj);
+        let d = traj.duration_s();
+        let mut q = vec![0.0; traj.dof()];
+        let mut stride = 16;
+        let mut first = true;
+        loop {
+            let mut i = 0;
+            while i <= n {
+                // After the first pass, the multiples of the previous stride are done.
+                if first || i % (stride * 2) != 0 {
+                    let t = d * i as f64 / n as f64;
+                    traj.eval_into(t, &mut q);
+                    if self.check_config(&q, exempt).is_some() {
+                        return Some(t);
+                    }
+                }
+                i += stride;
+            }
+            if stride == 1 {
+                break;
+            }
+            first = false;
+            stride /= 2;
+        }
+        None
+    }
+
+    /// Exemption zone for a move between tasks `a` and `b`.
+    pub fn exemption(&self, a: usize, b: usize) -> Exemption {
+        let p = |i: usize| Point3::from(self.part.tasks[i].world_from_tool.translation.vector);
+        Exemption { points: [p(a), p(b)], radius_m: self.params.tool.approach_mm * 1e-3 }
+    }
+
+    /// Every IK solution of a task at `theta_rad` with the planner's verdict.
+    pub fn task_ik_checked(&self, task: usize, theta_rad: f64) -> Vec<(Vec<f64>, Option<Hit>)> {
+        let pose = tool_pose(&self.part.tasks[task].world_from_tool, theta_rad);
+        let exempt = self.exemption(task, task);
+        ik::solve(&self.model, &pose)
+            .unwrap_or_default()
+            .into_iter()
+            .map(|s| {
+                let h = self.check_config(&s.joints, Some(&exempt));
+                (s.joints, h)
+            })
+            .collect()
+    }
+
+    /// IK solutions of task `task` at `theta_rad` that are collision-free at the
+    /// task itself (contact zone exempt), cached.
+    pub fn task_configs(&self, task: usize, theta_rad: f64) -> std::sync::Arc<Vec<Config>> {
+        let key = (task, theta_rad.to_bits());
+        if let Some(c) = self.ik_cache.read().ok().and_then(|m| m.get(&key).cloned()) {
+            return c;
+        }
+        let pose = tool_pose(&self.part.tasks[task].world_from_tool, theta_rad);
+        let exempt = self.exemption(task, task);
+        let configs: Vec<Config> = ik::solve(&self.model, &pose)
+            .unwrap_or_default()
+            .into_iter()
+            .filter(|s| self.check_config(&s.joints, Some(&exempt)).is_none())
+            .map(|s| Config {
+                branch: s.branch.map_or_else(|| "numeric".to_string(), |b| b.to_string()),
+                q: s.joints,
+            })
+            .collect();
+        let configs = std::sync::Arc::new(configs);
+        if let Ok(mut m) = self.ik_cache.write() {
+            m.insert(key, configs.clone());
+        }
+        configs
+    }
+
+    /// All IK solutions of a task at `theta_rad`, ignoring collisions (for reports).
+    pub fn task_ik_count(&self, task: usize, theta_rad: f64) -> usize {
+        let pose = tool_pose(&self.part.tasks[task].world_from_tool, theta_rad);
+        ik::solve(&self.model, &pose).map_or(0, |v| v.len())
+    }
+
+    /// World frames turning with each joint (origin on the axis, z = axis):
+    /// the frames of the repulsion formulas (eq. 15).
+    pub fn joint_frames(&self, q: &[f64]) -> Vec<Isometry3<f64>> {
+        let fk = fk_unchecked(&self.model, q);
+        let bodies = self.model.bodies();
+        let mut frames = vec![Isometry3::identity(); self.dof()];
+        for (k, b) in bodies.iter().enumerate() {
+            if let Some(j) = b.joint() {
+                frames[j] = fk.world_from_link[k] * b.post.inverse();
+            }
+        }
+        frames
+    }
+
+    /// Wrist centre (world) of configuration `q`.
+    pub fn arm_wrist_centre(&self, q: &[f64]) -> Point3<f64> {
+        fk_unchecked(&self.model, q).world_from_tool * self.wrist_in_tool
+    }
+
+    /// Wrist centre of the tool pose, if the robot has a spherical wrist.
+    pub fn wrist_centre(&self, world_from_tool: &Isometry3<f64>) -> Option<Point3<f64>> {
+        ik::wrist_centre(&self.model, world_from_tool)
+    }
+}
+
+/// Capsules along the kinematic skeleton, for models without collision
+/// capsules: each moving body gets the segment from its parent's origin to its
+/// own, radius `link_radius_mm` (default 4% of the summed link lengths). The
+/// first moving body (the shoulder column standing on the base) gets none: it
+/// is treated as fixed structure like the base.
+fn skeleton_capsules(model: &RobotModel, params: &MotionParams) -> Vec<(usize, Capsule)> {
+    let bodies = model.bodies();
+    let q = vec![0.0; model.dof()];
+    let fk = fk_unchecked(model, &q);
+    let total: f64 = (1..bodies.len())
+        .filter_map(|k| bodies[k].parent.map(|p| (fk.world_from_link[k].translation.vector - fk.world_from_link[p].translation.vector).norm()))
+        .sum();
+    let radius = params.link_radius_mm.map_or(0.04 * total, |r| r * 1e-3);
+    let mut out = Vec::new();
+    for (k, b) in bodies.iter().enumerate() {
+        let Some(p) = b.parent else { continue };
+        if bodies[p].parent.is_none() || b.joint().is_none() && k != model.flange().0 {
+            continue;
+        }
+        let parent_origin = fk.world_from_link[k].inverse_transform_point(&Point3::from(fk.world_from_link[p].translation.vector));
+        out.push((k, Capsule::new(parent_origin, Point3::origin(), radius)));
+    }
+    out
+}
+
+/// The obstacle point nearest to a capsule's axis (the repulsion's O_b).
+pub fn nearest_obstacle_point(o: &ConvexObstacle, c: &Capsule) -> Point3<f64> {
+    match &o.obb {
+        Some(obb) => {
+            // Point of the segment nearest to the box, then its box projection.
+            let (mut lo, mut hi) = (0.0, 1.0);
+            let at = |t: f64| c.a + (c.b - c.a) * t;
+            for _ in 0..40 {
+                let m1 = lo + (hi - lo) / 3.0;
+                let m2 = hi - (hi - lo) / 3.0;
+                if segment_box_distance(obb, &at(m1), &at(m1)) <= segment_box_distance(obb, &at(m2), &at(m2)) {
+                    hi = m2;
+                } else {
+                    lo = m1;
+                }
+            }
+            let p = obb.world_from_box.inverse_transform_point(&at((lo + hi) / 2.0));
+            let h = obb.half_extents_m;
+            let clamped = Point3::new(p.x.clamp(-h.x, h.x), p.y.clamp(-h.y, h.y), p.z.clamp(-h.z, h.z));
+            obb.world_from_box * clamped
+        }
+        None => {
+            // The deepest end projected onto the plane it is least inside of.
+            let depth = |p: &Point3<f64>| o.depth(p);
+            let p = if depth(&c.a) >= depth(&c.b) { c.a } else { c.b };
+            let (n, l) = o
+                .planes
+                .iter()
+                .min_by(|x, y| (x.0.dot(&p.coords) + x.1).total_cmp(&(y.0.dot(&p.coords) + y.1)))
+                .copied()
+                .unwrap_or((Vector3::z(), 0.0));
+            p - n * (n.dot(&p.coords) + l)
+        }
+    }
+}
