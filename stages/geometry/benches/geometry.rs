@@ -194,6 +194,70 @@ fn bench(c: &mut Criterion) {
         })
     });
     g.finish();
+
+    // Against the exact meshes (thesis: 1.837 s for the full point cloud): the Viper URDF, when the shared data is present.
+    let dir = std::path::Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../../shared/datasets/robots/adept_viper_s650"
+    ));
+    let Ok(xml) = std::fs::read_to_string(dir.join("viper_s650.urdf")) else {
+        eprintln!("skip mesh benches: {} not found", dir.display());
+        return;
+    };
+    let resolver = |name: &str| std::fs::read(dir.join(name)).map_err(|e| e.to_string());
+    let urdf =
+        spindle_geometry::urdf::load(&xml, "viper_s650.urdf", &resolver, &Default::default())
+            .unwrap()
+            .model;
+    let planes = PlaneSet::from_scene(&scene);
+    let refine = CollisionParams {
+        self_collision: false,
+        refine_meshes: true,
+        margin_m: 0.0,
+    };
+    let mut g = c.benchmark_group("table_18_meshes");
+    g.throughput(Throughput::Elements(2200));
+    g.bench_function("urdf_capsules_then_meshes_on_hit_2200", |b| {
+        b.iter(|| {
+            let mut hits = 0;
+            for q in &qs {
+                let f = fk::fk_unchecked(&urdf, q);
+                hits += check_fk(&urdf, &scene, &planes, &f, &refine, true)
+                    .contacts
+                    .len();
+            }
+            black_box(hits)
+        })
+    });
+    let Obstacle::Box(workpiece) = scene.obstacles[0].clone() else {
+        unreachable!()
+    };
+    let Obstacle::HalfSpace(table) = scene.obstacles[1] else {
+        unreachable!()
+    };
+    g.bench_function("urdf_meshes_only_2200", |b| {
+        b.iter(|| {
+            let mut hits = 0;
+            for q in &qs {
+                let f = fk::fk_unchecked(&urdf, q);
+                for m in urdf.meshes().iter().filter(|m| m.link.0 != 0) {
+                    let pose = f.world_from_link[m.link.0];
+                    let on_table = m
+                        .mesh
+                        .vertices()
+                        .iter()
+                        .any(|v| table.plane.eval(&(pose * v)) >= 0.0);
+                    let on_box = spindle_geometry::exact::intersects(
+                        spindle_geometry::exact::Placed::Mesh(&m.mesh, &pose),
+                        spindle_geometry::exact::Placed::Obb(&workpiece),
+                    );
+                    hits += (on_table || on_box) as usize;
+                }
+            }
+            black_box(hits)
+        })
+    });
+    g.finish();
 }
 
 criterion_group! {
