@@ -121,6 +121,7 @@ fn line_chart(
     }
     chart
         .configure_series_labels()
+        .position(SeriesLabelPosition::UpperLeft)
         .background_style(WHITE.mix(0.8))
         .border_style(BLACK)
         .draw()
@@ -180,9 +181,9 @@ pub fn natural_frequencies_svg(rows: &[NaturalFrequencyRow]) -> Result<String, P
     })
 }
 
-/// Figures 76-77: joint response amplitudes of one arm at one rest
-/// configuration (J3 divided by 300 as in the thesis), with dashed lines at
-/// `natural_hz`.
+/// Figures 76-77: joint and end-effector response amplitudes of one arm at
+/// one rest configuration, on a log scale (the thesis divides J3 by 300 on a
+/// linear one instead), with dashed lines at `natural_hz`.
 pub fn response_svg(
     rows: &[ResponseRow],
     system: ArmSystem,
@@ -196,32 +197,48 @@ pub fn response_svg(
     if sel.is_empty() {
         return Err(PlotError::NoData("response"));
     }
-    let mut series: Vec<Series> = vec![
+    let mut series: Vec<(&str, RGBColor, Vec<(f64, f64)>)> = vec![
         (
-            "J1 [rad]".into(),
+            "J1 [rad]",
             PALETTE[0],
             sel.iter().map(|r| (r.freq_hz, r.amp_q1_rad)).collect(),
-            false,
         ),
         (
-            "J2 [rad]".into(),
+            "J2 [rad]",
             PALETTE[1],
             sel.iter().map(|r| (r.freq_hz, r.amp_q2_rad)).collect(),
-            false,
         ),
     ];
     if sel.iter().any(|r| r.amp_q3_rad.is_some()) {
         series.push((
-            "J3 / 300 [rad]".into(),
+            "J3 [rad]",
             PALETTE[2],
             sel.iter()
-                .filter_map(|r| r.amp_q3_rad.map(|a| (r.freq_hz, a / 300.0)))
+                .filter_map(|r| r.amp_q3_rad.map(|a| (r.freq_hz, a)))
                 .collect(),
-            false,
         ));
     }
+    series.push((
+        "end effector [m]",
+        BLACK,
+        sel.iter().map(|r| (r.freq_hz, r.ee_amplitude_m)).collect(),
+    ));
+    let positive = |v: f64| v.is_finite() && v > 0.0;
+    let (x_lo, x_hi) =
+        padded(sel.iter().map(|r| r.freq_hz)).ok_or(PlotError::NoData("response"))?;
+    let (y_lo, y_hi) = series
+        .iter()
+        .flat_map(|s| s.2.iter().map(|p| p.1))
+        .filter(|v| positive(*v))
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+            (a.min(v), b.max(v))
+        });
+    if !y_lo.is_finite() {
+        return Err(PlotError::NoData("response"));
+    }
+    let (y_lo, y_hi) = (y_lo / 2.0, y_hi * 2.0);
     let caption = format!(
-        "{} arm, q2 = {:.0} deg: response to F = sin(wt)",
+        "{} arm, q2 = {:.0} deg: amplitudes under F = sin(wt)",
         match system {
             ArmSystem::Underactuated => "Under-actuated",
             ArmSystem::FullyActuated => "Fully actuated",
@@ -229,14 +246,51 @@ pub fn response_svg(
         q2_rad.to_degrees()
     );
     svg("response", (800, 500), |root| {
-        line_chart(
-            root,
-            "response",
-            &caption,
-            ("f [Hz]", "amplitude"),
-            &series,
-            natural_hz,
-        )
+        let err = backend_err("response");
+        let mut chart = ChartBuilder::on(root)
+            .caption(caption.as_str(), ("sans-serif", 18))
+            .margin(10)
+            .x_label_area_size(35)
+            .y_label_area_size(70)
+            .build_cartesian_2d(x_lo..x_hi, (y_lo..y_hi).log_scale())
+            .map_err(&err)?;
+        chart
+            .configure_mesh()
+            .x_desc("f [Hz]")
+            .y_desc("amplitude")
+            .y_label_formatter(&|v| format!("{v:.0e}"))
+            .draw()
+            .map_err(&err)?;
+        for &f in natural_hz {
+            chart
+                .draw_series(DashedLineSeries::new(
+                    vec![(f, y_lo), (f, y_hi)],
+                    4,
+                    4,
+                    BLACK.stroke_width(1),
+                ))
+                .map_err(&err)?;
+        }
+        for (name, color, points) in &series {
+            let c = *color;
+            chart
+                .draw_series(LineSeries::new(
+                    points.iter().copied().filter(|p| positive(p.1)),
+                    c.stroke_width(2),
+                ))
+                .map_err(&err)?
+                .label(*name)
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
+                });
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()
+            .map_err(&err)?;
+        Ok(())
     })
 }
 
