@@ -10,6 +10,7 @@
 pub mod compliance;
 pub mod deburr;
 pub mod flatness;
+pub mod inertial;
 pub mod modes;
 pub mod planar;
 pub mod plots;
