@@ -100,9 +100,18 @@ impl CapsuleSoa {
         margin_m: f64,
     ) {
         crate::fk::links_into(model, q, links);
+        let mut cached: Option<(usize, nalgebra::Matrix3<f64>)> = None;
         for c in model.capsules() {
             let iso = &links[c.link.0];
-            let m = iso.rotation.to_rotation_matrix();
+            // Capsules of one link are contiguous in shipped models: convert its rotation once.
+            let m = match cached {
+                Some((link, m)) if link == c.link.0 => m,
+                _ => {
+                    let m = *iso.rotation.to_rotation_matrix().matrix();
+                    cached = Some((c.link.0, m));
+                    m
+                }
+            };
             let t = iso.translation.vector;
             let a = m * c.capsule.a.coords + t;
             let b = m * c.capsule.b.coords + t;

@@ -42,12 +42,14 @@ pub fn fk_unchecked(model: &RobotModel, q: &[f64]) -> Fk {
 /// Link frames into a reused buffer (no allocation in batch loops); length and finiteness of `q` unchecked.
 pub fn links_into(model: &RobotModel, q: &[f64], world_from_link: &mut Vec<Isometry3<f64>>) {
     world_from_link.clear();
+    let base_is_world = model.world_from_base == Isometry3::identity();
     for b in &model.bodies {
-        let parent = match b.parent {
-            Some(p) => world_from_link[p],
-            None => model.world_from_base,
-        };
-        world_from_link.push(parent * b.parent_from_body(q));
+        let local = b.parent_from_body(q);
+        world_from_link.push(match b.parent {
+            Some(p) => world_from_link[p] * local,
+            None if base_is_world => local,
+            None => model.world_from_base * local,
+        });
     }
 }
 

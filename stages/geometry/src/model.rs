@@ -66,19 +66,43 @@ impl Body {
     #[inline]
     pub fn parent_from_body(&self, q: &[f64]) -> Isometry3<f64> {
         match &self.motion {
-            Motion::Fixed => self.pre * self.post,
+            Motion::Fixed => {
+                if self.pre_is_identity() {
+                    self.post
+                } else {
+                    self.pre * self.post
+                }
+            }
             Motion::Revolute {
                 joint,
                 axis,
                 scale,
                 offset_rad,
             } => {
-                let rot = UnitQuaternion::from_axis_angle(axis, scale * q[*joint] + offset_rad);
-                // R * post without a full isometry product; pre is the identity for standard DH.
-                let moved = Isometry3::from_parts(
-                    Translation3::from(rot * self.post.translation.vector),
-                    rot * self.post.rotation,
-                );
+                let theta = scale * q[*joint] + offset_rad;
+                let moved = if axis.x == 0.0 && axis.y == 0.0 && axis.z == 1.0 {
+                    // DH joints turn about z: Rz(theta) * post from one sin_cos, no general products.
+                    let (sh, ch) = (0.5 * theta).sin_cos();
+                    let (s, c) = (2.0 * sh * ch, 1.0 - 2.0 * sh * sh);
+                    let t = self.post.translation.vector;
+                    let p = self.post.rotation.quaternion();
+                    let rq = nalgebra::Quaternion::new(
+                        ch * p.w - sh * p.k,
+                        ch * p.i - sh * p.j,
+                        ch * p.j + sh * p.i,
+                        ch * p.k + sh * p.w,
+                    );
+                    Isometry3::from_parts(
+                        Translation3::new(c * t.x - s * t.y, s * t.x + c * t.y, t.z),
+                        UnitQuaternion::new_unchecked(rq),
+                    )
+                } else {
+                    let rot = UnitQuaternion::from_axis_angle(axis, theta);
+                    Isometry3::from_parts(
+                        Translation3::from(rot * self.post.translation.vector),
+                        rot * self.post.rotation,
+                    )
+                };
                 if self.pre_is_identity() {
                     moved
                 } else {
