@@ -118,36 +118,65 @@ pub fn blow_ranges(rec: &Recording, params: &BlowParams) -> Result<Vec<Range<usi
         None => detect_blows(&rec.force.samples, rec.sample_rate_hz, params),
     };
     if ranges.is_empty() {
-        return Err(ModalError::NoBlows { channel: format!("{}:{}", rec.name, rec.force.name), reason: "no trigger crossing with a full block after it".into() });
+        return Err(ModalError::NoBlows {
+            channel: format!("{}:{}", rec.name, rec.force.name),
+            reason: "no trigger crossing with a full block after it".into(),
+        });
     }
     Ok(ranges)
 }
 
 /// Checks one blow for double hits and clipping.
-pub fn inspect_blow(rec: &Recording, blow: usize, range: Range<usize>, params: &BlowParams) -> BlowReport {
+pub fn inspect_blow(
+    rec: &Recording,
+    blow: usize,
+    range: Range<usize>,
+    params: &BlowParams,
+) -> BlowReport {
     let f = &rec.force.samples[range.clone()];
     let pre = ((params.pretrigger_s * rec.sample_rate_hz).round() as usize).min(f.len());
     let offset = if pre >= 4 { mean(&f[..pre]) } else { 0.0 };
     let (peak_idx, peak) = f.iter().enumerate().fold((0, 0.0f64), |(bi, bv), (i, v)| {
         let a = (v - offset).abs();
-        if a > bv { (i, a) } else { (bi, bv) }
+        if a > bv {
+            (i, a)
+        } else {
+            (bi, bv)
+        }
     });
     let level = params.trigger_fraction * peak;
-    let trigger = f.iter().position(|v| (v - offset).abs() >= level).unwrap_or(peak_idx);
-    let mut report = BlowReport { blow, start_sample: range.start, trigger_sample: range.start + trigger, peak_force_n: peak, rejection: None };
+    let trigger = f
+        .iter()
+        .position(|v| (v - offset).abs() >= level)
+        .unwrap_or(peak_idx);
+    let mut report = BlowReport {
+        blow,
+        start_sample: range.start,
+        trigger_sample: range.start + trigger,
+        peak_force_n: peak,
+        rejection: None,
+    };
     if let Some(run) = clip_run(f, params.clip_run) {
-        report.rejection = Some(BlowRejection::Clipped { channel: rec.force.name.clone(), run });
+        report.rejection = Some(BlowRejection::Clipped {
+            channel: rec.force.name.clone(),
+            run,
+        });
         return report;
     }
     for r in &rec.responses {
         if let Some(run) = clip_run(&r.channel.samples[range.clone()], params.clip_run) {
-            report.rejection = Some(BlowRejection::Clipped { channel: r.id.to_string(), run });
+            report.rejection = Some(BlowRejection::Clipped {
+                channel: r.id.to_string(),
+                run,
+            });
             return report;
         }
     }
     // The first pulse ends where the force falls back below the trigger level.
     let sign = (f[peak_idx] - offset).signum();
-    let end = (peak_idx..f.len()).find(|&i| (f[i] - offset) * sign < level).unwrap_or(f.len());
+    let end = (peak_idx..f.len())
+        .find(|&i| (f[i] - offset) * sign < level)
+        .unwrap_or(f.len());
     let mut best = (0, 0.0f64);
     for (i, v) in f.iter().enumerate().skip(end) {
         let a = (v - offset) * sign;
@@ -174,7 +203,10 @@ fn clip_run(x: &[f64], min_run: usize) -> Option<usize> {
     let peak = max.abs().max(min.abs());
     let mut longest = 0;
     // Only an extreme near the channel's peak can be a rail (runs of exact zeros are not clipping).
-    for extreme in [max, min].into_iter().filter(|e| e.abs() >= 0.5 * peak && *e != 0.0) {
+    for extreme in [max, min]
+        .into_iter()
+        .filter(|e| e.abs() >= 0.5 * peak && *e != 0.0)
+    {
         let tol = 1e-9 * extreme.abs().max(f64::MIN_POSITIVE);
         let mut run = 0;
         for &v in x {

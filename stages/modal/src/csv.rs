@@ -29,7 +29,10 @@ fn classify(name: &str) -> Result<Column> {
         _ => {}
     }
     if let Some(unit) = name.strip_prefix("force_") {
-        return Err(ModalError::UnknownUnit { channel: name.to_string(), unit: unit.to_string() });
+        return Err(ModalError::UnknownUnit {
+            channel: name.to_string(),
+            unit: unit.to_string(),
+        });
     }
     let Some(rest) = name.strip_prefix("acc_") else {
         return Err(ModalError::BadColumn {
@@ -38,7 +41,10 @@ fn classify(name: &str) -> Result<Column> {
         });
     };
     let parts: Vec<&str> = rest.split('_').collect();
-    let bad = || ModalError::BadColumn { column: name.to_string(), reason: "expected acc_<point>_<axis>[_v|_g]".into() };
+    let bad = || ModalError::BadColumn {
+        column: name.to_string(),
+        reason: "expected acc_<point>_<axis>[_v|_g]".into(),
+    };
     if parts.len() < 2 {
         return Err(bad());
     }
@@ -48,7 +54,10 @@ fn classify(name: &str) -> Result<Column> {
         if point.is_empty() {
             return Err(bad());
         }
-        return Ok(Column::Response(ChannelId::new(point, axis), SignalUnit::MetrePerSecond2));
+        return Ok(Column::Response(
+            ChannelId::new(point, axis),
+            SignalUnit::MetrePerSecond2,
+        ));
     }
     if parts.len() < 3 {
         return Err(bad());
@@ -58,7 +67,12 @@ fn classify(name: &str) -> Result<Column> {
         "v" => SignalUnit::Volt,
         "g" => SignalUnit::StandardGravity,
         "ms2" => SignalUnit::MetrePerSecond2,
-        other => return Err(ModalError::UnknownUnit { channel: name.to_string(), unit: other.to_string() }),
+        other => {
+            return Err(ModalError::UnknownUnit {
+                channel: name.to_string(),
+                unit: other.to_string(),
+            })
+        }
     };
     let point = parts[..parts.len() - 2].join("_");
     if point.is_empty() {
@@ -70,20 +84,47 @@ fn classify(name: &str) -> Result<Column> {
 /// Parses a CSV recording; `sidecar` supplies sensitivities for volt columns
 /// and a stated sample rate to check. The result is converted to SI.
 pub fn parse_csv_recording(name: &str, text: &str, sidecar: Option<&Sidecar>) -> Result<Recording> {
-    let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty());
-    let (_, header) = lines.next().ok_or(ModalError::MissingColumn { column: "time_s".into() })?;
+    let mut lines = text
+        .lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty());
+    let (_, header) = lines.next().ok_or(ModalError::MissingColumn {
+        column: "time_s".into(),
+    })?;
     let header = header.trim_start_matches('\u{feff}');
-    let columns: Vec<Column> = header.split(',').map(|c| classify(c.trim())).collect::<Result<_>>()?;
+    let columns: Vec<Column> = header
+        .split(',')
+        .map(|c| classify(c.trim()))
+        .collect::<Result<_>>()?;
     let names: Vec<String> = header.split(',').map(|c| c.trim().to_string()).collect();
     for (i, n) in names.iter().enumerate() {
         if names[..i].contains(n) {
-            return Err(ModalError::BadColumn { column: n.clone(), reason: "duplicate column".into() });
+            return Err(ModalError::BadColumn {
+                column: n.clone(),
+                reason: "duplicate column".into(),
+            });
         }
     }
-    let time_col = columns.iter().position(|c| matches!(c, Column::Time)).ok_or(ModalError::MissingColumn { column: "time_s".into() })?;
-    let force_col = columns.iter().position(|c| matches!(c, Column::Force(_))).ok_or(ModalError::MissingForceChannel)?;
-    if columns.iter().filter(|c| matches!(c, Column::Force(_))).count() > 1 {
-        return Err(ModalError::BadColumn { column: names[force_col].clone(), reason: "more than one force column".into() });
+    let time_col = columns
+        .iter()
+        .position(|c| matches!(c, Column::Time))
+        .ok_or(ModalError::MissingColumn {
+            column: "time_s".into(),
+        })?;
+    let force_col = columns
+        .iter()
+        .position(|c| matches!(c, Column::Force(_)))
+        .ok_or(ModalError::MissingForceChannel)?;
+    if columns
+        .iter()
+        .filter(|c| matches!(c, Column::Force(_)))
+        .count()
+        > 1
+    {
+        return Err(ModalError::BadColumn {
+            column: names[force_col].clone(),
+            reason: "more than one force column".into(),
+        });
     }
     let blow_col = columns.iter().position(|c| matches!(c, Column::Blow));
 
@@ -93,42 +134,74 @@ pub fn parse_csv_recording(name: &str, text: &str, sidecar: Option<&Sidecar>) ->
         let fields: Vec<&str> = line.split(',').collect();
         if fields.len() != columns.len() {
             let (channel, len) = match fields.len().cmp(&columns.len()) {
-                std::cmp::Ordering::Less => (names[fields.len()].clone(), values[fields.len()].len()),
+                std::cmp::Ordering::Less => {
+                    (names[fields.len()].clone(), values[fields.len()].len())
+                }
                 _ => ("(extra field)".to_string(), values[0].len() + 1),
             };
-            return Err(ModalError::UnequalLength { channel, len, expected: values[0].len() + 1 });
+            return Err(ModalError::UnequalLength {
+                channel,
+                len,
+                expected: values[0].len() + 1,
+            });
         }
         for (i, f) in fields.iter().enumerate() {
             let f = f.trim();
             if Some(i) == blow_col {
-                let b: i64 = f.parse().map_err(|_| ModalError::Parse { line: line_no + 1, field: "blow".into(), reason: format!("`{f}` is not an integer") })?;
+                let b: i64 = f.parse().map_err(|_| ModalError::Parse {
+                    line: line_no + 1,
+                    field: "blow".into(),
+                    reason: format!("`{f}` is not an integer"),
+                })?;
                 blow_ids.push(b);
             } else {
-                let v: f64 = f.parse().map_err(|_| ModalError::Parse { line: line_no + 1, field: names[i].clone(), reason: format!("`{f}` is not a number") })?;
+                let v: f64 = f.parse().map_err(|_| ModalError::Parse {
+                    line: line_no + 1,
+                    field: names[i].clone(),
+                    reason: format!("`{f}` is not a number"),
+                })?;
                 values[i].push(v);
             }
         }
     }
     let time = &values[time_col];
     if time.len() < 2 {
-        return Err(ModalError::UnequalLength { channel: "time_s".into(), len: time.len(), expected: 2 });
+        return Err(ModalError::UnequalLength {
+            channel: "time_s".into(),
+            len: time.len(),
+            expected: 2,
+        });
     }
     if let Some(i) = time.iter().position(|t| !t.is_finite()) {
-        return Err(ModalError::NonFinite { channel: "time_s".into(), index: i });
+        return Err(ModalError::NonFinite {
+            channel: "time_s".into(),
+            index: i,
+        });
     }
 
     let segments: Vec<std::ops::Range<usize>> = match blow_col {
-        None => vec![0..time.len()],
+        None => std::iter::once(0..time.len()).collect(),
         Some(_) => {
             let mut segs = Vec::new();
             let mut start = 0;
             for i in 1..=blow_ids.len() {
                 if i == blow_ids.len() || blow_ids[i] != blow_ids[i - 1] {
-                    if segs.iter().any(|s: &std::ops::Range<usize>| blow_ids[s.start] == blow_ids[start]) {
-                        return Err(ModalError::Parse { line: start + 2, field: "blow".into(), reason: format!("blow {} is not contiguous", blow_ids[start]) });
+                    if segs
+                        .iter()
+                        .any(|s: &std::ops::Range<usize>| blow_ids[s.start] == blow_ids[start])
+                    {
+                        return Err(ModalError::Parse {
+                            line: start + 2,
+                            field: "blow".into(),
+                            reason: format!("blow {} is not contiguous", blow_ids[start]),
+                        });
                     }
                     if blow_ids[start] < 1 {
-                        return Err(ModalError::Parse { line: start + 2, field: "blow".into(), reason: "blow numbers start at 1".into() });
+                        return Err(ModalError::Parse {
+                            line: start + 2,
+                            field: "blow".into(),
+                            reason: "blow numbers start at 1".into(),
+                        });
                     }
                     segs.push(start..i);
                     start = i;
@@ -141,7 +214,11 @@ pub fn parse_csv_recording(name: &str, text: &str, sidecar: Option<&Sidecar>) ->
     let sample_rate_hz = 1.0 / dt;
     if let Some(stated) = sidecar.and_then(|s| s.sample_rate_hz) {
         if (stated - sample_rate_hz).abs() > DT_TOLERANCE * stated {
-            return Err(ModalError::SampleRateMismatch { channel: format!("{name}:time_s"), rate_hz: sample_rate_hz, expected_hz: stated });
+            return Err(ModalError::SampleRateMismatch {
+                channel: format!("{name}:time_s"),
+                rate_hz: sample_rate_hz,
+                expected_hz: stated,
+            });
         }
     }
 
@@ -160,11 +237,19 @@ pub fn parse_csv_recording(name: &str, text: &str, sidecar: Option<&Sidecar>) ->
             Column::Response(id, unit) => {
                 let sens = sidecar.and_then(|s| s.response_sensitivity(id));
                 if responses.iter().any(|r: &ResponseChannel| &r.id == id) {
-                    return Err(ModalError::BadColumn { column: names[i].clone(), reason: format!("second column for channel {id}") });
+                    return Err(ModalError::BadColumn {
+                        column: names[i].clone(),
+                        reason: format!("second column for channel {id}"),
+                    });
                 }
                 responses.push(ResponseChannel {
                     id: id.clone(),
-                    channel: Channel { name: names[i].clone(), unit: *unit, sensitivity_mv_per_unit: sens, samples: std::mem::take(vals) },
+                    channel: Channel {
+                        name: names[i].clone(),
+                        unit: *unit,
+                        sensitivity_mv_per_unit: sens,
+                        samples: std::mem::take(vals),
+                    },
                 })
             }
             _ => {}
@@ -174,7 +259,9 @@ pub fn parse_csv_recording(name: &str, text: &str, sidecar: Option<&Sidecar>) ->
         name: name.to_string(),
         sample_rate_hz,
         force: force.ok_or(ModalError::MissingForceChannel)?,
-        reference: sidecar.map(Sidecar::reference).unwrap_or_else(default_reference),
+        reference: sidecar
+            .map(Sidecar::reference)
+            .unwrap_or_else(default_reference),
         responses,
         blows: blow_col.map(|_| segments),
     };
@@ -188,13 +275,21 @@ fn sampling_step(time: &[f64], segments: &[std::ops::Range<usize>]) -> Result<f6
         for i in s.start + 1..s.end {
             let dt = time[i] - time[i - 1];
             if dt <= 0.0 {
-                return Err(ModalError::NonMonotonicTime { row: i + 2, time_s: time[i], prev_s: time[i - 1] });
+                return Err(ModalError::NonMonotonicTime {
+                    row: i + 2,
+                    time_s: time[i],
+                    prev_s: time[i - 1],
+                });
             }
             steps.push(dt);
         }
     }
     if steps.is_empty() {
-        return Err(ModalError::UnequalLength { channel: "time_s".into(), len: 1, expected: 2 });
+        return Err(ModalError::UnequalLength {
+            channel: "time_s".into(),
+            len: 1,
+            expected: 2,
+        });
     }
     let mut sorted = steps.clone();
     sorted.sort_by(f64::total_cmp);
@@ -203,7 +298,11 @@ fn sampling_step(time: &[f64], segments: &[std::ops::Range<usize>]) -> Result<f6
     for s in segments {
         for i in s.start + 1..s.end {
             if (steps[k] - median).abs() > DT_TOLERANCE * median {
-                return Err(ModalError::IrregularTime { row: i + 2, dt_s: steps[k], expected_s: median });
+                return Err(ModalError::IrregularTime {
+                    row: i + 2,
+                    dt_s: steps[k],
+                    expected_s: median,
+                });
             }
             k += 1;
         }
@@ -223,14 +322,20 @@ pub fn write_csv_recording(rec: &Recording) -> String {
         let _ = write!(out, ",{}", r.id);
     }
     out.push('\n');
-    let whole = [0..rec.len()];
-    let segs: &[std::ops::Range<usize>] = rec.blows.as_deref().unwrap_or(&whole);
+    let whole = 0..rec.len();
+    let segs: &[std::ops::Range<usize>] =
+        rec.blows.as_deref().unwrap_or(std::slice::from_ref(&whole));
     for (b, seg) in segs.iter().enumerate() {
         for i in seg.clone() {
             if segmented {
                 let _ = write!(out, "{},", b + 1);
             }
-            let _ = write!(out, "{:.10},{:.6e}", (i - seg.start) as f64 / rec.sample_rate_hz, rec.force.samples[i]);
+            let _ = write!(
+                out,
+                "{:.10},{:.6e}",
+                (i - seg.start) as f64 / rec.sample_rate_hz,
+                rec.force.samples[i]
+            );
             for r in &rec.responses {
                 let _ = write!(out, ",{:.5e}", r.channel.samples[i]);
             }

@@ -66,7 +66,10 @@ pub struct FrfParams {
 
 impl Default for FrfParams {
     fn default() -> Self {
-        FrfParams { estimator: Estimator::H1, blows: BlowParams::default() }
+        FrfParams {
+            estimator: Estimator::H1,
+            blows: BlowParams::default(),
+        }
     }
 }
 
@@ -132,14 +135,27 @@ impl FrfData {
         let n = self.freq_hz.len();
         for c in &self.channels {
             if c.h.len() != n || c.coherence.as_ref().is_some_and(|g| g.len() != n) {
-                return Err(ModalError::FrfShape { channel: c.response.to_string(), len: c.h.len(), expected: n });
+                return Err(ModalError::FrfShape {
+                    channel: c.response.to_string(),
+                    len: c.h.len(),
+                    expected: n,
+                });
             }
-            if let Some(i) = c.h.iter().position(|v| !(v.re.is_finite() && v.im.is_finite())) {
-                return Err(ModalError::NonFinite { channel: c.response.to_string(), index: i });
+            if let Some(i) =
+                c.h.iter()
+                    .position(|v| !(v.re.is_finite() && v.im.is_finite()))
+            {
+                return Err(ModalError::NonFinite {
+                    channel: c.response.to_string(),
+                    index: i,
+                });
             }
         }
         if self.freq_hz.windows(2).any(|w| w[1] <= w[0]) {
-            return Err(ModalError::InvalidParameter { name: "freq_hz".into(), reason: "frequency axis is not increasing".into() });
+            return Err(ModalError::InvalidParameter {
+                name: "freq_hz".into(),
+                reason: "frequency axis is not increasing".into(),
+            });
         }
         Ok(())
     }
@@ -152,7 +168,11 @@ impl FrfData {
             .iter()
             .map(|&f| {
                 let iw = C64::new(0.0, 2.0 * std::f64::consts::PI * f);
-                if f == 0.0 && p < 0 { C64::new(0.0, 0.0) } else { iw.powi(p) }
+                if f == 0.0 && p < 0 {
+                    C64::new(0.0, 0.0)
+                } else {
+                    iw.powi(p)
+                }
             })
             .collect();
         let mut out = self.clone();
@@ -206,13 +226,19 @@ pub fn compute_frfs(rec: &Recording, params: &FrfParams) -> Result<FrfResult> {
     let bp = &params.blows;
     if let Some(e) = bp.exponential_end {
         if !(e > 0.0 && e <= 1.0) {
-            return Err(ModalError::InvalidParameter { name: "blows.exponential_end".into(), reason: format!("{e} is not in (0, 1]") });
+            return Err(ModalError::InvalidParameter {
+                name: "blows.exponential_end".into(),
+                reason: format!("{e} is not in (0, 1]"),
+            });
         }
     }
     let ranges = blows::blow_ranges(rec, bp)?;
     let n = ranges[0].len();
-    let mut reports: Vec<BlowReport> =
-        ranges.iter().enumerate().map(|(i, r)| blows::inspect_blow(rec, i + 1, r.clone(), bp)).collect();
+    let mut reports: Vec<BlowReport> = ranges
+        .iter()
+        .enumerate()
+        .map(|(i, r)| blows::inspect_blow(rec, i + 1, r.clone(), bp))
+        .collect();
     for (rep, r) in reports.iter_mut().zip(&ranges) {
         if r.len() != n && rep.rejection.is_none() {
             rep.rejection = Some(BlowRejection::Short { len: r.len() });
@@ -225,11 +251,16 @@ pub fn compute_frfs(rec: &Recording, params: &FrfParams) -> Result<FrfResult> {
         .map(|(rep, r)| (rep.trigger_sample - rep.start_sample, r.clone()))
         .collect();
     if accepted.is_empty() {
-        return Err(ModalError::NoBlows { channel: format!("{}:{}", rec.name, rec.force.name), reason: format!("all {} blows rejected", reports.len()) });
+        return Err(ModalError::NoBlows {
+            channel: format!("{}:{}", rec.name, rec.force.name),
+            reason: format!("all {} blows rejected", reports.len()),
+        });
     }
     let fs = rec.sample_rate_hz;
     let pre = (bp.pretrigger_s * fs).round() as usize;
-    let decay = bp.exponential_end.map_or(0.0, |e| blows::exponential_decay_rate(n, fs, e));
+    let decay = bp
+        .exponential_end
+        .map_or(0.0, |e| blows::exponential_decay_rate(n, fs, e));
     let fft: Arc<dyn RealToComplex<f64>> = RealFftPlanner::<f64>::new().plan_fft_forward(n);
     let nf = n / 2 + 1;
 
@@ -247,26 +278,27 @@ pub fn compute_frfs(rec: &Recording, params: &FrfParams) -> Result<FrfResult> {
             blows::apply_exponential_window(out, fs, decay);
         }
     };
-    let spectrum = |buf: &mut Vec<f64>| -> Vec<C64> {
-        let mut out = fft.make_output_vec();
-        let mut scratch = fft.make_scratch_vec();
-        fft.process_with_scratch(buf, &mut out, &mut scratch).expect("buffer lengths come from the plan");
-        out
-    };
     let force_spectra: Vec<Vec<C64>> = accepted
         .iter()
         .map(|(trig, r)| {
             let mut buf = Vec::with_capacity(n);
             prepare(&rec.force.samples[r.clone()], *trig, true, &mut buf);
-            spectrum(&mut buf)
+            let mut out = fft.make_output_vec();
+            fft.process(&mut buf, &mut out)
+                .expect("buffer lengths come from the plan");
+            out
         })
         .collect();
     let mut sff = vec![0.0; nf];
     for fspec in &force_spectra {
-        sff.iter_mut().zip(fspec).for_each(|(s, f)| *s += f.norm_sqr());
+        sff.iter_mut()
+            .zip(fspec)
+            .for_each(|(s, f)| *s += f.norm_sqr());
     }
     if sff.iter().all(|&v| v == 0.0) {
-        return Err(ModalError::AllZeroForce { channel: rec.force.name.clone() });
+        return Err(ModalError::AllZeroForce {
+            channel: rec.force.name.clone(),
+        });
     }
     let channels: Vec<FrfChannel> = rec
         .responses
@@ -275,9 +307,12 @@ pub fn compute_frfs(rec: &Recording, params: &FrfParams) -> Result<FrfResult> {
             let mut sfx = vec![C64::new(0.0, 0.0); nf];
             let mut sxx = vec![0.0; nf];
             let mut buf = Vec::with_capacity(n);
+            let mut x = fft.make_output_vec();
+            let mut scratch = fft.make_scratch_vec();
             for ((trig, r), fspec) in accepted.iter().zip(&force_spectra) {
                 prepare(&resp.channel.samples[r.clone()], *trig, false, &mut buf);
-                let x = spectrum(&mut buf);
+                fft.process_with_scratch(&mut buf, &mut x, &mut scratch)
+                    .expect("buffer lengths come from the plan");
                 for k in 0..nf {
                     sfx[k] += fspec[k].conj() * x[k];
                     sxx[k] += x[k].norm_sqr();
@@ -286,21 +321,42 @@ pub fn compute_frfs(rec: &Recording, params: &FrfParams) -> Result<FrfResult> {
             let mut h = Vec::with_capacity(nf);
             let mut coh = Vec::with_capacity(nf);
             for k in 0..nf {
-                let h1 = if sff[k] > 0.0 { sfx[k] / sff[k] } else { C64::new(0.0, 0.0) };
+                let h1 = if sff[k] > 0.0 {
+                    sfx[k] / sff[k]
+                } else {
+                    C64::new(0.0, 0.0)
+                };
                 let cross = sfx[k].norm_sqr();
-                let h2 = if cross > 0.0 { sfx[k] * (sxx[k] / cross) } else { C64::new(0.0, 0.0) };
-                let g = if sff[k] * sxx[k] > 0.0 { (cross / (sff[k] * sxx[k])).min(1.0) } else { 0.0 };
+                let h2 = if cross > 0.0 {
+                    sfx[k] * (sxx[k] / cross)
+                } else {
+                    C64::new(0.0, 0.0)
+                };
+                let g = if sff[k] * sxx[k] > 0.0 {
+                    (cross / (sff[k] * sxx[k])).min(1.0)
+                } else {
+                    0.0
+                };
                 h.push(match params.estimator {
                     Estimator::H1 => h1,
                     Estimator::H2 => h2,
                     Estimator::Hv => {
                         let m = (h1.norm() * h2.norm()).sqrt();
-                        if h1.norm() > 0.0 { h1 * (m / h1.norm()) } else { h1 }
+                        if h1.norm() > 0.0 {
+                            h1 * (m / h1.norm())
+                        } else {
+                            h1
+                        }
                     }
                 });
                 coh.push(g);
             }
-            FrfChannel { response: resp.id.clone(), reference: rec.reference.clone(), h, coherence: Some(coh) }
+            FrfChannel {
+                response: resp.id.clone(),
+                reference: rec.reference.clone(),
+                h,
+                coherence: Some(coh),
+            }
         })
         .collect();
     let df = fs / n as f64;

@@ -63,7 +63,10 @@ pub struct StabilityTolerances {
 
 impl Default for StabilityTolerances {
     fn default() -> Self {
-        StabilityTolerances { freq_rel: 0.005, zeta_rel: 0.05 }
+        StabilityTolerances {
+            freq_rel: 0.005,
+            zeta_rel: 0.05,
+        }
     }
 }
 
@@ -98,12 +101,24 @@ impl FrfMatrix {
     /// (roving hammer, by reciprocity).
     pub fn from_frfs(frfs: &FrfData, band_hz: (f64, f64)) -> Result<FrfMatrix> {
         frfs.validate()?;
-        let idx: Vec<usize> = (0..frfs.freq_hz.len()).filter(|&k| frfs.freq_hz[k] >= band_hz.0 && frfs.freq_hz[k] <= band_hz.1 && frfs.freq_hz[k] > 0.0).collect();
+        let idx: Vec<usize> = (0..frfs.freq_hz.len())
+            .filter(|&k| {
+                frfs.freq_hz[k] >= band_hz.0
+                    && frfs.freq_hz[k] <= band_hz.1
+                    && frfs.freq_hz[k] > 0.0
+            })
+            .collect();
         if idx.len() < 8 {
-            return Err(ModalError::InvalidParameter { name: "band_hz".into(), reason: format!("{:?} holds only {} lines", band_hz, idx.len()) });
+            return Err(ModalError::InvalidParameter {
+                name: "band_hz".into(),
+                reason: format!("{:?} holds only {} lines", band_hz, idx.len()),
+            });
         }
         if frfs.channels.is_empty() {
-            return Err(ModalError::InvalidParameter { name: "frfs".into(), reason: "no FRF channels".into() });
+            return Err(ModalError::InvalidParameter {
+                name: "frfs".into(),
+                reason: "no FRF channels".into(),
+            });
         }
         let mut refs: Vec<_> = frfs.channels.iter().map(|c| c.reference.clone()).collect();
         refs.sort();
@@ -112,15 +127,23 @@ impl FrfMatrix {
         resps.sort();
         resps.dedup();
         let cut = |h: &[C64]| idx.iter().map(|&k| h[k]).collect::<Vec<C64>>();
-        let grid = refs.len() > 1 && refs.len() <= resps.len() && frfs.channels.len() == refs.len() * resps.len();
+        let grid = refs.len() > 1
+            && refs.len() <= resps.len()
+            && frfs.channels.len() == refs.len() * resps.len();
         let rows = if grid {
             resps
                 .iter()
                 .map(|o| {
                     refs.iter()
                         .map(|r| {
-                            let c = frfs.channels.iter().find(|c| &c.response == o && &c.reference == r);
-                            c.map(|c| cut(&c.h)).ok_or_else(|| ModalError::MissingColumn { column: format!("{o}/{r}") })
+                            let c = frfs
+                                .channels
+                                .iter()
+                                .find(|c| &c.response == o && &c.reference == r);
+                            c.map(|c| cut(&c.h))
+                                .ok_or_else(|| ModalError::MissingColumn {
+                                    column: format!("{o}/{r}"),
+                                })
                         })
                         .collect::<Result<Vec<_>>>()
                 })
@@ -128,7 +151,11 @@ impl FrfMatrix {
         } else {
             frfs.channels.iter().map(|c| vec![cut(&c.h)]).collect()
         };
-        Ok(FrfMatrix { freq_hz: idx.iter().map(|&k| frfs.freq_hz[k]).collect(), n_references: if grid { refs.len() } else { 1 }, rows })
+        Ok(FrfMatrix {
+            freq_hz: idx.iter().map(|&k| frfs.freq_hz[k]).collect(),
+            n_references: if grid { refs.len() } else { 1 },
+            rows,
+        })
     }
 }
 
@@ -139,18 +166,36 @@ impl FrfMatrix {
 /// Lag sums cost lines x outputs x references x N; then per order one
 /// (n m)-square solve and one eigenvalue problem. 33 FRFs of 240 lines up to
 /// order 80 take a few tens of milliseconds.
-pub fn lscf(h: &FrfMatrix, min_order: usize, max_order: usize, added_decay_per_s: f64, tol: &StabilityTolerances) -> Result<StabilizationDiagram> {
+pub fn lscf(
+    h: &FrfMatrix,
+    min_order: usize,
+    max_order: usize,
+    added_decay_per_s: f64,
+    tol: &StabilityTolerances,
+) -> Result<StabilizationDiagram> {
     if min_order < 1 || max_order < min_order {
-        return Err(ModalError::InvalidParameter { name: "orders".into(), reason: format!("{min_order}..={max_order} is not a valid range") });
+        return Err(ModalError::InvalidParameter {
+            name: "orders".into(),
+            reason: format!("{min_order}..={max_order} is not a valid range"),
+        });
     }
     let m = h.n_references;
     let nmax = max_order;
     let f_hi = *h.freq_hz.last().expect("FrfMatrix has lines");
     let dt = 1.0 / (2.0 * f_hi);
     let scale = {
-        let (s, c) = h.rows.iter().flatten().flatten().fold((0.0, 0usize), |(s, c), v| (s + v.norm_sqr(), c + 1));
+        let (s, c) = h
+            .rows
+            .iter()
+            .flatten()
+            .flatten()
+            .fold((0.0, 0usize), |(s, c), v| (s + v.norm_sqr(), c + 1));
         let rms = (s / c as f64).sqrt();
-        if rms > 0.0 { 1.0 / rms } else { 1.0 }
+        if rms > 0.0 {
+            1.0 / rms
+        } else {
+            1.0
+        }
     };
     let n_out = h.rows.len();
     let lags = nmax + 1;
@@ -189,20 +234,31 @@ pub fn lscf(h: &FrfMatrix, min_order: usize, max_order: usize, added_decay_per_s
     }
     let nb = nmax + 1;
     let rmat = DMatrix::from_fn(nb, nb, |j, k| r[j.abs_diff(k)].re);
-    let chol = rmat.cholesky().ok_or(ModalError::Singular { stage: "lscf basis (too few lines for the order)".into() })?;
+    let chol = rmat.cholesky().ok_or(ModalError::Singular {
+        stage: "lscf basis (too few lines for the order)".into(),
+    })?;
     let l = chol.l();
     let tmat = DMatrix::from_fn(nb * m, nb * m, |row, col| {
         let (j, a) = (row / m, row % m);
         let (k, b) = (col / m, col % m);
-        if k >= j { t[k - j][a * m + b].re } else { t[j - k][b * m + a].conj().re }
+        if k >= j {
+            t[k - j][a * m + b].re
+        } else {
+            t[j - k][b * m + a].conj().re
+        }
     });
     let g: Vec<DMatrix<f64>> = (0..n_out)
         .map(|o| {
             let s = DMatrix::from_fn(nb, nb * m, |j, col| {
                 let (k, i) = (col / m, col % m);
-                -if k >= j { s_pos[o][i][k - j].re } else { s_neg[o][i][j - k].re }
+                -if k >= j {
+                    s_pos[o][i][k - j].re
+                } else {
+                    s_neg[o][i][j - k].re
+                }
             });
-            l.solve_lower_triangular(&s).expect("Cholesky factor has a positive diagonal")
+            l.solve_lower_triangular(&s)
+                .expect("Cholesky factor has a positive diagonal")
         })
         .collect();
     let mut p = DMatrix::<f64>::zeros(nb * m, nb * m);
@@ -222,7 +278,9 @@ pub fn lscf(h: &FrfMatrix, min_order: usize, max_order: usize, added_decay_per_s
         let na = n * m;
         let maa = mn.view((0, 0), (na, na)).into_owned();
         let mab = mn.view((0, na), (na, m)).into_owned();
-        let Some(alpha) = maa.lu().solve(&(-mab)) else { continue };
+        let Some(alpha) = maa.lu().solve(&(-mab)) else {
+            continue;
+        };
         let mut comp = DMatrix::<f64>::zeros(na, na);
         for i in 0..na.saturating_sub(m) {
             comp[(i, i + m)] = 1.0;
@@ -251,10 +309,18 @@ pub fn lscf(h: &FrfMatrix, min_order: usize, max_order: usize, added_decay_per_s
             .collect();
         current.sort_by(|a, b| a.freq_hz.total_cmp(&b.freq_hz));
         for c in &mut current {
-            let near = previous.iter().min_by(|a, b| (a.freq_hz - c.freq_hz).abs().total_cmp(&(b.freq_hz - c.freq_hz).abs()));
+            let near = previous.iter().min_by(|a, b| {
+                (a.freq_hz - c.freq_hz)
+                    .abs()
+                    .total_cmp(&(b.freq_hz - c.freq_hz).abs())
+            });
             if let Some(pr) = near {
                 if (pr.freq_hz - c.freq_hz).abs() <= tol.freq_rel * c.freq_hz {
-                    c.status = if (pr.zeta - c.zeta).abs() <= tol.zeta_rel * c.zeta { PoleStatus::Stable } else { PoleStatus::Frequency };
+                    c.status = if (pr.zeta - c.zeta).abs() <= tol.zeta_rel * c.zeta {
+                        PoleStatus::Stable
+                    } else {
+                        PoleStatus::Frequency
+                    };
                 }
             }
         }
@@ -262,7 +328,12 @@ pub fn lscf(h: &FrfMatrix, min_order: usize, max_order: usize, added_decay_per_s
         poles.extend_from_slice(&current);
         previous = current;
     }
-    Ok(StabilizationDiagram { band_hz: (h.freq_hz[0], f_hi), orders, poles, n_references: m })
+    Ok(StabilizationDiagram {
+        band_hz: (h.freq_hz[0], f_hi),
+        orders,
+        poles,
+        n_references: m,
+    })
 }
 
 /// Parameters of the automatic choice of physical poles.
@@ -283,7 +354,13 @@ pub struct SelectionParams {
 
 impl Default for SelectionParams {
     fn default() -> Self {
-        SelectionParams { cluster_rel: 0.005, min_stable_orders: 10, min_persistence: 0.5, zeta_max: 0.3, edge_rel: 0.01 }
+        SelectionParams {
+            cluster_rel: 0.005,
+            min_stable_orders: 10,
+            min_persistence: 0.5,
+            zeta_max: 0.3,
+            edge_rel: 0.01,
+        }
     }
 }
 
@@ -304,12 +381,19 @@ impl SelectedPole {
     /// The continuous-time pole with positive imaginary part.
     pub fn lambda(&self) -> C64 {
         let w = 2.0 * std::f64::consts::PI * self.freq_hz;
-        C64::new(-self.zeta * w, w * (1.0 - self.zeta * self.zeta).max(0.0).sqrt())
+        C64::new(
+            -self.zeta * w,
+            w * (1.0 - self.zeta * self.zeta).max(0.0).sqrt(),
+        )
     }
 
     /// The pole with frequency and damping taken from `lambda`, stability kept.
     pub fn with_lambda(&self, lambda: C64) -> SelectedPole {
-        SelectedPole { freq_hz: lambda.norm() / (2.0 * std::f64::consts::PI), zeta: -lambda.re / lambda.norm(), ..*self }
+        SelectedPole {
+            freq_hz: lambda.norm() / (2.0 * std::f64::consts::PI),
+            zeta: -lambda.re / lambda.norm(),
+            ..*self
+        }
     }
 }
 
@@ -324,13 +408,20 @@ pub fn select_poles(diagram: &StabilizationDiagram, params: &SelectionParams) ->
         .poles
         .iter()
         .filter(|p| p.status == PoleStatus::Stable && p.zeta < params.zeta_max)
-        .filter(|p| p.freq_hz > lo * (1.0 + params.edge_rel) && p.freq_hz < hi * (1.0 - params.edge_rel))
+        .filter(|p| {
+            p.freq_hz > lo * (1.0 + params.edge_rel) && p.freq_hz < hi * (1.0 - params.edge_rel)
+        })
         .collect();
     stable.sort_by(|a, b| a.freq_hz.total_cmp(&b.freq_hz));
     let mut clusters: Vec<Vec<&StabilizationPole>> = Vec::new();
     for p in stable {
         match clusters.last_mut() {
-            Some(c) if p.freq_hz - c.last().expect("clusters are never empty").freq_hz <= params.cluster_rel * p.freq_hz => c.push(p),
+            Some(c)
+                if p.freq_hz - c.last().expect("clusters are never empty").freq_hz
+                    <= params.cluster_rel * p.freq_hz =>
+            {
+                c.push(p)
+            }
             _ => clusters.push(vec![p]),
         }
     }
@@ -351,7 +442,12 @@ pub fn select_poles(diagram: &StabilizationDiagram, params: &SelectionParams) ->
         per_order.sort_by_key(|p| p.order);
         let n_stable = per_order.len();
         let first = per_order[0].order;
-        let possible = diagram.orders.iter().filter(|&&o| o >= first).count().max(1);
+        let possible = diagram
+            .orders
+            .iter()
+            .filter(|&&o| o >= first)
+            .count()
+            .max(1);
         let stability = n_stable as f64 / possible as f64;
         if n_stable < params.min_stable_orders || stability < params.min_persistence {
             continue;
@@ -370,5 +466,9 @@ pub fn select_poles(diagram: &StabilizationDiagram, params: &SelectionParams) ->
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
     let n = v.len();
-    if n % 2 == 1 { v[n / 2] } else { 0.5 * (v[n / 2 - 1] + v[n / 2]) }
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
 }

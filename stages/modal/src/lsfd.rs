@@ -52,7 +52,11 @@ pub struct ModeShapeRow {
 
 /// Lines of `frfs` inside the band (0 Hz excluded: the residual terms are singular there).
 fn band_lines(frfs: &FrfData, band_hz: (f64, f64)) -> Vec<usize> {
-    (0..frfs.freq_hz.len()).filter(|&k| frfs.freq_hz[k] > 0.0 && frfs.freq_hz[k] >= band_hz.0 && frfs.freq_hz[k] <= band_hz.1).collect()
+    (0..frfs.freq_hz.len())
+        .filter(|&k| {
+            frfs.freq_hz[k] > 0.0 && frfs.freq_hz[k] >= band_hz.0 && frfs.freq_hz[k] <= band_hz.1
+        })
+        .collect()
 }
 
 /// Real design matrix (real parts stacked over imaginary parts) and its column norms.
@@ -78,7 +82,9 @@ fn design(freq_hz: &[f64], idx: &[usize], poles: &[C64], power: i32) -> (DMatrix
         }
     }
     // Column scaling keeps the residual columns (w^-2 .. w^2) comparable.
-    let norms: Vec<f64> = (0..ncol).map(|c| a.column(c).norm().max(f64::MIN_POSITIVE)).collect();
+    let norms: Vec<f64> = (0..ncol)
+        .map(|c| a.column(c).norm().max(f64::MIN_POSITIVE))
+        .collect();
     for (c, n) in norms.iter().enumerate() {
         a.column_mut(c).scale_mut(1.0 / n);
     }
@@ -112,7 +118,12 @@ fn projection_residual(a: &DMatrix<f64>, b: &DMatrix<f64>) -> Option<DMatrix<f64
 ///
 /// # Performance
 /// Each iteration costs 2 x modes + 1 linear fits of all channels.
-pub fn refine_poles(frfs: &FrfData, poles: &[C64], band_hz: (f64, f64), max_iter: usize) -> Result<Vec<C64>> {
+pub fn refine_poles(
+    frfs: &FrfData,
+    poles: &[C64],
+    band_hz: (f64, f64),
+    max_iter: usize,
+) -> Result<Vec<C64>> {
     frfs.validate()?;
     let idx = band_lines(frfs, band_hz);
     let nm = poles.len();
@@ -122,13 +133,23 @@ pub fn refine_poles(frfs: &FrfData, poles: &[C64], band_hz: (f64, f64), max_iter
     let p = frfs.kind.power_of_iw();
     let b = measured(frfs, &idx);
     let scale: Vec<f64> = poles.iter().map(|l| l.norm()).collect();
-    let to_poles = |theta: &[f64]| -> Vec<C64> { (0..nm).map(|r| C64::new(theta[2 * r], theta[2 * r + 1]) * scale[r]).collect() };
+    let to_poles = |theta: &[f64]| -> Vec<C64> {
+        (0..nm)
+            .map(|r| C64::new(theta[2 * r], theta[2 * r + 1]) * scale[r])
+            .collect()
+    };
     let residual = |theta: &[f64]| -> Option<DMatrix<f64>> {
         let (a, _) = design(&frfs.freq_hz, &idx, &to_poles(theta), p);
         projection_residual(&a, &b)
     };
-    let mut theta: Vec<f64> = poles.iter().zip(&scale).flat_map(|(l, s)| [l.re / s, l.im / s]).collect();
-    let Some(mut r0) = residual(&theta) else { return Ok(poles.to_vec()) };
+    let mut theta: Vec<f64> = poles
+        .iter()
+        .zip(&scale)
+        .flat_map(|(l, s)| [l.re / s, l.im / s])
+        .collect();
+    let Some(mut r0) = residual(&theta) else {
+        return Ok(poles.to_vec());
+    };
     let mut cost = r0.norm_squared();
     let mut mu = 1e-3;
     let np = 2 * nm;
@@ -138,7 +159,9 @@ pub fn refine_poles(frfs: &FrfData, poles: &[C64], band_hz: (f64, f64), max_iter
             let h = 1e-7 * theta[k].abs().max(1e-3);
             let mut t = theta.clone();
             t[k] += h;
-            let Some(rk) = residual(&t) else { return Ok(poles.to_vec()) };
+            let Some(rk) = residual(&t) else {
+                return Ok(poles.to_vec());
+            };
             jac.push((rk - &r0) / h);
         }
         let jtj = nalgebra::DMatrix::from_fn(np, np, |i, j| jac[i].dot(&jac[j]));
@@ -149,7 +172,9 @@ pub fn refine_poles(frfs: &FrfData, poles: &[C64], band_hz: (f64, f64), max_iter
             for i in 0..np {
                 lhs[(i, i)] += mu * jtj[(i, i)].max(f64::MIN_POSITIVE);
             }
-            let Some(step) = lhs.lu().solve(&(-&jtr)) else { break };
+            let Some(step) = lhs.lu().solve(&(-&jtr)) else {
+                break;
+            };
             let cand: Vec<f64> = theta.iter().zip(step.iter()).map(|(t, s)| t + s).collect();
             if let Some(rc) = residual(&cand) {
                 let c = rc.norm_squared();
@@ -172,7 +197,14 @@ pub fn refine_poles(frfs: &FrfData, poles: &[C64], band_hz: (f64, f64), max_iter
     Ok(to_poles(&theta)
         .into_iter()
         .zip(poles)
-        .map(|(new, old)| if new.re < 0.0 && new.im > 0.0 && (new.norm() - old.norm()).abs() <= 0.02 * old.norm() { new } else { *old })
+        .map(|(new, old)| {
+            if new.re < 0.0 && new.im > 0.0 && (new.norm() - old.norm()).abs() <= 0.02 * old.norm()
+            {
+                new
+            } else {
+                *old
+            }
+        })
         .collect())
 }
 
@@ -194,13 +226,22 @@ pub fn lsfd(frfs: &FrfData, poles: &[C64], band_hz: (f64, f64)) -> Result<LsfdRe
     let nm = poles.len();
     let ncol = 2 * nm + 2;
     if idx.len() < ncol {
-        return Err(ModalError::InvalidParameter { name: "band_hz".into(), reason: format!("{} lines for {} unknowns", idx.len(), ncol) });
+        return Err(ModalError::InvalidParameter {
+            name: "band_hz".into(),
+            reason: format!("{} lines for {} unknowns", idx.len(), ncol),
+        });
     }
     let nl = idx.len();
     let nch = frfs.channels.len();
     let (a, norms) = design(&frfs.freq_hz, &idx, poles, frfs.kind.power_of_iw());
     let b = measured(frfs, &idx);
-    let x = a.clone().svd(true, true).solve(&b, 1e-12).map_err(|_| ModalError::Singular { stage: "lsfd".into() })?;
+    let x = a
+        .clone()
+        .svd(true, true)
+        .solve(&b, 1e-12)
+        .map_err(|_| ModalError::Singular {
+            stage: "lsfd".into(),
+        })?;
     let fitted = &a * &x;
     let mut residues = vec![vec![C64::new(0.0, 0.0); nch]; nm];
     let mut fit_error = Vec::with_capacity(nch);
@@ -208,9 +249,14 @@ pub fn lsfd(frfs: &FrfData, poles: &[C64], band_hz: (f64, f64)) -> Result<LsfdRe
     let mut synth_channels = Vec::with_capacity(nch);
     for (c, ch) in frfs.channels.iter().enumerate() {
         for (r, res) in residues.iter_mut().enumerate() {
-            res[c] = C64::new(x[(2 * r, c)] / norms[2 * r], x[(2 * r + 1, c)] / norms[2 * r + 1]);
+            res[c] = C64::new(
+                x[(2 * r, c)] / norms[2 * r],
+                x[(2 * r + 1, c)] / norms[2 * r + 1],
+            );
         }
-        let e = (0..2 * nl).map(|i| (b[(i, c)] - fitted[(i, c)]).powi(2)).sum::<f64>();
+        let e = (0..2 * nl)
+            .map(|i| (b[(i, c)] - fitted[(i, c)]).powi(2))
+            .sum::<f64>();
         let s = (0..2 * nl).map(|i| b[(i, c)].powi(2)).sum::<f64>();
         num += e;
         den += s;
@@ -218,14 +264,20 @@ pub fn lsfd(frfs: &FrfData, poles: &[C64], band_hz: (f64, f64)) -> Result<LsfdRe
         synth_channels.push(FrfChannel {
             response: ch.response.clone(),
             reference: ch.reference.clone(),
-            h: (0..nl).map(|i| C64::new(fitted[(i, c)], fitted[(nl + i, c)])).collect(),
+            h: (0..nl)
+                .map(|i| C64::new(fitted[(i, c)], fitted[(nl + i, c)]))
+                .collect(),
             coherence: None,
         });
     }
     Ok(LsfdResult {
         poles: poles.to_vec(),
         residues,
-        channels: frfs.channels.iter().map(|c| (c.response.clone(), c.reference.clone())).collect(),
+        channels: frfs
+            .channels
+            .iter()
+            .map(|c| (c.response.clone(), c.reference.clone()))
+            .collect(),
         synthesized: FrfData {
             freq_hz: idx.iter().map(|&k| frfs.freq_hz[k]).collect(),
             kind: frfs.kind,
@@ -265,7 +317,10 @@ impl LsfdResult {
 
     /// MAC matrix between the identified modes.
     pub fn auto_mac(&self) -> Vec<Vec<f64>> {
-        self.residues.iter().map(|a| self.residues.iter().map(|b| mac(a, b)).collect()).collect()
+        self.residues
+            .iter()
+            .map(|a| self.residues.iter().map(|b| mac(a, b)).collect())
+            .collect()
     }
 }
 
@@ -276,9 +331,19 @@ pub fn real_normalised(v: &[C64]) -> Vec<f64> {
     let s2: C64 = v.iter().map(|c| c * c).sum();
     let rot = C64::from_polar(1.0, -0.5 * s2.arg());
     let re: Vec<f64> = v.iter().map(|c| (c * rot).re).collect();
-    let (imax, _) = re.iter().enumerate().fold((0, 0.0f64), |(bi, bv), (i, x)| if x.abs() > bv { (i, x.abs()) } else { (bi, bv) });
+    let (imax, _) = re.iter().enumerate().fold((0, 0.0f64), |(bi, bv), (i, x)| {
+        if x.abs() > bv {
+            (i, x.abs())
+        } else {
+            (bi, bv)
+        }
+    });
     let d = re.get(imax).copied().unwrap_or(1.0);
-    if d == 0.0 { re } else { re.iter().map(|x| x / d).collect() }
+    if d == 0.0 {
+        re
+    } else {
+        re.iter().map(|x| x / d).collect()
+    }
 }
 
 /// Modal assurance criterion |a^H b|^2 / ((a^H a)(b^H b)).
@@ -286,7 +351,11 @@ pub fn mac(a: &[C64], b: &[C64]) -> f64 {
     let ab: C64 = a.iter().zip(b).map(|(x, y)| x.conj() * y).sum();
     let aa: f64 = a.iter().map(|x| x.norm_sqr()).sum();
     let bb: f64 = b.iter().map(|x| x.norm_sqr()).sum();
-    if aa == 0.0 || bb == 0.0 { 0.0 } else { ab.norm_sqr() / (aa * bb) }
+    if aa == 0.0 || bb == 0.0 {
+        0.0
+    } else {
+        ab.norm_sqr() / (aa * bb)
+    }
 }
 
 /// MAC of real vectors.
@@ -294,5 +363,9 @@ pub fn mac_real(a: &[f64], b: &[f64]) -> f64 {
     let ab: f64 = a.iter().zip(b).map(|(x, y)| x * y).sum();
     let aa: f64 = a.iter().map(|x| x * x).sum();
     let bb: f64 = b.iter().map(|x| x * x).sum();
-    if aa == 0.0 || bb == 0.0 { 0.0 } else { ab * ab / (aa * bb) }
+    if aa == 0.0 || bb == 0.0 {
+        0.0
+    } else {
+        ab * ab / (aa * bb)
+    }
 }

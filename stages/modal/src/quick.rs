@@ -28,28 +28,60 @@ pub struct QuickMode {
 pub fn peak_pick(frfs: &FrfData, band_hz: (f64, f64), min_prominence_db: f64) -> Vec<QuickMode> {
     let f = &frfs.freq_hz;
     let n = f.len();
-    let sum: Vec<f64> = (0..n).map(|k| frfs.channels.iter().map(|c| c.h[k].norm()).sum()).collect();
+    let sum: Vec<f64> = (0..n)
+        .map(|k| frfs.channels.iter().map(|c| c.h[k].norm()).sum())
+        .collect();
     let inside = |k: usize| f[k] >= band_hz.0 && f[k] <= band_hz.1 && f[k] > 0.0;
     let mob = frfs.converted(FrfKind::Mobility);
     let mut out = Vec::new();
     for k in 1..n.saturating_sub(1) {
-        if !inside(k) || !(sum[k] > sum[k - 1] && sum[k] >= sum[k + 1]) {
+        if !(inside(k) && sum[k] > sum[k - 1] && sum[k] >= sum[k + 1]) {
             continue;
         }
-        let left_min = (0..k).rev().take_while(|&j| inside(j) && sum[j] <= sum[k]).map(|j| sum[j]).fold(f64::INFINITY, f64::min);
-        let right_min = (k + 1..n).take_while(|&j| inside(j) && sum[j] <= sum[k]).map(|j| sum[j]).fold(f64::INFINITY, f64::min);
+        let left_min = (0..k)
+            .rev()
+            .take_while(|&j| inside(j) && sum[j] <= sum[k])
+            .map(|j| sum[j])
+            .fold(f64::INFINITY, f64::min);
+        let right_min = (k + 1..n)
+            .take_while(|&j| inside(j) && sum[j] <= sum[k])
+            .map(|j| sum[j])
+            .fold(f64::INFINITY, f64::min);
         let base = left_min.max(right_min);
         if !base.is_finite() || 20.0 * (sum[k] / base).log10() < min_prominence_db {
             continue;
         }
         let (y0, y1, y2) = (sum[k - 1], sum[k], sum[k + 1]);
         let den = y0 - 2.0 * y1 + y2;
-        let shift = if den != 0.0 { (0.5 * (y0 - y2) / den).clamp(-0.5, 0.5) } else { 0.0 };
+        let shift = if den != 0.0 {
+            (0.5 * (y0 - y2) / den).clamp(-0.5, 0.5)
+        } else {
+            0.0
+        };
         let df = f[k + 1] - f[k];
         let fp = f[k] + shift * df;
-        let best = (0..frfs.channels.len()).max_by(|&a, &b| frfs.channels[a].h[k].norm().total_cmp(&frfs.channels[b].h[k].norm())).unwrap_or(0);
-        let (cf, cz) = circle_fit(f, &mob.channels.get(best).map(|c| c.h.clone()).unwrap_or_default(), k).unzip();
-        out.push(QuickMode { freq_hz: fp, zeta_half_power: half_power(f, &sum, k), circle_freq_hz: cf, circle_zeta: cz });
+        let best = (0..frfs.channels.len())
+            .max_by(|&a, &b| {
+                frfs.channels[a].h[k]
+                    .norm()
+                    .total_cmp(&frfs.channels[b].h[k].norm())
+            })
+            .unwrap_or(0);
+        let (cf, cz) = circle_fit(
+            f,
+            &mob.channels
+                .get(best)
+                .map(|c| c.h.clone())
+                .unwrap_or_default(),
+            k,
+        )
+        .unzip();
+        out.push(QuickMode {
+            freq_hz: fp,
+            zeta_half_power: half_power(f, &sum, k),
+            circle_freq_hz: cf,
+            circle_zeta: cz,
+        });
     }
     out
 }

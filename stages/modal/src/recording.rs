@@ -78,7 +78,10 @@ pub struct ChannelId {
 impl ChannelId {
     /// Builds a channel id from a point name and an axis.
     pub fn new(point: impl Into<String>, axis: Axis) -> ChannelId {
-        ChannelId { point: PointId(point.into()), axis }
+        ChannelId {
+            point: PointId(point.into()),
+            axis,
+        }
     }
 }
 
@@ -109,7 +112,10 @@ impl SignalUnit {
             "m/s^2" | "m/s2" | "m/s²" | "ms2" | "m s^-2" => Ok(SignalUnit::MetrePerSecond2),
             "g" | "G" => Ok(SignalUnit::StandardGravity),
             "V" | "v" => Ok(SignalUnit::Volt),
-            other => Err(ModalError::UnknownUnit { channel: channel.to_string(), unit: other.to_string() }),
+            other => Err(ModalError::UnknownUnit {
+                channel: channel.to_string(),
+                unit: other.to_string(),
+            }),
         }
     }
 }
@@ -176,12 +182,18 @@ impl Recording {
         check_finite(&self.force)?;
         for r in &self.responses {
             if r.channel.samples.len() != n {
-                return Err(ModalError::UnequalLength { channel: r.id.to_string(), len: r.channel.samples.len(), expected: n });
+                return Err(ModalError::UnequalLength {
+                    channel: r.id.to_string(),
+                    len: r.channel.samples.len(),
+                    expected: n,
+                });
             }
             check_finite(&r.channel)?;
         }
         if self.force.samples.iter().all(|&v| v == 0.0) {
-            return Err(ModalError::AllZeroForce { channel: self.force.name.clone() });
+            return Err(ModalError::AllZeroForce {
+                channel: self.force.name.clone(),
+            });
         }
         if let Some(blows) = &self.blows {
             for b in blows {
@@ -210,7 +222,10 @@ impl Recording {
 
 fn check_finite(c: &Channel) -> Result<()> {
     match c.samples.iter().position(|v| !v.is_finite()) {
-        Some(index) => Err(ModalError::NonFinite { channel: c.name.clone(), index }),
+        Some(index) => Err(ModalError::NonFinite {
+            channel: c.name.clone(),
+            index,
+        }),
         None => Ok(()),
     }
 }
@@ -220,7 +235,11 @@ fn to_physical(c: &mut Channel, name: &str, is_force: bool) -> Result<()> {
         (SignalUnit::Newton, true) | (SignalUnit::MetrePerSecond2, false) => 1.0,
         (SignalUnit::StandardGravity, false) => STANDARD_GRAVITY_M_S2,
         (SignalUnit::Volt, _) => {
-            let s = c.sensitivity_mv_per_unit.ok_or_else(|| ModalError::MissingSensitivity { channel: name.to_string() })?;
+            let s = c
+                .sensitivity_mv_per_unit
+                .ok_or_else(|| ModalError::MissingSensitivity {
+                    channel: name.to_string(),
+                })?;
             if !(s.is_finite() && s > 0.0) {
                 return Err(ModalError::InvalidParameter {
                     name: format!("{name}.sensitivity"),
@@ -230,19 +249,31 @@ fn to_physical(c: &mut Channel, name: &str, is_force: bool) -> Result<()> {
             1000.0 / s
         }
         (unit, _) => {
-            return Err(ModalError::UnknownUnit { channel: name.to_string(), unit: format!("{unit:?} on a {} channel", if is_force { "force" } else { "response" }) })
+            return Err(ModalError::UnknownUnit {
+                channel: name.to_string(),
+                unit: format!(
+                    "{unit:?} on a {} channel",
+                    if is_force { "force" } else { "response" }
+                ),
+            })
         }
     };
     if scale != 1.0 {
         c.samples.iter_mut().for_each(|v| *v *= scale);
     }
-    c.unit = if is_force { SignalUnit::Newton } else { SignalUnit::MetrePerSecond2 };
+    c.unit = if is_force {
+        SignalUnit::Newton
+    } else {
+        SignalUnit::MetrePerSecond2
+    };
     Ok(())
 }
 
 /// Checks that all recordings of one test share one sample rate.
 pub fn check_same_sample_rate(recordings: &[Recording]) -> Result<()> {
-    let Some(first) = recordings.first() else { return Ok(()) };
+    let Some(first) = recordings.first() else {
+        return Ok(());
+    };
     for r in &recordings[1..] {
         if (r.sample_rate_hz - first.sample_rate_hz).abs() > 1e-9 * first.sample_rate_hz {
             return Err(ModalError::SampleRateMismatch {

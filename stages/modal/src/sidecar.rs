@@ -72,7 +72,9 @@ pub struct ChannelSpec {
 impl Sidecar {
     /// Parses a sidecar from TOML text.
     pub fn from_toml(text: &str) -> Result<Sidecar> {
-        toml::from_str(text).map_err(|e| ModalError::Sidecar { reason: e.to_string().trim().to_string() })
+        toml::from_str(text).map_err(|e| ModalError::Sidecar {
+            reason: e.to_string().trim().to_string(),
+        })
     }
 
     /// Serialises the sidecar to TOML.
@@ -82,22 +84,33 @@ impl Sidecar {
 
     /// Sensitivity of a response channel: its own entry, else the default.
     pub fn response_sensitivity(&self, id: &ChannelId) -> Option<f64> {
-        self.channel(id).and_then(|c| c.sensitivity_mv_per_ms2).or(self.accelerometer_sensitivity_mv_per_ms2)
+        self.channel(id)
+            .and_then(|c| c.sensitivity_mv_per_ms2)
+            .or(self.accelerometer_sensitivity_mv_per_ms2)
     }
 
     /// The channel entry of `id`, if any.
     pub fn channel(&self, id: &ChannelId) -> Option<&ChannelSpec> {
-        self.channels.iter().find(|c| c.point == id.point && c.axis == id.axis)
+        self.channels
+            .iter()
+            .find(|c| c.point == id.point && c.axis == id.axis)
     }
 
     /// Position of a point, if listed.
     pub fn position_m(&self, point: &PointId) -> Option<[f64; 3]> {
-        self.points.iter().find(|p| &p.id == point).map(|p| p.position_m)
+        self.points
+            .iter()
+            .find(|p| &p.id == point)
+            .map(|p| p.position_m)
     }
 
     /// The FRFs' reference: the hammer point and the axis closest to its direction.
     pub fn reference(&self) -> ChannelId {
-        let point = self.force.point.clone().unwrap_or_else(|| default_reference().point);
+        let point = self
+            .force
+            .point
+            .clone()
+            .unwrap_or_else(|| default_reference().point);
         let axis = match self.force.direction {
             Some(d) => {
                 let a = [d[0].abs(), d[1].abs(), d[2].abs()];
@@ -116,7 +129,9 @@ impl Sidecar {
 
     /// Sensing direction of a channel: listed direction, else its axis.
     pub fn direction(&self, id: &ChannelId) -> [f64; 3] {
-        self.channel(id).and_then(|c| c.direction).unwrap_or_else(|| id.axis.unit_vector())
+        self.channel(id)
+            .and_then(|c| c.direction)
+            .unwrap_or_else(|| id.axis.unit_vector())
     }
 }
 

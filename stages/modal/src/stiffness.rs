@@ -86,9 +86,39 @@ pub struct Table13Row {
 
 /// Thesis Table 13 (Viper s650 joint stiffness identification).
 pub const TABLE_13: [Table13Row; 5] = [
-    Table13Row { joint: 1, freq_hz: 13.0, zeta_percent: 2.3, inertia_kg_m2: 1.990, stiffness_nm_per_rad: 12913.0 },
-    Table13Row { joint: 2, freq_hz: 17.5, zeta_percent: 1.9, inertia_kg_m2: 0.809, stiffness_nm_per_rad: 9738.0 },
-    Table13Row { joint: 3, freq_hz: 33.5, zeta_percent: 2.7, inertia_kg_m2: 0.229, stiffness_nm_per_rad: 10240.0 },
-    Table13Row { joint: 4, freq_hz: 92.5, zeta_percent: 2.7, inertia_kg_m2: 0.005, stiffness_nm_per_rad: 1706.0 },
-    Table13Row { joint: 5, freq_hz: 88.0, zeta_percent: 9.4, inertia_kg_m2: 0.001, stiffness_nm_per_rad: 336.0 },
+    Table13Row {
+        joint: 1,
+        freq_hz: 13.0,
+        zeta_percent: 2.3,
+        inertia_kg_m2: 1.990,
+        stiffness_nm_per_rad: 12913.0,
+    },
+    Table13Row {
+        joint: 2,
+        freq_hz: 17.5,
+        zeta_percent: 1.9,
+        inertia_kg_m2: 0.809,
+        stiffness_nm_per_rad: 9738.0,
+    },
+    Table13Row {
+        joint: 3,
+        freq_hz: 33.5,
+        zeta_percent: 2.7,
+        inertia_kg_m2: 0.229,
+        stiffness_nm_per_rad: 10240.0,
+    },
+    Table13Row {
+        joint: 4,
+        freq_hz: 92.5,
+        zeta_percent: 2.7,
+        inertia_kg_m2: 0.005,
+        stiffness_nm_per_rad: 1706.0,
+    },
+    Table13Row {
+        joint: 5,
+        freq_hz: 88.0,
+        zeta_percent: 9.4,
+        inertia_kg_m2: 0.001,
+        stiffness_nm_per_rad: 336.0,
+    },
 ];

@@ -54,7 +54,8 @@ impl ModalModel {
             .iter()
             .map(|m| {
                 let w = 2.0 * PI * m.freq_hz;
-                iw * iw * (m.shape[channel] * m.input_shape) / (w * w + iw * iw + 2.0 * m.zeta * w * iw)
+                iw * iw * (m.shape[channel] * m.input_shape)
+                    / (w * w + iw * iw + 2.0 * m.zeta * w * iw)
             })
             .sum()
     }
@@ -122,7 +123,11 @@ pub fn viper_positions_m() -> Vec<[f64; 3]> {
     (0..11)
         .map(|i| {
             let s = i as f64 / 10.0;
-            let p = [0.075 + 0.3 * s, 0.02 * (i % 3) as f64, 0.335 + 0.27 * s.min(0.5) * 2.0 - 0.2 * (s - 0.5).max(0.0)];
+            let p = [
+                0.075 + 0.3 * s,
+                0.02 * (i % 3) as f64,
+                0.335 + 0.27 * s.min(0.5) * 2.0 - 0.2 * (s - 0.5).max(0.0),
+            ];
             p.map(|v| (v * 1000.0).round() / 1000.0)
         })
         .collect()
@@ -134,7 +139,12 @@ pub fn viper_s650_model(seed: u64) -> ModalModel {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let responses: Vec<ChannelId> = viper_points()
         .into_iter()
-        .flat_map(|p| [Axis::X, Axis::Y, Axis::Z].map(|a| ChannelId { point: p.clone(), axis: a }))
+        .flat_map(|p| {
+            [Axis::X, Axis::Y, Axis::Z].map(|a| ChannelId {
+                point: p.clone(),
+                axis: a,
+            })
+        })
         .collect();
     let modes = VIPER_FREQ_HZ
         .iter()
@@ -143,11 +153,17 @@ pub fn viper_s650_model(seed: u64) -> ModalModel {
         .map(|(r, (&f, z))| ModeSpec {
             freq_hz: f,
             zeta: z,
-            shape: (0..responses.len()).map(|_| 0.3 * gaussian(&mut rng)).collect(),
+            shape: (0..responses.len())
+                .map(|_| 0.3 * gaussian(&mut rng))
+                .collect(),
             input_shape: if r % 2 == 0 { 0.4 } else { -0.4 },
         })
         .collect();
-    ModalModel { responses, reference: ChannelId::new("p11", Axis::Z), modes }
+    ModalModel {
+        responses,
+        reference: ChannelId::new("p11", Axis::Z),
+        modes,
+    }
 }
 
 impl HammerTestSpec {
@@ -174,10 +190,23 @@ impl HammerTestSpec {
 pub fn viper_sidecar() -> Sidecar {
     Sidecar {
         sample_rate_hz: Some(1024.0),
-        force: ForceSensor { point: Some(PointId("p11".into())), direction: Some([0.0, 0.0, -1.0]), sensitivity_mv_per_n: Some(0.2549) },
+        force: ForceSensor {
+            point: Some(PointId("p11".into())),
+            direction: Some([0.0, 0.0, -1.0]),
+            sensitivity_mv_per_n: Some(0.2549),
+        },
         accelerometer_sensitivity_mv_per_ms2: Some(50.5),
-        points: viper_points().into_iter().zip(viper_positions_m()).map(|(id, position_m)| PointSpec { id, position_m }).collect(),
-        channels: vec![ChannelSpec { point: PointId("p11".into()), axis: Axis::Z, direction: Some([0.0, 0.0, 1.0]), sensitivity_mv_per_ms2: None }],
+        points: viper_points()
+            .into_iter()
+            .zip(viper_positions_m())
+            .map(|(id, position_m)| PointSpec { id, position_m })
+            .collect(),
+        channels: vec![ChannelSpec {
+            point: PointId("p11".into()),
+            axis: Axis::Z,
+            direction: Some([0.0, 0.0, 1.0]),
+            sensitivity_mv_per_ms2: None,
+        }],
     }
 }
 
@@ -197,7 +226,11 @@ struct Pulse {
 impl Pulse {
     fn force(&self, t: f64) -> f64 {
         let u = t - self.start_s;
-        if (0.0..=self.duration_s).contains(&u) { self.peak_n * (PI * u / self.duration_s).sin() } else { 0.0 }
+        if (0.0..=self.duration_s).contains(&u) {
+            self.peak_n * (PI * u / self.duration_s).sin()
+        } else {
+            0.0
+        }
     }
 
     /// Integral of f(tau) exp(lambda (t1 - tau)) over [t0, t1] inside the pulse.
@@ -211,7 +244,9 @@ impl Pulse {
         let mut total = C64::new(0.0, 0.0);
         for sign in [1.0, -1.0] {
             let k = C64::new(0.0, sign * wp) - lambda;
-            let at = |u: f64| (lambda * (t1 - u)).exp() * C64::new(0.0, sign * wp * (u - self.start_s)).exp() / k;
+            let at = |u: f64| {
+                (lambda * (t1 - u)).exp() * C64::new(0.0, sign * wp * (u - self.start_s)).exp() / k
+            };
             total += (at(u1) - at(u0)) * sign;
         }
         total * self.peak_n / C64::new(0.0, 2.0)
@@ -221,7 +256,9 @@ impl Pulse {
 /// Clean force and accelerations for pulses on a record of `n` samples starting at rest.
 fn simulate(model: &ModalModel, pulses: &[Pulse], fs: f64, n: usize) -> (Vec<f64>, Vec<Vec<f64>>) {
     let dt = 1.0 / fs;
-    let force: Vec<f64> = (0..n).map(|k| pulses.iter().map(|p| p.force(k as f64 * dt)).sum()).collect();
+    let force: Vec<f64> = (0..n)
+        .map(|k| pulses.iter().map(|p| p.force(k as f64 * dt)).sum())
+        .collect();
     let mut acc = vec![vec![0.0; n]; model.responses.len()];
     for m in &model.modes {
         let w = 2.0 * PI * m.freq_hz;
@@ -234,13 +271,19 @@ fn simulate(model: &ModalModel, pulses: &[Pulse], fs: f64, n: usize) -> (Vec<f64
             if k > 0 {
                 let t0 = (k - 1) as f64 * dt;
                 let t1 = k as f64 * dt;
-                z = z * step + pulses.iter().map(|p| p.response_increment(lambda, t0, t1)).sum::<C64>();
+                z = z * step
+                    + pulses
+                        .iter()
+                        .map(|p| p.response_increment(lambda, t0, t1))
+                        .sum::<C64>();
             }
             modal_acc[k] = force[k] + (lambda * lambda * z).im / wd;
         }
         for (ch, a) in acc.iter_mut().enumerate() {
             let gain = m.shape[ch] * m.input_shape;
-            a.iter_mut().zip(&modal_acc).for_each(|(v, q)| *v += gain * q);
+            a.iter_mut()
+                .zip(&modal_acc)
+                .for_each(|(v, q)| *v += gain * q);
         }
     }
     (force, acc)
@@ -265,9 +308,17 @@ pub fn synthesize(spec: &HammerTestSpec, seed: u64) -> Recording {
     for b in 1..=spec.n_blows {
         let peak = spec.pulse_peak_n * (0.9 + 0.2 * rng.random::<f64>());
         let start = spec.pretrigger_s + rng.random::<f64>() / fs;
-        let mut pulses = vec![Pulse { start_s: start, duration_s: spec.pulse_duration_s, peak_n: peak }];
+        let mut pulses = vec![Pulse {
+            start_s: start,
+            duration_s: spec.pulse_duration_s,
+            peak_n: peak,
+        }];
         if let Some(d) = spec.double_hit.as_ref().filter(|d| d.blows.contains(&b)) {
-            pulses.push(Pulse { start_s: start + d.delay_s, duration_s: spec.pulse_duration_s, peak_n: peak * d.ratio });
+            pulses.push(Pulse {
+                start_s: start + d.delay_s,
+                duration_s: spec.pulse_duration_s,
+                peak_n: peak * d.ratio,
+            });
         }
         blow_pulses.push(pulses);
     }
@@ -285,12 +336,19 @@ pub fn synthesize(spec: &HammerTestSpec, seed: u64) -> Recording {
             let shifted: Vec<Pulse> = blow_pulses
                 .iter()
                 .enumerate()
-                .flat_map(|(b, ps)| ps.iter().map(move |p| Pulse { start_s: p.start_s + (b * period) as f64 / fs, ..*p }))
+                .flat_map(|(b, ps)| {
+                    ps.iter().map(move |p| Pulse {
+                        start_s: p.start_s + (b * period) as f64 / fs,
+                        ..*p
+                    })
+                })
                 .collect();
             let (f, a) = simulate(&spec.model, &shifted, fs, period * spec.n_blows);
             force = f;
             acc = a;
-            ranges = (0..spec.n_blows).map(|b| b * period..b * period + n).collect();
+            ranges = (0..spec.n_blows)
+                .map(|b| b * period..b * period + n)
+                .collect();
         }
     }
     if let Some(snr) = spec.snr_db {
@@ -303,7 +361,9 @@ pub fn synthesize(spec: &HammerTestSpec, seed: u64) -> Recording {
     }
     if let Some(c) = &spec.clipping {
         for &b in &c.blows {
-            let Some(r) = ranges.get(b.wrapping_sub(1)) else { continue };
+            let Some(r) = ranges.get(b.wrapping_sub(1)) else {
+                continue;
+            };
             for a in &mut acc {
                 let seg = &mut a[r.clone()];
                 let level = c.level_fraction * seg.iter().fold(0.0f64, |m, v| m.max(v.abs()));
@@ -314,7 +374,12 @@ pub fn synthesize(spec: &HammerTestSpec, seed: u64) -> Recording {
     Recording {
         name: spec.name.clone(),
         sample_rate_hz: fs,
-        force: Channel { name: "force_n".into(), unit: SignalUnit::Newton, sensitivity_mv_per_unit: None, samples: force },
+        force: Channel {
+            name: "force_n".into(),
+            unit: SignalUnit::Newton,
+            sensitivity_mv_per_unit: None,
+            samples: force,
+        },
         reference: spec.model.reference.clone(),
         responses: spec
             .model
@@ -323,7 +388,12 @@ pub fn synthesize(spec: &HammerTestSpec, seed: u64) -> Recording {
             .zip(acc)
             .map(|(id, samples)| ResponseChannel {
                 id: id.clone(),
-                channel: Channel { name: id.to_string(), unit: SignalUnit::MetrePerSecond2, sensitivity_mv_per_unit: None, samples },
+                channel: Channel {
+                    name: id.to_string(),
+                    unit: SignalUnit::MetrePerSecond2,
+                    sensitivity_mv_per_unit: None,
+                    samples,
+                },
             })
             .collect(),
         blows: spec.continuous_gap.is_none().then_some(ranges),

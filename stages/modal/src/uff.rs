@@ -104,7 +104,7 @@ pub struct Uff58 {
 #[derive(Debug, Clone, PartialEq)]
 pub enum UffDataset {
     /// Dataset 58 or 58b.
-    Function(Uff58),
+    Function(Box<Uff58>),
     /// Any other dataset, skipped (its number).
     Other(u32),
 }
@@ -151,44 +151,87 @@ fn int(line: &str, start: usize, width: usize, dataset: u32, at: usize, name: &s
     if f.is_empty() {
         return Ok(0);
     }
-    f.parse().map_err(|_| ModalError::BadUff { dataset, line: at, reason: format!("{name}: `{f}` is not an integer") })
+    f.parse().map_err(|_| ModalError::BadUff {
+        dataset,
+        line: at,
+        reason: format!("{name}: `{f}` is not an integer"),
+    })
 }
 
-fn real(line: &str, start: usize, width: usize, dataset: u32, at: usize, name: &str) -> Result<f64> {
+fn real(
+    line: &str,
+    start: usize,
+    width: usize,
+    dataset: u32,
+    at: usize,
+    name: &str,
+) -> Result<f64> {
     let f = field(line, start, width);
     if f.is_empty() {
         return Ok(0.0);
     }
-    f.replace(['D', 'd'], "e").parse().map_err(|_| ModalError::BadUff { dataset, line: at, reason: format!("{name}: `{f}` is not a number") })
+    f.replace(['D', 'd'], "e")
+        .parse()
+        .map_err(|_| ModalError::BadUff {
+            dataset,
+            line: at,
+            reason: format!("{name}: `{f}` is not a number"),
+        })
 }
 
 /// Parses every dataset of a UFF file (58 and 58b decoded, others skipped).
 pub fn parse_uff(bytes: &[u8]) -> Result<Vec<UffDataset>> {
-    let mut lines = Lines { bytes, pos: 0, line: 0 };
+    let mut lines = Lines {
+        bytes,
+        pos: 0,
+        line: 0,
+    };
     let mut out = Vec::new();
-    loop {
-        let Some(l) = lines.next_line() else { break };
+    while let Some(l) = lines.next_line() {
         if l.trim().is_empty() {
             continue;
         }
         if !is_delimiter(&l) {
-            return Err(ModalError::BadUff { dataset: 0, line: lines.line, reason: format!("expected `    -1`, found `{}`", l.trim()) });
+            return Err(ModalError::BadUff {
+                dataset: 0,
+                line: lines.line,
+                reason: format!("expected `    -1`, found `{}`", l.trim()),
+            });
         }
         let start = lines.line;
         let Some(head) = lines.next_line() else {
-            return Err(ModalError::TruncatedUff { dataset: 0, line: start, reason: "file ends after a delimiter".into() });
+            return Err(ModalError::TruncatedUff {
+                dataset: 0,
+                line: start,
+                reason: "file ends after a delimiter".into(),
+            });
         };
         let number_text = field(&head, 0, 6);
-        let number: u32 = number_text.parse().map_err(|_| ModalError::BadUff { dataset: 0, line: lines.line, reason: format!("`{number_text}` is not a dataset number") })?;
-        let binary = head.as_bytes().get(6).is_some_and(|c| c.eq_ignore_ascii_case(&b'b'));
+        let number: u32 = number_text.parse().map_err(|_| ModalError::BadUff {
+            dataset: 0,
+            line: lines.line,
+            reason: format!("`{number_text}` is not a dataset number"),
+        })?;
+        let binary = head
+            .as_bytes()
+            .get(6)
+            .is_some_and(|c| c.eq_ignore_ascii_case(&b'b'));
         if number == 58 {
-            out.push(UffDataset::Function(parse58(&mut lines, &head, binary, start)?));
+            out.push(UffDataset::Function(Box::new(parse58(
+                &mut lines, &head, binary, start,
+            )?)));
         } else {
             loop {
                 match lines.next_line() {
                     Some(l) if is_delimiter(&l) => break,
                     Some(_) => {}
-                    None => return Err(ModalError::TruncatedUff { dataset: number, line: start, reason: "no closing `-1`".into() }),
+                    None => {
+                        return Err(ModalError::TruncatedUff {
+                            dataset: number,
+                            line: start,
+                            reason: "no closing `-1`".into(),
+                        })
+                    }
                 }
             }
             out.push(UffDataset::Other(number));
@@ -199,19 +242,31 @@ pub fn parse_uff(bytes: &[u8]) -> Result<Vec<UffDataset>> {
 
 fn parse58(lines: &mut Lines<'_>, head: &str, binary: bool, start: usize) -> Result<Uff58> {
     const DS: u32 = 58;
-    let truncated = |reason: &str| ModalError::TruncatedUff { dataset: DS, line: start, reason: reason.to_string() };
+    let truncated = |reason: &str| ModalError::TruncatedUff {
+        dataset: DS,
+        line: start,
+        reason: reason.to_string(),
+    };
     let (mut byte_order, mut n_bytes) = (1, 0usize);
     if binary {
         byte_order = int(head, 7, 6, DS, start + 1, "byte ordering")?;
         let fp = int(head, 13, 6, DS, start + 1, "floating-point format")?;
         if fp != 2 {
-            return Err(ModalError::BadUff { dataset: DS, line: start + 1, reason: format!("floating-point format {fp} (only 2 = IEEE 754)") });
+            return Err(ModalError::BadUff {
+                dataset: DS,
+                line: start + 1,
+                reason: format!("floating-point format {fp} (only 2 = IEEE 754)"),
+            });
         }
         n_bytes = int(head, 31, 12, DS, start + 1, "byte count")? as usize;
     }
     let mut rec = Vec::with_capacity(11);
     for _ in 0..11 {
-        rec.push(lines.next_line().ok_or_else(|| truncated("header records 1-11 incomplete"))?);
+        rec.push(
+            lines
+                .next_line()
+                .ok_or_else(|| truncated("header records 1-11 incomplete"))?,
+        );
     }
     let at = start + 2;
     let r6 = &rec[5];
@@ -224,10 +279,20 @@ fn parse58(lines: &mut Lines<'_>, head: &str, binary: bool, start: usize) -> Res
         4 => (false, true),
         5 => (true, false),
         6 => (true, true),
-        t => return Err(ModalError::BadUff { dataset: DS, line: at + 6, reason: format!("ordinate data type {t}") }),
+        t => {
+            return Err(ModalError::BadUff {
+                dataset: DS,
+                line: at + 6,
+                reason: format!("ordinate data type {t}"),
+            })
+        }
     };
     if num_pts < 0 {
-        return Err(ModalError::BadUff { dataset: DS, line: at + 6, reason: format!("{num_pts} points") });
+        return Err(ModalError::BadUff {
+            dataset: DS,
+            line: at + 6,
+            reason: format!("{num_pts} points"),
+        });
     }
     let num_pts = num_pts as usize;
     let per_point = (if is_complex { 2 } else { 1 }) + usize::from(!even);
@@ -248,7 +313,14 @@ fn parse58(lines: &mut Lines<'_>, head: &str, binary: bool, start: usize) -> Res
         let width = if double { 8 } else { 4 };
         let needed = n_values * width;
         let begin = lines.pos;
-        let end = begin.checked_add(needed).filter(|&e| e <= lines.bytes.len()).ok_or_else(|| truncated(&format!("binary block of {needed} bytes (header: {n_bytes}) is cut short")))?;
+        let end = begin
+            .checked_add(needed)
+            .filter(|&e| e <= lines.bytes.len())
+            .ok_or_else(|| {
+                truncated(&format!(
+                    "binary block of {needed} bytes (header: {n_bytes}) is cut short"
+                ))
+            })?;
         let block = &lines.bytes[begin..end];
         let vals = (0..n_values)
             .map(|i| {
@@ -280,7 +352,13 @@ fn parse58(lines: &mut Lines<'_>, head: &str, binary: bool, start: usize) -> Res
         };
         let mut vals = Vec::with_capacity(n_values);
         loop {
-            let l = lines.next_line().ok_or_else(|| truncated(&format!("{} of {} values before end of file", vals.len(), n_values)))?;
+            let l = lines.next_line().ok_or_else(|| {
+                truncated(&format!(
+                    "{} of {} values before end of file",
+                    vals.len(),
+                    n_values
+                ))
+            })?;
             if is_delimiter(&l) {
                 break;
             }
@@ -290,7 +368,13 @@ fn parse58(lines: &mut Lines<'_>, head: &str, binary: bool, start: usize) -> Res
                 let w = widths[k % widths.len()];
                 let f = field(&l, pos, w);
                 if !f.is_empty() {
-                    vals.push(f.replace(['D', 'd'], "e").parse::<f64>().map_err(|_| ModalError::BadUff { dataset: DS, line: lines.line, reason: format!("`{f}` is not a number") })?);
+                    vals.push(f.replace(['D', 'd'], "e").parse::<f64>().map_err(|_| {
+                        ModalError::BadUff {
+                            dataset: DS,
+                            line: lines.line,
+                            reason: format!("`{f}` is not a number"),
+                        }
+                    })?);
                 }
                 pos += w;
                 k += 1;
@@ -299,19 +383,49 @@ fn parse58(lines: &mut Lines<'_>, head: &str, binary: bool, start: usize) -> Res
         vals
     };
     if values.len() < n_values {
-        return Err(truncated(&format!("{} of {} values", values.len(), n_values)));
+        return Err(truncated(&format!(
+            "{} of {} values",
+            values.len(),
+            n_values
+        )));
     }
     let (abscissa, data) = if even {
-        let data = if is_complex { Ordinate::Complex(values.chunks(2).take(num_pts).map(|c| C64::new(c[0], c[1])).collect()) } else { Ordinate::Real(values[..num_pts].to_vec()) };
-        (Abscissa::Even { min: real(r7, 30, 13, DS, at + 6, "abscissa minimum")?, inc: real(r7, 43, 13, DS, at + 6, "abscissa increment")? }, data)
+        let data = if is_complex {
+            Ordinate::Complex(
+                values
+                    .chunks(2)
+                    .take(num_pts)
+                    .map(|c| C64::new(c[0], c[1]))
+                    .collect(),
+            )
+        } else {
+            Ordinate::Real(values[..num_pts].to_vec())
+        };
+        (
+            Abscissa::Even {
+                min: real(r7, 30, 13, DS, at + 6, "abscissa minimum")?,
+                inc: real(r7, 43, 13, DS, at + 6, "abscissa increment")?,
+            },
+            data,
+        )
     } else {
         let chunks = values.chunks(per_point).take(num_pts);
         let x = chunks.clone().map(|c| c[0]).collect();
-        let data = if is_complex { Ordinate::Complex(chunks.map(|c| C64::new(c[1], c[2])).collect()) } else { Ordinate::Real(chunks.map(|c| c[1]).collect()) };
+        let data = if is_complex {
+            Ordinate::Complex(chunks.map(|c| C64::new(c[1], c[2])).collect())
+        } else {
+            Ordinate::Real(chunks.map(|c| c[1]).collect())
+        };
         (Abscissa::Uneven(x), data)
     };
     Ok(Uff58 {
-        id: [rec[0].trim_end().to_string(), rec[1].trim_end().to_string(), rec[2].trim_end().to_string(), rec[3].trim_end().to_string(), rec[4].trim_end().to_string()],
+        id: [
+            rec[0].trim_end().to_string(),
+            rec[1].trim_end().to_string(),
+            rec[2].trim_end().to_string(),
+            rec[3].trim_end().to_string(),
+            rec[4].trim_end().to_string(),
+        ],
         func_type: int(r6, 0, 5, DS, at + 5, "function type")? as i32,
         func_id: int(r6, 5, 10, DS, at + 5, "function id")? as i32,
         version: int(r6, 15, 5, DS, at + 5, "version")? as i32,
@@ -325,7 +439,12 @@ fn parse58(lines: &mut Lines<'_>, head: &str, binary: bool, start: usize) -> Res
         double,
         abscissa,
         z_axis_value: real(r7, 56, 13, DS, at + 6, "z axis value")?,
-        axes: [axis(&rec[7], 7)?, axis(&rec[8], 8)?, axis(&rec[9], 9)?, axis(&rec[10], 10)?],
+        axes: [
+            axis(&rec[7], 7)?,
+            axis(&rec[8], 8)?,
+            axis(&rec[9], 9)?,
+            axis(&rec[10], 10)?,
+        ],
         data,
     })
 }
@@ -343,7 +462,9 @@ impl Uff58 {
     /// Abscissa values.
     pub fn x(&self) -> Vec<f64> {
         match &self.abscissa {
-            Abscissa::Even { min, inc } => (0..self.data.len()).map(|i| min + i as f64 * inc).collect(),
+            Abscissa::Even { min, inc } => {
+                (0..self.data.len()).map(|i| min + i as f64 * inc).collect()
+            }
             Abscissa::Uneven(x) => x.clone(),
         }
     }
@@ -379,26 +500,63 @@ pub fn write_uff58(ds: &Uff58, binary: bool) -> Vec<u8> {
     let _ = write!(s, "{:>6}\n{:>6}", -1, 58);
     if binary {
         let n_bytes = values.len() * 8;
-        let _ = writeln!(s, "b{:>6}{:>6}{:>12}{:>12}{:>6}{:>6}{:>12}{:>12}", 1, 2, 11, n_bytes, 0, 0, 0, 0);
+        let _ = writeln!(
+            s,
+            "b{:>6}{:>6}{:>12}{:>12}{:>6}{:>6}{:>12}{:>12}",
+            1, 2, 11, n_bytes, 0, 0, 0, 0
+        );
     } else {
         let _ = writeln!(s, "{:>74}", " ");
     }
     for id in &ds.id {
         let _ = writeln!(s, "{:<80}", if id.is_empty() { "NONE" } else { id });
     }
-    let name = |e: &str| if e.is_empty() { "NONE".to_string() } else { e.to_string() };
+    let name = |e: &str| {
+        if e.is_empty() {
+            "NONE".to_string()
+        } else {
+            e.to_string()
+        }
+    };
     let _ = writeln!(
         s,
         "{:>5}{:>10}{:>5}{:>10} {:>10}{:>10}{:>4} {:>10}{:>10}{:>4}",
-        ds.func_type, ds.func_id, ds.version, ds.load_case, name(&ds.response_entity), ds.response_node, ds.response_dir, name(&ds.reference_entity), ds.reference_node, ds.reference_dir
+        ds.func_type,
+        ds.func_id,
+        ds.version,
+        ds.load_case,
+        name(&ds.response_entity),
+        ds.response_node,
+        ds.response_dir,
+        name(&ds.reference_entity),
+        ds.reference_node,
+        ds.reference_dir
     );
     let (min, inc) = match ds.abscissa {
         Abscissa::Even { min, inc } => (min, inc),
         Abscissa::Uneven(_) => (0.0, 0.0),
     };
-    let _ = writeln!(s, "{:>10}{:>10}{:>10}{}{}{}", ord_type, n, i32::from(even), fmt_e(min, 13, 5), fmt_e(inc, 13, 5), fmt_e(ds.z_axis_value, 13, 5));
+    let _ = writeln!(
+        s,
+        "{:>10}{:>10}{:>10}{}{}{}",
+        ord_type,
+        n,
+        i32::from(even),
+        fmt_e(min, 13, 5),
+        fmt_e(inc, 13, 5),
+        fmt_e(ds.z_axis_value, 13, 5)
+    );
     for a in &ds.axes {
-        let _ = writeln!(s, "{:>10}{:>5}{:>5}{:>5} {:<20} {:<20}", a.spec_data_type, a.len_unit_exp, a.force_unit_exp, a.temp_unit_exp, name(&a.label), name(&a.units_label));
+        let _ = writeln!(
+            s,
+            "{:>10}{:>5}{:>5}{:>5} {:<20} {:<20}",
+            a.spec_data_type,
+            a.len_unit_exp,
+            a.force_unit_exp,
+            a.temp_unit_exp,
+            name(&a.label),
+            name(&a.units_label)
+        );
     }
     let mut out = s.into_bytes();
     if binary {
@@ -407,7 +565,8 @@ pub fn write_uff58(ds: &Uff58, binary: bool) -> Vec<u8> {
         }
     } else {
         let mut body = String::new();
-        let (widths, prec, per_line): (&[usize], &[usize], usize) = match (double, even, is_complex) {
+        let (widths, prec, per_line): (&[usize], &[usize], usize) = match (double, even, is_complex)
+        {
             (false, _, _) => (&[13], &[5], 6),
             (true, true, _) => (&[20], &[11], 4),
             (true, false, false) => (&[13, 20], &[5, 11], 4),
@@ -440,27 +599,62 @@ fn axis_of(code: i32, dataset_line: &str) -> Result<Axis> {
         1 => Ok(Axis::X),
         2 => Ok(Axis::Y),
         3 => Ok(Axis::Z),
-        c => Err(ModalError::BadUff { dataset: 58, line: 0, reason: format!("{dataset_line}: direction {c} is not a translation") }),
+        c => Err(ModalError::BadUff {
+            dataset: 58,
+            line: 0,
+            reason: format!("{dataset_line}: direction {c} is not a translation"),
+        }),
     }
 }
 
 /// Node number of a point id: its trailing digits (`p7` -> 7), else its position in `points` + 1.
 pub fn node_number(point: &PointId, points: &[PointId]) -> i64 {
-    let digits: String = point.0.chars().rev().take_while(|c| c.is_ascii_digit()).collect::<Vec<_>>().into_iter().rev().collect();
-    digits.parse().unwrap_or_else(|_| points.iter().position(|p| p == point).map_or(0, |i| i as i64 + 1))
+    let digits: String = point
+        .0
+        .chars()
+        .rev()
+        .take_while(|c| c.is_ascii_digit())
+        .collect::<Vec<_>>()
+        .into_iter()
+        .rev()
+        .collect();
+    digits.parse().unwrap_or_else(|_| {
+        points
+            .iter()
+            .position(|p| p == point)
+            .map_or(0, |i| i as i64 + 1)
+    })
 }
 
 fn axis_record(spec: i32, len: i32, force: i32, label: &str, units: &str) -> UffAxis {
-    UffAxis { spec_data_type: spec, len_unit_exp: len, force_unit_exp: force, temp_unit_exp: 0, label: label.into(), units_label: units.into() }
+    UffAxis {
+        spec_data_type: spec,
+        len_unit_exp: len,
+        force_unit_exp: force,
+        temp_unit_exp: 0,
+        label: label.into(),
+        units_label: units.into(),
+    }
 }
 
 /// Datasets 58 (function type 4, FRF) for every channel of `frfs`.
 pub fn uff58_from_frfs(frfs: &FrfData, title: &str) -> Vec<Uff58> {
-    let mut points: Vec<PointId> = frfs.channels.iter().flat_map(|c| [c.response.point.clone(), c.reference.point.clone()]).collect();
+    let mut points: Vec<PointId> = frfs
+        .channels
+        .iter()
+        .flat_map(|c| [c.response.point.clone(), c.reference.point.clone()])
+        .collect();
     points.sort();
     points.dedup();
-    let inc = if frfs.freq_hz.len() > 1 { frfs.freq_hz[1] - frfs.freq_hz[0] } else { 0.0 };
-    let even = frfs.freq_hz.windows(2).all(|w| ((w[1] - w[0]) - inc).abs() <= 1e-9 * inc.abs().max(1.0));
+    let inc = if frfs.freq_hz.len() > 1 {
+        frfs.freq_hz[1] - frfs.freq_hz[0]
+    } else {
+        0.0
+    };
+    let even = frfs
+        .freq_hz
+        .windows(2)
+        .all(|w| ((w[1] - w[0]) - inc).abs() <= 1e-9 * inc.abs().max(1.0));
     let (spec, len, units) = match frfs.kind {
         FrfKind::Receptance => (8, 1, "m"),
         FrfKind::Mobility => (11, 1, "m/s"),
@@ -469,7 +663,13 @@ pub fn uff58_from_frfs(frfs: &FrfData, title: &str) -> Vec<Uff58> {
     frfs.channels
         .iter()
         .map(|c| Uff58 {
-            id: [title.to_string(), format!("{}/{}", c.response, c.reference), String::new(), String::new(), String::new()],
+            id: [
+                title.to_string(),
+                format!("{}/{}", c.response, c.reference),
+                String::new(),
+                String::new(),
+                String::new(),
+            ],
             func_type: 4,
             func_id: 0,
             version: 0,
@@ -481,9 +681,21 @@ pub fn uff58_from_frfs(frfs: &FrfData, title: &str) -> Vec<Uff58> {
             reference_node: node_number(&c.reference.point, &points),
             reference_dir: direction_code(c.reference.axis),
             double: true,
-            abscissa: if even { Abscissa::Even { min: frfs.freq_hz[0], inc } } else { Abscissa::Uneven(frfs.freq_hz.clone()) },
+            abscissa: if even {
+                Abscissa::Even {
+                    min: frfs.freq_hz[0],
+                    inc,
+                }
+            } else {
+                Abscissa::Uneven(frfs.freq_hz.clone())
+            },
             z_axis_value: 0.0,
-            axes: [axis_record(18, 0, 0, "Frequency", "Hz"), axis_record(spec, len, 0, "Response", units), axis_record(13, 0, 1, "Force", "N"), axis_record(0, 0, 0, "NONE", "NONE")],
+            axes: [
+                axis_record(18, 0, 0, "Frequency", "Hz"),
+                axis_record(spec, len, 0, "Response", units),
+                axis_record(13, 0, 1, "Force", "N"),
+                axis_record(0, 0, 0, "NONE", "NONE"),
+            ],
             data: Ordinate::Complex(c.h.clone()),
         })
         .collect()
@@ -491,37 +703,72 @@ pub fn uff58_from_frfs(frfs: &FrfData, title: &str) -> Vec<Uff58> {
 
 /// Writes all FRFs of `frfs` as consecutive datasets 58 (or 58b).
 pub fn write_frfs_uff58(frfs: &FrfData, title: &str, binary: bool) -> Vec<u8> {
-    uff58_from_frfs(frfs, title).iter().flat_map(|d| write_uff58(d, binary)).collect()
+    uff58_from_frfs(frfs, title)
+        .iter()
+        .flat_map(|d| write_uff58(d, binary))
+        .collect()
 }
 
 /// FRFs (function type 4) of UFF datasets as one set; point ids are the node numbers.
 pub fn frfs_from_uff58(datasets: &[Uff58]) -> Result<FrfData> {
     let frf: Vec<&Uff58> = datasets.iter().filter(|d| d.func_type == 4).collect();
-    let first = frf.first().ok_or(ModalError::BadUff { dataset: 58, line: 0, reason: "no FRF (function type 4) dataset".into() })?;
+    let first = frf.first().ok_or(ModalError::BadUff {
+        dataset: 58,
+        line: 0,
+        reason: "no FRF (function type 4) dataset".into(),
+    })?;
     let freq_hz = first.x();
     let kind = match first.axes[1].spec_data_type {
         8 => FrfKind::Receptance,
         11 => FrfKind::Mobility,
         12 => FrfKind::Accelerance,
-        t => return Err(ModalError::UnknownUnit { channel: first.id[1].clone(), unit: format!("UFF ordinate specific data type {t}") }),
+        t => {
+            return Err(ModalError::UnknownUnit {
+                channel: first.id[1].clone(),
+                unit: format!("UFF ordinate specific data type {t}"),
+            })
+        }
     };
     let mut channels = Vec::new();
     for d in frf {
-        let name = format!("{}:{}/{}:{}", d.response_node, d.response_dir, d.reference_node, d.reference_dir);
+        let name = format!(
+            "{}:{}/{}:{}",
+            d.response_node, d.response_dir, d.reference_node, d.reference_dir
+        );
         let Ordinate::Complex(h) = &d.data else {
-            return Err(ModalError::BadUff { dataset: 58, line: 0, reason: format!("FRF {name} has real ordinates") });
+            return Err(ModalError::BadUff {
+                dataset: 58,
+                line: 0,
+                reason: format!("FRF {name} has real ordinates"),
+            });
         };
         if h.len() != freq_hz.len() {
-            return Err(ModalError::FrfShape { channel: name, len: h.len(), expected: freq_hz.len() });
+            return Err(ModalError::FrfShape {
+                channel: name,
+                len: h.len(),
+                expected: freq_hz.len(),
+            });
         }
         channels.push(FrfChannel {
-            response: ChannelId { point: PointId(d.response_node.to_string()), axis: axis_of(d.response_dir, &name)? },
-            reference: ChannelId { point: PointId(d.reference_node.to_string()), axis: axis_of(d.reference_dir, &name)? },
+            response: ChannelId {
+                point: PointId(d.response_node.to_string()),
+                axis: axis_of(d.response_dir, &name)?,
+            },
+            reference: ChannelId {
+                point: PointId(d.reference_node.to_string()),
+                axis: axis_of(d.reference_dir, &name)?,
+            },
             h: h.clone(),
             coherence: None,
         });
     }
-    let data = FrfData { freq_hz, kind, channels, added_decay_per_s: 0.0, force_autospectrum: None };
+    let data = FrfData {
+        freq_hz,
+        kind,
+        channels,
+        added_decay_per_s: 0.0,
+        force_autospectrum: None,
+    };
     data.validate()?;
     Ok(data)
 }
@@ -535,42 +782,109 @@ pub fn recording_from_uff58(name: &str, datasets: &[Uff58]) -> Result<Recording>
     let mut responses = Vec::new();
     let mut rate: Option<(f64, String)> = None;
     for d in series {
-        let label = format!("{}:{}{}", name, d.response_node, match d.response_dir { 1 | -1 => "x", 2 | -2 => "y", _ => "z" });
+        let label = format!(
+            "{}:{}{}",
+            name,
+            d.response_node,
+            match d.response_dir {
+                1 | -1 => "x",
+                2 | -2 => "y",
+                _ => "z",
+            }
+        );
         let inc = match d.abscissa {
             Abscissa::Even { inc, .. } if inc > 0.0 => inc,
-            _ => return Err(ModalError::IrregularTime { row: 0, dt_s: f64::NAN, expected_s: f64::NAN }),
+            _ => {
+                return Err(ModalError::IrregularTime {
+                    row: 0,
+                    dt_s: f64::NAN,
+                    expected_s: f64::NAN,
+                })
+            }
         };
         let fs = 1.0 / inc;
         match &rate {
-            Some((r, _)) if (r - fs).abs() > 1e-6 * r => return Err(ModalError::SampleRateMismatch { channel: label, rate_hz: fs, expected_hz: *r }),
+            Some((r, _)) if (r - fs).abs() > 1e-6 * r => {
+                return Err(ModalError::SampleRateMismatch {
+                    channel: label,
+                    rate_hz: fs,
+                    expected_hz: *r,
+                })
+            }
             None => rate = Some((fs, label.clone())),
             _ => {}
         }
         let Ordinate::Real(v) = &d.data else {
-            return Err(ModalError::BadUff { dataset: 58, line: 0, reason: format!("time series {label} is complex") });
+            return Err(ModalError::BadUff {
+                dataset: 58,
+                line: 0,
+                reason: format!("time series {label} is complex"),
+            });
         };
         let sign = if d.response_dir < 0 { -1.0 } else { 1.0 };
         let samples: Vec<f64> = v.iter().map(|x| x * sign).collect();
         let units = d.axes[1].units_label.trim();
-        let id = ChannelId { point: PointId(d.response_node.to_string()), axis: axis_of(d.response_dir, &label)? };
+        let id = ChannelId {
+            point: PointId(d.response_node.to_string()),
+            axis: axis_of(d.response_dir, &label)?,
+        };
         match d.axes[1].spec_data_type {
             13 => {
-                let unit = if units.is_empty() || units == "NONE" { SignalUnit::Newton } else { SignalUnit::parse(&label, units)? };
-                force = Some((Channel { name: label, unit, sensitivity_mv_per_unit: None, samples }, id));
-            }
-            12 | 0 | 1 => {
                 let unit = if units.is_empty() || units == "NONE" {
-                    if d.axes[1].spec_data_type == 12 { SignalUnit::MetrePerSecond2 } else { return Err(ModalError::UnknownUnit { channel: label, unit: "no units label".into() }) }
+                    SignalUnit::Newton
                 } else {
                     SignalUnit::parse(&label, units)?
                 };
-                responses.push(ResponseChannel { id, channel: Channel { name: label, unit, sensitivity_mv_per_unit: None, samples } });
+                force = Some((
+                    Channel {
+                        name: label,
+                        unit,
+                        sensitivity_mv_per_unit: None,
+                        samples,
+                    },
+                    id,
+                ));
             }
-            t => return Err(ModalError::UnknownUnit { channel: label, unit: format!("UFF ordinate specific data type {t}") }),
+            12 | 0 | 1 => {
+                let unit = if units.is_empty() || units == "NONE" {
+                    if d.axes[1].spec_data_type == 12 {
+                        SignalUnit::MetrePerSecond2
+                    } else {
+                        return Err(ModalError::UnknownUnit {
+                            channel: label,
+                            unit: "no units label".into(),
+                        });
+                    }
+                } else {
+                    SignalUnit::parse(&label, units)?
+                };
+                responses.push(ResponseChannel {
+                    id,
+                    channel: Channel {
+                        name: label,
+                        unit,
+                        sensitivity_mv_per_unit: None,
+                        samples,
+                    },
+                });
+            }
+            t => {
+                return Err(ModalError::UnknownUnit {
+                    channel: label,
+                    unit: format!("UFF ordinate specific data type {t}"),
+                })
+            }
         }
     }
     let (force, reference) = force.ok_or(ModalError::MissingForceChannel)?;
-    let rec = Recording { name: name.to_string(), sample_rate_hz: rate.map_or(0.0, |r| r.0), force, reference, responses, blows: None };
+    let rec = Recording {
+        name: name.to_string(),
+        sample_rate_hz: rate.map_or(0.0, |r| r.0),
+        force,
+        reference,
+        responses,
+        blows: None,
+    };
     rec.validate()?;
     rec.into_physical()
 }
@@ -585,12 +899,27 @@ pub fn write_uff55(fit: &LsfdResult, title: &str) -> String {
     let mut s = String::new();
     for (r, lambda) in fit.poles.iter().enumerate() {
         let _ = writeln!(s, "{:>6}\n{:>6}{:>74}", -1, 55, " ");
-        for id in [title.to_string(), format!("mode {}", r + 1), "NONE".into(), "NONE".into(), "NONE".into()] {
+        for id in [
+            title.to_string(),
+            format!("mode {}", r + 1),
+            "NONE".into(),
+            "NONE".into(),
+            "NONE".into(),
+        ] {
             let _ = writeln!(s, "{id:<80}");
         }
         let _ = writeln!(s, "{:>10}{:>10}{:>10}{:>10}{:>10}{:>10}", 1, 3, 2, 8, 5, 3);
         let _ = writeln!(s, "{:>10}{:>10}{:>10}{:>10}", 2, 6, 1, r + 1);
-        let _ = writeln!(s, "{}{}{}{}{}{}", fmt_e(lambda.re, 13, 5), fmt_e(lambda.im, 13, 5), fmt_e(0.0, 13, 5), fmt_e(0.0, 13, 5), fmt_e(0.0, 13, 5), fmt_e(0.0, 13, 5));
+        let _ = writeln!(
+            s,
+            "{}{}{}{}{}{}",
+            fmt_e(lambda.re, 13, 5),
+            fmt_e(lambda.im, 13, 5),
+            fmt_e(0.0, 13, 5),
+            fmt_e(0.0, 13, 5),
+            fmt_e(0.0, 13, 5),
+            fmt_e(0.0, 13, 5)
+        );
         for p in &points {
             let mut v = [C64::new(0.0, 0.0); 3];
             for (c, (resp, _)) in fit.channels.iter().enumerate() {
@@ -599,7 +928,13 @@ pub fn write_uff55(fit: &LsfdResult, title: &str) -> String {
                 }
             }
             let _ = writeln!(s, "{:>10}", node_number(p, &points));
-            let _ = writeln!(s, "{}", v.iter().map(|c| fmt_e(c.re, 13, 5) + &fmt_e(c.im, 13, 5)).collect::<String>());
+            let _ = writeln!(
+                s,
+                "{}",
+                v.iter()
+                    .map(|c| fmt_e(c.re, 13, 5) + &fmt_e(c.im, 13, 5))
+                    .collect::<String>()
+            );
         }
         let _ = writeln!(s, "{:>6}", -1);
     }

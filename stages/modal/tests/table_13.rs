@@ -4,7 +4,9 @@
 
 use spindle_modal::frf::{compute_frfs, FrfParams};
 use spindle_modal::identify::{identify, ModalFitParams};
-use spindle_modal::stiffness::{implied_inertia_kg_m2, joint_stiffness, joint_stiffness_nm_per_rad, JointSpec, TABLE_13};
+use spindle_modal::stiffness::{
+    implied_inertia_kg_m2, joint_stiffness, joint_stiffness_nm_per_rad, JointSpec, TABLE_13,
+};
 use spindle_modal::synth::{synthesize, HammerTestSpec};
 
 /// k from the printed f and I (seed-cases.md), Nm/rad.
@@ -18,12 +20,24 @@ const IMPLIED_I: [f64; 5] = [1.935, 0.805, 0.231, 0.0051, 0.0011];
 fn table_13_joint_stiffness() {
     for (i, row) in TABLE_13.iter().enumerate() {
         let k = joint_stiffness_nm_per_rad(row.freq_hz, row.inertia_kg_m2);
-        assert!((k - K_FROM_PRINTED[i]).abs() <= 1.0, "joint {}: {k}", row.joint);
+        assert!(
+            (k - K_FROM_PRINTED[i]).abs() <= 1.0,
+            "joint {}: {k}",
+            row.joint
+        );
         let dev = 100.0 * (k - row.stiffness_nm_per_rad) / row.stiffness_nm_per_rad;
-        assert!((dev - DEVIATION_PERCENT[i]).abs() <= 0.1, "joint {}: {dev} %", row.joint);
+        assert!(
+            (dev - DEVIATION_PERCENT[i]).abs() <= 0.1,
+            "joint {}: {dev} %",
+            row.joint
+        );
         let inertia = implied_inertia_kg_m2(row.freq_hz, row.stiffness_nm_per_rad);
         let digits = if IMPLIED_I[i] < 0.01 { 5e-5 } else { 5e-4 };
-        assert!((inertia - IMPLIED_I[i]).abs() <= digits, "joint {}: I = {inertia}", row.joint);
+        assert!(
+            (inertia - IMPLIED_I[i]).abs() <= digits,
+            "joint {}: I = {inertia}",
+            row.joint
+        );
     }
 }
 
@@ -37,13 +51,25 @@ fn table_13_from_synthetic_hammer_test() {
     let joints: Vec<JointSpec> = TABLE_13
         .iter()
         .zip(mode_of_joint)
-        .map(|(row, mode)| JointSpec { joint: row.joint, inertia_kg_m2: implied_inertia_kg_m2(row.freq_hz, row.stiffness_nm_per_rad), mode })
+        .map(|(row, mode)| JointSpec {
+            joint: row.joint,
+            inertia_kg_m2: implied_inertia_kg_m2(row.freq_hz, row.stiffness_nm_per_rad),
+            mode,
+        })
         .collect();
     let rows = joint_stiffness(&fit.modes, &joints);
     assert_eq!(rows.len(), 5);
     for (row, table) in rows.iter().zip(TABLE_13) {
-        let rel = (row.stiffness_nm_per_rad - table.stiffness_nm_per_rad) / table.stiffness_nm_per_rad;
-        println!("joint {}: f {:.3} Hz, k {:.0} Nm/rad (table {:.0}), {:+.3} %", row.joint, row.freq_hz, row.stiffness_nm_per_rad, table.stiffness_nm_per_rad, 100.0 * rel);
+        let rel =
+            (row.stiffness_nm_per_rad - table.stiffness_nm_per_rad) / table.stiffness_nm_per_rad;
+        println!(
+            "joint {}: f {:.3} Hz, k {:.0} Nm/rad (table {:.0}), {:+.3} %",
+            row.joint,
+            row.freq_hz,
+            row.stiffness_nm_per_rad,
+            table.stiffness_nm_per_rad,
+            100.0 * rel
+        );
         assert!(rel.abs() <= 0.003, "joint {}", row.joint);
         assert!((row.compliance_rad_per_nm * row.stiffness_nm_per_rad - 1.0).abs() < 1e-12);
     }

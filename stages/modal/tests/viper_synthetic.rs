@@ -8,13 +8,24 @@ use spindle_modal::synth::{synthesize, DoubleHit, HammerTestSpec, VIPER_FREQ_HZ,
 
 fn check(modes: &[SelectedPole], freq_tol: f64, zeta_tol: f64) {
     for m in modes {
-        println!("f = {:9.4} Hz  zeta = {:.5}  stability = {:.2}", m.freq_hz, m.zeta, m.stability);
+        println!(
+            "f = {:9.4} Hz  zeta = {:.5}  stability = {:.2}",
+            m.freq_hz, m.zeta, m.stability
+        );
     }
-    assert_eq!(modes.len(), VIPER_FREQ_HZ.len(), "exactly the five modes, no spurious ones");
+    assert_eq!(
+        modes.len(),
+        VIPER_FREQ_HZ.len(),
+        "exactly the five modes, no spurious ones"
+    );
     for ((m, f), z) in modes.iter().zip(VIPER_FREQ_HZ).zip(VIPER_ZETA) {
         let ef = (m.freq_hz - f).abs() / f;
         let ez = (m.zeta - z).abs() / z;
-        println!("{f} Hz: freq error {:.4} %, damping error {:.3} %", 100.0 * ef, 100.0 * ez);
+        println!(
+            "{f} Hz: freq error {:.4} %, damping error {:.3} %",
+            100.0 * ef,
+            100.0 * ez
+        );
         assert!(ef <= freq_tol, "{f} Hz found at {} Hz", m.freq_hz);
         assert!(ez <= zeta_tol, "{f} Hz: zeta {} vs {z}", m.zeta);
     }
@@ -37,11 +48,24 @@ fn table_13_viper_20db_double_hits() {
         let mut spec = HammerTestSpec::viper_default(seed);
         spec.snr_db = Some(20.0);
         spec.n_blows = 4;
-        spec.double_hit = Some(DoubleHit { blows: vec![2], delay_s: 0.012, ratio: 0.4 });
+        spec.double_hit = Some(DoubleHit {
+            blows: vec![2],
+            delay_s: 0.012,
+            ratio: 0.4,
+        });
         let rec = synthesize(&spec, seed);
         let res = compute_frfs(&rec, &FrfParams::default()).unwrap();
-        let rejected: Vec<_> = res.blows.iter().filter(|b| b.rejection.is_some()).map(|b| b.blow).collect();
-        assert_eq!(rejected, vec![2], "the double-hit blow is rejected and only it");
+        let rejected: Vec<_> = res
+            .blows
+            .iter()
+            .filter(|b| b.rejection.is_some())
+            .map(|b| b.blow)
+            .collect();
+        assert_eq!(
+            rejected,
+            vec![2],
+            "the double-hit blow is rejected and only it"
+        );
         let fit = identify(&res.frfs, &ModalFitParams::default()).unwrap();
         println!("seed {seed}: band {:?}", fit.band_hz);
         check(&fit.modes, 0.002, 0.10);
