@@ -74,6 +74,13 @@ fn model_errors_name_the_field() {
     )
     .unwrap_err();
     assert!(matches!(&e, ModelError::UnknownLink { .. }), "{e}");
+    let header = viper_text().split("[[joints]]").next().unwrap().to_string();
+    let tool = "[tool]\nxyz_mm = [0.0, 0.0, 0.0]\nr_tool_mm = 0.0\n";
+    let e = RobotModel::from_toml(&format!("{header}joints = []\n{tool}"), "m.toml").unwrap_err();
+    assert!(
+        matches!(&e, ModelError::WrongCount { field, found: 0, .. } if field == "joints"),
+        "{e}"
+    );
     let e = RobotModel::shipped("viper_s6500").unwrap_err();
     assert!(matches!(e, ModelError::UnknownShipped(_)));
 }

@@ -163,6 +163,28 @@ fn redundant_tool_targets_rotate_about_the_spindle_axis() {
 }
 
 #[test]
+fn numeric_ik_from_a_guess_returns_the_nearby_solution_first() {
+    let m = RobotModel::shipped("viper_s650").unwrap();
+    let q = [0.4, -1.0, 1.9, 0.3, 0.9, -0.2];
+    let target = fk::fk_tool(&m, &q).unwrap();
+    let guess: Vec<f64> = q.iter().map(|v| v + 0.05).collect();
+    let params = ik::NumericIkParams {
+        restarts: 1,
+        ..Default::default()
+    };
+    let sols = ik::solve_numeric(&m, &target, Some(&guess), &params).unwrap();
+    assert!(
+        sols[0]
+            .joints
+            .iter()
+            .zip(&q)
+            .all(|(a, b)| (a - b).abs() < 1e-7),
+        "{:?}",
+        sols[0].joints
+    );
+}
+
+#[test]
 fn robot_file_json_schema_lists_the_keys() {
     let schema = schemars::schema_for!(spindle_geometry::RobotFile);
     let text = serde_json::to_string(&schema).unwrap();
