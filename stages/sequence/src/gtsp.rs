@@ -9,12 +9,14 @@
 //! [`configuration_gap`] measures how much that underestimates the
 //! executable cycle.
 //!
-//! Heuristic: iterated local search over the task order with exact
+//! Heuristic: start from the best tour of the independent-choice relaxation,
+//! then iterated local search over the task order with exact
 //! configuration choices (Karapetyan & Gutin's "cluster optimisation" DP over
 //! a fixed order, on windows and on the whole tour), task reinsertion at the
 //! best position and configuration, and 2-opt; kicks alternate a segment
 //! swap with the removal and best reinsertion of a few random tasks (GLNS,
-//! Smith & Imeson 2017).
+//! Smith & Imeson 2017); after a stall, a third of the tasks of the best tour
+//! are removed and reinserted.
 
 use std::time::{Duration, Instant};
 
@@ -195,6 +197,11 @@ fn cluster_optimisation(d: &Dist, sets: &[Vec<usize>], order: &[usize]) -> (Vec<
     (out, best_total)
 }
 
+/// Threshold accepting: a kicked tour within this fraction of the best becomes the current one.
+const ACCEPT_WORSE: f64 = 0.002;
+/// Kicks without a new best after which the search restarts from the best tour, strongly perturbed.
+const STALL_KICKS: u64 = 300;
+
 /// Local-search state: order of tasks and chosen configuration per position.
 struct State<'a> {
     d: &'a Dist<'a>,
@@ -202,6 +209,12 @@ struct State<'a> {
     order: Vec<usize>,
     nodes: Vec<usize>,
     eps: f64,
+    /// Tasks whose neighbourhood changed since their last reinsertion attempt.
+    dirty_move: Vec<bool>,
+    /// Tasks whose neighbourhood changed since their last windowed configuration DP.
+    dirty_window: Vec<bool>,
+    /// Tasks whose neighbourhood changed since the last 2-opt pass.
+    dirty_flip: Vec<bool>,
 }
 
 impl State<'_> {
@@ -231,18 +244,35 @@ impl State<'_> {
         (self.order.remove(i), self.nodes.remove(i))
     }
 
+    /// Marks the task at position `i` (mod m) and its two tour neighbours for re-examination.
+    fn touch(&mut self, i: usize) {
+        let m = self.order.len();
+        for p in [i + m - 1, i, i + 1] {
+            let t = self.order[p % m];
+            self.dirty_move[t] = true;
+            self.dirty_window[t] = true;
+            self.dirty_flip[t] = true;
+        }
+    }
+
     fn reinsertion_pass(&mut self) -> bool {
         let mut improved = false;
         let m = self.order.len();
-        for k in 0..m {
+        for k in 0..self.sets.len() {
+            if !self.dirty_move[k] {
+                continue;
+            }
+            self.dirty_move[k] = false;
             let Some(i) = self.order.iter().position(|&s| s == k) else { continue };
             let (a, x, b) = (self.nodes[(i + m - 1) % m], self.nodes[i], self.nodes[(i + 1) % m]);
             let saved = self.d.d(a, x) + self.d.d(x, b) - self.d.d(a, b);
             let (s, _) = self.remove(i);
             let (pos, v, delta) = self.best_insertion(s);
             if delta < saved - self.eps {
+                self.touch(i % (m - 1));
                 self.order.insert(pos, s);
                 self.nodes.insert(pos, v);
+                self.touch(pos);
                 improved = true;
             } else {
                 self.order.insert(i, s);
@@ -255,9 +285,10 @@ impl State<'_> {
     fn two_opt_pass(&mut self) -> bool {
         let m = self.order.len();
         let mut improved = false;
+        let flagged = std::mem::replace(&mut self.dirty_flip, vec![false; self.sets.len()]);
         for i in 0..m.saturating_sub(2) {
             for j in (i + 2)..m {
-                if i == 0 && j == m - 1 {
+                if (i == 0 && j == m - 1) || !(flagged[self.order[i + 1]] || flagged[self.order[j]]) {
                     continue;
                 }
                 let (a, b) = (self.nodes[i], self.nodes[i + 1]);
@@ -265,6 +296,8 @@ impl State<'_> {
                 if self.d.d(a, c) + self.d.d(b, e) < self.d.d(a, b) + self.d.d(c, e) - self.eps {
                     self.order[i + 1..=j].reverse();
                     self.nodes[i + 1..=j].reverse();
+                    self.touch(i + 1);
+                    self.touch(j);
                     improved = true;
                 }
             }
@@ -285,8 +318,14 @@ impl State<'_> {
             return false;
         }
         let mut improved = false;
-        let mut start = 0;
-        while start < m {
+        for centre in 0..m {
+            if !self.dirty_window[self.order[centre]] {
+                continue;
+            }
+            let start = (centre + m - w.div_ceil(2)) % m;
+            for k in 1..=w {
+                self.dirty_window[self.order[(start + k) % m]] = false;
+            }
             let left = self.nodes[start];
             let right = self.nodes[(start + w + 1) % m];
             let idx: Vec<usize> = (1..=w).map(|k| (start + k) % m).collect();
@@ -326,11 +365,11 @@ impl State<'_> {
             if total < current - self.eps {
                 for k in (0..w).rev() {
                     self.nodes[idx[k]] = self.sets[self.order[idx[k]]][j];
+                    self.dirty_move[self.order[idx[k]]] = true;
                     j = back[k][j];
                 }
                 improved = true;
             }
-            start += w.div_ceil(2).max(1);
         }
         improved
     }
@@ -367,20 +406,22 @@ fn solve_gtsp_from(problem: &GtspProblem, opts: &SolveOptions, initial: Option<&
     let mut rng = ChaCha8Rng::seed_from_u64(opts.seed);
     let order = match initial {
         Some(o) => o.to_vec(),
-        None => nearest_task_order(&problem.independent_choice_costs()),
+        None => relaxed_order(problem, opts)?,
     };
     let (nodes, _) = cluster_optimisation(&d, sets, &order);
     let max_c = problem.costs.as_slice().iter().copied().fold(0.0, f64::max);
     let eps = 1e-9 * max_c.max(1.0);
-    let mut st = State { d: &d, sets, order, nodes, eps };
+    let mut st = State { d: &d, sets, order, nodes, eps, dirty_move: vec![true; m], dirty_window: vec![true; m], dirty_flip: vec![true; m] };
     st.local_search();
     let (nodes, _) = cluster_optimisation(&d, sets, &st.order);
     st.nodes = nodes;
     let mut cur = st.length();
     let mut best = (st.order.clone(), st.nodes.clone(), cur);
     let mut iterations = 0;
+    let mut since_best = 0;
     while iterations < max_iterations && Instant::now() < deadline && m > 3 {
         iterations += 1;
+        since_best += 1;
         let saved = (st.order.clone(), st.nodes.clone());
         if iterations % 2 == 0 && m >= 8 {
             let i = rng.random_range(0..m);
@@ -394,11 +435,22 @@ fn solve_gtsp_from(problem: &GtspProblem, opts: &SolveOptions, initial: Option<&
                 st.order[p] = o[k];
                 st.nodes[p] = n[k];
             }
+            for p in [i, i + 1, i + o2 - o1, i + o2 - o1 + 1, i + o2, i + o2 + 1] {
+                st.touch(p % m);
+            }
         } else {
-            let k = rng.random_range(2..=(m / 8).max(2));
+            let restart = since_best >= STALL_KICKS;
+            let k = if restart { m / 3 } else { rng.random_range(2..=(m / 8).max(2)) };
+            if restart {
+                since_best = 0;
+                st.order.clone_from(&best.0);
+                st.nodes.clone_from(&best.1);
+                cur = f64::INFINITY;
+            }
             let mut removed = Vec::with_capacity(k);
             for _ in 0..k.min(m - 2) {
                 let i = rng.random_range(0..st.order.len());
+                st.touch(i);
                 removed.push(st.remove(i).0);
             }
             removed.shuffle(&mut rng);
@@ -406,43 +458,36 @@ fn solve_gtsp_from(problem: &GtspProblem, opts: &SolveOptions, initial: Option<&
                 let (pos, v, _) = st.best_insertion(s);
                 st.order.insert(pos, s);
                 st.nodes.insert(pos, v);
+                st.touch(pos);
             }
         }
         st.local_search();
         let len = st.length();
-        if len <= cur + eps {
+        if len <= cur + eps || len < best.2 * (1.0 + ACCEPT_WORSE) {
             cur = len;
             if len < best.2 - eps {
-                let (nodes, total) = cluster_optimisation(&d, sets, &st.order);
-                if total < len - eps {
-                    st.nodes = nodes;
-                    cur = total;
-                }
                 best = (st.order.clone(), st.nodes.clone(), cur);
+                since_best = 0;
             }
         } else {
             st.order = saved.0;
             st.nodes = saved.1;
         }
     }
-    let (order, configurations, _) = best;
+    let (order, mut configurations, best_len) = best;
+    let (polished, total) = cluster_optimisation(&d, sets, &order);
+    if total < best_len - eps {
+        configurations = polished;
+    }
     let legs: Vec<f64> = (0..m).map(|i| d.d(configurations[i], configurations[(i + 1) % m])).collect();
     let length = legs.iter().sum();
     Ok(GtspSolution { order, configurations, legs, length, iterations })
 }
 
-fn nearest_task_order(c: &CostMatrix) -> Vec<usize> {
-    let m = c.n();
-    let mut used = vec![false; m];
-    let mut order = vec![0];
-    used[0] = true;
-    for _ in 1..m {
-        let last = order[order.len() - 1];
-        let next = (0..m).filter(|&v| !used[v]).min_by(|&a, &b| c.get(last, a).total_cmp(&c.get(last, b))).unwrap_or(0);
-        used[next] = true;
-        order.push(next);
-    }
-    order
+/// Start order: the best tour of the independent-choice relaxation, on a tenth of the budget.
+fn relaxed_order(problem: &GtspProblem, opts: &SolveOptions) -> Result<Vec<usize>, SequenceError> {
+    let relaxed = SolveOptions { time_limit_s: opts.time_limit_s / 10.0, max_iterations: None, ..opts.clone() };
+    Ok(solve(&Problem::new(problem.independent_choice_costs()), &relaxed)?.tour)
 }
 
 /// Compares the thesis method (independent configuration choice per pair) with executable, consistent tours.

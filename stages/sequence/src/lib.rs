@@ -167,7 +167,8 @@ pub fn solve(problem: &Problem, opts: &SolveOptions) -> Result<Solution, Sequenc
         return finish(problem, &inst, &cycle, None, Method::Trivial, 0, 0);
     }
     let shifted = heuristic::Shifted::new(&inst);
-    if n <= opts.dp_max_nodes {
+    // Below 8 nodes the local-search moves degenerate: the DP is exact and instant there.
+    if n <= opts.dp_max_nodes.max(7) {
         let cycle = exact::held_karp_dp(n, &shifted);
         if !inst.is_feasible(&cycle) {
             return Err(infeasible("exhaustive dynamic programming"));
@@ -181,7 +182,7 @@ pub fn solve(problem: &Problem, opts: &SolveOptions) -> Result<Solution, Sequenc
     };
     let budget = opts.time_limit_s;
     let (h_deadline, h_iters) = if exact_planned {
-        (started + Duration::from_secs_f64(0.1 * budget), opts.max_iterations.unwrap_or((n * n / 10) as u64))
+        (started + Duration::from_secs_f64(0.1 * budget), opts.max_iterations.unwrap_or((n * n / 100) as u64))
     } else {
         (started + Duration::from_secs_f64(0.85 * budget), opts.max_iterations.unwrap_or(u64::MAX))
     };

@@ -92,14 +92,13 @@ impl Problem {
 
     /// Cost of the leg a-b as the solver sees it (task duration or matrix cost, plus tool change).
     pub fn leg_cost(&self, a: usize, b: usize) -> f64 {
-        if let Some(t) = self
-            .tasks
-            .iter()
-            .find(|t| (t.from == a && t.to == b) || (t.from == b && t.to == a))
-        {
+        self.leg_cost_with(&node_tools(self), a, b)
+    }
+
+    fn leg_cost_with(&self, tools: &[Option<u32>], a: usize, b: usize) -> f64 {
+        if let Some(t) = self.tasks.iter().find(|t| (t.from == a && t.to == b) || (t.from == b && t.to == a)) {
             return t.duration_s;
         }
-        let tools = node_tools(self);
         let change = match (tools[a], tools[b]) {
             (Some(x), Some(y)) if x != y => self.tool_change_cost,
             _ => 0.0,
@@ -167,7 +166,8 @@ impl Problem {
                 return bad(format!("cluster #{k} is not visited contiguously ({crossings} boundary crossings)"));
             }
         }
-        Ok(edges.iter().map(|&(a, b)| self.leg_cost(a, b)).collect())
+        let tools = node_tools(self);
+        Ok(edges.iter().map(|&(a, b)| self.leg_cost_with(&tools, a, b)).collect())
     }
 
     /// Whether the result is a closed cycle (closed tour, or a path with start == end).

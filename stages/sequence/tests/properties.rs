@@ -1,7 +1,7 @@
 //! Random property tests: tours are permutations, every constraint holds,
 //! reported length = recomputed length, lower bound <= length, and the exact
-//! solvers (DP and branch-and-bound) agree with brute force on tiny n,
-//! including the infeasible cases.
+//! solvers agree (DP with brute force on n <= 7, branch-and-bound with the DP
+//! on n = 8..12), including the infeasible cases.
 
 use proptest::prelude::*;
 use spindle_sequence::{solve, Cluster, CostMatrix, Ends, ExactMode, Problem, SequenceError, SolveOptions};
@@ -33,7 +33,7 @@ fn brute_force(p: &Problem) -> Option<f64> {
 }
 
 prop_compose! {
-    fn problem(max_n: usize)(n in 4..=max_n)(
+    fn problem(min_n: usize, max_n: usize)(n in min_n..=max_n)(
         costs in proptest::collection::vec(0u32..100, n * n),
         group in proptest::collection::vec(0usize..4, n),
         nest in any::<bool>(),
@@ -81,8 +81,8 @@ proptest! {
     #![proptest_config(ProptestConfig { cases: 160, ..ProptestConfig::default() })]
 
     #[test]
-    fn exact_equals_brute_force(p in problem(7), use_dp in any::<bool>()) {
-        let opts = SolveOptions { dp_max_nodes: if use_dp { 12 } else { 0 }, time_limit_s: 5.0, ..Default::default() };
+    fn dp_equals_brute_force(p in problem(4, 7)) {
+        let opts = SolveOptions { time_limit_s: 5.0, ..Default::default() };
         let expected = brute_force(&p);
         match (solve(&p, &opts), expected) {
             (Ok(s), Some(best)) => {
@@ -99,7 +99,22 @@ proptest! {
     }
 
     #[test]
-    fn heuristic_tours_satisfy_every_constraint(p in problem(40), seed in any::<u64>()) {
+    fn branch_and_bound_equals_dp(p in problem(8, 12)) {
+        let bnb = SolveOptions { dp_max_nodes: 0, exact: ExactMode::Always, time_limit_s: 10.0, ..Default::default() };
+        let dp = SolveOptions { dp_max_nodes: 13, ..Default::default() };
+        match (solve(&p, &bnb), solve(&p, &dp)) {
+            (Ok(a), Ok(b)) => {
+                prop_assert!(a.optimal && b.optimal);
+                prop_assert_eq!(a.length, b.length);
+                p.check_sequence(&a.tour).expect("constraints hold");
+            }
+            (Err(a), Err(b)) => prop_assert!(structural(&a) && structural(&b), "{} / {}", a, b),
+            (a, b) => prop_assert!(false, "branch-and-bound {:?} vs DP {:?}", a.map(|s| s.length), b.map(|s| s.length)),
+        }
+    }
+
+    #[test]
+    fn heuristic_tours_satisfy_every_constraint(p in problem(4, 40), seed in any::<u64>()) {
         let opts = SolveOptions { exact: ExactMode::Never, max_iterations: Some(50), seed, time_limit_s: 5.0, ..Default::default() };
         if let Ok(s) = solve(&p, &opts) {
             let mut sorted = s.tour.clone();
@@ -114,7 +129,7 @@ proptest! {
     }
 
     #[test]
-    fn seeded_runs_are_identical(p in problem(40), seed in any::<u64>()) {
+    fn seeded_runs_are_identical(p in problem(4, 40), seed in any::<u64>()) {
         let opts = SolveOptions { exact: ExactMode::Never, max_iterations: Some(100), seed, time_limit_s: 30.0, ..Default::default() };
         let a = solve(&p, &opts).map(|s| (s.tour, s.length));
         let b = solve(&p, &opts).map(|s| (s.tour, s.length));
