@@ -65,7 +65,8 @@ prop_compose! {
             if kind < 2 { p.forced.push(e) } else { p.forbidden.push(e) }
         }
         p.ends = match ends {
-            0 | 1 => Ends::Closed,
+            0 => Ends::Closed,
+            1 => Ends::Path { start: None, end: Some(b) },
             2 => Ends::Path { start: Some(a), end: if a != b { Some(b) } else { None } },
             _ => Ends::Path { start: None, end: None },
         };
