@@ -23,7 +23,10 @@ fn bench(c: &mut Criterion) {
             s.length
         })
     });
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/datasets/tsplib/kroA100.tsp");
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../../shared/datasets/tsplib/kroA100.tsp"
+    );
     match std::fs::read_to_string(path) {
         Ok(text) => {
             let p = Problem::new(parse_tsplib(&text).expect("kroA100 parses").costs);

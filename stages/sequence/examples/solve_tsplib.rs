@@ -4,7 +4,9 @@
 
 use std::time::Instant;
 
-use spindle_sequence::{parse_tsplib, solve, solve_gtsp, ExactMode, GtspProblem, Problem, SolveOptions, TsplibKind};
+use spindle_sequence::{
+    parse_tsplib, solve, solve_gtsp, ExactMode, GtspProblem, Problem, SolveOptions, TsplibKind,
+};
 
 fn main() {
     let mut opts = SolveOptions::default();
@@ -12,7 +14,12 @@ fn main() {
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
         match a.as_str() {
-            "--time-limit" => opts.time_limit_s = args.next().and_then(|v| v.parse().ok()).expect("--time-limit S"),
+            "--time-limit" => {
+                opts.time_limit_s = args
+                    .next()
+                    .and_then(|v| v.parse().ok())
+                    .expect("--time-limit S")
+            }
             "--seed" => opts.seed = args.next().and_then(|v| v.parse().ok()).expect("--seed N"),
             "--max-iterations" => opts.max_iterations = args.next().and_then(|v| v.parse().ok()),
             "--exact" => {

@@ -59,7 +59,8 @@ pub(crate) fn held_karp_dp(n: usize, shifted: &Shifted) -> Vec<usize> {
     }
     let last = (0..m)
         .min_by(|&a, &b| {
-            (best[(full - 1) * m + a] + shifted.cost(a + 1, 0)).total_cmp(&(best[(full - 1) * m + b] + shifted.cost(b + 1, 0)))
+            (best[(full - 1) * m + a] + shifted.cost(a + 1, 0))
+                .total_cmp(&(best[(full - 1) * m + b] + shifted.cost(b + 1, 0)))
         })
         .unwrap_or(0);
     let mut cycle = vec![0];
@@ -98,7 +99,9 @@ struct OneTree {
 
 impl OneTree {
     fn edges(&self) -> impl Iterator<Item = (usize, usize)> + '_ {
-        (2..self.parent.len()).map(|v| (self.parent[v], v)).chain(self.zero.iter().map(|&u| (0, u)))
+        (2..self.parent.len())
+            .map(|v| (self.parent[v], v))
+            .chain(self.zero.iter().map(|&u| (0, u)))
     }
 }
 
@@ -152,8 +155,8 @@ impl Bnb<'_> {
             }
             let m = &self.inst.member[k];
             for &a in s {
-                for b in 0..n {
-                    if !m[b] {
+                for (b, &inside) in m.iter().enumerate() {
+                    if !inside {
                         self.w[a * n + b] += mu[k];
                         self.w[b * n + a] += mu[k];
                     }
@@ -178,7 +181,13 @@ impl Bnb<'_> {
     ///
     /// `adj` lists the non-forbidden edges of every node, so each call is O(|E| + n^2 / 2) with
     /// cheap comparisons only.
-    fn one_tree(&self, state: &[EdgeState], adj: &[Vec<u32>], pi: &[f64], mu: &[f64]) -> Option<OneTree> {
+    fn one_tree(
+        &self,
+        state: &[EdgeState],
+        adj: &[Vec<u32>],
+        pi: &[f64],
+        mu: &[f64],
+    ) -> Option<OneTree> {
         let n = self.n;
         let mut sel = vec![f64::INFINITY; n];
         let mut key = vec![0.0; n];
@@ -197,7 +206,11 @@ impl Bnb<'_> {
                     continue;
                 }
                 let w = self.weight(last, j, pi, mu);
-                let s = if state[last * n + j] == EdgeState::In { f64::NEG_INFINITY } else { w };
+                let s = if state[last * n + j] == EdgeState::In {
+                    f64::NEG_INFINITY
+                } else {
+                    w
+                };
                 if s < sel[j] {
                     sel[j] = s;
                     key[j] = w;
@@ -260,16 +273,36 @@ impl Bnb<'_> {
             deg[u] += 1;
         }
         deg[0] = 2;
-        Some(OneTree { value, parent, zero, deg })
+        Some(OneTree {
+            value,
+            parent,
+            zero,
+            deg,
+        })
     }
 
     /// Subgradient ascent on node and cluster multipliers (Polyak steps towards the incumbent).
-    fn ascent(&mut self, state: &[EdgeState], pi: &mut [f64], mu: &mut [f64], root: bool) -> Ascent {
+    fn ascent(
+        &mut self,
+        state: &[EdgeState],
+        pi: &mut [f64],
+        mu: &mut [f64],
+        root: bool,
+    ) -> Ascent {
         let n = self.n;
-        let adj: Vec<Vec<u32>> =
-            (0..n).map(|i| (0..n as u32).filter(|&j| state[i * n + j as usize] != EdgeState::Out).collect()).collect();
+        let adj: Vec<Vec<u32>> = (0..n)
+            .map(|i| {
+                (0..n as u32)
+                    .filter(|&j| state[i * n + j as usize] != EdgeState::Out)
+                    .collect()
+            })
+            .collect();
         let k_sets = self.inst.sets.len();
-        let (max_iter, patience, mut lambda) = if root { (50 * n + 500, 30, 2.0) } else { (100, 10, 1.0) };
+        let (max_iter, patience, mut lambda) = if root {
+            (50 * n + 500, 30, 2.0)
+        } else {
+            (100, 10, 1.0)
+        };
         let mut best_lb = f64::NEG_INFINITY;
         let mut best_pi = pi.to_vec();
         let mut best_mu = mu.to_vec();
@@ -280,12 +313,14 @@ impl Bnb<'_> {
             if Instant::now() >= self.deadline {
                 break;
             }
-            let Some(tree) = self.one_tree(state, &adj, pi, mu) else { return Ascent::Pruned };
+            let Some(tree) = self.one_tree(state, &adj, pi, mu) else {
+                return Ascent::Pruned;
+            };
             let lb = tree.value - 2.0 * pi.iter().sum::<f64>() - 2.0 * mu.iter().sum::<f64>();
             let mut norm = 0.0;
-            for v in 0..n {
-                g[v] = tree.deg[v] as f64 - 2.0;
-                norm += g[v] * g[v];
+            for (gv, &d) in g.iter_mut().zip(&tree.deg) {
+                *gv = d as f64 - 2.0;
+                norm += *gv * *gv;
             }
             for (k, m) in self.inst.member.iter().enumerate() {
                 gs[k] = tree.edges().filter(|&(a, b)| m[a] != m[b]).count() as f64 - 2.0;
@@ -313,7 +348,11 @@ impl Bnb<'_> {
             if lambda < 1e-3 {
                 break;
             }
-            let target = if self.ub.is_finite() { self.ub } else { lb + 0.05 * lb.abs() + 1.0 };
+            let target = if self.ub.is_finite() {
+                self.ub
+            } else {
+                lb + 0.05 * lb.abs() + 1.0
+            };
             let step = lambda * (target - lb).max(1e-9 * lb.abs().max(1.0)) / norm;
             for v in 0..n {
                 pi[v] += step * g[v];
@@ -328,7 +367,9 @@ impl Bnb<'_> {
         pi.copy_from_slice(&best_pi);
         mu.copy_from_slice(&best_mu);
         self.fill_weights(pi, mu);
-        let Some(tree) = self.one_tree(state, &adj, pi, mu) else { return Ascent::Pruned };
+        let Some(tree) = self.one_tree(state, &adj, pi, mu) else {
+            return Ascent::Pruned;
+        };
         Ascent::Open { lb: best_lb, tree }
     }
 
@@ -344,7 +385,11 @@ impl Bnb<'_> {
         let (mut prev, mut cur) = (0, adj[0][0]);
         while cur != 0 {
             cycle.push(cur);
-            let next = if adj[cur][0] == prev { adj[cur][1] } else { adj[cur][0] };
+            let next = if adj[cur][0] == prev {
+                adj[cur][1]
+            } else {
+                adj[cur][0]
+            };
             prev = cur;
             cur = next;
         }
@@ -371,7 +416,11 @@ impl Bnb<'_> {
             .map(|&u| w[u])
             .fold(f64::NEG_INFINITY, f64::max);
         for u in 1..n {
-            if state[u] == EdgeState::Free && !tree.zero.contains(&u) && removable_zero.is_finite() && self.can_prune(lb + w[u] - removable_zero) {
+            if state[u] == EdgeState::Free
+                && !tree.zero.contains(&u)
+                && removable_zero.is_finite()
+                && self.can_prune(lb + w[u] - removable_zero)
+            {
                 state[u] = EdgeState::Out;
                 state[u * n] = EdgeState::Out;
             }
@@ -387,7 +436,11 @@ impl Bnb<'_> {
                 for &u in &adj[v] {
                     if seen[u] != s {
                         seen[u] = s;
-                        let e = if state[v * n + u] == EdgeState::In { f64::NEG_INFINITY } else { w[v * n + u] };
+                        let e = if state[v * n + u] == EdgeState::In {
+                            f64::NEG_INFINITY
+                        } else {
+                            w[v * n + u]
+                        };
                         max_on_path[u] = max_on_path[v].max(e);
                         stack.push(u);
                     }
@@ -413,14 +466,31 @@ impl Bnb<'_> {
         let edges: Vec<(usize, usize)> = tree.edges().collect();
         let mut choice: Option<(Vec<(usize, usize)>, usize)> = None;
         // The most constrained over-full node (fewest free edges) gives the smallest trees.
-        let free_edges = |v: usize| (0..n).filter(|&u| state[v * n + u] == EdgeState::Free).count();
-        if let Some(v) = (0..n).filter(|&v| tree.deg[v] > 2).min_by_key(|&v| (free_edges(v), std::cmp::Reverse(v))) {
-            let incident: Vec<(usize, usize)> = edges.iter().copied().filter(|&(a, b)| a == v || b == v).collect();
-            let ins = (0..n).filter(|&u| state[v * n + u] == EdgeState::In).count();
+        let free_edges = |v: usize| {
+            (0..n)
+                .filter(|&u| state[v * n + u] == EdgeState::Free)
+                .count()
+        };
+        if let Some(v) = (0..n)
+            .filter(|&v| tree.deg[v] > 2)
+            .min_by_key(|&v| (free_edges(v), std::cmp::Reverse(v)))
+        {
+            let incident: Vec<(usize, usize)> = edges
+                .iter()
+                .copied()
+                .filter(|&(a, b)| a == v || b == v)
+                .collect();
+            let ins = (0..n)
+                .filter(|&u| state[v * n + u] == EdgeState::In)
+                .count();
             choice = Some((incident, ins));
         } else {
             for m in &self.inst.member {
-                let crossing: Vec<(usize, usize)> = edges.iter().copied().filter(|&(a, b)| m[a] != m[b]).collect();
+                let crossing: Vec<(usize, usize)> = edges
+                    .iter()
+                    .copied()
+                    .filter(|&(a, b)| m[a] != m[b])
+                    .collect();
                 if crossing.len() > 2 {
                     let ins = (0..n)
                         .filter(|&a| m[a])
@@ -432,8 +502,13 @@ impl Bnb<'_> {
                 }
             }
         }
-        let Some((cands, ins)) = choice else { return Vec::new() };
-        let mut free: Vec<(usize, usize)> = cands.into_iter().filter(|&(a, b)| state[a * n + b] == EdgeState::Free).collect();
+        let Some((cands, ins)) = choice else {
+            return Vec::new();
+        };
+        let mut free: Vec<(usize, usize)> = cands
+            .into_iter()
+            .filter(|&(a, b)| state[a * n + b] == EdgeState::Free)
+            .collect();
         free.sort_by(|&(a, b), &(c, d)| self.w[c * n + d].total_cmp(&self.w[a * n + b]));
         let fix = |base: &[EdgeState], e: (usize, usize), s: EdgeState| {
             let mut st = base.to_vec();
@@ -444,9 +519,16 @@ impl Bnb<'_> {
         match (free.first(), free.get(1), ins) {
             (Some(&e1), Some(&e2), 0) => {
                 let with_e1 = fix(state, e1, EdgeState::In);
-                vec![fix(state, e1, EdgeState::Out), fix(&with_e1, e2, EdgeState::Out), fix(&with_e1, e2, EdgeState::In)]
+                vec![
+                    fix(state, e1, EdgeState::Out),
+                    fix(&with_e1, e2, EdgeState::Out),
+                    fix(&with_e1, e2, EdgeState::In),
+                ]
             }
-            (Some(&e1), _, _) => vec![fix(state, e1, EdgeState::Out), fix(state, e1, EdgeState::In)],
+            (Some(&e1), _, _) => vec![
+                fix(state, e1, EdgeState::Out),
+                fix(state, e1, EdgeState::In),
+            ],
             _ => Vec::new(),
         }
     }
@@ -456,21 +538,50 @@ impl Bnb<'_> {
 ///
 /// # Performance
 /// Each search node costs a few dozen O(n^2) 1-tree evaluations; the root ascent runs up to 50 n + 500.
-pub(crate) fn branch_and_bound(inst: &Instance, incumbent: Option<Vec<usize>>, deadline: Instant) -> ExactRun {
+pub(crate) fn branch_and_bound(
+    inst: &Instance,
+    incumbent: Option<Vec<usize>>,
+    deadline: Instant,
+) -> ExactRun {
     let n = inst.n;
     // Without an incumbent, any tour costs less than the sum of each node's dearest edge: a
     // finite cut-off lets the (then unbounded) Lagrangian prune infeasible subproblems.
-    let any_tour = (0..n).map(|i| (0..n).map(|j| inst.c(i, j)).fold(0.0, f64::max)).sum::<f64>() + 1.0;
+    let any_tour = (0..n)
+        .map(|i| (0..n).map(|j| inst.c(i, j)).fold(0.0, f64::max))
+        .sum::<f64>()
+        + 1.0;
     let ub = incumbent.as_ref().map_or(any_tour, |c| inst.cycle_cost(c));
-    let mut bnb = Bnb { inst, n, w: vec![0.0; n * n], ub, best: incumbent, nodes: 0, deadline };
-    let mut stack = vec![Node { state: inst.state.clone(), pi: vec![0.0; n], mu: vec![0.0; inst.sets.len()], lb: f64::NEG_INFINITY }];
+    let mut bnb = Bnb {
+        inst,
+        n,
+        w: vec![0.0; n * n],
+        ub,
+        best: incumbent,
+        nodes: 0,
+        deadline,
+    };
+    let mut stack = vec![Node {
+        state: inst.state.clone(),
+        pi: vec![0.0; n],
+        mu: vec![0.0; inst.sets.len()],
+        lb: f64::NEG_INFINITY,
+    }];
     let mut root = true;
     let mut root_lb = f64::NEG_INFINITY;
     while let Some(mut node) = stack.pop() {
         if Instant::now() >= deadline {
-            let open = stack.iter().map(|s| s.lb).chain([node.lb]).fold(f64::INFINITY, f64::min);
+            let open = stack
+                .iter()
+                .map(|s| s.lb)
+                .chain([node.lb])
+                .fold(f64::INFINITY, f64::min);
             let lower_bound = open.max(root_lb).min(bnb.ub);
-            return ExactRun { cycle: bnb.best, lower_bound, proven: false, nodes: bnb.nodes };
+            return ExactRun {
+                cycle: bnb.best,
+                lower_bound,
+                proven: false,
+                nodes: bnb.nodes,
+            };
         }
         if bnb.can_prune(node.lb) {
             continue;
@@ -499,18 +610,40 @@ pub(crate) fn branch_and_bound(inst: &Instance, incumbent: Option<Vec<usize>>, d
         for state in children.into_iter().rev() {
             let mut st = state;
             if propagate(n, &inst.sets, &inst.member, &mut st).is_ok() {
-                stack.push(Node { state: st, pi: node.pi.clone(), mu: node.mu.clone(), lb });
+                stack.push(Node {
+                    state: st,
+                    pi: node.pi.clone(),
+                    mu: node.mu.clone(),
+                    lb,
+                });
             }
         }
     }
-    let lower_bound = if bnb.best.is_some() { bnb.ub } else { f64::INFINITY };
-    ExactRun { cycle: bnb.best, lower_bound, proven: true, nodes: bnb.nodes }
+    let lower_bound = if bnb.best.is_some() {
+        bnb.ub
+    } else {
+        f64::INFINITY
+    };
+    ExactRun {
+        cycle: bnb.best,
+        lower_bound,
+        proven: true,
+        nodes: bnb.nodes,
+    }
 }
 
 /// Lagrangian (Held-Karp) lower bound of the root alone, for instances too large to search.
 pub(crate) fn root_bound(inst: &Instance, incumbent_cost: f64, deadline: Instant) -> f64 {
     let n = inst.n;
-    let mut bnb = Bnb { inst, n, w: vec![0.0; n * n], ub: incumbent_cost, best: None, nodes: 0, deadline };
+    let mut bnb = Bnb {
+        inst,
+        n,
+        w: vec![0.0; n * n],
+        ub: incumbent_cost,
+        best: None,
+        nodes: 0,
+        deadline,
+    };
     if Instant::now() >= deadline {
         return 0.0;
     }

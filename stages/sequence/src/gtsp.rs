@@ -41,18 +41,31 @@ impl GtspProblem {
     pub fn new(costs: CostMatrix, sets: Vec<Vec<usize>>) -> Result<Self, SequenceError> {
         let mut owner = vec![usize::MAX; costs.n()];
         if sets.len() < 2 {
-            return Err(SequenceError::BadSet { set: 0, message: format!("a tour needs at least two tasks, got {}", sets.len()) });
+            return Err(SequenceError::BadSet {
+                set: 0,
+                message: format!("a tour needs at least two tasks, got {}", sets.len()),
+            });
         }
         for (k, s) in sets.iter().enumerate() {
             if s.is_empty() {
-                return Err(SequenceError::BadSet { set: k, message: "has no configurations".into() });
+                return Err(SequenceError::BadSet {
+                    set: k,
+                    message: "has no configurations".into(),
+                });
             }
             for &v in s {
                 if v >= costs.n() {
-                    return Err(SequenceError::UnknownNode { constraint: format!("GTSP set #{k}"), id: v, n: costs.n() });
+                    return Err(SequenceError::UnknownNode {
+                        constraint: format!("GTSP set #{k}"),
+                        id: v,
+                        n: costs.n(),
+                    });
                 }
                 if owner[v] != usize::MAX {
-                    return Err(SequenceError::BadSet { set: k, message: format!("configuration {v} is also in set #{}", owner[v]) });
+                    return Err(SequenceError::BadSet {
+                        set: k,
+                        message: format!("configuration {v} is also in set #{}", owner[v]),
+                    });
                 }
                 owner[v] = k;
             }
@@ -220,7 +233,9 @@ struct State<'a> {
 impl State<'_> {
     fn length(&self) -> f64 {
         let m = self.order.len();
-        (0..m).map(|i| self.d.d(self.nodes[i], self.nodes[(i + 1) % m])).sum()
+        (0..m)
+            .map(|i| self.d.d(self.nodes[i], self.nodes[(i + 1) % m]))
+            .sum()
     }
 
     /// Best position and configuration to insert task `s` into the current (partial) tour.
@@ -263,8 +278,14 @@ impl State<'_> {
                 continue;
             }
             self.dirty_move[k] = false;
-            let Some(i) = self.order.iter().position(|&s| s == k) else { continue };
-            let (a, x, b) = (self.nodes[(i + m - 1) % m], self.nodes[i], self.nodes[(i + 1) % m]);
+            let Some(i) = self.order.iter().position(|&s| s == k) else {
+                continue;
+            };
+            let (a, x, b) = (
+                self.nodes[(i + m - 1) % m],
+                self.nodes[i],
+                self.nodes[(i + 1) % m],
+            );
             let saved = self.d.d(a, x) + self.d.d(x, b) - self.d.d(a, b);
             let (s, _) = self.remove(i);
             let (pos, v, delta) = self.best_insertion(s);
@@ -288,7 +309,8 @@ impl State<'_> {
         let flagged = std::mem::replace(&mut self.dirty_flip, vec![false; self.sets.len()]);
         for i in 0..m.saturating_sub(2) {
             for j in (i + 2)..m {
-                if (i == 0 && j == m - 1) || !(flagged[self.order[i + 1]] || flagged[self.order[j]]) {
+                if (i == 0 && j == m - 1) || !(flagged[self.order[i + 1]] || flagged[self.order[j]])
+                {
                     continue;
                 }
                 let (a, b) = (self.nodes[i], self.nodes[i + 1]);
@@ -390,13 +412,23 @@ impl State<'_> {
 ///
 /// # Performance
 /// One kick costs O(m^2 |set|) for reinsertion plus O(m |set|^2) for the windowed DP.
-pub fn solve_gtsp(problem: &GtspProblem, opts: &SolveOptions) -> Result<GtspSolution, SequenceError> {
+pub fn solve_gtsp(
+    problem: &GtspProblem,
+    opts: &SolveOptions,
+) -> Result<GtspSolution, SequenceError> {
     solve_gtsp_from(problem, opts, None)
 }
 
-fn solve_gtsp_from(problem: &GtspProblem, opts: &SolveOptions, initial: Option<&[usize]>) -> Result<GtspSolution, SequenceError> {
+fn solve_gtsp_from(
+    problem: &GtspProblem,
+    opts: &SolveOptions,
+    initial: Option<&[usize]>,
+) -> Result<GtspSolution, SequenceError> {
     if !(opts.time_limit_s.is_finite() && opts.time_limit_s > 0.0) {
-        return Err(SequenceError::BadParameter { name: "time_limit_s", message: format!("{} is not positive", opts.time_limit_s) });
+        return Err(SequenceError::BadParameter {
+            name: "time_limit_s",
+            message: format!("{} is not positive", opts.time_limit_s),
+        });
     }
     let deadline = Instant::now() + Duration::from_secs_f64(opts.time_limit_s);
     let max_iterations = opts.max_iterations.unwrap_or(u64::MAX);
@@ -411,7 +443,16 @@ fn solve_gtsp_from(problem: &GtspProblem, opts: &SolveOptions, initial: Option<&
     let (nodes, _) = cluster_optimisation(&d, sets, &order);
     let max_c = problem.costs.as_slice().iter().copied().fold(0.0, f64::max);
     let eps = 1e-9 * max_c.max(1.0);
-    let mut st = State { d: &d, sets, order, nodes, eps, dirty_move: vec![true; m], dirty_window: vec![true; m], dirty_flip: vec![true; m] };
+    let mut st = State {
+        d: &d,
+        sets,
+        order,
+        nodes,
+        eps,
+        dirty_move: vec![true; m],
+        dirty_window: vec![true; m],
+        dirty_flip: vec![true; m],
+    };
     st.local_search();
     let (nodes, _) = cluster_optimisation(&d, sets, &st.order);
     st.nodes = nodes;
@@ -430,7 +471,8 @@ fn solve_gtsp_from(problem: &GtspProblem, opts: &SolveOptions, initial: Option<&
             let o2 = rng.random_range(o1 + 1..=span);
             let idx: Vec<usize> = (1..=o2).map(|k| (i + k) % m).collect();
             let perm: Vec<usize> = idx[o1..].iter().chain(idx[..o1].iter()).copied().collect();
-            let (o, n): (Vec<usize>, Vec<usize>) = perm.iter().map(|&p| (st.order[p], st.nodes[p])).unzip();
+            let (o, n): (Vec<usize>, Vec<usize>) =
+                perm.iter().map(|&p| (st.order[p], st.nodes[p])).unzip();
             for (k, &p) in idx.iter().enumerate() {
                 st.order[p] = o[k];
                 st.nodes[p] = n[k];
@@ -440,7 +482,11 @@ fn solve_gtsp_from(problem: &GtspProblem, opts: &SolveOptions, initial: Option<&
             }
         } else {
             let restart = since_best >= STALL_KICKS;
-            let k = if restart { m / 3 } else { rng.random_range(2..=(m / 8).max(2)) };
+            let k = if restart {
+                m / 3
+            } else {
+                rng.random_range(2..=(m / 8).max(2))
+            };
             if restart {
                 since_best = 0;
                 st.order.clone_from(&best.0);
@@ -479,26 +525,55 @@ fn solve_gtsp_from(problem: &GtspProblem, opts: &SolveOptions, initial: Option<&
     if total < best_len - eps {
         configurations = polished;
     }
-    let legs: Vec<f64> = (0..m).map(|i| d.d(configurations[i], configurations[(i + 1) % m])).collect();
+    let legs: Vec<f64> = (0..m)
+        .map(|i| d.d(configurations[i], configurations[(i + 1) % m]))
+        .collect();
     let length = legs.iter().sum();
-    Ok(GtspSolution { order, configurations, legs, length, iterations })
+    Ok(GtspSolution {
+        order,
+        configurations,
+        legs,
+        length,
+        iterations,
+    })
 }
 
 /// Start order: the best tour of the independent-choice relaxation, on a tenth of the budget.
 fn relaxed_order(problem: &GtspProblem, opts: &SolveOptions) -> Result<Vec<usize>, SequenceError> {
-    let relaxed = SolveOptions { time_limit_s: opts.time_limit_s / 10.0, max_iterations: None, ..opts.clone() };
+    let relaxed = SolveOptions {
+        time_limit_s: opts.time_limit_s / 10.0,
+        max_iterations: None,
+        ..opts.clone()
+    };
     Ok(solve(&Problem::new(problem.independent_choice_costs()), &relaxed)?.tour)
 }
 
 /// Compares the thesis method (independent configuration choice per pair) with executable, consistent tours.
 ///
 /// Half of `time_limit_s` goes to the task-level TSP, half to the GTSP search seeded with its order.
-pub fn configuration_gap(problem: &GtspProblem, opts: &SolveOptions) -> Result<ConfigurationGap, SequenceError> {
-    let half = SolveOptions { time_limit_s: opts.time_limit_s / 2.0, ..opts.clone() };
+pub fn configuration_gap(
+    problem: &GtspProblem,
+    opts: &SolveOptions,
+) -> Result<ConfigurationGap, SequenceError> {
+    let half = SolveOptions {
+        time_limit_s: opts.time_limit_s / 2.0,
+        ..opts.clone()
+    };
     let thesis = solve(&Problem::new(problem.independent_choice_costs()), &half)?;
     let (_, executable_length) = problem.best_configurations(&thesis.tour);
     let consistent = solve_gtsp_from(problem, &half, Some(&thesis.tour))?;
     let underestimate = executable_length - thesis.length;
-    let underestimate_rel = if executable_length > 0.0 { underestimate / executable_length } else { 0.0 };
-    Ok(ConfigurationGap { thesis_order: thesis.tour, thesis_length: thesis.length, executable_length, consistent, underestimate, underestimate_rel })
+    let underestimate_rel = if executable_length > 0.0 {
+        underestimate / executable_length
+    } else {
+        0.0
+    };
+    Ok(ConfigurationGap {
+        thesis_order: thesis.tour,
+        thesis_length: thesis.length,
+        executable_length,
+        consistent,
+        underestimate,
+        underestimate_rel,
+    })
 }

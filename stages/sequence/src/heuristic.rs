@@ -72,14 +72,22 @@ impl Shifted {
         let mut neigh = Vec::with_capacity(n);
         for a in 0..n {
             let mut by_shift: Vec<u32> = (0..n as u32).filter(|&b| b as usize != a).collect();
-            by_shift.sort_by(|&x, &y| d[a * n + x as usize].total_cmp(&d[a * n + y as usize]).then(x.cmp(&y)));
+            by_shift.sort_by(|&x, &y| {
+                d[a * n + x as usize]
+                    .total_cmp(&d[a * n + y as usize])
+                    .then(x.cmp(&y))
+            });
             let mut list: Vec<u32> = by_shift.iter().copied().take(NEIGHBOURS_SHIFTED).collect();
             let mut by_raw: Vec<u32> = by_shift
                 .iter()
                 .copied()
                 .filter(|&b| inst.state[a * n + b as usize] != EdgeState::Out)
                 .collect();
-            by_raw.sort_by(|&x, &y| inst.c(a, x as usize).total_cmp(&inst.c(a, y as usize)).then(x.cmp(&y)));
+            by_raw.sort_by(|&x, &y| {
+                inst.c(a, x as usize)
+                    .total_cmp(&inst.c(a, y as usize))
+                    .then(x.cmp(&y))
+            });
             for b in by_raw.into_iter().take(NEIGHBOURS_RAW) {
                 if !list.contains(&b) {
                     list.push(b);
@@ -99,7 +107,9 @@ impl Shifted {
 
     fn cycle_cost(&self, t: &[u32]) -> f64 {
         let n = t.len();
-        (0..n).map(|p| self.cost(t[p] as usize, t[(p + 1) % n] as usize)).sum()
+        (0..n)
+            .map(|p| self.cost(t[p] as usize, t[(p + 1) % n] as usize))
+            .sum()
     }
 }
 
@@ -136,7 +146,11 @@ impl Tour {
     fn reverse(&mut self, i: usize, j: usize) {
         let n = self.t.len();
         let len = (j + n - i) % n + 1;
-        let (mut a, mut b, len) = if 2 * len > n { ((j + 1) % n, (i + n - 1) % n, n - len) } else { (i, j, len) };
+        let (mut a, mut b, len) = if 2 * len > n {
+            ((j + 1) % n, (i + n - 1) % n, n - len)
+        } else {
+            (i, j, len)
+        };
         for _ in 0..len / 2 {
             self.t.swap(a, b);
             self.pos[self.t[a] as usize] = a as u32;
@@ -189,7 +203,11 @@ impl Search<'_> {
     fn improve_lk(&mut self, t1: usize) -> bool {
         let s = self.s;
         for forward in [true, false] {
-            let t2 = if forward { self.tour.next(t1) } else { self.tour.prev(t1) };
+            let t2 = if forward {
+                self.tour.next(t1)
+            } else {
+                self.tour.prev(t1)
+            };
             let g0 = s.cost(t1, t2);
             let mut first: Vec<(f64, usize, usize)> = Vec::with_capacity(s.neigh[t2].len());
             self.candidates(t1, t2, g0, &[], &mut first);
@@ -216,7 +234,9 @@ impl Search<'_> {
                     t2c = t4c;
                     next.clear();
                     self.candidates(t1, t2c, g, &added, &mut next);
-                    let Some(&(_, a, b)) = next.iter().max_by(|x, y| x.0.total_cmp(&y.0)) else { break };
+                    let Some(&(_, a, b)) = next.iter().max_by(|x, y| x.0.total_cmp(&y.0)) else {
+                        break;
+                    };
                     t3c = a;
                     t4c = b;
                 }
@@ -237,7 +257,14 @@ impl Search<'_> {
     }
 
     /// Next flips from the chain end `t2` (tour edge t1-t2 to be removed, cumulative gain `g`).
-    fn candidates(&self, t1: usize, t2: usize, g: f64, added: &[(usize, usize)], out: &mut Vec<(f64, usize, usize)>) {
+    fn candidates(
+        &self,
+        t1: usize,
+        t2: usize,
+        g: f64,
+        added: &[(usize, usize)],
+        out: &mut Vec<(f64, usize, usize)>,
+    ) {
         let s = self.s;
         let t1_after_t2 = self.tour.next(t2) == t1;
         let (n2, p2) = (self.tour.next(t2), self.tour.prev(t2));
@@ -250,8 +277,16 @@ impl Search<'_> {
             if g1 <= s.eps {
                 continue;
             }
-            let t4 = if t1_after_t2 { self.tour.next(t3) } else { self.tour.prev(t3) };
-            if t4 == t1 || added.iter().any(|&(a, b)| (a, b) == (t3, t4) || (a, b) == (t4, t3)) {
+            let t4 = if t1_after_t2 {
+                self.tour.next(t3)
+            } else {
+                self.tour.prev(t3)
+            };
+            if t4 == t1
+                || added
+                    .iter()
+                    .any(|&(a, b)| (a, b) == (t3, t4) || (a, b) == (t4, t3))
+            {
                 continue;
             }
             out.push((g1 + s.cost(t3, t4), t3, t4));
@@ -319,7 +354,16 @@ impl Search<'_> {
 
     /// Moves segment s1..s2 (forward) between x and y = next(x), reversed when x-s2 becomes an edge.
     #[allow(clippy::too_many_arguments)]
-    fn apply_or_opt(&mut self, s1: usize, s2: usize, p: usize, nx: usize, x: usize, y: usize, reversed: bool) {
+    fn apply_or_opt(
+        &mut self,
+        s1: usize,
+        s2: usize,
+        p: usize,
+        nx: usize,
+        x: usize,
+        y: usize,
+        reversed: bool,
+    ) {
         self.tour.two_opt_move(p, s1, x, y);
         self.tour.two_opt_move(p, x, nx, s2);
         if !reversed {
@@ -345,9 +389,16 @@ fn nearest_neighbour(s: &Shifted) -> Vec<usize> {
     used[0] = true;
     order.push(0);
     for _ in 1..n {
-        let from_list = s.neigh[cur].iter().map(|&v| v as usize).filter(|&v| !used[v]).min_by(|&a, &b| s.cost(cur, a).total_cmp(&s.cost(cur, b)));
+        let from_list = s.neigh[cur]
+            .iter()
+            .map(|&v| v as usize)
+            .filter(|&v| !used[v])
+            .min_by(|&a, &b| s.cost(cur, a).total_cmp(&s.cost(cur, b)));
         let next = from_list.unwrap_or_else(|| {
-            (0..n).filter(|&v| !used[v]).min_by(|&a, &b| s.cost(cur, a).total_cmp(&s.cost(cur, b))).unwrap_or(0)
+            (0..n)
+                .filter(|&v| !used[v])
+                .min_by(|&a, &b| s.cost(cur, a).total_cmp(&s.cost(cur, b)))
+                .unwrap_or(0)
         });
         used[next] = true;
         order.push(next);
@@ -367,11 +418,22 @@ pub(crate) fn iterated_local_search(
     max_iterations: u64,
 ) -> HeuristicRun {
     let n = shifted.n;
-    let order = start.map(|s| s.to_vec()).unwrap_or_else(|| nearest_neighbour(shifted));
+    let order = start
+        .map(|s| s.to_vec())
+        .unwrap_or_else(|| nearest_neighbour(shifted));
     if n < 8 {
-        return HeuristicRun { cycle: order, iterations: 0 };
+        return HeuristicRun {
+            cycle: order,
+            iterations: 0,
+        };
     }
-    let mut search = Search { s: shifted, tour: Tour::from_order(&order), queue: VecDeque::new(), queued: vec![false; n], gained: 0.0 };
+    let mut search = Search {
+        s: shifted,
+        tour: Tour::from_order(&order),
+        queue: VecDeque::new(),
+        queued: vec![false; n],
+        gained: 0.0,
+    };
     for v in 0..n {
         search.push(v);
     }
@@ -399,7 +461,10 @@ pub(crate) fn iterated_local_search(
             cur = shifted.cycle_cost(&search.tour.t);
         }
     }
-    HeuristicRun { cycle: search.tour.t.iter().map(|&v| v as usize).collect(), iterations }
+    HeuristicRun {
+        cycle: search.tour.t.iter().map(|&v| v as usize).collect(),
+        iterations,
+    }
 }
 
 /// Segment swap X Y -> Y X of two adjacent stretches after a random position; returns the cost change.

@@ -79,7 +79,14 @@ pub struct SolveOptions {
 
 impl Default for SolveOptions {
     fn default() -> Self {
-        Self { time_limit_s: 10.0, seed: 0, max_iterations: None, exact: ExactMode::Auto, exact_max_nodes: 200, dp_max_nodes: 12 }
+        Self {
+            time_limit_s: 10.0,
+            seed: 0,
+            max_iterations: None,
+            exact: ExactMode::Auto,
+            exact_max_nodes: 200,
+            dp_max_nodes: 12,
+        }
     }
 }
 
@@ -94,7 +101,10 @@ impl SolveOptions {
         if self.dp_max_nodes > 16 {
             return Err(SequenceError::BadParameter {
                 name: "dp_max_nodes",
-                message: format!("{} exceeds 16 (the DP needs 2^n n memory)", self.dp_max_nodes),
+                message: format!(
+                    "{} exceeds 16 (the DP needs 2^n n memory)",
+                    self.dp_max_nodes
+                ),
             });
         }
         Ok(())
@@ -158,7 +168,9 @@ pub fn solve(problem: &Problem, opts: &SolveOptions) -> Result<Solution, Sequenc
     let deadline = started + Duration::from_secs_f64(opts.time_limit_s);
     let inst = Instance::build(problem)?;
     let n = inst.n;
-    let infeasible = |how: &str| SequenceError::Infeasible { reason: format!("no tour satisfies all constraints ({how})") };
+    let infeasible = |how: &str| SequenceError::Infeasible {
+        reason: format!("no tour satisfies all constraints ({how})"),
+    };
     if n <= 3 {
         let cycle: Vec<usize> = (0..n).collect();
         if n == 3 && !inst.is_feasible(&cycle) {
@@ -173,7 +185,15 @@ pub fn solve(problem: &Problem, opts: &SolveOptions) -> Result<Solution, Sequenc
         if !inst.is_feasible(&cycle) {
             return Err(infeasible("exhaustive dynamic programming"));
         }
-        return finish(problem, &inst, &cycle, None, Method::DynamicProgramming, 0, 0);
+        return finish(
+            problem,
+            &inst,
+            &cycle,
+            None,
+            Method::DynamicProgramming,
+            0,
+            0,
+        );
     }
     let exact_planned = match opts.exact {
         ExactMode::Auto => n <= opts.exact_max_nodes,
@@ -182,9 +202,15 @@ pub fn solve(problem: &Problem, opts: &SolveOptions) -> Result<Solution, Sequenc
     };
     let budget = opts.time_limit_s;
     let (h_deadline, h_iters) = if exact_planned {
-        (started + Duration::from_secs_f64(0.1 * budget), opts.max_iterations.unwrap_or((n * n / 100) as u64))
+        (
+            started + Duration::from_secs_f64(0.1 * budget),
+            opts.max_iterations.unwrap_or((n * n / 100) as u64),
+        )
     } else {
-        (started + Duration::from_secs_f64(0.85 * budget), opts.max_iterations.unwrap_or(u64::MAX))
+        (
+            started + Duration::from_secs_f64(0.85 * budget),
+            opts.max_iterations.unwrap_or(u64::MAX),
+        )
     };
     let run = heuristic::iterated_local_search(&shifted, None, opts.seed, h_deadline, h_iters);
     let incumbent = inst.is_feasible(&run.cycle).then_some(run.cycle);
@@ -192,16 +218,40 @@ pub fn solve(problem: &Problem, opts: &SolveOptions) -> Result<Solution, Sequenc
         let ex = exact::branch_and_bound(&inst, incumbent, deadline);
         return match ex.cycle {
             Some(cycle) => {
-                let lb = if ex.proven { None } else { Some(ex.lower_bound) };
-                finish(problem, &inst, &cycle, lb, Method::BranchAndBound, run.iterations, ex.nodes)
+                let lb = if ex.proven {
+                    None
+                } else {
+                    Some(ex.lower_bound)
+                };
+                finish(
+                    problem,
+                    &inst,
+                    &cycle,
+                    lb,
+                    Method::BranchAndBound,
+                    run.iterations,
+                    ex.nodes,
+                )
             }
             None if ex.proven => Err(infeasible("proven by exhaustive branch-and-bound")),
             None => Err(infeasible("none found within the time limit")),
         };
     }
-    let Some(cycle) = incumbent else { return Err(infeasible("none found by the heuristic within the time limit")) };
+    let Some(cycle) = incumbent else {
+        return Err(infeasible(
+            "none found by the heuristic within the time limit",
+        ));
+    };
     let lb = exact::root_bound(&inst, inst.cycle_cost(&cycle), deadline);
-    finish(problem, &inst, &cycle, Some(lb), Method::Heuristic, run.iterations, 0)
+    finish(
+        problem,
+        &inst,
+        &cycle,
+        Some(lb),
+        Method::Heuristic,
+        run.iterations,
+        0,
+    )
 }
 
 /// Maps an internal cycle back, re-checks every constraint and fills the solution.
@@ -218,8 +268,29 @@ fn finish(
     let legs = problem.check_sequence(&tour)?;
     let length: f64 = legs.iter().sum();
     let optimal = lower_bound.is_none();
-    let lower_bound = lower_bound.map_or(length, |lb| if inst.integral { (lb - 1e-6).ceil().min(length) } else { lb.min(length) });
-    let gap = if length > 0.0 { (length - lower_bound) / length } else { 0.0 };
+    let lower_bound = lower_bound.map_or(length, |lb| {
+        if inst.integral {
+            (lb - 1e-6).ceil().min(length)
+        } else {
+            lb.min(length)
+        }
+    });
+    let gap = if length > 0.0 {
+        (length - lower_bound) / length
+    } else {
+        0.0
+    };
     let optimal = optimal || gap <= 0.0;
-    Ok(Solution { tour, closed: problem.is_closed(), legs, length, lower_bound, gap, optimal, method, iterations, search_nodes })
+    Ok(Solution {
+        tour,
+        closed: problem.is_closed(),
+        legs,
+        length,
+        lower_bound,
+        gap,
+        optimal,
+        method,
+        iterations,
+        search_nodes,
+    })
 }

@@ -11,24 +11,36 @@ fn ids(line: &str, k: usize, index_base: usize) -> Result<Vec<usize>, SequenceEr
     line.split(|c: char| c == ',' || c == ';' || c == '-' || c.is_whitespace())
         .filter(|t| !t.is_empty())
         .map(|t| {
-            let v: usize = t
-                .parse()
-                .map_err(|_| SequenceError::Parse { line: k + 1, message: format!("'{t}' is not a node id") })?;
-            v.checked_sub(index_base).ok_or_else(|| SequenceError::Parse {
+            let v: usize = t.parse().map_err(|_| SequenceError::Parse {
                 line: k + 1,
-                message: format!("node id {v} is below the first id {index_base}"),
-            })
+                message: format!("'{t}' is not a node id"),
+            })?;
+            v.checked_sub(index_base)
+                .ok_or_else(|| SequenceError::Parse {
+                    line: k + 1,
+                    message: format!("node id {v} is below the first id {index_base}"),
+                })
         })
         .collect()
 }
 
 fn content_lines(text: &str) -> impl Iterator<Item = (usize, &str)> {
-    text.lines().enumerate().map(|(k, l)| (k, l.trim())).filter(|(_, l)| !l.is_empty() && !l.starts_with('#'))
+    text.lines()
+        .enumerate()
+        .map(|(k, l)| (k, l.trim()))
+        .filter(|(_, l)| !l.is_empty() && !l.starts_with('#'))
 }
 
 /// Parses clusters, one per line.
 pub fn parse_clusters(text: &str, index_base: usize) -> Result<Vec<Cluster>, SequenceError> {
-    content_lines(text).map(|(k, l)| Ok(Cluster { nodes: ids(l, k, index_base)?, tool: None })).collect()
+    content_lines(text)
+        .map(|(k, l)| {
+            Ok(Cluster {
+                nodes: ids(l, k, index_base)?,
+                tool: None,
+            })
+        })
+        .collect()
 }
 
 /// Parses connections, one `i,j` pair per line.
@@ -57,8 +69,17 @@ mod tests {
 
     #[test]
     fn pairs_reject_triples_and_zero_in_one_based() {
-        assert_eq!(parse_pairs("8,9\n20-22\n", 1).unwrap(), vec![(7, 8), (19, 21)]);
-        assert!(matches!(parse_pairs("1,2,3", 0), Err(SequenceError::Parse { line: 1, .. })));
-        assert!(matches!(parse_pairs("0,2", 1), Err(SequenceError::Parse { line: 1, .. })));
+        assert_eq!(
+            parse_pairs("8,9\n20-22\n", 1).unwrap(),
+            vec![(7, 8), (19, 21)]
+        );
+        assert!(matches!(
+            parse_pairs("1,2,3", 0),
+            Err(SequenceError::Parse { line: 1, .. })
+        ));
+        assert!(matches!(
+            parse_pairs("0,2", 1),
+            Err(SequenceError::Parse { line: 1, .. })
+        ));
     }
 }

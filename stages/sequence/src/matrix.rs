@@ -19,7 +19,11 @@ impl CostMatrix {
         let n = rows.len();
         for (row, r) in rows.iter().enumerate() {
             if r.len() != n {
-                return Err(SequenceError::NotSquare { row, len: r.len(), expected: n });
+                return Err(SequenceError::NotSquare {
+                    row,
+                    len: r.len(),
+                    expected: n,
+                });
             }
         }
         Self::from_flat(n, rows.iter().flatten().copied().collect())
@@ -32,7 +36,11 @@ impl CostMatrix {
         }
         if data.len() != n * n {
             let row = data.len() / n;
-            return Err(SequenceError::NotSquare { row, len: data.len() % n, expected: n });
+            return Err(SequenceError::NotSquare {
+                row,
+                len: data.len() % n,
+                expected: n,
+            });
         }
         for i in 0..n {
             for j in 0..n {
@@ -46,7 +54,12 @@ impl CostMatrix {
             for j in (i + 1)..n {
                 let (a, b) = (data[i * n + j], data[j * n + i]);
                 if (a - b).abs() > SYMMETRY_RTOL * a.abs().max(b.abs()).max(1.0) {
-                    return Err(SequenceError::Asymmetric { i, j, cij: a, cji: b });
+                    return Err(SequenceError::Asymmetric {
+                        i,
+                        j,
+                        cij: a,
+                        cji: b,
+                    });
                 }
             }
             data[i * n + i] = 0.0;
@@ -141,10 +154,17 @@ mod tests {
 
     #[test]
     fn csv_rejects_text_and_ragged_rows() {
-        assert!(matches!(parse_csv_matrix("0,x\n1,0"), Err(SequenceError::Parse { line: 1, .. })));
+        assert!(matches!(
+            parse_csv_matrix("0,x\n1,0"),
+            Err(SequenceError::Parse { line: 1, .. })
+        ));
         assert!(matches!(
             parse_csv_matrix("0,1\n1,0,2"),
-            Err(SequenceError::NotSquare { row: 1, len: 3, expected: 2 })
+            Err(SequenceError::NotSquare {
+                row: 1,
+                len: 3,
+                expected: 2
+            })
         ));
     }
 }

@@ -24,7 +24,10 @@ pub enum Ends {
     /// An open path, optionally from a fixed start and/or to a fixed end
     /// (Test 5: the two safe home positions). `start == end` is a closed
     /// tour through that node, reported starting there.
-    Path { start: Option<usize>, end: Option<usize> },
+    Path {
+        start: Option<usize>,
+        end: Option<usize>,
+    },
 }
 
 /// A set of nodes visited as one contiguous stretch (eq. 31); clusters may nest.
@@ -96,7 +99,11 @@ impl Problem {
     }
 
     fn leg_cost_with(&self, tools: &[Option<u32>], a: usize, b: usize) -> f64 {
-        if let Some(t) = self.tasks.iter().find(|t| (t.from == a && t.to == b) || (t.from == b && t.to == a)) {
+        if let Some(t) = self
+            .tasks
+            .iter()
+            .find(|t| (t.from == a && t.to == b) || (t.from == b && t.to == a))
+        {
             return t.duration_s;
         }
         let change = match (tools[a], tools[b]) {
@@ -125,8 +132,18 @@ impl Problem {
         let closed = self.is_closed();
         let legs_n = if closed { n } else { n - 1 };
         let edges: Vec<(usize, usize)> = (0..legs_n).map(|p| (seq[p], seq[(p + 1) % n])).collect();
-        let has = |a: usize, b: usize| edges.iter().any(|&(x, y)| (x, y) == (a, b) || (x, y) == (b, a));
-        for &(a, b) in self.forced.iter().chain(self.tasks.iter().map(|t| (t.from, t.to)).collect::<Vec<_>>().iter()) {
+        let has = |a: usize, b: usize| {
+            edges
+                .iter()
+                .any(|&(x, y)| (x, y) == (a, b) || (x, y) == (b, a))
+        };
+        for &(a, b) in self.forced.iter().chain(
+            self.tasks
+                .iter()
+                .map(|t| (t.from, t.to))
+                .collect::<Vec<_>>()
+                .iter(),
+        ) {
             if !has(a, b) {
                 return bad(format!("forced connection {a}-{b} is not in the sequence"));
             }
@@ -159,15 +176,27 @@ impl Problem {
             for &v in &c.nodes {
                 inside[v] = true;
             }
-            let crossings = edges.iter().filter(|&&(a, b)| inside[a] != inside[b]).count();
+            let crossings = edges
+                .iter()
+                .filter(|&&(a, b)| inside[a] != inside[b])
+                .count();
             let size = inside.iter().filter(|&&b| b).count();
-            let allowed = if closed { 2 } else { 2 - usize::from(inside[seq[0]]) - usize::from(inside[seq[n - 1]]) };
+            let allowed = if closed {
+                2
+            } else {
+                2 - usize::from(inside[seq[0]]) - usize::from(inside[seq[n - 1]])
+            };
             if size > 0 && size < n && crossings > allowed {
-                return bad(format!("cluster #{k} is not visited contiguously ({crossings} boundary crossings)"));
+                return bad(format!(
+                    "cluster #{k} is not visited contiguously ({crossings} boundary crossings)"
+                ));
             }
         }
         let tools = node_tools(self);
-        Ok(edges.iter().map(|&(a, b)| self.leg_cost_with(&tools, a, b)).collect())
+        Ok(edges
+            .iter()
+            .map(|&(a, b)| self.leg_cost_with(&tools, a, b))
+            .collect())
     }
 
     /// Whether the result is a closed cycle (closed tour, or a path with start == end).
@@ -225,18 +254,28 @@ impl Instance {
         let n_real = p.n();
         let check_id = |constraint: &str, id: usize| {
             if id >= n_real {
-                Err(SequenceError::UnknownNode { constraint: constraint.to_string(), id, n: n_real })
+                Err(SequenceError::UnknownNode {
+                    constraint: constraint.to_string(),
+                    id,
+                    n: n_real,
+                })
             } else {
                 Ok(())
             }
         };
         let mut forced: Vec<(usize, usize)> = Vec::new();
-        for (name, list) in [("forced connection", &p.forced), ("forbidden connection", &p.forbidden)] {
+        for (name, list) in [
+            ("forced connection", &p.forced),
+            ("forbidden connection", &p.forbidden),
+        ] {
             for &(a, b) in list.iter() {
                 check_id(&format!("{name} {a}-{b}"), a)?;
                 check_id(&format!("{name} {a}-{b}"), b)?;
                 if a == b {
-                    return Err(SequenceError::SelfLoop { constraint: name.to_string(), node: a });
+                    return Err(SequenceError::SelfLoop {
+                        constraint: name.to_string(),
+                        node: a,
+                    });
                 }
             }
         }
@@ -245,10 +284,17 @@ impl Instance {
             check_id(&name, t.from)?;
             check_id(&name, t.to)?;
             if t.from == t.to {
-                return Err(SequenceError::SelfLoop { constraint: name, node: t.from });
+                return Err(SequenceError::SelfLoop {
+                    constraint: name,
+                    node: t.from,
+                });
             }
             if !(t.duration_s.is_finite() && t.duration_s >= 0.0) {
-                return Err(SequenceError::InvalidCost { i: t.from, j: t.to, value: t.duration_s });
+                return Err(SequenceError::InvalidCost {
+                    i: t.from,
+                    j: t.to,
+                    value: t.duration_s,
+                });
             }
         }
         if !(p.tool_change_cost.is_finite() && p.tool_change_cost >= 0.0) {
@@ -257,7 +303,13 @@ impl Instance {
                 message: format!("{} is not a finite non-negative number", p.tool_change_cost),
             });
         }
-        for &(a, b) in p.forced.iter().chain(p.tasks.iter().map(|t| (t.from, t.to)).collect::<Vec<_>>().iter()) {
+        for &(a, b) in p.forced.iter().chain(
+            p.tasks
+                .iter()
+                .map(|t| (t.from, t.to))
+                .collect::<Vec<_>>()
+                .iter(),
+        ) {
             let e = (a.min(b), a.max(b));
             if !forced.contains(&e) {
                 forced.push(e);
@@ -282,7 +334,11 @@ impl Instance {
         };
         let closed = p.is_closed();
         for v in 0..n_real {
-            let edges: Vec<(usize, usize)> = forced.iter().copied().filter(|&(a, b)| a == v || b == v).collect();
+            let edges: Vec<(usize, usize)> = forced
+                .iter()
+                .copied()
+                .filter(|&(a, b)| a == v || b == v)
+                .collect();
             if edges.len() > 2 {
                 return Err(SequenceError::ForcedDegree { node: v, edges });
             }
@@ -347,15 +403,22 @@ impl Instance {
 
         if n >= 3 {
             for v in 0..n_real {
-                let allowed = (0..n).filter(|&u| u != v && state[v * n + u] != EdgeState::Out).count();
+                let allowed = (0..n)
+                    .filter(|&u| u != v && state[v * n + u] != EdgeState::Out)
+                    .count();
                 if allowed < 2 {
                     return Err(SequenceError::NoTour {
-                        reason: format!("node {v} has only {allowed} allowed connection(s), a tour needs two"),
+                        reason: format!(
+                            "node {v} has only {allowed} allowed connection(s), a tour needs two"
+                        ),
                     });
                 }
             }
-            propagate(n, &sets, &member, &mut state)
-                .map_err(|reason| SequenceError::Infeasible { reason: reason.describe(&set_origin) })?;
+            propagate(n, &sets, &member, &mut state).map_err(|reason| {
+                SequenceError::Infeasible {
+                    reason: reason.describe(&set_origin),
+                }
+            })?;
             if let Some(v) = first_unreachable(n, &state) {
                 return Err(SequenceError::NoTour {
                     reason: format!("node {v} cannot be reached through the allowed connections"),
@@ -367,7 +430,18 @@ impl Instance {
             (true, Some(s)) => s,
             _ => 0,
         };
-        Ok(Self { n, dummy, cost, state, sets, member, integral, first, start, end })
+        Ok(Self {
+            n,
+            dummy,
+            cost,
+            state,
+            sets,
+            member,
+            integral,
+            first,
+            start,
+            end,
+        })
     }
 
     /// Cost of internal edge i-j.
@@ -402,12 +476,19 @@ impl Instance {
         for a in 0..n {
             for b in (a + 1)..n {
                 let s = self.state[a * n + b];
-                if (s == EdgeState::In && !adjacent(a, b)) || (s == EdgeState::Out && adjacent(a, b)) {
+                if (s == EdgeState::In && !adjacent(a, b))
+                    || (s == EdgeState::Out && adjacent(a, b))
+                {
                     return false;
                 }
             }
         }
-        self.member.iter().all(|m| (0..n).filter(|&p| m[cycle[p]] != m[cycle[(p + 1) % n]]).count() == 2)
+        self.member.iter().all(|m| {
+            (0..n)
+                .filter(|&p| m[cycle[p]] != m[cycle[(p + 1) % n]])
+                .count()
+                == 2
+        })
     }
 
     /// Turns an internal cycle into the reported sequence of original node ids.
@@ -423,7 +504,8 @@ impl Instance {
                 let p = at(d);
                 let mut seq: Vec<usize> = (1..n).map(|k| cycle[(p + k) % n]).collect();
                 let wrong_start = self.start.is_some_and(|s| seq[0] != s);
-                let wrong_end = self.start.is_none() && self.end.is_some_and(|e| seq[seq.len() - 1] != e);
+                let wrong_end =
+                    self.start.is_none() && self.end.is_some_and(|e| seq[seq.len() - 1] != e);
                 if wrong_start || wrong_end {
                     seq.reverse();
                 }
@@ -434,7 +516,11 @@ impl Instance {
 }
 
 /// Rejects forced connections closing a cycle short of a full tour.
-fn check_forced_cycles(n: usize, forced: &[(usize, usize)], closed: bool) -> Result<(), SequenceError> {
+fn check_forced_cycles(
+    n: usize,
+    forced: &[(usize, usize)],
+    closed: bool,
+) -> Result<(), SequenceError> {
     let mut adj = vec![Vec::new(); n];
     for &(a, b) in forced {
         adj[a].push(b);
@@ -454,7 +540,11 @@ fn check_forced_cycles(n: usize, forced: &[(usize, usize)], closed: bool) -> Res
             }
             seen[cur] = true;
             cycle.push(cur);
-            let next = if adj[cur][0] == prev { adj[cur][1] } else { adj[cur][0] };
+            let next = if adj[cur][0] == prev {
+                adj[cur][1]
+            } else {
+                adj[cur][0]
+            };
             prev = cur;
             cur = next;
         }
@@ -476,12 +566,19 @@ fn cluster_sets(
     let mut members: Vec<Vec<bool>> = Vec::new();
     for (k, c) in p.clusters.iter().enumerate() {
         if c.nodes.is_empty() {
-            return Err(SequenceError::ClusterContradiction { cluster: k, constraint: "itself: it has no nodes".into() });
+            return Err(SequenceError::ClusterContradiction {
+                cluster: k,
+                constraint: "itself: it has no nodes".into(),
+            });
         }
         let mut m = vec![false; n];
         for &v in &c.nodes {
             if v >= n_real {
-                return Err(SequenceError::UnknownNode { constraint: format!("cluster #{k}"), id: v, n: n_real });
+                return Err(SequenceError::UnknownNode {
+                    constraint: format!("cluster #{k}"),
+                    id: v,
+                    n: n_real,
+                });
             }
             m[v] = true;
         }
@@ -494,7 +591,11 @@ fn cluster_sets(
             let b_only = (0..n).any(|v| members[b][v] && !members[a][v]);
             if let Some(node) = both {
                 if a_only && b_only {
-                    return Err(SequenceError::ClustersOverlap { first: a, second: b, node });
+                    return Err(SequenceError::ClustersOverlap {
+                        first: a,
+                        second: b,
+                        node,
+                    });
                 }
             }
         }
@@ -503,13 +604,21 @@ fn cluster_sets(
     let mut origin = Vec::new();
     for (k, m) in members.iter().enumerate() {
         let nodes: Vec<usize> = (0..n).filter(|&v| m[v]).collect();
-        let crossing: Vec<(usize, usize)> = forced.iter().copied().filter(|&(a, b)| m[a] != m[b]).collect();
+        let crossing: Vec<(usize, usize)> = forced
+            .iter()
+            .copied()
+            .filter(|&(a, b)| m[a] != m[b])
+            .collect();
         if crossing.len() > 2 && nodes.len() < n_real {
             return Err(SequenceError::ClusterContradiction {
                 cluster: k,
                 constraint: format!(
                     "forced connections {} (at most two may cross its boundary)",
-                    crossing.iter().map(|(a, b)| format!("{a}-{b}")).collect::<Vec<_>>().join(", ")
+                    crossing
+                        .iter()
+                        .map(|(a, b)| format!("{a}-{b}"))
+                        .collect::<Vec<_>>()
+                        .join(", ")
                 ),
             });
         }
@@ -542,7 +651,7 @@ fn cluster_sets(
                 ),
             });
         }
-        let duplicate = sets.iter().any(|s: &Vec<usize>| *s == nodes);
+        let duplicate = sets.contains(&nodes);
         if !duplicate {
             sets.push(nodes);
             origin.push(k);

@@ -44,7 +44,8 @@ fn nint_distance(a: &[f64; 3], b: &[f64; 3]) -> f64 {
 
 /// Costs between the 22 positions.
 pub fn twenty_two_points() -> CostMatrix {
-    CostMatrix::from_fn(22, |i, j| nint_distance(&POINTS_MM[i], &POINTS_MM[j])).expect("finite distances")
+    CostMatrix::from_fn(22, |i, j| nint_distance(&POINTS_MM[i], &POINTS_MM[j]))
+        .expect("finite distances")
 }
 
 /// Costs between the 22 positions and the two homes (ids 22 and 23).
@@ -57,7 +58,10 @@ pub fn twenty_two_points_with_homes() -> CostMatrix {
 pub fn table_9_clusters() -> Vec<Cluster> {
     [(1, 4), (5, 8), (9, 14), (15, 19), (20, 22)]
         .iter()
-        .map(|&(a, b)| Cluster { nodes: ((a - 1)..b).collect(), tool: None })
+        .map(|&(a, b)| Cluster {
+            nodes: ((a - 1)..b).collect(),
+            tool: None,
+        })
         .collect()
 }
 
@@ -70,13 +74,26 @@ pub fn table_9_clusters() -> Vec<Cluster> {
 /// half of each end's posture penalty (0.1 s per rad away from a per-task
 /// preferred angle, and 0.05 s per branch index): symmetric and, like real
 /// movement times, favouring some configurations over others per task.
-pub fn configuration_case(tasks: usize, angles: usize, branches: usize, seed: u64) -> crate::gtsp::GtspProblem {
+pub fn configuration_case(
+    tasks: usize,
+    angles: usize,
+    branches: usize,
+    seed: u64,
+) -> crate::gtsp::GtspProblem {
     use rand::{Rng, SeedableRng};
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
     let pos: Vec<[f64; 3]> = (0..tasks)
-        .map(|_| [rng.random_range(0.0..0.4), rng.random_range(0.0..0.3), rng.random_range(0.0..0.1)])
+        .map(|_| {
+            [
+                rng.random_range(0.0..0.4),
+                rng.random_range(0.0..0.3),
+                rng.random_range(0.0..0.1),
+            ]
+        })
         .collect();
-    let preferred: Vec<f64> = (0..tasks).map(|_| rng.random_range(0.0..std::f64::consts::TAU)).collect();
+    let preferred: Vec<f64> = (0..tasks)
+        .map(|_| rng.random_range(0.0..std::f64::consts::TAU))
+        .collect();
     let per_task = angles * branches;
     let config = |k: usize| (k / per_task, (k % per_task) / branches, k % branches);
     let angle = |a: usize| std::f64::consts::TAU * a as f64 / angles as f64;
@@ -84,15 +101,22 @@ pub fn configuration_case(tasks: usize, angles: usize, branches: usize, seed: u6
         let d = d.rem_euclid(std::f64::consts::TAU);
         d.min(std::f64::consts::TAU - d)
     };
-    let penalty = |t: usize, a: usize, b: usize| 0.1 * wrap(angle(a) - preferred[t]) + 0.05 * b as f64;
+    let penalty =
+        |t: usize, a: usize, b: usize| 0.1 * wrap(angle(a) - preferred[t]) + 0.05 * b as f64;
     let n = tasks * per_task;
     let costs = CostMatrix::from_fn(n, |i, j| {
         let ((t, a, b), (u, a2, b2)) = (config(i), config(j));
-        let dist = ((pos[t][0] - pos[u][0]).powi(2) + (pos[t][1] - pos[u][1]).powi(2) + (pos[t][2] - pos[u][2]).powi(2)).sqrt();
-        let motion = (dist / 0.5).max(wrap(angle(a) - angle(a2)) / 3.0) + if b != b2 { 0.25 } else { 0.0 };
+        let dist = ((pos[t][0] - pos[u][0]).powi(2)
+            + (pos[t][1] - pos[u][1]).powi(2)
+            + (pos[t][2] - pos[u][2]).powi(2))
+        .sqrt();
+        let motion =
+            (dist / 0.5).max(wrap(angle(a) - angle(a2)) / 3.0) + if b != b2 { 0.25 } else { 0.0 };
         motion + 0.5 * (penalty(t, a, b) + penalty(u, a2, b2))
     })
     .expect("finite costs");
-    let sets = (0..tasks).map(|t| (t * per_task..(t + 1) * per_task).collect()).collect();
+    let sets = (0..tasks)
+        .map(|t| (t * per_task..(t + 1) * per_task).collect())
+        .collect();
     crate::gtsp::GtspProblem::new(costs, sets).expect("disjoint sets")
 }

@@ -3,7 +3,9 @@
 //! (clustered tours never cheaper than the plain one, every constraint
 //! honoured, open paths measured without the slowest connection).
 
-use spindle_sequence::seed_cases::{table_9_clusters, twenty_two_points, twenty_two_points_with_homes};
+use spindle_sequence::seed_cases::{
+    table_9_clusters, twenty_two_points, twenty_two_points_with_homes,
+};
 use spindle_sequence::{solve, Cluster, Ends, Problem, Solution, SolveOptions};
 
 /// Thesis ids are 1-based.
@@ -23,14 +25,21 @@ fn adjacent(s: &Solution, (a, b): (usize, usize)) -> bool {
 fn contiguous(s: &Solution, nodes: &[usize]) -> bool {
     let n = s.tour.len();
     let inside = |v: usize| nodes.contains(&v);
-    (0..n).filter(|&p| inside(s.tour[p]) != inside(s.tour[(p + 1) % n])).count() <= 2
+    (0..n)
+        .filter(|&p| inside(s.tour[p]) != inside(s.tour[(p + 1) % n]))
+        .count()
+        <= 2
 }
 
 fn solved(p: &Problem) -> Solution {
     let s = solve(p, &SolveOptions::default()).expect("feasible");
     assert!(s.optimal, "not proven optimal: gap {}", s.gap);
     assert_eq!(s.gap, 0.0);
-    let recomputed: f64 = p.check_sequence(&s.tour).expect("constraints hold").iter().sum();
+    let recomputed: f64 = p
+        .check_sequence(&s.tour)
+        .expect("constraints hold")
+        .iter()
+        .sum();
     assert_eq!(recomputed, s.length);
     s
 }
@@ -53,15 +62,26 @@ fn test_3() -> Problem {
 
 fn test_4() -> Problem {
     let mut p = test_2();
-    let merged: Vec<usize> = p.clusters[2].nodes.iter().chain(p.clusters[4].nodes.iter()).copied().collect();
-    p.clusters.push(Cluster { nodes: merged, tool: None });
+    let merged: Vec<usize> = p.clusters[2]
+        .nodes
+        .iter()
+        .chain(p.clusters[4].nodes.iter())
+        .copied()
+        .collect();
+    p.clusters.push(Cluster {
+        nodes: merged,
+        tool: None,
+    });
     p.forced = vec![pair(20, 22), pair(18, 22), pair(8, 9)];
     p
 }
 
 fn test_5() -> Problem {
     let mut p = Problem::new(twenty_two_points_with_homes());
-    p.ends = Ends::Path { start: Some(22), end: Some(23) };
+    p.ends = Ends::Path {
+        start: Some(22),
+        end: Some(23),
+    };
     p
 }
 
@@ -83,20 +103,39 @@ fn table_10_clustered_never_cheaper_than_plain() {
         sub.length_without_slowest_leg()
     );
     assert!(clustered.length >= plain.length);
-    assert!(forced.length >= clustered.length, "test 3 adds constraints to test 2");
-    assert!(sub.length >= clustered.length, "test 4 adds a sub-cluster and forced edges to test 2");
+    assert!(
+        forced.length >= clustered.length,
+        "test 3 adds constraints to test 2"
+    );
+    assert!(
+        sub.length >= clustered.length,
+        "test 4 adds a sub-cluster and forced edges to test 2"
+    );
 }
 
 #[test]
 fn table_10_constraints_honoured() {
     let clusters = table_9_clusters();
     for (name, p, forced) in [
-        ("test 3", test_3(), vec![pair(8, 9), pair(20, 22), pair(7, 22)]),
-        ("test 4", test_4(), vec![pair(20, 22), pair(18, 22), pair(8, 9)]),
+        (
+            "test 3",
+            test_3(),
+            vec![pair(8, 9), pair(20, 22), pair(7, 22)],
+        ),
+        (
+            "test 4",
+            test_4(),
+            vec![pair(20, 22), pair(18, 22), pair(8, 9)],
+        ),
     ] {
         let s = solved(&p);
         for c in &clusters {
-            assert!(contiguous(&s, &c.nodes), "{name}: cluster {:?} broken in {:?}", c.nodes, s.tour);
+            assert!(
+                contiguous(&s, &c.nodes),
+                "{name}: cluster {:?} broken in {:?}",
+                c.nodes,
+                s.tour
+            );
         }
         for e in forced {
             assert!(adjacent(&s, e), "{name}: forced {e:?} missing");
@@ -104,7 +143,10 @@ fn table_10_constraints_honoured() {
     }
     let s = solved(&test_4());
     let merged: Vec<usize> = (8..14).chain(19..22).collect();
-    assert!(contiguous(&s, &merged), "test 4: sub-cluster {{3, 5}} broken");
+    assert!(
+        contiguous(&s, &merged),
+        "test 4: sub-cluster {{3, 5}} broken"
+    );
 }
 
 #[test]
@@ -114,12 +156,24 @@ fn table_10_test_5_two_homes_open_path() {
     assert_eq!((s.tour[0], s.tour[23]), (22, 23));
     let working = s.length - s.legs[0] - s.legs[22];
     let mut free_path = Problem::new(twenty_two_points());
-    free_path.ends = Ends::Path { start: None, end: None };
+    free_path.ends = Ends::Path {
+        start: None,
+        end: None,
+    };
     let best_open = solved(&free_path);
     let plain = solved(&test_1());
-    println!("Test 5 (ours): {} overall, {} without the home connections; best open path {}", s.length, working, best_open.length);
-    assert!(working >= best_open.length, "the working part of test 5 is an open path over the 22 points");
-    assert!(plain.length_without_slowest_leg() >= best_open.length, "a tour opened at its slowest leg is an open path");
+    println!(
+        "Test 5 (ours): {} overall, {} without the home connections; best open path {}",
+        s.length, working, best_open.length
+    );
+    assert!(
+        working >= best_open.length,
+        "the working part of test 5 is an open path over the 22 points"
+    );
+    assert!(
+        plain.length_without_slowest_leg() >= best_open.length,
+        "a tour opened at its slowest leg is an open path"
+    );
 }
 
 #[test]

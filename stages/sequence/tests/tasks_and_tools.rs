@@ -7,13 +7,26 @@ use spindle_sequence::{solve, Ends, Problem, SolveOptions, Task};
 
 fn leg_between(tour: &[usize], legs: &[f64], a: usize, b: usize) -> Option<f64> {
     let n = tour.len();
-    (0..legs.len()).find(|&p| (tour[p], tour[(p + 1) % n]) == (a, b) || (tour[p], tour[(p + 1) % n]) == (b, a)).map(|p| legs[p])
+    (0..legs.len())
+        .find(|&p| (tour[p], tour[(p + 1) % n]) == (a, b) || (tour[p], tour[(p + 1) % n]) == (b, a))
+        .map(|p| legs[p])
 }
 
 #[test]
 fn section_3_7_grinding_path_is_a_forced_connection_with_its_own_time() {
     let mut p = Problem::new(twenty_two_points());
-    p.tasks = vec![Task { from: 0, to: 13, duration_s: 2.5 }, Task { from: 4, to: 16, duration_s: 0.0 }];
+    p.tasks = vec![
+        Task {
+            from: 0,
+            to: 13,
+            duration_s: 2.5,
+        },
+        Task {
+            from: 4,
+            to: 16,
+            duration_s: 0.0,
+        },
+    ];
     let s = solve(&p, &SolveOptions::default()).expect("feasible");
     assert!(s.optimal);
     assert_eq!(leg_between(&s.tour, &s.legs, 0, 13), Some(2.5));
@@ -40,13 +53,21 @@ fn tool_change_cost_is_paid_on_every_leg_between_tools() {
             (a < 8) != (b < 8)
         })
         .count();
-    assert_eq!(changes, 2, "the optimum groups the tool-1 clusters together");
+    assert_eq!(
+        changes, 2,
+        "the optimum groups the tool-1 clusters together"
+    );
 }
 
 #[test]
 fn open_paths_respect_fixed_ends() {
     let base = Problem::new(twenty_two_points());
-    for (start, end) in [(Some(3), None), (None, Some(17)), (Some(5), Some(5)), (Some(2), Some(20))] {
+    for (start, end) in [
+        (Some(3), None),
+        (None, Some(17)),
+        (Some(5), Some(5)),
+        (Some(2), Some(20)),
+    ] {
         let mut p = base.clone();
         p.ends = Ends::Path { start, end };
         let s = solve(&p, &SolveOptions::default()).expect("feasible");
