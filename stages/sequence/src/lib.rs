@@ -17,6 +17,9 @@
 //!   thesis' independent per-pair choice underestimates the executable cycle.
 //! * [`SolveOptions`] is the stage's serde parameter struct
 //!   (`deny_unknown_fields`, thesis-scale defaults).
+//! * [`seed_cases`]: our own 22-point case of thesis 4.2 (Tables 9-10), the
+//!   19-position real case of 4.3 (Table 11) with stand-in costs, and a seeded
+//!   tasks x configurations GTSP generator, for tests, benches and demos.
 //!
 //! Node ids are 0-based everywhere; a returned tour or path satisfies every
 //! constraint (it is re-checked by [`Problem::check_sequence`]) or the call

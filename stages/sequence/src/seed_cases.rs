@@ -120,3 +120,68 @@ pub fn configuration_case(
         .collect();
     crate::gtsp::GtspProblem::new(costs, sets).expect("disjoint sets")
 }
+
+/// Our stand-in for the real case of thesis 4.3 (Figure 47, Table 11): 19
+/// grinding positions whose coordinates the thesis does not give, laid out
+/// so that Table 11's clusters are geometric groups: {1}, {10} (central
+/// spot), {2,3,4,11,12} (top left), {5-9} (side face x = 0), {13-19} (top
+/// right, 19 on the pyramid tip). Positions in m.
+pub const REAL_CASE_POINTS_M: [[f64; 3]; 19] = [
+    [0.10, 0.02, 0.12],
+    [0.04, 0.06, 0.10],
+    [0.08, 0.08, 0.10],
+    [0.12, 0.06, 0.10],
+    [0.00, 0.04, 0.03],
+    [0.00, 0.09, 0.05],
+    [0.00, 0.14, 0.03],
+    [0.00, 0.19, 0.05],
+    [0.00, 0.24, 0.03],
+    [0.15, 0.15, 0.11],
+    [0.05, 0.11, 0.10],
+    [0.10, 0.12, 0.10],
+    [0.20, 0.18, 0.10],
+    [0.24, 0.20, 0.10],
+    [0.26, 0.16, 0.10],
+    [0.22, 0.24, 0.10],
+    [0.27, 0.25, 0.10],
+    [0.30, 0.21, 0.10],
+    [0.25, 0.21, 0.16],
+];
+
+/// Movement-time stand-in for the real case until the motion stage's costs
+/// exist: distance / 0.5 m/s plus 0.15 s to reorient the tool between the side
+/// face (z < 0.08 m) and the top.
+pub fn real_case_costs() -> CostMatrix {
+    let p = &REAL_CASE_POINTS_M;
+    CostMatrix::from_fn(19, |i, j| {
+        let d = ((p[i][0] - p[j][0]).powi(2)
+            + (p[i][1] - p[j][1]).powi(2)
+            + (p[i][2] - p[j][2]).powi(2))
+        .sqrt();
+        let reorient = if (p[i][2] < 0.08) != (p[j][2] < 0.08) {
+            0.15
+        } else {
+            0.0
+        };
+        d / 0.5 + reorient
+    })
+    .expect("finite costs")
+}
+
+/// Table 11's clusters (0-based ids).
+pub fn table_11_clusters() -> Vec<Cluster> {
+    let groups: [&[usize]; 5] = [
+        &[1],
+        &[10],
+        &[2, 3, 4, 11, 12],
+        &[5, 6, 7, 8, 9],
+        &[13, 14, 15, 16, 17, 18, 19],
+    ];
+    groups
+        .iter()
+        .map(|g| Cluster {
+            nodes: g.iter().map(|v| v - 1).collect(),
+            tool: None,
+        })
+        .collect()
+}

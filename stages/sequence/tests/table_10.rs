@@ -188,3 +188,31 @@ fn table_10_test_3_under_2_ms() {
     let ms = t0.elapsed().as_secs_f64() * 1e3 / runs as f64;
     println!("22 nodes, clusters + forced 8-9, 20-22, 7-22, proven optimal: {ms:.3} ms per solve");
 }
+
+/// Thesis 4.3 (Table 11, forced 13-14 and 16-17): optimised cycle against the intuitive
+/// numerical order, on our geometric stand-in costs (the thesis: 2.34 s vs 3.22 s).
+#[test]
+fn section_4_3_real_case_optimised_against_intuitive_order() {
+    use spindle_sequence::seed_cases::{real_case_costs, table_11_clusters};
+    let mut p = Problem::new(real_case_costs());
+    p.clusters = table_11_clusters();
+    p.forced = vec![pair(13, 14), pair(16, 17)];
+    let s = solved(&p);
+    // Cluster by cluster in Table 11's order, each in numerical order: honours every constraint.
+    let intuitive: Vec<usize> = table_11_clusters()
+        .iter()
+        .flat_map(|c| c.nodes.clone())
+        .collect();
+    let intuitive_s: f64 = p
+        .check_sequence(&intuitive)
+        .expect("the intuitive order is feasible")
+        .iter()
+        .sum();
+    println!(
+        "real case (ours): optimised {:.3} s vs intuitive order {:.3} s ({:.0} % more)",
+        s.length,
+        intuitive_s,
+        100.0 * (intuitive_s / s.length - 1.0)
+    );
+    assert!(s.length <= intuitive_s);
+}
