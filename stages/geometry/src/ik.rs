@@ -107,7 +107,12 @@ pub enum UnreachableCause {
     /// The wrist centre (or TCP) is outside the workspace.
     OutOfReach,
     /// Geometric solutions exist, but each violates a joint limit; the smallest violation.
-    JointLimits { joint: usize, by_rad: f64 },
+    JointLimits {
+        /// Joint index whose limit is violated.
+        joint: usize,
+        /// Smallest violation over the geometric solutions [rad].
+        by_rad: f64,
+    },
     /// Numeric IK did not converge from any restart.
     NoConvergence,
 }

@@ -34,9 +34,15 @@
 //!   [`collision::distances`], [`collision::min_distance`], [`collision::point_distances`].
 //! - [`collision::check_segment`]`(&model, &scene, &qa, &qb, &SegmentParams) -> Result<SegmentCheck, _>`:
 //!   certified straight joint moves (bound documented there and in [`motion_bound`]).
-//! - Batches: [`batch::PlaneSet`], [`batch::CapsuleSoa`], [`batch::candidates`] (eq. 65, SIMD layout).
+//! - Batches: [`batch::PlaneSet`], [`batch::CapsuleSoa`] (`push_configuration` runs FK into a reused
+//!   buffer), [`batch::candidates`] (eq. 65, SIMD layout); [`collision::check_fk`] on precomputed FK.
+//! - Exactness: capsule-box and capsule-half-space distances are closed form while separated
+//!   ([`obstacle::segment_obb_distance`]); parry3d gives penetration depths and mesh distances
+//!   (within [`collision::MESH_DISTANCE_TOL_M`]); every parry call sits in [`exact`].
 //!
 //! Output for the CLI: [`report::PoseReport`], [`report::SolutionsReport`] (serde `Serialize`).
+
+#![warn(missing_docs)]
 
 pub mod batch;
 pub mod capsule;

@@ -32,16 +32,24 @@ pub enum Motion {
     Fixed,
     /// Rotation by `theta = scale * q[joint] + offset_rad` about `axis`.
     Revolute {
+        /// Actuated joint index (into the joint vector).
         joint: usize,
+        /// Unit axis in the joint frame.
         axis: UnitVector3<f64>,
+        /// DH sign or URDF mimic multiplier.
         scale: f64,
+        /// Joint zero offset.
         offset_rad: f64,
     },
     /// Translation by `theta = scale * q[joint] + offset_m` along `axis`.
     Prismatic {
+        /// Actuated joint index (into the joint vector).
         joint: usize,
+        /// Unit axis in the joint frame.
         axis: UnitVector3<f64>,
+        /// DH sign or URDF mimic multiplier.
         scale: f64,
+        /// Joint zero offset.
         offset_m: f64,
     },
 }
