@@ -14,7 +14,8 @@ use serde::Serialize;
 
 use crate::error::{ModalError, Result};
 use crate::frf::{FrfChannel, FrfData, C64};
-use crate::recording::ChannelId;
+use crate::recording::{ChannelId, PointId};
+use crate::sidecar::Sidecar;
 
 /// Residues, shapes and the synthesized FRFs of an LSFD fit.
 #[derive(Debug, Clone, PartialEq)]
@@ -31,6 +32,17 @@ pub struct LsfdResult {
     pub fit_error: Vec<f64>,
     /// Relative fit error over all channels.
     pub total_fit_error: f64,
+}
+
+/// A mode shape at one point, for drawing it on the structure.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PointShape {
+    /// The point.
+    pub point: PointId,
+    /// Its position from the sidecar, metres.
+    pub position_m: Option<[f64; 3]>,
+    /// Displacement of the normalised real shape, structure frame.
+    pub displacement: [f64; 3],
 }
 
 /// One row of `mode_shapes.parquet`.
@@ -313,6 +325,42 @@ impl LsfdResult {
             }
         }
         rows
+    }
+
+    /// Mode `r` in space from the FRFs of one reference: per measured point
+    /// its position (sidecar, `None` if not listed) and the real shape's
+    /// displacement vector, the sum of each channel's component along its
+    /// sensing direction (orthogonal axes assumed).
+    pub fn shape_vectors(
+        &self,
+        r: usize,
+        reference: &ChannelId,
+        sidecar: &Sidecar,
+    ) -> Vec<PointShape> {
+        let idx: Vec<usize> = (0..self.channels.len())
+            .filter(|&c| &self.channels[c].1 == reference)
+            .collect();
+        let shape = real_normalised(&idx.iter().map(|&c| self.residues[r][c]).collect::<Vec<_>>());
+        let mut out: Vec<PointShape> = Vec::new();
+        for (&c, v) in idx.iter().zip(shape) {
+            let resp = &self.channels[c].0;
+            let d = sidecar.direction(resp);
+            let i = match out.iter().position(|p| p.point == resp.point) {
+                Some(i) => i,
+                None => {
+                    out.push(PointShape {
+                        point: resp.point.clone(),
+                        position_m: sidecar.position_m(&resp.point),
+                        displacement: [0.0; 3],
+                    });
+                    out.len() - 1
+                }
+            };
+            for (k, dk) in d.iter().enumerate() {
+                out[i].displacement[k] += v * dk;
+            }
+        }
+        out
     }
 
     /// MAC matrix between the identified modes.
