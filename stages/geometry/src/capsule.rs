@@ -10,11 +10,11 @@ use serde::Serialize;
 /// A capsule: segment `a`-`b` swept by a sphere of `radius_m`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Capsule {
-    /// First segment end point [m].
+    /// First segment end point (m).
     pub a: Point3<f64>,
-    /// Second segment end point [m].
+    /// Second segment end point (m).
     pub b: Point3<f64>,
-    /// Radius [m].
+    /// Radius (m).
     pub radius_m: f64,
 }
 
@@ -47,7 +47,7 @@ impl Capsule {
             ..*self
         }
     }
-    /// Volume pi r^2 L + 4/3 pi r^3 [m^3].
+    /// Volume pi r^2 L + 4/3 pi r^3 (m^3).
     pub fn volume_m3(&self) -> f64 {
         let r = self.radius_m;
         std::f64::consts::PI * r * r * ((self.b - self.a).norm() + 4.0 / 3.0 * r)
@@ -137,11 +137,11 @@ pub fn capsule_capsule(c1: &Capsule, c2: &Capsule) -> (f64, Point3<f64>, Point3<
 pub struct CapsuleFit {
     /// The fitted capsule (contains every vertex).
     pub capsule: Capsule,
-    /// Fitted radius [m].
+    /// Fitted radius (m).
     pub radius_m: f64,
-    /// Capsule volume [m^3].
+    /// Capsule volume (m^3).
     pub capsule_volume_m3: f64,
-    /// Enclosed mesh volume [m^3] (divergence theorem; 0 for open meshes).
+    /// Enclosed mesh volume (m^3) (divergence theorem; 0 for open meshes).
     pub mesh_volume_m3: f64,
     /// capsule volume / mesh volume - 1 (infinite when the mesh volume is ~0).
     pub overshoot: f64,

@@ -35,7 +35,7 @@ pub struct CollisionParams {
     pub self_collision: bool,
     /// Confirm capsule hits on the link's exact mesh when it has one.
     pub refine_meshes: bool,
-    /// Safety margin added to every capsule radius [m].
+    /// Safety margin added to every capsule radius (m).
     pub margin_m: f64,
 }
 
@@ -67,7 +67,7 @@ pub struct Contact {
     pub capsule: usize,
     /// What it touches.
     pub other: Other,
-    /// Signed distance of the capsules/boxes [m] (negative = penetration).
+    /// Signed distance of the capsules/boxes (m) (negative = penetration).
     pub distance_m: f64,
     /// Closest point on the link capsule (world).
     pub point_on_link: Point3<f64>,
@@ -100,7 +100,7 @@ pub struct PairDistance {
     pub capsule: usize,
     /// The other body.
     pub other: Other,
-    /// Signed distance [m].
+    /// Signed distance (m).
     pub distance_m: f64,
     /// Closest point on the capsule (world).
     pub point_on_link: Point3<f64>,
@@ -134,7 +134,7 @@ fn halfspace_proximity(c: &Capsule, plane: &Plane) -> Proximity {
     }
 }
 
-/// Tolerance of parry's mesh distances [m]; subtracted where a distance must not be overestimated.
+/// Tolerance of parry's mesh distances (m); subtracted where a distance must not be overestimated.
 pub const MESH_DISTANCE_TOL_M: f64 = 1e-4;
 
 /// Capsule-box: closed form outside the box (exact), parry's EPA depth once the axis enters the box.
@@ -430,7 +430,7 @@ pub fn point_distances(
 #[derive(Debug, Clone, PartialEq, serde::Deserialize, Serialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct SegmentParams {
-    /// Sub-segments whose displacement bound falls below this without a certificate are declared blocked [m].
+    /// Sub-segments whose displacement bound falls below this without a certificate are declared blocked (m).
     pub resolution_m: f64,
     /// Include self-collision.
     pub self_collision: bool,
@@ -459,7 +459,7 @@ pub struct SegmentCheck {
     pub contact: bool,
     /// Configurations evaluated.
     pub evaluations: usize,
-    /// Smallest clearance seen at the evaluated configurations [m].
+    /// Smallest clearance seen at the evaluated configurations (m).
     pub min_clearance_m: f64,
 }
 

@@ -239,7 +239,7 @@ pub enum ObstacleError {
         first: usize,
         /// Second plane index.
         second: usize,
-        /// Slab width [m].
+        /// Slab width (m).
         width_m: f64,
     },
     /// A half-extent is negative or not finite.

@@ -68,7 +68,7 @@ impl ExactMesh {
             oriented,
         })
     }
-    /// Vertices [m].
+    /// Vertices (m).
     pub fn vertices(&self) -> &[Point3<f64>] {
         &self.vertices
     }
@@ -89,7 +89,7 @@ impl ExactMesh {
 /// Exact proximity of two shapes: signed distance (negative = penetration depth) and a closest point on each.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Proximity {
-    /// Signed distance [m].
+    /// Signed distance (m).
     pub distance_m: f64,
     /// Closest point on the first shape (world).
     pub point_a: Point3<f64>,

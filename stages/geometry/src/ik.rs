@@ -95,7 +95,7 @@ impl std::fmt::Display for Branch {
 /// One IK solution.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct IkSolution {
-    /// Joint values [rad], inside the limits.
+    /// Joint values (rad), inside the limits.
     pub joints: Vec<f64>,
     /// Branch label (closed-form models); `None` for numeric solutions.
     pub branch: Option<Branch>,
@@ -110,17 +110,17 @@ pub enum UnreachableCause {
     JointLimits {
         /// Joint index whose limit is violated.
         joint: usize,
-        /// Smallest violation over the geometric solutions [rad].
+        /// Smallest violation over the geometric solutions (rad).
         by_rad: f64,
     },
     /// Numeric IK did not converge from any restart.
     NoConvergence,
 }
 
-/// A pose out of reach: the distance by which it misses [m] and the cause.
+/// A pose out of reach: the distance by which it misses (m) and the cause.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Unreachable {
-    /// Distance out of reach [m] (0 for joint-limit causes).
+    /// Distance out of reach (m) (0 for joint-limit causes).
     pub by_m: f64,
     /// Cause.
     pub cause: UnreachableCause,
@@ -129,7 +129,7 @@ pub struct Unreachable {
 /// Solution of the first three joints for a wrist-centre target.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct ArmSolution {
-    /// q1, q2, q3 [rad].
+    /// q1, q2, q3 (rad).
     pub joints: [f64; 3],
     /// Shoulder flag.
     pub shoulder: Shoulder,
@@ -147,9 +147,9 @@ pub struct NumericIkParams {
     pub restarts: usize,
     /// Iterations per start.
     pub max_iters: usize,
-    /// Position tolerance [m].
+    /// Position tolerance (m).
     pub tol_m: f64,
-    /// Orientation tolerance [rad].
+    /// Orientation tolerance (rad).
     pub tol_rad: f64,
 }
 

@@ -5,7 +5,7 @@
 //! Internally every robot is a tree of rigid bodies; body `k` sits in its
 //! parent as `parent_from_body = pre * motion(theta) * post`, where `motion`
 //! is a rotation (revolute) or translation (prismatic) along `axis` and
-//! `theta = scale * q[joint] + offset` (scale = DH sign or URDF mimic
+//! `theta = scale * q(joint) + offset` (scale = DH sign or URDF mimic
 //! multiplier). Standard DH `Rz(theta) Tz(d) Tx(a) Rx(alpha)` is
 //! `pre = I, post = Tz(d) Tx(a) Rx(alpha)`; modified (Craig) DH
 //! `Rx(alpha) Tx(a) Rz(theta) Tz(d)` is `pre = Rx(alpha) Tx(a), post = Tz(d)`;
@@ -30,7 +30,7 @@ pub struct LinkId(pub usize);
 pub enum Motion {
     /// Rigidly attached to its parent.
     Fixed,
-    /// Rotation by `theta = scale * q[joint] + offset_rad` about `axis`.
+    /// Rotation by `theta = scale * q(joint) + offset_rad` about `axis`.
     Revolute {
         /// Actuated joint index (into the joint vector).
         joint: usize,
@@ -41,7 +41,7 @@ pub enum Motion {
         /// Joint zero offset.
         offset_rad: f64,
     },
-    /// Translation by `theta = scale * q[joint] + offset_m` along `axis`.
+    /// Translation by `theta = scale * q(joint) + offset_m` along `axis`.
     Prismatic {
         /// Actuated joint index (into the joint vector).
         joint: usize,
@@ -514,23 +514,23 @@ pub struct JointRow {
     /// Joint name (default `J<i>`).
     #[serde(default)]
     pub name: Option<String>,
-    /// DH link length a [mm] (modified convention: a_{i-1}).
+    /// DH link length a (mm) (modified convention: a_{i-1}).
     pub a_mm: f64,
-    /// DH twist alpha [deg] (modified convention: alpha_{i-1}).
+    /// DH twist alpha (deg) (modified convention: alpha_{i-1}).
     pub alpha_deg: f64,
-    /// DH offset d [mm].
+    /// DH offset d (mm).
     pub d_mm: f64,
-    /// Joint zero offset: theta = sign * q + theta_offset [deg].
+    /// Joint zero offset: theta = sign * q + theta_offset (deg).
     #[serde(default)]
     pub theta_offset_deg: f64,
     /// Joint direction sign, +1 or -1 (default +1).
     #[serde(default = "one")]
     pub sign: f64,
-    /// `[min, max]` joint limits [deg].
+    /// `[min, max]` joint limits (deg).
     pub limits_deg: [f64; 2],
-    /// Maximum joint speed [deg/s].
+    /// Maximum joint speed (deg/s).
     pub speed_deg_s: f64,
-    /// Maximum joint acceleration [deg/s^2], optional.
+    /// Maximum joint acceleration (deg/s^2), optional.
     #[serde(default)]
     pub accel_deg_s2: Option<f64>,
 }
@@ -539,13 +539,13 @@ fn one() -> f64 {
     1.0
 }
 
-/// A pose as translation [mm] and roll-pitch-yaw [deg] (R = Rz(yaw) Ry(pitch) Rx(roll), as URDF).
+/// A pose as translation (mm) and roll-pitch-yaw (deg) (R = Rz(yaw) Ry(pitch) Rx(roll), as URDF).
 #[derive(Debug, Clone, PartialEq, Deserialize, Serialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct PoseRow {
-    /// Translation [mm].
+    /// Translation (mm).
     pub xyz_mm: [f64; 3],
-    /// Roll, pitch, yaw [deg].
+    /// Roll, pitch, yaw (deg).
     #[serde(default)]
     pub rpy_deg: [f64; 3],
 }
@@ -554,12 +554,12 @@ pub struct PoseRow {
 #[derive(Debug, Clone, PartialEq, Deserialize, Serialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct ToolRow {
-    /// Flange -> TCP translation [mm].
+    /// Flange -> TCP translation (mm).
     pub xyz_mm: [f64; 3],
-    /// Flange -> TCP rotation, roll-pitch-yaw [deg]; tool z = spindle axis.
+    /// Flange -> TCP rotation, roll-pitch-yaw (deg); tool z = spindle axis.
     #[serde(default)]
     pub rpy_deg: [f64; 3],
-    /// Radius of the smallest sphere about the wrist centre containing the tool [mm].
+    /// Radius of the smallest sphere about the wrist centre containing the tool (mm).
     pub r_tool_mm: f64,
 }
 
@@ -569,11 +569,11 @@ pub struct ToolRow {
 pub struct CapsuleRow {
     /// Link index: 0 = base, i = the frame after joint i (DH frame i).
     pub link: usize,
-    /// First end point [mm], link frame.
+    /// First end point (mm), link frame.
     pub a_mm: [f64; 3],
-    /// Second end point [mm], link frame.
+    /// Second end point (mm), link frame.
     pub b_mm: [f64; 3],
-    /// Radius [mm].
+    /// Radius (mm).
     pub radius_mm: f64,
 }
 

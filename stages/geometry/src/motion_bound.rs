@@ -1,7 +1,7 @@
 //! The displacement bound behind the motion checks. A point at distance rho
 //! from a revolute axis moves along an arc of length rho |d theta|; along a
 //! straight joint-space segment the path length of any capsule point of body
-//! b is therefore at most `sum_j c[b][j] |dq_j|`, where `c[b][j]` bounds the
+//! b is therefore at most `sum_j c(b)(j) |dq_j|`, where `c(b)(j)` bounds the
 //! distance of b's capsule points from every axis moved by joint j (triangle
 //! inequality over the constant link translations and prismatic travel,
 //! plus the capsule's farthest end point and radius). Prismatic joints
@@ -9,7 +9,7 @@
 
 use crate::model::{Motion, RobotModel};
 
-/// Per-body, per-joint displacement coefficients [m/rad or m/m].
+/// Per-body, per-joint displacement coefficients (m/rad or m/m).
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct SweepBound {
     coeff: Vec<Vec<f64>>,
@@ -70,7 +70,7 @@ impl SweepBound {
         SweepBound { coeff }
     }
 
-    /// Upper bound [m] on the path length of any capsule point when the joints move by `dq` along a straight line.
+    /// Upper bound (m) on the path length of any capsule point when the joints move by `dq` along a straight line.
     pub fn displacement_bound_m(&self, dq: &[f64]) -> f64 {
         self.coeff
             .iter()

@@ -27,7 +27,7 @@ pub struct Plane {
     pub b: f64,
     /// Normal z.
     pub c: f64,
-    /// Offset [m].
+    /// Offset (m).
     pub lambda_m: f64,
 }
 
@@ -62,9 +62,9 @@ impl Plane {
 /// Oriented bounding box.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Obb {
-    /// Centre (world) [m].
+    /// Centre (world) (m).
     pub centre: Point3<f64>,
-    /// Half-extents along the box axes [m].
+    /// Half-extents along the box axes (m).
     pub half_extents_m: Vector3<f64>,
     /// World from box axes.
     pub rotation: UnitQuaternion<f64>,
@@ -89,7 +89,7 @@ impl Obb {
             rotation,
         })
     }
-    /// Axis-aligned box between two corners [m].
+    /// Axis-aligned box between two corners (m).
     pub fn from_aabb(min: Point3<f64>, max: Point3<f64>) -> Result<Self, ObstacleError> {
         Obb::new(
             nalgebra::center(&min, &max),

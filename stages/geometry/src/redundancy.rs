@@ -33,7 +33,7 @@ pub fn sweep(start_rad: f64, end_rad: f64, step_rad: f64) -> Vec<f64> {
     (0..=n).map(|k| start_rad + k as f64 * step_rad).collect()
 }
 
-/// Task frame from a position [mm] and Cardan angles [deg] read as R = Rz(z) Ry(y) Rx(x) (fixed axes x, then y, then z).
+/// Task frame from a position (mm) and Cardan angles (deg) read as R = Rz(z) Ry(y) Rx(x) (fixed axes x, then y, then z).
 pub fn task_from_mm_cardan_deg(position_mm: [f64; 3], cardan_xyz_deg: [f64; 3]) -> Isometry3<f64> {
     crate::model::pose_from_mm_rpy_deg(position_mm, cardan_xyz_deg)
 }

@@ -7,7 +7,7 @@ use serde::Serialize;
 
 use crate::ik::IkSolution;
 
-/// `{"pose": [[4 rows]]}`: homogeneous transform, metres.
+/// `{"pose": [(4 rows)]}`: homogeneous transform, metres.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct PoseReport {
     /// Row-major 4x4 matrix.
@@ -31,7 +31,7 @@ impl PoseReport {
 /// One solution: joints in degrees and the branch label.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct SolutionReport {
-    /// Joint values [deg].
+    /// Joint values (deg).
     pub joints_deg: Vec<f64>,
     /// Branch label, e.g. `front/up/noflip/j6+1`; `numeric` for numeric IK.
     pub branch: String,

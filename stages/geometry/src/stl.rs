@@ -8,7 +8,7 @@ use nalgebra::Point3;
 
 use crate::error::MeshError;
 
-/// A triangle mesh: vertices [m] and vertex-index triangles.
+/// A triangle mesh: vertices (m) and vertex-index triangles.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TriangleMesh {
     /// Vertices.

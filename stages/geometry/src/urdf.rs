@@ -27,7 +27,7 @@ pub struct UrdfOptions {
     pub tip_link: Option<String>,
     /// Flange (tip) -> tool centre point.
     pub flange_from_tool: Isometry3<f64>,
-    /// Tool envelope radius about the wrist centre [m].
+    /// Tool envelope radius about the wrist centre (m).
     pub r_tool_m: f64,
     /// Capsules per link mesh (1 = one tight capsule; more splits the mesh along its principal axis).
     pub capsules_per_link: usize,
