@@ -1,6 +1,6 @@
 //! Prints the mechanics stages' key figures for bench/mechanics/RESULTS.md,
 //! or one SVG figure on stdout:
-//! `cargo run -p spindle-mechanics --release --example underactuated_report [FIGURE]`
+//! `cargo run -p spindle-mechanics --release --example mechanics_report [FIGURE]`
 //! with FIGURE one of fig63 fig64 fig65 fig66 fig67 fig68 fig69 fig71 fig72
 //! fig73 fig74 fig75 fig76a fig76b fig77a fig77b.
 
@@ -8,7 +8,8 @@ use nalgebra::Vector3;
 use spindle_geometry::{fk, RobotModel};
 use spindle_mechanics::compliance::{ComplianceParams, Wrench};
 use spindle_mechanics::plots;
-use spindle_mechanics::robot::{mozzi_scene, viper_s650_table_13_stiffness};
+use spindle_mechanics::robot::{mozzi_scene, score_tool_angles, viper_s650_table_13_stiffness};
+use spindle_mechanics::tasks::{deburr_wrench, Spin};
 use spindle_mechanics::underactuated::{
     natural_frequencies_hz, passive_mode_estimate_hz, run, UnderactuatedParams,
 };
@@ -48,6 +49,63 @@ fn mozzi(figure: &str) -> String {
     )
     .expect("configuration A is regular");
     plots::mozzi_svg(&scene, title).expect("plot draws")
+}
+
+/// Normal deflection over the redundant angle for one deburring task on the
+/// Viper: 25 N at R_eq = 49 mm, task frame = the tool pose at
+/// q = (10, -50, 140, 5, 40, 0) deg, theta every 10 deg, every IK solution.
+fn tool_angles() {
+    let model = RobotModel::shipped("viper_s650").expect("shipped model");
+    let q: Vec<f64> = [10.0f64, -50.0, 140.0, 5.0, 40.0, 0.0]
+        .iter()
+        .map(|d| d.to_radians())
+        .collect();
+    let world_from_task = fk::fk_tool(&model, &q).expect("valid joints");
+    let wrench = deburr_wrench(
+        &world_from_task,
+        25.0,
+        0.049,
+        &Vector3::x(),
+        Spin::PositiveZ,
+    )
+    .expect("valid load");
+    let normal = nalgebra::Unit::new_normalize(world_from_task.rotation * -Vector3::z());
+    let thetas: Vec<f64> = (0..36).map(|k| (k as f64 * 10.0).to_radians()).collect();
+    let scores = score_tool_angles(
+        &model,
+        &world_from_task,
+        &thetas,
+        &viper_s650_table_13_stiffness(),
+        &wrench,
+        &normal,
+        &ComplianceParams::default(),
+    );
+    let ok: Vec<(f64, f64)> = scores
+        .iter()
+        .filter_map(|(c, s)| {
+            s.normal_deflection_m
+                .as_ref()
+                .ok()
+                .map(|d| (c.theta_rad, d.abs()))
+        })
+        .collect();
+    let refused = scores.len() - ok.len();
+    let best = ok.iter().copied().fold(
+        (f64::NAN, f64::INFINITY),
+        |m, x| if x.1 < m.1 { x } else { m },
+    );
+    let worst = ok
+        .iter()
+        .copied()
+        .fold((f64::NAN, 0.0), |m, x| if x.1 > m.1 { x } else { m });
+    println!(
+        "tool angles: {} configurations scored ({refused} refused as singular); |normal deflection| from {:.2} um (theta = {:.0} deg) to {:.2} um (theta = {:.0} deg)",
+        scores.len(),
+        best.1 * 1e6,
+        best.0.to_degrees(),
+        worst.1 * 1e6,
+        worst.0.to_degrees()
+    );
 }
 
 fn main() {
@@ -108,6 +166,7 @@ fn main() {
         Some(other) => panic!("unknown figure {other}"),
         None => {}
     }
+    tool_angles();
     println!(
         "passive estimate sqrt(k3/I3): {:.4} Hz",
         passive_mode_estimate_hz(&params.arm).unwrap()
