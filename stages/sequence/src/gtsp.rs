@@ -542,7 +542,6 @@ fn solve_gtsp_from(
 fn relaxed_order(problem: &GtspProblem, opts: &SolveOptions) -> Result<Vec<usize>, SequenceError> {
     let relaxed = SolveOptions {
         time_limit_s: opts.time_limit_s / 10.0,
-        max_iterations: None,
         ..opts.clone()
     };
     Ok(solve(&Problem::new(problem.independent_choice_costs()), &relaxed)?.tour)

@@ -163,7 +163,8 @@ impl Solution {
 ///
 /// # Performance
 /// n <= `dp_max_nodes`: O(2^n n^2). Up to `exact_max_nodes`: a short heuristic
-/// run then branch-and-bound, each node O(n^2) per subgradient step. Beyond:
+/// run then branch-and-bound (each node O(n^2) per subgradient step) for up to
+/// 60 % of `time_limit_s`, then local search from its best tour if unproven. Beyond:
 /// about 85 % of `time_limit_s` of local search, the rest on the root bound.
 pub fn solve(problem: &Problem, opts: &SolveOptions) -> Result<Solution, SequenceError> {
     opts.check()?;
@@ -218,27 +219,52 @@ pub fn solve(problem: &Problem, opts: &SolveOptions) -> Result<Solution, Sequenc
     let run = heuristic::iterated_local_search(&shifted, None, opts.seed, h_deadline, h_iters);
     let incumbent = inst.is_feasible(&run.cycle).then_some(run.cycle);
     if exact_planned {
-        let ex = exact::branch_and_bound(&inst, incumbent, deadline);
-        return match ex.cycle {
-            Some(cycle) => {
-                let lb = if ex.proven {
-                    None
-                } else {
-                    Some(ex.lower_bound)
-                };
-                finish(
+        // The search gets most of the budget; if it cannot finish, the local search resumes
+        // from its best tour for the rest, and the search's bound stays the certificate.
+        let search_deadline = match opts.exact {
+            ExactMode::Always => deadline,
+            _ => started + Duration::from_secs_f64(0.6 * budget),
+        };
+        let ex = exact::branch_and_bound(&inst, incumbent, search_deadline);
+        if ex.proven {
+            return match ex.cycle {
+                Some(cycle) => finish(
                     problem,
                     &inst,
                     &cycle,
-                    lb,
+                    None,
                     Method::BranchAndBound,
                     run.iterations,
                     ex.nodes,
-                )
-            }
-            None if ex.proven => Err(infeasible("proven by exhaustive branch-and-bound")),
-            None => Err(infeasible("none found within the time limit")),
+                ),
+                None => Err(infeasible("proven by exhaustive branch-and-bound")),
+            };
+        }
+        let Some(best) = ex.cycle else {
+            return Err(infeasible("none found within the time limit"));
         };
+        let left = opts
+            .max_iterations
+            .map_or(u64::MAX, |m| m.saturating_sub(run.iterations));
+        let more =
+            heuristic::iterated_local_search(&shifted, Some(&best), opts.seed, deadline, left);
+        let cycle = if inst.is_feasible(&more.cycle)
+            && inst.cycle_cost(&more.cycle) < inst.cycle_cost(&best)
+        {
+            more.cycle
+        } else {
+            best
+        };
+        let iterations = run.iterations + more.iterations;
+        return finish(
+            problem,
+            &inst,
+            &cycle,
+            Some(ex.lower_bound),
+            Method::BranchAndBound,
+            iterations,
+            ex.nodes,
+        );
     }
     let Some(cycle) = incumbent else {
         return Err(infeasible(
