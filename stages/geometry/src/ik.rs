@@ -510,6 +510,32 @@ fn expand_turns(model: &RobotModel, base: &[f64], out: &mut Vec<Vec<f64>>) -> Op
     }
 }
 
+/// A few damped Newton steps on a closed-form solution: near singular wrists the square root of
+/// subproblem 2 costs half the digits; this restores them (accepted only while the error shrinks).
+fn polish(model: &RobotModel, target: &Isometry3<f64>, q: &mut [f64; 6]) {
+    let mut f = fk_unchecked(model, q);
+    let mut e = twist_error(target, &f.world_from_tool);
+    for _ in 0..4 {
+        let tcp = Point3::from(f.world_from_tool.translation.vector);
+        let jac = jacobian_at(model, &f, model.flange, &tcp);
+        // Pseudo-inverse with a cutoff: at the singular wrist J loses a rank and plain damping would
+        // amplify round-off along the lost direction.
+        let Ok(pinv) = jac.pseudo_inverse(1e-9) else {
+            return;
+        };
+        let dq = pinv * e;
+        let trial: [f64; 6] = std::array::from_fn(|i| q[i] + dq[i]);
+        let ft = fk_unchecked(model, &trial);
+        let et = twist_error(target, &ft.world_from_tool);
+        if et.norm() >= e.norm() {
+            return;
+        }
+        *q = trial;
+        f = ft;
+        e = et;
+    }
+}
+
 fn pose_error(a: &Isometry3<f64>, b: &Isometry3<f64>) -> (f64, f64) {
     (
         (a.translation.vector - b.translation.vector).norm(),
@@ -556,11 +582,14 @@ pub fn solve_closed_form(
     let mut geometric = 0usize;
     for arm in &arms {
         for wr in cf.wrist(arm, &target_rot) {
-            let q = [arm[0], arm[1], arm[2], wr[0], wr[1], wr[2]];
+            let mut q = [arm[0], arm[1], arm[2], wr[0], wr[1], wr[2]];
             let got = fk_unchecked(model, &q).world_from_tool;
             let (ep, er) = pose_error(&got, world_from_tool);
             if ep > 1e-7 || er > 1e-7 {
                 continue;
+            }
+            if ep > 1e-13 || er > 1e-13 {
+                polish(model, world_from_tool, &mut q);
             }
             geometric += 1;
             if let Some((j, v)) = expand_turns(model, &q, &mut expanded) {

@@ -146,6 +146,34 @@ fn branch_labels_of_known_poses() {
 }
 
 #[test]
+fn singular_wrist_and_shoulder_poses_still_solve() {
+    for name in SHIPPED_MODELS {
+        let m = RobotModel::shipped(name).unwrap();
+        // q5 = 0: axes 4 and 6 aligned, a continuum of (q4, q6); IK returns representatives that reproduce the pose.
+        let home = [0.0, -PI / 2.0, PI / 2.0, 0.0, 0.0, 0.0];
+        let mut q = home;
+        if name == "viper_s650" {
+            q = [0.0, -1.2, 2.0, 0.0, 0.0, 0.0];
+        }
+        let target = fk::fk_tool(&m, &q).unwrap();
+        let sols = ik::solve(&m, &target).unwrap();
+        assert!(!sols.is_empty(), "{name}");
+        for s in &sols {
+            let got = fk::fk_tool(&m, &s.joints).unwrap();
+            let (ep, er) = (
+                (got.translation.vector - target.translation.vector).norm(),
+                got.rotation.angle_to(&target.rotation),
+            );
+            assert!(
+                ep < 1e-9 && er < 1e-9,
+                "{name}: {ep} m {er} rad at {:?}",
+                s.joints
+            );
+        }
+    }
+}
+
+#[test]
 fn redundant_tool_targets_rotate_about_the_spindle_axis() {
     let task = Isometry3::new(Vector3::new(0.4, 0.1, 0.2), Vector3::new(0.2, -0.4, 1.0));
     for theta in sweep(-PI, PI, 0.25) {
