@@ -4,23 +4,36 @@
 //!
 //! # API for the pipeline
 //!
-//! - Ingest: [`csv::parse_csv_recording`] (CSV text + optional
-//!   [`sidecar::Sidecar`] from TOML) -> [`recording::Recording`]; an MCAP
-//!   reader fills the same struct. [`uff::parse_uff`] reads UFF 58 (ASCII and
-//!   58b); [`frf_text::parse_frf_text`] reads plain-text FRF exports.
-//!   [`recording::check_same_sample_rate`] checks the files of one test.
-//! - Stage `frf`: [`frf::compute_frfs`]`(&Recording, &FrfParams)` ->
-//!   [`frf::FrfResult`] (FRFs with coherence + one [`blows::BlowReport`] per
-//!   blow); rows for `frf.parquet` by [`frf::FrfData::rows`].
-//! - Stage `modal_fit`: [`identify::identify`]`(&FrfData, &ModalFitParams)`
-//!   -> [`identify::ModalFit`] (stabilization diagram, modes, LSFD residues);
-//!   rows by [`identify::ModalFit::mode_rows`] and
-//!   [`lsfd::LsfdResult::shape_rows`]. Plots: [`plot::stabilization_svg`],
-//!   [`plot::frf_comparison_svg`]. UFF output: [`uff::write_uff58`],
-//!   [`uff::write_uff55`].
-//! - Stage `joint_stiffness`: [`stiffness::joint_stiffness`]`(&[SelectedPole], &[JointSpec])`.
-//! - Whole config: [`ModalParams`] (serde, `deny_unknown_fields`, thesis defaults).
-//! - Synthetic data: [`synth::synthesize`]`(&HammerTestSpec, seed)`.
+//! Ingest (each returns typed errors naming the channel, row or line):
+//! - [`csv::parse_csv_recording`]`(name, &str, Option<&Sidecar>) -> Recording`
+//!   (columns `blow`?, `time_s`, `force_n`|`force_v`, `acc_<point>_<axis>[_v|_g]`);
+//!   [`sidecar::Sidecar::from_toml`] for the sensor sidecar. An MCAP reader
+//!   fills [`recording::Recording`] directly and calls
+//!   [`recording::Recording::into_physical`] for volts.
+//! - [`uff::parse_uff`]`(&[u8]) -> Vec<UffDataset>` (58 and 58b), then
+//!   [`uff::frfs_from_uff58`] (FRFs) or [`uff::recording_from_uff58`] (time data).
+//! - [`frf_text::parse_frf_text`]`(&[u8]) -> TextFrf` and
+//!   [`frf_text::frf_data_from_text`] for plain-text FRF exports.
+//! - [`recording::check_same_sample_rate`] across the files of one test.
+//!
+//! Stage `frf`: [`frf::compute_frfs`]`(&Recording, &FrfParams) -> FrfResult`
+//! (averaged FRFs with coherence, one [`blows::BlowReport`] per blow with the
+//! rejection reason); table rows by [`frf::FrfData::rows`]; views by
+//! [`frf::FrfData::converted`].
+//!
+//! Stage `modal_fit`: [`identify::identify`]`(&FrfData, &ModalFitParams) -> ModalFit`
+//! (stabilization diagram, physical poles chosen automatically, LSFD
+//! residues, synthesized FRFs); rows by [`identify::ModalFit::mode_rows`] and
+//! [`lsfd::LsfdResult::shape_rows`]; plots [`plot::stabilization_svg`] and
+//! [`plot::frf_comparison_svg`] (SVG `String`s); UFF output
+//! [`uff::write_frfs_uff58`] and [`uff::write_uff55`]; quick look
+//! [`quick::peak_pick`].
+//!
+//! Stage `joint_stiffness`: [`stiffness::joint_stiffness`]`(&[SelectedPole], &[JointSpec]) -> Vec<StiffnessRow>`.
+//!
+//! Configuration: [`ModalParams`] (serde, `deny_unknown_fields`, thesis
+//! defaults: H1, 2048-sample blocks, 10 ms pre-trigger, 20 ms force window,
+//! orders 2-80). Synthetic tests: [`synth::synthesize`]`(&HammerTestSpec, seed)`.
 
 pub mod blows;
 pub mod csv;
