@@ -124,6 +124,10 @@ pub struct Obstacle {
     pub role: ObstacleRole,
     /// Geometry.
     pub shape: Shape,
+    /// Robot bodies (0 = base, i = after joint i) not checked against this
+    /// obstacle: a fixture that encloses, say, the shoulder column by design.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub exempt_links: Vec<usize>,
 }
 
 /// Obstacle geometry.
@@ -355,6 +359,8 @@ pub struct ConvexObstacle {
     pub planes: Vec<(Vector3<f64>, f64)>,
     /// Box form when the obstacle is bounded by three pairs of parallel planes.
     pub obb: Option<Obb>,
+    /// Robot bodies not checked against this obstacle.
+    pub exempt_links: Vec<usize>,
 }
 
 /// Oriented box in SI.
@@ -677,7 +683,7 @@ impl Part {
                 },
             };
             if let Some((planes, obb)) = conv {
-                let ob = ConvexObstacle { id: o.id.clone(), role: o.role, planes, obb };
+                let ob = ConvexObstacle { id: o.id.clone(), role: o.role, planes, obb, exempt_links: o.exempt_links.clone() };
                 if ob.depth(&Point3::from(world_from_base.translation.vector)) > BASE_EMBED_TOLERANCE_M {
                     errs.push(CatalogError::BaseInsideObstacle { part: part.into(), obstacle: o.id.clone() });
                 }

@@ -62,7 +62,7 @@ mod tests {
             world_from_box: Isometry3::new(Vector3::new(0.1, -0.2, 0.3), Vector3::new(0.3, 0.2, -0.1)),
             half_extents_m: Vector3::new(0.2, 0.1, 0.05),
         };
-        ConvexObstacle { id: "b".into(), role: ObstacleRole::Workpiece, planes: box_planes(&obb), obb: Some(obb) }
+        ConvexObstacle { id: "b".into(), role: ObstacleRole::Workpiece, planes: box_planes(&obb), obb: Some(obb), exempt_links: Vec::new() }
     }
 
     proptest! {

@@ -102,12 +102,14 @@ fn part(index: usize, p: &GeneratorParams, rng: &mut ChaCha8Rng) -> Part {
                 half_extents_mm: [0, 1, 2].map(|k| (b.hi[k] - b.lo[k]) / 2.0),
                 rpy_deg: None,
             },
+            exempt_links: Vec::new(),
         })
         .collect();
     obstacles.push(Obstacle {
         id: "table".into(),
         role: ObstacleRole::Fixture,
         shape: Shape::HalfSpace { plane: [0.0, 0.0, -1.0, p.table_z_mm] },
+        exempt_links: Vec::new(),
     });
     let mut tasks = Vec::with_capacity(p.tasks_per_part);
     for t in 0..p.tasks_per_part {

@@ -38,15 +38,18 @@ impl Method {
 ///
 /// The tool adds to the robot's capsules the contact zone (the wheel): a
 /// capsule from the TCP back along the spindle axis (tool -z) by
-/// `contact_length_mm`, radius `contact_radius_mm`. When the robot model has
-/// no capsule on its flange (no tool geometry), the spindle body is added
-/// too: from the flange to the far end of the contact zone, radius
-/// `body_radius_mm`. Exempt from collision
+/// `contact_length_mm`, radius `contact_radius_mm`. Unless the robot model's
+/// own tool is in use and the model carries its geometry (flange capsules in
+/// front of the flange plane), the spindle body is added too: from the flange
+/// to the far end of the contact zone, radius `body_radius_mm` (keep
+/// `contact_length_mm` above it, so the body clears the face at a task). Exempt from collision
 /// checks: only the contact-zone capsule, only against obstacles whose role is
 /// `workpiece`, and only while the TCP is within `approach_mm` of the start
 /// or end task's contact point (the endpoints and the approach/departure).
 /// Everything else — links, flange, spindle body, the wheel against fixtures
-/// and the wheel anywhere else on the path — is always checked.
+/// and the wheel anywhere else on the path — is always checked. The planner
+/// ends its own exemption at 80% of `approach_mm`, so that its sampled check
+/// cannot step over the exit from the zone.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ToolParams {
@@ -62,7 +65,7 @@ pub struct ToolParams {
 
 impl Default for ToolParams {
     fn default() -> Self {
-        Self { body_radius_mm: 25.0, contact_length_mm: 20.0, contact_radius_mm: 10.0, approach_mm: 25.0 }
+        Self { body_radius_mm: 25.0, contact_length_mm: 40.0, contact_radius_mm: 10.0, approach_mm: 25.0 }
     }
 }
 
@@ -152,7 +155,8 @@ pub struct MotionParams {
     pub tool: ToolParams,
     /// Largest joint step between collision checks along a motion, deg.
     pub check_step_deg: f64,
-    /// Clearance added to every capsule, mm.
+    /// Clearance added to every capsule, mm (covers what the sampled check
+    /// can miss between samples: about (step x lever)^2 / (8 radius)).
     pub safety_margin_mm: f64,
     /// Check the wrist and tool against the base and upper arm.
     pub self_collision: bool,
@@ -177,8 +181,8 @@ impl Default for MotionParams {
             default_accel_per_s: 5.0,
             redundancy: RedundancyParams::default(),
             tool: ToolParams::default(),
-            check_step_deg: 1.0,
-            safety_margin_mm: 0.0,
+            check_step_deg: 0.5,
+            safety_margin_mm: 0.5,
             self_collision: true,
             link_radius_mm: None,
             graph: GraphParams::default(),

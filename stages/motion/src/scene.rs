@@ -127,10 +127,18 @@ impl<'a> Scene<'a> {
                 d
             })
             .collect();
+        let flange = model.flange().0;
         let local_capsules: Vec<(usize, Capsule)> = if model.capsules().is_empty() {
             skeleton_capsules(&model, params)
         } else {
-            model.capsules().iter().map(|lc| (lc.link.0, lc.capsule)).collect()
+            model
+                .capsules()
+                .iter()
+                // A part that mounts its own tool replaces the model's tool
+                // geometry: the flange capsules in front of the flange plane.
+                .filter(|lc| part.flange_from_tool.is_none() || lc.link.0 != flange || lc.capsule.a.z.max(lc.capsule.b.z) <= 1e-6)
+                .map(|lc| (lc.link.0, lc.capsule))
+                .collect()
         };
         // A capsule belongs to the arm when the wrist joints do not move it:
         // compare its world position with the wrist joints at zero and turned.
@@ -156,14 +164,15 @@ impl<'a> Scene<'a> {
                 BodyCapsule { body, local, group }
             })
             .collect();
-        let flange = model.flange().0;
         let tcp = Point3::from(model.flange_from_tool().translation.vector);
         let t = &params.tool;
         // The contact zone runs back from the TCP along the spindle (tool z),
         // so a right-angle head keeps its body off the face it grinds.
         let split = tcp - model.flange_from_tool().rotation * Vector3::z() * (t.contact_length_mm * 1e-3);
-        // The spindle body, unless the model already carries tool geometry on its flange.
-        if !capsules.iter().any(|c| c.body == flange) || model.capsules().is_empty() {
+        // The spindle body, unless the model's own tool geometry is in use.
+        let model_tool = part.flange_from_tool.is_none()
+            && model.capsules().iter().any(|lc| lc.link.0 == flange && lc.capsule.a.z.max(lc.capsule.b.z) > 1e-6);
+        if !model_tool {
             capsules.push(BodyCapsule {
                 body: flange,
                 local: Capsule::new(Point3::origin(), split, t.body_radius_mm * 1e-3),
@@ -250,6 +259,9 @@ impl<'a> Scene<'a> {
                 if exempt_now && group == Group::Contact && o.role == ObstacleRole::Workpiece {
                     continue;
                 }
+                if o.exempt_links.contains(&self.capsules[ci].body) {
+                    continue;
+                }
                 if capsule_hits(o, c, self.margin_m) {
                     return Some(Hit { obstacle: Some(oi), point: nearest_obstacle_point(o, c), body: self.capsules[ci].body });
                 }
@@ -272,7 +284,7 @@ impl<'a> Scene<'a> {
         let fk = fk_unchecked(&self.model, q);
         for c in self.capsules.iter().filter(|c| c.group == Group::Arm) {
             let w = c.local.transformed(&fk.world_from_link[c.body]);
-            if self.part.obstacles.iter().any(|o| capsule_hits(o, &w, self.margin_m)) {
+            if self.part.obstacles.iter().any(|o| !o.exempt_links.contains(&c.body) && capsule_hits(o, &w, self.margin_m)) {
                 return false;
             }
         }
@@ -340,7 +352,7 @@ impl<'a> Scene<'a> {
     /// Exemption zone for a move between tasks `a` and `b`.
     pub fn exemption(&self, a: usize, b: usize) -> Exemption {
         let p = |i: usize| Point3::from(self.part.tasks[i].world_from_tool.translation.vector);
-        Exemption { points: [p(a), p(b)], radius_m: self.params.tool.approach_mm * 1e-3 }
+        Exemption { points: [p(a), p(b)], radius_m: 0.8 * self.params.tool.approach_mm * 1e-3 }
     }
 
     /// Every IK solution of a task at `theta_rad` with the planner's verdict.

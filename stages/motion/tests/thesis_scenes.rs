@@ -1,48 +1,97 @@
-//! Seed cases of thesis chapter 3 on the scenes under `datasets/scenes/`.
+//! Seed cases of thesis chapter 3 on the scenes under `datasets/scenes/`,
+//! every feasible motion re-checked by the independent dense check.
 
-use spindle_geometry::model::RobotModel;
-use spindle_motion::catalog::parse_part;
-use spindle_motion::costs::{movement_costs, PartCosts};
-use spindle_motion::params::{Method, MotionParams};
+mod common;
 
-fn scene(name: &str) -> spindle_motion::catalog::Part {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../datasets/scenes/").to_string() + name;
-    parse_part(&std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{path}: {e}"))).unwrap()
-}
-
-fn run(name: &str, method: Method, steps: &[f64]) -> PartCosts {
-    let part = scene(name);
-    let robot = RobotModel::shipped(&part.robot).unwrap();
-    let mut p = MotionParams { method, ..Default::default() };
-    p.redundancy.steps_deg = steps.to_vec();
-    movement_costs(&part, &robot, &p, 1).unwrap()
-}
+use common::{assert_motions_free, run, run_with};
+use spindle_motion::params::Method;
 
 #[test]
-fn test_1_direct_collides_and_graph_is_free() {
-    let t0 = std::time::Instant::now();
+fn table_4_test_1_direct_collides_and_graph_is_free() {
     let d = run("test1_viper.toml", Method::Direct, &[30.0, 5.0]);
-    println!("direct {:?} in {:?}", d.rows[0], t0.elapsed());
-    println!("tasks {:?}", d.tasks);
-    let t0 = std::time::Instant::now();
+    assert!(!d.rows[0].feasible, "{:?}", d.rows[0]);
+    assert_eq!(d.rows[0].reason.as_deref(), Some("direct move collides"));
     let g = run("test1_viper.toml", Method::Graph, &[30.0, 5.0]);
-    println!("graph {:?} in {:?}", g.rows[0], t0.elapsed());
-    println!("net {:?}", g.roadmap);
-    for s in &g.schedules[0] { println!("{s:?}"); }
-    assert!(!d.rows[0].feasible);
-    assert!(g.rows[0].feasible);
+    let row = &g.rows[0];
+    assert!(row.feasible, "{row:?}");
+    assert!(row.via_count > 0);
+    // The graph path is slower than the (colliding) direct move.
+    assert!(row.time_s > d.rows[0].time_s);
+    // Times fall along the schedule: each step no worse than the last, the
+    // refinement no worse than the grid.
+    let steps = &g.schedules[0];
+    assert!(steps[1].time_s <= steps[0].time_s);
+    assert!(row.time_s <= row.coarse_time_s);
+    println!("Test 1 graph: steps {:?}, refined {:.4} s, net {:?}", steps.iter().map(|s| s.time_s).collect::<Vec<_>>(), row.time_s, g.roadmap);
+    assert_motions_free("test1_viper.toml", &g);
 }
 
 #[test]
-fn debug_test1_task_a() {
-    let part = scene("test1_viper.toml");
-    let robot = RobotModel::shipped(&part.robot).unwrap();
-    let p = MotionParams::default();
-    let r = part.validate(&part.robot, &|_| None).unwrap();
-    let s = spindle_motion::scene::Scene::new(&robot, &r, &p).unwrap();
-    for th in [0.0f64, 90.0, 180.0, -90.0] {
-        for (q, h) in s.task_ik_checked(0, th.to_radians()) {
-            println!("th {th} q {:?} hit {:?}", q.iter().map(|v| v.to_degrees().round()).collect::<Vec<_>>(), h);
+fn table_4_full_schedule_decreases() {
+    let g = run("test1_viper.toml", Method::Graph, &[60.0, 45.0, 30.0, 20.0, 10.0, 5.0, 2.0, 1.0]);
+    let t: Vec<f64> = g.schedules[0].iter().map(|s| s.time_s).collect();
+    println!("Table 4 schedule: {t:?}, refined {:.4}", g.rows[0].time_s);
+    // Each step searches a window around the last optimum, which is on its
+    // grid, so the per-step best can only improve.
+    for w in t.windows(2) {
+        assert!(w[1] <= w[0] + 1e-12, "{t:?}");
+    }
+    assert_motions_free("test1_viper.toml", &g);
+}
+
+#[test]
+fn section_3_6_4_adaptive_is_free_where_direct_collides() {
+    let d = run("adaptive_364_kuka.toml", Method::Direct, &[30.0, 5.0]);
+    let a = run("adaptive_364_kuka.toml", Method::Adaptive, &[30.0, 5.0]);
+    println!("3.6.4 direct {:?}\nadaptive {:?}", d.rows[0], a.rows[0]);
+    assert!(!d.rows[0].feasible);
+    assert!(a.rows[0].feasible, "{:?}", a.rows[0]);
+    assert!(a.rows[0].via_count > 0);
+    // The thesis finds the free motion 16% slower than the direct one; here
+    // the spline through a via point has a lower peak-to-mean speed ratio
+    // than the single cubic (1.5), which can outweigh the detour: see
+    // bench/motion/RESULTS.md. The optimised motion is never slower than the
+    // first collision-free one.
+    assert!(a.rows[0].time_s <= a.rows[0].coarse_time_s);
+    assert_motions_free("adaptive_364_kuka.toml", &a);
+}
+
+#[test]
+fn figure_20_graph_beats_the_prm_median_in_most_tests() {
+    let mut wins = 0;
+    for name in ["test1_viper.toml", "test2_viper.toml", "test3_viper.toml", "test4_viper.toml", "test5_viper.toml"] {
+        let g = run(name, Method::Graph, &[30.0, 5.0]);
+        assert_motions_free(name, &g);
+        let mut prm: Vec<f64> = (0..10)
+            .map(|seed| {
+                let part = common::scene(name);
+                let robot = spindle_geometry::model::RobotModel::shipped(&part.robot).unwrap();
+                let mut p = spindle_motion::params::MotionParams { method: Method::Prm, ..Default::default() };
+                p.redundancy.steps_deg = vec![30.0, 5.0];
+                p.redundancy.refine = false;
+                let c = spindle_motion::costs::movement_costs(&part, &robot, &p, seed).unwrap();
+                if seed == 0 {
+                    common::assert_part_motions_free(&part, &robot, &c);
+                }
+                c.rows[0].time_s
+            })
+            .collect();
+        prm.sort_by(f64::total_cmp);
+        let median = (prm[4] + prm[5]) / 2.0;
+        println!("{name}: graph {:.4} s (feasible {}), PRM min {:.4} median {:.4} max {:.4}", g.rows[0].time_s, g.rows[0].feasible, prm[0], median, prm[9]);
+        if g.rows[0].feasible && g.rows[0].time_s < median {
+            wins += 1;
         }
     }
+    assert!(wins >= 3, "graph beat the PRM median in {wins} of 5 tests");
+}
+
+#[test]
+fn section_3_6_5_via_point_removal_shortens_the_path() {
+    let keep = run("removal_365_kuka.toml", Method::Adaptive, &[30.0, 5.0]);
+    let removed = run_with("removal_365_kuka.toml", Method::Adaptive, &[30.0, 5.0], |p| p.adaptive.remove_via_points = true);
+    println!("3.6.5 all via {:?}\nremoved {:?}", keep.rows[0], removed.rows[0]);
+    assert!(keep.rows[0].feasible && removed.rows[0].feasible);
+    assert!(removed.rows[0].time_s < keep.rows[0].time_s);
+    assert_motions_free("removal_365_kuka.toml", &removed);
 }
