@@ -24,7 +24,7 @@ use thiserror::Error;
 pub struct ComplianceParams {
     /// Compliant joints, 1-based (thesis: joints 1-3; the wrist is rigid).
     pub compliant_joints: Vec<usize>,
-    /// Length [m] that makes the Jacobian's linear rows commensurate with its
+    /// Length \[m\] that makes the Jacobian's linear rows commensurate with its
     /// angular rows for the condition number, and sets the scale of the
     /// pure-translation test.
     pub characteristic_length_m: f64,
@@ -101,11 +101,11 @@ pub enum ComplianceError {
 /// A force and moment applied at a point, world frame.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Wrench {
-    /// Force [N].
+    /// Force \[N\].
     pub force_n: Vector3<f64>,
-    /// Pure moment [N m] added to the force's own moment.
+    /// Pure moment \[N m\] added to the force's own moment.
     pub moment_n_m: Vector3<f64>,
-    /// Point of application of the force [m].
+    /// Point of application of the force \[m\].
     pub point_m: Point3<f64>,
 }
 
@@ -133,18 +133,18 @@ pub enum ScrewAxis {
         /// Unit direction of the axis (that of the rotation vector).
         direction: Unit<Vector3<f64>>,
         /// The point of the axis closest to the point the axis was asked
-        /// about (the force's point of application in [`deflection`]) [m].
+        /// about (the force's point of application in [`deflection`]) \[m\].
         point_m: Point3<f64>,
-        /// Rotation about the axis [rad], > 0.
+        /// Rotation about the axis \[rad\], > 0.
         rotation_rad: f64,
-        /// Translation along the axis [m] (eq. 40), signed along `direction`.
+        /// Translation along the axis \[m\] (eq. 40), signed along `direction`.
         translation_m: f64,
     },
     /// No rotation: a pure translation (axis at infinity).
     Translation {
         /// Unit direction of the translation.
         direction: Unit<Vector3<f64>>,
-        /// Its length [m].
+        /// Its length \[m\].
         distance_m: f64,
     },
     /// No displacement at all.
@@ -152,7 +152,7 @@ pub enum ScrewAxis {
 }
 
 impl ScrewAxis {
-    /// Pitch [m/rad] = translation per unit rotation; `None` unless a screw.
+    /// Pitch \[m/rad\] = translation per unit rotation; `None` unless a screw.
     pub fn pitch_m_per_rad(&self) -> Option<f64> {
         match self {
             ScrewAxis::Screw {
@@ -196,24 +196,24 @@ pub fn mozzi_axis(
     }
 }
 
-/// Joint stiffnesses of an arm, one per Jacobian column [N m/rad].
+/// Joint stiffnesses of an arm, one per Jacobian column \[N m/rad\].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct JointStiffness {
-    /// Stiffness of each joint [N m/rad]; only the compliant ones are used.
+    /// Stiffness of each joint \[N m/rad\]; only the compliant ones are used.
     pub stiffness_n_m_rad: Vec<f64>,
 }
 
 /// The small deflection of the end link under a wrench.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Deflection {
-    /// Joint deflections dq = K^-1 J^T W [rad] (zero for rigid joints).
+    /// Joint deflections dq = K^-1 J^T W \[rad\] (zero for rigid joints).
     pub joint_deflection_rad: Vec<f64>,
-    /// Translation of the Jacobian's reference point [m].
+    /// Translation of the Jacobian's reference point \[m\].
     pub reference_translation_m: Vector3<f64>,
-    /// Rotation vector of the end link [rad].
+    /// Rotation vector of the end link \[rad\].
     pub rotation_rad: Vector3<f64>,
-    /// Displacement of the force's point of application dO_t [m].
+    /// Displacement of the force's point of application dO_t \[m\].
     pub application_displacement_m: Vector3<f64>,
     /// The Mozzi axis, its point closest to the force's point of application.
     pub axis: ScrewAxis,
@@ -283,7 +283,7 @@ fn compliant_indices(
     Ok(out)
 }
 
-/// Cartesian compliance matrix J K^-1 J^T [m/N, rad/(N m)] of eq. 47 at the
+/// Cartesian compliance matrix J K^-1 J^T \[m/N, rad/(N m)\] of eq. 47 at the
 /// Jacobian's reference point, only the compliant joints contributing.
 pub fn cartesian_compliance(
     jacobian: &Matrix6xX<f64>,

@@ -24,10 +24,10 @@ const J_M3_PER_WS_MM3: f64 = 1e9;
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct DeburrParams {
-    /// Specific removal energy u [W s/mm^3] used when a burr gives none; the
+    /// Specific removal energy u \[W s/mm^3\] used when a burr gives none; the
     /// thesis gives no value, 20 W s/mm^3 is a mid value for grinding steel.
     pub specific_energy_ws_mm3: f64,
-    /// Spindle speed w [rad/s] used when a burr gives none (6000 rpm).
+    /// Spindle speed w \[rad/s\] used when a burr gives none (6000 rpm).
     pub spindle_speed_rad_s: f64,
 }
 
@@ -46,18 +46,18 @@ impl Default for DeburrParams {
 pub struct Burr {
     /// Task this burr belongs to.
     pub task_id: TaskId,
-    /// Burr width b [mm].
+    /// Burr width b \[mm\].
     pub width_mm: f64,
-    /// Burr height h [mm]; must be below the wheel radius.
+    /// Burr height h \[mm\]; must be below the wheel radius.
     pub height_mm: f64,
-    /// Grinding wheel radius R [mm].
+    /// Grinding wheel radius R \[mm\].
     pub wheel_radius_mm: f64,
-    /// Feed speed v_a of the wheel centre relative to the part [mm/s].
+    /// Feed speed v_a of the wheel centre relative to the part \[mm/s\].
     pub feed_speed_mm_s: f64,
-    /// Specific removal energy u [W s/mm^3]; `None` takes the stage default.
+    /// Specific removal energy u \[W s/mm^3\]; `None` takes the stage default.
     #[serde(default)]
     pub specific_energy_ws_mm3: Option<f64>,
-    /// Spindle speed w [rad/s]; `None` takes the stage default.
+    /// Spindle speed w \[rad/s\]; `None` takes the stage default.
     #[serde(default)]
     pub spindle_speed_rad_s: Option<f64>,
 }
@@ -65,17 +65,17 @@ pub struct Burr {
 /// A validated burr in SI units.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct BurrSi {
-    /// Burr width b [m].
+    /// Burr width b \[m\].
     pub width_m: f64,
-    /// Burr height h [m].
+    /// Burr height h \[m\].
     pub height_m: f64,
-    /// Wheel radius R [m].
+    /// Wheel radius R \[m\].
     pub wheel_radius_m: f64,
-    /// Feed speed v_a [m/s].
+    /// Feed speed v_a \[m/s\].
     pub feed_speed_m_s: f64,
-    /// Specific removal energy u [J/m^3].
+    /// Specific removal energy u \[J/m^3\].
     pub specific_energy_j_m3: f64,
-    /// Spindle speed w [rad/s].
+    /// Spindle speed w \[rad/s\].
     pub spindle_speed_rad_s: f64,
 }
 
@@ -109,9 +109,9 @@ pub enum BurrFieldError {
     /// The burr reaches the wheel centre: eq. 6 diverges.
     #[error("height_mm ({height_mm}) must be below wheel_radius_mm ({wheel_radius_mm})")]
     HeightNotBelowRadius {
-        /// Burr height [mm].
+        /// Burr height \[mm\].
         height_mm: f64,
-        /// Wheel radius [mm].
+        /// Wheel radius \[mm\].
         wheel_radius_mm: f64,
     },
 }
@@ -132,11 +132,11 @@ pub struct BurrError {
 pub struct DeburrForceRow {
     /// Task the burr belongs to.
     pub task_id: TaskId,
-    /// Total deburring force F [N] (eq. 6), tangent to the wheel.
+    /// Total deburring force F \[N\] (eq. 6), tangent to the wheel.
     pub force_n: f64,
-    /// Spindle torque C [N m] (eq. 5).
+    /// Spindle torque C \[N m\] (eq. 5).
     pub torque_n_m: f64,
-    /// Equivalent radius R_eq = C / F [m] (eq. 7).
+    /// Equivalent radius R_eq = C / F \[m\] (eq. 7).
     pub equivalent_radius_m: f64,
 }
 
@@ -209,11 +209,11 @@ impl Burr {
 /// Force, torque and equivalent radius of a validated SI burr (eq. 5-7).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DeburrForce {
-    /// F [N].
+    /// F \[N\].
     pub force_n: f64,
-    /// C [N m].
+    /// C \[N m\].
     pub torque_n_m: f64,
-    /// R_eq [m].
+    /// R_eq \[m\].
     pub equivalent_radius_m: f64,
 }
 

@@ -22,11 +22,11 @@ use crate::ArmSystem;
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct PtpParams {
-    /// Start (q1, q2) [deg]; q3 = 0 (Table 16).
+    /// Start (q1, q2) \[deg\]; q3 = 0 (Table 16).
     pub q_a_deg: [f64; 2],
-    /// End (q1, q2) [deg]; q3 = 0 (Table 16).
+    /// End (q1, q2) \[deg\]; q3 = 0 (Table 16).
     pub q_b_deg: [f64; 2],
-    /// Movement times T_f [s].
+    /// Movement times T_f \[s\].
     pub t_f_s: Vec<f64>,
     /// Samples per move, ends included.
     pub samples: usize,
@@ -48,27 +48,27 @@ impl Default for PtpParams {
 pub struct TrajectorySample {
     /// Which arm.
     pub system: ArmSystem,
-    /// Movement time of the move [s].
+    /// Movement time of the move \[s\].
     pub t_f_s: f64,
-    /// Time since the start [s].
+    /// Time since the start \[s\].
     pub time_s: f64,
-    /// Joint angles [rad]; q3 is `None` for the 2-DOF arm.
+    /// Joint angles \[rad\]; q3 is `None` for the 2-DOF arm.
     pub q1_rad: f64,
-    /// Joint 2 [rad].
+    /// Joint 2 \[rad\].
     pub q2_rad: f64,
-    /// Passive joint 3 [rad] (the swing), `None` for the 2-DOF arm.
+    /// Passive joint 3 \[rad\] (the swing), `None` for the 2-DOF arm.
     pub q3_rad: Option<f64>,
-    /// Actuator torque of joint 1 [N m].
+    /// Actuator torque of joint 1 \[N m\].
     pub tau1_n_m: f64,
-    /// Actuator torque of joint 2 [N m].
+    /// Actuator torque of joint 2 \[N m\].
     pub tau2_n_m: f64,
-    /// End-effector x [m].
+    /// End-effector x \[m\].
     pub ee_x_m: f64,
-    /// End-effector y [m].
+    /// End-effector y \[m\].
     pub ee_y_m: f64,
 }
 
-/// The rest-to-rest law s and its first four derivatives at tau in [0, 1].
+/// The rest-to-rest law s and its first four derivatives at tau in \[0, 1\].
 fn rest_to_rest(tau: f64) -> [f64; 5] {
     let t = tau.clamp(0.0, 1.0);
     let c = [126.0, -420.0, 540.0, -315.0, 70.0];

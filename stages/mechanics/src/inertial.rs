@@ -19,11 +19,11 @@ use crate::modes::{natural_modes, Mode, ModesError};
 pub struct LinkInertial {
     /// Link (body) name, as in the robot model.
     pub link: String,
-    /// Mass [kg].
+    /// Mass \[kg\].
     pub mass_kg: f64,
     /// Link frame -> centre-of-mass frame.
     pub link_from_com: Isometry3<f64>,
-    /// Inertia tensor about the centre of mass, centre-of-mass axes [kg m^2].
+    /// Inertia tensor about the centre of mass, centre-of-mass axes \[kg m^2\].
     pub inertia_kg_m2: Matrix3<f64>,
 }
 

@@ -57,7 +57,7 @@ pub enum ModesError {
 /// One undamped mode.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Mode {
-    /// Natural frequency [Hz].
+    /// Natural frequency \[Hz\].
     pub freq_hz: f64,
     /// Mode shape in joint space, M-normalised (phi^T M phi = 1).
     pub shape: Vec<f64>,
@@ -125,18 +125,18 @@ pub fn natural_modes(
 /// frame: what eq. 49-51 need.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LinkInertia {
-    /// Mass [kg].
+    /// Mass \[kg\].
     pub mass_kg: f64,
-    /// Centre of mass [m].
+    /// Centre of mass \[m\].
     pub com_m: Point3<f64>,
-    /// Inertia tensor about the centre of mass, world axes [kg m^2].
+    /// Inertia tensor about the centre of mass, world axes \[kg m^2\].
     pub inertia_kg_m2: Matrix3<f64>,
 }
 
 /// One revolute joint in a given configuration, world frame.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct JointAxis {
-    /// A point on the axis [m].
+    /// A point on the axis \[m\].
     pub origin_m: Point3<f64>,
     /// Unit axis direction.
     pub axis: Unit<Vector3<f64>>,
@@ -144,7 +144,7 @@ pub struct JointAxis {
 
 /// Joint-space mass matrix of a spatial serial arm of revolute joints
 /// (eq. 49-51): M = sum_i m_i Jv_i^T Jv_i + Jw_i^T I_i Jw_i, where link i
-/// moves with joints 0..=i. `links[i]` is carried by `joints[i]`.
+/// moves with joints 0..=i. `links\[i\]` is carried by `joints\[i\]`.
 pub fn serial_mass_matrix(
     joints: &[JointAxis],
     links: &[LinkInertia],

@@ -73,13 +73,13 @@ pub enum ArmError {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PlanarLink {
-    /// Mass m_i [kg].
+    /// Mass m_i \[kg\].
     pub mass_kg: f64,
-    /// Length a_i from its joint to the next joint (or the end effector) [m].
+    /// Length a_i from its joint to the next joint (or the end effector) \[m\].
     pub length_m: f64,
-    /// Distance l_i of the centre of mass from its joint, along the link [m].
+    /// Distance l_i of the centre of mass from its joint, along the link \[m\].
     pub com_m: f64,
-    /// Inertia about the centre of mass, normal to the plane [kg m^2].
+    /// Inertia about the centre of mass, normal to the plane \[kg m^2\].
     pub inertia_cm_kg_m2: f64,
 }
 
@@ -176,12 +176,12 @@ impl PlanarArm {
         &self.links
     }
 
-    /// Joint stiffnesses [N m/rad].
+    /// Joint stiffnesses \[N m/rad\].
     pub fn stiffness_n_m_rad(&self) -> &[f64] {
         &self.stiffness_n_m_rad
     }
 
-    /// Gravity [m/s^2] along -y.
+    /// Gravity \[m/s^2\] along -y.
     pub fn gravity_m_s2(&self) -> f64 {
         self.gravity_m_s2
     }
@@ -204,12 +204,12 @@ impl PlanarArm {
         (joints, coms)
     }
 
-    /// Joint positions and the end effector (last entry) [m].
+    /// Joint positions and the end effector (last entry) \[m\].
     pub fn joint_positions_m(&self, q: &[f64]) -> Vec<Vector2<f64>> {
         self.frames(q).0
     }
 
-    /// End-effector position (end of the last link) [m].
+    /// End-effector position (end of the last link) \[m\].
     pub fn end_effector_m(&self, q: &[f64]) -> Vector2<f64> {
         *self.frames(q).0.last().expect("an arm has a link")
     }
@@ -286,13 +286,13 @@ impl PlanarArm {
         DMatrix::from_diagonal(&DVector::from_column_slice(&self.stiffness_n_m_rad))
     }
 
-    /// Kinetic energy 1/2 q'^T M q' [J].
+    /// Kinetic energy 1/2 q'^T M q' \[J\].
     pub fn kinetic_energy_j(&self, q: &[f64], qd: &[f64]) -> f64 {
         let v = DVector::from_column_slice(qd);
         0.5 * (v.transpose() * self.mass_matrix(q) * &v)[(0, 0)]
     }
 
-    /// Gravitational energy of the links [J] (zero at y = 0).
+    /// Gravitational energy of the links \[J\] (zero at y = 0).
     pub fn gravity_energy_j(&self, q: &[f64]) -> f64 {
         let (_, c) = self.frames(q);
         self.links
@@ -307,13 +307,13 @@ impl PlanarArm {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ArmParams {
-    /// Masses m_1, m_2, m_3 [kg] (Table 17).
+    /// Masses m_1, m_2, m_3 \[kg\] (Table 17).
     pub masses_kg: [f64; 3],
-    /// Lengths a_1, a_2, a_3 [m] (Table 17).
+    /// Lengths a_1, a_2, a_3 \[m\] (Table 17).
     pub lengths_m: [f64; 3],
-    /// Joint stiffnesses k_1, k_2, k_3 [N m/rad] (Table 17).
+    /// Joint stiffnesses k_1, k_2, k_3 \[N m/rad\] (Table 17).
     pub stiffness_n_m_rad: [f64; 3],
-    /// Gravity [m/s^2] along -y in the arm's plane; 0 for a horizontal arm.
+    /// Gravity \[m/s^2\] along -y in the arm's plane; 0 for a horizontal arm.
     pub gravity_m_s2: f64,
 }
 

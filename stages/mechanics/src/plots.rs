@@ -68,6 +68,9 @@ fn padded(values: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
 
 type Series = (String, RGBColor, Vec<(f64, f64)>, bool);
 
+/// A named, coloured series without the dashed flag.
+type Curve<'a> = (&'a str, RGBColor, Vec<(f64, f64)>);
+
 /// One x-y chart with named line series (dashed when the flag is set) and
 /// optional vertical marker lines.
 fn line_chart(
@@ -197,7 +200,7 @@ pub fn response_svg(
     if sel.is_empty() {
         return Err(PlotError::NoData("response"));
     }
-    let mut series: Vec<(&str, RGBColor, Vec<(f64, f64)>)> = vec![
+    let mut series: Vec<Curve<'_>> = vec![
         (
             "J1 [rad]",
             PALETTE[0],
@@ -434,13 +437,13 @@ pub fn end_effector_paths_svg(samples: &[TrajectorySample]) -> Result<String, Pl
 /// What a Mozzi-axis figure shows, world frame.
 #[derive(Debug, Clone, PartialEq)]
 pub struct MozziScene {
-    /// Joint origins along the arm, base first, then the tool point [m].
+    /// Joint origins along the arm, base first, then the tool point \[m\].
     pub arm_points_m: Vec<Point3<f64>>,
-    /// Point of application of the force [m].
+    /// Point of application of the force \[m\].
     pub point_m: Point3<f64>,
-    /// Force [N].
+    /// Force \[N\].
     pub force_n: Vector3<f64>,
-    /// Displacement of the point of application dO_t [m].
+    /// Displacement of the point of application dO_t \[m\].
     pub displacement_m: Vector3<f64>,
     /// The Mozzi axis.
     pub axis: ScrewAxis,

@@ -27,20 +27,20 @@ type OdeState = ode_solvers::DVector<f64>;
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SweepParams {
-    /// Lowest forcing frequency [Hz].
+    /// Lowest forcing frequency \[Hz\].
     pub freq_start_hz: f64,
-    /// Highest forcing frequency [Hz].
+    /// Highest forcing frequency \[Hz\].
     pub freq_stop_hz: f64,
     /// Evenly spaced frequencies; each natural frequency in the range adds
     /// nine more around itself so the peaks are resolved.
     pub points: usize,
     /// Modal damping ratio of every mode.
     pub damping_ratio: f64,
-    /// Direction of the end-effector force in the arm's plane [deg from x].
+    /// Direction of the end-effector force in the arm's plane \[deg from x\].
     pub force_angle_deg: f64,
-    /// Force amplitude [N] (thesis: 1).
+    /// Force amplitude \[N\] (thesis: 1).
     pub force_n: f64,
-    /// Simulated time before the amplitudes are read [s].
+    /// Simulated time before the amplitudes are read \[s\].
     pub settle_s: f64,
     /// Forcing periods over which the amplitudes are read.
     pub window_periods: usize,
@@ -70,17 +70,17 @@ impl Default for SweepParams {
 pub struct ResponseRow {
     /// Which arm.
     pub system: ArmSystem,
-    /// Joint 2 angle of the rest configuration [rad] (q1 = q3 = 0).
+    /// Joint 2 angle of the rest configuration \[rad\] (q1 = q3 = 0).
     pub q2_rad: f64,
-    /// Forcing frequency [Hz].
+    /// Forcing frequency \[Hz\].
     pub freq_hz: f64,
-    /// Amplitude of joint 1 [rad].
+    /// Amplitude of joint 1 \[rad\].
     pub amp_q1_rad: f64,
-    /// Amplitude of joint 2 [rad].
+    /// Amplitude of joint 2 \[rad\].
     pub amp_q2_rad: f64,
-    /// Amplitude of the passive joint 3 [rad]; `None` for the 2-DOF arm.
+    /// Amplitude of the passive joint 3 \[rad\]; `None` for the 2-DOF arm.
     pub amp_q3_rad: Option<f64>,
-    /// Largest end-effector distance from its rest position [m].
+    /// Largest end-effector distance from its rest position \[m\].
     pub ee_amplitude_m: f64,
 }
 
@@ -267,7 +267,7 @@ impl System<f64, OdeState> for ArmOde<'_> {
     }
 }
 
-/// Integrates `[t0, t1]`; dense output every `dx` when given. The dense run
+/// Integrates `\[t0, t1\]`; dense output every `dx` when given. The dense run
 /// goes half a step past `t1` and drops the extra sample: ode_solvers 0.6
 /// appends an inaccurate sample when the last dense point falls on `t1`.
 pub(crate) fn integrate(
@@ -318,7 +318,7 @@ pub(crate) fn integrate(
 }
 
 /// Steady-state amplitudes of the nonlinear arm at `freq_hz` by ODE
-/// integration: (joint amplitudes [rad], end-effector amplitude [m]).
+/// integration: (joint amplitudes \[rad\], end-effector amplitude \[m\]).
 ///
 /// # Performance
 /// About (settle_s + window) * (a few hundred) steps of 7 evaluations of
@@ -456,7 +456,7 @@ pub fn sweep(
 /// Peak of one quantity near one mode, both arms.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PeakReductionRow {
-    /// Rest configuration's q2 [rad].
+    /// Rest configuration's q2 \[rad\].
     pub q2_rad: f64,
     /// Active mode, 1 = lower.
     pub active_mode: usize,
@@ -464,11 +464,11 @@ pub struct PeakReductionRow {
     pub joint: usize,
     /// Peak of the under-actuated arm.
     pub peak_underactuated: f64,
-    /// Its frequency [Hz].
+    /// Its frequency \[Hz\].
     pub freq_underactuated_hz: f64,
     /// Peak of the fully actuated arm.
     pub peak_fully_actuated: f64,
-    /// Its frequency [Hz].
+    /// Its frequency \[Hz\].
     pub freq_fully_actuated_hz: f64,
     /// 1 - under-actuated / fully actuated peak (thesis: up to 0.6).
     pub reduction: f64,

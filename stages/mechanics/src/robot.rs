@@ -16,7 +16,7 @@ use crate::tasks::{
 };
 use crate::TaskId;
 
-/// Joint stiffness of the Viper s650 identified in Table 13 [N m/rad];
+/// Joint stiffness of the Viper s650 identified in Table 13 \[N m/rad\];
 /// joint 6 was not identified and is rigid (infinite), so selecting it as
 /// compliant is an error.
 pub fn viper_s650_table_13_stiffness() -> JointStiffness {
@@ -97,14 +97,14 @@ pub fn mozzi_scene(
 pub struct ComplianceTask {
     /// Task.
     pub task_id: TaskId,
-    /// Redundant tool angle the configuration realises [rad] (reported only).
+    /// Redundant tool angle the configuration realises \[rad\] (reported only).
     #[serde(default)]
     pub theta_rad: f64,
-    /// Joint angles [rad].
+    /// Joint angles \[rad\].
     pub joints_rad: Vec<f64>,
-    /// Deburring force F [N] (eq. 6).
+    /// Deburring force F \[N\] (eq. 6).
     pub force_n: f64,
-    /// Equivalent radius R_eq [m] (eq. 7).
+    /// Equivalent radius R_eq \[m\] (eq. 7).
     pub equivalent_radius_m: f64,
     /// Direction from the spindle axis to the burr contact, tool frame
     /// (x-y components used); default tool x.
@@ -127,6 +127,44 @@ fn default_spin() -> Spin {
 }
 fn default_normal() -> [f64; 3] {
     [0.0, 0.0, -1.0]
+}
+
+/// Parameters of the `compliance` stage.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ComplianceStageParams {
+    /// Compliant joints and numerical thresholds.
+    pub compliance: ComplianceParams,
+    /// Joint stiffness \[N m/rad\], one per joint; `None` takes the Viper
+    /// s650's Table 13 values (or the `joint_stiffness` stage's output, which
+    /// the pipeline passes in instead).
+    pub stiffness_n_m_rad: Option<Vec<f64>>,
+}
+
+impl ComplianceStageParams {
+    /// The stiffness to use.
+    pub fn stiffness(&self) -> JointStiffness {
+        match &self.stiffness_n_m_rad {
+            Some(k) => JointStiffness {
+                stiffness_n_m_rad: k.clone(),
+            },
+            None => viper_s650_table_13_stiffness(),
+        }
+    }
+}
+
+/// The `compliance` stage over one part's tasks: one row or one error per
+/// task, in order (a failing task does not stop the others).
+pub fn run_compliance(
+    model: &RobotModel,
+    tasks: &[ComplianceTask],
+    params: &ComplianceStageParams,
+) -> Vec<Result<ComplianceRow, RobotComplianceError>> {
+    let stiffness = params.stiffness();
+    tasks
+        .iter()
+        .map(|t| task_compliance(model, t, &stiffness, &params.compliance))
+        .collect()
 }
 
 /// The compliance row of one task.
@@ -172,11 +210,11 @@ fn surface_normal(
 /// A configuration of a task the motion stages consider.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Configuration {
-    /// Redundant tool angle [rad].
+    /// Redundant tool angle \[rad\].
     pub theta_rad: f64,
     /// IK solution index.
     pub solution: usize,
-    /// Joint angles [rad].
+    /// Joint angles \[rad\].
     pub joints_rad: Vec<f64>,
 }
 

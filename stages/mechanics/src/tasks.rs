@@ -81,22 +81,22 @@ pub fn deburr_wrench(
 pub struct ComplianceRow {
     /// Task.
     pub task_id: TaskId,
-    /// Redundant tool angle of this configuration [rad].
+    /// Redundant tool angle of this configuration \[rad\].
     pub theta_rad: f64,
     /// Index of the inverse-kinematics solution (0 when given directly).
     pub solution: usize,
-    /// Displacement dO_t of the force's point of application [m], world x.
+    /// Displacement dO_t of the force's point of application \[m\], world x.
     pub dx_m: f64,
-    /// dO_t, world y [m].
+    /// dO_t, world y \[m\].
     pub dy_m: f64,
-    /// dO_t, world z [m].
+    /// dO_t, world z \[m\].
     pub dz_m: f64,
-    /// Component of dO_t along the surface normal [m] (positive = away from
+    /// Component of dO_t along the surface normal \[m\] (positive = away from
     /// the surface, i.e. the tool backs off).
     pub normal_deflection_m: f64,
-    /// |dO_t| [m].
+    /// |dO_t| \[m\].
     pub deflection_m: f64,
-    /// Rotation of the end link [rad].
+    /// Rotation of the end link \[rad\].
     pub rotation_rad: f64,
     /// "screw", "translation" or "rest".
     pub axis_kind: String,
@@ -107,15 +107,15 @@ pub struct ComplianceRow {
     /// Axis direction, world z.
     pub axis_dir_z: f64,
     /// Point of the axis closest to the force's point of application, world
-    /// x [m]; NaN unless a screw.
+    /// x \[m\]; NaN unless a screw.
     pub axis_point_x_m: f64,
-    /// Axis point, world y [m].
+    /// Axis point, world y \[m\].
     pub axis_point_y_m: f64,
-    /// Axis point, world z [m].
+    /// Axis point, world z \[m\].
     pub axis_point_z_m: f64,
-    /// Translation along the axis [m] (eq. 40); NaN unless a screw.
+    /// Translation along the axis \[m\] (eq. 40); NaN unless a screw.
     pub axis_translation_m: f64,
-    /// Pitch [m/rad]; NaN unless a screw.
+    /// Pitch \[m/rad\]; NaN unless a screw.
     pub pitch_m_per_rad: f64,
     /// Condition number of the scaled Jacobian.
     pub jacobian_condition: f64,
@@ -126,7 +126,7 @@ pub struct ComplianceRow {
 pub struct TaskDeflection {
     /// The full result.
     pub deflection: Deflection,
-    /// dO_t . n [m].
+    /// dO_t . n \[m\].
     pub normal_deflection_m: f64,
 }
 
@@ -209,7 +209,7 @@ pub enum DeflectionPolicy {
     Ignore,
     /// Reject tool angles whose |normal deflection| exceeds the limit.
     Limit {
-        /// Largest admissible |dO_t . n| [m].
+        /// Largest admissible |dO_t . n| \[m\].
         max_normal_m: f64,
     },
     /// Add weight * |normal deflection| to the movement time.
@@ -220,7 +220,7 @@ pub enum DeflectionPolicy {
 }
 
 impl DeflectionPolicy {
-    /// Extra cost [s] of a tool angle with this normal deflection, or `None`
+    /// Extra cost \[s\] of a tool angle with this normal deflection, or `None`
     /// when the angle is inadmissible. A configuration whose compliance could
     /// not be computed (singular) is inadmissible under `Limit` and `Weigh`.
     pub fn penalty_s(&self, normal_deflection_m: Option<f64>) -> Option<f64> {
@@ -239,24 +239,24 @@ impl DeflectionPolicy {
 /// and Jacobian at the tool point.
 #[derive(Debug, Clone, PartialEq)]
 pub struct AngleCandidate {
-    /// Redundant tool angle [rad].
+    /// Redundant tool angle \[rad\].
     pub theta_rad: f64,
     /// IK solution index.
     pub solution: usize,
     /// 6 x n geometric Jacobian of `tool_point_m`, world frame.
     pub jacobian: Matrix6xX<f64>,
-    /// The tool point [m].
+    /// The tool point \[m\].
     pub tool_point_m: Point3<f64>,
 }
 
 /// Score of one candidate.
 #[derive(Debug, Clone, PartialEq)]
 pub struct AngleScore {
-    /// Redundant tool angle [rad].
+    /// Redundant tool angle \[rad\].
     pub theta_rad: f64,
     /// IK solution index.
     pub solution: usize,
-    /// Normal deflection [m], or the reason it could not be computed.
+    /// Normal deflection \[m\], or the reason it could not be computed.
     pub normal_deflection_m: Result<f64, ComplianceError>,
 }
 

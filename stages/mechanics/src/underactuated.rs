@@ -17,9 +17,9 @@ use crate::ArmSystem;
 pub struct UnderactuatedParams {
     /// The arm (Table 17).
     pub arm: ArmParams,
-    /// First q2 of the Figure 75 curve [deg].
+    /// First q2 of the Figure 75 curve \[deg\].
     pub q2_start_deg: f64,
-    /// Last q2 of the Figure 75 curve [deg].
+    /// Last q2 of the Figure 75 curve \[deg\].
     pub q2_stop_deg: f64,
     /// Points of the Figure 75 curve.
     pub q2_points: usize,
@@ -27,7 +27,7 @@ pub struct UnderactuatedParams {
     pub ptp: PtpParams,
     /// Frequency sweep of Figures 76-77.
     pub sweep: SweepParams,
-    /// Rest configurations' q2 of the sweeps [deg] (q1 = q3 = 0): Figure 76
+    /// Rest configurations' q2 of the sweeps \[deg\] (q1 = q3 = 0): Figure 76
     /// is 0, Figure 77 is 90.
     pub response_q2_deg: Vec<f64>,
 }
@@ -51,11 +51,11 @@ impl Default for UnderactuatedParams {
 pub struct NaturalFrequencyRow {
     /// Which arm.
     pub system: ArmSystem,
-    /// Joint 2 angle [rad].
+    /// Joint 2 angle \[rad\].
     pub q2_rad: f64,
     /// Mode number, 1 = lowest.
     pub mode: usize,
-    /// Natural frequency [Hz].
+    /// Natural frequency \[Hz\].
     pub freq_hz: f64,
 }
 
@@ -72,7 +72,7 @@ pub struct UnderactuatedOutput {
     pub peak_reductions: Vec<PeakReductionRow>,
 }
 
-/// Natural frequencies [Hz] of `arm` at q = (0, q2, 0...) from eq. 54.
+/// Natural frequencies \[Hz\] of `arm` at q = (0, q2, 0...) from eq. 54.
 pub fn natural_frequencies_hz(arm: &PlanarArm, q2_rad: f64) -> Result<Vec<f64>, ArmError> {
     let mut q = vec![0.0; arm.dof()];
     q[1] = q2_rad;
@@ -106,7 +106,7 @@ pub fn natural_frequency_curve(
     Ok(out)
 }
 
-/// The passive-mode estimate sqrt(k3 / I3) of eq. 62 [Hz].
+/// The passive-mode estimate sqrt(k3 / I3) of eq. 62 \[Hz\].
 pub fn passive_mode_estimate_hz(arm: &ArmParams) -> Result<f64, ArmError> {
     let ua = arm.underactuated()?;
     Ok((ua.stiffness_n_m_rad()[2] / ua.links()[2].inertia_cm_kg_m2).sqrt() / std::f64::consts::TAU)
