@@ -165,8 +165,11 @@ pub fn mesh_volume_m3(vertices: &[Point3<f64>], triangles: &[[u32; 3]]) -> f64 {
 
 /// Tight capsule around all `vertices`; `None` for fewer than one vertex.
 ///
+/// The three principal axes are tried, then the best is refined by a pattern search on the
+/// axis direction (steps 0.3 rad down to 2 mrad); each trial axis gets its optimal radius.
+///
 /// # Performance
-/// O(k * n) for n vertices and k = 3 axis candidates x 40 radius steps.
+/// O(k * n) for n vertices, k ~ 50 axis trials x 100 radius evaluations (milliseconds per link).
 pub fn fit_capsule(vertices: &[Point3<f64>], triangles: &[[u32; 3]]) -> Option<CapsuleFit> {
     if vertices.is_empty() {
         return None;
@@ -188,7 +191,37 @@ pub fn fit_capsule(vertices: &[Point3<f64>], triangles: &[[u32; 3]]) -> Option<C
             }
         }
     }
-    let capsule = best?;
+    let mut capsule = best?;
+    // Pattern search on the axis direction from the best principal axis: the principal axis of the
+    // vertex cloud is only a heuristic for the minimum-volume axis.
+    let mut axis = (capsule.b - capsule.a)
+        .try_normalize(1e-12)
+        .unwrap_or_else(|| eig.eigenvectors.column(0).normalize());
+    let mut step: f64 = 0.3;
+    while step > 2e-3 {
+        let helper = if axis.x.abs() < 0.9 {
+            Vector3::x()
+        } else {
+            Vector3::y()
+        };
+        let u = axis.cross(&helper).normalize();
+        let v = axis.cross(&u);
+        let mut improved = false;
+        for dir in [u, -u, v, -v] {
+            let trial = (axis + dir * step.tan()).normalize();
+            if let Some(c) = fit_along(vertices, &trial) {
+                if c.volume_m3() < capsule.volume_m3() {
+                    capsule = c;
+                    axis = trial;
+                    improved = true;
+                    break;
+                }
+            }
+        }
+        if !improved {
+            step *= 0.5;
+        }
+    }
     let capsule_volume_m3 = capsule.volume_m3();
     let mesh_volume_m3 = mesh_volume_m3(vertices, triangles);
     let overshoot = if mesh_volume_m3 > 1e-15 {
@@ -363,8 +396,15 @@ pub fn fit_capsule_pieces(
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
             (a.min(*v), b.max(*v))
         });
+    // The outer cuts are the extremes themselves, so rounding can never drop an end vertex.
     let cuts: Vec<f64> = (0..=pieces)
-        .map(|k| lo + (hi - lo) * k as f64 / pieces as f64)
+        .map(|k| {
+            if k == pieces {
+                hi
+            } else {
+                lo + (hi - lo) * k as f64 / pieces as f64
+            }
+        })
         .collect();
     let mut out = Vec::with_capacity(pieces);
     for k in 0..pieces {
