@@ -7,10 +7,12 @@
 //!
 //! Constraints are exact, not soft: the search runs on costs shifted by a
 //! constant M > n * max cost per unit of violation (an edge crossing a cluster
-//! boundary, a missing forced edge, a forbidden edge). Every feasible tour has
-//! the same, minimal violation count and any infeasible one has at least one
-//! more, so once a feasible tour is held no accepted move can leave the
-//! feasible set, and the caller re-checks the final tour anyway.
+//! boundary, a forbidden edge; a used forced edge earns a larger multiple of
+//! M). Every feasible tour has the same, minimal violation count and any
+//! infeasible one at least M more, so once a feasible tour is held no
+//! accepted move can leave the feasible set, and the caller re-checks the
+//! final tour anyway. The start is a greedy-edge construction on the same
+//! shifted costs.
 
 use std::collections::VecDeque;
 use std::time::Instant;
@@ -49,6 +51,13 @@ impl Shifted {
         let n = inst.n;
         let max_c = inst.cost.iter().copied().fold(0.0, f64::max);
         let m = (n as f64) * max_c.max(1.0) * 2.0 + 1.0;
+        // A forced edge earns more than any number of boundary crossings costs, so it is always
+        // the cheapest edge at its ends; feasible tours still share one violation count.
+        let depth = (0..n)
+            .map(|v| inst.member.iter().filter(|mem| mem[v]).count())
+            .max()
+            .unwrap_or(0);
+        let forced_bonus = m * (2 * depth + 2) as f64;
         let mut d = inst.cost.clone();
         for a in 0..n {
             for b in 0..n {
@@ -57,7 +66,7 @@ impl Shifted {
                 }
                 let mut v = 0.0;
                 match inst.state[a * n + b] {
-                    EdgeState::In => v -= m,
+                    EdgeState::In => v -= forced_bonus,
                     EdgeState::Out => v += m,
                     EdgeState::Free => {}
                 }
@@ -380,29 +389,81 @@ pub(crate) struct HeuristicRun {
     pub iterations: u64,
 }
 
-/// Nearest-neighbour start on the shifted costs.
-fn nearest_neighbour(s: &Shifted) -> Vec<usize> {
+/// Greedy-edge start on the shifted costs: candidate edges in increasing shifted cost (so
+/// forced edges first, then edges inside the innermost clusters, then edges crossing one
+/// boundary, ...) join path fragments; the fragments are then chained nearest-end first.
+/// This respects cluster structure far better than a nearest-neighbour walk.
+fn greedy_edges(s: &Shifted) -> Vec<usize> {
     let n = s.n;
+    let mut edges: Vec<(u32, u32)> = Vec::with_capacity(n * s.neigh.first().map_or(0, |l| l.len()));
+    for (a, list) in s.neigh.iter().enumerate() {
+        for &b in list {
+            if (a as u32) < b {
+                edges.push((a as u32, b));
+            } else if !s.neigh[b as usize].contains(&(a as u32)) {
+                edges.push((b, a as u32));
+            }
+        }
+    }
+    edges.sort_by(|&(a, b), &(c, d)| {
+        s.cost(a as usize, b as usize)
+            .total_cmp(&s.cost(c as usize, d as usize))
+            .then((a, b).cmp(&(c, d)))
+    });
+    let mut adj = vec![[u32::MAX; 2]; n];
+    let mut deg = vec![0usize; n];
+    let mut root: Vec<usize> = (0..n).collect();
+    fn find(root: &mut [usize], mut v: usize) -> usize {
+        while root[v] != v {
+            root[v] = root[root[v]];
+            v = root[v];
+        }
+        v
+    }
+    for (a, b) in edges {
+        let (a, b) = (a as usize, b as usize);
+        if deg[a] == 2 || deg[b] == 2 {
+            continue;
+        }
+        let (ra, rb) = (find(&mut root, a), find(&mut root, b));
+        if ra == rb {
+            continue;
+        }
+        root[ra] = rb;
+        adj[a][deg[a]] = b as u32;
+        adj[b][deg[b]] = a as u32;
+        deg[a] += 1;
+        deg[b] += 1;
+    }
     let mut used = vec![false; n];
+    let walk = |start: usize, used: &mut Vec<bool>, order: &mut Vec<usize>| -> usize {
+        let (mut prev, mut cur) = (usize::MAX, start);
+        loop {
+            used[cur] = true;
+            order.push(cur);
+            let next = adj[cur][..deg[cur]]
+                .iter()
+                .map(|&v| v as usize)
+                .find(|&v| v != prev && !used[v]);
+            match next {
+                Some(v) => {
+                    prev = cur;
+                    cur = v;
+                }
+                None => return cur,
+            }
+        }
+    };
     let mut order = Vec::with_capacity(n);
-    let mut cur = 0;
-    used[0] = true;
-    order.push(0);
-    for _ in 1..n {
-        let from_list = s.neigh[cur]
-            .iter()
-            .map(|&v| v as usize)
-            .filter(|&v| !used[v])
-            .min_by(|&a, &b| s.cost(cur, a).total_cmp(&s.cost(cur, b)));
-        let next = from_list.unwrap_or_else(|| {
-            (0..n)
-                .filter(|&v| !used[v])
-                .min_by(|&a, &b| s.cost(cur, a).total_cmp(&s.cost(cur, b)))
-                .unwrap_or(0)
-        });
-        used[next] = true;
-        order.push(next);
-        cur = next;
+    let first = (0..n).find(|&v| deg[v] < 2).unwrap_or(0);
+    let mut tail = walk(first, &mut used, &mut order);
+    while order.len() < n {
+        let next = (0..n)
+            .filter(|&v| !used[v] && deg[v] < 2)
+            .min_by(|&a, &b| s.cost(tail, a).total_cmp(&s.cost(tail, b)))
+            .or_else(|| (0..n).find(|&v| !used[v]))
+            .unwrap_or(0);
+        tail = walk(next, &mut used, &mut order);
     }
     order
 }
@@ -420,7 +481,7 @@ pub(crate) fn iterated_local_search(
     let n = shifted.n;
     let order = start
         .map(|s| s.to_vec())
-        .unwrap_or_else(|| nearest_neighbour(shifted));
+        .unwrap_or_else(|| greedy_edges(shifted));
     if n < 8 {
         return HeuristicRun {
             cycle: order,
