@@ -108,6 +108,31 @@ fn tool_angles() {
     );
 }
 
+/// F, C and R_eq of a 2 mm wide burr under a 50 mm wheel at 10 mm/s with
+/// the stage defaults (u = 20 W s/mm^3, 6000 rpm), for growing heights.
+fn deburr_table() {
+    use spindle_mechanics::deburr::{deburr_force, Burr, DeburrParams};
+    for h in [0.5, 1.0, 5.0, 25.0, 45.0, 49.5] {
+        let burr = Burr {
+            task_id: spindle_mechanics::TaskId(format!("h{h}")),
+            width_mm: 2.0,
+            height_mm: h,
+            wheel_radius_mm: 50.0,
+            feed_speed_mm_s: 10.0,
+            specific_energy_ws_mm3: None,
+            spindle_speed_rad_s: None,
+        };
+        let r = deburr_force(&burr, &DeburrParams::default()).expect("valid burr");
+        println!(
+            "deburr h = {h} mm: F = {:.3} N, C = {:.4} N m, R_eq = {:.3} mm (R - h/2 = {:.3} mm)",
+            r.force_n,
+            r.torque_n_m,
+            r.equivalent_radius_m * 1e3,
+            50.0 - h / 2.0
+        );
+    }
+}
+
 fn main() {
     let figure = std::env::args().nth(1);
     let params = UnderactuatedParams::default();
@@ -166,6 +191,7 @@ fn main() {
         Some(other) => panic!("unknown figure {other}"),
         None => {}
     }
+    deburr_table();
     tool_angles();
     println!(
         "passive estimate sqrt(k3/I3): {:.4} Hz",
