@@ -147,8 +147,10 @@ impl ModalFit {
     }
 
     fn local_fit_error(&self, frfs: &FrfData, m: &SelectedPole) -> f64 {
-        let half = (3.0 * m.zeta * m.freq_hz)
-            .max(2.0 * (frfs.freq_hz.get(1).copied().unwrap_or(0.0) - frfs.freq_hz[0]));
+        let half = (3.0 * m.zeta * m.freq_hz).max(
+            2.0 * (frfs.freq_hz.get(1).copied().unwrap_or(0.0)
+                - frfs.freq_hz.first().copied().unwrap_or(0.0)),
+        );
         let synth = &self.lsfd.synthesized;
         let (mut num, mut den) = (0.0, 0.0);
         for (i, &f) in synth.freq_hz.iter().enumerate() {

@@ -296,7 +296,11 @@ fn parse58(lines: &mut Lines<'_>, head: &str, binary: bool, start: usize) -> Res
     }
     let num_pts = num_pts as usize;
     let per_point = (if is_complex { 2 } else { 1 }) + usize::from(!even);
-    let n_values = num_pts * per_point;
+    let n_values = num_pts.checked_mul(per_point).ok_or(ModalError::BadUff {
+        dataset: DS,
+        line: at + 6,
+        reason: format!("{num_pts} points"),
+    })?;
     let axis = |r: &str, i: usize| -> Result<UffAxis> {
         Ok(UffAxis {
             spec_data_type: int(r, 0, 10, DS, at + i, "specific data type")? as i32,
@@ -311,7 +315,9 @@ fn parse58(lines: &mut Lines<'_>, head: &str, binary: bool, start: usize) -> Res
         // The point count of record 7 is authoritative: pyuff writes the
         // header's byte count as points x 8 even for complex data.
         let width = if double { 8 } else { 4 };
-        let needed = n_values * width;
+        let needed = n_values
+            .checked_mul(width)
+            .ok_or_else(|| truncated("byte count overflows"))?;
         let begin = lines.pos;
         let end = begin
             .checked_add(needed)
@@ -350,7 +356,7 @@ fn parse58(lines: &mut Lines<'_>, head: &str, binary: bool, start: usize) -> Res
             (true, false, false) => &[13, 20],
             (true, false, true) => &[13, 20, 20],
         };
-        let mut vals = Vec::with_capacity(n_values);
+        let mut vals = Vec::with_capacity(n_values.min(1 << 20));
         loop {
             let l = lines.next_line().ok_or_else(|| {
                 truncated(&format!(
@@ -451,6 +457,9 @@ fn parse58(lines: &mut Lines<'_>, head: &str, binary: bool, start: usize) -> Res
 
 /// C-style `%W.Pe` (two-digit signed exponent), right-aligned in `width`.
 fn fmt_e(x: f64, width: usize, prec: usize) -> String {
+    if !x.is_finite() {
+        return format!("{x:>width$}");
+    }
     let s = format!("{x:.prec$e}");
     let (mant, exp) = s.split_once('e').expect("`e` format has an exponent");
     let e: i32 = exp.parse().expect("exponent is an integer");

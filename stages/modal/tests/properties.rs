@@ -36,7 +36,7 @@ fn complex_vec(n: usize) -> impl Strategy<Value = Vec<C64>> {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(32))]
+    #![proptest_config(ProptestConfig::with_cases(64))]
 
     #[test]
     fn frf_views_invert(h in complex_vec(16), df in 0.1f64..10.0) {
@@ -129,5 +129,21 @@ proptest! {
         prop_assert_eq!(sel.len(), 1, "{:?}", sel);
         prop_assert!((sel[0].freq_hz - f).abs() / f < 1e-4);
         prop_assert!((sel[0].zeta - zeta).abs() / zeta < 1e-2);
+    }
+
+    #[test]
+    fn parsers_never_panic_on_corrupted_input(pos in 0usize..7000, byte in any::<u8>(), cut in 0usize..7100, which in 0usize..3) {
+        let base: &[u8] = match which {
+            0 => include_bytes!("data/pyuff_frf_ascii.uff"),
+            1 => include_bytes!("data/pyuff_frf_binary.uff"),
+            _ => include_bytes!("data/pyuff_time_ascii.uff"),
+        };
+        let mut bytes = base.to_vec();
+        let p = pos % bytes.len();
+        bytes[p] = byte;
+        bytes.truncate(cut.min(bytes.len()));
+        let _ = uff::parse_uff(&bytes);
+        let _ = parse_frf_text(&bytes);
+        let _ = parse_csv_recording("fuzz", &String::from_utf8_lossy(&bytes), None);
     }
 }

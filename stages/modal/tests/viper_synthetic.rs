@@ -71,3 +71,41 @@ fn table_13_viper_20db_double_hits() {
         check(&fit.modes, 0.002, 0.10);
     }
 }
+
+/// Many seeds at both noise levels; run with
+/// `cargo test -p spindle-modal --release --test viper_synthetic -- --ignored --nocapture`.
+#[test]
+#[ignore = "stress: 2 x 40 synthetic tests, about a minute"]
+fn table_13_viper_many_seeds() {
+    let mut worst = [(0.0f64, 0.0f64); 2];
+    for seed in 100..140u64 {
+        for (case, snr) in [(0usize, 40.0), (1, 20.0)] {
+            let mut spec = HammerTestSpec::viper_default(seed);
+            spec.snr_db = Some(snr);
+            if case == 1 {
+                spec.n_blows = 4;
+                spec.double_hit = Some(DoubleHit {
+                    blows: vec![1 + (seed as usize % 4)],
+                    delay_s: 0.008 + 0.001 * (seed % 8) as f64,
+                    ratio: 0.3,
+                });
+            }
+            let res = compute_frfs(&synthesize(&spec, seed), &FrfParams::default()).unwrap();
+            let fit = identify(&res.frfs, &ModalFitParams::default()).unwrap();
+            assert_eq!(fit.modes.len(), 5, "seed {seed}, {snr} dB: {:?}", fit.modes);
+            for ((m, f), z) in fit.modes.iter().zip(VIPER_FREQ_HZ).zip(VIPER_ZETA) {
+                worst[case].0 = worst[case].0.max((m.freq_hz - f).abs() / f);
+                worst[case].1 = worst[case].1.max((m.zeta - z).abs() / z);
+            }
+        }
+    }
+    println!(
+        "worst over 40 seeds: 40 dB {:.4} % / {:.2} %, 20 dB + double hit {:.4} % / {:.2} %",
+        100.0 * worst[0].0,
+        100.0 * worst[0].1,
+        100.0 * worst[1].0,
+        100.0 * worst[1].1
+    );
+    assert!(worst[0].0 <= 0.001 && worst[0].1 <= 0.02);
+    assert!(worst[1].0 <= 0.002 && worst[1].1 <= 0.10);
+}
