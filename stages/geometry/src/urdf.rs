@@ -335,7 +335,9 @@ pub fn load(
                     );
                 }
                 g if options.primitive_capsules => {
-                    let c = primitive_capsule(g).transformed(&origin);
+                    let Some(c) = primitive_capsule(g).map(|c| c.transformed(&origin)) else {
+                        continue;
+                    };
                     primitives.push((link.name.clone(), c));
                     capsules.push(LinkCapsule {
                         link: LinkId(body),
@@ -408,16 +410,18 @@ pub fn load(
     })
 }
 
-fn primitive_capsule(g: &urdf_rs::Geometry) -> Capsule {
+/// Capsule containing a URDF primitive (a cylinder becomes the capsule over its axis, as Franka's
+/// `_sc` cylinder + end spheres); `None` for meshes, which are fitted instead.
+fn primitive_capsule(g: &urdf_rs::Geometry) -> Option<Capsule> {
     match g {
         urdf_rs::Geometry::Cylinder { radius, length }
-        | urdf_rs::Geometry::Capsule { radius, length } => Capsule::new(
+        | urdf_rs::Geometry::Capsule { radius, length } => Some(Capsule::new(
             Point3::new(0.0, 0.0, -0.5 * length),
             Point3::new(0.0, 0.0, 0.5 * length),
             *radius,
-        ),
+        )),
         urdf_rs::Geometry::Sphere { radius } => {
-            Capsule::new(Point3::origin(), Point3::origin(), *radius)
+            Some(Capsule::new(Point3::origin(), Point3::origin(), *radius))
         }
         urdf_rs::Geometry::Box { size } => {
             let [x, y, z] = size.0;
@@ -430,15 +434,8 @@ fn primitive_capsule(g: &urdf_rs::Geometry) -> Capsule {
                     ) * 0.5
                 })
                 .collect();
-            fit_capsule(&corners, &[]).map_or(
-                Capsule::new(
-                    Point3::origin(),
-                    Point3::origin(),
-                    0.5 * size.0.iter().fold(0.0f64, |a, b| a.hypot(*b)),
-                ),
-                |f| f.capsule,
-            )
+            fit_capsule(&corners, &[]).map(|f| f.capsule)
         }
-        urdf_rs::Geometry::Mesh { .. } => Capsule::new(Point3::origin(), Point3::origin(), 0.0),
+        urdf_rs::Geometry::Mesh { .. } => None,
     }
 }
