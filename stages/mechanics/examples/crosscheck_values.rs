@@ -33,7 +33,7 @@ fn main() {
         let model = LinearModel::new(arm, &q0, &sweep).unwrap();
         for f in [0.8, 4.0, 6.939, 12.0, 30.0] {
             let (ode, ode_ee) = nonlinear_response(arm, &q0, &model, f, &sweep).unwrap();
-            let (lin, lin_ee) = linear_response(&model, f);
+            let (lin, lin_ee) = linear_response(&model, f).unwrap();
             responses.push(json!({"system": name, "freq_hz": f, "ode": ode, "ode_ee": ode_ee, "linear": lin, "linear_ee": lin_ee}));
         }
     }

@@ -52,7 +52,7 @@ pub struct TrajectorySample {
     pub t_f_s: f64,
     /// Time since the start \[s\].
     pub time_s: f64,
-    /// Joint angles \[rad\]; q3 is `None` for the 2-DOF arm.
+    /// Joint 1 \[rad\].
     pub q1_rad: f64,
     /// Joint 2 \[rad\].
     pub q2_rad: f64,

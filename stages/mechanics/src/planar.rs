@@ -64,6 +64,9 @@ pub enum ArmError {
     /// The flat outputs of eq. 56 need a 3-link arm with l3 = 0.
     #[error("flatness (eq. 55-57) needs 3 links with the last centre of mass on joint 3 (l3 = 0)")]
     NotFlat,
+    /// The eigenvalue problem of eq. 54 failed.
+    #[error(transparent)]
+    Modes(#[from] crate::modes::ModesError),
     /// The ODE integrator failed.
     #[error("integration failed: {0}")]
     Integration(String),
@@ -528,6 +531,24 @@ mod tests {
             qm[l] -= h;
             let fd = (a.gravity_energy_j(&qp) - a.gravity_energy_j(&qm)) / (2.0 * h);
             assert!((a.gravity(&q)[l] - fd).abs() < 1e-7);
+        }
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn mass_matrix_spd_and_coriolis_skew_everywhere(
+            q in proptest::array::uniform3(-4.0f64..4.0),
+            qd in proptest::array::uniform3(-5.0f64..5.0),
+        ) {
+            for a in [arm(), ArmParams::default().fully_actuated().unwrap()] {
+                let n = a.dof();
+                let m = a.mass_matrix(&q[..n]);
+                proptest::prop_assert!((&m - m.transpose()).amax() < 1e-14);
+                proptest::prop_assert!(m.clone().cholesky().is_some());
+                let mdot: DMatrix<f64> = (0..n).map(|l| a.mass_matrix_derivative(&q[..n], l) * qd[l]).sum();
+                let s = mdot - a.coriolis(&q[..n], &qd[..n]) * 2.0;
+                proptest::prop_assert!((&s + s.transpose()).amax() < 1e-12);
+            }
         }
     }
 

@@ -172,8 +172,7 @@ impl LinearModel {
         crate::planar::check_vec("q0", q0, arm.dof())?;
         let mass = arm.mass_matrix(q0);
         let stiffness = arm.stiffness_matrix() + gravity_gradient(arm, q0);
-        let modes =
-            natural_modes(&mass, &stiffness).map_err(|e| ArmError::Integration(e.to_string()))?;
+        let modes = natural_modes(&mass, &stiffness)?;
         let n = arm.dof();
         let phi = DMatrix::from_fn(n, n, |r, c| modes[c].shape[r]);
         let two_zeta_w = DMatrix::from_diagonal(&DVector::from_iterator(
@@ -195,8 +194,9 @@ impl LinearModel {
         })
     }
 
-    /// Complex joint amplitudes X = (K - w^2 M + i w D)^-1 J^T f, as (Re, Im).
-    pub fn solve(&self, freq_hz: f64) -> (DVector<f64>, DVector<f64>) {
+    /// Complex joint amplitudes X = (K - w^2 M + i w D)^-1 J^T f, as (Re, Im);
+    /// an error when the dynamic stiffness is singular (undamped resonance).
+    pub fn solve(&self, freq_hz: f64) -> Result<(DVector<f64>, DVector<f64>), ArmError> {
         let n = self.mass.nrows();
         let w = freq_hz * std::f64::consts::TAU;
         let a = &self.stiffness - &self.mass * (w * w);
@@ -208,11 +208,12 @@ impl LinearModel {
         big.view_mut((n, n), (n, n)).copy_from(&a);
         let mut rhs = DVector::zeros(2 * n);
         rhs.rows_mut(0, n).copy_from(&self.load);
-        let x = big
-            .lu()
-            .solve(&rhs)
-            .unwrap_or_else(|| DVector::zeros(2 * n));
-        (x.rows(0, n).into_owned(), x.rows(n, n).into_owned())
+        let x = big.lu().solve(&rhs).ok_or_else(|| {
+            ArmError::FrequencyRange(format!(
+                "{freq_hz} Hz: dynamic stiffness is singular (undamped resonance)"
+            ))
+        })?;
+        Ok((x.rows(0, n).into_owned(), x.rows(n, n).into_owned()))
     }
 }
 
@@ -222,12 +223,13 @@ fn ellipse_semi_major(u: &DVector<f64>, v: &DVector<f64>) -> f64 {
     ((uu + vv) / 2.0 + (((uu - vv) / 2.0).powi(2) + uv * uv).sqrt()).sqrt()
 }
 
-/// Steady-state amplitudes of the linearised arm at `freq_hz`.
-pub fn linear_response(model: &LinearModel, freq_hz: f64) -> (Vec<f64>, f64) {
-    let (re, im) = model.solve(freq_hz);
+/// Steady-state amplitudes of the linearised arm at `freq_hz`: (joint
+/// amplitudes \[rad\], end-effector amplitude \[m\]).
+pub fn linear_response(model: &LinearModel, freq_hz: f64) -> Result<(Vec<f64>, f64), ArmError> {
+    let (re, im) = model.solve(freq_hz)?;
     let amps = re.iter().zip(im.iter()).map(|(a, b)| a.hypot(*b)).collect();
     let ee = ellipse_semi_major(&(&model.ee_jacobian * &re), &(&model.ee_jacobian * &im));
-    (amps, ee)
+    Ok((amps, ee))
 }
 
 /// Applied joint torques as a function of time and joint angles.
@@ -332,7 +334,7 @@ pub fn nonlinear_response(
 ) -> Result<(Vec<f64>, f64), ArmError> {
     let n = arm.dof();
     let w = freq_hz * std::f64::consts::TAU;
-    let (re, im) = model.solve(freq_hz);
+    let (re, im) = model.solve(freq_hz)?;
     // The load is f sin(wt) = Im(f e^{iwt}), so the linear periodic solution
     // is q - q0 = Im(X e^{iwt}): Im(X) at t = 0, with velocity w Re(X).
     let mut y0 = OdeState::zeros(2 * n);
@@ -430,8 +432,7 @@ pub fn sweep(
 ) -> Result<Vec<ResponseRow>, ArmError> {
     check_sweep(p)?;
     let model = LinearModel::new(arm, q0, p)?;
-    let natural: Vec<f64> = natural_modes(&model.mass, &arm.stiffness_matrix())
-        .map_err(|e| ArmError::Integration(e.to_string()))?
+    let natural: Vec<f64> = natural_modes(&model.mass, &arm.stiffness_matrix())?
         .iter()
         .map(|m| m.freq_hz)
         .collect();
@@ -626,7 +627,7 @@ mod tests {
         ] {
             let model = LinearModel::new(&arm, &q0, &params).unwrap();
             for f in [4.0, 12.0, 30.0] {
-                let (lin, lin_ee) = linear_response(&model, f);
+                let (lin, lin_ee) = linear_response(&model, f).unwrap();
                 let (ode, ode_ee) = nonlinear_response(&arm, &q0, &model, f, &params).unwrap();
                 for i in 0..2 {
                     assert!(

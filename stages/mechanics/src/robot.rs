@@ -547,6 +547,26 @@ mod tests {
         }
     }
 
+    proptest::proptest! {
+        #[test]
+        fn displacement_lies_in_the_half_space_of_the_force(
+            q in proptest::collection::vec(-1.5f64..1.5, 6),
+            f in proptest::array::uniform3(-100.0f64..100.0),
+            offset in proptest::array::uniform3(-0.1f64..0.1),
+        ) {
+            let m = viper();
+            let point = tool_point(&m, &q) + Vector3::from(offset);
+            let force = Vector3::from(f);
+            let jac = fk::jacobian(&m, &q).unwrap();
+            let params = ComplianceParams { compliant_joints: vec![1, 2, 3, 4, 5], ..Default::default() };
+            match deflection(&jac, &tool_point(&m, &q), &viper_s650_table_13_stiffness(), &Wrench::force_at(force, point), &params) {
+                Ok(d) => proptest::prop_assert!(d.application_displacement_m.dot(&force) >= -1e-18),
+                Err(ComplianceError::Singular { .. }) => {}
+                Err(e) => proptest::prop_assert!(false, "{}", e),
+            }
+        }
+    }
+
     #[test]
     fn singular_configuration_is_refused_with_its_condition_number() {
         let m = viper();

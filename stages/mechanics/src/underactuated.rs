@@ -76,8 +76,7 @@ pub struct UnderactuatedOutput {
 pub fn natural_frequencies_hz(arm: &PlanarArm, q2_rad: f64) -> Result<Vec<f64>, ArmError> {
     let mut q = vec![0.0; arm.dof()];
     q[1] = q2_rad;
-    let modes = natural_modes(&arm.mass_matrix(&q), &arm.stiffness_matrix())
-        .map_err(|e| ArmError::Integration(e.to_string()))?;
+    let modes = natural_modes(&arm.mass_matrix(&q), &arm.stiffness_matrix())?;
     Ok(modes.iter().map(|m| m.freq_hz).collect())
 }
 
