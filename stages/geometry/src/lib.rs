@@ -1,6 +1,6 @@
 //! Robots, kinematics and collision geometry (thesis 3.2, 3.3.1, 3.5, App. A.1).
 //!
-//! Pure computation: parsers take `&str` / `&(u8)`, files are resolved by the
+//! Pure computation: parsers take `&str` / `&[u8]`, files are resolved by the
 //! caller. SI units inside (m, rad); the model file uses mm and degrees.
 //!
 //! # API for the pipeline and the motion planners

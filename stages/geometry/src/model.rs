@@ -5,7 +5,7 @@
 //! Internally every robot is a tree of rigid bodies; body `k` sits in its
 //! parent as `parent_from_body = pre * motion(theta) * post`, where `motion`
 //! is a rotation (revolute) or translation (prismatic) along `axis` and
-//! `theta = scale * q(joint) + offset` (scale = DH sign or URDF mimic
+//! `theta = scale * q[joint] + offset` (scale = DH sign or URDF mimic
 //! multiplier). Standard DH `Rz(theta) Tz(d) Tx(a) Rx(alpha)` is
 //! `pre = I, post = Tz(d) Tx(a) Rx(alpha)`; modified (Craig) DH
 //! `Rx(alpha) Tx(a) Rz(theta) Tz(d)` is `pre = Rx(alpha) Tx(a), post = Tz(d)`;
@@ -30,7 +30,7 @@ pub struct LinkId(pub usize);
 pub enum Motion {
     /// Rigidly attached to its parent.
     Fixed,
-    /// Rotation by `theta = scale * q(joint) + offset_rad` about `axis`.
+    /// Rotation by `theta = scale * q[joint] + offset_rad` about `axis`.
     Revolute {
         /// Actuated joint index (into the joint vector).
         joint: usize,
@@ -41,7 +41,7 @@ pub enum Motion {
         /// Joint zero offset.
         offset_rad: f64,
     },
-    /// Translation by `theta = scale * q(joint) + offset_m` along `axis`.
+    /// Translation by `theta = scale * q[joint] + offset_m` along `axis`.
     Prismatic {
         /// Actuated joint index (into the joint vector).
         joint: usize,

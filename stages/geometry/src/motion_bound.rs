@@ -1,7 +1,7 @@
 //! The displacement bound behind the motion checks. A point at distance rho
 //! from a revolute axis moves along an arc of length rho |d theta|; along a
 //! straight joint-space segment the path length of any capsule point of body
-//! b is therefore at most `sum_j c(b)(j) |dq_j|`, where `c(b)(j)` bounds the
+//! b is therefore at most `sum_j c[b][j] |dq_j|`, where `c[b][j]` bounds the
 //! distance of b's capsule points from every axis moved by joint j (triangle
 //! inequality over the constant link translations and prismatic travel,
 //! plus the capsule's farthest end point and radius). Prismatic joints

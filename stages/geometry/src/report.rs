@@ -7,7 +7,7 @@ use serde::Serialize;
 
 use crate::ik::IkSolution;
 
-/// `{"pose": [(4 rows)]}`: homogeneous transform, metres.
+/// `{"pose": [[4 rows]]}`: homogeneous transform, metres.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct PoseReport {
     /// Row-major 4x4 matrix.
