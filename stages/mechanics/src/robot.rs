@@ -613,9 +613,20 @@ mod tests {
         .unwrap();
         assert_eq!(row.task_id.0, "t7");
         assert_eq!(row.axis_kind, "screw");
+        // Bounded by the joints' own compliance: each joint moves the contact
+        // point by at most |F| r_j^2 / k_j, r_j its distance from joint j's axis.
+        let world_from_tool = fk::fk_tool(&m, &q).unwrap();
+        let p_contact = world_from_tool * Point3::new(0.049, 0.0, 0.0);
+        let bound: f64 = (0..3)
+            .map(|j| {
+                let (o, a) = joint_axis(&m, &q, j);
+                let r = (p_contact - o).cross(&a).norm();
+                25.0 * r * r / viper_s650_table_13_stiffness().stiffness_n_m_rad[j]
+            })
+            .sum();
         assert!(
-            row.deflection_m > 0.0 && row.deflection_m < 1e-3,
-            "{}",
+            row.deflection_m > 0.0 && row.deflection_m <= bound,
+            "{} vs bound {bound}",
             row.deflection_m
         );
         assert!(row.normal_deflection_m.abs() <= row.deflection_m);
