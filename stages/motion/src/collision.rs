@@ -20,20 +20,66 @@ fn point_box_distance(obb: &Obb, p: &Point3<f64>) -> f64 {
     d.sup(&Vector3::zeros()).norm()
 }
 
-/// Distance between a segment and a box (0 when they meet).
+/// Distance between a segment and a box (0 when they meet), exact.
+///
+/// In the box frame the squared distance along the segment is a convex
+/// piecewise quadratic whose pieces break where a coordinate crosses a face
+/// plane (at most six breaks); each piece is minimised in closed form.
 pub fn segment_box_distance(obb: &Obb, a: &Point3<f64>, b: &Point3<f64>) -> f64 {
-    let f = |t: f64| point_box_distance(obb, &(a + (b - a) * t));
-    let (mut lo, mut hi) = (0.0, 1.0);
-    for _ in 0..40 {
-        let m1 = lo + (hi - lo) / 3.0;
-        let m2 = hi - (hi - lo) / 3.0;
-        if f(m1) <= f(m2) {
-            hi = m2;
-        } else {
-            lo = m1;
+    let p = obb.world_from_box.inverse_transform_point(a).coords;
+    let d = obb.world_from_box.rotation.inverse_transform_vector(&(b - a));
+    let h = obb.half_extents_m;
+    let mut breaks = [0.0f64; 8];
+    let mut n = 0;
+    breaks[n] = 0.0;
+    n += 1;
+    breaks[n] = 1.0;
+    n += 1;
+    for k in 0..3 {
+        if d[k].abs() > 1e-300 {
+            for face in [-h[k], h[k]] {
+                let t = (face - p[k]) / d[k];
+                if t > 0.0 && t < 1.0 {
+                    breaks[n] = t;
+                    n += 1;
+                }
+            }
         }
     }
-    f((lo + hi) / 2.0).min(f(0.0)).min(f(1.0))
+    let breaks = &mut breaks[..n];
+    breaks.sort_by(f64::total_cmp);
+    let sq = |t: f64| -> f64 {
+        (0..3)
+            .map(|k| {
+                let x = p[k] + t * d[k];
+                let e = (x.abs() - h[k]).max(0.0);
+                e * e
+            })
+            .sum()
+    };
+    let mut best = sq(0.0).min(sq(1.0));
+    for w in breaks.windows(2) {
+        let (t0, t1) = (w[0], w[1]);
+        if t1 - t0 <= 0.0 {
+            continue;
+        }
+        // Active faces on this piece, from its midpoint: f(t) = A t^2 + B t + C.
+        let tm = 0.5 * (t0 + t1);
+        let (mut qa, mut qb) = (0.0, 0.0);
+        for k in 0..3 {
+            let x = p[k] + tm * d[k];
+            if x.abs() > h[k] {
+                let face = h[k] * x.signum();
+                qa += d[k] * d[k];
+                qb += 2.0 * d[k] * (p[k] - face);
+            }
+        }
+        if qa > 0.0 {
+            let t = (-qb / (2.0 * qa)).clamp(t0, t1);
+            best = best.min(sq(t));
+        }
+    }
+    best.sqrt()
 }
 
 /// Whether a capsule touches (or is within `margin_m` of) an obstacle.

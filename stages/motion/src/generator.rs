@@ -31,8 +31,9 @@ pub struct GeneratorParams {
     pub stepped_probability: f64,
     /// Forced connections per part (pairs inside one cluster).
     pub forced_per_part: usize,
-    /// Straight tool written into every part (flange -> TCP along flange z), mm.
-    pub tool_xyz_mm: Option<[f64; 3]>,
+    /// Tool written into every part (default: a head at 45 deg to the flange
+    /// axis, TCP 100 mm along the flange z, which reaches side and top faces).
+    pub tool: Option<PartTool>,
 }
 
 impl Default for GeneratorParams {
@@ -46,7 +47,7 @@ impl Default for GeneratorParams {
             table_z_mm: 1.6,
             stepped_probability: 0.5,
             forced_per_part: 2,
-            tool_xyz_mm: Some([0.0, 0.0, 100.0]),
+            tool: Some(PartTool { xyz_mm: [0.0, 0.0, 100.0], rpy_deg: [0.0, 45.0, 0.0] }),
         }
     }
 }
@@ -74,9 +75,11 @@ fn rpy_into_face(normal: [f64; 3], spin_deg: f64) -> [f64; 3] {
 
 /// One part: `index` names it, `rng` draws its shape and tasks.
 fn part(index: usize, p: &GeneratorParams, rng: &mut ChaCha8Rng) -> Part {
-    let cx = rng.random_range(p.center_x_mm[0]..=p.center_x_mm[1]);
-    let cy = rng.random_range(p.center_y_mm[0]..=p.center_y_mm[1]);
-    let mut size = || rng.random_range(p.size_mm[0]..=p.size_mm[1]);
+    // Dimensions on a 0.1 mm grid, as a drawing would give them.
+    let mm = |v: f64| (v * 10.0).round() / 10.0;
+    let cx = mm(rng.random_range(p.center_x_mm[0]..=p.center_x_mm[1]));
+    let cy = mm(rng.random_range(p.center_y_mm[0]..=p.center_y_mm[1]));
+    let mut size = || mm(rng.random_range(p.size_mm[0]..=p.size_mm[1]));
     let (sx, sy, sz) = (size(), size(), size() * 0.5);
     let z0 = p.table_z_mm - 3.2;
     let mut blocks = vec![Block {
@@ -84,8 +87,8 @@ fn part(index: usize, p: &GeneratorParams, rng: &mut ChaCha8Rng) -> Part {
         hi: [cx + sx / 2.0, cy + sy / 2.0, z0 + sz],
     }];
     if rng.random_bool(p.stepped_probability) {
-        let f = rng.random_range(0.4..0.8);
-        let h = rng.random_range(0.3..0.8) * sz;
+        let f = mm(rng.random_range(0.4..0.8));
+        let h = mm(rng.random_range(0.3..0.8) * sz);
         blocks.push(Block {
             lo: [cx - f * sx / 2.0, cy - f * sy / 2.0, z0 + sz],
             hi: [cx + f * sx / 2.0, cy + f * sy / 2.0, z0 + sz + h],
@@ -128,8 +131,8 @@ fn part(index: usize, p: &GeneratorParams, rng: &mut ChaCha8Rng) -> Part {
                 } else if normal[k] < 0.0 {
                     lo - 0.5
                 } else {
-                    // Lateral and front tasks stay above the table top.
-                    let lo = if k == 2 { lo.max(p.table_z_mm) } else { lo };
+                    // Lateral and front tasks keep the wheel (10 mm) off the table.
+                    let lo = if k == 2 { lo.max(p.table_z_mm + 15.0) } else { lo };
                     lo + (hi - lo) * rng.random_range(0.2..0.8)
                 };
             }
@@ -163,7 +166,7 @@ fn part(index: usize, p: &GeneratorParams, rng: &mut ChaCha8Rng) -> Part {
         id: PartId(format!("gen{index:05}")),
         robot: p.robot.clone(),
         base: None,
-        tool: p.tool_xyz_mm.map(|xyz_mm| PartTool { xyz_mm, rpy_deg: [0.0; 3] }),
+        tool: p.tool.clone(),
         obstacles,
         tasks,
         connections,

@@ -306,10 +306,9 @@ impl PairObjective for RoadmapObjective<'_, '_> {
                 }
                 let (net, _) = self.net_time(&x.q, &y.q);
                 best = best.min(net.max(straight));
-                let direct = move_time_s(law, &self.scene.limits, &x.q, &y.q, 0..dof);
-                if direct < best && self.direct_is_free(&x.q, &y.q) {
-                    best = direct;
-                }
+                // The direct time bounds from below whether or not the move
+                // is free; `evaluate` checks it only when it is the front-runner.
+                best = best.min(move_time_s(law, &self.scene.limits, &x.q, &y.q, 0..dof));
             }
         }
         best
@@ -325,7 +324,7 @@ impl PairObjective for RoadmapObjective<'_, '_> {
         for (xi, x) in ca.iter().enumerate() {
             for (yi, y) in cb.iter().enumerate() {
                 let direct = move_time_s(law, &self.scene.limits, &x.q, &y.q, 0..dof);
-                if direct < bound_s && self.direct_is_free(&x.q, &y.q) {
+                if direct < bound_s {
                     heap.push(Item(direct, false, cands.len()));
                     cands.push((Cand { x: xi, y: yi, direct: true }, HashSet::new()));
                 }
@@ -351,14 +350,19 @@ impl PairObjective for RoadmapObjective<'_, '_> {
                 return Some(Candidate { time_s: t, branch_a: x.branch.clone(), branch_b: y.branch.clone(), detail: plan });
             }
             if c.direct {
-                // Only free direct moves become candidates.
-                let traj = point_to_point(law, &self.scene.limits, &x.q, &y.q);
-                verified.insert(id, Plan { trajectory: traj, via_points: Vec::new(), collides: false });
-                heap.push(Item(t, true, id));
+                if self.direct_is_free(&x.q, &y.q) {
+                    let traj = point_to_point(law, &self.scene.limits, &x.q, &y.q);
+                    verified.insert(id, Plan { trajectory: traj, via_points: Vec::new(), collides: false });
+                    heap.push(Item(t, true, id));
+                }
                 continue;
             }
             let path = if bans.is_empty() {
-                let (_, j) = self.net_time(&x.q, &y.q);
+                // A later entry ban may have cut this candidate off the net.
+                let (net, j) = self.net_time(&x.q, &y.q);
+                if !net.is_finite() {
+                    continue;
+                }
                 self.path_through(&x.q, &y.q, j)
             } else {
                 match self.banned_path(&x.q, &y.q, &bans) {

@@ -268,7 +268,13 @@ impl<'a> Scene<'a> {
             }
         }
         for &(i, j) in &self.self_pairs {
-            let (d, p, _) = spindle_geometry::capsule::capsule_capsule(&caps[i], &caps[j]);
+            let (ci, cj) = (&caps[i], &caps[j]);
+            // Bounding spheres first: most pairs are far apart.
+            let reach = 0.5 * ((ci.b - ci.a).norm() + (cj.b - cj.a).norm()) + ci.radius_m + cj.radius_m + self.margin_m;
+            if (nalgebra::center(&ci.a, &ci.b) - nalgebra::center(&cj.a, &cj.b)).norm() > reach {
+                continue;
+            }
+            let (d, p, _) = spindle_geometry::capsule::capsule_capsule(ci, cj);
             if d <= self.margin_m {
                 return Some(Hit { obstacle: None, point: p, body: self.capsules[i].body });
             }
@@ -454,13 +460,15 @@ fn skeleton_capsules(model: &RobotModel, params: &MotionParams) -> Vec<(usize, C
 pub fn nearest_obstacle_point(o: &ConvexObstacle, c: &Capsule) -> Point3<f64> {
     match &o.obb {
         Some(obb) => {
-            // Point of the segment nearest to the box, then its box projection.
-            let (mut lo, mut hi) = (0.0, 1.0);
+            // The segment point nearest to the box (golden-section on the
+            // convex distance), then its projection onto the box.
             let at = |t: f64| c.a + (c.b - c.a) * t;
+            let dist = |t: f64| segment_box_distance(obb, &at(t), &at(t));
+            let (mut lo, mut hi) = (0.0, 1.0);
             for _ in 0..40 {
                 let m1 = lo + (hi - lo) / 3.0;
                 let m2 = hi - (hi - lo) / 3.0;
-                if segment_box_distance(obb, &at(m1), &at(m1)) <= segment_box_distance(obb, &at(m2), &at(m2)) {
+                if dist(m1) <= dist(m2) {
                     hi = m2;
                 } else {
                     lo = m1;

@@ -1,0 +1,43 @@
+//! Writes a generated catalog of part variants as one TOML file per part.
+//!
+//! ```text
+//! cargo run -p spindle-motion --release --example generate_catalog -- <out_dir> <n_parts> [seed] [tasks_per_part]
+//! ```
+
+use spindle_motion::generator::{generate, to_toml, GeneratorParams};
+use std::path::PathBuf;
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    if args.len() < 3 {
+        eprintln!("usage: generate_catalog <out_dir> <n_parts> [seed] [tasks_per_part]");
+        std::process::exit(2);
+    }
+    let out = PathBuf::from(&args[1]);
+    let parse = |i: usize, default: u64| -> u64 {
+        args.get(i).map_or(default, |s| {
+            s.parse().unwrap_or_else(|_| {
+                eprintln!("argument {i} ({s:?}) is not a number");
+                std::process::exit(2)
+            })
+        })
+    };
+    let n = parse(2, 10) as usize;
+    let seed = parse(3, 1);
+    let params = GeneratorParams { tasks_per_part: parse(4, 20) as usize, ..Default::default() };
+    if let Err(e) = std::fs::create_dir_all(&out) {
+        eprintln!("{}: {e}", out.display());
+        std::process::exit(1);
+    }
+    for part in generate(n, &params, seed) {
+        let path = out.join(format!("{}.toml", part.id.0));
+        let tmp = path.with_extension("toml.tmp");
+        // Write to a temporary name and rename, so no half-written part is left.
+        let written = std::fs::write(&tmp, to_toml(&part)).and_then(|_| std::fs::rename(&tmp, &path));
+        if let Err(e) = written {
+            eprintln!("{}: {e}", path.display());
+            std::process::exit(1);
+        }
+    }
+    println!("wrote {n} parts to {}", out.display());
+}

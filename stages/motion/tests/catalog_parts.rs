@@ -1,0 +1,75 @@
+//! Whole parts: the 19-task part of thesis 4.3, the demo catalog and
+//! generated variants; every feasible motion re-checked independently.
+
+mod common;
+
+use common::{assert_part_motions_free, scene};
+use spindle_geometry::model::RobotModel;
+use spindle_motion::costs::movement_costs;
+use spindle_motion::generator::{generate, GeneratorParams};
+use spindle_motion::params::{Method, MotionParams};
+
+fn params(method: Method) -> MotionParams {
+    let mut p = MotionParams { method, ..Default::default() };
+    p.redundancy.steps_deg = vec![30.0, 5.0];
+    p
+}
+
+#[test]
+fn section_4_3_nineteen_task_part_has_171_pairs() {
+    let part = scene("real_43_viper.toml");
+    let robot = RobotModel::shipped(&part.robot).unwrap();
+    let t0 = std::time::Instant::now();
+    let c = movement_costs(&part, &robot, &params(Method::Graph), 1).unwrap();
+    let elapsed = t0.elapsed();
+    assert_eq!(c.rows.len(), 171);
+    let feasible = c.rows.iter().filter(|r| r.feasible).count();
+    println!("4.3 part: {feasible} of 171 pairs feasible in {elapsed:?}; unreachable tasks: {:?}",
+        c.tasks.iter().filter(|t| !t.reachable).map(|t| (&t.task, &t.reason)).collect::<Vec<_>>());
+    for r in c.rows.iter().filter(|r| !r.feasible) {
+        assert!(r.reason.is_some(), "{r:?}");
+    }
+    assert!(feasible >= 120, "{feasible}");
+    assert_part_motions_free(&part, &robot, &c);
+}
+
+#[test]
+fn demo_catalog_parts_are_free() {
+    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../../datasets/catalogs/demo");
+    let robot = RobotModel::shipped("viper_s650").unwrap();
+    let mut names: Vec<_> = std::fs::read_dir(dir).unwrap().map(|e| e.unwrap().path()).collect();
+    names.sort();
+    assert!(!names.is_empty());
+    for path in names {
+        let part = spindle_motion::catalog::parse_part(&std::fs::read_to_string(&path).unwrap()).unwrap();
+        let c = movement_costs(&part, &robot, &params(Method::Graph), 1).unwrap();
+        let n = part.tasks.len();
+        assert_eq!(c.rows.len(), n * (n - 1) / 2);
+        println!("{}: {} of {} pairs feasible", part.id.0, c.rows.iter().filter(|r| r.feasible).count(), c.rows.len());
+        assert_part_motions_free(&part, &robot, &c);
+    }
+}
+
+#[test]
+fn generated_parts_are_free_and_deterministic() {
+    let robot = RobotModel::shipped("viper_s650").unwrap();
+    let gp = GeneratorParams { tasks_per_part: 5, ..Default::default() };
+    for part in generate(3, &gp, 11) {
+        let a = movement_costs(&part, &robot, &params(Method::Graph), 3).unwrap();
+        let b = movement_costs(&part, &robot, &params(Method::Graph), 3).unwrap();
+        assert_eq!(a.rows, b.rows);
+        assert_eq!(a.motions, b.motions);
+        assert_part_motions_free(&part, &robot, &a);
+    }
+}
+
+#[test]
+fn bad_parts_fail_alone() {
+    let robot = RobotModel::shipped("viper_s650").unwrap();
+    let mut parts = generate(3, &GeneratorParams { tasks_per_part: 3, ..Default::default() }, 5);
+    parts[1].tasks[0].position_mm[0] = f64::NAN;
+    let results: Vec<_> = parts.iter().map(|p| movement_costs(p, &robot, &params(Method::Direct), 0)).collect();
+    assert!(results[0].is_ok() && results[2].is_ok());
+    let e = results[1].as_ref().unwrap_err().to_string();
+    assert!(e.contains("gen00001") && e.contains("position_mm"), "{e}");
+}
