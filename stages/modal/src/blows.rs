@@ -195,27 +195,31 @@ pub fn inspect_blow(
 
 /// Longest run of samples at the channel's extreme value, if at least `min_run`.
 fn clip_run(x: &[f64], min_run: usize) -> Option<usize> {
-    if min_run < 2 {
+    if min_run < 2 || x.is_empty() {
         return None;
     }
-    let max = x.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
-    let min = x.iter().cloned().fold(f64::INFINITY, f64::min);
+    // Plain comparisons (not f64::max) so the scans vectorise; samples are finite here.
+    let (mut min, mut max) = (x[0], x[0]);
+    for &v in x {
+        min = if v < min { v } else { min };
+        max = if v > max { v } else { max };
+    }
     let peak = max.abs().max(min.abs());
     let mut longest = 0;
     // Only an extreme near the channel's peak can be a rail (runs of exact zeros are not clipping).
-    for extreme in [max, min]
-        .into_iter()
-        .filter(|e| e.abs() >= 0.5 * peak && *e != 0.0)
-    {
-        let tol = 1e-9 * extreme.abs().max(f64::MIN_POSITIVE);
-        let mut run = 0;
+    for extreme in [max, min] {
+        if extreme.abs() < 0.5 * peak || extreme == 0.0 {
+            continue;
+        }
+        let tol = 1e-9 * extreme.abs();
+        // Fast path: a run needs at least `min_run` samples at the extreme in total.
+        if x.iter().filter(|&&v| (v - extreme).abs() <= tol).count() < min_run {
+            continue;
+        }
+        let mut run = 0usize;
         for &v in x {
-            if (v - extreme).abs() <= tol {
-                run += 1;
-                longest = longest.max(run);
-            } else {
-                run = 0;
-            }
+            run = (run + 1) * usize::from((v - extreme).abs() <= tol);
+            longest = longest.max(run);
         }
     }
     (longest >= min_run).then_some(longest)
