@@ -69,3 +69,114 @@ pub struct ModalParams {
     /// `joint_stiffness` stage: joints, inertias and the modes they dominate.
     pub joints: Vec<stiffness::JointSpec>,
 }
+
+impl ModalParams {
+    /// Every out-of-range parameter at once (empty when the config is usable).
+    pub fn validate(&self) -> Vec<ModalError> {
+        let mut errors = Vec::new();
+        let mut check = |ok: bool, name: &str, reason: String| {
+            if !ok {
+                errors.push(ModalError::InvalidParameter {
+                    name: name.to_string(),
+                    reason,
+                });
+            }
+        };
+        let b = &self.frf.blows;
+        check(
+            b.trigger_fraction > 0.0 && b.trigger_fraction <= 1.0,
+            "frf.blows.trigger_fraction",
+            format!("{} is not in (0, 1]", b.trigger_fraction),
+        );
+        check(
+            b.pretrigger_s >= 0.0,
+            "frf.blows.pretrigger_s",
+            format!("{} s is negative", b.pretrigger_s),
+        );
+        check(
+            b.block_len >= 16,
+            "frf.blows.block_len",
+            format!("{} samples is too short", b.block_len),
+        );
+        check(
+            b.double_hit_fraction > 0.0 && b.double_hit_fraction <= 1.0,
+            "frf.blows.double_hit_fraction",
+            format!("{} is not in (0, 1]", b.double_hit_fraction),
+        );
+        check(
+            b.clip_run >= 2,
+            "frf.blows.clip_run",
+            format!("{} samples cannot show a plateau", b.clip_run),
+        );
+        if let Some(w) = b.force_window_s {
+            check(
+                w > 0.0,
+                "frf.blows.force_window_s",
+                format!("{w} s is not positive"),
+            );
+        }
+        if let Some(e) = b.exponential_end {
+            check(
+                e > 0.0 && e <= 1.0,
+                "frf.blows.exponential_end",
+                format!("{e} is not in (0, 1]"),
+            );
+        }
+        let f = &self.fit;
+        if let Some((lo, hi)) = f.band_hz {
+            check(
+                lo >= 0.0 && hi > lo,
+                "fit.band_hz",
+                format!("({lo}, {hi}) is not an increasing band"),
+            );
+        }
+        check(
+            f.force_drop_db > 0.0,
+            "fit.force_drop_db",
+            format!("{} dB is not positive", f.force_drop_db),
+        );
+        check(
+            f.min_order >= 1 && f.min_order <= f.max_order,
+            "fit.min_order",
+            format!("{}..={} is not a range of orders", f.min_order, f.max_order),
+        );
+        check(
+            f.max_order <= 400,
+            "fit.max_order",
+            format!("{} is above 400", f.max_order),
+        );
+        check(
+            f.stability.freq_rel > 0.0 && f.stability.zeta_rel > 0.0,
+            "fit.stability",
+            "tolerances must be positive".into(),
+        );
+        check(
+            f.selection.cluster_rel > 0.0,
+            "fit.selection.cluster_rel",
+            format!("{} is not positive", f.selection.cluster_rel),
+        );
+        check(
+            (0.0..=1.0).contains(&f.selection.min_persistence),
+            "fit.selection.min_persistence",
+            format!("{} is not in [0, 1]", f.selection.min_persistence),
+        );
+        check(
+            f.selection.zeta_max > 0.0,
+            "fit.selection.zeta_max",
+            format!("{} is not positive", f.selection.zeta_max),
+        );
+        for (i, j) in self.joints.iter().enumerate() {
+            check(
+                j.inertia_kg_m2 > 0.0 && j.inertia_kg_m2.is_finite(),
+                &format!("joints[{i}].inertia_kg_m2"),
+                format!("{} kg m^2 is not positive", j.inertia_kg_m2),
+            );
+            check(
+                j.mode >= 1,
+                &format!("joints[{i}].mode"),
+                "modes are numbered from 1".into(),
+            );
+        }
+        errors
+    }
+}

@@ -1,0 +1,39 @@
+//! The modal stages' configuration: thesis defaults, unknown keys refused,
+//! every out-of-range value reported in one pass.
+
+use spindle_modal::{ModalError, ModalParams};
+
+#[test]
+fn section_5_2_defaults_and_all_errors_at_once() {
+    let p: ModalParams = toml::from_str("").unwrap();
+    assert_eq!(p, ModalParams::default());
+    assert!(p.validate().is_empty());
+    assert_eq!((p.frf.blows.block_len, p.fit.max_order), (2048, 80));
+
+    let bad: ModalParams = toml::from_str(
+        "[frf.blows]\ntrigger_fraction = 0.0\nblock_len = 4\n[fit]\nmin_order = 90\nmax_order = 80\n[[joints]]\njoint = 1\ninertia_kg_m2 = -1.0\nmode = 0\n",
+    )
+    .unwrap();
+    let names: Vec<String> = bad
+        .validate()
+        .into_iter()
+        .map(|e| match e {
+            ModalError::InvalidParameter { name, .. } => name,
+            other => panic!("{other:?}"),
+        })
+        .collect();
+    assert_eq!(
+        names,
+        [
+            "frf.blows.trigger_fraction",
+            "frf.blows.block_len",
+            "fit.min_order",
+            "joints[0].inertia_kg_m2",
+            "joints[0].mode"
+        ]
+    );
+    assert!(toml::from_str::<ModalParams>("[fit]\nmax_ordr = 3\n")
+        .unwrap_err()
+        .to_string()
+        .contains("max_ordr"));
+}
