@@ -80,6 +80,13 @@ pub enum ComplianceError {
         /// Offending input.
         field: &'static str,
     },
+    /// A task load is invalid (negative or non-finite force, non-positive
+    /// radius, contact direction without an x-y component).
+    #[error("load field {field} is invalid")]
+    BadLoad {
+        /// Offending field.
+        field: &'static str,
+    },
     /// A parameter is out of range.
     #[error("parameter {field} must be > 0 (got {value})")]
     BadParameter {

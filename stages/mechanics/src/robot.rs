@@ -202,7 +202,7 @@ fn surface_normal(
             field: "surface_normal_tool",
         });
     }
-    Unit::try_new(world_from_tool.rotation * n, 1e-12).ok_or(ComplianceError::NotFinite {
+    Unit::try_new(world_from_tool.rotation * n, 1e-12).ok_or(ComplianceError::BadLoad {
         field: "surface_normal_tool (zero vector)",
     })
 }

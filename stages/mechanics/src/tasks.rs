@@ -53,7 +53,7 @@ pub fn deburr_wrench(
         ),
     ] {
         if !ok {
-            return Err(ComplianceError::NotFinite { field });
+            return Err(ComplianceError::BadLoad { field });
         }
     }
     let radial = Unit::try_new(
