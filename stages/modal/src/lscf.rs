@@ -159,7 +159,7 @@ impl FrfMatrix {
     }
 }
 
-/// Runs pLSCF for orders `min_order..=max_order` and classifies every pole.
+/// Runs pLSCF for orders `min_order..=max_order` (capped below the number of lines) and classifies every pole.
 /// `added_decay_per_s` (exponential window) is removed from the poles.
 ///
 /// # Performance
@@ -180,7 +180,17 @@ pub fn lscf(
         });
     }
     let m = h.n_references;
-    let nmax = max_order;
+    // A real basis of degree n needs more than n lines; cap rather than fail on short bands.
+    let nmax = max_order.min(h.freq_hz.len().saturating_sub(1));
+    if nmax < min_order {
+        return Err(ModalError::InvalidParameter {
+            name: "orders".into(),
+            reason: format!(
+                "{} lines support orders up to {nmax}, below min_order {min_order}",
+                h.freq_hz.len()
+            ),
+        });
+    }
     let f_hi = *h.freq_hz.last().expect("FrfMatrix has lines");
     let dt = 1.0 / (2.0 * f_hi);
     let scale = {
