@@ -24,7 +24,10 @@ fn main() {
     };
     let n = parse(2, 10) as usize;
     let seed = parse(3, 1);
-    let params = GeneratorParams { tasks_per_part: parse(4, 20) as usize, ..Default::default() };
+    let params = GeneratorParams {
+        tasks_per_part: parse(4, 20) as usize,
+        ..Default::default()
+    };
     if let Err(e) = std::fs::create_dir_all(&out) {
         eprintln!("{}: {e}", out.display());
         std::process::exit(1);
@@ -33,7 +36,8 @@ fn main() {
         let path = out.join(format!("{}.toml", part.id.0));
         let tmp = path.with_extension("toml.tmp");
         // Write to a temporary name and rename, so no half-written part is left.
-        let written = std::fs::write(&tmp, to_toml(&part)).and_then(|_| std::fs::rename(&tmp, &path));
+        let written =
+            std::fs::write(&tmp, to_toml(&part)).and_then(|_| std::fs::rename(&tmp, &path));
         if let Err(e) = written {
             eprintln!("{}: {e}", path.display());
             std::process::exit(1);

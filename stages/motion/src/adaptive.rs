@@ -41,16 +41,30 @@ pub struct AdaptiveResult {
 }
 
 /// Spline through `waypoints`, collision-checked; `Err` carries the first hit.
-fn spline_checked(scene: &Scene, ex: &Exemption, waypoints: &[Vec<f64>]) -> (Trajectory, Option<(f64, Vec<f64>, crate::scene::Hit)>) {
+fn spline_checked(
+    scene: &Scene,
+    ex: &Exemption,
+    waypoints: &[Vec<f64>],
+) -> (Trajectory, Option<(f64, Vec<f64>, crate::scene::Hit)>) {
     let traj = spline_through(&scene.limits, waypoints);
     let hit = scene.check_trajectory(&traj, Some(ex));
     (traj, hit)
 }
 
 /// Steps 2-3 for fixed configurations at A and B and repulsion distance `d_m`.
-pub fn modified_path(scene: &Scene, ex: &Exemption, qa: &[f64], qb: &[f64], d_m: f64) -> Option<(Trajectory, Vec<Vec<f64>>, usize, f64)> {
+pub fn modified_path(
+    scene: &Scene,
+    ex: &Exemption,
+    qa: &[f64],
+    qb: &[f64],
+    d_m: f64,
+) -> Option<(Trajectory, Vec<Vec<f64>>, usize, f64)> {
     let ap = &scene.params.adaptive;
-    let rep = ap.repulsion.clone().unwrap_or_else(|| RepulsionParams::table_6(d_m)).with_distance(d_m);
+    let rep = ap
+        .repulsion
+        .clone()
+        .unwrap_or_else(|| RepulsionParams::table_6(d_m))
+        .with_distance(d_m);
     let mut waypoints = vec![qa.to_vec(), qb.to_vec()];
     let (traj, vias) = loop {
         let (traj, hit) = spline_checked(scene, ex, &waypoints);
@@ -63,8 +77,11 @@ pub fn modified_path(scene: &Scene, ex: &Exemption, qa: &[f64], qb: &[f64], d_m:
         let mut q = q0;
         let mut free = false;
         for _ in 0..ap.max_repulsions {
+            let Some(point) = scene.hit_point(&q, &h) else {
+                break;
+            };
             let frames = scene.joint_frames(&q);
-            let next = repulse(&q, &frames, &h.point, &scene.q_min, &scene.q_max, &rep);
+            let next = repulse(&q, &frames, &point, &scene.q_min, &scene.q_max, &rep);
             if next == q {
                 break;
             }
@@ -81,7 +98,9 @@ pub fn modified_path(scene: &Scene, ex: &Exemption, qa: &[f64], qb: &[f64], d_m:
             return None;
         }
         let knots = &traj.joints[0].knots_s;
-        let seg = knots[1..].partition_point(|&k| k < t).min(waypoints.len() - 2);
+        let seg = knots[1..]
+            .partition_point(|&k| k < t)
+            .min(waypoints.len() - 2);
         waypoints.insert(seg + 1, q);
     };
     let before = (vias.len(), traj.duration_s());
@@ -93,7 +112,11 @@ pub fn modified_path(scene: &Scene, ex: &Exemption, qa: &[f64], qb: &[f64], d_m:
     let mut subsets: Vec<(f64, u32)> = (0..(1u32 << m))
         .map(|mask| {
             let mut w = vec![qa.to_vec()];
-            w.extend((0..m).filter(|i| mask & (1 << i) != 0).map(|i| vias[i].clone()));
+            w.extend(
+                (0..m)
+                    .filter(|i| mask & (1 << i) != 0)
+                    .map(|i| vias[i].clone()),
+            );
             w.push(qb.to_vec());
             (spline_through(&scene.limits, &w).duration_s(), mask)
         })
@@ -101,7 +124,11 @@ pub fn modified_path(scene: &Scene, ex: &Exemption, qa: &[f64], qb: &[f64], d_m:
     subsets.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
     for (_, mask) in subsets {
         let mut w = vec![qa.to_vec()];
-        w.extend((0..m).filter(|i| mask & (1 << i) != 0).map(|i| vias[i].clone()));
+        w.extend(
+            (0..m)
+                .filter(|i| mask & (1 << i) != 0)
+                .map(|i| vias[i].clone()),
+        );
         w.push(qb.to_vec());
         let (traj, hit) = spline_checked(scene, ex, &w);
         if hit.is_none() {
@@ -148,7 +175,11 @@ pub fn plan(
                 time_s: traj.duration_s(),
                 branch_a: x.branch.clone(),
                 branch_b: y.branch.clone(),
-                detail: Plan { trajectory: traj, via_points: vias, collides: false },
+                detail: Plan {
+                    trajectory: traj,
+                    via_points: vias,
+                    collides: false,
+                },
             },
             via_before_removal: via_before,
             time_before_removal_s: t_before,
@@ -157,7 +188,11 @@ pub fn plan(
     let d0 = d_start_m(scene, a).max(ap.d_min_mm * 1e-3);
     let first = eval(d0, ta0, tb0);
     let mut best = first.clone();
-    let opts = NelderMeadOptions { max_evals: ap.nm_max_evals, f_tol: 1e-5, x_tol: 1e-4 };
+    let opts = NelderMeadOptions {
+        max_evals: ap.nm_max_evals,
+        f_tol: 1e-5,
+        x_tol: 1e-4,
+    };
     let d_floor = ap.d_min_mm * 1e-3 * 0.2;
     nelder_mead::minimize(
         |x| {

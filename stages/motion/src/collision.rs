@@ -10,15 +10,8 @@
 //! the conservative answer (collision).
 
 use crate::catalog::{ConvexObstacle, Obb};
-use nalgebra::{Point3, Vector3};
+use nalgebra::Point3;
 use spindle_geometry::capsule::Capsule;
-
-/// Distance from a point to the box (0 inside).
-fn point_box_distance(obb: &Obb, p: &Point3<f64>) -> f64 {
-    let local = obb.world_from_box.inverse_transform_point(p);
-    let d = local.coords.abs() - obb.half_extents_m;
-    d.sup(&Vector3::zeros()).norm()
-}
 
 /// Distance between a segment and a box (0 when they meet), exact.
 ///
@@ -27,7 +20,10 @@ fn point_box_distance(obb: &Obb, p: &Point3<f64>) -> f64 {
 /// plane (at most six breaks); each piece is minimised in closed form.
 pub fn segment_box_distance(obb: &Obb, a: &Point3<f64>, b: &Point3<f64>) -> f64 {
     let p = obb.world_from_box.inverse_transform_point(a).coords;
-    let d = obb.world_from_box.rotation.inverse_transform_vector(&(b - a));
+    let d = obb
+        .world_from_box
+        .rotation
+        .inverse_transform_vector(&(b - a));
     let h = obb.half_extents_m;
     let mut breaks = [0.0f64; 8];
     let mut n = 0;
@@ -103,12 +99,28 @@ mod tests {
     use nalgebra::{Isometry3, Vector3};
     use proptest::prelude::*;
 
+    /// Distance from a point to the box (0 inside).
+    fn point_box_distance(obb: &Obb, p: &Point3<f64>) -> f64 {
+        let local = obb.world_from_box.inverse_transform_point(p);
+        let d = local.coords.abs() - obb.half_extents_m;
+        d.sup(&Vector3::zeros()).norm()
+    }
+
     fn unit_box() -> ConvexObstacle {
         let obb = Obb {
-            world_from_box: Isometry3::new(Vector3::new(0.1, -0.2, 0.3), Vector3::new(0.3, 0.2, -0.1)),
+            world_from_box: Isometry3::new(
+                Vector3::new(0.1, -0.2, 0.3),
+                Vector3::new(0.3, 0.2, -0.1),
+            ),
             half_extents_m: Vector3::new(0.2, 0.1, 0.05),
         };
-        ConvexObstacle { id: "b".into(), role: ObstacleRole::Workpiece, planes: box_planes(&obb), obb: Some(obb), exempt_links: Vec::new() }
+        ConvexObstacle {
+            id: "b".into(),
+            role: ObstacleRole::Workpiece,
+            planes: box_planes(&obb),
+            obb: Some(obb),
+            exempt_links: Vec::new(),
+        }
     }
 
     proptest! {

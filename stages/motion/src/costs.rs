@@ -138,7 +138,12 @@ pub struct PartCosts {
 /// Computes the movement costs of every task pair of `part` (no mesh obstacles).
 ///
 /// `seed` drives the PRM; every other method is deterministic.
-pub fn movement_costs(part: &Part, robot: &RobotModel, params: &MotionParams, seed: u64) -> Result<PartCosts, MotionError> {
+pub fn movement_costs(
+    part: &Part,
+    robot: &RobotModel,
+    params: &MotionParams,
+    seed: u64,
+) -> Result<PartCosts, MotionError> {
     movement_costs_with_meshes(part, &|_| None, robot, params, seed)
 }
 
@@ -156,14 +161,29 @@ pub fn movement_costs_with_meshes(
 }
 
 fn robot_err(part: &ResolvedPart, robot: &RobotModel, reason: String) -> MotionError {
-    MotionError::Robot { part: part.id.0.clone(), robot: robot.name().into(), reason }
+    MotionError::Robot {
+        part: part.id.0.clone(),
+        robot: robot.name().into(),
+        reason,
+    }
 }
 
 /// The pipeline's per-part work on an already validated part.
-pub fn costs_resolved(part: &ResolvedPart, robot: &RobotModel, params: &MotionParams, seed: u64) -> Result<PartCosts, MotionError> {
+pub fn costs_resolved(
+    part: &ResolvedPart,
+    robot: &RobotModel,
+    params: &MotionParams,
+    seed: u64,
+) -> Result<PartCosts, MotionError> {
     let scene = Scene::new(robot, part, params).map_err(|r| robot_err(part, robot, r))?;
-    if matches!(params.method, Method::Graph) && (scene.dof() != 6 || !scene.model.has_closed_form_ik()) {
-        return Err(robot_err(part, robot, "the graph method needs a 6-axis arm with a spherical wrist".into()));
+    if matches!(params.method, Method::Graph)
+        && (scene.dof() != 6 || !scene.model.has_closed_form_ik())
+    {
+        return Err(robot_err(
+            part,
+            robot,
+            "the graph method needs a 6-axis arm with a spherical wrist".into(),
+        ));
     }
     let part_id = part.id.0.clone();
     let tasks = task_reports(&scene);
@@ -171,14 +191,22 @@ pub fn costs_resolved(part: &ResolvedPart, robot: &RobotModel, params: &MotionPa
         Method::Graph => Roadmap::graph(&scene),
         Method::Prm => {
             let configs: Vec<Vec<f64>> = (0..part.tasks.len())
-                .flat_map(|t| scene.task_configs(t, 0.0).iter().map(|c| c.q.clone()).collect::<Vec<_>>())
+                .flat_map(|t| {
+                    scene
+                        .task_configs(t, 0.0)
+                        .iter()
+                        .map(|c| c.q.clone())
+                        .collect::<Vec<_>>()
+                })
                 .collect();
             Some(Roadmap::prm(&scene, &configs, seed))
         }
         _ => None,
     };
     let n = part.tasks.len();
-    let pairs: Vec<(usize, usize)> = (0..n).flat_map(|i| (i + 1..n).map(move |j| (i, j))).collect();
+    let pairs: Vec<(usize, usize)> = (0..n)
+        .flat_map(|i| (i + 1..n).map(move |j| (i, j)))
+        .collect();
     let results: Vec<PairOutcome> = pairs
         .par_iter()
         .map(|&(a, b)| plan_pair(&scene, roadmap.as_ref(), &tasks, a, b))
@@ -256,40 +284,76 @@ struct PairOutcome {
     reason: Option<String>,
 }
 
-fn plan_pair(scene: &Scene, roadmap: Option<&Roadmap>, tasks: &[TaskReport], a: usize, b: usize) -> PairOutcome {
+fn plan_pair(
+    scene: &Scene,
+    roadmap: Option<&Roadmap>,
+    tasks: &[TaskReport],
+    a: usize,
+    b: usize,
+) -> PairOutcome {
     let unreachable: Vec<String> = [a, b]
         .iter()
         .filter(|&&t| !tasks[t].reachable)
-        .map(|&t| format!("task {} unreachable: {}", tasks[t].task, tasks[t].reason.clone().unwrap_or_default()))
+        .map(|&t| {
+            format!(
+                "task {} unreachable: {}",
+                tasks[t].task,
+                tasks[t].reason.clone().unwrap_or_default()
+            )
+        })
         .collect();
     if !unreachable.is_empty() {
-        return PairOutcome { best: None, coarse: None, steps: Vec::new(), reason: Some(unreachable.join("; ")) };
+        return PairOutcome {
+            best: None,
+            coarse: None,
+            steps: Vec::new(),
+            reason: Some(unreachable.join("; ")),
+        };
     }
     let params = scene.params;
     let summarize = |r: RedundancyResult<Plan>, none_reason: &str| {
         let coarse = r.coarse.as_ref().map(|(x, y, c)| (c.time_s, *x, *y));
         let reason = r.best.is_none().then(|| none_reason.to_string());
-        PairOutcome { best: r.best, coarse, steps: r.steps, reason }
+        PairOutcome {
+            best: r.best,
+            coarse,
+            steps: r.steps,
+            reason,
+        }
     };
     match params.method {
         Method::Direct => {
             let mut obj = DirectObjective::new(scene, a, b);
-            summarize(search(&mut obj, &params.redundancy), "no branch pair reachable")
+            summarize(
+                search(&mut obj, &params.redundancy),
+                "no branch pair reachable",
+            )
         }
         Method::Graph | Method::Prm => {
             let Some(map) = roadmap else {
                 // No workpiece body to build a net around: only direct moves.
                 let mut obj = DirectObjective::new(scene, a, b);
-                let mut r = summarize(search(&mut obj, &params.redundancy), "no branch pair reachable");
+                let mut r = summarize(
+                    search(&mut obj, &params.redundancy),
+                    "no branch pair reachable",
+                );
                 if r.best.as_ref().is_some_and(|b| b.2.detail.collides) {
-                    r.reason = Some("no net (no workpiece body) and the direct move collides".into());
+                    r.reason =
+                        Some("no net (no workpiece body) and the direct move collides".into());
                     r.best = None;
                 }
                 return r;
             };
-            let max_re = if params.method == Method::Graph { params.graph.max_recompute } else { params.prm.max_recompute };
-            let mut obj = RoadmapObjective::new(scene, map, a, b, max_re);
-            summarize(search(&mut obj, &params.redundancy), "no collision-free path over the roadmap")
+            let (max_re, max_fail) = if params.method == Method::Graph {
+                (params.graph.max_recompute, params.graph.max_failed_checks)
+            } else {
+                (params.prm.max_recompute, params.prm.max_failed_checks)
+            };
+            let mut obj = RoadmapObjective::new(scene, map, a, b, max_re, max_fail);
+            summarize(
+                search(&mut obj, &params.redundancy),
+                "no collision-free path over the roadmap",
+            )
         }
         Method::Adaptive => {
             let mut obj = DirectObjective::new(scene, a, b);
@@ -297,11 +361,20 @@ fn plan_pair(scene: &Scene, roadmap: Option<&Roadmap>, tasks: &[TaskReport], a: 
             grid_params.refine = false;
             let first = search(&mut obj, &grid_params);
             let Some((ta, tb, c)) = first.best else {
-                return PairOutcome { best: None, coarse: None, steps: first.steps, reason: Some("no branch pair reachable".into()) };
+                return PairOutcome {
+                    best: None,
+                    coarse: None,
+                    steps: first.steps,
+                    reason: Some("no branch pair reachable".into()),
+                };
             };
             let (start, best) = adaptive::plan(scene, a, b, (ta, tb, &c.branch_a, &c.branch_b));
-            let coarse = start.as_ref().map(|s| (s.candidate.time_s, s.theta_a_rad, s.theta_b_rad));
-            let reason = best.is_none().then(|| "repulsion found no collision-free path".to_string());
+            let coarse = start
+                .as_ref()
+                .map(|s| (s.candidate.time_s, s.theta_a_rad, s.theta_b_rad));
+            let reason = best
+                .is_none()
+                .then(|| "repulsion found no collision-free path".to_string());
             PairOutcome {
                 best: best.map(|r| (r.theta_a_rad, r.theta_b_rad, r.candidate)),
                 coarse,
@@ -314,9 +387,17 @@ fn plan_pair(scene: &Scene, roadmap: Option<&Roadmap>, tasks: &[TaskReport], a: 
 
 /// Reachability of every task over step 1 of the redundancy grid.
 fn task_reports(scene: &Scene) -> Vec<TaskReport> {
-    let step = scene.params.redundancy.steps_deg.first().copied().unwrap_or(30.0);
+    let step = scene
+        .params
+        .redundancy
+        .steps_deg
+        .first()
+        .copied()
+        .unwrap_or(30.0);
     let n = (360.0 / step).round().max(1.0) as usize;
-    let thetas: Vec<f64> = (0..n).map(|k| (-180.0 + k as f64 * step).to_radians()).collect();
+    let thetas: Vec<f64> = (0..n)
+        .map(|k| (-180.0 + k as f64 * step).to_radians())
+        .collect();
     scene
         .part
         .tasks
@@ -325,13 +406,17 @@ fn task_reports(scene: &Scene) -> Vec<TaskReport> {
         .map(|(t, task)| {
             let p = Point3::from(task.world_from_tool.translation.vector);
             let inside = scene.part.obstacles.iter().find(|o| o.depth(&p) > 0.0);
-            let feasible = thetas.iter().filter(|&&th| !scene.task_configs(t, th).is_empty()).count();
+            let feasible = thetas
+                .iter()
+                .filter(|&&th| !scene.task_configs(t, th).is_empty())
+                .count();
             let reason = if let Some(o) = inside {
                 Some(format!("contact point inside obstacle {}", o.id))
             } else if feasible == 0 {
                 let ik: usize = thetas.iter().map(|&th| scene.task_ik_count(t, th)).sum();
                 Some(if ik == 0 {
-                    "no theta and branch reaches the pose (out of reach or joint limits)".to_string()
+                    "no theta and branch reaches the pose (out of reach or joint limits)"
+                        .to_string()
                 } else {
                     format!("all {ik} IK solutions over theta collide")
                 })

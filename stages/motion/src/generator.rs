@@ -47,7 +47,10 @@ impl Default for GeneratorParams {
             table_z_mm: 1.6,
             stepped_probability: 0.5,
             forced_per_part: 2,
-            tool: Some(PartTool { xyz_mm: [0.0, 0.0, 100.0], rpy_deg: [0.0, 45.0, 0.0] }),
+            tool: Some(PartTool {
+                xyz_mm: [0.0, 0.0, 100.0],
+                rpy_deg: [0.0, 45.0, 0.0],
+            }),
         }
     }
 }
@@ -60,8 +63,12 @@ struct Block {
 
 /// Faces tasks may lie on: the top (+z), the side facing the robot (-x) and
 /// both lateral sides (+-y). Outward normals.
-const FACES: [([f64; 3], &str); 4] =
-    [([0.0, 0.0, 1.0], "top"), ([-1.0, 0.0, 0.0], "front"), ([0.0, 1.0, 0.0], "left"), ([0.0, -1.0, 0.0], "right")];
+const FACES: [([f64; 3], &str); 4] = [
+    ([0.0, 0.0, 1.0], "top"),
+    ([-1.0, 0.0, 0.0], "front"),
+    ([0.0, 1.0, 0.0], "left"),
+    ([0.0, -1.0, 0.0], "right"),
+];
 
 /// Tool orientation (Cardan xyz, deg) whose z axis is `-normal`.
 fn rpy_into_face(normal: [f64; 3], spin_deg: f64) -> [f64; 3] {
@@ -111,7 +118,9 @@ fn part(index: usize, p: &GeneratorParams, rng: &mut ChaCha8Rng) -> Part {
     obstacles.push(Obstacle {
         id: "table".into(),
         role: ObstacleRole::Fixture,
-        shape: Shape::HalfSpace { plane: [0.0, 0.0, -1.0, p.table_z_mm] },
+        shape: Shape::HalfSpace {
+            plane: [0.0, 0.0, -1.0, p.table_z_mm],
+        },
         exempt_links: Vec::new(),
     });
     let mut tasks = Vec::with_capacity(p.tasks_per_part);
@@ -132,12 +141,18 @@ fn part(index: usize, p: &GeneratorParams, rng: &mut ChaCha8Rng) -> Part {
                     lo - 0.5
                 } else {
                     // Lateral and front tasks keep the wheel (10 mm) off the table.
-                    let lo = if k == 2 { lo.max(p.table_z_mm + 15.0) } else { lo };
+                    let lo = if k == 2 {
+                        lo.max(p.table_z_mm + 15.0)
+                    } else {
+                        lo
+                    };
                     lo + (hi - lo) * rng.random_range(0.2..0.8)
                 };
             }
             let pos = pos.map(|v| (v * 10.0).round() / 10.0);
-            let clear = blocks.iter().all(|o| (0..3).any(|k| pos[k] < o.lo[k] - 0.1 || pos[k] > o.hi[k] + 0.1));
+            let clear = blocks
+                .iter()
+                .all(|o| (0..3).any(|k| pos[k] < o.lo[k] - 0.1 || pos[k] > o.hi[k] + 0.1));
             if clear {
                 break (pos, normal, face, bi);
             }
@@ -145,7 +160,10 @@ fn part(index: usize, p: &GeneratorParams, rng: &mut ChaCha8Rng) -> Part {
         tasks.push(Task {
             id: TaskId(format!("t{t:02}")),
             position_mm: pos,
-            rpy_deg: Some(rpy_into_face(normal, rng.random_range(-3..=3) as f64 * 30.0)),
+            rpy_deg: Some(rpy_into_face(
+                normal,
+                rng.random_range(-3..=3) as f64 * 30.0,
+            )),
             rotation: None,
             cluster: Some(format!("b{block_index}-{face}")),
             path: None,
@@ -156,7 +174,11 @@ fn part(index: usize, p: &GeneratorParams, rng: &mut ChaCha8Rng) -> Part {
         let i = rng.random_range(0..tasks.len());
         let partner = (0..tasks.len()).find(|&j| j != i && tasks[j].cluster == tasks[i].cluster);
         if let Some(j) = partner {
-            let c = Connection { a: tasks[i].id.clone(), b: tasks[j].id.clone(), kind: ConnectionKind::Forced };
+            let c = Connection {
+                a: tasks[i].id.clone(),
+                b: tasks[j].id.clone(),
+                kind: ConnectionKind::Forced,
+            };
             if !connections.contains(&c) {
                 connections.push(c);
             }
@@ -178,7 +200,8 @@ fn part(index: usize, p: &GeneratorParams, rng: &mut ChaCha8Rng) -> Part {
 pub fn generate(n_parts: usize, params: &GeneratorParams, seed: u64) -> Vec<Part> {
     (0..n_parts)
         .map(|i| {
-            let mut rng = ChaCha8Rng::seed_from_u64(seed ^ (i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+            let mut rng =
+                ChaCha8Rng::seed_from_u64(seed ^ (i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
             part(i, params, &mut rng)
         })
         .collect()
@@ -208,7 +231,12 @@ mod tests {
             // Every task sits 0.5 mm outside its block, not inside any obstacle.
             for t in &r.tasks {
                 let pt = nalgebra::Point3::from(t.world_from_tool.translation.vector);
-                assert!(r.obstacles.iter().all(|o| o.depth(&pt) < 0.0), "{} {}", p.id.0, t.id.0);
+                assert!(
+                    r.obstacles.iter().all(|o| o.depth(&pt) < 0.0),
+                    "{} {}",
+                    p.id.0,
+                    t.id.0
+                );
             }
         }
     }

@@ -1,4 +1,48 @@
-//! Movement costs: redundancy-aware, collision-free motions between tasks.
+//! Movement costs: redundancy-aware, collision-free motions between the tasks
+//! of a part (thesis chapter 3, App. A.1), and the pairwise cost matrix.
+//!
+//! Pure computation: parsers take `&str`, meshes come in as vertices, results
+//! are plain rows. The pipeline writes them (Parquet, MCAP).
+//!
+//! # API for the pipeline
+//!
+//! - [`catalog::parse_part`]`(toml: &str) -> Result<Part, CatalogError>`: one
+//!   per-part TOML file (format documented in [`catalog`]).
+//! - [`costs::movement_costs`]`(&Part, &RobotModel, &MotionParams, seed: u64)
+//!   -> Result<PartCosts, MotionError>`; [`costs::movement_costs_with_meshes`]
+//!   adds `meshes: &dyn Fn(&str) -> Option<Vec<Point3<f64>>>` for STL
+//!   obstacles (world vertices in m, the pipeline reads the files);
+//!   [`costs::costs_resolved`] runs on an already validated [`catalog::ResolvedPart`].
+//!   Bad input is a [`costs::MotionError::Catalog`] listing every problem of
+//!   the part (unknown robot, NaN pose, non-orthonormal rotation, empty part,
+//!   duplicate task ids, coincident tasks, obstacle enclosing the base, ...):
+//!   record it in the error table and go on with the next part.
+//! - [`costs::PartCosts`]: `rows: Vec<CostRow>` (one per unordered task pair,
+//!   i < j in file order: `costs.parquet`), `via_points: Vec<ViaPointRow>`
+//!   (`via_points.parquet`), `tasks: Vec<TaskReport>` (per-task reachability),
+//!   `motions: Vec<PairMotion>` (sampled joint trajectories for
+//!   `sensor_msgs/msg/JointState`), `roadmap: Option<NetStats>`,
+//!   `schedules: Vec<Vec<StepBest>>` (per-pair redundancy history).
+//! - [`params::MotionParams`] (serde, `deny_unknown_fields`, thesis defaults):
+//!   `method = "direct" | "graph" | "adaptive" | "prm"`, `law = "cubic" |
+//!   "trapezoidal"`, `redundancy = { steps_deg, window_multipliers, refine,
+//!   refine_max_evals }`, `tool`, `graph`, `adaptive`, `prm`, check step,
+//!   margin, output sampling period.
+//! - [`generator::generate`]`(n_parts, &GeneratorParams, seed) -> Vec<Part>`
+//!   and [`generator::to_toml`]: seeded catalogs of part variants (example
+//!   binary `generate_catalog`).
+//!
+//! Parallelism: pairs of a part run on the current rayon pool; run parts in
+//! parallel outside. Deterministic: same inputs and seed, same rows.
+//!
+//! # Modules
+//!
+//! [`law`] motion laws and splines (eq. 10, 20-21), [`redundancy`] the
+//! Table 2 grid and refinement, [`nelder_mead`], [`dijkstra`], [`collision`]
+//! capsule vs obstacle, [`scene`] robot + tool + obstacles and the planner's
+//! checks, [`roadmap`] graph net (eq. 9) and PRM, [`methods`] direct and
+//! roadmap objectives (eq. 11), [`repulsion`] (eq. 12-19), [`adaptive`]
+//! (3.6, eq. 22), [`costs`] the stage, [`catalog`], [`params`], [`generator`].
 pub mod adaptive;
 pub mod catalog;
 pub mod collision;

@@ -42,7 +42,12 @@ pub struct DirectObjective<'s, 'a> {
 impl<'s, 'a> DirectObjective<'s, 'a> {
     /// Objective for the move from task `a` to task `b`.
     pub fn new(scene: &'s Scene<'a>, a: usize, b: usize) -> Self {
-        Self { scene, a, b, exempt: scene.exemption(a, b) }
+        Self {
+            scene,
+            a,
+            b,
+            exempt: scene.exemption(a, b),
+        }
     }
 
     fn best(&self, ta: f64, tb: f64) -> Option<(f64, Config, Config)> {
@@ -52,7 +57,13 @@ impl<'s, 'a> DirectObjective<'s, 'a> {
         let mut best: Option<(f64, &Config, &Config)> = None;
         for x in ca.iter() {
             for y in cb.iter() {
-                let t = move_time_s(self.scene.params.law, &self.scene.limits, &x.q, &y.q, 0..dof);
+                let t = move_time_s(
+                    self.scene.params.law,
+                    &self.scene.limits,
+                    &x.q,
+                    &y.q,
+                    0..dof,
+                );
                 if best.as_ref().is_none_or(|b| t < b.0) {
                     best = Some((t, x, y));
                 }
@@ -70,12 +81,19 @@ impl PairObjective for DirectObjective<'_, '_> {
     fn evaluate(&mut self, ta: f64, tb: f64, _bound_s: f64) -> Option<Candidate<Plan>> {
         let (t, x, y) = self.best(ta, tb)?;
         let traj = point_to_point(self.scene.params.law, &self.scene.limits, &x.q, &y.q);
-        let collides = self.scene.trajectory_collides(&traj, Some(&self.exempt)).is_some();
+        let collides = self
+            .scene
+            .trajectory_collides(&traj, Some(&self.exempt))
+            .is_some();
         Some(Candidate {
             time_s: t,
             branch_a: x.branch,
             branch_b: y.branch,
-            detail: Plan { trajectory: traj, via_points: Vec::new(), collides },
+            detail: Plan {
+                trajectory: traj,
+                via_points: Vec::new(),
+                collides,
+            },
         })
     }
 }
@@ -97,8 +115,10 @@ pub struct RoadmapObjective<'s, 'a> {
     exempt: Exemption,
     entries: HashMap<Vec<u64>, Arc<Entry>>,
     direct_free: HashMap<(Vec<u64>, Vec<u64>), bool>,
-    entry_bans: HashSet<(Vec<u64>, usize)>,
+    entry_bans: HashMap<Vec<u64>, HashSet<usize>>,
     max_recompute: usize,
+    failed_checks: usize,
+    max_failed_checks: usize,
 }
 
 #[derive(PartialEq)]
@@ -111,13 +131,22 @@ impl PartialOrd for Item {
 }
 impl Ord for Item {
     fn cmp(&self, o: &Self) -> std::cmp::Ordering {
-        o.0.total_cmp(&self.0).then_with(|| self.1.cmp(&o.1)).then_with(|| o.2.cmp(&self.2))
+        o.0.total_cmp(&self.0)
+            .then_with(|| self.1.cmp(&o.1))
+            .then_with(|| o.2.cmp(&self.2))
     }
 }
 
 impl<'s, 'a> RoadmapObjective<'s, 'a> {
     /// Objective for the move from task `a` to task `b` over `map`.
-    pub fn new(scene: &'s Scene<'a>, map: &'s Roadmap, a: usize, b: usize, max_recompute: usize) -> Self {
+    pub fn new(
+        scene: &'s Scene<'a>,
+        map: &'s Roadmap,
+        a: usize,
+        b: usize,
+        max_recompute: usize,
+        max_failed_checks: usize,
+    ) -> Self {
         Self {
             scene,
             map,
@@ -126,8 +155,10 @@ impl<'s, 'a> RoadmapObjective<'s, 'a> {
             exempt: scene.exemption(a, b),
             entries: HashMap::new(),
             direct_free: HashMap::new(),
-            entry_bans: HashSet::new(),
+            entry_bans: HashMap::new(),
             max_recompute,
+            failed_checks: 0,
+            max_failed_checks,
         }
     }
 
@@ -140,13 +171,15 @@ impl<'s, 'a> RoadmapObjective<'s, 'a> {
         let n = self.map.nodes.len();
         let law = self.scene.params.law;
         let mut full = q.to_vec();
+        let none = HashSet::new();
+        let banned = self.entry_bans.get(&key).unwrap_or(&none);
         let first_hop: Vec<f64> = self
             .map
             .nodes
             .iter()
             .enumerate()
             .map(|(i, node)| {
-                if self.entry_bans.contains(&(key.clone(), i)) {
+                if banned.contains(&i) {
                     return f64::INFINITY;
                 }
                 full[..k].copy_from_slice(node);
@@ -188,18 +221,30 @@ impl<'s, 'a> RoadmapObjective<'s, 'a> {
 
     /// Whether the direct move between two configurations is free (cached).
     fn direct_is_free(&mut self, x: &[f64], y: &[f64]) -> bool {
-        let key = (x.iter().map(|v| v.to_bits()).collect(), y.iter().map(|v| v.to_bits()).collect());
+        let key = (
+            x.iter().map(|v| v.to_bits()).collect(),
+            y.iter().map(|v| v.to_bits()).collect(),
+        );
         if let Some(&f) = self.direct_free.get(&key) {
             return f;
         }
         let traj = point_to_point(self.scene.params.law, &self.scene.limits, x, y);
-        let free = self.scene.trajectory_collides(&traj, Some(&self.exempt)).is_none();
+        let free = self
+            .scene
+            .trajectory_collides(&traj, Some(&self.exempt))
+            .is_none();
         self.direct_free.insert(key, free);
         free
     }
 
     fn straight_time(&self, x: &[f64], y: &[f64]) -> f64 {
-        move_time_s(self.scene.params.law, &self.scene.limits, x, y, self.map.k..self.scene.dof())
+        move_time_s(
+            self.scene.params.law,
+            &self.scene.limits,
+            x,
+            y,
+            self.map.k..self.scene.dof(),
+        )
     }
 
     /// Node path of the unbanned optimum through meeting node `j`.
@@ -216,7 +261,12 @@ impl<'s, 'a> RoadmapObjective<'s, 'a> {
     }
 
     /// Dijkstra over the roadmap plus A (index n) and B (n + 1) without `bans`.
-    fn banned_path(&mut self, x: &[f64], y: &[f64], bans: &HashSet<(usize, usize)>) -> Option<(f64, Vec<usize>)> {
+    fn banned_path(
+        &mut self,
+        x: &[f64],
+        y: &[f64],
+        bans: &HashSet<(usize, usize)>,
+    ) -> Option<(f64, Vec<usize>)> {
         let n = self.map.nodes.len();
         let ea = self.entry(x);
         let eb = self.entry(y);
@@ -326,13 +376,27 @@ impl PairObjective for RoadmapObjective<'_, '_> {
                 let direct = move_time_s(law, &self.scene.limits, &x.q, &y.q, 0..dof);
                 if direct < bound_s {
                     heap.push(Item(direct, false, cands.len()));
-                    cands.push((Cand { x: xi, y: yi, direct: true }, HashSet::new()));
+                    cands.push((
+                        Cand {
+                            x: xi,
+                            y: yi,
+                            direct: true,
+                        },
+                        HashSet::new(),
+                    ));
                 }
                 let (net, _) = self.net_time(&x.q, &y.q);
                 let t = net.max(self.straight_time(&x.q, &y.q));
                 if t < bound_s {
                     heap.push(Item(t, false, cands.len()));
-                    cands.push((Cand { x: xi, y: yi, direct: false }, HashSet::new()));
+                    cands.push((
+                        Cand {
+                            x: xi,
+                            y: yi,
+                            direct: false,
+                        },
+                        HashSet::new(),
+                    ));
                 }
             }
         }
@@ -347,12 +411,24 @@ impl PairObjective for RoadmapObjective<'_, '_> {
             let (x, y) = (&ca[c.x], &cb[c.y]);
             if exact {
                 let plan = verified.remove(&id)?;
-                return Some(Candidate { time_s: t, branch_a: x.branch.clone(), branch_b: y.branch.clone(), detail: plan });
+                return Some(Candidate {
+                    time_s: t,
+                    branch_a: x.branch.clone(),
+                    branch_b: y.branch.clone(),
+                    detail: plan,
+                });
             }
             if c.direct {
                 if self.direct_is_free(&x.q, &y.q) {
                     let traj = point_to_point(law, &self.scene.limits, &x.q, &y.q);
-                    verified.insert(id, Plan { trajectory: traj, via_points: Vec::new(), collides: false });
+                    verified.insert(
+                        id,
+                        Plan {
+                            trajectory: traj,
+                            via_points: Vec::new(),
+                            collides: false,
+                        },
+                    );
                     heap.push(Item(t, true, id));
                 }
                 continue;
@@ -377,12 +453,29 @@ impl PairObjective for RoadmapObjective<'_, '_> {
             match self.scene.trajectory_collides(&traj, Some(&self.exempt)) {
                 None => {
                     let knots = &traj.joints[0].knots_s;
-                    let via = knots[1..knots.len() - 1].iter().map(|&kt| traj.eval(kt)).collect();
+                    let via = knots[1..knots.len() - 1]
+                        .iter()
+                        .map(|&kt| traj.eval(kt))
+                        .collect();
                     let time = traj.duration_s();
-                    verified.insert(id, Plan { trajectory: traj, via_points: via, collides: false });
+                    verified.insert(
+                        id,
+                        Plan {
+                            trajectory: traj,
+                            via_points: via,
+                            collides: false,
+                        },
+                    );
                     heap.push(Item(time, true, id));
                 }
                 Some(hit_t) => {
+                    // Two budgets: recomputations per candidate, and failed
+                    // checks per pair (an infeasible pair would otherwise try
+                    // every candidate of every combination).
+                    self.failed_checks += 1;
+                    if self.failed_checks > self.max_failed_checks {
+                        return None;
+                    }
                     let n_att = attempts.entry(id).or_insert(0);
                     *n_att += 1;
                     if *n_att > self.max_recompute {
@@ -404,7 +497,7 @@ impl PairObjective for RoadmapObjective<'_, '_> {
                         let (q, node) = if u == n { (&x.q, v) } else { (&y.q, u) };
                         let key: Vec<u64> = q[..k].iter().map(|v| v.to_bits()).collect();
                         self.entries.remove(&key);
-                        self.entry_bans.insert((key, node));
+                        self.entry_bans.entry(key).or_default().insert(node);
                     } else {
                         cands[id].1.insert((u.min(v), u.max(v)));
                     }
@@ -413,7 +506,10 @@ impl PairObjective for RoadmapObjective<'_, '_> {
                         let (net, _) = self.net_time(&x.q, &y.q);
                         net.max(self.straight_time(&x.q, &y.q))
                     } else {
-                        self.banned_path(&x.q, &y.q, &bans).map_or(f64::INFINITY, |(_, p)| self.trajectory(&x.q, &y.q, &p).duration_s())
+                        self.banned_path(&x.q, &y.q, &bans)
+                            .map_or(f64::INFINITY, |(_, p)| {
+                                self.trajectory(&x.q, &y.q, &p).duration_s()
+                            })
                     };
                     if t_new < bound_s {
                         heap.push(Item(t_new, false, id));

@@ -14,7 +14,11 @@ pub struct NelderMeadOptions {
 
 impl Default for NelderMeadOptions {
     fn default() -> Self {
-        Self { f_tol: 1e-6, x_tol: 1e-5, max_evals: 200 }
+        Self {
+            f_tol: 1e-6,
+            x_tol: 1e-5,
+            max_evals: 200,
+        }
     }
 }
 
@@ -64,7 +68,9 @@ pub fn minimize<F: FnMut(&[f64]) -> f64>(
             .map(|j| simplex[..n].iter().map(|x| x[j]).sum::<f64>() / n as f64)
             .collect();
         let along = |t: f64| -> Vec<f64> {
-            (0..n).map(|j| centroid[j] + t * (simplex[n][j] - centroid[j])).collect()
+            (0..n)
+                .map(|j| centroid[j] + t * (simplex[n][j] - centroid[j]))
+                .collect()
         };
         let xr = along(-alpha);
         let fr = f(&xr);
@@ -110,8 +116,14 @@ pub fn minimize<F: FnMut(&[f64]) -> f64>(
             evals += 1;
         }
     }
-    let best = (0..=n).min_by(|&a, &b| values[a].total_cmp(&values[b])).unwrap_or(0);
-    Minimum { x: simplex[best].clone(), f: values[best], evals }
+    let best = (0..=n)
+        .min_by(|&a, &b| values[a].total_cmp(&values[b]))
+        .unwrap_or(0);
+    Minimum {
+        x: simplex[best].clone(),
+        f: values[best],
+        evals,
+    }
 }
 
 #[cfg(test)]
@@ -120,21 +132,40 @@ mod tests {
 
     #[test]
     fn finds_the_rosenbrock_minimum() {
-        let opts = NelderMeadOptions { max_evals: 2000, f_tol: 1e-12, x_tol: 1e-8, ..Default::default() };
+        let opts = NelderMeadOptions {
+            max_evals: 2000,
+            f_tol: 1e-12,
+            x_tol: 1e-8,
+            ..Default::default()
+        };
         let m = minimize(
             |x| (1.0 - x[0]).powi(2) + 100.0 * (x[1] - x[0] * x[0]).powi(2),
             &[-1.2, 1.0],
             &[0.1, 0.1],
             &opts,
         );
-        assert!((m.x[0] - 1.0).abs() < 1e-3 && (m.x[1] - 1.0).abs() < 1e-3, "{m:?}");
+        assert!(
+            (m.x[0] - 1.0).abs() < 1e-3 && (m.x[1] - 1.0).abs() < 1e-3,
+            "{m:?}"
+        );
     }
 
     #[test]
     fn respects_the_evaluation_budget() {
         let mut count = 0;
-        let opts = NelderMeadOptions { max_evals: 30, ..Default::default() };
-        let m = minimize(|x| { count += 1; x[0].sin() + x[1] * x[1] }, &[0.0, 1.0], &[0.5, 0.5], &opts);
+        let opts = NelderMeadOptions {
+            max_evals: 30,
+            ..Default::default()
+        };
+        let m = minimize(
+            |x| {
+                count += 1;
+                x[0].sin() + x[1] * x[1]
+            },
+            &[0.0, 1.0],
+            &[0.5, 0.5],
+            &opts,
+        );
         assert!(count <= 30 + 2 && m.evals == count);
     }
 }

@@ -65,7 +65,12 @@ pub struct ToolParams {
 
 impl Default for ToolParams {
     fn default() -> Self {
-        Self { body_radius_mm: 25.0, contact_length_mm: 40.0, contact_radius_mm: 10.0, approach_mm: 25.0 }
+        Self {
+            body_radius_mm: 25.0,
+            contact_length_mm: 40.0,
+            contact_radius_mm: 10.0,
+            approach_mm: 25.0,
+        }
     }
 }
 
@@ -79,11 +84,18 @@ pub struct GraphParams {
     pub m2: usize,
     /// Path re-computations per candidate after a failed full-path check.
     pub max_recompute: usize,
+    /// Failed full-path checks per task pair before it is declared infeasible.
+    pub max_failed_checks: usize,
 }
 
 impl Default for GraphParams {
     fn default() -> Self {
-        Self { m1: 11, m2: 25, max_recompute: 12 }
+        Self {
+            m1: 11,
+            m2: 25,
+            max_recompute: 12,
+            max_failed_checks: 400,
+        }
     }
 }
 
@@ -130,11 +142,19 @@ pub struct PrmParams {
     pub j123_margin_deg: f64,
     /// Path re-computations per candidate after a failed check.
     pub max_recompute: usize,
+    /// Failed checks per task pair before it is declared infeasible.
+    pub max_failed_checks: usize,
 }
 
 impl Default for PrmParams {
     fn default() -> Self {
-        Self { samples: 227, neighbours: 8, j123_margin_deg: 30.0, max_recompute: 12 }
+        Self {
+            samples: 227,
+            neighbours: 8,
+            j123_margin_deg: 30.0,
+            max_recompute: 12,
+            max_failed_checks: 400,
+        }
     }
 }
 

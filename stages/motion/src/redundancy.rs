@@ -35,7 +35,12 @@ pub trait PairObjective {
     fn lower_bound(&mut self, theta_a_rad: f64, theta_b_rad: f64) -> f64;
     /// The exact, verified result, or `None` when no feasible motion faster
     /// than `bound_s` exists (the caller already has one of `bound_s`).
-    fn evaluate(&mut self, theta_a_rad: f64, theta_b_rad: f64, bound_s: f64) -> Option<Candidate<Self::Detail>>;
+    fn evaluate(
+        &mut self,
+        theta_a_rad: f64,
+        theta_b_rad: f64,
+        bound_s: f64,
+    ) -> Option<Candidate<Self::Detail>>;
 }
 
 /// Redundancy-search parameters (defaults: thesis Table 2).
@@ -121,7 +126,10 @@ impl Ord for Item {
 }
 
 /// Runs the coarse-to-fine search and the refinement on `obj`.
-pub fn search<O: PairObjective>(obj: &mut O, params: &RedundancyParams) -> RedundancyResult<O::Detail> {
+pub fn search<O: PairObjective>(
+    obj: &mut O,
+    params: &RedundancyParams,
+) -> RedundancyResult<O::Detail> {
     let mut steps = Vec::new();
     let (mut ca, mut cb) = (0.0f64, 0.0f64);
     let mut best: Option<(f64, f64, Candidate<O::Detail>)> = None;
@@ -222,7 +230,11 @@ pub fn search<O: PairObjective>(obj: &mut O, params: &RedundancyParams) -> Redun
             }
         }
     }
-    RedundancyResult { steps, coarse, best }
+    RedundancyResult {
+        steps,
+        coarse,
+        best,
+    }
 }
 
 #[cfg(test)]
@@ -239,7 +251,12 @@ mod tests {
         }
         fn evaluate(&mut self, a: f64, b: f64, _bound: f64) -> Option<Candidate<()>> {
             self.evals += 1;
-            Some(Candidate { time_s: self.exact(a, b), branch_a: String::new(), branch_b: String::new(), detail: () })
+            Some(Candidate {
+                time_s: self.exact(a, b),
+                branch_a: String::new(),
+                branch_b: String::new(),
+                detail: (),
+            })
         }
     }
     impl Bowl {
@@ -251,8 +268,18 @@ mod tests {
     #[test]
     fn table_2_redundancy_schedule_bounds() {
         let mut o = Bowl { evals: 0 };
-        let r = search(&mut o, &RedundancyParams { refine: false, ..Default::default() });
-        let bounds: Vec<_> = r.steps.iter().map(|s| (s.step_deg, s.bounds_a_deg)).collect();
+        let r = search(
+            &mut o,
+            &RedundancyParams {
+                refine: false,
+                ..Default::default()
+            },
+        );
+        let bounds: Vec<_> = r
+            .steps
+            .iter()
+            .map(|s| (s.step_deg, s.bounds_a_deg))
+            .collect();
         assert_eq!(bounds[0], (60.0, (-180.0, 180.0)));
         assert_eq!(bounds[1], (45.0, (-135.0, 135.0)));
         assert_eq!(r.steps[2].combinations, 81);
@@ -266,11 +293,18 @@ mod tests {
     #[test]
     fn refinement_improves_on_the_grid() {
         let mut o = Bowl { evals: 0 };
-        let p = RedundancyParams { steps_deg: vec![30.0, 5.0], ..Default::default() };
+        let p = RedundancyParams {
+            steps_deg: vec![30.0, 5.0],
+            ..Default::default()
+        };
         let r = search(&mut o, &p);
         let coarse = r.coarse.unwrap().2.time_s;
         let best = r.best.unwrap();
         assert!(best.2.time_s <= coarse);
-        assert!((best.0.to_degrees() + 14.2).abs() < 0.5, "{}", best.0.to_degrees());
+        assert!(
+            (best.0.to_degrees() + 14.2).abs() < 0.5,
+            "{}",
+            best.0.to_degrees()
+        );
     }
 }

@@ -40,8 +40,15 @@ impl RepulsionParams {
     /// Table 6 (KUKA KR180 R2500): joints 1-5, dtheta_max = 4 deg, y for 3 and 5,
     /// with a common distance `d_m`.
     pub fn table_6(d_m: f64) -> Self {
-        let j = |use_y| RepulsionJoint { d_m, dtheta_max_rad: 4f64.to_radians(), use_y };
-        Self { joints: vec![j(false), j(false), j(true), j(false), j(true)], anthropomorphic_cases: true }
+        let j = |use_y| RepulsionJoint {
+            d_m,
+            dtheta_max_rad: 4f64.to_radians(),
+            use_y,
+        };
+        Self {
+            joints: vec![j(false), j(false), j(true), j(false), j(true)],
+            anthropomorphic_cases: true,
+        }
     }
 
     /// The same parameters with every d_i replaced by `d_m` (the Nelder-Mead
@@ -93,8 +100,10 @@ pub fn repulse(
     params: &RepulsionParams,
 ) -> Vec<f64> {
     let n = params.joints.len().min(joint_frames.len()).min(q0.len());
-    let local: Vec<Point3<f64>> =
-        joint_frames[..n].iter().map(|f| f.inverse_transform_point(obstacle_point)).collect();
+    let local: Vec<Point3<f64>> = joint_frames[..n]
+        .iter()
+        .map(|f| f.inverse_transform_point(obstacle_point))
+        .collect();
     let mut s = vec![0.0; n];
     let mut amp = vec![0.0; n];
     for i in 0..n {
@@ -121,10 +130,16 @@ pub fn repulse(
         }
     }
     let moved: Vec<usize> = (0..n).filter(|&i| amp[i] > 0.0 && s[i] != 0.0).collect();
-    let g: Vec<f64> = (0..n).map(|i| limit_scaling(q0[i], q_min[i], q_max[i], s[i])).collect();
+    let g: Vec<f64> = (0..n)
+        .map(|i| limit_scaling(q0[i], q_min[i], q_max[i], s[i]))
+        .collect();
     let sum_g: f64 = moved.iter().map(|&i| g[i]).sum();
     let count = moved.len() as f64;
-    let f_s = if sum_g >= count || sum_g <= 0.0 { 1.0 } else { count / sum_g };
+    let f_s = if sum_g >= count || sum_g <= 0.0 {
+        1.0
+    } else {
+        count / sum_g
+    };
     let mut q = q0.to_vec();
     for &i in &moved {
         q[i] = (q0[i] + s[i] * amp[i] * g[i] * f_s).clamp(q_min[i], q_max[i]);
@@ -159,7 +174,11 @@ mod tests {
         let frames = [Isometry3::identity()];
         let p = Point3::new(1.0, 0.2, 0.0);
         let params = RepulsionParams {
-            joints: vec![RepulsionJoint { d_m: 0.01, dtheta_max_rad: 0.1, use_y: false }],
+            joints: vec![RepulsionJoint {
+                d_m: 0.01,
+                dtheta_max_rad: 0.1,
+                use_y: false,
+            }],
             anthropomorphic_cases: false,
         };
         let q = repulse(&[0.0], &frames, &p, &[-3.0], &[3.0], &params);

@@ -74,12 +74,19 @@ pub struct Roadmap {
 pub fn workpiece_ssv(scene: &Scene) -> Option<LineSsv> {
     let mut corners = Vec::new();
     let mut axes: Vec<Vector3<f64>> = vec![Vector3::x(), Vector3::y(), Vector3::z()];
-    for o in scene.part.obstacles.iter().filter(|o| o.role == ObstacleRole::Workpiece) {
+    for o in scene
+        .part
+        .obstacles
+        .iter()
+        .filter(|o| o.role == ObstacleRole::Workpiece)
+    {
         if let Some(obb) = &o.obb {
             let h = obb.half_extents_m;
             for s in 0..8 {
                 let sign = |bit: usize| if s & (1 << bit) == 0 { -1.0 } else { 1.0 };
-                corners.push(obb.world_from_box * Point3::new(sign(0) * h.x, sign(1) * h.y, sign(2) * h.z));
+                corners.push(
+                    obb.world_from_box * Point3::new(sign(0) * h.x, sign(1) * h.y, sign(2) * h.z),
+                );
             }
             for k in 0..3 {
                 axes.push(obb.world_from_box.rotation * Vector3::ith(k, 1.0));
@@ -92,10 +99,17 @@ pub fn workpiece_ssv(scene: &Scene) -> Option<LineSsv> {
     let mut best: Option<(f64, LineSsv)> = None;
     for u in axes {
         let u = u.normalize();
-        let v = u.cross(&if u.x.abs() < 0.9 { Vector3::x() } else { Vector3::y() }).normalize();
+        let v = u
+            .cross(&if u.x.abs() < 0.9 {
+                Vector3::x()
+            } else {
+                Vector3::y()
+            })
+            .normalize();
         let w = u.cross(&v);
         let proj = |p: &Point3<f64>| (p.coords.dot(&u), p.coords.dot(&v), p.coords.dot(&w));
-        let (mut t0, mut t1, mut v0, mut v1, mut w0, mut w1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN, f64::MAX, f64::MIN);
+        let (mut t0, mut t1, mut v0, mut v1, mut w0, mut w1) =
+            (f64::MAX, f64::MIN, f64::MAX, f64::MIN, f64::MAX, f64::MIN);
         for c in &corners {
             let (t, pv, pw) = proj(c);
             t0 = t0.min(t);
@@ -114,7 +128,11 @@ pub fn workpiece_ssv(scene: &Scene) -> Option<LineSsv> {
             })
             .fold(0.0, f64::max);
         let base = v * cv + w * cw;
-        let ssv = LineSsv { a: Point3::from(base + u * t0), b: Point3::from(base + u * t1), radius_m: r };
+        let ssv = LineSsv {
+            a: Point3::from(base + u * t0),
+            b: Point3::from(base + u * t1),
+            radius_m: r,
+        };
         let vol = std::f64::consts::PI * r * r * ((t1 - t0) + 4.0 / 3.0 * r);
         if best.as_ref().is_none_or(|(bv, _)| vol < *bv - 1e-12) {
             best = Some((vol, ssv));
@@ -125,11 +143,26 @@ pub fn workpiece_ssv(scene: &Scene) -> Option<LineSsv> {
 
 /// The net points (eq. 9) at distance `offset_m` from the SSV, with their
 /// 8-neighbour connections as index pairs.
-pub fn net_points(ssv: &LineSsv, offset_m: f64, m1: usize, m2: usize) -> (Vec<Point3<f64>>, Vec<(usize, usize)>) {
+pub fn net_points(
+    ssv: &LineSsv,
+    offset_m: f64,
+    m1: usize,
+    m2: usize,
+) -> (Vec<Point3<f64>>, Vec<(usize, usize)>) {
     let axis = ssv.b - ssv.a;
     let len = axis.norm();
-    let u = if len > 1e-12 { axis / len } else { Vector3::x() };
-    let v = u.cross(&if u.x.abs() < 0.9 { Vector3::x() } else { Vector3::y() }).normalize();
+    let u = if len > 1e-12 {
+        axis / len
+    } else {
+        Vector3::x()
+    };
+    let v = u
+        .cross(&if u.x.abs() < 0.9 {
+            Vector3::x()
+        } else {
+            Vector3::y()
+        })
+        .normalize();
     let r = ssv.radius_m + offset_m;
     // The half-stadium contour from pole a to pole b: quarter circle, side, quarter circle.
     let arc = std::f64::consts::FRAC_PI_2 * r;
@@ -152,7 +185,10 @@ pub fn net_points(ssv: &LineSsv, offset_m: f64, m1: usize, m2: usize) -> (Vec<Po
     for i in 1..m1 - 1 {
         let (t, rho) = contour(total * i as f64 / (m1 - 1) as f64);
         for k in 0..m2 {
-            let rot = Rotation3::from_axis_angle(&Unit::new_normalize(u), 2.0 * std::f64::consts::PI * k as f64 / m2 as f64);
+            let rot = Rotation3::from_axis_angle(
+                &Unit::new_normalize(u),
+                2.0 * std::f64::consts::PI * k as f64 / m2 as f64,
+            );
             pts.push(ssv.a + u * t + rot * (v * rho));
         }
     }
@@ -181,7 +217,11 @@ pub fn net_points(ssv: &LineSsv, offset_m: f64, m1: usize, m2: usize) -> (Vec<Po
 /// the rest held at `rest`) keeps the arm clear, checked every check step.
 fn arm_segment_clear(scene: &Scene, a: &[f64], b: &[f64], rest: &[f64]) -> bool {
     let step = scene.params.check_step_deg.to_radians();
-    let span = a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
+    let span = a
+        .iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max);
     let n = ((span / step).ceil() as usize).max(1);
     let mut q = rest.to_vec();
     for i in 1..n {
@@ -208,7 +248,8 @@ impl Roadmap {
         let mut wrist_m = Vec::new();
         let mut node_of: Vec<Vec<(String, usize)>> = vec![Vec::new(); pts.len()];
         for (pi, p) in pts.iter().enumerate() {
-            let sols = spindle_geometry::ik::solve_wrist_centre(&scene.model, p).unwrap_or_default();
+            let sols =
+                spindle_geometry::ik::solve_wrist_centre(&scene.model, p).unwrap_or_default();
             for s in sols {
                 let mut q = vec![0.0; dof];
                 q[..3].copy_from_slice(&s.joints);
@@ -251,9 +292,23 @@ impl Roadmap {
             .iter()
             .filter(|v| v.iter().any(|(_, n)| !adj[*n].is_empty()))
             .count();
-        let stats = NetStats { points: pts.len(), feasible_points, connected_points, nodes: nodes.len(), edges };
+        let stats = NetStats {
+            points: pts.len(),
+            feasible_points,
+            connected_points,
+            nodes: nodes.len(),
+            edges,
+        };
         let apsp = AllPairs::new(&adj);
-        Some(Self { k: 3, nodes, wrist_m, adj, apsp, stats, ssv: Some(ssv) })
+        Some(Self {
+            k: 3,
+            nodes,
+            wrist_m,
+            adj,
+            apsp,
+            stats,
+            ssv: Some(ssv),
+        })
     }
 
     /// The PRM roadmap (seeded), sampled around the tasks' joint 1-3 range.
@@ -274,7 +329,15 @@ impl Roadmap {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let mut nodes = Vec::new();
         for _ in 0..pp.samples {
-            let q: Vec<f64> = (0..dof).map(|j| if hi[j] > lo[j] { rng.random_range(lo[j]..=hi[j]) } else { lo[j] }).collect();
+            let q: Vec<f64> = (0..dof)
+                .map(|j| {
+                    if hi[j] > lo[j] {
+                        rng.random_range(lo[j]..=hi[j])
+                    } else {
+                        lo[j]
+                    }
+                })
+                .collect();
             if scene.check_config(&q, None).is_none() {
                 nodes.push(q);
             }
@@ -286,7 +349,16 @@ impl Roadmap {
         for i in 0..n {
             let mut near: Vec<(f64, usize)> = (0..n)
                 .filter(|&j| j != i)
-                .map(|j| (nodes[i].iter().zip(&nodes[j]).map(|(a, b)| (a - b).powi(2)).sum::<f64>(), j))
+                .map(|j| {
+                    (
+                        nodes[i]
+                            .iter()
+                            .zip(&nodes[j])
+                            .map(|(a, b)| (a - b).powi(2))
+                            .sum::<f64>(),
+                        j,
+                    )
+                })
                 .collect();
             near.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
             for &(_, j) in near.iter().take(pp.neighbours) {
@@ -294,7 +366,12 @@ impl Roadmap {
                 if !linked.insert(key) {
                     continue;
                 }
-                let traj = crate::law::point_to_point(scene.params.law, &scene.limits, &nodes[i], &nodes[j]);
+                let traj = crate::law::point_to_point(
+                    scene.params.law,
+                    &scene.limits,
+                    &nodes[i],
+                    &nodes[j],
+                );
                 if scene.trajectory_collides(&traj, None).is_none() {
                     let w = traj.duration_s();
                     adj[i].push((j, w));
@@ -305,8 +382,22 @@ impl Roadmap {
         }
         let wrist_m = nodes.iter().map(|q| scene.arm_wrist_centre(q)).collect();
         let connected = adj.iter().filter(|a| !a.is_empty()).count();
-        let stats = NetStats { points: pp.samples, feasible_points: n, connected_points: connected, nodes: n, edges };
+        let stats = NetStats {
+            points: pp.samples,
+            feasible_points: n,
+            connected_points: connected,
+            nodes: n,
+            edges,
+        };
         let apsp = AllPairs::new(&adj);
-        Self { k: dof, nodes, wrist_m, adj, apsp, stats, ssv: None }
+        Self {
+            k: dof,
+            nodes,
+            wrist_m,
+            adj,
+            apsp,
+            stats,
+            ssv: None,
+        }
     }
 }

@@ -53,10 +53,12 @@ pub struct Config {
 pub struct Hit {
     /// Index of the obstacle in the part, or `None` for a self-collision.
     pub obstacle: Option<usize>,
-    /// The obstacle point nearest to the colliding capsule (world, m).
-    pub point: Point3<f64>,
     /// The colliding capsule's body index (the tool's capsules: the flange).
     pub body: usize,
+    /// The colliding capsule (index into the scene's capsules).
+    pub capsule: usize,
+    /// The other capsule of a self-collision.
+    pub other_capsule: Option<usize>,
 }
 
 /// Contact points near which the tool's contact zone is exempt.
@@ -99,12 +101,18 @@ pub fn tool_pose(task: &Isometry3<f64>, theta_rad: f64) -> Isometry3<f64> {
 
 impl<'a> Scene<'a> {
     /// Mounts `robot` for `part` and adds the tool envelope of `params`.
-    pub fn new(robot: &RobotModel, part: &'a ResolvedPart, params: &'a MotionParams) -> Result<Self, String> {
+    pub fn new(
+        robot: &RobotModel,
+        part: &'a ResolvedPart,
+        params: &'a MotionParams,
+    ) -> Result<Self, String> {
         let mut model = robot
             .with_base(part.world_from_base * robot.world_from_base())
             .map_err(|e| e.to_string())?;
         if let Some(t) = part.flange_from_tool {
-            model = model.with_tool(t, model.r_tool_m()).map_err(|e| e.to_string())?;
+            model = model
+                .with_tool(t, model.r_tool_m())
+                .map_err(|e| e.to_string())?;
         }
         let joints = model.joints();
         let limits = JointLimits {
@@ -136,7 +144,11 @@ impl<'a> Scene<'a> {
                 .iter()
                 // A part that mounts its own tool replaces the model's tool
                 // geometry: the flange capsules in front of the flange plane.
-                .filter(|lc| part.flange_from_tool.is_none() || lc.link.0 != flange || lc.capsule.a.z.max(lc.capsule.b.z) <= 1e-6)
+                .filter(|lc| {
+                    part.flange_from_tool.is_none()
+                        || lc.link.0 != flange
+                        || lc.capsule.a.z.max(lc.capsule.b.z) <= 1e-6
+                })
                 .map(|lc| (lc.link.0, lc.capsule))
                 .collect()
         };
@@ -152,7 +164,10 @@ impl<'a> Scene<'a> {
         let mut capsules: Vec<BodyCapsule> = local_capsules
             .into_iter()
             .map(|(body, local)| {
-                let (w0, w1) = (local.transformed(&f0.world_from_link[body]), local.transformed(&f1.world_from_link[body]));
+                let (w0, w1) = (
+                    local.transformed(&f0.world_from_link[body]),
+                    local.transformed(&f1.world_from_link[body]),
+                );
                 let still = (w0.a - w1.a).norm() < 1e-9 && (w0.b - w1.b).norm() < 1e-9;
                 let group = if bodies[body].joint().is_none() && bodies[body].parent.is_none() {
                     Group::Base
@@ -168,10 +183,14 @@ impl<'a> Scene<'a> {
         let t = &params.tool;
         // The contact zone runs back from the TCP along the spindle (tool z),
         // so a right-angle head keeps its body off the face it grinds.
-        let split = tcp - model.flange_from_tool().rotation * Vector3::z() * (t.contact_length_mm * 1e-3);
+        let split =
+            tcp - model.flange_from_tool().rotation * Vector3::z() * (t.contact_length_mm * 1e-3);
         // The spindle body, unless the model's own tool geometry is in use.
         let model_tool = part.flange_from_tool.is_none()
-            && model.capsules().iter().any(|lc| lc.link.0 == flange && lc.capsule.a.z.max(lc.capsule.b.z) > 1e-6);
+            && model
+                .capsules()
+                .iter()
+                .any(|lc| lc.link.0 == flange && lc.capsule.a.z.max(lc.capsule.b.z) > 1e-6);
         if !model_tool {
             capsules.push(BodyCapsule {
                 body: flange,
@@ -192,7 +211,12 @@ impl<'a> Scene<'a> {
                 capsules
                     .iter()
                     .filter(|c| matches!(c.group, Group::Tool | Group::Contact))
-                    .map(|c| (c.local.a - world_w).norm().max((c.local.b - world_w).norm()) + c.local.radius_m)
+                    .map(|c| {
+                        (c.local.a - world_w)
+                            .norm()
+                            .max((c.local.b - world_w).norm())
+                            + c.local.radius_m
+                    })
                     .fold(model.r_tool_m(), f64::max)
             }
             None => model.r_tool_m(),
@@ -203,7 +227,8 @@ impl<'a> Scene<'a> {
             // joints of each other along the chain (they meet by design).
             for (i, ci) in capsules.iter().enumerate() {
                 for (j, cj) in capsules.iter().enumerate() {
-                    let wrist_side = matches!(ci.group, Group::Wrist | Group::Tool | Group::Contact);
+                    let wrist_side =
+                        matches!(ci.group, Group::Wrist | Group::Tool | Group::Contact);
                     let arm_side = matches!(cj.group, Group::Base | Group::Arm);
                     if wrist_side && arm_side && depth[ci.body].abs_diff(depth[cj.body]) > 2 {
                         self_pairs.push((i, j));
@@ -246,10 +271,16 @@ impl<'a> Scene<'a> {
     /// The planner's check of one configuration (obstacles and self-collision).
     pub fn check_config(&self, q: &[f64], exempt: Option<&Exemption>) -> Option<Hit> {
         if !self.model.within_limits(q, 1e-9) {
-            return Some(Hit { obstacle: None, point: Point3::origin(), body: 0 });
+            return Some(Hit {
+                obstacle: None,
+                body: 0,
+                capsule: usize::MAX,
+                other_capsule: None,
+            });
         }
         let (caps, tcp) = self.world_capsules(q);
-        let exempt_now = exempt.is_some_and(|e| e.points.iter().any(|p| (p - tcp).norm() <= e.radius_m));
+        let exempt_now =
+            exempt.is_some_and(|e| e.points.iter().any(|p| (p - tcp).norm() <= e.radius_m));
         for (ci, c) in caps.iter().enumerate() {
             let group = self.capsules[ci].group;
             if group == Group::Base {
@@ -263,20 +294,33 @@ impl<'a> Scene<'a> {
                     continue;
                 }
                 if capsule_hits(o, c, self.margin_m) {
-                    return Some(Hit { obstacle: Some(oi), point: nearest_obstacle_point(o, c), body: self.capsules[ci].body });
+                    return Some(Hit {
+                        obstacle: Some(oi),
+                        body: self.capsules[ci].body,
+                        capsule: ci,
+                        other_capsule: None,
+                    });
                 }
             }
         }
         for &(i, j) in &self.self_pairs {
             let (ci, cj) = (&caps[i], &caps[j]);
             // Bounding spheres first: most pairs are far apart.
-            let reach = 0.5 * ((ci.b - ci.a).norm() + (cj.b - cj.a).norm()) + ci.radius_m + cj.radius_m + self.margin_m;
+            let reach = 0.5 * ((ci.b - ci.a).norm() + (cj.b - cj.a).norm())
+                + ci.radius_m
+                + cj.radius_m
+                + self.margin_m;
             if (nalgebra::center(&ci.a, &ci.b) - nalgebra::center(&cj.a, &cj.b)).norm() > reach {
                 continue;
             }
-            let (d, p, _) = spindle_geometry::capsule::capsule_capsule(ci, cj);
+            let (d, _, _) = spindle_geometry::capsule::capsule_capsule(ci, cj);
             if d <= self.margin_m {
-                return Some(Hit { obstacle: None, point: p, body: self.capsules[i].body });
+                return Some(Hit {
+                    obstacle: None,
+                    body: self.capsules[i].body,
+                    capsule: i,
+                    other_capsule: Some(j),
+                });
             }
         }
         None
@@ -290,7 +334,12 @@ impl<'a> Scene<'a> {
         let fk = fk_unchecked(&self.model, q);
         for c in self.capsules.iter().filter(|c| c.group == Group::Arm) {
             let w = c.local.transformed(&fk.world_from_link[c.body]);
-            if self.part.obstacles.iter().any(|o| !o.exempt_links.contains(&c.body) && capsule_hits(o, &w, self.margin_m)) {
+            if self
+                .part
+                .obstacles
+                .iter()
+                .any(|o| !o.exempt_links.contains(&c.body) && capsule_hits(o, &w, self.margin_m))
+            {
                 return false;
             }
         }
@@ -303,13 +352,34 @@ impl<'a> Scene<'a> {
             .any(|o| capsule_hits(o, &sphere, self.margin_m))
     }
 
+    /// The point a hit at `q` is repelled from (thesis 3.5's nearest
+    /// collision point O_b): the obstacle point nearest to the colliding
+    /// capsule, or the other capsule's nearest point for a self-collision;
+    /// `None` for a joint-limit violation.
+    pub fn hit_point(&self, q: &[f64], hit: &Hit) -> Option<Point3<f64>> {
+        if hit.capsule == usize::MAX {
+            return None;
+        }
+        let (caps, _) = self.world_capsules(q);
+        let c = &caps[hit.capsule];
+        match (hit.obstacle, hit.other_capsule) {
+            (Some(o), _) => Some(nearest_obstacle_point(&self.part.obstacles[o], c)),
+            (None, Some(j)) => Some(spindle_geometry::capsule::capsule_capsule(c, &caps[j]).2),
+            (None, None) => None,
+        }
+    }
+
     /// Samples of `traj` such that no joint moves more than the check step.
     pub fn check_samples(&self, traj: &Trajectory) -> usize {
         traj.samples_for_step(self.params.check_step_deg.to_radians())
     }
 
     /// First collision along a trajectory: `(time_s, configuration, hit)`.
-    pub fn check_trajectory(&self, traj: &Trajectory, exempt: Option<&Exemption>) -> Option<(f64, Vec<f64>, Hit)> {
+    pub fn check_trajectory(
+        &self,
+        traj: &Trajectory,
+        exempt: Option<&Exemption>,
+    ) -> Option<(f64, Vec<f64>, Hit)> {
         let n = self.check_samples(traj);
         let d = traj.duration_s();
         let mut q = vec![0.0; traj.dof()];
@@ -327,7 +397,11 @@ impl<'a> Scene<'a> {
     /// coarse to fine (stride 16, 8, 4, 2, 1), so a collision is usually
     /// found after a few checks; a free trajectory costs the same as
     /// [`Scene::check_trajectory`].
-    pub fn trajectory_collides(&self, traj: &Trajectory, exempt: Option<&Exemption>) -> Option<f64> {
+    pub fn trajectory_collides(
+        &self,
+        traj: &Trajectory,
+        exempt: Option<&Exemption>,
+    ) -> Option<f64> {
         let n = self.check_samples(traj);
         let d = traj.duration_s();
         let mut q = vec![0.0; traj.dof()];
@@ -358,7 +432,10 @@ impl<'a> Scene<'a> {
     /// Exemption zone for a move between tasks `a` and `b`.
     pub fn exemption(&self, a: usize, b: usize) -> Exemption {
         let p = |i: usize| Point3::from(self.part.tasks[i].world_from_tool.translation.vector);
-        Exemption { points: [p(a), p(b)], radius_m: 0.8 * self.params.tool.approach_mm * 1e-3 }
+        Exemption {
+            points: [p(a), p(b)],
+            radius_m: 0.8 * self.params.tool.approach_mm * 1e-3,
+        }
     }
 
     /// Every IK solution of a task at `theta_rad` with the planner's verdict.
@@ -389,7 +466,9 @@ impl<'a> Scene<'a> {
             .into_iter()
             .filter(|s| self.check_config(&s.joints, Some(&exempt)).is_none())
             .map(|s| Config {
-                branch: s.branch.map_or_else(|| "numeric".to_string(), |b| b.to_string()),
+                branch: s
+                    .branch
+                    .map_or_else(|| "numeric".to_string(), |b| b.to_string()),
                 q: s.joints,
             })
             .collect();
@@ -441,7 +520,13 @@ fn skeleton_capsules(model: &RobotModel, params: &MotionParams) -> Vec<(usize, C
     let q = vec![0.0; model.dof()];
     let fk = fk_unchecked(model, &q);
     let total: f64 = (1..bodies.len())
-        .filter_map(|k| bodies[k].parent.map(|p| (fk.world_from_link[k].translation.vector - fk.world_from_link[p].translation.vector).norm()))
+        .filter_map(|k| {
+            bodies[k].parent.map(|p| {
+                (fk.world_from_link[k].translation.vector
+                    - fk.world_from_link[p].translation.vector)
+                    .norm()
+            })
+        })
         .sum();
     let radius = params.link_radius_mm.map_or(0.04 * total, |r| r * 1e-3);
     let mut out = Vec::new();
@@ -450,7 +535,8 @@ fn skeleton_capsules(model: &RobotModel, params: &MotionParams) -> Vec<(usize, C
         if bodies[p].parent.is_none() || b.joint().is_none() && k != model.flange().0 {
             continue;
         }
-        let parent_origin = fk.world_from_link[k].inverse_transform_point(&Point3::from(fk.world_from_link[p].translation.vector));
+        let parent_origin = fk.world_from_link[k]
+            .inverse_transform_point(&Point3::from(fk.world_from_link[p].translation.vector));
         out.push((k, Capsule::new(parent_origin, Point3::origin(), radius)));
     }
     out
@@ -474,9 +560,15 @@ pub fn nearest_obstacle_point(o: &ConvexObstacle, c: &Capsule) -> Point3<f64> {
                     lo = m1;
                 }
             }
-            let p = obb.world_from_box.inverse_transform_point(&at((lo + hi) / 2.0));
+            let p = obb
+                .world_from_box
+                .inverse_transform_point(&at((lo + hi) / 2.0));
             let h = obb.half_extents_m;
-            let clamped = Point3::new(p.x.clamp(-h.x, h.x), p.y.clamp(-h.y, h.y), p.z.clamp(-h.z, h.z));
+            let clamped = Point3::new(
+                p.x.clamp(-h.x, h.x),
+                p.y.clamp(-h.y, h.y),
+                p.z.clamp(-h.z, h.z),
+            );
             obb.world_from_box * clamped
         }
         None => {

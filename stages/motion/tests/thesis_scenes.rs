@@ -22,13 +22,22 @@ fn table_4_test_1_direct_collides_and_graph_is_free() {
     let steps = &g.schedules[0];
     assert!(steps[1].time_s <= steps[0].time_s);
     assert!(row.time_s <= row.coarse_time_s);
-    println!("Test 1 graph: steps {:?}, refined {:.4} s, net {:?}", steps.iter().map(|s| s.time_s).collect::<Vec<_>>(), row.time_s, g.roadmap);
+    println!(
+        "Test 1 graph: steps {:?}, refined {:.4} s, net {:?}",
+        steps.iter().map(|s| s.time_s).collect::<Vec<_>>(),
+        row.time_s,
+        g.roadmap
+    );
     assert_motions_free("test1_viper.toml", &g);
 }
 
 #[test]
 fn table_4_full_schedule_decreases() {
-    let g = run("test1_viper.toml", Method::Graph, &[60.0, 45.0, 30.0, 20.0, 10.0, 5.0, 2.0, 1.0]);
+    let g = run(
+        "test1_viper.toml",
+        Method::Graph,
+        &[60.0, 45.0, 30.0, 20.0, 10.0, 5.0, 2.0, 1.0],
+    );
     let t: Vec<f64> = g.schedules[0].iter().map(|s| s.time_s).collect();
     println!("Table 4 schedule: {t:?}, refined {:.4}", g.rows[0].time_s);
     // Each step searches a window around the last optimum, which is on its
@@ -59,14 +68,23 @@ fn section_3_6_4_adaptive_is_free_where_direct_collides() {
 #[test]
 fn figure_20_graph_beats_the_prm_median_in_most_tests() {
     let mut wins = 0;
-    for name in ["test1_viper.toml", "test2_viper.toml", "test3_viper.toml", "test4_viper.toml", "test5_viper.toml"] {
+    for name in [
+        "test1_viper.toml",
+        "test2_viper.toml",
+        "test3_viper.toml",
+        "test4_viper.toml",
+        "test5_viper.toml",
+    ] {
         let g = run(name, Method::Graph, &[30.0, 5.0]);
         assert_motions_free(name, &g);
         let mut prm: Vec<f64> = (0..10)
             .map(|seed| {
                 let part = common::scene(name);
                 let robot = spindle_geometry::model::RobotModel::shipped(&part.robot).unwrap();
-                let mut p = spindle_motion::params::MotionParams { method: Method::Prm, ..Default::default() };
+                let mut p = spindle_motion::params::MotionParams {
+                    method: Method::Prm,
+                    ..Default::default()
+                };
                 p.redundancy.steps_deg = vec![30.0, 5.0];
                 p.redundancy.refine = false;
                 let c = spindle_motion::costs::movement_costs(&part, &robot, &p, seed).unwrap();
@@ -78,7 +96,10 @@ fn figure_20_graph_beats_the_prm_median_in_most_tests() {
             .collect();
         prm.sort_by(f64::total_cmp);
         let median = (prm[4] + prm[5]) / 2.0;
-        println!("{name}: graph {:.4} s (feasible {}), PRM min {:.4} median {:.4} max {:.4}", g.rows[0].time_s, g.rows[0].feasible, prm[0], median, prm[9]);
+        println!(
+            "{name}: graph {:.4} s (feasible {}), PRM min {:.4} median {:.4} max {:.4}",
+            g.rows[0].time_s, g.rows[0].feasible, prm[0], median, prm[9]
+        );
         if g.rows[0].feasible && g.rows[0].time_s < median {
             wins += 1;
         }
@@ -89,8 +110,16 @@ fn figure_20_graph_beats_the_prm_median_in_most_tests() {
 #[test]
 fn section_3_6_5_via_point_removal_shortens_the_path() {
     let keep = run("removal_365_kuka.toml", Method::Adaptive, &[30.0, 5.0]);
-    let removed = run_with("removal_365_kuka.toml", Method::Adaptive, &[30.0, 5.0], |p| p.adaptive.remove_via_points = true);
-    println!("3.6.5 all via {:?}\nremoved {:?}", keep.rows[0], removed.rows[0]);
+    let removed = run_with(
+        "removal_365_kuka.toml",
+        Method::Adaptive,
+        &[30.0, 5.0],
+        |p| p.adaptive.remove_via_points = true,
+    );
+    println!(
+        "3.6.5 all via {:?}\nremoved {:?}",
+        keep.rows[0], removed.rows[0]
+    );
     assert!(keep.rows[0].feasible && removed.rows[0].feasible);
     assert!(removed.rows[0].time_s < keep.rows[0].time_s);
     assert_motions_free("removal_365_kuka.toml", &removed);

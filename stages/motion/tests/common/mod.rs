@@ -11,9 +11,9 @@
 #![allow(dead_code)]
 
 use nalgebra::{Point3, UnitQuaternion, Vector3};
+use spindle_geometry::capsule::Capsule;
 use spindle_geometry::collision::{check_with, CollisionParams, Other};
 use spindle_geometry::fk::fk_unchecked;
-use spindle_geometry::capsule::Capsule;
 use spindle_geometry::model::{LinkCapsule, RobotModel};
 use spindle_geometry::obstacle::{HalfSpace, Obb, Obstacle, Plane, Scene};
 use spindle_motion::catalog::{parse_part, ObstacleRole, Part, ResolvedPart};
@@ -32,10 +32,18 @@ pub fn run(name: &str, method: Method, steps: &[f64]) -> PartCosts {
 }
 
 /// [`run`] with a parameter tweak.
-pub fn run_with(name: &str, method: Method, steps: &[f64], tweak: impl Fn(&mut MotionParams)) -> PartCosts {
+pub fn run_with(
+    name: &str,
+    method: Method,
+    steps: &[f64],
+    tweak: impl Fn(&mut MotionParams),
+) -> PartCosts {
     let part = scene(name);
     let robot = RobotModel::shipped(&part.robot).unwrap();
-    let mut p = MotionParams { method, ..Default::default() };
+    let mut p = MotionParams {
+        method,
+        ..Default::default()
+    };
     p.redundancy.steps_deg = steps.to_vec();
     tweak(&mut p);
     movement_costs(&part, &robot, &p, 1).unwrap()
@@ -48,7 +56,12 @@ fn geometry_scene(part: &ResolvedPart) -> Scene {
     for o in &part.obstacles {
         let ob = match (&o.obb, o.planes.len()) {
             (Some(b), _) => Obstacle::Box(
-                Obb::new(Point3::from(b.world_from_box.translation.vector), b.half_extents_m, b.world_from_box.rotation).unwrap(),
+                Obb::new(
+                    Point3::from(b.world_from_box.translation.vector),
+                    b.half_extents_m,
+                    b.world_from_box.rotation,
+                )
+                .unwrap(),
             ),
             (None, 1) => {
                 let (n, l) = o.planes[0];
@@ -60,9 +73,20 @@ fn geometry_scene(part: &ResolvedPart) -> Scene {
                 for (n, l) in &o.planes {
                     let k = n.iamax();
                     assert!((n[k].abs() - 1.0).abs() < 1e-12, "axis-aligned planes only");
-                    if n[k] > 0.0 { lo[k] = -l } else { hi[k] = *l }
+                    if n[k] > 0.0 {
+                        lo[k] = -l
+                    } else {
+                        hi[k] = *l
+                    }
                 }
-                Obstacle::Box(Obb::new(Point3::from((lo + hi) / 2.0), (hi - lo) / 2.0, UnitQuaternion::identity()).unwrap())
+                Obstacle::Box(
+                    Obb::new(
+                        Point3::from((lo + hi) / 2.0),
+                        (hi - lo) / 2.0,
+                        UnitQuaternion::identity(),
+                    )
+                    .unwrap(),
+                )
             }
         };
         s.push(ob);
@@ -81,59 +105,115 @@ pub fn assert_motions_free(name: &str, costs: &PartCosts) {
 pub fn assert_part_motions_free(part: &Part, robot: &RobotModel, costs: &PartCosts) {
     let r = part.validate(robot.name(), &|_| None).unwrap();
     let tools = MotionParams::default().tool;
-    let mut model = robot.with_base(r.world_from_base * robot.world_from_base()).unwrap();
+    let mut model = robot
+        .with_base(r.world_from_base * robot.world_from_base())
+        .unwrap();
     if let Some(t) = r.flange_from_tool {
         // The stated tool model: the part's tool replaces the model's flange
         // capsules in front of the flange by the spindle body.
         let flange = model.flange();
-        let mut caps: Vec<LinkCapsule> =
-            model.capsules().iter().filter(|c| c.link != flange || c.capsule.a.z.max(c.capsule.b.z) <= 1e-6).copied().collect();
+        let mut caps: Vec<LinkCapsule> = model
+            .capsules()
+            .iter()
+            .filter(|c| c.link != flange || c.capsule.a.z.max(c.capsule.b.z) <= 1e-6)
+            .copied()
+            .collect();
         let tcp = Point3::from(t.translation.vector);
         let split = tcp - t.rotation * Vector3::z() * (tools.contact_length_mm * 1e-3);
-        caps.push(LinkCapsule { link: flange, capsule: Capsule::new(Point3::origin(), split, tools.body_radius_mm * 1e-3) });
-        model = model.with_tool(t, model.r_tool_m()).unwrap().with_capsules(caps).unwrap();
+        caps.push(LinkCapsule {
+            link: flange,
+            capsule: Capsule::new(Point3::origin(), split, tools.body_radius_mm * 1e-3),
+        });
+        model = model
+            .with_tool(t, model.r_tool_m())
+            .unwrap()
+            .with_capsules(caps)
+            .unwrap();
     }
     let scene = geometry_scene(&r);
-    let params = CollisionParams { self_collision: false, refine_meshes: false, margin_m: 0.0 };
+    let params = CollisionParams {
+        self_collision: false,
+        refine_meshes: false,
+        margin_m: 0.0,
+    };
     let mut checked = 0;
-    for (row, m) in costs.rows.iter().filter(|r| r.feasible).zip(costs.motions.iter().filter(|m| {
-        costs.rows.iter().any(|r| r.feasible && r.task_a == m.task_a && r.task_b == m.task_b)
-    })) {
+    for (row, m) in costs
+        .rows
+        .iter()
+        .filter(|r| r.feasible)
+        .zip(costs.motions.iter().filter(|m| {
+            costs
+                .rows
+                .iter()
+                .any(|r| r.feasible && r.task_a == m.task_a && r.task_b == m.task_b)
+        }))
+    {
         assert_eq!((&row.task_a, &row.task_b), (&m.task_a, &m.task_b));
         let ia = r.tasks.iter().position(|t| t.id.0 == row.task_a).unwrap();
         let ib = r.tasks.iter().position(|t| t.id.0 == row.task_b).unwrap();
-        let ends = [r.tasks[ia].world_from_tool.translation.vector, r.tasks[ib].world_from_tool.translation.vector];
+        let ends = [
+            r.tasks[ia].world_from_tool.translation.vector,
+            r.tasks[ib].world_from_tool.translation.vector,
+        ];
         // Densify: four sub-steps between the stored samples, and samples no
         // more than 0.25 deg apart.
         for w in m.positions_rad.windows(2) {
-            let span = w[0].iter().zip(&w[1]).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+            let span = w[0]
+                .iter()
+                .zip(&w[1])
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max);
             let n = ((span / 0.25f64.to_radians()).ceil() as usize).max(4);
             for k in 0..=n {
                 let s = k as f64 / n as f64;
-                let q: Vec<f64> = w[0].iter().zip(&w[1]).map(|(a, b)| a + (b - a) * s).collect();
-                assert!(model.within_limits(&q, 1e-6), "{}-{}: joint limits at {q:?}", row.task_a, row.task_b);
+                let q: Vec<f64> = w[0]
+                    .iter()
+                    .zip(&w[1])
+                    .map(|(a, b)| a + (b - a) * s)
+                    .collect();
+                assert!(
+                    model.within_limits(&q, 1e-6),
+                    "{}-{}: joint limits at {q:?}",
+                    row.task_a,
+                    row.task_b
+                );
                 let rep = check_with(&model, &scene, &q, &params).unwrap();
                 let hits: Vec<_> = rep
                     .contacts
                     .iter()
                     .filter(|c| match c.other {
-                        Other::Obstacle(o) => c.link.0 != 0 && !r.obstacles[o.0].exempt_links.contains(&c.link.0),
+                        Other::Obstacle(o) => {
+                            c.link.0 != 0 && !r.obstacles[o.0].exempt_links.contains(&c.link.0)
+                        }
                         Other::Link(_) => false,
                     })
                     .collect();
-                assert!(hits.is_empty(), "{}-{}: contact {:?} at q {q:?}", row.task_a, row.task_b, hits[0]);
+                assert!(
+                    hits.is_empty(),
+                    "{}-{}: contact {:?} at q {q:?}",
+                    row.task_a,
+                    row.task_b,
+                    hits[0]
+                );
                 // The wheel: points of the contact-zone axis, outside the
                 // exemption near the tasks, stay out of every obstacle by its radius.
                 let tool = fk_unchecked(&model, &q).world_from_tool;
                 let tcp = tool.translation.vector;
-                let near = ends.iter().any(|e| (e - tcp).norm() <= tools.approach_mm * 1e-3);
+                let near = ends
+                    .iter()
+                    .any(|e| (e - tcp).norm() <= tools.approach_mm * 1e-3);
                 for i in 0..=10 {
-                    let p = tool * Point3::new(0.0, 0.0, -tools.contact_length_mm * 1e-3 * i as f64 / 10.0);
+                    let p = tool
+                        * Point3::new(0.0, 0.0, -tools.contact_length_mm * 1e-3 * i as f64 / 10.0);
                     for (o, g) in r.obstacles.iter().zip(&scene.obstacles) {
                         if near && o.role == ObstacleRole::Workpiece {
                             continue;
                         }
-                        let depth = g.planes().iter().map(|pl| pl.eval(&p)).fold(f64::INFINITY, f64::min);
+                        let depth = g
+                            .planes()
+                            .iter()
+                            .map(|pl| pl.eval(&p))
+                            .fold(f64::INFINITY, f64::min);
                         assert!(depth < -tools.contact_radius_mm * 1e-3 + 1e-9 || g.planes().len() == 6 && outside_box_by(g, &p, tools.contact_radius_mm * 1e-3),
                             "{}-{}: wheel inside {} by {:.2} mm at q {q:?}, tcp {:.1} mm from the tasks", row.task_a, row.task_b, o.id,
                             (depth + tools.contact_radius_mm * 1e-3) * 1e3, ends.iter().map(|e| (e - tcp).norm()).fold(f64::INFINITY, f64::min) * 1e3);
@@ -151,7 +231,9 @@ fn outside_box_by(g: &Obstacle, p: &Point3<f64>, r: f64) -> bool {
     match g {
         Obstacle::Box(b) => {
             let local = b.world_from_box().inverse_transform_point(p);
-            let d = (local.coords.abs() - b.half_extents_m).sup(&Vector3::zeros()).norm();
+            let d = (local.coords.abs() - b.half_extents_m)
+                .sup(&Vector3::zeros())
+                .norm();
             d > r - 1e-9
         }
         _ => false,
