@@ -192,11 +192,12 @@ impl<'s, 'a> RoadmapObjective<'s, 'a> {
             if !t.is_finite() {
                 continue;
             }
-            for j in 0..n {
-                let d = t + self.map.apsp.time_s(i, j);
-                if d < e[j] {
-                    e[j] = d;
-                    via[j] = i as u32;
+            let row = &self.map.apsp.dist[i * n..(i + 1) * n];
+            for ((ej, vj), &dij) in e.iter_mut().zip(via.iter_mut()).zip(row) {
+                let d = t + dij;
+                if d < *ej {
+                    *ej = d;
+                    *vj = i as u32;
                 }
             }
         }

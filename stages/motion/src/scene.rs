@@ -88,6 +88,8 @@ pub struct Scene<'a> {
     pub r_tool_m: f64,
     wrist_in_tool: Point3<f64>,
     capsules: Vec<BodyCapsule>,
+    /// Bounding sphere (centre, radius) of each bounded obstacle, for a quick reject.
+    obstacle_spheres: Vec<Option<(Point3<f64>, f64)>>,
     self_pairs: Vec<(usize, usize)>,
     margin_m: f64,
     ik_cache: RwLock<HashMap<(usize, u64), std::sync::Arc<Vec<Config>>>>,
@@ -246,6 +248,18 @@ impl<'a> Scene<'a> {
             r_tool_m,
             wrist_in_tool: wrist_in_tool.unwrap_or_else(Point3::origin),
             capsules,
+            obstacle_spheres: part
+                .obstacles
+                .iter()
+                .map(|o| {
+                    o.obb.map(|b| {
+                        (
+                            Point3::from(b.world_from_box.translation.vector),
+                            b.half_extents_m.norm(),
+                        )
+                    })
+                })
+                .collect(),
             self_pairs,
             margin_m: params.safety_margin_mm * 1e-3,
             ik_cache: RwLock::new(HashMap::new()),
@@ -286,7 +300,14 @@ impl<'a> Scene<'a> {
             if group == Group::Base {
                 continue;
             }
+            let half = 0.5 * (c.b - c.a).norm();
+            let mid = nalgebra::center(&c.a, &c.b);
             for (oi, o) in self.part.obstacles.iter().enumerate() {
+                if let Some((centre, radius)) = self.obstacle_spheres[oi] {
+                    if (mid - centre).norm() > radius + half + c.radius_m + self.margin_m {
+                        continue;
+                    }
+                }
                 if exempt_now && group == Group::Contact && o.role == ObstacleRole::Workpiece {
                     continue;
                 }
