@@ -1,1 +1,169 @@
-fn main() {}
+//! The `spindle` command line.
+
+use clap::{Parser, Subcommand};
+use spindle_pipeline::exec::{self, RunOptions, Shard};
+use spindle_pipeline::{describe, plan, query};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// spindle: batch engine for robotic work-cell optimisation.
+#[derive(Parser)]
+#[command(name = "spindle", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Runs a pipeline file (exit 0: all good, 2: some parts failed, 1: could not start).
+    Run {
+        /// The pipeline file (TOML).
+        pipeline: PathBuf,
+        /// Worker threads (default: all cores).
+        #[arg(long)]
+        jobs: Option<usize>,
+        /// Process only shard K of N (0 <= K < N), writing Hive-partitioned outputs.
+        #[arg(long, value_name = "K/N")]
+        shard: Option<Shard>,
+        /// Recompute everything, ignoring the cache.
+        #[arg(long)]
+        force: bool,
+        /// No progress output.
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// Checks a pipeline file and its inputs without computing.
+    Validate {
+        /// The pipeline file (TOML).
+        pipeline: PathBuf,
+    },
+    /// Prints a schema: `pipeline` (JSON Schema of pipeline files) or a table; lists all without NAME.
+    Schema {
+        /// `pipeline` or a table name.
+        name: Option<String>,
+        /// Print tables as JSON.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Lists the stage kinds with their inputs, outputs and parameters.
+    Stages {
+        /// Print as JSON.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Solves one sequencing instance: a TSPLIB TSP/GTSP file or a square cost matrix (CSV, Parquet).
+    Sequence(spindle_pipeline::cli_sequence::SequenceArgs),
+    /// Runs a SQL query over a run's output tables (each registered by name).
+    Query {
+        /// The run's out_dir.
+        out_dir: PathBuf,
+        /// The SQL query, e.g. "SELECT stage, count(*) FROM errors GROUP BY stage".
+        sql: String,
+        /// Write the result to FILE.parquet or FILE.csv instead of printing it.
+        #[arg(long, value_name = "FILE")]
+        out: Option<PathBuf>,
+    },
+}
+
+fn fail(lines: &[String]) -> ExitCode {
+    for l in lines {
+        eprintln!("error: {l}");
+    }
+    ExitCode::from(1)
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match cli.command {
+        Command::Run { pipeline, jobs, shard, force, quiet } => {
+            let plan = match plan::load(&pipeline) {
+                Ok(p) => p,
+                Err(e) => return fail(&e),
+            };
+            let opts = RunOptions { jobs, shard, force, quiet };
+            match exec::run(&plan, &opts) {
+                Ok(summary) => {
+                    if summary.errors > 0 {
+                        eprintln!(
+                            "{} problem(s) recorded in {}",
+                            summary.errors,
+                            exec::table_path(&plan.out_dir, "errors", shard).display()
+                        );
+                    }
+                    ExitCode::from(summary.exit_code() as u8)
+                }
+                Err(e) => fail(&e),
+            }
+        }
+        Command::Validate { pipeline } => {
+            let plan = match plan::load(&pipeline) {
+                Ok(p) => p,
+                Err(e) => return fail(&e),
+            };
+            if let Err(e) = exec::load_sources(&plan) {
+                return fail(&e);
+            }
+            println!(
+                "ok: pipeline '{}': {} stage(s), {} source(s), out_dir {}",
+                plan.name,
+                plan.stages.len(),
+                plan.sources.len(),
+                plan.out_dir.display()
+            );
+            ExitCode::SUCCESS
+        }
+        Command::Schema { name, json } => match name.as_deref() {
+            None => {
+                println!("pipeline  JSON Schema of pipeline files");
+                for t in spindle_schemas::tables() {
+                    println!("{:<18}{}", t.name, t.doc);
+                }
+                ExitCode::SUCCESS
+            }
+            Some("pipeline") => {
+                println!("{}", serde_json::to_string_pretty(&describe::pipeline_schema()).unwrap_or_default());
+                ExitCode::SUCCESS
+            }
+            Some(n) => match spindle_schemas::table(n) {
+                Some(t) if json => {
+                    println!("{}", serde_json::to_string_pretty(&t.to_json()).unwrap_or_default());
+                    ExitCode::SUCCESS
+                }
+                Some(t) => {
+                    print!("{}", t.to_text());
+                    ExitCode::SUCCESS
+                }
+                None => {
+                    let names: Vec<_> = spindle_schemas::tables().map(|t| t.name).collect();
+                    fail(&[format!("unknown schema '{n}'; known: pipeline, {}", names.join(", "))])
+                }
+            },
+        },
+        Command::Stages { json } => {
+            if json {
+                println!("{}", serde_json::to_string_pretty(&describe::stages_json()).unwrap_or_default());
+            } else {
+                print!("{}", describe::stages_text());
+            }
+            ExitCode::SUCCESS
+        }
+        Command::Sequence(args) => spindle_pipeline::cli_sequence::run(&args),
+        Command::Query { out_dir, sql, out } => match query::run(&out_dir, &sql) {
+            Ok(mut df) => match out {
+                Some(dest) => match query::write(&mut df, &dest) {
+                    Ok(()) => {
+                        eprintln!("wrote {} rows to {}", df.height(), dest.display());
+                        ExitCode::SUCCESS
+                    }
+                    Err(e) => fail(&[e]),
+                },
+                None => {
+                    println!("{df}");
+                    ExitCode::SUCCESS
+                }
+            },
+            Err(e) => fail(&[e]),
+        },
+    }
+}

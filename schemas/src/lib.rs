@@ -14,7 +14,6 @@ use arrow_schema::{DataType, Field, Schema};
 use std::collections::HashMap;
 use std::sync::Arc;
 
-pub use tables::TABLES;
 
 /// Key-value metadata key holding the table name.
 pub const META_TABLE: &str = "spindle.table";
@@ -170,9 +169,14 @@ impl TableDef {
     }
 }
 
+/// Every table, inputs and outputs.
+pub fn tables() -> impl Iterator<Item = &'static TableDef> {
+    tables::all()
+}
+
 /// Looks a table up by name.
 pub fn table(name: &str) -> Option<&'static TableDef> {
-    TABLES.iter().find(|t| t.name == name)
+    tables().find(|t| t.name == name)
 }
 
 #[cfg(test)]
@@ -181,11 +185,11 @@ mod tests {
 
     #[test]
     fn table_names_and_columns_are_unique() {
-        let mut names: Vec<_> = TABLES.iter().map(|t| t.name).collect();
+        let mut names: Vec<_> = tables().map(|t| t.name).collect();
         names.sort();
         names.dedup();
-        assert_eq!(names.len(), TABLES.len());
-        for t in TABLES {
+        assert_eq!(names.len(), tables().count());
+        for t in tables() {
             let mut cols: Vec<_> = t.columns.iter().map(|c| c.name).collect();
             cols.sort();
             cols.dedup();

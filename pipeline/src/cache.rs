@@ -1,0 +1,159 @@
+//! The per-item result cache that makes runs incremental and resumable.
+//!
+//! An item's key hashes the spindle version, the stage kind, its canonical
+//! parameters, the stage seed, the item id and the item's input fingerprint.
+//! An entry is a folder `<out_dir>/.spindle-cache/<kind>/<key>/` holding one
+//! Arrow IPC file per output table and a `status.json`; it is written under a
+//! temporary name and renamed, so an entry either exists whole or not at all
+//! and a run killed at any point loses only the items in flight. (Entries
+//! are not fsynced: they survive a killed process, and an entry lost to an OS
+//! crash is simply recomputed.)
+
+use crate::registry::ItemOutput;
+use arrow::record_batch::RecordBatch;
+use serde::{Deserialize, Serialize};
+use std::fs::File;
+use std::path::{Path, PathBuf};
+
+/// Folder name of the cache under out_dir.
+pub const CACHE_DIR: &str = ".spindle-cache";
+
+/// The cache of one output folder.
+#[derive(Debug, Clone)]
+pub struct Cache {
+    root: PathBuf,
+}
+
+#[derive(Serialize, Deserialize)]
+struct Status {
+    /// Set when the whole item failed.
+    failure: Option<String>,
+    /// Row-level errors of an item that produced output.
+    row_errors: Vec<String>,
+    /// Number of output tables stored.
+    tables: usize,
+    /// Relative names of the side files stored (as `f<i>.bin`).
+    #[serde(default)]
+    files: Vec<String>,
+}
+
+/// What the cache holds for an item.
+pub type CachedResult = Result<ItemOutput, String>;
+
+impl Cache {
+    /// The cache under `out_dir`.
+    pub fn new(out_dir: &Path) -> Self {
+        Self { root: out_dir.join(CACHE_DIR) }
+    }
+
+    /// The key of one item.
+    pub fn key(kind: &str, params: &serde_json::Value, seed: u64, item_id: &str, fingerprint: &blake3::Hash) -> String {
+        blake3::Hasher::new()
+            .update(env!("CARGO_PKG_VERSION").as_bytes())
+            .update(b"\0")
+            .update(kind.as_bytes())
+            .update(b"\0")
+            .update(params.to_string().as_bytes())
+            .update(b"\0")
+            .update(&seed.to_le_bytes())
+            .update(item_id.as_bytes())
+            .update(b"\0")
+            .update(fingerprint.as_bytes())
+            .finalize()
+            .to_hex()
+            .to_string()
+    }
+
+    fn entry(&self, kind: &str, key: &str) -> PathBuf {
+        self.root.join(kind).join(key)
+    }
+
+    /// Whether an entry exists.
+    pub fn contains(&self, kind: &str, key: &str) -> bool {
+        self.entry(kind, key).join("status.json").is_file()
+    }
+
+    /// Loads an entry; `None` when absent or unreadable (then it is recomputed).
+    pub fn load(&self, kind: &str, key: &str) -> Option<CachedResult> {
+        let dir = self.entry(kind, key);
+        let status: Status = serde_json::from_slice(&std::fs::read(dir.join("status.json")).ok()?).ok()?;
+        if let Some(f) = status.failure {
+            return Some(Err(f));
+        }
+        let mut tables = Vec::with_capacity(status.tables);
+        for i in 0..status.tables {
+            tables.push(read_ipc(&dir.join(format!("t{i}.arrow"))).ok()?);
+        }
+        let mut files = Vec::with_capacity(status.files.len());
+        for (i, name) in status.files.into_iter().enumerate() {
+            files.push((name, std::fs::read(dir.join(format!("f{i}.bin"))).ok()?));
+        }
+        Some(Ok(ItemOutput { tables, errors: status.row_errors, files }))
+    }
+
+    /// Stores an entry atomically.
+    pub fn store(&self, kind: &str, key: &str, result: &CachedResult) -> Result<(), String> {
+        let dest = self.entry(kind, key);
+        let parent = dest.parent().expect("entry has a parent");
+        std::fs::create_dir_all(parent).map_err(|e| format!("{}: {e}", parent.display()))?;
+        let tmp = parent.join(format!(".{key}.tmp-{}-{:?}", std::process::id(), std::thread::current().id()));
+        let _ = std::fs::remove_dir_all(&tmp);
+        std::fs::create_dir(&tmp).map_err(|e| format!("{}: {e}", tmp.display()))?;
+        let status = match result {
+            Ok(out) => {
+                for (i, batch) in out.tables.iter().enumerate() {
+                    write_ipc(&tmp.join(format!("t{i}.arrow")), batch)?;
+                }
+                for (i, (_, bytes)) in out.files.iter().enumerate() {
+                    let path = tmp.join(format!("f{i}.bin"));
+                    std::fs::write(&path, bytes).map_err(|e| format!("{}: {e}", path.display()))?;
+                }
+                Status {
+                    failure: None,
+                    row_errors: out.errors.clone(),
+                    tables: out.tables.len(),
+                    files: out.files.iter().map(|(n, _)| n.clone()).collect(),
+                }
+            }
+            Err(f) => Status { failure: Some(f.clone()), row_errors: Vec::new(), tables: 0, files: Vec::new() },
+        };
+        let json = serde_json::to_vec(&status).map_err(|e| e.to_string())?;
+        std::fs::write(tmp.join("status.json"), json).map_err(|e| format!("{}: {e}", tmp.display()))?;
+        match std::fs::rename(&tmp, &dest) {
+            Ok(()) => Ok(()),
+            Err(_) if dest.join("status.json").is_file() => {
+                let _ = std::fs::remove_dir_all(&tmp);
+                Ok(())
+            }
+            Err(e) => Err(format!("{}: {e}", dest.display())),
+        }
+    }
+
+    /// Removes leftovers of killed runs (temporary entries).
+    pub fn sweep_temporaries(&self) {
+        let Ok(kinds) = std::fs::read_dir(&self.root) else { return };
+        for kind in kinds.flatten() {
+            let Ok(entries) = std::fs::read_dir(kind.path()) else { continue };
+            for e in entries.flatten() {
+                if e.file_name().to_string_lossy().starts_with('.') {
+                    let _ = std::fs::remove_dir_all(e.path());
+                }
+            }
+        }
+    }
+}
+
+fn write_ipc(path: &Path, batch: &RecordBatch) -> Result<(), String> {
+    let file = File::create(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let mut w = arrow::ipc::writer::FileWriter::try_new(file, &batch.schema()).map_err(|e| e.to_string())?;
+    w.write(batch).map_err(|e| e.to_string())?;
+    w.finish().map_err(|e| e.to_string())
+}
+
+fn read_ipc(path: &Path) -> Result<RecordBatch, String> {
+    let file = File::open(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let reader = arrow::ipc::reader::FileReader::try_new(file, None).map_err(|e| format!("{}: {e}", path.display()))?;
+    let schema = reader.schema();
+    let batches: Vec<RecordBatch> = reader.collect::<Result<_, _>>().map_err(|e| format!("{}: {e}", path.display()))?;
+    arrow::compute::concat_batches(&schema, &batches).map_err(|e| e.to_string())
+}

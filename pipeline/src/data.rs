@@ -1,0 +1,169 @@
+//! Loaded stage inputs and the helpers stage adapters use on them:
+//! grouping rows into parts, typed column access with errors that name the
+//! column, and content fingerprints for the cache.
+
+use arrow::array::{Array, Float64Array, Int64Array, RecordBatch, StringArray, UInt32Array};
+use arrow::compute::take_record_batch;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// A table input, checked against its definition.
+#[derive(Debug, Clone)]
+pub struct TableInput {
+    /// Where it came from (file path), for messages.
+    pub origin: String,
+    /// All rows, with exactly the definition's columns.
+    pub batch: RecordBatch,
+}
+
+/// One loaded input of a stage.
+#[derive(Debug, Clone)]
+pub enum InputData {
+    /// A checked table.
+    Table(TableInput),
+    /// A file or folder the adapter reads itself (catalog, robot, recordings).
+    Path {
+        /// Resolved path.
+        path: PathBuf,
+        /// Format name (`toml`, `urdf`, `csv`, ...).
+        format: String,
+    },
+    /// A model shipped with spindle, by name.
+    Model(String),
+}
+
+impl InputData {
+    /// The table, or an error naming the input.
+    pub fn table(&self, name: &str) -> Result<&TableInput, String> {
+        match self {
+            InputData::Table(t) => Ok(t),
+            _ => Err(format!("input '{name}' is not a table")),
+        }
+    }
+}
+
+/// The input called `name`, or an error.
+pub fn input<'a>(inputs: &'a BTreeMap<String, InputData>, name: &str) -> Result<&'a InputData, String> {
+    inputs.get(name).ok_or_else(|| format!("input '{name}' is not wired"))
+}
+
+/// Groups row indices by the value of a string column; rows where it is null
+/// use `fallback` (another string column). Groups come sorted by key.
+pub fn group_rows(batch: &RecordBatch, key: &str, fallback: &str) -> Result<Vec<(String, Vec<u32>)>, String> {
+    let keys = str_col(batch, key)?;
+    let alt = str_col(batch, fallback)?;
+    let mut groups: BTreeMap<String, Vec<u32>> = BTreeMap::new();
+    for row in 0..batch.num_rows() {
+        let k = if keys.is_null(row) { alt.value(row) } else { keys.value(row) };
+        groups.entry(k.to_string()).or_default().push(row as u32);
+    }
+    Ok(groups.into_iter().collect())
+}
+
+/// The rows `rows` of `batch`, in that order.
+pub fn take_rows(batch: &RecordBatch, rows: &[u32]) -> Result<RecordBatch, String> {
+    take_record_batch(batch, &UInt32Array::from(rows.to_vec())).map_err(|e| e.to_string())
+}
+
+/// A string column by name.
+pub fn str_col<'a>(batch: &'a RecordBatch, name: &str) -> Result<&'a StringArray, String> {
+    batch
+        .column_by_name(name)
+        .and_then(|c| c.as_any().downcast_ref::<StringArray>())
+        .ok_or_else(|| format!("column '{name}' missing or not a string column"))
+}
+
+/// A float64 column by name.
+pub fn f64_col<'a>(batch: &'a RecordBatch, name: &str) -> Result<&'a Float64Array, String> {
+    batch
+        .column_by_name(name)
+        .and_then(|c| c.as_any().downcast_ref::<Float64Array>())
+        .ok_or_else(|| format!("column '{name}' missing or not a float64 column"))
+}
+
+/// An int64 column by name.
+pub fn i64_col<'a>(batch: &'a RecordBatch, name: &str) -> Result<&'a Int64Array, String> {
+    batch
+        .column_by_name(name)
+        .and_then(|c| c.as_any().downcast_ref::<Int64Array>())
+        .ok_or_else(|| format!("column '{name}' missing or not an int64 column"))
+}
+
+/// A finite float from a column, or an error naming the row and column.
+pub fn finite(col: &Float64Array, row: usize, name: &str) -> Result<f64, String> {
+    let v = col.value(row);
+    if v.is_finite() {
+        Ok(v)
+    } else {
+        Err(format!("column '{name}' is {v}, expected a finite number"))
+    }
+}
+
+/// Incremental content hash used for cache keys.
+#[derive(Default)]
+pub struct Fingerprint(blake3::Hasher);
+
+impl Fingerprint {
+    /// An empty fingerprint.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Adds length-prefixed bytes.
+    pub fn bytes(mut self, bytes: &[u8]) -> Self {
+        self.0.update(&(bytes.len() as u64).to_le_bytes());
+        self.0.update(bytes);
+        self
+    }
+
+    /// Adds a batch's content (schema and values, via the Arrow IPC encoding).
+    pub fn batch(self, batch: &RecordBatch) -> Result<Self, String> {
+        let mut buf = Vec::new();
+        {
+            let mut w = arrow::ipc::writer::StreamWriter::try_new(&mut buf, &batch.schema()).map_err(|e| e.to_string())?;
+            w.write(batch).map_err(|e| e.to_string())?;
+            w.finish().map_err(|e| e.to_string())?;
+        }
+        Ok(self.bytes(&buf))
+    }
+
+    /// Adds a file's bytes, or a folder's files (relative names and bytes, sorted).
+    pub fn path(mut self, path: &Path) -> Result<Self, String> {
+        if path.is_dir() {
+            let mut files = Vec::new();
+            collect_files(path, &mut files).map_err(|e| format!("{}: {e}", path.display()))?;
+            files.sort();
+            for f in files {
+                let rel = f.strip_prefix(path).unwrap_or(&f).to_string_lossy().into_owned();
+                let bytes = std::fs::read(&f).map_err(|e| format!("{}: {e}", f.display()))?;
+                self = self.bytes(rel.as_bytes()).bytes(&bytes);
+            }
+            Ok(self)
+        } else {
+            let bytes = std::fs::read(path).map_err(|e| format!("{}: {e}", path.display()))?;
+            Ok(self.bytes(&bytes))
+        }
+    }
+
+    /// The hash.
+    pub fn finish(self) -> blake3::Hash {
+        self.0.finalize()
+    }
+}
+
+/// All regular files below `dir`, recursively, skipping hidden entries.
+pub fn collect_files(dir: &Path, out: &mut Vec<PathBuf>) -> std::io::Result<()> {
+    for entry in std::fs::read_dir(dir)? {
+        let entry = entry?;
+        if entry.file_name().to_string_lossy().starts_with('.') {
+            continue;
+        }
+        let p = entry.path();
+        if p.is_dir() {
+            collect_files(&p, out)?;
+        } else {
+            out.push(p);
+        }
+    }
+    Ok(())
+}

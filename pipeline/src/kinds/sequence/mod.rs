@@ -1,0 +1,8 @@
+//! Kinds of the sequence family (`spindle-sequence`).
+
+mod tours;
+
+use crate::registry::StageKind;
+
+/// The sequence kinds.
+pub static KINDS: &[&dyn StageKind] = &[&tours::Sequence];

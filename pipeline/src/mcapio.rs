@@ -1,0 +1,217 @@
+//! Time series through the `mcap` crate: ROS 2 `sensor_msgs/msg/JointState`
+//! (CDR) for joint trajectories, spindle's JSON samples for hammer-test
+//! recordings (schemas in `schemas/src/mcap.rs`).
+//!
+//! Files are written under a temporary name and renamed after an explicit
+//! `finish()` (the writer's Drop swallows errors), so a killed run never
+//! leaves a truncated MCAP file.
+
+use mcap::records::MessageHeader;
+use serde::{Deserialize, Serialize};
+use spindle_schemas::mcap as schema;
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::BufWriter;
+use crate::tableio::TempPath;
+use std::path::{Path, PathBuf};
+
+#[derive(Serialize, Deserialize, Debug, Clone, PartialEq)]
+struct Time {
+    sec: i32,
+    nanosec: u32,
+}
+
+#[derive(Serialize, Deserialize, Debug, Clone, PartialEq)]
+struct Header {
+    stamp: Time,
+    frame_id: String,
+}
+
+/// A ROS 2 `sensor_msgs/msg/JointState`.
+#[derive(Serialize, Deserialize, Debug, Clone, PartialEq)]
+pub struct JointState {
+    header: Header,
+    /// Joint names.
+    pub name: Vec<String>,
+    /// Positions [rad].
+    pub position: Vec<f64>,
+    /// Velocities [rad/s].
+    pub velocity: Vec<f64>,
+    /// Efforts [N m] (empty when unknown).
+    pub effort: Vec<f64>,
+}
+
+impl JointState {
+    /// A joint state at time `t_ns` (nanoseconds from the start of the file's clock).
+    pub fn new(t_ns: u64, frame_id: &str, name: Vec<String>, position: Vec<f64>, velocity: Vec<f64>) -> Self {
+        Self {
+            header: Header {
+                stamp: Time { sec: (t_ns / 1_000_000_000) as i32, nanosec: (t_ns % 1_000_000_000) as u32 },
+                frame_id: frame_id.to_string(),
+            },
+            name,
+            position,
+            velocity,
+            effort: Vec::new(),
+        }
+    }
+
+    /// CDR (little-endian, with encapsulation header) encoding.
+    pub fn to_cdr(&self) -> Result<Vec<u8>, String> {
+        cdr::serialize::<_, _, cdr::CdrLe>(self, cdr::Infinite).map_err(|e| e.to_string())
+    }
+
+    /// Decodes a CDR payload.
+    pub fn from_cdr(bytes: &[u8]) -> Result<Self, String> {
+        cdr::deserialize::<Self>(bytes).map_err(|e| e.to_string())
+    }
+
+    /// The stamp in nanoseconds.
+    pub fn stamp_ns(&self) -> u64 {
+        self.header.stamp.sec as u64 * 1_000_000_000 + u64::from(self.header.stamp.nanosec)
+    }
+}
+
+/// An MCAP file being written atomically.
+pub struct McapFile {
+    writer: mcap::Writer<BufWriter<File>>,
+    path: TempPath,
+    dest: PathBuf,
+    schemas: BTreeMap<&'static str, u16>,
+    channels: BTreeMap<String, (u16, u32)>,
+}
+
+impl McapFile {
+    /// Starts a file at `dest` (written as a temporary file until [`finish`](Self::finish)).
+    pub fn create(dest: &Path) -> Result<Self, String> {
+        let (path, file) = TempPath::create(dest)?;
+        let writer = mcap::WriteOptions::new()
+            .library(concat!("spindle ", env!("CARGO_PKG_VERSION")))
+            .profile("ros2")
+            .create(BufWriter::new(file))
+            .map_err(|e| format!("{}: {e}", dest.display()))?;
+        Ok(Self { writer, path, dest: dest.to_path_buf(), schemas: BTreeMap::new(), channels: BTreeMap::new() })
+    }
+
+    fn channel(&mut self, topic: &str, schema_name: &'static str, schema_encoding: &str, schema_data: &[u8], message_encoding: &str) -> Result<u16, String> {
+        if let Some((id, _)) = self.channels.get(topic) {
+            return Ok(*id);
+        }
+        let schema_id = match self.schemas.get(schema_name) {
+            Some(id) => *id,
+            None => {
+                let id = self.writer.add_schema(schema_name, schema_encoding, schema_data).map_err(|e| e.to_string())?;
+                self.schemas.insert(schema_name, id);
+                id
+            }
+        };
+        let id = self.writer.add_channel(schema_id, topic, message_encoding, &BTreeMap::new()).map_err(|e| e.to_string())?;
+        self.channels.insert(topic.to_string(), (id, 0));
+        Ok(id)
+    }
+
+    fn write(&mut self, topic: &str, t_ns: u64, data: &[u8]) -> Result<(), String> {
+        let (channel_id, seq) = self.channels.get_mut(topic).expect("channel added");
+        *seq += 1;
+        let header = MessageHeader { channel_id: *channel_id, sequence: *seq, log_time: t_ns, publish_time: t_ns };
+        self.writer.write_to_known_channel(&header, data).map_err(|e| format!("{}: {e}", self.dest.display()))
+    }
+
+    /// Writes a joint state on `topic`.
+    pub fn joint_state(&mut self, topic: &str, state: &JointState) -> Result<(), String> {
+        self.channel(
+            topic,
+            schema::JOINT_STATE_SCHEMA_NAME,
+            schema::ROS2_SCHEMA_ENCODING,
+            schema::JOINT_STATE_DEFINITION.as_bytes(),
+            schema::CDR_MESSAGE_ENCODING,
+        )?;
+        let bytes = state.to_cdr()?;
+        self.write(topic, state.stamp_ns(), &bytes)
+    }
+
+    /// Writes a JSON samples message on `topic`.
+    pub fn samples(&mut self, topic: &str, t_ns: u64, message: &serde_json::Value) -> Result<(), String> {
+        self.channel(
+            topic,
+            schema::SAMPLES_SCHEMA_NAME,
+            schema::JSONSCHEMA_ENCODING,
+            schema::SAMPLES_JSON_SCHEMA.as_bytes(),
+            schema::JSON_ENCODING,
+        )?;
+        let bytes = serde_json::to_vec(message).map_err(|e| e.to_string())?;
+        self.write(topic, t_ns, &bytes)
+    }
+
+    /// Finishes the file (summary, index) and renames it into place.
+    pub fn finish(mut self) -> Result<(), String> {
+        self.writer.finish().map_err(|e| format!("{}: {e}", self.dest.display()))?;
+        let buffered = self.writer.into_inner();
+        let file = buffered.into_inner().map_err(|e| format!("{}: {e}", self.dest.display()))?;
+        self.path.persist(file)
+    }
+}
+
+/// One message read back: topic, schema name, log time and payload.
+pub struct ReadMessage {
+    /// Channel topic.
+    pub topic: String,
+    /// Schema name of the channel.
+    pub schema: String,
+    /// Log time [ns].
+    pub log_time_ns: u64,
+    /// Payload bytes.
+    pub data: Vec<u8>,
+}
+
+/// Reads every message of an MCAP file, in file order.
+pub fn read_messages(origin: &str, bytes: &[u8]) -> Result<Vec<ReadMessage>, String> {
+    let stream = mcap::MessageStream::new(bytes).map_err(|e| format!("{origin}: not a readable MCAP file: {e}"))?;
+    let mut out = Vec::new();
+    for m in stream {
+        let m = m.map_err(|e| format!("{origin}: truncated or corrupt MCAP: {e}"))?;
+        out.push(ReadMessage {
+            topic: m.channel.topic.clone(),
+            schema: m.channel.schema.as_ref().map(|s| s.name.clone()).unwrap_or_default(),
+            log_time_ns: m.log_time,
+            data: m.data.into_owned(),
+        });
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn joint_state_cdr_layout_is_ros2() {
+        let s = JointState::new(1_500_000_000, "base", vec!["j1".into()], vec![0.5], vec![]);
+        let b = s.to_cdr().unwrap();
+        assert_eq!(&b[..4], &[0, 1, 0, 0], "CDR little-endian encapsulation");
+        assert_eq!(i32::from_le_bytes(b[4..8].try_into().unwrap()), 1);
+        assert_eq!(u32::from_le_bytes(b[8..12].try_into().unwrap()), 500_000_000);
+        assert_eq!(u32::from_le_bytes(b[12..16].try_into().unwrap()), 5, "'base' + NUL");
+        assert_eq!(JointState::from_cdr(&b).unwrap(), s);
+    }
+
+    #[test]
+    fn mcap_round_trip_and_atomic_finish() {
+        let dir = tempfile::tempdir().unwrap();
+        let dest = dir.path().join("m.mcap");
+        let mut f = McapFile::create(&dest).unwrap();
+        for i in 0..3u64 {
+            let s = JointState::new(i * 10_000_000, "base", vec!["j1".into(), "j2".into()], vec![i as f64, 0.0], vec![0.0, 0.0]);
+            f.joint_state("/joint_states", &s).unwrap();
+        }
+        assert!(!dest.exists(), "not in place before finish");
+        f.finish().unwrap();
+        let bytes = std::fs::read(&dest).unwrap();
+        let msgs = read_messages("m.mcap", &bytes).unwrap();
+        assert_eq!(msgs.len(), 3);
+        assert_eq!(msgs[2].schema, "sensor_msgs/msg/JointState");
+        assert_eq!(JointState::from_cdr(&msgs[2].data).unwrap().position[0], 2.0);
+        let truncated = &bytes[..bytes.len() / 2];
+        assert!(read_messages("t.mcap", truncated).is_err());
+    }
+}

@@ -1,0 +1,492 @@
+//! The planner: a raw pipeline file becomes a resolved, checked plan.
+//!
+//! Paths are resolved against the pipeline file's folder, parameters are
+//! parsed by their kind (defaults filled in), inputs are typed and wired,
+//! and the stages are put in dependency order. Every problem is collected
+//! and reported at once, each naming the stage and field.
+
+use crate::config::{self, RawPipeline};
+use crate::registry::{self, DataKind, StageKind};
+use crate::tableio;
+use spindle_schemas::TableDef;
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::{Path, PathBuf};
+
+/// A source, resolved.
+#[derive(Debug, Clone)]
+pub struct Source {
+    /// Source name.
+    pub name: String,
+    /// Resolved path, when the source is a file or folder.
+    pub path: Option<PathBuf>,
+    /// Shipped model name, when the source names one.
+    pub model: Option<String>,
+    /// Format (given or inferred).
+    pub format: String,
+}
+
+/// Where a stage input comes from.
+#[derive(Debug, Clone)]
+pub enum InputRef {
+    /// A named source.
+    Source(String),
+    /// An output table of an earlier stage.
+    Stage {
+        /// Producing stage id.
+        stage: String,
+        /// Its table.
+        table: &'static TableDef,
+    },
+}
+
+/// One output of a planned stage.
+#[derive(Debug, Clone)]
+pub struct Output {
+    /// Table definition.
+    pub def: &'static TableDef,
+    /// File stem under out_dir (the table name unless renamed).
+    pub stem: String,
+}
+
+/// A stage, resolved.
+#[derive(Clone)]
+pub struct PlannedStage {
+    /// Stage id.
+    pub id: String,
+    /// Its kind.
+    pub kind: &'static dyn StageKind,
+    /// Canonical parameters.
+    pub params: serde_json::Value,
+    /// Stage seed (from the pipeline seed and the stage id).
+    pub seed: u64,
+    /// Wired inputs by name, with the data kind each expects.
+    pub inputs: BTreeMap<String, (InputRef, DataKind)>,
+    /// Outputs in the kind's order.
+    pub outputs: Vec<Output>,
+}
+
+/// A whole resolved pipeline.
+#[derive(Clone)]
+pub struct Plan {
+    /// The pipeline file.
+    pub file: PathBuf,
+    /// Pipeline name.
+    pub name: String,
+    /// Resolved output folder.
+    pub out_dir: PathBuf,
+    /// Pipeline seed.
+    pub seed: u64,
+    /// Hash of the pipeline file's bytes.
+    pub pipeline_hash: String,
+    /// Sources by name.
+    pub sources: BTreeMap<String, Source>,
+    /// Stages in execution order.
+    pub stages: Vec<PlannedStage>,
+}
+
+/// Reads, parses and plans a pipeline file. Every problem is returned.
+pub fn load(file: &Path) -> Result<Plan, Vec<String>> {
+    let bytes = std::fs::read(file).map_err(|e| vec![format!("{}: cannot read pipeline file: {e}", file.display())])?;
+    let text = String::from_utf8(bytes.clone()).map_err(|_| vec![format!("{}: not UTF-8 text", file.display())])?;
+    let raw = config::parse(file, &text)?;
+    let base = file.parent().map(Path::to_path_buf).unwrap_or_default();
+    plan(file, &base, raw, blake3::hash(&bytes).to_hex().to_string(), &registry::kinds())
+}
+
+fn plan(
+    file: &Path,
+    base: &Path,
+    raw: RawPipeline,
+    pipeline_hash: String,
+    registry: &[&'static dyn StageKind],
+) -> Result<Plan, Vec<String>> {
+    let lookup = |name: &str| registry.iter().copied().find(|k| k.name() == name);
+    let mut errors = Vec::new();
+    let f = file.display().to_string();
+
+    let mut sources = BTreeMap::new();
+    for (name, spec) in &raw.sources {
+        match (&spec.path, &spec.model) {
+            (Some(p), None) => {
+                let path = base.join(p);
+                let format = spec.format.clone().or_else(|| infer_format(&path));
+                match format {
+                    None => errors.push(format!(
+                        "{f}: source '{name}' field 'format': cannot infer the format of '{p}'; give format = \"csv\" | \"ndjson\" | \"parquet\" | \"toml\" | \"urdf\" | \"mcap\" | \"uff\" | \"txt\""
+                    )),
+                    Some(format) => {
+                        if !path.exists() {
+                            errors.push(format!("{f}: source '{name}': file not found: {}", path.display()));
+                        }
+                        sources.insert(name.clone(), Source { name: name.clone(), path: Some(path), model: None, format });
+                    }
+                }
+            }
+            (None, Some(m)) => {
+                sources.insert(
+                    name.clone(),
+                    Source { name: name.clone(), path: None, model: Some(m.clone()), format: "model".into() },
+                );
+            }
+            _ => errors.push(format!("{f}: source '{name}': give exactly one of 'path' or 'model'")),
+        }
+    }
+
+    let mut ids = BTreeSet::new();
+    for s in &raw.stages {
+        if !ids.insert(s.id.clone()) {
+            errors.push(format!("{f}: stage '{}' field 'id': duplicate stage id", s.id));
+        }
+        if raw.sources.contains_key(&s.id) {
+            errors.push(format!("{f}: stage '{}' field 'id': a source has the same name", s.id));
+        }
+    }
+    let kinds_by_id: BTreeMap<&str, &'static dyn StageKind> = raw
+        .stages
+        .iter()
+        .filter_map(|s| lookup(&s.kind).map(|k| (s.id.as_str(), k)))
+        .collect();
+
+    let mut planned = Vec::new();
+    let mut written: BTreeMap<String, String> = BTreeMap::new();
+    for s in &raw.stages {
+        let at = format!("{f}: stage '{}'", s.id);
+        let Some(kind) = lookup(&s.kind) else {
+            let valid: Vec<_> = registry.iter().map(|k| k.name()).collect();
+            errors.push(format!("{at} field 'kind': unknown kind '{}'; valid kinds: {}", s.kind, valid.join(", ")));
+            continue;
+        };
+        let params = match kind.check_params(&s.params) {
+            Ok(p) => p,
+            Err(e) => {
+                errors.push(format!("{at}: parameters of kind '{}': {e}", kind.name()));
+                serde_json::Value::Null
+            }
+        };
+        let mut inputs = BTreeMap::new();
+        for name in s.inputs.keys() {
+            if !kind.inputs().iter().any(|i| i.name == name) {
+                let names: Vec<_> = kind.inputs().iter().map(|i| i.name).collect();
+                errors.push(format!(
+                    "{at} field 'inputs.{name}': kind '{}' has no input '{name}'; its inputs: {}",
+                    kind.name(),
+                    names.join(", ")
+                ));
+            }
+        }
+        for spec in kind.inputs() {
+            let Some(reference) = s.inputs.get(spec.name) else {
+                if !spec.optional {
+                    errors.push(format!(
+                        "{at} field 'inputs.{}': required input missing ({})",
+                        spec.name,
+                        spec.data.describe()
+                    ));
+                }
+                continue;
+            };
+            let field = format!("{at} field 'inputs.{}'", spec.name);
+            match resolve_ref(reference, &sources, &raw.sources, &kinds_by_id) {
+                Err(e) => errors.push(format!("{field}: {e}")),
+                Ok(r) => match check_kind(&r, spec.data, &sources) {
+                    Ok(()) => {
+                        inputs.insert(spec.name.to_string(), (r, spec.data));
+                    }
+                    Err(e) => errors.push(format!("{field}: {e}")),
+                },
+            }
+        }
+        let mut outputs = Vec::new();
+        for table in kind.outputs() {
+            let def = spindle_schemas::table(table).expect("stage outputs are defined in schemas/");
+            let stem = s.outputs.get(*table).cloned().unwrap_or_else(|| table.to_string());
+            if stem == "errors" || stem == "manifest" {
+                errors.push(format!("{at} field 'outputs': '{stem}' is reserved for the run's own files"));
+            }
+            if let Some(other) = written.insert(stem.clone(), s.id.clone()) {
+                errors.push(format!(
+                    "{at} field 'outputs': stage '{other}' also writes '{stem}'; rename one with outputs = {{ {table} = \"new_name\" }}"
+                ));
+            }
+            outputs.push(Output { def, stem });
+        }
+        for name in s.outputs.keys() {
+            if !kind.outputs().contains(&name.as_str()) {
+                errors.push(format!(
+                    "{at} field 'outputs.{name}': kind '{}' writes no table '{name}'; it writes: {}",
+                    kind.name(),
+                    kind.outputs().join(", ")
+                ));
+            }
+        }
+        planned.push(PlannedStage {
+            id: s.id.clone(),
+            kind,
+            params,
+            seed: stage_seed(raw.pipeline.seed, &s.id),
+            inputs,
+            outputs,
+        });
+    }
+
+    let ordered = match order(&planned) {
+        Ok(o) => o,
+        Err(e) => {
+            errors.push(format!("{f}: {e}"));
+            Vec::new()
+        }
+    };
+    if errors.is_empty() {
+        Ok(Plan {
+            file: file.to_path_buf(),
+            name: raw.pipeline.name,
+            out_dir: base.join(&raw.pipeline.out_dir),
+            seed: raw.pipeline.seed,
+            pipeline_hash,
+            sources,
+            stages: ordered,
+        })
+    } else {
+        Err(errors)
+    }
+}
+
+fn infer_format(path: &Path) -> Option<String> {
+    if path.is_dir() {
+        let mut files = Vec::new();
+        crate::data::collect_files(path, &mut files).ok()?;
+        let formats: BTreeSet<_> = files.iter().filter_map(|p| tableio::format_of(p)).collect();
+        if formats.len() == 1 {
+            return formats.into_iter().next().map(str::to_string);
+        }
+        return None;
+    }
+    tableio::format_of(path).map(str::to_string)
+}
+
+fn resolve_ref(
+    reference: &str,
+    sources: &BTreeMap<String, Source>,
+    raw_sources: &BTreeMap<String, config::SourceSpec>,
+    kinds_by_id: &BTreeMap<&str, &'static dyn StageKind>,
+) -> Result<InputRef, String> {
+    if sources.contains_key(reference) || raw_sources.contains_key(reference) {
+        return Ok(InputRef::Source(reference.to_string()));
+    }
+    let (stage, table) = match reference.split_once('.') {
+        Some((s, t)) => (s, Some(t)),
+        None => (reference, None),
+    };
+    let Some(kind) = kinds_by_id.get(stage) else {
+        return Err(format!("'{reference}' is neither a source nor a stage"));
+    };
+    let table = match table {
+        Some(t) => *kind.outputs().iter().find(|o| **o == t).ok_or_else(|| {
+            format!("stage '{stage}' writes no table '{t}'; it writes: {}", kind.outputs().join(", "))
+        })?,
+        None if kind.outputs().len() == 1 => kind.outputs()[0],
+        None => {
+            return Err(format!(
+                "stage '{stage}' writes several tables; name one: {}",
+                kind.outputs().iter().map(|o| format!("'{stage}.{o}'")).collect::<Vec<_>>().join(", ")
+            ))
+        }
+    };
+    Ok(InputRef::Stage { stage: stage.to_string(), table: spindle_schemas::table(table).expect("defined table") })
+}
+
+fn check_kind(r: &InputRef, expected: DataKind, sources: &BTreeMap<String, Source>) -> Result<(), String> {
+    match r {
+        InputRef::Stage { stage, table } => match expected {
+            DataKind::Table(t) if t == table.name => Ok(()),
+            _ => Err(format!("stage '{stage}' gives table '{}', expected {}", table.name, expected.describe())),
+        },
+        InputRef::Source(name) => {
+            let Some(source) = sources.get(name) else { return Ok(()) };
+            if source.model.is_some() {
+                return match expected {
+                    DataKind::Robot => Ok(()),
+                    _ => Err(format!("source '{name}' names a shipped model, expected {}", expected.describe())),
+                };
+            }
+            if expected.formats().contains(&source.format.as_str()) {
+                Ok(())
+            } else {
+                Err(format!(
+                    "source '{name}' has format '{}', expected {} ({})",
+                    source.format,
+                    expected.describe(),
+                    expected.formats().join(", ")
+                ))
+            }
+        }
+    }
+}
+
+/// Topological order, stable in file order; an error names a cycle.
+fn order(stages: &[PlannedStage]) -> Result<Vec<PlannedStage>, String> {
+    let deps = |s: &PlannedStage| -> Vec<String> {
+        s.inputs
+            .values()
+            .filter_map(|(r, _)| match r {
+                InputRef::Stage { stage, .. } => Some(stage.clone()),
+                InputRef::Source(_) => None,
+            })
+            .collect()
+    };
+    let mut done: BTreeSet<String> = BTreeSet::new();
+    let mut out = Vec::new();
+    while out.len() < stages.len() {
+        let next = stages
+            .iter()
+            .find(|s| !done.contains(&s.id) && deps(s).iter().all(|d| done.contains(d)));
+        match next {
+            Some(s) => {
+                done.insert(s.id.clone());
+                out.push(s.clone());
+            }
+            None => {
+                let remaining: Vec<&PlannedStage> = stages.iter().filter(|s| !done.contains(&s.id)).collect();
+                return Err(format!("stages form a cycle: {}", describe_cycle(&remaining, &deps)));
+            }
+        }
+    }
+    Ok(out)
+}
+
+fn describe_cycle(remaining: &[&PlannedStage], deps: &dyn Fn(&PlannedStage) -> Vec<String>) -> String {
+    let mut path = vec![remaining[0].id.clone()];
+    loop {
+        let current = remaining.iter().find(|s| s.id == *path.last().unwrap()).unwrap();
+        let next = deps(current).into_iter().find(|d| remaining.iter().any(|s| &s.id == d)).unwrap();
+        if let Some(pos) = path.iter().position(|p| *p == next) {
+            let mut cycle: Vec<String> = path[pos..].to_vec();
+            cycle.push(next);
+            cycle.reverse();
+            return cycle.join(" -> ");
+        }
+        path.push(next);
+    }
+}
+
+/// The seed of one stage: the pipeline seed mixed with the stage id.
+pub fn stage_seed(seed: u64, id: &str) -> u64 {
+    let h = blake3::Hasher::new().update(&seed.to_le_bytes()).update(id.as_bytes()).finalize();
+    u64::from_le_bytes(h.as_bytes()[..8].try_into().expect("8 bytes"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::registry::{InputSpec, PrepareContext, PreparedStage};
+
+    /// A kind that reads and writes the same table, so stages can be wired in a cycle.
+    struct Relay;
+
+    static RELAY_INPUTS: &[InputSpec] =
+        &[InputSpec { name: "x", data: DataKind::Table("errors"), optional: false, doc: "anything" }];
+
+    impl StageKind for Relay {
+        fn name(&self) -> &'static str {
+            "relay"
+        }
+        fn summary(&self) -> &'static str {
+            "test kind"
+        }
+        fn inputs(&self) -> &'static [InputSpec] {
+            RELAY_INPUTS
+        }
+        fn outputs(&self) -> &'static [&'static str] {
+            &["errors"]
+        }
+        fn params_schema(&self) -> serde_json::Value {
+            serde_json::Value::Null
+        }
+        fn check_params(&self, _raw: &toml::Table) -> Result<serde_json::Value, String> {
+            Ok(serde_json::Value::Null)
+        }
+        fn prepare(&self, _ctx: &PrepareContext) -> Result<Box<dyn PreparedStage>, String> {
+            Err("not run in tests".into())
+        }
+    }
+
+    fn plan_text(text: &str) -> Result<Plan, Vec<String>> {
+        let file = Path::new("p.toml");
+        let raw = config::parse(file, text)?;
+        plan(file, Path::new("."), raw, String::new(), &[&Relay])
+    }
+
+    #[test]
+    fn cycle_is_named() {
+        let text = r#"
+[pipeline]
+name = "c"
+out_dir = "o"
+[[stage]]
+id = "a"
+kind = "relay"
+inputs = { x = "c" }
+outputs = { errors = "ea" }
+[[stage]]
+id = "b"
+kind = "relay"
+inputs = { x = "a" }
+outputs = { errors = "eb" }
+[[stage]]
+id = "c"
+kind = "relay"
+inputs = { x = "b" }
+outputs = { errors = "ec" }
+"#;
+        let errors = plan_text(text).err().expect("a cycle is an error");
+        assert_eq!(errors.len(), 1, "{errors:?}");
+        assert!(errors[0].contains("stages form a cycle: a -> b -> c -> a"), "{}", errors[0]);
+    }
+
+    #[test]
+    fn order_follows_dependencies_then_file_order() {
+        let text = r#"
+[pipeline]
+name = "c"
+out_dir = "o"
+[sources]
+s = { path = "Cargo.toml", format = "parquet" }
+[[stage]]
+id = "late"
+kind = "relay"
+inputs = { x = "early" }
+outputs = { errors = "e1" }
+[[stage]]
+id = "early"
+kind = "relay"
+inputs = { x = "s" }
+outputs = { errors = "e2" }
+"#;
+        let plan = plan_text(text).expect("plans");
+        let ids: Vec<_> = plan.stages.iter().map(|s| s.id.as_str()).collect();
+        assert_eq!(ids, ["early", "late"]);
+    }
+
+    #[test]
+    fn output_collisions_are_rejected() {
+        let text = r#"
+[pipeline]
+name = "c"
+out_dir = "o"
+[sources]
+s = { path = "Cargo.toml", format = "parquet" }
+[[stage]]
+id = "a"
+kind = "relay"
+inputs = { x = "s" }
+outputs = { errors = "same" }
+[[stage]]
+id = "b"
+kind = "relay"
+inputs = { x = "s" }
+outputs = { errors = "same" }
+"#;
+        let errors = plan_text(text).err().expect("collision");
+        assert!(errors[0].contains("stage 'a' also writes 'same'"), "{errors:?}");
+    }
+}

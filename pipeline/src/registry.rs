@@ -1,0 +1,148 @@
+//! The stage registry: every stage kind, its inputs, outputs and parameters.
+//!
+//! One module per kind under `kinds/` implements [`StageKind`]; [`KINDS`]
+//! lists them. `spindle stages`, `spindle schema pipeline` and the planner's
+//! checks are all derived from this registry, never from hand-kept lists.
+
+use crate::data::InputData;
+use arrow::record_batch::RecordBatch;
+use serde::de::DeserializeOwned;
+use serde::Serialize;
+use std::collections::BTreeMap;
+
+/// What kind of data an input expects.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum DataKind {
+    /// A table with the named schema (see `schemas/`).
+    Table(&'static str),
+    /// A part catalog: a folder of per-part TOML files or of catalog tables.
+    Catalog,
+    /// A robot model: a TOML model file, a URDF file or a shipped model name.
+    Robot,
+    /// Hammer-test recordings: CSV, MCAP, UFF 58 or plain-text FRF files.
+    Recordings,
+}
+
+impl DataKind {
+    /// A short human description.
+    pub fn describe(&self) -> String {
+        match self {
+            DataKind::Table(t) => format!("table '{t}'"),
+            DataKind::Catalog => "part catalog".into(),
+            DataKind::Robot => "robot model".into(),
+            DataKind::Recordings => "recordings".into(),
+        }
+    }
+
+    /// The source formats this kind of input accepts.
+    pub fn formats(&self) -> &'static [&'static str] {
+        match self {
+            DataKind::Table(_) => &["csv", "ndjson", "parquet"],
+            DataKind::Catalog => &["toml", "parquet"],
+            DataKind::Robot => &["toml", "urdf"],
+            DataKind::Recordings => &["csv", "mcap", "uff", "txt"],
+        }
+    }
+}
+
+/// One declared input of a stage kind.
+#[derive(Debug, Clone, Copy)]
+pub struct InputSpec {
+    /// Input name, as used in `inputs = { name = "..." }`.
+    pub name: &'static str,
+    /// Expected data.
+    pub data: DataKind,
+    /// Whether the input may be left out.
+    pub optional: bool,
+    /// One line saying what it is for.
+    pub doc: &'static str,
+}
+
+/// A unit of work of a stage: one part, recording or group of rows.
+#[derive(Debug, Clone)]
+pub struct Item {
+    /// Stable id (part id): sharding and the error table use it.
+    pub id: String,
+    /// Hash of everything the item's result depends on besides the stage
+    /// kind, parameters, seed and spindle version.
+    pub fingerprint: blake3::Hash,
+}
+
+/// What one item produced: one batch per output table of the kind (in the
+/// order of [`StageKind::outputs`]), any row-level errors, and side files
+/// (plots, MCAP time series).
+#[derive(Debug, Clone, Default)]
+pub struct ItemOutput {
+    /// One batch per output table.
+    pub tables: Vec<RecordBatch>,
+    /// Row-level problems: the item partly failed.
+    pub errors: Vec<String>,
+    /// Side files: a relative path under `<out_dir>/<stage id>/` and its bytes.
+    pub files: Vec<(String, Vec<u8>)>,
+}
+
+/// Everything a kind needs to prepare its work.
+pub struct PrepareContext<'a> {
+    /// Stage id.
+    pub stage_id: &'a str,
+    /// Canonical parameters (as returned by [`StageKind::check_params`]).
+    pub params: &'a serde_json::Value,
+    /// The stage's seed, derived from the pipeline seed and the stage id.
+    pub seed: u64,
+    /// Loaded inputs by name.
+    pub inputs: &'a BTreeMap<String, InputData>,
+}
+
+/// A stage ready to run: its items and the function computing one.
+pub trait PreparedStage: Send + Sync {
+    /// The items, in a deterministic order.
+    fn items(&self) -> &[Item];
+    /// Computes item `index`; `Err` fails the whole item with a one-line reason.
+    fn run_item(&self, index: usize) -> Result<ItemOutput, String>;
+}
+
+/// A stage kind: a named, documented computation over typed inputs.
+pub trait StageKind: Send + Sync {
+    /// Kind name, as written in `kind = "..."`.
+    fn name(&self) -> &'static str;
+    /// One line saying what it computes.
+    fn summary(&self) -> &'static str;
+    /// Declared inputs.
+    fn inputs(&self) -> &'static [InputSpec];
+    /// Output table names (each defined in `schemas/`).
+    fn outputs(&self) -> &'static [&'static str];
+    /// JSON Schema of the kind's parameters.
+    fn params_schema(&self) -> serde_json::Value;
+    /// Parses and checks the parameters, returning them canonical (defaults filled in).
+    fn check_params(&self, raw: &toml::Table) -> Result<serde_json::Value, String>;
+    /// Builds the work items from loaded inputs.
+    fn prepare(&self, ctx: &PrepareContext) -> Result<Box<dyn PreparedStage>, String>;
+}
+
+/// Every registered stage kind.
+pub fn kinds() -> Vec<&'static dyn StageKind> {
+    crate::kinds::all()
+}
+
+/// The kind with this name.
+pub fn kind(name: &str) -> Option<&'static dyn StageKind> {
+    kinds().into_iter().find(|k| k.name() == name)
+}
+
+/// Parses a parameter table into `P` (strictly) and returns its canonical JSON.
+pub fn check_params_as<P: DeserializeOwned + Serialize>(raw: &toml::Table) -> Result<serde_json::Value, String> {
+    let params: P = toml::Value::Table(raw.clone())
+        .try_into()
+        .map_err(|e: toml::de::Error| e.message().trim().replace('\n', " "))?;
+    serde_json::to_value(&params).map_err(|e| e.to_string())
+}
+
+/// Reads canonical parameters back into `P`.
+pub fn params_from<P: DeserializeOwned>(params: &serde_json::Value) -> Result<P, String> {
+    serde_json::from_value(params.clone()).map_err(|e| format!("parameters: {e}"))
+}
+
+/// JSON Schema of a parameter type.
+pub fn schema_of<P: schemars::JsonSchema>() -> serde_json::Value {
+    serde_json::to_value(schemars::schema_for!(P)).unwrap_or_default()
+}

@@ -1,0 +1,346 @@
+//! Table IO through arrow-rs and `parquet`: checked reads of CSV, NDJSON and
+//! Parquet inputs against their `schemas/` definition, and atomic Parquet
+//! writes (zstd, statistics, bounded row groups, schema name and version in
+//! the key-value metadata).
+//!
+//! Every file is written under a temporary name in its final folder and
+//! renamed when complete, so a killed run never leaves a truncated file.
+
+use arrow::array::{new_null_array, Array, ArrayRef, RecordBatch};
+use arrow::compute::{cast, concat_batches};
+use arrow::datatypes::{DataType, Schema, SchemaRef};
+use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
+use parquet::arrow::ArrowWriter;
+use parquet::basic::{Compression, ZstdLevel};
+use parquet::file::properties::{EnabledStatistics, WriterProperties};
+use spindle_schemas::TableDef;
+use std::fs::File;
+use std::io::{BufWriter, Cursor, Write};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+/// Rows per Parquet row group.
+pub const ROW_GROUP_ROWS: usize = 65_536;
+
+/// A temporary path next to its destination, removed unless persisted.
+pub(crate) struct TempPath {
+    tmp: PathBuf,
+    dest: PathBuf,
+    persisted: bool,
+}
+
+impl TempPath {
+    /// Creates the temporary file next to `dest` (and the parent folders).
+    pub(crate) fn create(dest: &Path) -> Result<(Self, File), String> {
+        let parent = dest.parent().unwrap_or(Path::new("."));
+        std::fs::create_dir_all(parent).map_err(|e| format!("{}: cannot create folder: {e}", parent.display()))?;
+        let name = dest.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        let tmp = parent.join(format!(".{name}.tmp-{}", std::process::id()));
+        let file = File::create(&tmp).map_err(|e| format!("{}: cannot write: {e}", tmp.display()))?;
+        Ok((Self { tmp, dest: dest.to_path_buf(), persisted: false }, file))
+    }
+
+    /// Syncs `file` and renames the temporary path onto the destination.
+    pub(crate) fn persist(mut self, file: File) -> Result<(), String> {
+        file.sync_all().map_err(|e| format!("{}: {e}", self.tmp.display()))?;
+        std::fs::rename(&self.tmp, &self.dest)
+            .map_err(|e| format!("{}: cannot rename into place: {e}", self.dest.display()))?;
+        self.persisted = true;
+        Ok(())
+    }
+}
+
+impl Drop for TempPath {
+    fn drop(&mut self) {
+        if !self.persisted {
+            let _ = std::fs::remove_file(&self.tmp);
+        }
+    }
+}
+
+/// A file being written under a temporary name next to its final path.
+pub struct AtomicFile {
+    path: TempPath,
+    writer: BufWriter<File>,
+}
+
+impl AtomicFile {
+    /// Creates the temporary file (and the parent folders).
+    pub fn create(dest: &Path) -> Result<Self, String> {
+        let (path, file) = TempPath::create(dest)?;
+        Ok(Self { path, writer: BufWriter::new(file) })
+    }
+
+    /// The writer.
+    pub fn writer(&mut self) -> &mut BufWriter<File> {
+        &mut self.writer
+    }
+
+    /// Flushes, syncs and renames the file into place.
+    pub fn commit(self) -> Result<(), String> {
+        let file = self.writer.into_inner().map_err(|e| format!("{}: {e}", self.path.tmp.display()))?;
+        self.path.persist(file)
+    }
+}
+
+/// Writes bytes to `dest` atomically.
+pub fn write_atomic(dest: &Path, bytes: &[u8]) -> Result<(), String> {
+    let mut f = AtomicFile::create(dest)?;
+    f.writer().write_all(bytes).map_err(|e| format!("{}: {e}", dest.display()))?;
+    f.commit()
+}
+
+fn writer_properties() -> WriterProperties {
+    WriterProperties::builder()
+        .set_compression(Compression::ZSTD(ZstdLevel::try_new(3).expect("valid zstd level")))
+        .set_statistics_enabled(EnabledStatistics::Page)
+        .set_max_row_group_row_count(Some(ROW_GROUP_ROWS))
+        .build()
+}
+
+/// A Parquet table being streamed to disk, batch by batch.
+pub struct TableWriter {
+    writer: ArrowWriter<BufWriter<File>>,
+    path: TempPath,
+    def: &'static TableDef,
+    schema: SchemaRef,
+}
+
+impl TableWriter {
+    /// Starts writing table `def` to `dest`.
+    pub fn create(dest: &Path, def: &'static TableDef) -> Result<Self, String> {
+        let (path, file) = TempPath::create(dest)?;
+        let schema = Arc::new(def.arrow_schema());
+        let writer = ArrowWriter::try_new(BufWriter::new(file), schema.clone(), Some(writer_properties()))
+            .map_err(|e| format!("{}: {e}", dest.display()))?;
+        Ok(Self { writer, path, def, schema })
+    }
+
+    /// Appends a batch; its columns must match the table definition.
+    pub fn write(&mut self, batch: &RecordBatch) -> Result<(), String> {
+        let batch = conform(batch, self.def, &self.schema).map_err(|e| format!("table {}: {e}", self.def.name))?;
+        self.writer.write(&batch).map_err(|e| format!("table {}: {e}", self.def.name))
+    }
+
+    /// Finishes the file and renames it into place.
+    pub fn finish(self) -> Result<(), String> {
+        let name = self.def.name;
+        let buffered = self.writer.into_inner().map_err(|e| format!("table {name}: {e}"))?;
+        let file = buffered.into_inner().map_err(|e| format!("table {name}: {e}"))?;
+        self.path.persist(file)
+    }
+}
+
+/// Gives a batch exactly the definition's schema (metadata included).
+fn conform(batch: &RecordBatch, def: &TableDef, schema: &SchemaRef) -> Result<RecordBatch, String> {
+    if batch.num_columns() != def.columns.len() {
+        return Err(format!("expected {} columns, got {}", def.columns.len(), batch.num_columns()));
+    }
+    RecordBatch::try_new(schema.clone(), batch.columns().to_vec()).map_err(|e| e.to_string())
+}
+
+/// Writes a whole table at once.
+pub fn write_table(dest: &Path, def: &'static TableDef, batches: &[RecordBatch]) -> Result<(), String> {
+    let mut w = TableWriter::create(dest, def)?;
+    for b in batches {
+        w.write(b)?;
+    }
+    w.finish()
+}
+
+/// Reads a whole Parquet file (any schema).
+pub fn read_parquet(path: &Path) -> Result<Vec<RecordBatch>, String> {
+    let file = File::open(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let reader = ParquetRecordBatchReaderBuilder::try_new(file)
+        .and_then(|b| b.build())
+        .map_err(|e| format!("{}: not a readable Parquet file: {e}", path.display()))?;
+    reader.collect::<Result<Vec<_>, _>>().map_err(|e| format!("{}: {e}", path.display()))
+}
+
+/// Infers a table format from a path's extension.
+pub fn format_of(path: &Path) -> Option<&'static str> {
+    match path.extension()?.to_str()?.to_ascii_lowercase().as_str() {
+        "csv" => Some("csv"),
+        "json" | "ndjson" | "jsonl" => Some("ndjson"),
+        "parquet" | "pq" => Some("parquet"),
+        "toml" => Some("toml"),
+        "urdf" => Some("urdf"),
+        "mcap" => Some("mcap"),
+        "uff" | "unv" => Some("uff"),
+        "txt" => Some("txt"),
+        _ => None,
+    }
+}
+
+/// Reads an input table and checks it against its definition. Returns one
+/// batch with exactly the definition's columns, in its order; extra columns
+/// are dropped, missing nullable columns become nulls.
+pub fn read_input_table(path: &Path, format: &str, def: &'static TableDef) -> Result<RecordBatch, String> {
+    let origin = path.display().to_string();
+    let batches = match format {
+        "parquet" => read_parquet(path)?,
+        "csv" => {
+            let text = std::fs::read_to_string(path).map_err(|e| format!("{origin}: {e}"))?;
+            read_csv(&origin, &text, def)?
+        }
+        "ndjson" => {
+            let text = std::fs::read_to_string(path).map_err(|e| format!("{origin}: {e}"))?;
+            let schema = Arc::new(nullable_schema(def));
+            let reader = arrow::json::ReaderBuilder::new(schema)
+                .build(Cursor::new(text.into_bytes()))
+                .map_err(|e| format!("{origin}: {e}"))?;
+            reader.collect::<Result<Vec<_>, _>>().map_err(|e| format!("{origin}: {e}"))?
+        }
+        other => return Err(format!("{origin}: format '{other}' cannot hold table '{}'", def.name)),
+    };
+    conform_input(&origin, &batches, def)
+}
+
+fn nullable_schema(def: &TableDef) -> Schema {
+    Schema::new(
+        def.columns
+            .iter()
+            .map(|c| arrow::datatypes::Field::new(c.name, c.ty.arrow(), true))
+            .collect::<Vec<_>>(),
+    )
+}
+
+fn read_csv(origin: &str, text: &str, def: &'static TableDef) -> Result<Vec<RecordBatch>, String> {
+    let header = text.lines().next().ok_or_else(|| format!("{origin}: empty file, expected a header line"))?;
+    let names: Vec<String> = header.split(',').map(|h| h.trim().trim_matches('"').to_string()).collect();
+    let fields: Vec<_> = names
+        .iter()
+        .map(|n| {
+            let ty = def.column(n).map_or(DataType::Utf8, |c| c.ty.arrow());
+            arrow::datatypes::Field::new(n, ty, true)
+        })
+        .collect();
+    check_required(origin, def, |name| names.iter().any(|n| n == name))?;
+    let reader = arrow::csv::ReaderBuilder::new(Arc::new(Schema::new(fields)))
+        .with_header(true)
+        .build(Cursor::new(text.as_bytes()))
+        .map_err(|e| format!("{origin}: {e}"))?;
+    reader.collect::<Result<Vec<_>, _>>().map_err(|e| format!("{origin}: {}", e.to_string().replace('\n', " ")))
+}
+
+fn check_required(origin: &str, def: &TableDef, has: impl Fn(&str) -> bool) -> Result<(), String> {
+    for c in def.columns.iter().filter(|c| !c.nullable) {
+        if !has(c.name) {
+            return Err(format!("{origin}: missing column '{}' ({}), required by table '{}'", c.name, c.ty.human(), def.name));
+        }
+    }
+    Ok(())
+}
+
+/// Checks an input schema (e.g. a Parquet file's) against a definition
+/// without reading the data.
+pub fn check_schema(origin: &str, schema: &Schema, def: &TableDef) -> Result<(), String> {
+    check_required(origin, def, |name| schema.field_with_name(name).is_ok())?;
+    for c in def.columns {
+        if let Ok(field) = schema.field_with_name(c.name) {
+            if !compatible(field.data_type(), &c.ty.arrow()) {
+                return Err(format!(
+                    "{origin}: column '{}' has type {}, expected {}",
+                    c.name,
+                    field.data_type(),
+                    c.ty.human()
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
+fn compatible(found: &DataType, expected: &DataType) -> bool {
+    found == expected
+        || (expected == &DataType::Float64 && (found.is_integer() || found.is_floating()))
+        || (expected == &DataType::Int64 && found.is_integer())
+        || (expected == &DataType::Utf8 && matches!(found, DataType::LargeUtf8 | DataType::Utf8View))
+}
+
+fn conform_input(origin: &str, batches: &[RecordBatch], def: &'static TableDef) -> Result<RecordBatch, String> {
+    let Some(first) = batches.first() else {
+        return Ok(RecordBatch::new_empty(Arc::new(def.arrow_schema())));
+    };
+    let schema = first.schema();
+    check_schema(origin, &schema, def)?;
+    let all = concat_batches(&schema, batches).map_err(|e| format!("{origin}: {e}"))?;
+    let mut columns: Vec<ArrayRef> = Vec::with_capacity(def.columns.len());
+    for c in def.columns {
+        let column = match all.column_by_name(c.name) {
+            Some(col) => cast(col, &c.ty.arrow()).map_err(|e| format!("{origin}: column '{}': {e}", c.name))?,
+            None => new_null_array(&c.ty.arrow(), all.num_rows()),
+        };
+        if !c.nullable && column.null_count() > 0 {
+            let row = (0..column.len()).find(|&i| column.is_null(i)).unwrap_or(0);
+            return Err(format!(
+                "{origin}: row {}: column '{}' is empty, expected {}",
+                row + 1,
+                c.name,
+                c.ty.human()
+            ));
+        }
+        columns.push(column);
+    }
+    RecordBatch::try_new(Arc::new(def.arrow_schema()), columns).map_err(|e| format!("{origin}: {e}"))
+}
+
+/// Reads only the schema of an input table file, for `spindle validate`.
+pub fn check_input_file(path: &Path, format: &str, def: &'static TableDef) -> Result<(), String> {
+    let origin = path.display().to_string();
+    match format {
+        "parquet" => {
+            let file = File::open(path).map_err(|e| format!("{origin}: {e}"))?;
+            let builder = ParquetRecordBatchReaderBuilder::try_new(file)
+                .map_err(|e| format!("{origin}: not a readable Parquet file: {e}"))?;
+            check_schema(&origin, builder.schema(), def)
+        }
+        _ => read_input_table(path, format, def).map(|_| ()),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn burrs() -> &'static TableDef {
+        spindle_schemas::table("burrs").unwrap()
+    }
+
+    #[test]
+    fn csv_missing_column_is_named() {
+        let text = "task,burr_width_mm\nt1,1.0\n";
+        let err = read_csv("b.csv", text, burrs()).unwrap_err();
+        assert!(err.contains("missing column 'burr_height_mm'"), "{err}");
+    }
+
+    #[test]
+    fn csv_wrong_type_names_the_file() {
+        let text = "task,burr_width_mm,burr_height_mm,wheel_radius_mm,feed_mm_s,specific_energy_j_mm3,spindle_rad_s\n\
+                    t1,abc,0.5,25,10,0.05,1000\n";
+        let err = read_csv("b.csv", text, burrs()).unwrap_err();
+        assert!(err.starts_with("b.csv:") && err.contains("abc"), "{err}");
+    }
+
+    #[test]
+    fn parquet_round_trip_is_atomic_and_conformed() {
+        let dir = tempfile::tempdir().unwrap();
+        let def = spindle_schemas::table("errors").unwrap();
+        let batch = RecordBatch::try_new(
+            Arc::new(def.arrow_schema()),
+            vec![
+                Arc::new(arrow::array::StringArray::from(vec!["s"])),
+                Arc::new(arrow::array::StringArray::from(vec!["p"])),
+                Arc::new(arrow::array::StringArray::from(vec!["m"])),
+            ],
+        )
+        .unwrap();
+        let dest = dir.path().join("errors.parquet");
+        write_table(&dest, def, &[batch.clone()]).unwrap();
+        let names: Vec<_> = std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
+        assert_eq!(names.len(), 1, "no temporary file is left: {names:?}");
+        let back = read_parquet(&dest).unwrap();
+        assert_eq!(back[0].num_rows(), 1);
+        assert_eq!(back[0].schema().metadata()[spindle_schemas::META_TABLE], "errors");
+    }
+}

@@ -1,0 +1,65 @@
+//! Tables of the sequencing stages (thesis ch. 4): the pairwise task costs
+//! and constraints a `sequence` stage can read on its own, and the tours and
+//! per-part summaries it writes.
+
+use crate::ColType::{Boolean, Float64, Int64, Utf8};
+use crate::{col, opt, Role, TableDef};
+
+/// The sequence tables.
+pub static TABLES: &[TableDef] = &[
+    TableDef {
+        name: "task_costs",
+        version: 1,
+        role: Role::Input,
+        doc: "one row per unordered task pair of a part: the movement time between the two tasks",
+        columns: &[
+            col("part", Utf8, "part id"),
+            col("task_a", Utf8, "one task of the pair"),
+            col("task_b", Utf8, "the other task"),
+            opt("time_s", Float64, "movement time between the tasks [s]; may be empty when infeasible"),
+            opt("feasible", Boolean, "false: no collision-free motion, the pair becomes a forbidden connection; empty = true"),
+        ],
+    },
+    TableDef {
+        name: "sequence_constraints",
+        version: 1,
+        role: Role::Input,
+        doc: "one row per sequencing constraint of a part (thesis eq. 29-33, Test 5 homes)",
+        columns: &[
+            col("part", Utf8, "part id"),
+            col("kind", Utf8, "cluster | forced | forbidden | start | end"),
+            col("a", Utf8, "task id (cluster: the member task; start/end: the first/last task, e.g. a home)"),
+            opt("b", Utf8, "forced/forbidden: the other task; cluster: the cluster name; empty otherwise"),
+        ],
+    },
+    TableDef {
+        name: "tours",
+        version: 1,
+        role: Role::Output,
+        doc: "one row per task of a part's sequence, in visiting order",
+        columns: &[
+            col("part", Utf8, "part id"),
+            col("position", Int64, "0-based position in the sequence"),
+            col("task", Utf8, "task id"),
+            opt("cluster", Utf8, "cluster of the task, if any"),
+            opt("configuration", Int64, "configuration the task is executed in, when the costs name configurations"),
+            col("leg_time_s", Float64, "time of the leg reaching this task [s]; position 0 of a closed tour: the closing leg"),
+            col("cumulative_time_s", Float64, "time at which the task is reached, from position 0 [s]"),
+        ],
+    },
+    TableDef {
+        name: "tour_summary",
+        version: 1,
+        role: Role::Output,
+        doc: "one row per sequenced part: cycle time and its proof of optimality",
+        columns: &[
+            col("part", Utf8, "part id"),
+            col("cycle_time_s", Float64, "sum of the legs: closed tour, or open path between its ends [s]"),
+            col("lower_bound_s", Float64, "proven lower bound on the cycle time of every feasible sequence [s]"),
+            col("gap", Float64, "(cycle_time_s - lower_bound_s) / cycle_time_s"),
+            col("optimal", Boolean, "whether the cycle time is proven optimal"),
+            col("method", Utf8, "trivial | dynamic_programming | branch_and_bound | heuristic"),
+            col("n_tasks", Int64, "number of tasks sequenced"),
+        ],
+    },
+];

@@ -1,0 +1,132 @@
+//! Shared helpers of the end-to-end tests: the `spindle` binary, temporary
+//! pipelines, reading outputs back.
+#![allow(dead_code)]
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+/// The repository root.
+pub fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .expect("pipeline/ has a parent")
+        .to_path_buf()
+}
+
+/// `../shared/datasets` when present (skip the test otherwise).
+pub fn shared_datasets() -> Option<PathBuf> {
+    let p = repo().join("../shared/datasets");
+    if p.is_dir() {
+        Some(p)
+    } else {
+        eprintln!("skipped: ../shared/datasets is absent on this machine");
+        None
+    }
+}
+
+/// Runs `spindle` with arguments.
+pub fn spindle(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_spindle"))
+        .args(args)
+        .output()
+        .expect("spindle runs")
+}
+
+/// The exit code of an output.
+pub fn code(out: &Output) -> i32 {
+    out.status.code().unwrap_or(-1)
+}
+
+/// stderr as text.
+pub fn stderr(out: &Output) -> String {
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+/// stdout as text.
+pub fn stdout(out: &Output) -> String {
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+/// Writes a pipeline file into `dir` and returns its path.
+pub fn write_pipeline(dir: &Path, body: &str) -> PathBuf {
+    let path = dir.join("pipeline.toml");
+    std::fs::write(&path, body).expect("write pipeline");
+    path
+}
+
+/// A pipeline running `deburr_forces` on `burrs` (a CSV path) into `out`.
+pub fn deburr_pipeline(dir: &Path, burrs: &Path) -> PathBuf {
+    write_pipeline(
+        dir,
+        &format!(
+            r#"[pipeline]
+name = "t"
+out_dir = "out"
+seed = 1
+
+[sources]
+burrs = {{ path = "{}" }}
+
+[[stage]]
+id = "forces"
+kind = "deburr_forces"
+inputs = {{ burrs = "burrs" }}
+"#,
+            burrs.display()
+        ),
+    )
+}
+
+/// A burrs CSV with `parts` parts of `per_part` burrs each.
+pub fn burrs_csv(parts: usize, per_part: usize) -> String {
+    let mut s = String::from(
+        "part,task,width_mm,height_mm,wheel_radius_mm,feed_speed_mm_s,specific_energy_ws_mm3,spindle_speed_rad_s\n",
+    );
+    for p in 0..parts {
+        for t in 0..per_part {
+            let h = 0.1 + 0.05 * ((p * 7 + t) % 20) as f64;
+            s.push_str(&format!(
+                "p{p:05},t{t},{:.2},{h:.3},25,20,20,628.3\n",
+                1.0 + 0.1 * t as f64
+            ));
+        }
+    }
+    s
+}
+
+/// The run manifest of an output folder.
+pub fn manifest(out: &Path) -> serde_json::Value {
+    serde_json::from_slice(&std::fs::read(out.join("manifest.json")).expect("manifest exists"))
+        .expect("manifest is JSON")
+}
+
+/// Per-stage count from a manifest.
+pub fn count(manifest: &serde_json::Value, stage: &str, field: &str) -> u64 {
+    manifest["stages"]
+        .as_array()
+        .expect("stages")
+        .iter()
+        .find(|s| s["id"] == stage)
+        .and_then(|s| s[field].as_u64())
+        .unwrap_or_else(|| panic!("stage {stage} field {field} in manifest"))
+}
+
+/// All files below a folder (recursively), relative, sorted.
+pub fn files_below(dir: &Path) -> Vec<String> {
+    fn walk(base: &Path, d: &Path, out: &mut Vec<String>) {
+        if let Ok(entries) = std::fs::read_dir(d) {
+            for e in entries.flatten() {
+                let p = e.path();
+                if p.is_dir() {
+                    walk(base, &p, out);
+                } else {
+                    out.push(p.strip_prefix(base).unwrap().display().to_string());
+                }
+            }
+        }
+    }
+    let mut out = Vec::new();
+    walk(dir, dir, &mut out);
+    out.sort();
+    out
+}
