@@ -5,6 +5,7 @@
 //! and are listed by `registry`; table definitions come from `schemas/`.
 
 pub mod cache;
+pub mod cli_modal;
 pub mod cli_sequence;
 pub mod config;
 pub mod data;

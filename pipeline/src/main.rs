@@ -54,6 +54,8 @@ enum Command {
     },
     /// Solves one sequencing instance: a TSPLIB TSP/GTSP file or a square cost matrix (CSV, Parquet).
     Sequence(spindle_pipeline::cli_sequence::SequenceArgs),
+    /// Modal analysis of recording files without a pipeline file: frf -> modal_fit (-> joint_stiffness); `modal convert IN OUT.mcap` (exit 0 ok, 1 any problem, nothing written).
+    Modal(spindle_pipeline::cli_modal::ModalArgs),
     /// Runs a SQL query over a run's output tables (each registered by name).
     Query {
         /// The run's out_dir.
@@ -149,6 +151,10 @@ fn main() -> ExitCode {
             ExitCode::SUCCESS
         }
         Command::Sequence(args) => spindle_pipeline::cli_sequence::run(&args),
+        Command::Modal(args) => match spindle_pipeline::cli_modal::run(&args) {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => fail(&e),
+        },
         Command::Query { out_dir, sql, out } => match query::run(&out_dir, &sql) {
             Ok(mut df) => match out {
                 Some(dest) => match query::write(&mut df, &dest) {

@@ -4,7 +4,7 @@
 //! defined in `schemas/`.
 
 mod mechanics;
-mod modal;
+pub(crate) mod modal;
 mod motion;
 mod sequence;
 

@@ -1,0 +1,278 @@
+//! `frf`: FRFs with coherence from hammer-test recordings (thesis 5.2.1), one
+//! item per recording file. Time data (CSV, MCAP, UFF 58 time series) goes
+//! through blow detection, windows and H1/H2/Hv averaging; measured FRFs
+//! (UFF 58 FRFs, text exports) pass through as rows so `modal_fit` fits them
+//! too. Every blow's fate goes to the `blows` table. All time-data files of
+//! one input form one test and must share one sample rate: a file that
+//! disagrees with the first one fails on its own.
+
+use super::ingest::{self, Format, Loaded};
+use super::params::{validate, FrfStageParams};
+use crate::data::{input, Fingerprint, InputData};
+use crate::kinds::batch;
+use crate::registry::{
+    check_params_as, params_from, schema_of, DataKind, InputSpec, Item, ItemOutput, PrepareContext,
+    PreparedStage, StageKind,
+};
+use arrow::array::{ArrayRef, BooleanArray, Float64Array, Int64Array, RecordBatch, StringArray};
+use spindle_modal::blows::{BlowRejection, BlowReport};
+use spindle_modal::{compute_frfs, FrfData, FrfKind, FrfParams};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+/// The `frf` kind.
+pub struct Frf;
+
+static INPUTS: &[InputSpec] = &[InputSpec {
+    name: "recordings",
+    data: DataKind::Recordings,
+    optional: false,
+    doc: "a recording file or a folder of them: CSV (+ <stem>.toml sidecar), MCAP, UFF 58, text FRF exports; .gz allowed",
+}];
+
+impl StageKind for Frf {
+    fn name(&self) -> &'static str {
+        "frf"
+    }
+    fn summary(&self) -> &'static str {
+        "FRFs (H1/H2/Hv) with coherence averaged over blows; measured FRFs passed through (thesis 5.2.1)"
+    }
+    fn inputs(&self) -> &'static [InputSpec] {
+        INPUTS
+    }
+    fn outputs(&self) -> &'static [&'static str] {
+        &["frf", "blows"]
+    }
+    fn params_schema(&self) -> serde_json::Value {
+        schema_of::<FrfStageParams>()
+    }
+    fn check_params(&self, raw: &toml::Table) -> Result<serde_json::Value, String> {
+        let canonical = check_params_as::<FrfStageParams>(raw)?;
+        let p: FrfStageParams = params_from(&canonical)?;
+        validate(Some(&p.to_crate()), None, &[])?;
+        Ok(canonical)
+    }
+    fn prepare(&self, ctx: &PrepareContext) -> Result<Box<dyn PreparedStage>, String> {
+        let p: FrfStageParams = params_from(ctx.params)?;
+        let InputData::Path { path, .. } = input(ctx.inputs, "recordings")? else {
+            return Err("input 'recordings' must be a file or folder of recordings".into());
+        };
+        let files = ingest::recording_files(path)?;
+        let test = if path.is_dir() {
+            dir_name(path)
+        } else {
+            ingest::stem(path)
+        };
+        Ok(Box::new(prepare_files(&files, &test, p.to_crate())?))
+    }
+}
+
+fn dir_name(path: &Path) -> String {
+    path.canonicalize()
+        .ok()
+        .and_then(|p| p.file_name().map(|n| n.to_string_lossy().into_owned()))
+        .unwrap_or_else(|| "measured".into())
+}
+
+/// One recording file to turn into FRF rows.
+struct Job {
+    path: PathBuf,
+    /// Recording name in the tables.
+    recording: String,
+    /// Sample rate every time-data file of the test must have, and the file that set it.
+    expected_rate: Option<(f64, String)>,
+}
+
+/// The `frf` stage over a list of files, ready to run (also used by `spindle modal`).
+pub struct FrfPrepared {
+    items: Vec<Item>,
+    jobs: Vec<Job>,
+    params: FrfParams,
+}
+
+/// Builds the items of `files`; text FRF exports (one FRF per file) are
+/// grouped into the one test `test`, every other file is its own recording.
+pub fn prepare_files(
+    files: &[PathBuf],
+    test: &str,
+    params: FrfParams,
+) -> Result<FrfPrepared, String> {
+    let mut items = Vec::new();
+    let mut jobs = Vec::new();
+    let mut expected: Option<(f64, String)> = None;
+    let mut seen = std::collections::BTreeMap::new();
+    for path in files {
+        let bytes = ingest::read_bytes(path)?;
+        let is_text = ingest::format_of(path) == Some(Format::Text);
+        let recording = if is_text {
+            test.to_string()
+        } else {
+            ingest::stem(path)
+        };
+        let id = if is_text {
+            format!("{test}/{}", ingest::stem(path))
+        } else {
+            recording.clone()
+        };
+        if let Some(other) = seen.insert(id.clone(), path.display().to_string()) {
+            return Err(format!(
+                "{}: recording '{id}' also comes from {other}; give the files distinct names",
+                path.display()
+            ));
+        }
+        if expected.is_none() {
+            expected =
+                ingest::stated_sample_rate(path, &bytes).map(|r| (r, path.display().to_string()));
+        }
+        let mut fp = Fingerprint::new().bytes(recording.as_bytes()).bytes(&bytes);
+        let side = ingest::sidecar_path(path);
+        if ingest::format_of(path) == Some(Format::Csv) && side.is_file() {
+            fp = fp.path(&side)?;
+        }
+        if let Some((r, _)) = &expected {
+            fp = fp.bytes(&r.to_le_bytes());
+        }
+        items.push(Item {
+            id,
+            fingerprint: fp.finish(),
+        });
+        jobs.push(Job {
+            path: path.clone(),
+            recording,
+            expected_rate: expected.clone(),
+        });
+    }
+    Ok(FrfPrepared {
+        items,
+        jobs,
+        params,
+    })
+}
+
+impl PreparedStage for FrfPrepared {
+    fn items(&self) -> &[Item] {
+        &self.items
+    }
+
+    fn run_item(&self, index: usize) -> Result<ItemOutput, String> {
+        let job = &self.jobs[index];
+        let bytes = ingest::read_bytes(&job.path)?;
+        let origin = job.path.display();
+        let (frfs, blows) = match ingest::load(&job.path, &job.recording, &bytes)? {
+            Loaded::Time(rec) => {
+                if let Some((rate, first)) = &job.expected_rate {
+                    if (rec.sample_rate_hz - rate).abs() > 1e-6 * rate {
+                        return Err(format!(
+                            "{origin}: sample rate {} Hz differs from {rate} Hz of {first} (the files of one test share one rate)",
+                            rec.sample_rate_hz
+                        ));
+                    }
+                }
+                let r = compute_frfs(&rec, &self.params).map_err(|e| format!("{origin}: {e}"))?;
+                (r.frfs, r.blows)
+            }
+            Loaded::Measured(frfs) => (frfs, Vec::new()),
+        };
+        Ok(ItemOutput {
+            tables: vec![
+                frf_batch(&job.recording, &frfs)?,
+                blows_batch(&job.recording, &blows)?,
+            ],
+            errors: Vec::new(),
+            files: Vec::new(),
+        })
+    }
+}
+
+/// The name of an FRF kind in the `frf_kind` column.
+pub fn kind_name(kind: FrfKind) -> &'static str {
+    match kind {
+        FrfKind::Receptance => "receptance",
+        FrfKind::Mobility => "mobility",
+        FrfKind::Accelerance => "accelerance",
+    }
+}
+
+/// Rows of the `frf` table for one recording's FRFs.
+pub fn frf_batch(recording: &str, frfs: &FrfData) -> Result<RecordBatch, String> {
+    let rows = frfs.rows(recording);
+    let lines = frfs.freq_hz.len();
+    let n = rows.len();
+    let psd: Vec<Option<f64>> = (0..n)
+        .map(|i| frfs.force_autospectrum.as_ref().map(|s| s[i % lines]))
+        .collect();
+    let columns: Vec<ArrayRef> = vec![
+        Arc::new(StringArray::from(vec![recording; n])),
+        Arc::new(StringArray::from_iter_values(
+            rows.iter().map(|r| r.channel.as_str()),
+        )),
+        Arc::new(StringArray::from_iter_values(
+            rows.iter().map(|r| r.reference.as_str()),
+        )),
+        Arc::new(Float64Array::from_iter_values(
+            rows.iter().map(|r| r.freq_hz),
+        )),
+        Arc::new(Float64Array::from_iter_values(rows.iter().map(|r| r.real))),
+        Arc::new(Float64Array::from_iter_values(rows.iter().map(|r| r.imag))),
+        Arc::new(Float64Array::from_iter(
+            rows.iter()
+                .map(|r| (!r.coherence.is_nan()).then_some(r.coherence)),
+        )),
+        Arc::new(StringArray::from(vec![kind_name(frfs.kind); n])),
+        Arc::new(Float64Array::from(psd)),
+        Arc::new(Float64Array::from(vec![frfs.added_decay_per_s; n])),
+    ];
+    batch("frf", columns)
+}
+
+fn rejection_text(r: &BlowRejection) -> String {
+    match r {
+        BlowRejection::DoubleHit {
+            second_peak_after_s,
+            ratio,
+        } => {
+            format!(
+                "double hit: second peak {:.1} ms after the trigger at {:.0} % of the first",
+                second_peak_after_s * 1e3,
+                ratio * 100.0
+            )
+        }
+        BlowRejection::Clipped { channel, run } => {
+            format!("clipped: channel {channel} at its extreme for {run} samples")
+        }
+        BlowRejection::Short { len } => format!("short block: {len} samples"),
+    }
+}
+
+/// Rows of the `blows` table.
+pub fn blows_batch(recording: &str, blows: &[BlowReport]) -> Result<RecordBatch, String> {
+    let n = blows.len();
+    let columns: Vec<ArrayRef> = vec![
+        Arc::new(StringArray::from(vec![recording; n])),
+        Arc::new(Int64Array::from_iter_values(
+            blows.iter().map(|b| b.blow as i64),
+        )),
+        Arc::new(Int64Array::from_iter_values(
+            blows.iter().map(|b| b.start_sample as i64),
+        )),
+        Arc::new(Int64Array::from_iter_values(
+            blows.iter().map(|b| b.trigger_sample as i64),
+        )),
+        Arc::new(Float64Array::from_iter_values(
+            blows.iter().map(|b| b.peak_force_n),
+        )),
+        Arc::new(BooleanArray::from(
+            blows
+                .iter()
+                .map(|b| b.rejection.is_none())
+                .collect::<Vec<_>>(),
+        )),
+        Arc::new(StringArray::from(
+            blows
+                .iter()
+                .map(|b| b.rejection.as_ref().map(rejection_text))
+                .collect::<Vec<_>>(),
+        )),
+    ];
+    batch("blows", columns)
+}

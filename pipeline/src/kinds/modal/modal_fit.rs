@@ -1,0 +1,329 @@
+//! `modal_fit`: modal identification of each recording's FRFs (thesis
+//! 5.2.2): pLSCF over the model orders with a stabilization diagram, the
+//! physical poles chosen automatically, ML refinement and LSFD residues.
+//! One item per recording of the `frf` table; side files per recording:
+//! the stabilization diagram and measured vs synthesized FRF (SVG), and on
+//! request UFF 58 FRFs and UFF 55 mode shapes for other modal software.
+
+use super::params::{validate, FitStageParams};
+use crate::data::{f64_col, group_rows, input, str_col, take_rows, Fingerprint};
+use crate::kinds::batch;
+use crate::registry::{
+    check_params_as, params_from, schema_of, DataKind, InputSpec, Item, ItemOutput, PrepareContext,
+    PreparedStage, StageKind,
+};
+use arrow::array::{Array, ArrayRef, Float64Array, Int64Array, RecordBatch, StringArray};
+use spindle_modal::frf::FrfChannel;
+use spindle_modal::identify::ModalFit;
+use spindle_modal::{identify, Axis, ChannelId, FrfData, FrfKind, ModalFitParams, C64};
+use std::sync::Arc;
+
+/// The `modal_fit` kind.
+pub struct ModalFitKind;
+
+static INPUTS: &[InputSpec] = &[InputSpec {
+    name: "frf",
+    data: DataKind::Table("frf"),
+    optional: false,
+    doc: "FRFs of one or more recordings (the `frf` table of a `frf` stage)",
+}];
+
+impl StageKind for ModalFitKind {
+    fn name(&self) -> &'static str {
+        "modal_fit"
+    }
+    fn summary(&self) -> &'static str {
+        "modes (frequency, damping, shapes) by pLSCF + automatic stabilization + LSFD, with plots (thesis 5.2.2)"
+    }
+    fn inputs(&self) -> &'static [InputSpec] {
+        INPUTS
+    }
+    fn outputs(&self) -> &'static [&'static str] {
+        &["modes", "mode_shapes"]
+    }
+    fn params_schema(&self) -> serde_json::Value {
+        schema_of::<FitStageParams>()
+    }
+    fn check_params(&self, raw: &toml::Table) -> Result<serde_json::Value, String> {
+        let canonical = check_params_as::<FitStageParams>(raw)?;
+        let p: FitStageParams = params_from(&canonical)?;
+        validate(None, Some(&p.to_crate()), &[])?;
+        Ok(canonical)
+    }
+    fn prepare(&self, ctx: &PrepareContext) -> Result<Box<dyn PreparedStage>, String> {
+        let p: FitStageParams = params_from(ctx.params)?;
+        let table = input(ctx.inputs, "frf")?.table("frf")?;
+        Ok(Box::new(prepare_batch(&table.origin, &table.batch, &p)?))
+    }
+}
+
+/// The `modal_fit` stage over an `frf` batch, ready to run (also used by `spindle modal`).
+pub struct FitPrepared {
+    items: Vec<Item>,
+    groups: Vec<RecordBatch>,
+    params: ModalFitParams,
+    uff: Option<bool>,
+    origin: String,
+}
+
+/// Groups an `frf` batch into one item per recording.
+pub fn prepare_batch(
+    origin: &str,
+    frf: &RecordBatch,
+    p: &FitStageParams,
+) -> Result<FitPrepared, String> {
+    let mut items = Vec::new();
+    let mut groups = Vec::new();
+    for (recording, rows) in group_rows(frf, "recording", "recording")? {
+        let rows = take_rows(frf, &rows)?;
+        items.push(Item {
+            id: recording,
+            fingerprint: Fingerprint::new().batch(&rows)?.finish(),
+        });
+        groups.push(rows);
+    }
+    Ok(FitPrepared {
+        items,
+        groups,
+        params: p.to_crate(),
+        uff: p.uff.then_some(p.uff_binary),
+        origin: origin.to_string(),
+    })
+}
+
+/// Parses a channel name `acc_<point>_<axis>` back into its id.
+pub fn parse_channel(name: &str) -> Option<ChannelId> {
+    let rest = name.strip_prefix("acc_")?;
+    let (point, axis) = rest.rsplit_once('_')?;
+    (!point.is_empty()).then_some(())?;
+    Some(ChannelId::new(point, Axis::parse(axis)?))
+}
+
+fn kind_of(name: &str) -> Option<FrfKind> {
+    match name {
+        "accelerance" => Some(FrfKind::Accelerance),
+        "mobility" => Some(FrfKind::Mobility),
+        "receptance" => Some(FrfKind::Receptance),
+        _ => None,
+    }
+}
+
+/// Rebuilds one recording's FRF set from its `frf` rows (channels in row order).
+pub fn frfs_from_rows(origin: &str, recording: &str, b: &RecordBatch) -> Result<FrfData, String> {
+    let at = |what: String| format!("{origin}: recording '{recording}': {what}");
+    let (channel, reference) = (str_col(b, "channel")?, str_col(b, "reference")?);
+    let (freq, re, im, coh) = (
+        f64_col(b, "freq_hz")?,
+        f64_col(b, "real")?,
+        f64_col(b, "imag")?,
+        f64_col(b, "coherence")?,
+    );
+    let (kind_col, psd, decay) = (
+        str_col(b, "frf_kind")?,
+        f64_col(b, "force_psd_n2")?,
+        f64_col(b, "window_decay_per_s")?,
+    );
+    let mut channels: Vec<(String, String, Vec<usize>)> = Vec::new();
+    for i in 0..b.num_rows() {
+        let key = (channel.value(i), reference.value(i));
+        match channels.last_mut() {
+            Some((c, r, rows)) if (c.as_str(), r.as_str()) == key => rows.push(i),
+            _ => {
+                if channels
+                    .iter()
+                    .any(|(c, r, _)| (c.as_str(), r.as_str()) == key)
+                {
+                    return Err(at(format!(
+                        "FRF {}/{} is not in consecutive rows",
+                        key.0, key.1
+                    )));
+                }
+                channels.push((key.0.to_string(), key.1.to_string(), vec![i]));
+            }
+        }
+    }
+    let Some((_, _, first)) = channels.first() else {
+        return Err(at("no FRF rows".into()));
+    };
+    let freq_hz: Vec<f64> = first.iter().map(|&i| freq.value(i)).collect();
+    let kind_name = kind_col.value(first[0]);
+    let kind = kind_of(kind_name).ok_or_else(|| {
+        at(format!(
+            "frf_kind '{kind_name}' is not accelerance, mobility or receptance"
+        ))
+    })?;
+    let force_autospectrum =
+        (!psd.is_null(first[0])).then(|| first.iter().map(|&i| psd.value(i)).collect());
+    let mut out = Vec::with_capacity(channels.len());
+    for (c, r, rows) in &channels {
+        if rows.len() != freq_hz.len()
+            || rows.iter().zip(&freq_hz).any(|(&i, &f)| freq.value(i) != f)
+        {
+            return Err(at(format!(
+                "FRF {c}/{r} is not on the frequency lines of {}",
+                channels[0].0
+            )));
+        }
+        if rows.iter().any(|&i| kind_col.value(i) != kind_name) {
+            return Err(at(format!("FRF {c}/{r} mixes FRF kinds")));
+        }
+        let id = |name: &str| {
+            parse_channel(name)
+                .ok_or_else(|| at(format!("channel '{name}' is not acc_<point>_<axis>")))
+        };
+        out.push(FrfChannel {
+            response: id(c)?,
+            reference: id(r)?,
+            h: rows
+                .iter()
+                .map(|&i| C64::new(re.value(i), im.value(i)))
+                .collect(),
+            coherence: (coh.null_count() == 0)
+                .then(|| rows.iter().map(|&i| coh.value(i)).collect()),
+        });
+    }
+    let data = FrfData {
+        freq_hz,
+        kind,
+        channels: out,
+        added_decay_per_s: decay.value(first[0]),
+        force_autospectrum,
+    };
+    data.validate().map_err(|e| at(e.to_string()))?;
+    Ok(data)
+}
+
+/// The channel drawn in the measured-vs-synthesized plot: the driving point
+/// if measured, else the FRF with the most energy in the band.
+fn plotted_channel(frfs: &FrfData) -> usize {
+    frfs.channels
+        .iter()
+        .position(|c| c.response == c.reference)
+        .unwrap_or_else(|| {
+            let energy = |c: &FrfChannel| c.h.iter().map(|h| h.norm_sqr()).sum::<f64>();
+            (0..frfs.channels.len())
+                .max_by(|&a, &b| energy(&frfs.channels[a]).total_cmp(&energy(&frfs.channels[b])))
+                .unwrap_or(0)
+        })
+}
+
+/// What one recording's fit produced.
+pub struct FitOutput {
+    /// Recording name.
+    pub recording: String,
+    /// The FRFs fitted.
+    pub frfs: FrfData,
+    /// The identification.
+    pub fit: ModalFit,
+    /// Tables and side files as the stage writes them.
+    pub output: ItemOutput,
+}
+
+impl FitPrepared {
+    /// Fits item `index`, keeping the typed result.
+    pub fn fit_item(&self, index: usize) -> Result<FitOutput, String> {
+        let recording = &self.items[index].id;
+        let frfs = frfs_from_rows(&self.origin, recording, &self.groups[index])?;
+        let fit =
+            identify(&frfs, &self.params).map_err(|e| format!("recording '{recording}': {e}"))?;
+        let rows = fit.mode_rows(recording, &frfs);
+        let n = rows.len();
+        let modes = batch(
+            "modes",
+            vec![
+                Arc::new(StringArray::from(vec![recording.as_str(); n])) as ArrayRef,
+                Arc::new(Int64Array::from_iter_values(
+                    rows.iter().map(|r| r.mode as i64),
+                )),
+                Arc::new(Float64Array::from_iter_values(
+                    rows.iter().map(|r| r.freq_hz),
+                )),
+                Arc::new(Float64Array::from_iter_values(rows.iter().map(|r| r.zeta))),
+                Arc::new(Float64Array::from_iter_values(
+                    rows.iter().map(|r| r.stability),
+                )),
+                Arc::new(Int64Array::from_iter_values(
+                    fit.modes.iter().map(|m| m.n_stable as i64),
+                )),
+                Arc::new(Float64Array::from_iter_values(
+                    rows.iter().map(|r| r.fit_error),
+                )),
+            ],
+        )?;
+        let shapes = fit.lsfd.shape_rows();
+        let n = shapes.len();
+        let mode_shapes = batch(
+            "mode_shapes",
+            vec![
+                Arc::new(StringArray::from(vec![recording.as_str(); n])) as ArrayRef,
+                Arc::new(Int64Array::from_iter_values(
+                    shapes.iter().map(|r| r.mode as i64),
+                )),
+                Arc::new(StringArray::from_iter_values(
+                    shapes.iter().map(|r| r.channel.as_str()),
+                )),
+                Arc::new(StringArray::from_iter_values(
+                    shapes.iter().map(|r| r.reference.as_str()),
+                )),
+                Arc::new(Float64Array::from_iter_values(
+                    shapes.iter().map(|r| r.residue_re),
+                )),
+                Arc::new(Float64Array::from_iter_values(
+                    shapes.iter().map(|r| r.residue_im),
+                )),
+                Arc::new(Float64Array::from_iter_values(
+                    shapes.iter().map(|r| r.shape),
+                )),
+            ],
+        )?;
+        let plot = |e: spindle_modal::ModalError| format!("recording '{recording}': {e}");
+        let mut files = vec![
+            (
+                format!("{recording}/stabilization.svg"),
+                spindle_modal::plot::stabilization_svg(&fit.diagram, &fit.modes, Some(&frfs))
+                    .map_err(plot)?
+                    .into_bytes(),
+            ),
+            (
+                format!("{recording}/frf_fit.svg"),
+                spindle_modal::plot::frf_comparison_svg(
+                    &frfs,
+                    &fit.lsfd.synthesized,
+                    plotted_channel(&frfs),
+                )
+                .map_err(plot)?
+                .into_bytes(),
+            ),
+        ];
+        if let Some(binary) = self.uff {
+            files.push((
+                format!("{recording}/frf.uff"),
+                spindle_modal::uff::write_frfs_uff58(&frfs, recording, binary),
+            ));
+            files.push((
+                format!("{recording}/modes.uff"),
+                spindle_modal::uff::write_uff55(&fit.lsfd, recording).into_bytes(),
+            ));
+        }
+        Ok(FitOutput {
+            recording: recording.clone(),
+            frfs,
+            fit,
+            output: ItemOutput {
+                tables: vec![modes, mode_shapes],
+                errors: Vec::new(),
+                files,
+            },
+        })
+    }
+}
+
+impl PreparedStage for FitPrepared {
+    fn items(&self) -> &[Item] {
+        &self.items
+    }
+
+    fn run_item(&self, index: usize) -> Result<ItemOutput, String> {
+        self.fit_item(index).map(|o| o.output)
+    }
+}
