@@ -1,0 +1,463 @@
+//! `sequence`: the best task order of every part (thesis ch. 4, eq. 25-33),
+//! one item per part.
+//!
+//! A part's tasks are the tasks named in its `task_costs` rows, indexed in
+//! sorted id order; every unordered pair needs exactly one row. A pair with
+//! `feasible = false` becomes a forbidden connection (eq. 30). Constraint
+//! rows add clusters (eq. 31-33, nested when one cluster contains another),
+//! forced (eq. 29) and forbidden connections, and fixed start/end tasks (the
+//! safe homes of Test 5: an open path, or a closed tour through the home when
+//! start = end). A part whose data or constraints admit no tour fails alone
+//! with the solver's reason; the others complete.
+//!
+//! Results are deterministic: the solver is seeded from the stage seed and
+//! its heuristic capped by `max_iterations`; only a branch-and-bound that
+//! hits `time_limit_s` without a proof depends on machine speed.
+
+use crate::data::{f64_col, group_rows, input, str_col, take_rows, Fingerprint, InputData};
+use crate::kinds::batch;
+use crate::registry::{
+    check_params_as, params_from, schema_of, DataKind, InputSpec, Item, ItemOutput, PrepareContext,
+    PreparedStage, StageKind,
+};
+use arrow::array::{
+    Array, ArrayRef, BooleanArray, Float64Array, Int64Array, RecordBatch, StringArray,
+};
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
+use spindle_sequence::{
+    solve, Cluster, CostMatrix, Ends, ExactMode, Method, Problem, SolveOptions,
+};
+use std::collections::{BTreeMap, BTreeSet};
+use std::sync::Arc;
+
+/// The `sequence` kind.
+pub struct Sequence;
+
+/// Stage default of `max_iterations`: the crate leaves kicks unbounded, which
+/// would make a part's tour depend on machine speed and load.
+const DEFAULT_MAX_ITERATIONS: u64 = 2000;
+
+/// When to search exactly (the crate's `ExactMode`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "lowercase")]
+pub enum Exact {
+    /// Exact up to `exact_max_nodes`, heuristic beyond.
+    Auto,
+    /// Always branch-and-bound, until the time limit.
+    Always,
+    /// Heuristic only, with the root lower bound.
+    Never,
+}
+
+/// Parameters: the solver's budget and policy, per part.
+#[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields, default)]
+pub struct Params {
+    /// Wall-clock budget of one part's solve [s].
+    pub time_limit_s: f64,
+    /// Cap on heuristic kicks per part, so that tours do not depend on machine speed.
+    pub max_iterations: u64,
+    /// Exact search policy: auto (exact up to exact_max_nodes), always, never.
+    pub exact: Exact,
+    /// Largest part (tasks, plus one for an open path) searched exactly under `auto`.
+    pub exact_max_nodes: usize,
+    /// Largest part solved by dynamic programming (at most 16).
+    pub dp_max_nodes: usize,
+}
+
+impl Default for Params {
+    fn default() -> Self {
+        let d = SolveOptions::default();
+        let exact = match d.exact {
+            ExactMode::Auto => Exact::Auto,
+            ExactMode::Always => Exact::Always,
+            ExactMode::Never => Exact::Never,
+        };
+        Self {
+            time_limit_s: d.time_limit_s,
+            max_iterations: d.max_iterations.unwrap_or(DEFAULT_MAX_ITERATIONS),
+            exact,
+            exact_max_nodes: d.exact_max_nodes,
+            dp_max_nodes: d.dp_max_nodes,
+        }
+    }
+}
+
+impl Params {
+    fn solve_options(&self, seed: u64) -> SolveOptions {
+        SolveOptions {
+            time_limit_s: self.time_limit_s,
+            seed,
+            max_iterations: Some(self.max_iterations),
+            exact: match self.exact {
+                Exact::Auto => ExactMode::Auto,
+                Exact::Always => ExactMode::Always,
+                Exact::Never => ExactMode::Never,
+            },
+            exact_max_nodes: self.exact_max_nodes,
+            dp_max_nodes: self.dp_max_nodes,
+        }
+    }
+}
+
+static INPUTS: &[InputSpec] = &[
+    InputSpec {
+        name: "task_costs",
+        data: DataKind::Table("task_costs"),
+        optional: false,
+        doc: "movement time of every unordered task pair of each part",
+    },
+    InputSpec {
+        name: "constraints",
+        data: DataKind::Table("sequence_constraints"),
+        optional: true,
+        doc: "clusters, forced/forbidden connections and start/end tasks per part",
+    },
+];
+
+impl StageKind for Sequence {
+    fn name(&self) -> &'static str {
+        "sequence"
+    }
+    fn summary(&self) -> &'static str {
+        "best task order per part with clusters, forced/forbidden connections and homes, proven optimal when small (thesis ch. 4)"
+    }
+    fn inputs(&self) -> &'static [InputSpec] {
+        INPUTS
+    }
+    fn outputs(&self) -> &'static [&'static str] {
+        &["tours", "tour_summary"]
+    }
+    fn params_schema(&self) -> serde_json::Value {
+        schema_of::<Params>()
+    }
+    fn check_params(&self, raw: &toml::Table) -> Result<serde_json::Value, String> {
+        check_params_as::<Params>(raw)
+    }
+    fn prepare(&self, ctx: &PrepareContext) -> Result<Box<dyn PreparedStage>, String> {
+        let params: Params = params_from(ctx.params)?;
+        let costs = input(ctx.inputs, "task_costs")?.table("task_costs")?;
+        let constraints = ctx
+            .inputs
+            .get("constraints")
+            .map(|d: &InputData| d.table("constraints"))
+            .transpose()?;
+        let mut parts: BTreeMap<String, Part> = BTreeMap::new();
+        for (id, rows) in group_rows(&costs.batch, "part", "part")? {
+            let b = take_rows(&costs.batch, &rows)?;
+            parts.entry(id).or_default().costs = Some((rows, b));
+        }
+        if let Some(c) = constraints {
+            for (id, rows) in group_rows(&c.batch, "part", "part")? {
+                let b = take_rows(&c.batch, &rows)?;
+                parts.entry(id).or_default().constraints = Some((rows, b));
+            }
+        }
+        let mut items = Vec::with_capacity(parts.len());
+        for (id, part) in &parts {
+            let mut fp = Fingerprint::new();
+            for (tag, rows) in [
+                (b"costs".as_slice(), &part.costs),
+                (b"constraints".as_slice(), &part.constraints),
+            ] {
+                fp = fp.bytes(tag);
+                if let Some((_, b)) = rows {
+                    fp = fp.batch(b)?;
+                }
+            }
+            items.push(Item {
+                id: id.clone(),
+                fingerprint: fp.finish(),
+            });
+        }
+        Ok(Box::new(Prepared {
+            items,
+            parts: parts.into_values().collect(),
+            options: params.solve_options(ctx.seed),
+            costs_origin: costs.origin.clone(),
+            constraints_origin: constraints.map(|c| c.origin.clone()).unwrap_or_default(),
+        }))
+    }
+}
+
+/// One part's input rows: their row numbers in the input table and the rows.
+#[derive(Default)]
+struct Part {
+    costs: Option<(Vec<u32>, RecordBatch)>,
+    constraints: Option<(Vec<u32>, RecordBatch)>,
+}
+
+struct Prepared {
+    items: Vec<Item>,
+    parts: Vec<Part>,
+    options: SolveOptions,
+    costs_origin: String,
+    constraints_origin: String,
+}
+
+/// A part's sequencing problem with the names behind its node ids.
+struct Built {
+    tasks: Vec<String>,
+    problem: Problem,
+    cluster_names: Vec<String>,
+}
+
+impl Built {
+    /// The names behind node and cluster ids, for solver messages.
+    fn legend(&self) -> String {
+        let nodes: Vec<String> = self
+            .tasks
+            .iter()
+            .enumerate()
+            .map(|(i, t)| format!("{i} = {t}"))
+            .collect();
+        let mut s = format!(" (nodes: {}", nodes.join(", "));
+        if !self.cluster_names.is_empty() {
+            let clusters: Vec<String> = self
+                .cluster_names
+                .iter()
+                .enumerate()
+                .map(|(k, c)| format!("#{k} = {c}"))
+                .collect();
+            s.push_str(&format!("; clusters: {}", clusters.join(", ")));
+        }
+        s.push(')');
+        s
+    }
+
+    /// The innermost cluster of each task (smallest containing cluster).
+    fn task_clusters(&self) -> Vec<Option<String>> {
+        let mut best: Vec<Option<(usize, &str)>> = vec![None; self.tasks.len()];
+        for (c, name) in self.problem.clusters.iter().zip(&self.cluster_names) {
+            for &v in &c.nodes {
+                if best[v].is_none_or(|(size, _)| c.nodes.len() < size) {
+                    best[v] = Some((c.nodes.len(), name));
+                }
+            }
+        }
+        best.into_iter()
+            .map(|b| b.map(|(_, n)| n.to_string()))
+            .collect()
+    }
+}
+
+impl Prepared {
+    fn row_at(&self, origin: &str, rows: &[u32], i: usize) -> String {
+        format!("{origin}: data row {}", rows[i] + 1)
+    }
+
+    fn build(&self, part: &Part) -> Result<Built, String> {
+        let Some((rows, b)) = &part.costs else {
+            return Err(format!(
+                "{}: the part has constraints but no task_costs rows",
+                self.constraints_origin
+            ));
+        };
+        let (ta, tb) = (str_col(b, "task_a")?, str_col(b, "task_b")?);
+        let time = f64_col(b, "time_s")?;
+        let feasible = b
+            .column_by_name("feasible")
+            .and_then(|c| c.as_any().downcast_ref::<BooleanArray>())
+            .ok_or("column 'feasible' missing or not a bool column")?;
+        let tasks: Vec<String> = (0..b.num_rows())
+            .flat_map(|i| [ta.value(i), tb.value(i)])
+            .collect::<BTreeSet<_>>()
+            .into_iter()
+            .map(str::to_string)
+            .collect();
+        let index: BTreeMap<&str, usize> = tasks
+            .iter()
+            .enumerate()
+            .map(|(i, t)| (t.as_str(), i))
+            .collect();
+        let n = tasks.len();
+        let mut cost: Vec<Option<f64>> = vec![None; n * n];
+        let mut seen: BTreeMap<(usize, usize), usize> = BTreeMap::new();
+        let mut forbidden = Vec::new();
+        for i in 0..b.num_rows() {
+            let at = || self.row_at(&self.costs_origin, rows, i);
+            let (a, c) = (index[ta.value(i)], index[tb.value(i)]);
+            if a == c {
+                return Err(format!(
+                    "{}: task_a and task_b are both '{}'",
+                    at(),
+                    ta.value(i)
+                ));
+            }
+            let key = (a.min(c), a.max(c));
+            if let Some(&first) = seen.get(&key) {
+                return Err(format!(
+                    "{}: pair {}-{} is given twice (also {})",
+                    at(),
+                    ta.value(i),
+                    tb.value(i),
+                    self.row_at(&self.costs_origin, rows, first)
+                ));
+            }
+            seen.insert(key, i);
+            if feasible.is_valid(i) && !feasible.value(i) {
+                forbidden.push(key);
+                continue;
+            }
+            let t = time.is_valid(i).then(|| time.value(i));
+            match t {
+                Some(t) if t.is_finite() && t >= 0.0 => {
+                    cost[a * n + c] = Some(t);
+                    cost[c * n + a] = Some(t);
+                }
+                _ => {
+                    let shown = t.map_or("empty".to_string(), |t| t.to_string());
+                    return Err(format!(
+                        "{}: column 'time_s' is {shown}, expected a finite non-negative time for a feasible pair",
+                        at()
+                    ));
+                }
+            }
+        }
+        for a in 0..n {
+            for c in (a + 1)..n {
+                if !seen.contains_key(&(a, c)) {
+                    return Err(format!(
+                        "{}: no row for the task pair {}-{}",
+                        self.costs_origin, tasks[a], tasks[c]
+                    ));
+                }
+            }
+        }
+        // Forbidden pairs never enter a tour; any finite cost keeps the matrix valid,
+        // and one above every feasible tour keeps the solver's bounds uninfluenced.
+        let above_all = cost.iter().flatten().sum::<f64>() + 1.0;
+        let matrix = CostMatrix::from_fn(n, |a, c| cost[a * n + c].unwrap_or(above_all))
+            .map_err(|e| format!("{}: {e}", self.costs_origin))?;
+        let mut problem = Problem::new(matrix);
+        problem.forbidden = forbidden;
+        let mut clusters: BTreeMap<String, Vec<usize>> = BTreeMap::new();
+        let (mut start, mut end) = (None, None);
+        if let Some((rows, cb)) = &part.constraints {
+            let (kind, ca, cbb) = (str_col(cb, "kind")?, str_col(cb, "a")?, str_col(cb, "b")?);
+            for i in 0..cb.num_rows() {
+                let at = || self.row_at(&self.constraints_origin, rows, i);
+                let task = |name: &str| {
+                    index.get(name).copied().ok_or_else(|| {
+                        format!(
+                            "{}: task '{name}' has no task_costs rows in this part",
+                            at()
+                        )
+                    })
+                };
+                let a = task(ca.value(i))?;
+                let second = || {
+                    cbb.is_valid(i).then(|| cbb.value(i)).ok_or_else(|| {
+                        format!(
+                            "{}: column 'b' is empty, required by kind '{}'",
+                            at(),
+                            kind.value(i)
+                        )
+                    })
+                };
+                match kind.value(i) {
+                    "cluster" => clusters.entry(second()?.to_string()).or_default().push(a),
+                    "forced" => problem.forced.push((a, task(second()?)?)),
+                    "forbidden" => problem.forbidden.push((a, task(second()?)?)),
+                    "start" | "end" => {
+                        let slot = if kind.value(i) == "start" { &mut start } else { &mut end };
+                        if let Some(prev) = slot.replace(a) {
+                            return Err(format!(
+                                "{}: a second {} task '{}' (already '{}')",
+                                at(),
+                                kind.value(i),
+                                ca.value(i),
+                                tasks[prev]
+                            ));
+                        }
+                    }
+                    other => {
+                        return Err(format!(
+                            "{}: column 'kind' is '{other}', expected cluster, forced, forbidden, start or end",
+                            at()
+                        ))
+                    }
+                }
+            }
+        }
+        if start.is_some() || end.is_some() {
+            problem.ends = Ends::Path { start, end };
+        }
+        let cluster_names: Vec<String> = clusters.keys().cloned().collect();
+        problem.clusters = clusters
+            .into_values()
+            .map(|nodes| Cluster { nodes, tool: None })
+            .collect();
+        Ok(Built {
+            tasks,
+            problem,
+            cluster_names,
+        })
+    }
+}
+
+fn method_name(m: Method) -> &'static str {
+    match m {
+        Method::Trivial => "trivial",
+        Method::DynamicProgramming => "dynamic_programming",
+        Method::BranchAndBound => "branch_and_bound",
+        Method::Heuristic => "heuristic",
+    }
+}
+
+impl PreparedStage for Prepared {
+    fn items(&self) -> &[Item] {
+        &self.items
+    }
+
+    fn run_item(&self, index: usize) -> Result<ItemOutput, String> {
+        let id = self.items[index].id.as_str();
+        let built = self.build(&self.parts[index])?;
+        let s =
+            solve(&built.problem, &self.options).map_err(|e| format!("{e}{}", built.legend()))?;
+        let n = s.tour.len();
+        let arriving: Vec<f64> = (0..n)
+            .map(|p| match (p, s.closed) {
+                (0, true) => s.legs[n - 1],
+                (0, false) => 0.0,
+                _ => s.legs[p - 1],
+            })
+            .collect();
+        let cumulative: Vec<f64> = (0..n).map(|p| s.legs[..p].iter().sum()).collect();
+        let clusters = built.task_clusters();
+        let tours: Vec<ArrayRef> = vec![
+            Arc::new(StringArray::from(vec![id; n])),
+            Arc::new(Int64Array::from((0..n as i64).collect::<Vec<_>>())),
+            Arc::new(StringArray::from(
+                s.tour
+                    .iter()
+                    .map(|&v| built.tasks[v].as_str())
+                    .collect::<Vec<_>>(),
+            )),
+            Arc::new(StringArray::from(
+                s.tour
+                    .iter()
+                    .map(|&v| clusters[v].clone())
+                    .collect::<Vec<_>>(),
+            )),
+            Arc::new(Int64Array::from(vec![None::<i64>; n])),
+            Arc::new(Float64Array::from(arriving)),
+            Arc::new(Float64Array::from(cumulative)),
+        ];
+        let summary: Vec<ArrayRef> = vec![
+            Arc::new(StringArray::from(vec![id])),
+            Arc::new(Float64Array::from(vec![s.length])),
+            Arc::new(Float64Array::from(vec![s.lower_bound])),
+            Arc::new(Float64Array::from(vec![s.gap])),
+            Arc::new(BooleanArray::from(vec![s.optimal])),
+            Arc::new(StringArray::from(vec![method_name(s.method)])),
+            Arc::new(Int64Array::from(vec![n as i64])),
+        ];
+        Ok(ItemOutput {
+            tables: vec![batch("tours", tours)?, batch("tour_summary", summary)?],
+            errors: Vec::new(),
+            files: Vec::new(),
+        })
+    }
+}
