@@ -6,6 +6,7 @@
 
 pub mod cache;
 pub mod cli_modal;
+pub mod cli_robot;
 pub mod cli_sequence;
 pub mod config;
 pub mod data;

@@ -38,9 +38,9 @@ enum Command {
         /// The pipeline file (TOML).
         pipeline: PathBuf,
     },
-    /// Prints a schema: `pipeline` (JSON Schema of pipeline files) or a table; lists all without NAME.
+    /// Prints a schema: `pipeline` (JSON Schema of pipeline files), `robot` (robot model files) or a table; lists all without NAME.
     Schema {
-        /// `pipeline` or a table name.
+        /// `pipeline`, `robot` or a table name.
         name: Option<String>,
         /// Print tables as JSON.
         #[arg(long)]
@@ -54,6 +54,8 @@ enum Command {
     },
     /// Solves one sequencing instance: a TSPLIB TSP/GTSP file or a square cost matrix (CSV, Parquet).
     Sequence(spindle_pipeline::cli_sequence::SequenceArgs),
+    /// Robot kinematics: `fk` (tool pose) or `ik` (every solution with its branch); exit 3 when a pose is unreachable.
+    Robot(spindle_pipeline::cli_robot::RobotArgs),
     /// Modal analysis of recording files without a pipeline file: frf -> modal_fit (-> joint_stiffness); `modal convert IN OUT.mcap` (exit 0 ok, 1 any problem, nothing written).
     Modal(spindle_pipeline::cli_modal::ModalArgs),
     /// Runs a SQL query over a run's output tables (each registered by name).
@@ -118,6 +120,7 @@ fn main() -> ExitCode {
         Command::Schema { name, json } => match name.as_deref() {
             None => {
                 println!("pipeline  JSON Schema of pipeline files");
+                println!("robot     JSON Schema of robot model files (TOML)");
                 for t in spindle_schemas::tables() {
                     println!("{:<18}{}", t.name, t.doc);
                 }
@@ -125,6 +128,11 @@ fn main() -> ExitCode {
             }
             Some("pipeline") => {
                 println!("{}", serde_json::to_string_pretty(&describe::pipeline_schema()).unwrap_or_default());
+                ExitCode::SUCCESS
+            }
+            Some("robot") => {
+                let schema = schemars::schema_for!(spindle_geometry::RobotFile);
+                println!("{}", serde_json::to_string_pretty(&schema).unwrap_or_default());
                 ExitCode::SUCCESS
             }
             Some(n) => match spindle_schemas::table(n) {
@@ -138,7 +146,7 @@ fn main() -> ExitCode {
                 }
                 None => {
                     let names: Vec<_> = spindle_schemas::tables().map(|t| t.name).collect();
-                    fail(&[format!("unknown schema '{n}'; known: pipeline, {}", names.join(", "))])
+                    fail(&[format!("unknown schema '{n}'; known: pipeline, robot, {}", names.join(", "))])
                 }
             },
         },
@@ -151,6 +159,7 @@ fn main() -> ExitCode {
             ExitCode::SUCCESS
         }
         Command::Sequence(args) => spindle_pipeline::cli_sequence::run(&args),
+        Command::Robot(args) => spindle_pipeline::cli_robot::main(&args),
         Command::Modal(args) => match spindle_pipeline::cli_modal::run(&args) {
             Ok(()) => ExitCode::SUCCESS,
             Err(e) => fail(&e),
