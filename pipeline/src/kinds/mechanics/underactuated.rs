@@ -1,0 +1,467 @@
+//! `underactuated`: the planar arm with a passive spring joint against its
+//! locked 2-DOF equivalent, thesis 5.4 and Appendix A.2 (Tables 15-17 as
+//! defaults): natural frequencies vs q2 (eq. 54, Figure 75), flat
+//! point-to-point moves (eq. 55-57, Figures 71-74), forced responses and the
+//! active modes' peak reduction (Figures 76-77), with the crate's SVG plots
+//! as side files.
+//!
+//! No inputs. The work is split into items so the expensive part, the
+//! integrated frequency sweeps, runs one rest configuration per worker:
+//! item `curve_and_moves` (Figure 75 and the PTP moves) and one item
+//! `response_q2_<deg>` per entry of `response_q2_deg`.
+
+use crate::data::Fingerprint;
+use crate::kinds::batch;
+use crate::registry::{
+    params_from, schema_of, InputSpec, Item, ItemOutput, PrepareContext, PreparedStage, StageKind,
+};
+use arrow::array::{ArrayRef, Float64Array, Int64Array, RecordBatch, StringArray};
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
+use spindle_mechanics::flatness::{ptp_moves, PtpParams, TrajectorySample};
+use spindle_mechanics::planar::ArmParams;
+use spindle_mechanics::response::{
+    active_peak_reduction, sweep, sweep_frequencies, PeakReductionRow, ResponseRow, SweepParams,
+};
+use spindle_mechanics::underactuated::{
+    natural_frequencies_hz, run, NaturalFrequencyRow, UnderactuatedParams,
+};
+use spindle_mechanics::{plots, ArmSystem};
+use std::sync::Arc;
+
+/// The `underactuated` kind.
+pub struct Underactuated;
+
+/// Parameters (defaults: thesis Tables 15-17 and the figures' ranges).
+#[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields, default)]
+pub struct Params {
+    /// The arm (Table 17).
+    pub arm: Arm,
+    /// First q2 of the Figure 75 curve [deg].
+    pub q2_start_deg: f64,
+    /// Last q2 of the Figure 75 curve [deg].
+    pub q2_stop_deg: f64,
+    /// Points of the Figure 75 curve (>= 2).
+    pub q2_points: usize,
+    /// Point-to-point moves (Table 16).
+    pub ptp: Ptp,
+    /// Frequency sweep of Figures 76-77.
+    pub sweep: Sweep,
+    /// q2 of the sweeps' rest configurations [deg] (q1 = q3 = 0), distinct:
+    /// Figure 76 is 0, Figure 77 is 90.
+    pub response_q2_deg: Vec<f64>,
+}
+
+/// The arm of Table 17: uniform rods, link 3 pivoted at its centre.
+#[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields, default)]
+pub struct Arm {
+    /// Masses m_1, m_2, m_3 [kg], each > 0.
+    pub masses_kg: [f64; 3],
+    /// Lengths a_1, a_2, a_3 [m], each > 0.
+    pub lengths_m: [f64; 3],
+    /// Joint stiffnesses k_1, k_2, k_3 [N m/rad], each > 0 (k_3: the passive spring).
+    pub stiffness_n_m_rad: [f64; 3],
+    /// Gravity [m/s^2] along -y in the arm's plane; 0 for a horizontal arm.
+    pub gravity_m_s2: f64,
+}
+
+/// Flatness-based rest-to-rest moves from q_A to q_B.
+#[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields, default)]
+pub struct Ptp {
+    /// Start (q1, q2) [deg]; q3 = 0 (Table 16).
+    pub q_a_deg: [f64; 2],
+    /// End (q1, q2) [deg]; q3 = 0 (Table 16).
+    pub q_b_deg: [f64; 2],
+    /// Movement times T_f [s], each > 0 and distinct.
+    pub t_f_s: Vec<f64>,
+    /// Samples per move, ends included (>= 2).
+    pub samples: usize,
+}
+
+/// Forced response to a sinusoidal end-effector force, swept over frequency.
+#[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields, default)]
+pub struct Sweep {
+    /// Lowest forcing frequency [Hz].
+    pub freq_start_hz: f64,
+    /// Highest forcing frequency [Hz].
+    pub freq_stop_hz: f64,
+    /// Evenly spaced frequencies; nine more are added around each natural
+    /// frequency in range so the peaks are resolved.
+    pub points: usize,
+    /// Modal damping ratio of every mode (the thesis gives none; a steady state needs some).
+    pub damping_ratio: f64,
+    /// Direction of the end-effector force in the arm's plane [deg from x].
+    pub force_angle_deg: f64,
+    /// Force amplitude [N] (thesis: 1).
+    pub force_n: f64,
+    /// Simulated time before the amplitudes are read [s].
+    pub settle_s: f64,
+    /// Forcing periods over which the amplitudes are read.
+    pub window_periods: usize,
+    /// Relative tolerance of the Dormand-Prince integrator.
+    pub rtol: f64,
+}
+
+impl Default for Params {
+    fn default() -> Self {
+        let d = UnderactuatedParams::default();
+        Self {
+            arm: Arm {
+                masses_kg: d.arm.masses_kg,
+                lengths_m: d.arm.lengths_m,
+                stiffness_n_m_rad: d.arm.stiffness_n_m_rad,
+                gravity_m_s2: d.arm.gravity_m_s2,
+            },
+            q2_start_deg: d.q2_start_deg,
+            q2_stop_deg: d.q2_stop_deg,
+            q2_points: d.q2_points,
+            ptp: Ptp {
+                q_a_deg: d.ptp.q_a_deg,
+                q_b_deg: d.ptp.q_b_deg,
+                t_f_s: d.ptp.t_f_s,
+                samples: d.ptp.samples,
+            },
+            sweep: Sweep {
+                freq_start_hz: d.sweep.freq_start_hz,
+                freq_stop_hz: d.sweep.freq_stop_hz,
+                points: d.sweep.points,
+                damping_ratio: d.sweep.damping_ratio,
+                force_angle_deg: d.sweep.force_angle_deg,
+                force_n: d.sweep.force_n,
+                settle_s: d.sweep.settle_s,
+                window_periods: d.sweep.window_periods,
+                rtol: d.sweep.rtol,
+            },
+            response_q2_deg: d.response_q2_deg,
+        }
+    }
+}
+
+impl Default for Arm {
+    fn default() -> Self {
+        Params::default().arm
+    }
+}
+
+impl Default for Ptp {
+    fn default() -> Self {
+        Params::default().ptp
+    }
+}
+
+impl Default for Sweep {
+    fn default() -> Self {
+        Params::default().sweep
+    }
+}
+
+impl Params {
+    /// The stage crate's parameters.
+    fn crate_params(&self) -> UnderactuatedParams {
+        let (a, p, s) = (&self.arm, &self.ptp, &self.sweep);
+        UnderactuatedParams {
+            arm: ArmParams {
+                masses_kg: a.masses_kg,
+                lengths_m: a.lengths_m,
+                stiffness_n_m_rad: a.stiffness_n_m_rad,
+                gravity_m_s2: a.gravity_m_s2,
+            },
+            q2_start_deg: self.q2_start_deg,
+            q2_stop_deg: self.q2_stop_deg,
+            q2_points: self.q2_points,
+            ptp: PtpParams {
+                q_a_deg: p.q_a_deg,
+                q_b_deg: p.q_b_deg,
+                t_f_s: p.t_f_s.clone(),
+                samples: p.samples,
+            },
+            sweep: SweepParams {
+                freq_start_hz: s.freq_start_hz,
+                freq_stop_hz: s.freq_stop_hz,
+                points: s.points,
+                damping_ratio: s.damping_ratio,
+                force_angle_deg: s.force_angle_deg,
+                force_n: s.force_n,
+                settle_s: s.settle_s,
+                window_periods: s.window_periods,
+                rtol: s.rtol,
+            },
+            response_q2_deg: self.response_q2_deg.clone(),
+        }
+    }
+
+    /// Every parameter check, by the stage crate's own validation; the first
+    /// problem as one line naming its section and field. Costs one curve and
+    /// the PTP moves (milliseconds), not the sweeps.
+    fn check(&self) -> Result<(), String> {
+        let p = self.crate_params();
+        let ua = p.arm.underactuated().map_err(|e| format!("arm: {e}"))?;
+        let fa = p.arm.fully_actuated().map_err(|e| format!("arm: {e}"))?;
+        ptp_moves(&ua, &fa, &p.ptp).map_err(|e| format!("ptp: {e}"))?;
+        distinct("ptp: t_f_s", &p.ptp.t_f_s)?;
+        sweep_frequencies(&[], &p.sweep).map_err(|e| format!("sweep: {e}"))?;
+        if let Some(v) = p.response_q2_deg.iter().find(|v| !v.is_finite()) {
+            return Err(format!("response_q2_deg: {v} is not a finite angle"));
+        }
+        distinct("response_q2_deg", &p.response_q2_deg)?;
+        run(&UnderactuatedParams {
+            response_q2_deg: Vec::new(),
+            ..p
+        })
+        .map(|_| ())
+        .map_err(|e| e.to_string())
+    }
+}
+
+fn distinct(field: &str, values: &[f64]) -> Result<(), String> {
+    for (i, v) in values.iter().enumerate() {
+        if values[..i].contains(v) {
+            return Err(format!("{field}: {v} is given twice"));
+        }
+    }
+    Ok(())
+}
+
+impl StageKind for Underactuated {
+    fn name(&self) -> &'static str {
+        "underactuated"
+    }
+    fn summary(&self) -> &'static str {
+        "planar arm with a passive spring joint vs its locked 2-DOF equivalent: natural frequencies, flat PTP moves, forced responses (thesis 5.4, App. A.2)"
+    }
+    fn inputs(&self) -> &'static [InputSpec] {
+        &[]
+    }
+    fn outputs(&self) -> &'static [&'static str] {
+        &[
+            "natural_frequencies",
+            "ptp_trajectories",
+            "forced_response",
+            "peak_reduction",
+        ]
+    }
+    fn params_schema(&self) -> serde_json::Value {
+        schema_of::<Params>()
+    }
+    fn check_params(&self, raw: &toml::Table) -> Result<serde_json::Value, String> {
+        let p: Params = toml::Value::Table(raw.clone())
+            .try_into()
+            .map_err(|e: toml::de::Error| e.message().trim().replace('\n', " "))?;
+        p.check()?;
+        serde_json::to_value(&p).map_err(|e| e.to_string())
+    }
+    fn prepare(&self, ctx: &PrepareContext) -> Result<Box<dyn PreparedStage>, String> {
+        let p: Params = params_from(ctx.params)?;
+        let mut work = vec![Work::CurveAndMoves];
+        work.extend(
+            p.response_q2_deg
+                .iter()
+                .map(|&q2| Work::Response { q2_deg: q2 }),
+        );
+        let items = work
+            .iter()
+            .map(|w| {
+                let id = w.id();
+                Item {
+                    fingerprint: Fingerprint::new().bytes(id.as_bytes()).finish(),
+                    id,
+                }
+            })
+            .collect();
+        Ok(Box::new(Prepared {
+            items,
+            work,
+            params: p.crate_params(),
+        }))
+    }
+}
+
+enum Work {
+    CurveAndMoves,
+    Response { q2_deg: f64 },
+}
+
+impl Work {
+    fn id(&self) -> String {
+        match self {
+            Work::CurveAndMoves => "curve_and_moves".into(),
+            Work::Response { q2_deg } => format!("response_q2_{q2_deg}"),
+        }
+    }
+}
+
+struct Prepared {
+    items: Vec<Item>,
+    work: Vec<Work>,
+    params: UnderactuatedParams,
+}
+
+impl PreparedStage for Prepared {
+    fn items(&self) -> &[Item] {
+        &self.items
+    }
+
+    fn run_item(&self, index: usize) -> Result<ItemOutput, String> {
+        let p = &self.params;
+        let mut files = Vec::new();
+        let mut errors = Vec::new();
+        let mut plot = |name: String, svg: Result<String, plots::PlotError>| match svg {
+            Ok(s) => files.push((name, s.into_bytes())),
+            Err(e) => errors.push(e.to_string()),
+        };
+        let (curve, moves, responses, peaks) = match &self.work[index] {
+            Work::CurveAndMoves => {
+                let out = run(&UnderactuatedParams {
+                    response_q2_deg: Vec::new(),
+                    ..p.clone()
+                })
+                .map_err(|e| e.to_string())?;
+                plot(
+                    "natural_frequencies.svg".into(),
+                    plots::natural_frequencies_svg(&out.natural_frequencies),
+                );
+                for &t_f in &p.ptp.t_f_s {
+                    plot(
+                        format!("trajectory_tf_{t_f}s.svg"),
+                        plots::trajectory_svg(&out.trajectories, t_f),
+                    );
+                }
+                plot(
+                    "end_effector_paths.svg".into(),
+                    plots::end_effector_paths_svg(&out.trajectories),
+                );
+                (
+                    out.natural_frequencies,
+                    out.trajectories,
+                    Vec::new(),
+                    Vec::new(),
+                )
+            }
+            Work::Response { q2_deg } => {
+                let q2 = q2_deg.to_radians();
+                let err = |e: spindle_mechanics::planar::ArmError| e.to_string();
+                let ua = p.arm.underactuated().map_err(err)?;
+                let fa = p.arm.fully_actuated().map_err(err)?;
+                let r_ua =
+                    sweep(ArmSystem::Underactuated, &ua, &[0.0, q2, 0.0], &p.sweep).map_err(err)?;
+                let r_fa =
+                    sweep(ArmSystem::FullyActuated, &fa, &[0.0, q2], &p.sweep).map_err(err)?;
+                let (n_ua, n_fa) = (
+                    natural_frequencies_hz(&ua, q2).map_err(err)?,
+                    natural_frequencies_hz(&fa, q2).map_err(err)?,
+                );
+                let peaks = active_peak_reduction(&r_ua, &r_fa, &n_ua, &n_fa);
+                let mut responses = r_ua;
+                responses.extend(r_fa);
+                for (system, natural) in [
+                    (ArmSystem::Underactuated, &n_ua),
+                    (ArmSystem::FullyActuated, &n_fa),
+                ] {
+                    plot(
+                        format!("response_{}_q2_{q2_deg}deg.svg", system.as_str()),
+                        plots::response_svg(&responses, system, q2, natural),
+                    );
+                }
+                (Vec::new(), Vec::new(), responses, peaks)
+            }
+        };
+        let tables = vec![
+            curve_batch(&curve)?,
+            moves_batch(&moves)?,
+            response_batch(&responses)?,
+            peaks_batch(&peaks)?,
+        ];
+        Ok(ItemOutput {
+            tables,
+            errors,
+            files,
+        })
+    }
+}
+
+fn floats<T>(rows: &[T], f: impl Fn(&T) -> f64) -> ArrayRef {
+    Arc::new(Float64Array::from(rows.iter().map(f).collect::<Vec<_>>()))
+}
+
+fn systems<T>(rows: &[T], f: impl Fn(&T) -> ArmSystem) -> ArrayRef {
+    Arc::new(StringArray::from(
+        rows.iter().map(|r| f(r).as_str()).collect::<Vec<_>>(),
+    ))
+}
+
+fn curve_batch(rows: &[NaturalFrequencyRow]) -> Result<RecordBatch, String> {
+    batch(
+        "natural_frequencies",
+        vec![
+            systems(rows, |r| r.system),
+            floats(rows, |r| r.q2_rad),
+            Arc::new(Int64Array::from(
+                rows.iter().map(|r| r.mode as i64).collect::<Vec<_>>(),
+            )),
+            floats(rows, |r| r.freq_hz),
+        ],
+    )
+}
+
+fn moves_batch(rows: &[TrajectorySample]) -> Result<RecordBatch, String> {
+    batch(
+        "ptp_trajectories",
+        vec![
+            systems(rows, |r| r.system),
+            floats(rows, |r| r.t_f_s),
+            floats(rows, |r| r.time_s),
+            floats(rows, |r| r.q1_rad),
+            floats(rows, |r| r.q2_rad),
+            Arc::new(Float64Array::from(
+                rows.iter().map(|r| r.q3_rad).collect::<Vec<_>>(),
+            )),
+            floats(rows, |r| r.tau1_n_m),
+            floats(rows, |r| r.tau2_n_m),
+            floats(rows, |r| r.ee_x_m),
+            floats(rows, |r| r.ee_y_m),
+        ],
+    )
+}
+
+fn response_batch(rows: &[ResponseRow]) -> Result<RecordBatch, String> {
+    batch(
+        "forced_response",
+        vec![
+            systems(rows, |r| r.system),
+            floats(rows, |r| r.q2_rad),
+            floats(rows, |r| r.freq_hz),
+            floats(rows, |r| r.amp_q1_rad),
+            floats(rows, |r| r.amp_q2_rad),
+            Arc::new(Float64Array::from(
+                rows.iter().map(|r| r.amp_q3_rad).collect::<Vec<_>>(),
+            )),
+            floats(rows, |r| r.ee_amplitude_m),
+        ],
+    )
+}
+
+fn peaks_batch(rows: &[PeakReductionRow]) -> Result<RecordBatch, String> {
+    batch(
+        "peak_reduction",
+        vec![
+            floats(rows, |r| r.q2_rad),
+            Arc::new(Int64Array::from(
+                rows.iter()
+                    .map(|r| r.active_mode as i64)
+                    .collect::<Vec<_>>(),
+            )),
+            Arc::new(Int64Array::from(
+                rows.iter().map(|r| r.joint as i64).collect::<Vec<_>>(),
+            )),
+            floats(rows, |r| r.peak_underactuated),
+            floats(rows, |r| r.freq_underactuated_hz),
+            floats(rows, |r| r.peak_fully_actuated),
+            floats(rows, |r| r.freq_fully_actuated_hz),
+            floats(rows, |r| r.reduction),
+        ],
+    )
+}
