@@ -52,7 +52,8 @@ fn unknown_stage_kind_lists_valid_kinds() {
         "burrs = { path = \"b.csv\" }",
         "[[stage]]\nid = \"x\"\nkind = \"deburr_force\"\ninputs = { burrs = \"burrs\" }\n",
     );
-    fails_to_start(dir.path(), &p, "unknown kind 'deburr_force'; valid kinds: deburr_forces");
+    let err = fails_to_start(dir.path(), &p, "stage 'x' field 'kind': unknown kind 'deburr_force'; valid kinds: ");
+    assert!(err.contains("deburr_forces") && err.contains("movement_costs"), "{err}");
 }
 
 #[test]
@@ -154,13 +155,18 @@ fn nan_and_inf_rows_are_row_level_errors_and_the_rest_completes() {
     let out = spindle(&["run", p.to_str().unwrap(), "--quiet"]);
     assert_eq!(code(&out), 2, "{}", stderr(&out));
     assert_eq!(stderr(&out).lines().count(), 1, "{}", stderr(&out));
-    let q = spindle(&["query", dir.path().join("out").to_str().unwrap(), "SELECT part, message FROM errors ORDER BY part"]);
-    let text = stdout(&q);
+    let out_dir = dir.path().join("out");
+    let csv_out = dir.path().join("errors.csv");
+    let q = spindle(&["query", out_dir.to_str().unwrap(), "SELECT part, message FROM errors ORDER BY part", "--out", csv_out.to_str().unwrap()]);
+    assert_eq!(code(&q), 0, "{}", stderr(&q));
+    let text = std::fs::read_to_string(&csv_out).unwrap();
     assert!(text.contains("data row 2") && text.contains("width_mm is not finite"), "{text}");
     assert!(text.contains("data row 3") && text.contains("feed_speed_mm_s is not finite"), "{text}");
     assert!(text.contains("data row 4") && text.contains("must be below wheel_radius_mm"), "{text}");
-    let ok = spindle(&["query", dir.path().join("out").to_str().unwrap(), "SELECT count(*) AS n FROM deburr_forces"]);
-    assert!(stdout(&ok).contains('2'), "rows of a and d computed: {}", stdout(&ok));
+    let parts_csv = dir.path().join("parts.csv");
+    let ok = spindle(&["query", out_dir.to_str().unwrap(), "SELECT part FROM deburr_forces ORDER BY part", "--out", parts_csv.to_str().unwrap()]);
+    assert_eq!(code(&ok), 0, "{}", stderr(&ok));
+    assert_eq!(std::fs::read_to_string(&parts_csv).unwrap(), "part\na\nd\n", "the valid rows of a and d are computed");
 }
 
 #[test]

@@ -11,9 +11,9 @@ use serde::{Deserialize, Serialize};
 use spindle_schemas::mcap as schema;
 use std::collections::BTreeMap;
 use std::fs::File;
-use std::io::BufWriter;
 use crate::tableio::TempPath;
-use std::path::{Path, PathBuf};
+use std::io::{BufWriter, Cursor, Seek, Write};
+use std::path::Path;
 
 #[derive(Serialize, Deserialize, Debug, Clone, PartialEq)]
 struct Time {
@@ -72,30 +72,35 @@ impl JointState {
     }
 }
 
-/// An MCAP file being written atomically.
-pub struct McapFile {
-    writer: mcap::Writer<BufWriter<File>>,
-    path: TempPath,
-    dest: PathBuf,
+/// An MCAP writer over any seekable sink, with one channel per topic.
+pub struct McapWriter<W: Write + Seek> {
+    writer: mcap::Writer<W>,
+    origin: String,
     schemas: BTreeMap<&'static str, u16>,
     channels: BTreeMap<String, (u16, u32)>,
 }
 
-impl McapFile {
-    /// Starts a file at `dest` (written as a temporary file until [`finish`](Self::finish)).
-    pub fn create(dest: &Path) -> Result<Self, String> {
-        let (path, file) = TempPath::create(dest)?;
+impl<W: Write + Seek> McapWriter<W> {
+    /// Starts writing to `sink`; `origin` names it in messages.
+    pub fn new(sink: W, origin: &str) -> Result<Self, String> {
         let writer = mcap::WriteOptions::new()
             .library(concat!("spindle ", env!("CARGO_PKG_VERSION")))
             .profile("ros2")
-            .create(BufWriter::new(file))
-            .map_err(|e| format!("{}: {e}", dest.display()))?;
-        Ok(Self { writer, path, dest: dest.to_path_buf(), schemas: BTreeMap::new(), channels: BTreeMap::new() })
+            .create(sink)
+            .map_err(|e| format!("{origin}: {e}"))?;
+        Ok(Self { writer, origin: origin.to_string(), schemas: BTreeMap::new(), channels: BTreeMap::new() })
     }
 
-    fn channel(&mut self, topic: &str, schema_name: &'static str, schema_encoding: &str, schema_data: &[u8], message_encoding: &str) -> Result<u16, String> {
-        if let Some((id, _)) = self.channels.get(topic) {
-            return Ok(*id);
+    fn channel(
+        &mut self,
+        topic: &str,
+        schema_name: &'static str,
+        schema_encoding: &str,
+        schema_data: &[u8],
+        message_encoding: &str,
+    ) -> Result<(), String> {
+        if self.channels.contains_key(topic) {
+            return Ok(());
         }
         let schema_id = match self.schemas.get(schema_name) {
             Some(id) => *id,
@@ -107,14 +112,14 @@ impl McapFile {
         };
         let id = self.writer.add_channel(schema_id, topic, message_encoding, &BTreeMap::new()).map_err(|e| e.to_string())?;
         self.channels.insert(topic.to_string(), (id, 0));
-        Ok(id)
+        Ok(())
     }
 
     fn write(&mut self, topic: &str, t_ns: u64, data: &[u8]) -> Result<(), String> {
         let (channel_id, seq) = self.channels.get_mut(topic).expect("channel added");
         *seq += 1;
         let header = MessageHeader { channel_id: *channel_id, sequence: *seq, log_time: t_ns, publish_time: t_ns };
-        self.writer.write_to_known_channel(&header, data).map_err(|e| format!("{}: {e}", self.dest.display()))
+        self.writer.write_to_known_channel(&header, data).map_err(|e| format!("{}: {e}", self.origin))
     }
 
     /// Writes a joint state on `topic`.
@@ -143,12 +148,58 @@ impl McapFile {
         self.write(topic, t_ns, &bytes)
     }
 
+    /// Writes the summary and index (explicitly: Drop would swallow errors) and returns the sink.
+    pub fn finish_into(mut self) -> Result<W, String> {
+        self.writer.finish().map_err(|e| format!("{}: {e}", self.origin))?;
+        Ok(self.writer.into_inner())
+    }
+}
+
+/// An MCAP file being written atomically.
+pub struct McapFile {
+    inner: McapWriter<BufWriter<File>>,
+    path: TempPath,
+}
+
+impl McapFile {
+    /// Starts a file at `dest` (written as a temporary file until [`finish`](Self::finish)).
+    pub fn create(dest: &Path) -> Result<Self, String> {
+        let (path, file) = TempPath::create(dest)?;
+        let inner = McapWriter::new(BufWriter::new(file), &dest.display().to_string())?;
+        Ok(Self { inner, path })
+    }
+
+    /// Writes a joint state on `topic`.
+    pub fn joint_state(&mut self, topic: &str, state: &JointState) -> Result<(), String> {
+        self.inner.joint_state(topic, state)
+    }
+
+    /// Writes a JSON samples message on `topic`.
+    pub fn samples(&mut self, topic: &str, t_ns: u64, message: &serde_json::Value) -> Result<(), String> {
+        self.inner.samples(topic, t_ns, message)
+    }
+
     /// Finishes the file (summary, index) and renames it into place.
-    pub fn finish(mut self) -> Result<(), String> {
-        self.writer.finish().map_err(|e| format!("{}: {e}", self.dest.display()))?;
-        let buffered = self.writer.into_inner();
-        let file = buffered.into_inner().map_err(|e| format!("{}: {e}", self.dest.display()))?;
+    pub fn finish(self) -> Result<(), String> {
+        let origin = self.inner.origin.clone();
+        let buffered = self.inner.finish_into()?;
+        let file = buffered.into_inner().map_err(|e| format!("{origin}: {e}"))?;
         self.path.persist(file)
+    }
+}
+
+/// An MCAP file built in memory (for side files of stage items).
+pub type McapBuffer = McapWriter<Cursor<Vec<u8>>>;
+
+impl McapWriter<Cursor<Vec<u8>>> {
+    /// An empty in-memory MCAP file.
+    pub fn in_memory() -> Result<Self, String> {
+        Self::new(Cursor::new(Vec::new()), "in-memory MCAP")
+    }
+
+    /// Finishes and returns the bytes.
+    pub fn finish(self) -> Result<Vec<u8>, String> {
+        Ok(self.finish_into()?.into_inner())
     }
 }
 

@@ -229,6 +229,9 @@ fn plan(
         });
     }
 
+    if !errors.is_empty() {
+        return Err(errors);
+    }
     let ordered = match order(&planned) {
         Ok(o) => o,
         Err(e) => {

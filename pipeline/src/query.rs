@@ -37,6 +37,16 @@ pub fn tables(out_dir: &Path) -> Result<Vec<(String, String)>, String> {
     Ok(found)
 }
 
+/// Shows whole text cells and up to 100 rows when a result is printed,
+/// unless the user set polars' own formatting variables.
+pub fn configure_printing() {
+    for (key, value) in [("POLARS_FMT_STR_LEN", "400"), ("POLARS_FMT_MAX_ROWS", "100")] {
+        if std::env::var_os(key).is_none() {
+            std::env::set_var(key, value);
+        }
+    }
+}
+
 /// Runs a SQL query over the tables of `out_dir`.
 pub fn run(out_dir: &Path, sql: &str) -> Result<DataFrame, String> {
     let mut ctx = SQLContext::new();

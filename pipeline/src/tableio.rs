@@ -12,6 +12,7 @@ use arrow::datatypes::{DataType, Schema, SchemaRef};
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 use parquet::arrow::ArrowWriter;
 use parquet::basic::{Compression, ZstdLevel};
+use parquet::file::metadata::KeyValue;
 use parquet::file::properties::{EnabledStatistics, WriterProperties};
 use spindle_schemas::TableDef;
 use std::fs::File;
@@ -90,8 +91,13 @@ pub fn write_atomic(dest: &Path, bytes: &[u8]) -> Result<(), String> {
     f.commit()
 }
 
-fn writer_properties() -> WriterProperties {
+fn writer_properties(def: &TableDef) -> WriterProperties {
+    let metadata = vec![
+        KeyValue::new(spindle_schemas::META_TABLE.to_string(), def.name.to_string()),
+        KeyValue::new(spindle_schemas::META_VERSION.to_string(), def.version.to_string()),
+    ];
     WriterProperties::builder()
+        .set_key_value_metadata(Some(metadata))
         .set_compression(Compression::ZSTD(ZstdLevel::try_new(3).expect("valid zstd level")))
         .set_statistics_enabled(EnabledStatistics::Page)
         .set_max_row_group_row_count(Some(ROW_GROUP_ROWS))
@@ -111,7 +117,7 @@ impl TableWriter {
     pub fn create(dest: &Path, def: &'static TableDef) -> Result<Self, String> {
         let (path, file) = TempPath::create(dest)?;
         let schema = Arc::new(def.arrow_schema());
-        let writer = ArrowWriter::try_new(BufWriter::new(file), schema.clone(), Some(writer_properties()))
+        let writer = ArrowWriter::try_new(BufWriter::new(file), schema.clone(), Some(writer_properties(def)))
             .map_err(|e| format!("{}: {e}", dest.display()))?;
         Ok(Self { writer, path, def, schema })
     }
@@ -309,15 +315,15 @@ mod tests {
 
     #[test]
     fn csv_missing_column_is_named() {
-        let text = "task,burr_width_mm\nt1,1.0\n";
+        let text = "task,width_mm\nt1,1.0\n";
         let err = read_csv("b.csv", text, burrs()).unwrap_err();
-        assert!(err.contains("missing column 'burr_height_mm'"), "{err}");
+        assert!(err.contains("missing column 'height_mm'"), "{err}");
     }
 
     #[test]
     fn csv_wrong_type_names_the_file() {
-        let text = "task,burr_width_mm,burr_height_mm,wheel_radius_mm,feed_mm_s,specific_energy_j_mm3,spindle_rad_s\n\
-                    t1,abc,0.5,25,10,0.05,1000\n";
+        let text = "task,width_mm,height_mm,wheel_radius_mm,feed_speed_mm_s\n\
+                    t1,abc,0.5,25,10\n";
         let err = read_csv("b.csv", text, burrs()).unwrap_err();
         assert!(err.starts_with("b.csv:") && err.contains("abc"), "{err}");
     }
@@ -341,6 +347,10 @@ mod tests {
         assert_eq!(names.len(), 1, "no temporary file is left: {names:?}");
         let back = read_parquet(&dest).unwrap();
         assert_eq!(back[0].num_rows(), 1);
-        assert_eq!(back[0].schema().metadata()[spindle_schemas::META_TABLE], "errors");
+        let builder = ParquetRecordBatchReaderBuilder::try_new(File::open(&dest).unwrap()).unwrap();
+        let kv = builder.metadata().file_metadata().key_value_metadata().unwrap();
+        let get = |k: &str| kv.iter().find(|e| e.key == k).and_then(|e| e.value.clone());
+        assert_eq!(get(spindle_schemas::META_TABLE).as_deref(), Some("errors"));
+        assert_eq!(get(spindle_schemas::META_VERSION).as_deref(), Some("1"));
     }
 }

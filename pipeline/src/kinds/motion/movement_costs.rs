@@ -1,0 +1,246 @@
+//! `movement_costs`: for every part of a catalog, the movement time between
+//! every two of its tasks, with the redundant tool angle chosen at both ends
+//! and collisions avoided (thesis ch. 3; the planners live in
+//! `spindle-motion`). One item per part file.
+//!
+//! Outputs: `costs` (one row per unordered task pair), `via_points`,
+//! `task_reach` (per-task reachability), and per part a side file
+//! `motions/<part>.mcap` with each pair's best motion as ROS 2
+//! `sensor_msgs/msg/JointState` on topic `/<task_a>__<task_b>/joint_states`
+//! (set `motions = false` to skip it).
+
+use crate::data::{collect_files, input, Fingerprint, InputData};
+use crate::kinds::batch;
+use crate::mcapio::{self, JointState};
+use crate::registry::{DataKind, InputSpec, Item, ItemOutput, PrepareContext, PreparedStage, StageKind};
+use crate::robots::{self, LoadedRobot};
+use arrow::array::{ArrayRef, BooleanArray, Float64Array, Int64Array, ListBuilder, Float64Builder, StringArray};
+use nalgebra::Point3;
+use spindle_motion::catalog::{self, Part, Shape};
+use spindle_motion::costs::{movement_costs_with_meshes, PartCosts};
+use spindle_motion::params::MotionParams;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+/// The `movement_costs` kind.
+pub struct MovementCosts;
+
+static INPUTS: &[InputSpec] = &[
+    InputSpec { name: "parts", data: DataKind::Catalog, optional: false, doc: "part catalog: a folder of per-part TOML files" },
+    InputSpec { name: "robot", data: DataKind::Robot, optional: false, doc: "robot model (shipped name, TOML model or URDF)" },
+];
+
+/// Keys of the stage entry that belong to the adapter, not to the planner.
+const MOTIONS_KEY: &str = "motions";
+
+impl StageKind for MovementCosts {
+    fn name(&self) -> &'static str {
+        "movement_costs"
+    }
+    fn summary(&self) -> &'static str {
+        "pairwise collision-free movement times between the tasks of each part, redundant tool angle chosen at both ends (thesis ch. 3)"
+    }
+    fn inputs(&self) -> &'static [InputSpec] {
+        INPUTS
+    }
+    fn outputs(&self) -> &'static [&'static str] {
+        &["costs", "via_points", "task_reach"]
+    }
+    fn params_schema(&self) -> serde_json::Value {
+        serde_json::json!({
+            "type": "object",
+            "description": "spindle_motion::params::MotionParams (method = direct | graph | adaptive | prm; law; redundancy = { steps_deg, window_multipliers, refine }; tool; graph; adaptive; prm; check_step_deg; safety_margin_mm; self_collision; trajectory_period_s) plus `motions` (bool, default true: write motions/<part>.mcap)",
+            "properties": {
+                "method": {"enum": ["direct", "graph", "adaptive", "prm"], "default": "graph", "description": "planner"},
+                "law": {"enum": ["cubic", "trapezoidal"], "default": "cubic", "description": "motion law timing each joint move"},
+                "motions": {"type": "boolean", "default": true, "description": "write each pair's best motion as MCAP JointState"},
+            },
+        })
+    }
+    fn check_params(&self, raw: &toml::Table) -> Result<serde_json::Value, String> {
+        let mut planner = raw.clone();
+        if let Some(v) = planner.remove(MOTIONS_KEY) {
+            if !v.is_bool() {
+                return Err(format!("'{MOTIONS_KEY}' must be true or false"));
+            }
+        }
+        toml::Value::Table(planner)
+            .try_into::<MotionParams>()
+            .map_err(|e| e.message().trim().replace('\n', " "))?;
+        serde_json::to_value(raw).map_err(|e| e.to_string())
+    }
+    fn prepare(&self, ctx: &PrepareContext) -> Result<Box<dyn PreparedStage>, String> {
+        let mut raw: toml::Table = serde_json::from_value(ctx.params.clone()).map_err(|e| e.to_string())?;
+        let write_motions = raw.remove(MOTIONS_KEY).and_then(|v| v.as_bool()).unwrap_or(true);
+        let params: MotionParams = toml::Value::Table(raw).try_into().map_err(|e| e.to_string())?;
+        let robot = robots::from_input(input(ctx.inputs, "robot")?)?;
+        let files = match input(ctx.inputs, "parts")? {
+            InputData::Path { path, format } if format == "toml" => part_files(path)?,
+            InputData::Path { format, .. } => return Err(format!("catalog format '{format}' is not supported here; use a folder of per-part TOML files")),
+            other => return Err(format!("input 'parts' is not a catalog: {other:?}")),
+        };
+        let mut items = Vec::with_capacity(files.len());
+        let mut parts = Vec::with_capacity(files.len());
+        for file in files {
+            let loaded = load_part(&file);
+            let id = match &loaded {
+                Ok((part, _, _)) => part.id.0.clone(),
+                Err(_) => file.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default(),
+            };
+            let fingerprint = match &loaded {
+                Ok((_, _, fp)) => Fingerprint::new().bytes(robot.fingerprint.as_bytes()).bytes(fp.as_bytes()).finish(),
+                Err(e) => Fingerprint::new().bytes(e.as_bytes()).finish(),
+            };
+            items.push(Item { id, fingerprint });
+            parts.push(loaded);
+        }
+        Ok(Box::new(Prepared { items, parts, robot, params, write_motions, seed: ctx.seed }))
+    }
+}
+
+type LoadedPart = Result<(Part, BTreeMap<String, Vec<Point3<f64>>>, blake3::Hash), String>;
+
+fn part_files(dir: &Path) -> Result<Vec<PathBuf>, String> {
+    if dir.is_file() {
+        return Ok(vec![dir.to_path_buf()]);
+    }
+    let mut files = Vec::new();
+    collect_files(dir, &mut files).map_err(|e| format!("{}: {e}", dir.display()))?;
+    files.retain(|f| f.extension().is_some_and(|e| e == "toml"));
+    files.sort();
+    if files.is_empty() {
+        return Err(format!("{}: no per-part .toml files", dir.display()));
+    }
+    Ok(files)
+}
+
+/// Reads a part file and the STL meshes it references (vertices in metres).
+fn load_part(file: &Path) -> LoadedPart {
+    let origin = file.display().to_string();
+    let text = std::fs::read_to_string(file).map_err(|e| format!("{origin}: {e}"))?;
+    let part = catalog::parse_part(&text).map_err(|e| format!("{origin}: {e}"))?;
+    let mut fp = Fingerprint::new().bytes(text.as_bytes());
+    let mut meshes = BTreeMap::new();
+    let dir = file.parent().unwrap_or(Path::new("."));
+    for o in &part.obstacles {
+        if let Shape::Mesh { path, scale_to_m } = &o.shape {
+            let mesh_file = dir.join(path);
+            let bytes = std::fs::read(&mesh_file).map_err(|e| format!("{origin}: obstacle '{}': {}: {e}", o.id, mesh_file.display()))?;
+            let s = scale_to_m.unwrap_or(1e-3);
+            let mesh = spindle_geometry::stl::parse_stl(&bytes, &mesh_file.display().to_string(), [s, s, s])
+                .map_err(|e| format!("{origin}: obstacle '{}': {e}", o.id))?;
+            fp = fp.bytes(path.as_bytes()).bytes(&bytes);
+            meshes.insert(path.clone(), mesh.vertices);
+        }
+    }
+    Ok((part, meshes, fp.finish()))
+}
+
+struct Prepared {
+    items: Vec<Item>,
+    parts: Vec<LoadedPart>,
+    robot: LoadedRobot,
+    params: MotionParams,
+    write_motions: bool,
+    seed: u64,
+}
+
+impl PreparedStage for Prepared {
+    fn items(&self) -> &[Item] {
+        &self.items
+    }
+
+    fn run_item(&self, index: usize) -> Result<ItemOutput, String> {
+        let (part, meshes, _) = self.parts[index].as_ref().map_err(Clone::clone)?;
+        let lookup = |path: &str| meshes.get(path).cloned();
+        let costs = movement_costs_with_meshes(part, &lookup, &self.robot.model, &self.params, self.seed)
+            .map_err(|e| e.to_string().replace('\n', "; "))?;
+        let mut files = Vec::new();
+        if self.write_motions && !costs.motions.is_empty() {
+            files.push((format!("motions/{}.mcap", part.id.0), motions_mcap(&costs, &self.robot)?));
+        }
+        // Unreachable tasks are results (task_reach, infeasible pairs), not failures.
+        Ok(ItemOutput { tables: tables(&costs)?, errors: Vec::new(), files })
+    }
+}
+
+fn motions_mcap(costs: &PartCosts, robot: &LoadedRobot) -> Result<Vec<u8>, String> {
+    let names: Vec<String> = robot.model.joints().iter().map(|j| j.name.clone()).collect();
+    let mut file = mcapio::McapBuffer::in_memory()?;
+    for m in &costs.motions {
+        let topic = format!("/{}__{}/joint_states", m.task_a, m.task_b);
+        for (k, (t, q)) in m.time_s.iter().zip(&m.positions_rad).enumerate() {
+            let velocity = match (k.checked_sub(1), m.time_s.get(k + 1)) {
+                (Some(p), Some(tn)) => q
+                    .iter()
+                    .zip(&m.positions_rad[p])
+                    .zip(&m.positions_rad[k + 1])
+                    .map(|((_, a), b)| (b - a) / (tn - m.time_s[p]))
+                    .collect(),
+                _ => vec![0.0; q.len()],
+            };
+            let state = JointState::new((t * 1e9).round() as u64, "base", names.clone(), q.clone(), velocity);
+            file.joint_state(&topic, &state)?;
+        }
+    }
+    file.finish()
+}
+
+fn tables(c: &PartCosts) -> Result<Vec<arrow::array::RecordBatch>, String> {
+    let part = |n: usize| -> ArrayRef { Arc::new(StringArray::from(vec![c.part_id.as_str(); n])) };
+    let r = &c.rows;
+    let costs = batch(
+        "costs",
+        vec![
+            part(r.len()),
+            Arc::new(StringArray::from_iter_values(r.iter().map(|x| x.task_a.as_str()))),
+            Arc::new(StringArray::from_iter_values(r.iter().map(|x| x.task_b.as_str()))),
+            Arc::new(Float64Array::from_iter(r.iter().map(|x| x.time_s.is_finite().then_some(x.time_s)))),
+            Arc::new(Float64Array::from_iter_values(r.iter().map(|x| x.theta_a_rad))),
+            Arc::new(Float64Array::from_iter_values(r.iter().map(|x| x.theta_b_rad))),
+            Arc::new(StringArray::from_iter_values(r.iter().map(|x| x.branch_a.as_str()))),
+            Arc::new(StringArray::from_iter_values(r.iter().map(|x| x.branch_b.as_str()))),
+            Arc::new(StringArray::from_iter_values(r.iter().map(|x| x.method.as_str()))),
+            Arc::new(Int64Array::from_iter_values(r.iter().map(|x| i64::from(x.via_count)))),
+            Arc::new(BooleanArray::from_iter(r.iter().map(|x| Some(x.feasible)))),
+            Arc::new(StringArray::from_iter(r.iter().map(|x| x.reason.as_deref()))),
+            Arc::new(Float64Array::from_iter(r.iter().map(|x| x.coarse_time_s.is_finite().then_some(x.coarse_time_s)))),
+            Arc::new(Float64Array::from_iter_values(r.iter().map(|x| x.coarse_theta_a_rad))),
+            Arc::new(Float64Array::from_iter_values(r.iter().map(|x| x.coarse_theta_b_rad))),
+        ],
+    )?;
+    let v = &c.via_points;
+    let mut joints = ListBuilder::new(Float64Builder::new()).with_field(arrow::datatypes::Field::new("item", arrow::datatypes::DataType::Float64, false));
+    for x in v {
+        joints.values().append_slice(&x.joints_rad);
+        joints.append(true);
+    }
+    let via = batch(
+        "via_points",
+        vec![
+            part(v.len()),
+            Arc::new(StringArray::from_iter_values(v.iter().map(|x| x.task_a.as_str()))),
+            Arc::new(StringArray::from_iter_values(v.iter().map(|x| x.task_b.as_str()))),
+            Arc::new(Int64Array::from_iter_values(v.iter().map(|x| i64::from(x.index)))),
+            Arc::new(joints.finish()),
+            Arc::new(Float64Array::from_iter_values(v.iter().map(|x| x.wrist_m[0]))),
+            Arc::new(Float64Array::from_iter_values(v.iter().map(|x| x.wrist_m[1]))),
+            Arc::new(Float64Array::from_iter_values(v.iter().map(|x| x.wrist_m[2]))),
+        ],
+    )?;
+    let t = &c.tasks;
+    let reach = batch(
+        "task_reach",
+        vec![
+            part(t.len()),
+            Arc::new(StringArray::from_iter_values(t.iter().map(|x| x.task.as_str()))),
+            Arc::new(BooleanArray::from_iter(t.iter().map(|x| Some(x.reachable)))),
+            Arc::new(Int64Array::from_iter_values(t.iter().map(|x| i64::from(x.feasible_thetas)))),
+            Arc::new(Int64Array::from_iter_values(t.iter().map(|x| i64::from(x.thetas_tried)))),
+            Arc::new(StringArray::from_iter(t.iter().map(|x| x.reason.as_deref()))),
+            Arc::new(Float64Array::from_iter_values(t.iter().map(|x| x.task_duration_s))),
+        ],
+    )?;
+    Ok(vec![costs, via, reach])
+}
