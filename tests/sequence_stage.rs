@@ -536,11 +536,7 @@ fn bad_cost_rows_fail_their_part_with_the_row() {
         "{}",
         messages["d"]
     );
-    assert!(
-        messages["e"].contains("no task_costs rows"),
-        "{}",
-        messages["e"]
-    );
+    assert!(messages["e"].contains("no cost rows"), "{}", messages["e"]);
     assert!(
         messages["f"].contains("data row 3") && messages["f"].contains("'around'"),
         "{}",
@@ -549,4 +545,193 @@ fn bad_cost_rows_fail_their_part_with_the_row() {
     assert!(!messages.contains_key("a"), "part a is fine: {messages:?}");
     assert_eq!(summaries(&out)["a"].3, 3);
     assert_eq!(tours(&out)["a"][0].task, "x", "part a starts at x");
+}
+
+/// The catalog file of a generated part: its clusters (flat), connections and homes.
+fn catalog_toml(p: &GenPart, homes: &[&str]) -> String {
+    let mut s = format!("id = \"{}\"\nrobot = \"viper_s650\"\n", p.id);
+    let ends: BTreeSet<&str> = p
+        .constraints
+        .iter()
+        .filter(|c| c.0 == "start" || c.0 == "end")
+        .map(|c| c.1.as_str())
+        .collect();
+    for (task, pos) in p.points.iter().filter(|t| !ends.contains(t.0.as_str())) {
+        s.push_str(&format!(
+            "\n[[tasks]]\nid = \"{task}\"\nposition_mm = [{}, {}, {}]\nrpy_deg = [0, 180, 0]\n",
+            pos[0], pos[1], pos[2]
+        ));
+        if let Some(c) = p
+            .constraints
+            .iter()
+            .find(|c| c.0 == "cluster" && &c.1 == task)
+        {
+            s.push_str(&format!("cluster = \"{}\"\n", c.2));
+        }
+    }
+    for (kind, a, b) in p
+        .constraints
+        .iter()
+        .filter(|c| c.0 == "forced" || c.0 == "forbidden")
+    {
+        s.push_str(&format!(
+            "\n[[connections]]\na = \"{a}\"\nb = \"{b}\"\nkind = \"{kind}\"\n"
+        ));
+    }
+    for h in homes {
+        s.push_str(&format!(
+            "\n[[homes]]\nid = \"{h}\"\njoints_deg = [0, 0, 90, 0, 0, 0]\n"
+        ));
+    }
+    s
+}
+
+/// The parts as a `costs` table, as `movement_costs` writes it.
+fn movement_costs_csv(parts: &[GenPart]) -> String {
+    let mut s = String::from(
+        "part,task_a,task_b,time_s,theta_a_rad,theta_b_rad,branch_a,branch_b,method,via_count,feasible,reason,coarse_time_s,coarse_theta_a_rad,coarse_theta_b_rad\n",
+    );
+    for p in parts {
+        for (i, a) in p.points.iter().enumerate() {
+            for b in &p.points[i + 1..] {
+                if p.is_infeasible(&a.0, &b.0) {
+                    s.push_str(&format!(
+                        "{},{},{},,0,0,none,none,graph,0,false,collision,,0,0\n",
+                        p.id, a.0, b.0
+                    ));
+                } else {
+                    let t = p.time(&a.0, &b.0);
+                    s.push_str(&format!(
+                        "{},{},{},{t},0.5,1.0,b0,b0,graph,0,true,,{t},0.5,1.0\n",
+                        p.id, a.0, b.0
+                    ));
+                }
+            }
+        }
+    }
+    s
+}
+
+#[test]
+fn catalog_constraints_over_the_movement_costs_table() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut home_part = random_points("k", 7, 19);
+    home_part.push(("safe".into(), [-100.0, -100.0, 300.0]));
+    let parts = vec![
+        GenPart {
+            id: "c_clusters",
+            points: random_points("c", 9, 23),
+            infeasible: vec![pair("c01", "c04")],
+            constraints: vec![
+                ("cluster", "c00".into(), "left".into()),
+                ("cluster", "c01".into(), "left".into()),
+                ("cluster", "c02".into(), "left".into()),
+                ("cluster", "c05".into(), "right".into()),
+                ("cluster", "c06".into(), "right".into()),
+                ("forced", "c03".into(), "c08".into()),
+                ("forbidden", "c00".into(), "c02".into()),
+            ],
+        },
+        GenPart {
+            id: "c_home",
+            points: home_part,
+            infeasible: vec![],
+            constraints: vec![
+                ("start", "safe".into(), String::new()),
+                ("end", "safe".into(), String::new()),
+            ],
+        },
+        GenPart {
+            id: "c_nohome",
+            points: random_points("n", 6, 29),
+            infeasible: vec![],
+            constraints: vec![],
+        },
+    ];
+    let catalog = dir.path().join("parts");
+    std::fs::create_dir(&catalog).unwrap();
+    for (p, homes) in parts.iter().zip([&[][..], &["safe"][..], &["nowhere"][..]]) {
+        std::fs::write(
+            catalog.join(format!("{}.toml", p.id)),
+            catalog_toml(p, homes),
+        )
+        .unwrap();
+    }
+    std::fs::write(dir.path().join("costs.csv"), movement_costs_csv(&parts)).unwrap();
+    let p = write_pipeline(
+        dir.path(),
+        r#"[pipeline]
+name = "sequence-catalog"
+out_dir = "out"
+
+[sources]
+costs = { path = "costs.csv" }
+parts = { path = "parts", format = "toml" }
+
+[[stage]]
+id = "order"
+kind = "sequence"
+inputs = { costs = "costs", parts = "parts" }
+"#,
+    );
+    let run = spindle(&["run", p.to_str().unwrap(), "--quiet"]);
+    assert_eq!(
+        code(&run),
+        2,
+        "the home without costs is a row-level problem: {}",
+        stderr(&run)
+    );
+    let out = dir.path().join("out");
+    let m = manifest(&out);
+    assert_eq!(count(&m, "order", "items"), 3);
+    assert_eq!(count(&m, "order", "failed"), 1);
+    let tours = tours(&out);
+    let sums = summaries(&out);
+    for part in &parts {
+        check_tour(part, &tours[part.id], sums[part.id].0);
+    }
+    let errors = read_parquet(&out.join("errors.parquet")).unwrap();
+    let msg = errors[0]
+        .column_by_name("message")
+        .unwrap()
+        .as_any()
+        .downcast_ref::<StringArray>()
+        .unwrap()
+        .value(0)
+        .to_string();
+    assert!(
+        msg.contains("c_nohome.toml") && msg.contains("homes nowhere have no cost rows"),
+        "{msg}"
+    );
+
+    let both = write_pipeline(
+        dir.path(),
+        r#"[pipeline]
+name = "sequence-neither"
+out_dir = "out2"
+
+[sources]
+parts = { path = "parts", format = "toml" }
+
+[[stage]]
+id = "order"
+kind = "sequence"
+inputs = { parts = "parts" }
+"#,
+    );
+    let run = spindle(&["run", both.to_str().unwrap(), "--quiet"]);
+    assert_eq!(code(&run), 2);
+    let errors = read_parquet(&dir.path().join("out2/errors.parquet")).unwrap();
+    let msg = errors[0]
+        .column_by_name("message")
+        .unwrap()
+        .as_any()
+        .downcast_ref::<StringArray>()
+        .unwrap()
+        .value(0)
+        .to_string();
+    assert!(
+        msg.contains("wire exactly one of the inputs 'costs'"),
+        "{msg}"
+    );
 }

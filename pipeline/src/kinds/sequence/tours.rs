@@ -1,20 +1,28 @@
 //! `sequence`: the best task order of every part (thesis ch. 4, eq. 25-33),
 //! one item per part.
 //!
-//! A part's tasks are the tasks named in its `task_costs` rows, indexed in
-//! sorted id order; every unordered pair needs exactly one row. A pair with
-//! `feasible = false` becomes a forbidden connection (eq. 30). Constraint
-//! rows add clusters (eq. 31-33, nested when one cluster contains another),
-//! forced (eq. 29) and forbidden connections, and fixed start/end tasks (the
-//! safe homes of Test 5: an open path, or a closed tour through the home when
-//! start = end). A part whose data or constraints admit no tour fails alone
-//! with the solver's reason; the others complete.
+//! Costs come from `movement_costs` (the `costs` table) or from a
+//! `task_costs` table (exactly one of the two is wired). A part's tasks are
+//! the tasks named in its cost rows, indexed in sorted id order; every
+//! unordered pair needs exactly one row. A pair with `feasible = false`
+//! becomes a forbidden connection (eq. 30). Constraints come from the part
+//! catalog (task clusters, forced/forbidden connections, homes) and/or a
+//! `sequence_constraints` table: clusters (eq. 31-33, nested when one
+//! cluster contains another), forced (eq. 29) and forbidden connections, and
+//! fixed start/end tasks (the safe homes of Test 5: an open path, or a closed
+//! tour through the home when start = end). Catalog homes are used when the
+//! costs have rows for them (first home = start, last = end); otherwise the
+//! part is sequenced without them and a row-level error says so. A part whose
+//! data or constraints admit no tour fails alone with the solver's reason;
+//! the others complete.
 //!
 //! Results are deterministic: the solver is seeded from the stage seed and
 //! its heuristic capped by `max_iterations`; only a branch-and-bound that
 //! hits `time_limit_s` without a proof depends on machine speed.
 
-use crate::data::{f64_col, group_rows, input, str_col, take_rows, Fingerprint, InputData};
+use crate::data::{
+    collect_files, f64_col, group_rows, str_col, take_rows, Fingerprint, InputData, TableInput,
+};
 use crate::kinds::batch;
 use crate::registry::{
     check_params_as, params_from, schema_of, DataKind, InputSpec, Item, ItemOutput, PrepareContext,
@@ -25,10 +33,12 @@ use arrow::array::{
 };
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
+use spindle_motion::catalog::{parse_part, ConnectionKind, Part as CatalogPart};
 use spindle_sequence::{
     solve, Cluster, CostMatrix, Ends, ExactMode, Method, Problem, SolveOptions,
 };
 use std::collections::{BTreeMap, BTreeSet};
+use std::path::Path;
 use std::sync::Arc;
 
 /// The `sequence` kind.
@@ -103,10 +113,22 @@ impl Params {
 
 static INPUTS: &[InputSpec] = &[
     InputSpec {
+        name: "costs",
+        data: DataKind::Table("costs"),
+        optional: true,
+        doc: "movement times from movement_costs (or wire task_costs instead)",
+    },
+    InputSpec {
         name: "task_costs",
         data: DataKind::Table("task_costs"),
-        optional: false,
-        doc: "movement time of every unordered task pair of each part",
+        optional: true,
+        doc: "movement time of every unordered task pair of each part (or wire costs instead)",
+    },
+    InputSpec {
+        name: "parts",
+        data: DataKind::Catalog,
+        optional: true,
+        doc: "part catalog (per-part TOML): task clusters, forced/forbidden connections, homes",
     },
     InputSpec {
         name: "constraints",
@@ -137,12 +159,21 @@ impl StageKind for Sequence {
     }
     fn prepare(&self, ctx: &PrepareContext) -> Result<Box<dyn PreparedStage>, String> {
         let params: Params = params_from(ctx.params)?;
-        let costs = input(ctx.inputs, "task_costs")?.table("task_costs")?;
+        let costs: &TableInput =
+            match (ctx.inputs.get("costs"), ctx.inputs.get("task_costs")) {
+                (Some(c), None) => c.table("costs")?,
+                (None, Some(c)) => c.table("task_costs")?,
+                _ => return Err(
+                    "wire exactly one of the inputs 'costs' (from movement_costs) and 'task_costs'"
+                        .into(),
+                ),
+            };
         let constraints = ctx
             .inputs
             .get("constraints")
             .map(|d: &InputData| d.table("constraints"))
             .transpose()?;
+        let catalog = ctx.inputs.get("parts").map(load_catalog).transpose()?;
         let mut parts: BTreeMap<String, Part> = BTreeMap::new();
         for (id, rows) in group_rows(&costs.batch, "part", "part")? {
             let b = take_rows(&costs.batch, &rows)?;
@@ -154,9 +185,25 @@ impl StageKind for Sequence {
                 parts.entry(id).or_default().constraints = Some((rows, b));
             }
         }
+        if let Some(catalog) = &catalog {
+            for (id, part) in parts.iter_mut() {
+                part.catalog = Some(catalog.get(id).cloned().unwrap_or_else(|| {
+                    Err(format!(
+                        "part '{id}' is not in the catalog {}",
+                        catalog_origin(ctx)
+                    ))
+                }));
+            }
+        }
         let mut items = Vec::with_capacity(parts.len());
         for (id, part) in &parts {
             let mut fp = Fingerprint::new();
+            if let Some(entry) = &part.catalog {
+                fp = match entry {
+                    Ok(e) => fp.bytes(b"catalog").bytes(e.hash.as_bytes()),
+                    Err(e) => fp.bytes(b"catalog error").bytes(e.as_bytes()),
+                };
+            }
             for (tag, rows) in [
                 (b"costs".as_slice(), &part.costs),
                 (b"constraints".as_slice(), &part.constraints),
@@ -181,11 +228,85 @@ impl StageKind for Sequence {
     }
 }
 
-/// One part's input rows: their row numbers in the input table and the rows.
+/// One part's inputs: cost and constraint rows (their row numbers in the
+/// input table, and the rows) and its catalog entry when a catalog is wired.
 #[derive(Default)]
 struct Part {
     costs: Option<(Vec<u32>, RecordBatch)>,
     constraints: Option<(Vec<u32>, RecordBatch)>,
+    catalog: Option<Result<CatalogEntry, String>>,
+}
+
+/// A parsed catalog part and where it came from.
+#[derive(Clone)]
+struct CatalogEntry {
+    origin: String,
+    part: CatalogPart,
+    hash: blake3::Hash,
+}
+
+fn catalog_origin(ctx: &PrepareContext) -> String {
+    match ctx.inputs.get("parts") {
+        Some(InputData::Path { path, .. }) => path.display().to_string(),
+        _ => "input 'parts'".into(),
+    }
+}
+
+/// Reads every per-part TOML file of a catalog, keyed by part id; a file that
+/// does not parse is keyed by its file stem and fails only that part.
+fn load_catalog(
+    data: &InputData,
+) -> Result<BTreeMap<String, Result<CatalogEntry, String>>, String> {
+    let InputData::Path { path, format } = data else {
+        return Err("input 'parts' is not a catalog".into());
+    };
+    if format != "toml" {
+        return Err(format!(
+            "{}: catalog format '{format}' is not supported by sequence; use a folder of per-part TOML files",
+            path.display()
+        ));
+    }
+    let mut files = Vec::new();
+    if path.is_file() {
+        files.push(path.clone());
+    } else {
+        collect_files(path, &mut files).map_err(|e| format!("{}: {e}", path.display()))?;
+        files.retain(|f| f.extension().is_some_and(|e| e == "toml"));
+        files.sort();
+    }
+    let mut entries = BTreeMap::new();
+    for file in files {
+        let origin = file.display().to_string();
+        let stem = || {
+            file.file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_default()
+        };
+        match read_part(&file) {
+            Ok((part, hash)) => {
+                let id = part.id.0.clone();
+                if let Some(Ok(other)) = entries.get(&id) {
+                    let other: &CatalogEntry = other;
+                    return Err(format!(
+                        "{origin}: part id '{id}' is also used by {}",
+                        other.origin
+                    ));
+                }
+                entries.insert(id, Ok(CatalogEntry { origin, part, hash }));
+            }
+            Err(e) => {
+                entries.insert(stem(), Err(e));
+            }
+        }
+    }
+    Ok(entries)
+}
+
+fn read_part(file: &Path) -> Result<(CatalogPart, blake3::Hash), String> {
+    let origin = file.display().to_string();
+    let text = std::fs::read_to_string(file).map_err(|e| format!("{origin}: {e}"))?;
+    let part = parse_part(&text).map_err(|e| format!("{origin}: {e}"))?;
+    Ok((part, blake3::hash(text.as_bytes())))
 }
 
 struct Prepared {
@@ -247,10 +368,11 @@ impl Prepared {
         format!("{origin}: data row {}", rows[i] + 1)
     }
 
-    fn build(&self, part: &Part) -> Result<Built, String> {
+    /// The part's problem, plus row-level notes (catalog homes without costs).
+    fn build(&self, part: &Part) -> Result<(Built, Vec<String>), String> {
         let Some((rows, b)) = &part.costs else {
             return Err(format!(
-                "{}: the part has constraints but no task_costs rows",
+                "{}: the part has constraints but no cost rows",
                 self.constraints_origin
             ));
         };
@@ -340,10 +462,7 @@ impl Prepared {
                 let at = || self.row_at(&self.constraints_origin, rows, i);
                 let task = |name: &str| {
                     index.get(name).copied().ok_or_else(|| {
-                        format!(
-                            "{}: task '{name}' has no task_costs rows in this part",
-                            at()
-                        )
+                        format!("{}: task '{name}' has no cost rows in this part", at())
                     })
                 };
                 let a = task(ca.value(i))?;
@@ -381,19 +500,69 @@ impl Prepared {
                 }
             }
         }
+        let mut notes = Vec::new();
+        if let Some(entry) = &part.catalog {
+            let entry = entry.as_ref().map_err(Clone::clone)?;
+            let origin = &entry.origin;
+            let task = |name: &str, what: &str| {
+                index.get(name).copied().ok_or_else(|| {
+                    format!("{origin}: {what} names task '{name}', which has no cost rows")
+                })
+            };
+            for t in &entry.part.tasks {
+                if let Some(c) = &t.cluster {
+                    clusters
+                        .entry(c.clone())
+                        .or_default()
+                        .push(task(&t.id.0, "the task list")?);
+                }
+            }
+            for c in &entry.part.connections {
+                let what = format!("connection {}-{}", c.a.0, c.b.0);
+                let pair = (task(&c.a.0, &what)?, task(&c.b.0, &what)?);
+                match c.kind {
+                    ConnectionKind::Forced => problem.forced.push(pair),
+                    ConnectionKind::Forbidden => problem.forbidden.push(pair),
+                }
+            }
+            let homes: Vec<&str> = entry.part.homes.iter().map(|h| h.id.as_str()).collect();
+            if let (Some(first), Some(last)) = (homes.first(), homes.last()) {
+                match (index.get(first), index.get(last)) {
+                    (Some(&a), Some(&z)) => {
+                        if start.is_some() || end.is_some() {
+                            return Err(format!(
+                                "{origin}: the catalog's homes and the constraints table both fix the ends"
+                            ));
+                        }
+                        (start, end) = (Some(a), Some(z));
+                    }
+                    _ => notes.push(format!(
+                        "{origin}: homes {} have no cost rows; the part is sequenced without them",
+                        homes.join(", ")
+                    )),
+                }
+            }
+        }
         if start.is_some() || end.is_some() {
             problem.ends = Ends::Path { start, end };
         }
         let cluster_names: Vec<String> = clusters.keys().cloned().collect();
         problem.clusters = clusters
             .into_values()
-            .map(|nodes| Cluster { nodes, tool: None })
+            .map(|mut nodes| {
+                nodes.sort_unstable();
+                nodes.dedup();
+                Cluster { nodes, tool: None }
+            })
             .collect();
-        Ok(Built {
-            tasks,
-            problem,
-            cluster_names,
-        })
+        Ok((
+            Built {
+                tasks,
+                problem,
+                cluster_names,
+            },
+            notes,
+        ))
     }
 }
 
@@ -413,7 +582,7 @@ impl PreparedStage for Prepared {
 
     fn run_item(&self, index: usize) -> Result<ItemOutput, String> {
         let id = self.items[index].id.as_str();
-        let built = self.build(&self.parts[index])?;
+        let (built, notes) = self.build(&self.parts[index])?;
         let s =
             solve(&built.problem, &self.options).map_err(|e| format!("{e}{}", built.legend()))?;
         let n = s.tour.len();
@@ -456,7 +625,7 @@ impl PreparedStage for Prepared {
         ];
         Ok(ItemOutput {
             tables: vec![batch("tours", tours)?, batch("tour_summary", summary)?],
-            errors: Vec::new(),
+            errors: notes,
             files: Vec::new(),
         })
     }
