@@ -478,3 +478,50 @@ fn bad_input_sample_rate_mismatch_between_files_of_one_test() {
     );
     assert_table_13_modes(&modes_of(&dir.path().join("out/modes.parquet")));
 }
+
+#[test]
+fn section_5_2_measured_beam_folder_through_the_pipeline() {
+    let Some(shared) = shared_datasets() else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let p = write_pipeline(
+        dir.path(),
+        &format!(
+            r#"[pipeline]
+name = "beam"
+out_dir = "out"
+
+[sources]
+beam = {{ path = "{}", format = "txt" }}
+
+[[stage]]
+id = "frf"
+kind = "frf"
+inputs = {{ recordings = "beam" }}
+
+[[stage]]
+id = "fit"
+kind = "modal_fit"
+inputs = {{ frf = "frf.frf" }}
+band_hz = [65.0, 1000.0]
+"#,
+            shared.join("modal/modelab_beam").display()
+        ),
+    );
+    let run = spindle(&["run", p.to_str().unwrap(), "--quiet"]);
+    assert_eq!(
+        code(&run),
+        0,
+        "setup.csv is skipped for a txt source: {}",
+        stderr(&run)
+    );
+    let m = manifest(&dir.path().join("out"));
+    assert_eq!(count(&m, "frf", "items"), 9, "one item per export");
+    assert_eq!(count(&m, "fit", "items"), 1, "the exports form one test");
+    let modes = modes_of(&dir.path().join("out/modes.parquet"));
+    assert_eq!(modes.len(), 4, "{modes:?}");
+    for ((f, _), f0) in modes.iter().zip([111.993, 306.852, 596.367, 974.179]) {
+        assert!((f - f0).abs() <= 0.1, "{f} Hz vs {f0} Hz");
+    }
+}

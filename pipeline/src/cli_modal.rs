@@ -181,7 +181,7 @@ fn fit(args: &ModalArgs) -> Result<(), Vec<String>> {
     let mut files = Vec::new();
     let mut errors = Vec::new();
     for f in &args.files {
-        match ingest::recording_files(f) {
+        match ingest::recording_files(f, None) {
             Ok(mut found) => files.append(&mut found),
             Err(e) => errors.push(e),
         }
@@ -294,6 +294,15 @@ fn fit(args: &ModalArgs) -> Result<(), Vec<String>> {
                     m.freq_hz,
                     m.zeta,
                     m.stability
+                );
+            }
+        }
+        for b in batch_json(&blows_table) {
+            if let Some(reason) = b["rejection"].as_str() {
+                eprintln!(
+                    "note: {} blow {} rejected: {reason}",
+                    b["recording"].as_str().unwrap_or_default(),
+                    b["blow"]
                 );
             }
         }

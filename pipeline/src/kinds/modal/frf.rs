@@ -54,10 +54,10 @@ impl StageKind for Frf {
     }
     fn prepare(&self, ctx: &PrepareContext) -> Result<Box<dyn PreparedStage>, String> {
         let p: FrfStageParams = params_from(ctx.params)?;
-        let InputData::Path { path, .. } = input(ctx.inputs, "recordings")? else {
+        let InputData::Path { path, format } = input(ctx.inputs, "recordings")? else {
             return Err("input 'recordings' must be a file or folder of recordings".into());
         };
-        let files = ingest::recording_files(path)?;
+        let files = ingest::recording_files(path, ingest::format_named(format))?;
         let test = if path.is_dir() {
             dir_name(path)
         } else {

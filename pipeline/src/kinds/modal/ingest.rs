@@ -65,9 +65,22 @@ pub fn format_of(path: &Path) -> Option<Format> {
     }
 }
 
+/// The format named by a source's `format` key.
+pub fn format_named(name: &str) -> Option<Format> {
+    match name {
+        "csv" => Some(Format::Csv),
+        "mcap" => Some(Format::Mcap),
+        "uff" => Some(Format::Uff),
+        "txt" => Some(Format::Text),
+        _ => None,
+    }
+}
+
 /// The recording files of a source: the file itself, or every recording
-/// file below a folder (sorted; sidecars and other files skipped).
-pub fn recording_files(path: &Path) -> Result<Vec<PathBuf>, String> {
+/// file below a folder (sorted; sidecars and other files skipped), only
+/// those of format `only` when given (a folder of text FRF exports may hold
+/// a setup CSV that is no recording).
+pub fn recording_files(path: &Path, only: Option<Format>) -> Result<Vec<PathBuf>, String> {
     if !path.is_dir() {
         if format_of(path).is_none() {
             return Err(format!(
@@ -79,7 +92,7 @@ pub fn recording_files(path: &Path) -> Result<Vec<PathBuf>, String> {
     }
     let mut files = Vec::new();
     crate::data::collect_files(path, &mut files).map_err(|e| format!("{}: {e}", path.display()))?;
-    files.retain(|f| format_of(f).is_some());
+    files.retain(|f| format_of(f).is_some_and(|k| only.is_none_or(|o| o == k)));
     files.sort();
     if files.is_empty() {
         return Err(format!(
@@ -425,4 +438,43 @@ pub fn write_mcap(rec: &Recording, dest: &Path) -> Result<(), String> {
         }
     }
     file.finish()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_and_formats_see_through_gzip() {
+        let p = Path::new("a/Hxysv00001.txt.gz");
+        assert_eq!(
+            (stem(p), format_of(p)),
+            ("Hxysv00001".to_string(), Some(Format::Text))
+        );
+        assert_eq!(
+            format_of(Path::new("t1.toml")),
+            None,
+            "sidecars are not recordings"
+        );
+        assert_eq!(sidecar_path(Path::new("d/t1.csv")), Path::new("d/t1.toml"));
+    }
+
+    #[test]
+    fn mcap_writer_and_reader_round_trip_a_recording() {
+        let csv = "blow,time_s,force_n,acc_p1_z\n1,0,0,0\n1,0.001,50,0.1\n1,0.002,0,0.2\n1,0.003,0,-0.1\n\
+                   2,0,0,0\n2,0.001,60,0.3\n2,0.002,0,0.1\n2,0.003,0,0.0\n";
+        let rec = spindle_modal::csv::parse_csv_recording("r", csv, None).unwrap();
+        let dir = tempfile::tempdir().unwrap();
+        let dest = dir.path().join("r.mcap");
+        write_mcap(&rec, &dest).unwrap();
+        let back = recording_from_mcap("r.mcap", "r", &std::fs::read(&dest).unwrap()).unwrap();
+        assert_eq!(back.blows, rec.blows);
+        assert_eq!(back.force.samples, rec.force.samples);
+        assert_eq!(back.responses[0].id, rec.responses[0].id);
+        assert_eq!(
+            back.responses[0].channel.samples,
+            rec.responses[0].channel.samples
+        );
+        assert_eq!(back.reference, rec.reference);
+    }
 }

@@ -327,3 +327,22 @@ impl PreparedStage for FitPrepared {
         self.fit_item(index).map(|o| o.output)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn channel_names_parse_back_with_underscores_in_the_point() {
+        assert_eq!(
+            parse_channel("acc_p11_z"),
+            Some(ChannelId::new("p11", Axis::Z))
+        );
+        assert_eq!(
+            parse_channel("acc_arm_tip_x"),
+            Some(ChannelId::new("arm_tip", Axis::X))
+        );
+        assert_eq!(parse_channel("acc__x"), None);
+        assert_eq!(parse_channel("force_n"), None);
+    }
+}

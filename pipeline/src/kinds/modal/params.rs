@@ -250,3 +250,42 @@ pub fn validate(
         Err(errors.join("; "))
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn table_13_joints_follow_the_frequency_order() {
+        let modes: Vec<(u32, usize)> = table_13_joints()
+            .iter()
+            .map(|j| (j.joint, j.mode))
+            .collect();
+        assert_eq!(
+            modes,
+            vec![(1, 1), (2, 2), (3, 3), (4, 5), (5, 4)],
+            "joint 4 at 92.5 Hz, joint 5 at 88.0 Hz"
+        );
+    }
+
+    #[test]
+    fn stage_defaults_are_the_crate_defaults() {
+        assert_eq!(FrfStageParams::default().to_crate(), FrfParams::default());
+        assert_eq!(
+            FitStageParams::default().to_crate(),
+            ModalFitParams::default()
+        );
+    }
+
+    #[test]
+    fn validation_names_every_bad_parameter() {
+        let mut fit = FitStageParams::default();
+        fit.min_order = 90;
+        fit.zeta_max = -1.0;
+        let err = validate(None, Some(&fit.to_crate()), &[]).unwrap_err();
+        assert!(
+            err.contains("fit.min_order") && err.contains("fit.selection.zeta_max"),
+            "{err}"
+        );
+    }
+}
