@@ -18,4 +18,5 @@ pub mod plan;
 pub mod progress;
 pub mod query;
 pub mod registry;
+pub mod robots;
 pub mod tableio;

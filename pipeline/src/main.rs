@@ -174,6 +174,7 @@ fn main() -> ExitCode {
                     Err(e) => fail(&[e]),
                 },
                 None => {
+                    query::configure_printing();
                     println!("{df}");
                     ExitCode::SUCCESS
                 }
