@@ -117,6 +117,11 @@ struct ErrorRow {
     message: String,
 }
 
+/// Error messages are stored on one line, whatever the library that wrote them.
+fn one_line(message: &str) -> String {
+    message.lines().map(str::trim).filter(|l| !l.is_empty()).collect::<Vec<_>>().join(" ")
+}
+
 /// The path of an output table in out_dir (Hive-partitioned when sharded).
 pub fn table_path(out_dir: &Path, stem: &str, shard: Option<Shard>) -> PathBuf {
     match shard {
@@ -199,7 +204,7 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunSummary, Vec<String>> {
             if mode != Mode::Quiet {
                 eprintln!("[{}] stage failed: {message}", stage.id);
             }
-            errors.push(ErrorRow { stage: stage.id.clone(), part: "*".into(), message });
+            errors.push(ErrorRow { stage: stage.id.clone(), part: "*".into(), message: one_line(&message) });
         }
         report.seconds = t0.elapsed().as_secs_f64();
         reports.push(report);
@@ -340,12 +345,12 @@ fn run_stage(
                     report.failed += 1;
                 }
                 for message in out.errors {
-                    errors.push(ErrorRow { stage: stage.id.clone(), part: id.clone(), message });
+                    errors.push(ErrorRow { stage: stage.id.clone(), part: id.clone(), message: one_line(&message) });
                 }
             }
             Err(message) => {
                 report.failed += 1;
-                errors.push(ErrorRow { stage: stage.id.clone(), part: id.clone(), message });
+                errors.push(ErrorRow { stage: stage.id.clone(), part: id.clone(), message: one_line(&message) });
             }
         }
     }

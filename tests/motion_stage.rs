@@ -1,0 +1,122 @@
+//! End-to-end tests of the `movement_costs` stage (thesis ch. 3): the demo
+//! catalog through a pipeline, the MCAP motions, caching, and per-part
+//! failure isolation.
+
+mod common;
+
+use common::*;
+use spindle_pipeline::mcapio::{read_messages, JointState};
+use spindle_pipeline::tableio::read_parquet;
+use std::path::Path;
+
+fn costs_pipeline(dir: &Path, parts: &Path, extra: &str) -> std::path::PathBuf {
+    write_pipeline(
+        dir,
+        &format!(
+            r#"[pipeline]
+name = "costs"
+out_dir = "out"
+seed = 7
+
+[sources]
+parts = {{ path = "{}", format = "toml" }}
+robot = {{ model = "viper_s650" }}
+
+[[stage]]
+id = "costs"
+kind = "movement_costs"
+inputs = {{ parts = "parts", robot = "robot" }}
+redundancy = {{ steps_deg = [30, 5] }}
+{extra}
+"#,
+            parts.display()
+        ),
+    )
+}
+
+#[test]
+fn demo_catalog_costs_every_pair_and_writes_ros2_motions() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = costs_pipeline(dir.path(), &repo().join("datasets/catalogs/demo"), "");
+    let run = spindle(&["run", p.to_str().unwrap(), "--quiet"]);
+    assert_eq!(code(&run), 0, "{}", stderr(&run));
+    let out = dir.path().join("out");
+
+    let costs = read_parquet(&out.join("costs.parquet")).unwrap();
+    let rows: usize = costs.iter().map(|b| b.num_rows()).sum();
+    assert_eq!(rows, 3 * 15, "three parts of six tasks: 15 unordered pairs each");
+    let reach: usize = read_parquet(&out.join("task_reach.parquet")).unwrap().iter().map(|b| b.num_rows()).sum();
+    assert_eq!(reach, 18);
+    for b in &costs {
+        let time = spindle_pipeline::data::f64_col(b, "time_s").unwrap();
+        let feasible = b.column_by_name("feasible").unwrap().as_any().downcast_ref::<arrow::array::BooleanArray>().unwrap();
+        for i in 0..b.num_rows() {
+            use arrow::array::Array;
+            assert_eq!(feasible.value(i), !time.is_null(i), "a time exactly for feasible pairs");
+            if feasible.value(i) {
+                assert!(time.value(i) > 0.0 && time.value(i) < 10.0);
+            }
+        }
+    }
+
+    let mcaps: Vec<_> = files_below(&out.join("costs/motions"));
+    assert!(!mcaps.is_empty(), "motions written");
+    let bytes = std::fs::read(out.join("costs/motions").join(&mcaps[0])).unwrap();
+    let msgs = read_messages(&mcaps[0], &bytes).unwrap();
+    assert!(!msgs.is_empty());
+    assert!(msgs.iter().all(|m| m.schema == "sensor_msgs/msg/JointState" && m.topic.ends_with("/joint_states")));
+    let first = JointState::from_cdr(&msgs[0].data).unwrap();
+    assert_eq!(first.name.len(), 6);
+    assert_eq!(first.position.len(), 6);
+
+    let again = spindle(&["run", p.to_str().unwrap(), "--quiet"]);
+    assert_eq!(code(&again), 0);
+    let m = manifest(&out);
+    assert_eq!(count(&m, "costs", "cached"), 3);
+}
+
+#[test]
+fn a_bad_part_is_recorded_and_the_rest_of_the_catalog_completes() {
+    let dir = tempfile::tempdir().unwrap();
+    let catalog = dir.path().join("parts");
+    std::fs::create_dir(&catalog).unwrap();
+    std::fs::copy(repo().join("datasets/catalogs/demo/gen00000.toml"), catalog.join("good.toml")).unwrap();
+    let good = std::fs::read_to_string(catalog.join("good.toml")).unwrap();
+    let nan = good.replacen("id = \"gen00000\"", "id = \"nan-part\"", 1).replacen("position_mm = [", "position_mm = [nan, ", 1);
+    let nan = nan.replacen("[nan, ", "[nan, 0.0, 0.0]\n#", 1);
+    std::fs::write(catalog.join("nan.toml"), nan).unwrap();
+    std::fs::write(catalog.join("broken.toml"), "id = \"broken\"\nrobot = [\n").unwrap();
+    let p = costs_pipeline(dir.path(), &catalog, "method = \"direct\"\n");
+    let run = spindle(&["run", p.to_str().unwrap(), "--quiet"]);
+    assert_eq!(code(&run), 2, "{}", stderr(&run));
+    let out = dir.path().join("out");
+    let csv = dir.path().join("errors.csv");
+    let q = spindle(&["query", out.to_str().unwrap(), "SELECT part, message FROM errors ORDER BY part", "--out", csv.to_str().unwrap()]);
+    assert_eq!(code(&q), 0, "{}", stderr(&q));
+    let errors = std::fs::read_to_string(&csv).unwrap();
+    let lines: Vec<_> = errors.lines().collect();
+    assert_eq!(lines.len(), 3, "header + two failed parts: {errors}");
+    assert!(lines[1].starts_with("broken,") && lines[1].contains("broken.toml"), "{errors}");
+    assert!(lines[2].starts_with("nan-part,"), "{errors}");
+    let parts = dir.path().join("parts.csv");
+    let q = spindle(&["query", out.to_str().unwrap(), "SELECT DISTINCT part FROM costs", "--out", parts.to_str().unwrap()]);
+    assert_eq!(code(&q), 0);
+    assert_eq!(std::fs::read_to_string(&parts).unwrap(), "part\ngen00000\n");
+}
+
+#[test]
+fn unknown_robot_in_a_part_fails_that_part_only() {
+    let dir = tempfile::tempdir().unwrap();
+    let catalog = dir.path().join("parts");
+    std::fs::create_dir(&catalog).unwrap();
+    let good = std::fs::read_to_string(repo().join("datasets/catalogs/demo/gen00001.toml")).unwrap();
+    std::fs::write(catalog.join("a.toml"), &good).unwrap();
+    let other = good.replacen("id = \"gen00001\"", "id = \"other-robot\"", 1).replacen("robot = \"viper_s650\"", "robot = \"kuka_kr180_r2500\"", 1);
+    std::fs::write(catalog.join("b.toml"), other).unwrap();
+    let p = costs_pipeline(dir.path(), &catalog, "method = \"direct\"\n");
+    let run = spindle(&["run", p.to_str().unwrap(), "--quiet"]);
+    assert_eq!(code(&run), 2, "{}", stderr(&run));
+    let csv = dir.path().join("errors.csv");
+    spindle(&["query", dir.path().join("out").to_str().unwrap(), "SELECT part FROM errors", "--out", csv.to_str().unwrap()]);
+    assert_eq!(std::fs::read_to_string(&csv).unwrap(), "part\nother-robot\n");
+}
