@@ -490,11 +490,13 @@ fn bad_cost_rows_fail_their_part_with_the_row() {
                b,x,y,1.0,\nb,x,z,-2.0,\nb,y,z,1.5,\n\
                c,x,y,1.0,\nc,y,z,1.5,\n\
                d,x,y,1.0,\nd,y,x,1.0,\n\
-               f,x,y,1.0,\nf,x,z,2.0,\nf,y,z,1.5,\n";
+               f,x,y,1.0,\nf,x,z,2.0,\nf,y,z,1.5,\n\
+               g,x,y,1.0,\ng,x,z,,false\ng,y,z,1.5,\ng,x,w,1,\ng,y,w,1,\ng,z,w,1,\n\
+               h,x,y,,false\nh,x,z,,false\nh,y,z,1.0,\nh,y,w,1.0,\nh,z,w,1.0,\nh,x,w,,false\n";
     std::fs::write(dir.path().join("task_costs.csv"), csv).unwrap();
     std::fs::write(
         dir.path().join("constraints.csv"),
-        "part,kind,a,b\na,start,x,\ne,cluster,x,c1\nf,around,x,y\n",
+        "part,kind,a,b\na,start,x,\ne,cluster,x,c1\nf,around,x,y\ng,forced,x,z\n",
     )
     .unwrap();
     let p = pipeline(dir.path());
@@ -541,6 +543,17 @@ fn bad_cost_rows_fail_their_part_with_the_row() {
         messages["f"].contains("data row 3") && messages["f"].contains("'around'"),
         "{}",
         messages["f"]
+    );
+    assert!(
+        messages["g"].contains("forced connection x-z has no feasible motion")
+            && messages["g"].contains("data row 15: feasible = false"),
+        "{}",
+        messages["g"]
+    );
+    assert!(
+        messages["h"].contains("task x has no feasible motion to any other task"),
+        "{}",
+        messages["h"]
     );
     assert!(!messages.contains_key("a"), "part a is fine: {messages:?}");
     assert_eq!(summaries(&out)["a"].3, 3);

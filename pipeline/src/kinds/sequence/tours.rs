@@ -397,6 +397,11 @@ impl Prepared {
         let mut cost: Vec<Option<f64>> = vec![None; n * n];
         let mut seen: BTreeMap<(usize, usize), usize> = BTreeMap::new();
         let mut forbidden = Vec::new();
+        let reason = b
+            .column_by_name("reason")
+            .and_then(|c| c.as_any().downcast_ref::<StringArray>());
+        // Why each infeasible pair is infeasible, for the messages below.
+        let mut why: BTreeMap<(usize, usize), String> = BTreeMap::new();
         for i in 0..b.num_rows() {
             let at = || self.row_at(&self.costs_origin, rows, i);
             let (a, c) = (index[ta.value(i)], index[tb.value(i)]);
@@ -420,6 +425,13 @@ impl Prepared {
             seen.insert(key, i);
             if feasible.is_valid(i) && !feasible.value(i) {
                 forbidden.push(key);
+                let stated = reason
+                    .filter(|r| r.is_valid(i))
+                    .map(|r| r.value(i).to_string());
+                why.insert(
+                    key,
+                    stated.unwrap_or_else(|| format!("{}: feasible = false", at())),
+                );
                 continue;
             }
             let t = time.is_valid(i).then(|| time.value(i));
@@ -541,6 +553,26 @@ impl Prepared {
                         homes.join(", ")
                     )),
                 }
+            }
+        }
+        for &(a, c) in &problem.forced {
+            if let Some(w) = why.get(&(a.min(c), a.max(c))) {
+                return Err(format!(
+                    "forced connection {}-{} has no feasible motion: {w}",
+                    tasks[a], tasks[c]
+                ));
+            }
+        }
+        for (v, t) in tasks.iter().enumerate() {
+            let blocked: Vec<&String> = (0..n)
+                .filter(|&u| u != v)
+                .filter_map(|u| why.get(&(u.min(v), u.max(v))))
+                .collect();
+            if n > 1 && blocked.len() == n - 1 {
+                return Err(format!(
+                    "task {t} has no feasible motion to any other task: {}",
+                    blocked[0]
+                ));
             }
         }
         if start.is_some() || end.is_some() {
