@@ -11,7 +11,7 @@ use serde::Deserialize;
 use spindle_modal::frf_text::{frf_data_from_text, parse_frf_text};
 use spindle_modal::recording::{Channel, ResponseChannel, SignalUnit};
 use spindle_modal::sidecar::{default_reference, Sidecar};
-use spindle_modal::uff::{frfs_from_uff58, parse_uff, recording_from_uff58, UffDataset};
+use spindle_modal::uff::{frfs_from_uff58, parse_uff, recording_from_uff58, Abscissa, UffDataset};
 use spindle_modal::{Axis, ChannelId, FrfData, Recording};
 use spindle_schemas::mcap::SAMPLES_SCHEMA_NAME;
 use std::collections::BTreeMap;
@@ -135,8 +135,8 @@ pub fn read_sidecar(path: &Path) -> Result<Option<Sidecar>, String> {
 }
 
 /// The sample rate a time-data file states, read cheaply (sidecar or the
-/// first two time stamps of a CSV, the first message of an MCAP); `None`
-/// for FRF files and when the file is too malformed to say (its full read
+/// first two time stamps of a CSV, the first message of an MCAP, the first
+/// time series of a UFF file); `None` for FRF files and when the file is too malformed to say (its full read
 /// then reports the problem).
 pub fn stated_sample_rate(path: &Path, bytes: &[u8]) -> Option<f64> {
     match format_of(path)? {
@@ -170,7 +170,14 @@ pub fn stated_sample_rate(path: &Path, bytes: &[u8]) -> Option<f64> {
                 .ok()
                 .map(|s| s.sample_rate_hz)
         }
-        Format::Uff | Format::Text => None,
+        Format::Uff => parse_uff(bytes).ok()?.into_iter().find_map(|d| match d {
+            UffDataset::Function(f) if f.func_type == 1 => match f.abscissa {
+                Abscissa::Even { inc, .. } if inc > 0.0 => Some(1.0 / inc),
+                _ => None,
+            },
+            _ => None,
+        }),
+        Format::Text => None,
     }
 }
 
