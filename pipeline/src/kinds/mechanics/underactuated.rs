@@ -198,6 +198,22 @@ impl Params {
     /// problem as one line naming its section and field. Costs one curve and
     /// the PTP moves (milliseconds), not the sweeps.
     fn check(&self) -> Result<(), String> {
+        // The crate names the links it builds (links[1].mass_kg); name the
+        // parameters as written instead.
+        for (field, values) in [
+            ("masses_kg", self.arm.masses_kg),
+            ("lengths_m", self.arm.lengths_m),
+        ] {
+            if let Some((i, v)) = values
+                .iter()
+                .enumerate()
+                .find(|(_, v)| !(v.is_finite() && **v > 0.0))
+            {
+                return Err(format!(
+                    "arm: {field}[{i}] must be finite and > 0 (got {v})"
+                ));
+            }
+        }
         let p = self.crate_params();
         let ua = p.arm.underactuated().map_err(|e| format!("arm: {e}"))?;
         let fa = p.arm.fully_actuated().map_err(|e| format!("arm: {e}"))?;
