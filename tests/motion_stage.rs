@@ -120,3 +120,49 @@ fn unknown_robot_in_a_part_fails_that_part_only() {
     spindle(&["query", dir.path().join("out").to_str().unwrap(), "SELECT part FROM errors", "--out", csv.to_str().unwrap()]);
     assert_eq!(std::fs::read_to_string(&csv).unwrap(), "part\nother-robot\n");
 }
+
+#[test]
+fn section_4_3_part_costs_tour_and_cycle_assembled() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = costs_pipeline(
+        dir.path(),
+        &repo().join("datasets/scenes/real_43_viper.toml"),
+        r#"
+[[stage]]
+id = "tour"
+kind = "sequence"
+inputs = { costs = "costs.costs" }
+
+[[stage]]
+id = "cycle"
+kind = "trajectories"
+inputs = { tours = "tour.tours", motions = "costs.motion_samples", robot = "robot" }
+"#,
+    );
+    let run = spindle(&["run", p.to_str().unwrap(), "--quiet"]);
+    assert_eq!(code(&run), 0, "{}", stderr(&run));
+    let out = dir.path().join("out");
+    let csv = dir.path().join("c.csv");
+    let q = spindle(&[
+        "query",
+        out.to_str().unwrap(),
+        "SELECT c.part, c.cycle_time_s, s.cycle_time_s AS tour_s, c.legs, c.missing_legs FROM cycles c JOIN tour_summary s ON c.part = s.part",
+        "--out",
+        csv.to_str().unwrap(),
+    ]);
+    assert_eq!(code(&q), 0, "{}", stderr(&q));
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let row: Vec<&str> = text.lines().nth(1).expect("one part").split(',').collect();
+    assert_eq!(row[0], "real_43");
+    let (cycle, tour): (f64, f64) = (row[1].parse().unwrap(), row[2].parse().unwrap());
+    assert!((cycle - tour).abs() < 1e-9, "cycle {cycle} = tour {tour}");
+    assert_eq!(row[3], "19", "closed tour of 19 tasks");
+    assert_eq!(row[4], "0", "every leg has its motion");
+
+    let bytes = std::fs::read(out.join("cycle/cycle/real_43.mcap")).unwrap();
+    let msgs = read_messages("real_43.mcap", &bytes).unwrap();
+    let stamps: Vec<u64> = msgs.iter().map(|m| m.log_time_ns).collect();
+    assert!(stamps.windows(2).all(|w| w[0] <= w[1]), "one monotone clock over the cycle");
+    let end_s = *stamps.last().unwrap() as f64 * 1e-9;
+    assert!(end_s <= cycle + 1e-6 && end_s > 0.5 * cycle, "the cycle spans its time: {end_s} of {cycle}");
+}

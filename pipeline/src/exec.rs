@@ -272,11 +272,17 @@ fn run_stage(
     report.items = selected.len();
 
     let kind = stage.kind.name();
+    // The output schemas are part of the key: a kind that changes what it
+    // writes recomputes instead of serving entries of the old shape.
+    let kind_and_outputs = stage
+        .outputs
+        .iter()
+        .fold(kind.to_string(), |k, o| format!("{k}|{}@{}", o.def.name, o.def.version));
     let keys: Vec<String> = selected
         .iter()
         .map(|&i| {
             let item = &prepared.items()[i];
-            Cache::key(kind, &stage.params, stage.seed, &item.id, &item.fingerprint)
+            Cache::key(&kind_and_outputs, &stage.params, stage.seed, &item.id, &item.fingerprint)
         })
         .collect();
     let progress = StageProgress::start(mode, &stage.id, selected.len() as u64);

@@ -59,4 +59,32 @@ pub static TABLES: &[TableDef] = &[
             col("task_duration_s", Float64, "duration of the task's own path [s]"),
         ],
     },
+    TableDef {
+        name: "motion_samples",
+        version: 1,
+        role: Role::Output,
+        doc: "one row per sample of each pair's best motion, from task_a to task_b",
+        columns: &[
+            col("part", Utf8, "part id"),
+            col("task_a", Utf8, "first task (the motion starts here)"),
+            col("task_b", Utf8, "second task"),
+            col("sample", Int64, "sample index, from 0"),
+            col("time_s", Float64, "time from the motion's start [s]"),
+            col("positions_rad", ListFloat64, "joint positions [rad]"),
+        ],
+    },
+    TableDef {
+        name: "cycles",
+        version: 1,
+        role: Role::Output,
+        doc: "one row per part: the assembled full cycle along its tour (thesis 4.3)",
+        columns: &[
+            col("part", Utf8, "part id"),
+            col("cycle_time_s", Float64, "cycle time of the tour (sum of its legs) [s]"),
+            col("motion_time_s", Float64, "time spent in the assembled pair motions [s]"),
+            col("task_time_s", Float64, "the rest: time at the tasks themselves [s]"),
+            col("legs", Int64, "legs of the tour"),
+            col("missing_legs", Int64, "legs without a recorded motion (infeasible or not sampled)"),
+        ],
+    },
 ];

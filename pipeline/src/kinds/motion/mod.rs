@@ -1,8 +1,9 @@
 //! Kinds of the motion family (`spindle-motion`).
 
 mod movement_costs;
+mod trajectories;
 
 use crate::registry::StageKind;
 
 /// The motion kinds.
-pub static KINDS: &[&dyn StageKind] = &[&movement_costs::MovementCosts];
+pub static KINDS: &[&dyn StageKind] = &[&movement_costs::MovementCosts, &trajectories::Trajectories];

@@ -4,7 +4,8 @@
 //! `spindle-motion`). One item per part file.
 //!
 //! Outputs: `costs` (one row per unordered task pair), `via_points`,
-//! `task_reach` (per-task reachability), and per part a side file
+//! `task_reach` (per-task reachability), `motion_samples` (each pair's best
+//! motion, for the `trajectories` stage), and per part a side file
 //! `motions/<part>.mcap` with each pair's best motion as ROS 2
 //! `sensor_msgs/msg/JointState` on topic `/<task_a>__<task_b>/joint_states`
 //! (set `motions = false` to skip it).
@@ -45,7 +46,7 @@ impl StageKind for MovementCosts {
         INPUTS
     }
     fn outputs(&self) -> &'static [&'static str] {
-        &["costs", "via_points", "task_reach"]
+        &["costs", "via_points", "task_reach", "motion_samples"]
     }
     fn params_schema(&self) -> serde_json::Value {
         serde_json::json!({
@@ -242,5 +243,29 @@ fn tables(c: &PartCosts) -> Result<Vec<arrow::array::RecordBatch>, String> {
             Arc::new(Float64Array::from_iter_values(t.iter().map(|x| x.task_duration_s))),
         ],
     )?;
-    Ok(vec![costs, via, reach])
+    let m = &c.motions;
+    let (mut a, mut b, mut index, mut time) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let mut positions = ListBuilder::new(Float64Builder::new()).with_field(arrow::datatypes::Field::new("item", arrow::datatypes::DataType::Float64, false));
+    for motion in m {
+        for (k, (t, q)) in motion.time_s.iter().zip(&motion.positions_rad).enumerate() {
+            a.push(motion.task_a.as_str());
+            b.push(motion.task_b.as_str());
+            index.push(k as i64);
+            time.push(*t);
+            positions.values().append_slice(q);
+            positions.append(true);
+        }
+    }
+    let samples = batch(
+        "motion_samples",
+        vec![
+            part(a.len()),
+            Arc::new(StringArray::from(a)),
+            Arc::new(StringArray::from(b)),
+            Arc::new(Int64Array::from(index)),
+            Arc::new(Float64Array::from(time)),
+            Arc::new(positions.finish()),
+        ],
+    )?;
+    Ok(vec![costs, via, reach, samples])
 }
