@@ -540,3 +540,83 @@ fn stages_listing_documents_both_kinds_and_their_parameters() {
         assert!(text.contains(needle), "{needle} in spindle stages --json");
     }
 }
+
+#[test]
+fn measured_joint_stiffness_from_the_modal_stages_feeds_compliance() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("configurations.csv"), configurations_csv()).unwrap();
+    let p = write_pipeline(
+        dir.path(),
+        &format!(
+            r#"[pipeline]
+name = "chain"
+out_dir = "out"
+
+[sources]
+recordings = {{ path = "{}" }}
+configurations = {{ path = "configurations.csv" }}
+viper = {{ model = "viper_s650" }}
+
+[[stage]]
+id = "frf"
+kind = "frf"
+inputs = {{ recordings = "recordings" }}
+
+[[stage]]
+id = "modal_fit"
+kind = "modal_fit"
+inputs = {{ frf = "frf.frf" }}
+
+[[stage]]
+id = "joint_stiffness"
+kind = "joint_stiffness"
+inputs = {{ modes = "modal_fit.modes" }}
+
+[[stage]]
+id = "table_13"
+kind = "compliance"
+inputs = {{ robot = "viper", configurations = "configurations" }}
+
+[[stage]]
+id = "measured"
+kind = "compliance"
+inputs = {{ robot = "viper", configurations = "configurations", stiffness = "joint_stiffness.stiffness" }}
+outputs = {{ compliance = "compliance_measured" }}
+"#,
+            repo().join("datasets/modal/demo_viper_t1.csv").display()
+        ),
+    );
+    let run = spindle(&["run", p.to_str().unwrap(), "--quiet"]);
+    assert_eq!(
+        code(&run),
+        2,
+        "only the rows without a force and the singular row fail: {}",
+        stderr(&run)
+    );
+    let out = dir.path().join("out");
+    let k = table(&out.join("stiffness.parquet"));
+    let k1 = (0..k.num_rows())
+        .find(|&i| ints(&k, "joint")[i] == 1)
+        .map(|i| f(&k, "stiffness_nm_per_rad")[i])
+        .expect("joint 1 identified");
+    let deflection = |file: &str| {
+        let c = table(&out.join(file));
+        let i = strs(&c, "task")
+            .iter()
+            .position(|t| t == "fig64_y0_force")
+            .expect("fig64 row");
+        f(&c, "deflection_m")[i]
+    };
+    // A force along y0 in configuration A loads joint 1 only (joints 2-3 are
+    // parallel to it), so the deflection scales with 1 / k1.
+    let ratio = deflection("compliance_measured.parquet") / deflection("compliance.parquet");
+    assert!(
+        (ratio - 12913.0 / k1).abs() < 1e-9,
+        "ratio {ratio} vs Table 13 k1 / measured k1 = {}",
+        12913.0 / k1
+    );
+    assert!(
+        (ratio - 1.0).abs() > 1e-4,
+        "the measured stiffness differs from Table 13"
+    );
+}

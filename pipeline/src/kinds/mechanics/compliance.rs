@@ -10,6 +10,10 @@
 //! wrong joint count, a singular configuration, reported with its condition
 //! number) is recorded in the error table with its row; the part's other
 //! rows are still computed.
+//!
+//! The joint stiffness is the `stiffness_n_m_rad` parameter (default: the
+//! Viper s650's Table 13), with the joints of a wired `stiffness` table (the
+//! `joint_stiffness` stage, thesis 5.2.2) taking their measured values.
 
 use crate::cli_robot::{load_input, LoadedRobot};
 use crate::data::{f64_col, group_rows, input, str_col, take_rows, Fingerprint};
@@ -147,6 +151,12 @@ static INPUTS: &[InputSpec] = &[
         doc: "joint configuration of each task (and optionally its force and surface normal)",
     },
     InputSpec {
+        name: "stiffness",
+        data: DataKind::Table("stiffness"),
+        optional: true,
+        doc: "measured joint stiffness (the joint_stiffness stage); overrides stiffness_n_m_rad for the joints it has",
+    },
+    InputSpec {
         name: "forces",
         data: DataKind::Table("deburr_forces"),
         optional: true,
@@ -185,7 +195,10 @@ impl StageKind for Compliance {
             fingerprint: robot_hash,
         } = load_input(input(ctx.inputs, "robot")?, "robot")?;
         let stage = p.stage_params();
-        let stiffness = stage.stiffness();
+        let mut stiffness = stage.stiffness();
+        if let Some(t) = ctx.inputs.get("stiffness") {
+            measured_stiffness(t.table("stiffness")?, model.dof(), &mut stiffness)?;
+        }
         p.check_against(&stiffness, model.dof())
             .map_err(|e| format!("robot {}: {e}", model.name()))?;
         let table = input(ctx.inputs, "configurations")?.table("configurations")?;
@@ -197,8 +210,14 @@ impl StageKind for Compliance {
         let mut parts = Vec::new();
         for (part, rows) in group_rows(&table.batch, "part", "task")? {
             let rows_batch = take_rows(&table.batch, &rows)?;
+            let k_bytes: Vec<u8> = stiffness
+                .stiffness_n_m_rad
+                .iter()
+                .flat_map(|k| k.to_le_bytes())
+                .collect();
             let mut fp = Fingerprint::new()
                 .bytes(robot_hash.as_bytes())
+                .bytes(&k_bytes)
                 .batch(&rows_batch)?;
             let part_forces = match &forces {
                 Some(f) => {
@@ -228,6 +247,54 @@ impl StageKind for Compliance {
             origin: table.origin.clone(),
         }))
     }
+}
+
+/// Overrides `stiffness` with the joints of a `joint_stiffness` table: one
+/// row per joint (a joint measured in several recordings is ambiguous).
+fn measured_stiffness(
+    table: &crate::data::TableInput,
+    dof: usize,
+    stiffness: &mut JointStiffness,
+) -> Result<(), String> {
+    let b = &table.batch;
+    let (recording, joint, k) = (
+        str_col(b, "recording")?,
+        crate::data::i64_col(b, "joint")?,
+        f64_col(b, "stiffness_nm_per_rad")?,
+    );
+    if stiffness.stiffness_n_m_rad.len() != dof {
+        return Err(format!(
+            "stiffness_n_m_rad has {} entries for a {dof}-joint robot; give one per joint (joints the stiffness table leaves out keep them)",
+            stiffness.stiffness_n_m_rad.len()
+        ));
+    }
+    let mut seen: BTreeMap<i64, &str> = BTreeMap::new();
+    for i in 0..b.num_rows() {
+        let (j, rec) = (joint.value(i), recording.value(i));
+        if j < 1 || j as usize > dof {
+            return Err(format!(
+                "{}: row {}: joint {j} does not exist (robot has {dof} joints, 1-based)",
+                table.origin,
+                i + 1
+            ));
+        }
+        if let Some(first) = seen.insert(j, rec) {
+            return Err(format!(
+                "{}: joint {j} has stiffness rows from recordings '{first}' and '{rec}'; wire the stiffness of one test configuration",
+                table.origin
+            ));
+        }
+        let v = k.value(i);
+        if !(v.is_finite() && v > 0.0) {
+            return Err(format!(
+                "{}: row {}: stiffness_nm_per_rad is {v}, expected finite and > 0",
+                table.origin,
+                i + 1
+            ));
+        }
+        stiffness.stiffness_n_m_rad[j as usize - 1] = v;
+    }
+    Ok(())
 }
 
 /// The wired `deburr_forces` table, indexed by part.
