@@ -748,3 +748,157 @@ inputs = { parts = "parts" }
         "{msg}"
     );
 }
+
+/// Leg time between (task t, configuration a) and (task u, configuration b) of a GTSP part.
+fn config_time(pts: &[(String, [f64; 3])], t: usize, a: i64, u: usize, b: i64) -> f64 {
+    let (p, q) = (pts[t].1, pts[u].1);
+    let d =
+        ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2)).sqrt() / SPEED_MM_S;
+    let turn = (a - b).abs() as f64 * 0.4;
+    ((d.max(turn) + 0.05 * (a + b) as f64) * 1000.0).round() / 1000.0
+}
+
+#[test]
+fn configurations_give_a_configuration_consistent_tour() {
+    let dir = tempfile::tempdir().unwrap();
+    let pts = random_points("g", 5, 31);
+    let configs = 3i64;
+    let mut csv = String::from("part,task_a,task_b,time_s,config_a,config_b,feasible\n");
+    for part in ["g_ok", "g_constrained", "g_infeasible"] {
+        for t in 0..pts.len() {
+            for u in (t + 1)..pts.len() {
+                for a in 0..configs {
+                    for b in 0..configs {
+                        let infeasible = part == "g_infeasible" && (t, u, a, b) == (0, 1, 0, 0);
+                        let time = config_time(&pts, t, a, u, b);
+                        csv.push_str(&format!(
+                            "{part},{},{},{time},{a},{b},{}\n",
+                            pts[t].0, pts[u].0, !infeasible
+                        ));
+                    }
+                }
+            }
+        }
+    }
+    std::fs::write(dir.path().join("task_costs.csv"), csv).unwrap();
+    std::fs::write(
+        dir.path().join("constraints.csv"),
+        "part,kind,a,b\ng_constrained,forced,g00,g01\n",
+    )
+    .unwrap();
+    let p = pipeline(dir.path());
+    let run = spindle(&["run", p.to_str().unwrap(), "--quiet"]);
+    assert_eq!(code(&run), 2, "{}", stderr(&run));
+    let out = dir.path().join("out");
+
+    let b = &read_parquet(&out.join("tours.parquet")).unwrap()[0];
+    let task = b
+        .column_by_name("task")
+        .unwrap()
+        .as_any()
+        .downcast_ref::<StringArray>()
+        .unwrap();
+    let config = b
+        .column_by_name("configuration")
+        .unwrap()
+        .as_any()
+        .downcast_ref::<Int64Array>()
+        .unwrap();
+    let leg = b
+        .column_by_name("leg_time_s")
+        .unwrap()
+        .as_any()
+        .downcast_ref::<Float64Array>()
+        .unwrap();
+    assert_eq!(b.num_rows(), 5, "only g_ok is sequenced");
+    let order: Vec<usize> = (0..5)
+        .map(|i| pts.iter().position(|p| p.0 == task.value(i)).unwrap())
+        .collect();
+    assert_eq!(
+        order.iter().copied().collect::<BTreeSet<_>>().len(),
+        5,
+        "every task once"
+    );
+    let chosen: Vec<i64> = (0..5).map(|i| config.value(i)).collect();
+    assert!(chosen.iter().all(|c| (0..configs).contains(c)));
+    let mut total = 0.0;
+    for i in 0..5 {
+        let prev = (i + 4) % 5;
+        let expected = config_time(&pts, order[prev], chosen[prev], order[i], chosen[i]);
+        assert!(
+            close(leg.value(i), expected),
+            "leg into {} is {}, costs say {expected}",
+            task.value(i),
+            leg.value(i)
+        );
+        total += expected;
+    }
+    let (cycle, bound, _, n) = summaries(&out)["g_ok"];
+    assert_eq!(n, 5);
+    assert!(
+        close(total, cycle),
+        "cycle {cycle} equals the recomputed {total}"
+    );
+    assert!(bound <= cycle + 1e-9);
+
+    // Exhaustive optimum: every order starting at task 0, every configuration choice.
+    let mut best = f64::INFINITY;
+    let mut perm = vec![1, 2, 3, 4];
+    let mut orders = Vec::new();
+    permutations(&mut perm, 0, &mut orders);
+    for rest in orders {
+        let ord: Vec<usize> = std::iter::once(0).chain(rest).collect();
+        for code in 0..configs.pow(5) {
+            let cfg: Vec<i64> = (0..5)
+                .map(|k| (code / configs.pow(k as u32)) % configs)
+                .collect();
+            let len: f64 = (0..5)
+                .map(|i| config_time(&pts, ord[i], cfg[i], ord[(i + 1) % 5], cfg[(i + 1) % 5]))
+                .sum();
+            best = best.min(len);
+        }
+    }
+    assert!(
+        close(cycle, best),
+        "the tour {cycle} is the exhaustive optimum {best}"
+    );
+
+    let errors = read_parquet(&out.join("errors.parquet")).unwrap();
+    let part = errors[0]
+        .column_by_name("part")
+        .unwrap()
+        .as_any()
+        .downcast_ref::<StringArray>()
+        .unwrap();
+    let msg = errors[0]
+        .column_by_name("message")
+        .unwrap()
+        .as_any()
+        .downcast_ref::<StringArray>()
+        .unwrap();
+    let messages: BTreeMap<&str, &str> = (0..errors[0].num_rows())
+        .map(|i| (part.value(i), msg.value(i)))
+        .collect();
+    assert!(
+        messages["g_constrained"].contains("takes no clusters, connections or ends"),
+        "{}",
+        messages["g_constrained"]
+    );
+    assert!(
+        messages["g_infeasible"].contains("an infeasible configuration pair"),
+        "{}",
+        messages["g_infeasible"]
+    );
+}
+
+fn permutations(v: &mut Vec<usize>, k: usize, out: &mut Vec<Vec<usize>>) {
+    if k == v.len() {
+        out.push(v.clone());
+        return;
+    }
+    for i in k..v.len() {
+        v.swap(k, i);
+        permutations(v, k + 1, out);
+        v.swap(k, i);
+    }
+}

@@ -16,12 +16,20 @@
 //! data or constraints admit no tour fails alone with the solver's reason;
 //! the others complete.
 //!
+//! When a part's `task_costs` rows name configurations (`config_a`,
+//! `config_b`: tool angle x IK branch), the part is sequenced
+//! configuration-consistently (the generalized TSP of issue 5, beyond the
+//! thesis): one configuration per task, legs costed between the chosen ones,
+//! and the lower bound that of the task-level TSP over the cheapest
+//! configuration pairs (a relaxation).
+//!
 //! Results are deterministic: the solver is seeded from the stage seed and
 //! its heuristic capped by `max_iterations`; only a branch-and-bound that
 //! hits `time_limit_s` without a proof depends on machine speed.
 
 use crate::data::{
-    collect_files, f64_col, group_rows, str_col, take_rows, Fingerprint, InputData, TableInput,
+    collect_files, f64_col, group_rows, i64_col, str_col, take_rows, Fingerprint, InputData,
+    TableInput,
 };
 use crate::kinds::batch;
 use crate::registry::{
@@ -35,7 +43,8 @@ use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 use spindle_motion::catalog::{parse_part, ConnectionKind, Part as CatalogPart};
 use spindle_sequence::{
-    solve, Cluster, CostMatrix, Ends, ExactMode, Method, Problem, SolveOptions,
+    solve, solve_gtsp, Cluster, CostMatrix, Ends, ExactMode, GtspProblem, Method, Problem,
+    SolveOptions,
 };
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
@@ -378,10 +387,7 @@ impl Prepared {
         };
         let (ta, tb) = (str_col(b, "task_a")?, str_col(b, "task_b")?);
         let time = f64_col(b, "time_s")?;
-        let feasible = b
-            .column_by_name("feasible")
-            .and_then(|c| c.as_any().downcast_ref::<BooleanArray>())
-            .ok_or("column 'feasible' missing or not a bool column")?;
+        let feasible = bool_col(b)?;
         let tasks: Vec<String> = (0..b.num_rows())
             .flat_map(|i| [ta.value(i), tb.value(i)])
             .collect::<BTreeSet<_>>()
@@ -598,6 +604,13 @@ impl Prepared {
     }
 }
 
+/// The `feasible` column of a cost table.
+fn bool_col(b: &RecordBatch) -> Result<&BooleanArray, String> {
+    b.column_by_name("feasible")
+        .and_then(|c| c.as_any().downcast_ref::<BooleanArray>())
+        .ok_or_else(|| "column 'feasible' missing or not a bool column".to_string())
+}
+
 fn method_name(m: Method) -> &'static str {
     match m {
         Method::Trivial => "trivial",
@@ -614,45 +627,226 @@ impl PreparedStage for Prepared {
 
     fn run_item(&self, index: usize) -> Result<ItemOutput, String> {
         let id = self.items[index].id.as_str();
-        let (built, notes) = self.build(&self.parts[index])?;
+        let part = &self.parts[index];
+        if let Some((rows, b)) = &part.costs {
+            if has_configurations(b)? {
+                return self.run_gtsp(id, part, rows, b);
+            }
+        }
+        let (built, notes) = self.build(part)?;
         let s =
             solve(&built.problem, &self.options).map_err(|e| format!("{e}{}", built.legend()))?;
-        let n = s.tour.len();
-        let arriving: Vec<f64> = (0..n)
-            .map(|p| match (p, s.closed) {
-                (0, true) => s.legs[n - 1],
-                (0, false) => 0.0,
-                _ => s.legs[p - 1],
+        let clusters = built.task_clusters();
+        let tour = Sequenced {
+            tasks: s.tour.iter().map(|&v| built.tasks[v].as_str()).collect(),
+            clusters: s.tour.iter().map(|&v| clusters[v].clone()).collect(),
+            configurations: vec![None; s.tour.len()],
+            legs: &s.legs,
+            closed: s.closed,
+            length: s.length,
+            lower_bound: s.lower_bound,
+            gap: s.gap,
+            optimal: s.optimal,
+            method: method_name(s.method),
+        };
+        tour.output(id, notes)
+    }
+}
+
+/// Whether a part's cost rows name configurations (`config_a` / `config_b`).
+fn has_configurations(b: &RecordBatch) -> Result<bool, String> {
+    let mut any = false;
+    for name in ["config_a", "config_b"] {
+        if b.column_by_name(name).is_some() {
+            any |= i64_col(b, name)?.null_count() < b.num_rows();
+        }
+    }
+    Ok(any)
+}
+
+impl Prepared {
+    /// Configuration-consistent sequencing (GTSP): each task is the set of its
+    /// configurations, the tour picks one per task and pays the leg costs
+    /// between the chosen ones. The GTSP solver takes no clusters, connections
+    /// or ends, so a part with any is rejected rather than solved without them.
+    fn run_gtsp(
+        &self,
+        id: &str,
+        part: &Part,
+        rows: &[u32],
+        b: &RecordBatch,
+    ) -> Result<ItemOutput, String> {
+        let constrained = part.constraints.is_some()
+            || part.catalog.as_ref().is_some_and(|c| {
+                c.as_ref().is_ok_and(|e| {
+                    !e.part.connections.is_empty()
+                        || !e.part.homes.is_empty()
+                        || e.part.tasks.iter().any(|t| t.cluster.is_some())
+                })
+            });
+        if constrained {
+            return Err(format!(
+                "{}: the costs name configurations, and configuration-consistent sequencing takes no clusters, connections or ends; drop the configurations or the constraints",
+                self.costs_origin
+            ));
+        }
+        let (ta, tb) = (str_col(b, "task_a")?, str_col(b, "task_b")?);
+        let (ca, cb) = (i64_col(b, "config_a")?, i64_col(b, "config_b")?);
+        let time = f64_col(b, "time_s")?;
+        let feasible = bool_col(b)?;
+        let mut nodes: BTreeSet<(&str, i64)> = BTreeSet::new();
+        for i in 0..b.num_rows() {
+            let at = || self.row_at(&self.costs_origin, rows, i);
+            if ca.is_null(i) || cb.is_null(i) {
+                return Err(format!("{}: config_a and config_b must both be given when any row of the part names configurations", at()));
+            }
+            nodes.insert((ta.value(i), ca.value(i)));
+            nodes.insert((tb.value(i), cb.value(i)));
+        }
+        let nodes: Vec<(&str, i64)> = nodes.into_iter().collect();
+        let index: BTreeMap<(&str, i64), usize> =
+            nodes.iter().enumerate().map(|(k, &n)| (n, k)).collect();
+        let tasks: Vec<&str> = nodes
+            .iter()
+            .map(|n| n.0)
+            .collect::<BTreeSet<_>>()
+            .into_iter()
+            .collect();
+        let sets: Vec<Vec<usize>> = tasks
+            .iter()
+            .map(|t| {
+                nodes
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, n)| n.0 == *t)
+                    .map(|(k, _)| k)
+                    .collect()
             })
             .collect();
-        let cumulative: Vec<f64> = (0..n).map(|p| s.legs[..p].iter().sum()).collect();
-        let clusters = built.task_clusters();
+        let n = nodes.len();
+        let mut cost: Vec<Option<f64>> = vec![None; n * n];
+        for i in 0..b.num_rows() {
+            let at = || self.row_at(&self.costs_origin, rows, i);
+            if ta.value(i) == tb.value(i) {
+                return Err(format!(
+                    "{}: task_a and task_b are both '{}'",
+                    at(),
+                    ta.value(i)
+                ));
+            }
+            if feasible.is_valid(i) && !feasible.value(i) {
+                return Err(format!(
+                    "{}: an infeasible configuration pair; configuration-consistent sequencing cannot forbid it exactly, so leave the pair out of the costs and give its tasks other configurations",
+                    at()
+                ));
+            }
+            let (u, v) = (
+                index[&(ta.value(i), ca.value(i))],
+                index[&(tb.value(i), cb.value(i))],
+            );
+            let t = time
+                .is_valid(i)
+                .then(|| time.value(i))
+                .filter(|t| t.is_finite() && *t >= 0.0);
+            let Some(t) = t else {
+                return Err(format!(
+                    "{}: column 'time_s' is not a finite non-negative time",
+                    at()
+                ));
+            };
+            if cost[u * n + v].is_some() {
+                return Err(format!("{}: configuration pair given twice", at()));
+            }
+            cost[u * n + v] = Some(t);
+            cost[v * n + u] = Some(t);
+        }
+        for u in 0..n {
+            for v in (u + 1)..n {
+                if nodes[u].0 != nodes[v].0 && cost[u * n + v].is_none() {
+                    return Err(format!(
+                        "{}: no row for {} (configuration {}) - {} (configuration {})",
+                        self.costs_origin, nodes[u].0, nodes[u].1, nodes[v].0, nodes[v].1
+                    ));
+                }
+            }
+        }
+        // Legs inside one task's set are never taken; any finite value keeps the matrix valid.
+        let matrix = CostMatrix::from_fn(n, |u, v| cost[u * n + v].unwrap_or(0.0))
+            .map_err(|e| format!("{}: {e}", self.costs_origin))?;
+        let problem =
+            GtspProblem::new(matrix, sets).map_err(|e| format!("{}: {e}", self.costs_origin))?;
+        let s = solve_gtsp(&problem, &self.options).map_err(|e| e.to_string())?;
+        // The TSP over the cheapest connection between every two tasks is a relaxation: its bound holds here.
+        let relaxed = solve(
+            &Problem::new(problem.independent_choice_costs()),
+            &self.options,
+        )
+        .map_err(|e| format!("task-level bound: {e}"))?;
+        let lower_bound = relaxed.lower_bound.min(s.length);
+        let gap = if s.length > 0.0 {
+            (s.length - lower_bound) / s.length
+        } else {
+            0.0
+        };
+        let tour = Sequenced {
+            tasks: s.order.iter().map(|&t| tasks[t]).collect(),
+            clusters: vec![None; s.order.len()],
+            configurations: s.configurations.iter().map(|&v| Some(nodes[v].1)).collect(),
+            legs: &s.legs,
+            closed: true,
+            length: s.length,
+            lower_bound,
+            gap,
+            optimal: gap <= 0.0,
+            method: "gtsp_heuristic",
+        };
+        tour.output(id, Vec::new())
+    }
+}
+
+/// A solved sequence, ready to become rows.
+struct Sequenced<'a> {
+    tasks: Vec<&'a str>,
+    clusters: Vec<Option<String>>,
+    configurations: Vec<Option<i64>>,
+    /// Leg costs in order (n legs when closed, n - 1 when open).
+    legs: &'a [f64],
+    closed: bool,
+    length: f64,
+    lower_bound: f64,
+    gap: f64,
+    optimal: bool,
+    method: &'static str,
+}
+
+impl Sequenced<'_> {
+    fn output(self, id: &str, notes: Vec<String>) -> Result<ItemOutput, String> {
+        let n = self.tasks.len();
+        let legs = self.legs;
+        let arriving: Vec<f64> = (0..n)
+            .map(|p| match (p, self.closed) {
+                (0, true) => legs[n - 1],
+                (0, false) => 0.0,
+                _ => legs[p - 1],
+            })
+            .collect();
+        let cumulative: Vec<f64> = (0..n).map(|p| legs[..p].iter().sum()).collect();
         let tours: Vec<ArrayRef> = vec![
             Arc::new(StringArray::from(vec![id; n])),
             Arc::new(Int64Array::from((0..n as i64).collect::<Vec<_>>())),
-            Arc::new(StringArray::from(
-                s.tour
-                    .iter()
-                    .map(|&v| built.tasks[v].as_str())
-                    .collect::<Vec<_>>(),
-            )),
-            Arc::new(StringArray::from(
-                s.tour
-                    .iter()
-                    .map(|&v| clusters[v].clone())
-                    .collect::<Vec<_>>(),
-            )),
-            Arc::new(Int64Array::from(vec![None::<i64>; n])),
+            Arc::new(StringArray::from(self.tasks)),
+            Arc::new(StringArray::from(self.clusters)),
+            Arc::new(Int64Array::from(self.configurations)),
             Arc::new(Float64Array::from(arriving)),
             Arc::new(Float64Array::from(cumulative)),
         ];
         let summary: Vec<ArrayRef> = vec![
             Arc::new(StringArray::from(vec![id])),
-            Arc::new(Float64Array::from(vec![s.length])),
-            Arc::new(Float64Array::from(vec![s.lower_bound])),
-            Arc::new(Float64Array::from(vec![s.gap])),
-            Arc::new(BooleanArray::from(vec![s.optimal])),
-            Arc::new(StringArray::from(vec![method_name(s.method)])),
+            Arc::new(Float64Array::from(vec![self.length])),
+            Arc::new(Float64Array::from(vec![self.lower_bound])),
+            Arc::new(Float64Array::from(vec![self.gap])),
+            Arc::new(BooleanArray::from(vec![self.optimal])),
+            Arc::new(StringArray::from(vec![self.method])),
             Arc::new(Int64Array::from(vec![n as i64])),
         ];
         Ok(ItemOutput {
