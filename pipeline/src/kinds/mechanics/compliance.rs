@@ -41,20 +41,15 @@ pub struct Compliance;
 #[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct Params {
-    /// Joint stiffness [N m/rad], one finite value > 0 per robot joint (only the
-    /// compliant joints' values matter); empty = the Viper s650's Table 13
-    /// values (12913, 9738, 10240, 1706, 336 N m/rad, joint 6 rigid).
+    /// Joint stiffness [N m/rad], one finite value > 0 per robot joint (only the compliant joints' values matter); empty = the Viper s650's Table 13 values (12913, 9738, 10240, 1706, 336 N m/rad, joint 6 rigid).
     pub stiffness_n_m_rad: Option<Vec<f64>>,
     /// Compliant joints, 1-based (thesis: joints 1-3, the wrist rigid).
     pub compliant_joints: Vec<usize>,
-    /// Length [m] scaling the Jacobian's linear rows for its condition number
-    /// and setting the scale of the pure-translation test.
+    /// Length [m] scaling the Jacobian's linear rows for its condition number and setting the scale of the pure-translation test.
     pub characteristic_length_m: f64,
-    /// Configurations whose scaled-Jacobian condition number exceeds this are
-    /// singular: recorded as row errors, no axis reported.
+    /// Configurations whose scaled-Jacobian condition number exceeds this are singular: recorded as row errors, no axis reported.
     pub max_condition: f64,
-    /// The rotation counts as zero (a pure translation) when |dtheta| times
-    /// characteristic_length_m is below this fraction of the translation.
+    /// The rotation counts as zero (a pure translation) when |dtheta| times characteristic_length_m is below this fraction of the translation.
     pub min_rotation_ratio: f64,
 }
 
@@ -142,7 +137,7 @@ static INPUTS: &[InputSpec] = &[
         data: DataKind::Robot,
         optional: false,
         doc:
-            "robot model: a TOML or URDF model file, or a shipped model { model = \"viper_s650\" }",
+            "a TOML or URDF model file, or a shipped model { model = \"viper_s650\" }",
     },
     InputSpec {
         name: "configurations",

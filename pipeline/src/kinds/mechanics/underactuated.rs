@@ -48,8 +48,7 @@ pub struct Params {
     pub ptp: Ptp,
     /// Frequency sweep of Figures 76-77.
     pub sweep: Sweep,
-    /// q2 of the sweeps' rest configurations [deg] (q1 = q3 = 0), distinct:
-    /// Figure 76 is 0, Figure 77 is 90.
+    /// q2 of the sweeps' rest configurations [deg] (q1 = q3 = 0), distinct: Figure 76 is 0, Figure 77 is 90.
     pub response_q2_deg: Vec<f64>,
 }
 
@@ -89,8 +88,7 @@ pub struct Sweep {
     pub freq_start_hz: f64,
     /// Highest forcing frequency [Hz].
     pub freq_stop_hz: f64,
-    /// Evenly spaced frequencies; nine more are added around each natural
-    /// frequency in range so the peaks are resolved.
+    /// Evenly spaced frequencies; nine more are added around each natural frequency in range so the peaks are resolved.
     pub points: usize,
     /// Modal damping ratio of every mode (the thesis gives none; a steady state needs some).
     pub damping_ratio: f64,
