@@ -245,6 +245,41 @@ fn mechanics_stages_reproduce_the_thesis_statements_and_rerun_from_cache() {
         "Figure 66: a translation along the axis"
     );
 
+    // eq. 47 against finite differences of the forward kinematics alone:
+    // joint torques tau_j = dP/dq_j . F (virtual work), dq_j = tau_j / k_j for
+    // the compliant joints 1-3 (Table 13), dO_t = sum_j dP/dq_j dq_j.
+    let model = spindle_geometry::RobotModel::shipped("viper_s650").unwrap();
+    for (task, q_deg) in [
+        ("fig64_y0_force", Q_A),
+        (
+            "fig65_eccentric_z0_force",
+            [0.0, -60.0, 150.0, 0.0, 90.0, 0.0],
+        ),
+        ("fig66_eccentric_force", Q_A),
+    ] {
+        let i = strs(&c, "task").iter().position(|t| t == task).unwrap();
+        let g = |n: &str| f(&c, n)[i];
+        let q: Vec<f64> = q_deg.iter().map(|d| d.to_radians()).collect();
+        let contact = nalgebra::Point3::new(g("contact_x_m"), g("contact_y_m"), g("contact_z_m"));
+        let force = nalgebra::Vector3::new(g("force_x_n"), g("force_y_n"), g("force_z_n"));
+        let in_tool = spindle_geometry::fk::fk_tool(&model, &q).unwrap().inverse() * contact;
+        let point = |q: &[f64]| spindle_geometry::fk::fk_tool(&model, q).unwrap() * in_tool;
+        let mut d_ot = nalgebra::Vector3::zeros();
+        for (j, k) in [12913.0, 9738.0, 10240.0].into_iter().enumerate() {
+            let h = 1e-6;
+            let (mut qp, mut qm) = (q.clone(), q.clone());
+            qp[j] += h;
+            qm[j] -= h;
+            let dp_dq = (point(&qp) - point(&qm)) / (2.0 * h);
+            d_ot += dp_dq * (dp_dq.dot(&force) / k);
+        }
+        let table_d = nalgebra::Vector3::new(g("dx_m"), g("dy_m"), g("dz_m"));
+        assert!(
+            (table_d - d_ot).norm() < 1e-6 * d_ot.norm(),
+            "{task}: table {table_d} vs finite differences {d_ot}"
+        );
+    }
+
     // 5.3.2: dO_t lies in the half-space of F, for every row.
     let (fx, fy, fz) = (f(&c, "force_x_n"), f(&c, "force_y_n"), f(&c, "force_z_n"));
     let (dx, dy, dz) = (f(&c, "dx_m"), f(&c, "dy_m"), f(&c, "dz_m"));
