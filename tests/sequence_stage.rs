@@ -492,11 +492,12 @@ fn bad_cost_rows_fail_their_part_with_the_row() {
                d,x,y,1.0,\nd,y,x,1.0,\n\
                f,x,y,1.0,\nf,x,z,2.0,\nf,y,z,1.5,\n\
                g,x,y,1.0,\ng,x,z,,false\ng,y,z,1.5,\ng,x,w,1,\ng,y,w,1,\ng,z,w,1,\n\
-               h,x,y,,false\nh,x,z,,false\nh,y,z,1.0,\nh,y,w,1.0,\nh,z,w,1.0,\nh,x,w,,false\n";
+               h,x,y,,false\nh,x,z,,false\nh,y,z,1.0,\nh,y,w,1.0,\nh,z,w,1.0,\nh,x,w,,false\n\
+               i,x,y,1,\ni,x,z,1,\ni,x,w,,false\ni,y,z,1,\ni,y,w,1,\ni,z,w,1,\n";
     std::fs::write(dir.path().join("task_costs.csv"), csv).unwrap();
     std::fs::write(
         dir.path().join("constraints.csv"),
-        "part,kind,a,b\na,start,x,\ne,cluster,x,c1\nf,around,x,y\ng,forced,x,z\n",
+        "part,kind,a,b\na,start,x,\ne,cluster,x,c1\nf,around,x,y\ng,forced,x,z\ni,cluster,y,c\ni,cluster,z,c\n",
     )
     .unwrap();
     let p = pipeline(dir.path());
@@ -554,6 +555,12 @@ fn bad_cost_rows_fail_their_part_with_the_row() {
         messages["h"].contains("task x has no feasible motion to any other task"),
         "{}",
         messages["h"]
+    );
+    assert!(
+        messages["i"].contains("cluster #0")
+            && messages["i"].contains("feasible moves: w only to y, z; x only to y, z"),
+        "the infeasible motions behind an infeasible tour are named: {}",
+        messages["i"]
     );
     assert!(!messages.contains_key("a"), "part a is fine: {messages:?}");
     assert_eq!(summaries(&out)["a"].3, 3);

@@ -331,9 +331,39 @@ struct Built {
     tasks: Vec<String>,
     problem: Problem,
     cluster_names: Vec<String>,
+    /// Pairs forbidden because the costs found no feasible motion.
+    infeasible: BTreeSet<(usize, usize)>,
 }
 
 impl Built {
+    /// Tasks the costs leave with at most two feasible neighbours: where an
+    /// infeasible tour usually comes from when the constraints alone are consistent.
+    fn bottlenecks(&self) -> String {
+        if self.infeasible.is_empty() {
+            return String::new();
+        }
+        let n = self.tasks.len();
+        let mut tight = Vec::new();
+        for v in 0..n {
+            let ok: Vec<&str> = (0..n)
+                .filter(|&u| u != v && !self.infeasible.contains(&(u.min(v), u.max(v))))
+                .map(|u| self.tasks[u].as_str())
+                .collect();
+            if ok.len() <= 2 {
+                tight.push(format!("{} only to {}", self.tasks[v], ok.join(", ")));
+            }
+        }
+        let mut s = format!(
+            "; {} of {} task pairs have no feasible motion in the costs",
+            self.infeasible.len(),
+            n * (n - 1) / 2
+        );
+        if !tight.is_empty() {
+            s.push_str(&format!(" (feasible moves: {})", tight.join("; ")));
+        }
+        s
+    }
+
     /// The names behind node and cluster ids, for solver messages.
     fn legend(&self) -> String {
         let nodes: Vec<String> = self
@@ -598,6 +628,7 @@ impl Prepared {
                 tasks,
                 problem,
                 cluster_names,
+                infeasible: why.into_keys().collect(),
             },
             notes,
         ))
@@ -634,8 +665,8 @@ impl PreparedStage for Prepared {
             }
         }
         let (built, notes) = self.build(part)?;
-        let s =
-            solve(&built.problem, &self.options).map_err(|e| format!("{e}{}", built.legend()))?;
+        let s = solve(&built.problem, &self.options)
+            .map_err(|e| format!("{e}{}{}", built.bottlenecks(), built.legend()))?;
         let clusters = built.task_clusters();
         let tour = Sequenced {
             tasks: s.tour.iter().map(|&v| built.tasks[v].as_str()).collect(),
