@@ -655,3 +655,53 @@ outputs = {{ compliance = "compliance_measured" }}
         "the measured stiffness differs from Table 13"
     );
 }
+
+#[test]
+fn bad_configuration_rows_are_row_errors_naming_the_field_and_the_rest_completes() {
+    let dir = tempfile::tempdir().unwrap();
+    let q = rad(Q_A);
+    let csv = format!(
+        "part,task,q1_rad,q2_rad,q3_rad,q4_rad,q5_rad,q6_rad,q7_rad,force_n,equivalent_radius_m,spin,normal_x,normal_y,normal_z\n\
+         p,good,{q},,40,0.02,,,,\n\
+         p,spin,{q},,40,0.02,sideways,,,\n\
+         p,normal,{q},,40,0.02,,1,,\n\
+         p,q7,{q},0.1,40,0.02,,,,\n\
+         p,half_force,{q},,40,,,,,\n\
+         p,nan_joint,{},,40,0.02,,,,\n",
+        q.replacen("0", "NaN", 1)
+    );
+    std::fs::write(dir.path().join("configurations.csv"), csv).unwrap();
+    let p = write_pipeline(
+        dir.path(),
+        &format!(
+            "[pipeline]\nname = \"t\"\nout_dir = \"out\"\n\n[sources]\nconfigurations = {{ path = \"configurations.csv\" }}\nviper = {{ model = \"viper_s650\" }}\n\n{COMPLIANCE}"
+        ),
+    );
+    let out = spindle(&["run", p.to_str().unwrap(), "--quiet"]);
+    assert_eq!(code(&out), 2, "{}", stderr(&out));
+    let c = table(&dir.path().join("out/compliance.parquet"));
+    assert_eq!(
+        strs(&c, "task"),
+        vec!["good"],
+        "the valid row of the part is computed"
+    );
+    let messages = strs(&table(&dir.path().join("out/errors.parquet")), "message");
+    assert_eq!(messages.len(), 5, "{messages:?}");
+    for (row, task, needle) in [
+        (2, "spin", "column 'spin' is 'sideways'"),
+        (3, "normal", "normal_x, normal_y, normal_z"),
+        (4, "q7", "7 joint values for robot viper_s650 with 6 joints"),
+        (5, "half_force", "both force_n and equivalent_radius_m"),
+        (6, "nan_joint", "column 'q1_rad' is NaN"),
+    ] {
+        let m = messages
+            .iter()
+            .find(|m| m.contains(&format!("task '{task}'")))
+            .unwrap_or_else(|| panic!("{task}: {messages:?}"));
+        assert!(
+            m.contains(&format!("configurations.csv: data row {row} ")),
+            "{m}"
+        );
+        assert!(m.contains(needle), "expected '{needle}' in: {m}");
+    }
+}
