@@ -909,3 +909,29 @@ fn permutations(v: &mut Vec<usize>, k: usize, out: &mut Vec<Vec<usize>>) {
         v.swap(k, i);
     }
 }
+
+#[test]
+fn out_of_range_parameters_are_rejected_before_running() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(
+        dir.path().join("task_costs.csv"),
+        "part,task_a,task_b,time_s\na,x,y,1\n",
+    )
+    .unwrap();
+    std::fs::write(dir.path().join("constraints.csv"), "part,kind,a,b\n").unwrap();
+    let body = std::fs::read_to_string(pipeline(dir.path())).unwrap();
+    for (param, needle) in [
+        ("dp_max_nodes = 20", "dp_max_nodes"),
+        ("time_limit_s = -1.0", "time_limit_s"),
+        ("exact = \"sometimes\"", "sometimes"),
+    ] {
+        let p = write_pipeline(dir.path(), &format!("{body}{param}\n"));
+        let out = spindle(&["validate", p.to_str().unwrap()]);
+        assert_eq!(code(&out), 1, "{param}");
+        assert!(
+            stderr(&out).contains(needle) && stderr(&out).contains("stage 'order'"),
+            "{param}: {}",
+            stderr(&out)
+        );
+    }
+}

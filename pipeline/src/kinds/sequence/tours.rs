@@ -164,7 +164,13 @@ impl StageKind for Sequence {
         schema_of::<Params>()
     }
     fn check_params(&self, raw: &toml::Table) -> Result<serde_json::Value, String> {
-        check_params_as::<Params>(raw)
+        let canonical = check_params_as::<Params>(raw)?;
+        let params: Params = params_from(&canonical)?;
+        // The crate's own parameter checks run first in every solve; a
+        // one-node problem runs them at plan time, so `validate` reports them.
+        let one = CostMatrix::from_flat(1, vec![0.0]).map_err(|e| e.to_string())?;
+        solve(&Problem::new(one), &params.solve_options(0)).map_err(|e| e.to_string())?;
+        Ok(canonical)
     }
     fn prepare(&self, ctx: &PrepareContext) -> Result<Box<dyn PreparedStage>, String> {
         let params: Params = params_from(ctx.params)?;
