@@ -119,14 +119,11 @@ impl Cache {
         };
         let json = serde_json::to_vec(&status).map_err(|e| e.to_string())?;
         std::fs::write(tmp.join("status.json"), json).map_err(|e| format!("{}: {e}", tmp.display()))?;
-        match std::fs::rename(&tmp, &dest) {
-            Ok(()) => Ok(()),
-            Err(_) if dest.join("status.json").is_file() => {
-                let _ = std::fs::remove_dir_all(&tmp);
-                Ok(())
-            }
-            Err(e) => Err(format!("{}: {e}", dest.display())),
+        // A recomputed item (--force) replaces its old entry.
+        if dest.exists() {
+            std::fs::remove_dir_all(&dest).map_err(|e| format!("{}: {e}", dest.display()))?;
         }
+        std::fs::rename(&tmp, &dest).map_err(|e| format!("{}: {e}", dest.display()))
     }
 
     /// Removes leftovers of killed runs (temporary entries).
@@ -156,4 +153,21 @@ fn read_ipc(path: &Path) -> Result<RecordBatch, String> {
     let schema = reader.schema();
     let batches: Vec<RecordBatch> = reader.collect::<Result<_, _>>().map_err(|e| format!("{}: {e}", path.display()))?;
     arrow::compute::concat_batches(&schema, &batches).map_err(|e| e.to_string())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn storing_again_replaces_the_entry() {
+        let dir = tempfile::tempdir().unwrap();
+        let cache = Cache::new(dir.path());
+        cache.store("k", "key", &Err("first".into())).unwrap();
+        cache.store("k", "key", &Err("second".into())).unwrap();
+        match cache.load("k", "key") {
+            Some(Err(m)) => assert_eq!(m, "second"),
+            _ => panic!("entry present"),
+        }
+    }
 }
