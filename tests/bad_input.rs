@@ -6,7 +6,8 @@ mod common;
 use common::*;
 use std::path::Path;
 
-const HEADER: &str = "part,task,width_mm,height_mm,wheel_radius_mm,feed_speed_mm_s,specific_energy_ws_mm3,spindle_speed_rad_s\n";
+const HEADER: &str =
+    "part,task,width_mm,height_mm,wheel_radius_mm,feed_speed_mm_s,specific_energy_ws_mm3,spindle_speed_rad_s\n";
 
 /// Asserts exit code 1, exactly one `error:` line mentioning `needle`, and no output folder.
 fn fails_to_start(dir: &Path, pipeline: &Path, needle: &str) -> String {
@@ -22,7 +23,10 @@ fn fails_to_start(dir: &Path, pipeline: &Path, needle: &str) -> String {
 }
 
 fn pipeline_with(dir: &Path, sources: &str, stages: &str) -> std::path::PathBuf {
-    write_pipeline(dir, &format!("[pipeline]\nname = \"t\"\nout_dir = \"out\"\n\n[sources]\n{sources}\n{stages}"))
+    write_pipeline(
+        dir,
+        &format!("[pipeline]\nname = \"t\"\nout_dir = \"out\"\n\n[sources]\n{sources}\n{stages}"),
+    )
 }
 
 const STAGE: &str = "[[stage]]\nid = \"forces\"\nkind = \"deburr_forces\"\ninputs = { burrs = \"burrs\" }\n";
@@ -30,7 +34,10 @@ const STAGE: &str = "[[stage]]\nid = \"forces\"\nkind = \"deburr_forces\"\ninput
 #[test]
 fn malformed_toml_names_line_and_column() {
     let dir = tempfile::tempdir().unwrap();
-    let p = write_pipeline(dir.path(), "[pipeline]\nname = \"t\"\nout_dir = \"out\"\n[[stage]\nid = 1\n");
+    let p = write_pipeline(
+        dir.path(),
+        "[pipeline]\nname = \"t\"\nout_dir = \"out\"\n[[stage]\nid = 1\n",
+    );
     let err = fails_to_start(dir.path(), &p, "pipeline.toml:4:");
     assert!(err.contains(":4:"), "{err}");
 }
@@ -39,8 +46,16 @@ fn malformed_toml_names_line_and_column() {
 fn unknown_key_is_an_error() {
     let dir = tempfile::tempdir().unwrap();
     std::fs::write(dir.path().join("b.csv"), HEADER).unwrap();
-    let p = pipeline_with(dir.path(), "burrs = { path = \"b.csv\" }", &format!("{STAGE}spindle_speed = 3\n"));
-    fails_to_start(dir.path(), &p, "stage 'forces': parameters of kind 'deburr_forces': unknown field `spindle_speed`");
+    let p = pipeline_with(
+        dir.path(),
+        "burrs = { path = \"b.csv\" }",
+        &format!("{STAGE}spindle_speed = 3\n"),
+    );
+    fails_to_start(
+        dir.path(),
+        &p,
+        "stage 'forces': parameters of kind 'deburr_forces': unknown field `spindle_speed`",
+    );
 }
 
 #[test]
@@ -52,7 +67,11 @@ fn unknown_stage_kind_lists_valid_kinds() {
         "burrs = { path = \"b.csv\" }",
         "[[stage]]\nid = \"x\"\nkind = \"deburr_force\"\ninputs = { burrs = \"burrs\" }\n",
     );
-    let err = fails_to_start(dir.path(), &p, "stage 'x' field 'kind': unknown kind 'deburr_force'; valid kinds: ");
+    let err = fails_to_start(
+        dir.path(),
+        &p,
+        "stage 'x' field 'kind': unknown kind 'deburr_force'; valid kinds: ",
+    );
     assert!(err.contains("deburr_forces") && err.contains("movement_costs"), "{err}");
 }
 
@@ -65,7 +84,11 @@ fn unknown_input_reference_names_stage_and_field() {
         "burrs = { path = \"b.csv\" }",
         "[[stage]]\nid = \"forces\"\nkind = \"deburr_forces\"\ninputs = { burrs = \"burs\" }\n",
     );
-    fails_to_start(dir.path(), &p, "stage 'forces' field 'inputs.burrs': 'burs' is neither a source nor a stage");
+    fails_to_start(
+        dir.path(),
+        &p,
+        "stage 'forces' field 'inputs.burrs': 'burs' is neither a source nor a stage",
+    );
 }
 
 #[test]
@@ -77,7 +100,11 @@ fn kind_mismatch_names_the_expected_input() {
         "burrs = { path = \"b.csv\" }",
         &format!("{STAGE}\n[[stage]]\nid = \"again\"\nkind = \"deburr_forces\"\ninputs = {{ burrs = \"forces\" }}\noutputs = {{ deburr_forces = \"f2\" }}\n"),
     );
-    fails_to_start(dir.path(), &p, "stage 'again' field 'inputs.burrs': stage 'forces' gives table 'deburr_forces', expected table 'burrs'");
+    fails_to_start(
+        dir.path(),
+        &p,
+        "stage 'again' field 'inputs.burrs': stage 'forces' gives table 'deburr_forces', expected table 'burrs'",
+    );
 }
 
 #[test]
@@ -87,7 +114,11 @@ fn duplicate_stage_ids_are_rejected() {
     let p = pipeline_with(dir.path(), "burrs = { path = \"b.csv\" }", &format!("{STAGE}\n{STAGE}"));
     let out = spindle(&["validate", p.to_str().unwrap()]);
     assert_eq!(code(&out), 1);
-    assert!(stderr(&out).contains("stage 'forces' field 'id': duplicate stage id"), "{}", stderr(&out));
+    assert!(
+        stderr(&out).contains("stage 'forces' field 'id': duplicate stage id"),
+        "{}",
+        stderr(&out)
+    );
 }
 
 #[test]
@@ -122,7 +153,17 @@ fn parquet_wrong_type_names_the_column() {
     let cols = ["task", "width_mm", "height_mm", "wheel_radius_mm", "feed_speed_mm_s"];
     let schema = Arc::new(Schema::new(
         cols.iter()
-            .map(|c| Field::new(*c, if *c == "task" || *c == "height_mm" { DataType::Utf8 } else { DataType::Float64 }, false))
+            .map(|c| {
+                Field::new(
+                    *c,
+                    if *c == "task" || *c == "height_mm" {
+                        DataType::Utf8
+                    } else {
+                        DataType::Float64
+                    },
+                    false,
+                )
+            })
             .collect::<Vec<_>>(),
     ));
     let arrays: Vec<ArrayRef> = cols
@@ -157,16 +198,41 @@ fn nan_and_inf_rows_are_row_level_errors_and_the_rest_completes() {
     assert_eq!(stderr(&out).lines().count(), 1, "{}", stderr(&out));
     let out_dir = dir.path().join("out");
     let csv_out = dir.path().join("errors.csv");
-    let q = spindle(&["query", out_dir.to_str().unwrap(), "SELECT part, message FROM errors ORDER BY part", "--out", csv_out.to_str().unwrap()]);
+    let q = spindle(&[
+        "query",
+        out_dir.to_str().unwrap(),
+        "SELECT part, message FROM errors ORDER BY part",
+        "--out",
+        csv_out.to_str().unwrap(),
+    ]);
     assert_eq!(code(&q), 0, "{}", stderr(&q));
     let text = std::fs::read_to_string(&csv_out).unwrap();
-    assert!(text.contains("data row 2") && text.contains("width_mm is not finite"), "{text}");
-    assert!(text.contains("data row 3") && text.contains("feed_speed_mm_s is not finite"), "{text}");
-    assert!(text.contains("data row 4") && text.contains("must be below wheel_radius_mm"), "{text}");
+    assert!(
+        text.contains("data row 2") && text.contains("width_mm is not finite"),
+        "{text}"
+    );
+    assert!(
+        text.contains("data row 3") && text.contains("feed_speed_mm_s is not finite"),
+        "{text}"
+    );
+    assert!(
+        text.contains("data row 4") && text.contains("must be below wheel_radius_mm"),
+        "{text}"
+    );
     let parts_csv = dir.path().join("parts.csv");
-    let ok = spindle(&["query", out_dir.to_str().unwrap(), "SELECT part FROM deburr_forces ORDER BY part", "--out", parts_csv.to_str().unwrap()]);
+    let ok = spindle(&[
+        "query",
+        out_dir.to_str().unwrap(),
+        "SELECT part FROM deburr_forces ORDER BY part",
+        "--out",
+        parts_csv.to_str().unwrap(),
+    ]);
     assert_eq!(code(&ok), 0, "{}", stderr(&ok));
-    assert_eq!(std::fs::read_to_string(&parts_csv).unwrap(), "part\na\nd\n", "the valid rows of a and d are computed");
+    assert_eq!(
+        std::fs::read_to_string(&parts_csv).unwrap(),
+        "part\na\nd\n",
+        "the valid rows of a and d are computed"
+    );
 }
 
 #[test]
@@ -176,7 +242,9 @@ fn unwritable_out_dir() {
     std::fs::write(dir.path().join("blocker"), "a file where a folder should be").unwrap();
     let p = write_pipeline(
         dir.path(),
-        &format!("[pipeline]\nname = \"t\"\nout_dir = \"blocker/out\"\n\n[sources]\nburrs = {{ path = \"b.csv\" }}\n{STAGE}"),
+        &format!(
+            "[pipeline]\nname = \"t\"\nout_dir = \"blocker/out\"\n\n[sources]\nburrs = {{ path = \"b.csv\" }}\n{STAGE}"
+        ),
     );
     let out = spindle(&["run", p.to_str().unwrap(), "--quiet"]);
     assert_eq!(code(&out), 1);

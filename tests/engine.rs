@@ -77,7 +77,15 @@ fn kill_9_mid_run_then_rerun_resumes_without_recomputing() {
     std::fs::write(&csv, burrs_csv(parts, 1)).unwrap();
     let p = deburr_pipeline(dir.path(), &csv);
     let entries = dir.path().join("out/.spindle-cache/deburr_forces");
-    let count_entries = || std::fs::read_dir(&entries).map(|d| d.flatten().filter(|e| !e.file_name().to_string_lossy().starts_with('.')).count()).unwrap_or(0);
+    let count_entries = || {
+        std::fs::read_dir(&entries)
+            .map(|d| {
+                d.flatten()
+                    .filter(|e| !e.file_name().to_string_lossy().starts_with('.'))
+                    .count()
+            })
+            .unwrap_or(0)
+    };
 
     let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_spindle"))
         .args(["run", p.to_str().unwrap(), "--quiet", "--jobs", "1"])
@@ -87,13 +95,22 @@ fn kill_9_mid_run_then_rerun_resumes_without_recomputing() {
     while count_entries() < 500 && t0.elapsed() < Duration::from_secs(120) {
         std::thread::sleep(Duration::from_millis(20));
     }
-    assert!(child.try_wait().unwrap().is_none(), "the run must still be going when killed");
+    assert!(
+        child.try_wait().unwrap().is_none(),
+        "the run must still be going when killed"
+    );
     child.kill().unwrap(); // SIGKILL
     child.wait().unwrap();
     let done_at_kill = count_entries();
     assert!(done_at_kill >= 500);
-    assert!(!dir.path().join("out/deburr_forces.parquet").exists(), "no output before the stage completes");
-    let leftovers: Vec<_> = files_below(&dir.path().join("out")).into_iter().filter(|f| f.ends_with(".parquet")).collect();
+    assert!(
+        !dir.path().join("out/deburr_forces.parquet").exists(),
+        "no output before the stage completes"
+    );
+    let leftovers: Vec<_> = files_below(&dir.path().join("out"))
+        .into_iter()
+        .filter(|f| f.ends_with(".parquet"))
+        .collect();
     assert!(leftovers.is_empty(), "no Parquet file, whole or partial: {leftovers:?}");
 
     let rerun = spindle(&["run", p.to_str().unwrap(), "--quiet"]);
@@ -101,10 +118,16 @@ fn kill_9_mid_run_then_rerun_resumes_without_recomputing() {
     let m = manifest(&dir.path().join("out"));
     let cached = count(&m, "forces", "cached") as usize;
     let computed = count(&m, "forces", "computed") as usize;
-    assert!(cached >= done_at_kill, "cached {cached} < done before kill {done_at_kill}");
+    assert!(
+        cached >= done_at_kill,
+        "cached {cached} < done before kill {done_at_kill}"
+    );
     assert_eq!(cached + computed, parts);
     assert_eq!(rows_of(&dir.path().join("out/deburr_forces.parquet")).len(), parts);
-    let tmp: Vec<_> = files_below(&dir.path().join("out")).into_iter().filter(|f| f.contains(".tmp-")).collect();
+    let tmp: Vec<_> = files_below(&dir.path().join("out"))
+        .into_iter()
+        .filter(|f| f.contains(".tmp-"))
+        .collect();
     assert!(tmp.is_empty(), "temporary files swept: {tmp:?}");
 }
 
@@ -125,7 +148,9 @@ fn shards_union_equals_single_run() {
         let shard = format!("{k}/3");
         let out = spindle(&["run", ps.to_str().unwrap(), "--quiet", "--shard", &shard]);
         assert_eq!(code(&out), 0, "{}", stderr(&out));
-        let part = sharded_dir.path().join(format!("out/deburr_forces/shard={k}/part-0.parquet"));
+        let part = sharded_dir
+            .path()
+            .join(format!("out/deburr_forces/shard={k}/part-0.parquet"));
         union.extend(rows_of(&part));
         let m: serde_json::Value = serde_json::from_slice(
             &std::fs::read(sharded_dir.path().join(format!("out/manifest-shard-{k}-of-3.json"))).unwrap(),
@@ -144,7 +169,11 @@ fn shards_union_equals_single_run() {
         "SELECT count(*) AS n, count(DISTINCT part) AS parts FROM deburr_forces",
     ]);
     assert_eq!(code(&q), 0, "{}", stderr(&q));
-    assert!(stdout(&q).contains("120") && stdout(&q).contains("60"), "{}", stdout(&q));
+    assert!(
+        stdout(&q).contains("120") && stdout(&q).contains("60"),
+        "{}",
+        stdout(&q)
+    );
 }
 
 #[test]
@@ -173,7 +202,13 @@ fn query_prints_and_writes_results() {
     let text = stdout(&q);
     assert!(text.contains("bracket-a") && text.contains("housing-c"), "{text}");
     let csv = dir.path().join("r.csv");
-    let w = spindle(&["query", out.to_str().unwrap(), "SELECT * FROM errors", "--out", csv.to_str().unwrap()]);
+    let w = spindle(&[
+        "query",
+        out.to_str().unwrap(),
+        "SELECT * FROM errors",
+        "--out",
+        csv.to_str().unwrap(),
+    ]);
     assert_eq!(code(&w), 0, "{}", stderr(&w));
     assert_eq!(std::fs::read_to_string(&csv).unwrap().trim(), "stage,part,message");
     let bad = spindle(&["query", out.to_str().unwrap(), "SELECT nope FROM deburr_forces"]);
@@ -186,7 +221,9 @@ fn schemas_and_stage_listing_come_from_the_registry() {
     assert_eq!(code(&s), 0);
     let schema: serde_json::Value = serde_json::from_str(&stdout(&s)).unwrap();
     let variants = schema["properties"]["stage"]["items"]["oneOf"].as_array().unwrap();
-    assert!(variants.iter().any(|v| v["properties"]["kind"]["const"] == "deburr_forces"));
+    assert!(variants
+        .iter()
+        .any(|v| v["properties"]["kind"]["const"] == "deburr_forces"));
     let t = spindle(&["schema", "deburr_forces", "--json"]);
     let table: serde_json::Value = serde_json::from_str(&stdout(&t)).unwrap();
     assert_eq!(table["columns"][3]["name"], "force_n");
@@ -202,7 +239,11 @@ fn progress_lines_when_not_a_terminal_and_silence_when_quiet() {
     let dir = tempfile::tempdir().unwrap();
     let p = deburr_pipeline(dir.path(), &repo().join("datasets/demo/burrs.csv"));
     let loud = spindle(&["run", p.to_str().unwrap()]);
-    assert!(stderr(&loud).contains("[forces] 3 items: 3 computed, 0 cached, 0 failed"), "{}", stderr(&loud));
+    assert!(
+        stderr(&loud).contains("[forces] 3 items: 3 computed, 0 cached, 0 failed"),
+        "{}",
+        stderr(&loud)
+    );
     let quiet = spindle(&["run", p.to_str().unwrap(), "--quiet"]);
     assert_eq!(stderr(&quiet), "");
 }
@@ -219,7 +260,9 @@ fn validate_checks_without_computing() {
 
 #[test]
 fn outputs_open_in_python_with_documented_schemas() {
-    let probe = std::process::Command::new("python3").args(["-c", "import pyarrow, polars"]).output();
+    let probe = std::process::Command::new("python3")
+        .args(["-c", "import pyarrow, polars"])
+        .output();
     if !probe.map(|o| o.status.success()).unwrap_or(false) {
         eprintln!("skipped: python3 with pyarrow and polars is not installed (.ci/run installs them)");
         return;
@@ -235,6 +278,10 @@ fn outputs_open_in_python_with_documented_schemas() {
             .arg(schema)
             .output()
             .unwrap();
-        assert!(out.status.success(), "{table}: {}", String::from_utf8_lossy(&out.stderr));
+        assert!(
+            out.status.success(),
+            "{table}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
     }
 }

@@ -34,21 +34,12 @@ fn configurations_csv() -> String {
     let q_b = [0.0, -60.0, 150.0, 0.0, 90.0, 0.0];
     let singular = [0.0, -60.0, 150.0, 0.0, 0.0, 0.0];
     // Default contact (tool x): the force acts along tool -y = y0.
-    s.push_str(&format!(
-        "thesis,fig64_y0_force,0,{},70,0.025,,\n",
-        rad(Q_A)
-    ));
+    s.push_str(&format!("thesis,fig64_y0_force,0,{},70,0.025,,\n", rad(Q_A)));
     // Tool z horizontal (q5 = 90): contact along tool y (= y0) puts the point
     // off the arm plane and the force along tool x = -z0.
-    s.push_str(&format!(
-        "thesis,fig65_eccentric_z0_force,0,{},80,0.1,0,1\n",
-        rad(q_b)
-    ));
+    s.push_str(&format!("thesis,fig65_eccentric_z0_force,0,{},80,0.1,0,1\n", rad(q_b)));
     // Configuration A, contact along y0 at 0.12 m: an x0-z0 force off the plane.
-    s.push_str(&format!(
-        "thesis,fig66_eccentric_force,0,{},60,0.12,0,1\n",
-        rad(Q_A)
-    ));
+    s.push_str(&format!("thesis,fig66_eccentric_force,0,{},60,0.12,0,1\n", rad(Q_A)));
     // q5 = 0 aligns joints 4 and 6: a wrist singularity.
     s.push_str(&format!("wrist,singular,0,{},50,0.02,,\n", rad(singular)));
     s
@@ -96,13 +87,9 @@ fn table(path: &Path) -> RecordBatch {
 }
 
 fn floats(b: &RecordBatch, name: &str) -> Vec<Option<f64>> {
-    let c = b
-        .column_by_name(name)
-        .unwrap_or_else(|| panic!("column {name}"));
+    let c = b.column_by_name(name).unwrap_or_else(|| panic!("column {name}"));
     let c = c.as_any().downcast_ref::<Float64Array>().unwrap();
-    (0..c.len())
-        .map(|i| (!c.is_null(i)).then(|| c.value(i)))
-        .collect()
+    (0..c.len()).map(|i| (!c.is_null(i)).then(|| c.value(i))).collect()
 }
 
 fn f(b: &RecordBatch, name: &str) -> Vec<f64> {
@@ -151,11 +138,7 @@ fn axis_of(b: &RecordBatch, task: &str) -> Axis {
     let g = |n: &str| floats(b, n)[i].unwrap_or_else(|| panic!("{task}: {n} empty"));
     Axis {
         dir: [g("axis_dir_x"), g("axis_dir_y"), g("axis_dir_z")],
-        point: [
-            g("axis_point_x_m"),
-            g("axis_point_y_m"),
-            g("axis_point_z_m"),
-        ],
+        point: [g("axis_point_x_m"), g("axis_point_y_m"), g("axis_point_z_m")],
         translation_m: g("axis_translation_m"),
         rotation_rad: g("rotation_rad"),
         force: [g("force_x_n"), g("force_y_n"), g("force_z_n")],
@@ -235,8 +218,7 @@ fn mechanics_stages_reproduce_the_thesis_statements_and_rerun_from_cache() {
 
     let fig66 = axis_of(&c, "fig66_eccentric_force");
     assert!(
-        cross_norm(fig66.dir, [0.0, 0.0, 1.0]) > 0.05
-            && cross_norm(fig66.dir, [0.0, 1.0, 0.0]) > 0.05,
+        cross_norm(fig66.dir, [0.0, 0.0, 1.0]) > 0.05 && cross_norm(fig66.dir, [0.0, 1.0, 0.0]) > 0.05,
         "Figure 66: tilted: {:?}",
         fig66.dir
     );
@@ -251,10 +233,7 @@ fn mechanics_stages_reproduce_the_thesis_statements_and_rerun_from_cache() {
     let model = spindle_geometry::RobotModel::shipped("viper_s650").unwrap();
     for (task, q_deg) in [
         ("fig64_y0_force", Q_A),
-        (
-            "fig65_eccentric_z0_force",
-            [0.0, -60.0, 150.0, 0.0, 90.0, 0.0],
-        ),
+        ("fig65_eccentric_z0_force", [0.0, -60.0, 150.0, 0.0, 90.0, 0.0]),
         ("fig66_eccentric_force", Q_A),
     ] {
         let i = strs(&c, "task").iter().position(|t| t == task).unwrap();
@@ -305,10 +284,7 @@ fn mechanics_stages_reproduce_the_thesis_statements_and_rerun_from_cache() {
     // The singular configuration is refused with its condition number.
     let e = table(&out.join("errors.parquet"));
     let messages: Vec<String> = strs(&e, "message");
-    let singular: Vec<_> = messages
-        .iter()
-        .filter(|m| m.contains("task 'singular'"))
-        .collect();
+    let singular: Vec<_> = messages.iter().filter(|m| m.contains("task 'singular'")).collect();
     assert_eq!(singular.len(), 1, "{messages:?}");
     assert!(
         singular[0].contains("singular configuration") && singular[0].contains("condition number"),
@@ -348,25 +324,15 @@ fn mechanics_stages_reproduce_the_thesis_statements_and_rerun_from_cache() {
             (passive - estimate).abs() < 0.01 * estimate,
             "q2 = {q}: {passive} Hz vs {estimate} Hz"
         );
-        assert!(
-            at("underactuated", q, 2) > at("fully_actuated", q, 1),
-            "q2 = {q}"
-        );
-        assert!(
-            at("underactuated", q, 3) > at("fully_actuated", q, 2),
-            "q2 = {q}"
-        );
+        assert!(at("underactuated", q, 2) > at("fully_actuated", q, 1), "q2 = {q}");
+        assert!(at("underactuated", q, 3) > at("fully_actuated", q, 2), "q2 = {q}");
     }
 
     // Figures 76-77: the passive joint lowers the active-mode peaks (both
     // modes at q2 = 0, the end effector's in both configurations).
     let pr = table(&out.join("peak_reduction.parquet"));
     let (pq2, joint, reduction) = (f(&pr, "q2_rad"), ints(&pr, "joint"), f(&pr, "reduction"));
-    assert_eq!(
-        pr.num_rows(),
-        12,
-        "2 configurations x 2 active modes x 3 quantities"
-    );
+    assert_eq!(pr.num_rows(), 12, "2 configurations x 2 active modes x 3 quantities");
     for i in 0..pr.num_rows() {
         if pq2[i] == 0.0 || joint[i] == 0 {
             assert!(
@@ -414,20 +380,13 @@ fn mechanics_stages_reproduce_the_thesis_statements_and_rerun_from_cache() {
     for i in 0..tr.num_rows() {
         let (start, end) = (time[i] == 0.0, (time[i] - tf[i]).abs() < 1e-12);
         if start || end {
-            let (a1, a2) = if start {
-                (0.0f64, -120.0f64)
-            } else {
-                (90.0, 30.0)
-            };
+            let (a1, a2) = if start { (0.0f64, -120.0f64) } else { (90.0, 30.0) };
             assert!(
                 (q1[i] - a1.to_radians()).abs() < 1e-9 && (q2t[i] - a2.to_radians()).abs() < 1e-9,
                 "row {i}"
             );
             if let Some(q3) = q3[i] {
-                assert!(
-                    q3.abs() < 1e-9,
-                    "row {i}: the passive joint rests at the ends"
-                );
+                assert!(q3.abs() < 1e-9, "row {i}: the passive joint rests at the ends");
             }
         }
     }
@@ -440,8 +399,7 @@ fn mechanics_stages_reproduce_the_thesis_statements_and_rerun_from_cache() {
         "response_underactuated_q2_0deg.svg",
         "response_fully_actuated_q2_90deg.svg",
     ] {
-        let svg = std::fs::read_to_string(out.join("ua").join(name))
-            .unwrap_or_else(|e| panic!("{name}: {e}"));
+        let svg = std::fs::read_to_string(out.join("ua").join(name)).unwrap_or_else(|e| panic!("{name}: {e}"));
         assert!(svg.contains("<svg"), "{name}");
     }
 
@@ -461,11 +419,7 @@ fn mechanics_stages_reproduce_the_thesis_statements_and_rerun_from_cache() {
     let m = manifest(&out);
     for stage in ["forces", "compliance", "ua"] {
         assert_eq!(count(&m, stage, "computed"), 0, "{stage}");
-        assert_eq!(
-            count(&m, stage, "cached"),
-            count(&m, stage, "items"),
-            "{stage}"
-        );
+        assert_eq!(count(&m, stage, "cached"), count(&m, stage, "items"), "{stage}");
     }
     assert_eq!(
         count(&m, "ua", "items"),
@@ -514,10 +468,7 @@ const UA: &str = "[[stage]]\nid = \"ua\"\nkind = \"underactuated\"\n";
 fn bad_parameters_are_refused_with_one_line_before_running() {
     refused(
         &format!("{COMPLIANCE}stiffness_n_m_rad = [12913, 0, 10240, 1706, 336, 100]\n"),
-        &[
-            "stage 'c'",
-            "stiffness_n_m_rad[1] must be finite and > 0 (got 0)",
-        ],
+        &["stage 'c'", "stiffness_n_m_rad[1] must be finite and > 0 (got 0)"],
     );
     refused(
         &format!("{COMPLIANCE}compliant_joints = [1, 6]\n"),
@@ -527,18 +478,12 @@ fn bad_parameters_are_refused_with_one_line_before_running() {
         &format!("{COMPLIANCE}max_condition = -1\n"),
         &["max_condition must be finite and > 0"],
     );
-    refused(
-        &format!("{COMPLIANCE}stiffnes = [1]\n"),
-        &["unknown field `stiffnes`"],
-    );
+    refused(&format!("{COMPLIANCE}stiffnes = [1]\n"), &["unknown field `stiffnes`"]);
     refused(
         &format!("{UA}ptp = {{ t_f_s = [0.5, 0] }}\n"),
         &["stage 'ua'", "ptp: t_f_s[1] must be finite and > 0 (got 0)"],
     );
-    refused(
-        &format!("{UA}ptp = {{ t_f_s = [-2] }}\n"),
-        &["ptp: t_f_s[0]"],
-    );
+    refused(&format!("{UA}ptp = {{ t_f_s = [-2] }}\n"), &["ptp: t_f_s[0]"]);
     refused(
         &format!("{UA}arm = {{ stiffness_n_m_rad = [1e4, 1e4, -2] }}\n"),
         &["arm: ", "stiffness_n_m_rad[2]"],
@@ -551,10 +496,7 @@ fn bad_parameters_are_refused_with_one_line_before_running() {
         &format!("{UA}sweep = {{ freq_start_hz = 10, freq_stop_hz = 5 }}\n"),
         &["sweep: ", "freq_stop_hz"],
     );
-    refused(
-        &format!("{UA}sweep = {{ points = 0 }}\n"),
-        &["sweep: ", "points"],
-    );
+    refused(&format!("{UA}sweep = {{ points = 0 }}\n"), &["sweep: ", "points"]);
     refused(
         &format!("{UA}response_q2_deg = [0, 0]\n"),
         &["response_q2_deg: 0 is given twice"],
@@ -566,12 +508,7 @@ fn stages_listing_documents_both_kinds_and_their_parameters() {
     let out = spindle(&["stages", "--json"]);
     assert_eq!(code(&out), 0);
     let text = stdout(&out);
-    for needle in [
-        "compliance",
-        "underactuated",
-        "stiffness_n_m_rad",
-        "Movement times T_f",
-    ] {
+    for needle in ["compliance", "underactuated", "stiffness_n_m_rad", "Movement times T_f"] {
         assert!(text.contains(needle), "{needle} in spindle stages --json");
     }
 }
@@ -680,11 +617,7 @@ fn bad_configuration_rows_are_row_errors_naming_the_field_and_the_rest_completes
     let out = spindle(&["run", p.to_str().unwrap(), "--quiet"]);
     assert_eq!(code(&out), 2, "{}", stderr(&out));
     let c = table(&dir.path().join("out/compliance.parquet"));
-    assert_eq!(
-        strs(&c, "task"),
-        vec!["good"],
-        "the valid row of the part is computed"
-    );
+    assert_eq!(strs(&c, "task"), vec!["good"], "the valid row of the part is computed");
     let messages = strs(&table(&dir.path().join("out/errors.parquet")), "message");
     assert_eq!(messages.len(), 5, "{messages:?}");
     for (row, task, needle) in [
@@ -698,10 +631,7 @@ fn bad_configuration_rows_are_row_errors_naming_the_field_and_the_rest_completes
             .iter()
             .find(|m| m.contains(&format!("task '{task}'")))
             .unwrap_or_else(|| panic!("{task}: {messages:?}"));
-        assert!(
-            m.contains(&format!("configurations.csv: data row {row} ")),
-            "{m}"
-        );
+        assert!(m.contains(&format!("configurations.csv: data row {row} ")), "{m}");
         assert!(m.contains(needle), "expected '{needle}' in: {m}");
     }
 }

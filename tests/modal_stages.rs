@@ -119,11 +119,7 @@ fn table_13_pipeline_end_to_end_then_fully_cached() {
         .map(|b| b.column_by_name("coherence").unwrap().null_count())
         .sum();
     assert_eq!(nulls, 0, "time data carries coherence");
-    assert_eq!(
-        rows,
-        33 * 1025,
-        "33 channels on the 1025 lines of a 2048-sample block"
-    );
+    assert_eq!(rows, 33 * 1025, "33 channels on the 1025 lines of a 2048-sample block");
     let blows = &read_parquet(&out.join("blows.parquet")).unwrap()[0];
     assert_eq!(blows.num_rows(), 3, "three blows reported");
 
@@ -138,11 +134,7 @@ fn table_13_pipeline_end_to_end_then_fully_cached() {
             .unwrap()
             .clone()
     };
-    let (f, inertia, k) = (
-        col("freq_hz"),
-        col("inertia_kg_m2"),
-        col("stiffness_nm_per_rad"),
-    );
+    let (f, inertia, k) = (col("freq_hz"), col("inertia_kg_m2"), col("stiffness_nm_per_rad"));
     let joints = stiffness
         .column_by_name("joint")
         .unwrap()
@@ -156,24 +148,14 @@ fn table_13_pipeline_end_to_end_then_fully_cached() {
         .downcast_ref::<Int64Array>()
         .unwrap();
     for i in 0..5 {
-        assert!(
-            (k.value(i) - joint_stiffness_nm_per_rad(f.value(i), inertia.value(i))).abs()
-                < 1e-9 * k.value(i)
-        );
+        assert!((k.value(i) - joint_stiffness_nm_per_rad(f.value(i), inertia.value(i))).abs() < 1e-9 * k.value(i));
     }
     let joint_4 = (0..5).find(|&i| joints.value(i) == 4).unwrap();
-    assert_eq!(
-        modes.value(joint_4),
-        5,
-        "joint 4 dominates the 92.5 Hz mode (Table 13)"
-    );
+    assert_eq!(modes.value(joint_4), 5, "joint 4 dominates the 92.5 Hz mode (Table 13)");
 
     for side in ["stabilization.svg", "frf_fit.svg"] {
         let svg = std::fs::read_to_string(out.join("fit/demo_viper_t1").join(side)).unwrap();
-        assert!(
-            svg.starts_with("<svg") || svg.starts_with("<?xml"),
-            "{side} is SVG"
-        );
+        assert!(svg.starts_with("<svg") || svg.starts_with("<?xml"), "{side} is SVG");
     }
     let uff55 = std::fs::read_to_string(out.join("fit/demo_viper_t1/modes.uff")).unwrap();
     assert_eq!(
@@ -239,20 +221,10 @@ fn cli_json_prints_the_table_13_modes_and_writes_the_tables() {
 fn mcap_convert_round_trip_gives_the_same_modes() {
     let dir = tempfile::tempdir().unwrap();
     let mcap = dir.path().join("demo_viper_t1.mcap");
-    let conv = spindle(&[
-        "modal",
-        "convert",
-        demo_csv().to_str().unwrap(),
-        mcap.to_str().unwrap(),
-    ]);
+    let conv = spindle(&["modal", "convert", demo_csv().to_str().unwrap(), mcap.to_str().unwrap()]);
     assert_eq!(code(&conv), 0, "{}", stderr(&conv));
-    let msgs =
-        spindle_pipeline::mcapio::read_messages("m", &std::fs::read(&mcap).unwrap()).unwrap();
-    assert_eq!(
-        msgs.len(),
-        34 * 3,
-        "one message per sensor channel and blow"
-    );
+    let msgs = spindle_pipeline::mcapio::read_messages("m", &std::fs::read(&mcap).unwrap()).unwrap();
+    assert_eq!(msgs.len(), 34 * 3, "one message per sensor channel and blow");
     assert!(msgs.iter().all(|m| m.schema == "spindle.modal.Samples"));
 
     let (_, from_csv) = cli_json(&[
@@ -292,11 +264,7 @@ fn uff58_frfs_written_by_modal_fit_are_fitted_again_as_measured_frfs() {
     ]);
     let band = &doc["recordings"][0]["band_hz"];
     let config = dir.path().join("band.toml");
-    std::fs::write(
-        &config,
-        format!("[fit]\nband_hz = [{}, {}]\n", band[0], band[1]),
-    )
-    .unwrap();
+    std::fs::write(&config, format!("[fit]\nband_hz = [{}, {}]\n", band[0], band[1])).unwrap();
     let uff = first.join("demo_viper_t1/frf.uff");
     let (doc2, again) = cli_json(&[
         "modal",
@@ -307,10 +275,7 @@ fn uff58_frfs_written_by_modal_fit_are_fitted_again_as_measured_frfs() {
         dir.path().join("b").to_str().unwrap(),
         "--json",
     ]);
-    assert_eq!(
-        doc2["recordings"][0]["channels"], 33,
-        "33 FRFs read back from UFF 58"
-    );
+    assert_eq!(doc2["recordings"][0]["channels"], 33, "33 FRFs read back from UFF 58");
     assert_eq!(modes.len(), again.len());
     for ((f1, z1), (f2, z2)) in modes.iter().zip(&again) {
         assert!(
@@ -357,10 +322,7 @@ fn section_5_2_measured_beam_text_frfs_through_the_cli() {
     assert_eq!(modes.len(), 4, "{modes:?}");
     for ((f, z), f0) in modes.iter().zip(reference) {
         assert!((f - f0).abs() <= 0.1, "{f} Hz vs {f0} Hz");
-        assert!(
-            *z > 0.5e-4 && *z < 2.1e-4,
-            "zeta {z} is of order 1e-4 at {f0} Hz"
-        );
+        assert!(*z > 0.5e-4 && *z < 2.1e-4, "zeta {z} is of order 1e-4 at {f0} Hz");
     }
     let frf = read_parquet(&out.join("frf.parquet")).unwrap();
     let rows: usize = frf.iter().map(|b| b.num_rows()).sum();
@@ -368,11 +330,7 @@ fn section_5_2_measured_beam_text_frfs_through_the_cli() {
         .iter()
         .map(|b| b.column_by_name("coherence").unwrap().null_count())
         .sum();
-    assert_eq!(
-        (rows, nulls),
-        (9 * 51_201, rows),
-        "nine exports, no coherence in them"
-    );
+    assert_eq!((rows, nulls), (9 * 51_201, rows), "nine exports, no coherence in them");
 }
 
 /// One `error:` line on stderr, exit code 1, naming `file` and saying `what`.
@@ -418,12 +376,7 @@ fn bad_input_truncated_mcap_is_one_line_naming_the_file() {
     let cut = dir.path().join("cut.mcap");
     std::fs::write(&cut, &bytes[..bytes.len() / 3]).unwrap();
     let out = dir.path().join("o");
-    let run = spindle(&[
-        "modal",
-        cut.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let run = spindle(&["modal", cut.to_str().unwrap(), "--out", out.to_str().unwrap()]);
     assert_one_error_line(&run, "cut.mcap", "truncated");
     assert!(!out.exists(), "nothing written");
 }
@@ -446,11 +399,7 @@ fn bad_input_sample_rate_mismatch_between_files_of_one_test() {
     let test = dir.path().join("test");
     std::fs::create_dir(&test).unwrap();
     std::fs::copy(demo_csv(), test.join("t1.csv")).unwrap();
-    std::fs::copy(
-        repo().join("datasets/modal/demo_viper_t1.toml"),
-        test.join("t1.toml"),
-    )
-    .unwrap();
+    std::fs::copy(repo().join("datasets/modal/demo_viper_t1.toml"), test.join("t1.toml")).unwrap();
     std::fs::copy(fixture("fast_2048hz.csv"), test.join("t2.csv")).unwrap();
     let p = modal_pipeline(dir.path(), &test);
     let run = spindle(&["run", p.to_str().unwrap(), "--quiet"]);
@@ -467,10 +416,7 @@ fn bad_input_sample_rate_mismatch_between_files_of_one_test() {
             .value(0)
             .to_string()
     };
-    assert_eq!(
-        (text("stage"), text("part")),
-        ("frf".to_string(), "t2".to_string())
-    );
+    assert_eq!((text("stage"), text("part")), ("frf".to_string(), "t2".to_string()));
     assert!(
         text("message").contains("t2.csv") && text("message").contains("sample rate"),
         "{}",
@@ -510,12 +456,7 @@ band_hz = [65.0, 1000.0]
         ),
     );
     let run = spindle(&["run", p.to_str().unwrap(), "--quiet"]);
-    assert_eq!(
-        code(&run),
-        0,
-        "setup.csv is skipped for a txt source: {}",
-        stderr(&run)
-    );
+    assert_eq!(code(&run), 0, "setup.csv is skipped for a txt source: {}", stderr(&run));
     let m = manifest(&dir.path().join("out"));
     assert_eq!(count(&m, "frf", "items"), 9, "one item per export");
     assert_eq!(count(&m, "fit", "items"), 1, "the exports form one test");

@@ -45,11 +45,20 @@ fn demo_catalog_costs_every_pair_and_writes_ros2_motions() {
     let costs = read_parquet(&out.join("costs.parquet")).unwrap();
     let rows: usize = costs.iter().map(|b| b.num_rows()).sum();
     assert_eq!(rows, 3 * 15, "three parts of six tasks: 15 unordered pairs each");
-    let reach: usize = read_parquet(&out.join("task_reach.parquet")).unwrap().iter().map(|b| b.num_rows()).sum();
+    let reach: usize = read_parquet(&out.join("task_reach.parquet"))
+        .unwrap()
+        .iter()
+        .map(|b| b.num_rows())
+        .sum();
     assert_eq!(reach, 18);
     for b in &costs {
         let time = spindle_pipeline::data::f64_col(b, "time_s").unwrap();
-        let feasible = b.column_by_name("feasible").unwrap().as_any().downcast_ref::<arrow::array::BooleanArray>().unwrap();
+        let feasible = b
+            .column_by_name("feasible")
+            .unwrap()
+            .as_any()
+            .downcast_ref::<arrow::array::BooleanArray>()
+            .unwrap();
         for i in 0..b.num_rows() {
             use arrow::array::Array;
             assert_eq!(feasible.value(i), !time.is_null(i), "a time exactly for feasible pairs");
@@ -64,7 +73,9 @@ fn demo_catalog_costs_every_pair_and_writes_ros2_motions() {
     let bytes = std::fs::read(out.join("costs/motions").join(&mcaps[0])).unwrap();
     let msgs = read_messages(&mcaps[0], &bytes).unwrap();
     assert!(!msgs.is_empty());
-    assert!(msgs.iter().all(|m| m.schema == "sensor_msgs/msg/JointState" && m.topic.ends_with("/joint_states")));
+    assert!(msgs
+        .iter()
+        .all(|m| m.schema == "sensor_msgs/msg/JointState" && m.topic.ends_with("/joint_states")));
     let first = JointState::from_cdr(&msgs[0].data).unwrap();
     assert_eq!(first.name.len(), 6);
     assert_eq!(first.position.len(), 6);
@@ -80,9 +91,17 @@ fn a_bad_part_is_recorded_and_the_rest_of_the_catalog_completes() {
     let dir = tempfile::tempdir().unwrap();
     let catalog = dir.path().join("parts");
     std::fs::create_dir(&catalog).unwrap();
-    std::fs::copy(repo().join("datasets/catalogs/demo/gen00000.toml"), catalog.join("good.toml")).unwrap();
+    std::fs::copy(
+        repo().join("datasets/catalogs/demo/gen00000.toml"),
+        catalog.join("good.toml"),
+    )
+    .unwrap();
     let good = std::fs::read_to_string(catalog.join("good.toml")).unwrap();
-    let nan = good.replacen("id = \"gen00000\"", "id = \"nan-part\"", 1).replacen("position_mm = [", "position_mm = [nan, ", 1);
+    let nan = good.replacen("id = \"gen00000\"", "id = \"nan-part\"", 1).replacen(
+        "position_mm = [",
+        "position_mm = [nan, ",
+        1,
+    );
     let nan = nan.replacen("[nan, ", "[nan, 0.0, 0.0]\n#", 1);
     std::fs::write(catalog.join("nan.toml"), nan).unwrap();
     std::fs::write(catalog.join("broken.toml"), "id = \"broken\"\nrobot = [\n").unwrap();
@@ -91,15 +110,30 @@ fn a_bad_part_is_recorded_and_the_rest_of_the_catalog_completes() {
     assert_eq!(code(&run), 2, "{}", stderr(&run));
     let out = dir.path().join("out");
     let csv = dir.path().join("errors.csv");
-    let q = spindle(&["query", out.to_str().unwrap(), "SELECT part, message FROM errors ORDER BY part", "--out", csv.to_str().unwrap()]);
+    let q = spindle(&[
+        "query",
+        out.to_str().unwrap(),
+        "SELECT part, message FROM errors ORDER BY part",
+        "--out",
+        csv.to_str().unwrap(),
+    ]);
     assert_eq!(code(&q), 0, "{}", stderr(&q));
     let errors = std::fs::read_to_string(&csv).unwrap();
     let lines: Vec<_> = errors.lines().collect();
     assert_eq!(lines.len(), 3, "header + two failed parts: {errors}");
-    assert!(lines[1].starts_with("broken,") && lines[1].contains("broken.toml"), "{errors}");
+    assert!(
+        lines[1].starts_with("broken,") && lines[1].contains("broken.toml"),
+        "{errors}"
+    );
     assert!(lines[2].starts_with("nan-part,"), "{errors}");
     let parts = dir.path().join("parts.csv");
-    let q = spindle(&["query", out.to_str().unwrap(), "SELECT DISTINCT part FROM costs", "--out", parts.to_str().unwrap()]);
+    let q = spindle(&[
+        "query",
+        out.to_str().unwrap(),
+        "SELECT DISTINCT part FROM costs",
+        "--out",
+        parts.to_str().unwrap(),
+    ]);
     assert_eq!(code(&q), 0);
     assert_eq!(std::fs::read_to_string(&parts).unwrap(), "part\ngen00000\n");
 }
@@ -111,13 +145,23 @@ fn unknown_robot_in_a_part_fails_that_part_only() {
     std::fs::create_dir(&catalog).unwrap();
     let good = std::fs::read_to_string(repo().join("datasets/catalogs/demo/gen00001.toml")).unwrap();
     std::fs::write(catalog.join("a.toml"), &good).unwrap();
-    let other = good.replacen("id = \"gen00001\"", "id = \"other-robot\"", 1).replacen("robot = \"viper_s650\"", "robot = \"kuka_kr180_r2500\"", 1);
+    let other = good.replacen("id = \"gen00001\"", "id = \"other-robot\"", 1).replacen(
+        "robot = \"viper_s650\"",
+        "robot = \"kuka_kr180_r2500\"",
+        1,
+    );
     std::fs::write(catalog.join("b.toml"), other).unwrap();
     let p = costs_pipeline(dir.path(), &catalog, "method = \"direct\"\n");
     let run = spindle(&["run", p.to_str().unwrap(), "--quiet"]);
     assert_eq!(code(&run), 2, "{}", stderr(&run));
     let csv = dir.path().join("errors.csv");
-    spindle(&["query", dir.path().join("out").to_str().unwrap(), "SELECT part FROM errors", "--out", csv.to_str().unwrap()]);
+    spindle(&[
+        "query",
+        dir.path().join("out").to_str().unwrap(),
+        "SELECT part FROM errors",
+        "--out",
+        csv.to_str().unwrap(),
+    ]);
     assert_eq!(std::fs::read_to_string(&csv).unwrap(), "part\nother-robot\n");
 }
 
@@ -162,7 +206,13 @@ inputs = { tours = "tour.tours", motions = "costs.motion_samples", robot = "robo
     let bytes = std::fs::read(out.join("cycle/cycle/real_43.mcap")).unwrap();
     let msgs = read_messages("real_43.mcap", &bytes).unwrap();
     let stamps: Vec<u64> = msgs.iter().map(|m| m.log_time_ns).collect();
-    assert!(stamps.windows(2).all(|w| w[0] <= w[1]), "one monotone clock over the cycle");
+    assert!(
+        stamps.windows(2).all(|w| w[0] <= w[1]),
+        "one monotone clock over the cycle"
+    );
     let end_s = *stamps.last().unwrap() as f64 * 1e-9;
-    assert!(end_s <= cycle + 1e-6 && end_s > 0.5 * cycle, "the cycle spans its time: {end_s} of {cycle}");
+    assert!(
+        end_s <= cycle + 1e-6 && end_s > 0.5 * cycle,
+        "the cycle spans its time: {end_s} of {cycle}"
+    );
 }

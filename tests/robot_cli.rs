@@ -30,10 +30,7 @@ impl Rng {
             .iter()
             .map(|j| {
                 let [lo, hi] = j.limits;
-                let (lo, hi) = (
-                    lo.max(-2.0 * std::f64::consts::PI),
-                    hi.min(2.0 * std::f64::consts::PI),
-                );
+                let (lo, hi) = (lo.max(-2.0 * std::f64::consts::PI), hi.min(2.0 * std::f64::consts::PI));
                 lo + (hi - lo) * (0.05 + 0.9 * self.next())
             })
             .collect()
@@ -43,8 +40,7 @@ impl Rng {
 fn json(args: &[&str]) -> serde_json::Value {
     let out = spindle(args);
     assert_eq!(code(&out), 0, "spindle {args:?}: {}", stderr(&out));
-    serde_json::from_str(&stdout(&out))
-        .unwrap_or_else(|e| panic!("spindle {args:?}: not JSON ({e}): {}", stdout(&out)))
+    serde_json::from_str(&stdout(&out)).unwrap_or_else(|e| panic!("spindle {args:?}: not JSON ({e}): {}", stdout(&out)))
 }
 
 fn degrees_arg(q: &[f64]) -> String {
@@ -80,10 +76,7 @@ fn max_diff(a: &[[f64; 4]; 4], b: &Isometry3<f64>) -> f64 {
 fn ik_args(pose: &Isometry3<f64>) -> ([f64; 3], [f64; 3]) {
     let t = pose.translation.vector * 1e3;
     let (r, p, y) = pose.rotation.euler_angles();
-    (
-        [t.x, t.y, t.z],
-        [r.to_degrees(), p.to_degrees(), y.to_degrees()],
-    )
+    ([t.x, t.y, t.z], [r.to_degrees(), p.to_degrees(), y.to_degrees()])
 }
 
 fn list(v: &[f64]) -> String {
@@ -93,12 +86,7 @@ fn list(v: &[f64]) -> String {
 /// Runs `ik` for the task frame `pose` with the redundant angle `theta_deg`
 /// and checks every solution's FK reaches the requested tool target to 1e-9
 /// (m and rad). Returns the solutions.
-fn ik_round_trip(
-    model_arg: &str,
-    model: &RobotModel,
-    pose: &Isometry3<f64>,
-    theta_deg: f64,
-) -> Vec<Vec<f64>> {
+fn ik_round_trip(model_arg: &str, model: &RobotModel, pose: &Isometry3<f64>, theta_deg: f64) -> Vec<Vec<f64>> {
     let (xyz, rpy) = ik_args(pose);
     let (xyz_s, rpy_s, theta_s) = (list(&xyz), list(&rpy), theta_deg.to_string());
     let answer = json(&[
@@ -115,10 +103,7 @@ fn ik_round_trip(
     ]);
     let target = redundancy::tool_target(&pose_from_mm_rpy_deg(xyz, rpy), theta_deg.to_radians());
     let solutions = answer["solutions"].as_array().expect("solutions");
-    assert!(
-        !solutions.is_empty(),
-        "{model_arg}: no solution for a pose FK produced"
-    );
+    assert!(!solutions.is_empty(), "{model_arg}: no solution for a pose FK produced");
     let mut out = Vec::new();
     for s in solutions {
         let branch = s["branch"].as_str().expect("branch label");
@@ -148,28 +133,12 @@ fn fk_of_shipped_viper_matches_the_crate_at_zero_and_random_configurations() {
     let mut configurations = vec![vec![0.0; 6]];
     configurations.extend((0..5).map(|_| rng.configuration(&model)));
     for q in configurations {
-        let answer = json(&[
-            "robot",
-            "viper_s650",
-            "fk",
-            "--joints-deg",
-            &degrees_arg(&q),
-            "--json",
-        ]);
+        let answer = json(&["robot", "viper_s650", "fk", "--joints-deg", &degrees_arg(&q), "--json"]);
         let expected = fk::fk_tool(&model, &q).unwrap();
         let d = max_diff(&pose_of(&answer), &expected);
-        assert!(
-            d < 1e-12,
-            "q = {q:?}: CLI pose differs from the crate's FK by {d:e}"
-        );
+        assert!(d < 1e-12, "q = {q:?}: CLI pose differs from the crate's FK by {d:e}");
     }
-    let text = spindle(&[
-        "robot",
-        "viper_s650",
-        "fk",
-        "--joints-deg",
-        "0,-90,180,0,45,0",
-    ]);
+    let text = spindle(&["robot", "viper_s650", "fk", "--joints-deg", "0,-90,180,0,45,0"]);
     assert_eq!(code(&text), 0, "{}", stderr(&text));
     assert!(stdout(&text).contains("position_mm:"), "{}", stdout(&text));
 }
@@ -230,25 +199,13 @@ fn unreachable_pose_says_by_how_much_and_exits_3() {
     assert_eq!(code(&out), 3, "{}", stderr(&out));
     let answer: serde_json::Value = serde_json::from_str(&stdout(&out)).unwrap();
     assert_eq!(answer["solutions"].as_array().map(Vec::len), Some(0));
-    let by_m = answer["unreachable_by_m"]
-        .as_f64()
-        .expect("unreachable_by_m");
-    let expected = ik::solve(
-        &model,
-        &pose_from_mm_rpy_deg([2000.0, 0.0, 300.0], [180.0, 0.0, 0.0]),
-    )
-    .unwrap_err();
+    let by_m = answer["unreachable_by_m"].as_f64().expect("unreachable_by_m");
+    let expected = ik::solve(&model, &pose_from_mm_rpy_deg([2000.0, 0.0, 300.0], [180.0, 0.0, 0.0])).unwrap_err();
     assert_eq!(by_m, expected.by_m);
-    assert!(
-        by_m > 1.0,
-        "2 m out is more than 1 m beyond a 0.65 m arm: {by_m}"
-    );
+    assert!(by_m > 1.0, "2 m out is more than 1 m beyond a 0.65 m arm: {by_m}");
     let err = stderr(&out);
     assert_eq!(err.lines().count(), 1, "{err}");
-    assert!(
-        err.contains("out of reach by") && err.contains(" m"),
-        "{err}"
-    );
+    assert!(err.contains("out of reach by") && err.contains(" m"), "{err}");
 }
 
 #[test]
@@ -275,14 +232,7 @@ fn urdf_robots_of_the_shared_datasets_run_fk_and_ik() {
         let arg = path.to_str().unwrap();
         let model = load_urdf(&path);
         let q = rng.configuration(&model);
-        let answer = json(&[
-            "robot",
-            arg,
-            "fk",
-            "--joints-deg",
-            &degrees_arg(&q),
-            "--json",
-        ]);
+        let answer = json(&["robot", arg, "fk", "--joints-deg", &degrees_arg(&q), "--json"]);
         let pose = fk::fk_tool(&model, &q).unwrap();
         assert!(max_diff(&pose_of(&answer), &pose) < 1e-12, "{rel}: fk");
         ik_round_trip(arg, &model, &pose, 0.0);
@@ -294,14 +244,9 @@ fn load_urdf(path: &Path) -> RobotModel {
     let dir = path.parent().unwrap().to_path_buf();
     let xml = std::fs::read_to_string(path).unwrap();
     let resolver = |name: &str| std::fs::read(dir.join(name)).map_err(|e| e.to_string());
-    spindle_geometry::urdf::load(
-        &xml,
-        &path.display().to_string(),
-        &resolver,
-        &Default::default(),
-    )
-    .unwrap()
-    .model
+    spindle_geometry::urdf::load(&xml, &path.display().to_string(), &resolver, &Default::default())
+        .unwrap()
+        .model
 }
 
 /// Asserts exit code 1 and one `error:` line containing every needle.
@@ -314,11 +259,7 @@ fn fails(args: &[&str], needles: &[&str]) {
     for n in needles {
         assert!(err.contains(n), "expected '{n}' in: {err}");
     }
-    assert!(
-        stdout(&out).is_empty(),
-        "nothing on stdout: {}",
-        stdout(&out)
-    );
+    assert!(stdout(&out).is_empty(), "nothing on stdout: {}", stdout(&out));
 }
 
 #[test]
@@ -330,12 +271,7 @@ fn bad_model_files_name_the_file_and_field() {
         std::fs::write(&p, text).unwrap();
         p.display().to_string()
     };
-    let fk = |file: &str, needles: &[&str]| {
-        fails(
-            &["robot", file, "fk", "--joints-deg", "0,0,0,0,0,0"],
-            needles,
-        )
-    };
+    let fk = |file: &str, needles: &[&str]| fails(&["robot", file, "fk", "--joints-deg", "0,0,0,0,0,0"], needles);
 
     let speed = viper.replacen("speed_deg_s = ", "speed_deg_s = -", 1);
     assert_ne!(speed, viper);
@@ -343,10 +279,7 @@ fn bad_model_files_name_the_file_and_field() {
     fk(&f, &[&f, "joints[0]", "speed", "must be > 0"]);
 
     let convention = viper.replacen("convention = \"standard\"", "convention = \"sideways\"", 1);
-    assert_ne!(
-        convention, viper,
-        "the shipped Viper uses the standard convention"
-    );
+    assert_ne!(convention, viper, "the shipped Viper uses the standard convention");
     let f = write("convention.toml", &convention);
     fk(&f, &[&f, "sideways"]);
 
@@ -380,15 +313,7 @@ fn bad_arguments_give_one_clear_line() {
         &["--joints-deg", "value 2 'x'"],
     );
     fails(
-        &[
-            "robot",
-            "viper_s650",
-            "ik",
-            "--pose-mm",
-            "1,2",
-            "--rpy-deg",
-            "0,0,0",
-        ],
+        &["robot", "viper_s650", "ik", "--pose-mm", "1,2", "--rpy-deg", "0,0,0"],
         &["--pose-mm", "expected 3"],
     );
     fails(
@@ -410,14 +335,8 @@ fn schema_robot_prints_the_model_file_json_schema() {
     let schema = json(&["schema", "robot"]);
     assert_eq!(schema["title"], "RobotFile");
     for key in ["name", "convention", "joints", "tool", "capsules"] {
-        assert!(
-            schema["properties"][key].is_object(),
-            "property {key}: {schema}"
-        );
+        assert!(schema["properties"][key].is_object(), "property {key}: {schema}");
     }
     let listing = stdout(&spindle(&["schema"]));
-    assert!(
-        listing.lines().any(|l| l.starts_with("robot ")),
-        "{listing}"
-    );
+    assert!(listing.lines().any(|l| l.starts_with("robot ")), "{listing}");
 }

@@ -19,23 +19,9 @@ fn solve_json(args: &[&str]) -> serde_json::Value {
     assert_eq!(code(&out), 0, "spindle {all:?}: {}", stderr(&out));
     let text = stdout(&out);
     let mut objects = serde_json::Deserializer::from_str(&text).into_iter::<serde_json::Value>();
-    let first = objects
-        .next()
-        .expect("one JSON object")
-        .expect("valid JSON");
-    assert!(
-        objects.next().is_none(),
-        "exactly one JSON object on stdout: {text}"
-    );
-    for key in [
-        "n",
-        "length",
-        "lower_bound",
-        "optimal",
-        "gap",
-        "tour",
-        "seconds",
-    ] {
+    let first = objects.next().expect("one JSON object").expect("valid JSON");
+    assert!(objects.next().is_none(), "exactly one JSON object on stdout: {text}");
+    for key in ["n", "length", "lower_bound", "optimal", "gap", "tour", "seconds"] {
         assert!(first.get(key).is_some(), "key {key} in {first}");
     }
     first
@@ -116,13 +102,7 @@ fn gtsp_instance_reaches_its_reference_value() {
         return;
     };
     let path = shared.join("gtsp/11eil51.gtsp");
-    let v = solve_json(&[
-        path.to_str().unwrap(),
-        "--time-limit",
-        "60",
-        "--max-iterations",
-        "2000",
-    ]);
+    let v = solve_json(&[path.to_str().unwrap(), "--time-limit", "60", "--max-iterations", "2000"]);
     let inst = parse_tsplib(&std::fs::read_to_string(&path).unwrap()).unwrap();
     let tour = tour_of(&v);
     assert_eq!(v["n"].as_u64(), Some(11));
@@ -143,9 +123,7 @@ fn gtsp_instance_reaches_its_reference_value() {
 
 /// A 10-node grid-like matrix whose plain optimum breaks the constraints below.
 fn matrix_csv(header: bool) -> (String, Vec<Vec<f64>>) {
-    let pts: Vec<(f64, f64)> = (0..10)
-        .map(|i| ((i % 5) as f64 * 10.0, (i / 5) as f64 * 7.0))
-        .collect();
+    let pts: Vec<(f64, f64)> = (0..10).map(|i| ((i % 5) as f64 * 10.0, (i / 5) as f64 * 7.0)).collect();
     let rows: Vec<Vec<f64>> = pts
         .iter()
         .map(|a| {
@@ -156,21 +134,11 @@ fn matrix_csv(header: bool) -> (String, Vec<Vec<f64>>) {
         .collect();
     let mut s = String::new();
     if header {
-        s.push_str(
-            &(0..10)
-                .map(|i| format!("n{i}"))
-                .collect::<Vec<_>>()
-                .join(","),
-        );
+        s.push_str(&(0..10).map(|i| format!("n{i}")).collect::<Vec<_>>().join(","));
         s.push('\n');
     }
     for r in &rows {
-        s.push_str(
-            &r.iter()
-                .map(|v| v.to_string())
-                .collect::<Vec<_>>()
-                .join(","),
-        );
+        s.push_str(&r.iter().map(|v| v.to_string()).collect::<Vec<_>>().join(","));
         s.push('\n');
     }
     (s, rows)
@@ -248,10 +216,7 @@ fn csv_matrix_with_clusters_forced_and_forbidden() {
         "--forbidden",
         &forbidden1,
     ]);
-    assert_eq!(
-        v1["length"], v["length"],
-        "1-based files describe the same problem"
-    );
+    assert_eq!(v1["length"], v["length"], "1-based files describe the same problem");
 }
 
 #[test]
@@ -292,15 +257,10 @@ fn parquet_matrix_matches_csv() {
             rows.iter().map(|r| r[j]).collect::<Vec<_>>(),
         )));
     }
-    let batch =
-        arrow::record_batch::RecordBatch::try_new(Arc::new(Schema::new(fields)), columns).unwrap();
+    let batch = arrow::record_batch::RecordBatch::try_new(Arc::new(Schema::new(fields)), columns).unwrap();
     let path = dir.path().join("m.parquet");
-    let mut w = parquet::arrow::ArrowWriter::try_new(
-        std::fs::File::create(&path).unwrap(),
-        batch.schema(),
-        None,
-    )
-    .unwrap();
+    let mut w =
+        parquet::arrow::ArrowWriter::try_new(std::fs::File::create(&path).unwrap(), batch.schema(), None).unwrap();
     w.write(&batch).unwrap();
     w.close().unwrap();
     let pq = solve_json(&[path.to_str().unwrap()]);
@@ -311,10 +271,7 @@ fn parquet_matrix_matches_csv() {
     let human = spindle(&["sequence", path.to_str().unwrap()]);
     assert_eq!(code(&human), 0);
     assert!(
-        stdout(&human).contains(&format!(
-            "length       {}",
-            text["length"].as_f64().unwrap()
-        )),
+        stdout(&human).contains(&format!("length       {}", text["length"].as_f64().unwrap())),
         "{}",
         stdout(&human)
     );
@@ -325,10 +282,7 @@ fn bad_inputs_give_one_line_and_exit_1() {
     let dir = tempfile::tempdir().unwrap();
     let (csv, _) = matrix_csv(false);
     let m = write(dir.path(), "m.csv", &csv);
-    assert_bad(
-        &[&dir.path().join("absent.tsp").display().to_string()],
-        "absent.tsp",
-    );
+    assert_bad(&[&dir.path().join("absent.tsp").display().to_string()], "absent.tsp");
     let ragged = write(dir.path(), "ragged.csv", "0,1,2\n1,0\n2,3,0\n");
     assert_bad(&[&ragged], "not square");
     let asym = write(dir.path(), "asym.csv", "0,1,2\n1,0,3\n2,4,0\n");
@@ -339,11 +293,7 @@ fn bad_inputs_give_one_line_and_exit_1() {
     assert_bad(&[&nan], "c[0][1]");
     let text = write(dir.path(), "text.csv", "0,1\n1,x\n");
     assert_bad(&[&text], "line 2: 'x' is not a number");
-    let tsp = write(
-        dir.path(),
-        "bad.tsp",
-        "NAME : bad\nTYPE : ATSP\nDIMENSION : 3\n",
-    );
+    let tsp = write(dir.path(), "bad.tsp", "NAME : bad\nTYPE : ATSP\nDIMENSION : 3\n");
     assert_bad(&[&tsp], "TYPE ATSP is not supported");
     let unknown = write(dir.path(), "unknown.txt", "0,42\n");
     assert_bad(&[&m, "--forced", &unknown], "unknown node id 42");
@@ -358,18 +308,12 @@ fn bad_inputs_give_one_line_and_exit_1() {
     );
     let cluster = write(dir.path(), "cluster.txt", "0,1,2\n");
     let leaving = write(dir.path(), "leaving.txt", "0,5\n1,6\n2,7\n");
-    assert_bad(
-        &[&m, "--clusters", &cluster, "--forced", &leaving],
-        "cluster #0",
-    );
+    assert_bad(&[&m, "--clusters", &cluster, "--forced", &leaving], "cluster #0");
     let star: String = (1..10).map(|j| format!("0,{j}\n")).collect();
     let isolating = write(dir.path(), "isolating.txt", &star);
     assert_bad(&[&m, "--forbidden", &isolating], "no tour");
     let triple = write(dir.path(), "triple.txt", "1,2,3\n");
-    assert_bad(
-        &[&m, "--forbidden", &triple],
-        "triple.txt: line 1: expected one pair",
-    );
+    assert_bad(&[&m, "--forbidden", &triple], "triple.txt: line 1: expected one pair");
     assert_bad(&[&m, "--start", "10"], "unknown node id 10");
     assert_bad(&[&m, "--one-based", "--start", "0"], "--start 0");
     assert_bad(&[&m, "--time-limit", "0"], "--time-limit 0");

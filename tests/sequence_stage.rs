@@ -29,8 +29,7 @@ impl GenPart {
     fn time(&self, a: &str, b: &str) -> f64 {
         let pa = self.points.iter().find(|p| p.0 == a).unwrap().1;
         let pb = self.points.iter().find(|p| p.0 == b).unwrap().1;
-        let d =
-            ((pa[0] - pb[0]).powi(2) + (pa[1] - pb[1]).powi(2) + (pa[2] - pb[2]).powi(2)).sqrt();
+        let d = ((pa[0] - pb[0]).powi(2) + (pa[1] - pb[1]).powi(2) + (pa[2] - pb[2]).powi(2)).sqrt();
         // Millisecond resolution, as a cost table would store it.
         (d / SPEED_MM_S * 1000.0).round() / 1000.0
     }
@@ -46,9 +45,7 @@ impl GenPart {
 fn random_points(prefix: &str, n: usize, seed: u64) -> Vec<(String, [f64; 3])> {
     let mut s = seed;
     let mut next = move || {
-        s = s
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
+        s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
         (s >> 11) as f64 / (1u64 << 53) as f64
     };
     (0..n)
@@ -141,13 +138,7 @@ fn costs_csv(parts: &[GenPart]) -> String {
                 if p.is_infeasible(&a.0, &b.0) {
                     s.push_str(&format!("{},{},{},,false\n", p.id, a.0, b.0));
                 } else {
-                    s.push_str(&format!(
-                        "{},{},{},{},true\n",
-                        p.id,
-                        a.0,
-                        b.0,
-                        p.time(&a.0, &b.0)
-                    ));
+                    s.push_str(&format!("{},{},{},{},true\n", p.id, a.0, b.0, p.time(&a.0, &b.0)));
                 }
             }
         }
@@ -223,16 +214,13 @@ fn tours(out: &Path) -> BTreeMap<String, Vec<Row>> {
             .clone();
         let (leg, cumulative) = (f("leg_time_s"), f("cumulative_time_s"));
         for i in 0..b.num_rows() {
-            by_part
-                .entry(part.value(i).to_string())
-                .or_default()
-                .push(Row {
-                    position: position.value(i),
-                    task: task.value(i).to_string(),
-                    cluster: cluster.is_valid(i).then(|| cluster.value(i).to_string()),
-                    leg: leg.value(i),
-                    cumulative: cumulative.value(i),
-                });
+            by_part.entry(part.value(i).to_string()).or_default().push(Row {
+                position: position.value(i),
+                task: task.value(i).to_string(),
+                cluster: cluster.is_valid(i).then(|| cluster.value(i).to_string()),
+                leg: leg.value(i),
+                cumulative: cumulative.value(i),
+            });
         }
     }
     by_part
@@ -292,10 +280,7 @@ fn check_tour(p: &GenPart, rows: &[Row], cycle: f64) {
     } else {
         order.windows(2).map(|w| (w[0], w[1])).collect()
     };
-    let has = |a: &str, b: &str| {
-        legs.iter()
-            .any(|&(x, y)| (x == a && y == b) || (x == b && y == a))
-    };
+    let has = |a: &str, b: &str| legs.iter().any(|&(x, y)| (x == a && y == b) || (x == b && y == a));
     if let Some(s) = start {
         assert_eq!(order[0], s, "{}: starts at {s}", p.id);
     }
@@ -323,14 +308,9 @@ fn check_tour(p: &GenPart, rows: &[Row], cycle: f64) {
         let allowed = if closed {
             2
         } else {
-            2 - usize::from(members.contains(order[0]))
-                - usize::from(members.contains(order[n - 1]))
+            2 - usize::from(members.contains(order[0])) - usize::from(members.contains(order[n - 1]))
         };
-        assert!(
-            crossings <= allowed,
-            "{}: cluster {name} contiguous in {order:?}",
-            p.id
-        );
+        assert!(crossings <= allowed, "{}: cluster {name} contiguous in {order:?}", p.id);
         for r in rows.iter().filter(|r| members.contains(r.task.as_str())) {
             let innermost = clusters
                 .iter()
@@ -435,11 +415,7 @@ fn tours_honour_constraints_and_costs_cache_and_isolate_failures() {
         let (cycle, bound, optimal, n) = sums[part.id];
         assert_eq!(n as usize, part.points.len());
         assert!(optimal, "{}: small parts are proven optimal", part.id);
-        assert!(
-            bound <= cycle + 1e-9,
-            "{}: bound {bound} <= cycle {cycle}",
-            part.id
-        );
+        assert!(bound <= cycle + 1e-9, "{}: bound {bound} <= cycle {cycle}", part.id);
         check_tour(part, &first_tours[part.id], cycle);
     }
     assert!(
@@ -581,19 +557,11 @@ fn catalog_toml(p: &GenPart, homes: &[&str]) -> String {
             "\n[[tasks]]\nid = \"{task}\"\nposition_mm = [{}, {}, {}]\nrpy_deg = [0, 180, 0]\n",
             pos[0], pos[1], pos[2]
         ));
-        if let Some(c) = p
-            .constraints
-            .iter()
-            .find(|c| c.0 == "cluster" && &c.1 == task)
-        {
+        if let Some(c) = p.constraints.iter().find(|c| c.0 == "cluster" && &c.1 == task) {
             s.push_str(&format!("cluster = \"{}\"\n", c.2));
         }
     }
-    for (kind, a, b) in p
-        .constraints
-        .iter()
-        .filter(|c| c.0 == "forced" || c.0 == "forbidden")
-    {
+    for (kind, a, b) in p.constraints.iter().filter(|c| c.0 == "forced" || c.0 == "forbidden") {
         s.push_str(&format!(
             "\n[[connections]]\na = \"{a}\"\nb = \"{b}\"\nkind = \"{kind}\"\n"
         ));
@@ -671,11 +639,7 @@ fn catalog_constraints_over_the_movement_costs_table() {
     let catalog = dir.path().join("parts");
     std::fs::create_dir(&catalog).unwrap();
     for (p, homes) in parts.iter().zip([&[][..], &["safe"][..], &["nowhere"][..]]) {
-        std::fs::write(
-            catalog.join(format!("{}.toml", p.id)),
-            catalog_toml(p, homes),
-        )
-        .unwrap();
+        std::fs::write(catalog.join(format!("{}.toml", p.id)), catalog_toml(p, homes)).unwrap();
     }
     std::fs::write(dir.path().join("costs.csv"), movement_costs_csv(&parts)).unwrap();
     let p = write_pipeline(
@@ -750,17 +714,13 @@ inputs = { parts = "parts" }
         .unwrap()
         .value(0)
         .to_string();
-    assert!(
-        msg.contains("wire exactly one of the inputs 'costs'"),
-        "{msg}"
-    );
+    assert!(msg.contains("wire exactly one of the inputs 'costs'"), "{msg}");
 }
 
 /// Leg time between (task t, configuration a) and (task u, configuration b) of a GTSP part.
 fn config_time(pts: &[(String, [f64; 3])], t: usize, a: i64, u: usize, b: i64) -> f64 {
     let (p, q) = (pts[t].1, pts[u].1);
-    let d =
-        ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2)).sqrt() / SPEED_MM_S;
+    let d = ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2)).sqrt() / SPEED_MM_S;
     let turn = (a - b).abs() as f64 * 0.4;
     ((d.max(turn) + 0.05 * (a + b) as f64) * 1000.0).round() / 1000.0
 }
@@ -842,10 +802,7 @@ fn configurations_give_a_configuration_consistent_tour() {
     }
     let (cycle, bound, _, n) = summaries(&out)["g_ok"];
     assert_eq!(n, 5);
-    assert!(
-        close(total, cycle),
-        "cycle {cycle} equals the recomputed {total}"
-    );
+    assert!(close(total, cycle), "cycle {cycle} equals the recomputed {total}");
     assert!(bound <= cycle + 1e-9);
 
     // Exhaustive optimum: every order starting at task 0, every configuration choice.
@@ -856,19 +813,14 @@ fn configurations_give_a_configuration_consistent_tour() {
     for rest in orders {
         let ord: Vec<usize> = std::iter::once(0).chain(rest).collect();
         for code in 0..configs.pow(5) {
-            let cfg: Vec<i64> = (0..5)
-                .map(|k| (code / configs.pow(k as u32)) % configs)
-                .collect();
+            let cfg: Vec<i64> = (0..5).map(|k| (code / configs.pow(k as u32)) % configs).collect();
             let len: f64 = (0..5)
                 .map(|i| config_time(&pts, ord[i], cfg[i], ord[(i + 1) % 5], cfg[(i + 1) % 5]))
                 .sum();
             best = best.min(len);
         }
     }
-    assert!(
-        close(cycle, best),
-        "the tour {cycle} is the exhaustive optimum {best}"
-    );
+    assert!(close(cycle, best), "the tour {cycle} is the exhaustive optimum {best}");
 
     let errors = read_parquet(&out.join("errors.parquet")).unwrap();
     let part = errors[0]

@@ -43,7 +43,9 @@ pub type CachedResult = Result<ItemOutput, String>;
 impl Cache {
     /// The cache under `out_dir`.
     pub fn new(out_dir: &Path) -> Self {
-        Self { root: out_dir.join(CACHE_DIR) }
+        Self {
+            root: out_dir.join(CACHE_DIR),
+        }
     }
 
     /// The key of one item.
@@ -88,7 +90,11 @@ impl Cache {
         for (i, name) in status.files.into_iter().enumerate() {
             files.push((name, std::fs::read(dir.join(format!("f{i}.bin"))).ok()?));
         }
-        Some(Ok(ItemOutput { tables, errors: status.row_errors, files }))
+        Some(Ok(ItemOutput {
+            tables,
+            errors: status.row_errors,
+            files,
+        }))
     }
 
     /// Stores an entry atomically.
@@ -96,7 +102,11 @@ impl Cache {
         let dest = self.entry(kind, key);
         let parent = dest.parent().expect("entry has a parent");
         std::fs::create_dir_all(parent).map_err(|e| format!("{}: {e}", parent.display()))?;
-        let tmp = parent.join(format!(".{key}.tmp-{}-{:?}", std::process::id(), std::thread::current().id()));
+        let tmp = parent.join(format!(
+            ".{key}.tmp-{}-{:?}",
+            std::process::id(),
+            std::thread::current().id()
+        ));
         let _ = std::fs::remove_dir_all(&tmp);
         std::fs::create_dir(&tmp).map_err(|e| format!("{}: {e}", tmp.display()))?;
         let status = match result {
@@ -115,7 +125,12 @@ impl Cache {
                     files: out.files.iter().map(|(n, _)| n.clone()).collect(),
                 }
             }
-            Err(f) => Status { failure: Some(f.clone()), row_errors: Vec::new(), tables: 0, files: Vec::new() },
+            Err(f) => Status {
+                failure: Some(f.clone()),
+                row_errors: Vec::new(),
+                tables: 0,
+                files: Vec::new(),
+            },
         };
         let json = serde_json::to_vec(&status).map_err(|e| e.to_string())?;
         std::fs::write(tmp.join("status.json"), json).map_err(|e| format!("{}: {e}", tmp.display()))?;
@@ -128,9 +143,13 @@ impl Cache {
 
     /// Removes leftovers of killed runs (temporary entries).
     pub fn sweep_temporaries(&self) {
-        let Ok(kinds) = std::fs::read_dir(&self.root) else { return };
+        let Ok(kinds) = std::fs::read_dir(&self.root) else {
+            return;
+        };
         for kind in kinds.flatten() {
-            let Ok(entries) = std::fs::read_dir(kind.path()) else { continue };
+            let Ok(entries) = std::fs::read_dir(kind.path()) else {
+                continue;
+            };
             for e in entries.flatten() {
                 if e.file_name().to_string_lossy().starts_with('.') {
                     let _ = std::fs::remove_dir_all(e.path());
@@ -151,7 +170,9 @@ fn read_ipc(path: &Path) -> Result<RecordBatch, String> {
     let file = File::open(path).map_err(|e| format!("{}: {e}", path.display()))?;
     let reader = arrow::ipc::reader::FileReader::try_new(file, None).map_err(|e| format!("{}: {e}", path.display()))?;
     let schema = reader.schema();
-    let batches: Vec<RecordBatch> = reader.collect::<Result<_, _>>().map_err(|e| format!("{}: {e}", path.display()))?;
+    let batches: Vec<RecordBatch> = reader
+        .collect::<Result<_, _>>()
+        .map_err(|e| format!("{}: {e}", path.display()))?;
     arrow::compute::concat_batches(&schema, &batches).map_err(|e| e.to_string())
 }
 

@@ -58,9 +58,7 @@ enum ModalCommand {
 /// Runs `spindle modal`; `Err` holds one line per problem (exit code 1).
 pub fn run(args: &ModalArgs) -> Result<(), Vec<String>> {
     match &args.command {
-        Some(ModalCommand::Convert { input, output }) => {
-            convert(input, output).map_err(|e| vec![e])
-        }
+        Some(ModalCommand::Convert { input, output }) => convert(input, output).map_err(|e| vec![e]),
         None => fit(args),
     }
 }
@@ -97,15 +95,9 @@ fn load_config(path: Option<&Path>) -> Result<ModalParams, String> {
         return Ok(ModalParams::default());
     };
     let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
-    let params: ModalParams = toml::from_str(&text).map_err(|e| {
-        format!(
-            "{}: {}",
-            path.display(),
-            e.message().trim().replace('\n', " ")
-        )
-    })?;
-    validate(Some(&params.frf), Some(&params.fit), &params.joints)
-        .map_err(|e| format!("{}: {e}", path.display()))?;
+    let params: ModalParams =
+        toml::from_str(&text).map_err(|e| format!("{}: {}", path.display(), e.message().trim().replace('\n', " ")))?;
+    validate(Some(&params.frf), Some(&params.fit), &params.joints).map_err(|e| format!("{}: {e}", path.display()))?;
     Ok(params)
 }
 
@@ -162,11 +154,9 @@ fn split(results: Vec<Result<ItemOutput, String>>) -> Result<Vec<ItemOutput>, Ve
 }
 
 fn concat(name: &str, outputs: &[ItemOutput], table: usize) -> Result<RecordBatch, String> {
-    let def =
-        spindle_schemas::table(name).ok_or_else(|| format!("internal: unknown table '{name}'"))?;
+    let def = spindle_schemas::table(name).ok_or_else(|| format!("internal: unknown table '{name}'"))?;
     let schema = std::sync::Arc::new(def.arrow_schema());
-    arrow::compute::concat_batches(&schema, outputs.iter().map(|o| &o.tables[table]))
-        .map_err(|e| e.to_string())
+    arrow::compute::concat_batches(&schema, outputs.iter().map(|o| &o.tables[table])).map_err(|e| e.to_string())
 }
 
 fn fit(args: &ModalArgs) -> Result<(), Vec<String>> {
@@ -189,8 +179,7 @@ fn fit(args: &ModalArgs) -> Result<(), Vec<String>> {
     if !errors.is_empty() {
         return Err(errors);
     }
-    let frf_stage = frf::prepare_files(&files, &text_test_name(&files), params.frf.clone())
-        .map_err(|e| vec![e])?;
+    let frf_stage = frf::prepare_files(&files, &text_test_name(&files), params.frf.clone()).map_err(|e| vec![e])?;
     let frf_out = split(run_all(&frf_stage))?;
     let frf_table = concat("frf", &frf_out, 0).map_err(|e| vec![e])?;
     let blows_table = concat("blows", &frf_out, 1).map_err(|e| vec![e])?;
@@ -198,8 +187,7 @@ fn fit(args: &ModalArgs) -> Result<(), Vec<String>> {
     let mut fit_params = FitStageParams::from(&params.fit);
     fit_params.uff = args.uff;
     fit_params.uff_binary = args.uff_binary;
-    let fit_stage =
-        modal_fit::prepare_batch("frf", &frf_table, &fit_params).map_err(|e| vec![e])?;
+    let fit_stage = modal_fit::prepare_batch("frf", &frf_table, &fit_params).map_err(|e| vec![e])?;
     let fits: Vec<Result<modal_fit::FitOutput, String>> = (0..fit_stage.items().len())
         .into_par_iter()
         .map(|i| fit_stage.fit_item(i))
@@ -215,8 +203,7 @@ fn fit(args: &ModalArgs) -> Result<(), Vec<String>> {
     let stiffness = if params.joints.is_empty() {
         None
     } else {
-        let stage = joint_stiffness::prepare_batch(&modes_table, params.joints.clone())
-            .map_err(|e| vec![e])?;
+        let stage = joint_stiffness::prepare_batch(&modes_table, params.joints.clone()).map_err(|e| vec![e])?;
         let outs = split(run_all(&stage))?;
         Some(concat("stiffness", &outs, 0).map_err(|e| vec![e])?)
     };
@@ -232,8 +219,7 @@ fn fit(args: &ModalArgs) -> Result<(), Vec<String>> {
     }
     let mut written = Vec::new();
     for (name, batch) in &tables {
-        let def = spindle_schemas::table(name)
-            .ok_or_else(|| vec![format!("internal: unknown table '{name}'")])?;
+        let def = spindle_schemas::table(name).ok_or_else(|| vec![format!("internal: unknown table '{name}'")])?;
         let dest = out.join(format!("{name}.parquet"));
         tableio::write_table(&dest, def, std::slice::from_ref(batch)).map_err(|e| vec![e])?;
         written.push(dest.display().to_string());

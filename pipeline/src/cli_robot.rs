@@ -20,8 +20,7 @@ use spindle_geometry::model::{pose_from_mm_rpy_deg, shipped_toml};
 use spindle_geometry::report::{PoseReport, SolutionsReport};
 use spindle_geometry::urdf::{self, UrdfOptions};
 use spindle_geometry::{
-    fk, ik, redundancy, ModelError, RobotFile, RobotModel, Unreachable, UnreachableCause,
-    SHIPPED_MODELS,
+    fk, ik, redundancy, ModelError, RobotFile, RobotModel, Unreachable, UnreachableCause, SHIPPED_MODELS,
 };
 use std::cell::RefCell;
 use std::path::{Path, PathBuf};
@@ -67,8 +66,7 @@ pub fn load_input(input: &InputData, name: &str) -> Result<LoadedRobot, String> 
 }
 
 fn load_shipped(name: &str) -> Result<LoadedRobot, String> {
-    let text =
-        shipped_toml(name).ok_or_else(|| ModelError::UnknownShipped(name.into()).to_string())?;
+    let text = shipped_toml(name).ok_or_else(|| ModelError::UnknownShipped(name.into()).to_string())?;
     let model = RobotModel::from_toml(text, name).map_err(|e| e.to_string())?;
     let fingerprint = crate::data::Fingerprint::new()
         .bytes(b"shipped")
@@ -79,15 +77,12 @@ fn load_shipped(name: &str) -> Result<LoadedRobot, String> {
 }
 
 fn load_file(path: &Path, format: &str) -> Result<LoadedRobot, String> {
-    let bytes = std::fs::read(path)
-        .map_err(|e| format!("robot model {}: cannot read: {e}", path.display()))?;
-    let text = String::from_utf8(bytes)
-        .map_err(|_| format!("robot model {}: not UTF-8 text", path.display()))?;
+    let bytes = std::fs::read(path).map_err(|e| format!("robot model {}: cannot read: {e}", path.display()))?;
+    let text = String::from_utf8(bytes).map_err(|_| format!("robot model {}: not UTF-8 text", path.display()))?;
     let file = path.display().to_string();
     match format {
         "toml" => {
-            let model = RobotModel::from_toml(&text, &file)
-                .map_err(|e| toml_model_error(&file, &text, e))?;
+            let model = RobotModel::from_toml(&text, &file).map_err(|e| toml_model_error(&file, &text, e))?;
             let fingerprint = crate::data::Fingerprint::new()
                 .bytes(b"toml")
                 .bytes(text.as_bytes())
@@ -117,19 +112,14 @@ fn toml_model_error(file: &str, text: &str, e: ModelError) -> String {
 
 fn load_urdf(path: &Path, file: &str, text: &str) -> Result<LoadedRobot, String> {
     let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
-    let hasher = RefCell::new(
-        crate::data::Fingerprint::new()
-            .bytes(b"urdf")
-            .bytes(text.as_bytes()),
-    );
+    let hasher = RefCell::new(crate::data::Fingerprint::new().bytes(b"urdf").bytes(text.as_bytes()));
     let resolver = |name: &str| -> Result<Vec<u8>, String> {
         let mesh = resolve_mesh(&dir, name)?;
         let bytes = std::fs::read(&mesh).map_err(|e| format!("{}: {e}", mesh.display()))?;
         hasher.replace_with(|h| std::mem::take(h).bytes(name.as_bytes()).bytes(&bytes));
         Ok(bytes)
     };
-    let import =
-        urdf::load(text, file, &resolver, &UrdfOptions::default()).map_err(|e| e.to_string())?;
+    let import = urdf::load(text, file, &resolver, &UrdfOptions::default()).map_err(|e| e.to_string())?;
     Ok(LoadedRobot {
         model: import.model,
         fingerprint: hasher.into_inner().finish(),
@@ -148,24 +138,16 @@ fn resolve_mesh(dir: &Path, name: &str) -> Result<PathBuf, String> {
             .split_once('/')
             .ok_or_else(|| format!("mesh '{name}': package:// path without a file"))?;
         let candidates = [dir.join(sub), dir.join("..").join(pkg).join(sub)];
-        return candidates
-            .iter()
-            .find(|c| c.is_file())
-            .cloned()
-            .ok_or_else(|| {
-                format!(
-                    "mesh '{name}': not found as {} or {}",
-                    candidates[0].display(),
-                    candidates[1].display()
-                )
-            });
+        return candidates.iter().find(|c| c.is_file()).cloned().ok_or_else(|| {
+            format!(
+                "mesh '{name}': not found as {} or {}",
+                candidates[0].display(),
+                candidates[1].display()
+            )
+        });
     }
     let p = Path::new(name);
-    Ok(if p.is_absolute() {
-        p.to_path_buf()
-    } else {
-        dir.join(p)
-    })
+    Ok(if p.is_absolute() { p.to_path_buf() } else { dir.join(p) })
 }
 
 /// `spindle robot` arguments.
@@ -199,12 +181,7 @@ pub enum RobotAction {
         #[arg(long, value_name = "R,P,Y", allow_hyphen_values = true)]
         rpy_deg: String,
         /// Redundant angle: the pose rotated about its own z axis (the spindle) [deg].
-        #[arg(
-            long,
-            value_name = "T",
-            default_value_t = 0.0,
-            allow_hyphen_values = true
-        )]
+        #[arg(long, value_name = "T", default_value_t = 0.0, allow_hyphen_values = true)]
         theta_deg: f64,
         /// Print `{"solutions": [{"joints_deg": [...], "branch": "..."}]}`.
         #[arg(long)]
@@ -232,13 +209,7 @@ fn run(args: &RobotArgs) -> Result<u8, String> {
             let q: Vec<f64> = q_deg
                 .iter()
                 .enumerate()
-                .map(|(i, v)| {
-                    if prismatic(i) {
-                        v * 1e-3
-                    } else {
-                        v.to_radians()
-                    }
-                })
+                .map(|(i, v)| if prismatic(i) { v * 1e-3 } else { v.to_radians() })
                 .collect();
             let pose = fk::fk_tool(&robot, &q).map_err(|e| format!("--joints-deg: {e}"))?;
             for (i, (j, v)) in robot.joints().iter().zip(&q).enumerate() {
@@ -293,11 +264,7 @@ fn run(args: &RobotArgs) -> Result<u8, String> {
                     if *json {
                         println!("{}", to_json(&UnreachableReport::new(&u))?);
                     }
-                    eprintln!(
-                        "error: pose unreachable by {}: {}",
-                        robot.name(),
-                        unreachable_text(&u)
-                    );
+                    eprintln!("error: pose unreachable by {}: {}", robot.name(), unreachable_text(&u));
                     Ok(EXIT_UNREACHABLE)
                 }
             }
@@ -309,13 +276,10 @@ fn run(args: &RobotArgs) -> Result<u8, String> {
 fn parse_list(flag: &str, text: &str, count: Option<usize>) -> Result<Vec<f64>, String> {
     let mut out = Vec::new();
     for (i, part) in text.split(',').enumerate() {
-        let v: f64 = part.trim().parse().map_err(|_| {
-            format!(
-                "{flag} '{text}': value {} '{}' is not a number",
-                i + 1,
-                part.trim()
-            )
-        })?;
+        let v: f64 = part
+            .trim()
+            .parse()
+            .map_err(|_| format!("{flag} '{text}': value {} '{}' is not a number", i + 1, part.trim()))?;
         if !v.is_finite() {
             return Err(format!(
                 "{flag} '{text}': value {} is {v}, expected a finite number",
@@ -376,7 +340,10 @@ fn unreachable_text(u: &Unreachable) -> String {
             joint + 1,
             by_rad.to_degrees()
         ),
-        UnreachableCause::NoConvergence => format!("numeric IK did not converge from any restart (best miss {:.6} m)", u.by_m),
+        UnreachableCause::NoConvergence => format!(
+            "numeric IK did not converge from any restart (best miss {:.6} m)",
+            u.by_m
+        ),
     }
 }
 
@@ -417,18 +384,9 @@ fn solutions_text(robot: &str, report: &SolutionsReport) -> String {
         "{} IK solution(s) for {robot} (joints in deg):\n",
         report.solutions.len()
     );
-    let width = report
-        .solutions
-        .iter()
-        .map(|x| x.branch.len())
-        .max()
-        .unwrap_or(0);
+    let width = report.solutions.iter().map(|x| x.branch.len()).max().unwrap_or(0);
     for (i, sol) in report.solutions.iter().enumerate() {
-        let joints: Vec<String> = sol
-            .joints_deg
-            .iter()
-            .map(|v| format!("{:>10.4}", tidy(*v)))
-            .collect();
+        let joints: Vec<String> = sol.joints_deg.iter().map(|v| format!("{:>10.4}", tidy(*v))).collect();
         s.push_str(&format!(
             "  {:>2}  {:width$}  {}\n",
             i + 1,

@@ -15,8 +15,8 @@ use arrow::array::{Array, Float32Array, Float64Array};
 use arrow::datatypes::DataType;
 use serde::Serialize;
 use spindle_sequence::{
-    parse_clusters, parse_csv_matrix, parse_pairs, parse_tsplib, solve, solve_gtsp, CostMatrix,
-    Ends, GtspProblem, Method, Problem, SolveOptions, TsplibKind,
+    parse_clusters, parse_csv_matrix, parse_pairs, parse_tsplib, solve, solve_gtsp, CostMatrix, Ends, GtspProblem,
+    Method, Problem, SolveOptions, TsplibKind,
 };
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -205,11 +205,8 @@ fn solve_file(args: &SequenceArgs) -> Result<(Report, Detail), String> {
                 time_limit_s: opts.time_limit_s / 10.0,
                 ..opts.clone()
             };
-            let relaxed = solve(
-                &Problem::new(problem.independent_choice_costs()),
-                &relaxed_opts,
-            )
-            .map_err(|e| format!("{file}: set-level bound: {e}"))?;
+            let relaxed = solve(&Problem::new(problem.independent_choice_costs()), &relaxed_opts)
+                .map_err(|e| format!("{file}: set-level bound: {e}"))?;
             let seconds = t0.elapsed().as_secs_f64();
             let lower_bound = relaxed.lower_bound.min(s.length);
             let gap = if s.length > 0.0 {
@@ -255,16 +252,13 @@ fn constrained(args: &SequenceArgs, costs: CostMatrix) -> Result<Problem, String
     let base = usize::from(args.one_based);
     let mut problem = Problem::new(costs);
     if let Some(path) = &args.clusters {
-        problem.clusters = parse_clusters(&read_text(path)?, base)
-            .map_err(|e| format!("{}: {e}", path.display()))?;
+        problem.clusters = parse_clusters(&read_text(path)?, base).map_err(|e| format!("{}: {e}", path.display()))?;
     }
     if let Some(path) = &args.forced {
-        problem.forced =
-            parse_pairs(&read_text(path)?, base).map_err(|e| format!("{}: {e}", path.display()))?;
+        problem.forced = parse_pairs(&read_text(path)?, base).map_err(|e| format!("{}: {e}", path.display()))?;
     }
     if let Some(path) = &args.forbidden {
-        problem.forbidden =
-            parse_pairs(&read_text(path)?, base).map_err(|e| format!("{}: {e}", path.display()))?;
+        problem.forbidden = parse_pairs(&read_text(path)?, base).map_err(|e| format!("{}: {e}", path.display()))?;
     }
     let id = |flag: &str, v: Option<usize>| -> Result<Option<usize>, String> {
         v.map(|v| {
@@ -297,8 +291,7 @@ fn read_instance(path: &Path) -> Result<Instance, String> {
             costs: parquet_matrix(path)?,
         });
     }
-    let text = String::from_utf8(bytes)
-        .map_err(|_| format!("{file}: neither a Parquet file nor UTF-8 text"))?;
+    let text = String::from_utf8(bytes).map_err(|_| format!("{file}: neither a Parquet file nor UTF-8 text"))?;
     let first = text
         .lines()
         .map(str::trim)
@@ -306,11 +299,7 @@ fn read_instance(path: &Path) -> Result<Instance, String> {
         .unwrap_or("");
     if is_tsplib_keyword(first) {
         let inst = parse_tsplib(&text).map_err(|e| format!("{file}: {e}"))?;
-        let name = if inst.name.is_empty() {
-            name
-        } else {
-            inst.name
-        };
+        let name = if inst.name.is_empty() { name } else { inst.name };
         return Ok(match inst.kind {
             TsplibKind::Tsp => Instance::Tsp {
                 name,
@@ -329,12 +318,7 @@ fn read_instance(path: &Path) -> Result<Instance, String> {
 
 /// Whether a line opens a TSPLIB file (a specification keyword).
 fn is_tsplib_keyword(line: &str) -> bool {
-    let key = line
-        .split(':')
-        .next()
-        .unwrap_or("")
-        .trim()
-        .to_ascii_uppercase();
+    let key = line.split(':').next().unwrap_or("").trim().to_ascii_uppercase();
     matches!(
         key.as_str(),
         "NAME" | "TYPE" | "COMMENT" | "DIMENSION" | "EDGE_WEIGHT_TYPE"
@@ -353,10 +337,7 @@ fn without_header(text: &str) -> String {
             .split(|c: char| c == ',' || c == ';' || c.is_whitespace())
             .filter(|t| !t.is_empty())
             .collect();
-        if fields
-            .iter()
-            .all(|t| t.trim_matches('"').parse::<f64>().is_err())
-        {
+        if fields.iter().all(|t| t.trim_matches('"').parse::<f64>().is_err()) {
             lines[k] = "";
         }
     }
@@ -372,12 +353,7 @@ fn parquet_matrix(path: &Path) -> Result<CostMatrix, String> {
     };
     let schema = first.schema();
     let columns: Vec<usize> = (0..schema.fields().len())
-        .filter(|&i| {
-            matches!(
-                schema.field(i).data_type(),
-                DataType::Float64 | DataType::Float32
-            )
-        })
+        .filter(|&i| matches!(schema.field(i).data_type(), DataType::Float64 | DataType::Float32))
         .collect();
     let mut rows: Vec<Vec<f64>> = Vec::new();
     for b in &batches {
@@ -387,24 +363,16 @@ fn parquet_matrix(path: &Path) -> Result<CostMatrix, String> {
                 let col = b.column(c);
                 let name = schema.field(c).name();
                 if col.is_null(r) {
-                    return Err(format!(
-                        "{file}: row {}: column '{name}' is empty",
-                        rows.len() + 1
-                    ));
+                    return Err(format!("{file}: row {}: column '{name}' is empty", rows.len() + 1));
                 }
                 let v = match col.data_type() {
-                    DataType::Float64 => col
-                        .as_any()
-                        .downcast_ref::<Float64Array>()
-                        .map(|a| a.value(r)),
+                    DataType::Float64 => col.as_any().downcast_ref::<Float64Array>().map(|a| a.value(r)),
                     _ => col
                         .as_any()
                         .downcast_ref::<Float32Array>()
                         .map(|a| f64::from(a.value(r))),
                 };
-                row.push(
-                    v.ok_or_else(|| format!("{file}: column '{name}' is not a float column"))?,
-                );
+                row.push(v.ok_or_else(|| format!("{file}: column '{name}' is not a float column"))?);
             }
             rows.push(row);
         }

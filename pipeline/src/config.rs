@@ -93,7 +93,11 @@ pub fn parse(file: &Path, text: &str) -> Result<RawPipeline, Vec<String>> {
         }
     }
     if errors.is_empty() {
-        Ok(RawPipeline { pipeline: shape.pipeline, sources: shape.sources, stages })
+        Ok(RawPipeline {
+            pipeline: shape.pipeline,
+            sources: shape.sources,
+            stages,
+        })
     } else {
         Err(errors)
     }
@@ -128,7 +132,14 @@ fn raw_stage(index: usize, mut table: toml::Table) -> Result<RawStage, String> {
     if id.is_empty() || !id.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-') {
         return Err(format!("{at} field 'id': use letters, digits, '_' or '-' only"));
     }
-    Ok(RawStage { index, id, kind, inputs, outputs, params: table })
+    Ok(RawStage {
+        index,
+        id,
+        kind,
+        inputs,
+        outputs,
+        params: table,
+    })
 }
 
 fn string_map(table: &mut toml::Table, key: &str, at: &str) -> Result<BTreeMap<String, String>, String> {

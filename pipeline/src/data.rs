@@ -54,7 +54,11 @@ pub fn group_rows(batch: &RecordBatch, key: &str, fallback: &str) -> Result<Vec<
     let alt = str_col(batch, fallback)?;
     let mut groups: BTreeMap<String, Vec<u32>> = BTreeMap::new();
     for row in 0..batch.num_rows() {
-        let k = if keys.is_null(row) { alt.value(row) } else { keys.value(row) };
+        let k = if keys.is_null(row) {
+            alt.value(row)
+        } else {
+            keys.value(row)
+        };
         groups.entry(k.to_string()).or_default().push(row as u32);
     }
     Ok(groups.into_iter().collect())
@@ -120,7 +124,8 @@ impl Fingerprint {
     pub fn batch(self, batch: &RecordBatch) -> Result<Self, String> {
         let mut buf = Vec::new();
         {
-            let mut w = arrow::ipc::writer::StreamWriter::try_new(&mut buf, &batch.schema()).map_err(|e| e.to_string())?;
+            let mut w =
+                arrow::ipc::writer::StreamWriter::try_new(&mut buf, &batch.schema()).map_err(|e| e.to_string())?;
             w.write(batch).map_err(|e| e.to_string())?;
             w.finish().map_err(|e| e.to_string())?;
         }

@@ -19,7 +19,10 @@ pub fn pipeline_schema() -> Value {
     };
     let pipeline = take(registry::schema_of::<PipelineSection>());
     let source = take(registry::schema_of::<SourceSpec>());
-    let variants: Vec<Value> = registry::kinds().into_iter().map(|k| stage_variant(k, &mut take)).collect();
+    let variants: Vec<Value> = registry::kinds()
+        .into_iter()
+        .map(|k| stage_variant(k, &mut take))
+        .collect();
     json!({
         "$schema": "https://json-schema.org/draft/2020-12/schema",
         "title": "spindle pipeline file",
@@ -37,7 +40,11 @@ pub fn pipeline_schema() -> Value {
 
 fn stage_variant(kind: &dyn StageKind, take: &mut dyn FnMut(Value) -> Value) -> Value {
     let params = take(kind.params_schema());
-    let mut properties = params.get("properties").and_then(Value::as_object).cloned().unwrap_or_default();
+    let mut properties = params
+        .get("properties")
+        .and_then(Value::as_object)
+        .cloned()
+        .unwrap_or_default();
     let input_props: Map<String, Value> = kind
         .inputs()
         .iter()
@@ -52,10 +59,18 @@ fn stage_variant(kind: &dyn StageKind, take: &mut dyn FnMut(Value) -> Value) -> 
     let output_props: Map<String, Value> = kind
         .outputs()
         .iter()
-        .map(|o| (o.to_string(), json!({"type": "string", "description": "file stem for this table"})))
+        .map(|o| {
+            (
+                o.to_string(),
+                json!({"type": "string", "description": "file stem for this table"}),
+            )
+        })
         .collect();
     properties.insert("id".into(), json!({"type": "string", "pattern": "^[A-Za-z0-9_-]+$"}));
-    properties.insert("kind".into(), json!({"const": kind.name(), "description": kind.summary()}));
+    properties.insert(
+        "kind".into(),
+        json!({"const": kind.name(), "description": kind.summary()}),
+    );
     properties.insert(
         "inputs".into(),
         json!({"type": "object", "properties": input_props, "required": required_inputs, "additionalProperties": false}),
@@ -85,7 +100,11 @@ pub fn stages_text() -> String {
         }
         out.push_str(&format!("  outputs: {}\n", kind.outputs().join(", ")));
         let schema = kind.params_schema();
-        let props = schema.get("properties").and_then(Value::as_object).cloned().unwrap_or_default();
+        let props = schema
+            .get("properties")
+            .and_then(Value::as_object)
+            .cloned()
+            .unwrap_or_default();
         if props.is_empty() {
             out.push_str("  parameters: none\n");
         } else {

@@ -119,14 +119,22 @@ struct ErrorRow {
 
 /// Error messages are stored on one line, whatever the library that wrote them.
 fn one_line(message: &str) -> String {
-    message.lines().map(str::trim).filter(|l| !l.is_empty()).collect::<Vec<_>>().join(" ")
+    message
+        .lines()
+        .map(str::trim)
+        .filter(|l| !l.is_empty())
+        .collect::<Vec<_>>()
+        .join(" ")
 }
 
 /// The path of an output table in out_dir (Hive-partitioned when sharded).
 pub fn table_path(out_dir: &Path, stem: &str, shard: Option<Shard>) -> PathBuf {
     match shard {
         None => out_dir.join(format!("{stem}.parquet")),
-        Some(s) => out_dir.join(stem).join(format!("shard={}", s.index)).join("part-0.parquet"),
+        Some(s) => out_dir
+            .join(stem)
+            .join(format!("shard={}", s.index))
+            .join("part-0.parquet"),
     }
 }
 
@@ -147,10 +155,17 @@ pub fn load_sources(plan: &Plan) -> Result<BTreeMap<(String, String), InputData>
                 (_, None, Some(model)) => Ok(InputData::Model(model.clone())),
                 (DataKind::Table(table), Some(path), _) => {
                     let def = spindle_schemas::table(table).expect("defined table");
-                    tableio::read_input_table(path, &source.format, def)
-                        .map(|batch| InputData::Table(TableInput { origin: path.display().to_string(), batch }))
+                    tableio::read_input_table(path, &source.format, def).map(|batch| {
+                        InputData::Table(TableInput {
+                            origin: path.display().to_string(),
+                            batch,
+                        })
+                    })
                 }
-                (_, Some(path), _) => Ok(InputData::Path { path: path.clone(), format: source.format.clone() }),
+                (_, Some(path), _) => Ok(InputData::Path {
+                    path: path.clone(),
+                    format: source.format.clone(),
+                }),
                 (_, None, None) => Err(format!("source '{source_name}' has neither path nor model")),
             };
             match value {
@@ -198,13 +213,28 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunSummary, Vec<String>> {
             seconds: 0.0,
             outputs: Vec::new(),
         };
-        let result = run_stage(plan, stage, opts, &sources, &failed_stages, &cache, &pool, mode, &mut report, &mut errors);
+        let result = run_stage(
+            plan,
+            stage,
+            opts,
+            &sources,
+            &failed_stages,
+            &cache,
+            &pool,
+            mode,
+            &mut report,
+            &mut errors,
+        );
         if let Err(message) = result {
             failed_stages.insert(stage.id.clone());
             if mode != Mode::Quiet {
                 eprintln!("[{}] stage failed: {message}", stage.id);
             }
-            errors.push(ErrorRow { stage: stage.id.clone(), part: "*".into(), message: one_line(&message) });
+            errors.push(ErrorRow {
+                stage: stage.id.clone(),
+                part: "*".into(),
+                message: one_line(&message),
+            });
         }
         report.seconds = t0.elapsed().as_secs_f64();
         reports.push(report);
@@ -212,9 +242,19 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunSummary, Vec<String>> {
 
     let error_count = errors.len();
     write_errors(plan, opts.shard, errors).map_err(|e| vec![e])?;
-    write_manifest(plan, opts, &reports, error_count, started_unix_s, started.elapsed().as_secs_f64())
-        .map_err(|e| vec![e])?;
-    Ok(RunSummary { stages: reports, errors: error_count })
+    write_manifest(
+        plan,
+        opts,
+        &reports,
+        error_count,
+        started_unix_s,
+        started.elapsed().as_secs_f64(),
+    )
+    .map_err(|e| vec![e])?;
+    Ok(RunSummary {
+        stages: reports,
+        errors: error_count,
+    })
 }
 
 fn check_writable(out_dir: &Path) -> Result<(), String> {
@@ -252,18 +292,34 @@ fn run_stage(
                 if failed_stages.contains(upstream) {
                     return Err(format!("skipped: input stage '{upstream}' failed"));
                 }
-                let producer = plan.stages.iter().find(|s| &s.id == upstream).expect("planned upstream");
-                let output = producer.outputs.iter().find(|o| o.def.name == table.name).expect("planned output");
+                let producer = plan
+                    .stages
+                    .iter()
+                    .find(|s| &s.id == upstream)
+                    .expect("planned upstream");
+                let output = producer
+                    .outputs
+                    .iter()
+                    .find(|o| o.def.name == table.name)
+                    .expect("planned output");
                 let path = table_path(&plan.out_dir, &output.stem, opts.shard);
                 let batches = tableio::read_parquet(&path)?;
                 let schema = Arc::new(table.arrow_schema());
                 let batch = arrow::compute::concat_batches(&schema, &batches).map_err(|e| e.to_string())?;
-                InputData::Table(TableInput { origin: path.display().to_string(), batch })
+                InputData::Table(TableInput {
+                    origin: path.display().to_string(),
+                    batch,
+                })
             }
         };
         inputs.insert(name.clone(), value);
     }
-    let ctx = PrepareContext { stage_id: &stage.id, params: &stage.params, seed: stage.seed, inputs: &inputs };
+    let ctx = PrepareContext {
+        stage_id: &stage.id,
+        params: &stage.params,
+        seed: stage.seed,
+        inputs: &inputs,
+    };
     let prepared = stage.kind.prepare(&ctx)?;
     let mut selected: Vec<usize> = (0..prepared.items().len())
         .filter(|&i| opts.shard.is_none_or(|s| s.owns(&prepared.items()[i].id)))
@@ -282,7 +338,13 @@ fn run_stage(
         .iter()
         .map(|&i| {
             let item = &prepared.items()[i];
-            Cache::key(&kind_and_outputs, &stage.params, stage.seed, &item.id, &item.fingerprint)
+            Cache::key(
+                &kind_and_outputs,
+                &stage.params,
+                stage.seed,
+                &item.id,
+                &item.fingerprint,
+            )
         })
         .collect();
     let progress = StageProgress::start(mode, &stage.id, selected.len() as u64);
@@ -309,7 +371,9 @@ fn run_stage(
     let mut writers = Vec::new();
     for output in &stage.outputs {
         let path = table_path(&plan.out_dir, &output.stem, opts.shard);
-        report.outputs.push(path.strip_prefix(&plan.out_dir).unwrap_or(&path).display().to_string());
+        report
+            .outputs
+            .push(path.strip_prefix(&plan.out_dir).unwrap_or(&path).display().to_string());
         writers.push(TableWriter::create(&path, output.def)?);
     }
     for ((&i, key), outcome) in selected.iter().zip(&keys).zip(done) {
@@ -317,7 +381,9 @@ fn run_stage(
         let result = match outcome {
             Done::Computed => {
                 report.computed += 1;
-                cache.load(kind, key).unwrap_or_else(|| Err("result lost from the cache".into()))
+                cache
+                    .load(kind, key)
+                    .unwrap_or_else(|| Err("result lost from the cache".into()))
             }
             Done::Cached => {
                 report.cached += 1;
@@ -334,7 +400,11 @@ fn run_stage(
         match result {
             Ok(out) => {
                 if out.tables.len() != writers.len() {
-                    return Err(format!("internal: item '{id}' produced {} tables, expected {}", out.tables.len(), writers.len()));
+                    return Err(format!(
+                        "internal: item '{id}' produced {} tables, expected {}",
+                        out.tables.len(),
+                        writers.len()
+                    ));
                 }
                 for (w, t) in writers.iter_mut().zip(&out.tables) {
                     w.write(t)?;
@@ -342,7 +412,9 @@ fn run_stage(
                 for (name, bytes) in &out.files {
                     let rel = Path::new(&stage.id).join(name);
                     if rel.components().any(|c| !matches!(c, std::path::Component::Normal(_))) {
-                        return Err(format!("internal: item '{id}' side file '{name}' is not a relative path"));
+                        return Err(format!(
+                            "internal: item '{id}' side file '{name}' is not a relative path"
+                        ));
                     }
                     tableio::write_atomic(&plan.out_dir.join(&rel), bytes)?;
                     report.outputs.push(rel.display().to_string());
@@ -351,12 +423,20 @@ fn run_stage(
                     report.failed += 1;
                 }
                 for message in out.errors {
-                    errors.push(ErrorRow { stage: stage.id.clone(), part: id.clone(), message: one_line(&message) });
+                    errors.push(ErrorRow {
+                        stage: stage.id.clone(),
+                        part: id.clone(),
+                        message: one_line(&message),
+                    });
                 }
             }
             Err(message) => {
                 report.failed += 1;
-                errors.push(ErrorRow { stage: stage.id.clone(), part: id.clone(), message: one_line(&message) });
+                errors.push(ErrorRow {
+                    stage: stage.id.clone(),
+                    part: id.clone(),
+                    message: one_line(&message),
+                });
             }
         }
     }

@@ -80,12 +80,23 @@ fn fail(lines: &[String]) -> ExitCode {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
-        Command::Run { pipeline, jobs, shard, force, quiet } => {
+        Command::Run {
+            pipeline,
+            jobs,
+            shard,
+            force,
+            quiet,
+        } => {
             let plan = match plan::load(&pipeline) {
                 Ok(p) => p,
                 Err(e) => return fail(&e),
             };
-            let opts = RunOptions { jobs, shard, force, quiet };
+            let opts = RunOptions {
+                jobs,
+                shard,
+                force,
+                quiet,
+            };
             match exec::run(&plan, &opts) {
                 Ok(summary) => {
                     if summary.errors > 0 {
@@ -127,7 +138,10 @@ fn main() -> ExitCode {
                 ExitCode::SUCCESS
             }
             Some("pipeline") => {
-                println!("{}", serde_json::to_string_pretty(&describe::pipeline_schema()).unwrap_or_default());
+                println!(
+                    "{}",
+                    serde_json::to_string_pretty(&describe::pipeline_schema()).unwrap_or_default()
+                );
                 ExitCode::SUCCESS
             }
             Some("robot") => {
@@ -146,13 +160,19 @@ fn main() -> ExitCode {
                 }
                 None => {
                     let names: Vec<_> = spindle_schemas::tables().map(|t| t.name).collect();
-                    fail(&[format!("unknown schema '{n}'; known: pipeline, robot, {}", names.join(", "))])
+                    fail(&[format!(
+                        "unknown schema '{n}'; known: pipeline, robot, {}",
+                        names.join(", ")
+                    )])
                 }
             },
         },
         Command::Stages { json } => {
             if json {
-                println!("{}", serde_json::to_string_pretty(&describe::stages_json()).unwrap_or_default());
+                println!(
+                    "{}",
+                    serde_json::to_string_pretty(&describe::stages_json()).unwrap_or_default()
+                );
             } else {
                 print!("{}", describe::stages_text());
             }

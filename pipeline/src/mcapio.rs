@@ -6,12 +6,12 @@
 //! `finish()` (the writer's Drop swallows errors), so a killed run never
 //! leaves a truncated MCAP file.
 
+use crate::tableio::TempPath;
 use mcap::records::MessageHeader;
 use serde::{Deserialize, Serialize};
 use spindle_schemas::mcap as schema;
 use std::collections::BTreeMap;
 use std::fs::File;
-use crate::tableio::TempPath;
 use std::io::{BufWriter, Cursor, Seek, Write};
 use std::path::Path;
 
@@ -46,7 +46,10 @@ impl JointState {
     pub fn new(t_ns: u64, frame_id: &str, name: Vec<String>, position: Vec<f64>, velocity: Vec<f64>) -> Self {
         Self {
             header: Header {
-                stamp: Time { sec: (t_ns / 1_000_000_000) as i32, nanosec: (t_ns % 1_000_000_000) as u32 },
+                stamp: Time {
+                    sec: (t_ns / 1_000_000_000) as i32,
+                    nanosec: (t_ns % 1_000_000_000) as u32,
+                },
                 frame_id: frame_id.to_string(),
             },
             name,
@@ -88,7 +91,12 @@ impl<W: Write + Seek> McapWriter<W> {
             .profile("ros2")
             .create(sink)
             .map_err(|e| format!("{origin}: {e}"))?;
-        Ok(Self { writer, origin: origin.to_string(), schemas: BTreeMap::new(), channels: BTreeMap::new() })
+        Ok(Self {
+            writer,
+            origin: origin.to_string(),
+            schemas: BTreeMap::new(),
+            channels: BTreeMap::new(),
+        })
     }
 
     fn channel(
@@ -105,12 +113,18 @@ impl<W: Write + Seek> McapWriter<W> {
         let schema_id = match self.schemas.get(schema_name) {
             Some(id) => *id,
             None => {
-                let id = self.writer.add_schema(schema_name, schema_encoding, schema_data).map_err(|e| e.to_string())?;
+                let id = self
+                    .writer
+                    .add_schema(schema_name, schema_encoding, schema_data)
+                    .map_err(|e| e.to_string())?;
                 self.schemas.insert(schema_name, id);
                 id
             }
         };
-        let id = self.writer.add_channel(schema_id, topic, message_encoding, &BTreeMap::new()).map_err(|e| e.to_string())?;
+        let id = self
+            .writer
+            .add_channel(schema_id, topic, message_encoding, &BTreeMap::new())
+            .map_err(|e| e.to_string())?;
         self.channels.insert(topic.to_string(), (id, 0));
         Ok(())
     }
@@ -118,8 +132,15 @@ impl<W: Write + Seek> McapWriter<W> {
     fn write(&mut self, topic: &str, t_ns: u64, data: &[u8]) -> Result<(), String> {
         let (channel_id, seq) = self.channels.get_mut(topic).expect("channel added");
         *seq += 1;
-        let header = MessageHeader { channel_id: *channel_id, sequence: *seq, log_time: t_ns, publish_time: t_ns };
-        self.writer.write_to_known_channel(&header, data).map_err(|e| format!("{}: {e}", self.origin))
+        let header = MessageHeader {
+            channel_id: *channel_id,
+            sequence: *seq,
+            log_time: t_ns,
+            publish_time: t_ns,
+        };
+        self.writer
+            .write_to_known_channel(&header, data)
+            .map_err(|e| format!("{}: {e}", self.origin))
     }
 
     /// Writes a joint state on `topic`.
@@ -252,7 +273,13 @@ mod tests {
         let dest = dir.path().join("m.mcap");
         let mut f = McapFile::create(&dest).unwrap();
         for i in 0..3u64 {
-            let s = JointState::new(i * 10_000_000, "base", vec!["j1".into(), "j2".into()], vec![i as f64, 0.0], vec![0.0, 0.0]);
+            let s = JointState::new(
+                i * 10_000_000,
+                "base",
+                vec!["j1".into(), "j2".into()],
+                vec![i as f64, 0.0],
+                vec![0.0, 0.0],
+            );
             f.joint_state("/joint_states", &s).unwrap();
         }
         assert!(!dest.exists(), "not in place before finish");

@@ -90,7 +90,13 @@ pub fn load(file: &Path) -> Result<Plan, Vec<String>> {
     let text = String::from_utf8(bytes.clone()).map_err(|_| vec![format!("{}: not UTF-8 text", file.display())])?;
     let raw = config::parse(file, &text)?;
     let base = file.parent().map(Path::to_path_buf).unwrap_or_default();
-    plan(file, &base, raw, blake3::hash(&bytes).to_hex().to_string(), &registry::kinds())
+    plan(
+        file,
+        &base,
+        raw,
+        blake3::hash(&bytes).to_hex().to_string(),
+        &registry::kinds(),
+    )
 }
 
 fn plan(
@@ -125,7 +131,12 @@ fn plan(
             (None, Some(m)) => {
                 sources.insert(
                     name.clone(),
-                    Source { name: name.clone(), path: None, model: Some(m.clone()), format: "model".into() },
+                    Source {
+                        name: name.clone(),
+                        path: None,
+                        model: Some(m.clone()),
+                        format: "model".into(),
+                    },
                 );
             }
             _ => errors.push(format!("{f}: source '{name}': give exactly one of 'path' or 'model'")),
@@ -153,7 +164,11 @@ fn plan(
         let at = format!("{f}: stage '{}'", s.id);
         let Some(kind) = lookup(&s.kind) else {
             let valid: Vec<_> = registry.iter().map(|k| k.name()).collect();
-            errors.push(format!("{at} field 'kind': unknown kind '{}'; valid kinds: {}", s.kind, valid.join(", ")));
+            errors.push(format!(
+                "{at} field 'kind': unknown kind '{}'; valid kinds: {}",
+                s.kind,
+                valid.join(", ")
+            ));
             continue;
         };
         let params = match kind.check_params(&s.params) {
@@ -201,7 +216,9 @@ fn plan(
             let def = spindle_schemas::table(table).expect("stage outputs are defined in schemas/");
             let stem = s.outputs.get(*table).cloned().unwrap_or_else(|| table.to_string());
             if stem == "errors" || stem == "manifest" {
-                errors.push(format!("{at} field 'outputs': '{stem}' is reserved for the run's own files"));
+                errors.push(format!(
+                    "{at} field 'outputs': '{stem}' is reserved for the run's own files"
+                ));
             }
             if let Some(other) = written.insert(stem.clone(), s.id.clone()) {
                 errors.push(format!(
@@ -285,31 +302,48 @@ fn resolve_ref(
     };
     let table = match table {
         Some(t) => *kind.outputs().iter().find(|o| **o == t).ok_or_else(|| {
-            format!("stage '{stage}' writes no table '{t}'; it writes: {}", kind.outputs().join(", "))
+            format!(
+                "stage '{stage}' writes no table '{t}'; it writes: {}",
+                kind.outputs().join(", ")
+            )
         })?,
         None if kind.outputs().len() == 1 => kind.outputs()[0],
         None => {
             return Err(format!(
                 "stage '{stage}' writes several tables; name one: {}",
-                kind.outputs().iter().map(|o| format!("'{stage}.{o}'")).collect::<Vec<_>>().join(", ")
+                kind.outputs()
+                    .iter()
+                    .map(|o| format!("'{stage}.{o}'"))
+                    .collect::<Vec<_>>()
+                    .join(", ")
             ))
         }
     };
-    Ok(InputRef::Stage { stage: stage.to_string(), table: spindle_schemas::table(table).expect("defined table") })
+    Ok(InputRef::Stage {
+        stage: stage.to_string(),
+        table: spindle_schemas::table(table).expect("defined table"),
+    })
 }
 
 fn check_kind(r: &InputRef, expected: DataKind, sources: &BTreeMap<String, Source>) -> Result<(), String> {
     match r {
         InputRef::Stage { stage, table } => match expected {
             DataKind::Table(t) if t == table.name => Ok(()),
-            _ => Err(format!("stage '{stage}' gives table '{}', expected {}", table.name, expected.describe())),
+            _ => Err(format!(
+                "stage '{stage}' gives table '{}', expected {}",
+                table.name,
+                expected.describe()
+            )),
         },
         InputRef::Source(name) => {
             let Some(source) = sources.get(name) else { return Ok(()) };
             if source.model.is_some() {
                 return match expected {
                     DataKind::Robot => Ok(()),
-                    _ => Err(format!("source '{name}' names a shipped model, expected {}", expected.describe())),
+                    _ => Err(format!(
+                        "source '{name}' names a shipped model, expected {}",
+                        expected.describe()
+                    )),
                 };
             }
             if expected.formats().contains(&source.format.as_str()) {
@@ -361,7 +395,10 @@ fn describe_cycle(remaining: &[&PlannedStage], deps: &dyn Fn(&PlannedStage) -> V
     let mut path = vec![remaining[0].id.clone()];
     loop {
         let current = remaining.iter().find(|s| s.id == *path.last().unwrap()).unwrap();
-        let next = deps(current).into_iter().find(|d| remaining.iter().any(|s| &s.id == d)).unwrap();
+        let next = deps(current)
+            .into_iter()
+            .find(|d| remaining.iter().any(|s| &s.id == d))
+            .unwrap();
         if let Some(pos) = path.iter().position(|p| *p == next) {
             let mut cycle: Vec<String> = path[pos..].to_vec();
             cycle.push(next);
@@ -374,7 +411,10 @@ fn describe_cycle(remaining: &[&PlannedStage], deps: &dyn Fn(&PlannedStage) -> V
 
 /// The seed of one stage: the pipeline seed mixed with the stage id.
 pub fn stage_seed(seed: u64, id: &str) -> u64 {
-    let h = blake3::Hasher::new().update(&seed.to_le_bytes()).update(id.as_bytes()).finalize();
+    let h = blake3::Hasher::new()
+        .update(&seed.to_le_bytes())
+        .update(id.as_bytes())
+        .finalize();
     u64::from_le_bytes(h.as_bytes()[..8].try_into().expect("8 bytes"))
 }
 
@@ -386,8 +426,12 @@ mod tests {
     /// A kind that reads and writes the same table, so stages can be wired in a cycle.
     struct Relay;
 
-    static RELAY_INPUTS: &[InputSpec] =
-        &[InputSpec { name: "x", data: DataKind::Table("errors"), optional: false, doc: "anything" }];
+    static RELAY_INPUTS: &[InputSpec] = &[InputSpec {
+        name: "x",
+        data: DataKind::Table("errors"),
+        optional: false,
+        doc: "anything",
+    }];
 
     impl StageKind for Relay {
         fn name(&self) -> &'static str {
@@ -443,7 +487,11 @@ outputs = { errors = "ec" }
 "#;
         let errors = plan_text(text).err().expect("a cycle is an error");
         assert_eq!(errors.len(), 1, "{errors:?}");
-        assert!(errors[0].contains("stages form a cycle: a -> b -> c -> a"), "{}", errors[0]);
+        assert!(
+            errors[0].contains("stages form a cycle: a -> b -> c -> a"),
+            "{}",
+            errors[0]
+        );
     }
 
     #[test]

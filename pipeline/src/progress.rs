@@ -89,7 +89,11 @@ impl StageProgress {
             bar.finish_and_clear();
         }
         if self.mode != Mode::Quiet {
-            eprintln!("[{}] {summary} in {:.2} s", self.label, self.started.elapsed().as_secs_f64());
+            eprintln!(
+                "[{}] {summary} in {:.2} s",
+                self.label,
+                self.started.elapsed().as_secs_f64()
+            );
         }
     }
 }

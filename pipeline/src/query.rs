@@ -21,7 +21,10 @@ pub fn tables(out_dir: &Path) -> Result<Vec<(String, String)>, String> {
         let path = entry.path();
         if path.is_dir() {
             let sharded = std::fs::read_dir(&path)
-                .map(|d| d.flatten().any(|e| e.file_name().to_string_lossy().starts_with("shard=")))
+                .map(|d| {
+                    d.flatten()
+                        .any(|e| e.file_name().to_string_lossy().starts_with("shard="))
+                })
                 .unwrap_or(false);
             if sharded {
                 found.push((name, format!("{}/", path.display())));
@@ -32,7 +35,10 @@ pub fn tables(out_dir: &Path) -> Result<Vec<(String, String)>, String> {
     }
     found.sort();
     if found.is_empty() {
-        return Err(format!("{}: no output tables found (run a pipeline first)", out_dir.display()));
+        return Err(format!(
+            "{}: no output tables found (run a pipeline first)",
+            out_dir.display()
+        ));
     }
     Ok(found)
 }
@@ -67,10 +73,14 @@ pub fn write(df: &mut DataFrame, dest: &Path) -> Result<(), String> {
     let mut file = crate::tableio::AtomicFile::create(dest)?;
     match dest.extension().and_then(|e| e.to_str()) {
         Some("parquet") => {
-            ParquetWriter::new(file.writer()).finish(df).map_err(|e| format!("{}: {e}", dest.display()))?;
+            ParquetWriter::new(file.writer())
+                .finish(df)
+                .map_err(|e| format!("{}: {e}", dest.display()))?;
         }
         Some("csv") => {
-            CsvWriter::new(file.writer()).finish(df).map_err(|e| format!("{}: {e}", dest.display()))?;
+            CsvWriter::new(file.writer())
+                .finish(df)
+                .map_err(|e| format!("{}: {e}", dest.display()))?;
         }
         _ => return Err(format!("{}: --out must end in .parquet or .csv", dest.display())),
     }

@@ -45,7 +45,10 @@ pub fn from_input(input: &InputData) -> Result<LoadedRobot, String> {
 
 fn load_shipped(name: &str) -> Result<LoadedRobot, String> {
     let model = RobotModel::shipped(name).map_err(|e| format!("robot '{name}': {e}"))?;
-    Ok(LoadedRobot { model, fingerprint: Fingerprint::new().bytes(b"shipped").bytes(name.as_bytes()).finish() })
+    Ok(LoadedRobot {
+        model,
+        fingerprint: Fingerprint::new().bytes(b"shipped").bytes(name.as_bytes()).finish(),
+    })
 }
 
 fn load_file(path: &Path, format: &str) -> Result<LoadedRobot, String> {
@@ -56,18 +59,26 @@ fn load_file(path: &Path, format: &str) -> Result<LoadedRobot, String> {
             let dir = path.parent().unwrap_or(Path::new("."));
             let read = std::cell::RefCell::new(Fingerprint::new().bytes(text.as_bytes()));
             let resolver = |reference: &str| -> Result<Vec<u8>, String> {
-                let rel = reference.strip_prefix("package://").map_or(reference, |r| r.split_once('/').map_or(r, |(_, rest)| rest));
+                let rel = reference
+                    .strip_prefix("package://")
+                    .map_or(reference, |r| r.split_once('/').map_or(r, |(_, rest)| rest));
                 let file = dir.join(rel);
                 let bytes = std::fs::read(&file).map_err(|e| format!("{}: {e}", file.display()))?;
                 read.replace_with(|f| std::mem::take(f).bytes(rel.as_bytes()).bytes(&bytes));
                 Ok(bytes)
             };
             let import = urdf::load(&text, &origin, &resolver, &UrdfOptions::default()).map_err(|e| e.to_string())?;
-            Ok(LoadedRobot { model: import.model, fingerprint: read.into_inner().finish() })
+            Ok(LoadedRobot {
+                model: import.model,
+                fingerprint: read.into_inner().finish(),
+            })
         }
         _ => {
             let model = RobotModel::from_toml(&text, &origin).map_err(|e| e.to_string())?;
-            Ok(LoadedRobot { model, fingerprint: Fingerprint::new().bytes(text.as_bytes()).finish() })
+            Ok(LoadedRobot {
+                model,
+                fingerprint: Fingerprint::new().bytes(text.as_bytes()).finish(),
+            })
         }
     }
 }

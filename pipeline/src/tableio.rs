@@ -35,10 +35,20 @@ impl TempPath {
     pub(crate) fn create(dest: &Path) -> Result<(Self, File), String> {
         let parent = dest.parent().unwrap_or(Path::new("."));
         std::fs::create_dir_all(parent).map_err(|e| format!("{}: cannot create folder: {e}", parent.display()))?;
-        let name = dest.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        let name = dest
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
         let tmp = parent.join(format!(".{name}.tmp-{}", std::process::id()));
         let file = File::create(&tmp).map_err(|e| format!("{}: cannot write: {e}", tmp.display()))?;
-        Ok((Self { tmp, dest: dest.to_path_buf(), persisted: false }, file))
+        Ok((
+            Self {
+                tmp,
+                dest: dest.to_path_buf(),
+                persisted: false,
+            },
+            file,
+        ))
     }
 
     /// Syncs `file` and renames the temporary path onto the destination.
@@ -69,7 +79,10 @@ impl AtomicFile {
     /// Creates the temporary file (and the parent folders).
     pub fn create(dest: &Path) -> Result<Self, String> {
         let (path, file) = TempPath::create(dest)?;
-        Ok(Self { path, writer: BufWriter::new(file) })
+        Ok(Self {
+            path,
+            writer: BufWriter::new(file),
+        })
     }
 
     /// The writer.
@@ -79,7 +92,10 @@ impl AtomicFile {
 
     /// Flushes, syncs and renames the file into place.
     pub fn commit(self) -> Result<(), String> {
-        let file = self.writer.into_inner().map_err(|e| format!("{}: {e}", self.path.tmp.display()))?;
+        let file = self
+            .writer
+            .into_inner()
+            .map_err(|e| format!("{}: {e}", self.path.tmp.display()))?;
         self.path.persist(file)
     }
 }
@@ -87,7 +103,9 @@ impl AtomicFile {
 /// Writes bytes to `dest` atomically.
 pub fn write_atomic(dest: &Path, bytes: &[u8]) -> Result<(), String> {
     let mut f = AtomicFile::create(dest)?;
-    f.writer().write_all(bytes).map_err(|e| format!("{}: {e}", dest.display()))?;
+    f.writer()
+        .write_all(bytes)
+        .map_err(|e| format!("{}: {e}", dest.display()))?;
     f.commit()
 }
 
@@ -119,13 +137,20 @@ impl TableWriter {
         let schema = Arc::new(def.arrow_schema());
         let writer = ArrowWriter::try_new(BufWriter::new(file), schema.clone(), Some(writer_properties(def)))
             .map_err(|e| format!("{}: {e}", dest.display()))?;
-        Ok(Self { writer, path, def, schema })
+        Ok(Self {
+            writer,
+            path,
+            def,
+            schema,
+        })
     }
 
     /// Appends a batch; its columns must match the table definition.
     pub fn write(&mut self, batch: &RecordBatch) -> Result<(), String> {
         let batch = conform(batch, self.def, &self.schema).map_err(|e| format!("table {}: {e}", self.def.name))?;
-        self.writer.write(&batch).map_err(|e| format!("table {}: {e}", self.def.name))
+        self.writer
+            .write(&batch)
+            .map_err(|e| format!("table {}: {e}", self.def.name))
     }
 
     /// Finishes the file and renames it into place.
@@ -140,7 +165,11 @@ impl TableWriter {
 /// Gives a batch exactly the definition's schema (metadata included).
 fn conform(batch: &RecordBatch, def: &TableDef, schema: &SchemaRef) -> Result<RecordBatch, String> {
     if batch.num_columns() != def.columns.len() {
-        return Err(format!("expected {} columns, got {}", def.columns.len(), batch.num_columns()));
+        return Err(format!(
+            "expected {} columns, got {}",
+            def.columns.len(),
+            batch.num_columns()
+        ));
     }
     RecordBatch::try_new(schema.clone(), batch.columns().to_vec()).map_err(|e| e.to_string())
 }
@@ -160,7 +189,9 @@ pub fn read_parquet(path: &Path) -> Result<Vec<RecordBatch>, String> {
     let reader = ParquetRecordBatchReaderBuilder::try_new(file)
         .and_then(|b| b.build())
         .map_err(|e| format!("{}: not a readable Parquet file: {e}", path.display()))?;
-    reader.collect::<Result<Vec<_>, _>>().map_err(|e| format!("{}: {e}", path.display()))
+    reader
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(|e| format!("{}: {e}", path.display()))
 }
 
 /// Infers a table format from a path's extension.
@@ -195,7 +226,9 @@ pub fn read_input_table(path: &Path, format: &str, def: &'static TableDef) -> Re
             let reader = arrow::json::ReaderBuilder::new(schema)
                 .build(Cursor::new(text.into_bytes()))
                 .map_err(|e| format!("{origin}: {e}"))?;
-            reader.collect::<Result<Vec<_>, _>>().map_err(|e| format!("{origin}: {e}"))?
+            reader
+                .collect::<Result<Vec<_>, _>>()
+                .map_err(|e| format!("{origin}: {e}"))?
         }
         other => return Err(format!("{origin}: format '{other}' cannot hold table '{}'", def.name)),
     };
@@ -212,8 +245,14 @@ fn nullable_schema(def: &TableDef) -> Schema {
 }
 
 fn read_csv(origin: &str, text: &str, def: &'static TableDef) -> Result<Vec<RecordBatch>, String> {
-    let header = text.lines().next().ok_or_else(|| format!("{origin}: empty file, expected a header line"))?;
-    let names: Vec<String> = header.split(',').map(|h| h.trim().trim_matches('"').to_string()).collect();
+    let header = text
+        .lines()
+        .next()
+        .ok_or_else(|| format!("{origin}: empty file, expected a header line"))?;
+    let names: Vec<String> = header
+        .split(',')
+        .map(|h| h.trim().trim_matches('"').to_string())
+        .collect();
     let fields: Vec<_> = names
         .iter()
         .map(|n| {
@@ -226,13 +265,20 @@ fn read_csv(origin: &str, text: &str, def: &'static TableDef) -> Result<Vec<Reco
         .with_header(true)
         .build(Cursor::new(text.as_bytes()))
         .map_err(|e| format!("{origin}: {e}"))?;
-    reader.collect::<Result<Vec<_>, _>>().map_err(|e| format!("{origin}: {}", e.to_string().replace('\n', " ")))
+    reader
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(|e| format!("{origin}: {}", e.to_string().replace('\n', " ")))
 }
 
 fn check_required(origin: &str, def: &TableDef, has: impl Fn(&str) -> bool) -> Result<(), String> {
     for c in def.columns.iter().filter(|c| !c.nullable) {
         if !has(c.name) {
-            return Err(format!("{origin}: missing column '{}' ({}), required by table '{}'", c.name, c.ty.human(), def.name));
+            return Err(format!(
+                "{origin}: missing column '{}' ({}), required by table '{}'",
+                c.name,
+                c.ty.human(),
+                def.name
+            ));
         }
     }
     Ok(())
@@ -343,7 +389,10 @@ mod tests {
         .unwrap();
         let dest = dir.path().join("errors.parquet");
         write_table(&dest, def, &[batch.clone()]).unwrap();
-        let names: Vec<_> = std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
+        let names: Vec<_> = std::fs::read_dir(dir.path())
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .collect();
         assert_eq!(names.len(), 1, "no temporary file is left: {names:?}");
         let back = read_parquet(&dest).unwrap();
         assert_eq!(back[0].num_rows(), 1);

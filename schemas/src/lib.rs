@@ -14,7 +14,6 @@ use arrow_schema::{DataType, Field, Schema};
 use std::collections::HashMap;
 use std::sync::Arc;
 
-
 /// Key-value metadata key holding the table name.
 pub const META_TABLE: &str = "spindle.table";
 /// Key-value metadata key holding the table's schema version.
@@ -43,9 +42,7 @@ impl ColType {
             ColType::Int64 => DataType::Int64,
             ColType::Float64 => DataType::Float64,
             ColType::Boolean => DataType::Boolean,
-            ColType::ListFloat64 => {
-                DataType::List(Arc::new(Field::new("item", DataType::Float64, false)))
-            }
+            ColType::ListFloat64 => DataType::List(Arc::new(Field::new("item", DataType::Float64, false))),
         }
     }
 
@@ -76,12 +73,22 @@ pub struct Col {
 
 /// Shorthand constructor for a non-nullable column.
 pub const fn col(name: &'static str, ty: ColType, doc: &'static str) -> Col {
-    Col { name, ty, nullable: false, doc }
+    Col {
+        name,
+        ty,
+        nullable: false,
+        doc,
+    }
 }
 
 /// Shorthand constructor for a nullable column.
 pub const fn opt(name: &'static str, ty: ColType, doc: &'static str) -> Col {
-    Col { name, ty, nullable: true, doc }
+    Col {
+        name,
+        ty,
+        nullable: true,
+        doc,
+    }
 }
 
 /// Whether a table is read by spindle, written by it, or both.

@@ -22,8 +22,16 @@ pub static TABLES: &[TableDef] = &[
             col("method", Utf8, "direct | graph | adaptive | prm"),
             col("via_count", Int64, "via points of the motion"),
             col("feasible", Boolean, "true when the motion is collision-free"),
-            opt("reason", Utf8, "why the pair is infeasible (or why a direct move is flagged)"),
-            opt("coarse_time_s", Float64, "best time on the redundancy grid before refinement [s]"),
+            opt(
+                "reason",
+                Utf8,
+                "why the pair is infeasible (or why a direct move is flagged)",
+            ),
+            opt(
+                "coarse_time_s",
+                Float64,
+                "best time on the redundancy grid before refinement [s]",
+            ),
             col("coarse_theta_a_rad", Float64, "theta_A of the grid optimum [rad]"),
             col("coarse_theta_b_rad", Float64, "theta_B of the grid optimum [rad]"),
         ],
@@ -52,8 +60,16 @@ pub static TABLES: &[TableDef] = &[
         columns: &[
             col("part", Utf8, "part id"),
             col("task", Utf8, "task id"),
-            col("reachable", Boolean, "true when some theta and branch reach it collision-free"),
-            col("feasible_thetas", Int64, "grid angles (first schedule step) with a free branch"),
+            col(
+                "reachable",
+                Boolean,
+                "true when some theta and branch reach it collision-free",
+            ),
+            col(
+                "feasible_thetas",
+                Int64,
+                "grid angles (first schedule step) with a free branch",
+            ),
             col("thetas_tried", Int64, "grid angles tried"),
             opt("reason", Utf8, "why the task is unreachable"),
             col("task_duration_s", Float64, "duration of the task's own path [s]"),
@@ -84,7 +100,11 @@ pub static TABLES: &[TableDef] = &[
             col("motion_time_s", Float64, "time spent in the assembled pair motions [s]"),
             col("task_time_s", Float64, "the rest: time at the tasks themselves [s]"),
             col("legs", Int64, "legs of the tour"),
-            col("missing_legs", Int64, "legs without a recorded motion (infeasible or not sampled)"),
+            col(
+                "missing_legs",
+                Int64,
+                "legs without a recorded motion (infeasible or not sampled)",
+            ),
         ],
     },
 ];

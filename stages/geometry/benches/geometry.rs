@@ -14,9 +14,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use spindle_geometry::batch::{candidates, CapsuleSoa, PlaneSet};
 use spindle_geometry::collision::{check_fk, CollisionParams};
-use spindle_geometry::{
-    fk, ik, Capsule, HalfSpace, LinkCapsule, Obb, Obstacle, Plane, RobotModel, Scene,
-};
+use spindle_geometry::{fk, ik, Capsule, HalfSpace, LinkCapsule, Obb, Obstacle, Plane, RobotModel, Scene};
 
 fn configs(model: &RobotModel, n: usize, seed: u64) -> Vec<Vec<f64>> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
@@ -34,11 +32,7 @@ fn configs(model: &RobotModel, n: usize, seed: u64) -> Vec<Vec<f64>> {
 fn test1_scene() -> Scene {
     let mut s = Scene::new();
     s.push(Obstacle::Box(
-        Obb::from_aabb(
-            Point3::new(0.368, -0.067, -0.0016),
-            Point3::new(0.532, 0.167, 0.0554),
-        )
-        .unwrap(),
+        Obb::from_aabb(Point3::new(0.368, -0.067, -0.0016), Point3::new(0.532, 0.167, 0.0554)).unwrap(),
     ));
     s.push(Obstacle::HalfSpace(
         HalfSpace::new(Plane::new(0.0, 0.0, -1.0, 0.0016)).unwrap(),
@@ -86,10 +80,7 @@ fn bench(c: &mut Criterion) {
             black_box(ik::solve(&viper, black_box(&poses[i])).ok())
         })
     });
-    let wrist: Vec<_> = poses
-        .iter()
-        .map(|p| ik::wrist_centre(&viper, p).unwrap())
-        .collect();
+    let wrist: Vec<_> = poses.iter().map(|p| ik::wrist_centre(&viper, p).unwrap()).collect();
     g.bench_function("ik_wrist_centre_viper", |b| {
         b.iter(|| {
             i = (i + 1) % wrist.len();
@@ -111,8 +102,7 @@ fn bench(c: &mut Criterion) {
             rng.random_range(0.05..0.2),
             rng.random_range(0.05..0.2),
         );
-        let rot =
-            UnitQuaternion::from_scaled_axis(Vector3::new(rng.random_range(-1.0..1.0), 0.3, 0.1));
+        let rot = UnitQuaternion::from_scaled_axis(Vector3::new(rng.random_range(-1.0..1.0), 0.3, 0.1));
         scene.push(Obstacle::Box(Obb::new(centre, half, rot).unwrap()));
     }
     let planes = PlaneSet::from_scene(&scene);
@@ -123,16 +113,11 @@ fn bench(c: &mut Criterion) {
             rng.random_range(-1.0..1.0),
             rng.random_range(0.0..1.0),
         );
-        soa.push(
-            &Capsule::new(a, a + Vector3::new(0.1, 0.2, 0.05), 0.05),
-            0.0,
-        );
+        soa.push(&Capsule::new(a, a + Vector3::new(0.1, 0.2, 0.05), 0.05), 0.0);
     }
     let (mut out, mut scratch) = (Vec::new(), Vec::new());
     let mut g = c.benchmark_group("capsule_box");
-    g.throughput(Throughput::Elements(
-        (soa.len() * scene.obstacles.len()) as u64,
-    ));
+    g.throughput(Throughput::Elements((soa.len() * scene.obstacles.len()) as u64));
     g.bench_function("plane_test_1200_capsules_x_8_boxes", |b| {
         b.iter(|| {
             candidates(black_box(&planes), black_box(&soa), &mut out, &mut scratch);
@@ -156,12 +141,7 @@ fn bench(c: &mut Criterion) {
     g.throughput(Throughput::Elements(2200));
     g.bench_function("plane_test_2200x12_world_capsules", |b| {
         b.iter(|| {
-            candidates(
-                black_box(&planes),
-                black_box(&world),
-                &mut out,
-                &mut scratch,
-            );
+            candidates(black_box(&planes), black_box(&world), &mut out, &mut scratch);
             black_box(out.iter().map(|v| *v as usize).sum::<usize>())
         })
     });
@@ -186,9 +166,7 @@ fn bench(c: &mut Criterion) {
             let mut hits = 0;
             for q in &qs {
                 let f = fk::fk_unchecked(&model, q);
-                hits += check_fk(&model, &scene, &planes, &f, &params, true)
-                    .contacts
-                    .len();
+                hits += check_fk(&model, &scene, &planes, &f, &params, true).contacts.len();
             }
             black_box(hits)
         })
@@ -205,10 +183,9 @@ fn bench(c: &mut Criterion) {
         return;
     };
     let resolver = |name: &str| std::fs::read(dir.join(name)).map_err(|e| e.to_string());
-    let urdf =
-        spindle_geometry::urdf::load(&xml, "viper_s650.urdf", &resolver, &Default::default())
-            .unwrap()
-            .model;
+    let urdf = spindle_geometry::urdf::load(&xml, "viper_s650.urdf", &resolver, &Default::default())
+        .unwrap()
+        .model;
     let planes = PlaneSet::from_scene(&scene);
     let refine = CollisionParams {
         self_collision: false,
@@ -222,9 +199,7 @@ fn bench(c: &mut Criterion) {
             let mut hits = 0;
             for q in &qs {
                 let f = fk::fk_unchecked(&urdf, q);
-                hits += check_fk(&urdf, &scene, &planes, &f, &refine, true)
-                    .contacts
-                    .len();
+                hits += check_fk(&urdf, &scene, &planes, &f, &refine, true).contacts.len();
             }
             black_box(hits)
         })
@@ -242,11 +217,7 @@ fn bench(c: &mut Criterion) {
                 let f = fk::fk_unchecked(&urdf, q);
                 for m in urdf.meshes().iter().filter(|m| m.link.0 != 0) {
                     let pose = f.world_from_link[m.link.0];
-                    let on_table = m
-                        .mesh
-                        .vertices()
-                        .iter()
-                        .any(|v| table.plane.eval(&(pose * v)) >= 0.0);
+                    let on_table = m.mesh.vertices().iter().any(|v| table.plane.eval(&(pose * v)) >= 0.0);
                     let on_box = spindle_geometry::exact::intersects(
                         spindle_geometry::exact::Placed::Mesh(&m.mesh, &pose),
                         spindle_geometry::exact::Placed::Obb(&workpiece),

@@ -12,9 +12,7 @@ use spindle_geometry::{fk, RobotModel};
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let [_, dir, file, shipped, pieces] = &args[..] else {
-        eprintln!(
-            "usage: fit_capsules ROBOT_DIR URDF_FILE SHIPPED_NAME PIECES_PER_LINK(comma list)"
-        );
+        eprintln!("usage: fit_capsules ROBOT_DIR URDF_FILE SHIPPED_NAME PIECES_PER_LINK(comma list)");
         std::process::exit(2);
     };
     let root = std::path::Path::new(dir);
@@ -22,20 +20,12 @@ fn main() {
     let resolver = |name: &str| std::fs::read(root.join(name)).map_err(|e| e.to_string());
     let imp = load(&xml, file, &resolver, &UrdfOptions::default()).expect("import");
     let dh = RobotModel::shipped(shipped).expect("shipped model");
-    let pieces: Vec<usize> = pieces
-        .split(',')
-        .map(|p| p.parse().expect("count"))
-        .collect();
+    let pieces: Vec<usize> = pieces.split(',').map(|p| p.parse().expect("count")).collect();
     let q0 = vec![0.0; dh.dof()];
     let fu = fk::fk(&imp.model, &q0).unwrap();
     let fd = fk::fk(&dh, &q0).unwrap();
     for (i, fit) in imp.fits.iter().enumerate() {
-        let mesh = imp
-            .model
-            .meshes()
-            .iter()
-            .find(|m| m.link == fit.body)
-            .unwrap();
+        let mesh = imp.model.meshes().iter().find(|m| m.link == fit.body).unwrap();
         let dh_from_urdf = fd.world_from_link[i].inverse() * fu.world_from_link[fit.body.0];
         let n = pieces.get(i).copied().unwrap_or(1);
         let caps = fit_capsule_pieces(mesh.mesh.vertices(), mesh.mesh.triangles(), n);
@@ -50,9 +40,7 @@ fn main() {
         );
         for c in caps {
             let c = c.transformed(&dh_from_urdf);
-            let mm = |p: nalgebra::Point3<f64>| {
-                format!("[{:.1}, {:.1}, {:.1}]", p.x * 1e3, p.y * 1e3, p.z * 1e3)
-            };
+            let mm = |p: nalgebra::Point3<f64>| format!("[{:.1}, {:.1}, {:.1}]", p.x * 1e3, p.y * 1e3, p.z * 1e3);
             println!(
                 "[[capsules]]\nlink = {i}\na_mm = {}\nb_mm = {}\nradius_mm = {:.1}\n",
                 mm(c.a),

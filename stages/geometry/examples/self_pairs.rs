@@ -5,9 +5,7 @@
 use rand::{Rng, SeedableRng};
 use spindle_geometry::{collision, Other, RobotModel, Scene};
 fn main() {
-    let name = std::env::args()
-        .nth(1)
-        .unwrap_or_else(|| "viper_s650".into());
+    let name = std::env::args().nth(1).unwrap_or_else(|| "viper_s650".into());
     let m = RobotModel::shipped(&name).unwrap();
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(4);
     let mut counts = std::collections::BTreeMap::new();
@@ -23,14 +21,9 @@ fn main() {
             }
         }
     }
-    println!(
-        "checked pairs (capsule indices): {:?}",
-        m.self_collision_pairs()
-    );
+    println!("checked pairs (capsule indices): {:?}", m.self_collision_pairs());
     let s = std::f64::consts::FRAC_1_SQRT_2;
-    let r = nalgebra::Rotation3::from_matrix_unchecked(nalgebra::Matrix3::new(
-        s, 0.0, s, 0.0, -1.0, 0.0, s, 0.0, -s,
-    ));
+    let r = nalgebra::Rotation3::from_matrix_unchecked(nalgebra::Matrix3::new(s, 0.0, s, 0.0, -1.0, 0.0, s, 0.0, -s));
     let ta = nalgebra::Isometry3::from_parts(
         nalgebra::Translation3::new(-0.520, 0.810, 0.520),
         nalgebra::UnitQuaternion::from_rotation_matrix(&r),
@@ -38,11 +31,7 @@ fn main() {
     if let Ok(sols) = spindle_geometry::ik::solve(&m, &ta) {
         let free = sols
             .iter()
-            .filter(|q| {
-                collision::check(&m, &Scene::new(), &q.joints)
-                    .unwrap()
-                    .is_free()
-            })
+            .filter(|q| collision::check(&m, &Scene::new(), &q.joints).unwrap().is_free())
             .count();
         println!(
             "thesis 3.6 T_A: {} IK solutions, {free} free of self-collision",

@@ -35,11 +35,7 @@ fn main() {
     let model = m.with_capsules(caps).unwrap();
     let mut scene = Scene::new();
     scene.push(Obstacle::Box(
-        Obb::from_aabb(
-            Point3::new(0.368, -0.067, -0.0016),
-            Point3::new(0.532, 0.167, 0.0554),
-        )
-        .unwrap(),
+        Obb::from_aabb(Point3::new(0.368, -0.067, -0.0016), Point3::new(0.532, 0.167, 0.0554)).unwrap(),
     ));
     scene.push(Obstacle::HalfSpace(
         HalfSpace::new(Plane::new(0.0, 0.0, -1.0, 0.0016)).unwrap(),
@@ -74,10 +70,7 @@ fn main() {
         w0.elapsed().as_secs_f64() / reps as f64,
     );
     println!("FK + 12 capsules + eq. 65 plane test, 2200 poses: CPU {:.3} ms, wall {:.3} ms per workload ({candidates_total} candidate pairs)", cpu * 1e3, wall * 1e3);
-    println!(
-        "thesis SSV stage 311 ms -> ratio {:.0}x (CPU time)",
-        0.311 / cpu
-    );
+    println!("thesis SSV stage 311 ms -> ratio {:.0}x (CPU time)", 0.311 / cpu);
     let (c0, w0) = (cpu_seconds(), Instant::now());
     for _ in 0..reps {
         candidates(&planes, &soa, &mut out, &mut scratch);

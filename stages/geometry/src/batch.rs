@@ -197,12 +197,7 @@ pub fn candidates(planes: &PlaneSet, caps: &CapsuleSoa, out: &mut Vec<u8>, scrat
 }
 
 /// Number of (capsule, obstacle) pairs the plane test cannot separate.
-pub fn count_candidates(
-    planes: &PlaneSet,
-    caps: &CapsuleSoa,
-    out: &mut Vec<u8>,
-    scratch: &mut Vec<f64>,
-) -> usize {
+pub fn count_candidates(planes: &PlaneSet, caps: &CapsuleSoa, out: &mut Vec<u8>, scratch: &mut Vec<f64>) -> usize {
     candidates(planes, caps, out, scratch);
     out.iter().map(|v| *v as usize).sum()
 }

@@ -25,12 +25,7 @@ impl Capsule {
     }
     /// True when all coordinates and the radius are finite.
     pub fn is_finite(&self) -> bool {
-        self.a
-            .coords
-            .iter()
-            .chain(self.b.coords.iter())
-            .all(|v| v.is_finite())
-            && self.radius_m.is_finite()
+        self.a.coords.iter().chain(self.b.coords.iter()).all(|v| v.is_finite()) && self.radius_m.is_finite()
     }
     /// The capsule moved by `iso`.
     pub fn transformed(&self, iso: &Isometry3<f64>) -> Capsule {
@@ -199,11 +194,7 @@ pub fn fit_capsule(vertices: &[Point3<f64>], triangles: &[[u32; 3]]) -> Option<C
         .unwrap_or_else(|| eig.eigenvectors.column(0).normalize());
     let mut step: f64 = 0.3;
     while step > 2e-3 {
-        let helper = if axis.x.abs() < 0.9 {
-            Vector3::x()
-        } else {
-            Vector3::y()
-        };
+        let helper = if axis.x.abs() < 0.9 { Vector3::x() } else { Vector3::y() };
         let u = axis.cross(&helper).normalize();
         let v = axis.cross(&u);
         let mut improved = false;
@@ -239,11 +230,7 @@ pub fn fit_capsule(vertices: &[Point3<f64>], triangles: &[[u32; 3]]) -> Option<C
 }
 
 fn fit_along(vertices: &[Point3<f64>], axis: &Vector3<f64>) -> Option<Capsule> {
-    let helper = if axis.x.abs() < 0.9 {
-        Vector3::x()
-    } else {
-        Vector3::y()
-    };
+    let helper = if axis.x.abs() < 0.9 { Vector3::x() } else { Vector3::y() };
     let u = axis.cross(&helper).normalize();
     let v = axis.cross(&u);
     let projected: Vec<Point2<f64>> = vertices
@@ -258,11 +245,9 @@ fn fit_along(vertices: &[Point3<f64>], axis: &Vector3<f64>) -> Option<Capsule> {
         .collect();
     // The radius is re-measured so containment never depends on the circle's rounding.
     let rho_max = tv.iter().fold(0.0f64, |m, (_, rho)| m.max(*rho));
-    let (tmin, tmax) = tv
-        .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), (t, _)| {
-            (lo.min(*t), hi.max(*t))
-        });
+    let (tmin, tmax) = tv.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), (t, _)| {
+        (lo.min(*t), hi.max(*t))
+    });
     let extent = (tmax - tmin).max(0.0);
     let segment_for = |r: f64| {
         let mut t0 = f64::INFINITY;
@@ -325,8 +310,7 @@ fn fit_along(vertices: &[Point3<f64>], axis: &Vector3<f64>) -> Option<Capsule> {
 fn min_enclosing_circle(points: &[Point2<f64>]) -> (Point2<f64>, f64) {
     let mut c = points[0];
     let mut r = 0.0;
-    let inside =
-        |c: &Point2<f64>, r: f64, p: &Point2<f64>| (p - c).norm() <= r * (1.0 + 1e-12) + 1e-15;
+    let inside = |c: &Point2<f64>, r: f64, p: &Point2<f64>| (p - c).norm() <= r * (1.0 + 1e-12) + 1e-15;
     for i in 0..points.len() {
         if inside(&c, r, &points[i]) {
             continue;
@@ -373,11 +357,7 @@ fn circumcircle(a: &Point2<f64>, b: &Point2<f64>, c: &Point2<f64>) -> Option<(Po
 /// axis; each slab's capsule contains the slab's vertices and the points where triangle edges cross the
 /// slab's cut planes, hence (capsules being convex) every triangle part inside the slab.
 /// Figure 79 uses several SSVs per link.
-pub fn fit_capsule_pieces(
-    vertices: &[Point3<f64>],
-    triangles: &[[u32; 3]],
-    pieces: usize,
-) -> Vec<Capsule> {
+pub fn fit_capsule_pieces(vertices: &[Point3<f64>], triangles: &[[u32; 3]], pieces: usize) -> Vec<Capsule> {
     if vertices.is_empty() || pieces == 0 {
         return Vec::new();
     }
@@ -393,9 +373,7 @@ pub fn fit_capsule_pieces(
     let t: Vec<f64> = vertices.iter().map(|p| p.coords.dot(&axis)).collect();
     let (lo, hi) = t
         .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
-            (a.min(*v), b.max(*v))
-        });
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(*v), b.max(*v)));
     // The outer cuts are the extremes themselves, so rounding can never drop an end vertex.
     let cuts: Vec<f64> = (0..=pieces)
         .map(|k| {

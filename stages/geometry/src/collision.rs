@@ -182,15 +182,10 @@ fn mesh_confirms(model: &RobotModel, fk: &Fk, link: usize, o: &Obstacle, margin_
     meshes.iter().any(|m| {
         let pose = fk.world_from_link[link];
         match o {
-            Obstacle::HalfSpace(h) => m
-                .mesh
-                .vertices()
-                .iter()
-                .any(|v| h.plane.eval(&(pose * v)) > -margin_m),
+            Obstacle::HalfSpace(h) => m.mesh.vertices().iter().any(|v| h.plane.eval(&(pose * v)) > -margin_m),
             Obstacle::Box(b) => {
                 if margin_m > 0.0 {
-                    proximity(Placed::Mesh(&m.mesh, &pose), Placed::Obb(b))
-                        .is_none_or(|p| p.distance_m <= margin_m)
+                    proximity(Placed::Mesh(&m.mesh, &pose), Placed::Obb(b)).is_none_or(|p| p.distance_m <= margin_m)
                 } else {
                     intersects(Placed::Mesh(&m.mesh, &pose), Placed::Obb(b))
                 }
@@ -225,34 +220,14 @@ pub fn check_with(
 ) -> Result<CollisionReport, ModelError> {
     model.check_joints(q)?;
     let fk = fk_unchecked(model, q);
-    Ok(check_fk(
-        model,
-        scene,
-        &PlaneSet::from_scene(scene),
-        &fk,
-        params,
-        false,
-    ))
+    Ok(check_fk(model, scene, &PlaneSet::from_scene(scene), &fk, params, false))
 }
 
 /// True when the configuration is collision free (stops at the first contact).
-pub fn is_free(
-    model: &RobotModel,
-    scene: &Scene,
-    q: &[f64],
-    params: &CollisionParams,
-) -> Result<bool, ModelError> {
+pub fn is_free(model: &RobotModel, scene: &Scene, q: &[f64], params: &CollisionParams) -> Result<bool, ModelError> {
     model.check_joints(q)?;
     let fk = fk_unchecked(model, q);
-    Ok(check_fk(
-        model,
-        scene,
-        &PlaneSet::from_scene(scene),
-        &fk,
-        params,
-        true,
-    )
-    .is_free())
+    Ok(check_fk(model, scene, &PlaneSet::from_scene(scene), &fk, params, true).is_free())
 }
 
 /// [`check_with`] on precomputed FK and planes (for batches: build the [`PlaneSet`] once per scene).
@@ -284,8 +259,7 @@ pub fn check_fk(
                 continue;
             }
             let link = model.capsules[k].link;
-            if params.refine_meshes && !mesh_confirms(model, fk, link.0, obstacle, params.margin_m)
-            {
+            if params.refine_meshes && !mesh_confirms(model, fk, link.0, obstacle, params.margin_m) {
                 continue;
             }
             report.contacts.push(Contact {
@@ -366,11 +340,7 @@ pub(crate) fn derive_self_pairs(model: &RobotModel) -> Vec<(usize, usize)> {
 }
 
 /// Signed distance and closest points for every capsule x obstacle pair.
-pub fn distances(
-    model: &RobotModel,
-    scene: &Scene,
-    q: &[f64],
-) -> Result<Vec<PairDistance>, ModelError> {
+pub fn distances(model: &RobotModel, scene: &Scene, q: &[f64]) -> Result<Vec<PairDistance>, ModelError> {
     model.check_joints(q)?;
     let fk = fk_unchecked(model, q);
     let caps = world_capsules(model, &fk);
@@ -395,11 +365,7 @@ pub fn distances(
 }
 
 /// The smallest signed distance between the robot capsules and the scene (`None` for an empty scene or no capsules).
-pub fn min_distance(
-    model: &RobotModel,
-    scene: &Scene,
-    q: &[f64],
-) -> Result<Option<PairDistance>, ModelError> {
+pub fn min_distance(model: &RobotModel, scene: &Scene, q: &[f64]) -> Result<Option<PairDistance>, ModelError> {
     Ok(distances(model, scene, q)?
         .into_iter()
         .min_by(|a, b| a.distance_m.total_cmp(&b.distance_m)))

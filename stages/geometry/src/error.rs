@@ -59,9 +59,7 @@ pub enum ModelError {
         value: f64,
     },
     /// The DH convention is neither `standard` nor `modified`.
-    #[error(
-        "robot model {file}: unknown DH convention `{value}` (expected `standard` or `modified`)"
-    )]
+    #[error("robot model {file}: unknown DH convention `{value}` (expected `standard` or `modified`)")]
     UnknownConvention {
         /// File (or model) name.
         file: String,
@@ -147,9 +145,7 @@ pub enum UrdfError {
         link: String,
     },
     /// A mimic joint refers to an unknown or non-actuated joint.
-    #[error(
-        "URDF {file}: joint `{joint}` mimics `{target}`, which is not an actuated chain joint"
-    )]
+    #[error("URDF {file}: joint `{joint}` mimics `{target}`, which is not an actuated chain joint")]
     BadMimic {
         /// File (or model) name.
         file: String,

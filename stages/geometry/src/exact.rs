@@ -22,10 +22,7 @@ fn back(x: Vector) -> Point3<f64> {
 }
 fn pose(iso: &Isometry3<f64>) -> Pose {
     let q = iso.rotation.quaternion();
-    Pose::from_parts(
-        v(&iso.translation.vector),
-        Rotation::from_xyzw(q.i, q.j, q.k, q.w),
-    )
+    Pose::from_parts(v(&iso.translation.vector), Rotation::from_xyzw(q.i, q.j, q.k, q.w))
 }
 
 /// A triangle mesh with its BVH, for exact queries. Vertices in metres, in the owner's frame.
@@ -162,9 +159,7 @@ pub fn proximity(a: Placed<'_>, b: Placed<'_>) -> Option<Proximity> {
     let (pa, sa) = lower(&a);
     let (pb, sb) = lower(&b);
     let contained = inside_mesh(&a, &b) || inside_mesh(&b, &a);
-    let d = query::distance(&pa, sa.shape(), &pb, sb.shape())
-        .ok()?
-        .distance;
+    let d = query::distance(&pa, sa.shape(), &pb, sb.shape()).ok()?.distance;
     if d > 0.0 && !contained {
         return match query::closest_points(&pa, sa.shape(), &pb, sb.shape(), f64::MAX).ok()? {
             query::ClosestPoints::WithinMargin(x, y) => Some(Proximity {

@@ -75,18 +75,14 @@ pub(crate) fn joint_axes(model: &RobotModel, fk: &Fk) -> Vec<Option<AxisInfo>> {
             let frame = parent * b.pre;
             match &b.motion {
                 Motion::Fixed => None,
-                Motion::Revolute {
-                    joint, axis, scale, ..
-                } => Some((
+                Motion::Revolute { joint, axis, scale, .. } => Some((
                     frame.rotation * axis.into_inner(),
                     Point3::from(frame.translation.vector),
                     *scale,
                     *joint,
                     false,
                 )),
-                Motion::Prismatic {
-                    joint, axis, scale, ..
-                } => Some((
+                Motion::Prismatic { joint, axis, scale, .. } => Some((
                     frame.rotation * axis.into_inner(),
                     Point3::from(frame.translation.vector),
                     *scale,
@@ -123,12 +119,7 @@ pub fn jacobian(model: &RobotModel, q: &[f64]) -> Result<Matrix6xX<f64>, ModelEr
 }
 
 /// Jacobian of a point fixed to `body` (world coordinates), from an existing FK.
-pub fn jacobian_at(
-    model: &RobotModel,
-    fk: &Fk,
-    body: usize,
-    point: &Point3<f64>,
-) -> Matrix6xX<f64> {
+pub fn jacobian_at(model: &RobotModel, fk: &Fk, body: usize, point: &Point3<f64>) -> Matrix6xX<f64> {
     let mut jac = Matrix6xX::zeros(model.dof());
     let axes = joint_axes(model, fk);
     for k in path_to(model, body) {

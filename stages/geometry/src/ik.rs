@@ -348,11 +348,7 @@ impl ClosedForm {
             }
             let k = (nu * nu + nv * nv - dp * dp) / (2.0 * nu * nv);
             if k.abs() > 1.0 + 1e-12 {
-                let miss = if k < -1.0 {
-                    dp - (nu + nv)
-                } else {
-                    (nu - nv).abs() - dp
-                };
+                let miss = if k < -1.0 { dp - (nu + nv) } else { (nu - nv).abs() - dp };
                 deficit = deficit.min(miss.max(0.0));
                 continue;
             }
@@ -378,13 +374,7 @@ impl ClosedForm {
     /// Wrist joints (q4..q6) for a given arm and target flange rotation (base frame).
     fn wrist(&self, arm: &[f64; 3], target: &Rotation3<f64>) -> Vec<[f64; 3]> {
         let r123 = rot(&self.w[0], arm[0]) * rot(&self.w[1], arm[1]) * rot(&self.w[2], arm[2]);
-        let rw = r123.inverse()
-            * target
-            * self
-                .base_from_flange0
-                .rotation
-                .to_rotation_matrix()
-                .inverse();
+        let rw = r123.inverse() * target * self.base_from_flange0.rotation.to_rotation_matrix().inverse();
         let (w4, w5, w6) = (self.w[3], self.w[4], self.w[5]);
         let u = w6;
         let tgt = rw * w6;
@@ -393,8 +383,7 @@ impl ClosedForm {
         let alpha = (c45 * w5.dot(&u) - w4.dot(&tgt)) / den;
         let beta = (c45 * w4.dot(&tgt) - w5.dot(&u)) / den;
         let cr = w4.cross(&w5);
-        let g2 = (u.norm_squared() - alpha * alpha - beta * beta - 2.0 * alpha * beta * c45)
-            / cr.norm_squared();
+        let g2 = (u.norm_squared() - alpha * alpha - beta * beta - 2.0 * alpha * beta * c45) / cr.norm_squared();
         if g2 < -1e-9 {
             return Vec::new();
         }
@@ -404,11 +393,7 @@ impl ClosedForm {
             gs.push(-g);
         }
         let perp = {
-            let h = if w6.x.abs() < 0.9 {
-                Vector3::x()
-            } else {
-                Vector3::y()
-            };
+            let h = if w6.x.abs() < 0.9 { Vector3::x() } else { Vector3::y() };
             w6.cross(&h).normalize()
         };
         gs.into_iter()
@@ -489,12 +474,7 @@ fn expand_turns(model: &RobotModel, base: &[f64], out: &mut Vec<Vec<f64>>) -> Op
     }
     let mut idx = vec![0usize; options.len()];
     loop {
-        out.push(
-            idx.iter()
-                .enumerate()
-                .map(|(j, i)| options[j][*i])
-                .collect(),
-        );
+        out.push(idx.iter().enumerate().map(|(j, i)| options[j][*i]).collect());
         let mut j = 0;
         while j < idx.len() {
             idx[j] += 1;
@@ -547,10 +527,7 @@ fn pose_error(a: &Isometry3<f64>, b: &Isometry3<f64>) -> (f64, f64) {
 ///
 /// # Performance
 /// Closed form: 8 geometric branches, each checked by one FK (a few microseconds per pose).
-pub fn solve(
-    model: &RobotModel,
-    world_from_tool: &Isometry3<f64>,
-) -> Result<Vec<IkSolution>, Unreachable> {
+pub fn solve(model: &RobotModel, world_from_tool: &Isometry3<f64>) -> Result<Vec<IkSolution>, Unreachable> {
     if model.closed_form.is_some() {
         solve_closed_form(model, world_from_tool)
     } else {
@@ -559,18 +536,14 @@ pub fn solve(
 }
 
 /// Closed-form IK (see module docs); `Unreachable` with `OutOfReach` if the model has no closed form.
-pub fn solve_closed_form(
-    model: &RobotModel,
-    world_from_tool: &Isometry3<f64>,
-) -> Result<Vec<IkSolution>, Unreachable> {
+pub fn solve_closed_form(model: &RobotModel, world_from_tool: &Isometry3<f64>) -> Result<Vec<IkSolution>, Unreachable> {
     let Some(cf) = model.closed_form.as_ref() else {
         return Err(Unreachable {
             by_m: f64::INFINITY,
             cause: UnreachableCause::NoConvergence,
         });
     };
-    let base_from_flange =
-        model.world_from_base.inverse() * world_from_tool * model.flange_from_tool.inverse();
+    let base_from_flange = model.world_from_base.inverse() * world_from_tool * model.flange_from_tool.inverse();
     let pw = base_from_flange * cf.wrist_in_flange;
     let arms = cf.arm(&pw).map_err(|by_m| Unreachable {
         by_m,
@@ -627,10 +600,7 @@ pub fn solve_closed_form(
 }
 
 /// Wrist-centre IK: joints 1-3 placing the wrist centre at `world_wrist` (limits of J1-J3 applied, multi-turn copies included).
-pub fn solve_wrist_centre(
-    model: &RobotModel,
-    world_wrist: &Point3<f64>,
-) -> Result<Vec<ArmSolution>, Unreachable> {
+pub fn solve_wrist_centre(model: &RobotModel, world_wrist: &Point3<f64>) -> Result<Vec<ArmSolution>, Unreachable> {
     let Some(cf) = model.closed_form.as_ref() else {
         return Err(Unreachable {
             by_m: f64::INFINITY,
@@ -739,9 +709,7 @@ pub fn solve_numeric(
         let mut e = twist_error(world_from_tool, &f.world_from_tool);
         let mut cost = e.norm_squared();
         for _ in 0..params.max_iters {
-            if e.fixed_rows::<3>(0).norm() < params.tol_m
-                && e.fixed_rows::<3>(3).norm() < params.tol_rad
-            {
+            if e.fixed_rows::<3>(0).norm() < params.tol_m && e.fixed_rows::<3>(3).norm() < params.tol_rad {
                 break;
             }
             let tcp = Point3::from(f.world_from_tool.translation.vector);
@@ -777,8 +745,8 @@ pub fn solve_numeric(
         }
         let ep = e.fixed_rows::<3>(0).norm();
         best_residual = best_residual.min(ep);
-        let converged = ep < params.tol_m.max(1e-9) * 10.0
-            && e.fixed_rows::<3>(3).norm() < params.tol_rad.max(1e-9) * 10.0;
+        let converged =
+            ep < params.tol_m.max(1e-9) * 10.0 && e.fixed_rows::<3>(3).norm() < params.tol_rad.max(1e-9) * 10.0;
         if converged
             && !found
                 .iter()

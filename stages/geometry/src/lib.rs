@@ -60,17 +60,10 @@ pub mod stl;
 pub mod urdf;
 
 pub use capsule::{Capsule, CapsuleFit};
-pub use collision::{
-    CollisionParams, CollisionReport, Contact, Other, PairDistance, SegmentCheck, SegmentParams,
-};
+pub use collision::{CollisionParams, CollisionReport, Contact, Other, PairDistance, SegmentCheck, SegmentParams};
 pub use error::{MeshError, ModelError, ObstacleError, UrdfError};
 pub use fk::Fk;
-pub use ik::{
-    ArmSolution, Branch, Elbow, IkSolution, NumericIkParams, Shoulder, Unreachable,
-    UnreachableCause, Wrist,
-};
-pub use model::{
-    Body, JointSpec, LinkCapsule, LinkId, LinkMesh, Motion, RobotFile, RobotModel, SHIPPED_MODELS,
-};
+pub use ik::{ArmSolution, Branch, Elbow, IkSolution, NumericIkParams, Shoulder, Unreachable, UnreachableCause, Wrist};
+pub use model::{Body, JointSpec, LinkCapsule, LinkId, LinkMesh, Motion, RobotFile, RobotModel, SHIPPED_MODELS};
 pub use motion_bound::SweepBound;
 pub use obstacle::{HalfSpace, MeshObstacle, Obb, Obstacle, ObstacleId, Plane, Scene};

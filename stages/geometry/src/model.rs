@@ -131,8 +131,7 @@ impl Body {
 
     #[inline]
     fn pre_is_identity(&self) -> bool {
-        self.pre.translation.vector == Vector3::zeros()
-            && self.pre.rotation == UnitQuaternion::identity()
+        self.pre.translation.vector == Vector3::zeros() && self.pre.rotation == UnitQuaternion::identity()
     }
 
     /// The actuated joint this body follows, if any.
@@ -355,11 +354,7 @@ impl RobotModel {
         &self.adjacent
     }
     /// The same robot with another tool.
-    pub fn with_tool(
-        &self,
-        flange_from_tool: Isometry3<f64>,
-        r_tool_m: f64,
-    ) -> Result<Self, ModelError> {
+    pub fn with_tool(&self, flange_from_tool: Isometry3<f64>, r_tool_m: f64) -> Result<Self, ModelError> {
         self.rebuild(|m| {
             m.flange_from_tool = flange_from_tool;
             m.r_tool_m = r_tool_m;
@@ -432,9 +427,7 @@ pub const SHIPPED_MODELS: [&str; 2] = ["viper_s650", "kuka_kr180_r2500"];
 pub fn shipped_toml(name: &str) -> Option<&'static str> {
     match name {
         "viper_s650" => Some(include_str!("../../../datasets/robots/viper_s650.toml")),
-        "kuka_kr180_r2500" => Some(include_str!(
-            "../../../datasets/robots/kuka_kr180_r2500.toml"
-        )),
+        "kuka_kr180_r2500" => Some(include_str!("../../../datasets/robots/kuka_kr180_r2500.toml")),
         _ => None,
     }
 }
@@ -447,11 +440,7 @@ fn is_positive(v: f64) -> bool {
 fn validate_joints(file: &str, joints: &[JointSpec]) -> Result<(), ModelError> {
     for (i, j) in joints.iter().enumerate() {
         let f = |name: &str| format!("joints[{i}] `{}`.{name}", j.name);
-        for (name, v) in [
-            ("limits", j.limits[0]),
-            ("limits", j.limits[1]),
-            ("speed", j.speed),
-        ] {
+        for (name, v) in [("limits", j.limits[0]), ("limits", j.limits[1]), ("speed", j.speed)] {
             if v.is_nan() {
                 return Err(ModelError::NotFinite {
                     file: file.into(),
@@ -705,10 +694,7 @@ impl RobotFile {
             });
             joints.push(JointSpec {
                 name: row.name.clone().unwrap_or_else(|| format!("J{}", i + 1)),
-                limits: [
-                    row.limits_deg[0].to_radians(),
-                    row.limits_deg[1].to_radians(),
-                ],
+                limits: [row.limits_deg[0].to_radians(), row.limits_deg[1].to_radians()],
                 speed: row.speed_deg_s.to_radians(),
                 accel: row.accel_deg_s2.map(f64::to_radians),
                 prismatic: false,

@@ -26,21 +26,14 @@ impl SweepBound {
             *slot = Some(slot.map_or(e, |v: f64| v.max(e)));
         }
         for m in &model.meshes {
-            let e = m
-                .mesh
-                .vertices()
-                .iter()
-                .fold(0.0f64, |acc, p| acc.max(p.coords.norm()));
+            let e = m.mesh.vertices().iter().fold(0.0f64, |acc, p| acc.max(p.coords.norm()));
             let slot = &mut extent[m.link.0];
             *slot = Some(slot.map_or(e, |v: f64| v.max(e)));
         }
         let travel = |k: usize| -> f64 {
             match &model.bodies[k].motion {
                 Motion::Prismatic {
-                    joint,
-                    scale,
-                    offset_m,
-                    ..
+                    joint, scale, offset_m, ..
                 } => {
                     let [lo, hi] = model.joints[*joint].limits;
                     lo.abs().max(hi.abs()) * scale.abs() + offset_m.abs()
@@ -58,9 +51,7 @@ impl SweepBound {
                 let body = &model.bodies[k];
                 lever += body.post.translation.vector.norm();
                 match &body.motion {
-                    Motion::Revolute { joint, scale, .. } => {
-                        coeff[b][*joint] += scale.abs() * lever
-                    }
+                    Motion::Revolute { joint, scale, .. } => coeff[b][*joint] += scale.abs() * lever,
                     Motion::Prismatic { joint, scale, .. } => coeff[b][*joint] += scale.abs(),
                     Motion::Fixed => {}
                 }
@@ -80,8 +71,8 @@ impl SweepBound {
 
     /// The same bound for one body.
     pub fn body_bound_m(&self, body: usize, dq: &[f64]) -> f64 {
-        self.coeff.get(body).map_or(0.0, |row| {
-            row.iter().zip(dq).map(|(c, d)| c * d.abs()).sum()
-        })
+        self.coeff
+            .get(body)
+            .map_or(0.0, |row| row.iter().zip(dq).map(|(c, d)| c * d.abs()).sum())
     }
 }

@@ -6,9 +6,7 @@
 
 use std::sync::Arc;
 
-use nalgebra::{
-    Isometry3, Matrix3, Point3, Rotation3, SymmetricEigen, Translation3, UnitQuaternion, Vector3,
-};
+use nalgebra::{Isometry3, Matrix3, Point3, Rotation3, SymmetricEigen, Translation3, UnitQuaternion, Vector3};
 use serde::Serialize;
 
 use crate::error::ObstacleError;
@@ -119,9 +117,7 @@ impl Obb {
     pub fn from_planes(planes: &[Plane; 6]) -> Result<Self, ObstacleError> {
         let mut unit = [Plane::new(0.0, 0.0, 1.0, 0.0); 6];
         for (i, pl) in planes.iter().enumerate() {
-            unit[i] = pl
-                .normalized()
-                .ok_or(ObstacleError::BadPlane { index: i })?;
+            unit[i] = pl.normalized().ok_or(ObstacleError::BadPlane { index: i })?;
         }
         let mut used = [false; 6];
         let mut pairs: Vec<(usize, usize)> = Vec::with_capacity(3);
@@ -129,9 +125,7 @@ impl Obb {
             if used[i] {
                 continue;
             }
-            let partner = (0..6).find(|&j| {
-                j != i && !used[j] && unit[i].normal().dot(&unit[j].normal()) < -1.0 + 1e-9
-            });
+            let partner = (0..6).find(|&j| j != i && !used[j] && unit[i].normal().dot(&unit[j].normal()) < -1.0 + 1e-9);
             let Some(j) = partner else {
                 return Err(ObstacleError::NotABox { index: i });
             };
@@ -219,9 +213,7 @@ impl HalfSpace {
     /// A half-space from a plane (normalised); errors on a zero normal.
     pub fn new(plane: Plane) -> Result<Self, ObstacleError> {
         Ok(HalfSpace {
-            plane: plane
-                .normalized()
-                .ok_or(ObstacleError::BadPlane { index: 0 })?,
+            plane: plane.normalized().ok_or(ObstacleError::BadPlane { index: 0 })?,
         })
     }
 }
@@ -292,11 +284,7 @@ impl Scene {
 /// In box coordinates the squared distance `f(t) = sum_k max(|p_k(t)| - h_k, 0)^2` is convex and piecewise
 /// quadratic in the segment parameter t, with breakpoints where `p_k(t) = +-h_k`; the minimum is found
 /// exactly by minimising each quadratic piece in closed form.
-pub fn segment_obb_distance(
-    a: &Point3<f64>,
-    b: &Point3<f64>,
-    obb: &Obb,
-) -> (f64, Point3<f64>, Point3<f64>) {
+pub fn segment_obb_distance(a: &Point3<f64>, b: &Point3<f64>, obb: &Obb) -> (f64, Point3<f64>, Point3<f64>) {
     let inv = obb.rotation.inverse();
     let pa = inv * (a - obb.centre);
     let d = inv * (b - a);
@@ -315,9 +303,7 @@ pub fn segment_obb_distance(
     breaks.sort_by(f64::total_cmp);
     let f = |t: f64| {
         let p = pa + d * t;
-        (0..3)
-            .map(|k| (p[k].abs() - h[k]).max(0.0).powi(2))
-            .sum::<f64>()
+        (0..3).map(|k| (p[k].abs() - h[k]).max(0.0).powi(2)).sum::<f64>()
     };
     let mut best_t = 0.0;
     let mut best_f = f(0.0);
@@ -333,11 +319,7 @@ pub fn segment_obb_distance(
                 qb += d[k] * (pa[k] - face);
             }
         }
-        let t = if qa > 0.0 {
-            (-qb / qa).clamp(t0, t1)
-        } else {
-            t0
-        };
+        let t = if qa > 0.0 { (-qb / qa).clamp(t0, t1) } else { t0 };
         for cand in [t, t1] {
             let v = f(cand);
             if v < best_f {

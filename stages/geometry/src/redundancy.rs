@@ -21,12 +21,7 @@ pub fn window(centre_rad: f64, step_rad: f64, n: usize) -> Vec<f64> {
 
 /// Angles from `start` to `end` (inclusive when it falls on the grid) by `step` (> 0).
 pub fn sweep(start_rad: f64, end_rad: f64, step_rad: f64) -> Vec<f64> {
-    if step_rad.is_nan()
-        || step_rad <= 0.0
-        || start_rad.is_nan()
-        || end_rad.is_nan()
-        || end_rad < start_rad
-    {
+    if step_rad.is_nan() || step_rad <= 0.0 || start_rad.is_nan() || end_rad.is_nan() || end_rad < start_rad {
         return vec![start_rad];
     }
     let n = ((end_rad - start_rad) / step_rad + 1e-9).floor() as usize;

@@ -52,9 +52,7 @@ impl SolutionsReport {
                 .iter()
                 .map(|s| SolutionReport {
                     joints_deg: s.joints.iter().map(|v| v.to_degrees()).collect(),
-                    branch: s
-                        .branch
-                        .map_or_else(|| "numeric".to_string(), |b| b.to_string()),
+                    branch: s.branch.map_or_else(|| "numeric".to_string(), |b| b.to_string()),
                 })
                 .collect(),
         }

@@ -34,33 +34,18 @@ pub fn parse_stl(bytes: &[u8], file: &str, scale: [f64; 3]) -> Result<TriangleMe
     let vertices: Vec<Point3<f64>> = mesh
         .vertices
         .iter()
-        .map(|v| {
-            Point3::new(
-                v[0] as f64 * scale[0],
-                v[1] as f64 * scale[1],
-                v[2] as f64 * scale[2],
-            )
-        })
+        .map(|v| Point3::new(v[0] as f64 * scale[0], v[1] as f64 * scale[1], v[2] as f64 * scale[2]))
         .collect();
-    if let Some(i) = vertices
-        .iter()
-        .position(|p| !p.coords.iter().all(|c| c.is_finite()))
-    {
+    if let Some(i) = vertices.iter().position(|p| !p.coords.iter().all(|c| c.is_finite())) {
         return Err(degenerate(format!("vertex {i} is not finite")));
     }
     let mut triangles = Vec::with_capacity(mesh.faces.len());
     let mut area = 0.0;
     for (i, f) in mesh.faces.iter().enumerate() {
         if f.vertices.iter().any(|&k| k >= vertices.len()) {
-            return Err(degenerate(format!(
-                "triangle {i} refers to a missing vertex"
-            )));
+            return Err(degenerate(format!("triangle {i} refers to a missing vertex")));
         }
-        let t = [
-            f.vertices[0] as u32,
-            f.vertices[1] as u32,
-            f.vertices[2] as u32,
-        ];
+        let t = [f.vertices[0] as u32, f.vertices[1] as u32, f.vertices[2] as u32];
         let (a, b, c) = (
             vertices[t[0] as usize],
             vertices[t[1] as usize],
@@ -75,8 +60,5 @@ pub fn parse_stl(bytes: &[u8], file: &str, scale: [f64; 3]) -> Result<TriangleMe
     if area.is_nan() || area <= 0.0 || triangles.is_empty() {
         return Err(degenerate("zero total area".into()));
     }
-    Ok(TriangleMesh {
-        vertices,
-        triangles,
-    })
+    Ok(TriangleMesh { vertices, triangles })
 }

@@ -74,10 +74,7 @@ pub struct UrdfImport {
 fn iso(pose: &urdf_rs::Pose) -> Isometry3<f64> {
     let [x, y, z] = pose.xyz.0;
     let [r, p, w] = pose.rpy.0;
-    Isometry3::from_parts(
-        Translation3::new(x, y, z),
-        UnitQuaternion::from_euler_angles(r, p, w),
-    )
+    Isometry3::from_parts(Translation3::new(x, y, z), UnitQuaternion::from_euler_angles(r, p, w))
 }
 
 /// Imports a URDF; `file` names it in errors, `resolver` maps a mesh file name to its bytes.
@@ -118,9 +115,7 @@ pub fn load(
         }
         parent_joint[c] = Some(ji);
     }
-    let roots: Vec<usize> = (0..robot.links.len())
-        .filter(|i| parent_joint[*i].is_none())
-        .collect();
+    let roots: Vec<usize> = (0..robot.links.len()).filter(|i| parent_joint[*i].is_none()).collect();
     if roots.len() != 1 {
         return Err(UrdfError::Root {
             file: file.into(),
@@ -142,9 +137,7 @@ pub fn load(
         k += 1;
     }
     if order.len() != robot.links.len() {
-        let lost = (0..robot.links.len())
-            .find(|i| !order.contains(i))
-            .unwrap_or(0);
+        let lost = (0..robot.links.len()).find(|i| !order.contains(i)).unwrap_or(0);
         let joint = parent_joint[lost]
             .map(|j| robot.joints[j].name.clone())
             .unwrap_or_default();
@@ -157,9 +150,7 @@ pub fn load(
     let moving = |j: &urdf_rs::Joint| {
         matches!(
             j.joint_type,
-            urdf_rs::JointType::Revolute
-                | urdf_rs::JointType::Continuous
-                | urdf_rs::JointType::Prismatic
+            urdf_rs::JointType::Revolute | urdf_rs::JointType::Continuous | urdf_rs::JointType::Prismatic
         )
     };
     let path_of = |mut link: usize| {
@@ -177,12 +168,10 @@ pub fn load(
             .count()
     };
     let tip = match &options.tip_link {
-        Some(t) => *link_index
-            .get(t.as_str())
-            .ok_or_else(|| UrdfError::MissingTip {
-                file: file.into(),
-                link: t.clone(),
-            })?,
+        Some(t) => *link_index.get(t.as_str()).ok_or_else(|| UrdfError::MissingTip {
+            file: file.into(),
+            link: t.clone(),
+        })?,
         None => match link_index.get("tool0") {
             Some(t) => *t,
             None => {
@@ -241,30 +230,20 @@ pub fn load(
         let axis_v = Vector3::from(jt.axis.xyz.0);
         let motion = match jt.joint_type {
             urdf_rs::JointType::Fixed => Motion::Fixed,
-            urdf_rs::JointType::Revolute
-            | urdf_rs::JointType::Continuous
-            | urdf_rs::JointType::Prismatic => {
-                let axis = nalgebra::Unit::try_new(axis_v, 1e-12).ok_or_else(|| {
-                    UrdfError::UnsupportedJoint {
-                        file: file.into(),
-                        joint: jt.name.clone(),
-                        kind: "zero axis".into(),
-                    }
+            urdf_rs::JointType::Revolute | urdf_rs::JointType::Continuous | urdf_rs::JointType::Prismatic => {
+                let axis = nalgebra::Unit::try_new(axis_v, 1e-12).ok_or_else(|| UrdfError::UnsupportedJoint {
+                    file: file.into(),
+                    joint: jt.name.clone(),
+                    kind: "zero axis".into(),
                 })?;
                 let (slot, scale, offset) = match &jt.mimic {
                     Some(m) => {
-                        let slot = *joint_slot.get(m.joint.as_str()).ok_or_else(|| {
-                            UrdfError::BadMimic {
-                                file: file.into(),
-                                joint: jt.name.clone(),
-                                target: m.joint.clone(),
-                            }
+                        let slot = *joint_slot.get(m.joint.as_str()).ok_or_else(|| UrdfError::BadMimic {
+                            file: file.into(),
+                            joint: jt.name.clone(),
+                            target: m.joint.clone(),
                         })?;
-                        (
-                            Some(slot),
-                            m.multiplier.unwrap_or(1.0),
-                            m.offset.unwrap_or(0.0),
-                        )
+                        (Some(slot), m.multiplier.unwrap_or(1.0), m.offset.unwrap_or(0.0))
                     }
                     None => (joint_slot.get(jt.name.as_str()).copied(), 1.0, 0.0),
                 };
@@ -328,11 +307,7 @@ pub fn load(
                     let m = parse_stl(&bytes, filename, s).map_err(mesh_err)?;
                     let base = vertices.len() as u32;
                     vertices.extend(m.vertices.iter().map(|p| origin * p));
-                    triangles.extend(
-                        m.triangles
-                            .iter()
-                            .map(|t| [t[0] + base, t[1] + base, t[2] + base]),
-                    );
+                    triangles.extend(m.triangles.iter().map(|t| [t[0] + base, t[1] + base, t[2] + base]));
                 }
                 g if options.primitive_capsules => {
                     let Some(c) = primitive_capsule(g).map(|c| c.transformed(&origin)) else {
@@ -414,15 +389,14 @@ pub fn load(
 /// `_sc` cylinder + end spheres); `None` for meshes, which are fitted instead.
 fn primitive_capsule(g: &urdf_rs::Geometry) -> Option<Capsule> {
     match g {
-        urdf_rs::Geometry::Cylinder { radius, length }
-        | urdf_rs::Geometry::Capsule { radius, length } => Some(Capsule::new(
-            Point3::new(0.0, 0.0, -0.5 * length),
-            Point3::new(0.0, 0.0, 0.5 * length),
-            *radius,
-        )),
-        urdf_rs::Geometry::Sphere { radius } => {
-            Some(Capsule::new(Point3::origin(), Point3::origin(), *radius))
+        urdf_rs::Geometry::Cylinder { radius, length } | urdf_rs::Geometry::Capsule { radius, length } => {
+            Some(Capsule::new(
+                Point3::new(0.0, 0.0, -0.5 * length),
+                Point3::new(0.0, 0.0, 0.5 * length),
+                *radius,
+            ))
         }
+        urdf_rs::Geometry::Sphere { radius } => Some(Capsule::new(Point3::origin(), Point3::origin(), *radius)),
         urdf_rs::Geometry::Box { size } => {
             let [x, y, z] = size.0;
             let corners: Vec<Point3<f64>> = (0..8)

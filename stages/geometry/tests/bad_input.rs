@@ -21,10 +21,7 @@ fn edit(from: &str, to: &str) -> String {
 #[test]
 fn model_errors_name_the_field() {
     let e = RobotModel::from_toml(
-        &edit(
-            "limits_deg = [-170.0, 170.0]",
-            "limits_deg = [170.0, -170.0]",
-        ),
+        &edit("limits_deg = [-170.0, 170.0]", "limits_deg = [170.0, -170.0]"),
         "m.toml",
     )
     .unwrap_err();
@@ -33,14 +30,12 @@ fn model_errors_name_the_field() {
         "{e}"
     );
     assert!(e.to_string().contains("m.toml"));
-    let e = RobotModel::from_toml(&edit("speed_deg_s = 328.0", "speed_deg_s = 0.0"), "m.toml")
-        .unwrap_err();
+    let e = RobotModel::from_toml(&edit("speed_deg_s = 328.0", "speed_deg_s = 0.0"), "m.toml").unwrap_err();
     assert!(
         matches!(&e, ModelError::NotPositive { field, .. } if field == "joints[0].speed_deg_s"),
         "{e}"
     );
-    let e = RobotModel::from_toml(&edit("speed_deg_s = 300.0", "speed_deg_s = -5.0"), "m.toml")
-        .unwrap_err();
+    let e = RobotModel::from_toml(&edit("speed_deg_s = 300.0", "speed_deg_s = -5.0"), "m.toml").unwrap_err();
     assert!(
         matches!(&e, ModelError::NotPositive { field, .. } if field == "joints[1].speed_deg_s"),
         "{e}"
@@ -50,29 +45,17 @@ fn model_errors_name_the_field() {
         matches!(&e, ModelError::NotFinite { field, .. } if field == "joints[1].a_mm"),
         "{e}"
     );
-    let e = RobotModel::from_toml(
-        &edit("convention = \"standard\"", "convention = \"craig2\""),
-        "m.toml",
-    )
-    .unwrap_err();
+    let e = RobotModel::from_toml(&edit("convention = \"standard\"", "convention = \"craig2\""), "m.toml").unwrap_err();
     assert!(
         matches!(&e, ModelError::UnknownConvention { value, .. } if value == "craig2"),
         "{e}"
     );
-    let e = RobotModel::from_toml(
-        &edit("a_mm = 270.0", "a_mm = 270.0\nlength_mm = 3.0"),
-        "m.toml",
-    )
-    .unwrap_err();
+    let e = RobotModel::from_toml(&edit("a_mm = 270.0", "a_mm = 270.0\nlength_mm = 3.0"), "m.toml").unwrap_err();
     assert!(
         matches!(&e, ModelError::Toml { .. }) && e.to_string().contains("length_mm"),
         "{e}"
     );
-    let e = RobotModel::from_toml(
-        &edit("link = 6\na_mm = [21.0", "link = 9\na_mm = [21.0"),
-        "m.toml",
-    )
-    .unwrap_err();
+    let e = RobotModel::from_toml(&edit("link = 6\na_mm = [21.0", "link = 9\na_mm = [21.0"), "m.toml").unwrap_err();
     assert!(matches!(&e, ModelError::UnknownLink { .. }), "{e}");
     let header = viper_text().split("[[joints]]").next().unwrap().to_string();
     let tool = "[tool]\nxyz_mm = [0.0, 0.0, 0.0]\nr_tool_mm = 0.0\n";
@@ -166,10 +149,7 @@ fn urdf_errors_name_the_element() {
         r#"<joint name="j3" type="fixed"><parent link="c"/><child link="b"/></joint></robot>"#,
     );
     let e = load(&looped, "r.urdf", &no_files, &UrdfOptions::default()).unwrap_err();
-    assert!(
-        matches!(&e, UrdfError::Loop { link, .. } if link == "b"),
-        "{e}"
-    );
+    assert!(matches!(&e, UrdfError::Loop { link, .. } if link == "b"), "{e}");
     let with_mesh = CHAIN.replace(
         r#"<link name="c"/>"#,
         r#"<link name="c"><collision><geometry><mesh filename="meshes/c.stl"/></geometry></collision></link>"#,
@@ -195,8 +175,5 @@ fn urdf_errors_name_the_element() {
         "{e}"
     );
     let e = load("<robot", "r.urdf", &no_files, &UrdfOptions::default()).unwrap_err();
-    assert!(
-        matches!(&e, UrdfError::Parse { file, .. } if file == "r.urdf"),
-        "{e}"
-    );
+    assert!(matches!(&e, UrdfError::Parse { file, .. } if file == "r.urdf"), "{e}");
 }

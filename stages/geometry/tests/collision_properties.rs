@@ -48,8 +48,7 @@ fn random_capsule(rng: &mut ChaCha8Rng) -> Capsule {
 #[test]
 fn eq_65_plane_test_never_misses_a_contact() {
     let mut rng = ChaCha8Rng::seed_from_u64(65);
-    let (mut contacts, mut candidates_n, mut false_pos, mut total) =
-        (0usize, 0usize, 0usize, 0usize);
+    let (mut contacts, mut candidates_n, mut false_pos, mut total) = (0usize, 0usize, 0usize, 0usize);
     let (mut out, mut scratch) = (Vec::new(), Vec::new());
     for _ in 0..2000 {
         let mut scene = Scene::new();
@@ -67,17 +66,12 @@ fn eq_65_plane_test_never_misses_a_contact() {
             for (k, c) in caps.iter().enumerate() {
                 total += 1;
                 let exact = capsule_obstacle(c, obstacle).distance_m;
-                let Obstacle::Box(obb) = obstacle else {
-                    unreachable!()
-                };
+                let Obstacle::Box(obb) = obstacle else { unreachable!() };
                 let parry_contact = intersects(Placed::Capsule(c), Placed::Obb(obb));
                 let maybe = out[o * caps.len() + k] == 1;
                 if parry_contact {
                     contacts += 1;
-                    assert!(
-                        maybe,
-                        "plane test reported free where parry3d reports contact"
-                    );
+                    assert!(maybe, "plane test reported free where parry3d reports contact");
                 }
                 if exact <= 0.0 {
                     assert!(maybe, "plane test reported free, exact distance {exact}");

@@ -45,11 +45,7 @@ fn signed_distances_are_consistent_with_check() {
         let report = collision::check_with(&model, &scene, &q, &params).unwrap();
         let d = collision::distances(&model, &scene, &q).unwrap();
         let min = d.iter().map(|p| p.distance_m).fold(f64::INFINITY, f64::min);
-        assert_eq!(
-            report.is_free(),
-            min > 0.0,
-            "check and distances disagree: min {min}"
-        );
+        assert_eq!(report.is_free(), min > 0.0, "check and distances disagree: min {min}");
         if report.is_free() {
             free += 1;
         } else {
@@ -59,11 +55,7 @@ fn signed_distances_are_consistent_with_check() {
             // Closest points: the gap between them equals the distance when separated.
             if p.distance_m > 1e-9 {
                 let gap = (p.point_on_other - p.point_on_link).norm();
-                assert!(
-                    (gap - p.distance_m).abs() < 1e-6,
-                    "gap {gap} vs {}",
-                    p.distance_m
-                );
+                assert!((gap - p.distance_m).abs() < 1e-6, "gap {gap} vs {}", p.distance_m);
             }
         }
     }
@@ -122,21 +114,8 @@ fn self_collision_excludes_adjacent_and_finds_folded_arm() {
 #[test]
 fn mesh_obstacle_from_ascii_stl() {
     // A 0.2 m cube as 12 triangles, millimetres, scaled on read.
-    let v = |x: f64, y: f64, z: f64| {
-        format!(
-            "vertex {} {} {}\n",
-            x * 200.0 + 300.0,
-            y * 200.0 - 100.0,
-            z * 200.0
-        )
-    };
-    let corners = |i: usize| {
-        (
-            ((i & 1) as f64),
-            (((i >> 1) & 1) as f64),
-            (((i >> 2) & 1) as f64),
-        )
-    };
+    let v = |x: f64, y: f64, z: f64| format!("vertex {} {} {}\n", x * 200.0 + 300.0, y * 200.0 - 100.0, z * 200.0);
+    let corners = |i: usize| (((i & 1) as f64), (((i >> 1) & 1) as f64), (((i >> 2) & 1) as f64));
     let faces = [
         [0, 2, 1],
         [1, 2, 3],
@@ -162,8 +141,7 @@ fn mesh_obstacle_from_ascii_stl() {
     }
     text.push_str("endsolid cube\n");
     let mesh = parse_stl(text.as_bytes(), "cube.stl", [1e-3; 3]).unwrap();
-    let obstacle =
-        MeshObstacle::new(ExactMesh::new(mesh.vertices, mesh.triangles).unwrap()).unwrap();
+    let obstacle = MeshObstacle::new(ExactMesh::new(mesh.vertices, mesh.triangles).unwrap()).unwrap();
     assert!((obstacle.obb.half_extents_m - Vector3::repeat(0.1)).norm() < 1e-9);
     assert!((obstacle.obb.centre - Point3::new(0.4, 0.0, 0.1)).norm() < 1e-9);
     let mut mesh_scene = Scene::new();
@@ -188,10 +166,7 @@ fn mesh_obstacle_from_ascii_stl() {
         assert_eq!(dm > 0.0, db > 0.0, "mesh {dm} box {db}");
         if db > 0.0 {
             // parry's triangle distances vs the closed-form box distance: agreement to the stated tolerance.
-            assert!(
-                (dm - db).abs() < collision::MESH_DISTANCE_TOL_M,
-                "mesh {dm} box {db}"
-            );
+            assert!((dm - db).abs() < collision::MESH_DISTANCE_TOL_M, "mesh {dm} box {db}");
         }
     }
 }
@@ -224,9 +199,8 @@ fn segment_check_guarantee_holds_under_dense_sampling() {
         let fa = fk::fk(&model, &qa).unwrap();
         let fb = fk::fk(&model, &qb).unwrap();
         for c in model.capsules() {
-            let moved = (fb.world_from_link[c.link.0] * c.capsule.a
-                - fa.world_from_link[c.link.0] * c.capsule.a)
-                .norm();
+            let moved =
+                (fb.world_from_link[c.link.0] * c.capsule.a - fa.world_from_link[c.link.0] * c.capsule.a).norm();
             assert!(moved <= bound + 1e-12);
         }
         if r.free {

@@ -13,11 +13,7 @@ fn pose_close(a: &nalgebra::Isometry3<f64>, b: &nalgebra::Isometry3<f64>) -> (f6
 }
 
 fn config_strategy(model: &RobotModel) -> Vec<std::ops::RangeInclusive<f64>> {
-    model
-        .joints()
-        .iter()
-        .map(|j| j.limits[0]..=j.limits[1])
-        .collect()
+    model.joints().iter().map(|j| j.limits[0]..=j.limits[1]).collect()
 }
 
 fn check_roundtrip(model: &RobotModel, q: &[f64]) -> Result<(), TestCaseError> {
@@ -37,21 +33,13 @@ fn check_roundtrip(model: &RobotModel, q: &[f64]) -> Result<(), TestCaseError> {
     for s in &sols {
         let got = fk::fk_tool(model, &s.joints).unwrap();
         let (ep, er) = pose_close(&got, &target);
-        prop_assert!(
-            ep < 1e-9 && er < 1e-9,
-            "branch {:?}: error {ep} m {er} rad",
-            s.branch
-        );
+        prop_assert!(ep < 1e-9 && er < 1e-9, "branch {:?}: error {ep} m {er} rad", s.branch);
         prop_assert!(model.within_limits(&s.joints, 1e-12));
     }
     let found = sols
         .iter()
         .any(|s| s.joints.iter().zip(q).all(|(a, b)| (a - b).abs() < 1e-6));
-    prop_assert!(
-        found,
-        "configuration {q:?} not among {} solutions",
-        sols.len()
-    );
+    prop_assert!(found, "configuration {q:?} not among {} solutions", sols.len());
     let own = ik::branch_of(model, q).unwrap();
     prop_assert!(sols.iter().any(|s| s.branch == Some(own)));
     Ok(())

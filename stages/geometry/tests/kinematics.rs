@@ -36,10 +36,7 @@ fn jacobian_matches_finite_differences() {
                 let w = (t1.rotation * t0.rotation.inverse()).scaled_axis() / h;
                 for r in 0..3 {
                     assert!((jac[(r, j)] - v[r]).abs() < 1e-5, "{name} linear {r},{j}");
-                    assert!(
-                        (jac[(r + 3, j)] - w[r]).abs() < 1e-5,
-                        "{name} angular {r},{j}"
-                    );
+                    assert!((jac[(r + 3, j)] - w[r]).abs() < 1e-5, "{name} angular {r},{j}");
                 }
             }
         }
@@ -54,12 +51,7 @@ fn multi_turn_j6_gives_extra_solutions() {
     let sols = ik::solve(&m, &fk::fk_tool(&m, &q).unwrap()).unwrap();
     let copies = sols
         .iter()
-        .filter(|s| {
-            s.joints[..5]
-                .iter()
-                .zip(&q[..5])
-                .all(|(a, b)| (a - b).abs() < 1e-9)
-        })
+        .filter(|s| s.joints[..5].iter().zip(&q[..5]).all(|(a, b)| (a - b).abs() < 1e-9))
         .count();
     assert_eq!(copies, 2, "q6 = 0.5 and 0.5 - 2 pi");
     let turned: Vec<_> = sols
@@ -78,11 +70,7 @@ fn multi_turn_j6_gives_extra_solutions() {
     for (i, a) in sols.iter().enumerate() {
         assert!(m.within_limits(&a.joints, 0.0));
         for b in &sols[i + 1..] {
-            assert!(a
-                .joints
-                .iter()
-                .zip(&b.joints)
-                .any(|(x, y)| (x - y).abs() > 1e-9));
+            assert!(a.joints.iter().zip(&b.joints).any(|(x, y)| (x - y).abs() > 1e-9));
         }
     }
 }
@@ -105,17 +93,12 @@ fn section_3_3_1_wrist_centre_ik_recovers_the_arm() {
             assert!((wc - wc2).norm() < 1e-12, "{name}");
             let arms = ik::solve_wrist_centre(&m, &wc).unwrap();
             assert!(
-                arms.iter().any(|a| a
-                    .joints
-                    .iter()
-                    .zip(&q[..3])
-                    .all(|(x, y)| (x - y).abs() < 1e-7)),
+                arms.iter()
+                    .any(|a| a.joints.iter().zip(&q[..3]).all(|(x, y)| (x - y).abs() < 1e-7)),
                 "{name} {q:?}"
             );
             let b = ik::branch_of(&m, &q).unwrap();
-            assert!(arms
-                .iter()
-                .any(|a| a.shoulder == b.shoulder && a.elbow == b.elbow));
+            assert!(arms.iter().any(|a| a.shoulder == b.shoulder && a.elbow == b.elbow));
         }
     }
 }
@@ -164,11 +147,7 @@ fn singular_wrist_and_shoulder_poses_still_solve() {
                 (got.translation.vector - target.translation.vector).norm(),
                 got.rotation.angle_to(&target.rotation),
             );
-            assert!(
-                ep < 1e-9 && er < 1e-9,
-                "{name}: {ep} m {er} rad at {:?}",
-                s.joints
-            );
+            assert!(ep < 1e-9 && er < 1e-9, "{name}: {ep} m {er} rad at {:?}", s.joints);
         }
     }
 }
@@ -202,11 +181,7 @@ fn numeric_ik_from_a_guess_returns_the_nearby_solution_first() {
     };
     let sols = ik::solve_numeric(&m, &target, Some(&guess), &params).unwrap();
     assert!(
-        sols[0]
-            .joints
-            .iter()
-            .zip(&q)
-            .all(|(a, b)| (a - b).abs() < 1e-7),
+        sols[0].joints.iter().zip(&q).all(|(a, b)| (a - b).abs() < 1e-7),
         "{:?}",
         sols[0].joints
     );

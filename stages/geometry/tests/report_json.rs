@@ -21,10 +21,7 @@ fn cli_json_shapes() {
     for entry in list {
         assert_eq!(entry["joints_deg"].as_array().unwrap().len(), 6);
         let branch = entry["branch"].as_str().unwrap();
-        assert!(
-            branch.starts_with("front/") || branch.starts_with("back/"),
-            "{branch}"
-        );
+        assert!(branch.starts_with("front/") || branch.starts_with("back/"), "{branch}");
     }
     let own = ik::branch_of(&m, &q).unwrap().to_string();
     assert!(list.iter().any(|e| e["branch"] == own.as_str()));

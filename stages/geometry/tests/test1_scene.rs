@@ -36,12 +36,7 @@ fn task_b() -> Isometry3<f64> {
     task_from_mm_cardan_deg([410.0, -67.5, 48.4], [0.0, 90.0, 90.0])
 }
 
-fn free_configs(
-    model: &RobotModel,
-    scene: &Scene,
-    task: &Isometry3<f64>,
-    thetas: &[f64],
-) -> Vec<Vec<f64>> {
+fn free_configs(model: &RobotModel, scene: &Scene, task: &Isometry3<f64>, thetas: &[f64]) -> Vec<Vec<f64>> {
     let mut out = Vec::new();
     for &theta in thetas {
         if let Ok(sols) = ik::solve(model, &tool_target(task, theta)) {
@@ -84,11 +79,7 @@ fn section_3_4_test1_poses_reachable_and_direct_move_collides() {
     );
     let a = free_configs(&model, &scene, &task_a(), &[0.0]);
     let b = free_configs(&model, &scene, &task_b(), &[0.0]);
-    println!(
-        "collision-free IK solutions at theta = 0: A {}, B {}",
-        a.len(),
-        b.len()
-    );
+    println!("collision-free IK solutions at theta = 0: A {}, B {}", a.len(), b.len());
     assert!(!a.is_empty() && !b.is_empty());
     // Eq. 10 with c_v = 1: the planner that ignores obstacles takes the fastest pair.
     let time = |qa: &[f64], qb: &[f64]| {
@@ -108,11 +99,7 @@ fn section_3_4_test1_poses_reachable_and_direct_move_collides() {
         }
     }
     let (t, i, k) = best;
-    let check =
-        collision::check_segment(&model, &scene, &a[i], &b[k], &SegmentParams::default()).unwrap();
+    let check = collision::check_segment(&model, &scene, &a[i], &b[k], &SegmentParams::default()).unwrap();
     println!("fastest direct move {t:.4} s: {check:?}");
-    assert!(
-        !check.free && check.contact,
-        "the direct move of Test 1 must collide"
-    );
+    assert!(!check.free && check.contact, "the direct move of Test 1 must collide");
 }

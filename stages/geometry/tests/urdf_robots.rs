@@ -21,17 +21,11 @@ const ROBOTS: [(&str, &str); 7] = [
 ];
 
 fn datasets() -> Option<PathBuf> {
-    let p = Path::new(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../../shared/datasets/robots"
-    ));
+    let p = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/datasets/robots"));
     if p.is_dir() {
         Some(p.to_path_buf())
     } else {
-        eprintln!(
-            "skip: {} not found (shared robot datasets absent)",
-            p.display()
-        );
+        eprintln!("skip: {} not found (shared robot datasets absent)", p.display());
         None
     }
 }
@@ -99,8 +93,7 @@ fn urdf_all_seven_robots_load_fit_and_solve() {
                     restarts: 12,
                     ..NumericIkParams::default()
                 };
-                ik::solve_numeric(model, &target, None, &params)
-                    .unwrap_or_else(|u| panic!("{folder}: {u:?}"))
+                ik::solve_numeric(model, &target, None, &params).unwrap_or_else(|u| panic!("{folder}: {u:?}"))
             };
             assert!(!sols.is_empty());
             for s in &sols {
@@ -125,13 +118,7 @@ fn urdf_all_seven_robots_load_fit_and_solve() {
 #[test]
 fn urdf_viper_matches_shipped_dh_model() {
     let Some(dir) = datasets() else { return };
-    let urdf = import(
-        &dir,
-        "adept_viper_s650",
-        "viper_s650.urdf",
-        &UrdfOptions::default(),
-    )
-    .model;
+    let urdf = import(&dir, "adept_viper_s650", "viper_s650.urdf", &UrdfOptions::default()).model;
     let dh = RobotModel::shipped("viper_s650").unwrap();
     let dh = dh.with_tool(nalgebra::Isometry3::identity(), 0.0).unwrap();
     let mut rng = ChaCha8Rng::seed_from_u64(3);
@@ -147,15 +134,8 @@ fn urdf_viper_matches_shipped_dh_model() {
         assert!(a.rotation.angle_to(&b.rotation) < 1e-12);
     }
     for (u, d) in urdf.joints().iter().zip(dh.joints()) {
-        assert!(
-            (u.limits[0] - d.limits[0]).abs() < 1e-4 && (u.limits[1] - d.limits[1]).abs() < 1e-4
-        );
-        assert!(
-            (u.speed - d.speed).abs() / d.speed < 2e-3,
-            "{} vs {}",
-            u.speed,
-            d.speed
-        );
+        assert!((u.limits[0] - d.limits[0]).abs() < 1e-4 && (u.limits[1] - d.limits[1]).abs() < 1e-4);
+        assert!((u.speed - d.speed).abs() / d.speed < 2e-3, "{} vs {}", u.speed, d.speed);
     }
 }
 
@@ -170,16 +150,8 @@ fn urdf_abb_levers_follow_joint_3() {
     )
     .model;
     assert_eq!(model.dof(), 6);
-    let lever_a = model
-        .bodies()
-        .iter()
-        .position(|b| b.name == "link_lever_a")
-        .unwrap();
-    let link_2 = model
-        .bodies()
-        .iter()
-        .position(|b| b.name == "link_2")
-        .unwrap();
+    let lever_a = model.bodies().iter().position(|b| b.name == "link_lever_a").unwrap();
+    let link_2 = model.bodies().iter().position(|b| b.name == "link_2").unwrap();
     let q0 = [0.0, 0.3, 0.0, 0.0, 0.0, 0.0];
     let q1 = [0.0, 0.3, 0.5, 0.0, 0.0, 0.0];
     let f0 = fk::fk(&model, &q0).unwrap();

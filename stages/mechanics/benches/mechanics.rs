@@ -51,9 +51,7 @@ fn benches(c: &mut Criterion) {
     });
 
     let arm = ArmParams::default();
-    let q2: Vec<f64> = (0..73)
-        .map(|i| (-180.0 + 5.0 * i as f64).to_radians())
-        .collect();
+    let q2: Vec<f64> = (0..73).map(|i| (-180.0 + 5.0 * i as f64).to_radians()).collect();
     c.bench_function("figure_75_curve_73_points", |b| {
         b.iter(|| natural_frequency_curve(&arm, &q2).unwrap())
     });

@@ -15,9 +15,7 @@ use spindle_mechanics::robot::viper_s650_table_13_stiffness;
 use spindle_mechanics::underactuated::natural_frequencies_hz;
 
 fn rows(m: &nalgebra::DMatrix<f64>) -> Vec<Vec<f64>> {
-    (0..m.nrows())
-        .map(|r| m.row(r).iter().copied().collect())
-        .collect()
+    (0..m.nrows()).map(|r| m.row(r).iter().copied().collect()).collect()
 }
 
 fn main() {
@@ -34,7 +32,9 @@ fn main() {
         for f in [0.8, 4.0, 6.939, 12.0, 30.0] {
             let (ode, ode_ee) = nonlinear_response(arm, &q0, &model, f, &sweep).unwrap();
             let (lin, lin_ee) = linear_response(&model, f).unwrap();
-            responses.push(json!({"system": name, "freq_hz": f, "ode": ode, "ode_ee": ode_ee, "linear": lin, "linear_ee": lin_ee}));
+            responses.push(
+                json!({"system": name, "freq_hz": f, "ode": ode, "ode_ee": ode_ee, "linear": lin, "linear_ee": lin_ee}),
+            );
         }
     }
     let viper = RobotModel::shipped("viper_s650").unwrap();
@@ -69,10 +69,7 @@ fn main() {
         "/../../../shared/datasets/robots/ur5e/ur5e.urdf"
     );
     let ur5e = std::fs::read_to_string(ur5e_path).ok().map(|xml| {
-        let dir = std::path::Path::new(ur5e_path)
-            .parent()
-            .unwrap()
-            .to_path_buf();
+        let dir = std::path::Path::new(ur5e_path).parent().unwrap().to_path_buf();
         let resolver = move |name: &str| std::fs::read(dir.join(name)).map_err(|e| e.to_string());
         let model = load(&xml, "ur5e.urdf", &resolver, &UrdfOptions::default())
             .unwrap()

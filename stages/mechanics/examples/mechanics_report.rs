@@ -10,9 +10,7 @@ use spindle_mechanics::compliance::{ComplianceParams, Wrench};
 use spindle_mechanics::plots;
 use spindle_mechanics::robot::{mozzi_scene, score_tool_angles, viper_s650_table_13_stiffness};
 use spindle_mechanics::tasks::{deburr_wrench, Spin};
-use spindle_mechanics::underactuated::{
-    natural_frequencies_hz, passive_mode_estimate_hz, run, UnderactuatedParams,
-};
+use spindle_mechanics::underactuated::{natural_frequencies_hz, passive_mode_estimate_hz, run, UnderactuatedParams};
 use spindle_mechanics::ArmSystem;
 
 /// Configurations A and B of 5.3.2 on the Viper (the thesis prints no joint
@@ -34,11 +32,7 @@ fn mozzi(figure: &str) -> String {
         "fig66" => (Vector3::new(-60.0, 0.0, 0.0), b, "Figure 66: B, F along x0"),
         "fig67" => (Vector3::new(0.0, 60.0, 0.0), b, "Figure 67: B, F along y0"),
         "fig68" => (Vector3::new(0.0, 0.0, 60.0), b, "Figure 68: B, F along z0"),
-        _ => (
-            Vector3::new(0.0, 15.0, -60.0),
-            a,
-            "Figure 69: A, F in a y0-z0 plane",
-        ),
+        _ => (Vector3::new(0.0, 15.0, -60.0), a, "Figure 69: A, F in a y0-z0 plane"),
     };
     let scene = mozzi_scene(
         &model,
@@ -61,14 +55,7 @@ fn tool_angles() {
         .map(|d| d.to_radians())
         .collect();
     let world_from_task = fk::fk_tool(&model, &q).expect("valid joints");
-    let wrench = deburr_wrench(
-        &world_from_task,
-        25.0,
-        0.049,
-        &Vector3::x(),
-        Spin::PositiveZ,
-    )
-    .expect("valid load");
+    let wrench = deburr_wrench(&world_from_task, 25.0, 0.049, &Vector3::x(), Spin::PositiveZ).expect("valid load");
     let normal = nalgebra::Unit::new_normalize(world_from_task.rotation * -Vector3::z());
     let thetas: Vec<f64> = (0..36).map(|k| (k as f64 * 10.0).to_radians()).collect();
     let scores = score_tool_angles(
@@ -82,18 +69,13 @@ fn tool_angles() {
     );
     let ok: Vec<(f64, f64)> = scores
         .iter()
-        .filter_map(|(c, s)| {
-            s.normal_deflection_m
-                .as_ref()
-                .ok()
-                .map(|d| (c.theta_rad, d.abs()))
-        })
+        .filter_map(|(c, s)| s.normal_deflection_m.as_ref().ok().map(|d| (c.theta_rad, d.abs())))
         .collect();
     let refused = scores.len() - ok.len();
-    let best = ok.iter().copied().fold(
-        (f64::NAN, f64::INFINITY),
-        |m, x| if x.1 < m.1 { x } else { m },
-    );
+    let best = ok
+        .iter()
+        .copied()
+        .fold((f64::NAN, f64::INFINITY), |m, x| if x.1 < m.1 { x } else { m });
     let worst = ok
         .iter()
         .copied()
@@ -148,42 +130,16 @@ fn main() {
     let out = run(&params).expect("default stage runs");
     let elapsed = t0.elapsed().as_secs_f64();
     let response = |sys, q2_deg: f64| {
-        let arm = if sys == ArmSystem::Underactuated {
-            &ua
-        } else {
-            &fa
-        };
+        let arm = if sys == ArmSystem::Underactuated { &ua } else { &fa };
         let q2 = q2_deg.to_radians();
-        plots::response_svg(
-            &out.responses,
-            sys,
-            q2,
-            &natural_frequencies_hz(arm, q2).unwrap(),
-        )
-        .unwrap()
+        plots::response_svg(&out.responses, sys, q2, &natural_frequencies_hz(arm, q2).unwrap()).unwrap()
     };
     match figure.as_deref() {
-        Some("fig71") => {
-            return print!("{}", plots::trajectory_svg(&out.trajectories, 0.5).unwrap())
-        }
-        Some("fig72") => {
-            return print!("{}", plots::trajectory_svg(&out.trajectories, 2.0).unwrap())
-        }
-        Some("fig73") => {
-            return print!("{}", plots::trajectory_svg(&out.trajectories, 5.0).unwrap())
-        }
-        Some("fig74") => {
-            return print!(
-                "{}",
-                plots::end_effector_paths_svg(&out.trajectories).unwrap()
-            )
-        }
-        Some("fig75") => {
-            return print!(
-                "{}",
-                plots::natural_frequencies_svg(&out.natural_frequencies).unwrap()
-            )
-        }
+        Some("fig71") => return print!("{}", plots::trajectory_svg(&out.trajectories, 0.5).unwrap()),
+        Some("fig72") => return print!("{}", plots::trajectory_svg(&out.trajectories, 2.0).unwrap()),
+        Some("fig73") => return print!("{}", plots::trajectory_svg(&out.trajectories, 5.0).unwrap()),
+        Some("fig74") => return print!("{}", plots::end_effector_paths_svg(&out.trajectories).unwrap()),
+        Some("fig75") => return print!("{}", plots::natural_frequencies_svg(&out.natural_frequencies).unwrap()),
         Some("fig76a") => return print!("{}", response(ArmSystem::Underactuated, 0.0)),
         Some("fig76b") => return print!("{}", response(ArmSystem::FullyActuated, 0.0)),
         Some("fig77a") => return print!("{}", response(ArmSystem::Underactuated, 90.0)),
@@ -201,14 +157,9 @@ fn main() {
         let q2 = f64::to_radians(q2_deg);
         let f_ua = natural_frequencies_hz(&ua, q2).unwrap();
         let f_fa = natural_frequencies_hz(&fa, q2).unwrap();
-        println!(
-            "q2 = {q2_deg:6.1} deg: under-actuated {f_ua:.3?} Hz, fully actuated {f_fa:.3?} Hz"
-        );
+        println!("q2 = {q2_deg:6.1} deg: under-actuated {f_ua:.3?} Hz, fully actuated {f_fa:.3?} Hz");
     }
-    println!(
-        "stage run: {elapsed:.2} s, {} response rows",
-        out.responses.len()
-    );
+    println!("stage run: {elapsed:.2} s, {} response rows", out.responses.len());
     for &t_f in &params.ptp.t_f_s {
         let rows = out.trajectories.iter().filter(|r| r.t_f_s == t_f);
         let swing = rows

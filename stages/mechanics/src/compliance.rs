@@ -278,10 +278,7 @@ fn compliant_indices(
         }
         let value = stiffness.stiffness_n_m_rad[j - 1];
         if !(value.is_finite() && value > 0.0) {
-            return Err(ComplianceError::BadStiffness {
-                joint: j - 1,
-                value,
-            });
+            return Err(ComplianceError::BadStiffness { joint: j - 1, value });
         }
         if !out.contains(&(j - 1)) {
             out.push(j - 1);
@@ -325,15 +322,9 @@ pub fn deflection(
         return Err(ComplianceError::NotFinite { field: "jacobian" });
     }
     for (field, ok) in [
-        (
-            "reference_point_m",
-            reference_point_m.iter().all(|x| x.is_finite()),
-        ),
+        ("reference_point_m", reference_point_m.iter().all(|x| x.is_finite())),
         ("force_n", wrench.force_n.iter().all(|x| x.is_finite())),
-        (
-            "moment_n_m",
-            wrench.moment_n_m.iter().all(|x| x.is_finite()),
-        ),
+        ("moment_n_m", wrench.moment_n_m.iter().all(|x| x.is_finite())),
         ("point_m", wrench.point_m.iter().all(|x| x.is_finite())),
     ] {
         if !ok {
@@ -462,23 +453,9 @@ mod tests {
     #[test]
     fn pure_translation_is_not_an_axis_at_infinity() {
         let v = Vector3::new(1e-4, 0.0, 0.0);
-        let axis = mozzi_axis(
-            &Vector3::new(0.0, 0.0, 1e-20),
-            &v,
-            &Point3::origin(),
-            0.5,
-            1e-9,
-        );
-        assert!(
-            matches!(axis, ScrewAxis::Translation { distance_m, .. } if (distance_m - 1e-4).abs() < 1e-18)
-        );
-        let rest = mozzi_axis(
-            &Vector3::zeros(),
-            &Vector3::zeros(),
-            &Point3::origin(),
-            0.5,
-            1e-9,
-        );
+        let axis = mozzi_axis(&Vector3::new(0.0, 0.0, 1e-20), &v, &Point3::origin(), 0.5, 1e-9);
+        assert!(matches!(axis, ScrewAxis::Translation { distance_m, .. } if (distance_m - 1e-4).abs() < 1e-18));
+        let rest = mozzi_axis(&Vector3::zeros(), &Vector3::zeros(), &Point3::origin(), 0.5, 1e-9);
         assert_eq!(rest, ScrewAxis::Rest);
         assert_eq!(rest.pitch_m_per_rad(), None);
     }
@@ -488,15 +465,10 @@ mod tests {
         let (j, p, _) = planar_rrr([0.1, 0.9, -0.5], [0.5, 0.4, 0.2]);
         let w = Wrench::force_at(Vector3::x(), p);
         let params = ComplianceParams::default();
-        let k = |v: Vec<f64>| JointStiffness {
-            stiffness_n_m_rad: v,
-        };
+        let k = |v: Vec<f64>| JointStiffness { stiffness_n_m_rad: v };
         assert_eq!(
             deflection(&j, &p, &k(vec![1.0, 0.0, 1.0]), &w, &params),
-            Err(ComplianceError::BadStiffness {
-                joint: 1,
-                value: 0.0
-            })
+            Err(ComplianceError::BadStiffness { joint: 1, value: 0.0 })
         );
         assert_eq!(
             deflection(&j, &p, &k(vec![1.0, 1.0]), &w, &params),
@@ -508,10 +480,7 @@ mod tests {
         };
         assert_eq!(
             deflection(&j, &p, &k(vec![1.0; 3]), &w, &p4),
-            Err(ComplianceError::NoSuchJoint {
-                joint: 4,
-                joints: 3
-            })
+            Err(ComplianceError::NoSuchJoint { joint: 4, joints: 3 })
         );
         let nan = Wrench::force_at(Vector3::new(f64::NAN, 0.0, 0.0), p);
         assert_eq!(

@@ -181,13 +181,11 @@ impl Burr {
         let feed_speed_mm_s = non_negative("feed_speed_mm_s", self.feed_speed_mm_s)?;
         let u = non_negative(
             "specific_energy_ws_mm3",
-            self.specific_energy_ws_mm3
-                .unwrap_or(params.specific_energy_ws_mm3),
+            self.specific_energy_ws_mm3.unwrap_or(params.specific_energy_ws_mm3),
         )?;
         let w = positive(
             "spindle_speed_rad_s",
-            self.spindle_speed_rad_s
-                .unwrap_or(params.spindle_speed_rad_s),
+            self.spindle_speed_rad_s.unwrap_or(params.spindle_speed_rad_s),
         )?;
         if height_mm >= wheel_radius_mm {
             return Err(BurrFieldError::HeightNotBelowRadius {
@@ -222,8 +220,7 @@ impl BurrSi {
     /// low burrs keep full precision; a zero-height burr has R_eq = R (the
     /// limit of eq. 7).
     pub fn force(&self) -> DeburrForce {
-        let scale = self.width_m * self.feed_speed_m_s * self.specific_energy_j_m3
-            / self.spindle_speed_rad_s;
+        let scale = self.width_m * self.feed_speed_m_s * self.specific_energy_j_m3 / self.spindle_speed_rad_s;
         let ratio = self.height_m / self.wheel_radius_m;
         let log_term = -(-ratio).ln_1p();
         let equivalent_radius_m = if self.height_m == 0.0 {
@@ -300,10 +297,7 @@ mod tests {
             // R_eq = R - h/2 - h^2/(12 R) + O(h^3).
             assert!((r_eq_mm - (r - h / 2.0)).abs() <= h * h / (12.0 * r) * 1.01 + 1e-12);
         }
-        let zero = burr(0.0, r)
-            .to_si(&DeburrParams::default())
-            .unwrap()
-            .force();
+        let zero = burr(0.0, r).to_si(&DeburrParams::default()).unwrap().force();
         assert_eq!(zero.force_n, 0.0);
         assert_eq!(zero.equivalent_radius_m, r * M_PER_MM);
     }
@@ -313,10 +307,7 @@ mod tests {
         let r = 50.0;
         let mut last = 0.0;
         for gap in [1.0, 1e-2, 1e-4, 1e-8] {
-            let f = burr(r - gap, r)
-                .to_si(&DeburrParams::default())
-                .unwrap()
-                .force();
+            let f = burr(r - gap, r).to_si(&DeburrParams::default()).unwrap().force();
             assert!(f.force_n > last);
             last = f.force_n;
         }
@@ -341,17 +332,11 @@ mod tests {
         ));
         assert!(matches!(
             err(burr(-1.0, 50.0)),
-            BurrFieldError::Negative {
-                field: "height_mm",
-                ..
-            }
+            BurrFieldError::Negative { field: "height_mm", .. }
         ));
         assert!(matches!(
             err(burr(f64::NAN, 50.0)),
-            BurrFieldError::NotFinite {
-                field: "height_mm",
-                ..
-            }
+            BurrFieldError::NotFinite { field: "height_mm", .. }
         ));
         assert!(matches!(
             err(burr(1.0, f64::INFINITY)),
@@ -369,13 +354,7 @@ mod tests {
         ));
         let mut b = burr(1.0, 50.0);
         b.width_mm = -2.0;
-        assert!(matches!(
-            err(b),
-            BurrFieldError::Negative {
-                field: "width_mm",
-                ..
-            }
-        ));
+        assert!(matches!(err(b), BurrFieldError::Negative { field: "width_mm", .. }));
         let mut b = burr(1.0, 50.0);
         b.feed_speed_mm_s = f64::NEG_INFINITY;
         assert!(matches!(
@@ -417,15 +396,10 @@ mod tests {
             spindle_speed_rad_s: 600.0,
         };
         assert_eq!(b.to_si(&p).unwrap(), burr(1.0, 50.0).to_si(&p).unwrap());
-        let parsed: Result<DeburrParams, _> =
-            serde_json::from_str(r#"{"specific_energy_ws_mm3": 1.0, "oops": 2}"#);
+        let parsed: Result<DeburrParams, _> = serde_json::from_str(r#"{"specific_energy_ws_mm3": 1.0, "oops": 2}"#);
         assert!(parsed.is_err());
-        let parsed: DeburrParams =
-            serde_json::from_str(r#"{"specific_energy_ws_mm3": 1.0}"#).unwrap();
-        assert_eq!(
-            parsed.spindle_speed_rad_s,
-            DeburrParams::default().spindle_speed_rad_s
-        );
+        let parsed: DeburrParams = serde_json::from_str(r#"{"specific_energy_ws_mm3": 1.0}"#).unwrap();
+        assert_eq!(parsed.spindle_speed_rad_s, DeburrParams::default().spindle_speed_rad_s);
     }
 
     proptest! {

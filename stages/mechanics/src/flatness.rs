@@ -262,18 +262,11 @@ mod tests {
     #[test]
     fn eq_55_passive_joint_needs_no_torque() {
         let arm = ArmParams::default().underactuated().unwrap();
-        let (qa, qb) = (
-            [0.0, -120f64.to_radians()],
-            [90f64.to_radians(), 30f64.to_radians()],
-        );
+        let (qa, qb) = ([0.0, -120f64.to_radians()], [90f64.to_radians(), 30f64.to_radians()]);
         for t_f in [0.5, 2.0] {
             for i in 0..=20 {
                 let [q, _, _, tau] = flat_state(&arm, qa, qb, t_f, t_f * i as f64 / 20.0).unwrap();
-                assert!(
-                    tau[2].abs() < 1e-9 * (1.0 + tau[0].abs()),
-                    "tau3 = {}",
-                    tau[2]
-                );
+                assert!(tau[2].abs() < 1e-9 * (1.0 + tau[0].abs()), "tau3 = {}", tau[2]);
                 if i == 0 || i == 20 {
                     assert!(q[2].abs() < 1e-12);
                 }
@@ -317,20 +310,14 @@ mod tests {
         };
         // Swing scales as 1 / T_f^2 (q3 = -I3 y2'' / k3).
         assert!((swing(0.5) / swing(5.0) - 100.0).abs() < 1e-6);
-        assert!(
-            swing(0.5) > 0.5,
-            "large swing at T_f = 0.5 s: {}",
-            swing(0.5)
-        );
+        assert!(swing(0.5) > 0.5, "large swing at T_f = 0.5 s: {}", swing(0.5));
         assert!(
             swing(5.0) < 2f64.to_radians(),
             "small swing at T_f = 5 s: {}",
             swing(5.0)
         );
         // Short moves: the under-actuated arm needs more torque; long moves: similar.
-        assert!(
-            peak_tau(0.5, ArmSystem::Underactuated) > 1.2 * peak_tau(0.5, ArmSystem::FullyActuated)
-        );
+        assert!(peak_tau(0.5, ArmSystem::Underactuated) > 1.2 * peak_tau(0.5, ArmSystem::FullyActuated));
         let (u5, f5) = (
             peak_tau(5.0, ArmSystem::Underactuated),
             peak_tau(5.0, ArmSystem::FullyActuated),
@@ -342,10 +329,7 @@ mod tests {
     fn eq_58_flat_torques_drive_the_passive_arm_from_q_a_to_q_b() {
         use crate::response::{integrate, ArmOde};
         let arm = ArmParams::default().underactuated().unwrap();
-        let (qa, qb) = (
-            [0.0, -120f64.to_radians()],
-            [90f64.to_radians(), 30f64.to_radians()],
-        );
+        let (qa, qb) = ([0.0, -120f64.to_radians()], [90f64.to_radians(), 30f64.to_radians()]);
         let t_f = 0.8;
         let sys = ArmOde {
             arm: &arm,
@@ -362,12 +346,7 @@ mod tests {
         let (_, ys) = integrate(sys, 0.0, t_f, y0, Some(t_f / 40.0), 1e-10).unwrap();
         let end = ys.last().unwrap();
         for (i, target) in [qb[0], qb[1], 0.0].iter().enumerate() {
-            assert!(
-                (end[i] - target).abs() < 1e-5,
-                "q{} = {} vs {target}",
-                i + 1,
-                end[i]
-            );
+            assert!((end[i] - target).abs() < 1e-5, "q{} = {} vs {target}", i + 1, end[i]);
             assert!(end[3 + i].abs() < 1e-4, "q{}' = {}", i + 1, end[3 + i]);
         }
     }
@@ -388,21 +367,12 @@ mod tests {
             t_f_s: vec![],
             ..Default::default()
         };
-        assert!(ptp_moves(&ua, &fa, &bad)
-            .unwrap_err()
-            .to_string()
-            .contains("t_f_s"));
+        assert!(ptp_moves(&ua, &fa, &bad).unwrap_err().to_string().contains("t_f_s"));
         let bad = PtpParams {
             q_a_deg: [f64::NAN, 0.0],
             ..Default::default()
         };
-        assert!(ptp_moves(&ua, &fa, &bad)
-            .unwrap_err()
-            .to_string()
-            .contains("q_a_deg"));
-        assert_eq!(
-            ptp_moves(&fa, &fa, &PtpParams::default()),
-            Err(ArmError::NotFlat)
-        );
+        assert!(ptp_moves(&ua, &fa, &bad).unwrap_err().to_string().contains("q_a_deg"));
+        assert_eq!(ptp_moves(&fa, &fa, &PtpParams::default()), Err(ArmError::NotFlat));
     }
 }

@@ -87,9 +87,7 @@ pub fn urdf_inertials(xml: &str) -> Result<Vec<LinkInertial>, InertialError> {
                 Translation3::new(x, y, z),
                 UnitQuaternion::from_euler_angles(r, p, w),
             ),
-            inertia_kg_m2: Matrix3::new(
-                t.ixx, t.ixy, t.ixz, t.ixy, t.iyy, t.iyz, t.ixz, t.iyz, t.izz,
-            ),
+            inertia_kg_m2: Matrix3::new(t.ixx, t.ixy, t.ixz, t.ixy, t.iyy, t.iyz, t.ixz, t.iyz, t.izz),
         });
     }
     Ok(out)
@@ -99,11 +97,7 @@ pub fn urdf_inertials(xml: &str) -> Result<Vec<LinkInertial>, InertialError> {
 ///
 /// # Performance
 /// One FK plus one point Jacobian per link.
-pub fn mass_matrix(
-    model: &RobotModel,
-    q: &[f64],
-    inertials: &[LinkInertial],
-) -> Result<DMatrix<f64>, InertialError> {
+pub fn mass_matrix(model: &RobotModel, q: &[f64], inertials: &[LinkInertial]) -> Result<DMatrix<f64>, InertialError> {
     let frames = fk::fk(model, q)?;
     let n = model.dof();
     let mut m = DMatrix::zeros(n, n);
@@ -210,11 +204,7 @@ mod tests {
         let Some((model, inertials)) = ur5e() else {
             return;
         };
-        assert_eq!(
-            inertials.len(),
-            7,
-            "base, shoulder, upper arm, forearm, three wrists"
-        );
+        assert_eq!(inertials.len(), 7, "base, shoulder, upper arm, forearm, three wrists");
         let q = [0.3, -1.2, 1.5, -0.8, 1.1, 0.4];
         let m = mass_matrix(&model, &q, &inertials).unwrap();
         assert!((&m - m.transpose()).amax() < 1e-12);
@@ -224,11 +214,7 @@ mod tests {
         let frames = fk::fk(&model, &q).unwrap();
         let mut m11 = 0.0;
         for li in &inertials {
-            let body = model
-                .bodies()
-                .iter()
-                .position(|b| b.name == li.link)
-                .unwrap();
+            let body = model.bodies().iter().position(|b| b.name == li.link).unwrap();
             let w = frames.world_from_link[body] * li.link_from_com;
             let r = w.rotation.to_rotation_matrix();
             let iw = r.matrix() * li.inertia_kg_m2 * r.matrix().transpose();
@@ -244,11 +230,7 @@ mod tests {
                 m11 += li.mass_kg * (c.x * c.x + c.y * c.y) + iw[(2, 2)];
             }
         }
-        assert!(
-            (m[(0, 0)] - m11).abs() < 1e-9 * m11,
-            "{} vs {m11}",
-            m[(0, 0)]
-        );
+        assert!((m[(0, 0)] - m11).abs() < 1e-9 * m11, "{} vs {m11}", m[(0, 0)]);
         // Joint stiffness of the Viper's Table 13 order of magnitude, joints 1-3.
         let k = [12913.0, 9738.0, 10240.0, 1706.0, 336.0, 300.0];
         let modes = predict_modes(&model, &q, &inertials, &k, &[1]).unwrap();

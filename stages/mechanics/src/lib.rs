@@ -53,8 +53,7 @@ pub mod underactuated;
 use serde::{Deserialize, Serialize};
 
 pub use compliance::{
-    deflection, mozzi_axis, ComplianceError, ComplianceParams, Deflection, JointStiffness,
-    ScrewAxis, Wrench,
+    deflection, mozzi_axis, ComplianceError, ComplianceParams, Deflection, JointStiffness, ScrewAxis, Wrench,
 };
 pub use deburr::{deburr_force, Burr, BurrError, BurrFieldError, DeburrForceRow, DeburrParams};
 

@@ -86,22 +86,13 @@ fn check_square(field: &'static str, m: &DMatrix<f64>, n: usize) -> Result<(), M
 ///
 /// # Performance
 /// One Cholesky and one symmetric eigen-decomposition of n x n matrices.
-pub fn natural_modes(
-    mass: &DMatrix<f64>,
-    stiffness: &DMatrix<f64>,
-) -> Result<Vec<Mode>, ModesError> {
+pub fn natural_modes(mass: &DMatrix<f64>, stiffness: &DMatrix<f64>) -> Result<Vec<Mode>, ModesError> {
     let n = mass.nrows();
     check_square("mass", mass, n)?;
     check_square("stiffness", stiffness, n)?;
-    let chol = mass
-        .clone()
-        .cholesky()
-        .ok_or(ModesError::MassNotPositiveDefinite)?;
+    let chol = mass.clone().cholesky().ok_or(ModesError::MassNotPositiveDefinite)?;
     let l = chol.l();
-    let l_inv = l
-        .clone()
-        .try_inverse()
-        .ok_or(ModesError::MassNotPositiveDefinite)?;
+    let l_inv = l.clone().try_inverse().ok_or(ModesError::MassNotPositiveDefinite)?;
     let a = &l_inv * stiffness * l_inv.transpose();
     let a = (&a + a.transpose()) * 0.5;
     let eig = a.symmetric_eigen();
@@ -145,10 +136,7 @@ pub struct JointAxis {
 /// Joint-space mass matrix of a spatial serial arm of revolute joints
 /// (eq. 49-51): M = sum_i m_i Jv_i^T Jv_i + Jw_i^T I_i Jw_i, where link i
 /// moves with joints 0..=i. `links\[i\]` is carried by `joints\[i\]`.
-pub fn serial_mass_matrix(
-    joints: &[JointAxis],
-    links: &[LinkInertia],
-) -> Result<DMatrix<f64>, ModesError> {
+pub fn serial_mass_matrix(joints: &[JointAxis], links: &[LinkInertia]) -> Result<DMatrix<f64>, ModesError> {
     let n = joints.len();
     if links.len() != n {
         return Err(ModesError::Shape {
@@ -186,9 +174,7 @@ pub fn serial_mass_matrix(
         for a in 0..=i {
             for b in 0..=i {
                 m[(a, b)] += link.mass_kg * jv[a].dot(&jv[b])
-                    + joints[a]
-                        .axis
-                        .dot(&(link.inertia_kg_m2 * joints[b].axis.into_inner()));
+                    + joints[a].axis.dot(&(link.inertia_kg_m2 * joints[b].axis.into_inner()));
             }
         }
     }
@@ -223,21 +209,14 @@ mod tests {
             &DMatrix::from_element(1, 1, 9738.0),
         )
         .unwrap();
-        assert!(
-            (modes[0].freq_hz - 17.5).abs() < 0.05,
-            "{}",
-            modes[0].freq_hz
-        );
+        assert!((modes[0].freq_hz - 17.5).abs() < 0.05, "{}", modes[0].freq_hz);
     }
 
     #[test]
     fn rejects_bad_matrices() {
         let m = DMatrix::from_row_slice(2, 2, &[1.0, 0.0, 0.0, -1.0]);
         let k = DMatrix::identity(2, 2);
-        assert_eq!(
-            natural_modes(&m, &k),
-            Err(ModesError::MassNotPositiveDefinite)
-        );
+        assert_eq!(natural_modes(&m, &k), Err(ModesError::MassNotPositiveDefinite));
         let m = DMatrix::identity(2, 2);
         let k_bad = DMatrix::from_row_slice(2, 2, &[1.0, 2.0, 0.0, 1.0]);
         assert_eq!(
@@ -247,10 +226,7 @@ mod tests {
         let k3 = DMatrix::identity(3, 3);
         assert!(matches!(
             natural_modes(&m, &k3),
-            Err(ModesError::Shape {
-                field: "stiffness",
-                ..
-            })
+            Err(ModesError::Shape { field: "stiffness", .. })
         ));
         let kneg = DMatrix::from_row_slice(2, 2, &[1.0, 0.0, 0.0, -1.0]);
         assert!(matches!(

@@ -133,11 +133,7 @@ pub(crate) fn check_vec(field: &'static str, values: &[f64], n: usize) -> Result
 impl PlanarArm {
     /// Builds an arm; masses and lengths must be > 0, centre-of-mass offsets,
     /// centroidal inertias, stiffnesses and gravity >= 0.
-    pub fn new(
-        links: Vec<PlanarLink>,
-        stiffness_n_m_rad: Vec<f64>,
-        gravity_m_s2: f64,
-    ) -> Result<Self, ArmError> {
+    pub fn new(links: Vec<PlanarLink>, stiffness_n_m_rad: Vec<f64>, gravity_m_s2: f64) -> Result<Self, ArmError> {
         if links.is_empty() {
             return Err(ArmError::Length {
                 field: "links",
@@ -253,8 +249,7 @@ impl PlanarArm {
             (j.max(k).max(l)..n)
                 .map(|i| {
                     let r = |a: usize| c[i] - p[a];
-                    self.links[i].mass_kg
-                        * (cross2(&r(j.max(l)), &r(k)) + cross2(&r(k.max(l)), &r(j)))
+                    self.links[i].mass_kg * (cross2(&r(j.max(l)), &r(k)) + cross2(&r(k.max(l)), &r(j)))
                 })
                 .sum()
         })
@@ -277,10 +272,7 @@ impl PlanarArm {
         let n = self.dof();
         let (p, c) = self.frames(q);
         DVector::from_fn(n, |j, _| {
-            self.gravity_m_s2
-                * (j..n)
-                    .map(|i| self.links[i].mass_kg * (c[i].x - p[j].x))
-                    .sum::<f64>()
+            self.gravity_m_s2 * (j..n).map(|i| self.links[i].mass_kg * (c[i].x - p[j].x)).sum::<f64>()
         })
     }
 
@@ -344,11 +336,7 @@ impl ArmParams {
             inertia_cm_kg_m2: m * a * a / 12.0,
         };
         PlanarArm::new(
-            vec![
-                rod(m1, a1, a1 / 2.0),
-                rod(m2, a2, a2 / 2.0),
-                rod(m3, a3, 0.0),
-            ],
+            vec![rod(m1, a1, a1 / 2.0), rod(m2, a2, a2 / 2.0), rod(m3, a3, 0.0)],
             self.stiffness_n_m_rad.to_vec(),
             self.gravity_m_s2,
         )
@@ -401,22 +389,11 @@ mod tests {
         let [m1, m2, m3] = p.masses_kg;
         let [a1, a2, a3] = p.lengths_m;
         let (l1, l2) = (a1 / 2.0, a2 / 2.0);
-        let (i1, i2, i3) = (
-            m1 * a1 * a1 / 12.0,
-            m2 * a2 * a2 / 12.0,
-            m3 * a3 * a3 / 12.0,
-        );
+        let (i1, i2, i3) = (m1 * a1 * a1 / 12.0, m2 * a2 * a2 / 12.0, m3 * a3 * a3 / 12.0);
         for q2 in [-2.0f64, -0.3, 0.0, 0.7, 1.9] {
             let q = [0.4, q2, -0.6];
             let j1 = a1 * q2.cos() * (a2 * m3 + l2 * m2);
-            let m11 = i1
-                + i2
-                + i3
-                + a1 * a1 * (m2 + m3)
-                + a2 * a2 * m3
-                + l1 * l1 * m1
-                + l2 * l2 * m2
-                + 2.0 * j1;
+            let m11 = i1 + i2 + i3 + a1 * a1 * (m2 + m3) + a2 * a2 * m3 + l1 * l1 * m1 + l2 * l2 * m2 + 2.0 * j1;
             let m12 = i2 + i3 + a2 * a2 * m3 + l2 * l2 * m2 + j1;
             let m22 = i2 + i3 + a2 * a2 * m3 + l2 * l2 * m2;
             let expect = DMatrix::from_row_slice(3, 3, &[m11, m12, i3, m12, m22, i3, i3, i3, i3]);
@@ -472,9 +449,7 @@ mod tests {
             let g3 = ua.gravity(&[0.3, q2, 0.0]);
             let g2 = fa.gravity(&[0.3, q2]);
             assert!((g3.rows(0, 2) - &g2).norm() < 1e-12);
-            assert!(
-                (ua.end_effector_m(&[0.3, q2, 0.0]) - fa.end_effector_m(&[0.3, q2])).norm() < 1e-15
-            );
+            assert!((ua.end_effector_m(&[0.3, q2, 0.0]) - fa.end_effector_m(&[0.3, q2])).norm() < 1e-15);
         }
     }
 
@@ -518,9 +493,7 @@ mod tests {
         }
         // M' - 2C skew for any velocity.
         let qd = [0.5, -0.2, 0.9];
-        let mdot: DMatrix<f64> = (0..3)
-            .map(|l| a.mass_matrix_derivative(&q, l) * qd[l])
-            .sum();
+        let mdot: DMatrix<f64> = (0..3).map(|l| a.mass_matrix_derivative(&q, l) * qd[l]).sum();
         let s = mdot - a.coriolis(&q, &qd) * 2.0;
         assert!((&s + s.transpose()).norm() < 1e-12);
         // Gravity is the gradient of the gravitational energy.

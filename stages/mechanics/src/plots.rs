@@ -52,9 +52,7 @@ fn backend_err<E: std::fmt::Display>(plot: &'static str) -> impl Fn(E) -> PlotEr
 fn padded(values: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
     let (lo, hi) = values
         .filter(|v| v.is_finite())
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
-            (a.min(v), b.max(v))
-        });
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v)));
     if !lo.is_finite() {
         return None;
     }
@@ -81,10 +79,8 @@ fn line_chart(
     series: &[Series],
     markers_x: &[f64],
 ) -> Result<(), PlotError> {
-    let xs = padded(series.iter().flat_map(|s| s.2.iter().map(|p| p.0)))
-        .ok_or(PlotError::NoData(plot))?;
-    let ys = padded(series.iter().flat_map(|s| s.2.iter().map(|p| p.1)))
-        .ok_or(PlotError::NoData(plot))?;
+    let xs = padded(series.iter().flat_map(|s| s.2.iter().map(|p| p.0))).ok_or(PlotError::NoData(plot))?;
+    let ys = padded(series.iter().flat_map(|s| s.2.iter().map(|p| p.1))).ok_or(PlotError::NoData(plot))?;
     let err = backend_err(plot);
     let mut chart = ChartBuilder::on(area)
         .caption(caption, ("sans-serif", 18))
@@ -227,15 +223,12 @@ pub fn response_svg(
         sel.iter().map(|r| (r.freq_hz, r.ee_amplitude_m)).collect(),
     ));
     let positive = |v: f64| v.is_finite() && v > 0.0;
-    let (x_lo, x_hi) =
-        padded(sel.iter().map(|r| r.freq_hz)).ok_or(PlotError::NoData("response"))?;
+    let (x_lo, x_hi) = padded(sel.iter().map(|r| r.freq_hz)).ok_or(PlotError::NoData("response"))?;
     let (y_lo, y_hi) = series
         .iter()
         .flat_map(|s| s.2.iter().map(|p| p.1))
         .filter(|v| positive(*v))
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
-            (a.min(v), b.max(v))
-        });
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v)));
     if !y_lo.is_finite() {
         return Err(PlotError::NoData("response"));
     }
@@ -283,9 +276,7 @@ pub fn response_svg(
                 ))
                 .map_err(&err)?
                 .label(*name)
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
-                });
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
         }
         chart
             .configure_series_labels()
@@ -466,9 +457,7 @@ pub fn mozzi_svg(scene: &MozziScene, title: &str) -> Result<String, PlotError> {
     let f_tip = scene.point_m + arrow(&scene.force_n);
     let d_tip = scene.point_m + arrow(&scene.displacement_m);
     let axis_line: Option<(Point3<f64>, Point3<f64>)> = match scene.axis {
-        ScrewAxis::Screw {
-            direction, point_m, ..
-        } => Some((
+        ScrewAxis::Screw { direction, point_m, .. } => Some((
             point_m - direction.into_inner() * 1.0,
             point_m + direction.into_inner() * 1.0,
         )),
@@ -481,11 +470,9 @@ pub fn mozzi_svg(scene: &MozziScene, title: &str) -> Result<String, PlotError> {
             let pr = |p: &Point3<f64>| (p[i], p[j]);
             let mut all: Vec<(f64, f64)> = scene.arm_points_m.iter().map(pr).collect();
             all.extend([pr(&scene.point_m), pr(&f_tip), pr(&d_tip)]);
-            let (lo, hi) = all
-                .iter()
-                .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| {
-                    (a.min(p.0).min(p.1), b.max(p.0).max(p.1))
-                });
+            let (lo, hi) = all.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| {
+                (a.min(p.0).min(p.1), b.max(p.0).max(p.1))
+            });
             let (lo, hi) = (lo - 0.1, hi + 0.1);
             let err = backend_err("mozzi");
             let mut chart = ChartBuilder::on(panel)
@@ -503,9 +490,7 @@ pub fn mozzi_svg(scene: &MozziScene, title: &str) -> Result<String, PlotError> {
                 ))
                 .map_err(&err)?
                 .label("arm")
-                .legend(|(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(3))
-                });
+                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(3)));
             chart
                 .draw_series(LineSeries::new(
                     vec![pr(&scene.point_m), pr(&f_tip)],
@@ -513,9 +498,7 @@ pub fn mozzi_svg(scene: &MozziScene, title: &str) -> Result<String, PlotError> {
                 ))
                 .map_err(&err)?
                 .label("F")
-                .legend(|(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], PALETTE[1].stroke_width(2))
-                });
+                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], PALETTE[1].stroke_width(2)));
             chart
                 .draw_series(LineSeries::new(
                     vec![pr(&scene.point_m), pr(&d_tip)],
@@ -523,9 +506,7 @@ pub fn mozzi_svg(scene: &MozziScene, title: &str) -> Result<String, PlotError> {
                 ))
                 .map_err(&err)?
                 .label("dO_t")
-                .legend(|(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], PALETTE[2].stroke_width(2))
-                });
+                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], PALETTE[2].stroke_width(2)));
             if let Some((a, b)) = axis_line {
                 chart
                     .draw_series(DashedLineSeries::new(
@@ -536,9 +517,7 @@ pub fn mozzi_svg(scene: &MozziScene, title: &str) -> Result<String, PlotError> {
                     ))
                     .map_err(&err)?
                     .label("Mozzi axis")
-                    .legend(|(x, y)| {
-                        PathElement::new(vec![(x, y), (x + 20, y)], PALETTE[0].stroke_width(2))
-                    });
+                    .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], PALETTE[0].stroke_width(2)));
             }
             chart
                 .configure_series_labels()
@@ -561,9 +540,7 @@ mod tests {
     #[test]
     fn figure_75_and_74_plots_are_svg_with_every_series() {
         let p = ArmParams::default();
-        let q2: Vec<f64> = (0..19)
-            .map(|i| (-180.0 + 20.0 * i as f64).to_radians())
-            .collect();
+        let q2: Vec<f64> = (0..19).map(|i| (-180.0 + 20.0 * i as f64).to_radians()).collect();
         let svg = natural_frequencies_svg(&natural_frequency_curve(&p, &q2).unwrap()).unwrap();
         assert!(svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"));
         for label in [
@@ -587,10 +564,7 @@ mod tests {
         assert!(paths.contains("T_f = 0.8 s") && paths.contains("fully actuated"));
         let traj = trajectory_svg(&samples, 2.0).unwrap();
         assert!(traj.contains("q3 passive") && traj.contains("tau2 fully act."));
-        assert_eq!(
-            trajectory_svg(&samples, 3.0),
-            Err(PlotError::NoData("trajectory"))
-        );
+        assert_eq!(trajectory_svg(&samples, 3.0), Err(PlotError::NoData("trajectory")));
         assert_eq!(
             natural_frequencies_svg(&[]),
             Err(PlotError::NoData("natural_frequencies"))

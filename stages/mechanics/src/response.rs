@@ -112,9 +112,7 @@ fn check_sweep(p: &SweepParams) -> Result<(), ArmError> {
         });
     }
     if p.points == 0 {
-        return Err(ArmError::FrequencyRange(
-            "points = 0: no frequency to evaluate".into(),
-        ));
+        return Err(ArmError::FrequencyRange("points = 0: no frequency to evaluate".into()));
     }
     if p.window_periods == 0 {
         return Err(ArmError::NotPositive {
@@ -305,18 +303,13 @@ pub(crate) fn integrate(
         1000,
         out_type,
     );
-    solver
-        .integrate()
-        .map_err(|e| ArmError::Integration(e.to_string()))?;
+    solver.integrate().map_err(|e| ArmError::Integration(e.to_string()))?;
     let keep = solver
         .x_out()
         .iter()
         .take_while(|&&t| t <= t1 + 1e-9 * (t1 - t0))
         .count();
-    Ok((
-        solver.x_out()[..keep].to_vec(),
-        solver.y_out()[..keep].to_vec(),
-    ))
+    Ok((solver.x_out()[..keep].to_vec(), solver.y_out()[..keep].to_vec()))
 }
 
 /// Steady-state amplitudes of the nonlinear arm at `freq_hz` by ODE
@@ -351,29 +344,19 @@ pub fn nonlinear_response(
         damping: model.damping.clone(),
         torque: Box::new(|t: f64, q: &[f64]| {
             let f = force * (w * t).sin();
-            arm.end_effector_jacobian(q).transpose() * DVector::from_column_slice(f.as_slice())
-                + &g0
+            arm.end_effector_jacobian(q).transpose() * DVector::from_column_slice(f.as_slice()) + &g0
         }),
     };
     let period = 1.0 / freq_hz;
     let settle = (p.settle_s / period).ceil() * period;
     let y_settled = if settle > 0.0 {
         let (_, ys) = integrate(make(), 0.0, settle, y0, None, p.rtol)?;
-        ys.last()
-            .cloned()
-            .expect("integration returns the end state")
+        ys.last().cloned().expect("integration returns the end state")
     } else {
         y0
     };
     let window = p.window_periods as f64 * period;
-    let (_, ys) = integrate(
-        make(),
-        settle,
-        settle + window,
-        y_settled,
-        Some(period / 64.0),
-        p.rtol,
-    )?;
+    let (_, ys) = integrate(make(), settle, settle + window, y_settled, Some(period / 64.0), p.rtol)?;
     let mut lo = vec![f64::INFINITY; n];
     let mut hi = vec![f64::NEG_INFINITY; n];
     let ee0 = arm.end_effector_m(q0);
@@ -388,9 +371,7 @@ pub fn nonlinear_response(
     }
     let amps: Vec<f64> = lo.iter().zip(&hi).map(|(a, b)| (b - a) / 2.0).collect();
     if amps.iter().any(|a| !a.is_finite()) {
-        return Err(ArmError::Integration(format!(
-            "non-finite response at {freq_hz} Hz"
-        )));
+        return Err(ArmError::Integration(format!("non-finite response at {freq_hz} Hz")));
     }
     Ok((amps, ee_amp))
 }
@@ -404,10 +385,7 @@ pub fn sweep_frequencies(natural_hz: &[f64], p: &SweepParams) -> Result<Vec<f64>
         vec![p.freq_start_hz]
     } else {
         (0..p.points)
-            .map(|i| {
-                p.freq_start_hz
-                    + (p.freq_stop_hz - p.freq_start_hz) * i as f64 / (p.points - 1) as f64
-            })
+            .map(|i| p.freq_start_hz + (p.freq_stop_hz - p.freq_start_hz) * i as f64 / (p.points - 1) as f64)
             .collect()
     };
     for &fn_hz in natural_hz {
@@ -424,12 +402,7 @@ pub fn sweep_frequencies(natural_hz: &[f64], p: &SweepParams) -> Result<Vec<f64>
 }
 
 /// Response rows of one arm at rest configuration q0 over the sweep.
-pub fn sweep(
-    system: ArmSystem,
-    arm: &PlanarArm,
-    q0: &[f64],
-    p: &SweepParams,
-) -> Result<Vec<ResponseRow>, ArmError> {
+pub fn sweep(system: ArmSystem, arm: &PlanarArm, q0: &[f64], p: &SweepParams) -> Result<Vec<ResponseRow>, ArmError> {
     check_sweep(p)?;
     let model = LinearModel::new(arm, q0, p)?;
     let natural: Vec<f64> = natural_modes(&model.mass, &arm.stiffness_matrix())?
@@ -495,11 +468,7 @@ pub fn active_peak_reduction(
     fa_natural_hz: &[f64],
 ) -> Vec<PeakReductionRow> {
     let band = |nat: &[f64], i: usize| {
-        let lo = if i == 0 {
-            0.0
-        } else {
-            (nat[i - 1] + nat[i]) / 2.0
-        };
+        let lo = if i == 0 { 0.0 } else { (nat[i - 1] + nat[i]) / 2.0 };
         let hi = if i + 1 == nat.len() {
             f64::INFINITY
         } else {
@@ -543,11 +512,7 @@ mod tests {
     fn eq_53_energy_conserved_in_free_undamped_motion() {
         // Soft springs so the motion is large and every nonlinear term works.
         let arm = PlanarArm::new(
-            ArmParams::default()
-                .underactuated()
-                .unwrap()
-                .links()
-                .to_vec(),
+            ArmParams::default().underactuated().unwrap().links().to_vec(),
             vec![5.0, 3.0, 2.0],
             9.81,
         )
@@ -556,9 +521,7 @@ mod tests {
         let energy = |y: &OdeState| {
             let q = [y[0], y[1], y[2]];
             let qd = [y[3], y[4], y[5]];
-            let springs: f64 = (0..3)
-                .map(|i| 0.5 * arm.stiffness_n_m_rad()[i] * q[i] * q[i])
-                .sum();
+            let springs: f64 = (0..3).map(|i| 0.5 * arm.stiffness_n_m_rad()[i] * q[i] * q[i]).sum();
             arm.kinetic_energy_j(&q, &qd) + arm.gravity_energy_j(&q) + springs
         };
         let sys = ArmOde {
@@ -605,16 +568,12 @@ mod tests {
         };
         let e2 = |y: &OdeState| {
             let (q, qd) = ([y[0], y[1]], [y[2], y[3]]);
-            arm2.kinetic_energy_j(&q, &qd)
-                + arm2.gravity_energy_j(&q)
-                + 0.5 * (q[0] * q[0] + q[1] * q[1])
+            arm2.kinetic_energy_j(&q, &qd) + arm2.gravity_energy_j(&q) + 0.5 * (q[0] * q[0] + q[1] * q[1])
         };
         let y0 = OdeState::from_vec(vec![1.0, 2.0, 0.0, -3.0]);
         let e0 = e2(&y0);
         let (_, ys) = integrate(sys, 0.0, 3.0, y0, Some(0.05), 1e-11).unwrap();
-        assert!(ys
-            .iter()
-            .all(|y| (e2(y) - e0).abs() < 1e-7 * e0.abs().max(1.0)));
+        assert!(ys.iter().all(|y| (e2(y) - e0).abs() < 1e-7 * e0.abs().max(1.0)));
     }
 
     #[test]
@@ -647,11 +606,7 @@ mod tests {
     fn bad_sweep_input_names_the_field() {
         let arm = ArmParams::default().fully_actuated().unwrap();
         let q0 = [0.0, 0.0];
-        let run = |p: SweepParams| {
-            sweep(ArmSystem::FullyActuated, &arm, &q0, &p)
-                .unwrap_err()
-                .to_string()
-        };
+        let run = |p: SweepParams| sweep(ArmSystem::FullyActuated, &arm, &q0, &p).unwrap_err().to_string();
         assert!(run(SweepParams {
             points: 0,
             ..Default::default()
@@ -673,13 +628,7 @@ mod tests {
             ..Default::default()
         })
         .contains("damping_ratio"));
-        let bad_q0 = sweep(
-            ArmSystem::FullyActuated,
-            &arm,
-            &[0.0],
-            &SweepParams::default(),
-        )
-        .unwrap_err();
+        let bad_q0 = sweep(ArmSystem::FullyActuated, &arm, &[0.0], &SweepParams::default()).unwrap_err();
         assert!(bad_q0.to_string().contains("q0"));
     }
 }

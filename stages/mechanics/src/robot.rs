@@ -11,9 +11,7 @@ use thiserror::Error;
 
 use crate::compliance::{ComplianceError, ComplianceParams, JointStiffness, Wrench};
 use crate::plots::MozziScene;
-use crate::tasks::{
-    deburr_wrench, task_deflection, AngleScore, ComplianceRow, Spin, TaskDeflection,
-};
+use crate::tasks::{deburr_wrench, task_deflection, AngleScore, ComplianceRow, Spin, TaskDeflection};
 use crate::TaskId;
 
 /// Joint stiffness of the Viper s650 identified in Table 13 \[N m/rad\];
@@ -184,12 +182,7 @@ pub fn task_compliance(
     )?;
     let normal = surface_normal(&world_from_tool, &task.surface_normal_tool)?;
     let t = tool_deflection(model, &task.joints_rad, stiffness, &wrench, &normal, params)?;
-    Ok(ComplianceRow::new(
-        task.task_id.clone(),
-        task.theta_rad,
-        0,
-        &t,
-    ))
+    Ok(ComplianceRow::new(task.task_id.clone(), task.theta_rad, 0, &t))
 }
 
 fn surface_normal(
@@ -281,8 +274,7 @@ pub fn score_tool_angles(
                 joints_rad: s.joints,
             })
             .collect();
-        let scores =
-            score_configurations(model, &configs, stiffness, wrench, surface_normal, params);
+        let scores = score_configurations(model, &configs, stiffness, wrench, surface_normal, params);
         for (c, s) in configs.into_iter().zip(scores) {
             if let Ok(s) = s {
                 out.push((c, s));
@@ -325,12 +317,7 @@ mod tests {
         (p + w.cross(&v) / w.norm_squared(), w.normalize())
     }
 
-    fn axis_of(
-        model: &RobotModel,
-        q: &[f64],
-        force: Vector3<f64>,
-        point: Point3<f64>,
-    ) -> (ScrewAxis, Vector3<f64>) {
+    fn axis_of(model: &RobotModel, q: &[f64], force: Vector3<f64>, point: Point3<f64>) -> (ScrewAxis, Vector3<f64>) {
         let jac = fk::jacobian(model, q).unwrap();
         let d = deflection(
             &jac,
@@ -348,15 +335,9 @@ mod tests {
         let m = viper();
         let q = q_a();
         let (_, y_axis) = joint_axis(&m, &q, 1);
-        assert!(
-            y_axis.cross(&Vector3::y()).norm() < 1e-12,
-            "joint 2 axis {y_axis}"
-        );
+        assert!(y_axis.cross(&Vector3::y()).norm() < 1e-12, "joint 2 axis {y_axis}");
         let p = tool_point(&m, &q);
-        assert!(
-            p.y.abs() < 1e-12,
-            "configuration A lies in the x0-z0 plane: {p}"
-        );
+        assert!(p.y.abs() < 1e-12, "configuration A lies in the x0-z0 plane: {p}");
         // Configuration A (force on the arm plane) with x0 and z0 forces, and
         // configuration B (eccentric point, y = 0.1 m) with a z0 force.
         let eccentric = p + Vector3::new(0.0, 0.1, 0.0);
@@ -373,10 +354,7 @@ mod tests {
                     rotation_rad,
                     ..
                 } => {
-                    assert!(
-                        direction.cross(&Vector3::y()).norm() < 1e-9,
-                        "{force}: {direction:?}"
-                    );
+                    assert!(direction.cross(&Vector3::y()).norm() < 1e-9, "{force}: {direction:?}");
                     assert!(
                         translation_m.abs() < 1e-9 * rotation_rad,
                         "no translation along the axis"
@@ -399,9 +377,7 @@ mod tests {
         let mut along = p - o2;
         along.y = 0.0;
         match axis_of(&m, &q, along.normalize() * 60.0, p).0 {
-            ScrewAxis::Screw {
-                direction, point_m, ..
-            } => {
+            ScrewAxis::Screw { direction, point_m, .. } => {
                 assert!(direction.cross(&a3).norm() < 1e-9);
                 assert!(
                     (point_m - o3).cross(&a3).norm() < 1e-9,
@@ -426,10 +402,7 @@ mod tests {
                     translation_m,
                     rotation_rad,
                 } => {
-                    assert!(
-                        direction.cross(&Vector3::z()).norm() < 1e-9,
-                        "{direction:?}"
-                    );
+                    assert!(direction.cross(&Vector3::z()).norm() < 1e-9, "{direction:?}");
                     assert!(
                         point_m.x.abs() < 1e-9 && point_m.y.abs() < 1e-9,
                         "axis through the base: {point_m}"
@@ -456,14 +429,8 @@ mod tests {
                 ..
             } => {
                 // Tilted: neither joint 1's axis nor joints 2-3's.
-                assert!(
-                    direction.cross(&Vector3::z()).norm() > 0.05,
-                    "{direction:?}"
-                );
-                assert!(
-                    direction.cross(&Vector3::y()).norm() > 0.05,
-                    "{direction:?}"
-                );
+                assert!(direction.cross(&Vector3::z()).norm() > 0.05, "{direction:?}");
+                assert!(direction.cross(&Vector3::y()).norm() > 0.05, "{direction:?}");
                 // A translation along the axis: pitch above 1 mm/rad.
                 assert!(
                     (translation_m / rotation_rad).abs() > 1e-3,
@@ -642,24 +609,12 @@ mod tests {
             ..task.clone()
         };
         assert!(matches!(
-            task_compliance(
-                &m,
-                &bad,
-                &viper_s650_table_13_stiffness(),
-                &ComplianceParams::default()
-            ),
+            task_compliance(&m, &bad, &viper_s650_table_13_stiffness(), &ComplianceParams::default()),
             Err(RobotComplianceError::Model(ModelError::JointCount { .. }))
         ));
         // Scores over the redundant angle: the same wrench, different arms.
         let world_from_task = fk::fk_tool(&m, &q).unwrap();
-        let wrench = deburr_wrench(
-            &world_from_task,
-            25.0,
-            0.049,
-            &Vector3::x(),
-            Spin::PositiveZ,
-        )
-        .unwrap();
+        let wrench = deburr_wrench(&world_from_task, 25.0, 0.049, &Vector3::x(), Spin::PositiveZ).unwrap();
         let normal = Unit::new_normalize(world_from_task.rotation * -Vector3::z());
         let thetas: Vec<f64> = (0..12).map(|k| (k as f64 * 30.0).to_radians()).collect();
         let scores = score_tool_angles(
@@ -676,9 +631,9 @@ mod tests {
             .iter()
             .filter_map(|(_, s)| s.normal_deflection_m.as_ref().ok().copied())
             .collect();
-        let (lo, hi) = normals.iter().fold((f64::MAX, f64::MIN), |(a, b), &x| {
-            (a.min(x.abs()), b.max(x.abs()))
-        });
+        let (lo, hi) = normals
+            .iter()
+            .fold((f64::MAX, f64::MIN), |(a, b), &x| (a.min(x.abs()), b.max(x.abs())));
         assert!(
             hi > 1.5 * lo,
             "the tool angle changes the normal deflection: {lo} .. {hi}"
@@ -686,13 +641,7 @@ mod tests {
         // At theta = 0 the IK solution that matches q reproduces the task row.
         let same = scores
             .iter()
-            .find(|(c, _)| {
-                c.theta_rad == 0.0
-                    && c.joints_rad
-                        .iter()
-                        .zip(&q)
-                        .all(|(a, b)| (a - b).abs() < 1e-6)
-            })
+            .find(|(c, _)| c.theta_rad == 0.0 && c.joints_rad.iter().zip(&q).all(|(a, b)| (a - b).abs() < 1e-6))
             .expect("IK finds the original configuration");
         let n0 = *same.1.normal_deflection_m.as_ref().unwrap();
         assert!((n0 - row.normal_deflection_m).abs() < 1e-9 * row.deflection_m.max(1e-12));

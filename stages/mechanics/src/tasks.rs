@@ -15,9 +15,7 @@
 use nalgebra::{Isometry3, Matrix6xX, Point3, Unit, Vector3};
 use serde::{Deserialize, Serialize};
 
-use crate::compliance::{
-    deflection, ComplianceError, ComplianceParams, Deflection, JointStiffness, ScrewAxis, Wrench,
-};
+use crate::compliance::{deflection, ComplianceError, ComplianceParams, Deflection, JointStiffness, ScrewAxis, Wrench};
 use crate::TaskId;
 
 /// Sense of the wheel's rotation about the tool z axis.
@@ -47,22 +45,17 @@ pub fn deburr_wrench(
             "equivalent_radius_m",
             equivalent_radius_m.is_finite() && equivalent_radius_m > 0.0,
         ),
-        (
-            "contact_dir_tool",
-            contact_dir_tool.iter().all(|x| x.is_finite()),
-        ),
+        ("contact_dir_tool", contact_dir_tool.iter().all(|x| x.is_finite())),
     ] {
         if !ok {
             return Err(ComplianceError::BadLoad { field });
         }
     }
-    let radial = Unit::try_new(
-        Vector3::new(contact_dir_tool.x, contact_dir_tool.y, 0.0),
-        1e-12,
-    )
-    .ok_or(ComplianceError::NotFinite {
-        field: "contact_dir_tool (no x-y component)",
-    })?;
+    let radial = Unit::try_new(Vector3::new(contact_dir_tool.x, contact_dir_tool.y, 0.0), 1e-12).ok_or(
+        ComplianceError::NotFinite {
+            field: "contact_dir_tool (no x-y component)",
+        },
+    )?;
     let surface_speed = Vector3::z().cross(&radial);
     let sign = match spin {
         Spin::PositiveZ => -1.0,
@@ -227,9 +220,7 @@ impl DeflectionPolicy {
         match (self, normal_deflection_m) {
             (DeflectionPolicy::Ignore, _) => Some(0.0),
             (_, None) => None,
-            (DeflectionPolicy::Limit { max_normal_m }, Some(d)) => {
-                (d.abs() <= *max_normal_m).then_some(0.0)
-            }
+            (DeflectionPolicy::Limit { max_normal_m }, Some(d)) => (d.abs() <= *max_normal_m).then_some(0.0),
             (DeflectionPolicy::Weigh { s_per_m }, Some(d)) => Some(s_per_m * d.abs()),
         }
     }
@@ -301,14 +292,7 @@ mod tests {
             Translation3::new(0.4, 0.1, 0.3),
             UnitQuaternion::from_euler_angles(0.3, -0.2, 1.1),
         );
-        let w = deburr_wrench(
-            &world_from_tool,
-            20.0,
-            0.049,
-            &Vector3::x(),
-            Spin::PositiveZ,
-        )
-        .unwrap();
+        let w = deburr_wrench(&world_from_tool, 20.0, 0.049, &Vector3::x(), Spin::PositiveZ).unwrap();
         let tool_z = world_from_tool.rotation * Vector3::z();
         let r = w.point_m - Point3::from(world_from_tool.translation.vector);
         assert!((r.norm() - 0.049).abs() < 1e-15);
@@ -317,31 +301,10 @@ mod tests {
         // The burr brakes the wheel: its moment about the spindle opposes the spin.
         assert!(r.cross(&w.force_n).dot(&tool_z) < 0.0);
         assert!((r.cross(&w.force_n).dot(&tool_z) + 20.0 * 0.049).abs() < 1e-12);
-        let back = deburr_wrench(
-            &world_from_tool,
-            20.0,
-            0.049,
-            &Vector3::x(),
-            Spin::NegativeZ,
-        )
-        .unwrap();
+        let back = deburr_wrench(&world_from_tool, 20.0, 0.049, &Vector3::x(), Spin::NegativeZ).unwrap();
         assert!((back.force_n + w.force_n).norm() < 1e-12);
-        assert!(deburr_wrench(
-            &world_from_tool,
-            20.0,
-            0.049,
-            &Vector3::z(),
-            Spin::PositiveZ
-        )
-        .is_err());
-        assert!(deburr_wrench(
-            &world_from_tool,
-            f64::NAN,
-            0.049,
-            &Vector3::x(),
-            Spin::PositiveZ
-        )
-        .is_err());
+        assert!(deburr_wrench(&world_from_tool, 20.0, 0.049, &Vector3::z(), Spin::PositiveZ).is_err());
+        assert!(deburr_wrench(&world_from_tool, f64::NAN, 0.049, &Vector3::x(), Spin::PositiveZ).is_err());
     }
 
     #[test]
@@ -353,11 +316,8 @@ mod tests {
         assert_eq!(limit.penalty_s(None), None);
         let weigh = DeflectionPolicy::Weigh { s_per_m: 1000.0 };
         assert_eq!(weigh.penalty_s(Some(-2e-4)), Some(0.2));
-        let parsed: DeflectionPolicy =
-            serde_json::from_str(r#"{"mode": "limit", "max_normal_m": 0.0001}"#).unwrap();
+        let parsed: DeflectionPolicy = serde_json::from_str(r#"{"mode": "limit", "max_normal_m": 0.0001}"#).unwrap();
         assert_eq!(parsed, limit);
-        assert!(
-            serde_json::from_str::<DeflectionPolicy>(r#"{"mode": "limit", "max": 1}"#).is_err()
-        );
+        assert!(serde_json::from_str::<DeflectionPolicy>(r#"{"mode": "limit", "max": 1}"#).is_err());
     }
 }

@@ -81,10 +81,7 @@ pub fn natural_frequencies_hz(arm: &PlanarArm, q2_rad: f64) -> Result<Vec<f64>, 
 }
 
 /// Figure 75 rows for both arms over `q2_rad`.
-pub fn natural_frequency_curve(
-    arm: &ArmParams,
-    q2_rad: &[f64],
-) -> Result<Vec<NaturalFrequencyRow>, ArmError> {
+pub fn natural_frequency_curve(arm: &ArmParams, q2_rad: &[f64]) -> Result<Vec<NaturalFrequencyRow>, ArmError> {
     let systems = [
         (ArmSystem::Underactuated, arm.underactuated()?),
         (ArmSystem::FullyActuated, arm.fully_actuated()?),
@@ -146,12 +143,7 @@ pub fn run(params: &UnderactuatedParams) -> Result<UnderactuatedOutput, ArmError
     let mut peak_reductions = Vec::new();
     for &q2_deg in &params.response_q2_deg {
         let q2 = q2_deg.to_radians();
-        let r_ua = sweep(
-            ArmSystem::Underactuated,
-            &ua,
-            &[0.0, q2, 0.0],
-            &params.sweep,
-        )?;
+        let r_ua = sweep(ArmSystem::Underactuated, &ua, &[0.0, q2, 0.0], &params.sweep)?;
         let r_fa = sweep(ArmSystem::FullyActuated, &fa, &[0.0, q2], &params.sweep)?;
         peak_reductions.extend(active_peak_reduction(
             &r_ua,
@@ -180,9 +172,7 @@ mod tests {
         let est = passive_mode_estimate_hz(&p).unwrap();
         // sqrt(2 / 0.04) / 2 pi = 1.125 Hz.
         assert!((est - 50f64.sqrt() / std::f64::consts::TAU).abs() < 1e-12);
-        let q2: Vec<f64> = (0..37)
-            .map(|i| (-180.0 + 10.0 * i as f64).to_radians())
-            .collect();
+        let q2: Vec<f64> = (0..37).map(|i| (-180.0 + 10.0 * i as f64).to_radians()).collect();
         let rows = natural_frequency_curve(&p, &q2).unwrap();
         for &q in &q2 {
             let f = |sys: ArmSystem| -> Vec<f64> {
@@ -194,11 +184,7 @@ mod tests {
             let (ua, fa) = (f(ArmSystem::Underactuated), f(ArmSystem::FullyActuated));
             assert_eq!((ua.len(), fa.len()), (3, 2));
             // eq. 62: the passive mode is nearly configuration independent.
-            assert!(
-                (ua[0] - est).abs() < 0.01 * est,
-                "q2 = {q}: {} vs {est}",
-                ua[0]
-            );
+            assert!((ua[0] - est).abs() < 0.01 * est, "q2 = {q}: {} vs {est}", ua[0]);
             // The two active modes of the under-actuated arm are higher.
             assert!(ua[1] > fa[0] && ua[2] > fa[1], "q2 = {q}: {ua:?} vs {fa:?}");
         }
@@ -240,12 +226,8 @@ mod tests {
         assert!(run(&p).unwrap_err().to_string().contains("q2_points"));
         p.q2_points = 5;
         p.arm.stiffness_n_m_rad[0] = 0.0;
-        assert!(run(&p)
-            .unwrap_err()
-            .to_string()
-            .contains("stiffness_n_m_rad[0]"));
-        let parsed: Result<UnderactuatedParams, _> =
-            serde_json::from_str(r#"{"sweep": {"pointz": 3}}"#);
+        assert!(run(&p).unwrap_err().to_string().contains("stiffness_n_m_rad[0]"));
+        let parsed: Result<UnderactuatedParams, _> = serde_json::from_str(r#"{"sweep": {"pointz": 3}}"#);
         assert!(parsed.is_err());
     }
 }

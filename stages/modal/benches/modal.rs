@@ -14,9 +14,7 @@ fn benches(c: &mut Criterion) {
     c.bench_function("frf_33ch_3blows_2048", |b| {
         b.iter(|| compute_frfs(&rec, &params).expect("synthetic data is valid"))
     });
-    let frfs = compute_frfs(&rec, &params)
-        .expect("synthetic data is valid")
-        .frfs;
+    let frfs = compute_frfs(&rec, &params).expect("synthetic data is valid").frfs;
     let fit = ModalFitParams::default();
     let band = frfs
         .usable_band_hz(fit.force_drop_db)
@@ -24,14 +22,7 @@ fn benches(c: &mut Criterion) {
     c.bench_function("lscf_order_80_stabilization", |b| {
         b.iter(|| {
             let h = FrfMatrix::from_frfs(&frfs, band).expect("band holds lines");
-            let d = lscf(
-                &h,
-                fit.min_order,
-                fit.max_order,
-                frfs.added_decay_per_s,
-                &fit.stability,
-            )
-            .expect("fit runs");
+            let d = lscf(&h, fit.min_order, fit.max_order, frfs.added_decay_per_s, &fit.stability).expect("fit runs");
             select_poles(&d, &fit.selection)
         })
     });

@@ -17,12 +17,7 @@ use spindle_modal::identify::{identify, ModalFitParams};
 use spindle_modal::synth::{synthesize, DoubleHit, HammerTestSpec};
 use spindle_modal::{Axis, ChannelId};
 
-fn write_case(
-    out: &Path,
-    case: &str,
-    frfs: &FrfData,
-    params: &ModalFitParams,
-) -> std::io::Result<()> {
+fn write_case(out: &Path, case: &str, frfs: &FrfData, params: &ModalFitParams) -> std::io::Result<()> {
     let t0 = std::time::Instant::now();
     let fit = identify(frfs, params).map_err(std::io::Error::other)?;
     let seconds = t0.elapsed().as_secs_f64();
@@ -32,12 +27,7 @@ fn write_case(
         let _ = write!(csv, ",re_{0}_{1},im_{0}_{1}", c.response, c.reference);
     }
     csv.push('\n');
-    for (k, f) in frfs
-        .freq_hz
-        .iter()
-        .enumerate()
-        .filter(|(_, &f)| f >= lo && f <= hi)
-    {
+    for (k, f) in frfs.freq_hz.iter().enumerate().filter(|(_, &f)| f >= lo && f <= hi) {
         let _ = write!(csv, "{f}");
         for c in &frfs.channels {
             let _ = write!(csv, ",{:e},{:e}", c.h[k].re, c.h[k].im);
@@ -47,14 +37,7 @@ fn write_case(
     std::fs::write(out.join(format!("{case}_frf.csv")), csv)?;
     let mut modes = String::from("mode,freq_hz,zeta,stability,seconds\n");
     for (i, m) in fit.modes.iter().enumerate() {
-        let _ = writeln!(
-            modes,
-            "{},{},{},{},{seconds}",
-            i + 1,
-            m.freq_hz,
-            m.zeta,
-            m.stability
-        );
+        let _ = writeln!(modes, "{},{},{},{},{seconds}", i + 1, m.freq_hz, m.zeta, m.stability);
     }
     std::fs::write(out.join(format!("{case}_spindle.csv")), modes)?;
     println!(
@@ -65,11 +48,7 @@ fn write_case(
 }
 
 fn main() -> std::io::Result<()> {
-    let out = PathBuf::from(
-        std::env::args()
-            .nth(1)
-            .unwrap_or_else(|| "target/modal_export".into()),
-    );
+    let out = PathBuf::from(std::env::args().nth(1).unwrap_or_else(|| "target/modal_export".into()));
     std::fs::create_dir_all(&out)?;
     let params = ModalFitParams::default();
     let rec = synthesize(&HammerTestSpec::viper_default(1), 1);
@@ -97,8 +76,7 @@ fn main() -> std::io::Result<()> {
             .frfs,
         &params,
     )?;
-    let beam =
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/datasets/modal/modelab_beam");
+    let beam = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/datasets/modal/modelab_beam");
     if beam.exists() {
         let mut frfs = Vec::new();
         for k in 1..=9 {

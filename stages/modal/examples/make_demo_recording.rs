@@ -17,18 +17,13 @@ fn main() -> std::io::Result<()> {
     let out = std::env::args()
         .nth(1)
         .map(PathBuf::from)
-        .unwrap_or_else(|| {
-            PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../datasets/modal"))
-        });
+        .unwrap_or_else(|| PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../datasets/modal")));
     std::fs::create_dir_all(&out)?;
     let rec = synthesize(&HammerTestSpec::viper_default(SEED), SEED);
     let csv = out.join("demo_viper_t1.csv");
     let toml = out.join("demo_viper_t1.toml");
     // Written to temporary names and renamed, so a failure leaves nothing half-written.
-    for (path, text) in [
-        (&csv, write_csv_recording(&rec)),
-        (&toml, viper_sidecar().to_toml()),
-    ] {
+    for (path, text) in [(&csv, write_csv_recording(&rec)), (&toml, viper_sidecar().to_toml())] {
         let tmp = path.with_extension("tmp");
         std::fs::write(&tmp, text)?;
         std::fs::rename(&tmp, path)?;

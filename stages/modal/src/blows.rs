@@ -127,12 +127,7 @@ pub fn blow_ranges(rec: &Recording, params: &BlowParams) -> Result<Vec<Range<usi
 }
 
 /// Checks one blow for double hits and clipping.
-pub fn inspect_blow(
-    rec: &Recording,
-    blow: usize,
-    range: Range<usize>,
-    params: &BlowParams,
-) -> BlowReport {
+pub fn inspect_blow(rec: &Recording, blow: usize, range: Range<usize>, params: &BlowParams) -> BlowReport {
     let f = &rec.force.samples[range.clone()];
     let pre = ((params.pretrigger_s * rec.sample_rate_hz).round() as usize).min(f.len());
     let offset = if pre >= 4 { mean(&f[..pre]) } else { 0.0 };
@@ -145,10 +140,7 @@ pub fn inspect_blow(
         }
     });
     let level = params.trigger_fraction * peak;
-    let trigger = f
-        .iter()
-        .position(|v| (v - offset).abs() >= level)
-        .unwrap_or(peak_idx);
+    let trigger = f.iter().position(|v| (v - offset).abs() >= level).unwrap_or(peak_idx);
     let mut report = BlowReport {
         blow,
         start_sample: range.start,

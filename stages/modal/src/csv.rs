@@ -84,18 +84,12 @@ fn classify(name: &str) -> Result<Column> {
 /// Parses a CSV recording; `sidecar` supplies sensitivities for volt columns
 /// and a stated sample rate to check. The result is converted to SI.
 pub fn parse_csv_recording(name: &str, text: &str, sidecar: Option<&Sidecar>) -> Result<Recording> {
-    let mut lines = text
-        .lines()
-        .enumerate()
-        .filter(|(_, l)| !l.trim().is_empty());
+    let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty());
     let (_, header) = lines.next().ok_or(ModalError::MissingColumn {
         column: "time_s".into(),
     })?;
     let header = header.trim_start_matches('\u{feff}');
-    let columns: Vec<Column> = header
-        .split(',')
-        .map(|c| classify(c.trim()))
-        .collect::<Result<_>>()?;
+    let columns: Vec<Column> = header.split(',').map(|c| classify(c.trim())).collect::<Result<_>>()?;
     let names: Vec<String> = header.split(',').map(|c| c.trim().to_string()).collect();
     for (i, n) in names.iter().enumerate() {
         if names[..i].contains(n) {
@@ -115,12 +109,7 @@ pub fn parse_csv_recording(name: &str, text: &str, sidecar: Option<&Sidecar>) ->
         .iter()
         .position(|c| matches!(c, Column::Force(_)))
         .ok_or(ModalError::MissingForceChannel)?;
-    if columns
-        .iter()
-        .filter(|c| matches!(c, Column::Force(_)))
-        .count()
-        > 1
-    {
+    if columns.iter().filter(|c| matches!(c, Column::Force(_))).count() > 1 {
         return Err(ModalError::BadColumn {
             column: names[force_col].clone(),
             reason: "more than one force column".into(),
@@ -134,9 +123,7 @@ pub fn parse_csv_recording(name: &str, text: &str, sidecar: Option<&Sidecar>) ->
         let fields: Vec<&str> = line.split(',').collect();
         if fields.len() != columns.len() {
             let (channel, len) = match fields.len().cmp(&columns.len()) {
-                std::cmp::Ordering::Less => {
-                    (names[fields.len()].clone(), values[fields.len()].len())
-                }
+                std::cmp::Ordering::Less => (names[fields.len()].clone(), values[fields.len()].len()),
                 _ => ("(extra field)".to_string(), values[0].len() + 1),
             };
             return Err(ModalError::UnequalLength {
@@ -259,9 +246,7 @@ pub fn parse_csv_recording(name: &str, text: &str, sidecar: Option<&Sidecar>) ->
         name: name.to_string(),
         sample_rate_hz,
         force: force.ok_or(ModalError::MissingForceChannel)?,
-        reference: sidecar
-            .map(Sidecar::reference)
-            .unwrap_or_else(default_reference),
+        reference: sidecar.map(Sidecar::reference).unwrap_or_else(default_reference),
         responses,
         blows: blow_col.map(|_| segments),
     };
@@ -323,8 +308,7 @@ pub fn write_csv_recording(rec: &Recording) -> String {
     }
     out.push('\n');
     let whole = 0..rec.len();
-    let segs: &[std::ops::Range<usize>] =
-        rec.blows.as_deref().unwrap_or(std::slice::from_ref(&whole));
+    let segs: &[std::ops::Range<usize>] = rec.blows.as_deref().unwrap_or(std::slice::from_ref(&whole));
     for (b, seg) in segs.iter().enumerate() {
         for i in seg.clone() {
             if segmented {

@@ -21,18 +21,10 @@ pub enum ModalError {
     },
     /// Time stamps go backwards or repeat.
     #[error("time column is not increasing at row {row} ({time_s} s after {prev_s} s)")]
-    NonMonotonicTime {
-        row: usize,
-        time_s: f64,
-        prev_s: f64,
-    },
+    NonMonotonicTime { row: usize, time_s: f64, prev_s: f64 },
     /// Time stamps are not equally spaced.
     #[error("irregular sampling at row {row}: step {dt_s} s, expected {expected_s} s")]
-    IrregularTime {
-        row: usize,
-        dt_s: f64,
-        expected_s: f64,
-    },
+    IrregularTime { row: usize, dt_s: f64, expected_s: f64 },
     /// Two recordings (or blows) of one test disagree on the sample rate.
     #[error("sample rate of `{channel}` is {rate_hz} Hz, expected {expected_hz} Hz")]
     SampleRateMismatch {
@@ -57,25 +49,13 @@ pub enum ModalError {
     BadColumn { column: String, reason: String },
     /// A text field could not be parsed.
     #[error("line {line}, field `{field}`: {reason}")]
-    Parse {
-        line: usize,
-        field: String,
-        reason: String,
-    },
+    Parse { line: usize, field: String, reason: String },
     /// A UFF file ends before its declared content.
     #[error("truncated UFF dataset {dataset} starting at line {line}: {reason}")]
-    TruncatedUff {
-        dataset: u32,
-        line: usize,
-        reason: String,
-    },
+    TruncatedUff { dataset: u32, line: usize, reason: String },
     /// A UFF record is malformed.
     #[error("UFF dataset {dataset} at line {line}: {reason}")]
-    BadUff {
-        dataset: u32,
-        line: usize,
-        reason: String,
-    },
+    BadUff { dataset: u32, line: usize, reason: String },
     /// The sensor sidecar is not valid TOML of the expected shape.
     #[error("sensor sidecar: {reason}")]
     Sidecar { reason: String },

@@ -141,10 +141,7 @@ impl FrfData {
                     expected: n,
                 });
             }
-            if let Some(i) =
-                c.h.iter()
-                    .position(|v| !(v.re.is_finite() && v.im.is_finite()))
-            {
+            if let Some(i) = c.h.iter().position(|v| !(v.re.is_finite() && v.im.is_finite())) {
                 return Err(ModalError::NonFinite {
                     channel: c.response.to_string(),
                     index: i,
@@ -291,9 +288,7 @@ pub fn compute_frfs(rec: &Recording, params: &FrfParams) -> Result<FrfResult> {
         .collect();
     let mut sff = vec![0.0; nf];
     for fspec in &force_spectra {
-        sff.iter_mut()
-            .zip(fspec)
-            .for_each(|(s, f)| *s += f.norm_sqr());
+        sff.iter_mut().zip(fspec).for_each(|(s, f)| *s += f.norm_sqr());
     }
     if sff.iter().all(|&v| v == 0.0) {
         return Err(ModalError::AllZeroForce {

@@ -123,10 +123,7 @@ pub fn parse_frf_text(bytes: &[u8]) -> Result<TextFrf> {
 
 /// Assembles text FRFs (with their response and reference channels) into one
 /// set; all must share the frequency axis. `kind` overrides the headers.
-pub fn frf_data_from_text(
-    frfs: Vec<(ChannelId, ChannelId, TextFrf)>,
-    kind: Option<FrfKind>,
-) -> Result<FrfData> {
+pub fn frf_data_from_text(frfs: Vec<(ChannelId, ChannelId, TextFrf)>, kind: Option<FrfKind>) -> Result<FrfData> {
     let Some((_, _, first)) = frfs.first() else {
         return Err(ModalError::InvalidParameter {
             name: "frfs".into(),

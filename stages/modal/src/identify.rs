@@ -8,9 +8,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{ModalError, Result};
 use crate::frf::FrfData;
-use crate::lscf::{
-    self, FrfMatrix, SelectedPole, SelectionParams, StabilityTolerances, StabilizationDiagram,
-};
+use crate::lscf::{self, FrfMatrix, SelectedPole, SelectionParams, StabilityTolerances, StabilizationDiagram};
 use crate::lsfd::{self, LsfdResult};
 
 /// Parameters of the `modal_fit` stage.
@@ -82,17 +80,10 @@ pub struct ModeRow {
 pub fn identify(frfs: &FrfData, params: &ModalFitParams) -> Result<ModalFit> {
     let band_hz = match params.band_hz {
         Some(b) => b,
-        None => frfs
-            .usable_band_hz(params.force_drop_db)
-            .unwrap_or_else(|| {
-                let lo = frfs
-                    .freq_hz
-                    .iter()
-                    .copied()
-                    .find(|&f| f > 0.0)
-                    .unwrap_or(0.0);
-                (lo, frfs.freq_hz.last().copied().unwrap_or(0.0))
-            }),
+        None => frfs.usable_band_hz(params.force_drop_db).unwrap_or_else(|| {
+            let lo = frfs.freq_hz.iter().copied().find(|&f| f > 0.0).unwrap_or(0.0);
+            (lo, frfs.freq_hz.last().copied().unwrap_or(0.0))
+        }),
     };
     if !(band_hz.0 >= 0.0 && band_hz.1 > band_hz.0) {
         return Err(ModalError::InvalidParameter {
@@ -110,10 +101,7 @@ pub fn identify(frfs: &FrfData, params: &ModalFitParams) -> Result<ModalFit> {
     )?;
     let mut modes = lscf::select_poles(&diagram, &params.selection);
     // Residues are fitted to the windowed FRFs, so they use the windowed poles.
-    let mut poles: Vec<_> = modes
-        .iter()
-        .map(|m| m.lambda() - frfs.added_decay_per_s)
-        .collect();
+    let mut poles: Vec<_> = modes.iter().map(|m| m.lambda() - frfs.added_decay_per_s).collect();
     if params.refine_iterations > 0 {
         poles = lsfd::refine_poles(frfs, &poles, band_hz, params.refine_iterations)?;
         for (m, p) in modes.iter_mut().zip(&poles) {
@@ -147,10 +135,8 @@ impl ModalFit {
     }
 
     fn local_fit_error(&self, frfs: &FrfData, m: &SelectedPole) -> f64 {
-        let half = (3.0 * m.zeta * m.freq_hz).max(
-            2.0 * (frfs.freq_hz.get(1).copied().unwrap_or(0.0)
-                - frfs.freq_hz.first().copied().unwrap_or(0.0)),
-        );
+        let half = (3.0 * m.zeta * m.freq_hz)
+            .max(2.0 * (frfs.freq_hz.get(1).copied().unwrap_or(0.0) - frfs.freq_hz.first().copied().unwrap_or(0.0)));
         let synth = &self.lsfd.synthesized;
         let (mut num, mut den) = (0.0, 0.0);
         for (i, &f) in synth.freq_hz.iter().enumerate() {

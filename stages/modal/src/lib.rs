@@ -109,11 +109,7 @@ impl ModalParams {
             format!("{} samples cannot show a plateau", b.clip_run),
         );
         if let Some(w) = b.force_window_s {
-            check(
-                w > 0.0,
-                "frf.blows.force_window_s",
-                format!("{w} s is not positive"),
-            );
+            check(w > 0.0, "frf.blows.force_window_s", format!("{w} s is not positive"));
         }
         if let Some(e) = b.exponential_end {
             check(

@@ -102,11 +102,7 @@ impl FrfMatrix {
     pub fn from_frfs(frfs: &FrfData, band_hz: (f64, f64)) -> Result<FrfMatrix> {
         frfs.validate()?;
         let idx: Vec<usize> = (0..frfs.freq_hz.len())
-            .filter(|&k| {
-                frfs.freq_hz[k] >= band_hz.0
-                    && frfs.freq_hz[k] <= band_hz.1
-                    && frfs.freq_hz[k] > 0.0
-            })
+            .filter(|&k| frfs.freq_hz[k] >= band_hz.0 && frfs.freq_hz[k] <= band_hz.1 && frfs.freq_hz[k] > 0.0)
             .collect();
         if idx.len() < 8 {
             return Err(ModalError::InvalidParameter {
@@ -127,23 +123,17 @@ impl FrfMatrix {
         resps.sort();
         resps.dedup();
         let cut = |h: &[C64]| idx.iter().map(|&k| h[k]).collect::<Vec<C64>>();
-        let grid = refs.len() > 1
-            && refs.len() <= resps.len()
-            && frfs.channels.len() == refs.len() * resps.len();
+        let grid = refs.len() > 1 && refs.len() <= resps.len() && frfs.channels.len() == refs.len() * resps.len();
         let rows = if grid {
             resps
                 .iter()
                 .map(|o| {
                     refs.iter()
                         .map(|r| {
-                            let c = frfs
-                                .channels
-                                .iter()
-                                .find(|c| &c.response == o && &c.reference == r);
-                            c.map(|c| cut(&c.h))
-                                .ok_or_else(|| ModalError::MissingColumn {
-                                    column: format!("{o}/{r}"),
-                                })
+                            let c = frfs.channels.iter().find(|c| &c.response == o && &c.reference == r);
+                            c.map(|c| cut(&c.h)).ok_or_else(|| ModalError::MissingColumn {
+                                column: format!("{o}/{r}"),
+                            })
                         })
                         .collect::<Result<Vec<_>>>()
                 })
@@ -319,11 +309,9 @@ pub fn lscf(
             .collect();
         current.sort_by(|a, b| a.freq_hz.total_cmp(&b.freq_hz));
         for c in &mut current {
-            let near = previous.iter().min_by(|a, b| {
-                (a.freq_hz - c.freq_hz)
-                    .abs()
-                    .total_cmp(&(b.freq_hz - c.freq_hz).abs())
-            });
+            let near = previous
+                .iter()
+                .min_by(|a, b| (a.freq_hz - c.freq_hz).abs().total_cmp(&(b.freq_hz - c.freq_hz).abs()));
             if let Some(pr) = near {
                 if (pr.freq_hz - c.freq_hz).abs() <= tol.freq_rel * c.freq_hz {
                     c.status = if (pr.zeta - c.zeta).abs() <= tol.zeta_rel * c.zeta {
@@ -391,10 +379,7 @@ impl SelectedPole {
     /// The continuous-time pole with positive imaginary part.
     pub fn lambda(&self) -> C64 {
         let w = 2.0 * std::f64::consts::PI * self.freq_hz;
-        C64::new(
-            -self.zeta * w,
-            w * (1.0 - self.zeta * self.zeta).max(0.0).sqrt(),
-        )
+        C64::new(-self.zeta * w, w * (1.0 - self.zeta * self.zeta).max(0.0).sqrt())
     }
 
     /// The pole with frequency and damping taken from `lambda`, stability kept.
@@ -418,9 +403,7 @@ pub fn select_poles(diagram: &StabilizationDiagram, params: &SelectionParams) ->
         .poles
         .iter()
         .filter(|p| p.status == PoleStatus::Stable && p.zeta < params.zeta_max)
-        .filter(|p| {
-            p.freq_hz > lo * (1.0 + params.edge_rel) && p.freq_hz < hi * (1.0 - params.edge_rel)
-        })
+        .filter(|p| p.freq_hz > lo * (1.0 + params.edge_rel) && p.freq_hz < hi * (1.0 - params.edge_rel))
         .collect();
     stable.sort_by(|a, b| a.freq_hz.total_cmp(&b.freq_hz));
     let mut clusters: Vec<Vec<&StabilizationPole>> = Vec::new();
@@ -452,12 +435,7 @@ pub fn select_poles(diagram: &StabilizationDiagram, params: &SelectionParams) ->
         per_order.sort_by_key(|p| p.order);
         let n_stable = per_order.len();
         let first = per_order[0].order;
-        let possible = diagram
-            .orders
-            .iter()
-            .filter(|&&o| o >= first)
-            .count()
-            .max(1);
+        let possible = diagram.orders.iter().filter(|&&o| o >= first).count().max(1);
         let stability = n_stable as f64 / possible as f64;
         if n_stable < params.min_stable_orders || stability < params.min_persistence {
             continue;

@@ -65,9 +65,7 @@ pub struct ModeShapeRow {
 /// Lines of `frfs` inside the band (0 Hz excluded: the residual terms are singular there).
 fn band_lines(frfs: &FrfData, band_hz: (f64, f64)) -> Vec<usize> {
     (0..frfs.freq_hz.len())
-        .filter(|&k| {
-            frfs.freq_hz[k] > 0.0 && frfs.freq_hz[k] >= band_hz.0 && frfs.freq_hz[k] <= band_hz.1
-        })
+        .filter(|&k| frfs.freq_hz[k] > 0.0 && frfs.freq_hz[k] >= band_hz.0 && frfs.freq_hz[k] <= band_hz.1)
         .collect()
 }
 
@@ -94,9 +92,7 @@ fn design(freq_hz: &[f64], idx: &[usize], poles: &[C64], power: i32) -> (DMatrix
         }
     }
     // Column scaling keeps the residual columns (w^-2 .. w^2) comparable.
-    let norms: Vec<f64> = (0..ncol)
-        .map(|c| a.column(c).norm().max(f64::MIN_POSITIVE))
-        .collect();
+    let norms: Vec<f64> = (0..ncol).map(|c| a.column(c).norm().max(f64::MIN_POSITIVE)).collect();
     for (c, n) in norms.iter().enumerate() {
         a.column_mut(c).scale_mut(1.0 / n);
     }
@@ -130,12 +126,7 @@ fn projection_residual(a: &DMatrix<f64>, b: &DMatrix<f64>) -> Option<DMatrix<f64
 ///
 /// # Performance
 /// Each iteration costs 2 x modes + 1 linear fits of all channels.
-pub fn refine_poles(
-    frfs: &FrfData,
-    poles: &[C64],
-    band_hz: (f64, f64),
-    max_iter: usize,
-) -> Result<Vec<C64>> {
+pub fn refine_poles(frfs: &FrfData, poles: &[C64], band_hz: (f64, f64), max_iter: usize) -> Result<Vec<C64>> {
     frfs.validate()?;
     let idx = band_lines(frfs, band_hz);
     let nm = poles.len();
@@ -210,8 +201,7 @@ pub fn refine_poles(
         .into_iter()
         .zip(poles)
         .map(|(new, old)| {
-            if new.re < 0.0 && new.im > 0.0 && (new.norm() - old.norm()).abs() <= 0.02 * old.norm()
-            {
+            if new.re < 0.0 && new.im > 0.0 && (new.norm() - old.norm()).abs() <= 0.02 * old.norm() {
                 new
             } else {
                 *old
@@ -251,9 +241,7 @@ pub fn lsfd(frfs: &FrfData, poles: &[C64], band_hz: (f64, f64)) -> Result<LsfdRe
         .clone()
         .svd(true, true)
         .solve(&b, 1e-12)
-        .map_err(|_| ModalError::Singular {
-            stage: "lsfd".into(),
-        })?;
+        .map_err(|_| ModalError::Singular { stage: "lsfd".into() })?;
     let fitted = &a * &x;
     let mut residues = vec![vec![C64::new(0.0, 0.0); nch]; nm];
     let mut fit_error = Vec::with_capacity(nch);
@@ -261,14 +249,9 @@ pub fn lsfd(frfs: &FrfData, poles: &[C64], band_hz: (f64, f64)) -> Result<LsfdRe
     let mut synth_channels = Vec::with_capacity(nch);
     for (c, ch) in frfs.channels.iter().enumerate() {
         for (r, res) in residues.iter_mut().enumerate() {
-            res[c] = C64::new(
-                x[(2 * r, c)] / norms[2 * r],
-                x[(2 * r + 1, c)] / norms[2 * r + 1],
-            );
+            res[c] = C64::new(x[(2 * r, c)] / norms[2 * r], x[(2 * r + 1, c)] / norms[2 * r + 1]);
         }
-        let e = (0..2 * nl)
-            .map(|i| (b[(i, c)] - fitted[(i, c)]).powi(2))
-            .sum::<f64>();
+        let e = (0..2 * nl).map(|i| (b[(i, c)] - fitted[(i, c)]).powi(2)).sum::<f64>();
         let s = (0..2 * nl).map(|i| b[(i, c)].powi(2)).sum::<f64>();
         num += e;
         den += s;
@@ -276,9 +259,7 @@ pub fn lsfd(frfs: &FrfData, poles: &[C64], band_hz: (f64, f64)) -> Result<LsfdRe
         synth_channels.push(FrfChannel {
             response: ch.response.clone(),
             reference: ch.reference.clone(),
-            h: (0..nl)
-                .map(|i| C64::new(fitted[(i, c)], fitted[(nl + i, c)]))
-                .collect(),
+            h: (0..nl).map(|i| C64::new(fitted[(i, c)], fitted[(nl + i, c)])).collect(),
             coherence: None,
         });
     }
@@ -331,12 +312,7 @@ impl LsfdResult {
     /// its position (sidecar, `None` if not listed) and the real shape's
     /// displacement vector, the sum of each channel's component along its
     /// sensing direction (orthogonal axes assumed).
-    pub fn shape_vectors(
-        &self,
-        r: usize,
-        reference: &ChannelId,
-        sidecar: &Sidecar,
-    ) -> Vec<PointShape> {
+    pub fn shape_vectors(&self, r: usize, reference: &ChannelId, sidecar: &Sidecar) -> Vec<PointShape> {
         let idx: Vec<usize> = (0..self.channels.len())
             .filter(|&c| &self.channels[c].1 == reference)
             .collect();
@@ -379,13 +355,16 @@ pub fn real_normalised(v: &[C64]) -> Vec<f64> {
     let s2: C64 = v.iter().map(|c| c * c).sum();
     let rot = C64::from_polar(1.0, -0.5 * s2.arg());
     let re: Vec<f64> = v.iter().map(|c| (c * rot).re).collect();
-    let (imax, _) = re.iter().enumerate().fold((0, 0.0f64), |(bi, bv), (i, x)| {
-        if x.abs() > bv {
-            (i, x.abs())
-        } else {
-            (bi, bv)
-        }
-    });
+    let (imax, _) = re.iter().enumerate().fold(
+        (0, 0.0f64),
+        |(bi, bv), (i, x)| {
+            if x.abs() > bv {
+                (i, x.abs())
+            } else {
+                (bi, bv)
+            }
+        },
+    );
     let d = re.get(imax).copied().unwrap_or(1.0);
     if d == 0.0 {
         re

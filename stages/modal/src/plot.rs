@@ -52,21 +52,16 @@ pub fn stabilization_svg(
                 .filter(|(_, &f)| f >= lo && f <= hi)
                 .map(|(k, &f)| (f, frfs.channels.iter().map(|c| c.h[k].norm()).sum::<f64>()))
                 .collect();
-            let (mn, mx) = inside
-                .iter()
-                .fold((f64::INFINITY, 0.0f64), |(a, b), &(_, v)| {
-                    (if v > 0.0 { a.min(v) } else { a }, b.max(v))
-                });
+            let (mn, mx) = inside.iter().fold((f64::INFINITY, 0.0f64), |(a, b), &(_, v)| {
+                (if v > 0.0 { a.min(v) } else { a }, b.max(v))
+            });
             if mx > 0.0 && mn.is_finite() && mx > mn {
                 let span = (mx / mn).log10();
                 let curve = inside
                     .iter()
                     .map(|&(f, v)| (f, (v.max(mn) / mn).log10() / span * max_order));
                 chart
-                    .draw_series(LineSeries::new(
-                        curve,
-                        RGBColor(160, 160, 160).stroke_width(1),
-                    ))
+                    .draw_series(LineSeries::new(curve, RGBColor(160, 160, 160).stroke_width(1)))
                     .map_err(|e| err(e.to_string()))?;
             }
         }
@@ -86,17 +81,12 @@ pub fn stabilization_svg(
                 .map(|p| (p.freq_hz, p.order as f64))
         };
         chart
-            .draw_series(
-                marks(PoleStatus::New)
-                    .map(|c| Cross::new(c, 2, RGBColor(150, 150, 150).stroke_width(1))),
-            )
+            .draw_series(marks(PoleStatus::New).map(|c| Cross::new(c, 2, RGBColor(150, 150, 150).stroke_width(1))))
             .map_err(|e| err(e.to_string()))?
             .label("new")
             .legend(|(x, y)| Cross::new((x, y), 3, RGBColor(150, 150, 150)));
         chart
-            .draw_series(
-                marks(PoleStatus::Frequency).map(|c| Circle::new(c, 2, BLUE.stroke_width(1))),
-            )
+            .draw_series(marks(PoleStatus::Frequency).map(|c| Circle::new(c, 2, BLUE.stroke_width(1))))
             .map_err(|e| err(e.to_string()))?
             .label("stable frequency")
             .legend(|(x, y)| Circle::new((x, y), 3, BLUE));
@@ -117,16 +107,9 @@ pub fn stabilization_svg(
 }
 
 /// Measured vs synthesized |H| in dB for channel `channel` of `measured` on the synthesized lines.
-pub fn frf_comparison_svg(
-    measured: &FrfData,
-    synthesized: &FrfData,
-    channel: usize,
-) -> Result<String> {
+pub fn frf_comparison_svg(measured: &FrfData, synthesized: &FrfData, channel: usize) -> Result<String> {
     let err = plot_err("frf_comparison");
-    let (Some(m), Some(s)) = (
-        measured.channels.get(channel),
-        synthesized.channels.get(channel),
-    ) else {
+    let (Some(m), Some(s)) = (measured.channels.get(channel), synthesized.channels.get(channel)) else {
         return Err(ModalError::InvalidParameter {
             name: "channel".into(),
             reason: format!("{channel} is not a channel index"),

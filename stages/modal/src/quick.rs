@@ -61,21 +61,9 @@ pub fn peak_pick(frfs: &FrfData, band_hz: (f64, f64), min_prominence_db: f64) ->
         let df = f[k + 1] - f[k];
         let fp = f[k] + shift * df;
         let best = (0..frfs.channels.len())
-            .max_by(|&a, &b| {
-                frfs.channels[a].h[k]
-                    .norm()
-                    .total_cmp(&frfs.channels[b].h[k].norm())
-            })
+            .max_by(|&a, &b| frfs.channels[a].h[k].norm().total_cmp(&frfs.channels[b].h[k].norm()))
             .unwrap_or(0);
-        let (cf, cz) = circle_fit(
-            f,
-            &mob.channels
-                .get(best)
-                .map(|c| c.h.clone())
-                .unwrap_or_default(),
-            k,
-        )
-        .unzip();
+        let (cf, cz) = circle_fit(f, &mob.channels.get(best).map(|c| c.h.clone()).unwrap_or_default(), k).unzip();
         out.push(QuickMode {
             freq_hz: fp,
             zeta_half_power: half_power(f, &sum, k),

@@ -251,10 +251,7 @@ fn to_physical(c: &mut Channel, name: &str, is_force: bool) -> Result<()> {
         (unit, _) => {
             return Err(ModalError::UnknownUnit {
                 channel: name.to_string(),
-                unit: format!(
-                    "{unit:?} on a {} channel",
-                    if is_force { "force" } else { "response" }
-                ),
+                unit: format!("{unit:?} on a {} channel", if is_force { "force" } else { "response" }),
             })
         }
     };

@@ -91,26 +91,17 @@ impl Sidecar {
 
     /// The channel entry of `id`, if any.
     pub fn channel(&self, id: &ChannelId) -> Option<&ChannelSpec> {
-        self.channels
-            .iter()
-            .find(|c| c.point == id.point && c.axis == id.axis)
+        self.channels.iter().find(|c| c.point == id.point && c.axis == id.axis)
     }
 
     /// Position of a point, if listed.
     pub fn position_m(&self, point: &PointId) -> Option<[f64; 3]> {
-        self.points
-            .iter()
-            .find(|p| &p.id == point)
-            .map(|p| p.position_m)
+        self.points.iter().find(|p| &p.id == point).map(|p| p.position_m)
     }
 
     /// The FRFs' reference: the hammer point and the axis closest to its direction.
     pub fn reference(&self) -> ChannelId {
-        let point = self
-            .force
-            .point
-            .clone()
-            .unwrap_or_else(|| default_reference().point);
+        let point = self.force.point.clone().unwrap_or_else(|| default_reference().point);
         let axis = match self.force.direction {
             Some(d) => {
                 let a = [d[0].abs(), d[1].abs(), d[2].abs()];

@@ -54,8 +54,7 @@ impl ModalModel {
             .iter()
             .map(|m| {
                 let w = 2.0 * PI * m.freq_hz;
-                iw * iw * (m.shape[channel] * m.input_shape)
-                    / (w * w + iw * iw + 2.0 * m.zeta * w * iw)
+                iw * iw * (m.shape[channel] * m.input_shape) / (w * w + iw * iw + 2.0 * m.zeta * w * iw)
             })
             .sum()
     }
@@ -153,9 +152,7 @@ pub fn viper_s650_model(seed: u64) -> ModalModel {
         .map(|(r, (&f, z))| ModeSpec {
             freq_hz: f,
             zeta: z,
-            shape: (0..responses.len())
-                .map(|_| 0.3 * gaussian(&mut rng))
-                .collect(),
+            shape: (0..responses.len()).map(|_| 0.3 * gaussian(&mut rng)).collect(),
             input_shape: if r % 2 == 0 { 0.4 } else { -0.4 },
         })
         .collect();
@@ -244,9 +241,7 @@ impl Pulse {
         let mut total = C64::new(0.0, 0.0);
         for sign in [1.0, -1.0] {
             let k = C64::new(0.0, sign * wp) - lambda;
-            let at = |u: f64| {
-                (lambda * (t1 - u)).exp() * C64::new(0.0, sign * wp * (u - self.start_s)).exp() / k
-            };
+            let at = |u: f64| (lambda * (t1 - u)).exp() * C64::new(0.0, sign * wp * (u - self.start_s)).exp() / k;
             total += (at(u1) - at(u0)) * sign;
         }
         total * self.peak_n / C64::new(0.0, 2.0)
@@ -271,19 +266,13 @@ fn simulate(model: &ModalModel, pulses: &[Pulse], fs: f64, n: usize) -> (Vec<f64
             if k > 0 {
                 let t0 = (k - 1) as f64 * dt;
                 let t1 = k as f64 * dt;
-                z = z * step
-                    + pulses
-                        .iter()
-                        .map(|p| p.response_increment(lambda, t0, t1))
-                        .sum::<C64>();
+                z = z * step + pulses.iter().map(|p| p.response_increment(lambda, t0, t1)).sum::<C64>();
             }
             modal_acc[k] = force[k] + (lambda * lambda * z).im / wd;
         }
         for (ch, a) in acc.iter_mut().enumerate() {
             let gain = m.shape[ch] * m.input_shape;
-            a.iter_mut()
-                .zip(&modal_acc)
-                .for_each(|(v, q)| *v += gain * q);
+            a.iter_mut().zip(&modal_acc).for_each(|(v, q)| *v += gain * q);
         }
     }
     (force, acc)
@@ -346,9 +335,7 @@ pub fn synthesize(spec: &HammerTestSpec, seed: u64) -> Recording {
             let (f, a) = simulate(&spec.model, &shifted, fs, period * spec.n_blows);
             force = f;
             acc = a;
-            ranges = (0..spec.n_blows)
-                .map(|b| b * period..b * period + n)
-                .collect();
+            ranges = (0..spec.n_blows).map(|b| b * period..b * period + n).collect();
         }
     }
     if let Some(snr) = spec.snr_db {

@@ -158,34 +158,21 @@ fn int(line: &str, start: usize, width: usize, dataset: u32, at: usize, name: &s
     })
 }
 
-fn real(
-    line: &str,
-    start: usize,
-    width: usize,
-    dataset: u32,
-    at: usize,
-    name: &str,
-) -> Result<f64> {
+fn real(line: &str, start: usize, width: usize, dataset: u32, at: usize, name: &str) -> Result<f64> {
     let f = field(line, start, width);
     if f.is_empty() {
         return Ok(0.0);
     }
-    f.replace(['D', 'd'], "e")
-        .parse()
-        .map_err(|_| ModalError::BadUff {
-            dataset,
-            line: at,
-            reason: format!("{name}: `{f}` is not a number"),
-        })
+    f.replace(['D', 'd'], "e").parse().map_err(|_| ModalError::BadUff {
+        dataset,
+        line: at,
+        reason: format!("{name}: `{f}` is not a number"),
+    })
 }
 
 /// Parses every dataset of a UFF file (58 and 58b decoded, others skipped).
 pub fn parse_uff(bytes: &[u8]) -> Result<Vec<UffDataset>> {
-    let mut lines = Lines {
-        bytes,
-        pos: 0,
-        line: 0,
-    };
+    let mut lines = Lines { bytes, pos: 0, line: 0 };
     let mut out = Vec::new();
     while let Some(l) = lines.next_line() {
         if l.trim().is_empty() {
@@ -212,10 +199,7 @@ pub fn parse_uff(bytes: &[u8]) -> Result<Vec<UffDataset>> {
             line: lines.line,
             reason: format!("`{number_text}` is not a dataset number"),
         })?;
-        let binary = head
-            .as_bytes()
-            .get(6)
-            .is_some_and(|c| c.eq_ignore_ascii_case(&b'b'));
+        let binary = head.as_bytes().get(6).is_some_and(|c| c.eq_ignore_ascii_case(&b'b'));
         if number == 58 {
             out.push(UffDataset::Function(Box::new(parse58(
                 &mut lines, &head, binary, start,
@@ -358,13 +342,9 @@ fn parse58(lines: &mut Lines<'_>, head: &str, binary: bool, start: usize) -> Res
         };
         let mut vals = Vec::with_capacity(n_values.min(1 << 20));
         loop {
-            let l = lines.next_line().ok_or_else(|| {
-                truncated(&format!(
-                    "{} of {} values before end of file",
-                    vals.len(),
-                    n_values
-                ))
-            })?;
+            let l = lines
+                .next_line()
+                .ok_or_else(|| truncated(&format!("{} of {} values before end of file", vals.len(), n_values)))?;
             if is_delimiter(&l) {
                 break;
             }
@@ -374,13 +354,15 @@ fn parse58(lines: &mut Lines<'_>, head: &str, binary: bool, start: usize) -> Res
                 let w = widths[k % widths.len()];
                 let f = field(&l, pos, w);
                 if !f.is_empty() {
-                    vals.push(f.replace(['D', 'd'], "e").parse::<f64>().map_err(|_| {
-                        ModalError::BadUff {
-                            dataset: DS,
-                            line: lines.line,
-                            reason: format!("`{f}` is not a number"),
-                        }
-                    })?);
+                    vals.push(
+                        f.replace(['D', 'd'], "e")
+                            .parse::<f64>()
+                            .map_err(|_| ModalError::BadUff {
+                                dataset: DS,
+                                line: lines.line,
+                                reason: format!("`{f}` is not a number"),
+                            })?,
+                    );
                 }
                 pos += w;
                 k += 1;
@@ -389,21 +371,11 @@ fn parse58(lines: &mut Lines<'_>, head: &str, binary: bool, start: usize) -> Res
         vals
     };
     if values.len() < n_values {
-        return Err(truncated(&format!(
-            "{} of {} values",
-            values.len(),
-            n_values
-        )));
+        return Err(truncated(&format!("{} of {} values", values.len(), n_values)));
     }
     let (abscissa, data) = if even {
         let data = if is_complex {
-            Ordinate::Complex(
-                values
-                    .chunks(2)
-                    .take(num_pts)
-                    .map(|c| C64::new(c[0], c[1]))
-                    .collect(),
-            )
+            Ordinate::Complex(values.chunks(2).take(num_pts).map(|c| C64::new(c[0], c[1])).collect())
         } else {
             Ordinate::Real(values[..num_pts].to_vec())
         };
@@ -471,9 +443,7 @@ impl Uff58 {
     /// Abscissa values.
     pub fn x(&self) -> Vec<f64> {
         match &self.abscissa {
-            Abscissa::Even { min, inc } => {
-                (0..self.data.len()).map(|i| min + i as f64 * inc).collect()
-            }
+            Abscissa::Even { min, inc } => (0..self.data.len()).map(|i| min + i as f64 * inc).collect(),
             Abscissa::Uneven(x) => x.clone(),
         }
     }
@@ -574,8 +544,7 @@ pub fn write_uff58(ds: &Uff58, binary: bool) -> Vec<u8> {
         }
     } else {
         let mut body = String::new();
-        let (widths, prec, per_line): (&[usize], &[usize], usize) = match (double, even, is_complex)
-        {
+        let (widths, prec, per_line): (&[usize], &[usize], usize) = match (double, even, is_complex) {
             (false, _, _) => (&[13], &[5], 6),
             (true, true, _) => (&[20], &[11], 4),
             (true, false, false) => (&[13, 20], &[5, 11], 4),
@@ -627,12 +596,9 @@ pub fn node_number(point: &PointId, points: &[PointId]) -> i64 {
         .into_iter()
         .rev()
         .collect();
-    digits.parse().unwrap_or_else(|_| {
-        points
-            .iter()
-            .position(|p| p == point)
-            .map_or(0, |i| i as i64 + 1)
-    })
+    digits
+        .parse()
+        .unwrap_or_else(|_| points.iter().position(|p| p == point).map_or(0, |i| i as i64 + 1))
 }
 
 fn axis_record(spec: i32, len: i32, force: i32, label: &str, units: &str) -> UffAxis {

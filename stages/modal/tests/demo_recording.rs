@@ -21,11 +21,7 @@ fn table_13_demo_recording_identifies() {
     let sidecar = Sidecar::from_toml(&toml).unwrap();
     let rec = parse_csv_recording("demo_viper_t1", &csv, Some(&sidecar)).unwrap();
     assert_eq!(
-        (
-            rec.responses.len(),
-            rec.blows.as_ref().map(Vec::len),
-            rec.len()
-        ),
+        (rec.responses.len(), rec.blows.as_ref().map(Vec::len), rec.len()),
         (33, Some(3), 3 * 2048)
     );
     let fit = identify(

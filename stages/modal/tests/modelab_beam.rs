@@ -28,9 +28,7 @@ const REF_SHAPES: [[f64; 9]; 4] = [
 fn gunzip(path: &str) -> Option<Vec<u8>> {
     let file = std::fs::File::open(path).ok()?;
     let mut out = Vec::new();
-    flate2::read::GzDecoder::new(file)
-        .read_to_end(&mut out)
-        .ok()?;
+    flate2::read::GzDecoder::new(file).read_to_end(&mut out).ok()?;
     Some(out)
 }
 
@@ -54,16 +52,11 @@ fn section_5_2_measured_beam_matches_reference() {
     };
     let mut frfs = Vec::new();
     for k in 1..=9 {
-        let bytes = gunzip(&format!("{DATA}/ASCII0000{k}/Hxysv0000{k}.txt.gz"))
-            .expect("beam FRF file readable");
+        let bytes = gunzip(&format!("{DATA}/ASCII0000{k}/Hxysv0000{k}.txt.gz")).expect("beam FRF file readable");
         let t = parse_frf_text(&bytes).expect("SignalCalc export parses");
         assert_eq!(t.header.len(), 7, "non-blank header lines");
         assert_eq!(t.freq_hz.len(), 51_201);
-        assert_eq!(
-            t.kind,
-            Some(FrfKind::Accelerance),
-            "units (m/s²)(N) in Latin-1"
-        );
+        assert_eq!(t.kind, Some(FrfKind::Accelerance), "units (m/s²)(N) in Latin-1");
         frfs.push((
             ChannelId::new("acc", Axis::X),
             ChannelId::new(format!("h{k}"), Axis::X),
@@ -77,21 +70,14 @@ fn section_5_2_measured_beam_matches_reference() {
     };
     let t0 = std::time::Instant::now();
     let fit = identify(&data, &params).unwrap();
-    println!(
-        "identified in {:.2} s, band {band:?}",
-        t0.elapsed().as_secs_f64()
-    );
+    println!("identified in {:.2} s, band {band:?}", t0.elapsed().as_secs_f64());
     for m in &fit.modes {
         println!(
             "f = {:10.4} Hz  zeta = {:.3e}  stability {:.2} ({} orders)",
             m.freq_hz, m.zeta, m.stability, m.n_stable
         );
     }
-    assert_eq!(
-        fit.modes.len(),
-        4,
-        "four beam modes in 65-1000 Hz, no spurious ones"
-    );
+    assert_eq!(fit.modes.len(), 4, "four beam modes in 65-1000 Hz, no spurious ones");
     for (r, m) in fit.modes.iter().enumerate() {
         assert!(
             (m.freq_hz - REF_FREQ_HZ[r]).abs() <= 0.1,

@@ -12,8 +12,7 @@ use spindle_modal::quick::peak_pick;
 use spindle_modal::recording::check_same_sample_rate;
 use spindle_modal::sidecar::Sidecar;
 use spindle_modal::synth::{
-    synthesize, viper_sidecar, Clipping, HammerTestSpec, ModalModel, ModeSpec, VIPER_FREQ_HZ,
-    VIPER_ZETA,
+    synthesize, viper_sidecar, Clipping, HammerTestSpec, ModalModel, ModeSpec, VIPER_FREQ_HZ, VIPER_ZETA,
 };
 use spindle_modal::{Axis, ChannelId, ModalError};
 
@@ -32,10 +31,7 @@ fn bad_input_typed_errors_name_the_channel() {
     assert!(parse_csv_recording("ok", &small_csv(&ok), None).is_ok());
     let err = |text: &str| parse_csv_recording("t", text, None).unwrap_err();
 
-    assert_eq!(
-        err("time_s,acc_p1_x\n0,1\n1,2\n"),
-        ModalError::MissingForceChannel
-    );
+    assert_eq!(err("time_s,acc_p1_x\n0,1\n1,2\n"), ModalError::MissingForceChannel);
     assert!(
         matches!(err(&small_csv(&["0.0,0,0,0", "0.5,1,2"])), ModalError::UnequalLength { channel, .. } if channel == "acc_p1_y")
     );
@@ -44,12 +40,7 @@ fn bad_input_typed_errors_name_the_channel() {
         ModalError::NonMonotonicTime { row: 4, .. }
     ));
     assert!(matches!(
-        err(&small_csv(&[
-            "0.0,0,0,0",
-            "0.5,1,2,3",
-            "1.0,0,0,0",
-            "2.0,0,0,0"
-        ])),
+        err(&small_csv(&["0.0,0,0,0", "0.5,1,2,3", "1.0,0,0,0", "2.0,0,0,0"])),
         ModalError::IrregularTime { row: 5, .. }
     ));
     assert!(
@@ -97,7 +88,8 @@ fn bad_input_typed_errors_name_the_channel() {
 fn volts_converted_with_sidecar_sensitivities() {
     let sidecar = Sidecar::from_toml(&viper_sidecar().to_toml()).unwrap();
     assert_eq!(sidecar, viper_sidecar());
-    let text = "blow,time_s,force_v,acc_p1_x_v,acc_p2_z_g\n1,0.0,0.0,0.0,0.0\n1,0.5,0.02549,0.505,1.0\n1,1.0,0.0,0.0,0.0\n";
+    let text =
+        "blow,time_s,force_v,acc_p1_x_v,acc_p2_z_g\n1,0.0,0.0,0.0,0.0\n1,0.5,0.02549,0.505,1.0\n1,1.0,0.0,0.0,0.0\n";
     let rec = parse_csv_recording(
         "volts",
         text,
@@ -117,10 +109,7 @@ fn volts_converted_with_sidecar_sensitivities() {
     );
     assert!((rec.responses[1].channel.samples[1] - 9.80665).abs() < 1e-12);
     assert_eq!(rec.reference, ChannelId::new("p11", Axis::Z));
-    assert_eq!(
-        rec.blows.unwrap(),
-        std::iter::once(0..3).collect::<Vec<_>>()
-    );
+    assert_eq!(rec.blows.unwrap(), std::iter::once(0..3).collect::<Vec<_>>());
 }
 
 #[test]
@@ -247,10 +236,7 @@ fn estimators_agree_on_noise_free_data() {
     let mob = h1.converted(FrfKind::Mobility);
     let k = band[10];
     let iw = spindle_modal::C64::new(0.0, 2.0 * std::f64::consts::PI * h1.freq_hz[k]);
-    assert!(
-        (mob.channels[0].h[k] * iw - h1.channels[0].h[k]).norm()
-            < 1e-12 * h1.channels[0].h[k].norm()
-    );
+    assert!((mob.channels[0].h[k] * iw - h1.channels[0].h[k]).norm() < 1e-12 * h1.channels[0].h[k].norm());
 }
 
 /// One-mode accelerance on a fine grid, for the quick estimates.
@@ -302,9 +288,7 @@ fn stabilization_and_frf_plots_are_svg() {
     let frfs = compute_frfs(&rec, &FrfParams::default()).unwrap().frfs;
     let fit = identify(&frfs, &ModalFitParams::default()).unwrap();
     let svg = stabilization_svg(&fit.diagram, &fit.modes, Some(&frfs)).unwrap();
-    assert!(
-        svg.starts_with("<svg") && svg.contains("Stabilization diagram") && svg.contains("<circle")
-    );
+    assert!(svg.starts_with("<svg") && svg.contains("Stabilization diagram") && svg.contains("<circle"));
     let stable = fit
         .diagram
         .poles
@@ -314,11 +298,7 @@ fn stabilization_and_frf_plots_are_svg() {
     assert!(svg.matches("<circle").count() >= stable);
     let svg = frf_comparison_svg(&frfs, &fit.lsfd.synthesized, 32).unwrap();
     assert!(svg.contains("acc_p11_z") && svg.contains("<polyline"));
-    assert!(
-        fit.lsfd.total_fit_error < 0.1,
-        "fit error {}",
-        fit.lsfd.total_fit_error
-    );
+    assert!(fit.lsfd.total_fit_error < 0.1, "fit error {}", fit.lsfd.total_fit_error);
     let mac = fit.lsfd.auto_mac();
     for (i, row) in mac.iter().enumerate() {
         assert!((row[i] - 1.0).abs() < 1e-12);

@@ -29,10 +29,7 @@ fn frf_data(h: Vec<C64>, df: f64) -> FrfData {
 }
 
 fn complex_vec(n: usize) -> impl Strategy<Value = Vec<C64>> {
-    prop::collection::vec(
-        (-1e3f64..1e3, -1e3f64..1e3).prop_map(|(a, b)| C64::new(a, b)),
-        n,
-    )
+    prop::collection::vec((-1e3f64..1e3, -1e3f64..1e3).prop_map(|(a, b)| C64::new(a, b)), n)
 }
 
 proptest! {

@@ -20,11 +20,7 @@ const IMPLIED_I: [f64; 5] = [1.935, 0.805, 0.231, 0.0051, 0.0011];
 fn table_13_joint_stiffness() {
     for (i, row) in TABLE_13.iter().enumerate() {
         let k = joint_stiffness_nm_per_rad(row.freq_hz, row.inertia_kg_m2);
-        assert!(
-            (k - K_FROM_PRINTED[i]).abs() <= 1.0,
-            "joint {}: {k}",
-            row.joint
-        );
+        assert!((k - K_FROM_PRINTED[i]).abs() <= 1.0, "joint {}: {k}", row.joint);
         let dev = 100.0 * (k - row.stiffness_nm_per_rad) / row.stiffness_nm_per_rad;
         assert!(
             (dev - DEVIATION_PERCENT[i]).abs() <= 0.1,
@@ -60,8 +56,7 @@ fn table_13_from_synthetic_hammer_test() {
     let rows = joint_stiffness(&fit.modes, &joints);
     assert_eq!(rows.len(), 5);
     for (row, table) in rows.iter().zip(TABLE_13) {
-        let rel =
-            (row.stiffness_nm_per_rad - table.stiffness_nm_per_rad) / table.stiffness_nm_per_rad;
+        let rel = (row.stiffness_nm_per_rad - table.stiffness_nm_per_rad) / table.stiffness_nm_per_rad;
         println!(
             "joint {}: f {:.3} Hz, k {:.0} Nm/rad (table {:.0}), {:+.3} %",
             row.joint,

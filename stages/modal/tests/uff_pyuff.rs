@@ -33,12 +33,7 @@ fn check_fixture_frfs(sets: &[Uff58], rel_tol: f64) {
     assert_eq!(sets.len(), 2);
     for (d, node) in sets.iter().zip([2, 3]) {
         assert_eq!(
-            (
-                d.func_type,
-                d.response_node,
-                d.response_dir,
-                d.reference_node
-            ),
+            (d.func_type, d.response_node, d.response_dir, d.reference_node),
             (4, node, 3, 1)
         );
         assert_eq!(d.abscissa, Abscissa::Even { min: 0.0, inc: 0.5 });
@@ -102,10 +97,7 @@ fn uff58b_binary_reads_pyuff_output() {
 
 #[test]
 fn uff58_ascii_writer_matches_pyuff_byte_for_byte() {
-    let ours: Vec<u8> = our_sets()
-        .iter()
-        .flat_map(|d| uff::write_uff58(d, false))
-        .collect();
+    let ours: Vec<u8> = our_sets().iter().flat_map(|d| uff::write_uff58(d, false)).collect();
     assert_eq!(
         String::from_utf8(ours).unwrap(),
         String::from_utf8(ASCII.to_vec()).unwrap()
@@ -114,10 +106,7 @@ fn uff58_ascii_writer_matches_pyuff_byte_for_byte() {
 
 #[test]
 fn uff58b_writer_round_trips_and_matches_pyuff_data() {
-    let ours: Vec<u8> = our_sets()
-        .iter()
-        .flat_map(|d| uff::write_uff58(d, true))
-        .collect();
+    let ours: Vec<u8> = our_sets().iter().flat_map(|d| uff::write_uff58(d, true)).collect();
     check_fixture_frfs(&functions(&ours), 0.0);
     // Same header records as pyuff except the byte count (pyuff counts points, not values).
     let header = |b: &[u8]| -> Vec<String> {
@@ -128,10 +117,7 @@ fn uff58b_writer_round_trips_and_matches_pyuff_data() {
             .collect()
     };
     let (ours_h, pyuff_h) = (header(&ours), header(BINARY));
-    assert_eq!(
-        ours_h[1].replace("        1024", "         512"),
-        pyuff_h[1]
-    );
+    assert_eq!(ours_h[1].replace("        1024", "         512"), pyuff_h[1]);
     assert_eq!(ours_h[2..], pyuff_h[2..]);
     check_fixture_frfs(&functions(BINARY), 1e-15);
 }
@@ -157,10 +143,7 @@ fn uff58_time_series_to_recording() {
             0.0
         };
         let a_want = -(-3.0 * t).exp() * (2.0 * std::f64::consts::PI * 12.0 * t).sin();
-        assert!(
-            (f - f_want).abs() < 1e-9 && (a - a_want).abs() < 1e-11,
-            "sample {i}"
-        );
+        assert!((f - f_want).abs() < 1e-9 && (a - a_want).abs() < 1e-11, "sample {i}");
     }
 }
 
@@ -171,10 +154,7 @@ fn uff55_writer_matches_pyuff_byte_for_byte() {
     let mut residues = vec![Vec::new(), Vec::new()];
     for n in 1..=3 {
         for (k, axis) in [Axis::X, Axis::Y, Axis::Z].into_iter().enumerate() {
-            channels.push((
-                ChannelId::new(n.to_string(), axis),
-                ChannelId::new("1", Axis::Z),
-            ));
+            channels.push((ChannelId::new(n.to_string(), axis), ChannelId::new("1", Axis::Z)));
             for (r, res) in residues.iter_mut().enumerate() {
                 res.push(C64::new(0.1 * (n + k + r) as f64, -0.05 * n as f64));
             }
@@ -220,14 +200,7 @@ fn uff58_frfs_to_frf_data_and_back() {
     assert_eq!(data.channels[1].response, ChannelId::new("3", Axis::Z));
     let again = uff::frfs_from_uff58(&functions(&uff::write_frfs_uff58(&data, "t", true))).unwrap();
     assert_eq!(
-        again
-            .channels
-            .iter()
-            .map(|c| c.h.clone())
-            .collect::<Vec<_>>(),
-        data.channels
-            .iter()
-            .map(|c| c.h.clone())
-            .collect::<Vec<_>>()
+        again.channels.iter().map(|c| c.h.clone()).collect::<Vec<_>>(),
+        data.channels.iter().map(|c| c.h.clone()).collect::<Vec<_>>()
     );
 }

@@ -61,11 +61,7 @@ fn table_13_viper_20db_double_hits() {
             .filter(|b| b.rejection.is_some())
             .map(|b| b.blow)
             .collect();
-        assert_eq!(
-            rejected,
-            vec![2],
-            "the double-hit blow is rejected and only it"
-        );
+        assert_eq!(rejected, vec![2], "the double-hit blow is rejected and only it");
         let fit = identify(&res.frfs, &ModalFitParams::default()).unwrap();
         println!("seed {seed}: band {:?}", fit.band_hz);
         check(&fit.modes, 0.002, 0.10);

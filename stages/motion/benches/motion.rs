@@ -30,20 +30,14 @@ fn bench(c: &mut Criterion) {
     let p = params();
     let test1 = scene("test1_viper.toml");
     let viper = RobotModel::shipped("viper_s650").expect("shipped model");
-    let one = rayon::ThreadPoolBuilder::new()
-        .num_threads(1)
-        .build()
-        .expect("pool");
+    let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().expect("pool");
     let mut g = c.benchmark_group("movement_costs");
     g.sample_size(10);
     g.bench_function("test1_graph_pair_30_5_one_core", |b| {
         b.iter(|| one.install(|| movement_costs(&test1, &viper, &p, 1).expect("costs")))
     });
     let real = scene("real_43_viper.toml");
-    let two = rayon::ThreadPoolBuilder::new()
-        .num_threads(2)
-        .build()
-        .expect("pool");
+    let two = rayon::ThreadPoolBuilder::new().num_threads(2).build().expect("pool");
     g.bench_function("real_43_171_pairs_graph_30_5_two_cores", |b| {
         b.iter(|| two.install(|| movement_costs(&real, &viper, &p, 1).expect("costs")))
     });

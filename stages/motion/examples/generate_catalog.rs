@@ -36,8 +36,7 @@ fn main() {
         let path = out.join(format!("{}.toml", part.id.0));
         let tmp = path.with_extension("toml.tmp");
         // Write to a temporary name and rename, so no half-written part is left.
-        let written =
-            std::fs::write(&tmp, to_toml(&part)).and_then(|_| std::fs::rename(&tmp, &path));
+        let written = std::fs::write(&tmp, to_toml(&part)).and_then(|_| std::fs::rename(&tmp, &path));
         if let Err(e) = written {
             eprintln!("{}: {e}", path.display());
             std::process::exit(1);

@@ -98,9 +98,7 @@ pub fn modified_path(
             return None;
         }
         let knots = &traj.joints[0].knots_s;
-        let seg = knots[1..]
-            .partition_point(|&k| k < t)
-            .min(waypoints.len() - 2);
+        let seg = knots[1..].partition_point(|&k| k < t).min(waypoints.len() - 2);
         waypoints.insert(seg + 1, q);
     };
     let before = (vias.len(), traj.duration_s());
@@ -112,11 +110,7 @@ pub fn modified_path(
     let mut subsets: Vec<(f64, u32)> = (0..(1u32 << m))
         .map(|mask| {
             let mut w = vec![qa.to_vec()];
-            w.extend(
-                (0..m)
-                    .filter(|i| mask & (1 << i) != 0)
-                    .map(|i| vias[i].clone()),
-            );
+            w.extend((0..m).filter(|i| mask & (1 << i) != 0).map(|i| vias[i].clone()));
             w.push(qb.to_vec());
             (spline_through(&scene.limits, &w).duration_s(), mask)
         })
@@ -124,11 +118,7 @@ pub fn modified_path(
     subsets.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
     for (_, mask) in subsets {
         let mut w = vec![qa.to_vec()];
-        w.extend(
-            (0..m)
-                .filter(|i| mask & (1 << i) != 0)
-                .map(|i| vias[i].clone()),
-        );
+        w.extend((0..m).filter(|i| mask & (1 << i) != 0).map(|i| vias[i].clone()));
         w.push(qb.to_vec());
         let (traj, hit) = spline_checked(scene, ex, &w);
         if hit.is_none() {

@@ -459,8 +459,7 @@ fn pose(
                 return None;
             }
             let r = Matrix3::from_fn(|i, j| m[i][j]);
-            let err =
-                (r.transpose() * r - Matrix3::identity()).norm() + (r.determinant() - 1.0).abs();
+            let err = (r.transpose() * r - Matrix3::identity()).norm() + (r.determinant() - 1.0).abs();
             // Printed matrices such as the thesis' sqrt(2)/2 entries carry a few
             // digits: accept rounding, reject anything that is not a rotation.
             if err > 1e-3 {
@@ -531,10 +530,7 @@ fn planes_as_obb(planes: &[(Vector3<f64>, f64)]) -> Option<Obb> {
         return None;
     }
     let (m, flip) = if m.determinant() < 0.0 {
-        (
-            Matrix3::from_columns(&[axes[0].0, axes[1].0, -axes[2].0]),
-            -1.0,
-        )
+        (Matrix3::from_columns(&[axes[0].0, axes[1].0, -axes[2].0]), -1.0)
     } else {
         (m, 1.0)
     };
@@ -555,11 +551,7 @@ pub fn mesh_obb(vertices_m: &[Point3<f64>]) -> Option<Obb> {
         hi = hi.sup(&v.coords);
     }
     Some(Obb {
-        world_from_box: Isometry3::translation(
-            (lo.x + hi.x) / 2.0,
-            (lo.y + hi.y) / 2.0,
-            (lo.z + hi.z) / 2.0,
-        ),
+        world_from_box: Isometry3::translation((lo.x + hi.x) / 2.0, (lo.y + hi.y) / 2.0, (lo.z + hi.z) / 2.0),
         half_extents_m: (hi - lo) / 2.0,
     })
 }
@@ -589,15 +581,9 @@ impl Part {
         }
         let world_from_base = match &self.base {
             None => Isometry3::identity(),
-            Some(b) => pose(
-                part,
-                "base",
-                b.position_mm,
-                b.rpy_deg,
-                b.rotation,
-                &mut errs,
-            )
-            .unwrap_or_else(Isometry3::identity),
+            Some(b) => {
+                pose(part, "base", b.position_mm, b.rpy_deg, b.rotation, &mut errs).unwrap_or_else(Isometry3::identity)
+            }
         };
         let flange_from_tool = self
             .tool
@@ -620,14 +606,7 @@ impl Part {
                     field: "path.duration_s".into(),
                 });
             }
-            if let Some(p) = pose(
-                part,
-                &t.id.0,
-                t.position_mm,
-                t.rpy_deg,
-                t.rotation,
-                &mut errs,
-            ) {
+            if let Some(p) = pose(part, &t.id.0, t.position_mm, t.rpy_deg, t.rotation, &mut errs) {
                 tasks.push(ResolvedTask {
                     id: t.id.clone(),
                     world_from_tool: p,
@@ -663,10 +642,7 @@ impl Part {
                     half_extents_mm,
                     rpy_deg,
                 } => {
-                    let nums = center_mm
-                        .iter()
-                        .chain(half_extents_mm)
-                        .chain(rpy_deg.iter().flatten());
+                    let nums = center_mm.iter().chain(half_extents_mm).chain(rpy_deg.iter().flatten());
                     if nums.clone().any(|v| !v.is_finite()) {
                         errs.push(bad("non-finite value"));
                         continue;
@@ -728,9 +704,7 @@ impl Part {
                     obb,
                     exempt_links: o.exempt_links.clone(),
                 };
-                if ob.depth(&Point3::from(world_from_base.translation.vector))
-                    > BASE_EMBED_TOLERANCE_M
-                {
+                if ob.depth(&Point3::from(world_from_base.translation.vector)) > BASE_EMBED_TOLERANCE_M {
                     errs.push(CatalogError::BaseInsideObstacle {
                         part: part.into(),
                         obstacle: o.id.clone(),
@@ -754,12 +728,7 @@ impl Part {
         let homes = self
             .homes
             .iter()
-            .map(|h| {
-                (
-                    h.id.clone(),
-                    h.joints_deg.iter().map(|d| d.to_radians()).collect(),
-                )
-            })
+            .map(|h| (h.id.clone(), h.joints_deg.iter().map(|d| d.to_radians()).collect()))
             .collect();
         if errs.is_empty() {
             Ok(ResolvedPart {
@@ -821,23 +790,13 @@ rpy_deg = [0, 90, 90]
 
     #[test]
     fn table_3_planes_become_the_test_1_box() {
-        let p = parse_part(TEST1)
-            .unwrap()
-            .validate("viper", &no_mesh)
-            .unwrap();
+        let p = parse_part(TEST1).unwrap().validate("viper", &no_mesh).unwrap();
         let obb = p.obstacles[0].obb.unwrap();
         let c = obb.world_from_box.translation.vector;
-        assert!(
-            (c - Vector3::new(0.450, 0.050, 0.0269)).norm() < 1e-12,
-            "{c}"
-        );
+        assert!((c - Vector3::new(0.450, 0.050, 0.0269)).norm() < 1e-12, "{c}");
         let mut h: Vec<f64> = obb.half_extents_m.iter().copied().collect();
         h.sort_by(f64::total_cmp);
-        assert!(
-            (h[0] - 0.0285).abs() < 1e-12
-                && (h[1] - 0.082).abs() < 1e-12
-                && (h[2] - 0.117).abs() < 1e-12
-        );
+        assert!((h[0] - 0.0285).abs() < 1e-12 && (h[1] - 0.082).abs() < 1e-12 && (h[2] - 0.117).abs() < 1e-12);
         // Tool z at A points along -y, into the face y = 167 (seed-cases.md).
         let z = p.tasks[0].world_from_tool.rotation * Vector3::z();
         assert!((z - Vector3::new(0.0, -1.0, 0.0)).norm() < 1e-12, "{z}");
@@ -849,50 +808,21 @@ rpy_deg = [0, 90, 90]
             .replace("robot = \"viper\"", "robot = \"puma\"")
             .replace("[410, -67.5, 48.4]", "[490, 167.5, 18.4]")
             .replace("rpy_deg = [0, 90, 90]", "rpy_deg = [0, 90, -90]");
-        let e = parse_part(&text)
-            .unwrap()
-            .validate("viper", &no_mesh)
-            .unwrap_err();
-        assert!(e
-            .0
-            .iter()
-            .any(|e| matches!(e, CatalogError::UnknownRobot { .. })));
-        assert!(e
-            .0
-            .iter()
-            .any(|e| matches!(e, CatalogError::CoincidentTasks { .. })));
+        let e = parse_part(&text).unwrap().validate("viper", &no_mesh).unwrap_err();
+        assert!(e.0.iter().any(|e| matches!(e, CatalogError::UnknownRobot { .. })));
+        assert!(e.0.iter().any(|e| matches!(e, CatalogError::CoincidentTasks { .. })));
         let text = TEST1.replace("id = \"B\"", "id = \"A\"");
-        let e = parse_part(&text)
-            .unwrap()
-            .validate("viper", &no_mesh)
-            .unwrap_err();
+        let e = parse_part(&text).unwrap().validate("viper", &no_mesh).unwrap_err();
         assert!(matches!(&e.0[0], CatalogError::DuplicateTask { task, .. } if task == "A"));
-        let text = TEST1.replace(
-            "rpy_deg = [0, 90, 90]",
-            "rotation = [[1,0,0],[0,2,0],[0,0,1]]",
-        );
-        let e = parse_part(&text)
-            .unwrap()
-            .validate("viper", &no_mesh)
-            .unwrap_err();
+        let text = TEST1.replace("rpy_deg = [0, 90, 90]", "rotation = [[1,0,0],[0,2,0],[0,0,1]]");
+        let e = parse_part(&text).unwrap().validate("viper", &no_mesh).unwrap_err();
         assert!(matches!(&e.0[0], CatalogError::NotOrthonormal { element, .. } if element == "B"));
-        let text = TEST1.replace(
-            "position_mm = [490, 167.5, 18.4]",
-            "position_mm = [nan, 167.5, 18.4]",
-        );
-        let e = parse_part(&text)
-            .unwrap()
-            .validate("viper", &no_mesh)
-            .unwrap_err();
+        let text = TEST1.replace("position_mm = [490, 167.5, 18.4]", "position_mm = [nan, 167.5, 18.4]");
+        let e = parse_part(&text).unwrap().validate("viper", &no_mesh).unwrap_err();
         assert!(matches!(&e.0[0], CatalogError::NonFinite { field, .. } if field == "position_mm"));
         let text = TEST1.replace("plane = [0, 0, -1, 1.6]", "plane = [0, 0, 1, 100]");
-        let e = parse_part(&text)
-            .unwrap()
-            .validate("viper", &no_mesh)
-            .unwrap_err();
-        assert!(
-            matches!(&e.0[0], CatalogError::BaseInsideObstacle { obstacle, .. } if obstacle == "table")
-        );
+        let e = parse_part(&text).unwrap().validate("viper", &no_mesh).unwrap_err();
+        assert!(matches!(&e.0[0], CatalogError::BaseInsideObstacle { obstacle, .. } if obstacle == "table"));
         let e = parse_part("id = \"x\"\nrobot = \"viper\"\n")
             .unwrap()
             .validate("viper", &no_mesh)

@@ -20,10 +20,7 @@ use spindle_geometry::capsule::Capsule;
 /// plane (at most six breaks); each piece is minimised in closed form.
 pub fn segment_box_distance(obb: &Obb, a: &Point3<f64>, b: &Point3<f64>) -> f64 {
     let p = obb.world_from_box.inverse_transform_point(a).coords;
-    let d = obb
-        .world_from_box
-        .rotation
-        .inverse_transform_vector(&(b - a));
+    let d = obb.world_from_box.rotation.inverse_transform_vector(&(b - a));
     let h = obb.half_extents_m;
     let mut breaks = [0.0f64; 8];
     let mut n = 0;
@@ -108,10 +105,7 @@ mod tests {
 
     fn unit_box() -> ConvexObstacle {
         let obb = Obb {
-            world_from_box: Isometry3::new(
-                Vector3::new(0.1, -0.2, 0.3),
-                Vector3::new(0.3, 0.2, -0.1),
-            ),
+            world_from_box: Isometry3::new(Vector3::new(0.1, -0.2, 0.3), Vector3::new(0.3, 0.2, -0.1)),
             half_extents_m: Vector3::new(0.2, 0.1, 0.05),
         };
         ConvexObstacle {

@@ -176,9 +176,7 @@ pub fn costs_resolved(
     seed: u64,
 ) -> Result<PartCosts, MotionError> {
     let scene = Scene::new(robot, part, params).map_err(|r| robot_err(part, robot, r))?;
-    if matches!(params.method, Method::Graph)
-        && (scene.dof() != 6 || !scene.model.has_closed_form_ik())
-    {
+    if matches!(params.method, Method::Graph) && (scene.dof() != 6 || !scene.model.has_closed_form_ik()) {
         return Err(robot_err(
             part,
             robot,
@@ -204,9 +202,7 @@ pub fn costs_resolved(
         _ => None,
     };
     let n = part.tasks.len();
-    let pairs: Vec<(usize, usize)> = (0..n)
-        .flat_map(|i| (i + 1..n).map(move |j| (i, j)))
-        .collect();
+    let pairs: Vec<(usize, usize)> = (0..n).flat_map(|i| (i + 1..n).map(move |j| (i, j))).collect();
     let results: Vec<PairOutcome> = pairs
         .par_iter()
         .map(|&(a, b)| plan_pair(&scene, roadmap.as_ref(), &tasks, a, b))
@@ -284,13 +280,7 @@ struct PairOutcome {
     reason: Option<String>,
 }
 
-fn plan_pair(
-    scene: &Scene,
-    roadmap: Option<&Roadmap>,
-    tasks: &[TaskReport],
-    a: usize,
-    b: usize,
-) -> PairOutcome {
+fn plan_pair(scene: &Scene, roadmap: Option<&Roadmap>, tasks: &[TaskReport], a: usize, b: usize) -> PairOutcome {
     let unreachable: Vec<String> = [a, b]
         .iter()
         .filter(|&&t| !tasks[t].reachable)
@@ -324,22 +314,15 @@ fn plan_pair(
     match params.method {
         Method::Direct => {
             let mut obj = DirectObjective::new(scene, a, b);
-            summarize(
-                search(&mut obj, &params.redundancy),
-                "no branch pair reachable",
-            )
+            summarize(search(&mut obj, &params.redundancy), "no branch pair reachable")
         }
         Method::Graph | Method::Prm => {
             let Some(map) = roadmap else {
                 // No workpiece body to build a net around: only direct moves.
                 let mut obj = DirectObjective::new(scene, a, b);
-                let mut r = summarize(
-                    search(&mut obj, &params.redundancy),
-                    "no branch pair reachable",
-                );
+                let mut r = summarize(search(&mut obj, &params.redundancy), "no branch pair reachable");
                 if r.best.as_ref().is_some_and(|b| b.2.detail.collides) {
-                    r.reason =
-                        Some("no net (no workpiece body) and the direct move collides".into());
+                    r.reason = Some("no net (no workpiece body) and the direct move collides".into());
                     r.best = None;
                 }
                 return r;
@@ -387,17 +370,9 @@ fn plan_pair(
 
 /// Reachability of every task over step 1 of the redundancy grid.
 fn task_reports(scene: &Scene) -> Vec<TaskReport> {
-    let step = scene
-        .params
-        .redundancy
-        .steps_deg
-        .first()
-        .copied()
-        .unwrap_or(30.0);
+    let step = scene.params.redundancy.steps_deg.first().copied().unwrap_or(30.0);
     let n = (360.0 / step).round().max(1.0) as usize;
-    let thetas: Vec<f64> = (0..n)
-        .map(|k| (-180.0 + k as f64 * step).to_radians())
-        .collect();
+    let thetas: Vec<f64> = (0..n).map(|k| (-180.0 + k as f64 * step).to_radians()).collect();
     scene
         .part
         .tasks
@@ -415,8 +390,7 @@ fn task_reports(scene: &Scene) -> Vec<TaskReport> {
             } else if feasible == 0 {
                 let ik: usize = thetas.iter().map(|&th| scene.task_ik_count(t, th)).sum();
                 Some(if ik == 0 {
-                    "no theta and branch reaches the pose (out of reach or joint limits)"
-                        .to_string()
+                    "no theta and branch reaches the pose (out of reach or joint limits)".to_string()
                 } else {
                     format!("all {ik} IK solutions over theta collide")
                 })

@@ -4,9 +4,7 @@
 //! thesis 3.4), clusters by face and a few forced connections per part.
 //! Same seed and parameters, same catalog (ChaCha8).
 
-use crate::catalog::{
-    Connection, ConnectionKind, Obstacle, ObstacleRole, Part, PartId, PartTool, Shape, Task, TaskId,
-};
+use crate::catalog::{Connection, ConnectionKind, Obstacle, ObstacleRole, Part, PartId, PartTool, Shape, Task, TaskId};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Deserialize;
@@ -141,11 +139,7 @@ fn part(index: usize, p: &GeneratorParams, rng: &mut ChaCha8Rng) -> Part {
                     lo - 0.5
                 } else {
                     // Lateral and front tasks keep the wheel (10 mm) off the table.
-                    let lo = if k == 2 {
-                        lo.max(p.table_z_mm + 15.0)
-                    } else {
-                        lo
-                    };
+                    let lo = if k == 2 { lo.max(p.table_z_mm + 15.0) } else { lo };
                     lo + (hi - lo) * rng.random_range(0.2..0.8)
                 };
             }
@@ -160,10 +154,7 @@ fn part(index: usize, p: &GeneratorParams, rng: &mut ChaCha8Rng) -> Part {
         tasks.push(Task {
             id: TaskId(format!("t{t:02}")),
             position_mm: pos,
-            rpy_deg: Some(rpy_into_face(
-                normal,
-                rng.random_range(-3..=3) as f64 * 30.0,
-            )),
+            rpy_deg: Some(rpy_into_face(normal, rng.random_range(-3..=3) as f64 * 30.0)),
             rotation: None,
             cluster: Some(format!("b{block_index}-{face}")),
             path: None,
@@ -200,8 +191,7 @@ fn part(index: usize, p: &GeneratorParams, rng: &mut ChaCha8Rng) -> Part {
 pub fn generate(n_parts: usize, params: &GeneratorParams, seed: u64) -> Vec<Part> {
     (0..n_parts)
         .map(|i| {
-            let mut rng =
-                ChaCha8Rng::seed_from_u64(seed ^ (i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+            let mut rng = ChaCha8Rng::seed_from_u64(seed ^ (i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
             part(i, params, &mut rng)
         })
         .collect()
@@ -231,12 +221,7 @@ mod tests {
             // Every task sits 0.5 mm outside its block, not inside any obstacle.
             for t in &r.tasks {
                 let pt = nalgebra::Point3::from(t.world_from_tool.translation.vector);
-                assert!(
-                    r.obstacles.iter().all(|o| o.depth(&pt) < 0.0),
-                    "{} {}",
-                    p.id.0,
-                    t.id.0
-                );
+                assert!(r.obstacles.iter().all(|o| o.depth(&pt) < 0.0), "{} {}", p.id.0, t.id.0);
             }
         }
     }

@@ -120,11 +120,7 @@ impl Piece {
                 let dist = dq.abs();
                 // Ramp time from the cruise speed: dist = v (h - t_a).
                 let t_a = (h_s - dist / v_rad_s).clamp(0.0, h_s / 2.0);
-                let a = if t_a > 0.0 {
-                    v_rad_s / t_a
-                } else {
-                    f64::INFINITY
-                };
+                let a = if t_a > 0.0 { v_rad_s / t_a } else { f64::INFINITY };
                 let t = tau_s.clamp(0.0, h_s);
                 let x = if t < t_a {
                     0.5 * a * t * t
@@ -200,9 +196,7 @@ pub struct Trajectory {
 impl Trajectory {
     /// Total duration, s.
     pub fn duration_s(&self) -> f64 {
-        self.joints
-            .first()
-            .map_or(0.0, |j| *j.knots_s.last().unwrap_or(&0.0))
+        self.joints.first().map_or(0.0, |j| *j.knots_s.last().unwrap_or(&0.0))
     }
 
     /// Number of joints.
@@ -248,11 +242,7 @@ impl Trajectory {
     /// Sample count such that no joint moves more than `max_step_rad` between
     /// consecutive samples (a bound from the peak speeds).
     pub fn samples_for_step(&self, max_step_rad: f64) -> usize {
-        let worst = self
-            .joints
-            .iter()
-            .map(|j| j.peak_speed())
-            .fold(0.0, f64::max);
+        let worst = self.joints.iter().map(|j| j.peak_speed()).fold(0.0, f64::max);
         ((worst * self.duration_s() / max_step_rad).ceil() as usize).max(1)
     }
 }
@@ -272,13 +262,7 @@ pub fn cubic_profile(q0: f64, q1: f64, duration_s: f64) -> JointProfile {
 }
 
 /// Rest-to-rest profile of one joint under `law` lasting `duration_s`.
-pub fn law_profile(
-    law: MotionLaw,
-    q0: f64,
-    q1: f64,
-    duration_s: f64,
-    qddot_max: f64,
-) -> JointProfile {
+pub fn law_profile(law: MotionLaw, q0: f64, q1: f64, duration_s: f64, qddot_max: f64) -> JointProfile {
     match law {
         MotionLaw::Cubic => cubic_profile(q0, q1, duration_s),
         MotionLaw::Trapezoidal => JointProfile {
@@ -293,12 +277,7 @@ pub fn law_profile(
 }
 
 /// Profile of one joint stopping at every waypoint, with given segment times.
-pub fn stop_and_go_profile(
-    law: MotionLaw,
-    q: &[f64],
-    seg_s: &[f64],
-    qddot_max: f64,
-) -> JointProfile {
+pub fn stop_and_go_profile(law: MotionLaw, q: &[f64], seg_s: &[f64], qddot_max: f64) -> JointProfile {
     let mut knots = vec![0.0];
     let mut pieces = Vec::with_capacity(seg_s.len());
     for (k, h) in seg_s.iter().enumerate() {
@@ -306,19 +285,11 @@ pub fn stop_and_go_profile(
         let p = law_profile(law, q[k], q[k + 1], *h, qddot_max);
         pieces.push(p.pieces[0]);
     }
-    JointProfile {
-        knots_s: knots,
-        pieces,
-    }
+    JointProfile { knots_s: knots, pieces }
 }
 
 /// Rest-to-rest move from `q_from` to `q_to`, timed by its slowest joint.
-pub fn point_to_point(
-    law: MotionLaw,
-    limits: &JointLimits,
-    q_from: &[f64],
-    q_to: &[f64],
-) -> Trajectory {
+pub fn point_to_point(law: MotionLaw, limits: &JointLimits, q_from: &[f64], q_to: &[f64]) -> Trajectory {
     let n = q_from.len();
     let t = move_time_s(law, limits, q_from, q_to, 0..n);
     Trajectory {
@@ -351,16 +322,7 @@ pub fn spline_through(limits: &JointLimits, waypoints: &[Vec<f64>]) -> Trajector
     // Initial segment durations: the cubic-law time of each segment; a floor
     // keeps repeated via points from producing zero-length segments.
     let mut h: Vec<f64> = (0..n_seg)
-        .map(|k| {
-            move_time_s(
-                MotionLaw::Cubic,
-                limits,
-                &waypoints[k],
-                &waypoints[k + 1],
-                0..dof,
-            )
-            .max(1e-6)
-        })
+        .map(|k| move_time_s(MotionLaw::Cubic, limits, &waypoints[k], &waypoints[k + 1], 0..dof).max(1e-6))
         .collect();
     let traj = spline_profiles(waypoints, &h);
     let ratio = traj.peak_speed_ratio(&limits.qdot_max_rad_s);
@@ -459,12 +421,7 @@ mod tests {
     #[test]
     fn trapezoid_reaches_end_and_respects_limits() {
         let l = limits();
-        let t = point_to_point(
-            MotionLaw::Trapezoidal,
-            &l,
-            &[0.0, 0.0, 0.0],
-            &[2.0, 0.1, -1.0],
-        );
+        let t = point_to_point(MotionLaw::Trapezoidal, &l, &[0.0, 0.0, 0.0], &[2.0, 0.1, -1.0]);
         let q = t.eval(t.duration_s());
         for (a, b) in q.iter().zip([2.0, 0.1, -1.0]) {
             assert!((a - b).abs() < 1e-9);

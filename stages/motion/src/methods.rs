@@ -57,13 +57,7 @@ impl<'s, 'a> DirectObjective<'s, 'a> {
         let mut best: Option<(f64, &Config, &Config)> = None;
         for x in ca.iter() {
             for y in cb.iter() {
-                let t = move_time_s(
-                    self.scene.params.law,
-                    &self.scene.limits,
-                    &x.q,
-                    &y.q,
-                    0..dof,
-                );
+                let t = move_time_s(self.scene.params.law, &self.scene.limits, &x.q, &y.q, 0..dof);
                 if best.as_ref().is_none_or(|b| t < b.0) {
                     best = Some((t, x, y));
                 }
@@ -81,10 +75,7 @@ impl PairObjective for DirectObjective<'_, '_> {
     fn evaluate(&mut self, ta: f64, tb: f64, _bound_s: f64) -> Option<Candidate<Plan>> {
         let (t, x, y) = self.best(ta, tb)?;
         let traj = point_to_point(self.scene.params.law, &self.scene.limits, &x.q, &y.q);
-        let collides = self
-            .scene
-            .trajectory_collides(&traj, Some(&self.exempt))
-            .is_some();
+        let collides = self.scene.trajectory_collides(&traj, Some(&self.exempt)).is_some();
         Some(Candidate {
             time_s: t,
             branch_a: x.branch,
@@ -230,10 +221,7 @@ impl<'s, 'a> RoadmapObjective<'s, 'a> {
             return f;
         }
         let traj = point_to_point(self.scene.params.law, &self.scene.limits, x, y);
-        let free = self
-            .scene
-            .trajectory_collides(&traj, Some(&self.exempt))
-            .is_none();
+        let free = self.scene.trajectory_collides(&traj, Some(&self.exempt)).is_none();
         self.direct_free.insert(key, free);
         free
     }
@@ -262,12 +250,7 @@ impl<'s, 'a> RoadmapObjective<'s, 'a> {
     }
 
     /// Dijkstra over the roadmap plus A (index n) and B (n + 1) without `bans`.
-    fn banned_path(
-        &mut self,
-        x: &[f64],
-        y: &[f64],
-        bans: &HashSet<(usize, usize)>,
-    ) -> Option<(f64, Vec<usize>)> {
+    fn banned_path(&mut self, x: &[f64], y: &[f64], bans: &HashSet<(usize, usize)>) -> Option<(f64, Vec<usize>)> {
         let n = self.map.nodes.len();
         let ea = self.entry(x);
         let eb = self.entry(y);
@@ -454,10 +437,7 @@ impl PairObjective for RoadmapObjective<'_, '_> {
             match self.scene.trajectory_collides(&traj, Some(&self.exempt)) {
                 None => {
                     let knots = &traj.joints[0].knots_s;
-                    let via = knots[1..knots.len() - 1]
-                        .iter()
-                        .map(|&kt| traj.eval(kt))
-                        .collect();
+                    let via = knots[1..knots.len() - 1].iter().map(|&kt| traj.eval(kt)).collect();
                     let time = traj.duration_s();
                     verified.insert(
                         id,
@@ -508,9 +488,7 @@ impl PairObjective for RoadmapObjective<'_, '_> {
                         net.max(self.straight_time(&x.q, &y.q))
                     } else {
                         self.banned_path(&x.q, &y.q, &bans)
-                            .map_or(f64::INFINITY, |(_, p)| {
-                                self.trajectory(&x.q, &y.q, &p).duration_s()
-                            })
+                            .map_or(f64::INFINITY, |(_, p)| self.trajectory(&x.q, &y.q, &p).duration_s())
                     };
                     if t_new < bound_s {
                         heap.push(Item(t_new, false, id));

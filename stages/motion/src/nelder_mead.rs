@@ -34,12 +34,7 @@ pub struct Minimum {
 }
 
 /// Minimises `f` from `x0` with per-coordinate initial steps `steps`.
-pub fn minimize<F: FnMut(&[f64]) -> f64>(
-    mut f: F,
-    x0: &[f64],
-    steps: &[f64],
-    opts: &NelderMeadOptions,
-) -> Minimum {
+pub fn minimize<F: FnMut(&[f64]) -> f64>(mut f: F, x0: &[f64], steps: &[f64], opts: &NelderMeadOptions) -> Minimum {
     let n = x0.len();
     let mut simplex: Vec<Vec<f64>> = vec![x0.to_vec()];
     for i in 0..n {
@@ -116,9 +111,7 @@ pub fn minimize<F: FnMut(&[f64]) -> f64>(
             evals += 1;
         }
     }
-    let best = (0..=n)
-        .min_by(|&a, &b| values[a].total_cmp(&values[b]))
-        .unwrap_or(0);
+    let best = (0..=n).min_by(|&a, &b| values[a].total_cmp(&values[b])).unwrap_or(0);
     Minimum {
         x: simplex[best].clone(),
         f: values[best],
@@ -144,10 +137,7 @@ mod tests {
             &[0.1, 0.1],
             &opts,
         );
-        assert!(
-            (m.x[0] - 1.0).abs() < 1e-3 && (m.x[1] - 1.0).abs() < 1e-3,
-            "{m:?}"
-        );
+        assert!((m.x[0] - 1.0).abs() < 1e-3 && (m.x[1] - 1.0).abs() < 1e-3, "{m:?}");
     }
 
     #[test]

@@ -35,12 +35,7 @@ pub trait PairObjective {
     fn lower_bound(&mut self, theta_a_rad: f64, theta_b_rad: f64) -> f64;
     /// The exact, verified result, or `None` when no feasible motion faster
     /// than `bound_s` exists (the caller already has one of `bound_s`).
-    fn evaluate(
-        &mut self,
-        theta_a_rad: f64,
-        theta_b_rad: f64,
-        bound_s: f64,
-    ) -> Option<Candidate<Self::Detail>>;
+    fn evaluate(&mut self, theta_a_rad: f64, theta_b_rad: f64, bound_s: f64) -> Option<Candidate<Self::Detail>>;
 }
 
 /// Redundancy-search parameters (defaults: thesis Table 2).
@@ -126,10 +121,7 @@ impl Ord for Item {
 }
 
 /// Runs the coarse-to-fine search and the refinement on `obj`.
-pub fn search<O: PairObjective>(
-    obj: &mut O,
-    params: &RedundancyParams,
-) -> RedundancyResult<O::Detail> {
+pub fn search<O: PairObjective>(obj: &mut O, params: &RedundancyParams) -> RedundancyResult<O::Detail> {
     let mut steps = Vec::new();
     let (mut ca, mut cb) = (0.0f64, 0.0f64);
     let mut best: Option<(f64, f64, Candidate<O::Detail>)> = None;
@@ -230,11 +222,7 @@ pub fn search<O: PairObjective>(
             }
         }
     }
-    RedundancyResult {
-        steps,
-        coarse,
-        best,
-    }
+    RedundancyResult { steps, coarse, best }
 }
 
 #[cfg(test)]
@@ -275,11 +263,7 @@ mod tests {
                 ..Default::default()
             },
         );
-        let bounds: Vec<_> = r
-            .steps
-            .iter()
-            .map(|s| (s.step_deg, s.bounds_a_deg))
-            .collect();
+        let bounds: Vec<_> = r.steps.iter().map(|s| (s.step_deg, s.bounds_a_deg)).collect();
         assert_eq!(bounds[0], (60.0, (-180.0, 180.0)));
         assert_eq!(bounds[1], (45.0, (-135.0, 135.0)));
         assert_eq!(r.steps[2].combinations, 81);
@@ -301,10 +285,6 @@ mod tests {
         let coarse = r.coarse.unwrap().2.time_s;
         let best = r.best.unwrap();
         assert!(best.2.time_s <= coarse);
-        assert!(
-            (best.0.to_degrees() + 14.2).abs() < 0.5,
-            "{}",
-            best.0.to_degrees()
-        );
+        assert!((best.0.to_degrees() + 14.2).abs() < 0.5, "{}", best.0.to_degrees());
     }
 }

@@ -130,9 +130,7 @@ pub fn repulse(
         }
     }
     let moved: Vec<usize> = (0..n).filter(|&i| amp[i] > 0.0 && s[i] != 0.0).collect();
-    let g: Vec<f64> = (0..n)
-        .map(|i| limit_scaling(q0[i], q_min[i], q_max[i], s[i]))
-        .collect();
+    let g: Vec<f64> = (0..n).map(|i| limit_scaling(q0[i], q_min[i], q_max[i], s[i])).collect();
     let sum_g: f64 = moved.iter().map(|&i| g[i]).sum();
     let count = moved.len() as f64;
     let f_s = if sum_g >= count || sum_g <= 0.0 {

@@ -84,9 +84,7 @@ pub fn workpiece_ssv(scene: &Scene) -> Option<LineSsv> {
             let h = obb.half_extents_m;
             for s in 0..8 {
                 let sign = |bit: usize| if s & (1 << bit) == 0 { -1.0 } else { 1.0 };
-                corners.push(
-                    obb.world_from_box * Point3::new(sign(0) * h.x, sign(1) * h.y, sign(2) * h.z),
-                );
+                corners.push(obb.world_from_box * Point3::new(sign(0) * h.x, sign(1) * h.y, sign(2) * h.z));
             }
             for k in 0..3 {
                 axes.push(obb.world_from_box.rotation * Vector3::ith(k, 1.0));
@@ -100,11 +98,7 @@ pub fn workpiece_ssv(scene: &Scene) -> Option<LineSsv> {
     for u in axes {
         let u = u.normalize();
         let v = u
-            .cross(&if u.x.abs() < 0.9 {
-                Vector3::x()
-            } else {
-                Vector3::y()
-            })
+            .cross(&if u.x.abs() < 0.9 { Vector3::x() } else { Vector3::y() })
             .normalize();
         let w = u.cross(&v);
         let proj = |p: &Point3<f64>| (p.coords.dot(&u), p.coords.dot(&v), p.coords.dot(&w));
@@ -143,25 +137,12 @@ pub fn workpiece_ssv(scene: &Scene) -> Option<LineSsv> {
 
 /// The net points (eq. 9) at distance `offset_m` from the SSV, with their
 /// 8-neighbour connections as index pairs.
-pub fn net_points(
-    ssv: &LineSsv,
-    offset_m: f64,
-    m1: usize,
-    m2: usize,
-) -> (Vec<Point3<f64>>, Vec<(usize, usize)>) {
+pub fn net_points(ssv: &LineSsv, offset_m: f64, m1: usize, m2: usize) -> (Vec<Point3<f64>>, Vec<(usize, usize)>) {
     let axis = ssv.b - ssv.a;
     let len = axis.norm();
-    let u = if len > 1e-12 {
-        axis / len
-    } else {
-        Vector3::x()
-    };
+    let u = if len > 1e-12 { axis / len } else { Vector3::x() };
     let v = u
-        .cross(&if u.x.abs() < 0.9 {
-            Vector3::x()
-        } else {
-            Vector3::y()
-        })
+        .cross(&if u.x.abs() < 0.9 { Vector3::x() } else { Vector3::y() })
         .normalize();
     let r = ssv.radius_m + offset_m;
     // The half-stadium contour from pole a to pole b: quarter circle, side, quarter circle.
@@ -217,11 +198,7 @@ pub fn net_points(
 /// the rest held at `rest`) keeps the arm clear, checked every check step.
 fn arm_segment_clear(scene: &Scene, a: &[f64], b: &[f64], rest: &[f64]) -> bool {
     let step = scene.params.check_step_deg.to_radians();
-    let span = a
-        .iter()
-        .zip(b)
-        .map(|(x, y)| (x - y).abs())
-        .fold(0.0, f64::max);
+    let span = a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
     let n = ((span / step).ceil() as usize).max(1);
     let mut q = rest.to_vec();
     for i in 1..n {
@@ -248,8 +225,7 @@ impl Roadmap {
         let mut wrist_m = Vec::new();
         let mut node_of: Vec<Vec<(String, usize)>> = vec![Vec::new(); pts.len()];
         for (pi, p) in pts.iter().enumerate() {
-            let sols =
-                spindle_geometry::ik::solve_wrist_centre(&scene.model, p).unwrap_or_default();
+            let sols = spindle_geometry::ik::solve_wrist_centre(&scene.model, p).unwrap_or_default();
             for s in sols {
                 let mut q = vec![0.0; dof];
                 q[..3].copy_from_slice(&s.joints);
@@ -366,12 +342,7 @@ impl Roadmap {
                 if !linked.insert(key) {
                     continue;
                 }
-                let traj = crate::law::point_to_point(
-                    scene.params.law,
-                    &scene.limits,
-                    &nodes[i],
-                    &nodes[j],
-                );
+                let traj = crate::law::point_to_point(scene.params.law, &scene.limits, &nodes[i], &nodes[j]);
                 if scene.trajectory_collides(&traj, None).is_none() {
                     let w = traj.duration_s();
                     adj[i].push((j, w));

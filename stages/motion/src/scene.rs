@@ -103,18 +103,12 @@ pub fn tool_pose(task: &Isometry3<f64>, theta_rad: f64) -> Isometry3<f64> {
 
 impl<'a> Scene<'a> {
     /// Mounts `robot` for `part` and adds the tool envelope of `params`.
-    pub fn new(
-        robot: &RobotModel,
-        part: &'a ResolvedPart,
-        params: &'a MotionParams,
-    ) -> Result<Self, String> {
+    pub fn new(robot: &RobotModel, part: &'a ResolvedPart, params: &'a MotionParams) -> Result<Self, String> {
         let mut model = robot
             .with_base(part.world_from_base * robot.world_from_base())
             .map_err(|e| e.to_string())?;
         if let Some(t) = part.flange_from_tool {
-            model = model
-                .with_tool(t, model.r_tool_m())
-                .map_err(|e| e.to_string())?;
+            model = model.with_tool(t, model.r_tool_m()).map_err(|e| e.to_string())?;
         }
         let joints = model.joints();
         let limits = JointLimits {
@@ -147,9 +141,7 @@ impl<'a> Scene<'a> {
                 // A part that mounts its own tool replaces the model's tool
                 // geometry: the flange capsules in front of the flange plane.
                 .filter(|lc| {
-                    part.flange_from_tool.is_none()
-                        || lc.link.0 != flange
-                        || lc.capsule.a.z.max(lc.capsule.b.z) <= 1e-6
+                    part.flange_from_tool.is_none() || lc.link.0 != flange || lc.capsule.a.z.max(lc.capsule.b.z) <= 1e-6
                 })
                 .map(|lc| (lc.link.0, lc.capsule))
                 .collect()
@@ -185,8 +177,7 @@ impl<'a> Scene<'a> {
         let t = &params.tool;
         // The contact zone runs back from the TCP along the spindle (tool z),
         // so a right-angle head keeps its body off the face it grinds.
-        let split =
-            tcp - model.flange_from_tool().rotation * Vector3::z() * (t.contact_length_mm * 1e-3);
+        let split = tcp - model.flange_from_tool().rotation * Vector3::z() * (t.contact_length_mm * 1e-3);
         // The spindle body, unless the model's own tool geometry is in use.
         let model_tool = part.flange_from_tool.is_none()
             && model
@@ -213,12 +204,7 @@ impl<'a> Scene<'a> {
                 capsules
                     .iter()
                     .filter(|c| matches!(c.group, Group::Tool | Group::Contact))
-                    .map(|c| {
-                        (c.local.a - world_w)
-                            .norm()
-                            .max((c.local.b - world_w).norm())
-                            + c.local.radius_m
-                    })
+                    .map(|c| (c.local.a - world_w).norm().max((c.local.b - world_w).norm()) + c.local.radius_m)
                     .fold(model.r_tool_m(), f64::max)
             }
             None => model.r_tool_m(),
@@ -229,8 +215,7 @@ impl<'a> Scene<'a> {
             // joints of each other along the chain (they meet by design).
             for (i, ci) in capsules.iter().enumerate() {
                 for (j, cj) in capsules.iter().enumerate() {
-                    let wrist_side =
-                        matches!(ci.group, Group::Wrist | Group::Tool | Group::Contact);
+                    let wrist_side = matches!(ci.group, Group::Wrist | Group::Tool | Group::Contact);
                     let arm_side = matches!(cj.group, Group::Base | Group::Arm);
                     if wrist_side && arm_side && depth[ci.body].abs_diff(depth[cj.body]) > 2 {
                         self_pairs.push((i, j));
@@ -293,8 +278,7 @@ impl<'a> Scene<'a> {
             });
         }
         let (caps, tcp) = self.world_capsules(q);
-        let exempt_now =
-            exempt.is_some_and(|e| e.points.iter().any(|p| (p - tcp).norm() <= e.radius_m));
+        let exempt_now = exempt.is_some_and(|e| e.points.iter().any(|p| (p - tcp).norm() <= e.radius_m));
         for (ci, c) in caps.iter().enumerate() {
             let group = self.capsules[ci].group;
             if group == Group::Base {
@@ -327,10 +311,7 @@ impl<'a> Scene<'a> {
         for &(i, j) in &self.self_pairs {
             let (ci, cj) = (&caps[i], &caps[j]);
             // Bounding spheres first: most pairs are far apart.
-            let reach = 0.5 * ((ci.b - ci.a).norm() + (cj.b - cj.a).norm())
-                + ci.radius_m
-                + cj.radius_m
-                + self.margin_m;
+            let reach = 0.5 * ((ci.b - ci.a).norm() + (cj.b - cj.a).norm()) + ci.radius_m + cj.radius_m + self.margin_m;
             if (nalgebra::center(&ci.a, &ci.b) - nalgebra::center(&cj.a, &cj.b)).norm() > reach {
                 continue;
             }
@@ -396,11 +377,7 @@ impl<'a> Scene<'a> {
     }
 
     /// First collision along a trajectory: `(time_s, configuration, hit)`.
-    pub fn check_trajectory(
-        &self,
-        traj: &Trajectory,
-        exempt: Option<&Exemption>,
-    ) -> Option<(f64, Vec<f64>, Hit)> {
+    pub fn check_trajectory(&self, traj: &Trajectory, exempt: Option<&Exemption>) -> Option<(f64, Vec<f64>, Hit)> {
         let n = self.check_samples(traj);
         let d = traj.duration_s();
         let mut q = vec![0.0; traj.dof()];
@@ -418,11 +395,7 @@ impl<'a> Scene<'a> {
     /// coarse to fine (stride 16, 8, 4, 2, 1), so a collision is usually
     /// found after a few checks; a free trajectory costs the same as
     /// [`Scene::check_trajectory`].
-    pub fn trajectory_collides(
-        &self,
-        traj: &Trajectory,
-        exempt: Option<&Exemption>,
-    ) -> Option<f64> {
+    pub fn trajectory_collides(&self, traj: &Trajectory, exempt: Option<&Exemption>) -> Option<f64> {
         let n = self.check_samples(traj);
         let d = traj.duration_s();
         let mut q = vec![0.0; traj.dof()];
@@ -487,9 +460,7 @@ impl<'a> Scene<'a> {
             .into_iter()
             .filter(|s| self.check_config(&s.joints, Some(&exempt)).is_none())
             .map(|s| Config {
-                branch: s
-                    .branch
-                    .map_or_else(|| "numeric".to_string(), |b| b.to_string()),
+                branch: s.branch.map_or_else(|| "numeric".to_string(), |b| b.to_string()),
                 q: s.joints,
             })
             .collect();
@@ -542,11 +513,9 @@ fn skeleton_capsules(model: &RobotModel, params: &MotionParams) -> Vec<(usize, C
     let fk = fk_unchecked(model, &q);
     let total: f64 = (1..bodies.len())
         .filter_map(|k| {
-            bodies[k].parent.map(|p| {
-                (fk.world_from_link[k].translation.vector
-                    - fk.world_from_link[p].translation.vector)
-                    .norm()
-            })
+            bodies[k]
+                .parent
+                .map(|p| (fk.world_from_link[k].translation.vector - fk.world_from_link[p].translation.vector).norm())
         })
         .sum();
     let radius = params.link_radius_mm.map_or(0.04 * total, |r| r * 1e-3);
@@ -556,8 +525,8 @@ fn skeleton_capsules(model: &RobotModel, params: &MotionParams) -> Vec<(usize, C
         if bodies[p].parent.is_none() || b.joint().is_none() && k != model.flange().0 {
             continue;
         }
-        let parent_origin = fk.world_from_link[k]
-            .inverse_transform_point(&Point3::from(fk.world_from_link[p].translation.vector));
+        let parent_origin =
+            fk.world_from_link[k].inverse_transform_point(&Point3::from(fk.world_from_link[p].translation.vector));
         out.push((k, Capsule::new(parent_origin, Point3::origin(), radius)));
     }
     out
@@ -581,15 +550,9 @@ pub fn nearest_obstacle_point(o: &ConvexObstacle, c: &Capsule) -> Point3<f64> {
                     lo = m1;
                 }
             }
-            let p = obb
-                .world_from_box
-                .inverse_transform_point(&at((lo + hi) / 2.0));
+            let p = obb.world_from_box.inverse_transform_point(&at((lo + hi) / 2.0));
             let h = obb.half_extents_m;
-            let clamped = Point3::new(
-                p.x.clamp(-h.x, h.x),
-                p.y.clamp(-h.y, h.y),
-                p.z.clamp(-h.z, h.z),
-            );
+            let clamped = Point3::new(p.x.clamp(-h.x, h.x), p.y.clamp(-h.y, h.y), p.z.clamp(-h.z, h.z));
             obb.world_from_box * clamped
         }
         None => {

@@ -46,15 +46,11 @@ fn section_4_3_nineteen_task_part_has_171_pairs() {
 fn demo_catalog_parts_are_free() {
     let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../../datasets/catalogs/demo");
     let robot = RobotModel::shipped("viper_s650").unwrap();
-    let mut names: Vec<_> = std::fs::read_dir(dir)
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .collect();
+    let mut names: Vec<_> = std::fs::read_dir(dir).unwrap().map(|e| e.unwrap().path()).collect();
     names.sort();
     assert!(!names.is_empty());
     for path in names {
-        let part =
-            spindle_motion::catalog::parse_part(&std::fs::read_to_string(&path).unwrap()).unwrap();
+        let part = spindle_motion::catalog::parse_part(&std::fs::read_to_string(&path).unwrap()).unwrap();
         let c = movement_costs(&part, &robot, &params(Method::Graph), 1).unwrap();
         let n = part.tasks.len();
         assert_eq!(c.rows.len(), n * (n - 1) / 2);

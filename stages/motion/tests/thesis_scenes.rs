@@ -110,16 +110,10 @@ fn figure_20_graph_beats_the_prm_median_in_most_tests() {
 #[test]
 fn section_3_6_5_via_point_removal_shortens_the_path() {
     let keep = run("removal_365_kuka.toml", Method::Adaptive, &[30.0, 5.0]);
-    let removed = run_with(
-        "removal_365_kuka.toml",
-        Method::Adaptive,
-        &[30.0, 5.0],
-        |p| p.adaptive.remove_via_points = true,
-    );
-    println!(
-        "3.6.5 all via {:?}\nremoved {:?}",
-        keep.rows[0], removed.rows[0]
-    );
+    let removed = run_with("removal_365_kuka.toml", Method::Adaptive, &[30.0, 5.0], |p| {
+        p.adaptive.remove_via_points = true
+    });
+    println!("3.6.5 all via {:?}\nremoved {:?}", keep.rows[0], removed.rows[0]);
     assert!(keep.rows[0].feasible && removed.rows[0].feasible);
     // At the first collision-free path (eq. 22 start) removal shortens the
     // motion; after Nelder-Mead it is never worse.

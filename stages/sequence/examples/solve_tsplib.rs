@@ -4,9 +4,7 @@
 
 use std::time::Instant;
 
-use spindle_sequence::{
-    parse_tsplib, solve, solve_gtsp, ExactMode, GtspProblem, Problem, SolveOptions, TsplibKind,
-};
+use spindle_sequence::{parse_tsplib, solve, solve_gtsp, ExactMode, GtspProblem, Problem, SolveOptions, TsplibKind};
 
 fn main() {
     let mut opts = SolveOptions::default();
@@ -14,12 +12,7 @@ fn main() {
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
         match a.as_str() {
-            "--time-limit" => {
-                opts.time_limit_s = args
-                    .next()
-                    .and_then(|v| v.parse().ok())
-                    .expect("--time-limit S")
-            }
+            "--time-limit" => opts.time_limit_s = args.next().and_then(|v| v.parse().ok()).expect("--time-limit S"),
             "--seed" => opts.seed = args.next().and_then(|v| v.parse().ok()).expect("--seed N"),
             "--max-iterations" => opts.max_iterations = args.next().and_then(|v| v.parse().ok()),
             "--exact" => {
@@ -44,9 +37,9 @@ fn main() {
         let n = inst.costs.n();
         let t0 = Instant::now();
         let out = if inst.kind == TsplibKind::Gtsp {
-            GtspProblem::new(inst.costs, inst.sets).and_then(|p| solve_gtsp(&p, &opts)).map(|s| {
-                serde_json::json!({"length": s.length, "tour": s.configurations, "iterations": s.iterations})
-            })
+            GtspProblem::new(inst.costs, inst.sets)
+                .and_then(|p| solve_gtsp(&p, &opts))
+                .map(|s| serde_json::json!({"length": s.length, "tour": s.configurations, "iterations": s.iterations}))
         } else {
             solve(&Problem::new(inst.costs), &opts).map(|s| {
                 serde_json::json!({"length": s.length, "lower_bound": s.lower_bound, "optimal": s.optimal, "gap": s.gap,

@@ -41,10 +41,7 @@ impl Conflict {
             Conflict::Isolated(v) => {
                 format!("node {v} is left with fewer than two usable connections by the forced/forbidden/cluster constraints")
             }
-            Conflict::SetCrossing(k) => format!(
-                "cluster #{} would be entered or left more than once",
-                origin[*k]
-            ),
+            Conflict::SetCrossing(k) => format!("cluster #{} would be entered or left more than once", origin[*k]),
             Conflict::SetSealed(k) => {
                 format!(
                     "cluster #{} is left with fewer than two usable connections to the other nodes",
@@ -53,10 +50,7 @@ impl Conflict {
             }
             Conflict::Subtour(c) => format!(
                 "the forced connections would close a sub-tour {}",
-                c.iter()
-                    .map(|v| v.to_string())
-                    .collect::<Vec<_>>()
-                    .join("-")
+                c.iter().map(|v| v.to_string()).collect::<Vec<_>>().join("-")
             ),
         }
     }
@@ -90,11 +84,7 @@ pub(crate) fn propagate(
                 return Err(Conflict::Isolated(v));
             }
             if frees > 0 && (ins == 2 || ins + frees == 2) {
-                let to = if ins == 2 {
-                    EdgeState::Out
-                } else {
-                    EdgeState::In
-                };
+                let to = if ins == 2 { EdgeState::Out } else { EdgeState::In };
                 for u in 0..n {
                     if state[v * n + u] == EdgeState::Free {
                         set(state, n, v, u, to);
@@ -124,11 +114,7 @@ pub(crate) fn propagate(
                 return Err(Conflict::SetSealed(k));
             }
             if frees > 0 && (ins == 2 || ins + frees == 2) {
-                let to = if ins == 2 {
-                    EdgeState::Out
-                } else {
-                    EdgeState::In
-                };
+                let to = if ins == 2 { EdgeState::Out } else { EdgeState::In };
                 for &a in s {
                     for b in 0..n {
                         if !m[b] && state[a * n + b] == EdgeState::Free {
@@ -173,11 +159,7 @@ fn close_paths(n: usize, state: &mut [EdgeState]) -> Result<bool, Conflict> {
         while deg[cur] == 2 {
             seen[cur] = true;
             count += 1;
-            let next = if adj[cur][0] == prev {
-                adj[cur][1]
-            } else {
-                adj[cur][0]
-            };
+            let next = if adj[cur][0] == prev { adj[cur][1] } else { adj[cur][0] };
             prev = cur;
             cur = next;
         }
@@ -204,11 +186,7 @@ fn close_paths(n: usize, state: &mut [EdgeState]) -> Result<bool, Conflict> {
             while cur != s {
                 seen[cur] = true;
                 cycle.push(cur);
-                let next = if adj[cur][0] == prev {
-                    adj[cur][1]
-                } else {
-                    adj[cur][0]
-                };
+                let next = if adj[cur][0] == prev { adj[cur][1] } else { adj[cur][0] };
                 prev = cur;
                 cur = next;
             }

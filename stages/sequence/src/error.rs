@@ -12,29 +12,16 @@ pub enum SequenceError {
     Empty,
     /// A row of the matrix does not have as many entries as there are rows.
     #[error("cost matrix is not square: row {row} has {len} entries, expected {expected}")]
-    NotSquare {
-        row: usize,
-        len: usize,
-        expected: usize,
-    },
+    NotSquare { row: usize, len: usize, expected: usize },
     /// A cost is NaN, infinite or negative.
     #[error("cost c[{i}][{j}] = {value} is not a finite non-negative number")]
     InvalidCost { i: usize, j: usize, value: f64 },
     /// The matrix must be symmetric and is not.
     #[error("cost matrix is not symmetric: c[{i}][{j}] = {cij} but c[{j}][{i}] = {cji}")]
-    Asymmetric {
-        i: usize,
-        j: usize,
-        cij: f64,
-        cji: f64,
-    },
+    Asymmetric { i: usize, j: usize, cij: f64, cji: f64 },
     /// A constraint refers to a node id outside `0..n`.
     #[error("{constraint}: unknown node id {id} (the problem has {n} nodes)")]
-    UnknownNode {
-        constraint: String,
-        id: usize,
-        n: usize,
-    },
+    UnknownNode { constraint: String, id: usize, n: usize },
     /// A forced or forbidden connection joins a node to itself.
     #[error("{constraint}: connection {node}-{node} joins a node to itself")]
     SelfLoop { constraint: String, node: usize },
@@ -43,20 +30,13 @@ pub enum SequenceError {
     ForcedAndForbidden { a: usize, b: usize },
     /// Forced connections give a node more than two tour neighbours.
     #[error("forced connections give node {node} degree {}: {}", edges.len(), fmt_edges(edges))]
-    ForcedDegree {
-        node: usize,
-        edges: Vec<(usize, usize)>,
-    },
+    ForcedDegree { node: usize, edges: Vec<(usize, usize)> },
     /// Forced connections close a cycle that does not visit every node.
     #[error("forced connections close a sub-tour over {} of {n} nodes: {}", cycle.len(), fmt_cycle(cycle))]
     ForcedSubtour { cycle: Vec<usize>, n: usize },
     /// Two clusters share nodes without one containing the other.
     #[error("clusters #{first} and #{second} overlap without nesting (node {node} is in both)")]
-    ClustersOverlap {
-        first: usize,
-        second: usize,
-        node: usize,
-    },
+    ClustersOverlap { first: usize, second: usize, node: usize },
     /// A cluster cannot be visited contiguously given the connection constraints.
     #[error("cluster #{cluster} contradicts {constraint}")]
     ClusterContradiction { cluster: usize, constraint: String },

@@ -181,13 +181,7 @@ impl Bnb<'_> {
     ///
     /// `adj` lists the non-forbidden edges of every node, so each call is O(|E| + n^2 / 2) with
     /// cheap comparisons only.
-    fn one_tree(
-        &self,
-        state: &[EdgeState],
-        adj: &[Vec<u32>],
-        pi: &[f64],
-        mu: &[f64],
-    ) -> Option<OneTree> {
+    fn one_tree(&self, state: &[EdgeState], adj: &[Vec<u32>], pi: &[f64], mu: &[f64]) -> Option<OneTree> {
         let n = self.n;
         let mut sel = vec![f64::INFINITY; n];
         let mut key = vec![0.0; n];
@@ -282,13 +276,7 @@ impl Bnb<'_> {
     }
 
     /// Subgradient ascent on node and cluster multipliers (Polyak steps towards the incumbent).
-    fn ascent(
-        &mut self,
-        state: &[EdgeState],
-        pi: &mut [f64],
-        mu: &mut [f64],
-        root: bool,
-    ) -> Ascent {
+    fn ascent(&mut self, state: &[EdgeState], pi: &mut [f64], mu: &mut [f64], root: bool) -> Ascent {
         let n = self.n;
         let adj: Vec<Vec<u32>> = (0..n)
             .map(|i| {
@@ -298,11 +286,7 @@ impl Bnb<'_> {
             })
             .collect();
         let k_sets = self.inst.sets.len();
-        let (max_iter, patience, mut lambda) = if root {
-            (50 * n + 500, 30, 2.0)
-        } else {
-            (100, 10, 1.0)
-        };
+        let (max_iter, patience, mut lambda) = if root { (50 * n + 500, 30, 2.0) } else { (100, 10, 1.0) };
         let mut best_lb = f64::NEG_INFINITY;
         let mut best_pi = pi.to_vec();
         let mut best_mu = mu.to_vec();
@@ -385,11 +369,7 @@ impl Bnb<'_> {
         let (mut prev, mut cur) = (0, adj[0][0]);
         while cur != 0 {
             cycle.push(cur);
-            let next = if adj[cur][0] == prev {
-                adj[cur][1]
-            } else {
-                adj[cur][0]
-            };
+            let next = if adj[cur][0] == prev { adj[cur][1] } else { adj[cur][0] };
             prev = cur;
             cur = next;
         }
@@ -466,31 +446,17 @@ impl Bnb<'_> {
         let edges: Vec<(usize, usize)> = tree.edges().collect();
         let mut choice: Option<(Vec<(usize, usize)>, usize)> = None;
         // The most constrained over-full node (fewest free edges) gives the smallest trees.
-        let free_edges = |v: usize| {
-            (0..n)
-                .filter(|&u| state[v * n + u] == EdgeState::Free)
-                .count()
-        };
+        let free_edges = |v: usize| (0..n).filter(|&u| state[v * n + u] == EdgeState::Free).count();
         if let Some(v) = (0..n)
             .filter(|&v| tree.deg[v] > 2)
             .min_by_key(|&v| (free_edges(v), std::cmp::Reverse(v)))
         {
-            let incident: Vec<(usize, usize)> = edges
-                .iter()
-                .copied()
-                .filter(|&(a, b)| a == v || b == v)
-                .collect();
-            let ins = (0..n)
-                .filter(|&u| state[v * n + u] == EdgeState::In)
-                .count();
+            let incident: Vec<(usize, usize)> = edges.iter().copied().filter(|&(a, b)| a == v || b == v).collect();
+            let ins = (0..n).filter(|&u| state[v * n + u] == EdgeState::In).count();
             choice = Some((incident, ins));
         } else {
             for m in &self.inst.member {
-                let crossing: Vec<(usize, usize)> = edges
-                    .iter()
-                    .copied()
-                    .filter(|&(a, b)| m[a] != m[b])
-                    .collect();
+                let crossing: Vec<(usize, usize)> = edges.iter().copied().filter(|&(a, b)| m[a] != m[b]).collect();
                 if crossing.len() > 2 {
                     let ins = (0..n)
                         .filter(|&a| m[a])
@@ -525,10 +491,7 @@ impl Bnb<'_> {
                     fix(&with_e1, e2, EdgeState::In),
                 ]
             }
-            (Some(&e1), _, _) => vec![
-                fix(state, e1, EdgeState::Out),
-                fix(state, e1, EdgeState::In),
-            ],
+            (Some(&e1), _, _) => vec![fix(state, e1, EdgeState::Out), fix(state, e1, EdgeState::In)],
             _ => Vec::new(),
         }
     }
@@ -538,11 +501,7 @@ impl Bnb<'_> {
 ///
 /// # Performance
 /// Each search node costs a few dozen O(n^2) 1-tree evaluations; the root ascent runs up to 50 n + 500.
-pub(crate) fn branch_and_bound(
-    inst: &Instance,
-    incumbent: Option<Vec<usize>>,
-    deadline: Instant,
-) -> ExactRun {
+pub(crate) fn branch_and_bound(inst: &Instance, incumbent: Option<Vec<usize>>, deadline: Instant) -> ExactRun {
     let n = inst.n;
     // Without an incumbent, any tour costs less than the sum of each node's dearest edge: a
     // finite cut-off lets the (then unbounded) Lagrangian prune infeasible subproblems.
@@ -619,11 +578,7 @@ pub(crate) fn branch_and_bound(
             }
         }
     }
-    let lower_bound = if bnb.best.is_some() {
-        bnb.ub
-    } else {
-        f64::INFINITY
-    };
+    let lower_bound = if bnb.best.is_some() { bnb.ub } else { f64::INFINITY };
     ExactRun {
         cycle: bnb.best,
         lower_bound,

@@ -233,9 +233,7 @@ struct State<'a> {
 impl State<'_> {
     fn length(&self) -> f64 {
         let m = self.order.len();
-        (0..m)
-            .map(|i| self.d.d(self.nodes[i], self.nodes[(i + 1) % m]))
-            .sum()
+        (0..m).map(|i| self.d.d(self.nodes[i], self.nodes[(i + 1) % m])).sum()
     }
 
     /// Best position and configuration to insert task `s` into the current (partial) tour.
@@ -281,11 +279,7 @@ impl State<'_> {
             let Some(i) = self.order.iter().position(|&s| s == k) else {
                 continue;
             };
-            let (a, x, b) = (
-                self.nodes[(i + m - 1) % m],
-                self.nodes[i],
-                self.nodes[(i + 1) % m],
-            );
+            let (a, x, b) = (self.nodes[(i + m - 1) % m], self.nodes[i], self.nodes[(i + 1) % m]);
             let saved = self.d.d(a, x) + self.d.d(x, b) - self.d.d(a, b);
             let (s, _) = self.remove(i);
             let (pos, v, delta) = self.best_insertion(s);
@@ -309,8 +303,7 @@ impl State<'_> {
         let flagged = std::mem::replace(&mut self.dirty_flip, vec![false; self.sets.len()]);
         for i in 0..m.saturating_sub(2) {
             for j in (i + 2)..m {
-                if (i == 0 && j == m - 1) || !(flagged[self.order[i + 1]] || flagged[self.order[j]])
-                {
+                if (i == 0 && j == m - 1) || !(flagged[self.order[i + 1]] || flagged[self.order[j]]) {
                     continue;
                 }
                 let (a, b) = (self.nodes[i], self.nodes[i + 1]);
@@ -412,10 +405,7 @@ impl State<'_> {
 ///
 /// # Performance
 /// One kick costs O(m^2 |set|) for reinsertion plus O(m |set|^2) for the windowed DP.
-pub fn solve_gtsp(
-    problem: &GtspProblem,
-    opts: &SolveOptions,
-) -> Result<GtspSolution, SequenceError> {
+pub fn solve_gtsp(problem: &GtspProblem, opts: &SolveOptions) -> Result<GtspSolution, SequenceError> {
     solve_gtsp_from(problem, opts, None)
 }
 
@@ -471,8 +461,7 @@ fn solve_gtsp_from(
             let o2 = rng.random_range(o1 + 1..=span);
             let idx: Vec<usize> = (1..=o2).map(|k| (i + k) % m).collect();
             let perm: Vec<usize> = idx[o1..].iter().chain(idx[..o1].iter()).copied().collect();
-            let (o, n): (Vec<usize>, Vec<usize>) =
-                perm.iter().map(|&p| (st.order[p], st.nodes[p])).unzip();
+            let (o, n): (Vec<usize>, Vec<usize>) = perm.iter().map(|&p| (st.order[p], st.nodes[p])).unzip();
             for (k, &p) in idx.iter().enumerate() {
                 st.order[p] = o[k];
                 st.nodes[p] = n[k];
@@ -550,10 +539,7 @@ fn relaxed_order(problem: &GtspProblem, opts: &SolveOptions) -> Result<Vec<usize
 /// Compares the thesis method (independent configuration choice per pair) with executable, consistent tours.
 ///
 /// Half of `time_limit_s` goes to the task-level TSP, half to the GTSP search seeded with its order.
-pub fn configuration_gap(
-    problem: &GtspProblem,
-    opts: &SolveOptions,
-) -> Result<ConfigurationGap, SequenceError> {
+pub fn configuration_gap(problem: &GtspProblem, opts: &SolveOptions) -> Result<ConfigurationGap, SequenceError> {
     let half = SolveOptions {
         time_limit_s: opts.time_limit_s / 2.0,
         ..opts.clone()

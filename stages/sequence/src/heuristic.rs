@@ -81,22 +81,14 @@ impl Shifted {
         let mut neigh = Vec::with_capacity(n);
         for a in 0..n {
             let mut by_shift: Vec<u32> = (0..n as u32).filter(|&b| b as usize != a).collect();
-            by_shift.sort_by(|&x, &y| {
-                d[a * n + x as usize]
-                    .total_cmp(&d[a * n + y as usize])
-                    .then(x.cmp(&y))
-            });
+            by_shift.sort_by(|&x, &y| d[a * n + x as usize].total_cmp(&d[a * n + y as usize]).then(x.cmp(&y)));
             let mut list: Vec<u32> = by_shift.iter().copied().take(NEIGHBOURS_SHIFTED).collect();
             let mut by_raw: Vec<u32> = by_shift
                 .iter()
                 .copied()
                 .filter(|&b| inst.state[a * n + b as usize] != EdgeState::Out)
                 .collect();
-            by_raw.sort_by(|&x, &y| {
-                inst.c(a, x as usize)
-                    .total_cmp(&inst.c(a, y as usize))
-                    .then(x.cmp(&y))
-            });
+            by_raw.sort_by(|&x, &y| inst.c(a, x as usize).total_cmp(&inst.c(a, y as usize)).then(x.cmp(&y)));
             for b in by_raw.into_iter().take(NEIGHBOURS_RAW) {
                 if !list.contains(&b) {
                     list.push(b);
@@ -116,9 +108,7 @@ impl Shifted {
 
     fn cycle_cost(&self, t: &[u32]) -> f64 {
         let n = t.len();
-        (0..n)
-            .map(|p| self.cost(t[p] as usize, t[(p + 1) % n] as usize))
-            .sum()
+        (0..n).map(|p| self.cost(t[p] as usize, t[(p + 1) % n] as usize)).sum()
     }
 }
 
@@ -266,14 +256,7 @@ impl Search<'_> {
     }
 
     /// Next flips from the chain end `t2` (tour edge t1-t2 to be removed, cumulative gain `g`).
-    fn candidates(
-        &self,
-        t1: usize,
-        t2: usize,
-        g: f64,
-        added: &[(usize, usize)],
-        out: &mut Vec<(f64, usize, usize)>,
-    ) {
+    fn candidates(&self, t1: usize, t2: usize, g: f64, added: &[(usize, usize)], out: &mut Vec<(f64, usize, usize)>) {
         let s = self.s;
         let t1_after_t2 = self.tour.next(t2) == t1;
         let (n2, p2) = (self.tour.next(t2), self.tour.prev(t2));
@@ -291,11 +274,7 @@ impl Search<'_> {
             } else {
                 self.tour.prev(t3)
             };
-            if t4 == t1
-                || added
-                    .iter()
-                    .any(|&(a, b)| (a, b) == (t3, t4) || (a, b) == (t4, t3))
-            {
+            if t4 == t1 || added.iter().any(|&(a, b)| (a, b) == (t3, t4) || (a, b) == (t4, t3)) {
                 continue;
             }
             out.push((g1 + s.cost(t3, t4), t3, t4));
@@ -363,16 +342,7 @@ impl Search<'_> {
 
     /// Moves segment s1..s2 (forward) between x and y = next(x), reversed when x-s2 becomes an edge.
     #[allow(clippy::too_many_arguments)]
-    fn apply_or_opt(
-        &mut self,
-        s1: usize,
-        s2: usize,
-        p: usize,
-        nx: usize,
-        x: usize,
-        y: usize,
-        reversed: bool,
-    ) {
+    fn apply_or_opt(&mut self, s1: usize, s2: usize, p: usize, nx: usize, x: usize, y: usize, reversed: bool) {
         self.tour.two_opt_move(p, s1, x, y);
         self.tour.two_opt_move(p, x, nx, s2);
         if !reversed {
@@ -479,9 +449,7 @@ pub(crate) fn iterated_local_search(
     max_iterations: u64,
 ) -> HeuristicRun {
     let n = shifted.n;
-    let order = start
-        .map(|s| s.to_vec())
-        .unwrap_or_else(|| greedy_edges(shifted));
+    let order = start.map(|s| s.to_vec()).unwrap_or_else(|| greedy_edges(shifted));
     if n < 8 {
         return HeuristicRun {
             cycle: order,

@@ -104,10 +104,7 @@ impl SolveOptions {
         if self.dp_max_nodes > 16 {
             return Err(SequenceError::BadParameter {
                 name: "dp_max_nodes",
-                message: format!(
-                    "{} exceeds 16 (the DP needs 2^n n memory)",
-                    self.dp_max_nodes
-                ),
+                message: format!("{} exceeds 16 (the DP needs 2^n n memory)", self.dp_max_nodes),
             });
         }
         Ok(())
@@ -189,15 +186,7 @@ pub fn solve(problem: &Problem, opts: &SolveOptions) -> Result<Solution, Sequenc
         if !inst.is_feasible(&cycle) {
             return Err(infeasible("exhaustive dynamic programming"));
         }
-        return finish(
-            problem,
-            &inst,
-            &cycle,
-            None,
-            Method::DynamicProgramming,
-            0,
-            0,
-        );
+        return finish(problem, &inst, &cycle, None, Method::DynamicProgramming, 0, 0);
     }
     let exact_planned = match opts.exact {
         ExactMode::Auto => n <= opts.exact_max_nodes,
@@ -246,11 +235,8 @@ pub fn solve(problem: &Problem, opts: &SolveOptions) -> Result<Solution, Sequenc
         let left = opts
             .max_iterations
             .map_or(u64::MAX, |m| m.saturating_sub(run.iterations));
-        let more =
-            heuristic::iterated_local_search(&shifted, Some(&best), opts.seed, deadline, left);
-        let cycle = if inst.is_feasible(&more.cycle)
-            && inst.cycle_cost(&more.cycle) < inst.cycle_cost(&best)
-        {
+        let more = heuristic::iterated_local_search(&shifted, Some(&best), opts.seed, deadline, left);
+        let cycle = if inst.is_feasible(&more.cycle) && inst.cycle_cost(&more.cycle) < inst.cycle_cost(&best) {
             more.cycle
         } else {
             best
@@ -267,20 +253,10 @@ pub fn solve(problem: &Problem, opts: &SolveOptions) -> Result<Solution, Sequenc
         );
     }
     let Some(cycle) = incumbent else {
-        return Err(infeasible(
-            "none found by the heuristic within the time limit",
-        ));
+        return Err(infeasible("none found by the heuristic within the time limit"));
     };
     let lb = exact::root_bound(&inst, inst.cycle_cost(&cycle), deadline);
-    finish(
-        problem,
-        &inst,
-        &cycle,
-        Some(lb),
-        Method::Heuristic,
-        run.iterations,
-        0,
-    )
+    finish(problem, &inst, &cycle, Some(lb), Method::Heuristic, run.iterations, 0)
 }
 
 /// Maps an internal cycle back, re-checks every constraint and fills the solution.

@@ -15,11 +15,10 @@ fn ids(line: &str, k: usize, index_base: usize) -> Result<Vec<usize>, SequenceEr
                 line: k + 1,
                 message: format!("'{t}' is not a node id"),
             })?;
-            v.checked_sub(index_base)
-                .ok_or_else(|| SequenceError::Parse {
-                    line: k + 1,
-                    message: format!("node id {v} is below the first id {index_base}"),
-                })
+            v.checked_sub(index_base).ok_or_else(|| SequenceError::Parse {
+                line: k + 1,
+                message: format!("node id {v} is below the first id {index_base}"),
+            })
         })
         .collect()
 }
@@ -69,10 +68,7 @@ mod tests {
 
     #[test]
     fn pairs_reject_triples_and_zero_in_one_based() {
-        assert_eq!(
-            parse_pairs("8,9\n20-22\n", 1).unwrap(),
-            vec![(7, 8), (19, 21)]
-        );
+        assert_eq!(parse_pairs("8,9\n20-22\n", 1).unwrap(), vec![(7, 8), (19, 21)]);
         assert!(matches!(
             parse_pairs("1,2,3", 0),
             Err(SequenceError::Parse { line: 1, .. })

@@ -54,12 +54,7 @@ impl CostMatrix {
             for j in (i + 1)..n {
                 let (a, b) = (data[i * n + j], data[j * n + i]);
                 if (a - b).abs() > SYMMETRY_RTOL * a.abs().max(b.abs()).max(1.0) {
-                    return Err(SequenceError::Asymmetric {
-                        i,
-                        j,
-                        cij: a,
-                        cji: b,
-                    });
+                    return Err(SequenceError::Asymmetric { i, j, cij: a, cji: b });
                 }
             }
             data[i * n + i] = 0.0;

@@ -24,10 +24,7 @@ pub enum Ends {
     /// An open path, optionally from a fixed start and/or to a fixed end
     /// (Test 5: the two safe home positions). `start == end` is a closed
     /// tour through that node, reported starting there.
-    Path {
-        start: Option<usize>,
-        end: Option<usize>,
-    },
+    Path { start: Option<usize>, end: Option<usize> },
 }
 
 /// A set of nodes visited as one contiguous stretch (eq. 31); clusters may nest.
@@ -132,18 +129,12 @@ impl Problem {
         let closed = self.is_closed();
         let legs_n = if closed { n } else { n - 1 };
         let edges: Vec<(usize, usize)> = (0..legs_n).map(|p| (seq[p], seq[(p + 1) % n])).collect();
-        let has = |a: usize, b: usize| {
-            edges
-                .iter()
-                .any(|&(x, y)| (x, y) == (a, b) || (x, y) == (b, a))
-        };
-        for &(a, b) in self.forced.iter().chain(
-            self.tasks
-                .iter()
-                .map(|t| (t.from, t.to))
-                .collect::<Vec<_>>()
-                .iter(),
-        ) {
+        let has = |a: usize, b: usize| edges.iter().any(|&(x, y)| (x, y) == (a, b) || (x, y) == (b, a));
+        for &(a, b) in self
+            .forced
+            .iter()
+            .chain(self.tasks.iter().map(|t| (t.from, t.to)).collect::<Vec<_>>().iter())
+        {
             if !has(a, b) {
                 return bad(format!("forced connection {a}-{b} is not in the sequence"));
             }
@@ -176,10 +167,7 @@ impl Problem {
             for &v in &c.nodes {
                 inside[v] = true;
             }
-            let crossings = edges
-                .iter()
-                .filter(|&&(a, b)| inside[a] != inside[b])
-                .count();
+            let crossings = edges.iter().filter(|&&(a, b)| inside[a] != inside[b]).count();
             let size = inside.iter().filter(|&&b| b).count();
             let allowed = if closed {
                 2
@@ -193,10 +181,7 @@ impl Problem {
             }
         }
         let tools = node_tools(self);
-        Ok(edges
-            .iter()
-            .map(|&(a, b)| self.leg_cost_with(&tools, a, b))
-            .collect())
+        Ok(edges.iter().map(|&(a, b)| self.leg_cost_with(&tools, a, b)).collect())
     }
 
     /// Whether the result is a closed cycle (closed tour, or a path with start == end).
@@ -264,10 +249,7 @@ impl Instance {
             }
         };
         let mut forced: Vec<(usize, usize)> = Vec::new();
-        for (name, list) in [
-            ("forced connection", &p.forced),
-            ("forbidden connection", &p.forbidden),
-        ] {
+        for (name, list) in [("forced connection", &p.forced), ("forbidden connection", &p.forbidden)] {
             for &(a, b) in list.iter() {
                 check_id(&format!("{name} {a}-{b}"), a)?;
                 check_id(&format!("{name} {a}-{b}"), b)?;
@@ -303,13 +285,11 @@ impl Instance {
                 message: format!("{} is not a finite non-negative number", p.tool_change_cost),
             });
         }
-        for &(a, b) in p.forced.iter().chain(
-            p.tasks
-                .iter()
-                .map(|t| (t.from, t.to))
-                .collect::<Vec<_>>()
-                .iter(),
-        ) {
+        for &(a, b) in p
+            .forced
+            .iter()
+            .chain(p.tasks.iter().map(|t| (t.from, t.to)).collect::<Vec<_>>().iter())
+        {
             let e = (a.min(b), a.max(b));
             if !forced.contains(&e) {
                 forced.push(e);
@@ -334,11 +314,7 @@ impl Instance {
         };
         let closed = p.is_closed();
         for v in 0..n_real {
-            let edges: Vec<(usize, usize)> = forced
-                .iter()
-                .copied()
-                .filter(|&(a, b)| a == v || b == v)
-                .collect();
+            let edges: Vec<(usize, usize)> = forced.iter().copied().filter(|&(a, b)| a == v || b == v).collect();
             if edges.len() > 2 {
                 return Err(SequenceError::ForcedDegree { node: v, edges });
             }
@@ -403,21 +379,15 @@ impl Instance {
 
         if n >= 3 {
             for v in 0..n_real {
-                let allowed = (0..n)
-                    .filter(|&u| u != v && state[v * n + u] != EdgeState::Out)
-                    .count();
+                let allowed = (0..n).filter(|&u| u != v && state[v * n + u] != EdgeState::Out).count();
                 if allowed < 2 {
                     return Err(SequenceError::NoTour {
-                        reason: format!(
-                            "node {v} has only {allowed} allowed connection(s), a tour needs two"
-                        ),
+                        reason: format!("node {v} has only {allowed} allowed connection(s), a tour needs two"),
                     });
                 }
             }
-            propagate(n, &sets, &member, &mut state).map_err(|reason| {
-                SequenceError::Infeasible {
-                    reason: reason.describe(&set_origin),
-                }
+            propagate(n, &sets, &member, &mut state).map_err(|reason| SequenceError::Infeasible {
+                reason: reason.describe(&set_origin),
             })?;
             if let Some(v) = first_unreachable(n, &state) {
                 return Err(SequenceError::NoTour {
@@ -476,19 +446,14 @@ impl Instance {
         for a in 0..n {
             for b in (a + 1)..n {
                 let s = self.state[a * n + b];
-                if (s == EdgeState::In && !adjacent(a, b))
-                    || (s == EdgeState::Out && adjacent(a, b))
-                {
+                if (s == EdgeState::In && !adjacent(a, b)) || (s == EdgeState::Out && adjacent(a, b)) {
                     return false;
                 }
             }
         }
-        self.member.iter().all(|m| {
-            (0..n)
-                .filter(|&p| m[cycle[p]] != m[cycle[(p + 1) % n]])
-                .count()
-                == 2
-        })
+        self.member
+            .iter()
+            .all(|m| (0..n).filter(|&p| m[cycle[p]] != m[cycle[(p + 1) % n]]).count() == 2)
     }
 
     /// Turns an internal cycle into the reported sequence of original node ids.
@@ -504,8 +469,7 @@ impl Instance {
                 let p = at(d);
                 let mut seq: Vec<usize> = (1..n).map(|k| cycle[(p + k) % n]).collect();
                 let wrong_start = self.start.is_some_and(|s| seq[0] != s);
-                let wrong_end =
-                    self.start.is_none() && self.end.is_some_and(|e| seq[seq.len() - 1] != e);
+                let wrong_end = self.start.is_none() && self.end.is_some_and(|e| seq[seq.len() - 1] != e);
                 if wrong_start || wrong_end {
                     seq.reverse();
                 }
@@ -516,11 +480,7 @@ impl Instance {
 }
 
 /// Rejects forced connections closing a cycle short of a full tour.
-fn check_forced_cycles(
-    n: usize,
-    forced: &[(usize, usize)],
-    closed: bool,
-) -> Result<(), SequenceError> {
+fn check_forced_cycles(n: usize, forced: &[(usize, usize)], closed: bool) -> Result<(), SequenceError> {
     let mut adj = vec![Vec::new(); n];
     for &(a, b) in forced {
         adj[a].push(b);
@@ -540,11 +500,7 @@ fn check_forced_cycles(
             }
             seen[cur] = true;
             cycle.push(cur);
-            let next = if adj[cur][0] == prev {
-                adj[cur][1]
-            } else {
-                adj[cur][0]
-            };
+            let next = if adj[cur][0] == prev { adj[cur][1] } else { adj[cur][0] };
             prev = cur;
             cur = next;
         }
@@ -604,11 +560,7 @@ fn cluster_sets(
     let mut origin = Vec::new();
     for (k, m) in members.iter().enumerate() {
         let nodes: Vec<usize> = (0..n).filter(|&v| m[v]).collect();
-        let crossing: Vec<(usize, usize)> = forced
-            .iter()
-            .copied()
-            .filter(|&(a, b)| m[a] != m[b])
-            .collect();
+        let crossing: Vec<(usize, usize)> = forced.iter().copied().filter(|&(a, b)| m[a] != m[b]).collect();
         if crossing.len() > 2 && nodes.len() < n_real {
             return Err(SequenceError::ClusterContradiction {
                 cluster: k,

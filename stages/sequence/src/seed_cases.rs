@@ -44,8 +44,7 @@ fn nint_distance(a: &[f64; 3], b: &[f64; 3]) -> f64 {
 
 /// Costs between the 22 positions.
 pub fn twenty_two_points() -> CostMatrix {
-    CostMatrix::from_fn(22, |i, j| nint_distance(&POINTS_MM[i], &POINTS_MM[j]))
-        .expect("finite distances")
+    CostMatrix::from_fn(22, |i, j| nint_distance(&POINTS_MM[i], &POINTS_MM[j])).expect("finite distances")
 }
 
 /// Costs between the 22 positions and the two homes (ids 22 and 23).
@@ -74,12 +73,7 @@ pub fn table_9_clusters() -> Vec<Cluster> {
 /// half of each end's posture penalty (0.1 s per rad away from a per-task
 /// preferred angle, and 0.05 s per branch index): symmetric and, like real
 /// movement times, favouring some configurations over others per task.
-pub fn configuration_case(
-    tasks: usize,
-    angles: usize,
-    branches: usize,
-    seed: u64,
-) -> crate::gtsp::GtspProblem {
+pub fn configuration_case(tasks: usize, angles: usize, branches: usize, seed: u64) -> crate::gtsp::GtspProblem {
     use rand::{Rng, SeedableRng};
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
     let pos: Vec<[f64; 3]> = (0..tasks)
@@ -101,17 +95,14 @@ pub fn configuration_case(
         let d = d.rem_euclid(std::f64::consts::TAU);
         d.min(std::f64::consts::TAU - d)
     };
-    let penalty =
-        |t: usize, a: usize, b: usize| 0.1 * wrap(angle(a) - preferred[t]) + 0.05 * b as f64;
+    let penalty = |t: usize, a: usize, b: usize| 0.1 * wrap(angle(a) - preferred[t]) + 0.05 * b as f64;
     let n = tasks * per_task;
     let costs = CostMatrix::from_fn(n, |i, j| {
         let ((t, a, b), (u, a2, b2)) = (config(i), config(j));
-        let dist = ((pos[t][0] - pos[u][0]).powi(2)
-            + (pos[t][1] - pos[u][1]).powi(2)
-            + (pos[t][2] - pos[u][2]).powi(2))
-        .sqrt();
-        let motion =
-            (dist / 0.5).max(wrap(angle(a) - angle(a2)) / 3.0) + if b != b2 { 0.25 } else { 0.0 };
+        let dist =
+            ((pos[t][0] - pos[u][0]).powi(2) + (pos[t][1] - pos[u][1]).powi(2) + (pos[t][2] - pos[u][2]).powi(2))
+                .sqrt();
+        let motion = (dist / 0.5).max(wrap(angle(a) - angle(a2)) / 3.0) + if b != b2 { 0.25 } else { 0.0 };
         motion + 0.5 * (penalty(t, a, b) + penalty(u, a2, b2))
     })
     .expect("finite costs");
@@ -154,10 +145,7 @@ pub const REAL_CASE_POINTS_M: [[f64; 3]; 19] = [
 pub fn real_case_costs() -> CostMatrix {
     let p = &REAL_CASE_POINTS_M;
     CostMatrix::from_fn(19, |i, j| {
-        let d = ((p[i][0] - p[j][0]).powi(2)
-            + (p[i][1] - p[j][1]).powi(2)
-            + (p[i][2] - p[j][2]).powi(2))
-        .sqrt();
+        let d = ((p[i][0] - p[j][0]).powi(2) + (p[i][1] - p[j][1]).powi(2) + (p[i][2] - p[j][2]).powi(2)).sqrt();
         let reorient = if (p[i][2] < 0.08) != (p[j][2] < 0.08) {
             0.15
         } else {

@@ -81,8 +81,7 @@ pub fn parse_tsplib(text: &str) -> Result<TsplibInstance, SequenceError> {
     let mut weights_line = 0;
     let mut sets: Vec<Vec<usize>> = Vec::new();
     let mut k = 0;
-    let need_dim =
-        |dim: Option<usize>, line: usize| dim.ok_or_else(|| perr(line, "section before DIMENSION"));
+    let need_dim = |dim: Option<usize>, line: usize| dim.ok_or_else(|| perr(line, "section before DIMENSION"));
     while k < lines.len() {
         let line = lines[k].trim();
         k += 1;
@@ -97,12 +96,7 @@ pub fn parse_tsplib(text: &str) -> Result<TsplibInstance, SequenceError> {
                 kind = Some(match value.to_ascii_uppercase().as_str() {
                     "TSP" => TsplibKind::Tsp,
                     "GTSP" => TsplibKind::Gtsp,
-                    other => {
-                        return Err(perr(
-                            k,
-                            format!("TYPE {other} is not supported (TSP, GTSP)"),
-                        ))
-                    }
+                    other => return Err(perr(k, format!("TYPE {other} is not supported (TSP, GTSP)"))),
                 })
             }
             "DIMENSION" => {
@@ -154,10 +148,7 @@ pub fn parse_tsplib(text: &str) -> Result<TsplibInstance, SequenceError> {
                 weights_line = k;
                 while k < lines.len() && !is_keyword_line(lines[k]) {
                     for t in lines[k].split_whitespace() {
-                        weights.push(
-                            t.parse()
-                                .map_err(|_| perr(k + 1, format!("'{t}' is not a weight")))?,
-                        );
+                        weights.push(t.parse().map_err(|_| perr(k + 1, format!("'{t}' is not a weight")))?);
                     }
                     k += 1;
                 }
@@ -165,10 +156,7 @@ pub fn parse_tsplib(text: &str) -> Result<TsplibInstance, SequenceError> {
             "GTSP_SET_SECTION" => {
                 let d = need_dim(dim, k)?;
                 while k < lines.len() && !is_keyword_line(lines[k]) {
-                    let nums: Result<Vec<i64>, _> = lines[k]
-                        .split_whitespace()
-                        .map(|t| t.parse::<i64>())
-                        .collect();
+                    let nums: Result<Vec<i64>, _> = lines[k].split_whitespace().map(|t| t.parse::<i64>()).collect();
                     let nums = nums.map_err(|_| perr(k + 1, "expected 'set_id node ... -1'"))?;
                     k += 1;
                     if nums.is_empty() {
@@ -203,10 +191,7 @@ pub fn parse_tsplib(text: &str) -> Result<TsplibInstance, SequenceError> {
             if m != sets.len() {
                 return Err(perr(
                     lines.len(),
-                    format!(
-                        "GTSP_SETS says {m} sets, GTSP_SET_SECTION has {}",
-                        sets.len()
-                    ),
+                    format!("GTSP_SETS says {m} sets, GTSP_SET_SECTION has {}", sets.len()),
                 ));
             }
         }
@@ -215,25 +200,19 @@ pub fn parse_tsplib(text: &str) -> Result<TsplibInstance, SequenceError> {
     let costs = match weight_type.as_str() {
         "EUC_2D" | "CEIL_2D" | "ATT" | "GEO" => {
             let pts: Vec<(f64, f64)> = (0..n)
-                .map(|i| {
-                    point(i).ok_or_else(|| {
-                        perr(lines.len(), format!("node {} has no coordinates", i + 1))
-                    })
-                })
+                .map(|i| point(i).ok_or_else(|| perr(lines.len(), format!("node {} has no coordinates", i + 1))))
                 .collect::<Result<_, _>>()?;
             let f: Box<dyn Fn(usize, usize) -> f64> = match weight_type.as_str() {
-                "EUC_2D" => Box::new(|i, j| {
-                    nint(((pts[i].0 - pts[j].0).powi(2) + (pts[i].1 - pts[j].1).powi(2)).sqrt())
-                }),
+                "EUC_2D" => {
+                    Box::new(|i, j| nint(((pts[i].0 - pts[j].0).powi(2) + (pts[i].1 - pts[j].1).powi(2)).sqrt()))
+                }
                 "CEIL_2D" => Box::new(|i, j| {
                     ((pts[i].0 - pts[j].0).powi(2) + (pts[i].1 - pts[j].1).powi(2))
                         .sqrt()
                         .ceil()
                 }),
                 "ATT" => Box::new(|i, j| {
-                    let r = (((pts[i].0 - pts[j].0).powi(2) + (pts[i].1 - pts[j].1).powi(2))
-                        / 10.0)
-                        .sqrt();
+                    let r = (((pts[i].0 - pts[j].0).powi(2) + (pts[i].1 - pts[j].1).powi(2)) / 10.0).sqrt();
                     let t = nint(r);
                     if t < r {
                         t + 1.0
@@ -242,10 +221,7 @@ pub fn parse_tsplib(text: &str) -> Result<TsplibInstance, SequenceError> {
                     }
                 }),
                 _ => {
-                    let rad: Vec<(f64, f64)> = pts
-                        .iter()
-                        .map(|&(x, y)| (geo_radians(x), geo_radians(y)))
-                        .collect();
+                    let rad: Vec<(f64, f64)> = pts.iter().map(|&(x, y)| (geo_radians(x), geo_radians(y))).collect();
                     Box::new(move |i, j| {
                         const RRR: f64 = 6378.388;
                         let q1 = (rad[i].1 - rad[j].1).cos();
@@ -259,12 +235,7 @@ pub fn parse_tsplib(text: &str) -> Result<TsplibInstance, SequenceError> {
         }
         "EXPLICIT" => explicit_matrix(n, &weight_format, &weights, weights_line)?,
         "" => return Err(perr(lines.len(), "no EDGE_WEIGHT_TYPE")),
-        other => {
-            return Err(perr(
-                lines.len(),
-                format!("EDGE_WEIGHT_TYPE {other} is not supported"),
-            ))
-        }
+        other => return Err(perr(lines.len(), format!("EDGE_WEIGHT_TYPE {other} is not supported"))),
     };
     Ok(TsplibInstance {
         name,
@@ -275,26 +246,14 @@ pub fn parse_tsplib(text: &str) -> Result<TsplibInstance, SequenceError> {
 }
 
 /// Expands an EXPLICIT weight section into a full matrix.
-fn explicit_matrix(
-    n: usize,
-    format: &str,
-    w: &[f64],
-    line: usize,
-) -> Result<CostMatrix, SequenceError> {
+fn explicit_matrix(n: usize, format: &str, w: &[f64], line: usize) -> Result<CostMatrix, SequenceError> {
     let pairs: Vec<(usize, usize)> = match format {
         "FULL_MATRIX" => (0..n).flat_map(|i| (0..n).map(move |j| (i, j))).collect(),
-        "UPPER_ROW" => (0..n)
-            .flat_map(|i| ((i + 1)..n).map(move |j| (i, j)))
-            .collect(),
+        "UPPER_ROW" => (0..n).flat_map(|i| ((i + 1)..n).map(move |j| (i, j))).collect(),
         "LOWER_ROW" => (0..n).flat_map(|i| (0..i).map(move |j| (i, j))).collect(),
         "UPPER_DIAG_ROW" => (0..n).flat_map(|i| (i..n).map(move |j| (i, j))).collect(),
         "LOWER_DIAG_ROW" => (0..n).flat_map(|i| (0..=i).map(move |j| (i, j))).collect(),
-        other => {
-            return Err(perr(
-                line,
-                format!("EDGE_WEIGHT_FORMAT '{other}' is not supported"),
-            ))
-        }
+        other => return Err(perr(line, format!("EDGE_WEIGHT_FORMAT '{other}' is not supported"))),
     };
     if w.len() != pairs.len() {
         return Err(perr(
@@ -332,9 +291,7 @@ pub fn parse_tour(text: &str) -> Result<Vec<usize>, SequenceError> {
             if t == "EOF" {
                 return Ok(tour);
             }
-            let v: i64 = t
-                .parse()
-                .map_err(|_| perr(k + 1, format!("'{t}' is not a node id")))?;
+            let v: i64 = t.parse().map_err(|_| perr(k + 1, format!("'{t}' is not a node id")))?;
             if v == -1 {
                 return Ok(tour);
             }
@@ -377,10 +334,7 @@ mod tests {
             format!("TYPE : TSP\nDIMENSION : 2\nEDGE_WEIGHT_TYPE : {t}\nNODE_COORD_SECTION\n1 0 0\n2 10 1\nEOF\n")
         };
         assert_eq!(parse_tsplib(&text("EUC_2D")).unwrap().costs.get(0, 1), 10.0);
-        assert_eq!(
-            parse_tsplib(&text("CEIL_2D")).unwrap().costs.get(0, 1),
-            11.0
-        );
+        assert_eq!(parse_tsplib(&text("CEIL_2D")).unwrap().costs.get(0, 1), 11.0);
         // sqrt(101 / 10) = 3.178: nint gives 3 < 3.178, so ATT rounds up to 4.
         assert_eq!(parse_tsplib(&text("ATT")).unwrap().costs.get(0, 1), 4.0);
     }
@@ -388,10 +342,7 @@ mod tests {
     #[test]
     fn rejects_short_weight_sections_and_unknown_types() {
         let short = "TYPE : TSP\nDIMENSION : 3\nEDGE_WEIGHT_TYPE : EXPLICIT\nEDGE_WEIGHT_FORMAT : UPPER_ROW\nEDGE_WEIGHT_SECTION\n1 2\nEOF\n";
-        assert!(matches!(
-            parse_tsplib(short),
-            Err(SequenceError::Parse { .. })
-        ));
+        assert!(matches!(parse_tsplib(short), Err(SequenceError::Parse { .. })));
         assert!(matches!(
             parse_tsplib("TYPE : ATSP\nDIMENSION : 3\n"),
             Err(SequenceError::Parse { line: 1, .. })

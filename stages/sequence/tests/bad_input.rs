@@ -3,8 +3,7 @@
 //! never come back as a tour.
 
 use spindle_sequence::{
-    parse_csv_matrix, parse_tsplib, solve, Cluster, CostMatrix, Ends, Problem, SequenceError,
-    SolveOptions, Task,
+    parse_csv_matrix, parse_tsplib, solve, Cluster, CostMatrix, Ends, Problem, SequenceError, SolveOptions, Task,
 };
 
 fn grid(n: usize) -> CostMatrix {
@@ -50,12 +49,7 @@ fn non_square_matrix() {
 
 #[test]
 fn asymmetric_matrix() {
-    let e = CostMatrix::from_rows(&[
-        vec![0.0, 1.0, 2.0],
-        vec![1.0, 0.0, 3.0],
-        vec![2.0, 4.0, 0.0],
-    ])
-    .unwrap_err();
+    let e = CostMatrix::from_rows(&[vec![0.0, 1.0, 2.0], vec![1.0, 0.0, 3.0], vec![2.0, 4.0, 0.0]]).unwrap_err();
     assert!(e.to_string().contains("c[1][2] = 3"), "{e}");
     let text = "TYPE : TSP\nDIMENSION : 2\nEDGE_WEIGHT_TYPE : EXPLICIT\nEDGE_WEIGHT_FORMAT : FULL_MATRIX\nEDGE_WEIGHT_SECTION\n0 1\n2 0\nEOF\n";
     assert!(matches!(
@@ -68,10 +62,7 @@ fn asymmetric_matrix() {
 fn negative_nan_and_infinite_costs() {
     for bad in [-1.0, f64::NAN, f64::INFINITY] {
         let e = CostMatrix::from_rows(&[vec![0.0, bad], vec![bad, 0.0]]).unwrap_err();
-        assert!(
-            matches!(e, SequenceError::InvalidCost { i: 0, j: 1, .. }),
-            "{e}"
-        );
+        assert!(matches!(e, SequenceError::InvalidCost { i: 0, j: 1, .. }), "{e}");
     }
     assert!(matches!(
         parse_csv_matrix("0,NaN\nNaN,0"),
@@ -139,10 +130,7 @@ fn clusters_contradicting_forced_connections() {
 fn clusters_contradicting_forbidden_connections() {
     let mut p = Problem::new(grid(6));
     p.clusters = vec![cluster(&[0, 1])];
-    p.forbidden = (2..6)
-        .map(|v| (0, v))
-        .chain((3..6).map(|v| (1, v)))
-        .collect();
+    p.forbidden = (2..6).map(|v| (0, v)).chain((3..6).map(|v| (1, v))).collect();
     let e = err(&p);
     assert!(
         matches!(e, SequenceError::ClusterContradiction { cluster: 0, .. }),
@@ -182,10 +170,7 @@ fn forbidden_connections_leaving_no_tour() {
         .collect();
     let e = err(&p);
     assert!(
-        matches!(
-            e,
-            SequenceError::Infeasible { .. } | SequenceError::NoTour { .. }
-        ),
+        matches!(e, SequenceError::Infeasible { .. } | SequenceError::NoTour { .. }),
         "{e}"
     );
 
@@ -198,10 +183,7 @@ fn forbidden_connections_leaving_no_tour() {
     p.forced = vec![(6, 7)];
     let e = err(&p);
     assert!(
-        matches!(
-            e,
-            SequenceError::Infeasible { .. } | SequenceError::NoTour { .. }
-        ),
+        matches!(e, SequenceError::Infeasible { .. } | SequenceError::NoTour { .. }),
         "{e}"
     );
 }
@@ -258,8 +240,5 @@ fn negative_task_duration() {
         to: 2,
         duration_s: -0.5,
     }];
-    assert!(matches!(
-        err(&p),
-        SequenceError::InvalidCost { i: 1, j: 2, .. }
-    ));
+    assert!(matches!(err(&p), SequenceError::InvalidCost { i: 1, j: 2, .. }));
 }

@@ -18,19 +18,12 @@ fn consistent(p: &spindle_sequence::GtspProblem, s: &GtspSolution) {
     }
     assert!(seen.iter().all(|&b| b));
     let recomputed: f64 = (0..m)
-        .map(|i| {
-            p.costs()
-                .get(s.configurations[i], s.configurations[(i + 1) % m])
-        })
+        .map(|i| p.costs().get(s.configurations[i], s.configurations[(i + 1) % m]))
         .sum();
     assert!((recomputed - s.length).abs() < 1e-9);
 }
 
-fn run(
-    p: &spindle_sequence::GtspProblem,
-    time_limit_s: f64,
-    kicks: Option<u64>,
-) -> (GtspSolution, f64) {
+fn run(p: &spindle_sequence::GtspProblem, time_limit_s: f64, kicks: Option<u64>) -> (GtspSolution, f64) {
     let t0 = std::time::Instant::now();
     let s = solve_gtsp(
         p,
@@ -57,13 +50,13 @@ fn gtsp_short_run_within_1_percent_of_20x_longer_run() {
     let excess = short.length / long.length - 1.0;
     println!(
         "20x32 GTSP: {} kicks {:.4} s in {short_s:.2} s; {} kicks {:.4} s in {long_s:.2} s; excess {:.3} %",
-        short.iterations, short.length, long.iterations, long.length, 100.0 * excess
-    );
-    assert!(
-        excess <= 0.01,
-        "short run {:.3} % above the long one",
+        short.iterations,
+        short.length,
+        long.iterations,
+        long.length,
         100.0 * excess
     );
+    assert!(excess <= 0.01, "short run {:.3} % above the long one", 100.0 * excess);
 }
 
 /// The literal target, wall-clock: 5 s against 100 s.

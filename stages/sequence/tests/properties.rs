@@ -4,9 +4,7 @@
 //! on n = 8..12), including the infeasible cases.
 
 use proptest::prelude::*;
-use spindle_sequence::{
-    solve, Cluster, CostMatrix, Ends, ExactMode, Problem, SequenceError, SolveOptions,
-};
+use spindle_sequence::{solve, Cluster, CostMatrix, Ends, ExactMode, Problem, SequenceError, SolveOptions};
 
 fn permutations(items: &mut Vec<usize>, k: usize, out: &mut dyn FnMut(&[usize])) {
     if k == items.len() {
@@ -77,10 +75,7 @@ prop_compose! {
 }
 
 fn structural(e: &SequenceError) -> bool {
-    !matches!(
-        e,
-        SequenceError::BadParameter { .. } | SequenceError::Parse { .. }
-    )
+    !matches!(e, SequenceError::BadParameter { .. } | SequenceError::Parse { .. })
 }
 
 proptest! {

@@ -3,9 +3,7 @@
 //! lengths recomputed with our TSPLIB distance functions, and the GTSPLIB
 //! instances of `../shared/datasets/gtsp/` reaching their reference values.
 
-use spindle_sequence::{
-    parse_tour, parse_tsplib, solve, solve_gtsp, GtspProblem, Problem, SolveOptions, TsplibKind,
-};
+use spindle_sequence::{parse_tour, parse_tsplib, solve, solve_gtsp, GtspProblem, Problem, SolveOptions, TsplibKind};
 
 const DATASETS: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/datasets");
 
@@ -76,11 +74,7 @@ fn tsplib_solved_to_proven_optimum() {
 }
 
 /// (instance, reference optimum) from the GTSP README.
-const GTSPLIB: [(&str, f64); 3] = [
-    ("11eil51", 174.0),
-    ("11berlin52", 4040.0),
-    ("20kroA100", 9711.0),
-];
+const GTSPLIB: [(&str, f64); 3] = [("11eil51", 174.0), ("11berlin52", 4040.0), ("20kroA100", 9711.0)];
 
 #[test]
 fn gtsplib_reference_values_within_10_s() {
@@ -117,10 +111,8 @@ fn gtsplib_reference_values_within_10_s() {
         }
         let recomputed: f64 = (0..s.order.len())
             .map(|i| {
-                p.costs().get(
-                    s.configurations[i],
-                    s.configurations[(i + 1) % s.order.len()],
-                )
+                p.costs()
+                    .get(s.configurations[i], s.configurations[(i + 1) % s.order.len()])
             })
             .sum();
         assert_eq!(recomputed, s.length);
@@ -134,10 +126,7 @@ fn gtsplib_files_match_their_tsplib_coordinates() {
         ("11berlin52", "berlin52"),
         ("20kroA100", "kroA100"),
     ] {
-        let (Some(gt), Some(tt)) = (
-            read(&format!("gtsp/{g}.gtsp")),
-            read(&format!("tsplib/{t}.tsp")),
-        ) else {
+        let (Some(gt), Some(tt)) = (read(&format!("gtsp/{g}.gtsp")), read(&format!("tsplib/{t}.tsp"))) else {
             return;
         };
         let (gi, ti) = (

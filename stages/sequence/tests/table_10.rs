@@ -3,9 +3,7 @@
 //! (clustered tours never cheaper than the plain one, every constraint
 //! honoured, open paths measured without the slowest connection).
 
-use spindle_sequence::seed_cases::{
-    table_9_clusters, twenty_two_points, twenty_two_points_with_homes,
-};
+use spindle_sequence::seed_cases::{table_9_clusters, twenty_two_points, twenty_two_points_with_homes};
 use spindle_sequence::{solve, Cluster, Ends, Problem, Solution, SolveOptions};
 
 /// Thesis ids are 1-based.
@@ -35,11 +33,7 @@ fn solved(p: &Problem) -> Solution {
     let s = solve(p, &SolveOptions::default()).expect("feasible");
     assert!(s.optimal, "not proven optimal: gap {}", s.gap);
     assert_eq!(s.gap, 0.0);
-    let recomputed: f64 = p
-        .check_sequence(&s.tour)
-        .expect("constraints hold")
-        .iter()
-        .sum();
+    let recomputed: f64 = p.check_sequence(&s.tour).expect("constraints hold").iter().sum();
     assert_eq!(recomputed, s.length);
     s
 }
@@ -103,10 +97,7 @@ fn table_10_clustered_never_cheaper_than_plain() {
         sub.length_without_slowest_leg()
     );
     assert!(clustered.length >= plain.length);
-    assert!(
-        forced.length >= clustered.length,
-        "test 3 adds constraints to test 2"
-    );
+    assert!(forced.length >= clustered.length, "test 3 adds constraints to test 2");
     assert!(
         sub.length >= clustered.length,
         "test 4 adds a sub-cluster and forced edges to test 2"
@@ -117,16 +108,8 @@ fn table_10_clustered_never_cheaper_than_plain() {
 fn table_10_constraints_honoured() {
     let clusters = table_9_clusters();
     for (name, p, forced) in [
-        (
-            "test 3",
-            test_3(),
-            vec![pair(8, 9), pair(20, 22), pair(7, 22)],
-        ),
-        (
-            "test 4",
-            test_4(),
-            vec![pair(20, 22), pair(18, 22), pair(8, 9)],
-        ),
+        ("test 3", test_3(), vec![pair(8, 9), pair(20, 22), pair(7, 22)]),
+        ("test 4", test_4(), vec![pair(20, 22), pair(18, 22), pair(8, 9)]),
     ] {
         let s = solved(&p);
         for c in &clusters {
@@ -143,10 +126,7 @@ fn table_10_constraints_honoured() {
     }
     let s = solved(&test_4());
     let merged: Vec<usize> = (8..14).chain(19..22).collect();
-    assert!(
-        contiguous(&s, &merged),
-        "test 4: sub-cluster {{3, 5}} broken"
-    );
+    assert!(contiguous(&s, &merged), "test 4: sub-cluster {{3, 5}} broken");
 }
 
 #[test]
@@ -156,10 +136,7 @@ fn table_10_test_5_two_homes_open_path() {
     assert_eq!((s.tour[0], s.tour[23]), (22, 23));
     let working = s.length - s.legs[0] - s.legs[22];
     let mut free_path = Problem::new(twenty_two_points());
-    free_path.ends = Ends::Path {
-        start: None,
-        end: None,
-    };
+    free_path.ends = Ends::Path { start: None, end: None };
     let best_open = solved(&free_path);
     let plain = solved(&test_1());
     println!(
@@ -199,10 +176,7 @@ fn section_4_3_real_case_optimised_against_intuitive_order() {
     p.forced = vec![pair(13, 14), pair(16, 17)];
     let s = solved(&p);
     // Cluster by cluster in Table 11's order, each in numerical order: honours every constraint.
-    let intuitive: Vec<usize> = table_11_clusters()
-        .iter()
-        .flat_map(|c| c.nodes.clone())
-        .collect();
+    let intuitive: Vec<usize> = table_11_clusters().iter().flat_map(|c| c.nodes.clone()).collect();
     let intuitive_s: f64 = p
         .check_sequence(&intuitive)
         .expect("the intuitive order is feasible")

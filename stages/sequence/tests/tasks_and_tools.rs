@@ -53,10 +53,7 @@ fn tool_change_cost_is_paid_on_every_leg_between_tools() {
             (a < 8) != (b < 8)
         })
         .count();
-    assert_eq!(
-        changes, 2,
-        "the optimum groups the tool-1 clusters together"
-    );
+    assert_eq!(changes, 2, "the optimum groups the tool-1 clusters together");
 }
 
 #[test]

@@ -19,8 +19,7 @@ use crate::cli_robot::{load_input, LoadedRobot};
 use crate::data::{f64_col, group_rows, input, str_col, take_rows, Fingerprint};
 use crate::kinds::batch;
 use crate::registry::{
-    params_from, schema_of, DataKind, InputSpec, Item, ItemOutput, PrepareContext, PreparedStage,
-    StageKind,
+    params_from, schema_of, DataKind, InputSpec, Item, ItemOutput, PrepareContext, PreparedStage, StageKind,
 };
 use arrow::array::{Array, ArrayRef, Float64Array, Int64Array, RecordBatch, StringArray};
 use nalgebra::{Matrix6xX, Vector3};
@@ -83,19 +82,10 @@ impl Params {
     fn check(&self) -> Result<(), String> {
         if let Some(k) = &self.stiffness_n_m_rad {
             if k.is_empty() {
-                return Err(
-                    "stiffness_n_m_rad: give one value per joint, or leave it out for Table 13"
-                        .into(),
-                );
+                return Err("stiffness_n_m_rad: give one value per joint, or leave it out for Table 13".into());
             }
-            if let Some((i, v)) = k
-                .iter()
-                .enumerate()
-                .find(|(_, v)| !(v.is_finite() && **v > 0.0))
-            {
-                return Err(format!(
-                    "stiffness_n_m_rad[{i}] must be finite and > 0 (got {v})"
-                ));
+            if let Some((i, v)) = k.iter().enumerate().find(|(_, v)| !(v.is_finite() && **v > 0.0)) {
+                return Err(format!("stiffness_n_m_rad[{i}] must be finite and > 0 (got {v})"));
             }
         }
         if self.compliant_joints.is_empty() {
@@ -121,13 +111,9 @@ impl Params {
         } else {
             ""
         };
-        cartesian_compliance(
-            &Matrix6xX::zeros(joints),
-            k,
-            &self.stage_params().compliance,
-        )
-        .map(|_| ())
-        .map_err(|e| format!("{e}{hint}"))
+        cartesian_compliance(&Matrix6xX::zeros(joints), k, &self.stage_params().compliance)
+            .map(|_| ())
+            .map_err(|e| format!("{e}{hint}"))
     }
 }
 
@@ -136,8 +122,7 @@ static INPUTS: &[InputSpec] = &[
         name: "robot",
         data: DataKind::Robot,
         optional: false,
-        doc:
-            "a TOML or URDF model file, or a shipped model { model = \"viper_s650\" }",
+        doc: "a TOML or URDF model file, or a shipped model { model = \"viper_s650\" }",
     },
     InputSpec {
         name: "configurations",
@@ -155,8 +140,7 @@ static INPUTS: &[InputSpec] = &[
         name: "forces",
         data: DataKind::Table("deburr_forces"),
         optional: true,
-        doc:
-            "deburring force F and R_eq per (part, task), for configuration rows without their own",
+        doc: "deburring force F and R_eq per (part, task), for configuration rows without their own",
     },
 ];
 
@@ -366,9 +350,7 @@ struct Columns<'a> {
 impl<'a> Columns<'a> {
     fn of(b: &'a RecordBatch) -> Result<Self, String> {
         let mut q = Vec::new();
-        for name in [
-            "q1_rad", "q2_rad", "q3_rad", "q4_rad", "q5_rad", "q6_rad", "q7_rad",
-        ] {
+        for name in ["q1_rad", "q2_rad", "q3_rad", "q4_rad", "q5_rad", "q6_rad", "q7_rad"] {
             q.push((name, f64_col(b, name)?));
         }
         Ok(Self {
@@ -434,11 +416,7 @@ impl Prepared {
         let spin = match (!c.spin.is_null(i)).then(|| c.spin.value(i)) {
             None | Some("positive_z") => Spin::PositiveZ,
             Some("negative_z") => Spin::NegativeZ,
-            Some(other) => {
-                return Err(format!(
-                    "column 'spin' is '{other}', expected positive_z or negative_z"
-                ))
-            }
+            Some(other) => return Err(format!("column 'spin' is '{other}', expected positive_z or negative_z")),
         };
         let normal = match c.normal.map(|col| value(col, i)) {
             [None, None, None] => [0.0, 0.0, -1.0],
@@ -505,8 +483,7 @@ impl PreparedStage for Prepared {
                 c.task.value(i)
             );
             let result = self.task(part, &c, i).and_then(|t| {
-                let r = task_compliance(&self.model, &t, &self.stiffness, &self.params)
-                    .map_err(|e| e.to_string())?;
+                let r = task_compliance(&self.model, &t, &self.stiffness, &self.params).map_err(|e| e.to_string())?;
                 let tool = fk::fk_tool(&self.model, &t.joints_rad).map_err(|e| e.to_string())?;
                 let w = deburr_wrench(
                     &tool,
@@ -569,17 +546,9 @@ impl PreparedStage for Prepared {
             Arc::new(StringArray::from(out.task)),
             Arc::new(Int64Array::from(out.row)),
         ];
-        columns.extend(
-            out.f
-                .into_iter()
-                .map(|v| Arc::new(Float64Array::from(v)) as ArrayRef),
-        );
+        columns.extend(out.f.into_iter().map(|v| Arc::new(Float64Array::from(v)) as ArrayRef));
         columns.push(Arc::new(StringArray::from(out.kind)));
-        columns.extend(
-            out.o
-                .into_iter()
-                .map(|v| Arc::new(Float64Array::from(v)) as ArrayRef),
-        );
+        columns.extend(out.o.into_iter().map(|v| Arc::new(Float64Array::from(v)) as ArrayRef));
         columns.push(Arc::new(Float64Array::from(out.condition)));
         Ok(ItemOutput {
             tables: vec![batch("compliance", columns)?],

@@ -33,7 +33,10 @@ pub struct Params {
 impl Default for Params {
     fn default() -> Self {
         let d = DeburrParams::default();
-        Self { specific_energy_ws_mm3: d.specific_energy_ws_mm3, spindle_speed_rad_s: d.spindle_speed_rad_s }
+        Self {
+            specific_energy_ws_mm3: d.specific_energy_ws_mm3,
+            spindle_speed_rad_s: d.spindle_speed_rad_s,
+        }
     }
 }
 
@@ -71,11 +74,26 @@ impl StageKind for DeburrForces {
         for (part, rows) in group_rows(&table.batch, "part", "task")? {
             let rows_batch = take_rows(&table.batch, &rows)?;
             let fingerprint = Fingerprint::new().batch(&rows_batch)?.finish();
-            items.push(Item { id: part.clone(), fingerprint });
-            parts.push(Part { id: part, rows, batch: rows_batch });
+            items.push(Item {
+                id: part.clone(),
+                fingerprint,
+            });
+            parts.push(Part {
+                id: part,
+                rows,
+                batch: rows_batch,
+            });
         }
-        let params = DeburrParams { specific_energy_ws_mm3: p.specific_energy_ws_mm3, spindle_speed_rad_s: p.spindle_speed_rad_s };
-        Ok(Box::new(Prepared { items, parts, params, origin: table.origin.clone() }))
+        let params = DeburrParams {
+            specific_energy_ws_mm3: p.specific_energy_ws_mm3,
+            spindle_speed_rad_s: p.spindle_speed_rad_s,
+        };
+        Ok(Box::new(Prepared {
+            items,
+            parts,
+            params,
+            origin: table.origin.clone(),
+        }))
     }
 }
 
@@ -145,6 +163,10 @@ impl PreparedStage for Prepared {
             Arc::new(Float64Array::from(torque)),
             Arc::new(Float64Array::from(radius_eq)),
         ];
-        Ok(ItemOutput { tables: vec![batch("deburr_forces", columns)?], errors, files: Vec::new() })
+        Ok(ItemOutput {
+            tables: vec![batch("deburr_forces", columns)?],
+            errors,
+            files: Vec::new(),
+        })
     }
 }

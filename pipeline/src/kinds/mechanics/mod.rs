@@ -7,5 +7,8 @@ mod underactuated;
 use crate::registry::StageKind;
 
 /// The mechanics kinds.
-pub static KINDS: &[&dyn StageKind] =
-    &[&deburr_forces::DeburrForces, &compliance::Compliance, &underactuated::Underactuated];
+pub static KINDS: &[&dyn StageKind] = &[
+    &deburr_forces::DeburrForces,
+    &compliance::Compliance,
+    &underactuated::Underactuated,
+];

@@ -12,9 +12,7 @@
 
 use crate::data::Fingerprint;
 use crate::kinds::batch;
-use crate::registry::{
-    params_from, schema_of, InputSpec, Item, ItemOutput, PrepareContext, PreparedStage, StageKind,
-};
+use crate::registry::{params_from, schema_of, InputSpec, Item, ItemOutput, PrepareContext, PreparedStage, StageKind};
 use arrow::array::{ArrayRef, Float64Array, Int64Array, RecordBatch, StringArray};
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
@@ -23,9 +21,7 @@ use spindle_mechanics::planar::ArmParams;
 use spindle_mechanics::response::{
     active_peak_reduction, sweep, sweep_frequencies, PeakReductionRow, ResponseRow, SweepParams,
 };
-use spindle_mechanics::underactuated::{
-    natural_frequencies_hz, run, NaturalFrequencyRow, UnderactuatedParams,
-};
+use spindle_mechanics::underactuated::{natural_frequencies_hz, run, NaturalFrequencyRow, UnderactuatedParams};
 use spindle_mechanics::{plots, ArmSystem};
 use std::sync::Arc;
 
@@ -198,18 +194,9 @@ impl Params {
     fn check(&self) -> Result<(), String> {
         // The crate names the links it builds (links[1].mass_kg); name the
         // parameters as written instead.
-        for (field, values) in [
-            ("masses_kg", self.arm.masses_kg),
-            ("lengths_m", self.arm.lengths_m),
-        ] {
-            if let Some((i, v)) = values
-                .iter()
-                .enumerate()
-                .find(|(_, v)| !(v.is_finite() && **v > 0.0))
-            {
-                return Err(format!(
-                    "arm: {field}[{i}] must be finite and > 0 (got {v})"
-                ));
+        for (field, values) in [("masses_kg", self.arm.masses_kg), ("lengths_m", self.arm.lengths_m)] {
+            if let Some((i, v)) = values.iter().enumerate().find(|(_, v)| !(v.is_finite() && **v > 0.0)) {
+                return Err(format!("arm: {field}[{i}] must be finite and > 0 (got {v})"));
             }
         }
         let p = self.crate_params();
@@ -271,11 +258,7 @@ impl StageKind for Underactuated {
     fn prepare(&self, ctx: &PrepareContext) -> Result<Box<dyn PreparedStage>, String> {
         let p: Params = params_from(ctx.params)?;
         let mut work = vec![Work::CurveAndMoves];
-        work.extend(
-            p.response_q2_deg
-                .iter()
-                .map(|&q2| Work::Response { q2_deg: q2 }),
-        );
+        work.extend(p.response_q2_deg.iter().map(|&q2| Work::Response { q2_deg: q2 }));
         let items = work
             .iter()
             .map(|w| {
@@ -348,22 +331,15 @@ impl PreparedStage for Prepared {
                     "end_effector_paths.svg".into(),
                     plots::end_effector_paths_svg(&out.trajectories),
                 );
-                (
-                    out.natural_frequencies,
-                    out.trajectories,
-                    Vec::new(),
-                    Vec::new(),
-                )
+                (out.natural_frequencies, out.trajectories, Vec::new(), Vec::new())
             }
             Work::Response { q2_deg } => {
                 let q2 = q2_deg.to_radians();
                 let err = |e: spindle_mechanics::planar::ArmError| e.to_string();
                 let ua = p.arm.underactuated().map_err(err)?;
                 let fa = p.arm.fully_actuated().map_err(err)?;
-                let r_ua =
-                    sweep(ArmSystem::Underactuated, &ua, &[0.0, q2, 0.0], &p.sweep).map_err(err)?;
-                let r_fa =
-                    sweep(ArmSystem::FullyActuated, &fa, &[0.0, q2], &p.sweep).map_err(err)?;
+                let r_ua = sweep(ArmSystem::Underactuated, &ua, &[0.0, q2, 0.0], &p.sweep).map_err(err)?;
+                let r_fa = sweep(ArmSystem::FullyActuated, &fa, &[0.0, q2], &p.sweep).map_err(err)?;
                 let (n_ua, n_fa) = (
                     natural_frequencies_hz(&ua, q2).map_err(err)?,
                     natural_frequencies_hz(&fa, q2).map_err(err)?,
@@ -371,10 +347,7 @@ impl PreparedStage for Prepared {
                 let peaks = active_peak_reduction(&r_ua, &r_fa, &n_ua, &n_fa);
                 let mut responses = r_ua;
                 responses.extend(r_fa);
-                for (system, natural) in [
-                    (ArmSystem::Underactuated, &n_ua),
-                    (ArmSystem::FullyActuated, &n_fa),
-                ] {
+                for (system, natural) in [(ArmSystem::Underactuated, &n_ua), (ArmSystem::FullyActuated, &n_fa)] {
                     plot(
                         format!("response_{}_q2_{q2_deg}deg.svg", system.as_str()),
                         plots::response_svg(&responses, system, q2, natural),
@@ -389,11 +362,7 @@ impl PreparedStage for Prepared {
             response_batch(&responses)?,
             peaks_batch(&peaks)?,
         ];
-        Ok(ItemOutput {
-            tables,
-            errors,
-            files,
-        })
+        Ok(ItemOutput { tables, errors, files })
     }
 }
 
@@ -413,9 +382,7 @@ fn curve_batch(rows: &[NaturalFrequencyRow]) -> Result<RecordBatch, String> {
         vec![
             systems(rows, |r| r.system),
             floats(rows, |r| r.q2_rad),
-            Arc::new(Int64Array::from(
-                rows.iter().map(|r| r.mode as i64).collect::<Vec<_>>(),
-            )),
+            Arc::new(Int64Array::from(rows.iter().map(|r| r.mode as i64).collect::<Vec<_>>())),
             floats(rows, |r| r.freq_hz),
         ],
     )
@@ -430,9 +397,7 @@ fn moves_batch(rows: &[TrajectorySample]) -> Result<RecordBatch, String> {
             floats(rows, |r| r.time_s),
             floats(rows, |r| r.q1_rad),
             floats(rows, |r| r.q2_rad),
-            Arc::new(Float64Array::from(
-                rows.iter().map(|r| r.q3_rad).collect::<Vec<_>>(),
-            )),
+            Arc::new(Float64Array::from(rows.iter().map(|r| r.q3_rad).collect::<Vec<_>>())),
             floats(rows, |r| r.tau1_n_m),
             floats(rows, |r| r.tau2_n_m),
             floats(rows, |r| r.ee_x_m),
@@ -464,9 +429,7 @@ fn peaks_batch(rows: &[PeakReductionRow]) -> Result<RecordBatch, String> {
         vec![
             floats(rows, |r| r.q2_rad),
             Arc::new(Int64Array::from(
-                rows.iter()
-                    .map(|r| r.active_mode as i64)
-                    .collect::<Vec<_>>(),
+                rows.iter().map(|r| r.active_mode as i64).collect::<Vec<_>>(),
             )),
             Arc::new(Int64Array::from(
                 rows.iter().map(|r| r.joint as i64).collect::<Vec<_>>(),

@@ -11,8 +11,8 @@ use super::params::{validate, FrfStageParams};
 use crate::data::{input, Fingerprint, InputData};
 use crate::kinds::batch;
 use crate::registry::{
-    check_params_as, params_from, schema_of, DataKind, InputSpec, Item, ItemOutput, PrepareContext,
-    PreparedStage, StageKind,
+    check_params_as, params_from, schema_of, DataKind, InputSpec, Item, ItemOutput, PrepareContext, PreparedStage,
+    StageKind,
 };
 use arrow::array::{ArrayRef, BooleanArray, Float64Array, Int64Array, RecordBatch, StringArray};
 use spindle_modal::blows::{BlowRejection, BlowReport};
@@ -27,7 +27,8 @@ static INPUTS: &[InputSpec] = &[InputSpec {
     name: "recordings",
     data: DataKind::Recordings,
     optional: false,
-    doc: "a recording file or a folder of them: CSV (+ <stem>.toml sidecar), MCAP, UFF 58, text FRF exports; .gz allowed",
+    doc:
+        "a recording file or a folder of them: CSV (+ <stem>.toml sidecar), MCAP, UFF 58, text FRF exports; .gz allowed",
 }];
 
 impl StageKind for Frf {
@@ -92,11 +93,7 @@ pub struct FrfPrepared {
 
 /// Builds the items of `files`; text FRF exports (one FRF per file) are
 /// grouped into the one test `test`, every other file is its own recording.
-pub fn prepare_files(
-    files: &[PathBuf],
-    test: &str,
-    params: FrfParams,
-) -> Result<FrfPrepared, String> {
+pub fn prepare_files(files: &[PathBuf], test: &str, params: FrfParams) -> Result<FrfPrepared, String> {
     let mut items = Vec::new();
     let mut jobs = Vec::new();
     let mut expected: Option<(f64, String)> = None;
@@ -104,11 +101,7 @@ pub fn prepare_files(
     for path in files {
         let bytes = ingest::read_bytes(path)?;
         let is_text = ingest::format_of(path) == Some(Format::Text);
-        let recording = if is_text {
-            test.to_string()
-        } else {
-            ingest::stem(path)
-        };
+        let recording = if is_text { test.to_string() } else { ingest::stem(path) };
         let id = if is_text {
             format!("{test}/{}", ingest::stem(path))
         } else {
@@ -121,8 +114,7 @@ pub fn prepare_files(
             ));
         }
         if expected.is_none() {
-            expected =
-                ingest::stated_sample_rate(path, &bytes).map(|r| (r, path.display().to_string()));
+            expected = ingest::stated_sample_rate(path, &bytes).map(|r| (r, path.display().to_string()));
         }
         let mut fp = Fingerprint::new().bytes(recording.as_bytes()).bytes(&bytes);
         let side = ingest::sidecar_path(path);
@@ -142,11 +134,7 @@ pub fn prepare_files(
             expected_rate: expected.clone(),
         });
     }
-    Ok(FrfPrepared {
-        items,
-        jobs,
-        params,
-    })
+    Ok(FrfPrepared { items, jobs, params })
 }
 
 impl PreparedStage for FrfPrepared {
@@ -174,10 +162,7 @@ impl PreparedStage for FrfPrepared {
             Loaded::Measured(frfs) => (frfs, Vec::new()),
         };
         Ok(ItemOutput {
-            tables: vec![
-                frf_batch(&job.recording, &frfs)?,
-                blows_batch(&job.recording, &blows)?,
-            ],
+            tables: vec![frf_batch(&job.recording, &frfs)?, blows_batch(&job.recording, &blows)?],
             errors: Vec::new(),
             files: Vec::new(),
         })
@@ -203,20 +188,13 @@ pub fn frf_batch(recording: &str, frfs: &FrfData) -> Result<RecordBatch, String>
         .collect();
     let columns: Vec<ArrayRef> = vec![
         Arc::new(StringArray::from(vec![recording; n])),
-        Arc::new(StringArray::from_iter_values(
-            rows.iter().map(|r| r.channel.as_str()),
-        )),
-        Arc::new(StringArray::from_iter_values(
-            rows.iter().map(|r| r.reference.as_str()),
-        )),
-        Arc::new(Float64Array::from_iter_values(
-            rows.iter().map(|r| r.freq_hz),
-        )),
+        Arc::new(StringArray::from_iter_values(rows.iter().map(|r| r.channel.as_str()))),
+        Arc::new(StringArray::from_iter_values(rows.iter().map(|r| r.reference.as_str()))),
+        Arc::new(Float64Array::from_iter_values(rows.iter().map(|r| r.freq_hz))),
         Arc::new(Float64Array::from_iter_values(rows.iter().map(|r| r.real))),
         Arc::new(Float64Array::from_iter_values(rows.iter().map(|r| r.imag))),
         Arc::new(Float64Array::from_iter(
-            rows.iter()
-                .map(|r| (!r.coherence.is_nan()).then_some(r.coherence)),
+            rows.iter().map(|r| (!r.coherence.is_nan()).then_some(r.coherence)),
         )),
         Arc::new(StringArray::from(vec![kind_name(frfs.kind); n])),
         Arc::new(Float64Array::from(psd)),
@@ -249,23 +227,16 @@ pub fn blows_batch(recording: &str, blows: &[BlowReport]) -> Result<RecordBatch,
     let n = blows.len();
     let columns: Vec<ArrayRef> = vec![
         Arc::new(StringArray::from(vec![recording; n])),
-        Arc::new(Int64Array::from_iter_values(
-            blows.iter().map(|b| b.blow as i64),
-        )),
+        Arc::new(Int64Array::from_iter_values(blows.iter().map(|b| b.blow as i64))),
         Arc::new(Int64Array::from_iter_values(
             blows.iter().map(|b| b.start_sample as i64),
         )),
         Arc::new(Int64Array::from_iter_values(
             blows.iter().map(|b| b.trigger_sample as i64),
         )),
-        Arc::new(Float64Array::from_iter_values(
-            blows.iter().map(|b| b.peak_force_n),
-        )),
+        Arc::new(Float64Array::from_iter_values(blows.iter().map(|b| b.peak_force_n))),
         Arc::new(BooleanArray::from(
-            blows
-                .iter()
-                .map(|b| b.rejection.is_none())
-                .collect::<Vec<_>>(),
+            blows.iter().map(|b| b.rejection.is_none()).collect::<Vec<_>>(),
         )),
         Arc::new(StringArray::from(
             blows

@@ -155,11 +155,9 @@ pub fn stated_sample_rate(path: &Path, bytes: &[u8]) -> Option<f64> {
                 .map(str::trim)
                 .collect();
             let t = header.iter().position(|h| *h == "time_s")?;
-            let mut times = lines.take(2).map(|l| {
-                l.split(',')
-                    .nth(t)
-                    .and_then(|v| v.trim().parse::<f64>().ok())
-            });
+            let mut times = lines
+                .take(2)
+                .map(|l| l.split(',').nth(t).and_then(|v| v.trim().parse::<f64>().ok()));
             let (a, b) = (times.next()??, times.next()??);
             (b > a).then(|| 1.0 / (b - a))
         }
@@ -189,8 +187,7 @@ pub fn load(path: &Path, name: &str, bytes: &[u8]) -> Result<Loaded, String> {
     match format_of(path).ok_or_else(|| format!("{origin}: not a recording file"))? {
         Format::Csv => {
             let sidecar = read_sidecar(path)?;
-            let text =
-                std::str::from_utf8(bytes).map_err(|_| format!("{origin}: not UTF-8 text"))?;
+            let text = std::str::from_utf8(bytes).map_err(|_| format!("{origin}: not UTF-8 text"))?;
             spindle_modal::csv::parse_csv_recording(name, text, sidecar.as_ref())
                 .map(Loaded::Time)
                 .map_err(at)
@@ -208,13 +205,9 @@ pub fn load(path: &Path, name: &str, bytes: &[u8]) -> Result<Loaded, String> {
             if datasets.iter().any(|d| d.func_type == 4) {
                 frfs_from_uff58(&datasets).map(Loaded::Measured).map_err(at)
             } else if datasets.iter().any(|d| d.func_type == 1) {
-                recording_from_uff58(name, &datasets)
-                    .map(Loaded::Time)
-                    .map_err(at)
+                recording_from_uff58(name, &datasets).map(Loaded::Time).map_err(at)
             } else {
-                Err(format!(
-                    "{origin}: no dataset 58 time series (type 1) or FRF (type 4)"
-                ))
+                Err(format!("{origin}: no dataset 58 time series (type 1) or FRF (type 4)"))
             }
         }
         Format::Text => {
@@ -275,12 +268,8 @@ pub fn recording_from_mcap(origin: &str, name: &str, bytes: &[u8]) -> Result<Rec
         if m.schema != SAMPLES_SCHEMA_NAME {
             continue;
         }
-        let s: Samples = serde_json::from_slice(&m.data).map_err(|e| {
-            format!(
-                "{origin}: topic {}: not a {SAMPLES_SCHEMA_NAME} message: {e}",
-                m.topic
-            )
-        })?;
+        let s: Samples = serde_json::from_slice(&m.data)
+            .map_err(|e| format!("{origin}: topic {}: not a {SAMPLES_SCHEMA_NAME} message: {e}", m.topic))?;
         let i = *index.entry(m.topic.clone()).or_insert_with(|| {
             topics.push((m.topic.clone(), Vec::new()));
             topics.len() - 1
@@ -319,8 +308,8 @@ pub fn recording_from_mcap(origin: &str, name: &str, bytes: &[u8]) -> Result<Rec
         match &lengths {
             Some((l, other)) if *l != lens => {
                 return Err(format!(
-                "{origin}: channel {topic}: blows of {lens:?} samples, channel {other} has {l:?}"
-            ))
+                    "{origin}: channel {topic}: blows of {lens:?} samples, channel {other} has {l:?}"
+                ))
             }
             None => lengths = Some((lens.clone(), topic.clone())),
             _ => {}
@@ -330,33 +319,24 @@ pub fn recording_from_mcap(origin: &str, name: &str, bytes: &[u8]) -> Result<Rec
             name: topic.clone(),
             unit,
             sensitivity_mv_per_unit: first.sensitivity_mv_per_unit,
-            samples: blocks
-                .iter()
-                .flat_map(|b| b.values.iter().copied())
-                .collect(),
+            samples: blocks.iter().flat_map(|b| b.values.iter().copied()).collect(),
         };
         let id = match (&first.point, &first.axis) {
             (Some(p), Some(a)) => Some(ChannelId::new(
                 p.clone(),
-                Axis::parse(a).ok_or_else(|| {
-                    format!("{origin}: channel {topic}: axis '{a}' is not x, y or z")
-                })?,
+                Axis::parse(a).ok_or_else(|| format!("{origin}: channel {topic}: axis '{a}' is not x, y or z"))?,
             )),
             _ => None,
         };
         match first.quantity.as_str() {
             "force" => {
                 if force.is_some() {
-                    return Err(format!(
-                        "{origin}: channel {topic}: more than one force channel"
-                    ));
+                    return Err(format!("{origin}: channel {topic}: more than one force channel"));
                 }
                 force = Some((channel, id.unwrap_or_else(default_reference), lens));
             }
             "acceleration" => {
-                let id = id.ok_or_else(|| {
-                    format!("{origin}: channel {topic}: a response needs 'point' and 'axis'")
-                })?;
+                let id = id.ok_or_else(|| format!("{origin}: channel {topic}: a response needs 'point' and 'axis'"))?;
                 responses.push(ResponseChannel { id, channel });
             }
             q => {
@@ -366,12 +346,8 @@ pub fn recording_from_mcap(origin: &str, name: &str, bytes: &[u8]) -> Result<Rec
             }
         }
     }
-    let (force, reference, lens) = force.ok_or_else(|| {
-        format!(
-            "{origin}: {}",
-            spindle_modal::ModalError::MissingForceChannel
-        )
-    })?;
+    let (force, reference, lens) =
+        force.ok_or_else(|| format!("{origin}: {}", spindle_modal::ModalError::MissingForceChannel))?;
     let blows = (lens.len() > 1).then(|| {
         let mut start = 0;
         lens.iter()
@@ -454,15 +430,8 @@ mod tests {
     #[test]
     fn names_and_formats_see_through_gzip() {
         let p = Path::new("a/Hxysv00001.txt.gz");
-        assert_eq!(
-            (stem(p), format_of(p)),
-            ("Hxysv00001".to_string(), Some(Format::Text))
-        );
-        assert_eq!(
-            format_of(Path::new("t1.toml")),
-            None,
-            "sidecars are not recordings"
-        );
+        assert_eq!((stem(p), format_of(p)), ("Hxysv00001".to_string(), Some(Format::Text)));
+        assert_eq!(format_of(Path::new("t1.toml")), None, "sidecars are not recordings");
         assert_eq!(sidecar_path(Path::new("d/t1.csv")), Path::new("d/t1.toml"));
     }
 
@@ -478,10 +447,7 @@ mod tests {
         assert_eq!(back.blows, rec.blows);
         assert_eq!(back.force.samples, rec.force.samples);
         assert_eq!(back.responses[0].id, rec.responses[0].id);
-        assert_eq!(
-            back.responses[0].channel.samples,
-            rec.responses[0].channel.samples
-        );
+        assert_eq!(back.responses[0].channel.samples, rec.responses[0].channel.samples);
         assert_eq!(back.reference, rec.reference);
     }
 }

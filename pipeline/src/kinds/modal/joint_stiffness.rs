@@ -7,8 +7,8 @@ use super::params::{validate, StiffnessStageParams};
 use crate::data::{f64_col, group_rows, i64_col, input, take_rows, Fingerprint};
 use crate::kinds::batch;
 use crate::registry::{
-    check_params_as, params_from, schema_of, DataKind, InputSpec, Item, ItemOutput, PrepareContext,
-    PreparedStage, StageKind,
+    check_params_as, params_from, schema_of, DataKind, InputSpec, Item, ItemOutput, PrepareContext, PreparedStage,
+    StageKind,
 };
 use arrow::array::{ArrayRef, Float64Array, Int64Array, RecordBatch, StringArray};
 use spindle_modal::lscf::SelectedPole;
@@ -62,10 +62,7 @@ pub struct StiffnessPrepared {
 }
 
 /// Groups a `modes` batch into one item per recording.
-pub fn prepare_batch(
-    modes: &RecordBatch,
-    joints: Vec<JointSpec>,
-) -> Result<StiffnessPrepared, String> {
+pub fn prepare_batch(modes: &RecordBatch, joints: Vec<JointSpec>) -> Result<StiffnessPrepared, String> {
     let mut items = Vec::new();
     let mut groups = Vec::new();
     for (recording, rows) in group_rows(modes, "recording", "recording")? {
@@ -76,11 +73,7 @@ pub fn prepare_batch(
         });
         groups.push(rows);
     }
-    Ok(StiffnessPrepared {
-        items,
-        groups,
-        joints,
-    })
+    Ok(StiffnessPrepared { items, groups, joints })
 }
 
 impl PreparedStage for StiffnessPrepared {
@@ -91,11 +84,7 @@ impl PreparedStage for StiffnessPrepared {
     fn run_item(&self, index: usize) -> Result<ItemOutput, String> {
         let recording = &self.items[index].id;
         let b = &self.groups[index];
-        let (mode, freq, zeta) = (
-            i64_col(b, "mode")?,
-            f64_col(b, "freq_hz")?,
-            f64_col(b, "zeta")?,
-        );
+        let (mode, freq, zeta) = (i64_col(b, "mode")?, f64_col(b, "freq_hz")?, f64_col(b, "zeta")?);
         let (stability, stable) = (f64_col(b, "stability")?, i64_col(b, "stable_orders")?);
         let mut poles: Vec<(i64, SelectedPole)> = (0..b.num_rows())
             .map(|i| {
@@ -109,10 +98,7 @@ impl PreparedStage for StiffnessPrepared {
             })
             .collect();
         poles.sort_by_key(|(m, _)| *m);
-        let numbered = poles
-            .iter()
-            .enumerate()
-            .all(|(i, (m, _))| *m == i as i64 + 1);
+        let numbered = poles.iter().enumerate().all(|(i, (m, _))| *m == i as i64 + 1);
         if !numbered {
             return Err(format!(
                 "recording '{recording}': modes are not numbered 1..{}",
@@ -137,19 +123,11 @@ impl PreparedStage for StiffnessPrepared {
         let n = rows.len();
         let columns: Vec<ArrayRef> = vec![
             Arc::new(StringArray::from(vec![recording.as_str(); n])),
-            Arc::new(Int64Array::from_iter_values(
-                rows.iter().map(|r| i64::from(r.joint)),
-            )),
-            Arc::new(Int64Array::from_iter_values(
-                rows.iter().map(|r| r.mode as i64),
-            )),
-            Arc::new(Float64Array::from_iter_values(
-                rows.iter().map(|r| r.freq_hz),
-            )),
+            Arc::new(Int64Array::from_iter_values(rows.iter().map(|r| i64::from(r.joint)))),
+            Arc::new(Int64Array::from_iter_values(rows.iter().map(|r| r.mode as i64))),
+            Arc::new(Float64Array::from_iter_values(rows.iter().map(|r| r.freq_hz))),
             Arc::new(Float64Array::from_iter_values(rows.iter().map(|r| r.zeta))),
-            Arc::new(Float64Array::from_iter_values(
-                rows.iter().map(|r| r.inertia_kg_m2),
-            )),
+            Arc::new(Float64Array::from_iter_values(rows.iter().map(|r| r.inertia_kg_m2))),
             Arc::new(Float64Array::from_iter_values(
                 rows.iter().map(|r| r.stiffness_nm_per_rad),
             )),

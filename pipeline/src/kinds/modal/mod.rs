@@ -10,8 +10,4 @@ pub mod params;
 use crate::registry::StageKind;
 
 /// The modal kinds.
-pub static KINDS: &[&dyn StageKind] = &[
-    &frf::Frf,
-    &modal_fit::ModalFitKind,
-    &joint_stiffness::JointStiffness,
-];
+pub static KINDS: &[&dyn StageKind] = &[&frf::Frf, &modal_fit::ModalFitKind, &joint_stiffness::JointStiffness];

@@ -9,8 +9,8 @@ use super::params::{validate, FitStageParams};
 use crate::data::{f64_col, group_rows, input, str_col, take_rows, Fingerprint};
 use crate::kinds::batch;
 use crate::registry::{
-    check_params_as, params_from, schema_of, DataKind, InputSpec, Item, ItemOutput, PrepareContext,
-    PreparedStage, StageKind,
+    check_params_as, params_from, schema_of, DataKind, InputSpec, Item, ItemOutput, PrepareContext, PreparedStage,
+    StageKind,
 };
 use arrow::array::{Array, ArrayRef, Float64Array, Int64Array, RecordBatch, StringArray};
 use spindle_modal::frf::FrfChannel;
@@ -67,11 +67,7 @@ pub struct FitPrepared {
 }
 
 /// Groups an `frf` batch into one item per recording.
-pub fn prepare_batch(
-    origin: &str,
-    frf: &RecordBatch,
-    p: &FitStageParams,
-) -> Result<FitPrepared, String> {
+pub fn prepare_batch(origin: &str, frf: &RecordBatch, p: &FitStageParams) -> Result<FitPrepared, String> {
     let mut items = Vec::new();
     let mut groups = Vec::new();
     for (recording, rows) in group_rows(frf, "recording", "recording")? {
@@ -129,14 +125,8 @@ pub fn frfs_from_rows(origin: &str, recording: &str, b: &RecordBatch) -> Result<
         match channels.last_mut() {
             Some((c, r, rows)) if (c.as_str(), r.as_str()) == key => rows.push(i),
             _ => {
-                if channels
-                    .iter()
-                    .any(|(c, r, _)| (c.as_str(), r.as_str()) == key)
-                {
-                    return Err(at(format!(
-                        "FRF {}/{} is not in consecutive rows",
-                        key.0, key.1
-                    )));
+                if channels.iter().any(|(c, r, _)| (c.as_str(), r.as_str()) == key) {
+                    return Err(at(format!("FRF {}/{} is not in consecutive rows", key.0, key.1)));
                 }
                 channels.push((key.0.to_string(), key.1.to_string(), vec![i]));
             }
@@ -152,13 +142,10 @@ pub fn frfs_from_rows(origin: &str, recording: &str, b: &RecordBatch) -> Result<
             "frf_kind '{kind_name}' is not accelerance, mobility or receptance"
         ))
     })?;
-    let force_autospectrum =
-        (!psd.is_null(first[0])).then(|| first.iter().map(|&i| psd.value(i)).collect());
+    let force_autospectrum = (!psd.is_null(first[0])).then(|| first.iter().map(|&i| psd.value(i)).collect());
     let mut out = Vec::with_capacity(channels.len());
     for (c, r, rows) in &channels {
-        if rows.len() != freq_hz.len()
-            || rows.iter().zip(&freq_hz).any(|(&i, &f)| freq.value(i) != f)
-        {
+        if rows.len() != freq_hz.len() || rows.iter().zip(&freq_hz).any(|(&i, &f)| freq.value(i) != f) {
             return Err(at(format!(
                 "FRF {c}/{r} is not on the frequency lines of {}",
                 channels[0].0
@@ -167,19 +154,13 @@ pub fn frfs_from_rows(origin: &str, recording: &str, b: &RecordBatch) -> Result<
         if rows.iter().any(|&i| kind_col.value(i) != kind_name) {
             return Err(at(format!("FRF {c}/{r} mixes FRF kinds")));
         }
-        let id = |name: &str| {
-            parse_channel(name)
-                .ok_or_else(|| at(format!("channel '{name}' is not acc_<point>_<axis>")))
-        };
+        let id =
+            |name: &str| parse_channel(name).ok_or_else(|| at(format!("channel '{name}' is not acc_<point>_<axis>")));
         out.push(FrfChannel {
             response: id(c)?,
             reference: id(r)?,
-            h: rows
-                .iter()
-                .map(|&i| C64::new(re.value(i), im.value(i)))
-                .collect(),
-            coherence: (coh.null_count() == 0)
-                .then(|| rows.iter().map(|&i| coh.value(i)).collect()),
+            h: rows.iter().map(|&i| C64::new(re.value(i), im.value(i))).collect(),
+            coherence: (coh.null_count() == 0).then(|| rows.iter().map(|&i| coh.value(i)).collect()),
         });
     }
     let data = FrfData {
@@ -224,30 +205,21 @@ impl FitPrepared {
     pub fn fit_item(&self, index: usize) -> Result<FitOutput, String> {
         let recording = &self.items[index].id;
         let frfs = frfs_from_rows(&self.origin, recording, &self.groups[index])?;
-        let fit =
-            identify(&frfs, &self.params).map_err(|e| format!("recording '{recording}': {e}"))?;
+        let fit = identify(&frfs, &self.params).map_err(|e| format!("recording '{recording}': {e}"))?;
         let rows = fit.mode_rows(recording, &frfs);
         let n = rows.len();
         let modes = batch(
             "modes",
             vec![
                 Arc::new(StringArray::from(vec![recording.as_str(); n])) as ArrayRef,
-                Arc::new(Int64Array::from_iter_values(
-                    rows.iter().map(|r| r.mode as i64),
-                )),
-                Arc::new(Float64Array::from_iter_values(
-                    rows.iter().map(|r| r.freq_hz),
-                )),
+                Arc::new(Int64Array::from_iter_values(rows.iter().map(|r| r.mode as i64))),
+                Arc::new(Float64Array::from_iter_values(rows.iter().map(|r| r.freq_hz))),
                 Arc::new(Float64Array::from_iter_values(rows.iter().map(|r| r.zeta))),
-                Arc::new(Float64Array::from_iter_values(
-                    rows.iter().map(|r| r.stability),
-                )),
+                Arc::new(Float64Array::from_iter_values(rows.iter().map(|r| r.stability))),
                 Arc::new(Int64Array::from_iter_values(
                     fit.modes.iter().map(|m| m.n_stable as i64),
                 )),
-                Arc::new(Float64Array::from_iter_values(
-                    rows.iter().map(|r| r.fit_error),
-                )),
+                Arc::new(Float64Array::from_iter_values(rows.iter().map(|r| r.fit_error))),
             ],
         )?;
         let shapes = fit.lsfd.shape_rows();
@@ -256,24 +228,14 @@ impl FitPrepared {
             "mode_shapes",
             vec![
                 Arc::new(StringArray::from(vec![recording.as_str(); n])) as ArrayRef,
-                Arc::new(Int64Array::from_iter_values(
-                    shapes.iter().map(|r| r.mode as i64),
-                )),
-                Arc::new(StringArray::from_iter_values(
-                    shapes.iter().map(|r| r.channel.as_str()),
-                )),
+                Arc::new(Int64Array::from_iter_values(shapes.iter().map(|r| r.mode as i64))),
+                Arc::new(StringArray::from_iter_values(shapes.iter().map(|r| r.channel.as_str()))),
                 Arc::new(StringArray::from_iter_values(
                     shapes.iter().map(|r| r.reference.as_str()),
                 )),
-                Arc::new(Float64Array::from_iter_values(
-                    shapes.iter().map(|r| r.residue_re),
-                )),
-                Arc::new(Float64Array::from_iter_values(
-                    shapes.iter().map(|r| r.residue_im),
-                )),
-                Arc::new(Float64Array::from_iter_values(
-                    shapes.iter().map(|r| r.shape),
-                )),
+                Arc::new(Float64Array::from_iter_values(shapes.iter().map(|r| r.residue_re))),
+                Arc::new(Float64Array::from_iter_values(shapes.iter().map(|r| r.residue_im))),
+                Arc::new(Float64Array::from_iter_values(shapes.iter().map(|r| r.shape))),
             ],
         )?;
         let plot = |e: spindle_modal::ModalError| format!("recording '{recording}': {e}");
@@ -286,13 +248,9 @@ impl FitPrepared {
             ),
             (
                 format!("{recording}/frf_fit.svg"),
-                spindle_modal::plot::frf_comparison_svg(
-                    &frfs,
-                    &fit.lsfd.synthesized,
-                    plotted_channel(&frfs),
-                )
-                .map_err(plot)?
-                .into_bytes(),
+                spindle_modal::plot::frf_comparison_svg(&frfs, &fit.lsfd.synthesized, plotted_channel(&frfs))
+                    .map_err(plot)?
+                    .into_bytes(),
             ),
         ];
         if let Some(binary) = self.uff {
@@ -334,14 +292,8 @@ mod tests {
 
     #[test]
     fn channel_names_parse_back_with_underscores_in_the_point() {
-        assert_eq!(
-            parse_channel("acc_p11_z"),
-            Some(ChannelId::new("p11", Axis::Z))
-        );
-        assert_eq!(
-            parse_channel("acc_arm_tip_x"),
-            Some(ChannelId::new("arm_tip", Axis::X))
-        );
+        assert_eq!(parse_channel("acc_p11_z"), Some(ChannelId::new("p11", Axis::Z)));
+        assert_eq!(parse_channel("acc_arm_tip_x"), Some(ChannelId::new("arm_tip", Axis::X)));
         assert_eq!(parse_channel("acc__x"), None);
         assert_eq!(parse_channel("force_n"), None);
     }

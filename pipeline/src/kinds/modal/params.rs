@@ -233,11 +233,7 @@ impl StiffnessStageParams {
 }
 
 /// Checks parameters with the crate's own ranges, all problems in one line.
-pub fn validate(
-    frf: Option<&FrfParams>,
-    fit: Option<&ModalFitParams>,
-    joints: &[JointSpec],
-) -> Result<(), String> {
+pub fn validate(frf: Option<&FrfParams>, fit: Option<&ModalFitParams>, joints: &[JointSpec]) -> Result<(), String> {
     let all = ModalParams {
         frf: frf.cloned().unwrap_or_default(),
         fit: fit.cloned().unwrap_or_default(),
@@ -257,10 +253,7 @@ mod tests {
 
     #[test]
     fn table_13_joints_follow_the_frequency_order() {
-        let modes: Vec<(u32, usize)> = table_13_joints()
-            .iter()
-            .map(|j| (j.joint, j.mode))
-            .collect();
+        let modes: Vec<(u32, usize)> = table_13_joints().iter().map(|j| (j.joint, j.mode)).collect();
         assert_eq!(
             modes,
             vec![(1, 1), (2, 2), (3, 3), (4, 5), (5, 4)],
@@ -271,10 +264,7 @@ mod tests {
     #[test]
     fn stage_defaults_are_the_crate_defaults() {
         assert_eq!(FrfStageParams::default().to_crate(), FrfParams::default());
-        assert_eq!(
-            FitStageParams::default().to_crate(),
-            ModalFitParams::default()
-        );
+        assert_eq!(FitStageParams::default().to_crate(), ModalFitParams::default());
     }
 
     #[test]

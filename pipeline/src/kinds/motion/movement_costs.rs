@@ -15,7 +15,7 @@ use crate::kinds::batch;
 use crate::mcapio::{self, JointState};
 use crate::registry::{DataKind, InputSpec, Item, ItemOutput, PrepareContext, PreparedStage, StageKind};
 use crate::robots::{self, LoadedRobot};
-use arrow::array::{ArrayRef, BooleanArray, Float64Array, Int64Array, ListBuilder, Float64Builder, StringArray};
+use arrow::array::{ArrayRef, BooleanArray, Float64Array, Float64Builder, Int64Array, ListBuilder, StringArray};
 use nalgebra::Point3;
 use spindle_motion::catalog::{self, Part, Shape};
 use spindle_motion::costs::{movement_costs_with_meshes, PartCosts};
@@ -28,8 +28,18 @@ use std::sync::Arc;
 pub struct MovementCosts;
 
 static INPUTS: &[InputSpec] = &[
-    InputSpec { name: "parts", data: DataKind::Catalog, optional: false, doc: "part catalog: a folder of per-part TOML files" },
-    InputSpec { name: "robot", data: DataKind::Robot, optional: false, doc: "robot model (shipped name, TOML model or URDF)" },
+    InputSpec {
+        name: "parts",
+        data: DataKind::Catalog,
+        optional: false,
+        doc: "part catalog: a folder of per-part TOML files",
+    },
+    InputSpec {
+        name: "robot",
+        data: DataKind::Robot,
+        optional: false,
+        doc: "robot model (shipped name, TOML model or URDF)",
+    },
 ];
 
 /// Keys of the stage entry that belong to the adapter, not to the planner.
@@ -78,7 +88,11 @@ impl StageKind for MovementCosts {
         let robot = robots::from_input(input(ctx.inputs, "robot")?)?;
         let files = match input(ctx.inputs, "parts")? {
             InputData::Path { path, format } if format == "toml" => part_files(path)?,
-            InputData::Path { format, .. } => return Err(format!("catalog format '{format}' is not supported here; use a folder of per-part TOML files")),
+            InputData::Path { format, .. } => {
+                return Err(format!(
+                    "catalog format '{format}' is not supported here; use a folder of per-part TOML files"
+                ))
+            }
             other => return Err(format!("input 'parts' is not a catalog: {other:?}")),
         };
         let mut items = Vec::with_capacity(files.len());
@@ -87,16 +101,29 @@ impl StageKind for MovementCosts {
             let loaded = load_part(&file);
             let id = match &loaded {
                 Ok((part, _, _)) => part.id.0.clone(),
-                Err(_) => file.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default(),
+                Err(_) => file
+                    .file_stem()
+                    .map(|s| s.to_string_lossy().into_owned())
+                    .unwrap_or_default(),
             };
             let fingerprint = match &loaded {
-                Ok((_, _, fp)) => Fingerprint::new().bytes(robot.fingerprint.as_bytes()).bytes(fp.as_bytes()).finish(),
+                Ok((_, _, fp)) => Fingerprint::new()
+                    .bytes(robot.fingerprint.as_bytes())
+                    .bytes(fp.as_bytes())
+                    .finish(),
                 Err(e) => Fingerprint::new().bytes(e.as_bytes()).finish(),
             };
             items.push(Item { id, fingerprint });
             parts.push(loaded);
         }
-        Ok(Box::new(Prepared { items, parts, robot, params, write_motions, seed: ctx.seed }))
+        Ok(Box::new(Prepared {
+            items,
+            parts,
+            robot,
+            params,
+            write_motions,
+            seed: ctx.seed,
+        }))
     }
 }
 
@@ -127,7 +154,8 @@ fn load_part(file: &Path) -> LoadedPart {
     for o in &part.obstacles {
         if let Shape::Mesh { path, scale_to_m } = &o.shape {
             let mesh_file = dir.join(path);
-            let bytes = std::fs::read(&mesh_file).map_err(|e| format!("{origin}: obstacle '{}': {}: {e}", o.id, mesh_file.display()))?;
+            let bytes = std::fs::read(&mesh_file)
+                .map_err(|e| format!("{origin}: obstacle '{}': {}: {e}", o.id, mesh_file.display()))?;
             let s = scale_to_m.unwrap_or(1e-3);
             let mesh = spindle_geometry::stl::parse_stl(&bytes, &mesh_file.display().to_string(), [s, s, s])
                 .map_err(|e| format!("{origin}: obstacle '{}': {e}", o.id))?;
@@ -159,10 +187,17 @@ impl PreparedStage for Prepared {
             .map_err(|e| e.to_string().replace('\n', "; "))?;
         let mut files = Vec::new();
         if self.write_motions && !costs.motions.is_empty() {
-            files.push((format!("motions/{}.mcap", part.id.0), motions_mcap(&costs, &self.robot)?));
+            files.push((
+                format!("motions/{}.mcap", part.id.0),
+                motions_mcap(&costs, &self.robot)?,
+            ));
         }
         // Unreachable tasks are results (task_reach, infeasible pairs), not failures.
-        Ok(ItemOutput { tables: tables(&costs)?, errors: Vec::new(), files })
+        Ok(ItemOutput {
+            tables: tables(&costs)?,
+            errors: Vec::new(),
+            files,
+        })
     }
 }
 
@@ -197,7 +232,9 @@ fn tables(c: &PartCosts) -> Result<Vec<arrow::array::RecordBatch>, String> {
             part(r.len()),
             Arc::new(StringArray::from_iter_values(r.iter().map(|x| x.task_a.as_str()))),
             Arc::new(StringArray::from_iter_values(r.iter().map(|x| x.task_b.as_str()))),
-            Arc::new(Float64Array::from_iter(r.iter().map(|x| x.time_s.is_finite().then_some(x.time_s)))),
+            Arc::new(Float64Array::from_iter(
+                r.iter().map(|x| x.time_s.is_finite().then_some(x.time_s)),
+            )),
             Arc::new(Float64Array::from_iter_values(r.iter().map(|x| x.theta_a_rad))),
             Arc::new(Float64Array::from_iter_values(r.iter().map(|x| x.theta_b_rad))),
             Arc::new(StringArray::from_iter_values(r.iter().map(|x| x.branch_a.as_str()))),
@@ -206,13 +243,19 @@ fn tables(c: &PartCosts) -> Result<Vec<arrow::array::RecordBatch>, String> {
             Arc::new(Int64Array::from_iter_values(r.iter().map(|x| i64::from(x.via_count)))),
             Arc::new(BooleanArray::from_iter(r.iter().map(|x| Some(x.feasible)))),
             Arc::new(StringArray::from_iter(r.iter().map(|x| x.reason.as_deref()))),
-            Arc::new(Float64Array::from_iter(r.iter().map(|x| x.coarse_time_s.is_finite().then_some(x.coarse_time_s)))),
+            Arc::new(Float64Array::from_iter(
+                r.iter().map(|x| x.coarse_time_s.is_finite().then_some(x.coarse_time_s)),
+            )),
             Arc::new(Float64Array::from_iter_values(r.iter().map(|x| x.coarse_theta_a_rad))),
             Arc::new(Float64Array::from_iter_values(r.iter().map(|x| x.coarse_theta_b_rad))),
         ],
     )?;
     let v = &c.via_points;
-    let mut joints = ListBuilder::new(Float64Builder::new()).with_field(arrow::datatypes::Field::new("item", arrow::datatypes::DataType::Float64, false));
+    let mut joints = ListBuilder::new(Float64Builder::new()).with_field(arrow::datatypes::Field::new(
+        "item",
+        arrow::datatypes::DataType::Float64,
+        false,
+    ));
     for x in v {
         joints.values().append_slice(&x.joints_rad);
         joints.append(true);
@@ -237,15 +280,23 @@ fn tables(c: &PartCosts) -> Result<Vec<arrow::array::RecordBatch>, String> {
             part(t.len()),
             Arc::new(StringArray::from_iter_values(t.iter().map(|x| x.task.as_str()))),
             Arc::new(BooleanArray::from_iter(t.iter().map(|x| Some(x.reachable)))),
-            Arc::new(Int64Array::from_iter_values(t.iter().map(|x| i64::from(x.feasible_thetas)))),
-            Arc::new(Int64Array::from_iter_values(t.iter().map(|x| i64::from(x.thetas_tried)))),
+            Arc::new(Int64Array::from_iter_values(
+                t.iter().map(|x| i64::from(x.feasible_thetas)),
+            )),
+            Arc::new(Int64Array::from_iter_values(
+                t.iter().map(|x| i64::from(x.thetas_tried)),
+            )),
             Arc::new(StringArray::from_iter(t.iter().map(|x| x.reason.as_deref()))),
             Arc::new(Float64Array::from_iter_values(t.iter().map(|x| x.task_duration_s))),
         ],
     )?;
     let m = &c.motions;
     let (mut a, mut b, mut index, mut time) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
-    let mut positions = ListBuilder::new(Float64Builder::new()).with_field(arrow::datatypes::Field::new("item", arrow::datatypes::DataType::Float64, false));
+    let mut positions = ListBuilder::new(Float64Builder::new()).with_field(arrow::datatypes::Field::new(
+        "item",
+        arrow::datatypes::DataType::Float64,
+        false,
+    ));
     for motion in m {
         for (k, (t, q)) in motion.time_s.iter().zip(&motion.positions_rad).enumerate() {
             a.push(motion.task_a.as_str());

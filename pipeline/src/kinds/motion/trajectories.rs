@@ -10,7 +10,7 @@
 
 use crate::data::{f64_col, group_rows, i64_col, input, str_col, take_rows, Fingerprint};
 use crate::kinds::batch;
-use crate::mcapio::{McapBuffer, JointState};
+use crate::mcapio::{JointState, McapBuffer};
 use crate::registry::{DataKind, InputSpec, Item, ItemOutput, PrepareContext, PreparedStage, StageKind};
 use crate::robots;
 use arrow::array::{Array, ArrayRef, Float64Array, Int64Array, ListArray, RecordBatch, StringArray};
@@ -21,9 +21,24 @@ use std::sync::Arc;
 pub struct Trajectories;
 
 static INPUTS: &[InputSpec] = &[
-    InputSpec { name: "tours", data: DataKind::Table("tours"), optional: false, doc: "task order per part, from a sequence stage" },
-    InputSpec { name: "motions", data: DataKind::Table("motion_samples"), optional: false, doc: "pair motions, from a movement_costs stage" },
-    InputSpec { name: "robot", data: DataKind::Robot, optional: false, doc: "robot model (for joint names)" },
+    InputSpec {
+        name: "tours",
+        data: DataKind::Table("tours"),
+        optional: false,
+        doc: "task order per part, from a sequence stage",
+    },
+    InputSpec {
+        name: "motions",
+        data: DataKind::Table("motion_samples"),
+        optional: false,
+        doc: "pair motions, from a movement_costs stage",
+    },
+    InputSpec {
+        name: "robot",
+        data: DataKind::Robot,
+        optional: false,
+        doc: "robot model (for joint names)",
+    },
 ];
 
 impl StageKind for Trajectories {
@@ -53,7 +68,8 @@ impl StageKind for Trajectories {
         let motions = input(ctx.inputs, "motions")?.table("motions")?;
         let robot = robots::from_input(input(ctx.inputs, "robot")?)?;
         let names: Vec<String> = robot.model.joints().iter().map(|j| j.name.clone()).collect();
-        let motion_groups: BTreeMap<String, Vec<u32>> = group_rows(&motions.batch, "part", "part")?.into_iter().collect();
+        let motion_groups: BTreeMap<String, Vec<u32>> =
+            group_rows(&motions.batch, "part", "part")?.into_iter().collect();
         let mut items = Vec::new();
         let mut parts = Vec::new();
         for (part, rows) in group_rows(&tours.batch, "part", "part")? {
@@ -64,7 +80,10 @@ impl StageKind for Trajectories {
                 .batch(&tour)?
                 .batch(&samples)?
                 .finish();
-            items.push(Item { id: part.clone(), fingerprint });
+            items.push(Item {
+                id: part.clone(),
+                fingerprint,
+            });
             parts.push((part, tour, samples));
         }
         Ok(Box::new(Prepared { items, parts, names }))
@@ -91,7 +110,10 @@ fn motions_by_pair(samples: &RecordBatch) -> Result<BTreeMap<(String, String), M
     let mut out: BTreeMap<(String, String), Motion> = BTreeMap::new();
     for i in 0..samples.num_rows() {
         let values = q.value(i);
-        let values = values.as_any().downcast_ref::<Float64Array>().ok_or("positions_rad is not a list of float64")?;
+        let values = values
+            .as_any()
+            .downcast_ref::<Float64Array>()
+            .ok_or("positions_rad is not a list of float64")?;
         let entry = out.entry((a.value(i).to_string(), b.value(i).to_string())).or_default();
         entry.0.push(t.value(i));
         entry.1.push(values.values().to_vec());
@@ -110,8 +132,9 @@ impl PreparedStage for Prepared {
         let position = i64_col(tour, "position")?;
         let task = str_col(tour, "task")?;
         let leg = f64_col(tour, "leg_time_s")?;
-        let mut order: Vec<(i64, String, f64)> =
-            (0..tour.num_rows()).map(|i| (position.value(i), task.value(i).to_string(), leg.value(i))).collect();
+        let mut order: Vec<(i64, String, f64)> = (0..tour.num_rows())
+            .map(|i| (position.value(i), task.value(i).to_string(), leg.value(i)))
+            .collect();
         order.sort_by_key(|o| o.0);
         let cycle_time_s: f64 = order.iter().map(|o| o.2).sum();
         // Position 0 carries the closing leg of a closed tour (zero for an open path).
@@ -144,7 +167,10 @@ impl PreparedStage for Prepared {
                     (times[s], &positions[s])
                 };
                 let stamp = ((clock_s + t) * 1e9).round() as u64;
-                mcap.joint_state("/joint_states", &JointState::new(stamp, "base", self.names.clone(), q.clone(), Vec::new()))?;
+                mcap.joint_state(
+                    "/joint_states",
+                    &JointState::new(stamp, "base", self.names.clone(), q.clone(), Vec::new()),
+                )?;
                 last_positions = Some(q.clone());
             }
             motion_time_s += duration;
@@ -162,7 +188,15 @@ impl PreparedStage for Prepared {
             Arc::new(Int64Array::from(vec![legs.len() as i64])),
             Arc::new(Int64Array::from(vec![missing])),
         ];
-        let errors = if missing > 0 { vec![format!("{missing} of {} legs have no recorded motion", legs.len())] } else { Vec::new() };
-        Ok(ItemOutput { tables: vec![batch("cycles", columns)?], errors, files })
+        let errors = if missing > 0 {
+            vec![format!("{missing} of {} legs have no recorded motion", legs.len())]
+        } else {
+            Vec::new()
+        };
+        Ok(ItemOutput {
+            tables: vec![batch("cycles", columns)?],
+            errors,
+            files,
+        })
     }
 }

@@ -28,23 +28,19 @@
 //! hits `time_limit_s` without a proof depends on machine speed.
 
 use crate::data::{
-    collect_files, f64_col, group_rows, i64_col, str_col, take_rows, Fingerprint, InputData,
-    TableInput,
+    collect_files, f64_col, group_rows, i64_col, str_col, take_rows, Fingerprint, InputData, TableInput,
 };
 use crate::kinds::batch;
 use crate::registry::{
-    check_params_as, params_from, schema_of, DataKind, InputSpec, Item, ItemOutput, PrepareContext,
-    PreparedStage, StageKind,
+    check_params_as, params_from, schema_of, DataKind, InputSpec, Item, ItemOutput, PrepareContext, PreparedStage,
+    StageKind,
 };
-use arrow::array::{
-    Array, ArrayRef, BooleanArray, Float64Array, Int64Array, RecordBatch, StringArray,
-};
+use arrow::array::{Array, ArrayRef, BooleanArray, Float64Array, Int64Array, RecordBatch, StringArray};
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 use spindle_motion::catalog::{parse_part, ConnectionKind, Part as CatalogPart};
 use spindle_sequence::{
-    solve, solve_gtsp, Cluster, CostMatrix, Ends, ExactMode, GtspProblem, Method, Problem,
-    SolveOptions,
+    solve, solve_gtsp, Cluster, CostMatrix, Ends, ExactMode, GtspProblem, Method, Problem, SolveOptions,
 };
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
@@ -174,15 +170,11 @@ impl StageKind for Sequence {
     }
     fn prepare(&self, ctx: &PrepareContext) -> Result<Box<dyn PreparedStage>, String> {
         let params: Params = params_from(ctx.params)?;
-        let costs: &TableInput =
-            match (ctx.inputs.get("costs"), ctx.inputs.get("task_costs")) {
-                (Some(c), None) => c.table("costs")?,
-                (None, Some(c)) => c.table("task_costs")?,
-                _ => return Err(
-                    "wire exactly one of the inputs 'costs' (from movement_costs) and 'task_costs'"
-                        .into(),
-                ),
-            };
+        let costs: &TableInput = match (ctx.inputs.get("costs"), ctx.inputs.get("task_costs")) {
+            (Some(c), None) => c.table("costs")?,
+            (None, Some(c)) => c.table("task_costs")?,
+            _ => return Err("wire exactly one of the inputs 'costs' (from movement_costs) and 'task_costs'".into()),
+        };
         let constraints = ctx
             .inputs
             .get("constraints")
@@ -202,12 +194,12 @@ impl StageKind for Sequence {
         }
         if let Some(catalog) = &catalog {
             for (id, part) in parts.iter_mut() {
-                part.catalog = Some(catalog.get(id).cloned().unwrap_or_else(|| {
-                    Err(format!(
-                        "part '{id}' is not in the catalog {}",
-                        catalog_origin(ctx)
-                    ))
-                }));
+                part.catalog = Some(
+                    catalog
+                        .get(id)
+                        .cloned()
+                        .unwrap_or_else(|| Err(format!("part '{id}' is not in the catalog {}", catalog_origin(ctx)))),
+                );
             }
         }
         let mut items = Vec::with_capacity(parts.len());
@@ -269,9 +261,7 @@ fn catalog_origin(ctx: &PrepareContext) -> String {
 
 /// Reads every per-part TOML file of a catalog, keyed by part id; a file that
 /// does not parse is keyed by its file stem and fails only that part.
-fn load_catalog(
-    data: &InputData,
-) -> Result<BTreeMap<String, Result<CatalogEntry, String>>, String> {
+fn load_catalog(data: &InputData) -> Result<BTreeMap<String, Result<CatalogEntry, String>>, String> {
     let InputData::Path { path, format } = data else {
         return Err("input 'parts' is not a catalog".into());
     };
@@ -302,10 +292,7 @@ fn load_catalog(
                 let id = part.id.0.clone();
                 if let Some(Ok(other)) = entries.get(&id) {
                     let other: &CatalogEntry = other;
-                    return Err(format!(
-                        "{origin}: part id '{id}' is also used by {}",
-                        other.origin
-                    ));
+                    return Err(format!("{origin}: part id '{id}' is also used by {}", other.origin));
                 }
                 entries.insert(id, Ok(CatalogEntry { origin, part, hash }));
             }
@@ -402,9 +389,7 @@ impl Built {
                 }
             }
         }
-        best.into_iter()
-            .map(|b| b.map(|(_, n)| n.to_string()))
-            .collect()
+        best.into_iter().map(|b| b.map(|(_, n)| n.to_string())).collect()
     }
 }
 
@@ -430,11 +415,7 @@ impl Prepared {
             .into_iter()
             .map(str::to_string)
             .collect();
-        let index: BTreeMap<&str, usize> = tasks
-            .iter()
-            .enumerate()
-            .map(|(i, t)| (t.as_str(), i))
-            .collect();
+        let index: BTreeMap<&str, usize> = tasks.iter().enumerate().map(|(i, t)| (t.as_str(), i)).collect();
         let n = tasks.len();
         let mut cost: Vec<Option<f64>> = vec![None; n * n];
         let mut seen: BTreeMap<(usize, usize), usize> = BTreeMap::new();
@@ -448,11 +429,7 @@ impl Prepared {
             let at = || self.row_at(&self.costs_origin, rows, i);
             let (a, c) = (index[ta.value(i)], index[tb.value(i)]);
             if a == c {
-                return Err(format!(
-                    "{}: task_a and task_b are both '{}'",
-                    at(),
-                    ta.value(i)
-                ));
+                return Err(format!("{}: task_a and task_b are both '{}'", at(), ta.value(i)));
             }
             let key = (a.min(c), a.max(c));
             if let Some(&first) = seen.get(&key) {
@@ -467,13 +444,8 @@ impl Prepared {
             seen.insert(key, i);
             if feasible.is_valid(i) && !feasible.value(i) {
                 forbidden.push(key);
-                let stated = reason
-                    .filter(|r| r.is_valid(i))
-                    .map(|r| r.value(i).to_string());
-                why.insert(
-                    key,
-                    stated.unwrap_or_else(|| format!("{}: feasible = false", at())),
-                );
+                let stated = reason.filter(|r| r.is_valid(i)).map(|r| r.value(i).to_string());
+                why.insert(key, stated.unwrap_or_else(|| format!("{}: feasible = false", at())));
                 continue;
             }
             let t = time.is_valid(i).then(|| time.value(i));
@@ -515,19 +487,16 @@ impl Prepared {
             for i in 0..cb.num_rows() {
                 let at = || self.row_at(&self.constraints_origin, rows, i);
                 let task = |name: &str| {
-                    index.get(name).copied().ok_or_else(|| {
-                        format!("{}: task '{name}' has no cost rows in this part", at())
-                    })
+                    index
+                        .get(name)
+                        .copied()
+                        .ok_or_else(|| format!("{}: task '{name}' has no cost rows in this part", at()))
                 };
                 let a = task(ca.value(i))?;
                 let second = || {
-                    cbb.is_valid(i).then(|| cbb.value(i)).ok_or_else(|| {
-                        format!(
-                            "{}: column 'b' is empty, required by kind '{}'",
-                            at(),
-                            kind.value(i)
-                        )
-                    })
+                    cbb.is_valid(i)
+                        .then(|| cbb.value(i))
+                        .ok_or_else(|| format!("{}: column 'b' is empty, required by kind '{}'", at(), kind.value(i)))
                 };
                 match kind.value(i) {
                     "cluster" => clusters.entry(second()?.to_string()).or_default().push(a),
@@ -559,9 +528,10 @@ impl Prepared {
             let entry = entry.as_ref().map_err(Clone::clone)?;
             let origin = &entry.origin;
             let task = |name: &str, what: &str| {
-                index.get(name).copied().ok_or_else(|| {
-                    format!("{origin}: {what} names task '{name}', which has no cost rows")
-                })
+                index
+                    .get(name)
+                    .copied()
+                    .ok_or_else(|| format!("{origin}: {what} names task '{name}', which has no cost rows"))
             };
             for t in &entry.part.tasks {
                 if let Some(c) = &t.cluster {
@@ -706,13 +676,7 @@ impl Prepared {
     /// configurations, the tour picks one per task and pays the leg costs
     /// between the chosen ones. The GTSP solver takes no clusters, connections
     /// or ends, so a part with any is rejected rather than solved without them.
-    fn run_gtsp(
-        &self,
-        id: &str,
-        part: &Part,
-        rows: &[u32],
-        b: &RecordBatch,
-    ) -> Result<ItemOutput, String> {
+    fn run_gtsp(&self, id: &str, part: &Part, rows: &[u32], b: &RecordBatch) -> Result<ItemOutput, String> {
         let constrained = part.constraints.is_some()
             || part.catalog.as_ref().is_some_and(|c| {
                 c.as_ref().is_ok_and(|e| {
@@ -735,20 +699,17 @@ impl Prepared {
         for i in 0..b.num_rows() {
             let at = || self.row_at(&self.costs_origin, rows, i);
             if ca.is_null(i) || cb.is_null(i) {
-                return Err(format!("{}: config_a and config_b must both be given when any row of the part names configurations", at()));
+                return Err(format!(
+                    "{}: config_a and config_b must both be given when any row of the part names configurations",
+                    at()
+                ));
             }
             nodes.insert((ta.value(i), ca.value(i)));
             nodes.insert((tb.value(i), cb.value(i)));
         }
         let nodes: Vec<(&str, i64)> = nodes.into_iter().collect();
-        let index: BTreeMap<(&str, i64), usize> =
-            nodes.iter().enumerate().map(|(k, &n)| (n, k)).collect();
-        let tasks: Vec<&str> = nodes
-            .iter()
-            .map(|n| n.0)
-            .collect::<BTreeSet<_>>()
-            .into_iter()
-            .collect();
+        let index: BTreeMap<(&str, i64), usize> = nodes.iter().enumerate().map(|(k, &n)| (n, k)).collect();
+        let tasks: Vec<&str> = nodes.iter().map(|n| n.0).collect::<BTreeSet<_>>().into_iter().collect();
         let sets: Vec<Vec<usize>> = tasks
             .iter()
             .map(|t| {
@@ -765,11 +726,7 @@ impl Prepared {
         for i in 0..b.num_rows() {
             let at = || self.row_at(&self.costs_origin, rows, i);
             if ta.value(i) == tb.value(i) {
-                return Err(format!(
-                    "{}: task_a and task_b are both '{}'",
-                    at(),
-                    ta.value(i)
-                ));
+                return Err(format!("{}: task_a and task_b are both '{}'", at(), ta.value(i)));
             }
             if feasible.is_valid(i) && !feasible.value(i) {
                 return Err(format!(
@@ -777,19 +734,13 @@ impl Prepared {
                     at()
                 ));
             }
-            let (u, v) = (
-                index[&(ta.value(i), ca.value(i))],
-                index[&(tb.value(i), cb.value(i))],
-            );
+            let (u, v) = (index[&(ta.value(i), ca.value(i))], index[&(tb.value(i), cb.value(i))]);
             let t = time
                 .is_valid(i)
                 .then(|| time.value(i))
                 .filter(|t| t.is_finite() && *t >= 0.0);
             let Some(t) = t else {
-                return Err(format!(
-                    "{}: column 'time_s' is not a finite non-negative time",
-                    at()
-                ));
+                return Err(format!("{}: column 'time_s' is not a finite non-negative time", at()));
             };
             if cost[u * n + v].is_some() {
                 return Err(format!("{}: configuration pair given twice", at()));
@@ -810,15 +761,11 @@ impl Prepared {
         // Legs inside one task's set are never taken; any finite value keeps the matrix valid.
         let matrix = CostMatrix::from_fn(n, |u, v| cost[u * n + v].unwrap_or(0.0))
             .map_err(|e| format!("{}: {e}", self.costs_origin))?;
-        let problem =
-            GtspProblem::new(matrix, sets).map_err(|e| format!("{}: {e}", self.costs_origin))?;
+        let problem = GtspProblem::new(matrix, sets).map_err(|e| format!("{}: {e}", self.costs_origin))?;
         let s = solve_gtsp(&problem, &self.options).map_err(|e| e.to_string())?;
         // The TSP over the cheapest connection between every two tasks is a relaxation: its bound holds here.
-        let relaxed = solve(
-            &Problem::new(problem.independent_choice_costs()),
-            &self.options,
-        )
-        .map_err(|e| format!("task-level bound: {e}"))?;
+        let relaxed = solve(&Problem::new(problem.independent_choice_costs()), &self.options)
+            .map_err(|e| format!("task-level bound: {e}"))?;
         let lower_bound = relaxed.lower_bound.min(s.length);
         let gap = if s.length > 0.0 {
             (s.length - lower_bound) / s.length

@@ -32,12 +32,7 @@ pub fn run(name: &str, method: Method, steps: &[f64]) -> PartCosts {
 }
 
 /// [`run`] with a parameter tweak.
-pub fn run_with(
-    name: &str,
-    method: Method,
-    steps: &[f64],
-    tweak: impl Fn(&mut MotionParams),
-) -> PartCosts {
+pub fn run_with(name: &str, method: Method, steps: &[f64], tweak: impl Fn(&mut MotionParams)) -> PartCosts {
     let part = scene(name);
     let robot = RobotModel::shipped(&part.robot).unwrap();
     let mut p = MotionParams {
@@ -105,9 +100,7 @@ pub fn assert_motions_free(name: &str, costs: &PartCosts) {
 pub fn assert_part_motions_free(part: &Part, robot: &RobotModel, costs: &PartCosts) {
     let r = part.validate(robot.name(), &|_| None).unwrap();
     let tools = MotionParams::default().tool;
-    let mut model = robot
-        .with_base(r.world_from_base * robot.world_from_base())
-        .unwrap();
+    let mut model = robot.with_base(r.world_from_base * robot.world_from_base()).unwrap();
     if let Some(t) = r.flange_from_tool {
         // The stated tool model: the part's tool replaces the model's flange
         // capsules in front of the flange by the spindle body.
@@ -158,19 +151,11 @@ pub fn assert_part_motions_free(part: &Part, robot: &RobotModel, costs: &PartCos
         // Densify: four sub-steps between the stored samples, and samples no
         // more than 0.25 deg apart.
         for w in m.positions_rad.windows(2) {
-            let span = w[0]
-                .iter()
-                .zip(&w[1])
-                .map(|(a, b)| (a - b).abs())
-                .fold(0.0, f64::max);
+            let span = w[0].iter().zip(&w[1]).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
             let n = ((span / 0.25f64.to_radians()).ceil() as usize).max(4);
             for k in 0..=n {
                 let s = k as f64 / n as f64;
-                let q: Vec<f64> = w[0]
-                    .iter()
-                    .zip(&w[1])
-                    .map(|(a, b)| a + (b - a) * s)
-                    .collect();
+                let q: Vec<f64> = w[0].iter().zip(&w[1]).map(|(a, b)| a + (b - a) * s).collect();
                 assert!(
                     model.within_limits(&q, 1e-6),
                     "{}-{}: joint limits at {q:?}",
@@ -182,9 +167,7 @@ pub fn assert_part_motions_free(part: &Part, robot: &RobotModel, costs: &PartCos
                     .contacts
                     .iter()
                     .filter(|c| match c.other {
-                        Other::Obstacle(o) => {
-                            c.link.0 != 0 && !r.obstacles[o.0].exempt_links.contains(&c.link.0)
-                        }
+                        Other::Obstacle(o) => c.link.0 != 0 && !r.obstacles[o.0].exempt_links.contains(&c.link.0),
                         Other::Link(_) => false,
                     })
                     .collect();
@@ -199,24 +182,24 @@ pub fn assert_part_motions_free(part: &Part, robot: &RobotModel, costs: &PartCos
                 // exemption near the tasks, stay out of every obstacle by its radius.
                 let tool = fk_unchecked(&model, &q).world_from_tool;
                 let tcp = tool.translation.vector;
-                let near = ends
-                    .iter()
-                    .any(|e| (e - tcp).norm() <= tools.approach_mm * 1e-3);
+                let near = ends.iter().any(|e| (e - tcp).norm() <= tools.approach_mm * 1e-3);
                 for i in 0..=10 {
-                    let p = tool
-                        * Point3::new(0.0, 0.0, -tools.contact_length_mm * 1e-3 * i as f64 / 10.0);
+                    let p = tool * Point3::new(0.0, 0.0, -tools.contact_length_mm * 1e-3 * i as f64 / 10.0);
                     for (o, g) in r.obstacles.iter().zip(&scene.obstacles) {
                         if near && o.role == ObstacleRole::Workpiece {
                             continue;
                         }
-                        let depth = g
-                            .planes()
-                            .iter()
-                            .map(|pl| pl.eval(&p))
-                            .fold(f64::INFINITY, f64::min);
-                        assert!(depth < -tools.contact_radius_mm * 1e-3 + 1e-9 || g.planes().len() == 6 && outside_box_by(g, &p, tools.contact_radius_mm * 1e-3),
-                            "{}-{}: wheel inside {} by {:.2} mm at q {q:?}, tcp {:.1} mm from the tasks", row.task_a, row.task_b, o.id,
-                            (depth + tools.contact_radius_mm * 1e-3) * 1e3, ends.iter().map(|e| (e - tcp).norm()).fold(f64::INFINITY, f64::min) * 1e3);
+                        let depth = g.planes().iter().map(|pl| pl.eval(&p)).fold(f64::INFINITY, f64::min);
+                        assert!(
+                            depth < -tools.contact_radius_mm * 1e-3 + 1e-9
+                                || g.planes().len() == 6 && outside_box_by(g, &p, tools.contact_radius_mm * 1e-3),
+                            "{}-{}: wheel inside {} by {:.2} mm at q {q:?}, tcp {:.1} mm from the tasks",
+                            row.task_a,
+                            row.task_b,
+                            o.id,
+                            (depth + tools.contact_radius_mm * 1e-3) * 1e3,
+                            ends.iter().map(|e| (e - tcp).norm()).fold(f64::INFINITY, f64::min) * 1e3
+                        );
                     }
                 }
                 checked += 1;
@@ -231,9 +214,7 @@ fn outside_box_by(g: &Obstacle, p: &Point3<f64>, r: f64) -> bool {
     match g {
         Obstacle::Box(b) => {
             let local = b.world_from_box().inverse_transform_point(p);
-            let d = (local.coords.abs() - b.half_extents_m)
-                .sup(&Vector3::zeros())
-                .norm();
+            let d = (local.coords.abs() - b.half_extents_m).sup(&Vector3::zeros()).norm();
             d > r - 1e-9
         }
         _ => false,
