@@ -1,154 +1,23 @@
 //! `spindle robot MODEL fk|ik`: inspect and debug a robot model from the
-//! command line (thesis 3.2 kinematics, 3.3.1 redundant tool axis), and the
-//! robot-model loader the CLI and the stage adapters share.
-//!
-//! A model is a shipped name (`viper_s650`, `kuka_kr180_r2500`), a TOML
-//! model file or a URDF file whose collision meshes resolve relative to the
-//! URDF file. The geometry crate does no file IO: this module reads the
-//! files and hands their bytes to it, and fingerprints every byte read so
-//! cached stage results follow the model and its meshes.
+//! command line (thesis 3.2 kinematics, 3.3.1 redundant tool axis). MODEL
+//! is a shipped name, a TOML model file or a URDF file (loaded by
+//! `robots.rs`).
 //!
 //! Exit codes: 0 success, 1 bad input (model file, arguments), 3 the IK
 //! pose is unreachable (the message, or `--json`'s `unreachable_by_m`,
 //! says by how much).
 
-use crate::data::InputData;
+use crate::robots::load_model;
 use clap::{Args, Subcommand};
 use nalgebra::Isometry3;
 use serde::Serialize;
-use spindle_geometry::model::{pose_from_mm_rpy_deg, shipped_toml};
+use spindle_geometry::model::pose_from_mm_rpy_deg;
 use spindle_geometry::report::{PoseReport, SolutionsReport};
-use spindle_geometry::urdf::{self, UrdfOptions};
-use spindle_geometry::{
-    fk, ik, redundancy, ModelError, RobotFile, RobotModel, Unreachable, UnreachableCause, SHIPPED_MODELS,
-};
-use std::cell::RefCell;
-use std::path::{Path, PathBuf};
+use spindle_geometry::{fk, ik, redundancy, Unreachable, UnreachableCause};
 use std::process::ExitCode;
 
 /// Exit code of `spindle robot ... ik` when the pose has no solution.
 pub const EXIT_UNREACHABLE: u8 = 3;
-
-/// A robot model and the hash of everything it was built from.
-pub struct LoadedRobot {
-    /// The model.
-    pub model: RobotModel,
-    /// Hash of the model's source bytes (file, meshes, or shipped text).
-    pub fingerprint: blake3::Hash,
-}
-
-/// Loads a shipped model by name, or a model file (`.urdf` as URDF, anything else as TOML).
-pub fn load_model(spec: &str) -> Result<LoadedRobot, String> {
-    if SHIPPED_MODELS.contains(&spec) {
-        return load_shipped(spec);
-    }
-    let path = Path::new(spec);
-    if !path.is_file() {
-        return Err(format!(
-            "robot model '{spec}': neither a shipped model ({}) nor a readable file",
-            SHIPPED_MODELS.join(", ")
-        ));
-    }
-    let format = match path.extension().and_then(|e| e.to_str()) {
-        Some(e) if e.eq_ignore_ascii_case("urdf") => "urdf",
-        _ => "toml",
-    };
-    load_file(path, format)
-}
-
-/// Loads the robot model of a stage input (a source with `path` or `model`).
-pub fn load_input(input: &InputData, name: &str) -> Result<LoadedRobot, String> {
-    match input {
-        InputData::Model(m) => load_shipped(m),
-        InputData::Path { path, format } => load_file(path, format),
-        InputData::Table(_) => Err(format!("input '{name}' is a table, expected a robot model")),
-    }
-}
-
-fn load_shipped(name: &str) -> Result<LoadedRobot, String> {
-    let text = shipped_toml(name).ok_or_else(|| ModelError::UnknownShipped(name.into()).to_string())?;
-    let model = RobotModel::from_toml(text, name).map_err(|e| e.to_string())?;
-    let fingerprint = crate::data::Fingerprint::new()
-        .bytes(b"shipped")
-        .bytes(name.as_bytes())
-        .bytes(text.as_bytes())
-        .finish();
-    Ok(LoadedRobot { model, fingerprint })
-}
-
-fn load_file(path: &Path, format: &str) -> Result<LoadedRobot, String> {
-    let bytes = std::fs::read(path).map_err(|e| format!("robot model {}: cannot read: {e}", path.display()))?;
-    let text = String::from_utf8(bytes).map_err(|_| format!("robot model {}: not UTF-8 text", path.display()))?;
-    let file = path.display().to_string();
-    match format {
-        "toml" => {
-            let model = RobotModel::from_toml(&text, &file).map_err(|e| toml_model_error(&file, &text, e))?;
-            let fingerprint = crate::data::Fingerprint::new()
-                .bytes(b"toml")
-                .bytes(text.as_bytes())
-                .finish();
-            Ok(LoadedRobot { model, fingerprint })
-        }
-        "urdf" => load_urdf(path, &file, &text),
-        other => Err(format!(
-            "robot model {file}: format '{other}' is not a robot model (toml, urdf)"
-        )),
-    }
-}
-
-/// A TOML error as one line `file:line:column: message`; validation errors as the crate words them.
-fn toml_model_error(file: &str, text: &str, e: ModelError) -> String {
-    match e {
-        ModelError::Toml { .. } => match toml::from_str::<RobotFile>(text) {
-            Err(te) => format!(
-                "robot model {}",
-                crate::config::toml_error_line(Path::new(file), text, &te)
-            ),
-            Ok(_) => e.to_string().replace('\n', " "),
-        },
-        other => other.to_string(),
-    }
-}
-
-fn load_urdf(path: &Path, file: &str, text: &str) -> Result<LoadedRobot, String> {
-    let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
-    let hasher = RefCell::new(crate::data::Fingerprint::new().bytes(b"urdf").bytes(text.as_bytes()));
-    let resolver = |name: &str| -> Result<Vec<u8>, String> {
-        let mesh = resolve_mesh(&dir, name)?;
-        let bytes = std::fs::read(&mesh).map_err(|e| format!("{}: {e}", mesh.display()))?;
-        hasher.replace_with(|h| std::mem::take(h).bytes(name.as_bytes()).bytes(&bytes));
-        Ok(bytes)
-    };
-    let import = urdf::load(text, file, &resolver, &UrdfOptions::default()).map_err(|e| e.to_string())?;
-    Ok(LoadedRobot {
-        model: import.model,
-        fingerprint: hasher.into_inner().finish(),
-    })
-}
-
-/// A mesh file name of a URDF as a path: relative names against the URDF's
-/// folder, `file://` as given, `package://PKG/REST` as `REST` below the
-/// URDF's folder, else below a sibling folder `PKG`.
-fn resolve_mesh(dir: &Path, name: &str) -> Result<PathBuf, String> {
-    if let Some(p) = name.strip_prefix("file://") {
-        return Ok(PathBuf::from(p));
-    }
-    if let Some(rest) = name.strip_prefix("package://") {
-        let (pkg, sub) = rest
-            .split_once('/')
-            .ok_or_else(|| format!("mesh '{name}': package:// path without a file"))?;
-        let candidates = [dir.join(sub), dir.join("..").join(pkg).join(sub)];
-        return candidates.iter().find(|c| c.is_file()).cloned().ok_or_else(|| {
-            format!(
-                "mesh '{name}': not found as {} or {}",
-                candidates[0].display(),
-                candidates[1].display()
-            )
-        });
-    }
-    let p = Path::new(name);
-    Ok(if p.is_absolute() { p.to_path_buf() } else { dir.join(p) })
-}
 
 /// `spindle robot` arguments.
 #[derive(Debug, Args)]

@@ -1,84 +1,133 @@
 //! Robot models for stages and commands: a shipped model by name, a TOML
-//! model file, or a URDF file whose meshes are resolved next to it.
-//!
-//! urdf-rs resolves no `package://` paths, so mesh references are looked up
-//! relative to the URDF file's folder, with any `package://<pkg>/` prefix
-//! stripped.
+//! model file, or a URDF file whose collision meshes resolve relative to the
+//! URDF file. The geometry crate does no file IO: this module reads the
+//! files, hands their bytes to it, and fingerprints every byte read so that
+//! cached stage results follow the model and its meshes.
 
-use crate::data::{Fingerprint, InputData};
+use crate::data::InputData;
+use spindle_geometry::model::shipped_toml;
 use spindle_geometry::urdf::{self, UrdfOptions};
-use spindle_geometry::RobotModel;
-use std::path::Path;
+use spindle_geometry::{ModelError, RobotFile, RobotModel, SHIPPED_MODELS};
+use std::cell::RefCell;
+use std::path::{Path, PathBuf};
 
-/// A loaded robot and the fingerprint of what it was loaded from.
+/// A robot model and the hash of everything it was built from.
 pub struct LoadedRobot {
     /// The model.
     pub model: RobotModel,
-    /// Hash of the model's source (name or file bytes, meshes included).
+    /// Hash of the model's source bytes (file, meshes, or shipped text).
     pub fingerprint: blake3::Hash,
 }
 
-/// Loads a robot from a model name or a file path (TOML or URDF by extension).
-pub fn load(spec: &str) -> Result<LoadedRobot, String> {
-    let path = Path::new(spec);
-    if path.is_file() {
-        let format = match path.extension().and_then(|e| e.to_str()) {
-            Some("urdf") => "urdf",
-            _ => "toml",
-        };
-        load_file(path, format)
-    } else if RobotModel::shipped(spec).is_ok() || !spec.contains(['/', '.']) {
-        load_shipped(spec)
-    } else {
-        Err(format!("{spec}: no such robot model file"))
+/// Loads a shipped model by name, or a model file (`.urdf` as URDF, anything else as TOML).
+pub fn load_model(spec: &str) -> Result<LoadedRobot, String> {
+    if SHIPPED_MODELS.contains(&spec) {
+        return load_shipped(spec);
     }
+    let path = Path::new(spec);
+    if !path.is_file() {
+        return Err(format!(
+            "robot model '{spec}': neither a shipped model ({}) nor a readable file",
+            SHIPPED_MODELS.join(", ")
+        ));
+    }
+    let format = match path.extension().and_then(|e| e.to_str()) {
+        Some(e) if e.eq_ignore_ascii_case("urdf") => "urdf",
+        _ => "toml",
+    };
+    load_file(path, format)
 }
 
-/// Loads a robot from a stage input (a `model = ...` source or a file).
-pub fn from_input(input: &InputData) -> Result<LoadedRobot, String> {
+/// Loads the robot model of a stage input (a source with `path` or `model`).
+pub fn load_input(input: &InputData, name: &str) -> Result<LoadedRobot, String> {
     match input {
-        InputData::Model(name) => load_shipped(name),
+        InputData::Model(m) => load_shipped(m),
         InputData::Path { path, format } => load_file(path, format),
-        InputData::Table(t) => Err(format!("{}: a table is not a robot model", t.origin)),
+        InputData::Table(_) => Err(format!("input '{name}' is a table, expected a robot model")),
     }
 }
 
 fn load_shipped(name: &str) -> Result<LoadedRobot, String> {
-    let model = RobotModel::shipped(name).map_err(|e| format!("robot '{name}': {e}"))?;
-    Ok(LoadedRobot {
-        model,
-        fingerprint: Fingerprint::new().bytes(b"shipped").bytes(name.as_bytes()).finish(),
-    })
+    let text = shipped_toml(name).ok_or_else(|| ModelError::UnknownShipped(name.into()).to_string())?;
+    let model = RobotModel::from_toml(text, name).map_err(|e| e.to_string())?;
+    let fingerprint = crate::data::Fingerprint::new()
+        .bytes(b"shipped")
+        .bytes(name.as_bytes())
+        .bytes(text.as_bytes())
+        .finish();
+    Ok(LoadedRobot { model, fingerprint })
 }
 
 fn load_file(path: &Path, format: &str) -> Result<LoadedRobot, String> {
-    let origin = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|e| format!("{origin}: {e}"))?;
+    let bytes = std::fs::read(path).map_err(|e| format!("robot model {}: cannot read: {e}", path.display()))?;
+    let text = String::from_utf8(bytes).map_err(|_| format!("robot model {}: not UTF-8 text", path.display()))?;
+    let file = path.display().to_string();
     match format {
-        "urdf" => {
-            let dir = path.parent().unwrap_or(Path::new("."));
-            let read = std::cell::RefCell::new(Fingerprint::new().bytes(text.as_bytes()));
-            let resolver = |reference: &str| -> Result<Vec<u8>, String> {
-                let rel = reference
-                    .strip_prefix("package://")
-                    .map_or(reference, |r| r.split_once('/').map_or(r, |(_, rest)| rest));
-                let file = dir.join(rel);
-                let bytes = std::fs::read(&file).map_err(|e| format!("{}: {e}", file.display()))?;
-                read.replace_with(|f| std::mem::take(f).bytes(rel.as_bytes()).bytes(&bytes));
-                Ok(bytes)
-            };
-            let import = urdf::load(&text, &origin, &resolver, &UrdfOptions::default()).map_err(|e| e.to_string())?;
-            Ok(LoadedRobot {
-                model: import.model,
-                fingerprint: read.into_inner().finish(),
-            })
+        "toml" => {
+            let model = RobotModel::from_toml(&text, &file).map_err(|e| toml_model_error(&file, &text, e))?;
+            let fingerprint = crate::data::Fingerprint::new()
+                .bytes(b"toml")
+                .bytes(text.as_bytes())
+                .finish();
+            Ok(LoadedRobot { model, fingerprint })
         }
-        _ => {
-            let model = RobotModel::from_toml(&text, &origin).map_err(|e| e.to_string())?;
-            Ok(LoadedRobot {
-                model,
-                fingerprint: Fingerprint::new().bytes(text.as_bytes()).finish(),
-            })
-        }
+        "urdf" => load_urdf(path, &file, &text),
+        other => Err(format!(
+            "robot model {file}: format '{other}' is not a robot model (toml, urdf)"
+        )),
     }
+}
+
+/// A TOML error as one line `file:line:column: message`; validation errors as the crate words them.
+fn toml_model_error(file: &str, text: &str, e: ModelError) -> String {
+    match e {
+        ModelError::Toml { .. } => match toml::from_str::<RobotFile>(text) {
+            Err(te) => format!(
+                "robot model {}",
+                crate::config::toml_error_line(Path::new(file), text, &te)
+            ),
+            Ok(_) => e.to_string().replace('\n', " "),
+        },
+        other => other.to_string(),
+    }
+}
+
+fn load_urdf(path: &Path, file: &str, text: &str) -> Result<LoadedRobot, String> {
+    let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
+    let hasher = RefCell::new(crate::data::Fingerprint::new().bytes(b"urdf").bytes(text.as_bytes()));
+    let resolver = |name: &str| -> Result<Vec<u8>, String> {
+        let mesh = resolve_mesh(&dir, name)?;
+        let bytes = std::fs::read(&mesh).map_err(|e| format!("{}: {e}", mesh.display()))?;
+        hasher.replace_with(|h| std::mem::take(h).bytes(name.as_bytes()).bytes(&bytes));
+        Ok(bytes)
+    };
+    let import = urdf::load(text, file, &resolver, &UrdfOptions::default()).map_err(|e| e.to_string())?;
+    Ok(LoadedRobot {
+        model: import.model,
+        fingerprint: hasher.into_inner().finish(),
+    })
+}
+
+/// A mesh file name of a URDF as a path: relative names against the URDF's
+/// folder, `file://` as given, `package://PKG/REST` as `REST` below the
+/// URDF's folder, else below a sibling folder `PKG`.
+fn resolve_mesh(dir: &Path, name: &str) -> Result<PathBuf, String> {
+    if let Some(p) = name.strip_prefix("file://") {
+        return Ok(PathBuf::from(p));
+    }
+    if let Some(rest) = name.strip_prefix("package://") {
+        let (pkg, sub) = rest
+            .split_once('/')
+            .ok_or_else(|| format!("mesh '{name}': package:// path without a file"))?;
+        let candidates = [dir.join(sub), dir.join("..").join(pkg).join(sub)];
+        return candidates.iter().find(|c| c.is_file()).cloned().ok_or_else(|| {
+            format!(
+                "mesh '{name}': not found as {} or {}",
+                candidates[0].display(),
+                candidates[1].display()
+            )
+        });
+    }
+    let p = Path::new(name);
+    Ok(if p.is_absolute() { p.to_path_buf() } else { dir.join(p) })
 }

@@ -15,12 +15,12 @@
 //! Viper s650's Table 13), with the joints of a wired `stiffness` table (the
 //! `joint_stiffness` stage, thesis 5.2.2) taking their measured values.
 
-use crate::cli_robot::{load_input, LoadedRobot};
 use crate::data::{f64_col, group_rows, input, str_col, take_rows, Fingerprint};
 use crate::kinds::batch;
 use crate::registry::{
     params_from, schema_of, DataKind, InputSpec, Item, ItemOutput, PrepareContext, PreparedStage, StageKind,
 };
+use crate::robots::{load_input, LoadedRobot};
 use arrow::array::{Array, ArrayRef, Float64Array, Int64Array, RecordBatch, StringArray};
 use nalgebra::{Matrix6xX, Vector3};
 use schemars::JsonSchema;

@@ -85,7 +85,7 @@ impl StageKind for MovementCosts {
         let mut raw: toml::Table = serde_json::from_value(ctx.params.clone()).map_err(|e| e.to_string())?;
         let write_motions = raw.remove(MOTIONS_KEY).and_then(|v| v.as_bool()).unwrap_or(true);
         let params: MotionParams = toml::Value::Table(raw).try_into().map_err(|e| e.to_string())?;
-        let robot = robots::from_input(input(ctx.inputs, "robot")?)?;
+        let robot = robots::load_input(input(ctx.inputs, "robot")?, "robot")?;
         let files = match input(ctx.inputs, "parts")? {
             InputData::Path { path, format } if format == "toml" => part_files(path)?,
             InputData::Path { format, .. } => {

@@ -66,7 +66,7 @@ impl StageKind for Trajectories {
     fn prepare(&self, ctx: &PrepareContext) -> Result<Box<dyn PreparedStage>, String> {
         let tours = input(ctx.inputs, "tours")?.table("tours")?;
         let motions = input(ctx.inputs, "motions")?.table("motions")?;
-        let robot = robots::from_input(input(ctx.inputs, "robot")?)?;
+        let robot = robots::load_input(input(ctx.inputs, "robot")?, "robot")?;
         let names: Vec<String> = robot.model.joints().iter().map(|j| j.name.clone()).collect();
         let motion_groups: BTreeMap<String, Vec<u32>> =
             group_rows(&motions.batch, "part", "part")?.into_iter().collect();
