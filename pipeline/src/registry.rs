@@ -129,11 +129,16 @@ pub fn kind(name: &str) -> Option<&'static dyn StageKind> {
     kinds().into_iter().find(|k| k.name() == name)
 }
 
+/// Parses a parameter table into `P` strictly, with a one-line error.
+pub fn parse_params<P: DeserializeOwned>(raw: &toml::Table) -> Result<P, String> {
+    toml::Value::Table(raw.clone())
+        .try_into()
+        .map_err(|e: toml::de::Error| e.message().trim().replace('\n', " "))
+}
+
 /// Parses a parameter table into `P` (strictly) and returns its canonical JSON.
 pub fn check_params_as<P: DeserializeOwned + Serialize>(raw: &toml::Table) -> Result<serde_json::Value, String> {
-    let params: P = toml::Value::Table(raw.clone())
-        .try_into()
-        .map_err(|e: toml::de::Error| e.message().trim().replace('\n', " "))?;
+    let params: P = parse_params(raw)?;
     serde_json::to_value(&params).map_err(|e| e.to_string())
 }
 

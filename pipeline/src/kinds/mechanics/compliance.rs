@@ -18,7 +18,8 @@
 use crate::data::{f64_col, group_rows, input, str_col, take_rows, Fingerprint};
 use crate::kinds::batch;
 use crate::registry::{
-    params_from, schema_of, DataKind, InputSpec, Item, ItemOutput, PrepareContext, PreparedStage, StageKind,
+    params_from, parse_params, schema_of, DataKind, InputSpec, Item, ItemOutput, PrepareContext, PreparedStage,
+    StageKind,
 };
 use crate::robots::{load_input, LoadedRobot};
 use arrow::array::{Array, ArrayRef, Float64Array, Int64Array, RecordBatch, StringArray};
@@ -161,9 +162,7 @@ impl StageKind for Compliance {
         schema_of::<Params>()
     }
     fn check_params(&self, raw: &toml::Table) -> Result<serde_json::Value, String> {
-        let p: Params = toml::Value::Table(raw.clone())
-            .try_into()
-            .map_err(|e: toml::de::Error| e.message().trim().replace('\n', " "))?;
+        let p: Params = parse_params(raw)?;
         p.check()?;
         serde_json::to_value(&p).map_err(|e| e.to_string())
     }

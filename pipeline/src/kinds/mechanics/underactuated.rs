@@ -12,7 +12,9 @@
 
 use crate::data::Fingerprint;
 use crate::kinds::batch;
-use crate::registry::{params_from, schema_of, InputSpec, Item, ItemOutput, PrepareContext, PreparedStage, StageKind};
+use crate::registry::{
+    params_from, parse_params, schema_of, InputSpec, Item, ItemOutput, PrepareContext, PreparedStage, StageKind,
+};
 use arrow::array::{ArrayRef, Float64Array, Int64Array, RecordBatch, StringArray};
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
@@ -249,9 +251,7 @@ impl StageKind for Underactuated {
         schema_of::<Params>()
     }
     fn check_params(&self, raw: &toml::Table) -> Result<serde_json::Value, String> {
-        let p: Params = toml::Value::Table(raw.clone())
-            .try_into()
-            .map_err(|e: toml::de::Error| e.message().trim().replace('\n', " "))?;
+        let p: Params = parse_params(raw)?;
         p.check()?;
         serde_json::to_value(&p).map_err(|e| e.to_string())
     }

@@ -13,7 +13,7 @@
 use crate::data::{collect_files, input, Fingerprint, InputData};
 use crate::kinds::batch;
 use crate::mcapio::{self, JointState};
-use crate::registry::{DataKind, InputSpec, Item, ItemOutput, PrepareContext, PreparedStage, StageKind};
+use crate::registry::{parse_params, DataKind, InputSpec, Item, ItemOutput, PrepareContext, PreparedStage, StageKind};
 use crate::robots::{self, LoadedRobot};
 use arrow::array::{ArrayRef, BooleanArray, Float64Array, Float64Builder, Int64Array, ListBuilder, StringArray};
 use nalgebra::Point3;
@@ -76,15 +76,13 @@ impl StageKind for MovementCosts {
                 return Err(format!("'{MOTIONS_KEY}' must be true or false"));
             }
         }
-        toml::Value::Table(planner)
-            .try_into::<MotionParams>()
-            .map_err(|e| e.message().trim().replace('\n', " "))?;
+        parse_params::<MotionParams>(&planner)?;
         serde_json::to_value(raw).map_err(|e| e.to_string())
     }
     fn prepare(&self, ctx: &PrepareContext) -> Result<Box<dyn PreparedStage>, String> {
         let mut raw: toml::Table = serde_json::from_value(ctx.params.clone()).map_err(|e| e.to_string())?;
         let write_motions = raw.remove(MOTIONS_KEY).and_then(|v| v.as_bool()).unwrap_or(true);
-        let params: MotionParams = toml::Value::Table(raw).try_into().map_err(|e| e.to_string())?;
+        let params: MotionParams = parse_params(&raw)?;
         let robot = robots::load_input(input(ctx.inputs, "robot")?, "robot")?;
         let files = match input(ctx.inputs, "parts")? {
             InputData::Path { path, format } if format == "toml" => part_files(path)?,
