@@ -14,10 +14,11 @@
 //! 4. Optimisation (3.6.3): Nelder-Mead over (d, theta_A, theta_B) from
 //!    (d_start, theta_A,Start, theta_B,Start), with d_start the smallest
 //!    distance of A's contact point to the obstacle planes (eq. 22), floored
-//!    at `d_min_mm`. The branches stay those of the first path.
+//!    at `d_min_mm`. The branches stay those of the first path. With a
+//!    configuration penalty the objective is time plus the ends' half penalties.
 
 use crate::law::{spline_through, Trajectory};
-use crate::methods::Plan;
+use crate::methods::{half_penalty_s, Plan};
 use crate::nelder_mead::{self, NelderMeadOptions};
 use crate::redundancy::Candidate;
 use crate::repulsion::{repulse, RepulsionParams};
@@ -163,12 +164,15 @@ pub fn plan(
             theta_b_rad: tb,
             candidate: Candidate {
                 time_s: traj.duration_s(),
+                penalty_s: half_penalty_s(x, y),
                 branch_a: x.branch.clone(),
                 branch_b: y.branch.clone(),
                 detail: Plan {
                     trajectory: traj,
                     via_points: vias,
                     collides: false,
+                    joints_a_rad: x.q.clone(),
+                    joints_b_rad: y.q.clone(),
                 },
             },
             via_before_removal: via_before,
@@ -191,8 +195,8 @@ pub fn plan(
             }
             match eval(x[0], x[1], x[2]) {
                 Some(r) => {
-                    let t = r.candidate.time_s;
-                    if best.as_ref().is_none_or(|b| t < b.candidate.time_s) {
+                    let t = r.candidate.cost_s();
+                    if best.as_ref().is_none_or(|b| t < b.candidate.cost_s()) {
                         best = Some(r);
                     }
                     t

@@ -7,6 +7,7 @@ use crate::adaptive;
 use crate::catalog::{CatalogErrors, Part, ResolvedPart};
 use crate::methods::{DirectObjective, Plan, RoadmapObjective};
 use crate::params::{Method, MotionParams};
+use crate::penalty::ConfigPenalty;
 use crate::redundancy::{search, Candidate, RedundancyResult, StepBest};
 use crate::roadmap::{NetStats, Roadmap};
 use crate::scene::Scene;
@@ -65,6 +66,12 @@ pub struct CostRow {
     pub coarse_theta_a_rad: f64,
     /// theta_B of the grid optimum, rad.
     pub coarse_theta_b_rad: f64,
+    /// Half the sum of the end configurations' penalties, s (0 without a penalty).
+    pub penalty_s: f64,
+    /// Configuration at A of the chosen motion, rad (empty when none).
+    pub joints_a_rad: Vec<f64>,
+    /// Configuration at B of the chosen motion, rad (empty when none).
+    pub joints_b_rad: Vec<f64>,
 }
 
 /// One row of `via_points.parquet`.
@@ -175,7 +182,23 @@ pub fn costs_resolved(
     params: &MotionParams,
     seed: u64,
 ) -> Result<PartCosts, MotionError> {
-    let scene = Scene::new(robot, part, params).map_err(|r| robot_err(part, robot, r))?;
+    costs_resolved_with_penalty(part, robot, params, seed, None)
+}
+
+/// [`costs_resolved`] with a configuration penalty: configurations it rejects
+/// are never used, and every method minimises movement time plus half of
+/// each end's penalty (`time_s` stays the movement time, `penalty_s` the
+/// half-sum).
+pub fn costs_resolved_with_penalty(
+    part: &ResolvedPart,
+    robot: &RobotModel,
+    params: &MotionParams,
+    seed: u64,
+    penalty: Option<&dyn ConfigPenalty>,
+) -> Result<PartCosts, MotionError> {
+    let scene = Scene::new(robot, part, params)
+        .map_err(|r| robot_err(part, robot, r))?
+        .with_penalty(penalty);
     if matches!(params.method, Method::Graph) && (scene.dof() != 6 || !scene.model.has_closed_form_ik()) {
         return Err(robot_err(
             part,
@@ -235,9 +258,15 @@ pub fn costs_resolved(
             coarse_time_s: coarse_t,
             coarse_theta_a_rad: cta,
             coarse_theta_b_rad: ctb,
+            penalty_s: 0.0,
+            joints_a_rad: Vec::new(),
+            joints_b_rad: Vec::new(),
         };
         if let Some((th_a, th_b, c)) = r.best {
             row.time_s = c.time_s;
+            row.penalty_s = c.penalty_s;
+            row.joints_a_rad = c.detail.joints_a_rad.clone();
+            row.joints_b_rad = c.detail.joints_b_rad.clone();
             row.theta_a_rad = th_a;
             row.theta_b_rad = th_b;
             row.branch_a = c.branch_a;
@@ -389,8 +418,19 @@ fn task_reports(scene: &Scene) -> Vec<TaskReport> {
                 Some(format!("contact point inside obstacle {}", o.id))
             } else if feasible == 0 {
                 let ik: usize = thetas.iter().map(|&th| scene.task_ik_count(t, th)).sum();
+                // Collision-free solutions that only the penalty rejected.
+                let free: usize = if scene.has_penalty() {
+                    thetas
+                        .iter()
+                        .map(|&th| scene.task_ik_checked(t, th).iter().filter(|s| s.1.is_none()).count())
+                        .sum()
+                } else {
+                    0
+                };
                 Some(if ik == 0 {
                     "no theta and branch reaches the pose (out of reach or joint limits)".to_string()
+                } else if free > 0 {
+                    format!("no admissible configuration under the configuration penalty ({free} collision-free)")
                 } else {
                     format!("all {ik} IK solutions over theta collide")
                 })

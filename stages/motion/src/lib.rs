@@ -42,7 +42,8 @@
 //! capsule vs obstacle, [`scene`] robot + tool + obstacles and the planner's
 //! checks, [`roadmap`] graph net (eq. 9) and PRM, [`methods`] direct and
 //! roadmap objectives (eq. 11), [`repulsion`] (eq. 12-19), [`adaptive`]
-//! (3.6, eq. 22), [`costs`] the stage, [`catalog`], [`params`], [`generator`].
+//! (3.6, eq. 22), [`penalty`] configuration penalties, [`costs`] the stage,
+//! [`catalog`], [`params`], [`generator`].
 pub mod adaptive;
 pub mod catalog;
 pub mod collision;
@@ -53,6 +54,7 @@ pub mod law;
 pub mod methods;
 pub mod nelder_mead;
 pub mod params;
+pub mod penalty;
 pub mod redundancy;
 pub mod repulsion;
 pub mod roadmap;

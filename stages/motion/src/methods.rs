@@ -12,6 +12,10 @@
 //! candidate path is then checked in full (every joint, tool included); when
 //! it collides, the colliding branch is removed for this pair and the path
 //! recomputed. A direct A -> B move is a candidate too.
+//!
+//! With a configuration penalty every method minimises movement time plus
+//! half of each end configuration's penalty; the reported time stays the
+//! movement time.
 
 use crate::law::{law_profile, move_time_s, point_to_point, stop_and_go_profile, Trajectory};
 use crate::redundancy::{Candidate, PairObjective};
@@ -29,6 +33,15 @@ pub struct Plan {
     pub via_points: Vec<Vec<f64>>,
     /// The planner's check found a collision (only the direct method returns such plans).
     pub collides: bool,
+    /// Configuration at the start task, rad.
+    pub joints_a_rad: Vec<f64>,
+    /// Configuration at the end task, rad.
+    pub joints_b_rad: Vec<f64>,
+}
+
+/// Half the sum of two end configurations' penalties, s.
+pub fn half_penalty_s(x: &Config, y: &Config) -> f64 {
+    (x.penalty_s + y.penalty_s) / 2.0
 }
 
 /// Direct method: the fastest joint move over the IK branches.
@@ -50,40 +63,45 @@ impl<'s, 'a> DirectObjective<'s, 'a> {
         }
     }
 
-    fn best(&self, ta: f64, tb: f64) -> Option<(f64, Config, Config)> {
+    /// The cheapest branch pair: `(time, penalty, x, y)`.
+    fn best(&self, ta: f64, tb: f64) -> Option<(f64, f64, Config, Config)> {
         let ca = self.scene.task_configs(self.a, ta);
         let cb = self.scene.task_configs(self.b, tb);
         let dof = self.scene.dof();
-        let mut best: Option<(f64, &Config, &Config)> = None;
+        let mut best: Option<(f64, f64, &Config, &Config)> = None;
         for x in ca.iter() {
             for y in cb.iter() {
                 let t = move_time_s(self.scene.params.law, &self.scene.limits, &x.q, &y.q, 0..dof);
-                if best.as_ref().is_none_or(|b| t < b.0) {
-                    best = Some((t, x, y));
+                let p = half_penalty_s(x, y);
+                if best.as_ref().is_none_or(|b| t + p < b.0 + b.1) {
+                    best = Some((t, p, x, y));
                 }
             }
         }
-        best.map(|(t, x, y)| (t, x.clone(), y.clone()))
+        best.map(|(t, p, x, y)| (t, p, x.clone(), y.clone()))
     }
 }
 
 impl PairObjective for DirectObjective<'_, '_> {
     type Detail = Plan;
     fn lower_bound(&mut self, ta: f64, tb: f64) -> f64 {
-        self.best(ta, tb).map_or(f64::INFINITY, |b| b.0)
+        self.best(ta, tb).map_or(f64::INFINITY, |b| b.0 + b.1)
     }
     fn evaluate(&mut self, ta: f64, tb: f64, _bound_s: f64) -> Option<Candidate<Plan>> {
-        let (t, x, y) = self.best(ta, tb)?;
+        let (t, p, x, y) = self.best(ta, tb)?;
         let traj = point_to_point(self.scene.params.law, &self.scene.limits, &x.q, &y.q);
         let collides = self.scene.trajectory_collides(&traj, Some(&self.exempt)).is_some();
         Some(Candidate {
             time_s: t,
+            penalty_s: p,
             branch_a: x.branch,
             branch_b: y.branch,
             detail: Plan {
                 trajectory: traj,
                 via_points: Vec::new(),
                 collides,
+                joints_a_rad: x.q,
+                joints_b_rad: y.q,
             },
         })
     }
@@ -334,15 +352,16 @@ impl PairObjective for RoadmapObjective<'_, '_> {
         let mut best = f64::INFINITY;
         for x in ca.iter() {
             for y in cb.iter() {
+                let p = half_penalty_s(x, y);
                 let straight = self.straight_time(&x.q, &y.q);
-                if straight >= best {
+                if straight + p >= best {
                     continue;
                 }
                 let (net, _) = self.net_time(&x.q, &y.q);
-                best = best.min(net.max(straight));
+                best = best.min(net.max(straight) + p);
                 // The direct time bounds from below whether or not the move
                 // is free; `evaluate` checks it only when it is the front-runner.
-                best = best.min(move_time_s(law, &self.scene.limits, &x.q, &y.q, 0..dof));
+                best = best.min(move_time_s(law, &self.scene.limits, &x.q, &y.q, 0..dof) + p);
             }
         }
         best
@@ -357,7 +376,8 @@ impl PairObjective for RoadmapObjective<'_, '_> {
         let mut heap = BinaryHeap::new();
         for (xi, x) in ca.iter().enumerate() {
             for (yi, y) in cb.iter().enumerate() {
-                let direct = move_time_s(law, &self.scene.limits, &x.q, &y.q, 0..dof);
+                let p = half_penalty_s(x, y);
+                let direct = move_time_s(law, &self.scene.limits, &x.q, &y.q, 0..dof) + p;
                 if direct < bound_s {
                     heap.push(Item(direct, false, cands.len()));
                     cands.push((
@@ -370,7 +390,7 @@ impl PairObjective for RoadmapObjective<'_, '_> {
                     ));
                 }
                 let (net, _) = self.net_time(&x.q, &y.q);
-                let t = net.max(self.straight_time(&x.q, &y.q));
+                let t = net.max(self.straight_time(&x.q, &y.q)) + p;
                 if t < bound_s {
                     heap.push(Item(t, false, cands.len()));
                     cands.push((
@@ -384,7 +404,8 @@ impl PairObjective for RoadmapObjective<'_, '_> {
                 }
             }
         }
-        let mut verified: HashMap<usize, Plan> = HashMap::new();
+        // Verified plans with their movement time; the heap holds costs.
+        let mut verified: HashMap<usize, (f64, Plan)> = HashMap::new();
         let mut attempts: HashMap<usize, usize> = HashMap::new();
         while let Some(Item(t, exact, id)) = heap.pop() {
             if t >= bound_s {
@@ -393,10 +414,12 @@ impl PairObjective for RoadmapObjective<'_, '_> {
             let c = cands[id].0;
             let bans = cands[id].1.clone();
             let (x, y) = (&ca[c.x], &cb[c.y]);
+            let p = half_penalty_s(x, y);
             if exact {
-                let plan = verified.remove(&id)?;
+                let (time_s, plan) = verified.remove(&id)?;
                 return Some(Candidate {
-                    time_s: t,
+                    time_s,
+                    penalty_s: p,
                     branch_a: x.branch.clone(),
                     branch_b: y.branch.clone(),
                     detail: plan,
@@ -407,11 +430,16 @@ impl PairObjective for RoadmapObjective<'_, '_> {
                     let traj = point_to_point(law, &self.scene.limits, &x.q, &y.q);
                     verified.insert(
                         id,
-                        Plan {
-                            trajectory: traj,
-                            via_points: Vec::new(),
-                            collides: false,
-                        },
+                        (
+                            traj.duration_s(),
+                            Plan {
+                                trajectory: traj,
+                                via_points: Vec::new(),
+                                collides: false,
+                                joints_a_rad: x.q.clone(),
+                                joints_b_rad: y.q.clone(),
+                            },
+                        ),
                     );
                     heap.push(Item(t, true, id));
                 }
@@ -441,13 +469,18 @@ impl PairObjective for RoadmapObjective<'_, '_> {
                     let time = traj.duration_s();
                     verified.insert(
                         id,
-                        Plan {
-                            trajectory: traj,
-                            via_points: via,
-                            collides: false,
-                        },
+                        (
+                            time,
+                            Plan {
+                                trajectory: traj,
+                                via_points: via,
+                                collides: false,
+                                joints_a_rad: x.q.clone(),
+                                joints_b_rad: y.q.clone(),
+                            },
+                        ),
                     );
-                    heap.push(Item(time, true, id));
+                    heap.push(Item(time + p, true, id));
                 }
                 Some(hit_t) => {
                     // Two budgets: recomputations per candidate, and failed
@@ -483,12 +516,13 @@ impl PairObjective for RoadmapObjective<'_, '_> {
                         cands[id].1.insert((u.min(v), u.max(v)));
                     }
                     let bans = cands[id].1.clone();
-                    let t_new = if bans.is_empty() {
+                    let t_new = p + if bans.is_empty() {
                         let (net, _) = self.net_time(&x.q, &y.q);
                         net.max(self.straight_time(&x.q, &y.q))
                     } else {
-                        self.banned_path(&x.q, &y.q, &bans)
-                            .map_or(f64::INFINITY, |(_, p)| self.trajectory(&x.q, &y.q, &p).duration_s())
+                        self.banned_path(&x.q, &y.q, &bans).map_or(f64::INFINITY, |(_, path)| {
+                            self.trajectory(&x.q, &y.q, &path).duration_s()
+                        })
                     };
                     if t_new < bound_s {
                         heap.push(Item(t_new, false, id));

@@ -19,6 +19,8 @@ use std::collections::BinaryHeap;
 pub struct Candidate<D> {
     /// Movement time, s.
     pub time_s: f64,
+    /// Half the sum of the two end configurations' penalties, s (0 without a penalty).
+    pub penalty_s: f64,
     /// IK branch chosen at A.
     pub branch_a: String,
     /// IK branch chosen at B.
@@ -27,14 +29,22 @@ pub struct Candidate<D> {
     pub detail: D,
 }
 
+impl<D> Candidate<D> {
+    /// What the search minimises: movement time plus penalty, s.
+    pub fn cost_s(&self) -> f64 {
+        self.time_s + self.penalty_s
+    }
+}
+
 /// What a method provides to the redundancy search.
 pub trait PairObjective {
     /// Method-specific detail of a candidate.
     type Detail: Clone;
-    /// A lower bound on `evaluate`'s time (infinite when surely infeasible).
+    /// A lower bound on `evaluate`'s cost (infinite when surely infeasible).
     fn lower_bound(&mut self, theta_a_rad: f64, theta_b_rad: f64) -> f64;
-    /// The exact, verified result, or `None` when no feasible motion faster
-    /// than `bound_s` exists (the caller already has one of `bound_s`).
+    /// The exact, verified result, or `None` when no feasible motion cheaper
+    /// than `bound_s` exists (the caller already has one of cost `bound_s`);
+    /// the cost is [`Candidate::cost_s`].
     fn evaluate(&mut self, theta_a_rad: f64, theta_b_rad: f64, bound_s: f64) -> Option<Candidate<Self::Detail>>;
 }
 
@@ -77,7 +87,7 @@ pub struct StepBest {
     pub theta_a_rad: f64,
     /// Optimum theta_B, rad.
     pub theta_b_rad: f64,
-    /// Lowest movement time, s (infinite when nothing was feasible).
+    /// Movement time of the step's optimum (the lowest cost), s (infinite when nothing was feasible).
     pub time_s: f64,
     /// Combinations on the grid.
     pub combinations: usize,
@@ -158,8 +168,8 @@ pub fn search<O: PairObjective>(obj: &mut O, params: &RedundancyParams) -> Redun
             }
             verified += 1;
             if let Some(c) = obj.evaluate(ga[i].to_radians(), gb[j].to_radians(), incumbent) {
-                incumbent = incumbent.min(c.time_s);
-                heap.push(Item(c.time_s, true, i, j));
+                incumbent = incumbent.min(c.cost_s());
+                heap.push(Item(c.cost_s(), true, i, j));
                 exact.insert((i, j), c);
             }
         }
@@ -176,7 +186,7 @@ pub fn search<O: PairObjective>(obj: &mut O, params: &RedundancyParams) -> Redun
         if let Some(sb) = step_best {
             ca = sb.0.to_degrees();
             cb = sb.1.to_degrees();
-            if best.as_ref().is_none_or(|b| sb.2.time_s < b.2.time_s) {
+            if best.as_ref().is_none_or(|b| sb.2.cost_s() < b.2.cost_s()) {
                 best = Some(sb);
             }
         }
@@ -185,7 +195,7 @@ pub fn search<O: PairObjective>(obj: &mut O, params: &RedundancyParams) -> Redun
     if params.refine {
         if let Some((a0, b0, c0)) = &best {
             let step = params.steps_deg.last().copied().unwrap_or(1.0).to_radians() / 2.0;
-            let incumbent = c0.time_s;
+            let incumbent = c0.cost_s();
             let mut found: Option<(f64, f64, Candidate<O::Detail>)> = None;
             let mut best_t = incumbent;
             let opts = NelderMeadOptions {
@@ -203,7 +213,7 @@ pub fn search<O: PairObjective>(obj: &mut O, params: &RedundancyParams) -> Redun
                     }
                     match obj.evaluate(x[0], x[1], best_t) {
                         Some(c) => {
-                            let t = c.time_s;
+                            let t = c.cost_s();
                             if t < best_t {
                                 best_t = t;
                                 found = Some((x[0], x[1], c));
@@ -241,6 +251,7 @@ mod tests {
             self.evals += 1;
             Some(Candidate {
                 time_s: self.exact(a, b),
+                penalty_s: 0.0,
                 branch_a: String::new(),
                 branch_b: String::new(),
                 detail: (),

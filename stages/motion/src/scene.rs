@@ -8,6 +8,7 @@ use crate::catalog::{ConvexObstacle, ObstacleRole, ResolvedPart};
 use crate::collision::{capsule_hits, segment_box_distance};
 use crate::law::{JointLimits, Trajectory};
 use crate::params::MotionParams;
+use crate::penalty::ConfigPenalty;
 use nalgebra::{Isometry3, Point3, Vector3};
 use spindle_geometry::capsule::Capsule;
 use spindle_geometry::fk::fk_unchecked;
@@ -46,6 +47,8 @@ pub struct Config {
     pub q: Vec<f64>,
     /// Branch label (shoulder/elbow/wrist and turns).
     pub branch: String,
+    /// The configuration penalty, s (0 without one).
+    pub penalty_s: f64,
 }
 
 /// A collision found by the planner's check.
@@ -92,6 +95,7 @@ pub struct Scene<'a> {
     obstacle_spheres: Vec<Option<(Point3<f64>, f64)>>,
     self_pairs: Vec<(usize, usize)>,
     margin_m: f64,
+    penalty: Option<&'a dyn ConfigPenalty>,
     ik_cache: RwLock<HashMap<(usize, u64), std::sync::Arc<Vec<Config>>>>,
 }
 
@@ -247,8 +251,21 @@ impl<'a> Scene<'a> {
                 .collect(),
             self_pairs,
             margin_m: params.safety_margin_mm * 1e-3,
+            penalty: None,
             ik_cache: RwLock::new(HashMap::new()),
         })
+    }
+
+    /// The scene with a configuration penalty: task configurations it
+    /// rejects are dropped, the others carry their penalty.
+    pub fn with_penalty(mut self, penalty: Option<&'a dyn ConfigPenalty>) -> Self {
+        self.penalty = penalty;
+        self
+    }
+
+    /// True when a configuration penalty is in use.
+    pub fn has_penalty(&self) -> bool {
+        self.penalty.is_some()
     }
 
     /// Number of joints.
@@ -447,7 +464,7 @@ impl<'a> Scene<'a> {
     }
 
     /// IK solutions of task `task` at `theta_rad` that are collision-free at the
-    /// task itself (contact zone exempt), cached.
+    /// task itself (contact zone exempt) and admissible under the penalty, cached.
     pub fn task_configs(&self, task: usize, theta_rad: f64) -> std::sync::Arc<Vec<Config>> {
         let key = (task, theta_rad.to_bits());
         if let Some(c) = self.ik_cache.read().ok().and_then(|m| m.get(&key).cloned()) {
@@ -459,9 +476,16 @@ impl<'a> Scene<'a> {
             .unwrap_or_default()
             .into_iter()
             .filter(|s| self.check_config(&s.joints, Some(&exempt)).is_none())
-            .map(|s| Config {
-                branch: s.branch.map_or_else(|| "numeric".to_string(), |b| b.to_string()),
-                q: s.joints,
+            .filter_map(|s| {
+                let penalty_s = match self.penalty {
+                    Some(p) => p.penalty_s(&self.model, task, &s.joints)?,
+                    None => 0.0,
+                };
+                Some(Config {
+                    branch: s.branch.map_or_else(|| "numeric".to_string(), |b| b.to_string()),
+                    q: s.joints,
+                    penalty_s,
+                })
             })
             .collect();
         let configs = std::sync::Arc::new(configs);
