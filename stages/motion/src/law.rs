@@ -10,13 +10,14 @@
 //! spline (zero velocity at both ends), uniformly time-scaled until the fastest
 //! joint just reaches its speed limit (3.6.2).
 
-use serde::Deserialize;
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
 
 /// Velocity coefficient of the cubic law (eq. 10): peak speed / mean speed.
 pub const CUBIC_VELOCITY_COEFFICIENT: f64 = 1.5;
 
 /// Which rest-to-rest law times a joint move.
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize, JsonSchema, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum MotionLaw {
     /// Cubic polynomial with zero end velocities (eq. 20-21), `c_v = 1.5`.

@@ -23,7 +23,8 @@
 //!   `motions: Vec<PairMotion>` (sampled joint trajectories for
 //!   `sensor_msgs/msg/JointState`), `roadmap: Option<NetStats>`,
 //!   `schedules: Vec<Vec<StepBest>>` (per-pair redundancy history).
-//! - [`params::MotionParams`] (serde, `deny_unknown_fields`, thesis defaults):
+//! - [`params::MotionParams`] (serde, `deny_unknown_fields`, thesis defaults,
+//!   `schemars::JsonSchema` for the pipeline's params schema):
 //!   `method = "direct" | "graph" | "adaptive" | "prm"`, `law = "cubic" |
 //!   "trapezoidal"`, `redundancy = { steps_deg, window_multipliers, refine,
 //!   refine_max_evals }`, `tool`, `graph`, `adaptive`, `prm`, check step,

@@ -1,13 +1,15 @@
 //! Parameters of the `movement_costs` stage (serde, `deny_unknown_fields`,
+//! JSON Schema with field docs and defaults via schemars,
 //! thesis defaults). Human units at this edge (mm, deg), as the keys say.
 
 use crate::law::MotionLaw;
 use crate::redundancy::RedundancyParams;
 use crate::repulsion::RepulsionParams;
-use serde::Deserialize;
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
 
 /// Which planner computes each pair's motion.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize, JsonSchema, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum Method {
     /// Best joint-interpolated move, obstacles ignored; reports whether it collides.
@@ -50,7 +52,7 @@ impl Method {
 /// and the wheel anywhere else on the path — is always checked. The planner
 /// ends its own exemption at 80% of `approach_mm`, so that its sampled check
 /// cannot step over the exit from the zone.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize, JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct ToolParams {
     /// Spindle body radius, mm.
@@ -75,7 +77,7 @@ impl Default for ToolParams {
 }
 
 /// Graph-method parameters (3.3.1, Test 1: m1 = 11, m2 = 25).
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize, JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct GraphParams {
     /// Points per section of the safe surface (poles included).
@@ -100,7 +102,7 @@ impl Default for GraphParams {
 }
 
 /// Adaptive-method parameters (3.6).
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize, JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct AdaptiveParams {
     /// Remove unnecessary via points (3.6.5).
@@ -131,7 +133,7 @@ impl Default for AdaptiveParams {
 }
 
 /// PRM parameters (3.4.1: 227 samples, 8 neighbours, joints 1-3 range limited).
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize, JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct PrmParams {
     /// Random configurations drawn.
@@ -159,7 +161,7 @@ impl Default for PrmParams {
 }
 
 /// All parameters of the `movement_costs` stage.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize, JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct MotionParams {
     /// Planner.
@@ -210,5 +212,60 @@ impl Default for MotionParams {
             prm: PrmParams::default(),
             trajectory_period_s: 0.01,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use serde_json::Value;
+
+    /// The object schema of `v`, following a `$ref` into `$defs`.
+    fn resolve<'v>(root: &'v Value, v: &'v Value) -> &'v Value {
+        match v.get("$ref").and_then(Value::as_str) {
+            Some(r) => &root["$defs"][r.trim_start_matches("#/$defs/")],
+            None => v,
+        }
+    }
+
+    /// Every key of `value` is a described property of `schema` with `value` as its default.
+    fn assert_documents(root: &Value, schema: &Value, value: &Value, path: &str) {
+        let schema = resolve(root, schema);
+        assert_eq!(schema["additionalProperties"], Value::Bool(false), "{path}");
+        let props = schema["properties"].as_object().unwrap();
+        let obj = value.as_object().unwrap();
+        assert_eq!(
+            props.keys().collect::<Vec<_>>(),
+            obj.keys().collect::<Vec<_>>(),
+            "{path}"
+        );
+        for (k, v) in obj {
+            let p = &props[k];
+            let desc = p["description"].as_str().unwrap_or_default();
+            assert!(!desc.is_empty(), "{path}.{k} has no description");
+            assert_eq!(&p["default"], v, "{path}.{k}");
+            if v.is_object() {
+                assert_documents(root, p, v, &format!("{path}.{k}"));
+            }
+        }
+    }
+
+    #[test]
+    fn params_schema_documents_every_key_with_its_default() {
+        let root = serde_json::to_value(schemars::schema_for!(MotionParams)).unwrap();
+        let defaults = serde_json::to_value(MotionParams::default()).unwrap();
+        assert_documents(&root, &root, &defaults, "params");
+        let methods: Vec<&str> = root["$defs"]["Method"]["oneOf"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v["const"].as_str().unwrap())
+            .collect();
+        assert_eq!(methods, ["direct", "graph", "adaptive", "prm"]);
+        let laws = &root["$defs"]["MotionLaw"]["oneOf"];
+        assert_eq!(laws[1]["const"], "trapezoidal");
+        // The serialized defaults are what the parser reads back.
+        let back: MotionParams = serde_json::from_value(defaults).unwrap();
+        assert_eq!(back, MotionParams::default());
     }
 }

@@ -11,7 +11,8 @@
 //! the grid optimum, accepted only when it improves the verified time.
 
 use crate::nelder_mead::{self, NelderMeadOptions};
-use serde::Deserialize;
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
 use std::collections::BinaryHeap;
 
 /// An exact evaluation of one (theta_A, theta_B) combination.
@@ -49,7 +50,7 @@ pub trait PairObjective {
 }
 
 /// Redundancy-search parameters (defaults: thesis Table 2).
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize, JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct RedundancyParams {
     /// Grid steps dtheta, deg, coarse to fine.

@@ -12,10 +12,11 @@
 //! joint-4/5 motion for an object behind the wrist.
 
 use nalgebra::{Isometry3, Point3};
-use serde::Deserialize;
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
 
 /// Repulsion parameters of one joint.
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct RepulsionJoint {
     /// Target distance increase d_i, m (0 locks the joint).
@@ -27,7 +28,7 @@ pub struct RepulsionJoint {
 }
 
 /// Repulsion parameters of the arm (joint 6 is never moved, 3.5.1).
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct RepulsionParams {
     /// One entry per moved joint, from joint 1.
