@@ -1,6 +1,7 @@
 //! Time series through the `mcap` crate: ROS 2 `sensor_msgs/msg/JointState`
-//! (CDR) for joint trajectories, spindle's JSON samples for hammer-test
-//! recordings (schemas in `schemas/src/mcap.rs`).
+//! (CDR) for joint trajectories, `geometry_msgs/msg/PoseStamped` (CDR) for
+//! tool poses, spindle's JSON samples for hammer-test recordings (schemas in
+//! `schemas/src/mcap.rs`).
 //!
 //! Files are written under a temporary name and renamed after an explicit
 //! `finish()` (the writer's Drop swallows errors), so a killed run never
@@ -27,6 +28,22 @@ struct Header {
     frame_id: String,
 }
 
+impl Header {
+    fn at(t_ns: u64, frame_id: &str) -> Self {
+        Self {
+            stamp: Time {
+                sec: (t_ns / 1_000_000_000) as i32,
+                nanosec: (t_ns % 1_000_000_000) as u32,
+            },
+            frame_id: frame_id.to_string(),
+        }
+    }
+
+    fn stamp_ns(&self) -> u64 {
+        self.stamp.sec as u64 * 1_000_000_000 + u64::from(self.stamp.nanosec)
+    }
+}
+
 /// A ROS 2 `sensor_msgs/msg/JointState`.
 #[derive(Serialize, Deserialize, Debug, Clone, PartialEq)]
 pub struct JointState {
@@ -45,13 +62,7 @@ impl JointState {
     /// A joint state at time `t_ns` (nanoseconds from the start of the file's clock).
     pub fn new(t_ns: u64, frame_id: &str, name: Vec<String>, position: Vec<f64>, velocity: Vec<f64>) -> Self {
         Self {
-            header: Header {
-                stamp: Time {
-                    sec: (t_ns / 1_000_000_000) as i32,
-                    nanosec: (t_ns % 1_000_000_000) as u32,
-                },
-                frame_id: frame_id.to_string(),
-            },
+            header: Header::at(t_ns, frame_id),
             name,
             position,
             velocity,
@@ -71,7 +82,87 @@ impl JointState {
 
     /// The stamp in nanoseconds.
     pub fn stamp_ns(&self) -> u64 {
-        self.header.stamp.sec as u64 * 1_000_000_000 + u64::from(self.header.stamp.nanosec)
+        self.header.stamp_ns()
+    }
+}
+
+#[derive(Serialize, Deserialize, Debug, Clone, Copy, PartialEq)]
+struct Point {
+    x: f64,
+    y: f64,
+    z: f64,
+}
+
+#[derive(Serialize, Deserialize, Debug, Clone, Copy, PartialEq)]
+struct Quaternion {
+    x: f64,
+    y: f64,
+    z: f64,
+    w: f64,
+}
+
+#[derive(Serialize, Deserialize, Debug, Clone, Copy, PartialEq)]
+struct Pose {
+    position: Point,
+    orientation: Quaternion,
+}
+
+/// A ROS 2 `geometry_msgs/msg/PoseStamped`.
+#[derive(Serialize, Deserialize, Debug, Clone, PartialEq)]
+pub struct PoseStamped {
+    header: Header,
+    pose: Pose,
+}
+
+impl PoseStamped {
+    /// A pose at time `t_ns` in `frame_id`: position [m] and unit quaternion `[x, y, z, w]`.
+    pub fn new(t_ns: u64, frame_id: &str, position_m: [f64; 3], orientation_xyzw: [f64; 4]) -> Self {
+        let [x, y, z] = position_m;
+        let [qx, qy, qz, qw] = orientation_xyzw;
+        Self {
+            header: Header::at(t_ns, frame_id),
+            pose: Pose {
+                position: Point { x, y, z },
+                orientation: Quaternion {
+                    x: qx,
+                    y: qy,
+                    z: qz,
+                    w: qw,
+                },
+            },
+        }
+    }
+
+    /// Position [m].
+    pub fn position_m(&self) -> [f64; 3] {
+        let p = self.pose.position;
+        [p.x, p.y, p.z]
+    }
+
+    /// Orientation as a unit quaternion `[x, y, z, w]`.
+    pub fn orientation_xyzw(&self) -> [f64; 4] {
+        let q = self.pose.orientation;
+        [q.x, q.y, q.z, q.w]
+    }
+
+    /// The frame the pose is expressed in.
+    pub fn frame_id(&self) -> &str {
+        &self.header.frame_id
+    }
+
+    /// The stamp in nanoseconds.
+    pub fn stamp_ns(&self) -> u64 {
+        self.header.stamp_ns()
+    }
+
+    /// CDR (little-endian, with encapsulation header) encoding.
+    pub fn to_cdr(&self) -> Result<Vec<u8>, String> {
+        cdr::serialize::<_, _, cdr::CdrLe>(self, cdr::Infinite).map_err(|e| e.to_string())
+    }
+
+    /// Decodes a CDR payload.
+    pub fn from_cdr(bytes: &[u8]) -> Result<Self, String> {
+        cdr::deserialize::<Self>(bytes).map_err(|e| e.to_string())
     }
 }
 
@@ -154,6 +245,19 @@ impl<W: Write + Seek> McapWriter<W> {
         )?;
         let bytes = state.to_cdr()?;
         self.write(topic, state.stamp_ns(), &bytes)
+    }
+
+    /// Writes a stamped pose on `topic`.
+    pub fn pose_stamped(&mut self, topic: &str, pose: &PoseStamped) -> Result<(), String> {
+        self.channel(
+            topic,
+            schema::POSE_STAMPED_SCHEMA_NAME,
+            schema::ROS2_SCHEMA_ENCODING,
+            schema::POSE_STAMPED_DEFINITION.as_bytes(),
+            schema::CDR_MESSAGE_ENCODING,
+        )?;
+        let bytes = pose.to_cdr()?;
+        self.write(topic, pose.stamp_ns(), &bytes)
     }
 
     /// Writes a JSON samples message on `topic`.
@@ -265,6 +369,25 @@ mod tests {
         assert_eq!(u32::from_le_bytes(b[8..12].try_into().unwrap()), 500_000_000);
         assert_eq!(u32::from_le_bytes(b[12..16].try_into().unwrap()), 5, "'base' + NUL");
         assert_eq!(JointState::from_cdr(&b).unwrap(), s);
+    }
+
+    #[test]
+    fn pose_stamped_cdr_layout_is_ros2() {
+        let p = PoseStamped::new(2_250_000_000, "world", [0.5, -0.25, 1.0], [0.0, 0.0, 0.6, 0.8]);
+        let b = p.to_cdr().unwrap();
+        assert_eq!(&b[..4], &[0, 1, 0, 0], "CDR little-endian encapsulation");
+        assert_eq!(i32::from_le_bytes(b[4..8].try_into().unwrap()), 2);
+        assert_eq!(u32::from_le_bytes(b[8..12].try_into().unwrap()), 250_000_000);
+        assert_eq!(u32::from_le_bytes(b[12..16].try_into().unwrap()), 6, "'world' + NUL");
+        assert_eq!(&b[16..22], b"world\0");
+        // Doubles align to 8 bytes from the end of the encapsulation header: 18 -> 24.
+        let f = |k: usize| f64::from_le_bytes(b[28 + 8 * k..36 + 8 * k].try_into().unwrap());
+        assert_eq!(
+            [f(0), f(1), f(2), f(3), f(4), f(5), f(6)],
+            [0.5, -0.25, 1.0, 0.0, 0.0, 0.6, 0.8]
+        );
+        assert_eq!(b.len(), 28 + 7 * 8);
+        assert_eq!(PoseStamped::from_cdr(&b).unwrap(), p);
     }
 
     #[test]

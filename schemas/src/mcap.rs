@@ -1,7 +1,8 @@
 //! MCAP channel and message schemas.
 //!
 //! Joint trajectories are written as ROS 2 `sensor_msgs/msg/JointState` in
-//! CDR so that ROS 2 tools and Foxglove open them as they are. Hammer-test
+//! CDR so that ROS 2 tools and Foxglove open them as they are, tool poses as
+//! `geometry_msgs/msg/PoseStamped`. Hammer-test
 //! recordings use spindle's own JSON-encoded message, described by a JSON
 //! Schema embedded in the file, one channel per sensor.
 
@@ -28,6 +29,39 @@ string frame_id
 MSG: builtin_interfaces/Time
 int32 sec
 uint32 nanosec
+";
+
+/// Schema name of ROS 2 stamped poses.
+pub const POSE_STAMPED_SCHEMA_NAME: &str = "geometry_msgs/msg/PoseStamped";
+
+/// The full ROS 2 message definition of `geometry_msgs/msg/PoseStamped`, with
+/// its dependencies, as ROS 2 bag writers embed it.
+pub const POSE_STAMPED_DEFINITION: &str = "\
+std_msgs/Header header
+geometry_msgs/Pose pose
+================================================================================
+MSG: std_msgs/Header
+builtin_interfaces/Time stamp
+string frame_id
+================================================================================
+MSG: builtin_interfaces/Time
+int32 sec
+uint32 nanosec
+================================================================================
+MSG: geometry_msgs/Pose
+geometry_msgs/Point position
+geometry_msgs/Quaternion orientation
+================================================================================
+MSG: geometry_msgs/Point
+float64 x
+float64 y
+float64 z
+================================================================================
+MSG: geometry_msgs/Quaternion
+float64 x 0
+float64 y 0
+float64 z 0
+float64 w 1
 ";
 
 /// Schema name of a block of hammer-test samples from one sensor channel.
