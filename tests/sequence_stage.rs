@@ -182,12 +182,17 @@ struct Row {
     task: String,
     cluster: Option<String>,
     leg: f64,
+    task_time: f64,
     cumulative: f64,
 }
 
 fn tours(out: &Path) -> BTreeMap<String, Vec<Row>> {
+    tours_in(&out.join("tours.parquet"))
+}
+
+fn tours_in(file: &Path) -> BTreeMap<String, Vec<Row>> {
     let mut by_part: BTreeMap<String, Vec<Row>> = BTreeMap::new();
-    for b in read_parquet(&out.join("tours.parquet")).unwrap() {
+    for b in read_parquet(file).unwrap() {
         let s = |n: &str| {
             b.column_by_name(n)
                 .unwrap()
@@ -212,13 +217,14 @@ fn tours(out: &Path) -> BTreeMap<String, Vec<Row>> {
             .downcast_ref::<Int64Array>()
             .unwrap()
             .clone();
-        let (leg, cumulative) = (f("leg_time_s"), f("cumulative_time_s"));
+        let (leg, task_time, cumulative) = (f("leg_time_s"), f("task_time_s"), f("cumulative_time_s"));
         for i in 0..b.num_rows() {
             by_part.entry(part.value(i).to_string()).or_default().push(Row {
                 position: position.value(i),
                 task: task.value(i).to_string(),
                 cluster: cluster.is_valid(i).then(|| cluster.value(i).to_string()),
                 leg: leg.value(i),
+                task_time: task_time.value(i),
                 cumulative: cumulative.value(i),
             });
         }
@@ -329,6 +335,7 @@ fn check_tour(p: &GenPart, rows: &[Row], cycle: f64) {
     }
     let mut total = 0.0;
     for (k, r) in rows.iter().enumerate() {
+        assert_eq!(r.task_time, 0.0, "{}: generated tasks take no time of their own", p.id);
         let expected = match (k, closed) {
             (0, true) => p.time(order[n - 1], order[0]),
             (0, false) => 0.0,
@@ -528,10 +535,12 @@ fn bad_cost_rows_fail_their_part_with_the_row() {
         messages["g"]
     );
     assert!(
-        messages["h"].contains("task x has no feasible motion to any other task"),
-        "{}",
+        messages["h"].contains("task x dropped from the sequence: no feasible motion to any other task")
+            && messages["h"].contains("data row 20: feasible = false"),
+        "a task without one feasible pair is left out, the rest sequenced: {}",
         messages["h"]
     );
+    assert_eq!(summaries(&out)["h"].3, 3, "part h: y, z, w");
     assert!(
         messages["i"].contains("cluster #0")
             && messages["i"].contains("feasible moves: w only to y, z; x only to y, z"),
@@ -540,6 +549,12 @@ fn bad_cost_rows_fail_their_part_with_the_row() {
     );
     assert!(!messages.contains_key("a"), "part a is fine: {messages:?}");
     assert_eq!(summaries(&out)["a"].3, 3);
+    let m = manifest(&out);
+    assert_eq!(
+        count(&m, "order", "failed"),
+        8,
+        "b to g and i fail, h completes with a row-level error, a is fine"
+    );
     assert_eq!(tours(&out)["a"][0].task, "x", "part a starts at x");
 }
 
@@ -884,6 +899,661 @@ fn out_of_range_parameters_are_rejected_before_running() {
             stderr(&out).contains(needle) && stderr(&out).contains("stage 'order'"),
             "{param}: {}",
             stderr(&out)
+        );
+    }
+}
+
+/// A float column of a table by part (first row of each part); `None` where empty.
+fn f64_by_part(file: &Path, column: &str) -> BTreeMap<String, Option<f64>> {
+    let mut m = BTreeMap::new();
+    for b in read_parquet(file).unwrap() {
+        let part = b
+            .column_by_name("part")
+            .unwrap()
+            .as_any()
+            .downcast_ref::<StringArray>()
+            .unwrap()
+            .clone();
+        let c = b
+            .column_by_name(column)
+            .unwrap_or_else(|| panic!("column {column}"))
+            .as_any()
+            .downcast_ref::<Float64Array>()
+            .unwrap()
+            .clone();
+        for i in 0..b.num_rows() {
+            m.entry(part.value(i).to_string())
+                .or_insert_with(|| c.is_valid(i).then(|| c.value(i)));
+        }
+    }
+    m
+}
+
+/// Every row-level error, by part.
+fn errors_by_part(out: &Path) -> BTreeMap<String, Vec<String>> {
+    let mut m: BTreeMap<String, Vec<String>> = BTreeMap::new();
+    for b in read_parquet(&out.join("errors.parquet")).unwrap() {
+        let col = |n: &str| {
+            b.column_by_name(n)
+                .unwrap()
+                .as_any()
+                .downcast_ref::<StringArray>()
+                .unwrap()
+                .clone()
+        };
+        let (part, msg) = (col("part"), col("message"));
+        for i in 0..b.num_rows() {
+            m.entry(part.value(i).to_string())
+                .or_default()
+                .push(msg.value(i).to_string());
+        }
+    }
+    m
+}
+
+/// Why a pair of an unreachable task is infeasible, as `movement_costs` says it.
+fn unreachable_reason(task: &str) -> String {
+    format!("task {task} unreachable: all 12 IK solutions over theta collide")
+}
+
+/// The parts as a `costs` table with the planner's reasons: every pair of an
+/// `unreachable` task is infeasible for that task's reason.
+fn reasoned_costs_csv(parts: &[GenPart], unreachable: &[&str]) -> String {
+    let mut s = String::from(
+        "part,task_a,task_b,time_s,theta_a_rad,theta_b_rad,branch_a,branch_b,method,via_count,feasible,reason,coarse_time_s,coarse_theta_a_rad,coarse_theta_b_rad\n",
+    );
+    for p in parts {
+        for (i, a) in p.points.iter().enumerate() {
+            for b in &p.points[i + 1..] {
+                let stuck: Vec<String> = [&a.0, &b.0]
+                    .into_iter()
+                    .filter(|t| unreachable.contains(&t.as_str()))
+                    .map(|t| unreachable_reason(t))
+                    .collect();
+                let reason = if !stuck.is_empty() {
+                    Some(stuck.join("; "))
+                } else if p.is_infeasible(&a.0, &b.0) {
+                    Some("no collision-free path over the roadmap".to_string())
+                } else {
+                    None
+                };
+                match reason {
+                    Some(r) => s.push_str(&format!(
+                        "{},{},{},,0,0,none,none,graph,0,false,{r},,0,0\n",
+                        p.id, a.0, b.0
+                    )),
+                    None => {
+                        let t = p.time(&a.0, &b.0);
+                        s.push_str(&format!(
+                            "{},{},{},{t},0.5,1.0,b0,b0,graph,0,true,,{t},0.5,1.0\n",
+                            p.id, a.0, b.0
+                        ));
+                    }
+                }
+            }
+        }
+    }
+    s
+}
+
+/// `part` without task `gone` and the constraints that name it: what is left to sequence.
+fn without(part: &GenPart, gone: &str) -> GenPart {
+    GenPart {
+        id: part.id,
+        points: part.points.iter().filter(|p| p.0 != gone).cloned().collect(),
+        infeasible: part.infeasible.clone(),
+        constraints: part
+            .constraints
+            .iter()
+            .filter(|c| c.1 != gone && c.2 != gone)
+            .cloned()
+            .collect(),
+    }
+}
+
+#[test]
+fn unreachable_tasks_are_dropped_with_their_constraints_and_reference_orders_evaluated() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut homed = random_points("h", 6, 43);
+    homed.push(("home".into(), [-100.0, -100.0, 300.0]));
+    let stuck = random_points("s", 7, 47);
+    let parts = vec![
+        GenPart {
+            id: "d_cluster",
+            points: random_points("d", 8, 41),
+            infeasible: vec![],
+            constraints: vec![
+                ("cluster", "d00".into(), "c".into()),
+                ("cluster", "d01".into(), "c".into()),
+                ("cluster", "d07".into(), "c".into()),
+                ("forced", "d07".into(), "d02".into()),
+                ("forbidden", "d07".into(), "d03".into()),
+                ("forced", "d04".into(), "d05".into()),
+            ],
+        },
+        GenPart {
+            id: "d_home",
+            points: homed,
+            infeasible: vec![pair("h01", "h02")],
+            constraints: vec![
+                ("start", "home".into(), String::new()),
+                ("end", "home".into(), String::new()),
+            ],
+        },
+        GenPart {
+            id: "d_stuck",
+            points: stuck,
+            infeasible: (2..6).map(|k| pair("s00", &format!("s{k:02}"))).collect(),
+            constraints: vec![],
+        },
+        GenPart {
+            id: "d_none",
+            points: random_points("n", 2, 53),
+            infeasible: vec![pair("n00", "n01")],
+            constraints: vec![],
+        },
+        GenPart {
+            id: "d_badref",
+            points: random_points("b", 5, 59),
+            infeasible: vec![],
+            constraints: vec![],
+        },
+    ];
+    let unreachable = ["d07", "home", "s06"];
+    std::fs::write(dir.path().join("costs.csv"), reasoned_costs_csv(&parts, &unreachable)).unwrap();
+    std::fs::write(dir.path().join("constraints.csv"), constraints_csv(&parts)).unwrap();
+    let mut reference = String::from("part,position,task\n");
+    for (part, tasks) in [
+        ("d_cluster", (0..8).map(|k| format!("d{k:02}")).collect::<Vec<_>>()),
+        ("d_home", (0..6).map(|k| format!("h{k:02}")).collect()),
+        ("d_badref", (0..4).map(|k| format!("b{k:02}")).collect()),
+    ] {
+        for (k, t) in tasks.iter().enumerate() {
+            reference.push_str(&format!("{part},{},{t}\n", 10 * (k + 1)));
+        }
+    }
+    std::fs::write(dir.path().join("reference_orders.csv"), reference).unwrap();
+    let p = write_pipeline(
+        dir.path(),
+        r#"[pipeline]
+name = "sequence-dropped"
+out_dir = "out"
+seed = 3
+
+[sources]
+costs = { path = "costs.csv" }
+cons = { path = "constraints.csv" }
+reference = { path = "reference_orders.csv" }
+
+[[stage]]
+id = "order"
+kind = "sequence"
+inputs = { costs = "costs", constraints = "cons", reference = "reference" }
+"#,
+    );
+    let run = spindle(&["run", p.to_str().unwrap(), "--quiet"]);
+    assert_eq!(code(&run), 2, "{}", stderr(&run));
+    let out = dir.path().join("out");
+    let m = manifest(&out);
+    assert_eq!(count(&m, "order", "items"), 5);
+    assert_eq!(
+        count(&m, "order", "failed"),
+        5,
+        "d_stuck, d_none and d_badref fail, the other two complete with row-level errors"
+    );
+    let errors = errors_by_part(&out);
+    let has = |part: &str, needle: &str| errors[part].iter().any(|e| e.contains(needle));
+
+    let tours = tours(&out);
+    let sums = summaries(&out);
+    let summary = out.join("tour_summary.parquet");
+    let dropped: BTreeMap<String, i64> = read_parquet(&summary)
+        .unwrap()
+        .iter()
+        .flat_map(|b| {
+            let part = b
+                .column_by_name("part")
+                .unwrap()
+                .as_any()
+                .downcast_ref::<StringArray>()
+                .unwrap()
+                .clone();
+            let n = b
+                .column_by_name("dropped_tasks")
+                .unwrap()
+                .as_any()
+                .downcast_ref::<Int64Array>()
+                .unwrap()
+                .clone();
+            (0..b.num_rows())
+                .map(move |i| (part.value(i).to_string(), n.value(i)))
+                .collect::<Vec<_>>()
+        })
+        .collect();
+    let reference_s = f64_by_part(&summary, "reference_cycle_time_s");
+
+    let cluster = without(&parts[0], "d07");
+    check_tour(&cluster, &tours["d_cluster"], sums["d_cluster"].0);
+    assert_eq!((sums["d_cluster"].3, dropped["d_cluster"]), (7, 1));
+    assert!(
+        has("d_cluster", "task d07 dropped from the sequence (it leaves cluster c)")
+            && has("d_cluster", &unreachable_reason("d07")),
+        "{:?}",
+        errors["d_cluster"]
+    );
+    assert!(
+        has("d_cluster", "forced connection d07-d02 removed: task d07 is dropped"),
+        "{:?}",
+        errors["d_cluster"]
+    );
+    assert!(!has("d_cluster", "d07-d03"), "a forbidden connection goes silently");
+    assert!(
+        has(
+            "d_cluster",
+            "reference_orders.csv: the reference order is evaluated without the dropped task d07"
+        ),
+        "{:?}",
+        errors["d_cluster"]
+    );
+    let listed: Vec<String> = (0..7).map(|k| format!("d{k:02}")).collect();
+    let by_hand: f64 = (0..7).map(|k| cluster.time(&listed[k], &listed[(k + 1) % 7])).sum();
+    let got = reference_s["d_cluster"].expect("the reference order has a time");
+    assert!(close(got, by_hand), "reference {got} s = {by_hand} s from the costs");
+    assert!(
+        got >= sums["d_cluster"].0 - 1e-9,
+        "the optimum is never slower than the reference"
+    );
+
+    let home = without(&parts[1], "home");
+    check_tour(&home, &tours["d_home"], sums["d_home"].0);
+    assert_eq!((sums["d_home"].3, dropped["d_home"]), (6, 1));
+    for needle in [
+        "start task home is dropped; the part is sequenced without a fixed start",
+        "end task home is dropped; the part is sequenced without a fixed end",
+        "task home dropped from the sequence: no feasible motion to any other task: task home unreachable",
+        "the reference order has no time: it moves h01 -> h02, which has no feasible motion: no collision-free path over the roadmap",
+    ] {
+        assert!(has("d_home", needle), "{needle}: {:?}", errors["d_home"]);
+    }
+    assert_eq!(reference_s["d_home"], None, "an infeasible reference has no time");
+
+    let stuck = &errors["d_stuck"];
+    assert_eq!(stuck.len(), 1, "a failed part is one row: {stuck:?}");
+    assert!(
+        stuck[0].contains("s00 only to s01") && stuck[0].contains("task s06 dropped from the sequence"),
+        "the solver's reason, and what was dropped before: {}",
+        stuck[0]
+    );
+    assert!(
+        errors["d_none"][0].contains("no two tasks of the part have a feasible motion between them"),
+        "{:?}",
+        errors["d_none"]
+    );
+    assert!(
+        errors["d_badref"][0].contains("reference_orders.csv: the part's reference order misses task b04"),
+        "{:?}",
+        errors["d_badref"]
+    );
+    for part in ["d_stuck", "d_none", "d_badref"] {
+        assert!(
+            !tours.contains_key(part) && !sums.contains_key(part),
+            "{part} writes no rows"
+        );
+    }
+}
+
+/// Tasks 12-19 (the top) of the thesis 4.3 part, with its boxes and
+/// 45-degree tool head; tasks 13 and 19 grind paths of their own.
+const TOP_OF_43: &str = r#"id = "top43"
+robot = "viper_s650"
+tool = { xyz_mm = [0, 0, 100], rpy_deg = [0, 45, 0] }
+
+[[obstacles]]
+id = "bottom"
+shape = { kind = "box", center_mm = [450, 0, 39.2], half_extents_mm = [70, 80, 40.8] }
+
+[[obstacles]]
+id = "middle"
+shape = { kind = "box", center_mm = [450, 0, 95], half_extents_mm = [40, 50, 15] }
+
+[[obstacles]]
+id = "pyramid"
+shape = { kind = "box", center_mm = [450, 0, 120], half_extents_mm = [15, 15, 10] }
+
+[[obstacles]]
+id = "table"
+role = "fixture"
+shape = { kind = "half_space", plane = [0, 0, -1, 1.6] }
+"#;
+
+/// id, position (mm) and time in the task (s) of the tasks of [`TOP_OF_43`]; all point down (rpy 180, 0, 0).
+const TOP_TASKS: [(&str, [f64; 3], f64); 8] = [
+    ("12", [417.0, -40.0, 110.5], 0.0),
+    ("13", [417.0, 40.0, 110.5], 0.25),
+    ("14", [483.0, -40.0, 110.5], 0.0),
+    ("15", [483.0, 40.0, 110.5], 0.0),
+    ("16", [442.0, -7.0, 130.5], 0.0),
+    ("17", [442.0, 7.0, 130.5], 0.0),
+    ("18", [458.0, -7.0, 130.5], 0.0),
+    ("19", [458.0, 7.0, 130.5], 0.4),
+];
+
+fn top_of_43_toml() -> String {
+    let mut s = TOP_OF_43.to_string();
+    for (id, p, d) in TOP_TASKS {
+        s.push_str(&format!(
+            "\n[[tasks]]\nid = \"{id}\"\nposition_mm = [{}, {}, {}]\nrpy_deg = [180, 0, 0]\n",
+            p[0], p[1], p[2]
+        ));
+        if d > 0.0 {
+            s.push_str(&format!("path = {{ duration_s = {d} }}\n"));
+        }
+    }
+    s
+}
+
+/// Checks one assembled cycle: task times in the tour, summary and cycle
+/// tables, and the MCAP's joint states and tool poses (forward kinematics of
+/// the part's tool, held still during task time).
+fn check_cycle(out: &Path, tours_file: &str, summary_file: &str, cycles_file: &str, mcap: &str) {
+    use spindle_pipeline::mcapio::{read_messages, JointState, PoseStamped};
+    let rows = tours_in(&out.join(tours_file)).remove("top43").unwrap();
+    let time_of = |task: &str| TOP_TASKS.iter().find(|t| t.0 == task).unwrap().2;
+    let in_tasks: f64 = TOP_TASKS.iter().map(|t| t.2).sum();
+    for (k, r) in rows.iter().enumerate() {
+        assert_eq!(r.task_time, time_of(&r.task), "{tours_file}: time in task {}", r.task);
+        if k > 0 {
+            let expected = rows[k - 1].cumulative + rows[k - 1].task_time + r.leg;
+            assert!(
+                close(r.cumulative, expected),
+                "{tours_file}: {} reached at {}, not {expected}",
+                r.task,
+                r.cumulative
+            );
+        }
+    }
+    let summary = out.join(summary_file);
+    let col = |c: &str| f64_by_part(&summary, c)["top43"].unwrap();
+    let (cycle, motion, task) = (col("cycle_time_s"), col("motion_time_s"), col("task_time_s"));
+    assert!(
+        close(task, in_tasks) && close(cycle, motion + in_tasks),
+        "{summary_file}: {cycle} = {motion} + {task}"
+    );
+    let legs: f64 = rows.iter().map(|r| r.leg).sum();
+    assert!(close(motion, legs), "{summary_file}: motion {motion} = the legs {legs}");
+    assert!(col("lower_bound_s") <= cycle + 1e-9);
+
+    let cycles = out.join(cycles_file);
+    let ccol = |c: &str| f64_by_part(&cycles, c)["top43"].unwrap();
+    assert!(
+        close(ccol("cycle_time_s"), cycle),
+        "{cycles_file}: the cycle of the tour"
+    );
+    assert!(close(ccol("task_time_s"), in_tasks), "{cycles_file}: time in tasks");
+    assert!(
+        (ccol("motion_time_s") - motion).abs() < 1e-6,
+        "{cycles_file}: motion {} = {motion}",
+        ccol("motion_time_s")
+    );
+
+    let bytes = std::fs::read(out.join(mcap)).unwrap();
+    let msgs = read_messages(mcap, &bytes).unwrap();
+    let joints: Vec<_> = msgs.iter().filter(|m| m.topic == "/joint_states").collect();
+    let poses: Vec<_> = msgs.iter().filter(|m| m.topic == "/tool_pose").collect();
+    assert_eq!(joints.len() + poses.len(), msgs.len(), "two channels");
+    assert!(poses.iter().all(|m| m.schema == "geometry_msgs/msg/PoseStamped"));
+    assert!(joints.iter().all(|m| m.schema == "sensor_msgs/msg/JointState"));
+    let closed = rows[0].leg > 0.0;
+    let n = rows.len();
+    let samples = read_parquet(&out.join("motion_samples.parquet")).unwrap();
+    let mut per_pair: BTreeMap<(String, String), usize> = BTreeMap::new();
+    for b in &samples {
+        let col = |c: &str| {
+            b.column_by_name(c)
+                .unwrap()
+                .as_any()
+                .downcast_ref::<StringArray>()
+                .unwrap()
+                .clone()
+        };
+        let (a, z) = (col("task_a"), col("task_b"));
+        for i in 0..b.num_rows() {
+            *per_pair
+                .entry((a.value(i).to_string(), z.value(i).to_string()))
+                .or_default() += 1;
+        }
+    }
+    let legs_n = if closed { n } else { n - 1 };
+    let sampled: usize = (0..legs_n)
+        .map(|k| {
+            let (a, z) = (rows[k].task.clone(), rows[(k + 1) % n].task.clone());
+            per_pair
+                .get(&(a.clone(), z.clone()))
+                .or(per_pair.get(&(z, a)))
+                .copied()
+                .unwrap()
+        })
+        .sum();
+    let holds = TOP_TASKS.iter().filter(|t| t.2 > 0.0).count();
+    assert_eq!(
+        joints.len(),
+        sampled + holds,
+        "{mcap}: every sample, plus one message ending each task's hold"
+    );
+    assert_eq!(poses.len(), joints.len(), "{mcap}: a tool pose per joint state");
+
+    let robot = spindle_pipeline::robots::load_model("viper_s650").unwrap().model;
+    let tool = nalgebra::Isometry3::from_parts(
+        nalgebra::Translation3::new(0.0, 0.0, 0.1),
+        nalgebra::UnitQuaternion::from_euler_angles(0.0, 45f64.to_radians(), 0.0),
+    );
+    let robot = robot.with_tool(tool, robot.r_tool_m()).unwrap();
+    let states: Vec<JointState> = joints.iter().map(|m| JointState::from_cdr(&m.data).unwrap()).collect();
+    for (k, (j, p)) in joints.iter().zip(&poses).enumerate() {
+        let pose = PoseStamped::from_cdr(&p.data).unwrap();
+        assert_eq!((pose.stamp_ns(), p.log_time_ns), (states[k].stamp_ns(), j.log_time_ns));
+        assert_eq!(pose.frame_id(), "world");
+        let fk = spindle_geometry::fk::fk_tool(&robot, &states[k].position).unwrap();
+        let [x, y, z] = pose.position_m();
+        let [qx, qy, qz, qw] = pose.orientation_xyzw();
+        let q = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(qw, qx, qy, qz));
+        assert!(
+            (fk.translation.vector - nalgebra::Vector3::new(x, y, z)).norm() < 1e-12 && q.angle_to(&fk.rotation) < 1e-9,
+            "{mcap}: pose {k} is the forward kinematics of its joint state"
+        );
+    }
+    // The cycle starts at the first task: the tool tip on its contact point, spindle axis pointing down.
+    let first = TOP_TASKS.iter().find(|t| t.0 == rows[0].task).unwrap().1;
+    let start = PoseStamped::from_cdr(&poses[0].data).unwrap();
+    let at = nalgebra::Vector3::from(start.position_m()) - nalgebra::Vector3::from(first) * 1e-3;
+    assert!(
+        at.norm() < 1e-6,
+        "{mcap}: the tool tip starts {} m off task {}",
+        at.norm(),
+        rows[0].task
+    );
+    let [qx, qy, qz, qw] = start.orientation_xyzw();
+    let axis =
+        nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(qw, qx, qy, qz)) * nalgebra::Vector3::z();
+    assert!(
+        (axis + nalgebra::Vector3::z()).norm() < 1e-6,
+        "{mcap}: spindle axis {axis:?}"
+    );
+    // During a task's time the robot holds still: two states with the same joints that far apart.
+    for (id, _, d) in TOP_TASKS.iter().filter(|t| t.2 > 0.0) {
+        let held = states.windows(2).any(|w| {
+            w[0].position == w[1].position && (w[1].stamp_ns() as f64 - w[0].stamp_ns() as f64 - d * 1e9).abs() <= 2.0
+        });
+        assert!(held, "{mcap}: the robot holds still for task {id}'s {d} s");
+    }
+    let end_s = states.last().unwrap().stamp_ns() as f64 * 1e-9;
+    assert!(
+        (end_s - cycle).abs() < 1e-6,
+        "{mcap}: the last state at {end_s} s ends the {cycle} s cycle"
+    );
+}
+
+#[test]
+fn task_time_from_task_reach_in_tours_cycles_and_a_held_still_mcap_with_tool_poses() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::create_dir(dir.path().join("parts")).unwrap();
+    std::fs::write(dir.path().join("parts/top43.toml"), top_of_43_toml()).unwrap();
+    std::fs::write(
+        dir.path().join("ends.csv"),
+        "part,kind,a,b\ntop43,start,12,\ntop43,end,19,\n",
+    )
+    .unwrap();
+    let p = write_pipeline(
+        dir.path(),
+        r#"[pipeline]
+name = "cycle"
+out_dir = "out"
+seed = 9
+
+[sources]
+parts = { path = "parts", format = "toml" }
+robot = { model = "viper_s650" }
+ends = { path = "ends.csv" }
+
+[[stage]]
+id = "costs"
+kind = "movement_costs"
+inputs = { parts = "parts", robot = "robot" }
+redundancy = { steps_deg = [30, 5] }
+motions = false
+
+[[stage]]
+id = "tour"
+kind = "sequence"
+inputs = { costs = "costs.costs", task_reach = "costs.task_reach" }
+
+[[stage]]
+id = "path"
+kind = "sequence"
+inputs = { costs = "costs.costs", task_reach = "costs.task_reach", constraints = "ends" }
+outputs = { tours = "path_tours", tour_summary = "path_summary" }
+
+[[stage]]
+id = "cycle"
+kind = "trajectories"
+inputs = { tours = "tour.tours", motions = "costs.motion_samples", robot = "robot", parts = "parts" }
+
+[[stage]]
+id = "path_cycle"
+kind = "trajectories"
+inputs = { tours = "path.tours", motions = "costs.motion_samples", robot = "robot", parts = "parts" }
+outputs = { cycles = "path_cycles" }
+"#,
+    );
+    let run = spindle(&["run", p.to_str().unwrap(), "--quiet"]);
+    assert_eq!(code(&run), 0, "{}", stderr(&run));
+    let out = dir.path().join("out");
+    check_cycle(
+        &out,
+        "tours.parquet",
+        "tour_summary.parquet",
+        "cycles.parquet",
+        "cycle/cycle/top43.mcap",
+    );
+    let path = &tours_in(&out.join("path_tours.parquet"))["top43"];
+    assert_eq!(
+        (path[0].task.as_str(), path[7].task.as_str()),
+        ("12", "19"),
+        "open path 12 -> 19"
+    );
+    check_cycle(
+        &out,
+        "path_tours.parquet",
+        "path_summary.parquet",
+        "path_cycles.parquet",
+        "path_cycle/cycle/top43.mcap",
+    );
+}
+
+#[test]
+fn task_time_from_the_catalog_must_agree_with_task_reach() {
+    let dir = tempfile::tempdir().unwrap();
+    let parts = vec![
+        GenPart {
+            id: "k_agree",
+            points: random_points("k", 6, 61),
+            infeasible: vec![],
+            constraints: vec![],
+        },
+        GenPart {
+            id: "k_clash",
+            points: random_points("k", 6, 67),
+            infeasible: vec![],
+            constraints: vec![],
+        },
+    ];
+    let catalog = dir.path().join("parts");
+    std::fs::create_dir(&catalog).unwrap();
+    let mut reach = String::from("part,task,reachable,feasible_thetas,thetas_tried,reason,task_duration_s\n");
+    for p in &parts {
+        let toml = catalog_toml(p, &[]).replace("id = \"k01\"\n", "id = \"k01\"\npath = { duration_s = 0.5 }\n");
+        std::fs::write(catalog.join(format!("{}.toml", p.id)), toml).unwrap();
+        for (t, _) in &p.points {
+            let d = match (p.id, t.as_str()) {
+                (_, "k01") if p.id == "k_agree" => 0.5,
+                ("k_clash", "k01") => 0.7,
+                _ => 0.0,
+            };
+            reach.push_str(&format!("{},{t},true,12,12,,{d}\n", p.id));
+        }
+    }
+    std::fs::write(dir.path().join("costs.csv"), movement_costs_csv(&parts)).unwrap();
+    std::fs::write(dir.path().join("reach.csv"), reach).unwrap();
+    let p = write_pipeline(
+        dir.path(),
+        r#"[pipeline]
+name = "task-times"
+out_dir = "out"
+
+[sources]
+costs = { path = "costs.csv" }
+parts = { path = "parts", format = "toml" }
+reach = { path = "reach.csv" }
+
+[[stage]]
+id = "order"
+kind = "sequence"
+inputs = { costs = "costs", parts = "parts", task_reach = "reach" }
+"#,
+    );
+    let run = spindle(&["run", p.to_str().unwrap(), "--quiet"]);
+    assert_eq!(code(&run), 2, "{}", stderr(&run));
+    let out = dir.path().join("out");
+    let errors = errors_by_part(&out);
+    assert!(
+        errors["k_clash"][0].contains("reach.csv: data row 8: task_duration_s of task 'k01' is 0.7 s, the catalog")
+            && errors["k_clash"][0].contains("k_clash.toml gives 0.5 s"),
+        "{:?}",
+        errors["k_clash"]
+    );
+    assert!(!errors.contains_key("k_agree"), "{errors:?}");
+    let rows = &tours(&out)["k_agree"];
+    for r in rows {
+        assert_eq!(r.task_time, if r.task == "k01" { 0.5 } else { 0.0 }, "task {}", r.task);
+    }
+    let summary = out.join("tour_summary.parquet");
+    let (cycle, motion, task) = (
+        f64_by_part(&summary, "cycle_time_s")["k_agree"].unwrap(),
+        f64_by_part(&summary, "motion_time_s")["k_agree"].unwrap(),
+        f64_by_part(&summary, "task_time_s")["k_agree"].unwrap(),
+    );
+    assert!(
+        close(task, 0.5) && close(cycle, motion + 0.5),
+        "{cycle} = {motion} + {task}"
+    );
+    let legs: f64 = rows.iter().map(|r| r.leg).sum();
+    assert!(close(legs, motion), "motion {motion} = the legs {legs}");
+    for k in 1..rows.len() {
+        let expected = rows[k - 1].cumulative + rows[k - 1].task_time + rows[k].leg;
+        assert!(
+            close(rows[k].cumulative, expected),
+            "{} reached after the time in k01",
+            rows[k].task
         );
     }
 }

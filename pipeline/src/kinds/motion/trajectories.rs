@@ -1,19 +1,31 @@
 //! `trajectories`: assembles each part's full cycle along its tour from the
 //! pair motions chosen by `movement_costs` (thesis 3.6.1, 4.3), one item per
 //! part. A leg from task i to task j uses the motion of the pair (i, j), or
-//! that of (j, i) played backwards; the robot holds still at each task for
-//! the rest of the tour's leg time (the task's own path).
+//! that of (j, i) played backwards. During a task's own time (the tours'
+//! `task_time_s`, its grinding path of thesis 3.7) the robot holds still in
+//! the configuration it arrived in: the catalog gives a path as tool-tip
+//! waypoints, not joints, and the pair motions start and end at the task
+//! pose. The first task's time comes before the first leg; an open path
+//! holds at its last task after the last leg.
 //!
-//! Outputs: `cycles` (part, cycle, motion and task time) and a side file
-//! `cycle/<part>.mcap` with the whole cycle as ROS 2
-//! `sensor_msgs/msg/JointState` on `/joint_states`.
+//! Outputs: `cycles` (part; cycle time = legs + tasks, time in the pair
+//! motions, time in the tasks) and a side file `cycle/<part>.mcap` with the
+//! whole cycle as ROS 2 `sensor_msgs/msg/JointState` on `/joint_states` and,
+//! for every joint state at the same stamp, the tool pose by forward
+//! kinematics as `geometry_msgs/msg/PoseStamped` on `/tool_pose` (frame
+//! `world`). The tool and the robot's base are the part's (catalog `tool` and
+//! `base`, as `movement_costs` planned with them) when the optional `parts`
+//! catalog is wired, else the robot model's own.
 
 use crate::data::{f64_col, group_rows, i64_col, input, str_col, take_rows, Fingerprint};
 use crate::kinds::batch;
-use crate::mcapio::{JointState, McapBuffer};
+use crate::kinds::sequence::tours::{catalog_origin, load_catalog, CatalogEntry};
+use crate::mcapio::{JointState, McapBuffer, PoseStamped};
 use crate::registry::{DataKind, InputSpec, Item, ItemOutput, PrepareContext, PreparedStage, StageKind};
 use crate::robots;
 use arrow::array::{Array, ArrayRef, Float64Array, Int64Array, ListArray, RecordBatch, StringArray};
+use spindle_geometry::fk::fk_tool;
+use spindle_geometry::RobotModel;
 use std::collections::BTreeMap;
 use std::sync::Arc;
 
@@ -37,7 +49,13 @@ static INPUTS: &[InputSpec] = &[
         name: "robot",
         data: DataKind::Robot,
         optional: false,
-        doc: "robot model (for joint names)",
+        doc: "robot model (joint names, forward kinematics of the tool pose)",
+    },
+    InputSpec {
+        name: "parts",
+        data: DataKind::Catalog,
+        optional: true,
+        doc: "part catalog: each part's tool and base for the tool pose (default: the robot model's)",
     },
 ];
 
@@ -46,7 +64,7 @@ impl StageKind for Trajectories {
         "trajectories"
     }
     fn summary(&self) -> &'static str {
-        "full-cycle joint trajectory of each part along its tour, as ROS 2 JointState MCAP and a cycle table (thesis 3.6.1, 4.3)"
+        "full-cycle joint trajectory and tool pose of each part along its tour, as ROS 2 JointState and PoseStamped MCAP and a cycle table (thesis 3.6.1, 4.3)"
     }
     fn inputs(&self) -> &'static [InputSpec] {
         INPUTS
@@ -67,6 +85,7 @@ impl StageKind for Trajectories {
         let tours = input(ctx.inputs, "tours")?.table("tours")?;
         let motions = input(ctx.inputs, "motions")?.table("motions")?;
         let robot = robots::load_input(input(ctx.inputs, "robot")?, "robot")?;
+        let catalog = ctx.inputs.get("parts").map(load_catalog).transpose()?;
         let names: Vec<String> = robot.model.joints().iter().map(|j| j.name.clone()).collect();
         let motion_groups: BTreeMap<String, Vec<u32>> =
             group_rows(&motions.batch, "part", "part")?.into_iter().collect();
@@ -75,24 +94,69 @@ impl StageKind for Trajectories {
         for (part, rows) in group_rows(&tours.batch, "part", "part")? {
             let tour = take_rows(&tours.batch, &rows)?;
             let samples = take_rows(&motions.batch, motion_groups.get(&part).map_or(&[][..], Vec::as_slice))?;
-            let fingerprint = Fingerprint::new()
+            let mut fingerprint = Fingerprint::new()
                 .bytes(robot.fingerprint.as_bytes())
                 .batch(&tour)?
-                .batch(&samples)?
-                .finish();
+                .batch(&samples)?;
+            let model = match &catalog {
+                None => Ok(robot.model.clone()),
+                Some(catalog) => match catalog.get(&part) {
+                    Some(Ok(entry)) => {
+                        fingerprint = fingerprint.bytes(entry.hash.as_bytes());
+                        mounted(&robot.model, entry)
+                    }
+                    Some(Err(e)) => Err(e.clone()),
+                    None => Err(format!("part '{part}' is not in the catalog {}", catalog_origin(ctx))),
+                },
+            };
+            if let Err(e) = &model {
+                fingerprint = fingerprint.bytes(e.as_bytes());
+            }
             items.push(Item {
                 id: part.clone(),
-                fingerprint,
+                fingerprint: fingerprint.finish(),
             });
-            parts.push((part, tour, samples));
+            parts.push(PartCycle {
+                part,
+                tour,
+                samples,
+                model,
+            });
         }
         Ok(Box::new(Prepared { items, parts, names }))
     }
 }
 
+/// The robot as the part mounts it: the part's base and tool, as the planner used them.
+fn mounted(robot: &RobotModel, entry: &CatalogEntry) -> Result<RobotModel, String> {
+    // Only the mounting matters here; obstacles (and their mesh files) are movement_costs' business.
+    let mut mount = entry.part.clone();
+    mount.obstacles.clear();
+    let resolved = mount
+        .validate(robot.name(), &|_| None)
+        .map_err(|e| format!("{}: {e}", entry.origin))?;
+    let mut model = robot
+        .with_base(resolved.world_from_base * robot.world_from_base())
+        .map_err(|e| format!("{}: {e}", entry.origin))?;
+    if let Some(t) = resolved.flange_from_tool {
+        model = model
+            .with_tool(t, model.r_tool_m())
+            .map_err(|e| format!("{}: {e}", entry.origin))?;
+    }
+    Ok(model)
+}
+
+/// One part's tour, its pair motions and the robot that executes them.
+struct PartCycle {
+    part: String,
+    tour: RecordBatch,
+    samples: RecordBatch,
+    model: Result<RobotModel, String>,
+}
+
 struct Prepared {
     items: Vec<Item>,
-    parts: Vec<(String, RecordBatch, RecordBatch)>,
+    parts: Vec<PartCycle>,
     names: Vec<String>,
 }
 
@@ -121,22 +185,73 @@ fn motions_by_pair(samples: &RecordBatch) -> Result<BTreeMap<(String, String), M
     Ok(out)
 }
 
+/// The cycle's MCAP: each joint state with its tool pose at the same stamp.
+struct CycleMcap<'a> {
+    mcap: McapBuffer,
+    model: &'a RobotModel,
+    names: &'a [String],
+    /// The last configuration written.
+    last: Option<Vec<f64>>,
+}
+
+impl CycleMcap<'_> {
+    fn state(&mut self, t_s: f64, q: &[f64]) -> Result<(), String> {
+        let stamp = (t_s * 1e9).round() as u64;
+        let tool = fk_tool(self.model, q).map_err(|e| format!("tool pose at {t_s} s: {e}"))?;
+        let (p, r) = (tool.translation.vector, tool.rotation);
+        self.mcap.joint_state(
+            "/joint_states",
+            &JointState::new(stamp, "base", self.names.to_vec(), q.to_vec(), Vec::new()),
+        )?;
+        self.mcap.pose_stamped(
+            "/tool_pose",
+            &PoseStamped::new(stamp, "world", [p.x, p.y, p.z], [r.i, r.j, r.k, r.w]),
+        )?;
+        self.last = Some(q.to_vec());
+        Ok(())
+    }
+
+    /// Holds the last configuration until `t_s` (the end of a task's own time).
+    fn hold_until(&mut self, t_s: f64) -> Result<(), String> {
+        match self.last.clone() {
+            Some(q) => self.state(t_s, &q),
+            None => Ok(()),
+        }
+    }
+}
+
 impl PreparedStage for Prepared {
     fn items(&self) -> &[Item] {
         &self.items
     }
 
     fn run_item(&self, index: usize) -> Result<ItemOutput, String> {
-        let (part, tour, samples) = &self.parts[index];
+        let PartCycle {
+            part,
+            tour,
+            samples,
+            model,
+        } = &self.parts[index];
+        let model = model.as_ref().map_err(Clone::clone)?;
         let pairs = motions_by_pair(samples)?;
         let position = i64_col(tour, "position")?;
         let task = str_col(tour, "task")?;
         let leg = f64_col(tour, "leg_time_s")?;
-        let mut order: Vec<(i64, String, f64)> = (0..tour.num_rows())
-            .map(|i| (position.value(i), task.value(i).to_string(), leg.value(i)))
+        let in_task = f64_col(tour, "task_time_s")?;
+        // (position, task, leg reaching it, time in it)
+        let mut order: Vec<(i64, String, f64, f64)> = (0..tour.num_rows())
+            .map(|i| {
+                (
+                    position.value(i),
+                    task.value(i).to_string(),
+                    leg.value(i),
+                    in_task.value(i),
+                )
+            })
             .collect();
         order.sort_by_key(|o| o.0);
-        let cycle_time_s: f64 = order.iter().map(|o| o.2).sum();
+        let task_time_s: f64 = order.iter().map(|o| o.3).sum();
+        let cycle_time_s: f64 = order.iter().map(|o| o.2).sum::<f64>() + task_time_s;
         // Position 0 carries the closing leg of a closed tour (zero for an open path).
         let closed = order.first().is_some_and(|o| o.2 > 0.0) && order.len() > 1;
         let mut legs: Vec<(&str, &str)> = order.windows(2).map(|w| (w[0].1.as_str(), w[1].1.as_str())).collect();
@@ -144,21 +259,37 @@ impl PreparedStage for Prepared {
             legs.push((order[order.len() - 1].1.as_str(), order[0].1.as_str()));
         }
 
-        let mut mcap = McapBuffer::in_memory()?;
+        let mut cycle = CycleMcap {
+            mcap: McapBuffer::in_memory()?,
+            model,
+            names: &self.names,
+            last: None,
+        };
         let (mut clock_s, mut motion_time_s, mut missing) = (0.0_f64, 0.0_f64, 0_i64);
-        let mut last_positions: Option<Vec<f64>> = None;
         for (k, (from, to)) in legs.iter().enumerate() {
             let forward = pairs.get(&(from.to_string(), to.to_string()));
             let backward = pairs.get(&(to.to_string(), from.to_string()));
-            let Some((times, positions, reversed)) = forward
+            let motion = forward
                 .map(|(t, q)| (t, q, false))
-                .or_else(|| backward.map(|(t, q)| (t, q, true)))
-            else {
+                .or_else(|| backward.map(|(t, q)| (t, q, true)));
+            let arrival = &order[(k + 1) % order.len()];
+            // A closed tour's last leg returns to the first task, whose time came first.
+            let arrival_task_s = if closed && k + 1 == legs.len() { 0.0 } else { arrival.3 };
+            if k == 0 && order[0].3 > 0.0 {
+                // Still at the first task for its time; the leg's first sample ends the hold.
+                if let Some((_, positions, reversed)) = motion {
+                    if let Some(q) = if reversed { positions.last() } else { positions.first() } {
+                        cycle.state(0.0, q)?;
+                    }
+                }
+                clock_s += order[0].3;
+            }
+            let Some((times, positions, reversed)) = motion else {
                 missing += 1;
+                clock_s += arrival.2 + arrival_task_s;
                 continue;
             };
             let duration = times.last().copied().unwrap_or(0.0);
-            let leg_time = order[(k + 1) % order.len()].2;
             for s in 0..times.len() {
                 let (t, q) = if reversed {
                     let r = times.len() - 1 - s;
@@ -166,25 +297,24 @@ impl PreparedStage for Prepared {
                 } else {
                     (times[s], &positions[s])
                 };
-                let stamp = ((clock_s + t) * 1e9).round() as u64;
-                mcap.joint_state(
-                    "/joint_states",
-                    &JointState::new(stamp, "base", self.names.clone(), q.clone(), Vec::new()),
-                )?;
-                last_positions = Some(q.clone());
+                cycle.state(clock_s + t, q)?;
             }
             motion_time_s += duration;
-            clock_s += duration.max(leg_time);
+            clock_s += duration.max(arrival.2);
+            if arrival_task_s > 0.0 {
+                clock_s += arrival_task_s;
+                cycle.hold_until(clock_s)?;
+            }
         }
         let mut files = Vec::new();
-        if last_positions.is_some() {
-            files.push((format!("cycle/{part}.mcap"), mcap.finish()?));
+        if cycle.last.is_some() {
+            files.push((format!("cycle/{part}.mcap"), cycle.mcap.finish()?));
         }
         let columns: Vec<ArrayRef> = vec![
             Arc::new(StringArray::from(vec![part.as_str()])),
             Arc::new(Float64Array::from(vec![cycle_time_s])),
             Arc::new(Float64Array::from(vec![motion_time_s])),
-            Arc::new(Float64Array::from(vec![(cycle_time_s - motion_time_s).max(0.0)])),
+            Arc::new(Float64Array::from(vec![task_time_s])),
             Arc::new(Int64Array::from(vec![legs.len() as i64])),
             Arc::new(Int64Array::from(vec![missing])),
         ];

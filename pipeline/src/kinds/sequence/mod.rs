@@ -1,6 +1,6 @@
 //! Kinds of the sequence family (`spindle-sequence`).
 
-mod tours;
+pub(crate) mod tours;
 
 use crate::registry::StageKind;
 

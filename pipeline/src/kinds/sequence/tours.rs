@@ -12,16 +12,42 @@
 //! fixed start/end tasks (the safe homes of Test 5: an open path, or a closed
 //! tour through the home when start = end). Catalog homes are used when the
 //! costs have rows for them (first home = start, last = end); otherwise the
-//! part is sequenced without them and a row-level error says so. A part whose
-//! data or constraints admit no tour fails alone with the solver's reason;
-//! the others complete.
+//! part is sequenced without them and a row-level error says so.
+//!
+//! A task without a single feasible pair (unreachable, or walled in) is
+//! dropped from its part's problem and the rest is sequenced: a row-level
+//! error names the task and the reason its cost rows give. The dropped task
+//! leaves its clusters; a forced connection or a fixed start/end with it is
+//! removed, each with a row-level error. A part whose remaining data or
+//! constraints admit no tour fails alone with the solver's reason; the others
+//! complete.
+//!
+//! Time spent in the tasks themselves (thesis 3.7: a grinding path at the
+//! task, the catalog's `path.duration_s`) comes from the catalog when it is
+//! wired, else from the `task_reach` table (its `task_duration_s`, written by
+//! `movement_costs` from the same catalog: the data path for a pipeline that
+//! sequences the costs without the catalog's constraints); when both are
+//! wired they must agree. Every task is visited once, so task time adds the
+//! same amount to every tour and leaves the optimal order unchanged; the
+//! tours' cumulative times and the summary's cycle time include it, and the
+//! summary splits the cycle into motion and task time.
+//!
+//! A `reference_orders` table (input `reference`) gives a part's order as an
+//! operator would choose it (the intuitive order of thesis 4.3, Figure 49):
+//! it is evaluated over the same costs, constraints and task times into the
+//! summary's `reference_cycle_time_s`. A reference that takes an infeasible
+//! move or breaks a constraint gets no time and a row-level error saying why;
+//! one that names an unknown task, or misses one, fails its part.
 //!
 //! When a part's `task_costs` rows name configurations (`config_a`,
 //! `config_b`: tool angle x IK branch), the part is sequenced
 //! configuration-consistently (the generalized TSP of issue 5, beyond the
 //! thesis): one configuration per task, legs costed between the chosen ones,
 //! and the lower bound that of the task-level TSP over the cheapest
-//! configuration pairs (a relaxation).
+//! configuration pairs (a relaxation). That relaxation's tour is what the
+//! thesis method reports (each leg picks its configurations on its own); the
+//! summary gives its time and the time of its order executed with one
+//! configuration per task, so the two methods compare on every such part.
 //!
 //! Results are deterministic: the solver is seeded from the stage seed and
 //! its heuristic capped by `max_iterations`; only a branch-and-bound that
@@ -141,6 +167,18 @@ static INPUTS: &[InputSpec] = &[
         optional: true,
         doc: "clusters, forced/forbidden connections and start/end tasks per part",
     },
+    InputSpec {
+        name: "task_reach",
+        data: DataKind::Table("task_reach"),
+        optional: true,
+        doc: "time spent in each task (task_duration_s), from movement_costs, when the catalog is not wired",
+    },
+    InputSpec {
+        name: "reference",
+        data: DataKind::Table("reference_orders"),
+        optional: true,
+        doc: "a given task order per part (e.g. the intuitive one), evaluated over the same costs",
+    },
 ];
 
 impl StageKind for Sequence {
@@ -175,11 +213,10 @@ impl StageKind for Sequence {
             (None, Some(c)) => c.table("task_costs")?,
             _ => return Err("wire exactly one of the inputs 'costs' (from movement_costs) and 'task_costs'".into()),
         };
-        let constraints = ctx
-            .inputs
-            .get("constraints")
-            .map(|d: &InputData| d.table("constraints"))
-            .transpose()?;
+        let table = |name: &str| ctx.inputs.get(name).map(|d: &InputData| d.table(name)).transpose();
+        let constraints = table("constraints")?;
+        let reach = table("task_reach")?;
+        let reference = table("reference")?;
         let catalog = ctx.inputs.get("parts").map(load_catalog).transpose()?;
         let mut parts: BTreeMap<String, Part> = BTreeMap::new();
         for (id, rows) in group_rows(&costs.batch, "part", "part")? {
@@ -190,6 +227,20 @@ impl StageKind for Sequence {
             for (id, rows) in group_rows(&c.batch, "part", "part")? {
                 let b = take_rows(&c.batch, &rows)?;
                 parts.entry(id).or_default().constraints = Some((rows, b));
+            }
+        }
+        if let Some(r) = reference {
+            for (id, rows) in group_rows(&r.batch, "part", "part")? {
+                let b = take_rows(&r.batch, &rows)?;
+                parts.entry(id).or_default().reference = Some((rows, b));
+            }
+        }
+        // Reach rows only add durations to parts that have costs; a part without costs has no tour.
+        if let Some(r) = reach {
+            for (id, rows) in group_rows(&r.batch, "part", "part")? {
+                if let Some(part) = parts.get_mut(&id) {
+                    part.task_reach = Some((rows.clone(), take_rows(&r.batch, &rows)?));
+                }
             }
         }
         if let Some(catalog) = &catalog {
@@ -214,6 +265,8 @@ impl StageKind for Sequence {
             for (tag, rows) in [
                 (b"costs".as_slice(), &part.costs),
                 (b"constraints".as_slice(), &part.constraints),
+                (b"task_reach".as_slice(), &part.task_reach),
+                (b"reference".as_slice(), &part.reference),
             ] {
                 fp = fp.bytes(tag);
                 if let Some((_, b)) = rows {
@@ -231,28 +284,37 @@ impl StageKind for Sequence {
             options: params.solve_options(ctx.seed),
             costs_origin: costs.origin.clone(),
             constraints_origin: constraints.map(|c| c.origin.clone()).unwrap_or_default(),
+            reach_origin: reach.map(|c| c.origin.clone()).unwrap_or_default(),
+            reference_origin: reference.map(|c| c.origin.clone()).unwrap_or_default(),
         }))
     }
 }
 
-/// One part's inputs: cost and constraint rows (their row numbers in the
-/// input table, and the rows) and its catalog entry when a catalog is wired.
+/// One part's inputs: cost, constraint, reach and reference rows (their row
+/// numbers in the input table, and the rows) and its catalog entry when a
+/// catalog is wired.
 #[derive(Default)]
 struct Part {
     costs: Option<(Vec<u32>, RecordBatch)>,
     constraints: Option<(Vec<u32>, RecordBatch)>,
+    task_reach: Option<(Vec<u32>, RecordBatch)>,
+    reference: Option<(Vec<u32>, RecordBatch)>,
     catalog: Option<Result<CatalogEntry, String>>,
 }
 
 /// A parsed catalog part and where it came from.
 #[derive(Clone)]
-struct CatalogEntry {
-    origin: String,
-    part: CatalogPart,
-    hash: blake3::Hash,
+pub(crate) struct CatalogEntry {
+    /// The part file, for messages.
+    pub(crate) origin: String,
+    /// The parsed part.
+    pub(crate) part: CatalogPart,
+    /// Hash of the file's bytes, for cache keys.
+    pub(crate) hash: blake3::Hash,
 }
 
-fn catalog_origin(ctx: &PrepareContext) -> String {
+/// Where the `parts` catalog input of a stage comes from, for messages.
+pub(crate) fn catalog_origin(ctx: &PrepareContext) -> String {
     match ctx.inputs.get("parts") {
         Some(InputData::Path { path, .. }) => path.display().to_string(),
         _ => "input 'parts'".into(),
@@ -261,7 +323,7 @@ fn catalog_origin(ctx: &PrepareContext) -> String {
 
 /// Reads every per-part TOML file of a catalog, keyed by part id; a file that
 /// does not parse is keyed by its file stem and fails only that part.
-fn load_catalog(data: &InputData) -> Result<BTreeMap<String, Result<CatalogEntry, String>>, String> {
+pub(crate) fn load_catalog(data: &InputData) -> Result<BTreeMap<String, Result<CatalogEntry, String>>, String> {
     let InputData::Path { path, format } = data else {
         return Err("input 'parts' is not a catalog".into());
     };
@@ -317,15 +379,22 @@ struct Prepared {
     options: SolveOptions,
     costs_origin: String,
     constraints_origin: String,
+    reach_origin: String,
+    reference_origin: String,
 }
 
 /// A part's sequencing problem with the names behind its node ids.
 struct Built {
+    /// The sequenced tasks (dropped ones left out), by node id.
     tasks: Vec<String>,
     problem: Problem,
     cluster_names: Vec<String>,
     /// Pairs forbidden because the costs found no feasible motion.
     infeasible: BTreeSet<(usize, usize)>,
+    /// Why each infeasible pair is infeasible.
+    why: BTreeMap<(usize, usize), String>,
+    /// Tasks left out because none of their pairs is feasible.
+    dropped: BTreeSet<String>,
 }
 
 impl Built {
@@ -391,6 +460,83 @@ impl Built {
         }
         best.into_iter().map(|b| b.map(|(_, n)| n.to_string())).collect()
     }
+
+    /// Motion time of a given order under the part's costs and constraints,
+    /// or why it has none (an infeasible move, a broken constraint).
+    fn evaluate(&self, order: &[usize]) -> Result<f64, String> {
+        let n = order.len();
+        let legs = if self.problem.is_closed() {
+            n
+        } else {
+            n.saturating_sub(1)
+        };
+        for k in 0..legs {
+            let (a, b) = (order[k], order[(k + 1) % n]);
+            if let Some(w) = self.why.get(&(a.min(b), a.max(b))) {
+                return Err(format!(
+                    "it moves {} -> {}, which has no feasible motion: {w}",
+                    self.tasks[a], self.tasks[b]
+                ));
+            }
+        }
+        let legs = self
+            .problem
+            .check_sequence(order)
+            .map_err(|e| format!("{e}{}", self.legend()))?;
+        Ok(legs.iter().sum())
+    }
+}
+
+/// A part's pairwise costs as read from its rows, over every task they name.
+struct PairCosts {
+    tasks: Vec<String>,
+    /// Row-major `n x n`; `None` on the diagonal and for infeasible pairs.
+    cost: Vec<Option<f64>>,
+    /// Why each infeasible pair is infeasible, keyed `(min, max)`.
+    why: BTreeMap<(usize, usize), String>,
+}
+
+impl PairCosts {
+    /// Tasks none of whose pairs is feasible.
+    fn walled_in(&self) -> Vec<usize> {
+        let n = self.tasks.len();
+        (0..n)
+            .filter(|&v| n > 1 && (0..n).all(|u| u == v || self.why.contains_key(&(u.min(v), u.max(v)))))
+            .collect()
+    }
+
+    /// What the cost rows of task `v` give as reasons: the parts naming the
+    /// task itself when there are any (`task X unreachable: ...`), else all, at most three.
+    fn reasons(&self, v: usize) -> String {
+        let mut all: Vec<&str> = Vec::new();
+        for (&(a, c), why) in &self.why {
+            if a == v || c == v {
+                for part in why.split("; ") {
+                    if !all.contains(&part) {
+                        all.push(part);
+                    }
+                }
+            }
+        }
+        let own = format!("task {} ", self.tasks[v]);
+        let mine: Vec<&str> = all.iter().copied().filter(|r| r.starts_with(&own)).collect();
+        let shown = if mine.is_empty() { all } else { mine };
+        let mut s = shown.iter().take(3).copied().collect::<Vec<_>>().join("; ");
+        if shown.len() > 3 {
+            s.push_str(&format!("; and {} more", shown.len() - 3));
+        }
+        s
+    }
+}
+
+/// The constraints of a part over the node ids of all its tasks.
+#[derive(Default)]
+struct Constraints {
+    clusters: BTreeMap<String, Vec<usize>>,
+    forced: Vec<(usize, usize)>,
+    forbidden: Vec<(usize, usize)>,
+    start: Option<usize>,
+    end: Option<usize>,
 }
 
 impl Prepared {
@@ -398,14 +544,8 @@ impl Prepared {
         format!("{origin}: data row {}", rows[i] + 1)
     }
 
-    /// The part's problem, plus row-level notes (catalog homes without costs).
-    fn build(&self, part: &Part) -> Result<(Built, Vec<String>), String> {
-        let Some((rows, b)) = &part.costs else {
-            return Err(format!(
-                "{}: the part has constraints but no cost rows",
-                self.constraints_origin
-            ));
-        };
+    /// Reads a part's cost rows: every unordered pair once, a finite time for each feasible one.
+    fn read_costs(&self, rows: &[u32], b: &RecordBatch) -> Result<PairCosts, String> {
         let (ta, tb) = (str_col(b, "task_a")?, str_col(b, "task_b")?);
         let time = f64_col(b, "time_s")?;
         let feasible = bool_col(b)?;
@@ -419,11 +559,9 @@ impl Prepared {
         let n = tasks.len();
         let mut cost: Vec<Option<f64>> = vec![None; n * n];
         let mut seen: BTreeMap<(usize, usize), usize> = BTreeMap::new();
-        let mut forbidden = Vec::new();
         let reason = b
             .column_by_name("reason")
             .and_then(|c| c.as_any().downcast_ref::<StringArray>());
-        // Why each infeasible pair is infeasible, for the messages below.
         let mut why: BTreeMap<(usize, usize), String> = BTreeMap::new();
         for i in 0..b.num_rows() {
             let at = || self.row_at(&self.costs_origin, rows, i);
@@ -443,7 +581,6 @@ impl Prepared {
             }
             seen.insert(key, i);
             if feasible.is_valid(i) && !feasible.value(i) {
-                forbidden.push(key);
                 let stated = reason.filter(|r| r.is_valid(i)).map(|r| r.value(i).to_string());
                 why.insert(key, stated.unwrap_or_else(|| format!("{}: feasible = false", at())));
                 continue;
@@ -473,15 +610,14 @@ impl Prepared {
                 }
             }
         }
-        // Forbidden pairs never enter a tour; any finite cost keeps the matrix valid,
-        // and one above every feasible tour keeps the solver's bounds uninfluenced.
-        let above_all = cost.iter().flatten().sum::<f64>() + 1.0;
-        let matrix = CostMatrix::from_fn(n, |a, c| cost[a * n + c].unwrap_or(above_all))
-            .map_err(|e| format!("{}: {e}", self.costs_origin))?;
-        let mut problem = Problem::new(matrix);
-        problem.forbidden = forbidden;
-        let mut clusters: BTreeMap<String, Vec<usize>> = BTreeMap::new();
-        let (mut start, mut end) = (None, None);
+        Ok(PairCosts { tasks, cost, why })
+    }
+
+    /// Reads the constraints table's and the catalog's constraints of a part,
+    /// plus row-level notes (catalog homes without costs).
+    fn read_constraints(&self, part: &Part, tasks: &[String]) -> Result<(Constraints, Vec<String>), String> {
+        let index: BTreeMap<&str, usize> = tasks.iter().enumerate().map(|(i, t)| (t.as_str(), i)).collect();
+        let mut c = Constraints::default();
         if let Some((rows, cb)) = &part.constraints {
             let (kind, ca, cbb) = (str_col(cb, "kind")?, str_col(cb, "a")?, str_col(cb, "b")?);
             for i in 0..cb.num_rows() {
@@ -499,11 +635,15 @@ impl Prepared {
                         .ok_or_else(|| format!("{}: column 'b' is empty, required by kind '{}'", at(), kind.value(i)))
                 };
                 match kind.value(i) {
-                    "cluster" => clusters.entry(second()?.to_string()).or_default().push(a),
-                    "forced" => problem.forced.push((a, task(second()?)?)),
-                    "forbidden" => problem.forbidden.push((a, task(second()?)?)),
+                    "cluster" => c.clusters.entry(second()?.to_string()).or_default().push(a),
+                    "forced" => c.forced.push((a, task(second()?)?)),
+                    "forbidden" => c.forbidden.push((a, task(second()?)?)),
                     "start" | "end" => {
-                        let slot = if kind.value(i) == "start" { &mut start } else { &mut end };
+                        let slot = if kind.value(i) == "start" {
+                            &mut c.start
+                        } else {
+                            &mut c.end
+                        };
                         if let Some(prev) = slot.replace(a) {
                             return Err(format!(
                                 "{}: a second {} task '{}' (already '{}')",
@@ -534,31 +674,31 @@ impl Prepared {
                     .ok_or_else(|| format!("{origin}: {what} names task '{name}', which has no cost rows"))
             };
             for t in &entry.part.tasks {
-                if let Some(c) = &t.cluster {
-                    clusters
-                        .entry(c.clone())
+                if let Some(cl) = &t.cluster {
+                    c.clusters
+                        .entry(cl.clone())
                         .or_default()
                         .push(task(&t.id.0, "the task list")?);
                 }
             }
-            for c in &entry.part.connections {
-                let what = format!("connection {}-{}", c.a.0, c.b.0);
-                let pair = (task(&c.a.0, &what)?, task(&c.b.0, &what)?);
-                match c.kind {
-                    ConnectionKind::Forced => problem.forced.push(pair),
-                    ConnectionKind::Forbidden => problem.forbidden.push(pair),
+            for conn in &entry.part.connections {
+                let what = format!("connection {}-{}", conn.a.0, conn.b.0);
+                let pair = (task(&conn.a.0, &what)?, task(&conn.b.0, &what)?);
+                match conn.kind {
+                    ConnectionKind::Forced => c.forced.push(pair),
+                    ConnectionKind::Forbidden => c.forbidden.push(pair),
                 }
             }
             let homes: Vec<&str> = entry.part.homes.iter().map(|h| h.id.as_str()).collect();
             if let (Some(first), Some(last)) = (homes.first(), homes.last()) {
                 match (index.get(first), index.get(last)) {
                     (Some(&a), Some(&z)) => {
-                        if start.is_some() || end.is_some() {
+                        if c.start.is_some() || c.end.is_some() {
                             return Err(format!(
                                 "{origin}: the catalog's homes and the constraints table both fix the ends"
                             ));
                         }
-                        (start, end) = (Some(a), Some(z));
+                        (c.start, c.end) = (Some(a), Some(z));
                     }
                     _ => notes.push(format!(
                         "{origin}: homes {} have no cost rows; the part is sequenced without them",
@@ -567,47 +707,236 @@ impl Prepared {
                 }
             }
         }
-        for &(a, c) in &problem.forced {
-            if let Some(w) = why.get(&(a.min(c), a.max(c))) {
-                return Err(format!(
-                    "forced connection {}-{} has no feasible motion: {w}",
-                    tasks[a], tasks[c]
-                ));
-            }
+        Ok((c, notes))
+    }
+
+    /// The part's problem over the tasks that have a feasible pair, plus
+    /// row-level notes (catalog homes without costs, dropped tasks and the
+    /// constraints removed with them).
+    fn build(&self, part: &Part) -> Result<(Built, Vec<String>), String> {
+        let Some((rows, b)) = &part.costs else {
+            return Err(format!(
+                "{}: the part has constraints or a reference order but no cost rows",
+                if part.constraints.is_some() {
+                    &self.constraints_origin
+                } else {
+                    &self.reference_origin
+                }
+            ));
+        };
+        let pairs = self.read_costs(rows, b)?;
+        let (c, mut notes) = self.read_constraints(part, &pairs.tasks)?;
+        let all = &pairs.tasks;
+        let n = all.len();
+        let walled = pairs.walled_in();
+        if !walled.is_empty() && walled.len() == n {
+            return Err(format!(
+                "no two tasks of the part have a feasible motion between them: {}",
+                pairs.reasons(0)
+            ));
         }
-        for (v, t) in tasks.iter().enumerate() {
-            let blocked: Vec<&String> = (0..n)
-                .filter(|&u| u != v)
-                .filter_map(|u| why.get(&(u.min(v), u.max(v))))
+        let kept: Vec<usize> = (0..n).filter(|v| !walled.contains(v)).collect();
+        let mut id: Vec<Option<usize>> = vec![None; n];
+        for (k, &v) in kept.iter().enumerate() {
+            id[v] = Some(k);
+        }
+        for &v in &walled {
+            let left: Vec<&str> = c
+                .clusters
+                .iter()
+                .filter(|(_, m)| m.contains(&v))
+                .map(|(name, _)| name.as_str())
                 .collect();
-            if n > 1 && blocked.len() == n - 1 {
-                return Err(format!(
-                    "task {t} has no feasible motion to any other task: {}",
-                    blocked[0]
-                ));
+            let leaves = if left.is_empty() {
+                String::new()
+            } else {
+                format!(" (it leaves cluster {})", left.join(", "))
+            };
+            notes.push(format!(
+                "task {} dropped from the sequence{leaves}: no feasible motion to any other task: {}",
+                all[v],
+                pairs.reasons(v)
+            ));
+        }
+        let mut problem_forced = Vec::new();
+        for &(a, z) in &c.forced {
+            match (id[a], id[z]) {
+                (Some(x), Some(y)) => {
+                    if let Some(w) = pairs.why.get(&(a.min(z), a.max(z))) {
+                        return Err(format!(
+                            "forced connection {}-{} has no feasible motion: {w}",
+                            all[a], all[z]
+                        ));
+                    }
+                    problem_forced.push((x, y));
+                }
+                _ => {
+                    let gone = if id[a].is_none() { &all[a] } else { &all[z] };
+                    notes.push(format!(
+                        "forced connection {}-{} removed: task {gone} is dropped",
+                        all[a], all[z]
+                    ));
+                }
             }
         }
+        let mut end_of = |slot: Option<usize>, what: &str| match slot {
+            Some(v) if id[v].is_none() => {
+                notes.push(format!(
+                    "{what} task {} is dropped; the part is sequenced without a fixed {what}",
+                    all[v]
+                ));
+                None
+            }
+            other => other.and_then(|v| id[v]),
+        };
+        let (start, end) = (end_of(c.start, "start"), end_of(c.end, "end"));
+        let m = kept.len();
+        // Forbidden pairs never enter a tour; any finite cost keeps the matrix valid,
+        // and one above every feasible tour keeps the solver's bounds uninfluenced.
+        let above_all = pairs.cost.iter().flatten().sum::<f64>() + 1.0;
+        let matrix = CostMatrix::from_fn(m, |i, j| pairs.cost[kept[i] * n + kept[j]].unwrap_or(above_all))
+            .map_err(|e| format!("{}: {e}", self.costs_origin))?;
+        let mut problem = Problem::new(matrix);
+        let why: BTreeMap<(usize, usize), String> = pairs
+            .why
+            .iter()
+            .filter_map(|(&(a, z), w)| Some(((id[a]?, id[z]?), w.clone())))
+            .collect();
+        problem.forbidden = why.keys().copied().collect();
+        problem
+            .forbidden
+            .extend(c.forbidden.iter().filter_map(|&(a, z)| Some((id[a]?, id[z]?))));
+        problem.forced = problem_forced;
         if start.is_some() || end.is_some() {
             problem.ends = Ends::Path { start, end };
         }
-        let cluster_names: Vec<String> = clusters.keys().cloned().collect();
-        problem.clusters = clusters
-            .into_values()
-            .map(|mut nodes| {
-                nodes.sort_unstable();
-                nodes.dedup();
-                Cluster { nodes, tool: None }
-            })
-            .collect();
+        let mut cluster_names = Vec::new();
+        for (name, nodes) in c.clusters {
+            let mut nodes: Vec<usize> = nodes.into_iter().filter_map(|v| id[v]).collect();
+            if nodes.is_empty() {
+                continue;
+            }
+            nodes.sort_unstable();
+            nodes.dedup();
+            problem.clusters.push(Cluster { nodes, tool: None });
+            cluster_names.push(name);
+        }
         Ok((
             Built {
-                tasks,
+                tasks: kept.iter().map(|&v| all[v].clone()).collect(),
                 problem,
                 cluster_names,
-                infeasible: why.into_keys().collect(),
+                infeasible: why.keys().copied().collect(),
+                why,
+                dropped: walled.iter().map(|&v| all[v].clone()).collect(),
             },
             notes,
         ))
+    }
+
+    /// Time spent in each task by task id: the catalog's `path.duration_s`
+    /// when the catalog is wired, else `task_reach`'s `task_duration_s`; both
+    /// wired must agree. Tasks named by neither take no time.
+    fn task_times(&self, part: &Part) -> Result<BTreeMap<String, f64>, String> {
+        let mut times = BTreeMap::new();
+        let mut catalog_origin = None;
+        if let Some(entry) = &part.catalog {
+            let entry = entry.as_ref().map_err(Clone::clone)?;
+            for t in &entry.part.tasks {
+                let d = t.path.as_ref().map_or(0.0, |p| p.duration_s);
+                if !(d.is_finite() && d >= 0.0) {
+                    return Err(format!(
+                        "{}: task '{}': path.duration_s is {d}, expected a finite non-negative time",
+                        entry.origin, t.id.0
+                    ));
+                }
+                times.insert(t.id.0.clone(), d);
+            }
+            catalog_origin = Some(entry.origin.as_str());
+        }
+        if let Some((rows, b)) = &part.task_reach {
+            let (task, duration) = (str_col(b, "task")?, f64_col(b, "task_duration_s")?);
+            for i in 0..b.num_rows() {
+                let at = || self.row_at(&self.reach_origin, rows, i);
+                let d = duration.value(i);
+                if !(d.is_finite() && d >= 0.0) {
+                    return Err(format!(
+                        "{}: column 'task_duration_s' is {d}, expected a finite non-negative time",
+                        at()
+                    ));
+                }
+                match (catalog_origin, times.get(task.value(i))) {
+                    (Some(origin), Some(&c)) if (c - d).abs() > 1e-9 => {
+                        return Err(format!(
+                            "{}: task_duration_s of task '{}' is {d} s, the catalog {origin} gives {c} s",
+                            at(),
+                            task.value(i)
+                        ))
+                    }
+                    (Some(_), _) => {}
+                    (None, _) => {
+                        times.insert(task.value(i).to_string(), d);
+                    }
+                }
+            }
+        }
+        Ok(times)
+    }
+
+    /// The part's reference order as indices into `tasks`, `None` without
+    /// reference rows; tasks in `dropped` are left out with a note.
+    fn reference_order(
+        &self,
+        part: &Part,
+        tasks: &[&str],
+        dropped: &BTreeSet<String>,
+        notes: &mut Vec<String>,
+    ) -> Result<Option<Vec<usize>>, String> {
+        let Some((rows, b)) = &part.reference else {
+            return Ok(None);
+        };
+        let (position, task) = (i64_col(b, "position")?, str_col(b, "task")?);
+        let at = |i: usize| self.row_at(&self.reference_origin, rows, i);
+        let index: BTreeMap<&str, usize> = tasks.iter().enumerate().map(|(k, &t)| (t, k)).collect();
+        let mut by_position: Vec<(i64, usize)> = (0..b.num_rows()).map(|i| (position.value(i), i)).collect();
+        by_position.sort_unstable();
+        let mut seen: BTreeMap<&str, usize> = BTreeMap::new();
+        let (mut order, mut skipped) = (Vec::new(), Vec::new());
+        for (k, &(p, i)) in by_position.iter().enumerate() {
+            if k > 0 && by_position[k - 1].0 == p {
+                return Err(format!(
+                    "{}: position {p} is given twice (also {})",
+                    at(i),
+                    at(by_position[k - 1].1)
+                ));
+            }
+            let t = task.value(i);
+            if let Some(&first) = seen.get(t) {
+                return Err(format!("{}: task '{t}' is listed twice (also {})", at(i), at(first)));
+            }
+            seen.insert(t, i);
+            match index.get(t) {
+                Some(&v) => order.push(v),
+                None if dropped.contains(t) => skipped.push(t),
+                None => return Err(format!("{}: task '{t}' has no cost rows in this part", at(i))),
+            }
+        }
+        let missing: Vec<&str> = tasks.iter().copied().filter(|t| !seen.contains_key(t)).collect();
+        if !missing.is_empty() {
+            return Err(format!(
+                "{}: the part's reference order misses task {}",
+                self.reference_origin,
+                missing.join(", ")
+            ));
+        }
+        if !skipped.is_empty() {
+            notes.push(format!(
+                "{}: the reference order is evaluated without the dropped task {}",
+                self.reference_origin,
+                skipped.join(", ")
+            ));
+        }
+        Ok(Some(order))
     }
 }
 
@@ -640,21 +969,43 @@ impl PreparedStage for Prepared {
                 return self.run_gtsp(id, part, rows, b);
             }
         }
-        let (built, notes) = self.build(part)?;
-        let s = solve(&built.problem, &self.options)
-            .map_err(|e| format!("{e}{}{}", built.bottlenecks(), built.legend()))?;
+        let (built, mut notes) = self.build(part)?;
+        let times = self.task_times(part)?;
+        let names: Vec<&str> = built.tasks.iter().map(String::as_str).collect();
+        let reference = self.reference_order(part, &names, &built.dropped, &mut notes)?;
+        let s = solve(&built.problem, &self.options).map_err(|e| {
+            let also = if notes.is_empty() {
+                String::new()
+            } else {
+                format!("; {}", notes.join("; "))
+            };
+            format!("{e}{}{}{also}", built.bottlenecks(), built.legend())
+        })?;
+        let reference_s = reference.and_then(|order| match built.evaluate(&order) {
+            Ok(t) => Some(t),
+            Err(e) => {
+                notes.push(format!(
+                    "{}: the reference order has no time: {e}",
+                    self.reference_origin
+                ));
+                None
+            }
+        });
         let clusters = built.task_clusters();
         let tour = Sequenced {
-            tasks: s.tour.iter().map(|&v| built.tasks[v].as_str()).collect(),
+            tasks: s.tour.iter().map(|&v| names[v]).collect(),
             clusters: s.tour.iter().map(|&v| clusters[v].clone()).collect(),
             configurations: vec![None; s.tour.len()],
             legs: &s.legs,
             closed: s.closed,
             length: s.length,
             lower_bound: s.lower_bound,
-            gap: s.gap,
             optimal: s.optimal,
             method: method_name(s.method),
+            task_times: &times,
+            dropped: built.dropped.len(),
+            reference_s,
+            independent: None,
         };
         tour.output(id, notes)
     }
@@ -762,16 +1113,16 @@ impl Prepared {
         let matrix = CostMatrix::from_fn(n, |u, v| cost[u * n + v].unwrap_or(0.0))
             .map_err(|e| format!("{}: {e}", self.costs_origin))?;
         let problem = GtspProblem::new(matrix, sets).map_err(|e| format!("{}: {e}", self.costs_origin))?;
+        let times = self.task_times(part)?;
+        let mut notes = Vec::new();
+        let reference = self.reference_order(part, &tasks, &BTreeSet::new(), &mut notes)?;
         let s = solve_gtsp(&problem, &self.options).map_err(|e| e.to_string())?;
-        // The TSP over the cheapest connection between every two tasks is a relaxation: its bound holds here.
+        // The TSP over the cheapest connection between every two tasks is a relaxation: its bound
+        // holds here, and its tour is the thesis method's (each leg picks its configurations alone).
         let relaxed = solve(&Problem::new(problem.independent_choice_costs()), &self.options)
             .map_err(|e| format!("task-level bound: {e}"))?;
         let lower_bound = relaxed.lower_bound.min(s.length);
-        let gap = if s.length > 0.0 {
-            (s.length - lower_bound) / s.length
-        } else {
-            0.0
-        };
+        let executed = problem.best_configurations(&relaxed.tour).1;
         let tour = Sequenced {
             tasks: s.order.iter().map(|&t| tasks[t]).collect(),
             clusters: vec![None; s.order.len()],
@@ -780,11 +1131,14 @@ impl Prepared {
             closed: true,
             length: s.length,
             lower_bound,
-            gap,
-            optimal: gap <= 0.0,
+            optimal: lower_bound >= s.length,
             method: "gtsp_heuristic",
+            task_times: &times,
+            dropped: 0,
+            reference_s: reference.map(|order| problem.best_configurations(&order).1),
+            independent: Some((relaxed.length, executed)),
         };
-        tour.output(id, Vec::new())
+        tour.output(id, notes)
     }
 }
 
@@ -796,11 +1150,19 @@ struct Sequenced<'a> {
     /// Leg costs in order (n legs when closed, n - 1 when open).
     legs: &'a [f64],
     closed: bool,
+    /// Motion time: the sum of the legs.
     length: f64,
+    /// Proven lower bound on the motion time.
     lower_bound: f64,
-    gap: f64,
     optimal: bool,
     method: &'static str,
+    /// Time spent in each task, by task id (absent: none).
+    task_times: &'a BTreeMap<String, f64>,
+    dropped: usize,
+    /// Motion time of the reference order, when given and feasible.
+    reference_s: Option<f64>,
+    /// Configuration parts: motion time of the thesis-style tour, and of its order executed consistently.
+    independent: Option<(f64, f64)>,
 }
 
 impl Sequenced<'_> {
@@ -814,7 +1176,23 @@ impl Sequenced<'_> {
                 _ => legs[p - 1],
             })
             .collect();
-        let cumulative: Vec<f64> = (0..n).map(|p| legs[..p].iter().sum()).collect();
+        let in_task: Vec<f64> = self
+            .tasks
+            .iter()
+            .map(|t| self.task_times.get(*t).copied().unwrap_or(0.0))
+            .collect();
+        let cumulative: Vec<f64> = (0..n)
+            .map(|p| legs[..p].iter().zip(&in_task).fold(0.0, |at, (l, t)| at + l + t))
+            .collect();
+        let task_time: f64 = in_task.iter().sum();
+        let cycle = self.length + task_time;
+        let lower_bound = self.lower_bound + task_time;
+        let gap = if cycle > 0.0 {
+            (cycle - lower_bound) / cycle
+        } else {
+            0.0
+        };
+        let with_tasks = |motion: f64| motion + task_time;
         let tours: Vec<ArrayRef> = vec![
             Arc::new(StringArray::from(vec![id; n])),
             Arc::new(Int64Array::from((0..n as i64).collect::<Vec<_>>())),
@@ -822,16 +1200,23 @@ impl Sequenced<'_> {
             Arc::new(StringArray::from(self.clusters)),
             Arc::new(Int64Array::from(self.configurations)),
             Arc::new(Float64Array::from(arriving)),
+            Arc::new(Float64Array::from(in_task)),
             Arc::new(Float64Array::from(cumulative)),
         ];
         let summary: Vec<ArrayRef> = vec![
             Arc::new(StringArray::from(vec![id])),
+            Arc::new(Float64Array::from(vec![cycle])),
             Arc::new(Float64Array::from(vec![self.length])),
-            Arc::new(Float64Array::from(vec![self.lower_bound])),
-            Arc::new(Float64Array::from(vec![self.gap])),
+            Arc::new(Float64Array::from(vec![task_time])),
+            Arc::new(Float64Array::from(vec![lower_bound])),
+            Arc::new(Float64Array::from(vec![gap])),
             Arc::new(BooleanArray::from(vec![self.optimal])),
             Arc::new(StringArray::from(vec![self.method])),
             Arc::new(Int64Array::from(vec![n as i64])),
+            Arc::new(Int64Array::from(vec![self.dropped as i64])),
+            Arc::new(Float64Array::from(vec![self.reference_s.map(with_tasks)])),
+            Arc::new(Float64Array::from(vec![self.independent.map(|i| with_tasks(i.0))])),
+            Arc::new(Float64Array::from(vec![self.independent.map(|i| with_tasks(i.1))])),
         ];
         Ok(ItemOutput {
             tables: vec![batch("tours", tours)?, batch("tour_summary", summary)?],
