@@ -10,6 +10,11 @@ use spindle_pipeline::tableio::read_parquet;
 use std::path::Path;
 
 fn costs_pipeline(dir: &Path, parts: &Path, extra: &str) -> std::path::PathBuf {
+    costs_pipeline_from(dir, parts, "toml", extra)
+}
+
+/// A `movement_costs` pipeline in `dir` over the catalog `parts` in `format`.
+fn costs_pipeline_from(dir: &Path, parts: &Path, format: &str, extra: &str) -> std::path::PathBuf {
     write_pipeline(
         dir,
         &format!(
@@ -19,7 +24,7 @@ out_dir = "out"
 seed = 7
 
 [sources]
-parts = {{ path = "{}", format = "toml" }}
+parts = {{ path = "{}", format = "{format}" }}
 robot = {{ model = "viper_s650" }}
 
 [[stage]]
@@ -32,6 +37,39 @@ redundancy = {{ steps_deg = [30, 5] }}
             parts.display()
         ),
     )
+}
+
+/// Converts the catalog `parts` (`format`) into catalog tables in `dir/tables`.
+fn convert_catalog(dir: &Path, parts: &Path, format: &str) -> std::path::PathBuf {
+    std::fs::create_dir_all(dir).unwrap();
+    let p = write_pipeline(
+        dir,
+        &format!(
+            r#"[pipeline]
+name = "convert"
+out_dir = "tables"
+
+[sources]
+parts = {{ path = "{}", format = "{format}" }}
+
+[[stage]]
+id = "tables"
+kind = "catalog_tables"
+inputs = {{ parts = "parts" }}
+"#,
+            parts.display()
+        ),
+    );
+    let run = spindle(&["run", p.to_str().unwrap(), "--quiet"]);
+    assert_eq!(code(&run), 0, "{}", stderr(&run));
+    dir.join("tables")
+}
+
+/// A whole output table as one batch.
+fn whole(out: &Path, table: &str) -> arrow::array::RecordBatch {
+    let batches = read_parquet(&out.join(format!("{table}.parquet"))).unwrap();
+    let schema = std::sync::Arc::new(spindle_schemas::table(table).unwrap().arrow_schema());
+    arrow::compute::concat_batches(&schema, &batches).unwrap()
 }
 
 #[test]
@@ -215,4 +253,97 @@ inputs = { tours = "tour.tours", motions = "costs.motion_samples", robot = "robo
         end_s <= cycle + 1e-6 && end_s > 0.5 * cycle,
         "the cycle spans its time: {end_s} of {cycle}"
     );
+}
+
+#[test]
+fn catalog_as_parquet_tables_gives_identical_costs() {
+    let dir = tempfile::tempdir().unwrap();
+    let demo = repo().join("datasets/catalogs/demo");
+    let tables = convert_catalog(&dir.path().join("convert"), &demo, "toml");
+    let rows = |t: &str| whole(&tables, t).num_rows();
+    assert_eq!(
+        [rows("catalog_parts"), rows("catalog_obstacles"), rows("catalog_tasks")],
+        [3, 9, 18],
+        "three parts: two blocks and the table, six tasks each"
+    );
+    // Tables -> parts -> tables is the identity too.
+    let again = convert_catalog(&dir.path().join("again"), &tables, "parquet");
+    for t in [
+        "catalog_parts",
+        "catalog_obstacles",
+        "catalog_tasks",
+        "catalog_connections",
+        "catalog_homes",
+    ] {
+        assert_eq!(whole(&tables, t), whole(&again, t), "{t}");
+    }
+
+    let (a, b) = (dir.path().join("toml"), dir.path().join("parquet"));
+    std::fs::create_dir_all(&a).unwrap();
+    std::fs::create_dir_all(&b).unwrap();
+    for (d, p) in [
+        (&a, costs_pipeline(&a, &demo, "")),
+        (&b, costs_pipeline_from(&b, &tables, "parquet", "")),
+    ] {
+        let run = spindle(&["run", p.to_str().unwrap(), "--quiet"]);
+        assert_eq!(code(&run), 0, "{}: {}", d.display(), stderr(&run));
+    }
+    for t in ["costs", "task_reach", "via_points", "motion_samples"] {
+        assert_eq!(whole(&a.join("out"), t), whole(&b.join("out"), t), "{t}");
+    }
+    let again = spindle(&["run", b.join("pipeline.toml").to_str().unwrap(), "--quiet"]);
+    assert_eq!(code(&again), 0);
+    assert_eq!(count(&manifest(&b.join("out")), "costs", "cached"), 3);
+}
+
+#[test]
+fn a_bad_catalog_row_fails_its_part_and_names_table_row_and_field() {
+    use arrow::array::{Array, ArrayRef, StringArray};
+    use std::sync::Arc;
+    let dir = tempfile::tempdir().unwrap();
+    let tables = convert_catalog(
+        &dir.path().join("convert"),
+        &repo().join("datasets/catalogs/demo"),
+        "toml",
+    );
+    let obstacles = whole(&tables, "catalog_obstacles");
+    let part = spindle_pipeline::data::str_col(&obstacles, "part").unwrap();
+    let row = (0..part.len()).find(|&i| part.value(i) == "gen00001").unwrap();
+    let shape = spindle_pipeline::data::str_col(&obstacles, "shape").unwrap();
+    let bad: ArrayRef = Arc::new(StringArray::from_iter_values((0..shape.len()).map(|i| {
+        if i == row {
+            "sphere"
+        } else {
+            shape.value(i)
+        }
+    })));
+    let mut columns = obstacles.columns().to_vec();
+    columns[obstacles.schema().index_of("shape").unwrap()] = bad;
+    let def = spindle_schemas::table("catalog_obstacles").unwrap();
+    let batch = arrow::array::RecordBatch::try_new(Arc::new(def.arrow_schema()), columns).unwrap();
+    spindle_pipeline::tableio::write_table(&tables.join("catalog_obstacles.parquet"), def, &[batch]).unwrap();
+
+    let p = costs_pipeline_from(dir.path(), &tables, "parquet", "");
+    let run = spindle(&["run", p.to_str().unwrap(), "--quiet"]);
+    assert_eq!(code(&run), 2, "{}", stderr(&run));
+    let out = dir.path().join("out");
+    let errors = whole(&out, "errors");
+    assert_eq!(errors.num_rows(), 1);
+    let message = spindle_pipeline::data::str_col(&errors, "message").unwrap().value(0);
+    assert_eq!(
+        spindle_pipeline::data::str_col(&errors, "part").unwrap().value(0),
+        "gen00001"
+    );
+    assert!(
+        message.contains(&format!(
+            "catalog_obstacles.parquet: row {}: field 'shape': unknown shape 'sphere'; expected box, planes, half_space or mesh",
+            row + 1
+        )),
+        "{message}"
+    );
+    let costs = whole(&out, "costs");
+    let parts = spindle_pipeline::data::str_col(&costs, "part").unwrap();
+    let mut names: Vec<&str> = (0..parts.len()).map(|i| parts.value(i)).collect();
+    names.dedup();
+    assert_eq!(names, ["gen00000", "gen00002"]);
 }

@@ -1,10 +1,103 @@
-//! Tables of the movement-cost stage: costs, via points, task reachability.
+//! Tables of the motion stages: the part catalog as tables (the machine
+//! form of the per-part TOML files), costs, via points, task reachability,
+//! motion samples and assembled cycles.
 
 use crate::ColType::{Boolean, Float64, Int64, ListFloat64, Utf8};
 use crate::{col, opt, Role, TableDef};
 
 /// The motion tables.
 pub static TABLES: &[TableDef] = &[
+    TableDef {
+        name: "catalog_parts",
+        version: 1,
+        role: Role::Input,
+        doc: "one row per part of a catalog: its robot, base pose and tool (the top of a per-part TOML file)",
+        columns: &[
+            col("part", Utf8, "part id, unique in the catalog"),
+            col("robot", Utf8, "robot model name (must match the robot given to the stage)"),
+            opt("base_x_mm", Float64, "world position of the robot base, x [mm]; empty (all three): the world origin"),
+            opt("base_y_mm", Float64, "base position, y [mm]"),
+            opt("base_z_mm", Float64, "base position, z [mm]"),
+            opt("base_rpy_x_deg", Float64, "base rotation, Cardan x [deg] (R = Rz Ry Rx); exclusive with base_rotation"),
+            opt("base_rpy_y_deg", Float64, "base rotation, Cardan y [deg]"),
+            opt("base_rpy_z_deg", Float64, "base rotation, Cardan z [deg]"),
+            opt("base_rotation", ListFloat64, "base rotation matrix, 9 values row by row; exclusive with base_rpy_*"),
+            opt("tool_x_mm", Float64, "flange -> TCP translation, x [mm] (flange frame); empty (all three): the robot model's tool"),
+            opt("tool_y_mm", Float64, "flange -> TCP translation, y [mm]"),
+            opt("tool_z_mm", Float64, "flange -> TCP translation, z [mm]"),
+            opt("tool_rpy_x_deg", Float64, "flange -> TCP rotation, Cardan x [deg]; empty = 0"),
+            opt("tool_rpy_y_deg", Float64, "flange -> TCP rotation, Cardan y [deg]; empty = 0"),
+            opt("tool_rpy_z_deg", Float64, "flange -> TCP rotation, Cardan z [deg]; empty = 0"),
+        ],
+    },
+    TableDef {
+        name: "catalog_obstacles",
+        version: 1,
+        role: Role::Input,
+        doc: "one row per obstacle of a part (workpiece bodies and fixtures)",
+        columns: &[
+            col("part", Utf8, "part id"),
+            col("obstacle", Utf8, "obstacle id"),
+            opt("role", Utf8, "workpiece | fixture; empty = workpiece"),
+            col("shape", Utf8, "box | planes | half_space | mesh"),
+            opt("center_x_mm", Float64, "box centre, x [mm]"),
+            opt("center_y_mm", Float64, "box centre, y [mm]"),
+            opt("center_z_mm", Float64, "box centre, z [mm]"),
+            opt("half_x_mm", Float64, "box half extent along its x axis [mm]"),
+            opt("half_y_mm", Float64, "box half extent along its y axis [mm]"),
+            opt("half_z_mm", Float64, "box half extent along its z axis [mm]"),
+            opt("rpy_x_deg", Float64, "box axes, Cardan x [deg]; empty (all three): axis-aligned"),
+            opt("rpy_y_deg", Float64, "box axes, Cardan y [deg]"),
+            opt("rpy_z_deg", Float64, "box axes, Cardan z [deg]"),
+            opt("planes", ListFloat64, "planes and half_space: a, b, c, lambda_mm per plane (inside when a x + b y + c z + lambda >= 0); half_space: one plane"),
+            opt("mesh_path", Utf8, "mesh: STL file, relative to the folder holding the catalog tables"),
+            opt("mesh_scale_to_m", Float64, "mesh: scale of the file's units to metres; empty = 1e-3 (mm)"),
+            opt("exempt_links", ListFloat64, "robot bodies not checked against this obstacle (0 = base, i = after joint i), whole numbers"),
+        ],
+    },
+    TableDef {
+        name: "catalog_tasks",
+        version: 1,
+        role: Role::Input,
+        doc: "one row per task of a part, in task order: the tool pose at the contact point (tool z = spindle axis)",
+        columns: &[
+            col("part", Utf8, "part id"),
+            col("task", Utf8, "task id, unique within the part"),
+            col("x_mm", Float64, "tool tip position, x [mm]"),
+            col("y_mm", Float64, "tool tip position, y [mm]"),
+            col("z_mm", Float64, "tool tip position, z [mm]"),
+            opt("rpy_x_deg", Float64, "tool orientation, Cardan x [deg] (R = Rz Ry Rx); exclusive with rotation"),
+            opt("rpy_y_deg", Float64, "tool orientation, Cardan y [deg]"),
+            opt("rpy_z_deg", Float64, "tool orientation, Cardan z [deg]"),
+            opt("rotation", ListFloat64, "tool rotation matrix, 9 values row by row; exclusive with rpy_*"),
+            opt("cluster", Utf8, "cluster name (the cluster's tasks are done in one sub-path, eq. 31)"),
+            opt("path_duration_s", Float64, "duration of the machining path executed at the task [s]; empty: no path"),
+            opt("path_waypoints_mm", ListFloat64, "further tool tip positions along the path, x, y, z per point [mm]"),
+        ],
+    },
+    TableDef {
+        name: "catalog_connections",
+        version: 1,
+        role: Role::Input,
+        doc: "one row per forced or forbidden connection between two tasks of a part (eq. 29-30)",
+        columns: &[
+            col("part", Utf8, "part id"),
+            col("a", Utf8, "first task"),
+            col("b", Utf8, "second task"),
+            col("kind", Utf8, "forced | forbidden"),
+        ],
+    },
+    TableDef {
+        name: "catalog_homes",
+        version: 1,
+        role: Role::Input,
+        doc: "one row per safe home position of a part",
+        columns: &[
+            col("part", Utf8, "part id"),
+            col("home", Utf8, "home id"),
+            col("joints_deg", ListFloat64, "joint vector [deg]"),
+        ],
+    },
     TableDef {
         name: "costs",
         version: 1,

@@ -4,7 +4,11 @@
 //! tasks (tool poses on the workpiece), clusters, forced/forbidden
 //! connections and safe home positions. Human units at this edge: positions in
 //! mm, angles in degrees; [`Part::validate`] turns the raw document into SI
-//! ([`ResolvedPart`]) and collects every problem of the part.
+//! ([`ResolvedPart`]) and collects every problem of the part. Machines
+//! write the same catalog as Parquet tables (`catalog_parts`,
+//! `catalog_obstacles`, `catalog_tasks`, `catalog_connections`,
+//! `catalog_homes`, defined in `spindle-schemas`), whose columns map one to
+//! one onto the fields below; the pipeline builds these types from them.
 //!
 //! Conventions:
 //! - Plane obstacles follow thesis eq. 63: a plane `(a, b, c, lambda_mm)` with

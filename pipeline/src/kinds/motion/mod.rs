@@ -1,9 +1,15 @@
 //! Kinds of the motion family (`spindle-motion`).
 
+mod catalog;
+mod catalog_tables;
 mod movement_costs;
 mod trajectories;
 
 use crate::registry::StageKind;
 
 /// The motion kinds.
-pub static KINDS: &[&dyn StageKind] = &[&movement_costs::MovementCosts, &trajectories::Trajectories];
+pub static KINDS: &[&dyn StageKind] = &[
+    &movement_costs::MovementCosts,
+    &trajectories::Trajectories,
+    &catalog_tables::CatalogTables,
+];

@@ -1,7 +1,9 @@
 //! `movement_costs`: for every part of a catalog, the movement time between
 //! every two of its tasks, with the redundant tool angle chosen at both ends
 //! and collisions avoided (thesis ch. 3; the planners live in
-//! `spindle-motion`). One item per part file.
+//! `spindle-motion`). One item per part of the catalog: a folder of
+//! per-part TOML files, or of catalog Parquet tables (`format = "parquet"`,
+//! see `catalog`).
 //!
 //! Outputs: `costs` (one row per unordered task pair), `via_points`,
 //! `task_reach` (per-task reachability), `motion_samples` (each pair's best
@@ -10,18 +12,18 @@
 //! `sensor_msgs/msg/JointState` on topic `/<task_a>__<task_b>/joint_states`
 //! (set `motions = false` to skip it).
 
-use crate::data::{collect_files, input, Fingerprint, InputData};
+use super::catalog;
+use crate::data::{input, Fingerprint};
 use crate::kinds::batch;
 use crate::mcapio::{self, JointState};
 use crate::registry::{parse_params, DataKind, InputSpec, Item, ItemOutput, PrepareContext, PreparedStage, StageKind};
 use crate::robots::{self, LoadedRobot};
 use arrow::array::{ArrayRef, BooleanArray, Float64Array, Float64Builder, Int64Array, ListBuilder, StringArray};
 use nalgebra::Point3;
-use spindle_motion::catalog::{self, Part, Shape};
+use spindle_motion::catalog::Part;
 use spindle_motion::costs::{movement_costs_with_meshes, PartCosts};
 use spindle_motion::params::MotionParams;
 use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 /// The `movement_costs` kind.
@@ -32,7 +34,7 @@ static INPUTS: &[InputSpec] = &[
         name: "parts",
         data: DataKind::Catalog,
         optional: false,
-        doc: "part catalog: a folder of per-part TOML files",
+        doc: "a folder of per-part TOML files, or of catalog Parquet tables (format = \"parquet\")",
     },
     InputSpec {
         name: "robot",
@@ -84,26 +86,13 @@ impl StageKind for MovementCosts {
         let write_motions = raw.remove(MOTIONS_KEY).and_then(|v| v.as_bool()).unwrap_or(true);
         let params: MotionParams = parse_params(&raw)?;
         let robot = robots::load_input(input(ctx.inputs, "robot")?, "robot")?;
-        let files = match input(ctx.inputs, "parts")? {
-            InputData::Path { path, format } if format == "toml" => part_files(path)?,
-            InputData::Path { format, .. } => {
-                return Err(format!(
-                    "catalog format '{format}' is not supported here; use a folder of per-part TOML files"
-                ))
-            }
-            other => return Err(format!("input 'parts' is not a catalog: {other:?}")),
-        };
-        let mut items = Vec::with_capacity(files.len());
-        let mut parts = Vec::with_capacity(files.len());
-        for file in files {
-            let loaded = load_part(&file);
-            let id = match &loaded {
-                Ok((part, _, _)) => part.id.0.clone(),
-                Err(_) => file
-                    .file_stem()
-                    .map(|s| s.to_string_lossy().into_owned())
-                    .unwrap_or_default(),
-            };
+        let entries = catalog::load(input(ctx.inputs, "parts")?, "parts")?;
+        let mut items = Vec::with_capacity(entries.len());
+        let mut parts = Vec::with_capacity(entries.len());
+        for entry in entries {
+            let loaded = entry
+                .part
+                .and_then(|p| catalog::load_meshes(&p).map(|(meshes, fp)| (p.part, meshes, fp)));
             let fingerprint = match &loaded {
                 Ok((_, _, fp)) => Fingerprint::new()
                     .bytes(robot.fingerprint.as_bytes())
@@ -111,7 +100,10 @@ impl StageKind for MovementCosts {
                     .finish(),
                 Err(e) => Fingerprint::new().bytes(e.as_bytes()).finish(),
             };
-            items.push(Item { id, fingerprint });
+            items.push(Item {
+                id: entry.id,
+                fingerprint,
+            });
             parts.push(loaded);
         }
         Ok(Box::new(Prepared {
@@ -126,43 +118,6 @@ impl StageKind for MovementCosts {
 }
 
 type LoadedPart = Result<(Part, BTreeMap<String, Vec<Point3<f64>>>, blake3::Hash), String>;
-
-fn part_files(dir: &Path) -> Result<Vec<PathBuf>, String> {
-    if dir.is_file() {
-        return Ok(vec![dir.to_path_buf()]);
-    }
-    let mut files = Vec::new();
-    collect_files(dir, &mut files).map_err(|e| format!("{}: {e}", dir.display()))?;
-    files.retain(|f| f.extension().is_some_and(|e| e == "toml"));
-    files.sort();
-    if files.is_empty() {
-        return Err(format!("{}: no per-part .toml files", dir.display()));
-    }
-    Ok(files)
-}
-
-/// Reads a part file and the STL meshes it references (vertices in metres).
-fn load_part(file: &Path) -> LoadedPart {
-    let origin = file.display().to_string();
-    let text = std::fs::read_to_string(file).map_err(|e| format!("{origin}: {e}"))?;
-    let part = catalog::parse_part(&text).map_err(|e| format!("{origin}: {e}"))?;
-    let mut fp = Fingerprint::new().bytes(text.as_bytes());
-    let mut meshes = BTreeMap::new();
-    let dir = file.parent().unwrap_or(Path::new("."));
-    for o in &part.obstacles {
-        if let Shape::Mesh { path, scale_to_m } = &o.shape {
-            let mesh_file = dir.join(path);
-            let bytes = std::fs::read(&mesh_file)
-                .map_err(|e| format!("{origin}: obstacle '{}': {}: {e}", o.id, mesh_file.display()))?;
-            let s = scale_to_m.unwrap_or(1e-3);
-            let mesh = spindle_geometry::stl::parse_stl(&bytes, &mesh_file.display().to_string(), [s, s, s])
-                .map_err(|e| format!("{origin}: obstacle '{}': {e}", o.id))?;
-            fp = fp.bytes(path.as_bytes()).bytes(&bytes);
-            meshes.insert(path.clone(), mesh.vertices);
-        }
-    }
-    Ok((part, meshes, fp.finish()))
-}
 
 struct Prepared {
     items: Vec<Item>,
