@@ -119,6 +119,18 @@ fn gtsp_instance_reaches_its_reference_value() {
     assert_eq!(length, 174.0, "GTSPLIB reference value of 11eil51");
     let lb = v["lower_bound"].as_f64().unwrap();
     assert!(lb > 0.0 && lb <= length, "set-level bound {lb} <= {length}");
+    let estimate = v["independent_choice_length"].as_f64().unwrap();
+    let executed = v["independent_order_length"].as_f64().unwrap();
+    assert!(
+        lb <= estimate && estimate <= length && length <= executed,
+        "thesis-style estimate {estimate} <= consistent optimum {length} <= its order executed {executed}"
+    );
+    let text = spindle(&["sequence", path.to_str().unwrap(), "--max-iterations", "2000"]);
+    assert!(
+        stdout(&text).contains(&format!("thesis-style {estimate} (each leg picks its own nodes)")),
+        "{}",
+        stdout(&text)
+    );
 }
 
 /// A 10-node grid-like matrix whose plain optimum breaks the constraints below.

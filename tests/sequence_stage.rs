@@ -429,6 +429,11 @@ fn tours_honour_constraints_and_costs_cache_and_isolate_failures() {
         sums["p22_table9"].0 >= sums["p22_plain"].0,
         "Table 10: clustered never cheaper than plain"
     );
+    let independent = f64_by_part(&out.join("tour_summary.parquet"), "independent_choice_time_s");
+    assert!(
+        independent.values().all(Option::is_none),
+        "configuration columns stay empty without configurations"
+    );
 
     let tours_bytes = std::fs::read(out.join("tours.parquet")).unwrap();
     let second = spindle(&["run", p.to_str().unwrap(), "--quiet"]);
@@ -768,7 +773,22 @@ fn configurations_give_a_configuration_consistent_tour() {
         "part,kind,a,b\ng_constrained,forced,g00,g01\n",
     )
     .unwrap();
-    let p = pipeline(dir.path());
+    std::fs::write(
+        dir.path().join("reference.csv"),
+        "part,position,task\ng_ok,0,g00\ng_ok,1,g01\ng_ok,2,g02\ng_ok,3,g03\ng_ok,4,g04\n",
+    )
+    .unwrap();
+    let body = std::fs::read_to_string(pipeline(dir.path())).unwrap();
+    let body = body
+        .replace(
+            "cons = { path = \"constraints.csv\" }",
+            "cons = { path = \"constraints.csv\" }\nreference = { path = \"reference.csv\" }",
+        )
+        .replace(
+            "constraints = \"cons\" }",
+            "constraints = \"cons\", reference = \"reference\" }",
+        );
+    let p = write_pipeline(dir.path(), &body);
     let run = spindle(&["run", p.to_str().unwrap(), "--quiet"]);
     assert_eq!(code(&run), 2, "{}", stderr(&run));
     let out = dir.path().join("out");
@@ -820,22 +840,50 @@ fn configurations_give_a_configuration_consistent_tour() {
     assert!(close(total, cycle), "cycle {cycle} equals the recomputed {total}");
     assert!(bound <= cycle + 1e-9);
 
-    // Exhaustive optimum: every order starting at task 0, every configuration choice.
+    // Exhaustive optimum: every order starting at task 0, every configuration choice; and the
+    // thesis-style optimum, each leg at its own cheapest configuration pair.
     let mut best = f64::INFINITY;
+    let (mut independent, mut listed) = (f64::INFINITY, f64::INFINITY);
+    let cheapest = |t: usize, u: usize| {
+        (0..configs)
+            .flat_map(|a| (0..configs).map(move |b| (a, b)))
+            .map(|(a, b)| config_time(&pts, t, a, u, b))
+            .fold(f64::INFINITY, f64::min)
+    };
     let mut perm = vec![1, 2, 3, 4];
     let mut orders = Vec::new();
     permutations(&mut perm, 0, &mut orders);
     for rest in orders {
         let ord: Vec<usize> = std::iter::once(0).chain(rest).collect();
+        independent = independent.min((0..5).map(|i| cheapest(ord[i], ord[(i + 1) % 5])).sum());
         for code in 0..configs.pow(5) {
             let cfg: Vec<i64> = (0..5).map(|k| (code / configs.pow(k as u32)) % configs).collect();
             let len: f64 = (0..5)
                 .map(|i| config_time(&pts, ord[i], cfg[i], ord[(i + 1) % 5], cfg[(i + 1) % 5]))
                 .sum();
             best = best.min(len);
+            if ord == [0, 1, 2, 3, 4] {
+                listed = listed.min(len);
+            }
         }
     }
     assert!(close(cycle, best), "the tour {cycle} is the exhaustive optimum {best}");
+    let summary = out.join("tour_summary.parquet");
+    let estimate = f64_by_part(&summary, "independent_choice_time_s")["g_ok"].unwrap();
+    let executed = f64_by_part(&summary, "independent_order_time_s")["g_ok"].unwrap();
+    assert!(
+        close(estimate, independent),
+        "thesis-style {estimate} s = exhaustive {independent} s"
+    );
+    assert!(
+        estimate <= cycle + 1e-9 && cycle <= executed + 1e-9,
+        "thesis-style {estimate} <= consistent {cycle} <= its order executed {executed}"
+    );
+    let reference = f64_by_part(&summary, "reference_cycle_time_s")["g_ok"].unwrap();
+    assert!(
+        close(reference, listed),
+        "the order g00..g04 at its best configurations: {reference} s = {listed} s"
+    );
 
     let errors = read_parquet(&out.join("errors.parquet")).unwrap();
     let part = errors[0]

@@ -8,6 +8,9 @@
 //! parsers. A GTSP file is solved configuration-consistently by
 //! `solve_gtsp`; its lower bound is the proven bound of the TSP over the
 //! cheapest connection between every two sets, a relaxation of the GTSP.
+//! That relaxation's tour is what the thesis method reports (each leg picks
+//! its own configurations): its length and the length of its order executed
+//! with one node per set are printed too, the configuration gap.
 //! Every bad input is one line naming the file and what is wrong (exit 1).
 
 use crate::tableio;
@@ -40,7 +43,8 @@ pub struct SequenceArgs {
     #[arg(long, value_name = "N")]
     pub max_iterations: Option<u64>,
     /// Print one JSON object {"n", "length", "lower_bound", "optimal", "gap",
-    /// "tour", "seconds"} (tour: 0-based node indices in visiting order).
+    /// "tour", "seconds"} (tour: 0-based node indices in visiting order; a
+    /// GTSP adds "independent_choice_length", "independent_order_length").
     #[arg(long)]
     pub json: bool,
     /// Clusters visited contiguously (eq. 31): one cluster per line, node ids
@@ -77,6 +81,12 @@ struct Report {
     gap: f64,
     tour: Vec<usize>,
     seconds: f64,
+    /// GTSP: what the thesis method reports, the best tour over the cheapest node pair of every two sets.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    independent_choice_length: Option<f64>,
+    /// GTSP: that tour's set order executed with one node per set (best choice).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    independent_order_length: Option<f64>,
 }
 
 /// What the summary says about how the result was obtained.
@@ -118,7 +128,7 @@ fn summary(r: &Report, d: &Detail) -> String {
         "not proven optimal"
     };
     let tour: Vec<String> = r.tour.iter().map(|v| v.to_string()).collect();
-    format!(
+    let mut s = format!(
         "{}: {} nodes, {shape}\nlength       {}\nlower bound  {} (gap {:.3} %)\noptimal      {} ({})\nseconds      {:.3}\ntour         {}\n",
         d.name,
         r.n,
@@ -129,7 +139,18 @@ fn summary(r: &Report, d: &Detail) -> String {
         format_args!("{proof}, {}", d.method),
         r.seconds,
         tour.join(" ")
-    )
+    );
+    if let (Some(estimate), Some(executed)) = (r.independent_choice_length, r.independent_order_length) {
+        let short = if executed > 0.0 {
+            100.0 * (executed - estimate) / executed
+        } else {
+            0.0
+        };
+        s.push_str(&format!(
+            "thesis-style {estimate} (each leg picks its own nodes); its order executed with one node per set {executed} (the estimate is {short:.2} % short)\n"
+        ));
+    }
+    s
 }
 
 fn method_name(m: Method) -> &'static str {
@@ -182,6 +203,8 @@ fn solve_file(args: &SequenceArgs) -> Result<(Report, Detail), String> {
                 gap: s.gap,
                 tour: s.tour,
                 seconds,
+                independent_choice_length: None,
+                independent_order_length: None,
             };
             Ok((
                 report,
@@ -207,6 +230,8 @@ fn solve_file(args: &SequenceArgs) -> Result<(Report, Detail), String> {
             };
             let relaxed = solve(&Problem::new(problem.independent_choice_costs()), &relaxed_opts)
                 .map_err(|e| format!("{file}: set-level bound: {e}"))?;
+            // The relaxation's tour is the thesis method's: each leg picks its configurations alone.
+            let executed = problem.best_configurations(&relaxed.tour).1;
             let seconds = t0.elapsed().as_secs_f64();
             let lower_bound = relaxed.lower_bound.min(s.length);
             let gap = if s.length > 0.0 {
@@ -222,6 +247,8 @@ fn solve_file(args: &SequenceArgs) -> Result<(Report, Detail), String> {
                 gap,
                 tour: s.configurations,
                 seconds,
+                independent_choice_length: Some(relaxed.length),
+                independent_order_length: Some(executed),
             };
             Ok((
                 report,
