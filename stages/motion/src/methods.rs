@@ -107,12 +107,62 @@ impl PairObjective for DirectObjective<'_, '_> {
     }
 }
 
-/// Entry times of one configuration: `e[j] = min_i T(c, node_i) + D(i, j)`,
-/// with the argmin entry node.
+/// Entry times of one configuration: `e[j] = min_i T(c, node_i) + D(i, j)`.
 struct Entry {
     e: Vec<f64>,
-    via: Vec<u32>,
     first_hop: Vec<f64>,
+}
+
+impl Entry {
+    /// Entry times from first-hop times (infinite = no branch to that node).
+    fn new(first_hop: Vec<f64>, dist: &[f64]) -> Self {
+        let n = first_hop.len();
+        let mut e = vec![f64::INFINITY; n];
+        for (i, &t) in first_hop.iter().enumerate() {
+            if !t.is_finite() {
+                continue;
+            }
+            // A plain min (the argmin is found on demand), so the loop vectorises.
+            for (ej, &dij) in e.iter_mut().zip(&dist[i * n..(i + 1) * n]) {
+                let d = t + dij;
+                *ej = if d < *ej { d } else { *ej };
+            }
+        }
+        Self { e, first_hop }
+    }
+
+    /// The entry node of the optimum to node `j`: the first node attaining it.
+    fn via(&self, dist: &[f64], j: usize) -> usize {
+        let n = self.e.len();
+        (0..n)
+            .find(|&i| self.first_hop[i].is_finite() && self.first_hop[i] + dist[i * n + j] == self.e[j])
+            .unwrap_or(usize::MAX)
+    }
+
+    /// The entry times with the branch to `node` removed: only the nodes
+    /// whose optimum it attained are recomputed.
+    fn without(&self, node: usize, dist: &[f64]) -> Self {
+        let n = self.e.len();
+        let mut first_hop = self.first_hop.clone();
+        let t_node = first_hop[node];
+        first_hop[node] = f64::INFINITY;
+        let mut e = self.e.clone();
+        if t_node.is_finite() {
+            for (j, ej) in e.iter_mut().enumerate() {
+                if t_node + dist[node * n + j] != *ej {
+                    continue;
+                }
+                *ej = f64::INFINITY;
+                for (i, &t) in first_hop.iter().enumerate() {
+                    let d = t + dist[i * n + j];
+                    if t.is_finite() && d < *ej {
+                        *ej = d;
+                    }
+                }
+            }
+        }
+        Self { e, first_hop }
+    }
 }
 
 /// Graph or PRM method over a prebuilt roadmap.
@@ -177,7 +227,6 @@ impl<'s, 'a> RoadmapObjective<'s, 'a> {
         if let Some(e) = self.entries.get(&key) {
             return e.clone();
         }
-        let n = self.map.nodes.len();
         let law = self.scene.params.law;
         let mut full = q.to_vec();
         let none = HashSet::new();
@@ -195,22 +244,7 @@ impl<'s, 'a> RoadmapObjective<'s, 'a> {
                 move_time_s(law, &self.scene.limits, q, &full, 0..k)
             })
             .collect();
-        let mut e = vec![f64::INFINITY; n];
-        let mut via = vec![u32::MAX; n];
-        for (i, &t) in first_hop.iter().enumerate() {
-            if !t.is_finite() {
-                continue;
-            }
-            let row = &self.map.apsp.dist[i * n..(i + 1) * n];
-            for ((ej, vj), &dij) in e.iter_mut().zip(via.iter_mut()).zip(row) {
-                let d = t + dij;
-                if d < *ej {
-                    *ej = d;
-                    *vj = i as u32;
-                }
-            }
-        }
-        let entry = Arc::new(Entry { e, via, first_hop });
+        let entry = Arc::new(Entry::new(first_hop, &self.map.apsp.dist));
         self.entries.insert(key, entry.clone());
         entry
     }
@@ -258,8 +292,8 @@ impl<'s, 'a> RoadmapObjective<'s, 'a> {
     fn path_through(&mut self, x: &[f64], y: &[f64], j: usize) -> Vec<usize> {
         let ea = self.entry(x);
         let eb = self.entry(y);
-        let i = ea.via[j] as usize;
-        let i2 = eb.via[j] as usize;
+        let i = ea.via(&self.map.apsp.dist, j);
+        let i2 = eb.via(&self.map.apsp.dist, j);
         let mut p = self.map.apsp.path(i, j).unwrap_or_default();
         let mut back = self.map.apsp.path(i2, j).unwrap_or_default();
         back.reverse();
@@ -510,7 +544,10 @@ impl PairObjective for RoadmapObjective<'_, '_> {
                     if u == n || v == n + 1 {
                         let (q, node) = if u == n { (&x.q, v) } else { (&y.q, u) };
                         let key: Vec<u64> = q[..k].iter().map(|v| v.to_bits()).collect();
-                        self.entries.remove(&key);
+                        if let Some(old) = self.entries.get(&key) {
+                            let updated = Arc::new(old.without(node, &self.map.apsp.dist));
+                            self.entries.insert(key.clone(), updated);
+                        }
                         self.entry_bans.entry(key).or_default().insert(node);
                     } else {
                         cands[id].1.insert((u.min(v), u.max(v)));

@@ -11,9 +11,10 @@ use crate::params::MotionParams;
 use crate::penalty::ConfigPenalty;
 use nalgebra::{Isometry3, Point3, Vector3};
 use spindle_geometry::capsule::Capsule;
-use spindle_geometry::fk::fk_unchecked;
+use spindle_geometry::fk::{fk_unchecked, links_into};
 use spindle_geometry::ik;
 use spindle_geometry::model::RobotModel;
+use std::cell::RefCell;
 use std::collections::HashMap;
 use std::sync::RwLock;
 
@@ -93,7 +94,12 @@ pub struct Scene<'a> {
     capsules: Vec<BodyCapsule>,
     /// Bounding sphere (centre, radius) of each bounded obstacle, for a quick reject.
     obstacle_spheres: Vec<Option<(Point3<f64>, f64)>>,
-    self_pairs: Vec<(usize, usize)>,
+    /// Per capsule, the obstacles it is checked against (the base and exempt
+    /// links left out), each with the capsule-centre distance to the
+    /// obstacle's sphere centre beyond which they cannot meet.
+    targets: Vec<Vec<(usize, f64)>>,
+    /// Self-collision pairs with the centre distance beyond which they cannot meet.
+    self_pairs: Vec<(usize, usize, f64)>,
     margin_m: f64,
     penalty: Option<&'a dyn ConfigPenalty>,
     ik_cache: RwLock<HashMap<(usize, u64), std::sync::Arc<Vec<Config>>>>,
@@ -213,6 +219,34 @@ impl<'a> Scene<'a> {
             }
             None => model.r_tool_m(),
         };
+        let margin_m = params.safety_margin_mm * 1e-3;
+        let obstacle_spheres: Vec<Option<(Point3<f64>, f64)>> = part
+            .obstacles
+            .iter()
+            .map(|o| {
+                o.obb.map(|b| {
+                    (
+                        Point3::from(b.world_from_box.translation.vector),
+                        b.half_extents_m.norm(),
+                    )
+                })
+            })
+            .collect();
+        let targets = capsules
+            .iter()
+            .map(|c| {
+                if c.group == Group::Base {
+                    return Vec::new();
+                }
+                let own = half_length(&c.local) + c.local.radius_m + margin_m;
+                part.obstacles
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, o)| !o.exempt_links.contains(&c.body))
+                    .map(|(oi, _)| (oi, obstacle_spheres[oi].map_or(f64::INFINITY, |s| s.1 + own)))
+                    .collect()
+            })
+            .collect();
         let mut self_pairs = Vec::new();
         if params.self_collision {
             // Wrist and tool against base and arm, skipping bodies within two
@@ -222,7 +256,12 @@ impl<'a> Scene<'a> {
                     let wrist_side = matches!(ci.group, Group::Wrist | Group::Tool | Group::Contact);
                     let arm_side = matches!(cj.group, Group::Base | Group::Arm);
                     if wrist_side && arm_side && depth[ci.body].abs_diff(depth[cj.body]) > 2 {
-                        self_pairs.push((i, j));
+                        let reach = half_length(&ci.local)
+                            + half_length(&cj.local)
+                            + ci.local.radius_m
+                            + cj.local.radius_m
+                            + margin_m;
+                        self_pairs.push((i, j, reach));
                     }
                 }
             }
@@ -237,20 +276,10 @@ impl<'a> Scene<'a> {
             r_tool_m,
             wrist_in_tool: wrist_in_tool.unwrap_or_else(Point3::origin),
             capsules,
-            obstacle_spheres: part
-                .obstacles
-                .iter()
-                .map(|o| {
-                    o.obb.map(|b| {
-                        (
-                            Point3::from(b.world_from_box.translation.vector),
-                            b.half_extents_m.norm(),
-                        )
-                    })
-                })
-                .collect(),
+            obstacle_spheres,
+            targets,
             self_pairs,
-            margin_m: params.safety_margin_mm * 1e-3,
+            margin_m,
             penalty: None,
             ik_cache: RwLock::new(HashMap::new()),
         })
@@ -273,15 +302,20 @@ impl<'a> Scene<'a> {
         self.model.dof()
     }
 
-    /// World capsules of configuration `q`, with the TCP position.
-    fn world_capsules(&self, q: &[f64]) -> (Vec<Capsule>, Point3<f64>) {
-        let fk = fk_unchecked(&self.model, q);
-        let caps = self
-            .capsules
-            .iter()
-            .map(|c| c.local.transformed(&fk.world_from_link[c.body]))
-            .collect();
-        (caps, Point3::from(fk.world_from_tool.translation.vector))
+    /// Runs `f` on the world capsules of configuration `q` and the TCP
+    /// position, in per-thread buffers (the planner's checks allocate nothing).
+    fn with_world_capsules<R>(&self, q: &[f64], f: impl FnOnce(&[Capsule], Point3<f64>) -> R) -> R {
+        thread_local! {
+            static BUF: RefCell<(Vec<Isometry3<f64>>, Vec<Capsule>)> = const { RefCell::new((Vec::new(), Vec::new())) };
+        }
+        BUF.with(|buf| {
+            let (links, caps) = &mut *buf.borrow_mut();
+            links_into(&self.model, q, links);
+            caps.clear();
+            caps.extend(self.capsules.iter().map(|c| c.local.transformed(&links[c.body])));
+            let tool = links[self.model.flange().0] * self.model.flange_from_tool();
+            f(caps, Point3::from(tool.translation.vector))
+        })
     }
 
     /// The planner's check of one configuration (obstacles and self-collision).
@@ -294,55 +328,49 @@ impl<'a> Scene<'a> {
                 other_capsule: None,
             });
         }
-        let (caps, tcp) = self.world_capsules(q);
-        let exempt_now = exempt.is_some_and(|e| e.points.iter().any(|p| (p - tcp).norm() <= e.radius_m));
-        for (ci, c) in caps.iter().enumerate() {
-            let group = self.capsules[ci].group;
-            if group == Group::Base {
-                continue;
-            }
-            let half = 0.5 * (c.b - c.a).norm();
-            let mid = nalgebra::center(&c.a, &c.b);
-            for (oi, o) in self.part.obstacles.iter().enumerate() {
-                if let Some((centre, radius)) = self.obstacle_spheres[oi] {
-                    if (mid - centre).norm() > radius + half + c.radius_m + self.margin_m {
+        self.with_world_capsules(q, |caps, tcp| {
+            let exempt_now = exempt.is_some_and(|e| e.points.iter().any(|p| (p - tcp).norm() <= e.radius_m));
+            for (ci, c) in caps.iter().enumerate() {
+                let group = self.capsules[ci].group;
+                let mid = nalgebra::center(&c.a, &c.b);
+                for &(oi, reach) in &self.targets[ci] {
+                    if let Some((centre, _)) = self.obstacle_spheres[oi] {
+                        if (mid - centre).norm_squared() > reach * reach {
+                            continue;
+                        }
+                    }
+                    let o = &self.part.obstacles[oi];
+                    if exempt_now && group == Group::Contact && o.role == ObstacleRole::Workpiece {
                         continue;
                     }
+                    if capsule_hits(o, c, self.margin_m) {
+                        return Some(Hit {
+                            obstacle: Some(oi),
+                            body: self.capsules[ci].body,
+                            capsule: ci,
+                            other_capsule: None,
+                        });
+                    }
                 }
-                if exempt_now && group == Group::Contact && o.role == ObstacleRole::Workpiece {
+            }
+            for &(i, j, reach) in &self.self_pairs {
+                let (ci, cj) = (&caps[i], &caps[j]);
+                // Bounding spheres first: most pairs are far apart.
+                if (nalgebra::center(&ci.a, &ci.b) - nalgebra::center(&cj.a, &cj.b)).norm_squared() > reach * reach {
                     continue;
                 }
-                if o.exempt_links.contains(&self.capsules[ci].body) {
-                    continue;
-                }
-                if capsule_hits(o, c, self.margin_m) {
+                let (d, _, _) = spindle_geometry::capsule::capsule_capsule(ci, cj);
+                if d <= self.margin_m {
                     return Some(Hit {
-                        obstacle: Some(oi),
-                        body: self.capsules[ci].body,
-                        capsule: ci,
-                        other_capsule: None,
+                        obstacle: None,
+                        body: self.capsules[i].body,
+                        capsule: i,
+                        other_capsule: Some(j),
                     });
                 }
             }
-        }
-        for &(i, j) in &self.self_pairs {
-            let (ci, cj) = (&caps[i], &caps[j]);
-            // Bounding spheres first: most pairs are far apart.
-            let reach = 0.5 * ((ci.b - ci.a).norm() + (cj.b - cj.a).norm()) + ci.radius_m + cj.radius_m + self.margin_m;
-            if (nalgebra::center(&ci.a, &ci.b) - nalgebra::center(&cj.a, &cj.b)).norm() > reach {
-                continue;
-            }
-            let (d, _, _) = spindle_geometry::capsule::capsule_capsule(ci, cj);
-            if d <= self.margin_m {
-                return Some(Hit {
-                    obstacle: None,
-                    body: self.capsules[i].body,
-                    capsule: i,
-                    other_capsule: Some(j),
-                });
-            }
-        }
-        None
+            None
+        })
     }
 
     /// Check of the arm only (bodies moved by joints 1-3) plus a sphere of
@@ -379,13 +407,14 @@ impl<'a> Scene<'a> {
         if hit.capsule == usize::MAX {
             return None;
         }
-        let (caps, _) = self.world_capsules(q);
-        let c = &caps[hit.capsule];
-        match (hit.obstacle, hit.other_capsule) {
-            (Some(o), _) => Some(nearest_obstacle_point(&self.part.obstacles[o], c)),
-            (None, Some(j)) => Some(spindle_geometry::capsule::capsule_capsule(c, &caps[j]).2),
-            (None, None) => None,
-        }
+        self.with_world_capsules(q, |caps, _| {
+            let c = &caps[hit.capsule];
+            match (hit.obstacle, hit.other_capsule) {
+                (Some(o), _) => Some(nearest_obstacle_point(&self.part.obstacles[o], c)),
+                (None, Some(j)) => Some(spindle_geometry::capsule::capsule_capsule(c, &caps[j]).2),
+                (None, None) => None,
+            }
+        })
     }
 
     /// Samples of `traj` such that no joint moves more than the check step.
@@ -394,11 +423,15 @@ impl<'a> Scene<'a> {
     }
 
     /// First collision along a trajectory: `(time_s, configuration, hit)`.
+    ///
+    /// The two ends are not checked: `traj` must run between configurations
+    /// already found free under the same rules (task configurations, roadmap
+    /// samples), as every planner's motion does.
     pub fn check_trajectory(&self, traj: &Trajectory, exempt: Option<&Exemption>) -> Option<(f64, Vec<f64>, Hit)> {
         let n = self.check_samples(traj);
         let d = traj.duration_s();
         let mut q = vec![0.0; traj.dof()];
-        for i in 0..=n {
+        for i in 1..n {
             let t = d * i as f64 / n as f64;
             traj.eval_into(t, &mut q);
             if let Some(h) = self.check_config(&q, exempt) {
@@ -411,7 +444,7 @@ impl<'a> Scene<'a> {
     /// Some collision time along a trajectory, if any: samples are visited
     /// coarse to fine (stride 16, 8, 4, 2, 1), so a collision is usually
     /// found after a few checks; a free trajectory costs the same as
-    /// [`Scene::check_trajectory`].
+    /// [`Scene::check_trajectory`] (whose precondition on the ends applies).
     pub fn trajectory_collides(&self, traj: &Trajectory, exempt: Option<&Exemption>) -> Option<f64> {
         let n = self.check_samples(traj);
         let d = traj.duration_s();
@@ -422,7 +455,7 @@ impl<'a> Scene<'a> {
             let mut i = 0;
             while i <= n {
                 // After the first pass, the multiples of the previous stride are done.
-                if first || i % (stride * 2) != 0 {
+                if (first || i % (stride * 2) != 0) && i != 0 && i != n {
                     let t = d * i as f64 / n as f64;
                     traj.eval_into(t, &mut q);
                     if self.check_config(&q, exempt).is_some() {
@@ -524,6 +557,11 @@ impl<'a> Scene<'a> {
     pub fn wrist_centre(&self, world_from_tool: &Isometry3<f64>) -> Option<Point3<f64>> {
         ik::wrist_centre(&self.model, world_from_tool)
     }
+}
+
+/// Half the axis length of a capsule (rigid motions keep it).
+fn half_length(c: &Capsule) -> f64 {
+    0.5 * (c.b - c.a).norm()
 }
 
 /// Capsules along the kinematic skeleton, for models without collision
