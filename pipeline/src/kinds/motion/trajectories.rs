@@ -17,9 +17,9 @@
 //! `base`, as `movement_costs` planned with them) when the optional `parts`
 //! catalog is wired, else the robot model's own.
 
+use super::catalog::{self, SourcedPart};
 use crate::data::{f64_col, group_rows, i64_col, input, str_col, take_rows, Fingerprint};
 use crate::kinds::batch;
-use crate::kinds::sequence::tours::{catalog_origin, load_catalog, CatalogEntry};
 use crate::mcapio::{JointState, McapBuffer, PoseStamped};
 use crate::registry::{DataKind, InputSpec, Item, ItemOutput, PrepareContext, PreparedStage, StageKind};
 use crate::robots;
@@ -55,7 +55,7 @@ static INPUTS: &[InputSpec] = &[
         name: "parts",
         data: DataKind::Catalog,
         optional: true,
-        doc: "part catalog: each part's tool and base for the tool pose (default: the robot model's)",
+        doc: "part catalog (TOML files or catalog tables): each part's tool and base for the tool pose (default: the robot model's)",
     },
 ];
 
@@ -85,7 +85,12 @@ impl StageKind for Trajectories {
         let tours = input(ctx.inputs, "tours")?.table("tours")?;
         let motions = input(ctx.inputs, "motions")?.table("motions")?;
         let robot = robots::load_input(input(ctx.inputs, "robot")?, "robot")?;
-        let catalog = ctx.inputs.get("parts").map(load_catalog).transpose()?;
+        let catalog: Option<BTreeMap<String, Result<SourcedPart, String>>> = ctx
+            .inputs
+            .get("parts")
+            .map(|d| catalog::load(d, "parts"))
+            .transpose()?
+            .map(|entries| entries.into_iter().map(|e| (e.id, e.part)).collect());
         let names: Vec<String> = robot.model.joints().iter().map(|j| j.name.clone()).collect();
         let motion_groups: BTreeMap<String, Vec<u32>> =
             group_rows(&motions.batch, "part", "part")?.into_iter().collect();
@@ -102,11 +107,11 @@ impl StageKind for Trajectories {
                 None => Ok(robot.model.clone()),
                 Some(catalog) => match catalog.get(&part) {
                     Some(Ok(entry)) => {
-                        fingerprint = fingerprint.bytes(entry.hash.as_bytes());
+                        fingerprint = fingerprint.bytes(entry.fingerprint.as_bytes());
                         mounted(&robot.model, entry)
                     }
                     Some(Err(e)) => Err(e.clone()),
-                    None => Err(format!("part '{part}' is not in the catalog {}", catalog_origin(ctx))),
+                    None => Err(format!("part '{part}' is not in the catalog of input 'parts'")),
                 },
             };
             if let Err(e) = &model {
@@ -128,7 +133,7 @@ impl StageKind for Trajectories {
 }
 
 /// The robot as the part mounts it: the part's base and tool, as the planner used them.
-fn mounted(robot: &RobotModel, entry: &CatalogEntry) -> Result<RobotModel, String> {
+fn mounted(robot: &RobotModel, entry: &SourcedPart) -> Result<RobotModel, String> {
     // Only the mounting matters here; obstacles (and their mesh files) are movement_costs' business.
     let mut mount = entry.part.clone();
     mount.obstacles.clear();

@@ -1,6 +1,6 @@
 //! Kinds of the sequence family (`spindle-sequence`).
 
-pub(crate) mod tours;
+mod tours;
 
 use crate::registry::StageKind;
 

@@ -304,17 +304,13 @@ struct Part {
 
 /// A parsed catalog part and where it came from.
 #[derive(Clone)]
-pub(crate) struct CatalogEntry {
-    /// The part file, for messages.
-    pub(crate) origin: String,
-    /// The parsed part.
-    pub(crate) part: CatalogPart,
-    /// Hash of the file's bytes, for cache keys.
-    pub(crate) hash: blake3::Hash,
+struct CatalogEntry {
+    origin: String,
+    part: CatalogPart,
+    hash: blake3::Hash,
 }
 
-/// Where the `parts` catalog input of a stage comes from, for messages.
-pub(crate) fn catalog_origin(ctx: &PrepareContext) -> String {
+fn catalog_origin(ctx: &PrepareContext) -> String {
     match ctx.inputs.get("parts") {
         Some(InputData::Path { path, .. }) => path.display().to_string(),
         _ => "input 'parts'".into(),
@@ -323,7 +319,7 @@ pub(crate) fn catalog_origin(ctx: &PrepareContext) -> String {
 
 /// Reads every per-part TOML file of a catalog, keyed by part id; a file that
 /// does not parse is keyed by its file stem and fails only that part.
-pub(crate) fn load_catalog(data: &InputData) -> Result<BTreeMap<String, Result<CatalogEntry, String>>, String> {
+fn load_catalog(data: &InputData) -> Result<BTreeMap<String, Result<CatalogEntry, String>>, String> {
     let InputData::Path { path, format } = data else {
         return Err("input 'parts' is not a catalog".into());
     };
