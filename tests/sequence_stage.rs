@@ -594,30 +594,62 @@ fn catalog_toml(p: &GenPart, homes: &[&str]) -> String {
     s
 }
 
-/// The parts as a `costs` table, as `movement_costs` writes it.
+/// A `costs` table (as `movement_costs` writes it) as CSV: the columns the
+/// sequence stage reads from `rows` (part, task_a, task_b, time, reason; feasible
+/// when timed), every other required column of the table's current schema
+/// with a neutral value.
+fn costs_table_csv(rows: &[(&str, &str, &str, Option<f64>, Option<String>)]) -> String {
+    use spindle_schemas::ColType;
+    let read = ["part", "task_a", "task_b", "time_s", "feasible", "reason"];
+    let def = spindle_schemas::table("costs").unwrap();
+    let cols: Vec<_> = def
+        .columns
+        .iter()
+        .filter(|c| read.contains(&c.name) || !c.nullable)
+        .collect();
+    let mut s = cols.iter().map(|c| c.name).collect::<Vec<_>>().join(",") + "\n";
+    for (part, a, b, time, reason) in rows {
+        let cells: Vec<String> = cols
+            .iter()
+            .map(|c| match c.name {
+                "part" => part.to_string(),
+                "task_a" => a.to_string(),
+                "task_b" => b.to_string(),
+                "time_s" => time.map_or(String::new(), |t| t.to_string()),
+                "feasible" => time.is_some().to_string(),
+                "reason" => reason.clone().unwrap_or_default(),
+                other => match c.ty {
+                    ColType::Float64 | ColType::Int64 => "0".into(),
+                    ColType::Utf8 => "none".into(),
+                    ColType::Boolean => "true".into(),
+                    ColType::ListFloat64 => panic!("required list column {other}: extend costs_table_csv"),
+                },
+            })
+            .collect();
+        s.push_str(&cells.join(","));
+        s.push('\n');
+    }
+    s
+}
+
+/// The parts as a `costs` table, infeasible pairs for a collision.
 fn movement_costs_csv(parts: &[GenPart]) -> String {
-    let mut s = String::from(
-        "part,task_a,task_b,time_s,theta_a_rad,theta_b_rad,branch_a,branch_b,method,via_count,feasible,reason,coarse_time_s,coarse_theta_a_rad,coarse_theta_b_rad\n",
-    );
+    let mut rows = Vec::new();
     for p in parts {
         for (i, a) in p.points.iter().enumerate() {
             for b in &p.points[i + 1..] {
-                if p.is_infeasible(&a.0, &b.0) {
-                    s.push_str(&format!(
-                        "{},{},{},,0,0,none,none,graph,0,false,collision,,0,0\n",
-                        p.id, a.0, b.0
-                    ));
-                } else {
-                    let t = p.time(&a.0, &b.0);
-                    s.push_str(&format!(
-                        "{},{},{},{t},0.5,1.0,b0,b0,graph,0,true,,{t},0.5,1.0\n",
-                        p.id, a.0, b.0
-                    ));
-                }
+                let time = (!p.is_infeasible(&a.0, &b.0)).then(|| p.time(&a.0, &b.0));
+                rows.push((
+                    p.id,
+                    a.0.as_str(),
+                    b.0.as_str(),
+                    time,
+                    time.is_none().then(|| "collision".to_string()),
+                ));
             }
         }
     }
-    s
+    costs_table_csv(&rows)
 }
 
 #[test]
@@ -1007,9 +1039,7 @@ fn unreachable_reason(task: &str) -> String {
 /// The parts as a `costs` table with the planner's reasons: every pair of an
 /// `unreachable` task is infeasible for that task's reason.
 fn reasoned_costs_csv(parts: &[GenPart], unreachable: &[&str]) -> String {
-    let mut s = String::from(
-        "part,task_a,task_b,time_s,theta_a_rad,theta_b_rad,branch_a,branch_b,method,via_count,feasible,reason,coarse_time_s,coarse_theta_a_rad,coarse_theta_b_rad\n",
-    );
+    let mut rows = Vec::new();
     for p in parts {
         for (i, a) in p.points.iter().enumerate() {
             for b in &p.points[i + 1..] {
@@ -1025,23 +1055,12 @@ fn reasoned_costs_csv(parts: &[GenPart], unreachable: &[&str]) -> String {
                 } else {
                     None
                 };
-                match reason {
-                    Some(r) => s.push_str(&format!(
-                        "{},{},{},,0,0,none,none,graph,0,false,{r},,0,0\n",
-                        p.id, a.0, b.0
-                    )),
-                    None => {
-                        let t = p.time(&a.0, &b.0);
-                        s.push_str(&format!(
-                            "{},{},{},{t},0.5,1.0,b0,b0,graph,0,true,,{t},0.5,1.0\n",
-                            p.id, a.0, b.0
-                        ));
-                    }
-                }
+                let time = reason.is_none().then(|| p.time(&a.0, &b.0));
+                rows.push((p.id, a.0.as_str(), b.0.as_str(), time, reason));
             }
         }
     }
-    s
+    costs_table_csv(&rows)
 }
 
 /// `part` without task `gone` and the constraints that name it: what is left to sequence.
