@@ -1,14 +1,20 @@
-//! Adaptive method (thesis 3.6): first path, repulsion via points, spline
+//! Adaptive method (thesis 3.6): first path, repulsion via points,
 //! re-interpolation until free, optional via-point removal, Nelder-Mead over
 //! (d, theta_A, theta_B).
 //!
 //! 1. First path (3.6.1): the direct method's optimum over the redundancy grid
 //!    (obstacles ignored) gives theta_A,Start, theta_B,Start and the branches.
-//! 2. Modified path (3.6.2): the joint path (one clamped cubic spline through
-//!    A, the via points, B) is checked; at the first collision the
-//!    configuration is pushed away from the nearest obstacle point by the
-//!    repulsion of 3.5 (repeated until that configuration is free) and stored
-//!    as a via point between its neighbours in time; repeat until free.
+//! 2. Modified path (3.6.2): the joint path through A, the via points and B
+//!    is checked; at the first collision the configuration is pushed away
+//!    from the nearest obstacle point by the repulsion of 3.5 (repeated
+//!    until that configuration is free) and stored
+//!    as a via point between its neighbours in time; repeat until free. The
+//!    path stops at each via point, every segment timed by the direct move's
+//!    motion law, so that the collision-free motion is never faster than the
+//!    direct one (thesis 3.6.4: 0.2109 s against 0.1825 s): one C2 spline
+//!    through the via points ("cubic splines" read literally, `spline =
+//!    true`) has a peak-to-mean speed ratio below the cubic law's 1.5 and
+//!    can beat the direct move by more than its detour costs.
 //! 3. Optional removal (3.6.5): every subset of the via points is
 //!    re-interpolated; the fastest collision-free one is kept.
 //! 4. Optimisation (3.6.3): Nelder-Mead over (d, theta_A, theta_B) from
@@ -17,7 +23,7 @@
 //!    at `d_min_mm`. The branches stay those of the first path. With a
 //!    configuration penalty the objective is time plus the ends' half penalties.
 
-use crate::law::{spline_through, Trajectory};
+use crate::law::{spline_through, stop_at_waypoints, Trajectory};
 use crate::methods::{half_penalty_s, Plan};
 use crate::nelder_mead::{self, NelderMeadOptions};
 use crate::redundancy::Candidate;
@@ -41,13 +47,22 @@ pub struct AdaptiveResult {
     pub time_before_removal_s: f64,
 }
 
-/// Spline through `waypoints`, collision-checked; `Err` carries the first hit.
-fn spline_checked(
+/// The motion through `waypoints`: stopping at each, or one spline.
+fn through(scene: &Scene, waypoints: &[Vec<f64>]) -> Trajectory {
+    if scene.params.adaptive.spline {
+        spline_through(&scene.limits, waypoints)
+    } else {
+        stop_at_waypoints(scene.params.law, &scene.limits, waypoints)
+    }
+}
+
+/// The motion through `waypoints`, collision-checked, with the first hit.
+fn through_checked(
     scene: &Scene,
     ex: &Exemption,
     waypoints: &[Vec<f64>],
 ) -> (Trajectory, Option<(f64, Vec<f64>, crate::scene::Hit)>) {
-    let traj = spline_through(&scene.limits, waypoints);
+    let traj = through(scene, waypoints);
     let hit = scene.check_trajectory(&traj, Some(ex));
     (traj, hit)
 }
@@ -68,7 +83,7 @@ pub fn modified_path(
         .with_distance(d_m);
     let mut waypoints = vec![qa.to_vec(), qb.to_vec()];
     let (traj, vias) = loop {
-        let (traj, hit) = spline_checked(scene, ex, &waypoints);
+        let (traj, hit) = through_checked(scene, ex, &waypoints);
         let Some((t, q0, mut h)) = hit else {
             break (traj, waypoints[1..waypoints.len() - 1].to_vec());
         };
@@ -113,7 +128,7 @@ pub fn modified_path(
             let mut w = vec![qa.to_vec()];
             w.extend((0..m).filter(|i| mask & (1 << i) != 0).map(|i| vias[i].clone()));
             w.push(qb.to_vec());
-            (spline_through(&scene.limits, &w).duration_s(), mask)
+            (through(scene, &w).duration_s(), mask)
         })
         .collect();
     subsets.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
@@ -121,7 +136,7 @@ pub fn modified_path(
         let mut w = vec![qa.to_vec()];
         w.extend((0..m).filter(|i| mask & (1 << i) != 0).map(|i| vias[i].clone()));
         w.push(qb.to_vec());
-        let (traj, hit) = spline_checked(scene, ex, &w);
+        let (traj, hit) = through_checked(scene, ex, &w);
         if hit.is_none() {
             return Some((traj, w[1..w.len() - 1].to_vec(), before.0, before.1));
         }

@@ -6,9 +6,11 @@
 //! its mean speed, so its time is `T = c_v |dq| / qdot_max` with `c_v = 1.5`
 //! (eq. 10). The trapezoidal law adds an acceleration limit and is time-optimal
 //! for a rest-to-rest move under both limits. Every other joint is slowed to
-//! the slowest joint's time. Moves through via points are one clamped cubic
-//! spline (zero velocity at both ends), uniformly time-scaled until the fastest
-//! joint just reaches its speed limit (3.6.2).
+//! the slowest joint's time. Moves through via points either stop at each
+//! (every segment under the law: never faster than the direct move) or run
+//! on one clamped cubic spline (zero velocity at both ends), uniformly
+//! time-scaled until the fastest joint just reaches its speed limit (3.6.2),
+//! whose peak-to-mean speed ratio can fall below the cubic law's 1.5.
 
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
@@ -289,6 +291,25 @@ pub fn stop_and_go_profile(law: MotionLaw, q: &[f64], seg_s: &[f64], qddot_max: 
     JointProfile { knots_s: knots, pieces }
 }
 
+/// Moves through `waypoints` stopping at each, every segment a rest-to-rest
+/// move under `law` timed by its slowest joint (the direct move's law, per
+/// segment): never faster than the direct move between the same ends.
+pub fn stop_at_waypoints(law: MotionLaw, limits: &JointLimits, waypoints: &[Vec<f64>]) -> Trajectory {
+    let dof = waypoints[0].len();
+    let seg: Vec<f64> = waypoints
+        .windows(2)
+        .map(|w| move_time_s(law, limits, &w[0], &w[1], 0..dof))
+        .collect();
+    Trajectory {
+        joints: (0..dof)
+            .map(|j| {
+                let q: Vec<f64> = waypoints.iter().map(|w| w[j]).collect();
+                stop_and_go_profile(law, &q, &seg, limits.qddot_max_rad_s2[j])
+            })
+            .collect(),
+    }
+}
+
 /// Rest-to-rest move from `q_from` to `q_to`, timed by its slowest joint.
 pub fn point_to_point(law: MotionLaw, limits: &JointLimits, q_from: &[f64], q_to: &[f64]) -> Trajectory {
     let n = q_from.len();
@@ -429,6 +450,27 @@ mod tests {
         }
         // Slowest joint: 2 rad at 2 rad/s with 10 rad/s^2 -> 1 + 0.2 s.
         assert!((t.duration_s() - 1.2).abs() < 1e-12);
+    }
+
+    #[test]
+    fn stopping_at_waypoints_is_never_faster_than_the_direct_move() {
+        let l = limits();
+        let a = vec![0.1, 0.2, 0.3];
+        let b = vec![-0.4, 0.9, 0.0];
+        for law in [MotionLaw::Cubic, MotionLaw::Trapezoidal] {
+            let direct = point_to_point(law, &l, &a, &b);
+            assert_eq!(stop_at_waypoints(law, &l, &[a.clone(), b.clone()]), direct);
+            // A via point on the straight joint path, one off it.
+            for via in [vec![-0.15, 0.55, 0.15], vec![0.3, 0.4, -0.2]] {
+                let s = stop_at_waypoints(law, &l, &[a.clone(), via.clone(), b.clone()]);
+                assert!(s.duration_s() >= direct.duration_s() - 1e-12, "{law:?} {via:?}");
+                let k = s.joints[0].knots_s[1];
+                for (x, y) in s.eval(k).iter().zip(&via) {
+                    assert!((x - y).abs() < 1e-9);
+                }
+                assert!(s.peak_speed_ratio(&l.qdot_max_rad_s) <= 1.0 + 1e-9);
+            }
+        }
     }
 
     #[test]

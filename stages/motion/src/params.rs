@@ -107,6 +107,11 @@ impl Default for GraphParams {
 pub struct AdaptiveParams {
     /// Remove unnecessary via points (3.6.5).
     pub remove_via_points: bool,
+    /// Pass through the via points on one C2 cubic spline, uniformly
+    /// time-scaled to the speed limits, instead of stopping at each under
+    /// the motion law. Smoother, and its lower peak-to-mean speed ratio can
+    /// make it faster than the direct move (3.6.4 then no longer holds).
+    pub spline: bool,
     /// Maximum number of via points before a pair is declared infeasible.
     pub max_via_points: usize,
     /// Repulsion steps applied to one colliding configuration before giving up.
@@ -123,6 +128,7 @@ impl Default for AdaptiveParams {
     fn default() -> Self {
         Self {
             remove_via_points: false,
+            spline: false,
             max_via_points: 10,
             max_repulsions: 60,
             nm_max_evals: 40,

@@ -49,20 +49,28 @@ fn table_4_full_schedule_decreases() {
 }
 
 #[test]
-fn section_3_6_4_adaptive_is_free_where_direct_collides() {
+fn section_3_6_4_adaptive_is_free_and_slower_than_the_direct_move() {
     let d = run("adaptive_364_kuka.toml", Method::Direct, &[30.0, 5.0]);
     let a = run("adaptive_364_kuka.toml", Method::Adaptive, &[30.0, 5.0]);
     println!("3.6.4 direct {:?}\nadaptive {:?}", d.rows[0], a.rows[0]);
     assert!(!d.rows[0].feasible);
     assert!(a.rows[0].feasible, "{:?}", a.rows[0]);
     assert!(a.rows[0].via_count > 0);
-    // The thesis finds the free motion 16% slower than the direct one; here
-    // the spline through a via point has a lower peak-to-mean speed ratio
-    // than the single cubic (1.5), which can outweigh the detour: see
-    // bench/motion/RESULTS.md. The optimised motion is never slower than the
-    // first collision-free one.
+    // Thesis: 0.2109 s free against 0.1825 s direct. The motion stops at its
+    // via points under the direct move's law, so the detour can only cost
+    // time; and the direct optimum over theta and branches is no slower than
+    // the direct move between the adaptive motion's own ends.
+    assert!(a.rows[0].time_s >= d.rows[0].time_s, "{} < {}", a.rows[0].time_s, d.rows[0].time_s);
     assert!(a.rows[0].time_s <= a.rows[0].coarse_time_s);
     assert_motions_free("adaptive_364_kuka.toml", &a);
+    // One C2 spline through the same kind of via points beats the direct
+    // move: its peak-to-mean speed ratio is below the cubic law's 1.5.
+    let s = run_with("adaptive_364_kuka.toml", Method::Adaptive, &[30.0, 5.0], |p| {
+        p.adaptive.spline = true
+    });
+    println!("3.6.4 spline {:?}", s.rows[0]);
+    assert!(s.rows[0].feasible && s.rows[0].time_s < d.rows[0].time_s);
+    assert_motions_free("adaptive_364_kuka.toml", &s);
 }
 
 #[test]
