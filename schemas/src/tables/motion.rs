@@ -100,7 +100,7 @@ pub static TABLES: &[TableDef] = &[
     },
     TableDef {
         name: "costs",
-        version: 1,
+        version: 2,
         role: Role::Output,
         doc: "one row per unordered task pair of a part: the best movement between them (thesis ch. 3)",
         columns: &[
@@ -127,6 +127,19 @@ pub static TABLES: &[TableDef] = &[
             ),
             col("coarse_theta_a_rad", Float64, "theta_A of the grid optimum [rad]"),
             col("coarse_theta_b_rad", Float64, "theta_B of the grid optimum [rad]"),
+            col(
+                "penalty_s",
+                Float64,
+                "half the sum of the end configurations' penalties (movement_costs compliance option) [s]; 0 without one",
+            ),
+            opt("joints_a_rad", ListFloat64, "configuration at A of the chosen motion [rad]; empty without a motion"),
+            opt("joints_b_rad", ListFloat64, "configuration at B of the chosen motion [rad]"),
+            opt(
+                "normal_deflection_a_m",
+                Float64,
+                "deflection normal to task A's surface under its deburring force, at joints_a_rad [m] (compliance option; positive = the tool backs off)",
+            ),
+            opt("normal_deflection_b_m", Float64, "the same at B, joints_b_rad [m]"),
         ],
     },
     TableDef {

@@ -229,7 +229,7 @@ impl StageKind for Compliance {
 
 /// Overrides `stiffness` with the joints of a `joint_stiffness` table: one
 /// row per joint (a joint measured in several recordings is ambiguous).
-fn measured_stiffness(
+pub(crate) fn measured_stiffness(
     table: &crate::data::TableInput,
     dof: usize,
     stiffness: &mut JointStiffness,
@@ -275,14 +275,15 @@ fn measured_stiffness(
     Ok(())
 }
 
-/// The wired `deburr_forces` table, indexed by part.
-struct TaskForces {
+/// The wired `deburr_forces` table, indexed by part (also read by the
+/// `movement_costs` compliance option).
+pub(crate) struct TaskForces {
     batch: RecordBatch,
     rows_of_part: BTreeMap<String, Vec<u32>>,
 }
 
 impl TaskForces {
-    fn new(table: &crate::data::TableInput) -> Result<Self, String> {
+    pub(crate) fn new(table: &crate::data::TableInput) -> Result<Self, String> {
         let parts = str_col(&table.batch, "part")?;
         let mut rows_of_part: BTreeMap<String, Vec<u32>> = BTreeMap::new();
         for i in 0..table.batch.num_rows() {
@@ -298,7 +299,7 @@ impl TaskForces {
     }
 
     /// The part's force rows (for the fingerprint) and the largest (F, R_eq) per task.
-    fn of_part(&self, part: &str) -> Result<(RecordBatch, BTreeMap<String, (f64, f64)>), String> {
+    pub(crate) fn of_part(&self, part: &str) -> Result<(RecordBatch, BTreeMap<String, (f64, f64)>), String> {
         let rows = self.rows_of_part.get(part).map_or(&[][..], Vec::as_slice);
         let batch = take_rows(&self.batch, rows)?;
         let task = str_col(&batch, "task")?;

@@ -862,6 +862,29 @@ joints_deg = [0, -90, 180, 0, 0, 0]
     }
 
     #[test]
+    fn sharded_tables_read_as_one_catalog() {
+        let a = catalog::parse_part(FULL).unwrap();
+        let b = catalog::parse_part(&FULL.replacen("id = \"full\"", "id = \"other\"", 1)).unwrap();
+        let dir = tempfile::tempdir().unwrap();
+        for (k, part) in [&a, &b].into_iter().enumerate() {
+            let shard = tempfile::tempdir().unwrap();
+            write_tables(shard.path(), std::slice::from_ref(part));
+            for name in TABLES {
+                let dest = dir.path().join(name).join(format!("shard={k}"));
+                std::fs::create_dir_all(&dest).unwrap();
+                std::fs::copy(
+                    shard.path().join(format!("{name}.parquet")),
+                    dest.join("part-0.parquet"),
+                )
+                .unwrap();
+            }
+        }
+        let back = read_back(dir.path());
+        let parts: Vec<&Part> = back.iter().map(|e| &e.part.as_ref().unwrap().part).collect();
+        assert_eq!(parts, [&a, &b]);
+    }
+
+    #[test]
     fn bad_rows_fail_their_part_naming_table_row_and_field() {
         let parts: Vec<Part> = ["a", "b", "c", "d", "e", "f"]
             .iter()

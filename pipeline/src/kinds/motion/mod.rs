@@ -2,6 +2,7 @@
 
 mod catalog;
 mod catalog_tables;
+mod compliance_option;
 mod movement_costs;
 mod trajectories;
 

@@ -11,18 +11,32 @@
 //! `motions/<part>.mcap` with each pair's best motion as ROS 2
 //! `sensor_msgs/msg/JointState` on topic `/<task_a>__<task_b>/joint_states`
 //! (set `motions = false` to skip it).
+//!
+//! With `compliance = { policy = ... }` (see `compliance_option`) the
+//! configurations are also scored by the arm's deflection normal to the task
+//! surface under the task's deburring force (optional inputs `forces` and
+//! `stiffness`), and `costs` reports it at both ends of every move.
 
 use super::catalog;
+use super::compliance_option::{ComplianceOption, CompliancePenalty};
 use crate::data::{input, Fingerprint};
 use crate::kinds::batch;
+use crate::kinds::mechanics::{measured_stiffness, TaskForces};
 use crate::mcapio::{self, JointState};
-use crate::registry::{parse_params, DataKind, InputSpec, Item, ItemOutput, PrepareContext, PreparedStage, StageKind};
+use crate::registry::{
+    parse_params, schema_of, DataKind, InputSpec, Item, ItemOutput, PrepareContext, PreparedStage, StageKind,
+};
 use crate::robots::{self, LoadedRobot};
 use arrow::array::{ArrayRef, BooleanArray, Float64Array, Float64Builder, Int64Array, ListBuilder, StringArray};
 use nalgebra::Point3;
-use spindle_motion::catalog::Part;
-use spindle_motion::costs::{movement_costs_with_meshes, PartCosts};
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
+use spindle_geometry::RobotModel;
+use spindle_mechanics::JointStiffness;
+use spindle_motion::catalog::{Part, ResolvedPart};
+use spindle_motion::costs::{costs_resolved_with_penalty, PartCosts};
 use spindle_motion::params::MotionParams;
+use spindle_motion::penalty::ConfigPenalty;
 use std::collections::BTreeMap;
 use std::sync::Arc;
 
@@ -42,10 +56,47 @@ static INPUTS: &[InputSpec] = &[
         optional: false,
         doc: "robot model (shipped name, TOML model or URDF)",
     },
+    InputSpec {
+        name: "forces",
+        data: DataKind::Table("deburr_forces"),
+        optional: true,
+        doc: "compliance option: deburring force F and R_eq per (part, task), the largest F of a task's burrs",
+    },
+    InputSpec {
+        name: "stiffness",
+        data: DataKind::Table("stiffness"),
+        optional: true,
+        doc: "compliance option: measured joint stiffness (joint_stiffness stage), overriding the joints it has",
+    },
 ];
 
-/// Keys of the stage entry that belong to the adapter, not to the planner.
-const MOTIONS_KEY: &str = "motions";
+/// The stage's own parameters, beside the planner's `MotionParams`.
+#[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+struct AdapterParams {
+    /// Write each pair's best motion as ROS 2 JointState MCAP (motions/<part>.mcap).
+    #[serde(default = "write_motions")]
+    motions: bool,
+    /// Compliance-aware tool angles (beyond the thesis): { policy = "ignore" | "limit" | "weigh", max_normal_mm, s_per_mm, force_n, equivalent_radius_mm, stiffness_n_m_rad, compliant_joints }.
+    compliance: Option<ComplianceOption>,
+}
+
+fn write_motions() -> bool {
+    true
+}
+
+/// Splits a stage entry into the planner's parameters and the adapter's,
+/// each parsed strictly.
+fn split_params(raw: &toml::Table) -> Result<(MotionParams, AdapterParams), String> {
+    let schema = schema_of::<AdapterParams>();
+    let own = |k: &String| schema["properties"].get(k.as_str()).is_some();
+    let (adapter, planner): (toml::Table, toml::Table) = raw.clone().into_iter().partition(|(k, _)| own(k));
+    let adapter: AdapterParams = parse_params(&adapter)?;
+    if let Some(c) = &adapter.compliance {
+        c.check()?;
+    }
+    Ok((parse_params(&planner)?, adapter))
+}
 
 impl StageKind for MovementCosts {
     fn name(&self) -> &'static str {
@@ -61,57 +112,102 @@ impl StageKind for MovementCosts {
         &["costs", "via_points", "task_reach", "motion_samples"]
     }
     fn params_schema(&self) -> serde_json::Value {
-        serde_json::json!({
-            "type": "object",
-            "description": "spindle_motion::params::MotionParams (method = direct | graph | adaptive | prm; law; redundancy = { steps_deg, window_multipliers, refine }; tool; graph; adaptive; prm; check_step_deg; safety_margin_mm; self_collision; trajectory_period_s) plus `motions` (bool, default true: write motions/<part>.mcap)",
-            "properties": {
-                "method": {"enum": ["direct", "graph", "adaptive", "prm"], "default": "graph", "description": "planner"},
-                "law": {"enum": ["cubic", "trapezoidal"], "default": "cubic", "description": "motion law timing each joint move"},
-                "motions": {"type": "boolean", "default": true, "description": "write each pair's best motion as MCAP JointState"},
-            },
-        })
-    }
-    fn check_params(&self, raw: &toml::Table) -> Result<serde_json::Value, String> {
-        let mut planner = raw.clone();
-        if let Some(v) = planner.remove(MOTIONS_KEY) {
-            if !v.is_bool() {
-                return Err(format!("'{MOTIONS_KEY}' must be true or false"));
+        let mut schema = schema_of::<MotionParams>();
+        let mut adapter = schema_of::<AdapterParams>();
+        for key in ["properties", "$defs"] {
+            if let (Some(to), Some(serde_json::Value::Object(from))) = (
+                schema.get_mut(key).and_then(|v| v.as_object_mut()),
+                adapter.get_mut(key).map(serde_json::Value::take),
+            ) {
+                to.extend(from);
             }
         }
-        parse_params::<MotionParams>(&planner)?;
+        schema
+    }
+    fn check_params(&self, raw: &toml::Table) -> Result<serde_json::Value, String> {
+        split_params(raw)?;
         serde_json::to_value(raw).map_err(|e| e.to_string())
     }
     fn prepare(&self, ctx: &PrepareContext) -> Result<Box<dyn PreparedStage>, String> {
-        let mut raw: toml::Table = serde_json::from_value(ctx.params.clone()).map_err(|e| e.to_string())?;
-        let write_motions = raw.remove(MOTIONS_KEY).and_then(|v| v.as_bool()).unwrap_or(true);
-        let params: MotionParams = parse_params(&raw)?;
+        let raw: toml::Table = serde_json::from_value(ctx.params.clone()).map_err(|e| e.to_string())?;
+        let (params, adapter) = split_params(&raw)?;
         let robot = robots::load_input(input(ctx.inputs, "robot")?, "robot")?;
+        let compliance = match adapter.compliance {
+            None => {
+                if let Some(name) = ["forces", "stiffness"]
+                    .into_iter()
+                    .find(|n| ctx.inputs.contains_key(*n))
+                {
+                    return Err(format!(
+                        "input '{name}' is used by the compliance option only; add compliance = {{ policy = ... }}"
+                    ));
+                }
+                None
+            }
+            Some(option) => {
+                let dof = robot.model.dof();
+                let mut stiffness = option.stiffness();
+                if let Some(t) = ctx.inputs.get("stiffness") {
+                    measured_stiffness(t.table("stiffness")?, dof, &mut stiffness)?;
+                }
+                option
+                    .check_stiffness(&stiffness, dof)
+                    .map_err(|e| format!("robot {}: {e}", robot.model.name()))?;
+                let forces = match ctx.inputs.get("forces") {
+                    Some(f) => Some(TaskForces::new(f.table("forces")?)?),
+                    None => None,
+                };
+                Some(Compliance {
+                    option,
+                    stiffness,
+                    forces,
+                })
+            }
+        };
         let entries = catalog::load(input(ctx.inputs, "parts")?, "parts")?;
         let mut items = Vec::with_capacity(entries.len());
         let mut parts = Vec::with_capacity(entries.len());
         for entry in entries {
+            let mut forces = BTreeMap::new();
             let loaded = entry
                 .part
                 .and_then(|p| catalog::load_meshes(&p).map(|(meshes, fp)| (p.part, meshes, fp)));
             let fingerprint = match &loaded {
-                Ok((_, _, fp)) => Fingerprint::new()
-                    .bytes(robot.fingerprint.as_bytes())
-                    .bytes(fp.as_bytes())
-                    .finish(),
+                Ok((_, _, fp)) => {
+                    let mut f = Fingerprint::new()
+                        .bytes(robot.fingerprint.as_bytes())
+                        .bytes(fp.as_bytes());
+                    if let Some(c) = &compliance {
+                        let k: Vec<u8> = c
+                            .stiffness
+                            .stiffness_n_m_rad
+                            .iter()
+                            .flat_map(|k| k.to_le_bytes())
+                            .collect();
+                        f = f.bytes(&k);
+                        if let Some(t) = &c.forces {
+                            let (rows, by_task) = t.of_part(&entry.id)?;
+                            f = f.batch(&rows)?;
+                            forces = by_task;
+                        }
+                    }
+                    f.finish()
+                }
                 Err(e) => Fingerprint::new().bytes(e.as_bytes()).finish(),
             };
             items.push(Item {
                 id: entry.id,
                 fingerprint,
             });
-            parts.push(loaded);
+            parts.push((loaded, forces));
         }
         Ok(Box::new(Prepared {
             items,
             parts,
             robot,
             params,
-            write_motions,
+            write_motions: adapter.motions,
+            compliance,
             seed: ctx.seed,
         }))
     }
@@ -119,13 +215,33 @@ impl StageKind for MovementCosts {
 
 type LoadedPart = Result<(Part, BTreeMap<String, Vec<Point3<f64>>>, blake3::Hash), String>;
 
+/// The compliance option with the stage-wide data it needs.
+struct Compliance {
+    option: ComplianceOption,
+    stiffness: JointStiffness,
+    forces: Option<TaskForces>,
+}
+
 struct Prepared {
     items: Vec<Item>,
-    parts: Vec<LoadedPart>,
+    /// Each part and the largest (F, R_eq) per task from `forces`.
+    parts: Vec<(LoadedPart, BTreeMap<String, (f64, f64)>)>,
     robot: LoadedRobot,
     params: MotionParams,
     write_motions: bool,
+    compliance: Option<Compliance>,
     seed: u64,
+}
+
+/// The robot as the planner's scene mounts it for `part` (base, tool).
+fn mounted(robot: &RobotModel, part: &ResolvedPart) -> Result<RobotModel, String> {
+    let model = robot
+        .with_base(part.world_from_base * robot.world_from_base())
+        .map_err(|e| e.to_string())?;
+    match part.flange_from_tool {
+        Some(t) => model.with_tool(t, model.r_tool_m()).map_err(|e| e.to_string()),
+        None => Ok(model),
+    }
 }
 
 impl PreparedStage for Prepared {
@@ -134,10 +250,44 @@ impl PreparedStage for Prepared {
     }
 
     fn run_item(&self, index: usize) -> Result<ItemOutput, String> {
-        let (part, meshes, _) = self.parts[index].as_ref().map_err(Clone::clone)?;
+        let (loaded, forces) = &self.parts[index];
+        let (part, meshes, _) = loaded.as_ref().map_err(Clone::clone)?;
         let lookup = |path: &str| meshes.get(path).cloned();
-        let costs = movement_costs_with_meshes(part, &lookup, &self.robot.model, &self.params, self.seed)
-            .map_err(|e| e.to_string().replace('\n', "; "))?;
+        let one_line = |e: &dyn std::fmt::Display| e.to_string().replace('\n', "; ");
+        let model = &self.robot.model;
+        let resolved = part.validate(model.name(), &lookup).map_err(|e| one_line(&e))?;
+        let penalty = match &self.compliance {
+            Some(c) => Some(CompliancePenalty::new(&resolved, &c.option, &c.stiffness, forces)?),
+            None => None,
+        };
+        // `ignore` leaves the choice to the planner as without the option.
+        let steering = penalty.as_ref().filter(|p| p.steers()).map(|p| p as &dyn ConfigPenalty);
+        let costs = costs_resolved_with_penalty(&resolved, model, &self.params, self.seed, steering)
+            .map_err(|e| one_line(&e))?;
+        let deflections = match &penalty {
+            Some(p) => {
+                let mounted = mounted(model, &resolved).map_err(|e| format!("part {}: {e}", part.id.0))?;
+                let index: BTreeMap<&str, usize> = resolved
+                    .tasks
+                    .iter()
+                    .enumerate()
+                    .map(|(i, t)| (t.id.0.as_str(), i))
+                    .collect();
+                let at = |task: &str, q: &[f64]| {
+                    (!q.is_empty())
+                        .then(|| p.normal_deflection_m(&mounted, index[task], q))
+                        .flatten()
+                };
+                Some(
+                    costs
+                        .rows
+                        .iter()
+                        .map(|r| (at(&r.task_a, &r.joints_a_rad), at(&r.task_b, &r.joints_b_rad)))
+                        .collect::<Vec<_>>(),
+                )
+            }
+            None => None,
+        };
         let mut files = Vec::new();
         if self.write_motions && !costs.motions.is_empty() {
             files.push((
@@ -147,7 +297,7 @@ impl PreparedStage for Prepared {
         }
         // Unreachable tasks are results (task_reach, infeasible pairs), not failures.
         Ok(ItemOutput {
-            tables: tables(&costs)?,
+            tables: tables(&costs, deflections.as_deref())?,
             errors: Vec::new(),
             files,
         })
@@ -176,7 +326,26 @@ fn motions_mcap(costs: &PartCosts, robot: &LoadedRobot) -> Result<Vec<u8>, Strin
     file.finish()
 }
 
-fn tables(c: &PartCosts) -> Result<Vec<arrow::array::RecordBatch>, String> {
+/// Joint vectors as a list column, null where empty.
+fn joints_column<'a>(rows: impl Iterator<Item = &'a Vec<f64>>) -> ArrayRef {
+    let mut b = ListBuilder::new(Float64Builder::new()).with_field(arrow::datatypes::Field::new(
+        "item",
+        arrow::datatypes::DataType::Float64,
+        false,
+    ));
+    for q in rows {
+        b.values().append_slice(q);
+        b.append(!q.is_empty());
+    }
+    Arc::new(b.finish())
+}
+
+/// The output batches; `deflections` are the normal deflections at both
+/// ends of each cost row (compliance option), in row order.
+fn tables(
+    c: &PartCosts,
+    deflections: Option<&[(Option<f64>, Option<f64>)]>,
+) -> Result<Vec<arrow::array::RecordBatch>, String> {
     let part = |n: usize| -> ArrayRef { Arc::new(StringArray::from(vec![c.part_id.as_str(); n])) };
     let r = &c.rows;
     let costs = batch(
@@ -201,6 +370,15 @@ fn tables(c: &PartCosts) -> Result<Vec<arrow::array::RecordBatch>, String> {
             )),
             Arc::new(Float64Array::from_iter_values(r.iter().map(|x| x.coarse_theta_a_rad))),
             Arc::new(Float64Array::from_iter_values(r.iter().map(|x| x.coarse_theta_b_rad))),
+            Arc::new(Float64Array::from_iter_values(r.iter().map(|x| x.penalty_s))),
+            joints_column(r.iter().map(|x| &x.joints_a_rad)),
+            joints_column(r.iter().map(|x| &x.joints_b_rad)),
+            Arc::new(Float64Array::from_iter(
+                (0..r.len()).map(|i| deflections.and_then(|d| d[i].0)),
+            )),
+            Arc::new(Float64Array::from_iter(
+                (0..r.len()).map(|i| deflections.and_then(|d| d[i].1)),
+            )),
         ],
     )?;
     let v = &c.via_points;
