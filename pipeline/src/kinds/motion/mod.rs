@@ -1,6 +1,6 @@
 //! Kinds of the motion family (`spindle-motion`).
 
-mod catalog;
+pub(crate) mod catalog;
 mod catalog_tables;
 mod compliance_option;
 mod movement_costs;
