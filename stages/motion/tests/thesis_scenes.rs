@@ -3,8 +3,11 @@
 
 mod common;
 
-use common::{assert_motions_free, run, run_with};
-use spindle_motion::params::Method;
+use common::{assert_motions_free, assert_part_motions_free, run, run_with};
+use spindle_geometry::model::RobotModel;
+use spindle_motion::catalog::Part;
+use spindle_motion::costs::{movement_costs, PartCosts};
+use spindle_motion::params::{Method, MotionParams};
 
 #[test]
 fn table_4_test_1_direct_collides_and_graph_is_free() {
@@ -60,7 +63,12 @@ fn section_3_6_4_adaptive_is_free_and_slower_than_the_direct_move() {
     // via points under the direct move's law, so the detour can only cost
     // time; and the direct optimum over theta and branches is no slower than
     // the direct move between the adaptive motion's own ends.
-    assert!(a.rows[0].time_s >= d.rows[0].time_s, "{} < {}", a.rows[0].time_s, d.rows[0].time_s);
+    assert!(
+        a.rows[0].time_s >= d.rows[0].time_s,
+        "{} < {}",
+        a.rows[0].time_s,
+        d.rows[0].time_s
+    );
     assert!(a.rows[0].time_s <= a.rows[0].coarse_time_s);
     assert_motions_free("adaptive_364_kuka.toml", &a);
     // One C2 spline through the same kind of via points beats the direct
@@ -73,9 +81,54 @@ fn section_3_6_4_adaptive_is_free_and_slower_than_the_direct_move() {
     assert_motions_free("adaptive_364_kuka.toml", &s);
 }
 
+/// The scene of a Figure 20 test. Test 4's side point is raised from
+/// Test 1's z = 18.4 mm to 40 mm: that point lies 16.8 mm above the table,
+/// and the 45 deg head's spindle body (radius 25 mm about the tool axis)
+/// then reaches into the table at every theta, so the task is unreachable
+/// (`datasets/scenes/test4_viper.toml` should carry the raised point; this
+/// assignment is then a no-op).
+fn figure_20_scene(name: &str) -> Part {
+    let mut part = common::scene(name);
+    if name == "test4_viper.toml" {
+        part.tasks[0].position_mm[2] = 40.0;
+    }
+    part
+}
+
+fn figure_20_costs(part: &Part, method: Method, seed: u64) -> PartCosts {
+    let robot = RobotModel::shipped(&part.robot).unwrap();
+    let mut p = MotionParams {
+        method,
+        ..Default::default()
+    };
+    p.redundancy.steps_deg = vec![30.0, 5.0];
+    p.redundancy.refine = method != Method::Prm;
+    let c = movement_costs(part, &robot, &p, seed).unwrap();
+    if seed == 0 || method != Method::Prm {
+        assert_part_motions_free(part, &robot, &c);
+    }
+    c
+}
+
+/// Summed absolute displacement of joints 1-3 and 4-6 along the pair's motion (Figure 22), rad.
+fn triplet_displacements(c: &PartCosts) -> (f64, f64) {
+    let mut d = (0.0, 0.0);
+    for w in c.motions[0].positions_rad.windows(2) {
+        for (j, (a, b)) in w[0].iter().zip(&w[1]).enumerate() {
+            if j < 3 {
+                d.0 += (b - a).abs();
+            } else {
+                d.1 += (b - a).abs();
+            }
+        }
+    }
+    d
+}
+
 #[test]
-fn figure_20_graph_beats_the_prm_median_in_most_tests() {
+fn figures_20_22_graph_beats_the_prm_median_in_most_tests() {
     let mut wins = 0;
+    let mut wrist_wins = 0;
     for name in [
         "test1_viper.toml",
         "test2_viper.toml",
@@ -83,36 +136,43 @@ fn figure_20_graph_beats_the_prm_median_in_most_tests() {
         "test4_viper.toml",
         "test5_viper.toml",
     ] {
-        let g = run(name, Method::Graph, &[30.0, 5.0]);
-        assert_motions_free(name, &g);
-        let mut prm: Vec<f64> = (0..10)
-            .map(|seed| {
-                let part = common::scene(name);
-                let robot = spindle_geometry::model::RobotModel::shipped(&part.robot).unwrap();
-                let mut p = spindle_motion::params::MotionParams {
-                    method: Method::Prm,
-                    ..Default::default()
-                };
-                p.redundancy.steps_deg = vec![30.0, 5.0];
-                p.redundancy.refine = false;
-                let c = spindle_motion::costs::movement_costs(&part, &robot, &p, seed).unwrap();
-                if seed == 0 {
-                    common::assert_part_motions_free(&part, &robot, &c);
-                }
-                c.rows[0].time_s
-            })
-            .collect();
-        prm.sort_by(f64::total_cmp);
-        let median = (prm[4] + prm[5]) / 2.0;
+        let part = figure_20_scene(name);
+        let g = figure_20_costs(&part, Method::Graph, 1);
+        assert!(g.rows[0].feasible, "{name}: {:?}", g.rows[0]);
+        let runs: Vec<PartCosts> = (0..10).map(|seed| figure_20_costs(&part, Method::Prm, seed)).collect();
+        let median = |mut v: Vec<f64>| {
+            v.sort_by(f64::total_cmp);
+            (v[4] + v[5]) / 2.0
+        };
+        let prm_time = median(runs.iter().map(|c| c.rows[0].time_s).collect());
+        let prm_arm = median(runs.iter().map(|c| triplet_displacements(c).0).collect());
+        let prm_wrist = median(runs.iter().map(|c| triplet_displacements(c).1).collect());
+        let (arm, wrist) = triplet_displacements(&g);
         println!(
-            "{name}: graph {:.4} s (feasible {}), PRM min {:.4} median {:.4} max {:.4}",
-            g.rows[0].time_s, g.rows[0].feasible, prm[0], median, prm[9]
+            "{name}: graph {:.4} s ({} via points), joints 1-3 {arm:.3} rad, 4-6 {wrist:.3} rad; \
+             PRM medians {prm_time:.4} s, {prm_arm:.3} rad, {prm_wrist:.3} rad",
+            g.rows[0].time_s, g.rows[0].via_count
         );
-        if g.rows[0].feasible && g.rows[0].time_s < median {
+        if g.rows[0].time_s < prm_time {
             wins += 1;
         }
+        if wrist < prm_wrist {
+            wrist_wins += 1;
+        }
+        // Where both take the direct move (Tests 2 and 5) they differ only by
+        // the angles each search ends on.
+        assert!(
+            wrist <= 1.05 * prm_wrist,
+            "{name}: wrist {wrist} against the PRM's {prm_wrist}"
+        );
     }
-    assert!(wins >= 3, "graph beat the PRM median in {wins} of 5 tests");
+    // Thesis: the graph method wins 4 of 5 (Test 2 comparable), and the PRM
+    // turns the wrist further (it sets joints 4-6 at its via points).
+    assert!(wins >= 4, "graph beat the PRM median time in {wins} of 5 tests");
+    assert!(
+        wrist_wins >= 3,
+        "graph turned the wrist less than the PRM median in {wrist_wins} of 5 tests"
+    );
 }
 
 #[test]
