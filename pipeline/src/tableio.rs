@@ -303,11 +303,41 @@ pub fn check_schema(origin: &str, schema: &Schema, def: &TableDef) -> Result<(),
     Ok(())
 }
 
+/// Whether `found` casts losslessly enough to `expected`. Other writers name
+/// list items differently (pyarrow `element`, polars `LargeList`) and write
+/// an all-empty column as type Null; the values are what matters.
 fn compatible(found: &DataType, expected: &DataType) -> bool {
     found == expected
+        || found == &DataType::Null
         || (expected == &DataType::Float64 && (found.is_integer() || found.is_floating()))
         || (expected == &DataType::Int64 && found.is_integer())
         || (expected == &DataType::Utf8 && matches!(found, DataType::LargeUtf8 | DataType::Utf8View))
+        || match (found, expected) {
+            (DataType::List(f) | DataType::LargeList(f) | DataType::FixedSizeList(f, _), DataType::List(e)) => {
+                f.data_type() != &DataType::Null && compatible(f.data_type(), e.data_type())
+            }
+            _ => false,
+        }
+}
+
+/// A list column of any layout as a `List` with nullable items, so that
+/// empty items can be found before the cast to required items.
+fn list_with_nullable_items(origin: &str, name: &str, col: &ArrayRef) -> Result<ArrayRef, String> {
+    let item = match col.data_type() {
+        DataType::List(f) | DataType::LargeList(f) | DataType::FixedSizeList(f, _) => f.data_type().clone(),
+        _ => return Ok(col.clone()),
+    };
+    let ty = DataType::List(Arc::new(arrow::datatypes::Field::new("item", item, true)));
+    cast(col, &ty).map_err(|e| format!("{origin}: column '{name}': {e}"))
+}
+
+/// The first row whose list holds an empty item (items are required).
+fn row_with_null_item(column: &dyn Array) -> Option<usize> {
+    let list = column.as_any().downcast_ref::<arrow::array::ListArray>()?;
+    if list.values().null_count() == 0 {
+        return None;
+    }
+    (0..list.len()).find(|&i| list.is_valid(i) && list.value(i).null_count() > 0)
 }
 
 fn conform_input(origin: &str, batches: &[RecordBatch], def: &'static TableDef) -> Result<RecordBatch, String> {
@@ -320,7 +350,18 @@ fn conform_input(origin: &str, batches: &[RecordBatch], def: &'static TableDef) 
     let mut columns: Vec<ArrayRef> = Vec::with_capacity(def.columns.len());
     for c in def.columns {
         let column = match all.column_by_name(c.name) {
-            Some(col) => cast(col, &c.ty.arrow()).map_err(|e| format!("{origin}: column '{}': {e}", c.name))?,
+            Some(col) => {
+                let col = list_with_nullable_items(origin, c.name, col)?;
+                if let Some(row) = row_with_null_item(col.as_ref()) {
+                    return Err(format!(
+                        "{origin}: row {}: column '{}' has an empty list item, expected {}",
+                        row + 1,
+                        c.name,
+                        c.ty.human()
+                    ));
+                }
+                cast(&col, &c.ty.arrow()).map_err(|e| format!("{origin}: column '{}': {e}", c.name))?
+            }
             None => new_null_array(&c.ty.arrow(), all.num_rows()),
         };
         if !c.nullable && column.null_count() > 0 {
@@ -401,5 +442,89 @@ mod tests {
         let get = |k: &str| kv.iter().find(|e| e.key == k).and_then(|e| e.value.clone());
         assert_eq!(get(spindle_schemas::META_TABLE).as_deref(), Some("errors"));
         assert_eq!(get(spindle_schemas::META_VERSION).as_deref(), Some("1"));
+    }
+
+    /// Writes `columns` as a snappy-compressed Parquet file the way pyarrow and
+    /// polars lay them out (nullable `element` items, `LargeList`, Null columns).
+    fn foreign_parquet(dir: &Path, columns: Vec<(&str, ArrayRef)>) -> PathBuf {
+        let batch = RecordBatch::try_from_iter_with_nullable(columns.into_iter().map(|(n, a)| (n, a, true))).unwrap();
+        let path = dir.join("catalog_parts.parquet");
+        let props = WriterProperties::builder().set_compression(Compression::SNAPPY).build();
+        let mut w = ArrowWriter::try_new(File::create(&path).unwrap(), batch.schema(), Some(props)).unwrap();
+        w.write(&batch).unwrap();
+        w.close().unwrap();
+        path
+    }
+
+    fn rotation_lists(rows: Vec<Option<Vec<Option<f64>>>>) -> arrow::array::GenericListArray<i64> {
+        let field = Arc::new(arrow::datatypes::Field::new("element", DataType::Float64, true));
+        let mut b = arrow::array::LargeListBuilder::new(arrow::array::Float64Builder::new()).with_field(field);
+        for row in rows {
+            match row {
+                Some(values) => {
+                    for v in values {
+                        b.values().append_option(v);
+                    }
+                    b.append(true);
+                }
+                None => b.append(false),
+            }
+        }
+        b.finish()
+    }
+
+    #[test]
+    fn parquet_from_other_writers_is_read() {
+        let dir = tempfile::tempdir().unwrap();
+        let identity: Vec<Option<f64>> = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0].map(Some).to_vec();
+        let path = foreign_parquet(
+            dir.path(),
+            vec![
+                ("part", Arc::new(arrow::array::LargeStringArray::from(vec!["p1", "p2"])) as ArrayRef),
+                ("robot", Arc::new(arrow::array::StringArray::from(vec!["viper_s650"; 2]))),
+                ("base_x_mm", Arc::new(arrow::array::Int32Array::from(vec![10, 20]))),
+                ("tool_x_mm", Arc::new(arrow::array::NullArray::new(2))),
+                ("base_rotation", Arc::new(rotation_lists(vec![Some(identity), None]))),
+            ],
+        );
+        let def = spindle_schemas::table("catalog_parts").unwrap();
+        let batch = read_input_table(&path, "parquet", def).unwrap();
+        assert_eq!(batch.schema().as_ref(), &def.arrow_schema());
+        let rot = batch.column_by_name("base_rotation").unwrap();
+        let rot = rot.as_any().downcast_ref::<arrow::array::ListArray>().unwrap();
+        assert_eq!(rot.value(0).len(), 9);
+        assert!(rot.is_null(1));
+        assert_eq!(batch.column_by_name("tool_x_mm").unwrap().null_count(), 2);
+        let x = batch.column_by_name("base_x_mm").unwrap();
+        let x = x.as_any().downcast_ref::<arrow::array::Float64Array>().unwrap();
+        assert_eq!(x.values(), &[10.0, 20.0]);
+    }
+
+    #[test]
+    fn empty_list_item_from_other_writers_names_the_row() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut holed: Vec<Option<f64>> = vec![Some(0.0); 9];
+        holed[4] = None;
+        let path = foreign_parquet(
+            dir.path(),
+            vec![
+                ("part", Arc::new(arrow::array::StringArray::from(vec!["p1", "p2"])) as ArrayRef),
+                ("robot", Arc::new(arrow::array::StringArray::from(vec!["viper_s650"; 2]))),
+                ("base_rotation", Arc::new(rotation_lists(vec![Some(vec![Some(1.0); 9]), Some(holed)]))),
+            ],
+        );
+        let def = spindle_schemas::table("catalog_parts").unwrap();
+        let err = read_input_table(&path, "parquet", def).unwrap_err();
+        assert!(err.contains("row 2: column 'base_rotation' has an empty list item"), "{err}");
+        let mistyped = foreign_parquet(
+            dir.path(),
+            vec![
+                ("part", Arc::new(arrow::array::StringArray::from(vec!["p1"])) as ArrayRef),
+                ("robot", Arc::new(arrow::array::StringArray::from(vec!["viper_s650"]))),
+                ("base_x_mm", Arc::new(arrow::array::StringArray::from(vec!["ten"]))),
+            ],
+        );
+        let err = read_input_table(&mistyped, "parquet", def).unwrap_err();
+        assert!(err.contains("column 'base_x_mm' has type Utf8, expected float64"), "{err}");
     }
 }
