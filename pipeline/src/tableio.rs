@@ -480,8 +480,14 @@ mod tests {
         let path = foreign_parquet(
             dir.path(),
             vec![
-                ("part", Arc::new(arrow::array::LargeStringArray::from(vec!["p1", "p2"])) as ArrayRef),
-                ("robot", Arc::new(arrow::array::StringArray::from(vec!["viper_s650"; 2]))),
+                (
+                    "part",
+                    Arc::new(arrow::array::LargeStringArray::from(vec!["p1", "p2"])) as ArrayRef,
+                ),
+                (
+                    "robot",
+                    Arc::new(arrow::array::StringArray::from(vec!["viper_s650"; 2])),
+                ),
                 ("base_x_mm", Arc::new(arrow::array::Int32Array::from(vec![10, 20]))),
                 ("tool_x_mm", Arc::new(arrow::array::NullArray::new(2))),
                 ("base_rotation", Arc::new(rotation_lists(vec![Some(identity), None]))),
@@ -508,23 +514,41 @@ mod tests {
         let path = foreign_parquet(
             dir.path(),
             vec![
-                ("part", Arc::new(arrow::array::StringArray::from(vec!["p1", "p2"])) as ArrayRef),
-                ("robot", Arc::new(arrow::array::StringArray::from(vec!["viper_s650"; 2]))),
-                ("base_rotation", Arc::new(rotation_lists(vec![Some(vec![Some(1.0); 9]), Some(holed)]))),
+                (
+                    "part",
+                    Arc::new(arrow::array::StringArray::from(vec!["p1", "p2"])) as ArrayRef,
+                ),
+                (
+                    "robot",
+                    Arc::new(arrow::array::StringArray::from(vec!["viper_s650"; 2])),
+                ),
+                (
+                    "base_rotation",
+                    Arc::new(rotation_lists(vec![Some(vec![Some(1.0); 9]), Some(holed)])),
+                ),
             ],
         );
         let def = spindle_schemas::table("catalog_parts").unwrap();
         let err = read_input_table(&path, "parquet", def).unwrap_err();
-        assert!(err.contains("row 2: column 'base_rotation' has an empty list item"), "{err}");
+        assert!(
+            err.contains("row 2: column 'base_rotation' has an empty list item"),
+            "{err}"
+        );
         let mistyped = foreign_parquet(
             dir.path(),
             vec![
-                ("part", Arc::new(arrow::array::StringArray::from(vec!["p1"])) as ArrayRef),
+                (
+                    "part",
+                    Arc::new(arrow::array::StringArray::from(vec!["p1"])) as ArrayRef,
+                ),
                 ("robot", Arc::new(arrow::array::StringArray::from(vec!["viper_s650"]))),
                 ("base_x_mm", Arc::new(arrow::array::StringArray::from(vec!["ten"]))),
             ],
         );
         let err = read_input_table(&mistyped, "parquet", def).unwrap_err();
-        assert!(err.contains("column 'base_x_mm' has type Utf8, expected float64"), "{err}");
+        assert!(
+            err.contains("column 'base_x_mm' has type Utf8, expected float64"),
+            "{err}"
+        );
     }
 }
