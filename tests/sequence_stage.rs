@@ -177,6 +177,7 @@ inputs = { task_costs = "costs", constraints = "cons" }
 }
 
 /// A tour row as read back.
+#[derive(Debug, PartialEq)]
 struct Row {
     position: i64,
     task: String,
@@ -738,6 +739,48 @@ inputs = { costs = "costs", parts = "parts" }
     assert!(
         msg.contains("c_nohome.toml") && msg.contains("homes nowhere have no cost rows"),
         "{msg}"
+    );
+
+    // The same catalog as Parquet tables gives the same tours.
+    let convert = write_pipeline(
+        dir.path(),
+        r#"[pipeline]
+name = "catalog-to-tables"
+out_dir = "tables"
+
+[sources]
+parts = { path = "parts", format = "toml" }
+
+[[stage]]
+id = "tables"
+kind = "catalog_tables"
+inputs = { parts = "parts" }
+"#,
+    );
+    let run = spindle(&["run", convert.to_str().unwrap(), "--quiet"]);
+    assert_eq!(code(&run), 0, "{}", stderr(&run));
+    let from_tables = write_pipeline(
+        dir.path(),
+        r#"[pipeline]
+name = "sequence-catalog-tables"
+out_dir = "out3"
+
+[sources]
+costs = { path = "costs.csv" }
+parts = { path = "tables", format = "parquet" }
+
+[[stage]]
+id = "order"
+kind = "sequence"
+inputs = { costs = "costs", parts = "parts" }
+"#,
+    );
+    let run = spindle(&["run", from_tables.to_str().unwrap(), "--quiet"]);
+    assert_eq!(code(&run), 2, "{}", stderr(&run));
+    assert_eq!(
+        tours_in(&dir.path().join("out3/tours.parquet")),
+        tours_in(&out.join("tours.parquet")),
+        "Parquet catalog tours equal the TOML ones"
     );
 
     let both = write_pipeline(

@@ -12,7 +12,13 @@
 //! fixed start/end tasks (the safe homes of Test 5: an open path, or a closed
 //! tour through the home when start = end). Catalog homes are used when the
 //! costs have rows for them (first home = start, last = end); otherwise the
-//! part is sequenced without them and a row-level error says so.
+//! part is sequenced without them and a row-level error says so. The
+//! catalog is either form `movement_costs` reads (per-part TOML files or the
+//! catalog Parquet tables).
+//!
+//! Legs cost their `time_s`. The compliance option's `penalty_s` has already
+//! chosen each pair's end configurations; the tour minimises the time the
+//! robot actually moves.
 //!
 //! A task without a single feasible pair (unreachable, or walled in) is
 //! dropped from its part's problem and the rest is sequenced: a row-level
@@ -54,7 +60,7 @@
 //! hits `time_limit_s` without a proof depends on machine speed.
 
 use crate::data::{
-    collect_files, f64_col, group_rows, i64_col, str_col, take_rows, Fingerprint, InputData, TableInput,
+    f64_col, group_rows, i64_col, str_col, take_rows, Fingerprint, InputData, TableInput,
 };
 use crate::kinds::batch;
 use crate::registry::{
@@ -64,12 +70,12 @@ use crate::registry::{
 use arrow::array::{Array, ArrayRef, BooleanArray, Float64Array, Int64Array, RecordBatch, StringArray};
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
-use spindle_motion::catalog::{parse_part, ConnectionKind, Part as CatalogPart};
+use crate::kinds::motion::catalog;
+use spindle_motion::catalog::{ConnectionKind, Part as CatalogPart};
 use spindle_sequence::{
     solve, solve_gtsp, Cluster, CostMatrix, Ends, ExactMode, GtspProblem, Method, Problem, SolveOptions,
 };
 use std::collections::{BTreeMap, BTreeSet};
-use std::path::Path;
 use std::sync::Arc;
 
 /// The `sequence` kind.
@@ -317,56 +323,20 @@ fn catalog_origin(ctx: &PrepareContext) -> String {
     }
 }
 
-/// Reads every per-part TOML file of a catalog, keyed by part id; a file that
-/// does not parse is keyed by its file stem and fails only that part.
+/// Reads a catalog (TOML files or Parquet tables) keyed by part id; a part
+/// that cannot be read fails only that part.
 fn load_catalog(data: &InputData) -> Result<BTreeMap<String, Result<CatalogEntry, String>>, String> {
-    let InputData::Path { path, format } = data else {
-        return Err("input 'parts' is not a catalog".into());
-    };
-    if format != "toml" {
-        return Err(format!(
-            "{}: catalog format '{format}' is not supported by sequence; use a folder of per-part TOML files",
-            path.display()
-        ));
-    }
-    let mut files = Vec::new();
-    if path.is_file() {
-        files.push(path.clone());
-    } else {
-        collect_files(path, &mut files).map_err(|e| format!("{}: {e}", path.display()))?;
-        files.retain(|f| f.extension().is_some_and(|e| e == "toml"));
-        files.sort();
-    }
-    let mut entries = BTreeMap::new();
-    for file in files {
-        let origin = file.display().to_string();
-        let stem = || {
-            file.file_stem()
-                .map(|s| s.to_string_lossy().into_owned())
-                .unwrap_or_default()
-        };
-        match read_part(&file) {
-            Ok((part, hash)) => {
-                let id = part.id.0.clone();
-                if let Some(Ok(other)) = entries.get(&id) {
-                    let other: &CatalogEntry = other;
-                    return Err(format!("{origin}: part id '{id}' is also used by {}", other.origin));
-                }
-                entries.insert(id, Ok(CatalogEntry { origin, part, hash }));
-            }
-            Err(e) => {
-                entries.insert(stem(), Err(e));
-            }
-        }
-    }
-    Ok(entries)
-}
-
-fn read_part(file: &Path) -> Result<(CatalogPart, blake3::Hash), String> {
-    let origin = file.display().to_string();
-    let text = std::fs::read_to_string(file).map_err(|e| format!("{origin}: {e}"))?;
-    let part = parse_part(&text).map_err(|e| format!("{origin}: {e}"))?;
-    Ok((part, blake3::hash(text.as_bytes())))
+    Ok(catalog::load(data, "parts")?
+        .into_iter()
+        .map(|e| {
+            let entry = e.part.map(|p| CatalogEntry {
+                origin: p.origin,
+                part: p.part,
+                hash: p.fingerprint,
+            });
+            (e.id, entry)
+        })
+        .collect())
 }
 
 struct Prepared {
