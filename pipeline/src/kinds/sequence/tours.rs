@@ -59,10 +59,9 @@
 //! its heuristic capped by `max_iterations`; only a branch-and-bound that
 //! hits `time_limit_s` without a proof depends on machine speed.
 
-use crate::data::{
-    f64_col, group_rows, i64_col, str_col, take_rows, Fingerprint, InputData, TableInput,
-};
+use crate::data::{f64_col, group_rows, i64_col, str_col, take_rows, Fingerprint, InputData, TableInput};
 use crate::kinds::batch;
+use crate::kinds::motion::catalog;
 use crate::registry::{
     check_params_as, params_from, schema_of, DataKind, InputSpec, Item, ItemOutput, PrepareContext, PreparedStage,
     StageKind,
@@ -70,7 +69,6 @@ use crate::registry::{
 use arrow::array::{Array, ArrayRef, BooleanArray, Float64Array, Int64Array, RecordBatch, StringArray};
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
-use crate::kinds::motion::catalog;
 use spindle_motion::catalog::{ConnectionKind, Part as CatalogPart};
 use spindle_sequence::{
     solve, solve_gtsp, Cluster, CostMatrix, Ends, ExactMode, GtspProblem, Method, Problem, SolveOptions,
