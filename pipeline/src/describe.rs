@@ -111,7 +111,9 @@ pub fn stages_text() -> String {
             out.push_str("  parameters:\n");
             for (name, p) in props {
                 let default = p.get("default").map(|d| format!(" (default {d})")).unwrap_or_default();
+                // Doc comments wrap over several lines; the listing gives one line per parameter.
                 let doc = p.get("description").and_then(Value::as_str).unwrap_or("");
+                let doc = doc.split_whitespace().collect::<Vec<_>>().join(" ");
                 out.push_str(&format!("    {name:18}{default} {doc}\n"));
             }
         }

@@ -163,7 +163,7 @@ static INPUTS: &[InputSpec] = &[
         name: "parts",
         data: DataKind::Catalog,
         optional: true,
-        doc: "part catalog (per-part TOML): task clusters, forced/forbidden connections, homes",
+        doc: "part catalog (TOML files or catalog tables): task clusters, forced/forbidden connections, homes",
     },
     InputSpec {
         name: "constraints",
