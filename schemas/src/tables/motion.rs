@@ -202,9 +202,9 @@ pub static TABLES: &[TableDef] = &[
         doc: "one row per part: the assembled full cycle along its tour (thesis 4.3)",
         columns: &[
             col("part", Utf8, "part id"),
-            col("cycle_time_s", Float64, "cycle time of the tour (sum of its legs) [s]"),
+            col("cycle_time_s", Float64, "cycle time of the tour: legs plus time in the tasks' own paths [s]"),
             col("motion_time_s", Float64, "time spent in the assembled pair motions [s]"),
-            col("task_time_s", Float64, "the rest: time at the tasks themselves [s]"),
+            col("task_time_s", Float64, "time in the tasks' own paths (sum of the tour's task_time_s) [s]"),
             col("legs", Int64, "legs of the tour"),
             col(
                 "missing_legs",
