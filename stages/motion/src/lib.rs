@@ -23,6 +23,11 @@
 //!   `motions: Vec<PairMotion>` (sampled joint trajectories for
 //!   `sensor_msgs/msg/JointState`), `roadmap: Option<NetStats>`,
 //!   `schedules: Vec<Vec<StepBest>>` (per-pair redundancy history).
+//! - [`costs::configuration_costs`]`(&ResolvedPart, &RobotModel, &MotionParams,
+//!   theta_step_deg, penalty) -> Result<ConfigCosts, MotionError>`: every
+//!   task's grid configurations (angle x IK branch, free at the task) and the
+//!   direct move between every two of them with its collision verdict, for
+//!   configuration-consistent sequencing (GTSP).
 //! - [`params::MotionParams`] (serde, `deny_unknown_fields`, thesis defaults,
 //!   `schemars::JsonSchema` for the pipeline's params schema):
 //!   `method = "direct" | "graph" | "adaptive" | "prm"`, `law = "cubic" |
