@@ -131,6 +131,33 @@ impl Entry {
         Self { e, first_hop }
     }
 
+    /// Best time over the roadmap from this entry to another's configuration:
+    /// `min_j e[j] + other.e[j]` (a min in any order is exact, so four lanes
+    /// run side by side).
+    fn net_time(&self, other: &Entry) -> f64 {
+        let (a, b) = (self.e.chunks_exact(4), other.e.chunks_exact(4));
+        let (ra, rb) = (a.remainder(), b.remainder());
+        let mut m = [f64::INFINITY; 4];
+        for (a, b) in a.zip(b) {
+            for k in 0..4 {
+                let t = a[k] + b[k];
+                m[k] = if t < m[k] { t } else { m[k] };
+            }
+        }
+        let mut best = m[0].min(m[1]).min(m[2].min(m[3]));
+        for (a, b) in ra.iter().zip(rb) {
+            best = best.min(a + b);
+        }
+        best
+    }
+
+    /// The first node where the optimum `t` of [`Entry::net_time`] is attained.
+    fn meeting_node(&self, other: &Entry, t: f64) -> usize {
+        (0..self.e.len())
+            .find(|&j| self.e[j] + other.e[j] == t)
+            .unwrap_or(usize::MAX)
+    }
+
     /// The entry node of the optimum to node `j`: the first node attaining it.
     fn via(&self, dist: &[f64], j: usize) -> usize {
         let n = self.e.len();
@@ -162,6 +189,27 @@ impl Entry {
             }
         }
         Self { e, first_hop }
+    }
+}
+
+/// Entry times of a combination's configurations, each looked up once.
+struct LazyEntries<'c> {
+    configs: &'c [Config],
+    entries: Vec<Option<Arc<Entry>>>,
+}
+
+impl<'c> LazyEntries<'c> {
+    fn new(configs: &'c [Config]) -> Self {
+        Self {
+            configs,
+            entries: vec![None; configs.len()],
+        }
+    }
+
+    fn get(&mut self, obj: &mut RoadmapObjective, i: usize) -> Arc<Entry> {
+        self.entries[i]
+            .get_or_insert_with(|| obj.entry(&self.configs[i].q))
+            .clone()
     }
 }
 
@@ -253,14 +301,8 @@ impl<'s, 'a> RoadmapObjective<'s, 'a> {
     fn net_time(&mut self, x: &[f64], y: &[f64]) -> (f64, usize) {
         let ea = self.entry(x);
         let eb = self.entry(y);
-        let mut best = (f64::INFINITY, usize::MAX);
-        for j in 0..ea.e.len() {
-            let t = ea.e[j] + eb.e[j];
-            if t < best.0 {
-                best = (t, j);
-            }
-        }
-        best
+        let t = ea.net_time(&eb);
+        (t, ea.meeting_node(&eb, t))
     }
 
     /// Whether the direct move between two configurations is free (cached).
@@ -384,14 +426,15 @@ impl PairObjective for RoadmapObjective<'_, '_> {
         let dof = self.scene.dof();
         let law = self.scene.params.law;
         let mut best = f64::INFINITY;
-        for x in ca.iter() {
-            for y in cb.iter() {
+        let (mut ea, mut eb) = (LazyEntries::new(&ca), LazyEntries::new(&cb));
+        for (xi, x) in ca.iter().enumerate() {
+            for (yi, y) in cb.iter().enumerate() {
                 let p = half_penalty_s(x, y);
                 let straight = self.straight_time(&x.q, &y.q);
                 if straight + p >= best {
                     continue;
                 }
-                let (net, _) = self.net_time(&x.q, &y.q);
+                let net = ea.get(self, xi).net_time(&eb.get(self, yi));
                 best = best.min(net.max(straight) + p);
                 // The direct time bounds from below whether or not the move
                 // is free; `evaluate` checks it only when it is the front-runner.
@@ -408,6 +451,7 @@ impl PairObjective for RoadmapObjective<'_, '_> {
         let law = self.scene.params.law;
         let mut cands = Vec::new();
         let mut heap = BinaryHeap::new();
+        let (mut ea, mut eb) = (LazyEntries::new(&ca), LazyEntries::new(&cb));
         for (xi, x) in ca.iter().enumerate() {
             for (yi, y) in cb.iter().enumerate() {
                 let p = half_penalty_s(x, y);
@@ -423,7 +467,7 @@ impl PairObjective for RoadmapObjective<'_, '_> {
                         HashSet::new(),
                     ));
                 }
-                let (net, _) = self.net_time(&x.q, &y.q);
+                let net = ea.get(self, xi).net_time(&eb.get(self, yi));
                 let t = net.max(self.straight_time(&x.q, &y.q)) + p;
                 if t < bound_s {
                     heap.push(Item(t, false, cands.len()));
