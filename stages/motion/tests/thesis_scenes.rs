@@ -81,20 +81,6 @@ fn section_3_6_4_adaptive_is_free_and_slower_than_the_direct_move() {
     assert_motions_free("adaptive_364_kuka.toml", &s);
 }
 
-/// The scene of a Figure 20 test. Test 4's side point is raised from
-/// Test 1's z = 18.4 mm to 40 mm: that point lies 16.8 mm above the table,
-/// and the 45 deg head's spindle body (radius 25 mm about the tool axis)
-/// then reaches into the table at every theta, so the task is unreachable
-/// (`datasets/scenes/test4_viper.toml` should carry the raised point; this
-/// assignment is then a no-op).
-fn figure_20_scene(name: &str) -> Part {
-    let mut part = common::scene(name);
-    if name == "test4_viper.toml" {
-        part.tasks[0].position_mm[2] = 40.0;
-    }
-    part
-}
-
 fn figure_20_costs(part: &Part, method: Method, seed: u64) -> PartCosts {
     let robot = RobotModel::shipped(&part.robot).unwrap();
     let mut p = MotionParams {
@@ -136,7 +122,9 @@ fn figures_20_22_graph_beats_the_prm_median_in_most_tests() {
         "test4_viper.toml",
         "test5_viper.toml",
     ] {
-        let part = figure_20_scene(name);
+        // Test 4's side point sits 40 mm up the side face: at Test 1's 18.4 mm
+        // the 45 deg head's spindle body reaches into the table at every theta.
+        let part = common::scene(name);
         let g = figure_20_costs(&part, Method::Graph, 1);
         assert!(g.rows[0].feasible, "{name}: {:?}", g.rows[0]);
         let runs: Vec<PartCosts> = (0..10).map(|seed| figure_20_costs(&part, Method::Prm, seed)).collect();
