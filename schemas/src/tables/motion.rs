@@ -1,6 +1,6 @@
 //! Tables of the motion stages: the part catalog as tables (the machine
 //! form of the per-part TOML files), costs, via points, task reachability,
-//! motion samples and assembled cycles.
+//! motion samples, configuration-level costs and assembled cycles.
 
 use crate::ColType::{Boolean, Float64, Int64, ListFloat64, Utf8};
 use crate::{col, opt, Role, TableDef};
@@ -193,6 +193,46 @@ pub static TABLES: &[TableDef] = &[
             col("sample", Int64, "sample index, from 0"),
             col("time_s", Float64, "time from the motion's start [s]"),
             col("positions_rad", ListFloat64, "joint positions [rad]"),
+        ],
+    },
+    TableDef {
+        name: "config_costs",
+        version: 1,
+        role: Role::Output,
+        doc: "one row per configuration pair of every unordered task pair of a part: the direct joint move between them (configuration-consistent sequencing, beyond the thesis)",
+        columns: &[
+            col("part", Utf8, "part id"),
+            col("task_a", Utf8, "first task (the move starts here; task order of the part)"),
+            col("task_b", Utf8, "second task"),
+            col("config_a", Int64, "configuration of task_a (task_configurations.configuration)"),
+            col("config_b", Int64, "configuration of task_b"),
+            col("time_s", Float64, "time of the direct joint move between the two configurations under the motion law [s]"),
+            col(
+                "penalty_s",
+                Float64,
+                "half the sum of the two configurations' compliance penalties (policy weigh) [s]; 0 otherwise",
+            ),
+            col("feasible", Boolean, "false when the planner's collision check finds a collision along the move"),
+        ],
+    },
+    TableDef {
+        name: "task_configurations",
+        version: 1,
+        role: Role::Output,
+        doc: "one row per candidate configuration of a task: a grid tool angle and an IK branch, collision-free at the task (and admissible under the compliance option)",
+        columns: &[
+            col("part", Utf8, "part id"),
+            col("task", Utf8, "task id"),
+            col("configuration", Int64, "configuration id within the task, from 0 (config_a / config_b of config_costs)"),
+            col("theta_rad", Float64, "redundant tool angle about the spindle axis [rad]"),
+            col("branch", Utf8, "IK branch (shoulder/elbow/wrist/turns)"),
+            col("joints_rad", ListFloat64, "joint vector [rad]"),
+            col("penalty_s", Float64, "compliance penalty of the configuration (policy weigh) [s]; 0 otherwise"),
+            opt(
+                "normal_deflection_m",
+                Float64,
+                "deflection normal to the task surface under its deburring force [m] (compliance option; positive = the tool backs off)",
+            ),
         ],
     },
     TableDef {

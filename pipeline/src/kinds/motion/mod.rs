@@ -3,6 +3,7 @@
 pub(crate) mod catalog;
 mod catalog_tables;
 mod compliance_option;
+mod configuration_costs;
 mod movement_costs;
 mod trajectories;
 
@@ -11,6 +12,7 @@ use crate::registry::StageKind;
 /// The motion kinds.
 pub static KINDS: &[&dyn StageKind] = &[
     &movement_costs::MovementCosts,
+    &configuration_costs::ConfigurationCosts,
     &trajectories::Trajectories,
     &catalog_tables::CatalogTables,
 ];

@@ -16,6 +16,9 @@
 //! configurations are also scored by the arm's deflection normal to the task
 //! surface under the task's deburring force (optional inputs `forces` and
 //! `stiffness`), and `costs` reports it at both ends of every move.
+//!
+//! The catalog, robot and compliance inputs are loaded by [`CatalogStage`],
+//! which `configuration_costs` shares.
 
 use super::catalog;
 use super::compliance_option::{ComplianceOption, CompliancePenalty};
@@ -43,7 +46,7 @@ use std::sync::Arc;
 /// The `movement_costs` kind.
 pub struct MovementCosts;
 
-static INPUTS: &[InputSpec] = &[
+pub(super) static INPUTS: &[InputSpec] = &[
     InputSpec {
         name: "parts",
         data: DataKind::Catalog,
@@ -112,17 +115,7 @@ impl StageKind for MovementCosts {
         &["costs", "via_points", "task_reach", "motion_samples"]
     }
     fn params_schema(&self) -> serde_json::Value {
-        let mut schema = schema_of::<MotionParams>();
-        let mut adapter = schema_of::<AdapterParams>();
-        for key in ["properties", "$defs"] {
-            if let (Some(to), Some(serde_json::Value::Object(from))) = (
-                schema.get_mut(key).and_then(|v| v.as_object_mut()),
-                adapter.get_mut(key).map(serde_json::Value::take),
-            ) {
-                to.extend(from);
-            }
-        }
-        schema
+        merged_schema(schema_of::<AdapterParams>(), None)
     }
     fn check_params(&self, raw: &toml::Table) -> Result<serde_json::Value, String> {
         split_params(raw)?;
@@ -131,8 +124,53 @@ impl StageKind for MovementCosts {
     fn prepare(&self, ctx: &PrepareContext) -> Result<Box<dyn PreparedStage>, String> {
         let raw: toml::Table = serde_json::from_value(ctx.params.clone()).map_err(|e| e.to_string())?;
         let (params, adapter) = split_params(&raw)?;
+        Ok(Box::new(Prepared {
+            catalog: CatalogStage::prepare(ctx, adapter.compliance)?,
+            params,
+            write_motions: adapter.motions,
+            seed: ctx.seed,
+        }))
+    }
+}
+
+/// The parts of a catalog with the robot and the compliance option's data:
+/// what `movement_costs` and `configuration_costs` share.
+pub(super) struct CatalogStage {
+    /// One item per part, fingerprinted with the robot and the option's data.
+    pub items: Vec<Item>,
+    /// Each part and the largest (F, R_eq) per task from `forces`.
+    parts: Vec<(LoadedPart, BTreeMap<String, (f64, f64)>)>,
+    /// The robot model.
+    pub robot: LoadedRobot,
+    compliance: Option<Compliance>,
+}
+
+/// A part ready for the planner: resolved for the robot, with the compliance
+/// option's scoring when the option is on.
+pub(super) struct ResolvedItem<'a> {
+    /// The part as given.
+    pub part: &'a Part,
+    /// The part resolved for the robot (meshes loaded, poses in the world).
+    pub resolved: ResolvedPart,
+    /// The compliance option applied to the part.
+    pub penalty: Option<CompliancePenalty>,
+}
+
+impl ResolvedItem<'_> {
+    /// The penalty that steers the planner: `ignore` only reports, so it steers nothing.
+    pub fn steering(&self) -> Option<&dyn ConfigPenalty> {
+        self.penalty
+            .as_ref()
+            .filter(|p| p.steers())
+            .map(|p| p as &dyn ConfigPenalty)
+    }
+}
+
+impl CatalogStage {
+    /// Loads the `parts`, `robot` and optional `forces` / `stiffness` inputs.
+    pub fn prepare(ctx: &PrepareContext, option: Option<ComplianceOption>) -> Result<Self, String> {
         let robot = robots::load_input(input(ctx.inputs, "robot")?, "robot")?;
-        let compliance = match adapter.compliance {
+        let compliance = match option {
             None => {
                 if let Some(name) = ["forces", "stiffness"]
                     .into_iter()
@@ -201,16 +239,55 @@ impl StageKind for MovementCosts {
             });
             parts.push((loaded, forces));
         }
-        Ok(Box::new(Prepared {
+        Ok(Self {
             items,
             parts,
             robot,
-            params,
-            write_motions: adapter.motions,
             compliance,
-            seed: ctx.seed,
-        }))
+        })
     }
+
+    /// Part `index` resolved for the robot, with its compliance penalty.
+    pub fn resolve(&self, index: usize) -> Result<ResolvedItem<'_>, String> {
+        let (loaded, forces) = &self.parts[index];
+        let (part, meshes, _) = loaded.as_ref().map_err(Clone::clone)?;
+        let lookup = |path: &str| meshes.get(path).cloned();
+        let resolved = part
+            .validate(self.robot.model.name(), &lookup)
+            .map_err(|e| one_line(&e))?;
+        let penalty = match &self.compliance {
+            Some(c) => Some(CompliancePenalty::new(&resolved, &c.option, &c.stiffness, forces)?),
+            None => None,
+        };
+        Ok(ResolvedItem {
+            part,
+            resolved,
+            penalty,
+        })
+    }
+}
+
+/// An error as one line.
+pub(super) fn one_line(e: &dyn std::fmt::Display) -> String {
+    e.to_string().replace('\n', "; ")
+}
+
+/// The JSON Schema of the planner's parameters restricted to `keys` (all when
+/// `None`), merged with the adapter's own.
+pub(super) fn merged_schema(mut adapter: serde_json::Value, keys: Option<&[&str]>) -> serde_json::Value {
+    let mut schema = schema_of::<MotionParams>();
+    if let (Some(keys), Some(props)) = (keys, schema.get_mut("properties").and_then(|v| v.as_object_mut())) {
+        props.retain(|k, _| keys.contains(&k.as_str()));
+    }
+    for key in ["properties", "$defs"] {
+        if let (Some(to), Some(serde_json::Value::Object(from))) = (
+            schema.get_mut(key).and_then(|v| v.as_object_mut()),
+            adapter.get_mut(key).map(serde_json::Value::take),
+        ) {
+            to.extend(from);
+        }
+    }
+    schema
 }
 
 type LoadedPart = Result<(Part, BTreeMap<String, Vec<Point3<f64>>>, blake3::Hash), String>;
@@ -223,18 +300,14 @@ struct Compliance {
 }
 
 struct Prepared {
-    items: Vec<Item>,
-    /// Each part and the largest (F, R_eq) per task from `forces`.
-    parts: Vec<(LoadedPart, BTreeMap<String, (f64, f64)>)>,
-    robot: LoadedRobot,
+    catalog: CatalogStage,
     params: MotionParams,
     write_motions: bool,
-    compliance: Option<Compliance>,
     seed: u64,
 }
 
 /// The robot as the planner's scene mounts it for `part` (base, tool).
-fn mounted(robot: &RobotModel, part: &ResolvedPart) -> Result<RobotModel, String> {
+pub(super) fn mounted(robot: &RobotModel, part: &ResolvedPart) -> Result<RobotModel, String> {
     let model = robot
         .with_base(part.world_from_base * robot.world_from_base())
         .map_err(|e| e.to_string())?;
@@ -246,27 +319,18 @@ fn mounted(robot: &RobotModel, part: &ResolvedPart) -> Result<RobotModel, String
 
 impl PreparedStage for Prepared {
     fn items(&self) -> &[Item] {
-        &self.items
+        &self.catalog.items
     }
 
     fn run_item(&self, index: usize) -> Result<ItemOutput, String> {
-        let (loaded, forces) = &self.parts[index];
-        let (part, meshes, _) = loaded.as_ref().map_err(Clone::clone)?;
-        let lookup = |path: &str| meshes.get(path).cloned();
-        let one_line = |e: &dyn std::fmt::Display| e.to_string().replace('\n', "; ");
-        let model = &self.robot.model;
-        let resolved = part.validate(model.name(), &lookup).map_err(|e| one_line(&e))?;
-        let penalty = match &self.compliance {
-            Some(c) => Some(CompliancePenalty::new(&resolved, &c.option, &c.stiffness, forces)?),
-            None => None,
-        };
-        // `ignore` leaves the choice to the planner as without the option.
-        let steering = penalty.as_ref().filter(|p| p.steers()).map(|p| p as &dyn ConfigPenalty);
-        let costs = costs_resolved_with_penalty(&resolved, model, &self.params, self.seed, steering)
+        let item = self.catalog.resolve(index)?;
+        let (part, resolved) = (item.part, &item.resolved);
+        let model = &self.catalog.robot.model;
+        let costs = costs_resolved_with_penalty(resolved, model, &self.params, self.seed, item.steering())
             .map_err(|e| one_line(&e))?;
-        let deflections = match &penalty {
+        let deflections = match &item.penalty {
             Some(p) => {
-                let mounted = mounted(model, &resolved).map_err(|e| format!("part {}: {e}", part.id.0))?;
+                let mounted = mounted(model, resolved).map_err(|e| format!("part {}: {e}", part.id.0))?;
                 let index: BTreeMap<&str, usize> = resolved
                     .tasks
                     .iter()
@@ -292,7 +356,7 @@ impl PreparedStage for Prepared {
         if self.write_motions && !costs.motions.is_empty() {
             files.push((
                 format!("motions/{}.mcap", part.id.0),
-                motions_mcap(&costs, &self.robot)?,
+                motions_mcap(&costs, &self.catalog.robot)?,
             ));
         }
         // Unreachable tasks are results (task_reach, infeasible pairs), not failures.
@@ -327,7 +391,7 @@ fn motions_mcap(costs: &PartCosts, robot: &LoadedRobot) -> Result<Vec<u8>, Strin
 }
 
 /// Joint vectors as a list column, null where empty.
-fn joints_column<'a>(rows: impl Iterator<Item = &'a Vec<f64>>) -> ArrayRef {
+pub(super) fn joints_column<'a>(rows: impl Iterator<Item = &'a Vec<f64>>) -> ArrayRef {
     let mut b = ListBuilder::new(Float64Builder::new()).with_field(arrow::datatypes::Field::new(
         "item",
         arrow::datatypes::DataType::Float64,
