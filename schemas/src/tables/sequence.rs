@@ -19,7 +19,7 @@ pub static TABLES: &[TableDef] = &[
             opt("time_s", Float64, "movement time between the tasks [s]; may be empty when infeasible"),
             opt("config_a", Int64, "configuration of task_a (tool angle x IK branch index); on every row of a part: sequenced configuration-consistently (GTSP)"),
             opt("config_b", Int64, "configuration of task_b"),
-            opt("feasible", Boolean, "false: no collision-free motion, the pair becomes a forbidden connection; empty = true"),
+            opt("feasible", Boolean, "false: no collision-free motion, the pair becomes a forbidden connection (with configurations: a colliding leg the tour never takes); empty = true"),
         ],
     },
     TableDef {
@@ -78,8 +78,8 @@ pub static TABLES: &[TableDef] = &[
             col("n_tasks", Int64, "number of tasks sequenced"),
             col("dropped_tasks", Int64, "tasks left out because no move to any other task is feasible (named in errors)"),
             opt("reference_cycle_time_s", Float64, "cycle time of the part's reference order over the same costs, when given and feasible [s]"),
-            opt("independent_choice_time_s", Float64, "configuration parts: the thesis-style cycle, the best tour over the cheapest configuration pair of every two tasks, task time included (not executable where two legs choose differently at a task) [s]"),
-            opt("independent_order_time_s", Float64, "configuration parts: that tour's order executed with one configuration per task (best choice), task time included [s]"),
+            opt("independent_choice_time_s", Float64, "configuration parts: the thesis-style cycle, the best tour over the cheapest collision-free configuration pair of every two tasks, task time included (not executable where two legs choose differently at a task) [s]"),
+            opt("independent_order_time_s", Float64, "configuration parts: that tour's order executed with one configuration per task (best choice), task time included; empty when every such execution takes a colliding leg [s]"),
         ],
     },
 ];

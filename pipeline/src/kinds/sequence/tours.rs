@@ -1,8 +1,9 @@
 //! `sequence`: the best task order of every part (thesis ch. 4, eq. 25-33),
 //! one item per part.
 //!
-//! Costs come from `movement_costs` (the `costs` table) or from a
-//! `task_costs` table (exactly one of the two is wired). A part's tasks are
+//! Costs come from `movement_costs` (the `costs` table), from a
+//! `task_costs` table or from `configuration_costs` (the `config_costs`
+//! table; exactly one of the three is wired). A part's tasks are
 //! the tasks named in its cost rows, indexed in sorted id order; every
 //! unordered pair needs exactly one row. A pair with `feasible = false`
 //! becomes a forbidden connection (eq. 30). Constraints come from the part
@@ -45,15 +46,24 @@
 //! move or breaks a constraint gets no time and a row-level error saying why;
 //! one that names an unknown task, or misses one, fails its part.
 //!
-//! When a part's `task_costs` rows name configurations (`config_a`,
-//! `config_b`: tool angle x IK branch), the part is sequenced
-//! configuration-consistently (the generalized TSP of issue 5, beyond the
-//! thesis): one configuration per task, legs costed between the chosen ones,
-//! and the lower bound that of the task-level TSP over the cheapest
-//! configuration pairs (a relaxation). That relaxation's tour is what the
-//! thesis method reports (each leg picks its configurations on its own); the
-//! summary gives its time and the time of its order executed with one
-//! configuration per task, so the two methods compare on every such part.
+//! When a part's cost rows name configurations (`config_costs`, or
+//! `task_costs` with `config_a`, `config_b`: tool angle x IK branch), the
+//! part is sequenced configuration-consistently (the generalized TSP of
+//! issue 5, beyond the thesis): one configuration per task, legs costed
+//! between the chosen ones, and the lower bound that of the task-level TSP
+//! over the cheapest collision-free configuration pairs (a relaxation). A
+//! leg with `feasible = false` (its move collides) is never taken: a task
+//! with no collision-free leg at all is dropped like an unreachable one, and
+//! a part whose search finds no tour without a colliding leg fails. Every
+//! configuration pair of every two tasks needs its row, so that a missing
+//! leg is an error rather than a silent collision. The search minimises
+//! `time_s + penalty_s` (`config_costs`: the compliance option's `weigh`
+//! penalty, 0 otherwise); the tours and the summary report the movement
+//! time. The relaxation's tour is what the thesis method reports (each leg
+//! picks its configurations on its own); the summary gives its time and the
+//! time of its order executed with one configuration per task (empty when
+//! every such execution collides), so the two methods compare on every such
+//! part.
 //!
 //! Results are deterministic: the solver is seeded from the stage seed and
 //! its heuristic capped by `max_iterations`; only a branch-and-bound that
@@ -151,13 +161,19 @@ static INPUTS: &[InputSpec] = &[
         name: "costs",
         data: DataKind::Table("costs"),
         optional: true,
-        doc: "movement times from movement_costs (or wire task_costs instead)",
+        doc: "movement times from movement_costs (or wire task_costs or config_costs instead)",
     },
     InputSpec {
         name: "task_costs",
         data: DataKind::Table("task_costs"),
         optional: true,
-        doc: "movement time of every unordered task pair of each part (or wire costs instead)",
+        doc: "movement time of every unordered task pair of each part (or wire costs or config_costs instead)",
+    },
+    InputSpec {
+        name: "config_costs",
+        data: DataKind::Table("config_costs"),
+        optional: true,
+        doc: "legs between every two task configurations from configuration_costs: sequenced configuration-consistently, colliding legs never taken",
     },
     InputSpec {
         name: "parts",
@@ -212,10 +228,18 @@ impl StageKind for Sequence {
     }
     fn prepare(&self, ctx: &PrepareContext) -> Result<Box<dyn PreparedStage>, String> {
         let params: Params = params_from(ctx.params)?;
-        let costs: &TableInput = match (ctx.inputs.get("costs"), ctx.inputs.get("task_costs")) {
-            (Some(c), None) => c.table("costs")?,
-            (None, Some(c)) => c.table("task_costs")?,
-            _ => return Err("wire exactly one of the inputs 'costs' (from movement_costs) and 'task_costs'".into()),
+        let wired: Vec<&str> = ["costs", "task_costs", "config_costs"]
+            .into_iter()
+            .filter(|n| ctx.inputs.contains_key(*n))
+            .collect();
+        let costs: &TableInput = match wired[..] {
+            [name] => ctx.inputs[name].table(name)?,
+            _ => {
+                return Err(
+                    "wire exactly one of the inputs 'costs' (from movement_costs), 'task_costs' and 'config_costs' (from configuration_costs)"
+                        .into(),
+                )
+            }
         };
         let table = |name: &str| ctx.inputs.get(name).map(|d: &InputData| d.table(name)).transpose();
         let constraints = table("constraints")?;
@@ -986,11 +1010,191 @@ fn has_configurations(b: &RecordBatch) -> Result<bool, String> {
     Ok(any)
 }
 
+/// A part's configuration-level legs as read from its rows.
+struct ConfigLegs<'a> {
+    /// (task, configuration) of every node, sorted.
+    nodes: Vec<(&'a str, i64)>,
+    /// Row-major over nodes: (time_s, time_s + penalty_s) of a collision-free
+    /// leg; `None` for a colliding leg, inside a task and on the diagonal.
+    free: Vec<Option<(f64, f64)>>,
+    /// Whether any leg carries a penalty (then the tour's objective is not its time).
+    penalised: bool,
+}
+
+impl ConfigLegs<'_> {
+    fn leg(&self, u: usize, v: usize) -> Option<(f64, f64)> {
+        self.free[u * self.nodes.len() + v]
+    }
+
+    /// The largest objective (time + penalty) of a collision-free leg between `nodes`.
+    fn widest(&self, nodes: &[usize]) -> f64 {
+        nodes
+            .iter()
+            .flat_map(|&u| nodes.iter().filter_map(move |&v| self.leg(u, v)))
+            .fold(0.0, |w, l| w.max(l.1))
+    }
+
+    /// The configurations of `sets` (one set per task) that a collision-free
+    /// closed tour can use: each needs collision-free legs to usable
+    /// configurations of two other tasks (of the other task, with two tasks).
+    fn tour_capable(&self, sets: &[Vec<usize>]) -> Vec<Vec<usize>> {
+        let need = 2.min(sets.len().saturating_sub(1));
+        let mut usable = sets.to_vec();
+        loop {
+            let before = usable.clone();
+            for (a, set) in usable.iter_mut().enumerate() {
+                set.retain(|&u| {
+                    let reached = before
+                        .iter()
+                        .enumerate()
+                        .filter(|&(b, s)| b != a && s.iter().any(|&v| self.leg(u, v).is_some()))
+                        .take(need)
+                        .count();
+                    reached >= need
+                });
+            }
+            if usable == before {
+                return usable;
+            }
+        }
+    }
+
+    fn node(&self, u: usize) -> String {
+        format!("{} (configuration {})", self.nodes[u].0, self.nodes[u].1)
+    }
+}
+
+/// The task-level relaxation of a configuration part: for every two tasks the
+/// collision-free configuration pair that is cheapest by `key`, as a TSP whose
+/// task pairs without one are forbidden connections.
+struct Relaxation {
+    problem: Problem,
+    /// Movement time of each task pair's chosen configuration pair, row-major.
+    time: Vec<f64>,
+}
+
+impl Relaxation {
+    fn new(legs: &ConfigLegs, sets: &[Vec<usize>], key: impl Fn((f64, f64)) -> f64) -> Result<Self, String> {
+        let m = sets.len();
+        let mut best: Vec<Option<(f64, f64)>> = vec![None; m * m];
+        for a in 0..m {
+            for b in (a + 1)..m {
+                let pick = sets[a]
+                    .iter()
+                    .flat_map(|&u| sets[b].iter().filter_map(move |&v| legs.leg(u, v)))
+                    .min_by(|x, y| key(*x).total_cmp(&key(*y)));
+                best[a * m + b] = pick;
+                best[b * m + a] = pick;
+            }
+        }
+        let above_all = best.iter().flatten().map(|&l| key(l)).sum::<f64>() + 1.0;
+        let matrix =
+            CostMatrix::from_fn(m, |a, b| best[a * m + b].map_or(above_all, &key)).map_err(|e| e.to_string())?;
+        let mut problem = Problem::new(matrix);
+        problem.forbidden = (0..m)
+            .flat_map(|a| ((a + 1)..m).map(move |b| (a, b)))
+            .filter(|&(a, b)| best[a * m + b].is_none())
+            .collect();
+        let time = best.iter().map(|l| l.map_or(f64::INFINITY, |l| l.0)).collect();
+        Ok(Self { problem, time })
+    }
+
+    /// Movement time of a closed task order under the relaxation's choices.
+    fn time_of(&self, order: &[usize]) -> f64 {
+        let m = self.problem.costs.n();
+        (0..order.len())
+            .map(|k| self.time[order[k] * m + order[(k + 1) % order.len()]])
+            .sum()
+    }
+}
+
 impl Prepared {
+    /// Reads a configuration part's rows: every configuration pair of every
+    /// two tasks once; `feasible = false` marks a colliding leg.
+    fn read_config_legs<'b>(&self, rows: &[u32], b: &'b RecordBatch) -> Result<ConfigLegs<'b>, String> {
+        let (ta, tb) = (str_col(b, "task_a")?, str_col(b, "task_b")?);
+        let (ca, cb) = (i64_col(b, "config_a")?, i64_col(b, "config_b")?);
+        let time = f64_col(b, "time_s")?;
+        let feasible = bool_col(b)?;
+        let penalty = match b.column_by_name("penalty_s") {
+            Some(_) => Some(f64_col(b, "penalty_s")?),
+            None => None,
+        };
+        let mut nodes: BTreeSet<(&str, i64)> = BTreeSet::new();
+        for i in 0..b.num_rows() {
+            let at = || self.row_at(&self.costs_origin, rows, i);
+            if ca.is_null(i) || cb.is_null(i) {
+                return Err(format!(
+                    "{}: config_a and config_b must both be given when any row of the part names configurations",
+                    at()
+                ));
+            }
+            if ta.value(i) == tb.value(i) {
+                return Err(format!("{}: task_a and task_b are both '{}'", at(), ta.value(i)));
+            }
+            nodes.insert((ta.value(i), ca.value(i)));
+            nodes.insert((tb.value(i), cb.value(i)));
+        }
+        let nodes: Vec<(&str, i64)> = nodes.into_iter().collect();
+        let index: BTreeMap<(&str, i64), usize> = nodes.iter().enumerate().map(|(k, &n)| (n, k)).collect();
+        let n = nodes.len();
+        let mut seen = vec![false; n * n];
+        let mut free: Vec<Option<(f64, f64)>> = vec![None; n * n];
+        let mut penalised = false;
+        for i in 0..b.num_rows() {
+            let at = || self.row_at(&self.costs_origin, rows, i);
+            let (u, v) = (index[&(ta.value(i), ca.value(i))], index[&(tb.value(i), cb.value(i))]);
+            if seen[u * n + v] {
+                return Err(format!("{}: configuration pair given twice", at()));
+            }
+            seen[u * n + v] = true;
+            seen[v * n + u] = true;
+            if feasible.is_valid(i) && !feasible.value(i) {
+                continue;
+            }
+            let t = time
+                .is_valid(i)
+                .then(|| time.value(i))
+                .filter(|t| t.is_finite() && *t >= 0.0);
+            let Some(t) = t else {
+                return Err(format!(
+                    "{}: column 'time_s' is not a finite non-negative time for a feasible leg",
+                    at()
+                ));
+            };
+            let p = match penalty.filter(|p| p.is_valid(i)).map(|p| p.value(i)) {
+                Some(p) if !(p.is_finite() && p >= 0.0) => {
+                    return Err(format!(
+                        "{}: column 'penalty_s' is {p}, expected a finite non-negative time",
+                        at()
+                    ))
+                }
+                p => p.unwrap_or(0.0),
+            };
+            penalised |= p > 0.0;
+            free[u * n + v] = Some((t, t + p));
+            free[v * n + u] = Some((t, t + p));
+        }
+        for u in 0..n {
+            for v in (u + 1)..n {
+                if nodes[u].0 != nodes[v].0 && !seen[u * n + v] {
+                    return Err(format!(
+                        "{}: no row for {} (configuration {}) - {} (configuration {})",
+                        self.costs_origin, nodes[u].0, nodes[u].1, nodes[v].0, nodes[v].1
+                    ));
+                }
+            }
+        }
+        Ok(ConfigLegs { nodes, free, penalised })
+    }
+
     /// Configuration-consistent sequencing (GTSP): each task is the set of its
-    /// configurations, the tour picks one per task and pays the leg costs
-    /// between the chosen ones. The GTSP solver takes no clusters, connections
-    /// or ends, so a part with any is rejected rather than solved without them.
+    /// configurations, the tour picks one per task and pays the legs between
+    /// the chosen ones. Colliding legs are never taken: a task without a
+    /// single collision-free leg is dropped (noted), and a tour that cannot
+    /// avoid them fails its part. The GTSP solver takes no clusters,
+    /// connections or ends, so a part with any is rejected rather than solved
+    /// without them.
     fn run_gtsp(&self, id: &str, part: &Part, rows: &[u32], b: &RecordBatch) -> Result<ItemOutput, String> {
         let constrained = part.constraints.is_some()
             || part.catalog.as_ref().is_some_and(|c| {
@@ -1006,101 +1210,144 @@ impl Prepared {
                 self.costs_origin
             ));
         }
-        let (ta, tb) = (str_col(b, "task_a")?, str_col(b, "task_b")?);
-        let (ca, cb) = (i64_col(b, "config_a")?, i64_col(b, "config_b")?);
-        let time = f64_col(b, "time_s")?;
-        let feasible = bool_col(b)?;
-        let mut nodes: BTreeSet<(&str, i64)> = BTreeSet::new();
-        for i in 0..b.num_rows() {
-            let at = || self.row_at(&self.costs_origin, rows, i);
-            if ca.is_null(i) || cb.is_null(i) {
-                return Err(format!(
-                    "{}: config_a and config_b must both be given when any row of the part names configurations",
-                    at()
-                ));
-            }
-            nodes.insert((ta.value(i), ca.value(i)));
-            nodes.insert((tb.value(i), cb.value(i)));
-        }
-        let nodes: Vec<(&str, i64)> = nodes.into_iter().collect();
-        let index: BTreeMap<(&str, i64), usize> = nodes.iter().enumerate().map(|(k, &n)| (n, k)).collect();
-        let tasks: Vec<&str> = nodes.iter().map(|n| n.0).collect::<BTreeSet<_>>().into_iter().collect();
-        let sets: Vec<Vec<usize>> = tasks
+        let legs = self.read_config_legs(rows, b)?;
+        let all: Vec<&str> = legs
+            .nodes
             .iter()
-            .map(|t| {
-                nodes
-                    .iter()
-                    .enumerate()
-                    .filter(|(_, n)| n.0 == *t)
-                    .map(|(k, _)| k)
-                    .collect()
-            })
+            .map(|n| n.0)
+            .collect::<BTreeSet<_>>()
+            .into_iter()
             .collect();
-        let n = nodes.len();
-        let mut cost: Vec<Option<f64>> = vec![None; n * n];
-        for i in 0..b.num_rows() {
-            let at = || self.row_at(&self.costs_origin, rows, i);
-            if ta.value(i) == tb.value(i) {
-                return Err(format!("{}: task_a and task_b are both '{}'", at(), ta.value(i)));
-            }
-            if feasible.is_valid(i) && !feasible.value(i) {
-                return Err(format!(
-                    "{}: an infeasible configuration pair; configuration-consistent sequencing cannot forbid it exactly, so leave the pair out of the costs and give its tasks other configurations",
-                    at()
+        let of_task = |t: &str| -> Vec<usize> { (0..legs.nodes.len()).filter(|&u| legs.nodes[u].0 == t).collect() };
+        let mut notes = Vec::new();
+        let (mut tasks, mut dropped) = (Vec::new(), BTreeSet::new());
+        for &t in &all {
+            let mine = of_task(t);
+            let reaches = mine
+                .iter()
+                .any(|&u| (0..legs.nodes.len()).any(|v| legs.leg(u, v).is_some()));
+            if reaches {
+                tasks.push(t);
+            } else {
+                notes.push(format!(
+                    "task {t} dropped from the sequence: none of its {} configurations has a collision-free leg to any other task",
+                    mine.len()
                 ));
+                dropped.insert(t.to_string());
             }
-            let (u, v) = (index[&(ta.value(i), ca.value(i))], index[&(tb.value(i), cb.value(i))]);
-            let t = time
-                .is_valid(i)
-                .then(|| time.value(i))
-                .filter(|t| t.is_finite() && *t >= 0.0);
-            let Some(t) = t else {
-                return Err(format!("{}: column 'time_s' is not a finite non-negative time", at()));
-            };
-            if cost[u * n + v].is_some() {
-                return Err(format!("{}: configuration pair given twice", at()));
-            }
-            cost[u * n + v] = Some(t);
-            cost[v * n + u] = Some(t);
         }
-        for u in 0..n {
-            for v in (u + 1)..n {
-                if nodes[u].0 != nodes[v].0 && cost[u * n + v].is_none() {
+        if tasks.len() < 2 {
+            return Err(format!(
+                "{}: fewer than two tasks have a collision-free leg between them; {}",
+                self.costs_origin,
+                notes.join("; ")
+            ));
+        }
+        // Node ids of the sequenced tasks' configurations, set by set.
+        let sets: Vec<Vec<usize>> = tasks.iter().map(|t| of_task(t)).collect();
+        let legend = || {
+            let names: Vec<String> = tasks.iter().enumerate().map(|(k, t)| format!("{k} = {t}")).collect();
+            format!(" (tasks: {})", names.join(", "))
+        };
+        // The thesis method: each leg at its own best collision-free configuration pair.
+        let relaxed = Relaxation::new(&legs, &sets, |l| l.1)?;
+        let thesis = solve(&relaxed.problem, &self.options).map_err(|e| {
+            format!(
+                "no tour over the collision-free legs even with each leg choosing its own configurations: {e}{}",
+                legend()
+            )
+        })?;
+        // The consistent search runs on the configurations some collision-free tour can use.
+        let usable = legs.tour_capable(&sets);
+        if let Some(k) = usable.iter().position(Vec::is_empty) {
+            return Err(format!(
+                "no collision-free configuration-consistent tour visits task {}: none of its {} configurations has collision-free legs to two other tasks that can be continued",
+                tasks[k],
+                sets[k].len()
+            ));
+        }
+        let kept: Vec<usize> = usable.iter().flatten().copied().collect();
+        let mut local = vec![usize::MAX; legs.nodes.len()];
+        for (k, &u) in kept.iter().enumerate() {
+            local[u] = k;
+        }
+        let local_sets: Vec<Vec<usize>> = usable.iter().map(|s| s.iter().map(|&u| local[u]).collect()).collect();
+        // A colliding leg costs more than any tour of collision-free legs, so the search
+        // avoids it whenever it can; a tour that still takes one is rejected below.
+        let colliding = tasks.len() as f64 * legs.widest(&kept) + 1.0;
+        let m = kept.len();
+        let matrix = CostMatrix::from_fn(m, |i, j| legs.leg(kept[i], kept[j]).map_or(colliding, |l| l.1))
+            .map_err(|e| format!("{}: {e}", self.costs_origin))?;
+        let problem = GtspProblem::new(matrix, local_sets).map_err(|e| format!("{}: {e}", self.costs_origin))?;
+        // Its bound holds for the time of every consistent tour when the legs cost their time.
+        let bound = if legs.penalised {
+            let by_time = Relaxation::new(&legs, &sets, |l| l.0)?;
+            solve(&by_time.problem, &self.options)
+                .map_err(|e| format!("task-level bound: {e}"))?
+                .lower_bound
+        } else {
+            thesis.lower_bound
+        };
+        let s = solve_gtsp(&problem, &self.options).map_err(|e| e.to_string())?;
+        let chosen: Vec<usize> = s.configurations.iter().map(|&v| kept[v]).collect();
+        let n = chosen.len();
+        let mut times = Vec::with_capacity(n);
+        for k in 0..n {
+            let (u, v) = (chosen[k], chosen[(k + 1) % n]);
+            match legs.leg(u, v) {
+                Some(l) => times.push(l.0),
+                None => {
                     return Err(format!(
-                        "{}: no row for {} (configuration {}) - {} (configuration {})",
-                        self.costs_origin, nodes[u].0, nodes[u].1, nodes[v].0, nodes[v].1
-                    ));
+                        "no collision-free configuration-consistent tour found: the best tour the search found moves {} -> {}, which collides{}",
+                        legs.node(u),
+                        legs.node(v),
+                        if notes.is_empty() { String::new() } else { format!("; {}", notes.join("; ")) }
+                    ))
                 }
             }
         }
-        // Legs inside one task's set are never taken; any finite value keeps the matrix valid.
-        let matrix = CostMatrix::from_fn(n, |u, v| cost[u * n + v].unwrap_or(0.0))
-            .map_err(|e| format!("{}: {e}", self.costs_origin))?;
-        let problem = GtspProblem::new(matrix, sets).map_err(|e| format!("{}: {e}", self.costs_origin))?;
-        let times = self.task_times(part)?;
-        let mut notes = Vec::new();
-        let reference = self.reference_order(part, &tasks, &BTreeSet::new(), &mut notes)?;
-        let s = solve_gtsp(&problem, &self.options).map_err(|e| e.to_string())?;
-        // The TSP over the cheapest connection between every two tasks is a relaxation: its bound
-        // holds here, and its tour is the thesis method's (each leg picks its configurations alone).
-        let relaxed = solve(&Problem::new(problem.independent_choice_costs()), &self.options)
-            .map_err(|e| format!("task-level bound: {e}"))?;
-        let lower_bound = relaxed.lower_bound.min(s.length);
-        let executed = problem.best_configurations(&relaxed.tour).1;
+        // A task order executed with one configuration per task: its time, or none when it must collide.
+        let executed = |order: &[usize]| {
+            let (nodes, objective) = problem.best_configurations(order);
+            (objective < colliding).then(|| {
+                (0..nodes.len())
+                    .map(|k| {
+                        legs.leg(kept[nodes[k]], kept[nodes[(k + 1) % nodes.len()]])
+                            .map_or(0.0, |l| l.0)
+                    })
+                    .sum::<f64>()
+            })
+        };
+        // None when that order must collide somewhere: a result (the summary's empty cell), not a failure.
+        let thesis_executed = executed(&thesis.tour);
+        let task_times = self.task_times(part)?;
+        let reference = self.reference_order(part, &tasks, &dropped, &mut notes)?;
+        let reference_s = reference.and_then(|order| {
+            let t = executed(&order);
+            if t.is_none() {
+                notes.push(format!(
+                    "{}: the reference order has no time: it has no collision-free execution with one configuration per task",
+                    self.reference_origin
+                ));
+            }
+            t
+        });
+        let length: f64 = times.iter().sum();
+        let lower_bound = bound.min(length);
         let tour = Sequenced {
             tasks: s.order.iter().map(|&t| tasks[t]).collect(),
-            clusters: vec![None; s.order.len()],
-            configurations: s.configurations.iter().map(|&v| Some(nodes[v].1)).collect(),
-            legs: &s.legs,
+            clusters: vec![None; n],
+            configurations: chosen.iter().map(|&u| Some(legs.nodes[u].1)).collect(),
+            legs: &times,
             closed: true,
-            length: s.length,
+            length,
             lower_bound,
-            optimal: lower_bound >= s.length,
+            optimal: lower_bound >= length * (1.0 - 1e-12),
             method: "gtsp_heuristic",
-            task_times: &times,
-            dropped: 0,
-            reference_s: reference.map(|order| problem.best_configurations(&order).1),
-            independent: Some((relaxed.length, executed)),
+            task_times: &task_times,
+            dropped: dropped.len(),
+            reference_s,
+            independent: Some((relaxed.time_of(&thesis.tour), thesis_executed)),
         };
         tour.output(id, notes)
     }
@@ -1125,8 +1372,9 @@ struct Sequenced<'a> {
     dropped: usize,
     /// Motion time of the reference order, when given and feasible.
     reference_s: Option<f64>,
-    /// Configuration parts: motion time of the thesis-style tour, and of its order executed consistently.
-    independent: Option<(f64, f64)>,
+    /// Configuration parts: motion time of the thesis-style tour, and of its
+    /// order executed consistently (none when that must collide).
+    independent: Option<(f64, Option<f64>)>,
 }
 
 impl Sequenced<'_> {
@@ -1180,7 +1428,10 @@ impl Sequenced<'_> {
             Arc::new(Int64Array::from(vec![self.dropped as i64])),
             Arc::new(Float64Array::from(vec![self.reference_s.map(with_tasks)])),
             Arc::new(Float64Array::from(vec![self.independent.map(|i| with_tasks(i.0))])),
-            Arc::new(Float64Array::from(vec![self.independent.map(|i| with_tasks(i.1))])),
+            Arc::new(Float64Array::from(vec![self
+                .independent
+                .and_then(|i| i.1)
+                .map(with_tasks)])),
         ];
         Ok(ItemOutput {
             tables: vec![batch("tours", tours)?, batch("tour_summary", summary)?],
