@@ -17,9 +17,11 @@
 //! catalog is either form `movement_costs` reads (per-part TOML files or the
 //! catalog Parquet tables).
 //!
-//! Legs cost their `time_s`. The compliance option's `penalty_s` has already
-//! chosen each pair's end configurations; the tour minimises the time the
-//! robot actually moves.
+//! Legs of a `costs` or `task_costs` table cost their `time_s`: the
+//! compliance option's `penalty_s` has already chosen each pair's end
+//! configurations, and the tour minimises the time the robot actually moves.
+//! Over `config_costs` the tour itself chooses the configurations, so there
+//! the penalty enters its objective (below).
 //!
 //! A task without a single feasible pair (unreachable, or walled in) is
 //! dropped from its part's problem and the rest is sequenced: a row-level
