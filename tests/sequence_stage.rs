@@ -1362,7 +1362,7 @@ inputs = { costs = "costs", constraints = "cons", reference = "reference" }
     assert_eq!(
         count(&m, "order", "failed"),
         5,
-        "d_stuck, d_none and d_badref fail, the other two complete with row-level errors"
+        "d_none and d_badref fail, the other three complete with row-level errors"
     );
     let errors = errors_by_part(&out);
     let has = |part: &str, needle: &str| errors[part].iter().any(|e| e.contains(needle));
@@ -1440,13 +1440,16 @@ inputs = { costs = "costs", constraints = "cons", reference = "reference" }
     }
     assert_eq!(reference_s["d_home"], None, "an infeasible reference has no time");
 
-    let stuck = &errors["d_stuck"];
-    assert_eq!(stuck.len(), 1, "a failed part is one row: {stuck:?}");
-    assert!(
-        stuck[0].contains("s00 only to s01") && stuck[0].contains("task s06 dropped from the sequence"),
-        "the solver's reason, and what was dropped before: {}",
-        stuck[0]
-    );
+    // s00 keeps one feasible move once s06 is gone: no closed tour passes it.
+    let stuck = without(&without(&parts[2], "s06"), "s00");
+    check_tour(&stuck, &tours["d_stuck"], sums["d_stuck"].0);
+    assert_eq!((sums["d_stuck"].3, dropped["d_stuck"]), (5, 2));
+    for needle in [
+        "task s06 dropped from the sequence: no feasible motion to any other task: task s06 unreachable",
+        "task s00 dropped from the sequence: a closed tour needs two feasible moves at every task, and it has one left (to s01)",
+    ] {
+        assert!(has("d_stuck", needle), "{needle}: {:?}", errors["d_stuck"]);
+    }
     assert!(
         errors["d_none"][0].contains("no two tasks of the part have a feasible motion between them"),
         "{:?}",
@@ -1457,7 +1460,7 @@ inputs = { costs = "costs", constraints = "cons", reference = "reference" }
         "{:?}",
         errors["d_badref"]
     );
-    for part in ["d_stuck", "d_none", "d_badref"] {
+    for part in ["d_none", "d_badref"] {
         assert!(
             !tours.contains_key(part) && !sums.contains_key(part),
             "{part} writes no rows"

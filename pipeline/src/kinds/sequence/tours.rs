@@ -25,8 +25,10 @@
 //!
 //! A task without a single feasible pair (unreachable, or walled in) is
 //! dropped from its part's problem and the rest is sequenced: a row-level
-//! error names the task and the reason its cost rows give. The dropped task
-//! leaves its clusters; a forced connection or a fixed start/end with it is
+//! error names the task and the reason its cost rows give. So is, in a
+//! closed tour, a task left with a single feasible move (repeatedly, while
+//! more than three tasks remain): no closed tour can pass through it. The
+//! dropped task leaves its clusters; a forced connection or a fixed start/end with it is
 //! removed, each with a row-level error. A part whose remaining data or
 //! constraints admit no tour fails alone with the solver's reason; the others
 //! complete.
@@ -495,6 +497,35 @@ impl PairCosts {
             .collect()
     }
 
+    /// Tasks a closed tour cannot visit once `walled` are gone: left with a
+    /// single feasible move (to the second task of the pair), found repeatedly
+    /// since dropping one can leave its neighbour with one.
+    fn one_move_left(&self, walled: &[usize]) -> Vec<(usize, usize)> {
+        let n = self.tasks.len();
+        let feasible = |u: usize, v: usize| u != v && !self.why.contains_key(&(u.min(v), u.max(v)));
+        let mut gone: Vec<bool> = (0..n).map(|v| walled.contains(&v)).collect();
+        let mut out = Vec::new();
+        loop {
+            let next = (0..n).find_map(|v| {
+                if gone[v] {
+                    return None;
+                }
+                let mut moves = (0..n).filter(|&u| !gone[u] && feasible(u, v));
+                match (moves.next(), moves.next()) {
+                    (Some(to), None) => Some((v, to)),
+                    _ => None,
+                }
+            });
+            match next {
+                Some((v, to)) if n - out.len() - walled.len() > 3 => {
+                    gone[v] = true;
+                    out.push((v, to));
+                }
+                _ => return out,
+            }
+        }
+    }
+
     /// What the cost rows of task `v` give as reasons: the parts naming the
     /// task itself when there are any (`task X unreachable: ...`), else all, at most three.
     fn reasons(&self, v: usize) -> String {
@@ -725,6 +756,17 @@ impl Prepared {
                 pairs.reasons(0)
             ));
         }
+        let closed = c.start.is_none() && c.end.is_none();
+        let one_move = if closed {
+            pairs.one_move_left(&walled)
+        } else {
+            Vec::new()
+        };
+        let walled: Vec<usize> = {
+            let mut all_dropped: Vec<usize> = walled.iter().chain(one_move.iter().map(|d| &d.0)).copied().collect();
+            all_dropped.sort_unstable();
+            all_dropped
+        };
         let kept: Vec<usize> = (0..n).filter(|v| !walled.contains(v)).collect();
         let mut id: Vec<Option<usize>> = vec![None; n];
         for (k, &v) in kept.iter().enumerate() {
@@ -742,8 +784,15 @@ impl Prepared {
             } else {
                 format!(" (it leaves cluster {})", left.join(", "))
             };
+            let why = match one_move.iter().find(|d| d.0 == v) {
+                Some(&(_, to)) => format!(
+                    "a closed tour needs two feasible moves at every task, and it has one left (to {})",
+                    all[to]
+                ),
+                None => "no feasible motion to any other task".into(),
+            };
             notes.push(format!(
-                "task {} dropped from the sequence{leaves}: no feasible motion to any other task: {}",
+                "task {} dropped from the sequence{leaves}: {why}: {}",
                 all[v],
                 pairs.reasons(v)
             ));
