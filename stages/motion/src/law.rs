@@ -248,6 +248,16 @@ impl Trajectory {
         let worst = self.joints.iter().map(|j| j.peak_speed()).fold(0.0, f64::max);
         ((worst * self.duration_s() / max_step_rad).ceil() as usize).max(1)
     }
+
+    /// This trajectory followed by `next`, which must start where this one ends.
+    pub fn then(mut self, next: &Trajectory) -> Trajectory {
+        let d = self.duration_s();
+        for (j, n) in self.joints.iter_mut().zip(&next.joints) {
+            j.knots_s.extend(n.knots_s[1..].iter().map(|t| t + d));
+            j.pieces.extend_from_slice(&n.pieces);
+        }
+        self
+    }
 }
 
 /// Profile of one joint split at `knots_s` from a single rest-to-rest cubic
@@ -470,6 +480,16 @@ mod tests {
                 }
                 assert!(s.peak_speed_ratio(&l.qdot_max_rad_s) <= 1.0 + 1e-9);
             }
+        }
+    }
+
+    #[test]
+    fn chained_moves_are_the_stop_at_waypoints_motion() {
+        let l = limits();
+        let w = [vec![0.1, 0.2, 0.3], vec![-0.4, 0.9, 0.0], vec![0.5, 0.5, 0.5]];
+        for law in [MotionLaw::Cubic, MotionLaw::Trapezoidal] {
+            let chained = point_to_point(law, &l, &w[0], &w[1]).then(&point_to_point(law, &l, &w[1], &w[2]));
+            assert_eq!(chained, stop_at_waypoints(law, &l, &w));
         }
     }
 
