@@ -205,6 +205,13 @@ pub fn costs_resolved_with_penalty(
     seed: u64,
     penalty: Option<&dyn ConfigPenalty>,
 ) -> Result<PartCosts, MotionError> {
+    let departure = params.graph.departure_mm;
+    if !(departure.is_finite() && departure >= 0.0) {
+        return Err(MotionError::Parameter {
+            name: "graph.departure_mm".into(),
+            reason: format!("{departure} is not a distance >= 0"),
+        });
+    }
     let scene = Scene::new(robot, part, params)
         .map_err(|r| robot_err(part, robot, r))?
         .with_penalty(penalty);
@@ -370,7 +377,8 @@ fn plan_pair(scene: &Scene, roadmap: Option<&Roadmap>, tasks: &[TaskReport], a: 
             } else {
                 (params.prm.max_recompute, params.prm.max_failed_checks)
             };
-            let mut obj = RoadmapObjective::new(scene, map, a, b, max_re, max_fail);
+            let departures = params.method == Method::Graph && params.graph.departure_mm > 0.0;
+            let mut obj = RoadmapObjective::new(scene, map, a, b, max_re, max_fail, departures);
             summarize(
                 search(&mut obj, &params.redundancy),
                 "no collision-free path over the roadmap",

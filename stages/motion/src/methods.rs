@@ -10,8 +10,21 @@
 //! straight from A to B. The roadmap's joints stop at each via point; the
 //! straight joints run one rest-to-rest move over the whole time. The
 //! candidate path is then checked in full (every joint, tool included); when
-//! it collides, the colliding branch is removed for this pair and the path
-//! recomputed. A direct A -> B move is a candidate too.
+//! it collides, the colliding branch is removed (an entry or exit branch for
+//! that end configuration, wrist joints included, an inner branch for the
+//! candidate) and the path recomputed. A direct A -> B move is a candidate
+//! too.
+//!
+//! Graph method only (`graph.departure_mm` > 0): a route may also start at
+//! A's departure, the same tool orientation with the TCP backed off along
+//! the spindle axis (reached from A by a full joint move), and end at B's,
+//! left for B by the reverse approach; between the two it runs straight or
+//! over the net as above. An entry branch straight from a task moves joints
+//! 1-3 with the wrist nearly still, which swings the tool about the wrist
+//! centre: at a face that looks at the robot (thesis 4.3, tasks 1-3) every
+//! such branch drags the tool into the face, and only a route that first
+//! backs off reaches the net. The backing-off move and the departure are
+//! checked when a candidate using them is first the front-runner.
 //!
 //! With a configuration penalty every method minimises movement time plus
 //! half of each end configuration's penalty; the reported time stays the
@@ -105,6 +118,11 @@ impl PairObjective for DirectObjective<'_, '_> {
             },
         })
     }
+}
+
+/// The exact bits of a joint vector, as a map key.
+fn bits(q: &[f64]) -> Vec<u64> {
+    q.iter().map(|v| v.to_bits()).collect()
 }
 
 /// Entry times of one configuration: `e[j] = min_i T(c, node_i) + D(i, j)`.
@@ -220,12 +238,15 @@ pub struct RoadmapObjective<'s, 'a> {
     a: usize,
     b: usize,
     exempt: Exemption,
+    /// Entry times by the roadmap's joints of a configuration.
     entries: HashMap<Vec<u64>, Arc<Entry>>,
+    /// Entry times of the configurations (all joints) that have banned entry branches.
+    banned_entries: HashMap<Vec<u64>, Arc<Entry>>,
     direct_free: HashMap<(Vec<u64>, Vec<u64>), bool>,
-    entry_bans: HashMap<Vec<u64>, HashSet<usize>>,
     max_recompute: usize,
     failed_checks: usize,
     max_failed_checks: usize,
+    departures: bool,
 }
 
 #[derive(PartialEq)]
@@ -245,7 +266,9 @@ impl Ord for Item {
 }
 
 impl<'s, 'a> RoadmapObjective<'s, 'a> {
-    /// Objective for the move from task `a` to task `b` over `map`.
+    /// Objective for the move from task `a` to task `b` over `map`; with
+    /// `departures`, routes may also start and end at the tasks' departures
+    /// ([`Scene::task_departures`]).
     pub fn new(
         scene: &'s Scene<'a>,
         map: &'s Roadmap,
@@ -253,6 +276,7 @@ impl<'s, 'a> RoadmapObjective<'s, 'a> {
         b: usize,
         max_recompute: usize,
         max_failed_checks: usize,
+        departures: bool,
     ) -> Self {
         Self {
             scene,
@@ -261,33 +285,33 @@ impl<'s, 'a> RoadmapObjective<'s, 'a> {
             b,
             exempt: scene.exemption(a, b),
             entries: HashMap::new(),
+            banned_entries: HashMap::new(),
             direct_free: HashMap::new(),
-            entry_bans: HashMap::new(),
             max_recompute,
             failed_checks: 0,
             max_failed_checks,
+            departures,
         }
     }
 
     fn entry(&mut self, q: &[f64]) -> Arc<Entry> {
+        if !self.banned_entries.is_empty() {
+            if let Some(e) = self.banned_entries.get(&bits(q)) {
+                return e.clone();
+            }
+        }
         let k = self.map.k;
-        let key: Vec<u64> = q[..k].iter().map(|v| v.to_bits()).collect();
+        let key = bits(&q[..k]);
         if let Some(e) = self.entries.get(&key) {
             return e.clone();
         }
         let law = self.scene.params.law;
         let mut full = q.to_vec();
-        let none = HashSet::new();
-        let banned = self.entry_bans.get(&key).unwrap_or(&none);
         let first_hop: Vec<f64> = self
             .map
             .nodes
             .iter()
-            .enumerate()
-            .map(|(i, node)| {
-                if banned.contains(&i) {
-                    return f64::INFINITY;
-                }
+            .map(|node| {
                 full[..k].copy_from_slice(node);
                 move_time_s(law, &self.scene.limits, q, &full, 0..k)
             })
@@ -307,10 +331,7 @@ impl<'s, 'a> RoadmapObjective<'s, 'a> {
 
     /// Whether the direct move between two configurations is free (cached).
     fn direct_is_free(&mut self, x: &[f64], y: &[f64]) -> bool {
-        let key = (
-            x.iter().map(|v| v.to_bits()).collect(),
-            y.iter().map(|v| v.to_bits()).collect(),
-        );
+        let key = (bits(x), bits(y));
         if let Some(&f) = self.direct_free.get(&key) {
             return f;
         }
@@ -409,12 +430,73 @@ impl<'s, 'a> RoadmapObjective<'s, 'a> {
     }
 }
 
-/// Candidate kinds of one combination: a configuration pair, through the roadmap or direct.
+/// Candidate kinds of one combination: a configuration pair, straight or
+/// over the roadmap, between the tasks themselves or their departures.
 #[derive(Clone, Copy)]
 struct Cand {
     x: usize,
     y: usize,
     direct: bool,
+    /// The route starts at A's departure (reached from A by the backing-off move).
+    depart_a: bool,
+    /// The route ends at B's departure (left for B by the approach move).
+    depart_b: bool,
+}
+
+/// A candidate's search state: the inner branches banned for it, and
+/// whether the heap holds its estimate or only a lower bound of it.
+struct CandState {
+    c: Cand,
+    bans: HashSet<(usize, usize)>,
+    estimated: bool,
+}
+
+impl RoadmapObjective<'_, '_> {
+    /// The route's ends of candidate `c`: the task configurations or their departures.
+    fn route_ends<'q>(
+        c: &Cand,
+        x: &'q [f64],
+        y: &'q [f64],
+        da: Option<&'q Option<Vec<f64>>>,
+        db: Option<&'q Option<Vec<f64>>>,
+    ) -> (&'q [f64], &'q [f64]) {
+        let pick = |dep: bool, q: &'q [f64], d: Option<&'q Option<Vec<f64>>>| match (dep, d) {
+            (true, Some(Some(d))) => d.as_slice(),
+            _ => q,
+        };
+        (pick(c.depart_a, x, da), pick(c.depart_b, y, db))
+    }
+
+    /// Time of the backing-off and approach moves of candidate `c`.
+    fn legs_time(&self, c: &Cand, x: &[f64], qa: &[f64], qb: &[f64], y: &[f64]) -> f64 {
+        let (law, l, dof) = (self.scene.params.law, &self.scene.limits, self.scene.dof());
+        let leg_a = if c.depart_a {
+            move_time_s(law, l, x, qa, 0..dof)
+        } else {
+            0.0
+        };
+        let leg_b = if c.depart_b {
+            move_time_s(law, l, qb, y, 0..dof)
+        } else {
+            0.0
+        };
+        leg_a + leg_b
+    }
+
+    /// The route from `qa` to `qb` with the backing-off move from `x` before
+    /// it and the approach to `y` after it.
+    fn with_legs(&self, c: &Cand, [x, qa, qb, y]: [&[f64]; 4], route: Trajectory) -> Trajectory {
+        let (law, l) = (self.scene.params.law, &self.scene.limits);
+        let mut t = if c.depart_a {
+            point_to_point(law, l, x, qa).then(&route)
+        } else {
+            route
+        };
+        if c.depart_b {
+            t = t.then(&point_to_point(law, l, qb, y));
+        }
+        t
+    }
 }
 
 impl PairObjective for RoadmapObjective<'_, '_> {
@@ -447,38 +529,58 @@ impl PairObjective for RoadmapObjective<'_, '_> {
     fn evaluate(&mut self, ta: f64, tb: f64, bound_s: f64) -> Option<Candidate<Plan>> {
         let ca = self.scene.task_configs(self.a, ta);
         let cb = self.scene.task_configs(self.b, tb);
+        let (da, db) = if self.departures {
+            (
+                Some(self.scene.task_departures(self.a, ta)),
+                Some(self.scene.task_departures(self.b, tb)),
+            )
+        } else {
+            (None, None)
+        };
         let dof = self.scene.dof();
         let law = self.scene.params.law;
-        let mut cands = Vec::new();
+        let mut cands: Vec<CandState> = Vec::new();
         let mut heap = BinaryHeap::new();
+        let mut push = |heap: &mut BinaryHeap<Item>, t: f64, c: Cand, estimated: bool| {
+            if t < bound_s {
+                heap.push(Item(t, false, cands.len()));
+                cands.push(CandState {
+                    c,
+                    bans: HashSet::new(),
+                    estimated,
+                });
+            }
+        };
         let (mut ea, mut eb) = (LazyEntries::new(&ca), LazyEntries::new(&cb));
         for (xi, x) in ca.iter().enumerate() {
             for (yi, y) in cb.iter().enumerate() {
                 let p = half_penalty_s(x, y);
+                let c = |direct, depart_a, depart_b| Cand {
+                    x: xi,
+                    y: yi,
+                    direct,
+                    depart_a,
+                    depart_b,
+                };
                 let direct = move_time_s(law, &self.scene.limits, &x.q, &y.q, 0..dof) + p;
-                if direct < bound_s {
-                    heap.push(Item(direct, false, cands.len()));
-                    cands.push((
-                        Cand {
-                            x: xi,
-                            y: yi,
-                            direct: true,
-                        },
-                        HashSet::new(),
-                    ));
-                }
+                push(&mut heap, direct, c(true, false, false), true);
                 let net = ea.get(self, xi).net_time(&eb.get(self, yi));
                 let t = net.max(self.straight_time(&x.q, &y.q)) + p;
-                if t < bound_s {
-                    heap.push(Item(t, false, cands.len()));
-                    cands.push((
-                        Cand {
-                            x: xi,
-                            y: yi,
-                            direct: false,
-                        },
-                        HashSet::new(),
-                    ));
+                push(&mut heap, t, c(false, false, false), true);
+                let (Some(da), Some(db)) = (&da, &db) else { continue };
+                for (depart_a, depart_b) in [(true, false), (false, true), (true, true)] {
+                    if depart_a && da[xi].is_none() || depart_b && db[yi].is_none() {
+                        continue;
+                    }
+                    let k = c(true, depart_a, depart_b);
+                    let (qa, qb) = Self::route_ends(&k, &x.q, &y.q, Some(&da[xi]), Some(&db[yi]));
+                    let straight = p
+                        + self.legs_time(&k, &x.q, qa, qb, &y.q)
+                        + move_time_s(law, &self.scene.limits, qa, qb, 0..dof);
+                    // Exact for the straight route; a lower bound for the net
+                    // route, whose estimate waits until it is the front-runner.
+                    push(&mut heap, straight, k, true);
+                    push(&mut heap, straight, c(false, depart_a, depart_b), false);
                 }
             }
         }
@@ -489,49 +591,77 @@ impl PairObjective for RoadmapObjective<'_, '_> {
             if t >= bound_s {
                 return None;
             }
-            let c = cands[id].0;
-            let bans = cands[id].1.clone();
+            let c = cands[id].c;
+            let bans = cands[id].bans.clone();
             let (x, y) = (&ca[c.x], &cb[c.y]);
-            let p = half_penalty_s(x, y);
+            let (qa, qb) = Self::route_ends(
+                &c,
+                &x.q,
+                &y.q,
+                da.as_ref().map(|d| &d[c.x]),
+                db.as_ref().map(|d| &d[c.y]),
+            );
+            let penalty = half_penalty_s(x, y);
             if exact {
                 let (time_s, plan) = verified.remove(&id)?;
                 return Some(Candidate {
                     time_s,
-                    penalty_s: p,
+                    penalty_s: penalty,
                     branch_a: x.branch.clone(),
                     branch_b: y.branch.clone(),
                     detail: plan,
                 });
             }
+            // The backing-off and approach moves are checked once they matter.
+            let scene = self.scene;
+            if c.depart_a && !scene.departure_is_free(self.a, ta, c.x)
+                || c.depart_b && !scene.departure_is_free(self.b, tb, c.y)
+            {
+                continue;
+            }
+            // What the candidate costs besides its route.
+            let p = penalty + self.legs_time(&c, &x.q, qa, qb, &y.q);
+            let ends = [x.q.as_slice(), qa, qb, y.q.as_slice()];
+            let plan = |trajectory: Trajectory| {
+                let knots = &trajectory.joints[0].knots_s;
+                let via_points = knots[1..knots.len() - 1]
+                    .iter()
+                    .map(|&kt| trajectory.eval(kt))
+                    .collect();
+                Plan {
+                    trajectory,
+                    via_points,
+                    collides: false,
+                    joints_a_rad: x.q.clone(),
+                    joints_b_rad: y.q.clone(),
+                }
+            };
             if c.direct {
-                if self.direct_is_free(&x.q, &y.q) {
-                    let traj = point_to_point(law, &self.scene.limits, &x.q, &y.q);
-                    verified.insert(
-                        id,
-                        (
-                            traj.duration_s(),
-                            Plan {
-                                trajectory: traj,
-                                via_points: Vec::new(),
-                                collides: false,
-                                joints_a_rad: x.q.clone(),
-                                joints_b_rad: y.q.clone(),
-                            },
-                        ),
-                    );
+                if self.direct_is_free(qa, qb) {
+                    let traj = self.with_legs(&c, ends, point_to_point(law, &self.scene.limits, qa, qb));
+                    verified.insert(id, (traj.duration_s(), plan(traj)));
                     heap.push(Item(t, true, id));
+                }
+                continue;
+            }
+            if !cands[id].estimated {
+                cands[id].estimated = true;
+                let (net, _) = self.net_time(qa, qb);
+                let t_est = p + net.max(self.straight_time(qa, qb));
+                if t_est < bound_s {
+                    heap.push(Item(t_est, false, id));
                 }
                 continue;
             }
             let path = if bans.is_empty() {
                 // A later entry ban may have cut this candidate off the net.
-                let (net, j) = self.net_time(&x.q, &y.q);
+                let (net, j) = self.net_time(qa, qb);
                 if !net.is_finite() {
                     continue;
                 }
-                self.path_through(&x.q, &y.q, j)
+                self.path_through(qa, qb, j)
             } else {
-                match self.banned_path(&x.q, &y.q, &bans) {
+                match self.banned_path(qa, qb, &bans) {
                     Some((_, p)) => p,
                     None => continue,
                 }
@@ -539,26 +669,14 @@ impl PairObjective for RoadmapObjective<'_, '_> {
             if path.is_empty() {
                 continue;
             }
-            let traj = self.trajectory(&x.q, &y.q, &path);
+            let route = self.trajectory(qa, qb, &path);
+            let route_knots = route.joints[0].knots_s.clone();
+            let traj = self.with_legs(&c, ends, route);
             match self.scene.trajectory_collides(&traj, Some(&self.exempt)) {
                 None => {
-                    let knots = &traj.joints[0].knots_s;
-                    let via = knots[1..knots.len() - 1].iter().map(|&kt| traj.eval(kt)).collect();
                     let time = traj.duration_s();
-                    verified.insert(
-                        id,
-                        (
-                            time,
-                            Plan {
-                                trajectory: traj,
-                                via_points: via,
-                                collides: false,
-                                joints_a_rad: x.q.clone(),
-                                joints_b_rad: y.q.clone(),
-                            },
-                        ),
-                    );
-                    heap.push(Item(time + p, true, id));
+                    verified.insert(id, (time, plan(traj)));
+                    heap.push(Item(time + penalty, true, id));
                 }
                 Some(hit_t) => {
                     // Two budgets: recomputations per candidate, and failed
@@ -573,37 +691,41 @@ impl PairObjective for RoadmapObjective<'_, '_> {
                     if *n_att > self.max_recompute {
                         continue;
                     }
+                    // The route's time of the hit; one on a backing-off or
+                    // approach move (free alone, but sampled differently
+                    // here) leaves nothing to ban.
+                    let t0 = traj.joints[0].knots_s[usize::from(c.depart_a)];
+                    let hit_r = hit_t - t0;
+                    if hit_r < 0.0 || hit_r > route_knots[route_knots.len() - 1] {
+                        continue;
+                    }
                     // The branch (segment) being travelled at the collision.
-                    let knots = &traj.joints[0].knots_s;
-                    let s = knots[1..].partition_point(|&kt| kt < hit_t).min(path.len());
+                    let s = route_knots[1..].partition_point(|&kt| kt < hit_r).min(path.len());
                     let n = self.map.nodes.len();
                     let mut full = vec![n];
                     full.extend(path.iter().copied());
                     full.push(n + 1);
                     let (u, v) = (full[s], full[s + 1]);
                     // A colliding entry or exit branch is removed for that
-                    // task configuration (every later combination reuses the
-                    // verdict); a colliding inner branch only for this pair.
-                    let k = self.map.k;
+                    // configuration (every later combination reuses the
+                    // verdict), keyed by all its joints: keyed by the arm's
+                    // alone, one wrist solution's verdict also cut the others
+                    // (another flip or j6 turn) off the net. A colliding inner
+                    // branch is removed for this candidate only.
                     if u == n || v == n + 1 {
-                        let (q, node) = if u == n { (&x.q, v) } else { (&y.q, u) };
-                        let key: Vec<u64> = q[..k].iter().map(|v| v.to_bits()).collect();
-                        if let Some(old) = self.entries.get(&key) {
-                            let updated = Arc::new(old.without(node, &self.map.apsp.dist));
-                            self.entries.insert(key.clone(), updated);
-                        }
-                        self.entry_bans.entry(key).or_default().insert(node);
+                        let (q, node) = if u == n { (qa, v) } else { (qb, u) };
+                        let updated = Arc::new(self.entry(q).without(node, &self.map.apsp.dist));
+                        self.banned_entries.insert(bits(q), updated);
                     } else {
-                        cands[id].1.insert((u.min(v), u.max(v)));
+                        cands[id].bans.insert((u.min(v), u.max(v)));
                     }
-                    let bans = cands[id].1.clone();
+                    let bans = cands[id].bans.clone();
                     let t_new = p + if bans.is_empty() {
-                        let (net, _) = self.net_time(&x.q, &y.q);
-                        net.max(self.straight_time(&x.q, &y.q))
+                        let (net, _) = self.net_time(qa, qb);
+                        net.max(self.straight_time(qa, qb))
                     } else {
-                        self.banned_path(&x.q, &y.q, &bans).map_or(f64::INFINITY, |(_, path)| {
-                            self.trajectory(&x.q, &y.q, &path).duration_s()
-                        })
+                        self.banned_path(qa, qb, &bans)
+                            .map_or(f64::INFINITY, |(_, path)| self.trajectory(qa, qb, &path).duration_s())
                     };
                     if t_new < bound_s {
                         heap.push(Item(t_new, false, id));

@@ -88,6 +88,12 @@ pub struct GraphParams {
     pub max_recompute: usize,
     /// Failed full-path checks per task pair before it is declared infeasible.
     pub max_failed_checks: usize,
+    /// How far a motion may first back the tool off a task along the spindle
+    /// axis (tool orientation kept) before entering the net, and end with the
+    /// same approach, mm (0: motions leave and reach the tasks through the
+    /// net's entry and exit branches only, which at a face looking at the
+    /// robot drag the tool into it).
+    pub departure_mm: f64,
 }
 
 impl Default for GraphParams {
@@ -97,6 +103,7 @@ impl Default for GraphParams {
             m2: 25,
             max_recompute: 12,
             max_failed_checks: 400,
+            departure_mm: 40.0,
         }
     }
 }

@@ -74,6 +74,9 @@ pub struct Exemption {
     pub radius_m: f64,
 }
 
+/// The departures of a task's configurations at one angle ([`Scene::task_departures`]).
+pub type Departures = std::sync::Arc<Vec<Option<Vec<f64>>>>;
+
 /// A robot, a part and the parameters, ready to plan.
 pub struct Scene<'a> {
     /// Robot mounted at the part's base pose.
@@ -103,6 +106,8 @@ pub struct Scene<'a> {
     margin_m: f64,
     penalty: Option<&'a dyn ConfigPenalty>,
     ik_cache: RwLock<HashMap<(usize, u64), std::sync::Arc<Vec<Config>>>>,
+    departure_cache: RwLock<HashMap<(usize, u64), Departures>>,
+    departure_free: RwLock<HashMap<(usize, u64, usize), bool>>,
 }
 
 /// The pose the tool must take at a task for redundant angle `theta_rad`:
@@ -282,6 +287,8 @@ impl<'a> Scene<'a> {
             margin_m,
             penalty: None,
             ik_cache: RwLock::new(HashMap::new()),
+            departure_cache: RwLock::new(HashMap::new()),
+            departure_free: RwLock::new(HashMap::new()),
         })
     }
 
@@ -526,6 +533,55 @@ impl<'a> Scene<'a> {
             m.insert(key, configs.clone());
         }
         configs
+    }
+
+    /// The departure of each of [`Scene::task_configs`]`(task, theta_rad)`:
+    /// the same tool orientation and IK branch with the TCP backed off
+    /// `graph.departure_mm` along the spindle axis (IK only, cached; whether
+    /// it is free is [`Scene::departure_is_free`]).
+    pub fn task_departures(&self, task: usize, theta_rad: f64) -> Departures {
+        let key = (task, theta_rad.to_bits());
+        if let Some(d) = self.departure_cache.read().ok().and_then(|m| m.get(&key).cloned()) {
+            return d;
+        }
+        let back = nalgebra::Translation3::new(0.0, 0.0, -self.params.graph.departure_mm * 1e-3);
+        let pose = tool_pose(&self.part.tasks[task].world_from_tool, theta_rad) * back;
+        let sols = ik::solve(&self.model, &pose).unwrap_or_default();
+        let departures: Vec<Option<Vec<f64>>> = self
+            .task_configs(task, theta_rad)
+            .iter()
+            .map(|c| {
+                sols.iter()
+                    .find(|s| s.branch.is_some_and(|b| b.to_string() == c.branch))
+                    .map(|s| s.joints.clone())
+            })
+            .collect();
+        let departures = std::sync::Arc::new(departures);
+        if let Ok(mut m) = self.departure_cache.write() {
+            m.insert(key, departures.clone());
+        }
+        departures
+    }
+
+    /// Whether departure `index` of [`Scene::task_departures`]`(task,
+    /// theta_rad)` exists and it and the straight joint move to it from the
+    /// task are collision-free (cached: checked only for the departures a
+    /// planner gets to).
+    pub fn departure_is_free(&self, task: usize, theta_rad: f64, index: usize) -> bool {
+        let key = (task, theta_rad.to_bits(), index);
+        if let Some(f) = self.departure_free.read().ok().and_then(|m| m.get(&key).copied()) {
+            return f;
+        }
+        let free = self.task_departures(task, theta_rad)[index].as_ref().is_some_and(|d| {
+            let exempt = self.exemption(task, task);
+            let from = &self.task_configs(task, theta_rad)[index].q;
+            let traj = crate::law::point_to_point(self.params.law, &self.limits, from, d);
+            self.check_config(d, Some(&exempt)).is_none() && self.trajectory_collides(&traj, Some(&exempt)).is_none()
+        });
+        if let Ok(mut m) = self.departure_free.write() {
+            m.insert(key, free);
+        }
+        free
     }
 
     /// All IK solutions of a task at `theta_rad`, ignoring collisions (for reports).

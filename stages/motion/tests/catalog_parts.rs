@@ -38,7 +38,9 @@ fn section_4_3_nineteen_task_part_has_171_pairs() {
     for r in c.rows.iter().filter(|r| !r.feasible) {
         assert!(r.reason.is_some(), "{r:?}");
     }
-    assert!(feasible >= 120, "{feasible}");
+    // Every pair, those of the face looking at the robot (tasks 1-3) through
+    // the graph method's departures.
+    assert_eq!(feasible, 171);
     assert_part_motions_free(&part, &robot, &c);
 }
 
@@ -99,6 +101,21 @@ fn bad_parts_fail_alone() {
     assert!(results[0].is_ok() && results[2].is_ok());
     let e = results[1].as_ref().unwrap_err().to_string();
     assert!(e.contains("gen00001") && e.contains("position_mm"), "{e}");
+}
+
+#[test]
+fn a_negative_or_nan_departure_is_a_parameter_error() {
+    let part = scene("test2_viper.toml");
+    let robot = RobotModel::shipped(&part.robot).unwrap();
+    for d in [-1.0, f64::NAN] {
+        let mut p = params(Method::Graph);
+        p.graph.departure_mm = d;
+        let e = movement_costs(&part, &robot, &p, 1).unwrap_err();
+        assert!(
+            matches!(e, spindle_motion::costs::MotionError::Parameter { ref name, .. } if name == "graph.departure_mm"),
+            "{e:?}"
+        );
+    }
 }
 
 /// End-to-end catalog throughput: `SPINDLE_PARTS` generated parts x 20 tasks

@@ -66,6 +66,14 @@ fn params(method: Method, steps: &[f64], refine: bool) -> MotionParams {
     };
     p.redundancy.steps_deg = steps.to_vec();
     p.redundancy.refine = refine;
+    if steps.len() == 1 {
+        // The comparisons of a single full-turn grid step below take it as
+        // an exact search over the grid, which the roadmap methods' per-pair
+        // failed-check budget would break (it runs out on the pairs of tasks
+        // 1-3 here, after a first motion is found).
+        p.graph.max_failed_checks = usize::MAX;
+        p.prm.max_failed_checks = usize::MAX;
+    }
     p
 }
 
@@ -115,9 +123,7 @@ fn rejected_configurations_are_never_used_and_never_faster() {
                 assert!(r.joints_a_rad.is_empty() && r.joints_b_rad.is_empty());
             }
             // A single full-turn grid step is an exact search over the grid,
-            // and the admissible set is a subset of the unrestricted one
-            // (the graph method's failed-check budget can still run out on
-            // the unrestricted pair only, hence both feasible).
+            // and the admissible set is a subset of the unrestricted one.
             if steps.len() == 1 && r.feasible && f.feasible {
                 assert!(r.time_s >= f.time_s - 1e-12, "{method:?}: {r:?} vs {f:?}");
             }
