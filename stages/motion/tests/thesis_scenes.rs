@@ -1,5 +1,6 @@
-//! Seed cases of thesis chapter 3 on the scenes under `datasets/scenes/`,
-//! every feasible motion re-checked by the independent dense check.
+//! Seed cases of thesis chapter 3 on the scenes under `datasets/scenes/`, and
+//! the graph method's costs of the 4.3 part; every feasible motion re-checked
+//! by the independent dense check.
 
 mod common;
 
@@ -176,4 +177,172 @@ fn section_3_6_5_via_point_removal_shortens_the_path() {
     assert!(removed.rows[0].coarse_time_s < keep.rows[0].coarse_time_s);
     assert!(removed.rows[0].time_s <= keep.rows[0].time_s);
     assert_motions_free("removal_365_kuka.toml", &removed);
+}
+
+/// A cluster's best path through all its tasks per (entry, exit), with its time.
+type PathsByEnds = std::collections::HashMap<(usize, usize), (f64, Vec<usize>)>;
+
+/// Best clustered tour over the feasible pairs of `c` (clusters contiguous,
+/// `forced` pairs adjacent): each cluster's best Hamiltonian path per entry
+/// and exit, then every cyclic order of the clusters. `None` when none exists.
+fn clustered_tour(c: &PartCosts, part: &Part, forced: &[(&str, &str)]) -> Option<(f64, Vec<String>)> {
+    let ids: Vec<&str> = part.tasks.iter().map(|t| t.id.0.as_str()).collect();
+    let n = ids.len();
+    let mut cost = vec![vec![f64::INFINITY; n]; n];
+    for r in c.rows.iter().filter(|r| r.feasible) {
+        let (i, j) = (
+            ids.iter().position(|&t| t == r.task_a)?,
+            ids.iter().position(|&t| t == r.task_b)?,
+        );
+        (cost[i][j], cost[j][i]) = (r.time_s, r.time_s);
+    }
+    let forced: Vec<(usize, usize)> = forced
+        .iter()
+        .map(|(a, b)| {
+            (
+                ids.iter().position(|t| t == a).unwrap(),
+                ids.iter().position(|t| t == b).unwrap(),
+            )
+        })
+        .collect();
+    let mut clusters: Vec<Vec<usize>> = Vec::new();
+    let mut names: Vec<&str> = Vec::new();
+    for (i, t) in part.tasks.iter().enumerate() {
+        let name = t.cluster.as_deref().unwrap();
+        match names.iter().position(|&c| c == name) {
+            Some(k) => clusters[k].push(i),
+            None => {
+                names.push(name);
+                clusters.push(vec![i]);
+            }
+        }
+    }
+    // Per cluster: (entry, exit) -> best path through all its tasks.
+    let paths: Vec<PathsByEnds> = clusters
+        .iter()
+        .map(|tasks| {
+            let mut best = std::collections::HashMap::new();
+            let mut perm = tasks.clone();
+            permutations(&mut perm, 0, &mut |p| {
+                let inner: Vec<(usize, usize)> = p.windows(2).map(|w| (w[0], w[1])).collect();
+                let has = |&(a, b): &(usize, usize)| inner.iter().any(|&(x, y)| (x, y) == (a, b) || (x, y) == (b, a));
+                let own = |&(a, b): &(usize, usize)| tasks.contains(&a) && tasks.contains(&b);
+                if !forced.iter().filter(|f| own(f)).all(has) {
+                    return;
+                }
+                let t: f64 = inner.iter().map(|&(a, b)| cost[a][b]).sum();
+                let key = (p[0], p[p.len() - 1]);
+                if t.is_finite() && best.get(&key).is_none_or(|(b, _): &(f64, Vec<usize>)| t < *b) {
+                    best.insert(key, (t, p.to_vec()));
+                }
+            });
+            best
+        })
+        .collect();
+    let mut order: Vec<usize> = (1..clusters.len()).collect();
+    let mut found: Option<(f64, Vec<usize>)> = None;
+    permutations(&mut order, 0, &mut |rest| {
+        let seq: Vec<usize> = std::iter::once(0).chain(rest.iter().copied()).collect();
+        // Over the first cluster's entries: the best way through the rest.
+        for (&(e0, x0), (t0, p0)) in &paths[seq[0]] {
+            let mut states: Vec<(usize, f64, Vec<usize>)> = vec![(x0, *t0, p0.clone())];
+            for &k in &seq[1..] {
+                let mut next: Vec<(usize, f64, Vec<usize>)> = Vec::new();
+                for (x, t, p) in &states {
+                    for (&(e, x2), (tk, pk)) in &paths[k] {
+                        let t2 = t + cost[*x][e] + tk;
+                        if !t2.is_finite() {
+                            continue;
+                        }
+                        match next.iter_mut().find(|s| s.0 == x2) {
+                            Some(s) if s.1 <= t2 => {}
+                            Some(s) => *s = (x2, t2, [p.as_slice(), pk].concat()),
+                            None => next.push((x2, t2, [p.as_slice(), pk].concat())),
+                        }
+                    }
+                }
+                states = next;
+            }
+            for (x, t, p) in states {
+                let total = t + cost[x][e0];
+                if total.is_finite() && found.as_ref().is_none_or(|f| total < f.0) {
+                    found = Some((total, p));
+                }
+            }
+        }
+    });
+    found.map(|(t, p)| (t, p.iter().map(|&i| ids[i].to_string()).collect()))
+}
+
+/// Calls `f` on every permutation of `v[k..]` (with `v[..k]` fixed).
+fn permutations(v: &mut Vec<usize>, k: usize, f: &mut impl FnMut(&[usize])) {
+    if k == v.len() {
+        f(v);
+        return;
+    }
+    for i in k..v.len() {
+        v.swap(k, i);
+        permutations(v, k + 1, f);
+        v.swap(k, i);
+    }
+}
+
+#[test]
+fn section_4_3_graph_costs_admit_the_clustered_tour() {
+    let part = common::scene("real_43_viper.toml");
+    // The demo's `cell_costs` stage: graph method, steps (30, 5).
+    let c = run("real_43_viper.toml", Method::Graph, &[30.0, 5.0]);
+    let row = |a: &str, b: &str| c.rows.iter().find(|r| r.task_a == a && r.task_b == b).unwrap();
+    // The face at x = 379.5 mm (tasks 1-3) looks at the robot: an entry
+    // branch straight from it drags the tool into the face, so these pairs
+    // need the departure; 3-4 decides whether the cluster {2,3,4,11,12} can
+    // be contiguous, and 1-3 are 80 mm apart on the same face.
+    for (a, b) in [("3", "4"), ("1", "3"), ("1", "4"), ("2", "4"), ("3", "11"), ("3", "12")] {
+        let r = row(a, b);
+        assert!(r.feasible && r.time_s.is_finite(), "{r:?}");
+        assert!(r.via_count > 0, "{r:?}");
+    }
+    // Without the departures no entry branch from the face is free.
+    let mut pair = part.clone();
+    pair.tasks.retain(|t| t.id.0 == "3" || t.id.0 == "4");
+    pair.connections.clear();
+    let mut p = MotionParams::default();
+    p.redundancy.steps_deg = vec![30.0, 5.0];
+    p.graph.departure_mm = 0.0;
+    let robot = RobotModel::shipped(&part.robot).unwrap();
+    let without = movement_costs(&pair, &robot, &p, 1).unwrap();
+    assert!(!without.rows[0].feasible, "{:?}", without.rows[0]);
+    for t in ["1", "2", "3"] {
+        let moves = c
+            .rows
+            .iter()
+            .filter(|r| r.feasible && (r.task_a == t || r.task_b == t))
+            .count();
+        assert!(moves >= 15, "task {t}: {moves} feasible moves");
+    }
+    assert_motions_free("real_43_viper.toml", &c);
+    // Table 11's clusters with the forced connections 13-14 and 16-17.
+    let (tour_s, order) = clustered_tour(&c, &part, &[("13", "14"), ("16", "17")]).expect("a clustered tour");
+    // The cluster-by-cluster numbering order (the demo's intuitive order).
+    let intuitive = [
+        "1", "2", "3", "4", "11", "12", "5", "6", "7", "8", "9", "10", "13", "14", "15", "16", "17", "18", "19",
+    ];
+    let legs: Vec<f64> = (0..intuitive.len())
+        .map(|k| {
+            let (a, b) = (intuitive[k], intuitive[(k + 1) % intuitive.len()]);
+            c.rows
+                .iter()
+                .find(|r| (r.task_a == a && r.task_b == b) || (r.task_a == b && r.task_b == a))
+                .map_or(f64::INFINITY, |r| if r.feasible { r.time_s } else { f64::INFINITY })
+        })
+        .collect();
+    let intuitive_s: f64 = legs.iter().sum();
+    println!(
+        "4.3 clustered optimum {tour_s:.4} s ({}), intuitive {intuitive_s:.4} s",
+        order.join(" ")
+    );
+    assert!(
+        intuitive_s.is_finite() && tour_s <= intuitive_s,
+        "{tour_s} vs {intuitive_s}"
+    );
 }
