@@ -29,9 +29,17 @@ pub static TABLES: &[TableDef] = &[
         doc: "one row per sequencing constraint of a part (thesis eq. 29-33, Test 5 homes)",
         columns: &[
             col("part", Utf8, "part id"),
-            col("kind", Utf8, "cluster | forced | forbidden | start | end"),
-            col("a", Utf8, "task id (cluster: the member task; start/end: the first/last task, e.g. a home)"),
-            opt("b", Utf8, "forced/forbidden: the other task; cluster: the cluster name; empty otherwise"),
+            col("kind", Utf8, "cluster | forced | forbidden | start | end | tool"),
+            col(
+                "a",
+                Utf8,
+                "task id (cluster: the member task; start/end: the first/last task, e.g. a home); tool: the cluster name",
+            ),
+            opt(
+                "b",
+                Utf8,
+                "forced/forbidden: the other task; cluster: the cluster name; tool: the cluster's tool (legs between clusters of different tools pay tool_change_s); empty otherwise",
+            ),
         ],
     },
     TableDef {

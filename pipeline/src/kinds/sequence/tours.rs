@@ -9,9 +9,11 @@
 //! becomes a forbidden connection (eq. 30). Constraints come from the part
 //! catalog (task clusters, forced/forbidden connections, homes) and/or a
 //! `sequence_constraints` table: clusters (eq. 31-33, nested when one
-//! cluster contains another), forced (eq. 29) and forbidden connections, and
+//! cluster contains another), forced (eq. 29) and forbidden connections,
 //! fixed start/end tasks (the safe homes of Test 5: an open path, or a closed
-//! tour through the home when start = end). Catalog homes are used when the
+//! tour through the home when start = end) and the tools of clusters (kind
+//! `tool`: a leg between clusters of different tools pays `tool_change_s`,
+//! and its `leg_time_s` includes it). Catalog homes are used when the
 //! costs have rows for them (first home = start, last = end); otherwise the
 //! part is sequenced without them and a row-level error says so. The
 //! catalog is either form `movement_costs` reads (per-part TOML files or the
@@ -123,6 +125,9 @@ pub struct Params {
     pub exact_max_nodes: usize,
     /// Largest part solved by dynamic programming (at most 16).
     pub dp_max_nodes: usize,
+    /// Time of one tool change [s], paid on every leg between clusters that
+    /// the constraints table gives different tools (kind `tool`).
+    pub tool_change_s: f64,
 }
 
 impl Default for Params {
@@ -139,6 +144,7 @@ impl Default for Params {
             exact,
             exact_max_nodes: d.exact_max_nodes,
             dp_max_nodes: d.dp_max_nodes,
+            tool_change_s: 0.0,
         }
     }
 }
@@ -227,7 +233,9 @@ impl StageKind for Sequence {
         // The crate's own parameter checks run first in every solve; a
         // one-node problem runs them at plan time, so `validate` reports them.
         let one = CostMatrix::from_flat(1, vec![0.0]).map_err(|e| e.to_string())?;
-        solve(&Problem::new(one), &params.solve_options(0)).map_err(|e| e.to_string())?;
+        let mut problem = Problem::new(one);
+        problem.tool_change_cost = params.tool_change_s;
+        solve(&problem, &params.solve_options(0)).map_err(|e| e.to_string())?;
         Ok(canonical)
     }
     fn prepare(&self, ctx: &PrepareContext) -> Result<Box<dyn PreparedStage>, String> {
@@ -314,6 +322,7 @@ impl StageKind for Sequence {
             items,
             parts: parts.into_values().collect(),
             options: params.solve_options(ctx.seed),
+            tool_change_s: params.tool_change_s,
             costs_origin: costs.origin.clone(),
             constraints_origin: constraints.map(|c| c.origin.clone()).unwrap_or_default(),
             reach_origin: reach.map(|c| c.origin.clone()).unwrap_or_default(),
@@ -369,6 +378,7 @@ struct Prepared {
     items: Vec<Item>,
     parts: Vec<Part>,
     options: SolveOptions,
+    tool_change_s: f64,
     costs_origin: String,
     constraints_origin: String,
     reach_origin: String,
@@ -554,6 +564,8 @@ impl PairCosts {
 #[derive(Default)]
 struct Constraints {
     clusters: BTreeMap<String, Vec<usize>>,
+    /// Tool of a cluster, by cluster name.
+    tools: BTreeMap<String, String>,
     forced: Vec<(usize, usize)>,
     forbidden: Vec<(usize, usize)>,
     start: Option<usize>,
@@ -649,12 +661,24 @@ impl Prepared {
                         .copied()
                         .ok_or_else(|| format!("{}: task '{name}' has no cost rows in this part", at()))
                 };
-                let a = task(ca.value(i))?;
                 let second = || {
                     cbb.is_valid(i)
                         .then(|| cbb.value(i))
                         .ok_or_else(|| format!("{}: column 'b' is empty, required by kind '{}'", at(), kind.value(i)))
                 };
+                if kind.value(i) == "tool" {
+                    let (cluster, tool) = (ca.value(i), second()?);
+                    if let Some(prev) = c.tools.insert(cluster.to_string(), tool.to_string()) {
+                        if prev != tool {
+                            return Err(format!(
+                                "{}: cluster '{cluster}' has two tools, '{prev}' and '{tool}'",
+                                at()
+                            ));
+                        }
+                    }
+                    continue;
+                }
+                let a = task(ca.value(i))?;
                 match kind.value(i) {
                     "cluster" => c.clusters.entry(second()?.to_string()).or_default().push(a),
                     "forced" => c.forced.push((a, task(second()?)?)),
@@ -677,7 +701,7 @@ impl Prepared {
                     }
                     other => {
                         return Err(format!(
-                            "{}: column 'kind' is '{other}', expected cluster, forced, forbidden, start or end",
+                            "{}: column 'kind' is '{other}', expected cluster, forced, forbidden, start, end or tool",
                             at()
                         ))
                     }
@@ -849,6 +873,21 @@ impl Prepared {
         if start.is_some() || end.is_some() {
             problem.ends = Ends::Path { start, end };
         }
+        if let Some(name) = c.tools.keys().find(|name| !c.clusters.contains_key(*name)) {
+            return Err(format!(
+                "{}: a tool is given for cluster '{name}', which the part does not have",
+                self.constraints_origin
+            ));
+        }
+        let tool_ids: BTreeMap<&str, u32> = c
+            .tools
+            .values()
+            .map(String::as_str)
+            .collect::<BTreeSet<_>>()
+            .into_iter()
+            .zip(0..)
+            .collect();
+        problem.tool_change_cost = self.tool_change_s;
         let mut cluster_names = Vec::new();
         for (name, nodes) in c.clusters {
             let mut nodes: Vec<usize> = nodes.into_iter().filter_map(|v| id[v]).collect();
@@ -857,7 +896,8 @@ impl Prepared {
             }
             nodes.sort_unstable();
             nodes.dedup();
-            problem.clusters.push(Cluster { nodes, tool: None });
+            let tool = c.tools.get(&name).map(|t| tool_ids[t.as_str()]);
+            problem.clusters.push(Cluster { nodes, tool });
             cluster_names.push(name);
         }
         Ok((
