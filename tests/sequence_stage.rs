@@ -6,7 +6,7 @@
 
 mod common;
 
-use arrow::array::{Array, BooleanArray, Float64Array, Int64Array, StringArray};
+use arrow::array::{Array, BooleanArray, Float64Array, Int64Array, RecordBatch, StringArray};
 use common::*;
 use spindle_pipeline::tableio::read_parquet;
 use spindle_sequence::seed_cases::POINTS_MM;
@@ -187,6 +187,16 @@ struct Row {
     cumulative: f64,
 }
 
+/// Column `name` of a batch as an array of type `A`.
+fn column<A: Array + Clone + 'static>(b: &RecordBatch, name: &str) -> A {
+    b.column_by_name(name)
+        .unwrap_or_else(|| panic!("column {name}"))
+        .as_any()
+        .downcast_ref::<A>()
+        .unwrap()
+        .clone()
+}
+
 fn tours(out: &Path) -> BTreeMap<String, Vec<Row>> {
     tours_in(&out.join("tours.parquet"))
 }
@@ -194,30 +204,10 @@ fn tours(out: &Path) -> BTreeMap<String, Vec<Row>> {
 fn tours_in(file: &Path) -> BTreeMap<String, Vec<Row>> {
     let mut by_part: BTreeMap<String, Vec<Row>> = BTreeMap::new();
     for b in read_parquet(file).unwrap() {
-        let s = |n: &str| {
-            b.column_by_name(n)
-                .unwrap()
-                .as_any()
-                .downcast_ref::<StringArray>()
-                .unwrap()
-                .clone()
-        };
-        let f = |n: &str| {
-            b.column_by_name(n)
-                .unwrap()
-                .as_any()
-                .downcast_ref::<Float64Array>()
-                .unwrap()
-                .clone()
-        };
+        let s = |n: &str| column::<StringArray>(&b, n);
+        let f = |n: &str| column::<Float64Array>(&b, n);
         let (part, task, cluster) = (s("part"), s("task"), s("cluster"));
-        let position = b
-            .column_by_name("position")
-            .unwrap()
-            .as_any()
-            .downcast_ref::<Int64Array>()
-            .unwrap()
-            .clone();
+        let position = column::<Int64Array>(&b, "position");
         let (leg, task_time, cumulative) = (f("leg_time_s"), f("task_time_s"), f("cumulative_time_s"));
         for i in 0..b.num_rows() {
             by_part.entry(part.value(i).to_string()).or_default().push(Row {
@@ -237,17 +227,11 @@ fn tours_in(file: &Path) -> BTreeMap<String, Vec<Row>> {
 fn summaries(out: &Path) -> BTreeMap<String, (f64, f64, bool, i64)> {
     let mut m = BTreeMap::new();
     for b in read_parquet(&out.join("tour_summary.parquet")).unwrap() {
-        let col = |n: &str| b.column_by_name(n).unwrap().clone();
-        let part = col("part");
-        let part = part.as_any().downcast_ref::<StringArray>().unwrap();
-        let cycle = col("cycle_time_s");
-        let cycle = cycle.as_any().downcast_ref::<Float64Array>().unwrap();
-        let bound = col("lower_bound_s");
-        let bound = bound.as_any().downcast_ref::<Float64Array>().unwrap();
-        let optimal = col("optimal");
-        let optimal = optimal.as_any().downcast_ref::<BooleanArray>().unwrap();
-        let n = col("n_tasks");
-        let n = n.as_any().downcast_ref::<Int64Array>().unwrap();
+        let part = column::<StringArray>(&b, "part");
+        let cycle = column::<Float64Array>(&b, "cycle_time_s");
+        let bound = column::<Float64Array>(&b, "lower_bound_s");
+        let optimal = column::<BooleanArray>(&b, "optimal");
+        let n = column::<Int64Array>(&b, "n_tasks");
         for i in 0..b.num_rows() {
             m.insert(
                 part.value(i).to_string(),
@@ -386,20 +370,8 @@ fn tours_honour_constraints_and_costs_cache_and_isolate_failures() {
     let rows: Vec<(String, String)> = errors
         .iter()
         .flat_map(|b| {
-            let part = b
-                .column_by_name("part")
-                .unwrap()
-                .as_any()
-                .downcast_ref::<StringArray>()
-                .unwrap()
-                .clone();
-            let msg = b
-                .column_by_name("message")
-                .unwrap()
-                .as_any()
-                .downcast_ref::<StringArray>()
-                .unwrap()
-                .clone();
+            let part = column::<StringArray>(b, "part");
+            let msg = column::<StringArray>(b, "message");
             (0..b.num_rows())
                 .map(move |i| (part.value(i).to_string(), msg.value(i).to_string()))
                 .collect::<Vec<_>>()
@@ -495,20 +467,8 @@ fn bad_cost_rows_fail_their_part_with_the_row() {
     let out = dir.path().join("out");
     let mut messages = BTreeMap::new();
     for b in read_parquet(&out.join("errors.parquet")).unwrap() {
-        let part = b
-            .column_by_name("part")
-            .unwrap()
-            .as_any()
-            .downcast_ref::<StringArray>()
-            .unwrap()
-            .clone();
-        let msg = b
-            .column_by_name("message")
-            .unwrap()
-            .as_any()
-            .downcast_ref::<StringArray>()
-            .unwrap()
-            .clone();
+        let part = column::<StringArray>(&b, "part");
+        let msg = column::<StringArray>(&b, "message");
         for i in 0..b.num_rows() {
             messages.insert(part.value(i).to_string(), msg.value(i).to_string());
         }
@@ -728,14 +688,7 @@ inputs = { costs = "costs", parts = "parts" }
         check_tour(part, &tours[part.id], sums[part.id].0);
     }
     let errors = read_parquet(&out.join("errors.parquet")).unwrap();
-    let msg = errors[0]
-        .column_by_name("message")
-        .unwrap()
-        .as_any()
-        .downcast_ref::<StringArray>()
-        .unwrap()
-        .value(0)
-        .to_string();
+    let msg = column::<StringArray>(&errors[0], "message").value(0).to_string();
     assert!(
         msg.contains("c_nohome.toml") && msg.contains("homes nowhere have no cost rows"),
         "{msg}"
@@ -801,14 +754,7 @@ inputs = { parts = "parts" }
     let run = spindle(&["run", both.to_str().unwrap(), "--quiet"]);
     assert_eq!(code(&run), 2);
     let errors = read_parquet(&dir.path().join("out2/errors.parquet")).unwrap();
-    let msg = errors[0]
-        .column_by_name("message")
-        .unwrap()
-        .as_any()
-        .downcast_ref::<StringArray>()
-        .unwrap()
-        .value(0)
-        .to_string();
+    let msg = column::<StringArray>(&errors[0], "message").value(0).to_string();
     assert!(msg.contains("wire exactly one of the inputs 'costs'"), "{msg}");
 }
 
@@ -876,12 +822,10 @@ fn config_costs_csv(pts: &[(String, [f64; 3])], parts: &[&str], penalty: bool) -
 fn gtsp_tour(out: &Path, part: &str, pts: &[(String, [f64; 3])]) -> Vec<(usize, i64, f64)> {
     let mut rows = Vec::new();
     for b in read_parquet(&out.join("tours.parquet")).unwrap() {
-        let col = |n: &str| b.column_by_name(n).unwrap().clone();
-        let (p, task, config, leg) = (col("part"), col("task"), col("configuration"), col("leg_time_s"));
-        let p = p.as_any().downcast_ref::<StringArray>().unwrap();
-        let task = task.as_any().downcast_ref::<StringArray>().unwrap();
-        let config = config.as_any().downcast_ref::<Int64Array>().unwrap();
-        let leg = leg.as_any().downcast_ref::<Float64Array>().unwrap();
+        let p = column::<StringArray>(&b, "part");
+        let task = column::<StringArray>(&b, "task");
+        let config = column::<Int64Array>(&b, "configuration");
+        let leg = column::<Float64Array>(&b, "leg_time_s");
         for i in (0..b.num_rows()).filter(|&i| p.value(i) == part) {
             let t = pts.iter().position(|x| x.0 == task.value(i)).unwrap();
             rows.push((t, config.value(i), leg.value(i)));
@@ -1053,20 +997,8 @@ fn configurations_give_a_configuration_consistent_tour() {
     );
     let dropped = {
         let b = &read_parquet(&summary).unwrap()[0];
-        let part = b
-            .column_by_name("part")
-            .unwrap()
-            .as_any()
-            .downcast_ref::<StringArray>()
-            .unwrap()
-            .clone();
-        let d = b
-            .column_by_name("dropped_tasks")
-            .unwrap()
-            .as_any()
-            .downcast_ref::<Int64Array>()
-            .unwrap()
-            .clone();
+        let part = column::<StringArray>(b, "part");
+        let d = column::<Int64Array>(b, "dropped_tasks");
         (0..b.num_rows())
             .map(|i| (part.value(i).to_string(), d.value(i)))
             .collect::<BTreeMap<_, _>>()
@@ -1180,23 +1112,11 @@ fn out_of_range_parameters_are_rejected_before_running() {
 }
 
 /// A float column of a table by part (first row of each part); `None` where empty.
-fn f64_by_part(file: &Path, column: &str) -> BTreeMap<String, Option<f64>> {
+fn f64_by_part(file: &Path, name: &str) -> BTreeMap<String, Option<f64>> {
     let mut m = BTreeMap::new();
     for b in read_parquet(file).unwrap() {
-        let part = b
-            .column_by_name("part")
-            .unwrap()
-            .as_any()
-            .downcast_ref::<StringArray>()
-            .unwrap()
-            .clone();
-        let c = b
-            .column_by_name(column)
-            .unwrap_or_else(|| panic!("column {column}"))
-            .as_any()
-            .downcast_ref::<Float64Array>()
-            .unwrap()
-            .clone();
+        let part = column::<StringArray>(&b, "part");
+        let c = column::<Float64Array>(&b, name);
         for i in 0..b.num_rows() {
             m.entry(part.value(i).to_string())
                 .or_insert_with(|| c.is_valid(i).then(|| c.value(i)));
@@ -1209,14 +1129,7 @@ fn f64_by_part(file: &Path, column: &str) -> BTreeMap<String, Option<f64>> {
 fn errors_by_part(out: &Path) -> BTreeMap<String, Vec<String>> {
     let mut m: BTreeMap<String, Vec<String>> = BTreeMap::new();
     for b in read_parquet(&out.join("errors.parquet")).unwrap() {
-        let col = |n: &str| {
-            b.column_by_name(n)
-                .unwrap()
-                .as_any()
-                .downcast_ref::<StringArray>()
-                .unwrap()
-                .clone()
-        };
+        let col = |n: &str| column::<StringArray>(&b, n);
         let (part, msg) = (col("part"), col("message"));
         for i in 0..b.num_rows() {
             m.entry(part.value(i).to_string())
@@ -1374,20 +1287,8 @@ inputs = { costs = "costs", constraints = "cons", reference = "reference" }
         .unwrap()
         .iter()
         .flat_map(|b| {
-            let part = b
-                .column_by_name("part")
-                .unwrap()
-                .as_any()
-                .downcast_ref::<StringArray>()
-                .unwrap()
-                .clone();
-            let n = b
-                .column_by_name("dropped_tasks")
-                .unwrap()
-                .as_any()
-                .downcast_ref::<Int64Array>()
-                .unwrap()
-                .clone();
+            let part = column::<StringArray>(b, "part");
+            let n = column::<Int64Array>(b, "dropped_tasks");
             (0..b.num_rows())
                 .map(move |i| (part.value(i).to_string(), n.value(i)))
                 .collect::<Vec<_>>()
@@ -1574,14 +1475,7 @@ fn check_cycle(out: &Path, tours_file: &str, summary_file: &str, cycles_file: &s
     let samples = read_parquet(&out.join("motion_samples.parquet")).unwrap();
     let mut per_pair: BTreeMap<(String, String), usize> = BTreeMap::new();
     for b in &samples {
-        let col = |c: &str| {
-            b.column_by_name(c)
-                .unwrap()
-                .as_any()
-                .downcast_ref::<StringArray>()
-                .unwrap()
-                .clone()
-        };
+        let col = |c: &str| column::<StringArray>(&b, c);
         let (a, z) = (col("task_a"), col("task_b"));
         for i in 0..b.num_rows() {
             *per_pair
