@@ -110,6 +110,17 @@ pub struct Scene<'a> {
     departure_free: RwLock<HashMap<(usize, u64, usize), bool>>,
 }
 
+/// `robot` as `part` mounts it (its base pose and, when it names one, its tool).
+pub fn mounted(robot: &RobotModel, part: &ResolvedPart) -> Result<RobotModel, String> {
+    let model = robot
+        .with_base(part.world_from_base * robot.world_from_base())
+        .map_err(|e| e.to_string())?;
+    match part.flange_from_tool {
+        Some(t) => model.with_tool(t, model.r_tool_m()).map_err(|e| e.to_string()),
+        None => Ok(model),
+    }
+}
+
 /// The pose the tool must take at a task for redundant angle `theta_rad`:
 /// the task frame turned about its own z (the spindle axis).
 pub fn tool_pose(task: &Isometry3<f64>, theta_rad: f64) -> Isometry3<f64> {
@@ -119,12 +130,7 @@ pub fn tool_pose(task: &Isometry3<f64>, theta_rad: f64) -> Isometry3<f64> {
 impl<'a> Scene<'a> {
     /// Mounts `robot` for `part` and adds the tool envelope of `params`.
     pub fn new(robot: &RobotModel, part: &'a ResolvedPart, params: &'a MotionParams) -> Result<Self, String> {
-        let mut model = robot
-            .with_base(part.world_from_base * robot.world_from_base())
-            .map_err(|e| e.to_string())?;
-        if let Some(t) = part.flange_from_tool {
-            model = model.with_tool(t, model.r_tool_m()).map_err(|e| e.to_string())?;
-        }
+        let model = mounted(robot, part)?;
         let joints = model.joints();
         let limits = JointLimits {
             qdot_max_rad_s: joints.iter().map(|j| j.speed).collect(),

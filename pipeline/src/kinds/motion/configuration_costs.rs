@@ -23,7 +23,7 @@
 //! names it, and the sequence goes on without it.
 
 use super::compliance_option::ComplianceOption;
-use super::movement_costs::{joints_column, merged_schema, mounted, one_line, CatalogStage, INPUTS};
+use super::movement_costs::{joints_column, merged_schema, one_line, partition_params, CatalogStage, INPUTS};
 use crate::kinds::batch;
 use crate::registry::{parse_params, schema_of, InputSpec, Item, ItemOutput, PrepareContext, PreparedStage, StageKind};
 use arrow::array::{ArrayRef, BooleanArray, Float64Array, Int64Array, RecordBatch, StringArray};
@@ -31,6 +31,7 @@ use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 use spindle_motion::costs::{configuration_costs, ConfigCosts};
 use spindle_motion::params::MotionParams;
+use spindle_motion::scene::mounted;
 use std::collections::BTreeMap;
 use std::sync::Arc;
 
@@ -66,16 +67,13 @@ fn default_step_deg() -> f64 {
 /// Splits a stage entry into the planner's parameters and the kind's own,
 /// each parsed strictly; a planner key without effect here is an error.
 fn split_params(raw: &toml::Table) -> Result<(MotionParams, OwnParams), String> {
-    let schema = schema_of::<OwnParams>();
-    let own = |k: &String| schema["properties"].get(k.as_str()).is_some();
-    let (mine, planner): (toml::Table, toml::Table) = raw.clone().into_iter().partition(|(k, _)| own(k));
+    let (planner, mine): (_, OwnParams) = partition_params(raw)?;
     if let Some(k) = planner.keys().find(|k| !PLANNER_KEYS.contains(&k.as_str())) {
         return Err(format!(
             "parameter '{k}' has no effect on configuration_costs (direct moves on the step_deg grid); it takes step_deg, compliance, {}",
             PLANNER_KEYS.join(", ")
         ));
     }
-    let mine: OwnParams = parse_params(&mine)?;
     let step = mine.step_deg;
     if !(step.is_finite() && step > 0.0 && step <= 360.0) {
         return Err(format!("step_deg must be in (0, 360] (got {step})"));

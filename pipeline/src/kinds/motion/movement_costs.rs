@@ -34,12 +34,12 @@ use arrow::array::{ArrayRef, BooleanArray, Float64Array, Float64Builder, Int64Ar
 use nalgebra::Point3;
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
-use spindle_geometry::RobotModel;
 use spindle_mechanics::JointStiffness;
 use spindle_motion::catalog::{Part, ResolvedPart};
 use spindle_motion::costs::{costs_resolved_with_penalty, PartCosts};
 use spindle_motion::params::MotionParams;
 use spindle_motion::penalty::ConfigPenalty;
+use spindle_motion::scene::mounted;
 use std::collections::BTreeMap;
 use std::sync::Arc;
 
@@ -88,13 +88,21 @@ fn write_motions() -> bool {
     true
 }
 
+/// Splits a stage entry into the keys of the adapter's own parameters `A`
+/// (parsed strictly) and the rest, the planner's.
+pub(super) fn partition_params<A: serde::de::DeserializeOwned + JsonSchema>(
+    raw: &toml::Table,
+) -> Result<(toml::Table, A), String> {
+    let schema = schema_of::<A>();
+    let own = |k: &String| schema["properties"].get(k.as_str()).is_some();
+    let (adapter, planner): (toml::Table, toml::Table) = raw.clone().into_iter().partition(|(k, _)| own(k));
+    Ok((planner, parse_params(&adapter)?))
+}
+
 /// Splits a stage entry into the planner's parameters and the adapter's,
 /// each parsed strictly.
 fn split_params(raw: &toml::Table) -> Result<(MotionParams, AdapterParams), String> {
-    let schema = schema_of::<AdapterParams>();
-    let own = |k: &String| schema["properties"].get(k.as_str()).is_some();
-    let (adapter, planner): (toml::Table, toml::Table) = raw.clone().into_iter().partition(|(k, _)| own(k));
-    let adapter: AdapterParams = parse_params(&adapter)?;
+    let (planner, adapter): (_, AdapterParams) = partition_params(raw)?;
     if let Some(c) = &adapter.compliance {
         c.check()?;
     }
@@ -304,17 +312,6 @@ struct Prepared {
     params: MotionParams,
     write_motions: bool,
     seed: u64,
-}
-
-/// The robot as the planner's scene mounts it for `part` (base, tool).
-pub(super) fn mounted(robot: &RobotModel, part: &ResolvedPart) -> Result<RobotModel, String> {
-    let model = robot
-        .with_base(part.world_from_base * robot.world_from_base())
-        .map_err(|e| e.to_string())?;
-    match part.flange_from_tool {
-        Some(t) => model.with_tool(t, model.r_tool_m()).map_err(|e| e.to_string()),
-        None => Ok(model),
-    }
 }
 
 impl PreparedStage for Prepared {
