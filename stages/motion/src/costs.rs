@@ -415,7 +415,7 @@ fn plan_pair(scene: &Scene, roadmap: Option<&Roadmap>, tasks: &[TaskReport], a: 
 }
 
 /// The full-turn grid of redundant angles with step `step_deg`, from -180 deg, rad.
-fn theta_grid(step_deg: f64) -> Vec<f64> {
+pub(crate) fn theta_grid(step_deg: f64) -> Vec<f64> {
     let n = (360.0 / step_deg).round().max(1.0) as usize;
     (0..n).map(|k| (-180.0 + k as f64 * step_deg).to_radians()).collect()
 }

@@ -14,6 +14,7 @@
 //! the face's plane and must pass outside it).
 
 use crate::catalog::{Connection, ConnectionKind, Obstacle, ObstacleRole, Part, PartId, PartTool, Shape, Task, TaskId};
+use crate::costs::theta_grid;
 use crate::params::MotionParams;
 use crate::scene::Scene;
 use rand::{Rng, SeedableRng};
@@ -216,12 +217,9 @@ pub fn task_reachable(part: &Part, task: &Task, robot: &RobotModel, min_angles: 
     let Ok(scene) = Scene::new(robot, &resolved, &params) else {
         return false;
     };
-    (0..12)
-        .filter(|k| {
-            !scene
-                .task_configs(0, (-180.0 + 30.0 * *k as f64).to_radians())
-                .is_empty()
-        })
+    theta_grid(30.0)
+        .into_iter()
+        .filter(|&theta| !scene.task_configs(0, theta).is_empty())
         .count()
         >= min_angles.max(1)
 }
