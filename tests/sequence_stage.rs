@@ -156,23 +156,24 @@ fn constraints_csv(parts: &[GenPart]) -> String {
     s
 }
 
+/// A pipeline of one `sequence` stage `order` reading `sources` (TOML lines
+/// of the `[sources]` table) wired as `inputs` (the stage's inline input table).
+fn sequence_toml(name: &str, out_dir: &str, seed: Option<u64>, sources: &str, inputs: &str) -> String {
+    let seed = seed.map(|s| format!("seed = {s}\n")).unwrap_or_default();
+    format!(
+        "[pipeline]\nname = \"{name}\"\nout_dir = \"{out_dir}\"\n{seed}\n[sources]\n{sources}\n\n[[stage]]\nid = \"order\"\nkind = \"sequence\"\ninputs = {{ {inputs} }}\n"
+    )
+}
+
+/// Sources and stage inputs of a pipeline over `task_costs.csv` and `constraints.csv`.
+const TASK_COSTS_SOURCES: &str = r#"costs = { path = "task_costs.csv" }
+cons = { path = "constraints.csv" }"#;
+const TASK_COSTS_INPUTS: &str = r#"task_costs = "costs", constraints = "cons""#;
+
 fn pipeline(dir: &Path) -> std::path::PathBuf {
     write_pipeline(
         dir,
-        r#"[pipeline]
-name = "sequence-test"
-out_dir = "out"
-seed = 5
-
-[sources]
-costs = { path = "task_costs.csv" }
-cons = { path = "constraints.csv" }
-
-[[stage]]
-id = "order"
-kind = "sequence"
-inputs = { task_costs = "costs", constraints = "cons" }
-"#,
+        &sequence_toml("sequence-test", "out", Some(5), TASK_COSTS_SOURCES, TASK_COSTS_INPUTS),
     )
 }
 
@@ -657,19 +658,14 @@ fn catalog_constraints_over_the_movement_costs_table() {
     std::fs::write(dir.path().join("costs.csv"), movement_costs_csv(&parts)).unwrap();
     let p = write_pipeline(
         dir.path(),
-        r#"[pipeline]
-name = "sequence-catalog"
-out_dir = "out"
-
-[sources]
-costs = { path = "costs.csv" }
-parts = { path = "parts", format = "toml" }
-
-[[stage]]
-id = "order"
-kind = "sequence"
-inputs = { costs = "costs", parts = "parts" }
-"#,
+        &sequence_toml(
+            "sequence-catalog",
+            "out",
+            None,
+            r#"costs = { path = "costs.csv" }
+parts = { path = "parts", format = "toml" }"#,
+            r#"costs = "costs", parts = "parts""#,
+        ),
     );
     let run = spindle(&["run", p.to_str().unwrap(), "--quiet"]);
     assert_eq!(
@@ -714,19 +710,14 @@ inputs = { parts = "parts" }
     assert_eq!(code(&run), 0, "{}", stderr(&run));
     let from_tables = write_pipeline(
         dir.path(),
-        r#"[pipeline]
-name = "sequence-catalog-tables"
-out_dir = "out3"
-
-[sources]
-costs = { path = "costs.csv" }
-parts = { path = "tables", format = "parquet" }
-
-[[stage]]
-id = "order"
-kind = "sequence"
-inputs = { costs = "costs", parts = "parts" }
-"#,
+        &sequence_toml(
+            "sequence-catalog-tables",
+            "out3",
+            None,
+            r#"costs = { path = "costs.csv" }
+parts = { path = "tables", format = "parquet" }"#,
+            r#"costs = "costs", parts = "parts""#,
+        ),
     );
     let run = spindle(&["run", from_tables.to_str().unwrap(), "--quiet"]);
     assert_eq!(code(&run), 2, "{}", stderr(&run));
@@ -738,18 +729,13 @@ inputs = { costs = "costs", parts = "parts" }
 
     let both = write_pipeline(
         dir.path(),
-        r#"[pipeline]
-name = "sequence-neither"
-out_dir = "out2"
-
-[sources]
-parts = { path = "parts", format = "toml" }
-
-[[stage]]
-id = "order"
-kind = "sequence"
-inputs = { parts = "parts" }
-"#,
+        &sequence_toml(
+            "sequence-neither",
+            "out2",
+            None,
+            r#"parts = { path = "parts", format = "toml" }"#,
+            r#"parts = "parts""#,
+        ),
     );
     let run = spindle(&["run", both.to_str().unwrap(), "--quiet"]);
     assert_eq!(code(&run), 2);
@@ -1017,19 +1003,13 @@ fn config_costs_input_weighs_penalties_and_reports_movement_time() {
     .unwrap();
     let p = write_pipeline(
         dir.path(),
-        r#"[pipeline]
-name = "gtsp"
-out_dir = "out"
-seed = 5
-
-[sources]
-legs = { path = "config_costs.csv" }
-
-[[stage]]
-id = "order"
-kind = "sequence"
-inputs = { config_costs = "legs" }
-"#,
+        &sequence_toml(
+            "gtsp",
+            "out",
+            Some(5),
+            r#"legs = { path = "config_costs.csv" }"#,
+            r#"config_costs = "legs""#,
+        ),
     );
     let run = spindle(&["run", p.to_str().unwrap(), "--quiet"]);
     assert_eq!(code(&run), 0, "{}", stderr(&run));
@@ -1251,21 +1231,15 @@ fn unreachable_tasks_are_dropped_with_their_constraints_and_reference_orders_eva
     std::fs::write(dir.path().join("reference_orders.csv"), reference).unwrap();
     let p = write_pipeline(
         dir.path(),
-        r#"[pipeline]
-name = "sequence-dropped"
-out_dir = "out"
-seed = 3
-
-[sources]
-costs = { path = "costs.csv" }
+        &sequence_toml(
+            "sequence-dropped",
+            "out",
+            Some(3),
+            r#"costs = { path = "costs.csv" }
 cons = { path = "constraints.csv" }
-reference = { path = "reference_orders.csv" }
-
-[[stage]]
-id = "order"
-kind = "sequence"
-inputs = { costs = "costs", constraints = "cons", reference = "reference" }
-"#,
+reference = { path = "reference_orders.csv" }"#,
+            r#"costs = "costs", constraints = "cons", reference = "reference""#,
+        ),
     );
     let run = spindle(&["run", p.to_str().unwrap(), "--quiet"]);
     assert_eq!(code(&run), 2, "{}", stderr(&run));
@@ -1666,20 +1640,15 @@ fn task_time_from_the_catalog_must_agree_with_task_reach() {
     std::fs::write(dir.path().join("reach.csv"), reach).unwrap();
     let p = write_pipeline(
         dir.path(),
-        r#"[pipeline]
-name = "task-times"
-out_dir = "out"
-
-[sources]
-costs = { path = "costs.csv" }
+        &sequence_toml(
+            "task-times",
+            "out",
+            None,
+            r#"costs = { path = "costs.csv" }
 parts = { path = "parts", format = "toml" }
-reach = { path = "reach.csv" }
-
-[[stage]]
-id = "order"
-kind = "sequence"
-inputs = { costs = "costs", parts = "parts", task_reach = "reach" }
-"#,
+reach = { path = "reach.csv" }"#,
+            r#"costs = "costs", parts = "parts", task_reach = "reach""#,
+        ),
     );
     let run = spindle(&["run", p.to_str().unwrap(), "--quiet"]);
     assert_eq!(code(&run), 2, "{}", stderr(&run));
@@ -1728,21 +1697,8 @@ fn run_with_params(dir: &Path, name: &str, parts: &[GenPart], params: &str) -> (
     let p = write_pipeline(
         &sub,
         &format!(
-            r#"[pipeline]
-name = "{name}"
-out_dir = "out"
-seed = 5
-
-[sources]
-costs = {{ path = "task_costs.csv" }}
-cons = {{ path = "constraints.csv" }}
-
-[[stage]]
-id = "order"
-kind = "sequence"
-inputs = {{ task_costs = "costs", constraints = "cons" }}
-{params}
-"#
+            "{}{params}\n",
+            sequence_toml(name, "out", Some(5), TASK_COSTS_SOURCES, TASK_COSTS_INPUTS,)
         ),
     );
     let run = spindle(&["run", p.to_str().unwrap(), "--quiet"]);
