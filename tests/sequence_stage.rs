@@ -981,14 +981,7 @@ fn configurations_give_a_configuration_consistent_tour() {
         messages["g_walled"],
         ["task g04 dropped from the sequence: none of its 3 configurations has a collision-free leg to any other task"]
     );
-    let dropped = {
-        let b = &read_parquet(&summary).unwrap()[0];
-        let part = column::<StringArray>(b, "part");
-        let d = column::<Int64Array>(b, "dropped_tasks");
-        (0..b.num_rows())
-            .map(|i| (part.value(i).to_string(), d.value(i)))
-            .collect::<BTreeMap<_, _>>()
-    };
+    let dropped = dropped_by_part(&summary);
     assert_eq!((dropped["g_walled"], dropped["g_collide"]), (1, 0));
 }
 
@@ -1100,6 +1093,19 @@ fn f64_by_part(file: &Path, name: &str) -> BTreeMap<String, Option<f64>> {
         for i in 0..b.num_rows() {
             m.entry(part.value(i).to_string())
                 .or_insert_with(|| c.is_valid(i).then(|| c.value(i)));
+        }
+    }
+    m
+}
+
+/// The summary's `dropped_tasks` by part.
+fn dropped_by_part(summary: &Path) -> BTreeMap<String, i64> {
+    let mut m = BTreeMap::new();
+    for b in read_parquet(summary).unwrap() {
+        let part = column::<StringArray>(&b, "part");
+        let n = column::<Int64Array>(&b, "dropped_tasks");
+        for i in 0..b.num_rows() {
+            m.insert(part.value(i).to_string(), n.value(i));
         }
     }
     m
@@ -1257,17 +1263,7 @@ reference = { path = "reference_orders.csv" }"#,
     let tours = tours(&out);
     let sums = summaries(&out);
     let summary = out.join("tour_summary.parquet");
-    let dropped: BTreeMap<String, i64> = read_parquet(&summary)
-        .unwrap()
-        .iter()
-        .flat_map(|b| {
-            let part = column::<StringArray>(b, "part");
-            let n = column::<Int64Array>(b, "dropped_tasks");
-            (0..b.num_rows())
-                .map(move |i| (part.value(i).to_string(), n.value(i)))
-                .collect::<Vec<_>>()
-        })
-        .collect();
+    let dropped = dropped_by_part(&summary);
     let reference_s = f64_by_part(&summary, "reference_cycle_time_s");
 
     let cluster = without(&parts[0], "d07");
