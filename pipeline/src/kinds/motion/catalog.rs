@@ -15,7 +15,7 @@
 //! equal to itself, so its costs are identical. A row that cannot become
 //! part data fails its part alone, with the table file, row and field.
 
-use crate::data::{collect_files, str_col, take_rows, Fingerprint, InputData};
+use crate::data::{collect_files, group_rows, str_col, take_rows, Fingerprint, InputData};
 use crate::kinds::batch;
 use crate::tableio;
 use arrow::array::{
@@ -29,7 +29,7 @@ use serde::Serialize;
 use spindle_motion::catalog::{
     self, Connection, Home, Obstacle, ObstacleRole, Part, PartId, PartTool, PoseSpec, Shape, Task, TaskId, TaskPath,
 };
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
@@ -163,11 +163,7 @@ impl Table {
             .collect::<Result<Vec<_>, _>>()?;
         let schema = Arc::new(def.arrow_schema());
         let batch = concat_batches(&schema, &batches).map_err(|e| format!("{origin}: {e}"))?;
-        let parts = str_col(&batch, "part")?;
-        let mut by_part: BTreeMap<String, Vec<u32>> = BTreeMap::new();
-        for i in 0..batch.num_rows() {
-            by_part.entry(parts.value(i).to_string()).or_default().push(i as u32);
-        }
+        let by_part = group_rows(&batch, "part", "part")?.into_iter().collect();
         Ok(Some(Self { origin, batch, by_part }))
     }
 
@@ -208,14 +204,12 @@ fn load_tables(dir: &Path) -> Result<Vec<CatalogEntry>, String> {
             order.push(ids.value(i).to_string());
         }
     }
-    let mut orphans: Vec<&String> = tables
+    let orphans: BTreeSet<&String> = tables
         .iter()
         .flatten()
         .flat_map(|t| t.by_part.keys())
         .filter(|id| !parts.by_part.contains_key(*id))
         .collect();
-    orphans.sort();
-    orphans.dedup();
     order.extend(orphans.into_iter().cloned());
     Ok(order
         .into_iter()
