@@ -17,7 +17,7 @@ use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 use spindle_geometry::RobotModel;
 use spindle_mechanics::compliance::cartesian_compliance;
-use spindle_mechanics::robot::{tool_deflection, viper_s650_table_13_stiffness};
+use spindle_mechanics::robot::{tool_deflection, ComplianceStageParams};
 use spindle_mechanics::tasks::{deburr_wrench, DeflectionPolicy, Spin};
 use spindle_mechanics::{ComplianceParams, JointStiffness, Wrench};
 use spindle_motion::catalog::ResolvedPart;
@@ -135,12 +135,11 @@ impl ComplianceOption {
 
     /// The joint stiffness before any measured override.
     pub fn stiffness(&self) -> JointStiffness {
-        match &self.stiffness_n_m_rad {
-            Some(k) => JointStiffness {
-                stiffness_n_m_rad: k.clone(),
-            },
-            None => viper_s650_table_13_stiffness(),
+        ComplianceStageParams {
+            compliance: self.params(),
+            stiffness_n_m_rad: self.stiffness_n_m_rad.clone(),
         }
+        .stiffness()
     }
 
     /// Checks a stiffness against a `dof`-joint robot and the compliant joints.
