@@ -15,6 +15,11 @@ fn costs_pipeline(dir: &Path, parts: &Path, extra: &str) -> std::path::PathBuf {
     costs_pipeline_from(dir, parts, "toml", extra)
 }
 
+/// `spindle query <out> <sql> --out <csv>`.
+fn query(out: &Path, sql: &str, csv: &Path) -> std::process::Output {
+    spindle(&["query", out.to_str().unwrap(), sql, "--out", csv.to_str().unwrap()])
+}
+
 /// A `movement_costs` pipeline in `dir` over the catalog `parts` in `format`.
 fn costs_pipeline_from(dir: &Path, parts: &Path, format: &str, extra: &str) -> std::path::PathBuf {
     write_pipeline(
@@ -154,13 +159,7 @@ fn a_bad_part_is_recorded_and_the_rest_of_the_catalog_completes() {
     assert_eq!(code(&run), 2, "{}", stderr(&run));
     let out = dir.path().join("out");
     let csv = dir.path().join("errors.csv");
-    let q = spindle(&[
-        "query",
-        out.to_str().unwrap(),
-        "SELECT part, message FROM errors ORDER BY part",
-        "--out",
-        csv.to_str().unwrap(),
-    ]);
+    let q = query(&out, "SELECT part, message FROM errors ORDER BY part", &csv);
     assert_eq!(code(&q), 0, "{}", stderr(&q));
     let errors = std::fs::read_to_string(&csv).unwrap();
     let lines: Vec<_> = errors.lines().collect();
@@ -171,13 +170,7 @@ fn a_bad_part_is_recorded_and_the_rest_of_the_catalog_completes() {
     );
     assert!(lines[2].starts_with("nan-part,"), "{errors}");
     let parts = dir.path().join("parts.csv");
-    let q = spindle(&[
-        "query",
-        out.to_str().unwrap(),
-        "SELECT DISTINCT part FROM costs",
-        "--out",
-        parts.to_str().unwrap(),
-    ]);
+    let q = query(&out, "SELECT DISTINCT part FROM costs", &parts);
     assert_eq!(code(&q), 0);
     assert_eq!(std::fs::read_to_string(&parts).unwrap(), "part\ngen00000\n");
 }
@@ -199,13 +192,7 @@ fn unknown_robot_in_a_part_fails_that_part_only() {
     let run = spindle(&["run", p.to_str().unwrap(), "--quiet"]);
     assert_eq!(code(&run), 2, "{}", stderr(&run));
     let csv = dir.path().join("errors.csv");
-    spindle(&[
-        "query",
-        dir.path().join("out").to_str().unwrap(),
-        "SELECT part FROM errors",
-        "--out",
-        csv.to_str().unwrap(),
-    ]);
+    query(&dir.path().join("out"), "SELECT part FROM errors", &csv);
     assert_eq!(std::fs::read_to_string(&csv).unwrap(), "part\nother-robot\n");
 }
 
@@ -231,13 +218,7 @@ inputs = { tours = "tour.tours", motions = "costs.motion_samples", robot = "robo
     assert_eq!(code(&run), 0, "{}", stderr(&run));
     let out = dir.path().join("out");
     let csv = dir.path().join("c.csv");
-    let q = spindle(&[
-        "query",
-        out.to_str().unwrap(),
-        "SELECT c.part, c.cycle_time_s, s.cycle_time_s AS tour_s, c.legs, c.missing_legs FROM cycles c JOIN tour_summary s ON c.part = s.part",
-        "--out",
-        csv.to_str().unwrap(),
-    ]);
+    let q = query(&out, "SELECT c.part, c.cycle_time_s, s.cycle_time_s AS tour_s, c.legs, c.missing_legs FROM cycles c JOIN tour_summary s ON c.part = s.part", &csv);
     assert_eq!(code(&q), 0, "{}", stderr(&q));
     let text = std::fs::read_to_string(&csv).unwrap();
     let row: Vec<&str> = text.lines().nth(1).expect("one part").split(',').collect();
