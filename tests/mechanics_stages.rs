@@ -145,6 +145,24 @@ fn axis_of(b: &RecordBatch, task: &str) -> Axis {
     }
 }
 
+impl Axis {
+    /// The force lies along `force_dir` (of magnitude about `force_n`, along
+    /// the axis `named`), the axis along `dir` (`figure`) and there is no
+    /// translation along it.
+    fn assert_pure_rotation(&self, (force_dir, force_n, named): ([f64; 3], f64, &str), dir: [f64; 3], figure: &str) {
+        assert!(
+            cross_norm(self.force, force_dir) < 1e-9 * force_n,
+            "force along {named}: {:?}",
+            self.force
+        );
+        assert!(cross_norm(self.dir, dir) < 1e-9, "{figure}: {:?}", self.dir);
+        assert!(
+            self.translation_m.abs() < 1e-9 * self.rotation_rad,
+            "no translation along it"
+        );
+    }
+}
+
 fn cross_norm(a: [f64; 3], b: [f64; 3]) -> f64 {
     let c = [
         a[1] * b[2] - a[2] * b[1],
@@ -180,40 +198,22 @@ fn mechanics_stages_reproduce_the_thesis_statements_and_rerun_from_cache() {
         "every demo task has a row"
     );
     let fig64 = axis_of(&c, "fig64_y0_force");
-    assert!(
-        cross_norm(fig64.force, [0.0, 1.0, 0.0]) < 1e-9 * 70.0,
-        "force along y0: {:?}",
-        fig64.force
-    );
-    assert!(
-        cross_norm(fig64.dir, [0.0, 0.0, 1.0]) < 1e-9,
-        "Figures 64/67: the axis of joint 1: {:?}",
-        fig64.dir
+    fig64.assert_pure_rotation(
+        ([0.0, 1.0, 0.0], 70.0, "y0"),
+        [0.0, 0.0, 1.0],
+        "Figures 64/67: the axis of joint 1",
     );
     assert!(
         fig64.point[0].abs() < 1e-9 && fig64.point[1].abs() < 1e-9,
         "through the base: {:?}",
         fig64.point
     );
-    assert!(
-        fig64.translation_m.abs() < 1e-9 * fig64.rotation_rad,
-        "no translation along it"
-    );
 
     let fig65 = axis_of(&c, "fig65_eccentric_z0_force");
-    assert!(
-        cross_norm(fig65.force, [0.0, 0.0, 1.0]) < 1e-9 * 80.0,
-        "force along z0: {:?}",
-        fig65.force
-    );
-    assert!(
-        cross_norm(fig65.dir, [0.0, 1.0, 0.0]) < 1e-9,
-        "Figures 63/65/68: parallel to joints 2-3: {:?}",
-        fig65.dir
-    );
-    assert!(
-        fig65.translation_m.abs() < 1e-9 * fig65.rotation_rad,
-        "no translation along it"
+    fig65.assert_pure_rotation(
+        ([0.0, 0.0, 1.0], 80.0, "z0"),
+        [0.0, 1.0, 0.0],
+        "Figures 63/65/68: parallel to joints 2-3",
     );
 
     let fig66 = axis_of(&c, "fig66_eccentric_force");
