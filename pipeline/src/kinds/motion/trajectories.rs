@@ -140,15 +140,7 @@ fn mounted(robot: &RobotModel, entry: &SourcedPart) -> Result<RobotModel, String
     let resolved = mount
         .validate(robot.name(), &|_| None)
         .map_err(|e| format!("{}: {e}", entry.origin))?;
-    let mut model = robot
-        .with_base(resolved.world_from_base * robot.world_from_base())
-        .map_err(|e| format!("{}: {e}", entry.origin))?;
-    if let Some(t) = resolved.flange_from_tool {
-        model = model
-            .with_tool(t, model.r_tool_m())
-            .map_err(|e| format!("{}: {e}", entry.origin))?;
-    }
-    Ok(model)
+    spindle_motion::scene::mounted(robot, &resolved).map_err(|e| format!("{}: {e}", entry.origin))
 }
 
 /// One part's tour, its pair motions and the robot that executes them.
