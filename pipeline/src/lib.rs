@@ -18,5 +18,6 @@ pub mod plan;
 pub mod progress;
 pub mod query;
 pub mod registry;
+pub mod report;
 pub mod robots;
 pub mod tableio;

@@ -68,6 +68,14 @@ enum Command {
         #[arg(long, value_name = "FILE")]
         out: Option<PathBuf>,
     },
+    /// Writes one self-contained HTML page of a run's results (sharded runs included).
+    Report {
+        /// The run's out_dir.
+        out_dir: PathBuf,
+        /// The page to write (default: OUT_DIR/report.html).
+        #[arg(long, value_name = "FILE")]
+        out: Option<PathBuf>,
+    },
 }
 
 fn fail(lines: &[String]) -> ExitCode {
@@ -199,6 +207,18 @@ fn main() -> ExitCode {
                     ExitCode::SUCCESS
                 }
             },
+            Err(e) => fail(&[e]),
+        },
+        Command::Report { out_dir, out } => match spindle_pipeline::report::run(&out_dir, out.as_deref()) {
+            Ok(r) => {
+                eprintln!(
+                    "wrote {} ({} KB, {} sections)",
+                    r.path.display(),
+                    r.bytes.div_ceil(1024),
+                    r.sections.len()
+                );
+                ExitCode::SUCCESS
+            }
             Err(e) => fail(&[e]),
         },
     }

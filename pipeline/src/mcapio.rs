@@ -1,7 +1,9 @@
 //! Time series through the `mcap` crate: ROS 2 `sensor_msgs/msg/JointState`
 //! (CDR) for joint trajectories, `geometry_msgs/msg/PoseStamped` (CDR) for
-//! tool poses, spindle's JSON samples for hammer-test recordings (schemas in
-//! `schemas/src/mcap.rs`).
+//! tool poses, `tf2_msgs/msg/TFMessage` (CDR) for link transforms,
+//! `std_msgs/msg/String` for the URDF, `foxglove.SceneUpdate` (JSON) for
+//! scene geometry, spindle's JSON samples for hammer-test recordings
+//! (schemas in `schemas/src/mcap.rs`).
 //!
 //! Files are written under a temporary name and renamed after an explicit
 //! `finish()` (the writer's Drop swallows errors), so a killed run never
@@ -166,6 +168,82 @@ impl PoseStamped {
     }
 }
 
+#[derive(Serialize, Deserialize, Debug, Clone, Copy, PartialEq)]
+struct Vector3 {
+    x: f64,
+    y: f64,
+    z: f64,
+}
+
+#[derive(Serialize, Deserialize, Debug, Clone, Copy, PartialEq)]
+struct Transform {
+    translation: Vector3,
+    rotation: Quaternion,
+}
+
+#[derive(Serialize, Deserialize, Debug, Clone, PartialEq)]
+struct TransformStamped {
+    header: Header,
+    child_frame_id: String,
+    transform: Transform,
+}
+
+/// A ROS 2 `tf2_msgs/msg/TFMessage`: a list of stamped parent -> child transforms.
+#[derive(Serialize, Deserialize, Debug, Clone, PartialEq, Default)]
+pub struct TfMessage {
+    transforms: Vec<TransformStamped>,
+}
+
+impl TfMessage {
+    /// Adds `parent_from_child` at `t_ns`: translation [m] and unit quaternion `[x, y, z, w]`.
+    pub fn push(&mut self, t_ns: u64, parent: &str, child: &str, translation_m: [f64; 3], rotation_xyzw: [f64; 4]) {
+        let [x, y, z] = translation_m;
+        let [qx, qy, qz, qw] = rotation_xyzw;
+        self.transforms.push(TransformStamped {
+            header: Header::at(t_ns, parent),
+            child_frame_id: child.to_string(),
+            transform: Transform {
+                translation: Vector3 { x, y, z },
+                rotation: Quaternion {
+                    x: qx,
+                    y: qy,
+                    z: qz,
+                    w: qw,
+                },
+            },
+        });
+    }
+
+    /// The transforms as (parent, child, translation [m], quaternion `[x, y, z, w]`).
+    pub fn transforms(&self) -> impl Iterator<Item = (&str, &str, [f64; 3], [f64; 4])> {
+        self.transforms.iter().map(|t| {
+            let (p, r) = (t.transform.translation, t.transform.rotation);
+            (
+                t.header.frame_id.as_str(),
+                t.child_frame_id.as_str(),
+                [p.x, p.y, p.z],
+                [r.x, r.y, r.z, r.w],
+            )
+        })
+    }
+
+    /// CDR (little-endian, with encapsulation header) encoding.
+    pub fn to_cdr(&self) -> Result<Vec<u8>, String> {
+        cdr::serialize::<_, _, cdr::CdrLe>(self, cdr::Infinite).map_err(|e| e.to_string())
+    }
+
+    /// Decodes a CDR payload.
+    pub fn from_cdr(bytes: &[u8]) -> Result<Self, String> {
+        cdr::deserialize::<Self>(bytes).map_err(|e| e.to_string())
+    }
+}
+
+/// A ROS 2 `std_msgs/msg/String`.
+#[derive(Serialize, Deserialize, Debug, Clone, PartialEq)]
+struct StringMessage {
+    data: String,
+}
+
 /// An MCAP writer over any seekable sink, with one channel per topic.
 pub struct McapWriter<W: Write + Seek> {
     writer: mcap::Writer<W>,
@@ -262,14 +340,70 @@ impl<W: Write + Seek> McapWriter<W> {
 
     /// Writes a JSON samples message on `topic`.
     pub fn samples(&mut self, topic: &str, t_ns: u64, message: &serde_json::Value) -> Result<(), String> {
-        self.channel(
+        self.json(
             topic,
             schema::SAMPLES_SCHEMA_NAME,
+            schema::SAMPLES_JSON_SCHEMA,
+            t_ns,
+            message,
+        )
+    }
+
+    /// Writes a `foxglove.SceneUpdate` (JSON) on `topic`.
+    pub fn scene_update(&mut self, topic: &str, t_ns: u64, message: &serde_json::Value) -> Result<(), String> {
+        self.json(
+            topic,
+            schema::SCENE_UPDATE_SCHEMA_NAME,
+            schema::SCENE_UPDATE_JSON_SCHEMA,
+            t_ns,
+            message,
+        )
+    }
+
+    fn json(
+        &mut self,
+        topic: &str,
+        schema_name: &'static str,
+        json_schema: &str,
+        t_ns: u64,
+        message: &serde_json::Value,
+    ) -> Result<(), String> {
+        self.channel(
+            topic,
+            schema_name,
             schema::JSONSCHEMA_ENCODING,
-            schema::SAMPLES_JSON_SCHEMA.as_bytes(),
+            json_schema.as_bytes(),
             schema::JSON_ENCODING,
         )?;
         let bytes = serde_json::to_vec(message).map_err(|e| e.to_string())?;
+        self.write(topic, t_ns, &bytes)
+    }
+
+    /// Writes link transforms on `topic` (stamped with the first transform's time, 0 when empty).
+    pub fn tf(&mut self, topic: &str, message: &TfMessage) -> Result<(), String> {
+        self.channel(
+            topic,
+            schema::TF_MESSAGE_SCHEMA_NAME,
+            schema::ROS2_SCHEMA_ENCODING,
+            schema::TF_MESSAGE_DEFINITION.as_bytes(),
+            schema::CDR_MESSAGE_ENCODING,
+        )?;
+        let t_ns = message.transforms.first().map_or(0, |t| t.header.stamp_ns());
+        let bytes = message.to_cdr()?;
+        self.write(topic, t_ns, &bytes)
+    }
+
+    /// Writes a `std_msgs/msg/String` on `topic` at `t_ns`.
+    pub fn string(&mut self, topic: &str, t_ns: u64, data: &str) -> Result<(), String> {
+        self.channel(
+            topic,
+            schema::STRING_SCHEMA_NAME,
+            schema::ROS2_SCHEMA_ENCODING,
+            schema::STRING_DEFINITION.as_bytes(),
+            schema::CDR_MESSAGE_ENCODING,
+        )?;
+        let message = StringMessage { data: data.to_string() };
+        let bytes = cdr::serialize::<_, _, cdr::CdrLe>(&message, cdr::Infinite).map_err(|e| e.to_string())?;
         self.write(topic, t_ns, &bytes)
     }
 
@@ -388,6 +522,30 @@ mod tests {
         );
         assert_eq!(b.len(), 28 + 7 * 8);
         assert_eq!(PoseStamped::from_cdr(&b).unwrap(), p);
+    }
+
+    #[test]
+    fn tf_message_cdr_layout_is_ros2() {
+        let mut m = TfMessage::default();
+        m.push(3_000_000_001, "world", "base", [1.0, 2.0, 3.0], [0.0, 0.0, 0.0, 1.0]);
+        let b = m.to_cdr().unwrap();
+        assert_eq!(&b[..4], &[0, 1, 0, 0], "CDR little-endian encapsulation");
+        assert_eq!(u32::from_le_bytes(b[4..8].try_into().unwrap()), 1, "sequence length");
+        assert_eq!(i32::from_le_bytes(b[8..12].try_into().unwrap()), 3);
+        assert_eq!(u32::from_le_bytes(b[12..16].try_into().unwrap()), 1);
+        assert_eq!(&b[20..26], b"world\0");
+        assert_eq!(u32::from_le_bytes(b[28..32].try_into().unwrap()), 5, "'base' + NUL");
+        assert_eq!(&b[32..37], b"base\0");
+        // Doubles align to 8 from the end of the encapsulation header: 33 -> 40.
+        assert_eq!(f64::from_le_bytes(b[44..52].try_into().unwrap()), 1.0);
+        assert_eq!(b.len(), 44 + 7 * 8);
+        let back = TfMessage::from_cdr(&b).unwrap();
+        assert_eq!(back, m);
+        let (parent, child, t, q) = back.transforms().next().unwrap();
+        assert_eq!(
+            (parent, child, t, q),
+            ("world", "base", [1.0, 2.0, 3.0], [0.0, 0.0, 0.0, 1.0])
+        );
     }
 
     #[test]

@@ -4,7 +4,10 @@
 //! CDR so that ROS 2 tools and Foxglove open them as they are, tool poses as
 //! `geometry_msgs/msg/PoseStamped`. Hammer-test
 //! recordings use spindle's own JSON-encoded message, described by a JSON
-//! Schema embedded in the file, one channel per sensor.
+//! Schema embedded in the file, one channel per sensor. Scenes for
+//! Foxglove's 3D panel add the link transforms (`tf2_msgs/msg/TFMessage`),
+//! the URDF (`std_msgs/msg/String`) and geometry as `foxglove.SceneUpdate`
+//! (JSON).
 
 /// Schema name of ROS 2 joint states.
 pub const JOINT_STATE_SCHEMA_NAME: &str = "sensor_msgs/msg/JointState";
@@ -92,3 +95,54 @@ pub const SAMPLES_JSON_SCHEMA: &str = r#"{
     "values": {"type": "array", "items": {"type": "number"}}
   }
 }"#;
+
+/// Schema name of ROS 2 transform lists (`/tf`).
+pub const TF_MESSAGE_SCHEMA_NAME: &str = "tf2_msgs/msg/TFMessage";
+
+/// The full ROS 2 message definition of `tf2_msgs/msg/TFMessage`, with its
+/// dependencies, as ROS 2 bag writers embed it.
+pub const TF_MESSAGE_DEFINITION: &str = "\
+geometry_msgs/TransformStamped[] transforms
+================================================================================
+MSG: geometry_msgs/TransformStamped
+std_msgs/Header header
+string child_frame_id
+geometry_msgs/Transform transform
+================================================================================
+MSG: std_msgs/Header
+builtin_interfaces/Time stamp
+string frame_id
+================================================================================
+MSG: builtin_interfaces/Time
+int32 sec
+uint32 nanosec
+================================================================================
+MSG: geometry_msgs/Transform
+geometry_msgs/Vector3 translation
+geometry_msgs/Quaternion rotation
+================================================================================
+MSG: geometry_msgs/Vector3
+float64 x
+float64 y
+float64 z
+================================================================================
+MSG: geometry_msgs/Quaternion
+float64 x 0
+float64 y 0
+float64 z 0
+float64 w 1
+";
+
+/// Schema name of a ROS 2 string message (`/robot_description`).
+pub const STRING_SCHEMA_NAME: &str = "std_msgs/msg/String";
+
+/// The ROS 2 message definition of `std_msgs/msg/String`.
+pub const STRING_DEFINITION: &str = "string data\n";
+
+/// Schema name of Foxglove's scene entities message.
+pub const SCENE_UPDATE_SCHEMA_NAME: &str = "foxglove.SceneUpdate";
+
+/// JSON Schema of `foxglove.SceneUpdate`, as published by Foxglove
+/// (`@foxglove/schemas` 2.1.0, MIT): Foxglove's 3D panel draws messages of
+/// this name in JSON encoding with it.
+pub const SCENE_UPDATE_JSON_SCHEMA: &str = include_str!("foxglove_scene_update.json");

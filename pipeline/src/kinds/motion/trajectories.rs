@@ -16,21 +16,54 @@
 //! `world`). The tool and the robot's base are the part's (catalog `tool` and
 //! `base`, as `movement_costs` planned with them) when the optional `parts`
 //! catalog is wired, else the robot model's own.
+//!
+//! With `scene = true` (the default) the same file is a scene that
+//! Foxglove's 3D panel shows as it is: every link frame of the model by FK
+//! on `/tf` (`tf2_msgs/msg/TFMessage`, frames `world`, the model's link
+//! names and `tool`) at every joint-state stamp, the URDF on
+//! `/robot_description` when the robot came from one, else the model's
+//! collision capsules on `/scene/robot`; with the catalog wired, the
+//! workpiece and fixture geometry on `/scene/part` (boxes as cubes, meshes
+//! as triangle lists, half-spaces as a 2 m slab), the task frames on
+//! `/scene/tasks` (an arrow along each task's spindle axis, ending at the
+//! contact point, and its id) and the tool path on `/scene/tool_path` (a
+//! line strip), each a `foxglove.SceneUpdate` in JSON at time 0.
 
 use super::catalog::{self, SourcedPart};
-use crate::data::{f64_col, group_rows, i64_col, input, str_col, take_rows, Fingerprint};
+use crate::data::{f64_col, group_rows, i64_col, input, str_col, take_rows, Fingerprint, InputData};
 use crate::kinds::batch;
-use crate::mcapio::{JointState, McapBuffer, PoseStamped};
-use crate::registry::{DataKind, InputSpec, Item, ItemOutput, PrepareContext, PreparedStage, StageKind};
+use crate::mcapio::{JointState, McapBuffer, PoseStamped, TfMessage};
+use crate::registry::{
+    check_params_as, params_from, DataKind, InputSpec, Item, ItemOutput, PrepareContext, PreparedStage, StageKind,
+};
 use crate::robots;
 use arrow::array::{Array, ArrayRef, Float64Array, Int64Array, ListArray, RecordBatch, StringArray};
-use spindle_geometry::fk::fk_tool;
+use nalgebra::{Isometry3, Point3, UnitQuaternion, Vector3};
+use serde::{Deserialize, Serialize};
+use serde_json::{json, Value};
+use spindle_geometry::fk::{fk_tool, links_into};
 use spindle_geometry::RobotModel;
+use spindle_motion::catalog::{ObstacleRole, ResolvedPart, Shape};
 use std::collections::BTreeMap;
 use std::sync::Arc;
 
 /// The `trajectories` kind.
 pub struct Trajectories;
+
+/// Parameters of `trajectories`.
+#[derive(Debug, Clone, Serialize, Deserialize, schemars::JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct TrajectoriesParams {
+    /// Also write the scene for Foxglove's 3D panel into each cycle MCAP: link
+    /// transforms on `/tf`, the URDF or the collision capsules, the part's
+    /// geometry, task frames and tool path as `foxglove.SceneUpdate`.
+    #[serde(default = "yes")]
+    pub scene: bool,
+}
+
+fn yes() -> bool {
+    true
+}
 
 static INPUTS: &[InputSpec] = &[
     InputSpec {
@@ -73,18 +106,24 @@ impl StageKind for Trajectories {
         &["cycles"]
     }
     fn params_schema(&self) -> serde_json::Value {
-        serde_json::json!({"type": "object", "properties": {}, "additionalProperties": false})
+        crate::registry::schema_of::<TrajectoriesParams>()
     }
     fn check_params(&self, raw: &toml::Table) -> Result<serde_json::Value, String> {
-        match raw.keys().next() {
-            Some(k) => Err(format!("unknown field `{k}`, kind 'trajectories' takes no parameters")),
-            None => Ok(serde_json::json!({})),
-        }
+        check_params_as::<TrajectoriesParams>(raw)
     }
     fn prepare(&self, ctx: &PrepareContext) -> Result<Box<dyn PreparedStage>, String> {
+        let params: TrajectoriesParams = params_from(ctx.params)?;
         let tours = input(ctx.inputs, "tours")?.table("tours")?;
         let motions = input(ctx.inputs, "motions")?.table("motions")?;
-        let robot = robots::load_input(input(ctx.inputs, "robot")?, "robot")?;
+        let robot_input = input(ctx.inputs, "robot")?;
+        let robot = robots::load_input(robot_input, "robot")?;
+        // The URDF text for Foxglove's URDF layer; its bytes are in the robot's fingerprint already.
+        let urdf = match robot_input {
+            InputData::Path { path, format } if params.scene && format == "urdf" => {
+                Some(std::fs::read_to_string(path).map_err(|e| format!("robot model {}: {e}", path.display()))?)
+            }
+            _ => None,
+        };
         let catalog: Option<BTreeMap<String, Result<SourcedPart, String>>> = ctx
             .inputs
             .get("parts")
@@ -103,12 +142,26 @@ impl StageKind for Trajectories {
                 .bytes(robot.fingerprint.as_bytes())
                 .batch(&tour)?
                 .batch(&samples)?;
+            let mut geometry = None;
             let model = match &catalog {
                 None => Ok(robot.model.clone()),
                 Some(catalog) => match catalog.get(&part) {
                     Some(Ok(entry)) => {
                         fingerprint = fingerprint.bytes(entry.fingerprint.as_bytes());
-                        mounted(&robot.model, entry)
+                        let scene = if params.scene {
+                            part_geometry(&robot.model, entry).map(Some)
+                        } else {
+                            Ok(None)
+                        };
+                        match scene {
+                            Ok(Some((g, meshes_fp))) => {
+                                fingerprint = fingerprint.bytes(meshes_fp.as_bytes());
+                                geometry = Some(g);
+                                mounted(&robot.model, entry)
+                            }
+                            Ok(None) => mounted(&robot.model, entry),
+                            Err(e) => Err(e),
+                        }
                     }
                     Some(Err(e)) => Err(e.clone()),
                     None => Err(format!("part '{part}' is not in the catalog of input 'parts'")),
@@ -126,10 +179,203 @@ impl StageKind for Trajectories {
                 tour,
                 samples,
                 model,
+                geometry,
             });
         }
-        Ok(Box::new(Prepared { items, parts, names }))
+        Ok(Box::new(Prepared {
+            items,
+            parts,
+            names,
+            scene: params.scene,
+            urdf,
+        }))
     }
+}
+
+/// A part's static scene: obstacles and task frames as `foxglove.SceneUpdate` entities.
+struct PartGeometry {
+    obstacles: Vec<Value>,
+    tasks: Vec<Value>,
+}
+
+/// The part's geometry as scene entities, and the fingerprint of its mesh files.
+fn part_geometry(robot: &RobotModel, entry: &SourcedPart) -> Result<(PartGeometry, blake3::Hash), String> {
+    let mut fp = Fingerprint::new();
+    let mut meshes = BTreeMap::new();
+    for o in &entry.part.obstacles {
+        if let Shape::Mesh { path, scale_to_m } = &o.shape {
+            let file = entry.dir.join(path);
+            let bytes = std::fs::read(&file)
+                .map_err(|e| format!("{}: obstacle '{}': {}: {e}", entry.origin, o.id, file.display()))?;
+            let s = scale_to_m.unwrap_or(1e-3);
+            let mesh = spindle_geometry::stl::parse_stl(&bytes, &file.display().to_string(), [s, s, s])
+                .map_err(|e| format!("{}: obstacle '{}': {e}", entry.origin, o.id))?;
+            fp = fp.bytes(path.as_bytes()).bytes(&bytes);
+            meshes.insert(path.clone(), mesh);
+        }
+    }
+    let vertices = |path: &str| meshes.get(path).map(|m| m.vertices.clone());
+    let resolved: ResolvedPart = entry
+        .part
+        .validate(robot.name(), &vertices)
+        .map_err(|e| format!("{}: {e}", entry.origin))?;
+    let mut obstacles = Vec::new();
+    for (o, conv) in entry.part.obstacles.iter().zip(&resolved.obstacles) {
+        let color = match conv.role {
+            ObstacleRole::Workpiece => rgba(0.55, 0.62, 0.72, 1.0),
+            ObstacleRole::Fixture => rgba(0.62, 0.52, 0.42, 0.6),
+        };
+        let id = format!("{}/{}", role_name(conv.role), o.id);
+        let mut e = entity(&id);
+        match &o.shape {
+            Shape::Mesh { path, .. } => {
+                let mesh = &meshes[path];
+                e["triangles"] = json!([{
+                    "pose": pose(&Isometry3::identity()),
+                    "points": mesh.vertices.iter().map(point).collect::<Vec<_>>(),
+                    "color": color,
+                    "colors": [],
+                    "indices": mesh.triangles.iter().flatten().collect::<Vec<_>>(),
+                }]);
+            }
+            Shape::HalfSpace { .. } => {
+                let Some(&(n, lambda)) = conv.planes.first() else {
+                    continue;
+                };
+                // Inside is n . x + lambda >= 0: a slab of 10 mm on the inside of the plane.
+                let on_plane = Point3::from(-n * lambda);
+                let centre = on_plane + n * 0.005;
+                let rotation = UnitQuaternion::rotation_between(&Vector3::z(), &n)
+                    .unwrap_or_else(|| UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI));
+                let frame = Isometry3::from_parts(centre.coords.into(), rotation);
+                e["cubes"] = json!([{"pose": pose(&frame), "size": vector([2.0, 2.0, 0.01]), "color": color}]);
+            }
+            _ => match &conv.obb {
+                Some(obb) => {
+                    let h = obb.half_extents_m * 2.0;
+                    e["cubes"] = json!([{
+                        "pose": pose(&obb.world_from_box),
+                        "size": vector([h.x, h.y, h.z]),
+                        "color": color,
+                    }]);
+                }
+                // A convex region that is not a box has no primitive of its own.
+                None => continue,
+            },
+        }
+        obstacles.push(e);
+    }
+    // Foxglove's arrows point along their +x: rotate x onto the tool's z (spindle) axis.
+    let x_to_z = UnitQuaternion::from_axis_angle(&Vector3::y_axis(), -std::f64::consts::FRAC_PI_2);
+    let shaft_m = 0.04;
+    let tasks = resolved
+        .tasks
+        .iter()
+        .map(|t| {
+            let axis = t.world_from_tool.rotation * Vector3::z();
+            let tail = Point3::from(t.world_from_tool.translation.vector - axis * (shaft_m + 0.01));
+            let arrow = Isometry3::from_parts(tail.coords.into(), t.world_from_tool.rotation * x_to_z);
+            let label = Isometry3::from_parts((tail.coords - axis * 0.01).into(), UnitQuaternion::identity());
+            let mut e = entity(&format!("task/{}", t.id.0));
+            e["arrows"] = json!([{
+                "pose": pose(&arrow),
+                "shaft_length": shaft_m,
+                "shaft_diameter": 0.003,
+                "head_length": 0.01,
+                "head_diameter": 0.008,
+                "color": rgba(0.95, 0.45, 0.1, 1.0),
+            }]);
+            e["texts"] = json!([{
+                "pose": pose(&label),
+                "billboard": true,
+                "font_size": 14.0,
+                "scale_invariant": true,
+                "color": rgba(0.1, 0.1, 0.1, 1.0),
+                "text": t.id.0,
+            }]);
+            e
+        })
+        .collect();
+    Ok((PartGeometry { obstacles, tasks }, fp.finish()))
+}
+
+fn role_name(role: ObstacleRole) -> &'static str {
+    match role {
+        ObstacleRole::Workpiece => "workpiece",
+        ObstacleRole::Fixture => "fixture",
+    }
+}
+
+/// An empty `foxglove.SceneEntity` in frame `world` at time 0, shown until replaced.
+fn entity(id: &str) -> Value {
+    entity_in(id, "world")
+}
+
+fn entity_in(id: &str, frame: &str) -> Value {
+    json!({
+        "timestamp": {"sec": 0, "nsec": 0},
+        "frame_id": frame,
+        "id": id,
+        "lifetime": {"sec": 0, "nsec": 0},
+        "frame_locked": frame != "world",
+        "metadata": [],
+        "arrows": [], "cubes": [], "spheres": [], "cylinders": [],
+        "lines": [], "triangles": [], "texts": [], "models": [],
+    })
+}
+
+fn rgba(r: f64, g: f64, b: f64, a: f64) -> Value {
+    json!({"r": r, "g": g, "b": b, "a": a})
+}
+
+fn vector(v: [f64; 3]) -> Value {
+    json!({"x": v[0], "y": v[1], "z": v[2]})
+}
+
+fn point(p: &Point3<f64>) -> Value {
+    vector([p.x, p.y, p.z])
+}
+
+fn pose(iso: &Isometry3<f64>) -> Value {
+    let (t, r) = (iso.translation.vector, iso.rotation);
+    json!({
+        "position": vector([t.x, t.y, t.z]),
+        "orientation": {"x": r.i, "y": r.j, "z": r.k, "w": r.w},
+    })
+}
+
+/// The model's collision capsules as cylinders and end spheres in their link frames.
+fn capsule_entities(model: &RobotModel) -> Vec<Value> {
+    let color = rgba(0.85, 0.55, 0.2, 0.8);
+    model
+        .capsules()
+        .iter()
+        .enumerate()
+        .map(|(k, c)| {
+            let link = &model.bodies()[c.link.0].name;
+            let (a, b, r) = (c.capsule.a, c.capsule.b, c.capsule.radius_m);
+            let d = b - a;
+            let rotation = UnitQuaternion::rotation_between(&Vector3::z(), &d).unwrap_or_else(UnitQuaternion::identity);
+            let mid = Isometry3::from_parts(nalgebra::center(&a, &b).coords.into(), rotation);
+            let ball = |p: &Point3<f64>| {
+                json!({"pose": pose(&Isometry3::translation(p.x, p.y, p.z)), "size": vector([2.0 * r; 3]), "color": color})
+            };
+            let mut e = entity_in(&format!("robot/{link}/capsule{k}"), link);
+            e["cylinders"] = json!([{
+                "pose": pose(&mid),
+                "size": vector([2.0 * r, 2.0 * r, d.norm()]),
+                "bottom_scale": 1.0,
+                "top_scale": 1.0,
+                "color": color,
+            }]);
+            e["spheres"] = json!([ball(&a), ball(&b)]);
+            e
+        })
+        .collect()
+}
+
+fn scene_update(entities: Vec<Value>) -> Value {
+    json!({"deletions": [], "entities": entities})
 }
 
 /// The robot as the part mounts it: the part's base and tool, as the planner used them.
@@ -143,18 +389,21 @@ fn mounted(robot: &RobotModel, entry: &SourcedPart) -> Result<RobotModel, String
     spindle_motion::scene::mounted(robot, &resolved).map_err(|e| format!("{}: {e}", entry.origin))
 }
 
-/// One part's tour, its pair motions and the robot that executes them.
+/// One part's tour, its pair motions, the robot that executes them and the part's scene.
 struct PartCycle {
     part: String,
     tour: RecordBatch,
     samples: RecordBatch,
     model: Result<RobotModel, String>,
+    geometry: Option<PartGeometry>,
 }
 
 struct Prepared {
     items: Vec<Item>,
     parts: Vec<PartCycle>,
     names: Vec<String>,
+    scene: bool,
+    urdf: Option<String>,
 }
 
 /// One pair motion: sample times and joint positions.
@@ -182,13 +431,42 @@ fn motions_by_pair(samples: &RecordBatch) -> Result<BTreeMap<(String, String), M
     Ok(out)
 }
 
-/// The cycle's MCAP: each joint state with its tool pose at the same stamp.
+/// The cycle's MCAP: each joint state with its tool pose (and, for a scene,
+/// the link transforms) at the same stamp.
 struct CycleMcap<'a> {
     mcap: McapBuffer,
     model: &'a RobotModel,
     names: &'a [String],
     /// The last configuration written.
     last: Option<Vec<f64>>,
+    /// Link frame names for `/tf` (scene only): parent of each body, the body, and the tool frame.
+    frames: Option<TfFrames>,
+    /// Tool positions written so far (the tool path of the scene).
+    path: Vec<[f64; 3]>,
+}
+
+/// Frame names of the transform tree: `world`, one per body, `tool`.
+struct TfFrames {
+    parents: Vec<String>,
+    bodies: Vec<String>,
+    tool: String,
+}
+
+impl TfFrames {
+    fn of(model: &RobotModel) -> Self {
+        let bodies: Vec<String> = model.bodies().iter().map(|b| b.name.clone()).collect();
+        let parents = model
+            .bodies()
+            .iter()
+            .map(|b| b.parent.map_or_else(|| "world".to_string(), |p| bodies[p].clone()))
+            .collect();
+        // A link that is itself called `tool` keeps its name; the tool frame yields.
+        let mut tool = "tool".to_string();
+        while bodies.contains(&tool) {
+            tool.push('_');
+        }
+        Self { parents, bodies, tool }
+    }
 }
 
 impl CycleMcap<'_> {
@@ -204,6 +482,10 @@ impl CycleMcap<'_> {
             "/tool_pose",
             &PoseStamped::new(stamp, "world", [p.x, p.y, p.z], [r.i, r.j, r.k, r.w]),
         )?;
+        if let Some(frames) = &self.frames {
+            self.mcap.tf("/tf", &transforms(self.model, frames, stamp, q))?;
+            self.path.push([p.x, p.y, p.z]);
+        }
         self.last = Some(q.to_vec());
         Ok(())
     }
@@ -217,6 +499,28 @@ impl CycleMcap<'_> {
     }
 }
 
+/// Every body frame relative to its parent (the root relative to `world`, with
+/// the base mounting) and the tool relative to the flange: composed, they are
+/// the FK of the model.
+fn transforms(model: &RobotModel, frames: &TfFrames, stamp: u64, q: &[f64]) -> TfMessage {
+    let mut world_from_link = Vec::with_capacity(frames.bodies.len());
+    links_into(model, q, &mut world_from_link);
+    let mut tf = TfMessage::default();
+    let mut push = |parent: &str, child: &str, iso: &Isometry3<f64>| {
+        let (t, r) = (iso.translation.vector, iso.rotation);
+        tf.push(stamp, parent, child, [t.x, t.y, t.z], [r.i, r.j, r.k, r.w]);
+    };
+    for (i, b) in model.bodies().iter().enumerate() {
+        let local = match b.parent {
+            Some(p) => world_from_link[p].inverse() * world_from_link[i],
+            None => world_from_link[i],
+        };
+        push(&frames.parents[i], &frames.bodies[i], &local);
+    }
+    push(&frames.bodies[model.flange().0], &frames.tool, model.flange_from_tool());
+    tf
+}
+
 impl PreparedStage for Prepared {
     fn items(&self) -> &[Item] {
         &self.items
@@ -228,6 +532,7 @@ impl PreparedStage for Prepared {
             tour,
             samples,
             model,
+            geometry,
         } = &self.parts[index];
         let model = model.as_ref().map_err(Clone::clone)?;
         let pairs = motions_by_pair(samples)?;
@@ -261,6 +566,8 @@ impl PreparedStage for Prepared {
             model,
             names: &self.names,
             last: None,
+            frames: self.scene.then(|| TfFrames::of(model)),
+            path: Vec::new(),
         };
         let (mut clock_s, mut motion_time_s, mut missing) = (0.0_f64, 0.0_f64, 0_i64);
         for (k, (from, to)) in legs.iter().enumerate() {
@@ -305,6 +612,9 @@ impl PreparedStage for Prepared {
         }
         let mut files = Vec::new();
         if cycle.last.is_some() {
+            if self.scene {
+                self.write_scene(&mut cycle, geometry.as_ref())?;
+            }
             files.push((format!("cycle/{part}.mcap"), cycle.mcap.finish()?));
         }
         let columns: Vec<ArrayRef> = vec![
@@ -325,5 +635,39 @@ impl PreparedStage for Prepared {
             errors,
             files,
         })
+    }
+}
+
+impl Prepared {
+    /// The static scene at time 0: the robot's description, the part, its tasks and the tool path.
+    fn write_scene(&self, cycle: &mut CycleMcap, geometry: Option<&PartGeometry>) -> Result<(), String> {
+        match &self.urdf {
+            Some(text) => cycle.mcap.string("/robot_description", 0, text)?,
+            None => cycle
+                .mcap
+                .scene_update("/scene/robot", 0, &scene_update(capsule_entities(cycle.model)))?,
+        }
+        if let Some(g) = geometry {
+            cycle
+                .mcap
+                .scene_update("/scene/part", 0, &scene_update(g.obstacles.clone()))?;
+            cycle
+                .mcap
+                .scene_update("/scene/tasks", 0, &scene_update(g.tasks.clone()))?;
+        }
+        let mut path = entity("tool_path");
+        path["lines"] = json!([{
+            "type": 0,
+            "pose": pose(&Isometry3::identity()),
+            "thickness": 2.0,
+            "scale_invariant": true,
+            "points": cycle.path.iter().map(|&p| vector(p)).collect::<Vec<_>>(),
+            "color": rgba(0.1, 0.7, 0.3, 1.0),
+            "colors": [],
+            "indices": [],
+        }]);
+        cycle
+            .mcap
+            .scene_update("/scene/tool_path", 0, &scene_update(vec![path]))
     }
 }
