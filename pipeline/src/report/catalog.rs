@@ -41,8 +41,17 @@ fn distinct_parts(run: &Run, table: &TableInfo) -> Result<BTreeSet<String>, Stri
     Ok(strs(&df, "part")?.into_iter().collect())
 }
 
-/// The cost table sequenced by a tour summary: the one sharing most parts with it.
+/// The cost table sequenced by a tour summary: the one of the stage the
+/// pipeline file wires to it, else the one sharing most parts with it.
 fn pair_costs<'a>(run: &Run, summary: &TableInfo, costs: &[&'a TableInfo]) -> Result<Option<&'a TableInfo>, String> {
+    if let Some(inputs) = run.stage_of(&summary.stem).and_then(|s| run.declared_inputs(&s.id)) {
+        return Ok(inputs.get("costs").and_then(|source| {
+            costs
+                .iter()
+                .copied()
+                .find(|c| run.stage_of(&c.stem).is_some_and(|s| &s.id == source))
+        }));
+    }
     let parts = distinct_parts(run, summary)?;
     let mut best: Option<(usize, &TableInfo)> = None;
     for c in costs {
