@@ -206,7 +206,11 @@ impl Run {
             .borrow_mut()
             .execute(sql)
             .map_err(|e| format!("report query {sql}: {e}"))?;
-        lf.collect().map_err(|e| format!("report query {sql}: {e}"))
+        // The streaming engine keeps memory to the aggregates over catalog-sized
+        // tables; a query has one sink, so its result is a single frame.
+        lf.collect_with_engine(Engine::Streaming)
+            .map(|r| r.unwrap_single())
+            .map_err(|e| format!("report query {sql}: {e}"))
     }
 }
 
