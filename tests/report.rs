@@ -136,7 +136,10 @@ fn demo_report_renders_every_section_in_chromium() {
     let again = dir.join("again.html");
     let r = spindle(&["report", out.to_str().unwrap(), "--out", again.to_str().unwrap()]);
     assert_eq!(code(&r), 0, "{}", stderr(&r));
-    assert!(std::fs::read_to_string(&again).unwrap() == html, "the same run gives the same page");
+    assert!(
+        std::fs::read_to_string(&again).unwrap() == html,
+        "the same run gives the same page"
+    );
     // Self-contained: nothing to fetch (the SVG namespace is a name, not a fetch).
     for needle in ["<link", " src=", "@import", "https://", "url(http"] {
         assert!(

@@ -183,6 +183,10 @@ fn scene_of_a_shipped_robot_matches_fk_and_the_part_files() {
         .filter(|m| m.topic == "/tf")
         .map(|m| TfMessage::from_cdr(&m.data).unwrap())
         .collect();
+    assert!(
+        messages.windows(2).all(|w| w[0].log_time_ns <= w[1].log_time_ns),
+        "the file is in time order: the static scene at 0 comes first"
+    );
     let poses = messages.iter().filter(|m| m.topic == "/tool_pose").count();
     assert_eq!(tf.len(), poses, "one transform set per tool pose");
     let children: Vec<&str> = tf[0].transforms().map(|t| t.1).collect();

@@ -1437,7 +1437,13 @@ fn check_cycle(out: &Path, tours_file: &str, summary_file: &str, cycles_file: &s
     let msgs = read_messages(mcap, &bytes).unwrap();
     let joints: Vec<_> = msgs.iter().filter(|m| m.topic == "/joint_states").collect();
     let poses: Vec<_> = msgs.iter().filter(|m| m.topic == "/tool_pose").collect();
-    assert_eq!(joints.len() + poses.len(), msgs.len(), "two channels");
+    // The rest is the Foxglove scene (trajectories' `scene`, on by default): /tf and /scene/*.
+    assert!(
+        msgs.iter()
+            .all(|m| matches!(m.topic.as_str(), "/joint_states" | "/tool_pose" | "/tf")
+                || m.topic.starts_with("/scene/")),
+        "joint states, tool poses and the scene"
+    );
     assert!(poses.iter().all(|m| m.schema == "geometry_msgs/msg/PoseStamped"));
     assert!(joints.iter().all(|m| m.schema == "sensor_msgs/msg/JointState"));
     let closed = rows[0].leg > 0.0;

@@ -115,9 +115,9 @@ section{background:#fff;border:1px solid #ddd;border-radius:6px;margin:14px 0;pa
 h2{font-size:17px;margin:6px 0 10px}
 h3{font-size:15px;margin:14px 0 6px}
 .charts{display:flex;flex-wrap:wrap;gap:12px}
-figure.chart{margin:0;border:1px solid #eee;padding:4px;max-width:100%}
+figure.chart{margin:0;border:1px solid #eee;padding:4px;flex:1 1 480px;max-width:680px}
 figure.chart figcaption{font-size:12px;color:#555;text-align:center}
-svg.chart-svg{max-width:100%;height:auto;display:block}
+svg.chart-svg{width:100%;height:auto;display:block}
 svg .tick{font-size:10px;fill:#444}
 svg .label{font-size:11px;fill:#222}
 .table-wrap{overflow-x:auto;margin:6px 0}

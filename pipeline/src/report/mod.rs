@@ -172,14 +172,21 @@ impl Run {
     /// declares them (input name -> `stage` or `stage.table`); None when the
     /// file is not readable here or has no such stage.
     fn declared_inputs(&self, stage: &str) -> Option<BTreeMap<String, String>> {
-        let file = self.manifests.iter().find_map(|(_, m)| m["pipeline"]["file"].as_str().map(str::to_string))?;
+        let file = self
+            .manifests
+            .iter()
+            .find_map(|(_, m)| m["pipeline"]["file"].as_str().map(str::to_string))?;
         let doc: toml::Table = std::fs::read_to_string(file).ok()?.parse().ok()?;
         let declared = doc
             .get("stage")?
             .as_array()?
             .iter()
             .find(|s| s.get("id").and_then(|v| v.as_str()) == Some(stage))?;
-        let inputs = declared.get("inputs").and_then(|i| i.as_table()).cloned().unwrap_or_default();
+        let inputs = declared
+            .get("inputs")
+            .and_then(|i| i.as_table())
+            .cloned()
+            .unwrap_or_default();
         Some(
             inputs
                 .into_iter()

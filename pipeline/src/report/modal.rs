@@ -280,10 +280,12 @@ fn stiffness_section(run: &Run, t: &TableInfo) -> Result<Section, String> {
         "SELECT recording, joint, mode, freq_hz, zeta, inertia_kg_m2, stiffness_nm_per_rad, compliance_rad_per_nm FROM {} ORDER BY recording, joint",
         ident(&t.stem)
     ))?;
-    let labels: Vec<String> = strs(&df, "recording")?
+    let recordings = strs(&df, "recording")?;
+    let one = recordings.windows(2).all(|w| w[0] == w[1]);
+    let labels: Vec<String> = recordings
         .iter()
         .zip(strs(&df, "joint")?)
-        .map(|(r, j)| format!("{r} J{j}"))
+        .map(|(r, j)| if one { format!("J{j}") } else { format!("{r} J{j}") })
         .collect();
     let k: Vec<f64> = nums(&df, "stiffness_nm_per_rad")?
         .into_iter()

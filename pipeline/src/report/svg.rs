@@ -235,7 +235,7 @@ pub fn bars(labels: &[String], series: &[(&str, Vec<f64>)], y_label: &str) -> St
                 f.out,
                 r#"<text x="{x:.1}" y="{}" text-anchor="middle" class="tick">{}</text>"#,
                 H - BOTTOM + 14.0,
-                esc(&short(label, 10))
+                esc(&short(label, 14))
             );
         }
     }

@@ -431,18 +431,11 @@ fn motions_by_pair(samples: &RecordBatch) -> Result<BTreeMap<(String, String), M
     Ok(out)
 }
 
-/// The cycle's MCAP: each joint state with its tool pose (and, for a scene,
-/// the link transforms) at the same stamp.
-struct CycleMcap<'a> {
-    mcap: McapBuffer,
-    model: &'a RobotModel,
-    names: &'a [String],
-    /// The last configuration written.
-    last: Option<Vec<f64>>,
-    /// Link frame names for `/tf` (scene only): parent of each body, the body, and the tool frame.
-    frames: Option<TfFrames>,
-    /// Tool positions written so far (the tool path of the scene).
-    path: Vec<[f64; 3]>,
+/// The cycle as joint states over time, written out once it is complete
+/// (the scene's tool path comes first in the file, and the file stays in time order).
+struct Cycle {
+    /// (stamp [ns], configuration) in time order.
+    states: Vec<(u64, Vec<f64>)>,
 }
 
 /// Frame names of the transform tree: `world`, one per body, `tool`.
@@ -469,33 +462,81 @@ impl TfFrames {
     }
 }
 
-impl CycleMcap<'_> {
-    fn state(&mut self, t_s: f64, q: &[f64]) -> Result<(), String> {
-        let stamp = (t_s * 1e9).round() as u64;
-        let tool = fk_tool(self.model, q).map_err(|e| format!("tool pose at {t_s} s: {e}"))?;
-        let (p, r) = (tool.translation.vector, tool.rotation);
-        self.mcap.joint_state(
-            "/joint_states",
-            &JointState::new(stamp, "base", self.names.to_vec(), q.to_vec(), Vec::new()),
-        )?;
-        self.mcap.pose_stamped(
-            "/tool_pose",
-            &PoseStamped::new(stamp, "world", [p.x, p.y, p.z], [r.i, r.j, r.k, r.w]),
-        )?;
-        if let Some(frames) = &self.frames {
-            self.mcap.tf("/tf", &transforms(self.model, frames, stamp, q))?;
-            self.path.push([p.x, p.y, p.z]);
-        }
-        self.last = Some(q.to_vec());
-        Ok(())
+impl Cycle {
+    fn state(&mut self, t_s: f64, q: &[f64]) {
+        self.states.push(((t_s * 1e9).round() as u64, q.to_vec()));
     }
 
     /// Holds the last configuration until `t_s` (the end of a task's own time).
-    fn hold_until(&mut self, t_s: f64) -> Result<(), String> {
-        match self.last.clone() {
-            Some(q) => self.state(t_s, &q),
-            None => Ok(()),
+    fn hold_until(&mut self, t_s: f64) {
+        if let Some(q) = self.states.last().map(|s| s.1.clone()) {
+            self.state(t_s, &q);
         }
+    }
+
+    /// The MCAP file: with a scene, its static entities at time 0 first; then
+    /// each joint state with its tool pose (and the link transforms) at the same stamp.
+    fn mcap(&self, model: &RobotModel, names: &[String], scene: Option<Scene>) -> Result<Vec<u8>, String> {
+        let mut tools = Vec::with_capacity(self.states.len());
+        for (stamp, q) in &self.states {
+            tools.push(fk_tool(model, q).map_err(|e| format!("tool pose at {} s: {e}", *stamp as f64 * 1e-9))?);
+        }
+        let mut mcap = McapBuffer::in_memory()?;
+        let frames = scene.as_ref().map(|_| TfFrames::of(model));
+        if let Some(scene) = scene {
+            let path: Vec<[f64; 3]> = tools
+                .iter()
+                .map(|t| [t.translation.x, t.translation.y, t.translation.z])
+                .collect();
+            scene.write(&mut mcap, model, &path)?;
+        }
+        for ((stamp, q), tool) in self.states.iter().zip(&tools) {
+            let (p, r) = (tool.translation.vector, tool.rotation);
+            mcap.joint_state(
+                "/joint_states",
+                &JointState::new(*stamp, "base", names.to_vec(), q.clone(), Vec::new()),
+            )?;
+            mcap.pose_stamped(
+                "/tool_pose",
+                &PoseStamped::new(*stamp, "world", [p.x, p.y, p.z], [r.i, r.j, r.k, r.w]),
+            )?;
+            if let Some(frames) = &frames {
+                mcap.tf("/tf", &transforms(model, frames, *stamp, q))?;
+            }
+        }
+        mcap.finish()
+    }
+}
+
+/// What a scene shows besides the robot's motion.
+struct Scene<'a> {
+    urdf: Option<&'a str>,
+    geometry: Option<&'a PartGeometry>,
+}
+
+impl Scene<'_> {
+    /// The static scene at time 0: the robot's description, the part, its tasks and the tool path.
+    fn write(&self, mcap: &mut McapBuffer, model: &RobotModel, tool_path: &[[f64; 3]]) -> Result<(), String> {
+        match self.urdf {
+            Some(text) => mcap.string("/robot_description", 0, text)?,
+            None => mcap.scene_update("/scene/robot", 0, &scene_update(capsule_entities(model)))?,
+        }
+        if let Some(g) = self.geometry {
+            mcap.scene_update("/scene/part", 0, &scene_update(g.obstacles.clone()))?;
+            mcap.scene_update("/scene/tasks", 0, &scene_update(g.tasks.clone()))?;
+        }
+        let mut path = entity("tool_path");
+        path["lines"] = json!([{
+            "type": 0,
+            "pose": pose(&Isometry3::identity()),
+            "thickness": 2.0,
+            "scale_invariant": true,
+            "points": tool_path.iter().map(|&p| vector(p)).collect::<Vec<_>>(),
+            "color": rgba(0.1, 0.7, 0.3, 1.0),
+            "colors": [],
+            "indices": [],
+        }]);
+        mcap.scene_update("/scene/tool_path", 0, &scene_update(vec![path]))
     }
 }
 
@@ -561,14 +602,7 @@ impl PreparedStage for Prepared {
             legs.push((order[order.len() - 1].1.as_str(), order[0].1.as_str()));
         }
 
-        let mut cycle = CycleMcap {
-            mcap: McapBuffer::in_memory()?,
-            model,
-            names: &self.names,
-            last: None,
-            frames: self.scene.then(|| TfFrames::of(model)),
-            path: Vec::new(),
-        };
+        let mut cycle = Cycle { states: Vec::new() };
         let (mut clock_s, mut motion_time_s, mut missing) = (0.0_f64, 0.0_f64, 0_i64);
         for (k, (from, to)) in legs.iter().enumerate() {
             let forward = pairs.get(&(from.to_string(), to.to_string()));
@@ -583,7 +617,7 @@ impl PreparedStage for Prepared {
                 // Still at the first task for its time; the leg's first sample ends the hold.
                 if let Some((_, positions, reversed)) = motion {
                     if let Some(q) = if reversed { positions.last() } else { positions.first() } {
-                        cycle.state(0.0, q)?;
+                        cycle.state(0.0, q);
                     }
                 }
                 clock_s += order[0].3;
@@ -601,21 +635,22 @@ impl PreparedStage for Prepared {
                 } else {
                     (times[s], &positions[s])
                 };
-                cycle.state(clock_s + t, q)?;
+                cycle.state(clock_s + t, q);
             }
             motion_time_s += duration;
             clock_s += duration.max(arrival.2);
             if arrival_task_s > 0.0 {
                 clock_s += arrival_task_s;
-                cycle.hold_until(clock_s)?;
+                cycle.hold_until(clock_s);
             }
         }
         let mut files = Vec::new();
-        if cycle.last.is_some() {
-            if self.scene {
-                self.write_scene(&mut cycle, geometry.as_ref())?;
-            }
-            files.push((format!("cycle/{part}.mcap"), cycle.mcap.finish()?));
+        if !cycle.states.is_empty() {
+            let scene = self.scene.then(|| Scene {
+                urdf: self.urdf.as_deref(),
+                geometry: geometry.as_ref(),
+            });
+            files.push((format!("cycle/{part}.mcap"), cycle.mcap(model, &self.names, scene)?));
         }
         let columns: Vec<ArrayRef> = vec![
             Arc::new(StringArray::from(vec![part.as_str()])),
@@ -635,39 +670,5 @@ impl PreparedStage for Prepared {
             errors,
             files,
         })
-    }
-}
-
-impl Prepared {
-    /// The static scene at time 0: the robot's description, the part, its tasks and the tool path.
-    fn write_scene(&self, cycle: &mut CycleMcap, geometry: Option<&PartGeometry>) -> Result<(), String> {
-        match &self.urdf {
-            Some(text) => cycle.mcap.string("/robot_description", 0, text)?,
-            None => cycle
-                .mcap
-                .scene_update("/scene/robot", 0, &scene_update(capsule_entities(cycle.model)))?,
-        }
-        if let Some(g) = geometry {
-            cycle
-                .mcap
-                .scene_update("/scene/part", 0, &scene_update(g.obstacles.clone()))?;
-            cycle
-                .mcap
-                .scene_update("/scene/tasks", 0, &scene_update(g.tasks.clone()))?;
-        }
-        let mut path = entity("tool_path");
-        path["lines"] = json!([{
-            "type": 0,
-            "pose": pose(&Isometry3::identity()),
-            "thickness": 2.0,
-            "scale_invariant": true,
-            "points": cycle.path.iter().map(|&p| vector(p)).collect::<Vec<_>>(),
-            "color": rgba(0.1, 0.7, 0.3, 1.0),
-            "colors": [],
-            "indices": [],
-        }]);
-        cycle
-            .mcap
-            .scene_update("/scene/tool_path", 0, &scene_update(vec![path]))
     }
 }
