@@ -34,7 +34,8 @@ fn run_demo(out: &Path) {
     let dir = out.parent().unwrap();
     let pipeline = dir.join("demo-pipeline.toml");
     std::fs::write(&pipeline, text).unwrap();
-    let run = spindle(&["run", pipeline.to_str().unwrap(), "--quiet"]);
+    // --force: the kept folder's cache would serve results of an earlier build of the same version.
+    let run = spindle(&["run", pipeline.to_str().unwrap(), "--quiet", "--force"]);
     assert!(matches!(code(&run), 0 | 2), "demo run: {}", stderr(&run));
 }
 
