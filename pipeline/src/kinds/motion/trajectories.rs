@@ -88,7 +88,7 @@ static INPUTS: &[InputSpec] = &[
         name: "parts",
         data: DataKind::Catalog,
         optional: true,
-        doc: "part catalog (TOML files or catalog tables): each part's tool and base for the tool pose (default: the robot model's)",
+        doc: "part catalog (TOML files or catalog tables): each part's tool and base for the tool pose (default: the robot model's), its obstacles and tasks for the scene",
     },
 ];
 
@@ -97,7 +97,7 @@ impl StageKind for Trajectories {
         "trajectories"
     }
     fn summary(&self) -> &'static str {
-        "full-cycle joint trajectory and tool pose of each part along its tour, as ROS 2 JointState and PoseStamped MCAP and a cycle table (thesis 3.6.1, 4.3)"
+        "full-cycle joint trajectory and tool pose of each part along its tour, as ROS 2 JointState and PoseStamped MCAP with the scene for Foxglove's 3D panel, and a cycle table (thesis 3.6.1, 4.3)"
     }
     fn inputs(&self) -> &'static [InputSpec] {
         INPUTS
