@@ -1,13 +1,20 @@
 #!/usr/bin/env python3
 """Compare spindle-sequence with LKH-3 (the `elkai` package) on the same instances in one run.
 
-Instances: the TSPLIB and GTSPLIB files of ../shared/datasets/ plus seeded random uniform
-EUC_2D instances (n = 200, 500, 1000; the 1,000-node TSPLIB instances are not in the shared
-datasets). Both tours are re-measured here with an independent implementation of the TSPLIB
-distance functions. Ours comes from the example binary `solve_tsplib` (JSON per file).
+Instances: seeded random instances generated here, uniform and clustered EUC_2D (n = 150 to
+1,000), the TSPLIB files of ../shared/datasets/ when present, and GTSP instances: the shared
+20kroA100 (reference value 9711) and generated 100-node, 20-set ones. Both tours are re-measured
+here with an independent implementation of the TSPLIB distance functions. Ours comes from the
+example binary `solve_tsplib` (JSON per file, with `best_found_at_s` and `stop_rule`).
+
+Time budget of ours: TSP instances up to 200 nodes get `--time-limit` (the proof target is
+10 s); larger ones get twice LKH-3's time on the same instance (the target: within 0.5 % of
+LKH-3's length in at most 2x its time). "ours at LKH length" is the time at which ours found
+its final tour when that tour is as short as LKH-3's (it reached LKH-3's length no later).
 
 Usage (from the repository root):
-    CARGO_TARGET_DIR=/work/target-sequence cargo build --release -p spindle-sequence --example solve_tsplib
+    pip install elkai
+    cargo build --release -p spindle-sequence --example solve_tsplib
     python3 bench/sequence/compare_lkh.py [--ours PATH] [--time-limit 10] [--lkh-runs 1] > bench/sequence/RESULTS.md
 LKH-3 is research-only licensed: a benchmark to compare against, never a dependency.
 """
@@ -74,15 +81,49 @@ def tour_length(d, tour):
     return sum(d(tour[k], tour[(k + 1) % len(tour)]) for k in range(len(tour)))
 
 
-def random_instance(n, folder):
-    rng = random.Random(n)
-    path = os.path.join(folder, f"rand{n}.tsp")
+def write_tsplib(path, name, pts, sets=None):
+    kind = "GTSP" if sets else "TSP"
     with open(path, "w") as f:
-        f.write(f"NAME : rand{n}\nTYPE : TSP\nDIMENSION : {n}\nEDGE_WEIGHT_TYPE : EUC_2D\nNODE_COORD_SECTION\n")
-        for i in range(n):
-            f.write(f"{i + 1} {rng.randint(0, 10000)} {rng.randint(0, 10000)}\n")
+        f.write(f"NAME : {name}\nTYPE : {kind}\nDIMENSION : {len(pts)}\n")
+        if sets:
+            f.write(f"GTSP_SETS : {len(sets)}\n")
+        f.write("EDGE_WEIGHT_TYPE : EUC_2D\nNODE_COORD_SECTION\n")
+        for i, (x, y) in enumerate(pts):
+            f.write(f"{i + 1} {x} {y}\n")
+        if sets:
+            f.write("GTSP_SET_SECTION\n")
+            for k, s in enumerate(sets):
+                f.write(f"{k + 1} {' '.join(str(v + 1) for v in s)} -1\n")
         f.write("EOF\n")
     return path
+
+
+def uniform(n, folder):
+    rng = random.Random(n)
+    pts = [(rng.randint(0, 10000), rng.randint(0, 10000)) for _ in range(n)]
+    return write_tsplib(os.path.join(folder, f"uni{n}.tsp"), f"uni{n}", pts)
+
+
+def clustered(n, folder):
+    """DIMACS-challenge style: n / 10 Gaussian blobs of points (sigma 300) in a 10^4 square."""
+    rng = random.Random(1000 + n)
+    centres = [(rng.uniform(0, 10000), rng.uniform(0, 10000)) for _ in range(max(1, n // 10))]
+    pts = []
+    for _ in range(n):
+        cx, cy = rng.choice(centres)
+        pts.append((int(rng.gauss(cx, 300)), int(rng.gauss(cy, 300))))
+    return write_tsplib(os.path.join(folder, f"clu{n}.tsp"), f"clu{n}", pts)
+
+
+def gtsp(seed, folder):
+    """100 uniform points in 20 sets of 5 chosen at random."""
+    rng = random.Random(seed)
+    pts = [(rng.randint(0, 10000), rng.randint(0, 10000)) for _ in range(100)]
+    ids = list(range(100))
+    rng.shuffle(ids)
+    sets = [sorted(ids[5 * k:5 * k + 5]) for k in range(20)]
+    name = f"20gen100s{seed}"
+    return write_tsplib(os.path.join(folder, f"{name}.gtsp"), name, pts, sets)
 
 
 def run_lkh(text, runs):
@@ -93,42 +134,54 @@ def run_lkh(text, runs):
 
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("--ours", default="/work/target-sequence/release/examples/solve_tsplib")
+    ap.add_argument("--ours", default=os.path.join(ROOT, "target", "release", "examples", "solve_tsplib"))
     ap.add_argument("--time-limit", type=float, default=10.0)
     ap.add_argument("--lkh-runs", type=int, default=1)
+    ap.add_argument("--only", default="", help="comma-separated instance names to run")
     args = ap.parse_args()
     tmp = tempfile.mkdtemp()
-    files = [os.path.join(SHARED, "tsplib", f"{n}.tsp") for n in ("ulysses22", "eil51", "berlin52", "kroA100")]
-    files += [random_instance(n, tmp) for n in (200, 500, 1000)]
-    files += [os.path.join(SHARED, "gtsp", f"{n}.gtsp") for n in ("11eil51", "11berlin52", "20kroA100")]
+    files = [os.path.join(SHARED, "tsplib", f"{n}.tsp") for n in ("eil51", "kroA100")]
+    files += [uniform(n, tmp) for n in (150, 175, 200)]
+    files += [clustered(n, tmp) for n in (150, 200)]
+    files += [uniform(n, tmp) for n in (500, 1000)]
+    files += [clustered(1000, tmp)]
+    files += [os.path.join(SHARED, "gtsp", "20kroA100.gtsp")]
+    files += [gtsp(s, tmp) for s in (1, 2)]
+    only = {o for o in args.only.split(",") if o}
     print("# spindle-sequence vs LKH-3 (elkai), same machine, same run\n")
     print(f"Command: `python3 bench/sequence/compare_lkh.py --time-limit {args.time_limit} --lkh-runs {args.lkh_runs}`; "
           f"host load average at start: {os.getloadavg()[0]:.1f} (2 cores shared by several engineers: wall times are noisy).\n")
-    print("| instance | n | optimum | ours length | ours s | ours proof (bound, gap) | LKH-3 length | LKH-3 s | ours / LKH-3 |")
-    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    print("| instance | n | optimum | ours length | ours s | ours best found at s | stop rule | ours bound, gap | "
+          "LKH-3 length | LKH-3 s | ours / LKH-3 | ours at LKH length, s |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     for path in files:
+        name = os.path.basename(path).rsplit(".", 1)[0]
+        if only and name not in only:
+            continue
         if not os.path.exists(path):
-            print(f"| {os.path.basename(path)} | skipped: file not found | | | | | | | |")
+            print(f"| {name} | skipped: file not found | | | | | | | | | | |")
             continue
         text = open(path).read()
         head, pts, sets = parse(text)
-        name = os.path.basename(path).rsplit(".", 1)[0]
         d = distance_fn(head["EDGE_WEIGHT_TYPE"], pts)
-        out = subprocess.run([args.ours, "--time-limit", str(args.time_limit), path], capture_output=True, text=True, check=True)
+        lkh_len, lkh_s = None, None
+        if not sets:
+            lkh_tour, lkh_s = run_lkh(text, args.lkh_runs)
+            lkh_len = tour_length(d, lkh_tour)
+        limit = args.time_limit if sets or len(pts) <= 200 else max(2.0 * lkh_s, 0.1)
+        out = subprocess.run([args.ours, "--time-limit", f"{limit:.3f}", path], capture_output=True, text=True, check=True)
         ours = json.loads(out.stdout)
         ours_len = tour_length(d, ours["tour"])
         assert ours_len == ours["length"], (name, ours_len, ours["length"])
-        try:
-            lkh_tour, lkh_s = run_lkh(text, args.lkh_runs)
-            if sets:
-                lkh_tour = [v for v in lkh_tour if v < len(pts)]
-            lkh_len = tour_length(d, lkh_tour)
-            lkh_cols = f"{lkh_len} | {lkh_s:.3f} | {ours_len / lkh_len:.4f}"
-        except Exception as e:  # LKH-3 through elkai may refuse a problem type
-            lkh_cols = f"n/a ({type(e).__name__}) | | "
-        proof = "n/a (GTSP heuristic)" if sets else (
-            "optimal (proven)" if ours["optimal"] else f"{ours['lower_bound']:.0f}, {100 * ours['gap']:.2f} %")
-        print(f"| {name} | {len(pts)} | {OPTIMA.get(name, '?')} | {ours_len:.0f} | {ours['seconds']:.3f} | {proof} | {lkh_cols} |")
+        if sets:
+            proof = "n/a (GTSP)"
+            lkh_cols = "n/a (elkai has no GTSP) | | |"
+        else:
+            proof = "optimal (proven)" if ours["optimal"] else f"{ours['lower_bound']:.0f}, {100 * ours['gap']:.2f} %"
+            reached = f"{ours['best_found_at_s']:.3f}" if ours_len <= lkh_len else "not reached"
+            lkh_cols = f"{lkh_len} | {lkh_s:.3f} | {ours_len / lkh_len:.4f} | {reached}"
+        print(f"| {name} | {len(pts)} | {OPTIMA.get(name, '?')} | {ours_len:.0f} | {ours['seconds']:.3f} | "
+              f"{ours['best_found_at_s']:.3f} | {ours['stop_rule']} | {proof} | {lkh_cols} |")
         sys.stdout.flush()
 
 

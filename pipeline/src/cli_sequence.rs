@@ -38,13 +38,20 @@ pub struct SequenceArgs {
     /// Seed of every randomized step.
     #[arg(long, value_name = "N", default_value_t = SolveOptions::default().seed)]
     pub seed: u64,
-    /// Cap on heuristic kicks: results then do not depend on machine speed
-    /// (a GTSP search otherwise runs until the time limit).
+    /// Cap on heuristic kicks: results then do not depend on machine speed.
     #[arg(long, value_name = "N")]
     pub max_iterations: Option<u64>,
+    /// Stop rule: end the local search after N kicks in a row without a
+    /// better tour (a proof of optimality, --time-limit and
+    /// --max-iterations stop it too).
+    #[arg(long, value_name = "N", default_value_t = SolveOptions::default().stall_iterations)]
+    pub stall_iterations: u64,
     /// Print one JSON object {"n", "length", "lower_bound", "optimal", "gap",
-    /// "tour", "seconds"} (tour: 0-based node indices in visiting order; a
-    /// GTSP adds "independent_choice_length", "independent_order_length").
+    /// "tour", "seconds", "best_found_at_s", "stop_rule"} (tour: 0-based node
+    /// indices in visiting order; best_found_at_s: when the solve found the
+    /// returned tour; stop_rule: proven | time_limit | stalled |
+    /// iteration_limit; a GTSP adds "independent_choice_length",
+    /// "independent_order_length").
     #[arg(long)]
     pub json: bool,
     /// Clusters visited contiguously (eq. 31): one cluster per line, node ids
@@ -81,6 +88,10 @@ struct Report {
     gap: f64,
     tour: Vec<usize>,
     seconds: f64,
+    /// Seconds from the start until the returned tour was found.
+    best_found_at_s: f64,
+    /// Which stop rule ended the solve.
+    stop_rule: &'static str,
     /// GTSP: what the thesis method reports, the best tour over the cheapest node pair of every two sets.
     #[serde(skip_serializing_if = "Option::is_none")]
     independent_choice_length: Option<f64>,
@@ -129,7 +140,7 @@ fn summary(r: &Report, d: &Detail) -> String {
     };
     let tour: Vec<String> = r.tour.iter().map(|v| v.to_string()).collect();
     let mut s = format!(
-        "{}: {} nodes, {shape}\nlength       {}\nlower bound  {} (gap {:.3} %)\noptimal      {} ({})\nseconds      {:.3}\ntour         {}\n",
+        "{}: {} nodes, {shape}\nlength       {}\nlower bound  {} (gap {:.3} %)\noptimal      {} ({})\nseconds      {:.3} (best found at {:.3}, stopped: {})\ntour         {}\n",
         d.name,
         r.n,
         r.length,
@@ -138,6 +149,8 @@ fn summary(r: &Report, d: &Detail) -> String {
         if r.optimal { "yes" } else { "no" },
         format_args!("{proof}, {}", d.method),
         r.seconds,
+        r.best_found_at_s,
+        r.stop_rule,
         tour.join(" ")
     );
     if let (Some(estimate), Some(executed)) = (r.independent_choice_length, r.independent_order_length) {
@@ -158,6 +171,7 @@ fn method_name(m: Method) -> &'static str {
         Method::Trivial => "trivial",
         Method::DynamicProgramming => "dynamic programming",
         Method::BranchAndBound => "branch-and-bound",
+        Method::BranchAndCut => "branch-and-cut",
         Method::Heuristic => "iterated local search",
     }
 }
@@ -180,6 +194,7 @@ fn solve_file(args: &SequenceArgs) -> Result<(Report, Detail), String> {
         time_limit_s: args.time_limit,
         seed: args.seed,
         max_iterations: args.max_iterations,
+        stall_iterations: args.stall_iterations,
         ..SolveOptions::default()
     };
     if !(opts.time_limit_s.is_finite() && opts.time_limit_s > 0.0) {
@@ -203,6 +218,8 @@ fn solve_file(args: &SequenceArgs) -> Result<(Report, Detail), String> {
                 gap: s.gap,
                 tour: s.tour,
                 seconds,
+                best_found_at_s: s.best_found_at_s,
+                stop_rule: s.stop_rule.name(),
                 independent_choice_length: None,
                 independent_order_length: None,
             };
@@ -247,6 +264,8 @@ fn solve_file(args: &SequenceArgs) -> Result<(Report, Detail), String> {
                 gap,
                 tour: s.configurations,
                 seconds,
+                best_found_at_s: s.best_found_at_s,
+                stop_rule: if gap <= 0.0 { "proven" } else { s.stop_rule.name() },
                 independent_choice_length: Some(relaxed.length),
                 independent_order_length: Some(executed),
             };

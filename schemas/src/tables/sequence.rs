@@ -71,7 +71,7 @@ pub static TABLES: &[TableDef] = &[
     },
     TableDef {
         name: "tour_summary",
-        version: 2,
+        version: 3,
         role: Role::Output,
         doc: "one row per sequenced part: cycle time, its split into motion and tasks, and its proof of optimality",
         columns: &[
@@ -82,7 +82,8 @@ pub static TABLES: &[TableDef] = &[
             col("lower_bound_s", Float64, "proven lower bound on the cycle time of every feasible sequence [s]"),
             col("gap", Float64, "(cycle_time_s - lower_bound_s) / cycle_time_s"),
             col("optimal", Boolean, "whether the cycle time is proven optimal"),
-            col("method", Utf8, "trivial | dynamic_programming | branch_and_bound | heuristic | gtsp_heuristic"),
+            col("method", Utf8, "trivial | dynamic_programming | branch_and_bound (the 1-tree bound) | branch_and_cut | heuristic | gtsp_heuristic"),
+            col("stop_rule", Utf8, "which rule ended the part's solve: proven | time_limit | stalled (stall_iterations kicks without a better tour) | iteration_limit (max_iterations)"),
             col("n_tasks", Int64, "number of tasks sequenced"),
             col("dropped_tasks", Int64, "tasks left out because no move to any other task is feasible (named in errors)"),
             opt("reference_cycle_time_s", Float64, "cycle time of the part's reference order over the same costs, when given and feasible [s]"),

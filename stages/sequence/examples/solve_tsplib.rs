@@ -1,6 +1,7 @@
 //! Solves TSPLIB / GTSPLIB files and prints one JSON object per file, for
 //! `bench/sequence/compare_lkh.py`:
-//! `solve_tsplib [--time-limit S] [--seed N] [--exact auto|never|always] FILE...`
+//! `solve_tsplib [--time-limit S] [--seed N] [--max-iterations N] [--stall-iterations N]
+//! [--exact auto|never|always] FILE...`
 
 use std::time::Instant;
 
@@ -15,6 +16,9 @@ fn main() {
             "--time-limit" => opts.time_limit_s = args.next().and_then(|v| v.parse().ok()).expect("--time-limit S"),
             "--seed" => opts.seed = args.next().and_then(|v| v.parse().ok()).expect("--seed N"),
             "--max-iterations" => opts.max_iterations = args.next().and_then(|v| v.parse().ok()),
+            "--stall-iterations" => {
+                opts.stall_iterations = args.next().and_then(|v| v.parse().ok()).expect("--stall-iterations N")
+            }
             "--exact" => {
                 opts.exact = match args.next().as_deref() {
                     Some("never") => ExactMode::Never,
@@ -39,11 +43,15 @@ fn main() {
         let out = if inst.kind == TsplibKind::Gtsp {
             GtspProblem::new(inst.costs, inst.sets)
                 .and_then(|p| solve_gtsp(&p, &opts))
-                .map(|s| serde_json::json!({"length": s.length, "tour": s.configurations, "iterations": s.iterations}))
+                .map(|s| {
+                    serde_json::json!({"length": s.length, "tour": s.configurations, "iterations": s.iterations,
+                        "stop_rule": s.stop_rule.name(), "best_found_at_s": s.best_found_at_s})
+                })
         } else {
             solve(&Problem::new(inst.costs), &opts).map(|s| {
                 serde_json::json!({"length": s.length, "lower_bound": s.lower_bound, "optimal": s.optimal, "gap": s.gap,
-                    "tour": s.tour, "method": format!("{:?}", s.method), "iterations": s.iterations, "search_nodes": s.search_nodes})
+                    "tour": s.tour, "method": format!("{:?}", s.method), "iterations": s.iterations, "search_nodes": s.search_nodes,
+                    "stop_rule": s.stop_rule.name(), "best_found_at_s": s.best_found_at_s})
             })
         };
         let seconds = t0.elapsed().as_secs_f64();

@@ -503,13 +503,7 @@ impl Bnb<'_> {
 /// Each search node costs a few dozen O(n^2) 1-tree evaluations; the root ascent runs up to 50 n + 500.
 pub(crate) fn branch_and_bound(inst: &Instance, incumbent: Option<Vec<usize>>, deadline: Instant) -> ExactRun {
     let n = inst.n;
-    // Without an incumbent, any tour costs less than the sum of each node's dearest edge: a
-    // finite cut-off lets the (then unbounded) Lagrangian prune infeasible subproblems.
-    let any_tour = (0..n)
-        .map(|i| (0..n).map(|j| inst.c(i, j)).fold(0.0, f64::max))
-        .sum::<f64>()
-        + 1.0;
-    let ub = incumbent.as_ref().map_or(any_tour, |c| inst.cycle_cost(c));
+    let ub = cut_off(inst, incumbent.as_deref());
     let mut bnb = Bnb {
         inst,
         n,
@@ -609,4 +603,61 @@ pub(crate) fn root_bound(inst: &Instance, incumbent_cost: f64, deadline: Instant
         Ascent::Pruned => incumbent_cost,
         Ascent::TimedOut => 0.0,
     }
+}
+
+/// The incumbent's cost; without one, the sum of each node's dearest edge, which every tour
+/// undercuts: a finite cut-off lets the (then unbounded) Lagrangian prune infeasible subproblems.
+pub(crate) fn cut_off(inst: &Instance, incumbent: Option<&[usize]>) -> f64 {
+    let n = inst.n;
+    incumbent.map_or_else(
+        || {
+            (0..n)
+                .map(|i| (0..n).map(|j| inst.c(i, j)).fold(0.0, f64::max))
+                .sum::<f64>()
+                + 1.0
+        },
+        |c| inst.cycle_cost(c),
+    )
+}
+
+/// What the root's Lagrangian bound, the fast first check before any LP, concluded.
+pub(crate) enum Root {
+    /// No tour beats `cycle` (the incumbent, or a 1-tree that is a better tour); `None`: no tour at all.
+    Proven { cycle: Option<Vec<usize>> },
+    /// The bound, and the edge states left after reduced-cost elimination and propagation:
+    /// every tour cheaper than the incumbent uses only edges they allow.
+    Open { lower_bound: f64, state: Vec<EdgeState> },
+    /// The deadline passed before a bound was computed.
+    TimedOut,
+}
+
+/// Held-Karp ascent at the root, then reduced-cost edge elimination against the incumbent.
+///
+/// # Performance
+/// Up to 50 n + 500 1-tree evaluations of O(n^2), then one O(n^2) elimination pass.
+pub(crate) fn root_reduction(inst: &Instance, incumbent: Option<Vec<usize>>, deadline: Instant) -> Root {
+    let n = inst.n;
+    let ub = cut_off(inst, incumbent.as_deref());
+    let mut bnb = Bnb {
+        inst,
+        n,
+        w: vec![0.0; n * n],
+        ub,
+        best: incumbent,
+        nodes: 0,
+        deadline,
+    };
+    let mut pi = vec![0.0; n];
+    let mut mu = vec![0.0; inst.sets.len()];
+    let (lb, tree) = match bnb.ascent(&inst.state, &mut pi, &mut mu, true) {
+        Ascent::Open { lb, tree } => (lb, tree),
+        Ascent::Pruned => return Root::Proven { cycle: bnb.best },
+        Ascent::TimedOut => return Root::TimedOut,
+    };
+    let mut state = inst.state.clone();
+    bnb.eliminate(&mut state, &tree, lb);
+    if propagate(n, &inst.sets, &inst.member, &mut state).is_err() {
+        return Root::Proven { cycle: bnb.best };
+    }
+    Root::Open { lower_bound: lb, state }
 }

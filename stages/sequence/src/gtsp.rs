@@ -25,9 +25,10 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use crate::error::SequenceError;
+use crate::heuristic::Limits;
 use crate::matrix::CostMatrix;
 use crate::problem::Problem;
-use crate::{solve, SolveOptions};
+use crate::{solve, SolveOptions, StopRule};
 
 /// A GTSP instance: costs between configurations and the configurations of each task.
 #[derive(Debug, Clone, PartialEq)]
@@ -125,6 +126,11 @@ pub struct GtspSolution {
     pub length: f64,
     /// Kicks performed.
     pub iterations: u64,
+    /// Which stop rule ended the search (`Proven` only for three tasks or fewer, where the
+    /// configuration DP over the one cyclic order is exact).
+    pub stop_rule: StopRule,
+    /// Seconds from the start of the search until the returned tour was found.
+    pub best_found_at_s: f64,
 }
 
 /// How much independent per-pair configuration choices underestimate the executable cycle.
@@ -401,7 +407,8 @@ impl State<'_> {
     }
 }
 
-/// Solves a GTSP instance with the iterated local search until the time limit or `max_iterations` kicks.
+/// Solves a GTSP instance with the iterated local search until the time limit, `max_iterations`
+/// kicks or `stall_iterations` kicks in a row without a better tour.
 ///
 /// # Performance
 /// One kick costs O(m^2 |set|) for reinsertion plus O(m |set|^2) for the windowed DP.
@@ -420,8 +427,12 @@ fn solve_gtsp_from(
             message: format!("{} is not positive", opts.time_limit_s),
         });
     }
-    let deadline = Instant::now() + Duration::from_secs_f64(opts.time_limit_s);
-    let max_iterations = opts.max_iterations.unwrap_or(u64::MAX);
+    let started = Instant::now();
+    let limits = Limits {
+        deadline: started + Duration::from_secs_f64(opts.time_limit_s),
+        max_iterations: opts.max_iterations.unwrap_or(u64::MAX),
+        stall: opts.stall_iterations.max(1),
+    };
     let d = Dist { c: &problem.costs };
     let sets = &problem.sets;
     let m = sets.len();
@@ -450,9 +461,18 @@ fn solve_gtsp_from(
     let mut best = (st.order.clone(), st.nodes.clone(), cur);
     let mut iterations = 0;
     let mut since_best = 0;
-    while iterations < max_iterations && Instant::now() < deadline && m > 3 {
+    let mut since_better = 0;
+    let mut best_at = Instant::now();
+    let stop_rule = loop {
+        if m <= 3 {
+            break StopRule::Proven;
+        }
+        if let Some(rule) = limits.reached(iterations, since_better) {
+            break rule;
+        }
         iterations += 1;
         since_best += 1;
+        since_better += 1;
         let saved = (st.order.clone(), st.nodes.clone());
         if iterations % 2 == 0 && m >= 8 {
             let i = rng.random_range(0..m);
@@ -503,12 +523,14 @@ fn solve_gtsp_from(
             if len < best.2 - eps {
                 best = (st.order.clone(), st.nodes.clone(), cur);
                 since_best = 0;
+                since_better = 0;
+                best_at = Instant::now();
             }
         } else {
             st.order = saved.0;
             st.nodes = saved.1;
         }
-    }
+    };
     let (order, mut configurations, best_len) = best;
     let (polished, total) = cluster_optimisation(&d, sets, &order);
     if total < best_len - eps {
@@ -524,6 +546,8 @@ fn solve_gtsp_from(
         legs,
         length,
         iterations,
+        stop_rule,
+        best_found_at_s: best_at.saturating_duration_since(started).as_secs_f64(),
     })
 }
 

@@ -22,6 +22,7 @@ use rand_chacha::ChaCha8Rng;
 
 use crate::constraints::EdgeState;
 use crate::problem::Instance;
+use crate::StopRule;
 
 /// Neighbours kept per node, by shifted cost.
 const NEIGHBOURS_SHIFTED: usize = 10;
@@ -357,6 +358,36 @@ pub(crate) struct HeuristicRun {
     pub cycle: Vec<usize>,
     /// Kicks performed.
     pub iterations: u64,
+    /// Which limit ended the run.
+    pub stop: StopRule,
+    /// When `cycle` was found.
+    pub best_at: Instant,
+}
+
+/// When a local search stops: the first of a deadline, a number of kicks and a number of
+/// kicks in a row without a better tour.
+pub(crate) struct Limits {
+    /// Wall-clock end.
+    pub deadline: Instant,
+    /// Most kicks.
+    pub max_iterations: u64,
+    /// Most kicks in a row without a better tour.
+    pub stall: u64,
+}
+
+impl Limits {
+    /// The rule that ends a run after `iterations` kicks, `since` of them without improvement.
+    pub fn reached(&self, iterations: u64, since: u64) -> Option<StopRule> {
+        if iterations >= self.max_iterations {
+            Some(StopRule::IterationLimit)
+        } else if since >= self.stall {
+            Some(StopRule::Stalled)
+        } else if Instant::now() >= self.deadline {
+            Some(StopRule::TimeLimit)
+        } else {
+            None
+        }
+    }
 }
 
 /// Greedy-edge start on the shifted costs: candidate edges in increasing shifted cost (so
@@ -438,15 +469,14 @@ fn greedy_edges(s: &Shifted) -> Vec<usize> {
     order
 }
 
-/// Runs the iterated local search until `deadline` or `max_iterations` kicks.
+/// Runs the iterated local search until one of `limits` is reached.
 ///
 /// Deterministic for a given seed and number of kicks.
 pub(crate) fn iterated_local_search(
     shifted: &Shifted,
     start: Option<&[usize]>,
     seed: u64,
-    deadline: Instant,
-    max_iterations: u64,
+    limits: &Limits,
 ) -> HeuristicRun {
     let n = shifted.n;
     let order = start.map(|s| s.to_vec()).unwrap_or_else(|| greedy_edges(shifted));
@@ -454,6 +484,8 @@ pub(crate) fn iterated_local_search(
         return HeuristicRun {
             cycle: order,
             iterations: 0,
+            stop: StopRule::IterationLimit,
+            best_at: Instant::now(),
         };
     }
     let mut search = Search {
@@ -471,8 +503,14 @@ pub(crate) fn iterated_local_search(
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut saved = search.tour.clone();
     let mut iterations = 0;
-    while iterations < max_iterations && Instant::now() < deadline {
+    let mut since = 0;
+    let mut best_at = Instant::now();
+    let stop = loop {
+        if let Some(rule) = limits.reached(iterations, since) {
+            break rule;
+        }
         iterations += 1;
+        since += 1;
         saved.t.copy_from_slice(&search.tour.t);
         saved.pos.copy_from_slice(&search.tour.pos);
         search.gained = 0.0;
@@ -481,6 +519,10 @@ pub(crate) fn iterated_local_search(
         // Tracked incrementally: a full recomputation is n cache misses on large matrices.
         let cost = cur + delta - search.gained;
         if cost <= cur + shifted.eps * 1e-3 {
+            if cost < cur - shifted.eps {
+                since = 0;
+                best_at = Instant::now();
+            }
             cur = cost;
         } else {
             search.tour.t.copy_from_slice(&saved.t);
@@ -489,10 +531,12 @@ pub(crate) fn iterated_local_search(
         if iterations % 1024 == 0 {
             cur = shifted.cycle_cost(&search.tour.t);
         }
-    }
+    };
     HeuristicRun {
         cycle: search.tour.t.iter().map(|&v| v as usize).collect(),
         iterations,
+        stop,
+        best_at,
     }
 }
 

@@ -9,9 +9,11 @@
 //!   tool-change cost. Constraint files parse with [`parse_clusters`] and
 //!   [`parse_pairs`].
 //! * [`solve`]`(&Problem, &SolveOptions) -> Result<Solution, SequenceError>`:
-//!   Held-Karp DP for tiny instances, branch-and-bound with a Lagrangian
-//!   1-tree bound (proof of optimality) up to `exact_max_nodes`, iterated
-//!   local search beyond (with a Held-Karp root bound for the gap).
+//!   Held-Karp DP for tiny instances; up to `exact_max_nodes` the Lagrangian
+//!   1-tree bound as the fast first check, then branch and cut on the LP
+//!   relaxation (subtour and blossom cuts, `microlp`'s dual simplex) for the
+//!   proof of optimality; iterated local search beyond (with a Held-Karp root
+//!   bound for the gap). Every solve reports the [`StopRule`] that ended it.
 //! * [`solve_gtsp`]`(&GtspProblem, &SolveOptions) -> Result<GtspSolution, _>`:
 //!   one configuration per task; [`configuration_gap`] measures how much the
 //!   thesis' independent per-pair choice underestimates the executable cycle.
@@ -26,6 +28,7 @@
 //! fails with the reason.
 
 mod constraints;
+mod cut;
 mod error;
 mod exact;
 mod gtsp;
@@ -72,12 +75,16 @@ pub struct SolveOptions {
     pub seed: u64,
     /// Cap on heuristic kicks; set it for byte-identical results independent of machine speed.
     pub max_iterations: Option<u64>,
+    /// Stop rule: the local search ends after this many kicks in a row without a better tour.
+    pub stall_iterations: u64,
     /// Exact search policy.
     pub exact: ExactMode,
     /// Largest instance (nodes, incl. an open path's dummy) for which `Auto` searches exactly.
     pub exact_max_nodes: usize,
     /// Largest instance solved by dynamic programming.
     pub dp_max_nodes: usize,
+    /// Prove with branch and cut on the LP relaxation (true) or with the 1-tree branch-and-bound alone.
+    pub branch_and_cut: bool,
 }
 
 impl Default for SolveOptions {
@@ -86,15 +93,29 @@ impl Default for SolveOptions {
             time_limit_s: 10.0,
             seed: 0,
             max_iterations: None,
+            stall_iterations: DEFAULT_STALL_ITERATIONS,
             exact: ExactMode::Auto,
             exact_max_nodes: 200,
             dp_max_nodes: 12,
+            branch_and_cut: true,
         }
     }
 }
 
+/// Default of [`SolveOptions::stall_iterations`]: a 100-node, 20-set GTSP part makes about
+/// 20,000 kicks a second on one core, so a search that stopped improving ends within a
+/// quarter of a second; on a 1,000-node TSP the local search still finds a better tour every
+/// few hundred kicks long after it is within 0.5 % of LKH-3.
+pub const DEFAULT_STALL_ITERATIONS: u64 = 5000;
+
 impl SolveOptions {
     fn check(&self) -> Result<(), SequenceError> {
+        if self.stall_iterations == 0 {
+            return Err(SequenceError::BadParameter {
+                name: "stall_iterations",
+                message: "0 would stop before the first kick; expected at least 1".into(),
+            });
+        }
         if !(self.time_limit_s.is_finite() && self.time_limit_s > 0.0) {
             return Err(SequenceError::BadParameter {
                 name: "time_limit_s",
@@ -118,10 +139,37 @@ pub enum Method {
     Trivial,
     /// Held-Karp dynamic programming.
     DynamicProgramming,
-    /// Branch-and-bound with the Lagrangian 1-tree bound.
+    /// The Lagrangian 1-tree bound alone (root of a branch-and-bound), or branch-and-bound on it.
     BranchAndBound,
+    /// Branch and cut on the LP relaxation (subtour and blossom cuts).
+    BranchAndCut,
     /// Iterated local search (with the root bound).
     Heuristic,
+}
+
+/// Which stop rule ended a solve.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StopRule {
+    /// Optimality proven (exact method, or a bound that meets the tour).
+    Proven,
+    /// `time_limit_s` reached.
+    TimeLimit,
+    /// `stall_iterations` kicks in a row without a better tour.
+    Stalled,
+    /// `max_iterations` kicks performed.
+    IterationLimit,
+}
+
+impl StopRule {
+    /// The rule's name in tables and JSON.
+    pub fn name(self) -> &'static str {
+        match self {
+            StopRule::Proven => "proven",
+            StopRule::TimeLimit => "time_limit",
+            StopRule::Stalled => "stalled",
+            StopRule::IterationLimit => "iteration_limit",
+        }
+    }
 }
 
 /// A solved sequence.
@@ -147,6 +195,10 @@ pub struct Solution {
     pub iterations: u64,
     /// Branch-and-bound nodes processed.
     pub search_nodes: u64,
+    /// Which stop rule ended the solve.
+    pub stop_rule: StopRule,
+    /// Seconds from the start of the solve until the returned tour was found.
+    pub best_found_at_s: f64,
 }
 
 impl Solution {
@@ -158,11 +210,16 @@ impl Solution {
 
 /// Solves a constrained sequencing problem: exact with a proof when small enough, else heuristic.
 ///
+/// Stop rules: a proof of optimality ends the solve at once; otherwise it ends at
+/// `time_limit_s`, after `stall_iterations` kicks without a better tour, or after
+/// `max_iterations` kicks, whichever comes first, and reports the bound and gap it has.
+///
 /// # Performance
-/// n <= `dp_max_nodes`: O(2^n n^2). Up to `exact_max_nodes`: a short heuristic
-/// run then branch-and-bound (each node O(n^2) per subgradient step) for up to
-/// 60 % of `time_limit_s`, then local search from its best tour if unproven. Beyond:
-/// about 85 % of `time_limit_s` of local search, the rest on the root bound.
+/// n <= `dp_max_nodes`: O(2^n n^2). Up to `exact_max_nodes`: a short heuristic run, the
+/// Lagrangian 1-tree bound (which alone often proves the tour), then branch and cut on the
+/// edges the bound leaves (each LP re-solve a few dual simplex pivots) for up to 60 % of
+/// `time_limit_s`, then local search from its best tour if unproven. Beyond: local search
+/// for up to 85 % of `time_limit_s`, then the root bound for at most 15 % of it.
 pub fn solve(problem: &Problem, opts: &SolveOptions) -> Result<Solution, SequenceError> {
     opts.check()?;
     let started = Instant::now();
@@ -172,12 +229,21 @@ pub fn solve(problem: &Problem, opts: &SolveOptions) -> Result<Solution, Sequenc
     let infeasible = |how: &str| SequenceError::Infeasible {
         reason: format!("no tour satisfies all constraints ({how})"),
     };
+    let exact_end = |cycle: &[usize], method| {
+        let found = Found {
+            method,
+            stop_rule: StopRule::Proven,
+            found_at: Instant::now(),
+            ..Found::default()
+        };
+        finish(problem, &inst, cycle, None, started, found)
+    };
     if n <= 3 {
         let cycle: Vec<usize> = (0..n).collect();
         if n == 3 && !inst.is_feasible(&cycle) {
             return Err(infeasible("the only tour over three nodes violates them"));
         }
-        return finish(problem, &inst, &cycle, None, Method::Trivial, 0, 0);
+        return exact_end(&cycle, Method::Trivial);
     }
     let shifted = heuristic::Shifted::new(&inst);
     // Below 8 nodes the local-search moves degenerate: the DP is exact and instant there.
@@ -186,7 +252,7 @@ pub fn solve(problem: &Problem, opts: &SolveOptions) -> Result<Solution, Sequenc
         if !inst.is_feasible(&cycle) {
             return Err(infeasible("exhaustive dynamic programming"));
         }
-        return finish(problem, &inst, &cycle, None, Method::DynamicProgramming, 0, 0);
+        return exact_end(&cycle, Method::DynamicProgramming);
     }
     let exact_planned = match opts.exact {
         ExactMode::Auto => n <= opts.exact_max_nodes,
@@ -194,40 +260,41 @@ pub fn solve(problem: &Problem, opts: &SolveOptions) -> Result<Solution, Sequenc
         ExactMode::Never => false,
     };
     let budget = opts.time_limit_s;
-    let (h_deadline, h_iters) = if exact_planned {
-        (
-            started + Duration::from_secs_f64(0.1 * budget),
-            opts.max_iterations.unwrap_or((n * n / 100) as u64),
-        )
-    } else {
-        (
-            started + Duration::from_secs_f64(0.85 * budget),
-            opts.max_iterations.unwrap_or(u64::MAX),
-        )
+    let at = |share: f64| started + Duration::from_secs_f64(share * budget);
+    let limits = |deadline: Instant, max_iterations: u64| heuristic::Limits {
+        deadline,
+        max_iterations,
+        stall: opts.stall_iterations,
     };
-    let run = heuristic::iterated_local_search(&shifted, None, opts.seed, h_deadline, h_iters);
-    let incumbent = inst.is_feasible(&run.cycle).then_some(run.cycle);
+    let h_limits = if exact_planned {
+        limits(at(0.1), opts.max_iterations.unwrap_or((n * n / 100) as u64))
+    } else {
+        limits(at(0.85), opts.max_iterations.unwrap_or(u64::MAX))
+    };
+    let run = heuristic::iterated_local_search(&shifted, None, opts.seed, &h_limits);
+    let feasible_run = inst.is_feasible(&run.cycle);
+    let incumbent = feasible_run.then(|| run.cycle.clone());
     if exact_planned {
         // The search gets most of the budget; if it cannot finish, the local search resumes
         // from its best tour for the rest, and the search's bound stays the certificate.
         let search_deadline = match opts.exact {
             ExactMode::Always => deadline,
-            _ => started + Duration::from_secs_f64(0.6 * budget),
+            _ => at(0.6),
         };
-        let ex = exact::branch_and_bound(&inst, incumbent, search_deadline);
+        let ex = prove(&inst, incumbent, search_deadline, opts.branch_and_cut);
+        let found_at = ex.improved_at.unwrap_or(run.best_at);
         if ex.proven {
-            return match ex.cycle {
-                Some(cycle) => finish(
-                    problem,
-                    &inst,
-                    &cycle,
-                    None,
-                    Method::BranchAndBound,
-                    run.iterations,
-                    ex.nodes,
-                ),
-                None => Err(infeasible("proven by exhaustive branch-and-bound")),
+            let Some(cycle) = ex.cycle else {
+                return Err(infeasible("proven by exhaustive search"));
             };
+            let found = Found {
+                method: ex.method,
+                stop_rule: StopRule::Proven,
+                iterations: run.iterations,
+                search_nodes: ex.nodes,
+                found_at,
+            };
+            return finish(problem, &inst, &cycle, None, started, found);
         }
         let Some(best) = ex.cycle else {
             return Err(infeasible("none found within the time limit"));
@@ -235,28 +302,123 @@ pub fn solve(problem: &Problem, opts: &SolveOptions) -> Result<Solution, Sequenc
         let left = opts
             .max_iterations
             .map_or(u64::MAX, |m| m.saturating_sub(run.iterations));
-        let more = heuristic::iterated_local_search(&shifted, Some(&best), opts.seed, deadline, left);
-        let cycle = if inst.is_feasible(&more.cycle) && inst.cycle_cost(&more.cycle) < inst.cycle_cost(&best) {
-            more.cycle
+        let more = heuristic::iterated_local_search(&shifted, Some(&best), opts.seed, &limits(deadline, left));
+        let better = inst.is_feasible(&more.cycle) && inst.cycle_cost(&more.cycle) < inst.cycle_cost(&best);
+        let (cycle, found_at) = if better {
+            (more.cycle, more.best_at)
         } else {
-            best
+            (best, found_at)
         };
-        let iterations = run.iterations + more.iterations;
-        return finish(
-            problem,
-            &inst,
-            &cycle,
-            Some(ex.lower_bound),
-            Method::BranchAndBound,
-            iterations,
-            ex.nodes,
-        );
+        let found = Found {
+            method: ex.method,
+            stop_rule: more.stop,
+            iterations: run.iterations + more.iterations,
+            search_nodes: ex.nodes,
+            found_at,
+        };
+        return finish(problem, &inst, &cycle, Some(ex.lower_bound), started, found);
     }
     let Some(cycle) = incumbent else {
         return Err(infeasible("none found by the heuristic within the time limit"));
     };
-    let lb = exact::root_bound(&inst, inst.cycle_cost(&cycle), deadline);
-    finish(problem, &inst, &cycle, Some(lb), Method::Heuristic, run.iterations, 0)
+    // The bound gets what is left of the budget, at most 15 % of it.
+    let bound_deadline = deadline.min(Instant::now() + Duration::from_secs_f64(0.15 * budget));
+    let lb = exact::root_bound(&inst, inst.cycle_cost(&cycle), bound_deadline);
+    let found = Found {
+        method: Method::Heuristic,
+        stop_rule: run.stop,
+        iterations: run.iterations,
+        search_nodes: 0,
+        found_at: run.best_at,
+    };
+    finish(problem, &inst, &cycle, Some(lb), started, found)
+}
+
+/// Outcome of the exact search (1-tree check, then branch and cut).
+struct Proof {
+    cycle: Option<Vec<usize>>,
+    lower_bound: f64,
+    proven: bool,
+    nodes: u64,
+    method: Method,
+    improved_at: Option<Instant>,
+}
+
+/// The 1-tree bound as the fast first check, then branch and cut on the edges it leaves; the
+/// 1-tree branch-and-bound when `cuts` is off or should the LP solver fail.
+fn prove(inst: &Instance, incumbent: Option<Vec<usize>>, deadline: Instant, cuts: bool) -> Proof {
+    let given = incumbent.as_ref().map(|c| inst.cycle_cost(c));
+    let improved = |cycle: &Option<Vec<usize>>| {
+        let cost = cycle.as_ref().map(|c| inst.cycle_cost(c));
+        (cost.is_some() && (given.is_none() || cost < given)).then(Instant::now)
+    };
+    let (lower_bound, state) = match exact::root_reduction(inst, incumbent.clone(), deadline) {
+        exact::Root::Proven { cycle } => {
+            return Proof {
+                improved_at: improved(&cycle),
+                lower_bound: cycle.as_ref().map_or(f64::INFINITY, |c| inst.cycle_cost(c)),
+                cycle,
+                proven: true,
+                nodes: 1,
+                method: Method::BranchAndBound,
+            }
+        }
+        exact::Root::TimedOut => {
+            return Proof {
+                cycle: incumbent,
+                lower_bound: 0.0,
+                proven: false,
+                nodes: 0,
+                method: Method::BranchAndBound,
+                improved_at: None,
+            }
+        }
+        exact::Root::Open { lower_bound, state } => (lower_bound, state),
+    };
+    let ub = exact::cut_off(inst, incumbent.as_deref());
+    let run = cuts
+        .then(|| cut::branch_and_cut(inst, &state, incumbent.clone(), ub, deadline))
+        .flatten();
+    if let Some(run) = run {
+        return Proof {
+            lower_bound: if run.proven { run.lower_bound } else { run.lower_bound.max(lower_bound) },
+            cycle: run.cycle,
+            proven: run.proven,
+            nodes: run.nodes,
+            method: Method::BranchAndCut,
+            improved_at: run.improved_at,
+        };
+    }
+    let ex = exact::branch_and_bound(inst, incumbent, deadline);
+    Proof {
+        improved_at: improved(&ex.cycle),
+        cycle: ex.cycle,
+        lower_bound: ex.lower_bound.max(if ex.proven { f64::NEG_INFINITY } else { lower_bound }),
+        proven: ex.proven,
+        nodes: ex.nodes,
+        method: Method::BranchAndBound,
+    }
+}
+
+/// How a tour was obtained, for [`Solution`].
+struct Found {
+    method: Method,
+    stop_rule: StopRule,
+    iterations: u64,
+    search_nodes: u64,
+    found_at: Instant,
+}
+
+impl Default for Found {
+    fn default() -> Self {
+        Self {
+            method: Method::Trivial,
+            stop_rule: StopRule::Proven,
+            iterations: 0,
+            search_nodes: 0,
+            found_at: Instant::now(),
+        }
+    }
 }
 
 /// Maps an internal cycle back, re-checks every constraint and fills the solution.
@@ -265,9 +427,8 @@ fn finish(
     inst: &Instance,
     cycle: &[usize],
     lower_bound: Option<f64>,
-    method: Method,
-    iterations: u64,
-    search_nodes: u64,
+    started: Instant,
+    found: Found,
 ) -> Result<Solution, SequenceError> {
     let tour = inst.to_sequence(cycle);
     let legs = problem.check_sequence(&tour)?;
@@ -294,8 +455,10 @@ fn finish(
         lower_bound,
         gap,
         optimal,
-        method,
-        iterations,
-        search_nodes,
+        method: found.method,
+        iterations: found.iterations,
+        search_nodes: found.search_nodes,
+        stop_rule: if optimal { StopRule::Proven } else { found.stop_rule },
+        best_found_at_s: found.found_at.saturating_duration_since(started).as_secs_f64(),
     })
 }

@@ -87,7 +87,7 @@ use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 use spindle_motion::catalog::{ConnectionKind, Part as CatalogPart};
 use spindle_sequence::{
-    solve, solve_gtsp, Cluster, CostMatrix, Ends, ExactMode, GtspProblem, Method, Problem, SolveOptions,
+    solve, solve_gtsp, Cluster, CostMatrix, Ends, ExactMode, GtspProblem, Method, Problem, SolveOptions, StopRule,
 };
 use std::collections::{BTreeMap, BTreeSet};
 use std::sync::Arc;
@@ -119,6 +119,8 @@ pub struct Params {
     pub time_limit_s: f64,
     /// Cap on heuristic kicks per part, so that tours do not depend on machine speed.
     pub max_iterations: u64,
+    /// Stop rule: a part's local search ends after this many kicks in a row without a better tour.
+    pub stall_iterations: u64,
     /// Exact search policy: auto (exact up to exact_max_nodes), always, never.
     pub exact: Exact,
     /// Largest part (tasks, plus one for an open path) searched exactly under `auto`.
@@ -141,6 +143,7 @@ impl Default for Params {
         Self {
             time_limit_s: d.time_limit_s,
             max_iterations: d.max_iterations.unwrap_or(DEFAULT_MAX_ITERATIONS),
+            stall_iterations: d.stall_iterations,
             exact,
             exact_max_nodes: d.exact_max_nodes,
             dp_max_nodes: d.dp_max_nodes,
@@ -155,6 +158,7 @@ impl Params {
             time_limit_s: self.time_limit_s,
             seed,
             max_iterations: Some(self.max_iterations),
+            stall_iterations: self.stall_iterations,
             exact: match self.exact {
                 Exact::Auto => ExactMode::Auto,
                 Exact::Always => ExactMode::Always,
@@ -162,6 +166,7 @@ impl Params {
             },
             exact_max_nodes: self.exact_max_nodes,
             dp_max_nodes: self.dp_max_nodes,
+            ..SolveOptions::default()
         }
     }
 }
@@ -1031,6 +1036,7 @@ fn method_name(m: Method) -> &'static str {
         Method::Trivial => "trivial",
         Method::DynamicProgramming => "dynamic_programming",
         Method::BranchAndBound => "branch_and_bound",
+        Method::BranchAndCut => "branch_and_cut",
         Method::Heuristic => "heuristic",
     }
 }
@@ -1081,6 +1087,7 @@ impl PreparedStage for Prepared {
             lower_bound: s.lower_bound,
             optimal: s.optimal,
             method: method_name(s.method),
+            stop_rule: s.stop_rule,
             task_times: &times,
             dropped: built.dropped.len(),
             reference_s,
@@ -1425,6 +1432,7 @@ impl Prepared {
         });
         let length: f64 = times.iter().sum();
         let lower_bound = bound.min(length);
+        let optimal = lower_bound >= length * (1.0 - 1e-12);
         let tour = Sequenced {
             tasks: s.order.iter().map(|&t| tasks[t]).collect(),
             clusters: vec![None; n],
@@ -1433,8 +1441,9 @@ impl Prepared {
             closed: true,
             length,
             lower_bound,
-            optimal: lower_bound >= length * (1.0 - 1e-12),
+            optimal,
             method: "gtsp_heuristic",
+            stop_rule: if optimal { StopRule::Proven } else { s.stop_rule },
             task_times: &task_times,
             dropped: dropped.len(),
             reference_s,
@@ -1458,6 +1467,8 @@ struct Sequenced<'a> {
     lower_bound: f64,
     optimal: bool,
     method: &'static str,
+    /// Which stop rule ended the part's solve.
+    stop_rule: StopRule,
     /// Time spent in each task, by task id (absent: none).
     task_times: &'a BTreeMap<String, f64>,
     dropped: usize,
@@ -1515,6 +1526,7 @@ impl Sequenced<'_> {
             Arc::new(Float64Array::from(vec![gap])),
             Arc::new(BooleanArray::from(vec![self.optimal])),
             Arc::new(StringArray::from(vec![self.method])),
+            Arc::new(StringArray::from(vec![self.stop_rule.name()])),
             Arc::new(Int64Array::from(vec![n as i64])),
             Arc::new(Int64Array::from(vec![self.dropped as i64])),
             Arc::new(Float64Array::from(vec![self.reference_s.map(with_tasks)])),
