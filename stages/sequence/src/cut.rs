@@ -18,8 +18,9 @@
 //!   Hong (1980): handles are the components of the fractional edges, teeth
 //!   the edges at 1 leaving them.
 //!
-//! Nodes are branched on the edge whose value is closest to 1/2 and explored
-//! best bound first; an integral LP solution without violated cuts is a tour
+//! Nodes are branched on an edge by strong branching (of the few edges
+//! closest to 1/2, the one whose children's LPs raise the bound most) and
+//! explored best bound first; an integral LP solution without violated cuts is a tour
 //! and becomes the incumbent.
 //!
 //! The LP solver is `microlp`'s dual simplex: every cut and every branching
@@ -40,6 +41,8 @@ const INT_EPS: f64 = 1e-6;
 const CUT_EPS: f64 = 1e-4;
 /// Most cuts added to one LP per separation round.
 const CUTS_PER_ROUND: usize = 60;
+/// Edges tried by strong branching at each node.
+const BRANCH_CANDIDATES: usize = 5;
 
 /// Outcome of the branch and cut.
 pub(crate) struct CutRun {
@@ -159,6 +162,40 @@ impl Search<'_> {
         }
     }
 
+    /// Strong branching: of the [`BRANCH_CANDIDATES`] edges closest to 1/2, the one whose two
+    /// children (edge fixed out, edge fixed in) raise the smaller bound most; its children,
+    /// infeasible ones left out. `None` when the LP solver stops.
+    fn strong_branch(&self, lp: &Solution, x: &[f64], bound: f64) -> Option<Vec<Open>> {
+        let mut cands: Vec<usize> = (0..x.len()).filter(|&e| x[e] > INT_EPS && x[e] < 1.0 - INT_EPS).collect();
+        cands.sort_by(|&a, &b| (x[a] - 0.5).abs().total_cmp(&(x[b] - 0.5).abs()).then(a.cmp(&b)));
+        let mut best: Option<(f64, Vec<Open>)> = None;
+        for &e in cands.iter().take(BRANCH_CANDIDATES) {
+            let mut children = Vec::with_capacity(2);
+            let mut rise = [f64::INFINITY; 2];
+            for (k, val) in [0.0, 1.0].into_iter().enumerate() {
+                match settle(lp.clone().fix_var(self.vars[e], val)) {
+                    Some(Ok(child)) => {
+                        let b = child.objective().max(bound);
+                        rise[k] = b - bound;
+                        if !self.can_prune(b) {
+                            children.push(Open { bound: b, lp: child });
+                        }
+                    }
+                    Some(Err(())) => {}
+                    None => return None,
+                }
+            }
+            let score = rise[0].min(rise[1]) * 1e3 + rise[0].max(rise[1]).min(1e300) * 1e-3;
+            if best.as_ref().is_none_or(|(s, _)| score > *s) {
+                best = Some((score, children));
+            }
+            if Instant::now() >= self.deadline {
+                break;
+            }
+        }
+        Some(best.map_or_else(Vec::new, |(_, c)| c))
+    }
+
     /// An integral LP point without violated subtour cuts is a tour.
     fn record(&mut self, x: &[f64]) {
         let n = self.inst.n;
@@ -229,7 +266,7 @@ impl Search<'_> {
                 sets.push(comp.iter().map(|&c| c == k).collect());
             }
         } else {
-            sets = stoer_wagner_cuts(n, w, 2.0 - CUT_EPS);
+            sets = self.shrunk_min_cuts(x);
         }
         let mut seen: Vec<Vec<bool>> = Vec::new();
         let mut cuts = Vec::new();
@@ -248,6 +285,51 @@ impl Search<'_> {
             seen.push(s);
         }
         cuts
+    }
+
+    /// Stoer-Wagner phase cuts below 2 on the support graph with every edge at 1 shrunk: exact,
+    /// since with the degree equations a violated cut separating the ends u, v of such an edge
+    /// stays violated when v joins u's side (x(delta(S + v)) = x(delta(S)) + 2 - 2 x(v, S)).
+    fn shrunk_min_cuts(&self, x: &[f64]) -> Vec<Vec<bool>> {
+        let n = self.inst.n;
+        let mut root: Vec<usize> = (0..n).collect();
+        fn find(root: &mut [usize], mut v: usize) -> usize {
+            while root[v] != v {
+                root[v] = root[root[v]];
+                v = root[v];
+            }
+            v
+        }
+        for (e, &(a, b)) in self.edges.iter().enumerate() {
+            if x[e] >= 1.0 - INT_EPS {
+                let (ra, rb) = (find(&mut root, a), find(&mut root, b));
+                root[ra.max(rb)] = ra.min(rb);
+            }
+        }
+        let mut group = vec![usize::MAX; n];
+        let mut members: Vec<Vec<usize>> = Vec::new();
+        for v in 0..n {
+            let r = find(&mut root, v);
+            if group[r] == usize::MAX {
+                group[r] = members.len();
+                members.push(Vec::new());
+            }
+            group[v] = group[r];
+            members[group[v]].push(v);
+        }
+        let m = members.len();
+        let mut w = vec![0.0; m * m];
+        for (e, &(a, b)) in self.edges.iter().enumerate() {
+            let (ga, gb) = (group[a], group[b]);
+            if ga != gb && x[e] > INT_EPS {
+                w[ga * m + gb] += x[e];
+                w[gb * m + ga] += x[e];
+            }
+        }
+        stoer_wagner_cuts(m, w, 2.0 - CUT_EPS)
+            .into_iter()
+            .map(|inside| (0..n).map(|v| inside[group[v]]).collect())
+            .collect()
     }
 
     /// Blossoms by the odd-component heuristic: handles from the fractional edges, teeth at 1.
@@ -501,23 +583,11 @@ pub(crate) fn branch_and_cut(
         if nodes == 1 {
             root_bound = bound;
         }
-        let branch = (0..x.len())
-            .filter(|&e| x[e] > INT_EPS && x[e] < 1.0 - INT_EPS)
-            .min_by(|&a, &b| (x[a] - 0.5).abs().total_cmp(&(x[b] - 0.5).abs()))
-            .expect("a fractional point has a fractional edge");
-        for val in [1.0, 0.0] {
-            match settle(lp.clone().fix_var(search.vars[branch], val)) {
-                Some(Ok(child)) => open.push(Open {
-                    bound: child.objective().max(bound),
-                    lp: child,
-                }),
-                Some(Err(())) => {}
-                None => {
-                    let lb = open.iter().map(|o| o.bound).fold(bound, f64::min).max(root_bound);
-                    return Some(stopped(search, lb, nodes));
-                }
-            }
-        }
+        let Some(children) = search.strong_branch(&lp, &x, bound) else {
+            let lb = open.iter().map(|o| o.bound).fold(bound, f64::min).max(root_bound);
+            return Some(stopped(search, lb, nodes));
+        };
+        open.extend(children);
     }
     Some(CutRun {
         lower_bound: search.ub,

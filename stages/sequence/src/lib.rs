@@ -267,7 +267,8 @@ pub fn solve(problem: &Problem, opts: &SolveOptions) -> Result<Solution, Sequenc
         stall: opts.stall_iterations,
     };
     let h_limits = if exact_planned {
-        limits(at(0.1), opts.max_iterations.unwrap_or((n * n / 100) as u64))
+        // A tour that is already optimal lets the bound eliminate the most edges.
+        limits(at(0.1), opts.max_iterations.unwrap_or((n * n / 100).max(20 * n) as u64))
     } else {
         limits(at(0.85), opts.max_iterations.unwrap_or(u64::MAX))
     };
