@@ -21,7 +21,17 @@ fn solve_json(args: &[&str]) -> serde_json::Value {
     let mut objects = serde_json::Deserializer::from_str(&text).into_iter::<serde_json::Value>();
     let first = objects.next().expect("one JSON object").expect("valid JSON");
     assert!(objects.next().is_none(), "exactly one JSON object on stdout: {text}");
-    for key in ["n", "length", "lower_bound", "optimal", "gap", "tour", "seconds"] {
+    for key in [
+        "n",
+        "length",
+        "lower_bound",
+        "optimal",
+        "gap",
+        "tour",
+        "seconds",
+        "best_found_at_s",
+        "stop_rule",
+    ] {
         assert!(first.get(key).is_some(), "key {key} in {first}");
     }
     first
@@ -93,6 +103,7 @@ fn tsplib_instances_reach_published_optima_with_proof() {
         assert_eq!(v["optimal"], true, "{name}: proven optimal");
         assert_eq!(v["lower_bound"].as_f64(), Some(optimum), "{name}");
         assert_eq!(v["gap"].as_f64(), Some(0.0), "{name}");
+        assert_eq!(v["stop_rule"], "proven", "{name}");
     }
 }
 
@@ -131,6 +142,31 @@ fn gtsp_instance_reaches_its_reference_value() {
         "{}",
         stdout(&text)
     );
+}
+
+/// Issue 18: without an iteration cap, a 100-node, 20-set GTSP stops by the
+/// stall rule long before its time limit, at the reference value, and says so.
+#[test]
+fn gtsp_20kroa100_stops_by_the_stall_rule_at_its_reference_value() {
+    let Some(shared) = shared_datasets() else {
+        return;
+    };
+    let path = shared.join("gtsp/20kroA100.gtsp");
+    let v = solve_json(&[path.to_str().unwrap(), "--time-limit", "600", "--seed", "1"]);
+    assert_eq!(
+        v["length"].as_f64(),
+        Some(9711.0),
+        "GTSPLIB reference value of 20kroA100"
+    );
+    assert_eq!(v["stop_rule"], "stalled", "{v}");
+    let (found, seconds) = (v["best_found_at_s"].as_f64().unwrap(), v["seconds"].as_f64().unwrap());
+    assert!(
+        found <= seconds && seconds < 600.0,
+        "best found at {found} s of {seconds} s"
+    );
+    println!("20kroA100: 9711 found at {found:.3} s, stopped by the stall rule at {seconds:.3} s");
+    let lb = v["lower_bound"].as_f64().unwrap();
+    assert!(lb > 0.0 && lb <= 9711.0 && v["gap"].as_f64().unwrap() >= 0.0);
 }
 
 /// A 10-node grid-like matrix whose plain optimum breaks the constraints below.

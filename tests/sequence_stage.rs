@@ -1787,3 +1787,74 @@ fn tool_changes_between_clusters_are_paid_on_the_legs_that_change_tool() {
         errors["p"]
     );
 }
+
+/// part -> the summary's stop_rule.
+fn stop_rules(out: &Path) -> BTreeMap<String, String> {
+    let mut m = BTreeMap::new();
+    for b in read_parquet(&out.join("tour_summary.parquet")).unwrap() {
+        let part = column::<StringArray>(&b, "part");
+        let rule = column::<StringArray>(&b, "stop_rule");
+        for i in 0..b.num_rows() {
+            m.insert(part.value(i).to_string(), rule.value(i).to_string());
+        }
+    }
+    m
+}
+
+/// Issue 18: each part's summary names the stop rule that ended its solve:
+/// a proof, the iteration cap, or the stall rule, deterministically.
+#[test]
+fn every_part_reports_the_stop_rule_that_ended_its_solve() {
+    let dir = tempfile::tempdir().unwrap();
+    let parts = [
+        GenPart {
+            id: "p_small",
+            points: random_points("s", 14, 3),
+            infeasible: vec![],
+            constraints: vec![],
+        },
+        GenPart {
+            id: "p_large",
+            points: random_points("l", 150, 5),
+            infeasible: vec![],
+            constraints: vec![],
+        },
+    ];
+    // Beyond exact_max_nodes the large part is left to the local search.
+    let (rc, capped) = run_with_params(
+        dir.path(),
+        "capped",
+        &parts,
+        "exact_max_nodes = 20\nmax_iterations = 40\nstall_iterations = 100000",
+    );
+    assert_eq!(rc, 0);
+    let rules = stop_rules(&capped);
+    assert_eq!(rules["p_small"], "proven");
+    assert_eq!(rules["p_large"], "iteration_limit");
+    let (rc, stalled) = run_with_params(
+        dir.path(),
+        "stalled",
+        &parts,
+        "exact_max_nodes = 20\nmax_iterations = 1000000\nstall_iterations = 30\ntime_limit_s = 600.0",
+    );
+    assert_eq!(rc, 0);
+    let sums = summaries(&stalled);
+    assert_eq!(stop_rules(&stalled)["p_large"], "stalled");
+    let (cycle, bound, optimal, _) = sums["p_large"];
+    assert!(
+        !optimal && bound > 0.0 && bound < cycle,
+        "bound {bound} and gap reported"
+    );
+    let (rc, again) = run_with_params(
+        dir.path(),
+        "again",
+        &parts,
+        "exact_max_nodes = 20\nmax_iterations = 1000000\nstall_iterations = 30\ntime_limit_s = 600.0",
+    );
+    assert_eq!(rc, 0);
+    assert_eq!(
+        std::fs::read(stalled.join("tours.parquet")).unwrap(),
+        std::fs::read(again.join("tours.parquet")).unwrap(),
+        "the stall rule counts kicks: byte-identical tours"
+    );
+}

@@ -120,7 +120,12 @@ impl Search<'_> {
     }
 
     fn add(&self, lp: Solution, cut: &Cut) -> Option<Result<Solution, ()>> {
-        let expr: LinearExpr = cut.terms.iter().map(|&(e, c)| (self.vars[e], c)).collect::<Vec<_>>().into();
+        let expr: LinearExpr = cut
+            .terms
+            .iter()
+            .map(|&(e, c)| (self.vars[e], c))
+            .collect::<Vec<_>>()
+            .into();
         let op = if cut.ge { ComparisonOp::Ge } else { ComparisonOp::Le };
         settle(lp.add_constraint(expr, op, cut.rhs))
     }
@@ -136,7 +141,12 @@ impl Search<'_> {
                 return Node::Pruned;
             }
             let x = self.values(&lp);
-            let mut cuts: Vec<Cut> = self.pool.iter().filter(|c| c.violation(&x) > CUT_EPS).cloned().collect();
+            let mut cuts: Vec<Cut> = self
+                .pool
+                .iter()
+                .filter(|c| c.violation(&x) > CUT_EPS)
+                .cloned()
+                .collect();
             if cuts.is_empty() {
                 cuts = self.subtour_cuts(&x);
                 if cuts.is_empty() {
@@ -166,7 +176,9 @@ impl Search<'_> {
     /// children (edge fixed out, edge fixed in) raise the smaller bound most; its children,
     /// infeasible ones left out. `None` when the LP solver stops.
     fn strong_branch(&self, lp: &Solution, x: &[f64], bound: f64) -> Option<Vec<Open>> {
-        let mut cands: Vec<usize> = (0..x.len()).filter(|&e| x[e] > INT_EPS && x[e] < 1.0 - INT_EPS).collect();
+        let mut cands: Vec<usize> = (0..x.len())
+            .filter(|&e| x[e] > INT_EPS && x[e] < 1.0 - INT_EPS)
+            .collect();
         cands.sort_by(|&a, &b| (x[a] - 0.5).abs().total_cmp(&(x[b] - 0.5).abs()).then(a.cmp(&b)));
         let mut best: Option<(f64, Vec<Open>)> = None;
         for &e in cands.iter().take(BRANCH_CANDIDATES) {

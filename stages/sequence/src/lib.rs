@@ -382,7 +382,11 @@ fn prove(inst: &Instance, incumbent: Option<Vec<usize>>, deadline: Instant, cuts
         .flatten();
     if let Some(run) = run {
         return Proof {
-            lower_bound: if run.proven { run.lower_bound } else { run.lower_bound.max(lower_bound) },
+            lower_bound: if run.proven {
+                run.lower_bound
+            } else {
+                run.lower_bound.max(lower_bound)
+            },
             cycle: run.cycle,
             proven: run.proven,
             nodes: run.nodes,
@@ -394,7 +398,9 @@ fn prove(inst: &Instance, incumbent: Option<Vec<usize>>, deadline: Instant, cuts
     Proof {
         improved_at: improved(&ex.cycle),
         cycle: ex.cycle,
-        lower_bound: ex.lower_bound.max(if ex.proven { f64::NEG_INFINITY } else { lower_bound }),
+        lower_bound: ex
+            .lower_bound
+            .max(if ex.proven { f64::NEG_INFINITY } else { lower_bound }),
         proven: ex.proven,
         nodes: ex.nodes,
         method: Method::BranchAndBound,

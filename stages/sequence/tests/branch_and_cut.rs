@@ -22,7 +22,10 @@ fn points(n: usize, seed: u64, clustered: bool) -> Vec<(f64, f64)> {
         .map(|_| {
             if clustered {
                 let (cx, cy) = centres[rng.random_range(0..centres.len())];
-                (cx + rng.random_range(-600.0..600.0), cy + rng.random_range(-600.0..600.0))
+                (
+                    cx + rng.random_range(-600.0..600.0),
+                    cy + rng.random_range(-600.0..600.0),
+                )
             } else {
                 (
                     rng.random_range(0.0..10_000.0f64).round(),
@@ -63,7 +66,10 @@ fn proven(name: &str, problem: &Problem) -> f64 {
     assert!(s.optimal, "{name}: not proven, bound {} gap {}", s.lower_bound, s.gap);
     assert_eq!(s.stop_rule, StopRule::Proven);
     assert_eq!(s.lower_bound, s.length);
-    assert_eq!(problem.check_sequence(&s.tour).expect("feasible").iter().sum::<f64>(), s.length);
+    assert_eq!(
+        problem.check_sequence(&s.tour).expect("feasible").iter().sum::<f64>(),
+        s.length
+    );
     assert!(s.best_found_at_s <= t0.elapsed().as_secs_f64());
     s.length
 }
@@ -76,9 +82,18 @@ fn uniform_150_nodes_proven() {
 #[test]
 #[ignore = "seconds per instance: run with --ignored"]
 fn uniform_and_clustered_175_to_200_nodes_proven() {
-    for (n, seed, clustered) in [(175, 1, false), (200, 2, false), (200, 3, false), (200, 4, true), (150, 5, true)] {
+    for (n, seed, clustered) in [
+        (175, 1, false),
+        (200, 2, false),
+        (200, 3, false),
+        (200, 4, true),
+        (150, 5, true),
+    ] {
         let kind = if clustered { "clu" } else { "uni" };
-        proven(&format!("{kind}{n}/seed {seed}"), &Problem::new(euc_2d(&points(n, seed, clustered))));
+        proven(
+            &format!("{kind}{n}/seed {seed}"),
+            &Problem::new(euc_2d(&points(n, seed, clustered))),
+        );
     }
 }
 
@@ -172,5 +187,8 @@ fn gtsp_100_nodes_20_sets_stops_by_the_stall_rule() {
     assert_eq!(a.stop_rule, StopRule::Stalled);
     assert!(a.iterations >= opts.stall_iterations);
     let b = solve_gtsp(&p, &opts).expect("solves");
-    assert_eq!((a.order, a.configurations, a.iterations), (b.order, b.configurations, b.iterations));
+    assert_eq!(
+        (a.order, a.configurations, a.iterations),
+        (b.order, b.configurations, b.iterations)
+    );
 }
