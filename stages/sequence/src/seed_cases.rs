@@ -173,3 +173,33 @@ pub fn table_11_clusters() -> Vec<Cluster> {
         })
         .collect()
 }
+
+/// A seeded TSPLIB-class instance (EUC_2D: nint of the distance) of `n` points in a
+/// 10^4 square: uniform, or `clustered` in squares of side 1,200 around n / 10 centres.
+pub fn random_euclidean(n: usize, seed: u64, clustered: bool) -> CostMatrix {
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let centres: Vec<(f64, f64)> = (0..(n / 10).max(1))
+        .map(|_| (rng.random_range(0.0..10_000.0), rng.random_range(0.0..10_000.0)))
+        .collect();
+    let pts: Vec<(f64, f64)> = (0..n)
+        .map(|_| {
+            if clustered {
+                let (cx, cy) = centres[rng.random_range(0..centres.len())];
+                (
+                    cx + rng.random_range(-600.0..600.0),
+                    cy + rng.random_range(-600.0..600.0),
+                )
+            } else {
+                (
+                    rng.random_range(0.0..10_000.0f64).round(),
+                    rng.random_range(0.0..10_000.0f64).round(),
+                )
+            }
+        })
+        .collect();
+    CostMatrix::from_fn(n, |i, j| {
+        ((pts[i].0 - pts[j].0).hypot(pts[i].1 - pts[j].1) + 0.5).floor()
+    })
+    .expect("distances are finite")
+}

@@ -6,43 +6,8 @@
 //! The 200-node proofs take seconds each and run behind `#[ignore]`:
 //! `cargo test --release -p spindle-sequence --test branch_and_cut -- --ignored --nocapture`
 
-use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
-use spindle_sequence::{
-    solve, solve_gtsp, Cluster, CostMatrix, ExactMode, GtspProblem, Method, Problem, SolveOptions, StopRule,
-};
-
-/// Seeded points: uniform in a 10^4 square, or (clustered) around n / 10 centres.
-fn points(n: usize, seed: u64, clustered: bool) -> Vec<(f64, f64)> {
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let centres: Vec<(f64, f64)> = (0..(n / 10).max(1))
-        .map(|_| (rng.random_range(0.0..10_000.0), rng.random_range(0.0..10_000.0)))
-        .collect();
-    (0..n)
-        .map(|_| {
-            if clustered {
-                let (cx, cy) = centres[rng.random_range(0..centres.len())];
-                (
-                    cx + rng.random_range(-600.0..600.0),
-                    cy + rng.random_range(-600.0..600.0),
-                )
-            } else {
-                (
-                    rng.random_range(0.0..10_000.0f64).round(),
-                    rng.random_range(0.0..10_000.0f64).round(),
-                )
-            }
-        })
-        .collect()
-}
-
-/// TSPLIB EUC_2D costs (nearest integer) between `pts`.
-fn euc_2d(pts: &[(f64, f64)]) -> CostMatrix {
-    CostMatrix::from_fn(pts.len(), |i, j| {
-        ((pts[i].0 - pts[j].0).hypot(pts[i].1 - pts[j].1) + 0.5).floor()
-    })
-    .expect("finite costs")
-}
+use spindle_sequence::seed_cases::random_euclidean;
+use spindle_sequence::{solve, solve_gtsp, Cluster, ExactMode, GtspProblem, Method, Problem, SolveOptions, StopRule};
 
 fn proven(name: &str, problem: &Problem) -> f64 {
     let t0 = std::time::Instant::now();
@@ -76,7 +41,7 @@ fn proven(name: &str, problem: &Problem) -> f64 {
 
 #[test]
 fn uniform_150_nodes_proven() {
-    proven("uni150", &Problem::new(euc_2d(&points(150, 150, false))));
+    proven("uni150", &Problem::new(random_euclidean(150, 150, false)));
 }
 
 #[test]
@@ -92,15 +57,14 @@ fn uniform_and_clustered_175_to_200_nodes_proven() {
         let kind = if clustered { "clu" } else { "uni" };
         proven(
             &format!("{kind}{n}/seed {seed}"),
-            &Problem::new(euc_2d(&points(n, seed, clustered))),
+            &Problem::new(random_euclidean(n, seed, clustered)),
         );
     }
 }
 
 /// 60 points, 6 clusters of 10 plus one super-cluster, forced and forbidden connections.
 fn constrained(seed: u64) -> Problem {
-    let pts = points(60, seed, false);
-    let mut p = Problem::new(euc_2d(&pts));
+    let mut p = Problem::new(random_euclidean(60, seed, false));
     p.clusters = (0..6)
         .map(|k| Cluster {
             nodes: (10 * k..10 * k + 10).collect(),
@@ -144,7 +108,7 @@ fn cuts_agree_with_the_one_tree_search_on_clustered_constrained_instances() {
 
 #[test]
 fn heuristic_stops_when_stalled_and_says_so() {
-    let p = Problem::new(euc_2d(&points(400, 7, false)));
+    let p = Problem::new(random_euclidean(400, 7, false));
     let opts = SolveOptions {
         time_limit_s: 600.0,
         stall_iterations: 300,
@@ -168,9 +132,8 @@ fn heuristic_stops_when_stalled_and_says_so() {
 
 #[test]
 fn gtsp_100_nodes_20_sets_stops_by_the_stall_rule() {
-    let pts = points(100, 11, false);
     let sets: Vec<Vec<usize>> = (0..20).map(|k| (0..100).filter(|v| v % 20 == k).collect()).collect();
-    let p = GtspProblem::new(euc_2d(&pts), sets).expect("valid sets");
+    let p = GtspProblem::new(random_euclidean(100, 11, false), sets).expect("valid sets");
     let opts = SolveOptions {
         time_limit_s: 600.0,
         ..Default::default()

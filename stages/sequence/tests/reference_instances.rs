@@ -11,6 +11,9 @@ fn read(rel: &str) -> Option<String> {
     let path = format!("{DATASETS}/{rel}");
     match std::fs::read_to_string(&path) {
         Ok(t) => Some(t),
+        Err(_) if std::env::var_os("CI").is_some() => {
+            panic!("{path} not found and CI is set: the shared datasets are required")
+        }
         Err(_) => {
             println!("skipping: {path} not found (shared datasets absent)");
             None

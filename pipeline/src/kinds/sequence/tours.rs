@@ -71,9 +71,12 @@
 //! every such execution collides), so the two methods compare on every such
 //! part.
 //!
-//! Results are deterministic: the solver is seeded from the stage seed and
-//! its heuristic capped by `max_iterations`; only a branch-and-bound that
-//! hits `time_limit_s` without a proof depends on machine speed.
+//! Each part stops by the solver's rules (a proof, `time_limit_s`,
+//! `stall_iterations` kicks without a better tour, `max_iterations` kicks)
+//! and its summary's `stop_rule` says which fired. Results are
+//! deterministic: the solver is seeded from the stage seed, and the kick
+//! counts of the stall and iteration rules do not depend on time; only a
+//! search that hits `time_limit_s` depends on machine speed.
 
 use crate::data::{f64_col, group_rows, i64_col, str_col, take_rows, Fingerprint, InputData, TableInput};
 use crate::kinds::batch;
