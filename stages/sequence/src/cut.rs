@@ -360,27 +360,29 @@ impl Search<'_> {
         let count = comp.iter().copied().max().map_or(0, |m| m + 1);
         let mut cuts = Vec::new();
         for k in 0..count {
-            let inside: Vec<bool> = comp.iter().map(|&c| c == k).collect();
+            let mut inside: Vec<bool> = comp.iter().map(|&c| c == k).collect();
+            if inside.iter().filter(|&&b| b).count() < 3 {
+                continue;
+            }
+            // Two teeth meeting outside the handle: that node joins the handle and both teeth
+            // go, which keeps their number odd (Grötschel & Holland 1991).
+            let teeth = loop {
+                let teeth: Vec<usize> = (0..self.edges.len())
+                    .filter(|&e| x[e] >= 1.0 - INT_EPS && inside[self.edges[e].0] != inside[self.edges[e].1])
+                    .collect();
+                let mut outer = vec![0u8; n];
+                for &e in &teeth {
+                    let (a, b) = self.edges[e];
+                    outer[if inside[a] { b } else { a }] += 1;
+                }
+                match outer.iter().position(|&c| c >= 2) {
+                    Some(w) => inside[w] = true,
+                    None => break teeth,
+                }
+            };
             let size = inside.iter().filter(|&&b| b).count();
-            if size < 3 {
-                continue;
-            }
-            let teeth: Vec<usize> = (0..self.edges.len())
-                .filter(|&e| x[e] >= 1.0 - INT_EPS && inside[self.edges[e].0] != inside[self.edges[e].1])
-                .collect();
             let k_teeth = teeth.len();
-            if k_teeth < 3 || k_teeth % 2 == 0 {
-                continue;
-            }
-            let mut used = vec![false; n];
-            let disjoint = teeth.iter().all(|&e| {
-                let (a, b) = self.edges[e];
-                let fresh = !used[a] && !used[b];
-                used[a] = true;
-                used[b] = true;
-                fresh
-            });
-            if !disjoint {
+            if k_teeth < 3 || k_teeth % 2 == 0 || size + 1 >= n {
                 continue;
             }
             let mut terms: Vec<(usize, f64)> = (0..self.edges.len())
