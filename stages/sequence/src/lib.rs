@@ -19,6 +19,9 @@
 //!   thesis' independent per-pair choice underestimates the executable cycle.
 //! * [`SolveOptions`] is the stage's serde parameter struct
 //!   (`deny_unknown_fields`, thesis-scale defaults).
+//! * [`presolve`]: the tasks no tour can visit, the renumbering of the rest,
+//!   the configurations a collision-free tour can use and the task-level
+//!   relaxation of a configuration part, for the `sequence` stage's adapter.
 //! * [`seed_cases`]: our own 22-point case of thesis 4.2 (Tables 9-10), the
 //!   19-position real case of 4.3 (Table 11) with stand-in costs, and a seeded
 //!   tasks x configurations GTSP generator, for tests, benches and demos.
@@ -35,6 +38,7 @@ mod gtsp;
 mod heuristic;
 mod lists;
 mod matrix;
+pub mod presolve;
 mod problem;
 pub mod seed_cases;
 mod tsplib;

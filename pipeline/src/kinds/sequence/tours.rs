@@ -89,6 +89,7 @@ use arrow::array::{Array, ArrayRef, BooleanArray, Float64Array, Int64Array, Reco
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 use spindle_motion::catalog::{ConnectionKind, Part as CatalogPart};
+use spindle_sequence::presolve::{self, Renumbering, SetRelaxation};
 use spindle_sequence::{
     solve, solve_gtsp, Cluster, CostMatrix, Ends, ExactMode, GtspProblem, Method, Problem, SolveOptions, StopRule,
 };
@@ -507,41 +508,9 @@ struct PairCosts {
 }
 
 impl PairCosts {
-    /// Tasks none of whose pairs is feasible.
-    fn walled_in(&self) -> Vec<usize> {
-        let n = self.tasks.len();
-        (0..n)
-            .filter(|&v| n > 1 && (0..n).all(|u| u == v || self.why.contains_key(&(u.min(v), u.max(v)))))
-            .collect()
-    }
-
-    /// Tasks a closed tour cannot visit once `walled` are gone: left with a
-    /// single feasible move (to the second task of the pair), found repeatedly
-    /// since dropping one can leave its neighbour with one.
-    fn one_move_left(&self, walled: &[usize]) -> Vec<(usize, usize)> {
-        let n = self.tasks.len();
-        let feasible = |u: usize, v: usize| u != v && !self.why.contains_key(&(u.min(v), u.max(v)));
-        let mut gone: Vec<bool> = (0..n).map(|v| walled.contains(&v)).collect();
-        let mut out = Vec::new();
-        loop {
-            let next = (0..n).find_map(|v| {
-                if gone[v] {
-                    return None;
-                }
-                let mut moves = (0..n).filter(|&u| !gone[u] && feasible(u, v));
-                match (moves.next(), moves.next()) {
-                    (Some(to), None) => Some((v, to)),
-                    _ => None,
-                }
-            });
-            match next {
-                Some((v, to)) if n - out.len() - walled.len() > 3 => {
-                    gone[v] = true;
-                    out.push((v, to));
-                }
-                _ => return out,
-            }
-        }
+    /// Whether the pair u-v has a feasible motion.
+    fn feasible(&self, u: usize, v: usize) -> bool {
+        !self.why.contains_key(&(u.min(v), u.max(v)))
     }
 
     /// What the cost rows of task `v` give as reasons: the parts naming the
@@ -781,7 +750,7 @@ impl Prepared {
         let (c, mut notes) = self.read_constraints(part, &pairs.tasks)?;
         let all = &pairs.tasks;
         let n = all.len();
-        let walled = pairs.walled_in();
+        let walled = presolve::walled_in(n, |u, v| pairs.feasible(u, v));
         if !walled.is_empty() && walled.len() == n {
             return Err(format!(
                 "no two tasks of the part have a feasible motion between them: {}",
@@ -790,7 +759,7 @@ impl Prepared {
         }
         let closed = c.start.is_none() && c.end.is_none();
         let one_move = if closed {
-            pairs.one_move_left(&walled)
+            presolve::one_move_left(n, |u, v| pairs.feasible(u, v), &walled)
         } else {
             Vec::new()
         };
@@ -799,11 +768,8 @@ impl Prepared {
             all_dropped.sort_unstable();
             all_dropped
         };
-        let kept: Vec<usize> = (0..n).filter(|v| !walled.contains(v)).collect();
-        let mut id: Vec<Option<usize>> = vec![None; n];
-        for (k, &v) in kept.iter().enumerate() {
-            id[v] = Some(k);
-        }
+        let renumbering = Renumbering::dropping(n, &walled);
+        let (kept, id) = (&renumbering.kept, &renumbering.id);
         for &v in &walled {
             let left: Vec<&str> = c
                 .clusters
@@ -871,12 +837,12 @@ impl Prepared {
         let why: BTreeMap<(usize, usize), String> = pairs
             .why
             .iter()
-            .filter_map(|(&(a, z), w)| Some(((id[a]?, id[z]?), w.clone())))
+            .filter_map(|(&(a, z), w)| Some((renumbering.pair((a, z))?, w.clone())))
             .collect();
         problem.forbidden = why.keys().copied().collect();
         problem
             .forbidden
-            .extend(c.forbidden.iter().filter_map(|&(a, z)| Some((id[a]?, id[z]?))));
+            .extend(c.forbidden.iter().filter_map(|&(a, z)| renumbering.pair((a, z))));
         problem.forced = problem_forced;
         if start.is_some() || end.is_some() {
             problem.ends = Ends::Path { start, end };
@@ -898,12 +864,10 @@ impl Prepared {
         problem.tool_change_cost = self.tool_change_s;
         let mut cluster_names = Vec::new();
         for (name, nodes) in c.clusters {
-            let mut nodes: Vec<usize> = nodes.into_iter().filter_map(|v| id[v]).collect();
+            let nodes = renumbering.nodes(&nodes);
             if nodes.is_empty() {
                 continue;
             }
-            nodes.sort_unstable();
-            nodes.dedup();
             let tool = c.tools.get(&name).map(|t| tool_ids[t.as_str()]);
             problem.clusters.push(Cluster { nodes, tool });
             cluster_names.push(name);
@@ -1135,38 +1099,13 @@ impl ConfigLegs<'_> {
             .fold(0.0, |w, l| w.max(l.1))
     }
 
-    /// The configurations of `sets` (one set per task) that a collision-free
-    /// closed tour can use: each needs collision-free legs to usable
-    /// configurations of two other tasks (of the other task, with two tasks).
-    fn tour_capable(&self, sets: &[Vec<usize>]) -> Vec<Vec<usize>> {
-        let need = 2.min(sets.len().saturating_sub(1));
-        let mut usable = sets.to_vec();
-        loop {
-            let before = usable.clone();
-            for (a, set) in usable.iter_mut().enumerate() {
-                set.retain(|&u| {
-                    let reached = before
-                        .iter()
-                        .enumerate()
-                        .filter(|&(b, s)| b != a && s.iter().any(|&v| self.leg(u, v).is_some()))
-                        .take(need)
-                        .count();
-                    reached >= need
-                });
-            }
-            if usable == before {
-                return usable;
-            }
-        }
-    }
-
     fn node(&self, u: usize) -> String {
         format!("{} (configuration {})", self.nodes[u].0, self.nodes[u].1)
     }
 }
 
 /// The task-level relaxation of a configuration part: for every two tasks the
-/// collision-free configuration pair that is cheapest by `key`, as a TSP whose
+/// collision-free configuration pair that is cheapest by a key, as a TSP whose
 /// task pairs without one are forbidden connections.
 struct Relaxation {
     problem: Problem,
@@ -1176,28 +1115,12 @@ struct Relaxation {
 
 impl Relaxation {
     fn new(legs: &ConfigLegs, sets: &[Vec<usize>], key: impl Fn((f64, f64)) -> f64) -> Result<Self, String> {
-        let m = sets.len();
-        let mut best: Vec<Option<(f64, f64)>> = vec![None; m * m];
-        for a in 0..m {
-            for b in (a + 1)..m {
-                let pick = sets[a]
-                    .iter()
-                    .flat_map(|&u| sets[b].iter().filter_map(move |&v| legs.leg(u, v)))
-                    .min_by(|x, y| key(*x).total_cmp(&key(*y)));
-                best[a * m + b] = pick;
-                best[b * m + a] = pick;
-            }
-        }
-        let above_all = best.iter().flatten().map(|&l| key(l)).sum::<f64>() + 1.0;
-        let matrix =
-            CostMatrix::from_fn(m, |a, b| best[a * m + b].map_or(above_all, &key)).map_err(|e| e.to_string())?;
-        let mut problem = Problem::new(matrix);
-        problem.forbidden = (0..m)
-            .flat_map(|a| ((a + 1)..m).map(move |b| (a, b)))
-            .filter(|&(a, b)| best[a * m + b].is_none())
-            .collect();
-        let time = best.iter().map(|l| l.map_or(f64::INFINITY, |l| l.0)).collect();
-        Ok(Self { problem, time })
+        let r = SetRelaxation::new(sets, |u, v| legs.leg(u, v), key).map_err(|e| e.to_string())?;
+        let time = r.chosen.iter().map(|l| l.map_or(f64::INFINITY, |l| l.0)).collect();
+        Ok(Self {
+            problem: r.problem,
+            time,
+        })
     }
 
     /// Movement time of a closed task order under the relaxation's choices.
@@ -1359,7 +1282,7 @@ impl Prepared {
             )
         })?;
         // The consistent search runs on the configurations some collision-free tour can use.
-        let usable = legs.tour_capable(&sets);
+        let usable = presolve::tour_capable(&sets, |u, v| legs.leg(u, v).is_some());
         if let Some(k) = usable.iter().position(Vec::is_empty) {
             return Err(format!(
                 "no collision-free configuration-consistent tour visits task {}: none of its {} configurations has collision-free legs to two other tasks that can be continued",
