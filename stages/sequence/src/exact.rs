@@ -497,11 +497,17 @@ impl Bnb<'_> {
     }
 }
 
-/// Proves optimality (or improves `incumbent`) by branch-and-bound until `deadline`.
+/// Proves optimality (or improves `incumbent`) by branch-and-bound until `deadline` or
+/// `max_nodes` search nodes.
 ///
 /// # Performance
 /// Each search node costs a few dozen O(n^2) 1-tree evaluations; the root ascent runs up to 50 n + 500.
-pub(crate) fn branch_and_bound(inst: &Instance, incumbent: Option<Vec<usize>>, deadline: Instant) -> ExactRun {
+pub(crate) fn branch_and_bound(
+    inst: &Instance,
+    incumbent: Option<Vec<usize>>,
+    deadline: Instant,
+    max_nodes: u64,
+) -> ExactRun {
     let n = inst.n;
     let ub = cut_off(inst, incumbent.as_deref());
     let mut bnb = Bnb {
@@ -522,7 +528,7 @@ pub(crate) fn branch_and_bound(inst: &Instance, incumbent: Option<Vec<usize>>, d
     let mut root = true;
     let mut root_lb = f64::NEG_INFINITY;
     while let Some(mut node) = stack.pop() {
-        if Instant::now() >= deadline {
+        if Instant::now() >= deadline || bnb.nodes >= max_nodes {
             let open = stack
                 .iter()
                 .map(|s| s.lb)

@@ -271,8 +271,9 @@ pub fn solve(problem: &Problem, opts: &SolveOptions) -> Result<Solution, Sequenc
         stall: opts.stall_iterations,
     };
     let h_limits = if exact_planned {
-        // A tour that is already optimal lets the bound eliminate the most edges.
-        limits(at(0.1), opts.max_iterations.unwrap_or((n * n / 100).max(20 * n) as u64))
+        // A tour that is already optimal lets the bound eliminate the most edges; kicks grow
+        // with n^3 since larger instances need more of them and their proofs cost far more.
+        limits(at(0.1), opts.max_iterations.unwrap_or((n * n / 100).max(n * n * n / 2000) as u64))
     } else {
         limits(at(0.85), opts.max_iterations.unwrap_or(u64::MAX))
     };
@@ -352,6 +353,7 @@ struct Proof {
 /// The 1-tree bound as the fast first check, then branch and cut on the edges it leaves; the
 /// 1-tree branch-and-bound when `cuts` is off or should the LP solver fail.
 fn prove(inst: &Instance, incumbent: Option<Vec<usize>>, deadline: Instant, cuts: bool) -> Proof {
+    let n = inst.n;
     let given = incumbent.as_ref().map(|c| inst.cycle_cost(c));
     let improved = |cycle: &Option<Vec<usize>>| {
         let cost = cycle.as_ref().map(|c| inst.cycle_cost(c));
@@ -380,10 +382,31 @@ fn prove(inst: &Instance, incumbent: Option<Vec<usize>>, deadline: Instant, cuts
         }
         exact::Root::Open { lower_bound, state } => (lower_bound, state),
     };
+    // The 1-tree search is far cheaper per node: instances up to 60 nodes try it for a few
+    // hundred nodes before an LP is built (beyond, its repeated root ascent alone costs more
+    // than the cuts). Its cap counts nodes, not time, so the method never depends on load.
+    let quick_nodes = match (cuts, n <= 60) {
+        (false, _) => u64::MAX,
+        (true, true) => (300_000 / (n * n)) as u64,
+        (true, false) => 0,
+    };
+    let quick = exact::branch_and_bound(inst, incumbent.clone(), deadline, quick_nodes);
+    if quick.proven || !cuts {
+        return Proof {
+            improved_at: improved(&quick.cycle),
+            cycle: quick.cycle,
+            lower_bound: quick
+                .lower_bound
+                .max(if quick.proven { f64::NEG_INFINITY } else { lower_bound }),
+            proven: quick.proven,
+            nodes: quick.nodes,
+            method: Method::BranchAndBound,
+        };
+    }
+    let quick_improved = improved(&quick.cycle);
+    let incumbent = quick.cycle.or(incumbent);
     let ub = exact::cut_off(inst, incumbent.as_deref());
-    let run = cuts
-        .then(|| cut::branch_and_cut(inst, &state, incumbent.clone(), ub, deadline))
-        .flatten();
+    let run = cut::branch_and_cut(inst, &state, incumbent.clone(), ub, deadline);
     if let Some(run) = run {
         return Proof {
             lower_bound: if run.proven {
@@ -395,10 +418,10 @@ fn prove(inst: &Instance, incumbent: Option<Vec<usize>>, deadline: Instant, cuts
             proven: run.proven,
             nodes: run.nodes,
             method: Method::BranchAndCut,
-            improved_at: run.improved_at,
+            improved_at: run.improved_at.or(quick_improved),
         };
     }
-    let ex = exact::branch_and_bound(inst, incumbent, deadline);
+    let ex = exact::branch_and_bound(inst, incumbent, deadline, u64::MAX);
     Proof {
         improved_at: improved(&ex.cycle),
         cycle: ex.cycle,
