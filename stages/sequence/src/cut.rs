@@ -318,18 +318,17 @@ impl Search<'_> {
                 root[ra.max(rb)] = ra.min(rb);
             }
         }
+        // Roots are the smallest node of their group, so each is numbered before its members.
         let mut group = vec![usize::MAX; n];
-        let mut members: Vec<Vec<usize>> = Vec::new();
+        let mut m = 0;
         for v in 0..n {
             let r = find(&mut root, v);
             if group[r] == usize::MAX {
-                group[r] = members.len();
-                members.push(Vec::new());
+                group[r] = m;
+                m += 1;
             }
             group[v] = group[r];
-            members[group[v]].push(v);
         }
-        let m = members.len();
         let mut w = vec![0.0; m * m];
         for (e, &(a, b)) in self.edges.iter().enumerate() {
             let (ga, gb) = (group[a], group[b]);
@@ -348,8 +347,7 @@ impl Search<'_> {
     fn blossom_cuts(&self, x: &[f64]) -> Vec<Cut> {
         let n = self.inst.n;
         let frac = |e: usize| x[e] > INT_EPS && x[e] < 1.0 - INT_EPS;
-        let mut fadj = vec![false; 0];
-        fadj.resize(n * n, false);
+        let mut fadj = vec![false; n * n];
         for (e, &(a, b)) in self.edges.iter().enumerate() {
             if frac(e) {
                 fadj[a * n + b] = true;
@@ -574,7 +572,6 @@ pub(crate) fn branch_and_cut(
         lp: root,
     }];
     let mut nodes = 0;
-    let mut root_bound = f64::NEG_INFINITY;
     while !open.is_empty() {
         // Best bound first: the open node with the smallest bound (the earliest on ties).
         let k = (0..open.len())
@@ -590,15 +587,12 @@ pub(crate) fn branch_and_cut(
             Node::Done(b, x, lp) => (b, x, lp),
             Node::Pruned => continue,
             Node::Stopped => {
-                let lb = open.iter().map(|o| o.bound).fold(node.bound, f64::min).max(root_bound);
+                let lb = open.iter().map(|o| o.bound).fold(node.bound, f64::min);
                 return Some(stopped(search, lb, nodes));
             }
         };
-        if nodes == 1 {
-            root_bound = bound;
-        }
         let Some(children) = search.strong_branch(&lp, &x, bound) else {
-            let lb = open.iter().map(|o| o.bound).fold(bound, f64::min).max(root_bound);
+            let lb = open.iter().map(|o| o.bound).fold(bound, f64::min);
             return Some(stopped(search, lb, nodes));
         };
         open.extend(children);

@@ -106,10 +106,10 @@ impl Default for SolveOptions {
     }
 }
 
-/// Default of [`SolveOptions::stall_iterations`]: a 100-node, 20-set GTSP part makes about
-/// 20,000 kicks a second on one core, so a search that stopped improving ends within a
-/// quarter of a second; on a 1,000-node TSP the local search still finds a better tour every
-/// few hundred kicks long after it is within 0.5 % of LKH-3.
+/// Default of [`SolveOptions::stall_iterations`]: a 100-node, 20-set GTSP part makes 30,000
+/// or more kicks a second on one core, so a search that stopped improving ends within about
+/// 0.2 s (20kroA100: 0.07-0.18 s in all); on a 1,000-node TSP the local search still finds a
+/// better tour every few hundred kicks long after it is within 0.5 % of LKH-3.
 pub const DEFAULT_STALL_ITERATIONS: u64 = 5000;
 
 impl SolveOptions {
