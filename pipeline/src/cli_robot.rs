@@ -3,6 +3,12 @@
 //! is a shipped name, a TOML model file or a URDF file (loaded by
 //! `robots.rs`).
 //!
+//! `ik` prints every solution with its branch label and says which solver
+//! the model gets (closed form by kind, the 1-D search, a redundant-joint
+//! grid for 7-axis arms, or the numeric last resort) and whether the pose is
+//! singular (then each label names the singularity and each solution stands
+//! for a family).
+//!
 //! Exit codes: 0 success, 1 bad input (model file, arguments), 3 the IK
 //! pose is unreachable (the message, or `--json`'s `unreachable_by_m`,
 //! says by how much).
@@ -13,7 +19,7 @@ use nalgebra::Isometry3;
 use serde::Serialize;
 use spindle_geometry::model::pose_from_mm_rpy_deg;
 use spindle_geometry::report::{PoseReport, SolutionsReport};
-use spindle_geometry::{fk, ik, redundancy, Unreachable, UnreachableCause};
+use spindle_geometry::{fk, ik, redundancy, Singularity, Unreachable, UnreachableCause};
 use std::process::ExitCode;
 
 /// Exit code of `spindle robot ... ik` when the pose has no solution.
@@ -52,7 +58,10 @@ pub enum RobotAction {
         /// Redundant angle: the pose rotated about its own z axis (the spindle) [deg].
         #[arg(long, value_name = "T", default_value_t = 0.0, allow_hyphen_values = true)]
         theta_deg: f64,
-        /// Print `{"solutions": [{"joints_deg": [...], "branch": "..."}]}`.
+        /// Grid step of the redundant joint of a 7-axis arm [deg] (default 10).
+        #[arg(long, value_name = "DEG")]
+        redundant_step_deg: Option<f64>,
+        /// Print `{"solver": "...", "singular": [...], "solutions": [{"joints_deg": [...], "branch": "..."}]}`.
         #[arg(long)]
         json: bool,
     },
@@ -110,6 +119,7 @@ fn run(args: &RobotArgs) -> Result<u8, String> {
             pose_mm,
             rpy_deg,
             theta_deg,
+            redundant_step_deg,
             json,
         } => {
             let xyz = parse_list("--pose-mm", pose_mm, Some(3))?;
@@ -117,11 +127,18 @@ fn run(args: &RobotArgs) -> Result<u8, String> {
             if !theta_deg.is_finite() {
                 return Err(format!("--theta-deg: {theta_deg} is not a finite number"));
             }
+            let robot = match redundant_step_deg {
+                Some(step) if !(step.is_finite() && *step > 0.0) => {
+                    return Err(format!("--redundant-step-deg: {step} is not an angle > 0"))
+                }
+                Some(step) => robot.with_redundant_step(step.to_radians()),
+                None => robot,
+            };
             let task = pose_from_mm_rpy_deg([xyz[0], xyz[1], xyz[2]], [rpy[0], rpy[1], rpy[2]]);
             let target = redundancy::tool_target(&task, theta_deg.to_radians());
             match ik::solve(&robot, &target) {
                 Ok(solutions) => {
-                    let report = SolutionsReport::new(&solutions);
+                    let report = IkReport::new(&robot, &solutions);
                     if *json {
                         println!("{}", to_json(&report)?);
                     } else {
@@ -168,6 +185,35 @@ fn parse_list(flag: &str, text: &str, count: Option<usize>) -> Result<Vec<f64>, 
 
 fn to_json<T: Serialize>(value: &T) -> Result<String, String> {
     serde_json::to_string(value).map_err(|e| format!("internal: {e}"))
+}
+
+/// `--json` answer of a solved pose: the solver, the singularities met, the solutions.
+#[derive(Serialize)]
+struct IkReport {
+    solver: String,
+    singular: Vec<&'static str>,
+    #[serde(flatten)]
+    report: SolutionsReport,
+}
+
+impl IkReport {
+    fn new(robot: &spindle_geometry::RobotModel, solutions: &[spindle_geometry::IkSolution]) -> Self {
+        let mut singular: Vec<&'static str> = solutions
+            .iter()
+            .filter_map(|s| s.branch.and_then(|b| b.singular))
+            .map(|s| match s {
+                Singularity::Wrist => "wrist",
+                Singularity::Shoulder => "shoulder",
+            })
+            .collect();
+        singular.sort_unstable();
+        singular.dedup();
+        Self {
+            solver: ik::solver(robot).to_string(),
+            singular,
+            report: SolutionsReport::new(solutions),
+        }
+    }
 }
 
 /// `--json` answer of an unreachable pose.
@@ -248,11 +294,18 @@ fn pose_text(robot: &str, pose: &Isometry3<f64>) -> String {
     s
 }
 
-fn solutions_text(robot: &str, report: &SolutionsReport) -> String {
+fn solutions_text(robot: &str, ik: &IkReport) -> String {
+    let report = &ik.report;
     let mut s = format!(
-        "{} IK solution(s) for {robot} (joints in deg):\n",
-        report.solutions.len()
+        "{} IK solution(s) for {robot}, solver {} (joints in deg):\n",
+        report.solutions.len(),
+        ik.solver
     );
+    for what in &ik.singular {
+        s.push_str(&format!(
+            "singular pose ({what}): the solutions form families; one representative of each is listed\n"
+        ));
+    }
     let width = report.solutions.iter().map(|x| x.branch.len()).max().unwrap_or(0);
     for (i, sol) in report.solutions.iter().enumerate() {
         let joints: Vec<String> = sol.joints_deg.iter().map(|v| format!("{:>10.4}", tidy(*v))).collect();

@@ -17,8 +17,11 @@
 //! - [`fk::fk`]`(&model, &q) -> Result<Fk, ModelError>` (every link frame + flange + tool, `Isometry3<f64>`);
 //!   [`fk::fk_tool`]; [`fk::jacobian`]`(&model, &q) -> Matrix6xX` (tool point, linear rows first).
 //! - [`ik::solve`]`(&model, &world_from_tool) -> Result<Vec<IkSolution>, Unreachable>`:
-//!   closed form for 6R spherical-wrist arms (all branches, multi-turn, limits),
-//!   numeric otherwise; [`IkSolution`]` { joints, branch: Option<Branch> }`,
+//!   every branch (multi-turn copies, limits): closed form by subproblem decomposition for 6R
+//!   arms with a spherical wrist, three parallel axes or intersecting axes, a 1-D search for a
+//!   general arm with a spherical wrist, the redundant joint of 7R arms sampled on a grid
+//!   ([`ik::solve_samples`], [`ik::redundant_grid`], [`RobotModel::with_redundant_step`]), numeric
+//!   otherwise; [`ik::solver`]`(&model)` says which; [`IkSolution`]` { joints, branch: Option<Branch> }`,
 //!   [`Unreachable`]` { by_m, cause }`.
 //! - [`ik::solve_wrist_centre`]`(&model, &world_wrist) -> Result<Vec<ArmSolution>, Unreachable>` (joints 1-3);
 //!   [`ik::wrist_centre`]`(&model, &world_from_tool)`; [`ik::wrist_centre_in_tool`].
@@ -64,6 +67,7 @@ pub use collision::{CollisionParams, CollisionReport, Contact, Other, PairDistan
 pub use error::{MeshError, ModelError, ObstacleError, UrdfError};
 pub use fk::Fk;
 pub use ik::{ArmSolution, Branch, Elbow, IkSolution, NumericIkParams, Shoulder, Unreachable, UnreachableCause, Wrist};
+pub use ik::{RedundantSample, Singularity, SolverInfo, SolverKind};
 pub use model::{Body, JointSpec, LinkCapsule, LinkId, LinkMesh, Motion, RobotFile, RobotModel, SHIPPED_MODELS};
 pub use motion_bound::SweepBound;
 pub use obstacle::{HalfSpace, MeshObstacle, Obb, Obstacle, ObstacleId, Plane, Scene};

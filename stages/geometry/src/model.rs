@@ -337,9 +337,9 @@ impl RobotModel {
     pub fn meshes(&self) -> &[LinkMesh] {
         &self.meshes
     }
-    /// True when the closed-form 6R spherical-wrist IK applies.
+    /// True when the closed-form 6R spherical-wrist IK applies (a wrist centre placed by joints 1-3).
     pub fn has_closed_form_ik(&self) -> bool {
-        self.closed_form.is_some()
+        self.closed_form.as_ref().is_some_and(|c| c.has_wrist_centre())
     }
     /// Displacement bound used by the motion checks.
     pub fn sweep_bound(&self) -> &crate::motion_bound::SweepBound {
@@ -371,7 +371,7 @@ impl RobotModel {
     fn rebuild(&self, f: impl FnOnce(&mut RobotModel)) -> Result<Self, ModelError> {
         let mut m = self.clone();
         f(&mut m);
-        RobotModel::from_parts(
+        let mut out = RobotModel::from_parts(
             &m.name,
             m.bodies,
             m.joints,
@@ -381,7 +381,9 @@ impl RobotModel {
             m.r_tool_m,
             m.capsules,
             m.meshes,
-        )
+        )?;
+        crate::ik::carry_settings(self, &mut out);
+        Ok(out)
     }
     /// Checks a joint vector's length and finiteness.
     pub fn check_joints(&self, q: &[f64]) -> Result<(), ModelError> {

@@ -1,14 +1,16 @@
 //! The seven URDF robots of `../shared/datasets/robots/` load from where they
 //! are (meshes through the resolver, the Viper's mm scale applied), get
-//! capsule fits, and run FK and IK (closed form where the wrist is
-//! spherical, numeric for the 7-axis iiwa and Panda and the UR5e).
+//! capsule fits, and run FK and IK (the spherical-wrist closed form for the
+//! four industrial arms, which also gives the graph method its wrist
+//! centre; the other kinds for the UR5e, iiwa and Panda, see
+//! `ik_completeness.rs`).
 
 use std::path::{Path, PathBuf};
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use spindle_geometry::urdf::{load, UrdfImport, UrdfOptions};
-use spindle_geometry::{fk, ik, NumericIkParams, RobotModel};
+use spindle_geometry::{fk, ik, RobotModel};
 
 const ROBOTS: [(&str, &str); 7] = [
     ("adept_viper_s650", "viper_s650.urdf"),
@@ -85,16 +87,7 @@ fn urdf_all_seven_robots_load_fit_and_solve() {
                 .map(|j| rng.random_range(j.limits[0]..=j.limits[1]))
                 .collect();
             let target = fk::fk_tool(model, &q).unwrap();
-            let sols = if expect_closed {
-                ik::solve(model, &target).unwrap()
-            } else {
-                let params = NumericIkParams {
-                    seed: 11,
-                    restarts: 12,
-                    ..NumericIkParams::default()
-                };
-                ik::solve_numeric(model, &target, None, &params).unwrap_or_else(|u| panic!("{folder}: {u:?}"))
-            };
+            let sols = ik::solve(model, &target).unwrap_or_else(|u| panic!("{folder}: {u:?}"));
             assert!(!sols.is_empty());
             for s in &sols {
                 let got = fk::fk_tool(model, &s.joints).unwrap();
@@ -104,10 +97,9 @@ fn urdf_all_seven_robots_load_fit_and_solve() {
                 );
                 assert!(got.rotation.angle_to(&target.rotation) < 1e-8, "{folder}");
             }
-            if expect_closed && q[4].sin().abs() > 1e-3 {
+            if model.dof() == 6 {
                 assert!(
-                    sols.iter()
-                        .any(|s| s.joints.iter().zip(&q).all(|(a, b)| (a - b).abs() < 1e-6)),
+                    sols.iter().any(|s| s.joints.iter().zip(&q).all(|(a, b)| (a - b).abs() < 1e-6)),
                     "{folder}: {q:?}"
                 );
             }

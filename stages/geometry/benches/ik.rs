@@ -1,0 +1,119 @@
+//! Criterion benches of the IK (release, one thread), per pose over 256
+//! seeded random in-limit configurations: all branches of a 6R pose for
+//! each closed-form kind and the 1-D search (issue 14: <= 20 us for the
+//! closed forms), one redundant-joint sample of a 7-axis arm (<= 50 us) and
+//! its whole default grid. The URDF robots come from
+//! `../shared/datasets/robots` (skipped, with a line, when absent).
+//!
+//! cargo bench -p spindle-geometry --bench ik
+
+use std::hint::black_box;
+use std::path::Path;
+use std::time::Duration;
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use nalgebra::Isometry3;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use spindle_geometry::urdf::{load, UrdfOptions};
+use spindle_geometry::{fk, ik, RobotModel};
+
+fn urdf(folder: &str, file: &str) -> Option<RobotModel> {
+    let root = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/datasets/robots")).join(folder);
+    let Ok(xml) = std::fs::read_to_string(root.join(file)) else {
+        eprintln!("skipped {folder}: {} not found", root.display());
+        return None;
+    };
+    let resolver = |name: &str| std::fs::read(root.join(name)).map_err(|e| e.to_string());
+    load(&xml, file, &resolver, &UrdfOptions::default()).ok().map(|i| i.model)
+}
+
+/// A spherical wrist on a skewed arm: no closed form, solved by the 1-D search.
+fn skewed_arm() -> RobotModel {
+    let rows = [
+        (150.0, -90.0, 400.0),
+        (500.0, 20.0, 60.0),
+        (80.0, -90.0, 30.0),
+        (0.0, 90.0, 450.0),
+        (0.0, -90.0, 0.0),
+        (0.0, 0.0, 90.0),
+    ];
+    let mut text = "name = \"skewed\"\nconvention = \"standard\"\n".to_string();
+    for (a, alpha, d) in rows {
+        text.push_str(&format!(
+            "[[joints]]\na_mm = {a}\nalpha_deg = {alpha}\nd_mm = {d}\nlimits_deg = [-170, 170]\nspeed_deg_s = 180\n"
+        ));
+    }
+    text.push_str("[tool]\nxyz_mm = [0, 0, 100]\nr_tool_mm = 100\n");
+    RobotModel::from_toml(&text, "skewed").unwrap()
+}
+
+fn poses(model: &RobotModel, seed: u64) -> Vec<(Vec<f64>, Isometry3<f64>)> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    (0..256)
+        .map(|_| {
+            let q: Vec<f64> = model
+                .joints()
+                .iter()
+                .map(|j| rng.random_range(j.limits[0]..=j.limits[1]))
+                .collect();
+            let pose = fk::fk_tool(model, &q).unwrap();
+            (q, pose)
+        })
+        .collect()
+}
+
+fn bench(c: &mut Criterion) {
+    let mut six: Vec<(String, RobotModel)> = vec![
+        ("viper_s650 (DH)".into(), RobotModel::shipped("viper_s650").unwrap()),
+        ("skewed (DH)".into(), skewed_arm()),
+    ];
+    for (folder, file) in [
+        ("ur5e", "ur5e.urdf"),
+        ("kuka_kr120r2500pro", "kr120r2500pro.urdf"),
+        ("abb_irb2400_12_155", "irb2400_12_155.urdf"),
+    ] {
+        six.extend(urdf(folder, file).map(|m| (folder.to_string(), m)));
+    }
+    let mut g = c.benchmark_group("ik_all_branches");
+    for (name, model) in &six {
+        let cases = poses(model, 1);
+        let mut i = 0;
+        let id = format!("{name} [{}]", ik::solver(model).kind.name());
+        g.bench_function(id, |b| {
+            b.iter(|| {
+                i = (i + 1) % cases.len();
+                black_box(ik::solve(model, black_box(&cases[i].1)).ok())
+            })
+        });
+    }
+    g.finish();
+    let mut g = c.benchmark_group("ik_7_axis");
+    for (folder, file) in [("kuka_lbr_iiwa_14_r820", "lbr_iiwa_14_r820.urdf"), ("franka_panda", "panda.urdf")] {
+        let Some(model) = urdf(folder, file) else { continue };
+        let (j, grid) = ik::redundant_grid(&model).unwrap();
+        let cases = poses(&model, 2);
+        let mut i = 0;
+        g.bench_function(format!("{folder} one sample"), |b| {
+            b.iter(|| {
+                i = (i + 1) % cases.len();
+                let (q, pose) = &cases[i];
+                black_box(ik::solve_samples(&model, black_box(pose), &[q[j]]).ok())
+            })
+        });
+        g.bench_function(format!("{folder} grid of {}", grid.len()), |b| {
+            b.iter(|| {
+                i = (i + 1) % cases.len();
+                black_box(ik::solve(&model, black_box(&cases[i].1)).ok())
+            })
+        });
+    }
+    g.finish();
+}
+
+criterion_group! {
+    name = benches;
+    config = Criterion::default().warm_up_time(Duration::from_millis(300)).measurement_time(Duration::from_secs(2)).sample_size(30);
+    targets = bench
+}
+criterion_main!(benches);
