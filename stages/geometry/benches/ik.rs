@@ -25,7 +25,9 @@ fn urdf(folder: &str, file: &str) -> Option<RobotModel> {
         return None;
     };
     let resolver = |name: &str| std::fs::read(root.join(name)).map_err(|e| e.to_string());
-    load(&xml, file, &resolver, &UrdfOptions::default()).ok().map(|i| i.model)
+    load(&xml, file, &resolver, &UrdfOptions::default())
+        .ok()
+        .map(|i| i.model)
 }
 
 /// A spherical wrist on a skewed arm: no closed form, solved by the 1-D search.
@@ -89,7 +91,10 @@ fn bench(c: &mut Criterion) {
     }
     g.finish();
     let mut g = c.benchmark_group("ik_7_axis");
-    for (folder, file) in [("kuka_lbr_iiwa_14_r820", "lbr_iiwa_14_r820.urdf"), ("franka_panda", "panda.urdf")] {
+    for (folder, file) in [
+        ("kuka_lbr_iiwa_14_r820", "lbr_iiwa_14_r820.urdf"),
+        ("franka_panda", "panda.urdf"),
+    ] {
         let Some(model) = urdf(folder, file) else { continue };
         let (j, grid) = ik::redundant_grid(&model).unwrap();
         let cases = poses(&model, 2);

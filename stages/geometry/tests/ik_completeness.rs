@@ -3,8 +3,8 @@
 //! configurations per robot, FK of every returned solution reaches the pose
 //! within 1e-9 (m and rad), and the configuration that produced the pose is
 //! among the solutions (mod 2 pi) for the 6-axis arms; for the 7-axis arms
-//! it is among the solutions of its own redundant-joint value, and a grid
-//! sample within half a grid step carries a solution of the same branch.
+//! it is among the solutions of its own redundant-joint value, and its
+//! branch is at a sample within one grid step of it (the grid's resolution).
 //! Also the solver kind each robot gets, DH models of the same kinds, and
 //! the general-arm 1-D search.
 
@@ -25,7 +25,11 @@ const ROBOTS: [(&str, &str, SolverKind); 7] = [
     ("abb_irb2400_12_155", "irb2400_12_155.urdf", SolverKind::SphericalWrist),
     ("fanuc_m10ia", "m10ia.urdf", SolverKind::SphericalWrist),
     ("ur5e", "ur5e.urdf", SolverKind::ThreeParallel),
-    ("kuka_lbr_iiwa_14_r820", "lbr_iiwa_14_r820.urdf", SolverKind::IntersectingAxes),
+    (
+        "kuka_lbr_iiwa_14_r820",
+        "lbr_iiwa_14_r820.urdf",
+        SolverKind::IntersectingAxes,
+    ),
     ("franka_panda", "panda.urdf", SolverKind::IntersectingAxes),
 ];
 
@@ -34,7 +38,11 @@ fn datasets() -> Option<PathBuf> {
     if p.is_dir() {
         return Some(p.to_path_buf());
     }
-    assert!(std::env::var_os("CI").is_none(), "{} not found (CI is set)", p.display());
+    assert!(
+        std::env::var_os("CI").is_none(),
+        "{} not found (CI is set)",
+        p.display()
+    );
     eprintln!("skipped the IK completeness tests: {} not found", p.display());
     None
 }
@@ -70,7 +78,11 @@ fn find<'a>(sols: &'a [IkSolution], q: &[f64], tol: f64) -> Option<&'a IkSolutio
 fn check_fk(model: &RobotModel, target: &Isometry3<f64>, sols: &[IkSolution], name: &str) -> (f64, f64) {
     let mut worst = (0.0f64, 0.0f64);
     for s in sols {
-        assert!(model.within_limits(&s.joints, 1e-12), "{name}: {:?} outside the limits", s.joints);
+        assert!(
+            model.within_limits(&s.joints, 1e-12),
+            "{name}: {:?} outside the limits",
+            s.joints
+        );
         assert!(s.branch.is_some(), "{name}: an unlabelled solution");
         let got = fk::fk_tool(model, &s.joints).unwrap();
         worst.0 = worst.0.max((got.translation.vector - target.translation.vector).norm());
@@ -80,14 +92,16 @@ fn check_fk(model: &RobotModel, target: &Isometry3<f64>, sols: &[IkSolution], na
     worst
 }
 
-/// Completeness over `CASES` random configurations; returns the largest joint distance (rad) between
-/// a 7-axis source configuration and its branch at the nearest grid sample (0 for 6 axes).
-fn completeness(model: &RobotModel, name: &str, seed: u64) -> f64 {
+/// Completeness over `CASES` random configurations. For a 7-axis arm `twin` is the same robot with
+/// the other joints' limits opened to +-pi, to follow a branch to the neighbouring grid samples even
+/// where the real limits cut it off. Returns the largest joint distance (rad) between a 7-axis source
+/// configuration and its branch at the nearer of the two grid samples around it (0 for 6 axes).
+fn completeness(model: &RobotModel, twin: Option<&RobotModel>, name: &str, seed: u64) -> f64 {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let grid = ik::redundant_grid(model);
     let mut worst_gap = 0.0f64;
     let mut worst_fk = (0.0f64, 0.0f64);
-    let mut total = 0usize;
+    let (mut total, mut cut_by_limits) = (0usize, 0usize);
     for case in 0..CASES {
         let q = random_q(model, &mut rng);
         let target = fk::fk_tool(model, &q).unwrap();
@@ -96,43 +110,100 @@ fn completeness(model: &RobotModel, name: &str, seed: u64) -> f64 {
         let e = check_fk(model, &target, &sols, name);
         worst_fk = (worst_fk.0.max(e.0), worst_fk.1.max(e.1));
         let Some((j, values)) = &grid else {
-            assert!(find(&sols, &q, 1e-6).is_some(), "{name} case {case}: {q:?} not among {} solutions", sols.len());
+            assert!(
+                find(&sols, &q, 1e-6).is_some(),
+                "{name} case {case}: {q:?} not among {} solutions",
+                sols.len()
+            );
             continue;
         };
-        // Exact at its own redundant value, then followed to the nearest grid samples.
-        let own = ik::solve_samples(model, &target, &[q[*j]]).unwrap();
+        let j = *j;
+        // Exact at its own redundant value ...
+        let own = ik::solve_samples(model, &target, &[q[j]]).unwrap();
         check_fk(model, &target, &own, name);
-        let me = find(&own, &q, 1e-6).unwrap_or_else(|| panic!("{name} case {case}: {q:?} not among its sample's solutions"));
-        let label = me.branch.unwrap();
-        let mut order: Vec<f64> = values.clone();
-        order.sort_by(|a, b| (a - q[*j]).abs().total_cmp(&(b - q[*j]).abs()));
+        let me = find(&own, &q, 1e-6)
+            .unwrap_or_else(|| panic!("{name} case {case}: {q:?} not among its sample's solutions"));
+        let flags = |s: &IkSolution| {
+            let b = s.branch.unwrap();
+            (b.shoulder, b.elbow, b.wrist)
+        };
+        // ... and its branch at a sample within one grid step: the grid's, or one the solver added
+        // where the pose is reachable for part of the joint's range only.
         let spacing = values[1] - values[0];
-        let near: Vec<&IkSolution> = sols
-            .iter()
-            .filter(|s| (s.joints[*j] - q[*j]).abs() <= spacing + 1e-12)
-            .filter(|s| {
-                let b = s.branch.unwrap();
-                (b.shoulder, b.elbow, b.wrist, b.turns) == (label.shoulder, label.elbow, label.wrist, label.turns)
-            })
-            .collect();
+        let mut samples: Vec<f64> = values.iter().copied().chain(sols.iter().map(|s| s.joints[j])).collect();
+        samples.sort_by(f64::total_cmp);
+        samples.dedup();
+        samples.retain(|g| (g - q[j]).abs() <= spacing);
+        let twin = twin.expect("a 7-axis arm comes with its twin");
+        let mut gap = f64::INFINITY;
+        for g in samples {
+            let Ok(open) = ik::solve_samples(twin, &target, &[g]) else {
+                continue;
+            };
+            for s in open.iter().filter(|s| flags(s) == flags(me)) {
+                let d = s
+                    .joints
+                    .iter()
+                    .zip(&q)
+                    .map(|(a, b)| wrap(a - b).abs())
+                    .fold(0.0, f64::max);
+                if d < gap {
+                    gap = d;
+                }
+                // Within the real limits the grid solution is among what the model returns.
+                if model.within_limits(&s.joints, 0.0) {
+                    assert!(
+                        sols.iter().any(|r| flags(r) == flags(s)
+                            && r.joints.iter().zip(&s.joints).all(|(a, b)| (a - b).abs() < 1e-9)),
+                        "{name} case {case}: grid solution {:?} missing",
+                        s.joints
+                    );
+                } else {
+                    cut_by_limits += 1;
+                }
+            }
+        }
         assert!(
-            !near.is_empty(),
-            "{name} case {case}: no grid sample within one step ({spacing} rad) of {q:?} carries its branch {label}"
+            gap.is_finite(),
+            "{name} case {case}: the branch {} of {q:?} is at no sample within one grid step",
+            me.branch.unwrap()
         );
-        let gap = near
-            .iter()
-            .map(|s| s.joints.iter().zip(&q).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max))
-            .fold(f64::INFINITY, f64::min);
         worst_gap = worst_gap.max(gap);
     }
     println!(
-        "{name:24} {CASES} poses, {:.1} solutions per pose, worst FK error {:.1e} m {:.1e} rad, worst grid gap {:.3} rad",
+        "{name:24} {CASES} poses, {:.1} solutions per pose, worst FK error {:.1e} m {:.1e} rad, worst grid gap {:.3} rad ({cut_by_limits} neighbours cut by limits)",
         total as f64 / CASES as f64,
         worst_fk.0,
         worst_fk.1,
         worst_gap
     );
     worst_gap
+}
+
+/// The URDF with every joint but `keep` given limits +-pi.
+fn opened(dir: &Path, folder: &str, file: &str, keep: &str) -> RobotModel {
+    let root = dir.join(folder);
+    let xml = std::fs::read_to_string(root.join(file)).unwrap();
+    let mut out = String::new();
+    for (i, part) in xml.split("<joint ").enumerate() {
+        if i > 0 {
+            out.push_str("<joint ");
+        }
+        if part.starts_with(&format!("name=\"{keep}\"")) || !part.contains("type=\"revolute\"") {
+            out.push_str(part);
+            continue;
+        }
+        let mut p = part.to_string();
+        for (key, value) in [("lower=\"", "-3.14159"), ("upper=\"", "3.14159")] {
+            if let Some(a) = p.find(key) {
+                let b = a + key.len() + p[a + key.len()..].find('"').unwrap();
+                p.replace_range(a + key.len()..b, value);
+            }
+        }
+        out.push_str(&p);
+    }
+    let resolver = |name: &str| std::fs::read(root.join(name)).map_err(|e| e.to_string());
+    load(&out, file, &resolver, &UrdfOptions::default()).unwrap().model
 }
 
 #[test]
@@ -143,7 +214,12 @@ fn every_shared_urdf_robot_gets_its_solver_kind_and_is_complete() {
         let info = ik::solver(&model);
         assert_eq!(info.kind, *kind, "{folder}: {info}");
         assert_eq!(info.redundant_joint.is_some(), model.dof() == 7, "{folder}: {info}");
-        completeness(&model, folder, 100 + i as u64);
+        let twin = match *folder {
+            "kuka_lbr_iiwa_14_r820" => Some(opened(&dir, folder, file, "joint_a1")),
+            "franka_panda" => Some(opened(&dir, folder, file, "panda_joint7")),
+            _ => None,
+        };
+        completeness(&model, twin.as_ref(), folder, 100 + i as u64);
     }
 }
 
@@ -167,10 +243,12 @@ fn redundant_joint_is_q1_for_the_iiwa_and_q7_for_the_panda_and_the_step_is_a_par
     let q = [0.3, -0.5, 0.2, -2.0, 0.4, 1.8, -0.6];
     let target = fk::fk_tool(&fine, &q).unwrap();
     let sols = ik::solve(&fine, &target).unwrap();
-    let labels: std::collections::HashSet<String> =
-        sols.iter().map(|s| s.branch.unwrap().to_string()).collect();
+    let labels: std::collections::HashSet<String> = sols.iter().map(|s| s.branch.unwrap().to_string()).collect();
     assert_eq!(labels.len(), sols.len(), "every solution has its own label");
-    assert!(labels.iter().all(|l| l.starts_with("intersecting_axes:q7=")), "{labels:?}");
+    assert!(
+        labels.iter().all(|l| l.starts_with("intersecting_axes:q7=")),
+        "{labels:?}"
+    );
 }
 
 /// A DH model from rows (a mm, alpha deg, d mm) with +-170 deg limits (+-360 for J6).
@@ -202,7 +280,7 @@ fn dh_models_get_the_same_kinds_and_the_general_arm_is_solved_by_the_search() {
         ],
     );
     assert_eq!(ik::solver(&ur).kind, SolverKind::ThreeParallel);
-    completeness(&ur, "ur5e (DH)", 21);
+    completeness(&ur, None, "ur5e (DH)", 21);
     // A spherical wrist on a skewed arm (axes 2 and 3 at 20 deg, offsets everywhere): no closed form.
     let skew = dh_model(
         "skewed",
@@ -218,7 +296,7 @@ fn dh_models_get_the_same_kinds_and_the_general_arm_is_solved_by_the_search() {
     );
     let info = ik::solver(&skew);
     assert_eq!(info.kind, SolverKind::Search1d, "{info}");
-    completeness(&skew, "skewed arm (search)", 22);
+    completeness(&skew, None, "skewed arm (search)", 22);
 }
 
 #[test]
@@ -229,10 +307,19 @@ fn singular_poses_return_a_finite_labelled_set_that_says_so() {
     let sols = ik::solve(&viper, &target).unwrap();
     check_fk(&viper, &target, &sols, "viper wrist singular");
     assert!(sols.len() <= 64);
-    let singular: Vec<_> = sols.iter().filter(|s| s.branch.unwrap().to_string().contains("singular-wrist")).collect();
-    assert!(!singular.is_empty(), "{:?}", sols.iter().map(|s| s.branch.unwrap().to_string()).collect::<Vec<_>>());
+    let singular: Vec<_> = sols
+        .iter()
+        .filter(|s| s.branch.unwrap().to_string().contains("singular-wrist"))
+        .collect();
+    assert!(
+        !singular.is_empty(),
+        "{:?}",
+        sols.iter().map(|s| s.branch.unwrap().to_string()).collect::<Vec<_>>()
+    );
     // q4 + q6 is what the pose fixes: a representative has the source's sum.
-    assert!(singular.iter().any(|s| wrap(s.joints[3] + s.joints[5] - q[3] - q[5]).abs() < 1e-6));
+    assert!(singular
+        .iter()
+        .any(|s| wrap(s.joints[3] + s.joints[5] - q[3] - q[5]).abs() < 1e-6));
 }
 
 #[test]

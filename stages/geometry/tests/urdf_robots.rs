@@ -99,7 +99,8 @@ fn urdf_all_seven_robots_load_fit_and_solve() {
             }
             if model.dof() == 6 {
                 assert!(
-                    sols.iter().any(|s| s.joints.iter().zip(&q).all(|(a, b)| (a - b).abs() < 1e-6)),
+                    sols.iter()
+                        .any(|s| s.joints.iter().zip(&q).all(|(a, b)| (a - b).abs() < 1e-6)),
                     "{folder}: {q:?}"
                 );
             }

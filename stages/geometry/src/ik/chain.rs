@@ -173,7 +173,11 @@ impl Chain6 {
     fn three_parallel(&self, p: Point3<f64>, h: &Isometry3<f64>, out: &mut Vec<Geo6>, miss: &mut f64) {
         let (w, r) = (&self.w, &self.r);
         let axis = w[1];
-        let sign = [w[1].dot(&axis).signum(), w[2].dot(&axis).signum(), w[3].dot(&axis).signum()];
+        let sign = [
+            w[1].dot(&axis).signum(),
+            w[2].dot(&axis).signum(),
+            w[3].dot(&axis).signum(),
+        ];
         let hp = h * p;
         let rh = h.rotation.to_rotation_matrix();
         let q1s = match sp4(&axis, &w[0], &(hp - r[0]), axis.dot(&(p - r[0]))) {
@@ -200,10 +204,11 @@ impl Chain6 {
                 }
             };
             let y = r[0] + r1.inverse() * (hp - r[0]);
+            // Axis 6 parallel to the three: only q2 + q3 + q4 + q6 is fixed.
+            let wrist_singular = axis.cross(&(a * w[5])).norm() < 1e-9;
             for (q5, wrist) in q5s.each() {
                 let r5 = rot(&w[4], q5);
                 let h5 = r5.inverse() * axis;
-                let wrist_singular = w[5].cross(&h5).norm() < 1e-9;
                 let q6 = sp1(&w[5], &(a.inverse() * axis), &h5);
                 let rest = a * rot(&w[5], q6).inverse() * r5.inverse();
                 let phi = sp1(&axis, &xp, &(rest * xp));
@@ -296,7 +301,9 @@ impl Chain6 {
             let mut tangent = Vec::new();
             let mut extra = Vec::new();
             for t in points.windows(3) {
-                let (Some(f0), Some(f1), Some(f2)) = (t[0].1, t[1].1, t[2].1) else { continue };
+                let (Some(f0), Some(f1), Some(f2)) = (t[0].1, t[1].1, t[2].1) else {
+                    continue;
+                };
                 if (f0 < 0.0) != (f1 < 0.0) || (f1 < 0.0) != (f2 < 0.0) || f1.abs() > f0.abs() || f1.abs() > f2.abs() {
                     continue;
                 }

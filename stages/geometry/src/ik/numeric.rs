@@ -140,9 +140,6 @@ pub fn solve_numeric(
     }
     Ok(found
         .into_iter()
-        .map(|joints| IkSolution {
-            branch: None,
-            joints,
-        })
+        .map(|joints| IkSolution { branch: None, joints })
         .collect())
 }

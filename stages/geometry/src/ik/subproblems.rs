@@ -34,10 +34,12 @@ fn pair(centre: f64, ratio: f64, miss: f64) -> Result<Roots, f64> {
     if !ratio.is_finite() || ratio.abs() > 1.0 + 1e-12 {
         return Err(miss.max(0.0));
     }
-    let gamma = ratio.clamp(-1.0, 1.0).acos();
-    if gamma < 1e-12 || gamma > PI - 1e-12 {
-        Ok(Roots::One(centre + gamma))
+    // At a tangency acos turns round-off in the ratio into ~1e-8 rad (and the other subproblems
+    // are first-order sensitive there): roots that close are the one tangent root.
+    if ratio.abs() >= 1.0 - 1e-13 {
+        Ok(Roots::One(if ratio > 0.0 { centre } else { centre + PI }))
     } else {
+        let gamma = ratio.acos();
         Ok(Roots::Two(centre + gamma, centre - gamma))
     }
 }
@@ -101,7 +103,11 @@ pub(crate) fn sp4(h: &Vector3<f64>, k: &Vector3<f64>, p: &Vector3<f64>, d: f64) 
     let rho = a.hypot(b);
     if rho < 1e-12 {
         // h . R p is constant (p or h along k): every angle or none; the caller picks t = 0.
-        return if c.abs() < 1e-9 { Ok(Roots::One(0.0)) } else { Err(c.abs()) };
+        return if c.abs() < 1e-9 {
+            Ok(Roots::One(0.0))
+        } else {
+            Err(c.abs())
+        };
     }
     pair(b.atan2(a), c / rho, c.abs() - rho)
 }
@@ -158,7 +164,9 @@ mod tests {
         let (sols, degenerate) = sp2(&k1, &k2, &p, &q).unwrap();
         assert!(!degenerate);
         assert_eq!(sols.len(), 2);
-        assert!(sols.iter().any(|(a, b, _)| (wrap(a - t1)).abs() < 1e-12 && (wrap(b - t2)).abs() < 1e-12));
+        assert!(sols
+            .iter()
+            .any(|(a, b, _)| (wrap(a - t1)).abs() < 1e-12 && (wrap(b - t2)).abs() < 1e-12));
         for (a, b, _) in sols {
             assert!((rot(&k1, a) * rot(&k2, b) * p - q).norm() < 1e-12);
         }

@@ -1,0 +1,211 @@
+//! From geometric solutions to the returned set: FK check, Newton polish,
+//! duplicates removed, whole-turn copies inside the limits, labels, and the
+//! reason when nothing is left.
+
+use nalgebra::{Isometry3, Point3};
+use std::f64::consts::PI;
+
+use super::{
+    branch_of, numeric, subproblems, Branch, Elbow, IkSolution, Shoulder, SolverKind, Unreachable, UnreachableCause,
+    Wrist,
+};
+use crate::fk::{fk_unchecked, jacobian_at};
+use crate::model::RobotModel;
+
+/// Whole turns of each labelled joint relative to the 2 pi window centred on its range.
+pub(crate) fn turns_of(model: &RobotModel, q: &[f64], skip: Option<usize>) -> [i8; 6] {
+    let mut turns = [0i8; 6];
+    let labelled = (0..q.len()).filter(|i| Some(*i) != skip);
+    for (t, i) in turns.iter_mut().zip(labelled) {
+        let [lo, hi] = model.joints[i].limits;
+        *t = ((q[i] - 0.5 * (lo + hi) + PI) / (2.0 * PI)).floor() as i8;
+    }
+    turns
+}
+
+/// Copies of a geometric solution shifted by whole turns that fit the limits (joint `skip` left
+/// as it is); else the smallest violation.
+pub(crate) fn expand_turns(
+    model: &RobotModel,
+    base: &[f64],
+    skip: Option<usize>,
+    out: &mut Vec<Vec<f64>>,
+) -> Option<(usize, f64)> {
+    let mut options: Vec<Vec<f64>> = Vec::with_capacity(base.len());
+    for (j, v) in base.iter().enumerate() {
+        let [lo, hi] = model.joints[j].limits;
+        let tol = 1e-9;
+        if Some(j) == skip {
+            options.push(vec![*v]);
+            continue;
+        }
+        let mut opts = Vec::new();
+        let mut best_violation = f64::INFINITY;
+        for k in -3i32..=3 {
+            let c = v + 2.0 * PI * k as f64;
+            if c >= lo - tol && c <= hi + tol {
+                opts.push(c.clamp(lo, hi));
+            } else {
+                best_violation = best_violation.min((lo - c).max(c - hi));
+            }
+        }
+        if opts.is_empty() {
+            return Some((j, best_violation));
+        }
+        options.push(opts);
+    }
+    let mut idx = vec![0usize; options.len()];
+    loop {
+        out.push(idx.iter().enumerate().map(|(j, i)| options[j][*i]).collect());
+        let mut j = 0;
+        while j < idx.len() {
+            idx[j] += 1;
+            if idx[j] < options[j].len() {
+                break;
+            }
+            idx[j] = 0;
+            j += 1;
+        }
+        if j == idx.len() {
+            return None;
+        }
+    }
+}
+
+/// A few Newton steps on a geometric solution (joint `frozen` kept): near singular poses the
+/// square roots of the subproblems cost half the digits, and nearly parallel axes (URDF round-off)
+/// a little more; this restores them (accepted only while the error shrinks).
+pub(crate) fn polish(model: &RobotModel, target: &Isometry3<f64>, q: &mut [f64], frozen: Option<usize>) {
+    let mut f = fk_unchecked(model, q);
+    let mut e = numeric::twist_error(target, &f.world_from_tool);
+    for _ in 0..4 {
+        let tcp = Point3::from(f.world_from_tool.translation.vector);
+        let mut jac = jacobian_at(model, &f, model.flange, &tcp);
+        if let Some(j) = frozen {
+            jac = jac.remove_column(j);
+        }
+        // Pseudo-inverse with a cutoff: at a singular pose J loses a rank and plain damping would
+        // amplify round-off along the lost direction.
+        let Ok(pinv) = jac.pseudo_inverse(1e-9) else {
+            return;
+        };
+        let dq = pinv * e;
+        let mut trial = q.to_vec();
+        let free = (0..q.len()).filter(|i| Some(*i) != frozen);
+        for (i, d) in free.zip(dq.iter()) {
+            trial[i] += d;
+        }
+        let ft = fk_unchecked(model, &trial);
+        let et = numeric::twist_error(target, &ft.world_from_tool);
+        if et.norm() >= e.norm() {
+            return;
+        }
+        q.copy_from_slice(&trial);
+        f = ft;
+        e = et;
+    }
+}
+
+fn pose_error(a: &Isometry3<f64>, b: &Isometry3<f64>) -> (f64, f64) {
+    (
+        (a.translation.vector - b.translation.vector).norm(),
+        a.rotation.angle_to(&b.rotation),
+    )
+}
+
+/// Tally of one solve: solutions, geometric ones found, smallest miss and limit violation.
+pub(crate) struct Tally {
+    pub(crate) out: Vec<IkSolution>,
+    pub(crate) geometric: usize,
+    pub(crate) miss: f64,
+    pub(crate) limit: Option<(usize, f64)>,
+}
+
+impl Tally {
+    pub(crate) fn new() -> Self {
+        Tally {
+            out: Vec::new(),
+            geometric: 0,
+            miss: f64::INFINITY,
+            limit: None,
+        }
+    }
+
+    /// Checks, polishes and expands geometric candidates into solutions within the limits.
+    pub(crate) fn add(
+        &mut self,
+        model: &RobotModel,
+        target: &Isometry3<f64>,
+        cands: Vec<(Vec<f64>, Option<Branch>)>,
+        skip: Option<usize>,
+    ) {
+        let relabel = cands
+            .iter()
+            .any(|(_, b)| b.is_some_and(|b| b.kind == SolverKind::SphericalWrist));
+        let mut kept: Vec<Vec<f64>> = Vec::with_capacity(cands.len());
+        for (mut q, mut branch) in cands {
+            let (ep, er) = pose_error(&fk_unchecked(model, &q).world_from_tool, target);
+            if ep > 1e-7 || er > 1e-7 {
+                continue;
+            }
+            if ep > 1e-13 || er > 1e-13 {
+                polish(model, target, &mut q, skip);
+            }
+            if kept
+                .iter()
+                .any(|k| k.iter().zip(&q).all(|(a, b)| subproblems::wrap(a - b).abs() < 1e-9))
+            {
+                continue;
+            }
+            self.geometric += 1;
+            if relabel {
+                // The spherical-wrist labels come from the geometry of the final configuration.
+                branch = branch_of(model, &q);
+            }
+            let mut copies = Vec::new();
+            if let Some((j, v)) = expand_turns(model, &q, skip, &mut copies) {
+                if self.limit.is_none_or(|(_, b)| v < b) {
+                    self.limit = Some((j, v));
+                }
+            }
+            kept.push(q);
+            self.out.extend(copies.into_iter().map(|joints| {
+                let branch = branch.map(|mut b| {
+                    b.turns = turns_of(model, &joints, skip);
+                    b
+                });
+                IkSolution { joints, branch }
+            }));
+        }
+    }
+
+    pub(crate) fn finish(self) -> Result<Vec<IkSolution>, Unreachable> {
+        if !self.out.is_empty() {
+            return Ok(self.out);
+        }
+        Err(match (self.geometric, self.limit) {
+            (g, Some((joint, by_rad))) if g > 0 => Unreachable {
+                by_m: 0.0,
+                cause: UnreachableCause::JointLimits { joint, by_rad },
+            },
+            _ => Unreachable {
+                by_m: if self.miss.is_finite() { self.miss } else { 0.0 },
+                cause: UnreachableCause::OutOfReach,
+            },
+        })
+    }
+}
+
+/// A label the spherical-wrist candidates carry until [`Tally::add`] labels them from their geometry.
+pub(crate) fn spherical_placeholder() -> Branch {
+    Branch {
+        shoulder: Shoulder::Front,
+        elbow: Elbow::Up,
+        wrist: Wrist::NoFlip,
+        turns: [0; 6],
+        kind: SolverKind::SphericalWrist,
+        root: 0,
+        redundant: None,
+        singular: None,
+    }
+}
