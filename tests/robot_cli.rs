@@ -340,3 +340,123 @@ fn schema_robot_prints_the_model_file_json_schema() {
     let listing = stdout(&spindle(&["schema"]));
     assert!(listing.lines().any(|l| l.starts_with("robot ")), "{listing}");
 }
+
+/// `spindle robot MODEL ik --json` for the tool pose of `q`, extra arguments appended.
+fn ik_json_of(model_arg: &str, model: &RobotModel, q: &[f64], extra: &[&str]) -> serde_json::Value {
+    let (xyz, rpy) = ik_args(&fk::fk_tool(model, q).unwrap());
+    let (xyz_s, rpy_s) = (list(&xyz), list(&rpy));
+    let mut args = vec![
+        "robot",
+        model_arg,
+        "ik",
+        "--pose-mm",
+        &xyz_s,
+        "--rpy-deg",
+        &rpy_s,
+        "--json",
+    ];
+    args.extend_from_slice(extra);
+    json(&args)
+}
+
+fn joints_of(solution: &serde_json::Value) -> Vec<f64> {
+    solution["joints_deg"]
+        .as_array()
+        .expect("joints")
+        .iter()
+        .map(|v| v.as_f64().unwrap().to_radians())
+        .collect()
+}
+
+#[test]
+fn ur5e_ik_is_closed_form_and_returns_the_source_configuration_of_every_pose() {
+    let Some(shared) = shared_datasets() else {
+        return;
+    };
+    let path = shared.join("robots/ur5e/ur5e.urdf");
+    let arg = path.to_str().unwrap();
+    let model = load_urdf(&path);
+    let mut rng = Rng(0x5eed_0004);
+    for _ in 0..40 {
+        let q = rng.configuration(&model);
+        let answer = ik_json_of(arg, &model, &q, &[]);
+        let solver = answer["solver"].as_str().expect("solver");
+        assert!(solver.starts_with("three_parallel (closed form"), "{solver}");
+        let solutions = answer["solutions"].as_array().unwrap();
+        // The pose went through mm and degrees in decimal: 1e-6 rad.
+        let found = solutions
+            .iter()
+            .any(|s| joints_of(s).iter().zip(&q).all(|(a, b)| (a - b).abs() < 1e-6));
+        assert!(found, "{q:?} not among {} solutions", solutions.len());
+        assert!(solutions
+            .iter()
+            .all(|s| s["branch"].as_str().unwrap().starts_with("three_parallel:")));
+    }
+}
+
+#[test]
+fn seven_axis_ik_samples_the_redundant_joint_on_the_step_given() {
+    let Some(shared) = shared_datasets() else {
+        return;
+    };
+    let path = shared.join("robots/franka_panda/panda.urdf");
+    let arg = path.to_str().unwrap();
+    let model = load_urdf(&path);
+    let q = [0.3, -0.5, 0.2, -2.0, 0.4, 1.8, -0.6];
+    let coarse = ik_json_of(arg, &model, &q, &["--redundant-step-deg", "30"]);
+    let fine = ik_json_of(arg, &model, &q, &["--redundant-step-deg", "5"]);
+    let solver = fine["solver"].as_str().unwrap();
+    assert!(solver.contains("joint 7 sampled every 5.000 deg"), "{solver}");
+    let (nc, nf) = (
+        coarse["solutions"].as_array().unwrap().len(),
+        fine["solutions"].as_array().unwrap().len(),
+    );
+    assert!(nf > 2 * nc, "{nf} solutions at 5 deg, {nc} at 30 deg");
+    for s in fine["solutions"].as_array().unwrap() {
+        let reached = fk::fk_tool(&model, &joints_of(s)).unwrap();
+        let target = fk::fk_tool(&model, &q).unwrap();
+        assert!((reached.translation.vector - target.translation.vector).norm() < 1e-9);
+        assert!(s["branch"].as_str().unwrap().starts_with("intersecting_axes:q7="));
+    }
+    fails(
+        &[
+            "robot",
+            arg,
+            "ik",
+            "--pose-mm",
+            "400,0,500",
+            "--rpy-deg",
+            "180,0,0",
+            "--redundant-step-deg",
+            "0",
+        ],
+        &["--redundant-step-deg", "angle > 0"],
+    );
+}
+
+#[test]
+fn singular_pose_says_so_and_labels_its_families() {
+    let model = RobotModel::shipped("viper_s650").unwrap();
+    let q = [0.3, -1.2, 2.0, 0.4, 0.0, 0.5];
+    let answer = ik_json_of("viper_s650", &model, &q, &[]);
+    assert_eq!(answer["singular"], serde_json::json!(["wrist"]), "{answer}");
+    assert!(answer["solutions"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .any(|s| s["branch"].as_str().unwrap().ends_with("/singular-wrist")));
+    let (xyz, rpy) = ik_args(&fk::fk_tool(&model, &q).unwrap());
+    let text = spindle(&[
+        "robot",
+        "viper_s650",
+        "ik",
+        "--pose-mm",
+        &list(&xyz),
+        "--rpy-deg",
+        &list(&rpy),
+    ]);
+    assert_eq!(code(&text), 0, "{}", stderr(&text));
+    let out = stdout(&text);
+    assert!(out.contains("solver spherical_wrist (closed form)"), "{out}");
+    assert!(out.contains("singular pose (wrist)"), "{out}");
+}
