@@ -5,18 +5,78 @@
 //! its whole default grid. The URDF robots come from
 //! `../shared/datasets/robots` (skipped, with a line, when absent).
 //!
+//! Times are the bench thread's CPU time (clock_gettime(CLOCK_THREAD_CPUTIME_ID)),
+//! not wall time: on this 2-core machine shared by several builds the wall
+//! clock counts the time the thread waits for a core.
+//!
 //! cargo bench -p spindle-geometry --bench ik
 
 use std::hint::black_box;
 use std::path::Path;
 use std::time::Duration;
 
-use criterion::{criterion_group, criterion_main, Criterion};
+use criterion::measurement::{Measurement, ValueFormatter};
+use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use nalgebra::Isometry3;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use spindle_geometry::urdf::{load, UrdfOptions};
 use spindle_geometry::{fk, ik, RobotModel};
+
+/// CPU time of the calling thread.
+struct ThreadCpu;
+
+fn thread_cpu_ns() -> u64 {
+    let mut t = libc::timespec { tv_sec: 0, tv_nsec: 0 };
+    // SAFETY: clock_gettime only writes the timespec it is given.
+    unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut t) };
+    t.tv_sec as u64 * 1_000_000_000 + t.tv_nsec as u64
+}
+
+impl Measurement for ThreadCpu {
+    type Intermediate = u64;
+    type Value = u64;
+    fn start(&self) -> u64 {
+        thread_cpu_ns()
+    }
+    fn end(&self, start: u64) -> u64 {
+        thread_cpu_ns() - start
+    }
+    fn add(&self, a: &u64, b: &u64) -> u64 {
+        a + b
+    }
+    fn zero(&self) -> u64 {
+        0
+    }
+    fn to_f64(&self, v: &u64) -> f64 {
+        *v as f64
+    }
+    fn formatter(&self) -> &dyn ValueFormatter {
+        &Nanoseconds
+    }
+}
+
+/// Nanoseconds shown in us or ms.
+struct Nanoseconds;
+
+impl ValueFormatter for Nanoseconds {
+    fn scale_values(&self, typical: f64, values: &mut [f64]) -> &'static str {
+        let (factor, unit) = if typical < 1e6 {
+            (1e-3, "us cpu")
+        } else {
+            (1e-6, "ms cpu")
+        };
+        values.iter_mut().for_each(|v| *v *= factor);
+        unit
+    }
+    fn scale_throughputs(&self, _typical: f64, _throughput: &Throughput, values: &mut [f64]) -> &'static str {
+        values.iter_mut().for_each(|v| *v = 1e9 / *v);
+        "per cpu s"
+    }
+    fn scale_for_machines(&self, _values: &mut [f64]) -> &'static str {
+        "ns"
+    }
+}
 
 fn urdf(folder: &str, file: &str) -> Option<RobotModel> {
     let root = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/datasets/robots")).join(folder);
@@ -65,7 +125,7 @@ fn poses(model: &RobotModel, seed: u64) -> Vec<(Vec<f64>, Isometry3<f64>)> {
         .collect()
 }
 
-fn bench(c: &mut Criterion) {
+fn bench(c: &mut Criterion<ThreadCpu>) {
     let mut six: Vec<(String, RobotModel)> = vec![
         ("viper_s650 (DH)".into(), RobotModel::shipped("viper_s650").unwrap()),
         ("skewed (DH)".into(), skewed_arm()),
@@ -118,7 +178,7 @@ fn bench(c: &mut Criterion) {
 
 criterion_group! {
     name = benches;
-    config = Criterion::default().warm_up_time(Duration::from_millis(300)).measurement_time(Duration::from_secs(2)).sample_size(30);
+    config = Criterion::default().with_measurement(ThreadCpu).warm_up_time(Duration::from_millis(300)).measurement_time(Duration::from_secs(2)).sample_size(30);
     targets = bench
 }
 criterion_main!(benches);

@@ -24,27 +24,28 @@ pub(crate) fn turns_of(model: &RobotModel, q: &[f64], skip: Option<usize>) -> [i
 }
 
 /// Copies of a geometric solution shifted by whole turns that fit the limits (joint `skip` left
-/// as it is); else the smallest violation.
+/// as it is), each with its turns (as [`turns_of`]); else the smallest violation.
 pub(crate) fn expand_turns(
     model: &RobotModel,
     base: &[f64],
     skip: Option<usize>,
-    out: &mut Vec<Vec<f64>>,
+    out: &mut Vec<(Vec<f64>, [i8; 6])>,
 ) -> Option<(usize, f64)> {
-    let mut options: Vec<Vec<f64>> = Vec::with_capacity(base.len());
+    let mut options: Vec<Vec<(f64, i8)>> = Vec::with_capacity(base.len());
     for (j, v) in base.iter().enumerate() {
         let [lo, hi] = model.joints[j].limits;
         let tol = 1e-9;
         if Some(j) == skip {
-            options.push(vec![*v]);
+            options.push(vec![(*v, 0)]);
             continue;
         }
-        let mut opts = Vec::new();
+        let mut opts = Vec::with_capacity(3);
         let mut best_violation = f64::INFINITY;
         for k in -3i32..=3 {
             let c = v + 2.0 * PI * k as f64;
             if c >= lo - tol && c <= hi + tol {
-                opts.push(c.clamp(lo, hi));
+                let c = c.clamp(lo, hi);
+                opts.push((c, ((c - 0.5 * (lo + hi) + PI) / (2.0 * PI)).floor() as i8));
             } else {
                 best_violation = best_violation.min((lo - c).max(c - hi));
             }
@@ -56,7 +57,18 @@ pub(crate) fn expand_turns(
     }
     let mut idx = vec![0usize; options.len()];
     loop {
-        out.push(idx.iter().enumerate().map(|(j, i)| options[j][*i]).collect());
+        let mut turns = [0i8; 6];
+        let mut slot = 0;
+        let mut joints = Vec::with_capacity(options.len());
+        for (j, i) in idx.iter().enumerate() {
+            let (v, t) = options[j][*i];
+            joints.push(v);
+            if Some(j) != skip {
+                turns[slot] = t;
+                slot += 1;
+            }
+        }
+        out.push((joints, turns));
         let mut j = 0;
         while j < idx.len() {
             idx[j] += 1;
@@ -84,12 +96,19 @@ pub(crate) fn polish(model: &RobotModel, target: &Isometry3<f64>, q: &mut [f64],
         if let Some(j) = frozen {
             jac = jac.remove_column(j);
         }
-        // Pseudo-inverse with a cutoff: at a singular pose J loses a rank and plain damping would
-        // amplify round-off along the lost direction.
-        let Ok(pinv) = jac.pseudo_inverse(1e-9) else {
-            return;
+        // A 6x6 LU solve while J is well conditioned; near a singular pose the pseudo-inverse with
+        // a cutoff, as J loses a rank and a plain solve would amplify round-off along the lost
+        // direction.
+        let square = nalgebra::Matrix6::from_iterator(jac.iter().copied());
+        let dq = match square.lu().solve(&e) {
+            Some(dq) if dq.norm() < 1e3 * e.norm() => nalgebra::DVector::from_column_slice(dq.as_slice()),
+            _ => {
+                let Ok(pinv) = jac.pseudo_inverse(1e-9) else {
+                    return;
+                };
+                pinv * e
+            }
         };
-        let dq = pinv * e;
         let mut trial = q.to_vec();
         let free = (0..q.len()).filter(|i| Some(*i) != frozen);
         for (i, d) in free.zip(dq.iter()) {
@@ -112,6 +131,10 @@ fn pose_error(a: &Isometry3<f64>, b: &Isometry3<f64>) -> (f64, f64) {
         a.rotation.angle_to(&b.rotation),
     )
 }
+
+/// FK error (m, rad) above which a geometric solution is polished: a tenth of the 1e-9 the
+/// solutions promise, so URDF round-off (axes parallel or meeting to ~1e-10) costs no Newton steps.
+const POLISH_ABOVE: f64 = 1e-10;
 
 /// Tally of one solve: solutions, geometric ones found, smallest miss and limit violation.
 pub(crate) struct Tally {
@@ -148,7 +171,7 @@ impl Tally {
             if ep > 1e-7 || er > 1e-7 {
                 continue;
             }
-            if ep > 1e-13 || er > 1e-13 {
+            if ep > POLISH_ABOVE || er > POLISH_ABOVE {
                 polish(model, target, &mut q, skip);
             }
             if kept
@@ -169,9 +192,9 @@ impl Tally {
                 }
             }
             kept.push(q);
-            self.out.extend(copies.into_iter().map(|joints| {
+            self.out.extend(copies.into_iter().map(|(joints, turns)| {
                 let branch = branch.map(|mut b| {
-                    b.turns = turns_of(model, &joints, skip);
+                    b.turns = turns;
                     b
                 });
                 IkSolution { joints, branch }
