@@ -341,6 +341,12 @@ fn schema_robot_prints_the_model_file_json_schema() {
     assert!(listing.lines().any(|l| l.starts_with("robot ")), "{listing}");
 }
 
+/// A URDF robot of the shared datasets: its path as a CLI argument and the model.
+fn shared_urdf(rel: &str) -> Option<(String, RobotModel)> {
+    let path = shared_datasets()?.join("robots").join(rel);
+    Some((path.display().to_string(), load_urdf(&path)))
+}
+
 /// `spindle robot MODEL ik --json` for the tool pose of `q`, extra arguments appended.
 fn ik_json_of(model_arg: &str, model: &RobotModel, q: &[f64], extra: &[&str]) -> serde_json::Value {
     let (xyz, rpy) = ik_args(&fk::fk_tool(model, q).unwrap());
@@ -370,12 +376,10 @@ fn joints_of(solution: &serde_json::Value) -> Vec<f64> {
 
 #[test]
 fn ur5e_ik_is_closed_form_and_returns_the_source_configuration_of_every_pose() {
-    let Some(shared) = shared_datasets() else {
+    let Some((arg, model)) = shared_urdf("ur5e/ur5e.urdf") else {
         return;
     };
-    let path = shared.join("robots/ur5e/ur5e.urdf");
-    let arg = path.to_str().unwrap();
-    let model = load_urdf(&path);
+    let arg = arg.as_str();
     let mut rng = Rng(0x5eed_0004);
     for _ in 0..40 {
         let q = rng.configuration(&model);
@@ -396,12 +400,10 @@ fn ur5e_ik_is_closed_form_and_returns_the_source_configuration_of_every_pose() {
 
 #[test]
 fn seven_axis_ik_samples_the_redundant_joint_on_the_step_given() {
-    let Some(shared) = shared_datasets() else {
+    let Some((arg, model)) = shared_urdf("franka_panda/panda.urdf") else {
         return;
     };
-    let path = shared.join("robots/franka_panda/panda.urdf");
-    let arg = path.to_str().unwrap();
-    let model = load_urdf(&path);
+    let arg = arg.as_str();
     let q = [0.3, -0.5, 0.2, -2.0, 0.4, 1.8, -0.6];
     let coarse = ik_json_of(arg, &model, &q, &["--redundant-step-deg", "30"]);
     let fine = ik_json_of(arg, &model, &q, &["--redundant-step-deg", "5"]);

@@ -92,22 +92,7 @@ fn urdf(folder: &str, file: &str) -> Option<RobotModel> {
 
 /// A spherical wrist on a skewed arm: no closed form, solved by the 1-D search.
 fn skewed_arm() -> RobotModel {
-    let rows = [
-        (150.0, -90.0, 400.0),
-        (500.0, 20.0, 60.0),
-        (80.0, -90.0, 30.0),
-        (0.0, 90.0, 450.0),
-        (0.0, -90.0, 0.0),
-        (0.0, 0.0, 90.0),
-    ];
-    let mut text = "name = \"skewed\"\nconvention = \"standard\"\n".to_string();
-    for (a, alpha, d) in rows {
-        text.push_str(&format!(
-            "[[joints]]\na_mm = {a}\nalpha_deg = {alpha}\nd_mm = {d}\nlimits_deg = [-170, 170]\nspeed_deg_s = 180\n"
-        ));
-    }
-    text.push_str("[tool]\nxyz_mm = [0, 0, 100]\nr_tool_mm = 100\n");
-    RobotModel::from_toml(&text, "skewed").unwrap()
+    RobotModel::from_toml(include_str!("../tests/data/skewed_arm.toml"), "skewed_arm.toml").unwrap()
 }
 
 fn poses(model: &RobotModel, seed: u64) -> Vec<(Vec<f64>, Isometry3<f64>)> {

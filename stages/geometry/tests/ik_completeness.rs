@@ -251,7 +251,7 @@ fn redundant_joint_is_q1_for_the_iiwa_and_q7_for_the_panda_and_the_step_is_a_par
     );
 }
 
-/// A DH model from rows (a mm, alpha deg, d mm) with +-170 deg limits (+-360 for J6).
+/// A standard-DH model from rows (a mm, alpha deg, d mm) with +-170 deg limits (+-360 for J6).
 fn dh_model(name: &str, convention: &str, rows: &[(f64, f64, f64)]) -> RobotModel {
     let mut text = format!("name = \"{name}\"\nconvention = \"{convention}\"\n");
     for (i, (a, alpha, d)) in rows.iter().enumerate() {
@@ -282,18 +282,7 @@ fn dh_models_get_the_same_kinds_and_the_general_arm_is_solved_by_the_search() {
     assert_eq!(ik::solver(&ur).kind, SolverKind::ThreeParallel);
     completeness(&ur, None, "ur5e (DH)", 21);
     // A spherical wrist on a skewed arm (axes 2 and 3 at 20 deg, offsets everywhere): no closed form.
-    let skew = dh_model(
-        "skewed",
-        "standard",
-        &[
-            (150.0, -90.0, 400.0),
-            (500.0, 20.0, 60.0),
-            (80.0, -90.0, 30.0),
-            (0.0, 90.0, 450.0),
-            (0.0, -90.0, 0.0),
-            (0.0, 0.0, 90.0),
-        ],
-    );
+    let skew = RobotModel::from_toml(include_str!("data/skewed_arm.toml"), "skewed_arm.toml").unwrap();
     let info = ik::solver(&skew);
     assert_eq!(info.kind, SolverKind::Search1d, "{info}");
     completeness(&skew, None, "skewed arm (search)", 22);

@@ -308,7 +308,7 @@ impl Chain6 {
                     continue;
                 }
                 let sign = f1.signum();
-                let (x, fx) = golden_min(&|x| f(x).map(|v| sign * v), t[0].0, t[2].0);
+                let (x, fx) = golden_min(&|x| f(x).map(|v| sign * v), t[0].0, t[2].0, 60);
                 if fx <= 0.0 {
                     extra.push((x, Some(sign * fx)));
                 } else if fx < 1e-12 {
@@ -342,13 +342,14 @@ impl Chain6 {
     }
 }
 
-/// Minimum of `f` (one valley assumed) over [a, b] by golden-section search: (x, f(x)).
-fn golden_min(f: &dyn Fn(f64) -> Option<f64>, mut a: f64, mut b: f64) -> (f64, f64) {
+/// Minimum of `f` (one valley assumed, `None` = infinite) over [a, b] by golden-section search
+/// in `iterations` steps: (x, f(x)).
+pub(crate) fn golden_min(f: &dyn Fn(f64) -> Option<f64>, mut a: f64, mut b: f64, iterations: usize) -> (f64, f64) {
     let g = 0.5 * (5f64.sqrt() - 1.0);
     let value = |x: f64| f(x).unwrap_or(f64::INFINITY);
     let (mut c, mut d) = (b - g * (b - a), a + g * (b - a));
     let (mut fc, mut fd) = (value(c), value(d));
-    for _ in 0..60 {
+    for _ in 0..iterations {
         if fc < fd {
             b = d;
             d = c;

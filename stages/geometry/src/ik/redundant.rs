@@ -12,6 +12,7 @@
 use nalgebra::Isometry3;
 use std::f64::consts::PI;
 
+use super::chain::golden_min;
 use super::finish::Tally;
 use super::select::{ChainSolver, Solver};
 use super::{solve_closed_form, IkSolution, Unreachable};
@@ -152,29 +153,7 @@ fn edge(miss: &dyn Fn(f64) -> Option<f64>, mut inside: f64, mut outside: f64) ->
 
 /// A reachable value in [a, b] found by golden-section minimisation of the miss, if any.
 fn island(miss: &dyn Fn(f64) -> Option<f64>, a: f64, b: f64) -> Option<f64> {
-    // Err carries a reachable value and ends the search.
-    let probe = |x: f64| miss(x).ok_or(x);
-    let search = || -> Result<(), f64> {
-        let g = 0.5 * (5f64.sqrt() - 1.0);
-        let (mut a, mut b) = (a, b);
-        let (mut c, mut d) = (b - g * (b - a), a + g * (b - a));
-        let (mut mc, mut md) = (probe(c)?, probe(d)?);
-        for _ in 0..24 {
-            if mc < md {
-                b = d;
-                d = c;
-                md = mc;
-                c = b - g * (b - a);
-                mc = probe(c)?;
-            } else {
-                a = c;
-                c = d;
-                mc = md;
-                d = a + g * (b - a);
-                md = probe(d)?;
-            }
-        }
-        Ok(())
-    };
-    search().err()
+    // Reachable values count as a miss of -1: the search ends on one if the valley holds it.
+    let (x, _) = golden_min(&|x| Some(miss(x).unwrap_or(-1.0)), a, b, 24);
+    miss(x).is_none().then_some(x)
 }
