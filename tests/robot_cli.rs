@@ -88,19 +88,7 @@ fn list(v: &[f64]) -> String {
 /// (m and rad). Returns the solutions.
 fn ik_round_trip(model_arg: &str, model: &RobotModel, pose: &Isometry3<f64>, theta_deg: f64) -> Vec<Vec<f64>> {
     let (xyz, rpy) = ik_args(pose);
-    let (xyz_s, rpy_s, theta_s) = (list(&xyz), list(&rpy), theta_deg.to_string());
-    let answer = json(&[
-        "robot",
-        model_arg,
-        "ik",
-        "--pose-mm",
-        &xyz_s,
-        "--rpy-deg",
-        &rpy_s,
-        "--theta-deg",
-        &theta_s,
-        "--json",
-    ]);
+    let answer = ik_json(model_arg, pose, &["--theta-deg", &theta_deg.to_string()]);
     let target = redundancy::tool_target(&pose_from_mm_rpy_deg(xyz, rpy), theta_deg.to_radians());
     let solutions = answer["solutions"].as_array().expect("solutions");
     assert!(!solutions.is_empty(), "{model_arg}: no solution for a pose FK produced");
@@ -347,9 +335,9 @@ fn shared_urdf(rel: &str) -> Option<(String, RobotModel)> {
     Some((path.display().to_string(), load_urdf(&path)))
 }
 
-/// `spindle robot MODEL ik --json` for the tool pose of `q`, extra arguments appended.
-fn ik_json_of(model_arg: &str, model: &RobotModel, q: &[f64], extra: &[&str]) -> serde_json::Value {
-    let (xyz, rpy) = ik_args(&fk::fk_tool(model, q).unwrap());
+/// `spindle robot MODEL ik --json` for the task frame `pose`, extra arguments appended.
+fn ik_json(model_arg: &str, pose: &Isometry3<f64>, extra: &[&str]) -> serde_json::Value {
+    let (xyz, rpy) = ik_args(pose);
     let (xyz_s, rpy_s) = (list(&xyz), list(&rpy));
     let mut args = vec![
         "robot",
@@ -363,6 +351,11 @@ fn ik_json_of(model_arg: &str, model: &RobotModel, q: &[f64], extra: &[&str]) ->
     ];
     args.extend_from_slice(extra);
     json(&args)
+}
+
+/// [`ik_json`] for the tool pose of `q`.
+fn ik_json_of(model_arg: &str, model: &RobotModel, q: &[f64], extra: &[&str]) -> serde_json::Value {
+    ik_json(model_arg, &fk::fk_tool(model, q).unwrap(), extra)
 }
 
 fn joints_of(solution: &serde_json::Value) -> Vec<f64> {
