@@ -114,6 +114,10 @@ fn bench(c: &mut Criterion<ThreadCpu>) {
     let mut six: Vec<(String, RobotModel)> = vec![
         ("viper_s650 (DH)".into(), RobotModel::shipped("viper_s650").unwrap()),
         ("skewed (DH)".into(), skewed_arm()),
+        (
+            "ur5e (DH, +-170 deg)".into(),
+            RobotModel::from_toml(include_str!("../tests/data/ur5e_dh.toml"), "ur5e_dh.toml").unwrap(),
+        ),
     ];
     for (folder, file) in [
         ("ur5e", "ur5e.urdf"),

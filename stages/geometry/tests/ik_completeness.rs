@@ -251,34 +251,10 @@ fn redundant_joint_is_q1_for_the_iiwa_and_q7_for_the_panda_and_the_step_is_a_par
     );
 }
 
-/// A standard-DH model from rows (a mm, alpha deg, d mm) with +-170 deg limits (+-360 for J6).
-fn dh_model(name: &str, convention: &str, rows: &[(f64, f64, f64)]) -> RobotModel {
-    let mut text = format!("name = \"{name}\"\nconvention = \"{convention}\"\n");
-    for (i, (a, alpha, d)) in rows.iter().enumerate() {
-        let lim = if i == 5 { 360.0 } else { 170.0 };
-        text.push_str(&format!(
-            "[[joints]]\na_mm = {a}\nalpha_deg = {alpha}\nd_mm = {d}\nlimits_deg = [-{lim}, {lim}]\nspeed_deg_s = 180\n"
-        ));
-    }
-    text.push_str("[tool]\nxyz_mm = [0, 0, 100]\nr_tool_mm = 100\n");
-    RobotModel::from_toml(&text, name).unwrap()
-}
-
 #[test]
 fn dh_models_get_the_same_kinds_and_the_general_arm_is_solved_by_the_search() {
     // UR5e from its standard DH table: three parallel axes, closed form.
-    let ur = dh_model(
-        "ur5e_dh",
-        "standard",
-        &[
-            (0.0, 90.0, 162.5),
-            (-425.0, 0.0, 0.0),
-            (-392.2, 0.0, 0.0),
-            (0.0, 90.0, 133.3),
-            (0.0, -90.0, 99.7),
-            (0.0, 0.0, 99.6),
-        ],
-    );
+    let ur = RobotModel::from_toml(include_str!("data/ur5e_dh.toml"), "ur5e_dh.toml").unwrap();
     assert_eq!(ik::solver(&ur).kind, SolverKind::ThreeParallel);
     completeness(&ur, None, "ur5e (DH)", 21);
     // A spherical wrist on a skewed arm (axes 2 and 3 at 20 deg, offsets everywhere): no closed form.

@@ -132,6 +132,14 @@ fn pose_error(a: &Isometry3<f64>, b: &Isometry3<f64>) -> (f64, f64) {
     )
 }
 
+/// The tool pose from the bodies on the flange path only (the check of each candidate).
+fn tool_pose(model: &RobotModel, path: &[usize], q: &[f64]) -> Isometry3<f64> {
+    let bodies = model.bodies();
+    path.iter()
+        .fold(model.world_from_base, |t, k| t * bodies[*k].parent_from_body(q))
+        * model.flange_from_tool
+}
+
 /// FK error (m, rad) above which a geometric solution is polished: a tenth of the 1e-9 the
 /// solutions promise, so URDF round-off (axes parallel or meeting to ~1e-10) costs no Newton steps.
 const POLISH_ABOVE: f64 = 1e-10;
@@ -166,8 +174,9 @@ impl Tally {
             .iter()
             .any(|(_, b)| b.is_some_and(|b| b.kind == SolverKind::SphericalWrist));
         let mut kept: Vec<Vec<f64>> = Vec::with_capacity(cands.len());
+        let path = crate::fk::path_to(model, model.flange);
         for (mut q, mut branch) in cands {
-            let (ep, er) = pose_error(&fk_unchecked(model, &q).world_from_tool, target);
+            let (ep, er) = pose_error(&tool_pose(model, &path, &q), target);
             if ep > 1e-7 || er > 1e-7 {
                 continue;
             }
