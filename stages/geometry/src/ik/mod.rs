@@ -4,11 +4,11 @@
 //! its joint screws (DH or URDF alike) and reported ([`solver`]):
 //!
 //! - [`SolverKind::SphericalWrist`]: 6R, axes 2 || 3, wrist axes 4-6 meet
-//!   (Viper, KUKA KR, ABB, FANUC) ([`spherical`]); also solves wrist-centre
+//!   (Viper, KUKA KR, ABB, FANUC) (`ik/spherical.rs`); also solves wrist-centre
 //!   targets for the graph method ([`solve_wrist_centre`]).
 //! - [`SolverKind::IntersectingAxes`]: 6R with axes 1, 2 meeting and a
 //!   spherical wrist, or the same read from the flange (a spherical shoulder
-//!   with axes 5, 6 meeting) ([`chain`]).
+//!   with axes 5, 6 meeting) (`ik/chain.rs`).
 //! - [`SolverKind::ThreeParallel`]: 6R with axes 2-4 parallel and axes 5, 6
 //!   meeting (UR type), or the same read from the flange.
 //! - [`SolverKind::Search1d`]: 6R with a spherical wrist (or shoulder) and a
@@ -22,8 +22,11 @@
 //! - [`SolverKind::Numeric`]: damped least squares, the last resort
 //!   ([`solve_numeric`]); its solutions are labelled `numeric`.
 //!
-//! Each geometric solution is polished by a few Newton steps, checked by FK,
-//! then copied by whole turns within the joint limits (multi-turn joints).
+//! Each geometric solution is checked by FK (and polished by a few Newton
+//! steps when it misses by more than 1e-10), then copied by whole turns
+//! within the joint limits (multi-turn joints) (`ik/finish.rs`). Where a
+//! pose of a 7R arm is reachable for part of the redundant joint's range
+//! only, the grid is refined there (`ik/redundant.rs`).
 //! An unreachable pose is a typed [`Unreachable`] with the distance by which
 //! it is out of reach.
 
