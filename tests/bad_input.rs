@@ -265,3 +265,67 @@ fn all_problems_are_reported_at_once() {
     assert_eq!(code(&out), 1);
     assert_eq!(stderr(&out).lines().count(), 3, "{}", stderr(&out));
 }
+
+/// Runs `spindle run PIPELINE --shard SHARD` with no shard variables in the
+/// environment but `env` (see `SHARD_VARS`); asserts exit code 1, one `error:` line with
+/// `needle`, and that the files below `dir` did not change.
+fn shard_refused(dir: &Path, pipeline: &Path, shard: &str, env: &[(&str, &str)], needle: &str) {
+    let before = files_below(dir);
+    let mut cmd = command(env!("CARGO_BIN_EXE_spindle"));
+    cmd.args(["run", pipeline.to_str().unwrap(), "--quiet", "--shard", shard]);
+    let out = cmd.envs(env.iter().copied()).output().unwrap();
+    let err = stderr(&out);
+    assert_eq!(code(&out), 1, "--shard {shard}: {err}");
+    let lines: Vec<_> = err.lines().collect();
+    assert_eq!(lines.len(), 1, "one line: {err}");
+    assert!(
+        lines[0].starts_with("error: ") && err.contains(needle),
+        "expected '{needle}' in: {err}"
+    );
+    assert_eq!(files_below(dir), before, "--shard {shard}: nothing written");
+}
+
+#[test]
+fn bad_shards_are_refused_before_anything_is_written() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("b.csv"), burrs_csv(8, 1)).unwrap();
+    let p = pipeline_with(dir.path(), "burrs = { path = \"b.csv\" }", STAGE);
+    let d = dir.path();
+    shard_refused(d, &p, "3/3", &[], "--shard '3/3': expected K/N with 0 <= K < N");
+    shard_refused(d, &p, "0/0", &[], "--shard '0/0': expected K/N with 0 <= K < N");
+    shard_refused(d, &p, "auto", &[], "neither SLURM_ARRAY_TASK_ID");
+    shard_refused(
+        d,
+        &p,
+        "auto",
+        &[("JOB_COMPLETION_INDEX", "1")],
+        "set SPINDLE_SHARD_COUNT",
+    );
+    shard_refused(
+        d,
+        &p,
+        "auto",
+        &[("SLURM_ARRAY_TASK_ID", "4"), ("SLURM_ARRAY_TASK_COUNT", "4")],
+        "--shard '4/4'",
+    );
+    assert!(!d.join("out").exists());
+
+    let first = spindle(&["run", p.to_str().unwrap(), "--quiet", "--shard", "0/2"]);
+    assert_eq!(code(&first), 0, "{}", stderr(&first));
+    shard_refused(
+        d,
+        &p,
+        "1/3",
+        &[],
+        "holds shards of a 2-way split (manifest-shard-0-of-2.json)",
+    );
+    let edited = std::fs::read_to_string(&p).unwrap() + "# edited\n";
+    std::fs::write(&p, edited).unwrap();
+    shard_refused(
+        d,
+        &p,
+        "1/2",
+        &[],
+        "manifest-shard-0-of-2.json comes from another version of the pipeline file",
+    );
+}

@@ -18,6 +18,9 @@ use std::path::{Path, PathBuf};
 /// Folder name of the cache under out_dir.
 pub const CACHE_DIR: &str = ".spindle-cache";
 
+/// Marks a temporary entry's name: `.<key>.tmp-<pid>@<host>~<thread>`.
+const TMP_MARK: &str = ".tmp-";
+
 /// The cache of one output folder.
 #[derive(Debug, Clone)]
 pub struct Cache {
@@ -97,16 +100,17 @@ impl Cache {
         }))
     }
 
-    /// Stores an entry atomically.
-    pub fn store(&self, kind: &str, key: &str, result: &CachedResult) -> Result<(), String> {
+    /// Stores an entry atomically. An existing entry is kept unless
+    /// `replace` (a `--force` recomputation): shards sharing one out_dir
+    /// store the same items of the stages they all compute in full, and a
+    /// deterministic result needs no second copy while another shard reads it.
+    pub fn store(&self, kind: &str, key: &str, result: &CachedResult, replace: bool) -> Result<(), String> {
         let dest = self.entry(kind, key);
         let parent = dest.parent().expect("entry has a parent");
         std::fs::create_dir_all(parent).map_err(|e| format!("{}: {e}", parent.display()))?;
-        let tmp = parent.join(format!(
-            ".{key}.tmp-{}-{:?}",
-            std::process::id(),
-            std::thread::current().id()
-        ));
+        let thread = format!("{:?}", std::thread::current().id());
+        let thread: String = thread.chars().filter(char::is_ascii_digit).collect();
+        let tmp = parent.join(format!(".{key}{TMP_MARK}{}~{thread}", crate::tableio::process_tag()));
         let _ = std::fs::remove_dir_all(&tmp);
         std::fs::create_dir(&tmp).map_err(|e| format!("{}: {e}", tmp.display()))?;
         let status = match result {
@@ -134,14 +138,17 @@ impl Cache {
         };
         let json = serde_json::to_vec(&status).map_err(|e| e.to_string())?;
         std::fs::write(tmp.join("status.json"), json).map_err(|e| format!("{}: {e}", tmp.display()))?;
-        // A recomputed item (--force) replaces its old entry.
         if dest.exists() {
+            if !replace {
+                return std::fs::remove_dir_all(&tmp).map_err(|e| format!("{}: {e}", tmp.display()));
+            }
             std::fs::remove_dir_all(&dest).map_err(|e| format!("{}: {e}", dest.display()))?;
         }
         std::fs::rename(&tmp, &dest).map_err(|e| format!("{}: {e}", dest.display()))
     }
 
-    /// Removes leftovers of killed runs (temporary entries).
+    /// Removes leftovers of killed runs (temporary entries), but not those
+    /// of runs still going (other shards writing to the same out_dir).
     pub fn sweep_temporaries(&self) {
         let Ok(kinds) = std::fs::read_dir(&self.root) else {
             return;
@@ -151,7 +158,18 @@ impl Cache {
                 continue;
             };
             for e in entries.flatten() {
-                if e.file_name().to_string_lossy().starts_with('.') {
+                let name = e.file_name().to_string_lossy().into_owned();
+                let Some((_, owner)) = name.split_once(TMP_MARK) else {
+                    continue;
+                };
+                let tag = owner.split('~').next().unwrap_or_default();
+                let age = e
+                    .metadata()
+                    .and_then(|m| m.modified())
+                    .ok()
+                    .and_then(|t| t.elapsed().ok())
+                    .unwrap_or_default();
+                if crate::tableio::temporary_is_stale(tag, age) {
                     let _ = std::fs::remove_dir_all(e.path());
                 }
             }
@@ -181,14 +199,16 @@ mod tests {
     use super::*;
 
     #[test]
-    fn storing_again_replaces_the_entry() {
+    fn storing_again_replaces_the_entry_only_when_asked() {
         let dir = tempfile::tempdir().unwrap();
         let cache = Cache::new(dir.path());
-        cache.store("k", "key", &Err("first".into())).unwrap();
-        cache.store("k", "key", &Err("second".into())).unwrap();
+        cache.store("k", "key", &Err("first".into()), true).unwrap();
+        cache.store("k", "key", &Err("second".into()), true).unwrap();
         match cache.load("k", "key") {
             Some(Err(m)) => assert_eq!(m, "second"),
             _ => panic!("entry present"),
         }
+        cache.store("k", "key", &Err("third".into()), false).unwrap();
+        assert!(matches!(cache.load("k", "key"), Some(Err(m)) if m == "second"), "kept");
     }
 }

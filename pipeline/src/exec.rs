@@ -10,7 +10,7 @@
 
 use crate::cache::Cache;
 use crate::data::{Fingerprint, InputData, TableInput};
-use crate::plan::{InputRef, Plan, PlannedStage};
+use crate::plan::{self, InputRef, Plan, PlannedStage, Scope};
 use crate::progress::{Mode, StageProgress};
 use crate::registry::{DataKind, ItemOutput, PrepareContext};
 use crate::tableio::{self, TableWriter};
@@ -47,7 +47,66 @@ impl std::str::FromStr for Shard {
     }
 }
 
+/// The environment variable giving the number of shards to `--shard auto`
+/// (required with a Kubernetes Indexed Job, optional with Slurm).
+pub const SHARD_COUNT_VAR: &str = "SPINDLE_SHARD_COUNT";
+
+/// The environment variable listing the shards to run (`3,17`): the array
+/// or completion index then picks from this list, so a job of two tasks
+/// reruns shards 3 and 17 of the whole split.
+pub const SHARD_LIST_VAR: &str = "SPINDLE_SHARDS";
+
 impl Shard {
+    /// Parses `--shard`: `K/N`, or `auto` to take K and N from the
+    /// environment of a Slurm job array or a Kubernetes Indexed Job.
+    pub fn from_arg(arg: &str, env: impl Fn(&str) -> Option<String>) -> Result<Shard, String> {
+        if arg.trim() != "auto" {
+            return arg.parse();
+        }
+        let var = |name: &str| env(name).filter(|v| !v.trim().is_empty());
+        let number = |name: &str, value: String| -> Result<u32, String> {
+            value
+                .trim()
+                .parse()
+                .map_err(|_| format!("--shard auto: {name}='{value}' is not a whole number"))
+        };
+        let (index_var, index) = match (var("SLURM_ARRAY_TASK_ID"), var("JOB_COMPLETION_INDEX")) {
+            (Some(v), _) => ("SLURM_ARRAY_TASK_ID", v),
+            (None, Some(v)) => ("JOB_COMPLETION_INDEX", v),
+            (None, None) => {
+                return Err(format!(
+                    "--shard auto: neither SLURM_ARRAY_TASK_ID (a Slurm job array) nor JOB_COMPLETION_INDEX (a Kubernetes Indexed Job) is set; give --shard K/N, or run inside one of them"
+                ))
+            }
+        };
+        let index = number(index_var, index)?;
+        let count = match (var(SHARD_COUNT_VAR), var("SLURM_ARRAY_TASK_COUNT")) {
+            (Some(v), _) => number(SHARD_COUNT_VAR, v)?,
+            (None, Some(v)) if index_var == "SLURM_ARRAY_TASK_ID" => number("SLURM_ARRAY_TASK_COUNT", v)?,
+            _ => {
+                return Err(format!(
+                    "--shard auto: {index_var} is set but not the number of shards; set {SHARD_COUNT_VAR} (the Job's completions)"
+                ))
+            }
+        };
+        let index = match var(SHARD_LIST_VAR) {
+            None => index,
+            Some(list) => {
+                let shards: Vec<&str> = list.split(',').map(str::trim).filter(|s| !s.is_empty()).collect();
+                let pick = shards.get(index as usize).ok_or_else(|| {
+                    format!(
+                        "--shard auto: {index_var}={index} but {SHARD_LIST_VAR}='{list}' lists {} shard(s)",
+                        shards.len()
+                    )
+                })?;
+                number(SHARD_LIST_VAR, pick.to_string())?
+            }
+        };
+        format!("{index}/{count}")
+            .parse()
+            .map_err(|e: String| format!("--shard auto (from {index_var}): {e}"))
+    }
+
     /// Whether an item with this stable id belongs to this shard. Hashing the
     /// id alone means adding items never moves the others.
     pub fn owns(&self, id: &str) -> bool {
@@ -77,14 +136,19 @@ pub struct StageReport {
     pub id: String,
     /// Stage kind.
     pub kind: String,
-    /// Items of this run (this shard).
+    /// Items of this run: this shard's own items when sharded.
     pub items: usize,
-    /// Items computed now.
+    /// Items computed now (when sharded, those of a stage computed in full
+    /// count although other shards own them).
     pub computed: usize,
     /// Items taken from the cache.
     pub cached: usize,
-    /// Items that failed, wholly or in some rows.
+    /// Own items that failed, wholly or in some rows.
     pub failed: usize,
+    /// Sharded runs: `split` (own items only) or `full` (computed in full
+    /// because a later input reads it whole; own items written).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub scope: Option<&'static str>,
     /// Wall time of the stage.
     pub seconds: f64,
     /// Files written (relative to out_dir).
@@ -188,6 +252,14 @@ pub fn load_sources(plan: &Plan) -> Result<BTreeMap<(String, String), InputData>
 pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunSummary, Vec<String>> {
     let started = Instant::now();
     let started_unix_s = SystemTime::now().duration_since(UNIX_EPOCH).map_or(0, |d| d.as_secs());
+    let scopes = match opts.shard {
+        None => vec![Scope::Split; plan.stages.len()],
+        Some(shard) => {
+            let scopes = plan::shard_scopes(plan)?;
+            check_shard_out_dir(plan, shard).map_err(|e| vec![e])?;
+            scopes
+        }
+    };
     let sources = load_sources(plan)?;
     check_writable(&plan.out_dir).map_err(|e| vec![e])?;
     let cache = Cache::new(&plan.out_dir);
@@ -201,7 +273,8 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunSummary, Vec<String>> {
     let mut errors: Vec<ErrorRow> = Vec::new();
     let mut reports = Vec::new();
     let mut failed_stages: BTreeSet<String> = BTreeSet::new();
-    for stage in &plan.stages {
+    let mut full_tables = FullTables::new();
+    for (stage, scope) in plan.stages.iter().zip(&scopes) {
         let t0 = Instant::now();
         let mut report = StageReport {
             id: stage.id.clone(),
@@ -210,14 +283,17 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunSummary, Vec<String>> {
             computed: 0,
             cached: 0,
             failed: 0,
+            scope: opts.shard.map(|_| if scope.is_full() { "full" } else { "split" }),
             seconds: 0.0,
             outputs: Vec::new(),
         };
         let result = run_stage(
             plan,
             stage,
+            scope,
             opts,
             &sources,
+            &mut full_tables,
             &failed_stages,
             &cache,
             &pool,
@@ -259,10 +335,88 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunSummary, Vec<String>> {
 
 fn check_writable(out_dir: &Path) -> Result<(), String> {
     std::fs::create_dir_all(out_dir).map_err(|e| format!("out_dir {}: cannot create: {e}", out_dir.display()))?;
-    let probe = out_dir.join(".spindle-write-probe");
+    let probe = out_dir.join(format!(".spindle-write-probe-{}", tableio::process_tag()));
     tableio::write_atomic(&probe, b"ok").map_err(|e| format!("out_dir {}: not writable: {e}", out_dir.display()))?;
     std::fs::remove_file(&probe).map_err(|e| format!("out_dir {}: {e}", out_dir.display()))
 }
+
+/// The shard manifests in an out_dir: (file name, shard, its JSON).
+pub fn shard_manifests(out_dir: &Path) -> Result<Vec<(String, Shard, serde_json::Value)>, String> {
+    let Ok(entries) = std::fs::read_dir(out_dir) else {
+        return Ok(Vec::new());
+    };
+    let mut found = Vec::new();
+    for entry in entries.flatten() {
+        let name = entry.file_name().to_string_lossy().into_owned();
+        let Some(shard) = name
+            .strip_prefix("manifest-shard-")
+            .and_then(|r| r.strip_suffix(".json"))
+            .and_then(|r| r.split_once("-of-"))
+            .and_then(|(k, n)| format!("{k}/{n}").parse::<Shard>().ok())
+        else {
+            continue;
+        };
+        let path = entry.path();
+        let json = std::fs::read(&path)
+            .map_err(|e| e.to_string())
+            .and_then(|b| serde_json::from_slice(&b).map_err(|e| e.to_string()))
+            .map_err(|e| format!("{}: unreadable shard manifest: {e}", path.display()))?;
+        found.push((name, shard, json));
+    }
+    found.sort_by_key(|(_, s, _)| (s.count, s.index));
+    Ok(found)
+}
+
+/// Refuses a sharded run into an out_dir that holds shards of another split
+/// (another N) or of another version of the pipeline file: their union
+/// would mix runs.
+fn check_shard_out_dir(plan: &Plan, shard: Shard) -> Result<(), String> {
+    let dir = plan.out_dir.display();
+    for (name, other, json) in shard_manifests(&plan.out_dir)? {
+        if other.count != shard.count {
+            return Err(format!(
+                "out_dir {dir} holds shards of a {}-way split ({name}), this run is shard {}/{}: run all shards of one out_dir with one N, or give this split another out_dir",
+                other.count, shard.index, shard.count
+            ));
+        }
+        let hash = json["pipeline"]["blake3"].as_str().unwrap_or_default();
+        if hash != plan.pipeline_hash {
+            return Err(format!(
+                "out_dir {dir}: {name} comes from another version of the pipeline file (blake3 {} here, {} in {name}); the shards of one out_dir come from one pipeline file: remove the old manifest-shard-*.json and tables, or use another out_dir",
+                short(&plan.pipeline_hash),
+                short(hash)
+            ));
+        }
+    }
+    let stems = plan
+        .stages
+        .iter()
+        .flat_map(|s| s.outputs.iter().map(|o| o.stem.as_str()))
+        .chain(["errors"]);
+    for stem in stems {
+        let Ok(entries) = std::fs::read_dir(plan.out_dir.join(stem)) else {
+            continue;
+        };
+        for e in entries.flatten() {
+            let name = e.file_name().to_string_lossy().into_owned();
+            let index = name.strip_prefix("shard=").and_then(|k| k.parse::<u32>().ok());
+            if index.is_some_and(|k| k >= shard.count) {
+                return Err(format!(
+                    "out_dir {dir}: {stem}/{name} is from a split into more than {} shards: run all shards of one out_dir with one N, or give this split another out_dir",
+                    shard.count
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
+fn short(hash: &str) -> &str {
+    &hash[..hash.len().min(12)]
+}
+
+/// The whole tables of the stages a shard computes in full, by (stage id, table).
+type FullTables = BTreeMap<(String, &'static str), RecordBatch>;
 
 enum Done {
     Computed,
@@ -275,8 +429,10 @@ enum Done {
 fn run_stage(
     plan: &Plan,
     stage: &PlannedStage,
+    scope: &Scope,
     opts: &RunOptions,
     sources: &BTreeMap<(String, String), InputData>,
+    full_tables: &mut FullTables,
     failed_stages: &BTreeSet<String>,
     cache: &Cache,
     pool: &rayon::ThreadPool,
@@ -303,9 +459,14 @@ fn run_stage(
                     .find(|o| o.def.name == table.name)
                     .expect("planned output");
                 let path = table_path(&plan.out_dir, &output.stem, opts.shard);
-                let batches = tableio::read_parquet(&path)?;
-                let schema = Arc::new(table.arrow_schema());
-                let batch = arrow::compute::concat_batches(&schema, &batches).map_err(|e| e.to_string())?;
+                let batch = match full_tables.get(&(upstream.clone(), table.name)) {
+                    Some(whole) => whole.clone(),
+                    None => {
+                        let batches = tableio::read_parquet(&path)?;
+                        let schema = Arc::new(table.arrow_schema());
+                        arrow::compute::concat_batches(&schema, &batches).map_err(|e| e.to_string())?
+                    }
+                };
                 InputData::Table(TableInput {
                     origin: path.display().to_string(),
                     batch,
@@ -321,11 +482,12 @@ fn run_stage(
         inputs: &inputs,
     };
     let prepared = stage.kind.prepare(&ctx)?;
+    let owned = |i: usize| opts.shard.is_none_or(|s| s.owns(&prepared.items()[i].id));
     let mut selected: Vec<usize> = (0..prepared.items().len())
-        .filter(|&i| opts.shard.is_none_or(|s| s.owns(&prepared.items()[i].id)))
+        .filter(|&i| scope.is_full() || owned(i))
         .collect();
     selected.sort_by(|&a, &b| prepared.items()[a].id.cmp(&prepared.items()[b].id));
-    report.items = selected.len();
+    report.items = selected.iter().filter(|&&i| owned(i)).count();
 
     let kind = stage.kind.name();
     // The output schemas are part of the key: a kind that changes what it
@@ -357,7 +519,7 @@ fn run_stage(
                     Done::Cached
                 } else {
                     let result = run_guarded(|| prepared.run_item(i));
-                    match cache.store(kind, key, &result) {
+                    match cache.store(kind, key, &result, opts.force) {
                         Ok(()) => Done::Computed,
                         Err(_) => Done::Unstored(result),
                     }
@@ -376,8 +538,12 @@ fn run_stage(
             .push(path.strip_prefix(&plan.out_dir).unwrap_or(&path).display().to_string());
         writers.push(TableWriter::create(&path, output.def)?);
     }
+    // A stage computed in full keeps every item's rows for the later stages
+    // of this shard; the outputs, errors and side files take its own items.
+    let mut whole: Vec<Vec<RecordBatch>> = vec![Vec::new(); stage.outputs.len()];
     for ((&i, key), outcome) in selected.iter().zip(&keys).zip(done) {
         let id = &prepared.items()[i].id;
+        let own = owned(i);
         let result = match outcome {
             Done::Computed => {
                 report.computed += 1;
@@ -406,6 +572,14 @@ fn run_stage(
                         writers.len()
                     ));
                 }
+                if scope.is_full() {
+                    for (w, t) in whole.iter_mut().zip(&out.tables) {
+                        w.push(t.clone());
+                    }
+                }
+                if !own {
+                    continue;
+                }
                 for (w, t) in writers.iter_mut().zip(&out.tables) {
                     w.write(t)?;
                 }
@@ -430,7 +604,7 @@ fn run_stage(
                     });
                 }
             }
-            Err(message) => {
+            Err(message) if own => {
                 report.failed += 1;
                 errors.push(ErrorRow {
                     stage: stage.id.clone(),
@@ -438,10 +612,18 @@ fn run_stage(
                     message: one_line(&message),
                 });
             }
+            Err(_) => {}
         }
     }
     for w in writers {
         w.finish()?;
+    }
+    if scope.is_full() {
+        for (output, batches) in stage.outputs.iter().zip(whole) {
+            let schema = Arc::new(output.def.arrow_schema());
+            let batch = arrow::compute::concat_batches(&schema, &batches).map_err(|e| e.to_string())?;
+            full_tables.insert((stage.id.clone(), output.def.name), batch);
+        }
     }
     progress.finish(&format!(
         "{} items: {} computed, {} cached, {} failed",
@@ -576,4 +758,55 @@ fn write_manifest(
     };
     let json = serde_json::to_vec_pretty(&manifest).map_err(|e| e.to_string())?;
     tableio::write_atomic(&plan.out_dir.join(manifest_name(opts.shard)), &json)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn auto(vars: &[(&str, &str)]) -> Result<Shard, String> {
+        Shard::from_arg("auto", |k| {
+            vars.iter().find(|(n, _)| *n == k).map(|(_, v)| v.to_string())
+        })
+    }
+
+    #[test]
+    fn auto_reads_the_engines_variables() {
+        let slurm = auto(&[("SLURM_ARRAY_TASK_ID", "3"), ("SLURM_ARRAY_TASK_COUNT", "8")]);
+        assert_eq!(slurm, Ok(Shard { index: 3, count: 8 }));
+        // A rerun of some array tasks keeps the split of the whole run.
+        let rerun = auto(&[
+            ("SLURM_ARRAY_TASK_ID", "17"),
+            ("SLURM_ARRAY_TASK_COUNT", "2"),
+            (SHARD_COUNT_VAR, "50"),
+        ]);
+        assert_eq!(rerun, Ok(Shard { index: 17, count: 50 }));
+        let k8s = auto(&[("JOB_COMPLETION_INDEX", "0"), (SHARD_COUNT_VAR, "7")]);
+        assert_eq!(k8s, Ok(Shard { index: 0, count: 7 }));
+        let listed = auto(&[
+            ("JOB_COMPLETION_INDEX", "1"),
+            (SHARD_COUNT_VAR, "50"),
+            (SHARD_LIST_VAR, "3, 17"),
+        ]);
+        assert_eq!(listed, Ok(Shard { index: 17, count: 50 }));
+        assert_eq!(Shard::from_arg("2/5", |_| None), Ok(Shard { index: 2, count: 5 }));
+    }
+
+    #[test]
+    fn auto_names_what_is_missing() {
+        assert!(auto(&[]).unwrap_err().contains("neither SLURM_ARRAY_TASK_ID"));
+        let no_count = auto(&[("JOB_COMPLETION_INDEX", "2")]).unwrap_err();
+        assert!(no_count.contains(SHARD_COUNT_VAR), "{no_count}");
+        let bad = auto(&[("JOB_COMPLETION_INDEX", "x"), (SHARD_COUNT_VAR, "3")]).unwrap_err();
+        assert!(bad.contains("JOB_COMPLETION_INDEX='x' is not a whole number"), "{bad}");
+        let beyond = auto(&[("JOB_COMPLETION_INDEX", "3"), (SHARD_COUNT_VAR, "3")]).unwrap_err();
+        assert!(beyond.contains("0 <= K < N"), "{beyond}");
+        let short_list = auto(&[
+            ("JOB_COMPLETION_INDEX", "2"),
+            (SHARD_COUNT_VAR, "9"),
+            (SHARD_LIST_VAR, "4,5"),
+        ])
+        .unwrap_err();
+        assert!(short_list.contains("lists 2 shard(s)"), "{short_list}");
+    }
 }

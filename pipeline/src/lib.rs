@@ -19,4 +19,5 @@ pub mod progress;
 pub mod query;
 pub mod registry;
 pub mod robots;
+pub mod status;
 pub mod tableio;

@@ -2,7 +2,7 @@
 
 use clap::{Parser, Subcommand};
 use spindle_pipeline::exec::{self, RunOptions, Shard};
-use spindle_pipeline::{describe, plan, query};
+use spindle_pipeline::{describe, plan, query, status};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -23,9 +23,9 @@ enum Command {
         /// Worker threads (default: all cores).
         #[arg(long)]
         jobs: Option<usize>,
-        /// Process only shard K of N (0 <= K < N), writing Hive-partitioned outputs.
-        #[arg(long, value_name = "K/N")]
-        shard: Option<Shard>,
+        /// Process only shard K of N (0 <= K < N), writing Hive-partitioned outputs; `auto`: K and N from a Slurm array or Kubernetes Indexed Job.
+        #[arg(long, value_name = "K/N|auto")]
+        shard: Option<String>,
         /// Recompute everything, ignoring the cache.
         #[arg(long)]
         force: bool,
@@ -37,6 +37,14 @@ enum Command {
     Validate {
         /// The pipeline file (TOML).
         pipeline: PathBuf,
+        /// Also print the shard plan: what every shard computes in full and what it splits.
+        #[arg(long, value_name = "K/N|auto")]
+        shard: Option<String>,
+    },
+    /// Merges the shard manifests of a run's out_dir: complete and missing shards, failed items, totals per stage (exit 0 complete, 2 some items failed, 3 shards missing).
+    Status {
+        /// The run's out_dir.
+        out_dir: PathBuf,
     },
     /// Prints a schema: `pipeline` (JSON Schema of pipeline files), `robot` (robot model files) or a table; lists all without NAME.
     Schema {
@@ -77,6 +85,13 @@ fn fail(lines: &[String]) -> ExitCode {
     ExitCode::from(1)
 }
 
+/// The shard of `--shard`, `auto` read from the environment.
+fn shard_of(arg: Option<&str>) -> Result<Option<Shard>, Vec<String>> {
+    arg.map(|a| Shard::from_arg(a, |k| std::env::var(k).ok()))
+        .transpose()
+        .map_err(|e| vec![e])
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
@@ -87,6 +102,10 @@ fn main() -> ExitCode {
             force,
             quiet,
         } => {
+            let shard = match shard_of(shard.as_deref()) {
+                Ok(s) => s,
+                Err(e) => return fail(&e),
+            };
             let plan = match plan::load(&pipeline) {
                 Ok(p) => p,
                 Err(e) => return fail(&e),
@@ -111,9 +130,17 @@ fn main() -> ExitCode {
                 Err(e) => fail(&e),
             }
         }
-        Command::Validate { pipeline } => {
+        Command::Validate { pipeline, shard } => {
+            let shard = match shard_of(shard.as_deref()) {
+                Ok(s) => s,
+                Err(e) => return fail(&e),
+            };
             let plan = match plan::load(&pipeline) {
                 Ok(p) => p,
+                Err(e) => return fail(&e),
+            };
+            let scopes = match shard.map(|_| plan::shard_scopes(&plan)).transpose() {
+                Ok(s) => s,
                 Err(e) => return fail(&e),
             };
             if let Err(e) = exec::load_sources(&plan) {
@@ -126,8 +153,18 @@ fn main() -> ExitCode {
                 plan.sources.len(),
                 plan.out_dir.display()
             );
+            if let (Some(s), Some(scopes)) = (shard, scopes) {
+                print!("{}", plan::describe_shards(&plan, &scopes, s.index, s.count));
+            }
             ExitCode::SUCCESS
         }
+        Command::Status { out_dir } => match status::status(&out_dir) {
+            Ok(s) => {
+                print!("{}", s.text);
+                ExitCode::from(s.code)
+            }
+            Err(e) => fail(&[e]),
+        },
         Command::Schema { name, json } => match name.as_deref() {
             None => {
                 println!("pipeline  JSON Schema of pipeline files");

@@ -6,7 +6,7 @@
 //! and reported at once, each naming the stage and field.
 
 use crate::config::{self, RawPipeline};
-use crate::registry::{self, DataKind, StageKind};
+use crate::registry::{self, DataKind, Sharding, StageKind};
 use crate::tableio;
 use spindle_schemas::TableDef;
 use std::collections::{BTreeMap, BTreeSet};
@@ -409,6 +409,115 @@ fn describe_cycle(remaining: &[&PlannedStage], deps: &dyn Fn(&PlannedStage) -> V
     }
 }
 
+/// How a sharded run treats one stage.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Scope {
+    /// Its items split across the shards: each shard computes its own.
+    Split,
+    /// Computed in full in every shard because a later input needs all of
+    /// its rows; each shard still writes only its own items, so the union
+    /// of the shards equals the single run.
+    Full {
+        /// Why, one entry per reading input: `stage.input reads it whole`,
+        /// or `stage.input (in full)` for an input of a stage computed in full.
+        needed_by: Vec<String>,
+    },
+}
+
+impl Scope {
+    /// Whether the stage is computed in full in every shard.
+    pub fn is_full(&self) -> bool {
+        matches!(self, Scope::Full { .. })
+    }
+}
+
+/// The scope of every stage of a sharded run, in plan order. A stage is
+/// computed in full when an input reads its table whole, or when a stage
+/// computed in full reads it at all (it needs every row). Refused, with one
+/// line per reading input, when such a stage is per-part work too costly to
+/// repeat in every shard.
+pub fn shard_scopes(plan: &Plan) -> Result<Vec<Scope>, Vec<String>> {
+    let n = plan.stages.len();
+    let mut scopes = vec![Scope::Split; n];
+    // The whole-table inputs that make each stage full: (reader, input, table).
+    let mut roots: Vec<BTreeSet<(String, String, String)>> = vec![BTreeSet::new(); n];
+    for i in (0..n).rev() {
+        let producer = &plan.stages[i];
+        let mut needed_by = Vec::new();
+        for (j, reader) in plan.stages.iter().enumerate().skip(i + 1) {
+            for (name, (r, _)) in &reader.inputs {
+                let InputRef::Stage { stage, table } = r else { continue };
+                if *stage != producer.id {
+                    continue;
+                }
+                let whole = reader
+                    .kind
+                    .inputs()
+                    .iter()
+                    .any(|spec| spec.name == name && spec.shard == Sharding::Whole);
+                if whole {
+                    roots[i].insert((reader.id.clone(), name.clone(), table.name.to_string()));
+                    needed_by.push(format!("{}.{name} reads it whole", reader.id));
+                } else if scopes[j].is_full() {
+                    let inherited = roots[j].clone();
+                    roots[i].extend(inherited);
+                    needed_by.push(format!("{}.{name} (in full)", reader.id));
+                }
+            }
+        }
+        if !needed_by.is_empty() {
+            scopes[i] = Scope::Full { needed_by };
+        }
+    }
+    let f = plan.file.display();
+    let mut errors = Vec::new();
+    for (i, stage) in plan.stages.iter().enumerate() {
+        if !scopes[i].is_full() || stage.kind.cheap_to_replicate() {
+            continue;
+        }
+        for (reader, input, table) in &roots[i] {
+            errors.push(format!(
+                "{f}: stage '{reader}' input '{input}' reads table '{table}' whole, so every shard would have to compute stage '{}' (kind '{}') in full, and that per-part work is not repeated in every shard; run '{}' in a pipeline of its own without --shard and give its output to this one as a source, or run this pipeline without --shard",
+                stage.id,
+                stage.kind.name(),
+                stage.id
+            ));
+        }
+    }
+    if errors.is_empty() {
+        Ok(scopes)
+    } else {
+        Err(errors)
+    }
+}
+
+/// What each shard computes in full and what it splits, for `spindle validate --shard`.
+pub fn describe_shards(plan: &Plan, scopes: &[Scope], index: u32, count: u32) -> String {
+    let mut text = format!(
+        "shard {index}/{count}: sources are read whole by every shard; items go to shards by a hash of their id\n"
+    );
+    let width = plan.stages.iter().map(|s| s.id.len()).max().unwrap_or(0);
+    let kind_width = plan.stages.iter().map(|s| s.kind.name().len()).max().unwrap_or(0);
+    for (stage, scope) in plan.stages.iter().zip(scopes) {
+        let what = match scope {
+            Scope::Split => "split: this shard computes and writes its own items".to_string(),
+            Scope::Full { needed_by } => format!(
+                "in full in every shard ({}); writes its own items",
+                needed_by.join(", ")
+            ),
+        };
+        text.push_str(&format!(
+            "  {:<width$}  {:<kind_width$}  {what}\n",
+            stage.id,
+            stage.kind.name()
+        ));
+    }
+    text.push_str(&format!(
+        "outputs: <table>/shard={index}/part-0.parquet, manifest-shard-{index}-of-{count}.json\n"
+    ));
+    text
+}
+
 /// The seed of one stage: the pipeline seed mixed with the stage id.
 pub fn stage_seed(seed: u64, id: &str) -> u64 {
     let h = blake3::Hasher::new()
@@ -421,21 +530,29 @@ pub fn stage_seed(seed: u64, id: &str) -> u64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::registry::{InputSpec, PrepareContext, PreparedStage};
+    use crate::registry::{InputSpec, PrepareContext, PreparedStage, Sharding};
 
-    /// A kind that reads and writes the same table, so stages can be wired in a cycle.
-    struct Relay;
+    /// A kind that reads and writes the same table, so stages can be wired
+    /// in a cycle; `cheap` says whether shards may repeat it.
+    struct Relay {
+        cheap: bool,
+    }
 
     static RELAY_INPUTS: &[InputSpec] = &[InputSpec {
         name: "x",
         data: DataKind::Table("errors"),
         optional: false,
         doc: "anything",
+        shard: Sharding::PerItem,
     }];
 
     impl StageKind for Relay {
         fn name(&self) -> &'static str {
-            "relay"
+            if self.cheap {
+                "cheap_relay"
+            } else {
+                "relay"
+            }
         }
         fn summary(&self) -> &'static str {
             "test kind"
@@ -455,12 +572,148 @@ mod tests {
         fn prepare(&self, _ctx: &PrepareContext) -> Result<Box<dyn PreparedStage>, String> {
             Err("not run in tests".into())
         }
+        fn cheap_to_replicate(&self) -> bool {
+            self.cheap
+        }
+    }
+
+    /// A kind reading its input whole; `cheap` says whether shards may repeat it.
+    struct Gather {
+        cheap: bool,
+    }
+
+    static GATHER_INPUTS: &[InputSpec] = &[InputSpec {
+        name: "all",
+        data: DataKind::Table("errors"),
+        optional: false,
+        doc: "anything, read whole",
+        shard: Sharding::Whole,
+    }];
+
+    impl StageKind for Gather {
+        fn name(&self) -> &'static str {
+            if self.cheap {
+                "cheap_gather"
+            } else {
+                "gather"
+            }
+        }
+        fn summary(&self) -> &'static str {
+            "test kind"
+        }
+        fn inputs(&self) -> &'static [InputSpec] {
+            GATHER_INPUTS
+        }
+        fn outputs(&self) -> &'static [&'static str] {
+            &["errors"]
+        }
+        fn params_schema(&self) -> serde_json::Value {
+            serde_json::Value::Null
+        }
+        fn check_params(&self, _raw: &toml::Table) -> Result<serde_json::Value, String> {
+            Ok(serde_json::Value::Null)
+        }
+        fn prepare(&self, _ctx: &PrepareContext) -> Result<Box<dyn PreparedStage>, String> {
+            Err("not run in tests".into())
+        }
+        fn cheap_to_replicate(&self) -> bool {
+            self.cheap
+        }
     }
 
     fn plan_text(text: &str) -> Result<Plan, Vec<String>> {
         let file = Path::new("p.toml");
         let raw = config::parse(file, text)?;
-        plan(file, Path::new("."), raw, String::new(), &[&Relay])
+        plan(
+            file,
+            Path::new("."),
+            raw,
+            String::new(),
+            &[
+                &Relay { cheap: false },
+                &Relay { cheap: true },
+                &Gather { cheap: false },
+                &Gather { cheap: true },
+            ],
+        )
+    }
+
+    /// a -> b (kind `relay`) -> c (kind `reader`, reading b whole), and d
+    /// (kind `relay`) reading b per item.
+    fn chain(relay: &str, reader: &str) -> Plan {
+        let text = format!(
+            r#"
+[pipeline]
+name = "c"
+out_dir = "o"
+[sources]
+s = {{ path = "Cargo.toml", format = "parquet" }}
+[[stage]]
+id = "a"
+kind = "{relay}"
+inputs = {{ x = "s" }}
+outputs = {{ errors = "ea" }}
+[[stage]]
+id = "b"
+kind = "{relay}"
+inputs = {{ x = "a" }}
+outputs = {{ errors = "eb" }}
+[[stage]]
+id = "c"
+kind = "{reader}"
+inputs = {{ all = "b" }}
+outputs = {{ errors = "ec" }}
+[[stage]]
+id = "d"
+kind = "{relay}"
+inputs = {{ x = "b" }}
+outputs = {{ errors = "ed" }}
+"#
+        );
+        plan_text(&text).expect("plans")
+    }
+
+    #[test]
+    fn a_table_read_whole_is_computed_in_full_with_its_upstream() {
+        let plan = chain("relay", "gather");
+        let refused = shard_scopes(&plan).expect_err("relay is per-part work");
+        assert_eq!(refused.len(), 2, "b and a, each named with the input: {refused:?}");
+        assert!(
+            refused
+                .iter()
+                .all(|e| e.contains("stage 'c' input 'all' reads table 'errors' whole")),
+            "{refused:?}"
+        );
+        assert!(refused[0].contains("stage 'a' (kind 'relay') in full"), "{refused:?}");
+        assert!(
+            refused[1].contains("run 'b' in a pipeline of its own without --shard"),
+            "{refused:?}"
+        );
+
+        let cheap = chain("cheap_relay", "gather");
+        let scopes = shard_scopes(&cheap).expect("cheap kinds are repeated in every shard");
+        let ids: Vec<_> = cheap.stages.iter().map(|s| s.id.as_str()).collect();
+        assert_eq!(ids, ["a", "b", "c", "d"]);
+        assert_eq!(scopes[2], Scope::Split);
+        assert_eq!(scopes[3], Scope::Split);
+        assert_eq!(
+            scopes[1],
+            Scope::Full {
+                needed_by: vec!["c.all reads it whole".into()]
+            }
+        );
+        assert_eq!(
+            scopes[0],
+            Scope::Full {
+                needed_by: vec!["b.x (in full)".into()]
+            }
+        );
+        let text = describe_shards(&cheap, &scopes, 1, 4);
+        assert!(text.contains("in full in every shard (c.all reads it whole)"), "{text}");
+        assert!(
+            text.contains("shard=1/part-0.parquet, manifest-shard-1-of-4.json"),
+            "{text}"
+        );
     }
 
     #[test]

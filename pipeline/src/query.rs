@@ -26,8 +26,10 @@ pub fn tables(out_dir: &Path) -> Result<Vec<(String, String)>, String> {
                         .any(|e| e.file_name().to_string_lossy().starts_with("shard="))
                 })
                 .unwrap_or(false);
+            // The shards' Parquet files only: a stage's side files (MCAP,
+            // plots) may share the folder when its id is the table's name.
             if sharded {
-                found.push((name, format!("{}/", path.display())));
+                found.push((name, format!("{}/shard=*/*.parquet", path.display())));
             }
         } else if let Some(stem) = name.strip_suffix(".parquet") {
             found.push((stem.to_string(), path.display().to_string()));
@@ -58,7 +60,7 @@ pub fn run(out_dir: &Path, sql: &str) -> Result<DataFrame, String> {
     let mut ctx = SQLContext::new();
     for (name, path) in tables(out_dir)? {
         let mut args = ScanArgsParquet::default();
-        if path.ends_with('/') {
+        if path.ends_with("/shard=*/*.parquet") {
             args.hive_options = HiveOptions::new_enabled();
         }
         let lf = LazyFrame::scan_parquet(PlRefPath::new(path.as_str()), args).map_err(|e| format!("{path}: {e}"))?;

@@ -45,6 +45,19 @@ impl DataKind {
     }
 }
 
+/// How a sharded run may split an input that comes from another stage.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Sharding {
+    /// Each item reads only the rows keyed by its own id (part or
+    /// recording), so the input splits with the items: a shard needs only
+    /// the rows of its own items.
+    PerItem,
+    /// Every item may read every row (a stiffness table, a reference
+    /// table): each shard needs the whole table, so its producer is
+    /// computed in full in every shard.
+    Whole,
+}
+
 /// One declared input of a stage kind.
 #[derive(Debug, Clone, Copy)]
 pub struct InputSpec {
@@ -56,6 +69,9 @@ pub struct InputSpec {
     pub optional: bool,
     /// One line saying what it is for.
     pub doc: &'static str,
+    /// How sharded runs split it when a stage produces it (sources are
+    /// always read whole by every shard).
+    pub shard: Sharding,
 }
 
 /// A unit of work of a stage: one part, recording or group of rows.
@@ -117,6 +133,13 @@ pub trait StageKind: Send + Sync {
     fn check_params(&self, raw: &toml::Table) -> Result<serde_json::Value, String>;
     /// Builds the work items from loaded inputs.
     fn prepare(&self, ctx: &PrepareContext) -> Result<Box<dyn PreparedStage>, String>;
+    /// Whether every shard may compute this kind in full when a downstream
+    /// input reads its output whole: true for cheap kinds over a few
+    /// recordings or rows, false (the default) for per-part work over the
+    /// catalog, where the planner refuses instead.
+    fn cheap_to_replicate(&self) -> bool {
+        false
+    }
 }
 
 /// Every registered stage kind.

@@ -23,6 +23,44 @@ use std::sync::Arc;
 /// Rows per Parquet row group.
 pub const ROW_GROUP_ROWS: usize = 65_536;
 
+/// This process as `<pid>@<host>`: temporary names carry it so that shards
+/// on different machines writing to one shared out_dir never pick the same
+/// name (containers often all run as pid 1).
+pub fn process_tag() -> &'static str {
+    static TAG: std::sync::OnceLock<String> = std::sync::OnceLock::new();
+    TAG.get_or_init(|| format!("{}@{}", std::process::id(), host_name()))
+}
+
+/// The host name, reduced to letters, digits, `-` and `.` for file names.
+pub fn host_name() -> String {
+    let raw = std::fs::read_to_string("/proc/sys/kernel/hostname")
+        .ok()
+        .or_else(|| std::env::var("HOSTNAME").ok())
+        .unwrap_or_default();
+    let name: String = raw
+        .trim()
+        .chars()
+        .filter(|c| c.is_ascii_alphanumeric() || *c == '-' || *c == '.')
+        .collect();
+    if name.is_empty() {
+        "host".into()
+    } else {
+        name
+    }
+}
+
+/// Whether a temporary made by the process `tag` (see [`process_tag`]) and
+/// last modified `age` ago is a leftover: its process, on this host, has
+/// ended, or (another host's, whose processes cannot be seen) it is over an
+/// hour old.
+pub fn temporary_is_stale(tag: &str, age: std::time::Duration) -> bool {
+    let hour = std::time::Duration::from_secs(3600);
+    match tag.split_once('@') {
+        Some((pid, host)) if cfg!(target_os = "linux") && host == host_name() => !Path::new("/proc").join(pid).exists(),
+        _ => age > hour,
+    }
+}
+
 /// A temporary path next to its destination, removed unless persisted.
 pub(crate) struct TempPath {
     tmp: PathBuf,
@@ -39,7 +77,7 @@ impl TempPath {
             .file_name()
             .map(|n| n.to_string_lossy().into_owned())
             .unwrap_or_default();
-        let tmp = parent.join(format!(".{name}.tmp-{}", std::process::id()));
+        let tmp = parent.join(format!(".{name}.tmp-{}", process_tag()));
         let file = File::create(&tmp).map_err(|e| format!("{}: cannot write: {e}", tmp.display()))?;
         Ok((
             Self {

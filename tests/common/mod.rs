@@ -32,6 +32,25 @@ pub fn spindle(args: &[&str]) -> Output {
         .expect("spindle runs")
 }
 
+/// The variables `--shard auto` reads, which a test's commands must not
+/// inherit from a machine that is itself a Slurm or Kubernetes worker.
+pub const SHARD_VARS: [&str; 5] = [
+    "SLURM_ARRAY_TASK_ID",
+    "SLURM_ARRAY_TASK_COUNT",
+    "JOB_COMPLETION_INDEX",
+    "SPINDLE_SHARD_COUNT",
+    "SPINDLE_SHARDS",
+];
+
+/// `program` as a command inheriting none of [`SHARD_VARS`].
+pub fn command(program: &str) -> Command {
+    let mut c = Command::new(program);
+    for var in SHARD_VARS {
+        c.env_remove(var);
+    }
+    c
+}
+
 /// The exit code of an output.
 pub fn code(out: &Output) -> i32 {
     out.status.code().unwrap_or(-1)

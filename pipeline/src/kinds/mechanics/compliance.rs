@@ -124,24 +124,28 @@ static INPUTS: &[InputSpec] = &[
         data: DataKind::Robot,
         optional: false,
         doc: "a TOML or URDF model file, or a shipped model { model = \"viper_s650\" }",
+        shard: crate::registry::Sharding::Whole,
     },
     InputSpec {
         name: "configurations",
         data: DataKind::Table("configurations"),
         optional: false,
         doc: "joint configuration of each task (and optionally its force and surface normal)",
+        shard: crate::registry::Sharding::PerItem,
     },
     InputSpec {
         name: "stiffness",
         data: DataKind::Table("stiffness"),
         optional: true,
         doc: "measured joint stiffness (the joint_stiffness stage); overrides stiffness_n_m_rad for the joints it has",
+        shard: crate::registry::Sharding::Whole,
     },
     InputSpec {
         name: "forces",
         data: DataKind::Table("deburr_forces"),
         optional: true,
         doc: "deburring force F and R_eq per (part, task), for configuration rows without their own",
+        shard: crate::registry::Sharding::PerItem,
     },
 ];
 

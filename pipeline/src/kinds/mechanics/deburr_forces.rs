@@ -45,6 +45,7 @@ static INPUTS: &[InputSpec] = &[InputSpec {
     data: DataKind::Table("burrs"),
     optional: false,
     doc: "burr and wheel parameters, one row per burr",
+    shard: crate::registry::Sharding::PerItem,
 }];
 
 impl StageKind for DeburrForces {
@@ -94,6 +95,9 @@ impl StageKind for DeburrForces {
             params,
             origin: table.origin.clone(),
         }))
+    }
+    fn cheap_to_replicate(&self) -> bool {
+        true
     }
 }
 

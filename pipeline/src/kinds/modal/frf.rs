@@ -29,6 +29,7 @@ static INPUTS: &[InputSpec] = &[InputSpec {
     optional: false,
     doc:
         "a recording file or a folder of them: CSV (+ <stem>.toml sidecar), MCAP, UFF 58, text FRF exports; .gz allowed",
+    shard: crate::registry::Sharding::PerItem,
 }];
 
 impl StageKind for Frf {
@@ -65,6 +66,9 @@ impl StageKind for Frf {
             ingest::stem(path)
         };
         Ok(Box::new(prepare_files(&files, &test, p.to_crate())?))
+    }
+    fn cheap_to_replicate(&self) -> bool {
+        true
     }
 }
 

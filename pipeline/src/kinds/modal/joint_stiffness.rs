@@ -23,6 +23,7 @@ static INPUTS: &[InputSpec] = &[InputSpec {
     data: DataKind::Table("modes"),
     optional: false,
     doc: "identified modes (the `modes` table of a `modal_fit` stage)",
+    shard: crate::registry::Sharding::PerItem,
 }];
 
 impl StageKind for JointStiffness {
@@ -51,6 +52,9 @@ impl StageKind for JointStiffness {
         let p: StiffnessStageParams = params_from(ctx.params)?;
         let table = input(ctx.inputs, "modes")?.table("modes")?;
         Ok(Box::new(prepare_batch(&table.batch, p.to_crate())?))
+    }
+    fn cheap_to_replicate(&self) -> bool {
+        true
     }
 }
 

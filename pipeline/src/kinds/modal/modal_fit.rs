@@ -26,6 +26,7 @@ static INPUTS: &[InputSpec] = &[InputSpec {
     data: DataKind::Table("frf"),
     optional: false,
     doc: "FRFs of one or more recordings (the `frf` table of a `frf` stage)",
+    shard: crate::registry::Sharding::Whole,
 }];
 
 impl StageKind for ModalFitKind {
@@ -54,6 +55,9 @@ impl StageKind for ModalFitKind {
         let p: FitStageParams = params_from(ctx.params)?;
         let table = input(ctx.inputs, "frf")?.table("frf")?;
         Ok(Box::new(prepare_batch(&table.origin, &table.batch, &p)?))
+    }
+    fn cheap_to_replicate(&self) -> bool {
+        true
     }
 }
 

@@ -18,6 +18,7 @@ static INPUTS: &[InputSpec] = &[InputSpec {
     data: DataKind::Catalog,
     optional: false,
     doc: "a folder of per-part TOML files, or of catalog tables",
+    shard: crate::registry::Sharding::PerItem,
 }];
 
 impl StageKind for CatalogTables {

@@ -52,24 +52,28 @@ pub(super) static INPUTS: &[InputSpec] = &[
         data: DataKind::Catalog,
         optional: false,
         doc: "a folder of per-part TOML files, or of catalog Parquet tables (format = \"parquet\")",
+        shard: crate::registry::Sharding::PerItem,
     },
     InputSpec {
         name: "robot",
         data: DataKind::Robot,
         optional: false,
         doc: "robot model (shipped name, TOML model or URDF)",
+        shard: crate::registry::Sharding::Whole,
     },
     InputSpec {
         name: "forces",
         data: DataKind::Table("deburr_forces"),
         optional: true,
         doc: "compliance option: deburring force F and R_eq per (part, task), the largest F of a task's burrs",
+        shard: crate::registry::Sharding::PerItem,
     },
     InputSpec {
         name: "stiffness",
         data: DataKind::Table("stiffness"),
         optional: true,
         doc: "compliance option: measured joint stiffness (joint_stiffness stage), overriding the joints it has",
+        shard: crate::registry::Sharding::Whole,
     },
 ];
 

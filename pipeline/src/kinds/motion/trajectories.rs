@@ -38,24 +38,28 @@ static INPUTS: &[InputSpec] = &[
         data: DataKind::Table("tours"),
         optional: false,
         doc: "task order per part, from a sequence stage",
+        shard: crate::registry::Sharding::PerItem,
     },
     InputSpec {
         name: "motions",
         data: DataKind::Table("motion_samples"),
         optional: false,
         doc: "pair motions, from a movement_costs stage",
+        shard: crate::registry::Sharding::PerItem,
     },
     InputSpec {
         name: "robot",
         data: DataKind::Robot,
         optional: false,
         doc: "robot model (joint names, forward kinematics of the tool pose)",
+        shard: crate::registry::Sharding::Whole,
     },
     InputSpec {
         name: "parts",
         data: DataKind::Catalog,
         optional: true,
         doc: "part catalog (TOML files or catalog tables): each part's tool and base for the tool pose (default: the robot model's)",
+        shard: crate::registry::Sharding::PerItem,
     },
 ];
 
