@@ -285,3 +285,18 @@ fn outputs_open_in_python_with_documented_schemas() {
         );
     }
 }
+
+#[test]
+fn every_file_in_tests_is_discovered_as_a_test_target() {
+    let link = repo().join("pipeline/tests");
+    assert_eq!(
+        link.canonicalize().unwrap(),
+        repo().join("tests").canonicalize().unwrap(),
+        "pipeline/tests links to tests/, the folder cargo searches"
+    );
+    let manifest = std::fs::read_to_string(repo().join("pipeline/Cargo.toml")).unwrap();
+    assert!(
+        !manifest.contains("autotests = false") && !manifest.contains("[[test]]"),
+        "no hand-kept list of test files"
+    );
+}
