@@ -13,15 +13,11 @@ pub fn repo() -> PathBuf {
         .to_path_buf()
 }
 
-/// `../shared/datasets` when present (skip the test otherwise).
+/// `../shared/datasets` when present; when absent the test fails under CI
+/// and is skipped with one line otherwise (`spindle_test_support`).
+#[track_caller]
 pub fn shared_datasets() -> Option<PathBuf> {
-    let p = repo().join("../shared/datasets");
-    if p.is_dir() {
-        Some(p)
-    } else {
-        eprintln!("skipped: ../shared/datasets is absent on this machine");
-        None
-    }
+    spindle_test_support::shared_dataset(".")
 }
 
 /// Runs `spindle` with arguments.

@@ -20,14 +20,9 @@ const ROBOTS: [(&str, &str); 7] = [
     ("ur5e", "ur5e.urdf"),
 ];
 
+#[track_caller]
 fn datasets() -> Option<PathBuf> {
-    let p = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/datasets/robots"));
-    if p.is_dir() {
-        Some(p.to_path_buf())
-    } else {
-        eprintln!("skip: {} not found (shared robot datasets absent)", p.display());
-        None
-    }
+    spindle_test_support::shared_dataset("robots")
 }
 
 fn import(dir: &Path, folder: &str, file: &str, options: &UrdfOptions) -> UrdfImport {

@@ -181,17 +181,11 @@ mod tests {
     use super::*;
     use spindle_geometry::urdf::{load, UrdfOptions};
 
-    const UR5E: &str = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../../shared/datasets/robots/ur5e/ur5e.urdf"
-    );
-
+    #[track_caller]
     fn ur5e() -> Option<(RobotModel, Vec<LinkInertial>)> {
-        let Ok(xml) = std::fs::read_to_string(UR5E) else {
-            eprintln!("skipping: {UR5E} not found (shared datasets absent)");
-            return None;
-        };
-        let dir = std::path::Path::new(UR5E).parent().unwrap().to_path_buf();
+        let path = spindle_test_support::shared_dataset("robots/ur5e/ur5e.urdf")?;
+        let xml = std::fs::read_to_string(&path).unwrap();
+        let dir = path.parent().unwrap().to_path_buf();
         let resolver = move |name: &str| std::fs::read(dir.join(name)).map_err(|e| e.to_string());
         let model = load(&xml, "ur5e.urdf", &resolver, &UrdfOptions::default())
             .unwrap()

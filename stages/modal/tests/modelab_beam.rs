@@ -46,10 +46,10 @@ fn band_from_setup() -> Option<(f64, f64)> {
 
 #[test]
 fn section_5_2_measured_beam_matches_reference() {
-    let Some(band) = band_from_setup() else {
-        println!("skipped: {DATA} not found (shared datasets absent)");
+    if spindle_test_support::shared_dataset("modal/modelab_beam").is_none() {
         return;
-    };
+    }
+    let band = band_from_setup().expect("the beam's setup.csv gives fMin and fMax");
     let mut frfs = Vec::new();
     for k in 1..=9 {
         let bytes = gunzip(&format!("{DATA}/ASCII0000{k}/Hxysv0000{k}.txt.gz")).expect("beam FRF file readable");

@@ -5,17 +5,11 @@
 
 use spindle_sequence::{parse_tour, parse_tsplib, solve, solve_gtsp, GtspProblem, Problem, SolveOptions, TsplibKind};
 
-const DATASETS: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/datasets");
-
+/// A shared dataset file's text (`None`: absent, skipped outside CI).
+#[track_caller]
 fn read(rel: &str) -> Option<String> {
-    let path = format!("{DATASETS}/{rel}");
-    match std::fs::read_to_string(&path) {
-        Ok(t) => Some(t),
-        Err(_) => {
-            println!("skipping: {path} not found (shared datasets absent)");
-            None
-        }
-    }
+    let path = spindle_test_support::shared_dataset(rel)?;
+    Some(std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display())))
 }
 
 /// (instance, published optimum) from the dataset README.
