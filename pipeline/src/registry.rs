@@ -170,7 +170,44 @@ pub fn params_from<P: DeserializeOwned>(params: &serde_json::Value) -> Result<P,
     serde_json::from_value(params.clone()).map_err(|e| format!("parameters: {e}"))
 }
 
-/// JSON Schema of a parameter type.
+/// JSON Schema of a parameter type. Stage crates derive it from doc
+/// comments that escape unit brackets for rustdoc (`\[kg\]`); descriptions
+/// show them as people write them (`[kg]`).
 pub fn schema_of<P: schemars::JsonSchema>() -> serde_json::Value {
-    serde_json::to_value(schemars::schema_for!(P)).unwrap_or_default()
+    let mut schema = serde_json::to_value(schemars::schema_for!(P)).unwrap_or_default();
+    unescape_descriptions(&mut schema);
+    schema
+}
+
+fn unescape_descriptions(value: &mut serde_json::Value) {
+    match value {
+        serde_json::Value::Object(map) => {
+            for (key, v) in map.iter_mut() {
+                match v {
+                    serde_json::Value::String(s) if key == "description" => {
+                        *s = s.replace("\\[", "[").replace("\\]", "]");
+                    }
+                    _ => unescape_descriptions(v),
+                }
+            }
+        }
+        serde_json::Value::Array(items) => items.iter_mut().for_each(unescape_descriptions),
+        _ => {}
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn parameter_schemas_show_unit_brackets_unescaped() {
+        for kind in kinds() {
+            let text = kind.params_schema().to_string();
+            assert!(!text.contains("\\\\["), "{}: {text}", kind.name());
+        }
+        let underactuated = kind("underactuated").expect("registered").params_schema();
+        let q2 = &underactuated["properties"]["q2_start_deg"]["description"];
+        assert_eq!(q2, "First q2 of the Figure 75 curve [deg].");
+    }
 }

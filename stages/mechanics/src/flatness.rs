@@ -20,15 +20,16 @@ use crate::ArmSystem;
 
 /// Parameters of the PTP moves (Table 16 and Figures 71-74 as defaults).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(deny_unknown_fields, default)]
 pub struct PtpParams {
     /// Start (q1, q2) \[deg\]; q3 = 0 (Table 16).
     pub q_a_deg: [f64; 2],
     /// End (q1, q2) \[deg\]; q3 = 0 (Table 16).
     pub q_b_deg: [f64; 2],
-    /// Movement times T_f \[s\].
+    /// Movement times T_f \[s\], each > 0 and distinct.
     pub t_f_s: Vec<f64>,
-    /// Samples per move, ends included.
+    /// Samples per move, ends included (>= 2).
     pub samples: usize,
 }
 

@@ -300,13 +300,15 @@ impl PlanarArm {
 
 /// How the links of Table 15 are idealised.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(deny_unknown_fields, default)]
 pub struct ArmParams {
-    /// Masses m_1, m_2, m_3 \[kg\] (Table 17).
+    /// Masses m_1, m_2, m_3 \[kg\] (Table 17), each > 0.
     pub masses_kg: [f64; 3],
-    /// Lengths a_1, a_2, a_3 \[m\] (Table 17).
+    /// Lengths a_1, a_2, a_3 \[m\] (Table 17), each > 0.
     pub lengths_m: [f64; 3],
-    /// Joint stiffnesses k_1, k_2, k_3 \[N m/rad\] (Table 17).
+    /// Joint stiffnesses k_1, k_2, k_3 \[N m/rad\] (Table 17), each > 0
+    /// (k_3: the passive spring).
     pub stiffness_n_m_rad: [f64; 3],
     /// Gravity \[m/s^2\] along -y in the arm's plane; 0 for a horizontal arm.
     pub gravity_m_s2: f64,

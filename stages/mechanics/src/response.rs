@@ -25,6 +25,7 @@ type OdeState = ode_solvers::DVector<f64>;
 
 /// Parameters of the frequency sweep (`underactuated` stage).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(deny_unknown_fields, default)]
 pub struct SweepParams {
     /// Lowest forcing frequency \[Hz\].
@@ -34,7 +35,8 @@ pub struct SweepParams {
     /// Evenly spaced frequencies; each natural frequency in the range adds
     /// nine more around itself so the peaks are resolved.
     pub points: usize,
-    /// Modal damping ratio of every mode.
+    /// Modal damping ratio of every mode (the thesis gives none; a steady
+    /// state needs some).
     pub damping_ratio: f64,
     /// Direction of the end-effector force in the arm's plane \[deg from x\].
     pub force_angle_deg: f64,
@@ -44,7 +46,7 @@ pub struct SweepParams {
     pub settle_s: f64,
     /// Forcing periods over which the amplitudes are read.
     pub window_periods: usize,
-    /// Relative tolerance of the integrator.
+    /// Relative tolerance of the Dormand-Prince integrator.
     pub rtol: f64,
 }
 

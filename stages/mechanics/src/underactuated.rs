@@ -13,6 +13,7 @@ use crate::ArmSystem;
 
 /// Parameters of the `underactuated` stage.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(deny_unknown_fields, default)]
 pub struct UnderactuatedParams {
     /// The arm (Table 17).
@@ -21,14 +22,14 @@ pub struct UnderactuatedParams {
     pub q2_start_deg: f64,
     /// Last q2 of the Figure 75 curve \[deg\].
     pub q2_stop_deg: f64,
-    /// Points of the Figure 75 curve.
+    /// Points of the Figure 75 curve (>= 2).
     pub q2_points: usize,
-    /// PTP moves (Table 16).
+    /// Point-to-point moves (Table 16).
     pub ptp: PtpParams,
     /// Frequency sweep of Figures 76-77.
     pub sweep: SweepParams,
-    /// Rest configurations' q2 of the sweeps \[deg\] (q1 = q3 = 0): Figure 76
-    /// is 0, Figure 77 is 90.
+    /// q2 of the sweeps' rest configurations \[deg\] (q1 = q3 = 0), distinct:
+    /// Figure 76 is 0, Figure 77 is 90.
     pub response_q2_deg: Vec<f64>,
 }
 

@@ -16,13 +16,8 @@ use crate::registry::{
     params_from, parse_params, schema_of, InputSpec, Item, ItemOutput, PrepareContext, PreparedStage, StageKind,
 };
 use arrow::array::{ArrayRef, Float64Array, Int64Array, RecordBatch, StringArray};
-use schemars::JsonSchema;
-use serde::{Deserialize, Serialize};
-use spindle_mechanics::flatness::{ptp_moves, PtpParams, TrajectorySample};
-use spindle_mechanics::planar::ArmParams;
-use spindle_mechanics::response::{
-    active_peak_reduction, sweep, sweep_frequencies, PeakReductionRow, ResponseRow, SweepParams,
-};
+use spindle_mechanics::flatness::{ptp_moves, TrajectorySample};
+use spindle_mechanics::response::{active_peak_reduction, sweep, sweep_frequencies, PeakReductionRow, ResponseRow};
 use spindle_mechanics::underactuated::{natural_frequencies_hz, run, NaturalFrequencyRow, UnderactuatedParams};
 use spindle_mechanics::{plots, ArmSystem};
 use std::sync::Arc;
@@ -30,194 +25,36 @@ use std::sync::Arc;
 /// The `underactuated` kind.
 pub struct Underactuated;
 
-/// Parameters (defaults: thesis Tables 15-17 and the figures' ranges).
-#[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
-#[serde(deny_unknown_fields, default)]
-pub struct Params {
-    /// The arm (Table 17).
-    pub arm: Arm,
-    /// First q2 of the Figure 75 curve [deg].
-    pub q2_start_deg: f64,
-    /// Last q2 of the Figure 75 curve [deg].
-    pub q2_stop_deg: f64,
-    /// Points of the Figure 75 curve (>= 2).
-    pub q2_points: usize,
-    /// Point-to-point moves (Table 16).
-    pub ptp: Ptp,
-    /// Frequency sweep of Figures 76-77.
-    pub sweep: Sweep,
-    /// q2 of the sweeps' rest configurations [deg] (q1 = q3 = 0), distinct: Figure 76 is 0, Figure 77 is 90.
-    pub response_q2_deg: Vec<f64>,
-}
+/// Parameters (defaults: thesis Tables 15-17 and the figures' ranges): the
+/// stage crate's own type, whose JSON Schema the crate derives.
+type Params = UnderactuatedParams;
 
-/// The arm of Table 17: uniform rods, link 3 pivoted at its centre.
-#[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
-#[serde(deny_unknown_fields, default)]
-pub struct Arm {
-    /// Masses m_1, m_2, m_3 [kg], each > 0.
-    pub masses_kg: [f64; 3],
-    /// Lengths a_1, a_2, a_3 [m], each > 0.
-    pub lengths_m: [f64; 3],
-    /// Joint stiffnesses k_1, k_2, k_3 [N m/rad], each > 0 (k_3: the passive spring).
-    pub stiffness_n_m_rad: [f64; 3],
-    /// Gravity [m/s^2] along -y in the arm's plane; 0 for a horizontal arm.
-    pub gravity_m_s2: f64,
-}
-
-/// Flatness-based rest-to-rest moves from q_A to q_B.
-#[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
-#[serde(deny_unknown_fields, default)]
-pub struct Ptp {
-    /// Start (q1, q2) [deg]; q3 = 0 (Table 16).
-    pub q_a_deg: [f64; 2],
-    /// End (q1, q2) [deg]; q3 = 0 (Table 16).
-    pub q_b_deg: [f64; 2],
-    /// Movement times T_f [s], each > 0 and distinct.
-    pub t_f_s: Vec<f64>,
-    /// Samples per move, ends included (>= 2).
-    pub samples: usize,
-}
-
-/// Forced response to a sinusoidal end-effector force, swept over frequency.
-#[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
-#[serde(deny_unknown_fields, default)]
-pub struct Sweep {
-    /// Lowest forcing frequency [Hz].
-    pub freq_start_hz: f64,
-    /// Highest forcing frequency [Hz].
-    pub freq_stop_hz: f64,
-    /// Evenly spaced frequencies; nine more are added around each natural frequency in range so the peaks are resolved.
-    pub points: usize,
-    /// Modal damping ratio of every mode (the thesis gives none; a steady state needs some).
-    pub damping_ratio: f64,
-    /// Direction of the end-effector force in the arm's plane [deg from x].
-    pub force_angle_deg: f64,
-    /// Force amplitude [N] (thesis: 1).
-    pub force_n: f64,
-    /// Simulated time before the amplitudes are read [s].
-    pub settle_s: f64,
-    /// Forcing periods over which the amplitudes are read.
-    pub window_periods: usize,
-    /// Relative tolerance of the Dormand-Prince integrator.
-    pub rtol: f64,
-}
-
-impl Default for Params {
-    fn default() -> Self {
-        let d = UnderactuatedParams::default();
-        Self {
-            arm: Arm {
-                masses_kg: d.arm.masses_kg,
-                lengths_m: d.arm.lengths_m,
-                stiffness_n_m_rad: d.arm.stiffness_n_m_rad,
-                gravity_m_s2: d.arm.gravity_m_s2,
-            },
-            q2_start_deg: d.q2_start_deg,
-            q2_stop_deg: d.q2_stop_deg,
-            q2_points: d.q2_points,
-            ptp: Ptp {
-                q_a_deg: d.ptp.q_a_deg,
-                q_b_deg: d.ptp.q_b_deg,
-                t_f_s: d.ptp.t_f_s,
-                samples: d.ptp.samples,
-            },
-            sweep: Sweep {
-                freq_start_hz: d.sweep.freq_start_hz,
-                freq_stop_hz: d.sweep.freq_stop_hz,
-                points: d.sweep.points,
-                damping_ratio: d.sweep.damping_ratio,
-                force_angle_deg: d.sweep.force_angle_deg,
-                force_n: d.sweep.force_n,
-                settle_s: d.sweep.settle_s,
-                window_periods: d.sweep.window_periods,
-                rtol: d.sweep.rtol,
-            },
-            response_q2_deg: d.response_q2_deg,
+/// Every parameter check, by the stage crate's own validation; the first
+/// problem as one line naming its section and field. Costs one curve and the
+/// PTP moves (milliseconds), not the sweeps.
+fn check(p: &Params) -> Result<(), String> {
+    // The crate names the links it builds (links[1].mass_kg); name the
+    // parameters as written instead.
+    for (field, values) in [("masses_kg", p.arm.masses_kg), ("lengths_m", p.arm.lengths_m)] {
+        if let Some((i, v)) = values.iter().enumerate().find(|(_, v)| !(v.is_finite() && **v > 0.0)) {
+            return Err(format!("arm: {field}[{i}] must be finite and > 0 (got {v})"));
         }
     }
-}
-
-impl Default for Arm {
-    fn default() -> Self {
-        Params::default().arm
+    let ua = p.arm.underactuated().map_err(|e| format!("arm: {e}"))?;
+    let fa = p.arm.fully_actuated().map_err(|e| format!("arm: {e}"))?;
+    ptp_moves(&ua, &fa, &p.ptp).map_err(|e| format!("ptp: {e}"))?;
+    distinct("ptp: t_f_s", &p.ptp.t_f_s)?;
+    sweep_frequencies(&[], &p.sweep).map_err(|e| format!("sweep: {e}"))?;
+    if let Some(v) = p.response_q2_deg.iter().find(|v| !v.is_finite()) {
+        return Err(format!("response_q2_deg: {v} is not a finite angle"));
     }
-}
-
-impl Default for Ptp {
-    fn default() -> Self {
-        Params::default().ptp
-    }
-}
-
-impl Default for Sweep {
-    fn default() -> Self {
-        Params::default().sweep
-    }
-}
-
-impl Params {
-    /// The stage crate's parameters.
-    fn crate_params(&self) -> UnderactuatedParams {
-        let (a, p, s) = (&self.arm, &self.ptp, &self.sweep);
-        UnderactuatedParams {
-            arm: ArmParams {
-                masses_kg: a.masses_kg,
-                lengths_m: a.lengths_m,
-                stiffness_n_m_rad: a.stiffness_n_m_rad,
-                gravity_m_s2: a.gravity_m_s2,
-            },
-            q2_start_deg: self.q2_start_deg,
-            q2_stop_deg: self.q2_stop_deg,
-            q2_points: self.q2_points,
-            ptp: PtpParams {
-                q_a_deg: p.q_a_deg,
-                q_b_deg: p.q_b_deg,
-                t_f_s: p.t_f_s.clone(),
-                samples: p.samples,
-            },
-            sweep: SweepParams {
-                freq_start_hz: s.freq_start_hz,
-                freq_stop_hz: s.freq_stop_hz,
-                points: s.points,
-                damping_ratio: s.damping_ratio,
-                force_angle_deg: s.force_angle_deg,
-                force_n: s.force_n,
-                settle_s: s.settle_s,
-                window_periods: s.window_periods,
-                rtol: s.rtol,
-            },
-            response_q2_deg: self.response_q2_deg.clone(),
-        }
-    }
-
-    /// Every parameter check, by the stage crate's own validation; the first
-    /// problem as one line naming its section and field. Costs one curve and
-    /// the PTP moves (milliseconds), not the sweeps.
-    fn check(&self) -> Result<(), String> {
-        // The crate names the links it builds (links[1].mass_kg); name the
-        // parameters as written instead.
-        for (field, values) in [("masses_kg", self.arm.masses_kg), ("lengths_m", self.arm.lengths_m)] {
-            if let Some((i, v)) = values.iter().enumerate().find(|(_, v)| !(v.is_finite() && **v > 0.0)) {
-                return Err(format!("arm: {field}[{i}] must be finite and > 0 (got {v})"));
-            }
-        }
-        let p = self.crate_params();
-        let ua = p.arm.underactuated().map_err(|e| format!("arm: {e}"))?;
-        let fa = p.arm.fully_actuated().map_err(|e| format!("arm: {e}"))?;
-        ptp_moves(&ua, &fa, &p.ptp).map_err(|e| format!("ptp: {e}"))?;
-        distinct("ptp: t_f_s", &p.ptp.t_f_s)?;
-        sweep_frequencies(&[], &p.sweep).map_err(|e| format!("sweep: {e}"))?;
-        if let Some(v) = p.response_q2_deg.iter().find(|v| !v.is_finite()) {
-            return Err(format!("response_q2_deg: {v} is not a finite angle"));
-        }
-        distinct("response_q2_deg", &p.response_q2_deg)?;
-        run(&UnderactuatedParams {
-            response_q2_deg: Vec::new(),
-            ..p
-        })
-        .map(|_| ())
-        .map_err(|e| e.to_string())
-    }
+    distinct("response_q2_deg", &p.response_q2_deg)?;
+    run(&UnderactuatedParams {
+        response_q2_deg: Vec::new(),
+        ..p.clone()
+    })
+    .map(|_| ())
+    .map_err(|e| e.to_string())
 }
 
 fn distinct(field: &str, values: &[f64]) -> Result<(), String> {
@@ -252,7 +89,7 @@ impl StageKind for Underactuated {
     }
     fn check_params(&self, raw: &toml::Table) -> Result<serde_json::Value, String> {
         let p: Params = parse_params(raw)?;
-        p.check()?;
+        check(&p)?;
         serde_json::to_value(&p).map_err(|e| e.to_string())
     }
     fn prepare(&self, ctx: &PrepareContext) -> Result<Box<dyn PreparedStage>, String> {
@@ -269,11 +106,7 @@ impl StageKind for Underactuated {
                 }
             })
             .collect();
-        Ok(Box::new(Prepared {
-            items,
-            work,
-            params: p.crate_params(),
-        }))
+        Ok(Box::new(Prepared { items, work, params: p }))
     }
 }
 
