@@ -4,25 +4,7 @@
 mod common;
 
 use common::*;
-use spindle_pipeline::tableio::read_parquet;
-use std::path::Path;
 use std::time::{Duration, Instant};
-
-fn rows_of(path: &Path) -> Vec<String> {
-    let mut rows = Vec::new();
-    for b in read_parquet(path).unwrap() {
-        for i in 0..b.num_rows() {
-            let cells: Vec<String> = b
-                .columns()
-                .iter()
-                .map(|c| arrow::util::display::array_value_to_string(c, i).unwrap())
-                .collect();
-            rows.push(cells.join("|"));
-        }
-    }
-    rows.sort();
-    rows
-}
 
 #[test]
 fn demo_rerun_is_fully_cached_and_byte_identical() {

@@ -9,7 +9,6 @@
 mod common;
 
 use common::*;
-use spindle_pipeline::tableio::read_parquet;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
@@ -60,36 +59,6 @@ fn run_shards(pipeline: &Path, n: u32, launcher: Launcher) -> Vec<Output> {
         .into_iter()
         .map(|c| c.wait_with_output().expect("shard ends"))
         .collect()
-}
-
-/// The rows of a Parquet file or of a sharded table's folder (its
-/// `shard=K/part-0.parquet` files), each as its cells' text (exact for
-/// floats), sorted.
-fn arrow_rows(path: &Path) -> Vec<String> {
-    let files: Vec<PathBuf> = if path.is_dir() {
-        files_below(path)
-            .into_iter()
-            .filter(|f| f.starts_with("shard=") && f.ends_with("/part-0.parquet"))
-            .map(|f| path.join(f))
-            .collect()
-    } else {
-        vec![path.to_path_buf()]
-    };
-    let mut rows = Vec::new();
-    for f in files {
-        for b in read_parquet(&f).unwrap() {
-            for i in 0..b.num_rows() {
-                let cells: Vec<String> = b
-                    .columns()
-                    .iter()
-                    .map(|c| arrow::util::display::array_value_to_string(c, i).unwrap())
-                    .collect();
-                rows.push(cells.join("|"));
-            }
-        }
-    }
-    rows.sort();
-    rows
 }
 
 /// The rows of a table as polars reads it (a sharded table with Hive
@@ -177,8 +146,8 @@ fn assert_shards_equal_single(single_pipeline: &Path, single: &Path, sharded: &[
             );
         }
         for table in &tables {
-            let single_rows = arrow_rows(&single.join(format!("{table}.parquet")));
-            let union = arrow_rows(&out.join(table));
+            let single_rows = rows_of(&single.join(format!("{table}.parquet")));
+            let union = rows_of(&out.join(table));
             assert_eq!(union.len(), single_rows.len(), "{table}, {n} shards: row count");
             assert!(union == single_rows, "{table}, {n} shards: rows differ");
             assert!(
@@ -357,8 +326,8 @@ fn catalog_with_the_modal_chain_shards_equal_the_single_run() {
     assert_shards_equal_single(&single, &d.join("single"), &sharded);
     // The measured stiffness reached every shard: no compliance row of any
     // shard used the default, and the stiffness table is written once.
-    let k = arrow_rows(&d.join("out7/stiffness"));
-    assert_eq!(k, arrow_rows(&d.join("single/stiffness.parquet")));
+    let k = rows_of(&d.join("out7/stiffness"));
+    assert_eq!(k, rows_of(&d.join("single/stiffness.parquet")));
     assert!(!k.is_empty());
     let m: serde_json::Value =
         serde_json::from_slice(&std::fs::read(d.join("out7/manifest-shard-0-of-7.json")).unwrap()).unwrap();

@@ -532,77 +532,48 @@ mod tests {
     use super::*;
     use crate::registry::{InputSpec, PrepareContext, PreparedStage, Sharding};
 
-    /// A kind that reads and writes the same table, so stages can be wired
-    /// in a cycle; `cheap` says whether shards may repeat it.
-    struct Relay {
+    /// A test kind reading and writing the `errors` table, so stages can be
+    /// wired in any shape (cycles too): `relay` reads its input `x` per
+    /// item, `gather` its input `all` whole; `cheap` says whether shards may
+    /// repeat it.
+    struct Fake {
+        name: &'static str,
+        inputs: &'static [InputSpec],
         cheap: bool,
     }
 
-    static RELAY_INPUTS: &[InputSpec] = &[InputSpec {
-        name: "x",
-        data: DataKind::Table("errors"),
-        optional: false,
-        doc: "anything",
-        shard: Sharding::PerItem,
-    }];
+    const fn input(name: &'static str, shard: Sharding) -> InputSpec {
+        InputSpec {
+            name,
+            data: DataKind::Table("errors"),
+            optional: false,
+            doc: "anything",
+            shard,
+        }
+    }
 
-    impl StageKind for Relay {
+    const fn fake(name: &'static str, inputs: &'static [InputSpec], cheap: bool) -> Fake {
+        Fake { name, inputs, cheap }
+    }
+
+    static PER_ITEM: [InputSpec; 1] = [input("x", Sharding::PerItem)];
+    static WHOLE: [InputSpec; 1] = [input("all", Sharding::Whole)];
+    static FAKES: [Fake; 4] = [
+        fake("relay", &PER_ITEM, false),
+        fake("cheap_relay", &PER_ITEM, true),
+        fake("gather", &WHOLE, false),
+        fake("cheap_gather", &WHOLE, true),
+    ];
+
+    impl StageKind for Fake {
         fn name(&self) -> &'static str {
-            if self.cheap {
-                "cheap_relay"
-            } else {
-                "relay"
-            }
+            self.name
         }
         fn summary(&self) -> &'static str {
             "test kind"
         }
         fn inputs(&self) -> &'static [InputSpec] {
-            RELAY_INPUTS
-        }
-        fn outputs(&self) -> &'static [&'static str] {
-            &["errors"]
-        }
-        fn params_schema(&self) -> serde_json::Value {
-            serde_json::Value::Null
-        }
-        fn check_params(&self, _raw: &toml::Table) -> Result<serde_json::Value, String> {
-            Ok(serde_json::Value::Null)
-        }
-        fn prepare(&self, _ctx: &PrepareContext) -> Result<Box<dyn PreparedStage>, String> {
-            Err("not run in tests".into())
-        }
-        fn cheap_to_replicate(&self) -> bool {
-            self.cheap
-        }
-    }
-
-    /// A kind reading its input whole; `cheap` says whether shards may repeat it.
-    struct Gather {
-        cheap: bool,
-    }
-
-    static GATHER_INPUTS: &[InputSpec] = &[InputSpec {
-        name: "all",
-        data: DataKind::Table("errors"),
-        optional: false,
-        doc: "anything, read whole",
-        shard: Sharding::Whole,
-    }];
-
-    impl StageKind for Gather {
-        fn name(&self) -> &'static str {
-            if self.cheap {
-                "cheap_gather"
-            } else {
-                "gather"
-            }
-        }
-        fn summary(&self) -> &'static str {
-            "test kind"
-        }
-        fn inputs(&self) -> &'static [InputSpec] {
-            GATHER_INPUTS
+            self.inputs
         }
         fn outputs(&self) -> &'static [&'static str] {
             &["errors"]
@@ -624,18 +595,8 @@ mod tests {
     fn plan_text(text: &str) -> Result<Plan, Vec<String>> {
         let file = Path::new("p.toml");
         let raw = config::parse(file, text)?;
-        plan(
-            file,
-            Path::new("."),
-            raw,
-            String::new(),
-            &[
-                &Relay { cheap: false },
-                &Relay { cheap: true },
-                &Gather { cheap: false },
-                &Gather { cheap: true },
-            ],
-        )
+        let kinds: Vec<&'static dyn StageKind> = FAKES.iter().map(|k| k as &'static dyn StageKind).collect();
+        plan(file, Path::new("."), raw, String::new(), &kinds)
     }
 
     /// a -> b (kind `relay`) -> c (kind `reader`, reading b whole), and d

@@ -145,3 +145,33 @@ pub fn files_below(dir: &Path) -> Vec<String> {
     out.sort();
     out
 }
+
+/// The rows of a Parquet file or of a sharded table's folder (its
+/// `shard=K/part-0.parquet` files), each as its cells' text (exact for
+/// floats), sorted.
+pub fn rows_of(path: &Path) -> Vec<String> {
+    let files: Vec<PathBuf> = if path.is_dir() {
+        files_below(path)
+            .into_iter()
+            .filter(|f| f.starts_with("shard=") && f.ends_with("/part-0.parquet"))
+            .map(|f| path.join(f))
+            .collect()
+    } else {
+        vec![path.to_path_buf()]
+    };
+    let mut rows = Vec::new();
+    for f in files {
+        for b in spindle_pipeline::tableio::read_parquet(&f).unwrap() {
+            for i in 0..b.num_rows() {
+                let cells: Vec<String> = b
+                    .columns()
+                    .iter()
+                    .map(|c| arrow::util::display::array_value_to_string(c, i).unwrap())
+                    .collect();
+                rows.push(cells.join("|"));
+            }
+        }
+    }
+    rows.sort();
+    rows
+}
