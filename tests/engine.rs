@@ -4,25 +4,7 @@
 mod common;
 
 use common::*;
-use spindle_pipeline::tableio::read_parquet;
-use std::path::Path;
 use std::time::{Duration, Instant};
-
-fn rows_of(path: &Path) -> Vec<String> {
-    let mut rows = Vec::new();
-    for b in read_parquet(path).unwrap() {
-        for i in 0..b.num_rows() {
-            let cells: Vec<String> = b
-                .columns()
-                .iter()
-                .map(|c| arrow::util::display::array_value_to_string(c, i).unwrap())
-                .collect();
-            rows.push(cells.join("|"));
-        }
-    }
-    rows.sort();
-    rows
-}
 
 #[test]
 fn demo_rerun_is_fully_cached_and_byte_identical() {
@@ -284,4 +266,19 @@ fn outputs_open_in_python_with_documented_schemas() {
             String::from_utf8_lossy(&out.stderr)
         );
     }
+}
+
+#[test]
+fn every_file_in_tests_is_discovered_as_a_test_target() {
+    let link = repo().join("pipeline/tests");
+    assert_eq!(
+        link.canonicalize().unwrap(),
+        repo().join("tests").canonicalize().unwrap(),
+        "pipeline/tests links to tests/, the folder cargo searches"
+    );
+    let manifest = std::fs::read_to_string(repo().join("pipeline/Cargo.toml")).unwrap();
+    assert!(
+        !manifest.contains("autotests = false") && !manifest.contains("[[test]]"),
+        "no hand-kept list of test files"
+    );
 }

@@ -20,4 +20,5 @@ pub mod query;
 pub mod registry;
 pub mod report;
 pub mod robots;
+pub mod status;
 pub mod tableio;

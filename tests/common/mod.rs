@@ -13,15 +13,11 @@ pub fn repo() -> PathBuf {
         .to_path_buf()
 }
 
-/// `../shared/datasets` when present (skip the test otherwise).
+/// `../shared/datasets` when present; when absent the test fails under CI
+/// and is skipped with one line otherwise (`spindle_test_support`).
+#[track_caller]
 pub fn shared_datasets() -> Option<PathBuf> {
-    let p = repo().join("../shared/datasets");
-    if p.is_dir() {
-        Some(p)
-    } else {
-        eprintln!("skipped: ../shared/datasets is absent on this machine");
-        None
-    }
+    spindle_test_support::shared_dataset(".")
 }
 
 /// Runs `spindle` with arguments.
@@ -30,6 +26,25 @@ pub fn spindle(args: &[&str]) -> Output {
         .args(args)
         .output()
         .expect("spindle runs")
+}
+
+/// The variables `--shard auto` reads, which a test's commands must not
+/// inherit from a machine that is itself a Slurm or Kubernetes worker.
+pub const SHARD_VARS: [&str; 5] = [
+    "SLURM_ARRAY_TASK_ID",
+    "SLURM_ARRAY_TASK_COUNT",
+    "JOB_COMPLETION_INDEX",
+    "SPINDLE_SHARD_COUNT",
+    "SPINDLE_SHARDS",
+];
+
+/// `program` as a command inheriting none of [`SHARD_VARS`].
+pub fn command(program: &str) -> Command {
+    let mut c = Command::new(program);
+    for var in SHARD_VARS {
+        c.env_remove(var);
+    }
+    c
 }
 
 /// The exit code of an output.
@@ -129,4 +144,34 @@ pub fn files_below(dir: &Path) -> Vec<String> {
     walk(dir, dir, &mut out);
     out.sort();
     out
+}
+
+/// The rows of a Parquet file or of a sharded table's folder (its
+/// `shard=K/part-0.parquet` files), each as its cells' text (exact for
+/// floats), sorted.
+pub fn rows_of(path: &Path) -> Vec<String> {
+    let files: Vec<PathBuf> = if path.is_dir() {
+        files_below(path)
+            .into_iter()
+            .filter(|f| f.starts_with("shard=") && f.ends_with("/part-0.parquet"))
+            .map(|f| path.join(f))
+            .collect()
+    } else {
+        vec![path.to_path_buf()]
+    };
+    let mut rows = Vec::new();
+    for f in files {
+        for b in spindle_pipeline::tableio::read_parquet(&f).unwrap() {
+            for i in 0..b.num_rows() {
+                let cells: Vec<String> = b
+                    .columns()
+                    .iter()
+                    .map(|c| arrow::util::display::array_value_to_string(c, i).unwrap())
+                    .collect();
+                rows.push(cells.join("|"));
+            }
+        }
+    }
+    rows.sort();
+    rows
 }
