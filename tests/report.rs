@@ -5,7 +5,7 @@
 //! and optional tables and diagnostic columns that newer stages add.
 
 mod common;
-#[path = "scene_common.rs"]
+#[path = "scene_common/mod.rs"]
 mod scene_common;
 
 use common::{code, repo, spindle, stderr, write_pipeline};

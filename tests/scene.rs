@@ -6,7 +6,7 @@
 //! /robot_description for a URDF robot.
 
 mod common;
-#[path = "scene_common.rs"]
+#[path = "scene_common/mod.rs"]
 mod scene_common;
 
 use common::{code, shared_datasets, spindle, stderr, write_pipeline};
