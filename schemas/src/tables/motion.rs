@@ -100,7 +100,7 @@ pub static TABLES: &[TableDef] = &[
     },
     TableDef {
         name: "costs",
-        version: 2,
+        version: 3,
         role: Role::Output,
         doc: "one row per unordered task pair of a part: the best movement between them (thesis ch. 3)",
         columns: &[
@@ -112,7 +112,7 @@ pub static TABLES: &[TableDef] = &[
             col("theta_b_rad", Float64, "redundant tool angle at B [rad]"),
             col("branch_a", Utf8, "IK branch at A (shoulder/elbow/wrist/turns)"),
             col("branch_b", Utf8, "IK branch at B"),
-            col("method", Utf8, "direct | graph | adaptive | prm"),
+            col("method", Utf8, "direct | graph | adaptive | prm | rrt_connect (the graph or PRM method's fallback found the motion)"),
             col("via_count", Int64, "via points of the motion"),
             col("feasible", Boolean, "true when the motion is collision-free"),
             opt(
@@ -140,6 +140,16 @@ pub static TABLES: &[TableDef] = &[
                 "deflection normal to task A's surface under its deburring force, at joints_a_rad [m] (compliance option; positive = the tool backs off)",
             ),
             opt("normal_deflection_b_m", Float64, "the same at B, joints_b_rad [m]"),
+            opt(
+                "blocked_body",
+                Utf8,
+                "infeasible or flagged pair: robot body (link name, spindle body, wheel) in the first contact of the direct move between its best end configurations",
+            ),
+            opt(
+                "blocked_obstacle",
+                Utf8,
+                "the obstacle id of that contact ('self: <body>' for a self-collision)",
+            ),
         ],
     },
     TableDef {
@@ -160,7 +170,7 @@ pub static TABLES: &[TableDef] = &[
     },
     TableDef {
         name: "task_reach",
-        version: 1,
+        version: 2,
         role: Role::Output,
         doc: "one row per task: whether some tool angle and IK branch reach it without collision",
         columns: &[
@@ -179,6 +189,21 @@ pub static TABLES: &[TableDef] = &[
             col("thetas_tried", Int64, "grid angles tried"),
             opt("reason", Utf8, "why the task is unreachable"),
             col("task_duration_s", Float64, "duration of the task's own path [s]"),
+            opt(
+                "contact_body",
+                Utf8,
+                "unreachable by collision: robot body in contact for the least-colliding IK solution over the tried angles",
+            ),
+            opt(
+                "contact_obstacle",
+                Utf8,
+                "the obstacle id it touches ('self: <body>' for a self-collision)",
+            ),
+            opt(
+                "penetration_mm",
+                Float64,
+                "how deep the body enters the obstacle (exact hulls where the link has them, else its capsule) [mm]; negative: clear by that much but inside the safety margin",
+            ),
         ],
     },
     TableDef {

@@ -4,8 +4,8 @@
 //! [`check`] runs the fast plane test of eq. 65 ([`crate::batch`]) on all
 //! capsules x all obstacles, asks the exact query (parry3d, via
 //! [`crate::exact`]) only for the pairs it cannot separate, and, when the
-//! link has an exact mesh, confirms the capsule hit on the mesh (the
-//! thesis' "point cloud only on an SSV hit"). Self-collision: capsules of
+//! link has an exact mesh (or else convex hulls), confirms the capsule hit
+//! on it (the thesis' "point cloud only on an SSV hit"). Self-collision: capsules of
 //! links that are not joined by a joint, excluding pairs already touching
 //! in the reference configuration (joint values clamped from zero into the
 //! limits), which are structural overlaps. Capsules of static bodies (the
@@ -24,7 +24,7 @@ use crate::capsule::{capsule_capsule, Capsule};
 use crate::error::ModelError;
 use crate::exact::{intersects, proximity, Placed, Proximity};
 use crate::fk::{fk_unchecked, Fk};
-use crate::model::{LinkId, RobotModel};
+use crate::model::{LinkHull, LinkId, RobotModel};
 use crate::obstacle::{Obstacle, ObstacleId, Plane, Scene};
 
 /// Options of a collision check.
@@ -33,7 +33,7 @@ use crate::obstacle::{Obstacle, ObstacleId, Plane, Scene};
 pub struct CollisionParams {
     /// Check link capsules against each other (non-adjacent links).
     pub self_collision: bool,
-    /// Confirm capsule hits on the link's exact mesh when it has one.
+    /// Confirm capsule hits on the link's convex hulls, or else its exact mesh, when it has them.
     pub refine_meshes: bool,
     /// Safety margin added to every capsule radius (m).
     pub margin_m: f64,
@@ -156,11 +156,14 @@ fn box_proximity(c: &Capsule, b: &crate::obstacle::Obb) -> Option<Proximity> {
 
 /// Exact signed distance and closest points between a world capsule and an obstacle.
 ///
-/// Boxes and half-spaces: closed form while separated. Meshes: parry3d (BVH + GJK), within
-/// [`MESH_DISTANCE_TOL_M`]. Penetration depths come from parry's EPA.
+/// Boxes and half-spaces: closed form while separated. Plane sets: the best separating plane's
+/// distance, a lower bound. Meshes: parry3d (BVH + GJK), within [`MESH_DISTANCE_TOL_M`].
+/// Penetration depths come from parry's EPA.
 pub fn capsule_obstacle(c: &Capsule, o: &Obstacle) -> Proximity {
     let exact = match o {
         Obstacle::HalfSpace(h) => return halfspace_proximity(c, &h.plane),
+        // A lower bound on the distance (exact when one face is nearest): the best separating plane.
+        Obstacle::Planes(s) => s.best_separating(c).map(|(pl, _)| halfspace_proximity(c, &pl)),
         Obstacle::Box(b) => box_proximity(c, b),
         Obstacle::Mesh(m) => proximity(
             Placed::Capsule(c),
@@ -174,15 +177,46 @@ pub fn capsule_obstacle(c: &Capsule, o: &Obstacle) -> Proximity {
     })
 }
 
-fn mesh_confirms(model: &RobotModel, fk: &Fk, link: usize, o: &Obstacle, margin_m: f64) -> bool {
+/// The hulls that may clear a hit of capsule `k` (index into [`RobotModel::capsules`]): those of its
+/// body lying inside it (see [`hull_inside`]). A capsule standing for something else on the same body
+/// (a tool head on the flange) contains no hull of the link and keeps its own verdict.
+pub fn refining_hulls(model: &RobotModel, k: usize) -> impl Iterator<Item = &LinkHull> {
+    let c = model.capsules[k];
+    model
+        .hulls
+        .iter()
+        .filter(move |h| h.link == c.link && hull_inside(&h.hull, &c.capsule))
+}
+
+/// How far a link's hull may reach outside a capsule fitted to the same mesh and still belong to it, as a
+/// fraction of the capsule radius (the shipped polytopes exceed their tight capsule fits by at most 1.6 %).
+/// Clearing a hit on the hull is safe either way: the mesh lies inside both the capsule and the hull.
+pub const HULL_ASSOCIATION_FRACTION: f64 = 0.02;
+
+/// True when `hull` belongs to capsule `c` (same frame): every vertex within
+/// [`HULL_ASSOCIATION_FRACTION`] of its radius outside it.
+pub fn hull_inside(hull: &crate::exact::ExactConvex, c: &Capsule) -> bool {
+    let tol = HULL_ASSOCIATION_FRACTION * c.radius_m + crate::exact::HULL_ROUNDING_M;
+    hull.vertices().iter().all(|v| c.point_distance(v).0 <= tol)
+}
+
+fn mesh_confirms(model: &RobotModel, fk: &Fk, capsule: usize, o: &Obstacle, margin_m: f64) -> bool {
+    let link = model.capsules[capsule].link.0;
+    let pose = fk.world_from_link[link];
     let meshes: Vec<_> = model.meshes.iter().filter(|m| m.link.0 == link).collect();
     if meshes.is_empty() {
-        return true;
+        // The convex hulls of a model file when the link has no mesh (none: the capsule decides).
+        let mut hulls = refining_hulls(model, capsule).peekable();
+        return hulls.peek().is_none()
+            || hulls.any(|h| o.convex_hits(&h.hull, &pose, margin_m + crate::exact::HULL_ROUNDING_M));
     }
     meshes.iter().any(|m| {
-        let pose = fk.world_from_link[link];
         match o {
             Obstacle::HalfSpace(h) => m.mesh.vertices().iter().any(|v| h.plane.eval(&(pose * v)) > -margin_m),
+            Obstacle::Planes(s) => !s
+                .planes
+                .iter()
+                .any(|pl| m.mesh.vertices().iter().all(|v| pl.eval(&(pose * v)) <= -margin_m)),
             Obstacle::Box(b) => {
                 if margin_m > 0.0 {
                     proximity(Placed::Mesh(&m.mesh, &pose), Placed::Obb(b)).is_none_or(|p| p.distance_m <= margin_m)
@@ -259,7 +293,7 @@ pub fn check_fk(
                 continue;
             }
             let link = model.capsules[k].link;
-            if params.refine_meshes && !mesh_confirms(model, fk, link.0, obstacle, params.margin_m) {
+            if params.refine_meshes && !mesh_confirms(model, fk, k, obstacle, params.margin_m) {
                 continue;
             }
             report.contacts.push(Contact {

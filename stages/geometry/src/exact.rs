@@ -6,7 +6,7 @@
 use nalgebra::{Isometry3, Point3, Vector3};
 use parry3d_f64::math::{Pose, Rotation, Vector};
 use parry3d_f64::query::{self, PointQuery};
-use parry3d_f64::shape::{Capsule as PCapsule, Cuboid, Shape, TriMesh, TriMeshFlags};
+use parry3d_f64::shape::{Capsule as PCapsule, ConvexPolyhedron, Cuboid, Shape, TriMesh, TriMeshFlags};
 
 use crate::capsule::Capsule;
 use crate::obstacle::Obb;
@@ -77,10 +77,82 @@ impl ExactMesh {
     pub fn is_oriented(&self) -> bool {
         self.oriented
     }
+    /// Distance (m) from `point` (mesh frame) to the nearest triangle.
+    pub fn surface_distance(&self, point: &Point3<f64>) -> f64 {
+        let proj = self.trimesh.project_local_point(p(point), false);
+        (back(proj.point) - point).norm()
+    }
     /// True when `point` (mesh frame) lies inside the closed mesh.
     pub fn contains(&self, point: &Point3<f64>) -> bool {
         self.oriented && self.trimesh.contains_point(&Pose::identity(), p(point))
     }
+}
+
+/// A convex polyhedron (the convex hull of a point set) for exact queries. Points in metres, owner's frame.
+pub struct ExactConvex {
+    vertices: Vec<Point3<f64>>,
+    centroid: Point3<f64>,
+    shape: ConvexPolyhedron,
+}
+
+impl std::fmt::Debug for ExactConvex {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("ExactConvex").field("vertices", &self.vertices.len()).finish()
+    }
+}
+
+impl ExactConvex {
+    /// The convex hull of `points`; `Err` when they are fewer than four, not finite or flat.
+    pub fn hull(points: &[Point3<f64>]) -> Result<Self, String> {
+        if points.len() < 4 {
+            return Err(format!("{} points; a hull needs at least 4", points.len()));
+        }
+        if let Some(i) = points.iter().position(|q| !q.coords.iter().all(|c| c.is_finite())) {
+            return Err(format!("point {i} is not finite"));
+        }
+        let pv: Vec<Vector> = points.iter().map(p).collect();
+        let shape = ConvexPolyhedron::from_convex_hull(&pv).ok_or("the points are flat (no volume)")?;
+        let vertices: Vec<Point3<f64>> = shape.points().iter().map(|v| back(*v)).collect();
+        let centroid = Point3::from(vertices.iter().fold(Vector3::zeros(), |s, v| s + v.coords) / vertices.len() as f64);
+        Ok(ExactConvex {
+            vertices,
+            centroid,
+            shape,
+        })
+    }
+    /// Hull vertices (m).
+    pub fn vertices(&self) -> &[Point3<f64>] {
+        &self.vertices
+    }
+    /// Volume (m^3).
+    pub fn volume_m3(&self) -> f64 {
+        use parry3d_f64::shape::Shape as _;
+        self.shape.mass_properties(1.0).mass()
+    }
+}
+
+/// How far a stored hull vertex may sit from the true hull (m): model files keep hull points to 0.01 mm,
+/// and the exact phase grows every hull query by this much so rounding never clears a contact.
+pub const HULL_ROUNDING_M: f64 = 1e-5;
+
+/// The facets of a point set's convex hull: outward unit normal and area (m^2) of each triangle.
+pub fn hull_facets(points: &[Point3<f64>]) -> Vec<(Vector3<f64>, f64)> {
+    let pv: Vec<Vector> = points.iter().map(p).collect();
+    let (vertices, triangles) = parry3d_f64::transformation::convex_hull(&pv);
+    triangles
+        .iter()
+        .filter_map(|t| {
+            let [a, b, c] = t.map(|k| back(vertices[k as usize]));
+            let n = (b - a).cross(&(c - a));
+            let area = 0.5 * n.norm();
+            n.try_normalize(1e-18).map(|n| (n, area))
+        })
+        .collect()
+}
+
+/// The convex hull of a point set as its vertices only (m), for writing derived hull data.
+pub fn hull_vertices(points: &[Point3<f64>]) -> Result<Vec<Point3<f64>>, String> {
+    Ok(ExactConvex::hull(points)?.vertices)
 }
 
 /// Exact proximity of two shapes: signed distance (negative = penetration depth) and a closest point on each.
@@ -103,12 +175,15 @@ pub enum Placed<'a> {
     Obb(&'a Obb),
     /// A mesh posed by `world_from_mesh`.
     Mesh(&'a ExactMesh, &'a Isometry3<f64>),
+    /// A convex polyhedron posed by `world_from_convex`.
+    Convex(&'a ExactConvex, &'a Isometry3<f64>),
 }
 
 enum Owned<'a> {
     Capsule(PCapsule),
     Cuboid(Cuboid),
     Mesh(&'a TriMesh),
+    Convex(&'a ConvexPolyhedron),
 }
 
 impl Owned<'_> {
@@ -117,6 +192,7 @@ impl Owned<'_> {
             Owned::Capsule(c) => c,
             Owned::Cuboid(c) => c,
             Owned::Mesh(m) => *m,
+            Owned::Convex(c) => *c,
         }
     }
 }
@@ -132,6 +208,7 @@ fn lower<'a>(s: &Placed<'a>) -> (Pose, Owned<'a>) {
             Owned::Cuboid(Cuboid::new(v(&b.half_extents_m))),
         ),
         Placed::Mesh(m, iso) => (pose(iso), Owned::Mesh(&m.trimesh)),
+        Placed::Convex(c, iso) => (pose(iso), Owned::Convex(&c.shape)),
     }
 }
 
@@ -141,6 +218,7 @@ fn interior_point(s: &Placed<'_>) -> Point3<f64> {
         Placed::Capsule(c) => c.a,
         Placed::Obb(b) => b.centre,
         Placed::Mesh(m, iso) => *iso * m.vertices.first().copied().unwrap_or_else(Point3::origin),
+        Placed::Convex(c, iso) => *iso * c.centroid,
     }
 }
 

@@ -27,7 +27,7 @@
 //!   [`redundancy::window`], [`redundancy::sweep`].
 //!
 //! Collision
-//! - Obstacles: [`Obb`] (from six eq. 63 planes or centre/half-extents/rotation), [`HalfSpace`],
+//! - Obstacles: [`Obb`] (from six eq. 63 planes or centre/half-extents/rotation), [`HalfSpace`], [`ConvexPlanes`],
 //!   [`MeshObstacle`] (STL via [`stl::parse_stl`], automatic OBB); [`Obstacle`], [`Scene`].
 //! - [`collision::check`]`(&model, &scene, &q) -> Result<CollisionReport, ModelError>` (contacts with
 //!   signed distance and closest points), [`collision::check_with`], [`collision::is_free`],
@@ -47,6 +47,7 @@
 pub mod batch;
 pub mod capsule;
 pub mod collision;
+pub mod concave;
 pub mod error;
 pub mod exact;
 pub mod fk;
@@ -64,6 +65,6 @@ pub use collision::{CollisionParams, CollisionReport, Contact, Other, PairDistan
 pub use error::{MeshError, ModelError, ObstacleError, UrdfError};
 pub use fk::Fk;
 pub use ik::{ArmSolution, Branch, Elbow, IkSolution, NumericIkParams, Shoulder, Unreachable, UnreachableCause, Wrist};
-pub use model::{Body, JointSpec, LinkCapsule, LinkId, LinkMesh, Motion, RobotFile, RobotModel, SHIPPED_MODELS};
+pub use model::{Body, JointSpec, LinkCapsule, LinkHull, LinkId, LinkMesh, Motion, RobotFile, RobotModel, SHIPPED_MODELS};
 pub use motion_bound::SweepBound;
-pub use obstacle::{HalfSpace, MeshObstacle, Obb, Obstacle, ObstacleId, Plane, Scene};
+pub use obstacle::{ConvexPlanes, HalfSpace, MeshObstacle, Obb, Obstacle, ObstacleId, Plane, Scene};

@@ -19,7 +19,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::capsule::Capsule;
 use crate::error::ModelError;
-use crate::exact::ExactMesh;
+use crate::exact::{ExactConvex, ExactMesh};
 
 /// Index of a body (link frame) of a robot model; 0 is the base.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
@@ -176,6 +176,15 @@ pub struct LinkMesh {
     pub mesh: Arc<ExactMesh>,
 }
 
+/// A convex piece of a body (the convex hull of its collision mesh): the exact phase behind a capsule hit.
+#[derive(Debug, Clone)]
+pub struct LinkHull {
+    /// Body it moves with.
+    pub link: LinkId,
+    /// Hull in the body frame.
+    pub hull: Arc<ExactConvex>,
+}
+
 /// A validated robot: kinematic tree, joint limits/speeds, tool, collision geometry.
 #[derive(Debug, Clone)]
 pub struct RobotModel {
@@ -188,6 +197,7 @@ pub struct RobotModel {
     pub(crate) r_tool_m: f64,
     pub(crate) capsules: Vec<LinkCapsule>,
     pub(crate) meshes: Vec<LinkMesh>,
+    pub(crate) hulls: Vec<LinkHull>,
     pub(crate) adjacent: Vec<(usize, usize)>,
     pub(crate) closed_form: Option<crate::ik::ClosedForm>,
     pub(crate) sweep: crate::motion_bound::SweepBound,
@@ -280,6 +290,7 @@ impl RobotModel {
             r_tool_m,
             capsules,
             meshes,
+            hulls: Vec::new(),
             adjacent,
             closed_form: None,
             sweep: crate::motion_bound::SweepBound::default(),
@@ -337,6 +348,21 @@ impl RobotModel {
     pub fn meshes(&self) -> &[LinkMesh] {
         &self.meshes
     }
+    /// Convex pieces of the bodies (exact phase), each in its body frame.
+    pub fn hulls(&self) -> &[LinkHull] {
+        &self.hulls
+    }
+    /// The same robot with convex pieces for the exact phase; each must lie inside its body's capsules.
+    pub fn with_hulls(&self, hulls: Vec<LinkHull>) -> Result<Self, ModelError> {
+        if let Some((i, h)) = hulls.iter().enumerate().find(|(_, h)| h.link.0 >= self.bodies.len()) {
+            return Err(ModelError::UnknownLink {
+                file: self.name.clone(),
+                field: format!("hulls[{i}].link"),
+                link: h.link.0.to_string(),
+            });
+        }
+        self.rebuild(|m| m.hulls = hulls)
+    }
     /// True when the closed-form 6R spherical-wrist IK applies.
     pub fn has_closed_form_ik(&self) -> bool {
         self.closed_form.is_some()
@@ -371,7 +397,8 @@ impl RobotModel {
     fn rebuild(&self, f: impl FnOnce(&mut RobotModel)) -> Result<Self, ModelError> {
         let mut m = self.clone();
         f(&mut m);
-        RobotModel::from_parts(
+        let hulls = std::mem::take(&mut m.hulls);
+        let mut out = RobotModel::from_parts(
             &m.name,
             m.bodies,
             m.joints,
@@ -381,7 +408,10 @@ impl RobotModel {
             m.r_tool_m,
             m.capsules,
             m.meshes,
-        )
+        )?;
+        out.hulls = hulls;
+        out.sweep = crate::motion_bound::SweepBound::derive(&out);
+        Ok(out)
     }
     /// Checks a joint vector's length and finiteness.
     pub fn check_joints(&self, q: &[f64]) -> Result<(), ModelError> {
@@ -494,6 +524,19 @@ pub struct RobotFile {
     /// Collision capsules (one or several per link).
     #[serde(default)]
     pub capsules: Vec<CapsuleRow>,
+    /// Convex pieces of the links for the exact phase (inside the link's capsules).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub hulls: Vec<HullRow>,
+}
+
+/// A convex piece of a link: the convex hull of the given points, in the link frame.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct HullRow {
+    /// Link index: 0 = base, i = the frame after joint i (DH frame i).
+    pub link: usize,
+    /// Hull points (mm), link frame.
+    pub points_mm: Vec<[f64; 3]>,
 }
 
 /// One DH row with its joint limits and speeds.
@@ -744,8 +787,29 @@ impl RobotFile {
                 capsule: Capsule::new(p(c.a_mm), p(c.b_mm), c.radius_mm * 1e-3),
             });
         }
+        let mut hulls = Vec::with_capacity(self.hulls.len());
+        for (i, h) in self.hulls.iter().enumerate() {
+            let field = format!("hulls[{i}].points_mm");
+            if h.link >= bodies.len() {
+                return Err(ModelError::UnknownLink {
+                    file: file.into(),
+                    field: format!("hulls[{i}].link"),
+                    link: h.link.to_string(),
+                });
+            }
+            finite(file, field.clone(), &h.points_mm.concat())?;
+            let pts: Vec<Point3<f64>> = h.points_mm.iter().map(|v| Point3::from(Vector3::from(*v) * 1e-3)).collect();
+            let hull = ExactConvex::hull(&pts).map_err(|message| ModelError::Toml {
+                file: file.into(),
+                message: format!("{field}: {message}"),
+            })?;
+            hulls.push(LinkHull {
+                link: LinkId(h.link),
+                hull: Arc::new(hull),
+            });
+        }
         let flange = LinkId(bodies.len() - 1);
-        RobotModel::from_parts(
+        let model = RobotModel::from_parts(
             &self.name,
             bodies,
             joints,
@@ -762,6 +826,11 @@ impl RobotFile {
                 field,
             },
             other => other,
-        })
+        })?;
+        if hulls.is_empty() {
+            Ok(model)
+        } else {
+            model.with_hulls(hulls)
+        }
     }
 }

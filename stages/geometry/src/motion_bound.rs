@@ -2,9 +2,9 @@
 //! from a revolute axis moves along an arc of length rho |d theta|; along a
 //! straight joint-space segment the path length of any capsule point of body
 //! b is therefore at most `sum_j c[b][j] |dq_j|`, where `c[b][j]` bounds the
-//! distance of b's capsule points from every axis moved by joint j (triangle
-//! inequality over the constant link translations and prismatic travel,
-//! plus the capsule's farthest end point and radius). Prismatic joints
+//! distance of b's capsule, mesh and hull points from every axis moved by
+//! joint j (triangle inequality over the constant link translations and
+//! prismatic travel, plus the body's farthest capsule, mesh or hull point). Prismatic joints
 //! contribute their scale.
 
 use crate::model::{Motion, RobotModel};
@@ -25,9 +25,14 @@ impl SweepBound {
             let slot = &mut extent[c.link.0];
             *slot = Some(slot.map_or(e, |v: f64| v.max(e)));
         }
-        for m in &model.meshes {
-            let e = m.mesh.vertices().iter().fold(0.0f64, |acc, p| acc.max(p.coords.norm()));
-            let slot = &mut extent[m.link.0];
+        let vertex_sets = model
+            .meshes
+            .iter()
+            .map(|m| (m.link.0, m.mesh.vertices()))
+            .chain(model.hulls.iter().map(|h| (h.link.0, h.hull.vertices())));
+        for (link, vertices) in vertex_sets {
+            let e = vertices.iter().fold(0.0f64, |acc, p| acc.max(p.coords.norm()));
+            let slot = &mut extent[link];
             *slot = Some(slot.map_or(e, |v: f64| v.max(e)));
         }
         let travel = |k: usize| -> f64 {

@@ -62,3 +62,23 @@ pub fn parse_stl(bytes: &[u8], file: &str, scale: [f64; 3]) -> Result<TriangleMe
     }
     Ok(TriangleMesh { vertices, triangles })
 }
+
+/// The mesh as binary STL bytes (via stl_io; coordinates as stored, f32), outward normals from the winding.
+pub fn to_binary_stl(mesh: &TriangleMesh) -> Vec<u8> {
+    let triangles: Vec<stl_io::Triangle> = mesh
+        .triangles
+        .iter()
+        .map(|t| {
+            let [a, b, c] = t.map(|k| mesh.vertices[k as usize]);
+            let n = (b - a).cross(&(c - a)).try_normalize(0.0).unwrap_or_default();
+            let v = |p: Point3<f64>| stl_io::Vertex::new([p.x as f32, p.y as f32, p.z as f32]);
+            stl_io::Triangle {
+                normal: stl_io::Normal::new([n.x as f32, n.y as f32, n.z as f32]),
+                vertices: [v(a), v(b), v(c)],
+            }
+        })
+        .collect();
+    let mut out = Vec::with_capacity(84 + 50 * triangles.len());
+    stl_io::write_stl(&mut out, triangles.iter()).expect("writing to memory cannot fail");
+    out
+}

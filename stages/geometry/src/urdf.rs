@@ -16,8 +16,8 @@ use serde::Serialize;
 
 use crate::capsule::{fit_capsule, fit_capsule_pieces, Capsule, CapsuleFit};
 use crate::error::{ModelError, UrdfError};
-use crate::exact::ExactMesh;
-use crate::model::{Body, JointSpec, LinkCapsule, LinkId, LinkMesh, Motion, RobotModel};
+use crate::exact::{ExactConvex, ExactMesh};
+use crate::model::{Body, JointSpec, LinkCapsule, LinkHull, LinkId, LinkMesh, Motion, RobotModel};
 use crate::stl::parse_stl;
 
 /// Import options.
@@ -281,6 +281,7 @@ pub fn load(
     }
     let mut capsules = Vec::new();
     let mut meshes = Vec::new();
+    let mut hulls = Vec::new();
     let mut fits = Vec::new();
     let mut primitives = Vec::new();
     for &l in &order {
@@ -350,6 +351,13 @@ pub fn load(
             fit,
             triangles: triangles.len(),
         });
+        // The link's convex piece for the exact phase; a flat mesh has none and keeps its capsule verdict.
+        if let Ok(h) = ExactConvex::hull(&vertices) {
+            hulls.push(LinkHull {
+                link: LinkId(body),
+                hull: Arc::new(h),
+            });
+        }
         let exact = ExactMesh::new(vertices, triangles).map_err(|reason| UrdfError::Mesh {
             file: file.into(),
             link: link.name.clone(),
@@ -374,6 +382,7 @@ pub fn load(
         capsules,
         meshes,
     )
+    .and_then(|m| m.with_hulls(hulls))
     .map_err(|source: ModelError| UrdfError::Model {
         file: file.into(),
         source,

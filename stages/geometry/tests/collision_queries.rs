@@ -35,8 +35,10 @@ fn signed_distances_are_consistent_with_check() {
     let model = RobotModel::shipped("viper_s650").unwrap();
     let scene = box_scene();
     let mut rng = ChaCha8Rng::seed_from_u64(31);
+    // Capsules only: `distances` are capsule distances (the hulls' exact phase is tested in exact_phase.rs).
     let params = CollisionParams {
         self_collision: false,
+        refine_meshes: false,
         ..CollisionParams::default()
     };
     let (mut hits, mut free) = (0, 0);

@@ -144,15 +144,21 @@ pub fn modified_path(
     Some((traj, vias, before.0, before.1))
 }
 
-/// Eq. 22: smallest distance of a point to the obstacles' planes, m.
+/// Eq. 22: smallest distance of a point to the obstacles' planes (a mesh: its surface), m.
 pub fn d_start_m(scene: &Scene, a: usize) -> f64 {
-    let p = scene.part.tasks[a].world_from_tool.translation.vector;
+    let p = nalgebra::Point3::from(scene.part.tasks[a].world_from_tool.translation.vector);
     scene
         .part
         .obstacles
         .iter()
-        .flat_map(|o| o.planes.iter())
-        .map(|(n, l)| (n.dot(&p) + l).abs())
+        .map(|o| match &o.shape {
+            spindle_geometry::Obstacle::Mesh(m) => m.mesh.surface_distance(&p),
+            shape => shape
+                .planes()
+                .iter()
+                .map(|pl| pl.eval(&p).abs())
+                .fold(f64::INFINITY, f64::min),
+        })
         .fold(f64::INFINITY, f64::min)
 }
 

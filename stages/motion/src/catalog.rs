@@ -39,6 +39,9 @@
 //! ```
 
 use nalgebra::{Isometry3, Matrix3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
+use spindle_geometry::exact::ExactMesh;
+use spindle_geometry::obstacle::{ConvexPlanes, HalfSpace, MeshObstacle, Obb, Obstacle as Geometry, Plane};
+use spindle_geometry::stl::TriangleMesh;
 use serde::{Deserialize, Serialize};
 use std::collections::HashSet;
 
@@ -159,7 +162,8 @@ pub enum Shape {
         plane: [f64; 4],
     },
     /// A triangle mesh, referenced by path relative to the part file (the
-    /// pipeline loads it; the planner uses its oriented bounding box).
+    /// pipeline loads it). A closed mesh is a solid, an open one a surface;
+    /// the planner tests the exact triangles behind the mesh's box.
     Mesh {
         /// Relative path of the STL file.
         path: String,
@@ -352,39 +356,18 @@ pub fn parse_part(toml_text: &str) -> Result<Part, CatalogError> {
     toml::from_str(toml_text).map_err(|e| CatalogError::Toml(e.to_string()))
 }
 
-/// A convex obstacle in SI: planes `n . x + lambda >= 0` inside, `n` unit.
-#[derive(Debug, Clone, PartialEq)]
-pub struct ConvexObstacle {
+/// An obstacle in SI: its geometry is the collision stack's own
+/// ([`spindle_geometry::Obstacle`]: box, half-space, plane set or mesh).
+#[derive(Debug, Clone)]
+pub struct PartObstacle {
     /// Obstacle id.
     pub id: String,
     /// Workpiece or fixture.
     pub role: ObstacleRole,
-    /// Planes `(unit normal into the body, lambda_m)`.
-    pub planes: Vec<(Vector3<f64>, f64)>,
-    /// Box form when the obstacle is bounded by three pairs of parallel planes.
-    pub obb: Option<Obb>,
+    /// Geometry, world frame, metres.
+    pub shape: Geometry,
     /// Robot bodies not checked against this obstacle.
     pub exempt_links: Vec<usize>,
-}
-
-/// Oriented box in SI.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Obb {
-    /// World pose of the box centre and axes.
-    pub world_from_box: Isometry3<f64>,
-    /// Half extents, m.
-    pub half_extents_m: Vector3<f64>,
-}
-
-impl ConvexObstacle {
-    /// Largest plane value `min_k (n_k . p + lambda_k)`: >= 0 inside, and the
-    /// negative of a lower bound on the distance outside.
-    pub fn depth(&self, p: &Point3<f64>) -> f64 {
-        self.planes
-            .iter()
-            .map(|(n, l)| n.dot(&p.coords) + l)
-            .fold(f64::INFINITY, f64::min)
-    }
 }
 
 /// A task in SI.
@@ -401,7 +384,7 @@ pub struct ResolvedTask {
 }
 
 /// A validated part in SI, ready for the planners.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone)]
 pub struct ResolvedPart {
     /// Part id.
     pub id: PartId,
@@ -409,8 +392,8 @@ pub struct ResolvedPart {
     pub world_from_base: Isometry3<f64>,
     /// Flange -> TCP of the part's tool, when the part overrides the robot's.
     pub flange_from_tool: Option<Isometry3<f64>>,
-    /// Convex obstacles (meshes replaced by their boxes).
-    pub obstacles: Vec<ConvexObstacle>,
+    /// Obstacles.
+    pub obstacles: Vec<PartObstacle>,
     /// Tasks.
     pub tasks: Vec<ResolvedTask>,
     /// Explicit connections, as task indices.
@@ -492,84 +475,15 @@ fn pose(
     ))
 }
 
-/// The six planes (unit normals into the box) of an oriented box.
-pub fn box_planes(obb: &Obb) -> Vec<(Vector3<f64>, f64)> {
-    let r = obb.world_from_box.rotation;
-    let c = obb.world_from_box.translation.vector;
-    let mut planes = Vec::with_capacity(6);
-    for k in 0..3 {
-        let axis = r * Vector3::ith(k, 1.0);
-        let h = obb.half_extents_m[k];
-        // Inside: -h <= axis.(x - c) <= h.
-        planes.push((axis, h - axis.dot(&c)));
-        planes.push((-axis, h + axis.dot(&c)));
-    }
-    planes
-}
-
-/// Box form of a plane set made of three orthogonal pairs of opposite planes.
-fn planes_as_obb(planes: &[(Vector3<f64>, f64)]) -> Option<Obb> {
-    if planes.len() != 6 {
-        return None;
-    }
-    let mut axes = Vec::new();
-    let mut used = [false; 6];
-    for i in 0..6 {
-        if used[i] {
-            continue;
-        }
-        let j = (i + 1..6).find(|&j| !used[j] && (planes[i].0 + planes[j].0).norm() < 1e-9)?;
-        used[i] = true;
-        used[j] = true;
-        // n.x + li >= 0 and -n.x + lj >= 0: -li <= n.x <= lj.
-        let n = planes[i].0;
-        let (lo, hi) = (-planes[i].1, planes[j].1);
-        if hi < lo {
-            return None;
-        }
-        axes.push((n, (lo + hi) / 2.0, (hi - lo) / 2.0));
-    }
-    let m = Matrix3::from_columns(&[axes[0].0, axes[1].0, axes[2].0]);
-    if (m.transpose() * m - Matrix3::identity()).norm() > 1e-9 {
-        return None;
-    }
-    let (m, flip) = if m.determinant() < 0.0 {
-        (Matrix3::from_columns(&[axes[0].0, axes[1].0, -axes[2].0]), -1.0)
-    } else {
-        (m, 1.0)
-    };
-    let centre = m * Vector3::new(axes[0].1, axes[1].1, flip * axes[2].1);
-    let rot = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(m));
-    Some(Obb {
-        world_from_box: Isometry3::from_parts(Translation3::from(centre), rot),
-        half_extents_m: Vector3::new(axes[0].2, axes[1].2, axes[2].2),
-    })
-}
-
-/// Oriented bounding box of mesh vertices (given in metres), axis-aligned.
-pub fn mesh_obb(vertices_m: &[Point3<f64>]) -> Option<Obb> {
-    let first = vertices_m.first()?;
-    let (mut lo, mut hi) = (first.coords, first.coords);
-    for v in vertices_m {
-        lo = lo.inf(&v.coords);
-        hi = hi.sup(&v.coords);
-    }
-    Some(Obb {
-        world_from_box: Isometry3::translation((lo.x + hi.x) / 2.0, (lo.y + hi.y) / 2.0, (lo.z + hi.z) / 2.0),
-        half_extents_m: (hi - lo) / 2.0,
-    })
-}
-
 impl Part {
     /// Validates the part against `robot_name` and converts it to SI.
     ///
-    /// `meshes` supplies the vertices (metres, world frame) of every mesh
-    /// obstacle by its path; the pipeline reads the files. All problems are
-    /// returned together.
+    /// `meshes` supplies every mesh obstacle (metres, world frame) by its
+    /// path; the pipeline reads the files. All problems are returned together.
     pub fn validate(
         &self,
         robot_name: &str,
-        meshes: &dyn Fn(&str) -> Option<Vec<Point3<f64>>>,
+        meshes: &dyn Fn(&str) -> Option<TriangleMesh>,
     ) -> Result<ResolvedPart, CatalogErrors> {
         let part = self.id.0.as_str();
         let mut errs = Vec::new();
@@ -640,7 +554,7 @@ impl Part {
                 obstacle: o.id.clone(),
                 reason: reason.into(),
             };
-            let conv = match &o.shape {
+            let shape = match &o.shape {
                 Shape::Box {
                     center_mm,
                     half_extents_mm,
@@ -656,66 +570,76 @@ impl Part {
                         continue;
                     }
                     let rot = rpy_rotation(rpy_deg.unwrap_or([0.0; 3]));
-                    let obb = Obb {
-                        world_from_box: Isometry3::from_parts(
-                            Translation3::from(Vector3::from(*center_mm) * 1e-3),
-                            UnitQuaternion::from_rotation_matrix(&rot),
-                        ),
-                        half_extents_m: Vector3::from(*half_extents_mm) * 1e-3,
-                    };
-                    Some((box_planes(&obb), Some(obb)))
+                    match Obb::new(
+                        Point3::from(Vector3::from(*center_mm) * 1e-3),
+                        Vector3::from(*half_extents_mm) * 1e-3,
+                        UnitQuaternion::from_rotation_matrix(&rot),
+                    ) {
+                        Ok(b) => Geometry::Box(b),
+                        Err(e) => {
+                            errs.push(bad(&e.to_string()));
+                            continue;
+                        }
+                    }
                 }
                 Shape::Planes { planes } => {
                     if planes.is_empty() {
                         errs.push(bad("no planes"));
                         continue;
                     }
-                    match normalised_planes(planes) {
-                        Some(ps) => {
-                            let obb = planes_as_obb(&ps);
-                            Some((ps, obb))
-                        }
-                        None => {
+                    match si_planes(planes) {
+                        // Three orthogonal pairs of opposite planes are a box (exact distances).
+                        Ok(ps) => match <&[Plane; 6]>::try_from(&ps.planes[..]).ok().and_then(|six| Obb::from_planes(six).ok()) {
+                            Some(b) => Geometry::Box(b),
+                            None => Geometry::Planes(ps),
+                        },
+                        Err(_) => {
                             errs.push(bad("plane normal is zero or non-finite"));
                             continue;
                         }
                     }
                 }
-                Shape::HalfSpace { plane } => match normalised_planes(&[*plane]) {
-                    Some(ps) => Some((ps, None)),
-                    None => {
+                Shape::HalfSpace { plane } => match si_planes(&[*plane]) {
+                    Ok(ps) => Geometry::HalfSpace(HalfSpace { plane: ps.planes[0] }),
+                    Err(_) => {
                         errs.push(bad("plane normal is zero or non-finite"));
                         continue;
                     }
                 },
-                Shape::Mesh { path, .. } => match meshes(path).and_then(|v| mesh_obb(&v)) {
-                    Some(obb) => Some((box_planes(&obb), Some(obb))),
-                    None => {
+                Shape::Mesh { path, .. } => {
+                    let Some(mesh) = meshes(path) else {
                         errs.push(CatalogError::MeshMissing {
                             part: part.into(),
                             obstacle: o.id.clone(),
                             path: path.clone(),
                         });
                         continue;
+                    };
+                    match ExactMesh::new(mesh.vertices, mesh.triangles).map(MeshObstacle::new) {
+                        Ok(Some(m)) => Geometry::Mesh(m),
+                        Ok(None) => {
+                            errs.push(bad(&format!("mesh {path} has no vertices")));
+                            continue;
+                        }
+                        Err(e) => {
+                            errs.push(bad(&format!("mesh {path}: {e}")));
+                            continue;
+                        }
                     }
-                },
-            };
-            if let Some((planes, obb)) = conv {
-                let ob = ConvexObstacle {
-                    id: o.id.clone(),
-                    role: o.role,
-                    planes,
-                    obb,
-                    exempt_links: o.exempt_links.clone(),
-                };
-                if ob.depth(&Point3::from(world_from_base.translation.vector)) > BASE_EMBED_TOLERANCE_M {
-                    errs.push(CatalogError::BaseInsideObstacle {
-                        part: part.into(),
-                        obstacle: o.id.clone(),
-                    });
                 }
-                obstacles.push(ob);
+            };
+            if shape.depth_m(&Point3::from(world_from_base.translation.vector)) > BASE_EMBED_TOLERANCE_M {
+                errs.push(CatalogError::BaseInsideObstacle {
+                    part: part.into(),
+                    obstacle: o.id.clone(),
+                });
             }
+            obstacles.push(PartObstacle {
+                id: o.id.clone(),
+                role: o.role,
+                shape,
+                exempt_links: o.exempt_links.clone(),
+            });
         }
         let index = |id: &TaskId| tasks.iter().position(|t| &t.id == id);
         let mut connections = Vec::new();
@@ -750,18 +674,10 @@ impl Part {
     }
 }
 
-fn normalised_planes(planes: &[[f64; 4]]) -> Option<Vec<(Vector3<f64>, f64)>> {
-    planes
-        .iter()
-        .map(|p| {
-            let n = Vector3::new(p[0], p[1], p[2]);
-            let len = n.norm();
-            if !(len.is_finite() && p[3].is_finite()) || len < 1e-12 {
-                return None;
-            }
-            Some((n / len, p[3] * 1e-3 / len))
-        })
-        .collect()
+/// Planes `[a, b, c, lambda_mm]` in metres with unit normals.
+fn si_planes(planes: &[[f64; 4]]) -> Result<ConvexPlanes, spindle_geometry::ObstacleError> {
+    let si: Vec<Plane> = planes.iter().map(|p| Plane::new(p[0], p[1], p[2], p[3] * 1e-3)).collect();
+    ConvexPlanes::new(&si)
 }
 
 #[cfg(test)]
@@ -788,15 +704,17 @@ position_mm = [410, -67.5, 48.4]
 rpy_deg = [0, 90, 90]
 "#;
 
-    fn no_mesh(_: &str) -> Option<Vec<Point3<f64>>> {
+    fn no_mesh(_: &str) -> Option<TriangleMesh> {
         None
     }
 
     #[test]
     fn table_3_planes_become_the_test_1_box() {
         let p = parse_part(TEST1).unwrap().validate("viper", &no_mesh).unwrap();
-        let obb = p.obstacles[0].obb.unwrap();
-        let c = obb.world_from_box.translation.vector;
+        let Geometry::Box(obb) = &p.obstacles[0].shape else {
+            panic!("Table 3's planes are a box")
+        };
+        let c = obb.centre.coords;
         assert!((c - Vector3::new(0.450, 0.050, 0.0269)).norm() < 1e-12, "{c}");
         let mut h: Vec<f64> = obb.half_extents_m.iter().copied().collect();
         h.sort_by(f64::total_cmp);

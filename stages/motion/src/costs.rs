@@ -6,12 +6,13 @@
 use crate::adaptive;
 use crate::catalog::{CatalogErrors, Part, ResolvedPart};
 use crate::law::point_to_point;
-use crate::methods::{DirectObjective, Plan, RoadmapObjective};
+use crate::methods::{half_penalty_s, DirectObjective, Plan, RoadmapObjective};
 use crate::params::{Method, MotionParams};
 use crate::penalty::ConfigPenalty;
 use crate::redundancy::{search, Candidate, RedundancyResult, StepBest};
 use crate::roadmap::{NetStats, Roadmap};
-use crate::scene::{Config, Scene};
+use crate::rrt;
+use crate::scene::{Config, HitDetail, Scene};
 use nalgebra::Point3;
 use rayon::prelude::*;
 use spindle_geometry::model::RobotModel;
@@ -81,6 +82,11 @@ pub struct CostRow {
     pub joints_a_rad: Vec<f64>,
     /// Configuration at B of the chosen motion, rad (empty when none).
     pub joints_b_rad: Vec<f64>,
+    /// Infeasible or flagged pair: the robot body in the first contact of
+    /// the direct move between its best end configurations.
+    pub blocked_body: Option<String>,
+    /// The obstacle of that contact.
+    pub blocked_obstacle: Option<String>,
 }
 
 /// One row of `via_points.parquet`.
@@ -117,6 +123,9 @@ pub struct TaskReport {
     pub reason: Option<String>,
     /// Duration of the task's own path, s.
     pub task_duration_s: f64,
+    /// Unreachable by collision: what its least-colliding IK solution over
+    /// the tried angles touches (body, obstacle, signed distance).
+    pub contact: Option<HitDetail>,
 }
 
 /// The best motion of a pair, sampled for `sensor_msgs/msg/JointState`.
@@ -167,7 +176,7 @@ pub fn movement_costs(
 /// vertices (m) of the STL a mesh obstacle names.
 pub fn movement_costs_with_meshes(
     part: &Part,
-    meshes: &dyn Fn(&str) -> Option<Vec<Point3<f64>>>,
+    meshes: &dyn Fn(&str) -> Option<spindle_geometry::stl::TriangleMesh>,
     robot: &RobotModel,
     params: &MotionParams,
     seed: u64,
@@ -244,7 +253,7 @@ pub fn costs_resolved_with_penalty(
     let pairs: Vec<(usize, usize)> = (0..n).flat_map(|i| (i + 1..n).map(move |j| (i, j))).collect();
     let results: Vec<PairOutcome> = pairs
         .par_iter()
-        .map(|&(a, b)| plan_pair(&scene, roadmap.as_ref(), &tasks, a, b))
+        .map(|&(a, b)| plan_pair(&scene, roadmap.as_ref(), &tasks, a, b, seed))
         .collect();
     let mut out = PartCosts {
         part_id: part_id.clone(),
@@ -267,7 +276,7 @@ pub fn costs_resolved_with_penalty(
             theta_b_rad: 0.0,
             branch_a: String::new(),
             branch_b: String::new(),
-            method: params.method.name().into(),
+            method: r.method.unwrap_or(params.method.name()).into(),
             via_count: 0,
             feasible: false,
             reason: r.reason.clone(),
@@ -277,7 +286,16 @@ pub fn costs_resolved_with_penalty(
             penalty_s: 0.0,
             joints_a_rad: Vec::new(),
             joints_b_rad: Vec::new(),
+            blocked_body: None,
+            blocked_obstacle: None,
         };
+        let blocked = r.best.as_ref().map_or(true, |b| b.2.detail.collides);
+        if blocked && out.tasks[a].reachable && out.tasks[b].reachable {
+            if let Some(d) = blocking_contact(&scene, a, b, r.best.as_ref().map(|b| (b.0, b.1))) {
+                row.blocked_body = Some(d.body);
+                row.blocked_obstacle = Some(d.obstacle);
+            }
+        }
         if let Some((th_a, th_b, c)) = r.best {
             row.time_s = c.time_s;
             row.penalty_s = c.penalty_s;
@@ -317,15 +335,87 @@ pub fn costs_resolved_with_penalty(
     Ok(out)
 }
 
+/// The first contact of the direct move between the end configurations of
+/// a blocked pair: at the given angles when the pair has a (colliding)
+/// motion, else at the first grid angles where each task has a free
+/// configuration (first branch of each).
+fn blocking_contact(scene: &Scene, a: usize, b: usize, thetas: Option<(f64, f64)>) -> Option<HitDetail> {
+    let grid = theta_grid(scene.params.redundancy.steps_deg.first().copied().unwrap_or(30.0));
+    let first = |t: usize, at: Option<f64>| {
+        at.into_iter()
+            .chain(grid.iter().copied())
+            .find_map(|th| scene.task_configs(t, th).first().map(|c| c.q.clone()))
+    };
+    let qa = first(a, thetas.map(|t| t.0))?;
+    let qb = first(b, thetas.map(|t| t.1))?;
+    let traj = point_to_point(scene.params.law, &scene.limits, &qa, &qb);
+    let (_, q, hit) = scene.check_trajectory(&traj, Some(&scene.exemption(a, b)))?;
+    Some(scene.hit_detail(&q, &hit))
+}
+
 /// The outcome of one pair before it becomes rows.
 struct PairOutcome {
     best: Option<(f64, f64, Candidate<Plan>)>,
     coarse: Option<(f64, f64, f64)>,
     steps: Vec<StepBest>,
     reason: Option<String>,
+    /// The method that found the motion when not the stage's own (the RRT-Connect fallback).
+    method: Option<&'static str>,
 }
 
-fn plan_pair(scene: &Scene, roadmap: Option<&Roadmap>, tasks: &[TaskReport], a: usize, b: usize) -> PairOutcome {
+/// RRT-Connect between the end configurations of a pair the roadmap could
+/// not connect: configuration pairs over the first grid step, fastest direct
+/// move first, `rrt.attempts` of them, each seeded from `seed` and the pair.
+fn rrt_fallback(scene: &Scene, a: usize, b: usize, seed: u64) -> Option<(f64, f64, Candidate<Plan>)> {
+    let params = scene.params;
+    let grid = theta_grid(params.redundancy.steps_deg.first().copied().unwrap_or(30.0));
+    let configs = |t: usize| -> Vec<(f64, Config)> {
+        grid.iter()
+            .flat_map(|&th| scene.task_configs(t, th).iter().map(|c| (th, c.clone())).collect::<Vec<_>>())
+            .collect()
+    };
+    let (ca, cb) = (configs(a), configs(b));
+    let mut pairs: Vec<(f64, usize, usize)> = Vec::with_capacity(ca.len() * cb.len());
+    for (i, x) in ca.iter().enumerate() {
+        for (j, y) in cb.iter().enumerate() {
+            let t = point_to_point(params.law, &scene.limits, &x.1.q, &y.1.q).duration_s();
+            pairs.push((t + half_penalty_s(&x.1, &y.1), i, j));
+        }
+    }
+    pairs.sort_by(|x, y| x.0.total_cmp(&y.0));
+    let exempt = scene.exemption(a, b);
+    pairs.iter().take(params.rrt.attempts).enumerate().find_map(|(k, &(_, i, j))| {
+        let pair_seed = seed ^ ((a as u64) << 40 | (b as u64) << 20 | k as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+        let (x, y) = (&ca[i], &cb[j]);
+        let (trajectory, via_points) = rrt::connect(scene, &x.1.q, &y.1.q, &exempt, &params.rrt, pair_seed)?;
+        Some((
+            x.0,
+            y.0,
+            Candidate {
+                time_s: trajectory.duration_s(),
+                penalty_s: half_penalty_s(&x.1, &y.1),
+                branch_a: x.1.branch.clone(),
+                branch_b: y.1.branch.clone(),
+                detail: Plan {
+                    trajectory,
+                    via_points,
+                    collides: false,
+                    joints_a_rad: x.1.q.clone(),
+                    joints_b_rad: y.1.q.clone(),
+                },
+            },
+        ))
+    })
+}
+
+fn plan_pair(
+    scene: &Scene,
+    roadmap: Option<&Roadmap>,
+    tasks: &[TaskReport],
+    a: usize,
+    b: usize,
+    seed: u64,
+) -> PairOutcome {
     let unreachable: Vec<String> = [a, b]
         .iter()
         .filter(|&&t| !tasks[t].reachable)
@@ -343,6 +433,7 @@ fn plan_pair(scene: &Scene, roadmap: Option<&Roadmap>, tasks: &[TaskReport], a: 
             coarse: None,
             steps: Vec::new(),
             reason: Some(unreachable.join("; ")),
+            method: None,
         };
     }
     let params = scene.params;
@@ -354,6 +445,7 @@ fn plan_pair(scene: &Scene, roadmap: Option<&Roadmap>, tasks: &[TaskReport], a: 
             coarse,
             steps: r.steps,
             reason,
+            method: None,
         }
     };
     match params.method {
@@ -379,10 +471,26 @@ fn plan_pair(scene: &Scene, roadmap: Option<&Roadmap>, tasks: &[TaskReport], a: 
             };
             let departures = params.method == Method::Graph && params.graph.departure_mm > 0.0;
             let mut obj = RoadmapObjective::new(scene, map, a, b, max_re, max_fail, departures);
-            summarize(
+            let mut r = summarize(
                 search(&mut obj, &params.redundancy),
                 "no collision-free path over the roadmap",
-            )
+            );
+            if r.best.is_none() && params.rrt.enabled {
+                match rrt_fallback(scene, a, b, seed) {
+                    Some(found) => {
+                        r.best = Some(found);
+                        r.reason = None;
+                        r.method = Some("rrt_connect");
+                    }
+                    None => {
+                        r.reason = Some(format!(
+                            "no collision-free path over the roadmap, nor by RRT-Connect ({} attempts x {} samples)",
+                            params.rrt.attempts, params.rrt.max_samples
+                        ))
+                    }
+                }
+            }
+            r
         }
         Method::Adaptive => {
             let mut obj = DirectObjective::new(scene, a, b);
@@ -395,6 +503,7 @@ fn plan_pair(scene: &Scene, roadmap: Option<&Roadmap>, tasks: &[TaskReport], a: 
                     coarse: None,
                     steps: first.steps,
                     reason: Some("no branch pair reachable".into()),
+                    method: None,
                 };
             };
             let (start, best) = adaptive::plan(scene, a, b, (ta, tb, &c.branch_a, &c.branch_b));
@@ -409,6 +518,7 @@ fn plan_pair(scene: &Scene, roadmap: Option<&Roadmap>, tasks: &[TaskReport], a: 
                 coarse,
                 steps: first.steps,
                 reason,
+                method: None,
             }
         }
     }
@@ -430,7 +540,7 @@ fn task_reports(scene: &Scene) -> Vec<TaskReport> {
         .enumerate()
         .map(|(t, task)| {
             let p = Point3::from(task.world_from_tool.translation.vector);
-            let inside = scene.part.obstacles.iter().find(|o| o.depth(&p) > 0.0);
+            let inside = scene.part.obstacles.iter().find(|o| o.shape.depth_m(&p) > 0.0);
             let feasible = thetas
                 .iter()
                 .filter(|&&th| !scene.task_configs(t, th).is_empty())
@@ -458,6 +568,16 @@ fn task_reports(scene: &Scene) -> Vec<TaskReport> {
             } else {
                 None
             };
+            // The least-colliding solution over the angles tried names what blocks the task.
+            let contact = (feasible == 0 && inside.is_none())
+                .then(|| {
+                    thetas
+                        .iter()
+                        .flat_map(|&th| scene.task_ik_checked(t, th))
+                        .filter_map(|(q, hit)| hit.map(|h| scene.hit_detail(&q, &h)))
+                        .max_by(|x, y| x.distance_m.total_cmp(&y.distance_m))
+                })
+                .flatten();
             TaskReport {
                 part_id: scene.part.id.0.clone(),
                 task: task.id.0.clone(),
@@ -466,6 +586,7 @@ fn task_reports(scene: &Scene) -> Vec<TaskReport> {
                 thetas_tried: thetas.len() as u32,
                 reason,
                 task_duration_s: task.task_duration_s,
+                contact,
             }
         })
         .collect()

@@ -10,8 +10,8 @@
 //!   per-part TOML file (format documented in [`catalog`]).
 //! - [`costs::movement_costs`]`(&Part, &RobotModel, &MotionParams, seed: u64)
 //!   -> Result<PartCosts, MotionError>`; [`costs::movement_costs_with_meshes`]
-//!   adds `meshes: &dyn Fn(&str) -> Option<Vec<Point3<f64>>>` for STL
-//!   obstacles (world vertices in m, the pipeline reads the files);
+//!   adds `meshes: &dyn Fn(&str) -> Option<TriangleMesh>` for STL
+//!   obstacles (world coordinates in m, the pipeline reads the files);
 //!   [`costs::costs_resolved`] runs on an already validated [`catalog::ResolvedPart`].
 //!   Bad input is a [`costs::MotionError::Catalog`] listing every problem of
 //!   the part (unknown robot, NaN pose, non-orthonormal rotation, empty part,
@@ -44,15 +44,15 @@
 //! # Modules
 //!
 //! [`law`] motion laws and splines (eq. 10, 20-21), [`redundancy`] the
-//! Table 2 grid and refinement, [`nelder_mead`], [`dijkstra`], [`collision`]
-//! capsule vs obstacle, [`scene`] robot + tool + obstacles and the planner's
-//! checks, [`roadmap`] graph net (eq. 9) and PRM, [`methods`] direct and
+//! Table 2 grid and refinement, [`nelder_mead`], [`dijkstra`], [`scene`]
+//! robot + tool + obstacles and the planner's checks (the obstacles and
+//! their capsule test are `spindle-geometry`'s), [`roadmap`] graph net (eq. 9) and PRM, [`methods`] direct and
 //! roadmap objectives (eq. 11), [`repulsion`] (eq. 12-19), [`adaptive`]
 //! (3.6, eq. 22), [`penalty`] configuration penalties, [`costs`] the stage,
 //! [`catalog`], [`params`], [`generator`].
 pub mod adaptive;
 pub mod catalog;
-pub mod collision;
+pub mod concave_parts;
 pub mod costs;
 pub mod dijkstra;
 pub mod generator;
@@ -64,4 +64,5 @@ pub mod penalty;
 pub mod redundancy;
 pub mod repulsion;
 pub mod roadmap;
+pub mod rrt;
 pub mod scene;

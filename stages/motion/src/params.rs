@@ -86,7 +86,9 @@ pub struct GraphParams {
     pub m2: usize,
     /// Path re-computations per candidate after a failed full-path check.
     pub max_recompute: usize,
-    /// Failed full-path checks per task pair before it is declared infeasible.
+    /// Failed full-path checks per task pair before it is declared infeasible
+    /// (the exact phase frees more end configurations, hence more candidates:
+    /// at 400, Test 5's direct move was cut off behind them).
     pub max_failed_checks: usize,
     /// How far a motion may first back the tool off a task along the spindle
     /// axis (tool orientation kept) before entering the net, and end with the
@@ -102,7 +104,7 @@ impl Default for GraphParams {
             m1: 11,
             m2: 25,
             max_recompute: 12,
-            max_failed_checks: 400,
+            max_failed_checks: 1200,
             departure_mm: 40.0,
         }
     }
@@ -195,6 +197,12 @@ pub struct MotionParams {
     pub safety_margin_mm: f64,
     /// Check the wrist and tool against the base and upper arm.
     pub self_collision: bool,
+    /// Two-phase collision check: a link capsule's hit on an obstacle is
+    /// confirmed or cleared by the exact test of the link's convex hulls
+    /// (the model's `[[hulls]]` or its URDF meshes), the safety margin
+    /// applied to the exact distance. False: capsules decide alone (the
+    /// thesis' model). Tool capsules and links without hulls always decide alone.
+    pub exact_phase: bool,
     /// Radius of the skeleton capsules used when the robot model has no
     /// collision capsules, mm (default: 4% of the summed link lengths).
     pub link_radius_mm: Option<f64>,
@@ -204,6 +212,8 @@ pub struct MotionParams {
     pub adaptive: AdaptiveParams,
     /// PRM baseline.
     pub prm: PrmParams,
+    /// RRT-Connect fallback of the graph and PRM methods.
+    pub rrt: crate::rrt::RrtParams,
     /// Sampling period of the output trajectories, s.
     pub trajectory_period_s: f64,
 }
@@ -219,10 +229,12 @@ impl Default for MotionParams {
             check_step_deg: 0.5,
             safety_margin_mm: 0.5,
             self_collision: true,
+            exact_phase: true,
             link_radius_mm: None,
             graph: GraphParams::default(),
             adaptive: AdaptiveParams::default(),
             prm: PrmParams::default(),
+            rrt: crate::rrt::RrtParams::default(),
             trajectory_period_s: 0.01,
         }
     }

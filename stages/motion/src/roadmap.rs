@@ -80,14 +80,14 @@ pub fn workpiece_ssv(scene: &Scene) -> Option<LineSsv> {
         .iter()
         .filter(|o| o.role == ObstacleRole::Workpiece)
     {
-        if let Some(obb) = &o.obb {
-            let h = obb.half_extents_m;
-            for s in 0..8 {
-                let sign = |bit: usize| if s & (1 << bit) == 0 { -1.0 } else { 1.0 };
-                corners.push(obb.world_from_box * Point3::new(sign(0) * h.x, sign(1) * h.y, sign(2) * h.z));
-            }
+        // A mesh is enclosed by its own vertices, not by its box.
+        match &o.shape {
+            spindle_geometry::Obstacle::Mesh(m) => corners.extend_from_slice(m.mesh.vertices()),
+            shape => corners.extend(shape.obb().iter().flat_map(|b| b.corners())),
+        }
+        if let Some(obb) = o.shape.obb() {
             for k in 0..3 {
-                axes.push(obb.world_from_box.rotation * Vector3::ith(k, 1.0));
+                axes.push(obb.rotation * Vector3::ith(k, 1.0));
             }
         }
     }

@@ -2,10 +2,9 @@
 //! capsules plus the tool's, the obstacles, cached task IK and the planner's
 //! own collision checks (configurations, arm-only configurations, whole
 //! trajectories). Built over `spindle-geometry`'s public API (FK, IK,
-//! wrist-centre IK, link capsules).
+//! wrist-centre IK, link capsules, and its obstacles' capsule test).
 
-use crate::catalog::{ConvexObstacle, ObstacleRole, ResolvedPart};
-use crate::collision::{capsule_hits, segment_box_distance};
+use crate::catalog::{ObstacleRole, ResolvedPart};
 use crate::law::{JointLimits, Trajectory};
 use crate::params::MotionParams;
 use crate::penalty::ConfigPenalty;
@@ -13,10 +12,15 @@ use nalgebra::{Isometry3, Point3, Vector3};
 use spindle_geometry::capsule::Capsule;
 use spindle_geometry::fk::{fk_unchecked, links_into};
 use spindle_geometry::ik;
-use spindle_geometry::model::RobotModel;
+use spindle_geometry::collision::{capsule_obstacle, hull_inside};
+use spindle_geometry::exact::{ExactConvex, HULL_ROUNDING_M};
+use spindle_geometry::model::{LinkCapsule, RobotModel};
+use spindle_geometry::SweepBound;
 use std::cell::RefCell;
 use std::collections::HashMap;
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::RwLock;
+use std::time::Instant;
 
 /// What a capsule belongs to, for the exemption and self-collision rules.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -34,11 +38,36 @@ enum Group {
     Contact,
 }
 
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone)]
 struct BodyCapsule {
     body: usize,
     local: Capsule,
     group: Group,
+    /// The body's hulls inside this capsule: the exact phase that may clear its hits (none: the capsule decides).
+    hulls: Vec<std::sync::Arc<ExactConvex>>,
+}
+
+/// What a [`Hit`] touches, in words a user can act on.
+#[derive(Debug, Clone, PartialEq)]
+pub struct HitDetail {
+    /// The robot body: a link name (`link3`), `spindle body` or `wheel`.
+    pub body: String,
+    /// The obstacle id, `self: <link>` for a self-collision, or `joint limits`.
+    pub obstacle: String,
+    /// Signed distance of the body to it, m: negative = penetration depth,
+    /// between 0 and the safety margin = a near contact inside the margin.
+    pub distance_m: f64,
+}
+
+/// What the exact phase did (counts over a scene's lifetime, all threads).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct ExactPhaseStats {
+    /// Capsule hits handed to the exact phase.
+    pub queries: u64,
+    /// Of those, hits the exact test cleared.
+    pub cleared: u64,
+    /// Time spent in the exact phase, ns.
+    pub nanos: u64,
 }
 
 /// One IK solution of a task for one redundant angle.
@@ -101,9 +130,14 @@ pub struct Scene<'a> {
     /// links left out), each with the capsule-centre distance to the
     /// obstacle's sphere centre beyond which they cannot meet.
     targets: Vec<Vec<(usize, f64)>>,
+    /// Joint-motion bound over every body of the scene (the tool's capsules included).
+    sweep: SweepBound,
     /// Self-collision pairs with the centre distance beyond which they cannot meet.
     self_pairs: Vec<(usize, usize, f64)>,
     margin_m: f64,
+    exact_queries: AtomicU64,
+    exact_cleared: AtomicU64,
+    exact_nanos: AtomicU64,
     penalty: Option<&'a dyn ConfigPenalty>,
     ik_cache: RwLock<HashMap<(usize, u64), std::sync::Arc<Vec<Config>>>>,
     departure_cache: RwLock<HashMap<(usize, u64), Departures>>,
@@ -153,20 +187,24 @@ impl<'a> Scene<'a> {
             })
             .collect();
         let flange = model.flange().0;
-        let local_capsules: Vec<(usize, Capsule)> = if model.capsules().is_empty() {
+        // The model's tool geometry: the flange capsules in front of the flange plane.
+        let is_tool = |lc: &LinkCapsule| lc.link.0 == flange && lc.capsule.a.z.max(lc.capsule.b.z) > 1e-6;
+        // (body, capsule, whether the body's hulls may clear its hits: link capsules only, which contain the hull).
+        let local_capsules: Vec<(usize, Capsule, bool)> = if model.capsules().is_empty() {
             skeleton_capsules(&model, params)
+                .into_iter()
+                .map(|(b, c)| (b, c, false))
+                .collect()
         } else {
             model
                 .capsules()
                 .iter()
-                // A part that mounts its own tool replaces the model's tool
-                // geometry: the flange capsules in front of the flange plane.
-                .filter(|lc| {
-                    part.flange_from_tool.is_none() || lc.link.0 != flange || lc.capsule.a.z.max(lc.capsule.b.z) <= 1e-6
-                })
-                .map(|lc| (lc.link.0, lc.capsule))
+                // A part that mounts its own tool replaces the model's tool geometry.
+                .filter(|lc| part.flange_from_tool.is_none() || !is_tool(lc))
+                .map(|lc| (lc.link.0, lc.capsule, params.exact_phase && !is_tool(lc)))
                 .collect()
         };
+
         // A capsule belongs to the arm when the wrist joints do not move it:
         // compare its world position with the wrist joints at zero and turned.
         let dof = model.dof();
@@ -178,7 +216,13 @@ impl<'a> Scene<'a> {
         let (f0, f1) = (fk_unchecked(&model, &q0), fk_unchecked(&model, &q1));
         let mut capsules: Vec<BodyCapsule> = local_capsules
             .into_iter()
-            .map(|(body, local)| {
+            .map(|(body, local, refine)| {
+                let hulls: Vec<std::sync::Arc<ExactConvex>> = model
+                    .hulls()
+                    .iter()
+                    .filter(|h| refine && h.link.0 == body && hull_inside(&h.hull, &local))
+                    .map(|h| h.hull.clone())
+                    .collect();
                 let (w0, w1) = (
                     local.transformed(&f0.world_from_link[body]),
                     local.transformed(&f1.world_from_link[body]),
@@ -191,7 +235,12 @@ impl<'a> Scene<'a> {
                 } else {
                     Group::Wrist
                 };
-                BodyCapsule { body, local, group }
+                BodyCapsule {
+                    body,
+                    local,
+                    group,
+                    hulls,
+                }
             })
             .collect();
         let tcp = Point3::from(model.flange_from_tool().translation.vector);
@@ -210,12 +259,14 @@ impl<'a> Scene<'a> {
                 body: flange,
                 local: Capsule::new(Point3::origin(), split, t.body_radius_mm * 1e-3),
                 group: Group::Tool,
+                hulls: Vec::new(),
             });
         }
         capsules.push(BodyCapsule {
             body: flange,
             local: Capsule::new(split, tcp, t.contact_radius_mm * 1e-3),
             group: Group::Contact,
+            hulls: Vec::new(),
         });
         let wrist_in_tool = ik::wrist_centre_in_tool(&model);
         let r_tool_m = match wrist_in_tool {
@@ -231,18 +282,8 @@ impl<'a> Scene<'a> {
             None => model.r_tool_m(),
         };
         let margin_m = params.safety_margin_mm * 1e-3;
-        let obstacle_spheres: Vec<Option<(Point3<f64>, f64)>> = part
-            .obstacles
-            .iter()
-            .map(|o| {
-                o.obb.map(|b| {
-                    (
-                        Point3::from(b.world_from_box.translation.vector),
-                        b.half_extents_m.norm(),
-                    )
-                })
-            })
-            .collect();
+        let obstacle_spheres: Vec<Option<(Point3<f64>, f64)>> =
+            part.obstacles.iter().map(|o| o.shape.bounding_sphere()).collect();
         let targets = capsules
             .iter()
             .map(|c| {
@@ -277,6 +318,20 @@ impl<'a> Scene<'a> {
                 }
             }
         }
+        // The bound must cover the tool bodies the scene adds to the model's capsules.
+        let sweep = model
+            .with_capsules(
+                capsules
+                    .iter()
+                    .map(|c| LinkCapsule {
+                        link: spindle_geometry::LinkId(c.body),
+                        capsule: c.local,
+                    })
+                    .collect(),
+            )
+            .map_err(|e| e.to_string())?
+            .sweep_bound()
+            .clone();
         Ok(Self {
             model,
             part,
@@ -290,7 +345,11 @@ impl<'a> Scene<'a> {
             obstacle_spheres,
             targets,
             self_pairs,
+            sweep,
             margin_m,
+            exact_queries: AtomicU64::new(0),
+            exact_cleared: AtomicU64::new(0),
+            exact_nanos: AtomicU64::new(0),
             penalty: None,
             ik_cache: RwLock::new(HashMap::new()),
             departure_cache: RwLock::new(HashMap::new()),
@@ -317,7 +376,7 @@ impl<'a> Scene<'a> {
 
     /// Runs `f` on the world capsules of configuration `q` and the TCP
     /// position, in per-thread buffers (the planner's checks allocate nothing).
-    fn with_world_capsules<R>(&self, q: &[f64], f: impl FnOnce(&[Capsule], Point3<f64>) -> R) -> R {
+    fn with_world_capsules<R>(&self, q: &[f64], f: impl FnOnce(&[Capsule], Point3<f64>, &[Isometry3<f64>]) -> R) -> R {
         thread_local! {
             static BUF: RefCell<(Vec<Isometry3<f64>>, Vec<Capsule>)> = const { RefCell::new((Vec::new(), Vec::new())) };
         }
@@ -327,7 +386,7 @@ impl<'a> Scene<'a> {
             caps.clear();
             caps.extend(self.capsules.iter().map(|c| c.local.transformed(&links[c.body])));
             let tool = links[self.model.flange().0] * self.model.flange_from_tool();
-            f(caps, Point3::from(tool.translation.vector))
+            f(caps, Point3::from(tool.translation.vector), links)
         })
     }
 
@@ -341,7 +400,7 @@ impl<'a> Scene<'a> {
                 other_capsule: None,
             });
         }
-        self.with_world_capsules(q, |caps, tcp| {
+        self.with_world_capsules(q, |caps, tcp, links| {
             let exempt_now = exempt.is_some_and(|e| e.points.iter().any(|p| (p - tcp).norm() <= e.radius_m));
             for (ci, c) in caps.iter().enumerate() {
                 let group = self.capsules[ci].group;
@@ -356,7 +415,9 @@ impl<'a> Scene<'a> {
                     if exempt_now && group == Group::Contact && o.role == ObstacleRole::Workpiece {
                         continue;
                     }
-                    if capsule_hits(o, c, self.margin_m) {
+                    if o.shape.capsule_hits(c, self.margin_m)
+                        && !self.exact_clears(ci, oi, &links[self.capsules[ci].body])
+                    {
                         return Some(Hit {
                             obstacle: Some(oi),
                             body: self.capsules[ci].body,
@@ -392,14 +453,14 @@ impl<'a> Scene<'a> {
     /// robot's dof; its wrist joints do not matter.
     pub fn check_arm(&self, q: &[f64], wrist: &Point3<f64>) -> bool {
         let fk = fk_unchecked(&self.model, q);
-        for c in self.capsules.iter().filter(|c| c.group == Group::Arm) {
-            let w = c.local.transformed(&fk.world_from_link[c.body]);
-            if self
-                .part
-                .obstacles
-                .iter()
-                .any(|o| !o.exempt_links.contains(&c.body) && capsule_hits(o, &w, self.margin_m))
-            {
+        for (ci, c) in self.capsules.iter().enumerate().filter(|(_, c)| c.group == Group::Arm) {
+            let pose = &fk.world_from_link[c.body];
+            let w = c.local.transformed(pose);
+            if self.part.obstacles.iter().enumerate().any(|(oi, o)| {
+                !o.exempt_links.contains(&c.body)
+                    && o.shape.capsule_hits(&w, self.margin_m)
+                    && !self.exact_clears(ci, oi, pose)
+            }) {
                 return false;
             }
         }
@@ -409,7 +470,82 @@ impl<'a> Scene<'a> {
             .obstacles
             .iter()
             .filter(|o| o.role == ObstacleRole::Fixture)
-            .any(|o| capsule_hits(o, &sphere, self.margin_m))
+            .any(|o| o.shape.capsule_hits(&sphere, self.margin_m))
+    }
+
+    /// The exact phase: true when no hull of capsule `ci`'s body (posed by
+    /// `world_from_body`) comes within the safety margin of obstacle `oi`,
+    /// i.e. the capsule hit is cleared.
+    fn exact_clears(&self, ci: usize, oi: usize, world_from_body: &Isometry3<f64>) -> bool {
+        let hulls = &self.capsules[ci].hulls;
+        if hulls.is_empty() {
+            return false;
+        }
+        let start = Instant::now();
+        let shape = &self.part.obstacles[oi].shape;
+        let margin = self.margin_m + HULL_ROUNDING_M;
+        let clear = !hulls.iter().any(|h| shape.convex_hits(h, world_from_body, margin));
+        self.exact_queries.fetch_add(1, Ordering::Relaxed);
+        self.exact_cleared.fetch_add(clear as u64, Ordering::Relaxed);
+        self.exact_nanos
+            .fetch_add(start.elapsed().as_nanos() as u64, Ordering::Relaxed);
+        clear
+    }
+
+    /// Names what `hit` at `q` touches and how deep: the body's hulls when
+    /// its capsule has them (the exact phase), else the capsule.
+    pub fn hit_detail(&self, q: &[f64], hit: &Hit) -> HitDetail {
+        if hit.capsule == usize::MAX {
+            return HitDetail {
+                body: "joints".into(),
+                obstacle: "joint limits".into(),
+                distance_m: 0.0,
+            };
+        }
+        let name = |ci: usize| {
+            let c = &self.capsules[ci];
+            match c.group {
+                Group::Tool => "spindle body".to_string(),
+                Group::Contact => "wheel".to_string(),
+                _ => self.model.bodies()[c.body].name.clone(),
+            }
+        };
+        self.with_world_capsules(q, |caps, _, links| {
+            let c = &self.capsules[hit.capsule];
+            let (obstacle, distance_m) = match (hit.obstacle, hit.other_capsule) {
+                (Some(o), _) => {
+                    let shape = &self.part.obstacles[o].shape;
+                    let d = if c.hulls.is_empty() {
+                        capsule_obstacle(&caps[hit.capsule], shape).distance_m
+                    } else {
+                        c.hulls
+                            .iter()
+                            .map(|h| shape.convex_proximity(h, &links[c.body]).distance_m)
+                            .fold(f64::INFINITY, f64::min)
+                    };
+                    (self.part.obstacles[o].id.clone(), d)
+                }
+                (None, Some(j)) => (
+                    format!("self: {}", name(j)),
+                    spindle_geometry::capsule::capsule_capsule(&caps[hit.capsule], &caps[j]).0,
+                ),
+                (None, None) => ("self".into(), 0.0),
+            };
+            HitDetail {
+                body: name(hit.capsule),
+                obstacle,
+                distance_m,
+            }
+        })
+    }
+
+    /// What the exact phase did so far.
+    pub fn exact_stats(&self) -> ExactPhaseStats {
+        ExactPhaseStats {
+            queries: self.exact_queries.load(Ordering::Relaxed),
+            cleared: self.exact_cleared.load(Ordering::Relaxed),
+            nanos: self.exact_nanos.load(Ordering::Relaxed),
+        }
     }
 
     /// The point a hit at `q` is repelled from (thesis 3.5's nearest
@@ -420,14 +556,110 @@ impl<'a> Scene<'a> {
         if hit.capsule == usize::MAX {
             return None;
         }
-        self.with_world_capsules(q, |caps, _| {
+        self.with_world_capsules(q, |caps, _, _| {
             let c = &caps[hit.capsule];
             match (hit.obstacle, hit.other_capsule) {
-                (Some(o), _) => Some(nearest_obstacle_point(&self.part.obstacles[o], c)),
+                (Some(o), _) => Some(self.part.obstacles[o].shape.nearest_point(c)),
                 (None, Some(j)) => Some(spindle_geometry::capsule::capsule_capsule(c, &caps[j]).2),
                 (None, None) => None,
             }
         })
+    }
+
+    /// The clearance of `q` under the planner's rules (m, <= 0: a contact
+    /// inside the safety margin): the smallest distance, minus the margin,
+    /// of any checked body to any obstacle it is checked against (hulls where
+    /// the capsule has them, else the capsule; meshes less parry's
+    /// tolerance), half of every self-collision pair's; for the contact zone
+    /// against the workpiece the larger of its clearance and the TCP's depth
+    /// inside the exemption zone (a step shorter than that cannot bring the
+    /// wheel into the workpiece outside the zone).
+    pub fn clearance_m(&self, q: &[f64], exempt: Option<&Exemption>) -> f64 {
+        if !self.model.within_limits(q, 1e-9) {
+            return f64::NEG_INFINITY;
+        }
+        self.with_world_capsules(q, |caps, tcp, links| {
+            // How far the TCP is inside the exemption zone (negative outside).
+            let zone = exempt.map_or(f64::NEG_INFINITY, |e| {
+                e.points
+                    .iter()
+                    .map(|p| e.radius_m - (p - tcp).norm())
+                    .fold(f64::NEG_INFINITY, f64::max)
+            });
+            let (mut d, mut wheel) = (f64::INFINITY, f64::INFINITY);
+            for (ci, c) in caps.iter().enumerate() {
+                let bc = &self.capsules[ci];
+                for &(oi, _) in &self.targets[ci] {
+                    let o = &self.part.obstacles[oi];
+                    let tol = if matches!(o.shape, spindle_geometry::Obstacle::Mesh(_)) {
+                        spindle_geometry::collision::MESH_DISTANCE_TOL_M
+                    } else {
+                        0.0
+                    };
+                    let exact = if bc.hulls.is_empty() {
+                        capsule_obstacle(c, &o.shape).distance_m
+                    } else {
+                        bc.hulls
+                            .iter()
+                            .map(|h| o.shape.convex_proximity(h, &links[bc.body]).distance_m - HULL_ROUNDING_M)
+                            .fold(f64::INFINITY, f64::min)
+                    };
+                    let clear = exact - tol - self.margin_m;
+                    if bc.group == Group::Contact && o.role == ObstacleRole::Workpiece {
+                        wheel = wheel.min(clear);
+                    } else {
+                        d = d.min(clear);
+                    }
+                }
+            }
+            // The wheel may touch the workpiece only inside the zone: a step is safe when it
+            // cannot close the wheel's gap or cannot carry the TCP out of the zone.
+            d = d.min(wheel.max(zone));
+            for &(i, j, _) in &self.self_pairs {
+                let pair = spindle_geometry::capsule::capsule_capsule(&caps[i], &caps[j]).0;
+                d = d.min(0.5 * (pair - self.margin_m));
+            }
+            d
+        })
+    }
+
+    /// Certifies the straight joint move `qa -> qb` by conservative
+    /// advancement: at a configuration with clearance `d` (see
+    /// [`Scene::clearance_m`]) no body point can travel farther than
+    /// `D(ds) = ds * sum_j c_j |qb_j - qa_j|` (the joint-motion bound of
+    /// [`spindle_geometry::SweepBound`], over every capsule, hull and tool
+    /// body of the scene) while the move advances by `ds`, so the next check
+    /// may sit `ds = d / D(1)` ahead and nothing can hide in between. Any
+    /// timing of the move along the same line (every motion law here is
+    /// rest-to-rest along it) inherits the verdict. Returns the number of
+    /// configurations evaluated, or `Err(fraction)` where the clearance
+    /// fell to zero or below `resolution_m`.
+    pub fn certify_segment(
+        &self,
+        qa: &[f64],
+        qb: &[f64],
+        exempt: Option<&Exemption>,
+        resolution_m: f64,
+    ) -> Result<usize, f64> {
+        let dq: Vec<f64> = qa.iter().zip(qb).map(|(a, b)| b - a).collect();
+        let total = self.sweep.displacement_bound_m(&dq);
+        let mut s = 0.0;
+        let mut q = qa.to_vec();
+        let mut evaluations = 0;
+        loop {
+            for (k, v) in q.iter_mut().enumerate() {
+                *v = qa[k] + dq[k] * s;
+            }
+            let d = self.clearance_m(&q, exempt);
+            evaluations += 1;
+            if d <= resolution_m {
+                return Err(s);
+            }
+            if total <= d * (1.0 - s) || s >= 1.0 {
+                return Ok(evaluations);
+            }
+            s = (s + d / total).min(1.0);
+        }
     }
 
     /// Samples of `traj` such that no joint moves more than the check step.
@@ -654,42 +886,4 @@ fn skeleton_capsules(model: &RobotModel, params: &MotionParams) -> Vec<(usize, C
         out.push((k, Capsule::new(parent_origin, Point3::origin(), radius)));
     }
     out
-}
-
-/// The obstacle point nearest to a capsule's axis (the repulsion's O_b).
-pub fn nearest_obstacle_point(o: &ConvexObstacle, c: &Capsule) -> Point3<f64> {
-    match &o.obb {
-        Some(obb) => {
-            // The segment point nearest to the box (golden-section on the
-            // convex distance), then its projection onto the box.
-            let at = |t: f64| c.a + (c.b - c.a) * t;
-            let dist = |t: f64| segment_box_distance(obb, &at(t), &at(t));
-            let (mut lo, mut hi) = (0.0, 1.0);
-            for _ in 0..40 {
-                let m1 = lo + (hi - lo) / 3.0;
-                let m2 = hi - (hi - lo) / 3.0;
-                if dist(m1) <= dist(m2) {
-                    hi = m2;
-                } else {
-                    lo = m1;
-                }
-            }
-            let p = obb.world_from_box.inverse_transform_point(&at((lo + hi) / 2.0));
-            let h = obb.half_extents_m;
-            let clamped = Point3::new(p.x.clamp(-h.x, h.x), p.y.clamp(-h.y, h.y), p.z.clamp(-h.z, h.z));
-            obb.world_from_box * clamped
-        }
-        None => {
-            // The deepest end projected onto the plane it is least inside of.
-            let depth = |p: &Point3<f64>| o.depth(p);
-            let p = if depth(&c.a) >= depth(&c.b) { c.a } else { c.b };
-            let (n, l) = o
-                .planes
-                .iter()
-                .min_by(|x, y| (x.0.dot(&p.coords) + x.1).total_cmp(&(y.0.dot(&p.coords) + y.1)))
-                .copied()
-                .unwrap_or((Vector3::z(), 0.0));
-            p - n * (n.dot(&p.coords) + l)
-        }
-    }
 }

@@ -302,16 +302,22 @@ fn section_4_3_graph_costs_admit_the_clustered_tour() {
         assert!(r.feasible && r.time_s.is_finite(), "{r:?}");
         assert!(r.via_count > 0, "{r:?}");
     }
-    // Without the departures no entry branch from the face is free.
+    // Without the departures no entry branch from the face is free; the
+    // RRT-Connect fallback then still finds a motion between the end configurations.
     let mut pair = part.clone();
     pair.tasks.retain(|t| t.id.0 == "3" || t.id.0 == "4");
     pair.connections.clear();
     let mut p = MotionParams::default();
     p.redundancy.steps_deg = vec![30.0, 5.0];
     p.graph.departure_mm = 0.0;
+    p.rrt.enabled = false;
     let robot = RobotModel::shipped(&part.robot).unwrap();
     let without = movement_costs(&pair, &robot, &p, 1).unwrap();
     assert!(!without.rows[0].feasible, "{:?}", without.rows[0]);
+    p.rrt.enabled = true;
+    let fallback = movement_costs(&pair, &robot, &p, 1).unwrap();
+    assert!(fallback.rows[0].feasible && fallback.rows[0].method == "rrt_connect", "{:?}", fallback.rows[0]);
+    assert_part_motions_free(&pair, &robot, &fallback);
     for t in ["1", "2", "3"] {
         let moves = c
             .rows

@@ -23,7 +23,7 @@ use arrow::array::{
 };
 use arrow::compute::concat_batches;
 use arrow::datatypes::{DataType, Field};
-use nalgebra::Point3;
+use spindle_geometry::stl::TriangleMesh;
 use serde::de::DeserializeOwned;
 use serde::Serialize;
 use spindle_motion::catalog::{
@@ -74,9 +74,9 @@ pub(crate) fn load(data: &InputData, name: &str) -> Result<Vec<CatalogEntry>, St
     }
 }
 
-/// The STL meshes a part references (world vertices in metres, by path) and
-/// its fingerprint extended by their bytes.
-pub(crate) fn load_meshes(p: &SourcedPart) -> Result<(BTreeMap<String, Vec<Point3<f64>>>, blake3::Hash), String> {
+/// The STL meshes a part references (world coordinates in metres, by path)
+/// and its fingerprint extended by their bytes.
+pub(crate) fn load_meshes(p: &SourcedPart) -> Result<(BTreeMap<String, TriangleMesh>, blake3::Hash), String> {
     let mut fp = Fingerprint::new().bytes(p.fingerprint.as_bytes());
     let mut meshes = BTreeMap::new();
     for o in &p.part.obstacles {
@@ -88,7 +88,7 @@ pub(crate) fn load_meshes(p: &SourcedPart) -> Result<(BTreeMap<String, Vec<Point
             let mesh = spindle_geometry::stl::parse_stl(&bytes, &mesh_file.display().to_string(), [s, s, s])
                 .map_err(|e| format!("{}: obstacle '{}': {e}", p.origin, o.id))?;
             fp = fp.bytes(path.as_bytes()).bytes(&bytes);
-            meshes.insert(path.clone(), mesh.vertices);
+            meshes.insert(path.clone(), mesh);
         }
     }
     Ok((meshes, fp.finish()))

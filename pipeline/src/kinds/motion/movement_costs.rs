@@ -31,7 +31,7 @@ use crate::registry::{
 };
 use crate::robots::{self, LoadedRobot};
 use arrow::array::{ArrayRef, BooleanArray, Float64Array, Float64Builder, Int64Array, ListBuilder, StringArray};
-use nalgebra::Point3;
+use spindle_geometry::stl::TriangleMesh;
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 use spindle_mechanics::JointStiffness;
@@ -298,7 +298,7 @@ pub(super) fn merged_schema(mut adapter: serde_json::Value, keys: Option<&[&str]
     schema
 }
 
-type LoadedPart = Result<(Part, BTreeMap<String, Vec<Point3<f64>>>, blake3::Hash), String>;
+type LoadedPart = Result<(Part, BTreeMap<String, TriangleMesh>, blake3::Hash), String>;
 
 /// The compliance option with the stage-wide data it needs.
 struct Compliance {
@@ -440,6 +440,8 @@ fn tables(
             Arc::new(Float64Array::from_iter(
                 (0..r.len()).map(|i| deflections.and_then(|d| d[i].1)),
             )),
+            Arc::new(StringArray::from_iter(r.iter().map(|x| x.blocked_body.as_deref()))),
+            Arc::new(StringArray::from_iter(r.iter().map(|x| x.blocked_obstacle.as_deref()))),
         ],
     )?;
     let v = &c.via_points;
@@ -480,6 +482,9 @@ fn tables(
             )),
             Arc::new(StringArray::from_iter(t.iter().map(|x| x.reason.as_deref()))),
             Arc::new(Float64Array::from_iter_values(t.iter().map(|x| x.task_duration_s))),
+            Arc::new(StringArray::from_iter(t.iter().map(|x| x.contact.as_ref().map(|c| c.body.as_str())))),
+            Arc::new(StringArray::from_iter(t.iter().map(|x| x.contact.as_ref().map(|c| c.obstacle.as_str())))),
+            Arc::new(Float64Array::from_iter(t.iter().map(|x| x.contact.as_ref().map(|c| -c.distance_m * 1e3)))),
         ],
     )?;
     let m = &c.motions;

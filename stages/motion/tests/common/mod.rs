@@ -3,19 +3,21 @@
 //!
 //! The independent check uses a different code path from the planner's: the
 //! geometry crate's `collision::check` (vectorised plane pass + exact
-//! capsule-obstacle distances) on the robot model's capsules, at a joint step
-//! four times finer than the planner's, plus point sampling of the tool's
-//! wheel axis against the obstacles' planes outside the stated exemption
-//! (contact zone near the two tasks).
+//! capsule-obstacle distances, hits confirmed on the links' convex hulls) on
+//! the robot model's capsules, at a joint step four times finer than the
+//! planner's, plus point sampling of the tool's wheel axis against the
+//! obstacles (planes, or the exact distance to a mesh) outside the stated
+//! exemption (contact zone near the two tasks).
 
 #![allow(dead_code)]
 
-use nalgebra::{Point3, UnitQuaternion, Vector3};
+use nalgebra::{Point3, Vector3};
 use spindle_geometry::capsule::Capsule;
 use spindle_geometry::collision::{check_with, CollisionParams, Other};
 use spindle_geometry::fk::fk_unchecked;
 use spindle_geometry::model::{LinkCapsule, RobotModel};
-use spindle_geometry::obstacle::{HalfSpace, Obb, Obstacle, Plane, Scene};
+use spindle_geometry::obstacle::{Obstacle, Scene};
+use spindle_geometry::stl::TriangleMesh;
 use spindle_motion::catalog::{parse_part, ObstacleRole, Part, ResolvedPart};
 use spindle_motion::costs::{movement_costs, PartCosts};
 use spindle_motion::params::{Method, MotionParams};
@@ -44,47 +46,11 @@ pub fn run_with(name: &str, method: Method, steps: &[f64], tweak: impl Fn(&mut M
     movement_costs(&part, &robot, &p, 1).unwrap()
 }
 
-/// The part's obstacles as geometry-crate obstacles (plane sets that are not
-/// boxes become a box 20 m wide bounded by their planes).
+/// The part's obstacles as a geometry-crate scene.
 fn geometry_scene(part: &ResolvedPart) -> Scene {
     let mut s = Scene::new();
     for o in &part.obstacles {
-        let ob = match (&o.obb, o.planes.len()) {
-            (Some(b), _) => Obstacle::Box(
-                Obb::new(
-                    Point3::from(b.world_from_box.translation.vector),
-                    b.half_extents_m,
-                    b.world_from_box.rotation,
-                )
-                .unwrap(),
-            ),
-            (None, 1) => {
-                let (n, l) = o.planes[0];
-                Obstacle::HalfSpace(HalfSpace::new(Plane::new(n.x, n.y, n.z, l)).unwrap())
-            }
-            (None, _) => {
-                let mut lo = Vector3::repeat(-10.0);
-                let mut hi = Vector3::repeat(10.0);
-                for (n, l) in &o.planes {
-                    let k = n.iamax();
-                    assert!((n[k].abs() - 1.0).abs() < 1e-12, "axis-aligned planes only");
-                    if n[k] > 0.0 {
-                        lo[k] = -l
-                    } else {
-                        hi[k] = *l
-                    }
-                }
-                Obstacle::Box(
-                    Obb::new(
-                        Point3::from((lo + hi) / 2.0),
-                        (hi - lo) / 2.0,
-                        UnitQuaternion::identity(),
-                    )
-                    .unwrap(),
-                )
-            }
-        };
-        s.push(ob);
+        s.push(o.shape.clone());
     }
     s
 }
@@ -98,7 +64,17 @@ pub fn assert_motions_free(name: &str, costs: &PartCosts) {
 
 /// [`assert_motions_free`] for any part.
 pub fn assert_part_motions_free(part: &Part, robot: &RobotModel, costs: &PartCosts) {
-    let r = part.validate(robot.name(), &|_| None).unwrap();
+    assert_part_motions_free_with(part, &|_| None, robot, costs)
+}
+
+/// [`assert_part_motions_free`] for a part with mesh obstacles.
+pub fn assert_part_motions_free_with(
+    part: &Part,
+    meshes: &dyn Fn(&str) -> Option<TriangleMesh>,
+    robot: &RobotModel,
+    costs: &PartCosts,
+) {
+    let r = part.validate(robot.name(), meshes).unwrap();
     let tools = MotionParams::default().tool;
     let mut model = robot.with_base(r.world_from_base * robot.world_from_base()).unwrap();
     if let Some(t) = r.flange_from_tool {
@@ -124,9 +100,10 @@ pub fn assert_part_motions_free(part: &Part, robot: &RobotModel, costs: &PartCos
             .unwrap();
     }
     let scene = geometry_scene(&r);
+    // Capsule hits confirmed on the links' convex hulls (the model's exact bodies).
     let params = CollisionParams {
         self_collision: false,
-        refine_meshes: false,
+        refine_meshes: true,
         margin_m: 0.0,
     };
     let mut checked = 0;
@@ -189,7 +166,7 @@ pub fn assert_part_motions_free(part: &Part, robot: &RobotModel, costs: &PartCos
                         if near && o.role == ObstacleRole::Workpiece {
                             continue;
                         }
-                        let depth = g.planes().iter().map(|pl| pl.eval(&p)).fold(f64::INFINITY, f64::min);
+                        let depth = g.depth_m(&p);
                         assert!(
                             depth < -tools.contact_radius_mm * 1e-3 + 1e-9
                                 || g.planes().len() == 6 && outside_box_by(g, &p, tools.contact_radius_mm * 1e-3),

@@ -1,0 +1,114 @@
+//! Scenes where the capsules or a mesh's bounding box wrongly block tasks
+//! and the exact stack (the mesh itself, capsule hits confirmed on the
+//! links' convex hulls) frees them: the U-channel casting of
+//! `concave_parts` and a box top with a fixture post behind it. Every
+//! feasible motion passes the independent dense check.
+
+mod common;
+
+use common::assert_part_motions_free_with;
+use spindle_geometry::model::RobotModel;
+use spindle_geometry::Obb;
+use spindle_motion::catalog::{parse_part, Part, Shape};
+use spindle_motion::concave_parts::{concave_variant, mesh_in_m, ConcaveParams};
+use spindle_motion::costs::{movement_costs, movement_costs_with_meshes};
+use spindle_motion::params::{Method, MotionParams};
+
+fn params(exact_phase: bool) -> MotionParams {
+    let mut p = MotionParams {
+        method: Method::Graph,
+        exact_phase,
+        ..Default::default()
+    };
+    p.redundancy.steps_deg = vec![30.0, 5.0];
+    p
+}
+
+/// The part with its mesh obstacle replaced by the mesh's box.
+fn boxed(part: &Part, obb: &Obb) -> Part {
+    let mut p = part.clone();
+    let (r, pi, y) = obb.rotation.euler_angles();
+    for o in &mut p.obstacles {
+        if matches!(o.shape, Shape::Mesh { .. }) {
+            o.shape = Shape::Box {
+                center_mm: [0, 1, 2].map(|k| obb.centre[k] * 1e3),
+                half_extents_mm: [0, 1, 2].map(|k| obb.half_extents_m[k] * 1e3),
+                rpy_deg: Some([r.to_degrees(), pi.to_degrees(), y.to_degrees()]),
+            };
+        }
+    }
+    p
+}
+
+#[test]
+fn channel_tasks_blocked_by_the_box_are_freed_by_the_mesh() {
+    let v = concave_variant(0, &ConcaveParams::default(), 1);
+    assert!(v.mesh_mm.triangles.len() >= 20_000, "{} triangles", v.mesh_mm.triangles.len());
+    let mesh = mesh_in_m(&v.mesh_mm);
+    let lookup = |_: &str| Some(mesh.clone());
+    let robot = RobotModel::shipped(&v.part.robot).unwrap();
+    let exact = movement_costs_with_meshes(&v.part, &lookup, &robot, &params(true), 1).unwrap();
+    let obb = Obb::fit(&mesh.vertices).unwrap();
+    let old = movement_costs(&boxed(&v.part, &obb), &robot, &params(false), 1).unwrap();
+    let inner = |c: &spindle_motion::costs::PartCosts| {
+        c.tasks
+            .iter()
+            .zip(&v.part.tasks)
+            .filter(|(r, t)| r.reachable && t.cluster.as_deref() != Some("outer"))
+            .count()
+    };
+    let (now, before) = (inner(&exact), inner(&old));
+    println!(
+        "channel part: {now} inner tasks reachable with the mesh and hulls, {before} with its box and capsules; {} of {} pairs feasible",
+        exact.rows.iter().filter(|r| r.feasible).count(),
+        exact.rows.len()
+    );
+    for t in exact.tasks.iter().filter(|t| !t.reachable) {
+        println!("  {}: {:?} {:?}", t.task, t.reason, t.contact);
+    }
+    assert_eq!(before, 0, "the box covers the channel");
+    assert!(now >= 6, "{now} inner tasks reachable");
+    assert_part_motions_free_with(&v.part, &lookup, &robot, &exact);
+}
+
+/// A 120 x 120 x 60 mm box with a 40 mm post standing 30 mm behind it (away
+/// from the robot), a task in the middle of the top.
+const POST: &str = r#"
+id = "post"
+robot = "viper_s650"
+[[obstacles]]
+id = "box"
+shape = { kind = "box", center_mm = [430, 0, 30], half_extents_mm = [60, 60, 30] }
+[[obstacles]]
+id = "post"
+role = "fixture"
+shape = { kind = "box", center_mm = [540, 0, 150], half_extents_mm = [20, 20, 150] }
+[[obstacles]]
+id = "table"
+role = "fixture"
+shape = { kind = "half_space", plane = [0, 0, -1, 1.6] }
+[[tasks]]
+id = "top"
+position_mm = [430, 0, 60.5]
+rpy_deg = [180, 0, 0]
+[[tasks]]
+id = "front"
+position_mm = [369.5, 20, 30]
+rpy_deg = [0, 90, 0]
+"#;
+
+#[test]
+fn box_top_with_a_post_behind_gets_more_free_angles_on_the_hulls() {
+    let part = parse_part(POST).unwrap();
+    let robot = RobotModel::shipped(&part.robot).unwrap();
+    let exact = movement_costs(&part, &robot, &params(true), 1).unwrap();
+    let capsules = movement_costs(&part, &robot, &params(false), 1).unwrap();
+    let (e, c) = (&exact.tasks[0], &capsules.tasks[0]);
+    println!(
+        "box top with post: {} of {} angles free on the hulls, {} on the capsules ({:?})",
+        e.feasible_thetas, e.thetas_tried, c.feasible_thetas, c.contact
+    );
+    assert!(e.feasible_thetas > c.feasible_thetas);
+    assert!(e.reachable);
+    assert_part_motions_free_with(&part, &|_| None, &robot, &exact);
+}
