@@ -270,6 +270,20 @@ pub fn proximity(a: Placed<'_>, b: Placed<'_>) -> Option<Proximity> {
     }
 }
 
+/// True when the two shapes come within `margin_m` of each other (one pruned traversal: parry's closest
+/// points with `margin_m` as the maximum distance; a shape inside a closed mesh counts).
+pub fn within_margin(a: Placed<'_>, b: Placed<'_>, margin_m: f64) -> bool {
+    let (pa, sa) = lower(&a);
+    let (pb, sb) = lower(&b);
+    if inside_mesh(&a, &b) || inside_mesh(&b, &a) {
+        return true;
+    }
+    !matches!(
+        query::closest_points(&pa, sa.shape(), &pb, sb.shape(), margin_m),
+        Ok(query::ClosestPoints::Disjoint)
+    )
+}
+
 /// True when the two shapes touch or overlap (cheaper than [`proximity`]).
 pub fn intersects(a: Placed<'_>, b: Placed<'_>) -> bool {
     let (pa, sa) = lower(&a);

@@ -13,7 +13,7 @@ use serde::Serialize;
 
 use crate::capsule::Capsule;
 use crate::error::ObstacleError;
-use crate::exact::{intersects, proximity, ExactConvex, ExactMesh, Placed, Proximity};
+use crate::exact::{intersects, proximity, within_margin, ExactConvex, ExactMesh, Placed, Proximity};
 
 /// Index of an obstacle in its [`Scene`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize)]
@@ -457,10 +457,10 @@ impl Obstacle {
     }
 }
 
-/// True when two shapes come within `margin_m` (intersection test at zero margin, distance otherwise).
+/// True when two shapes come within `margin_m` (intersection test at zero margin, pruned closest points otherwise).
 fn within(a: Placed<'_>, b: Placed<'_>, margin_m: f64) -> bool {
     if margin_m > 0.0 {
-        proximity(a, b).is_none_or(|p| p.distance_m <= margin_m)
+        within_margin(a, b, margin_m)
     } else {
         intersects(a, b)
     }

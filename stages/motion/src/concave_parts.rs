@@ -2,7 +2,7 @@
 //! ends, its channel along x (pointing at the robot), with a rib and a boss
 //! on the wall tops, a pocket in one wall top and a through-hole in the
 //! channel floor, meshed by [`spindle_geometry::concave`] as one closed STL
-//! solid on the table. Nineteen tasks: four on the channel floor, four on
+//! solid standing on a pedestal fixture on the table. Nineteen tasks: four on the channel floor, four on
 //! the inner wall faces, four on the inner (top) edges of the walls, five on
 //! outer faces (front, both lateral sides, a wall top) and one each on the
 //! pocket floor and the boss top; tool z into the surface (an edge: along
@@ -23,6 +23,9 @@ pub struct ConcaveParams {
     pub centre_mm: [f64; 2],
     /// Height of the table top (a fixture half-space below it), mm.
     pub table_z_mm: f64,
+    /// Height of the pedestal fixture the casting stands on, mm: the wrist,
+    /// level with the TCP at a floor task, passes in front of the part above the table.
+    pub pedestal_mm: f64,
     /// Mesh grid cell, mm (2 mm: about 30k triangles).
     pub cell_mm: f64,
 }
@@ -33,6 +36,7 @@ impl Default for ConcaveParams {
             robot: "viper_s650".into(),
             centre_mm: [450.0, 0.0],
             table_z_mm: 1.6,
+            pedestal_mm: 80.0,
             cell_mm: 2.0,
         }
     }
@@ -59,13 +63,15 @@ pub fn concave_variant(index: usize, params: &ConcaveParams, seed: u64) -> Conca
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ (index as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
     let c = params.cell_mm;
     let g = |v: f64| on_grid(v, c);
+    // The channel is wide and shallow enough for a wrist to pass along it: with
+    // the spindle vertical the right-angle head holds the wrist at the TCP's height.
     let length = g(rng.random_range(180.0..=220.0));
-    let width = g(rng.random_range(140.0..=170.0));
-    let height = g(rng.random_range(50.0..=65.0));
-    let channel = g(rng.random_range(70.0..=90.0));
-    let floor = g(rng.random_range(12.0..=20.0));
-    let mid_y = g(width / 2.0);
-    let wall = (width - channel) / 2.0;
+    let channel = g(rng.random_range(120.0..=140.0));
+    let wall = g(rng.random_range(35.0..=45.0));
+    let floor = g(rng.random_range(12.0..=18.0));
+    let height = floor + g(rng.random_range(18.0..=25.0));
+    let width = channel + 2.0 * wall;
+    let mid_y = width / 2.0;
     let (y_lo, y_hi) = (mid_y - channel / 2.0, mid_y + channel / 2.0);
     let (wall_lo, wall_hi) = (y_lo - wall / 2.0, y_hi + wall / 2.0);
     let hole = [g(0.68 * length), mid_y];
@@ -104,11 +110,11 @@ pub fn concave_variant(index: usize, params: &ConcaveParams, seed: u64) -> Conca
             },
         ],
     };
-    // The part frame's corner in the world: centred on the table, its bottom 1 mm into it.
+    // The part frame's corner in the world: centred, on the pedestal.
     let origin = [
         params.centre_mm[0] - length / 2.0,
         params.centre_mm[1] - width / 2.0,
-        params.table_z_mm - 1.0,
+        params.table_z_mm + params.pedestal_mm,
     ];
     let mut mesh_mm = shape.mesh();
     for v in &mut mesh_mm.vertices {
@@ -119,7 +125,8 @@ pub fn concave_variant(index: usize, params: &ConcaveParams, seed: u64) -> Conca
     let s = std::f64::consts::FRAC_1_SQRT_2;
     // (cluster, part-frame point on the surface, outward normal).
     let mut spots: Vec<(&str, [f64; 3], [f64; 3])> = Vec::new();
-    for (k, fx) in [0.2, 0.35, 0.5, 0.85].iter().enumerate() {
+    // Floor tasks near the open end facing the robot: the wrist lies in the floor's plane, in front of the part.
+    for (k, fx) in [0.05, 0.1, 0.15, 0.2].iter().enumerate() {
         let y = mid_y + if k % 2 == 0 { -0.2 } else { 0.2 } * channel;
         spots.push(("floor", [fx * length, y, floor], [0.0, 0.0, 1.0]));
     }
@@ -172,6 +179,20 @@ pub fn concave_variant(index: usize, params: &ConcaveParams, seed: u64) -> Conca
                 shape: Shape::Mesh {
                     path: mesh_file.clone(),
                     scale_to_m: None,
+                },
+                exempt_links: Vec::new(),
+            },
+            Obstacle {
+                id: "pedestal".into(),
+                role: ObstacleRole::Fixture,
+                shape: Shape::Box {
+                    center_mm: [
+                        params.centre_mm[0],
+                        params.centre_mm[1],
+                        params.table_z_mm + params.pedestal_mm / 2.0,
+                    ],
+                    half_extents_mm: [0.3 * length, 0.3 * width, params.pedestal_mm / 2.0 + 1.0],
+                    rpy_deg: None,
                 },
                 exempt_links: Vec::new(),
             },

@@ -12,7 +12,7 @@ use crate::penalty::ConfigPenalty;
 use crate::redundancy::{search, Candidate, RedundancyResult, StepBest};
 use crate::roadmap::{NetStats, Roadmap};
 use crate::rrt;
-use crate::scene::{Config, HitDetail, Scene};
+use crate::scene::{Config, Hit, HitDetail, Scene};
 use nalgebra::Point3;
 use rayon::prelude::*;
 use spindle_geometry::model::RobotModel;
@@ -568,13 +568,19 @@ fn task_reports(scene: &Scene) -> Vec<TaskReport> {
             } else {
                 None
             };
-            // The least-colliding solution over the angles tried names what blocks the task.
+            // The least-colliding solution over the angles tried names what blocks the task:
+            // ranked by the hit capsule's distance, the exact depth for the best few.
             let contact = (feasible == 0 && inside.is_none())
                 .then(|| {
-                    thetas
+                    let mut hits: Vec<(f64, Vec<f64>, Hit)> = thetas
                         .iter()
                         .flat_map(|&th| scene.task_ik_checked(t, th))
-                        .filter_map(|(q, hit)| hit.map(|h| scene.hit_detail(&q, &h)))
+                        .filter_map(|(q, hit)| hit.map(|h| (scene.hit_capsule_distance_m(&q, &h), q, h)))
+                        .collect();
+                    hits.sort_by(|x, y| y.0.total_cmp(&x.0));
+                    hits.iter()
+                        .take(3)
+                        .map(|(_, q, h)| scene.hit_detail(q, h))
                         .max_by(|x, y| x.distance_m.total_cmp(&y.distance_m))
                 })
                 .flatten();

@@ -539,6 +539,18 @@ impl<'a> Scene<'a> {
         })
     }
 
+    /// The signed distance of the hit capsule itself (cheap, for ranking hits; minus infinity for a joint-limit hit).
+    pub fn hit_capsule_distance_m(&self, q: &[f64], hit: &Hit) -> f64 {
+        if hit.capsule == usize::MAX {
+            return f64::NEG_INFINITY;
+        }
+        self.with_world_capsules(q, |caps, _, _| match (hit.obstacle, hit.other_capsule) {
+            (Some(o), _) => capsule_obstacle(&caps[hit.capsule], &self.part.obstacles[o].shape).distance_m,
+            (None, Some(j)) => spindle_geometry::capsule::capsule_capsule(&caps[hit.capsule], &caps[j]).0,
+            (None, None) => f64::NEG_INFINITY,
+        })
+    }
+
     /// What the exact phase did so far.
     pub fn exact_stats(&self) -> ExactPhaseStats {
         ExactPhaseStats {

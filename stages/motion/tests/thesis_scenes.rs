@@ -84,8 +84,10 @@ fn section_3_6_4_adaptive_is_free_and_slower_than_the_direct_move() {
 
 fn figure_20_costs(part: &Part, method: Method, seed: u64) -> PartCosts {
     let robot = RobotModel::shipped(&part.robot).unwrap();
+    // The thesis' collision model (capsules alone), as its Figures 20-22 compare methods on it.
     let mut p = MotionParams {
         method,
+        exact_phase: false,
         ..Default::default()
     };
     p.redundancy.steps_deg = vec![30.0, 5.0];
