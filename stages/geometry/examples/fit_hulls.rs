@@ -80,7 +80,12 @@ fn supporting_polytope(points: &[Point3<f64>], uniform: usize, facets: usize) ->
     let n = dirs.len();
     let support: Vec<f64> = dirs
         .iter()
-        .map(|d| points.iter().map(|p| d.dot(&p.coords)).fold(f64::NEG_INFINITY, f64::max))
+        .map(|d| {
+            points
+                .iter()
+                .map(|p| d.dot(&p.coords))
+                .fold(f64::NEG_INFINITY, f64::max)
+        })
         .collect();
     let scale = support.iter().fold(0.0f64, |m, h| m.max(h.abs())).max(1e-3);
     let mut out: Vec<Point3<f64>> = Vec::new();

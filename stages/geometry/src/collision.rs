@@ -210,28 +210,26 @@ fn mesh_confirms(model: &RobotModel, fk: &Fk, capsule: usize, o: &Obstacle, marg
         return hulls.peek().is_none()
             || hulls.any(|h| o.convex_hits(&h.hull, &pose, margin_m + crate::exact::HULL_ROUNDING_M));
     }
-    meshes.iter().any(|m| {
-        match o {
-            Obstacle::HalfSpace(h) => m.mesh.vertices().iter().any(|v| h.plane.eval(&(pose * v)) > -margin_m),
-            Obstacle::Planes(s) => !s
-                .planes
-                .iter()
-                .any(|pl| m.mesh.vertices().iter().all(|v| pl.eval(&(pose * v)) <= -margin_m)),
-            Obstacle::Box(b) => {
-                if margin_m > 0.0 {
-                    proximity(Placed::Mesh(&m.mesh, &pose), Placed::Obb(b)).is_none_or(|p| p.distance_m <= margin_m)
-                } else {
-                    intersects(Placed::Mesh(&m.mesh, &pose), Placed::Obb(b))
-                }
+    meshes.iter().any(|m| match o {
+        Obstacle::HalfSpace(h) => m.mesh.vertices().iter().any(|v| h.plane.eval(&(pose * v)) > -margin_m),
+        Obstacle::Planes(s) => !s
+            .planes
+            .iter()
+            .any(|pl| m.mesh.vertices().iter().all(|v| pl.eval(&(pose * v)) <= -margin_m)),
+        Obstacle::Box(b) => {
+            if margin_m > 0.0 {
+                proximity(Placed::Mesh(&m.mesh, &pose), Placed::Obb(b)).is_none_or(|p| p.distance_m <= margin_m)
+            } else {
+                intersects(Placed::Mesh(&m.mesh, &pose), Placed::Obb(b))
             }
-            Obstacle::Mesh(om) => {
-                let id = nalgebra::Isometry3::identity();
-                if margin_m > 0.0 {
-                    proximity(Placed::Mesh(&m.mesh, &pose), Placed::Mesh(&om.mesh, &id))
-                        .is_none_or(|p| p.distance_m <= margin_m)
-                } else {
-                    intersects(Placed::Mesh(&m.mesh, &pose), Placed::Mesh(&om.mesh, &id))
-                }
+        }
+        Obstacle::Mesh(om) => {
+            let id = nalgebra::Isometry3::identity();
+            if margin_m > 0.0 {
+                proximity(Placed::Mesh(&m.mesh, &pose), Placed::Mesh(&om.mesh, &id))
+                    .is_none_or(|p| p.distance_m <= margin_m)
+            } else {
+                intersects(Placed::Mesh(&m.mesh, &pose), Placed::Mesh(&om.mesh, &id))
             }
         }
     })

@@ -146,7 +146,13 @@ impl ConcavePart {
         };
         // Heights present at each grid corner (the four cells around it, and 0).
         let corner_levels = |i: isize, j: isize| -> Vec<f64> {
-            let mut l = vec![0.0, height(i - 1, j - 1), height(i, j - 1), height(i - 1, j), height(i, j)];
+            let mut l = vec![
+                0.0,
+                height(i - 1, j - 1),
+                height(i, j - 1),
+                height(i - 1, j),
+                height(i, j),
+            ];
             l.sort_by(f64::total_cmp);
             l.dedup();
             l
@@ -160,7 +166,15 @@ impl ConcavePart {
                 }
                 let corner = |di: isize, dj: isize, z: f64| [i + di, j + dj, (z * 1e6).round() as isize];
                 b.quad([corner(0, 0, z), corner(1, 0, z), corner(1, 1, z), corner(0, 1, z)], c);
-                b.quad([corner(0, 0, 0.0), corner(0, 1, 0.0), corner(1, 1, 0.0), corner(1, 0, 0.0)], c);
+                b.quad(
+                    [
+                        corner(0, 0, 0.0),
+                        corner(0, 1, 0.0),
+                        corner(1, 1, 0.0),
+                        corner(1, 0, 0.0),
+                    ],
+                    c,
+                );
                 // Walls towards the four neighbours that are lower, seen from outside (the neighbour's side).
                 for (di, dj) in [(1isize, 0isize), (-1, 0), (0, 1), (0, -1)] {
                     let low = height(i + di, j + dj);

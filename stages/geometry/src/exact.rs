@@ -97,7 +97,9 @@ pub struct ExactConvex {
 
 impl std::fmt::Debug for ExactConvex {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("ExactConvex").field("vertices", &self.vertices.len()).finish()
+        f.debug_struct("ExactConvex")
+            .field("vertices", &self.vertices.len())
+            .finish()
     }
 }
 
@@ -113,7 +115,8 @@ impl ExactConvex {
         let pv: Vec<Vector> = points.iter().map(p).collect();
         let shape = ConvexPolyhedron::from_convex_hull(&pv).ok_or("the points are flat (no volume)")?;
         let vertices: Vec<Point3<f64>> = shape.points().iter().map(|v| back(*v)).collect();
-        let centroid = Point3::from(vertices.iter().fold(Vector3::zeros(), |s, v| s + v.coords) / vertices.len() as f64);
+        let centroid =
+            Point3::from(vertices.iter().fold(Vector3::zeros(), |s, v| s + v.coords) / vertices.len() as f64);
         Ok(ExactConvex {
             vertices,
             centroid,

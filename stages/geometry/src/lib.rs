@@ -65,6 +65,8 @@ pub use collision::{CollisionParams, CollisionReport, Contact, Other, PairDistan
 pub use error::{MeshError, ModelError, ObstacleError, UrdfError};
 pub use fk::Fk;
 pub use ik::{ArmSolution, Branch, Elbow, IkSolution, NumericIkParams, Shoulder, Unreachable, UnreachableCause, Wrist};
-pub use model::{Body, JointSpec, LinkCapsule, LinkHull, LinkId, LinkMesh, Motion, RobotFile, RobotModel, SHIPPED_MODELS};
+pub use model::{
+    Body, JointSpec, LinkCapsule, LinkHull, LinkId, LinkMesh, Motion, RobotFile, RobotModel, SHIPPED_MODELS,
+};
 pub use motion_bound::SweepBound;
 pub use obstacle::{ConvexPlanes, HalfSpace, MeshObstacle, Obb, Obstacle, ObstacleId, Plane, Scene};

@@ -798,7 +798,11 @@ impl RobotFile {
                 });
             }
             finite(file, field.clone(), &h.points_mm.concat())?;
-            let pts: Vec<Point3<f64>> = h.points_mm.iter().map(|v| Point3::from(Vector3::from(*v) * 1e-3)).collect();
+            let pts: Vec<Point3<f64>> = h
+                .points_mm
+                .iter()
+                .map(|v| Point3::from(Vector3::from(*v) * 1e-3))
+                .collect();
             let hull = ExactConvex::hull(&pts).map_err(|message| ModelError::Toml {
                 file: file.into(),
                 message: format!("{field}: {message}"),

@@ -391,7 +391,11 @@ impl Obstacle {
     /// solid mesh collides). Half-space: the deepest hull vertex, exact. Plane
     /// set: conservative, clear only when one plane separates every vertex.
     pub fn convex_hits(&self, body: &ExactConvex, world_from_body: &Isometry3<f64>, margin_m: f64) -> bool {
-        let beyond = |pl: &Plane| body.vertices().iter().all(|v| pl.eval(&(world_from_body * v)) < -margin_m);
+        let beyond = |pl: &Plane| {
+            body.vertices()
+                .iter()
+                .all(|v| pl.eval(&(world_from_body * v)) < -margin_m)
+        };
         let placed = Placed::Convex(body, world_from_body);
         match self {
             Obstacle::HalfSpace(h) => !beyond(&h.plane),

@@ -98,17 +98,20 @@ fn exact_phase_never_clears_intersecting_meshes() {
         scene.push(Obstacle::Box(obb));
         let f = fk::fk(&urdf.model, &q).unwrap();
         // The moving links' raw meshes (the base never moves).
-        let raw = urdf.model.meshes().iter().filter(|m| m.link.0 != 0).any(|m| {
-            intersects(
-                Placed::Mesh(&m.mesh, &f.world_from_link[m.link.0]),
-                Placed::Obb(&obb),
-            )
-        });
+        let raw = urdf
+            .model
+            .meshes()
+            .iter()
+            .filter(|m| m.link.0 != 0)
+            .any(|m| intersects(Placed::Mesh(&m.mesh, &f.world_from_link[m.link.0]), Placed::Obb(&obb)));
         let exact = !check_with(&model, &scene, &q, &params).unwrap().is_free();
         let capsule = !check_with(&model, &scene, &q, &capsules_only).unwrap().is_free();
         if raw {
             meshes_hit += 1;
-            assert!(exact, "the exact phase cleared q {q:?} against {obb:?}, whose link meshes intersect");
+            assert!(
+                exact,
+                "the exact phase cleared q {q:?} against {obb:?}, whose link meshes intersect"
+            );
         }
         capsule_hits += capsule as usize;
         cleared += (capsule && !exact) as usize;

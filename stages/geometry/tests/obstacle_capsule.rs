@@ -111,7 +111,13 @@ proptest! {
 fn obb_fit_takes_the_smaller_box() {
     // An axis-aligned slab: the axis-aligned box is exact.
     let slab: Vec<Point3<f64>> = (0..8)
-        .map(|s| Point3::new((s & 1) as f64 * 0.4, ((s >> 1) & 1) as f64 * 0.1, ((s >> 2) & 1) as f64 * 0.02))
+        .map(|s| {
+            Point3::new(
+                (s & 1) as f64 * 0.4,
+                ((s >> 1) & 1) as f64 * 0.1,
+                ((s >> 2) & 1) as f64 * 0.02,
+            )
+        })
         .collect();
     let b = Obb::fit(&slab).unwrap();
     assert!((b.half_extents_m.iter().product::<f64>() - 0.2 * 0.05 * 0.01).abs() < 1e-12);

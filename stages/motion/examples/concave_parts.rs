@@ -48,6 +48,11 @@ fn main() {
         let v = concave_variant(i, &params, seed);
         write(&out.join(&v.mesh_file), &to_binary_stl(&v.mesh_mm));
         write(&out.join(format!("{}.toml", v.part.id.0)), to_toml(&v.part).as_bytes());
-        println!("{}: {} triangles, {} tasks", v.part.id.0, v.mesh_mm.triangles.len(), v.part.tasks.len());
+        println!(
+            "{}: {} triangles, {} tasks",
+            v.part.id.0,
+            v.mesh_mm.triangles.len(),
+            v.part.tasks.len()
+        );
     }
 }

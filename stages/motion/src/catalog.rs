@@ -39,10 +39,10 @@
 //! ```
 
 use nalgebra::{Isometry3, Matrix3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
+use serde::{Deserialize, Serialize};
 use spindle_geometry::exact::ExactMesh;
 use spindle_geometry::obstacle::{ConvexPlanes, HalfSpace, MeshObstacle, Obb, Obstacle as Geometry, Plane};
 use spindle_geometry::stl::TriangleMesh;
-use serde::{Deserialize, Serialize};
 use std::collections::HashSet;
 
 /// Id of a part within a catalog.
@@ -589,7 +589,10 @@ impl Part {
                     }
                     match si_planes(planes) {
                         // Three orthogonal pairs of opposite planes are a box (exact distances).
-                        Ok(ps) => match <&[Plane; 6]>::try_from(&ps.planes[..]).ok().and_then(|six| Obb::from_planes(six).ok()) {
+                        Ok(ps) => match <&[Plane; 6]>::try_from(&ps.planes[..])
+                            .ok()
+                            .and_then(|six| Obb::from_planes(six).ok())
+                        {
                             Some(b) => Geometry::Box(b),
                             None => Geometry::Planes(ps),
                         },
@@ -676,7 +679,10 @@ impl Part {
 
 /// Planes `[a, b, c, lambda_mm]` in metres with unit normals.
 fn si_planes(planes: &[[f64; 4]]) -> Result<ConvexPlanes, spindle_geometry::ObstacleError> {
-    let si: Vec<Plane> = planes.iter().map(|p| Plane::new(p[0], p[1], p[2], p[3] * 1e-3)).collect();
+    let si: Vec<Plane> = planes
+        .iter()
+        .map(|p| Plane::new(p[0], p[1], p[2], p[3] * 1e-3))
+        .collect();
     ConvexPlanes::new(&si)
 }
 

@@ -75,9 +75,17 @@ pub fn concave_variant(index: usize, params: &ConcaveParams, seed: u64) -> Conca
     let (y_lo, y_hi) = (mid_y - channel / 2.0, mid_y + channel / 2.0);
     let (wall_lo, wall_hi) = (y_lo - wall / 2.0, y_hi + wall / 2.0);
     let hole = [g(0.68 * length), mid_y];
-    let pocket = ([g(0.3 * length), g(wall_lo)], [g(0.2 * length), g(0.5 * wall)], g(height - 10.0));
+    let pocket = (
+        [g(0.3 * length), g(wall_lo)],
+        [g(0.2 * length), g(0.5 * wall)],
+        g(height - 10.0),
+    );
     let boss = ([g(0.75 * length), g(wall_hi)], g(0.3 * wall), g(height + 12.0));
-    let rib = ([g(0.35 * length), g(wall_hi)], [g(0.25 * length), 2.0 * c.max(4.0)], g(height + 8.0));
+    let rib = (
+        [g(0.35 * length), g(wall_hi)],
+        [g(0.25 * length), 2.0 * c.max(4.0)],
+        g(height + 8.0),
+    );
     let shape = ConcavePart {
         length_mm: length,
         width_mm: width,
@@ -131,8 +139,16 @@ pub fn concave_variant(index: usize, params: &ConcaveParams, seed: u64) -> Conca
         spots.push(("floor", [fx * length, y, floor], [0.0, 0.0, 1.0]));
     }
     for fx in [0.3, 0.7] {
-        spots.push(("inner_wall", [fx * length, y_lo, (floor + height) / 2.0], [0.0, 1.0, 0.0]));
-        spots.push(("inner_wall", [fx * length, y_hi, (floor + height) / 2.0], [0.0, -1.0, 0.0]));
+        spots.push((
+            "inner_wall",
+            [fx * length, y_lo, (floor + height) / 2.0],
+            [0.0, 1.0, 0.0],
+        ));
+        spots.push((
+            "inner_wall",
+            [fx * length, y_hi, (floor + height) / 2.0],
+            [0.0, -1.0, 0.0],
+        ));
     }
     for fx in [0.15, 0.55] {
         spots.push(("inner_edge", [fx * length, y_lo, height], [0.0, s, s]));

@@ -12,7 +12,7 @@ use crate::penalty::ConfigPenalty;
 use crate::redundancy::{search, Candidate, RedundancyResult, StepBest};
 use crate::roadmap::{NetStats, Roadmap};
 use crate::rrt;
-use crate::scene::{Config, Hit, HitDetail, Scene};
+use crate::scene::{Config, ExactPhaseStats, Hit, HitDetail, Scene};
 use nalgebra::Point3;
 use rayon::prelude::*;
 use spindle_geometry::model::RobotModel;
@@ -158,6 +158,8 @@ pub struct PartCosts {
     pub roadmap: Option<NetStats>,
     /// Per-step redundancy history of every pair, same order as `rows`.
     pub schedules: Vec<Vec<StepBest>>,
+    /// What the exact phase did for this part (capsule hits it judged, cleared, and its time).
+    pub exact: ExactPhaseStats,
 }
 
 /// Computes the movement costs of every task pair of `part` (no mesh obstacles).
@@ -263,6 +265,7 @@ pub fn costs_resolved_with_penalty(
         motions: Vec::new(),
         roadmap: roadmap.as_ref().map(|r| r.stats),
         schedules: Vec::with_capacity(pairs.len()),
+        exact: ExactPhaseStats::default(),
     };
     for ((a, b), r) in pairs.into_iter().zip(results) {
         let (ta, tb) = (part.tasks[a].id.0.clone(), part.tasks[b].id.0.clone());
@@ -332,6 +335,7 @@ pub fn costs_resolved_with_penalty(
         out.rows.push(row);
         out.schedules.push(r.steps);
     }
+    out.exact = scene.exact_stats();
     Ok(out)
 }
 
@@ -371,7 +375,13 @@ fn rrt_fallback(scene: &Scene, a: usize, b: usize, seed: u64) -> Option<(f64, f6
     let grid = theta_grid(params.redundancy.steps_deg.first().copied().unwrap_or(30.0));
     let configs = |t: usize| -> Vec<(f64, Config)> {
         grid.iter()
-            .flat_map(|&th| scene.task_configs(t, th).iter().map(|c| (th, c.clone())).collect::<Vec<_>>())
+            .flat_map(|&th| {
+                scene
+                    .task_configs(t, th)
+                    .iter()
+                    .map(|c| (th, c.clone()))
+                    .collect::<Vec<_>>()
+            })
             .collect()
     };
     let (ca, cb) = (configs(a), configs(b));
@@ -384,28 +394,32 @@ fn rrt_fallback(scene: &Scene, a: usize, b: usize, seed: u64) -> Option<(f64, f6
     }
     pairs.sort_by(|x, y| x.0.total_cmp(&y.0));
     let exempt = scene.exemption(a, b);
-    pairs.iter().take(params.rrt.attempts).enumerate().find_map(|(k, &(_, i, j))| {
-        let pair_seed = seed ^ ((a as u64) << 40 | (b as u64) << 20 | k as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15);
-        let (x, y) = (&ca[i], &cb[j]);
-        let (trajectory, via_points) = rrt::connect(scene, &x.1.q, &y.1.q, &exempt, &params.rrt, pair_seed)?;
-        Some((
-            x.0,
-            y.0,
-            Candidate {
-                time_s: trajectory.duration_s(),
-                penalty_s: half_penalty_s(&x.1, &y.1),
-                branch_a: x.1.branch.clone(),
-                branch_b: y.1.branch.clone(),
-                detail: Plan {
-                    trajectory,
-                    via_points,
-                    collides: false,
-                    joints_a_rad: x.1.q.clone(),
-                    joints_b_rad: y.1.q.clone(),
+    pairs
+        .iter()
+        .take(params.rrt.attempts)
+        .enumerate()
+        .find_map(|(k, &(_, i, j))| {
+            let pair_seed = seed ^ ((a as u64) << 40 | (b as u64) << 20 | k as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+            let (x, y) = (&ca[i], &cb[j]);
+            let (trajectory, via_points) = rrt::connect(scene, &x.1.q, &y.1.q, &exempt, &params.rrt, pair_seed)?;
+            Some((
+                x.0,
+                y.0,
+                Candidate {
+                    time_s: trajectory.duration_s(),
+                    penalty_s: half_penalty_s(&x.1, &y.1),
+                    branch_a: x.1.branch.clone(),
+                    branch_b: y.1.branch.clone(),
+                    detail: Plan {
+                        trajectory,
+                        via_points,
+                        collides: false,
+                        joints_a_rad: x.1.q.clone(),
+                        joints_b_rad: y.1.q.clone(),
+                    },
                 },
-            },
-        ))
-    })
+            ))
+        })
 }
 
 fn plan_pair(

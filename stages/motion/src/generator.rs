@@ -328,7 +328,12 @@ mod tests {
             // Every task sits 0.5 mm outside its block, not inside any obstacle.
             for t in &r.tasks {
                 let pt = nalgebra::Point3::from(t.world_from_tool.translation.vector);
-                assert!(r.obstacles.iter().all(|o| o.shape.depth_m(&pt) < 0.0), "{} {}", p.id.0, t.id.0);
+                assert!(
+                    r.obstacles.iter().all(|o| o.shape.depth_m(&pt) < 0.0),
+                    "{} {}",
+                    p.id.0,
+                    t.id.0
+                );
             }
         }
     }

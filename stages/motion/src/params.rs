@@ -86,9 +86,8 @@ pub struct GraphParams {
     pub m2: usize,
     /// Path re-computations per candidate after a failed full-path check.
     pub max_recompute: usize,
-    /// Failed full-path checks per task pair before it is declared infeasible
-    /// (the exact phase frees more end configurations, hence more candidates:
-    /// at 400, Test 5's direct move was cut off behind them).
+    /// Failed full-path checks per task pair before the net gives up on it
+    /// (the RRT-Connect fallback then searches between its end configurations).
     pub max_failed_checks: usize,
     /// How far a motion may first back the tool off a task along the spindle
     /// axis (tool orientation kept) before entering the net, and end with the
@@ -104,7 +103,7 @@ impl Default for GraphParams {
             m1: 11,
             m2: 25,
             max_recompute: 12,
-            max_failed_checks: 1200,
+            max_failed_checks: 400,
             departure_mm: 40.0,
         }
     }

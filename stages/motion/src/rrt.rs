@@ -105,7 +105,11 @@ impl Planner<'_, '_> {
         let near = tree.nearest(target);
         let from = &tree.nodes[near];
         let span = from.iter().zip(target).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
-        let s = if span <= self.step_rad { 1.0 } else { self.step_rad / span };
+        let s = if span <= self.step_rad {
+            1.0
+        } else {
+            self.step_rad / span
+        };
         let q: Vec<f64> = from.iter().zip(target).map(|(a, b)| a + (b - a) * s).collect();
         if !self.segment_free(from, &q) {
             return Step::Trapped;

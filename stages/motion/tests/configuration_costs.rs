@@ -108,6 +108,7 @@ fn the_cheapest_leg_is_the_direct_method_and_free_legs_bound_the_graph_method() 
             motions: Vec::new(),
             roadmap: None,
             schedules: Vec::new(),
+            exact: Default::default(),
         };
         let params = MotionParams::default();
         let limits = Scene::new(&robot, &part, &params).unwrap().limits;

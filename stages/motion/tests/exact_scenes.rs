@@ -48,7 +48,11 @@ fn channel_tasks_blocked_by_the_box_are_freed_by_the_mesh() {
         ..Default::default()
     };
     let mut v = concave_variant(0, &coarse, 1);
-    assert!(v.mesh_mm.triangles.len() >= 5_000, "{} triangles", v.mesh_mm.triangles.len());
+    assert!(
+        v.mesh_mm.triangles.len() >= 5_000,
+        "{} triangles",
+        v.mesh_mm.triangles.len()
+    );
     let keep = ["t01", "t04", "t05", "t08", "t09", "t12", "t18"];
     v.part.tasks.retain(|t| keep.contains(&t.id.0.as_str()));
     let mesh = mesh_in_m(&v.mesh_mm);
@@ -61,9 +65,7 @@ fn channel_tasks_blocked_by_the_box_are_freed_by_the_mesh() {
         c.tasks
             .iter()
             .zip(&v.part.tasks)
-            .filter(|(r, t)| {
-                r.reachable && matches!(t.cluster.as_deref(), Some("floor" | "inner_wall" | "inner_edge"))
-            })
+            .filter(|(r, t)| r.reachable && matches!(t.cluster.as_deref(), Some("floor" | "inner_wall" | "inner_edge")))
             .count()
     };
     let (now, before) = (inner(&exact), inner(&old));
@@ -120,4 +122,74 @@ fn box_top_with_a_post_behind_gets_more_free_angles_on_the_hulls() {
     assert!(e.feasible_thetas > c.feasible_thetas);
     assert!(e.reachable);
     assert_part_motions_free_with(&part, &|_| None, &robot, &exact);
+}
+
+/// Conservative advancement (`Scene::certify_segment`) never certifies a
+/// straight joint move that dense sampling (0.02 deg) finds in contact under
+/// the planner's own check, on random moves near the box and post.
+#[test]
+fn certified_moves_pass_dense_sampling() {
+    use rand::{Rng, SeedableRng};
+    let part = parse_part(POST).unwrap().validate("viper_s650", &|_| None).unwrap();
+    let robot = RobotModel::shipped("viper_s650").unwrap();
+    let p = params(true);
+    let scene = spindle_motion::scene::Scene::new(&robot, &part, &p).unwrap();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+    let (mut certified, mut refused, mut checks) = (0, 0, 0);
+    while certified + refused < 60 {
+        let qa: Vec<f64> = (0..6)
+            .map(|j| rng.random_range(scene.q_min[j]..scene.q_max[j]) * 0.6)
+            .collect();
+        if scene.check_config(&qa, None).is_some() {
+            continue;
+        }
+        let qb: Vec<f64> = qa.iter().map(|v| v + rng.random_range(-0.5..0.5)).collect();
+        match scene.certify_segment(&qa, &qb, None, 1e-4) {
+            Ok(n) => {
+                certified += 1;
+                checks += n;
+                let span = qa.iter().zip(&qb).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+                let steps = (span / 0.02f64.to_radians()).ceil() as usize;
+                for k in 0..=steps {
+                    let s = k as f64 / steps as f64;
+                    let q: Vec<f64> = qa.iter().zip(&qb).map(|(a, b)| a + (b - a) * s).collect();
+                    assert!(
+                        scene.check_config(&q, None).is_none(),
+                        "certified move collides at s = {s}"
+                    );
+                }
+            }
+            Err(_) => refused += 1,
+        }
+    }
+    println!("{certified} moves certified ({checks} clearance evaluations), {refused} refused");
+    assert!(certified > 10 && refused > 0);
+}
+
+/// The speed target's scene: the 19-task casting at 2 mm (about 40k
+/// triangles), its full matrix with the exact phase's counts. Long: run with
+/// `cargo test --release -p spindle-motion --test exact_scenes -- --ignored --nocapture`.
+#[test]
+#[ignore]
+fn nineteen_task_casting_matrix() {
+    let v = concave_variant(0, &ConcaveParams::default(), 1);
+    let mesh = mesh_in_m(&v.mesh_mm);
+    let robot = RobotModel::shipped(&v.part.robot).unwrap();
+    let t0 = std::time::Instant::now();
+    let c = movement_costs_with_meshes(&v.part, &|_| Some(mesh.clone()), &robot, &params(true), 1).unwrap();
+    let e = c.exact;
+    println!(
+        "{} triangles, {} tasks: {:?}, {} of {} pairs feasible ({} by RRT-Connect), {} tasks reachable; exact phase: {} capsule hits judged, {} cleared, {:.3} s",
+        mesh.triangles.len(),
+        v.part.tasks.len(),
+        t0.elapsed(),
+        c.rows.iter().filter(|r| r.feasible).count(),
+        c.rows.len(),
+        c.rows.iter().filter(|r| r.method == "rrt_connect").count(),
+        c.tasks.iter().filter(|t| t.reachable).count(),
+        e.queries,
+        e.cleared,
+        e.nanos as f64 * 1e-9
+    );
+    assert_eq!(c.rows.len(), 171);
 }

@@ -318,7 +318,11 @@ fn section_4_3_graph_costs_admit_the_clustered_tour() {
     assert!(!without.rows[0].feasible, "{:?}", without.rows[0]);
     p.rrt.enabled = true;
     let fallback = movement_costs(&pair, &robot, &p, 1).unwrap();
-    assert!(fallback.rows[0].feasible && fallback.rows[0].method == "rrt_connect", "{:?}", fallback.rows[0]);
+    assert!(
+        fallback.rows[0].feasible && fallback.rows[0].method == "rrt_connect",
+        "{:?}",
+        fallback.rows[0]
+    );
     assert_part_motions_free(&pair, &robot, &fallback);
     for t in ["1", "2", "3"] {
         let moves = c

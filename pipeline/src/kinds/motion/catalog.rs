@@ -23,9 +23,9 @@ use arrow::array::{
 };
 use arrow::compute::concat_batches;
 use arrow::datatypes::{DataType, Field};
-use spindle_geometry::stl::TriangleMesh;
 use serde::de::DeserializeOwned;
 use serde::Serialize;
+use spindle_geometry::stl::TriangleMesh;
 use spindle_motion::catalog::{
     self, Connection, Home, Obstacle, ObstacleRole, Part, PartId, PartTool, PoseSpec, Shape, Task, TaskId, TaskPath,
 };

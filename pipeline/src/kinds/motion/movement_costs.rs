@@ -31,9 +31,9 @@ use crate::registry::{
 };
 use crate::robots::{self, LoadedRobot};
 use arrow::array::{ArrayRef, BooleanArray, Float64Array, Float64Builder, Int64Array, ListBuilder, StringArray};
-use spindle_geometry::stl::TriangleMesh;
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
+use spindle_geometry::stl::TriangleMesh;
 use spindle_mechanics::JointStiffness;
 use spindle_motion::catalog::{Part, ResolvedPart};
 use spindle_motion::costs::{costs_resolved_with_penalty, PartCosts};
@@ -482,9 +482,15 @@ fn tables(
             )),
             Arc::new(StringArray::from_iter(t.iter().map(|x| x.reason.as_deref()))),
             Arc::new(Float64Array::from_iter_values(t.iter().map(|x| x.task_duration_s))),
-            Arc::new(StringArray::from_iter(t.iter().map(|x| x.contact.as_ref().map(|c| c.body.as_str())))),
-            Arc::new(StringArray::from_iter(t.iter().map(|x| x.contact.as_ref().map(|c| c.obstacle.as_str())))),
-            Arc::new(Float64Array::from_iter(t.iter().map(|x| x.contact.as_ref().map(|c| -c.distance_m * 1e3)))),
+            Arc::new(StringArray::from_iter(
+                t.iter().map(|x| x.contact.as_ref().map(|c| c.body.as_str())),
+            )),
+            Arc::new(StringArray::from_iter(
+                t.iter().map(|x| x.contact.as_ref().map(|c| c.obstacle.as_str())),
+            )),
+            Arc::new(Float64Array::from_iter(
+                t.iter().map(|x| x.contact.as_ref().map(|c| -c.distance_m * 1e3)),
+            )),
         ],
     )?;
     let m = &c.motions;
