@@ -336,7 +336,9 @@ fn a_bad_catalog_row_fails_its_part_and_names_table_row_and_field() {
 }
 
 /// The demo catalog's movement costs under several compliance options, all
-/// in one pipeline: `<id>.costs` and `<id>.task_reach` per stage `id`.
+/// in one pipeline: `<id>.costs` and `<id>.task_reach` per stage `id` (the
+/// RRT-Connect fallback is off: it draws from each stage's own seed, and the
+/// stages must differ only in their compliance option).
 fn compliance_pipeline(dir: &Path, stages: &[(&str, &str)]) -> std::path::PathBuf {
     let mut text = format!(
         r#"[pipeline]
@@ -371,6 +373,7 @@ id = "{id}"
 kind = "movement_costs"
 inputs = {{ parts = "parts", robot = "robot"{forces} }}
 redundancy = {{ steps_deg = [30, 5] }}
+rrt = {{ enabled = false }}
 motions = false
 {compliance}outputs = {{ costs = "{id}_costs", via_points = "{id}_via_points", task_reach = "{id}_task_reach", motion_samples = "{id}_motion_samples" }}
 "#

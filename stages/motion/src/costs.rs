@@ -187,6 +187,39 @@ pub fn movement_costs_with_meshes(
     costs_resolved(&resolved, robot, params, seed)
 }
 
+/// Warnings about a part's mesh obstacles, one line each naming the obstacle:
+/// an open or non-manifold mesh (treated as a surface, not a solid) and a
+/// mesh more than ten times the robot's reach across (a wrong `scale_to_m`).
+pub fn mesh_warnings(part: &ResolvedPart, robot: &RobotModel) -> Vec<String> {
+    // An upper bound on the reach: every link translation plus the tool.
+    let reach_m: f64 = robot
+        .bodies()
+        .iter()
+        .map(|b| b.pre.translation.vector.norm() + b.post.translation.vector.norm())
+        .sum::<f64>()
+        + robot.flange_from_tool().translation.vector.norm();
+    let mut out = Vec::new();
+    for o in &part.obstacles {
+        let spindle_geometry::Obstacle::Mesh(m) = &o.shape else {
+            continue;
+        };
+        if !m.is_solid() {
+            out.push(format!(
+                "part {}: obstacle {}: the mesh is open or not manifold; it is checked as a surface, not a solid",
+                part.id.0, o.id
+            ));
+        }
+        let span_m = 2.0 * m.obb.half_extents_m.norm();
+        if span_m > 10.0 * reach_m {
+            out.push(format!(
+                "part {}: obstacle {}: the mesh spans {span_m:.1} m, more than ten times the robot's reach ({reach_m:.2} m): check scale_to_m (mesh units)",
+                part.id.0, o.id
+            ));
+        }
+    }
+    out
+}
+
 fn robot_err(part: &ResolvedPart, robot: &RobotModel, reason: String) -> MotionError {
     MotionError::Robot {
         part: part.id.0.clone(),

@@ -193,3 +193,32 @@ fn nineteen_task_casting_matrix() {
     );
     assert_eq!(c.rows.len(), 171);
 }
+
+/// A mesh in the wrong unit and an open mesh each give one warning naming the obstacle.
+#[test]
+fn mesh_warnings_name_wrong_units_and_open_meshes() {
+    let coarse = ConcaveParams {
+        cell_mm: 8.0,
+        ..Default::default()
+    };
+    let v = concave_variant(0, &coarse, 1);
+    let robot = RobotModel::shipped(&v.part.robot).unwrap();
+    let closed = mesh_in_m(&v.mesh_mm);
+    let ok = v.part.validate(robot.name(), &|_| Some(closed.clone())).unwrap();
+    assert!(spindle_motion::costs::mesh_warnings(&ok, &robot).is_empty());
+    // Millimetres read as metres.
+    let huge = v.part.validate(robot.name(), &|_| Some(v.mesh_mm.clone())).unwrap();
+    let w = spindle_motion::costs::mesh_warnings(&huge, &robot);
+    assert!(
+        w.len() == 1 && w[0].contains("casting") && w[0].contains("scale_to_m"),
+        "{w:?}"
+    );
+    let mut open = closed.clone();
+    open.triangles.pop();
+    let surface = v.part.validate(robot.name(), &|_| Some(open.clone())).unwrap();
+    let w = spindle_motion::costs::mesh_warnings(&surface, &robot);
+    assert!(
+        w.len() == 1 && w[0].contains("casting") && w[0].contains("surface"),
+        "{w:?}"
+    );
+}

@@ -263,6 +263,9 @@ impl CatalogStage {
         let resolved = part
             .validate(self.robot.model.name(), &lookup)
             .map_err(|e| one_line(&e))?;
+        for w in spindle_motion::costs::mesh_warnings(&resolved, &self.robot.model) {
+            eprintln!("warning: {w}");
+        }
         let penalty = match &self.compliance {
             Some(c) => Some(CompliancePenalty::new(&resolved, &c.option, &c.stiffness, forces)?),
             None => None,
