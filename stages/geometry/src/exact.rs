@@ -58,11 +58,21 @@ impl ExactMesh {
                 false,
             ),
         };
+        // A solid needs every directed edge once and its reverse once: closed, manifold, consistently wound.
+        let mut edges = std::collections::HashMap::with_capacity(3 * triangles.len());
+        for t in &triangles {
+            for k in 0..3 {
+                *edges.entry((t[k], t[(k + 1) % 3])).or_insert(0u32) += 1;
+            }
+        }
+        let closed = edges
+            .iter()
+            .all(|(&(a, b), &n)| n == 1 && edges.get(&(b, a)) == Some(&1));
         Ok(ExactMesh {
             vertices,
             triangles,
             trimesh,
-            oriented,
+            oriented: oriented && closed,
         })
     }
     /// Vertices (m).
@@ -73,7 +83,8 @@ impl ExactMesh {
     pub fn triangles(&self) -> &[[u32; 3]] {
         &self.triangles
     }
-    /// True when inside/outside tests are reliable (closed, consistently oriented).
+    /// True when inside/outside tests are reliable: closed, manifold and consistently oriented
+    /// (every directed edge once, its reverse once).
     pub fn is_oriented(&self) -> bool {
         self.oriented
     }
