@@ -31,9 +31,9 @@ use crate::registry::{
 };
 use crate::robots::{self, LoadedRobot};
 use arrow::array::{ArrayRef, BooleanArray, Float64Array, Float64Builder, Int64Array, ListBuilder, StringArray};
-use nalgebra::Point3;
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
+use spindle_geometry::stl::TriangleMesh;
 use spindle_mechanics::JointStiffness;
 use spindle_motion::catalog::{Part, ResolvedPart};
 use spindle_motion::costs::{costs_resolved_with_penalty, PartCosts};
@@ -267,6 +267,9 @@ impl CatalogStage {
         let resolved = part
             .validate(self.robot.model.name(), &lookup)
             .map_err(|e| one_line(&e))?;
+        for w in spindle_motion::costs::mesh_warnings(&resolved, &self.robot.model) {
+            eprintln!("warning: {w}");
+        }
         let penalty = match &self.compliance {
             Some(c) => Some(CompliancePenalty::new(&resolved, &c.option, &c.stiffness, forces)?),
             None => None,
@@ -302,7 +305,7 @@ pub(super) fn merged_schema(mut adapter: serde_json::Value, keys: Option<&[&str]
     schema
 }
 
-type LoadedPart = Result<(Part, BTreeMap<String, Vec<Point3<f64>>>, blake3::Hash), String>;
+type LoadedPart = Result<(Part, BTreeMap<String, TriangleMesh>, blake3::Hash), String>;
 
 /// The compliance option with the stage-wide data it needs.
 struct Compliance {
@@ -444,6 +447,8 @@ fn tables(
             Arc::new(Float64Array::from_iter(
                 (0..r.len()).map(|i| deflections.and_then(|d| d[i].1)),
             )),
+            Arc::new(StringArray::from_iter(r.iter().map(|x| x.blocked_body.as_deref()))),
+            Arc::new(StringArray::from_iter(r.iter().map(|x| x.blocked_obstacle.as_deref()))),
         ],
     )?;
     let v = &c.via_points;
@@ -484,6 +489,15 @@ fn tables(
             )),
             Arc::new(StringArray::from_iter(t.iter().map(|x| x.reason.as_deref()))),
             Arc::new(Float64Array::from_iter_values(t.iter().map(|x| x.task_duration_s))),
+            Arc::new(StringArray::from_iter(
+                t.iter().map(|x| x.contact.as_ref().map(|c| c.body.as_str())),
+            )),
+            Arc::new(StringArray::from_iter(
+                t.iter().map(|x| x.contact.as_ref().map(|c| c.obstacle.as_str())),
+            )),
+            Arc::new(Float64Array::from_iter(
+                t.iter().map(|x| x.contact.as_ref().map(|c| -c.distance_m * 1e3)),
+            )),
         ],
     )?;
     let m = &c.motions;

@@ -1,0 +1,224 @@
+//! Scenes where the capsules or a mesh's bounding box wrongly block tasks
+//! and the exact stack (the mesh itself, capsule hits confirmed on the
+//! links' convex hulls) frees them: the U-channel casting of
+//! `concave_parts` and a box top with a fixture post behind it. Every
+//! feasible motion passes the independent dense check.
+
+mod common;
+
+use common::assert_part_motions_free_with;
+use spindle_geometry::model::RobotModel;
+use spindle_geometry::Obb;
+use spindle_motion::catalog::{parse_part, Part, Shape};
+use spindle_motion::concave_parts::{concave_variant, mesh_in_m, ConcaveParams};
+use spindle_motion::costs::{movement_costs, movement_costs_with_meshes};
+use spindle_motion::params::{Method, MotionParams};
+
+fn params(exact_phase: bool) -> MotionParams {
+    let mut p = MotionParams {
+        method: Method::Graph,
+        exact_phase,
+        ..Default::default()
+    };
+    p.redundancy.steps_deg = vec![30.0, 5.0];
+    p
+}
+
+/// The part with its mesh obstacle replaced by the mesh's box.
+fn boxed(part: &Part, obb: &Obb) -> Part {
+    let mut p = part.clone();
+    let (r, pi, y) = obb.rotation.euler_angles();
+    for o in &mut p.obstacles {
+        if matches!(o.shape, Shape::Mesh { .. }) {
+            o.shape = Shape::Box {
+                center_mm: [0, 1, 2].map(|k| obb.centre[k] * 1e3),
+                half_extents_mm: [0, 1, 2].map(|k| obb.half_extents_m[k] * 1e3),
+                rpy_deg: Some([r.to_degrees(), pi.to_degrees(), y.to_degrees()]),
+            };
+        }
+    }
+    p
+}
+
+#[test]
+fn channel_tasks_blocked_by_the_box_are_freed_by_the_mesh() {
+    // A 4 mm grid and seven of the nineteen tasks (a floor, inner walls and edges, an outer face) keep the test fast.
+    let coarse = ConcaveParams {
+        cell_mm: 4.0,
+        ..Default::default()
+    };
+    let mut v = concave_variant(0, &coarse, 1);
+    assert!(
+        v.mesh_mm.triangles.len() >= 5_000,
+        "{} triangles",
+        v.mesh_mm.triangles.len()
+    );
+    let keep = ["t01", "t04", "t05", "t08", "t09", "t12", "t18"];
+    v.part.tasks.retain(|t| keep.contains(&t.id.0.as_str()));
+    let mesh = mesh_in_m(&v.mesh_mm);
+    let lookup = |_: &str| Some(mesh.clone());
+    let robot = RobotModel::shipped(&v.part.robot).unwrap();
+    let exact = movement_costs_with_meshes(&v.part, &lookup, &robot, &params(true), 1).unwrap();
+    let obb = Obb::fit(&mesh.vertices).unwrap();
+    let old = movement_costs(&boxed(&v.part, &obb), &robot, &params(false), 1).unwrap();
+    let inner = |c: &spindle_motion::costs::PartCosts| {
+        c.tasks
+            .iter()
+            .zip(&v.part.tasks)
+            .filter(|(r, t)| r.reachable && matches!(t.cluster.as_deref(), Some("floor" | "inner_wall" | "inner_edge")))
+            .count()
+    };
+    let (now, before) = (inner(&exact), inner(&old));
+    println!(
+        "channel part: {now} inner tasks reachable with the mesh and hulls, {before} with its box and capsules; {} of {} pairs feasible",
+        exact.rows.iter().filter(|r| r.feasible).count(),
+        exact.rows.len()
+    );
+    for t in exact.tasks.iter().filter(|t| !t.reachable) {
+        println!("  {}: {:?} {:?}", t.task, t.reason, t.contact);
+    }
+    assert_eq!(before, 0, "the box covers the channel");
+    assert!(now >= 5, "{now} inner tasks reachable");
+    assert_part_motions_free_with(&v.part, &lookup, &robot, &exact);
+}
+
+/// A 120 x 120 x 60 mm box with a 40 mm post standing 30 mm behind it (away
+/// from the robot), a task in the middle of the top.
+const POST: &str = r#"
+id = "post"
+robot = "viper_s650"
+[[obstacles]]
+id = "box"
+shape = { kind = "box", center_mm = [430, 0, 30], half_extents_mm = [60, 60, 30] }
+[[obstacles]]
+id = "post"
+role = "fixture"
+shape = { kind = "box", center_mm = [540, 0, 150], half_extents_mm = [20, 20, 150] }
+[[obstacles]]
+id = "table"
+role = "fixture"
+shape = { kind = "half_space", plane = [0, 0, -1, 1.6] }
+[[tasks]]
+id = "top"
+position_mm = [430, 0, 60.5]
+rpy_deg = [180, 0, 0]
+[[tasks]]
+id = "front"
+position_mm = [369.5, 20, 30]
+rpy_deg = [0, 90, 0]
+"#;
+
+#[test]
+fn box_top_with_a_post_behind_gets_more_free_angles_on_the_hulls() {
+    let part = parse_part(POST).unwrap();
+    let robot = RobotModel::shipped(&part.robot).unwrap();
+    let exact = movement_costs(&part, &robot, &params(true), 1).unwrap();
+    let capsules = movement_costs(&part, &robot, &params(false), 1).unwrap();
+    let (e, c) = (&exact.tasks[0], &capsules.tasks[0]);
+    println!(
+        "box top with post: {} of {} angles free on the hulls, {} on the capsules ({:?})",
+        e.feasible_thetas, e.thetas_tried, c.feasible_thetas, c.contact
+    );
+    assert!(e.feasible_thetas > c.feasible_thetas);
+    assert!(e.reachable);
+    assert_part_motions_free_with(&part, &|_| None, &robot, &exact);
+}
+
+/// Conservative advancement (`Scene::certify_segment`) never certifies a
+/// straight joint move that dense sampling (0.02 deg) finds in contact under
+/// the planner's own check, on random moves near the box and post.
+#[test]
+fn certified_moves_pass_dense_sampling() {
+    use rand::{Rng, SeedableRng};
+    let part = parse_part(POST).unwrap().validate("viper_s650", &|_| None).unwrap();
+    let robot = RobotModel::shipped("viper_s650").unwrap();
+    let p = params(true);
+    let scene = spindle_motion::scene::Scene::new(&robot, &part, &p).unwrap();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+    let (mut certified, mut refused, mut checks) = (0, 0, 0);
+    while certified + refused < 60 {
+        let qa: Vec<f64> = (0..6)
+            .map(|j| rng.random_range(scene.q_min[j]..scene.q_max[j]) * 0.6)
+            .collect();
+        if scene.check_config(&qa, None).is_some() {
+            continue;
+        }
+        let qb: Vec<f64> = qa.iter().map(|v| v + rng.random_range(-0.5..0.5)).collect();
+        match scene.certify_segment(&qa, &qb, None, 1e-4) {
+            Ok(n) => {
+                certified += 1;
+                checks += n;
+                let span = qa.iter().zip(&qb).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+                let steps = (span / 0.02f64.to_radians()).ceil() as usize;
+                for k in 0..=steps {
+                    let s = k as f64 / steps as f64;
+                    let q: Vec<f64> = qa.iter().zip(&qb).map(|(a, b)| a + (b - a) * s).collect();
+                    assert!(
+                        scene.check_config(&q, None).is_none(),
+                        "certified move collides at s = {s}"
+                    );
+                }
+            }
+            Err(_) => refused += 1,
+        }
+    }
+    println!("{certified} moves certified ({checks} clearance evaluations), {refused} refused");
+    assert!(certified > 10 && refused > 0);
+}
+
+/// The speed target's scene: the 19-task casting at 2 mm (about 40k
+/// triangles), its full matrix with the exact phase's counts. Long: run with
+/// `cargo test --release -p spindle-motion --test exact_scenes -- --ignored --nocapture`.
+#[test]
+#[ignore]
+fn nineteen_task_casting_matrix() {
+    let v = concave_variant(0, &ConcaveParams::default(), 1);
+    let mesh = mesh_in_m(&v.mesh_mm);
+    let robot = RobotModel::shipped(&v.part.robot).unwrap();
+    let t0 = std::time::Instant::now();
+    let c = movement_costs_with_meshes(&v.part, &|_| Some(mesh.clone()), &robot, &params(true), 1).unwrap();
+    let e = c.exact;
+    println!(
+        "{} triangles, {} tasks: {:?}, {} of {} pairs feasible ({} by RRT-Connect), {} tasks reachable; exact phase: {} capsule hits judged, {} cleared, {:.3} s",
+        mesh.triangles.len(),
+        v.part.tasks.len(),
+        t0.elapsed(),
+        c.rows.iter().filter(|r| r.feasible).count(),
+        c.rows.len(),
+        c.rows.iter().filter(|r| r.method == "rrt_connect").count(),
+        c.tasks.iter().filter(|t| t.reachable).count(),
+        e.queries,
+        e.cleared,
+        e.nanos as f64 * 1e-9
+    );
+    assert_eq!(c.rows.len(), 171);
+}
+
+/// A mesh in the wrong unit and an open mesh each give one warning naming the obstacle.
+#[test]
+fn mesh_warnings_name_wrong_units_and_open_meshes() {
+    let coarse = ConcaveParams {
+        cell_mm: 8.0,
+        ..Default::default()
+    };
+    let v = concave_variant(0, &coarse, 1);
+    let robot = RobotModel::shipped(&v.part.robot).unwrap();
+    let closed = mesh_in_m(&v.mesh_mm);
+    let ok = v.part.validate(robot.name(), &|_| Some(closed.clone())).unwrap();
+    assert!(spindle_motion::costs::mesh_warnings(&ok, &robot).is_empty());
+    // Millimetres read as metres.
+    let huge = v.part.validate(robot.name(), &|_| Some(v.mesh_mm.clone())).unwrap();
+    let w = spindle_motion::costs::mesh_warnings(&huge, &robot);
+    assert!(
+        w.len() == 1 && w[0].contains("casting") && w[0].contains("scale_to_m"),
+        "{w:?}"
+    );
+    let mut open = closed.clone();
+    open.triangles.pop();
+    let surface = v.part.validate(robot.name(), &|_| Some(open.clone())).unwrap();
+    let w = spindle_motion::costs::mesh_warnings(&surface, &robot);
+    assert!(
+        w.len() == 1 && w[0].contains("casting") && w[0].contains("surface"),
+        "{w:?}"
+    );
+}
