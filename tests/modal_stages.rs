@@ -466,3 +466,125 @@ band_hz = [65.0, 1000.0]
         assert!((f - f0).abs() <= 0.1, "{f} Hz vs {f0} Hz");
     }
 }
+
+/// Rows of one column of a written table as strings (nulls empty), in row order.
+fn column_text(path: &Path, name: &str) -> Vec<String> {
+    let mut out = Vec::new();
+    for b in read_parquet(path).unwrap() {
+        let c = arrow::util::display::ArrayFormatter::try_new(
+            b.column_by_name(name).unwrap().as_ref(),
+            &Default::default(),
+        )
+        .unwrap();
+        out.extend((0..b.num_rows()).map(|i| c.value(i).to_string()));
+    }
+    out
+}
+
+#[test]
+fn issue_13_tables_clusters_mac_positions_and_pngs() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("o");
+    let (_, modes) = cli_json(&["modal", demo_csv().to_str().unwrap(), "--out", out.to_str().unwrap(), "--json"]);
+    assert_table_13_modes(&modes);
+    for f in ["stabilization", "frf_fit"] {
+        let png = std::fs::read(out.join(format!("demo_viper_t1/{f}.png"))).unwrap();
+        assert_eq!(&png[..4], b"\x89PNG", "{f}.png beside {f}.svg");
+    }
+    let kept = column_text(&out.join("pole_clusters.parquet"), "kept");
+    let mode = column_text(&out.join("pole_clusters.parquet"), "mode");
+    let reason = column_text(&out.join("pole_clusters.parquet"), "reason");
+    assert_eq!(kept.iter().filter(|k| *k == "true").count(), 5, "one kept cluster per mode");
+    for ((k, m), r) in kept.iter().zip(&mode).zip(&reason) {
+        assert_eq!(k == "true", !m.is_empty(), "kept clusters name their mode");
+        assert!(!r.is_empty(), "every cluster says why");
+    }
+    let mac = column_text(&out.join("mac.parquet"), "mac");
+    assert_eq!(mac.len(), 25, "5 x 5 mode pairs");
+    let a = column_text(&out.join("mac.parquet"), "mode_a");
+    let b = column_text(&out.join("mac.parquet"), "mode_b");
+    for ((a, b), v) in a.iter().zip(&b).zip(&mac) {
+        let v: f64 = v.parse().unwrap();
+        if a == b {
+            assert!((v - 1.0).abs() < 1e-9);
+        } else {
+            assert!(v < 0.9, "distinct modes {a} and {b}: MAC {v}");
+        }
+    }
+    // Positions and directions from datasets/modal/demo_viper_t1.toml.
+    let shapes = out.join("mode_shapes.parquet");
+    let (channel, x, z, dz) = (
+        column_text(&shapes, "channel"),
+        column_text(&shapes, "x_m"),
+        column_text(&shapes, "z_m"),
+        column_text(&shapes, "dir_z"),
+    );
+    let i = channel.iter().position(|c| c == "acc_p2_y").unwrap();
+    assert_eq!((x[i].as_str(), z[i].as_str()), ("0.105", "0.389"));
+    let i = channel.iter().position(|c| c == "acc_p11_z").unwrap();
+    assert_eq!(dz[i], "1.0");
+    assert_eq!(column_text(&out.join("sensors.parquet"), "point").len(), 33);
+    let jitter = column_text(&out.join("blows.parquet"), "time_jitter_s");
+    assert!(jitter.iter().all(|j| j.parse::<f64>().unwrap() <= 0.55e-10), "{jitter:?}");
+}
+
+#[test]
+fn rates_within_1e_4_are_one_test_and_a_mismatch_names_both_files_and_rates() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(demo_csv()).unwrap();
+    // The same test re-exported with 6-decimal stamps and a clock 5e-5 slow.
+    let mut slow = String::new();
+    for (i, l) in text.lines().enumerate() {
+        if i == 0 {
+            slow.push_str(l);
+        } else {
+            let (blow, rest) = l.split_once(',').unwrap();
+            let (t, rest) = rest.split_once(',').unwrap();
+            let t: f64 = t.parse().unwrap();
+            slow.push_str(&format!("{blow},{:.6},{rest}", t * (1.0 + 5e-5)));
+        }
+        slow.push('\n');
+    }
+    std::fs::write(dir.path().join("slow.csv"), &slow).unwrap();
+    let out = dir.path().join("o");
+    let (doc, _) = cli_json(&[
+        "modal",
+        demo_csv().to_str().unwrap(),
+        dir.path().join("slow.csv").to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--json",
+    ]);
+    assert_eq!(doc["recordings"].as_array().unwrap().len(), 2);
+    let run = spindle(&[
+        "modal",
+        demo_csv().to_str().unwrap(),
+        fixture("fast_2048hz.csv").to_str().unwrap(),
+        "--out",
+        dir.path().join("o2").to_str().unwrap(),
+    ]);
+    assert_one_error_line(&run, "fast_2048hz.csv", "demo_viper_t1.csv");
+    assert!(stderr(&run).contains("2048 Hz") && stderr(&run).contains("1024"), "{}", stderr(&run));
+}
+
+#[test]
+fn bad_lab_files_are_one_line_naming_file_and_channel() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = repo().join("stages/modal/tests/data");
+    for (file, what) in [
+        ("nptdms_no_force.tdms", "acc_p1_x"),
+        ("nptdms_truncated.tdms", "truncated TDMS segment"),
+    ] {
+        let run = spindle(&["modal", data.join(file).to_str().unwrap(), "--out", dir.path().join("o").to_str().unwrap()]);
+        assert_one_error_line(&run, file, what);
+    }
+    let lvm = dir.path().join("short.lvm");
+    std::fs::write(
+        &lvm,
+        "LabVIEW Measurement\t\nX_Columns\tNo\n***End_of_Header***\t\n\nChannels\t2\nDelta_X\t0.001\t0.001\n***End_of_Header***\t\nforce\tp1_z\n0\t0\n1\n",
+    )
+    .unwrap();
+    let run = spindle(&["modal", lvm.to_str().unwrap(), "--out", dir.path().join("o").to_str().unwrap()]);
+    assert_one_error_line(&run, "short.lvm", "p1_z");
+    assert!(!dir.path().join("o").exists(), "nothing written");
+}

@@ -183,11 +183,12 @@ fn fit(args: &ModalArgs) -> Result<(), Vec<String>> {
     let frf_out = split(run_all(&frf_stage))?;
     let frf_table = concat("frf", &frf_out, 0).map_err(|e| vec![e])?;
     let blows_table = concat("blows", &frf_out, 1).map_err(|e| vec![e])?;
+    let sensors_table = concat("sensors", &frf_out, 2).map_err(|e| vec![e])?;
 
     let mut fit_params = FitStageParams::from(&params.fit);
     fit_params.uff = args.uff;
     fit_params.uff_binary = args.uff_binary;
-    let fit_stage = modal_fit::prepare_batch("frf", &frf_table, &fit_params).map_err(|e| vec![e])?;
+    let fit_stage = modal_fit::prepare_batch("frf", &frf_table, Some(&sensors_table), &fit_params).map_err(|e| vec![e])?;
     let fits: Vec<Result<modal_fit::FitOutput, String>> = (0..fit_stage.items().len())
         .into_par_iter()
         .map(|i| fit_stage.fit_item(i))
@@ -200,6 +201,8 @@ fn fit(args: &ModalArgs) -> Result<(), Vec<String>> {
     let fit_out: Vec<ItemOutput> = fits.iter().map(|f| f.output.clone()).collect();
     let modes_table = concat("modes", &fit_out, 0).map_err(|e| vec![e])?;
     let shapes_table = concat("mode_shapes", &fit_out, 1).map_err(|e| vec![e])?;
+    let clusters_table = concat("pole_clusters", &fit_out, 2).map_err(|e| vec![e])?;
+    let mac_table = concat("mac", &fit_out, 3).map_err(|e| vec![e])?;
     let stiffness = if params.joints.is_empty() {
         None
     } else {
@@ -213,6 +216,9 @@ fn fit(args: &ModalArgs) -> Result<(), Vec<String>> {
         ("blows", blows_table.clone()),
         ("modes", modes_table),
         ("mode_shapes", shapes_table),
+        ("sensors", sensors_table),
+        ("pole_clusters", clusters_table),
+        ("mac", mac_table),
     ];
     if let Some(s) = &stiffness {
         tables.push(("stiffness", s.clone()));

@@ -76,6 +76,35 @@ fn main() -> std::io::Result<()> {
             .frfs,
         &params,
     )?;
+    // Issue 13's hard structure: weak mode and three modes within 7 %, with its true modes.
+    for (case, seed, snr, double) in [
+        ("hard_40db", 1u64, 40.0, false),
+        ("hard_30db", 2, 30.0, false),
+        ("hard_20db_double_hit", 3, 20.0, true),
+    ] {
+        let mut spec = HammerTestSpec::hard(seed, snr);
+        if double {
+            spec.n_blows = 4;
+            spec.double_hit = Some(DoubleHit {
+                blows: vec![2],
+                delay_s: 0.01,
+                ratio: 0.35,
+            });
+        }
+        let mut truth = String::from("mode,freq_hz,zeta\n");
+        for (i, m) in spec.model.modes.iter().enumerate() {
+            let _ = writeln!(truth, "{},{},{}", i + 1, m.freq_hz, m.zeta);
+        }
+        std::fs::write(out.join(format!("{case}_truth.csv")), truth)?;
+        write_case(
+            &out,
+            case,
+            &compute_frfs(&synthesize(&spec, seed), &FrfParams::default())
+                .map_err(std::io::Error::other)?
+                .frfs,
+            &params,
+        )?;
+    }
     let beam = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/datasets/modal/modelab_beam");
     if beam.exists() {
         let mut frfs = Vec::new();

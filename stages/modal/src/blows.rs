@@ -83,6 +83,10 @@ pub struct BlowReport {
     pub peak_force_n: f64,
     /// `None` when the blow was used, else why not.
     pub rejection: Option<BlowRejection>,
+    /// Largest deviation of the block's time stamps from the fitted sample clock, s (`None` without stamps).
+    pub time_jitter_s: Option<f64>,
+    /// Printed resolution of the time stamps, s (`None` without stamps).
+    pub time_resolution_s: Option<f64>,
 }
 
 /// Finds blows in a continuous force record: each block starts
@@ -147,6 +151,8 @@ pub fn inspect_blow(rec: &Recording, blow: usize, range: Range<usize>, params: &
         trigger_sample: range.start + trigger,
         peak_force_n: peak,
         rejection: None,
+        time_jitter_s: rec.timing.as_ref().map(|t| t.jitter_s(range.clone())),
+        time_resolution_s: rec.timing.as_ref().map(|t| t.resolution_s),
     };
     if let Some(run) = clip_run(f, params.clip_run) {
         report.rejection = Some(BlowRejection::Clipped {

@@ -2,16 +2,19 @@
 //! 1-based), `time_s`, `force_n` (or `force_v` in volts) and one column per
 //! response `acc_<point>_<axis>` in m/s^2 (suffix `_v` for volts, `_g` for g).
 //! Without `blow` the file is one continuous record whose blows are found by
-//! trigger (see `blows`). Parsed from `&str`; also the writer of the format.
+//! trigger (see `blows`). The sample rate is fitted over all time stamps
+//! (see `timing`), so exports that round them are read at their true rate.
+//! Parsed from `&str`; also the writer of the format.
 
 use std::fmt::Write as _;
 
 use crate::error::{ModalError, Result};
 use crate::recording::{Axis, Channel, ChannelId, Recording, ResponseChannel, SignalUnit};
 use crate::sidecar::{default_reference, Sidecar};
+use crate::timing::{fit_sample_rate, printed_resolution};
 
-/// Relative tolerance on the sampling step before time counts as irregular.
-const DT_TOLERANCE: f64 = 0.01;
+/// Relative tolerance between the rate a sidecar states and the fitted one.
+const STATED_RATE_TOLERANCE: f64 = 0.01;
 
 enum Column {
     Blow,
@@ -119,6 +122,8 @@ pub fn parse_csv_recording(name: &str, text: &str, sidecar: Option<&Sidecar>) ->
 
     let mut values: Vec<Vec<f64>> = vec![Vec::new(); columns.len()];
     let mut blow_ids: Vec<i64> = Vec::new();
+    let mut line_of: Vec<usize> = Vec::new();
+    let mut resolution_s = f64::INFINITY;
     for (line_no, line) in lines {
         let fields: Vec<&str> = line.split(',').collect();
         if fields.len() != columns.len() {
@@ -132,6 +137,7 @@ pub fn parse_csv_recording(name: &str, text: &str, sidecar: Option<&Sidecar>) ->
                 expected: values[0].len() + 1,
             });
         }
+        line_of.push(line_no + 1);
         for (i, f) in fields.iter().enumerate() {
             let f = f.trim();
             if Some(i) == blow_col {
@@ -148,6 +154,9 @@ pub fn parse_csv_recording(name: &str, text: &str, sidecar: Option<&Sidecar>) ->
                     reason: format!("`{f}` is not a number"),
                 })?;
                 values[i].push(v);
+                if i == time_col {
+                    resolution_s = resolution_s.min(printed_resolution(f));
+                }
             }
         }
     }
@@ -178,14 +187,14 @@ pub fn parse_csv_recording(name: &str, text: &str, sidecar: Option<&Sidecar>) ->
                         .any(|s: &std::ops::Range<usize>| blow_ids[s.start] == blow_ids[start])
                     {
                         return Err(ModalError::Parse {
-                            line: start + 2,
+                            line: line_of[start],
                             field: "blow".into(),
                             reason: format!("blow {} is not contiguous", blow_ids[start]),
                         });
                     }
                     if blow_ids[start] < 1 {
                         return Err(ModalError::Parse {
-                            line: start + 2,
+                            line: line_of[start],
                             field: "blow".into(),
                             reason: "blow numbers start at 1".into(),
                         });
@@ -197,14 +206,15 @@ pub fn parse_csv_recording(name: &str, text: &str, sidecar: Option<&Sidecar>) ->
             segs
         }
     };
-    let dt = sampling_step(time, &segments)?;
-    let sample_rate_hz = 1.0 / dt;
+    let (sample_rate_hz, timing) =
+        fit_sample_rate(&names[time_col], time, resolution_s, &segments, |i| line_of[i])?;
     if let Some(stated) = sidecar.and_then(|s| s.sample_rate_hz) {
-        if (stated - sample_rate_hz).abs() > DT_TOLERANCE * stated {
+        if (stated - sample_rate_hz).abs() > STATED_RATE_TOLERANCE * stated {
             return Err(ModalError::SampleRateMismatch {
                 channel: format!("{name}:time_s"),
                 rate_hz: sample_rate_hz,
                 expected_hz: stated,
+                expected_from: "the sidecar".into(),
             });
         }
     }
@@ -249,50 +259,47 @@ pub fn parse_csv_recording(name: &str, text: &str, sidecar: Option<&Sidecar>) ->
         reference: sidecar.map(Sidecar::reference).unwrap_or_else(default_reference),
         responses,
         blows: blow_col.map(|_| segments),
+        timing: Some(timing),
     };
     rec.validate()?;
     rec.into_physical()
 }
 
-fn sampling_step(time: &[f64], segments: &[std::ops::Range<usize>]) -> Result<f64> {
-    let mut steps = Vec::with_capacity(time.len());
-    for s in segments {
-        for i in s.start + 1..s.end {
-            let dt = time[i] - time[i - 1];
-            if dt <= 0.0 {
-                return Err(ModalError::NonMonotonicTime {
-                    row: i + 2,
-                    time_s: time[i],
-                    prev_s: time[i - 1],
-                });
-            }
-            steps.push(dt);
+/// The fitted sample rate of a CSV recording from its `time_s` (and `blow`) columns alone.
+pub fn csv_sample_rate(text: &str) -> Result<f64> {
+    let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty());
+    let (_, header) = lines.next().ok_or(ModalError::MissingColumn {
+        column: "time_s".into(),
+    })?;
+    let names: Vec<&str> = header.trim_start_matches('\u{feff}').split(',').map(str::trim).collect();
+    let time_col = names.iter().position(|n| *n == "time_s").ok_or(ModalError::MissingColumn {
+        column: "time_s".into(),
+    })?;
+    let blow_col = names.iter().position(|n| *n == "blow");
+    let (mut time, mut line_of, mut segments) = (Vec::new(), Vec::new(), Vec::new());
+    let mut resolution_s = f64::INFINITY;
+    let mut last_blow = None;
+    for (line_no, line) in lines {
+        let fields: Vec<&str> = line.split(',').map(str::trim).collect();
+        let field = |i: usize| fields.get(i).copied().unwrap_or("");
+        let t: f64 = field(time_col).parse().map_err(|_| ModalError::Parse {
+            line: line_no + 1,
+            field: "time_s".into(),
+            reason: format!("`{}` is not a number", field(time_col)),
+        })?;
+        let blow = blow_col.map(|b| field(b).to_string());
+        if segments.is_empty() || blow != last_blow {
+            segments.push(time.len()..time.len());
+            last_blow = blow;
+        }
+        resolution_s = resolution_s.min(printed_resolution(field(time_col)));
+        time.push(t);
+        line_of.push(line_no + 1);
+        if let Some(s) = segments.last_mut() {
+            s.end = time.len();
         }
     }
-    if steps.is_empty() {
-        return Err(ModalError::UnequalLength {
-            channel: "time_s".into(),
-            len: 1,
-            expected: 2,
-        });
-    }
-    let mut sorted = steps.clone();
-    sorted.sort_by(f64::total_cmp);
-    let median = sorted[sorted.len() / 2];
-    let mut k = 0;
-    for s in segments {
-        for i in s.start + 1..s.end {
-            if (steps[k] - median).abs() > DT_TOLERANCE * median {
-                return Err(ModalError::IrregularTime {
-                    row: i + 2,
-                    dt_s: steps[k],
-                    expected_s: median,
-                });
-            }
-            k += 1;
-        }
-    }
-    Ok((time[segments[0].end - 1] - time[segments[0].start]) / (segments[0].len() - 1) as f64)
+    fit_sample_rate("time_s", &time, resolution_s, &segments, |i| line_of[i]).map(|(fs, _)| fs)
 }
 
 /// Writes a recording in SI units as CSV (with a `blow` column when segmented).

@@ -20,17 +20,36 @@ pub enum ModalError {
         expected: usize,
     },
     /// Time stamps go backwards or repeat.
-    #[error("time column is not increasing at row {row} ({time_s} s after {prev_s} s)")]
-    NonMonotonicTime { row: usize, time_s: f64, prev_s: f64 },
-    /// Time stamps are not equally spaced.
-    #[error("irregular sampling at row {row}: step {dt_s} s, expected {expected_s} s")]
-    IrregularTime { row: usize, dt_s: f64, expected_s: f64 },
+    #[error("channel `{channel}`: time goes backwards at row {row} ({time_s} s after {prev_s} s)")]
+    NonMonotonicTime {
+        channel: String,
+        row: usize,
+        time_s: f64,
+        prev_s: f64,
+    },
+    /// Time stamps jump by more than one sampling step (samples missing).
+    #[error("channel `{channel}`: time jumps at row {row} by {step_s} s, about {expected_s} s per sample")]
+    TimeGap {
+        channel: String,
+        row: usize,
+        step_s: f64,
+        expected_s: f64,
+    },
+    /// A time stamp is further off the fitted sample clock than its printed rounding explains.
+    #[error("channel `{channel}`: time stamp at row {row} is {off_s} s off the fitted sample clock, more than half the printed resolution {resolution_s} s")]
+    IrregularTime {
+        channel: String,
+        row: usize,
+        off_s: f64,
+        resolution_s: f64,
+    },
     /// Two recordings (or blows) of one test disagree on the sample rate.
-    #[error("sample rate of `{channel}` is {rate_hz} Hz, expected {expected_hz} Hz")]
+    #[error("sample rate of `{channel}` is {rate_hz} Hz, but {expected_hz} Hz in {expected_from}")]
     SampleRateMismatch {
         channel: String,
         rate_hz: f64,
         expected_hz: f64,
+        expected_from: String,
     },
     /// The force channel carries no signal.
     #[error("force channel `{channel}` is all zero")]
@@ -56,6 +75,15 @@ pub enum ModalError {
     /// A UFF record is malformed.
     #[error("UFF dataset {dataset} at line {line}: {reason}")]
     BadUff { dataset: u32, line: usize, reason: String },
+    /// A TDMS file ends inside a segment.
+    #[error("truncated TDMS segment {segment} at byte {byte}: {reason}")]
+    TruncatedTdms { segment: usize, byte: usize, reason: String },
+    /// A TDMS segment is malformed or holds what this reader does not convert.
+    #[error("TDMS segment {segment}: {reason}")]
+    BadTdms { segment: usize, reason: String },
+    /// A lab file's channels include no hammer channel.
+    #[error("no force channel among the channels `{found}` (expected a name starting with `force` or `hammer`)")]
+    NoForceChannel { found: String },
     /// The sensor sidecar is not valid TOML of the expected shape.
     #[error("sensor sidecar: {reason}")]
     Sidecar { reason: String },

@@ -6,7 +6,10 @@
 //!
 //! Ingest (each returns typed errors naming the channel, row or line):
 //! - [`csv::parse_csv_recording`]`(name, &str, Option<&Sidecar>) -> Recording`
-//!   (columns `blow`?, `time_s`, `force_n`|`force_v`, `acc_<point>_<axis>[_v|_g]`);
+//!   (columns `blow`?, `time_s`, `force_n`|`force_v`, `acc_<point>_<axis>[_v|_g]`;
+//!   sample rate fitted over all time stamps by [`timing::fit_sample_rate`]);
+//! - [`tdms::recording_from_tdms`]`(name, &[u8], Option<&Sidecar>)` (NI TDMS) and
+//!   [`lab::parse_lvm`]`(name, &str, Option<&Sidecar>)` (LabVIEW LVM);
 //!   [`sidecar::Sidecar::from_toml`] for the sensor sidecar. An MCAP reader
 //!   fills [`recording::Recording`] directly and calls
 //!   [`recording::Recording::into_physical`] for volts.
@@ -22,10 +25,12 @@
 //! [`frf::FrfData::converted`].
 //!
 //! Stage `modal_fit`: [`identify::identify`]`(&FrfData, &ModalFitParams) -> ModalFit`
-//! (stabilization diagram, physical poles chosen automatically, LSFD
-//! residues, synthesized FRFs); rows by [`identify::ModalFit::mode_rows`] and
-//! [`lsfd::LsfdResult::shape_rows`]; plots [`plot::stabilization_svg`] and
-//! [`plot::frf_comparison_svg`] (SVG `String`s); UFF output
+//! (stabilization diagram, pole clusters of [`clusters::cluster_poles`] with
+//! why each was kept or dropped, LSFD residues, synthesized FRFs); rows by
+//! [`identify::ModalFit::mode_rows`], [`identify::ModalFit::cluster_rows`],
+//! [`identify::ModalFit::mac_rows`] and [`lsfd::LsfdResult::shape_rows`]
+//! (positions: [`sidecar::sensor_rows`]); plots [`plot::stabilization_svg`] and
+//! [`plot::frf_comparison_svg`] (SVG `String`s, PNG by [`plot::png_from_svg`]); UFF output
 //! [`uff::write_frfs_uff58`] and [`uff::write_uff55`]; quick look
 //! [`quick::peak_pick`].
 //!
@@ -36,11 +41,13 @@
 //! orders 2-80). Synthetic tests: [`synth::synthesize`]`(&HammerTestSpec, seed)`.
 
 pub mod blows;
+pub mod clusters;
 pub mod csv;
 pub mod error;
 pub mod frf;
 pub mod frf_text;
 pub mod identify;
+pub mod lab;
 pub mod lscf;
 pub mod lsfd;
 pub mod plot;
@@ -49,6 +56,8 @@ pub mod recording;
 pub mod sidecar;
 pub mod stiffness;
 pub mod synth;
+pub mod tdms;
+pub mod timing;
 pub mod uff;
 
 use serde::{Deserialize, Serialize};
@@ -155,6 +164,16 @@ impl ModalParams {
             (0.0..=1.0).contains(&f.selection.min_persistence),
             "fit.selection.min_persistence",
             format!("{} is not in [0, 1]", f.selection.min_persistence),
+        );
+        check(
+            f.selection.cluster_zeta_rel > 0.0 && f.selection.cluster_mac > 0.0,
+            "fit.selection",
+            "cluster_zeta_rel and cluster_mac must be positive".into(),
+        );
+        check(
+            f.selection.duplicate_rel > 0.0 && f.selection.duplicate_mac > 0.0 && f.selection.duplicate_mac <= 1.0,
+            "fit.selection",
+            "duplicate_rel must be positive and duplicate_mac in (0, 1]".into(),
         );
         check(
             f.selection.zeta_max > 0.0,

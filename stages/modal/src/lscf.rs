@@ -79,6 +79,9 @@ pub struct StabilizationDiagram {
     pub orders: Vec<usize>,
     /// Poles with positive imaginary part and positive damping, all orders.
     pub poles: Vec<StabilizationPole>,
+    /// Shape of each pole over the outputs (x references), parallel to `poles`.
+    #[serde(skip)]
+    pub shapes: Vec<Vec<C64>>,
     /// Number of references (1: common-denominator LSCF).
     pub n_references: usize,
 }
@@ -183,20 +186,24 @@ pub fn lscf(
     }
     let f_hi = *h.freq_hz.last().expect("FrfMatrix has lines");
     let dt = 1.0 / (2.0 * f_hi);
-    let scale = {
-        let (s, c) = h
-            .rows
-            .iter()
-            .flatten()
-            .flatten()
-            .fold((0.0, 0usize), |(s, c), v| (s + v.norm_sqr(), c + 1));
-        let rms = (s / c as f64).sqrt();
-        if rms > 0.0 {
-            1.0 / rms
-        } else {
-            1.0
-        }
-    };
+    // Each output is scaled to unit RMS, so a mode that is weak in most
+    // channels weighs as much in the fit as one that is strong everywhere.
+    let scales: Vec<f64> = h
+        .rows
+        .iter()
+        .map(|row| {
+            let (s, c) = row
+                .iter()
+                .flatten()
+                .fold((0.0, 0usize), |(s, c), v| (s + v.norm_sqr(), c + 1));
+            let rms = (s / c.max(1) as f64).sqrt();
+            if rms > 0.0 {
+                1.0 / rms
+            } else {
+                1.0
+            }
+        })
+        .collect();
     let n_out = h.rows.len();
     let lags = nmax + 1;
     let mut r = vec![C64::new(0.0, 0.0); lags];
@@ -213,7 +220,7 @@ pub fn lscf(
             p *= w;
         }
         q.iter_mut().for_each(|v| *v = C64::new(0.0, 0.0));
-        for o in 0..n_out {
+        for (o, &scale) in scales.iter().enumerate() {
             for a in 0..m {
                 let ha = h.rows[o][a][f] * scale;
                 for d in 0..lags {
@@ -264,6 +271,7 @@ pub fn lscf(
     let mut p = DMatrix::<f64>::zeros(nb * m, nb * m);
     let mut orders = Vec::new();
     let mut poles: Vec<StabilizationPole> = Vec::new();
+    let mut shapes: Vec<Vec<C64>> = Vec::new();
     let mut previous: Vec<StabilizationPole> = Vec::new();
     for n in 0..=nmax {
         for go in &g {
@@ -293,22 +301,55 @@ pub fn lscf(
             }
         }
         let eig: DVector<C64> = comp.complex_eigenvalues();
-        let mut current: Vec<StabilizationPole> = eig
+        // Numerator coefficients beta_o = -R_n^-1 S_o [alpha; I] give each pole's
+        // shape B_o(z) over the outputs (up to a factor common to all outputs).
+        let mut theta = DMatrix::<f64>::zeros(size, m);
+        theta.view_mut((0, 0), (na, m)).copy_from(&alpha);
+        for a in 0..m {
+            theta[(na + a, a)] = 1.0;
+        }
+        let l_n = l.view((0, 0), (n + 1, n + 1)).into_owned();
+        let betas: Vec<DMatrix<f64>> = g
             .iter()
-            .filter(|z| z.norm() > 0.0)
-            .map(|z| z.ln() / dt + C64::new(added_decay_per_s, 0.0))
-            .filter(|lam| lam.im > 0.0 && lam.re < 0.0)
-            .map(|lam| StabilizationPole {
-                order: n,
-                lambda_re: lam.re,
-                lambda_im: lam.im,
-                freq_hz: lam.norm() / (2.0 * std::f64::consts::PI),
-                zeta: -lam.re / lam.norm(),
-                status: PoleStatus::New,
+            .map(|go| {
+                let gt = go.view((0, 0), (n + 1, size)) * &theta;
+                -l_n.tr_solve_lower_triangular(&gt)
+                    .expect("Cholesky factor has a positive diagonal")
             })
             .collect();
-        current.sort_by(|a, b| a.freq_hz.total_cmp(&b.freq_hz));
-        for c in &mut current {
+        let mut current: Vec<(StabilizationPole, Vec<C64>)> = eig
+            .iter()
+            .filter(|z| z.norm() > 0.0)
+            .filter_map(|z| {
+                let lam = z.ln() / dt + C64::new(added_decay_per_s, 0.0);
+                (lam.im > 0.0 && lam.re < 0.0).then_some((*z, lam))
+            })
+            .map(|(z, lam)| {
+                let mut shape = Vec::with_capacity(n_out * m);
+                for (beta, scale) in betas.iter().zip(&scales) {
+                    for a in 0..m {
+                        let mut v = C64::new(0.0, 0.0);
+                        for j in (0..=n).rev() {
+                            v = v * z + beta[(j, a)];
+                        }
+                        shape.push(v / *scale);
+                    }
+                }
+                (
+                    StabilizationPole {
+                        order: n,
+                        lambda_re: lam.re,
+                        lambda_im: lam.im,
+                        freq_hz: lam.norm() / (2.0 * std::f64::consts::PI),
+                        zeta: -lam.re / lam.norm(),
+                        status: PoleStatus::New,
+                    },
+                    shape,
+                )
+            })
+            .collect();
+        current.sort_by(|a, b| a.0.freq_hz.total_cmp(&b.0.freq_hz));
+        for (c, _) in &mut current {
             let near = previous
                 .iter()
                 .min_by(|a, b| (a.freq_hz - c.freq_hz).abs().total_cmp(&(b.freq_hz - c.freq_hz).abs()));
@@ -323,43 +364,19 @@ pub fn lscf(
             }
         }
         orders.push(n);
-        poles.extend_from_slice(&current);
-        previous = current;
+        previous = current.iter().map(|(p, _)| *p).collect();
+        for (p, shape) in current {
+            poles.push(p);
+            shapes.push(shape);
+        }
     }
     Ok(StabilizationDiagram {
         band_hz: (h.freq_hz[0], f_hi),
         orders,
         poles,
+        shapes,
         n_references: m,
     })
-}
-
-/// Parameters of the automatic choice of physical poles.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct SelectionParams {
-    /// Stable poles closer than this relative frequency gap join one cluster.
-    pub cluster_rel: f64,
-    /// A physical pole is stable in at least this many orders.
-    pub min_stable_orders: usize,
-    /// ... and in at least this fraction of the orders from its first stable appearance on.
-    pub min_persistence: f64,
-    /// Largest damping ratio accepted as physical.
-    pub zeta_max: f64,
-    /// Poles within this relative distance of a band edge are discarded.
-    pub edge_rel: f64,
-}
-
-impl Default for SelectionParams {
-    fn default() -> Self {
-        SelectionParams {
-            cluster_rel: 0.005,
-            min_stable_orders: 10,
-            min_persistence: 0.5,
-            zeta_max: 0.3,
-            edge_rel: 0.01,
-        }
-    }
 }
 
 /// A physical pole chosen from the stabilization diagram.
@@ -389,74 +406,5 @@ impl SelectedPole {
             zeta: -lambda.re / lambda.norm(),
             ..*self
         }
-    }
-}
-
-/// Picks the physical poles with no hint of where the modes are: stable
-/// poles are clustered by frequency; a cluster is physical when it is stable
-/// in enough orders and, once it has appeared, stays stable in most higher
-/// orders (noise poles come and go). Each is represented by the median
-/// frequency and damping of its members from the upper half of its orders.
-pub fn select_poles(diagram: &StabilizationDiagram, params: &SelectionParams) -> Vec<SelectedPole> {
-    let (lo, hi) = diagram.band_hz;
-    let mut stable: Vec<&StabilizationPole> = diagram
-        .poles
-        .iter()
-        .filter(|p| p.status == PoleStatus::Stable && p.zeta < params.zeta_max)
-        .filter(|p| p.freq_hz > lo * (1.0 + params.edge_rel) && p.freq_hz < hi * (1.0 - params.edge_rel))
-        .collect();
-    stable.sort_by(|a, b| a.freq_hz.total_cmp(&b.freq_hz));
-    let mut clusters: Vec<Vec<&StabilizationPole>> = Vec::new();
-    for p in stable {
-        match clusters.last_mut() {
-            Some(c)
-                if p.freq_hz - c.last().expect("clusters are never empty").freq_hz
-                    <= params.cluster_rel * p.freq_hz =>
-            {
-                c.push(p)
-            }
-            _ => clusters.push(vec![p]),
-        }
-    }
-    let mut out = Vec::new();
-    for c in clusters {
-        let centre = median(c.iter().map(|p| p.freq_hz).collect());
-        let mut per_order: Vec<&StabilizationPole> = Vec::new();
-        for p in &c {
-            match per_order.iter_mut().find(|q| q.order == p.order) {
-                Some(q) => {
-                    if (p.freq_hz - centre).abs() < (q.freq_hz - centre).abs() {
-                        *q = p;
-                    }
-                }
-                None => per_order.push(p),
-            }
-        }
-        per_order.sort_by_key(|p| p.order);
-        let n_stable = per_order.len();
-        let first = per_order[0].order;
-        let possible = diagram.orders.iter().filter(|&&o| o >= first).count().max(1);
-        let stability = n_stable as f64 / possible as f64;
-        if n_stable < params.min_stable_orders || stability < params.min_persistence {
-            continue;
-        }
-        let upper = &per_order[per_order.len() / 2..];
-        out.push(SelectedPole {
-            freq_hz: median(upper.iter().map(|p| p.freq_hz).collect()),
-            zeta: median(upper.iter().map(|p| p.zeta).collect()),
-            stability,
-            n_stable,
-        });
-    }
-    out
-}
-
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
     }
 }

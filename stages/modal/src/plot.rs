@@ -1,15 +1,53 @@
 //! SVG plots of the identification with plotters' SVG backend (no system
 //! fonts: the backend writes text elements and sizes them with plotters'
 //! built-in estimate): the stabilization diagram (poles per model order,
-//! marked new / frequency-stable / stable, chosen modes as vertical lines,
+//! marked new / frequency-stable / stable, the pole clusters ringed green
+//! when kept and orange when dropped, chosen modes as vertical lines,
 //! summed FRF magnitude behind it) and measured vs synthesized FRF
-//! magnitude. Functions return the SVG as a `String`; writing is the caller's.
+//! magnitude. Functions return the SVG as a `String`; [`png_from_svg`]
+//! rasterises one with resvg and the embedded DejaVu Sans, so PNGs look
+//! the same on every machine. Writing is the caller's.
 
 use plotters::prelude::*;
 
+use std::sync::{Arc, OnceLock};
+
+use crate::clusters::{ClusterVerdict, PoleCluster};
 use crate::error::{ModalError, Result};
 use crate::frf::FrfData;
 use crate::lscf::{PoleStatus, SelectedPole, StabilizationDiagram};
+
+/// DejaVu Sans (Bitstream Vera licence, `assets/DejaVuSans-LICENSE.txt`), the only font of the PNGs.
+static FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
+
+fn font_db() -> Arc<resvg::usvg::fontdb::Database> {
+    static DB: OnceLock<Arc<resvg::usvg::fontdb::Database>> = OnceLock::new();
+    DB.get_or_init(|| {
+        let mut db = resvg::usvg::fontdb::Database::new();
+        db.load_font_data(FONT.to_vec());
+        db.set_sans_serif_family("DejaVu Sans");
+        db.set_serif_family("DejaVu Sans");
+        db.set_monospace_family("DejaVu Sans");
+        Arc::new(db)
+    })
+    .clone()
+}
+
+/// Rasterises an SVG of this module to PNG bytes (same pixel size).
+pub fn png_from_svg(plot: &str, svg: &str) -> Result<Vec<u8>> {
+    let err = plot_err(plot);
+    let options = resvg::usvg::Options {
+        font_family: "DejaVu Sans".into(),
+        fontdb: font_db(),
+        ..Default::default()
+    };
+    let tree = resvg::usvg::Tree::from_str(svg, &options).map_err(|e| err(e.to_string()))?;
+    let size = tree.size().to_int_size();
+    let mut pixmap = resvg::tiny_skia::Pixmap::new(size.width(), size.height())
+        .ok_or_else(|| err(format!("{}x{} is not a drawable size", size.width(), size.height())))?;
+    resvg::render(&tree, resvg::tiny_skia::Transform::default(), &mut pixmap.as_mut());
+    pixmap.encode_png().map_err(|e| err(e.to_string()))
+}
 
 fn plot_err(plot: &str) -> impl Fn(String) -> ModalError + '_ {
     move |reason| ModalError::Plot {
@@ -18,10 +56,11 @@ fn plot_err(plot: &str) -> impl Fn(String) -> ModalError + '_ {
     }
 }
 
-/// Stabilization diagram as SVG; `frfs` adds the normalised summed |H| (log scale) behind the poles.
+/// Stabilization diagram as SVG with the pole clusters ringed; `frfs` adds the normalised summed |H| (log scale) behind the poles.
 pub fn stabilization_svg(
     diagram: &StabilizationDiagram,
     modes: &[SelectedPole],
+    clusters: &[PoleCluster],
     frfs: Option<&FrfData>,
 ) -> Result<String> {
     let err = plot_err("stabilization");
@@ -95,6 +134,24 @@ pub fn stabilization_svg(
             .map_err(|e| err(e.to_string()))?
             .label("stable frequency and damping")
             .legend(|(x, y)| Circle::new((x, y), 3, RED.filled()));
+        let ring = |kept: bool| {
+            clusters
+                .iter()
+                .filter(move |c| (c.verdict == ClusterVerdict::Kept) == kept && c.n_poles >= 3)
+                .flat_map(|c| c.points.iter().map(|&(o, f)| (f, o as f64)))
+                .filter(|&(f, _)| f >= lo && f <= hi)
+        };
+        let orange = RGBColor(230, 140, 0);
+        chart
+            .draw_series(ring(false).map(|c| Circle::new(c, 4, orange.stroke_width(1))))
+            .map_err(|e| err(e.to_string()))?
+            .label("cluster dropped (pole_clusters.reason)")
+            .legend(move |(x, y)| Circle::new((x, y), 4, orange.stroke_width(1)));
+        chart
+            .draw_series(ring(true).map(|c| Circle::new(c, 4, GREEN.stroke_width(2))))
+            .map_err(|e| err(e.to_string()))?
+            .label("cluster kept as a mode")
+            .legend(|(x, y)| Circle::new((x, y), 4, GREEN.stroke_width(2)));
         chart
             .configure_series_labels()
             .background_style(WHITE.mix(0.8))

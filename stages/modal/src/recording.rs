@@ -10,6 +10,7 @@ use std::ops::Range;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{ModalError, Result};
+use crate::timing::{same_rate, Timing};
 
 /// Standard gravity, for sensors calibrated in g.
 pub const STANDARD_GRAVITY_M_S2: f64 = 9.806_65;
@@ -157,6 +158,8 @@ pub struct Recording {
     pub responses: Vec<ResponseChannel>,
     /// Sample ranges of the blows when the source segmented them; `None` for one continuous record.
     pub blows: Option<Vec<Range<usize>>>,
+    /// The sample clock fitted to printed time stamps; `None` when the source states a rate instead.
+    pub timing: Option<Timing>,
 }
 
 impl Recording {
@@ -266,17 +269,18 @@ fn to_physical(c: &mut Channel, name: &str, is_force: bool) -> Result<()> {
     Ok(())
 }
 
-/// Checks that all recordings of one test share one sample rate.
+/// Checks that all recordings of one test share one sample rate (within `timing::RATE_REL_TOL`).
 pub fn check_same_sample_rate(recordings: &[Recording]) -> Result<()> {
     let Some(first) = recordings.first() else {
         return Ok(());
     };
     for r in &recordings[1..] {
-        if (r.sample_rate_hz - first.sample_rate_hz).abs() > 1e-9 * first.sample_rate_hz {
+        if !same_rate(r.sample_rate_hz, first.sample_rate_hz) {
             return Err(ModalError::SampleRateMismatch {
                 channel: format!("{}:{}", r.name, r.force.name),
                 rate_hz: r.sample_rate_hz,
                 expected_hz: first.sample_rate_hz,
+                expected_from: first.name.clone(),
             });
         }
     }

@@ -130,3 +130,29 @@ impl Sidecar {
 pub fn default_reference() -> ChannelId {
     ChannelId::new("ref", Axis::Z)
 }
+
+/// Where one response channel sits and what it senses: a row of `sensors.parquet`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SensorRow {
+    /// Channel id.
+    pub channel: ChannelId,
+    /// Position of its point, metres (`None` when the sidecar does not list it).
+    pub position_m: Option<[f64; 3]>,
+    /// Unit sensing direction in the structure's frame.
+    pub direction: [f64; 3],
+    /// Sensitivity the samples were converted with, mV per unit (`None`: recorded in physical units).
+    pub sensitivity_mv_per_unit: Option<f64>,
+}
+
+/// The sensor rows of `channels` (with their sensitivities), positioned by `sidecar` when there is one.
+pub fn sensor_rows(channels: &[(ChannelId, Option<f64>)], sidecar: Option<&Sidecar>) -> Vec<SensorRow> {
+    channels
+        .iter()
+        .map(|(id, sens)| SensorRow {
+            channel: id.clone(),
+            position_m: sidecar.and_then(|s| s.position_m(&id.point)),
+            direction: sidecar.map_or_else(|| id.axis.unit_vector(), |s| s.direction(id)),
+            sensitivity_mv_per_unit: *sens,
+        })
+        .collect()
+}

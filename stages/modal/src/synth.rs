@@ -384,5 +384,75 @@ pub fn synthesize(spec: &HammerTestSpec, seed: u64) -> Recording {
             })
             .collect(),
         blows: spec.continuous_gap.is_none().then_some(ranges),
+        timing: None,
+    }
+}
+
+/// Frequencies (Hz) and damping ratios of [`hard_model`] before its seeded
+/// jitter: a mode, a weak mode about 25 % below its neighbour in peak
+/// response, three modes within 7 % (1-2 % damping), a last mode.
+pub const HARD_FREQ_HZ: [f64; 6] = [19.0, 27.0, 44.0, 45.5, 47.0, 71.0];
+/// Damping ratios of [`HARD_FREQ_HZ`].
+pub const HARD_ZETA: [f64; 6] = [0.02, 0.015, 0.012, 0.018, 0.015, 0.025];
+
+/// A structure with the cases that defeat simple pole picking, drawn from
+/// `seed`: the Viper's 33 channels, frequencies of [`HARD_FREQ_HZ`] moved by
+/// up to +-1 % (the triple keeps its spacing within 7 %), mode 2 visible in
+/// only 4 channels (elsewhere 5 % of a normal shape) and 25 % weaker at the
+/// hammer, random shapes elsewhere.
+pub fn hard_model(seed: u64) -> ModalModel {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x6861_7264);
+    let base = viper_s650_model(seed);
+    let n = base.responses.len();
+    let shift = 1.0 + 0.01 * (2.0 * rng.random::<f64>() - 1.0);
+    let strong: Vec<usize> = (0..4).map(|_| rng.random_range(0..n)).collect();
+    let modes = HARD_FREQ_HZ
+        .iter()
+        .zip(HARD_ZETA)
+        .enumerate()
+        .map(|(r, (&f, z))| {
+            let jitter = if (2..5).contains(&r) {
+                shift
+            } else {
+                1.0 + 0.01 * (2.0 * rng.random::<f64>() - 1.0)
+            };
+            let shape: Vec<f64> = (0..n)
+                .map(|c| {
+                    let g = 0.3 * gaussian(&mut rng);
+                    if r == 1 && !strong.contains(&c) {
+                        0.05 * g
+                    } else {
+                        g
+                    }
+                })
+                .collect();
+            ModeSpec {
+                freq_hz: f * jitter,
+                zeta: z,
+                shape,
+                input_shape: match r {
+                    1 => 0.3,
+                    r if r % 2 == 0 => 0.4,
+                    _ => -0.4,
+                },
+            }
+        })
+        .collect();
+    ModalModel {
+        responses: base.responses,
+        reference: base.reference,
+        modes,
+    }
+}
+
+impl HammerTestSpec {
+    /// The Viper's acquisition (1024 Hz, 2048 samples: 0.5 Hz lines, 3 blows) on [`hard_model`].
+    pub fn hard(seed: u64, snr_db: f64) -> HammerTestSpec {
+        HammerTestSpec {
+            name: "hard".into(),
+            model: hard_model(seed),
+            snr_db: Some(snr_db),
+            ..HammerTestSpec::viper_default(seed)
+        }
     }
 }

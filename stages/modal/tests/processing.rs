@@ -7,7 +7,7 @@ use spindle_modal::blows::BlowRejection;
 use spindle_modal::csv::{parse_csv_recording, write_csv_recording};
 use spindle_modal::frf::{compute_frfs, Estimator, FrfChannel, FrfData, FrfKind, FrfParams};
 use spindle_modal::identify::{identify, ModalFitParams};
-use spindle_modal::plot::{frf_comparison_svg, stabilization_svg};
+use spindle_modal::plot::{frf_comparison_svg, png_from_svg, stabilization_svg};
 use spindle_modal::quick::peak_pick;
 use spindle_modal::recording::check_same_sample_rate;
 use spindle_modal::sidecar::Sidecar;
@@ -287,8 +287,14 @@ fn stabilization_and_frf_plots_are_svg() {
     let rec = synthesize(&HammerTestSpec::viper_default(25), 25);
     let frfs = compute_frfs(&rec, &FrfParams::default()).unwrap().frfs;
     let fit = identify(&frfs, &ModalFitParams::default()).unwrap();
-    let svg = stabilization_svg(&fit.diagram, &fit.modes, Some(&frfs)).unwrap();
+    let svg = stabilization_svg(&fit.diagram, &fit.modes, &fit.clusters, Some(&frfs)).unwrap();
     assert!(svg.starts_with("<svg") && svg.contains("Stabilization diagram") && svg.contains("<circle"));
+    assert!(svg.contains("cluster kept as a mode"), "clusters are in the legend");
+    let png = png_from_svg("stabilization", &svg).unwrap();
+    assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+    // IHDR width and height: the PNG has the SVG's pixel size.
+    assert_eq!(u32::from_be_bytes(png[16..20].try_into().unwrap()), 900);
+    assert_eq!(u32::from_be_bytes(png[20..24].try_into().unwrap()), 560);
     let stable = fit
         .diagram
         .poles

@@ -6,7 +6,8 @@ use proptest::prelude::*;
 use spindle_modal::csv::{parse_csv_recording, write_csv_recording};
 use spindle_modal::frf::{FrfChannel, FrfData, FrfKind, C64};
 use spindle_modal::frf_text::parse_frf_text;
-use spindle_modal::lscf::{lscf, select_poles, FrfMatrix, SelectionParams, StabilityTolerances};
+use spindle_modal::clusters::{select_poles, SelectionParams};
+use spindle_modal::lscf::{lscf, FrfMatrix, StabilityTolerances};
 use spindle_modal::lsfd::mac;
 use spindle_modal::recording::{Channel, Recording, ResponseChannel, SignalUnit};
 use spindle_modal::synth::{ModalModel, ModeSpec};
@@ -68,6 +69,7 @@ proptest! {
             reference: ChannelId::new("ref", Axis::Z),
             responses: vec![ResponseChannel { id: ChannelId::new("tool_tip", Axis::Y), channel: Channel { name: "acc_tool_tip_y".into(), unit: SignalUnit::MetrePerSecond2, sensitivity_mv_per_unit: None, samples: force.iter().map(|v| v * gain).collect() } }],
             blows: Some(vec![0..n / 2, n / 2..n]),
+            timing: None,
         };
         let back = parse_csv_recording("r", &write_csv_recording(&rec), None).unwrap();
         prop_assert_eq!(&back.blows, &rec.blows);
@@ -121,8 +123,9 @@ proptest! {
             added_decay_per_s: 0.0,
             force_autospectrum: None,
         };
-        let d = lscf(&FrfMatrix::from_frfs(&data, (0.25, 100.0)).unwrap(), 2, 24, 0.0, &StabilityTolerances::default()).unwrap();
-        let sel = select_poles(&d, &SelectionParams::default());
+        let h = FrfMatrix::from_frfs(&data, (0.25, 100.0)).unwrap();
+        let d = lscf(&h, 2, 24, 0.0, &StabilityTolerances::default()).unwrap();
+        let sel = select_poles(&d, &h, &SelectionParams::default());
         prop_assert_eq!(sel.len(), 1, "{:?}", sel);
         prop_assert!((sel[0].freq_hz - f).abs() / f < 1e-4);
         prop_assert!((sel[0].zeta - zeta).abs() / zeta < 1e-2);

@@ -2,7 +2,8 @@
 //! item per recording file. Time data (CSV, MCAP, UFF 58 time series) goes
 //! through blow detection, windows and H1/H2/Hv averaging; measured FRFs
 //! (UFF 58 FRFs, text exports) pass through as rows so `modal_fit` fits them
-//! too. Every blow's fate goes to the `blows` table. All time-data files of
+//! too. Every blow's fate goes to the `blows` table, every response
+//! channel's position and direction (sensor sidecar) to `sensors`. All time-data files of
 //! one input form one test and must share one sample rate: a file that
 //! disagrees with the first one fails on its own.
 
@@ -16,6 +17,9 @@ use crate::registry::{
 };
 use arrow::array::{ArrayRef, BooleanArray, Float64Array, Int64Array, RecordBatch, StringArray};
 use spindle_modal::blows::{BlowRejection, BlowReport};
+use spindle_modal::sidecar::{sensor_rows, SensorRow};
+use spindle_modal::timing::{same_rate, RATE_REL_TOL};
+use spindle_modal::ChannelId;
 use spindle_modal::{compute_frfs, FrfData, FrfKind, FrfParams};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -42,7 +46,7 @@ impl StageKind for Frf {
         INPUTS
     }
     fn outputs(&self) -> &'static [&'static str] {
-        &["frf", "blows"]
+        &["frf", "blows", "sensors"]
     }
     fn params_schema(&self) -> serde_json::Value {
         schema_of::<FrfStageParams>()
@@ -118,7 +122,7 @@ pub fn prepare_files(files: &[PathBuf], test: &str, params: FrfParams) -> Result
         }
         let mut fp = Fingerprint::new().bytes(recording.as_bytes()).bytes(&bytes);
         let side = ingest::sidecar_path(path);
-        if ingest::format_of(path) == Some(Format::Csv) && side.is_file() {
+        if ingest::format_of(path).is_some_and(Format::has_sidecar) && side.is_file() {
             fp = fp.path(&side)?;
         }
         if let Some((r, _)) = &expected {
@@ -146,23 +150,46 @@ impl PreparedStage for FrfPrepared {
         let job = &self.jobs[index];
         let bytes = ingest::read_bytes(&job.path)?;
         let origin = job.path.display();
-        let (frfs, blows) = match ingest::load(&job.path, &job.recording, &bytes)? {
+        let sidecar = if ingest::format_of(&job.path).is_some_and(Format::has_sidecar) {
+            ingest::read_sidecar(&job.path)?
+        } else {
+            None
+        };
+        let (frfs, blows, rate, channels) = match ingest::load(&job.path, &job.recording, &bytes)? {
             Loaded::Time(rec) => {
                 if let Some((rate, first)) = &job.expected_rate {
-                    if (rec.sample_rate_hz - rate).abs() > 1e-6 * rate {
+                    if !same_rate(rec.sample_rate_hz, *rate) {
                         return Err(format!(
-                            "{origin}: sample rate {} Hz differs from {rate} Hz of {first} (the files of one test share one rate)",
+                            "{origin}: sample rate {} Hz differs from {rate} Hz of {first} by more than {RATE_REL_TOL:e} (the files of one test share one rate)",
                             rec.sample_rate_hz
                         ));
                     }
                 }
                 let r = compute_frfs(&rec, &self.params).map_err(|e| format!("{origin}: {e}"))?;
-                (r.frfs, r.blows)
+                let channels = rec
+                    .responses
+                    .iter()
+                    .map(|r| (r.id.clone(), r.channel.sensitivity_mv_per_unit))
+                    .collect();
+                (r.frfs, r.blows, rec.sample_rate_hz, channels)
             }
-            Loaded::Measured(frfs) => (frfs, Vec::new()),
+            Loaded::Measured(frfs) => {
+                let mut channels: Vec<(ChannelId, Option<f64>)> = Vec::new();
+                for c in &frfs.channels {
+                    if !channels.iter().any(|(id, _)| id == &c.response) {
+                        channels.push((c.response.clone(), None));
+                    }
+                }
+                (frfs, Vec::new(), f64::NAN, channels)
+            }
         };
+        let sensors = sensor_rows(&channels, sidecar.as_ref());
         Ok(ItemOutput {
-            tables: vec![frf_batch(&job.recording, &frfs)?, blows_batch(&job.recording, &blows)?],
+            tables: vec![
+                frf_batch(&job.recording, &frfs)?,
+                blows_batch(&job.recording, rate, &blows)?,
+                sensors_batch(&job.recording, &sensors)?,
+            ],
             errors: Vec::new(),
             files: Vec::new(),
         })
@@ -223,7 +250,7 @@ fn rejection_text(r: &BlowRejection) -> String {
 }
 
 /// Rows of the `blows` table.
-pub fn blows_batch(recording: &str, blows: &[BlowReport]) -> Result<RecordBatch, String> {
+pub fn blows_batch(recording: &str, sample_rate_hz: f64, blows: &[BlowReport]) -> Result<RecordBatch, String> {
     let n = blows.len();
     let columns: Vec<ArrayRef> = vec![
         Arc::new(StringArray::from(vec![recording; n])),
@@ -244,6 +271,29 @@ pub fn blows_batch(recording: &str, blows: &[BlowReport]) -> Result<RecordBatch,
                 .map(|b| b.rejection.as_ref().map(rejection_text))
                 .collect::<Vec<_>>(),
         )),
+        Arc::new(Float64Array::from(vec![sample_rate_hz; n])),
+        Arc::new(Float64Array::from_iter(blows.iter().map(|b| b.time_jitter_s))),
+        Arc::new(Float64Array::from_iter(blows.iter().map(|b| b.time_resolution_s))),
     ];
     batch("blows", columns)
+}
+
+/// Rows of the `sensors` table.
+pub fn sensors_batch(recording: &str, rows: &[SensorRow]) -> Result<RecordBatch, String> {
+    let n = rows.len();
+    let pos = |k: usize| Float64Array::from_iter(rows.iter().map(|r| r.position_m.map(|p| p[k])));
+    let dir = |k: usize| Float64Array::from_iter_values(rows.iter().map(|r| r.direction[k]));
+    let columns: Vec<ArrayRef> = vec![
+        Arc::new(StringArray::from(vec![recording; n])),
+        Arc::new(StringArray::from_iter_values(rows.iter().map(|r| r.channel.to_string()))),
+        Arc::new(StringArray::from_iter_values(rows.iter().map(|r| r.channel.point.to_string()))),
+        Arc::new(pos(0)),
+        Arc::new(pos(1)),
+        Arc::new(pos(2)),
+        Arc::new(dir(0)),
+        Arc::new(dir(1)),
+        Arc::new(dir(2)),
+        Arc::new(Float64Array::from_iter(rows.iter().map(|r| r.sensitivity_mv_per_unit))),
+    ];
+    batch("sensors", columns)
 }

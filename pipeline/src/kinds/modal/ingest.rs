@@ -1,8 +1,9 @@
 //! Reading hammer-test files for the modal stages (thesis 5.2.1): CSV
 //! recordings with their optional sidecar (`<stem>.toml` next to the CSV),
 //! MCAP recordings of `spindle.modal.Samples` messages (one channel per
-//! sensor, one message per blow), UFF 58/58b (time series or FRFs) and
-//! plain-text FRF exports, each optionally gzip-compressed (`.gz`). The
+//! sensor, one message per blow), UFF 58/58b (time series or FRFs),
+//! plain-text FRF exports, NI TDMS and LabVIEW LVM (with an optional
+//! `<stem>.toml` sidecar like CSV), each optionally gzip-compressed (`.gz`). The
 //! parsing itself is the `spindle-modal` crate's; this module owns the file
 //! IO, the MCAP mapping and the messages that name the file.
 
@@ -29,6 +30,17 @@ pub enum Format {
     Uff,
     /// Plain-text FRF export (frequency, real, imaginary).
     Text,
+    /// NI TDMS time data (one group per blow).
+    Tdms,
+    /// LabVIEW Measurement text (one segment per blow).
+    Lvm,
+}
+
+impl Format {
+    /// Whether the format's time data may have a `<stem>.toml` sensor sidecar.
+    pub fn has_sidecar(self) -> bool {
+        matches!(self, Format::Csv | Format::Tdms | Format::Lvm)
+    }
 }
 
 /// What a file holds once read.
@@ -61,6 +73,8 @@ pub fn format_of(path: &Path) -> Option<Format> {
         "mcap" => Some(Format::Mcap),
         "uff" | "unv" => Some(Format::Uff),
         "txt" => Some(Format::Text),
+        "tdms" => Some(Format::Tdms),
+        "lvm" => Some(Format::Lvm),
         _ => None,
     }
 }
@@ -72,6 +86,8 @@ pub fn format_named(name: &str) -> Option<Format> {
         "mcap" => Some(Format::Mcap),
         "uff" => Some(Format::Uff),
         "txt" => Some(Format::Text),
+        "tdms" => Some(Format::Tdms),
+        "lvm" => Some(Format::Lvm),
         _ => None,
     }
 }
@@ -84,7 +100,7 @@ pub fn recording_files(path: &Path, only: Option<Format>) -> Result<Vec<PathBuf>
     if !path.is_dir() {
         if format_of(path).is_none() {
             return Err(format!(
-                "{}: not a recording (expected .csv, .mcap, .uff, .unv or .txt, optionally .gz)",
+                "{}: not a recording (expected .csv, .mcap, .uff, .unv, .txt, .tdms or .lvm, optionally .gz)",
                 path.display()
             ));
         }
@@ -96,7 +112,7 @@ pub fn recording_files(path: &Path, only: Option<Format>) -> Result<Vec<PathBuf>
     files.sort();
     if files.is_empty() {
         return Err(format!(
-            "{}: no recording files (.csv, .mcap, .uff, .unv, .txt) in this folder",
+            "{}: no recording files (.csv, .mcap, .uff, .unv, .txt, .tdms, .lvm) in this folder",
             path.display()
         ));
     }
@@ -134,33 +150,16 @@ pub fn read_sidecar(path: &Path) -> Result<Option<Sidecar>, String> {
         .map_err(|e| format!("{}: {e}", side.display()))
 }
 
-/// The sample rate a time-data file states, read cheaply (sidecar or the
-/// first two time stamps of a CSV, the first message of an MCAP, the first
+/// The sample rate a time-data file states (the least-squares fit over a
+/// CSV's time stamps, else its sidecar; the first message of an MCAP, the first
 /// time series of a UFF file); `None` for FRF files and when the file is too malformed to say (its full read
 /// then reports the problem).
 pub fn stated_sample_rate(path: &Path, bytes: &[u8]) -> Option<f64> {
     match format_of(path)? {
-        Format::Csv => {
-            if let Ok(Some(s)) = read_sidecar(path) {
-                if let Some(fs) = s.sample_rate_hz {
-                    return Some(fs);
-                }
-            }
-            let text = std::str::from_utf8(bytes).ok()?;
-            let mut lines = text.lines().filter(|l| !l.trim().is_empty());
-            let header: Vec<&str> = lines
-                .next()?
-                .trim_start_matches('\u{feff}')
-                .split(',')
-                .map(str::trim)
-                .collect();
-            let t = header.iter().position(|h| *h == "time_s")?;
-            let mut times = lines
-                .take(2)
-                .map(|l| l.split(',').nth(t).and_then(|v| v.trim().parse::<f64>().ok()));
-            let (a, b) = (times.next()??, times.next()??);
-            (b > a).then(|| 1.0 / (b - a))
-        }
+        Format::Csv => std::str::from_utf8(bytes)
+            .ok()
+            .and_then(|t| spindle_modal::csv::csv_sample_rate(t).ok())
+            .or_else(|| read_sidecar(path).ok().flatten()?.sample_rate_hz),
         Format::Mcap => {
             let messages = read_messages("", bytes).ok()?;
             let m = messages.iter().find(|m| m.schema == SAMPLES_SCHEMA_NAME)?;
@@ -176,6 +175,10 @@ pub fn stated_sample_rate(path: &Path, bytes: &[u8]) -> Option<f64> {
             _ => None,
         }),
         Format::Text => None,
+        Format::Tdms | Format::Lvm => match load(path, "", bytes) {
+            Ok(Loaded::Time(rec)) => Some(rec.sample_rate_hz),
+            _ => None,
+        },
     }
 }
 
@@ -193,6 +196,19 @@ pub fn load(path: &Path, name: &str, bytes: &[u8]) -> Result<Loaded, String> {
                 .map_err(at)
         }
         Format::Mcap => recording_from_mcap(&origin, name, bytes).map(Loaded::Time),
+        Format::Tdms => {
+            let sidecar = read_sidecar(path)?;
+            spindle_modal::tdms::recording_from_tdms(name, bytes, sidecar.as_ref())
+                .map(Loaded::Time)
+                .map_err(at)
+        }
+        Format::Lvm => {
+            let sidecar = read_sidecar(path)?;
+            let text = std::str::from_utf8(bytes).map_err(|_| format!("{origin}: not UTF-8 text"))?;
+            spindle_modal::lab::parse_lvm(name, text, sidecar.as_ref())
+                .map(Loaded::Time)
+                .map_err(at)
+        }
         Format::Uff => {
             let datasets: Vec<_> = parse_uff(bytes)
                 .map_err(at)?
@@ -288,7 +304,7 @@ pub fn recording_from_mcap(origin: &str, name: &str, bytes: &[u8]) -> Result<Rec
         let first = &blocks[0];
         for b in &blocks {
             match &rate {
-                Some((r, _)) if (b.sample_rate_hz - r).abs() > 1e-9 * r => {
+                Some((r, _)) if !spindle_modal::timing::same_rate(b.sample_rate_hz, *r) => {
                     return Err(format!(
                         "{origin}: channel {topic} blow {}: sample rate {} Hz, expected {r} Hz",
                         b.blow, b.sample_rate_hz
@@ -365,6 +381,7 @@ pub fn recording_from_mcap(origin: &str, name: &str, bytes: &[u8]) -> Result<Rec
         reference,
         responses,
         blows,
+        timing: None,
     };
     rec.validate().map_err(|e| format!("{origin}: {e}"))?;
     rec.into_physical().map_err(|e| format!("{origin}: {e}"))

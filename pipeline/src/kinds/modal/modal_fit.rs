@@ -12,21 +12,30 @@ use crate::registry::{
     check_params_as, params_from, schema_of, DataKind, InputSpec, Item, ItemOutput, PrepareContext, PreparedStage,
     StageKind,
 };
-use arrow::array::{Array, ArrayRef, Float64Array, Int64Array, RecordBatch, StringArray};
+use arrow::array::{Array, ArrayRef, BooleanArray, Float64Array, Int64Array, RecordBatch, StringArray};
 use spindle_modal::frf::FrfChannel;
 use spindle_modal::identify::ModalFit;
 use spindle_modal::{identify, Axis, ChannelId, FrfData, FrfKind, ModalFitParams, C64};
+use std::collections::BTreeMap;
 use std::sync::Arc;
 
 /// The `modal_fit` kind.
 pub struct ModalFitKind;
 
-static INPUTS: &[InputSpec] = &[InputSpec {
-    name: "frf",
-    data: DataKind::Table("frf"),
-    optional: false,
-    doc: "FRFs of one or more recordings (the `frf` table of a `frf` stage)",
-}];
+static INPUTS: &[InputSpec] = &[
+    InputSpec {
+        name: "frf",
+        data: DataKind::Table("frf"),
+        optional: false,
+        doc: "FRFs of one or more recordings (the `frf` table of a `frf` stage)",
+    },
+    InputSpec {
+        name: "sensors",
+        data: DataKind::Table("sensors"),
+        optional: true,
+        doc: "point positions and sensing directions (the `sensors` table of a `frf` stage) to place the mode shapes",
+    },
+];
 
 impl StageKind for ModalFitKind {
     fn name(&self) -> &'static str {
@@ -39,7 +48,7 @@ impl StageKind for ModalFitKind {
         INPUTS
     }
     fn outputs(&self) -> &'static [&'static str] {
-        &["modes", "mode_shapes"]
+        &["modes", "mode_shapes", "pole_clusters", "mac"]
     }
     fn params_schema(&self) -> serde_json::Value {
         schema_of::<FitStageParams>()
@@ -53,7 +62,11 @@ impl StageKind for ModalFitKind {
     fn prepare(&self, ctx: &PrepareContext) -> Result<Box<dyn PreparedStage>, String> {
         let p: FitStageParams = params_from(ctx.params)?;
         let table = input(ctx.inputs, "frf")?.table("frf")?;
-        Ok(Box::new(prepare_batch(&table.origin, &table.batch, &p)?))
+        let sensors = match ctx.inputs.get("sensors") {
+            Some(s) => Some(&s.table("sensors")?.batch),
+            None => None,
+        };
+        Ok(Box::new(prepare_batch(&table.origin, &table.batch, sensors, &p)?))
     }
 }
 
@@ -61,26 +74,80 @@ impl StageKind for ModalFitKind {
 pub struct FitPrepared {
     items: Vec<Item>,
     groups: Vec<RecordBatch>,
+    /// Per item: channel name -> (point, position, direction).
+    sensors: Vec<BTreeMap<String, Placement>>,
     params: ModalFitParams,
     uff: Option<bool>,
     origin: String,
 }
 
-/// Groups an `frf` batch into one item per recording.
-pub fn prepare_batch(origin: &str, frf: &RecordBatch, p: &FitStageParams) -> Result<FitPrepared, String> {
+/// Where a channel sits: point, position (if known) and sensing direction.
+#[derive(Debug, Clone, PartialEq)]
+struct Placement {
+    point: String,
+    position_m: Option<[f64; 3]>,
+    direction: [f64; 3],
+}
+
+/// The placements of one recording's channels from its `sensors` rows.
+fn placements(b: &RecordBatch) -> Result<BTreeMap<String, Placement>, String> {
+    let (channel, point) = (str_col(b, "channel")?, str_col(b, "point")?);
+    let cols = ["x_m", "y_m", "z_m", "dir_x", "dir_y", "dir_z"]
+        .iter()
+        .map(|c| f64_col(b, c))
+        .collect::<Result<Vec<_>, _>>()?;
+    Ok((0..b.num_rows())
+        .map(|i| {
+            let pos = (0..3).all(|k| !cols[k].is_null(i)).then(|| [0, 1, 2].map(|k| cols[k].value(i)));
+            (
+                channel.value(i).to_string(),
+                Placement {
+                    point: point.value(i).to_string(),
+                    position_m: pos,
+                    direction: [3, 4, 5].map(|k| cols[k].value(i)),
+                },
+            )
+        })
+        .collect())
+}
+
+/// Groups an `frf` batch into one item per recording, with that recording's `sensors` rows when given.
+pub fn prepare_batch(
+    origin: &str,
+    frf: &RecordBatch,
+    sensors: Option<&RecordBatch>,
+    p: &FitStageParams,
+) -> Result<FitPrepared, String> {
+    let mut by_recording: BTreeMap<String, RecordBatch> = BTreeMap::new();
+    if let Some(s) = sensors {
+        for (recording, rows) in group_rows(s, "recording", "recording")? {
+            by_recording.insert(recording, take_rows(s, &rows)?);
+        }
+    }
     let mut items = Vec::new();
     let mut groups = Vec::new();
+    let mut places = Vec::new();
     for (recording, rows) in group_rows(frf, "recording", "recording")? {
         let rows = take_rows(frf, &rows)?;
+        let mut fp = Fingerprint::new().batch(&rows)?;
+        let place = match by_recording.get(&recording) {
+            Some(s) => {
+                fp = fp.batch(s)?;
+                placements(s)?
+            }
+            None => BTreeMap::new(),
+        };
         items.push(Item {
             id: recording,
-            fingerprint: Fingerprint::new().batch(&rows)?.finish(),
+            fingerprint: fp.finish(),
         });
         groups.push(rows);
+        places.push(place);
     }
     Ok(FitPrepared {
         items,
         groups,
+        sensors: places,
         params: p.to_crate(),
         uff: p.uff.then_some(p.uff_binary),
         origin: origin.to_string(),
@@ -224,6 +291,21 @@ impl FitPrepared {
         )?;
         let shapes = fit.lsfd.shape_rows();
         let n = shapes.len();
+        let place: Vec<Placement> = shapes
+            .iter()
+            .map(|r| {
+                self.sensors[index].get(&r.channel).cloned().unwrap_or_else(|| {
+                    let id = parse_channel(&r.channel);
+                    Placement {
+                        point: id.as_ref().map_or_else(|| r.channel.clone(), |c| c.point.to_string()),
+                        position_m: None,
+                        direction: id.map_or([0.0; 3], |c| c.axis.unit_vector()),
+                    }
+                })
+            })
+            .collect();
+        let pos = |k: usize| Arc::new(Float64Array::from_iter(place.iter().map(|p| p.position_m.map(|v| v[k])))) as ArrayRef;
+        let dir = |k: usize| Arc::new(Float64Array::from_iter_values(place.iter().map(|p| p.direction[k]))) as ArrayRef;
         let mode_shapes = batch(
             "mode_shapes",
             vec![
@@ -236,23 +318,59 @@ impl FitPrepared {
                 Arc::new(Float64Array::from_iter_values(shapes.iter().map(|r| r.residue_re))),
                 Arc::new(Float64Array::from_iter_values(shapes.iter().map(|r| r.residue_im))),
                 Arc::new(Float64Array::from_iter_values(shapes.iter().map(|r| r.shape))),
+                Arc::new(StringArray::from_iter_values(place.iter().map(|p| p.point.as_str()))),
+                pos(0),
+                pos(1),
+                pos(2),
+                dir(0),
+                dir(1),
+                dir(2),
+            ],
+        )?;
+        let crows = fit.cluster_rows(&self.params.selection);
+        let n = crows.len();
+        let pole_clusters = batch(
+            "pole_clusters",
+            vec![
+                Arc::new(StringArray::from(vec![recording.as_str(); n])) as ArrayRef,
+                Arc::new(Int64Array::from_iter_values(crows.iter().map(|r| r.cluster as i64))),
+                Arc::new(Float64Array::from_iter_values(crows.iter().map(|r| r.band_hz.0))),
+                Arc::new(Float64Array::from_iter_values(crows.iter().map(|r| r.band_hz.1))),
+                Arc::new(Float64Array::from_iter_values(crows.iter().map(|r| r.freq_hz))),
+                Arc::new(Float64Array::from_iter_values(crows.iter().map(|r| r.zeta))),
+                Arc::new(Int64Array::from_iter_values(crows.iter().map(|r| r.n_poles as i64))),
+                Arc::new(Int64Array::from_iter_values(crows.iter().map(|r| r.first_order as i64))),
+                Arc::new(Int64Array::from_iter_values(crows.iter().map(|r| r.last_order as i64))),
+                Arc::new(Float64Array::from_iter_values(crows.iter().map(|r| r.stability))),
+                Arc::new(Float64Array::from_iter_values(crows.iter().map(|r| r.mac_mean))),
+                Arc::new(Float64Array::from_iter(crows.iter().map(|r| r.indicator))),
+                Arc::new(BooleanArray::from(crows.iter().map(|r| r.mode.is_some()).collect::<Vec<_>>())),
+                Arc::new(Int64Array::from_iter(crows.iter().map(|r| r.mode.map(|m| m as i64)))),
+                Arc::new(StringArray::from_iter_values(crows.iter().map(|r| r.reason.as_str()))),
+            ],
+        )?;
+        let mrows = fit.mac_rows();
+        let n = mrows.len();
+        let mac = batch(
+            "mac",
+            vec![
+                Arc::new(StringArray::from(vec![recording.as_str(); n])) as ArrayRef,
+                Arc::new(Int64Array::from_iter_values(mrows.iter().map(|r| r.mode_a as i64))),
+                Arc::new(Int64Array::from_iter_values(mrows.iter().map(|r| r.mode_b as i64))),
+                Arc::new(Float64Array::from_iter_values(mrows.iter().map(|r| r.mac))),
             ],
         )?;
         let plot = |e: spindle_modal::ModalError| format!("recording '{recording}': {e}");
-        let mut files = vec![
-            (
-                format!("{recording}/stabilization.svg"),
-                spindle_modal::plot::stabilization_svg(&fit.diagram, &fit.modes, Some(&frfs))
-                    .map_err(plot)?
-                    .into_bytes(),
-            ),
-            (
-                format!("{recording}/frf_fit.svg"),
-                spindle_modal::plot::frf_comparison_svg(&frfs, &fit.lsfd.synthesized, plotted_channel(&frfs))
-                    .map_err(plot)?
-                    .into_bytes(),
-            ),
-        ];
+        let stabilization = spindle_modal::plot::stabilization_svg(&fit.diagram, &fit.modes, &fit.clusters, Some(&frfs))
+            .map_err(plot)?;
+        let frf_fit = spindle_modal::plot::frf_comparison_svg(&frfs, &fit.lsfd.synthesized, plotted_channel(&frfs))
+            .map_err(plot)?;
+        let mut files = Vec::new();
+        for (name, svg) in [("stabilization", stabilization), ("frf_fit", frf_fit)] {
+            let png = spindle_modal::plot::png_from_svg(name, &svg).map_err(plot)?;
+            files.push((format!("{recording}/{name}.svg"), svg.into_bytes()));
+            files.push((format!("{recording}/{name}.png"), png));
+        }
         if let Some(binary) = self.uff {
             files.push((
                 format!("{recording}/frf.uff"),
@@ -268,7 +386,7 @@ impl FitPrepared {
             frfs,
             fit,
             output: ItemOutput {
-                tables: vec![modes, mode_shapes],
+                tables: vec![modes, mode_shapes, pole_clusters, mac],
                 errors: Vec::new(),
                 files,
             },

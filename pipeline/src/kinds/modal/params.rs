@@ -8,7 +8,8 @@ use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 use spindle_modal::blows::BlowParams;
 use spindle_modal::frf::Estimator;
-use spindle_modal::lscf::{SelectionParams, StabilityTolerances};
+use spindle_modal::clusters::SelectionParams;
+use spindle_modal::lscf::StabilityTolerances;
 use spindle_modal::stiffness::{JointSpec, TABLE_13};
 use spindle_modal::{FrfParams, ModalFitParams, ModalParams};
 
@@ -109,8 +110,16 @@ pub struct FitStageParams {
     pub freq_rel: f64,
     /// Relative damping change allowed between consecutive orders for a stable pole.
     pub zeta_rel: f64,
-    /// Stable poles closer than this relative frequency gap form one cluster.
+    /// Pole clustering: relative frequency difference that counts as one unit of distance.
     pub cluster_rel: f64,
+    /// Pole clustering: relative damping difference that counts as one unit of distance.
+    pub cluster_zeta_rel: f64,
+    /// Pole clustering: 1 - MAC that counts as one unit of distance.
+    pub cluster_mac: f64,
+    /// A smaller cluster within this relative frequency of a kept one and with MAC above `duplicate_mac` is its duplicate.
+    pub duplicate_rel: f64,
+    /// MAC above which two clusters are one mode.
+    pub duplicate_mac: f64,
     /// A physical pole is stable in at least this many orders.
     pub min_stable_orders: usize,
     /// ... and in at least this fraction of the orders from its first stable appearance on.
@@ -143,6 +152,10 @@ impl From<&ModalFitParams> for FitStageParams {
             freq_rel: f.stability.freq_rel,
             zeta_rel: f.stability.zeta_rel,
             cluster_rel: f.selection.cluster_rel,
+            cluster_zeta_rel: f.selection.cluster_zeta_rel,
+            cluster_mac: f.selection.cluster_mac,
+            duplicate_rel: f.selection.duplicate_rel,
+            duplicate_mac: f.selection.duplicate_mac,
             min_stable_orders: f.selection.min_stable_orders,
             min_persistence: f.selection.min_persistence,
             zeta_max: f.selection.zeta_max,
@@ -168,6 +181,10 @@ impl FitStageParams {
             },
             selection: SelectionParams {
                 cluster_rel: self.cluster_rel,
+                cluster_zeta_rel: self.cluster_zeta_rel,
+                cluster_mac: self.cluster_mac,
+                duplicate_rel: self.duplicate_rel,
+                duplicate_mac: self.duplicate_mac,
                 min_stable_orders: self.min_stable_orders,
                 min_persistence: self.min_persistence,
                 zeta_max: self.zeta_max,
