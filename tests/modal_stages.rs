@@ -485,7 +485,13 @@ fn column_text(path: &Path, name: &str) -> Vec<String> {
 fn issue_13_tables_clusters_mac_positions_and_pngs() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("o");
-    let (_, modes) = cli_json(&["modal", demo_csv().to_str().unwrap(), "--out", out.to_str().unwrap(), "--json"]);
+    let (_, modes) = cli_json(&[
+        "modal",
+        demo_csv().to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--json",
+    ]);
     assert_table_13_modes(&modes);
     for f in ["stabilization", "frf_fit"] {
         let png = std::fs::read(out.join(format!("demo_viper_t1/{f}.png"))).unwrap();
@@ -494,7 +500,11 @@ fn issue_13_tables_clusters_mac_positions_and_pngs() {
     let kept = column_text(&out.join("pole_clusters.parquet"), "kept");
     let mode = column_text(&out.join("pole_clusters.parquet"), "mode");
     let reason = column_text(&out.join("pole_clusters.parquet"), "reason");
-    assert_eq!(kept.iter().filter(|k| *k == "true").count(), 5, "one kept cluster per mode");
+    assert_eq!(
+        kept.iter().filter(|k| *k == "true").count(),
+        5,
+        "one kept cluster per mode"
+    );
     for ((k, m), r) in kept.iter().zip(&mode).zip(&reason) {
         assert_eq!(k == "true", !m.is_empty(), "kept clusters name their mode");
         assert!(!r.is_empty(), "every cluster says why");
@@ -525,7 +535,10 @@ fn issue_13_tables_clusters_mac_positions_and_pngs() {
     assert_eq!(dz[i], "1.0");
     assert_eq!(column_text(&out.join("sensors.parquet"), "point").len(), 33);
     let jitter = column_text(&out.join("blows.parquet"), "time_jitter_s");
-    assert!(jitter.iter().all(|j| j.parse::<f64>().unwrap() <= 0.55e-10), "{jitter:?}");
+    assert!(
+        jitter.iter().all(|j| j.parse::<f64>().unwrap() <= 0.55e-10),
+        "{jitter:?}"
+    );
 }
 
 #[test]
@@ -564,7 +577,11 @@ fn rates_within_1e_4_are_one_test_and_a_mismatch_names_both_files_and_rates() {
         dir.path().join("o2").to_str().unwrap(),
     ]);
     assert_one_error_line(&run, "fast_2048hz.csv", "demo_viper_t1.csv");
-    assert!(stderr(&run).contains("2048 Hz") && stderr(&run).contains("1024"), "{}", stderr(&run));
+    assert!(
+        stderr(&run).contains("2048 Hz") && stderr(&run).contains("1024"),
+        "{}",
+        stderr(&run)
+    );
 }
 
 #[test]
@@ -575,7 +592,12 @@ fn bad_lab_files_are_one_line_naming_file_and_channel() {
         ("nptdms_no_force.tdms", "acc_p1_x"),
         ("nptdms_truncated.tdms", "truncated TDMS segment"),
     ] {
-        let run = spindle(&["modal", data.join(file).to_str().unwrap(), "--out", dir.path().join("o").to_str().unwrap()]);
+        let run = spindle(&[
+            "modal",
+            data.join(file).to_str().unwrap(),
+            "--out",
+            dir.path().join("o").to_str().unwrap(),
+        ]);
         assert_one_error_line(&run, file, what);
     }
     let lvm = dir.path().join("short.lvm");
@@ -584,7 +606,12 @@ fn bad_lab_files_are_one_line_naming_file_and_channel() {
         "LabVIEW Measurement\t\nX_Columns\tNo\n***End_of_Header***\t\n\nChannels\t2\nDelta_X\t0.001\t0.001\n***End_of_Header***\t\nforce\tp1_z\n0\t0\n1\n",
     )
     .unwrap();
-    let run = spindle(&["modal", lvm.to_str().unwrap(), "--out", dir.path().join("o").to_str().unwrap()]);
+    let run = spindle(&[
+        "modal",
+        lvm.to_str().unwrap(),
+        "--out",
+        dir.path().join("o").to_str().unwrap(),
+    ]);
     assert_one_error_line(&run, "short.lvm", "p1_z");
     assert!(!dir.path().join("o").exists(), "nothing written");
 }

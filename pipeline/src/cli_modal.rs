@@ -188,7 +188,8 @@ fn fit(args: &ModalArgs) -> Result<(), Vec<String>> {
     let mut fit_params = FitStageParams::from(&params.fit);
     fit_params.uff = args.uff;
     fit_params.uff_binary = args.uff_binary;
-    let fit_stage = modal_fit::prepare_batch("frf", &frf_table, Some(&sensors_table), &fit_params).map_err(|e| vec![e])?;
+    let fit_stage =
+        modal_fit::prepare_batch("frf", &frf_table, Some(&sensors_table), &fit_params).map_err(|e| vec![e])?;
     let fits: Vec<Result<modal_fit::FitOutput, String>> = (0..fit_stage.items().len())
         .into_par_iter()
         .map(|i| fit_stage.fit_item(i))

@@ -157,7 +157,11 @@ fn normalised(v: &[C64]) -> Vec<C64> {
 /// Adds `b` to the running sum `a`, rotated onto `a`'s phase.
 fn add_aligned(a: &mut [C64], b: &[C64]) {
     let ip: C64 = a.iter().zip(b).map(|(x, y)| x.conj() * y).sum();
-    let rot = if ip.norm() > 0.0 { ip.conj() / ip.norm() } else { C64::new(1.0, 0.0) };
+    let rot = if ip.norm() > 0.0 {
+        ip.conj() / ip.norm()
+    } else {
+        C64::new(1.0, 0.0)
+    };
     a.iter_mut().zip(b).for_each(|(x, y)| *x += y * rot);
 }
 
@@ -242,7 +246,14 @@ pub fn cluster_poles(diagram: &StabilizationDiagram, h: &FrfMatrix, p: &Selectio
         if na.orders.iter().zip(&nb.orders).any(|(x, y)| x & y != 0) {
             continue;
         }
-        let d = dist(na.freq, na.zeta, &normalised(&na.shape), nb.freq, nb.zeta, &normalised(&nb.shape));
+        let d = dist(
+            na.freq,
+            na.zeta,
+            &normalised(&na.shape),
+            nb.freq,
+            nb.zeta,
+            &normalised(&nb.shape),
+        );
         if d > 1.0 {
             continue;
         }
@@ -256,11 +267,7 @@ pub fn cluster_poles(diagram: &StabilizationDiagram, h: &FrfMatrix, p: &Selectio
         na.orders.iter_mut().zip(&nb.orders).for_each(|(x, y)| *x |= y);
         root[rb] = ra;
     }
-    let mut clusters: Vec<PoleCluster> = nodes
-        .into_iter()
-        .flatten()
-        .map(|n| summarise(diagram, n))
-        .collect();
+    let mut clusters: Vec<PoleCluster> = nodes.into_iter().flatten().map(|n| summarise(diagram, n)).collect();
     clusters.sort_by(|a, b| a.freq_hz.total_cmp(&b.freq_hz));
     judge(&mut clusters, h, p);
     clusters
@@ -274,8 +281,7 @@ fn summarise(diagram: &StabilizationDiagram, n: Node) -> PoleCluster {
     let possible = diagram.orders.iter().filter(|&&o| o >= first).count().max(1);
     let upper = &members[members.len() / 2..];
     let shape = normalised(&n.shape);
-    let mac_mean =
-        members.iter().map(|&i| mac(&diagram.shapes[i], &shape)).sum::<f64>() / members.len() as f64;
+    let mac_mean = members.iter().map(|&i| mac(&diagram.shapes[i], &shape)).sum::<f64>() / members.len() as f64;
     PoleCluster {
         freq_hz: median(upper.iter().map(|&i| diagram.poles[i].freq_hz).collect()),
         zeta: median(upper.iter().map(|&i| diagram.poles[i].zeta).collect()),
@@ -286,7 +292,10 @@ fn summarise(diagram: &StabilizationDiagram, n: Node) -> PoleCluster {
         shape,
         indicator: f64::NAN,
         band_hz: diagram.band_hz,
-        points: members.iter().map(|&i| (diagram.poles[i].order, diagram.poles[i].freq_hz)).collect(),
+        points: members
+            .iter()
+            .map(|&i| (diagram.poles[i].order, diagram.poles[i].freq_hz))
+            .collect(),
         verdict: ClusterVerdict::Kept,
     }
 }

@@ -206,8 +206,7 @@ pub fn parse_csv_recording(name: &str, text: &str, sidecar: Option<&Sidecar>) ->
             segs
         }
     };
-    let (sample_rate_hz, timing) =
-        fit_sample_rate(&names[time_col], time, resolution_s, &segments, |i| line_of[i])?;
+    let (sample_rate_hz, timing) = fit_sample_rate(&names[time_col], time, resolution_s, &segments, |i| line_of[i])?;
     if let Some(stated) = sidecar.and_then(|s| s.sample_rate_hz) {
         if (stated - sample_rate_hz).abs() > STATED_RATE_TOLERANCE * stated {
             return Err(ModalError::SampleRateMismatch {
@@ -271,10 +270,17 @@ pub fn csv_sample_rate(text: &str) -> Result<f64> {
     let (_, header) = lines.next().ok_or(ModalError::MissingColumn {
         column: "time_s".into(),
     })?;
-    let names: Vec<&str> = header.trim_start_matches('\u{feff}').split(',').map(str::trim).collect();
-    let time_col = names.iter().position(|n| *n == "time_s").ok_or(ModalError::MissingColumn {
-        column: "time_s".into(),
-    })?;
+    let names: Vec<&str> = header
+        .trim_start_matches('\u{feff}')
+        .split(',')
+        .map(str::trim)
+        .collect();
+    let time_col = names
+        .iter()
+        .position(|n| *n == "time_s")
+        .ok_or(ModalError::MissingColumn {
+            column: "time_s".into(),
+        })?;
     let blow_col = names.iter().position(|n| *n == "blow");
     let (mut time, mut line_of, mut segments) = (Vec::new(), Vec::new(), Vec::new());
     let mut resolution_s = f64::INFINITY;

@@ -77,7 +77,11 @@ pub enum ModalError {
     BadUff { dataset: u32, line: usize, reason: String },
     /// A TDMS file ends inside a segment.
     #[error("truncated TDMS segment {segment} at byte {byte}: {reason}")]
-    TruncatedTdms { segment: usize, byte: usize, reason: String },
+    TruncatedTdms {
+        segment: usize,
+        byte: usize,
+        reason: String,
+    },
     /// A TDMS segment is malformed or holds what this reader does not convert.
     #[error("TDMS segment {segment}: {reason}")]
     BadTdms { segment: usize, reason: String },

@@ -8,9 +8,9 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::clusters::{cluster_poles, ClusterVerdict, PoleCluster, SelectionParams};
 use crate::error::{ModalError, Result};
 use crate::frf::FrfData;
-use crate::clusters::{cluster_poles, ClusterVerdict, PoleCluster, SelectionParams};
 use crate::lscf::{self, FrfMatrix, SelectedPole, StabilityTolerances, StabilizationDiagram};
 use crate::lsfd::{self, LsfdResult};
 
@@ -182,7 +182,10 @@ fn trim_band(frfs: &FrfData, params: &ModalFitParams, clusters: &mut Vec<PoleClu
     if count(&new_kept) < count(&kept) {
         return;
     }
-    for c in clusters.iter_mut().filter(|c| c.freq_hz <= top && c.verdict == ClusterVerdict::Kept) {
+    for c in clusters
+        .iter_mut()
+        .filter(|c| c.freq_hz <= top && c.verdict == ClusterVerdict::Kept)
+    {
         c.verdict = ClusterVerdict::Refitted;
     }
     clusters.retain(|c| c.freq_hz > top || c.verdict != ClusterVerdict::TooFewOrders);
@@ -196,7 +199,14 @@ fn refit_clusters(frfs: &FrfData, params: &ModalFitParams, band: (f64, f64)) -> 
     if max_order < params.min_order + params.selection.min_stable_orders {
         return None;
     }
-    let diagram = lscf::lscf(&h, params.min_order, max_order, frfs.added_decay_per_s, &params.stability).ok()?;
+    let diagram = lscf::lscf(
+        &h,
+        params.min_order,
+        max_order,
+        frfs.added_decay_per_s,
+        &params.stability,
+    )
+    .ok()?;
     Some(cluster_poles(&diagram, &h, &params.selection))
 }
 
@@ -207,12 +217,17 @@ fn refit_band(frfs: &FrfData, params: &ModalFitParams, clusters: &mut Vec<PoleCl
     let (first, last) = (&clusters[group[0]], &clusters[group[group.len() - 1]]);
     let outer = first.band_hz;
     let df = frfs.freq_hz.get(1).copied().unwrap_or(0.0) - frfs.freq_hz.first().copied().unwrap_or(0.0);
-    let pad = (6.0 * first.zeta * first.freq_hz).max(6.0 * last.zeta * last.freq_hz).max(30.0 * df);
+    let pad = (6.0 * first.zeta * first.freq_hz)
+        .max(6.0 * last.zeta * last.freq_hz)
+        .max(30.0 * df);
     // From the fit's lower edge: the real-coefficient basis stays well
     // conditioned only when the lines reach down towards 0 Hz.
     let lo = outer.0;
     let hi = (last.freq_hz + pad).min(outer.1);
-    let span = (first.freq_hz * (1.0 - 2.0 * first.zeta), last.freq_hz * (1.0 + 2.0 * last.zeta));
+    let span = (
+        first.freq_hz * (1.0 - 2.0 * first.zeta),
+        last.freq_hz * (1.0 + 2.0 * last.zeta),
+    );
     let Some(refit) = refit_clusters(frfs, params, (lo, hi)) else {
         return;
     };

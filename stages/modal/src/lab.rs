@@ -47,7 +47,11 @@ pub fn recording_from_lab(
     channels: Vec<LabChannel>,
     sidecar: Option<&Sidecar>,
 ) -> Result<Recording> {
-    let found = channels.iter().map(|c| c.name.as_str()).collect::<Vec<_>>().join("`, `");
+    let found = channels
+        .iter()
+        .map(|c| c.name.as_str())
+        .collect::<Vec<_>>()
+        .join("`, `");
     let Some(first) = channels.first() else {
         return Err(ModalError::NoForceChannel { found });
     };
@@ -213,7 +217,10 @@ pub fn parse_lvm(name: &str, text: &str, sidecar: Option<&Sidecar>) -> Result<Re
             }
         }
         let Some((i, names)) = lines.find(|(_, l)| !l.trim().is_empty()).filter(|_| closed) else {
-            return Err(bad(0, "a segment header without `***End_of_Header***` and a column-name row".into()));
+            return Err(bad(
+                0,
+                "a segment header without `***End_of_Header***` and a column-name row".into(),
+            ));
         };
         seg.names = names.split(sep).map(|s| s.trim().to_string()).collect();
         if seg.names.last().is_some_and(|n| n == "Comment" || n.is_empty()) {
@@ -232,7 +239,11 @@ pub fn parse_lvm(name: &str, text: &str, sidecar: Option<&Sidecar>) -> Result<Re
                 fields.pop();
             }
             if fields.len() != seg.names.len() {
-                let channel = seg.names.get(fields.len()).cloned().unwrap_or_else(|| "(extra field)".into());
+                let channel = seg
+                    .names
+                    .get(fields.len())
+                    .cloned()
+                    .unwrap_or_else(|| "(extra field)".into());
                 return Err(ModalError::Parse {
                     line: i + 1,
                     field: channel,
@@ -257,7 +268,9 @@ fn lvm_recording(
     let Some(first) = segments.first() else {
         return Err(ModalError::NoForceChannel { found: String::new() });
     };
-    let y_cols: Vec<usize> = (0..first.names.len()).filter(|&c| first.names[c] != "X_Value").collect();
+    let y_cols: Vec<usize> = (0..first.names.len())
+        .filter(|&c| first.names[c] != "X_Value")
+        .collect();
     let x_col = first.names.iter().position(|n| n == "X_Value");
     let mut channels: Vec<LabChannel> = y_cols
         .iter()
@@ -275,7 +288,10 @@ fn lvm_recording(
         if seg.names != first.names {
             return Err(ModalError::BadColumn {
                 column: seg.names.join(","),
-                reason: format!("segment columns differ from the first segment's {}", first.names.join(",")),
+                reason: format!(
+                    "segment columns differ from the first segment's {}",
+                    first.names.join(",")
+                ),
             });
         }
         let start = time.len();
@@ -306,11 +322,14 @@ fn lvm_recording(
         let (r, t) = fit_sample_rate("X_Value", &time, resolution_s, &ranges, |i| line_of[i])?;
         (r, Some(t))
     } else {
-        let dx = first.delta_x.iter().copied().find(|d| d.is_finite() && *d > 0.0).ok_or_else(|| {
-            ModalError::MissingColumn {
+        let dx = first
+            .delta_x
+            .iter()
+            .copied()
+            .find(|d| d.is_finite() && *d > 0.0)
+            .ok_or_else(|| ModalError::MissingColumn {
                 column: "Delta_X (or an X_Value column)".into(),
-            }
-        })?;
+            })?;
         (1.0 / dx, None)
     };
     recording_from_lab(name, rate, timing, channels, sidecar)

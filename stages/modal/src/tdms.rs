@@ -130,7 +130,11 @@ impl Cursor<'_> {
 }
 
 fn truncated(segment: usize, pos: usize, reason: String) -> ModalError {
-    ModalError::TruncatedTdms { segment, byte: pos, reason }
+    ModalError::TruncatedTdms {
+        segment,
+        byte: pos,
+        reason,
+    }
 }
 
 fn bad(segment: usize, reason: String) -> ModalError {
@@ -214,7 +218,10 @@ pub fn parse_tdms(bytes: &[u8]) -> Result<Vec<TdmsObject>> {
                 truncated(
                     segment,
                     pos,
-                    format!("segment of {next} bytes after its lead-in, file has {}", bytes.len() - start),
+                    format!(
+                        "segment of {next} bytes after its lead-in, file has {}",
+                        bytes.len() - start
+                    ),
                 )
             })?;
         if toc & TOC_DAQMX != 0 {
@@ -285,7 +292,12 @@ pub fn parse_tdms(bytes: &[u8]) -> Result<Vec<TdmsObject>> {
                             Property::Time(seconds as f64 + fraction as f64 / 2f64.powi(64))
                         }
                         t if type_size(t).is_some() => Property::Number(c.number(t)?),
-                        t => return Err(bad(segment, format!("{path}: property `{name}` of unknown type {t:#x}"))),
+                        t => {
+                            return Err(bad(
+                                segment,
+                                format!("{path}: property `{name}` of unknown type {t:#x}"),
+                            ))
+                        }
                     };
                     let props = &mut objects[k].properties;
                     match props.iter_mut().find(|(n, _)| *n == name) {
@@ -401,7 +413,9 @@ pub fn recording_from_tdms(name: &str, bytes: &[u8], sidecar: Option<&Sidecar>) 
         lab.push(LabChannel {
             name: n.to_string(),
             unit: meta.text("unit_string").unwrap_or_default(),
-            sensitivity_mv_per_unit: meta.number("sensitivity_mv_per_unit").or_else(|| meta.number("NI_Sensitivity")),
+            sensitivity_mv_per_unit: meta
+                .number("sensitivity_mv_per_unit")
+                .or_else(|| meta.number("NI_Sensitivity")),
             blocks,
         });
     }

@@ -185,7 +185,10 @@ mod tests {
         for decimals in [6usize, 9, 12] {
             let (t, res) = stamps(25_600.0, 5000, decimals);
             let (fs, timing) = fit_sample_rate("time_s", &t, res, &[0..t.len()], |i| i + 2).unwrap();
-            assert!((fs - 25_600.0).abs() < 1e-3 * 10f64.powi(9 - decimals as i32), "{decimals}: {fs}");
+            assert!(
+                (fs - 25_600.0).abs() < 1e-3 * 10f64.powi(9 - decimals as i32),
+                "{decimals}: {fs}"
+            );
             assert!(timing.jitter_s(0..t.len()) <= 0.55 * res);
         }
     }
@@ -214,6 +217,9 @@ mod tests {
         let mut t = a;
         t.extend(&c);
         let e = fit_sample_rate("time_s", &t, res, &[0..200, 200..400], |i| i).unwrap_err();
-        assert!(e.to_string().contains("blow 2") && e.to_string().contains("blow 1"), "{e}");
+        assert!(
+            e.to_string().contains("blow 2") && e.to_string().contains("blow 1"),
+            "{e}"
+        );
     }
 }

@@ -49,7 +49,11 @@ fn sweep(seeds: std::ops::Range<u64>, snr_db: f64, double_hit: bool, freq_tol: f
             Ok((ef, ez)) => {
                 worst = (worst.0.max(ef), worst.1.max(ez));
                 if ef > freq_tol || ez > zeta_tol {
-                    failures.push(format!("seed {seed}: freq {:.4} %, damping {:.2} %", 100.0 * ef, 100.0 * ez));
+                    failures.push(format!(
+                        "seed {seed}: freq {:.4} %, damping {:.2} %",
+                        100.0 * ef,
+                        100.0 * ez
+                    ));
                 }
             }
             Err(e) => failures.push(format!("seed {seed}: {e}")),

@@ -16,7 +16,11 @@ fn recording(decimals: usize, n: usize) -> String {
     for blow in 1..=5 {
         for k in 0..n {
             let t = k as f64 / FS;
-            let force = if (10..16).contains(&k) { 100.0 * blow as f64 } else { 0.0 };
+            let force = if (10..16).contains(&k) {
+                100.0 * blow as f64
+            } else {
+                0.0
+            };
             let acc = if k >= 10 {
                 (2.0 * std::f64::consts::PI * 400.0 * t).sin() * (-(k as f64) / 400.0).exp()
             } else {
@@ -71,8 +75,14 @@ fn backwards_and_skipped_stamps_name_the_channel_and_row() {
     f[1] = prev;
     lines[30] = f.join(",");
     let e = parse_csv_recording("r", &lines.join("\n"), None).unwrap_err();
-    assert!(matches!(&e, ModalError::NonMonotonicTime { channel, row: 31, .. } if channel == "time_s"), "{e}");
-    assert!(e.to_string().contains("time_s") && e.to_string().contains("row 31"), "{e}");
+    assert!(
+        matches!(&e, ModalError::NonMonotonicTime { channel, row: 31, .. } if channel == "time_s"),
+        "{e}"
+    );
+    assert!(
+        e.to_string().contains("time_s") && e.to_string().contains("row 31"),
+        "{e}"
+    );
 
     let mut lines: Vec<String> = text.lines().map(str::to_string).collect();
     lines.remove(40);

@@ -19,7 +19,13 @@ const N: usize = 64;
 fn signals(blow: usize) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
     let b = blow as f64;
     let force = (0..N)
-        .map(|k| if k < 4 { (b + 1.0) * 0.05 * (std::f64::consts::PI * k as f64 / 4.0).sin() } else { 0.0 })
+        .map(|k| {
+            if k < 4 {
+                (b + 1.0) * 0.05 * (std::f64::consts::PI * k as f64 / 4.0).sin()
+            } else {
+                0.0
+            }
+        })
         .collect();
     let acc1 = (0..N)
         .map(|k| {
@@ -71,7 +77,10 @@ fn tdms_recording_takes_units_sensitivities_and_blows_from_the_file() {
 #[test]
 fn bad_tdms_is_one_error_naming_the_problem() {
     let e = recording_from_tdms("x", NO_FORCE, None).unwrap_err();
-    assert!(matches!(&e, ModalError::NoForceChannel { found } if found == "acc_p1_x"), "{e}");
+    assert!(
+        matches!(&e, ModalError::NoForceChannel { found } if found == "acc_p1_x"),
+        "{e}"
+    );
     let e = recording_from_tdms("x", TRUNCATED, None).unwrap_err();
     assert!(matches!(e, ModalError::TruncatedTdms { .. }), "{e}");
     assert!(e.to_string().contains("truncated TDMS segment"), "{e}");
@@ -101,15 +110,24 @@ fn lvm(x_columns: &str, rows: &[&str]) -> String {
 #[test]
 fn lvm_segments_are_blows_with_units_and_sensitivity_from_the_header() {
     let rows = [
-        "0.000000\t0.0\t0.0", "0.001000\t0.5\t0.1", "0.002000\t0.0\t-0.1", "0.003000\t0.0\t0.05",
-        "0.000000\t0.0\t0.0", "0.001000\t0.6\t0.2", "0.002000\t0.0\t-0.2", "0.003000\t0.0\t0.0",
+        "0.000000\t0.0\t0.0",
+        "0.001000\t0.5\t0.1",
+        "0.002000\t0.0\t-0.1",
+        "0.003000\t0.0\t0.05",
+        "0.000000\t0.0\t0.0",
+        "0.001000\t0.6\t0.2",
+        "0.002000\t0.0\t-0.2",
+        "0.003000\t0.0\t0.0",
     ];
     let rec = parse_lvm("l", &lvm("One", &rows), None).unwrap();
     assert!((rec.sample_rate_hz - 1000.0).abs() < 1e-6);
     assert_eq!(rec.blows, Some(vec![0..4, 4..8]));
     assert!((rec.force.samples[1] - 0.5 * 1000.0 / 2.0).abs() < 1e-12, "2 mV/N");
     assert_eq!(rec.responses[0].id, ChannelId::new("p3", Axis::Y));
-    assert!((rec.responses[0].channel.samples[1] - 0.1 * 9.806_65).abs() < 1e-12, "g to m/s^2");
+    assert!(
+        (rec.responses[0].channel.samples[1] - 0.1 * 9.806_65).abs() < 1e-12,
+        "g to m/s^2"
+    );
     let no_x: Vec<String> = rows.iter().map(|r| r.split_once('\t').unwrap().1.to_string()).collect();
     let no_x: Vec<&str> = no_x.iter().map(String::as_str).collect();
     let rec = parse_lvm("l", &lvm("No", &no_x), None).unwrap();
@@ -120,7 +138,10 @@ fn lvm_segments_are_blows_with_units_and_sensitivity_from_the_header() {
 fn lvm_with_a_short_row_names_the_line_and_channel() {
     let rows = ["0.000\t0.0\t0.0", "0.001\t0.5", "0.002\t0.0\t-0.1", "0.003\t0.0\t0.05"];
     let e = parse_lvm("l", &lvm("One", &rows), None).unwrap_err();
-    assert!(matches!(&e, ModalError::Parse { line: 16, field, .. } if field == "p3_y"), "{e}");
+    assert!(
+        matches!(&e, ModalError::Parse { line: 16, field, .. } if field == "p3_y"),
+        "{e}"
+    );
     let e = parse_lvm("l", "not an lvm\n", None).unwrap_err();
     assert!(matches!(e, ModalError::Parse { line: 1, .. }), "{e}");
 }

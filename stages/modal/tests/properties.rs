@@ -3,10 +3,10 @@
 //! and pLSCF recovers any single exact mode.
 
 use proptest::prelude::*;
+use spindle_modal::clusters::{select_poles, SelectionParams};
 use spindle_modal::csv::{parse_csv_recording, write_csv_recording};
 use spindle_modal::frf::{FrfChannel, FrfData, FrfKind, C64};
 use spindle_modal::frf_text::parse_frf_text;
-use spindle_modal::clusters::{select_poles, SelectionParams};
 use spindle_modal::lscf::{lscf, FrfMatrix, StabilityTolerances};
 use spindle_modal::lsfd::mac;
 use spindle_modal::recording::{Channel, Recording, ResponseChannel, SignalUnit};

@@ -285,8 +285,12 @@ pub fn sensors_batch(recording: &str, rows: &[SensorRow]) -> Result<RecordBatch,
     let dir = |k: usize| Float64Array::from_iter_values(rows.iter().map(|r| r.direction[k]));
     let columns: Vec<ArrayRef> = vec![
         Arc::new(StringArray::from(vec![recording; n])),
-        Arc::new(StringArray::from_iter_values(rows.iter().map(|r| r.channel.to_string()))),
-        Arc::new(StringArray::from_iter_values(rows.iter().map(|r| r.channel.point.to_string()))),
+        Arc::new(StringArray::from_iter_values(
+            rows.iter().map(|r| r.channel.to_string()),
+        )),
+        Arc::new(StringArray::from_iter_values(
+            rows.iter().map(|r| r.channel.point.to_string()),
+        )),
         Arc::new(pos(0)),
         Arc::new(pos(1)),
         Arc::new(pos(2)),

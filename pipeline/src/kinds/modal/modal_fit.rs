@@ -98,7 +98,9 @@ fn placements(b: &RecordBatch) -> Result<BTreeMap<String, Placement>, String> {
         .collect::<Result<Vec<_>, _>>()?;
     Ok((0..b.num_rows())
         .map(|i| {
-            let pos = (0..3).all(|k| !cols[k].is_null(i)).then(|| [0, 1, 2].map(|k| cols[k].value(i)));
+            let pos = (0..3)
+                .all(|k| !cols[k].is_null(i))
+                .then(|| [0, 1, 2].map(|k| cols[k].value(i)));
             (
                 channel.value(i).to_string(),
                 Placement {
@@ -304,7 +306,11 @@ impl FitPrepared {
                 })
             })
             .collect();
-        let pos = |k: usize| Arc::new(Float64Array::from_iter(place.iter().map(|p| p.position_m.map(|v| v[k])))) as ArrayRef;
+        let pos = |k: usize| {
+            Arc::new(Float64Array::from_iter(
+                place.iter().map(|p| p.position_m.map(|v| v[k])),
+            )) as ArrayRef
+        };
         let dir = |k: usize| Arc::new(Float64Array::from_iter_values(place.iter().map(|p| p.direction[k]))) as ArrayRef;
         let mode_shapes = batch(
             "mode_shapes",
@@ -344,7 +350,9 @@ impl FitPrepared {
                 Arc::new(Float64Array::from_iter_values(crows.iter().map(|r| r.stability))),
                 Arc::new(Float64Array::from_iter_values(crows.iter().map(|r| r.mac_mean))),
                 Arc::new(Float64Array::from_iter(crows.iter().map(|r| r.indicator))),
-                Arc::new(BooleanArray::from(crows.iter().map(|r| r.mode.is_some()).collect::<Vec<_>>())),
+                Arc::new(BooleanArray::from(
+                    crows.iter().map(|r| r.mode.is_some()).collect::<Vec<_>>(),
+                )),
                 Arc::new(Int64Array::from_iter(crows.iter().map(|r| r.mode.map(|m| m as i64)))),
                 Arc::new(StringArray::from_iter_values(crows.iter().map(|r| r.reason.as_str()))),
             ],
@@ -361,8 +369,9 @@ impl FitPrepared {
             ],
         )?;
         let plot = |e: spindle_modal::ModalError| format!("recording '{recording}': {e}");
-        let stabilization = spindle_modal::plot::stabilization_svg(&fit.diagram, &fit.modes, &fit.clusters, Some(&frfs))
-            .map_err(plot)?;
+        let stabilization =
+            spindle_modal::plot::stabilization_svg(&fit.diagram, &fit.modes, &fit.clusters, Some(&frfs))
+                .map_err(plot)?;
         let frf_fit = spindle_modal::plot::frf_comparison_svg(&frfs, &fit.lsfd.synthesized, plotted_channel(&frfs))
             .map_err(plot)?;
         let mut files = Vec::new();

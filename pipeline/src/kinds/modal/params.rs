@@ -7,8 +7,8 @@
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 use spindle_modal::blows::BlowParams;
-use spindle_modal::frf::Estimator;
 use spindle_modal::clusters::SelectionParams;
+use spindle_modal::frf::Estimator;
 use spindle_modal::lscf::StabilityTolerances;
 use spindle_modal::stiffness::{JointSpec, TABLE_13};
 use spindle_modal::{FrfParams, ModalFitParams, ModalParams};

@@ -13,7 +13,9 @@ mod convert;
 mod read;
 mod write;
 
-pub use convert::{direction_code, frfs_from_uff58, node_number, recording_from_uff58, uff58_from_frfs, write_frfs_uff58};
+pub use convert::{
+    direction_code, frfs_from_uff58, node_number, recording_from_uff58, uff58_from_frfs, write_frfs_uff58,
+};
 pub use read::parse_uff;
 pub use write::{write_uff55, write_uff58};
 

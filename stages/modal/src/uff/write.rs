@@ -184,4 +184,3 @@ pub fn write_uff55(fit: &LsfdResult, title: &str) -> String {
     }
     s
 }
-
