@@ -578,7 +578,7 @@ fn rates_within_1e_4_are_one_test_and_a_mismatch_names_both_files_and_rates() {
     ]);
     assert_one_error_line(&run, "fast_2048hz.csv", "demo_viper_t1.csv");
     assert!(
-        stderr(&run).contains("2048 Hz") && stderr(&run).contains("1024"),
+        stderr(&run).contains("2047.99") && stderr(&run).contains("1024 Hz"),
         "{}",
         stderr(&run)
     );
