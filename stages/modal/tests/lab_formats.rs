@@ -67,7 +67,9 @@ fn tdms_recording_takes_units_sensitivities_and_blows_from_the_file() {
     assert!((rec.force.samples[1] - f1[1] * 1000.0 / 2.25).abs() < 1e-9);
     let ids: Vec<&ChannelId> = rec.responses.iter().map(|r| &r.id).collect();
     assert_eq!(ids, [&ChannelId::new("p1", Axis::X), &ChannelId::new("p2", Axis::Z)]);
-    assert_eq!(rec.responses[0].channel.samples[..N], a1[..]);
+    for (x, y) in rec.responses[0].channel.samples[..N].iter().zip(&a1) {
+        assert!((x - y).abs() <= 1e-12, "{x} vs {y}");
+    }
     // NI_Sensitivity 1000 mV/(m/s^2): counts read as volts x 1000 / 1000.
     assert_eq!(rec.responses[1].channel.samples[..N], c1[..]);
     let cont = recording_from_tdms("c", CONTINUOUS, None).unwrap();

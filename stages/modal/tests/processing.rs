@@ -41,7 +41,7 @@ fn bad_input_typed_errors_name_the_channel() {
     ));
     assert!(matches!(
         err(&small_csv(&["0.0,0,0,0", "0.5,1,2,3", "1.0,0,0,0", "2.0,0,0,0"])),
-        ModalError::IrregularTime { row: 5, .. }
+        ModalError::TimeGap { row: 5, .. }
     ));
     assert!(
         matches!(err(&small_csv(&["0.0,0,0,0", "0.5,0,2,3", "1.0,0,0,0"])), ModalError::AllZeroForce { channel } if channel == "force_n")
