@@ -187,10 +187,17 @@ pub fn cluster_poles(diagram: &StabilizationDiagram, h: &FrfMatrix, p: &Selectio
     idx.sort_by(|&a, &b| diagram.poles[a].freq_hz.total_cmp(&diagram.poles[b].freq_hz));
     let words = diagram.orders.iter().max().map_or(1, |m| m / 64 + 1);
     let shapes: Vec<Vec<C64>> = idx.iter().map(|&i| normalised(&diagram.shapes[i])).collect();
+    // Poly-reference numerators are not shapes (they carry the participation
+    // of each order's own eigenvector): cluster those by frequency and damping.
+    let shaped = diagram.n_references == 1;
     let dist = |fa: f64, za: f64, sa: &[C64], fb: f64, zb: f64, sb: &[C64]| {
         (fa - fb).abs() / (p.cluster_rel * fa.max(fb))
             + (za - zb).abs() / (p.cluster_zeta_rel * za.max(zb))
-            + (1.0 - mac(sa, sb)) / p.cluster_mac
+            + if shaped {
+                (1.0 - mac(sa, sb)) / p.cluster_mac
+            } else {
+                0.0
+            }
     };
     // Candidate links: pole pairs of different orders within one distance unit, closest first.
     let mut edges: Vec<(f64, usize, usize)> = Vec::new();
@@ -269,7 +276,7 @@ pub fn cluster_poles(diagram: &StabilizationDiagram, h: &FrfMatrix, p: &Selectio
     }
     let mut clusters: Vec<PoleCluster> = nodes.into_iter().flatten().map(|n| summarise(diagram, n)).collect();
     clusters.sort_by(|a, b| a.freq_hz.total_cmp(&b.freq_hz));
-    judge(&mut clusters, h, p);
+    judge(&mut clusters, h, p, shaped);
     clusters
 }
 
@@ -301,7 +308,7 @@ fn summarise(diagram: &StabilizationDiagram, n: Node) -> PoleCluster {
 }
 
 /// Applies the checks, largest clusters first so duplicates point at the kept one.
-fn judge(clusters: &mut [PoleCluster], h: &FrfMatrix, p: &SelectionParams) {
+fn judge(clusters: &mut [PoleCluster], h: &FrfMatrix, p: &SelectionParams, shaped: bool) {
     let mut by_size: Vec<usize> = (0..clusters.len()).collect();
     by_size.sort_by(|&a, &b| clusters[b].n_poles.cmp(&clusters[a].n_poles).then(a.cmp(&b)));
     let mut kept: Vec<usize> = Vec::new();
@@ -312,12 +319,14 @@ fn judge(clusters: &mut [PoleCluster], h: &FrfMatrix, p: &SelectionParams) {
             ClusterVerdict::NotPersistent
         } else if let Some(&k) = kept.iter().find(|&&k| {
             (clusters[k].freq_hz - clusters[c].freq_hz).abs() <= p.duplicate_rel * clusters[k].freq_hz
-                && mac(&clusters[k].shape, &clusters[c].shape) >= p.duplicate_mac
+                && (!shaped || mac(&clusters[k].shape, &clusters[c].shape) >= p.duplicate_mac)
         }) {
             ClusterVerdict::Duplicate(clusters[k].freq_hz)
         } else {
-            clusters[c].indicator = indicator_peak(h, &clusters[c]);
-            if clusters[c].indicator.is_nan() {
+            if shaped {
+                clusters[c].indicator = indicator_peak(h, &clusters[c]);
+            }
+            if shaped && clusters[c].indicator.is_nan() {
                 ClusterVerdict::NoIndicatorPeak
             } else {
                 kept.push(c);
