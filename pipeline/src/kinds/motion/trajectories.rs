@@ -42,7 +42,7 @@ use nalgebra::{Isometry3, Point3, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 use serde_json::{json, Value};
 use spindle_geometry::fk::{fk_tool, links_into};
-use spindle_geometry::RobotModel;
+use spindle_geometry::{Obstacle as Geometry, RobotModel};
 use spindle_motion::catalog::{ObstacleRole, ResolvedPart, Shape};
 use std::collections::BTreeMap;
 use std::sync::Arc;
@@ -218,7 +218,7 @@ fn part_geometry(robot: &RobotModel, entry: &SourcedPart) -> Result<(PartGeometr
             meshes.insert(path.clone(), mesh);
         }
     }
-    let vertices = |path: &str| meshes.get(path).map(|m| m.vertices.clone());
+    let vertices = |path: &str| meshes.get(path).cloned();
     let resolved: ResolvedPart = entry
         .part
         .validate(robot.name(), &vertices)
@@ -243,9 +243,10 @@ fn part_geometry(robot: &RobotModel, entry: &SourcedPart) -> Result<(PartGeometr
                 }]);
             }
             Shape::HalfSpace { .. } => {
-                let Some(&(n, lambda)) = conv.planes.first() else {
+                let Geometry::HalfSpace(half) = &conv.shape else {
                     continue;
                 };
+                let (n, lambda) = (half.plane.normal(), half.plane.lambda_m);
                 // Inside is n . x + lambda >= 0: a slab of 10 mm on the inside of the plane.
                 let on_plane = Point3::from(-n * lambda);
                 let centre = on_plane + n * 0.005;
@@ -254,17 +255,17 @@ fn part_geometry(robot: &RobotModel, entry: &SourcedPart) -> Result<(PartGeometr
                 let frame = Isometry3::from_parts(centre.coords.into(), rotation);
                 e["cubes"] = json!([{"pose": pose(&frame), "size": vector([2.0, 2.0, 0.01]), "color": color}]);
             }
-            _ => match &conv.obb {
-                Some(obb) => {
+            _ => match &conv.shape {
+                Geometry::Box(obb) => {
                     let h = obb.half_extents_m * 2.0;
                     e["cubes"] = json!([{
-                        "pose": pose(&obb.world_from_box),
+                        "pose": pose(&obb.world_from_box()),
                         "size": vector([h.x, h.y, h.z]),
                         "color": color,
                     }]);
                 }
                 // A convex region that is not a box has no primitive of its own.
-                None => continue,
+                _ => continue,
             },
         }
         obstacles.push(e);
