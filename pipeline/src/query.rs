@@ -22,8 +22,15 @@ pub fn tables(out_dir: &Path) -> Result<Vec<(String, String)>, String> {
         if path.is_dir() {
             let sharded = std::fs::read_dir(&path)
                 .map(|d| {
-                    d.flatten()
-                        .any(|e| e.file_name().to_string_lossy().starts_with("shard="))
+                    // A folder of shards counts only when some shard wrote Parquet
+                    // (a stage with no errors leaves its shard folders without one).
+                    d.flatten().any(|e| {
+                        e.file_name().to_string_lossy().starts_with("shard=")
+                            && std::fs::read_dir(e.path()).is_ok_and(|s| {
+                                s.flatten()
+                                    .any(|f| f.path().extension().is_some_and(|x| x == "parquet"))
+                            })
+                    })
                 })
                 .unwrap_or(false);
             // The shards' Parquet files only: a stage's side files (MCAP,

@@ -273,7 +273,11 @@ pub fn solve(problem: &Problem, opts: &SolveOptions) -> Result<Solution, Sequenc
     let h_limits = if exact_planned {
         // A tour that is already optimal lets the bound eliminate the most edges; kicks grow
         // with n^3 since larger instances need more of them and their proofs cost far more.
-        limits(at(0.1), opts.max_iterations.unwrap_or((n * n / 100).max(n * n * n / 2000) as u64))
+        limits(
+            at(0.1),
+            opts.max_iterations
+                .unwrap_or((n * n / 100).max(n * n * n / 2000) as u64),
+        )
     } else {
         limits(at(0.85), opts.max_iterations.unwrap_or(u64::MAX))
     };
