@@ -241,11 +241,7 @@ fn solve_file(args: &SequenceArgs) -> Result<(Report, Detail), String> {
             let t0 = Instant::now();
             let problem = GtspProblem::new(costs, sets).map_err(|e| format!("{file}: {e}"))?;
             let s = solve_gtsp(&problem, &opts).map_err(|e| format!("{file}: {e}"))?;
-            let relaxed_opts = SolveOptions {
-                time_limit_s: opts.time_limit_s / 10.0,
-                ..opts.clone()
-            };
-            let relaxed = solve(&Problem::new(problem.independent_choice_costs()), &relaxed_opts)
+            let relaxed = solve(&Problem::new(problem.independent_choice_costs()), &opts)
                 .map_err(|e| format!("{file}: set-level bound: {e}"))?;
             // The relaxation's tour is the thesis method's: each leg picks its configurations alone.
             let executed = problem.best_configurations(&relaxed.tour).1;

@@ -14,9 +14,12 @@
 //!   of the support graph, else every cut of a phase of Stoer & Wagner's
 //!   minimum cut (1997) below 2;
 //! * blossoms x(E(H)) + sum x(e_i) <= |H| + (k - 1) / 2 over an odd number k
-//!   >= 3 of disjoint teeth e_i, by the odd-component heuristic of Padberg &
-//!   Hong (1980): handles are the components of the fractional edges, teeth
-//!   the edges at 1 leaving them.
+//!   >= 3 of teeth e_i, by the odd-component heuristic of Padberg & Hong
+//!   (1980; handles are the components of the fractional edges, teeth the
+//!   edges at 1 leaving them) and by Padberg & Rao's minimum odd cuts
+//!   ([`crate::odd_cuts`]).
+//!
+//! Separation lives in [`crate::separation`] and [`crate::odd_cuts`].
 //!
 //! Nodes are branched on an edge by strong branching (of the few edges
 //! closest to 1/2, the one whose children's LPs raise the bound most) and
@@ -32,13 +35,16 @@ use std::time::Instant;
 
 use microlp::{ComparisonOp, LinearExpr, OptimizationDirection, Solution, SolveOutcome, Variable};
 
+use crate::budget::Cap;
 use crate::constraints::EdgeState;
 use crate::problem::Instance;
+use crate::odd_cuts::odd_cut_blossoms;
+use crate::separation::Separator;
 
 /// Values within this distance of 0 or 1 count as integral.
-const INT_EPS: f64 = 1e-6;
+pub(crate) const INT_EPS: f64 = 1e-6;
 /// A cut is added only when violated by more than this.
-const CUT_EPS: f64 = 1e-4;
+pub(crate) const CUT_EPS: f64 = 1e-4;
 /// Most cuts added to one LP per separation round.
 const CUTS_PER_ROUND: usize = 60;
 /// Edges tried by strong branching at each node.
@@ -60,14 +66,18 @@ pub(crate) struct CutRun {
 
 /// A cut over edge indices: `sum coef * x  (>= or <=)  rhs`.
 #[derive(Clone)]
-struct Cut {
-    terms: Vec<(usize, f64)>,
-    ge: bool,
-    rhs: f64,
+pub(crate) struct Cut {
+    /// (edge index, coefficient).
+    pub terms: Vec<(usize, f64)>,
+    /// `>=` (else `<=`).
+    pub ge: bool,
+    /// Right-hand side.
+    pub rhs: f64,
 }
 
 impl Cut {
-    fn violation(&self, x: &[f64]) -> f64 {
+    /// By how much `x` violates the cut (negative when it holds).
+    pub fn violation(&self, x: &[f64]) -> f64 {
         let lhs: f64 = self.terms.iter().map(|&(e, c)| c * x[e]).sum();
         if self.ge {
             self.rhs - lhs
@@ -91,7 +101,7 @@ struct Search<'a> {
     ub: f64,
     best: Option<Vec<usize>>,
     improved_at: Option<Instant>,
-    deadline: Instant,
+    cap: &'a Cap,
 }
 
 /// Why a node's cutting loop stopped.
@@ -100,7 +110,7 @@ enum Node {
     Done(f64, Vec<f64>, Solution),
     /// Infeasible or bounded above the incumbent.
     Pruned,
-    /// Deadline or an LP failure.
+    /// The cap or an LP failure.
     Stopped,
 }
 
@@ -133,7 +143,7 @@ impl Search<'_> {
     /// Cutting-plane loop of one node: pool cuts, then separated cuts, until none is violated.
     fn cut_loop(&mut self, mut lp: Solution) -> Node {
         loop {
-            if Instant::now() >= self.deadline {
+            if self.cap.expired() {
                 return Node::Stopped;
             }
             let bound = lp.objective();
@@ -148,9 +158,18 @@ impl Search<'_> {
                 .cloned()
                 .collect();
             if cuts.is_empty() {
-                cuts = self.subtour_cuts(&x);
+                let sep = Separator {
+                    n: self.inst.n,
+                    edges: &self.edges,
+                };
+                cuts = sep.subtour_cuts(&x);
                 if cuts.is_empty() {
-                    cuts = self.blossom_cuts(&x);
+                    cuts = sep.blossom_cuts(&x);
+                    for cut in odd_cut_blossoms(self.inst.n, &self.edges, &x) {
+                        if !cuts.iter().any(|c| c.terms == cut.terms && c.rhs == cut.rhs) {
+                            cuts.push(cut);
+                        }
+                    }
                 }
                 self.pool.extend(cuts.iter().cloned());
             }
@@ -201,7 +220,7 @@ impl Search<'_> {
             if best.as_ref().is_none_or(|(s, _)| score > *s) {
                 best = Some((score, children));
             }
-            if Instant::now() >= self.deadline {
+            if self.cap.expired() {
                 break;
             }
         }
@@ -237,168 +256,6 @@ impl Search<'_> {
         }
     }
 
-    /// Capacities of the support graph, dense `n * n`.
-    fn support(&self, x: &[f64]) -> Vec<f64> {
-        let n = self.inst.n;
-        let mut w = vec![0.0; n * n];
-        for (e, &(a, b)) in self.edges.iter().enumerate() {
-            if x[e] > INT_EPS {
-                w[a * n + b] += x[e];
-                w[b * n + a] += x[e];
-            }
-        }
-        w
-    }
-
-    /// The cut x(delta(S)) >= 2 of a node set given by membership.
-    fn subtour_cut(&self, inside: &[bool]) -> Cut {
-        let terms = self
-            .edges
-            .iter()
-            .enumerate()
-            .filter(|&(_, &(a, b))| inside[a] != inside[b])
-            .map(|(e, _)| (e, 1.0))
-            .collect();
-        Cut {
-            terms,
-            ge: true,
-            rhs: 2.0,
-        }
-    }
-
-    /// Violated subtour cuts: components of the support graph, else Stoer-Wagner phase cuts below 2.
-    fn subtour_cuts(&self, x: &[f64]) -> Vec<Cut> {
-        let n = self.inst.n;
-        let w = self.support(x);
-        let comp = components(n, |a, b| w[a * n + b] > INT_EPS);
-        let count = comp.iter().copied().max().map_or(0, |m| m + 1);
-        let mut sets: Vec<Vec<bool>> = Vec::new();
-        if count > 1 {
-            for k in 0..count {
-                sets.push(comp.iter().map(|&c| c == k).collect());
-            }
-        } else {
-            sets = self.shrunk_min_cuts(x);
-        }
-        let mut seen: Vec<Vec<bool>> = Vec::new();
-        let mut cuts = Vec::new();
-        for mut s in sets {
-            // delta(S) = delta(V \ S): one representative per cut, the side without node 0.
-            if s[0] {
-                s.iter_mut().for_each(|b| *b = !*b);
-            }
-            if seen.contains(&s) {
-                continue;
-            }
-            let cut = self.subtour_cut(&s);
-            if cut.violation(x) > CUT_EPS {
-                cuts.push(cut);
-            }
-            seen.push(s);
-        }
-        cuts
-    }
-
-    /// Stoer-Wagner phase cuts below 2 on the support graph with every edge at 1 shrunk: exact,
-    /// since with the degree equations a violated cut separating the ends u, v of such an edge
-    /// stays violated when v joins u's side (x(delta(S + v)) = x(delta(S)) + 2 - 2 x(v, S)).
-    fn shrunk_min_cuts(&self, x: &[f64]) -> Vec<Vec<bool>> {
-        let n = self.inst.n;
-        let mut root: Vec<usize> = (0..n).collect();
-        fn find(root: &mut [usize], mut v: usize) -> usize {
-            while root[v] != v {
-                root[v] = root[root[v]];
-                v = root[v];
-            }
-            v
-        }
-        for (e, &(a, b)) in self.edges.iter().enumerate() {
-            if x[e] >= 1.0 - INT_EPS {
-                let (ra, rb) = (find(&mut root, a), find(&mut root, b));
-                root[ra.max(rb)] = ra.min(rb);
-            }
-        }
-        // Roots are the smallest node of their group, so each is numbered before its members.
-        let mut group = vec![usize::MAX; n];
-        let mut m = 0;
-        for v in 0..n {
-            let r = find(&mut root, v);
-            if group[r] == usize::MAX {
-                group[r] = m;
-                m += 1;
-            }
-            group[v] = group[r];
-        }
-        let mut w = vec![0.0; m * m];
-        for (e, &(a, b)) in self.edges.iter().enumerate() {
-            let (ga, gb) = (group[a], group[b]);
-            if ga != gb && x[e] > INT_EPS {
-                w[ga * m + gb] += x[e];
-                w[gb * m + ga] += x[e];
-            }
-        }
-        stoer_wagner_cuts(m, w, 2.0 - CUT_EPS)
-            .into_iter()
-            .map(|inside| (0..n).map(|v| inside[group[v]]).collect())
-            .collect()
-    }
-
-    /// Blossoms by the odd-component heuristic: handles from the fractional edges, teeth at 1.
-    fn blossom_cuts(&self, x: &[f64]) -> Vec<Cut> {
-        let n = self.inst.n;
-        let frac = |e: usize| x[e] > INT_EPS && x[e] < 1.0 - INT_EPS;
-        let mut fadj = vec![false; n * n];
-        for (e, &(a, b)) in self.edges.iter().enumerate() {
-            if frac(e) {
-                fadj[a * n + b] = true;
-                fadj[b * n + a] = true;
-            }
-        }
-        let comp = components(n, |a, b| fadj[a * n + b]);
-        let count = comp.iter().copied().max().map_or(0, |m| m + 1);
-        let mut cuts = Vec::new();
-        for k in 0..count {
-            let mut inside: Vec<bool> = comp.iter().map(|&c| c == k).collect();
-            if inside.iter().filter(|&&b| b).count() < 3 {
-                continue;
-            }
-            // Two teeth meeting outside the handle: that node joins the handle and both teeth
-            // go, which keeps their number odd (Grötschel & Holland 1991).
-            let teeth = loop {
-                let teeth: Vec<usize> = (0..self.edges.len())
-                    .filter(|&e| x[e] >= 1.0 - INT_EPS && inside[self.edges[e].0] != inside[self.edges[e].1])
-                    .collect();
-                let mut outer = vec![0u8; n];
-                for &e in &teeth {
-                    let (a, b) = self.edges[e];
-                    outer[if inside[a] { b } else { a }] += 1;
-                }
-                match outer.iter().position(|&c| c >= 2) {
-                    Some(w) => inside[w] = true,
-                    None => break teeth,
-                }
-            };
-            let size = inside.iter().filter(|&&b| b).count();
-            let k_teeth = teeth.len();
-            if k_teeth < 3 || k_teeth % 2 == 0 || size + 1 >= n {
-                continue;
-            }
-            let mut terms: Vec<(usize, f64)> = (0..self.edges.len())
-                .filter(|&e| inside[self.edges[e].0] && inside[self.edges[e].1])
-                .map(|e| (e, 1.0))
-                .collect();
-            terms.extend(teeth.iter().map(|&e| (e, 1.0)));
-            let cut = Cut {
-                terms,
-                ge: false,
-                rhs: size as f64 + ((k_teeth - 1) / 2) as f64,
-            };
-            if cut.violation(x) > CUT_EPS {
-                cuts.push(cut);
-            }
-        }
-        cuts
-    }
 }
 
 /// Turns a solve-like outcome into: a solution, `Err` (infeasible: prune), or `None` (stop).
@@ -410,85 +267,9 @@ fn settle(outcome: Result<SolveOutcome, microlp::Error>) -> Option<Result<Soluti
     }
 }
 
-/// Connected-component label of every node under `linked`.
-fn components(n: usize, linked: impl Fn(usize, usize) -> bool) -> Vec<usize> {
-    let mut comp = vec![usize::MAX; n];
-    let mut next = 0;
-    for s in 0..n {
-        if comp[s] != usize::MAX {
-            continue;
-        }
-        comp[s] = next;
-        let mut stack = vec![s];
-        while let Some(v) = stack.pop() {
-            for u in 0..n {
-                if comp[u] == usize::MAX && linked(v, u) {
-                    comp[u] = next;
-                    stack.push(u);
-                }
-            }
-        }
-        next += 1;
-    }
-    comp
-}
-
-/// Every cut of a phase of the Stoer-Wagner minimum cut with value below `limit`, as membership vectors.
-///
-/// # Performance
-/// O(n^3) on the dense capacity matrix `w` (consumed).
-fn stoer_wagner_cuts(n: usize, mut w: Vec<f64>, limit: f64) -> Vec<Vec<bool>> {
-    let mut groups: Vec<Vec<usize>> = (0..n).map(|v| vec![v]).collect();
-    let mut active: Vec<usize> = (0..n).collect();
-    let mut out = Vec::new();
-    let mut key = vec![0.0; n];
-    let mut added = vec![false; n];
-    while active.len() > 1 {
-        for &v in &active {
-            key[v] = 0.0;
-            added[v] = false;
-        }
-        let (mut prev, mut last) = (active[0], active[0]);
-        for _ in 0..active.len() {
-            let pick = active
-                .iter()
-                .copied()
-                .filter(|&v| !added[v])
-                .fold(None, |best: Option<usize>, v| match best {
-                    Some(b) if key[b] >= key[v] => Some(b),
-                    _ => Some(v),
-                })
-                .unwrap_or(active[0]);
-            added[pick] = true;
-            prev = last;
-            last = pick;
-            for &v in &active {
-                if !added[v] {
-                    key[v] += w[pick * n + v];
-                }
-            }
-        }
-        if key[last] < limit {
-            let mut inside = vec![false; n];
-            for &v in &groups[last] {
-                inside[v] = true;
-            }
-            out.push(inside);
-        }
-        let moved = std::mem::take(&mut groups[last]);
-        groups[prev].extend(moved);
-        for &v in &active {
-            w[prev * n + v] += w[last * n + v];
-            w[v * n + prev] = w[prev * n + v];
-        }
-        w[prev * n + prev] = 0.0;
-        active.retain(|&v| v != last);
-    }
-    out
-}
-
 /// Proves `incumbent` optimal (or improves it) by branch and cut over the edges `state`
-/// leaves allowed; `None` when the LP solver fails, so the caller can search otherwise.
+/// leaves allowed, within `max_nodes` search nodes (and the cap); `None` when the LP solver
+/// fails, so the caller can search otherwise.
 ///
 /// # Performance
 /// Each LP re-solve is a few dual simplex pivots; separation is O(n^3) per round.
@@ -497,7 +278,8 @@ pub(crate) fn branch_and_cut(
     state: &[EdgeState],
     incumbent: Option<Vec<usize>>,
     ub: f64,
-    deadline: Instant,
+    cap: &Cap,
+    max_nodes: u64,
 ) -> Option<CutRun> {
     let n = inst.n;
     let mut lp = microlp::Problem::new(OptimizationDirection::Minimize);
@@ -532,11 +314,10 @@ pub(crate) fn branch_and_cut(
             .collect();
         lp.add_constraint(expr, ComparisonOp::Eq, 2.0);
     }
-    let left = deadline.saturating_duration_since(Instant::now());
-    if left.is_zero() {
+    if cap.expired() {
         return None;
     }
-    lp.set_time_limit(left);
+    lp.set_time_limit(cap.remaining());
     let mut search = Search {
         inst,
         edges,
@@ -545,7 +326,7 @@ pub(crate) fn branch_and_cut(
         ub,
         best: incumbent,
         improved_at: None,
-        deadline,
+        cap,
     };
     let stopped = |search: Search, bound: f64, nodes: u64| CutRun {
         lower_bound: bound.min(search.ub),
@@ -573,6 +354,10 @@ pub(crate) fn branch_and_cut(
     }];
     let mut nodes = 0;
     while !open.is_empty() {
+        if nodes >= max_nodes {
+            let lb = open.iter().map(|o| o.bound).fold(f64::INFINITY, f64::min);
+            return Some(stopped(search, lb, nodes));
+        }
         // Best bound first: the open node with the smallest bound (the earliest on ties).
         let k = (0..open.len())
             .min_by(|&a, &b| open[a].bound.total_cmp(&open[b].bound))
@@ -587,11 +372,14 @@ pub(crate) fn branch_and_cut(
             Node::Done(b, x, lp) => (b, x, lp),
             Node::Pruned => continue,
             Node::Stopped => {
+                // An LP interrupted by its time limit (the cap's remaining time) marks the cap.
+                cap.expired();
                 let lb = open.iter().map(|o| o.bound).fold(node.bound, f64::min);
                 return Some(stopped(search, lb, nodes));
             }
         };
         let Some(children) = search.strong_branch(&lp, &x, bound) else {
+            cap.expired();
             let lb = open.iter().map(|o| o.bound).fold(bound, f64::min);
             return Some(stopped(search, lb, nodes));
         };

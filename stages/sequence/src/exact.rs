@@ -14,8 +14,7 @@
 //!   crossed more than twice (Volgenant & Jonker 1982); reduced-cost edge
 //!   elimination and constraint propagation shrink every subproblem.
 
-use std::time::Instant;
-
+use crate::budget::{root_ascent_steps, Cap};
 use crate::constraints::{propagate, EdgeState};
 use crate::heuristic::Shifted;
 use crate::problem::Instance;
@@ -119,7 +118,7 @@ enum Ascent {
     Pruned,
     /// Bound and 1-tree at the best multipliers; branch on it.
     Open { lb: f64, tree: OneTree },
-    /// The deadline passed before any bound was computed.
+    /// The cap passed before any bound was computed.
     TimedOut,
 }
 
@@ -130,7 +129,7 @@ struct Bnb<'a> {
     ub: f64,
     best: Option<Vec<usize>>,
     nodes: u64,
-    deadline: Instant,
+    cap: &'a Cap,
 }
 
 impl Bnb<'_> {
@@ -286,7 +285,11 @@ impl Bnb<'_> {
             })
             .collect();
         let k_sets = self.inst.sets.len();
-        let (max_iter, patience, mut lambda) = if root { (50 * n + 500, 30, 2.0) } else { (100, 10, 1.0) };
+        let (max_iter, patience, mut lambda) = if root {
+            (root_ascent_steps(n), 30, 2.0)
+        } else {
+            (100, 10, 1.0)
+        };
         let mut best_lb = f64::NEG_INFINITY;
         let mut best_pi = pi.to_vec();
         let mut best_mu = mu.to_vec();
@@ -294,7 +297,7 @@ impl Bnb<'_> {
         let mut g = vec![0.0; n];
         let mut gs = vec![0.0; k_sets];
         for _ in 0..max_iter {
-            if Instant::now() >= self.deadline {
+            if self.cap.expired() {
                 break;
             }
             let Some(tree) = self.one_tree(state, &adj, pi, mu) else {
@@ -497,15 +500,16 @@ impl Bnb<'_> {
     }
 }
 
-/// Proves optimality (or improves `incumbent`) by branch-and-bound until `deadline` or
-/// `max_nodes` search nodes.
+/// Proves optimality (or improves `incumbent`) by branch-and-bound within `max_nodes`
+/// search nodes (and the cap).
 ///
 /// # Performance
-/// Each search node costs a few dozen O(n^2) 1-tree evaluations; the root ascent runs up to 50 n + 500.
+/// Each search node costs a few dozen O(n^2) 1-tree evaluations; the root ascent runs up to
+/// [`root_ascent_steps`].
 pub(crate) fn branch_and_bound(
     inst: &Instance,
     incumbent: Option<Vec<usize>>,
-    deadline: Instant,
+    cap: &Cap,
     max_nodes: u64,
 ) -> ExactRun {
     let n = inst.n;
@@ -517,7 +521,7 @@ pub(crate) fn branch_and_bound(
         ub,
         best: incumbent,
         nodes: 0,
-        deadline,
+        cap,
     };
     let mut stack = vec![Node {
         state: inst.state.clone(),
@@ -528,7 +532,7 @@ pub(crate) fn branch_and_bound(
     let mut root = true;
     let mut root_lb = f64::NEG_INFINITY;
     while let Some(mut node) = stack.pop() {
-        if Instant::now() >= deadline || bnb.nodes >= max_nodes {
+        if bnb.nodes >= max_nodes || cap.expired() {
             let open = stack
                 .iter()
                 .map(|s| s.lb)
@@ -588,7 +592,7 @@ pub(crate) fn branch_and_bound(
 }
 
 /// Lagrangian (Held-Karp) lower bound of the root alone, for instances too large to search.
-pub(crate) fn root_bound(inst: &Instance, incumbent_cost: f64, deadline: Instant) -> f64 {
+pub(crate) fn root_bound(inst: &Instance, incumbent_cost: f64, cap: &Cap) -> f64 {
     let n = inst.n;
     let mut bnb = Bnb {
         inst,
@@ -597,9 +601,9 @@ pub(crate) fn root_bound(inst: &Instance, incumbent_cost: f64, deadline: Instant
         ub: incumbent_cost,
         best: None,
         nodes: 0,
-        deadline,
+        cap,
     };
-    if Instant::now() >= deadline {
+    if cap.expired() {
         return 0.0;
     }
     let mut pi = vec![0.0; n];
@@ -633,15 +637,15 @@ pub(crate) enum Root {
     /// The bound, and the edge states left after reduced-cost elimination and propagation:
     /// every tour cheaper than the incumbent uses only edges they allow.
     Open { lower_bound: f64, state: Vec<EdgeState> },
-    /// The deadline passed before a bound was computed.
+    /// The cap passed before a bound was computed.
     TimedOut,
 }
 
 /// Held-Karp ascent at the root, then reduced-cost edge elimination against the incumbent.
 ///
 /// # Performance
-/// Up to 50 n + 500 1-tree evaluations of O(n^2), then one O(n^2) elimination pass.
-pub(crate) fn root_reduction(inst: &Instance, incumbent: Option<Vec<usize>>, deadline: Instant) -> Root {
+/// Up to [`root_ascent_steps`] 1-tree evaluations of O(n^2), then one O(n^2) elimination pass.
+pub(crate) fn root_reduction(inst: &Instance, incumbent: Option<Vec<usize>>, cap: &Cap) -> Root {
     let n = inst.n;
     let ub = cut_off(inst, incumbent.as_deref());
     let mut bnb = Bnb {
@@ -651,7 +655,7 @@ pub(crate) fn root_reduction(inst: &Instance, incumbent: Option<Vec<usize>>, dea
         ub,
         best: incumbent,
         nodes: 0,
-        deadline,
+        cap,
     };
     let mut pi = vec![0.0; n];
     let mut mu = vec![0.0; inst.sets.len()];

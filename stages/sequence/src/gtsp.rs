@@ -18,17 +18,18 @@
 //! Smith & Imeson 2017); after a stall, a third of the tasks of the best tour
 //! are removed and reinserted.
 
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
 use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
+use crate::budget::Cap;
 use crate::error::SequenceError;
 use crate::heuristic::Limits;
 use crate::matrix::CostMatrix;
 use crate::problem::Problem;
-use crate::{solve, SolveOptions, StopRule};
+use crate::{solve_within, SolveOptions, StopRule};
 
 /// A GTSP instance: costs between configurations and the configurations of each task.
 #[derive(Debug, Clone, PartialEq)]
@@ -407,31 +408,39 @@ impl State<'_> {
     }
 }
 
-/// Solves a GTSP instance with the iterated local search until the time limit, `max_iterations`
-/// kicks or `stall_iterations` kicks in a row without a better tour.
+/// Solves a GTSP instance with the iterated local search until `max_iterations` kicks or
+/// `stall_iterations` kicks in a row without a better tour; `time_limit_s` is an outer cap
+/// only (reported as `StopRule::TimeLimit` when it fires), so results do not depend on load.
 ///
 /// # Performance
 /// One kick costs O(m^2 |set|) for reinsertion plus O(m |set|^2) for the windowed DP.
 pub fn solve_gtsp(problem: &GtspProblem, opts: &SolveOptions) -> Result<GtspSolution, SequenceError> {
-    solve_gtsp_from(problem, opts, None)
+    check_limit(opts)?;
+    let started = Instant::now();
+    solve_gtsp_from(problem, opts, None, &Cap::new(started, opts.time_limit_s), started)
 }
 
-fn solve_gtsp_from(
-    problem: &GtspProblem,
-    opts: &SolveOptions,
-    initial: Option<&[usize]>,
-) -> Result<GtspSolution, SequenceError> {
+fn check_limit(opts: &SolveOptions) -> Result<(), SequenceError> {
     if !(opts.time_limit_s.is_finite() && opts.time_limit_s > 0.0) {
         return Err(SequenceError::BadParameter {
             name: "time_limit_s",
             message: format!("{} is not positive", opts.time_limit_s),
         });
     }
-    let started = Instant::now();
+    Ok(())
+}
+
+fn solve_gtsp_from(
+    problem: &GtspProblem,
+    opts: &SolveOptions,
+    initial: Option<&[usize]>,
+    cap: &Cap,
+    started: Instant,
+) -> Result<GtspSolution, SequenceError> {
     let limits = Limits {
-        deadline: started + Duration::from_secs_f64(opts.time_limit_s),
         max_iterations: opts.max_iterations.unwrap_or(u64::MAX),
         stall: opts.stall_iterations.max(1),
+        cap,
     };
     let d = Dist { c: &problem.costs };
     let sets = &problem.sets;
@@ -439,7 +448,7 @@ fn solve_gtsp_from(
     let mut rng = ChaCha8Rng::seed_from_u64(opts.seed);
     let order = match initial {
         Some(o) => o.to_vec(),
-        None => relaxed_order(problem, opts)?,
+        None => relaxed_order(problem, opts, cap)?,
     };
     let (nodes, _) = cluster_optimisation(&d, sets, &order);
     let max_c = problem.costs.as_slice().iter().copied().fold(0.0, f64::max);
@@ -531,6 +540,12 @@ fn solve_gtsp_from(
             st.nodes = saved.1;
         }
     };
+    // The cap may also have fired in the relaxation that gave the start order.
+    let stop_rule = if cap.fired() && stop_rule != StopRule::Proven {
+        StopRule::TimeLimit
+    } else {
+        stop_rule
+    };
     let (order, mut configurations, best_len) = best;
     let (polished, total) = cluster_optimisation(&d, sets, &order);
     if total < best_len - eps {
@@ -551,26 +566,26 @@ fn solve_gtsp_from(
     })
 }
 
-/// Start order: the best tour of the independent-choice relaxation, on a tenth of the budget.
-fn relaxed_order(problem: &GtspProblem, opts: &SolveOptions) -> Result<Vec<usize>, SequenceError> {
-    let relaxed = SolveOptions {
-        time_limit_s: opts.time_limit_s / 10.0,
-        ..opts.clone()
-    };
-    Ok(solve(&Problem::new(problem.independent_choice_costs()), &relaxed)?.tour)
+/// Start order: the best tour of the independent-choice relaxation, under the same cap.
+fn relaxed_order(problem: &GtspProblem, opts: &SolveOptions, cap: &Cap) -> Result<Vec<usize>, SequenceError> {
+    opts.check()?;
+    let relaxed = Problem::new(problem.independent_choice_costs());
+    Ok(solve_within(&relaxed, opts, cap, Instant::now())?.tour)
 }
 
 /// Compares the thesis method (independent configuration choice per pair) with executable, consistent tours.
 ///
-/// Half of `time_limit_s` goes to the task-level TSP, half to the GTSP search seeded with its order.
+/// The task-level TSP and the GTSP search seeded with its order run by their work budgets
+/// under one cap of `time_limit_s`.
 pub fn configuration_gap(problem: &GtspProblem, opts: &SolveOptions) -> Result<ConfigurationGap, SequenceError> {
-    let half = SolveOptions {
-        time_limit_s: opts.time_limit_s / 2.0,
-        ..opts.clone()
-    };
-    let thesis = solve(&Problem::new(problem.independent_choice_costs()), &half)?;
+    check_limit(opts)?;
+    opts.check()?;
+    let started = Instant::now();
+    let cap = Cap::new(started, opts.time_limit_s);
+    let relaxed = Problem::new(problem.independent_choice_costs());
+    let thesis = solve_within(&relaxed, opts, &cap, started)?;
     let (_, executable_length) = problem.best_configurations(&thesis.tour);
-    let consistent = solve_gtsp_from(problem, &half, Some(&thesis.tour))?;
+    let consistent = solve_gtsp_from(problem, opts, Some(&thesis.tour), &cap, Instant::now())?;
     let underestimate = executable_length - thesis.length;
     let underestimate_rel = if executable_length > 0.0 {
         underestimate / executable_length

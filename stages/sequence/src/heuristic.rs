@@ -20,6 +20,7 @@ use std::time::Instant;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
+use crate::budget::Cap;
 use crate::constraints::EdgeState;
 use crate::problem::Instance;
 use crate::StopRule;
@@ -364,25 +365,25 @@ pub(crate) struct HeuristicRun {
     pub best_at: Instant,
 }
 
-/// When a local search stops: the first of a deadline, a number of kicks and a number of
-/// kicks in a row without a better tour.
-pub(crate) struct Limits {
-    /// Wall-clock end.
-    pub deadline: Instant,
+/// When a local search stops: the first of a number of kicks, a number of kicks in a row
+/// without a better tour, and the solve's wall-clock cap.
+pub(crate) struct Limits<'a> {
     /// Most kicks.
     pub max_iterations: u64,
     /// Most kicks in a row without a better tour.
     pub stall: u64,
+    /// The solve's outer cap.
+    pub cap: &'a Cap,
 }
 
-impl Limits {
+impl Limits<'_> {
     /// The rule that ends a run after `iterations` kicks, `since` of them without improvement.
     pub fn reached(&self, iterations: u64, since: u64) -> Option<StopRule> {
         if iterations >= self.max_iterations {
             Some(StopRule::IterationLimit)
         } else if since >= self.stall {
             Some(StopRule::Stalled)
-        } else if Instant::now() >= self.deadline {
+        } else if self.cap.expired() {
             Some(StopRule::TimeLimit)
         } else {
             None

@@ -30,6 +30,7 @@
 //! constraint (it is re-checked by [`Problem::check_sequence`]) or the call
 //! fails with the reason.
 
+mod budget;
 mod constraints;
 mod cut;
 mod error;
@@ -38,12 +39,14 @@ mod gtsp;
 mod heuristic;
 mod lists;
 mod matrix;
+mod odd_cuts;
 pub mod presolve;
 mod problem;
 pub mod seed_cases;
+mod separation;
 mod tsplib;
 
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
 use serde::Deserialize;
 
@@ -54,6 +57,7 @@ pub use matrix::{parse_csv_matrix, CostMatrix};
 pub use problem::{Cluster, Ends, Problem, Task};
 pub use tsplib::{parse_tour, parse_tsplib, TsplibInstance, TsplibKind};
 
+use budget::Cap;
 use problem::Instance;
 
 /// When to run the exact branch-and-bound.
@@ -63,7 +67,7 @@ pub enum ExactMode {
     /// Exact up to `exact_max_nodes`, heuristic beyond.
     #[default]
     Auto,
-    /// Always branch-and-bound (until the time limit).
+    /// Always search exactly (without a node budget, until the time cap).
     Always,
     /// Heuristic only (plus the root lower bound).
     Never,
@@ -73,11 +77,12 @@ pub enum ExactMode {
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SolveOptions {
-    /// Wall-clock budget of one solve, s.
+    /// Wall-clock cap of one solve, s: results depend on machine speed only when it fires
+    /// (the solution then reports `StopRule::TimeLimit`); every phase ends by counted work.
     pub time_limit_s: f64,
     /// Seed of every randomized step.
     pub seed: u64,
-    /// Cap on heuristic kicks; set it for byte-identical results independent of machine speed.
+    /// Cap on heuristic kicks (unset: the stall rule ends the local search).
     pub max_iterations: Option<u64>,
     /// Stop rule: the local search ends after this many kicks in a row without a better tour.
     pub stall_iterations: u64,
@@ -89,6 +94,9 @@ pub struct SolveOptions {
     pub dp_max_nodes: usize,
     /// Prove with branch and cut on the LP relaxation (true) or with the 1-tree branch-and-bound alone.
     pub branch_and_cut: bool,
+    /// Cap on exact-search nodes; unset: derived from the instance size under `Auto`
+    /// (50 at 200 nodes, more when smaller), unbounded under `Always`.
+    pub max_search_nodes: Option<u64>,
 }
 
 impl Default for SolveOptions {
@@ -102,6 +110,7 @@ impl Default for SolveOptions {
             exact_max_nodes: 200,
             dp_max_nodes: 12,
             branch_and_cut: true,
+            max_search_nodes: None,
         }
     }
 }
@@ -214,20 +223,27 @@ impl Solution {
 
 /// Solves a constrained sequencing problem: exact with a proof when small enough, else heuristic.
 ///
-/// Stop rules: a proof of optimality ends the solve at once; otherwise it ends at
-/// `time_limit_s`, after `stall_iterations` kicks without a better tour, or after
-/// `max_iterations` kicks, whichever comes first, and reports the bound and gap it has.
+/// Stop rules: a proof of optimality ends the solve at once; otherwise it ends after
+/// `stall_iterations` kicks without a better tour or `max_iterations` kicks, whichever
+/// comes first, and reports the bound and gap it has. Every phase is budgeted by counted
+/// work, so the result is the same on every run and machine; `time_limit_s` is an outer cap
+/// only, and a solve it cuts short reports `StopRule::TimeLimit`.
 ///
 /// # Performance
-/// n <= `dp_max_nodes`: O(2^n n^2). Up to `exact_max_nodes`: a short heuristic run, the
-/// Lagrangian 1-tree bound (which alone often proves the tour), then branch and cut on the
-/// edges the bound leaves (each LP re-solve a few dual simplex pivots) for up to 60 % of
-/// `time_limit_s`, then local search from its best tour if unproven. Beyond: local search
-/// for up to 85 % of `time_limit_s`, then the root bound for at most 15 % of it.
+/// n <= `dp_max_nodes`: O(2^n n^2). Up to `exact_max_nodes`: a short heuristic run (about
+/// n^3 / 2000 kicks), the Lagrangian 1-tree bound (which alone often proves the tour), then
+/// branch and cut on the edges the bound leaves (each LP re-solve a few dual simplex pivots)
+/// for up to `max_search_nodes` nodes, then local search from its best tour if unproven.
+/// Beyond: local search until a stop rule, then the root bound (at most 10^9 / n^2
+/// subgradient steps of O(n^2) each).
 pub fn solve(problem: &Problem, opts: &SolveOptions) -> Result<Solution, SequenceError> {
     opts.check()?;
     let started = Instant::now();
-    let deadline = started + Duration::from_secs_f64(opts.time_limit_s);
+    solve_within(problem, opts, &Cap::new(started, opts.time_limit_s), started)
+}
+
+/// [`solve`] under a given cap (shared by the phases of a GTSP solve); `opts` checked.
+pub(crate) fn solve_within(problem: &Problem, opts: &SolveOptions, cap: &Cap, started: Instant) -> Result<Solution, SequenceError> {
     let inst = Instance::build(problem)?;
     let n = inst.n;
     let infeasible = |how: &str| SequenceError::Infeasible {
@@ -240,7 +256,7 @@ pub fn solve(problem: &Problem, opts: &SolveOptions) -> Result<Solution, Sequenc
             found_at: Instant::now(),
             ..Found::default()
         };
-        finish(problem, &inst, cycle, None, started, found)
+        finish(problem, &inst, cycle, None, started, cap, found)
     };
     if n <= 3 {
         let cycle: Vec<usize> = (0..n).collect();
@@ -263,35 +279,27 @@ pub fn solve(problem: &Problem, opts: &SolveOptions) -> Result<Solution, Sequenc
         ExactMode::Always => true,
         ExactMode::Never => false,
     };
-    let budget = opts.time_limit_s;
-    let at = |share: f64| started + Duration::from_secs_f64(share * budget);
-    let limits = |deadline: Instant, max_iterations: u64| heuristic::Limits {
-        deadline,
+    let limits = |max_iterations: u64| heuristic::Limits {
         max_iterations,
         stall: opts.stall_iterations,
+        cap,
     };
-    let h_limits = if exact_planned {
-        // A tour that is already optimal lets the bound eliminate the most edges; kicks grow
-        // with n^3 since larger instances need more of them and their proofs cost far more.
-        limits(
-            at(0.1),
-            opts.max_iterations
-                .unwrap_or((n * n / 100).max(n * n * n / 2000) as u64),
-        )
+    let warm_up = if exact_planned {
+        opts.max_iterations.unwrap_or(budget::warm_up_kicks(n))
     } else {
-        limits(at(0.85), opts.max_iterations.unwrap_or(u64::MAX))
+        opts.max_iterations.unwrap_or(u64::MAX)
     };
-    let run = heuristic::iterated_local_search(&shifted, None, opts.seed, &h_limits);
+    let run = heuristic::iterated_local_search(&shifted, None, opts.seed, &limits(warm_up));
     let feasible_run = inst.is_feasible(&run.cycle);
     let incumbent = feasible_run.then(|| run.cycle.clone());
     if exact_planned {
-        // The search gets most of the budget; if it cannot finish, the local search resumes
-        // from its best tour for the rest, and the search's bound stays the certificate.
-        let search_deadline = match opts.exact {
-            ExactMode::Always => deadline,
-            _ => at(0.6),
-        };
-        let ex = prove(&inst, incumbent, search_deadline, opts.branch_and_cut);
+        // The search works through its node budget; if it cannot finish, the local search
+        // resumes from its best tour, and the search's bound stays the certificate.
+        let max_nodes = opts.max_search_nodes.unwrap_or(match opts.exact {
+            ExactMode::Always => u64::MAX,
+            _ => budget::search_nodes(n),
+        });
+        let ex = prove(&inst, incumbent, cap, max_nodes, opts.branch_and_cut);
         let found_at = ex.improved_at.unwrap_or(run.best_at);
         if ex.proven {
             let Some(cycle) = ex.cycle else {
@@ -304,15 +312,15 @@ pub fn solve(problem: &Problem, opts: &SolveOptions) -> Result<Solution, Sequenc
                 search_nodes: ex.nodes,
                 found_at,
             };
-            return finish(problem, &inst, &cycle, None, started, found);
+            return finish(problem, &inst, &cycle, None, started, cap, found);
         }
         let Some(best) = ex.cycle else {
-            return Err(infeasible("none found within the time limit"));
+            return Err(infeasible("none found within the search budget"));
         };
         let left = opts
             .max_iterations
             .map_or(u64::MAX, |m| m.saturating_sub(run.iterations));
-        let more = heuristic::iterated_local_search(&shifted, Some(&best), opts.seed, &limits(deadline, left));
+        let more = heuristic::iterated_local_search(&shifted, Some(&best), opts.seed, &limits(left));
         let better = inst.is_feasible(&more.cycle) && inst.cycle_cost(&more.cycle) < inst.cycle_cost(&best);
         let (cycle, found_at) = if better {
             (more.cycle, more.best_at)
@@ -326,14 +334,12 @@ pub fn solve(problem: &Problem, opts: &SolveOptions) -> Result<Solution, Sequenc
             search_nodes: ex.nodes,
             found_at,
         };
-        return finish(problem, &inst, &cycle, Some(ex.lower_bound), started, found);
+        return finish(problem, &inst, &cycle, Some(ex.lower_bound), started, cap, found);
     }
     let Some(cycle) = incumbent else {
-        return Err(infeasible("none found by the heuristic within the time limit"));
+        return Err(infeasible("none found by the heuristic"));
     };
-    // The bound gets what is left of the budget, at most 15 % of it.
-    let bound_deadline = deadline.min(Instant::now() + Duration::from_secs_f64(0.15 * budget));
-    let lb = exact::root_bound(&inst, inst.cycle_cost(&cycle), bound_deadline);
+    let lb = exact::root_bound(&inst, inst.cycle_cost(&cycle), cap);
     let found = Found {
         method: Method::Heuristic,
         stop_rule: run.stop,
@@ -341,7 +347,7 @@ pub fn solve(problem: &Problem, opts: &SolveOptions) -> Result<Solution, Sequenc
         search_nodes: 0,
         found_at: run.best_at,
     };
-    finish(problem, &inst, &cycle, Some(lb), started, found)
+    finish(problem, &inst, &cycle, Some(lb), started, cap, found)
 }
 
 /// Outcome of the exact search (1-tree check, then branch and cut).
@@ -356,14 +362,14 @@ struct Proof {
 
 /// The 1-tree bound as the fast first check, then branch and cut on the edges it leaves; the
 /// 1-tree branch-and-bound when `cuts` is off or should the LP solver fail.
-fn prove(inst: &Instance, incumbent: Option<Vec<usize>>, deadline: Instant, cuts: bool) -> Proof {
+fn prove(inst: &Instance, incumbent: Option<Vec<usize>>, cap: &Cap, max_nodes: u64, cuts: bool) -> Proof {
     let n = inst.n;
     let given = incumbent.as_ref().map(|c| inst.cycle_cost(c));
     let improved = |cycle: &Option<Vec<usize>>| {
         let cost = cycle.as_ref().map(|c| inst.cycle_cost(c));
         (cost.is_some() && (given.is_none() || cost < given)).then(Instant::now)
     };
-    let (lower_bound, state) = match exact::root_reduction(inst, incumbent.clone(), deadline) {
+    let (lower_bound, state) = match exact::root_reduction(inst, incumbent.clone(), cap) {
         exact::Root::Proven { cycle } => {
             return Proof {
                 improved_at: improved(&cycle),
@@ -394,7 +400,7 @@ fn prove(inst: &Instance, incumbent: Option<Vec<usize>>, deadline: Instant, cuts
         (true, true) => (300_000 / (n * n)) as u64,
         (true, false) => 0,
     };
-    let quick = exact::branch_and_bound(inst, incumbent.clone(), deadline, quick_nodes);
+    let quick = exact::branch_and_bound(inst, incumbent.clone(), cap, quick_nodes.min(max_nodes));
     if quick.proven || !cuts {
         return Proof {
             improved_at: improved(&quick.cycle),
@@ -410,7 +416,7 @@ fn prove(inst: &Instance, incumbent: Option<Vec<usize>>, deadline: Instant, cuts
     let quick_improved = improved(&quick.cycle);
     let incumbent = quick.cycle.or(incumbent);
     let ub = exact::cut_off(inst, incumbent.as_deref());
-    let run = cut::branch_and_cut(inst, &state, incumbent.clone(), ub, deadline);
+    let run = cut::branch_and_cut(inst, &state, incumbent.clone(), ub, cap, max_nodes);
     if let Some(run) = run {
         return Proof {
             lower_bound: if run.proven {
@@ -425,7 +431,7 @@ fn prove(inst: &Instance, incumbent: Option<Vec<usize>>, deadline: Instant, cuts
             improved_at: run.improved_at.or(quick_improved),
         };
     }
-    let ex = exact::branch_and_bound(inst, incumbent, deadline, u64::MAX);
+    let ex = exact::branch_and_bound(inst, incumbent, cap, max_nodes);
     Proof {
         improved_at: improved(&ex.cycle),
         cycle: ex.cycle,
@@ -466,6 +472,7 @@ fn finish(
     cycle: &[usize],
     lower_bound: Option<f64>,
     started: Instant,
+    cap: &Cap,
     found: Found,
 ) -> Result<Solution, SequenceError> {
     let tour = inst.to_sequence(cycle);
@@ -496,7 +503,11 @@ fn finish(
         method: found.method,
         iterations: found.iterations,
         search_nodes: found.search_nodes,
-        stop_rule: if optimal { StopRule::Proven } else { found.stop_rule },
+        stop_rule: match (optimal, cap.fired()) {
+            (true, _) => StopRule::Proven,
+            (false, true) => StopRule::TimeLimit,
+            (false, false) => found.stop_rule,
+        },
         best_found_at_s: found.found_at.saturating_duration_since(started).as_secs_f64(),
     })
 }
