@@ -1,11 +1,15 @@
 //! Solves TSPLIB / GTSPLIB files and prints one JSON object per file, for
 //! `bench/sequence/compare_lkh.py`:
 //! `solve_tsplib [--time-limit S] [--seed N] [--max-iterations N] [--stall-iterations N]
-//! [--exact auto|never|always] FILE...`
+//! [--exact auto|never|always] FILE...`; a FILE of the form `uni:N:SEED` or `clu:N:SEED`
+//! is `seed_cases::random_euclidean(N, SEED, clustered)` (the tests' generated instances).
 
 use std::time::Instant;
 
-use spindle_sequence::{parse_tsplib, solve, solve_gtsp, ExactMode, GtspProblem, Problem, SolveOptions, TsplibKind};
+use spindle_sequence::seed_cases::random_euclidean;
+use spindle_sequence::{
+    parse_tsplib, solve, solve_gtsp, ExactMode, GtspProblem, Problem, SolveOptions, TsplibInstance, TsplibKind,
+};
 
 fn main() {
     let mut opts = SolveOptions::default();
@@ -30,8 +34,11 @@ fn main() {
         }
     }
     for f in files {
-        let text = std::fs::read_to_string(&f).unwrap_or_else(|e| panic!("{f}: {e}"));
-        let inst = match parse_tsplib(&text) {
+        let inst = match generated(&f) {
+            Some(inst) => Ok(inst),
+            None => parse_tsplib(&std::fs::read_to_string(&f).unwrap_or_else(|e| panic!("{f}: {e}"))),
+        };
+        let inst = match inst {
             Ok(i) => i,
             Err(e) => {
                 println!("{}", serde_json::json!({"file": f, "error": e.to_string()}));
@@ -64,4 +71,22 @@ fn main() {
         obj["seconds"] = serde_json::json!(seconds);
         println!("{obj}");
     }
+}
+
+/// `uni:N:SEED` / `clu:N:SEED` as a generated instance.
+fn generated(spec: &str) -> Option<TsplibInstance> {
+    let mut parts = spec.split(':');
+    let clustered = match parts.next()? {
+        "uni" => false,
+        "clu" => true,
+        _ => return None,
+    };
+    let n = parts.next()?.parse().ok()?;
+    let seed = parts.next()?.parse().ok()?;
+    Some(TsplibInstance {
+        name: spec.to_string(),
+        kind: TsplibKind::Tsp,
+        costs: random_euclidean(n, seed, clustered),
+        sets: Vec::new(),
+    })
 }

@@ -13,8 +13,8 @@
 //! * subtour elimination x(delta(S)) >= 2, separated exactly: the components
 //!   of the support graph, else every cut of a phase of Stoer & Wagner's
 //!   minimum cut (1997) below 2;
-//! * blossoms x(E(H)) + sum x(e_i) <= |H| + (k - 1) / 2 over an odd number k
-//!   >= 3 of teeth e_i, by the odd-component heuristic of Padberg & Hong
+//! * blossoms x(E(H)) + sum x(e_i) <= |H| + (k - 1) / 2 over an odd number
+//!   k of at least 3 teeth e_i, by the odd-component heuristic of Padberg & Hong
 //!   (1980; handles are the components of the fractional edges, teeth the
 //!   edges at 1 leaving them) and by Padberg & Rao's minimum odd cuts
 //!   ([`crate::odd_cuts`]).
@@ -37,8 +37,8 @@ use microlp::{ComparisonOp, LinearExpr, OptimizationDirection, Solution, SolveOu
 
 use crate::budget::Cap;
 use crate::constraints::EdgeState;
-use crate::problem::Instance;
 use crate::odd_cuts::odd_cut_blossoms;
+use crate::problem::Instance;
 use crate::separation::Separator;
 
 /// Values within this distance of 0 or 1 count as integral.
@@ -164,11 +164,11 @@ impl Search<'_> {
                 };
                 cuts = sep.subtour_cuts(&x);
                 if cuts.is_empty() {
+                    // The exact separator costs n - 1 maximum flows (under a millisecond at 150
+                    // nodes): only when the heuristic finds none.
                     cuts = sep.blossom_cuts(&x);
-                    for cut in odd_cut_blossoms(self.inst.n, &self.edges, &x) {
-                        if !cuts.iter().any(|c| c.terms == cut.terms && c.rhs == cut.rhs) {
-                            cuts.push(cut);
-                        }
+                    if cuts.is_empty() {
+                        cuts = odd_cut_blossoms(self.inst.n, &self.edges, &x);
                     }
                 }
                 self.pool.extend(cuts.iter().cloned());
@@ -255,7 +255,6 @@ impl Search<'_> {
             self.improved_at = Some(Instant::now());
         }
     }
-
 }
 
 /// Turns a solve-like outcome into: a solution, `Err` (infeasible: prune), or `None` (stop).

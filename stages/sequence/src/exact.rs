@@ -506,12 +506,7 @@ impl Bnb<'_> {
 /// # Performance
 /// Each search node costs a few dozen O(n^2) 1-tree evaluations; the root ascent runs up to
 /// [`root_ascent_steps`].
-pub(crate) fn branch_and_bound(
-    inst: &Instance,
-    incumbent: Option<Vec<usize>>,
-    cap: &Cap,
-    max_nodes: u64,
-) -> ExactRun {
+pub(crate) fn branch_and_bound(inst: &Instance, incumbent: Option<Vec<usize>>, cap: &Cap, max_nodes: u64) -> ExactRun {
     let n = inst.n;
     let ub = cut_off(inst, incumbent.as_deref());
     let mut bnb = Bnb {

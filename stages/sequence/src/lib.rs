@@ -21,7 +21,11 @@
 //!   (`deny_unknown_fields`, thesis-scale defaults).
 //! * [`presolve`]: the tasks no tour can visit, the renumbering of the rest,
 //!   the configurations a collision-free tour can use and the task-level
-//!   relaxation of a configuration part, for the `sequence` stage's adapter.
+//!   relaxation of a configuration part.
+//! * [`part::sequence_part`] and [`part_gtsp::sequence_configurations`]: one
+//!   part of named tasks as the `sequence` stage reads it (costs, constraints,
+//!   a reference order) presolved, solved and evaluated, with the notes for
+//!   its row-level errors; the stage's adapter only decodes and encodes.
 //! * [`seed_cases`]: our own 22-point case of thesis 4.2 (Tables 9-10), the
 //!   19-position real case of 4.3 (Table 11) with stand-in costs, and a seeded
 //!   tasks x configurations GTSP generator, for tests, benches and demos.
@@ -40,6 +44,8 @@ mod heuristic;
 mod lists;
 mod matrix;
 mod odd_cuts;
+pub mod part;
+pub mod part_gtsp;
 pub mod presolve;
 mod problem;
 pub mod seed_cases;
@@ -243,7 +249,12 @@ pub fn solve(problem: &Problem, opts: &SolveOptions) -> Result<Solution, Sequenc
 }
 
 /// [`solve`] under a given cap (shared by the phases of a GTSP solve); `opts` checked.
-pub(crate) fn solve_within(problem: &Problem, opts: &SolveOptions, cap: &Cap, started: Instant) -> Result<Solution, SequenceError> {
+pub(crate) fn solve_within(
+    problem: &Problem,
+    opts: &SolveOptions,
+    cap: &Cap,
+    started: Instant,
+) -> Result<Solution, SequenceError> {
     let inst = Instance::build(problem)?;
     let n = inst.n;
     let infeasible = |how: &str| SequenceError::Infeasible {

@@ -88,7 +88,7 @@ fn blossom(edges: &[(usize, usize)], x: &[f64], handle: &[bool]) -> Option<Cut> 
     let teeth: Vec<usize> = (0..edges.len())
         .filter(|&e| handle[edges[e].0] != handle[edges[e].1] && x[e] > 0.5)
         .collect();
-    if teeth.len() < 3 || teeth.len() % 2 == 0 {
+    if teeth.len() < 3 || teeth.len().is_multiple_of(2) {
         return None;
     }
     let mut terms: Vec<(usize, f64)> = (0..edges.len())
@@ -151,14 +151,22 @@ impl Graph {
             let mut v = t;
             while v != s {
                 let k = via[v];
-                let from = if self.ends[k].0 == v { self.ends[k].1 } else { self.ends[k].0 };
+                let from = if self.ends[k].0 == v {
+                    self.ends[k].1
+                } else {
+                    self.ends[k].0
+                };
                 push = push.min(residual(&flow, k, from));
                 v = from;
             }
             let mut v = t;
             while v != s {
                 let k = via[v];
-                let from = if self.ends[k].0 == v { self.ends[k].1 } else { self.ends[k].0 };
+                let from = if self.ends[k].0 == v {
+                    self.ends[k].1
+                } else {
+                    self.ends[k].0
+                };
                 if self.ends[k].0 == from {
                     flow[k] += push;
                 } else {

@@ -8,7 +8,7 @@
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use spindle_sequence::seed_cases::{configuration_case, random_euclidean};
-use spindle_sequence::{configuration_gap, solve, solve_gtsp, Cluster, Problem, SolveOptions, Solution, StopRule};
+use spindle_sequence::{configuration_gap, solve, solve_gtsp, Cluster, Problem, Solution, SolveOptions, StopRule};
 
 /// Runs `f` while `threads` threads spin, so that the solve gets a fraction of a core.
 fn under_load<T>(threads: usize, f: impl FnOnce() -> T) -> T {
@@ -47,7 +47,11 @@ fn fingerprint(s: &Solution) -> (Vec<usize>, Vec<u64>, u64, u64, bool, u64, u64,
 fn same_under_load(name: &str, p: &Problem, opts: &SolveOptions) {
     let quiet = solve(p, opts).expect("solves");
     let loaded = under_load(4, || solve(p, opts).expect("solves"));
-    assert_ne!(quiet.stop_rule, StopRule::TimeLimit, "{name}: the cap fired, raise time_limit_s");
+    assert_ne!(
+        quiet.stop_rule,
+        StopRule::TimeLimit,
+        "{name}: the cap fired, raise time_limit_s"
+    );
     assert_eq!(fingerprint(&quiet), fingerprint(&loaded), "{name}");
 }
 
@@ -74,7 +78,11 @@ fn tsp_phases_are_budgeted_by_work_not_by_time() {
         stall_iterations: 500,
         ..opts
     };
-    same_under_load("uni300 heuristic", &Problem::new(random_euclidean(300, 2, false)), &heuristic);
+    same_under_load(
+        "uni300 heuristic",
+        &Problem::new(random_euclidean(300, 2, false)),
+        &heuristic,
+    );
 }
 
 #[test]

@@ -1,5 +1,7 @@
 //! Kinds of the sequence family (`spindle-sequence`).
 
+mod decode;
+mod encode;
 mod tours;
 
 use crate::registry::StageKind;
