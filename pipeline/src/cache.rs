@@ -9,6 +9,7 @@
 //! are not fsynced: they survive a killed process, and an entry lost to an OS
 //! crash is simply recomputed.)
 
+use crate::error::{StageError, StageResult};
 use crate::registry::ItemOutput;
 use arrow::record_batch::RecordBatch;
 use serde::{Deserialize, Serialize};
@@ -17,6 +18,10 @@ use std::path::{Path, PathBuf};
 
 /// Folder name of the cache under out_dir.
 pub const CACHE_DIR: &str = ".spindle-cache";
+
+/// Version of the entry layout, part of every key: entries of another
+/// layout (v1 stored errors as plain strings) are recomputed, never misread.
+const LAYOUT: u32 = 2;
 
 /// Marks a temporary entry's name: `.<key>.tmp-<pid>@<host>~<thread>`.
 const TMP_MARK: &str = ".tmp-";
@@ -30,9 +35,9 @@ pub struct Cache {
 #[derive(Serialize, Deserialize)]
 struct Status {
     /// Set when the whole item failed.
-    failure: Option<String>,
+    failure: Option<StageError>,
     /// Row-level errors of an item that produced output.
-    row_errors: Vec<String>,
+    row_errors: Vec<StageError>,
     /// Number of output tables stored.
     tables: usize,
     /// Relative names of the side files stored (as `f<i>.bin`).
@@ -41,7 +46,7 @@ struct Status {
 }
 
 /// What the cache holds for an item.
-pub type CachedResult = Result<ItemOutput, String>;
+pub type CachedResult = StageResult<ItemOutput>;
 
 impl Cache {
     /// The cache under `out_dir`.
@@ -56,6 +61,7 @@ impl Cache {
         blake3::Hasher::new()
             .update(env!("CARGO_PKG_VERSION").as_bytes())
             .update(b"\0")
+            .update(&LAYOUT.to_le_bytes())
             .update(kind.as_bytes())
             .update(b"\0")
             .update(params.to_string().as_bytes())
@@ -205,10 +211,31 @@ mod tests {
         cache.store("k", "key", &Err("first".into()), true).unwrap();
         cache.store("k", "key", &Err("second".into()), true).unwrap();
         match cache.load("k", "key") {
-            Some(Err(m)) => assert_eq!(m, "second"),
+            Some(Err(m)) => assert_eq!(m.message, "second"),
             _ => panic!("entry present"),
         }
         cache.store("k", "key", &Err("third".into()), false).unwrap();
-        assert!(matches!(cache.load("k", "key"), Some(Err(m)) if m == "second"), "kept");
+        assert!(
+            matches!(cache.load("k", "key"), Some(Err(m)) if m.message == "second"),
+            "kept"
+        );
+    }
+
+    #[test]
+    fn typed_errors_come_back_with_their_location() {
+        let dir = tempfile::tempdir().unwrap();
+        let cache = Cache::new(dir.path());
+        let error = StageError::input("t.parquet: row 2: field 'x': is empty")
+            .file("t.parquet")
+            .row(2)
+            .field("x");
+        let out = ItemOutput {
+            errors: vec![error.clone()],
+            ..ItemOutput::default()
+        };
+        cache.store("k", "rows", &Ok(out), false).unwrap();
+        cache.store("k", "whole", &Err(error.clone()), false).unwrap();
+        assert!(matches!(cache.load("k", "rows"), Some(Ok(o)) if o.errors == [error.clone()]));
+        assert_eq!(cache.load("k", "whole").and_then(Result::err), Some(error));
     }
 }

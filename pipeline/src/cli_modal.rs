@@ -129,21 +129,21 @@ fn text_test_name(files: &[PathBuf]) -> String {
 }
 
 /// Runs every item of a prepared stage in parallel, in item order.
-fn run_all(stage: &dyn PreparedStage) -> Vec<Result<ItemOutput, String>> {
+fn run_all(stage: &dyn PreparedStage) -> Vec<crate::error::StageResult<ItemOutput>> {
     (0..stage.items().len())
         .into_par_iter()
         .map(|i| stage.run_item(i))
         .collect()
 }
 
-fn split(results: Vec<Result<ItemOutput, String>>) -> Result<Vec<ItemOutput>, Vec<String>> {
+fn split(results: Vec<crate::error::StageResult<ItemOutput>>) -> Result<Vec<ItemOutput>, Vec<String>> {
     let mut ok = Vec::new();
     let mut errors = Vec::new();
     for r in results {
         match r {
             Ok(o) if o.errors.is_empty() => ok.push(o),
-            Ok(o) => errors.extend(o.errors),
-            Err(e) => errors.push(e),
+            Ok(o) => errors.extend(o.errors.into_iter().map(String::from)),
+            Err(e) => errors.push(e.into()),
         }
     }
     if errors.is_empty() {

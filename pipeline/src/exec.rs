@@ -10,11 +10,12 @@
 
 use crate::cache::Cache;
 use crate::data::{Fingerprint, InputData, TableInput};
+use crate::error::{ErrorKind, StageError, StageResult};
 use crate::plan::{self, InputRef, Plan, PlannedStage, Scope};
 use crate::progress::{Mode, StageProgress};
 use crate::registry::{DataKind, ItemOutput, PrepareContext};
 use crate::tableio::{self, TableWriter};
-use arrow::array::{RecordBatch, StringArray};
+use arrow::array::{ArrayRef, Int64Array, RecordBatch, StringArray};
 use rayon::prelude::*;
 use serde::Serialize;
 use std::collections::{BTreeMap, BTreeSet};
@@ -175,20 +176,22 @@ impl RunSummary {
     }
 }
 
+/// One row of the error table: where in the run, and the typed error
+/// (its message stored on one line, whatever the library that wrote it).
 struct ErrorRow {
     stage: String,
     part: String,
-    message: String,
+    error: StageError,
 }
 
-/// Error messages are stored on one line, whatever the library that wrote them.
-fn one_line(message: &str) -> String {
-    message
-        .lines()
-        .map(str::trim)
-        .filter(|l| !l.is_empty())
-        .collect::<Vec<_>>()
-        .join(" ")
+impl ErrorRow {
+    fn new(stage: &str, part: &str, error: StageError) -> Self {
+        Self {
+            stage: stage.to_string(),
+            part: part.to_string(),
+            error: error.one_line(),
+        }
+    }
 }
 
 /// The path of an output table in out_dir (Hive-partitioned when sharded).
@@ -301,16 +304,12 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunSummary, Vec<String>> {
             &mut report,
             &mut errors,
         );
-        if let Err(message) = result {
+        if let Err(error) = result {
             failed_stages.insert(stage.id.clone());
             if mode != Mode::Quiet {
-                eprintln!("[{}] stage failed: {message}", stage.id);
+                eprintln!("[{}] stage failed: {error}", stage.id);
             }
-            errors.push(ErrorRow {
-                stage: stage.id.clone(),
-                part: "*".into(),
-                message: one_line(&message),
-            });
+            errors.push(ErrorRow::new(&stage.id, "*", error));
         }
         report.seconds = t0.elapsed().as_secs_f64();
         reports.push(report);
@@ -422,7 +421,7 @@ enum Done {
     Computed,
     Cached,
     /// Computed, but the cache could not store it: kept in memory.
-    Unstored(Result<ItemOutput, String>),
+    Unstored(StageResult<ItemOutput>),
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -439,14 +438,17 @@ fn run_stage(
     mode: Mode,
     report: &mut StageReport,
     errors: &mut Vec<ErrorRow>,
-) -> Result<(), String> {
+) -> StageResult<()> {
     let mut inputs = BTreeMap::new();
     for (name, (r, data)) in &stage.inputs {
         let value = match r {
             InputRef::Source(s) => sources[&(s.clone(), data.describe())].clone(),
             InputRef::Stage { stage: upstream, table } => {
                 if failed_stages.contains(upstream) {
-                    return Err(format!("skipped: input stage '{upstream}' failed"));
+                    return Err(StageError::new(
+                        ErrorKind::Skipped,
+                        format!("skipped: input stage '{upstream}' failed"),
+                    ));
                 }
                 let producer = plan
                     .stages
@@ -549,7 +551,7 @@ fn run_stage(
                 report.computed += 1;
                 cache
                     .load(kind, key)
-                    .unwrap_or_else(|| Err("result lost from the cache".into()))
+                    .unwrap_or_else(|| Err(StageError::io("result lost from the cache")))
             }
             Done::Cached => {
                 report.cached += 1;
@@ -566,11 +568,11 @@ fn run_stage(
         match result {
             Ok(out) => {
                 if out.tables.len() != writers.len() {
-                    return Err(format!(
+                    return Err(StageError::internal(format!(
                         "internal: item '{id}' produced {} tables, expected {}",
                         out.tables.len(),
                         writers.len()
-                    ));
+                    )));
                 }
                 if scope.is_full() {
                     for (w, t) in whole.iter_mut().zip(&out.tables) {
@@ -586,9 +588,9 @@ fn run_stage(
                 for (name, bytes) in &out.files {
                     let rel = Path::new(&stage.id).join(name);
                     if rel.components().any(|c| !matches!(c, std::path::Component::Normal(_))) {
-                        return Err(format!(
+                        return Err(StageError::internal(format!(
                             "internal: item '{id}' side file '{name}' is not a relative path"
-                        ));
+                        )));
                     }
                     tableio::write_atomic(&plan.out_dir.join(&rel), bytes)?;
                     report.outputs.push(rel.display().to_string());
@@ -596,21 +598,13 @@ fn run_stage(
                 if !out.errors.is_empty() {
                     report.failed += 1;
                 }
-                for message in out.errors {
-                    errors.push(ErrorRow {
-                        stage: stage.id.clone(),
-                        part: id.clone(),
-                        message: one_line(&message),
-                    });
+                for error in out.errors {
+                    errors.push(ErrorRow::new(&stage.id, id, error));
                 }
             }
-            Err(message) if own => {
+            Err(error) if own => {
                 report.failed += 1;
-                errors.push(ErrorRow {
-                    stage: stage.id.clone(),
-                    part: id.clone(),
-                    message: one_line(&message),
-                });
+                errors.push(ErrorRow::new(&stage.id, id, error));
             }
             Err(_) => {}
         }
@@ -634,7 +628,7 @@ fn run_stage(
 
 /// Runs an item, turning a panic (a bug) into that item's failure so the
 /// rest of the batch completes.
-fn run_guarded(f: impl FnOnce() -> Result<ItemOutput, String>) -> Result<ItemOutput, String> {
+fn run_guarded(f: impl FnOnce() -> StageResult<ItemOutput>) -> StageResult<ItemOutput> {
     match std::panic::catch_unwind(AssertUnwindSafe(f)) {
         Ok(r) => r,
         Err(payload) => {
@@ -643,19 +637,31 @@ fn run_guarded(f: impl FnOnce() -> Result<ItemOutput, String>) -> Result<ItemOut
                 .map(|s| s.to_string())
                 .or_else(|| payload.downcast_ref::<String>().cloned())
                 .unwrap_or_else(|| "unknown panic".into());
-            Err(format!("internal error (please report): {what}"))
+            Err(StageError::internal(format!("internal error (please report): {what}")))
         }
     }
 }
 
 fn write_errors(plan: &Plan, shard: Option<Shard>, rows: Vec<ErrorRow>) -> Result<(), String> {
     let def = spindle_schemas::table("errors").expect("errors table");
-    let column = |f: &dyn Fn(&ErrorRow) -> &str| -> Arc<StringArray> {
+    let column = |f: &dyn Fn(&ErrorRow) -> Option<&str>| -> ArrayRef {
         Arc::new(StringArray::from(rows.iter().map(f).collect::<Vec<_>>()))
     };
+    let row_numbers: Vec<Option<i64>> = rows
+        .iter()
+        .map(|r| r.error.row.map(|n| i64::try_from(n).unwrap_or(i64::MAX)))
+        .collect();
     let batch = RecordBatch::try_new(
         Arc::new(def.arrow_schema()),
-        vec![column(&|r| &r.stage), column(&|r| &r.part), column(&|r| &r.message)],
+        vec![
+            column(&|r| Some(&r.stage)),
+            column(&|r| Some(&r.part)),
+            column(&|r| Some(&r.error.message)),
+            column(&|r| Some(r.error.kind.name())),
+            column(&|r| r.error.file.as_deref()),
+            Arc::new(Int64Array::from(row_numbers)),
+            column(&|r| r.error.field.as_deref()),
+        ],
     )
     .map_err(|e| e.to_string())?;
     tableio::write_table(&table_path(&plan.out_dir, "errors", shard), def, &[batch])

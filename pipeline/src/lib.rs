@@ -11,6 +11,7 @@ pub mod cli_sequence;
 pub mod config;
 pub mod data;
 pub mod describe;
+pub mod error;
 pub mod exec;
 pub mod kinds;
 pub mod mcapio;

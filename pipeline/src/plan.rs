@@ -581,10 +581,10 @@ mod tests {
         fn params_schema(&self) -> serde_json::Value {
             serde_json::Value::Null
         }
-        fn check_params(&self, _raw: &toml::Table) -> Result<serde_json::Value, String> {
+        fn check_params(&self, _raw: &toml::Table) -> crate::error::StageResult<serde_json::Value> {
             Ok(serde_json::Value::Null)
         }
-        fn prepare(&self, _ctx: &PrepareContext) -> Result<Box<dyn PreparedStage>, String> {
+        fn prepare(&self, _ctx: &PrepareContext) -> crate::error::StageResult<Box<dyn PreparedStage>> {
             Err("not run in tests".into())
         }
         fn cheap_to_replicate(&self) -> bool {

@@ -5,6 +5,7 @@
 //! checks are all derived from this registry, never from hand-kept lists.
 
 use crate::data::InputData;
+use crate::error::{StageError, StageResult};
 use arrow::record_batch::RecordBatch;
 use serde::de::DeserializeOwned;
 use serde::Serialize;
@@ -92,7 +93,7 @@ pub struct ItemOutput {
     /// One batch per output table.
     pub tables: Vec<RecordBatch>,
     /// Row-level problems: the item partly failed.
-    pub errors: Vec<String>,
+    pub errors: Vec<StageError>,
     /// Side files: a relative path under `<out_dir>/<stage id>/` and its bytes.
     pub files: Vec<(String, Vec<u8>)>,
 }
@@ -114,7 +115,7 @@ pub trait PreparedStage: Send + Sync {
     /// The items, in a deterministic order.
     fn items(&self) -> &[Item];
     /// Computes item `index`; `Err` fails the whole item with a one-line reason.
-    fn run_item(&self, index: usize) -> Result<ItemOutput, String>;
+    fn run_item(&self, index: usize) -> StageResult<ItemOutput>;
 }
 
 /// A stage kind: a named, documented computation over typed inputs.
@@ -130,9 +131,9 @@ pub trait StageKind: Send + Sync {
     /// JSON Schema of the kind's parameters.
     fn params_schema(&self) -> serde_json::Value;
     /// Parses and checks the parameters, returning them canonical (defaults filled in).
-    fn check_params(&self, raw: &toml::Table) -> Result<serde_json::Value, String>;
+    fn check_params(&self, raw: &toml::Table) -> StageResult<serde_json::Value>;
     /// Builds the work items from loaded inputs.
-    fn prepare(&self, ctx: &PrepareContext) -> Result<Box<dyn PreparedStage>, String>;
+    fn prepare(&self, ctx: &PrepareContext) -> StageResult<Box<dyn PreparedStage>>;
     /// Whether every shard may compute this kind in full when a downstream
     /// input reads its output whole: true for cheap kinds over a few
     /// recordings or rows, false (the default) for per-part work over the
@@ -153,21 +154,21 @@ pub fn kind(name: &str) -> Option<&'static dyn StageKind> {
 }
 
 /// Parses a parameter table into `P` strictly, with a one-line error.
-pub fn parse_params<P: DeserializeOwned>(raw: &toml::Table) -> Result<P, String> {
+pub fn parse_params<P: DeserializeOwned>(raw: &toml::Table) -> StageResult<P> {
     toml::Value::Table(raw.clone())
         .try_into()
-        .map_err(|e: toml::de::Error| e.message().trim().replace('\n', " "))
+        .map_err(|e: toml::de::Error| StageError::params(e.message().trim().replace('\n', " ")))
 }
 
 /// Parses a parameter table into `P` (strictly) and returns its canonical JSON.
-pub fn check_params_as<P: DeserializeOwned + Serialize>(raw: &toml::Table) -> Result<serde_json::Value, String> {
+pub fn check_params_as<P: DeserializeOwned + Serialize>(raw: &toml::Table) -> StageResult<serde_json::Value> {
     let params: P = parse_params(raw)?;
-    serde_json::to_value(&params).map_err(|e| e.to_string())
+    serde_json::to_value(&params).map_err(|e| StageError::internal(e.to_string()))
 }
 
 /// Reads canonical parameters back into `P`.
-pub fn params_from<P: DeserializeOwned>(params: &serde_json::Value) -> Result<P, String> {
-    serde_json::from_value(params.clone()).map_err(|e| format!("parameters: {e}"))
+pub fn params_from<P: DeserializeOwned>(params: &serde_json::Value) -> StageResult<P> {
+    serde_json::from_value(params.clone()).map_err(|e| StageError::params(format!("parameters: {e}")))
 }
 
 /// JSON Schema of a parameter type. Stage crates derive it from doc

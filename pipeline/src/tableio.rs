@@ -463,6 +463,10 @@ mod tests {
                 Arc::new(arrow::array::StringArray::from(vec!["s"])),
                 Arc::new(arrow::array::StringArray::from(vec!["p"])),
                 Arc::new(arrow::array::StringArray::from(vec!["m"])),
+                Arc::new(arrow::array::StringArray::from(vec!["input"])),
+                Arc::new(arrow::array::StringArray::from(vec![Some("f.parquet")])),
+                Arc::new(arrow::array::Int64Array::from(vec![Some(3)])),
+                Arc::new(arrow::array::StringArray::from(vec![None::<&str>])),
             ],
         )
         .unwrap();
@@ -479,7 +483,7 @@ mod tests {
         let kv = builder.metadata().file_metadata().key_value_metadata().unwrap();
         let get = |k: &str| kv.iter().find(|e| e.key == k).and_then(|e| e.value.clone());
         assert_eq!(get(spindle_schemas::META_TABLE).as_deref(), Some("errors"));
-        assert_eq!(get(spindle_schemas::META_VERSION).as_deref(), Some("1"));
+        assert_eq!(get(spindle_schemas::META_VERSION).as_deref(), Some("2"));
     }
 
     /// Writes `columns` as a snappy-compressed Parquet file the way pyarrow and

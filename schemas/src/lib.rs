@@ -208,7 +208,7 @@ mod tests {
     fn arrow_schema_carries_name_and_version() {
         let s = table("errors").unwrap().arrow_schema();
         assert_eq!(s.metadata()[META_TABLE], "errors");
-        assert_eq!(s.metadata()[META_VERSION], "1");
+        assert_eq!(s.metadata()[META_VERSION], "2");
         assert_eq!(s.field(0).name(), "stage");
     }
 }

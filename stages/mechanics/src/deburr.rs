@@ -116,6 +116,16 @@ pub enum BurrFieldError {
     },
 }
 
+impl BurrFieldError {
+    /// The input field at fault (the radius when the burr reaches the wheel centre's height).
+    pub fn field(&self) -> &'static str {
+        match self {
+            Self::NotFinite { field, .. } | Self::Negative { field, .. } | Self::NotPositive { field, .. } => field,
+            Self::HeightNotBelowRadius { .. } => "height_mm",
+        }
+    }
+}
+
 /// A burr that failed validation, with its task.
 #[derive(Debug, Clone, PartialEq, Error)]
 #[error("burr of task {task_id}: {kind}")]

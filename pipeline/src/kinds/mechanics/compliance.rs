@@ -16,6 +16,7 @@
 //! `joint_stiffness` stage, thesis 5.2.2) taking their measured values.
 
 use crate::data::{f64_col, group_rows, input, str_col, take_rows, Fingerprint};
+use crate::error::{StageError, StageResult};
 use crate::kinds::batch;
 use crate::registry::{
     params_from, parse_params, schema_of, DataKind, InputSpec, Item, ItemOutput, PrepareContext, PreparedStage,
@@ -165,12 +166,12 @@ impl StageKind for Compliance {
     fn params_schema(&self) -> serde_json::Value {
         schema_of::<Params>()
     }
-    fn check_params(&self, raw: &toml::Table) -> Result<serde_json::Value, String> {
+    fn check_params(&self, raw: &toml::Table) -> StageResult<serde_json::Value> {
         let p: Params = parse_params(raw)?;
         p.check()?;
-        serde_json::to_value(&p).map_err(|e| e.to_string())
+        serde_json::to_value(&p).map_err(|e| StageError::internal(e.to_string()))
     }
-    fn prepare(&self, ctx: &PrepareContext) -> Result<Box<dyn PreparedStage>, String> {
+    fn prepare(&self, ctx: &PrepareContext) -> StageResult<Box<dyn PreparedStage>> {
         let p: Params = params_from(ctx.params)?;
         let LoadedRobot {
             model,
@@ -468,7 +469,7 @@ impl PreparedStage for Prepared {
         &self.items
     }
 
-    fn run_item(&self, index: usize) -> Result<ItemOutput, String> {
+    fn run_item(&self, index: usize) -> StageResult<ItemOutput> {
         let part = &self.parts[index];
         let c = Columns::of(&part.batch)?;
         let mut out = Rows {
@@ -502,7 +503,11 @@ impl PreparedStage for Prepared {
             let (t, r, w) = match result {
                 Ok(x) => x,
                 Err(e) => {
-                    errors.push(format!("{at}: {e}"));
+                    errors.push(
+                        StageError::input(format!("{at}: {e}"))
+                            .file(&self.origin)
+                            .row(row as u64 + 1),
+                    );
                     continue;
                 }
             };

@@ -6,6 +6,7 @@
 //! other burrs are still computed.
 
 use crate::data::{f64_col, group_rows, input, str_col, take_rows, Fingerprint};
+use crate::error::{StageError, StageResult};
 use crate::kinds::batch;
 use crate::registry::{
     check_params_as, params_from, schema_of, DataKind, InputSpec, Item, ItemOutput, PrepareContext, PreparedStage,
@@ -64,10 +65,10 @@ impl StageKind for DeburrForces {
     fn params_schema(&self) -> serde_json::Value {
         schema_of::<Params>()
     }
-    fn check_params(&self, raw: &toml::Table) -> Result<serde_json::Value, String> {
+    fn check_params(&self, raw: &toml::Table) -> StageResult<serde_json::Value> {
         check_params_as::<Params>(raw)
     }
-    fn prepare(&self, ctx: &PrepareContext) -> Result<Box<dyn PreparedStage>, String> {
+    fn prepare(&self, ctx: &PrepareContext) -> StageResult<Box<dyn PreparedStage>> {
         let p: Params = params_from(ctx.params)?;
         let table = input(ctx.inputs, "burrs")?.table("burrs")?;
         let mut items = Vec::new();
@@ -124,7 +125,7 @@ impl PreparedStage for Prepared {
         &self.items
     }
 
-    fn run_item(&self, index: usize) -> Result<ItemOutput, String> {
+    fn run_item(&self, index: usize) -> StageResult<ItemOutput> {
         let part = &self.parts[index];
         let b = &part.batch;
         let task = str_col(b, "task")?;
@@ -155,7 +156,12 @@ impl PreparedStage for Prepared {
                     torque.push(r.torque_n_m);
                     radius_eq.push(r.equivalent_radius_m);
                 }
-                Err(e) => errors.push(format!("{}: data row {}: {e}", self.origin, row + 1)),
+                Err(e) => errors.push(
+                    StageError::input(format!("{}: data row {}: {e}", self.origin, row + 1))
+                        .file(&self.origin)
+                        .row(row as u64 + 1)
+                        .field(e.kind.field()),
+                ),
             }
         }
         let n = tasks.len();

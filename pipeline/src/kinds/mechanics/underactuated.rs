@@ -11,6 +11,7 @@
 //! `response_q2_<deg>` per entry of `response_q2_deg`.
 
 use crate::data::Fingerprint;
+use crate::error::{ErrorKind, StageError, StageResult};
 use crate::kinds::batch;
 use crate::registry::{
     params_from, parse_params, schema_of, InputSpec, Item, ItemOutput, PrepareContext, PreparedStage, StageKind,
@@ -87,12 +88,12 @@ impl StageKind for Underactuated {
     fn params_schema(&self) -> serde_json::Value {
         schema_of::<Params>()
     }
-    fn check_params(&self, raw: &toml::Table) -> Result<serde_json::Value, String> {
+    fn check_params(&self, raw: &toml::Table) -> StageResult<serde_json::Value> {
         let p: Params = parse_params(raw)?;
         check(&p)?;
-        serde_json::to_value(&p).map_err(|e| e.to_string())
+        serde_json::to_value(&p).map_err(|e| StageError::internal(e.to_string()))
     }
-    fn prepare(&self, ctx: &PrepareContext) -> Result<Box<dyn PreparedStage>, String> {
+    fn prepare(&self, ctx: &PrepareContext) -> StageResult<Box<dyn PreparedStage>> {
         let p: Params = params_from(ctx.params)?;
         let mut work = vec![Work::CurveAndMoves];
         work.extend(p.response_q2_deg.iter().map(|&q2| Work::Response { q2_deg: q2 }));
@@ -135,13 +136,13 @@ impl PreparedStage for Prepared {
         &self.items
     }
 
-    fn run_item(&self, index: usize) -> Result<ItemOutput, String> {
+    fn run_item(&self, index: usize) -> StageResult<ItemOutput> {
         let p = &self.params;
         let mut files = Vec::new();
         let mut errors = Vec::new();
         let mut plot = |name: String, svg: Result<String, plots::PlotError>| match svg {
             Ok(s) => files.push((name, s.into_bytes())),
-            Err(e) => errors.push(e.to_string()),
+            Err(e) => errors.push(StageError::new(ErrorKind::Compute, e.to_string())),
         };
         let (curve, moves, responses, peaks) = match &self.work[index] {
             Work::CurveAndMoves => {

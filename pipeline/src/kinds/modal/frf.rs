@@ -52,13 +52,13 @@ impl StageKind for Frf {
     fn params_schema(&self) -> serde_json::Value {
         schema_of::<FrfStageParams>()
     }
-    fn check_params(&self, raw: &toml::Table) -> Result<serde_json::Value, String> {
+    fn check_params(&self, raw: &toml::Table) -> crate::error::StageResult<serde_json::Value> {
         let canonical = check_params_as::<FrfStageParams>(raw)?;
         let p: FrfStageParams = params_from(&canonical)?;
         validate(Some(&p.to_crate()), None, &[])?;
         Ok(canonical)
     }
-    fn prepare(&self, ctx: &PrepareContext) -> Result<Box<dyn PreparedStage>, String> {
+    fn prepare(&self, ctx: &PrepareContext) -> crate::error::StageResult<Box<dyn PreparedStage>> {
         let p: FrfStageParams = params_from(ctx.params)?;
         let InputData::Path { path, format } = input(ctx.inputs, "recordings")? else {
             return Err("input 'recordings' must be a file or folder of recordings".into());
@@ -150,7 +150,7 @@ impl PreparedStage for FrfPrepared {
         &self.items
     }
 
-    fn run_item(&self, index: usize) -> Result<ItemOutput, String> {
+    fn run_item(&self, index: usize) -> crate::error::StageResult<ItemOutput> {
         let job = &self.jobs[index];
         let bytes = ingest::read_bytes(&job.path)?;
         let origin = job.path.display();
@@ -166,7 +166,8 @@ impl PreparedStage for FrfPrepared {
                         return Err(format!(
                             "{origin}: sample rate {} Hz differs from {rate} Hz of {first} by more than {RATE_REL_TOL:e} (the files of one test share one rate)",
                             rec.sample_rate_hz
-                        ));
+                        )
+                        .into());
                     }
                 }
                 let r = compute_frfs(&rec, &self.params).map_err(|e| format!("{origin}: {e}"))?;

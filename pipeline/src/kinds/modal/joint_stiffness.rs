@@ -42,13 +42,13 @@ impl StageKind for JointStiffness {
     fn params_schema(&self) -> serde_json::Value {
         schema_of::<StiffnessStageParams>()
     }
-    fn check_params(&self, raw: &toml::Table) -> Result<serde_json::Value, String> {
+    fn check_params(&self, raw: &toml::Table) -> crate::error::StageResult<serde_json::Value> {
         let canonical = check_params_as::<StiffnessStageParams>(raw)?;
         let p: StiffnessStageParams = params_from(&canonical)?;
         validate(None, None, &p.to_crate())?;
         Ok(canonical)
     }
-    fn prepare(&self, ctx: &PrepareContext) -> Result<Box<dyn PreparedStage>, String> {
+    fn prepare(&self, ctx: &PrepareContext) -> crate::error::StageResult<Box<dyn PreparedStage>> {
         let p: StiffnessStageParams = params_from(ctx.params)?;
         let table = input(ctx.inputs, "modes")?.table("modes")?;
         Ok(Box::new(prepare_batch(&table.batch, p.to_crate())?))
@@ -85,7 +85,7 @@ impl PreparedStage for StiffnessPrepared {
         &self.items
     }
 
-    fn run_item(&self, index: usize) -> Result<ItemOutput, String> {
+    fn run_item(&self, index: usize) -> crate::error::StageResult<ItemOutput> {
         let recording = &self.items[index].id;
         let b = &self.groups[index];
         let (mode, freq, zeta) = (i64_col(b, "mode")?, f64_col(b, "freq_hz")?, f64_col(b, "zeta")?);
@@ -104,10 +104,7 @@ impl PreparedStage for StiffnessPrepared {
         poles.sort_by_key(|(m, _)| *m);
         let numbered = poles.iter().enumerate().all(|(i, (m, _))| *m == i as i64 + 1);
         if !numbered {
-            return Err(format!(
-                "recording '{recording}': modes are not numbered 1..{}",
-                poles.len()
-            ));
+            return Err(format!("recording '{recording}': modes are not numbered 1..{}", poles.len()).into());
         }
         let poles: Vec<SelectedPole> = poles.into_iter().map(|(_, p)| p).collect();
         let rows = joint_stiffness(&poles, &self.joints);
@@ -122,6 +119,7 @@ impl PreparedStage for StiffnessPrepared {
                     j.mode,
                     poles.len()
                 )
+                .into()
             })
             .collect();
         let n = rows.len();

@@ -55,13 +55,13 @@ impl StageKind for ModalFitKind {
     fn params_schema(&self) -> serde_json::Value {
         schema_of::<FitStageParams>()
     }
-    fn check_params(&self, raw: &toml::Table) -> Result<serde_json::Value, String> {
+    fn check_params(&self, raw: &toml::Table) -> crate::error::StageResult<serde_json::Value> {
         let canonical = check_params_as::<FitStageParams>(raw)?;
         let p: FitStageParams = params_from(&canonical)?;
         validate(None, Some(&p.to_crate()), &[])?;
         Ok(canonical)
     }
-    fn prepare(&self, ctx: &PrepareContext) -> Result<Box<dyn PreparedStage>, String> {
+    fn prepare(&self, ctx: &PrepareContext) -> crate::error::StageResult<Box<dyn PreparedStage>> {
         let p: FitStageParams = params_from(ctx.params)?;
         let table = input(ctx.inputs, "frf")?.table("frf")?;
         let sensors = match ctx.inputs.get("sensors") {
@@ -413,8 +413,8 @@ impl PreparedStage for FitPrepared {
         &self.items
     }
 
-    fn run_item(&self, index: usize) -> Result<ItemOutput, String> {
-        self.fit_item(index).map(|o| o.output)
+    fn run_item(&self, index: usize) -> crate::error::StageResult<ItemOutput> {
+        Ok(self.fit_item(index)?.output)
     }
 }
 

@@ -16,6 +16,7 @@
 //! part data fails its part alone, with the table file, row and field.
 
 use crate::data::{collect_files, group_rows, str_col, take_rows, Fingerprint, InputData};
+use crate::error::{StageError, StageResult};
 use crate::kinds::batch;
 use crate::tableio;
 use arrow::array::{
@@ -47,7 +48,7 @@ pub(crate) struct CatalogEntry {
     /// Part id (the file stem when a TOML file does not parse).
     pub id: String,
     /// The part, or a one-line reason naming the file (and row and field).
-    pub part: Result<SourcedPart, String>,
+    pub part: StageResult<SourcedPart>,
 }
 
 /// A parsed part with where it came from.
@@ -63,30 +64,32 @@ pub(crate) struct SourcedPart {
 }
 
 /// Reads a catalog input (TOML files or Parquet tables), one entry per part.
-pub(crate) fn load(data: &InputData, name: &str) -> Result<Vec<CatalogEntry>, String> {
+pub(crate) fn load(data: &InputData, name: &str) -> StageResult<Vec<CatalogEntry>> {
     match data {
         InputData::Path { path, format } if format == "toml" => load_toml(path),
         InputData::Path { path, format } if format == "parquet" => load_tables(path),
-        InputData::Path { format, .. } => Err(format!(
+        InputData::Path { path, format } => Err(StageError::input(format!(
             "input '{name}': catalog format '{format}' is not supported; use a folder of per-part TOML files or of catalog Parquet tables"
-        )),
-        other => Err(format!("input '{name}' is not a catalog: {other:?}")),
+        ))
+        .file(path.display().to_string())),
+        other => Err(StageError::input(format!("input '{name}' is not a catalog: {other:?}"))),
     }
 }
 
 /// The STL meshes a part references (world coordinates in metres, by path)
 /// and its fingerprint extended by their bytes.
-pub(crate) fn load_meshes(p: &SourcedPart) -> Result<(BTreeMap<String, TriangleMesh>, blake3::Hash), String> {
+pub(crate) fn load_meshes(p: &SourcedPart) -> StageResult<(BTreeMap<String, TriangleMesh>, blake3::Hash)> {
     let mut fp = Fingerprint::new().bytes(p.fingerprint.as_bytes());
     let mut meshes = BTreeMap::new();
     for o in &p.part.obstacles {
         if let Shape::Mesh { path, scale_to_m } = &o.shape {
             let mesh_file = p.dir.join(path);
+            let file = mesh_file.display().to_string();
             let bytes = std::fs::read(&mesh_file)
-                .map_err(|e| format!("{}: obstacle '{}': {}: {e}", p.origin, o.id, mesh_file.display()))?;
+                .map_err(|e| StageError::io(format!("{}: obstacle '{}': {file}: {e}", p.origin, o.id)).file(&file))?;
             let s = scale_to_m.unwrap_or(1e-3);
-            let mesh = spindle_geometry::stl::parse_stl(&bytes, &mesh_file.display().to_string(), [s, s, s])
-                .map_err(|e| format!("{}: obstacle '{}': {e}", p.origin, o.id))?;
+            let mesh = spindle_geometry::stl::parse_stl(&bytes, &file, [s, s, s])
+                .map_err(|e| StageError::input(format!("{}: obstacle '{}': {e}", p.origin, o.id)).file(&file))?;
             fp = fp.bytes(path.as_bytes()).bytes(&bytes);
             meshes.insert(path.clone(), mesh);
         }
@@ -94,27 +97,29 @@ pub(crate) fn load_meshes(p: &SourcedPart) -> Result<(BTreeMap<String, TriangleM
     Ok((meshes, fp.finish()))
 }
 
-fn load_toml(path: &Path) -> Result<Vec<CatalogEntry>, String> {
+fn load_toml(path: &Path) -> StageResult<Vec<CatalogEntry>> {
+    let dir = path.display().to_string();
     let files = if path.is_file() {
         vec![path.to_path_buf()]
     } else {
         let mut files = Vec::new();
-        collect_files(path, &mut files).map_err(|e| format!("{}: {e}", path.display()))?;
+        collect_files(path, &mut files).map_err(|e| StageError::io(format!("{dir}: {e}")).file(&dir))?;
         files.retain(|f| f.extension().is_some_and(|e| e == "toml"));
         files.sort();
         files
     };
     if files.is_empty() {
-        return Err(format!("{}: no per-part .toml files", path.display()));
+        return Err(StageError::input(format!("{dir}: no per-part .toml files")).file(dir));
     }
     Ok(files
         .into_iter()
         .map(|file| {
             let origin = file.display().to_string();
             let part = std::fs::read_to_string(&file)
-                .map_err(|e| format!("{origin}: {e}"))
+                .map_err(|e| StageError::io(format!("{origin}: {e}")).file(&origin))
                 .and_then(|text| {
-                    let part = catalog::parse_part(&text).map_err(|e| format!("{origin}: {e}"))?;
+                    let part = catalog::parse_part(&text)
+                        .map_err(|e| StageError::input(format!("{origin}: {e}")).file(&origin))?;
                     Ok(SourcedPart {
                         part,
                         dir: file.parent().unwrap_or(Path::new(".")).to_path_buf(),
@@ -142,7 +147,7 @@ struct Table {
 }
 
 impl Table {
-    fn read(dir: &Path, name: &'static str) -> Result<Option<Self>, String> {
+    fn read(dir: &Path, name: &'static str) -> StageResult<Option<Self>> {
         let def = spindle_schemas::table(name).expect("catalog tables are defined");
         let file = dir.join(format!("{name}.parquet"));
         let folder = dir.join(name);
@@ -150,7 +155,8 @@ impl Table {
             (file.display().to_string(), vec![file])
         } else if folder.is_dir() {
             let mut files = Vec::new();
-            collect_files(&folder, &mut files).map_err(|e| format!("{}: {e}", folder.display()))?;
+            let at = folder.display().to_string();
+            collect_files(&folder, &mut files).map_err(|e| StageError::io(format!("{at}: {e}")).file(&at))?;
             files.retain(|f| tableio::format_of(f) == Some("parquet"));
             files.sort();
             (folder.display().to_string(), files)
@@ -159,10 +165,14 @@ impl Table {
         };
         let batches = files
             .iter()
-            .map(|f| tableio::read_input_table(f, "parquet", def))
-            .collect::<Result<Vec<_>, _>>()?;
+            .map(|f| {
+                tableio::read_input_table(f, "parquet", def)
+                    .map_err(|e| StageError::input(e).file(f.display().to_string()))
+            })
+            .collect::<StageResult<Vec<_>>>()?;
         let schema = Arc::new(def.arrow_schema());
-        let batch = concat_batches(&schema, &batches).map_err(|e| format!("{origin}: {e}"))?;
+        let batch =
+            concat_batches(&schema, &batches).map_err(|e| StageError::input(format!("{origin}: {e}")).file(&origin))?;
         let by_part = group_rows(&batch, "part", "part")?.into_iter().collect();
         Ok(Some(Self { origin, batch, by_part }))
     }
@@ -179,19 +189,21 @@ impl Table {
     }
 }
 
-fn load_tables(dir: &Path) -> Result<Vec<CatalogEntry>, String> {
+fn load_tables(dir: &Path) -> StageResult<Vec<CatalogEntry>> {
+    let at = dir.display().to_string();
     if !dir.is_dir() {
-        return Err(format!(
-            "{}: a Parquet catalog is a folder of catalog tables ({})",
-            dir.display(),
+        return Err(StageError::input(format!(
+            "{at}: a Parquet catalog is a folder of catalog tables ({})",
             TABLES.join(", ")
-        ));
+        ))
+        .file(at));
     }
     let mut tables = Vec::with_capacity(TABLES.len());
     for name in TABLES {
         tables.push(Table::read(dir, name)?);
     }
-    let missing = |name: &str| format!("{}: no table {name} ({name}.parquet or {name}/)", dir.display());
+    let missing =
+        |name: &str| StageError::input(format!("{at}: no table {name} ({name}.parquet or {name}/)")).file(&at);
     let parts = tables[0].as_ref().ok_or_else(|| missing(TABLES[0]))?;
     if tables[2].is_none() {
         return Err(missing(TABLES[2]));
@@ -220,7 +232,7 @@ fn load_tables(dir: &Path) -> Result<Vec<CatalogEntry>, String> {
         .collect())
 }
 
-fn table_part(dir: &Path, id: &str, tables: &[Option<Table>]) -> Result<SourcedPart, String> {
+fn table_part(dir: &Path, id: &str, tables: &[Option<Table>]) -> StageResult<SourcedPart> {
     let origin = format!("{}: part '{id}'", dir.display());
     let mut fp = Fingerprint::new();
     for (name, table) in TABLES.iter().zip(tables) {
@@ -240,19 +252,24 @@ fn table_part(dir: &Path, id: &str, tables: &[Option<Table>]) -> Result<SourcedP
                 .filter(|(_, t)| t.as_ref().is_some_and(|t| !t.rows(id).is_empty()))
                 .map(|(n, _)| *n)
                 .collect();
-            return Err(format!(
+            return Err(StageError::input(format!(
                 "{origin}: has rows in {} but none in catalog_parts",
                 named.join(", ")
-            ));
+            ))
+            .file(dir.display().to_string())
+            .field("part"));
         }
         [row] => parts.row(*row),
         [first, second, ..] => {
-            return Err(format!(
+            return Err(StageError::input(format!(
                 "{}: rows {} and {}: part '{id}' is defined twice",
                 parts.origin,
                 first + 1,
                 second + 1
             ))
+            .file(&parts.origin)
+            .row(u64::from(*second) + 1)
+            .field("part"))
         }
     };
     let part = Part {
@@ -278,7 +295,7 @@ fn table_part(dir: &Path, id: &str, tables: &[Option<Table>]) -> Result<SourcedP
                     kind: r.name("kind")?,
                 })
             })
-            .collect::<Result<_, String>>()?,
+            .collect::<StageResult<_>>()?,
         homes: rows_of(homes, id)
             .iter()
             .map(|r| {
@@ -287,7 +304,7 @@ fn table_part(dir: &Path, id: &str, tables: &[Option<Table>]) -> Result<SourcedP
                     joints_deg: r.list("joints_deg").unwrap_or_default(),
                 })
             })
-            .collect::<Result<_, String>>()?,
+            .collect::<StageResult<_>>()?,
     };
     Ok(SourcedPart {
         part,
@@ -313,12 +330,13 @@ struct Row<'a> {
 }
 
 impl Row<'_> {
-    fn err(&self, field: &str, message: impl std::fmt::Display) -> String {
-        format!(
-            "{}: row {}: field '{field}': {message}",
-            self.table.origin,
-            self.row + 1
-        )
+    fn err(&self, field: &str, message: impl std::fmt::Display) -> StageError {
+        let row = self.row as u64 + 1;
+        let file = &self.table.origin;
+        StageError::input(format!("{file}: row {row}: field '{field}': {message}"))
+            .file(file)
+            .row(row)
+            .field(field)
     }
 
     fn column(&self, name: &str) -> &ArrayRef {
@@ -333,7 +351,7 @@ impl Row<'_> {
         (!c.is_null(self.row)).then(|| c.value(self.row))
     }
 
-    fn str(&self, name: &str) -> Result<&str, String> {
+    fn str(&self, name: &str) -> StageResult<&str> {
         self.opt_str(name).ok_or_else(|| self.err(name, "is empty"))
     }
 
@@ -353,7 +371,7 @@ impl Row<'_> {
     }
 
     /// Three columns given together or not at all.
-    fn triple(&self, names: [&str; 3]) -> Result<Option<[f64; 3]>, String> {
+    fn triple(&self, names: [&str; 3]) -> StageResult<Option<[f64; 3]>> {
         match names.map(|n| self.f64(n)) {
             [Some(x), Some(y), Some(z)] => Ok(Some([x, y, z])),
             [None, None, None] => Ok(None),
@@ -365,7 +383,7 @@ impl Row<'_> {
     }
 
     /// A snake_case enum value (role, kind) by its name.
-    fn name<T: DeserializeOwned>(&self, field: &str) -> Result<T, String> {
+    fn name<T: DeserializeOwned>(&self, field: &str) -> StageResult<T> {
         let s = self.str(field)?;
         serde_json::from_value(serde_json::Value::String(s.to_string()))
             .map_err(|e| self.err(field, e.to_string().split(" at line").next().unwrap_or_default()))
@@ -373,7 +391,7 @@ impl Row<'_> {
 
     /// Rotation as Cardan angles (three columns) or a matrix (9 values row by row).
     #[allow(clippy::type_complexity)]
-    fn rotation(&self, rpy: [&str; 3], matrix: &str) -> Result<(Option<[f64; 3]>, Option<[[f64; 3]; 3]>), String> {
+    fn rotation(&self, rpy: [&str; 3], matrix: &str) -> StageResult<(Option<[f64; 3]>, Option<[[f64; 3]; 3]>)> {
         let angles = self.triple(rpy)?;
         let rotation = match self.list(matrix) {
             None => None,
@@ -387,7 +405,7 @@ impl Row<'_> {
         }
     }
 
-    fn base(&self) -> Result<Option<PoseSpec>, String> {
+    fn base(&self) -> StageResult<Option<PoseSpec>> {
         let Some(position_mm) = self.triple(["base_x_mm", "base_y_mm", "base_z_mm"])? else {
             return match self.rotation(["base_rpy_x_deg", "base_rpy_y_deg", "base_rpy_z_deg"], "base_rotation") {
                 Ok(_) => Err(self.err("base_x_mm", "is empty but the base has a rotation")),
@@ -403,7 +421,7 @@ impl Row<'_> {
         }))
     }
 
-    fn tool(&self) -> Result<Option<PartTool>, String> {
+    fn tool(&self) -> StageResult<Option<PartTool>> {
         let rpy = self.triple(["tool_rpy_x_deg", "tool_rpy_y_deg", "tool_rpy_z_deg"])?;
         match (self.triple(["tool_x_mm", "tool_y_mm", "tool_z_mm"])?, rpy) {
             (Some(xyz_mm), rpy) => Ok(Some(PartTool {
@@ -416,7 +434,7 @@ impl Row<'_> {
     }
 
     /// Fails when a column another shape uses is set.
-    fn unused(&self, shape: &str, columns: &[&str]) -> Result<(), String> {
+    fn unused(&self, shape: &str, columns: &[&str]) -> StageResult<()> {
         let set = |c: &&&str| match self.column(c).data_type() {
             DataType::List(_) => self.list(c).is_some(),
             DataType::Utf8 => self.opt_str(c).is_some(),
@@ -428,7 +446,7 @@ impl Row<'_> {
         }
     }
 
-    fn planes(&self, single: bool) -> Result<Vec<[f64; 4]>, String> {
+    fn planes(&self, single: bool) -> StageResult<Vec<[f64; 4]>> {
         let v = self.list("planes").ok_or_else(|| self.err("planes", "is empty"))?;
         if v.is_empty() || v.len() % 4 != 0 || (single && v.len() != 4) {
             let expected = if single {
@@ -441,7 +459,7 @@ impl Row<'_> {
         Ok(v.chunks(4).map(|p| [p[0], p[1], p[2], p[3]]).collect())
     }
 
-    fn obstacle(&self) -> Result<Obstacle, String> {
+    fn obstacle(&self) -> StageResult<Obstacle> {
         const BOX: [&str; 9] = [
             "center_x_mm",
             "center_y_mm",
@@ -514,7 +532,7 @@ impl Row<'_> {
         })
     }
 
-    fn task(&self) -> Result<Task, String> {
+    fn task(&self) -> StageResult<Task> {
         let position_mm = self
             .triple(["x_mm", "y_mm", "z_mm"])?
             .ok_or_else(|| self.err("x_mm", "is empty"))?;
@@ -814,11 +832,15 @@ joints_deg = [0, -90, 180, 0, 0, 0]
         })))
     }
 
-    fn error_of(entries: &[CatalogEntry], id: &str) -> String {
+    fn typed_error_of(entries: &[CatalogEntry], id: &str) -> StageError {
         match &entries.iter().find(|e| e.id == id).unwrap().part {
             Ok(_) => panic!("part {id} read without error"),
             Err(e) => e.clone(),
         }
+    }
+
+    fn error_of(entries: &[CatalogEntry], id: &str) -> String {
+        typed_error_of(entries, id).message
     }
 
     #[test]
@@ -936,6 +958,18 @@ joints_deg = [0, -90, 180, 0, 0, 0]
             e.contains("catalog_obstacles.parquet: row 4: field 'shape': unknown shape 'sphere'"),
             "{e}"
         );
+        let typed = typed_error_of(&entries, "b");
+        assert_eq!(typed.kind, crate::error::ErrorKind::Input);
+        assert!(
+            typed
+                .file
+                .as_deref()
+                .is_some_and(|f| f.ends_with("catalog_obstacles.parquet")),
+            "{typed:?}"
+        );
+        assert_eq!((typed.row, typed.field.as_deref()), (Some(4), Some("shape")));
+        let twice = typed_error_of(&entries, "a");
+        assert_eq!((twice.row, twice.field.as_deref()), (Some(6), Some("part")));
         let e = error_of(&entries, "c");
         assert!(
             e.contains("catalog_obstacles.parquet: row 7: field 'role': unknown variant `floor`"),
@@ -955,7 +989,7 @@ joints_deg = [0, -90, 180, 0, 0, 0]
         );
         assert!(entries
             .iter()
-            .all(|e| e.part.as_ref().map_or_else(|m| !m.contains('\n'), |_| false)));
+            .all(|e| e.part.as_ref().map_or_else(|m| !m.message.contains('\n'), |_| false)));
     }
 
     #[test]
@@ -1030,7 +1064,7 @@ joints_deg = [0, -90, 180, 0, 0, 0]
         let dir = tempfile::tempdir().unwrap();
         write_tables(dir.path(), &[part]);
         std::fs::remove_file(dir.path().join("catalog_tasks.parquet")).unwrap();
-        let e = load_tables(dir.path()).map(|_| ()).unwrap_err();
+        let e = load_tables(dir.path()).map(|_| ()).unwrap_err().message;
         assert!(
             e.contains("no table catalog_tasks (catalog_tasks.parquet or catalog_tasks/)"),
             "{e}"

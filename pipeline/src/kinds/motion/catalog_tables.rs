@@ -8,6 +8,7 @@
 
 use super::catalog::{self, TABLES};
 use crate::data::{input, Fingerprint};
+use crate::error::{StageError, StageResult};
 use crate::registry::{DataKind, InputSpec, Item, ItemOutput, PrepareContext, PreparedStage, StageKind};
 
 /// The `catalog_tables` kind.
@@ -37,15 +38,15 @@ impl StageKind for CatalogTables {
     fn params_schema(&self) -> serde_json::Value {
         serde_json::json!({"type": "object", "properties": {}, "additionalProperties": false})
     }
-    fn check_params(&self, raw: &toml::Table) -> Result<serde_json::Value, String> {
+    fn check_params(&self, raw: &toml::Table) -> StageResult<serde_json::Value> {
         match raw.keys().next() {
-            Some(k) => Err(format!(
+            Some(k) => Err(StageError::params(format!(
                 "unknown field `{k}`, kind 'catalog_tables' takes no parameters"
-            )),
+            ))),
             None => Ok(serde_json::json!({})),
         }
     }
-    fn prepare(&self, ctx: &PrepareContext) -> Result<Box<dyn PreparedStage>, String> {
+    fn prepare(&self, ctx: &PrepareContext) -> StageResult<Box<dyn PreparedStage>> {
         let entries = catalog::load(input(ctx.inputs, "parts")?, "parts")?;
         let items = entries
             .iter()
@@ -53,7 +54,7 @@ impl StageKind for CatalogTables {
                 id: e.id.clone(),
                 fingerprint: match &e.part {
                     Ok(p) => p.fingerprint,
-                    Err(msg) => Fingerprint::new().bytes(msg.as_bytes()).finish(),
+                    Err(e) => Fingerprint::new().bytes(e.message.as_bytes()).finish(),
                 },
             })
             .collect();
@@ -71,7 +72,7 @@ impl PreparedStage for Prepared {
         &self.items
     }
 
-    fn run_item(&self, index: usize) -> Result<ItemOutput, String> {
+    fn run_item(&self, index: usize) -> StageResult<ItemOutput> {
         let part = self.entries[index].part.as_ref().map_err(Clone::clone)?;
         Ok(ItemOutput {
             tables: catalog::part_rows(&part.part)?,

@@ -24,6 +24,7 @@
 
 use super::compliance_option::ComplianceOption;
 use super::movement_costs::{joints_column, merged_schema, one_line, partition_params, CatalogStage, INPUTS};
+use crate::error::{ErrorKind, StageError, StageResult};
 use crate::kinds::batch;
 use crate::registry::{parse_params, schema_of, InputSpec, Item, ItemOutput, PrepareContext, PreparedStage, StageKind};
 use arrow::array::{ArrayRef, BooleanArray, Float64Array, Int64Array, RecordBatch, StringArray};
@@ -100,11 +101,11 @@ impl StageKind for ConfigurationCosts {
     fn params_schema(&self) -> serde_json::Value {
         merged_schema(schema_of::<OwnParams>(), Some(PLANNER_KEYS))
     }
-    fn check_params(&self, raw: &toml::Table) -> Result<serde_json::Value, String> {
+    fn check_params(&self, raw: &toml::Table) -> StageResult<serde_json::Value> {
         split_params(raw)?;
-        serde_json::to_value(raw).map_err(|e| e.to_string())
+        Ok(serde_json::to_value(raw).map_err(|e| e.to_string())?)
     }
-    fn prepare(&self, ctx: &PrepareContext) -> Result<Box<dyn PreparedStage>, String> {
+    fn prepare(&self, ctx: &PrepareContext) -> StageResult<Box<dyn PreparedStage>> {
         let raw: toml::Table = serde_json::from_value(ctx.params.clone()).map_err(|e| e.to_string())?;
         let (params, own) = split_params(&raw)?;
         Ok(Box::new(Prepared {
@@ -126,7 +127,7 @@ impl PreparedStage for Prepared {
         &self.catalog.items
     }
 
-    fn run_item(&self, index: usize) -> Result<ItemOutput, String> {
+    fn run_item(&self, index: usize) -> StageResult<ItemOutput> {
         let item = self.catalog.resolve(index)?;
         let (part, resolved) = (item.part, &item.resolved);
         let model = &self.catalog.robot.model;
@@ -162,10 +163,10 @@ impl PreparedStage for Prepared {
             .iter()
             .filter(|t| !costs.configs.iter().any(|k| k.task == t.id.0))
             .map(|t| {
-                format!(
+                StageError::new(ErrorKind::Compute, format!(
                     "task {}: no configuration collision-free at the task{admissible} at any of the {angles} tool angles (step {} deg); it has no config_costs rows",
                     t.id.0, self.step_deg
-                )
+                ))
             })
             .collect();
         Ok(ItemOutput {

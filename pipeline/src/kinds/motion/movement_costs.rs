@@ -129,11 +129,11 @@ impl StageKind for MovementCosts {
     fn params_schema(&self) -> serde_json::Value {
         merged_schema(schema_of::<AdapterParams>(), None)
     }
-    fn check_params(&self, raw: &toml::Table) -> Result<serde_json::Value, String> {
+    fn check_params(&self, raw: &toml::Table) -> crate::error::StageResult<serde_json::Value> {
         split_params(raw)?;
-        serde_json::to_value(raw).map_err(|e| e.to_string())
+        Ok(serde_json::to_value(raw).map_err(|e| e.to_string())?)
     }
-    fn prepare(&self, ctx: &PrepareContext) -> Result<Box<dyn PreparedStage>, String> {
+    fn prepare(&self, ctx: &PrepareContext) -> crate::error::StageResult<Box<dyn PreparedStage>> {
         let raw: toml::Table = serde_json::from_value(ctx.params.clone()).map_err(|e| e.to_string())?;
         let (params, adapter) = split_params(&raw)?;
         Ok(Box::new(Prepared {
@@ -243,7 +243,7 @@ impl CatalogStage {
                     }
                     f.finish()
                 }
-                Err(e) => Fingerprint::new().bytes(e.as_bytes()).finish(),
+                Err(e) => Fingerprint::new().bytes(e.message.as_bytes()).finish(),
             };
             items.push(Item {
                 id: entry.id,
@@ -260,7 +260,7 @@ impl CatalogStage {
     }
 
     /// Part `index` resolved for the robot, with its compliance penalty.
-    pub fn resolve(&self, index: usize) -> Result<ResolvedItem<'_>, String> {
+    pub fn resolve(&self, index: usize) -> crate::error::StageResult<ResolvedItem<'_>> {
         let (loaded, forces) = &self.parts[index];
         let (part, meshes, _) = loaded.as_ref().map_err(Clone::clone)?;
         let lookup = |path: &str| meshes.get(path).cloned();
@@ -305,7 +305,7 @@ pub(super) fn merged_schema(mut adapter: serde_json::Value, keys: Option<&[&str]
     schema
 }
 
-type LoadedPart = Result<(Part, BTreeMap<String, TriangleMesh>, blake3::Hash), String>;
+type LoadedPart = crate::error::StageResult<(Part, BTreeMap<String, TriangleMesh>, blake3::Hash)>;
 
 /// The compliance option with the stage-wide data it needs.
 struct Compliance {
@@ -326,7 +326,7 @@ impl PreparedStage for Prepared {
         &self.catalog.items
     }
 
-    fn run_item(&self, index: usize) -> Result<ItemOutput, String> {
+    fn run_item(&self, index: usize) -> crate::error::StageResult<ItemOutput> {
         let item = self.catalog.resolve(index)?;
         let (part, resolved) = (item.part, &item.resolved);
         let model = &self.catalog.robot.model;

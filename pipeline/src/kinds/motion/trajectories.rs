@@ -112,10 +112,10 @@ impl StageKind for Trajectories {
     fn params_schema(&self) -> serde_json::Value {
         crate::registry::schema_of::<TrajectoriesParams>()
     }
-    fn check_params(&self, raw: &toml::Table) -> Result<serde_json::Value, String> {
+    fn check_params(&self, raw: &toml::Table) -> crate::error::StageResult<serde_json::Value> {
         check_params_as::<TrajectoriesParams>(raw)
     }
-    fn prepare(&self, ctx: &PrepareContext) -> Result<Box<dyn PreparedStage>, String> {
+    fn prepare(&self, ctx: &PrepareContext) -> crate::error::StageResult<Box<dyn PreparedStage>> {
         let params: TrajectoriesParams = params_from(ctx.params)?;
         let tours = input(ctx.inputs, "tours")?.table("tours")?;
         let motions = input(ctx.inputs, "motions")?.table("motions")?;
@@ -133,7 +133,12 @@ impl StageKind for Trajectories {
             .get("parts")
             .map(|d| catalog::load(d, "parts"))
             .transpose()?
-            .map(|entries| entries.into_iter().map(|e| (e.id, e.part)).collect());
+            .map(|entries| {
+                entries
+                    .into_iter()
+                    .map(|e| (e.id, e.part.map_err(String::from)))
+                    .collect()
+            });
         let names: Vec<String> = robot.model.joints().iter().map(|j| j.name.clone()).collect();
         let motion_groups: BTreeMap<String, Vec<u32>> =
             group_rows(&motions.batch, "part", "part")?.into_iter().collect();
@@ -572,7 +577,7 @@ impl PreparedStage for Prepared {
         &self.items
     }
 
-    fn run_item(&self, index: usize) -> Result<ItemOutput, String> {
+    fn run_item(&self, index: usize) -> crate::error::StageResult<ItemOutput> {
         let PartCycle {
             part,
             tour,
@@ -666,7 +671,7 @@ impl PreparedStage for Prepared {
             Arc::new(Int64Array::from(vec![missing])),
         ];
         let errors = if missing > 0 {
-            vec![format!("{missing} of {} legs have no recorded motion", legs.len())]
+            vec![format!("{missing} of {} legs have no recorded motion", legs.len()).into()]
         } else {
             Vec::new()
         };

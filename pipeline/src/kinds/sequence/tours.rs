@@ -243,7 +243,7 @@ impl StageKind for Sequence {
     fn params_schema(&self) -> serde_json::Value {
         schema_of::<Params>()
     }
-    fn check_params(&self, raw: &toml::Table) -> Result<serde_json::Value, String> {
+    fn check_params(&self, raw: &toml::Table) -> crate::error::StageResult<serde_json::Value> {
         let canonical = check_params_as::<Params>(raw)?;
         let params: Params = params_from(&canonical)?;
         // The crate's own parameter checks run first in every solve; a
@@ -254,7 +254,7 @@ impl StageKind for Sequence {
         solve(&problem, &params.solve_options(0)).map_err(|e| e.to_string())?;
         Ok(canonical)
     }
-    fn prepare(&self, ctx: &PrepareContext) -> Result<Box<dyn PreparedStage>, String> {
+    fn prepare(&self, ctx: &PrepareContext) -> crate::error::StageResult<Box<dyn PreparedStage>> {
         let params: Params = params_from(ctx.params)?;
         let wired: Vec<&str> = ["costs", "task_costs", "config_costs"]
             .into_iter()
@@ -380,7 +380,7 @@ fn load_catalog(data: &InputData) -> Result<BTreeMap<String, Result<CatalogEntry
     Ok(catalog::load(data, "parts")?
         .into_iter()
         .map(|e| {
-            let entry = e.part.map(|p| CatalogEntry {
+            let entry = e.part.map_err(String::from).map(|p| CatalogEntry {
                 origin: p.origin,
                 part: p.part,
                 hash: p.fingerprint,
@@ -1020,12 +1020,12 @@ impl PreparedStage for Prepared {
         &self.items
     }
 
-    fn run_item(&self, index: usize) -> Result<ItemOutput, String> {
+    fn run_item(&self, index: usize) -> crate::error::StageResult<ItemOutput> {
         let id = self.items[index].id.as_str();
         let part = &self.parts[index];
         if let Some((rows, b)) = &part.costs {
             if has_configurations(b)? {
-                return self.run_gtsp(id, part, rows, b);
+                return Ok(self.run_gtsp(id, part, rows, b)?);
             }
         }
         let (built, mut notes) = self.build(part)?;
@@ -1067,7 +1067,7 @@ impl PreparedStage for Prepared {
             reference_s,
             independent: None,
         };
-        tour.output(id, notes)
+        Ok(tour.output(id, notes)?)
     }
 }
 
@@ -1471,7 +1471,7 @@ impl Sequenced<'_> {
         ];
         Ok(ItemOutput {
             tables: vec![batch("tours", tours)?, batch("tour_summary", summary)?],
-            errors: notes,
+            errors: notes.into_iter().map(Into::into).collect(),
             files: Vec::new(),
         })
     }
