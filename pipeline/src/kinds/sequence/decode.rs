@@ -46,7 +46,7 @@ pub(super) fn load_catalog(data: &InputData) -> Result<BTreeMap<String, Result<C
     Ok(catalog::load(data, "parts")?
         .into_iter()
         .map(|e| {
-            let entry = e.part.map(|p| CatalogEntry {
+            let entry = e.part.map_err(String::from).map(|p| CatalogEntry {
                 origin: p.origin,
                 part: p.part,
                 hash: p.fingerprint,

@@ -93,7 +93,7 @@ impl Sequenced<'_> {
         ];
         Ok(ItemOutput {
             tables: vec![batch("tours", tours)?, batch("tour_summary", summary)?],
-            errors: notes,
+            errors: notes.into_iter().map(Into::into).collect(),
             files: Vec::new(),
         })
     }

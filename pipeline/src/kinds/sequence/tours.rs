@@ -244,7 +244,7 @@ impl StageKind for Sequence {
     fn params_schema(&self) -> serde_json::Value {
         schema_of::<Params>()
     }
-    fn check_params(&self, raw: &toml::Table) -> Result<serde_json::Value, String> {
+    fn check_params(&self, raw: &toml::Table) -> crate::error::StageResult<serde_json::Value> {
         let canonical = check_params_as::<Params>(raw)?;
         let params: Params = params_from(&canonical)?;
         // The crate's own parameter checks run first in every solve; a
@@ -255,7 +255,7 @@ impl StageKind for Sequence {
         solve(&problem, &params.solve_options(0)).map_err(|e| e.to_string())?;
         Ok(canonical)
     }
-    fn prepare(&self, ctx: &PrepareContext) -> Result<Box<dyn PreparedStage>, String> {
+    fn prepare(&self, ctx: &PrepareContext) -> crate::error::StageResult<Box<dyn PreparedStage>> {
         let params: Params = params_from(ctx.params)?;
         let wired: Vec<&str> = ["costs", "task_costs", "config_costs"]
             .into_iter()
@@ -365,7 +365,7 @@ impl PreparedStage for Prepared {
         &self.items
     }
 
-    fn run_item(&self, index: usize) -> Result<ItemOutput, String> {
+    fn run_item(&self, index: usize) -> crate::error::StageResult<ItemOutput> {
         let id = self.items[index].id.as_str();
         let part = &self.parts[index];
         let Some((rows, b)) = &part.costs else {
@@ -376,10 +376,11 @@ impl PreparedStage for Prepared {
                 } else {
                     &self.reference_origin
                 }
-            ));
+            )
+            .into());
         };
         if has_configurations(b)? {
-            return self.run_gtsp(id, part, rows, b);
+            return Ok(self.run_gtsp(id, part, rows, b)?);
         }
         let pairs = self.read_costs(rows, b)?;
         let (constraints, mut notes) = self.read_constraints(part, &pairs.tasks)?;
@@ -411,7 +412,7 @@ impl PreparedStage for Prepared {
             reference_s: t.reference_s,
             independent: None,
         };
-        tour.output(id, notes)
+        Ok(tour.output(id, notes)?)
     }
 }
 
