@@ -181,7 +181,11 @@ impl Search<'_> {
                 return Node::Done(bound, x, lp);
             }
             cuts.sort_by(|a, b| b.violation(&x).total_cmp(&a.violation(&x)));
-            for cut in cuts.iter().take(CUTS_PER_ROUND) {
+            for (k, cut) in cuts.iter().take(CUTS_PER_ROUND).enumerate() {
+                // Each added cut is a re-solve: skip the ones the re-solves so far already satisfy.
+                if k > 0 && cut.violation(&self.values(&lp)) <= CUT_EPS {
+                    continue;
+                }
                 lp = match self.add(lp, cut) {
                     Some(Ok(next)) => next,
                     Some(Err(())) => return Node::Pruned,
