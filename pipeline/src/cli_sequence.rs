@@ -32,13 +32,15 @@ pub struct SequenceArgs {
     /// matrix as CSV (an optional header line is skipped) or Parquet (all float
     /// columns, in order, form the matrix).
     pub file: PathBuf,
-    /// Wall-clock budget of the solve, in seconds.
+    /// Wall-clock cap of the solve, in seconds: every phase ends by counted
+    /// work, so results depend on machine speed only when the cap fires
+    /// (stop_rule = time_limit).
     #[arg(long, value_name = "SECONDS", default_value_t = SolveOptions::default().time_limit_s)]
     pub time_limit: f64,
     /// Seed of every randomized step.
     #[arg(long, value_name = "N", default_value_t = SolveOptions::default().seed)]
     pub seed: u64,
-    /// Cap on heuristic kicks: results then do not depend on machine speed.
+    /// Cap on heuristic kicks (without it the stall rule ends the search).
     #[arg(long, value_name = "N")]
     pub max_iterations: Option<u64>,
     /// Stop rule: end the local search after N kicks in a row without a

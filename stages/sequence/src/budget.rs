@@ -69,9 +69,11 @@ pub(crate) fn root_ascent_steps(n: usize) -> usize {
     (50 * n + 500).min((ASCENT_WORK / (n * n).max(1)).max(300))
 }
 
-/// Branch-and-cut nodes of an `ExactMode::Auto` search: a node of a 200-node instance
-/// costs about 0.1-0.2 s on one core, so the search ends within the default 10 s cap on
-/// this class of machine and the local search gets its turn; smaller instances get more.
+/// Branch-and-cut nodes of an `ExactMode::Auto` search: a node of a 200-node instance costs
+/// 0.1-0.2 s on one core of this class of machine (more under load), and the proofs that
+/// succeed there take at most 15 nodes (`bench/sequence/RESULTS.md`), so 30 of them end the
+/// search well within the default 10 s cap and leave the local search its turn; smaller
+/// instances get more (120 at 100 nodes).
 pub(crate) fn search_nodes(n: usize) -> u64 {
-    (2_000_000 / (n * n).max(1)).clamp(50, 5_000) as u64
+    (1_200_000 / (n * n).max(1)).clamp(30, 5_000) as u64
 }

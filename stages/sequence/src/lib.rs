@@ -101,7 +101,7 @@ pub struct SolveOptions {
     /// Prove with branch and cut on the LP relaxation (true) or with the 1-tree branch-and-bound alone.
     pub branch_and_cut: bool,
     /// Cap on exact-search nodes; unset: derived from the instance size under `Auto`
-    /// (50 at 200 nodes, more when smaller), unbounded under `Always`.
+    /// (30 at 200 nodes, 120 at 100), unbounded under `Always`.
     pub max_search_nodes: Option<u64>,
 }
 

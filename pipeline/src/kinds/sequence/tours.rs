@@ -100,8 +100,8 @@ use std::collections::BTreeMap;
 /// The `sequence` kind.
 pub struct Sequence;
 
-/// Stage default of `max_iterations`: the crate leaves kicks unbounded, which
-/// would make a part's tour depend on machine speed and load.
+/// Stage default of `max_iterations`: bounds each part's local search (the
+/// crate leaves kicks unbounded and ends it by the stall rule).
 const DEFAULT_MAX_ITERATIONS: u64 = 2000;
 
 /// When to search exactly (the crate's `ExactMode`).
