@@ -4,7 +4,7 @@
 //! stall, iteration cap) reported and deterministic.
 //!
 //! The 200-node proofs take seconds each and run behind `#[ignore]` (a
-//! uniform 200-node instance with seed 3, whose LP bound is 0.8 % short, is
+//! uniform 200-node instance with seed 3, whose root LP bound is 0.6 % short, is
 //! not proven within this budget: `bench/sequence/RESULTS.md`):
 //! `cargo test --release -p spindle-sequence --test branch_and_cut -- --ignored --nocapture`
 
