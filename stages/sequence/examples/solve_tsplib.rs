@@ -1,6 +1,6 @@
 //! Solves TSPLIB / GTSPLIB files and prints one JSON object per file, for
 //! `bench/sequence/compare_lkh.py`:
-//! `solve_tsplib [--time-limit S] [--seed N] [--max-iterations N] [--stall-iterations N]
+//! `solve_tsplib [--time-limit S] [--seed N] [--max-iterations N] [--max-search-nodes N] [--stall-iterations N]
 //! [--exact auto|never|always] FILE...`; a FILE of the form `uni:N:SEED` or `clu:N:SEED`
 //! is `seed_cases::random_euclidean(N, SEED, clustered)` (the tests' generated instances).
 
@@ -20,6 +20,7 @@ fn main() {
             "--time-limit" => opts.time_limit_s = args.next().and_then(|v| v.parse().ok()).expect("--time-limit S"),
             "--seed" => opts.seed = args.next().and_then(|v| v.parse().ok()).expect("--seed N"),
             "--max-iterations" => opts.max_iterations = args.next().and_then(|v| v.parse().ok()),
+            "--max-search-nodes" => opts.max_search_nodes = args.next().and_then(|v| v.parse().ok()),
             "--stall-iterations" => {
                 opts.stall_iterations = args.next().and_then(|v| v.parse().ok()).expect("--stall-iterations N")
             }
