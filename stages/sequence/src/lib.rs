@@ -37,6 +37,7 @@
 mod budget;
 mod constraints;
 mod cut;
+mod dp;
 mod error;
 mod exact;
 mod gtsp;
@@ -279,7 +280,7 @@ pub(crate) fn solve_within(
     let shifted = heuristic::Shifted::new(&inst);
     // Below 8 nodes the local-search moves degenerate: the DP is exact and instant there.
     if n <= opts.dp_max_nodes.max(7) {
-        let cycle = exact::held_karp_dp(n, &shifted);
+        let cycle = dp::held_karp_dp(n, &shifted);
         if !inst.is_feasible(&cycle) {
             return Err(infeasible("exhaustive dynamic programming"));
         }
