@@ -17,9 +17,11 @@
 //!   k of at least 3 teeth e_i, by the odd-component heuristic of Padberg & Hong
 //!   (1980; handles are the components of the fractional edges, teeth the
 //!   edges at 1 leaving them) and by Padberg & Rao's minimum odd cuts
-//!   ([`crate::odd_cuts`]).
+//!   ([`crate::odd_cuts`]);
+//! * combs whose teeth are the paths of edges at 1 crossing a handle's
+//!   boundary ([`crate::combs`]).
 //!
-//! Separation lives in [`crate::separation`] and [`crate::odd_cuts`].
+//! Separation lives in [`crate::separation`], [`crate::odd_cuts`] and [`crate::combs`].
 //!
 //! Nodes are branched on an edge by strong branching (of the few edges
 //! closest to 1/2, the one whose children's LPs raise the bound most) and
@@ -36,6 +38,7 @@ use std::time::Instant;
 use microlp::{ComparisonOp, LinearExpr, OptimizationDirection, Solution, SolveOutcome, Variable};
 
 use crate::budget::Cap;
+use crate::combs::path_tooth_combs;
 use crate::constraints::EdgeState;
 use crate::odd_cuts::odd_cut_blossoms;
 use crate::problem::Instance;
@@ -169,6 +172,11 @@ impl Search<'_> {
                     cuts = sep.blossom_cuts(&x);
                     if cuts.is_empty() {
                         cuts = odd_cut_blossoms(self.inst.n, &self.edges, &x);
+                    }
+                    for comb in path_tooth_combs(self.inst.n, &self.edges, &x) {
+                        if !cuts.iter().any(|c| c.terms == comb.terms && c.rhs == comb.rhs) {
+                            cuts.push(comb);
+                        }
                     }
                 }
                 self.pool.extend(cuts.iter().cloned());

@@ -35,6 +35,7 @@
 //! fails with the reason.
 
 mod budget;
+mod combs;
 mod constraints;
 mod cut;
 mod dp;
