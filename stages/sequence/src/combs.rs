@@ -89,7 +89,7 @@ pub(crate) fn path_tooth_combs(n: usize, edges: &[(usize, usize)], x: &[f64]) ->
         let cut = Cut {
             terms,
             ge: false,
-            rhs: (size + teeth_nodes) as f64 - ((3 * k + 1) / 2) as f64,
+            rhs: (size + teeth_nodes) as f64 - (3 * k).div_ceil(2) as f64,
         };
         if cut.violation(x) > CUT_EPS {
             cuts.push(cut);
