@@ -10,6 +10,8 @@
 //! as much as order N alone. Poles are the eigenvalues of the block companion
 //! matrix, lambda = ln(z) / dt.
 
+use nalgebra::linalg::balancing::balance_parlett_reinsch;
+use nalgebra::linalg::Schur;
 use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
 
@@ -53,11 +55,12 @@ pub enum PoleStatus {
 
 /// Tolerances that define a stable pole.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(deny_unknown_fields, default)]
 pub struct StabilityTolerances {
-    /// Relative frequency change allowed between consecutive orders.
+    /// Relative frequency change allowed between consecutive orders for a stable pole.
     pub freq_rel: f64,
-    /// Relative damping change allowed between consecutive orders.
+    /// Relative damping change allowed between consecutive orders for a stable pole.
     pub zeta_rel: f64,
 }
 
@@ -150,6 +153,22 @@ impl FrfMatrix {
             rows,
         })
     }
+}
+
+/// Eigenvalues of a companion matrix; `None` when the QR iteration does not
+/// converge. nalgebra's `complex_eigenvalues` iterates without bound and was
+/// seen to cycle forever on one order of a 40 dB synthetic test, so the
+/// iteration is capped, and a failed matrix is retried once balanced (a
+/// similarity, same eigenvalues); an order whose poles cannot be computed is
+/// left out of the diagram like one whose normal equations are singular.
+fn companion_eigenvalues(comp: DMatrix<f64>) -> Option<DVector<C64>> {
+    let max_niter = 100 * comp.nrows().max(1);
+    if let Some(s) = Schur::try_new(comp.clone(), f64::EPSILON, max_niter) {
+        return Some(s.complex_eigenvalues());
+    }
+    let mut balanced = comp;
+    balance_parlett_reinsch(&mut balanced);
+    Schur::try_new(balanced, f64::EPSILON, max_niter).map(|s| s.complex_eigenvalues())
 }
 
 /// Runs pLSCF for orders `min_order..=max_order` (capped below the number of lines) and classifies every pole.
@@ -300,7 +319,9 @@ pub fn lscf(
                 }
             }
         }
-        let eig: DVector<C64> = comp.complex_eigenvalues();
+        let Some(eig) = companion_eigenvalues(comp) else {
+            continue;
+        };
         // Numerator coefficients beta_o = -R_n^-1 S_o [alpha; I] give each pole's
         // shape B_o(z) over the outputs (up to a factor common to all outputs).
         let mut theta = DMatrix::<f64>::zeros(size, m);
