@@ -287,8 +287,13 @@ pub fn parse_tdms(bytes: &[u8]) -> Result<Vec<TdmsObject>> {
                         0x20 => Property::Text(c.string()?),
                         0x21 => Property::Bool(c.take(1)?[0] != 0),
                         0x44 => {
-                            let fraction = c.u64()?;
-                            let seconds = i64::from_le_bytes(c.array()?);
+                            // Little-endian: fractions, then seconds; big-endian: seconds first.
+                            let (fraction, seconds) = if c.big {
+                                let seconds = i64::from_le_bytes(c.array()?);
+                                (c.u64()?, seconds)
+                            } else {
+                                (c.u64()?, i64::from_le_bytes(c.array()?))
+                            };
                             Property::Time(seconds as f64 + fraction as f64 / 2f64.powi(64))
                         }
                         t if type_size(t).is_some() => Property::Number(c.number(t)?),

@@ -12,6 +12,8 @@ const HAMMER: &[u8] = include_bytes!("data/nptdms_hammer.tdms");
 const CONTINUOUS: &[u8] = include_bytes!("data/nptdms_continuous.tdms");
 const NO_FORCE: &[u8] = include_bytes!("data/nptdms_no_force.tdms");
 const TRUNCATED: &[u8] = include_bytes!("data/nptdms_truncated.tdms");
+const INTERLEAVED: &[u8] = include_bytes!("data/tdms_interleaved.tdms");
+const BIG_ENDIAN: &[u8] = include_bytes!("data/tdms_big_endian.tdms");
 const FS: f64 = 2048.0;
 const N: usize = 64;
 
@@ -74,6 +76,42 @@ fn tdms_recording_takes_units_sensitivities_and_blows_from_the_file() {
     assert_eq!(rec.responses[1].channel.samples[..N], c1[..]);
     let cont = recording_from_tdms("c", CONTINUOUS, None).unwrap();
     assert_eq!((cont.blows.clone(), cont.force.name.as_str()), (None, "hammer"));
+}
+
+/// Interleaved raw data and big-endian segments (files written byte by byte by
+/// the fixture script and read back by npTDMS): the same blows as the
+/// npTDMS-written file, acc_p1_x stored as float32.
+#[test]
+fn tdms_interleaved_and_big_endian_segments_read_as_nptdms_reads_them() {
+    let reference = recording_from_tdms("hammer", HAMMER, None).unwrap();
+    for (file, bytes) in [("interleaved", INTERLEAVED), ("big-endian", BIG_ENDIAN)] {
+        let objects = parse_tdms(bytes).unwrap();
+        let root = objects.iter().find(|o| o.group.is_none()).unwrap();
+        assert_eq!(root.property("name"), Some(&Property::Text("hammer test".into())), "{file}");
+        assert_eq!(
+            root.property("started"),
+            Some(&Property::Time(3.8e9 + 0.5)),
+            "{file}: timestamp property"
+        );
+        for blow in [1, 2] {
+            let (force, acc1, counts) = signals(blow);
+            let channel = |name: &str| {
+                objects
+                    .iter()
+                    .find(|o| o.group.as_deref() == Some(&format!("blow{blow}")) && o.channel.as_deref() == Some(name))
+                    .unwrap()
+            };
+            assert_eq!(channel("force").data, force, "{file} blow {blow}: float64");
+            let acc1_f32: Vec<f64> = acc1.iter().map(|&v| v as f32 as f64).collect();
+            assert_eq!(channel("acc_p1_x").data, acc1_f32, "{file} blow {blow}: float32");
+            assert_eq!(channel("acc_p1_x").property("points"), Some(&Property::Number(N as f64)));
+            assert_eq!(channel("p2_z").data, counts, "{file} blow {blow}: int16");
+        }
+        let rec = recording_from_tdms("hammer", bytes, None).unwrap();
+        assert_eq!((rec.sample_rate_hz, rec.blows.clone()), (FS, reference.blows.clone()), "{file}");
+        assert_eq!(rec.force.samples, reference.force.samples, "{file}");
+        assert_eq!(rec.responses[1].channel.samples, reference.responses[1].channel.samples, "{file}");
+    }
 }
 
 #[test]
