@@ -8,7 +8,7 @@
 //! and nothing is written unless all recordings went through (exit 1).
 
 use crate::kinds::modal::ingest::{self, Format, Loaded};
-use crate::kinds::modal::params::{validate, FitStageParams};
+use crate::kinds::modal::params::validate;
 use crate::kinds::modal::{frf, joint_stiffness, modal_fit};
 use crate::registry::{ItemOutput, PreparedStage};
 use crate::tableio;
@@ -185,9 +185,9 @@ fn fit(args: &ModalArgs) -> Result<(), Vec<String>> {
     let blows_table = concat("blows", &frf_out, 1).map_err(|e| vec![e])?;
     let sensors_table = concat("sensors", &frf_out, 2).map_err(|e| vec![e])?;
 
-    let mut fit_params = FitStageParams::from(&params.fit);
-    fit_params.uff = args.uff;
-    fit_params.uff_binary = args.uff_binary;
+    let mut fit_params = params.fit.clone();
+    fit_params.uff |= args.uff;
+    fit_params.uff_binary |= args.uff_binary;
     let fit_stage =
         modal_fit::prepare_batch("frf", &frf_table, Some(&sensors_table), &fit_params).map_err(|e| vec![e])?;
     let fits: Vec<Result<modal_fit::FitOutput, String>> = (0..fit_stage.items().len())

@@ -14,21 +14,22 @@ use crate::recording::Recording;
 
 /// Parameters of blow detection, checks and windows.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(deny_unknown_fields, default)]
 pub struct BlowParams {
     /// Trigger level as a fraction of the largest |force| of the record.
     pub trigger_fraction: f64,
-    /// Samples kept before the trigger, seconds.
+    /// Samples kept before the trigger [s].
     pub pretrigger_s: f64,
-    /// Block length per blow in samples (thesis: 2048) for continuous records.
+    /// Block length per blow in samples, for continuous records.
     pub block_len: usize,
-    /// A second force peak above this fraction of the first one is a double hit.
+    /// A second force peak above this fraction of the first one is a double hit (blow rejected).
     pub double_hit_fraction: f64,
-    /// Samples at the channel's extreme value in a row that count as clipping.
+    /// Samples in a row at a channel's extreme value that count as clipping (blow rejected).
     pub clip_run: usize,
-    /// Force window: force kept until this long after the trigger, seconds (`None`: no window).
+    /// Force window: force kept until this long after the trigger [s]; omit for none.
     pub force_window_s: Option<f64>,
-    /// Exponential window's value at the end of the block (`None`: no window).
+    /// Exponential window's value at the end of the block; omit for none (its damping is removed in `modal_fit`).
     pub exponential_end: Option<f64>,
 }
 

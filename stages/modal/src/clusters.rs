@@ -17,13 +17,14 @@ use crate::lsfd::mac;
 
 /// Parameters of the clustering and of the checks on each cluster.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(deny_unknown_fields, default)]
 pub struct SelectionParams {
-    /// Relative frequency difference that counts as one unit of cluster distance.
+    /// Pole clustering: relative frequency difference that counts as one unit of distance.
     pub cluster_rel: f64,
-    /// Relative damping difference that counts as one unit of cluster distance.
+    /// Pole clustering: relative damping difference that counts as one unit of distance.
     pub cluster_zeta_rel: f64,
-    /// 1 - MAC that counts as one unit of cluster distance.
+    /// Pole clustering: 1 - MAC that counts as one unit of distance.
     pub cluster_mac: f64,
     /// A physical pole is stable in at least this many orders.
     pub min_stable_orders: usize,
@@ -33,7 +34,7 @@ pub struct SelectionParams {
     pub zeta_max: f64,
     /// Poles within this relative distance of a band edge are discarded.
     pub edge_rel: f64,
-    /// Smaller clusters within this relative frequency of a kept one and with MAC above `duplicate_mac` are its duplicates.
+    /// A smaller cluster within this relative frequency of a kept one and with MAC above `duplicate_mac` is its duplicate.
     pub duplicate_rel: f64,
     /// MAC above which two clusters are one mode.
     pub duplicate_mac: f64,

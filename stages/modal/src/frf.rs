@@ -45,8 +45,9 @@ impl FrfKind {
 
 /// FRF estimator.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 pub enum Estimator {
-    /// Sfx / Sff: unbiased by output noise (hammer tests' default).
+    /// Sfx / Sff: unbiased by output noise (the hammer-test default).
     H1,
     /// Sxx / Sxf: unbiased by input noise.
     H2,
@@ -54,13 +55,15 @@ pub enum Estimator {
     Hv,
 }
 
-/// Parameters of the `frf` stage.
+/// Parameters of `frf`: estimator, blow detection, checks and windows.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(deny_unknown_fields, default)]
 pub struct FrfParams {
-    /// FRF estimator.
+    /// FRF estimator averaged over the accepted blows.
     pub estimator: Estimator,
-    /// Blow detection, checks and windows.
+    /// Blow detection, checks and windows (keys of the same table).
+    #[serde(flatten)]
     pub blows: BlowParams,
 }
 

@@ -14,25 +14,32 @@ use crate::frf::FrfData;
 use crate::lscf::{self, FrfMatrix, SelectedPole, StabilityTolerances, StabilizationDiagram};
 use crate::lsfd::{self, LsfdResult};
 
-/// Parameters of the `modal_fit` stage.
+/// Parameters of `modal_fit`: band, model orders, stability and automatic pole selection, outputs.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(deny_unknown_fields, default)]
 pub struct ModalFitParams {
-    /// Fitted band, Hz; `None`: where the force spectrum is within `force_drop_db` of its peak
-    /// (FRFs from time data), else the whole axis.
+    /// Fitted band [lo, hi] in Hz; omit to use the hammer's usable band (time data) or the whole axis (measured FRFs).
+    #[cfg_attr(feature = "schema", schemars(with = "Option<[f64; 2]>"))]
     pub band_hz: Option<(f64, f64)>,
-    /// Usable-bandwidth criterion of the hammer spectrum, dB.
+    /// Usable band of the hammer: where the force spectrum is within this many dB of its peak.
     pub force_drop_db: f64,
     /// Lowest model order of the stabilization diagram.
     pub min_order: usize,
-    /// Highest model order (thesis-scale tests: 80).
+    /// Highest model order.
     pub max_order: usize,
-    /// Stability tolerances between orders.
+    /// Stability tolerances between orders (keys of the same table).
+    #[serde(flatten)]
     pub stability: StabilityTolerances,
-    /// Automatic pole selection.
+    /// Automatic pole selection (keys of the same table).
+    #[serde(flatten)]
     pub selection: SelectionParams,
     /// Levenberg-Marquardt iterations refining the selected poles on all FRFs (0: LSCF poles as they are).
     pub refine_iterations: usize,
+    /// Also write `<recording>/frf.uff` (dataset 58, measured FRFs) and `<recording>/modes.uff` (dataset 55, mode shapes).
+    pub uff: bool,
+    /// Write the FRFs as binary UFF 58b instead of ASCII 58.
+    pub uff_binary: bool,
 }
 
 impl Default for ModalFitParams {
@@ -45,6 +52,8 @@ impl Default for ModalFitParams {
             stability: StabilityTolerances::default(),
             selection: SelectionParams::default(),
             refine_iterations: 20,
+            uff: false,
+            uff_binary: false,
         }
     }
 }

@@ -94,36 +94,36 @@ impl ModalParams {
         let b = &self.frf.blows;
         check(
             b.trigger_fraction > 0.0 && b.trigger_fraction <= 1.0,
-            "frf.blows.trigger_fraction",
+            "frf.trigger_fraction",
             format!("{} is not in (0, 1]", b.trigger_fraction),
         );
         check(
             b.pretrigger_s >= 0.0,
-            "frf.blows.pretrigger_s",
+            "frf.pretrigger_s",
             format!("{} s is negative", b.pretrigger_s),
         );
         check(
             b.block_len >= 16,
-            "frf.blows.block_len",
+            "frf.block_len",
             format!("{} samples is too short", b.block_len),
         );
         check(
             b.double_hit_fraction > 0.0 && b.double_hit_fraction <= 1.0,
-            "frf.blows.double_hit_fraction",
+            "frf.double_hit_fraction",
             format!("{} is not in (0, 1]", b.double_hit_fraction),
         );
         check(
             b.clip_run >= 2,
-            "frf.blows.clip_run",
+            "frf.clip_run",
             format!("{} samples cannot show a plateau", b.clip_run),
         );
         if let Some(w) = b.force_window_s {
-            check(w > 0.0, "frf.blows.force_window_s", format!("{w} s is not positive"));
+            check(w > 0.0, "frf.force_window_s", format!("{w} s is not positive"));
         }
         if let Some(e) = b.exponential_end {
             check(
                 e > 0.0 && e <= 1.0,
-                "frf.blows.exponential_end",
+                "frf.exponential_end",
                 format!("{e} is not in (0, 1]"),
             );
         }
@@ -152,32 +152,32 @@ impl ModalParams {
         );
         check(
             f.stability.freq_rel > 0.0 && f.stability.zeta_rel > 0.0,
-            "fit.stability",
+            "fit.freq_rel, fit.zeta_rel",
             "tolerances must be positive".into(),
         );
         check(
             f.selection.cluster_rel > 0.0,
-            "fit.selection.cluster_rel",
+            "fit.cluster_rel",
             format!("{} is not positive", f.selection.cluster_rel),
         );
         check(
             (0.0..=1.0).contains(&f.selection.min_persistence),
-            "fit.selection.min_persistence",
+            "fit.min_persistence",
             format!("{} is not in [0, 1]", f.selection.min_persistence),
         );
         check(
             f.selection.cluster_zeta_rel > 0.0 && f.selection.cluster_mac > 0.0,
-            "fit.selection",
-            "cluster_zeta_rel and cluster_mac must be positive".into(),
+            "fit.cluster_zeta_rel, fit.cluster_mac",
+            "both must be positive".into(),
         );
         check(
             f.selection.duplicate_rel > 0.0 && f.selection.duplicate_mac > 0.0 && f.selection.duplicate_mac <= 1.0,
-            "fit.selection",
+            "fit.duplicate_rel, fit.duplicate_mac",
             "duplicate_rel must be positive and duplicate_mac in (0, 1]".into(),
         );
         check(
             f.selection.zeta_max > 0.0,
-            "fit.selection.zeta_max",
+            "fit.zeta_max",
             format!("{} is not positive", f.selection.zeta_max),
         );
         for (i, j) in self.joints.iter().enumerate() {

@@ -17,15 +17,17 @@ pub fn implied_inertia_kg_m2(freq_hz: f64, stiffness_nm_per_rad: f64) -> f64 {
     stiffness_nm_per_rad / (2.0 * std::f64::consts::PI * freq_hz).powi(2)
 }
 
-/// A joint of the stiffness table: its inertia and the mode it dominates.
+/// One joint of the stiffness table: its inertia and the mode it dominates.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(deny_unknown_fields)]
+#[cfg_attr(feature = "schema", schemars(rename = "Joint"))]
 pub struct JointSpec {
-    /// Joint number (1-based).
+    /// Joint number, 1-based.
     pub joint: u32,
-    /// Inertia about the joint axis in the test configuration, kg m^2.
+    /// Inertia about the joint axis in the test configuration [kg m^2].
     pub inertia_kg_m2: f64,
-    /// Which identified mode (1-based, in frequency order) the joint dominates.
+    /// The identified mode (1-based, increasing frequency) this joint dominates.
     pub mode: usize,
 }
 

@@ -8,7 +8,7 @@
 //! disagrees with the first one fails on its own.
 
 use super::ingest::{self, Format, Loaded};
-use super::params::{validate, FrfStageParams};
+use super::params::validate;
 use crate::data::{input, Fingerprint, InputData};
 use crate::kinds::batch;
 use crate::registry::{
@@ -50,16 +50,16 @@ impl StageKind for Frf {
         &["frf", "blows", "sensors"]
     }
     fn params_schema(&self) -> serde_json::Value {
-        schema_of::<FrfStageParams>()
+        schema_of::<FrfParams>()
     }
     fn check_params(&self, raw: &toml::Table) -> Result<serde_json::Value, String> {
-        let canonical = check_params_as::<FrfStageParams>(raw)?;
-        let p: FrfStageParams = params_from(&canonical)?;
-        validate(Some(&p.to_crate()), None, &[])?;
+        let canonical = check_params_as::<FrfParams>(raw)?;
+        let p: FrfParams = params_from(&canonical)?;
+        validate(Some(&p), None, &[])?;
         Ok(canonical)
     }
     fn prepare(&self, ctx: &PrepareContext) -> Result<Box<dyn PreparedStage>, String> {
-        let p: FrfStageParams = params_from(ctx.params)?;
+        let p: FrfParams = params_from(ctx.params)?;
         let InputData::Path { path, format } = input(ctx.inputs, "recordings")? else {
             return Err("input 'recordings' must be a file or folder of recordings".into());
         };
@@ -69,7 +69,7 @@ impl StageKind for Frf {
         } else {
             ingest::stem(path)
         };
-        Ok(Box::new(prepare_files(&files, &test, p.to_crate())?))
+        Ok(Box::new(prepare_files(&files, &test, p)?))
     }
     fn cheap_to_replicate(&self) -> bool {
         true

@@ -5,7 +5,7 @@
 //! the stabilization diagram and measured vs synthesized FRF (SVG), and on
 //! request UFF 58 FRFs and UFF 55 mode shapes for other modal software.
 
-use super::params::{validate, FitStageParams};
+use super::params::validate;
 use crate::data::{f64_col, group_rows, input, str_col, take_rows, Fingerprint};
 use crate::kinds::batch;
 use crate::registry::{
@@ -53,16 +53,16 @@ impl StageKind for ModalFitKind {
         &["modes", "mode_shapes", "pole_clusters", "mac"]
     }
     fn params_schema(&self) -> serde_json::Value {
-        schema_of::<FitStageParams>()
+        schema_of::<ModalFitParams>()
     }
     fn check_params(&self, raw: &toml::Table) -> Result<serde_json::Value, String> {
-        let canonical = check_params_as::<FitStageParams>(raw)?;
-        let p: FitStageParams = params_from(&canonical)?;
-        validate(None, Some(&p.to_crate()), &[])?;
+        let canonical = check_params_as::<ModalFitParams>(raw)?;
+        let p: ModalFitParams = params_from(&canonical)?;
+        validate(None, Some(&p), &[])?;
         Ok(canonical)
     }
     fn prepare(&self, ctx: &PrepareContext) -> Result<Box<dyn PreparedStage>, String> {
-        let p: FitStageParams = params_from(ctx.params)?;
+        let p: ModalFitParams = params_from(ctx.params)?;
         let table = input(ctx.inputs, "frf")?.table("frf")?;
         let sensors = match ctx.inputs.get("sensors") {
             Some(s) => Some(&s.table("sensors")?.batch),
@@ -123,7 +123,7 @@ pub fn prepare_batch(
     origin: &str,
     frf: &RecordBatch,
     sensors: Option<&RecordBatch>,
-    p: &FitStageParams,
+    p: &ModalFitParams,
 ) -> Result<FitPrepared, String> {
     let mut by_recording: BTreeMap<String, RecordBatch> = BTreeMap::new();
     if let Some(s) = sensors {
@@ -155,7 +155,7 @@ pub fn prepare_batch(
         items,
         groups,
         sensors: places,
-        params: p.to_crate(),
+        params: p.clone(),
         uff: p.uff.then_some(p.uff_binary),
         origin: origin.to_string(),
     })
