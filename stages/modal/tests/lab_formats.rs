@@ -87,7 +87,11 @@ fn tdms_interleaved_and_big_endian_segments_read_as_nptdms_reads_them() {
     for (file, bytes) in [("interleaved", INTERLEAVED), ("big-endian", BIG_ENDIAN)] {
         let objects = parse_tdms(bytes).unwrap();
         let root = objects.iter().find(|o| o.group.is_none()).unwrap();
-        assert_eq!(root.property("name"), Some(&Property::Text("hammer test".into())), "{file}");
+        assert_eq!(
+            root.property("name"),
+            Some(&Property::Text("hammer test".into())),
+            "{file}"
+        );
         assert_eq!(
             root.property("started"),
             Some(&Property::Time(3.8e9 + 0.5)),
@@ -104,13 +108,23 @@ fn tdms_interleaved_and_big_endian_segments_read_as_nptdms_reads_them() {
             assert_eq!(channel("force").data, force, "{file} blow {blow}: float64");
             let acc1_f32: Vec<f64> = acc1.iter().map(|&v| v as f32 as f64).collect();
             assert_eq!(channel("acc_p1_x").data, acc1_f32, "{file} blow {blow}: float32");
-            assert_eq!(channel("acc_p1_x").property("points"), Some(&Property::Number(N as f64)));
+            assert_eq!(
+                channel("acc_p1_x").property("points"),
+                Some(&Property::Number(N as f64))
+            );
             assert_eq!(channel("p2_z").data, counts, "{file} blow {blow}: int16");
         }
         let rec = recording_from_tdms("hammer", bytes, None).unwrap();
-        assert_eq!((rec.sample_rate_hz, rec.blows.clone()), (FS, reference.blows.clone()), "{file}");
+        assert_eq!(
+            (rec.sample_rate_hz, rec.blows.clone()),
+            (FS, reference.blows.clone()),
+            "{file}"
+        );
         assert_eq!(rec.force.samples, reference.force.samples, "{file}");
-        assert_eq!(rec.responses[1].channel.samples, reference.responses[1].channel.samples, "{file}");
+        assert_eq!(
+            rec.responses[1].channel.samples, reference.responses[1].channel.samples,
+            "{file}"
+        );
     }
 }
 

@@ -38,7 +38,10 @@ fn section_5_2_defaults_and_all_errors_at_once() {
         .contains("max_ordr"));
     // One flat table per stage, as in a pipeline file: a nested table is an unknown key.
     let flat: ModalParams = toml::from_str("[frf]\nblock_len = 1024\n[fit]\nzeta_max = 0.2\nuff = true\n").unwrap();
-    assert_eq!((flat.frf.blows.block_len, flat.fit.selection.zeta_max, flat.fit.uff), (1024, 0.2, true));
+    assert_eq!(
+        (flat.frf.blows.block_len, flat.fit.selection.zeta_max, flat.fit.uff),
+        (1024, 0.2, true)
+    );
     assert!(toml::from_str::<ModalParams>("[frf.blows]\nblock_len = 1024\n")
         .unwrap_err()
         .to_string()

@@ -76,10 +76,14 @@ mod tests {
     #[test]
     fn stage_tables_are_flat_and_strict() {
         let frf: FrfParams = serde_json::from_value(serde_json::json!({"estimator": "H2", "block_len": 1024})).unwrap();
-        assert_eq!((frf.estimator, frf.blows.block_len), (spindle_modal::frf::Estimator::H2, 1024));
-        let fit: ModalFitParams =
-            serde_json::from_value(serde_json::json!({"band_hz": [1.0, 90.0], "zeta_rel": 0.1, "edge_rel": 0.02, "uff": true}))
-                .unwrap();
+        assert_eq!(
+            (frf.estimator, frf.blows.block_len),
+            (spindle_modal::frf::Estimator::H2, 1024)
+        );
+        let fit: ModalFitParams = serde_json::from_value(
+            serde_json::json!({"band_hz": [1.0, 90.0], "zeta_rel": 0.1, "edge_rel": 0.02, "uff": true}),
+        )
+        .unwrap();
         assert_eq!(
             (fit.band_hz, fit.stability.zeta_rel, fit.selection.edge_rel, fit.uff),
             (Some((1.0, 90.0)), 0.1, 0.02, true)
@@ -94,9 +98,6 @@ mod tests {
         fit.min_order = 90;
         fit.selection.zeta_max = -1.0;
         let err = validate(None, Some(&fit), &[]).unwrap_err();
-        assert!(
-            err.contains("fit.min_order") && err.contains("fit.zeta_max"),
-            "{err}"
-        );
+        assert!(err.contains("fit.min_order") && err.contains("fit.zeta_max"), "{err}");
     }
 }
