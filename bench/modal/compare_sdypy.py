@@ -15,7 +15,7 @@ least 30 % of the orders), the cluster medians as seeds of
 
     pip install sdypy-EMA==0.31.0
     cargo build --release --bin spindle
-    python3 bench/modal/compare_sdypy.py --seeds 12 > bench/modal/RESULTS.md
+    python3 bench/modal/compare_sdypy.py --seeds 20 2>/dev/null > bench/modal/RESULTS.md
 """
 import argparse
 import gzip
@@ -254,7 +254,7 @@ def beam_table(folder, binary, work):
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--spindle", default="target/release/spindle")
-    ap.add_argument("--seeds", type=int, default=12)
+    ap.add_argument("--seeds", type=int, default=20)
     ap.add_argument("--first-seed", type=int, default=1)
     ap.add_argument("--beam", default=os.environ.get("SPINDLE_SHARED", "/work/shared") + "/datasets/modal/modelab_beam")
     ap.add_argument("--only", default=None, help="kind_snr (e.g. triple_30) to run one case")
