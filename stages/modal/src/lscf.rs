@@ -429,3 +429,33 @@ impl SelectedPole {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Sorted real parts and |imaginary| parts of the eigenvalues.
+    fn roots(comp: DMatrix<f64>) -> Vec<(f64, f64)> {
+        let mut r: Vec<(f64, f64)> = companion_eigenvalues(comp)
+            .expect("converges")
+            .iter()
+            .map(|z| (z.re, z.im.abs()))
+            .collect();
+        r.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1)));
+        r
+    }
+
+    #[test]
+    fn companion_eigenvalues_are_the_polynomial_roots() {
+        // z^3 - 6 z^2 + 11 z - 6 = (z - 1)(z - 2)(z - 3), in the layout lscf builds.
+        let comp = DMatrix::from_row_slice(3, 3, &[0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 6.0, -11.0, 6.0]);
+        for ((re, im), want) in roots(comp).into_iter().zip([1.0, 2.0, 3.0]) {
+            assert!((re - want).abs() < 1e-9 && im < 1e-9, "{re} {im} vs {want}");
+        }
+        // z^2 + 2 z + 5: -1 +- 2i.
+        let comp = DMatrix::from_row_slice(2, 2, &[0.0, 1.0, -5.0, -2.0]);
+        for (re, im) in roots(comp) {
+            assert!((re + 1.0).abs() < 1e-12 && (im - 2.0).abs() < 1e-12, "{re} {im}");
+        }
+    }
+}
