@@ -172,7 +172,6 @@ inputs = {{ tours = "tours", motions = "motions", robot = "robot", parts = "part
 }
 
 #[test]
-#[ignore = "on the merged tree the scene pipeline records a failed part in errors.parquet (after the collision-stack change); open in the session note"]
 fn scene_of_a_shipped_robot_matches_fk_and_the_part_files() {
     let dir = tempfile::tempdir().unwrap();
     let mcap = run_scene(dir.path(), "viper_s650", r#"{ model = "viper_s650" }"#);
@@ -208,7 +207,6 @@ fn scene_of_a_shipped_robot_matches_fk_and_the_part_files() {
 }
 
 #[test]
-#[ignore = "on the merged tree the scene pipeline records a failed part in errors.parquet (after the collision-stack change); open in the session note"]
 fn scene_of_a_urdf_robot_carries_its_description() {
     let Some(shared) = shared_datasets() else {
         assert!(std::env::var_os("CI").is_none(), "CI: ../shared/datasets is required");
@@ -232,7 +230,6 @@ fn scene_of_a_urdf_robot_carries_its_description() {
 }
 
 #[test]
-#[ignore = "on the merged tree the scene pipeline records a failed part in errors.parquet (after the collision-stack change); open in the session note"]
 fn scene_can_be_turned_off() {
     let dir = tempfile::tempdir().unwrap();
     let mcap = run_scene(dir.path(), "viper_s650", r#"{ model = "viper_s650" }"#);

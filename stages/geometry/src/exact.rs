@@ -43,8 +43,26 @@ impl std::fmt::Debug for ExactMesh {
 }
 
 impl ExactMesh {
-    /// Builds the BVH; `Err` names why parry rejected the mesh.
-    pub fn new(vertices: Vec<Point3<f64>>, triangles: Vec<[u32; 3]>) -> Result<Self, String> {
+    /// Builds the BVH; `Err` names why parry rejected the mesh. A closed mesh wound inside out (negative
+    /// enclosed volume, as in STL files whose facets list their vertices clockwise) bounds the same solid:
+    /// its triangles are turned so inside/outside tests see it the right way round.
+    pub fn new(vertices: Vec<Point3<f64>>, mut triangles: Vec<[u32; 3]>) -> Result<Self, String> {
+        // A solid needs every directed edge once and its reverse once: closed, manifold, consistently wound.
+        let mut edges = std::collections::HashMap::with_capacity(3 * triangles.len());
+        for t in &triangles {
+            for k in 0..3 {
+                *edges.entry((t[k], t[(k + 1) % 3])).or_insert(0u32) += 1;
+            }
+        }
+        let closed = edges
+            .iter()
+            .all(|(&(a, b), &n)| n == 1 && edges.get(&(b, a)) == Some(&1));
+        let indexed = triangles.iter().flatten().all(|&k| (k as usize) < vertices.len());
+        if closed && indexed && signed_volume(&vertices, &triangles) < 0.0 {
+            for t in &mut triangles {
+                t.swap(1, 2);
+            }
+        }
         let pv: Vec<Vector> = vertices.iter().map(p).collect();
         // Oriented pseudo-normals let point queries tell inside from outside; fall back when the topology is not manifold.
         let (trimesh, oriented) = match TriMesh::with_flags(
@@ -58,16 +76,6 @@ impl ExactMesh {
                 false,
             ),
         };
-        // A solid needs every directed edge once and its reverse once: closed, manifold, consistently wound.
-        let mut edges = std::collections::HashMap::with_capacity(3 * triangles.len());
-        for t in &triangles {
-            for k in 0..3 {
-                *edges.entry((t[k], t[(k + 1) % 3])).or_insert(0u32) += 1;
-            }
-        }
-        let closed = edges
-            .iter()
-            .all(|(&(a, b), &n)| n == 1 && edges.get(&(b, a)) == Some(&1));
         Ok(ExactMesh {
             vertices,
             triangles,
@@ -97,6 +105,19 @@ impl ExactMesh {
     pub fn contains(&self, point: &Point3<f64>) -> bool {
         self.oriented && self.trimesh.contains_point(&Pose::identity(), p(point))
     }
+}
+
+/// The volume a triangle surface encloses by the divergence theorem (m^3): positive when wound
+/// counter-clockwise seen from outside.
+fn signed_volume(vertices: &[Point3<f64>], triangles: &[[u32; 3]]) -> f64 {
+    triangles
+        .iter()
+        .map(|t| {
+            let [a, b, c] = t.map(|k| vertices[k as usize].coords);
+            a.dot(&b.cross(&c))
+        })
+        .sum::<f64>()
+        / 6.0
 }
 
 /// A convex polyhedron (the convex hull of a point set) for exact queries. Points in metres, owner's frame.

@@ -173,6 +173,38 @@ fn mesh_obstacle_from_ascii_stl() {
     }
 }
 
+/// A closed cube whose facets are all wound clockwise (inside out, as some STL writers emit them) is
+/// still the same solid: its centre is inside, a point outside is not, and the robot base is clear of it.
+#[test]
+fn inside_out_closed_mesh_is_the_same_solid() {
+    let corners: Vec<Point3<f64>> = (0..8)
+        .map(|i| Point3::new(0.5 + 0.1 * (i & 1) as f64, 0.1 * ((i >> 1) & 1) as f64, 0.1 * ((i >> 2) & 1) as f64))
+        .collect();
+    let outward: [[u32; 3]; 12] = [
+        [0, 2, 1],
+        [1, 2, 3],
+        [4, 5, 6],
+        [5, 7, 6],
+        [0, 1, 4],
+        [1, 5, 4],
+        [2, 6, 3],
+        [3, 6, 7],
+        [0, 4, 2],
+        [2, 4, 6],
+        [1, 3, 5],
+        [3, 7, 5],
+    ];
+    let inward: Vec<[u32; 3]> = outward.iter().map(|t| [t[0], t[2], t[1]]).collect();
+    for triangles in [outward.to_vec(), inward] {
+        let o = Obstacle::Mesh(MeshObstacle::new(ExactMesh::new(corners.clone(), triangles).unwrap()).unwrap());
+        let Obstacle::Mesh(m) = &o else { unreachable!() };
+        assert!(m.is_solid());
+        assert!((o.depth_m(&Point3::new(0.55, 0.05, 0.05)) - 0.05).abs() < 1e-9);
+        // The origin lies 0.5 m from the face x = 0.5.
+        assert!((o.depth_m(&Point3::origin()) + 0.5).abs() < 1e-9);
+    }
+}
+
 #[test]
 fn segment_check_guarantee_holds_under_dense_sampling() {
     let model = RobotModel::shipped("viper_s650").unwrap();
