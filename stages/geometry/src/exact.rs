@@ -6,7 +6,7 @@
 use nalgebra::{Isometry3, Point3, Vector3};
 use parry3d_f64::math::{Pose, Rotation, Vector};
 use parry3d_f64::query::{self, PointQuery};
-use parry3d_f64::shape::{Capsule as PCapsule, ConvexPolyhedron, Cuboid, Shape, TriMesh, TriMeshFlags};
+use parry3d_f64::shape::{Capsule as PCapsule, ConvexPolyhedron, Cuboid, Shape, SupportMap, TriMesh, TriMeshFlags};
 
 use crate::capsule::Capsule;
 use crate::obstacle::Obb;
@@ -31,6 +31,7 @@ pub struct ExactMesh {
     triangles: Vec<[u32; 3]>,
     trimesh: TriMesh,
     oriented: bool,
+    patches: Patches,
 }
 
 impl std::fmt::Debug for ExactMesh {
@@ -76,11 +77,13 @@ impl ExactMesh {
                 false,
             ),
         };
+        let patches = Patches::of(&trimesh);
         Ok(ExactMesh {
             vertices,
             triangles,
             trimesh,
             oriented: oriented && closed,
+            patches,
         })
     }
     /// Vertices (m).
@@ -107,6 +110,124 @@ impl ExactMesh {
     }
 }
 
+/// The triangles of a mesh grouped by the plane they lie in. A convex shape wholly on one side of a
+/// group's plane, farther than the margin, misses every triangle of the group: one support query per
+/// group instead of one GJK per triangle (a machined face meshed finely is thousands of triangles on one plane).
+struct Patches {
+    /// Group of each triangle (parry's triangle order, which is the BVH's leaf order).
+    of_triangle: Vec<u32>,
+    /// Per group: unit normal, offset (n . x on the plane, m) and how far a vertex of the group
+    /// may sit from the plane (m; infinite for a degenerate triangle, which is never cleared this way).
+    planes: Vec<(Vector, f64, f64)>,
+}
+
+impl Patches {
+    fn of(mesh: &TriMesh) -> Patches {
+        let (vs, ts) = (mesh.vertices(), mesh.indices());
+        // Planes equal to a nanometre (and 1e-9 in the normal) share a group; the tolerance pass below
+        // makes the verdict exact whatever the rounding put together.
+        let key = |x: f64| (x * 1e9).round() as i64;
+        let mut groups = std::collections::HashMap::new();
+        let mut planes: Vec<(Vector, f64, f64)> = Vec::new();
+        let mut of_triangle = Vec::with_capacity(ts.len());
+        for t in ts {
+            let [a, b, c] = t.map(|k| vs[k as usize]);
+            let n = (b - a).cross(c - a);
+            let len = n.length();
+            let id = if len > 0.0 && len.is_finite() {
+                let n = n / len;
+                let off = n.dot(a);
+                *groups
+                    .entry([key(n.x), key(n.y), key(n.z), key(off)])
+                    .or_insert_with(|| {
+                        planes.push((n, off, 0.0));
+                        planes.len() as u32 - 1
+                    })
+            } else {
+                planes.push((Vector::Z, 0.0, f64::INFINITY));
+                planes.len() as u32 - 1
+            };
+            of_triangle.push(id);
+        }
+        for (t, &id) in ts.iter().zip(&of_triangle) {
+            let (n, off, tol) = &mut planes[id as usize];
+            for &k in t {
+                *tol = tol.max((n.dot(vs[k as usize]) - *off).abs());
+            }
+        }
+        Patches { of_triangle, planes }
+    }
+}
+
+/// True when a convex shape (posed in the mesh's frame by `mesh_from_shape`, given by its support
+/// map and its box in the mesh's frame) comes within `margin_m` of a triangle of `mesh` (touches one at
+/// zero margin): the BVH's candidates, less the groups whose plane separates the shape by more than the
+/// margin, each decided by GJK.
+fn near_triangles<S: SupportMap + ?Sized>(
+    mesh: &ExactMesh,
+    mesh_from_shape: &Pose,
+    support: &S,
+    aabb: &parry3d_f64::bounding_volume::Aabb,
+    margin_m: f64,
+) -> bool {
+    use parry3d_f64::bounding_volume::BoundingVolume;
+    use parry3d_f64::query::details::{closest_points_support_map_support_map, intersection_test_support_map_support_map};
+    let aabb = aabb.loosened(margin_m.max(0.0));
+    // Groups already judged in this query: (group, separated).
+    let mut judged: Vec<(u32, bool)> = Vec::new();
+    // The triangles sit in the mesh frame: their pose relative to the shape.
+    let shape_from_mesh = mesh_from_shape.inverse();
+    for i in mesh.trimesh.bvh().intersect_aabb(&aabb) {
+        let group = mesh.patches.of_triangle[i as usize];
+        let separated = match judged.iter().find(|(g, _)| *g == group) {
+            Some(&(_, s)) => s,
+            None => {
+                let (n, off, tol) = mesh.patches.planes[group as usize];
+                let s = tol.is_finite() && {
+                    let hi = n.dot(support.support_point(mesh_from_shape, n)) - off;
+                    let lo = n.dot(support.support_point(mesh_from_shape, -n)) - off;
+                    lo > margin_m + tol || hi < -(margin_m + tol)
+                };
+                judged.push((group, s));
+                s
+            }
+        };
+        if separated {
+            continue;
+        }
+        let tri = mesh.trimesh.triangle(i);
+        let near = if margin_m > 0.0 {
+            !matches!(
+                closest_points_support_map_support_map(&shape_from_mesh, support, &tri, margin_m),
+                query::ClosestPoints::Disjoint
+            )
+        } else {
+            intersection_test_support_map_support_map(&shape_from_mesh, support, &tri)
+        };
+        if near {
+            return true;
+        }
+    }
+    false
+}
+
+/// [`near_triangles`] for a placed shape against a mesh; `None` for a pair it does not cover (mesh-mesh).
+fn mesh_near(a: &Placed<'_>, b: &Placed<'_>, margin_m: f64) -> Option<bool> {
+    let (m, world_from_mesh, other) = match (a, b) {
+        (Placed::Mesh(m, iso), o) | (o, Placed::Mesh(m, iso)) if !matches!(o, Placed::Mesh(..)) => (*m, *iso, o),
+        _ => return None,
+    };
+    let (world_from_other, shape) = lower(other);
+    let rel = pose(&world_from_mesh.inverse()) * world_from_other;
+    let aabb = shape.shape().compute_aabb(&rel);
+    Some(match (other, &shape) {
+        (Placed::Convex(c, _), _) => near_triangles(m, &rel, &c.climb, &aabb, margin_m),
+        (_, Owned::Capsule(c)) => near_triangles(m, &rel, c, &aabb, margin_m),
+        (_, Owned::Cuboid(c)) => near_triangles(m, &rel, c, &aabb, margin_m),
+        _ => return None,
+    })
+}
+
 /// The volume a triangle surface encloses by the divergence theorem (m^3): positive when wound
 /// counter-clockwise seen from outside.
 fn signed_volume(vertices: &[Point3<f64>], triangles: &[[u32; 3]]) -> f64 {
@@ -125,6 +246,76 @@ pub struct ExactConvex {
     vertices: Vec<Point3<f64>>,
     centroid: Point3<f64>,
     shape: ConvexPolyhedron,
+    climb: Climb,
+}
+
+/// A convex polytope's support map by hill climbing over its vertex graph: on a convex polytope a
+/// vertex no neighbour improves on is the farthest in that direction, so a query visits a path of
+/// vertices instead of all of them (a fitted link hull has a few hundred).
+struct Climb {
+    points: Vec<Vector>,
+    /// Neighbours of vertex k: `neighbours[offsets[k]..offsets[k + 1]]`.
+    offsets: Vec<u32>,
+    neighbours: Vec<u32>,
+    /// Starting vertices: the extremes along +-x, +-y, +-z (the best of them starts the climb).
+    starts: [u32; 6],
+}
+
+impl Climb {
+    fn of(shape: &ConvexPolyhedron) -> Climb {
+        let points = shape.points().to_vec();
+        let mut adj = vec![Vec::new(); points.len()];
+        for e in shape.edges() {
+            let [a, b] = e.vertices;
+            adj[a as usize].push(b);
+            adj[b as usize].push(a);
+        }
+        let mut offsets = vec![0u32];
+        let mut neighbours = Vec::new();
+        for mut list in adj {
+            list.sort_unstable();
+            list.dedup();
+            neighbours.extend(list);
+            offsets.push(neighbours.len() as u32);
+        }
+        let axes = [Vector::X, -Vector::X, Vector::Y, -Vector::Y, Vector::Z, -Vector::Z];
+        let starts = axes.map(|d| parry3d_f64::utils::point_cloud_support_point_id(d, &points) as u32);
+        Climb {
+            points,
+            offsets,
+            neighbours,
+            starts,
+        }
+    }
+}
+
+impl SupportMap for Climb {
+    fn local_support_point(&self, dir: Vector) -> Vector {
+        let mut best = self.starts[0];
+        let mut best_dot = self.points[best as usize].dot(dir);
+        for &s in &self.starts[1..] {
+            let d = self.points[s as usize].dot(dir);
+            if d > best_dot {
+                best = s;
+                best_dot = d;
+            }
+        }
+        loop {
+            let (lo, hi) = (self.offsets[best as usize] as usize, self.offsets[best as usize + 1] as usize);
+            let mut moved = false;
+            for &n in &self.neighbours[lo..hi] {
+                let d = self.points[n as usize].dot(dir);
+                if d > best_dot {
+                    best = n;
+                    best_dot = d;
+                    moved = true;
+                }
+            }
+            if !moved {
+                return self.points[best as usize];
+            }
+        }
+    }
 }
 
 impl std::fmt::Debug for ExactConvex {
@@ -149,10 +340,12 @@ impl ExactConvex {
         let vertices: Vec<Point3<f64>> = shape.points().iter().map(|v| back(*v)).collect();
         let centroid =
             Point3::from(vertices.iter().fold(Vector3::zeros(), |s, v| s + v.coords) / vertices.len() as f64);
+        let climb = Climb::of(&shape);
         Ok(ExactConvex {
             vertices,
             centroid,
             shape,
+            climb,
         })
     }
     /// Hull vertices (m).
@@ -313,6 +506,9 @@ pub fn within_margin(a: Placed<'_>, b: Placed<'_>, margin_m: f64) -> bool {
     if inside_mesh(&a, &b) || inside_mesh(&b, &a) {
         return true;
     }
+    if let Some(near) = mesh_near(&a, &b, margin_m) {
+        return near;
+    }
     !matches!(
         query::closest_points(&pa, sa.shape(), &pb, sb.shape(), margin_m),
         Ok(query::ClosestPoints::Disjoint)
@@ -326,7 +522,114 @@ pub fn intersects(a: Placed<'_>, b: Placed<'_>) -> bool {
     if inside_mesh(&a, &b) || inside_mesh(&b, &a) {
         return true;
     }
+    if let Some(near) = mesh_near(&a, &b, 0.0) {
+        return near;
+    }
     query::intersection_test(&pa, sa.shape(), &pb, sb.shape())
         .map(|s| s.intersecting)
         .unwrap_or(true)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::concave::{ConcavePart, Feature};
+    use proptest::prelude::*;
+
+    /// A channel block with a boss, a pocket and a hole, 4 mm cells, in metres.
+    fn casting() -> ExactMesh {
+        let part = ConcavePart {
+            length_mm: 120.0,
+            width_mm: 80.0,
+            height_mm: 40.0,
+            cell_mm: 4.0,
+            features: vec![
+                Feature::Channel {
+                    centre_y_mm: 40.0,
+                    width_mm: 32.0,
+                    floor_mm: 12.0,
+                },
+                Feature::Boss {
+                    centre_mm: [60.0, 40.0],
+                    radius_mm: 8.0,
+                    top_mm: 30.0,
+                },
+                Feature::Pocket {
+                    centre_mm: [20.0, 10.0],
+                    size_mm: [16.0, 12.0],
+                    floor_mm: 20.0,
+                },
+                Feature::Hole {
+                    centre_mm: [100.0, 12.0],
+                    radius_mm: 6.0,
+                },
+            ],
+        };
+        let m = part.mesh();
+        ExactMesh::new(m.vertices.iter().map(|v| v * 1e-3).collect(), m.triangles).unwrap()
+    }
+
+    /// The hill climb finds the same support value as a scan of every vertex, on a hull of 300 scattered points.
+    #[test]
+    fn climb_matches_the_full_scan() {
+        let mut seed = 0x2545_f491_4f6c_dd1du64;
+        let mut next = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let points: Vec<Point3<f64>> = (0..300)
+            .map(|_| Point3::new(0.2 * next(), 0.05 * next(), 0.08 * next()))
+            .collect();
+        let hull = ExactConvex::hull(&points).unwrap();
+        for _ in 0..2000 {
+            let dir = Vector::new(next(), next(), next());
+            let scan = parry3d_f64::utils::point_cloud_support_point(dir, hull.shape.points()).dot(dir);
+            assert!((hull.climb.local_support_point(dir).dot(dir) - scan).abs() < 1e-15);
+        }
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(400))]
+        /// The plane-group pruning never changes a verdict: it agrees with parry's own traversal of every
+        /// triangle, for capsules and hulls posed anywhere around and inside the part, with and without a margin.
+        #[test]
+        fn plane_groups_keep_parrys_verdict(
+            x in -0.01f64..0.13, y in -0.01f64..0.09, z in 0.0f64..0.05,
+            ax in -1.0f64..1.0, ay in -1.0f64..1.0, az in -1.0f64..1.0,
+            len in 0.0f64..0.04, r in 0.001f64..0.012, margin in prop_oneof![Just(0.0), 0.0f64..0.003],
+        ) {
+            let mesh = casting();
+            let dir = Vector3::new(ax, ay, az).try_normalize(1e-9).unwrap_or(Vector3::z());
+            let a = Point3::new(x, y, z);
+            let capsule = Capsule::new(a, a + dir * len, r);
+            let box_points: Vec<Point3<f64>> = (0..8)
+                .map(|i| Point3::new(
+                    if i & 1 == 0 { -r } else { r },
+                    if i & 2 == 0 { -r } else { 2.0 * r },
+                    if i & 4 == 0 { 0.0 } else { len + r },
+                ))
+                .collect();
+            let hull = ExactConvex::hull(&box_points).unwrap();
+            let rot = nalgebra::UnitQuaternion::rotation_between(&Vector3::z(), &dir).unwrap_or_default();
+            let iso = Isometry3::from_parts(a.coords.into(), rot);
+            let id = Isometry3::identity();
+            for other in [Placed::Capsule(&capsule), Placed::Convex(&hull, &iso)] {
+                let placed = Placed::Mesh(&mesh, &id);
+                let (po, so) = lower(&other);
+                let (pm, sm) = lower(&placed);
+                let parry = if margin > 0.0 {
+                    !matches!(
+                        query::closest_points(&po, so.shape(), &pm, sm.shape(), margin),
+                        Ok(query::ClosestPoints::Disjoint)
+                    )
+                } else {
+                    query::intersection_test(&po, so.shape(), &pm, sm.shape()).map_or(true, |s| s.intersecting)
+                };
+                let ours = mesh_near(&other, &placed, margin).unwrap();
+                prop_assert_eq!(ours, parry);
+            }
+        }
+    }
 }
