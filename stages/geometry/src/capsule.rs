@@ -114,6 +114,46 @@ pub fn segment_segment(
     (p1 + d1 * s, p2 + d2 * t)
 }
 
+/// Distance between segment p-q and triangle a-b-c (0 when they meet): the nearest pair lies at an end
+/// point of the segment over the triangle's interior, on a triangle edge, or where the segment pierces it.
+pub fn segment_triangle_distance(
+    p: &Point3<f64>,
+    q: &Point3<f64>,
+    a: &Point3<f64>,
+    b: &Point3<f64>,
+    c: &Point3<f64>,
+) -> f64 {
+    let mut d2 = f64::INFINITY;
+    for (e0, e1) in [(a, b), (b, c), (c, a)] {
+        let (x, y) = segment_segment(p, q, e0, e1);
+        d2 = d2.min((y - x).norm_squared());
+    }
+    let n = (b - a).cross(&(c - a));
+    let nn = n.norm_squared();
+    if nn <= 0.0 {
+        return d2.sqrt();
+    }
+    // Barycentric inside test of a point already in the plane.
+    let inside = |x: &Point3<f64>| {
+        [(a, b), (b, c), (c, a)]
+            .iter()
+            .all(|(u, v)| (*v - *u).cross(&(x - *u)).dot(&n) >= 0.0)
+    };
+    let (sp, sq) = (n.dot(&(p - a)), n.dot(&(q - a)));
+    for (x, s) in [(p, sp), (q, sq)] {
+        if inside(&(x - n * (s / nn))) {
+            d2 = d2.min(s * s / nn);
+        }
+    }
+    if (sp <= 0.0 && sq >= 0.0) || (sp >= 0.0 && sq <= 0.0) {
+        let t = if sp == sq { 0.0 } else { sp / (sp - sq) };
+        if inside(&(p + (q - p) * t)) {
+            return 0.0;
+        }
+    }
+    d2.sqrt()
+}
+
 /// Signed distance between two capsules (negative = penetration depth) and the surface points.
 pub fn capsule_capsule(c1: &Capsule, c2: &Capsule) -> (f64, Point3<f64>, Point3<f64>) {
     let (x1, x2) = segment_segment(&c1.a, &c1.b, &c2.a, &c2.b);

@@ -159,50 +159,171 @@ impl Patches {
     }
 }
 
+/// What [`near_triangles`] knows of a shape's extent, to keep only the triangles of a plane group
+/// that can come near it.
+enum Extent<'a> {
+    /// A capsule: its axis (mesh frame) and radius.
+    Capsule(Vector, Vector, f64),
+    /// A polytope: its vertices in the mesh frame and its edges.
+    Polytope(Vec<Vector>, &'a [[u32; 2]]),
+    /// Only the bounding box.
+    Box,
+}
+
+impl Extent<'_> {
+    /// The box (mesh frame) of the shape's part within `w` of the plane `n . x = off`, grown by `grow`:
+    /// every point of the shape that comes within `grow` of a triangle lying within `w - grow` of the plane
+    /// is inside it. `None` when no part of the shape is that close to the plane.
+    fn slab_box(&self, n: Vector, off: f64, w: f64, grow: f64) -> Option<parry3d_f64::bounding_volume::Aabb> {
+        use parry3d_f64::bounding_volume::Aabb;
+        // The clipped pieces of segments p-q to the slab |n . x - off| <= w.
+        let mut lo = Vector::splat(f64::INFINITY);
+        let mut hi = Vector::splat(f64::NEG_INFINITY);
+        let mut clip = |p: Vector, q: Vector, w: f64| {
+            let (sp, sq) = (n.dot(p) - off, n.dot(q) - off);
+            let (mut t0, mut t1) = (0.0f64, 1.0f64);
+            let ds = sq - sp;
+            if ds.abs() < 1e-300 {
+                if sp.abs() > w {
+                    return;
+                }
+            } else {
+                let (ta, tb) = ((-w - sp) / ds, (w - sp) / ds);
+                t0 = t0.max(ta.min(tb));
+                t1 = t1.min(ta.max(tb));
+                if t0 > t1 {
+                    return;
+                }
+            }
+            for t in [t0, t1] {
+                let x = p + (q - p) * t;
+                lo = lo.min(x);
+                hi = hi.max(x);
+            }
+        };
+        match self {
+            Extent::Capsule(a, b, r) => {
+                clip(*a, *b, w + r);
+                if lo.x > hi.x {
+                    return None;
+                }
+                return Some(Aabb::new(lo - Vector::splat(r + grow), hi + Vector::splat(r + grow)));
+            }
+            Extent::Polytope(pts, edges) => {
+                for v in pts {
+                    clip(*v, *v, w);
+                }
+                for &[i, j] in *edges {
+                    clip(pts[i as usize], pts[j as usize], w);
+                }
+            }
+            Extent::Box => {
+                return Some(Aabb::new(
+                    Vector::splat(f64::NEG_INFINITY),
+                    Vector::splat(f64::INFINITY),
+                ))
+            }
+        }
+        (lo.x <= hi.x).then(|| Aabb::new(lo - Vector::splat(grow), hi + Vector::splat(grow)))
+    }
+}
+
 /// True when a convex shape (posed in the mesh's frame by `mesh_from_shape`, given by its support
-/// map and its box in the mesh's frame) comes within `margin_m` of a triangle of `mesh` (touches one at
-/// zero margin): the BVH's candidates, less the groups whose plane separates the shape by more than the
-/// margin, each decided by GJK.
+/// map, its extent and its box in the mesh's frame) comes within `margin_m` of a triangle of `mesh`
+/// (touches one at zero margin). Of the BVH's candidates, a group whose plane separates the shape by more
+/// than the margin is skipped whole; of the others, a triangle is tried (GJK) only when its box meets the
+/// box of the shape's part near the group's plane.
 fn near_triangles<S: SupportMap + ?Sized>(
     mesh: &ExactMesh,
     mesh_from_shape: &Pose,
     support: &S,
+    extent: &Extent<'_>,
     aabb: &parry3d_f64::bounding_volume::Aabb,
     margin_m: f64,
 ) -> bool {
-    use parry3d_f64::bounding_volume::BoundingVolume;
-    use parry3d_f64::query::details::{closest_points_support_map_support_map, intersection_test_support_map_support_map};
-    let aabb = aabb.loosened(margin_m.max(0.0));
-    // Groups already judged in this query: (group, separated).
-    let mut judged: Vec<(u32, bool)> = Vec::new();
+    use parry3d_f64::bounding_volume::{Aabb, BoundingVolume};
+    use parry3d_f64::query::details::{
+        closest_points_support_map_support_map, intersection_test_support_map_support_map,
+    };
+    let margin = margin_m.max(0.0);
+    let aabb = aabb.loosened(margin);
+    // Groups already judged in this query: (group, box of the shape near its plane; None = separated).
+    let mut judged: Vec<(u32, Option<Aabb>)> = Vec::new();
     // The triangles sit in the mesh frame: their pose relative to the shape.
     let shape_from_mesh = mesh_from_shape.inverse();
-    for i in mesh.trimesh.bvh().intersect_aabb(&aabb) {
+    let (vs, ts) = (mesh.trimesh.vertices(), mesh.trimesh.indices());
+    let query_node = parry3d_f64::partitioning::BvhNode::leaf(aabb, 0);
+    // A capsule also prunes the nodes its axis passes farther than radius plus margin from (closed form).
+    let reaches = |node: &parry3d_f64::partitioning::BvhNode| match extent {
+        Extent::Capsule(p, q, r) => {
+            let (lo, hi) = (node.mins(), node.maxs());
+            let pt = |v: Vector| Point3::new(v.x, v.y, v.z);
+            crate::obstacle::Obb::from_aabb(pt(lo), pt(hi))
+                .is_ok_and(|b| crate::obstacle::segment_obb_distance(&pt(*p), &pt(*q), &b).0 <= r + margin)
+        }
+        _ => true,
+    };
+    let mut last: Option<(u32, Option<Aabb>)> = None;
+    for i in mesh
+        .trimesh
+        .bvh()
+        .leaves(|node| node.intersects(&query_node) && reaches(node))
+    {
         let group = mesh.patches.of_triangle[i as usize];
-        let separated = match judged.iter().find(|(g, _)| *g == group) {
-            Some(&(_, s)) => s,
+        // Neighbouring leaves mostly share a group: look at the last one before the list.
+        let known = match last {
+            Some((g, b)) if g == group => Some(b),
+            _ => judged.iter().find(|(g, _)| *g == group).map(|&(_, b)| b),
+        };
+        let near_box = match known {
+            Some(b) => b,
             None => {
                 let (n, off, tol) = mesh.patches.planes[group as usize];
-                let s = tol.is_finite() && {
+                let b = if !tol.is_finite() {
+                    Some(aabb)
+                } else {
+                    let w = margin + tol;
                     let hi = n.dot(support.support_point(mesh_from_shape, n)) - off;
                     let lo = n.dot(support.support_point(mesh_from_shape, -n)) - off;
-                    lo > margin_m + tol || hi < -(margin_m + tol)
+                    if lo > w || hi < -w {
+                        None
+                    } else {
+                        extent.slab_box(n, off, w, margin)
+                    }
                 };
-                judged.push((group, s));
-                s
+                judged.push((group, b));
+                b
             }
         };
-        if separated {
+        last = Some((group, near_box));
+        let Some(near_box) = near_box else {
+            continue;
+        };
+        let [a, b, c] = ts[i as usize].map(|k| vs[k as usize]);
+        if !near_box.intersects(&Aabb::new(a.min(b).min(c), a.max(b).max(c))) {
             continue;
         }
-        let tri = mesh.trimesh.triangle(i);
-        let near = if margin_m > 0.0 {
+        let near = if let Extent::Capsule(p, q, r) = extent {
+            // Closed form for a capsule: its axis against the triangle.
+            let pt = |v: Vector| Point3::new(v.x, v.y, v.z);
+            // The triangle's sphere about its centroid first: most candidates lie beside the axis.
+            let centre = (a + b + c) / 3.0;
+            let spread = (a - centre)
+                .length()
+                .max((b - centre).length())
+                .max((c - centre).length());
+            let axis = *q - *p;
+            let t = ((centre - *p).dot(axis) / axis.length_squared().max(1e-300)).clamp(0.0, 1.0);
+            (centre - (*p + axis * t)).length() <= r + margin + spread
+                && crate::capsule::segment_triangle_distance(&pt(*p), &pt(*q), &pt(a), &pt(b), &pt(c)) <= r + margin
+        } else if margin_m > 0.0 {
+            let tri = mesh.trimesh.triangle(i);
             !matches!(
                 closest_points_support_map_support_map(&shape_from_mesh, support, &tri, margin_m),
                 query::ClosestPoints::Disjoint
             )
         } else {
-            intersection_test_support_map_support_map(&shape_from_mesh, support, &tri)
+            intersection_test_support_map_support_map(&shape_from_mesh, support, &mesh.trimesh.triangle(i))
         };
         if near {
             return true;
@@ -221,9 +342,26 @@ fn mesh_near(a: &Placed<'_>, b: &Placed<'_>, margin_m: f64) -> Option<bool> {
     let rel = pose(&world_from_mesh.inverse()) * world_from_other;
     let aabb = shape.shape().compute_aabb(&rel);
     Some(match (other, &shape) {
-        (Placed::Convex(c, _), _) => near_triangles(m, &rel, &c.climb, &aabb, margin_m),
-        (_, Owned::Capsule(c)) => near_triangles(m, &rel, c, &aabb, margin_m),
-        (_, Owned::Cuboid(c)) => near_triangles(m, &rel, c, &aabb, margin_m),
+        (Placed::Convex(c, _), _) => {
+            let points = c.climb.points.iter().map(|v| rel.transform_point(*v)).collect();
+            near_triangles(
+                m,
+                &rel,
+                &c.climb,
+                &Extent::Polytope(points, &c.climb.edges),
+                &aabb,
+                margin_m,
+            )
+        }
+        (_, Owned::Capsule(c)) => {
+            let ends = Extent::Capsule(
+                rel.transform_point(c.segment.a),
+                rel.transform_point(c.segment.b),
+                c.radius,
+            );
+            near_triangles(m, &rel, c, &ends, &aabb, margin_m)
+        }
+        (_, Owned::Cuboid(c)) => near_triangles(m, &rel, c, &Extent::Box, &aabb, margin_m),
         _ => return None,
     })
 }
@@ -259,12 +397,15 @@ struct Climb {
     neighbours: Vec<u32>,
     /// Starting vertices: the extremes along +-x, +-y, +-z (the best of them starts the climb).
     starts: [u32; 6],
+    /// The polytope's edges (vertex pairs), for clipping it to a slab.
+    edges: Vec<[u32; 2]>,
 }
 
 impl Climb {
     fn of(shape: &ConvexPolyhedron) -> Climb {
         let points = shape.points().to_vec();
         let mut adj = vec![Vec::new(); points.len()];
+        let edges: Vec<[u32; 2]> = shape.edges().iter().map(|e| e.vertices).collect();
         for e in shape.edges() {
             let [a, b] = e.vertices;
             adj[a as usize].push(b);
@@ -285,6 +426,7 @@ impl Climb {
             offsets,
             neighbours,
             starts,
+            edges,
         }
     }
 }
@@ -301,7 +443,10 @@ impl SupportMap for Climb {
             }
         }
         loop {
-            let (lo, hi) = (self.offsets[best as usize] as usize, self.offsets[best as usize + 1] as usize);
+            let (lo, hi) = (
+                self.offsets[best as usize] as usize,
+                self.offsets[best as usize + 1] as usize,
+            );
             let mut moved = false;
             for &n in &self.neighbours[lo..hi] {
                 let d = self.points[n as usize].dot(dir);

@@ -178,7 +178,13 @@ fn mesh_obstacle_from_ascii_stl() {
 #[test]
 fn inside_out_closed_mesh_is_the_same_solid() {
     let corners: Vec<Point3<f64>> = (0..8)
-        .map(|i| Point3::new(0.5 + 0.1 * (i & 1) as f64, 0.1 * ((i >> 1) & 1) as f64, 0.1 * ((i >> 2) & 1) as f64))
+        .map(|i| {
+            Point3::new(
+                0.5 + 0.1 * (i & 1) as f64,
+                0.1 * ((i >> 1) & 1) as f64,
+                0.1 * ((i >> 2) & 1) as f64,
+            )
+        })
         .collect();
     let outward: [[u32; 3]; 12] = [
         [0, 2, 1],
