@@ -19,6 +19,17 @@ pub struct TriangleMesh {
 
 /// Parses STL bytes and multiplies every coordinate by `scale` (e.g. 0.001 for mm files).
 pub fn parse_stl(bytes: &[u8], file: &str, scale: [f64; 3]) -> Result<TriangleMesh, MeshError> {
+    parse_stl_counted(bytes, file, scale).map(|(mesh, _)| mesh)
+}
+
+/// One line for a mesh that lost zero-area triangles on reading (`None` when it lost none).
+pub fn degenerate_warning(file: &str, dropped: usize) -> Option<String> {
+    (dropped > 0).then(|| format!("{file}: {dropped} zero-area (degenerate) triangles dropped on reading"))
+}
+
+/// [`parse_stl`], also counting the zero-area triangles it dropped (for a warning: a degenerate
+/// facet carries no surface, but many of them suggest a broken export).
+pub fn parse_stl_counted(bytes: &[u8], file: &str, scale: [f64; 3]) -> Result<(TriangleMesh, usize), MeshError> {
     let mut cursor = Cursor::new(bytes);
     let mesh = stl_io::read_stl(&mut cursor).map_err(|e| MeshError::BadStl {
         file: file.into(),
@@ -60,7 +71,8 @@ pub fn parse_stl(bytes: &[u8], file: &str, scale: [f64; 3]) -> Result<TriangleMe
     if area.is_nan() || area <= 0.0 || triangles.is_empty() {
         return Err(degenerate("zero total area".into()));
     }
-    Ok(TriangleMesh { vertices, triangles })
+    let dropped = mesh.faces.len() - triangles.len();
+    Ok((TriangleMesh { vertices, triangles }, dropped))
 }
 
 /// The mesh as binary STL bytes (via stl_io; coordinates as stored, f32), outward normals from the winding.

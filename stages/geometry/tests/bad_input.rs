@@ -120,6 +120,16 @@ fn stl_errors_name_the_file() {
         m.vertices.iter().any(|v| (v.x - 1.0).abs() < 1e-12),
         "ASCII STL read and scaled"
     );
+    // One good facet and one of zero area (a repeated vertex): read, the sliver dropped and counted for the warning.
+    let sliver = ok.replace(
+        "endsolid t",
+        "facet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1000 0 0\nvertex 1000 0 0\nendloop\nendfacet\nendsolid t",
+    );
+    let (m, dropped) = spindle_geometry::stl::parse_stl_counted(sliver.as_bytes(), "sliver.stl", [1e-3; 3]).unwrap();
+    assert_eq!((m.triangles.len(), dropped), (1, 1));
+    let w = spindle_geometry::stl::degenerate_warning("sliver.stl", dropped).unwrap();
+    assert!(w.contains("sliver.stl") && w.contains("1 zero-area"), "{w}");
+    assert!(spindle_geometry::stl::degenerate_warning("ok.stl", 0).is_none());
 }
 
 const CHAIN: &str = r#"<robot name="r">

@@ -85,8 +85,12 @@ pub(crate) fn load_meshes(p: &SourcedPart) -> Result<(BTreeMap<String, TriangleM
             let bytes = std::fs::read(&mesh_file)
                 .map_err(|e| format!("{}: obstacle '{}': {}: {e}", p.origin, o.id, mesh_file.display()))?;
             let s = scale_to_m.unwrap_or(1e-3);
-            let mesh = spindle_geometry::stl::parse_stl(&bytes, &mesh_file.display().to_string(), [s, s, s])
+            let file = mesh_file.display().to_string();
+            let (mesh, dropped) = spindle_geometry::stl::parse_stl_counted(&bytes, &file, [s, s, s])
                 .map_err(|e| format!("{}: obstacle '{}': {e}", p.origin, o.id))?;
+            if let Some(w) = spindle_geometry::stl::degenerate_warning(&file, dropped) {
+                eprintln!("warning: {}: obstacle '{}': {w}", p.origin, o.id);
+            }
             fp = fp.bytes(path.as_bytes()).bytes(&bytes);
             meshes.insert(path.clone(), mesh);
         }
