@@ -4,6 +4,10 @@
 //! this process waits for a core. 2200 random Viper configurations x 12
 //! capsules against the Test 1 scene (workpiece OBB + table half-space).
 //!
+//! The last figure is the whole two-phase check with the exact phase on
+//! (the shipped model: its capsules, then every capsule hit judged on the
+//! link's convex hull, the thesis' "point cloud only on an SSV hit").
+//!
 //! taskset -c 0 cargo run -p spindle-geometry --release --example table18_cpu
 
 use std::time::Instant;
@@ -81,6 +85,40 @@ fn main() {
     );
     println!(
         "eq. 65 plane test only (world capsules given): CPU {:.3} ms, wall {:.3} ms per workload",
+        cpu * 1e3,
+        wall * 1e3
+    );
+    // The two-phase check: capsules (eq. 65, then exact capsule distances), hits judged on the hulls.
+    let params = spindle_geometry::collision::CollisionParams {
+        self_collision: false,
+        ..Default::default()
+    };
+    let coarse = spindle_geometry::collision::CollisionParams {
+        refine_meshes: false,
+        ..params.clone()
+    };
+    let fks: Vec<_> = qs.iter().map(|q| spindle_geometry::fk::fk_unchecked(&m, q)).collect();
+    let count = |p: &spindle_geometry::collision::CollisionParams| {
+        fks.iter()
+            .filter(|fk| !spindle_geometry::collision::check_fk(&m, &scene, &planes, fk, p, true).is_free())
+            .count()
+    };
+    let (capsule_hits, exact_hits) = (count(&coarse), count(&params));
+    let reps = 200;
+    let (c0, w0) = (cpu_seconds(), Instant::now());
+    for _ in 0..reps {
+        for q in &qs {
+            let fk = spindle_geometry::fk::fk_unchecked(&m, q);
+            std::hint::black_box(spindle_geometry::collision::check_fk(&m, &scene, &planes, &fk, &params, true));
+        }
+    }
+    let (cpu, wall) = (
+        (cpu_seconds() - c0) / reps as f64,
+        w0.elapsed().as_secs_f64() / reps as f64,
+    );
+    println!(
+        "two-phase check with the exact phase (shipped model, {} capsules, hulls), 2200 poses: CPU {:.3} ms, wall {:.3} ms per workload; {capsule_hits} poses hit on the capsules, {exact_hits} confirmed on the hulls",
+        m.capsules().len(),
         cpu * 1e3,
         wall * 1e3
     );
