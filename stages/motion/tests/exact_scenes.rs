@@ -222,3 +222,48 @@ fn mesh_warnings_name_wrong_units_and_open_meshes() {
         "{w:?}"
     );
 }
+
+/// The graph method's safe volume of a meshed workpiece comes from the mesh: it encloses every vertex of
+/// the casting and is never larger than the one built on the mesh's box (for this casting, whose outer
+/// corners are its box's, the two are equal).
+#[test]
+fn mesh_safe_volume_encloses_every_vertex() {
+    let coarse = ConcaveParams {
+        cell_mm: 8.0,
+        ..Default::default()
+    };
+    let v = concave_variant(0, &coarse, 1);
+    let mesh = mesh_in_m(&v.mesh_mm);
+    let robot = RobotModel::shipped(&v.part.robot).unwrap();
+    let p = params(true);
+    let resolved = v.part.validate(robot.name(), &|_| Some(mesh.clone())).unwrap();
+    let scene = spindle_motion::scene::Scene::new(&robot, &resolved, &p).unwrap();
+    let ssv = spindle_motion::roadmap::workpiece_ssv(&scene).unwrap();
+    let axis = ssv.b - ssv.a;
+    let outside = mesh
+        .vertices
+        .iter()
+        .map(|x| {
+            let t = ((x - ssv.a).dot(&axis) / axis.norm_squared()).clamp(0.0, 1.0);
+            (x - (ssv.a + axis * t)).norm() - ssv.radius_m
+        })
+        .fold(f64::NEG_INFINITY, f64::max);
+    assert!(outside <= 1e-9, "a mesh vertex lies {outside} m outside the safe volume");
+    let spindle_geometry::Obstacle::Mesh(m) = &resolved.obstacles[0].shape else {
+        panic!("the casting is a mesh obstacle")
+    };
+    let boxed_part = boxed(&v.part, &m.obb).validate(robot.name(), &|_| None).unwrap();
+    let boxed_scene = spindle_motion::scene::Scene::new(&robot, &boxed_part, &p).unwrap();
+    let on_box = spindle_motion::roadmap::workpiece_ssv(&boxed_scene).unwrap();
+    let volume = |s: &spindle_motion::roadmap::LineSsv| {
+        std::f64::consts::PI * s.radius_m.powi(2) * ((s.b - s.a).norm() + 4.0 / 3.0 * s.radius_m)
+    };
+    println!(
+        "safe volume: mesh {:.5} m^3 (r {:.1} mm), box {:.5} m^3 (r {:.1} mm)",
+        volume(&ssv),
+        ssv.radius_m * 1e3,
+        volume(&on_box),
+        on_box.radius_m * 1e3
+    );
+    assert!(volume(&ssv) <= volume(&on_box) + 1e-12);
+}
