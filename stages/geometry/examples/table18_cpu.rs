@@ -109,7 +109,9 @@ fn main() {
     for _ in 0..reps {
         for q in &qs {
             let fk = spindle_geometry::fk::fk_unchecked(&m, q);
-            std::hint::black_box(spindle_geometry::collision::check_fk(&m, &scene, &planes, &fk, &params, true));
+            std::hint::black_box(spindle_geometry::collision::check_fk(
+                &m, &scene, &planes, &fk, &params, true,
+            ));
         }
     }
     let (cpu, wall) = (

@@ -248,7 +248,10 @@ fn mesh_safe_volume_encloses_every_vertex() {
             (x - (ssv.a + axis * t)).norm() - ssv.radius_m
         })
         .fold(f64::NEG_INFINITY, f64::max);
-    assert!(outside <= 1e-9, "a mesh vertex lies {outside} m outside the safe volume");
+    assert!(
+        outside <= 1e-9,
+        "a mesh vertex lies {outside} m outside the safe volume"
+    );
     let spindle_geometry::Obstacle::Mesh(m) = &resolved.obstacles[0].shape else {
         panic!("the casting is a mesh obstacle")
     };

@@ -1,0 +1,443 @@
+//! Mesh queries of the exact phase: triangles grouped by plane, the
+//! per-group box of the shape's part near the plane, closed-form capsule
+//! tests, and a hill-climbing support map for link hulls. Every pruning
+//! step is exact: it only drops triangles that cannot come within the margin.
+
+use super::*;
+
+/// The triangles of a mesh grouped by the plane they lie in. A convex shape wholly on one side of a
+/// group's plane, farther than the margin, misses every triangle of the group: one support query per
+/// group instead of one GJK per triangle (a machined face meshed finely is thousands of triangles on one plane).
+pub(super) struct Patches {
+    /// Group of each triangle (parry's triangle order, which is the BVH's leaf order).
+    of_triangle: Vec<u32>,
+    /// Per group: unit normal, offset (n . x on the plane, m) and how far a vertex of the group
+    /// may sit from the plane (m; infinite for a degenerate triangle, which is never cleared this way).
+    planes: Vec<(Vector, f64, f64)>,
+}
+
+impl Patches {
+    pub(super) fn of(mesh: &TriMesh) -> Patches {
+        let (vs, ts) = (mesh.vertices(), mesh.indices());
+        // Planes equal to a nanometre (and 1e-9 in the normal) share a group; the tolerance pass below
+        // makes the verdict exact whatever the rounding put together.
+        let key = |x: f64| (x * 1e9).round() as i64;
+        let mut groups = std::collections::HashMap::new();
+        let mut planes: Vec<(Vector, f64, f64)> = Vec::new();
+        let mut of_triangle = Vec::with_capacity(ts.len());
+        for t in ts {
+            let [a, b, c] = t.map(|k| vs[k as usize]);
+            let n = (b - a).cross(c - a);
+            let len = n.length();
+            let id = if len > 0.0 && len.is_finite() {
+                let n = n / len;
+                let off = n.dot(a);
+                *groups
+                    .entry([key(n.x), key(n.y), key(n.z), key(off)])
+                    .or_insert_with(|| {
+                        planes.push((n, off, 0.0));
+                        planes.len() as u32 - 1
+                    })
+            } else {
+                planes.push((Vector::Z, 0.0, f64::INFINITY));
+                planes.len() as u32 - 1
+            };
+            of_triangle.push(id);
+        }
+        for (t, &id) in ts.iter().zip(&of_triangle) {
+            let (n, off, tol) = &mut planes[id as usize];
+            for &k in t {
+                *tol = tol.max((n.dot(vs[k as usize]) - *off).abs());
+            }
+        }
+        Patches { of_triangle, planes }
+    }
+}
+
+/// What [`near_triangles`] knows of a shape's extent, to keep only the triangles of a plane group
+/// that can come near it.
+enum Extent<'a> {
+    /// A capsule: its axis (mesh frame) and radius.
+    Capsule(Vector, Vector, f64),
+    /// A polytope: its vertices in the mesh frame and its edges.
+    Polytope(Vec<Vector>, &'a [[u32; 2]]),
+    /// Only the bounding box.
+    Box,
+}
+
+impl Extent<'_> {
+    /// The box (mesh frame) of the shape's part within `w` of the plane `n . x = off`, grown by `grow`:
+    /// every point of the shape that comes within `grow` of a triangle lying within `w - grow` of the plane
+    /// is inside it. `None` when no part of the shape is that close to the plane.
+    fn slab_box(&self, n: Vector, off: f64, w: f64, grow: f64) -> Option<parry3d_f64::bounding_volume::Aabb> {
+        use parry3d_f64::bounding_volume::Aabb;
+        // The clipped pieces of segments p-q to the slab |n . x - off| <= w.
+        let mut lo = Vector::splat(f64::INFINITY);
+        let mut hi = Vector::splat(f64::NEG_INFINITY);
+        let mut clip = |p: Vector, q: Vector, w: f64| {
+            let (sp, sq) = (n.dot(p) - off, n.dot(q) - off);
+            let (mut t0, mut t1) = (0.0f64, 1.0f64);
+            let ds = sq - sp;
+            if ds.abs() < 1e-300 {
+                if sp.abs() > w {
+                    return;
+                }
+            } else {
+                let (ta, tb) = ((-w - sp) / ds, (w - sp) / ds);
+                t0 = t0.max(ta.min(tb));
+                t1 = t1.min(ta.max(tb));
+                if t0 > t1 {
+                    return;
+                }
+            }
+            for t in [t0, t1] {
+                let x = p + (q - p) * t;
+                lo = lo.min(x);
+                hi = hi.max(x);
+            }
+        };
+        match self {
+            Extent::Capsule(a, b, r) => {
+                clip(*a, *b, w + r);
+                if lo.x > hi.x {
+                    return None;
+                }
+                return Some(Aabb::new(lo - Vector::splat(r + grow), hi + Vector::splat(r + grow)));
+            }
+            Extent::Polytope(pts, edges) => {
+                for v in pts {
+                    clip(*v, *v, w);
+                }
+                for &[i, j] in *edges {
+                    clip(pts[i as usize], pts[j as usize], w);
+                }
+            }
+            Extent::Box => {
+                return Some(Aabb::new(
+                    Vector::splat(f64::NEG_INFINITY),
+                    Vector::splat(f64::INFINITY),
+                ))
+            }
+        }
+        (lo.x <= hi.x).then(|| Aabb::new(lo - Vector::splat(grow), hi + Vector::splat(grow)))
+    }
+}
+
+/// True when a convex shape (posed in the mesh's frame by `mesh_from_shape`, given by its support
+/// map, its extent and its box in the mesh's frame) comes within `margin_m` of a triangle of `mesh`
+/// (touches one at zero margin). Of the BVH's candidates, a group whose plane separates the shape by more
+/// than the margin is skipped whole; of the others, a triangle is tried (GJK) only when its box meets the
+/// box of the shape's part near the group's plane.
+fn near_triangles<S: SupportMap + ?Sized>(
+    mesh: &ExactMesh,
+    mesh_from_shape: &Pose,
+    support: &S,
+    extent: &Extent<'_>,
+    aabb: &parry3d_f64::bounding_volume::Aabb,
+    margin_m: f64,
+) -> bool {
+    use parry3d_f64::bounding_volume::{Aabb, BoundingVolume};
+    use parry3d_f64::query::details::{
+        closest_points_support_map_support_map, intersection_test_support_map_support_map,
+    };
+    let margin = margin_m.max(0.0);
+    let aabb = aabb.loosened(margin);
+    // Groups already judged in this query: (group, box of the shape near its plane; None = separated).
+    let mut judged: Vec<(u32, Option<Aabb>)> = Vec::new();
+    // The triangles sit in the mesh frame: their pose relative to the shape.
+    let shape_from_mesh = mesh_from_shape.inverse();
+    let (vs, ts) = (mesh.trimesh.vertices(), mesh.trimesh.indices());
+    let query_node = parry3d_f64::partitioning::BvhNode::leaf(aabb, 0);
+    // A capsule also prunes the nodes its axis passes farther than radius plus margin from (closed form).
+    let reaches = |node: &parry3d_f64::partitioning::BvhNode| match extent {
+        Extent::Capsule(p, q, r) => {
+            let (lo, hi) = (node.mins(), node.maxs());
+            let pt = |v: Vector| Point3::new(v.x, v.y, v.z);
+            crate::obstacle::Obb::from_aabb(pt(lo), pt(hi))
+                .is_ok_and(|b| crate::obstacle::segment_obb_distance(&pt(*p), &pt(*q), &b).0 <= r + margin)
+        }
+        _ => true,
+    };
+    let mut last: Option<(u32, Option<Aabb>)> = None;
+    for i in mesh
+        .trimesh
+        .bvh()
+        .leaves(|node| node.intersects(&query_node) && reaches(node))
+    {
+        let group = mesh.patches.of_triangle[i as usize];
+        // Neighbouring leaves mostly share a group: look at the last one before the list.
+        let known = match last {
+            Some((g, b)) if g == group => Some(b),
+            _ => judged.iter().find(|(g, _)| *g == group).map(|&(_, b)| b),
+        };
+        let near_box = match known {
+            Some(b) => b,
+            None => {
+                let (n, off, tol) = mesh.patches.planes[group as usize];
+                let b = if !tol.is_finite() {
+                    Some(aabb)
+                } else {
+                    let w = margin + tol;
+                    let hi = n.dot(support.support_point(mesh_from_shape, n)) - off;
+                    let lo = n.dot(support.support_point(mesh_from_shape, -n)) - off;
+                    if lo > w || hi < -w {
+                        None
+                    } else {
+                        extent.slab_box(n, off, w, margin)
+                    }
+                };
+                judged.push((group, b));
+                b
+            }
+        };
+        last = Some((group, near_box));
+        let Some(near_box) = near_box else {
+            continue;
+        };
+        let [a, b, c] = ts[i as usize].map(|k| vs[k as usize]);
+        if !near_box.intersects(&Aabb::new(a.min(b).min(c), a.max(b).max(c))) {
+            continue;
+        }
+        let near = if let Extent::Capsule(p, q, r) = extent {
+            // Closed form for a capsule: its axis against the triangle.
+            let pt = |v: Vector| Point3::new(v.x, v.y, v.z);
+            // The triangle's sphere about its centroid first: most candidates lie beside the axis.
+            let centre = (a + b + c) / 3.0;
+            let spread = (a - centre)
+                .length()
+                .max((b - centre).length())
+                .max((c - centre).length());
+            let axis = *q - *p;
+            let t = ((centre - *p).dot(axis) / axis.length_squared().max(1e-300)).clamp(0.0, 1.0);
+            (centre - (*p + axis * t)).length() <= r + margin + spread
+                && crate::capsule::segment_triangle_distance(&pt(*p), &pt(*q), &pt(a), &pt(b), &pt(c)) <= r + margin
+        } else if margin_m > 0.0 {
+            let tri = mesh.trimesh.triangle(i);
+            !matches!(
+                closest_points_support_map_support_map(&shape_from_mesh, support, &tri, margin_m),
+                query::ClosestPoints::Disjoint
+            )
+        } else {
+            intersection_test_support_map_support_map(&shape_from_mesh, support, &mesh.trimesh.triangle(i))
+        };
+        if near {
+            return true;
+        }
+    }
+    false
+}
+
+/// [`near_triangles`] for a placed shape against a mesh; `None` for a pair it does not cover (mesh-mesh).
+pub(super) fn mesh_near(a: &Placed<'_>, b: &Placed<'_>, margin_m: f64) -> Option<bool> {
+    let (m, world_from_mesh, other) = match (a, b) {
+        (Placed::Mesh(m, iso), o) | (o, Placed::Mesh(m, iso)) if !matches!(o, Placed::Mesh(..)) => (*m, *iso, o),
+        _ => return None,
+    };
+    let (world_from_other, shape) = lower(other);
+    let rel = pose(&world_from_mesh.inverse()) * world_from_other;
+    let aabb = shape.shape().compute_aabb(&rel);
+    Some(match (other, &shape) {
+        (Placed::Convex(c, _), _) => {
+            let points = c.climb.points.iter().map(|v| rel.transform_point(*v)).collect();
+            near_triangles(
+                m,
+                &rel,
+                &c.climb,
+                &Extent::Polytope(points, &c.climb.edges),
+                &aabb,
+                margin_m,
+            )
+        }
+        (_, Owned::Capsule(c)) => {
+            let ends = Extent::Capsule(
+                rel.transform_point(c.segment.a),
+                rel.transform_point(c.segment.b),
+                c.radius,
+            );
+            near_triangles(m, &rel, c, &ends, &aabb, margin_m)
+        }
+        (_, Owned::Cuboid(c)) => near_triangles(m, &rel, c, &Extent::Box, &aabb, margin_m),
+        _ => return None,
+    })
+}
+
+/// A convex polytope's support map by hill climbing over its vertex graph: on a convex polytope a
+/// vertex no neighbour improves on is the farthest in that direction, so a query visits a path of
+/// vertices instead of all of them (a fitted link hull has a few hundred).
+pub(super) struct Climb {
+    points: Vec<Vector>,
+    /// Neighbours of vertex k: `neighbours[offsets[k]..offsets[k + 1]]`.
+    offsets: Vec<u32>,
+    neighbours: Vec<u32>,
+    /// Starting vertices: the extremes along +-x, +-y, +-z (the best of them starts the climb).
+    starts: [u32; 6],
+    /// The polytope's edges (vertex pairs), for clipping it to a slab.
+    edges: Vec<[u32; 2]>,
+}
+
+impl Climb {
+    pub(super) fn of(shape: &ConvexPolyhedron) -> Climb {
+        let points = shape.points().to_vec();
+        let mut adj = vec![Vec::new(); points.len()];
+        let edges: Vec<[u32; 2]> = shape.edges().iter().map(|e| e.vertices).collect();
+        for e in shape.edges() {
+            let [a, b] = e.vertices;
+            adj[a as usize].push(b);
+            adj[b as usize].push(a);
+        }
+        let mut offsets = vec![0u32];
+        let mut neighbours = Vec::new();
+        for mut list in adj {
+            list.sort_unstable();
+            list.dedup();
+            neighbours.extend(list);
+            offsets.push(neighbours.len() as u32);
+        }
+        let axes = [Vector::X, -Vector::X, Vector::Y, -Vector::Y, Vector::Z, -Vector::Z];
+        let starts = axes.map(|d| parry3d_f64::utils::point_cloud_support_point_id(d, &points) as u32);
+        Climb {
+            points,
+            offsets,
+            neighbours,
+            starts,
+            edges,
+        }
+    }
+}
+
+impl SupportMap for Climb {
+    fn local_support_point(&self, dir: Vector) -> Vector {
+        let mut best = self.starts[0];
+        let mut best_dot = self.points[best as usize].dot(dir);
+        for &s in &self.starts[1..] {
+            let d = self.points[s as usize].dot(dir);
+            if d > best_dot {
+                best = s;
+                best_dot = d;
+            }
+        }
+        loop {
+            let (lo, hi) = (
+                self.offsets[best as usize] as usize,
+                self.offsets[best as usize + 1] as usize,
+            );
+            let mut moved = false;
+            for &n in &self.neighbours[lo..hi] {
+                let d = self.points[n as usize].dot(dir);
+                if d > best_dot {
+                    best = n;
+                    best_dot = d;
+                    moved = true;
+                }
+            }
+            if !moved {
+                return self.points[best as usize];
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::*;
+    use super::*;
+    use crate::concave::{ConcavePart, Feature};
+    use proptest::prelude::*;
+
+    /// A channel block with a boss, a pocket and a hole, 4 mm cells, in metres.
+    fn casting() -> ExactMesh {
+        let part = ConcavePart {
+            length_mm: 120.0,
+            width_mm: 80.0,
+            height_mm: 40.0,
+            cell_mm: 4.0,
+            features: vec![
+                Feature::Channel {
+                    centre_y_mm: 40.0,
+                    width_mm: 32.0,
+                    floor_mm: 12.0,
+                },
+                Feature::Boss {
+                    centre_mm: [60.0, 40.0],
+                    radius_mm: 8.0,
+                    top_mm: 30.0,
+                },
+                Feature::Pocket {
+                    centre_mm: [20.0, 10.0],
+                    size_mm: [16.0, 12.0],
+                    floor_mm: 20.0,
+                },
+                Feature::Hole {
+                    centre_mm: [100.0, 12.0],
+                    radius_mm: 6.0,
+                },
+            ],
+        };
+        let m = part.mesh();
+        ExactMesh::new(m.vertices.iter().map(|v| v * 1e-3).collect(), m.triangles).unwrap()
+    }
+
+    /// The hill climb finds the same support value as a scan of every vertex, on a hull of 300 scattered points.
+    #[test]
+    fn climb_matches_the_full_scan() {
+        let mut seed = 0x2545_f491_4f6c_dd1du64;
+        let mut next = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let points: Vec<Point3<f64>> = (0..300)
+            .map(|_| Point3::new(0.2 * next(), 0.05 * next(), 0.08 * next()))
+            .collect();
+        let hull = ExactConvex::hull(&points).unwrap();
+        for _ in 0..2000 {
+            let dir = Vector::new(next(), next(), next());
+            let scan = parry3d_f64::utils::point_cloud_support_point(dir, hull.shape.points()).dot(dir);
+            assert!((hull.climb.local_support_point(dir).dot(dir) - scan).abs() < 1e-15);
+        }
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(400))]
+        /// The plane-group pruning never changes a verdict: it agrees with parry's own traversal of every
+        /// triangle, for capsules and hulls posed anywhere around and inside the part, with and without a margin.
+        #[test]
+        fn plane_groups_keep_parrys_verdict(
+            x in -0.01f64..0.13, y in -0.01f64..0.09, z in 0.0f64..0.05,
+            ax in -1.0f64..1.0, ay in -1.0f64..1.0, az in -1.0f64..1.0,
+            len in 0.0f64..0.04, r in 0.001f64..0.012, margin in prop_oneof![Just(0.0), 0.0f64..0.003],
+        ) {
+            let mesh = casting();
+            let dir = Vector3::new(ax, ay, az).try_normalize(1e-9).unwrap_or(Vector3::z());
+            let a = Point3::new(x, y, z);
+            let capsule = Capsule::new(a, a + dir * len, r);
+            let box_points: Vec<Point3<f64>> = (0..8)
+                .map(|i| Point3::new(
+                    if i & 1 == 0 { -r } else { r },
+                    if i & 2 == 0 { -r } else { 2.0 * r },
+                    if i & 4 == 0 { 0.0 } else { len + r },
+                ))
+                .collect();
+            let hull = ExactConvex::hull(&box_points).unwrap();
+            let rot = nalgebra::UnitQuaternion::rotation_between(&Vector3::z(), &dir).unwrap_or_default();
+            let iso = Isometry3::from_parts(a.coords.into(), rot);
+            let id = Isometry3::identity();
+            for other in [Placed::Capsule(&capsule), Placed::Convex(&hull, &iso)] {
+                let placed = Placed::Mesh(&mesh, &id);
+                let (po, so) = lower(&other);
+                let (pm, sm) = lower(&placed);
+                let parry = if margin > 0.0 {
+                    !matches!(
+                        query::closest_points(&po, so.shape(), &pm, sm.shape(), margin),
+                        Ok(query::ClosestPoints::Disjoint)
+                    )
+                } else {
+                    query::intersection_test(&po, so.shape(), &pm, sm.shape()).map_or(true, |s| s.intersecting)
+                };
+                let ours = mesh_near(&other, &placed, margin).unwrap();
+                prop_assert_eq!(ours, parry);
+            }
+        }
+    }
+}
