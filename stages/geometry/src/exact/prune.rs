@@ -59,8 +59,8 @@ impl Patches {
 enum Extent<'a> {
     /// A capsule: its axis (mesh frame) and radius.
     Capsule(Vector, Vector, f64),
-    /// A polytope: its vertices in the mesh frame and its edges.
-    Polytope(Vec<Vector>, &'a [[u32; 2]]),
+    /// A polytope: its vertices in the mesh frame, its edges and a capsule enclosing it (mesh frame).
+    Polytope(Vec<Vector>, &'a [[u32; 2]], (Vector, Vector, f64)),
     /// Only the bounding box.
     Box,
 }
@@ -104,7 +104,7 @@ impl Extent<'_> {
                 }
                 return Some(Aabb::new(lo - Vector::splat(r + grow), hi + Vector::splat(r + grow)));
             }
-            Extent::Polytope(pts, edges) => {
+            Extent::Polytope(pts, edges, _) => {
                 for v in pts {
                     clip(*v, *v, w);
                 }
@@ -121,6 +121,22 @@ impl Extent<'_> {
         }
         (lo.x <= hi.x).then(|| Aabb::new(lo - Vector::splat(grow), hi + Vector::splat(grow)))
     }
+}
+
+fn pt(v: Vector) -> Point3<f64> {
+    Point3::new(v.x, v.y, v.z)
+}
+
+/// True when triangle `t` comes within `reach` of segment p-q: the triangle's sphere about its centroid
+/// first (most candidates lie beside the axis), then the closed-form segment-triangle distance.
+fn capsule_near(p: Vector, q: Vector, reach: f64, t: [Vector; 3]) -> bool {
+    let [a, b, c] = t;
+    let centre = (a + b + c) / 3.0;
+    let spread = (a - centre).length().max((b - centre).length()).max((c - centre).length());
+    let axis = q - p;
+    let s = ((centre - p).dot(axis) / axis.length_squared().max(1e-300)).clamp(0.0, 1.0);
+    (centre - (p + axis * s)).length() <= reach + spread
+        && crate::capsule::segment_triangle_distance(&pt(p), &pt(q), &pt(a), &pt(b), &pt(c)) <= reach
 }
 
 /// True when a convex shape (posed in the mesh's frame by `mesh_from_shape`, given by its support
@@ -149,14 +165,18 @@ fn near_triangles<S: SupportMap + ?Sized>(
     let (vs, ts) = (mesh.trimesh.vertices(), mesh.trimesh.indices());
     let query_node = parry3d_f64::partitioning::BvhNode::leaf(aabb, 0);
     // A capsule also prunes the nodes its axis passes farther than radius plus margin from (closed form).
-    let reaches = |node: &parry3d_f64::partitioning::BvhNode| match extent {
-        Extent::Capsule(p, q, r) => {
+    // A polytope prunes them by the capsule that encloses it.
+    let axis = match extent {
+        Extent::Capsule(p, q, r) | Extent::Polytope(_, _, (p, q, r)) => Some((*p, *q, *r)),
+        Extent::Box => None,
+    };
+    let reaches = |node: &parry3d_f64::partitioning::BvhNode| match axis {
+        Some((p, q, r)) => {
             let (lo, hi) = (node.mins(), node.maxs());
-            let pt = |v: Vector| Point3::new(v.x, v.y, v.z);
             crate::obstacle::Obb::from_aabb(pt(lo), pt(hi))
-                .is_ok_and(|b| crate::obstacle::segment_obb_distance(&pt(*p), &pt(*q), &b).0 <= r + margin)
+                .is_ok_and(|b| crate::obstacle::segment_obb_distance(&pt(p), &pt(q), &b).0 <= r + margin)
         }
-        _ => true,
+        None => true,
     };
     let mut last: Option<(u32, Option<Aabb>)> = None;
     for i in mesh
@@ -200,17 +220,12 @@ fn near_triangles<S: SupportMap + ?Sized>(
         }
         let near = if let Extent::Capsule(p, q, r) = extent {
             // Closed form for a capsule: its axis against the triangle.
-            let pt = |v: Vector| Point3::new(v.x, v.y, v.z);
-            // The triangle's sphere about its centroid first: most candidates lie beside the axis.
-            let centre = (a + b + c) / 3.0;
-            let spread = (a - centre)
-                .length()
-                .max((b - centre).length())
-                .max((c - centre).length());
-            let axis = *q - *p;
-            let t = ((centre - *p).dot(axis) / axis.length_squared().max(1e-300)).clamp(0.0, 1.0);
-            (centre - (*p + axis * t)).length() <= r + margin + spread
-                && crate::capsule::segment_triangle_distance(&pt(*p), &pt(*q), &pt(a), &pt(b), &pt(c)) <= r + margin
+            capsule_near(*p, *q, *r + margin, [a, b, c])
+        } else if matches!(extent, Extent::Polytope(..))
+            && !axis.is_some_and(|(p, q, r)| capsule_near(p, q, r + margin, [a, b, c]))
+        {
+            // Beyond the enclosing capsule's reach, so beyond the polytope's.
+            false
         } else if margin_m > 0.0 {
             let tri = mesh.trimesh.triangle(i);
             !matches!(
@@ -239,11 +254,13 @@ pub(super) fn mesh_near(a: &Placed<'_>, b: &Placed<'_>, margin_m: f64) -> Option
     Some(match (other, &shape) {
         (Placed::Convex(c, _), _) => {
             let points = c.climb.points.iter().map(|v| rel.transform_point(*v)).collect();
+            let (a, b, r) = c.climb.bound;
+            let bound = (rel.transform_point(a), rel.transform_point(b), r);
             near_triangles(
                 m,
                 &rel,
                 &c.climb,
-                &Extent::Polytope(points, &c.climb.edges),
+                &Extent::Polytope(points, &c.climb.edges, bound),
                 &aabb,
                 margin_m,
             )
@@ -273,6 +290,9 @@ pub(super) struct Climb {
     starts: [u32; 6],
     /// The polytope's edges (vertex pairs), for clipping it to a slab.
     edges: Vec<[u32; 2]>,
+    /// A capsule enclosing the polytope (axis ends, radius; own frame): its principal axis over the
+    /// vertices' span, the radius their largest distance from that line.
+    pub(super) bound: (Vector, Vector, f64),
 }
 
 impl Climb {
@@ -295,14 +315,39 @@ impl Climb {
         }
         let axes = [Vector::X, -Vector::X, Vector::Y, -Vector::Y, Vector::Z, -Vector::Z];
         let starts = axes.map(|d| parry3d_f64::utils::point_cloud_support_point_id(d, &points) as u32);
+        let bound = enclosing_capsule(&points);
         Climb {
             points,
             offsets,
             neighbours,
             starts,
             edges,
+            bound,
         }
     }
+}
+
+/// A capsule around a point set: the principal axis through the centroid, spanning the points'
+/// projections, radius the largest distance of a point from the axis line (so from the segment too).
+fn enclosing_capsule(points: &[Vector]) -> (Vector, Vector, f64) {
+    let n = points.len().max(1) as f64;
+    let mean = points.iter().fold(Vector::ZERO, |s, p| s + *p) / n;
+    let mut cov = nalgebra::Matrix3::zeros();
+    for p in points {
+        let d = nalgebra::Vector3::new(p.x - mean.x, p.y - mean.y, p.z - mean.z);
+        cov += d * d.transpose();
+    }
+    let eig = nalgebra::SymmetricEigen::new(cov);
+    let u = eig.eigenvectors.column(eig.eigenvalues.imax()).normalize();
+    let u = Vector::new(u.x, u.y, u.z);
+    let (mut t0, mut t1, mut r) = (f64::INFINITY, f64::NEG_INFINITY, 0.0f64);
+    for p in points {
+        let t = (*p - mean).dot(u);
+        t0 = t0.min(t);
+        t1 = t1.max(t);
+        r = r.max((*p - mean - u * t).length());
+    }
+    (mean + u * t0, mean + u * t1, r)
 }
 
 impl SupportMap for Climb {
@@ -395,6 +440,11 @@ mod tests {
             let dir = Vector::new(next(), next(), next());
             let scan = parry3d_f64::utils::point_cloud_support_point(dir, hull.shape.points()).dot(dir);
             assert!((hull.climb.local_support_point(dir).dot(dir) - scan).abs() < 1e-15);
+        }
+        let (a, b, r) = hull.climb.bound;
+        for v in &hull.climb.points {
+            let (x, y) = crate::capsule::segment_segment(&pt(a), &pt(b), &pt(*v), &pt(*v));
+            assert!((y - x).norm() <= r + 1e-12, "the enclosing capsule holds every vertex");
         }
     }
 
