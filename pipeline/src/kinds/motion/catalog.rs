@@ -88,8 +88,11 @@ pub(crate) fn load_meshes(p: &SourcedPart) -> StageResult<(BTreeMap<String, Tria
             let bytes = std::fs::read(&mesh_file)
                 .map_err(|e| StageError::io(format!("{}: obstacle '{}': {file}: {e}", p.origin, o.id)).file(&file))?;
             let s = scale_to_m.unwrap_or(1e-3);
-            let mesh = spindle_geometry::stl::parse_stl(&bytes, &file, [s, s, s])
+            let (mesh, dropped) = spindle_geometry::stl::parse_stl_counted(&bytes, &file, [s, s, s])
                 .map_err(|e| StageError::input(format!("{}: obstacle '{}': {e}", p.origin, o.id)).file(&file))?;
+            if let Some(w) = spindle_geometry::stl::degenerate_warning(&file, dropped) {
+                eprintln!("warning: {}: obstacle '{}': {w}", p.origin, o.id);
+            }
             fp = fp.bytes(path.as_bytes()).bytes(&bytes);
             meshes.insert(path.clone(), mesh);
         }
