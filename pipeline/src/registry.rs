@@ -171,6 +171,48 @@ pub fn params_from<P: DeserializeOwned>(params: &serde_json::Value) -> StageResu
     serde_json::from_value(params.clone()).map_err(|e| StageError::params(format!("parameters: {e}")))
 }
 
+/// The canonical JSON of parameters split over the planner's `P` and an
+/// adapter's own `A`: both with every default filled, as one object (so an
+/// explicit default and an omitted one give one cache key); `keys` keeps
+/// only those of `P` (all when `None`).
+pub fn canonical_pair<P: Serialize, A: Serialize>(
+    planner: &P,
+    adapter: &A,
+    keys: Option<&[&str]>,
+) -> StageResult<serde_json::Value> {
+    let mut merged = json_object(planner)?;
+    if let Some(keys) = keys {
+        merged.retain(|k, _| keys.contains(&k.as_str()));
+    }
+    merged.extend(json_object(adapter)?);
+    Ok(serde_json::Value::Object(merged))
+}
+
+fn json_object<T: Serialize>(value: &T) -> StageResult<serde_json::Map<String, serde_json::Value>> {
+    match serde_json::to_value(value) {
+        Ok(serde_json::Value::Object(map)) => Ok(map),
+        Ok(other) => Err(StageError::internal(format!(
+            "parameters serialize to {other}, not a table"
+        ))),
+        Err(e) => Err(StageError::internal(e.to_string())),
+    }
+}
+
+/// Reads parameters written by [`canonical_pair`] back: `A` takes the keys
+/// its JSON Schema names, `P` the rest (its defaults fill keys left out).
+pub fn pair_from<P: DeserializeOwned, A: DeserializeOwned + schemars::JsonSchema>(
+    params: &serde_json::Value,
+) -> StageResult<(P, A)> {
+    let schema = schema_of::<A>();
+    let own = |k: &String| schema["properties"].get(k.as_str()).is_some();
+    let map = params.as_object().cloned().unwrap_or_default();
+    let (adapter, planner): (serde_json::Map<_, _>, serde_json::Map<_, _>) = map.into_iter().partition(|(k, _)| own(k));
+    Ok((
+        params_from(&serde_json::Value::Object(planner))?,
+        params_from(&serde_json::Value::Object(adapter))?,
+    ))
+}
+
 /// JSON Schema of a parameter type. Stage crates derive it from doc
 /// comments that escape unit brackets for rustdoc (`\[kg\]`); descriptions
 /// show them as people write them (`[kg]`).
@@ -210,5 +252,35 @@ mod tests {
         let underactuated = kind("underactuated").expect("registered").params_schema();
         let q2 = &underactuated["properties"]["q2_start_deg"]["description"];
         assert_eq!(q2, "First q2 of the Figure 75 curve [deg].");
+    }
+
+    #[test]
+    fn explicit_defaults_and_omitted_ones_are_one_canonical_value() {
+        let table = |text: &str| -> toml::Table { toml::from_str(text).unwrap() };
+        let cases = [
+            (
+                "movement_costs",
+                "motions = true\nlaw = \"cubic\"\ncheck_step_deg = 0.5\nredundancy = { steps_deg = [30, 5] }",
+                "redundancy = { steps_deg = [30.0, 5.0] }",
+            ),
+            ("configuration_costs", "step_deg = 30\nsafety_margin_mm = 0.5", ""),
+        ];
+        for (name, explicit, omitted) in cases {
+            let k = kind(name).expect("registered");
+            let canonical = k.check_params(&table(explicit)).unwrap();
+            assert_eq!(canonical, k.check_params(&table(omitted)).unwrap(), "{name}");
+            assert!(
+                canonical.get("law").is_some(),
+                "{name}: defaults are filled in: {canonical}"
+            );
+        }
+        let configs = kind("configuration_costs")
+            .unwrap()
+            .check_params(&toml::Table::new())
+            .unwrap();
+        assert!(
+            configs.get("method").is_none(),
+            "only the planner keys it takes: {configs}"
+        );
     }
 }

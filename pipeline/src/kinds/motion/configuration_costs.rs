@@ -26,7 +26,10 @@ use super::compliance_option::ComplianceOption;
 use super::movement_costs::{joints_column, merged_schema, one_line, partition_params, CatalogStage, INPUTS};
 use crate::error::{ErrorKind, StageError, StageResult};
 use crate::kinds::batch;
-use crate::registry::{parse_params, schema_of, InputSpec, Item, ItemOutput, PrepareContext, PreparedStage, StageKind};
+use crate::registry::{
+    canonical_pair, pair_from, parse_params, schema_of, InputSpec, Item, ItemOutput, PrepareContext, PreparedStage,
+    StageKind,
+};
 use arrow::array::{ArrayRef, BooleanArray, Float64Array, Int64Array, RecordBatch, StringArray};
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
@@ -102,12 +105,11 @@ impl StageKind for ConfigurationCosts {
         merged_schema(schema_of::<OwnParams>(), Some(PLANNER_KEYS))
     }
     fn check_params(&self, raw: &toml::Table) -> StageResult<serde_json::Value> {
-        split_params(raw)?;
-        Ok(serde_json::to_value(raw).map_err(|e| e.to_string())?)
+        let (params, own) = split_params(raw)?;
+        canonical_pair(&params, &own, Some(PLANNER_KEYS))
     }
     fn prepare(&self, ctx: &PrepareContext) -> StageResult<Box<dyn PreparedStage>> {
-        let raw: toml::Table = serde_json::from_value(ctx.params.clone()).map_err(|e| e.to_string())?;
-        let (params, own) = split_params(&raw)?;
+        let (params, own): (MotionParams, OwnParams) = pair_from(ctx.params)?;
         Ok(Box::new(Prepared {
             catalog: CatalogStage::prepare(ctx, own.compliance)?,
             params,

@@ -130,12 +130,11 @@ impl StageKind for MovementCosts {
         merged_schema(schema_of::<AdapterParams>(), None)
     }
     fn check_params(&self, raw: &toml::Table) -> crate::error::StageResult<serde_json::Value> {
-        split_params(raw)?;
-        Ok(serde_json::to_value(raw).map_err(|e| e.to_string())?)
+        let (params, adapter) = split_params(raw)?;
+        crate::registry::canonical_pair(&params, &adapter, None)
     }
     fn prepare(&self, ctx: &PrepareContext) -> crate::error::StageResult<Box<dyn PreparedStage>> {
-        let raw: toml::Table = serde_json::from_value(ctx.params.clone()).map_err(|e| e.to_string())?;
-        let (params, adapter) = split_params(&raw)?;
+        let (params, adapter): (MotionParams, AdapterParams) = crate::registry::pair_from(ctx.params)?;
         Ok(Box::new(Prepared {
             catalog: CatalogStage::prepare(ctx, adapter.compliance)?,
             params,
