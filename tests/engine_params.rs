@@ -71,3 +71,44 @@ fn explicit_defaults_are_served_from_the_cache() {
     assert_eq!(count(&changed, "costs", "computed"), 3, "another value recomputes");
     assert_eq!(count(&changed, "configs", "cached"), 3);
 }
+
+#[test]
+fn old_unit_spellings_are_rejected_naming_the_new_name() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = write_pipeline(
+        dir.path(),
+        &format!(
+            r#"[pipeline]
+name = "renamed"
+out_dir = "out"
+
+[sources]
+configurations = {{ path = "{}" }}
+parts = {{ path = "{}", format = "toml" }}
+robot = {{ model = "viper_s650" }}
+
+[[stage]]
+id = "compliance"
+kind = "compliance"
+inputs = {{ robot = "robot", configurations = "configurations" }}
+stiffness_n_m_rad = [12913, 9738, 10240, 1706, 336, 100]
+
+[[stage]]
+id = "costs"
+kind = "movement_costs"
+inputs = {{ parts = "parts", robot = "robot" }}
+compliance = {{ policy = "ignore", stiffness_n_m_rad = [12913, 9738, 10240, 1706, 336, 100] }}
+"#,
+            repo().join("datasets/demo/configurations.csv").display(),
+            repo().join("datasets/catalogs/demo").display()
+        ),
+    );
+    let run = spindle(&["run", p.to_str().unwrap(), "--quiet"]);
+    assert_eq!(code(&run), 1, "the run does not start");
+    let text = stderr(&run);
+    for at in ["stiffness_n_m_rad", "compliance.stiffness_n_m_rad"] {
+        let line = format!("parameter '{at}' was renamed: write 'stiffness_n_m_per_rad' (N m is spelled _n_m)");
+        assert!(text.contains(&line), "{text}");
+    }
+    assert!(!dir.path().join("out").exists(), "nothing was written");
+}

@@ -467,8 +467,8 @@ const UA: &str = "[[stage]]\nid = \"ua\"\nkind = \"underactuated\"\n";
 #[test]
 fn bad_parameters_are_refused_with_one_line_before_running() {
     refused(
-        &format!("{COMPLIANCE}stiffness_n_m_rad = [12913, 0, 10240, 1706, 336, 100]\n"),
-        &["stage 'c'", "stiffness_n_m_rad[1] must be finite and > 0 (got 0)"],
+        &format!("{COMPLIANCE}stiffness_n_m_per_rad = [12913, 0, 10240, 1706, 336, 100]\n"),
+        &["stage 'c'", "stiffness_n_m_per_rad[1] must be finite and > 0 (got 0)"],
     );
     refused(
         &format!("{COMPLIANCE}compliant_joints = [1, 6]\n"),
@@ -485,8 +485,8 @@ fn bad_parameters_are_refused_with_one_line_before_running() {
     );
     refused(&format!("{UA}ptp = {{ t_f_s = [-2] }}\n"), &["ptp: t_f_s[0]"]);
     refused(
-        &format!("{UA}arm = {{ stiffness_n_m_rad = [1e4, 1e4, -2] }}\n"),
-        &["arm: ", "stiffness_n_m_rad[2]"],
+        &format!("{UA}arm = {{ stiffness_n_m_per_rad = [1e4, 1e4, -2] }}\n"),
+        &["arm: ", "stiffness_n_m_per_rad[2]"],
     );
     refused(
         &format!("{UA}arm = {{ masses_kg = [3, 0, 3] }}\n"),
@@ -508,7 +508,7 @@ fn stages_listing_documents_both_kinds_and_their_parameters() {
     let out = spindle(&["stages", "--json"]);
     assert_eq!(code(&out), 0);
     let text = stdout(&out);
-    for needle in ["compliance", "underactuated", "stiffness_n_m_rad", "Movement times T_f"] {
+    for needle in ["compliance", "underactuated", "stiffness_n_m_per_rad", "Movement times T_f"] {
         assert!(text.contains(needle), "{needle} in spindle stages --json");
     }
 }
@@ -569,7 +569,7 @@ outputs = {{ compliance = "compliance_measured" }}
     let k = table(&out.join("stiffness.parquet"));
     let k1 = (0..k.num_rows())
         .find(|&i| ints(&k, "joint")[i] == 1)
-        .map(|i| f(&k, "stiffness_nm_per_rad")[i])
+        .map(|i| f(&k, "stiffness_n_m_per_rad")[i])
         .expect("joint 1 identified");
     let deflection = |file: &str| {
         let c = table(&out.join(file));

@@ -134,7 +134,7 @@ fn table_13_pipeline_end_to_end_then_fully_cached() {
             .unwrap()
             .clone()
     };
-    let (f, inertia, k) = (col("freq_hz"), col("inertia_kg_m2"), col("stiffness_nm_per_rad"));
+    let (f, inertia, k) = (col("freq_hz"), col("inertia_kg_m2"), col("stiffness_n_m_per_rad"));
     let joints = stiffness
         .column_by_name("joint")
         .unwrap()

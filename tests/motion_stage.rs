@@ -545,7 +545,7 @@ fn movement_costs_parameters_schema_comes_from_the_types() {
         "s_per_mm",
         "force_n",
         "equivalent_radius_mm",
-        "stiffness_n_m_rad",
+        "stiffness_n_m_per_rad",
         "compliant_joints",
     ] {
         assert!(defs[key]["description"].is_string(), "{key}: {defs}");

@@ -171,7 +171,11 @@ fn plan(
             ));
             continue;
         };
-        let params = match kind.check_params(&s.params) {
+        let checked = match crate::registry::renamed_param(&s.params) {
+            Some(renamed) => Err(renamed),
+            None => kind.check_params(&s.params),
+        };
+        let params = match checked {
             Ok(p) => p,
             Err(e) => {
                 errors.push(format!("{at}: parameters of kind '{}': {e}", kind.name()));

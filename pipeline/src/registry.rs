@@ -153,6 +153,39 @@ pub fn kind(name: &str) -> Option<&'static dyn StageKind> {
     kinds().into_iter().find(|k| k.name() == name)
 }
 
+/// Parameter names of earlier versions and the names that replaced them
+/// (newton metres are spelled `_n_m`).
+pub const RENAMED_PARAMS: &[(&str, &str)] = &[("stiffness_n_m_rad", "stiffness_n_m_per_rad")];
+
+/// The first key of `raw` (at any depth) under an old name, as an error
+/// naming its path and the new name.
+pub fn renamed_param(raw: &toml::Table) -> Option<StageError> {
+    fn walk(table: &toml::Table, path: &str) -> Option<StageError> {
+        for (key, value) in table {
+            let at = if path.is_empty() {
+                key.clone()
+            } else {
+                format!("{path}.{key}")
+            };
+            if let Some((_, new)) = RENAMED_PARAMS.iter().find(|(old, _)| old == key) {
+                return Some(
+                    StageError::params(format!(
+                        "parameter '{at}' was renamed: write '{new}' (N m is spelled _n_m)"
+                    ))
+                    .field(at),
+                );
+            }
+            if let toml::Value::Table(inner) = value {
+                if let Some(e) = walk(inner, &at) {
+                    return Some(e);
+                }
+            }
+        }
+        None
+    }
+    walk(raw, "")
+}
+
 /// Parses a parameter table into `P` strictly, with a one-line error.
 pub fn parse_params<P: DeserializeOwned>(raw: &toml::Table) -> StageResult<P> {
     toml::Value::Table(raw.clone())
@@ -252,6 +285,20 @@ mod tests {
         let underactuated = kind("underactuated").expect("registered").params_schema();
         let q2 = &underactuated["properties"]["q2_start_deg"]["description"];
         assert_eq!(q2, "First q2 of the Figure 75 curve [deg].");
+    }
+
+    #[test]
+    fn old_unit_spellings_are_rejected_naming_the_new_name() {
+        let raw: toml::Table =
+            toml::from_str("compliance = { policy = \"ignore\", stiffness_n_m_rad = [1.0] }").unwrap();
+        let e = renamed_param(&raw).expect("old name found");
+        assert_eq!(
+            e.message,
+            "parameter 'compliance.stiffness_n_m_rad' was renamed: write 'stiffness_n_m_per_rad' (N m is spelled _n_m)"
+        );
+        assert_eq!(e.field.as_deref(), Some("compliance.stiffness_n_m_rad"));
+        let new: toml::Table = toml::from_str("stiffness_n_m_per_rad = [1.0]").unwrap();
+        assert!(renamed_param(&new).is_none());
     }
 
     #[test]

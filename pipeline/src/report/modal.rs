@@ -277,7 +277,7 @@ fn mac_figure(run: &Run, mac: &TableInfo, rec: &str) -> Result<Option<String>, S
 
 fn stiffness_section(run: &Run, t: &TableInfo) -> Result<Section, String> {
     let df = run.query(&format!(
-        "SELECT recording, joint, mode, freq_hz, zeta, inertia_kg_m2, stiffness_nm_per_rad, compliance_rad_per_nm FROM {} ORDER BY recording, joint",
+        "SELECT recording, joint, mode, freq_hz, zeta, inertia_kg_m2, stiffness_n_m_per_rad, compliance_rad_per_n_m FROM {} ORDER BY recording, joint",
         ident(&t.stem)
     ))?;
     let recordings = strs(&df, "recording")?;
@@ -287,7 +287,7 @@ fn stiffness_section(run: &Run, t: &TableInfo) -> Result<Section, String> {
         .zip(strs(&df, "joint")?)
         .map(|(r, j)| if one { format!("J{j}") } else { format!("{r} J{j}") })
         .collect();
-    let k: Vec<f64> = nums(&df, "stiffness_nm_per_rad")?
+    let k: Vec<f64> = nums(&df, "stiffness_n_m_per_rad")?
         .into_iter()
         .map(|v| v.unwrap_or(f64::NAN))
         .collect();

@@ -135,7 +135,8 @@ pub static TABLES: &[TableDef] = &[
     },
     TableDef {
         name: "stiffness",
-        version: 1,
+        // v2: newton metres spelled `_n_m` (was stiffness_nm_per_rad, compliance_rad_per_nm).
+        version: 2,
         role: Role::Output,
         doc: "one row per recording and joint: k = (2 pi f)^2 I from the mode the joint dominates (thesis 5.2.2, Table 13)",
         columns: &[
@@ -145,8 +146,8 @@ pub static TABLES: &[TableDef] = &[
             col("freq_hz", Float64, "natural frequency of that mode [Hz]"),
             col("zeta", Float64, "its damping ratio"),
             col("inertia_kg_m2", Float64, "inertia seen by the joint in the test configuration [kg m^2]"),
-            col("stiffness_nm_per_rad", Float64, "joint stiffness k [N m/rad]"),
-            col("compliance_rad_per_nm", Float64, "joint compliance 1/k [rad/(N m)]"),
+            col("stiffness_n_m_per_rad", Float64, "joint stiffness k [N m/rad]"),
+            col("compliance_rad_per_n_m", Float64, "joint compliance 1/k [rad/(N m)]"),
         ],
     },
 ];

@@ -51,7 +51,7 @@ impl Default for ComplianceParams {
 #[derive(Debug, Clone, PartialEq, Error)]
 pub enum ComplianceError {
     /// The stiffness list does not have one entry per joint.
-    #[error("stiffness_n_m_rad has {got} entries for a {joints}-joint jacobian")]
+    #[error("stiffness_n_m_per_rad has {got} entries for a {joints}-joint jacobian")]
     StiffnessLength {
         /// Entries given.
         got: usize,
@@ -67,7 +67,7 @@ pub enum ComplianceError {
         joints: usize,
     },
     /// A compliant joint has a non-positive or non-finite stiffness.
-    #[error("stiffness_n_m_rad[{joint}] of compliant joint {joint_1based} must be finite and > 0 (got {value})", joint_1based = joint + 1)]
+    #[error("stiffness_n_m_per_rad[{joint}] of compliant joint {joint_1based} must be finite and > 0 (got {value})", joint_1based = joint + 1)]
     BadStiffness {
         /// 0-based joint index.
         joint: usize,
@@ -208,7 +208,7 @@ pub fn mozzi_axis(
 #[serde(deny_unknown_fields)]
 pub struct JointStiffness {
     /// Stiffness of each joint \[N m/rad\]; only the compliant ones are used.
-    pub stiffness_n_m_rad: Vec<f64>,
+    pub stiffness_n_m_per_rad: Vec<f64>,
 }
 
 /// The small deflection of the end link under a wrench.
@@ -265,9 +265,9 @@ fn compliant_indices(
     stiffness: &JointStiffness,
     joints: usize,
 ) -> Result<Vec<usize>, ComplianceError> {
-    if stiffness.stiffness_n_m_rad.len() != joints {
+    if stiffness.stiffness_n_m_per_rad.len() != joints {
         return Err(ComplianceError::StiffnessLength {
-            got: stiffness.stiffness_n_m_rad.len(),
+            got: stiffness.stiffness_n_m_per_rad.len(),
             joints,
         });
     }
@@ -276,7 +276,7 @@ fn compliant_indices(
         if j == 0 || j > joints {
             return Err(ComplianceError::NoSuchJoint { joint: j, joints });
         }
-        let value = stiffness.stiffness_n_m_rad[j - 1];
+        let value = stiffness.stiffness_n_m_per_rad[j - 1];
         if !(value.is_finite() && value > 0.0) {
             return Err(ComplianceError::BadStiffness { joint: j - 1, value });
         }
@@ -298,7 +298,7 @@ pub fn cartesian_compliance(
     let mut c = nalgebra::Matrix6::zeros();
     for j in joints {
         let col: Vector6<f64> = jacobian.fixed_view::<6, 1>(0, j).into_owned();
-        c += col * col.transpose() / stiffness.stiffness_n_m_rad[j];
+        c += col * col.transpose() / stiffness.stiffness_n_m_per_rad[j];
     }
     Ok(c)
 }
@@ -345,7 +345,7 @@ pub fn deflection(
         .copy_from(&wrench.moment_about(reference_point_m));
     let mut dq = DVector::zeros(jacobian.ncols());
     for j in joints {
-        dq[j] = jacobian.column(j).dot(&w) / stiffness.stiffness_n_m_rad[j];
+        dq[j] = jacobian.column(j).dot(&w) / stiffness.stiffness_n_m_per_rad[j];
     }
     let dx = jacobian * &dq;
     let reference_translation_m = Vector3::new(dx[0], dx[1], dx[2]);
@@ -403,7 +403,7 @@ mod tests {
             ..Default::default()
         };
         let k = JointStiffness {
-            stiffness_n_m_rad: vec![1e4, 2e3, 5e3],
+            stiffness_n_m_per_rad: vec![1e4, 2e3, 5e3],
         };
         let w = Wrench::force_at(Vector3::new(10.0, -20.0, 0.0), p);
         let d = deflection(&j, &p, &k, &w, &params).unwrap();
@@ -432,7 +432,7 @@ mod tests {
     fn eq_47_matches_compliance_matrix_product() {
         let (j, p, _) = planar_rrr([0.1, 0.9, -0.5], [0.5, 0.4, 0.2]);
         let k = JointStiffness {
-            stiffness_n_m_rad: vec![1.3e4, 9.7e3, 1.0e4],
+            stiffness_n_m_per_rad: vec![1.3e4, 9.7e3, 1.0e4],
         };
         let params = ComplianceParams::default();
         let w = Wrench {
@@ -465,7 +465,9 @@ mod tests {
         let (j, p, _) = planar_rrr([0.1, 0.9, -0.5], [0.5, 0.4, 0.2]);
         let w = Wrench::force_at(Vector3::x(), p);
         let params = ComplianceParams::default();
-        let k = |v: Vec<f64>| JointStiffness { stiffness_n_m_rad: v };
+        let k = |v: Vec<f64>| JointStiffness {
+            stiffness_n_m_per_rad: v,
+        };
         assert_eq!(
             deflection(&j, &p, &k(vec![1.0, 0.0, 1.0]), &w, &params),
             Err(ComplianceError::BadStiffness { joint: 1, value: 0.0 })

@@ -127,7 +127,7 @@ fn flat_constants(arm: &PlanarArm) -> Result<(f64, f64), ArmError> {
     if arm.dof() != 3 || arm.links()[2].com_m != 0.0 {
         return Err(ArmError::NotFlat);
     }
-    Ok((arm.links()[2].inertia_cm_kg_m2, arm.stiffness_n_m_rad()[2]))
+    Ok((arm.links()[2].inertia_cm_kg_m2, arm.stiffness_n_m_per_rad()[2]))
 }
 
 /// tau = M q'' + C q' + K_traj q + G (eq. 53 with the stiffness of eq. 68).
@@ -334,7 +334,7 @@ mod tests {
         let t_f = 0.8;
         let sys = ArmOde {
             arm: &arm,
-            spring_n_m_rad: vec![0.0, 0.0, arm.stiffness_n_m_rad()[2]],
+            spring_n_m_per_rad: vec![0.0, 0.0, arm.stiffness_n_m_per_rad()[2]],
             q_rest: vec![0.0; 3],
             damping: nalgebra::DMatrix::zeros(3, 3),
             torque: Box::new(|t: f64, _: &[f64]| {

@@ -45,7 +45,7 @@ pub enum InertialError {
         field: &'static str,
     },
     /// The stiffness list does not match the joints.
-    #[error("stiffness_n_m_rad has {got} entries, robot has {joints} joints")]
+    #[error("stiffness_n_m_per_rad has {got} entries, robot has {joints} joints")]
     StiffnessLength {
         /// Entries given.
         got: usize,
@@ -131,20 +131,20 @@ pub fn mass_matrix(model: &RobotModel, q: &[f64], inertials: &[LinkInertial]) ->
     Ok(m)
 }
 
-/// Natural modes of `model` at `q` with joint stiffness `stiffness_n_m_rad`,
+/// Natural modes of `model` at `q` with joint stiffness `stiffness_n_m_per_rad`,
 /// only `compliant_joints` (1-based) free and the other joints locked; the
 /// mode shapes are over the compliant joints, in their order.
 pub fn predict_modes(
     model: &RobotModel,
     q: &[f64],
     inertials: &[LinkInertial],
-    stiffness_n_m_rad: &[f64],
+    stiffness_n_m_per_rad: &[f64],
     compliant_joints: &[usize],
 ) -> Result<Vec<Mode>, InertialError> {
     let n = model.dof();
-    if stiffness_n_m_rad.len() != n {
+    if stiffness_n_m_per_rad.len() != n {
         return Err(InertialError::StiffnessLength {
-            got: stiffness_n_m_rad.len(),
+            got: stiffness_n_m_per_rad.len(),
             joints: n,
         });
     }
@@ -155,7 +155,7 @@ pub fn predict_modes(
                 reason: "no such joint",
             });
         }
-        let k = stiffness_n_m_rad[j - 1];
+        let k = stiffness_n_m_per_rad[j - 1];
         if !(k.is_finite() && k > 0.0) {
             return Err(InertialError::BadJoint {
                 joint: j,
@@ -168,7 +168,7 @@ pub fn predict_modes(
     let m = DMatrix::from_fn(idx.len(), idx.len(), |r, c| full[(idx[r], idx[c])]);
     let k = DMatrix::from_fn(idx.len(), idx.len(), |r, c| {
         if r == c {
-            stiffness_n_m_rad[idx[r]]
+            stiffness_n_m_per_rad[idx[r]]
         } else {
             0.0
         }

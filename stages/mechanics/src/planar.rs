@@ -90,7 +90,7 @@ pub struct PlanarLink {
 #[derive(Debug, Clone, PartialEq)]
 pub struct PlanarArm {
     links: Vec<PlanarLink>,
-    stiffness_n_m_rad: Vec<f64>,
+    stiffness_n_m_per_rad: Vec<f64>,
     gravity_m_s2: f64,
 }
 
@@ -133,7 +133,7 @@ pub(crate) fn check_vec(field: &'static str, values: &[f64], n: usize) -> Result
 impl PlanarArm {
     /// Builds an arm; masses and lengths must be > 0, centre-of-mass offsets,
     /// centroidal inertias, stiffnesses and gravity >= 0.
-    pub fn new(links: Vec<PlanarLink>, stiffness_n_m_rad: Vec<f64>, gravity_m_s2: f64) -> Result<Self, ArmError> {
+    pub fn new(links: Vec<PlanarLink>, stiffness_n_m_per_rad: Vec<f64>, gravity_m_s2: f64) -> Result<Self, ArmError> {
         if links.is_empty() {
             return Err(ArmError::Length {
                 field: "links",
@@ -147,20 +147,20 @@ impl PlanarArm {
             non_negative(format!("links[{i}].com_m"), l.com_m)?;
             non_negative(format!("links[{i}].inertia_cm_kg_m2"), l.inertia_cm_kg_m2)?;
         }
-        if stiffness_n_m_rad.len() != links.len() {
+        if stiffness_n_m_per_rad.len() != links.len() {
             return Err(ArmError::Length {
-                field: "stiffness_n_m_rad",
-                got: stiffness_n_m_rad.len(),
+                field: "stiffness_n_m_per_rad",
+                got: stiffness_n_m_per_rad.len(),
                 expected: links.len(),
             });
         }
-        for (i, &k) in stiffness_n_m_rad.iter().enumerate() {
-            positive(format!("stiffness_n_m_rad[{i}]"), k)?;
+        for (i, &k) in stiffness_n_m_per_rad.iter().enumerate() {
+            positive(format!("stiffness_n_m_per_rad[{i}]"), k)?;
         }
         non_negative("gravity_m_s2".into(), gravity_m_s2)?;
         Ok(Self {
             links,
-            stiffness_n_m_rad,
+            stiffness_n_m_per_rad,
             gravity_m_s2,
         })
     }
@@ -176,8 +176,8 @@ impl PlanarArm {
     }
 
     /// Joint stiffnesses \[N m/rad\].
-    pub fn stiffness_n_m_rad(&self) -> &[f64] {
-        &self.stiffness_n_m_rad
+    pub fn stiffness_n_m_per_rad(&self) -> &[f64] {
+        &self.stiffness_n_m_per_rad
     }
 
     /// Gravity \[m/s^2\] along -y.
@@ -278,7 +278,7 @@ impl PlanarArm {
 
     /// Joint stiffness matrix diag(k) for vibration analysis (eq. 69).
     pub fn stiffness_matrix(&self) -> DMatrix<f64> {
-        DMatrix::from_diagonal(&DVector::from_column_slice(&self.stiffness_n_m_rad))
+        DMatrix::from_diagonal(&DVector::from_column_slice(&self.stiffness_n_m_per_rad))
     }
 
     /// Kinetic energy 1/2 q'^T M q' \[J\].
@@ -309,7 +309,7 @@ pub struct ArmParams {
     pub lengths_m: [f64; 3],
     /// Joint stiffnesses k_1, k_2, k_3 \[N m/rad\] (Table 17), each > 0
     /// (k_3: the passive spring).
-    pub stiffness_n_m_rad: [f64; 3],
+    pub stiffness_n_m_per_rad: [f64; 3],
     /// Gravity \[m/s^2\] along -y in the arm's plane; 0 for a horizontal arm.
     pub gravity_m_s2: f64,
 }
@@ -319,7 +319,7 @@ impl Default for ArmParams {
         Self {
             masses_kg: [3.0, 2.0, 3.0],
             lengths_m: [0.5, 0.5, 0.4],
-            stiffness_n_m_rad: [1e4, 1e4, 2.0],
+            stiffness_n_m_per_rad: [1e4, 1e4, 2.0],
             gravity_m_s2: 9.81,
         }
     }
@@ -339,7 +339,7 @@ impl ArmParams {
         };
         PlanarArm::new(
             vec![rod(m1, a1, a1 / 2.0), rod(m2, a2, a2 / 2.0), rod(m3, a3, 0.0)],
-            self.stiffness_n_m_rad.to_vec(),
+            self.stiffness_n_m_per_rad.to_vec(),
             self.gravity_m_s2,
         )
     }
@@ -371,7 +371,7 @@ impl ArmParams {
                     inertia_cm_kg_m2: i2p_joint - m2p * l2p * l2p,
                 },
             ],
-            self.stiffness_n_m_rad[..2].to_vec(),
+            self.stiffness_n_m_per_rad[..2].to_vec(),
             self.gravity_m_s2,
         )
     }
@@ -536,12 +536,12 @@ mod tests {
             "links[1].mass_kg must be finite and > 0 (got 0)"
         );
         let mut p = ArmParams::default();
-        p.stiffness_n_m_rad[2] = -2.0;
+        p.stiffness_n_m_per_rad[2] = -2.0;
         assert!(p
             .underactuated()
             .unwrap_err()
             .to_string()
-            .contains("stiffness_n_m_rad[2]"));
+            .contains("stiffness_n_m_per_rad[2]"));
         let mut p = ArmParams::default();
         p.lengths_m[0] = f64::NAN;
         assert!(p

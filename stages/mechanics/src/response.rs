@@ -239,7 +239,7 @@ pub(crate) type TorqueFn<'a> = Box<dyn Fn(f64, &[f64]) -> DVector<f64> + 'a>;
 /// M q'' + C q' + D q' + k (q - q_rest) + G(q) = torque(t, q).
 pub(crate) struct ArmOde<'a> {
     pub(crate) arm: &'a PlanarArm,
-    pub(crate) spring_n_m_rad: Vec<f64>,
+    pub(crate) spring_n_m_per_rad: Vec<f64>,
     pub(crate) q_rest: Vec<f64>,
     pub(crate) damping: DMatrix<f64>,
     pub(crate) torque: TorqueFn<'a>,
@@ -250,7 +250,7 @@ impl System<f64, OdeState> for ArmOde<'_> {
         let n = self.arm.dof();
         let q: Vec<f64> = (0..n).map(|i| y[i]).collect();
         let qd = DVector::from_fn(n, |i, _| y[n + i]);
-        let spring = DVector::from_fn(n, |i, _| self.spring_n_m_rad[i] * (q[i] - self.q_rest[i]));
+        let spring = DVector::from_fn(n, |i, _| self.spring_n_m_per_rad[i] * (q[i] - self.q_rest[i]));
         let rhs = (self.torque)(t, &q)
             - self.arm.coriolis(&q, qd.as_slice()) * &qd
             - &self.damping * &qd
@@ -341,7 +341,7 @@ pub fn nonlinear_response(
     let force = force_vector(p);
     let make = || ArmOde {
         arm,
-        spring_n_m_rad: arm.stiffness_n_m_rad().to_vec(),
+        spring_n_m_per_rad: arm.stiffness_n_m_per_rad().to_vec(),
         q_rest: q0.to_vec(),
         damping: model.damping.clone(),
         torque: Box::new(|t: f64, q: &[f64]| {
@@ -523,12 +523,12 @@ mod tests {
         let energy = |y: &OdeState| {
             let q = [y[0], y[1], y[2]];
             let qd = [y[3], y[4], y[5]];
-            let springs: f64 = (0..3).map(|i| 0.5 * arm.stiffness_n_m_rad()[i] * q[i] * q[i]).sum();
+            let springs: f64 = (0..3).map(|i| 0.5 * arm.stiffness_n_m_per_rad()[i] * q[i] * q[i]).sum();
             arm.kinetic_energy_j(&q, &qd) + arm.gravity_energy_j(&q) + springs
         };
         let sys = ArmOde {
             arm: &arm,
-            spring_n_m_rad: arm.stiffness_n_m_rad().to_vec(),
+            spring_n_m_per_rad: arm.stiffness_n_m_per_rad().to_vec(),
             q_rest,
             damping: DMatrix::zeros(3, 3),
             torque: Box::new(|_, _| DVector::zeros(3)),
@@ -563,7 +563,7 @@ mod tests {
         let arm2 = PlanarArm::new(links, vec![1.0, 1.0], 9.81).unwrap();
         let sys = ArmOde {
             arm: &arm2,
-            spring_n_m_rad: vec![1.0, 1.0],
+            spring_n_m_per_rad: vec![1.0, 1.0],
             q_rest: vec![0.0, 0.0],
             damping: DMatrix::zeros(2, 2),
             torque: Box::new(|_, _| DVector::zeros(2)),

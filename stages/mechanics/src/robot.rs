@@ -19,7 +19,7 @@ use crate::TaskId;
 /// compliant is an error.
 pub fn viper_s650_table_13_stiffness() -> JointStiffness {
     JointStiffness {
-        stiffness_n_m_rad: vec![12913.0, 9738.0, 10240.0, 1706.0, 336.0, f64::INFINITY],
+        stiffness_n_m_per_rad: vec![12913.0, 9738.0, 10240.0, 1706.0, 336.0, f64::INFINITY],
     }
 }
 
@@ -136,15 +136,15 @@ pub struct ComplianceStageParams {
     /// Joint stiffness \[N m/rad\], one per joint; `None` takes the Viper
     /// s650's Table 13 values (or the `joint_stiffness` stage's output, which
     /// the pipeline passes in instead).
-    pub stiffness_n_m_rad: Option<Vec<f64>>,
+    pub stiffness_n_m_per_rad: Option<Vec<f64>>,
 }
 
 impl ComplianceStageParams {
     /// The stiffness to use.
     pub fn stiffness(&self) -> JointStiffness {
-        match &self.stiffness_n_m_rad {
+        match &self.stiffness_n_m_per_rad {
             Some(k) => JointStiffness {
-                stiffness_n_m_rad: k.clone(),
+                stiffness_n_m_per_rad: k.clone(),
             },
             None => viper_s650_table_13_stiffness(),
         }
@@ -588,7 +588,7 @@ mod tests {
             .map(|j| {
                 let (o, a) = joint_axis(&m, &q, j);
                 let r = (p_contact - o).cross(&a).norm();
-                25.0 * r * r / viper_s650_table_13_stiffness().stiffness_n_m_rad[j]
+                25.0 * r * r / viper_s650_table_13_stiffness().stiffness_n_m_per_rad[j]
             })
             .sum();
         assert!(

@@ -106,7 +106,7 @@ pub fn natural_frequency_curve(arm: &ArmParams, q2_rad: &[f64]) -> Result<Vec<Na
 /// The passive-mode estimate sqrt(k3 / I3) of eq. 62 \[Hz\].
 pub fn passive_mode_estimate_hz(arm: &ArmParams) -> Result<f64, ArmError> {
     let ua = arm.underactuated()?;
-    Ok((ua.stiffness_n_m_rad()[2] / ua.links()[2].inertia_cm_kg_m2).sqrt() / std::f64::consts::TAU)
+    Ok((ua.stiffness_n_m_per_rad()[2] / ua.links()[2].inertia_cm_kg_m2).sqrt() / std::f64::consts::TAU)
 }
 
 /// Runs the whole stage.
@@ -226,8 +226,8 @@ mod tests {
         };
         assert!(run(&p).unwrap_err().to_string().contains("q2_points"));
         p.q2_points = 5;
-        p.arm.stiffness_n_m_rad[0] = 0.0;
-        assert!(run(&p).unwrap_err().to_string().contains("stiffness_n_m_rad[0]"));
+        p.arm.stiffness_n_m_per_rad[0] = 0.0;
+        assert!(run(&p).unwrap_err().to_string().contains("stiffness_n_m_per_rad[0]"));
         let parsed: Result<UnderactuatedParams, _> = serde_json::from_str(r#"{"sweep": {"pointz": 3}}"#);
         assert!(parsed.is_err());
     }

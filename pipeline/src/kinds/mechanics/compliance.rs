@@ -11,7 +11,7 @@
 //! number) is recorded in the error table with its row; the part's other
 //! rows are still computed.
 //!
-//! The joint stiffness is the `stiffness_n_m_rad` parameter (default: the
+//! The joint stiffness is the `stiffness_n_m_per_rad` parameter (default: the
 //! Viper s650's Table 13), with the joints of a wired `stiffness` table (the
 //! `joint_stiffness` stage, thesis 5.2.2) taking their measured values.
 
@@ -43,7 +43,7 @@ pub struct Compliance;
 #[serde(deny_unknown_fields, default)]
 pub struct Params {
     /// Joint stiffness [N m/rad], one finite value > 0 per robot joint (only the compliant joints' values matter); empty = the Viper s650's Table 13 values (12913, 9738, 10240, 1706, 336 N m/rad, joint 6 rigid).
-    pub stiffness_n_m_rad: Option<Vec<f64>>,
+    pub stiffness_n_m_per_rad: Option<Vec<f64>>,
     /// Compliant joints, 1-based (thesis: joints 1-3, the wrist rigid).
     pub compliant_joints: Vec<usize>,
     /// Length [m] scaling the Jacobian's linear rows for its condition number and setting the scale of the pure-translation test.
@@ -58,7 +58,7 @@ impl Default for Params {
     fn default() -> Self {
         let d = ComplianceStageParams::default();
         Self {
-            stiffness_n_m_rad: d.stiffness_n_m_rad,
+            stiffness_n_m_per_rad: d.stiffness_n_m_per_rad,
             compliant_joints: d.compliance.compliant_joints,
             characteristic_length_m: d.compliance.characteristic_length_m,
             max_condition: d.compliance.max_condition,
@@ -76,18 +76,18 @@ impl Params {
                 max_condition: self.max_condition,
                 min_rotation_ratio: self.min_rotation_ratio,
             },
-            stiffness_n_m_rad: self.stiffness_n_m_rad.clone(),
+            stiffness_n_m_per_rad: self.stiffness_n_m_per_rad.clone(),
         }
     }
 
     /// Every check that does not need the robot; the first problem as one line.
     fn check(&self) -> Result<(), String> {
-        if let Some(k) = &self.stiffness_n_m_rad {
+        if let Some(k) = &self.stiffness_n_m_per_rad {
             if k.is_empty() {
-                return Err("stiffness_n_m_rad: give one value per joint, or leave it out for Table 13".into());
+                return Err("stiffness_n_m_per_rad: give one value per joint, or leave it out for Table 13".into());
             }
             if let Some((i, v)) = k.iter().enumerate().find(|(_, v)| !(v.is_finite() && **v > 0.0)) {
-                return Err(format!("stiffness_n_m_rad[{i}] must be finite and > 0 (got {v})"));
+                return Err(format!("stiffness_n_m_per_rad[{i}] must be finite and > 0 (got {v})"));
             }
         }
         if self.compliant_joints.is_empty() {
@@ -103,12 +103,12 @@ impl Params {
             }
         }
         let k = self.stage_params().stiffness();
-        self.check_against(&k, k.stiffness_n_m_rad.len())
+        self.check_against(&k, k.stiffness_n_m_per_rad.len())
     }
 
     /// Checks the stiffness and compliant joints against a `joints`-joint arm.
     fn check_against(&self, k: &JointStiffness, joints: usize) -> Result<(), String> {
-        let hint = if self.stiffness_n_m_rad.is_none() {
+        let hint = if self.stiffness_n_m_per_rad.is_none() {
             " (the default is the Viper s650's Table 13)"
         } else {
             ""
@@ -138,7 +138,7 @@ static INPUTS: &[InputSpec] = &[
         name: "stiffness",
         data: DataKind::Table("stiffness"),
         optional: true,
-        doc: "measured joint stiffness (the joint_stiffness stage); overrides stiffness_n_m_rad for the joints it has",
+        doc: "measured joint stiffness (the joint_stiffness stage); overrides stiffness_n_m_per_rad for the joints it has",
         shard: crate::registry::Sharding::Whole,
     },
     InputSpec {
@@ -194,7 +194,7 @@ impl StageKind for Compliance {
         for (part, rows) in group_rows(&table.batch, "part", "task")? {
             let rows_batch = take_rows(&table.batch, &rows)?;
             let k_bytes: Vec<u8> = stiffness
-                .stiffness_n_m_rad
+                .stiffness_n_m_per_rad
                 .iter()
                 .flat_map(|k| k.to_le_bytes())
                 .collect();
@@ -243,12 +243,12 @@ pub(crate) fn measured_stiffness(
     let (recording, joint, k) = (
         str_col(b, "recording")?,
         crate::data::i64_col(b, "joint")?,
-        f64_col(b, "stiffness_nm_per_rad")?,
+        f64_col(b, "stiffness_n_m_per_rad")?,
     );
-    if stiffness.stiffness_n_m_rad.len() != dof {
+    if stiffness.stiffness_n_m_per_rad.len() != dof {
         return Err(format!(
-            "stiffness_n_m_rad has {} entries for a {dof}-joint robot; give one per joint (joints the stiffness table leaves out keep them)",
-            stiffness.stiffness_n_m_rad.len()
+            "stiffness_n_m_per_rad has {} entries for a {dof}-joint robot; give one per joint (joints the stiffness table leaves out keep them)",
+            stiffness.stiffness_n_m_per_rad.len()
         ));
     }
     let mut seen: BTreeMap<i64, &str> = BTreeMap::new();
@@ -270,12 +270,12 @@ pub(crate) fn measured_stiffness(
         let v = k.value(i);
         if !(v.is_finite() && v > 0.0) {
             return Err(format!(
-                "{}: row {}: stiffness_nm_per_rad is {v}, expected finite and > 0",
+                "{}: row {}: stiffness_n_m_per_rad is {v}, expected finite and > 0",
                 table.origin,
                 i + 1
             ));
         }
-        stiffness.stiffness_n_m_rad[j as usize - 1] = v;
+        stiffness.stiffness_n_m_per_rad[j as usize - 1] = v;
     }
     Ok(())
 }

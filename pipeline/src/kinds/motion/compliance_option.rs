@@ -51,7 +51,7 @@ pub struct ComplianceOption {
     /// Equivalent radius R_eq [mm] going with force_n (eq. 7).
     pub equivalent_radius_mm: Option<f64>,
     /// Joint stiffness [N m/rad], one per joint; empty = the Viper s650's Table 13 values; a wired `stiffness` table overrides the joints it has.
-    pub stiffness_n_m_rad: Option<Vec<f64>>,
+    pub stiffness_n_m_per_rad: Option<Vec<f64>>,
     /// Compliant joints, 1-based (default: 1, 2, 3 as in thesis 5.3.2).
     #[serde(default = "default_compliant_joints")]
     pub compliant_joints: Vec<usize>,
@@ -96,14 +96,14 @@ impl ComplianceOption {
             (None, None) => {}
             _ => return Err("compliance: give both force_n and equivalent_radius_mm, or neither".into()),
         }
-        if let Some(k) = &self.stiffness_n_m_rad {
+        if let Some(k) = &self.stiffness_n_m_per_rad {
             if k.is_empty() {
                 return Err(
-                    "compliance.stiffness_n_m_rad: give one value per joint, or leave it out for Table 13".into(),
+                    "compliance.stiffness_n_m_per_rad: give one value per joint, or leave it out for Table 13".into(),
                 );
             }
             for (i, v) in k.iter().enumerate() {
-                positive(&format!("stiffness_n_m_rad[{i}]"), *v)?;
+                positive(&format!("stiffness_n_m_per_rad[{i}]"), *v)?;
             }
         }
         if self.compliant_joints.is_empty() {
@@ -137,19 +137,19 @@ impl ComplianceOption {
     pub fn stiffness(&self) -> JointStiffness {
         ComplianceStageParams {
             compliance: self.params(),
-            stiffness_n_m_rad: self.stiffness_n_m_rad.clone(),
+            stiffness_n_m_per_rad: self.stiffness_n_m_per_rad.clone(),
         }
         .stiffness()
     }
 
     /// Checks a stiffness against a `dof`-joint robot and the compliant joints.
     pub fn check_stiffness(&self, k: &JointStiffness, dof: usize) -> Result<(), String> {
-        if k.stiffness_n_m_rad.len() != dof {
+        if k.stiffness_n_m_per_rad.len() != dof {
             return Err(format!(
                 "compliance: {} joint stiffness values for a {dof}-joint robot{}",
-                k.stiffness_n_m_rad.len(),
-                if self.stiffness_n_m_rad.is_none() {
-                    " (the default is the Viper s650's Table 13); give stiffness_n_m_rad"
+                k.stiffness_n_m_per_rad.len(),
+                if self.stiffness_n_m_per_rad.is_none() {
+                    " (the default is the Viper s650's Table 13); give stiffness_n_m_per_rad"
                 } else {
                     ""
                 }

@@ -60,7 +60,7 @@ struct OwnParams {
     /// Step of the full-turn tool-angle grid [deg], in (0, 360]: each grid angle times each IK branch collision-free at the task is one configuration.
     #[serde(default = "default_step_deg")]
     step_deg: f64,
-    /// Compliance-aware configurations, as in movement_costs: { policy = "ignore" | "limit" | "weigh", max_normal_mm, s_per_mm, force_n, equivalent_radius_mm, stiffness_n_m_rad, compliant_joints }.
+    /// Compliance-aware configurations, as in movement_costs: { policy = "ignore" | "limit" | "weigh", max_normal_mm, s_per_mm, force_n, equivalent_radius_mm, stiffness_n_m_per_rad, compliant_joints }.
     compliance: Option<ComplianceOption>,
 }
 

@@ -84,7 +84,7 @@ struct AdapterParams {
     /// Write each pair's best motion as ROS 2 JointState MCAP (motions/<part>.mcap).
     #[serde(default = "write_motions")]
     motions: bool,
-    /// Compliance-aware tool angles (beyond the thesis): { policy = "ignore" | "limit" | "weigh", max_normal_mm, s_per_mm, force_n, equivalent_radius_mm, stiffness_n_m_rad, compliant_joints }.
+    /// Compliance-aware tool angles (beyond the thesis): { policy = "ignore" | "limit" | "weigh", max_normal_mm, s_per_mm, force_n, equivalent_radius_mm, stiffness_n_m_per_rad, compliant_joints }.
     compliance: Option<ComplianceOption>,
 }
 
@@ -229,7 +229,7 @@ impl CatalogStage {
                     if let Some(c) = &compliance {
                         let k: Vec<u8> = c
                             .stiffness
-                            .stiffness_n_m_rad
+                            .stiffness_n_m_per_rad
                             .iter()
                             .flat_map(|k| k.to_le_bytes())
                             .collect();
