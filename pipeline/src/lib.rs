@@ -13,6 +13,7 @@ pub mod data;
 pub mod describe;
 pub mod error;
 pub mod exec;
+pub mod io;
 pub mod kinds;
 pub mod mcapio;
 pub mod plan;

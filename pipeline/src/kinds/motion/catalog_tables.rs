@@ -6,9 +6,9 @@
 //! `movement_costs` (copy any STL meshes next to the tables, where their
 //! paths now resolve).
 
-use super::catalog::{self, TABLES};
 use crate::data::{input, Fingerprint};
 use crate::error::{StageError, StageResult};
+use crate::io::catalog::{self, TABLES};
 use crate::registry::{DataKind, InputSpec, Item, ItemOutput, PrepareContext, PreparedStage, StageKind};
 
 /// The `catalog_tables` kind.

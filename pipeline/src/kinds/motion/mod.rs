@@ -1,6 +1,5 @@
 //! Kinds of the motion family (`spindle-motion`).
 
-pub(crate) mod catalog;
 mod catalog_tables;
 mod compliance_option;
 mod configuration_costs;

@@ -20,7 +20,7 @@
 //! The catalog, robot and compliance inputs are loaded by [`CatalogStage`],
 //! which `configuration_costs` shares.
 
-use super::catalog;
+use crate::io::catalog;
 use super::compliance_option::{ComplianceOption, CompliancePenalty};
 use crate::data::{input, Fingerprint};
 use crate::kinds::batch;

@@ -80,7 +80,7 @@
 
 use crate::data::{f64_col, group_rows, i64_col, str_col, take_rows, Fingerprint, InputData, TableInput};
 use crate::kinds::batch;
-use crate::kinds::motion::catalog;
+use crate::io::catalog;
 use crate::registry::{
     check_params_as, params_from, schema_of, DataKind, InputSpec, Item, ItemOutput, PrepareContext, PreparedStage,
     StageKind,
