@@ -127,19 +127,48 @@ fn default_normal() -> [f64; 3] {
     [0.0, 0.0, -1.0]
 }
 
-/// Parameters of the `compliance` stage.
-#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+/// Parameters of the `compliance` stage: the joint stiffness and the
+/// compliance computation's thresholds.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(deny_unknown_fields, default)]
 pub struct ComplianceStageParams {
-    /// Compliant joints and numerical thresholds.
-    pub compliance: ComplianceParams,
-    /// Joint stiffness \[N m/rad\], one per joint; `None` takes the Viper
-    /// s650's Table 13 values (or the `joint_stiffness` stage's output, which
-    /// the pipeline passes in instead).
+    /// Joint stiffness \[N m/rad\], one finite value > 0 per robot joint (only the compliant joints' values matter); empty = the Viper s650's Table 13 values (12913, 9738, 10240, 1706, 336 N m/rad, joint 6 rigid).
     pub stiffness_n_m_per_rad: Option<Vec<f64>>,
+    /// Compliant joints, 1-based (thesis: joints 1-3, the wrist rigid).
+    pub compliant_joints: Vec<usize>,
+    /// Length \[m\] scaling the Jacobian's linear rows for its condition number and setting the scale of the pure-translation test.
+    pub characteristic_length_m: f64,
+    /// Configurations whose scaled-Jacobian condition number exceeds this are singular: recorded as row errors, no axis reported.
+    pub max_condition: f64,
+    /// The rotation counts as zero (a pure translation) when |dtheta| times characteristic_length_m is below this fraction of the translation.
+    pub min_rotation_ratio: f64,
+}
+
+impl Default for ComplianceStageParams {
+    fn default() -> Self {
+        let c = ComplianceParams::default();
+        Self {
+            stiffness_n_m_per_rad: None,
+            compliant_joints: c.compliant_joints,
+            characteristic_length_m: c.characteristic_length_m,
+            max_condition: c.max_condition,
+            min_rotation_ratio: c.min_rotation_ratio,
+        }
+    }
 }
 
 impl ComplianceStageParams {
+    /// The compliant joints and numerical thresholds.
+    pub fn compliance(&self) -> ComplianceParams {
+        ComplianceParams {
+            compliant_joints: self.compliant_joints.clone(),
+            characteristic_length_m: self.characteristic_length_m,
+            max_condition: self.max_condition,
+            min_rotation_ratio: self.min_rotation_ratio,
+        }
+    }
+
     /// The stiffness to use.
     pub fn stiffness(&self) -> JointStiffness {
         match &self.stiffness_n_m_per_rad {
@@ -158,10 +187,10 @@ pub fn run_compliance(
     tasks: &[ComplianceTask],
     params: &ComplianceStageParams,
 ) -> Vec<Result<ComplianceRow, RobotComplianceError>> {
-    let stiffness = params.stiffness();
+    let (stiffness, compliance) = (params.stiffness(), params.compliance());
     tasks
         .iter()
-        .map(|t| task_compliance(model, t, &stiffness, &params.compliance))
+        .map(|t| task_compliance(model, t, &stiffness, &compliance))
         .collect()
 }
 

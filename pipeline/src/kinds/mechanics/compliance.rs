@@ -25,8 +25,6 @@ use crate::registry::{
 use crate::robots::{load_input, LoadedRobot};
 use arrow::array::{Array, ArrayRef, Float64Array, Int64Array, RecordBatch, StringArray};
 use nalgebra::{Matrix6xX, Vector3};
-use schemars::JsonSchema;
-use serde::{Deserialize, Serialize};
 use spindle_geometry::fk;
 use spindle_mechanics::compliance::cartesian_compliance;
 use spindle_mechanics::robot::{task_compliance, ComplianceStageParams, ComplianceTask};
@@ -38,85 +36,42 @@ use std::sync::Arc;
 /// The `compliance` kind.
 pub struct Compliance;
 
-/// Parameters: the joint stiffness and the compliance computation's thresholds.
-#[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
-#[serde(deny_unknown_fields, default)]
-pub struct Params {
-    /// Joint stiffness [N m/rad], one finite value > 0 per robot joint (only the compliant joints' values matter); empty = the Viper s650's Table 13 values (12913, 9738, 10240, 1706, 336 N m/rad, joint 6 rigid).
-    pub stiffness_n_m_per_rad: Option<Vec<f64>>,
-    /// Compliant joints, 1-based (thesis: joints 1-3, the wrist rigid).
-    pub compliant_joints: Vec<usize>,
-    /// Length [m] scaling the Jacobian's linear rows for its condition number and setting the scale of the pure-translation test.
-    pub characteristic_length_m: f64,
-    /// Configurations whose scaled-Jacobian condition number exceeds this are singular: recorded as row errors, no axis reported.
-    pub max_condition: f64,
-    /// The rotation counts as zero (a pure translation) when |dtheta| times characteristic_length_m is below this fraction of the translation.
-    pub min_rotation_ratio: f64,
+/// Every parameter check that does not need the robot; the first problem as one line.
+fn check(p: &ComplianceStageParams) -> Result<(), String> {
+    if let Some(k) = &p.stiffness_n_m_per_rad {
+        if k.is_empty() {
+            return Err("stiffness_n_m_per_rad: give one value per joint, or leave it out for Table 13".into());
+        }
+        if let Some((i, v)) = k.iter().enumerate().find(|(_, v)| !(v.is_finite() && **v > 0.0)) {
+            return Err(format!("stiffness_n_m_per_rad[{i}] must be finite and > 0 (got {v})"));
+        }
+    }
+    if p.compliant_joints.is_empty() {
+        return Err("compliant_joints: name at least one joint (1-based)".into());
+    }
+    for (field, v) in [
+        ("characteristic_length_m", p.characteristic_length_m),
+        ("max_condition", p.max_condition),
+        ("min_rotation_ratio", p.min_rotation_ratio),
+    ] {
+        if !(v.is_finite() && v > 0.0) {
+            return Err(format!("{field} must be finite and > 0 (got {v})"));
+        }
+    }
+    let k = p.stiffness();
+    check_against(p, &k, k.stiffness_n_m_per_rad.len())
 }
 
-impl Default for Params {
-    fn default() -> Self {
-        let d = ComplianceStageParams::default();
-        Self {
-            stiffness_n_m_per_rad: d.stiffness_n_m_per_rad,
-            compliant_joints: d.compliance.compliant_joints,
-            characteristic_length_m: d.compliance.characteristic_length_m,
-            max_condition: d.compliance.max_condition,
-            min_rotation_ratio: d.compliance.min_rotation_ratio,
-        }
-    }
-}
-
-impl Params {
-    fn stage_params(&self) -> ComplianceStageParams {
-        ComplianceStageParams {
-            compliance: ComplianceParams {
-                compliant_joints: self.compliant_joints.clone(),
-                characteristic_length_m: self.characteristic_length_m,
-                max_condition: self.max_condition,
-                min_rotation_ratio: self.min_rotation_ratio,
-            },
-            stiffness_n_m_per_rad: self.stiffness_n_m_per_rad.clone(),
-        }
-    }
-
-    /// Every check that does not need the robot; the first problem as one line.
-    fn check(&self) -> Result<(), String> {
-        if let Some(k) = &self.stiffness_n_m_per_rad {
-            if k.is_empty() {
-                return Err("stiffness_n_m_per_rad: give one value per joint, or leave it out for Table 13".into());
-            }
-            if let Some((i, v)) = k.iter().enumerate().find(|(_, v)| !(v.is_finite() && **v > 0.0)) {
-                return Err(format!("stiffness_n_m_per_rad[{i}] must be finite and > 0 (got {v})"));
-            }
-        }
-        if self.compliant_joints.is_empty() {
-            return Err("compliant_joints: name at least one joint (1-based)".into());
-        }
-        for (field, v) in [
-            ("characteristic_length_m", self.characteristic_length_m),
-            ("max_condition", self.max_condition),
-            ("min_rotation_ratio", self.min_rotation_ratio),
-        ] {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(format!("{field} must be finite and > 0 (got {v})"));
-            }
-        }
-        let k = self.stage_params().stiffness();
-        self.check_against(&k, k.stiffness_n_m_per_rad.len())
-    }
-
-    /// Checks the stiffness and compliant joints against a `joints`-joint arm.
-    fn check_against(&self, k: &JointStiffness, joints: usize) -> Result<(), String> {
-        let hint = if self.stiffness_n_m_per_rad.is_none() {
-            " (the default is the Viper s650's Table 13)"
-        } else {
-            ""
-        };
-        cartesian_compliance(&Matrix6xX::zeros(joints), k, &self.stage_params().compliance)
-            .map(|_| ())
-            .map_err(|e| format!("{e}{hint}"))
-    }
+/// Checks the stiffness and compliant joints against a `joints`-joint arm.
+fn check_against(p: &ComplianceStageParams, k: &JointStiffness, joints: usize) -> Result<(), String> {
+    let hint = if p.stiffness_n_m_per_rad.is_none() {
+        " (the default is the Viper s650's Table 13)"
+    } else {
+        ""
+    };
+    cartesian_compliance(&Matrix6xX::zeros(joints), k, &p.compliance())
+        .map(|_| ())
+        .map_err(|e| format!("{e}{hint}"))
 }
 
 static INPUTS: &[InputSpec] = &[
@@ -164,26 +119,24 @@ impl StageKind for Compliance {
         &["compliance"]
     }
     fn params_schema(&self) -> serde_json::Value {
-        schema_of::<Params>()
+        schema_of::<ComplianceStageParams>()
     }
     fn check_params(&self, raw: &toml::Table) -> StageResult<serde_json::Value> {
-        let p: Params = parse_params(raw)?;
-        p.check()?;
+        let p: ComplianceStageParams = parse_params(raw)?;
+        check(&p)?;
         serde_json::to_value(&p).map_err(|e| StageError::internal(e.to_string()))
     }
     fn prepare(&self, ctx: &PrepareContext) -> StageResult<Box<dyn PreparedStage>> {
-        let p: Params = params_from(ctx.params)?;
+        let p: ComplianceStageParams = params_from(ctx.params)?;
         let LoadedRobot {
             model,
             fingerprint: robot_hash,
         } = load_input(input(ctx.inputs, "robot")?, "robot")?;
-        let stage = p.stage_params();
-        let mut stiffness = stage.stiffness();
+        let mut stiffness = p.stiffness();
         if let Some(t) = ctx.inputs.get("stiffness") {
             measured_stiffness(t.table("stiffness")?, model.dof(), &mut stiffness)?;
         }
-        p.check_against(&stiffness, model.dof())
-            .map_err(|e| format!("robot {}: {e}", model.name()))?;
+        check_against(&p, &stiffness, model.dof()).map_err(|e| format!("robot {}: {e}", model.name()))?;
         let table = input(ctx.inputs, "configurations")?.table("configurations")?;
         let forces = match ctx.inputs.get("forces") {
             Some(f) => Some(TaskForces::new(f.table("forces")?)?),
@@ -226,7 +179,7 @@ impl StageKind for Compliance {
             parts,
             model,
             stiffness,
-            params: stage.compliance,
+            params: p.compliance(),
             origin: table.origin.clone(),
         }))
     }

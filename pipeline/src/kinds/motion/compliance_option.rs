@@ -136,8 +136,8 @@ impl ComplianceOption {
     /// The joint stiffness before any measured override.
     pub fn stiffness(&self) -> JointStiffness {
         ComplianceStageParams {
-            compliance: self.params(),
             stiffness_n_m_per_rad: self.stiffness_n_m_per_rad.clone(),
+            ..ComplianceStageParams::default()
         }
         .stiffness()
     }
