@@ -4,3 +4,4 @@
 //! the stage and encode.
 
 pub(crate) mod catalog;
+pub(crate) mod mechanics;

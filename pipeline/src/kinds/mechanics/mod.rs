@@ -4,8 +4,6 @@ mod compliance;
 mod deburr_forces;
 mod underactuated;
 
-pub(crate) use compliance::{measured_stiffness, TaskForces};
-
 use crate::registry::StageKind;
 
 /// The mechanics kinds.

@@ -20,11 +20,11 @@
 //! The catalog, robot and compliance inputs are loaded by [`CatalogStage`],
 //! which `configuration_costs` shares.
 
-use crate::io::catalog;
 use super::compliance_option::{ComplianceOption, CompliancePenalty};
 use crate::data::{input, Fingerprint};
+use crate::io::catalog;
+use crate::io::mechanics::{measured_stiffness, TaskForces};
 use crate::kinds::batch;
-use crate::kinds::mechanics::{measured_stiffness, TaskForces};
 use crate::mcapio::{self, JointState};
 use crate::registry::{
     parse_params, schema_of, DataKind, InputSpec, Item, ItemOutput, PrepareContext, PreparedStage, StageKind,

@@ -29,8 +29,8 @@
 //! contact point, and its id) and the tool path on `/scene/tool_path` (a
 //! line strip), each a `foxglove.SceneUpdate` in JSON at time 0.
 
-use crate::io::catalog::{self, SourcedPart};
 use crate::data::{f64_col, group_rows, i64_col, input, str_col, take_rows, Fingerprint, InputData};
+use crate::io::catalog::{self, SourcedPart};
 use crate::kinds::batch;
 use crate::mcapio::{JointState, McapBuffer, PoseStamped, TfMessage};
 use crate::registry::{

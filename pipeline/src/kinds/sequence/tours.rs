@@ -79,8 +79,8 @@
 //! search that hits `time_limit_s` depends on machine speed.
 
 use crate::data::{f64_col, group_rows, i64_col, str_col, take_rows, Fingerprint, InputData, TableInput};
-use crate::kinds::batch;
 use crate::io::catalog;
+use crate::kinds::batch;
 use crate::registry::{
     check_params_as, params_from, schema_of, DataKind, InputSpec, Item, ItemOutput, PrepareContext, PreparedStage,
     StageKind,
