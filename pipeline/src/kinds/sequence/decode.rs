@@ -5,7 +5,7 @@
 
 use super::tours::Prepared;
 use crate::data::{f64_col, i64_col, str_col, InputData};
-use crate::kinds::motion::catalog;
+use crate::io::catalog;
 use crate::registry::PrepareContext;
 use arrow::array::{Array, BooleanArray, RecordBatch, StringArray};
 use spindle_motion::catalog::{ConnectionKind, Part as CatalogPart};
