@@ -243,7 +243,6 @@ fn demo_report_renders_every_section_in_chromium() {
 }
 
 #[test]
-#[ignore = "after the shard changes the sharded errors table is not found by the report (errors/shard=*/*.parquet); open in the session note"]
 fn sharded_run_reads_back_as_one_report() {
     let dir = tempfile::tempdir().unwrap();
     let demo = repo().join("datasets/demo");

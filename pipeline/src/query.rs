@@ -9,6 +9,14 @@ use polars::prelude::*;
 use polars::sql::SQLContext;
 use std::path::Path;
 
+/// The pattern, after a table's folder, of the Parquet files its shards wrote.
+pub const SHARD_GLOB: &str = "/shard=*/*.parquet";
+
+/// The table folder of a path that [`tables`] gave for a sharded table.
+pub fn shard_folder(path: &str) -> Option<&str> {
+    path.strip_suffix(SHARD_GLOB)
+}
+
 /// The tables found in an output folder: (name, path to scan).
 pub fn tables(out_dir: &Path) -> Result<Vec<(String, String)>, String> {
     let entries = std::fs::read_dir(out_dir).map_err(|e| format!("{}: {e}", out_dir.display()))?;
@@ -36,7 +44,7 @@ pub fn tables(out_dir: &Path) -> Result<Vec<(String, String)>, String> {
             // The shards' Parquet files only: a stage's side files (MCAP,
             // plots) may share the folder when its id is the table's name.
             if sharded {
-                found.push((name, format!("{}/shard=*/*.parquet", path.display())));
+                found.push((name, format!("{}{SHARD_GLOB}", path.display())));
             }
         } else if let Some(stem) = name.strip_suffix(".parquet") {
             found.push((stem.to_string(), path.display().to_string()));
@@ -67,7 +75,7 @@ pub fn run(out_dir: &Path, sql: &str) -> Result<DataFrame, String> {
     let mut ctx = SQLContext::new();
     for (name, path) in tables(out_dir)? {
         let mut args = ScanArgsParquet::default();
-        if path.ends_with("/shard=*/*.parquet") {
+        if shard_folder(&path).is_some() {
             args.hive_options = HiveOptions::new_enabled();
         }
         let lf = LazyFrame::scan_parquet(PlRefPath::new(path.as_str()), args).map_err(|e| format!("{path}: {e}"))?;

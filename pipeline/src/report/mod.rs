@@ -221,10 +221,11 @@ impl Run {
     }
 }
 
-/// A lazy scan of a Parquet file, or of a folder ending in `/` with Hive partitions.
+/// A lazy scan of a Parquet file, or with Hive partitions of a folder ending
+/// in `/` or of the shards' files of a sharded table (`spindle query`'s glob).
 fn scan(path: &str) -> Result<LazyFrame, String> {
     let mut args = ScanArgsParquet::default();
-    if path.ends_with('/') {
+    if path.ends_with('/') || crate::query::shard_folder(path).is_some() {
         args.hive_options = HiveOptions::new_enabled();
     }
     LazyFrame::scan_parquet(PlRefPath::new(path), args).map_err(|e| format!("{path}: {e}"))
@@ -292,18 +293,34 @@ fn text_rows(df: &DataFrame) -> Result<(Vec<String>, Vec<Vec<String>>), String> 
     Ok((names, rows))
 }
 
-/// The schema name and top-level columns of a table file (or the first file of a sharded folder).
+/// The schema name and top-level columns of a table file (or of the first file of a sharded table).
 fn table_meta(path: &str) -> Result<(Option<String>, Vec<String>), String> {
     use parquet::file::reader::{FileReader, SerializedFileReader};
-    let file = if path.ends_with('/') {
+    let shards = |folder: &str| -> Result<PathBuf, String> {
         let mut files = Vec::new();
-        crate::data::collect_files(Path::new(path), &mut files).map_err(|e| format!("{path}: {e}"))?;
+        if let Some(dir) = folder.strip_suffix('/') {
+            crate::data::collect_files(Path::new(dir), &mut files).map_err(|e| format!("{dir}: {e}"))?;
+        } else {
+            // Only what the glob reads: the shards' own Parquet files, not side files beside them.
+            files = std::fs::read_dir(folder)
+                .map_err(|e| format!("{folder}: {e}"))?
+                .flatten()
+                .filter(|e| e.file_name().to_string_lossy().starts_with("shard="))
+                .filter_map(|e| std::fs::read_dir(e.path()).ok())
+                .flat_map(|d| d.flatten().map(|f| f.path()).collect::<Vec<_>>())
+                .collect();
+        }
         files.retain(|f| f.extension().is_some_and(|e| e == "parquet"));
         files.sort();
         files
             .into_iter()
             .next()
-            .ok_or_else(|| format!("{path}: no Parquet files in the shard folders"))?
+            .ok_or_else(|| format!("{path}: no Parquet files in the shard folders"))
+    };
+    let file = if path.ends_with('/') {
+        shards(path)?
+    } else if let Some(folder) = crate::query::shard_folder(path) {
+        shards(folder)?
     } else {
         PathBuf::from(path)
     };
