@@ -297,7 +297,6 @@ fn write(df: &mut DataFrame, path: &Path) {
 }
 
 #[test]
-#[ignore = "the report groups task_reach v2 diagnostics as extra columns no longer: penetration_mm is now a schema column; open in the session note"]
 fn optional_tables_and_diagnostic_columns_appear_when_present() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path();
@@ -311,7 +310,7 @@ fn optional_tables_and_diagnostic_columns_appear_when_present() {
             "via_count" => [0i64, 0, 0],
             "feasible" => [true, false, false],
             "reason" => [None, Some("collision"), Some("collision")],
-            "blocking_body" => [None, Some("fixture/post"), Some("workpiece/block")],
+            "blocked_body" => [None, Some("fixture/post"), Some("workpiece/block")],
         )
         .unwrap(),
         &out.join("costs.parquet"),
@@ -368,7 +367,7 @@ fn optional_tables_and_diagnostic_columns_appear_when_present() {
     assert_eq!(code(&r), 0, "{}", stderr(&r));
     let html = std::fs::read_to_string(&page).unwrap();
     for needle in [
-        "data-table=\"by-blocking_body\"",
+        "data-table=\"by-blocked_body\"",
         "fixture/post",
         "data-table=\"by-penetration_mm\"",
         "all IK solutions collide",
@@ -381,6 +380,105 @@ fn optional_tables_and_diagnostic_columns_appear_when_present() {
     // No manifest, no errors table: those sections are left out, not failed.
     let keys: Vec<String> = sections(&html).into_iter().map(|s| s.0).collect();
     assert_eq!(keys, ["feasibility-costs", "modal-modes"]);
+}
+
+/// The table `name` of a page: its header cells and body rows as text.
+fn table_of(html: &str, name: &str) -> (Vec<String>, Vec<Vec<String>>) {
+    let t = html
+        .split(&format!("<table data-table=\"{name}\">"))
+        .nth(1)
+        .unwrap_or_else(|| panic!("table {name} missing"))
+        .split("</table>")
+        .next()
+        .unwrap();
+    let cells = |row: &str, tag: &str| -> Vec<String> {
+        row.split(&format!("<{tag}"))
+            .skip(1)
+            .map(|c| c.split_once('>').unwrap().1.split(&format!("</{tag}>")).next().unwrap().to_string())
+            .collect()
+    };
+    let header = cells(t.split("<thead>").nth(1).unwrap().split("</thead>").next().unwrap(), "th");
+    let rows = t
+        .split("<tbody>")
+        .nth(1)
+        .unwrap()
+        .split("<tr>")
+        .skip(1)
+        .map(|r| cells(r, "td"))
+        .collect();
+    (header, rows)
+}
+
+#[test]
+fn contact_diagnostics_are_grouped_by_body_obstacle_and_depth() {
+    let out = artifacts().join("contacts");
+    std::fs::create_dir_all(&out).unwrap();
+    write(
+        &mut df!(
+            "part" => ["p1", "p1", "p1", "p2"],
+            "task_a" => ["a", "a", "b", "a"],
+            "task_b" => ["b", "c", "c", "b"],
+            "time_s" => [Some(0.5), None, None, None],
+            "via_count" => [0i64, 0, 0, 0],
+            "feasible" => [true, false, false, false],
+            "reason" => [None, Some("collision"), Some("collision"), Some("no route")],
+            "blocked_body" => [None, Some("link5"), Some("link5"), None],
+            "blocked_obstacle" => [None, Some("workpiece/block"), Some("workpiece/block"), None],
+        )
+        .unwrap(),
+        &out.join("costs.parquet"),
+    );
+    write(
+        &mut df!(
+            "part" => ["p1", "p1", "p1", "p2", "p2"],
+            "task" => ["a", "b", "c", "a", "b"],
+            "reachable" => [true, true, false, false, false],
+            "feasible_thetas" => [12i64, 3, 0, 0, 0],
+            "thetas_tried" => [12i64, 12, 12, 12, 12],
+            "reason" => [None, None, Some("all IK solutions collide"), Some("all IK solutions collide"), Some("out of reach")],
+            "task_duration_s" => [0.0; 5],
+            "contact_body" => [None, None, Some("spindle body"), Some("spindle body"), None],
+            "contact_obstacle" => [None, None, Some("fixture/clamp"), Some("fixture/clamp"), None],
+            "penetration_mm" => [None, None, Some(7.5), Some(-0.4), None],
+        )
+        .unwrap(),
+        &out.join("task_reach.parquet"),
+    );
+    let page = out.join("report.html");
+    let r = spindle(&["report", out.to_str().unwrap(), "--out", page.to_str().unwrap()]);
+    assert_eq!(code(&r), 0, "{}", stderr(&r));
+    let html = std::fs::read_to_string(&page).unwrap();
+    // Infeasible pairs: by body, by obstacle, by the two together, and listed with them.
+    assert_eq!(table_of(&html, "by-blocked_body").1, [["link5", "2", "1"], ["(none)", "1", "1"]]);
+    assert_eq!(
+        table_of(&html, "contacts-pairs"),
+        (
+            vec!["blocked_body".into(), "blocked_obstacle".into(), "pairs".into(), "parts".into()],
+            vec![vec!["link5".into(), "workpiece/block".into(), "2".into(), "1".into()]]
+        )
+    );
+    let (header, rows) = table_of(&html, "infeasible-pairs");
+    assert_eq!(header, ["part", "task_a", "task_b", "reason", "blocked_body", "blocked_obstacle"]);
+    assert_eq!(rows.len(), 3);
+    // Unreachable tasks: the contact with its depths, depth bands shallow first, deepest listed first.
+    let (header, rows) = table_of(&html, "contacts-tasks");
+    assert_eq!(header[4..], ["max penetration [mm]", "median penetration [mm]"]);
+    assert_eq!(rows[0][..4], ["spindle body", "fixture/clamp", "2", "2"]);
+    assert_eq!(
+        table_of(&html, "by-penetration_mm").1,
+        [["clear, inside the safety margin", "1", "1"], ["5 to 20 mm", "1", "1"]]
+    );
+    let (header, rows) = table_of(&html, "unreachable-tasks");
+    assert_eq!(header.last().map(String::as_str), Some("penetration_mm"));
+    assert_eq!(
+        rows.iter().map(|r| format!("{}/{}", r[0], r[1])).collect::<Vec<_>>(),
+        ["p1/c", "p2/a", "p2/b"],
+        "deepest contact first, then clear ones, then tasks without a contact"
+    );
+    assert_charts_drawn(&html);
+    if let Some(browser) = chromium() {
+        render(&browser, &page, &["--dump-dom"]);
+    }
 }
 
 #[test]

@@ -227,107 +227,12 @@ fn feasibility_section(run: &Run, costs: &TableInfo) -> Result<Section, String> 
             20,
         ));
     }
-    body.push_str("<h3>Infeasible pairs by reason</h3>");
-    body.push_str(&grouped(run, costs, "NOT feasible", "pairs")?);
-    if let Some(reach) = run.sibling(&costs.stem, "task_reach") {
-        let r = ident(&reach.stem);
-        let counts = run.query(&format!(
-            "SELECT count(*) AS tasks, sum(CASE WHEN reachable THEN 0 ELSE 1 END) AS unreachable FROM {r}"
-        ))?;
-        let first = |n: &str| nums(&counts, n).map(|v| v.first().copied().flatten().unwrap_or(0.0));
-        let _ = write!(
-            body,
-            "<h3>Unreachable tasks by reason ({} of {} tasks, {})</h3>",
-            first("unreachable")?,
-            first("tasks")?,
-            esc(&reach.stem)
-        );
-        body.push_str(&grouped(run, reach, "NOT reachable", "tasks")?);
-        let list = run.query(&format!(
-            "SELECT part, task, reason, feasible_thetas, thetas_tried FROM {r} WHERE NOT reachable ORDER BY part, task LIMIT 200"
-        ))?;
-        if list.height() > 0 {
-            let (header, rows) = text_rows(&list)?;
-            let header: Vec<&str> = header.iter().map(String::as_str).collect();
-            body.push_str(&html::table(
-                "unreachable-tasks",
-                &header,
-                &rows,
-                &[false, false, false, true, true],
-                100,
-            ));
-        }
-    }
+    body.push_str(&super::diagnostics::infeasible(run, costs)?);
     Ok(Section {
         key: format!("feasibility-{}", costs.stem),
         title: format!("Feasibility: {}{}", costs.stem, stage_note(run, &costs.stem)),
         body,
     })
-}
-
-/// Rows matching `filter` counted by `reason` and by every column the
-/// table's schema does not define (diagnostics added by newer stages), as text.
-fn grouped(run: &Run, table: &TableInfo, filter: &str, unit: &str) -> Result<String, String> {
-    let t = ident(&table.stem);
-    let known: BTreeSet<String> = spindle_schemas::table(&table.schema)
-        .map(|d| d.arrow_schema().fields().iter().map(|f| f.name().clone()).collect())
-        .unwrap_or_default();
-    let mut columns = vec!["reason".to_string()];
-    columns.extend(
-        table
-            .columns
-            .iter()
-            .filter(|c| !known.contains(*c) && c.as_str() != "shard")
-            .cloned(),
-    );
-    let mut out = String::new();
-    for col in columns.iter().filter(|c| table.columns.contains(*c)) {
-        let sql = format!(
-            "SELECT CAST({q} AS VARCHAR) AS value, count(*) AS n, count(DISTINCT part) AS parts FROM {t} WHERE {filter} GROUP BY value ORDER BY n DESC, value LIMIT 30",
-            q = ident(col)
-        );
-        // A diagnostic column that does not read as text (a nested type) is listed, not grouped.
-        let Ok(df) = run.query(&sql) else {
-            let _ = write!(
-                out,
-                r#"<p class="note">Column {} is not groupable as text.</p>"#,
-                esc(col)
-            );
-            continue;
-        };
-        if df.height() == 0 {
-            let _ = write!(
-                out,
-                r#"<p class="note">No {unit} with {filter}.</p>"#,
-                filter = esc(&filter.to_lowercase())
-            );
-            break;
-        }
-        let values = strs(&df, "value")?;
-        let counts = nums(&df, "n")?;
-        let parts = nums(&df, "parts")?;
-        let rows: Vec<Vec<String>> = values
-            .iter()
-            .zip(&counts)
-            .zip(&parts)
-            .map(|((v, n), p)| {
-                vec![
-                    esc(if v.is_empty() { "(none)" } else { v }),
-                    num(n.unwrap_or(0.0)),
-                    num(p.unwrap_or(0.0)),
-                ]
-            })
-            .collect();
-        let header = [col.as_str(), unit, "parts"];
-        out.push_str(&html::table(
-            &format!("by-{col}"),
-            &header,
-            &rows,
-            &[false, true, true],
-            30,
-        ));
-    }
-    Ok(out)
 }
 
 /// Parts shown in detail: all of a small catalog, else the slowest, the least

@@ -12,6 +12,7 @@
 //! when present. Charts are inline SVG; the page loads nothing.
 
 mod catalog;
+mod diagnostics;
 mod facts;
 mod html;
 mod modal;
