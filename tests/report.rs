@@ -394,10 +394,21 @@ fn table_of(html: &str, name: &str) -> (Vec<String>, Vec<Vec<String>>) {
     let cells = |row: &str, tag: &str| -> Vec<String> {
         row.split(&format!("<{tag}"))
             .skip(1)
-            .map(|c| c.split_once('>').unwrap().1.split(&format!("</{tag}>")).next().unwrap().to_string())
+            .map(|c| {
+                c.split_once('>')
+                    .unwrap()
+                    .1
+                    .split(&format!("</{tag}>"))
+                    .next()
+                    .unwrap()
+                    .to_string()
+            })
             .collect()
     };
-    let header = cells(t.split("<thead>").nth(1).unwrap().split("</thead>").next().unwrap(), "th");
+    let header = cells(
+        t.split("<thead>").nth(1).unwrap().split("</thead>").next().unwrap(),
+        "th",
+    );
     let rows = t
         .split("<tbody>")
         .nth(1)
@@ -449,16 +460,27 @@ fn contact_diagnostics_are_grouped_by_body_obstacle_and_depth() {
     assert_eq!(code(&r), 0, "{}", stderr(&r));
     let html = std::fs::read_to_string(&page).unwrap();
     // Infeasible pairs: by body, by obstacle, by the two together, and listed with them.
-    assert_eq!(table_of(&html, "by-blocked_body").1, [["link5", "2", "1"], ["(none)", "1", "1"]]);
+    assert_eq!(
+        table_of(&html, "by-blocked_body").1,
+        [["link5", "2", "1"], ["(none)", "1", "1"]]
+    );
     assert_eq!(
         table_of(&html, "contacts-pairs"),
         (
-            vec!["blocked_body".into(), "blocked_obstacle".into(), "pairs".into(), "parts".into()],
+            vec![
+                "blocked_body".into(),
+                "blocked_obstacle".into(),
+                "pairs".into(),
+                "parts".into()
+            ],
             vec![vec!["link5".into(), "workpiece/block".into(), "2".into(), "1".into()]]
         )
     );
     let (header, rows) = table_of(&html, "infeasible-pairs");
-    assert_eq!(header, ["part", "task_a", "task_b", "reason", "blocked_body", "blocked_obstacle"]);
+    assert_eq!(
+        header,
+        ["part", "task_a", "task_b", "reason", "blocked_body", "blocked_obstacle"]
+    );
     assert_eq!(rows.len(), 3);
     // Unreachable tasks: the contact with its depths, depth bands shallow first, deepest listed first.
     let (header, rows) = table_of(&html, "contacts-tasks");

@@ -176,14 +176,23 @@ fn contacts(run: &Run, table: &TableInfo, d: &Diagnosed) -> Result<String, Strin
     }
     if depth.is_some() {
         header.extend(["max penetration [mm]", "median penetration [mm]"]);
-        for (row, (max, median)) in rows.iter_mut().zip(nums(&df, "max_mm")?.iter().zip(nums(&df, "median_mm")?)) {
+        for (row, (max, median)) in rows
+            .iter_mut()
+            .zip(nums(&df, "max_mm")?.iter().zip(nums(&df, "median_mm")?))
+        {
             row.push(max.map(num).unwrap_or_default());
             row.push(median.map(num).unwrap_or_default());
         }
     }
     let numeric: Vec<bool> = (0..header.len()).map(|k| k >= 2).collect();
     let mut out = format!("<h4>{} by contact (robot body and obstacle)</h4>", esc(d.title));
-    out.push_str(&html::table(&format!("contacts-{}", d.unit), &header, &rows, &numeric, 30));
+    out.push_str(&html::table(
+        &format!("contacts-{}", d.unit),
+        &header,
+        &rows,
+        &numeric,
+        30,
+    ));
     Ok(out)
 }
 
@@ -243,7 +252,13 @@ fn listed(run: &Run, table: &TableInfo, d: &Diagnosed) -> Result<String, String>
         Some(depth) => format!("{} DESC NULLS LAST, part", ident(depth)),
         None => "part".to_string(),
     };
-    let keys: Vec<String> = d.keys.iter().skip(1).filter(|c| columns.contains(c)).map(|c| ident(c)).collect();
+    let keys: Vec<String> = d
+        .keys
+        .iter()
+        .skip(1)
+        .filter(|c| columns.contains(c))
+        .map(|c| ident(c))
+        .collect();
     let df = run.query(&format!(
         "SELECT {cols} FROM {t} WHERE {filter} ORDER BY {order}{more} LIMIT {LIST_ROWS}",
         cols = columns.iter().map(|c| ident(c)).collect::<Vec<_>>().join(", "),
