@@ -7,7 +7,11 @@ mcap-ros2-support, foxglove.SceneUpdate messages as JSON (and validated
 against the embedded JSON Schema when the jsonschema package is present).
 Checks: the /tf tree composed from `world` to `tool` equals /tool_pose at
 every stamp (FK through the link frames); every /tf message lists the same
-links; the tool path is the /tool_pose positions in time order. With
+links; the tool path is the /tool_pose positions in time order. A
+movement_costs scene (a /scene/reach topic, no tool path) has one marker per
+pose naming the task visited, each task at most once; with --part the tool
+is on each visited task (position and spindle axis) and exactly the visited
+tasks carry reach metadata. With
 --part: every box is a cube of the part file's centre and size, every mesh a
 triangle list with the STL file's triangles (numpy-stl), every task an arrow
 along its spindle axis ending at its position. With --urdf: the URDF text is
@@ -24,6 +28,8 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
 TOL = 1e-9
+# FK of an IK solution against the task pose it solves.
+IK_TOL = 1e-7
 
 
 def fail(msg):
@@ -93,7 +99,9 @@ def main():
                 fail(f"{channel.topic}: unexpected message encoding {channel.message_encoding}")
             by_topic.setdefault(channel.topic, []).append((message.log_time, value))
 
-    for topic in ["/joint_states", "/tool_pose", "/tf", "/scene/tool_path"]:
+    # A movement_costs scene visits the tasks' reach configurations instead of playing a tour.
+    reach = "/scene/reach" in by_topic
+    for topic in ["/joint_states", "/tool_pose", "/tf", "/scene/reach" if reach else "/scene/tool_path"]:
         if topic not in by_topic:
             fail(f"topic {topic} missing; have {sorted(by_topic)}")
     if schemas["/tf"][0] != "tf2_msgs/msg/TFMessage":
@@ -150,10 +158,24 @@ def main():
         sign = 1.0 if sum(a * b for a, b in zip(chain[1], q_ref)) >= 0 else -1.0
         if not close([sign * v for v in chain[1]], q_ref):
             fail(f"at {t}: tool orientation by /tf {chain[1]} != /tool_pose {q_ref}")
-    path = by_topic["/scene/tool_path"][0][1]["entities"][0]["lines"][0]["points"]
-    expected = [m.pose.position for _, m in by_topic["/tool_pose"]]
-    if len(path) != len(expected) or any(not close((a["x"], a["y"], a["z"]), (b.x, b.y, b.z)) for a, b in zip(path, expected)):
-        fail("tool path differs from the /tool_pose positions")
+    path = []
+    visits = {}
+    if reach:
+        # One marker per visit, at the stamp of its pose, naming the task the robot stands at.
+        stamps = [t for t, _ in by_topic["/tool_pose"]]
+        marks = [(t, msg["entities"][0]) for t, msg in by_topic["/scene/reach"]]
+        if [t for t, _ in marks] != stamps:
+            fail("/scene/reach markers and /tool_pose stamps differ")
+        for (t, e), (_, pose) in zip(marks, by_topic["/tool_pose"]):
+            task = {kv["key"]: kv["value"] for kv in e["metadata"]}["task"]
+            if task in visits:
+                fail(f"task {task} visited twice")
+            visits[task] = pose.pose
+    else:
+        path = by_topic["/scene/tool_path"][0][1]["entities"][0]["lines"][0]["points"]
+        expected = [m.pose.position for _, m in by_topic["/tool_pose"]]
+        if len(path) != len(expected) or any(not close((a["x"], a["y"], a["z"]), (b.x, b.y, b.z)) for a, b in zip(path, expected)):
+            fail("tool path differs from the /tool_pose positions")
 
     checked = []
     if args.part:
@@ -207,6 +229,19 @@ def main():
                 r = rpy_matrix(task["rpy_deg"])
                 if not close(direction, [r[0][2], r[1][2], r[2][2]]):
                     fail(f"task {task['id']}: arrow {direction} not along the tool z axis")
+            if reach:
+                facts = {kv["key"]: kv["value"] for kv in e["metadata"]}
+                visited = visits.get(task["id"])
+                if (visited is not None) != ("theta_deg" in facts):
+                    fail(f"task {task['id']}: visited {visited is not None}, metadata {facts}")
+                if visited is not None:
+                    # The reach configuration puts the tool on the task: FK(IK) at the contact point, spindle axis along the task's.
+                    p, q = visited.position, visited.orientation
+                    if not close((p.x, p.y, p.z), [v / 1000 for v in task["position_mm"]], IK_TOL):
+                        fail(f"task {task['id']}: tool at {(p.x, p.y, p.z)} in its reach configuration, task at {task['position_mm']} mm")
+                    z = qrot((q.x, q.y, q.z, q.w), (0.0, 0.0, 1.0))
+                    if not close(z, direction, IK_TOL):
+                        fail(f"task {task['id']}: tool axis {z} in its reach configuration, task axis {direction}")
             checked.append(f"task/{task['id']}")
 
     if args.urdf:
@@ -222,8 +257,9 @@ def main():
             fail(f"frames {unknown} are not URDF links")
         checked.append("robot_description")
 
+    walk = f"{len(visits)} task visits" if reach else f"{len(path)} path points"
     print(f"ok: {args.mcap}: {len(by_topic['/tf'])} transforms of {len(frames)} frames match /tool_pose; "
-          f"{len(path)} path points; checked {len(checked)} scene entities")
+          f"{walk}; checked {len(checked)} scene entities")
 
 
 if __name__ == "__main__":

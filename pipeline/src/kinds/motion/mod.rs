@@ -5,6 +5,7 @@ mod catalog_tables;
 mod compliance_option;
 mod configuration_costs;
 mod movement_costs;
+mod reach_scene;
 mod trajectories;
 
 use crate::registry::StageKind;

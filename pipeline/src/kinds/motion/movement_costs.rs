@@ -84,6 +84,9 @@ struct AdapterParams {
     /// Write each pair's best motion as ROS 2 JointState MCAP (motions/<part>.mcap).
     #[serde(default = "write_motions")]
     motions: bool,
+    /// Write per part a scene for Foxglove's 3D panel (scene/<part>.mcap): the robot in each task's reach configuration, the part, the task frames.
+    #[serde(default)]
+    scene: bool,
     /// Compliance-aware tool angles (beyond the thesis): { policy = "ignore" | "limit" | "weigh", max_normal_mm, s_per_mm, force_n, equivalent_radius_mm, stiffness_n_m_rad, compliant_joints }.
     compliance: Option<ComplianceOption>,
 }
@@ -140,6 +143,7 @@ impl StageKind for MovementCosts {
             catalog: CatalogStage::prepare(ctx, adapter.compliance)?,
             params,
             write_motions: adapter.motions,
+            scene: super::reach_scene::ReachScene::prepare(ctx, adapter.scene)?,
             seed: ctx.seed,
         }))
     }
@@ -318,6 +322,7 @@ struct Prepared {
     catalog: CatalogStage,
     params: MotionParams,
     write_motions: bool,
+    scene: Option<super::reach_scene::ReachScene>,
     seed: u64,
 }
 
@@ -362,6 +367,9 @@ impl PreparedStage for Prepared {
                 format!("motions/{}.mcap", part.id.0),
                 motions_mcap(&costs, &self.catalog.robot)?,
             ));
+        }
+        if let Some(scene) = &self.scene {
+            files.push(scene.file(&costs, resolved, model)?);
         }
         // Unreachable tasks are results (task_reach, infeasible pairs), not failures.
         Ok(ItemOutput {

@@ -304,7 +304,8 @@ fn part_geometry(robot: &RobotModel, entry: &SourcedPart) -> Result<(PartGeometr
     Ok((PartGeometry { obstacles, tasks }, fp.finish()))
 }
 
-fn role_name(role: ObstacleRole) -> &'static str {
+/// The entity-id prefix of an obstacle role.
+pub(super) fn role_name(role: ObstacleRole) -> &'static str {
     match role {
         ObstacleRole::Workpiece => "workpiece",
         ObstacleRole::Fixture => "fixture",
@@ -312,7 +313,7 @@ fn role_name(role: ObstacleRole) -> &'static str {
 }
 
 /// An empty `foxglove.SceneEntity` in frame `world` at time 0, shown until replaced.
-fn entity(id: &str) -> Value {
+pub(super) fn entity(id: &str) -> Value {
     entity_in(id, "world")
 }
 
@@ -329,11 +330,13 @@ fn entity_in(id: &str, frame: &str) -> Value {
     })
 }
 
-fn rgba(r: f64, g: f64, b: f64, a: f64) -> Value {
+/// A foxglove colour.
+pub(super) fn rgba(r: f64, g: f64, b: f64, a: f64) -> Value {
     json!({"r": r, "g": g, "b": b, "a": a})
 }
 
-fn vector(v: [f64; 3]) -> Value {
+/// A foxglove vector.
+pub(super) fn vector(v: [f64; 3]) -> Value {
     json!({"x": v[0], "y": v[1], "z": v[2]})
 }
 
@@ -341,7 +344,8 @@ fn point(p: &Point3<f64>) -> Value {
     vector([p.x, p.y, p.z])
 }
 
-fn pose(iso: &Isometry3<f64>) -> Value {
+/// A foxglove pose.
+pub(super) fn pose(iso: &Isometry3<f64>) -> Value {
     let (t, r) = (iso.translation.vector, iso.rotation);
     json!({
         "position": vector([t.x, t.y, t.z]),
@@ -350,7 +354,7 @@ fn pose(iso: &Isometry3<f64>) -> Value {
 }
 
 /// The model's collision capsules as cylinders and end spheres in their link frames.
-fn capsule_entities(model: &RobotModel) -> Vec<Value> {
+pub(super) fn capsule_entities(model: &RobotModel) -> Vec<Value> {
     let color = rgba(0.85, 0.55, 0.2, 0.8);
     model
         .capsules()
@@ -379,7 +383,8 @@ fn capsule_entities(model: &RobotModel) -> Vec<Value> {
         .collect()
 }
 
-fn scene_update(entities: Vec<Value>) -> Value {
+/// A `foxglove.SceneUpdate` that adds or replaces `entities`.
+pub(super) fn scene_update(entities: Vec<Value>) -> Value {
     json!({"deletions": [], "entities": entities})
 }
 
@@ -444,14 +449,15 @@ struct Cycle {
 }
 
 /// Frame names of the transform tree: `world`, one per body, `tool`.
-struct TfFrames {
+pub(super) struct TfFrames {
     parents: Vec<String>,
     bodies: Vec<String>,
     tool: String,
 }
 
 impl TfFrames {
-    fn of(model: &RobotModel) -> Self {
+    /// The frames of `model`'s transform tree.
+    pub(super) fn of(model: &RobotModel) -> Self {
         let bodies: Vec<String> = model.bodies().iter().map(|b| b.name.clone()).collect();
         let parents = model
             .bodies()
@@ -548,7 +554,7 @@ impl Scene<'_> {
 /// Every body frame relative to its parent (the root relative to `world`, with
 /// the base mounting) and the tool relative to the flange: composed, they are
 /// the FK of the model.
-fn transforms(model: &RobotModel, frames: &TfFrames, stamp: u64, q: &[f64]) -> TfMessage {
+pub(super) fn transforms(model: &RobotModel, frames: &TfFrames, stamp: u64, q: &[f64]) -> TfMessage {
     let mut world_from_link = Vec::with_capacity(frames.bodies.len());
     links_into(model, q, &mut world_from_link);
     let mut tf = TfMessage::default();
