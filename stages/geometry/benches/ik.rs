@@ -1,8 +1,9 @@
 //! Criterion benches of the IK (release, one thread), per pose over 256
 //! seeded random in-limit configurations: all branches of a 6R pose for
 //! each closed-form kind and the 1-D search (issue 14: <= 20 us for the
-//! closed forms), one redundant-joint sample of a 7-axis arm (<= 50 us) and
-//! its whole default grid. The URDF robots come from
+//! closed forms), built as `IkSolution`s (`ik::solve`) and with the
+//! whole-turn copies enumerated, each visited (`ik::solve_lazy`); one
+//! redundant-joint sample of a 7-axis arm (<= 50 us) and its whole default grid. The URDF robots come from
 //! `../shared/datasets/robots` (skipped, with a line, when absent).
 //!
 //! Times are the bench thread's CPU time (clock_gettime(CLOCK_THREAD_CPUTIME_ID)),
@@ -135,6 +136,24 @@ fn bench(c: &mut Criterion<ThreadCpu>) {
             b.iter(|| {
                 i = (i + 1) % cases.len();
                 black_box(ik::solve(model, black_box(&cases[i].1)).ok())
+            })
+        });
+    }
+    g.finish();
+    // The same solves with the whole-turn copies enumerated, not built: every copy is visited.
+    let mut g = c.benchmark_group("ik_all_branches_lazy");
+    for (name, model) in &six {
+        let cases = poses(model, 1);
+        let mut i = 0;
+        let id = format!("{name} [{}]", ik::solver(model).kind.name());
+        g.bench_function(id, |b| {
+            b.iter(|| {
+                i = (i + 1) % cases.len();
+                let mut sum = 0.0;
+                if let Ok(s) = ik::solve_lazy(model, black_box(&cases[i].1)) {
+                    s.for_each(|q, _| sum += q[0]);
+                }
+                black_box(sum)
             })
         });
     }

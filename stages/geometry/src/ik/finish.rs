@@ -1,13 +1,12 @@
 //! From geometric solutions to the returned set: FK check, Newton polish,
-//! duplicates removed, whole-turn copies inside the limits, labels, and the
-//! reason when nothing is left.
+//! duplicates removed, whole-turn copies inside the limits (`ik/turns.rs`),
+//! labels, and the reason when nothing is left.
 
 use nalgebra::{Isometry3, Point3};
-use std::f64::consts::PI;
 
+use super::turns::{turn_of, Solutions};
 use super::{
-    branch_of, numeric, subproblems, Branch, Elbow, IkSolution, Shoulder, SolverKind, Unreachable, UnreachableCause,
-    Wrist,
+    branch_of, numeric, subproblems, Branch, Elbow, Shoulder, SolverKind, Unreachable, UnreachableCause, Wrist,
 };
 use crate::fk::{fk_unchecked, jacobian_at};
 use crate::model::RobotModel;
@@ -18,70 +17,9 @@ pub(crate) fn turns_of(model: &RobotModel, q: &[f64], skip: Option<usize>) -> [i
     let labelled = (0..q.len()).filter(|i| Some(*i) != skip);
     for (t, i) in turns.iter_mut().zip(labelled) {
         let [lo, hi] = model.joints[i].limits;
-        *t = ((q[i] - 0.5 * (lo + hi) + PI) / (2.0 * PI)).floor() as i8;
+        *t = turn_of(q[i], lo, hi);
     }
     turns
-}
-
-/// Copies of a geometric solution shifted by whole turns that fit the limits (joint `skip` left
-/// as it is), each with its turns (as [`turns_of`]); else the smallest violation.
-pub(crate) fn expand_turns(
-    model: &RobotModel,
-    base: &[f64],
-    skip: Option<usize>,
-    out: &mut Vec<(Vec<f64>, [i8; 6])>,
-) -> Option<(usize, f64)> {
-    let mut options: Vec<Vec<(f64, i8)>> = Vec::with_capacity(base.len());
-    for (j, v) in base.iter().enumerate() {
-        let [lo, hi] = model.joints[j].limits;
-        let tol = 1e-9;
-        if Some(j) == skip {
-            options.push(vec![(*v, 0)]);
-            continue;
-        }
-        let mut opts = Vec::with_capacity(3);
-        let mut best_violation = f64::INFINITY;
-        for k in -3i32..=3 {
-            let c = v + 2.0 * PI * k as f64;
-            if c >= lo - tol && c <= hi + tol {
-                let c = c.clamp(lo, hi);
-                opts.push((c, ((c - 0.5 * (lo + hi) + PI) / (2.0 * PI)).floor() as i8));
-            } else {
-                best_violation = best_violation.min((lo - c).max(c - hi));
-            }
-        }
-        if opts.is_empty() {
-            return Some((j, best_violation));
-        }
-        options.push(opts);
-    }
-    let mut idx = vec![0usize; options.len()];
-    loop {
-        let mut turns = [0i8; 6];
-        let mut slot = 0;
-        let mut joints = Vec::with_capacity(options.len());
-        for (j, i) in idx.iter().enumerate() {
-            let (v, t) = options[j][*i];
-            joints.push(v);
-            if Some(j) != skip {
-                turns[slot] = t;
-                slot += 1;
-            }
-        }
-        out.push((joints, turns));
-        let mut j = 0;
-        while j < idx.len() {
-            idx[j] += 1;
-            if idx[j] < options[j].len() {
-                break;
-            }
-            idx[j] = 0;
-            j += 1;
-        }
-        if j == idx.len() {
-            return None;
-        }
-    }
 }
 
 /// A few Newton steps on a geometric solution (joint `frozen` kept): near singular poses the
@@ -146,7 +84,7 @@ const POLISH_ABOVE: f64 = 1e-10;
 
 /// Tally of one solve: solutions, geometric ones found, smallest miss and limit violation.
 pub(crate) struct Tally {
-    pub(crate) out: Vec<IkSolution>,
+    pub(crate) out: Solutions,
     pub(crate) geometric: usize,
     pub(crate) miss: f64,
     pub(crate) limit: Option<(usize, f64)>,
@@ -155,7 +93,7 @@ pub(crate) struct Tally {
 impl Tally {
     pub(crate) fn new() -> Self {
         Tally {
-            out: Vec::new(),
+            out: Solutions::default(),
             geometric: 0,
             miss: f64::INFINITY,
             limit: None,
@@ -194,24 +132,16 @@ impl Tally {
                 // The spherical-wrist labels come from the geometry of the final configuration.
                 branch = branch_of(model, &q);
             }
-            let mut copies = Vec::new();
-            if let Some((j, v)) = expand_turns(model, &q, skip, &mut copies) {
+            if let Some((j, v)) = self.out.push(model, &q, skip, branch) {
                 if self.limit.is_none_or(|(_, b)| v < b) {
                     self.limit = Some((j, v));
                 }
             }
             kept.push(q);
-            self.out.extend(copies.into_iter().map(|(joints, turns)| {
-                let branch = branch.map(|mut b| {
-                    b.turns = turns;
-                    b
-                });
-                IkSolution { joints, branch }
-            }));
         }
     }
 
-    pub(crate) fn finish(self) -> Result<Vec<IkSolution>, Unreachable> {
+    pub(crate) fn finish(self) -> Result<Solutions, Unreachable> {
         if !self.out.is_empty() {
             return Ok(self.out);
         }

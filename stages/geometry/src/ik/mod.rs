@@ -37,6 +37,7 @@ mod redundant;
 mod select;
 mod spherical;
 mod subproblems;
+mod turns;
 
 use nalgebra::{Isometry3, Point3};
 use serde::{Deserialize, Serialize};
@@ -50,6 +51,7 @@ pub(crate) use select::carry_settings;
 pub(crate) use select::ClosedForm;
 use select::Solver;
 pub use select::{branch_of, solver};
+pub use turns::Solutions;
 
 /// Default grid step of the redundant joint of a 7-axis arm (rad; 10 degrees).
 pub const DEFAULT_REDUNDANT_STEP_RAD: f64 = PI / 18.0;
@@ -285,21 +287,35 @@ pub fn wrist_centre_in_tool(model: &RobotModel) -> Option<Point3<f64>> {
     Some(model.flange_from_tool.inverse() * cf.wrist_in_flange)
 }
 
-/// All IK solutions of a tool pose (see the module docs for the solver kinds).
+/// All IK solutions of a tool pose (see the module docs for the solver kinds), each its own
+/// [`IkSolution`]: [`solve_lazy`] built out.
 ///
 /// # Performance
 /// Closed forms: up to 8 geometric branches, each checked by one FK, then multi-turn copies
 /// (a few microseconds per pose); 7-axis arms: that per grid sample of the redundant joint.
 pub fn solve(model: &RobotModel, world_from_tool: &Isometry3<f64>) -> Result<Vec<IkSolution>, Unreachable> {
+    solve_lazy(model, world_from_tool).map(Solutions::into_vec)
+}
+
+/// All IK solutions of a tool pose as [`solve`] finds them, the whole-turn copies of each
+/// geometric solution enumerated on demand ([`Solutions::for_each`]) rather than built.
+pub fn solve_lazy(model: &RobotModel, world_from_tool: &Isometry3<f64>) -> Result<Solutions, Unreachable> {
     match model.closed_form.as_ref().map(|c| &c.solver) {
         Some(Solver::Chain(c)) if c.redundant.is_some() => redundant::solve_grid(model, world_from_tool),
-        Some(_) => solve_closed_form(model, world_from_tool),
-        None => solve_numeric(model, world_from_tool, None, &NumericIkParams::default()),
+        Some(_) => closed_form_solutions(model, world_from_tool),
+        None => {
+            solve_numeric(model, world_from_tool, None, &NumericIkParams::default()).map(|v| Solutions::from_vec(&v))
+        }
     }
 }
 
 /// Analytic IK of a 6R model (see module docs); `Unreachable` with `NoConvergence` if the model has none.
 pub fn solve_closed_form(model: &RobotModel, world_from_tool: &Isometry3<f64>) -> Result<Vec<IkSolution>, Unreachable> {
+    closed_form_solutions(model, world_from_tool).map(Solutions::into_vec)
+}
+
+/// [`solve_closed_form`] with the whole-turn copies enumerated on demand.
+fn closed_form_solutions(model: &RobotModel, world_from_tool: &Isometry3<f64>) -> Result<Solutions, Unreachable> {
     let no_closed_form = Unreachable {
         by_m: f64::INFINITY,
         cause: UnreachableCause::NoConvergence,

@@ -15,7 +15,7 @@ use std::f64::consts::PI;
 use super::chain::golden_min;
 use super::finish::Tally;
 use super::select::{ChainSolver, Solver};
-use super::{solve_closed_form, IkSolution, Unreachable};
+use super::{closed_form_solutions, solve_closed_form, IkSolution, Solutions, Unreachable};
 use crate::model::RobotModel;
 
 /// The redundant joint of a 7-axis arm and its grid values over the limits (spacing at most the step).
@@ -49,14 +49,14 @@ pub fn solve_samples(
             j,
         );
     }
-    tally.finish()
+    tally.finish().map(Solutions::into_vec)
 }
 
 /// [`solve_samples`] over the model's grid ([`redundant_grid`]), refined where the pose is
 /// reachable for part of the joint's range only (module docs).
-pub(crate) fn solve_grid(model: &RobotModel, world_from_tool: &Isometry3<f64>) -> Result<Vec<IkSolution>, Unreachable> {
+pub(crate) fn solve_grid(model: &RobotModel, world_from_tool: &Isometry3<f64>) -> Result<Solutions, Unreachable> {
     let (Some((c, j)), Some((_, grid))) = (chain_of(model), redundant_grid(model)) else {
-        return solve_closed_form(model, world_from_tool);
+        return closed_form_solutions(model, world_from_tool);
     };
     let bff = base_from_flange(model, world_from_tool);
     let miss = |t: f64| c.candidates(&bff, Some(t)).err();
