@@ -382,7 +382,7 @@ fn bisect(f: &dyn Fn(f64) -> Option<f64>, mut a: f64, mut b: f64, mut fa: f64) -
             break;
         }
         match f(m) {
-            Some(fm) if fm == 0.0 => return m,
+            Some(0.0) => return m,
             Some(fm) if (fm < 0.0) == (fa < 0.0) => {
                 a = m;
                 fa = fm;

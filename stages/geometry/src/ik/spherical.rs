@@ -2,10 +2,10 @@
 //! parallel to them, and axes 4-6 meet in a wrist centre (Viper, KUKA, ABB,
 //! FANUC): q1 puts the wrist centre in the plane that joints 2-3 move it in;
 //! q3 from the shoulder-wrist distance (subproblem 3); q2 by one rotation
-//! (subproblem 1); q4, q5 by two rotations (subproblem 2); q6 by subproblem
-//! 1. Up to 8 geometric branches, labelled shoulder/elbow/wrist from the
-//! configuration itself, so that a label can be followed along a path. The
-//! same arm solves wrist-centre targets (joints 1-3, thesis 3.3.1).
+//! (subproblem 1); q4, q5 by two rotations (subproblem 2); q6 by
+//! subproblem 1. Up to 8 geometric branches, labelled shoulder/elbow/wrist
+//! from the configuration itself, so that a label can be followed along a
+//! path. The same arm solves wrist-centre targets (joints 1-3, thesis 3.3.1).
 
 use nalgebra::{Isometry3, Matrix3, Point3, Rotation3, Vector3};
 
@@ -27,9 +27,12 @@ pub(crate) struct SphericalArm {
     wrist_sign: f64,
 }
 
+/// Joint axes, points on them, and the flange pose at zero, in the base frame.
+pub(crate) type Screws = (Vec<Vector3<f64>>, Vec<Point3<f64>>, Isometry3<f64>);
+
 /// Joint screws (unit axis, point, base frame, zero configuration) of the joints on the flange path,
 /// when every one is revolute with scale +-1 and they are the joints 0..n in order.
-pub(crate) fn screws(model: &RobotModel) -> Option<(Vec<Vector3<f64>>, Vec<Point3<f64>>, Isometry3<f64>)> {
+pub(crate) fn screws(model: &RobotModel) -> Option<Screws> {
     if model.joints.iter().any(|j| j.prismatic) {
         return None;
     }
@@ -251,10 +254,13 @@ impl SphericalArm {
     }
 }
 
+/// Wrist solutions (angles, `-` root taken) and whether the pose is wrist-singular.
+type WristSolutions = (Vec<([f64; 3], bool)>, bool);
+
 /// Angles of three axes through one point with `R(w0, a) R(w1, b) R(w2, c) = rw`: subproblem 2 for
 /// (a, b), subproblem 1 for c. Each solution says whether it took the `-` root; the flag is true
 /// at the singularity (axes 0 and 2 aligned: one representative of the family a + c).
-pub(crate) fn wrist_angles(w: &[Vector3<f64>; 3], rw: &Rotation3<f64>) -> Option<(Vec<([f64; 3], bool)>, bool)> {
+pub(crate) fn wrist_angles(w: &[Vector3<f64>; 3], rw: &Rotation3<f64>) -> Option<WristSolutions> {
     let (sols, degenerate) = sp2(&w[0], &w[1], &w[2], &(rw * w[2])).ok()?;
     let h = if w[2].x.abs() < 0.9 { Vector3::x() } else { Vector3::y() };
     let perp = w[2].cross(&h).normalize();

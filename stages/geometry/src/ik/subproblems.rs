@@ -112,6 +112,9 @@ pub(crate) fn sp4(h: &Vector3<f64>, k: &Vector3<f64>, p: &Vector3<f64>, d: f64) 
     pair(b.atan2(a), c / rho, c.abs() - rho)
 }
 
+/// Solutions `(t1, t2, - root taken)` of subproblem 2 and whether it is degenerate.
+type Sp2Solutions = (Vec<(f64, f64, bool)>, bool);
+
 /// Subproblem 2: `(t1, t2)` with `R(k1, t1) R(k2, t2) p1 = p2` for non-parallel unit axes through one point.
 ///
 /// Returns the solutions (`+` first) and whether the problem is degenerate (`p2` along `k1` or `p1`
@@ -121,7 +124,7 @@ pub(crate) fn sp2(
     k2: &Vector3<f64>,
     p1: &Vector3<f64>,
     p2: &Vector3<f64>,
-) -> Result<(Vec<(f64, f64, bool)>, bool), f64> {
+) -> Result<Sp2Solutions, f64> {
     let c = k1.dot(k2);
     let den = 1.0 - c * c;
     let (b1, b2) = (k1.dot(p2), k2.dot(p1));
