@@ -259,6 +259,9 @@ fn detail_parts(times: &[(String, Option<f64>)], ratio: &BTreeMap<String, f64>) 
     chosen
 }
 
+/// One cost-matrix cell: (time, via points, feasible).
+type PairCell = (Option<f64>, Option<f64>, bool);
+
 /// One tour: (position, task, leg time, task time) in position order.
 type TourRows = Vec<(i64, String, Option<f64>, Option<f64>)>;
 
@@ -386,7 +389,7 @@ fn part_detail(
     let order: Vec<String> = tour.iter().map(|t| t.1.clone()).collect();
     // Position 0 carries the closing leg of a closed tour.
     let closed = tour.first().and_then(|t| t.2).is_some_and(|l| l > 0.0) && tour.len() > 1;
-    let mut pair_of: BTreeMap<(String, String), (Option<f64>, Option<f64>, bool)> = BTreeMap::new();
+    let mut pair_of: BTreeMap<(String, String), PairCell> = BTreeMap::new();
     if let Some(pairs) = pairs {
         let mut tasks: Vec<String> = order.clone();
         for (a, b, t, v, f) in pairs {

@@ -83,8 +83,8 @@ fn run_facts(run: &Run) -> Section {
             let secs = s["seconds"].as_f64().unwrap_or(0.0);
             match stages.iter_mut().find(|x| x.0 == id) {
                 Some(x) => {
-                    for k in 0..4 {
-                        x.2[k] += counts[k];
+                    for (sum, c) in x.2.iter_mut().zip(counts) {
+                        *sum += c;
                     }
                     x.3 = x.3.max(secs);
                 }

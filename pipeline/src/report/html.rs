@@ -168,7 +168,7 @@ pub fn page(title: &str, nav: &[(String, String)], sections: &[String]) -> Strin
     for s in sections {
         out.push_str(s);
     }
-    let _ = write!(out, "</main><script>{SCRIPT}</script></body></html>\n");
+    let _ = writeln!(out, "</main><script>{SCRIPT}</script></body></html>");
     out
 }
 

@@ -19,7 +19,8 @@ pub const PALETTE: [&str; 8] = [
 
 /// Round tick values covering `[lo, hi]`, about `n` of them.
 fn ticks(lo: f64, hi: f64, n: usize) -> Vec<f64> {
-    if !(hi > lo) {
+    // Also a NaN bound: no ordering, no ticks to place.
+    if hi.partial_cmp(&lo) != Some(std::cmp::Ordering::Greater) {
         return vec![lo];
     }
     let raw = (hi - lo) / n.max(1) as f64;
