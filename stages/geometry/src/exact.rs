@@ -6,10 +6,13 @@
 use nalgebra::{Isometry3, Point3, Vector3};
 use parry3d_f64::math::{Pose, Rotation, Vector};
 use parry3d_f64::query::{self, PointQuery};
-use parry3d_f64::shape::{Capsule as PCapsule, ConvexPolyhedron, Cuboid, Shape, TriMesh, TriMeshFlags};
+use parry3d_f64::shape::{Capsule as PCapsule, ConvexPolyhedron, Cuboid, Shape, SupportMap, TriMesh, TriMeshFlags};
 
 use crate::capsule::Capsule;
 use crate::obstacle::Obb;
+
+mod prune;
+use prune::{mesh_near, Climb, Patches};
 
 fn v(p: &Vector3<f64>) -> Vector {
     Vector::new(p.x, p.y, p.z)
@@ -31,6 +34,7 @@ pub struct ExactMesh {
     triangles: Vec<[u32; 3]>,
     trimesh: TriMesh,
     oriented: bool,
+    patches: Patches,
 }
 
 impl std::fmt::Debug for ExactMesh {
@@ -43,8 +47,26 @@ impl std::fmt::Debug for ExactMesh {
 }
 
 impl ExactMesh {
-    /// Builds the BVH; `Err` names why parry rejected the mesh.
-    pub fn new(vertices: Vec<Point3<f64>>, triangles: Vec<[u32; 3]>) -> Result<Self, String> {
+    /// Builds the BVH; `Err` names why parry rejected the mesh. A closed mesh wound inside out (negative
+    /// enclosed volume, as in STL files whose facets list their vertices clockwise) bounds the same solid:
+    /// its triangles are turned so inside/outside tests see it the right way round.
+    pub fn new(vertices: Vec<Point3<f64>>, mut triangles: Vec<[u32; 3]>) -> Result<Self, String> {
+        // A solid needs every directed edge once and its reverse once: closed, manifold, consistently wound.
+        let mut edges = std::collections::HashMap::with_capacity(3 * triangles.len());
+        for t in &triangles {
+            for k in 0..3 {
+                *edges.entry((t[k], t[(k + 1) % 3])).or_insert(0u32) += 1;
+            }
+        }
+        let closed = edges
+            .iter()
+            .all(|(&(a, b), &n)| n == 1 && edges.get(&(b, a)) == Some(&1));
+        let indexed = triangles.iter().flatten().all(|&k| (k as usize) < vertices.len());
+        if closed && indexed && signed_volume(&vertices, &triangles) < 0.0 {
+            for t in &mut triangles {
+                t.swap(1, 2);
+            }
+        }
         let pv: Vec<Vector> = vertices.iter().map(p).collect();
         // Oriented pseudo-normals let point queries tell inside from outside; fall back when the topology is not manifold.
         let (trimesh, oriented) = match TriMesh::with_flags(
@@ -58,21 +80,13 @@ impl ExactMesh {
                 false,
             ),
         };
-        // A solid needs every directed edge once and its reverse once: closed, manifold, consistently wound.
-        let mut edges = std::collections::HashMap::with_capacity(3 * triangles.len());
-        for t in &triangles {
-            for k in 0..3 {
-                *edges.entry((t[k], t[(k + 1) % 3])).or_insert(0u32) += 1;
-            }
-        }
-        let closed = edges
-            .iter()
-            .all(|(&(a, b), &n)| n == 1 && edges.get(&(b, a)) == Some(&1));
+        let patches = Patches::of(&trimesh);
         Ok(ExactMesh {
             vertices,
             triangles,
             trimesh,
             oriented: oriented && closed,
+            patches,
         })
     }
     /// Vertices (m).
@@ -99,11 +113,25 @@ impl ExactMesh {
     }
 }
 
+/// The volume a triangle surface encloses by the divergence theorem (m^3): positive when wound
+/// counter-clockwise seen from outside.
+fn signed_volume(vertices: &[Point3<f64>], triangles: &[[u32; 3]]) -> f64 {
+    triangles
+        .iter()
+        .map(|t| {
+            let [a, b, c] = t.map(|k| vertices[k as usize].coords);
+            a.dot(&b.cross(&c))
+        })
+        .sum::<f64>()
+        / 6.0
+}
+
 /// A convex polyhedron (the convex hull of a point set) for exact queries. Points in metres, owner's frame.
 pub struct ExactConvex {
     vertices: Vec<Point3<f64>>,
     centroid: Point3<f64>,
     shape: ConvexPolyhedron,
+    climb: Climb,
 }
 
 impl std::fmt::Debug for ExactConvex {
@@ -128,10 +156,12 @@ impl ExactConvex {
         let vertices: Vec<Point3<f64>> = shape.points().iter().map(|v| back(*v)).collect();
         let centroid =
             Point3::from(vertices.iter().fold(Vector3::zeros(), |s, v| s + v.coords) / vertices.len() as f64);
+        let climb = Climb::of(&shape);
         Ok(ExactConvex {
             vertices,
             centroid,
             shape,
+            climb,
         })
     }
     /// Hull vertices (m).
@@ -292,6 +322,9 @@ pub fn within_margin(a: Placed<'_>, b: Placed<'_>, margin_m: f64) -> bool {
     if inside_mesh(&a, &b) || inside_mesh(&b, &a) {
         return true;
     }
+    if let Some(near) = mesh_near(&a, &b, margin_m) {
+        return near;
+    }
     !matches!(
         query::closest_points(&pa, sa.shape(), &pb, sb.shape(), margin_m),
         Ok(query::ClosestPoints::Disjoint)
@@ -304,6 +337,9 @@ pub fn intersects(a: Placed<'_>, b: Placed<'_>) -> bool {
     let (pb, sb) = lower(&b);
     if inside_mesh(&a, &b) || inside_mesh(&b, &a) {
         return true;
+    }
+    if let Some(near) = mesh_near(&a, &b, 0.0) {
+        return near;
     }
     query::intersection_test(&pa, sa.shape(), &pb, sb.shape())
         .map(|s| s.intersecting)

@@ -1,9 +1,6 @@
 //! Exact solvers with a certificate.
 //!
-//! * [`held_karp_dp`]: Held-Karp dynamic programming over subsets, O(2^n n^2),
-//!   for very small instances, run on the violation-shifted costs of
-//!   [`crate::heuristic::Shifted`] (exact: the cheapest shifted tour is
-//!   feasible whenever any feasible tour exists).
+//! * [`crate::dp::held_karp_dp`]: dynamic programming for very small instances.
 //! * [`branch_and_bound`]: depth-first branch-and-bound whose bound is the
 //!   Lagrangian 1-tree of Held & Karp (1970/71), maximised by subgradient
 //!   ascent, generalised to clusters: each cluster S adds the relaxed
@@ -14,68 +11,9 @@
 //!   crossed more than twice (Volgenant & Jonker 1982); reduced-cost edge
 //!   elimination and constraint propagation shrink every subproblem.
 
-use std::time::Instant;
-
+use crate::budget::{root_ascent_steps, Cap};
 use crate::constraints::{propagate, EdgeState};
-use crate::heuristic::Shifted;
 use crate::problem::Instance;
-
-/// Held-Karp DP on shifted costs; returns the optimal internal cycle.
-///
-/// # Performance
-/// O(2^(n-1) n^2) time and O(2^(n-1) n) memory: use for n <= 13 or so.
-pub(crate) fn held_karp_dp(n: usize, shifted: &Shifted) -> Vec<usize> {
-    if n <= 3 {
-        return (0..n).collect();
-    }
-    let m = n - 1;
-    let full = 1usize << m;
-    let mut best = vec![f64::INFINITY; full * m];
-    let mut from = vec![u8::MAX; full * m];
-    for j in 0..m {
-        best[(1 << j) * m + j] = shifted.cost(0, j + 1);
-    }
-    for set in 1..full {
-        for j in 0..m {
-            if set & (1 << j) == 0 {
-                continue;
-            }
-            let cur = best[set * m + j];
-            if !cur.is_finite() {
-                continue;
-            }
-            for k in 0..m {
-                if set & (1 << k) != 0 {
-                    continue;
-                }
-                let next = set | (1 << k);
-                let v = cur + shifted.cost(j + 1, k + 1);
-                if v < best[next * m + k] {
-                    best[next * m + k] = v;
-                    from[next * m + k] = j as u8;
-                }
-            }
-        }
-    }
-    let last = (0..m)
-        .min_by(|&a, &b| {
-            (best[(full - 1) * m + a] + shifted.cost(a + 1, 0))
-                .total_cmp(&(best[(full - 1) * m + b] + shifted.cost(b + 1, 0)))
-        })
-        .unwrap_or(0);
-    let mut cycle = vec![0];
-    let (mut set, mut j) = (full - 1, last);
-    loop {
-        cycle.push(j + 1);
-        let p = from[set * m + j];
-        set &= !(1 << j);
-        if p == u8::MAX {
-            break;
-        }
-        j = p as usize;
-    }
-    cycle
-}
 
 /// Outcome of the branch-and-bound.
 pub(crate) struct ExactRun {
@@ -119,7 +57,7 @@ enum Ascent {
     Pruned,
     /// Bound and 1-tree at the best multipliers; branch on it.
     Open { lb: f64, tree: OneTree },
-    /// The deadline passed before any bound was computed.
+    /// The cap passed before any bound was computed.
     TimedOut,
 }
 
@@ -130,7 +68,7 @@ struct Bnb<'a> {
     ub: f64,
     best: Option<Vec<usize>>,
     nodes: u64,
-    deadline: Instant,
+    cap: &'a Cap,
 }
 
 impl Bnb<'_> {
@@ -286,7 +224,11 @@ impl Bnb<'_> {
             })
             .collect();
         let k_sets = self.inst.sets.len();
-        let (max_iter, patience, mut lambda) = if root { (50 * n + 500, 30, 2.0) } else { (100, 10, 1.0) };
+        let (max_iter, patience, mut lambda) = if root {
+            (root_ascent_steps(n), 30, 2.0)
+        } else {
+            (100, 10, 1.0)
+        };
         let mut best_lb = f64::NEG_INFINITY;
         let mut best_pi = pi.to_vec();
         let mut best_mu = mu.to_vec();
@@ -294,7 +236,7 @@ impl Bnb<'_> {
         let mut g = vec![0.0; n];
         let mut gs = vec![0.0; k_sets];
         for _ in 0..max_iter {
-            if Instant::now() >= self.deadline {
+            if self.cap.expired() {
                 break;
             }
             let Some(tree) = self.one_tree(state, &adj, pi, mu) else {
@@ -497,17 +439,13 @@ impl Bnb<'_> {
     }
 }
 
-/// Proves optimality (or improves `incumbent`) by branch-and-bound until `deadline` or
-/// `max_nodes` search nodes.
+/// Proves optimality (or improves `incumbent`) by branch-and-bound within `max_nodes`
+/// search nodes (and the cap).
 ///
 /// # Performance
-/// Each search node costs a few dozen O(n^2) 1-tree evaluations; the root ascent runs up to 50 n + 500.
-pub(crate) fn branch_and_bound(
-    inst: &Instance,
-    incumbent: Option<Vec<usize>>,
-    deadline: Instant,
-    max_nodes: u64,
-) -> ExactRun {
+/// Each search node costs a few dozen O(n^2) 1-tree evaluations; the root ascent runs up to
+/// [`root_ascent_steps`].
+pub(crate) fn branch_and_bound(inst: &Instance, incumbent: Option<Vec<usize>>, cap: &Cap, max_nodes: u64) -> ExactRun {
     let n = inst.n;
     let ub = cut_off(inst, incumbent.as_deref());
     let mut bnb = Bnb {
@@ -517,7 +455,7 @@ pub(crate) fn branch_and_bound(
         ub,
         best: incumbent,
         nodes: 0,
-        deadline,
+        cap,
     };
     let mut stack = vec![Node {
         state: inst.state.clone(),
@@ -528,7 +466,7 @@ pub(crate) fn branch_and_bound(
     let mut root = true;
     let mut root_lb = f64::NEG_INFINITY;
     while let Some(mut node) = stack.pop() {
-        if Instant::now() >= deadline || bnb.nodes >= max_nodes {
+        if bnb.nodes >= max_nodes || cap.expired() {
             let open = stack
                 .iter()
                 .map(|s| s.lb)
@@ -588,7 +526,7 @@ pub(crate) fn branch_and_bound(
 }
 
 /// Lagrangian (Held-Karp) lower bound of the root alone, for instances too large to search.
-pub(crate) fn root_bound(inst: &Instance, incumbent_cost: f64, deadline: Instant) -> f64 {
+pub(crate) fn root_bound(inst: &Instance, incumbent_cost: f64, cap: &Cap) -> f64 {
     let n = inst.n;
     let mut bnb = Bnb {
         inst,
@@ -597,9 +535,9 @@ pub(crate) fn root_bound(inst: &Instance, incumbent_cost: f64, deadline: Instant
         ub: incumbent_cost,
         best: None,
         nodes: 0,
-        deadline,
+        cap,
     };
-    if Instant::now() >= deadline {
+    if cap.expired() {
         return 0.0;
     }
     let mut pi = vec![0.0; n];
@@ -633,15 +571,15 @@ pub(crate) enum Root {
     /// The bound, and the edge states left after reduced-cost elimination and propagation:
     /// every tour cheaper than the incumbent uses only edges they allow.
     Open { lower_bound: f64, state: Vec<EdgeState> },
-    /// The deadline passed before a bound was computed.
+    /// The cap passed before a bound was computed.
     TimedOut,
 }
 
 /// Held-Karp ascent at the root, then reduced-cost edge elimination against the incumbent.
 ///
 /// # Performance
-/// Up to 50 n + 500 1-tree evaluations of O(n^2), then one O(n^2) elimination pass.
-pub(crate) fn root_reduction(inst: &Instance, incumbent: Option<Vec<usize>>, deadline: Instant) -> Root {
+/// Up to [`root_ascent_steps`] 1-tree evaluations of O(n^2), then one O(n^2) elimination pass.
+pub(crate) fn root_reduction(inst: &Instance, incumbent: Option<Vec<usize>>, cap: &Cap) -> Root {
     let n = inst.n;
     let ub = cut_off(inst, incumbent.as_deref());
     let mut bnb = Bnb {
@@ -651,7 +589,7 @@ pub(crate) fn root_reduction(inst: &Instance, incumbent: Option<Vec<usize>>, dea
         ub,
         best: incumbent,
         nodes: 0,
-        deadline,
+        cap,
     };
     let mut pi = vec![0.0; n];
     let mut mu = vec![0.0; inst.sets.len()];
