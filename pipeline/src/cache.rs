@@ -44,6 +44,11 @@ struct Status {
 pub type CachedResult = Result<ItemOutput, String>;
 
 impl Cache {
+    /// The cache's folder.
+    pub fn root(&self) -> &Path {
+        &self.root
+    }
+
     /// The cache under `out_dir`.
     pub fn new(out_dir: &Path) -> Self {
         Self {

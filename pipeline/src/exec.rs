@@ -153,6 +153,9 @@ pub struct StageReport {
     pub seconds: f64,
     /// Files written (relative to out_dir).
     pub outputs: Vec<String>,
+    /// The kind's finer-grained counts (movement costs: pairs computed, reused, cached).
+    #[serde(skip_serializing_if = "BTreeMap::is_empty")]
+    pub counters: BTreeMap<String, u64>,
 }
 
 /// What a run did.
@@ -286,6 +289,7 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunSummary, Vec<String>> {
             scope: opts.shard.map(|_| if scope.is_full() { "full" } else { "split" }),
             seconds: 0.0,
             outputs: Vec::new(),
+            counters: BTreeMap::new(),
         };
         let result = run_stage(
             plan,
@@ -480,6 +484,8 @@ fn run_stage(
         params: &stage.params,
         seed: stage.seed,
         inputs: &inputs,
+        cache_dir: cache.root(),
+        force: opts.force,
     };
     let prepared = stage.kind.prepare(&ctx)?;
     let owned = |i: usize| opts.shard.is_none_or(|s| s.owns(&prepared.items()[i].id));
@@ -625,6 +631,11 @@ fn run_stage(
             full_tables.insert((stage.id.clone(), output.def.name), batch);
         }
     }
+    report.counters = prepared
+        .counters()
+        .into_iter()
+        .map(|(k, v)| (k.to_string(), v))
+        .collect();
     progress.finish(&format!(
         "{} items: {} computed, {} cached, {} failed",
         report.items, report.computed, report.cached, report.failed

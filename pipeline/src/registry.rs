@@ -107,6 +107,11 @@ pub struct PrepareContext<'a> {
     pub seed: u64,
     /// Loaded inputs by name.
     pub inputs: &'a BTreeMap<String, InputData>,
+    /// The run cache folder (`<out_dir>/.spindle-cache`), where a kind may
+    /// keep results finer than its items (`--force` recomputes them too).
+    pub cache_dir: &'a std::path::Path,
+    /// True with `--force`: nothing cached may be used.
+    pub force: bool,
 }
 
 /// A stage ready to run: its items and the function computing one.
@@ -115,6 +120,11 @@ pub trait PreparedStage: Send + Sync {
     fn items(&self) -> &[Item];
     /// Computes item `index`; `Err` fails the whole item with a one-line reason.
     fn run_item(&self, index: usize) -> Result<ItemOutput, String>;
+    /// Counts of finer-grained work for the manifest (name, count), read
+    /// after every item ran; none by default.
+    fn counters(&self) -> Vec<(&'static str, u64)> {
+        Vec::new()
+    }
 }
 
 /// A stage kind: a named, documented computation over typed inputs.

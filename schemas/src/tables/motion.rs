@@ -28,6 +28,7 @@ pub static TABLES: &[TableDef] = &[
             opt("tool_rpy_x_deg", Float64, "flange -> TCP rotation, Cardan x [deg]; empty = 0"),
             opt("tool_rpy_y_deg", Float64, "flange -> TCP rotation, Cardan y [deg]; empty = 0"),
             opt("tool_rpy_z_deg", Float64, "flange -> TCP rotation, Cardan z [deg]; empty = 0"),
+            opt("family", Utf8, "family of variants the part belongs to (pair results are shared inside it); empty: the engine groups parts by robot, base, tool and obstacles"),
         ],
     },
     TableDef {

@@ -23,6 +23,7 @@
 //! ```toml
 //! id = "test1"
 //! robot = "viper_s650"
+//! family = "test-cells"   # optional: variants of one part share pair results (`crate::family`)
 //! tool = { xyz_mm = [0, 0, 100] }
 //! [[obstacles]]
 //! id = "workpiece"
@@ -63,6 +64,10 @@ pub struct Part {
     pub id: PartId,
     /// Robot model name (must match the robot given to the stage).
     pub robot: String,
+    /// Family of variants the part belongs to (see [`crate::family`]); parts
+    /// without one are grouped by the engine.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub family: Option<String>,
     /// World pose of the robot base (default: identity).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub base: Option<PoseSpec>,

@@ -186,6 +186,7 @@ pub fn concave_variant(index: usize, params: &ConcaveParams, seed: u64) -> Conca
     let part = Part {
         id: PartId(format!("concave{index:03}")),
         robot: params.robot.clone(),
+        family: None,
         base: None,
         tool: None,
         obstacles: vec![

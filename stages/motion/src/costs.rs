@@ -5,11 +5,14 @@
 
 use crate::adaptive;
 use crate::catalog::{CatalogErrors, Part, ResolvedPart};
+use crate::family::touch::Touched;
+use crate::family::{ssv_bits, Deps, Origin, PairCounts, PairKey, PairResult, Reuse};
 use crate::law::point_to_point;
 use crate::methods::{half_penalty_s, DirectObjective, Plan, RoadmapObjective};
 use crate::params::{Method, MotionParams};
 use crate::penalty::ConfigPenalty;
 use crate::redundancy::{search, Candidate, RedundancyResult, StepBest};
+use crate::roadmap::workpiece_ssv;
 use crate::roadmap::{NetStats, Roadmap};
 use crate::rrt;
 use crate::scene::{Config, ExactPhaseStats, Hit, HitDetail, Scene};
@@ -249,6 +252,23 @@ pub fn costs_resolved_with_penalty(
     seed: u64,
     penalty: Option<&dyn ConfigPenalty>,
 ) -> Result<PartCosts, MotionError> {
+    costs_reusing(part, robot, params, seed, penalty, None).map(|(c, _)| c)
+}
+
+/// [`costs_resolved_with_penalty`] taking pair results from `reuse` where
+/// their content key matches and offering it every pair it computes. The
+/// rows are identical to costing the part alone: a pair is reused only
+/// when everything it depends on (robot, mount, tool, parameters, seed,
+/// every obstacle, both task poses; see [`crate::family`]) hashes the same.
+/// The roadmap is built only when some pair has to be computed.
+pub fn costs_reusing(
+    part: &ResolvedPart,
+    robot: &RobotModel,
+    params: &MotionParams,
+    seed: u64,
+    penalty: Option<&dyn ConfigPenalty>,
+    reuse: Option<&Reuse>,
+) -> Result<(PartCosts, PairCounts), MotionError> {
     let departure = params.graph.departure_mm;
     if !(departure.is_finite() && departure >= 0.0) {
         return Err(MotionError::Parameter {
@@ -256,9 +276,14 @@ pub fn costs_resolved_with_penalty(
             reason: format!("{departure} is not a distance >= 0"),
         });
     }
-    let scene = Scene::new(robot, part, params)
+    // A steering penalty depends on per-task data outside the keys: nothing is reused under one.
+    let reuse = reuse.filter(|_| penalty.is_none());
+    let mut scene = Scene::new(robot, part, params)
         .map_err(|r| robot_err(part, robot, r))?
         .with_penalty(penalty);
+    if let Some(r) = reuse {
+        scene = scene.with_shadows(r.shadows.iter().map(|s| s.1.clone()).collect());
+    }
     if matches!(params.method, Method::Graph) && (scene.dof() != 6 || !scene.model.has_closed_form_ik()) {
         return Err(robot_err(
             part,
@@ -267,29 +292,97 @@ pub fn costs_resolved_with_penalty(
         ));
     }
     let part_id = part.id.0.clone();
-    let tasks = task_reports(&scene);
-    let roadmap = match params.method {
-        Method::Graph => Roadmap::graph(&scene),
-        Method::Prm => {
-            let configs: Vec<Vec<f64>> = (0..part.tasks.len())
-                .flat_map(|t| {
-                    scene
-                        .task_configs(t, 0.0)
-                        .iter()
-                        .map(|c| c.q.clone())
-                        .collect::<Vec<_>>()
-                })
-                .collect();
-            Some(Roadmap::prm(&scene, &configs, seed))
-        }
+    let (tasks, task_touch): (Vec<TaskReport>, Vec<Touched>) = (0..part.tasks.len())
+        .into_par_iter()
+        .map(|t| scene.record(|| task_report(&scene, t)))
+        .unzip();
+    let ssv = match params.method {
+        Method::Graph => ssv_bits(workpiece_ssv(&scene)),
         _ => None,
     };
     let n = part.tasks.len();
     let pairs: Vec<(usize, usize)> = (0..n).flat_map(|i| (i + 1..n).map(move |j| (i, j))).collect();
-    let results: Vec<PairOutcome> = pairs
-        .par_iter()
-        .map(|&(a, b)| plan_pair(&scene, roadmap.as_ref(), &tasks, a, b, seed))
+    let keys: Vec<Option<PairKey>> = pairs
+        .iter()
+        .map(|&(a, b)| reuse.map(|r| r.pair_key(part, a, b)))
         .collect();
+    let mut counts = PairCounts::default();
+    let mut found: Vec<Option<std::sync::Arc<PairResult>>> = pairs
+        .iter()
+        .zip(&keys)
+        .map(|(&(a, b), key)| {
+            let (r, k) = (reuse?, key.as_ref()?);
+            let (hit, origin) = r.find(k, a, b, ssv)?;
+            match origin {
+                Origin::Family => counts.reused += 1,
+                Origin::Cache => counts.cached += 1,
+            }
+            Some(hit)
+        })
+        .collect();
+    let missing: Vec<usize> = (0..pairs.len()).filter(|&i| found[i].is_none()).collect();
+    counts.computed = missing.len();
+    let (roadmap, net_touch) = scene.record(|| {
+        if missing.is_empty() {
+            return None;
+        }
+        match params.method {
+            Method::Graph => Roadmap::graph(&scene),
+            Method::Prm => {
+                let configs: Vec<Vec<f64>> = (0..part.tasks.len())
+                    .flat_map(|t| {
+                        scene
+                            .task_configs(t, 0.0)
+                            .iter()
+                            .map(|c| c.q.clone())
+                            .collect::<Vec<_>>()
+                    })
+                    .collect();
+                Some(Roadmap::prm(&scene, &configs, seed))
+            }
+            _ => None,
+        }
+    });
+    // Work stealing over the pairs: a large part alone keeps every core busy.
+    let computed: Vec<_> = missing
+        .par_iter()
+        .with_max_len(1)
+        .map(|&i| {
+            let (a, b) = pairs[i];
+            let (r, mut touched) = scene.record(|| {
+                let r = plan_pair(&scene, roadmap.as_ref(), &tasks, a, b, seed);
+                pair_result(&scene, &tasks, a, b, r)
+            });
+            // The pair also rests on the net and on both tasks' reach reports.
+            for t in [&net_touch, &task_touch[a], &task_touch[b]] {
+                touched.merge(t);
+            }
+            (r, touched)
+        })
+        .collect();
+    for (i, ((r, o), touched)) in missing.into_iter().zip(computed) {
+        let deps = match reuse {
+            Some(reuse) => reuse.deps(&touched, ssv),
+            None => Deps {
+                own: Vec::new(),
+                evaluated: Vec::new(),
+                touched: Vec::new(),
+                ssv,
+            },
+        };
+        let r = std::sync::Arc::new(PairResult {
+            row: r.row,
+            via_points: r.via_points,
+            motion: r.motion,
+            steps: r.steps,
+            rrt_indices: o,
+            deps,
+        });
+        if let (Some(reuse), Some(key)) = (reuse, &keys[i]) {
+            reuse.store.put(key.clone(), r.clone());
+        }
+        found[i] = Some(r);
+    }
     let mut out = PartCosts {
         part_id: part_id.clone(),
         rows: Vec::with_capacity(pairs.len()),
@@ -300,76 +393,127 @@ pub fn costs_resolved_with_penalty(
         schedules: Vec::with_capacity(pairs.len()),
         exact: ExactPhaseStats::default(),
     };
-    for ((a, b), r) in pairs.into_iter().zip(results) {
-        let (ta, tb) = (part.tasks[a].id.0.clone(), part.tasks[b].id.0.clone());
-        let (coarse_t, cta, ctb) = r.coarse.map_or((f64::INFINITY, 0.0, 0.0), |c| c);
-        let mut row = CostRow {
+    for ((a, b), r) in pairs.into_iter().zip(found) {
+        let r = r.expect("every pair found or computed");
+        let (ta, tb) = (&part.tasks[a].id.0, &part.tasks[b].id.0);
+        out.rows.push(CostRow {
             part_id: part_id.clone(),
             task_a: ta.clone(),
             task_b: tb.clone(),
-            time_s: f64::INFINITY,
-            theta_a_rad: 0.0,
-            theta_b_rad: 0.0,
-            branch_a: String::new(),
-            branch_b: String::new(),
-            method: r.method.unwrap_or(params.method.name()).into(),
-            via_count: 0,
-            feasible: false,
-            reason: r.reason.clone(),
-            coarse_time_s: coarse_t,
-            coarse_theta_a_rad: cta,
-            coarse_theta_b_rad: ctb,
-            penalty_s: 0.0,
-            joints_a_rad: Vec::new(),
-            joints_b_rad: Vec::new(),
-            blocked_body: None,
-            blocked_obstacle: None,
-        };
-        let blocked = r.best.as_ref().map_or(true, |b| b.2.detail.collides);
-        if blocked && out.tasks[a].reachable && out.tasks[b].reachable {
-            if let Some(d) = blocking_contact(&scene, a, b, r.best.as_ref().map(|b| (b.0, b.1))) {
-                row.blocked_body = Some(d.body);
-                row.blocked_obstacle = Some(d.obstacle);
-            }
-        }
-        if let Some((th_a, th_b, c)) = r.best {
-            row.time_s = c.time_s;
-            row.penalty_s = c.penalty_s;
-            row.joints_a_rad = c.detail.joints_a_rad.clone();
-            row.joints_b_rad = c.detail.joints_b_rad.clone();
-            row.theta_a_rad = th_a;
-            row.theta_b_rad = th_b;
-            row.branch_a = c.branch_a;
-            row.branch_b = c.branch_b;
-            row.via_count = c.detail.via_points.len() as u32;
-            row.feasible = !c.detail.collides;
-            if c.detail.collides {
-                row.reason = Some("direct move collides".into());
-            }
-            for (k, q) in c.detail.via_points.iter().enumerate() {
-                let w = scene.arm_wrist_centre(q);
-                out.via_points.push(ViaPointRow {
-                    part_id: part_id.clone(),
-                    task_a: ta.clone(),
-                    task_b: tb.clone(),
-                    index: k as u32,
-                    joints_rad: q.clone(),
-                    wrist_m: [w.x, w.y, w.z],
-                });
-            }
-            let samples = c.detail.trajectory.sample(params.trajectory_period_s);
+            ..r.row.clone()
+        });
+        out.via_points.extend(r.via_points.iter().map(|v| ViaPointRow {
+            part_id: part_id.clone(),
+            task_a: ta.clone(),
+            task_b: tb.clone(),
+            ..v.clone()
+        }));
+        if let Some(m) = &r.motion {
             out.motions.push(PairMotion {
-                task_a: ta,
-                task_b: tb,
-                time_s: samples.iter().map(|s| s.0).collect(),
-                positions_rad: samples.into_iter().map(|s| s.1).collect(),
+                task_a: ta.clone(),
+                task_b: tb.clone(),
+                ..m.clone()
             });
         }
-        out.rows.push(row);
-        out.schedules.push(r.steps);
+        out.schedules.push(r.steps.clone());
     }
     out.exact = scene.exact_stats();
-    Ok(out)
+    Ok((out, counts))
+}
+
+/// The rows of one planned pair (ids as in this part; a reused result gets
+/// the reusing part's ids) and the task indices it is bound to.
+fn pair_result(
+    scene: &Scene,
+    tasks: &[TaskReport],
+    a: usize,
+    b: usize,
+    r: PairOutcome,
+) -> (PairRows, Option<(usize, usize)>) {
+    let params = scene.params;
+    let part_id = &scene.part.id.0;
+    let (ta, tb) = (scene.part.tasks[a].id.0.clone(), scene.part.tasks[b].id.0.clone());
+    let (coarse_t, cta, ctb) = r.coarse.map_or((f64::INFINITY, 0.0, 0.0), |c| c);
+    let mut row = CostRow {
+        part_id: part_id.clone(),
+        task_a: ta.clone(),
+        task_b: tb.clone(),
+        time_s: f64::INFINITY,
+        theta_a_rad: 0.0,
+        theta_b_rad: 0.0,
+        branch_a: String::new(),
+        branch_b: String::new(),
+        method: r.method.unwrap_or(params.method.name()).into(),
+        via_count: 0,
+        feasible: false,
+        reason: r.reason.clone(),
+        coarse_time_s: coarse_t,
+        coarse_theta_a_rad: cta,
+        coarse_theta_b_rad: ctb,
+        penalty_s: 0.0,
+        joints_a_rad: Vec::new(),
+        joints_b_rad: Vec::new(),
+        blocked_body: None,
+        blocked_obstacle: None,
+    };
+    let blocked = r.best.as_ref().map_or(true, |b| b.2.detail.collides);
+    if blocked && tasks[a].reachable && tasks[b].reachable {
+        if let Some(d) = blocking_contact(scene, a, b, r.best.as_ref().map(|b| (b.0, b.1))) {
+            row.blocked_body = Some(d.body);
+            row.blocked_obstacle = Some(d.obstacle);
+        }
+    }
+    let mut via_points = Vec::new();
+    let mut motion = None;
+    if let Some((th_a, th_b, c)) = r.best {
+        row.time_s = c.time_s;
+        row.penalty_s = c.penalty_s;
+        row.joints_a_rad = c.detail.joints_a_rad.clone();
+        row.joints_b_rad = c.detail.joints_b_rad.clone();
+        row.theta_a_rad = th_a;
+        row.theta_b_rad = th_b;
+        row.branch_a = c.branch_a;
+        row.branch_b = c.branch_b;
+        row.via_count = c.detail.via_points.len() as u32;
+        row.feasible = !c.detail.collides;
+        if c.detail.collides {
+            row.reason = Some("direct move collides".into());
+        }
+        for (k, q) in c.detail.via_points.iter().enumerate() {
+            let w = scene.arm_wrist_centre(q);
+            via_points.push(ViaPointRow {
+                part_id: part_id.clone(),
+                task_a: ta.clone(),
+                task_b: tb.clone(),
+                index: k as u32,
+                joints_rad: q.clone(),
+                wrist_m: [w.x, w.y, w.z],
+            });
+        }
+        let samples = c.detail.trajectory.sample(params.trajectory_period_s);
+        motion = Some(PairMotion {
+            task_a: ta,
+            task_b: tb,
+            time_s: samples.iter().map(|s| s.0).collect(),
+            positions_rad: samples.into_iter().map(|s| s.1).collect(),
+        });
+    }
+    let rows = PairRows {
+        row,
+        via_points,
+        motion,
+        steps: r.steps,
+    };
+    // The fallback's seed mixes in the task indices: valid for these indices only.
+    (rows, r.rrt_tried.then_some((a, b)))
+}
+
+/// A planned pair's rows.
+struct PairRows {
+    row: CostRow,
+    via_points: Vec<ViaPointRow>,
+    motion: Option<PairMotion>,
+    steps: Vec<StepBest>,
 }
 
 /// The first contact of the direct move between the end configurations of
@@ -398,6 +542,8 @@ struct PairOutcome {
     reason: Option<String>,
     /// The method that found the motion when not the stage's own (the RRT-Connect fallback).
     method: Option<&'static str>,
+    /// Whether the RRT-Connect fallback ran (its seed depends on the task indices).
+    rrt_tried: bool,
 }
 
 /// RRT-Connect between the end configurations of a pair the roadmap could
@@ -481,6 +627,7 @@ fn plan_pair(
             steps: Vec::new(),
             reason: Some(unreachable.join("; ")),
             method: None,
+            rrt_tried: false,
         };
     }
     let params = scene.params;
@@ -493,6 +640,7 @@ fn plan_pair(
             steps: r.steps,
             reason,
             method: None,
+            rrt_tried: false,
         }
     };
     match params.method {
@@ -523,6 +671,7 @@ fn plan_pair(
                 "no collision-free path over the roadmap",
             );
             if r.best.is_none() && params.rrt.enabled {
+                r.rrt_tried = true;
                 match rrt_fallback(scene, a, b, seed) {
                     Some(found) => {
                         r.best = Some(found);
@@ -551,6 +700,7 @@ fn plan_pair(
                     steps: first.steps,
                     reason: Some("no branch pair reachable".into()),
                     method: None,
+                    rrt_tried: false,
                 };
             };
             let (start, best) = adaptive::plan(scene, a, b, (ta, tb, &c.branch_a, &c.branch_b));
@@ -566,6 +716,7 @@ fn plan_pair(
                 steps: first.steps,
                 reason,
                 method: None,
+                rrt_tried: false,
             }
         }
     }
@@ -577,72 +728,66 @@ pub(crate) fn theta_grid(step_deg: f64) -> Vec<f64> {
     (0..n).map(|k| (-180.0 + k as f64 * step_deg).to_radians()).collect()
 }
 
-/// Reachability of every task over step 1 of the redundancy grid.
-fn task_reports(scene: &Scene) -> Vec<TaskReport> {
+/// Reachability of task `t` over step 1 of the redundancy grid.
+fn task_report(scene: &Scene, t: usize) -> TaskReport {
     let thetas = theta_grid(scene.params.redundancy.steps_deg.first().copied().unwrap_or(30.0));
-    scene
-        .part
-        .tasks
+    let task = &scene.part.tasks[t];
+    let p = Point3::from(task.world_from_tool.translation.vector);
+    scene.mark_inside(&p);
+    let inside = scene.part.obstacles.iter().find(|o| o.shape.depth_m(&p) > 0.0);
+    let feasible = thetas
         .iter()
-        .enumerate()
-        .map(|(t, task)| {
-            let p = Point3::from(task.world_from_tool.translation.vector);
-            let inside = scene.part.obstacles.iter().find(|o| o.shape.depth_m(&p) > 0.0);
-            let feasible = thetas
+        .filter(|&&th| !scene.task_configs(t, th).is_empty())
+        .count();
+    let reason = if let Some(o) = inside {
+        Some(format!("contact point inside obstacle {}", o.id))
+    } else if feasible == 0 {
+        let ik: usize = thetas.iter().map(|&th| scene.task_ik_count(t, th)).sum();
+        // Collision-free solutions that only the penalty rejected.
+        let free: usize = if scene.has_penalty() {
+            thetas
                 .iter()
-                .filter(|&&th| !scene.task_configs(t, th).is_empty())
-                .count();
-            let reason = if let Some(o) = inside {
-                Some(format!("contact point inside obstacle {}", o.id))
-            } else if feasible == 0 {
-                let ik: usize = thetas.iter().map(|&th| scene.task_ik_count(t, th)).sum();
-                // Collision-free solutions that only the penalty rejected.
-                let free: usize = if scene.has_penalty() {
-                    thetas
-                        .iter()
-                        .map(|&th| scene.task_ik_checked(t, th).iter().filter(|s| s.1.is_none()).count())
-                        .sum()
-                } else {
-                    0
-                };
-                Some(if ik == 0 {
-                    "no theta and branch reaches the pose (out of reach or joint limits)".to_string()
-                } else if free > 0 {
-                    format!("no admissible configuration under the configuration penalty ({free} collision-free)")
-                } else {
-                    format!("all {ik} IK solutions over theta collide")
-                })
-            } else {
-                None
-            };
-            // The least-colliding solution over the angles tried names what blocks the task:
-            // ranked by the hit capsule's distance, the exact depth for the best few.
-            let contact = (feasible == 0 && inside.is_none())
-                .then(|| {
-                    let mut hits: Vec<(f64, Vec<f64>, Hit)> = thetas
-                        .iter()
-                        .flat_map(|&th| scene.task_ik_checked(t, th))
-                        .filter_map(|(q, hit)| hit.map(|h| (scene.hit_capsule_distance_m(&q, &h), q, h)))
-                        .collect();
-                    hits.sort_by(|x, y| y.0.total_cmp(&x.0));
-                    hits.iter()
-                        .take(3)
-                        .map(|(_, q, h)| scene.hit_detail(q, h))
-                        .max_by(|x, y| x.distance_m.total_cmp(&y.distance_m))
-                })
-                .flatten();
-            TaskReport {
-                part_id: scene.part.id.0.clone(),
-                task: task.id.0.clone(),
-                reachable: reason.is_none(),
-                feasible_thetas: feasible as u32,
-                thetas_tried: thetas.len() as u32,
-                reason,
-                task_duration_s: task.task_duration_s,
-                contact,
-            }
+                .map(|&th| scene.task_ik_checked(t, th).iter().filter(|s| s.1.is_none()).count())
+                .sum()
+        } else {
+            0
+        };
+        Some(if ik == 0 {
+            "no theta and branch reaches the pose (out of reach or joint limits)".to_string()
+        } else if free > 0 {
+            format!("no admissible configuration under the configuration penalty ({free} collision-free)")
+        } else {
+            format!("all {ik} IK solutions over theta collide")
         })
-        .collect()
+    } else {
+        None
+    };
+    // The least-colliding solution over the angles tried names what blocks the task:
+    // ranked by the hit capsule's distance, the exact depth for the best few.
+    let contact = (feasible == 0 && inside.is_none())
+        .then(|| {
+            let mut hits: Vec<(f64, Vec<f64>, Hit)> = thetas
+                .iter()
+                .flat_map(|&th| scene.task_ik_checked(t, th))
+                .filter_map(|(q, hit)| hit.map(|h| (scene.hit_capsule_distance_m(&q, &h), q, h)))
+                .collect();
+            hits.sort_by(|x, y| y.0.total_cmp(&x.0));
+            hits.iter()
+                .take(3)
+                .map(|(_, q, h)| scene.hit_detail(q, h))
+                .max_by(|x, y| x.distance_m.total_cmp(&y.distance_m))
+        })
+        .flatten();
+    TaskReport {
+        part_id: scene.part.id.0.clone(),
+        task: task.id.0.clone(),
+        reachable: reason.is_none(),
+        feasible_thetas: feasible as u32,
+        thetas_tried: thetas.len() as u32,
+        reason,
+        task_duration_s: task.task_duration_s,
+        contact,
+    }
 }
 
 /// One candidate configuration of a task: a grid angle and an IK branch,

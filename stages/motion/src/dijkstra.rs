@@ -1,6 +1,7 @@
 //! Shortest paths on the via-point graph (Dijkstra 1959, thesis 3.3.2) and
 //! all-pairs times over a part's net, computed once and reused for every pair.
 
+use rayon::prelude::*;
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
 
@@ -74,25 +75,27 @@ impl AllPairs {
         let n = adj.len();
         let mut dist = vec![f64::INFINITY; n * n];
         let mut next = vec![u32::MAX; n * n];
-        for s in 0..n {
-            let (d, prev) = shortest_from(adj, s);
-            for v in 0..n {
-                dist[s * n + v] = d[v];
-            }
-            // The node after s towards v is found by walking prev back from v.
-            for v in 0..n {
-                if d[v].is_finite() {
-                    let mut cur = v;
-                    while let Some(p) = prev[cur] {
-                        if p == s {
-                            break;
+        // One source per row, rows in parallel (each row is written by its source alone).
+        dist.par_chunks_mut(n.max(1))
+            .zip(next.par_chunks_mut(n.max(1)))
+            .enumerate()
+            .for_each(|(s, (dist_row, next_row))| {
+                let (d, prev) = shortest_from(adj, s);
+                dist_row.copy_from_slice(&d);
+                // The node after s towards v is found by walking prev back from v.
+                for v in 0..n {
+                    if d[v].is_finite() {
+                        let mut cur = v;
+                        while let Some(p) = prev[cur] {
+                            if p == s {
+                                break;
+                            }
+                            cur = p;
                         }
-                        cur = p;
+                        next_row[v] = cur as u32;
                     }
-                    next[s * n + v] = cur as u32;
                 }
-            }
-        }
+            });
         Self { n, dist, next }
     }
 

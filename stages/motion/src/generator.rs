@@ -196,6 +196,41 @@ fn draw_task(id: TaskId, blocks: &[Block], p: &GeneratorParams, rng: &mut ChaCha
     }
 }
 
+/// A new task for `part`, drawn on its axis-aligned workpiece boxes as the
+/// generator draws its own and reachable by `robot` (at most
+/// `attempts_per_task` draws; `None` when none was).
+pub(crate) fn extra_task(
+    part: &Part,
+    id: TaskId,
+    p: &GeneratorParams,
+    robot: &RobotModel,
+    rng: &mut ChaCha8Rng,
+) -> Option<Task> {
+    let blocks: Vec<Block> = part
+        .obstacles
+        .iter()
+        .filter(|o| o.role == ObstacleRole::Workpiece)
+        .filter_map(|o| match &o.shape {
+            Shape::Box {
+                center_mm,
+                half_extents_mm,
+                rpy_deg: None,
+            } => Some(Block {
+                lo: [0, 1, 2].map(|k| center_mm[k] - half_extents_mm[k]),
+                hi: [0, 1, 2].map(|k| center_mm[k] + half_extents_mm[k]),
+            }),
+            _ => None,
+        })
+        .collect();
+    if blocks.is_empty() {
+        return None;
+    }
+    (0..p.attempts_per_task).find_map(|_| {
+        let task = draw_task(id.clone(), &blocks, p, rng);
+        task_reachable(part, &task, robot, p.min_feasible_angles).then_some(task)
+    })
+}
+
 /// Whether the planner reaches `task` of `part` (its obstacles, tool and
 /// robot) collision-free at `min_angles` or more of the 12 tool angles that
 /// are multiples of 30 deg, with the default planner settings: the same check
@@ -235,6 +270,7 @@ fn part(index: usize, p: &GeneratorParams, robot: Option<&RobotModel>, rng: &mut
         let mut part = Part {
             id: PartId(format!("gen{index:05}")),
             robot: p.robot.clone(),
+            family: None,
             base: None,
             tool: p.tool.clone(),
             obstacles: obstacles(&blocks, p),

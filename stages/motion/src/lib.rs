@@ -38,8 +38,16 @@
 //!   and [`generator::to_toml`]: seeded catalogs of part variants (example
 //!   binary `generate_catalog`).
 //!
-//! Parallelism: pairs of a part run on the current rayon pool; run parts in
-//! parallel outside. Deterministic: same inputs and seed, same rows.
+//! - [`costs::costs_reusing`] with a [`family::Reuse`]: pair results shared
+//!   between the variants of a part family and across runs, keyed by
+//!   content hashes, rows identical to costing alone ([`family`]);
+//!   [`family::variants::generate_families`] generates such families.
+//!
+//! Parallelism: pairs of a part (and its tasks' reach reports, its net's
+//! points and branches, its all-pairs shortest times) run on the current
+//! rayon pool with work stealing, so a part alone keeps every core busy;
+//! run parts in parallel outside. Deterministic: same inputs and seed, same
+//! rows.
 //!
 //! # Modules
 //!
@@ -49,12 +57,13 @@
 //! their capsule test are `spindle-geometry`'s), [`roadmap`] graph net (eq. 9) and PRM, [`methods`] direct and
 //! roadmap objectives (eq. 11), [`repulsion`] (eq. 12-19), [`adaptive`]
 //! (3.6, eq. 22), [`penalty`] configuration penalties, [`costs`] the stage,
-//! [`catalog`], [`params`], [`generator`].
+//! [`catalog`], [`params`], [`generator`], [`family`] variant families and reuse.
 pub mod adaptive;
 pub mod catalog;
 pub mod concave_parts;
 pub mod costs;
 pub mod dijkstra;
+pub mod family;
 pub mod generator;
 pub mod law;
 pub mod methods;

@@ -19,11 +19,13 @@
 
 use crate::catalog::ObstacleRole;
 use crate::dijkstra::{Adjacency, AllPairs};
+use crate::family::touch::Touched;
 use crate::law::move_time_s;
 use crate::scene::Scene;
 use nalgebra::{Point3, Rotation3, Unit, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
 
 /// A line SSV: segment `a`-`b` swept by `radius_m`.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -224,43 +226,67 @@ impl Roadmap {
         let mut nodes = Vec::new();
         let mut wrist_m = Vec::new();
         let mut node_of: Vec<Vec<(String, usize)>> = vec![Vec::new(); pts.len()];
-        for (pi, p) in pts.iter().enumerate() {
-            let sols = spindle_geometry::ik::solve_wrist_centre(&scene.model, p).unwrap_or_default();
-            for s in sols {
-                let mut q = vec![0.0; dof];
-                q[..3].copy_from_slice(&s.joints);
-                if !scene.check_arm(&q, p) {
-                    continue;
-                }
-                let key = format!("{:?}/{:?}", s.shoulder, s.elbow);
+        // Points and branches are checked in parallel, then numbered in order
+        // (each job records its own checks: see `Scene::record`).
+        let per_point: Vec<(Vec<(String, Vec<f64>)>, Touched)> = pts
+            .par_iter()
+            .map(|p| {
+                scene.record(|| {
+                    let sols = spindle_geometry::ik::solve_wrist_centre(&scene.model, p).unwrap_or_default();
+                    let mut kept = Vec::new();
+                    for s in sols {
+                        let mut q = vec![0.0; dof];
+                        q[..3].copy_from_slice(&s.joints);
+                        if scene.check_arm(&q, p) {
+                            kept.push((format!("{:?}/{:?}", s.shoulder, s.elbow), s.joints.to_vec()));
+                        }
+                    }
+                    kept
+                })
+            })
+            .collect();
+        for (pi, (kept, touched)) in per_point.into_iter().enumerate() {
+            scene.merge_recorded(&touched);
+            for (key, joints) in kept {
                 // Multi-turn copies of one branch stay separate nodes.
                 node_of[pi].push((key, nodes.len()));
-                nodes.push(s.joints.to_vec());
-                wrist_m.push(*p);
+                nodes.push(joints);
+                wrist_m.push(pts[pi]);
             }
         }
         let mut adj: Adjacency = vec![Vec::new(); nodes.len()];
         let rest = vec![0.0; dof];
         let mut edges = 0;
-        for &(p, p2) in &net_edges {
-            for (k1, n1) in &node_of[p] {
-                for (k2, n2) in &node_of[p2] {
-                    if k1 != k2 {
-                        continue;
+        let per_edge: Vec<(Vec<(usize, usize, f64)>, Touched)> = net_edges
+            .par_iter()
+            .map(|&(p, p2)| {
+                scene.record(|| {
+                    let mut found = Vec::new();
+                    for (k1, n1) in &node_of[p] {
+                        for (k2, n2) in &node_of[p2] {
+                            if k1 != k2 {
+                                continue;
+                            }
+                            let (a, b) = (&nodes[*n1], &nodes[*n2]);
+                            let mut qa = rest.clone();
+                            qa[..3].copy_from_slice(a);
+                            let mut qb = rest.clone();
+                            qb[..3].copy_from_slice(b);
+                            if arm_segment_clear(scene, &qa[..3], &qb[..3], &rest) {
+                                found.push((*n1, *n2, move_time_s(scene.params.law, &scene.limits, &qa, &qb, 0..3)));
+                            }
+                        }
                     }
-                    let (a, b) = (&nodes[*n1], &nodes[*n2]);
-                    let mut qa = rest.clone();
-                    qa[..3].copy_from_slice(a);
-                    let mut qb = rest.clone();
-                    qb[..3].copy_from_slice(b);
-                    if !arm_segment_clear(scene, &qa[..3], &qb[..3], &rest) {
-                        continue;
-                    }
-                    let w = move_time_s(scene.params.law, &scene.limits, &qa, &qb, 0..3);
-                    adj[*n1].push((*n2, w));
-                    adj[*n2].push((*n1, w));
-                    edges += 1;
-                }
+                    found
+                })
+            })
+            .collect();
+        for (found, touched) in per_edge {
+            scene.merge_recorded(&touched);
+            for (n1, n2, w) in found {
+                adj[n1].push((n2, w));
+                adj[n2].push((n1, w));
+                edges += 1;
             }
         }
         let feasible_points = node_of.iter().filter(|v| !v.is_empty()).count();

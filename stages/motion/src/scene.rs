@@ -5,6 +5,7 @@
 //! wrist-centre IK, link capsules, and its obstacles' capsule test).
 
 use crate::catalog::{ObstacleRole, ResolvedPart};
+use crate::family::touch::{self, Touched};
 use crate::law::{JointLimits, Trajectory};
 use crate::params::MotionParams;
 use crate::penalty::ConfigPenalty;
@@ -139,9 +140,16 @@ pub struct Scene<'a> {
     exact_cleared: AtomicU64,
     exact_nanos: AtomicU64,
     penalty: Option<&'a dyn ConfigPenalty>,
-    ik_cache: RwLock<HashMap<(usize, u64), std::sync::Arc<Vec<Config>>>>,
+    ik_cache: RwLock<HashMap<(usize, u64), (std::sync::Arc<Vec<Config>>, Touched)>>,
     departure_cache: RwLock<HashMap<(usize, u64), Departures>>,
-    departure_free: RwLock<HashMap<(usize, u64, usize), bool>>,
+    departure_free: RwLock<HashMap<(usize, u64, usize), (bool, Touched)>>,
+    /// Obstacles of the part's other variants: checked only to record what they would change.
+    shadows: Vec<crate::catalog::PartObstacle>,
+    shadow_spheres: Vec<Option<(Point3<f64>, f64)>>,
+    /// Per capsule, the shadows it is checked against (as `targets`).
+    shadow_targets: Vec<Vec<(usize, f64)>>,
+    /// True when checks mark what they depend on ([`crate::family::touch`]).
+    recording: bool,
 }
 
 /// `robot` as `part` mounts it (its base pose and, when it names one, its tool).
@@ -354,7 +362,104 @@ impl<'a> Scene<'a> {
             ik_cache: RwLock::new(HashMap::new()),
             departure_cache: RwLock::new(HashMap::new()),
             departure_free: RwLock::new(HashMap::new()),
+            shadows: Vec::new(),
+            shadow_spheres: Vec::new(),
+            shadow_targets: Vec::new(),
+            recording: false,
         })
+    }
+
+    /// The scene recording, in every check, which own obstacle decided it
+    /// and which of `shadows` (obstacles of other variants of the part)
+    /// would have changed it: a shadow is marked when the check was free
+    /// and the shadow's capsule test hits (or, for a hit, when the shadow
+    /// hits a capsule at or before the hit one, so it could be the first
+    /// contact). Shadows never change a verdict. See [`crate::family`].
+    pub fn with_shadows(mut self, shadows: Vec<crate::catalog::PartObstacle>) -> Self {
+        self.shadow_spheres = shadows.iter().map(|o| o.shape.bounding_sphere()).collect();
+        self.shadow_targets = self
+            .capsules
+            .iter()
+            .map(|c| {
+                if c.group == Group::Base {
+                    return Vec::new();
+                }
+                let own = half_length(&c.local) + c.local.radius_m + self.margin_m;
+                shadows
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, o)| !o.exempt_links.contains(&c.body))
+                    .map(|(oi, _)| (oi, self.shadow_spheres[oi].map_or(f64::INFINITY, |s| s.1 + own)))
+                    .collect()
+            })
+            .collect();
+        self.shadows = shadows;
+        self.recording = true;
+        self
+    }
+
+    /// The scene's address, naming its recordings.
+    fn addr(&self) -> usize {
+        self as *const Self as usize
+    }
+
+    /// Runs `f` recording the obstacles its checks touch (nothing is
+    /// recorded unless the scene has [`Scene::with_shadows`]).
+    pub fn record<R>(&self, f: impl FnOnce() -> R) -> (R, Touched) {
+        if !self.recording {
+            return (f(), Touched::default());
+        }
+        touch::record(self.addr(), f)
+    }
+
+    /// Adds `touched` (recorded by a job on another thread) to this thread's open recording.
+    pub fn merge_recorded(&self, touched: &Touched) {
+        if self.recording {
+            touch::merge_into_open(self.addr(), touched);
+        }
+    }
+
+    fn mark_own(&self, oi: usize) {
+        if self.recording {
+            touch::mark(self.addr(), false, oi);
+        }
+    }
+
+    /// Marks the shadows hitting capsules `..=last` of `caps` (all for `usize::MAX`).
+    fn mark_shadows(&self, caps: &[Capsule], exempt_now: bool, last: usize) {
+        for (ci, c) in caps.iter().enumerate().take(last.saturating_add(1)) {
+            let group = self.capsules[ci].group;
+            let mid = nalgebra::center(&c.a, &c.b);
+            for &(si, reach) in &self.shadow_targets[ci] {
+                if let Some((centre, _)) = self.shadow_spheres[si] {
+                    if (mid - centre).norm_squared() > reach * reach {
+                        continue;
+                    }
+                }
+                let o = &self.shadows[si];
+                if exempt_now && group == Group::Contact && o.role == ObstacleRole::Workpiece {
+                    continue;
+                }
+                if o.shape.capsule_hits(c, self.margin_m) {
+                    touch::mark(self.addr(), true, si);
+                }
+            }
+        }
+    }
+
+    /// Marks the own obstacle containing `p` (the first, as the reach report names it) and every shadow containing it.
+    pub fn mark_inside(&self, p: &Point3<f64>) {
+        if !self.recording {
+            return;
+        }
+        if let Some(oi) = self.part.obstacles.iter().position(|o| o.shape.depth_m(p) > 0.0) {
+            self.mark_own(oi);
+        }
+        for (si, o) in self.shadows.iter().enumerate() {
+            if o.shape.depth_m(p) > 0.0 {
+                touch::mark(self.addr(), true, si);
+            }
+        }
     }
 
     /// The scene with a configuration penalty: task configurations it
@@ -402,6 +507,27 @@ impl<'a> Scene<'a> {
         }
         self.with_world_capsules(q, |caps, tcp, links| {
             let exempt_now = exempt.is_some_and(|e| e.points.iter().any(|p| (p - tcp).norm() <= e.radius_m));
+            let hit = self.own_hit(caps, links, exempt_now);
+            if self.recording {
+                match hit {
+                    Some(Hit {
+                        obstacle: Some(oi),
+                        capsule,
+                        ..
+                    }) => {
+                        self.mark_own(oi);
+                        self.mark_shadows(caps, exempt_now, capsule);
+                    }
+                    _ => self.mark_shadows(caps, exempt_now, usize::MAX),
+                }
+            }
+            hit
+        })
+    }
+
+    /// The first own contact of posed capsules `caps` (obstacles in capsule-major order, then self-collision).
+    fn own_hit(&self, caps: &[Capsule], links: &[Isometry3<f64>], exempt_now: bool) -> Option<Hit> {
+        {
             for (ci, c) in caps.iter().enumerate() {
                 let group = self.capsules[ci].group;
                 let mid = nalgebra::center(&c.a, &c.b);
@@ -444,7 +570,7 @@ impl<'a> Scene<'a> {
                 }
             }
             None
-        })
+        }
     }
 
     /// Check of the arm only (bodies moved by joints 1-3) plus a sphere of
@@ -456,21 +582,42 @@ impl<'a> Scene<'a> {
         for (ci, c) in self.capsules.iter().enumerate().filter(|(_, c)| c.group == Group::Arm) {
             let pose = &fk.world_from_link[c.body];
             let w = c.local.transformed(pose);
-            if self.part.obstacles.iter().enumerate().any(|(oi, o)| {
+            if let Some(oi) = self.part.obstacles.iter().enumerate().position(|(oi, o)| {
                 !o.exempt_links.contains(&c.body)
                     && o.shape.capsule_hits(&w, self.margin_m)
                     && !self.exact_clears(ci, oi, pose)
             }) {
+                self.mark_own(oi);
                 return false;
             }
         }
         let sphere = Capsule::new(*wrist, *wrist, self.r_tool_m);
-        !self
+        if let Some(oi) = self
             .part
             .obstacles
             .iter()
-            .filter(|o| o.role == ObstacleRole::Fixture)
-            .any(|o| o.shape.capsule_hits(&sphere, self.margin_m))
+            .position(|o| o.role == ObstacleRole::Fixture && o.shape.capsule_hits(&sphere, self.margin_m))
+        {
+            self.mark_own(oi);
+            return false;
+        }
+        // Free: a shadow the arm or the tool sphere would hit changes the verdict.
+        if self.recording {
+            for c in self.capsules.iter().filter(|c| c.group == Group::Arm) {
+                let w = c.local.transformed(&fk.world_from_link[c.body]);
+                for (si, o) in self.shadows.iter().enumerate() {
+                    if !o.exempt_links.contains(&c.body) && o.shape.capsule_hits(&w, self.margin_m) {
+                        touch::mark(self.addr(), true, si);
+                    }
+                }
+            }
+            for (si, o) in self.shadows.iter().enumerate() {
+                if o.role == ObstacleRole::Fixture && o.shape.capsule_hits(&sphere, self.margin_m) {
+                    touch::mark(self.addr(), true, si);
+                }
+            }
+        }
+        true
     }
 
     /// The exact phase: true when no hull of capsule `ci`'s body (posed by
@@ -757,12 +904,24 @@ impl<'a> Scene<'a> {
     /// task itself (contact zone exempt) and admissible under the penalty, cached.
     pub fn task_configs(&self, task: usize, theta_rad: f64) -> std::sync::Arc<Vec<Config>> {
         let key = (task, theta_rad.to_bits());
-        if let Some(c) = self.ik_cache.read().ok().and_then(|m| m.get(&key).cloned()) {
+        if let Some((c, t)) = self.ik_cache.read().ok().and_then(|m| m.get(&key).cloned()) {
+            if self.recording {
+                touch::merge_into_open(self.addr(), &t);
+            }
             return c;
         }
+        let (configs, touched) = self.record(|| self.solve_task_configs(task, theta_rad));
+        let configs = std::sync::Arc::new(configs);
+        if let Ok(mut m) = self.ik_cache.write() {
+            m.insert(key, (configs.clone(), touched));
+        }
+        configs
+    }
+
+    fn solve_task_configs(&self, task: usize, theta_rad: f64) -> Vec<Config> {
         let pose = tool_pose(&self.part.tasks[task].world_from_tool, theta_rad);
         let exempt = self.exemption(task, task);
-        let configs: Vec<Config> = ik::solve(&self.model, &pose)
+        ik::solve(&self.model, &pose)
             .unwrap_or_default()
             .into_iter()
             .filter(|s| self.check_config(&s.joints, Some(&exempt)).is_none())
@@ -777,12 +936,7 @@ impl<'a> Scene<'a> {
                     penalty_s,
                 })
             })
-            .collect();
-        let configs = std::sync::Arc::new(configs);
-        if let Ok(mut m) = self.ik_cache.write() {
-            m.insert(key, configs.clone());
-        }
-        configs
+            .collect()
     }
 
     /// The departure of each of [`Scene::task_configs`]`(task, theta_rad)`:
@@ -819,17 +973,23 @@ impl<'a> Scene<'a> {
     /// planner gets to).
     pub fn departure_is_free(&self, task: usize, theta_rad: f64, index: usize) -> bool {
         let key = (task, theta_rad.to_bits(), index);
-        if let Some(f) = self.departure_free.read().ok().and_then(|m| m.get(&key).copied()) {
+        if let Some((f, t)) = self.departure_free.read().ok().and_then(|m| m.get(&key).cloned()) {
+            if self.recording {
+                touch::merge_into_open(self.addr(), &t);
+            }
             return f;
         }
-        let free = self.task_departures(task, theta_rad)[index].as_ref().is_some_and(|d| {
-            let exempt = self.exemption(task, task);
-            let from = &self.task_configs(task, theta_rad)[index].q;
-            let traj = crate::law::point_to_point(self.params.law, &self.limits, from, d);
-            self.check_config(d, Some(&exempt)).is_none() && self.trajectory_collides(&traj, Some(&exempt)).is_none()
+        let (free, touched) = self.record(|| {
+            self.task_departures(task, theta_rad)[index].as_ref().is_some_and(|d| {
+                let exempt = self.exemption(task, task);
+                let from = &self.task_configs(task, theta_rad)[index].q;
+                let traj = crate::law::point_to_point(self.params.law, &self.limits, from, d);
+                self.check_config(d, Some(&exempt)).is_none()
+                    && self.trajectory_collides(&traj, Some(&exempt)).is_none()
+            })
         });
         if let Ok(mut m) = self.departure_free.write() {
-            m.insert(key, free);
+            m.insert(key, (free, touched));
         }
         free
     }

@@ -258,6 +258,7 @@ fn table_part(dir: &Path, id: &str, tables: &[Option<Table>]) -> Result<SourcedP
     let part = Part {
         id: PartId(id.to_string()),
         robot: head.str("robot")?.to_string(),
+        family: head.opt_str("family").map(str::to_string),
         base: head.base()?,
         tool: head.tool()?,
         obstacles: rows_of(obstacles, id)
@@ -649,6 +650,7 @@ pub(crate) fn part_rows(part: &Part) -> Result<Vec<RecordBatch>, String> {
     cells.push(Cell::List(base_rotation.as_deref()));
     cells.extend(xyz(part.tool.as_ref().map(|t| t.xyz_mm)));
     cells.extend(xyz(part.tool.as_ref().map(|t| t.rpy_deg)));
+    cells.push(Cell::Str(part.family.as_deref()));
     parts.push(&cells);
 
     let mut obstacles = Columns::new(TABLES[1]);

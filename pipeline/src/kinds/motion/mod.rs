@@ -4,6 +4,7 @@ pub(crate) mod catalog;
 mod catalog_tables;
 mod compliance_option;
 mod configuration_costs;
+mod families;
 mod movement_costs;
 mod trajectories;
 

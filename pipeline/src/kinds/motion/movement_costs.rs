@@ -22,6 +22,7 @@
 
 use super::catalog;
 use super::compliance_option::{ComplianceOption, CompliancePenalty};
+use super::families::FamilyReuse;
 use crate::data::{input, Fingerprint};
 use crate::kinds::batch;
 use crate::kinds::mechanics::{measured_stiffness, TaskForces};
@@ -36,7 +37,7 @@ use serde::{Deserialize, Serialize};
 use spindle_geometry::stl::TriangleMesh;
 use spindle_mechanics::JointStiffness;
 use spindle_motion::catalog::{Part, ResolvedPart};
-use spindle_motion::costs::{costs_resolved_with_penalty, PartCosts};
+use spindle_motion::costs::PartCosts;
 use spindle_motion::params::MotionParams;
 use spindle_motion::penalty::ConfigPenalty;
 use spindle_motion::scene::mounted;
@@ -136,11 +137,14 @@ impl StageKind for MovementCosts {
     fn prepare(&self, ctx: &PrepareContext) -> Result<Box<dyn PreparedStage>, String> {
         let raw: toml::Table = serde_json::from_value(ctx.params.clone()).map_err(|e| e.to_string())?;
         let (params, adapter) = split_params(&raw)?;
+        let catalog = CatalogStage::prepare(ctx, adapter.compliance)?;
+        let reuse = FamilyReuse::new(&catalog, &ctx.cache_dir.join("pairs").join(ctx.stage_id), ctx.force);
         Ok(Box::new(Prepared {
-            catalog: CatalogStage::prepare(ctx, adapter.compliance)?,
+            catalog,
             params,
             write_motions: adapter.motions,
             seed: ctx.seed,
+            reuse,
         }))
     }
 }
@@ -259,6 +263,20 @@ impl CatalogStage {
         })
     }
 
+    /// Part `index` as written and the fingerprint of its mesh files, when it loaded.
+    pub fn loaded(&self, index: usize) -> Option<(&Part, &blake3::Hash)> {
+        self.parts[index].0.as_ref().ok().map(|(p, _, fp)| (p, fp))
+    }
+
+    /// Obstacle `position` of part `index` resolved for the robot (`None`
+    /// when the part does not load or validate).
+    pub fn resolved_obstacle(&self, index: usize, position: usize) -> Option<spindle_motion::catalog::PartObstacle> {
+        let (part, meshes, _) = self.parts[index].0.as_ref().ok()?;
+        let lookup = |path: &str| meshes.get(path).cloned();
+        let resolved = part.validate(self.robot.model.name(), &lookup).ok()?;
+        resolved.obstacles.into_iter().nth(position)
+    }
+
     /// Part `index` resolved for the robot, with its compliance penalty.
     pub fn resolve(&self, index: usize) -> Result<ResolvedItem<'_>, String> {
         let (loaded, forces) = &self.parts[index];
@@ -319,6 +337,7 @@ struct Prepared {
     params: MotionParams,
     write_motions: bool,
     seed: u64,
+    reuse: FamilyReuse,
 }
 
 impl PreparedStage for Prepared {
@@ -330,8 +349,7 @@ impl PreparedStage for Prepared {
         let item = self.catalog.resolve(index)?;
         let (part, resolved) = (item.part, &item.resolved);
         let model = &self.catalog.robot.model;
-        let costs = costs_resolved_with_penalty(resolved, model, &self.params, self.seed, item.steering())
-            .map_err(|e| one_line(&e))?;
+        let costs = self.reuse.costs(&self.catalog, index, &item, &self.params, self.seed)?;
         let deflections = match &item.penalty {
             Some(p) => {
                 let mounted = mounted(model, resolved).map_err(|e| format!("part {}: {e}", part.id.0))?;
@@ -369,6 +387,10 @@ impl PreparedStage for Prepared {
             errors: Vec::new(),
             files,
         })
+    }
+
+    fn counters(&self) -> Vec<(&'static str, u64)> {
+        self.reuse.counters()
     }
 }
 

@@ -1,0 +1,246 @@
+//! Family reuse for `movement_costs`: one in-memory pair store per family of
+//! part variants (named in the catalog or found by
+//! `spindle_motion::family::assign_families`), the family's other
+//! obstacles as each part's shadows (recorded against, so a pair computed
+//! by one variant serves the variants whose differing obstacles it does not
+//! touch), and per part a pair file in
+//! the run cache (`.spindle-cache/pairs/<stage>/<hash of the part id>.bin`)
+//! holding the keys and results of its pairs, so a rerun of a changed part
+//! recomputes only the pairs whose key changed. The rows are those of
+//! costing every part alone; only the manifest's counts
+//! (`pairs_computed`, `pairs_reused`: from another variant in this run,
+//! `pairs_cached`: from the part's previous run) depend on the schedule.
+
+use super::movement_costs::{one_line, CatalogStage, ResolvedItem};
+use spindle_motion::catalog::PartObstacle;
+use spindle_motion::costs::{costs_reusing, PartCosts};
+use spindle_motion::family::{
+    assign_families, codec, obstacle_hashes, MemStore, ObstacleHash, Origin, PairKey, PairResult, PairStore, Reuse,
+    SceneKey,
+};
+use spindle_motion::params::MotionParams;
+use std::collections::{BTreeSet, HashMap};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
+
+/// The families of a stage's parts and their stores.
+pub(super) struct FamilyReuse {
+    /// Family label per item.
+    families: Vec<Option<String>>,
+    /// Obstacle hashes per item (loaded parts).
+    obstacles: Vec<Option<Vec<ObstacleHash>>>,
+    /// Per family, its distinct obstacles: hash, owning item and position there.
+    unions: HashMap<String, Vec<(ObstacleHash, usize, usize)>>,
+    /// Shadow obstacles resolved so far, by hash (`None`: its part did not validate).
+    resolved: Mutex<HashMap<ObstacleHash, Option<PartObstacle>>>,
+    /// Live stores by family, with the tick of their last use (least recently used evicted).
+    stores: Mutex<(u64, HashMap<String, (u64, Arc<MemStore>)>)>,
+    /// Stores kept at most: the families in flight on the pool, and some.
+    capacity: usize,
+    dir: PathBuf,
+    force: bool,
+    computed: AtomicU64,
+    reused: AtomicU64,
+    cached: AtomicU64,
+}
+
+/// A part's view: its family's store first, then its previous run's pair
+/// file; everything it gets or computes is kept for its new pair file.
+struct PartStore<'a> {
+    family: &'a MemStore,
+    previous: HashMap<PairKey, Vec<Arc<PairResult>>>,
+    seen: Mutex<Vec<(PairKey, Arc<PairResult>)>>,
+}
+
+impl PairStore for PartStore<'_> {
+    fn candidates(&self, key: &PairKey) -> Vec<(Arc<PairResult>, Origin)> {
+        let mut found = self.family.candidates(key);
+        if let Some(v) = self.previous.get(key) {
+            found.extend(v.iter().map(|r| (r.clone(), Origin::Cache)));
+        }
+        found
+    }
+
+    fn used(&self, key: &PairKey, result: &Arc<PairResult>, origin: Origin) {
+        if let Ok(mut s) = self.seen.lock() {
+            s.push((*key, result.clone()));
+        }
+        if origin == Origin::Cache {
+            // A later variant of the family may use it too.
+            self.family.put(*key, result.clone());
+        }
+    }
+
+    fn put(&self, key: PairKey, result: Arc<PairResult>) {
+        if let Ok(mut s) = self.seen.lock() {
+            s.push((key, result.clone()));
+        }
+        self.family.put(key, result);
+    }
+}
+
+impl FamilyReuse {
+    /// Families of the loaded parts of `catalog`; pair files under `dir`
+    /// (not read with `force`).
+    pub fn new(catalog: &CatalogStage, dir: &Path, force: bool) -> Self {
+        let loaded: Vec<(usize, &spindle_motion::catalog::Part)> = (0..catalog.items.len())
+            .filter_map(|i| catalog.loaded(i).map(|(p, _)| (i, p)))
+            .collect();
+        let labels = assign_families(&loaded.iter().map(|(_, p)| *p).collect::<Vec<_>>());
+        let mut families = vec![None; catalog.items.len()];
+        let mut obstacles = vec![None; catalog.items.len()];
+        let mut unions: HashMap<String, Vec<(ObstacleHash, usize, usize)>> = HashMap::new();
+        for ((i, part), label) in loaded.into_iter().zip(labels) {
+            let hashes = catalog
+                .loaded(i)
+                .and_then(|(_, fp)| obstacle_hashes(part, fp.as_bytes()));
+            if let Some(hashes) = &hashes {
+                let union = unions.entry(label.clone()).or_default();
+                for (pos, h) in hashes.iter().enumerate() {
+                    if !union.iter().any(|u| u.0 == *h) {
+                        union.push((*h, i, pos));
+                    }
+                }
+            }
+            obstacles[i] = hashes;
+            families[i] = Some(label);
+        }
+        Self {
+            families,
+            obstacles,
+            unions,
+            resolved: Mutex::new(HashMap::new()),
+            stores: Mutex::new((0, HashMap::new())),
+            capacity: 4 * rayon::current_num_threads().max(1),
+            dir: dir.to_path_buf(),
+            force,
+            computed: AtomicU64::new(0),
+            reused: AtomicU64::new(0),
+            cached: AtomicU64::new(0),
+        }
+    }
+
+    fn store(&self, family: &str) -> Arc<MemStore> {
+        let mut guard = self.stores.lock().unwrap_or_else(|e| e.into_inner());
+        let (tick, map) = &mut *guard;
+        *tick += 1;
+        let now = *tick;
+        if let Some((used, s)) = map.get_mut(family) {
+            *used = now;
+            return s.clone();
+        }
+        if map.len() >= self.capacity {
+            if let Some(oldest) = map.iter().min_by_key(|(_, (used, _))| *used).map(|(k, _)| k.clone()) {
+                map.remove(&oldest);
+            }
+        }
+        let s = Arc::new(MemStore::default());
+        map.insert(family.to_string(), (now, s.clone()));
+        s
+    }
+
+    /// The family's obstacles that a part with obstacles `own` lacks, resolved (those whose part validates).
+    fn shadows(&self, catalog: &CatalogStage, family: &str, own: &[ObstacleHash]) -> Vec<(ObstacleHash, PartObstacle)> {
+        let Some(union) = self.unions.get(family) else {
+            return Vec::new();
+        };
+        union
+            .iter()
+            .filter(|(h, _, _)| !own.contains(h))
+            .filter_map(|&(h, owner, pos)| {
+                let known = self.resolved.lock().ok().and_then(|m| m.get(&h).cloned());
+                let o = match known {
+                    Some(o) => o,
+                    None => {
+                        let o = catalog.resolved_obstacle(owner, pos);
+                        if let Ok(mut m) = self.resolved.lock() {
+                            m.insert(h, o.clone());
+                        }
+                        o
+                    }
+                };
+                o.map(|o| (h, o))
+            })
+            .collect()
+    }
+
+    fn pair_file(&self, part: &str) -> PathBuf {
+        self.dir.join(format!("{}.bin", blake3::hash(part.as_bytes()).to_hex()))
+    }
+
+    /// The costs of item `index`, reusing pairs where their keys match (none
+    /// under a steering compliance penalty, whose per-task forces the keys
+    /// do not cover).
+    pub fn costs(
+        &self,
+        catalog: &CatalogStage,
+        index: usize,
+        item: &ResolvedItem,
+        params: &MotionParams,
+        seed: u64,
+    ) -> Result<PartCosts, String> {
+        let model = &catalog.robot.model;
+        let key = match (
+            catalog.loaded(index),
+            &self.families[index],
+            &self.obstacles[index],
+            item.steering(),
+        ) {
+            (Some((part, _)), Some(family), Some(own), None) => {
+                SceneKey::new(part, &item.resolved, catalog.robot.fingerprint.as_bytes(), params, seed)
+                    .map(|k| (k, family, own))
+            }
+            _ => None,
+        };
+        let Some((scene, family, own)) = key else {
+            let (costs, counts) =
+                costs_reusing(&item.resolved, model, params, seed, item.steering(), None).map_err(|e| one_line(&e))?;
+            self.computed.fetch_add(counts.computed as u64, Ordering::Relaxed);
+            return Ok(costs);
+        };
+        let file = self.pair_file(&item.part.id.0);
+        let previous = if self.force {
+            HashMap::new()
+        } else {
+            std::fs::read(&file)
+                .ok()
+                .and_then(|b| codec::decode(&b))
+                .unwrap_or_default()
+        };
+        let family_store = self.store(family);
+        let store = PartStore {
+            family: &family_store,
+            previous,
+            seen: Mutex::new(Vec::new()),
+        };
+        let reuse = Reuse {
+            scene,
+            own: own.clone(),
+            shadows: self.shadows(catalog, family, own),
+            store: &store,
+        };
+        let (costs, counts) =
+            costs_reusing(&item.resolved, model, params, seed, None, Some(&reuse)).map_err(|e| one_line(&e))?;
+        self.computed.fetch_add(counts.computed as u64, Ordering::Relaxed);
+        self.reused.fetch_add(counts.reused as u64, Ordering::Relaxed);
+        self.cached.fetch_add(counts.cached as u64, Ordering::Relaxed);
+        let mut seen = store.seen.into_inner().unwrap_or_else(|e| e.into_inner());
+        seen.sort_by_key(|(k, _)| *k);
+        seen.dedup_by_key(|(k, _)| *k);
+        // The pair file is a cache: failing to write it costs a recomputation, not the part.
+        let _ = crate::tableio::write_atomic(&file, &codec::encode(&seen));
+        Ok(costs)
+    }
+
+    /// The manifest counts.
+    pub fn counters(&self) -> Vec<(&'static str, u64)> {
+        let families: BTreeSet<&String> = self.families.iter().flatten().collect();
+        vec![
+            ("families", families.len() as u64),
+            ("pairs_computed", self.computed.load(Ordering::Relaxed)),
+            ("pairs_reused", self.reused.load(Ordering::Relaxed)),
+            ("pairs_cached", self.cached.load(Ordering::Relaxed)),
+        ]
+    }
+}

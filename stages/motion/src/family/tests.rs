@@ -1,0 +1,184 @@
+//! Reuse gives the rows of costing alone; the codec round-trips; families group variants.
+
+use super::*;
+use crate::catalog::TaskId;
+use crate::costs::{costs_resolved, costs_reusing, PartCosts};
+use crate::generator::{generate, GeneratorParams};
+use crate::params::MotionParams;
+use spindle_geometry::model::RobotModel;
+
+fn sample(seed: u64) -> Part {
+    let p = GeneratorParams {
+        tasks_per_part: 6,
+        ..Default::default()
+    };
+    generate(1, &p, seed).remove(0)
+}
+
+fn params() -> MotionParams {
+    let mut p = MotionParams::default();
+    p.redundancy.steps_deg = vec![30.0, 5.0];
+    p
+}
+
+/// Costs `part` against `store`, recording against the obstacles of `family` it lacks.
+fn reusing(part: &Part, family: &[&Part], store: &dyn PairStore) -> (PartCosts, PairCounts) {
+    let robot = RobotModel::shipped("viper_s650").expect("model");
+    let resolved = part.validate(robot.name(), &|_| None).expect("valid");
+    let scene = SceneKey::new(part, &resolved, b"viper", &params(), 7).expect("key");
+    let own = obstacle_hashes(part, b"").expect("hashes");
+    let mut shadows = Vec::new();
+    for other in family {
+        let r = other.validate(robot.name(), &|_| None).expect("valid");
+        for (h, o) in obstacle_hashes(other, b"")
+            .expect("hashes")
+            .into_iter()
+            .zip(r.obstacles)
+        {
+            if !own.contains(&h) && !shadows.iter().any(|s: &(ObstacleHash, _)| s.0 == h) {
+                shadows.push((h, o));
+            }
+        }
+    }
+    let reuse = Reuse {
+        scene,
+        own,
+        shadows,
+        store,
+    };
+    costs_reusing(&resolved, &robot, &params(), 7, None, Some(&reuse)).expect("costs")
+}
+
+fn alone(part: &Part) -> PartCosts {
+    let robot = RobotModel::shipped("viper_s650").expect("model");
+    let resolved = part.validate(robot.name(), &|_| None).expect("valid");
+    costs_resolved(&resolved, &robot, &params(), 7).expect("costs")
+}
+
+fn same(a: &PartCosts, b: &PartCosts) {
+    assert_eq!(a.rows, b.rows);
+    assert_eq!(a.via_points, b.via_points);
+    assert_eq!(a.motions, b.motions);
+    assert_eq!(a.tasks, b.tasks);
+    assert_eq!(a.schedules, b.schedules);
+}
+
+#[test]
+fn a_variant_with_a_task_removed_and_one_renamed_reuses_the_shared_pairs_exactly() {
+    let base = sample(3);
+    assert!(base.tasks.len() >= 4, "the scene has tasks to drop");
+    let mut variant = base.clone();
+    variant.id.0 = "variant".into();
+    variant.tasks.remove(1);
+    variant.tasks[0].id = TaskId("renamed".into());
+    variant.connections.clear();
+    let store = MemStore::default();
+    let (first, c1) = reusing(&base, &[], &store);
+    let n = base.tasks.len();
+    assert_eq!(c1.computed, n * (n - 1) / 2);
+    let (second, c2) = reusing(&variant, &[], &store);
+    let m = n - 1;
+    assert_eq!(
+        c2.reused,
+        m * (m - 1) / 2,
+        "every pair of the variant is a pair of the base"
+    );
+    assert_eq!(c2.computed, 0);
+    same(&first, &alone(&base));
+    same(&second, &alone(&variant));
+}
+
+#[test]
+fn a_changed_obstacle_changes_its_hash_and_the_seed_the_key() {
+    let base = sample(3);
+    let robot = RobotModel::shipped("viper_s650").expect("model");
+    let resolved = base.validate(robot.name(), &|_| None).expect("valid");
+    let mut moved = base.clone();
+    if let crate::catalog::Shape::Box { center_mm, .. } = &mut moved.obstacles[0].shape {
+        center_mm[0] += 0.001;
+    } else {
+        moved.obstacles[0].id.push('x');
+    }
+    let (h1, h2) = (
+        obstacle_hashes(&base, b"").expect("h"),
+        obstacle_hashes(&moved, b"").expect("h"),
+    );
+    assert_ne!(h1[0], h2[0]);
+    assert_eq!(h1[1..], h2[1..]);
+    let k1 = SceneKey::new(&base, &resolved, b"r", &params(), 7).expect("key");
+    let k3 = SceneKey::new(&base, &resolved, b"r", &params(), 8).expect("key");
+    assert_ne!(k1, k3, "the seed is part of the key");
+}
+
+#[test]
+fn a_moved_fixture_reuses_only_the_pairs_it_does_not_touch_and_gives_the_rows_of_costing_alone() {
+    let base = sample(5);
+    let mut moved = base.clone();
+    moved.id.0 = "moved".into();
+    // A clamp beside the workpiece in one variant, elsewhere in the other.
+    let clamp = |y: f64| crate::catalog::Obstacle {
+        id: "clamp".into(),
+        role: crate::catalog::ObstacleRole::Fixture,
+        shape: crate::catalog::Shape::Box {
+            center_mm: [620.0, y, 11.6],
+            half_extents_mm: [15.0, 20.0, 10.0],
+            rpy_deg: None,
+        },
+        exempt_links: Vec::new(),
+    };
+    let mut base = base;
+    base.obstacles.push(clamp(0.0));
+    moved.obstacles.push(clamp(60.0));
+    let store = MemStore::default();
+    let (_, c1) = reusing(&base, &[&moved], &store);
+    assert_eq!(c1.reused, 0);
+    let (second, c2) = reusing(&moved, &[&base], &store);
+    assert_eq!(c2.reused + c2.computed, c1.computed);
+    same(&second, &alone(&moved));
+}
+
+#[test]
+fn pair_files_round_trip_exactly() {
+    let part = sample(3);
+    let store = MemStore::default();
+    reusing(&part, &[], &store);
+    let entries = store.entries();
+    assert!(!entries.is_empty());
+    let back = codec::decode(&codec::encode(&entries)).expect("decodes");
+    for (k, v) in &entries {
+        let mut expected = (**v).clone();
+        expected.row.part_id.clear();
+        expected.row.task_a.clear();
+        expected.row.task_b.clear();
+        for p in &mut expected.via_points {
+            p.part_id.clear();
+            p.task_a.clear();
+            p.task_b.clear();
+        }
+        if let Some(m) = &mut expected.motion {
+            m.task_a.clear();
+            m.task_b.clear();
+        }
+        assert_eq!(*back[k][0], expected);
+    }
+    let bytes = codec::encode(&entries);
+    assert!(
+        codec::decode(&bytes[..bytes.len() - 1]).is_none(),
+        "a truncated file is no pair file"
+    );
+}
+
+#[test]
+fn families_follow_the_catalog_name_or_the_shared_obstacles() {
+    let a = sample(3);
+    let mut b = a.clone();
+    b.id.0 = "b".into();
+    b.tasks.pop();
+    let c = sample(4);
+    let mut d = a.clone();
+    d.family = Some("castings".into());
+    let f = assign_families(&[&a, &b, &c, &d]);
+    assert_eq!(f[0], f[1], "same obstacles, fewer tasks: one family");
+    assert_ne!(f[0], f[2]);
+    assert_eq!(f[3], "named:castings");
+}

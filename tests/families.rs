@@ -1,0 +1,144 @@
+//! Part-variant families end to end: a catalog of generated families costed
+//! in one run gives, row for row, the tables of costing every part alone,
+//! while reusing pairs between variants; a rerun after moving one task
+//! recomputes only that task's pairs and takes the others from the run
+//! cache (the manifest counts both).
+
+mod common;
+
+use common::*;
+use spindle_motion::family::variants::generate_families;
+use spindle_motion::generator::{to_toml, GeneratorParams};
+use std::path::Path;
+
+const TABLES: [&str; 4] = ["costs", "via_points", "task_reach", "motion_samples"];
+
+fn pipeline(dir: &Path, parts: &Path) -> std::path::PathBuf {
+    std::fs::create_dir_all(dir).unwrap();
+    write_pipeline(
+        dir,
+        &format!(
+            r#"[pipeline]
+name = "families"
+out_dir = "out"
+seed = 7
+
+[sources]
+parts = {{ path = "{}", format = "toml" }}
+robot = {{ model = "viper_s650" }}
+
+[[stage]]
+id = "costs"
+kind = "movement_costs"
+inputs = {{ parts = "parts", robot = "robot" }}
+redundancy = {{ steps_deg = [30, 5] }}
+motions = false
+"#,
+            parts.display()
+        ),
+    )
+}
+
+fn run(p: &Path, extra: &[&str]) {
+    let mut args = vec!["run", p.to_str().unwrap(), "--quiet"];
+    args.extend_from_slice(extra);
+    let out = spindle(&args);
+    assert_eq!(code(&out), 0, "{}", stderr(&out));
+}
+
+fn counter(m: &serde_json::Value, name: &str) -> u64 {
+    m["stages"][0]["counters"][name]
+        .as_u64()
+        .unwrap_or_else(|| panic!("counter {name} in {m}"))
+}
+
+/// 2 families x 6 variants of 6-task parts (every kind of change).
+fn catalog(dir: &Path) -> Vec<String> {
+    let params = GeneratorParams {
+        tasks_per_part: 6,
+        ..Default::default()
+    };
+    std::fs::create_dir_all(dir).unwrap();
+    generate_families(2, 6, &params, 11)
+        .iter()
+        .map(|p| {
+            std::fs::write(dir.join(format!("{}.toml", p.id.0)), to_toml(p)).unwrap();
+            p.id.0.clone()
+        })
+        .collect()
+}
+
+#[test]
+fn a_family_run_gives_the_rows_of_every_part_costed_alone() {
+    let tmp = tempfile::tempdir().unwrap();
+    let parts = tmp.path().join("parts");
+    let ids = catalog(&parts);
+    let family = pipeline(&tmp.path().join("family"), &parts);
+    run(&family, &[]);
+    let out = tmp.path().join("family/out");
+    let m = manifest(&out);
+    assert_eq!(counter(&m, "families"), 2, "the catalog names two families");
+    let reused = counter(&m, "pairs_reused");
+    assert!(reused > 0, "variants share pairs: {m}");
+    let mut alone: Vec<Vec<String>> = vec![Vec::new(); TABLES.len()];
+    for id in &ids {
+        let dir = tmp.path().join(format!("alone_{id}"));
+        let p = pipeline(&dir, &parts.join(format!("{id}.toml")));
+        run(&p, &[]);
+        let m = manifest(&dir.join("out"));
+        assert_eq!(counter(&m, "pairs_reused") + counter(&m, "pairs_cached"), 0);
+        for (rows, t) in alone.iter_mut().zip(TABLES) {
+            rows.extend(rows_of(&dir.join("out").join(format!("{t}.parquet"))));
+        }
+    }
+    for (rows, t) in alone.iter_mut().zip(TABLES) {
+        rows.sort();
+        let together = rows_of(&out.join(format!("{t}.parquet")));
+        assert_eq!(together.len(), rows.len(), "{t}: row count");
+        assert!(
+            together == *rows,
+            "{t}: the family run differs from costing each part alone"
+        );
+    }
+}
+
+#[test]
+fn a_rerun_after_moving_one_task_recomputes_only_its_pairs() {
+    let tmp = tempfile::tempdir().unwrap();
+    let parts = tmp.path().join("parts");
+    let ids = catalog(&parts);
+    let p = pipeline(&tmp.path().join("run"), &parts);
+    run(&p, &[]);
+    let out = tmp.path().join("run/out");
+    let before = counter(&manifest(&out), "pairs_computed") + counter(&manifest(&out), "pairs_reused");
+    // Move the first task of one part by 1 mm along its face (x of a top or side task).
+    let file = parts.join(format!("{}.toml", ids[0]));
+    let mut part = spindle_motion::catalog::parse_part(&std::fs::read_to_string(&file).unwrap()).unwrap();
+    let n = part.tasks.len() as u64;
+    let moved = part.tasks[0].position_mm;
+    part.tasks[0].position_mm[0] = moved[0] + 1.0;
+    std::fs::write(&file, to_toml(&part)).unwrap();
+    run(&p, &[]);
+    let m = manifest(&out);
+    assert_eq!(count(&m, "costs", "computed"), 1, "one part changed: {m}");
+    assert_eq!(counter(&m, "pairs_computed"), n - 1, "the moved task's pairs: {m}");
+    assert_eq!(
+        counter(&m, "pairs_cached"),
+        (n - 1) * (n - 2) / 2,
+        "the other pairs: {m}"
+    );
+    assert!(before > 0);
+    let rerun: Vec<Vec<String>> = TABLES
+        .iter()
+        .map(|t| rows_of(&out.join(format!("{t}.parquet"))))
+        .collect();
+    run(&p, &["--force"]);
+    let m = manifest(&out);
+    assert_eq!(counter(&m, "pairs_cached"), 0, "--force reads no pair file");
+    for (rows, t) in rerun.iter().zip(TABLES) {
+        assert!(
+            *rows == rows_of(&out.join(format!("{t}.parquet"))),
+            "{t}: the rerun differs from a full run"
+        );
+    }
+}
