@@ -22,7 +22,7 @@
 //!
 //! Families ([`assign_families`]): parts naming the same `family` in the
 //! catalog, else parts with the same robot, base and tool whose obstacles
-//! are mostly equal (at least half of the longer obstacle list identical,
+//! are mostly equal (more than half of the longer obstacle list identical,
 //! element by element). A family is the unit a pipeline keeps a shared
 //! [`MemStore`] and the shadow list for; whether a result serves a part is
 //! decided by its key and dependencies alone.
@@ -364,7 +364,7 @@ fn pose_bits(p: &Isometry3<f64>) -> [u8; 56] {
 
 /// The family of each part: `named:<family>` for a part naming one, else
 /// `auto:<robot>:<n>` for the parts with the same robot, base and tool whose
-/// obstacles share at least half of the larger list with the family's first
+/// obstacles share more than half of the longer list with the family's first
 /// member (in the given order, so the assignment is deterministic).
 pub fn assign_families(parts: &[&Part]) -> Vec<String> {
     // Per mount (robot, base, tool): the founders' obstacle hashes and their family label.
@@ -389,7 +389,7 @@ pub fn assign_families(parts: &[&Part]) -> Vec<String> {
             let list = founders.entry(mount).or_default();
             let similar = |f: &Vec<[u8; 32]>| {
                 let shared = hashes.iter().filter(|h| f.contains(h)).count();
-                2 * shared >= hashes.len().max(f.len()) && shared > 0
+                2 * shared > hashes.len().max(f.len())
             };
             if let Some((_, label)) = list.iter().find(|(f, _)| similar(f)) {
                 return label.clone();

@@ -115,12 +115,12 @@ fn a_moved_fixture_reuses_only_the_pairs_it_does_not_touch_and_gives_the_rows_of
     let base = sample(5);
     let mut moved = base.clone();
     moved.id.0 = "moved".into();
-    // A clamp beside the workpiece in one variant, elsewhere in the other.
+    // A fixture well behind the part (beyond the graph net's reach), moved between the variants.
     let clamp = |y: f64| crate::catalog::Obstacle {
         id: "clamp".into(),
         role: crate::catalog::ObstacleRole::Fixture,
         shape: crate::catalog::Shape::Box {
-            center_mm: [620.0, y, 11.6],
+            center_mm: [950.0, y, 11.6],
             half_extents_mm: [15.0, 20.0, 10.0],
             rpy_deg: None,
         },
@@ -134,6 +134,7 @@ fn a_moved_fixture_reuses_only_the_pairs_it_does_not_touch_and_gives_the_rows_of
     assert_eq!(c1.reused, 0);
     let (second, c2) = reusing(&moved, &[&base], &store);
     assert_eq!(c2.reused + c2.computed, c1.computed);
+    assert!(c2.reused > 0, "a fixture far behind the part leaves some pairs untouched: {c2:?}");
     same(&second, &alone(&moved));
 }
 

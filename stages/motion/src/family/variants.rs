@@ -8,7 +8,7 @@
 //! | 1, 6, ... | tasks added and removed (1-2 each) |
 //! | 2, 7, ... | tasks removed (2) |
 //! | 3, 8, ... | the clamp moved along y (a 20 mm step per variant) |
-//! | 4, 9, ... | a boss (a small workpiece box) added on the top face |
+//! | 4, 9, ... | a boss (an 8 x 8 x 6 mm workpiece box) added: on the lower step, behind the upper block, of a stepped part, else on the top face |
 //! | 5, 10, ... | a dimension step: the workpiece 2 mm wider per step, side tasks moved with it |
 //!
 //! Every part names its family (`family = "famNNN"`), and every task the
@@ -93,6 +93,30 @@ fn with_clamp(mut part: Part, family: usize) -> Part {
     part
 }
 
+/// The centre of a 8 x 8 x 6 mm boss on the rim of a stepped part's lower
+/// block, behind the upper one: inside the workpiece's extent, so the
+/// graph net's safe volume stays (`None` for a single box or a rim too narrow).
+fn boss_on_step(part: &Part) -> Option<[f64; 3]> {
+    let boxes: Vec<([f64; 3], [f64; 3])> = part
+        .obstacles
+        .iter()
+        .filter(|o| o.role == ObstacleRole::Workpiece)
+        .filter_map(|o| match &o.shape {
+            Shape::Box {
+                center_mm,
+                half_extents_mm,
+                ..
+            } => Some((*center_mm, *half_extents_mm)),
+            _ => None,
+        })
+        .collect();
+    let [(c0, h0), (c1, h1)] = boxes.as_slice() else {
+        return None;
+    };
+    let (rim_lo, rim_hi) = (c1[0] + h1[0], c0[0] + h0[0]);
+    (rim_hi - rim_lo >= 10.0 && 2.0 * h1[2] > 8.0).then(|| [0.5 * (rim_lo + rim_hi), c0[1], c0[2] + h0[2] + 3.0])
+}
+
 fn variant(base: &Part, v: usize, p: &GeneratorParams, robot: Option<&RobotModel>, rng: &mut ChaCha8Rng) -> Part {
     let mut part = base.clone();
     if v == 0 {
@@ -133,17 +157,20 @@ fn variant(base: &Part, v: usize, p: &GeneratorParams, robot: Option<&RobotModel
             }
         }
         3 => {
-            let (x, y, top) = extent(&part);
-            let at = [
-                x[0] + (x[1] - x[0]) * rng.random_range(0.6..0.85),
-                y[0] + (y[1] - y[0]) * rng.random_range(0.2..0.8),
-            ];
+            let boss = boss_on_step(&part).unwrap_or_else(|| {
+                let (x, y, top) = extent(&part);
+                [
+                    x[0] + (x[1] - x[0]) * rng.random_range(0.6..0.85),
+                    y[0] + (y[1] - y[0]) * rng.random_range(0.2..0.8),
+                    top + 3.0,
+                ]
+            });
             part.obstacles.push(Obstacle {
                 id: format!("boss{v}"),
                 role: ObstacleRole::Workpiece,
                 shape: Shape::Box {
-                    center_mm: [at[0], at[1], top + 6.0].map(|c| (c * 10.0).round() / 10.0),
-                    half_extents_mm: [8.0, 8.0, 6.0],
+                    center_mm: boss.map(|c| (c * 10.0).round() / 10.0),
+                    half_extents_mm: [4.0, 4.0, 3.0],
                     rpy_deg: None,
                 },
                 exempt_links: Vec::new(),
