@@ -82,8 +82,8 @@ impl PairStore for PartStore<'_> {
 
 impl FamilyReuse {
     /// Families of the loaded parts of `catalog`; pair files under `dir`
-    /// (not read with `force`).
-    pub fn new(catalog: &CatalogStage, dir: &Path, force: bool) -> Self {
+    /// (not read with `force`); with `enabled = false` every pair is computed.
+    pub fn new(catalog: &CatalogStage, dir: &Path, force: bool, enabled: bool) -> Self {
         let loaded: Vec<(usize, &spindle_motion::catalog::Part)> = (0..catalog.items.len())
             .filter_map(|i| catalog.loaded(i).map(|(p, _)| (i, p)))
             .collect();
@@ -91,7 +91,7 @@ impl FamilyReuse {
         let mut families = vec![None; catalog.items.len()];
         let mut obstacles = vec![None; catalog.items.len()];
         let mut unions: HashMap<String, Vec<(ObstacleHash, usize, usize)>> = HashMap::new();
-        for ((i, part), label) in loaded.into_iter().zip(labels) {
+        for ((i, part), label) in loaded.into_iter().zip(labels).filter(|_| enabled) {
             let hashes = catalog
                 .loaded(i)
                 .and_then(|(_, fp)| obstacle_hashes(part, fp.as_bytes()));

@@ -85,6 +85,9 @@ struct AdapterParams {
     /// Write each pair's best motion as ROS 2 JointState MCAP (motions/<part>.mcap).
     #[serde(default = "write_motions")]
     motions: bool,
+    /// Share pair results between the variants of a part family and with the run cache's pair files (rows are the same either way).
+    #[serde(default = "write_motions")]
+    reuse: bool,
     /// Compliance-aware tool angles (beyond the thesis): { policy = "ignore" | "limit" | "weigh", max_normal_mm, s_per_mm, force_n, equivalent_radius_mm, stiffness_n_m_rad, compliant_joints }.
     compliance: Option<ComplianceOption>,
 }
@@ -138,7 +141,12 @@ impl StageKind for MovementCosts {
         let raw: toml::Table = serde_json::from_value(ctx.params.clone()).map_err(|e| e.to_string())?;
         let (params, adapter) = split_params(&raw)?;
         let catalog = CatalogStage::prepare(ctx, adapter.compliance)?;
-        let reuse = FamilyReuse::new(&catalog, &ctx.cache_dir.join("pairs").join(ctx.stage_id), ctx.force);
+        let reuse = FamilyReuse::new(
+            &catalog,
+            &ctx.cache_dir.join("pairs").join(ctx.stage_id),
+            ctx.force,
+            adapter.reuse,
+        );
         Ok(Box::new(Prepared {
             catalog,
             params,
