@@ -349,15 +349,15 @@ pub fn costs_reusing(
         .with_max_len(1)
         .map(|&i| {
             let (a, b) = pairs[i];
-            let (r, mut touched) = scene.record(|| {
+            // The pair also rests on the net and on both tasks' reach reports:
+            // their marks seed its recording, so its checks skip what they marked.
+            let mut seed_marks = net_touch.clone();
+            seed_marks.merge(&task_touch[a]);
+            seed_marks.merge(&task_touch[b]);
+            scene.record_from(seed_marks, || {
                 let r = plan_pair(&scene, roadmap.as_ref(), &tasks, a, b, seed);
                 pair_result(&scene, &tasks, a, b, r)
-            });
-            // The pair also rests on the net and on both tasks' reach reports.
-            for t in [&net_touch, &task_touch[a], &task_touch[b]] {
-                touched.merge(t);
-            }
-            (r, touched)
+            })
         })
         .collect();
     for (i, ((r, o), touched)) in missing.into_iter().zip(computed) {

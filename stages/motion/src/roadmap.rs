@@ -74,14 +74,14 @@ pub struct Roadmap {
 
 /// Minimum-volume line SSV over candidate axes enclosing the workpiece bodies.
 pub fn workpiece_ssv(scene: &Scene) -> Option<LineSsv> {
+    ssv_of(&scene.part.obstacles)
+}
+
+/// [`workpiece_ssv`] of a list of obstacles (its workpiece bodies).
+pub fn ssv_of(obstacles: &[crate::catalog::PartObstacle]) -> Option<LineSsv> {
     let mut corners = Vec::new();
     let mut axes: Vec<Vector3<f64>> = vec![Vector3::x(), Vector3::y(), Vector3::z()];
-    for o in scene
-        .part
-        .obstacles
-        .iter()
-        .filter(|o| o.role == ObstacleRole::Workpiece)
-    {
+    for o in obstacles.iter().filter(|o| o.role == ObstacleRole::Workpiece) {
         // A mesh is enclosed by its own vertices, not by its box.
         match &o.shape {
             spindle_geometry::Obstacle::Mesh(m) => corners.extend_from_slice(m.mesh.vertices()),

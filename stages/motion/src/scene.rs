@@ -406,10 +406,16 @@ impl<'a> Scene<'a> {
     /// Runs `f` recording the obstacles its checks touch (nothing is
     /// recorded unless the scene has [`Scene::with_shadows`]).
     pub fn record<R>(&self, f: impl FnOnce() -> R) -> (R, Touched) {
+        self.record_from(Touched::default(), f)
+    }
+
+    /// [`Scene::record`] starting from marks known to hold (`seed`): the
+    /// checks skip the shadows it marks already.
+    pub fn record_from<R>(&self, seed: Touched, f: impl FnOnce() -> R) -> (R, Touched) {
         if !self.recording {
             return (f(), Touched::default());
         }
-        touch::record(self.addr(), f)
+        touch::record(self.addr(), seed, f)
     }
 
     /// Adds `touched` (recorded by a job on another thread) to this thread's open recording.
@@ -427,24 +433,32 @@ impl<'a> Scene<'a> {
 
     /// Marks the shadows hitting capsules `..=last` of `caps` (all for `usize::MAX`).
     fn mark_shadows(&self, caps: &[Capsule], exempt_now: bool, last: usize) {
-        for (ci, c) in caps.iter().enumerate().take(last.saturating_add(1)) {
-            let group = self.capsules[ci].group;
-            let mid = nalgebra::center(&c.a, &c.b);
-            for &(si, reach) in &self.shadow_targets[ci] {
-                if let Some((centre, _)) = self.shadow_spheres[si] {
-                    if (mid - centre).norm_squared() > reach * reach {
+        touch::with_open(self.addr(), |t| {
+            let Some(t) = t else { return };
+            t.shadows.resize(self.shadows.len().max(t.shadows.len()), false);
+            for (ci, c) in caps.iter().enumerate().take(last.saturating_add(1)) {
+                let group = self.capsules[ci].group;
+                let mid = nalgebra::center(&c.a, &c.b);
+                for &(si, reach) in &self.shadow_targets[ci] {
+                    // Marked already: nothing more to learn from this shadow.
+                    if t.shadows[si] {
                         continue;
                     }
-                }
-                let o = &self.shadows[si];
-                if exempt_now && group == Group::Contact && o.role == ObstacleRole::Workpiece {
-                    continue;
-                }
-                if o.shape.capsule_hits(c, self.margin_m) {
-                    touch::mark(self.addr(), true, si);
+                    if let Some((centre, _)) = self.shadow_spheres[si] {
+                        if (mid - centre).norm_squared() > reach * reach {
+                            continue;
+                        }
+                    }
+                    let o = &self.shadows[si];
+                    if exempt_now && group == Group::Contact && o.role == ObstacleRole::Workpiece {
+                        continue;
+                    }
+                    if o.shape.capsule_hits(c, self.margin_m) {
+                        t.shadows[si] = true;
+                    }
                 }
             }
-        }
+        })
     }
 
     /// Marks the own obstacle containing `p` (the first, as the reach report names it) and every shadow containing it.
@@ -603,19 +617,33 @@ impl<'a> Scene<'a> {
         }
         // Free: a shadow the arm or the tool sphere would hit changes the verdict.
         if self.recording {
-            for c in self.capsules.iter().filter(|c| c.group == Group::Arm) {
-                let w = c.local.transformed(&fk.world_from_link[c.body]);
-                for (si, o) in self.shadows.iter().enumerate() {
-                    if !o.exempt_links.contains(&c.body) && o.shape.capsule_hits(&w, self.margin_m) {
-                        touch::mark(self.addr(), true, si);
+            touch::with_open(self.addr(), |t| {
+                let Some(t) = t else { return };
+                t.shadows.resize(self.shadows.len().max(t.shadows.len()), false);
+                for (ci, c) in self.capsules.iter().enumerate().filter(|(_, c)| c.group == Group::Arm) {
+                    let w = c.local.transformed(&fk.world_from_link[c.body]);
+                    let mid = nalgebra::center(&w.a, &w.b);
+                    for &(si, reach) in &self.shadow_targets[ci] {
+                        if t.shadows[si] {
+                            continue;
+                        }
+                        if let Some((centre, _)) = self.shadow_spheres[si] {
+                            if (mid - centre).norm_squared() > reach * reach {
+                                continue;
+                            }
+                        }
+                        if self.shadows[si].shape.capsule_hits(&w, self.margin_m) {
+                            t.shadows[si] = true;
+                        }
                     }
                 }
-            }
-            for (si, o) in self.shadows.iter().enumerate() {
-                if o.role == ObstacleRole::Fixture && o.shape.capsule_hits(&sphere, self.margin_m) {
-                    touch::mark(self.addr(), true, si);
+                for (si, o) in self.shadows.iter().enumerate() {
+                    if !t.shadows[si] && o.role == ObstacleRole::Fixture && o.shape.capsule_hits(&sphere, self.margin_m)
+                    {
+                        t.shadows[si] = true;
+                    }
                 }
-            }
+            });
         }
         true
     }

@@ -14,11 +14,13 @@
 use super::movement_costs::{one_line, CatalogStage, ResolvedItem};
 use spindle_motion::catalog::PartObstacle;
 use spindle_motion::costs::{costs_reusing, PartCosts};
+use spindle_motion::family::ssv_bits;
 use spindle_motion::family::{
     assign_families, codec, obstacle_hashes, MemStore, ObstacleHash, Origin, PairKey, PairResult, PairStore, Reuse,
     SceneKey,
 };
 use spindle_motion::params::MotionParams;
+use spindle_motion::roadmap::ssv_of;
 use std::collections::{BTreeSet, HashMap};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -30,8 +32,11 @@ pub(super) struct FamilyReuse {
     families: Vec<Option<String>>,
     /// Obstacle hashes per item (loaded parts).
     obstacles: Vec<Option<Vec<ObstacleHash>>>,
-    /// Per family, its distinct obstacles: hash, owning item and position there.
-    unions: HashMap<String, Vec<(ObstacleHash, usize, usize)>>,
+    /// Per family, its distinct obstacles: hash, owning item and position
+    /// there, and the safe volumes of the parts holding it.
+    unions: HashMap<String, Vec<Member>>,
+    /// The graph net's safe volume of each item (`None`: the part does not validate).
+    ssv: Vec<Option<Option<[u64; 7]>>>,
     /// Shadow obstacles resolved so far, by hash (`None`: its part did not validate).
     resolved: Mutex<HashMap<ObstacleHash, Option<PartObstacle>>>,
     /// Live stores by family, with the tick of their last use (least recently used evicted).
@@ -44,6 +49,10 @@ pub(super) struct FamilyReuse {
     reused: AtomicU64,
     cached: AtomicU64,
 }
+
+/// A distinct obstacle of a family: its hash, the item holding it first and
+/// its position there, and the safe volumes of the parts holding it.
+type Member = (ObstacleHash, usize, usize, BTreeSet<Option<[u64; 7]>>);
 
 /// A part's view: its family's store first, then its previous run's pair
 /// file; everything it gets or computes is kept for its new pair file.
@@ -83,23 +92,33 @@ impl PairStore for PartStore<'_> {
 impl FamilyReuse {
     /// Families of the loaded parts of `catalog`; pair files under `dir`
     /// (not read with `force`); with `enabled = false` every pair is computed.
-    pub fn new(catalog: &CatalogStage, dir: &Path, force: bool, enabled: bool) -> Self {
+    pub fn new(catalog: &CatalogStage, dir: &Path, force: bool, enabled: bool, graph: bool) -> Self {
         let loaded: Vec<(usize, &spindle_motion::catalog::Part)> = (0..catalog.items.len())
             .filter_map(|i| catalog.loaded(i).map(|(p, _)| (i, p)))
             .collect();
         let labels = assign_families(&loaded.iter().map(|(_, p)| *p).collect::<Vec<_>>());
         let mut families = vec![None; catalog.items.len()];
         let mut obstacles = vec![None; catalog.items.len()];
-        let mut unions: HashMap<String, Vec<(ObstacleHash, usize, usize)>> = HashMap::new();
+        let mut unions: HashMap<String, Vec<Member>> = HashMap::new();
+        let mut ssv = vec![None; catalog.items.len()];
         for ((i, part), label) in loaded.into_iter().zip(labels).filter(|_| enabled) {
             let hashes = catalog
                 .loaded(i)
                 .and_then(|(_, fp)| obstacle_hashes(part, fp.as_bytes()));
-            if let Some(hashes) = &hashes {
+            // Only the graph method's net depends on the safe volume.
+            let volume = match graph {
+                true => catalog.resolved_obstacles(i).map(|o| ssv_bits(ssv_of(&o))),
+                false => Some(None),
+            };
+            ssv[i] = volume;
+            if let (Some(hashes), Some(volume)) = (&hashes, volume) {
                 let union = unions.entry(label.clone()).or_default();
                 for (pos, h) in hashes.iter().enumerate() {
-                    if !union.iter().any(|u| u.0 == *h) {
-                        union.push((*h, i, pos));
+                    match union.iter_mut().find(|u| u.0 == *h) {
+                        Some(u) => {
+                            u.3.insert(volume);
+                        }
+                        None => union.push((*h, i, pos, BTreeSet::from([volume]))),
                     }
                 }
             }
@@ -110,6 +129,7 @@ impl FamilyReuse {
             families,
             obstacles,
             unions,
+            ssv,
             resolved: Mutex::new(HashMap::new()),
             stores: Mutex::new((0, HashMap::new())),
             capacity: 4 * rayon::current_num_threads().max(1),
@@ -140,15 +160,23 @@ impl FamilyReuse {
         s
     }
 
-    /// The family's obstacles that a part with obstacles `own` lacks, resolved (those whose part validates).
-    fn shadows(&self, catalog: &CatalogStage, family: &str, own: &[ObstacleHash]) -> Vec<(ObstacleHash, PartObstacle)> {
-        let Some(union) = self.unions.get(family) else {
+    /// The family's obstacles that item `index` (with obstacles `own`)
+    /// lacks, resolved (those whose part validates), held by a part with
+    /// the item's safe volume: only such a part can take the item's results.
+    fn shadows(
+        &self,
+        catalog: &CatalogStage,
+        index: usize,
+        family: &str,
+        own: &[ObstacleHash],
+    ) -> Vec<(ObstacleHash, PartObstacle)> {
+        let (Some(union), Some(volume)) = (self.unions.get(family), self.ssv[index]) else {
             return Vec::new();
         };
         union
             .iter()
-            .filter(|(h, _, _)| !own.contains(h))
-            .filter_map(|&(h, owner, pos)| {
+            .filter(|(h, _, _, volumes)| !own.contains(h) && volumes.contains(&volume))
+            .filter_map(|&(h, owner, pos, _)| {
                 let known = self.resolved.lock().ok().and_then(|m| m.get(&h).cloned());
                 let o = match known {
                     Some(o) => o,
@@ -217,7 +245,7 @@ impl FamilyReuse {
         let reuse = Reuse {
             scene,
             own: own.clone(),
-            shadows: self.shadows(catalog, family, own),
+            shadows: self.shadows(catalog, index, family, own),
             store: &store,
         };
         let (costs, counts) =

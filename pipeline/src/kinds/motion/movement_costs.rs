@@ -146,6 +146,7 @@ impl StageKind for MovementCosts {
             &ctx.cache_dir.join("pairs").join(ctx.stage_id),
             ctx.force,
             adapter.reuse,
+            params.method == spindle_motion::params::Method::Graph,
         );
         Ok(Box::new(Prepared {
             catalog,
@@ -279,10 +280,14 @@ impl CatalogStage {
     /// Obstacle `position` of part `index` resolved for the robot (`None`
     /// when the part does not load or validate).
     pub fn resolved_obstacle(&self, index: usize, position: usize) -> Option<spindle_motion::catalog::PartObstacle> {
+        self.resolved_obstacles(index)?.into_iter().nth(position)
+    }
+
+    /// The obstacles of part `index` resolved for the robot (`None` when the part does not load or validate).
+    pub fn resolved_obstacles(&self, index: usize) -> Option<Vec<spindle_motion::catalog::PartObstacle>> {
         let (part, meshes, _) = self.parts[index].0.as_ref().ok()?;
         let lookup = |path: &str| meshes.get(path).cloned();
-        let resolved = part.validate(self.robot.model.name(), &lookup).ok()?;
-        resolved.obstacles.into_iter().nth(position)
+        Some(part.validate(self.robot.model.name(), &lookup).ok()?.obstacles)
     }
 
     /// Part `index` resolved for the robot, with its compliance penalty.

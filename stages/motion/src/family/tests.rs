@@ -134,7 +134,10 @@ fn a_moved_fixture_reuses_only_the_pairs_it_does_not_touch_and_gives_the_rows_of
     assert_eq!(c1.reused, 0);
     let (second, c2) = reusing(&moved, &[&base], &store);
     assert_eq!(c2.reused + c2.computed, c1.computed);
-    assert!(c2.reused > 0, "a fixture far behind the part leaves some pairs untouched: {c2:?}");
+    assert!(
+        c2.reused > 0,
+        "a fixture far behind the part leaves some pairs untouched: {c2:?}"
+    );
     same(&second, &alone(&moved));
 }
 

@@ -36,10 +36,11 @@ thread_local! {
     static STACK: RefCell<Vec<(usize, Touched)>> = const { RefCell::new(Vec::new()) };
 }
 
-/// Runs `f` recording the marks of scene `scene` (its address); the marks
-/// also go to the enclosing recording of the same scene.
-pub(crate) fn record<R>(scene: usize, f: impl FnOnce() -> R) -> (R, Touched) {
-    STACK.with(|s| s.borrow_mut().push((scene, Touched::default())));
+/// Runs `f` recording the marks of scene `scene` (its address), starting
+/// from `seed` (marks known to hold already: checks skip shadows marked);
+/// the marks also go to the enclosing recording of the same scene.
+pub(crate) fn record<R>(scene: usize, seed: Touched, f: impl FnOnce() -> R) -> (R, Touched) {
+    STACK.with(|s| s.borrow_mut().push((scene, seed)));
     let out = f();
     let (_, touched) = STACK
         .with(|s| s.borrow_mut().pop())
@@ -72,4 +73,15 @@ pub(crate) fn mark(scene: usize, shadow: bool, i: usize) {
             }
         }
     });
+}
+
+/// Runs `f` on the innermost open recording of `scene` (`None` when there is none).
+pub(crate) fn with_open<R>(scene: usize, f: impl FnOnce(Option<&mut Touched>) -> R) -> R {
+    STACK.with(|s| {
+        let mut stack = s.borrow_mut();
+        match stack.last_mut() {
+            Some((owner, t)) if *owner == scene => f(Some(t)),
+            _ => f(None),
+        }
+    })
 }
