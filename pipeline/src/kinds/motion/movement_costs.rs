@@ -86,13 +86,17 @@ struct AdapterParams {
     #[serde(default = "write_motions")]
     motions: bool,
     /// Share pair results between the variants of a part family and with the run cache's pair files (rows are the same either way).
-    #[serde(default = "write_motions")]
+    #[serde(default = "reuse_pairs")]
     reuse: bool,
     /// Compliance-aware tool angles (beyond the thesis): { policy = "ignore" | "limit" | "weigh", max_normal_mm, s_per_mm, force_n, equivalent_radius_mm, stiffness_n_m_rad, compliant_joints }.
     compliance: Option<ComplianceOption>,
 }
 
 fn write_motions() -> bool {
+    true
+}
+
+fn reuse_pairs() -> bool {
     true
 }
 
