@@ -163,6 +163,39 @@ pub fn kind(name: &str) -> Option<&'static dyn StageKind> {
     kinds().into_iter().find(|k| k.name() == name)
 }
 
+/// Parameter names of earlier versions and the names that replaced them
+/// (newton metres are spelled `_n_m`).
+pub const RENAMED_PARAMS: &[(&str, &str)] = &[("stiffness_n_m_rad", "stiffness_n_m_per_rad")];
+
+/// The first key of `raw` (at any depth) under an old name, as an error
+/// naming its path and the new name.
+pub fn renamed_param(raw: &toml::Table) -> Option<StageError> {
+    fn walk(table: &toml::Table, path: &str) -> Option<StageError> {
+        for (key, value) in table {
+            let at = if path.is_empty() {
+                key.clone()
+            } else {
+                format!("{path}.{key}")
+            };
+            if let Some((_, new)) = RENAMED_PARAMS.iter().find(|(old, _)| old == key) {
+                return Some(
+                    StageError::params(format!(
+                        "parameter '{at}' was renamed: write '{new}' (N m is spelled _n_m)"
+                    ))
+                    .field(at),
+                );
+            }
+            if let toml::Value::Table(inner) = value {
+                if let Some(e) = walk(inner, &at) {
+                    return Some(e);
+                }
+            }
+        }
+        None
+    }
+    walk(raw, "")
+}
+
 /// Parses a parameter table into `P` strictly, with a one-line error.
 pub fn parse_params<P: DeserializeOwned>(raw: &toml::Table) -> StageResult<P> {
     toml::Value::Table(raw.clone())
@@ -179,6 +212,48 @@ pub fn check_params_as<P: DeserializeOwned + Serialize>(raw: &toml::Table) -> St
 /// Reads canonical parameters back into `P`.
 pub fn params_from<P: DeserializeOwned>(params: &serde_json::Value) -> StageResult<P> {
     serde_json::from_value(params.clone()).map_err(|e| StageError::params(format!("parameters: {e}")))
+}
+
+/// The canonical JSON of parameters split over the planner's `P` and an
+/// adapter's own `A`: both with every default filled, as one object (so an
+/// explicit default and an omitted one give one cache key); `keys` keeps
+/// only those of `P` (all when `None`).
+pub fn canonical_pair<P: Serialize, A: Serialize>(
+    planner: &P,
+    adapter: &A,
+    keys: Option<&[&str]>,
+) -> StageResult<serde_json::Value> {
+    let mut merged = json_object(planner)?;
+    if let Some(keys) = keys {
+        merged.retain(|k, _| keys.contains(&k.as_str()));
+    }
+    merged.extend(json_object(adapter)?);
+    Ok(serde_json::Value::Object(merged))
+}
+
+fn json_object<T: Serialize>(value: &T) -> StageResult<serde_json::Map<String, serde_json::Value>> {
+    match serde_json::to_value(value) {
+        Ok(serde_json::Value::Object(map)) => Ok(map),
+        Ok(other) => Err(StageError::internal(format!(
+            "parameters serialize to {other}, not a table"
+        ))),
+        Err(e) => Err(StageError::internal(e.to_string())),
+    }
+}
+
+/// Reads parameters written by [`canonical_pair`] back: `A` takes the keys
+/// its JSON Schema names, `P` the rest (its defaults fill keys left out).
+pub fn pair_from<P: DeserializeOwned, A: DeserializeOwned + schemars::JsonSchema>(
+    params: &serde_json::Value,
+) -> StageResult<(P, A)> {
+    let schema = schema_of::<A>();
+    let own = |k: &String| schema["properties"].get(k.as_str()).is_some();
+    let map = params.as_object().cloned().unwrap_or_default();
+    let (adapter, planner): (serde_json::Map<_, _>, serde_json::Map<_, _>) = map.into_iter().partition(|(k, _)| own(k));
+    Ok((
+        params_from(&serde_json::Value::Object(planner))?,
+        params_from(&serde_json::Value::Object(adapter))?,
+    ))
 }
 
 /// JSON Schema of a parameter type. Stage crates derive it from doc
@@ -220,5 +295,49 @@ mod tests {
         let underactuated = kind("underactuated").expect("registered").params_schema();
         let q2 = &underactuated["properties"]["q2_start_deg"]["description"];
         assert_eq!(q2, "First q2 of the Figure 75 curve [deg].");
+    }
+
+    #[test]
+    fn old_unit_spellings_are_rejected_naming_the_new_name() {
+        let raw: toml::Table =
+            toml::from_str("compliance = { policy = \"ignore\", stiffness_n_m_rad = [1.0] }").unwrap();
+        let e = renamed_param(&raw).expect("old name found");
+        assert_eq!(
+            e.message,
+            "parameter 'compliance.stiffness_n_m_rad' was renamed: write 'stiffness_n_m_per_rad' (N m is spelled _n_m)"
+        );
+        assert_eq!(e.field.as_deref(), Some("compliance.stiffness_n_m_rad"));
+        let new: toml::Table = toml::from_str("stiffness_n_m_per_rad = [1.0]").unwrap();
+        assert!(renamed_param(&new).is_none());
+    }
+
+    #[test]
+    fn explicit_defaults_and_omitted_ones_are_one_canonical_value() {
+        let table = |text: &str| -> toml::Table { toml::from_str(text).unwrap() };
+        let cases = [
+            (
+                "movement_costs",
+                "motions = true\nlaw = \"cubic\"\ncheck_step_deg = 0.5\nredundancy = { steps_deg = [30, 5] }",
+                "redundancy = { steps_deg = [30.0, 5.0] }",
+            ),
+            ("configuration_costs", "step_deg = 30\nsafety_margin_mm = 0.5", ""),
+        ];
+        for (name, explicit, omitted) in cases {
+            let k = kind(name).expect("registered");
+            let canonical = k.check_params(&table(explicit)).unwrap();
+            assert_eq!(canonical, k.check_params(&table(omitted)).unwrap(), "{name}");
+            assert!(
+                canonical.get("law").is_some(),
+                "{name}: defaults are filled in: {canonical}"
+            );
+        }
+        let configs = kind("configuration_costs")
+            .unwrap()
+            .check_params(&toml::Table::new())
+            .unwrap();
+        assert!(
+            configs.get("method").is_none(),
+            "only the planner keys it takes: {configs}"
+        );
     }
 }

@@ -11,12 +11,13 @@
 //! number) is recorded in the error table with its row; the part's other
 //! rows are still computed.
 //!
-//! The joint stiffness is the `stiffness_n_m_rad` parameter (default: the
+//! The joint stiffness is the `stiffness_n_m_per_rad` parameter (default: the
 //! Viper s650's Table 13), with the joints of a wired `stiffness` table (the
 //! `joint_stiffness` stage, thesis 5.2.2) taking their measured values.
 
 use crate::data::{f64_col, group_rows, input, str_col, take_rows, Fingerprint};
 use crate::error::{StageError, StageResult};
+use crate::io::mechanics::{measured_stiffness, TaskForces};
 use crate::kinds::batch;
 use crate::registry::{
     params_from, parse_params, schema_of, DataKind, InputSpec, Item, ItemOutput, PrepareContext, PreparedStage,
@@ -25,8 +26,6 @@ use crate::registry::{
 use crate::robots::{load_input, LoadedRobot};
 use arrow::array::{Array, ArrayRef, Float64Array, Int64Array, RecordBatch, StringArray};
 use nalgebra::{Matrix6xX, Vector3};
-use schemars::JsonSchema;
-use serde::{Deserialize, Serialize};
 use spindle_geometry::fk;
 use spindle_mechanics::compliance::cartesian_compliance;
 use spindle_mechanics::robot::{task_compliance, ComplianceStageParams, ComplianceTask};
@@ -38,85 +37,42 @@ use std::sync::Arc;
 /// The `compliance` kind.
 pub struct Compliance;
 
-/// Parameters: the joint stiffness and the compliance computation's thresholds.
-#[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
-#[serde(deny_unknown_fields, default)]
-pub struct Params {
-    /// Joint stiffness [N m/rad], one finite value > 0 per robot joint (only the compliant joints' values matter); empty = the Viper s650's Table 13 values (12913, 9738, 10240, 1706, 336 N m/rad, joint 6 rigid).
-    pub stiffness_n_m_rad: Option<Vec<f64>>,
-    /// Compliant joints, 1-based (thesis: joints 1-3, the wrist rigid).
-    pub compliant_joints: Vec<usize>,
-    /// Length [m] scaling the Jacobian's linear rows for its condition number and setting the scale of the pure-translation test.
-    pub characteristic_length_m: f64,
-    /// Configurations whose scaled-Jacobian condition number exceeds this are singular: recorded as row errors, no axis reported.
-    pub max_condition: f64,
-    /// The rotation counts as zero (a pure translation) when |dtheta| times characteristic_length_m is below this fraction of the translation.
-    pub min_rotation_ratio: f64,
+/// Every parameter check that does not need the robot; the first problem as one line.
+fn check(p: &ComplianceStageParams) -> Result<(), String> {
+    if let Some(k) = &p.stiffness_n_m_per_rad {
+        if k.is_empty() {
+            return Err("stiffness_n_m_per_rad: give one value per joint, or leave it out for Table 13".into());
+        }
+        if let Some((i, v)) = k.iter().enumerate().find(|(_, v)| !(v.is_finite() && **v > 0.0)) {
+            return Err(format!("stiffness_n_m_per_rad[{i}] must be finite and > 0 (got {v})"));
+        }
+    }
+    if p.compliant_joints.is_empty() {
+        return Err("compliant_joints: name at least one joint (1-based)".into());
+    }
+    for (field, v) in [
+        ("characteristic_length_m", p.characteristic_length_m),
+        ("max_condition", p.max_condition),
+        ("min_rotation_ratio", p.min_rotation_ratio),
+    ] {
+        if !(v.is_finite() && v > 0.0) {
+            return Err(format!("{field} must be finite and > 0 (got {v})"));
+        }
+    }
+    let k = p.stiffness();
+    check_against(p, &k, k.stiffness_n_m_per_rad.len())
 }
 
-impl Default for Params {
-    fn default() -> Self {
-        let d = ComplianceStageParams::default();
-        Self {
-            stiffness_n_m_rad: d.stiffness_n_m_rad,
-            compliant_joints: d.compliance.compliant_joints,
-            characteristic_length_m: d.compliance.characteristic_length_m,
-            max_condition: d.compliance.max_condition,
-            min_rotation_ratio: d.compliance.min_rotation_ratio,
-        }
-    }
-}
-
-impl Params {
-    fn stage_params(&self) -> ComplianceStageParams {
-        ComplianceStageParams {
-            compliance: ComplianceParams {
-                compliant_joints: self.compliant_joints.clone(),
-                characteristic_length_m: self.characteristic_length_m,
-                max_condition: self.max_condition,
-                min_rotation_ratio: self.min_rotation_ratio,
-            },
-            stiffness_n_m_rad: self.stiffness_n_m_rad.clone(),
-        }
-    }
-
-    /// Every check that does not need the robot; the first problem as one line.
-    fn check(&self) -> Result<(), String> {
-        if let Some(k) = &self.stiffness_n_m_rad {
-            if k.is_empty() {
-                return Err("stiffness_n_m_rad: give one value per joint, or leave it out for Table 13".into());
-            }
-            if let Some((i, v)) = k.iter().enumerate().find(|(_, v)| !(v.is_finite() && **v > 0.0)) {
-                return Err(format!("stiffness_n_m_rad[{i}] must be finite and > 0 (got {v})"));
-            }
-        }
-        if self.compliant_joints.is_empty() {
-            return Err("compliant_joints: name at least one joint (1-based)".into());
-        }
-        for (field, v) in [
-            ("characteristic_length_m", self.characteristic_length_m),
-            ("max_condition", self.max_condition),
-            ("min_rotation_ratio", self.min_rotation_ratio),
-        ] {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(format!("{field} must be finite and > 0 (got {v})"));
-            }
-        }
-        let k = self.stage_params().stiffness();
-        self.check_against(&k, k.stiffness_n_m_rad.len())
-    }
-
-    /// Checks the stiffness and compliant joints against a `joints`-joint arm.
-    fn check_against(&self, k: &JointStiffness, joints: usize) -> Result<(), String> {
-        let hint = if self.stiffness_n_m_rad.is_none() {
-            " (the default is the Viper s650's Table 13)"
-        } else {
-            ""
-        };
-        cartesian_compliance(&Matrix6xX::zeros(joints), k, &self.stage_params().compliance)
-            .map(|_| ())
-            .map_err(|e| format!("{e}{hint}"))
-    }
+/// Checks the stiffness and compliant joints against a `joints`-joint arm.
+fn check_against(p: &ComplianceStageParams, k: &JointStiffness, joints: usize) -> Result<(), String> {
+    let hint = if p.stiffness_n_m_per_rad.is_none() {
+        " (the default is the Viper s650's Table 13)"
+    } else {
+        ""
+    };
+    cartesian_compliance(&Matrix6xX::zeros(joints), k, &p.compliance())
+        .map(|_| ())
+        .map_err(|e| format!("{e}{hint}"))
 }
 
 static INPUTS: &[InputSpec] = &[
@@ -138,7 +94,7 @@ static INPUTS: &[InputSpec] = &[
         name: "stiffness",
         data: DataKind::Table("stiffness"),
         optional: true,
-        doc: "measured joint stiffness (the joint_stiffness stage); overrides stiffness_n_m_rad for the joints it has",
+        doc: "measured joint stiffness (the joint_stiffness stage); overrides stiffness_n_m_per_rad for the joints it has",
         shard: crate::registry::Sharding::Whole,
     },
     InputSpec {
@@ -164,26 +120,24 @@ impl StageKind for Compliance {
         &["compliance"]
     }
     fn params_schema(&self) -> serde_json::Value {
-        schema_of::<Params>()
+        schema_of::<ComplianceStageParams>()
     }
     fn check_params(&self, raw: &toml::Table) -> StageResult<serde_json::Value> {
-        let p: Params = parse_params(raw)?;
-        p.check()?;
+        let p: ComplianceStageParams = parse_params(raw)?;
+        check(&p)?;
         serde_json::to_value(&p).map_err(|e| StageError::internal(e.to_string()))
     }
     fn prepare(&self, ctx: &PrepareContext) -> StageResult<Box<dyn PreparedStage>> {
-        let p: Params = params_from(ctx.params)?;
+        let p: ComplianceStageParams = params_from(ctx.params)?;
         let LoadedRobot {
             model,
             fingerprint: robot_hash,
         } = load_input(input(ctx.inputs, "robot")?, "robot")?;
-        let stage = p.stage_params();
-        let mut stiffness = stage.stiffness();
+        let mut stiffness = p.stiffness();
         if let Some(t) = ctx.inputs.get("stiffness") {
             measured_stiffness(t.table("stiffness")?, model.dof(), &mut stiffness)?;
         }
-        p.check_against(&stiffness, model.dof())
-            .map_err(|e| format!("robot {}: {e}", model.name()))?;
+        check_against(&p, &stiffness, model.dof()).map_err(|e| format!("robot {}: {e}", model.name()))?;
         let table = input(ctx.inputs, "configurations")?.table("configurations")?;
         let forces = match ctx.inputs.get("forces") {
             Some(f) => Some(TaskForces::new(f.table("forces")?)?),
@@ -194,7 +148,7 @@ impl StageKind for Compliance {
         for (part, rows) in group_rows(&table.batch, "part", "task")? {
             let rows_batch = take_rows(&table.batch, &rows)?;
             let k_bytes: Vec<u8> = stiffness
-                .stiffness_n_m_rad
+                .stiffness_n_m_per_rad
                 .iter()
                 .flat_map(|k| k.to_le_bytes())
                 .collect();
@@ -226,99 +180,9 @@ impl StageKind for Compliance {
             parts,
             model,
             stiffness,
-            params: stage.compliance,
+            params: p.compliance(),
             origin: table.origin.clone(),
         }))
-    }
-}
-
-/// Overrides `stiffness` with the joints of a `joint_stiffness` table: one
-/// row per joint (a joint measured in several recordings is ambiguous).
-pub(crate) fn measured_stiffness(
-    table: &crate::data::TableInput,
-    dof: usize,
-    stiffness: &mut JointStiffness,
-) -> Result<(), String> {
-    let b = &table.batch;
-    let (recording, joint, k) = (
-        str_col(b, "recording")?,
-        crate::data::i64_col(b, "joint")?,
-        f64_col(b, "stiffness_nm_per_rad")?,
-    );
-    if stiffness.stiffness_n_m_rad.len() != dof {
-        return Err(format!(
-            "stiffness_n_m_rad has {} entries for a {dof}-joint robot; give one per joint (joints the stiffness table leaves out keep them)",
-            stiffness.stiffness_n_m_rad.len()
-        ));
-    }
-    let mut seen: BTreeMap<i64, &str> = BTreeMap::new();
-    for i in 0..b.num_rows() {
-        let (j, rec) = (joint.value(i), recording.value(i));
-        if j < 1 || j as usize > dof {
-            return Err(format!(
-                "{}: row {}: joint {j} does not exist (robot has {dof} joints, 1-based)",
-                table.origin,
-                i + 1
-            ));
-        }
-        if let Some(first) = seen.insert(j, rec) {
-            return Err(format!(
-                "{}: joint {j} has stiffness rows from recordings '{first}' and '{rec}'; wire the stiffness of one test configuration",
-                table.origin
-            ));
-        }
-        let v = k.value(i);
-        if !(v.is_finite() && v > 0.0) {
-            return Err(format!(
-                "{}: row {}: stiffness_nm_per_rad is {v}, expected finite and > 0",
-                table.origin,
-                i + 1
-            ));
-        }
-        stiffness.stiffness_n_m_rad[j as usize - 1] = v;
-    }
-    Ok(())
-}
-
-/// The wired `deburr_forces` table, indexed by part (also read by the
-/// `movement_costs` compliance option).
-pub(crate) struct TaskForces {
-    batch: RecordBatch,
-    rows_of_part: BTreeMap<String, Vec<u32>>,
-}
-
-impl TaskForces {
-    pub(crate) fn new(table: &crate::data::TableInput) -> Result<Self, String> {
-        let parts = str_col(&table.batch, "part")?;
-        let mut rows_of_part: BTreeMap<String, Vec<u32>> = BTreeMap::new();
-        for i in 0..table.batch.num_rows() {
-            rows_of_part
-                .entry(parts.value(i).to_string())
-                .or_default()
-                .push(i as u32);
-        }
-        Ok(Self {
-            batch: table.batch.clone(),
-            rows_of_part,
-        })
-    }
-
-    /// The part's force rows (for the fingerprint) and the largest (F, R_eq) per task.
-    pub(crate) fn of_part(&self, part: &str) -> Result<(RecordBatch, BTreeMap<String, (f64, f64)>), String> {
-        let rows = self.rows_of_part.get(part).map_or(&[][..], Vec::as_slice);
-        let batch = take_rows(&self.batch, rows)?;
-        let task = str_col(&batch, "task")?;
-        let force = f64_col(&batch, "force_n")?;
-        let radius = f64_col(&batch, "equivalent_radius_m")?;
-        let mut by_task: BTreeMap<String, (f64, f64)> = BTreeMap::new();
-        for i in 0..batch.num_rows() {
-            let (f, r) = (force.value(i), radius.value(i));
-            let entry = by_task.entry(task.value(i).to_string()).or_insert((f, r));
-            if f > entry.0 {
-                *entry = (f, r);
-            }
-        }
-        Ok((batch, by_task))
     }
 }
 

@@ -20,12 +20,12 @@
 //! The catalog, robot and compliance inputs are loaded by [`CatalogStage`],
 //! which `configuration_costs` shares.
 
-use super::catalog;
 use super::compliance_option::{ComplianceOption, CompliancePenalty};
 use super::families::FamilyReuse;
 use crate::data::{input, Fingerprint};
+use crate::io::catalog;
+use crate::io::mechanics::{measured_stiffness, TaskForces};
 use crate::kinds::batch;
-use crate::kinds::mechanics::{measured_stiffness, TaskForces};
 use crate::mcapio::{self, JointState};
 use crate::registry::{
     parse_params, schema_of, DataKind, InputSpec, Item, ItemOutput, PrepareContext, PreparedStage, StageKind,
@@ -88,7 +88,7 @@ struct AdapterParams {
     /// Share pair results between the variants of a part family and with the run cache's pair files (rows are the same either way).
     #[serde(default = "reuse_pairs")]
     reuse: bool,
-    /// Compliance-aware tool angles (beyond the thesis): { policy = "ignore" | "limit" | "weigh", max_normal_mm, s_per_mm, force_n, equivalent_radius_mm, stiffness_n_m_rad, compliant_joints }.
+    /// Compliance-aware tool angles (beyond the thesis): { policy = "ignore" | "limit" | "weigh", max_normal_mm, s_per_mm, force_n, equivalent_radius_mm, stiffness_n_m_per_rad, compliant_joints }.
     compliance: Option<ComplianceOption>,
 }
 
@@ -138,12 +138,11 @@ impl StageKind for MovementCosts {
         merged_schema(schema_of::<AdapterParams>(), None)
     }
     fn check_params(&self, raw: &toml::Table) -> crate::error::StageResult<serde_json::Value> {
-        split_params(raw)?;
-        Ok(serde_json::to_value(raw).map_err(|e| e.to_string())?)
+        let (params, adapter) = split_params(raw)?;
+        crate::registry::canonical_pair(&params, &adapter, None)
     }
     fn prepare(&self, ctx: &PrepareContext) -> crate::error::StageResult<Box<dyn PreparedStage>> {
-        let raw: toml::Table = serde_json::from_value(ctx.params.clone()).map_err(|e| e.to_string())?;
-        let (params, adapter) = split_params(&raw)?;
+        let (params, adapter): (MotionParams, AdapterParams) = crate::registry::pair_from(ctx.params)?;
         let catalog = CatalogStage::prepare(ctx, adapter.compliance)?;
         let reuse = FamilyReuse::new(
             &catalog,
@@ -247,7 +246,7 @@ impl CatalogStage {
                     if let Some(c) = &compliance {
                         let k: Vec<u8> = c
                             .stiffness
-                            .stiffness_n_m_rad
+                            .stiffness_n_m_per_rad
                             .iter()
                             .flat_map(|k| k.to_le_bytes())
                             .collect();
