@@ -278,6 +278,7 @@ fn table_part(dir: &Path, id: &str, tables: &[Option<Table>]) -> StageResult<Sou
     let part = Part {
         id: PartId(id.to_string()),
         robot: head.str("robot")?.to_string(),
+        family: head.opt_str("family").map(str::to_string),
         base: head.base()?,
         tool: head.tool()?,
         obstacles: rows_of(obstacles, id)

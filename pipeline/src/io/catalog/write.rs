@@ -109,6 +109,7 @@ pub(crate) fn part_rows(part: &Part) -> Result<Vec<RecordBatch>, String> {
     cells.push(Cell::List(base_rotation.as_deref()));
     cells.extend(xyz(part.tool.as_ref().map(|t| t.xyz_mm)));
     cells.extend(xyz(part.tool.as_ref().map(|t| t.rpy_deg)));
+    cells.push(Cell::Str(part.family.as_deref()));
     parts.push(&cells);
 
     let mut obstacles = Columns::new(TABLES[1]);

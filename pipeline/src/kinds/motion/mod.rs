@@ -3,6 +3,7 @@
 mod catalog_tables;
 mod compliance_option;
 mod configuration_costs;
+mod families;
 mod movement_costs;
 mod reach_scene;
 mod trajectories;

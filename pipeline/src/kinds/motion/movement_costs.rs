@@ -21,6 +21,7 @@
 //! which `configuration_costs` shares.
 
 use super::compliance_option::{ComplianceOption, CompliancePenalty};
+use super::families::FamilyReuse;
 use crate::data::{input, Fingerprint};
 use crate::io::catalog;
 use crate::io::mechanics::{measured_stiffness, TaskForces};
@@ -36,7 +37,7 @@ use serde::{Deserialize, Serialize};
 use spindle_geometry::stl::TriangleMesh;
 use spindle_mechanics::JointStiffness;
 use spindle_motion::catalog::{Part, ResolvedPart};
-use spindle_motion::costs::{costs_resolved_with_penalty, PartCosts};
+use spindle_motion::costs::PartCosts;
 use spindle_motion::params::MotionParams;
 use spindle_motion::penalty::ConfigPenalty;
 use spindle_motion::scene::mounted;
@@ -87,11 +88,18 @@ struct AdapterParams {
     /// Write per part a scene for Foxglove's 3D panel (scene/<part>.mcap): the robot in each task's reach configuration, the part, the task frames.
     #[serde(default)]
     scene: bool,
+    /// Share pair results between the variants of a part family and with the run cache's pair files (rows are the same either way).
+    #[serde(default = "reuse_pairs")]
+    reuse: bool,
     /// Compliance-aware tool angles (beyond the thesis): { policy = "ignore" | "limit" | "weigh", max_normal_mm, s_per_mm, force_n, equivalent_radius_mm, stiffness_n_m_per_rad, compliant_joints }.
     compliance: Option<ComplianceOption>,
 }
 
 fn write_motions() -> bool {
+    true
+}
+
+fn reuse_pairs() -> bool {
     true
 }
 
@@ -138,12 +146,21 @@ impl StageKind for MovementCosts {
     }
     fn prepare(&self, ctx: &PrepareContext) -> crate::error::StageResult<Box<dyn PreparedStage>> {
         let (params, adapter): (MotionParams, AdapterParams) = crate::registry::pair_from(ctx.params)?;
+        let catalog = CatalogStage::prepare(ctx, adapter.compliance)?;
+        let reuse = FamilyReuse::new(
+            &catalog,
+            &ctx.cache_dir.join("pairs").join(ctx.stage_id),
+            ctx.force,
+            adapter.reuse,
+            params.method == spindle_motion::params::Method::Graph,
+        );
         Ok(Box::new(Prepared {
-            catalog: CatalogStage::prepare(ctx, adapter.compliance)?,
+            catalog,
             params,
             write_motions: adapter.motions,
             scene: super::reach_scene::ReachScene::prepare(ctx, adapter.scene)?,
             seed: ctx.seed,
+            reuse,
         }))
     }
 }
@@ -262,6 +279,24 @@ impl CatalogStage {
         })
     }
 
+    /// Part `index` as written and the fingerprint of its mesh files, when it loaded.
+    pub fn loaded(&self, index: usize) -> Option<(&Part, &blake3::Hash)> {
+        self.parts[index].0.as_ref().ok().map(|(p, _, fp)| (p, fp))
+    }
+
+    /// Obstacle `position` of part `index` resolved for the robot (`None`
+    /// when the part does not load or validate).
+    pub fn resolved_obstacle(&self, index: usize, position: usize) -> Option<spindle_motion::catalog::PartObstacle> {
+        self.resolved_obstacles(index)?.into_iter().nth(position)
+    }
+
+    /// The obstacles of part `index` resolved for the robot (`None` when the part does not load or validate).
+    pub fn resolved_obstacles(&self, index: usize) -> Option<Vec<spindle_motion::catalog::PartObstacle>> {
+        let (part, meshes, _) = self.parts[index].0.as_ref().ok()?;
+        let lookup = |path: &str| meshes.get(path).cloned();
+        Some(part.validate(self.robot.model.name(), &lookup).ok()?.obstacles)
+    }
+
     /// Part `index` resolved for the robot, with its compliance penalty.
     pub fn resolve(&self, index: usize) -> crate::error::StageResult<ResolvedItem<'_>> {
         let (loaded, forces) = &self.parts[index];
@@ -323,6 +358,7 @@ struct Prepared {
     write_motions: bool,
     scene: Option<super::reach_scene::ReachScene>,
     seed: u64,
+    reuse: FamilyReuse,
 }
 
 impl PreparedStage for Prepared {
@@ -334,8 +370,7 @@ impl PreparedStage for Prepared {
         let item = self.catalog.resolve(index)?;
         let (part, resolved) = (item.part, &item.resolved);
         let model = &self.catalog.robot.model;
-        let costs = costs_resolved_with_penalty(resolved, model, &self.params, self.seed, item.steering())
-            .map_err(|e| one_line(&e))?;
+        let costs = self.reuse.costs(&self.catalog, index, &item, &self.params, self.seed)?;
         let deflections = match &item.penalty {
             Some(p) => {
                 let mounted = mounted(model, resolved).map_err(|e| format!("part {}: {e}", part.id.0))?;
@@ -376,6 +411,10 @@ impl PreparedStage for Prepared {
             errors: Vec::new(),
             files,
         })
+    }
+
+    fn counters(&self) -> Vec<(&'static str, u64)> {
+        self.reuse.counters()
     }
 }
 
