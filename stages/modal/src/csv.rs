@@ -327,9 +327,11 @@ pub fn write_csv_recording(rec: &Recording) -> String {
             if segmented {
                 let _ = write!(out, "{},", b + 1);
             }
+            // Shortest round-trip form: a fixed number of decimals rounds the
+            // clock of high rates (1/51200 s has 11) and skews the fitted rate.
             let _ = write!(
                 out,
-                "{:.10},{:.6e}",
+                "{},{:.6e}",
                 (i - seg.start) as f64 / rec.sample_rate_hz,
                 rec.force.samples[i]
             );
