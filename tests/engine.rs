@@ -192,7 +192,10 @@ fn query_prints_and_writes_results() {
         csv.to_str().unwrap(),
     ]);
     assert_eq!(code(&w), 0, "{}", stderr(&w));
-    assert_eq!(std::fs::read_to_string(&csv).unwrap().trim(), "stage,part,message,kind,file,row,field");
+    assert_eq!(
+        std::fs::read_to_string(&csv).unwrap().trim(),
+        "stage,part,message,kind,file,row,field"
+    );
     let bad = spindle(&["query", out.to_str().unwrap(), "SELECT nope FROM deburr_forces"]);
     assert_eq!(code(&bad), 1);
 }

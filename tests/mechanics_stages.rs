@@ -508,7 +508,12 @@ fn stages_listing_documents_both_kinds_and_their_parameters() {
     let out = spindle(&["stages", "--json"]);
     assert_eq!(code(&out), 0);
     let text = stdout(&out);
-    for needle in ["compliance", "underactuated", "stiffness_n_m_per_rad", "Movement times T_f"] {
+    for needle in [
+        "compliance",
+        "underactuated",
+        "stiffness_n_m_per_rad",
+        "Movement times T_f",
+    ] {
         assert!(text.contains(needle), "{needle} in spindle stages --json");
     }
 }

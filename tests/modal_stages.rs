@@ -8,7 +8,7 @@ mod common;
 
 use arrow::array::{Array, Float64Array, Int64Array, StringArray};
 use common::*;
-use spindle_modal::stiffness::joint_stiffness_nm_per_rad;
+use spindle_modal::stiffness::joint_stiffness_n_m_per_rad;
 use spindle_modal::synth::{VIPER_FREQ_HZ, VIPER_ZETA};
 use spindle_pipeline::tableio::read_parquet;
 use std::path::{Path, PathBuf};
@@ -148,7 +148,7 @@ fn table_13_pipeline_end_to_end_then_fully_cached() {
         .downcast_ref::<Int64Array>()
         .unwrap();
     for i in 0..5 {
-        assert!((k.value(i) - joint_stiffness_nm_per_rad(f.value(i), inertia.value(i))).abs() < 1e-9 * k.value(i));
+        assert!((k.value(i) - joint_stiffness_n_m_per_rad(f.value(i), inertia.value(i))).abs() < 1e-9 * k.value(i));
     }
     let joint_4 = (0..5).find(|&i| joints.value(i) == 4).unwrap();
     assert_eq!(modes.value(joint_4), 5, "joint 4 dominates the 92.5 Hz mode (Table 13)");

@@ -7,14 +7,14 @@ use serde::{Deserialize, Serialize};
 
 use crate::lscf::SelectedPole;
 
-/// k = (2 pi f)^2 I, Nm/rad.
-pub fn joint_stiffness_nm_per_rad(freq_hz: f64, inertia_kg_m2: f64) -> f64 {
+/// k = (2 pi f)^2 I, N m/rad.
+pub fn joint_stiffness_n_m_per_rad(freq_hz: f64, inertia_kg_m2: f64) -> f64 {
     (2.0 * std::f64::consts::PI * freq_hz).powi(2) * inertia_kg_m2
 }
 
 /// I = k / (2 pi f)^2, kg m^2: the inertia implied by a stiffness.
-pub fn implied_inertia_kg_m2(freq_hz: f64, stiffness_nm_per_rad: f64) -> f64 {
-    stiffness_nm_per_rad / (2.0 * std::f64::consts::PI * freq_hz).powi(2)
+pub fn implied_inertia_kg_m2(freq_hz: f64, stiffness_n_m_per_rad: f64) -> f64 {
+    stiffness_n_m_per_rad / (2.0 * std::f64::consts::PI * freq_hz).powi(2)
 }
 
 /// One joint of the stiffness table: its inertia and the mode it dominates.
@@ -44,10 +44,10 @@ pub struct StiffnessRow {
     pub zeta: f64,
     /// Inertia, kg m^2.
     pub inertia_kg_m2: f64,
-    /// Stiffness, Nm/rad.
-    pub stiffness_nm_per_rad: f64,
-    /// Compliance 1/k, rad/Nm.
-    pub compliance_rad_per_nm: f64,
+    /// Stiffness, N m/rad.
+    pub stiffness_n_m_per_rad: f64,
+    /// Compliance 1/k, rad/(N m).
+    pub compliance_rad_per_n_m: f64,
 }
 
 /// Stiffness of each joint from the identified modes; joints whose mode
@@ -57,15 +57,15 @@ pub fn joint_stiffness(modes: &[SelectedPole], joints: &[JointSpec]) -> Vec<Stif
         .iter()
         .filter_map(|j| {
             let m = modes.get(j.mode.checked_sub(1)?)?;
-            let k = joint_stiffness_nm_per_rad(m.freq_hz, j.inertia_kg_m2);
+            let k = joint_stiffness_n_m_per_rad(m.freq_hz, j.inertia_kg_m2);
             Some(StiffnessRow {
                 joint: j.joint,
                 mode: j.mode,
                 freq_hz: m.freq_hz,
                 zeta: m.zeta,
                 inertia_kg_m2: j.inertia_kg_m2,
-                stiffness_nm_per_rad: k,
-                compliance_rad_per_nm: 1.0 / k,
+                stiffness_n_m_per_rad: k,
+                compliance_rad_per_n_m: 1.0 / k,
             })
         })
         .collect()
@@ -82,8 +82,8 @@ pub struct Table13Row {
     pub zeta_percent: f64,
     /// Inertia, kg m^2 (rounded as printed).
     pub inertia_kg_m2: f64,
-    /// Stiffness, Nm/rad (as printed).
-    pub stiffness_nm_per_rad: f64,
+    /// Stiffness, N m/rad (as printed).
+    pub stiffness_n_m_per_rad: f64,
 }
 
 /// Thesis Table 13 (Viper s650 joint stiffness identification).
@@ -93,34 +93,34 @@ pub const TABLE_13: [Table13Row; 5] = [
         freq_hz: 13.0,
         zeta_percent: 2.3,
         inertia_kg_m2: 1.990,
-        stiffness_nm_per_rad: 12913.0,
+        stiffness_n_m_per_rad: 12913.0,
     },
     Table13Row {
         joint: 2,
         freq_hz: 17.5,
         zeta_percent: 1.9,
         inertia_kg_m2: 0.809,
-        stiffness_nm_per_rad: 9738.0,
+        stiffness_n_m_per_rad: 9738.0,
     },
     Table13Row {
         joint: 3,
         freq_hz: 33.5,
         zeta_percent: 2.7,
         inertia_kg_m2: 0.229,
-        stiffness_nm_per_rad: 10240.0,
+        stiffness_n_m_per_rad: 10240.0,
     },
     Table13Row {
         joint: 4,
         freq_hz: 92.5,
         zeta_percent: 2.7,
         inertia_kg_m2: 0.005,
-        stiffness_nm_per_rad: 1706.0,
+        stiffness_n_m_per_rad: 1706.0,
     },
     Table13Row {
         joint: 5,
         freq_hz: 88.0,
         zeta_percent: 9.4,
         inertia_kg_m2: 0.001,
-        stiffness_nm_per_rad: 336.0,
+        stiffness_n_m_per_rad: 336.0,
     },
 ];

@@ -131,10 +131,10 @@ impl PreparedStage for StiffnessPrepared {
             Arc::new(Float64Array::from_iter_values(rows.iter().map(|r| r.zeta))),
             Arc::new(Float64Array::from_iter_values(rows.iter().map(|r| r.inertia_kg_m2))),
             Arc::new(Float64Array::from_iter_values(
-                rows.iter().map(|r| r.stiffness_nm_per_rad),
+                rows.iter().map(|r| r.stiffness_n_m_per_rad),
             )),
             Arc::new(Float64Array::from_iter_values(
-                rows.iter().map(|r| r.compliance_rad_per_nm),
+                rows.iter().map(|r| r.compliance_rad_per_n_m),
             )),
         ];
         Ok(ItemOutput {

@@ -132,7 +132,10 @@ fn pt(v: Vector) -> Point3<f64> {
 fn capsule_near(p: Vector, q: Vector, reach: f64, t: [Vector; 3]) -> bool {
     let [a, b, c] = t;
     let centre = (a + b + c) / 3.0;
-    let spread = (a - centre).length().max((b - centre).length()).max((c - centre).length());
+    let spread = (a - centre)
+        .length()
+        .max((b - centre).length())
+        .max((c - centre).length());
     let axis = q - p;
     let s = ((centre - p).dot(axis) / axis.length_squared().max(1e-300)).clamp(0.0, 1.0);
     (centre - (p + axis * s)).length() <= reach + spread
