@@ -13,30 +13,10 @@ use std::path::Path;
 
 const TABLES: [&str; 4] = ["costs", "via_points", "task_reach", "motion_samples"];
 
+/// The costing pipeline of these tests (motions off) over the catalog folder `parts`.
 fn pipeline(dir: &Path, parts: &Path) -> std::path::PathBuf {
     std::fs::create_dir_all(dir).unwrap();
-    write_pipeline(
-        dir,
-        &format!(
-            r#"[pipeline]
-name = "families"
-out_dir = "out"
-seed = 7
-
-[sources]
-parts = {{ path = "{}", format = "toml" }}
-robot = {{ model = "viper_s650" }}
-
-[[stage]]
-id = "costs"
-kind = "movement_costs"
-inputs = {{ parts = "parts", robot = "robot" }}
-redundancy = {{ steps_deg = [30, 5] }}
-motions = false
-"#,
-            parts.display()
-        ),
-    )
+    costs_pipeline_from(dir, parts, "toml", "motions = false")
 }
 
 fn run(p: &Path, extra: &[&str]) {

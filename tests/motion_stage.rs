@@ -20,32 +20,6 @@ fn query(out: &Path, sql: &str, csv: &Path) -> std::process::Output {
     spindle(&["query", out.to_str().unwrap(), sql, "--out", csv.to_str().unwrap()])
 }
 
-/// A `movement_costs` pipeline in `dir` over the catalog `parts` in `format`.
-fn costs_pipeline_from(dir: &Path, parts: &Path, format: &str, extra: &str) -> std::path::PathBuf {
-    write_pipeline(
-        dir,
-        &format!(
-            r#"[pipeline]
-name = "costs"
-out_dir = "out"
-seed = 7
-
-[sources]
-parts = {{ path = "{}", format = "{format}" }}
-robot = {{ model = "viper_s650" }}
-
-[[stage]]
-id = "costs"
-kind = "movement_costs"
-inputs = {{ parts = "parts", robot = "robot" }}
-redundancy = {{ steps_deg = [30, 5] }}
-{extra}
-"#,
-            parts.display()
-        ),
-    )
-}
-
 /// Converts the catalog `parts` (`format`) into catalog tables in `dir/tables`.
 fn convert_catalog(dir: &Path, parts: &Path, format: &str) -> std::path::PathBuf {
     std::fs::create_dir_all(dir).unwrap();

@@ -69,6 +69,32 @@ pub fn write_pipeline(dir: &Path, body: &str) -> PathBuf {
     path
 }
 
+/// A `movement_costs` pipeline in `dir` over the catalog `parts` in `format`.
+pub fn costs_pipeline_from(dir: &Path, parts: &Path, format: &str, extra: &str) -> PathBuf {
+    write_pipeline(
+        dir,
+        &format!(
+            r#"[pipeline]
+name = "costs"
+out_dir = "out"
+seed = 7
+
+[sources]
+parts = {{ path = "{}", format = "{format}" }}
+robot = {{ model = "viper_s650" }}
+
+[[stage]]
+id = "costs"
+kind = "movement_costs"
+inputs = {{ parts = "parts", robot = "robot" }}
+redundancy = {{ steps_deg = [30, 5] }}
+{extra}
+"#,
+            parts.display()
+        ),
+    )
+}
+
 /// A pipeline running `deburr_forces` on `burrs` (a CSV path) into `out`.
 pub fn deburr_pipeline(dir: &Path, burrs: &Path) -> PathBuf {
     write_pipeline(
