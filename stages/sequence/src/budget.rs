@@ -69,11 +69,21 @@ pub(crate) fn root_ascent_steps(n: usize) -> usize {
     (50 * n + 500).min((ASCENT_WORK / (n * n).max(1)).max(300))
 }
 
-/// Branch-and-cut nodes of an `ExactMode::Auto` search: a node of a 200-node instance costs
-/// 0.1-0.2 s on one core of this class of machine (more under load), and the proofs that
-/// succeed there take at most 15 nodes (`bench/sequence/RESULTS.md`), so 30 of them end the
-/// search well within the default 10 s cap and leave the local search its turn; smaller
-/// instances get more (120 at 100 nodes).
+/// Nodes of an `ExactMode::Auto` 1-tree branch and bound (the search for up to 60 nodes, and
+/// the fallback should the LP solver fail): 1.2 * 10^6 / n^2 in 30..5000.
 pub(crate) fn search_nodes(n: usize) -> u64 {
     (1_200_000 / (n * n).max(1)).clamp(30, 5_000) as u64
+}
+
+/// Work of an `ExactMode::Auto` branch and cut, in simplex pivots times LP columns
+/// ([`crate::cut::Limit`]): one unit costs 0.07-0.16 us of CPU on this class of machine
+/// (kroA200: 15,600 pivots on 1,866 columns in 4.8 s; pr76: 30,000 on 835 in 3.7 s; d198:
+/// 5 * 10^7 units in about 3.5 s), so 7 * 10^7 ends an unproven search after 5-11 s of CPU,
+/// about the default 10 s cap, and lets the proofs that fit there finish.
+pub(crate) const CUT_WORK: u64 = 70_000_000;
+
+/// Kicks of each run of the branch and cut's LP-guided primal heuristic: 10 n (a few
+/// milliseconds at 200 nodes, against 0.1 s and more for a search node).
+pub(crate) fn guided_kicks(n: usize) -> u64 {
+    10 * n as u64
 }

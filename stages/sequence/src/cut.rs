@@ -23,16 +23,22 @@
 //!
 //! Separation lives in [`crate::separation`], [`crate::odd_cuts`] and [`crate::combs`].
 //!
-//! Nodes are branched on an edge by strong branching (of the few edges
-//! closest to 1/2, the one whose children's LPs raise the bound most) and
-//! explored best bound first; an integral LP solution without violated cuts is a tour
-//! and becomes the incumbent.
+//! Nodes are branched on an edge by reliability branching (of the few edges
+//! closest to 1/2, the one whose children's LPs raise the bound most, measured
+//! by solving them for an edge not yet measured and estimated from its
+//! pseudocosts otherwise) and explored best bound first; an integral LP
+//! solution without violated cuts is a tour and becomes the incumbent, as does
+//! a better tour of the LP-guided primal heuristic (a greedy tour on the LP's
+//! edges improved by the local search) run at the root and every few nodes.
+//! Without a work limit, the search counts simplex pivots times columns, which
+//! tracks its time on any instance ([`Limit`]).
 //!
 //! The LP solver is `microlp`'s dual simplex: every cut and every branching
 //! fix is a warm-started re-solve from the parent's basis, which an
 //! interior-point method such as clarabel cannot do (it restarts each solve
 //! from scratch).
 
+use std::cell::Cell;
 use std::time::Instant;
 
 use microlp::{ComparisonOp, LinearExpr, OptimizationDirection, Solution, SolveOutcome, Variable};
@@ -50,8 +56,50 @@ pub(crate) const INT_EPS: f64 = 1e-6;
 pub(crate) const CUT_EPS: f64 = 1e-4;
 /// Most cuts added to one LP per separation round.
 const CUTS_PER_ROUND: usize = 60;
-/// Edges tried by strong branching at each node.
+/// The LP-guided primal heuristic runs at the root and at every this many nodes after it.
+const PRIMAL_EVERY: u64 = 8;
+/// Edges whose children are solved to measure them, at most, at each node.
 const BRANCH_CANDIDATES: usize = 5;
+/// Measurements after which an edge's pseudocosts stand in for solving its children.
+const RELIABLE: u32 = 2;
+/// Edges closest to 1/2 considered for branching at each node.
+const BRANCH_POOL: usize = 10;
+
+/// Pseudocosts: the mean bound rise per unit of change of fixing each edge out (down) and in
+/// (up), over the times its children were solved.
+struct Pseudo {
+    down: Vec<f64>,
+    up: Vec<f64>,
+    seen: Vec<u32>,
+    seen_up: Vec<u32>,
+    seen_down: Vec<u32>,
+}
+
+impl Pseudo {
+    fn new(m: usize) -> Self {
+        Self {
+            down: vec![0.0; m],
+            up: vec![0.0; m],
+            seen: vec![0; m],
+            seen_up: vec![0; m],
+            seen_down: vec![0; m],
+        }
+    }
+
+    /// Adds the measured rises of edge `e` at value `x`; an infeasible child (infinite rise)
+    /// adds nothing to its side's mean.
+    fn record(&mut self, e: usize, x: f64, rise: [f64; 2]) {
+        self.seen[e] += 1;
+        if rise[0].is_finite() {
+            self.seen_down[e] += 1;
+            self.down[e] += (rise[0] / x - self.down[e]) / f64::from(self.seen_down[e]);
+        }
+        if rise[1].is_finite() {
+            self.seen_up[e] += 1;
+            self.up[e] += (rise[1] / (1.0 - x) - self.up[e]) / f64::from(self.seen_up[e]);
+        }
+    }
+}
 
 /// Outcome of the branch and cut.
 pub(crate) struct CutRun {
@@ -105,6 +153,10 @@ struct Search<'a> {
     best: Option<Vec<usize>>,
     improved_at: Option<Instant>,
     cap: &'a Cap,
+    primal: &'a Primal<'a>,
+    pseudo: Pseudo,
+    /// Simplex pivots of every LP call so far (one more per call), the search's counted work.
+    pivots: Cell<u64>,
 }
 
 /// Why a node's cutting loop stopped.
@@ -132,6 +184,17 @@ impl Search<'_> {
         self.vars.iter().map(|&v| lp.var_value(v)).collect()
     }
 
+    /// Settles an LP call made from `from`, counting its pivots.
+    fn count(&self, from: u64, outcome: Result<SolveOutcome, microlp::Error>) -> Option<Result<Solution, ()>> {
+        let out = settle(outcome);
+        let done = match &out {
+            Some(Ok(lp)) => lp.stats().lp_iterations.saturating_sub(from),
+            _ => 0,
+        };
+        self.pivots.set(self.pivots.get() + done + 1);
+        out
+    }
+
     fn add(&self, lp: Solution, cut: &Cut) -> Option<Result<Solution, ()>> {
         let expr: LinearExpr = cut
             .terms
@@ -140,7 +203,8 @@ impl Search<'_> {
             .collect::<Vec<_>>()
             .into();
         let op = if cut.ge { ComparisonOp::Ge } else { ComparisonOp::Le };
-        settle(lp.add_constraint(expr, op, cut.rhs))
+        let from = lp.stats().lp_iterations;
+        self.count(from, lp.add_constraint(expr, op, cut.rhs))
     }
 
     /// Cutting-plane loop of one node: pool cuts, then separated cuts, until none is violated.
@@ -203,40 +267,95 @@ impl Search<'_> {
         }
     }
 
-    /// Strong branching: of the [`BRANCH_CANDIDATES`] edges closest to 1/2, the one whose two
-    /// children (edge fixed out, edge fixed in) raise the smaller bound most; its children,
-    /// infeasible ones left out. `None` when the LP solver stops.
-    fn strong_branch(&self, lp: &Solution, x: &[f64], bound: f64) -> Option<Vec<Open>> {
+    /// The two children of fixing edge `e` out and in, infeasible and prunable ones left out,
+    /// and the bound rise of each (infinite when infeasible); `None` when the LP solver stops.
+    fn children(&self, lp: &Solution, e: usize, bound: f64) -> Option<(Vec<Open>, [f64; 2])> {
+        let mut children = Vec::with_capacity(2);
+        let mut rise = [f64::INFINITY; 2];
+        for (k, val) in [0.0, 1.0].into_iter().enumerate() {
+            match self.count(lp.stats().lp_iterations, lp.clone().fix_var(self.vars[e], val)) {
+                Some(Ok(child)) => {
+                    let b = child.objective().max(bound);
+                    rise[k] = b - bound;
+                    if !self.can_prune(b) {
+                        children.push(Open { bound: b, lp: child });
+                    }
+                }
+                Some(Err(())) => {}
+                None => return None,
+            }
+        }
+        Some((children, rise))
+    }
+
+    /// Reliability branching (Achterberg, Koch & Martin 2005): of the [`BRANCH_POOL`] edges
+    /// closest to 1/2, the one whose children (edge fixed out, edge fixed in) raise the smaller
+    /// bound most, the rises measured by solving both children for an edge measured fewer
+    /// than [`RELIABLE`] times (at most [`BRANCH_CANDIDATES`] of them per node) and estimated
+    /// from its pseudocosts otherwise; the chosen edge's children. `None` when the LP solver
+    /// stops.
+    fn branch(&mut self, lp: &Solution, x: &[f64], bound: f64) -> Option<Vec<Open>> {
         let mut cands: Vec<usize> = (0..x.len())
             .filter(|&e| x[e] > INT_EPS && x[e] < 1.0 - INT_EPS)
             .collect();
         cands.sort_by(|&a, &b| (x[a] - 0.5).abs().total_cmp(&(x[b] - 0.5).abs()).then(a.cmp(&b)));
-        let mut best: Option<(f64, Vec<Open>)> = None;
-        for &e in cands.iter().take(BRANCH_CANDIDATES) {
-            let mut children = Vec::with_capacity(2);
-            let mut rise = [f64::INFINITY; 2];
-            for (k, val) in [0.0, 1.0].into_iter().enumerate() {
-                match settle(lp.clone().fix_var(self.vars[e], val)) {
-                    Some(Ok(child)) => {
-                        let b = child.objective().max(bound);
-                        rise[k] = b - bound;
-                        if !self.can_prune(b) {
-                            children.push(Open { bound: b, lp: child });
-                        }
-                    }
-                    Some(Err(())) => {}
-                    None => return None,
+        let score = |rise: [f64; 2]| rise[0].min(rise[1]) * 1e3 + rise[0].max(rise[1]).min(1e300) * 1e-3;
+        let mut best: Option<(f64, usize, Option<Vec<Open>>)> = None;
+        let mut measured = 0;
+        for &e in cands.iter().take(BRANCH_POOL) {
+            let (s, children) = if self.pseudo.seen[e] >= RELIABLE {
+                let est = [self.pseudo.down[e] * x[e], self.pseudo.up[e] * (1.0 - x[e])];
+                (score(est), None)
+            } else if measured < BRANCH_CANDIDATES {
+                measured += 1;
+                let (children, rise) = self.children(lp, e, bound)?;
+                self.pseudo.record(e, x[e], rise);
+                if children.is_empty() {
+                    // Both children pruned: the node is closed.
+                    return Some(children);
                 }
-            }
-            let score = rise[0].min(rise[1]) * 1e3 + rise[0].max(rise[1]).min(1e300) * 1e-3;
-            if best.as_ref().is_none_or(|(s, _)| score > *s) {
-                best = Some((score, children));
+                (score(rise), Some(children))
+            } else {
+                continue;
+            };
+            if best.as_ref().is_none_or(|(b, _, _)| s > *b) {
+                best = Some((s, e, children));
             }
             if self.cap.expired() {
                 break;
             }
         }
-        Some(best.map_or_else(Vec::new, |(_, c)| c))
+        match best {
+            None => Some(Vec::new()),
+            Some((_, _, Some(children))) => Some(children),
+            Some((_, e, None)) => {
+                let (children, rise) = self.children(lp, e, bound)?;
+                self.pseudo.record(e, x[e], rise);
+                Some(children)
+            }
+        }
+    }
+
+    /// The primal heuristic from the LP point: its edges by value, then by cost, seed a tour
+    /// that the local search improves; a better feasible one becomes the incumbent.
+    fn guided_tour(&mut self, x: &[f64]) {
+        let mut support: Vec<usize> = (0..x.len()).filter(|&e| x[e] > INT_EPS).collect();
+        support.sort_by(|&a, &b| {
+            x[b].total_cmp(&x[a])
+                .then_with(|| {
+                    let (p, q) = (self.edges[a], self.edges[b]);
+                    self.inst.c(p.0, p.1).total_cmp(&self.inst.c(q.0, q.1))
+                })
+                .then(a.cmp(&b))
+        });
+        let preferred: Vec<(usize, usize)> = support.iter().map(|&e| self.edges[e]).collect();
+        let cycle = (self.primal)(&preferred);
+        let cost = self.inst.cycle_cost(&cycle);
+        if cycle.len() == self.inst.n && cost < self.ub - 1e-9 * cost.abs().max(1.0) && self.inst.is_feasible(&cycle) {
+            self.ub = cost;
+            self.best = Some(cycle);
+            self.improved_at = Some(Instant::now());
+        }
     }
 
     /// An integral LP point without violated subtour cuts is a tour.
@@ -278,9 +397,22 @@ fn settle(outcome: Result<SolveOutcome, microlp::Error>) -> Option<Result<Soluti
     }
 }
 
+/// The primal heuristic: a tour from edges in the order it should prefer them.
+pub(crate) type Primal<'a> = dyn Fn(&[(usize, usize)]) -> Vec<usize> + 'a;
+
+/// Where a branch and cut gives up unproven, besides the cap.
+#[derive(Clone, Copy)]
+pub(crate) struct Limit {
+    /// Most search nodes.
+    pub nodes: u64,
+    /// Most work, in simplex pivots (one more per LP call) times LP columns: the cost of a
+    /// pivot grows with the columns, so this tracks the search's time on any instance.
+    pub work: u64,
+}
+
 /// Proves `incumbent` optimal (or improves it) by branch and cut over the edges `state`
-/// leaves allowed, within `max_nodes` search nodes (and the cap); `None` when the LP solver
-/// fails, so the caller can search otherwise.
+/// leaves allowed, within `limit` (and the cap), with `primal` as the LP-guided tour
+/// heuristic; `None` when the LP solver fails, so the caller can search otherwise.
 ///
 /// # Performance
 /// Each LP re-solve is a few dual simplex pivots; separation is O(n^3) per round.
@@ -290,7 +422,8 @@ pub(crate) fn branch_and_cut(
     incumbent: Option<Vec<usize>>,
     ub: f64,
     cap: &Cap,
-    max_nodes: u64,
+    limit: Limit,
+    primal: &Primal,
 ) -> Option<CutRun> {
     let n = inst.n;
     let mut lp = microlp::Problem::new(OptimizationDirection::Minimize);
@@ -329,6 +462,7 @@ pub(crate) fn branch_and_cut(
         return None;
     }
     lp.set_time_limit(cap.remaining());
+    let vars_len = vars.len();
     let mut search = Search {
         inst,
         edges,
@@ -338,6 +472,9 @@ pub(crate) fn branch_and_cut(
         best: incumbent,
         improved_at: None,
         cap,
+        primal,
+        pivots: Cell::new(0),
+        pseudo: Pseudo::new(vars_len),
     };
     let stopped = |search: Search, bound: f64, nodes: u64| CutRun {
         lower_bound: bound.min(search.ub),
@@ -365,7 +502,8 @@ pub(crate) fn branch_and_cut(
     }];
     let mut nodes = 0;
     while !open.is_empty() {
-        if nodes >= max_nodes {
+        let work = search.pivots.get().saturating_mul(search.vars.len() as u64);
+        if nodes >= limit.nodes || work >= limit.work {
             let lb = open.iter().map(|o| o.bound).fold(f64::INFINITY, f64::min);
             return Some(stopped(search, lb, nodes));
         }
@@ -389,7 +527,14 @@ pub(crate) fn branch_and_cut(
                 return Some(stopped(search, lb, nodes));
             }
         };
-        let Some(children) = search.strong_branch(&lp, &x, bound) else {
+        if nodes % PRIMAL_EVERY == 1 {
+            search.guided_tour(&x);
+            if search.can_prune(bound) {
+                continue;
+            }
+        }
+        let sb = search.branch(&lp, &x, bound);
+        let Some(children) = sb else {
             cap.expired();
             let lb = open.iter().map(|o| o.bound).fold(bound, f64::min);
             return Some(stopped(search, lb, nodes));

@@ -396,6 +396,12 @@ impl Limits<'_> {
 /// boundary, ...) join path fragments; the fragments are then chained nearest-end first.
 /// This respects cluster structure far better than a nearest-neighbour walk.
 fn greedy_edges(s: &Shifted) -> Vec<usize> {
+    greedy_from(s, &[])
+}
+
+/// The greedy edge tour that takes the `preferred` edges first, in their order, then the
+/// neighbour-list edges by cost, and joins the fragments left by nearest free ends.
+pub(crate) fn greedy_from(s: &Shifted, preferred: &[(usize, usize)]) -> Vec<usize> {
     let n = s.n;
     let mut edges: Vec<(u32, u32)> = Vec::with_capacity(n * s.neigh.first().map_or(0, |l| l.len()));
     for (a, list) in s.neigh.iter().enumerate() {
@@ -412,6 +418,7 @@ fn greedy_edges(s: &Shifted) -> Vec<usize> {
             .total_cmp(&s.cost(c as usize, d as usize))
             .then((a, b).cmp(&(c, d)))
     });
+    let edges = preferred.iter().map(|&(a, b)| (a as u32, b as u32)).chain(edges);
     let mut adj = vec![[u32::MAX; 2]; n];
     let mut deg = vec![0usize; n];
     let mut root: Vec<usize> = (0..n).collect();

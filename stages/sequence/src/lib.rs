@@ -312,7 +312,30 @@ pub(crate) fn solve_within(
             ExactMode::Always => u64::MAX,
             _ => budget::search_nodes(n),
         });
-        let ex = prove(&inst, incumbent, cap, max_nodes, opts.branch_and_cut);
+        // Branch and cut counts its work unless a node count is asked for.
+        let limit = match (opts.max_search_nodes, opts.exact) {
+            (Some(nodes), _) => cut::Limit { nodes, work: u64::MAX },
+            (None, ExactMode::Always) => cut::Limit {
+                nodes: u64::MAX,
+                work: u64::MAX,
+            },
+            (None, _) => cut::Limit {
+                nodes: u64::MAX,
+                work: budget::CUT_WORK,
+            },
+        };
+        // The branch and cut's primal heuristic: a greedy tour on the LP's edges, then a short
+        // local search (a counted number of kicks, so the result never depends on time).
+        let primal = |preferred: &[(usize, usize)]| {
+            let start = heuristic::greedy_from(&shifted, preferred);
+            let kicks = heuristic::Limits {
+                max_iterations: budget::guided_kicks(n),
+                stall: opts.stall_iterations,
+                cap,
+            };
+            heuristic::iterated_local_search(&shifted, Some(&start), opts.seed, &kicks).cycle
+        };
+        let ex = prove(&inst, incumbent, cap, (max_nodes, limit), opts.branch_and_cut, &primal);
         let found_at = ex.improved_at.unwrap_or(run.best_at);
         if ex.proven {
             let Some(cycle) = ex.cycle else {
@@ -375,7 +398,14 @@ struct Proof {
 
 /// The 1-tree bound as the fast first check, then branch and cut on the edges it leaves; the
 /// 1-tree branch-and-bound when `cuts` is off or should the LP solver fail.
-fn prove(inst: &Instance, incumbent: Option<Vec<usize>>, cap: &Cap, max_nodes: u64, cuts: bool) -> Proof {
+fn prove(
+    inst: &Instance,
+    incumbent: Option<Vec<usize>>,
+    cap: &Cap,
+    (max_nodes, limit): (u64, cut::Limit),
+    cuts: bool,
+    primal: &cut::Primal,
+) -> Proof {
     let n = inst.n;
     let given = incumbent.as_ref().map(|c| inst.cycle_cost(c));
     let improved = |cycle: &Option<Vec<usize>>| {
@@ -429,7 +459,7 @@ fn prove(inst: &Instance, incumbent: Option<Vec<usize>>, cap: &Cap, max_nodes: u
     let quick_improved = improved(&quick.cycle);
     let incumbent = quick.cycle.or(incumbent);
     let ub = exact::cut_off(inst, incumbent.as_deref());
-    let run = cut::branch_and_cut(inst, &state, incumbent.clone(), ub, cap, max_nodes);
+    let run = cut::branch_and_cut(inst, &state, incumbent.clone(), ub, cap, limit, primal);
     if let Some(run) = run {
         return Proof {
             lower_bound: if run.proven {
