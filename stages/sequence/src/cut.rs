@@ -46,8 +46,8 @@ use microlp::{ComparisonOp, LinearExpr, OptimizationDirection, Solution, SolveOu
 use crate::budget::Cap;
 use crate::combs::path_tooth_combs;
 use crate::constraints::EdgeState;
+use crate::instance::Instance;
 use crate::odd_cuts::odd_cut_blossoms;
-use crate::problem::Instance;
 use crate::separation::Separator;
 
 /// Values within this distance of 0 or 1 count as integral.

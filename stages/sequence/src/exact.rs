@@ -13,7 +13,7 @@
 
 use crate::budget::{root_ascent_steps, Cap};
 use crate::constraints::{propagate, EdgeState};
-use crate::problem::Instance;
+use crate::instance::Instance;
 
 /// Outcome of the branch-and-bound.
 pub(crate) struct ExactRun {

@@ -22,7 +22,7 @@ use rand_chacha::ChaCha8Rng;
 
 use crate::budget::Cap;
 use crate::constraints::EdgeState;
-use crate::problem::Instance;
+use crate::instance::Instance;
 use crate::StopRule;
 
 /// Neighbours kept per node, by shifted cost.

@@ -43,6 +43,7 @@ mod error;
 mod exact;
 mod gtsp;
 mod heuristic;
+mod instance;
 mod lists;
 mod matrix;
 mod odd_cuts;
@@ -66,7 +67,7 @@ pub use problem::{Cluster, Ends, Problem, Task};
 pub use tsplib::{parse_tour, parse_tsplib, TsplibInstance, TsplibKind};
 
 use budget::Cap;
-use problem::Instance;
+use instance::Instance;
 
 /// When to run the exact branch-and-bound.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
