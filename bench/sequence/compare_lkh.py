@@ -12,6 +12,10 @@ Time budget of ours: TSP instances up to 200 nodes get `--time-limit` (the proof
 LKH-3's length in at most 2x its time). "ours at LKH length" is the time at which ours found
 its final tour when that tour is as short as LKH-3's (it reached LKH-3's length no later).
 
+"ours CPU s" is the CPU time of our process (the machine is shared: wall time is inflated by
+the load). `--tsplib-dir DIR` adds every .tsp file of DIR (further TSPLIB instances, kept out of
+the repository; no package registry reachable from here ships the TSPLIB files).
+
 Usage (from the repository root):
     pip install elkai
     cargo build --release -p spindle-sequence --example solve_tsplib
@@ -24,6 +28,7 @@ import json
 import math
 import os
 import random
+import resource
 import subprocess
 import sys
 import tempfile
@@ -33,7 +38,12 @@ from elkai import _elkai
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 SHARED = os.path.join(os.path.dirname(ROOT), "shared", "datasets")
-OPTIMA = {"ulysses22": 7013, "eil51": 426, "berlin52": 7542, "kroA100": 21282,
+# Published optima (TSPLIB) of the instances named here, and GTSPLIB reference values.
+OPTIMA = {"ulysses22": 7013, "eil51": 426, "berlin52": 7542, "kroA100": 21282, "kroB100": 22141,
+          "st70": 675, "eil76": 538, "pr76": 108159, "rat99": 1211, "lin105": 14379, "pr107": 44303,
+          "pr124": 59030, "bier127": 118282, "ch130": 6110, "pr136": 96772, "pr144": 58537,
+          "ch150": 6528, "kroA150": 26524, "kroB150": 26130, "pr152": 73682, "u159": 42080,
+          "rat195": 2323, "d198": 15780, "kroA200": 29368, "kroB200": 29437,
           "11eil51": 174, "11berlin52": 4040, "20kroA100": 9711}
 
 
@@ -138,9 +148,12 @@ def main():
     ap.add_argument("--time-limit", type=float, default=10.0)
     ap.add_argument("--lkh-runs", type=int, default=1)
     ap.add_argument("--only", default="", help="comma-separated instance names to run")
+    ap.add_argument("--tsplib-dir", default="", help="a folder of further TSPLIB .tsp files to run (not in the repo)")
     args = ap.parse_args()
     tmp = tempfile.mkdtemp()
     files = [os.path.join(SHARED, "tsplib", f"{n}.tsp") for n in ("eil51", "kroA100")]
+    if args.tsplib_dir:
+        files += sorted(os.path.join(args.tsplib_dir, f) for f in os.listdir(args.tsplib_dir) if f.endswith(".tsp"))
     files += [uniform(n, tmp) for n in (150, 175, 200)]
     files += [clustered(n, tmp) for n in (150, 200)]
     files += [uniform(n, tmp) for n in (500, 1000)]
@@ -149,17 +162,18 @@ def main():
     files += [gtsp(s, tmp) for s in (1, 2)]
     only = {o for o in args.only.split(",") if o}
     print("# spindle-sequence vs LKH-3 (elkai), same machine, same run\n")
-    print(f"Command: `python3 bench/sequence/compare_lkh.py --time-limit {args.time_limit} --lkh-runs {args.lkh_runs}`; "
+    extra = f" --tsplib-dir {args.tsplib_dir}" if args.tsplib_dir else ""
+    print(f"Command: `python3 bench/sequence/compare_lkh.py --time-limit {args.time_limit} --lkh-runs {args.lkh_runs}{extra}`; "
           f"host load average at start: {os.getloadavg()[0]:.1f} (2 cores shared by several engineers: wall times are noisy).\n")
-    print("| instance | n | optimum | ours length | ours s | ours best found at s | stop rule | ours bound, gap | "
+    print("| instance | n | optimum | ours length | ours s | ours CPU s | ours best found at s | stop rule | ours bound, gap | "
           "LKH-3 length | LKH-3 s | ours / LKH-3 | ours at LKH length, s |")
-    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     for path in files:
         name = os.path.basename(path).rsplit(".", 1)[0]
         if only and name not in only:
             continue
         if not os.path.exists(path):
-            print(f"| {name} | skipped: file not found | | | | | | | | | | |")
+            print(f"| {name} | skipped: file not found | | | | | | | | | | | |")
             continue
         text = open(path).read()
         head, pts, sets = parse(text)
@@ -169,7 +183,10 @@ def main():
             lkh_tour, lkh_s = run_lkh(text, args.lkh_runs)
             lkh_len = tour_length(d, lkh_tour)
         limit = args.time_limit if sets or len(pts) <= 200 else max(2.0 * lkh_s, 0.1)
+        cpu0 = resource.getrusage(resource.RUSAGE_CHILDREN)
         out = subprocess.run([args.ours, "--time-limit", f"{limit:.3f}", path], capture_output=True, text=True, check=True)
+        cpu1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+        cpu = cpu1.ru_utime + cpu1.ru_stime - cpu0.ru_utime - cpu0.ru_stime
         ours = json.loads(out.stdout)
         ours_len = tour_length(d, ours["tour"])
         assert ours_len == ours["length"], (name, ours_len, ours["length"])
@@ -180,7 +197,7 @@ def main():
             proof = "optimal (proven)" if ours["optimal"] else f"{ours['lower_bound']:.0f}, {100 * ours['gap']:.2f} %"
             reached = f"{ours['best_found_at_s']:.3f}" if ours_len <= lkh_len else "not reached"
             lkh_cols = f"{lkh_len} | {lkh_s:.3f} | {ours_len / lkh_len:.4f} | {reached}"
-        print(f"| {name} | {len(pts)} | {OPTIMA.get(name, '?')} | {ours_len:.0f} | {ours['seconds']:.3f} | "
+        print(f"| {name} | {len(pts)} | {OPTIMA.get(name, '?')} | {ours_len:.0f} | {ours['seconds']:.3f} | {cpu:.3f} | "
               f"{ours['best_found_at_s']:.3f} | {ours['stop_rule']} | {proof} | {lkh_cols} |")
         sys.stdout.flush()
 

@@ -103,8 +103,9 @@ pub struct SolveOptions {
     pub dp_max_nodes: usize,
     /// Prove with branch and cut on the LP relaxation (true) or with the 1-tree branch-and-bound alone.
     pub branch_and_cut: bool,
-    /// Cap on exact-search nodes; unset: derived from the instance size under `Auto`
-    /// (30 at 200 nodes, 120 at 100), unbounded under `Always`.
+    /// Cap on exact-search nodes; unset under `Auto`: branch and cut stops after a counted
+    /// amount of LP work (simplex pivots times LP columns, about 5-11 s of CPU here) and
+    /// the 1-tree search after a node count derived from the size; unbounded under `Always`.
     pub max_search_nodes: Option<u64>,
 }
 
@@ -242,7 +243,8 @@ impl Solution {
 /// n <= `dp_max_nodes`: O(2^n n^2). Up to `exact_max_nodes`: a short heuristic run (about
 /// n^3 / 2000 kicks), the Lagrangian 1-tree bound (which alone often proves the tour), then
 /// branch and cut on the edges the bound leaves (each LP re-solve a few dual simplex pivots)
-/// for up to `max_search_nodes` nodes, then local search from its best tour if unproven.
+/// within its work budget or `max_search_nodes` nodes, then local search from its best tour
+/// if unproven.
 /// Beyond: local search until a stop rule, then the root bound (at most 10^9 / n^2
 /// subgradient steps of O(n^2) each).
 pub fn solve(problem: &Problem, opts: &SolveOptions) -> Result<Solution, SequenceError> {
