@@ -549,3 +549,21 @@ pub(crate) fn branch_and_cut(
         improved_at: search.improved_at,
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::Pseudo;
+
+    /// Pseudocosts are per unit of change, averaged over the measurements of each side; an
+    /// infeasible child leaves its side's mean alone.
+    #[test]
+    fn pseudocosts_average_rises_per_unit_of_change() {
+        let mut p = Pseudo::new(2);
+        p.record(1, 0.5, [1.0, 2.0]);
+        p.record(1, 0.25, [0.5, f64::INFINITY]);
+        assert_eq!(p.seen[1], 2);
+        assert!((p.down[1] - 2.0).abs() < 1e-12);
+        assert!((p.up[1] - 4.0).abs() < 1e-12);
+        assert_eq!((p.seen[0], p.down[0], p.up[0]), (0, 0.0, 0.0));
+    }
+}

@@ -576,3 +576,29 @@ fn kick(search: &mut Search, rng: &mut ChaCha8Rng) -> f64 {
     let c = |p: usize, q: usize| search.s.cost(p, q);
     c(a, y0) + c(y1, x0) + c(x1, z0) - c(a, x0) - c(x1, y0) - c(y1, z0)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::seed_cases::random_euclidean;
+    use crate::Problem;
+
+    /// The preferred edges, when they form paths, are all in the greedy tour.
+    #[test]
+    fn greedy_from_keeps_the_preferred_paths() {
+        let inst = Instance::build(&Problem::new(random_euclidean(30, 7, false))).expect("valid");
+        let shifted = Shifted::new(&inst);
+        let preferred = [(0, 17), (17, 4), (9, 22), (3, 28)];
+        let tour = greedy_from(&shifted, &preferred);
+        let mut sorted = tour.clone();
+        sorted.sort_unstable();
+        assert_eq!(sorted, (0..30).collect::<Vec<_>>());
+        let adjacent = |a: usize, b: usize| {
+            (0..30).any(|k| {
+                let (p, q) = (tour[k], tour[(k + 1) % 30]);
+                (p, q) == (a, b) || (q, p) == (a, b)
+            })
+        };
+        assert!(preferred.iter().all(|&(a, b)| adjacent(a, b)));
+    }
+}
