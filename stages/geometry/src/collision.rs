@@ -328,49 +328,6 @@ pub fn check_fk(
     report
 }
 
-/// Capsule pairs checked for self-collision (indices into [`RobotModel::capsules`]).
-pub(crate) fn derive_self_pairs(model: &RobotModel) -> Vec<(usize, usize)> {
-    let q: Vec<f64> = model
-        .joints
-        .iter()
-        .map(|j| 0.0f64.clamp(j.limits[0], j.limits[1]))
-        .collect();
-    let fk = fk_unchecked(model, &q);
-    let caps = world_capsules(model, &fk);
-    let adjacent = |a: usize, b: usize| {
-        a == b
-            || model
-                .adjacent
-                .iter()
-                .any(|&(p, c)| (p == a && c == b) || (p == b && c == a))
-    };
-    // Bodies joined by fixed joints move as one: compare their nearest moving ancestors.
-    let rigid_root = |mut k: usize| {
-        while model.bodies[k].joint().is_none() {
-            match model.bodies[k].parent {
-                Some(p) => k = p,
-                None => break,
-            }
-        }
-        k
-    };
-    let mut out = Vec::new();
-    for i in 0..caps.len() {
-        for j in (i + 1)..caps.len() {
-            let (li, lj) = (model.capsules[i].link.0, model.capsules[j].link.0);
-            let (ri, rj) = (rigid_root(li), rigid_root(lj));
-            if adjacent(li, lj) || adjacent(ri, rj) || ri == rj {
-                continue;
-            }
-            let (d, _, _) = capsule_capsule(&caps[i], &caps[j]);
-            if d > 0.0 {
-                out.push((i, j));
-            }
-        }
-    }
-    out
-}
-
 /// Signed distance and closest points for every capsule x obstacle pair.
 pub fn distances(model: &RobotModel, scene: &Scene, q: &[f64]) -> Result<Vec<PairDistance>, ModelError> {
     model.check_joints(q)?;

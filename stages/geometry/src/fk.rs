@@ -5,7 +5,7 @@
 use nalgebra::{Isometry3, Matrix6xX, Point3, Vector3};
 
 use crate::error::ModelError;
-use crate::model::{Motion, RobotModel};
+use crate::plain::{Motion, PlainModel};
 
 /// All frames of one configuration.
 #[derive(Debug, Clone, PartialEq)]
@@ -22,13 +22,13 @@ pub struct Fk {
 ///
 /// # Performance
 /// One isometry product per body (about 0.1 us for a 6R arm).
-pub fn fk(model: &RobotModel, q: &[f64]) -> Result<Fk, ModelError> {
+pub fn fk(model: &PlainModel, q: &[f64]) -> Result<Fk, ModelError> {
     model.check_joints(q)?;
     Ok(fk_unchecked(model, q))
 }
 
 /// [`fk`] without the joint-vector check (caller guarantees length and finiteness).
-pub fn fk_unchecked(model: &RobotModel, q: &[f64]) -> Fk {
+pub fn fk_unchecked(model: &PlainModel, q: &[f64]) -> Fk {
     let mut world_from_link = Vec::with_capacity(model.bodies.len());
     links_into(model, q, &mut world_from_link);
     let world_from_flange = world_from_link[model.flange];
@@ -40,7 +40,7 @@ pub fn fk_unchecked(model: &RobotModel, q: &[f64]) -> Fk {
 }
 
 /// Link frames into a reused buffer (no allocation in batch loops); length and finiteness of `q` unchecked.
-pub fn links_into(model: &RobotModel, q: &[f64], world_from_link: &mut Vec<Isometry3<f64>>) {
+pub fn links_into(model: &PlainModel, q: &[f64], world_from_link: &mut Vec<Isometry3<f64>>) {
     world_from_link.clear();
     let base_is_world = model.world_from_base == Isometry3::identity();
     for b in &model.bodies {
@@ -54,7 +54,7 @@ pub fn links_into(model: &RobotModel, q: &[f64], world_from_link: &mut Vec<Isome
 }
 
 /// Only the tool pose.
-pub fn fk_tool(model: &RobotModel, q: &[f64]) -> Result<Isometry3<f64>, ModelError> {
+pub fn fk_tool(model: &PlainModel, q: &[f64]) -> Result<Isometry3<f64>, ModelError> {
     model.check_joints(q)?;
     Ok(fk_unchecked(model, q).world_from_tool)
 }
@@ -63,7 +63,7 @@ pub fn fk_tool(model: &RobotModel, q: &[f64]) -> Result<Isometry3<f64>, ModelErr
 pub(crate) type AxisInfo = (Vector3<f64>, Point3<f64>, f64, usize, bool);
 
 /// Axis (unit, world) and a point on it, for each body that moves, at configuration `q`.
-pub(crate) fn joint_axes(model: &RobotModel, fk: &Fk) -> Vec<Option<AxisInfo>> {
+pub(crate) fn joint_axes(model: &PlainModel, fk: &Fk) -> Vec<Option<AxisInfo>> {
     model
         .bodies
         .iter()
@@ -95,7 +95,7 @@ pub(crate) fn joint_axes(model: &RobotModel, fk: &Fk) -> Vec<Option<AxisInfo>> {
 }
 
 /// Bodies on the path from the base to `body`, base first.
-pub(crate) fn path_to(model: &RobotModel, body: usize) -> Vec<usize> {
+pub(crate) fn path_to(model: &PlainModel, body: usize) -> Vec<usize> {
     let mut path = vec![body];
     let mut k = body;
     while let Some(p) = model.bodies[k].parent {
@@ -107,7 +107,7 @@ pub(crate) fn path_to(model: &RobotModel, body: usize) -> Vec<usize> {
 }
 
 /// Geometric Jacobian (6 x dof) of the tool centre point: rows vx vy vz wx wy wz (world).
-pub fn jacobian(model: &RobotModel, q: &[f64]) -> Result<Matrix6xX<f64>, ModelError> {
+pub fn jacobian(model: &PlainModel, q: &[f64]) -> Result<Matrix6xX<f64>, ModelError> {
     model.check_joints(q)?;
     let f = fk_unchecked(model, q);
     Ok(jacobian_at(
@@ -119,7 +119,7 @@ pub fn jacobian(model: &RobotModel, q: &[f64]) -> Result<Matrix6xX<f64>, ModelEr
 }
 
 /// Jacobian of a point fixed to `body` (world coordinates), from an existing FK.
-pub fn jacobian_at(model: &RobotModel, fk: &Fk, body: usize, point: &Point3<f64>) -> Matrix6xX<f64> {
+pub fn jacobian_at(model: &PlainModel, fk: &Fk, body: usize, point: &Point3<f64>) -> Matrix6xX<f64> {
     let mut jac = Matrix6xX::zeros(model.dof());
     let axes = joint_axes(model, fk);
     for k in path_to(model, body) {

@@ -44,6 +44,22 @@
 //!   (within [`collision::MESH_DISTANCE_TOL_M`]); every parry call sits in [`exact`].
 //!
 //! Output for the CLI: [`report::PoseReport`], [`report::SolutionsReport`] (serde `Serialize`).
+//!
+//! # Layering
+//!
+//! The module import graph has no cycle (checked by `tests/module_graph.rs`). Bottom to top:
+//!
+//! 1. Leaves: [`capsule`], [`error`], [`stl`], [`concave`], [`exact`] / [`obstacle`] (parry and the
+//!    obstacle types).
+//! 2. The plain model: [`plain`] ([`PlainModel`]: kinematic tree, joints, limits, tool, capsules,
+//!    meshes, hulls, validated) and [`model_file`] (the TOML file into a plain model); they import
+//!    no kinematics or collision module.
+//! 3. What sees only the plain model: [`fk`], the IK solver modules (`ik::select` and the
+//!    subproblem, spherical, chain, turn and numeric modules), [`motion_bound`], [`self_pairs`].
+//! 4. [`model`]: [`RobotModel`] = a plain model + the caches derived from it once by layer 3 (the
+//!    IK solver, the sweep bound, the self-collision pairs); it dereferences to [`PlainModel`].
+//! 5. What takes the robot model: the IK entry points ([`ik::solve`] and friends), [`collision`],
+//!    [`batch`], [`redundancy`], [`report`], [`urdf`].
 
 #![warn(missing_docs)]
 
@@ -56,10 +72,13 @@ pub mod exact;
 pub mod fk;
 pub mod ik;
 pub mod model;
+pub mod model_file;
 pub mod motion_bound;
 pub mod obstacle;
+pub mod plain;
 pub mod redundancy;
 pub mod report;
+pub mod self_pairs;
 pub mod stl;
 pub mod urdf;
 
@@ -70,7 +89,7 @@ pub use fk::Fk;
 pub use ik::{ArmSolution, Branch, Elbow, IkSolution, NumericIkParams, Shoulder, Unreachable, UnreachableCause, Wrist};
 pub use ik::{RedundantSample, Singularity, SolverInfo, SolverKind};
 pub use model::{
-    Body, JointSpec, LinkCapsule, LinkHull, LinkId, LinkMesh, Motion, RobotFile, RobotModel, SHIPPED_MODELS,
+    Body, JointSpec, LinkCapsule, LinkHull, LinkId, LinkMesh, Motion, PlainModel, RobotFile, RobotModel, SHIPPED_MODELS,
 };
 pub use motion_bound::SweepBound;
 pub use obstacle::{ConvexPlanes, HalfSpace, MeshObstacle, Obb, Obstacle, ObstacleId, Plane, Scene};

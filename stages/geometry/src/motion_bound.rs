@@ -7,7 +7,7 @@
 //! prismatic travel, plus the body's farthest capsule, mesh or hull point). Prismatic joints
 //! contribute their scale.
 
-use crate::model::{Motion, RobotModel};
+use crate::plain::{Motion, PlainModel};
 
 /// Per-body, per-joint displacement coefficients (m/rad or m/m).
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -16,7 +16,7 @@ pub struct SweepBound {
 }
 
 impl SweepBound {
-    pub(crate) fn derive(model: &RobotModel) -> SweepBound {
+    pub(crate) fn derive(model: &PlainModel) -> SweepBound {
         let n = model.dof();
         let nb = model.bodies.len();
         let mut extent = vec![None::<f64>; nb];

@@ -26,7 +26,7 @@ use std::f64::consts::PI;
 
 use super::spherical::{meeting_point, parallel, wrist_angles};
 use super::subproblems::{rot, sp1, sp2, sp3, sp4, wrap, Roots};
-use super::Singularity;
+use super::types::Singularity;
 
 /// Joint screws of a 6R chain (base frame, zero configuration).
 #[derive(Debug, Clone, PartialEq)]

@@ -4,23 +4,12 @@
 
 use nalgebra::{Isometry3, Point3};
 
-use super::turns::{turn_of, Solutions};
-use super::{
-    branch_of, numeric, subproblems, Branch, Elbow, Shoulder, SolverKind, Unreachable, UnreachableCause, Wrist,
-};
+use super::branch::branch_of;
+use super::turns::Solutions;
+use super::types::{Branch, Elbow, Shoulder, SolverKind, Unreachable, UnreachableCause, Wrist};
+use super::{numeric, subproblems};
 use crate::fk::{fk_unchecked, jacobian_at};
 use crate::model::RobotModel;
-
-/// Whole turns of each labelled joint relative to the 2 pi window centred on its range.
-pub(crate) fn turns_of(model: &RobotModel, q: &[f64], skip: Option<usize>) -> [i8; 6] {
-    let mut turns = [0i8; 6];
-    let labelled = (0..q.len()).filter(|i| Some(*i) != skip);
-    for (t, i) in turns.iter_mut().zip(labelled) {
-        let [lo, hi] = model.joints[i].limits;
-        *t = turn_of(q[i], lo, hi);
-    }
-    turns
-}
 
 /// A few Newton steps on a geometric solution (joint `frozen` kept): near singular poses the
 /// square roots of the subproblems cost half the digits, and nearly parallel axes (URDF round-off)

@@ -8,9 +8,9 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 
-use super::{IkSolution, Unreachable, UnreachableCause};
+use super::types::{IkSolution, Unreachable, UnreachableCause};
 use crate::fk::{fk_unchecked, jacobian_at};
-use crate::model::RobotModel;
+use crate::plain::PlainModel;
 
 /// Parameters of the numeric IK.
 #[derive(Debug, Clone, PartialEq, Deserialize, Serialize, schemars::JsonSchema)]
@@ -54,7 +54,7 @@ pub(crate) fn twist_error(target: &Isometry3<f64>, current: &Isometry3<f64>) -> 
 /// # Performance
 /// About `restarts x iterations` FK + Jacobian evaluations (~1 us each); tens of milliseconds worst case.
 pub fn solve_numeric(
-    model: &RobotModel,
+    model: &PlainModel,
     world_from_tool: &Isometry3<f64>,
     initial: Option<&[f64]>,
     params: &NumericIkParams,

@@ -13,9 +13,11 @@ use nalgebra::Isometry3;
 use std::f64::consts::PI;
 
 use super::chain::golden_min;
+use super::closed::{closed_form_solutions, solve_closed_form};
 use super::finish::Tally;
 use super::select::{ChainSolver, Solver};
-use super::{closed_form_solutions, solve_closed_form, IkSolution, Solutions, Unreachable};
+use super::turns::Solutions;
+use super::types::{IkSolution, Unreachable};
 use crate::model::RobotModel;
 
 /// The redundant joint of a 7-axis arm and its grid values over the limits (spacing at most the step).
@@ -126,7 +128,7 @@ fn base_from_flange(model: &RobotModel, world_from_tool: &Isometry3<f64>) -> Iso
     model.world_from_base.inverse() * world_from_tool * model.flange_from_tool.inverse()
 }
 
-type Candidates = Result<Vec<(Vec<f64>, super::Branch)>, f64>;
+type Candidates = Result<Vec<(Vec<f64>, super::types::Branch)>, f64>;
 
 fn add(tally: &mut Tally, model: &RobotModel, target: &Isometry3<f64>, result: Candidates, joint: usize) {
     match result {

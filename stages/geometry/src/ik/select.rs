@@ -7,19 +7,17 @@
 use nalgebra::{Isometry3, Point3, Vector3};
 
 use super::chain::{screw, Chain6, Geo6, Kind6};
-use super::finish::turns_of;
 use super::spherical::{self, SphericalArm};
 use super::subproblems;
-use super::{Branch, Elbow, RedundantSample, Shoulder, SolverInfo, SolverKind, Wrist, DEFAULT_REDUNDANT_STEP_RAD};
-use crate::fk::fk_unchecked;
-use crate::model::RobotModel;
+use super::types::{Branch, Elbow, RedundantSample, Shoulder, SolverKind, Wrist, DEFAULT_REDUNDANT_STEP_RAD};
+use crate::plain::PlainModel;
 
 /// The analytic 6R solver of a model, on the joints it does not fix.
 #[derive(Debug, Clone, PartialEq)]
 pub(crate) struct ChainSolver {
     chain: Chain6,
-    kind: Kind6,
-    reversed: bool,
+    pub(crate) kind: Kind6,
+    pub(crate) reversed: bool,
     base_from_flange0: Isometry3<f64>,
     /// The fixed (redundant) joint of a 7R arm: index, axis, point.
     pub(crate) redundant: Option<(usize, Vector3<f64>, Point3<f64>)>,
@@ -40,7 +38,7 @@ pub(crate) struct ClosedForm {
 }
 
 impl ClosedForm {
-    pub(crate) fn derive(model: &RobotModel) -> Option<ClosedForm> {
+    pub(crate) fn derive(model: &PlainModel) -> Option<ClosedForm> {
         let solver = match SphericalArm::derive(model) {
             Some(arm) => Solver::Spherical(arm),
             None => Solver::Chain(derive_chain(model)?),
@@ -64,7 +62,7 @@ impl ClosedForm {
     }
 }
 
-fn derive_chain(model: &RobotModel) -> Option<ChainSolver> {
+fn derive_chain(model: &PlainModel) -> Option<ChainSolver> {
     let (w, r, base_from_flange0) = spherical::screws(model)?;
     let n = w.len();
     let sub = |skip: Option<usize>| {
@@ -104,93 +102,11 @@ fn derive_chain(model: &RobotModel) -> Option<ChainSolver> {
     best.map(|(_, s)| s)
 }
 
-impl RobotModel {
-    /// The same robot with another grid step (rad, > 0) for the redundant joint of a 7-axis arm.
-    pub fn with_redundant_step(&self, step_rad: f64) -> RobotModel {
-        let mut m = self.clone();
-        if let Some(cf) = m.closed_form.as_mut() {
-            if step_rad.is_finite() && step_rad > 0.0 {
-                cf.step_rad = step_rad;
-            }
-        }
-        m
-    }
-}
-
-/// Keeps the IK settings of `from` in a model rebuilt from its parts.
-pub(crate) fn carry_settings(from: &RobotModel, to: &mut RobotModel) {
-    if let (Some(a), Some(b)) = (from.closed_form.as_ref(), to.closed_form.as_mut()) {
-        b.step_rad = a.step_rad;
-    }
-}
-
-/// How `model`'s IK is solved.
-pub fn solver(model: &RobotModel) -> SolverInfo {
-    let Some(cf) = model.closed_form.as_ref() else {
-        return SolverInfo {
-            kind: SolverKind::Numeric,
-            reversed: false,
-            redundant_joint: None,
-            redundant_step_rad: None,
-        };
-    };
-    match &cf.solver {
-        Solver::Spherical(_) => SolverInfo {
-            kind: SolverKind::SphericalWrist,
-            reversed: false,
-            redundant_joint: None,
-            redundant_step_rad: None,
-        },
-        Solver::Chain(c) => SolverInfo {
-            kind: kind_of(&c.kind),
-            reversed: c.reversed,
-            redundant_joint: c.redundant.map(|(j, _, _)| j),
-            redundant_step_rad: c.redundant.map(|_| cf.step_rad),
-        },
-    }
-}
-
 pub(crate) fn kind_of(kind: &Kind6) -> SolverKind {
     match kind {
         Kind6::Intersecting { .. } => SolverKind::IntersectingAxes,
         Kind6::ThreeParallel { .. } => SolverKind::ThreeParallel,
         Kind6::Search { .. } => SolverKind::Search1d,
-    }
-}
-
-/// Branch label of a configuration; `None` for numeric-only models.
-///
-/// The spherical-wrist kind labels from the configuration's geometry; the other kinds solve the
-/// configuration's own pose and take the label of the solution that equals it (mod 2 pi).
-pub fn branch_of(model: &RobotModel, q: &[f64]) -> Option<Branch> {
-    let cf = model.closed_form.as_ref()?;
-    if q.len() != model.dof() || q.iter().any(|v| !v.is_finite()) {
-        return None;
-    }
-    match &cf.solver {
-        Solver::Spherical(arm) => {
-            let (shoulder, elbow, wrist, singular) = arm.labels(q);
-            Some(Branch {
-                shoulder,
-                elbow,
-                wrist,
-                turns: turns_of(model, q, None),
-                kind: SolverKind::SphericalWrist,
-                root: 0,
-                redundant: None,
-                singular,
-            })
-        }
-        Solver::Chain(c) => {
-            let base_from_flange = model.world_from_base.inverse() * fk_unchecked(model, q).world_from_flange;
-            let t = c.redundant.map(|(j, _, _)| q[j]);
-            let cands = c.candidates(&base_from_flange, t).ok()?;
-            let near = |a: &[f64]| a.iter().zip(q).all(|(x, y)| subproblems::wrap(x - y).abs() < 1e-6);
-            cands.into_iter().find(|(g, _)| near(g)).map(|(_, mut b)| {
-                b.turns = turns_of(model, q, c.redundant.map(|(j, _, _)| j));
-                b
-            })
-        }
     }
 }
 

@@ -10,9 +10,9 @@
 use nalgebra::{Isometry3, Matrix3, Point3, Rotation3, Vector3};
 
 use super::subproblems::{rot, sp1, sp2, wrap};
-use super::{Elbow, Shoulder, Singularity, Wrist};
+use super::types::{Elbow, Shoulder, Singularity, Wrist};
 use crate::fk::fk_unchecked;
-use crate::model::{Motion, RobotModel};
+use crate::plain::{Motion, PlainModel};
 
 /// Screw data of the arm, derived once from the zero configuration (base frame).
 #[derive(Debug, Clone, PartialEq)]
@@ -32,7 +32,7 @@ pub(crate) type Screws = (Vec<Vector3<f64>>, Vec<Point3<f64>>, Isometry3<f64>);
 
 /// Joint screws (unit axis, point, base frame, zero configuration) of the joints on the flange path,
 /// when every one is revolute with scale +-1 and they are the joints 0..n in order.
-pub(crate) fn screws(model: &RobotModel) -> Option<Screws> {
+pub(crate) fn screws(model: &PlainModel) -> Option<Screws> {
     if model.joints.iter().any(|j| j.prismatic) {
         return None;
     }
@@ -89,7 +89,7 @@ pub(crate) fn parallel(a: &Vector3<f64>, b: &Vector3<f64>) -> bool {
 }
 
 impl SphericalArm {
-    pub(crate) fn derive(model: &RobotModel) -> Option<SphericalArm> {
+    pub(crate) fn derive(model: &PlainModel) -> Option<SphericalArm> {
         if model.dof() != 6 {
             return None;
         }

@@ -9,8 +9,8 @@
 
 use std::f64::consts::PI;
 
-use super::{Branch, IkSolution};
-use crate::model::RobotModel;
+use super::types::{Branch, IkSolution};
+use crate::plain::PlainModel;
 
 /// Whole-turn shifts k = -3..=3 tried per joint: a joint's range spans at most 6 turns.
 const SHIFTS: usize = 7;
@@ -18,6 +18,17 @@ const SHIFTS: usize = 7;
 /// Whole turns of a value relative to the 2 pi window centred on `[lo, hi]`.
 pub(crate) fn turn_of(q: f64, lo: f64, hi: f64) -> i8 {
     ((q - 0.5 * (lo + hi) + PI) / (2.0 * PI)).floor() as i8
+}
+
+/// Whole turns of each labelled joint relative to the 2 pi window centred on its range.
+pub(crate) fn turns_of(model: &PlainModel, q: &[f64], skip: Option<usize>) -> [i8; 6] {
+    let mut turns = [0i8; 6];
+    let labelled = (0..q.len()).filter(|i| Some(*i) != skip);
+    for (t, i) in turns.iter_mut().zip(labelled) {
+        let [lo, hi] = model.joints[i].limits;
+        *t = turn_of(q[i], lo, hi);
+    }
+    turns
 }
 
 /// One geometric solution: per joint its values within the limits with their turns.
@@ -32,7 +43,7 @@ impl Shifted {
     /// The shifts of `base` that fit the limits (joint `skip` left as it is); when some joint
     /// fits none, that joint and its smallest violation.
     fn new(
-        model: &RobotModel,
+        model: &PlainModel,
         base: &[f64],
         skip: Option<usize>,
         branch: Option<Branch>,
@@ -128,7 +139,7 @@ impl Solutions {
     /// nothing and returns that joint and its smallest violation.
     pub(crate) fn push(
         &mut self,
-        model: &RobotModel,
+        model: &PlainModel,
         base: &[f64],
         skip: Option<usize>,
         branch: Option<Branch>,
@@ -188,14 +199,16 @@ impl Solutions {
 mod tests {
     use super::*;
     use crate::fk::fk_tool;
+    use crate::model::RobotModel;
 
     #[test]
     fn copies_enumerated_lazily_equal_the_built_ones_in_order() {
-        let mut model = RobotModel::shipped("viper_s650").unwrap();
+        let mut plain = RobotModel::shipped("viper_s650").unwrap().plain().clone();
         // Two multi-turn joints: every geometric solution has 2 or 3 values of each in range.
         for j in [3, 5] {
-            model.joints[j].limits = [-2.5 * PI, 2.5 * PI];
+            plain.joints[j].limits = [-2.5 * PI, 2.5 * PI];
         }
+        let model = RobotModel::new(plain);
         let q = [0.3, -0.4, 2.2, 0.5, 0.8, -1.0];
         let pose = fk_tool(&model, &q).unwrap();
         let lazy = super::super::solve_lazy(&model, &pose).unwrap();
@@ -216,7 +229,7 @@ mod tests {
             lazy.geometric()
         );
         for s in &built {
-            let turns = super::super::finish::turns_of(&model, &s.joints, None);
+            let turns = turns_of(&model, &s.joints, None);
             assert_eq!(s.branch.unwrap().turns, turns, "labels carry each copy's turns");
             let p = fk_tool(&model, &s.joints).unwrap();
             assert!((p.translation.vector - pose.translation.vector).norm() < 1e-9);
