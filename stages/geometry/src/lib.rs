@@ -11,7 +11,9 @@
 //!   [`urdf::load`]`(xml, file, resolver, &UrdfOptions) -> Result<UrdfImport, UrdfError>`
 //!   (resolver: `Fn(&str) -> Result<Vec<u8>, String>` maps a mesh file name to its bytes;
 //!   the import reports each link's fitted capsule radius and volume overshoot).
-//! - [`RobotFile`] is the serde/JSON-Schema type of the TOML file.
+//! - [`RobotFile`] is the serde/JSON-Schema type of the TOML file; its `[[tool.bodies]]`
+//!   ([`ToolBodyRow`]) name the tool's bodies (primitives or STL meshes, read through
+//!   [`RobotModel::from_toml_with_meshes`]), kept as [`ToolBody`]s ([`PlainModel::tool_bodies`]).
 //!
 //! Kinematics
 //! - [`fk::fk`]`(&model, &q) -> Result<Fk, ModelError>` (every link frame + flange + tool, `Isometry3<f64>`);
@@ -51,9 +53,10 @@
 //!
 //! 1. Leaves: [`capsule`], [`error`], [`stl`], [`concave`], [`exact`] / [`obstacle`] (parry and the
 //!    obstacle types).
-//! 2. The plain model: [`plain`] ([`PlainModel`]: kinematic tree, joints, limits, tool, capsules,
-//!    meshes, hulls, validated) and [`model_file`] (the TOML file into a plain model); they import
-//!    no kinematics or collision module.
+//! 2. The plain model: [`plain`] ([`PlainModel`]: kinematic tree, joints, limits, tool and its
+//!    bodies, capsules, meshes, hulls, validated), [`model_file`] (the TOML file into a plain
+//!    model) and [`tool_file`] (its `[[tool.bodies]]`); they import no kinematics or collision
+//!    module.
 //! 3. What sees only the plain model: [`fk`], the IK solver modules (`ik::select` and the
 //!    subproblem, spherical, chain, turn and numeric modules), [`motion_bound`], [`self_pairs`].
 //! 4. [`model`]: [`RobotModel`] = a plain model + the caches derived from it once by layer 3 (the
@@ -80,6 +83,7 @@ pub mod redundancy;
 pub mod report;
 pub mod self_pairs;
 pub mod stl;
+pub mod tool_file;
 pub mod urdf;
 
 pub use capsule::{Capsule, CapsuleFit};
@@ -89,7 +93,8 @@ pub use fk::Fk;
 pub use ik::{ArmSolution, Branch, Elbow, IkSolution, NumericIkParams, Shoulder, Unreachable, UnreachableCause, Wrist};
 pub use ik::{RedundantSample, Singularity, SolverInfo, SolverKind};
 pub use model::{
-    Body, JointSpec, LinkCapsule, LinkHull, LinkId, LinkMesh, Motion, PlainModel, RobotFile, RobotModel, SHIPPED_MODELS,
+    Body, JointSpec, LinkCapsule, LinkHull, LinkId, LinkMesh, Motion, PlainModel, RobotFile, RobotModel, ToolBody,
+    ToolBodyRow, SHIPPED_MODELS,
 };
 pub use motion_bound::SweepBound;
 pub use obstacle::{ConvexPlanes, HalfSpace, MeshObstacle, Obb, Obstacle, ObstacleId, Plane, Scene};

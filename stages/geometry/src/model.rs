@@ -21,7 +21,8 @@ use crate::motion_bound::SweepBound;
 pub use crate::model_file::{
     pose_from_mm_rpy_deg, shipped_toml, CapsuleRow, HullRow, JointRow, PoseRow, RobotFile, ToolRow, SHIPPED_MODELS,
 };
-pub use crate::plain::{Body, JointSpec, LinkCapsule, LinkHull, LinkId, LinkMesh, Motion, PlainModel};
+pub use crate::plain::{Body, JointSpec, LinkCapsule, LinkHull, LinkId, LinkMesh, Motion, PlainModel, ToolBody};
+pub use crate::tool_file::ToolBodyRow;
 
 /// A validated robot with its derived caches (IK solver, sweep bound, self-collision pairs).
 #[derive(Debug, Clone)]
@@ -100,26 +101,29 @@ impl RobotModel {
     pub fn self_collision_pairs(&self) -> &[(usize, usize)] {
         &self.self_pairs
     }
-    /// The same robot with another tool.
+    /// The same robot with another tool; the model's tool bodies go with the old tool.
     pub fn with_tool(&self, flange_from_tool: Isometry3<f64>, r_tool_m: f64) -> Result<Self, ModelError> {
         self.revalidated(|m| {
             m.flange_from_tool = flange_from_tool;
             m.r_tool_m = r_tool_m;
+            m.tool_bodies.clear();
         })
     }
     /// The same robot mounted elsewhere.
     pub fn with_base(&self, world_from_base: Isometry3<f64>) -> Result<Self, ModelError> {
         self.revalidated(|m| m.world_from_base = world_from_base)
     }
-    /// The same robot with other collision capsules.
+    /// The same robot with other link capsules (the tool bodies' capsules are kept after them).
     pub fn with_capsules(&self, capsules: Vec<LinkCapsule>) -> Result<Self, ModelError> {
         self.revalidated(|m| m.capsules = capsules)
     }
-    /// Edits the plain model, validates it again (hulls kept) and derives the caches anew.
+    /// Edits the plain model, validates it again (hulls and tool bodies kept) and derives the caches anew.
     fn revalidated(&self, f: impl FnOnce(&mut PlainModel)) -> Result<Self, ModelError> {
         let mut m = self.plain.clone();
+        m.capsules.truncate(m.link_capsules);
         f(&mut m);
         let hulls = std::mem::take(&mut m.hulls);
+        let tool_bodies = std::mem::take(&mut m.tool_bodies);
         let mut plain = PlainModel::new(
             &m.name,
             m.bodies,
@@ -132,6 +136,7 @@ impl RobotModel {
             m.meshes,
         )?;
         plain.hulls = hulls;
+        plain.set_tool_bodies(tool_bodies);
         self.rebuild(plain)
     }
     /// A model over `plain` that keeps this model's IK settings.
@@ -150,6 +155,20 @@ impl RobotModel {
             message: e.to_string(),
         })?;
         raw.build(file)
+    }
+
+    /// [`RobotModel::from_toml`] for a file whose tool bodies name STL meshes: `mesh_bytes` maps a
+    /// mesh file name (as written) to its bytes; the caller resolves it (relative to the model file).
+    pub fn from_toml_with_meshes(
+        text: &str,
+        file: &str,
+        mesh_bytes: &dyn Fn(&str) -> Result<Vec<u8>, String>,
+    ) -> Result<Self, ModelError> {
+        let raw: RobotFile = toml::from_str(text).map_err(|e| ModelError::Toml {
+            file: file.into(),
+            message: e.to_string(),
+        })?;
+        raw.build_plain_with_meshes(file, mesh_bytes).map(RobotModel::new)
     }
 
     /// One of the models shipped with the crate (`viper_s650`, `kuka_kr180_r2500`).

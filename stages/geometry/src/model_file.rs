@@ -11,7 +11,9 @@ use serde::{Deserialize, Serialize};
 use crate::capsule::Capsule;
 use crate::error::ModelError;
 use crate::exact::ExactConvex;
+pub use crate::plain::pose_from_mm_rpy_deg;
 use crate::plain::{is_positive, Body, JointSpec, LinkCapsule, LinkHull, LinkId, Motion, PlainModel};
+use crate::tool_file::ToolBodyRow;
 
 /// Names of the shipped models.
 pub const SHIPPED_MODELS: [&str; 2] = ["viper_s650", "kuka_kr180_r2500"];
@@ -112,6 +114,10 @@ pub struct ToolRow {
     pub rpy_deg: [f64; 3],
     /// Radius of the smallest sphere about the wrist centre containing the tool (mm).
     pub r_tool_mm: f64,
+    /// The tool's named bodies (spindle, head, wheel, ...) in the tool frame; one has `contact = true`.
+    /// Without them the planner builds the tool from the pipeline's `tool` parameters.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub bodies: Vec<ToolBodyRow>,
 }
 
 /// A capsule (segment a-b swept by a sphere) in a link frame.
@@ -128,15 +134,6 @@ pub struct CapsuleRow {
     pub radius_mm: f64,
 }
 
-/// Pose from mm/deg to an isometry in metres.
-pub fn pose_from_mm_rpy_deg(xyz_mm: [f64; 3], rpy_deg: [f64; 3]) -> Isometry3<f64> {
-    let r = rpy_deg.map(f64::to_radians);
-    Isometry3::from_parts(
-        Translation3::new(xyz_mm[0] * 1e-3, xyz_mm[1] * 1e-3, xyz_mm[2] * 1e-3),
-        UnitQuaternion::from_euler_angles(r[0], r[1], r[2]),
-    )
-}
-
 fn finite(file: &str, field: String, vals: &[f64]) -> Result<(), ModelError> {
     if vals.iter().all(|v| v.is_finite()) {
         Ok(())
@@ -150,7 +147,21 @@ fn finite(file: &str, field: String, vals: &[f64]) -> Result<(), ModelError> {
 
 impl RobotFile {
     /// Validates the file and builds the plain model (no derived caches); every error names its field.
+    /// A tool body given as a mesh needs [`RobotFile::build_plain_with_meshes`].
     pub fn build_plain(&self, file: &str) -> Result<PlainModel, ModelError> {
+        self.build_plain_with_meshes(file, &|name: &str| {
+            Err(format!(
+                "this loader reads no mesh files (RobotModel::from_toml_with_meshes does); cannot open `{name}`"
+            ))
+        })
+    }
+
+    /// [`RobotFile::build_plain`] with `mesh_bytes` mapping a tool body's mesh file name to its bytes.
+    pub fn build_plain_with_meshes(
+        &self,
+        file: &str,
+        mesh_bytes: &dyn Fn(&str) -> Result<Vec<u8>, String>,
+    ) -> Result<PlainModel, ModelError> {
         let modified = match self.convention.as_str() {
             "standard" => false,
             "modified" => true,
@@ -351,6 +362,8 @@ impl RobotFile {
             other => other,
         })?;
         model.set_hulls(hulls)?;
+        let tool = crate::tool_file::tool_bodies(&self.tool.bodies, &model.flange_from_tool, file, mesh_bytes)?;
+        model.set_tool_bodies(tool);
         Ok(model)
     }
 }

@@ -187,6 +187,19 @@ pub struct LinkHull {
     pub hull: Arc<ExactConvex>,
 }
 
+/// A named rigid body of the tool (spindle, head, wheel, ...) in the flange frame, from the model file's `[[tool.bodies]]`.
+#[derive(Debug, Clone)]
+pub struct ToolBody {
+    /// Name used in diagnostics.
+    pub name: String,
+    /// True for the contact zone (the wheel): exempt against the workpiece at a task, so not among [`PlainModel::capsules`].
+    pub contact: bool,
+    /// Broad-phase capsule (contains the body), flange frame.
+    pub capsule: Capsule,
+    /// Exact-phase convex piece, flange frame; `None` where the capsule is the body itself (sphere, capsule).
+    pub hull: Option<Arc<ExactConvex>>,
+}
+
 /// A validated robot without derived data: kinematic tree, joint limits/speeds, tool, collision geometry.
 #[derive(Debug, Clone)]
 pub struct PlainModel {
@@ -202,6 +215,9 @@ pub struct PlainModel {
     pub(crate) hulls: Vec<LinkHull>,
     pub(crate) adjacent: Vec<(usize, usize)>,
     pub(crate) moving: Vec<bool>,
+    /// How many of `capsules` are link capsules (the tool bodies' capsules follow).
+    pub(crate) link_capsules: usize,
+    pub(crate) tool_bodies: Vec<ToolBody>,
 }
 
 impl PlainModel {
@@ -292,13 +308,28 @@ impl PlainModel {
             hulls: Vec::new(),
             adjacent,
             moving: Vec::new(),
+            link_capsules: 0,
+            tool_bodies: Vec::new(),
         };
+        model.link_capsules = model.capsules.len();
         for k in 0..model.bodies.len() {
             let own = model.bodies[k].joint().is_some();
             let parent = model.bodies[k].parent.is_some_and(|p| model.moving[p]);
             model.moving.push(own || parent);
         }
         Ok(model)
+    }
+
+    /// Sets the tool bodies: the non-contact ones join the capsules on the flange (after the link capsules).
+    pub(crate) fn set_tool_bodies(&mut self, bodies: Vec<ToolBody>) {
+        self.capsules.truncate(self.link_capsules);
+        let flange = LinkId(self.flange);
+        self.capsules
+            .extend(bodies.iter().filter(|b| !b.contact).map(|b| LinkCapsule {
+                link: flange,
+                capsule: b.capsule,
+            }));
+        self.tool_bodies = bodies;
     }
 
     /// Sets the convex pieces for the exact phase after checking their links.
@@ -346,9 +377,18 @@ impl PlainModel {
     pub fn r_tool_m(&self) -> f64 {
         self.r_tool_m
     }
-    /// Collision capsules, each in its body frame.
+    /// Collision capsules, each in its body frame: the link capsules, then the capsules of the
+    /// tool bodies other than the contact zone (on the flange).
     pub fn capsules(&self) -> &[LinkCapsule] {
         &self.capsules
+    }
+    /// The link capsules only (no tool bodies).
+    pub fn link_capsules(&self) -> &[LinkCapsule] {
+        &self.capsules[..self.link_capsules]
+    }
+    /// The tool's named bodies from the model file (empty: the model declares none).
+    pub fn tool_bodies(&self) -> &[ToolBody] {
+        &self.tool_bodies
     }
     /// Exact collision meshes (URDF import), each in its body frame.
     pub fn meshes(&self) -> &[LinkMesh] {
@@ -426,4 +466,13 @@ fn validate_joints(file: &str, joints: &[JointSpec]) -> Result<(), ModelError> {
         }
     }
     Ok(())
+}
+
+/// Pose from mm/deg to an isometry in metres.
+pub fn pose_from_mm_rpy_deg(xyz_mm: [f64; 3], rpy_deg: [f64; 3]) -> Isometry3<f64> {
+    let r = rpy_deg.map(f64::to_radians);
+    Isometry3::from_parts(
+        Translation3::new(xyz_mm[0] * 1e-3, xyz_mm[1] * 1e-3, xyz_mm[2] * 1e-3),
+        UnitQuaternion::from_euler_angles(r[0], r[1], r[2]),
+    )
 }

@@ -5,18 +5,25 @@
 
 use crate::capsule::{capsule_capsule, Capsule};
 use crate::fk::fk_unchecked;
-use crate::plain::PlainModel;
+use crate::plain::{LinkCapsule, PlainModel};
 
 /// Capsule pairs checked for self-collision (indices into [`PlainModel::capsules`]).
 pub(crate) fn derive_self_pairs(model: &PlainModel) -> Vec<(usize, usize)> {
+    pairs_among(model, &model.capsules)
+}
+
+/// The rule: two capsules are checked against each other unless their bodies touch through a
+/// joint, move as one rigid group (fixed joints), or already meet at the zero configuration
+/// (clamped to the limits; they overlap by design). `capsules` may be any capsules on the
+/// model's bodies (the planner's adds the tool's); the pairs index into it, `i < j`.
+pub fn pairs_among(model: &PlainModel, capsules: &[LinkCapsule]) -> Vec<(usize, usize)> {
     let q: Vec<f64> = model
         .joints
         .iter()
         .map(|j| 0.0f64.clamp(j.limits[0], j.limits[1]))
         .collect();
     let fk = fk_unchecked(model, &q);
-    let caps: Vec<Capsule> = model
-        .capsules
+    let caps: Vec<Capsule> = capsules
         .iter()
         .map(|c| c.capsule.transformed(&fk.world_from_link[c.link.0]))
         .collect();
@@ -40,7 +47,7 @@ pub(crate) fn derive_self_pairs(model: &PlainModel) -> Vec<(usize, usize)> {
     let mut out = Vec::new();
     for i in 0..caps.len() {
         for j in (i + 1)..caps.len() {
-            let (li, lj) = (model.capsules[i].link.0, model.capsules[j].link.0);
+            let (li, lj) = (capsules[i].link.0, capsules[j].link.0);
             let (ri, rj) = (rigid_root(li), rigid_root(lj));
             if adjacent(li, lj) || adjacent(ri, rj) || ri == rj {
                 continue;

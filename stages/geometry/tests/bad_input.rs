@@ -55,7 +55,14 @@ fn model_errors_name_the_field() {
         matches!(&e, ModelError::Toml { .. }) && e.to_string().contains("length_mm"),
         "{e}"
     );
-    let e = RobotModel::from_toml(&edit("link = 6\na_mm = [21.0", "link = 9\na_mm = [21.0"), "m.toml").unwrap_err();
+    let e = RobotModel::from_toml(
+        &edit(
+            "link = 6\na_mm = [0.0, 0.0, -18.9]",
+            "link = 9\na_mm = [0.0, 0.0, -18.9]",
+        ),
+        "m.toml",
+    )
+    .unwrap_err();
     assert!(matches!(&e, ModelError::UnknownLink { .. }), "{e}");
     let header = viper_text().split("[[joints]]").next().unwrap().to_string();
     let tool = "[tool]\nxyz_mm = [0.0, 0.0, 0.0]\nr_tool_mm = 0.0\n";

@@ -270,7 +270,7 @@ fn the_module_import_graph_has_no_cycle() {
 fn the_plain_model_sits_below_kinematics_and_collision() {
     let edges = graph();
     // Everything the plain model and the model file reach, transitively.
-    for root in ["plain", "model_file"] {
+    for root in ["plain", "model_file", "tool_file"] {
         let mut seen = BTreeSet::new();
         let mut todo = vec![root.to_string()];
         while let Some(n) = todo.pop() {

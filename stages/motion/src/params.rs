@@ -38,6 +38,14 @@ impl Method {
 /// The tool's collision envelope and contact zone (the tool pose itself comes
 /// from the robot model's flange -> TCP transform).
 ///
+/// A robot model that declares its tool bodies (`[[tool.bodies]]` in the model
+/// file: spindle, head, wheel, ... with one `contact = true` body, the wheel)
+/// sets the tool's geometry itself: the three dimensions below are then unused,
+/// and a non-default value is rejected with a message naming the model file's
+/// `[[tool.bodies]]`; `approach_mm` applies to the model's contact body alike.
+/// Without tool bodies (or when a part mounts its own tool) the parameters
+/// build the tool, as follows.
+///
 /// The tool adds to the robot's capsules the contact zone (the wheel): a
 /// capsule from the TCP back along the spindle axis (tool -z) by
 /// `contact_length_mm`, radius `contact_radius_mm`. Unless the robot model's

@@ -46,14 +46,14 @@ impl<'a> Scene<'a> {
         // The model's tool geometry: the flange capsules in front of the flange plane.
         let is_tool = |lc: &LinkCapsule| lc.link.0 == flange && lc.capsule.a.z.max(lc.capsule.b.z) > 1e-6;
         // (body, capsule, whether the body's hulls may clear its hits: link capsules only, which contain the hull).
-        let local_capsules: Vec<(usize, Capsule, bool)> = if model.capsules().is_empty() {
+        let local_capsules: Vec<(usize, Capsule, bool)> = if model.link_capsules().is_empty() {
             skeleton_capsules(&model, params)
                 .into_iter()
                 .map(|(b, c)| (b, c, false))
                 .collect()
         } else {
             model
-                .capsules()
+                .link_capsules()
                 .iter()
                 // A part that mounts its own tool replaces the model's tool geometry.
                 .filter(|lc| part.flange_from_tool.is_none() || !is_tool(lc))
@@ -96,34 +96,24 @@ impl<'a> Scene<'a> {
                     local,
                     group,
                     hulls,
+                    name: None,
                 }
             })
             .collect();
-        let tcp = Point3::from(model.flange_from_tool().translation.vector);
-        let t = &params.tool;
-        // The contact zone runs back from the TCP along the spindle (tool z),
-        // so a right-angle head keeps its body off the face it grinds.
-        let split = tcp - model.flange_from_tool().rotation * Vector3::z() * (t.contact_length_mm * 1e-3);
-        // The spindle body, unless the model's own tool geometry is in use.
-        let model_tool = part.flange_from_tool.is_none()
-            && model
-                .capsules()
-                .iter()
-                .any(|lc| lc.link.0 == flange && lc.capsule.a.z.max(lc.capsule.b.z) > 1e-6);
-        if !model_tool {
-            capsules.push(BodyCapsule {
+        if model.tool_bodies().is_empty() {
+            capsules.extend(parameter_tool(&model, params, part));
+        } else {
+            // The model's named tool bodies replace the pipeline's tool geometry (a part that mounts
+            // its own tool has none left: `mounted` drops them with the model's tool).
+            reject_tool_geometry(&model, params)?;
+            capsules.extend(model.tool_bodies().iter().map(|tb| BodyCapsule {
                 body: flange,
-                local: Capsule::new(Point3::origin(), split, t.body_radius_mm * 1e-3),
-                group: Group::Tool,
-                hulls: Vec::new(),
-            });
+                local: tb.capsule,
+                group: if tb.contact { Group::Contact } else { Group::Tool },
+                hulls: tb.hull.iter().filter(|_| params.exact_phase).cloned().collect(),
+                name: Some(tb.name.clone()),
+            }));
         }
-        capsules.push(BodyCapsule {
-            body: flange,
-            local: Capsule::new(split, tcp, t.contact_radius_mm * 1e-3),
-            group: Group::Contact,
-            hulls: Vec::new(),
-        });
         let wrist_in_tool = ik::wrist_centre_in_tool(&model);
         let r_tool_m = match wrist_in_tool {
             // The tool envelope about the wrist centre: farthest capsule point.
@@ -263,4 +253,59 @@ fn skeleton_capsules(model: &RobotModel, params: &MotionParams) -> Vec<(usize, C
         out.push((k, Capsule::new(parent_origin, Point3::origin(), radius)));
     }
     out
+}
+
+/// The tool from the pipeline's `tool` parameters (models without tool bodies): the contact zone
+/// (the wheel) and, unless the model's own tool geometry is in use, the spindle body.
+fn parameter_tool(model: &RobotModel, params: &MotionParams, part: &ResolvedPart) -> Vec<BodyCapsule> {
+    let flange = model.flange().0;
+    let tcp = Point3::from(model.flange_from_tool().translation.vector);
+    let t = &params.tool;
+    // The contact zone runs back from the TCP along the spindle (tool z),
+    // so a right-angle head keeps its body off the face it grinds.
+    let split = tcp - model.flange_from_tool().rotation * Vector3::z() * (t.contact_length_mm * 1e-3);
+    // The spindle body, unless the model's own tool geometry (flange capsules in front of the flange plane) is in use.
+    let model_tool = part.flange_from_tool.is_none()
+        && model
+            .link_capsules()
+            .iter()
+            .any(|lc| lc.link.0 == flange && lc.capsule.a.z.max(lc.capsule.b.z) > 1e-6);
+    let mut out = Vec::new();
+    if !model_tool {
+        out.push(BodyCapsule {
+            body: flange,
+            local: Capsule::new(Point3::origin(), split, t.body_radius_mm * 1e-3),
+            group: Group::Tool,
+            hulls: Vec::new(),
+            name: None,
+        });
+    }
+    out.push(BodyCapsule {
+        body: flange,
+        local: Capsule::new(split, tcp, t.contact_radius_mm * 1e-3),
+        group: Group::Contact,
+        hulls: Vec::new(),
+        name: None,
+    });
+    out
+}
+
+/// One place for the tool's geometry: the pipeline's tool dimensions are an error beside a model
+/// that declares its tool bodies (`approach_mm`, the exemption zone, stays a pipeline parameter).
+fn reject_tool_geometry(model: &RobotModel, params: &MotionParams) -> Result<(), String> {
+    let (t, d) = (&params.tool, crate::params::ToolParams::default());
+    for (key, v, default) in [
+        ("body_radius_mm", t.body_radius_mm, d.body_radius_mm),
+        ("contact_length_mm", t.contact_length_mm, d.contact_length_mm),
+        ("contact_radius_mm", t.contact_radius_mm, d.contact_radius_mm),
+    ] {
+        if v != default {
+            return Err(format!(
+                "parameter tool.{key} = {v}: robot model `{}` declares its tool bodies ([[tool.bodies]] in the model \
+                 file), which set the tool's geometry; remove the parameter",
+                model.name()
+            ));
+        }
+    }
+    Ok(())
 }

@@ -201,6 +201,9 @@ impl Scene<'_> {
         }
         let name = |ci: usize| {
             let c = &self.capsules[ci];
+            if let Some(n) = &c.name {
+                return n.clone();
+            }
             match c.group {
                 Group::Tool => "spindle body".to_string(),
                 Group::Contact => "wheel".to_string(),

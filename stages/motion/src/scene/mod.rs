@@ -46,12 +46,15 @@ struct BodyCapsule {
     group: Group,
     /// The body's hulls inside this capsule: the exact phase that may clear its hits (none: the capsule decides).
     hulls: Vec<std::sync::Arc<ExactConvex>>,
+    /// The tool body's name from the model file (`None`: a link, or the tool from the pipeline parameters).
+    name: Option<String>,
 }
 
 /// What a [`Hit`] touches, in words a user can act on.
 #[derive(Debug, Clone, PartialEq)]
 pub struct HitDetail {
-    /// The robot body: a link name (`link3`), `spindle body` or `wheel`.
+    /// The robot body: a link name (`link3`), a tool body named in the model file (`spindle`,
+    /// `wheel`, ...), or, for the tool from the pipeline parameters, `spindle body` or `wheel`.
     pub body: String,
     /// The obstacle id, `self: <link>` for a self-collision, or `joint limits`.
     pub obstacle: String,

@@ -1,0 +1,199 @@
+//! The tool's bodies in the model file (`[[tool.bodies]]`): named primitives
+//! (cylinder, box, sphere, capsule) or an STL mesh in the tool frame, turned
+//! into a capsule for the broad phase and, where the capsule is not already
+//! exact, a convex hull for the exact phase, both in the flange frame.
+
+use std::sync::Arc;
+
+use nalgebra::{Isometry3, Point3};
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
+
+use crate::capsule::{fit_capsule, Capsule};
+use crate::error::ModelError;
+use crate::exact::ExactConvex;
+use crate::plain::{pose_from_mm_rpy_deg, ToolBody};
+
+/// Sides of the prism that stands in for a cylinder in the exact phase (circumscribed, so it contains the cylinder).
+const CYLINDER_SIDES: usize = 32;
+
+/// One named rigid body of the tool (spindle, head, wheel, ...), in the tool frame.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct ToolBodyRow {
+    /// Name used in diagnostics (`spindle`, `head`, `wheel`, ...).
+    pub name: String,
+    /// `cylinder`, `box`, `sphere`, `capsule` or `mesh`.
+    pub shape: String,
+    /// Body frame origin in the tool frame (mm); cylinders and capsules run along the body z, centred on it.
+    #[serde(default)]
+    pub xyz_mm: [f64; 3],
+    /// Body frame rotation in the tool frame, roll-pitch-yaw (deg).
+    #[serde(default)]
+    pub rpy_deg: [f64; 3],
+    /// Radius (cylinder, sphere, capsule), mm.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub radius_mm: Option<f64>,
+    /// Length along the body z (cylinder: end face to end face; capsule: between the sphere centres), mm.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub length_mm: Option<f64>,
+    /// Edge lengths along the body x, y, z (box), mm.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub size_mm: Option<[f64; 3]>,
+    /// STL file (mesh), vertices in mm in the body frame; resolved by the caller (relative to the model file).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mesh: Option<String>,
+    /// True for the contact zone (the wheel): exempt against the workpiece at a task, as the planner's contact zone.
+    #[serde(default)]
+    pub contact: bool,
+}
+
+/// Builds the tool bodies in the flange frame; `mesh_bytes` maps a mesh file name to its bytes.
+pub(crate) fn tool_bodies(
+    rows: &[ToolBodyRow],
+    flange_from_tool: &Isometry3<f64>,
+    file: &str,
+    mesh_bytes: &dyn Fn(&str) -> Result<Vec<u8>, String>,
+) -> Result<Vec<ToolBody>, ModelError> {
+    let mut out: Vec<ToolBody> = Vec::with_capacity(rows.len());
+    for (i, row) in rows.iter().enumerate() {
+        let field = |n: &str| format!("tool.bodies[{i}] `{}`.{n}", row.name);
+        let bad = |n: &str, what: String| ModelError::Toml {
+            file: file.into(),
+            message: format!("{}: {what}", field(n)),
+        };
+        if row.name.trim().is_empty() {
+            return Err(bad("name", "expected a non-empty name".into()));
+        }
+        if out.iter().any(|b| b.name == row.name) {
+            return Err(bad("name", "another tool body has this name".into()));
+        }
+        if !row.xyz_mm.iter().chain(&row.rpy_deg).all(|v| v.is_finite()) {
+            return Err(ModelError::NotFinite {
+                file: file.into(),
+                field: field("xyz_mm / rpy_deg"),
+            });
+        }
+        let positive = |n: &str, v: Option<f64>| -> Result<f64, ModelError> {
+            match v {
+                Some(v) if v.is_finite() && v > 0.0 => Ok(v * 1e-3),
+                Some(v) => Err(bad(n, format!("expected a length > 0 mm, got {v}"))),
+                None => Err(bad(n, format!("required for shape `{}`", row.shape))),
+            }
+        };
+        // Keys that the shape does not use are mistakes (a box with a radius), not silently ignored.
+        let unused = |used: &[&str]| -> Result<(), ModelError> {
+            let given = [
+                ("radius_mm", row.radius_mm.is_some()),
+                ("length_mm", row.length_mm.is_some()),
+                ("size_mm", row.size_mm.is_some()),
+                ("mesh", row.mesh.is_some()),
+            ];
+            match given.iter().find(|(k, g)| *g && !used.contains(k)) {
+                Some((k, _)) => Err(bad(k, format!("not used by shape `{}`", row.shape))),
+                None => Ok(()),
+            }
+        };
+        // (capsule, hull points) in the body frame, metres.
+        let (capsule, hull_points): (Capsule, Option<Vec<Point3<f64>>>) = match row.shape.as_str() {
+            "cylinder" => {
+                unused(&["radius_mm", "length_mm"])?;
+                let (r, h) = (
+                    positive("radius_mm", row.radius_mm)?,
+                    0.5 * positive("length_mm", row.length_mm)?,
+                );
+                let rc = r / (std::f64::consts::PI / CYLINDER_SIDES as f64).cos();
+                let ring = (0..CYLINDER_SIDES).map(|k| {
+                    let t = 2.0 * std::f64::consts::PI * k as f64 / CYLINDER_SIDES as f64;
+                    (rc * t.cos(), rc * t.sin())
+                });
+                let pts = ring
+                    .flat_map(|(x, y)| [Point3::new(x, y, -h), Point3::new(x, y, h)])
+                    .collect();
+                (
+                    Capsule::new(Point3::new(0.0, 0.0, -h), Point3::new(0.0, 0.0, h), r),
+                    Some(pts),
+                )
+            }
+            "box" => {
+                unused(&["size_mm"])?;
+                let s = row
+                    .size_mm
+                    .ok_or_else(|| bad("size_mm", "required for shape `box`".into()))?;
+                let h: Vec<f64> = s
+                    .iter()
+                    .map(|v| positive("size_mm", Some(*v)).map(|m| 0.5 * m))
+                    .collect::<Result<_, _>>()?;
+                let corners: Vec<Point3<f64>> = (0..8)
+                    .map(|k| {
+                        let sign = |bit: usize| if k & bit == 0 { -1.0 } else { 1.0 };
+                        Point3::new(sign(1) * h[0], sign(2) * h[1], sign(4) * h[2])
+                    })
+                    .collect();
+                let fit = fit_capsule(&corners, &[]).ok_or_else(|| bad("size_mm", "cannot fit a capsule".into()))?;
+                (fit.capsule, Some(corners))
+            }
+            "sphere" => {
+                unused(&["radius_mm"])?;
+                let r = positive("radius_mm", row.radius_mm)?;
+                (Capsule::new(Point3::origin(), Point3::origin(), r), None)
+            }
+            "capsule" => {
+                unused(&["radius_mm", "length_mm"])?;
+                let (r, h) = (
+                    positive("radius_mm", row.radius_mm)?,
+                    0.5 * positive("length_mm", row.length_mm)?,
+                );
+                (
+                    Capsule::new(Point3::new(0.0, 0.0, -h), Point3::new(0.0, 0.0, h), r),
+                    None,
+                )
+            }
+            "mesh" => {
+                unused(&["mesh"])?;
+                let name = row
+                    .mesh
+                    .as_deref()
+                    .ok_or_else(|| bad("mesh", "required for shape `mesh`".into()))?;
+                let bytes = mesh_bytes(name).map_err(|e| bad("mesh", format!("`{name}`: {e}")))?;
+                let mesh = crate::stl::parse_stl(&bytes, name, [1e-3; 3]).map_err(|e| bad("mesh", e.to_string()))?;
+                let fit = fit_capsule(&mesh.vertices, &mesh.triangles).ok_or_else(|| {
+                    bad(
+                        "mesh",
+                        format!("`{name}`: cannot fit a capsule (empty or degenerate mesh)"),
+                    )
+                })?;
+                (fit.capsule, Some(mesh.vertices))
+            }
+            other => {
+                return Err(bad(
+                    "shape",
+                    format!("unknown shape `{other}` (expected cylinder, box, sphere, capsule or mesh)"),
+                ))
+            }
+        };
+        let flange_from_body = flange_from_tool * pose_from_mm_rpy_deg(row.xyz_mm, row.rpy_deg);
+        let hull = match hull_points {
+            Some(pts) => {
+                let pts: Vec<Point3<f64>> = pts.iter().map(|p| flange_from_body * p).collect();
+                let hull = ExactConvex::hull(&pts).map_err(|e| bad("shape", format!("convex hull: {e}")))?;
+                Some(Arc::new(hull))
+            }
+            None => None,
+        };
+        out.push(ToolBody {
+            name: row.name.clone(),
+            contact: row.contact,
+            capsule: capsule.transformed(&flange_from_body),
+            hull,
+        });
+    }
+    if !out.is_empty() && !out.iter().any(|b| b.contact) {
+        return Err(ModelError::Toml {
+            file: file.into(),
+            message: "tool.bodies: expected one body with `contact = true` (the wheel, exempt against the workpiece at a task)"
+                .into(),
+        });
+    }
+    Ok(out)
+}
