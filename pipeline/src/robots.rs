@@ -64,12 +64,21 @@ fn load_file(path: &Path, format: &str) -> Result<LoadedRobot, String> {
     let file = path.display().to_string();
     match format {
         "toml" => {
-            let model = RobotModel::from_toml(&text, &file).map_err(|e| toml_model_error(&file, &text, e))?;
-            let fingerprint = crate::data::Fingerprint::new()
-                .bytes(b"toml")
-                .bytes(text.as_bytes())
-                .finish();
-            Ok(LoadedRobot { model, fingerprint })
+            // Tool bodies may name STL meshes: read relative to the model file, fingerprinted with it.
+            let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
+            let hasher = RefCell::new(crate::data::Fingerprint::new().bytes(b"toml").bytes(text.as_bytes()));
+            let resolver = |name: &str| -> Result<Vec<u8>, String> {
+                let mesh = resolve_mesh(&dir, name)?;
+                let bytes = std::fs::read(&mesh).map_err(|e| format!("{}: {e}", mesh.display()))?;
+                hasher.replace_with(|h| std::mem::take(h).bytes(name.as_bytes()).bytes(&bytes));
+                Ok(bytes)
+            };
+            let model = RobotModel::from_toml_with_meshes(&text, &file, &resolver)
+                .map_err(|e| toml_model_error(&file, &text, e))?;
+            Ok(LoadedRobot {
+                model,
+                fingerprint: hasher.into_inner().finish(),
+            })
         }
         "urdf" => load_urdf(path, &file, &text),
         other => Err(format!(
