@@ -39,6 +39,9 @@
 //!   [`collision::distances`], [`collision::min_distance`], [`collision::point_distances`].
 //! - [`collision::check_segment`]`(&model, &scene, &qa, &qb, &SegmentParams) -> Result<SegmentCheck, _>`:
 //!   certified straight joint moves (bound documented there and in [`motion_bound`]).
+//! - Self-collision: one rule, [`self_pairs::pairs_among`] (wrist side against arm side, at least
+//!   three joints apart, apart at the zero configuration), behind
+//!   [`RobotModel::self_collision_pairs`] and the planner's scene (its capsules and the tool's).
 //! - Batches: [`batch::PlaneSet`], [`batch::CapsuleSoa`] (`push_configuration` runs FK into a reused
 //!   buffer), [`batch::candidates`] (eq. 65, SIMD layout); [`collision::check_fk`] on precomputed FK.
 //! - Exactness: capsule-box and capsule-half-space distances are closed form while separated

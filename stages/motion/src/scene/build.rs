@@ -11,6 +11,7 @@ use spindle_geometry::exact::ExactConvex;
 use spindle_geometry::fk::fk_unchecked;
 use spindle_geometry::ik;
 use spindle_geometry::model::{LinkCapsule, RobotModel};
+use spindle_geometry::self_pairs::pairs_among;
 use std::collections::HashMap;
 use std::sync::atomic::AtomicU64;
 use std::sync::RwLock;
@@ -32,16 +33,6 @@ impl<'a> Scene<'a> {
         let q_min = joints.iter().map(|j| j.limits[0]).collect();
         let q_max = joints.iter().map(|j| j.limits[1]).collect();
         let bodies = model.bodies();
-        let depth: Vec<usize> = (0..bodies.len())
-            .map(|k| {
-                let (mut d, mut cur) = (0, bodies[k].parent);
-                while let Some(c) = cur {
-                    d += 1;
-                    cur = bodies[c].parent;
-                }
-                d
-            })
-            .collect();
         let flange = model.flange().0;
         // The model's tool geometry: the flange capsules in front of the flange plane.
         let is_tool = |lc: &LinkCapsule| lc.link.0 == flange && lc.capsule.a.z.max(lc.capsule.b.z) > 1e-6;
@@ -147,21 +138,21 @@ impl<'a> Scene<'a> {
             .collect();
         let mut self_pairs = Vec::new();
         if params.self_collision {
-            // Wrist and tool against base and arm, skipping bodies within two
-            // joints of each other along the chain (they meet by design).
-            for (i, ci) in capsules.iter().enumerate() {
-                for (j, cj) in capsules.iter().enumerate() {
-                    let wrist_side = matches!(ci.group, Group::Wrist | Group::Tool | Group::Contact);
-                    let arm_side = matches!(cj.group, Group::Base | Group::Arm);
-                    if wrist_side && arm_side && depth[ci.body].abs_diff(depth[cj.body]) > 2 {
-                        let reach = half_length(&ci.local)
-                            + half_length(&cj.local)
-                            + ci.local.radius_m
-                            + cj.local.radius_m
-                            + margin_m;
-                        self_pairs.push((i, j, reach));
-                    }
-                }
+            // The geometry crate's self-collision rule (one rule for every caller) over the
+            // scene's capsules, the tool's included; the later capsule (towards the tool) first,
+            // so a hit names the moving end.
+            let on_bodies: Vec<LinkCapsule> = capsules
+                .iter()
+                .map(|c| LinkCapsule {
+                    link: spindle_geometry::LinkId(c.body),
+                    capsule: c.local,
+                })
+                .collect();
+            for (j, i) in pairs_among(&model, &on_bodies) {
+                let (ci, cj) = (&capsules[i], &capsules[j]);
+                let reach =
+                    half_length(&ci.local) + half_length(&cj.local) + ci.local.radius_m + cj.local.radius_m + margin_m;
+                self_pairs.push((i, j, reach));
             }
         }
         // The bound must cover the tool bodies the scene adds to the model's capsules.
@@ -308,4 +299,86 @@ fn reject_tool_geometry(model: &RobotModel, params: &MotionParams) -> Result<(),
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::catalog::parse_part;
+
+    const PART: &str = r#"
+id = "one"
+robot = "viper_s650"
+[[obstacles]]
+id = "table"
+role = "fixture"
+shape = { kind = "half_space", plane = [0, 0, -1, 0.0] }
+[[tasks]]
+id = "top"
+position_mm = [430, 0, 60.5]
+rpy_deg = [180, 0, 0]
+"#;
+
+    /// The scene's self-collision pairs are the geometry crate's rule: over the model's own
+    /// capsules (links and the tool's head) the same pairs as the model's, and the model's
+    /// wheel (the contact body) checked against every body the rule admits.
+    #[test]
+    fn scene_self_pairs_follow_the_geometry_rule() {
+        let part = parse_part(PART).unwrap().validate("viper_s650", &|_| None).unwrap();
+        let robot = RobotModel::shipped("viper_s650").unwrap();
+        let params = MotionParams::default();
+        let scene = Scene::new(&robot, &part, &params).unwrap();
+        let n = scene.model.capsules().len();
+        let mut own: Vec<(usize, usize)> = scene
+            .self_pairs
+            .iter()
+            .filter(|(i, j, _)| *i < n && *j < n)
+            .map(|&(i, j, _)| (j, i))
+            .collect();
+        own.sort();
+        assert_eq!(own, scene.model.self_collision_pairs());
+        let wheel = scene
+            .capsules
+            .iter()
+            .position(|c| c.name.as_deref() == Some("wheel"))
+            .unwrap();
+        let with_wheel: Vec<usize> = scene
+            .self_pairs
+            .iter()
+            .filter(|(i, _, _)| *i == wheel)
+            .map(|&(_, j, _)| scene.capsules[j].body)
+            .collect();
+        assert!(
+            !with_wheel.is_empty() && with_wheel.iter().all(|b| *b < 5),
+            "{with_wheel:?}"
+        );
+        assert!(scene.self_pairs.iter().all(|(i, j, _)| i > j));
+    }
+
+    /// Beside a model with tool bodies the pipeline's tool dimensions are an error naming the new place.
+    #[test]
+    fn tool_dimensions_beside_model_tool_bodies_are_rejected() {
+        let part = parse_part(PART).unwrap().validate("viper_s650", &|_| None).unwrap();
+        let robot = RobotModel::shipped("viper_s650").unwrap();
+        let mut params = MotionParams::default();
+        params.tool.contact_radius_mm = 12.0;
+        let e = Scene::new(&robot, &part, &params).err().unwrap();
+        assert!(
+            e.contains("tool.contact_radius_mm") && e.contains("[[tool.bodies]]"),
+            "{e}"
+        );
+        params.tool = crate::params::ToolParams {
+            approach_mm: 30.0,
+            ..Default::default()
+        };
+        let scene = Scene::new(&robot, &part, &params).unwrap();
+        let names: Vec<Option<&str>> = scene
+            .capsules
+            .iter()
+            .map(|c| c.name.as_deref())
+            .filter(|n| n.is_some())
+            .collect();
+        assert_eq!(names, [Some("head"), Some("wheel")]);
+        assert_eq!(scene.capsules.iter().filter(|c| c.group == Group::Contact).count(), 1);
+    }
 }
