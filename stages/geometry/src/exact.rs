@@ -11,6 +11,7 @@ use parry3d_f64::shape::{Capsule as PCapsule, ConvexPolyhedron, Cuboid, Shape, S
 use crate::capsule::Capsule;
 use crate::obstacle::Obb;
 
+mod contact;
 mod prune;
 use prune::{mesh_near, Climb, Patches};
 
@@ -296,7 +297,9 @@ pub fn proximity(a: Placed<'_>, b: Placed<'_>) -> Option<Proximity> {
             }),
         };
     }
-    match query::contact(&pa, sa.shape(), &pb, sb.shape(), 0.0) {
+    let contact =
+        contact::mesh_contact(&a, &b).map_or_else(|| query::contact(&pa, sa.shape(), &pb, sb.shape(), 0.0), Ok);
+    match contact {
         Ok(Some(c)) => Some(Proximity {
             distance_m: c.dist.min(0.0),
             point_a: back(c.point1),

@@ -127,9 +127,78 @@ fn pt(v: Vector) -> Point3<f64> {
     Point3::new(v.x, v.y, v.z)
 }
 
+/// True when segment p-q comes within `reach` of the axis-aligned box `lo`-`hi` (a BVH node). First the
+/// segment is clipped to the box grown by `reach` along each axis (a necessary condition, most nodes fail
+/// it); on the clipped piece the squared distance `f(t) = sum_k excess_k(t)^2` is convex and piecewise
+/// quadratic, with breakpoints where the segment crosses a face plane, and is minimised piece by piece in
+/// closed form. Slack of 1e-12 m keeps rounding from dropping a node that touches at exactly `reach`.
+pub(super) fn segment_box_within(p: Vector, q: Vector, lo: Vector, hi: Vector, reach: f64) -> bool {
+    let reach = reach + 1e-12;
+    let d = q - p;
+    let (mut t0, mut t1) = (0.0f64, 1.0f64);
+    for k in 0..3 {
+        let (pk, dk, l, h) = (p[k], d[k], lo[k] - reach, hi[k] + reach);
+        if dk.abs() < 1e-300 {
+            if pk < l || pk > h {
+                return false;
+            }
+        } else {
+            let (ta, tb) = ((l - pk) / dk, (h - pk) / dk);
+            t0 = t0.max(ta.min(tb));
+            t1 = t1.min(ta.max(tb));
+            if t0 > t1 {
+                return false;
+            }
+        }
+    }
+    let r2 = reach * reach;
+    let f = |t: f64| {
+        let x = p + d * t;
+        let e = (lo - x).max(x - hi).max(Vector::ZERO);
+        e.length_squared()
+    };
+    if f(t0) <= r2 || f(t1) <= r2 {
+        return true;
+    }
+    let mut breaks = [0.0f64; 8];
+    breaks[0] = t0;
+    breaks[1] = t1;
+    let mut n = 2;
+    for k in 0..3 {
+        if d[k].abs() > 1e-300 {
+            for s in [lo[k], hi[k]] {
+                let t = (s - p[k]) / d[k];
+                if t > t0 && t < t1 {
+                    breaks[n] = t;
+                    n += 1;
+                }
+            }
+        }
+    }
+    let breaks = &mut breaks[..n];
+    breaks.sort_unstable_by(f64::total_cmp);
+    breaks.windows(2).any(|w| {
+        let mid = p + d * (0.5 * (w[0] + w[1]));
+        // On this piece each axis is inside its slab or beyond one fixed face: f is one quadratic.
+        let (mut qa, mut qb) = (0.0, 0.0);
+        for k in 0..3 {
+            let face = if mid[k] < lo[k] {
+                lo[k]
+            } else if mid[k] > hi[k] {
+                hi[k]
+            } else {
+                continue;
+            };
+            qa += d[k] * d[k];
+            qb += d[k] * (p[k] - face);
+        }
+        f(if qa > 0.0 { (-qb / qa).clamp(w[0], w[1]) } else { w[0] }) <= r2
+    })
+}
+
 /// True when triangle `t` comes within `reach` of segment p-q: the triangle's sphere about its centroid
 /// first (most candidates lie beside the axis), then the closed-form segment-triangle distance.
-fn capsule_near(p: Vector, q: Vector, reach: f64, t: [Vector; 3]) -> bool {
+pub(super) fn capsule_near(p: Vector, q: Vector, reach: f64, t: [Vector; 3]) -> bool {
     let [a, b, c] = t;
     let centre = (a + b + c) / 3.0;
     let spread = (a - centre)
@@ -174,11 +243,7 @@ fn near_triangles<S: SupportMap + ?Sized>(
         Extent::Box => None,
     };
     let reaches = |node: &parry3d_f64::partitioning::BvhNode| match axis {
-        Some((p, q, r)) => {
-            let (lo, hi) = (node.mins(), node.maxs());
-            crate::obstacle::Obb::from_aabb(pt(lo), pt(hi))
-                .is_ok_and(|b| crate::obstacle::segment_obb_distance(&pt(p), &pt(q), &b).0 <= r + margin)
-        }
+        Some((p, q, r)) => segment_box_within(p, q, node.mins(), node.maxs(), r + margin),
         None => true,
     };
     let mut last: Option<(u32, Option<Aabb>)> = None;
