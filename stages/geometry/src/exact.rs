@@ -320,13 +320,14 @@ pub fn proximity(a: Placed<'_>, b: Placed<'_>) -> Option<Proximity> {
 /// True when the two shapes come within `margin_m` of each other (one pruned traversal: parry's closest
 /// points with `margin_m` as the maximum distance; a shape inside a closed mesh counts).
 pub fn within_margin(a: Placed<'_>, b: Placed<'_>, margin_m: f64) -> bool {
+    // The surface first: a shape near it needs no containment test.
+    if let Some(near) = mesh_near(&a, &b, margin_m) {
+        return near || inside_mesh(&a, &b) || inside_mesh(&b, &a);
+    }
     let (pa, sa) = lower(&a);
     let (pb, sb) = lower(&b);
     if inside_mesh(&a, &b) || inside_mesh(&b, &a) {
         return true;
-    }
-    if let Some(near) = mesh_near(&a, &b, margin_m) {
-        return near;
     }
     !matches!(
         query::closest_points(&pa, sa.shape(), &pb, sb.shape(), margin_m),
@@ -336,13 +337,13 @@ pub fn within_margin(a: Placed<'_>, b: Placed<'_>, margin_m: f64) -> bool {
 
 /// True when the two shapes touch or overlap (cheaper than [`proximity`]).
 pub fn intersects(a: Placed<'_>, b: Placed<'_>) -> bool {
+    if let Some(near) = mesh_near(&a, &b, 0.0) {
+        return near || inside_mesh(&a, &b) || inside_mesh(&b, &a);
+    }
     let (pa, sa) = lower(&a);
     let (pb, sb) = lower(&b);
     if inside_mesh(&a, &b) || inside_mesh(&b, &a) {
         return true;
-    }
-    if let Some(near) = mesh_near(&a, &b, 0.0) {
-        return near;
     }
     query::intersection_test(&pa, sa.shape(), &pb, sb.shape())
         .map(|s| s.intersecting)

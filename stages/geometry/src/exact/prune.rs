@@ -59,68 +59,84 @@ impl Patches {
 enum Extent<'a> {
     /// A capsule: its axis (mesh frame) and radius.
     Capsule(Vector, Vector, f64),
-    /// A polytope: its vertices in the mesh frame, its edges and a capsule enclosing it (mesh frame).
-    Polytope(Vec<Vector>, &'a [[u32; 2]], (Vector, Vector, f64)),
+    /// A polytope: its vertices (own frame), its edges, its pose in the mesh frame and a capsule
+    /// enclosing it (mesh frame).
+    Polytope {
+        points: &'a [Vector],
+        edges: &'a [[u32; 2]],
+        mesh_from_own: Pose,
+        bound: (Vector, Vector, f64),
+    },
     /// Only the bounding box.
     Box,
 }
 
-impl Extent<'_> {
-    /// The box (mesh frame) of the shape's part within `w` of the plane `n . x = off`, grown by `grow`:
-    /// every point of the shape that comes within `grow` of a triangle lying within `w - grow` of the plane
-    /// is inside it. `None` when no part of the shape is that close to the plane.
-    fn slab_box(&self, n: Vector, off: f64, w: f64, grow: f64) -> Option<parry3d_f64::bounding_volume::Aabb> {
-        use parry3d_f64::bounding_volume::Aabb;
-        // The clipped pieces of segments p-q to the slab |n . x - off| <= w.
-        let mut lo = Vector::splat(f64::INFINITY);
-        let mut hi = Vector::splat(f64::NEG_INFINITY);
-        let mut clip = |p: Vector, q: Vector, w: f64| {
-            let (sp, sq) = (n.dot(p) - off, n.dot(q) - off);
-            let (mut t0, mut t1) = (0.0f64, 1.0f64);
-            let ds = sq - sp;
-            if ds.abs() < 1e-300 {
-                if sp.abs() > w {
-                    return;
-                }
-            } else {
-                let (ta, tb) = ((-w - sp) / ds, (w - sp) / ds);
-                t0 = t0.max(ta.min(tb));
-                t1 = t1.min(ta.max(tb));
-                if t0 > t1 {
-                    return;
-                }
-            }
-            for t in [t0, t1] {
-                let x = p + (q - p) * t;
-                lo = lo.min(x);
-                hi = hi.max(x);
-            }
-        };
-        match self {
-            Extent::Capsule(a, b, r) => {
-                clip(*a, *b, w + r);
-                if lo.x > hi.x {
-                    return None;
-                }
-                return Some(Aabb::new(lo - Vector::splat(r + grow), hi + Vector::splat(r + grow)));
-            }
-            Extent::Polytope(pts, edges, _) => {
-                for v in pts {
-                    clip(*v, *v, w);
-                }
-                for &[i, j] in *edges {
-                    clip(pts[i as usize], pts[j as usize], w);
-                }
-            }
-            Extent::Box => {
-                return Some(Aabb::new(
-                    Vector::splat(f64::NEG_INFINITY),
-                    Vector::splat(f64::INFINITY),
-                ))
-            }
+type Aabb = parry3d_f64::bounding_volume::Aabb;
+
+/// Grows `lo`-`hi` by the clipped piece of segment p-q (signed plane values `sp`, `sq`) to the slab of
+/// half-width `w`.
+fn clip_into(p: Vector, q: Vector, sp: f64, sq: f64, w: f64, lo: &mut Vector, hi: &mut Vector) {
+    let (mut t0, mut t1) = (0.0f64, 1.0f64);
+    let ds = sq - sp;
+    if ds.abs() < 1e-300 {
+        if sp.abs() > w {
+            return;
         }
-        (lo.x <= hi.x).then(|| Aabb::new(lo - Vector::splat(grow), hi + Vector::splat(grow)))
+    } else {
+        let (ta, tb) = ((-w - sp) / ds, (w - sp) / ds);
+        t0 = t0.max(ta.min(tb));
+        t1 = t1.min(ta.max(tb));
+        if t0 > t1 {
+            return;
+        }
     }
+    for t in [t0, t1] {
+        let x = p + (q - p) * t;
+        *lo = lo.min(x);
+        *hi = hi.max(x);
+    }
+}
+
+/// The box (mesh frame) of a capsule's part within `w` of the plane `n . x = off`, grown by `grow`: every
+/// point of the capsule that comes within `grow` of a triangle lying within `w - grow` of the plane is
+/// inside it. `None` when no part of the capsule is that close to the plane.
+fn capsule_slab_box(p: Vector, q: Vector, r: f64, n: Vector, off: f64, w: f64, grow: f64) -> Option<Aabb> {
+    let (mut lo, mut hi) = (Vector::splat(f64::INFINITY), Vector::splat(f64::NEG_INFINITY));
+    clip_into(p, q, n.dot(p) - off, n.dot(q) - off, w + r, &mut lo, &mut hi);
+    (lo.x <= hi.x).then(|| Aabb::new(lo - Vector::splat(r + grow), hi + Vector::splat(r + grow)))
+}
+
+/// [`capsule_slab_box`] for a polytope (vertices `pts` in the mesh frame): its vertices in the slab and its
+/// edges clipped to it, the plane values computed once per vertex so most edges are dismissed by two
+/// comparisons.
+#[allow(clippy::too_many_arguments)]
+fn polytope_slab_box(
+    pts: &[Vector],
+    edges: &[[u32; 2]],
+    n: Vector,
+    off: f64,
+    w: f64,
+    grow: f64,
+    side: &mut Vec<f64>,
+) -> Option<Aabb> {
+    let (mut lo, mut hi) = (Vector::splat(f64::INFINITY), Vector::splat(f64::NEG_INFINITY));
+    side.clear();
+    side.extend(pts.iter().map(|v| n.dot(*v) - off));
+    for (v, s) in pts.iter().zip(side.iter()) {
+        if s.abs() <= w {
+            lo = lo.min(*v);
+            hi = hi.max(*v);
+        }
+    }
+    for &[i, j] in edges {
+        let (si, sj) = (side[i as usize], side[j as usize]);
+        // Wholly beyond one face of the slab, or wholly inside (its ends are in already).
+        if (si > w && sj > w) || (si < -w && sj < -w) || (si.abs() <= w && sj.abs() <= w) {
+            continue;
+        }
+        clip_into(pts[i as usize], pts[j as usize], si, sj, w, &mut lo, &mut hi);
+    }
+    (lo.x <= hi.x).then(|| Aabb::new(lo - Vector::splat(grow), hi + Vector::splat(grow)))
 }
 
 fn pt(v: Vector) -> Point3<f64> {
@@ -211,27 +227,38 @@ pub(super) fn capsule_near(p: Vector, q: Vector, reach: f64, t: [Vector; 3]) -> 
         && crate::capsule::segment_triangle_distance(&pt(p), &pt(q), &pt(a), &pt(b), &pt(c)) <= reach
 }
 
+/// A plane group as one query judged it.
+struct Judged {
+    group: u32,
+    /// The group's plane, offset and slab half-width (margin plus the group's flatness).
+    plane: (Vector, f64, f64),
+    /// Box of the shape's part near the plane, from the shape's capsule (`None`: the plane separates them).
+    coarse: Option<Aabb>,
+    /// A polytope's own, tighter box, computed when a triangle first needs it.
+    fine: Option<Option<Aabb>>,
+}
+
 /// True when a convex shape (posed in the mesh's frame by `mesh_from_shape`, given by its support
 /// map, its extent and its box in the mesh's frame) comes within `margin_m` of a triangle of `mesh`
 /// (touches one at zero margin). Of the BVH's candidates, a group whose plane separates the shape by more
 /// than the margin is skipped whole; of the others, a triangle is tried (GJK) only when its box meets the
-/// box of the shape's part near the group's plane.
+/// box of the shape's part near the group's plane and, for a polytope, when it lies within reach of the
+/// polytope's enclosing capsule.
 fn near_triangles<S: SupportMap + ?Sized>(
     mesh: &ExactMesh,
     mesh_from_shape: &Pose,
     support: &S,
     extent: &Extent<'_>,
-    aabb: &parry3d_f64::bounding_volume::Aabb,
+    aabb: &Aabb,
     margin_m: f64,
 ) -> bool {
-    use parry3d_f64::bounding_volume::{Aabb, BoundingVolume};
-    use parry3d_f64::query::details::{
-        closest_points_support_map_support_map, intersection_test_support_map_support_map,
-    };
+    use parry3d_f64::bounding_volume::BoundingVolume;
     let margin = margin_m.max(0.0);
     let aabb = aabb.loosened(margin);
-    // Groups already judged in this query: (group, box of the shape near its plane; None = separated).
-    let mut judged: Vec<(u32, Option<Aabb>)> = Vec::new();
+    let mut judged: Vec<Judged> = Vec::new();
+    // A polytope's vertices in the mesh frame and their plane values, made on first use.
+    let mut posed: Vec<Vector> = Vec::new();
+    let mut side: Vec<f64> = Vec::new();
     // The triangles sit in the mesh frame: their pose relative to the shape.
     let shape_from_mesh = mesh_from_shape.inverse();
     let (vs, ts) = (mesh.trimesh.vertices(), mesh.trimesh.indices());
@@ -239,14 +266,14 @@ fn near_triangles<S: SupportMap + ?Sized>(
     // A capsule also prunes the nodes its axis passes farther than radius plus margin from (closed form).
     // A polytope prunes them by the capsule that encloses it.
     let axis = match extent {
-        Extent::Capsule(p, q, r) | Extent::Polytope(_, _, (p, q, r)) => Some((*p, *q, *r)),
+        Extent::Capsule(p, q, r) | Extent::Polytope { bound: (p, q, r), .. } => Some((*p, *q, *r)),
         Extent::Box => None,
     };
     let reaches = |node: &parry3d_f64::partitioning::BvhNode| match axis {
         Some((p, q, r)) => segment_box_within(p, q, node.mins(), node.maxs(), r + margin),
         None => true,
     };
-    let mut last: Option<(u32, Option<Aabb>)> = None;
+    let mut last = usize::MAX;
     for i in mesh
         .trimesh
         .bvh()
@@ -254,60 +281,99 @@ fn near_triangles<S: SupportMap + ?Sized>(
     {
         let group = mesh.patches.of_triangle[i as usize];
         // Neighbouring leaves mostly share a group: look at the last one before the list.
-        let known = match last {
-            Some((g, b)) if g == group => Some(b),
-            _ => judged.iter().find(|(g, _)| *g == group).map(|&(_, b)| b),
-        };
-        let near_box = match known {
-            Some(b) => b,
-            None => {
-                let (n, off, tol) = mesh.patches.planes[group as usize];
-                let b = if !tol.is_finite() {
-                    Some(aabb)
-                } else {
+        if judged.get(last).is_none_or(|j| j.group != group) {
+            last = match judged.iter().position(|j| j.group == group) {
+                Some(k) => k,
+                None => {
+                    let (n, off, tol) = mesh.patches.planes[group as usize];
                     let w = margin + tol;
-                    let hi = n.dot(support.support_point(mesh_from_shape, n)) - off;
-                    let lo = n.dot(support.support_point(mesh_from_shape, -n)) - off;
-                    if lo > w || hi < -w {
-                        None
+                    let coarse = if !tol.is_finite() {
+                        Some(aabb)
                     } else {
-                        extent.slab_box(n, off, w, margin)
-                    }
-                };
-                judged.push((group, b));
-                b
-            }
-        };
-        last = Some((group, near_box));
-        let Some(near_box) = near_box else {
+                        let hi = n.dot(support.support_point(mesh_from_shape, n)) - off;
+                        let lo = n.dot(support.support_point(mesh_from_shape, -n)) - off;
+                        if lo > w || hi < -w {
+                            None
+                        } else if let Some((p, q, r)) = axis {
+                            capsule_slab_box(p, q, r, n, off, w, margin)
+                        } else {
+                            Some(aabb)
+                        }
+                    };
+                    judged.push(Judged {
+                        group,
+                        plane: (n, off, w),
+                        coarse,
+                        fine: None,
+                    });
+                    judged.len() - 1
+                }
+            };
+        }
+        let Some(coarse) = judged[last].coarse else {
             continue;
         };
         let [a, b, c] = ts[i as usize].map(|k| vs[k as usize]);
-        if !near_box.intersects(&Aabb::new(a.min(b).min(c), a.max(b).max(c))) {
+        let tri_box = Aabb::new(a.min(b).min(c), a.max(b).max(c));
+        if !coarse.intersects(&tri_box) {
             continue;
         }
-        let near = if let Extent::Capsule(p, q, r) = extent {
+        let near = match extent {
             // Closed form for a capsule: its axis against the triangle.
-            capsule_near(*p, *q, *r + margin, [a, b, c])
-        } else if matches!(extent, Extent::Polytope(..))
-            && !axis.is_some_and(|(p, q, r)| capsule_near(p, q, r + margin, [a, b, c]))
-        {
-            // Beyond the enclosing capsule's reach, so beyond the polytope's.
-            false
-        } else if margin_m > 0.0 {
-            let tri = mesh.trimesh.triangle(i);
-            !matches!(
-                closest_points_support_map_support_map(&shape_from_mesh, support, &tri, margin_m),
-                query::ClosestPoints::Disjoint
-            )
-        } else {
-            intersection_test_support_map_support_map(&shape_from_mesh, support, &mesh.trimesh.triangle(i))
+            Extent::Capsule(p, q, r) => capsule_near(*p, *q, *r + margin, [a, b, c]),
+            Extent::Polytope {
+                points,
+                edges,
+                mesh_from_own,
+                bound: (p, q, r),
+            } => {
+                // The polytope's own box near the plane, then the enclosing capsule's reach (beyond it is
+                // beyond the polytope's), then GJK.
+                let j = &mut judged[last];
+                let (n, off, w) = j.plane;
+                let fine = *j.fine.get_or_insert_with(|| {
+                    if !w.is_finite() {
+                        return Some(aabb);
+                    }
+                    if posed.is_empty() {
+                        posed.extend(points.iter().map(|v| mesh_from_own.transform_point(*v)));
+                    }
+                    polytope_slab_box(&posed, edges, n, off, w, margin, &mut side)
+                });
+                fine.is_some_and(|b| b.intersects(&tri_box))
+                    && capsule_near(*p, *q, *r + margin, [a, b, c])
+                    && gjk_near(support, &shape_from_mesh, mesh, i, margin_m)
+            }
+            Extent::Box => gjk_near(support, &shape_from_mesh, mesh, i, margin_m),
         };
         if near {
             return true;
         }
     }
     false
+}
+
+/// GJK of a convex shape (posed relative to the mesh by `shape_from_mesh`) and triangle `i`: within
+/// `margin_m`, or touching at zero margin.
+fn gjk_near<S: SupportMap + ?Sized>(
+    support: &S,
+    shape_from_mesh: &Pose,
+    mesh: &ExactMesh,
+    i: u32,
+    margin_m: f64,
+) -> bool {
+    use parry3d_f64::query::details::{
+        closest_points_support_map_support_map, intersection_test_support_map_support_map,
+    };
+    let tri = mesh.trimesh.triangle(i);
+    if margin_m > 0.0 {
+        !matches!(
+            closest_points_support_map_support_map(shape_from_mesh, support, &tri, margin_m),
+            query::ClosestPoints::Disjoint
+        )
+    } else {
+        intersection_test_support_map_support_map(shape_from_mesh, support, &tri)
+    }
 }
 
 /// [`near_triangles`] for a placed shape against a mesh; `None` for a pair it does not cover (mesh-mesh).
@@ -321,17 +387,14 @@ pub(super) fn mesh_near(a: &Placed<'_>, b: &Placed<'_>, margin_m: f64) -> Option
     let aabb = shape.shape().compute_aabb(&rel);
     Some(match (other, &shape) {
         (Placed::Convex(c, _), _) => {
-            let points = c.climb.points.iter().map(|v| rel.transform_point(*v)).collect();
             let (a, b, r) = c.climb.bound;
-            let bound = (rel.transform_point(a), rel.transform_point(b), r);
-            near_triangles(
-                m,
-                &rel,
-                &c.climb,
-                &Extent::Polytope(points, &c.climb.edges, bound),
-                &aabb,
-                margin_m,
-            )
+            let extent = Extent::Polytope {
+                points: &c.climb.points,
+                edges: &c.climb.edges,
+                mesh_from_own: rel,
+                bound: (rel.transform_point(a), rel.transform_point(b), r),
+            };
+            near_triangles(m, &rel, &c.climb, &extent, &aabb, margin_m)
         }
         (_, Owned::Capsule(c)) => {
             let ends = Extent::Capsule(
