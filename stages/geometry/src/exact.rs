@@ -13,6 +13,7 @@ use crate::obstacle::Obb;
 
 mod contact;
 mod prune;
+mod section;
 use prune::{mesh_near, Climb, Patches};
 
 fn v(p: &Vector3<f64>) -> Vector {
