@@ -56,14 +56,16 @@ fn through(scene: &Scene, waypoints: &[Vec<f64>]) -> Trajectory {
     }
 }
 
-/// The motion through `waypoints`, collision-checked, with the first hit.
+/// The motion through `waypoints`, collision-checked and certified
+/// ([`Scene::check_motion`]), with the first hit (a refused certification:
+/// the body-obstacle pair nearest where it was refused, repelled as a hit).
 fn through_checked(
     scene: &Scene,
     ex: &Exemption,
     waypoints: &[Vec<f64>],
 ) -> (Trajectory, Option<(f64, Vec<f64>, crate::scene::Hit)>) {
     let traj = through(scene, waypoints);
-    let hit = scene.check_trajectory(&traj, Some(ex));
+    let hit = scene.check_motion(&traj, Some(ex));
     (traj, hit)
 }
 

@@ -138,6 +138,64 @@ impl Piece {
         }
     }
 
+    /// Where the speed vanishes inside the piece (normalised time in (0, 1)):
+    /// the ends of its monotone stretches. A trapezoid is monotone.
+    fn turning_points(&self, h_s: f64) -> [Option<f64>; 2] {
+        let Piece::Hermite { q0, q1, v0, v1 } = *self else {
+            return [None, None];
+        };
+        if h_s <= 0.0 {
+            return [None, None];
+        }
+        // qdot(s) h = a s^2 + b s + c, as in `peak_speed`.
+        let a = 6.0 * (q0 - q1) + 3.0 * h_s * (v0 + v1);
+        let b = 6.0 * (q1 - q0) - h_s * (4.0 * v0 + 2.0 * v1);
+        let c = h_s * v0;
+        let inside = |s: f64| (s > 0.0 && s < 1.0).then_some(s);
+        if a == 0.0 {
+            return [if b == 0.0 { None } else { inside(-c / b) }, None];
+        }
+        let disc = b * b - 4.0 * a * c;
+        if disc < 0.0 {
+            return [None, None];
+        }
+        let r = disc.sqrt();
+        [inside((-b - r) / (2.0 * a)), inside((-b + r) / (2.0 * a))]
+    }
+
+    /// Total variation of the position over local times `[tau0, tau1]`: the
+    /// path length the joint travels (sum of the monotone stretches' spans).
+    fn variation(&self, tau0: f64, tau1: f64, h_s: f64) -> f64 {
+        let (q_a, q_b) = (self.eval(tau0, h_s), self.eval(tau1, h_s));
+        let mut total = 0.0;
+        let mut prev = q_a;
+        let mut turns: Vec<f64> = self
+            .turning_points(h_s)
+            .into_iter()
+            .flatten()
+            .map(|s| s * h_s)
+            .filter(|&t| t > tau0 && t < tau1)
+            .collect();
+        turns.sort_by(f64::total_cmp);
+        for t in turns {
+            let q = self.eval(t, h_s);
+            total += (q - prev).abs();
+            prev = q;
+        }
+        total + (q_b - prev).abs()
+    }
+
+    /// Smallest and largest position of the piece.
+    fn range(&self, h_s: f64) -> (f64, f64) {
+        let ends = [self.eval(0.0, h_s), self.eval(h_s, h_s)];
+        self.turning_points(h_s)
+            .into_iter()
+            .flatten()
+            .map(|s| self.eval(s * h_s, h_s))
+            .chain(ends)
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), q| (lo.min(q), hi.max(q)))
+    }
+
     fn peak_speed(&self, h_s: f64) -> f64 {
         match *self {
             Piece::Hermite { q0, q1, v0, v1 } => {
@@ -187,6 +245,23 @@ impl JointProfile {
             .map(|(k, p)| p.peak_speed(self.knots_s[k + 1] - self.knots_s[k]))
             .fold(0.0, f64::max)
     }
+
+    /// Path length of the joint between times `t0 <= t1` (total variation).
+    fn variation(&self, t0: f64, t1: f64) -> f64 {
+        let n = self.pieces.len();
+        let end = self.knots_s[n];
+        let (t0, t1) = (t0.clamp(0.0, end), t1.clamp(0.0, end));
+        let first = self.knots_s[1..n].partition_point(|&x| x <= t0);
+        let mut total = 0.0;
+        for k in first..n {
+            let (a, b) = (self.knots_s[k], self.knots_s[k + 1]);
+            if a >= t1 {
+                break;
+            }
+            total += self.pieces[k].variation(t0.max(a) - a, t1.min(b) - a, b - a);
+        }
+        total
+    }
 }
 
 /// A joint trajectory: one profile per joint, all of the same duration.
@@ -228,6 +303,31 @@ impl Trajectory {
             .zip(qdot_max_rad_s)
             .map(|(j, v)| j.peak_speed() / v)
             .fold(0.0, f64::max)
+    }
+
+    /// Path length of each joint between times `t0 <= t1` (total
+    /// variation: what a joint-motion bound needs on a curved joint path),
+    /// written into `out`.
+    pub fn variation_into(&self, t0: f64, t1: f64, out: &mut [f64]) {
+        for (o, j) in out.iter_mut().zip(&self.joints) {
+            *o = j.variation(t0, t1);
+        }
+    }
+
+    /// Peak speed of each joint over the whole trajectory, rad/s.
+    pub fn peak_speeds(&self) -> Vec<f64> {
+        self.joints.iter().map(|j| j.peak_speed()).collect()
+    }
+
+    /// Whether every joint stays within `[q_min - tol, q_max + tol]` over
+    /// the whole trajectory (every piece's extremes, not samples).
+    pub fn within(&self, q_min: &[f64], q_max: &[f64], tol: f64) -> bool {
+        self.joints.iter().enumerate().all(|(j, p)| {
+            p.pieces.iter().enumerate().all(|(k, piece)| {
+                let (lo, hi) = piece.range(p.knots_s[k + 1] - p.knots_s[k]);
+                lo >= q_min[j] - tol && hi <= q_max[j] + tol
+            })
+        })
     }
 
     /// Samples `(t_s, q)` at a fixed period, always including both ends.
@@ -526,6 +626,46 @@ mod tests {
                     prop_assert!((q[j] - prev[j]).abs() / (d / n as f64) <= l.qdot_max_rad_s[j] * (1.0 + 1e-6));
                 }
                 prev = q;
+            }
+        }
+
+        #[test]
+        fn variation_bounds_every_displacement_and_adds_up(
+            pts in proptest::collection::vec(proptest::collection::vec(-3.0f64..3.0, 3), 2..6),
+            spline in proptest::bool::ANY,
+            a in 0.0f64..1.0,
+            b in 0.0f64..1.0,
+        ) {
+            let l = limits();
+            let s = if spline { spline_through(&l, &pts) } else { stop_at_waypoints(MotionLaw::Trapezoidal, &l, &pts) };
+            let d = s.duration_s();
+            let (t0, t1) = (a.min(b) * d, a.max(b) * d);
+            let mut tv = vec![0.0; 3];
+            s.variation_into(t0, t1, &mut tv);
+            // Dense sampling: every displacement from q(t0) stays within the
+            // variation, and the sampled path length approaches it from below.
+            let n = 2000;
+            let q0 = s.eval(t0);
+            let mut prev = q0.clone();
+            let mut walked = [0.0; 3];
+            for i in 1..=n {
+                let q = s.eval(t0 + (t1 - t0) * i as f64 / n as f64);
+                for j in 0..3 {
+                    prop_assert!((q[j] - q0[j]).abs() <= tv[j] + 1e-9);
+                    walked[j] += (q[j] - prev[j]).abs();
+                }
+                prev = q;
+            }
+            for j in 0..3 {
+                prop_assert!(walked[j] <= tv[j] + 1e-9 && walked[j] >= tv[j] * (1.0 - 1e-3) - 1e-9);
+            }
+            let mut first = vec![0.0; 3];
+            let mut second = vec![0.0; 3];
+            let tm = 0.5 * (t0 + t1);
+            s.variation_into(t0, tm, &mut first);
+            s.variation_into(tm, t1, &mut second);
+            for j in 0..3 {
+                prop_assert!((first[j] + second[j] - tv[j]).abs() < 1e-9);
             }
         }
 

@@ -103,7 +103,7 @@ impl PairObjective for DirectObjective<'_, '_> {
     fn evaluate(&mut self, ta: f64, tb: f64, _bound_s: f64) -> Option<Candidate<Plan>> {
         let (t, p, x, y) = self.best(ta, tb)?;
         let traj = point_to_point(self.scene.params.law, &self.scene.limits, &x.q, &y.q);
-        let collides = self.scene.trajectory_collides(&traj, Some(&self.exempt)).is_some();
+        let collides = self.scene.motion_blocked(&traj, Some(&self.exempt)).is_some();
         Some(Candidate {
             time_s: t,
             penalty_s: p,
@@ -329,14 +329,14 @@ impl<'s, 'a> RoadmapObjective<'s, 'a> {
         (t, ea.meeting_node(&eb, t))
     }
 
-    /// Whether the direct move between two configurations is free (cached).
+    /// Whether the direct move between two configurations is certified free (cached).
     fn direct_is_free(&mut self, x: &[f64], y: &[f64]) -> bool {
         let key = (bits(x), bits(y));
         if let Some(&f) = self.direct_free.get(&key) {
             return f;
         }
         let traj = point_to_point(self.scene.params.law, &self.scene.limits, x, y);
-        let free = self.scene.trajectory_collides(&traj, Some(&self.exempt)).is_none();
+        let free = self.scene.motion_blocked(&traj, Some(&self.exempt)).is_none();
         self.direct_free.insert(key, free);
         free
     }
@@ -637,7 +637,10 @@ impl PairObjective for RoadmapObjective<'_, '_> {
                 }
             };
             if c.direct {
-                if self.direct_is_free(qa, qb) {
+                // The backing-off and approach moves are certified here (the
+                // scene's check of them is sampled); a net route is certified whole.
+                let legs_free = (!c.depart_a || self.direct_is_free(&x.q, qa)) && (!c.depart_b || self.direct_is_free(qb, &y.q));
+                if legs_free && self.direct_is_free(qa, qb) {
                     let traj = self.with_legs(&c, ends, point_to_point(law, &self.scene.limits, qa, qb));
                     verified.insert(id, (traj.duration_s(), plan(traj)));
                     heap.push(Item(t, true, id));
@@ -672,7 +675,7 @@ impl PairObjective for RoadmapObjective<'_, '_> {
             let route = self.trajectory(qa, qb, &path);
             let route_knots = route.joints[0].knots_s.clone();
             let traj = self.with_legs(&c, ends, route);
-            match self.scene.trajectory_collides(&traj, Some(&self.exempt)) {
+            match self.scene.motion_blocked(&traj, Some(&self.exempt)) {
                 None => {
                     let time = traj.duration_s();
                     verified.insert(id, (time, plan(traj)));

@@ -188,7 +188,7 @@ pub fn connect(
         }
     }
     let traj = stop_at_waypoints(scene.params.law, &scene.limits, &path);
-    if scene.check_trajectory(&traj, Some(exempt)).is_some() {
+    if scene.motion_blocked(&traj, Some(exempt)).is_some() {
         return None;
     }
     let vias = path[1..path.len() - 1].to_vec();

@@ -113,7 +113,7 @@ pub fn configuration_costs(
                         config_a: ia as u32,
                         config_b: ib as u32,
                         time_s: traj.duration_s(),
-                        collides: scene.trajectory_collides(&traj, Some(&exempt)).is_some(),
+                        collides: scene.motion_blocked(&traj, Some(&exempt)).is_some(),
                     });
                 }
             }

@@ -120,7 +120,7 @@ fn blocking_contact(scene: &Scene, a: usize, b: usize, thetas: Option<(f64, f64)
     let qa = first(a, thetas.map(|t| t.0))?;
     let qb = first(b, thetas.map(|t| t.1))?;
     let traj = point_to_point(scene.params.law, &scene.limits, &qa, &qb);
-    let (_, q, hit) = scene.check_trajectory(&traj, Some(&scene.exemption(a, b)))?;
+    let (_, q, hit) = scene.check_motion(&traj, Some(&scene.exemption(a, b)))?;
     Some(scene.hit_detail(&q, &hit))
 }
 

@@ -17,7 +17,7 @@ use super::{ExactPhaseStats, Exemption, Group, Hit, HitDetail, Scene};
 impl Scene<'_> {
     /// Runs `f` on the world capsules of configuration `q` and the TCP
     /// position, in per-thread buffers (the planner's checks allocate nothing).
-    fn with_world_capsules<R>(&self, q: &[f64], f: impl FnOnce(&[Capsule], Point3<f64>, &[Isometry3<f64>]) -> R) -> R {
+    pub(super) fn with_world_capsules<R>(&self, q: &[f64], f: impl FnOnce(&[Capsule], Point3<f64>, &[Isometry3<f64>]) -> R) -> R {
         thread_local! {
             static BUF: RefCell<(Vec<Isometry3<f64>>, Vec<Capsule>)> = const { RefCell::new((Vec::new(), Vec::new())) };
         }
@@ -332,51 +332,15 @@ impl Scene<'_> {
         })
     }
 
-    /// Certifies the straight joint move `qa -> qb` by conservative
-    /// advancement: at a configuration with clearance `d` (see
-    /// [`Scene::clearance_m`]) no body point can travel farther than
-    /// `D(ds) = ds * sum_j c_j |qb_j - qa_j|` (the joint-motion bound of
-    /// [`spindle_geometry::SweepBound`], over every capsule, hull and tool
-    /// body of the scene) while the move advances by `ds`, so the next check
-    /// may sit `ds = d / D(1)` ahead and nothing can hide in between. Any
-    /// timing of the move along the same line (every motion law here is
-    /// rest-to-rest along it) inherits the verdict. Returns the number of
-    /// configurations evaluated, or `Err(fraction)` where the clearance
-    /// fell to zero or below `resolution_m`.
-    pub fn certify_segment(
-        &self,
-        qa: &[f64],
-        qb: &[f64],
-        exempt: Option<&Exemption>,
-        resolution_m: f64,
-    ) -> Result<usize, f64> {
-        let dq: Vec<f64> = qa.iter().zip(qb).map(|(a, b)| b - a).collect();
-        let total = self.sweep.displacement_bound_m(&dq);
-        let mut s = 0.0;
-        let mut q = qa.to_vec();
-        let mut evaluations = 0;
-        loop {
-            for (k, v) in q.iter_mut().enumerate() {
-                *v = qa[k] + dq[k] * s;
-            }
-            let d = self.clearance_m(&q, exempt);
-            evaluations += 1;
-            if d <= resolution_m {
-                return Err(s);
-            }
-            if total <= d * (1.0 - s) || s >= 1.0 {
-                return Ok(evaluations);
-            }
-            s = (s + d / total).min(1.0);
-        }
-    }
-
     /// Samples of `traj` such that no joint moves more than the check step.
     pub fn check_samples(&self, traj: &Trajectory) -> usize {
         traj.samples_for_step(self.params.check_step_deg.to_radians())
     }
 
-    /// First collision along a trajectory: `(time_s, configuration, hit)`.
+    /// First collision along a trajectory: `(time_s, configuration, hit)`,
+    /// by sampling only (a collision can hide between two samples: the
+    /// planners accept a motion by [`Scene::check_motion`] or
+    /// [`Scene::motion_blocked`], which certify it after this).
     ///
     /// The two ends are not checked: `traj` must run between configurations
     /// already found free under the same rules (task configurations, roadmap
@@ -395,7 +359,8 @@ impl Scene<'_> {
         None
     }
 
-    /// Some collision time along a trajectory, if any: samples are visited
+    /// Some sampled collision time along a trajectory, if any (the fast
+    /// rejection before certification): samples are visited
     /// coarse to fine (stride 16, 8, 4, 2, 1), so a collision is usually
     /// found after a few checks; a free trajectory costs the same as
     /// [`Scene::check_trajectory`] (whose precondition on the ends applies).

@@ -19,9 +19,12 @@ use std::sync::atomic::AtomicU64;
 use std::sync::RwLock;
 
 mod build;
+mod certify;
 mod checks;
 mod shadow;
 mod tasks;
+
+pub use certify::{certification_stats, CertificationStats, MAX_EVALUATIONS, RESOLUTION_M};
 
 /// What a capsule belongs to, for the exemption and self-collision rules.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -1,0 +1,366 @@
+//! Certified motion checks: conservative advancement along the actual
+//! trajectory with the exact clearance and the joint-motion bound, so no
+//! collision can hide between two checked configurations.
+//!
+//! The bound. [`spindle_geometry::SweepBound`] gives per body `b` and joint
+//! `j` a lever `c[b][j]` (m/rad): any point of `b`'s capsules, hulls and
+//! meshes moves at most `sum_j c[b][j] |qdot_j|` per second, at every
+//! configuration. Along a trajectory (any shape: stop-and-go segments,
+//! joints on different profiles, splines) a point of `b` therefore travels at
+//! most `L_b(t, t') = sum_j c[b][j] V_j(t, t')` between times `t` and `t'`,
+//! where `V_j` is joint `j`'s path length (total variation of its position,
+//! computed in closed form from the pieces of [`crate::law`]). If body `b` is
+//! `a_b` away from everything it is checked against at `q(t)` (less the
+//! safety margin), nothing of it can touch before the first `t'` where
+//! `L_b(t, t') = a_b`; the next check sits at the largest `t'` with
+//! `L_b(t, t') <= a_b` for every body (a bisection on `t'`). Self-collision
+//! pairs give each of their two bodies half their clearance.
+//!
+//! The clearance `a_b` of a body is the smallest over its capsules and
+//! their obstacles of a lower bound on the distance of the body's mesh:
+//! the bounding-sphere distance when that is already `FAR_M` or more, else
+//! the exact capsule distance, raised to the hulls' exact distance when
+//! the capsule's is under `REFINE_BELOW_M` (the mesh lies inside both the
+//! capsule and its hulls, so the larger of the two distances bounds it);
+//! meshes less parry's tolerance; for the contact zone against the
+//! workpiece, the larger of that and the TCP's depth inside the exemption
+//! zone (as [`Scene::clearance_m`]).
+//!
+//! A trajectory is certified when the advancement reaches its end. It is
+//! refused at the first checked time where a clearance is at or under
+//! `RESOLUTION_M` (a contact, or a near contact the advancement would need
+//! ever smaller steps to pass), when `MAX_EVALUATIONS` configurations did
+//! not reach the end, or when a joint leaves its limits anywhere (from the
+//! pieces' extremes). The planners treat a refusal as a collision at that
+//! time and search on; a motion is reported feasible only when certified.
+
+use super::{half_length, Exemption, Group, Hit, Scene};
+use crate::catalog::ObstacleRole;
+use crate::family::touch;
+use crate::law::{Piece, Trajectory};
+use spindle_geometry::collision::capsule_obstacle;
+use spindle_geometry::exact::HULL_ROUNDING_M;
+use std::sync::atomic::{AtomicU64, Ordering};
+
+/// A clearance at or under this (m) refuses the motion.
+pub const RESOLUTION_M: f64 = 1e-4;
+/// Configurations one certification may evaluate before it refuses.
+pub const MAX_EVALUATIONS: usize = 4000;
+/// Bounding-sphere clearances from this on (m) are used as they are.
+const FAR_M: f64 = 0.15;
+/// Capsule clearances under this (m) are raised to the hulls' distance.
+const REFINE_BELOW_M: f64 = 0.03;
+
+static CERTIFIED: AtomicU64 = AtomicU64::new(0);
+static REFUSED: AtomicU64 = AtomicU64::new(0);
+static EVALUATIONS: AtomicU64 = AtomicU64::new(0);
+static NANOS: AtomicU64 = AtomicU64::new(0);
+
+/// Process-wide counts of the certified checks (for benches and reports;
+/// they never enter results).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct CertificationStats {
+    /// Trajectories certified.
+    pub certified: u64,
+    /// Trajectories refused.
+    pub refused: u64,
+    /// Configurations evaluated (clearances).
+    pub evaluations: u64,
+    /// Time spent certifying, ns (all threads).
+    pub nanos: u64,
+}
+
+/// The counts so far.
+pub fn certification_stats() -> CertificationStats {
+    CertificationStats {
+        certified: CERTIFIED.load(Ordering::Relaxed),
+        refused: REFUSED.load(Ordering::Relaxed),
+        evaluations: EVALUATIONS.load(Ordering::Relaxed),
+        nanos: NANOS.load(Ordering::Relaxed),
+    }
+}
+
+/// What bounds a body's clearance.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Nearest {
+    /// Nothing checked against the body.
+    Nothing,
+    /// Capsule `.0` of the body and obstacle `.1`.
+    Obstacle(usize, usize),
+    /// Self-collision pair of capsules.
+    Pair(usize, usize),
+}
+
+impl Scene<'_> {
+    /// Per body, a lower bound (m, less the margin) on its distance to
+    /// everything it is checked against at `q`, and what attains it (see
+    /// the module doc); marks, while recording, the own obstacles that set
+    /// a bound and the shadows that could lower one.
+    fn body_clearances(&self, q: &[f64], exempt: Option<&Exemption>, out: &mut Vec<(f64, Nearest)>) {
+        out.clear();
+        out.resize(self.model.bodies().len(), (f64::INFINITY, Nearest::Nothing));
+        self.with_world_capsules(q, |caps, tcp, links| {
+            let zone = exempt.map_or(f64::NEG_INFINITY, |e| {
+                e.points
+                    .iter()
+                    .map(|p| e.radius_m - (p - tcp).norm())
+                    .fold(f64::NEG_INFINITY, f64::max)
+            });
+            for (ci, c) in caps.iter().enumerate() {
+                let bc = &self.capsules[ci];
+                let mid = nalgebra::center(&c.a, &c.b);
+                let reach = half_length(c) + c.radius_m + self.margin_m;
+                for &(oi, _) in &self.targets[ci] {
+                    let o = &self.part.obstacles[oi];
+                    let tol = if matches!(o.shape, spindle_geometry::Obstacle::Mesh(_)) {
+                        spindle_geometry::collision::MESH_DISTANCE_TOL_M
+                    } else {
+                        0.0
+                    };
+                    let mut clear = self.obstacle_spheres[oi]
+                        .map_or(f64::NEG_INFINITY, |(centre, r)| (mid - centre).norm() - reach - r - tol);
+                    if clear < FAR_M {
+                        clear = clear.max(capsule_obstacle(c, &o.shape).distance_m - tol - self.margin_m);
+                        if clear < REFINE_BELOW_M && !bc.hulls.is_empty() {
+                            let hull = bc
+                                .hulls
+                                .iter()
+                                .map(|h| o.shape.convex_proximity(h, &links[bc.body]).distance_m - HULL_ROUNDING_M)
+                                .fold(f64::INFINITY, f64::min);
+                            clear = clear.max(hull - tol - self.margin_m);
+                        }
+                    }
+                    if bc.group == Group::Contact && o.role == ObstacleRole::Workpiece {
+                        clear = clear.max(zone);
+                    }
+                    if clear < out[bc.body].0 {
+                        out[bc.body] = (clear, Nearest::Obstacle(ci, oi));
+                    }
+                }
+            }
+            for &(i, j, _) in &self.self_pairs {
+                let half = 0.5 * (spindle_geometry::capsule::capsule_capsule(&caps[i], &caps[j]).0 - self.margin_m);
+                for b in [self.capsules[i].body, self.capsules[j].body] {
+                    if half < out[b].0 {
+                        out[b] = (half, Nearest::Pair(i, j));
+                    }
+                }
+            }
+            if self.recording {
+                self.mark_certification(caps, zone, out);
+            }
+        });
+    }
+
+    /// The family marks of one clearance evaluation: the own obstacle
+    /// setting each body's bound (without it the steps change) and every
+    /// shadow whose capsule distance is under the bound of the capsule's
+    /// body (with it they could).
+    fn mark_certification(&self, caps: &[spindle_geometry::capsule::Capsule], zone: f64, out: &[(f64, Nearest)]) {
+        for &(_, n) in out {
+            if let Nearest::Obstacle(_, oi) = n {
+                self.mark_own(oi);
+            }
+        }
+        touch::with_open(self.addr(), |t| {
+            let Some(t) = t else { return };
+            t.shadows.resize(self.shadows.len().max(t.shadows.len()), false);
+            for (ci, c) in caps.iter().enumerate() {
+                let bound = out[self.capsules[ci].body].0;
+                let mid = nalgebra::center(&c.a, &c.b);
+                let reach = half_length(c) + c.radius_m + self.margin_m;
+                for &(si, _) in &self.shadow_targets[ci] {
+                    if t.shadows[si] {
+                        continue;
+                    }
+                    let o = &self.shadows[si];
+                    if self.capsules[ci].group == Group::Contact && o.role == ObstacleRole::Workpiece && zone >= bound {
+                        continue;
+                    }
+                    if let Some((centre, r)) = self.shadow_spheres[si] {
+                        if (mid - centre).norm() - reach - r >= bound {
+                            continue;
+                        }
+                    }
+                    if capsule_obstacle(c, &o.shape).distance_m - self.margin_m < bound {
+                        t.shadows[si] = true;
+                    }
+                }
+            }
+        });
+    }
+
+    /// Certifies `traj` by conservative advancement (module doc): `Ok` with
+    /// the number of configurations evaluated, or `Err(t_s)`, the time
+    /// where it was refused. Its start must be free under the same rules.
+    pub fn certify_trajectory(&self, traj: &Trajectory, exempt: Option<&Exemption>) -> Result<usize, f64> {
+        self.certify_with(traj, exempt, RESOLUTION_M)
+    }
+
+    fn certify_with(&self, traj: &Trajectory, exempt: Option<&Exemption>, resolution_m: f64) -> Result<usize, f64> {
+        let start = std::time::Instant::now();
+        let out = self.advance_all(traj, exempt, resolution_m);
+        let counter = if out.is_ok() { &CERTIFIED } else { &REFUSED };
+        counter.fetch_add(1, Ordering::Relaxed);
+        NANOS.fetch_add(start.elapsed().as_nanos() as u64, Ordering::Relaxed);
+        out
+    }
+
+    fn advance_all(&self, traj: &Trajectory, exempt: Option<&Exemption>, resolution_m: f64) -> Result<usize, f64> {
+        if !traj.within(&self.q_min, &self.q_max, 1e-9) {
+            return Err(0.0);
+        }
+        let end = traj.duration_s();
+        let peak = traj.peak_speeds();
+        let bodies = self.model.bodies().len();
+        // Fastest speed of any point of each body over the whole motion, m/s.
+        let rate: Vec<f64> = (0..bodies).map(|b| self.sweep.body_bound_m(b, &peak)).collect();
+        let mut clear = Vec::with_capacity(bodies);
+        let mut q = vec![0.0; traj.dof()];
+        let mut tv = vec![0.0; traj.dof()];
+        let mut t = 0.0;
+        let mut evaluations = 0;
+        loop {
+            traj.eval_into(t, &mut q);
+            self.body_clearances(&q, exempt, &mut clear);
+            evaluations += 1;
+            EVALUATIONS.fetch_add(1, Ordering::Relaxed);
+            let worst = clear.iter().map(|c| c.0).fold(f64::INFINITY, f64::min);
+            if worst <= resolution_m || evaluations >= MAX_EVALUATIONS {
+                return Err(t);
+            }
+            // Every body's travel from t up to `t1` within its clearance.
+            let mut fits = |t1: f64| {
+                traj.variation_into(t, t1, &mut tv);
+                clear
+                    .iter()
+                    .enumerate()
+                    .all(|(b, c)| !c.0.is_finite() || self.sweep.body_bound_m(b, &tv) <= c.0)
+            };
+            if fits(end) {
+                return Ok(evaluations);
+            }
+            // A step the peak speeds allow; then doubled while it fits, and bisected.
+            let dt = clear
+                .iter()
+                .zip(&rate)
+                .filter(|(c, r)| c.0.is_finite() && **r > 0.0)
+                .map(|(c, r)| c.0 / r)
+                .fold(f64::INFINITY, f64::min);
+            let (mut lo, mut hi) = ((t + dt).min(end), end);
+            loop {
+                let next = t + 2.0 * (lo - t);
+                if next >= hi {
+                    break;
+                }
+                if fits(next) {
+                    lo = next;
+                } else {
+                    hi = next;
+                    break;
+                }
+            }
+            for _ in 0..6 {
+                let mid = 0.5 * (lo + hi);
+                if fits(mid) {
+                    lo = mid;
+                } else {
+                    hi = mid;
+                }
+            }
+            if lo <= t {
+                return Err(t);
+            }
+            t = lo;
+        }
+    }
+
+    /// The hit a refusal at `q` is charged to: what bounds the smallest clearance.
+    fn nearest_hit(&self, q: &[f64], exempt: Option<&Exemption>) -> Hit {
+        let mut clear = Vec::new();
+        if !self.model.within_limits(q, 1e-9) {
+            return Hit {
+                obstacle: None,
+                body: 0,
+                capsule: usize::MAX,
+                other_capsule: None,
+            };
+        }
+        self.body_clearances(q, exempt, &mut clear);
+        let nearest = clear
+            .iter()
+            .min_by(|a, b| a.0.total_cmp(&b.0))
+            .map_or(Nearest::Nothing, |c| c.1);
+        match nearest {
+            Nearest::Obstacle(ci, oi) => Hit {
+                obstacle: Some(oi),
+                body: self.capsules[ci].body,
+                capsule: ci,
+                other_capsule: None,
+            },
+            Nearest::Pair(i, j) => Hit {
+                obstacle: None,
+                body: self.capsules[i].body,
+                capsule: i,
+                other_capsule: Some(j),
+            },
+            Nearest::Nothing => Hit {
+                obstacle: None,
+                body: 0,
+                capsule: usize::MAX,
+                other_capsule: None,
+            },
+        }
+    }
+
+    /// The planners' acceptance check of a motion: the sampled check first
+    /// (cheap rejection, coarse to fine as [`Scene::trajectory_collides`]),
+    /// then certification. `Some(t_s)`: a sampled collision, or where
+    /// certification refused the motion; `None`: the motion is certified free.
+    pub fn motion_blocked(&self, traj: &Trajectory, exempt: Option<&Exemption>) -> Option<f64> {
+        self.trajectory_collides(traj, exempt)
+            .or_else(|| self.certify_trajectory(traj, exempt).err())
+    }
+
+    /// [`Scene::motion_blocked`] with the configuration and the hit: the
+    /// first sampled collision, else the refusal's time, configuration and
+    /// the body-obstacle pair (or self pair) nearest there.
+    pub fn check_motion(&self, traj: &Trajectory, exempt: Option<&Exemption>) -> Option<(f64, Vec<f64>, Hit)> {
+        if let Some(hit) = self.check_trajectory(traj, exempt) {
+            return Some(hit);
+        }
+        let t = self.certify_trajectory(traj, exempt).err()?;
+        let q = traj.eval(t);
+        let hit = self.nearest_hit(&q, exempt);
+        Some((t, q, hit))
+    }
+
+    /// Certifies the straight joint move `qa -> qb` (its path parameter as
+    /// time, see [`Scene::certify_trajectory`]) with refusal at clearances
+    /// under `resolution_m`: `Ok(evaluations)` or `Err(fraction)`. Any
+    /// timing of the move along the same line inherits the verdict.
+    pub fn certify_segment(
+        &self,
+        qa: &[f64],
+        qb: &[f64],
+        exempt: Option<&Exemption>,
+        resolution_m: f64,
+    ) -> Result<usize, f64> {
+        let line = Trajectory {
+            joints: qa
+                .iter()
+                .zip(qb)
+                .map(|(&q0, &q1)| crate::law::JointProfile {
+                    knots_s: vec![0.0, 1.0],
+                    pieces: vec![Piece::Hermite {
+                        q0,
+                        q1,
+                        v0: q1 - q0,
+                        v1: q1 - q0,
+                    }],
+                })
+                .collect(),
+        };
+        self.certify_with(&line, exempt, resolution_m)
+    }
+}

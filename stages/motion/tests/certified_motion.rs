@@ -1,0 +1,296 @@
+//! Certified motion checks (issue 11, item 3): a thin obstacle between two
+//! samples of the sampled check is caught by certification, and every
+//! certified motion is free under dense sampling against the raw URDF link
+//! meshes and the tool's primitives, with parry directly (not the planner's
+//! checks).
+
+use nalgebra::{Point3, UnitQuaternion, Vector3};
+use rand::{Rng, SeedableRng};
+use spindle_geometry::capsule::Capsule;
+use spindle_geometry::exact::{intersects, Placed};
+use spindle_geometry::fk::fk_unchecked;
+use spindle_geometry::model::RobotModel;
+use spindle_geometry::urdf::{load, UrdfOptions};
+use spindle_geometry::Obb;
+use spindle_motion::catalog::parse_part;
+use spindle_motion::costs::movement_costs;
+use spindle_motion::law::{point_to_point, spline_through, stop_at_waypoints, MotionLaw, Trajectory};
+use spindle_motion::params::{Method, MotionParams};
+use spindle_motion::scene::Scene;
+use std::path::PathBuf;
+
+/// A part with one fixture box `[centre, half extents]` in mm (no workpiece: no net).
+fn plate_part(centre: [f64; 3], half: [f64; 3]) -> String {
+    format!(
+        r#"
+id = "plate"
+robot = "viper_s650"
+[[obstacles]]
+id = "plate"
+role = "fixture"
+shape = {{ kind = "box", center_mm = [{}, {}, {}], half_extents_mm = [{}, {}, {}] }}
+[[tasks]]
+id = "a"
+position_mm = [450, -250, 150]
+rpy_deg = [180, 0, 0]
+"#,
+        centre[0], centre[1], centre[2], half[0], half[1], half[2]
+    )
+}
+
+fn coarse(step_deg: f64) -> MotionParams {
+    MotionParams {
+        method: Method::Direct,
+        check_step_deg: step_deg,
+        exact_phase: true,
+        ..Default::default()
+    }
+}
+
+/// A joint-1 sweep checked every 10 deg: a 4 mm plate where the TCP passes
+/// between two samples. The sampled check passes, dense sampling finds the
+/// contact, certification refuses the move (near the plate), and the
+/// planner does not report the move through the plate as feasible.
+#[test]
+fn a_thin_plate_between_two_samples_is_refused() {
+    let robot = RobotModel::shipped("viper_s650").unwrap();
+    let p = coarse(10.0);
+    let qa = [-0.6, 0.2, 0.4, 0.0, 0.8, 0.0];
+    let qb = [0.6, 0.2, 0.4, 0.0, 0.8, 0.0];
+    // Where the TCP is halfway between the two samples around mid-move.
+    let probe = {
+        let part = parse_part(&plate_part([0.0, 0.0, -2000.0], [1.0, 1.0, 1.0])).unwrap();
+        let r = part.validate("viper_s650", &|_| None).unwrap();
+        let scene = Scene::new(&robot, &r, &p).unwrap();
+        let traj = point_to_point(p.law, &scene.limits, &qa, &qb);
+        let n = scene.check_samples(&traj);
+        let t_mid = traj.duration_s() * ((n / 2) as f64 + 0.5) / n as f64;
+        let tcp = fk_unchecked(&scene.model, &traj.eval(t_mid)).world_from_tool.translation.vector * 1e3;
+        (tcp, t_mid)
+    };
+    let part = parse_part(&plate_part([probe.0.x, probe.0.y, probe.0.z], [2.0, 2.0, 2.0])).unwrap();
+    let r = part.validate("viper_s650", &|_| None).unwrap();
+    let scene = Scene::new(&robot, &r, &p).unwrap();
+    let traj = point_to_point(p.law, &scene.limits, &qa, &qb);
+    assert!(scene.check_config(&qa, None).is_none() && scene.check_config(&qb, None).is_none());
+    assert!(
+        scene.trajectory_collides(&traj, None).is_none() && scene.check_trajectory(&traj, None).is_none(),
+        "the sampled check must miss the plate"
+    );
+    let dense = (0..=4000)
+        .map(|i| traj.duration_s() * i as f64 / 4000.0)
+        .find(|&t| scene.check_config(&traj.eval(t), None).is_some());
+    let hit_t = dense.expect("dense sampling finds the plate");
+    let refused = scene.certify_trajectory(&traj, None).expect_err("certification must refuse");
+    assert!(refused <= hit_t + 1e-12, "refused at {refused} s, after the contact at {hit_t} s");
+    assert!(scene.motion_blocked(&traj, None).is_some());
+    let (t, _, hit) = scene.check_motion(&traj, None).expect("a refusal is a hit");
+    assert_eq!((t, hit.obstacle), (refused, Some(0)));
+    println!(
+        "plate at the TCP {:.1} s into the move: sampled check free, first contact at {hit_t:.4} s, refused at {refused:.4} s",
+        probe.1
+    );
+
+    // The planner with the two configurations' tool poses as tasks.
+    let pose = |q: &[f64]| {
+        let t = fk_unchecked(&scene.model, q).world_from_tool;
+        let (r, pi, y) = t.rotation.euler_angles();
+        let v = t.translation.vector * 1e3;
+        format!(
+            "position_mm = [{}, {}, {}]\nrpy_deg = [{}, {}, {}]",
+            v.x,
+            v.y,
+            v.z,
+            r.to_degrees(),
+            pi.to_degrees(),
+            y.to_degrees()
+        )
+    };
+    let text = plate_part([probe.0.x, probe.0.y, probe.0.z], [2.0, 2.0, 2.0]).replace(
+        "[[tasks]]\nid = \"a\"\nposition_mm = [450, -250, 150]\nrpy_deg = [180, 0, 0]\n",
+        &format!("[[tasks]]\nid = \"a\"\n{}\n[[tasks]]\nid = \"b\"\n{}\n", pose(&qa), pose(&qb)),
+    );
+    let mut pp = p.clone();
+    pp.redundancy.steps_deg = vec![30.0];
+    pp.redundancy.refine = false;
+    let costs = movement_costs(&parse_part(&text).unwrap(), &robot, &pp, 1).unwrap();
+    let row = &costs.rows[0];
+    println!(
+        "planner: feasible {}, {:.4} s at ({:.0}, {:.0}) deg, {:?}",
+        row.feasible,
+        row.time_s,
+        row.theta_a_rad.to_degrees(),
+        row.theta_b_rad.to_degrees(),
+        row.reason
+    );
+    if row.feasible {
+        let ends_a: Vec<f64> = row.joints_a_rad.clone();
+        let ends_b: Vec<f64> = row.joints_b_rad.clone();
+        assert!(
+            ends_a.iter().zip(&qa).chain(ends_b.iter().zip(&qb)).any(|(x, y)| (x - y).abs() > 1e-6),
+            "the move through the plate was reported feasible"
+        );
+    }
+}
+
+/// The raw URDF meshes of the shipped Viper's moving links, with a bounding
+/// sphere each (centre and radius in the link frame), or `None` when the
+/// shared robot data is absent.
+fn viper_meshes() -> Option<spindle_geometry::urdf::UrdfImport> {
+    let root = std::env::var_os("SPINDLE_SHARED")
+        .map(|s| PathBuf::from(s).join("datasets/robots"))
+        .unwrap_or_else(|| PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/datasets/robots")))
+        .join("adept_viper_s650");
+    if !root.is_dir() {
+        assert!(std::env::var_os("CI").is_none(), "{} not found (needed in CI)", root.display());
+        eprintln!("skip: {} not found (shared robot data absent)", root.display());
+        return None;
+    }
+    let xml = std::fs::read_to_string(root.join("viper_s650.urdf")).unwrap();
+    let resolver = |name: &str| std::fs::read(root.join(name)).map_err(|e| e.to_string());
+    Some(load(&xml, "viper_s650.urdf", &resolver, &UrdfOptions::default()).unwrap())
+}
+
+/// Box top, a post behind it and a table slab (boxes only, so parry sees
+/// each as an OBB), in mm: (centre, half extents).
+const BOXES: [([f64; 3], [f64; 3]); 3] = [
+    ([430.0, 0.0, 30.0], [60.0, 60.0, 30.0]),
+    ([540.0, 0.0, 150.0], [20.0, 20.0, 150.0]),
+    ([520.0, 0.0, -20.0], [260.0, 400.0, 20.0]),
+];
+
+fn boxes_part() -> String {
+    let mut s = String::from("id = \"boxes\"\nrobot = \"viper_s650\"\n");
+    for (k, (c, h)) in BOXES.iter().enumerate() {
+        s += &format!(
+            "[[obstacles]]\nid = \"b{k}\"\nrole = \"fixture\"\nshape = {{ kind = \"box\", center_mm = [{}, {}, {}], half_extents_mm = [{}, {}, {}] }}\n",
+            c[0], c[1], c[2], h[0], h[1], h[2]
+        );
+    }
+    s + "[[tasks]]\nid = \"top\"\nposition_mm = [430, 0, 60.5]\nrpy_deg = [180, 0, 0]\n"
+}
+
+/// A random motion between two free configurations: one of the motion laws,
+/// straight or through a via point, or a spline through it.
+fn random_motion(scene: &Scene, rng: &mut rand_chacha::ChaCha8Rng) -> Option<Trajectory> {
+    let free = |q: &[f64]| scene.check_config(q, None).is_none();
+    let qa: Vec<f64> = (0..6)
+        .map(|j| rng.random_range(scene.q_min[j]..scene.q_max[j]) * 0.6)
+        .collect();
+    let qb: Vec<f64> = qa.iter().map(|v| v + rng.random_range(-0.8..0.8)).collect();
+    let via: Vec<f64> = qa
+        .iter()
+        .zip(&qb)
+        .map(|(a, b)| 0.5 * (a + b) + rng.random_range(-0.3..0.3))
+        .collect();
+    if !(free(&qa) && free(&qb) && free(&via)) {
+        return None;
+    }
+    let law = if rng.random_bool(0.5) {
+        MotionLaw::Cubic
+    } else {
+        MotionLaw::Trapezoidal
+    };
+    Some(match rng.random_range(0..3) {
+        0 => point_to_point(law, &scene.limits, &qa, &qb),
+        1 => stop_at_waypoints(law, &scene.limits, &[qa, via, qb]),
+        _ => spline_through(&scene.limits, &[qa, via, qb]),
+    })
+}
+
+/// Every motion certified by the planner's acceptance check (sampled at 2
+/// deg, then certified) is free of the boxes at 0.02 deg steps of the
+/// trajectory itself (100 times finer), judged by parry on the raw link
+/// meshes and on the tool's capsules; and certification refuses some motions
+/// the sampled check passes.
+#[test]
+fn certified_motions_are_free_under_dense_sampling_on_the_raw_meshes() {
+    let Some(urdf) = viper_meshes() else { return };
+    let robot = RobotModel::shipped("viper_s650").unwrap();
+    let part = parse_part(&boxes_part()).unwrap().validate("viper_s650", &|_| None).unwrap();
+    let p = coarse(2.0);
+    let scene = Scene::new(&robot, &part, &p).unwrap();
+    let obbs: Vec<Obb> = BOXES
+        .iter()
+        .map(|(c, h)| {
+            Obb::new(
+                Point3::from(Vector3::from(*c) * 1e-3),
+                Vector3::from(*h) * 1e-3,
+                UnitQuaternion::identity(),
+            )
+            .unwrap()
+        })
+        .collect();
+    // The moving links' meshes with bounding spheres (a quick, independent reject).
+    let meshes: Vec<_> = urdf
+        .model
+        .meshes()
+        .iter()
+        .filter(|m| m.link.0 != 0)
+        .map(|m| {
+            let v = m.mesh.vertices();
+            let c = v.iter().fold(Vector3::zeros(), |a, p| a + p.coords) / v.len() as f64;
+            let r = v.iter().map(|p| (p.coords - c).norm()).fold(0.0, f64::max);
+            (m, Point3::from(c), r)
+        })
+        .collect();
+    // The tool: the model's flange capsules in front of the flange, and the contact zone.
+    let flange = robot.flange();
+    let mut tool: Vec<Capsule> = robot
+        .capsules()
+        .iter()
+        .filter(|c| c.link == flange && c.capsule.a.z.max(c.capsule.b.z) > 1e-6)
+        .map(|c| c.capsule)
+        .collect();
+    let tcp = Point3::from(robot.flange_from_tool().translation.vector);
+    let split = tcp - robot.flange_from_tool().rotation * Vector3::z() * (p.tool.contact_length_mm * 1e-3);
+    tool.push(Capsule::new(split, tcp, p.tool.contact_radius_mm * 1e-3));
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(23);
+    let (mut certified, mut refused, mut samples) = (0, 0, 0usize);
+    let mut tries = 0;
+    while certified < 25 && tries < 2000 {
+        tries += 1;
+        let Some(traj) = random_motion(&scene, &mut rng) else { continue };
+        if scene.trajectory_collides(&traj, None).is_some() {
+            continue;
+        }
+        if scene.motion_blocked(&traj, None).is_some() {
+            refused += 1;
+            continue;
+        }
+        certified += 1;
+        let n = traj.samples_for_step(0.02f64.to_radians());
+        for i in 0..=n {
+            let q = traj.eval(traj.duration_s() * i as f64 / n as f64);
+            assert!(robot.within_limits(&q, 1e-9), "joint limits at {q:?}");
+            let f = fk_unchecked(&urdf.model, &q);
+            let ft = fk_unchecked(&robot, &q);
+            for o in &obbs {
+                for (m, c, r) in &meshes {
+                    let pose = &f.world_from_link[m.link.0];
+                    let centre = pose * c;
+                    let local = o.world_from_box().inverse_transform_point(&centre);
+                    let gap = (local.coords.abs() - o.half_extents_m).sup(&Vector3::zeros()).norm();
+                    if gap > *r {
+                        continue;
+                    }
+                    assert!(
+                        !intersects(Placed::Mesh(&m.mesh, pose), Placed::Obb(o)),
+                        "certified motion: link {} mesh meets {o:?} at q {q:?}",
+                        m.link.0
+                    );
+                }
+                for c in &tool {
+                    let w = c.transformed(&ft.world_from_link[flange.0]);
+                    assert!(
+                        !intersects(Placed::Capsule(&w), Placed::Obb(o)),
+                        "certified motion: tool capsule meets {o:?} at q {q:?}"
+                    );
+                }
+            }
+            samples += 1;
+        }
+    }
+    println!("{certified} motions certified and densely checked ({samples} configurations), {refused} passed sampling but were refused");
+    assert!(certified >= 25, "{certified} certified in {tries} tries");
+}
