@@ -1,0 +1,128 @@
+//! The per-pair planners as objectives of the redundancy search: `direct`
+//! (joint move, obstacles ignored), and the roadmap methods `graph` (3.3) and
+//! `prm` (3.4.1), which share the entry/exit-branch Dijkstra and the
+//! full-path check with recomputation.
+//!
+//! Roadmap time of a pair (eq. 11): `max(T_Dijkstra, T_straight)`, where
+//! `T_Dijkstra` is the shortest A -> via points -> B time over the roadmap's
+//! joints (eq. 10 weights; A and B connect to every node) and `T_straight`
+//! the time of the remaining joints (the wrist, for the graph method) moved
+//! straight from A to B. The roadmap's joints stop at each via point; the
+//! straight joints run one rest-to-rest move over the whole time. The
+//! candidate path is then checked in full (every joint, tool included); when
+//! it collides, the colliding branch is removed (an entry or exit branch for
+//! that end configuration, wrist joints included, an inner branch for the
+//! candidate) and the path recomputed. A direct A -> B move is a candidate
+//! too.
+//!
+//! Graph method only (`graph.departure_mm` > 0): a route may also start at
+//! A's departure, the same tool orientation with the TCP backed off along
+//! the spindle axis (reached from A by a full joint move), and end at B's,
+//! left for B by the reverse approach; between the two it runs straight or
+//! over the net as above. An entry branch straight from a task moves joints
+//! 1-3 with the wrist nearly still, which swings the tool about the wrist
+//! centre: at a face that looks at the robot (thesis 4.3, tasks 1-3) every
+//! such branch drags the tool into the face, and only a route that first
+//! backs off reaches the net. The backing-off move and the departure are
+//! checked when a candidate using them is first the front-runner.
+//!
+//! With a configuration penalty every method minimises movement time plus
+//! half of each end configuration's penalty; the reported time stays the
+//! movement time.
+//!
+//! Layout: this file the plan and the direct method; `entry` the entry times
+//! of configurations over the net; `objective` the roadmap objective's state
+//! and routes; `search` its candidates and the search with recomputation.
+
+use crate::law::{move_time_s, point_to_point, Trajectory};
+use crate::redundancy::{Candidate, PairObjective};
+use crate::scene::{Config, Exemption, Scene};
+
+mod entry;
+mod objective;
+mod search;
+
+pub use objective::RoadmapObjective;
+
+/// What a method found for one (theta_A, theta_B): the motion and its via points.
+#[derive(Debug, Clone)]
+pub struct Plan {
+    /// The motion.
+    pub trajectory: Trajectory,
+    /// Full joint vectors at the via points, rad.
+    pub via_points: Vec<Vec<f64>>,
+    /// The planner's check found a collision (only the direct method returns such plans).
+    pub collides: bool,
+    /// Configuration at the start task, rad.
+    pub joints_a_rad: Vec<f64>,
+    /// Configuration at the end task, rad.
+    pub joints_b_rad: Vec<f64>,
+}
+
+/// Half the sum of two end configurations' penalties, s.
+pub fn half_penalty_s(x: &Config, y: &Config) -> f64 {
+    (x.penalty_s + y.penalty_s) / 2.0
+}
+
+/// Direct method: the fastest joint move over the IK branches.
+pub struct DirectObjective<'s, 'a> {
+    scene: &'s Scene<'a>,
+    a: usize,
+    b: usize,
+    exempt: Exemption,
+}
+
+impl<'s, 'a> DirectObjective<'s, 'a> {
+    /// Objective for the move from task `a` to task `b`.
+    pub fn new(scene: &'s Scene<'a>, a: usize, b: usize) -> Self {
+        Self {
+            scene,
+            a,
+            b,
+            exempt: scene.exemption(a, b),
+        }
+    }
+
+    /// The cheapest branch pair: `(time, penalty, x, y)`.
+    fn best(&self, ta: f64, tb: f64) -> Option<(f64, f64, Config, Config)> {
+        let ca = self.scene.task_configs(self.a, ta);
+        let cb = self.scene.task_configs(self.b, tb);
+        let dof = self.scene.dof();
+        let mut best: Option<(f64, f64, &Config, &Config)> = None;
+        for x in ca.iter() {
+            for y in cb.iter() {
+                let t = move_time_s(self.scene.params.law, &self.scene.limits, &x.q, &y.q, 0..dof);
+                let p = half_penalty_s(x, y);
+                if best.as_ref().is_none_or(|b| t + p < b.0 + b.1) {
+                    best = Some((t, p, x, y));
+                }
+            }
+        }
+        best.map(|(t, p, x, y)| (t, p, x.clone(), y.clone()))
+    }
+}
+
+impl PairObjective for DirectObjective<'_, '_> {
+    type Detail = Plan;
+    fn lower_bound(&mut self, ta: f64, tb: f64) -> f64 {
+        self.best(ta, tb).map_or(f64::INFINITY, |b| b.0 + b.1)
+    }
+    fn evaluate(&mut self, ta: f64, tb: f64, _bound_s: f64) -> Option<Candidate<Plan>> {
+        let (t, p, x, y) = self.best(ta, tb)?;
+        let traj = point_to_point(self.scene.params.law, &self.scene.limits, &x.q, &y.q);
+        let collides = self.scene.motion_blocked(&traj, Some(&self.exempt)).is_some();
+        Some(Candidate {
+            time_s: t,
+            penalty_s: p,
+            branch_a: x.branch,
+            branch_b: y.branch,
+            detail: Plan {
+                trajectory: traj,
+                via_points: Vec::new(),
+                collides,
+                joints_a_rad: x.q,
+                joints_b_rad: y.q,
+            },
+        })
+    }
+}

@@ -1,0 +1,207 @@
+//! The roadmap objective (graph or PRM): its state, net times, routes and their eq. 11 timing.
+
+use super::entry::{bits, Entry};
+use crate::law::{law_profile, move_time_s, point_to_point, stop_and_go_profile, Trajectory};
+use crate::roadmap::Roadmap;
+use crate::scene::{Exemption, Scene};
+use std::collections::{HashMap, HashSet};
+use std::sync::Arc;
+
+/// Graph or PRM method over a prebuilt roadmap.
+pub struct RoadmapObjective<'s, 'a> {
+    pub(super) scene: &'s Scene<'a>,
+    pub(super) map: &'s Roadmap,
+    pub(super) a: usize,
+    pub(super) b: usize,
+    pub(super) exempt: Exemption,
+    /// Entry times by the roadmap's joints of a configuration.
+    pub(super) entries: HashMap<Vec<u64>, Arc<Entry>>,
+    /// Entry times of the configurations (all joints) that have banned entry branches.
+    pub(super) banned_entries: HashMap<Vec<u64>, Arc<Entry>>,
+    pub(super) direct_free: HashMap<(Vec<u64>, Vec<u64>), bool>,
+    pub(super) max_recompute: usize,
+    pub(super) failed_checks: usize,
+    pub(super) max_failed_checks: usize,
+    pub(super) departures: bool,
+}
+
+#[derive(PartialEq)]
+pub(super) struct Item(pub(super) f64, pub(super) bool, pub(super) usize);
+impl Eq for Item {}
+impl PartialOrd for Item {
+    fn partial_cmp(&self, o: &Self) -> Option<std::cmp::Ordering> {
+        Some(self.cmp(o))
+    }
+}
+impl Ord for Item {
+    fn cmp(&self, o: &Self) -> std::cmp::Ordering {
+        o.0.total_cmp(&self.0)
+            .then_with(|| self.1.cmp(&o.1))
+            .then_with(|| o.2.cmp(&self.2))
+    }
+}
+
+impl<'s, 'a> RoadmapObjective<'s, 'a> {
+    /// Objective for the move from task `a` to task `b` over `map`; with
+    /// `departures`, routes may also start and end at the tasks' departures
+    /// ([`Scene::task_departures`]).
+    pub fn new(
+        scene: &'s Scene<'a>,
+        map: &'s Roadmap,
+        a: usize,
+        b: usize,
+        max_recompute: usize,
+        max_failed_checks: usize,
+        departures: bool,
+    ) -> Self {
+        Self {
+            scene,
+            map,
+            a,
+            b,
+            exempt: scene.exemption(a, b),
+            entries: HashMap::new(),
+            banned_entries: HashMap::new(),
+            direct_free: HashMap::new(),
+            max_recompute,
+            failed_checks: 0,
+            max_failed_checks,
+            departures,
+        }
+    }
+
+    pub(super) fn entry(&mut self, q: &[f64]) -> Arc<Entry> {
+        if !self.banned_entries.is_empty() {
+            if let Some(e) = self.banned_entries.get(&bits(q)) {
+                return e.clone();
+            }
+        }
+        let k = self.map.k;
+        let key = bits(&q[..k]);
+        if let Some(e) = self.entries.get(&key) {
+            return e.clone();
+        }
+        let law = self.scene.params.law;
+        let mut full = q.to_vec();
+        let first_hop: Vec<f64> = self
+            .map
+            .nodes
+            .iter()
+            .map(|node| {
+                full[..k].copy_from_slice(node);
+                move_time_s(law, &self.scene.limits, q, &full, 0..k)
+            })
+            .collect();
+        let entry = Arc::new(Entry::new(first_hop, &self.map.apsp.dist));
+        self.entries.insert(key, entry.clone());
+        entry
+    }
+
+    /// Best roadmap time between two configurations and its meeting node.
+    pub(super) fn net_time(&mut self, x: &[f64], y: &[f64]) -> (f64, usize) {
+        let ea = self.entry(x);
+        let eb = self.entry(y);
+        let t = ea.net_time(&eb);
+        (t, ea.meeting_node(&eb, t))
+    }
+
+    /// Whether the direct move between two configurations is certified free (cached).
+    pub(super) fn direct_is_free(&mut self, x: &[f64], y: &[f64]) -> bool {
+        let key = (bits(x), bits(y));
+        if let Some(&f) = self.direct_free.get(&key) {
+            return f;
+        }
+        let traj = point_to_point(self.scene.params.law, &self.scene.limits, x, y);
+        let free = self.scene.motion_blocked(&traj, Some(&self.exempt)).is_none();
+        self.direct_free.insert(key, free);
+        free
+    }
+
+    pub(super) fn straight_time(&self, x: &[f64], y: &[f64]) -> f64 {
+        move_time_s(
+            self.scene.params.law,
+            &self.scene.limits,
+            x,
+            y,
+            self.map.k..self.scene.dof(),
+        )
+    }
+
+    /// Node path of the unbanned optimum through meeting node `j`.
+    pub(super) fn path_through(&mut self, x: &[f64], y: &[f64], j: usize) -> Vec<usize> {
+        let ea = self.entry(x);
+        let eb = self.entry(y);
+        let i = ea.via(&self.map.apsp.dist, j);
+        let i2 = eb.via(&self.map.apsp.dist, j);
+        let mut p = self.map.apsp.path(i, j).unwrap_or_default();
+        let mut back = self.map.apsp.path(i2, j).unwrap_or_default();
+        back.reverse();
+        p.extend(back.into_iter().skip(1));
+        p
+    }
+
+    /// Dijkstra over the roadmap plus A (index n) and B (n + 1) without `bans`.
+    pub(super) fn banned_path(&mut self, x: &[f64], y: &[f64], bans: &HashSet<(usize, usize)>) -> Option<(f64, Vec<usize>)> {
+        let n = self.map.nodes.len();
+        let ea = self.entry(x);
+        let eb = self.entry(y);
+        let mut adj: crate::dijkstra::Adjacency = self.map.adj.clone();
+        adj.push(Vec::new());
+        adj.push(Vec::new());
+        let banned = |u: usize, v: usize| bans.contains(&(u.min(v), u.max(v)));
+        for u in 0..n {
+            adj[u].retain(|&(v, _)| !banned(u, v));
+            if ea.first_hop[u].is_finite() && !banned(n, u) {
+                adj[n].push((u, ea.first_hop[u]));
+            }
+            if eb.first_hop[u].is_finite() && !banned(u, n + 1) {
+                adj[u].push((n + 1, eb.first_hop[u]));
+            }
+        }
+        let (dist, prev) = crate::dijkstra::shortest_from(&adj, n);
+        if !dist[n + 1].is_finite() {
+            return None;
+        }
+        let p = crate::dijkstra::path_to(&prev, n, n + 1)?;
+        Some((dist[n + 1], p[1..p.len() - 1].to_vec()))
+    }
+
+    /// The trajectory A -> nodes -> B (eq. 11 timing).
+    pub(super) fn trajectory(&self, x: &[f64], y: &[f64], path: &[usize]) -> Trajectory {
+        let k = self.map.k;
+        let dof = self.scene.dof();
+        let law = self.scene.params.law;
+        let mut pts: Vec<Vec<f64>> = vec![x[..k].to_vec()];
+        pts.extend(path.iter().map(|&i| self.map.nodes[i].clone()));
+        pts.push(y[..k].to_vec());
+        let mut seg: Vec<f64> = pts
+            .windows(2)
+            .map(|w| {
+                let mut a = x.to_vec();
+                let mut b = x.to_vec();
+                a[..k].copy_from_slice(&w[0]);
+                b[..k].copy_from_slice(&w[1]);
+                move_time_s(law, &self.scene.limits, &a, &b, 0..k).max(1e-9)
+            })
+            .collect();
+        let t_net: f64 = seg.iter().sum();
+        let t_straight = self.straight_time(x, y);
+        if t_straight > t_net {
+            for s in &mut seg {
+                *s *= t_straight / t_net;
+            }
+        }
+        let total: f64 = seg.iter().sum();
+        let mut joints = Vec::with_capacity(dof);
+        for j in 0..dof {
+            let acc = self.scene.limits.qddot_max_rad_s2[j];
+            if j < k {
+                let q: Vec<f64> = pts.iter().map(|p| p[j]).collect();
+                joints.push(stop_and_go_profile(law, &q, &seg, acc));
+            } else {
+                joints.push(law_profile(law, x[j], y[j], total, acc));
+            }
+        }
+        Trajectory { joints }
+    }
+}

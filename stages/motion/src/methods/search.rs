@@ -1,0 +1,321 @@
+//! The roadmap objective's candidates (direct or over the net, from the tasks
+//! or their departures) and the search with checks, bans and recomputation.
+
+use super::entry::{bits, LazyEntries};
+use super::half_penalty_s;
+use super::objective::{Item, RoadmapObjective};
+use super::Plan;
+use crate::law::{move_time_s, point_to_point, Trajectory};
+use crate::redundancy::{Candidate, PairObjective};
+use std::collections::{BinaryHeap, HashMap, HashSet};
+use std::sync::Arc;
+
+/// Candidate kinds of one combination: a configuration pair, straight or
+/// over the roadmap, between the tasks themselves or their departures.
+#[derive(Clone, Copy)]
+struct Cand {
+    x: usize,
+    y: usize,
+    direct: bool,
+    /// The route starts at A's departure (reached from A by the backing-off move).
+    depart_a: bool,
+    /// The route ends at B's departure (left for B by the approach move).
+    depart_b: bool,
+}
+
+/// A candidate's search state: the inner branches banned for it, and
+/// whether the heap holds its estimate or only a lower bound of it.
+struct CandState {
+    c: Cand,
+    bans: HashSet<(usize, usize)>,
+    estimated: bool,
+}
+
+impl RoadmapObjective<'_, '_> {
+    /// The route's ends of candidate `c`: the task configurations or their departures.
+    fn route_ends<'q>(
+        c: &Cand,
+        x: &'q [f64],
+        y: &'q [f64],
+        da: Option<&'q Option<Vec<f64>>>,
+        db: Option<&'q Option<Vec<f64>>>,
+    ) -> (&'q [f64], &'q [f64]) {
+        let pick = |dep: bool, q: &'q [f64], d: Option<&'q Option<Vec<f64>>>| match (dep, d) {
+            (true, Some(Some(d))) => d.as_slice(),
+            _ => q,
+        };
+        (pick(c.depart_a, x, da), pick(c.depart_b, y, db))
+    }
+
+    /// Time of the backing-off and approach moves of candidate `c`.
+    fn legs_time(&self, c: &Cand, x: &[f64], qa: &[f64], qb: &[f64], y: &[f64]) -> f64 {
+        let (law, l, dof) = (self.scene.params.law, &self.scene.limits, self.scene.dof());
+        let leg_a = if c.depart_a {
+            move_time_s(law, l, x, qa, 0..dof)
+        } else {
+            0.0
+        };
+        let leg_b = if c.depart_b {
+            move_time_s(law, l, qb, y, 0..dof)
+        } else {
+            0.0
+        };
+        leg_a + leg_b
+    }
+
+    /// The route from `qa` to `qb` with the backing-off move from `x` before
+    /// it and the approach to `y` after it.
+    fn with_legs(&self, c: &Cand, [x, qa, qb, y]: [&[f64]; 4], route: Trajectory) -> Trajectory {
+        let (law, l) = (self.scene.params.law, &self.scene.limits);
+        let mut t = if c.depart_a {
+            point_to_point(law, l, x, qa).then(&route)
+        } else {
+            route
+        };
+        if c.depart_b {
+            t = t.then(&point_to_point(law, l, qb, y));
+        }
+        t
+    }
+}
+
+impl PairObjective for RoadmapObjective<'_, '_> {
+    type Detail = Plan;
+
+    fn lower_bound(&mut self, ta: f64, tb: f64) -> f64 {
+        let ca = self.scene.task_configs(self.a, ta);
+        let cb = self.scene.task_configs(self.b, tb);
+        let dof = self.scene.dof();
+        let law = self.scene.params.law;
+        let mut best = f64::INFINITY;
+        let (mut ea, mut eb) = (LazyEntries::new(&ca), LazyEntries::new(&cb));
+        for (xi, x) in ca.iter().enumerate() {
+            for (yi, y) in cb.iter().enumerate() {
+                let p = half_penalty_s(x, y);
+                let straight = self.straight_time(&x.q, &y.q);
+                if straight + p >= best {
+                    continue;
+                }
+                let net = ea.get(self, xi).net_time(&eb.get(self, yi));
+                best = best.min(net.max(straight) + p);
+                // The direct time bounds from below whether or not the move
+                // is free; `evaluate` checks it only when it is the front-runner.
+                best = best.min(move_time_s(law, &self.scene.limits, &x.q, &y.q, 0..dof) + p);
+            }
+        }
+        best
+    }
+
+    fn evaluate(&mut self, ta: f64, tb: f64, bound_s: f64) -> Option<Candidate<Plan>> {
+        let ca = self.scene.task_configs(self.a, ta);
+        let cb = self.scene.task_configs(self.b, tb);
+        let (da, db) = if self.departures {
+            (
+                Some(self.scene.task_departures(self.a, ta)),
+                Some(self.scene.task_departures(self.b, tb)),
+            )
+        } else {
+            (None, None)
+        };
+        let dof = self.scene.dof();
+        let law = self.scene.params.law;
+        let mut cands: Vec<CandState> = Vec::new();
+        let mut heap = BinaryHeap::new();
+        let mut push = |heap: &mut BinaryHeap<Item>, t: f64, c: Cand, estimated: bool| {
+            if t < bound_s {
+                heap.push(Item(t, false, cands.len()));
+                cands.push(CandState {
+                    c,
+                    bans: HashSet::new(),
+                    estimated,
+                });
+            }
+        };
+        let (mut ea, mut eb) = (LazyEntries::new(&ca), LazyEntries::new(&cb));
+        for (xi, x) in ca.iter().enumerate() {
+            for (yi, y) in cb.iter().enumerate() {
+                let p = half_penalty_s(x, y);
+                let c = |direct, depart_a, depart_b| Cand {
+                    x: xi,
+                    y: yi,
+                    direct,
+                    depart_a,
+                    depart_b,
+                };
+                let direct = move_time_s(law, &self.scene.limits, &x.q, &y.q, 0..dof) + p;
+                push(&mut heap, direct, c(true, false, false), true);
+                let net = ea.get(self, xi).net_time(&eb.get(self, yi));
+                let t = net.max(self.straight_time(&x.q, &y.q)) + p;
+                push(&mut heap, t, c(false, false, false), true);
+                let (Some(da), Some(db)) = (&da, &db) else { continue };
+                for (depart_a, depart_b) in [(true, false), (false, true), (true, true)] {
+                    if depart_a && da[xi].is_none() || depart_b && db[yi].is_none() {
+                        continue;
+                    }
+                    let k = c(true, depart_a, depart_b);
+                    let (qa, qb) = Self::route_ends(&k, &x.q, &y.q, Some(&da[xi]), Some(&db[yi]));
+                    let straight = p
+                        + self.legs_time(&k, &x.q, qa, qb, &y.q)
+                        + move_time_s(law, &self.scene.limits, qa, qb, 0..dof);
+                    // Exact for the straight route; a lower bound for the net
+                    // route, whose estimate waits until it is the front-runner.
+                    push(&mut heap, straight, k, true);
+                    push(&mut heap, straight, c(false, depart_a, depart_b), false);
+                }
+            }
+        }
+        // Verified plans with their movement time; the heap holds costs.
+        let mut verified: HashMap<usize, (f64, Plan)> = HashMap::new();
+        let mut attempts: HashMap<usize, usize> = HashMap::new();
+        while let Some(Item(t, exact, id)) = heap.pop() {
+            if t >= bound_s {
+                return None;
+            }
+            let c = cands[id].c;
+            let bans = cands[id].bans.clone();
+            let (x, y) = (&ca[c.x], &cb[c.y]);
+            let (qa, qb) = Self::route_ends(
+                &c,
+                &x.q,
+                &y.q,
+                da.as_ref().map(|d| &d[c.x]),
+                db.as_ref().map(|d| &d[c.y]),
+            );
+            let penalty = half_penalty_s(x, y);
+            if exact {
+                let (time_s, plan) = verified.remove(&id)?;
+                return Some(Candidate {
+                    time_s,
+                    penalty_s: penalty,
+                    branch_a: x.branch.clone(),
+                    branch_b: y.branch.clone(),
+                    detail: plan,
+                });
+            }
+            // The backing-off and approach moves are checked once they matter.
+            let scene = self.scene;
+            if c.depart_a && !scene.departure_is_free(self.a, ta, c.x)
+                || c.depart_b && !scene.departure_is_free(self.b, tb, c.y)
+            {
+                continue;
+            }
+            // What the candidate costs besides its route.
+            let p = penalty + self.legs_time(&c, &x.q, qa, qb, &y.q);
+            let ends = [x.q.as_slice(), qa, qb, y.q.as_slice()];
+            let plan = |trajectory: Trajectory| {
+                let knots = &trajectory.joints[0].knots_s;
+                let via_points = knots[1..knots.len() - 1]
+                    .iter()
+                    .map(|&kt| trajectory.eval(kt))
+                    .collect();
+                Plan {
+                    trajectory,
+                    via_points,
+                    collides: false,
+                    joints_a_rad: x.q.clone(),
+                    joints_b_rad: y.q.clone(),
+                }
+            };
+            if c.direct {
+                // The backing-off and approach moves are certified here (the
+                // scene's check of them is sampled); a net route is certified whole.
+                let legs_free = (!c.depart_a || self.direct_is_free(&x.q, qa)) && (!c.depart_b || self.direct_is_free(qb, &y.q));
+                if legs_free && self.direct_is_free(qa, qb) {
+                    let traj = self.with_legs(&c, ends, point_to_point(law, &self.scene.limits, qa, qb));
+                    verified.insert(id, (traj.duration_s(), plan(traj)));
+                    heap.push(Item(t, true, id));
+                }
+                continue;
+            }
+            if !cands[id].estimated {
+                cands[id].estimated = true;
+                let (net, _) = self.net_time(qa, qb);
+                let t_est = p + net.max(self.straight_time(qa, qb));
+                if t_est < bound_s {
+                    heap.push(Item(t_est, false, id));
+                }
+                continue;
+            }
+            let path = if bans.is_empty() {
+                // A later entry ban may have cut this candidate off the net.
+                let (net, j) = self.net_time(qa, qb);
+                if !net.is_finite() {
+                    continue;
+                }
+                self.path_through(qa, qb, j)
+            } else {
+                match self.banned_path(qa, qb, &bans) {
+                    Some((_, p)) => p,
+                    None => continue,
+                }
+            };
+            if path.is_empty() {
+                continue;
+            }
+            let route = self.trajectory(qa, qb, &path);
+            let route_knots = route.joints[0].knots_s.clone();
+            let traj = self.with_legs(&c, ends, route);
+            match self.scene.motion_blocked(&traj, Some(&self.exempt)) {
+                None => {
+                    let time = traj.duration_s();
+                    verified.insert(id, (time, plan(traj)));
+                    heap.push(Item(time + penalty, true, id));
+                }
+                Some(hit_t) => {
+                    // Two budgets: recomputations per candidate, and failed
+                    // checks per pair (an infeasible pair would otherwise try
+                    // every candidate of every combination).
+                    self.failed_checks += 1;
+                    if self.failed_checks > self.max_failed_checks {
+                        return None;
+                    }
+                    let n_att = attempts.entry(id).or_insert(0);
+                    *n_att += 1;
+                    if *n_att > self.max_recompute {
+                        continue;
+                    }
+                    // The route's time of the hit; one on a backing-off or
+                    // approach move (free alone, but sampled differently
+                    // here) leaves nothing to ban.
+                    let t0 = traj.joints[0].knots_s[usize::from(c.depart_a)];
+                    let hit_r = hit_t - t0;
+                    if hit_r < 0.0 || hit_r > route_knots[route_knots.len() - 1] {
+                        continue;
+                    }
+                    // The branch (segment) being travelled at the collision.
+                    let s = route_knots[1..].partition_point(|&kt| kt < hit_r).min(path.len());
+                    let n = self.map.nodes.len();
+                    let mut full = vec![n];
+                    full.extend(path.iter().copied());
+                    full.push(n + 1);
+                    let (u, v) = (full[s], full[s + 1]);
+                    // A colliding entry or exit branch is removed for that
+                    // configuration (every later combination reuses the
+                    // verdict), keyed by all its joints: keyed by the arm's
+                    // alone, one wrist solution's verdict also cut the others
+                    // (another flip or j6 turn) off the net. A colliding inner
+                    // branch is removed for this candidate only.
+                    if u == n || v == n + 1 {
+                        let (q, node) = if u == n { (qa, v) } else { (qb, u) };
+                        let updated = Arc::new(self.entry(q).without(node, &self.map.apsp.dist));
+                        self.banned_entries.insert(bits(q), updated);
+                    } else {
+                        cands[id].bans.insert((u.min(v), u.max(v)));
+                    }
+                    let bans = cands[id].bans.clone();
+                    let t_new = p + if bans.is_empty() {
+                        let (net, _) = self.net_time(qa, qb);
+                        net.max(self.straight_time(qa, qb))
+                    } else {
+                        self.banned_path(qa, qb, &bans)
+                            .map_or(f64::INFINITY, |(_, path)| self.trajectory(qa, qb, &path).duration_s())
+                    };
+                    if t_new < bound_s {
+                        heap.push(Item(t_new, false, id));
+                    }
+                }
+            }
+        }
+        None
+    }
+}
