@@ -294,3 +294,46 @@ fn certified_motions_are_free_under_dense_sampling_on_the_raw_meshes() {
     println!("{certified} motions certified and densely checked ({samples} configurations), {refused} passed sampling but were refused");
     assert!(certified >= 25, "{certified} certified in {tries} tries");
 }
+
+/// What certification costs on the thesis cases (Test 1 pair on one
+/// thread, the 4.3 matrix on two), with the counts; run under
+/// `/usr/bin/time -v` for CPU time:
+/// `cargo test --release -p spindle-motion --test certified_motion -- --ignored --nocapture certification_cost`.
+#[test]
+#[ignore]
+fn certification_cost() {
+    use spindle_motion::scene::certification_stats;
+    let scene = |name: &str| {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../datasets/scenes/").to_string() + name;
+        parse_part(&std::fs::read_to_string(&path).unwrap()).unwrap()
+    };
+    let mut p = MotionParams {
+        method: Method::Graph,
+        ..Default::default()
+    };
+    p.redundancy.steps_deg = vec![30.0, 5.0];
+    let viper = RobotModel::shipped("viper_s650").unwrap();
+    let runs = std::env::var("CERT_RUNS").ok().and_then(|s| s.parse().ok()).unwrap_or(5);
+    for (name, threads) in [("test1_viper.toml", 1), ("real_43_viper.toml", 2)] {
+        let part = scene(name);
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        let before = certification_stats();
+        let t0 = std::time::Instant::now();
+        let mut feasible = 0;
+        let mut time = 0.0;
+        for _ in 0..runs {
+            let c = pool.install(|| movement_costs(&part, &viper, &p, 1).unwrap());
+            feasible = c.rows.iter().filter(|r| r.feasible).count();
+            time = c.rows.iter().filter(|r| r.feasible).map(|r| r.time_s).sum::<f64>();
+        }
+        let s = certification_stats();
+        println!(
+            "{name}: {:.1} ms wall per run ({threads} threads, {runs} runs), {feasible} feasible pairs, {time:.4} s summed; per run: {} certified, {} refused, {} clearance evaluations, {:.2} ms certifying",
+            t0.elapsed().as_secs_f64() * 1e3 / runs as f64,
+            (s.certified - before.certified) / runs as u64,
+            (s.refused - before.refused) / runs as u64,
+            (s.evaluations - before.evaluations) / runs as u64,
+            (s.nanos - before.nanos) as f64 * 1e-6 / runs as f64
+        );
+    }
+}

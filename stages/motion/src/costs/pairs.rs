@@ -124,6 +124,15 @@ fn blocking_contact(scene: &Scene, a: usize, b: usize, thetas: Option<(f64, f64)
     Some(scene.hit_detail(&q, &hit))
 }
 
+/// The direct method's search, certified ([`certified_search`]).
+fn direct_search(scene: &Scene, a: usize, b: usize) -> RedundancyResult<Plan> {
+    certified_search(scene, a, b, |certify| {
+        let obj = DirectObjective::new(scene, a, b);
+        let mut obj = if certify { obj } else { obj.deferred() };
+        search(&mut obj, &scene.params.redundancy)
+    })
+}
+
 /// The outcome of one pair before it becomes rows.
 pub(super) struct PairOutcome {
     best: Option<(f64, f64, Candidate<Plan>)>,
@@ -191,6 +200,33 @@ fn rrt_fallback(scene: &Scene, a: usize, b: usize, seed: u64) -> Option<(f64, f6
         })
 }
 
+/// The redundancy search `run(certify)` with certification deferred: run on
+/// the sampled check, its final and grid motions certified, and run again
+/// certifying every candidate when either is refused ([`crate::methods`]).
+fn certified_search(
+    scene: &Scene,
+    a: usize,
+    b: usize,
+    mut run: impl FnMut(bool) -> RedundancyResult<Plan>,
+) -> RedundancyResult<Plan> {
+    let exempt = scene.exemption(a, b);
+    let r = run(false);
+    let refused = |c: &Option<(f64, f64, Candidate<Plan>)>| {
+        c.as_ref().is_some_and(|(_, _, c)| {
+            !c.detail.collides && scene.certify_trajectory(&c.detail.trajectory, Some(&exempt)).is_err()
+        })
+    };
+    let same = match (&r.best, &r.coarse) {
+        (Some(x), Some(y)) => x.0 == y.0 && x.1 == y.1 && x.2.time_s == y.2.time_s,
+        _ => false,
+    };
+    if refused(&r.best) || !same && refused(&r.coarse) {
+        run(true)
+    } else {
+        r
+    }
+}
+
 pub(super) fn plan_pair(
     scene: &Scene,
     roadmap: Option<&Roadmap>,
@@ -234,15 +270,11 @@ pub(super) fn plan_pair(
         }
     };
     match params.method {
-        Method::Direct => {
-            let mut obj = DirectObjective::new(scene, a, b);
-            summarize(search(&mut obj, &params.redundancy), "no branch pair reachable")
-        }
+        Method::Direct => summarize(direct_search(scene, a, b), "no branch pair reachable"),
         Method::Graph | Method::Prm => {
             let Some(map) = roadmap else {
                 // No workpiece body to build a net around: only direct moves.
-                let mut obj = DirectObjective::new(scene, a, b);
-                let mut r = summarize(search(&mut obj, &params.redundancy), "no branch pair reachable");
+                let mut r = summarize(direct_search(scene, a, b), "no branch pair reachable");
                 if r.best.as_ref().is_some_and(|b| b.2.detail.collides) {
                     r.reason = Some("no net (no workpiece body) and the direct move collides".into());
                     r.best = None;
@@ -255,11 +287,12 @@ pub(super) fn plan_pair(
                 (params.prm.max_recompute, params.prm.max_failed_checks)
             };
             let departures = params.method == Method::Graph && params.graph.departure_mm > 0.0;
-            let mut obj = RoadmapObjective::new(scene, map, a, b, max_re, max_fail, departures);
-            let mut r = summarize(
-                search(&mut obj, &params.redundancy),
-                "no collision-free path over the roadmap",
-            );
+            let found = certified_search(scene, a, b, |certify| {
+                let obj = RoadmapObjective::new(scene, map, a, b, max_re, max_fail, departures);
+                let mut obj = if certify { obj } else { obj.deferred() };
+                search(&mut obj, &params.redundancy)
+            });
+            let mut r = summarize(found, "no collision-free path over the roadmap");
             if r.best.is_none() && params.rrt.enabled {
                 r.rrt_tried = true;
                 match rrt_fallback(scene, a, b, seed) {
@@ -279,7 +312,8 @@ pub(super) fn plan_pair(
             r
         }
         Method::Adaptive => {
-            let mut obj = DirectObjective::new(scene, a, b);
+            // Only the starting angles and branches: the adaptive motion is certified itself.
+            let mut obj = DirectObjective::new(scene, a, b).deferred();
             let mut grid_params = params.redundancy.clone();
             grid_params.refine = false;
             let first = search(&mut obj, &grid_params);

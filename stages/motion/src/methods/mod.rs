@@ -33,6 +33,16 @@
 //! Layout: this file the plan and the direct method; `entry` the entry times
 //! of configurations over the net; `objective` the roadmap objective's state
 //! and routes; `search` its candidates and the search with recomputation.
+//!
+//! Certification ([`Scene::motion_blocked`]): every move an objective
+//! accepts is sampled, then certified; a refusal counts as a collision at
+//! its time (the roadmap search bans the branch travelled then). A
+//! `deferred()` objective judges by the sampled check alone, for a search
+//! whose caller certifies the final motion and searches again with a
+//! certifying objective when it is refused (`costs`): an incumbent that
+//! certification would refuse only prunes candidates no faster than it, so
+//! the deferred answer, once certified, is a certified motion, and the
+//! certifying search's answer unless that one met a refusal on the way.
 
 use crate::law::{move_time_s, point_to_point, Trajectory};
 use crate::redundancy::{Candidate, PairObjective};
@@ -43,6 +53,7 @@ mod objective;
 mod search;
 
 pub use objective::RoadmapObjective;
+
 
 /// What a method found for one (theta_A, theta_B): the motion and its via points.
 #[derive(Debug, Clone)]
@@ -70,6 +81,7 @@ pub struct DirectObjective<'s, 'a> {
     a: usize,
     b: usize,
     exempt: Exemption,
+    certify: bool,
 }
 
 impl<'s, 'a> DirectObjective<'s, 'a> {
@@ -80,7 +92,15 @@ impl<'s, 'a> DirectObjective<'s, 'a> {
             a,
             b,
             exempt: scene.exemption(a, b),
+            certify: true,
         }
+    }
+
+    /// The same objective judging moves by the sampled check only: for a
+    /// search whose final motion is certified afterwards (module doc).
+    pub fn deferred(mut self) -> Self {
+        self.certify = false;
+        self
     }
 
     /// The cheapest branch pair: `(time, penalty, x, y)`.
@@ -110,7 +130,11 @@ impl PairObjective for DirectObjective<'_, '_> {
     fn evaluate(&mut self, ta: f64, tb: f64, _bound_s: f64) -> Option<Candidate<Plan>> {
         let (t, p, x, y) = self.best(ta, tb)?;
         let traj = point_to_point(self.scene.params.law, &self.scene.limits, &x.q, &y.q);
-        let collides = self.scene.motion_blocked(&traj, Some(&self.exempt)).is_some();
+        let collides = if self.certify {
+            self.scene.motion_blocked(&traj, Some(&self.exempt)).is_some()
+        } else {
+            self.scene.trajectory_collides(&traj, Some(&self.exempt)).is_some()
+        };
         Some(Candidate {
             time_s: t,
             penalty_s: p,

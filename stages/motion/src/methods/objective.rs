@@ -23,6 +23,8 @@ pub struct RoadmapObjective<'s, 'a> {
     pub(super) failed_checks: usize,
     pub(super) max_failed_checks: usize,
     pub(super) departures: bool,
+    /// Whether accepted moves are certified (else the caller certifies the final motion).
+    pub(super) certify: bool,
 }
 
 #[derive(PartialEq)]
@@ -67,6 +69,22 @@ impl<'s, 'a> RoadmapObjective<'s, 'a> {
             failed_checks: 0,
             max_failed_checks,
             departures,
+            certify: true,
+        }
+    }
+
+    /// The same objective judging moves by the sampled check only (see the module doc of [`crate::methods`]).
+    pub fn deferred(mut self) -> Self {
+        self.certify = false;
+        self
+    }
+
+    /// The acceptance check of a motion: sampled, then certified unless deferred.
+    pub(super) fn blocked_at(&self, traj: &Trajectory) -> Option<f64> {
+        if self.certify {
+            self.scene.motion_blocked(traj, Some(&self.exempt))
+        } else {
+            self.scene.trajectory_collides(traj, Some(&self.exempt))
         }
     }
 
@@ -112,7 +130,7 @@ impl<'s, 'a> RoadmapObjective<'s, 'a> {
             return f;
         }
         let traj = point_to_point(self.scene.params.law, &self.scene.limits, x, y);
-        let free = self.scene.motion_blocked(&traj, Some(&self.exempt)).is_none();
+        let free = self.blocked_at(&traj).is_none();
         self.direct_free.insert(key, free);
         free
     }

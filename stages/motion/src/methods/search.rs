@@ -255,7 +255,7 @@ impl PairObjective for RoadmapObjective<'_, '_> {
             let route = self.trajectory(qa, qb, &path);
             let route_knots = route.joints[0].knots_s.clone();
             let traj = self.with_legs(&c, ends, route);
-            match self.scene.motion_blocked(&traj, Some(&self.exempt)) {
+            match self.blocked_at(&traj) {
                 None => {
                     let time = traj.duration_s();
                     verified.insert(id, (time, plan(traj)));

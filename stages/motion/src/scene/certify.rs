@@ -23,8 +23,10 @@
 //! the capsule's is under `REFINE_BELOW_M` (the mesh lies inside both the
 //! capsule and its hulls, so the larger of the two distances bounds it);
 //! meshes less parry's tolerance; for the contact zone against the
-//! workpiece, the larger of that and the TCP's depth inside the exemption
-//! zone (as [`Scene::clearance_m`]).
+//! workpiece, the larger of that and the TCP's depth inside the stated
+//! exemption zone (radius `tool.approach_mm`, the rule the tool's docs
+//! state; the sampled check ends the exemption at 80 % of it so that its
+//! samples cannot step over the exit, as [`Scene::clearance_m`]).
 //!
 //! A trajectory is certified when the advancement reaches its end. It is
 //! refused at the first checked time where a clearance is at or under
@@ -43,7 +45,7 @@ use spindle_geometry::exact::HULL_ROUNDING_M;
 use std::sync::atomic::{AtomicU64, Ordering};
 
 /// A clearance at or under this (m) refuses the motion.
-pub const RESOLUTION_M: f64 = 1e-4;
+pub const RESOLUTION_M: f64 = 1e-5;
 /// Configurations one certification may evaluate before it refuses.
 pub const MAX_EVALUATIONS: usize = 4000;
 /// Bounding-sphere clearances from this on (m) are used as they are.
@@ -100,10 +102,13 @@ impl Scene<'_> {
         out.clear();
         out.resize(self.model.bodies().len(), (f64::INFINITY, Nearest::Nothing));
         self.with_world_capsules(q, |caps, tcp, links| {
+            // The stated zone (`tool.approach_mm`): the sampled check's 80 %
+            // keeps samples from stepping over the exit, which the advancement cannot.
             let zone = exempt.map_or(f64::NEG_INFINITY, |e| {
+                let radius = e.radius_m.max(self.params.tool.approach_mm * 1e-3);
                 e.points
                     .iter()
-                    .map(|p| e.radius_m - (p - tcp).norm())
+                    .map(|p| radius - (p - tcp).norm())
                     .fold(f64::NEG_INFINITY, f64::max)
             });
             for (ci, c) in caps.iter().enumerate() {
