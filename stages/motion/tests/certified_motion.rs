@@ -318,6 +318,7 @@ fn certification_cost() {
         let part = scene(name);
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
         let before = certification_stats();
+        let cpu0 = process_cpu_s();
         let t0 = std::time::Instant::now();
         let mut feasible = 0;
         let mut time = 0.0;
@@ -328,12 +329,22 @@ fn certification_cost() {
         }
         let s = certification_stats();
         println!(
-            "{name}: {:.1} ms wall per run ({threads} threads, {runs} runs), {feasible} feasible pairs, {time:.4} s summed; per run: {} certified, {} refused, {} clearance evaluations, {:.2} ms certifying",
+            "{name}: {:.1} ms wall, {:.1} ms CPU per run ({threads} threads, {runs} runs), {feasible} feasible pairs, {time:.4} s summed; per run: {} certified, {} refused, {} clearance evaluations, {:.2} ms certifying (wall, all threads)",
             t0.elapsed().as_secs_f64() * 1e3 / runs as f64,
+            (process_cpu_s() - cpu0) * 1e3 / runs as f64,
             (s.certified - before.certified) / runs as u64,
             (s.refused - before.refused) / runs as u64,
             (s.evaluations - before.evaluations) / runs as u64,
             (s.nanos - before.nanos) as f64 * 1e-6 / runs as f64
         );
     }
+}
+
+/// User plus system CPU time of this process, s (Linux `/proc/self/stat`, 100 ticks per second; 0 elsewhere).
+fn process_cpu_s() -> f64 {
+    let stat = std::fs::read_to_string("/proc/self/stat").unwrap_or_default();
+    // Fields after the parenthesised command name: utime and stime are the 11th and 12th numbers (the state is a letter).
+    let rest = stat.rsplit(')').next().unwrap_or("");
+    let f: Vec<f64> = rest.split_whitespace().filter_map(|x| x.parse().ok()).collect();
+    f.get(10).zip(f.get(11)).map_or(0.0, |(u, s)| (u + s) / 100.0)
 }
