@@ -22,7 +22,10 @@
 //! the exact capsule distance, raised to the hulls' exact distance when
 //! the capsule's is under `REFINE_BELOW_M` (the mesh lies inside both the
 //! capsule and its hulls, so the larger of the two distances bounds it);
-//! meshes less parry's tolerance; for the contact zone against the
+//! against a mesh obstacle the same two, each as the largest of the levels
+//! `FAR_M / 2^k` at which the pruned hit test with the margin widened by
+//! it is false (within a factor 2 of the distance, down to 9 um), less
+//! parry's tolerance; for the contact zone against the
 //! workpiece, the larger of that and the TCP's depth inside the stated
 //! exemption zone (radius `tool.approach_mm`, the rule the tool's docs
 //! state; the sampled check ends the exemption at 80 % of it so that its
@@ -82,6 +85,30 @@ pub fn certification_stats() -> CertificationStats {
     }
 }
 
+/// The largest of the distances `FAR_M / 2^k` (k = 0..=14, down to 9 um)
+/// at which `hits` (a hit test with the margin widened by it, monotone in
+/// it) is false: a lower bound on the clearance; 0 when even the smallest
+/// hits. A bisection over the levels: four or five tests.
+fn ladder(hits: impl Fn(f64) -> bool) -> f64 {
+    const LEVELS: i32 = 15;
+    let level = |k: i32| FAR_M / f64::powi(2.0, k);
+    let (mut lo, mut hi) = (0, LEVELS);
+    // Invariant: levels below `lo` hit; level `hi` (or none) is free.
+    while lo < hi {
+        let k = (lo + hi) / 2;
+        if hits(level(k)) {
+            lo = k + 1;
+        } else {
+            hi = k;
+        }
+    }
+    if hi == LEVELS {
+        0.0
+    } else {
+        level(hi)
+    }
+}
+
 /// What bounds a body's clearance.
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Nearest {
@@ -124,7 +151,16 @@ impl Scene<'_> {
                     };
                     let mut clear = self.obstacle_spheres[oi]
                         .map_or(f64::NEG_INFINITY, |(centre, r)| (mid - centre).norm() - reach - r - tol);
-                    if clear < FAR_M {
+                    if clear < FAR_M && tol > 0.0 {
+                        // A mesh: exact distances traverse it triangle by
+                        // triangle, the pruned hit tests at widened margins are cheap.
+                        clear = clear.max(ladder(|l| o.shape.capsule_hits(c, self.margin_m + l)) - tol);
+                        if clear < REFINE_BELOW_M && !bc.hulls.is_empty() {
+                            let m = self.margin_m + HULL_ROUNDING_M;
+                            let hull = ladder(|l| bc.hulls.iter().any(|h| o.shape.convex_hits(h, &links[bc.body], m + l)));
+                            clear = clear.max(hull - tol);
+                        }
+                    } else if clear < FAR_M {
                         clear = clear.max(capsule_obstacle(c, &o.shape).distance_m - tol - self.margin_m);
                         if clear < REFINE_BELOW_M && !bc.hulls.is_empty() {
                             let hull = bc
