@@ -65,7 +65,11 @@ fn a_thin_plate_between_two_samples_is_refused() {
         let traj = point_to_point(p.law, &scene.limits, &qa, &qb);
         let n = scene.check_samples(&traj);
         let t_mid = traj.duration_s() * ((n / 2) as f64 + 0.5) / n as f64;
-        let tcp = fk_unchecked(&scene.model, &traj.eval(t_mid)).world_from_tool.translation.vector * 1e3;
+        let tcp = fk_unchecked(&scene.model, &traj.eval(t_mid))
+            .world_from_tool
+            .translation
+            .vector
+            * 1e3;
         (tcp, t_mid)
     };
     let part = parse_part(&plate_part([probe.0.x, probe.0.y, probe.0.z], [2.0, 2.0, 2.0])).unwrap();
@@ -81,8 +85,13 @@ fn a_thin_plate_between_two_samples_is_refused() {
         .map(|i| traj.duration_s() * i as f64 / 4000.0)
         .find(|&t| scene.check_config(&traj.eval(t), None).is_some());
     let hit_t = dense.expect("dense sampling finds the plate");
-    let refused = scene.certify_trajectory(&traj, None).expect_err("certification must refuse");
-    assert!(refused <= hit_t + 1e-12, "refused at {refused} s, after the contact at {hit_t} s");
+    let refused = scene
+        .certify_trajectory(&traj, None)
+        .expect_err("certification must refuse");
+    assert!(
+        refused <= hit_t + 1e-12,
+        "refused at {refused} s, after the contact at {hit_t} s"
+    );
     assert!(scene.motion_blocked(&traj, None).is_some());
     let (t, _, hit) = scene.check_motion(&traj, None).expect("a refusal is a hit");
     assert_eq!((t, hit.obstacle), (refused, Some(0)));
@@ -108,7 +117,11 @@ fn a_thin_plate_between_two_samples_is_refused() {
     };
     let text = plate_part([probe.0.x, probe.0.y, probe.0.z], [2.0, 2.0, 2.0]).replace(
         "[[tasks]]\nid = \"a\"\nposition_mm = [450, -250, 150]\nrpy_deg = [180, 0, 0]\n",
-        &format!("[[tasks]]\nid = \"a\"\n{}\n[[tasks]]\nid = \"b\"\n{}\n", pose(&qa), pose(&qb)),
+        &format!(
+            "[[tasks]]\nid = \"a\"\n{}\n[[tasks]]\nid = \"b\"\n{}\n",
+            pose(&qa),
+            pose(&qb)
+        ),
     );
     let mut pp = p.clone();
     pp.redundancy.steps_deg = vec![30.0];
@@ -127,7 +140,11 @@ fn a_thin_plate_between_two_samples_is_refused() {
         let ends_a: Vec<f64> = row.joints_a_rad.clone();
         let ends_b: Vec<f64> = row.joints_b_rad.clone();
         assert!(
-            ends_a.iter().zip(&qa).chain(ends_b.iter().zip(&qb)).any(|(x, y)| (x - y).abs() > 1e-6),
+            ends_a
+                .iter()
+                .zip(&qa)
+                .chain(ends_b.iter().zip(&qb))
+                .any(|(x, y)| (x - y).abs() > 1e-6),
             "the move through the plate was reported feasible"
         );
     }
@@ -142,7 +159,11 @@ fn viper_meshes() -> Option<spindle_geometry::urdf::UrdfImport> {
         .unwrap_or_else(|| PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/datasets/robots")))
         .join("adept_viper_s650");
     if !root.is_dir() {
-        assert!(std::env::var_os("CI").is_none(), "{} not found (needed in CI)", root.display());
+        assert!(
+            std::env::var_os("CI").is_none(),
+            "{} not found (needed in CI)",
+            root.display()
+        );
         eprintln!("skip: {} not found (shared robot data absent)", root.display());
         return None;
     }
@@ -207,7 +228,10 @@ fn random_motion(scene: &Scene, rng: &mut rand_chacha::ChaCha8Rng) -> Option<Tra
 fn certified_motions_are_free_under_dense_sampling_on_the_raw_meshes() {
     let Some(urdf) = viper_meshes() else { return };
     let robot = RobotModel::shipped("viper_s650").unwrap();
-    let part = parse_part(&boxes_part()).unwrap().validate("viper_s650", &|_| None).unwrap();
+    let part = parse_part(&boxes_part())
+        .unwrap()
+        .validate("viper_s650", &|_| None)
+        .unwrap();
     let p = coarse(2.0);
     let scene = Scene::new(&robot, &part, &p).unwrap();
     let obbs: Vec<Obb> = BOXES
@@ -250,7 +274,9 @@ fn certified_motions_are_free_under_dense_sampling_on_the_raw_meshes() {
     let mut tries = 0;
     while certified < 25 && tries < 2000 {
         tries += 1;
-        let Some(traj) = random_motion(&scene, &mut rng) else { continue };
+        let Some(traj) = random_motion(&scene, &mut rng) else {
+            continue;
+        };
         if scene.trajectory_collides(&traj, None).is_some() {
             continue;
         }
@@ -313,7 +339,10 @@ fn certification_cost() {
     };
     p.redundancy.steps_deg = vec![30.0, 5.0];
     let viper = RobotModel::shipped("viper_s650").unwrap();
-    let runs = std::env::var("CERT_RUNS").ok().and_then(|s| s.parse().ok()).unwrap_or(5);
+    let runs = std::env::var("CERT_RUNS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(5);
     for (name, threads) in [("test1_viper.toml", 1), ("real_43_viper.toml", 2)] {
         let part = scene(name);
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();

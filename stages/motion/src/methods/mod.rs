@@ -54,7 +54,6 @@ mod search;
 
 pub use objective::RoadmapObjective;
 
-
 /// What a method found for one (theta_A, theta_B): the motion and its via points.
 #[derive(Debug, Clone)]
 pub struct Plan {

@@ -159,7 +159,12 @@ impl<'s, 'a> RoadmapObjective<'s, 'a> {
     }
 
     /// Dijkstra over the roadmap plus A (index n) and B (n + 1) without `bans`.
-    pub(super) fn banned_path(&mut self, x: &[f64], y: &[f64], bans: &HashSet<(usize, usize)>) -> Option<(f64, Vec<usize>)> {
+    pub(super) fn banned_path(
+        &mut self,
+        x: &[f64],
+        y: &[f64],
+        bans: &HashSet<(usize, usize)>,
+    ) -> Option<(f64, Vec<usize>)> {
         let n = self.map.nodes.len();
         let ea = self.entry(x);
         let eb = self.entry(y);

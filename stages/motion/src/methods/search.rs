@@ -219,7 +219,8 @@ impl PairObjective for RoadmapObjective<'_, '_> {
             if c.direct {
                 // The backing-off and approach moves are certified here (the
                 // scene's check of them is sampled); a net route is certified whole.
-                let legs_free = (!c.depart_a || self.direct_is_free(&x.q, qa)) && (!c.depart_b || self.direct_is_free(qb, &y.q));
+                let legs_free =
+                    (!c.depart_a || self.direct_is_free(&x.q, qa)) && (!c.depart_b || self.direct_is_free(qb, &y.q));
                 if legs_free && self.direct_is_free(qa, qb) {
                     let traj = self.with_legs(&c, ends, point_to_point(law, &self.scene.limits, qa, qb));
                     verified.insert(id, (traj.duration_s(), plan(traj)));

@@ -157,7 +157,8 @@ impl Scene<'_> {
                         clear = clear.max(ladder(|l| o.shape.capsule_hits(c, self.margin_m + l)) - tol);
                         if clear < REFINE_BELOW_M && !bc.hulls.is_empty() {
                             let m = self.margin_m + HULL_ROUNDING_M;
-                            let hull = ladder(|l| bc.hulls.iter().any(|h| o.shape.convex_hits(h, &links[bc.body], m + l)));
+                            let hull =
+                                ladder(|l| bc.hulls.iter().any(|h| o.shape.convex_hits(h, &links[bc.body], m + l)));
                             clear = clear.max(hull - tol);
                         }
                     } else if clear < FAR_M {
