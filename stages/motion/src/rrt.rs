@@ -133,8 +133,10 @@ impl Planner<'_, '_> {
     }
 }
 
-/// A collision-free motion from `qa` to `qb` (both free under `exempt`), with its via points, or `None`
-/// within the budget.
+/// A collision-free motion from `qa` to `qb` (both free under `exempt`),
+/// with its via points, or `None` within the budget. The final path is
+/// sampled, then certified ([`Scene::motion_blocked`]); a refused path is
+/// `None` too, and the caller tries its next end pair.
 pub fn connect(
     scene: &Scene,
     qa: &[f64],
