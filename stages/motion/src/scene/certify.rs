@@ -23,9 +23,9 @@
 //! the capsule's is under `REFINE_BELOW_M` (the mesh lies inside both the
 //! capsule and its hulls, so the larger of the two distances bounds it);
 //! against a mesh obstacle the same two, each as the largest of the levels
-//! `FAR_M / 2^k` at which the pruned hit test with the margin widened by
-//! it is false (within a factor 2 of the distance, down to 9 um), less
-//! parry's tolerance; for the contact zone against the
+//! `FAR_M / 2^k` (hulls: `REFINE_BELOW_M / 2^k`) at which the pruned hit
+//! test with the margin widened by it is false (within a factor 2 of the
+//! distance, down to 9 um and 2 um), less parry's tolerance; for the contact zone against the
 //! workpiece, the larger of that and the TCP's depth inside the stated
 //! exemption zone (radius `tool.approach_mm`, the rule the tool's docs
 //! state; the sampled check ends the exemption at 80 % of it so that its
@@ -85,13 +85,14 @@ pub fn certification_stats() -> CertificationStats {
     }
 }
 
-/// The largest of the distances `FAR_M / 2^k` (k = 0..=14, down to 9 um)
-/// at which `hits` (a hit test with the margin widened by it, monotone in
-/// it) is false: a lower bound on the clearance; 0 when even the smallest
-/// hits. A bisection over the levels: four or five tests.
-fn ladder(hits: impl Fn(f64) -> bool) -> f64 {
+/// The largest of the distances `top / 2^k` (k = 0..=14) at which `hits`
+/// (a hit test with the margin widened by it, monotone in it) is false: a
+/// lower bound on the clearance; 0 when even the smallest hits. A
+/// bisection over the levels: four or five tests (wide margins are the
+/// costly ones on a mesh, so the hulls start lower).
+fn ladder(top: f64, hits: impl Fn(f64) -> bool) -> f64 {
     const LEVELS: i32 = 15;
-    let level = |k: i32| FAR_M / f64::powi(2.0, k);
+    let level = |k: i32| top / f64::powi(2.0, k);
     let (mut lo, mut hi) = (0, LEVELS);
     // Invariant: levels below `lo` hit; level `hi` (or none) is free.
     while lo < hi {
@@ -154,11 +155,12 @@ impl Scene<'_> {
                     if clear < FAR_M && tol > 0.0 {
                         // A mesh: exact distances traverse it triangle by
                         // triangle, the pruned hit tests at widened margins are cheap.
-                        clear = clear.max(ladder(|l| o.shape.capsule_hits(c, self.margin_m + l)) - tol);
+                        clear = clear.max(ladder(FAR_M, |l| o.shape.capsule_hits(c, self.margin_m + l)) - tol);
                         if clear < REFINE_BELOW_M && !bc.hulls.is_empty() {
                             let m = self.margin_m + HULL_ROUNDING_M;
-                            let hull =
-                                ladder(|l| bc.hulls.iter().any(|h| o.shape.convex_hits(h, &links[bc.body], m + l)));
+                            let hull = ladder(REFINE_BELOW_M, |l| {
+                                bc.hulls.iter().any(|h| o.shape.convex_hits(h, &links[bc.body], m + l))
+                            });
                             clear = clear.max(hull - tol);
                         }
                     } else if clear < FAR_M {
