@@ -30,6 +30,7 @@
 //! line strip), each a `foxglove.SceneUpdate` in JSON at time 0.
 
 use crate::data::{f64_col, group_rows, i64_col, input, str_col, take_rows, Fingerprint, InputData};
+use crate::error::{StageError, StageResult};
 use crate::io::catalog::{self, SourcedPart};
 use crate::kinds::batch;
 use crate::mcapio::{JointState, McapBuffer, PoseStamped, TfMessage};
@@ -112,10 +113,10 @@ impl StageKind for Trajectories {
     fn params_schema(&self) -> serde_json::Value {
         crate::registry::schema_of::<TrajectoriesParams>()
     }
-    fn check_params(&self, raw: &toml::Table) -> crate::error::StageResult<serde_json::Value> {
+    fn check_params(&self, raw: &toml::Table) -> StageResult<serde_json::Value> {
         check_params_as::<TrajectoriesParams>(raw)
     }
-    fn prepare(&self, ctx: &PrepareContext) -> crate::error::StageResult<Box<dyn PreparedStage>> {
+    fn prepare(&self, ctx: &PrepareContext) -> StageResult<Box<dyn PreparedStage>> {
         let params: TrajectoriesParams = params_from(ctx.params)?;
         let tours = input(ctx.inputs, "tours")?.table("tours")?;
         let motions = input(ctx.inputs, "motions")?.table("motions")?;
@@ -124,29 +125,31 @@ impl StageKind for Trajectories {
         // The URDF text for Foxglove's URDF layer; its bytes are in the robot's fingerprint already.
         let urdf = match robot_input {
             InputData::Path { path, format } if params.scene && format == "urdf" => {
-                Some(std::fs::read_to_string(path).map_err(|e| format!("robot model {}: {e}", path.display()))?)
+                Some(std::fs::read_to_string(path).map_err(|e| {
+                    StageError::io(format!("robot model {}: {e}", path.display())).file(path.display().to_string())
+                })?)
             }
             _ => None,
         };
-        let catalog: Option<BTreeMap<String, Result<SourcedPart, String>>> = ctx
+        let catalog: Option<BTreeMap<String, StageResult<SourcedPart>>> = ctx
             .inputs
             .get("parts")
             .map(|d| catalog::load(d, "parts"))
             .transpose()?
-            .map(|entries| {
-                entries
-                    .into_iter()
-                    .map(|e| (e.id, e.part.map_err(String::from)))
-                    .collect()
-            });
+            .map(|entries| entries.into_iter().map(|e| (e.id, e.part)).collect());
+        let catalog_file = match ctx.inputs.get("parts") {
+            Some(InputData::Path { path, .. }) => Some(path.display().to_string()),
+            _ => None,
+        };
         let names: Vec<String> = robot.model.joints().iter().map(|j| j.name.clone()).collect();
         let motion_groups: BTreeMap<String, Vec<u32>> =
             group_rows(&motions.batch, "part", "part")?.into_iter().collect();
         let mut items = Vec::new();
         let mut parts = Vec::new();
-        for (part, rows) in group_rows(&tours.batch, "part", "part")? {
-            let tour = take_rows(&tours.batch, &rows)?;
-            let samples = take_rows(&motions.batch, motion_groups.get(&part).map_or(&[][..], Vec::as_slice))?;
+        for (part, tour_rows) in group_rows(&tours.batch, "part", "part")? {
+            let tour = take_rows(&tours.batch, &tour_rows)?;
+            let sample_rows = motion_groups.get(&part).cloned().unwrap_or_default();
+            let samples = take_rows(&motions.batch, &sample_rows)?;
             let mut fingerprint = Fingerprint::new()
                 .bytes(robot.fingerprint.as_bytes())
                 .batch(&tour)?
@@ -173,11 +176,17 @@ impl StageKind for Trajectories {
                         }
                     }
                     Some(Err(e)) => Err(e.clone()),
-                    None => Err(format!("part '{part}' is not in the catalog of input 'parts'")),
+                    None => {
+                        let e = StageError::input(format!("part '{part}' is not in the catalog of input 'parts'"));
+                        Err(match &catalog_file {
+                            Some(f) => e.file(f),
+                            None => e,
+                        })
+                    }
                 },
             };
             if let Err(e) = &model {
-                fingerprint = fingerprint.bytes(e.as_bytes());
+                fingerprint = fingerprint.bytes(e.message.as_bytes());
             }
             items.push(Item {
                 id: part.clone(),
@@ -186,7 +195,9 @@ impl StageKind for Trajectories {
             parts.push(PartCycle {
                 part,
                 tour,
+                tour_rows,
                 samples,
+                sample_rows,
                 model,
                 geometry,
             });
@@ -194,6 +205,8 @@ impl StageKind for Trajectories {
         Ok(Box::new(Prepared {
             items,
             parts,
+            tours_origin: tours.origin.clone(),
+            motions_origin: motions.origin.clone(),
             names,
             scene: params.scene,
             urdf,
@@ -208,17 +221,19 @@ struct PartGeometry {
 }
 
 /// The part's geometry as scene entities, and the fingerprint of its mesh files.
-fn part_geometry(robot: &RobotModel, entry: &SourcedPart) -> Result<(PartGeometry, blake3::Hash), String> {
+fn part_geometry(robot: &RobotModel, entry: &SourcedPart) -> StageResult<(PartGeometry, blake3::Hash)> {
     let mut fp = Fingerprint::new();
     let mut meshes = BTreeMap::new();
     for o in &entry.part.obstacles {
         if let Shape::Mesh { path, scale_to_m } = &o.shape {
             let file = entry.dir.join(path);
-            let bytes = std::fs::read(&file)
-                .map_err(|e| format!("{}: obstacle '{}': {}: {e}", entry.origin, o.id, file.display()))?;
+            let shown = file.display().to_string();
+            let bytes = std::fs::read(&file).map_err(|e| {
+                StageError::io(format!("{}: obstacle '{}': {shown}: {e}", entry.origin, o.id)).file(&shown)
+            })?;
             let s = scale_to_m.unwrap_or(1e-3);
-            let mesh = spindle_geometry::stl::parse_stl(&bytes, &file.display().to_string(), [s, s, s])
-                .map_err(|e| format!("{}: obstacle '{}': {e}", entry.origin, o.id))?;
+            let mesh = spindle_geometry::stl::parse_stl(&bytes, &shown, [s, s, s])
+                .map_err(|e| StageError::input(format!("{}: obstacle '{}': {e}", entry.origin, o.id)).file(&shown))?;
             fp = fp.bytes(path.as_bytes()).bytes(&bytes);
             meshes.insert(path.clone(), mesh);
         }
@@ -227,7 +242,7 @@ fn part_geometry(robot: &RobotModel, entry: &SourcedPart) -> Result<(PartGeometr
     let resolved: ResolvedPart = entry
         .part
         .validate(robot.name(), &vertices)
-        .map_err(|e| format!("{}: {e}", entry.origin))?;
+        .map_err(|e| StageError::input(format!("{}: {e}", entry.origin)).file(&entry.origin))?;
     let mut obstacles = Vec::new();
     for (o, conv) in entry.part.obstacles.iter().zip(&resolved.obstacles) {
         let color = match conv.role {
@@ -394,28 +409,33 @@ pub(super) fn scene_update(entities: Vec<Value>) -> Value {
 }
 
 /// The robot as the part mounts it: the part's base and tool, as the planner used them.
-fn mounted(robot: &RobotModel, entry: &SourcedPart) -> Result<RobotModel, String> {
+fn mounted(robot: &RobotModel, entry: &SourcedPart) -> StageResult<RobotModel> {
     // Only the mounting matters here; obstacles (and their mesh files) are movement_costs' business.
+    let bad = |e: &dyn std::fmt::Display| StageError::input(format!("{}: {e}", entry.origin)).file(&entry.origin);
     let mut mount = entry.part.clone();
     mount.obstacles.clear();
-    let resolved = mount
-        .validate(robot.name(), &|_| None)
-        .map_err(|e| format!("{}: {e}", entry.origin))?;
-    spindle_motion::scene::mounted(robot, &resolved).map_err(|e| format!("{}: {e}", entry.origin))
+    let resolved = mount.validate(robot.name(), &|_| None).map_err(|e| bad(&e))?;
+    spindle_motion::scene::mounted(robot, &resolved).map_err(|e| bad(&e))
 }
 
-/// One part's tour, its pair motions, the robot that executes them and the part's scene.
+/// One part's tour, its pair motions (each with its row numbers in the
+/// input table), the robot that executes them and the part's scene.
 struct PartCycle {
     part: String,
     tour: RecordBatch,
+    tour_rows: Vec<u32>,
     samples: RecordBatch,
-    model: Result<RobotModel, String>,
+    sample_rows: Vec<u32>,
+    model: StageResult<RobotModel>,
     geometry: Option<PartGeometry>,
 }
 
 struct Prepared {
     items: Vec<Item>,
     parts: Vec<PartCycle>,
+    /// The tours and motions tables, for errors.
+    tours_origin: String,
+    motions_origin: String,
     names: Vec<String>,
     scene: bool,
     urdf: Option<String>,
@@ -424,7 +444,23 @@ struct Prepared {
 /// One pair motion: sample times and joint positions.
 type Motion = (Vec<f64>, Vec<Vec<f64>>);
 
-fn motions_by_pair(samples: &RecordBatch) -> Result<BTreeMap<(String, String), Motion>, String> {
+/// Bad input at the part's row `i` of table `origin`, in column `field`.
+fn bad_row(origin: &str, rows: &[u32], i: usize, field: &str, message: String) -> StageError {
+    let row = u64::from(rows[i]) + 1;
+    StageError::input(format!("{origin}: data row {row}: {message}"))
+        .file(origin)
+        .row(row)
+        .field(field)
+}
+
+/// A part's motion samples by (task_a, task_b); every sample has a finite
+/// time and one position per joint of the robot.
+fn motions_by_pair(
+    samples: &RecordBatch,
+    rows: &[u32],
+    origin: &str,
+    joints: usize,
+) -> StageResult<BTreeMap<(String, String), Motion>> {
     let a = str_col(samples, "task_a")?;
     let b = str_col(samples, "task_b")?;
     let t = f64_col(samples, "time_s")?;
@@ -439,6 +475,29 @@ fn motions_by_pair(samples: &RecordBatch) -> Result<BTreeMap<(String, String), M
             .as_any()
             .downcast_ref::<Float64Array>()
             .ok_or("positions_rad is not a list of float64")?;
+        if !(t.is_valid(i) && t.value(i).is_finite() && t.value(i) >= 0.0) {
+            let shown = t.is_valid(i).then(|| t.value(i).to_string()).unwrap_or("empty".into());
+            return Err(bad_row(
+                origin,
+                rows,
+                i,
+                "time_s",
+                format!("column 'time_s' is {shown}, expected a finite non-negative time"),
+            ));
+        }
+        if values.len() != joints || values.null_count() > 0 {
+            return Err(bad_row(
+                origin,
+                rows,
+                i,
+                "positions_rad",
+                format!(
+                    "column 'positions_rad' has {} value(s) ({} empty), expected one per joint of the robot ({joints})",
+                    values.len(),
+                    values.null_count()
+                ),
+            ));
+        }
         let entry = out.entry((a.value(i).to_string(), b.value(i).to_string())).or_default();
         entry.0.push(t.value(i));
         entry.1.push(values.values().to_vec());
@@ -492,7 +551,7 @@ impl Cycle {
 
     /// The MCAP file: with a scene, its static entities at time 0 first; then
     /// each joint state with its tool pose (and the link transforms) at the same stamp.
-    fn mcap(&self, model: &RobotModel, names: &[String], scene: Option<Scene>) -> Result<Vec<u8>, String> {
+    fn mcap(&self, model: &RobotModel, names: &[String], scene: Option<Scene>) -> StageResult<Vec<u8>> {
         let mut tools = Vec::with_capacity(self.states.len());
         for (stamp, q) in &self.states {
             tools.push(fk_tool(model, q).map_err(|e| format!("tool pose at {} s: {e}", *stamp as f64 * 1e-9))?);
@@ -520,7 +579,7 @@ impl Cycle {
                 mcap.tf("/tf", &transforms(model, frames, *stamp, q))?;
             }
         }
-        mcap.finish()
+        Ok(mcap.finish()?)
     }
 }
 
@@ -583,31 +642,48 @@ impl PreparedStage for Prepared {
         &self.items
     }
 
-    fn run_item(&self, index: usize) -> crate::error::StageResult<ItemOutput> {
+    fn run_item(&self, index: usize) -> StageResult<ItemOutput> {
         let PartCycle {
             part,
             tour,
+            tour_rows,
             samples,
+            sample_rows,
             model,
             geometry,
         } = &self.parts[index];
         let model = model.as_ref().map_err(Clone::clone)?;
-        let pairs = motions_by_pair(samples)?;
+        let pairs = motions_by_pair(samples, sample_rows, &self.motions_origin, self.names.len())?;
         let position = i64_col(tour, "position")?;
         let task = str_col(tour, "task")?;
         let leg = f64_col(tour, "leg_time_s")?;
         let in_task = f64_col(tour, "task_time_s")?;
-        // (position, task, leg reaching it, time in it)
-        let mut order: Vec<(i64, String, f64, f64)> = (0..tour.num_rows())
-            .map(|i| {
-                (
-                    position.value(i),
-                    task.value(i).to_string(),
-                    leg.value(i),
-                    in_task.value(i),
-                )
-            })
-            .collect();
+        // (position, task, leg reaching it, time in it, row in the tour's rows)
+        let mut order: Vec<(i64, String, f64, f64, usize)> = Vec::with_capacity(tour.num_rows());
+        for i in 0..tour.num_rows() {
+            for (name, col) in [("leg_time_s", leg), ("task_time_s", in_task)] {
+                if !(col.is_valid(i) && col.value(i).is_finite() && col.value(i) >= 0.0) {
+                    let shown = col
+                        .is_valid(i)
+                        .then(|| col.value(i).to_string())
+                        .unwrap_or("empty".into());
+                    return Err(bad_row(
+                        &self.tours_origin,
+                        tour_rows,
+                        i,
+                        name,
+                        format!("column '{name}' is {shown}, expected a finite non-negative time"),
+                    ));
+                }
+            }
+            order.push((
+                position.value(i),
+                task.value(i).to_string(),
+                leg.value(i),
+                in_task.value(i),
+                i,
+            ));
+        }
         order.sort_by_key(|o| o.0);
         let task_time_s: f64 = order.iter().map(|o| o.3).sum();
         let cycle_time_s: f64 = order.iter().map(|o| o.2).sum::<f64>() + task_time_s;
@@ -620,6 +696,7 @@ impl PreparedStage for Prepared {
 
         let mut cycle = Cycle { states: Vec::new() };
         let (mut clock_s, mut motion_time_s, mut missing) = (0.0_f64, 0.0_f64, 0_i64);
+        let mut first_missing = None;
         for (k, (from, to)) in legs.iter().enumerate() {
             let forward = pairs.get(&(from.to_string(), to.to_string()));
             let backward = pairs.get(&(to.to_string(), from.to_string()));
@@ -640,6 +717,7 @@ impl PreparedStage for Prepared {
             }
             let Some((times, positions, reversed)) = motion else {
                 missing += 1;
+                first_missing.get_or_insert(arrival.4);
                 clock_s += arrival.2 + arrival_task_s;
                 continue;
             };
@@ -676,10 +754,15 @@ impl PreparedStage for Prepared {
             Arc::new(Int64Array::from(vec![legs.len() as i64])),
             Arc::new(Int64Array::from(vec![missing])),
         ];
-        let errors = if missing > 0 {
-            vec![format!("{missing} of {} legs have no recorded motion", legs.len()).into()]
-        } else {
-            Vec::new()
+        // The row of the first task reached by a leg without motion: its tour row names the pair the motions lack.
+        let errors = match first_missing {
+            Some(i) => vec![
+                StageError::input(format!("{missing} of {} legs have no recorded motion", legs.len()))
+                    .file(&self.tours_origin)
+                    .row(u64::from(tour_rows[i]) + 1)
+                    .field("task"),
+            ],
+            None => Vec::new(),
         };
         Ok(ItemOutput {
             tables: vec![batch("cycles", columns)?],

@@ -1,10 +1,12 @@
 //! Decoding a part's rows for the `sequence` kind ([`super::tours`]): the
 //! cost, constraint, reach and reference rows of one part and its catalog
 //! entry, into the typed inputs of `spindle_sequence::part` and
-//! `spindle_sequence::part_gtsp`. Every error names the table and data row.
+//! `spindle_sequence::part_gtsp`. Every error names the table and data row,
+//! in its message for people and in the typed error's file, row and field.
 
 use super::tours::Prepared;
 use crate::data::{f64_col, i64_col, str_col, InputData};
+use crate::error::{StageError, StageResult};
 use crate::io::catalog;
 use crate::registry::PrepareContext;
 use arrow::array::{Array, BooleanArray, RecordBatch, StringArray};
@@ -22,7 +24,7 @@ pub(super) struct Part {
     pub(super) constraints: Option<(Vec<u32>, RecordBatch)>,
     pub(super) task_reach: Option<(Vec<u32>, RecordBatch)>,
     pub(super) reference: Option<(Vec<u32>, RecordBatch)>,
-    pub(super) catalog: Option<Result<CatalogEntry, String>>,
+    pub(super) catalog: Option<StageResult<CatalogEntry>>,
 }
 
 /// A parsed catalog part and where it came from.
@@ -42,11 +44,11 @@ pub(super) fn catalog_origin(ctx: &PrepareContext) -> String {
 
 /// Reads a catalog (TOML files or Parquet tables) keyed by part id; a part
 /// that cannot be read fails only that part.
-pub(super) fn load_catalog(data: &InputData) -> Result<BTreeMap<String, Result<CatalogEntry, String>>, String> {
+pub(super) fn load_catalog(data: &InputData) -> StageResult<BTreeMap<String, StageResult<CatalogEntry>>> {
     Ok(catalog::load(data, "parts")?
         .into_iter()
         .map(|e| {
-            let entry = e.part.map_err(String::from).map(|p| CatalogEntry {
+            let entry = e.part.map(|p| CatalogEntry {
                 origin: p.origin,
                 part: p.part,
                 hash: p.fingerprint,
@@ -56,13 +58,27 @@ pub(super) fn load_catalog(data: &InputData) -> Result<BTreeMap<String, Result<C
         .collect())
 }
 
+/// Bad input in a catalog part: the part file, and the field when one is at fault.
+fn bad_entry(origin: &str, field: &str, message: String) -> StageError {
+    StageError::input(message).file(origin).field(field)
+}
+
 impl Prepared {
     pub(super) fn row_at(&self, origin: &str, rows: &[u32], i: usize) -> String {
         format!("{origin}: data row {}", rows[i] + 1)
     }
 
+    /// Bad input at the part's row `i` of table `origin`, in column `field`:
+    /// the message reads `origin: data row N: message`.
+    pub(super) fn bad_row(&self, origin: &str, rows: &[u32], i: usize, field: &str, message: String) -> StageError {
+        StageError::input(format!("{}: {message}", self.row_at(origin, rows, i)))
+            .file(origin)
+            .row(u64::from(rows[i]) + 1)
+            .field(field)
+    }
+
     /// Reads a part's cost rows: every unordered pair once, a finite time for each feasible one.
-    pub(super) fn read_costs(&self, rows: &[u32], b: &RecordBatch) -> Result<PairCosts, String> {
+    pub(super) fn read_costs(&self, rows: &[u32], b: &RecordBatch) -> StageResult<PairCosts> {
         let (ta, tb) = (str_col(b, "task_a")?, str_col(b, "task_b")?);
         let time = f64_col(b, "time_s")?;
         let feasible = bool_col(b)?;
@@ -82,18 +98,21 @@ impl Prepared {
         let mut why: BTreeMap<(usize, usize), String> = BTreeMap::new();
         for i in 0..b.num_rows() {
             let at = || self.row_at(&self.costs_origin, rows, i);
+            let bad = |field: &str, message: String| self.bad_row(&self.costs_origin, rows, i, field, message);
             let (a, c) = (index[ta.value(i)], index[tb.value(i)]);
             if a == c {
-                return Err(format!("{}: task_a and task_b are both '{}'", at(), ta.value(i)));
+                return Err(bad("task_b", format!("task_a and task_b are both '{}'", ta.value(i))));
             }
             let key = (a.min(c), a.max(c));
             if let Some(&first) = seen.get(&key) {
-                return Err(format!(
-                    "{}: pair {}-{} is given twice (also {})",
-                    at(),
-                    ta.value(i),
-                    tb.value(i),
-                    self.row_at(&self.costs_origin, rows, first)
+                return Err(bad(
+                    "task_b",
+                    format!(
+                        "pair {}-{} is given twice (also {})",
+                        ta.value(i),
+                        tb.value(i),
+                        self.row_at(&self.costs_origin, rows, first)
+                    ),
                 ));
             }
             seen.insert(key, i);
@@ -110,9 +129,9 @@ impl Prepared {
                 }
                 _ => {
                     let shown = t.map_or("empty".to_string(), |t| t.to_string());
-                    return Err(format!(
-                        "{}: column 'time_s' is {shown}, expected a finite non-negative time for a feasible pair",
-                        at()
+                    return Err(bad(
+                        "time_s",
+                        format!("column 'time_s' is {shown}, expected a finite non-negative time for a feasible pair"),
                     ));
                 }
             }
@@ -120,10 +139,11 @@ impl Prepared {
         for a in 0..n {
             for c in (a + 1)..n {
                 if !seen.contains_key(&(a, c)) {
-                    return Err(format!(
+                    return Err(StageError::input(format!(
                         "{}: no row for the task pair {}-{}",
                         self.costs_origin, tasks[a], tasks[c]
-                    ));
+                    ))
+                    .file(&self.costs_origin));
                 }
             }
         }
@@ -136,41 +156,45 @@ impl Prepared {
         &self,
         part: &Part,
         tasks: &[String],
-    ) -> Result<(PartConstraints, Vec<String>), String> {
+    ) -> StageResult<(PartConstraints, Vec<StageError>)> {
         let index: BTreeMap<&str, usize> = tasks.iter().enumerate().map(|(i, t)| (t.as_str(), i)).collect();
         let mut c = PartConstraints::default();
         if let Some((rows, cb)) = &part.constraints {
             let (kind, ca, cbb) = (str_col(cb, "kind")?, str_col(cb, "a")?, str_col(cb, "b")?);
             for i in 0..cb.num_rows() {
-                let at = || self.row_at(&self.constraints_origin, rows, i);
-                let task = |name: &str| {
+                let bad =
+                    |field: &str, message: String| self.bad_row(&self.constraints_origin, rows, i, field, message);
+                let task = |name: &str, field: &str| {
                     index
                         .get(name)
                         .copied()
-                        .ok_or_else(|| format!("{}: task '{name}' has no cost rows in this part", at()))
+                        .ok_or_else(|| bad(field, format!("task '{name}' has no cost rows in this part")))
                 };
                 let second = || {
-                    cbb.is_valid(i)
-                        .then(|| cbb.value(i))
-                        .ok_or_else(|| format!("{}: column 'b' is empty, required by kind '{}'", at(), kind.value(i)))
+                    cbb.is_valid(i).then(|| cbb.value(i)).ok_or_else(|| {
+                        bad(
+                            "b",
+                            format!("column 'b' is empty, required by kind '{}'", kind.value(i)),
+                        )
+                    })
                 };
                 if kind.value(i) == "tool" {
                     let (cluster, tool) = (ca.value(i), second()?);
                     if let Some(prev) = c.tools.insert(cluster.to_string(), tool.to_string()) {
                         if prev != tool {
-                            return Err(format!(
-                                "{}: cluster '{cluster}' has two tools, '{prev}' and '{tool}'",
-                                at()
+                            return Err(bad(
+                                "b",
+                                format!("cluster '{cluster}' has two tools, '{prev}' and '{tool}'"),
                             ));
                         }
                     }
                     continue;
                 }
-                let a = task(ca.value(i))?;
+                let a = task(ca.value(i), "a")?;
                 match kind.value(i) {
                     "cluster" => c.clusters.entry(second()?.to_string()).or_default().push(a),
-                    "forced" => c.forced.push((a, task(second()?)?)),
-                    "forbidden" => c.forbidden.push((a, task(second()?)?)),
+                    "forced" => c.forced.push((a, task(second()?, "b")?)),
+                    "forbidden" => c.forbidden.push((a, task(second()?, "b")?)),
                     "start" | "end" => {
                         let slot = if kind.value(i) == "start" {
                             &mut c.start
@@ -178,19 +202,23 @@ impl Prepared {
                             &mut c.end
                         };
                         if let Some(prev) = slot.replace(a) {
-                            return Err(format!(
-                                "{}: a second {} task '{}' (already '{}')",
-                                at(),
-                                kind.value(i),
-                                ca.value(i),
-                                tasks[prev]
+                            return Err(bad(
+                                "a",
+                                format!(
+                                    "a second {} task '{}' (already '{}')",
+                                    kind.value(i),
+                                    ca.value(i),
+                                    tasks[prev]
+                                ),
                             ));
                         }
                     }
                     other => {
-                        return Err(format!(
-                            "{}: column 'kind' is '{other}', expected cluster, forced, forbidden, start, end or tool",
-                            at()
+                        return Err(bad(
+                            "kind",
+                            format!(
+                                "column 'kind' is '{other}', expected cluster, forced, forbidden, start, end or tool"
+                            ),
                         ))
                     }
                 }
@@ -200,23 +228,29 @@ impl Prepared {
         if let Some(entry) = &part.catalog {
             let entry = entry.as_ref().map_err(Clone::clone)?;
             let origin = &entry.origin;
-            let task = |name: &str, what: &str| {
-                index
-                    .get(name)
-                    .copied()
-                    .ok_or_else(|| format!("{origin}: {what} names task '{name}', which has no cost rows"))
+            let task = |name: &str, what: &str, field: &str| {
+                index.get(name).copied().ok_or_else(|| {
+                    bad_entry(
+                        origin,
+                        field,
+                        format!("{origin}: {what} names task '{name}', which has no cost rows"),
+                    )
+                })
             };
             for t in &entry.part.tasks {
                 if let Some(cl) = &t.cluster {
                     c.clusters
                         .entry(cl.clone())
                         .or_default()
-                        .push(task(&t.id.0, "the task list")?);
+                        .push(task(&t.id.0, "the task list", "tasks")?);
                 }
             }
             for conn in &entry.part.connections {
                 let what = format!("connection {}-{}", conn.a.0, conn.b.0);
-                let pair = (task(&conn.a.0, &what)?, task(&conn.b.0, &what)?);
+                let pair = (
+                    task(&conn.a.0, &what, "connections")?,
+                    task(&conn.b.0, &what, "connections")?,
+                );
                 match conn.kind {
                     ConnectionKind::Forced => c.forced.push(pair),
                     ConnectionKind::Forbidden => c.forbidden.push(pair),
@@ -227,15 +261,21 @@ impl Prepared {
                 match (index.get(first), index.get(last)) {
                     (Some(&a), Some(&z)) => {
                         if c.start.is_some() || c.end.is_some() {
-                            return Err(format!(
-                                "{origin}: the catalog's homes and the constraints table both fix the ends"
+                            return Err(bad_entry(
+                                origin,
+                                "homes",
+                                format!("{origin}: the catalog's homes and the constraints table both fix the ends"),
                             ));
                         }
                         (c.start, c.end) = (Some(a), Some(z));
                     }
-                    _ => notes.push(format!(
-                        "{origin}: homes {} have no cost rows; the part is sequenced without them",
-                        homes.join(", ")
+                    _ => notes.push(bad_entry(
+                        origin,
+                        "homes",
+                        format!(
+                            "{origin}: homes {} have no cost rows; the part is sequenced without them",
+                            homes.join(", ")
+                        ),
                     )),
                 }
             }
@@ -246,7 +286,7 @@ impl Prepared {
     /// Time spent in each task by task id: the catalog's `path.duration_s`
     /// when the catalog is wired, else `task_reach`'s `task_duration_s`; both
     /// wired must agree. Tasks named by neither take no time.
-    pub(super) fn task_times(&self, part: &Part) -> Result<BTreeMap<String, f64>, String> {
+    pub(super) fn task_times(&self, part: &Part) -> StageResult<BTreeMap<String, f64>> {
         let mut times = BTreeMap::new();
         let mut catalog_origin = None;
         if let Some(entry) = &part.catalog {
@@ -254,9 +294,13 @@ impl Prepared {
             for t in &entry.part.tasks {
                 let d = t.path.as_ref().map_or(0.0, |p| p.duration_s);
                 if !(d.is_finite() && d >= 0.0) {
-                    return Err(format!(
-                        "{}: task '{}': path.duration_s is {d}, expected a finite non-negative time",
-                        entry.origin, t.id.0
+                    return Err(bad_entry(
+                        &entry.origin,
+                        "path.duration_s",
+                        format!(
+                            "{}: task '{}': path.duration_s is {d}, expected a finite non-negative time",
+                            entry.origin, t.id.0
+                        ),
                     ));
                 }
                 times.insert(t.id.0.clone(), d);
@@ -266,21 +310,19 @@ impl Prepared {
         if let Some((rows, b)) = &part.task_reach {
             let (task, duration) = (str_col(b, "task")?, f64_col(b, "task_duration_s")?);
             for i in 0..b.num_rows() {
-                let at = || self.row_at(&self.reach_origin, rows, i);
+                let bad = |message: String| self.bad_row(&self.reach_origin, rows, i, "task_duration_s", message);
                 let d = duration.value(i);
                 if !(d.is_finite() && d >= 0.0) {
-                    return Err(format!(
-                        "{}: column 'task_duration_s' is {d}, expected a finite non-negative time",
-                        at()
-                    ));
+                    return Err(bad(format!(
+                        "column 'task_duration_s' is {d}, expected a finite non-negative time"
+                    )));
                 }
                 match (catalog_origin, times.get(task.value(i))) {
                     (Some(origin), Some(&c)) if (c - d).abs() > 1e-9 => {
-                        return Err(format!(
-                            "{}: task_duration_s of task '{}' is {d} s, the catalog {origin} gives {c} s",
-                            at(),
+                        return Err(bad(format!(
+                            "task_duration_s of task '{}' is {d} s, the catalog {origin} gives {c} s",
                             task.value(i)
-                        ))
+                        )))
                     }
                     (Some(_), _) => {}
                     (None, _) => {
@@ -292,10 +334,8 @@ impl Prepared {
         Ok(times)
     }
 
-    /// The part's reference order as indices into `tasks`, `None` without
-
     /// The part's reference rows, `None` without any.
-    pub(super) fn reference(&self, part: &Part) -> Result<Option<Reference>, String> {
+    pub(super) fn reference(&self, part: &Part) -> StageResult<Option<Reference>> {
         let Some((rows, b)) = &part.reference else {
             return Ok(None);
         };
@@ -314,7 +354,7 @@ impl Prepared {
 
     /// Reads a configuration part's rows: every configuration pair of every
     /// two tasks once; `feasible = false` marks a colliding leg.
-    pub(super) fn read_config_legs(&self, rows: &[u32], b: &RecordBatch) -> Result<ConfigLegs, String> {
+    pub(super) fn read_config_legs(&self, rows: &[u32], b: &RecordBatch) -> StageResult<ConfigLegs> {
         let (ta, tb) = (str_col(b, "task_a")?, str_col(b, "task_b")?);
         let (ca, cb) = (i64_col(b, "config_a")?, i64_col(b, "config_b")?);
         let time = f64_col(b, "time_s")?;
@@ -325,15 +365,15 @@ impl Prepared {
         };
         let mut nodes: BTreeSet<(&str, i64)> = BTreeSet::new();
         for i in 0..b.num_rows() {
-            let at = || self.row_at(&self.costs_origin, rows, i);
+            let bad = |field: &str, message: String| self.bad_row(&self.costs_origin, rows, i, field, message);
             if ca.is_null(i) || cb.is_null(i) {
-                return Err(format!(
-                    "{}: config_a and config_b must both be given when any row of the part names configurations",
-                    at()
+                return Err(bad(
+                    if ca.is_null(i) { "config_a" } else { "config_b" },
+                    "config_a and config_b must both be given when any row of the part names configurations".into(),
                 ));
             }
             if ta.value(i) == tb.value(i) {
-                return Err(format!("{}: task_a and task_b are both '{}'", at(), ta.value(i)));
+                return Err(bad("task_b", format!("task_a and task_b are both '{}'", ta.value(i))));
             }
             nodes.insert((ta.value(i), ca.value(i)));
             nodes.insert((tb.value(i), cb.value(i)));
@@ -345,10 +385,10 @@ impl Prepared {
         let mut free: Vec<Option<(f64, f64)>> = vec![None; n * n];
         let mut penalised = false;
         for i in 0..b.num_rows() {
-            let at = || self.row_at(&self.costs_origin, rows, i);
+            let bad = |field: &str, message: String| self.bad_row(&self.costs_origin, rows, i, field, message);
             let (u, v) = (index[&(ta.value(i), ca.value(i))], index[&(tb.value(i), cb.value(i))]);
             if seen[u * n + v] {
-                return Err(format!("{}: configuration pair given twice", at()));
+                return Err(bad("config_b", "configuration pair given twice".into()));
             }
             seen[u * n + v] = true;
             seen[v * n + u] = true;
@@ -360,16 +400,16 @@ impl Prepared {
                 .then(|| time.value(i))
                 .filter(|t| t.is_finite() && *t >= 0.0);
             let Some(t) = t else {
-                return Err(format!(
-                    "{}: column 'time_s' is not a finite non-negative time for a feasible leg",
-                    at()
+                return Err(bad(
+                    "time_s",
+                    "column 'time_s' is not a finite non-negative time for a feasible leg".into(),
                 ));
             };
             let p = match penalty.filter(|p| p.is_valid(i)).map(|p| p.value(i)) {
                 Some(p) if !(p.is_finite() && p >= 0.0) => {
-                    return Err(format!(
-                        "{}: column 'penalty_s' is {p}, expected a finite non-negative time",
-                        at()
+                    return Err(bad(
+                        "penalty_s",
+                        format!("column 'penalty_s' is {p}, expected a finite non-negative time"),
                     ))
                 }
                 p => p.unwrap_or(0.0),
@@ -381,10 +421,11 @@ impl Prepared {
         for u in 0..n {
             for v in (u + 1)..n {
                 if nodes[u].0 != nodes[v].0 && !seen[u * n + v] {
-                    return Err(format!(
+                    return Err(StageError::input(format!(
                         "{}: no row for {} (configuration {}) - {} (configuration {})",
                         self.costs_origin, nodes[u].0, nodes[u].1, nodes[v].0, nodes[v].1
-                    ));
+                    ))
+                    .file(&self.costs_origin));
                 }
             }
         }

@@ -1,6 +1,7 @@
 //! Encoding a sequenced part as the `tours` and `tour_summary` rows of the
 //! `sequence` kind ([`super::tours`]).
 
+use crate::error::{StageError, StageResult};
 use crate::kinds::batch;
 use crate::registry::ItemOutput;
 use arrow::array::{ArrayRef, BooleanArray, Float64Array, Int64Array, StringArray};
@@ -35,7 +36,7 @@ pub(super) struct Sequenced<'a> {
 }
 
 impl Sequenced<'_> {
-    pub(super) fn output(self, id: &str, notes: Vec<String>) -> Result<ItemOutput, String> {
+    pub(super) fn output(self, id: &str, notes: Vec<StageError>) -> StageResult<ItemOutput> {
         let n = self.tasks.len();
         let legs = self.legs;
         let arriving: Vec<f64> = (0..n)
@@ -93,7 +94,7 @@ impl Sequenced<'_> {
         ];
         Ok(ItemOutput {
             tables: vec![batch("tours", tours)?, batch("tour_summary", summary)?],
-            errors: notes.into_iter().map(Into::into).collect(),
+            errors: notes,
             files: Vec::new(),
         })
     }

@@ -85,6 +85,7 @@
 use super::decode::{catalog_origin, has_configurations, load_catalog, Part};
 use super::encode::{method_name, Sequenced};
 use crate::data::{group_rows, take_rows, Fingerprint, InputData, TableInput};
+use crate::error::{ErrorKind, StageError, StageResult};
 use crate::registry::{
     check_params_as, params_from, schema_of, DataKind, InputSpec, Item, ItemOutput, PrepareContext, PreparedStage,
     StageKind,
@@ -92,7 +93,7 @@ use crate::registry::{
 use arrow::array::RecordBatch;
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
-use spindle_sequence::part::{sequence_part, PartInput};
+use spindle_sequence::part::{sequence_part, PartError, PartInput};
 use spindle_sequence::part_gtsp::sequence_configurations;
 use spindle_sequence::{solve, CostMatrix, ExactMode, Problem, SolveOptions};
 use std::collections::BTreeMap;
@@ -244,18 +245,18 @@ impl StageKind for Sequence {
     fn params_schema(&self) -> serde_json::Value {
         schema_of::<Params>()
     }
-    fn check_params(&self, raw: &toml::Table) -> crate::error::StageResult<serde_json::Value> {
+    fn check_params(&self, raw: &toml::Table) -> StageResult<serde_json::Value> {
         let canonical = check_params_as::<Params>(raw)?;
         let params: Params = params_from(&canonical)?;
         // The crate's own parameter checks run first in every solve; a
         // one-node problem runs them at plan time, so `validate` reports them.
-        let one = CostMatrix::from_flat(1, vec![0.0]).map_err(|e| e.to_string())?;
+        let one = CostMatrix::from_flat(1, vec![0.0]).map_err(|e| StageError::internal(e.to_string()))?;
         let mut problem = Problem::new(one);
         problem.tool_change_cost = params.tool_change_s;
-        solve(&problem, &params.solve_options(0)).map_err(|e| e.to_string())?;
+        solve(&problem, &params.solve_options(0)).map_err(|e| StageError::params(e.to_string()))?;
         Ok(canonical)
     }
-    fn prepare(&self, ctx: &PrepareContext) -> crate::error::StageResult<Box<dyn PreparedStage>> {
+    fn prepare(&self, ctx: &PrepareContext) -> StageResult<Box<dyn PreparedStage>> {
         let params: Params = params_from(ctx.params)?;
         let wired: Vec<&str> = ["costs", "task_costs", "config_costs"]
             .into_iter()
@@ -264,10 +265,10 @@ impl StageKind for Sequence {
         let costs: &TableInput = match wired[..] {
             [name] => ctx.inputs[name].table(name)?,
             _ => {
-                return Err(
-                    "wire exactly one of the inputs 'costs' (from movement_costs), 'task_costs' and 'config_costs' (from configuration_costs)"
-                        .into(),
+                return Err(StageError::params(
+                    "wire exactly one of the inputs 'costs' (from movement_costs), 'task_costs' and 'config_costs' (from configuration_costs)",
                 )
+                .field("inputs"))
             }
         };
         let table = |name: &str| ctx.inputs.get(name).map(|d: &InputData| d.table(name)).transpose();
@@ -301,13 +302,11 @@ impl StageKind for Sequence {
             }
         }
         if let Some(catalog) = &catalog {
+            let origin = catalog_origin(ctx);
             for (id, part) in parts.iter_mut() {
-                part.catalog = Some(
-                    catalog
-                        .get(id)
-                        .cloned()
-                        .unwrap_or_else(|| Err(format!("part '{id}' is not in the catalog {}", catalog_origin(ctx)))),
-                );
+                part.catalog = Some(catalog.get(id).cloned().unwrap_or_else(|| {
+                    Err(StageError::input(format!("part '{id}' is not in the catalog {origin}")).file(&origin))
+                }));
             }
         }
         let mut items = Vec::with_capacity(parts.len());
@@ -316,7 +315,7 @@ impl StageKind for Sequence {
             if let Some(entry) = &part.catalog {
                 fp = match entry {
                     Ok(e) => fp.bytes(b"catalog").bytes(e.hash.as_bytes()),
-                    Err(e) => fp.bytes(b"catalog error").bytes(e.as_bytes()),
+                    Err(e) => fp.bytes(b"catalog error").bytes(e.message.as_bytes()),
                 };
             }
             for (tag, rows) in [
@@ -365,22 +364,23 @@ impl PreparedStage for Prepared {
         &self.items
     }
 
-    fn run_item(&self, index: usize) -> crate::error::StageResult<ItemOutput> {
+    fn run_item(&self, index: usize) -> StageResult<ItemOutput> {
         let id = self.items[index].id.as_str();
         let part = &self.parts[index];
         let Some((rows, b)) = &part.costs else {
-            return Err(format!(
-                "{}: the part has constraints or a reference order but no cost rows",
-                if part.constraints.is_some() {
-                    &self.constraints_origin
-                } else {
-                    &self.reference_origin
-                }
-            )
-            .into());
+            let origin = if part.constraints.is_some() {
+                &self.constraints_origin
+            } else {
+                &self.reference_origin
+            };
+            return Err(StageError::input(format!(
+                "{origin}: the part has constraints or a reference order but no cost rows"
+            ))
+            .file(origin)
+            .field("part"));
         };
         if has_configurations(b)? {
-            return Ok(self.run_gtsp(id, part, rows, b)?);
+            return self.run_gtsp(id, part, rows, b);
         }
         let pairs = self.read_costs(rows, b)?;
         let (constraints, mut notes) = self.read_constraints(part, &pairs.tasks)?;
@@ -394,7 +394,9 @@ impl PreparedStage for Prepared {
             constraints_origin: &self.constraints_origin,
             reference: reference.as_ref(),
         };
-        let t = sequence_part(input, &self.options, &mut notes).map_err(|e| e.to_string())?;
+        let mut found = Vec::new();
+        let t = sequence_part(input, &self.options, &mut found).map_err(|e| self.part_error(e))?;
+        notes.extend(found.into_iter().map(|n| self.note(n)));
         let s = &t.solution;
         let tour = Sequenced {
             tasks: t.tasks.iter().map(String::as_str).collect(),
@@ -420,7 +422,7 @@ impl Prepared {
     /// Configuration-consistent sequencing (GTSP, `spindle_sequence::part_gtsp`). The GTSP
     /// solver takes no clusters, connections or ends, so a part with any is rejected rather
     /// than solved without them.
-    fn run_gtsp(&self, id: &str, part: &Part, rows: &[u32], b: &RecordBatch) -> Result<ItemOutput, String> {
+    fn run_gtsp(&self, id: &str, part: &Part, rows: &[u32], b: &RecordBatch) -> StageResult<ItemOutput> {
         let constrained = part.constraints.is_some()
             || part.catalog.as_ref().is_some_and(|c| {
                 c.as_ref().is_ok_and(|e| {
@@ -430,17 +432,20 @@ impl Prepared {
                 })
             });
         if constrained {
-            return Err(format!(
+            return Err(StageError::input(format!(
                 "{}: the costs name configurations, and configuration-consistent sequencing takes no clusters, connections or ends; drop the configurations or the constraints",
                 self.costs_origin
-            ));
+            ))
+            .file(&self.costs_origin)
+            .field("config_a"));
         }
         let legs = self.read_config_legs(rows, b)?;
         let task_times = self.task_times(part)?;
         let reference = self.reference(part)?;
         let mut notes = Vec::new();
         let t = sequence_configurations(&legs, &self.costs_origin, reference.as_ref(), &self.options, &mut notes)
-            .map_err(|e| e.to_string())?;
+            .map_err(|e| self.part_error(e))?;
+        let notes = notes.into_iter().map(|n| self.note(n)).collect();
         let tour = Sequenced {
             tasks: t.tasks.iter().map(String::as_str).collect(),
             clusters: vec![None; t.tasks.len()],
@@ -458,5 +463,29 @@ impl Prepared {
             independent: Some((t.thesis_s, t.thesis_executed_s)),
         };
         tour.output(id, notes)
+    }
+    /// The crate's reason a part has no tour, typed: bad reference or
+    /// constraint rows are input errors in their table; the rest are the
+    /// costs' verdict (no tour exists over them).
+    fn part_error(&self, e: PartError) -> StageError {
+        let message = e.to_string();
+        match e {
+            PartError::Reference(_) => StageError::input(message).file(&self.reference_origin),
+            PartError::ToolWithoutCluster { origin, .. } => StageError::input(message).file(origin).field("a"),
+            PartError::Costs { origin, .. } => StageError::input(message).file(origin),
+            _ => StageError::new(ErrorKind::Compute, message).file(&self.costs_origin),
+        }
+    }
+
+    /// A row-level note of the crate (a dropped task, a reference without
+    /// time): a computed verdict about the costs, or about the reference
+    /// order when the note starts with its table.
+    fn note(&self, note: String) -> StageError {
+        let file = if !self.reference_origin.is_empty() && note.starts_with(&self.reference_origin) {
+            &self.reference_origin
+        } else {
+            &self.costs_origin
+        };
+        StageError::new(ErrorKind::Compute, note).file(file)
     }
 }
