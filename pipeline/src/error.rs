@@ -17,6 +17,8 @@ pub enum ErrorKind {
     Input,
     /// Bad stage parameters.
     Params,
+    /// A bad pipeline file: syntax, keys, kinds, wiring.
+    Pipeline,
     /// Reading or writing a file failed.
     Io,
     /// Valid input with no result: unreachable, singular, infeasible.
@@ -36,6 +38,7 @@ impl ErrorKind {
         match self {
             ErrorKind::Input => "input",
             ErrorKind::Params => "params",
+            ErrorKind::Pipeline => "pipeline",
             ErrorKind::Io => "io",
             ErrorKind::Compute => "compute",
             ErrorKind::Skipped => "skipped",

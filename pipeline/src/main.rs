@@ -86,7 +86,7 @@ enum Command {
     },
 }
 
-fn fail(lines: &[String]) -> ExitCode {
+fn fail(lines: &[impl std::fmt::Display]) -> ExitCode {
     for l in lines {
         eprintln!("error: {l}");
     }

@@ -3,9 +3,12 @@
 //! Paths are resolved against the pipeline file's folder, parameters are
 //! parsed by their kind (defaults filled in), inputs are typed and wired,
 //! and the stages are put in dependency order. Every problem is collected
-//! and reported at once, each naming the stage and field.
+//! and reported at once, each naming the stage and field: a
+//! [`StageError`] of kind pipeline with the file, the key path and the line
+//! of the entry at fault ([`config`]).
 
-use crate::config::{self, RawPipeline};
+use crate::config::{self, pipeline_error, RawPipeline};
+use crate::error::StageError;
 use crate::registry::{self, DataKind, Sharding, StageKind};
 use crate::tableio;
 use spindle_schemas::TableDef;
@@ -85,9 +88,20 @@ pub struct Plan {
 }
 
 /// Reads, parses and plans a pipeline file. Every problem is returned.
-pub fn load(file: &Path) -> Result<Plan, Vec<String>> {
-    let bytes = std::fs::read(file).map_err(|e| vec![format!("{}: cannot read pipeline file: {e}", file.display())])?;
-    let text = String::from_utf8(bytes.clone()).map_err(|_| vec![format!("{}: not UTF-8 text", file.display())])?;
+pub fn load(file: &Path) -> Result<Plan, Vec<StageError>> {
+    let bytes = std::fs::read(file).map_err(|e| {
+        vec![
+            StageError::io(format!("{}: cannot read pipeline file: {e}", file.display()))
+                .file(file.display().to_string()),
+        ]
+    })?;
+    let text = String::from_utf8(bytes.clone()).map_err(|_| {
+        vec![pipeline_error(
+            file,
+            None,
+            format!("{}: not UTF-8 text", file.display()),
+        )]
+    })?;
     let raw = config::parse(file, &text)?;
     let base = file.parent().map(Path::to_path_buf).unwrap_or_default();
     plan(
@@ -105,24 +119,32 @@ fn plan(
     raw: RawPipeline,
     pipeline_hash: String,
     registry: &[&'static dyn StageKind],
-) -> Result<Plan, Vec<String>> {
+) -> Result<Plan, Vec<StageError>> {
     let lookup = |name: &str| registry.iter().copied().find(|k| k.name() == name);
     let mut errors = Vec::new();
     let f = file.display().to_string();
+    // An error at key path `field` of the entry on `line`.
+    let at_line = |line: u64, field: String, message: String| pipeline_error(file, Some(field), message).row(line);
 
     let mut sources = BTreeMap::new();
     for (name, spec) in &raw.sources {
+        let line = raw.source_lines.get(name).copied().unwrap_or_default();
+        let key = format!("sources.{name}");
         match (&spec.path, &spec.model) {
             (Some(p), None) => {
                 let path = base.join(p);
                 let format = spec.format.clone().or_else(|| infer_format(&path));
                 match format {
-                    None => errors.push(format!(
+                    None => errors.push(at_line(line, format!("{key}.format"), format!(
                         "{f}: source '{name}' field 'format': cannot infer the format of '{p}'; give format = \"csv\" | \"ndjson\" | \"parquet\" | \"toml\" | \"urdf\" | \"mcap\" | \"uff\" | \"txt\""
-                    )),
+                    ))),
                     Some(format) => {
                         if !path.exists() {
-                            errors.push(format!("{f}: source '{name}': file not found: {}", path.display()));
+                            errors.push(at_line(
+                                line,
+                                format!("{key}.path"),
+                                format!("{f}: source '{name}': file not found: {}", path.display()),
+                            ));
                         }
                         sources.insert(name.clone(), Source { name: name.clone(), path: Some(path), model: None, format });
                     }
@@ -139,17 +161,30 @@ fn plan(
                     },
                 );
             }
-            _ => errors.push(format!("{f}: source '{name}': give exactly one of 'path' or 'model'")),
+            _ => errors.push(at_line(
+                line,
+                key,
+                format!("{f}: source '{name}': give exactly one of 'path' or 'model'"),
+            )),
         }
     }
 
     let mut ids = BTreeSet::new();
     for s in &raw.stages {
+        let key = format!("stage.{}.id", s.id);
         if !ids.insert(s.id.clone()) {
-            errors.push(format!("{f}: stage '{}' field 'id': duplicate stage id", s.id));
+            errors.push(at_line(
+                s.line,
+                key.clone(),
+                format!("{f}: stage '{}' field 'id': duplicate stage id", s.id),
+            ));
         }
         if raw.sources.contains_key(&s.id) {
-            errors.push(format!("{f}: stage '{}' field 'id': a source has the same name", s.id));
+            errors.push(at_line(
+                s.line,
+                key,
+                format!("{f}: stage '{}' field 'id': a source has the same name", s.id),
+            ));
         }
     }
     let kinds_by_id: BTreeMap<&str, &'static dyn StageKind> = raw
@@ -162,12 +197,16 @@ fn plan(
     let mut written: BTreeMap<String, String> = BTreeMap::new();
     for s in &raw.stages {
         let at = format!("{f}: stage '{}'", s.id);
+        let err = |key: &str, message: String| at_line(s.line, format!("stage.{}.{key}", s.id), message);
         let Some(kind) = lookup(&s.kind) else {
             let valid: Vec<_> = registry.iter().map(|k| k.name()).collect();
-            errors.push(format!(
-                "{at} field 'kind': unknown kind '{}'; valid kinds: {}",
-                s.kind,
-                valid.join(", ")
+            errors.push(err(
+                "kind",
+                format!(
+                    "{at} field 'kind': unknown kind '{}'; valid kinds: {}",
+                    s.kind,
+                    valid.join(", ")
+                ),
             ));
             continue;
         };
@@ -178,7 +217,12 @@ fn plan(
         let params = match checked {
             Ok(p) => p,
             Err(e) => {
-                errors.push(format!("{at}: parameters of kind '{}': {e}", kind.name()));
+                // The parameter's own key when the kind names one.
+                let message = format!("{at}: parameters of kind '{}': {e}", kind.name());
+                errors.push(match &e.field {
+                    Some(key) => err(key, message),
+                    None => pipeline_error(file, Some(format!("stage.{}", s.id)), message).row(s.line),
+                });
                 serde_json::Value::Null
             }
         };
@@ -186,32 +230,39 @@ fn plan(
         for name in s.inputs.keys() {
             if !kind.inputs().iter().any(|i| i.name == name) {
                 let names: Vec<_> = kind.inputs().iter().map(|i| i.name).collect();
-                errors.push(format!(
-                    "{at} field 'inputs.{name}': kind '{}' has no input '{name}'; its inputs: {}",
-                    kind.name(),
-                    names.join(", ")
+                errors.push(err(
+                    &format!("inputs.{name}"),
+                    format!(
+                        "{at} field 'inputs.{name}': kind '{}' has no input '{name}'; its inputs: {}",
+                        kind.name(),
+                        names.join(", ")
+                    ),
                 ));
             }
         }
         for spec in kind.inputs() {
             let Some(reference) = s.inputs.get(spec.name) else {
                 if !spec.optional {
-                    errors.push(format!(
-                        "{at} field 'inputs.{}': required input missing ({})",
-                        spec.name,
-                        spec.data.describe()
+                    errors.push(err(
+                        &format!("inputs.{}", spec.name),
+                        format!(
+                            "{at} field 'inputs.{}': required input missing ({})",
+                            spec.name,
+                            spec.data.describe()
+                        ),
                     ));
                 }
                 continue;
             };
-            let field = format!("{at} field 'inputs.{}'", spec.name);
+            let key = format!("inputs.{}", spec.name);
+            let field = format!("{at} field '{key}'");
             match resolve_ref(reference, &sources, &raw.sources, &kinds_by_id) {
-                Err(e) => errors.push(format!("{field}: {e}")),
+                Err(e) => errors.push(err(&key, format!("{field}: {e}"))),
                 Ok(r) => match check_kind(&r, spec.data, &sources) {
                     Ok(()) => {
                         inputs.insert(spec.name.to_string(), (r, spec.data));
                     }
-                    Err(e) => errors.push(format!("{field}: {e}")),
+                    Err(e) => errors.push(err(&key, format!("{field}: {e}"))),
                 },
             }
         }
@@ -220,23 +271,27 @@ fn plan(
             let def = spindle_schemas::table(table).expect("stage outputs are defined in schemas/");
             let stem = s.outputs.get(*table).cloned().unwrap_or_else(|| table.to_string());
             if stem == "errors" || stem == "manifest" {
-                errors.push(format!(
-                    "{at} field 'outputs': '{stem}' is reserved for the run's own files"
+                errors.push(err(
+                    "outputs",
+                    format!("{at} field 'outputs': '{stem}' is reserved for the run's own files"),
                 ));
             }
             if let Some(other) = written.insert(stem.clone(), s.id.clone()) {
-                errors.push(format!(
+                errors.push(err("outputs", format!(
                     "{at} field 'outputs': stage '{other}' also writes '{stem}'; rename one with outputs = {{ {table} = \"new_name\" }}"
-                ));
+                )));
             }
             outputs.push(Output { def, stem });
         }
         for name in s.outputs.keys() {
             if !kind.outputs().contains(&name.as_str()) {
-                errors.push(format!(
-                    "{at} field 'outputs.{name}': kind '{}' writes no table '{name}'; it writes: {}",
-                    kind.name(),
-                    kind.outputs().join(", ")
+                errors.push(err(
+                    &format!("outputs.{name}"),
+                    format!(
+                        "{at} field 'outputs.{name}': kind '{}' writes no table '{name}'; it writes: {}",
+                        kind.name(),
+                        kind.outputs().join(", ")
+                    ),
                 ));
             }
         }
@@ -256,7 +311,7 @@ fn plan(
     let ordered = match order(&planned) {
         Ok(o) => o,
         Err(e) => {
-            errors.push(format!("{f}: {e}"));
+            errors.push(pipeline_error(file, Some("stage".into()), format!("{f}: {e}")));
             Vec::new()
         }
     };
@@ -534,6 +589,7 @@ pub fn stage_seed(seed: u64, id: &str) -> u64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::error::ErrorKind;
     use crate::registry::{InputSpec, PrepareContext, PreparedStage, Sharding};
 
     /// A test kind reading and writing the `errors` table, so stages can be
@@ -596,7 +652,7 @@ mod tests {
         }
     }
 
-    fn plan_text(text: &str) -> Result<Plan, Vec<String>> {
+    fn plan_text(text: &str) -> Result<Plan, Vec<StageError>> {
         let file = Path::new("p.toml");
         let raw = config::parse(file, text)?;
         let kinds: Vec<&'static dyn StageKind> = FAKES.iter().map(|k| k as &'static dyn StageKind).collect();
@@ -706,7 +762,7 @@ outputs = { errors = "ec" }
         let errors = plan_text(text).err().expect("a cycle is an error");
         assert_eq!(errors.len(), 1, "{errors:?}");
         assert!(
-            errors[0].contains("stages form a cycle: a -> b -> c -> a"),
+            errors[0].message.contains("stages form a cycle: a -> b -> c -> a"),
             "{}",
             errors[0]
         );
@@ -756,6 +812,19 @@ inputs = { x = "s" }
 outputs = { errors = "same" }
 "#;
         let errors = plan_text(text).err().expect("collision");
-        assert!(errors[0].contains("stage 'a' also writes 'same'"), "{errors:?}");
+        assert_eq!(
+            errors[0].message,
+            "p.toml: stage 'b' field 'outputs': stage 'a' also writes 'same'; rename one with outputs = { errors = \"new_name\" }"
+        );
+        assert_eq!(
+            (
+                errors[0].kind,
+                errors[0].file.as_deref(),
+                errors[0].field.as_deref(),
+                errors[0].row
+            ),
+            (ErrorKind::Pipeline, Some("p.toml"), Some("stage.b.outputs"), Some(12)),
+            "the key path and the line of stage b's entry"
+        );
     }
 }
