@@ -8,114 +8,28 @@
 //! streamed from the cache into Parquet row groups in item-id order, which
 //! also makes the output bytes independent of scheduling.
 
+mod record;
+mod shard;
+
 use crate::cache::Cache;
-use crate::data::{Fingerprint, InputData, TableInput};
+use crate::data::{InputData, TableInput};
 use crate::error::{ErrorKind, StageError, StageResult};
 use crate::plan::{self, InputRef, Plan, PlannedStage, Scope};
 use crate::progress::{Mode, StageProgress};
 use crate::registry::{DataKind, ItemOutput, PrepareContext};
 use crate::tableio::{self, TableWriter};
-use arrow::array::{ArrayRef, Int64Array, RecordBatch, StringArray};
+use arrow::array::RecordBatch;
 use rayon::prelude::*;
+pub use record::manifest_name;
+use record::{write_errors, write_manifest, ErrorRow};
 use serde::Serialize;
+use shard::check_shard_out_dir;
+pub use shard::{shard_manifests, Shard, SHARD_COUNT_VAR, SHARD_LIST_VAR};
 use std::collections::{BTreeMap, BTreeSet};
 use std::panic::AssertUnwindSafe;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::{Instant, SystemTime, UNIX_EPOCH};
-
-/// Shard `index` of `count` (0-based index).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
-pub struct Shard {
-    /// 0-based shard index.
-    pub index: u32,
-    /// Number of shards.
-    pub count: u32,
-}
-
-impl std::str::FromStr for Shard {
-    type Err = String;
-
-    fn from_str(s: &str) -> Result<Self, String> {
-        let bad = || format!("--shard '{s}': expected K/N with 0 <= K < N, e.g. 0/4");
-        let (k, n) = s.split_once('/').ok_or_else(bad)?;
-        let index: u32 = k.trim().parse().map_err(|_| bad())?;
-        let count: u32 = n.trim().parse().map_err(|_| bad())?;
-        if count == 0 || index >= count {
-            return Err(bad());
-        }
-        Ok(Shard { index, count })
-    }
-}
-
-/// The environment variable giving the number of shards to `--shard auto`
-/// (required with a Kubernetes Indexed Job, optional with Slurm).
-pub const SHARD_COUNT_VAR: &str = "SPINDLE_SHARD_COUNT";
-
-/// The environment variable listing the shards to run (`3,17`): the array
-/// or completion index then picks from this list, so a job of two tasks
-/// reruns shards 3 and 17 of the whole split.
-pub const SHARD_LIST_VAR: &str = "SPINDLE_SHARDS";
-
-impl Shard {
-    /// Parses `--shard`: `K/N`, or `auto` to take K and N from the
-    /// environment of a Slurm job array or a Kubernetes Indexed Job.
-    pub fn from_arg(arg: &str, env: impl Fn(&str) -> Option<String>) -> Result<Shard, String> {
-        if arg.trim() != "auto" {
-            return arg.parse();
-        }
-        let var = |name: &str| env(name).filter(|v| !v.trim().is_empty());
-        let number = |name: &str, value: String| -> Result<u32, String> {
-            value
-                .trim()
-                .parse()
-                .map_err(|_| format!("--shard auto: {name}='{value}' is not a whole number"))
-        };
-        let (index_var, index) = match (var("SLURM_ARRAY_TASK_ID"), var("JOB_COMPLETION_INDEX")) {
-            (Some(v), _) => ("SLURM_ARRAY_TASK_ID", v),
-            (None, Some(v)) => ("JOB_COMPLETION_INDEX", v),
-            (None, None) => {
-                return Err(format!(
-                    "--shard auto: neither SLURM_ARRAY_TASK_ID (a Slurm job array) nor JOB_COMPLETION_INDEX (a Kubernetes Indexed Job) is set; give --shard K/N, or run inside one of them"
-                ))
-            }
-        };
-        let index = number(index_var, index)?;
-        let count = match (var(SHARD_COUNT_VAR), var("SLURM_ARRAY_TASK_COUNT")) {
-            (Some(v), _) => number(SHARD_COUNT_VAR, v)?,
-            (None, Some(v)) if index_var == "SLURM_ARRAY_TASK_ID" => number("SLURM_ARRAY_TASK_COUNT", v)?,
-            _ => {
-                return Err(format!(
-                    "--shard auto: {index_var} is set but not the number of shards; set {SHARD_COUNT_VAR} (the Job's completions)"
-                ))
-            }
-        };
-        let index = match var(SHARD_LIST_VAR) {
-            None => index,
-            Some(list) => {
-                let shards: Vec<&str> = list.split(',').map(str::trim).filter(|s| !s.is_empty()).collect();
-                let pick = shards.get(index as usize).ok_or_else(|| {
-                    format!(
-                        "--shard auto: {index_var}={index} but {SHARD_LIST_VAR}='{list}' lists {} shard(s)",
-                        shards.len()
-                    )
-                })?;
-                number(SHARD_LIST_VAR, pick.to_string())?
-            }
-        };
-        format!("{index}/{count}")
-            .parse()
-            .map_err(|e: String| format!("--shard auto (from {index_var}): {e}"))
-    }
-
-    /// Whether an item with this stable id belongs to this shard. Hashing the
-    /// id alone means adding items never moves the others.
-    pub fn owns(&self, id: &str) -> bool {
-        let h = blake3::hash(id.as_bytes());
-        u64::from_le_bytes(h.as_bytes()[..8].try_into().expect("8 bytes")) % u64::from(self.count)
-            == u64::from(self.index)
-    }
-}
 
 /// Options of `spindle run`.
 #[derive(Debug, Clone, Default)]
@@ -175,24 +89,6 @@ impl RunSummary {
             0
         } else {
             2
-        }
-    }
-}
-
-/// One row of the error table: where in the run, and the typed error
-/// (its message stored on one line, whatever the library that wrote it).
-struct ErrorRow {
-    stage: String,
-    part: String,
-    error: StageError,
-}
-
-impl ErrorRow {
-    fn new(stage: &str, part: &str, error: StageError) -> Self {
-        Self {
-            stage: stage.to_string(),
-            part: part.to_string(),
-            error: error.one_line(),
         }
     }
 }
@@ -341,81 +237,6 @@ fn check_writable(out_dir: &Path) -> Result<(), String> {
     let probe = out_dir.join(format!(".spindle-write-probe-{}", tableio::process_tag()));
     tableio::write_atomic(&probe, b"ok").map_err(|e| format!("out_dir {}: not writable: {e}", out_dir.display()))?;
     std::fs::remove_file(&probe).map_err(|e| format!("out_dir {}: {e}", out_dir.display()))
-}
-
-/// The shard manifests in an out_dir: (file name, shard, its JSON).
-pub fn shard_manifests(out_dir: &Path) -> Result<Vec<(String, Shard, serde_json::Value)>, String> {
-    let Ok(entries) = std::fs::read_dir(out_dir) else {
-        return Ok(Vec::new());
-    };
-    let mut found = Vec::new();
-    for entry in entries.flatten() {
-        let name = entry.file_name().to_string_lossy().into_owned();
-        let Some(shard) = name
-            .strip_prefix("manifest-shard-")
-            .and_then(|r| r.strip_suffix(".json"))
-            .and_then(|r| r.split_once("-of-"))
-            .and_then(|(k, n)| format!("{k}/{n}").parse::<Shard>().ok())
-        else {
-            continue;
-        };
-        let path = entry.path();
-        let json = std::fs::read(&path)
-            .map_err(|e| e.to_string())
-            .and_then(|b| serde_json::from_slice(&b).map_err(|e| e.to_string()))
-            .map_err(|e| format!("{}: unreadable shard manifest: {e}", path.display()))?;
-        found.push((name, shard, json));
-    }
-    found.sort_by_key(|(_, s, _)| (s.count, s.index));
-    Ok(found)
-}
-
-/// Refuses a sharded run into an out_dir that holds shards of another split
-/// (another N) or of another version of the pipeline file: their union
-/// would mix runs.
-fn check_shard_out_dir(plan: &Plan, shard: Shard) -> Result<(), String> {
-    let dir = plan.out_dir.display();
-    for (name, other, json) in shard_manifests(&plan.out_dir)? {
-        if other.count != shard.count {
-            return Err(format!(
-                "out_dir {dir} holds shards of a {}-way split ({name}), this run is shard {}/{}: run all shards of one out_dir with one N, or give this split another out_dir",
-                other.count, shard.index, shard.count
-            ));
-        }
-        let hash = json["pipeline"]["blake3"].as_str().unwrap_or_default();
-        if hash != plan.pipeline_hash {
-            return Err(format!(
-                "out_dir {dir}: {name} comes from another version of the pipeline file (blake3 {} here, {} in {name}); the shards of one out_dir come from one pipeline file: remove the old manifest-shard-*.json and tables, or use another out_dir",
-                short(&plan.pipeline_hash),
-                short(hash)
-            ));
-        }
-    }
-    let stems = plan
-        .stages
-        .iter()
-        .flat_map(|s| s.outputs.iter().map(|o| o.stem.as_str()))
-        .chain(["errors"]);
-    for stem in stems {
-        let Ok(entries) = std::fs::read_dir(plan.out_dir.join(stem)) else {
-            continue;
-        };
-        for e in entries.flatten() {
-            let name = e.file_name().to_string_lossy().into_owned();
-            let index = name.strip_prefix("shard=").and_then(|k| k.parse::<u32>().ok());
-            if index.is_some_and(|k| k >= shard.count) {
-                return Err(format!(
-                    "out_dir {dir}: {stem}/{name} is from a split into more than {} shards: run all shards of one out_dir with one N, or give this split another out_dir",
-                    shard.count
-                ));
-            }
-        }
-    }
-    Ok(())
-}
-
-fn short(hash: &str) -> &str {
-    &hash[..hash.len().min(12)]
 }
 
 /// The whole tables of the stages a shard computes in full, by (stage id, table).
@@ -650,180 +471,5 @@ fn run_guarded(f: impl FnOnce() -> StageResult<ItemOutput>) -> StageResult<ItemO
                 .unwrap_or_else(|| "unknown panic".into());
             Err(StageError::internal(format!("internal error (please report): {what}")))
         }
-    }
-}
-
-fn write_errors(plan: &Plan, shard: Option<Shard>, rows: Vec<ErrorRow>) -> Result<(), String> {
-    let def = spindle_schemas::table("errors").expect("errors table");
-    let column = |f: &dyn Fn(&ErrorRow) -> Option<&str>| -> ArrayRef {
-        Arc::new(StringArray::from(rows.iter().map(f).collect::<Vec<_>>()))
-    };
-    let row_numbers: Vec<Option<i64>> = rows
-        .iter()
-        .map(|r| r.error.row.map(|n| i64::try_from(n).unwrap_or(i64::MAX)))
-        .collect();
-    let batch = RecordBatch::try_new(
-        Arc::new(def.arrow_schema()),
-        vec![
-            column(&|r| Some(&r.stage)),
-            column(&|r| Some(&r.part)),
-            column(&|r| Some(&r.error.message)),
-            column(&|r| Some(r.error.kind.name())),
-            column(&|r| r.error.file.as_deref()),
-            Arc::new(Int64Array::from(row_numbers)),
-            column(&|r| r.error.field.as_deref()),
-        ],
-    )
-    .map_err(|e| e.to_string())?;
-    tableio::write_table(&table_path(&plan.out_dir, "errors", shard), def, &[batch])
-}
-
-#[derive(Serialize)]
-struct Manifest<'a> {
-    spindle_version: &'static str,
-    pipeline: ManifestPipeline<'a>,
-    shard: Option<Shard>,
-    inputs: BTreeMap<String, ManifestInput>,
-    stages: &'a [StageReport],
-    errors: usize,
-    host: Host,
-    started_unix_s: u64,
-    seconds: f64,
-}
-
-#[derive(Serialize)]
-struct ManifestPipeline<'a> {
-    name: &'a str,
-    file: String,
-    blake3: &'a str,
-    seed: u64,
-}
-
-#[derive(Serialize)]
-struct ManifestInput {
-    path: Option<String>,
-    model: Option<String>,
-    format: String,
-    blake3: Option<String>,
-}
-
-#[derive(Serialize)]
-struct Host {
-    hostname: String,
-    os: &'static str,
-    arch: &'static str,
-    cpus: usize,
-    jobs: usize,
-}
-
-/// File name of the run manifest (per shard when sharded).
-pub fn manifest_name(shard: Option<Shard>) -> String {
-    match shard {
-        None => "manifest.json".into(),
-        Some(s) => format!("manifest-shard-{}-of-{}.json", s.index, s.count),
-    }
-}
-
-fn write_manifest(
-    plan: &Plan,
-    opts: &RunOptions,
-    stages: &[StageReport],
-    errors: usize,
-    started_unix_s: u64,
-    seconds: f64,
-) -> Result<(), String> {
-    let mut inputs = BTreeMap::new();
-    for (name, s) in &plan.sources {
-        let blake3 = match &s.path {
-            Some(p) => Some(Fingerprint::new().path(p)?.finish().to_hex().to_string()),
-            None => None,
-        };
-        inputs.insert(
-            name.clone(),
-            ManifestInput {
-                path: s.path.as_ref().map(|p| p.display().to_string()),
-                model: s.model.clone(),
-                format: s.format.clone(),
-                blake3,
-            },
-        );
-    }
-    let cpus = std::thread::available_parallelism().map_or(1, |n| n.get());
-    let manifest = Manifest {
-        spindle_version: env!("CARGO_PKG_VERSION"),
-        pipeline: ManifestPipeline {
-            name: &plan.name,
-            file: plan.file.display().to_string(),
-            blake3: &plan.pipeline_hash,
-            seed: plan.seed,
-        },
-        shard: opts.shard,
-        inputs,
-        stages,
-        errors,
-        host: Host {
-            hostname: std::fs::read_to_string("/proc/sys/kernel/hostname")
-                .map(|s| s.trim().to_string())
-                .unwrap_or_default(),
-            os: std::env::consts::OS,
-            arch: std::env::consts::ARCH,
-            cpus,
-            jobs: opts.jobs.unwrap_or(cpus),
-        },
-        started_unix_s,
-        seconds,
-    };
-    let json = serde_json::to_vec_pretty(&manifest).map_err(|e| e.to_string())?;
-    tableio::write_atomic(&plan.out_dir.join(manifest_name(opts.shard)), &json)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn auto(vars: &[(&str, &str)]) -> Result<Shard, String> {
-        Shard::from_arg("auto", |k| {
-            vars.iter().find(|(n, _)| *n == k).map(|(_, v)| v.to_string())
-        })
-    }
-
-    #[test]
-    fn auto_reads_the_engines_variables() {
-        let slurm = auto(&[("SLURM_ARRAY_TASK_ID", "3"), ("SLURM_ARRAY_TASK_COUNT", "8")]);
-        assert_eq!(slurm, Ok(Shard { index: 3, count: 8 }));
-        // A rerun of some array tasks keeps the split of the whole run.
-        let rerun = auto(&[
-            ("SLURM_ARRAY_TASK_ID", "17"),
-            ("SLURM_ARRAY_TASK_COUNT", "2"),
-            (SHARD_COUNT_VAR, "50"),
-        ]);
-        assert_eq!(rerun, Ok(Shard { index: 17, count: 50 }));
-        let k8s = auto(&[("JOB_COMPLETION_INDEX", "0"), (SHARD_COUNT_VAR, "7")]);
-        assert_eq!(k8s, Ok(Shard { index: 0, count: 7 }));
-        let listed = auto(&[
-            ("JOB_COMPLETION_INDEX", "1"),
-            (SHARD_COUNT_VAR, "50"),
-            (SHARD_LIST_VAR, "3, 17"),
-        ]);
-        assert_eq!(listed, Ok(Shard { index: 17, count: 50 }));
-        assert_eq!(Shard::from_arg("2/5", |_| None), Ok(Shard { index: 2, count: 5 }));
-    }
-
-    #[test]
-    fn auto_names_what_is_missing() {
-        assert!(auto(&[]).unwrap_err().contains("neither SLURM_ARRAY_TASK_ID"));
-        let no_count = auto(&[("JOB_COMPLETION_INDEX", "2")]).unwrap_err();
-        assert!(no_count.contains(SHARD_COUNT_VAR), "{no_count}");
-        let bad = auto(&[("JOB_COMPLETION_INDEX", "x"), (SHARD_COUNT_VAR, "3")]).unwrap_err();
-        assert!(bad.contains("JOB_COMPLETION_INDEX='x' is not a whole number"), "{bad}");
-        let beyond = auto(&[("JOB_COMPLETION_INDEX", "3"), (SHARD_COUNT_VAR, "3")]).unwrap_err();
-        assert!(beyond.contains("0 <= K < N"), "{beyond}");
-        let short_list = auto(&[
-            ("JOB_COMPLETION_INDEX", "2"),
-            (SHARD_COUNT_VAR, "9"),
-            (SHARD_LIST_VAR, "4,5"),
-        ])
-        .unwrap_err();
-        assert!(short_list.contains("lists 2 shard(s)"), "{short_list}");
     }
 }
