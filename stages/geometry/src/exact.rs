@@ -9,7 +9,7 @@ use parry3d_f64::query::{self, PointQuery};
 use parry3d_f64::shape::{Capsule as PCapsule, ConvexPolyhedron, Cuboid, Shape, SupportMap, TriMesh, TriMeshFlags};
 
 use crate::capsule::Capsule;
-use crate::obstacle::Obb;
+use crate::shapes::Obb;
 
 mod contact;
 mod prune;

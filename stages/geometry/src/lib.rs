@@ -54,8 +54,8 @@
 //!
 //! The module import graph has no cycle (checked by `tests/module_graph.rs`). Bottom to top:
 //!
-//! 1. Leaves: [`capsule`], [`error`], [`stl`], [`concave`], [`exact`] / [`obstacle`] (parry and the
-//!    obstacle types).
+//! 1. Leaves: [`capsule`], [`error`], [`stl`], [`concave`], [`shapes`] (planes and boxes), then
+//!    [`exact`] (every parry call) and [`obstacle`] (the obstacle types, over both).
 //! 2. The plain model: [`plain`] ([`PlainModel`]: kinematic tree, joints, limits, tool and its
 //!    bodies, capsules, meshes, hulls, validated), [`model_file`] (the TOML file into a plain
 //!    model) and [`tool_file`] (its `[[tool.bodies]]`); they import no kinematics or collision
@@ -85,6 +85,7 @@ pub mod plain;
 pub mod redundancy;
 pub mod report;
 pub mod self_pairs;
+pub mod shapes;
 pub mod stl;
 pub mod tool_file;
 pub mod urdf;

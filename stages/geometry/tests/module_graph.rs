@@ -5,10 +5,6 @@
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 
-/// Edges between modules that other work owns and that this test does not judge yet.
-/// `exact` <-> `obstacle`: the exact phase places obstacle boxes and obstacles call the exact phase.
-const KNOWN_ELSEWHERE: [(&str, &str); 1] = [("exact", "obstacle")];
-
 /// Module path of a source file relative to `src/` (`lib.rs` is the root, `crate`).
 fn module_of(rel: &Path) -> String {
     let mut parts: Vec<String> = rel.iter().map(|p| p.to_string_lossy().into_owned()).collect();
@@ -203,10 +199,7 @@ fn graph() -> BTreeMap<String, BTreeSet<String>> {
         let targets = edges.entry(from.clone()).or_default();
         for path in paths_in(&code) {
             if let Some(to) = resolve(&from, &path, &modules) {
-                let known = KNOWN_ELSEWHERE
-                    .iter()
-                    .any(|&(a, b)| (a == from && b == to) || (b == from && a == to));
-                if to != from && !known {
+                if to != from {
                     targets.insert(to);
                 }
             }
