@@ -43,6 +43,10 @@ pub(super) struct FamilyReuse {
     stores: Mutex<(u64, HashMap<String, (u64, Arc<MemStore>)>)>,
     /// Stores kept at most: the families in flight on the pool, and some.
     capacity: usize,
+    /// Per family, its members not yet costed: the store of a family whose
+    /// last member is done is dropped (memory follows the families in
+    /// flight, not the catalog).
+    remaining: Mutex<HashMap<String, usize>>,
     dir: PathBuf,
     force: bool,
     computed: AtomicU64,
@@ -125,7 +129,12 @@ impl FamilyReuse {
             obstacles[i] = hashes;
             families[i] = Some(label);
         }
+        let mut remaining: HashMap<String, usize> = HashMap::new();
+        for f in families.iter().flatten() {
+            *remaining.entry(f.clone()).or_default() += 1;
+        }
         Self {
+            remaining: Mutex::new(remaining),
             families,
             obstacles,
             unions,
@@ -193,6 +202,32 @@ impl FamilyReuse {
             .collect()
     }
 
+    /// Counts a member of `family` as done; after its last one, drops the
+    /// family's store and its resolved shadow obstacles.
+    fn member_done(&self, family: &str) {
+        let last = {
+            let mut m = self.remaining.lock().unwrap_or_else(|e| e.into_inner());
+            match m.get_mut(family) {
+                Some(n) => {
+                    *n = n.saturating_sub(1);
+                    *n == 0
+                }
+                None => false,
+            }
+        };
+        if !last {
+            return;
+        }
+        if let Ok(mut guard) = self.stores.lock() {
+            guard.1.remove(family);
+        }
+        if let (Some(union), Ok(mut resolved)) = (self.unions.get(family), self.resolved.lock()) {
+            for member in union {
+                resolved.remove(&member.0);
+            }
+        }
+    }
+
     fn pair_file(&self, part: &str) -> PathBuf {
         self.dir.join(format!("{}.bin", blake3::hash(part.as_bytes()).to_hex()))
     }
@@ -233,7 +268,7 @@ impl FamilyReuse {
         } else {
             std::fs::read(&file)
                 .ok()
-                .and_then(|b| codec::decode(&b))
+                .and_then(|b| read_pair_file(&b))
                 .unwrap_or_default()
         };
         let family_store = self.store(family);
@@ -248,8 +283,9 @@ impl FamilyReuse {
             shadows: self.shadows(catalog, index, family, own),
             store: &store,
         };
-        let (costs, counts) =
-            costs_reusing(&item.resolved, model, params, seed, None, Some(&reuse)).map_err(|e| one_line(&e))?;
+        let result = costs_reusing(&item.resolved, model, params, seed, None, Some(&reuse));
+        self.member_done(family);
+        let (costs, counts) = result.map_err(|e| one_line(&e))?;
         self.computed.fetch_add(counts.computed as u64, Ordering::Relaxed);
         self.reused.fetch_add(counts.reused as u64, Ordering::Relaxed);
         self.cached.fetch_add(counts.cached as u64, Ordering::Relaxed);
@@ -257,7 +293,9 @@ impl FamilyReuse {
         seen.sort_by_key(|(k, _)| *k);
         seen.dedup_by_key(|(k, _)| *k);
         // The pair file is a cache: failing to write it costs a recomputation, not the part.
-        let _ = crate::tableio::write_atomic(&file, &codec::encode(&seen));
+        if let Some(bytes) = pair_file_bytes(&codec::encode(&seen)) {
+            let _ = crate::tableio::write_atomic(&file, &bytes);
+        }
         Ok(costs)
     }
 
@@ -271,4 +309,31 @@ impl FamilyReuse {
             ("pairs_cached", self.cached.load(Ordering::Relaxed)),
         ]
     }
+}
+
+/// The leading bytes of a pair file: its encoded pairs follow, zstd-compressed.
+const PAIR_FILE_MAGIC: &[u8; 8] = b"spdlpz01";
+
+/// A pair file's bytes: the encoded pairs compressed (their f64 bits and
+/// repeated obstacle hashes compress well); `None` if compression fails.
+fn pair_file_bytes(encoded: &[u8]) -> Option<Vec<u8>> {
+    let packed = zstd::bulk::compress(encoded, 3).ok()?;
+    let mut out = Vec::with_capacity(PAIR_FILE_MAGIC.len() + 8 + packed.len());
+    out.extend_from_slice(PAIR_FILE_MAGIC);
+    out.extend_from_slice(&(encoded.len() as u64).to_le_bytes());
+    out.extend_from_slice(&packed);
+    Some(out)
+}
+
+/// The pairs of a pair file; `None` (recompute) for a file of another form or damaged.
+fn read_pair_file(bytes: &[u8]) -> Option<HashMap<PairKey, Vec<Arc<PairResult>>>> {
+    let rest = bytes.strip_prefix(PAIR_FILE_MAGIC)?;
+    let (len, packed) = rest.split_at_checked(8)?;
+    let len = u64::from_le_bytes(len.try_into().ok()?) as usize;
+    // The stated size bounds the allocation: a damaged one is refused or fails the decompression.
+    if len > packed.len().saturating_mul(1024) {
+        return None;
+    }
+    let encoded = zstd::bulk::decompress(packed, len).ok()?;
+    codec::decode(&encoded)
 }
