@@ -1,6 +1,6 @@
 //! Family reuse for `movement_costs`: one in-memory pair store per family of
 //! part variants while its members are costed
-//! part variants (named in the catalog or found by
+//! (named in the catalog or found by
 //! `spindle_motion::family::assign_families`), the family's other
 //! obstacles as each part's shadows (recorded against, so a pair computed
 //! by one variant serves the variants whose differing obstacles it does not
