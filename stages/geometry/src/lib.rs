@@ -11,7 +11,9 @@
 //!   [`urdf::load`]`(xml, file, resolver, &UrdfOptions) -> Result<UrdfImport, UrdfError>`
 //!   (resolver: `Fn(&str) -> Result<Vec<u8>, String>` maps a mesh file name to its bytes;
 //!   the import reports each link's fitted capsule radius and volume overshoot).
-//! - [`RobotFile`] is the serde/JSON-Schema type of the TOML file.
+//! - [`RobotFile`] is the serde/JSON-Schema type of the TOML file; its `[[tool.bodies]]`
+//!   ([`ToolBodyRow`]) name the tool's bodies (primitives or STL meshes, read through
+//!   [`RobotModel::from_toml_with_meshes`]), kept as [`ToolBody`]s ([`PlainModel::tool_bodies`]).
 //!
 //! Kinematics
 //! - [`fk::fk`]`(&model, &q) -> Result<Fk, ModelError>` (every link frame + flange + tool, `Isometry3<f64>`);
@@ -37,6 +39,9 @@
 //!   [`collision::distances`], [`collision::min_distance`], [`collision::point_distances`].
 //! - [`collision::check_segment`]`(&model, &scene, &qa, &qb, &SegmentParams) -> Result<SegmentCheck, _>`:
 //!   certified straight joint moves (bound documented there and in [`motion_bound`]).
+//! - Self-collision: one rule, [`self_pairs::pairs_among`] (wrist side against arm side, at least
+//!   three joints apart, apart at the zero configuration), behind
+//!   [`RobotModel::self_collision_pairs`] and the planner's scene (its capsules and the tool's).
 //! - Batches: [`batch::PlaneSet`], [`batch::CapsuleSoa`] (`push_configuration` runs FK into a reused
 //!   buffer), [`batch::candidates`] (eq. 65, SIMD layout); [`collision::check_fk`] on precomputed FK.
 //! - Exactness: capsule-box and capsule-half-space distances are closed form while separated
@@ -44,6 +49,23 @@
 //!   (within [`collision::MESH_DISTANCE_TOL_M`]); every parry call sits in [`exact`].
 //!
 //! Output for the CLI: [`report::PoseReport`], [`report::SolutionsReport`] (serde `Serialize`).
+//!
+//! # Layering
+//!
+//! The module import graph has no cycle (checked by `tests/module_graph.rs`). Bottom to top:
+//!
+//! 1. Leaves: [`capsule`], [`error`], [`stl`], [`concave`], [`exact`] / [`obstacle`] (parry and the
+//!    obstacle types).
+//! 2. The plain model: [`plain`] ([`PlainModel`]: kinematic tree, joints, limits, tool and its
+//!    bodies, capsules, meshes, hulls, validated), [`model_file`] (the TOML file into a plain
+//!    model) and [`tool_file`] (its `[[tool.bodies]]`); they import no kinematics or collision
+//!    module.
+//! 3. What sees only the plain model: [`fk`], the IK solver modules (`ik::select` and the
+//!    subproblem, spherical, chain, turn and numeric modules), [`motion_bound`], [`self_pairs`].
+//! 4. [`model`]: [`RobotModel`] = a plain model + the caches derived from it once by layer 3 (the
+//!    IK solver, the sweep bound, the self-collision pairs); it dereferences to [`PlainModel`].
+//! 5. What takes the robot model: the IK entry points ([`ik::solve`] and friends), [`collision`],
+//!    [`batch`], [`redundancy`], [`report`], [`urdf`].
 
 #![warn(missing_docs)]
 
@@ -56,11 +78,15 @@ pub mod exact;
 pub mod fk;
 pub mod ik;
 pub mod model;
+pub mod model_file;
 pub mod motion_bound;
 pub mod obstacle;
+pub mod plain;
 pub mod redundancy;
 pub mod report;
+pub mod self_pairs;
 pub mod stl;
+pub mod tool_file;
 pub mod urdf;
 
 pub use capsule::{Capsule, CapsuleFit};
@@ -70,7 +96,8 @@ pub use fk::Fk;
 pub use ik::{ArmSolution, Branch, Elbow, IkSolution, NumericIkParams, Shoulder, Unreachable, UnreachableCause, Wrist};
 pub use ik::{RedundantSample, Singularity, SolverInfo, SolverKind};
 pub use model::{
-    Body, JointSpec, LinkCapsule, LinkHull, LinkId, LinkMesh, Motion, RobotFile, RobotModel, SHIPPED_MODELS,
+    Body, JointSpec, LinkCapsule, LinkHull, LinkId, LinkMesh, Motion, PlainModel, RobotFile, RobotModel, ToolBody,
+    ToolBodyRow, SHIPPED_MODELS,
 };
 pub use motion_bound::SweepBound;
 pub use obstacle::{ConvexPlanes, HalfSpace, MeshObstacle, Obb, Obstacle, ObstacleId, Plane, Scene};
