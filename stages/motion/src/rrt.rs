@@ -133,8 +133,10 @@ impl Planner<'_, '_> {
     }
 }
 
-/// A collision-free motion from `qa` to `qb` (both free under `exempt`), with its via points, or `None`
-/// within the budget.
+/// A collision-free motion from `qa` to `qb` (both free under `exempt`),
+/// with its via points, or `None` within the budget. The final path is
+/// sampled, then certified ([`Scene::motion_blocked`]); a refused path is
+/// `None` too, and the caller tries its next end pair.
 pub fn connect(
     scene: &Scene,
     qa: &[f64],
@@ -188,7 +190,7 @@ pub fn connect(
         }
     }
     let traj = stop_at_waypoints(scene.params.law, &scene.limits, &path);
-    if scene.check_trajectory(&traj, Some(exempt)).is_some() {
+    if scene.motion_blocked(&traj, Some(exempt)).is_some() {
         return None;
     }
     let vias = path[1..path.len() - 1].to_vec();
