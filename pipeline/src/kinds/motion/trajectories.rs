@@ -29,21 +29,23 @@
 //! contact point, and its id) and the tool path on `/scene/tool_path` (a
 //! line strip), each a `foxglove.SceneUpdate` in JSON at time 0.
 
+mod scene;
+
 use crate::data::{f64_col, group_rows, i64_col, input, str_col, take_rows, Fingerprint, InputData};
+use crate::error::{StageError, StageResult};
 use crate::io::catalog::{self, SourcedPart};
 use crate::kinds::batch;
-use crate::mcapio::{JointState, McapBuffer, PoseStamped, TfMessage};
+use crate::mcapio::{JointState, McapBuffer, PoseStamped};
 use crate::registry::{
     check_params_as, params_from, DataKind, InputSpec, Item, ItemOutput, PrepareContext, PreparedStage, StageKind,
 };
 use crate::robots;
 use arrow::array::{Array, ArrayRef, Float64Array, Int64Array, ListArray, RecordBatch, StringArray};
-use nalgebra::{Isometry3, Point3, UnitQuaternion, Vector3};
+pub(super) use scene::{capsule_entities, entity, pose, rgba, role_name, scene_update, transforms, vector, TfFrames};
+use scene::{part_geometry, PartGeometry, Scene};
 use serde::{Deserialize, Serialize};
-use serde_json::{json, Value};
-use spindle_geometry::fk::{fk_tool, links_into};
-use spindle_geometry::{Obstacle as Geometry, RobotModel};
-use spindle_motion::catalog::{ObstacleRole, ResolvedPart, Shape};
+use spindle_geometry::fk::fk_tool;
+use spindle_geometry::RobotModel;
 use std::collections::BTreeMap;
 use std::sync::Arc;
 
@@ -112,10 +114,10 @@ impl StageKind for Trajectories {
     fn params_schema(&self) -> serde_json::Value {
         crate::registry::schema_of::<TrajectoriesParams>()
     }
-    fn check_params(&self, raw: &toml::Table) -> crate::error::StageResult<serde_json::Value> {
+    fn check_params(&self, raw: &toml::Table) -> StageResult<serde_json::Value> {
         check_params_as::<TrajectoriesParams>(raw)
     }
-    fn prepare(&self, ctx: &PrepareContext) -> crate::error::StageResult<Box<dyn PreparedStage>> {
+    fn prepare(&self, ctx: &PrepareContext) -> StageResult<Box<dyn PreparedStage>> {
         let params: TrajectoriesParams = params_from(ctx.params)?;
         let tours = input(ctx.inputs, "tours")?.table("tours")?;
         let motions = input(ctx.inputs, "motions")?.table("motions")?;
@@ -124,29 +126,31 @@ impl StageKind for Trajectories {
         // The URDF text for Foxglove's URDF layer; its bytes are in the robot's fingerprint already.
         let urdf = match robot_input {
             InputData::Path { path, format } if params.scene && format == "urdf" => {
-                Some(std::fs::read_to_string(path).map_err(|e| format!("robot model {}: {e}", path.display()))?)
+                Some(std::fs::read_to_string(path).map_err(|e| {
+                    StageError::io(format!("robot model {}: {e}", path.display())).file(path.display().to_string())
+                })?)
             }
             _ => None,
         };
-        let catalog: Option<BTreeMap<String, Result<SourcedPart, String>>> = ctx
+        let catalog: Option<BTreeMap<String, StageResult<SourcedPart>>> = ctx
             .inputs
             .get("parts")
             .map(|d| catalog::load(d, "parts"))
             .transpose()?
-            .map(|entries| {
-                entries
-                    .into_iter()
-                    .map(|e| (e.id, e.part.map_err(String::from)))
-                    .collect()
-            });
+            .map(|entries| entries.into_iter().map(|e| (e.id, e.part)).collect());
+        let catalog_file = match ctx.inputs.get("parts") {
+            Some(InputData::Path { path, .. }) => Some(path.display().to_string()),
+            _ => None,
+        };
         let names: Vec<String> = robot.model.joints().iter().map(|j| j.name.clone()).collect();
         let motion_groups: BTreeMap<String, Vec<u32>> =
             group_rows(&motions.batch, "part", "part")?.into_iter().collect();
         let mut items = Vec::new();
         let mut parts = Vec::new();
-        for (part, rows) in group_rows(&tours.batch, "part", "part")? {
-            let tour = take_rows(&tours.batch, &rows)?;
-            let samples = take_rows(&motions.batch, motion_groups.get(&part).map_or(&[][..], Vec::as_slice))?;
+        for (part, tour_rows) in group_rows(&tours.batch, "part", "part")? {
+            let tour = take_rows(&tours.batch, &tour_rows)?;
+            let sample_rows = motion_groups.get(&part).cloned().unwrap_or_default();
+            let samples = take_rows(&motions.batch, &sample_rows)?;
             let mut fingerprint = Fingerprint::new()
                 .bytes(robot.fingerprint.as_bytes())
                 .batch(&tour)?
@@ -173,11 +177,17 @@ impl StageKind for Trajectories {
                         }
                     }
                     Some(Err(e)) => Err(e.clone()),
-                    None => Err(format!("part '{part}' is not in the catalog of input 'parts'")),
+                    None => {
+                        let e = StageError::input(format!("part '{part}' is not in the catalog of input 'parts'"));
+                        Err(match &catalog_file {
+                            Some(f) => e.file(f),
+                            None => e,
+                        })
+                    }
                 },
             };
             if let Err(e) = &model {
-                fingerprint = fingerprint.bytes(e.as_bytes());
+                fingerprint = fingerprint.bytes(e.message.as_bytes());
             }
             items.push(Item {
                 id: part.clone(),
@@ -186,7 +196,9 @@ impl StageKind for Trajectories {
             parts.push(PartCycle {
                 part,
                 tour,
+                tour_rows,
                 samples,
+                sample_rows,
                 model,
                 geometry,
             });
@@ -194,6 +206,8 @@ impl StageKind for Trajectories {
         Ok(Box::new(Prepared {
             items,
             parts,
+            tours_origin: tours.origin.clone(),
+            motions_origin: motions.origin.clone(),
             names,
             scene: params.scene,
             urdf,
@@ -201,221 +215,34 @@ impl StageKind for Trajectories {
     }
 }
 
-/// A part's static scene: obstacles and task frames as `foxglove.SceneUpdate` entities.
-struct PartGeometry {
-    obstacles: Vec<Value>,
-    tasks: Vec<Value>,
-}
-
-/// The part's geometry as scene entities, and the fingerprint of its mesh files.
-fn part_geometry(robot: &RobotModel, entry: &SourcedPart) -> Result<(PartGeometry, blake3::Hash), String> {
-    let mut fp = Fingerprint::new();
-    let mut meshes = BTreeMap::new();
-    for o in &entry.part.obstacles {
-        if let Shape::Mesh { path, scale_to_m } = &o.shape {
-            let file = entry.dir.join(path);
-            let bytes = std::fs::read(&file)
-                .map_err(|e| format!("{}: obstacle '{}': {}: {e}", entry.origin, o.id, file.display()))?;
-            let s = scale_to_m.unwrap_or(1e-3);
-            let mesh = spindle_geometry::stl::parse_stl(&bytes, &file.display().to_string(), [s, s, s])
-                .map_err(|e| format!("{}: obstacle '{}': {e}", entry.origin, o.id))?;
-            fp = fp.bytes(path.as_bytes()).bytes(&bytes);
-            meshes.insert(path.clone(), mesh);
-        }
-    }
-    let vertices = |path: &str| meshes.get(path).cloned();
-    let resolved: ResolvedPart = entry
-        .part
-        .validate(robot.name(), &vertices)
-        .map_err(|e| format!("{}: {e}", entry.origin))?;
-    let mut obstacles = Vec::new();
-    for (o, conv) in entry.part.obstacles.iter().zip(&resolved.obstacles) {
-        let color = match conv.role {
-            ObstacleRole::Workpiece => rgba(0.55, 0.62, 0.72, 1.0),
-            ObstacleRole::Fixture => rgba(0.62, 0.52, 0.42, 0.6),
-        };
-        let id = format!("{}/{}", role_name(conv.role), o.id);
-        let mut e = entity(&id);
-        match &o.shape {
-            Shape::Mesh { path, .. } => {
-                let mesh = &meshes[path];
-                e["triangles"] = json!([{
-                    "pose": pose(&Isometry3::identity()),
-                    "points": mesh.vertices.iter().map(point).collect::<Vec<_>>(),
-                    "color": color,
-                    "colors": [],
-                    "indices": mesh.triangles.iter().flatten().collect::<Vec<_>>(),
-                }]);
-            }
-            Shape::HalfSpace { .. } => {
-                let Geometry::HalfSpace(half) = &conv.shape else {
-                    continue;
-                };
-                let (n, lambda) = (half.plane.normal(), half.plane.lambda_m);
-                // Inside is n . x + lambda >= 0: a slab of 10 mm on the inside of the plane.
-                let on_plane = Point3::from(-n * lambda);
-                let centre = on_plane + n * 0.005;
-                let rotation = UnitQuaternion::rotation_between(&Vector3::z(), &n)
-                    .unwrap_or_else(|| UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI));
-                let frame = Isometry3::from_parts(centre.coords.into(), rotation);
-                e["cubes"] = json!([{"pose": pose(&frame), "size": vector([2.0, 2.0, 0.01]), "color": color}]);
-            }
-            _ => match &conv.shape {
-                Geometry::Box(obb) => {
-                    let h = obb.half_extents_m * 2.0;
-                    e["cubes"] = json!([{
-                        "pose": pose(&obb.world_from_box()),
-                        "size": vector([h.x, h.y, h.z]),
-                        "color": color,
-                    }]);
-                }
-                // A convex region that is not a box has no primitive of its own.
-                _ => continue,
-            },
-        }
-        obstacles.push(e);
-    }
-    // Foxglove's arrows point along their +x: rotate x onto the tool's z (spindle) axis.
-    let x_to_z = UnitQuaternion::from_axis_angle(&Vector3::y_axis(), -std::f64::consts::FRAC_PI_2);
-    let shaft_m = 0.04;
-    let tasks = resolved
-        .tasks
-        .iter()
-        .map(|t| {
-            let axis = t.world_from_tool.rotation * Vector3::z();
-            let tail = Point3::from(t.world_from_tool.translation.vector - axis * (shaft_m + 0.01));
-            let arrow = Isometry3::from_parts(tail.coords.into(), t.world_from_tool.rotation * x_to_z);
-            let label = Isometry3::from_parts((tail.coords - axis * 0.01).into(), UnitQuaternion::identity());
-            let mut e = entity(&format!("task/{}", t.id.0));
-            e["arrows"] = json!([{
-                "pose": pose(&arrow),
-                "shaft_length": shaft_m,
-                "shaft_diameter": 0.003,
-                "head_length": 0.01,
-                "head_diameter": 0.008,
-                "color": rgba(0.95, 0.45, 0.1, 1.0),
-            }]);
-            e["texts"] = json!([{
-                "pose": pose(&label),
-                "billboard": true,
-                "font_size": 14.0,
-                "scale_invariant": true,
-                "color": rgba(0.1, 0.1, 0.1, 1.0),
-                "text": t.id.0,
-            }]);
-            e
-        })
-        .collect();
-    Ok((PartGeometry { obstacles, tasks }, fp.finish()))
-}
-
-/// The entity-id prefix of an obstacle role.
-pub(super) fn role_name(role: ObstacleRole) -> &'static str {
-    match role {
-        ObstacleRole::Workpiece => "workpiece",
-        ObstacleRole::Fixture => "fixture",
-    }
-}
-
-/// An empty `foxglove.SceneEntity` in frame `world` at time 0, shown until replaced.
-pub(super) fn entity(id: &str) -> Value {
-    entity_in(id, "world")
-}
-
-fn entity_in(id: &str, frame: &str) -> Value {
-    json!({
-        "timestamp": {"sec": 0, "nsec": 0},
-        "frame_id": frame,
-        "id": id,
-        "lifetime": {"sec": 0, "nsec": 0},
-        "frame_locked": frame != "world",
-        "metadata": [],
-        "arrows": [], "cubes": [], "spheres": [], "cylinders": [],
-        "lines": [], "triangles": [], "texts": [], "models": [],
-    })
-}
-
-/// A foxglove colour.
-pub(super) fn rgba(r: f64, g: f64, b: f64, a: f64) -> Value {
-    json!({"r": r, "g": g, "b": b, "a": a})
-}
-
-/// A foxglove vector.
-pub(super) fn vector(v: [f64; 3]) -> Value {
-    json!({"x": v[0], "y": v[1], "z": v[2]})
-}
-
-fn point(p: &Point3<f64>) -> Value {
-    vector([p.x, p.y, p.z])
-}
-
-/// A foxglove pose.
-pub(super) fn pose(iso: &Isometry3<f64>) -> Value {
-    let (t, r) = (iso.translation.vector, iso.rotation);
-    json!({
-        "position": vector([t.x, t.y, t.z]),
-        "orientation": {"x": r.i, "y": r.j, "z": r.k, "w": r.w},
-    })
-}
-
-/// The model's collision capsules as cylinders and end spheres in their link frames.
-pub(super) fn capsule_entities(model: &RobotModel) -> Vec<Value> {
-    let color = rgba(0.85, 0.55, 0.2, 0.8);
-    model
-        .capsules()
-        .iter()
-        .enumerate()
-        .map(|(k, c)| {
-            let link = &model.bodies()[c.link.0].name;
-            let (a, b, r) = (c.capsule.a, c.capsule.b, c.capsule.radius_m);
-            let d = b - a;
-            let rotation = UnitQuaternion::rotation_between(&Vector3::z(), &d).unwrap_or_else(UnitQuaternion::identity);
-            let mid = Isometry3::from_parts(nalgebra::center(&a, &b).coords.into(), rotation);
-            let ball = |p: &Point3<f64>| {
-                json!({"pose": pose(&Isometry3::translation(p.x, p.y, p.z)), "size": vector([2.0 * r; 3]), "color": color})
-            };
-            let mut e = entity_in(&format!("robot/{link}/capsule{k}"), link);
-            e["cylinders"] = json!([{
-                "pose": pose(&mid),
-                "size": vector([2.0 * r, 2.0 * r, d.norm()]),
-                "bottom_scale": 1.0,
-                "top_scale": 1.0,
-                "color": color,
-            }]);
-            e["spheres"] = json!([ball(&a), ball(&b)]);
-            e
-        })
-        .collect()
-}
-
-/// A `foxglove.SceneUpdate` that adds or replaces `entities`.
-pub(super) fn scene_update(entities: Vec<Value>) -> Value {
-    json!({"deletions": [], "entities": entities})
-}
-
 /// The robot as the part mounts it: the part's base and tool, as the planner used them.
-fn mounted(robot: &RobotModel, entry: &SourcedPart) -> Result<RobotModel, String> {
+fn mounted(robot: &RobotModel, entry: &SourcedPart) -> StageResult<RobotModel> {
     // Only the mounting matters here; obstacles (and their mesh files) are movement_costs' business.
+    let bad = |e: &dyn std::fmt::Display| StageError::input(format!("{}: {e}", entry.origin)).file(&entry.origin);
     let mut mount = entry.part.clone();
     mount.obstacles.clear();
-    let resolved = mount
-        .validate(robot.name(), &|_| None)
-        .map_err(|e| format!("{}: {e}", entry.origin))?;
-    spindle_motion::scene::mounted(robot, &resolved).map_err(|e| format!("{}: {e}", entry.origin))
+    let resolved = mount.validate(robot.name(), &|_| None).map_err(|e| bad(&e))?;
+    spindle_motion::scene::mounted(robot, &resolved).map_err(|e| bad(&e))
 }
 
-/// One part's tour, its pair motions, the robot that executes them and the part's scene.
+/// One part's tour, its pair motions (each with its row numbers in the
+/// input table), the robot that executes them and the part's scene.
 struct PartCycle {
     part: String,
     tour: RecordBatch,
+    tour_rows: Vec<u32>,
     samples: RecordBatch,
-    model: Result<RobotModel, String>,
+    sample_rows: Vec<u32>,
+    model: StageResult<RobotModel>,
     geometry: Option<PartGeometry>,
 }
 
 struct Prepared {
     items: Vec<Item>,
     parts: Vec<PartCycle>,
+    /// The tours and motions tables, for errors.
+    tours_origin: String,
+    motions_origin: String,
     names: Vec<String>,
     scene: bool,
     urdf: Option<String>,
@@ -424,7 +251,23 @@ struct Prepared {
 /// One pair motion: sample times and joint positions.
 type Motion = (Vec<f64>, Vec<Vec<f64>>);
 
-fn motions_by_pair(samples: &RecordBatch) -> Result<BTreeMap<(String, String), Motion>, String> {
+/// Bad input at the part's row `i` of table `origin`, in column `field`.
+fn bad_row(origin: &str, rows: &[u32], i: usize, field: &str, message: String) -> StageError {
+    let row = u64::from(rows[i]) + 1;
+    StageError::input(format!("{origin}: data row {row}: {message}"))
+        .file(origin)
+        .row(row)
+        .field(field)
+}
+
+/// A part's motion samples by (task_a, task_b); every sample has a finite
+/// time and one position per joint of the robot.
+fn motions_by_pair(
+    samples: &RecordBatch,
+    rows: &[u32],
+    origin: &str,
+    joints: usize,
+) -> StageResult<BTreeMap<(String, String), Motion>> {
     let a = str_col(samples, "task_a")?;
     let b = str_col(samples, "task_b")?;
     let t = f64_col(samples, "time_s")?;
@@ -439,6 +282,29 @@ fn motions_by_pair(samples: &RecordBatch) -> Result<BTreeMap<(String, String), M
             .as_any()
             .downcast_ref::<Float64Array>()
             .ok_or("positions_rad is not a list of float64")?;
+        if !(t.is_valid(i) && t.value(i).is_finite() && t.value(i) >= 0.0) {
+            let shown = t.is_valid(i).then(|| t.value(i).to_string()).unwrap_or("empty".into());
+            return Err(bad_row(
+                origin,
+                rows,
+                i,
+                "time_s",
+                format!("column 'time_s' is {shown}, expected a finite non-negative time"),
+            ));
+        }
+        if values.len() != joints || values.null_count() > 0 {
+            return Err(bad_row(
+                origin,
+                rows,
+                i,
+                "positions_rad",
+                format!(
+                    "column 'positions_rad' has {} value(s) ({} empty), expected one per joint of the robot ({joints})",
+                    values.len(),
+                    values.null_count()
+                ),
+            ));
+        }
         let entry = out.entry((a.value(i).to_string(), b.value(i).to_string())).or_default();
         entry.0.push(t.value(i));
         entry.1.push(values.values().to_vec());
@@ -451,31 +317,6 @@ fn motions_by_pair(samples: &RecordBatch) -> Result<BTreeMap<(String, String), M
 struct Cycle {
     /// (stamp [ns], configuration) in time order.
     states: Vec<(u64, Vec<f64>)>,
-}
-
-/// Frame names of the transform tree: `world`, one per body, `tool`.
-pub(super) struct TfFrames {
-    parents: Vec<String>,
-    bodies: Vec<String>,
-    tool: String,
-}
-
-impl TfFrames {
-    /// The frames of `model`'s transform tree.
-    pub(super) fn of(model: &RobotModel) -> Self {
-        let bodies: Vec<String> = model.bodies().iter().map(|b| b.name.clone()).collect();
-        let parents = model
-            .bodies()
-            .iter()
-            .map(|b| b.parent.map_or_else(|| "world".to_string(), |p| bodies[p].clone()))
-            .collect();
-        // A link that is itself called `tool` keeps its name; the tool frame yields.
-        let mut tool = "tool".to_string();
-        while bodies.contains(&tool) {
-            tool.push('_');
-        }
-        Self { parents, bodies, tool }
-    }
 }
 
 impl Cycle {
@@ -492,7 +333,7 @@ impl Cycle {
 
     /// The MCAP file: with a scene, its static entities at time 0 first; then
     /// each joint state with its tool pose (and the link transforms) at the same stamp.
-    fn mcap(&self, model: &RobotModel, names: &[String], scene: Option<Scene>) -> Result<Vec<u8>, String> {
+    fn mcap(&self, model: &RobotModel, names: &[String], scene: Option<Scene>) -> StageResult<Vec<u8>> {
         let mut tools = Vec::with_capacity(self.states.len());
         for (stamp, q) in &self.states {
             tools.push(fk_tool(model, q).map_err(|e| format!("tool pose at {} s: {e}", *stamp as f64 * 1e-9))?);
@@ -520,62 +361,8 @@ impl Cycle {
                 mcap.tf("/tf", &transforms(model, frames, *stamp, q))?;
             }
         }
-        mcap.finish()
+        Ok(mcap.finish()?)
     }
-}
-
-/// What a scene shows besides the robot's motion.
-struct Scene<'a> {
-    urdf: Option<&'a str>,
-    geometry: Option<&'a PartGeometry>,
-}
-
-impl Scene<'_> {
-    /// The static scene at time 0: the robot's description, the part, its tasks and the tool path.
-    fn write(&self, mcap: &mut McapBuffer, model: &RobotModel, tool_path: &[[f64; 3]]) -> Result<(), String> {
-        match self.urdf {
-            Some(text) => mcap.string("/robot_description", 0, text)?,
-            None => mcap.scene_update("/scene/robot", 0, &scene_update(capsule_entities(model)))?,
-        }
-        if let Some(g) = self.geometry {
-            mcap.scene_update("/scene/part", 0, &scene_update(g.obstacles.clone()))?;
-            mcap.scene_update("/scene/tasks", 0, &scene_update(g.tasks.clone()))?;
-        }
-        let mut path = entity("tool_path");
-        path["lines"] = json!([{
-            "type": 0,
-            "pose": pose(&Isometry3::identity()),
-            "thickness": 2.0,
-            "scale_invariant": true,
-            "points": tool_path.iter().map(|&p| vector(p)).collect::<Vec<_>>(),
-            "color": rgba(0.1, 0.7, 0.3, 1.0),
-            "colors": [],
-            "indices": [],
-        }]);
-        mcap.scene_update("/scene/tool_path", 0, &scene_update(vec![path]))
-    }
-}
-
-/// Every body frame relative to its parent (the root relative to `world`, with
-/// the base mounting) and the tool relative to the flange: composed, they are
-/// the FK of the model.
-pub(super) fn transforms(model: &RobotModel, frames: &TfFrames, stamp: u64, q: &[f64]) -> TfMessage {
-    let mut world_from_link = Vec::with_capacity(frames.bodies.len());
-    links_into(model, q, &mut world_from_link);
-    let mut tf = TfMessage::default();
-    let mut push = |parent: &str, child: &str, iso: &Isometry3<f64>| {
-        let (t, r) = (iso.translation.vector, iso.rotation);
-        tf.push(stamp, parent, child, [t.x, t.y, t.z], [r.i, r.j, r.k, r.w]);
-    };
-    for (i, b) in model.bodies().iter().enumerate() {
-        let local = match b.parent {
-            Some(p) => world_from_link[p].inverse() * world_from_link[i],
-            None => world_from_link[i],
-        };
-        push(&frames.parents[i], &frames.bodies[i], &local);
-    }
-    push(&frames.bodies[model.flange().0], &frames.tool, model.flange_from_tool());
-    tf
 }
 
 impl PreparedStage for Prepared {
@@ -583,31 +370,48 @@ impl PreparedStage for Prepared {
         &self.items
     }
 
-    fn run_item(&self, index: usize) -> crate::error::StageResult<ItemOutput> {
+    fn run_item(&self, index: usize) -> StageResult<ItemOutput> {
         let PartCycle {
             part,
             tour,
+            tour_rows,
             samples,
+            sample_rows,
             model,
             geometry,
         } = &self.parts[index];
         let model = model.as_ref().map_err(Clone::clone)?;
-        let pairs = motions_by_pair(samples)?;
+        let pairs = motions_by_pair(samples, sample_rows, &self.motions_origin, self.names.len())?;
         let position = i64_col(tour, "position")?;
         let task = str_col(tour, "task")?;
         let leg = f64_col(tour, "leg_time_s")?;
         let in_task = f64_col(tour, "task_time_s")?;
-        // (position, task, leg reaching it, time in it)
-        let mut order: Vec<(i64, String, f64, f64)> = (0..tour.num_rows())
-            .map(|i| {
-                (
-                    position.value(i),
-                    task.value(i).to_string(),
-                    leg.value(i),
-                    in_task.value(i),
-                )
-            })
-            .collect();
+        // (position, task, leg reaching it, time in it, row in the tour's rows)
+        let mut order: Vec<(i64, String, f64, f64, usize)> = Vec::with_capacity(tour.num_rows());
+        for i in 0..tour.num_rows() {
+            for (name, col) in [("leg_time_s", leg), ("task_time_s", in_task)] {
+                if !(col.is_valid(i) && col.value(i).is_finite() && col.value(i) >= 0.0) {
+                    let shown = col
+                        .is_valid(i)
+                        .then(|| col.value(i).to_string())
+                        .unwrap_or("empty".into());
+                    return Err(bad_row(
+                        &self.tours_origin,
+                        tour_rows,
+                        i,
+                        name,
+                        format!("column '{name}' is {shown}, expected a finite non-negative time"),
+                    ));
+                }
+            }
+            order.push((
+                position.value(i),
+                task.value(i).to_string(),
+                leg.value(i),
+                in_task.value(i),
+                i,
+            ));
+        }
         order.sort_by_key(|o| o.0);
         let task_time_s: f64 = order.iter().map(|o| o.3).sum();
         let cycle_time_s: f64 = order.iter().map(|o| o.2).sum::<f64>() + task_time_s;
@@ -620,6 +424,7 @@ impl PreparedStage for Prepared {
 
         let mut cycle = Cycle { states: Vec::new() };
         let (mut clock_s, mut motion_time_s, mut missing) = (0.0_f64, 0.0_f64, 0_i64);
+        let mut first_missing = None;
         for (k, (from, to)) in legs.iter().enumerate() {
             let forward = pairs.get(&(from.to_string(), to.to_string()));
             let backward = pairs.get(&(to.to_string(), from.to_string()));
@@ -640,6 +445,7 @@ impl PreparedStage for Prepared {
             }
             let Some((times, positions, reversed)) = motion else {
                 missing += 1;
+                first_missing.get_or_insert(arrival.4);
                 clock_s += arrival.2 + arrival_task_s;
                 continue;
             };
@@ -676,10 +482,15 @@ impl PreparedStage for Prepared {
             Arc::new(Int64Array::from(vec![legs.len() as i64])),
             Arc::new(Int64Array::from(vec![missing])),
         ];
-        let errors = if missing > 0 {
-            vec![format!("{missing} of {} legs have no recorded motion", legs.len()).into()]
-        } else {
-            Vec::new()
+        // The row of the first task reached by a leg without motion: its tour row names the pair the motions lack.
+        let errors = match first_missing {
+            Some(i) => vec![
+                StageError::input(format!("{missing} of {} legs have no recorded motion", legs.len()))
+                    .file(&self.tours_origin)
+                    .row(u64::from(tour_rows[i]) + 1)
+                    .field("task"),
+            ],
+            None => Vec::new(),
         };
         Ok(ItemOutput {
             tables: vec![batch("cycles", columns)?],
