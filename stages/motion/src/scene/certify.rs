@@ -126,9 +126,27 @@ impl Scene<'_> {
     /// everything it is checked against at `q`, and what attains it (see
     /// the module doc); marks, while recording, the own obstacles that set
     /// a bound and the shadows that could lower one.
-    fn body_clearances(&self, q: &[f64], exempt: Option<&Exemption>, out: &mut Vec<(f64, Nearest)>) {
-        out.clear();
-        out.resize(self.model.bodies().len(), (f64::INFINITY, Nearest::Nothing));
+    ///
+    /// Only the bodies flagged in `fresh` get their obstacle bound in `out`
+    /// (the others keep theirs); `pairs` gets every body's self-collision
+    /// bound (half of its nearest pair's clearance), cheap capsule distances.
+    fn body_clearances(
+        &self,
+        q: &[f64],
+        exempt: Option<&Exemption>,
+        fresh: &[bool],
+        out: &mut Vec<(f64, Nearest)>,
+        pairs: &mut Vec<(f64, Nearest)>,
+    ) {
+        let bodies = self.model.bodies().len();
+        out.resize(bodies, (f64::INFINITY, Nearest::Nothing));
+        for (o, &f) in out.iter_mut().zip(fresh) {
+            if f {
+                *o = (f64::INFINITY, Nearest::Nothing);
+            }
+        }
+        pairs.clear();
+        pairs.resize(bodies, (f64::INFINITY, Nearest::Nothing));
         self.with_world_capsules(q, |caps, tcp, links| {
             // The stated zone (`tool.approach_mm`): the sampled check's 80 %
             // keeps samples from stepping over the exit, which the advancement cannot.
@@ -141,6 +159,9 @@ impl Scene<'_> {
             });
             for (ci, c) in caps.iter().enumerate() {
                 let bc = &self.capsules[ci];
+                if !fresh[bc.body] {
+                    continue;
+                }
                 let mid = nalgebra::center(&c.a, &c.b);
                 let reach = half_length(c) + c.radius_m + self.margin_m;
                 for &(oi, _) in &self.targets[ci] {
@@ -185,13 +206,13 @@ impl Scene<'_> {
             for &(i, j, _) in &self.self_pairs {
                 let half = 0.5 * (spindle_geometry::capsule::capsule_capsule(&caps[i], &caps[j]).0 - self.margin_m);
                 for b in [self.capsules[i].body, self.capsules[j].body] {
-                    if half < out[b].0 {
-                        out[b] = (half, Nearest::Pair(i, j));
+                    if half < pairs[b].0 {
+                        pairs[b] = (half, Nearest::Pair(i, j));
                     }
                 }
             }
             if self.recording {
-                self.mark_certification(caps, zone, out);
+                self.mark_certification(caps, zone, fresh, out);
             }
         });
     }
@@ -200,8 +221,16 @@ impl Scene<'_> {
     /// setting each body's bound (without it the steps change) and every
     /// shadow whose capsule distance is under the bound of the capsule's
     /// body (with it they could).
-    fn mark_certification(&self, caps: &[spindle_geometry::capsule::Capsule], zone: f64, out: &[(f64, Nearest)]) {
-        for &(_, n) in out {
+    /// Only the `fresh` bodies' bounds were evaluated, so only they can
+    /// depend on an obstacle here.
+    fn mark_certification(
+        &self,
+        caps: &[spindle_geometry::capsule::Capsule],
+        zone: f64,
+        fresh: &[bool],
+        out: &[(f64, Nearest)],
+    ) {
+        for (&(_, n), _) in out.iter().zip(fresh).filter(|(_, &f)| f) {
             if let Nearest::Obstacle(_, oi) = n {
                 self.mark_own(oi);
             }
@@ -210,6 +239,9 @@ impl Scene<'_> {
             let Some(t) = t else { return };
             t.shadows.resize(self.shadows.len().max(t.shadows.len()), false);
             for (ci, c) in caps.iter().enumerate() {
+                if !fresh[self.capsules[ci].body] {
+                    continue;
+                }
                 let bound = out[self.capsules[ci].body].0;
                 let mid = nalgebra::center(&c.a, &c.b);
                 let reach = half_length(c) + c.radius_m + self.margin_m;
@@ -259,37 +291,51 @@ impl Scene<'_> {
         let bodies = self.model.bodies().len();
         // Fastest speed of any point of each body over the whole motion, m/s.
         let rate: Vec<f64> = (0..bodies).map(|b| self.sweep.body_bound_m(b, &peak)).collect();
-        let mut clear = Vec::with_capacity(bodies);
+        let (mut clear, mut pairs) = (Vec::with_capacity(bodies), Vec::with_capacity(bodies));
+        // Per body, its obstacle bound at the time it was last evaluated less
+        // its travel since (path lengths add up, so this stays a lower bound):
+        // only bodies that used up half of it are evaluated again.
+        let mut slack = vec![f64::INFINITY; bodies];
+        let mut fresh = vec![true; bodies];
+        let mut limit = vec![f64::INFINITY; bodies];
         let mut q = vec![0.0; traj.dof()];
         let mut tv = vec![0.0; traj.dof()];
         let mut t = 0.0;
         let mut evaluations = 0;
         loop {
             traj.eval_into(t, &mut q);
-            self.body_clearances(&q, exempt, &mut clear);
+            self.body_clearances(&q, exempt, &fresh, &mut clear, &mut pairs);
             evaluations += 1;
             EVALUATIONS.fetch_add(1, Ordering::Relaxed);
-            let worst = clear.iter().map(|c| c.0).fold(f64::INFINITY, f64::min);
+            let mut worst = f64::INFINITY;
+            for b in 0..bodies {
+                if fresh[b] {
+                    slack[b] = clear[b].0;
+                    worst = worst.min(slack[b]);
+                }
+                worst = worst.min(pairs[b].0);
+                limit[b] = slack[b].min(pairs[b].0);
+            }
             if worst <= resolution_m || evaluations >= MAX_EVALUATIONS {
                 return Err(t);
             }
-            // Every body's travel from t up to `t1` within its clearance.
+            // Every body's travel from t up to `t1` within its limit.
             let mut fits = |t1: f64| {
                 traj.variation_into(t, t1, &mut tv);
-                clear
+                limit
                     .iter()
                     .enumerate()
-                    .all(|(b, c)| !c.0.is_finite() || self.sweep.body_bound_m(b, &tv) <= c.0)
+                    .all(|(b, c)| !c.is_finite() || self.sweep.body_bound_m(b, &tv) <= *c)
             };
             if fits(end) {
                 return Ok(evaluations);
             }
             // A step the peak speeds allow; then doubled while it fits, and bisected.
-            let dt = clear
+            let dt = limit
                 .iter()
                 .zip(&rate)
-                .filter(|(c, r)| c.0.is_finite() && **r > 0.0)
-                .map(|(c, r)| c.0 / r)
+                .filter(|(c, r)| c.is_finite() && **r > 0.0)
+                .map(|(c, r)| c / r)
                 .fold(f64::INFINITY, f64::min);
             let (mut lo, mut hi) = ((t + dt).min(end), end);
             loop {
@@ -315,6 +361,14 @@ impl Scene<'_> {
             if lo <= t {
                 return Err(t);
             }
+            traj.variation_into(t, lo, &mut tv);
+            for b in 0..bodies {
+                fresh[b] = slack[b].is_finite() && {
+                    // A hair more than the step's travel, for rounding.
+                    slack[b] -= self.sweep.body_bound_m(b, &tv) * (1.0 + 1e-9);
+                    slack[b] < 0.5 * clear[b].0
+                };
+            }
             t = lo;
         }
     }
@@ -330,9 +384,12 @@ impl Scene<'_> {
                 other_capsule: None,
             };
         }
-        self.body_clearances(q, exempt, &mut clear);
+        let mut pairs = Vec::new();
+        let all = vec![true; self.model.bodies().len()];
+        self.body_clearances(q, exempt, &all, &mut clear, &mut pairs);
         let nearest = clear
             .iter()
+            .chain(&pairs)
             .min_by(|a, b| a.0.total_cmp(&b.0))
             .map_or(Nearest::Nothing, |c| c.1);
         match nearest {
