@@ -85,28 +85,60 @@ pub fn certification_stats() -> CertificationStats {
     }
 }
 
-/// The largest of the distances `top / 2^k` (k = 0..=14) at which `hits`
+/// Levels of a ladder: `top / 2^k` for k = 0..LEVELS.
+const LEVELS: u8 = 15;
+
+/// The largest of the distances `top / 2^k` (k = 0..LEVELS) at which `hits`
 /// (a hit test with the margin widened by it, monotone in it) is false: a
-/// lower bound on the clearance; 0 when even the smallest hits. A
-/// bisection over the levels: four or five tests (wide margins are the
-/// costly ones on a mesh, so the hulls start lower).
-fn ladder(top: f64, hits: impl Fn(f64) -> bool) -> f64 {
-    const LEVELS: i32 = 15;
-    let level = |k: i32| top / f64::powi(2.0, k);
-    let (mut lo, mut hi) = (0, LEVELS);
+/// lower bound on the clearance; 0 when even the smallest hits. A search
+/// from `hint`, the level found at the previous configuration (it moved
+/// little, so two tests usually settle it), galloping away from it, then
+/// bisecting; `hint` becomes the level found.
+fn ladder(top: f64, hint: &mut u8, hits: impl Fn(f64) -> bool) -> f64 {
+    let levels = i32::from(LEVELS);
+    let test = |k: i32| hits(top / f64::powi(2.0, k));
+    let h = i32::from(*hint).min(levels - 1);
     // Invariant: levels below `lo` hit; level `hi` (or none) is free.
+    let (mut lo, mut hi);
+    let mut step = 1;
+    if test(h) {
+        lo = h + 1;
+        hi = levels;
+        while lo + step - 1 < levels {
+            let k = lo + step - 1;
+            if !test(k) {
+                hi = k;
+                break;
+            }
+            lo = k + 1;
+            step *= 2;
+        }
+    } else {
+        hi = h;
+        lo = 0;
+        while hi - step >= 0 {
+            let k = hi - step;
+            if test(k) {
+                lo = k + 1;
+                break;
+            }
+            hi = k;
+            step *= 2;
+        }
+    }
     while lo < hi {
         let k = (lo + hi) / 2;
-        if hits(level(k)) {
+        if test(k) {
             lo = k + 1;
         } else {
             hi = k;
         }
     }
-    if hi == LEVELS {
+    *hint = hi.min(levels - 1) as u8;
+    if hi == levels {
         0.0
     } else {
-        level(hi)
+        top / f64::powi(2.0, hi)
     }
 }
 
@@ -135,9 +167,14 @@ impl Scene<'_> {
         q: &[f64],
         exempt: Option<&Exemption>,
         fresh: &[bool],
+        hints: &mut Vec<Vec<[u8; 2]>>,
         out: &mut Vec<(f64, Nearest)>,
         pairs: &mut Vec<(f64, Nearest)>,
     ) {
+        if hints.len() != self.capsules.len() {
+            hints.clear();
+            hints.extend(self.targets.iter().map(|t| vec![[LEVELS / 2; 2]; t.len()]));
+        }
         let bodies = self.model.bodies().len();
         out.resize(bodies, (f64::INFINITY, Nearest::Nothing));
         for (o, &f) in out.iter_mut().zip(fresh) {
@@ -164,8 +201,9 @@ impl Scene<'_> {
                 }
                 let mid = nalgebra::center(&c.a, &c.b);
                 let reach = half_length(c) + c.radius_m + self.margin_m;
-                for &(oi, _) in &self.targets[ci] {
+                for (ti, &(oi, _)) in self.targets[ci].iter().enumerate() {
                     let o = &self.part.obstacles[oi];
+                    let hint = &mut hints[ci][ti];
                     let tol = if matches!(o.shape, spindle_geometry::Obstacle::Mesh(_)) {
                         spindle_geometry::collision::MESH_DISTANCE_TOL_M
                     } else {
@@ -176,10 +214,10 @@ impl Scene<'_> {
                     if clear < FAR_M && tol > 0.0 {
                         // A mesh: exact distances traverse it triangle by
                         // triangle, the pruned hit tests at widened margins are cheap.
-                        clear = clear.max(ladder(FAR_M, |l| o.shape.capsule_hits(c, self.margin_m + l)) - tol);
+                        clear = clear.max(ladder(FAR_M, &mut hint[0], |l| o.shape.capsule_hits(c, self.margin_m + l)) - tol);
                         if clear < REFINE_BELOW_M && !bc.hulls.is_empty() {
                             let m = self.margin_m + HULL_ROUNDING_M;
-                            let hull = ladder(REFINE_BELOW_M, |l| {
+                            let hull = ladder(REFINE_BELOW_M, &mut hint[1], |l| {
                                 bc.hulls.iter().any(|h| o.shape.convex_hits(h, &links[bc.body], m + l))
                             });
                             clear = clear.max(hull - tol);
@@ -298,13 +336,14 @@ impl Scene<'_> {
         let mut slack = vec![f64::INFINITY; bodies];
         let mut fresh = vec![true; bodies];
         let mut limit = vec![f64::INFINITY; bodies];
+        let mut hints = Vec::new();
         let mut q = vec![0.0; traj.dof()];
         let mut tv = vec![0.0; traj.dof()];
         let mut t = 0.0;
         let mut evaluations = 0;
         loop {
             traj.eval_into(t, &mut q);
-            self.body_clearances(&q, exempt, &fresh, &mut clear, &mut pairs);
+            self.body_clearances(&q, exempt, &fresh, &mut hints, &mut clear, &mut pairs);
             evaluations += 1;
             EVALUATIONS.fetch_add(1, Ordering::Relaxed);
             let mut worst = f64::INFINITY;
@@ -317,6 +356,7 @@ impl Scene<'_> {
                 limit[b] = slack[b].min(pairs[b].0);
             }
             if worst <= resolution_m || evaluations >= MAX_EVALUATIONS {
+                eprintln!("REFUSE ev={evaluations} worst={worst:.2e} t={t:.3} end={end:.3}");
                 return Err(t);
             }
             // Every body's travel from t up to `t1` within its limit.
@@ -328,6 +368,7 @@ impl Scene<'_> {
                     .all(|(b, c)| !c.is_finite() || self.sweep.body_bound_m(b, &tv) <= *c)
             };
             if fits(end) {
+                eprintln!("OK ev={evaluations}");
                 return Ok(evaluations);
             }
             // A step the peak speeds allow; then doubled while it fits, and bisected.
@@ -386,7 +427,7 @@ impl Scene<'_> {
         }
         let mut pairs = Vec::new();
         let all = vec![true; self.model.bodies().len()];
-        self.body_clearances(q, exempt, &all, &mut clear, &mut pairs);
+        self.body_clearances(q, exempt, &all, &mut Vec::new(), &mut clear, &mut pairs);
         let nearest = clear
             .iter()
             .chain(&pairs)
