@@ -93,11 +93,15 @@ const LEVELS: u8 = 15;
 /// lower bound on the clearance; 0 when even the smallest hits. A search
 /// from `hint`, the level found at the previous configuration (it moved
 /// little, so two tests usually settle it), galloping away from it, then
-/// bisecting; `hint` becomes the level found.
-fn ladder(top: f64, hint: &mut u8, hits: impl Fn(f64) -> bool) -> f64 {
+/// bisecting; `hint` becomes the level found. Levels above the smallest
+/// one at or over `cap` are not told apart (the caller needs no bound
+/// above `cap`): that level is returned when it is free.
+fn ladder(top: f64, hint: &mut u8, cap: f64, hits: impl Fn(f64) -> bool) -> f64 {
     let levels = i32::from(LEVELS);
     let test = |k: i32| hits(top / f64::powi(2.0, k));
-    let h = i32::from(*hint).min(levels - 1);
+    // Levels below `floor` count as hit: they are all over `cap`.
+    let floor = (0..levels).rev().find(|&k| top / f64::powi(2.0, k) >= cap).unwrap_or(0);
+    let h = i32::from(*hint).clamp(floor, levels - 1);
     // Invariant: levels below `lo` hit; level `hi` (or none) is free.
     let (mut lo, mut hi);
     let mut step = 1;
@@ -115,8 +119,8 @@ fn ladder(top: f64, hint: &mut u8, hits: impl Fn(f64) -> bool) -> f64 {
         }
     } else {
         hi = h;
-        lo = 0;
-        while hi - step >= 0 {
+        lo = floor;
+        while hi - step >= floor {
             let k = hi - step;
             if test(k) {
                 lo = k + 1;
@@ -209,15 +213,31 @@ impl Scene<'_> {
                     } else {
                         0.0
                     };
+                    // Every refinement only raises `clear`: once it is at the
+                    // body's bound so far it cannot set it, the rest is skipped.
+                    let best = out[bc.body].0;
+                    let contact = bc.group == Group::Contact && o.role == ObstacleRole::Workpiece;
+                    if contact && zone >= best {
+                        continue;
+                    }
                     let mut clear = self.obstacle_spheres[oi]
                         .map_or(f64::NEG_INFINITY, |(centre, r)| (mid - centre).norm() - reach - r - tol);
+                    if clear >= best {
+                        continue;
+                    }
                     if clear < FAR_M && tol > 0.0 {
                         // A mesh: exact distances traverse it triangle by
                         // triangle, the pruned hit tests at widened margins are cheap.
-                        clear = clear.max(ladder(FAR_M, &mut hint[0], |l| o.shape.capsule_hits(c, self.margin_m + l)) - tol);
+                        let caps_free = ladder(FAR_M, &mut hint[0], best + tol, |l| {
+                            o.shape.capsule_hits(c, self.margin_m + l)
+                        });
+                        clear = clear.max(caps_free - tol);
+                        if clear >= best {
+                            continue;
+                        }
                         if clear < REFINE_BELOW_M && !bc.hulls.is_empty() {
                             let m = self.margin_m + HULL_ROUNDING_M;
-                            let hull = ladder(REFINE_BELOW_M, &mut hint[1], |l| {
+                            let hull = ladder(REFINE_BELOW_M, &mut hint[1], best + tol, |l| {
                                 bc.hulls.iter().any(|h| o.shape.convex_hits(h, &links[bc.body], m + l))
                             });
                             clear = clear.max(hull - tol);
@@ -233,7 +253,7 @@ impl Scene<'_> {
                             clear = clear.max(hull - tol - self.margin_m);
                         }
                     }
-                    if bc.group == Group::Contact && o.role == ObstacleRole::Workpiece {
+                    if contact {
                         clear = clear.max(zone);
                     }
                     if clear < out[bc.body].0 {
