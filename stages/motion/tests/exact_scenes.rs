@@ -191,7 +191,6 @@ fn nineteen_task_casting_matrix() {
         e.cleared,
         e.nanos as f64 * 1e-9
     );
-    eprintln!("CERT {:?}", spindle_motion::scene::certification_stats());
     assert_eq!(c.rows.len(), 171);
 }
 

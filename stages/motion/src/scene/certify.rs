@@ -376,7 +376,6 @@ impl Scene<'_> {
                 limit[b] = slack[b].min(pairs[b].0);
             }
             if worst <= resolution_m || evaluations >= MAX_EVALUATIONS {
-                eprintln!("REFUSE ev={evaluations} worst={worst:.2e} t={t:.3} end={end:.3}");
                 return Err(t);
             }
             // Every body's travel from t up to `t1` within its limit.
@@ -388,7 +387,6 @@ impl Scene<'_> {
                     .all(|(b, c)| !c.is_finite() || self.sweep.body_bound_m(b, &tv) <= *c)
             };
             if fits(end) {
-                eprintln!("OK ev={evaluations}");
                 return Ok(evaluations);
             }
             // A step the peak speeds allow; then doubled while it fits, and bisected.

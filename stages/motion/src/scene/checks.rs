@@ -17,7 +17,11 @@ use super::{ExactPhaseStats, Exemption, Group, Hit, HitDetail, Scene};
 impl Scene<'_> {
     /// Runs `f` on the world capsules of configuration `q` and the TCP
     /// position, in per-thread buffers (the planner's checks allocate nothing).
-    pub(super) fn with_world_capsules<R>(&self, q: &[f64], f: impl FnOnce(&[Capsule], Point3<f64>, &[Isometry3<f64>]) -> R) -> R {
+    pub(super) fn with_world_capsules<R>(
+        &self,
+        q: &[f64],
+        f: impl FnOnce(&[Capsule], Point3<f64>, &[Isometry3<f64>]) -> R,
+    ) -> R {
         thread_local! {
             static BUF: RefCell<(Vec<Isometry3<f64>>, Vec<Capsule>)> = const { RefCell::new((Vec::new(), Vec::new())) };
         }
