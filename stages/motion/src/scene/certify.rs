@@ -13,8 +13,11 @@
 //! `a_b` away from everything it is checked against at `q(t)` (less the
 //! safety margin), nothing of it can touch before the first `t'` where
 //! `L_b(t, t') = a_b`; the next check sits at the largest `t'` with
-//! `L_b(t, t') <= a_b` for every body (a bisection on `t'`). Self-collision
-//! pairs give each of their two bodies half their clearance.
+//! `L_b(t, t') <= a_b` for every body (a bisection on `t'`). Path lengths
+//! add up, so `a_b` less the body's travel since it was evaluated stays a
+//! bound later: only bodies that used up half of theirs are evaluated again.
+//! Self-collision pairs (cheap capsule distances, evaluated at every check)
+//! give each of their two bodies half their clearance.
 //!
 //! The clearance `a_b` of a body is the smallest over its capsules and
 //! their obstacles of a lower bound on the distance of the body's mesh:
