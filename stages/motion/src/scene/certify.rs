@@ -15,7 +15,7 @@
 //! `L_b(t, t') = a_b`; the next check sits at the largest `t'` with
 //! `L_b(t, t') <= a_b` for every body (a bisection on `t'`). Path lengths
 //! add up, so `a_b` less the body's travel since it was evaluated stays a
-//! bound later: only bodies that used up half of theirs are evaluated again.
+//! bound later: only bodies that used up three quarters of theirs are evaluated again.
 //! Self-collision pairs (cheap capsule distances, evaluated at every check)
 //! give each of their two bodies half their clearance.
 //!
@@ -355,7 +355,7 @@ impl Scene<'_> {
         let (mut clear, mut pairs) = (Vec::with_capacity(bodies), Vec::with_capacity(bodies));
         // Per body, its obstacle bound at the time it was last evaluated less
         // its travel since (path lengths add up, so this stays a lower bound):
-        // only bodies that used up half of it are evaluated again.
+        // only bodies that used up three quarters of it are evaluated again.
         let mut slack = vec![f64::INFINITY; bodies];
         let mut fresh = vec![true; bodies];
         let mut limit = vec![f64::INFINITY; bodies];
@@ -428,7 +428,7 @@ impl Scene<'_> {
                 fresh[b] = slack[b].is_finite() && {
                     // A hair more than the step's travel, for rounding.
                     slack[b] -= self.sweep.body_bound_m(b, &tv) * (1.0 + 1e-9);
-                    slack[b] < 0.5 * clear[b].0
+                    slack[b] < 0.25 * clear[b].0
                 };
             }
             t = lo;
