@@ -13,8 +13,11 @@
 //! `a_b` away from everything it is checked against at `q(t)` (less the
 //! safety margin), nothing of it can touch before the first `t'` where
 //! `L_b(t, t') = a_b`; the next check sits at the largest `t'` with
-//! `L_b(t, t') <= a_b` for every body (a bisection on `t'`). Self-collision
-//! pairs give each of their two bodies half their clearance.
+//! `L_b(t, t') <= a_b` for every body (a bisection on `t'`). Path lengths
+//! add up, so `a_b` less the body's travel since it was evaluated stays a
+//! bound later: only bodies that used up three quarters of theirs are evaluated again.
+//! Self-collision pairs (cheap capsule distances, evaluated at every check)
+//! give each of their two bodies half their clearance.
 //!
 //! The clearance `a_b` of a body is the smallest over its capsules and
 //! their obstacles of a lower bound on the distance of the body's mesh:
@@ -85,28 +88,64 @@ pub fn certification_stats() -> CertificationStats {
     }
 }
 
-/// The largest of the distances `top / 2^k` (k = 0..=14) at which `hits`
+/// Levels of a ladder: `top / 2^k` for k = 0..LEVELS.
+const LEVELS: u8 = 15;
+
+/// The largest of the distances `top / 2^k` (k = 0..LEVELS) at which `hits`
 /// (a hit test with the margin widened by it, monotone in it) is false: a
-/// lower bound on the clearance; 0 when even the smallest hits. A
-/// bisection over the levels: four or five tests (wide margins are the
-/// costly ones on a mesh, so the hulls start lower).
-fn ladder(top: f64, hits: impl Fn(f64) -> bool) -> f64 {
-    const LEVELS: i32 = 15;
-    let level = |k: i32| top / f64::powi(2.0, k);
-    let (mut lo, mut hi) = (0, LEVELS);
+/// lower bound on the clearance; 0 when even the smallest hits. A search
+/// from `hint`, the level found at the previous configuration (it moved
+/// little, so two tests usually settle it), galloping away from it, then
+/// bisecting; `hint` becomes the level found. Levels above the smallest
+/// one at or over `cap` are not told apart (the caller needs no bound
+/// above `cap`): that level is returned when it is free.
+fn ladder(top: f64, hint: &mut u8, cap: f64, hits: impl Fn(f64) -> bool) -> f64 {
+    let levels = i32::from(LEVELS);
+    let test = |k: i32| hits(top / f64::powi(2.0, k));
+    // Levels below `floor` count as hit: they are all over `cap`.
+    let floor = (0..levels).rev().find(|&k| top / f64::powi(2.0, k) >= cap).unwrap_or(0);
+    let h = i32::from(*hint).clamp(floor, levels - 1);
     // Invariant: levels below `lo` hit; level `hi` (or none) is free.
+    let (mut lo, mut hi);
+    let mut step = 1;
+    if test(h) {
+        lo = h + 1;
+        hi = levels;
+        while lo + step - 1 < levels {
+            let k = lo + step - 1;
+            if !test(k) {
+                hi = k;
+                break;
+            }
+            lo = k + 1;
+            step *= 2;
+        }
+    } else {
+        hi = h;
+        lo = floor;
+        while hi - step >= floor {
+            let k = hi - step;
+            if test(k) {
+                lo = k + 1;
+                break;
+            }
+            hi = k;
+            step *= 2;
+        }
+    }
     while lo < hi {
         let k = (lo + hi) / 2;
-        if hits(level(k)) {
+        if test(k) {
             lo = k + 1;
         } else {
             hi = k;
         }
     }
-    if hi == LEVELS {
+    *hint = hi.min(levels - 1) as u8;
+    if hi == levels {
         0.0
     } else {
-        level(hi)
+        top / f64::powi(2.0, hi)
     }
 }
 
@@ -126,9 +165,32 @@ impl Scene<'_> {
     /// everything it is checked against at `q`, and what attains it (see
     /// the module doc); marks, while recording, the own obstacles that set
     /// a bound and the shadows that could lower one.
-    fn body_clearances(&self, q: &[f64], exempt: Option<&Exemption>, out: &mut Vec<(f64, Nearest)>) {
-        out.clear();
-        out.resize(self.model.bodies().len(), (f64::INFINITY, Nearest::Nothing));
+    ///
+    /// Only the bodies flagged in `fresh` get their obstacle bound in `out`
+    /// (the others keep theirs); `pairs` gets every body's self-collision
+    /// bound (half of its nearest pair's clearance), cheap capsule distances.
+    fn body_clearances(
+        &self,
+        q: &[f64],
+        exempt: Option<&Exemption>,
+        fresh: &[bool],
+        hints: &mut Vec<Vec<[u8; 2]>>,
+        out: &mut Vec<(f64, Nearest)>,
+        pairs: &mut Vec<(f64, Nearest)>,
+    ) {
+        if hints.len() != self.capsules.len() {
+            hints.clear();
+            hints.extend(self.targets.iter().map(|t| vec![[LEVELS / 2; 2]; t.len()]));
+        }
+        let bodies = self.model.bodies().len();
+        out.resize(bodies, (f64::INFINITY, Nearest::Nothing));
+        for (o, &f) in out.iter_mut().zip(fresh) {
+            if f {
+                *o = (f64::INFINITY, Nearest::Nothing);
+            }
+        }
+        pairs.clear();
+        pairs.resize(bodies, (f64::INFINITY, Nearest::Nothing));
         self.with_world_capsules(q, |caps, tcp, links| {
             // The stated zone (`tool.approach_mm`): the sampled check's 80 %
             // keeps samples from stepping over the exit, which the advancement cannot.
@@ -141,24 +203,44 @@ impl Scene<'_> {
             });
             for (ci, c) in caps.iter().enumerate() {
                 let bc = &self.capsules[ci];
+                if !fresh[bc.body] {
+                    continue;
+                }
                 let mid = nalgebra::center(&c.a, &c.b);
                 let reach = half_length(c) + c.radius_m + self.margin_m;
-                for &(oi, _) in &self.targets[ci] {
+                for (ti, &(oi, _)) in self.targets[ci].iter().enumerate() {
                     let o = &self.part.obstacles[oi];
+                    let hint = &mut hints[ci][ti];
                     let tol = if matches!(o.shape, spindle_geometry::Obstacle::Mesh(_)) {
                         spindle_geometry::collision::MESH_DISTANCE_TOL_M
                     } else {
                         0.0
                     };
+                    // Every refinement only raises `clear`: once it is at the
+                    // body's bound so far it cannot set it, the rest is skipped.
+                    let best = out[bc.body].0;
+                    let contact = bc.group == Group::Contact && o.role == ObstacleRole::Workpiece;
+                    if contact && zone >= best {
+                        continue;
+                    }
                     let mut clear = self.obstacle_spheres[oi]
                         .map_or(f64::NEG_INFINITY, |(centre, r)| (mid - centre).norm() - reach - r - tol);
+                    if clear >= best {
+                        continue;
+                    }
                     if clear < FAR_M && tol > 0.0 {
                         // A mesh: exact distances traverse it triangle by
                         // triangle, the pruned hit tests at widened margins are cheap.
-                        clear = clear.max(ladder(FAR_M, |l| o.shape.capsule_hits(c, self.margin_m + l)) - tol);
+                        let caps_free = ladder(FAR_M, &mut hint[0], best + tol, |l| {
+                            o.shape.capsule_hits(c, self.margin_m + l)
+                        });
+                        clear = clear.max(caps_free - tol);
+                        if clear >= best {
+                            continue;
+                        }
                         if clear < REFINE_BELOW_M && !bc.hulls.is_empty() {
                             let m = self.margin_m + HULL_ROUNDING_M;
-                            let hull = ladder(REFINE_BELOW_M, |l| {
+                            let hull = ladder(REFINE_BELOW_M, &mut hint[1], best + tol, |l| {
                                 bc.hulls.iter().any(|h| o.shape.convex_hits(h, &links[bc.body], m + l))
                             });
                             clear = clear.max(hull - tol);
@@ -174,7 +256,7 @@ impl Scene<'_> {
                             clear = clear.max(hull - tol - self.margin_m);
                         }
                     }
-                    if bc.group == Group::Contact && o.role == ObstacleRole::Workpiece {
+                    if contact {
                         clear = clear.max(zone);
                     }
                     if clear < out[bc.body].0 {
@@ -185,13 +267,13 @@ impl Scene<'_> {
             for &(i, j, _) in &self.self_pairs {
                 let half = 0.5 * (spindle_geometry::capsule::capsule_capsule(&caps[i], &caps[j]).0 - self.margin_m);
                 for b in [self.capsules[i].body, self.capsules[j].body] {
-                    if half < out[b].0 {
-                        out[b] = (half, Nearest::Pair(i, j));
+                    if half < pairs[b].0 {
+                        pairs[b] = (half, Nearest::Pair(i, j));
                     }
                 }
             }
             if self.recording {
-                self.mark_certification(caps, zone, out);
+                self.mark_certification(caps, zone, fresh, out);
             }
         });
     }
@@ -200,8 +282,16 @@ impl Scene<'_> {
     /// setting each body's bound (without it the steps change) and every
     /// shadow whose capsule distance is under the bound of the capsule's
     /// body (with it they could).
-    fn mark_certification(&self, caps: &[spindle_geometry::capsule::Capsule], zone: f64, out: &[(f64, Nearest)]) {
-        for &(_, n) in out {
+    /// Only the `fresh` bodies' bounds were evaluated, so only they can
+    /// depend on an obstacle here.
+    fn mark_certification(
+        &self,
+        caps: &[spindle_geometry::capsule::Capsule],
+        zone: f64,
+        fresh: &[bool],
+        out: &[(f64, Nearest)],
+    ) {
+        for (&(_, n), _) in out.iter().zip(fresh).filter(|(_, &f)| f) {
             if let Nearest::Obstacle(_, oi) = n {
                 self.mark_own(oi);
             }
@@ -210,6 +300,9 @@ impl Scene<'_> {
             let Some(t) = t else { return };
             t.shadows.resize(self.shadows.len().max(t.shadows.len()), false);
             for (ci, c) in caps.iter().enumerate() {
+                if !fresh[self.capsules[ci].body] {
+                    continue;
+                }
                 let bound = out[self.capsules[ci].body].0;
                 let mid = nalgebra::center(&c.a, &c.b);
                 let reach = half_length(c) + c.radius_m + self.margin_m;
@@ -259,37 +352,52 @@ impl Scene<'_> {
         let bodies = self.model.bodies().len();
         // Fastest speed of any point of each body over the whole motion, m/s.
         let rate: Vec<f64> = (0..bodies).map(|b| self.sweep.body_bound_m(b, &peak)).collect();
-        let mut clear = Vec::with_capacity(bodies);
+        let (mut clear, mut pairs) = (Vec::with_capacity(bodies), Vec::with_capacity(bodies));
+        // Per body, its obstacle bound at the time it was last evaluated less
+        // its travel since (path lengths add up, so this stays a lower bound):
+        // only bodies that used up three quarters of it are evaluated again.
+        let mut slack = vec![f64::INFINITY; bodies];
+        let mut fresh = vec![true; bodies];
+        let mut limit = vec![f64::INFINITY; bodies];
+        let mut hints = Vec::new();
         let mut q = vec![0.0; traj.dof()];
         let mut tv = vec![0.0; traj.dof()];
         let mut t = 0.0;
         let mut evaluations = 0;
         loop {
             traj.eval_into(t, &mut q);
-            self.body_clearances(&q, exempt, &mut clear);
+            self.body_clearances(&q, exempt, &fresh, &mut hints, &mut clear, &mut pairs);
             evaluations += 1;
             EVALUATIONS.fetch_add(1, Ordering::Relaxed);
-            let worst = clear.iter().map(|c| c.0).fold(f64::INFINITY, f64::min);
+            let mut worst = f64::INFINITY;
+            for b in 0..bodies {
+                if fresh[b] {
+                    slack[b] = clear[b].0;
+                    worst = worst.min(slack[b]);
+                }
+                worst = worst.min(pairs[b].0);
+                limit[b] = slack[b].min(pairs[b].0);
+            }
             if worst <= resolution_m || evaluations >= MAX_EVALUATIONS {
                 return Err(t);
             }
-            // Every body's travel from t up to `t1` within its clearance.
+            // Every body's travel from t up to `t1` within its limit.
             let mut fits = |t1: f64| {
                 traj.variation_into(t, t1, &mut tv);
-                clear
+                limit
                     .iter()
                     .enumerate()
-                    .all(|(b, c)| !c.0.is_finite() || self.sweep.body_bound_m(b, &tv) <= c.0)
+                    .all(|(b, c)| !c.is_finite() || self.sweep.body_bound_m(b, &tv) <= *c)
             };
             if fits(end) {
                 return Ok(evaluations);
             }
             // A step the peak speeds allow; then doubled while it fits, and bisected.
-            let dt = clear
+            let dt = limit
                 .iter()
                 .zip(&rate)
-                .filter(|(c, r)| c.0.is_finite() && **r > 0.0)
-                .map(|(c, r)| c.0 / r)
+                .filter(|(c, r)| c.is_finite() && **r > 0.0)
+                .map(|(c, r)| c / r)
                 .fold(f64::INFINITY, f64::min);
             let (mut lo, mut hi) = ((t + dt).min(end), end);
             loop {
@@ -315,6 +423,14 @@ impl Scene<'_> {
             if lo <= t {
                 return Err(t);
             }
+            traj.variation_into(t, lo, &mut tv);
+            for b in 0..bodies {
+                fresh[b] = slack[b].is_finite() && {
+                    // A hair more than the step's travel, for rounding.
+                    slack[b] -= self.sweep.body_bound_m(b, &tv) * (1.0 + 1e-9);
+                    slack[b] < 0.25 * clear[b].0
+                };
+            }
             t = lo;
         }
     }
@@ -330,9 +446,12 @@ impl Scene<'_> {
                 other_capsule: None,
             };
         }
-        self.body_clearances(q, exempt, &mut clear);
+        let mut pairs = Vec::new();
+        let all = vec![true; self.model.bodies().len()];
+        self.body_clearances(q, exempt, &all, &mut Vec::new(), &mut clear, &mut pairs);
         let nearest = clear
             .iter()
+            .chain(&pairs)
             .min_by(|a, b| a.0.total_cmp(&b.0))
             .map_or(Nearest::Nothing, |c| c.1);
         match nearest {
