@@ -65,7 +65,15 @@ pub fn group_rows(batch: &RecordBatch, key: &str, fallback: &str) -> Result<Vec<
 }
 
 /// The rows `rows` of `batch`, in that order.
+///
+/// A part's rows are usually one ascending run of the table: those come as a
+/// zero-copy slice, so grouping a large table by part does not hold it twice.
 pub fn take_rows(batch: &RecordBatch, rows: &[u32]) -> Result<RecordBatch, String> {
+    if let Some(&first) = rows.first() {
+        if rows.iter().zip(first..).all(|(&r, expected)| r == expected) {
+            return Ok(batch.slice(first as usize, rows.len()));
+        }
+    }
     take_record_batch(batch, &UInt32Array::from(rows.to_vec())).map_err(|e| e.to_string())
 }
 
@@ -171,4 +179,57 @@ pub fn collect_files(dir: &Path, out: &mut Vec<PathBuf>) -> std::io::Result<()> 
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use std::sync::Arc;
+
+    use arrow::datatypes::{DataType, Field, Schema};
+
+    use super::*;
+
+    fn table() -> RecordBatch {
+        let schema = Schema::new(vec![
+            Field::new("part", DataType::Utf8, false),
+            Field::new("time_s", DataType::Float64, true),
+        ]);
+        RecordBatch::try_new(
+            Arc::new(schema),
+            vec![
+                Arc::new(StringArray::from(vec!["a", "b", "b", "c", "b"])),
+                Arc::new(Float64Array::from(vec![
+                    Some(1.0),
+                    None,
+                    Some(3.0),
+                    Some(4.0),
+                    Some(5.0),
+                ])),
+            ],
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn a_run_of_rows_is_sliced_and_equals_the_copied_rows() {
+        let t = table();
+        let sliced = take_rows(&t, &[1, 2, 3]).unwrap();
+        let copied = take_record_batch(&t, &UInt32Array::from(vec![1, 2, 3])).unwrap();
+        assert_eq!(sliced, copied);
+        assert_eq!(
+            Fingerprint::new().batch(&sliced).unwrap().finish(),
+            Fingerprint::new().batch(&copied).unwrap().finish()
+        );
+    }
+
+    #[test]
+    fn scattered_rows_are_copied_in_their_order() {
+        let t = table();
+        let rows = take_rows(&t, &[4, 1, 2]).unwrap();
+        let parts = str_col(&rows, "part").unwrap();
+        let times = f64_col(&rows, "time_s").unwrap();
+        assert_eq!((parts.value(0), times.value(0)), ("b", 5.0));
+        assert!(times.is_null(1));
+        assert_eq!(rows.num_rows(), 3);
+    }
 }

@@ -8,18 +8,17 @@
 
 use std::sync::Arc;
 
-use nalgebra::{Isometry3, Matrix3, Point3, Rotation3, SymmetricEigen, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Point3, Vector3};
 use serde::Serialize;
 
 use crate::capsule::Capsule;
 use crate::error::ObstacleError;
-pub use crate::shapes::{Obb, Plane};
 use crate::exact::{intersects, proximity, within_margin, ExactConvex, ExactMesh, Placed, Proximity};
+pub use crate::shapes::{Obb, Plane};
 
 /// Index of an obstacle in its [`Scene`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize)]
 pub struct ObstacleId(pub usize);
-
 
 /// A half-space obstacle `{x : plane(x) >= 0}` (e.g. the table: c = -1, lambda = table height).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
