@@ -139,6 +139,69 @@ inputs = { task_costs = "task_costs", constraints = "constraints" }
     );
 }
 
+#[test]
+fn bad_reference_rows_name_table_row_and_column() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut costs = String::from("part,task_a,task_b,time_s,feasible\n");
+    for part in ["good", "twice", "unknown", "missing"] {
+        for (a, b, t) in [("t1", "t2", 1.0), ("t1", "t3", 2.0), ("t2", "t3", 1.5)] {
+            costs.push_str(&format!("{part},{a},{b},{t},true\n"));
+        }
+    }
+    std::fs::write(dir.path().join("task_costs.csv"), costs).unwrap();
+    let reference = dir.path().join("reference.csv");
+    // Data rows 1-3 good; 4-6 twice (row 6 repeats t1); 7-9 unknown (row 8
+    // names t9); 10-11 missing (t3 absent: no single row at fault).
+    std::fs::write(
+        &reference,
+        "part,position,task\n\
+         good,1,t1\ngood,2,t2\ngood,3,t3\n\
+         twice,1,t1\ntwice,2,t2\ntwice,3,t1\n\
+         unknown,1,t1\nunknown,2,t9\nunknown,3,t3\n\
+         missing,1,t1\nmissing,2,t2\n",
+    )
+    .unwrap();
+    let p = write_pipeline(
+        dir.path(),
+        r#"[pipeline]
+name = "reference-errors"
+out_dir = "out"
+
+[sources]
+task_costs = { path = "task_costs.csv" }
+reference = { path = "reference.csv" }
+
+[[stage]]
+id = "order"
+kind = "sequence"
+inputs = { task_costs = "task_costs", reference = "reference" }
+"#,
+    );
+    let run = spindle(&["run", p.to_str().unwrap(), "--quiet"]);
+    assert_eq!(code(&run), 2, "some parts failed: {}", stderr(&run));
+    let out = dir.path().join("out");
+    let rows = error_rows(&out);
+    assert_eq!(rows.len(), 3, "{rows:?}");
+    let file = reference.display().to_string();
+    let fields = |part: &str| {
+        let e = the_error(&rows, part);
+        (e.2.clone(), e.3.clone(), e.4, e.5.clone())
+    };
+    let input = |row: Option<i64>, field: &str| ("input".to_string(), Some(file.clone()), row, Some(field.to_string()));
+    assert_eq!(fields("twice"), input(Some(6), "task"));
+    assert_eq!(
+        the_error(&rows, "twice").6,
+        format!("{file}: data row 6: task 't1' is listed twice (also {file}: data row 4)")
+    );
+    assert_eq!(fields("unknown"), input(Some(8), "task"));
+    assert_eq!(fields("missing"), input(None, "task"));
+    let tours = rows_of(&out.join("tours.parquet"));
+    assert!(
+        tours.iter().any(|r| r.contains("good")),
+        "the good part is sequenced: {tours:?}"
+    );
+}
+
 /// Per part: task order, leg times and task times of a closed tour.
 struct Tour<'a> {
     part: &'a str,

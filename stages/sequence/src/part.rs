@@ -83,6 +83,8 @@ pub struct ReferenceRow {
     pub task: String,
     /// Where the row is, e.g. `file: data row 3`.
     pub at: String,
+    /// The row's data-row number in its table (1-based), for error rows.
+    pub row: Option<u64>,
 }
 
 /// A given task order (e.g. the operator's intuitive one) and where it came from.
@@ -130,8 +132,15 @@ pub enum PartError {
         error: SequenceError,
     },
     /// A reference order names a task twice, a position twice, an unknown task or misses one.
-    #[error("{0}")]
-    Reference(String),
+    #[error("{message}")]
+    Reference {
+        /// The one-line message (it names the table and row).
+        message: String,
+        /// The offending row's data-row number, when one row is at fault.
+        row: Option<u64>,
+        /// The offending column, when one row is at fault.
+        field: Option<&'static str>,
+    },
     /// The solver found no tour: its reason, the tasks the costs leave tight, and the notes so far.
     #[error("{0}")]
     NoTour(String),
@@ -480,41 +489,55 @@ pub(crate) fn reference_order(
     let mut seen: BTreeMap<&str, usize> = BTreeMap::new();
     let (mut order, mut skipped) = (Vec::new(), Vec::new());
     let at = |i: usize| r.rows[i].at.as_str();
+    let bad_row = |message: String, i: usize, field: &'static str| PartError::Reference {
+        message,
+        row: r.rows[i].row,
+        field: Some(field),
+    };
     for (k, &(p, i)) in by_position.iter().enumerate() {
         if k > 0 && by_position[k - 1].0 == p {
-            return Err(PartError::Reference(format!(
-                "{}: position {p} is given twice (also {})",
-                at(i),
-                at(by_position[k - 1].1)
-            )));
+            return Err(bad_row(
+                format!(
+                    "{}: position {p} is given twice (also {})",
+                    at(i),
+                    at(by_position[k - 1].1)
+                ),
+                i,
+                "position",
+            ));
         }
         let t = r.rows[i].task.as_str();
         if let Some(&first) = seen.get(t) {
-            return Err(PartError::Reference(format!(
-                "{}: task '{t}' is listed twice (also {})",
-                at(i),
-                at(first)
-            )));
+            return Err(bad_row(
+                format!("{}: task '{t}' is listed twice (also {})", at(i), at(first)),
+                i,
+                "task",
+            ));
         }
         seen.insert(t, i);
         match index.get(t) {
             Some(&v) => order.push(v),
             None if dropped.contains(t) => skipped.push(t),
             None => {
-                return Err(PartError::Reference(format!(
-                    "{}: task '{t}' has no cost rows in this part",
-                    at(i)
-                )))
+                return Err(bad_row(
+                    format!("{}: task '{t}' has no cost rows in this part", at(i)),
+                    i,
+                    "task",
+                ))
             }
         }
     }
     let missing: Vec<&str> = tasks.iter().copied().filter(|t| !seen.contains_key(t)).collect();
     if !missing.is_empty() {
-        return Err(PartError::Reference(format!(
-            "{}: the part's reference order misses task {}",
-            r.origin,
-            missing.join(", ")
-        )));
+        return Err(PartError::Reference {
+            message: format!(
+                "{}: the part's reference order misses task {}",
+                r.origin,
+                missing.join(", ")
+            ),
+            row: None,
+            field: Some("task"),
+        });
     }
     if !skipped.is_empty() {
         notes.push(format!(

@@ -54,6 +54,7 @@ fn reference(order: &[&str]) -> Reference {
                 position: k as i64,
                 task: t.to_string(),
                 at: format!("reference.csv: data row {}", k + 1),
+                row: Some(k as u64 + 1),
             })
             .collect(),
         origin: "reference.csv".into(),

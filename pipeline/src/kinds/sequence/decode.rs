@@ -346,6 +346,7 @@ impl Prepared {
                     position: position.value(i),
                     task: task.value(i).to_string(),
                     at: self.row_at(&self.reference_origin, rows, i),
+                    row: Some(u64::from(rows[i]) + 1),
                 })
                 .collect(),
             origin: self.reference_origin.clone(),

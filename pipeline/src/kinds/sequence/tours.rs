@@ -470,7 +470,16 @@ impl Prepared {
     fn part_error(&self, e: PartError) -> StageError {
         let message = e.to_string();
         match e {
-            PartError::Reference(_) => StageError::input(message).file(&self.reference_origin),
+            PartError::Reference { row, field, .. } => {
+                let mut error = StageError::input(message).file(&self.reference_origin);
+                if let Some(row) = row {
+                    error = error.row(row);
+                }
+                if let Some(field) = field {
+                    error = error.field(field);
+                }
+                error
+            }
             PartError::ToolWithoutCluster { origin, .. } => StageError::input(message).file(origin).field("a"),
             PartError::Costs { origin, .. } => StageError::input(message).file(origin),
             _ => StageError::new(ErrorKind::Compute, message).file(&self.costs_origin),
