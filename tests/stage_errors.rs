@@ -89,19 +89,13 @@ fn bad_cost_and_constraint_rows_name_table_row_and_column() {
     .unwrap();
     let p = write_pipeline(
         dir.path(),
-        r#"[pipeline]
-name = "sequence-errors"
-out_dir = "out"
-
-[sources]
-task_costs = { path = "task_costs.csv" }
-constraints = { path = "constraints.csv" }
-
-[[stage]]
-id = "order"
-kind = "sequence"
-inputs = { task_costs = "task_costs", constraints = "constraints" }
-"#,
+        &sequence_toml(
+            "sequence-errors",
+            "out",
+            None,
+            "task_costs = { path = \"task_costs.csv\" }\nconstraints = { path = \"constraints.csv\" }",
+            r#"task_costs = "task_costs", constraints = "constraints""#,
+        ),
     );
     let run = spindle(&["run", p.to_str().unwrap(), "--quiet"]);
     assert_eq!(code(&run), 2, "some parts failed: {}", stderr(&run));
@@ -163,19 +157,13 @@ fn bad_reference_rows_name_table_row_and_column() {
     .unwrap();
     let p = write_pipeline(
         dir.path(),
-        r#"[pipeline]
-name = "reference-errors"
-out_dir = "out"
-
-[sources]
-task_costs = { path = "task_costs.csv" }
-reference = { path = "reference.csv" }
-
-[[stage]]
-id = "order"
-kind = "sequence"
-inputs = { task_costs = "task_costs", reference = "reference" }
-"#,
+        &sequence_toml(
+            "reference-errors",
+            "out",
+            None,
+            "task_costs = { path = \"task_costs.csv\" }\nreference = { path = \"reference.csv\" }",
+            r#"task_costs = "task_costs", reference = "reference""#,
+        ),
     );
     let run = spindle(&["run", p.to_str().unwrap(), "--quiet"]);
     assert_eq!(code(&run), 2, "some parts failed: {}", stderr(&run));

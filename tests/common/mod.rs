@@ -201,3 +201,12 @@ pub fn rows_of(path: &Path) -> Vec<String> {
     rows.sort();
     rows
 }
+
+/// A pipeline of one `sequence` stage `order` reading `sources` (TOML lines
+/// of the `[sources]` table) wired as `inputs` (the stage's inline input table).
+pub fn sequence_toml(name: &str, out_dir: &str, seed: Option<u64>, sources: &str, inputs: &str) -> String {
+    let seed = seed.map(|s| format!("seed = {s}\n")).unwrap_or_default();
+    format!(
+        "[pipeline]\nname = \"{name}\"\nout_dir = \"{out_dir}\"\n{seed}\n[sources]\n{sources}\n\n[[stage]]\nid = \"order\"\nkind = \"sequence\"\ninputs = {{ {inputs} }}\n"
+    )
+}

@@ -162,15 +162,6 @@ fn constraints_csv(parts: &[GenPart]) -> String {
     s
 }
 
-/// A pipeline of one `sequence` stage `order` reading `sources` (TOML lines
-/// of the `[sources]` table) wired as `inputs` (the stage's inline input table).
-fn sequence_toml(name: &str, out_dir: &str, seed: Option<u64>, sources: &str, inputs: &str) -> String {
-    let seed = seed.map(|s| format!("seed = {s}\n")).unwrap_or_default();
-    format!(
-        "[pipeline]\nname = \"{name}\"\nout_dir = \"{out_dir}\"\n{seed}\n[sources]\n{sources}\n\n[[stage]]\nid = \"order\"\nkind = \"sequence\"\ninputs = {{ {inputs} }}\n"
-    )
-}
-
 /// Sources and stage inputs of a pipeline over `task_costs.csv` and `constraints.csv`.
 const TASK_COSTS_SOURCES: &str = r#"costs = { path = "task_costs.csv" }
 cons = { path = "constraints.csv" }"#;
