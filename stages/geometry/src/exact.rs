@@ -14,6 +14,29 @@ use crate::shapes::Obb;
 mod contact;
 mod prune;
 mod section;
+
+/// Fixtures shared by the exact phase's unit tests.
+#[cfg(test)]
+mod test_support {
+    use super::ExactMesh;
+    use crate::concave::ConcavePart;
+
+    /// A seeded xorshift stream of uniform values in [-0.5, 0.5).
+    pub fn uniform_centred(mut seed: u64) -> impl FnMut() -> f64 {
+        move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        }
+    }
+
+    /// The part's mesh (mm) as an exact mesh in metres.
+    pub fn mesh_in_metres(part: &ConcavePart) -> ExactMesh {
+        let m = part.mesh();
+        ExactMesh::new(m.vertices.iter().map(|v| v * 1e-3).collect(), m.triangles).unwrap()
+    }
+}
 use prune::{mesh_near, Climb, Patches};
 
 fn v(p: &Vector3<f64>) -> Vector {

@@ -145,21 +145,14 @@ mod tests {
                 },
             ],
         };
-        let m = part.mesh();
-        ExactMesh::new(m.vertices.iter().map(|v| v * 1e-3).collect(), m.triangles).unwrap()
+        test_support::mesh_in_metres(&part)
     }
 
     /// The closed-form depth is the least overlap over all directions: never above the least over 40,000
     /// sampled directions, and within their resolution of it, on random capsules through random triangles.
     #[test]
     fn capsule_depth_is_the_least_overlap() {
-        let mut seed = 0x2545_f491_4f6c_dd1du64;
-        let mut next = || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-        };
+        let mut next = test_support::uniform_centred(0x2545_f491_4f6c_dd1d);
         let mut piercing = 0;
         for k in 0..300 {
             let mut v = || Vector::new(next(), next(), next()) * 0.02;

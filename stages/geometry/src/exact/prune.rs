@@ -524,20 +524,13 @@ mod tests {
                 },
             ],
         };
-        let m = part.mesh();
-        ExactMesh::new(m.vertices.iter().map(|v| v * 1e-3).collect(), m.triangles).unwrap()
+        test_support::mesh_in_metres(&part)
     }
 
     /// The hill climb finds the same support value as a scan of every vertex, on a hull of 300 scattered points.
     #[test]
     fn climb_matches_the_full_scan() {
-        let mut seed = 0x2545_f491_4f6c_dd1du64;
-        let mut next = || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-        };
+        let mut next = test_support::uniform_centred(0x2545_f491_4f6c_dd1d);
         let points: Vec<Point3<f64>> = (0..300)
             .map(|_| Point3::new(0.2 * next(), 0.05 * next(), 0.08 * next()))
             .collect();
