@@ -3,6 +3,9 @@
 //! mesh obstacles (STL with automatic OBB), and the guarantee of the
 //! certified joint-space segment check.
 
+mod common;
+
+use common::{cube_corners, CUBE_TRIANGLES};
 use nalgebra::{Point3, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -116,28 +119,13 @@ fn self_collision_excludes_adjacent_and_finds_folded_arm() {
 #[test]
 fn mesh_obstacle_from_ascii_stl() {
     // A 0.2 m cube as 12 triangles, millimetres, scaled on read.
-    let v = |x: f64, y: f64, z: f64| format!("vertex {} {} {}\n", x * 200.0 + 300.0, y * 200.0 - 100.0, z * 200.0);
-    let corners = |i: usize| (((i & 1) as f64), (((i >> 1) & 1) as f64), (((i >> 2) & 1) as f64));
-    let faces = [
-        [0, 2, 1],
-        [1, 2, 3],
-        [4, 5, 6],
-        [5, 7, 6],
-        [0, 1, 4],
-        [1, 5, 4],
-        [2, 6, 3],
-        [3, 6, 7],
-        [0, 4, 2],
-        [2, 4, 6],
-        [1, 3, 5],
-        [3, 7, 5],
-    ];
+    let corners = cube_corners([300.0, -100.0, 0.0], 200.0);
     let mut text = String::from("solid cube\n");
-    for f in faces {
+    for f in CUBE_TRIANGLES {
         text.push_str("facet normal 0 0 0\nouter loop\n");
         for k in f {
-            let (x, y, z) = corners(k);
-            text.push_str(&v(x, y, z));
+            let p = corners[k as usize];
+            text.push_str(&format!("vertex {} {} {}\n", p.x, p.y, p.z));
         }
         text.push_str("endloop\nendfacet\n");
     }
@@ -177,31 +165,9 @@ fn mesh_obstacle_from_ascii_stl() {
 /// still the same solid: its centre is inside, a point outside is not, and the robot base is clear of it.
 #[test]
 fn inside_out_closed_mesh_is_the_same_solid() {
-    let corners: Vec<Point3<f64>> = (0..8)
-        .map(|i| {
-            Point3::new(
-                0.5 + 0.1 * (i & 1) as f64,
-                0.1 * ((i >> 1) & 1) as f64,
-                0.1 * ((i >> 2) & 1) as f64,
-            )
-        })
-        .collect();
-    let outward: [[u32; 3]; 12] = [
-        [0, 2, 1],
-        [1, 2, 3],
-        [4, 5, 6],
-        [5, 7, 6],
-        [0, 1, 4],
-        [1, 5, 4],
-        [2, 6, 3],
-        [3, 6, 7],
-        [0, 4, 2],
-        [2, 4, 6],
-        [1, 3, 5],
-        [3, 7, 5],
-    ];
-    let inward: Vec<[u32; 3]> = outward.iter().map(|t| [t[0], t[2], t[1]]).collect();
-    for triangles in [outward.to_vec(), inward] {
+    let corners = cube_corners([0.5, 0.0, 0.0], 0.1);
+    let inward: Vec<[u32; 3]> = CUBE_TRIANGLES.iter().map(|t| [t[0], t[2], t[1]]).collect();
+    for triangles in [CUBE_TRIANGLES.to_vec(), inward] {
         let o = Obstacle::Mesh(MeshObstacle::new(ExactMesh::new(corners.clone(), triangles).unwrap()).unwrap());
         let Obstacle::Mesh(m) = &o else { unreachable!() };
         assert!(m.is_solid());

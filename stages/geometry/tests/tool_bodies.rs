@@ -2,6 +2,9 @@
 //! frame become flange-frame capsules (broad phase) that contain them and hulls (exact phase);
 //! the contact body stays out of the capsules; bad rows get one error naming the field.
 
+mod common;
+
+use common::{cube_corners, CUBE_TRIANGLES};
 use nalgebra::Point3;
 use spindle_geometry::stl::{to_binary_stl, TriangleMesh};
 use spindle_geometry::{ModelError, RobotModel};
@@ -107,32 +110,9 @@ fn primitives_become_capsules_that_contain_them_and_hulls() {
 #[test]
 fn a_mesh_body_is_read_through_the_callers_resolver() {
     // A 20 mm cube, mm units, as the STL a user would give.
-    let v: Vec<Point3<f64>> = (0..8)
-        .map(|k| {
-            Point3::new(
-                (k & 1) as f64 * 20.0,
-                ((k >> 1) & 1) as f64 * 20.0,
-                ((k >> 2) & 1) as f64 * 20.0,
-            )
-        })
-        .collect();
-    let t: Vec<[u32; 3]> = vec![
-        [0, 2, 1],
-        [1, 2, 3],
-        [4, 5, 6],
-        [5, 7, 6],
-        [0, 1, 4],
-        [1, 5, 4],
-        [2, 6, 3],
-        [3, 6, 7],
-        [0, 4, 2],
-        [2, 4, 6],
-        [1, 3, 5],
-        [3, 7, 5],
-    ];
     let stl = to_binary_stl(&TriangleMesh {
-        vertices: v,
-        triangles: t,
+        vertices: cube_corners([0.0; 3], 20.0),
+        triangles: CUBE_TRIANGLES.to_vec(),
     });
     let rows = format!("{WHEEL}\n[[tool.bodies]]\nname = \"clamp\"\nshape = \"mesh\"\nmesh = \"clamp.stl\"\n");
     let text = with_bodies(&rows);
