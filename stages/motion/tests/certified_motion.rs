@@ -17,7 +17,6 @@ use spindle_motion::costs::movement_costs;
 use spindle_motion::law::{point_to_point, spline_through, stop_at_waypoints, MotionLaw, Trajectory};
 use spindle_motion::params::{Method, MotionParams};
 use spindle_motion::scene::Scene;
-use std::path::PathBuf;
 
 /// A part with one fixture box `[centre, half extents]` in mm (no workpiece: no net).
 fn plate_part(centre: [f64; 3], half: [f64; 3]) -> String {
@@ -154,19 +153,7 @@ fn a_thin_plate_between_two_samples_is_refused() {
 /// sphere each (centre and radius in the link frame), or `None` when the
 /// shared robot data is absent.
 fn viper_meshes() -> Option<spindle_geometry::urdf::UrdfImport> {
-    let root = std::env::var_os("SPINDLE_SHARED")
-        .map(|s| PathBuf::from(s).join("datasets/robots"))
-        .unwrap_or_else(|| PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/datasets/robots")))
-        .join("adept_viper_s650");
-    if !root.is_dir() {
-        assert!(
-            std::env::var_os("CI").is_none(),
-            "{} not found (needed in CI)",
-            root.display()
-        );
-        eprintln!("skip: {} not found (shared robot data absent)", root.display());
-        return None;
-    }
+    let root = spindle_test_support::shared_dataset("robots/adept_viper_s650")?;
     let xml = std::fs::read_to_string(root.join("viper_s650.urdf")).unwrap();
     let resolver = |name: &str| std::fs::read(root.join(name)).map_err(|e| e.to_string());
     Some(load(&xml, "viper_s650.urdf", &resolver, &UrdfOptions::default()).unwrap())
@@ -355,6 +342,11 @@ fn certification_cost() {
             let c = pool.install(|| movement_costs(&part, &viper, &p, 1).unwrap());
             feasible = c.rows.iter().filter(|r| r.feasible).count();
             time = c.rows.iter().filter(|r| r.feasible).map(|r| r.time_s).sum::<f64>();
+            assert_eq!(
+                feasible,
+                c.rows.len(),
+                "{name}: every pair of the thesis scene has a certified motion"
+            );
         }
         let s = certification_stats();
         println!(
