@@ -5,7 +5,7 @@
 //! configurations and boxes; and it clears some capsule hits (else it would
 //! be no phase at all). Also: the shipped models' hulls belong to their link capsules.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use nalgebra::{Point3, UnitQuaternion, Vector3};
 use rand::{Rng, SeedableRng};
@@ -16,17 +16,7 @@ use spindle_geometry::urdf::{load, UrdfOptions};
 use spindle_geometry::{fk, Obb, Obstacle, RobotModel, Scene, SHIPPED_MODELS};
 
 fn robots_dir() -> Option<PathBuf> {
-    let p = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/datasets/robots"));
-    if p.is_dir() {
-        return Some(p.to_path_buf());
-    }
-    assert!(
-        std::env::var_os("CI").is_none(),
-        "{} not found (shared robot datasets needed in CI)",
-        p.display()
-    );
-    eprintln!("skip: {} not found (shared robot datasets absent)", p.display());
-    None
+    spindle_test_support::shared_dataset("robots")
 }
 
 #[test]

@@ -34,17 +34,7 @@ const ROBOTS: [(&str, &str, SolverKind); 7] = [
 ];
 
 fn datasets() -> Option<PathBuf> {
-    let p = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/datasets/robots"));
-    if p.is_dir() {
-        return Some(p.to_path_buf());
-    }
-    assert!(
-        std::env::var_os("CI").is_none(),
-        "{} not found (CI is set)",
-        p.display()
-    );
-    eprintln!("skipped the IK completeness tests: {} not found", p.display());
-    None
+    spindle_test_support::shared_dataset("robots")
 }
 
 fn robot(dir: &Path, folder: &str, file: &str) -> RobotModel {
