@@ -315,7 +315,7 @@ fn certified_motions_are_free_under_dense_sampling_on_the_raw_meshes() {
 #[test]
 #[ignore]
 fn certification_cost() {
-    use spindle_motion::scene::certification_stats;
+    use spindle_motion::scene::CertificationStats;
     let scene = |name: &str| {
         let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../datasets/scenes/").to_string() + name;
         parse_part(&std::fs::read_to_string(&path).unwrap()).unwrap()
@@ -333,13 +333,17 @@ fn certification_cost() {
     for (name, threads) in [("test1_viper.toml", 1), ("real_43_viper.toml", 2)] {
         let part = scene(name);
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
-        let before = certification_stats();
+        let mut s = CertificationStats::default();
         let cpu0 = process_cpu_s();
         let t0 = std::time::Instant::now();
         let mut feasible = 0;
         let mut time = 0.0;
         for _ in 0..runs {
             let c = pool.install(|| movement_costs(&part, &viper, &p, 1).unwrap());
+            s.certified += c.certification.certified;
+            s.refused += c.certification.refused;
+            s.evaluations += c.certification.evaluations;
+            s.nanos += c.certification.nanos;
             feasible = c.rows.iter().filter(|r| r.feasible).count();
             time = c.rows.iter().filter(|r| r.feasible).map(|r| r.time_s).sum::<f64>();
             assert_eq!(
@@ -348,15 +352,14 @@ fn certification_cost() {
                 "{name}: every pair of the thesis scene has a certified motion"
             );
         }
-        let s = certification_stats();
         println!(
             "{name}: {:.1} ms wall, {:.1} ms CPU per run ({threads} threads, {runs} runs), {feasible} feasible pairs, {time:.4} s summed; per run: {} certified, {} refused, {} clearance evaluations, {:.2} ms certifying (wall, all threads)",
             t0.elapsed().as_secs_f64() * 1e3 / runs as f64,
             (process_cpu_s() - cpu0) * 1e3 / runs as f64,
-            (s.certified - before.certified) / runs as u64,
-            (s.refused - before.refused) / runs as u64,
-            (s.evaluations - before.evaluations) / runs as u64,
-            (s.nanos - before.nanos) as f64 * 1e-6 / runs as f64
+            s.certified / runs as u64,
+            s.refused / runs as u64,
+            s.evaluations / runs as u64,
+            s.nanos as f64 * 1e-6 / runs as f64
         );
     }
 }

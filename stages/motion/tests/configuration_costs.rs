@@ -109,6 +109,7 @@ fn the_cheapest_leg_is_the_direct_method_and_free_legs_bound_the_graph_method() 
             roadmap: None,
             schedules: Vec::new(),
             exact: Default::default(),
+            certification: Default::default(),
         };
         let params = MotionParams::default();
         let limits = Scene::new(&robot, &part, &params).unwrap().limits;

@@ -11,7 +11,7 @@ use crate::penalty::ConfigPenalty;
 use crate::redundancy::StepBest;
 use crate::roadmap::workpiece_ssv;
 use crate::roadmap::{NetStats, Roadmap};
-use crate::scene::{ExactPhaseStats, HitDetail, Scene};
+use crate::scene::{CertificationStats, ExactPhaseStats, HitDetail, Scene};
 use rayon::prelude::*;
 use spindle_geometry::model::RobotModel;
 
@@ -166,6 +166,8 @@ pub struct PartCosts {
     pub schedules: Vec<Vec<StepBest>>,
     /// What the exact phase did for this part (capsule hits it judged, cleared, and its time).
     pub exact: ExactPhaseStats,
+    /// What the certified motion checks did for this part (certified, refused, configurations, time).
+    pub certification: CertificationStats,
 }
 
 /// Computes the movement costs of every task pair of `part` (no mesh obstacles).
@@ -395,6 +397,7 @@ pub fn costs_reusing(
         roadmap: roadmap.as_ref().map(|r| r.stats),
         schedules: Vec::with_capacity(pairs.len()),
         exact: ExactPhaseStats::default(),
+        certification: CertificationStats::default(),
     };
     for ((a, b), r) in pairs.into_iter().zip(found) {
         let r = r.expect("every pair found or computed");
@@ -421,6 +424,7 @@ pub fn costs_reusing(
         out.schedules.push(r.steps.clone());
     }
     out.exact = scene.exact_stats();
+    out.certification = scene.certification_stats();
     Ok((out, counts))
 }
 

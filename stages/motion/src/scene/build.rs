@@ -187,6 +187,7 @@ impl<'a> Scene<'a> {
             exact_queries: AtomicU64::new(0),
             exact_cleared: AtomicU64::new(0),
             exact_nanos: AtomicU64::new(0),
+            certification: Default::default(),
             penalty: None,
             ik_cache: RwLock::new(HashMap::new()),
             departure_cache: RwLock::new(HashMap::new()),

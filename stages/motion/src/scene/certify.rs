@@ -59,13 +59,8 @@ const FAR_M: f64 = 0.15;
 /// Capsule clearances under this (m) are raised to the hulls' distance.
 const REFINE_BELOW_M: f64 = 0.03;
 
-static CERTIFIED: AtomicU64 = AtomicU64::new(0);
-static REFUSED: AtomicU64 = AtomicU64::new(0);
-static EVALUATIONS: AtomicU64 = AtomicU64::new(0);
-static NANOS: AtomicU64 = AtomicU64::new(0);
-
-/// Process-wide counts of the certified checks (for benches and reports;
-/// they never enter results).
+/// Counts of a scene's certified checks (for benches and reports; they
+/// never enter results).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct CertificationStats {
     /// Trajectories certified.
@@ -78,14 +73,13 @@ pub struct CertificationStats {
     pub nanos: u64,
 }
 
-/// The counts so far.
-pub fn certification_stats() -> CertificationStats {
-    CertificationStats {
-        certified: CERTIFIED.load(Ordering::Relaxed),
-        refused: REFUSED.load(Ordering::Relaxed),
-        evaluations: EVALUATIONS.load(Ordering::Relaxed),
-        nanos: NANOS.load(Ordering::Relaxed),
-    }
+/// The scene's running counts behind [`CertificationStats`].
+#[derive(Debug, Default)]
+pub(super) struct CertificationCounters {
+    certified: AtomicU64,
+    refused: AtomicU64,
+    evaluations: AtomicU64,
+    nanos: AtomicU64,
 }
 
 /// Levels of a ladder: `top / 2^k` for k = 0..LEVELS.
@@ -327,6 +321,17 @@ impl Scene<'_> {
         });
     }
 
+    /// What the certified checks did so far.
+    pub fn certification_stats(&self) -> CertificationStats {
+        let c = &self.certification;
+        CertificationStats {
+            certified: c.certified.load(Ordering::Relaxed),
+            refused: c.refused.load(Ordering::Relaxed),
+            evaluations: c.evaluations.load(Ordering::Relaxed),
+            nanos: c.nanos.load(Ordering::Relaxed),
+        }
+    }
+
     /// Certifies `traj` by conservative advancement (module doc): `Ok` with
     /// the number of configurations evaluated, or `Err(t_s)`, the time
     /// where it was refused. Its start must be free under the same rules.
@@ -337,9 +342,16 @@ impl Scene<'_> {
     fn certify_with(&self, traj: &Trajectory, exempt: Option<&Exemption>, resolution_m: f64) -> Result<usize, f64> {
         let start = std::time::Instant::now();
         let out = self.advance_all(traj, exempt, resolution_m);
-        let counter = if out.is_ok() { &CERTIFIED } else { &REFUSED };
+        let counts = &self.certification;
+        let counter = if out.is_ok() {
+            &counts.certified
+        } else {
+            &counts.refused
+        };
         counter.fetch_add(1, Ordering::Relaxed);
-        NANOS.fetch_add(start.elapsed().as_nanos() as u64, Ordering::Relaxed);
+        counts
+            .nanos
+            .fetch_add(start.elapsed().as_nanos() as u64, Ordering::Relaxed);
         out
     }
 
@@ -368,7 +380,7 @@ impl Scene<'_> {
             traj.eval_into(t, &mut q);
             self.body_clearances(&q, exempt, &fresh, &mut hints, &mut clear, &mut pairs);
             evaluations += 1;
-            EVALUATIONS.fetch_add(1, Ordering::Relaxed);
+            self.certification.evaluations.fetch_add(1, Ordering::Relaxed);
             let mut worst = f64::INFINITY;
             for b in 0..bodies {
                 if fresh[b] {

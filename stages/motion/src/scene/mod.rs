@@ -24,7 +24,7 @@ mod checks;
 mod shadow;
 mod tasks;
 
-pub use certify::{certification_stats, CertificationStats, MAX_EVALUATIONS, RESOLUTION_M};
+pub use certify::{CertificationStats, MAX_EVALUATIONS, RESOLUTION_M};
 
 /// What a capsule belongs to, for the exemption and self-collision rules.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -145,6 +145,7 @@ pub struct Scene<'a> {
     exact_queries: AtomicU64,
     exact_cleared: AtomicU64,
     exact_nanos: AtomicU64,
+    certification: certify::CertificationCounters,
     penalty: Option<&'a dyn ConfigPenalty>,
     ik_cache: RwLock<HashMap<(usize, u64), (std::sync::Arc<Vec<Config>>, Touched)>>,
     departure_cache: RwLock<HashMap<(usize, u64), Departures>>,
