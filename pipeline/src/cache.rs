@@ -7,10 +7,14 @@
 //! temporary name and renamed, so an entry either exists whole or not at all
 //! and a run killed at any point loses only the items in flight. (Entries
 //! are not fsynced: they survive a killed process, and an entry lost to an OS
-//! crash is simply recomputed.)
+//! crash is simply recomputed.) The IPC files' buffers are zstd-compressed
+//! (Arrow IPC's own codec, marked in each record batch): an entry of an
+//! earlier binary, written uncompressed, reads back as it is.
 
 use crate::error::{StageError, StageResult};
 use crate::registry::ItemOutput;
+use arrow::ipc::writer::{FileWriter, IpcWriteOptions};
+use arrow::ipc::CompressionType;
 use arrow::record_batch::RecordBatch;
 use serde::{Deserialize, Serialize};
 use std::fs::File;
@@ -190,7 +194,10 @@ impl Cache {
 
 fn write_ipc(path: &Path, batch: &RecordBatch) -> Result<(), String> {
     let file = File::create(path).map_err(|e| format!("{}: {e}", path.display()))?;
-    let mut w = arrow::ipc::writer::FileWriter::try_new(file, &batch.schema()).map_err(|e| e.to_string())?;
+    let options = IpcWriteOptions::default()
+        .try_with_compression(Some(CompressionType::ZSTD))
+        .map_err(|e| e.to_string())?;
+    let mut w = FileWriter::try_new_with_options(file, &batch.schema(), options).map_err(|e| e.to_string())?;
     w.write(batch).map_err(|e| e.to_string())?;
     w.finish().map_err(|e| e.to_string())
 }
@@ -242,5 +249,59 @@ mod tests {
         cache.store("k", "whole", &Err(error.clone()), false).unwrap();
         assert!(matches!(cache.load("k", "rows"), Some(Ok(o)) if o.errors == [error.clone()]));
         assert_eq!(cache.load("k", "whole").and_then(Result::err), Some(error));
+    }
+
+    /// A table of `n` rows that compresses well (repeated values), as an item's output.
+    fn output(n: usize) -> ItemOutput {
+        use arrow::array::{Float64Array, StringArray};
+        use arrow::datatypes::{DataType, Field, Schema};
+        use std::sync::Arc;
+        let schema = Schema::new(vec![
+            Field::new("part", DataType::Utf8, false),
+            Field::new("time_s", DataType::Float64, true),
+        ]);
+        let batch = RecordBatch::try_new(
+            Arc::new(schema),
+            vec![
+                Arc::new(StringArray::from(vec!["fam000_v000"; n])),
+                Arc::new(Float64Array::from((0..n).map(|i| (i % 7) as f64).collect::<Vec<_>>())),
+            ],
+        )
+        .unwrap();
+        ItemOutput {
+            tables: vec![batch],
+            ..ItemOutput::default()
+        }
+    }
+
+    /// An IPC file as binaries before compression wrote it.
+    fn write_uncompressed(path: &Path, batch: &RecordBatch) {
+        let mut w = FileWriter::try_new(File::create(path).unwrap(), &batch.schema()).unwrap();
+        w.write(batch).unwrap();
+        w.finish().unwrap();
+    }
+
+    #[test]
+    fn tables_are_stored_compressed_and_read_back_equal() {
+        let dir = tempfile::tempdir().unwrap();
+        let cache = Cache::new(dir.path());
+        let out = output(10_000);
+        cache.store("k", "key", &Ok(out.clone()), false).unwrap();
+        let stored = std::fs::metadata(dir.path().join(CACHE_DIR).join("k/key/t0.arrow")).unwrap().len();
+        let plain = dir.path().join("plain.arrow");
+        write_uncompressed(&plain, &out.tables[0]);
+        let plain = std::fs::metadata(&plain).unwrap().len();
+        assert!(stored * 5 < plain, "{stored} bytes stored, {plain} uncompressed");
+        assert!(matches!(cache.load("k", "key"), Some(Ok(o)) if o.tables == out.tables));
+    }
+
+    #[test]
+    fn an_uncompressed_entry_of_an_earlier_binary_reads_back() {
+        let dir = tempfile::tempdir().unwrap();
+        let cache = Cache::new(dir.path());
+        let out = output(100);
+        cache.store("k", "key", &Ok(out.clone()), false).unwrap();
+        write_uncompressed(&dir.path().join(CACHE_DIR).join("k/key/t0.arrow"), &out.tables[0]);
+        assert!(matches!(cache.load("k", "key"), Some(Ok(o)) if o.tables == out.tables));
     }
 }
