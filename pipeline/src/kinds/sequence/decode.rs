@@ -14,6 +14,7 @@ use spindle_motion::catalog::{ConnectionKind, Part as CatalogPart};
 use spindle_sequence::part::{PairCosts, PartConstraints, Reference, ReferenceRow};
 use spindle_sequence::part_gtsp::ConfigLegs;
 use std::collections::{BTreeMap, BTreeSet};
+use std::path::{Component, Path};
 
 /// One part's inputs: cost, constraint, reach and reference rows (their row
 /// numbers in the input table, and the rows) and its catalog entry when a
@@ -42,20 +43,60 @@ pub(super) fn catalog_origin(ctx: &PrepareContext) -> String {
     }
 }
 
-/// Reads a catalog (TOML files or Parquet tables) keyed by part id; a part
-/// that cannot be read fails only that part.
-pub(super) fn load_catalog(data: &InputData) -> StageResult<BTreeMap<String, StageResult<CatalogEntry>>> {
-    Ok(catalog::load(data, "parts")?
-        .into_iter()
-        .map(|e| {
-            let entry = e.part.map(|p| CatalogEntry {
-                origin: p.origin,
-                part: p.part,
-                hash: p.fingerprint,
-            });
-            (e.id, entry)
-        })
-        .collect())
+/// A catalog's entries by part id; a part that cannot be read fails only that part.
+pub(super) type Catalog = BTreeMap<String, StageResult<CatalogEntry>>;
+
+/// Reads the catalog entries of the parts `ids` (TOML files or Parquet
+/// tables). The engine prepares a stage once per range of parts, so a
+/// folder of TOML files in which each part's file `<id>.toml` declares that
+/// id is read those files alone: each part is parsed once per run, not the
+/// whole catalog once per range (quadratic in parts). Any other layout
+/// (a part missing, a file that does not parse or declares another id, Parquet
+/// tables) is read whole; then the last file declaring an id gives it, and
+/// with the files named after their ids that is the file of that name too
+/// unless a second file declares the same id.
+pub(super) fn load_catalog(data: &InputData, ids: &BTreeSet<&str>) -> StageResult<Catalog> {
+    if let InputData::Path { path, format } = data {
+        if format == "toml" && path.is_dir() && !ids.is_empty() {
+            if let Some(named) = load_named(path, ids)? {
+                return Ok(named);
+            }
+        }
+    }
+    Ok(catalog::load(data, "parts")?.into_iter().map(entry).collect())
+}
+
+/// The parts `ids` from their files `<dir>/<id>.toml`; `None` unless each
+/// such file exists and declares its id.
+fn load_named(dir: &Path, ids: &BTreeSet<&str>) -> StageResult<Option<Catalog>> {
+    let mut found = Catalog::new();
+    for &id in ids {
+        // Only plain, visible file names: the whole-folder read skips hidden files.
+        let components: Vec<Component> = Path::new(id).components().collect();
+        let plain = !id.starts_with('.') && matches!(components[..], [Component::Normal(_)]);
+        let file = dir.join(format!("{id}.toml"));
+        if !plain || !file.is_file() {
+            return Ok(None);
+        }
+        let data = InputData::Path {
+            path: file,
+            format: "toml".into(),
+        };
+        match catalog::load(&data, "parts")?.pop().map(entry) {
+            Some((declared, Ok(e))) if declared == id => found.insert(declared, Ok(e)),
+            _ => return Ok(None),
+        };
+    }
+    Ok(Some(found))
+}
+
+fn entry(e: catalog::CatalogEntry) -> (String, StageResult<CatalogEntry>) {
+    let entry = e.part.map(|p| CatalogEntry {
+        origin: p.origin,
+        part: p.part,
+        hash: p.fingerprint,
+    });
+    (e.id, entry)
 }
 
 /// Bad input in a catalog part: the part file, and the field when one is at fault.
@@ -455,3 +496,6 @@ pub(super) fn has_configurations(b: &RecordBatch) -> Result<bool, String> {
     }
     Ok(any)
 }
+
+#[cfg(test)]
+mod tests;

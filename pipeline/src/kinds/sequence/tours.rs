@@ -278,7 +278,6 @@ impl StageKind for Sequence {
         let constraints = table("constraints")?;
         let reach = table("task_reach")?;
         let reference = table("reference")?;
-        let catalog = ctx.inputs.get("parts").map(load_catalog).transpose()?;
         let mut parts: BTreeMap<String, Part> = BTreeMap::new();
         for (id, rows) in part_rows(costs)? {
             parts.entry(id).or_default().costs = Some(rows);
@@ -301,6 +300,10 @@ impl StageKind for Sequence {
                 }
             }
         }
+        let catalog = match ctx.inputs.get("parts") {
+            Some(c) => Some(load_catalog(c, &parts.keys().map(String::as_str).collect())?),
+            None => None,
+        };
         if let Some(catalog) = &catalog {
             let origin = catalog_origin(ctx);
             for (id, part) in parts.iter_mut() {
