@@ -47,14 +47,13 @@ pub(super) fn catalog_origin(ctx: &PrepareContext) -> String {
 pub(super) type Catalog = BTreeMap<String, StageResult<CatalogEntry>>;
 
 /// Reads the catalog entries of the parts `ids` (TOML files or Parquet
-/// tables). The engine prepares a stage once per range of parts, so a
-/// folder of TOML files in which each part's file `<id>.toml` declares that
-/// id is read those files alone: each part is parsed once per run, not the
-/// whole catalog once per range (quadratic in parts). Any other layout
-/// (a part missing, a file that does not parse or declares another id, Parquet
-/// tables) is read whole; then the last file declaring an id gives it, and
-/// with the files named after their ids that is the file of that name too
-/// unless a second file declares the same id.
+/// tables). The engine prepares a stage once per range of parts, so when
+/// each of them has a file `<id>.toml` in the catalog folder declaring that
+/// id, only those files are read: each part is parsed once per run, not the
+/// whole catalog once per range (quadratic in parts). Any other layout (a
+/// part without such a file, a file that does not parse or declares another
+/// id, Parquet tables) is read whole. The two agree unless a second file
+/// declares the same id (the whole read takes the last file in path order).
 pub(super) fn load_catalog(data: &InputData, ids: &BTreeSet<&str>) -> StageResult<Catalog> {
     if let InputData::Path { path, format } = data {
         if format == "toml" && path.is_dir() && !ids.is_empty() {
@@ -90,6 +89,7 @@ fn load_named(dir: &Path, ids: &BTreeSet<&str>) -> StageResult<Option<Catalog>> 
     Ok(Some(found))
 }
 
+/// A loaded entry as the sequence kind keeps it.
 fn entry(e: catalog::CatalogEntry) -> (String, StageResult<CatalogEntry>) {
     let entry = e.part.map(|p| CatalogEntry {
         origin: p.origin,
