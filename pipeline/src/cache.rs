@@ -287,7 +287,9 @@ mod tests {
         let cache = Cache::new(dir.path());
         let out = output(10_000);
         cache.store("k", "key", &Ok(out.clone()), false).unwrap();
-        let stored = std::fs::metadata(dir.path().join(CACHE_DIR).join("k/key/t0.arrow")).unwrap().len();
+        let stored = std::fs::metadata(dir.path().join(CACHE_DIR).join("k/key/t0.arrow"))
+            .unwrap()
+            .len();
         let plain = dir.path().join("plain.arrow");
         write_uncompressed(&plain, &out.tables[0]);
         let plain = std::fs::metadata(&plain).unwrap().len();

@@ -18,7 +18,10 @@ fn folder(path: &Path) -> InputData {
 fn summary(c: &Catalog) -> Vec<(String, Result<(String, blake3::Hash), String>)> {
     c.iter()
         .map(|(id, e)| {
-            let e = e.as_ref().map(|e| (e.origin.clone(), e.hash)).map_err(|e| e.message.clone());
+            let e = e
+                .as_ref()
+                .map(|e| (e.origin.clone(), e.hash))
+                .map_err(|e| e.message.clone());
             (id.clone(), e)
         })
         .collect()
@@ -34,7 +37,10 @@ fn a_range_reads_only_the_files_named_after_its_parts() {
     let whole = load_catalog(&folder(dir.path()), &BTreeSet::new()).unwrap();
     assert_eq!(whole.len(), 4, "the whole folder, the broken file included");
     let range = load_catalog(&folder(dir.path()), &BTreeSet::from(["p1", "p3"])).unwrap();
-    let expected: Vec<_> = summary(&whole).into_iter().filter(|(id, _)| id == "p1" || id == "p3").collect();
+    let expected: Vec<_> = summary(&whole)
+        .into_iter()
+        .filter(|(id, _)| id == "p1" || id == "p3")
+        .collect();
     assert_eq!(summary(&range), expected);
 }
 
