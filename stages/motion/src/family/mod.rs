@@ -475,3 +475,5 @@ pub fn assign_families(parts: &[&Part]) -> Vec<String> {
 
 #[cfg(test)]
 mod tests;
+#[cfg(test)]
+mod certify_tests;

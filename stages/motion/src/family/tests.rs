@@ -15,7 +15,7 @@ fn sample(seed: u64) -> Part {
     generate(1, &p, seed).remove(0)
 }
 
-fn params() -> MotionParams {
+pub(super) fn params() -> MotionParams {
     let mut p = MotionParams::default();
     p.redundancy.steps_deg = vec![30.0, 5.0];
     p

@@ -29,8 +29,8 @@
 //!
 //! The clearance `a_b` of a body is the smallest over its capsules and
 //! their obstacles of a lower bound on the distance of the body's mesh:
-//! the bounding-sphere distance when that is already `FAR_M` or more, else
-//! the exact capsule distance, raised to the hulls' exact distance when
+//! the exact capsule distance (against a mesh obstacle the bounding-sphere
+//! distance when that is already `FAR_M` or more), raised to the hulls' exact distance when
 //! the capsule's is under `REFINE_BELOW_M` (the mesh lies inside both the
 //! capsule and its hulls, so the larger of the two distances bounds it);
 //! against a mesh obstacle the capsule's distance comes from one pruned
@@ -190,6 +190,11 @@ struct Scratch {
     hints: Vec<Vec<Warm>>,
     /// The travel bound's distances at the last configuration.
     radii: Vec<f64>,
+    /// Per body, the largest running bound an own mesh obstacle's pruned
+    /// queries were capped with at the last configuration (their answers and
+    /// warm starts depend on it): an obstacle under it, placed before that
+    /// mesh, could change them, so a shadow under it is marked.
+    mesh_caps: Vec<f64>,
 }
 
 /// What bounds a body's clearance.
@@ -227,7 +232,11 @@ impl Scene<'_> {
         out: &mut Vec<(f64, Nearest)>,
         pairs: &mut Vec<(f64, Nearest)>,
     ) {
-        let Scratch { hints, radii } = scratch;
+        let Scratch {
+            hints,
+            radii,
+            mesh_caps,
+        } = scratch;
         if hints.len() != self.capsules.len() {
             hints.clear();
             hints.extend(self.targets.iter().map(|t| vec![Warm::default(); t.len()]));
@@ -241,6 +250,8 @@ impl Scene<'_> {
         }
         pairs.clear();
         pairs.resize(bodies, (f64::INFINITY, Nearest::Nothing));
+        mesh_caps.clear();
+        mesh_caps.resize(bodies, f64::NEG_INFINITY);
         self.with_world_capsules(q, |caps, tcp, links| {
             self.sweep.radii_into(links, radii);
             // The stated zone (`tool.approach_mm`): the sampled check's 80 %
@@ -280,6 +291,7 @@ impl Scene<'_> {
                         continue;
                     }
                     if let (true, spindle_geometry::Obstacle::Mesh(mesh)) = (clear < FAR_M, &o.shape) {
+                        mesh_caps[bc.body] = mesh_caps[bc.body].max(best);
                         // One pruned traversal of the mesh's BVH per shape (geometry's
                         // `exact::clearance`), capped at what can still set the body's bound.
                         let query = ClearanceQuery {
@@ -315,7 +327,12 @@ impl Scene<'_> {
                                 clear = clear.max(hull - tol);
                             }
                         }
-                    } else if clear < FAR_M {
+                    } else if !matches!(o.shape, spindle_geometry::Obstacle::Mesh(_)) {
+                        // Every shape but a mesh gets its capsule distance (closed form),
+                        // however far its sphere: then a far obstacle's bound is the same
+                        // function of the two shapes as a near one's, which the family
+                        // marks reproduce exactly (a far sphere alone would set the bound
+                        // below the distance the shadow marks compare).
                         clear = clear.max(capsule_obstacle(c, &o.shape).distance_m - tol - self.margin_m);
                         if clear >= best {
                             continue;
@@ -351,18 +368,23 @@ impl Scene<'_> {
                 }
             }
             if self.recording {
-                self.mark_certification(caps, links, zone, fresh, out);
+                self.mark_certification(caps, links, zone, fresh, out, mesh_caps);
             }
         });
     }
 
     /// The family marks of one clearance evaluation: the own obstacle
     /// setting each body's bound (without it the steps change) and every
-    /// shadow whose capsule distance, raised to its hulls' when near as
-    /// for an own obstacle, is under the bound of the capsule's body (with
-    /// it they could).
-    /// Only the `fresh` bodies' bounds were evaluated, so only they can
-    /// depend on an obstacle here.
+    /// shadow that, held as an own obstacle anywhere in the list, could
+    /// change the evaluation: its bound under the own obstacles' rule (the
+    /// same computation for a shape other than a mesh; for a mesh a lower
+    /// bound of the pruned query's answer, `KAPPA` of the exact capsule
+    /// distance, or its sphere's when that is `FAR_M` or more, as the rule
+    /// takes it) is at or under the body's bound (it could set it), or under
+    /// the largest running bound an own mesh was queried with (placed
+    /// before that mesh it would lower the cap, so change the mesh's answer
+    /// or its warm start). Only the `fresh` bodies' bounds were evaluated,
+    /// so only they can depend on an obstacle here.
     fn mark_certification(
         &self,
         caps: &[spindle_geometry::capsule::Capsule],
@@ -370,6 +392,7 @@ impl Scene<'_> {
         zone: f64,
         fresh: &[bool],
         out: &[(f64, Nearest)],
+        mesh_caps: &[f64],
     ) {
         for (&(_, n), _) in out.iter().zip(fresh).filter(|(_, &f)| f) {
             if let Nearest::Obstacle(_, oi) = n {
@@ -380,10 +403,12 @@ impl Scene<'_> {
             let Some(t) = t else { return };
             t.shadows.resize(self.shadows.len().max(t.shadows.len()), false);
             for (ci, c) in caps.iter().enumerate() {
-                if !fresh[self.capsules[ci].body] {
+                let body = self.capsules[ci].body;
+                if !fresh[body] {
                     continue;
                 }
-                let bound = out[self.capsules[ci].body].0;
+                let (bound, cap) = (out[body].0, mesh_caps[body]);
+                let reach_to = bound.max(cap);
                 let mid = nalgebra::center(&c.a, &c.b);
                 let reach = half_length(c) + c.radius_m + self.margin_m;
                 for &(si, _) in &self.shadow_targets[ci] {
@@ -391,19 +416,31 @@ impl Scene<'_> {
                         continue;
                     }
                     let o = &self.shadows[si];
-                    if self.capsules[ci].group == Group::Contact && o.role == ObstacleRole::Workpiece && zone >= bound {
+                    // The contact zone's depth bounds the contact body's clearance to a workpiece from below.
+                    if self.capsules[ci].group == Group::Contact && o.role == ObstacleRole::Workpiece && zone > reach_to {
                         continue;
                     }
-                    let sphere = self.shadow_spheres[si]
-                        .map_or(f64::NEG_INFINITY, |(centre, r)| (mid - centre).norm() - reach - r);
-                    if sphere >= bound {
-                        continue;
-                    }
-                    let clear = match &o.shape {
-                        spindle_geometry::Obstacle::Mesh(_) => capsule_obstacle(c, &o.shape).distance_m - self.margin_m,
-                        _ => self.shadow_clearance(ci, c, si, &links[self.capsules[ci].body], sphere),
+                    let mesh = matches!(o.shape, spindle_geometry::Obstacle::Mesh(_));
+                    let tol = if mesh {
+                        spindle_geometry::collision::MESH_DISTANCE_TOL_M
+                    } else {
+                        0.0
                     };
-                    if clear < bound {
+                    let sphere = self.shadow_spheres[si]
+                        .map_or(f64::NEG_INFINITY, |(centre, r)| (mid - centre).norm() - reach - r - tol);
+                    if sphere > reach_to {
+                        continue;
+                    }
+                    let lower = match mesh {
+                        false => self.shadow_clearance(ci, c, si, &links[body], sphere),
+                        true if sphere >= FAR_M => sphere,
+                        // The query answers at least KAPPA of the distance (parry's within `tol`),
+                        // or its cap, which sets no bound; the hulls only raise it.
+                        true => sphere.max(
+                            KAPPA * (capsule_obstacle(c, &o.shape).distance_m - tol) - tol - self.margin_m,
+                        ),
+                    };
+                    if lower <= bound || lower < cap {
                         t.shadows[si] = true;
                     }
                 }

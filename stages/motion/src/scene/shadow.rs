@@ -103,7 +103,8 @@ impl Scene<'_> {
     /// bound `sphere`: the capsule's exact distance, raised to the hulls'
     /// when under `REFINE_BELOW_M`, as [`Scene::body_clearances`] raises an
     /// own obstacle's (the mesh lies inside both, so a shadow the hulls keep
-    /// beyond a body's bound cannot set it).
+    /// beyond a body's bound cannot set it): the very bound the own rule
+    /// computes for it, however far its sphere.
     pub(super) fn shadow_clearance(
         &self,
         ci: usize,
