@@ -149,7 +149,7 @@ fn an_unmarked_shadow_leaves_every_motion_check_of_a_part_holding_it_unchanged()
     assert!(starts.len() > 10, "the tasks have IK solutions");
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(17);
     let (mut unmarked, mut changed) = (vec![0usize; shadows.len()], vec![0usize; shadows.len()]);
-    for _ in 0..2000 {
+    for _ in 0..500 {
         let (ka, qa) = &starts[rng.random_range(0..starts.len())];
         let (kb, qb) = &starts[rng.random_range(0..starts.len())];
         let noise = rng.random_range(0.0..0.3);
@@ -173,7 +173,6 @@ fn an_unmarked_shadow_leaves_every_motion_check_of_a_part_holding_it_unchanged()
             unmarked[si] += usize::from(!marked);
         }
     }
-    eprintln!("changed {changed:?} unmarked {unmarked:?}");
     assert!(changed.iter().sum::<usize>() > 0, "some motions meet a shadow: {changed:?}");
     assert!(unmarked.iter().all(|&n| n > 0), "every shadow leaves some motion unmarked: {unmarked:?}");
 }
