@@ -1,7 +1,8 @@
 //! The certification's shadow marks are sound: a motion check that marks
 //! no shadow gives, bit for bit, the verdict, refusal time, configuration
 //! and named contact of the same check in a part that holds the shadow,
-//! wherever it sits in that part's obstacle list. Shadows cover the two
+//! wherever it sits in that part's obstacle list; and an own obstacle
+//! that no check marked can be dropped likewise. Shadows cover the two
 //! inherited cases: a box whose bounding sphere is farther than 0.15 m from
 //! a body but inside that body's certification bound, and mesh shadows.
 
@@ -138,7 +139,11 @@ fn an_unmarked_shadow_leaves_every_motion_check_of_a_part_holding_it_unchanged()
         .collect();
     let holding: Vec<Vec<Scene>> = held
         .iter()
-        .map(|pair| pair.iter().map(|r| Scene::new(&robot, r, &params).expect("scene")).collect())
+        .map(|pair| {
+            pair.iter()
+                .map(|r| Scene::new(&robot, r, &params).expect("scene").with_shadows(Vec::new()))
+                .collect()
+        })
         .collect();
     let mut starts: Vec<(usize, Vec<f64>)> = Vec::new();
     for k in 0..base.tasks.len() {
@@ -159,13 +164,19 @@ fn an_unmarked_shadow_leaves_every_motion_check_of_a_part_holding_it_unchanged()
         let (own, touched) = recording.record(|| outcome(&recording, &traj, ex.as_ref()));
         for (si, scenes) in holding.iter().enumerate() {
             let marked = touched.shadows.get(si).copied().unwrap_or(false);
-            for scene in scenes {
-                let there = outcome(scene, &traj, ex.as_ref());
+            for (scene, at) in scenes.iter().zip([0, base.obstacles.len()]) {
+                let (there, held_marks) = scene.record(|| outcome(scene, &traj, ex.as_ref()));
                 if there != own {
                     changed[si] += 1;
                     assert!(
                         marked,
                         "holding {} changes the check {qa:?} -> {qb:?}: {own:?} against {there:?}, unmarked",
+                        shadows[si].id
+                    );
+                    // The other way round: the part holding it, without it.
+                    assert!(
+                        held_marks.own.get(at).copied().unwrap_or(false),
+                        "dropping {} changes the check {qa:?} -> {qb:?}, unmarked as an own obstacle",
                         shadows[si].id
                     );
                 }

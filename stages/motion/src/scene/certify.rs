@@ -281,12 +281,22 @@ impl Scene<'_> {
                     // Every refinement only raises `clear`: once it is at the
                     // body's bound so far it cannot set it, the rest is skipped.
                     let best = out[bc.body].0;
+                    let mut clear = self.obstacle_spheres[oi]
+                        .map_or(f64::NEG_INFINITY, |(centre, r)| (mid - centre).norm() - reach - r - tol);
+                    // A mesh near enough to be queried depends on the running bound (its
+                    // skips, the query's cap, its warm start): the own obstacle setting
+                    // that bound is recorded, a part without it could query it otherwise.
+                    if let (true, true, Nearest::Obstacle(_, setter)) = (
+                        self.recording,
+                        matches!(o.shape, spindle_geometry::Obstacle::Mesh(_)) && clear < FAR_M,
+                        out[bc.body].1,
+                    ) {
+                        self.mark_own(setter);
+                    }
                     let contact = bc.group == Group::Contact && o.role == ObstacleRole::Workpiece;
                     if contact && zone >= best {
                         continue;
                     }
-                    let mut clear = self.obstacle_spheres[oi]
-                        .map_or(f64::NEG_INFINITY, |(centre, r)| (mid - centre).norm() - reach - r - tol);
                     if clear >= best {
                         continue;
                     }
