@@ -155,3 +155,80 @@ fn a_family_member_waits_for_the_first_one_and_reuses_its_pairs() {
         "the copy takes them all: {m}"
     );
 }
+
+/// An ASCII STL of the closed box `centre` +- `half` (mm), wound outwards.
+fn box_stl(centre: [f64; 3], half: [f64; 3]) -> String {
+    let corner = |i: usize| [0, 1, 2].map(|k| centre[k] + if i >> k & 1 == 1 { half[k] } else { -half[k] });
+    // Per face (axis, side): its four corners counter-clockwise seen from outside.
+    let faces = [
+        [0, 4, 6, 2],
+        [1, 3, 7, 5],
+        [0, 1, 5, 4],
+        [2, 6, 7, 3],
+        [0, 2, 3, 1],
+        [4, 5, 7, 6],
+    ];
+    let mut s = String::from("solid clamp\n");
+    for f in faces {
+        for t in [[f[0], f[1], f[2]], [f[0], f[2], f[3]]] {
+            s.push_str(" facet normal 0 0 0\n  outer loop\n");
+            for v in t {
+                let p = corner(v);
+                s.push_str(&format!("   vertex {} {} {}\n", p[0], p[1], p[2]));
+            }
+            s.push_str("  endloop\n endfacet\n");
+        }
+    }
+    s.push_str("endsolid clamp\n");
+    s
+}
+
+#[test]
+fn a_copy_holding_the_same_mesh_clamp_reuses_every_pair_with_the_rows_of_costing_alone() {
+    let tmp = tempfile::tempdir().unwrap();
+    let parts = tmp.path().join("parts");
+    std::fs::create_dir_all(&parts).unwrap();
+    let params = GeneratorParams {
+        tasks_per_part: 6,
+        ..Default::default()
+    };
+    // The generated clamp as a closed mesh, one file both parts name: a mesh
+    // obstacle is hashed by its triangles, so the copy shares it.
+    let mut base = generate_families(1, 1, &params, 11).remove(0);
+    let clamp = base.obstacles.iter_mut().find(|o| o.id == "clamp").expect("a clamp");
+    let spindle_motion::catalog::Shape::Box {
+        center_mm,
+        half_extents_mm,
+        ..
+    } = clamp.shape.clone()
+    else {
+        panic!("the clamp is a box")
+    };
+    std::fs::write(parts.join("clamp.stl"), box_stl(center_mm, half_extents_mm)).unwrap();
+    clamp.shape = spindle_motion::catalog::Shape::Mesh {
+        path: "clamp.stl".into(),
+        scale_to_m: None,
+    };
+    let mut copy = base.clone();
+    copy.id = spindle_motion::catalog::PartId("fam000_copy".into());
+    for p in [&base, &copy] {
+        std::fs::write(parts.join(format!("{}.toml", p.id.0)), to_toml(p)).unwrap();
+    }
+    let n = base.tasks.len() as u64;
+    let p = pipeline(&tmp.path().join("run"), &parts);
+    run(&p, &["--jobs", "2"]);
+    let out = tmp.path().join("run/out");
+    let m = manifest(&out);
+    assert_eq!(counter(&m, "pairs_reused"), n * (n - 1) / 2, "the copy takes them all: {m}");
+    for (id, t) in [(&base.id.0, "costs"), (&copy.id.0, "costs"), (&copy.id.0, "via_points")] {
+        let dir = tmp.path().join(format!("alone_{id}_{t}"));
+        let alone = pipeline(&dir, &parts.join(format!("{id}.toml")));
+        run(&alone, &[]);
+        let rows = rows_of(&dir.join("out").join(format!("{t}.parquet")));
+        let together: Vec<String> = rows_of(&out.join(format!("{t}.parquet")))
+            .into_iter()
+            .filter(|r| rows.contains(r))
+            .collect();
+        assert_eq!(together.len(), rows.len(), "{t} of {id}: the family run differs from costing it alone");
+    }
+}

@@ -19,7 +19,7 @@ use spindle_motion::catalog::PartObstacle;
 use spindle_motion::costs::{costs_reusing, PartCosts};
 use spindle_motion::family::ssv_bits;
 use spindle_motion::family::{
-    assign_families, codec, obstacle_hashes, IkMemo, MemStore, ObstacleHash, Origin, PairKey, PairResult, PairStore,
+    assign_families, codec, mesh_content_hash, obstacle_hashes_by, IkMemo, MemStore, ObstacleHash, Origin, PairKey, PairResult, PairStore,
     Reuse, SceneKey,
 };
 use spindle_motion::params::MotionParams;
@@ -122,9 +122,7 @@ impl FamilyReuse {
         let mut unions: HashMap<String, Vec<Member>> = HashMap::new();
         let mut ssv = vec![None; catalog.items.len()];
         for ((i, part), label) in loaded.into_iter().zip(labels).filter(|_| enabled) {
-            let hashes = catalog
-                .loaded(i)
-                .and_then(|(_, fp)| obstacle_hashes(part, fp.as_bytes()));
+            let hashes = part_obstacle_hashes(catalog, i, part);
             // Only the graph method's net depends on the safe volume.
             let volume = match graph {
                 true => catalog.resolved_obstacles(i).map(|o| ssv_bits(ssv_of(&o))),
@@ -378,6 +376,29 @@ impl FamilyReuse {
             ("pairs_cached", self.cached.load(Ordering::Relaxed)),
         ]
     }
+}
+
+/// The obstacle hashes of item `index` (`part`): a mesh obstacle by its
+/// resolved triangles, so variants holding the same mesh share it (`None`
+/// when a mesh part does not validate: then nothing is reused for it).
+fn part_obstacle_hashes(
+    catalog: &CatalogStage,
+    index: usize,
+    part: &spindle_motion::catalog::Part,
+) -> Option<Vec<ObstacleHash>> {
+    let meshes = part
+        .obstacles
+        .iter()
+        .any(|o| matches!(o.shape, spindle_motion::catalog::Shape::Mesh { .. }));
+    let resolved = if meshes {
+        catalog.resolved_obstacles(index)?
+    } else {
+        Vec::new()
+    };
+    obstacle_hashes_by(part, &|i| match &resolved.get(i)?.shape {
+        spindle_geometry::Obstacle::Mesh(m) => Some(mesh_content_hash(&m.mesh)),
+        _ => None,
+    })
 }
 
 /// The leader of a family while it is costed: marks it done when dropped

@@ -389,6 +389,40 @@ pub fn obstacle_hashes(part: &Part, mesh_fingerprint: &[u8]) -> Option<Vec<Obsta
         .collect()
 }
 
+/// Content hash of each obstacle of `part`, a mesh obstacle also hashing
+/// `mesh_content(position)` (of its resolved triangles, [`mesh_content_hash`]:
+/// the same mesh in two variants hashes the same, so pairs that touch it
+/// can be shared); `None` when one cannot be serialised or a mesh has no content.
+pub fn obstacle_hashes_by(part: &Part, mesh_content: &dyn Fn(usize) -> Option<[u8; 32]>) -> Option<Vec<ObstacleHash>> {
+    part.obstacles
+        .iter()
+        .enumerate()
+        .map(|(i, o)| match o.shape {
+            crate::catalog::Shape::Mesh { .. } => obstacle_hash(o, &mesh_content(i)?),
+            _ => obstacle_hash(o, b""),
+        })
+        .collect()
+}
+
+/// Hash of a resolved mesh: its vertices' bits (metres, world) and triangles,
+/// which decide every check against it (solid or surface follows from them).
+pub fn mesh_content_hash(mesh: &spindle_geometry::exact::ExactMesh) -> [u8; 32] {
+    let mut h = blake3::Hasher::new();
+    h.update(b"spindle-motion mesh v1");
+    h.update(&(mesh.vertices().len() as u64).to_le_bytes());
+    for v in mesh.vertices() {
+        for c in [v.x, v.y, v.z] {
+            h.update(&c.to_bits().to_le_bytes());
+        }
+    }
+    for t in mesh.triangles() {
+        for k in t {
+            h.update(&k.to_le_bytes());
+        }
+    }
+    *h.finalize().as_bytes()
+}
+
 fn obstacle_hash(o: &Obstacle, mesh_fingerprint: &[u8]) -> Option<ObstacleHash> {
     #[derive(Serialize)]
     struct One<'a> {
