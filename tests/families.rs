@@ -219,7 +219,11 @@ fn a_copy_holding_the_same_mesh_clamp_reuses_every_pair_with_the_rows_of_costing
     run(&p, &["--jobs", "2"]);
     let out = tmp.path().join("run/out");
     let m = manifest(&out);
-    assert_eq!(counter(&m, "pairs_reused"), n * (n - 1) / 2, "the copy takes them all: {m}");
+    assert_eq!(
+        counter(&m, "pairs_reused"),
+        n * (n - 1) / 2,
+        "the copy takes them all: {m}"
+    );
     for (id, t) in [(&base.id.0, "costs"), (&copy.id.0, "costs"), (&copy.id.0, "via_points")] {
         let dir = tmp.path().join(format!("alone_{id}_{t}"));
         let alone = pipeline(&dir, &parts.join(format!("{id}.toml")));
@@ -229,6 +233,10 @@ fn a_copy_holding_the_same_mesh_clamp_reuses_every_pair_with_the_rows_of_costing
             .into_iter()
             .filter(|r| rows.contains(r))
             .collect();
-        assert_eq!(together.len(), rows.len(), "{t} of {id}: the family run differs from costing it alone");
+        assert_eq!(
+            together.len(),
+            rows.len(),
+            "{t} of {id}: the family run differs from costing it alone"
+        );
     }
 }

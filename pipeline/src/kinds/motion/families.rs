@@ -19,8 +19,8 @@ use spindle_motion::catalog::PartObstacle;
 use spindle_motion::costs::{costs_reusing, PartCosts};
 use spindle_motion::family::ssv_bits;
 use spindle_motion::family::{
-    assign_families, codec, mesh_content_hash, obstacle_hashes_by, IkMemo, MemStore, ObstacleHash, Origin, PairKey, PairResult, PairStore,
-    Reuse, SceneKey,
+    assign_families, codec, mesh_content_hash, obstacle_hashes_by, IkMemo, MemStore, ObstacleHash, Origin, PairKey,
+    PairResult, PairStore, Reuse, SceneKey,
 };
 use spindle_motion::params::MotionParams;
 use spindle_motion::roadmap::ssv_of;

@@ -107,8 +107,14 @@ fn an_unmarked_shadow_leaves_every_motion_check_of_a_part_holding_it_unchanged()
         mesh("mesh_far"),
     ];
     let meshes: HashMap<String, TriangleMesh> = [
-        ("mesh_near.stl", cube_mesh(at([0.0, 90.0, 110.0]).map(|v| v * 1e-3), 0.03, 6)),
-        ("mesh_far.stl", cube_mesh(at([0.0, 0.0, 420.0]).map(|v| v * 1e-3), 0.04, 6)),
+        (
+            "mesh_near.stl",
+            cube_mesh(at([0.0, 90.0, 110.0]).map(|v| v * 1e-3), 0.03, 6),
+        ),
+        (
+            "mesh_far.stl",
+            cube_mesh(at([0.0, 0.0, 420.0]).map(|v| v * 1e-3), 0.04, 6),
+        ),
     ]
     .into_iter()
     .map(|(k, m)| (k.to_string(), m))
@@ -121,7 +127,11 @@ fn an_unmarked_shadow_leaves_every_motion_check_of_a_part_holding_it_unchanged()
         .map(|o| {
             let mut one = base.clone();
             one.obstacles.push(o.clone());
-            one.validate(robot.name(), &lookup).expect("valid").obstacles.pop().expect("it")
+            one.validate(robot.name(), &lookup)
+                .expect("valid")
+                .obstacles
+                .pop()
+                .expect("it")
         })
         .collect();
     let recording = Scene::new(&robot, &r_base, &params)
@@ -184,6 +194,12 @@ fn an_unmarked_shadow_leaves_every_motion_check_of_a_part_holding_it_unchanged()
             unmarked[si] += usize::from(!marked);
         }
     }
-    assert!(changed.iter().sum::<usize>() > 0, "some motions meet a shadow: {changed:?}");
-    assert!(unmarked.iter().all(|&n| n > 0), "every shadow leaves some motion unmarked: {unmarked:?}");
+    assert!(
+        changed.iter().sum::<usize>() > 0,
+        "some motions meet a shadow: {changed:?}"
+    );
+    assert!(
+        unmarked.iter().all(|&n| n > 0),
+        "every shadow leaves some motion unmarked: {unmarked:?}"
+    );
 }

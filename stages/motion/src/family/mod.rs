@@ -508,6 +508,6 @@ pub fn assign_families(parts: &[&Part]) -> Vec<String> {
 }
 
 #[cfg(test)]
-mod tests;
-#[cfg(test)]
 mod certify_tests;
+#[cfg(test)]
+mod tests;

@@ -427,7 +427,8 @@ impl Scene<'_> {
                     }
                     let o = &self.shadows[si];
                     // The contact zone's depth bounds the contact body's clearance to a workpiece from below.
-                    if self.capsules[ci].group == Group::Contact && o.role == ObstacleRole::Workpiece && zone > reach_to {
+                    if self.capsules[ci].group == Group::Contact && o.role == ObstacleRole::Workpiece && zone > reach_to
+                    {
                         continue;
                     }
                     let mesh = matches!(o.shape, spindle_geometry::Obstacle::Mesh(_));
@@ -446,9 +447,9 @@ impl Scene<'_> {
                         true if sphere >= FAR_M => sphere,
                         // The query answers at least KAPPA of the distance (parry's within `tol`),
                         // or its cap, which sets no bound; the hulls only raise it.
-                        true => sphere.max(
-                            KAPPA * (capsule_obstacle(c, &o.shape).distance_m - tol) - tol - self.margin_m,
-                        ),
+                        true => {
+                            sphere.max(KAPPA * (capsule_obstacle(c, &o.shape).distance_m - tol) - tol - self.margin_m)
+                        }
                     };
                     if lower <= bound || lower < cap {
                         t.shadows[si] = true;
