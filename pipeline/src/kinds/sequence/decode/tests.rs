@@ -15,7 +15,10 @@ fn folder(path: &Path) -> InputData {
 }
 
 /// Each id with its entry's origin and hash, or its error.
-fn summary(c: &Catalog) -> Vec<(String, Result<(String, blake3::Hash), String>)> {
+type Summary = Vec<(String, Result<(String, blake3::Hash), String>)>;
+
+/// The [`Summary`] of a catalog.
+fn summary(c: &Catalog) -> Summary {
     c.iter()
         .map(|(id, e)| {
             let e = e
