@@ -17,6 +17,7 @@ mod contact;
 mod merge;
 mod prune;
 mod section;
+mod units;
 mod verdicts;
 
 pub use verdicts::convex_mesh_within;
@@ -124,6 +125,8 @@ pub struct ExactMesh {
     patches: Patches,
     /// The merged surface the near-tests traverse, its plane groups and slack (m); `None`: the mesh itself.
     merged: Option<(TriMesh, Patches, f64)>,
+    /// That surface's triangles in units under a BVH of their boxes, for the near-tests.
+    units: units::Units,
     /// Unique per mesh built, so cached containment answers never outlive their mesh.
     id: u64,
 }
@@ -132,8 +135,9 @@ pub struct ExactMesh {
 static NEXT_MESH_ID: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
 
 /// Points recently found outside a closed mesh, with how far they are from its surface: per thread, a
-/// few (mesh id, point, distance) entries, replaced in turn.
-const OUTSIDE_CACHE: usize = 8;
+/// few (mesh id, point, distance) entries, replaced in turn; enough for every capsule of a robot's links
+/// and tool (the clearance queries of one configuration ask for each in turn).
+const OUTSIDE_CACHE: usize = 32;
 type OutsideCache = ([(u64, Point3<f64>, f64); OUTSIDE_CACHE], usize);
 thread_local! {
     static OUTSIDE: std::cell::RefCell<OutsideCache> =
@@ -194,6 +198,10 @@ impl ExactMesh {
         } else {
             Patches::clustered(&trimesh)
         };
+        let units = match &merged {
+            Some((m, p, _)) => units::Units::of(m, p),
+            None => units::Units::of(&trimesh, &patches),
+        };
         Ok(ExactMesh {
             vertices,
             triangles,
@@ -201,6 +209,7 @@ impl ExactMesh {
             oriented: oriented && closed,
             patches,
             merged,
+            units,
             id: NEXT_MESH_ID.fetch_add(1, std::sync::atomic::Ordering::Relaxed),
         })
     }

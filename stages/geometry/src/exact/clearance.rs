@@ -71,9 +71,11 @@ fn convex_distance_to(
 }
 
 /// 0 when `d` is positive but `inside` (a point of the shape) lies inside
-/// the solid mesh: the shape is then wholly inside it.
+/// the solid mesh: the shape is then wholly inside it. The per-thread cache of
+/// points found outside answers most: a certification step moves a capsule less
+/// than its clearance, so its end stays within the distance it had from the surface.
 fn contained(mesh: &ExactMesh, d: f64, inside: &Point3<f64>) -> f64 {
-    if d > 0.0 && mesh.contains(inside) {
+    if d > 0.0 && mesh.contains_cached(inside) {
         0.0
     } else {
         d

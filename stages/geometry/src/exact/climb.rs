@@ -25,6 +25,58 @@ pub(super) struct Climb {
     /// A capsule enclosing the polytope (axis ends, radius; own frame): its principal axis over the
     /// vertices' span, the radius their largest distance from that line.
     pub(super) bound: (Vector, Vector, f64),
+    /// The polytope's support value along each of [`dop_directions`] (own frame): it lies in those 26
+    /// half-spaces (a discrete oriented polytope around it).
+    pub(super) dop: [f64; DOP],
+}
+
+/// Directions of a hull's discrete oriented polytope ([`Climb::dop`]).
+pub(super) const DOP: usize = 26;
+
+/// The 26 unit directions of [`Climb::dop`]: the axes, the face diagonals and the corner diagonals, both ways.
+pub(super) fn dop_directions() -> [Vector; DOP] {
+    let mut out = [Vector::ZERO; DOP];
+    let mut n = 0;
+    for x in -1i32..=1 {
+        for y in -1i32..=1 {
+            for z in -1i32..=1 {
+                if (x, y, z) != (0, 0, 0) {
+                    out[n] = Vector::new(x as f64, y as f64, z as f64).normalize();
+                    n += 1;
+                }
+            }
+        }
+    }
+    out
+}
+
+/// A hull's discrete oriented polytope posed in the mesh frame: per direction, the posed unit normal and
+/// the support value there, so the hull lies in every half-space `n . x <= h`.
+pub(super) struct PosedDop([(Vector, f64); DOP]);
+
+impl PosedDop {
+    /// [`Climb::dop`] posed by `mesh_from_own`.
+    pub(super) fn new(climb: &Climb, mesh_from_own: &Pose) -> PosedDop {
+        let dirs = dop_directions();
+        PosedDop(std::array::from_fn(|k| {
+            let n = mesh_from_own.rotation * dirs[k];
+            (n, climb.dop[k] + n.dot(mesh_from_own.translation))
+        }))
+    }
+    /// True when one of the half-spaces, grown by `margin` (and 1e-12 m against rounding), leaves every
+    /// point of the box `lo`-`hi` outside: then no point of the box comes within `margin` of the hull.
+    pub(super) fn beyond_box(&self, lo: Vector, hi: Vector, margin: f64) -> bool {
+        let (c, e) = ((lo + hi) * 0.5, (hi - lo) * 0.5);
+        let gap = margin + 1e-12;
+        self.0.iter().any(|&(n, h)| n.dot(c) - n.abs().dot(e) - h > gap)
+    }
+    /// [`Self::beyond_box`] for a triangle.
+    pub(super) fn beyond_triangle(&self, t: [Vector; 3], margin: f64) -> bool {
+        let gap = margin + 1e-12;
+        self.0
+            .iter()
+            .any(|&(n, h)| n.dot(t[0]).min(n.dot(t[1])).min(n.dot(t[2])) - h > gap)
+    }
 }
 
 impl Climb {
@@ -50,6 +102,8 @@ impl Climb {
         let bound = enclosing_capsule(&points);
         let neighbour_points = neighbours.iter().map(|&n| points[n as usize]).collect();
         let start_points = starts.map(|s| points[s as usize]);
+        let dirs = dop_directions();
+        let dop = std::array::from_fn(|k| points.iter().map(|p| p.dot(dirs[k])).fold(f64::NEG_INFINITY, f64::max));
         Climb {
             points,
             offsets,
@@ -59,6 +113,7 @@ impl Climb {
             start_points,
             edges,
             bound,
+            dop,
         }
     }
 }
