@@ -17,7 +17,6 @@ mod contact;
 mod merge;
 mod prune;
 mod section;
-mod units;
 mod verdicts;
 
 pub use verdicts::convex_mesh_within;
@@ -125,8 +124,6 @@ pub struct ExactMesh {
     patches: Patches,
     /// The merged surface the near-tests traverse, its plane groups and slack (m); `None`: the mesh itself.
     merged: Option<(TriMesh, Patches, f64)>,
-    /// That surface's triangles in units under a BVH of their boxes, for the near-tests.
-    units: units::Units,
     /// Unique per mesh built, so cached containment answers never outlive their mesh.
     id: u64,
 }
@@ -198,10 +195,6 @@ impl ExactMesh {
         } else {
             Patches::clustered(&trimesh)
         };
-        let units = match &merged {
-            Some((m, p, _)) => units::Units::of(m, p),
-            None => units::Units::of(&trimesh, &patches),
-        };
         Ok(ExactMesh {
             vertices,
             triangles,
@@ -209,7 +202,6 @@ impl ExactMesh {
             oriented: oriented && closed,
             patches,
             merged,
-            units,
             id: NEXT_MESH_ID.fetch_add(1, std::sync::atomic::Ordering::Relaxed),
         })
     }

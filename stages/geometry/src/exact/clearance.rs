@@ -118,7 +118,15 @@ fn search(
     let leaves = mesh.bvh().leaves(|node| {
         // The gap between the axis' box and the node's first (cheap), then the exact segment-box distance.
         let gap = (node.mins() - hi).max(lo - node.maxs()).max(Vector::ZERO).length() - r;
-        keep(gap) && keep(segment_box_distance(a, b, node.mins(), node.maxs()) - r)
+        if !keep(gap) {
+            return false;
+        }
+        // An end of the axis near the box keeps the node without the exact distance: that distance is
+        // the least of terms that include both ends' (so never over them), and a kept node's is unused.
+        if ends_box_distance(a, b, node.mins(), node.maxs()) - r < threshold() {
+            return true;
+        }
+        keep(segment_box_distance(a, b, node.mins(), node.maxs()) - r)
     });
     for i in leaves {
         let t = corners(i);
@@ -144,6 +152,17 @@ fn segment_point(a: Vector, b: Vector, x: Vector) -> f64 {
     let d = b - a;
     let s = ((x - a).dot(d) / d.length_squared().max(1e-300)).clamp(0.0, 1.0);
     (x - (a + d * s)).length()
+}
+
+/// The smaller distance of the ends of segment a-b to the box `lo`-`hi`, each evaluated as
+/// [`segment_box_distance`] evaluates it, so that distance is never over this one.
+fn ends_box_distance(a: Vector, b: Vector, lo: Vector, hi: Vector) -> f64 {
+    let d = b - a;
+    let f = |t: f64| {
+        let x = a + d * t;
+        (lo - x).max(x - hi).max(Vector::ZERO).length_squared()
+    };
+    f(0.0).min(f(1.0)).sqrt()
 }
 
 /// Distance from segment a-b to the axis-aligned box `lo`-`hi`. The squared
@@ -198,7 +217,7 @@ mod tests {
     );
     const VARIANTS: [Variant; 1] = [(capsule_mesh_clearance, convex_triangle_distance)];
 
-    /// The segment-box distance agrees with a dense scan along the segment.
+    /// The segment-box distance agrees with a dense scan along the segment and is never over its ends'.
     #[test]
     fn segment_box_distance_matches_a_scan() {
         let mut next = test_support::uniform_centred(0x9e37_79b9_7f4a_7c15);
@@ -216,6 +235,7 @@ mod tests {
                 .fold(f64::INFINITY, f64::min);
             let d = segment_box_distance(a, b, lo, hi);
             assert!(d <= scan + 1e-12 && d >= scan - 1e-3, "{d} against {scan}");
+            assert!(d <= ends_box_distance(a, b, lo, hi), "the ends' distance bounds it");
         }
     }
 

@@ -327,8 +327,7 @@ const SECTION_AFTER: u32 = 16;
 
 /// True when a convex shape (posed in the mesh's frame by `mesh_from_shape`, given by its support
 /// map, one per side of a group's plane in `sides`, its extent and its box in the mesh's frame) comes within `margin_m` of a triangle of `mesh`
-/// (touches one at zero margin), traversing its merged surface ([`super::merge`]) unit by unit
-/// ([`super::units`]). Of the candidate units, one whose group's plane separates the shape by more
+/// (touches one at zero margin), traversing its merged surface ([`super::merge`]). Of the BVH's candidates, a group whose plane separates the shape by more
 /// than the margin is skipped whole; of the others, a triangle is tried (GJK) only when its box meets the
 /// box of the shape's part near the group's plane and, for a polytope, when it lies within reach of the
 /// polytope's enclosing capsule. `Some(m)` when near: every margin from `m` (at most `margin_m`; the
@@ -359,6 +358,7 @@ fn near_triangles<S: SupportMap + ?Sized>(
     let mut inside: Vec<Vector> = Vec::new();
     // The triangles sit in the mesh frame: their pose relative to the shape.
     let shape_from_mesh = mesh_from_shape.inverse();
+    let (vs, ts) = (surface.vertices(), surface.indices());
     let query_node = parry3d_f64::partitioning::BvhNode::leaf(aabb, 0);
     // A capsule also prunes the nodes its axis passes farther than radius plus margin from (closed form).
     // A polytope prunes them by the capsule that encloses it.
@@ -399,12 +399,11 @@ fn near_triangles<S: SupportMap + ?Sized>(
         }
         j.0
     });
-    for u in mesh
-        .units
-        .bvh
-        .leaves(|node| node.intersects(&query_node) && reaches(node) && box_within(node))
+    for i in surface
+        .bvh()
+        .leaves(|node| node.intersects(&query_node) && reaches(node) && (node.is_leaf() || box_within(node)))
     {
-        let group = mesh.units.group[u as usize];
+        let group = patches.of_triangle[i as usize];
         // Neighbouring leaves mostly share a group: look at the last one before the list.
         if judged.get(last).is_none_or(|j| j.group != group) {
             let seen = JUDGED_AT.with(|j| {
@@ -444,53 +443,51 @@ fn near_triangles<S: SupportMap + ?Sized>(
         let Some(coarse) = judged[last].coarse else {
             continue;
         };
-        for (i, [a, b, c]) in mesh.units.members(u) {
-            let tri_box = Aabb::new(a.min(b).min(c), a.max(b).max(c));
-            if !coarse.intersects(&tri_box) {
-                continue;
-            }
-            let near = match extent {
-                // Closed form for a capsule: its axis against the triangle.
-                Extent::Capsule(p, q, r) => capsule_near(*p, *q, *r + margin, [a, b, c]).then_some(margin_m),
-                Extent::Polytope {
-                    points,
-                    edges,
-                    mesh_from_own,
-                    bound: (p, q, r),
-                    dop,
-                } => {
-                    // The polytope's own box near the plane (after the group's first few triangles), then the
-                    // enclosing capsule's reach (beyond it is beyond the polytope's), then GJK.
-                    let j = &mut judged[last];
-                    let (n, off, w) = j.plane;
-                    // The section pays for itself only over many triangles of one group: the first go to the
-                    // capsule test and GJK directly.
-                    j.tried += 1;
-                    // A degenerate group (infinite slab) has no section: GJK decides.
-                    let beside = j.tried > SECTION_AFTER
-                        && w.is_finite()
-                        && match j.fine.get_or_insert_with(|| {
-                            if posed.is_empty() {
-                                posed.extend(points.iter().map(|v| mesh_from_own.transform_point(*v)));
-                            }
-                            polytope_section(&posed, edges, n, off, w, margin, &mut side, &mut inside)
-                        }) {
-                            // No part of the polytope in the slab.
-                            None => true,
-                            Some(sec) => !sec.aabb.intersects(&tri_box) || sec.separates([a, b, c], margin),
-                        };
-                    if beside || dop.beyond_triangle([a, b, c], margin) || !capsule_near(*p, *q, *r + margin, [a, b, c])
-                    {
-                        None
-                    } else {
-                        gjk_near(support, &shape_from_mesh, surface, i, margin_m)
-                    }
+        let [a, b, c] = ts[i as usize].map(|k| vs[k as usize]);
+        let tri_box = Aabb::new(a.min(b).min(c), a.max(b).max(c));
+        if !coarse.intersects(&tri_box) {
+            continue;
+        }
+        let near = match extent {
+            // Closed form for a capsule: its axis against the triangle.
+            Extent::Capsule(p, q, r) => capsule_near(*p, *q, *r + margin, [a, b, c]).then_some(margin_m),
+            Extent::Polytope {
+                points,
+                edges,
+                mesh_from_own,
+                bound: (p, q, r),
+                dop,
+            } => {
+                // The polytope's own box near the plane (after the group's first few triangles), then the
+                // enclosing capsule's reach (beyond it is beyond the polytope's), then GJK.
+                let j = &mut judged[last];
+                let (n, off, w) = j.plane;
+                // The section pays for itself only over many triangles of one group: the first go to the
+                // capsule test and GJK directly.
+                j.tried += 1;
+                // A degenerate group (infinite slab) has no section: GJK decides.
+                let beside = j.tried > SECTION_AFTER
+                    && w.is_finite()
+                    && match j.fine.get_or_insert_with(|| {
+                        if posed.is_empty() {
+                            posed.extend(points.iter().map(|v| mesh_from_own.transform_point(*v)));
+                        }
+                        polytope_section(&posed, edges, n, off, w, margin, &mut side, &mut inside)
+                    }) {
+                        // No part of the polytope in the slab.
+                        None => true,
+                        Some(sec) => !sec.aabb.intersects(&tri_box) || sec.separates([a, b, c], margin),
+                    };
+                if beside || dop.beyond_triangle([a, b, c], margin) || !capsule_near(*p, *q, *r + margin, [a, b, c]) {
+                    None
+                } else {
+                    gjk_near(support, &shape_from_mesh, surface, i, margin_m)
                 }
-                Extent::Box => gjk_near(support, &shape_from_mesh, surface, i, margin_m),
-            };
-            if let Some(d) = near {
-                return Some(if slack > 0.0 { d - slack } else { d });
             }
+            Extent::Box => gjk_near(support, &shape_from_mesh, surface, i, margin_m),
+        };
+        if let Some(d) = near {
+            return Some(if slack > 0.0 { d - slack } else { d });
         }
     }
     None

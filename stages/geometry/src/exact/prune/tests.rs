@@ -79,12 +79,31 @@ fn agrees_with_parry(
     let hull = test_support::box_hull(len, r);
     let iso = test_support::pose_along(a, &dir);
     let id = Isometry3::identity();
-    for other in [Placed::Capsule(&capsule), Placed::Convex(&hull, &iso)] {
+    let rounded = scattered_hull(len, r, a.coords.norm().to_bits());
+    for other in [
+        Placed::Capsule(&capsule),
+        Placed::Convex(&hull, &iso),
+        Placed::Convex(&rounded, &iso),
+    ] {
         let placed = Placed::Mesh(mesh, &id);
         let parry = parry_near(&other, &placed, margin);
         prop_assert_eq!(mesh_near(&other, &placed, margin).unwrap(), parry);
     }
     Ok(())
+}
+
+/// A hull of 60 points scattered in an ellipsoid along +z (`len + r` long, `r` across): faces in every
+/// direction, so its 26-direction slab bound is loose and GJK decides what the bound leaves.
+fn scattered_hull(len: f64, r: f64, seed: u64) -> ExactConvex {
+    let mut next = test_support::uniform_centred(seed | 1);
+    let points: Vec<Point3<f64>> = (0..60)
+        .map(|_| {
+            let d = Vector3::new(next(), next(), next());
+            let d = d / d.norm().max(1e-9) * (0.5 + next().abs());
+            Point3::new(d.x * r, d.y * r, (0.5 + 0.5 * d.z) * (len + r))
+        })
+        .collect();
+    ExactConvex::hull(&points).unwrap()
 }
 
 proptest! {
