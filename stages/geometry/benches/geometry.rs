@@ -2,7 +2,8 @@
 //! per pose, capsule-box plane checks per second, and the Table 18 workload
 //! (2200 poses x 12 capsules against the Test 1 scene; thesis: 0.311 s for
 //! the SSV stage in MATLAB on an i7-2700K); the exact phase's hull and
-//! capsule tests against a meshed casting (`exact_mesh`).
+//! capsule tests against a meshed casting (`exact_mesh`) and a curved ring
+//! (`curved_mesh`, with the capsule clearance of the certification).
 //!
 //! CARGO_TARGET_DIR=/work/target-geometry cargo bench -p spindle-geometry --bench geometry
 
@@ -314,9 +315,110 @@ fn exact_mesh(c: &mut Criterion) {
     g.finish();
 }
 
+/// A ring (x from -30 to 30 mm, radii 25 to 60 mm) with every edge rounded at 8 mm, its profile and the
+/// revolution split into `arc` and `turns` steps: every quad its own plane, as a turned CAD part.
+fn rounded_ring(arc: usize, turns: usize) -> spindle_geometry::exact::ExactMesh {
+    use std::f64::consts::{FRAC_PI_2, PI, TAU};
+    let rho = 0.008;
+    let mut profile: Vec<[f64; 2]> = Vec::new();
+    for (k, (cx, cr)) in [(-0.03, 0.025), (-0.03, 0.06), (0.03, 0.06), (0.03, 0.025)]
+        .into_iter()
+        .enumerate()
+    {
+        let (sx, sr) = (if cx < 0.0 { 1.0 } else { -1.0 }, if cr < 0.04 { 1.0 } else { -1.0 });
+        for j in 0..=arc {
+            let t = PI + FRAC_PI_2 * k as f64 - FRAC_PI_2 * j as f64 / arc as f64;
+            profile.push([cx + sx * rho + rho * t.cos(), cr + sr * rho + rho * t.sin()]);
+        }
+    }
+    let n = profile.len();
+    let vertices: Vec<Point3<f64>> = (0..turns)
+        .flat_map(|j| {
+            let (s, c) = (TAU * j as f64 / turns as f64).sin_cos();
+            profile.iter().map(move |p| Point3::new(p[0], p[1] * s, p[1] * c))
+        })
+        .collect();
+    let id = |i: usize, j: usize| ((j % turns) * n + i % n) as u32;
+    let triangles = (0..turns)
+        .flat_map(|j| {
+            (0..n).flat_map(move |i| {
+                [
+                    [id(i, j), id(i + 1, j), id(i + 1, j + 1)],
+                    [id(i, j), id(i + 1, j + 1), id(i, j + 1)],
+                ]
+            })
+        })
+        .collect();
+    spindle_geometry::exact::ExactMesh::new(vertices, triangles).unwrap()
+}
+
+/// The exact phase on a curved mesh: a rounded ring of 26,880 triangles (no two coplanar), the Viper's
+/// link hulls and a capsule posed around it asked whether they come within 0.5 mm, and the capsule's
+/// clearance (certification's query: kappa 0.75, capped at 30 mm).
+fn curved_mesh(c: &mut Criterion) {
+    use spindle_geometry::exact::clearance::{capsule_mesh_clearance, ClearanceQuery};
+    use spindle_geometry::MeshObstacle;
+    let obstacle = MeshObstacle::new(rounded_ring(20, 160)).unwrap();
+    let exact = std::sync::Arc::clone(&obstacle.mesh);
+    let ring = Obstacle::Mesh(obstacle);
+    let viper = RobotModel::shipped("viper_s650").unwrap();
+    let hulls = viper.hulls();
+    let mut rng = ChaCha8Rng::seed_from_u64(12);
+    // Poses with the hull's origin in the ring's box grown by 30 mm, any orientation.
+    let poses: Vec<nalgebra::Isometry3<f64>> = (0..400)
+        .map(|_| {
+            let t = Vector3::new(
+                rng.random_range(-0.06..0.06),
+                rng.random_range(-0.09..0.09),
+                rng.random_range(-0.09..0.09),
+            );
+            let axis = Vector3::new(
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-1.0..1.0),
+            );
+            nalgebra::Isometry3::new(t, axis * 3.0)
+        })
+        .collect();
+    let mut g = c.benchmark_group("curved_mesh");
+    g.throughput(Throughput::Elements(poses.len() as u64));
+    g.bench_function("link_hulls_within_0_5mm_of_ring_400", |b| {
+        b.iter(|| {
+            let near = poses
+                .iter()
+                .enumerate()
+                .filter(|(k, p)| ring.convex_hits(&hulls[k % hulls.len()].hull, p, 5e-4))
+                .count();
+            black_box(near)
+        })
+    });
+    let capsules: Vec<Capsule> = poses
+        .iter()
+        .map(|p| Capsule::new(*p * Point3::origin(), *p * Point3::new(0.0, 0.0, 0.15), 0.03))
+        .collect();
+    g.bench_function("capsule_r30mm_hits_ring_400", |b| {
+        b.iter(|| black_box(capsules.iter().filter(|c| ring.capsule_hits(c, 5e-4)).count()))
+    });
+    g.bench_function("capsule_r30mm_clearance_to_ring_400", |b| {
+        let query = ClearanceQuery {
+            cap_m: 0.03,
+            kappa: 0.75,
+        };
+        b.iter(|| {
+            let mut hint = u32::MAX;
+            let total: f64 = capsules
+                .iter()
+                .map(|c| capsule_mesh_clearance(&exact, c, &query, &mut hint))
+                .sum();
+            black_box(total)
+        })
+    });
+    g.finish();
+}
+
 criterion_group! {
     name = benches;
     config = Criterion::default().sample_size(20).warm_up_time(Duration::from_millis(500)).measurement_time(Duration::from_secs(2));
-    targets = bench, exact_mesh
+    targets = bench, exact_mesh, curved_mesh
 }
 criterion_main!(benches);
