@@ -165,7 +165,7 @@ enum Extent<'a> {
         edges: &'a [[u32; 2]],
         mesh_from_own: Pose,
         bound: (Vector, Vector, f64),
-        dop: PosedDop,
+        dop: &'a PosedDop,
     },
     /// Only the bounding box.
     Box,
@@ -558,12 +558,13 @@ pub(super) fn mesh_near_from(a: &Placed<'_>, b: &Placed<'_>, margin_m: f64) -> O
     Some(match (other, &shape) {
         (Placed::Convex(c, _), _) => {
             let (a, b, r) = c.climb.bound;
+            let dop = PosedDop::new(&c.climb, &rel);
             let extent = Extent::Polytope {
                 points: &c.climb.points,
                 edges: &c.climb.edges,
                 mesh_from_own: rel,
                 bound: (rel.transform_point(a), rel.transform_point(b), r),
-                dop: PosedDop::new(&c.climb, &rel),
+                dop: &dop,
             };
             let warm = Warm::new(&c.climb);
             let aabb = warm.aabb(&rel);
