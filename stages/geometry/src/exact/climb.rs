@@ -236,7 +236,7 @@ mod tests {
 
     /// The hill climb finds the same support value as a scan of every vertex, on a hull of 300 scattered
     /// points, cold and warm-started (one query's successive directions); the warm box is the posed
-    /// hull's box.
+    /// hull's box; the slab bound holds every vertex.
     #[test]
     fn climb_matches_the_full_scan() {
         let mut next = test_support::uniform_centred(0x2545_f491_4f6c_dd1d);
@@ -257,6 +257,16 @@ mod tests {
                 Vector3::new(next(), next(), next()) * 6.0,
             );
             let posed = pose(&iso);
+            // Every posed vertex lies in the slab bound's half-spaces, and the bound drops no box or
+            // triangle that holds one.
+            let dop = PosedDop::new(&hull.climb, &posed);
+            for v in &hull.climb.points {
+                let x = posed.transform_point(*v);
+                assert!(dop.0.iter().all(|&(n, h)| n.dot(x) <= h + 1e-12));
+                let e = Vector::splat(1e-3);
+                assert!(!dop.beyond_box(x - e, x + e, 0.0));
+                assert!(!dop.beyond_triangle([x, x + Vector::X, x + Vector::Y], 0.0));
+            }
             let (ours, parry) = (warm.aabb(&posed), hull.shape.compute_aabb(&posed));
             assert!(
                 (ours.mins - parry.mins).abs().max_element() <= 2e-12,
