@@ -132,8 +132,9 @@ pub struct ExactMesh {
 static NEXT_MESH_ID: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
 
 /// Points recently found outside a closed mesh, with how far they are from its surface: per thread, a
-/// few (mesh id, point, distance) entries, replaced in turn.
-const OUTSIDE_CACHE: usize = 8;
+/// few (mesh id, point, distance) entries, replaced in turn; enough for every capsule of a robot's links
+/// and tool (the clearance queries of one configuration ask for each in turn).
+const OUTSIDE_CACHE: usize = 32;
 type OutsideCache = ([(u64, Point3<f64>, f64); OUTSIDE_CACHE], usize);
 thread_local! {
     static OUTSIDE: std::cell::RefCell<OutsideCache> =

@@ -3,7 +3,7 @@
 //! tests (link hulls' support maps in [`super::climb`]). Every pruning
 //! step is exact: it only drops triangles that cannot come within the margin.
 
-use super::climb::Warm;
+use super::climb::{PosedDop, Warm};
 use super::section::{polytope_section, Section};
 use super::*;
 
@@ -165,6 +165,7 @@ enum Extent<'a> {
         edges: &'a [[u32; 2]],
         mesh_from_own: Pose,
         bound: (Vector, Vector, f64),
+        dop: &'a PosedDop,
     },
     /// Only the bounding box.
     Box,
@@ -369,16 +370,23 @@ fn near_triangles<S: SupportMap + ?Sized>(
         Some((p, q, r)) => segment_box_within(p, q, node.mins(), node.maxs(), r + margin),
         None => true,
     };
-    // A polytope also prunes an inner node whose box GJK finds farther than the margin: on a dense curved
+    // A polytope also prunes a node whose box GJK finds farther than the margin: on a dense curved
     // surface a free verdict otherwise visits every triangle within the enclosing capsule's reach.
-    let polytope = matches!(extent, Extent::Polytope { .. });
+    // Its discrete oriented polytope first: 26 plane tests drop most such nodes without GJK.
+    let dop = match extent {
+        Extent::Polytope { dop, .. } => Some(dop),
+        _ => None,
+    };
     let box_within = |node: &parry3d_f64::partitioning::BvhNode| {
-        !polytope || {
+        dop.is_none_or(|dop| {
             let (lo, hi) = (node.mins(), node.maxs());
+            if dop.beyond_box(lo, hi, margin) {
+                return false;
+            }
             let cuboid = Cuboid::new((hi - lo) * 0.5);
             let at = shape_from_mesh * Pose::from_translation((lo + hi) * 0.5);
             box_near(support, &at, &cuboid, margin)
-        }
+        })
     };
     let mut last = usize::MAX;
     // Where each group's judgement sits in `judged`, stamped by query: a curved surface is thousands of
@@ -448,6 +456,7 @@ fn near_triangles<S: SupportMap + ?Sized>(
                 edges,
                 mesh_from_own,
                 bound: (p, q, r),
+                dop,
             } => {
                 // The polytope's own box near the plane (after the group's first few triangles), then the
                 // enclosing capsule's reach (beyond it is beyond the polytope's), then GJK.
@@ -469,7 +478,7 @@ fn near_triangles<S: SupportMap + ?Sized>(
                         None => true,
                         Some(sec) => !sec.aabb.intersects(&tri_box) || sec.separates([a, b, c], margin),
                     };
-                if beside || !capsule_near(*p, *q, *r + margin, [a, b, c]) {
+                if beside || dop.beyond_triangle([a, b, c], margin) || !capsule_near(*p, *q, *r + margin, [a, b, c]) {
                     None
                 } else {
                     gjk_near(support, &shape_from_mesh, surface, i, margin_m)
@@ -549,11 +558,13 @@ pub(super) fn mesh_near_from(a: &Placed<'_>, b: &Placed<'_>, margin_m: f64) -> O
     Some(match (other, &shape) {
         (Placed::Convex(c, _), _) => {
             let (a, b, r) = c.climb.bound;
+            let dop = PosedDop::new(&c.climb, &rel);
             let extent = Extent::Polytope {
                 points: &c.climb.points,
                 edges: &c.climb.edges,
                 mesh_from_own: rel,
                 bound: (rel.transform_point(a), rel.transform_point(b), r),
+                dop: &dop,
             };
             let warm = Warm::new(&c.climb);
             let aabb = warm.aabb(&rel);
