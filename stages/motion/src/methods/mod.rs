@@ -104,7 +104,32 @@ impl Verdicts {
     /// with `certify`, where certification refused it; `None` when free
     /// (certified, with `certify`).
     pub fn blocked_at(&mut self, scene: &Scene, traj: &Trajectory, exempt: &Exemption, certify: bool) -> Option<f64> {
-        let hit = scene.trajectory_collides(traj, Some(exempt)).or_else(|| {
+        let sampled = scene.trajectory_collides(traj, Some(exempt));
+        self.blocked_after(scene, traj, exempt, certify, sampled)
+    }
+
+    /// [`Verdicts::blocked_at`] of a motion whose sampled check is known
+    /// to be free (certified with `certify`).
+    pub fn sampled_free_blocked_at(
+        &mut self,
+        scene: &Scene,
+        traj: &Trajectory,
+        exempt: &Exemption,
+        certify: bool,
+    ) -> Option<f64> {
+        self.blocked_after(scene, traj, exempt, certify, None)
+    }
+
+    /// The verdict after the sampled check's `sampled`: certified when free, with `certify`.
+    fn blocked_after(
+        &mut self,
+        scene: &Scene,
+        traj: &Trajectory,
+        exempt: &Exemption,
+        certify: bool,
+        sampled: Option<f64>,
+    ) -> Option<f64> {
+        let hit = sampled.or_else(|| {
             if certify {
                 self.refused_at(scene, traj, exempt)
             } else {

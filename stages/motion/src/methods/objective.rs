@@ -162,6 +162,27 @@ impl<'s, 'a> RoadmapObjective<'s, 'a> {
         free
     }
 
+    /// [`RoadmapObjective::direct_is_free`] of a backing-off or approach
+    /// move whose sampled check under its task's own exemption is known to
+    /// be free (`sampled_free`): then it passes under the pair's too
+    /// ([`Scene::implies_sampled_free`]) and is only certified.
+    pub(super) fn leg_is_free(&mut self, x: &[f64], y: &[f64], sampled_free: bool) -> bool {
+        if !(sampled_free && self.scene.implies_sampled_free()) {
+            return self.direct_is_free(x, y);
+        }
+        let key = (bits(x), bits(y));
+        if let Some(&f) = self.direct_free.get(&key) {
+            return f;
+        }
+        let traj = point_to_point(self.scene.params.law, &self.scene.limits, x, y);
+        let free = self
+            .verdicts
+            .sampled_free_blocked_at(self.scene, &traj, &self.exempt, self.certify)
+            .is_none();
+        self.direct_free.insert(key, free);
+        free
+    }
+
     pub(super) fn straight_time(&self, x: &[f64], y: &[f64]) -> f64 {
         move_time_s(
             self.scene.params.law,

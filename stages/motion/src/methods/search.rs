@@ -96,11 +96,15 @@ impl PairObjective for RoadmapObjective<'_, '_> {
                 if straight + p >= best {
                     continue;
                 }
-                let net = ea.get(self, xi).net_time(&eb.get(self, yi));
-                best = best.min(net.max(straight) + p);
                 // The direct time bounds from below whether or not the move
                 // is free; `evaluate` checks it only when it is the front-runner.
                 best = best.min(move_time_s(law, &self.scene.limits, &x.q, &y.q, 0..dof) + p);
+                // The net time is at least the straight one: it can lower the bound only below that.
+                if straight + p >= best {
+                    continue;
+                }
+                let net = ea.get(self, xi).net_time(&eb.get(self, yi));
+                best = best.min(net.max(straight) + p);
             }
         }
         best
@@ -144,9 +148,12 @@ impl PairObjective for RoadmapObjective<'_, '_> {
                 };
                 let direct = move_time_s(law, &self.scene.limits, &x.q, &y.q, 0..dof) + p;
                 push(&mut heap, direct, c(true, false, false), true);
-                let net = ea.get(self, xi).net_time(&eb.get(self, yi));
-                let t = net.max(self.straight_time(&x.q, &y.q)) + p;
-                push(&mut heap, t, c(false, false, false), true);
+                // A net candidate takes at least the straight time: none is pushed at or over the bound.
+                let straight = self.straight_time(&x.q, &y.q);
+                if straight + p < bound_s {
+                    let net = ea.get(self, xi).net_time(&eb.get(self, yi));
+                    push(&mut heap, net.max(straight) + p, c(false, false, false), true);
+                }
                 let (Some(da), Some(db)) = (&da, &db) else { continue };
                 for (depart_a, depart_b) in [(true, false), (false, true), (true, true)] {
                     if depart_a && da[xi].is_none() || depart_b && db[yi].is_none() {
@@ -219,8 +226,12 @@ impl PairObjective for RoadmapObjective<'_, '_> {
             if c.direct {
                 // The backing-off and approach moves are certified here (the
                 // scene's check of them is sampled); a net route is certified whole.
-                let legs_free =
-                    (!c.depart_a || self.direct_is_free(&x.q, qa)) && (!c.depart_b || self.direct_is_free(qb, &y.q));
+                // The backing-off move is the one `departure_is_free` checked under A's exemption.
+                let legs_free = (!c.depart_a || self.leg_is_free(&x.q, qa, true))
+                    && (!c.depart_b || {
+                        let approach = scene.approach_is_free(self.b, tb, c.y);
+                        self.leg_is_free(qb, &y.q, approach)
+                    });
                 if legs_free && self.direct_is_free(qa, qb) {
                     let traj = self.with_legs(&c, ends, point_to_point(law, &self.scene.limits, qa, qb));
                     verified.insert(id, (traj.duration_s(), plan(traj)));

@@ -192,6 +192,7 @@ impl<'a> Scene<'a> {
             ik_cache: RwLock::new(HashMap::new()),
             departure_cache: RwLock::new(HashMap::new()),
             departure_free: RwLock::new(HashMap::new()),
+            approach_free: RwLock::new(HashMap::new()),
             shadows: Vec::new(),
             shadow_spheres: Vec::new(),
             shadow_targets: Vec::new(),

@@ -402,6 +402,40 @@ impl Scene<'_> {
         None
     }
 
+    /// Whether the approach from departure `index` of
+    /// [`Scene::task_departures`]`(task, theta_rad)` back to its task
+    /// configuration passes the sampled check under the task's own
+    /// exemption (cached; `false` when there is no departure). A check
+    /// under a pair's exemption holding the task exempts at least what this
+    /// one does, so it finds the move free too: the planners skip it
+    /// ([`Scene::implies_sampled_free`]).
+    pub fn approach_is_free(&self, task: usize, theta_rad: f64, index: usize) -> bool {
+        let key = (task, theta_rad.to_bits(), index);
+        if let Some(f) = self.approach_free.read().ok().and_then(|m| m.get(&key).copied()) {
+            return f;
+        }
+        // Its own marks stay out of the caller's recording: only a free verdict is used.
+        let (free, _) = self.record(|| {
+            self.task_departures(task, theta_rad)[index].as_ref().is_some_and(|d| {
+                let to = &self.task_configs(task, theta_rad)[index].q;
+                let traj = crate::law::point_to_point(self.params.law, &self.limits, d, to);
+                self.trajectory_collides(&traj, Some(&self.exemption(task, task))).is_none()
+            })
+        });
+        if let Ok(mut m) = self.approach_free.write() {
+            m.insert(key, free);
+        }
+        free
+    }
+
+    /// Whether a move found free by the sampled check under one exemption
+    /// is free under a larger one without checking it again: the verdict
+    /// is the same (more exemption, fewer tests), and so is the recording
+    /// unless shadow obstacles are marked at free checks.
+    pub fn implies_sampled_free(&self) -> bool {
+        self.shadows.is_empty()
+    }
+
     /// Exemption zone for a move between tasks `a` and `b`.
     pub fn exemption(&self, a: usize, b: usize) -> Exemption {
         let p = |i: usize| Point3::from(self.part.tasks[i].world_from_tool.translation.vector);

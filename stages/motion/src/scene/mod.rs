@@ -150,6 +150,8 @@ pub struct Scene<'a> {
     ik_cache: RwLock<HashMap<(usize, u64), (std::sync::Arc<Vec<Config>>, Touched)>>,
     departure_cache: RwLock<HashMap<(usize, u64), Departures>>,
     departure_free: RwLock<HashMap<(usize, u64, usize), (bool, Touched)>>,
+    /// Per (task, angle bits, configuration): whether the move from its departure back to it passes the sampled check.
+    approach_free: RwLock<HashMap<(usize, u64, usize), bool>>,
     /// Obstacles of the part's other variants: checked only to record what they would change.
     shadows: Vec<crate::catalog::PartObstacle>,
     shadow_spheres: Vec<Option<(Point3<f64>, f64)>>,
