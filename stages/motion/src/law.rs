@@ -354,6 +354,20 @@ impl Trajectory {
         ((worst * self.duration_s() / max_step_rad).ceil() as usize).max(1)
     }
 
+    /// Makes this trajectory equal to `other`, reusing its buffers (a
+    /// search keeping its last blocked motion copies one per blocked check).
+    pub fn copy_from(&mut self, other: &Trajectory) {
+        self.joints.truncate(other.joints.len());
+        for (j, o) in self.joints.iter_mut().zip(&other.joints) {
+            j.knots_s.clear();
+            j.knots_s.extend_from_slice(&o.knots_s);
+            j.pieces.clear();
+            j.pieces.extend_from_slice(&o.pieces);
+        }
+        let have = self.joints.len();
+        self.joints.extend_from_slice(&other.joints[have..]);
+    }
+
     /// This trajectory followed by `next`, which must start where this one ends.
     pub fn then(mut self, next: &Trajectory) -> Trajectory {
         let d = self.duration_s();

@@ -138,7 +138,10 @@ impl Verdicts {
         });
         if hit.is_some() {
             // Kept for the blocked-pair diagnostic; a clone only on a blocked check.
-            self.last_blocked = Some(traj.clone());
+            match &mut self.last_blocked {
+                Some(last) => last.copy_from(traj),
+                None => self.last_blocked = Some(traj.clone()),
+            }
         }
         hit
     }

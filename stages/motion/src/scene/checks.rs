@@ -56,8 +56,12 @@ impl Scene<'_> {
                         ..
                     }) => {
                         self.mark_own(oi);
-                        self.mark_shadows(caps, links, exempt_now, capsule);
+                        if !self.shadows.is_empty() {
+                            self.mark_shadows(caps, links, exempt_now, capsule);
+                        }
                     }
+                    // Without shadows there is nothing to mark at a free check.
+                    _ if self.shadows.is_empty() => {}
                     _ => self.mark_shadows(caps, links, exempt_now, usize::MAX),
                 }
             }
