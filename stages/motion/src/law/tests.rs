@@ -150,14 +150,20 @@ proptest! {
 #[test]
 fn copy_from_makes_an_equal_trajectory_of_any_shape() {
     let l = limits();
-    let long = stop_at_waypoints(MotionLaw::Cubic, &l, &[vec![0.0; 3], vec![1.0, 0.5, -0.2], vec![0.3, -0.4, 0.9]]);
+    let long = stop_at_waypoints(
+        MotionLaw::Cubic,
+        &l,
+        &[vec![0.0; 3], vec![1.0, 0.5, -0.2], vec![0.3, -0.4, 0.9]],
+    );
     let short = point_to_point(MotionLaw::Cubic, &l, &[0.0; 3], &[0.2, 0.1, 0.0]);
     let mut t = short.clone();
     t.copy_from(&long);
     assert_eq!(t, long);
     t.copy_from(&short);
     assert_eq!(t, short);
-    let mut fewer = Trajectory { joints: vec![short.joints[0].clone()] };
+    let mut fewer = Trajectory {
+        joints: vec![short.joints[0].clone()],
+    };
     fewer.copy_from(&long);
     assert_eq!(fewer, long);
 }

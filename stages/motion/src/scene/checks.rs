@@ -423,7 +423,8 @@ impl Scene<'_> {
             self.task_departures(task, theta_rad)[index].as_ref().is_some_and(|d| {
                 let to = &self.task_configs(task, theta_rad)[index].q;
                 let traj = crate::law::point_to_point(self.params.law, &self.limits, d, to);
-                self.trajectory_collides(&traj, Some(&self.exemption(task, task))).is_none()
+                self.trajectory_collides(&traj, Some(&self.exemption(task, task)))
+                    .is_none()
             })
         });
         if let Ok(mut m) = self.approach_free.write() {
