@@ -59,12 +59,16 @@
 
 use super::{half_length, Exemption, Group, Hit, Scene};
 use crate::catalog::ObstacleRole;
-use crate::family::touch;
 use crate::law::{Piece, Trajectory};
 use spindle_geometry::collision::capsule_obstacle;
 use spindle_geometry::exact::clearance::{capsule_mesh_clearance, convex_triangle_distance, ClearanceQuery};
 use spindle_geometry::exact::HULL_ROUNDING_M;
 use std::sync::atomic::{AtomicU64, Ordering};
+
+mod ladder;
+mod marks;
+
+use ladder::{ladder, LEVELS};
 
 /// A clearance at or under this (m) refuses the motion.
 pub const RESOLUTION_M: f64 = 1e-5;
@@ -103,67 +107,6 @@ pub(super) struct CertificationCounters {
 /// within this factor of the distance (tighter than the factor 2 of the
 /// ladder of hit tests they replace).
 const KAPPA: f64 = 0.75;
-
-/// Levels of a ladder: `top / 2^k` for k = 0..LEVELS.
-const LEVELS: u8 = 15;
-
-/// The largest of the distances `top / 2^k` (k = 0..LEVELS) at which `hits`
-/// (a hit test with the margin widened by it, monotone in it) is false: a
-/// lower bound on the clearance; 0 when even the smallest hits. A search
-/// from `hint`, the level found at the previous configuration (it moved
-/// little, so two tests usually settle it), galloping away from it, then
-/// bisecting; `hint` becomes the level found. Levels above the smallest
-/// one at or over `cap` are not told apart (the caller needs no bound
-/// above `cap`): that level is returned when it is free.
-fn ladder(top: f64, hint: &mut u8, cap: f64, hits: impl Fn(f64) -> bool) -> f64 {
-    let levels = i32::from(LEVELS);
-    let test = |k: i32| hits(top / f64::powi(2.0, k));
-    // Levels below `floor` count as hit: they are all over `cap`.
-    let floor = (0..levels).rev().find(|&k| top / f64::powi(2.0, k) >= cap).unwrap_or(0);
-    let h = i32::from(*hint).clamp(floor, levels - 1);
-    // Invariant: levels below `lo` hit; level `hi` (or none) is free.
-    let (mut lo, mut hi);
-    let mut step = 1;
-    if test(h) {
-        lo = h + 1;
-        hi = levels;
-        while lo + step - 1 < levels {
-            let k = lo + step - 1;
-            if !test(k) {
-                hi = k;
-                break;
-            }
-            lo = k + 1;
-            step *= 2;
-        }
-    } else {
-        hi = h;
-        lo = floor;
-        while hi - step >= floor {
-            let k = hi - step;
-            if test(k) {
-                lo = k + 1;
-                break;
-            }
-            hi = k;
-            step *= 2;
-        }
-    }
-    while lo < hi {
-        let k = (lo + hi) / 2;
-        if test(k) {
-            lo = k + 1;
-        } else {
-            hi = k;
-        }
-    }
-    *hint = hi.min(levels - 1) as u8;
-    if hi == levels {
-        0.0
-    } else {
-        top / f64::powi(2.0, hi)
-    }
-}
 
 /// Where one capsule-obstacle clearance stood at the previous configuration.
 #[derive(Debug, Clone, Copy)]
@@ -379,82 +322,6 @@ impl Scene<'_> {
             }
             if self.recording {
                 self.mark_certification(caps, links, zone, fresh, out, mesh_caps);
-            }
-        });
-    }
-
-    /// The family marks of one clearance evaluation: the own obstacle
-    /// setting each body's bound (without it the steps change) and every
-    /// shadow that, held as an own obstacle anywhere in the list, could
-    /// change the evaluation: its bound under the own obstacles' rule (the
-    /// same computation for a shape other than a mesh; for a mesh a lower
-    /// bound of the pruned query's answer, `KAPPA` of the exact capsule
-    /// distance, or its sphere's when that is `FAR_M` or more, as the rule
-    /// takes it) is at or under the body's bound (it could set it), or under
-    /// the largest running bound an own mesh was queried with (placed
-    /// before that mesh it would lower the cap, so change the mesh's answer
-    /// or its warm start). Only the `fresh` bodies' bounds were evaluated,
-    /// so only they can depend on an obstacle here.
-    fn mark_certification(
-        &self,
-        caps: &[spindle_geometry::capsule::Capsule],
-        links: &[nalgebra::Isometry3<f64>],
-        zone: f64,
-        fresh: &[bool],
-        out: &[(f64, Nearest)],
-        mesh_caps: &[f64],
-    ) {
-        for (&(_, n), _) in out.iter().zip(fresh).filter(|(_, &f)| f) {
-            if let Nearest::Obstacle(_, oi) = n {
-                self.mark_own(oi);
-            }
-        }
-        touch::with_open(self.addr(), |t| {
-            let Some(t) = t else { return };
-            t.shadows.resize(self.shadows.len().max(t.shadows.len()), false);
-            for (ci, c) in caps.iter().enumerate() {
-                let body = self.capsules[ci].body;
-                if !fresh[body] {
-                    continue;
-                }
-                let (bound, cap) = (out[body].0, mesh_caps[body]);
-                let reach_to = bound.max(cap);
-                let mid = nalgebra::center(&c.a, &c.b);
-                let reach = half_length(c) + c.radius_m + self.margin_m;
-                for &(si, _) in &self.shadow_targets[ci] {
-                    if t.shadows[si] {
-                        continue;
-                    }
-                    let o = &self.shadows[si];
-                    // The contact zone's depth bounds the contact body's clearance to a workpiece from below.
-                    if self.capsules[ci].group == Group::Contact && o.role == ObstacleRole::Workpiece && zone > reach_to
-                    {
-                        continue;
-                    }
-                    let mesh = matches!(o.shape, spindle_geometry::Obstacle::Mesh(_));
-                    let tol = if mesh {
-                        spindle_geometry::collision::MESH_DISTANCE_TOL_M
-                    } else {
-                        0.0
-                    };
-                    let sphere = self.shadow_spheres[si]
-                        .map_or(f64::NEG_INFINITY, |(centre, r)| (mid - centre).norm() - reach - r - tol);
-                    if sphere > reach_to {
-                        continue;
-                    }
-                    let lower = match mesh {
-                        false => self.shadow_clearance(ci, c, si, &links[body], sphere),
-                        true if sphere >= FAR_M => sphere,
-                        // The query answers at least KAPPA of the distance (parry's within `tol`),
-                        // or its cap, which sets no bound; the hulls only raise it.
-                        true => {
-                            sphere.max(KAPPA * (capsule_obstacle(c, &o.shape).distance_m - tol) - tol - self.margin_m)
-                        }
-                    };
-                    if lower <= bound || lower < cap {
-                        t.shadows[si] = true;
-                    }
-                }
             }
         });
     }
