@@ -123,8 +123,8 @@ fn a_rerun_after_moving_one_task_recomputes_only_its_pairs() {
     }
 }
 
-#[test]
-fn a_family_member_waits_for_the_first_one_and_reuses_its_pairs() {
+/// A temporary directory with an empty `parts` folder and the generator's 6-task parameters.
+fn six_task_parts_dir() -> (tempfile::TempDir, std::path::PathBuf, GeneratorParams) {
     let tmp = tempfile::tempdir().unwrap();
     let parts = tmp.path().join("parts");
     std::fs::create_dir_all(&parts).unwrap();
@@ -132,18 +132,33 @@ fn a_family_member_waits_for_the_first_one_and_reuses_its_pairs() {
         tasks_per_part: 6,
         ..Default::default()
     };
+    (tmp, parts, params)
+}
+
+/// The id of the copy [`run_base_and_copy`] writes.
+const COPY_ID: &str = "fam000_copy";
+
+/// Writes `base` and a copy of it under the id [`COPY_ID`] into `parts`, costs both on two
+/// threads under `dir/run`, and returns the run's output folder.
+fn run_base_and_copy(dir: &Path, parts: &Path, base: &spindle_motion::catalog::Part) -> std::path::PathBuf {
+    let mut copy = base.clone();
+    copy.id = spindle_motion::catalog::PartId(COPY_ID.into());
+    for p in [base, &copy] {
+        std::fs::write(parts.join(format!("{}.toml", p.id.0)), to_toml(p)).unwrap();
+    }
+    run(&pipeline(&dir.join("run"), parts), &["--jobs", "2"]);
+    dir.join("run/out")
+}
+
+#[test]
+fn a_family_member_waits_for_the_first_one_and_reuses_its_pairs() {
+    let (tmp, parts, params) = six_task_parts_dir();
     // The base part and a copy under another id: on two threads both start
     // at once, so only the wait for the first makes the copy reuse its pairs.
     let base = generate_families(1, 1, &params, 11).remove(0);
-    let mut copy = base.clone();
-    copy.id = spindle_motion::catalog::PartId("fam000_copy".into());
-    for p in [&base, &copy] {
-        std::fs::write(parts.join(format!("{}.toml", p.id.0)), to_toml(p)).unwrap();
-    }
+    let out = run_base_and_copy(tmp.path(), &parts, &base);
     let n = base.tasks.len() as u64;
-    let p = pipeline(&tmp.path().join("run"), &parts);
-    run(&p, &["--jobs", "2"]);
-    let m = manifest(&tmp.path().join("run/out"));
+    let m = manifest(&out);
     assert_eq!(
         counter(&m, "pairs_computed"),
         n * (n - 1) / 2,
@@ -185,13 +200,7 @@ fn box_stl(centre: [f64; 3], half: [f64; 3]) -> String {
 
 #[test]
 fn a_copy_holding_the_same_mesh_clamp_reuses_every_pair_with_the_rows_of_costing_alone() {
-    let tmp = tempfile::tempdir().unwrap();
-    let parts = tmp.path().join("parts");
-    std::fs::create_dir_all(&parts).unwrap();
-    let params = GeneratorParams {
-        tasks_per_part: 6,
-        ..Default::default()
-    };
+    let (tmp, parts, params) = six_task_parts_dir();
     // The generated clamp as a closed mesh, one file both parts name: a mesh
     // obstacle is hashed by its triangles, so the copy shares it.
     let mut base = generate_families(1, 1, &params, 11).remove(0);
@@ -209,22 +218,19 @@ fn a_copy_holding_the_same_mesh_clamp_reuses_every_pair_with_the_rows_of_costing
         path: "clamp.stl".into(),
         scale_to_m: None,
     };
-    let mut copy = base.clone();
-    copy.id = spindle_motion::catalog::PartId("fam000_copy".into());
-    for p in [&base, &copy] {
-        std::fs::write(parts.join(format!("{}.toml", p.id.0)), to_toml(p)).unwrap();
-    }
+    let out = run_base_and_copy(tmp.path(), &parts, &base);
     let n = base.tasks.len() as u64;
-    let p = pipeline(&tmp.path().join("run"), &parts);
-    run(&p, &["--jobs", "2"]);
-    let out = tmp.path().join("run/out");
     let m = manifest(&out);
     assert_eq!(
         counter(&m, "pairs_reused"),
         n * (n - 1) / 2,
         "the copy takes them all: {m}"
     );
-    for (id, t) in [(&base.id.0, "costs"), (&copy.id.0, "costs"), (&copy.id.0, "via_points")] {
+    for (id, t) in [
+        (base.id.0.as_str(), "costs"),
+        (COPY_ID, "costs"),
+        (COPY_ID, "via_points"),
+    ] {
         let dir = tmp.path().join(format!("alone_{id}_{t}"));
         let alone = pipeline(&dir, &parts.join(format!("{id}.toml")));
         run(&alone, &[]);

@@ -271,35 +271,17 @@ fn exact_mesh(c: &mut Criterion) {
     let casting = Obstacle::Mesh(MeshObstacle::new(mesh).unwrap());
     let viper = RobotModel::shipped("viper_s650").unwrap();
     let hulls = viper.hulls();
-    let mut rng = ChaCha8Rng::seed_from_u64(11);
     // Poses with the hull's origin over the part's box grown by 60 mm, any orientation.
-    let poses: Vec<nalgebra::Isometry3<f64>> = (0..400)
-        .map(|_| {
-            let t = Vector3::new(
-                rng.random_range(-0.06..0.18),
-                rng.random_range(-0.06..0.14),
-                rng.random_range(0.0..0.10),
-            );
-            let axis = Vector3::new(
-                rng.random_range(-1.0..1.0),
-                rng.random_range(-1.0..1.0),
-                rng.random_range(-1.0..1.0),
-            );
-            nalgebra::Isometry3::new(t, axis * 3.0)
-        })
-        .collect();
+    let poses = random_poses(11, [-0.06, -0.06, 0.0], [0.18, 0.14, 0.10]);
     let mut g = c.benchmark_group("exact_mesh");
     g.throughput(Throughput::Elements(poses.len() as u64));
-    g.bench_function("link_hulls_within_0_5mm_of_casting_400", |b| {
-        b.iter(|| {
-            let near = poses
-                .iter()
-                .enumerate()
-                .filter(|(k, p)| casting.convex_hits(&hulls[k % hulls.len()].hull, p, 5e-4))
-                .count();
-            black_box(near)
-        })
-    });
+    bench_hulls_within(
+        &mut g,
+        "link_hulls_within_0_5mm_of_casting_400",
+        &casting,
+        &hulls,
+        &poses,
+    );
     g.bench_function("capsule_r30mm_hits_casting_400", |b| {
         b.iter(|| {
             let near = poses
@@ -363,35 +345,11 @@ fn curved_mesh(c: &mut Criterion) {
     let ring = Obstacle::Mesh(obstacle);
     let viper = RobotModel::shipped("viper_s650").unwrap();
     let hulls = viper.hulls();
-    let mut rng = ChaCha8Rng::seed_from_u64(12);
     // Poses with the hull's origin in the ring's box grown by 30 mm, any orientation.
-    let poses: Vec<nalgebra::Isometry3<f64>> = (0..400)
-        .map(|_| {
-            let t = Vector3::new(
-                rng.random_range(-0.06..0.06),
-                rng.random_range(-0.09..0.09),
-                rng.random_range(-0.09..0.09),
-            );
-            let axis = Vector3::new(
-                rng.random_range(-1.0..1.0),
-                rng.random_range(-1.0..1.0),
-                rng.random_range(-1.0..1.0),
-            );
-            nalgebra::Isometry3::new(t, axis * 3.0)
-        })
-        .collect();
+    let poses = random_poses(12, [-0.06, -0.09, -0.09], [0.06, 0.09, 0.09]);
     let mut g = c.benchmark_group("curved_mesh");
     g.throughput(Throughput::Elements(poses.len() as u64));
-    g.bench_function("link_hulls_within_0_5mm_of_ring_400", |b| {
-        b.iter(|| {
-            let near = poses
-                .iter()
-                .enumerate()
-                .filter(|(k, p)| ring.convex_hits(&hulls[k % hulls.len()].hull, p, 5e-4))
-                .count();
-            black_box(near)
-        })
-    });
+    bench_hulls_within(&mut g, "link_hulls_within_0_5mm_of_ring_400", &ring, &hulls, &poses);
     let capsules: Vec<Capsule> = poses
         .iter()
         .map(|p| Capsule::new(*p * Point3::origin(), *p * Point3::new(0.0, 0.0, 0.15), 0.03))
@@ -414,6 +372,38 @@ fn curved_mesh(c: &mut Criterion) {
         })
     });
     g.finish();
+}
+
+/// 400 poses with their origin uniform in the box `lo..hi` (m) and a uniform random rotation vector of up to 3 rad per axis.
+fn random_poses(seed: u64, lo: [f64; 3], hi: [f64; 3]) -> Vec<nalgebra::Isometry3<f64>> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    (0..400)
+        .map(|_| {
+            let t = Vector3::from_fn(|i, _| rng.random_range(lo[i]..hi[i]));
+            let axis = Vector3::from_fn(|_, _| rng.random_range(-1.0..1.0));
+            nalgebra::Isometry3::new(t, axis * 3.0)
+        })
+        .collect()
+}
+
+/// How many of `poses` bring the Viper's link hulls (in turn) within 0.5 mm of `obstacle`.
+fn bench_hulls_within(
+    g: &mut criterion::BenchmarkGroup<criterion::measurement::WallTime>,
+    name: &str,
+    obstacle: &Obstacle,
+    hulls: &[spindle_geometry::LinkHull],
+    poses: &[nalgebra::Isometry3<f64>],
+) {
+    g.bench_function(name, |b| {
+        b.iter(|| {
+            let near = poses
+                .iter()
+                .enumerate()
+                .filter(|(k, p)| obstacle.convex_hits(&hulls[k % hulls.len()].hull, p, 5e-4))
+                .count();
+            black_box(near)
+        })
+    });
 }
 
 criterion_group! {
