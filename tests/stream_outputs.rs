@@ -268,3 +268,41 @@ fn a_killed_run_leaves_the_previous_outputs_and_the_rerun_keeps_its_finished_ite
     }
     r.assert_completes_like_a_fresh_run(first_items as u64 + kept);
 }
+
+/// How many names the file at `path` has.
+#[cfg(unix)]
+fn links(path: &Path) -> u64 {
+    use std::os::unix::fs::MetadataExt;
+    std::fs::metadata(path).unwrap().nlink()
+}
+
+#[cfg(unix)]
+#[test]
+fn a_motions_file_is_stored_once_and_an_output_edited_in_place_is_not_served_again() {
+    let tmp = tempfile::tempdir().unwrap();
+    let parts = tmp.path().join("parts");
+    let ids = catalog(&parts);
+    for id in &ids[2..] {
+        std::fs::remove_file(parts.join(format!("{id}.toml"))).unwrap();
+    }
+    let p = pipeline(&tmp.path().join("run"), &parts);
+    run_ok(&p, &[]);
+    let out = tmp.path().join("run/out");
+    let motions = out.join(format!("costs/motions/{}.mcap", ids[0]));
+    assert_eq!(links(&motions), 2, "the output and its cache entry share one file");
+    let first = outputs(&out);
+    run_ok(&p, &[]);
+    assert!(outputs(&out) == first, "a cached rerun writes the same bytes");
+    assert!(temporaries(&out).is_empty(), "{:?}", temporaries(&out));
+    assert_eq!(links(&motions), 2);
+    // Appending through the output's name alters the entry's file too: its
+    // hash no longer matches, so the rerun recomputes the item.
+    use std::io::Write;
+    let mut f = std::fs::OpenOptions::new().append(true).open(&motions).unwrap();
+    f.write_all(b"edited").unwrap();
+    drop(f);
+    run_ok(&p, &[]);
+    assert!(outputs(&out) == first, "the altered entry is recomputed, not served");
+    assert!(temporaries(&out).is_empty(), "{:?}", temporaries(&out));
+    assert_eq!(links(&motions), 2, "the recomputed entry is stored and linked again");
+}

@@ -9,7 +9,10 @@
 //! are not fsynced: they survive a killed process, and an entry lost to an OS
 //! crash is simply recomputed.) The IPC files' buffers are zstd-compressed
 //! (Arrow IPC's own codec, marked in each record batch): an entry of an
-//! earlier binary, written uncompressed, reads back as it is.
+//! earlier binary, written uncompressed, reads back as it is. A side file is
+//! stored once: the output's copy is a hard link to the entry's file (see
+//! [`crate::tableio::link_pending`]), and the entry keeps each file's hash,
+//! so an output edited in place is never served from the cache again.
 
 use crate::error::{StageError, StageResult};
 use crate::registry::ItemOutput;
@@ -47,6 +50,10 @@ struct Status {
     /// Relative names of the side files stored (as `f<i>.bin`).
     #[serde(default)]
     files: Vec<String>,
+    /// The side files' blake3 hashes (hex), checked on load; empty in
+    /// entries of earlier binaries.
+    #[serde(default)]
+    file_hashes: Vec<String>,
 }
 
 /// What the cache holds for an item.
@@ -88,6 +95,11 @@ impl Cache {
         self.root.join(kind).join(key)
     }
 
+    /// Where an entry keeps its side file `index`.
+    pub fn file_path(&self, kind: &str, key: &str, index: usize) -> PathBuf {
+        self.entry(kind, key).join(format!("f{index}.bin"))
+    }
+
     /// Whether an entry exists.
     pub fn contains(&self, kind: &str, key: &str) -> bool {
         self.entry(kind, key).join("status.json").is_file()
@@ -106,7 +118,15 @@ impl Cache {
         }
         let mut files = Vec::with_capacity(status.files.len());
         for (i, name) in status.files.into_iter().enumerate() {
-            files.push((name, std::fs::read(dir.join(format!("f{i}.bin"))).ok()?));
+            let bytes = std::fs::read(self.file_path(kind, key, i)).ok()?;
+            if status
+                .file_hashes
+                .get(i)
+                .is_some_and(|h| *h != blake3::hash(&bytes).to_hex().as_str())
+            {
+                return None;
+            }
+            files.push((name, bytes));
         }
         Some(Ok(ItemOutput {
             tables,
@@ -142,6 +162,11 @@ impl Cache {
                     row_errors: out.errors.clone(),
                     tables: out.tables.len(),
                     files: out.files.iter().map(|(n, _)| n.clone()).collect(),
+                    file_hashes: out
+                        .files
+                        .iter()
+                        .map(|(_, b)| blake3::hash(b).to_hex().to_string())
+                        .collect(),
                 }
             }
             Err(f) => Status {
@@ -149,6 +174,7 @@ impl Cache {
                 row_errors: Vec::new(),
                 tables: 0,
                 files: Vec::new(),
+                file_hashes: Vec::new(),
             },
         };
         let json = serde_json::to_vec(&status).map_err(|e| e.to_string())?;

@@ -446,7 +446,12 @@ fn run_stage(
                     report.cached += 1;
                     match cache.load(kind, key) {
                         Some(r) => r,
-                        None => run_guarded(|| prepared.run_item(i)),
+                        // An unreadable or altered entry is recomputed and stored again.
+                        None => {
+                            let r = run_guarded(|| prepared.run_item(i));
+                            let _ = cache.store(kind, key, &r, true);
+                            r
+                        }
                     }
                 }
                 Done::Unstored(r) => {
@@ -482,14 +487,17 @@ fn run_stage(
             for (w, t) in writers.iter_mut().zip(&out.tables) {
                 w.write(t)?;
             }
-            for (name, bytes) in &out.files {
+            for (index, (name, bytes)) in out.files.iter().enumerate() {
                 let rel = Path::new(&stage.id).join(name);
                 if rel.components().any(|c| !matches!(c, std::path::Component::Normal(_))) {
                     return Err(StageError::internal(format!(
                         "internal: item '{id}' side file '{name}' is not a relative path"
                     )));
                 }
-                side_files.push(tableio::write_pending(&plan.out_dir.join(&rel), bytes)?.close());
+                let stored = cache.file_path(kind, key, index);
+                if let Some(p) = tableio::link_pending(&plan.out_dir.join(&rel), &stored, bytes)? {
+                    side_files.push(p.close());
+                }
                 if side_files.len() >= SIDE_FILES_PENDING {
                     tableio::persist_all(std::mem::take(&mut side_files))?;
                 }

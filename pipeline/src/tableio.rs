@@ -104,24 +104,26 @@ pub(crate) struct TempPath {
 }
 
 impl TempPath {
-    /// Creates the temporary file next to `dest` (and the parent folders).
-    pub(crate) fn create(dest: &Path) -> Result<(Self, File), String> {
+    /// Names the temporary path next to `dest`, creating the parent folders.
+    fn beside(dest: &Path) -> Result<Self, String> {
         let parent = dest.parent().unwrap_or(Path::new("."));
         std::fs::create_dir_all(parent).map_err(|e| format!("{}: cannot create folder: {e}", parent.display()))?;
         let name = dest
             .file_name()
             .map(|n| n.to_string_lossy().into_owned())
             .unwrap_or_default();
-        let tmp = parent.join(format!(".{name}{TMP_MARK}{}", process_tag()));
-        let file = File::create(&tmp).map_err(|e| format!("{}: cannot write: {e}", tmp.display()))?;
-        Ok((
-            Self {
-                tmp,
-                dest: dest.to_path_buf(),
-                persisted: false,
-            },
-            file,
-        ))
+        Ok(Self {
+            tmp: parent.join(format!(".{name}{TMP_MARK}{}", process_tag())),
+            dest: dest.to_path_buf(),
+            persisted: false,
+        })
+    }
+
+    /// Creates the temporary file next to `dest` (and the parent folders).
+    pub(crate) fn create(dest: &Path) -> Result<(Self, File), String> {
+        let path = Self::beside(dest)?;
+        let file = File::create(&path.tmp).map_err(|e| format!("{}: cannot write: {e}", path.tmp.display()))?;
+        Ok((path, file))
     }
 
     /// Syncs `file` and renames the temporary path onto the destination.
@@ -174,6 +176,44 @@ pub fn write_pending(dest: &Path, bytes: &[u8]) -> Result<Pending, String> {
     let (path, mut file) = TempPath::create(dest)?;
     file.write_all(bytes).map_err(|e| format!("{}: {e}", dest.display()))?;
     Ok(Pending { path, file: Some(file) })
+}
+
+/// Like [`write_pending`], but when `source` (a cache entry's file) holds
+/// exactly `bytes`, the temporary is a hard link to it, so the bytes are
+/// stored once; `None` when `dest` already is that file. Falls back to
+/// writing `bytes` when linking is not possible (another file system, a
+/// missing or different source). Safe because neither copy is ever written
+/// in place: outputs and entries are replaced by renames only.
+pub fn link_pending(dest: &Path, source: &Path, bytes: &[u8]) -> Result<Option<Pending>, String> {
+    if !std::fs::read(source).is_ok_and(|held| held == bytes) {
+        return write_pending(dest, bytes).map(Some);
+    }
+    if same_file(dest, source) {
+        return Ok(None);
+    }
+    let path = TempPath::beside(dest)?;
+    let _ = std::fs::remove_file(&path.tmp);
+    if std::fs::hard_link(source, &path.tmp).is_err() {
+        return write_pending(dest, bytes).map(Some);
+    }
+    Ok(Some(Pending { path, file: None }))
+}
+
+/// Whether `a` and `b` are one file (two links to the same inode): renaming
+/// one link onto another of the same file is a no-op that leaves the first.
+#[cfg(unix)]
+fn same_file(a: &Path, b: &Path) -> bool {
+    use std::os::unix::fs::MetadataExt;
+    match (std::fs::metadata(a), std::fs::metadata(b)) {
+        (Ok(a), Ok(b)) => a.dev() == b.dev() && a.ino() == b.ino(),
+        _ => false,
+    }
+}
+
+/// Without inode numbers no two paths are taken for one file.
+#[cfg(not(unix))]
+fn same_file(_: &Path, _: &Path) -> bool {
+    false
 }
 
 /// Most syncs [`persist_all`] runs at once.
