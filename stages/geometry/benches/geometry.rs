@@ -300,38 +300,9 @@ fn exact_mesh(c: &mut Criterion) {
 /// A ring (x from -30 to 30 mm, radii 25 to 60 mm) with every edge rounded at 8 mm, its profile and the
 /// revolution split into `arc` and `turns` steps: every quad its own plane, as a turned CAD part.
 fn rounded_ring(arc: usize, turns: usize) -> spindle_geometry::exact::ExactMesh {
-    use std::f64::consts::{FRAC_PI_2, PI, TAU};
-    let rho = 0.008;
-    let mut profile: Vec<[f64; 2]> = Vec::new();
-    for (k, (cx, cr)) in [(-0.03, 0.025), (-0.03, 0.06), (0.03, 0.06), (0.03, 0.025)]
-        .into_iter()
-        .enumerate()
-    {
-        let (sx, sr) = (if cx < 0.0 { 1.0 } else { -1.0 }, if cr < 0.04 { 1.0 } else { -1.0 });
-        for j in 0..=arc {
-            let t = PI + FRAC_PI_2 * k as f64 - FRAC_PI_2 * j as f64 / arc as f64;
-            profile.push([cx + sx * rho + rho * t.cos(), cr + sr * rho + rho * t.sin()]);
-        }
-    }
-    let n = profile.len();
-    let vertices: Vec<Point3<f64>> = (0..turns)
-        .flat_map(|j| {
-            let (s, c) = (TAU * j as f64 / turns as f64).sin_cos();
-            profile.iter().map(move |p| Point3::new(p[0], p[1] * s, p[1] * c))
-        })
-        .collect();
-    let id = |i: usize, j: usize| ((j % turns) * n + i % n) as u32;
-    let triangles = (0..turns)
-        .flat_map(|j| {
-            (0..n).flat_map(move |i| {
-                [
-                    [id(i, j), id(i + 1, j), id(i + 1, j + 1)],
-                    [id(i, j), id(i + 1, j + 1), id(i, j + 1)],
-                ]
-            })
-        })
-        .collect();
-    spindle_geometry::exact::ExactMesh::new(vertices, triangles).unwrap()
+    let profile = spindle_geometry::revolved::rounded_rectangle([-0.03, 0.03], [0.025, 0.06], 0.008, arc);
+    let mesh = spindle_geometry::revolved::revolve(&profile, turns);
+    spindle_geometry::exact::ExactMesh::new(mesh.vertices, mesh.triangles).unwrap()
 }
 
 /// The exact phase on a curved mesh: a rounded ring of 26,880 triangles (no two coplanar), the Viper's

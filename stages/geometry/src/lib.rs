@@ -86,6 +86,7 @@ pub mod obstacle;
 pub mod plain;
 pub mod redundancy;
 pub mod report;
+pub mod revolved;
 pub mod self_pairs;
 pub mod shapes;
 pub mod stl;

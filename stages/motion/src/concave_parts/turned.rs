@@ -13,10 +13,9 @@
 //! surface (along the fillet's normal at its middle), the tip 0.5 mm outside.
 
 use crate::catalog::{Task, TaskId};
-use nalgebra::Point3;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use spindle_geometry::stl::TriangleMesh;
+use spindle_geometry::revolved::revolve;
 
 use super::{part_on_pedestal, ConcaveVariant, Mount};
 
@@ -83,40 +82,6 @@ pub fn filleted(corners: &[([f64; 2], f64)], tol: f64) -> Vec<[f64; 2]> {
         out.pop();
     }
     out
-}
-
-/// The closed solid swept by the closed profile `(x, r)` (every r > 0) turned about the x axis in
-/// `segments` steps (angle from +z towards +y), wound counter-clockwise seen from outside.
-pub fn revolve(profile: &[[f64; 2]], segments: usize) -> TriangleMesh {
-    let (n, m) = (profile.len(), segments);
-    let vertices: Vec<Point3<f64>> = (0..m)
-        .flat_map(|j| {
-            let (s, c) = (std::f64::consts::TAU * j as f64 / m as f64).sin_cos();
-            profile.iter().map(move |p| Point3::new(p[0], p[1] * s, p[1] * c))
-        })
-        .collect();
-    let id = |i: usize, j: usize| ((j % m) * n + i % n) as u32;
-    let mut triangles = Vec::with_capacity(2 * n * m);
-    for j in 0..m {
-        for i in 0..n {
-            let q = [id(i, j), id(i + 1, j), id(i + 1, j + 1), id(i, j + 1)];
-            triangles.push([q[0], q[1], q[2]]);
-            triangles.push([q[0], q[2], q[3]]);
-        }
-    }
-    let volume: f64 = triangles
-        .iter()
-        .map(|t| {
-            let [a, b, c] = t.map(|k| vertices[k as usize].coords);
-            a.dot(&b.cross(&c))
-        })
-        .sum();
-    if volume < 0.0 {
-        for t in &mut triangles {
-            t.swap(1, 2);
-        }
-    }
-    TriangleMesh { vertices, triangles }
 }
 
 /// Variant `index` of the turned family drawn from `seed`.

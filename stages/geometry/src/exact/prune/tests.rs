@@ -7,38 +7,8 @@ use proptest::prelude::*;
 fn rounded_ring() -> &'static ExactMesh {
     static RING: std::sync::OnceLock<ExactMesh> = std::sync::OnceLock::new();
     RING.get_or_init(|| {
-        let (rho, steps) = (0.008, 10);
-        let mut profile: Vec<[f64; 2]> = Vec::new();
-        // Corners clockwise in (x, r), each replaced by a quarter arc about its inset centre.
-        for (k, (cx, cr)) in [(-0.03, 0.025), (-0.03, 0.06), (0.03, 0.06), (0.03, 0.025)]
-            .into_iter()
-            .enumerate()
-        {
-            let (sx, sr) = (if cx < 0.0 { 1.0 } else { -1.0 }, if cr < 0.04 { 1.0 } else { -1.0 });
-            let start = std::f64::consts::PI + std::f64::consts::FRAC_PI_2 * k as f64;
-            for j in 0..=steps {
-                let t = start - std::f64::consts::FRAC_PI_2 * j as f64 / steps as f64;
-                profile.push([cx + sx * rho + rho * t.cos(), cr + sr * rho + rho * t.sin()]);
-            }
-        }
-        let (n, m) = (profile.len(), 120usize);
-        let vertices: Vec<Point3<f64>> = (0..m)
-            .flat_map(|j| {
-                let (s, c) = (std::f64::consts::TAU * j as f64 / m as f64).sin_cos();
-                profile.iter().map(move |p| Point3::new(p[0], p[1] * s, p[1] * c))
-            })
-            .collect();
-        let id = |i: usize, j: usize| ((j % m) * n + i % n) as u32;
-        let triangles = (0..m)
-            .flat_map(|j| {
-                (0..n).flat_map(move |i| {
-                    [
-                        [id(i, j), id(i + 1, j), id(i + 1, j + 1)],
-                        [id(i, j), id(i + 1, j + 1), id(i, j + 1)],
-                    ]
-                })
-            })
-            .collect();
+        let profile = crate::revolved::rounded_rectangle([-0.03, 0.03], [0.025, 0.06], 0.008, 10);
+        let crate::stl::TriangleMesh { vertices, triangles } = crate::revolved::revolve(&profile, 120);
         let mesh = ExactMesh::new(vertices, triangles).unwrap();
         assert!(mesh.is_oriented() && mesh.surface_triangles() == mesh.triangles().len());
         assert!(
