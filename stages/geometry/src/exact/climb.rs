@@ -28,6 +28,8 @@ pub(super) struct Climb {
     /// The polytope's support value along each of [`dop_directions`] (own frame): it lies in those 26
     /// half-spaces (a discrete oriented polytope around it).
     pub(super) dop: [f64; DOP],
+    /// The vertices' mean (own frame): a point inside the polytope.
+    pub(super) centre: Vector,
 }
 
 /// Directions of a hull's discrete oriented polytope ([`Climb::dop`]).
@@ -104,7 +106,9 @@ impl Climb {
         let start_points = starts.map(|s| points[s as usize]);
         let dirs = dop_directions();
         let dop = std::array::from_fn(|k| points.iter().map(|p| p.dot(dirs[k])).fold(f64::NEG_INFINITY, f64::max));
+        let centre = points.iter().fold(Vector::ZERO, |s, p| s + *p) / points.len().max(1) as f64;
         Climb {
+            centre,
             points,
             offsets,
             neighbours,

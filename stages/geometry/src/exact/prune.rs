@@ -158,9 +158,10 @@ impl Patches {
 enum Extent<'a> {
     /// A capsule: its axis (mesh frame) and radius.
     Capsule(Vector, Vector, f64),
-    /// A polytope: its vertices (own frame), its edges, its pose in the mesh frame and a capsule
-    /// enclosing it (mesh frame).
+    /// A polytope: its vertices (own frame), its edges, its pose in the mesh frame, a capsule
+    /// enclosing it and a point inside it (both mesh frame).
     Polytope {
+        centre: Vector,
         points: &'a [Vector],
         edges: &'a [[u32; 2]],
         mesh_from_own: Pose,
@@ -374,14 +375,29 @@ fn near_triangles<S: SupportMap + ?Sized>(
     // surface a free verdict otherwise visits every triangle within the enclosing capsule's reach.
     // Its discrete oriented polytope first: 26 plane tests drop most such nodes without GJK.
     let dop = match extent {
-        Extent::Polytope { dop, .. } => Some(dop),
+        Extent::Polytope { dop, centre, .. } => Some((dop, *centre)),
         _ => None,
     };
     let box_within = |node: &parry3d_f64::partitioning::BvhNode| {
-        dop.is_none_or(|dop| {
+        dop.is_none_or(|(dop, centre)| {
             let (lo, hi) = (node.mins(), node.maxs());
             if dop.beyond_box(lo, hi, margin) {
                 return false;
+            }
+            // A point of the polytope clearly within the margin of the box proves what GJK would find
+            // (the distance is at most that point's): its inner point, then its vertex farthest towards
+            // the box's centre, one warm climb in place of GJK's several.
+            if point_box_near(centre, lo, hi, margin) {
+                return true;
+            }
+            let towards = shape_from_mesh.rotation * ((lo + hi) * 0.5 - centre);
+            if point_box_near(
+                mesh_from_shape.transform_point(support.local_support_point(towards)),
+                lo,
+                hi,
+                margin,
+            ) {
+                return true;
             }
             let cuboid = Cuboid::new((hi - lo) * 0.5);
             let at = shape_from_mesh * Pose::from_translation((lo + hi) * 0.5);
@@ -457,6 +473,7 @@ fn near_triangles<S: SupportMap + ?Sized>(
                 mesh_from_own,
                 bound: (p, q, r),
                 dop,
+                ..
             } => {
                 // The polytope's own box near the plane (after the group's first few triangles), then the
                 // enclosing capsule's reach (beyond it is beyond the polytope's), then GJK.
@@ -491,6 +508,13 @@ fn near_triangles<S: SupportMap + ?Sized>(
         }
     }
     None
+}
+
+/// True when point `x` lies clearly (by 1e-9 m) inside the box `lo`-`hi` or within `margin` of it:
+/// well inside GJK's tolerance, so GJK finds the shape holding `x` within the margin of the box too.
+fn point_box_near(x: Vector, lo: Vector, hi: Vector, margin: f64) -> bool {
+    let outside = (lo - x).max(x - hi).max(Vector::ZERO);
+    (x - lo).min(hi - x).min_element() > 1e-9 || outside.length() < margin - 1e-9
 }
 
 /// GJK of a convex shape (posed relative to the mesh by `shape_from_mesh`) and triangle `i`: within
@@ -560,6 +584,7 @@ pub(super) fn mesh_near_from(a: &Placed<'_>, b: &Placed<'_>, margin_m: f64) -> O
             let (a, b, r) = c.climb.bound;
             let dop = PosedDop::new(&c.climb, &rel);
             let extent = Extent::Polytope {
+                centre: rel.transform_point(c.climb.centre),
                 points: &c.climb.points,
                 edges: &c.climb.edges,
                 mesh_from_own: rel,
