@@ -25,19 +25,13 @@ pub fn revolve(profile: &[[f64; 2]], segments: usize) -> TriangleMesh {
             triangles.push([q[0], q[2], q[3]]);
         }
     }
-    let volume: f64 = triangles
-        .iter()
-        .map(|t| {
-            let [a, b, c] = t.map(|k| vertices[k as usize].coords);
-            a.dot(&b.cross(&c))
-        })
-        .sum();
-    if volume < 0.0 {
-        for t in &mut triangles {
+    let mut mesh = TriangleMesh { vertices, triangles };
+    if mesh.signed_volume() < 0.0 {
+        for t in &mut mesh.triangles {
             t.swap(1, 2);
         }
     }
-    TriangleMesh { vertices, triangles }
+    mesh
 }
 
 /// The rectangle `x0..x1` by `r0..r1` with each corner replaced by a quarter arc of radius `rho` in
@@ -72,14 +66,7 @@ mod tests {
     fn rounded_ring_is_a_closed_outward_solid_of_its_volume() {
         let (x, r, rho) = ([-0.03, 0.03], [0.025, 0.06], 0.008);
         let mesh = revolve(&rounded_rectangle(x, r, rho, 24), 720);
-        let volume: f64 = mesh
-            .triangles
-            .iter()
-            .map(|t| {
-                let [a, b, c] = t.map(|k| mesh.vertices[k as usize].coords);
-                a.dot(&b.cross(&c)) / 6.0
-            })
-            .sum();
+        let volume = mesh.signed_volume();
         // Pappus: the profile's area times the path of its centroid; the profile is symmetric in r
         // about the middle radius, so its centroid lies there.
         let area = (x[1] - x[0]) * (r[1] - r[0]) - (4.0 - std::f64::consts::PI) * rho * rho;

@@ -20,6 +20,19 @@ pub struct TriangleMesh {
     pub triangles: Vec<[u32; 3]>,
 }
 
+impl TriangleMesh {
+    /// The enclosed volume (m^3 for a mesh in m), positive when the triangles wind outward (a closed mesh).
+    pub fn signed_volume(&self) -> f64 {
+        self.triangles
+            .iter()
+            .map(|t| {
+                let [a, b, c] = t.map(|k| self.vertices[k as usize].coords);
+                a.dot(&b.cross(&c)) / 6.0
+            })
+            .sum()
+    }
+}
+
 /// Parses STL bytes and multiplies every coordinate by `scale` (e.g. 0.001 for mm files).
 pub fn parse_stl(bytes: &[u8], file: &str, scale: [f64; 3]) -> Result<TriangleMesh, MeshError> {
     parse_stl_counted(bytes, file, scale).map(|(mesh, _)| mesh)

@@ -234,15 +234,7 @@ mod tests {
         assert!(edges
             .iter()
             .all(|(&(a, b), &n)| n == 1 && edges.get(&(b, a)) == Some(&1)));
-        let volume: f64 = m
-            .triangles
-            .iter()
-            .map(|t| {
-                let [a, b, c] = t.map(|k| m.vertices[k as usize].coords);
-                a.dot(&b.cross(&c)) / 6.0
-            })
-            .sum();
-        assert!(volume > 0.0);
+        assert!(m.signed_volume() > 0.0);
         // Triangles off the axis-normal planes (not on a front, back or flange face) dominate.
         let curved = m
             .triangles
