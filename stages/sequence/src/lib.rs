@@ -301,8 +301,10 @@ pub(crate) fn solve_within(
         stall: opts.stall_iterations,
         cap,
     };
+    // `max_iterations` caps the warm-up, it does not lengthen it: a 20-task part proven at
+    // the root needs 4 kicks, and 2,000 of them were 95 % of its solve.
     let warm_up = if exact_planned {
-        opts.max_iterations.unwrap_or(budget::warm_up_kicks(n))
+        budget::warm_up_kicks(n).min(opts.max_iterations.unwrap_or(u64::MAX))
     } else {
         opts.max_iterations.unwrap_or(u64::MAX)
     };
