@@ -379,43 +379,39 @@ impl Trajectory {
     }
 }
 
-/// Profile of one joint split at `knots_s` from a single rest-to-rest cubic
-/// from `q0` to `q1` over the whole duration (the wrist joints of eq. 11).
-pub fn cubic_profile(q0: f64, q1: f64, duration_s: f64) -> JointProfile {
+/// Rest-to-rest profile of one joint under `law` lasting `duration_s`.
+pub fn law_profile(law: MotionLaw, q0: f64, q1: f64, duration_s: f64, qddot_max: f64) -> JointProfile {
     JointProfile {
         knots_s: vec![0.0, duration_s],
-        pieces: vec![Piece::Hermite {
+        pieces: vec![law_piece(law, q0, q1, duration_s, qddot_max)],
+    }
+}
+
+/// The one piece of [`law_profile`].
+fn law_piece(law: MotionLaw, q0: f64, q1: f64, duration_s: f64, qddot_max: f64) -> Piece {
+    match law {
+        MotionLaw::Cubic => Piece::Hermite {
             q0,
             q1,
             v0: 0.0,
             v1: 0.0,
-        }],
-    }
-}
-
-/// Rest-to-rest profile of one joint under `law` lasting `duration_s`.
-pub fn law_profile(law: MotionLaw, q0: f64, q1: f64, duration_s: f64, qddot_max: f64) -> JointProfile {
-    match law {
-        MotionLaw::Cubic => cubic_profile(q0, q1, duration_s),
-        MotionLaw::Trapezoidal => JointProfile {
-            knots_s: vec![0.0, duration_s],
-            pieces: vec![Piece::Trapezoid {
-                q0,
-                q1,
-                v_rad_s: trapezoid_cruise((q1 - q0).abs(), duration_s, qddot_max),
-            }],
+        },
+        MotionLaw::Trapezoidal => Piece::Trapezoid {
+            q0,
+            q1,
+            v_rad_s: trapezoid_cruise((q1 - q0).abs(), duration_s, qddot_max),
         },
     }
 }
 
 /// Profile of one joint stopping at every waypoint, with given segment times.
 pub fn stop_and_go_profile(law: MotionLaw, q: &[f64], seg_s: &[f64], qddot_max: f64) -> JointProfile {
-    let mut knots = vec![0.0];
+    let mut knots = Vec::with_capacity(seg_s.len() + 1);
+    knots.push(0.0);
     let mut pieces = Vec::with_capacity(seg_s.len());
     for (k, h) in seg_s.iter().enumerate() {
         knots.push(knots[k] + h);
-        let p = law_profile(law, q[k], q[k + 1], *h, qddot_max);
-        pieces.push(p.pieces[0]);
+        pieces.push(law_piece(law, q[k], q[k + 1], *h, qddot_max));
     }
     JointProfile { knots_s: knots, pieces }
 }

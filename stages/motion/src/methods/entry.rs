@@ -42,6 +42,15 @@ pub(super) fn bits(q: &[f64]) -> Vec<u64> {
     q.iter().map(|v| v.to_bits()).collect()
 }
 
+/// The exact bits of joint vectors `parts`, one after the other, written into
+/// `key`: a reused buffer, so that a map lookup allocates nothing.
+pub(super) fn bits_into(key: &mut Vec<u64>, parts: &[&[f64]]) {
+    key.clear();
+    for p in parts {
+        key.extend(p.iter().map(|v| v.to_bits()));
+    }
+}
+
 /// Entry times of one configuration: `e[j] = min_i T(c, node_i) + D(i, j)`.
 pub(super) struct Entry {
     pub(super) e: Vec<f64>,

@@ -1,6 +1,6 @@
 //! The roadmap objective (graph or PRM): its state, net times, routes and their eq. 11 timing.
 
-use super::entry::{bits, Entry, WordMap, WordSet};
+use super::entry::{bits_into, Entry, WordMap, WordSet};
 use super::Verdicts;
 use crate::law::{law_profile, move_time_s, point_to_point, stop_and_go_profile, Trajectory};
 use crate::roadmap::Roadmap;
@@ -35,7 +35,10 @@ pub struct RoadmapObjective<'s, 'a> {
     pub(super) entries: WordMap<Vec<u64>, Arc<Entry>>,
     /// Entry times of the configurations (all joints) that have banned entry branches.
     pub(super) banned_entries: WordMap<Vec<u64>, Arc<Entry>>,
-    pub(super) direct_free: WordMap<(Vec<u64>, Vec<u64>), bool>,
+    /// Whether the direct move is free, by the bits of its two ends (start, then end).
+    pub(super) direct_free: WordMap<Vec<u64>, bool>,
+    /// The lookup key of the maps above, reused so that a hit allocates nothing.
+    key: Vec<u64>,
     pub(super) max_recompute: usize,
     pub(super) failed_checks: usize,
     pub(super) max_failed_checks: usize,
@@ -84,6 +87,7 @@ impl<'s, 'a> RoadmapObjective<'s, 'a> {
             entries: WordMap::default(),
             banned_entries: WordMap::default(),
             direct_free: WordMap::default(),
+            key: Vec::new(),
             max_recompute,
             failed_checks: 0,
             max_failed_checks,
@@ -117,25 +121,23 @@ impl<'s, 'a> RoadmapObjective<'s, 'a> {
 
     pub(super) fn entry(&mut self, q: &[f64]) -> Arc<Entry> {
         if !self.banned_entries.is_empty() {
-            if let Some(e) = self.banned_entries.get(&bits(q)) {
+            bits_into(&mut self.key, &[q]);
+            if let Some(e) = self.banned_entries.get(self.key.as_slice()) {
                 return e.clone();
             }
         }
         let k = self.map.k;
-        let key = bits(&q[..k]);
-        if let Some(e) = self.entries.get(&key) {
+        bits_into(&mut self.key, &[&q[..k]]);
+        if let Some(e) = self.entries.get(self.key.as_slice()) {
             return e.clone();
         }
+        let key = self.key.clone();
         let law = self.scene.params.law;
-        let mut full = q.to_vec();
         let first_hop: Vec<f64> = self
             .map
             .nodes
             .iter()
-            .map(|node| {
-                full[..k].copy_from_slice(node);
-                move_time_s(law, &self.scene.limits, q, &full, 0..k)
-            })
+            .map(|node| move_time_s(law, &self.scene.limits, &q[..k], node, 0..k))
             .collect();
         let entry = Arc::new(Entry::new(first_hop, &self.map.apsp.dist));
         self.entries.insert(key, entry.clone());
@@ -152,10 +154,11 @@ impl<'s, 'a> RoadmapObjective<'s, 'a> {
 
     /// Whether the direct move between two configurations is certified free (cached).
     pub(super) fn direct_is_free(&mut self, x: &[f64], y: &[f64]) -> bool {
-        let key = (bits(x), bits(y));
-        if let Some(&f) = self.direct_free.get(&key) {
+        bits_into(&mut self.key, &[x, y]);
+        if let Some(&f) = self.direct_free.get(self.key.as_slice()) {
             return f;
         }
+        let key = self.key.clone();
         let traj = point_to_point(self.scene.params.law, &self.scene.limits, x, y);
         let free = self.blocked_at(&traj).is_none();
         self.direct_free.insert(key, free);
@@ -170,10 +173,11 @@ impl<'s, 'a> RoadmapObjective<'s, 'a> {
         if !(sampled_free && self.scene.implies_sampled_free()) {
             return self.direct_is_free(x, y);
         }
-        let key = (bits(x), bits(y));
-        if let Some(&f) = self.direct_free.get(&key) {
+        bits_into(&mut self.key, &[x, y]);
+        if let Some(&f) = self.direct_free.get(self.key.as_slice()) {
             return f;
         }
+        let key = self.key.clone();
         let traj = point_to_point(self.scene.params.law, &self.scene.limits, x, y);
         let free = self
             .verdicts
@@ -266,18 +270,14 @@ impl<'s, 'a> RoadmapObjective<'s, 'a> {
         let k = self.map.k;
         let dof = self.scene.dof();
         let law = self.scene.params.law;
-        let mut pts: Vec<Vec<f64>> = vec![x[..k].to_vec()];
-        pts.extend(path.iter().map(|&i| self.map.nodes[i].clone()));
-        pts.push(y[..k].to_vec());
+        // The arm joints' waypoints: a segment's time reads joints 0..k only.
+        let mut pts: Vec<&[f64]> = Vec::with_capacity(path.len() + 2);
+        pts.push(&x[..k]);
+        pts.extend(path.iter().map(|&i| self.map.nodes[i].as_slice()));
+        pts.push(&y[..k]);
         let mut seg: Vec<f64> = pts
             .windows(2)
-            .map(|w| {
-                let mut a = x.to_vec();
-                let mut b = x.to_vec();
-                a[..k].copy_from_slice(&w[0]);
-                b[..k].copy_from_slice(&w[1]);
-                move_time_s(law, &self.scene.limits, &a, &b, 0..k).max(1e-9)
-            })
+            .map(|w| move_time_s(law, &self.scene.limits, w[0], w[1], 0..k).max(1e-9))
             .collect();
         let t_net: f64 = seg.iter().sum();
         let t_straight = self.straight_time(x, y);
@@ -288,10 +288,12 @@ impl<'s, 'a> RoadmapObjective<'s, 'a> {
         }
         let total: f64 = seg.iter().sum();
         let mut joints = Vec::with_capacity(dof);
+        let mut q = Vec::with_capacity(pts.len());
         for j in 0..dof {
             let acc = self.scene.limits.qddot_max_rad_s2[j];
             if j < k {
-                let q: Vec<f64> = pts.iter().map(|p| p[j]).collect();
+                q.clear();
+                q.extend(pts.iter().map(|p| p[j]));
                 joints.push(stop_and_go_profile(law, &q, &seg, acc));
             } else {
                 joints.push(law_profile(law, x[j], y[j], total, acc));

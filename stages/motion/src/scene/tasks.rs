@@ -68,13 +68,16 @@ impl Scene<'_> {
         let back = nalgebra::Translation3::new(0.0, 0.0, -self.params.graph.departure_mm * 1e-3);
         let pose = tool_pose(&self.part.tasks[task].world_from_tool, theta_rad) * back;
         let sols = self.solve_ik(&pose);
+        // Each solution's label once, not once per configuration it is compared with.
+        let labels: Vec<Option<String>> = sols.iter().map(|s| s.branch.map(|b| b.to_string())).collect();
         let departures: Vec<Option<Vec<f64>>> = self
             .task_configs(task, theta_rad)
             .iter()
             .map(|c| {
                 sols.iter()
-                    .find(|s| s.branch.is_some_and(|b| b.to_string() == c.branch))
-                    .map(|s| s.joints.clone())
+                    .zip(&labels)
+                    .find(|(_, label)| label.as_deref() == Some(c.branch.as_str()))
+                    .map(|(s, _)| s.joints.clone())
             })
             .collect();
         let departures = std::sync::Arc::new(departures);
