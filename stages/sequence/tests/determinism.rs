@@ -127,3 +127,23 @@ fn a_cap_that_fires_is_reported() {
     assert_eq!(s.stop_rule, StopRule::TimeLimit);
     p.check_sequence(&s.tour).expect("still a valid tour");
 }
+
+#[test]
+fn an_iteration_cap_above_the_warm_up_changes_no_exact_solve() {
+    // `max_iterations` is a cap: the `sequence` stage sets 2,000 for every part, which must
+    // neither lengthen the warm-up of an exact solve nor change its result.
+    for (n, seed) in [(20, 1), (20, 2), (40, 3)] {
+        let p = Problem::new(random_euclidean(n, seed, false));
+        let free = solve(&p, &SolveOptions::default()).expect("solves");
+        let capped = solve(
+            &p,
+            &SolveOptions {
+                max_iterations: Some(2000),
+                ..SolveOptions::default()
+            },
+        )
+        .expect("solves");
+        assert!(free.optimal, "n = {n}, seed {seed}: proven");
+        assert_eq!(fingerprint(&capped), fingerprint(&free), "n = {n}, seed {seed}");
+    }
+}
