@@ -99,6 +99,12 @@ mod test_support {
 use climb::Climb;
 use prune::{mesh_near, Patches};
 
+/// How far point `x` lies outside the axis-aligned box `lo`-`hi` along each axis (0 inside): its
+/// length is the point's distance to the box.
+fn box_gap(x: Vector, lo: Vector, hi: Vector) -> Vector {
+    (lo - x).max(x - hi).max(Vector::ZERO)
+}
+
 fn v(p: &Vector3<f64>) -> Vector {
     Vector::new(p.x, p.y, p.z)
 }

@@ -160,7 +160,7 @@ fn ends_box_distance(a: Vector, b: Vector, lo: Vector, hi: Vector) -> f64 {
     let d = b - a;
     let f = |t: f64| {
         let x = a + d * t;
-        (lo - x).max(x - hi).max(Vector::ZERO).length_squared()
+        box_gap(x, lo, hi).length_squared()
     };
     f(0.0).min(f(1.0)).sqrt()
 }
@@ -173,7 +173,7 @@ pub(super) fn segment_box_distance(a: Vector, b: Vector, lo: Vector, hi: Vector)
     let d = b - a;
     let f = |t: f64| {
         let x = a + d * t;
-        (lo - x).max(x - hi).max(Vector::ZERO).length_squared()
+        box_gap(x, lo, hi).length_squared()
     };
     let mut breaks = [0.0f64; 8];
     breaks[1] = 1.0;
@@ -230,7 +230,7 @@ mod tests {
             let scan = (0..=4000)
                 .map(|k| {
                     let x = a + (b - a) * (k as f64 / 4000.0);
-                    (lo - x).max(x - hi).max(Vector::ZERO).length()
+                    box_gap(x, lo, hi).length()
                 })
                 .fold(f64::INFINITY, f64::min);
             let d = segment_box_distance(a, b, lo, hi);

@@ -238,8 +238,7 @@ pub(super) fn segment_box_within(p: Vector, q: Vector, lo: Vector, hi: Vector, r
     let r2 = reach * reach;
     let f = |t: f64| {
         let x = p + d * t;
-        let e = (lo - x).max(x - hi).max(Vector::ZERO);
-        e.length_squared()
+        box_gap(x, lo, hi).length_squared()
     };
     if f(t0) <= r2 || f(t1) <= r2 {
         return true;
@@ -513,8 +512,7 @@ fn near_triangles<S: SupportMap + ?Sized>(
 /// True when point `x` lies clearly (by 1e-9 m) inside the box `lo`-`hi` or within `margin` of it:
 /// well inside GJK's tolerance, so GJK finds the shape holding `x` within the margin of the box too.
 fn point_box_near(x: Vector, lo: Vector, hi: Vector, margin: f64) -> bool {
-    let outside = (lo - x).max(x - hi).max(Vector::ZERO);
-    (x - lo).min(hi - x).min_element() > 1e-9 || outside.length() < margin - 1e-9
+    (x - lo).min(hi - x).min_element() > 1e-9 || box_gap(x, lo, hi).length() < margin - 1e-9
 }
 
 /// GJK of a convex shape (posed relative to the mesh by `shape_from_mesh`) and triangle `i`: within
