@@ -154,15 +154,7 @@ impl<'s, 'a> RoadmapObjective<'s, 'a> {
 
     /// Whether the direct move between two configurations is certified free (cached).
     pub(super) fn direct_is_free(&mut self, x: &[f64], y: &[f64]) -> bool {
-        bits_into(&mut self.key, &[x, y]);
-        if let Some(&f) = self.direct_free.get(self.key.as_slice()) {
-            return f;
-        }
-        let key = self.key.clone();
-        let traj = point_to_point(self.scene.params.law, &self.scene.limits, x, y);
-        let free = self.blocked_at(&traj).is_none();
-        self.direct_free.insert(key, free);
-        free
+        self.cached_direct(x, y, |o, traj| o.blocked_at(traj).is_none())
     }
 
     /// [`RoadmapObjective::direct_is_free`] of a backing-off or approach
@@ -173,18 +165,24 @@ impl<'s, 'a> RoadmapObjective<'s, 'a> {
         if !(sampled_free && self.scene.implies_sampled_free()) {
             return self.direct_is_free(x, y);
         }
+        self.cached_direct(x, y, |o, traj| {
+            o.verdicts
+                .sampled_free_blocked_at(o.scene, traj, &o.exempt, o.certify)
+                .is_none()
+        })
+    }
+
+    /// The direct move `x -> y`'s cached verdict, else `free` of its trajectory, kept.
+    fn cached_direct(&mut self, x: &[f64], y: &[f64], free: impl FnOnce(&mut Self, &Trajectory) -> bool) -> bool {
         bits_into(&mut self.key, &[x, y]);
         if let Some(&f) = self.direct_free.get(self.key.as_slice()) {
             return f;
         }
         let key = self.key.clone();
         let traj = point_to_point(self.scene.params.law, &self.scene.limits, x, y);
-        let free = self
-            .verdicts
-            .sampled_free_blocked_at(self.scene, &traj, &self.exempt, self.certify)
-            .is_none();
-        self.direct_free.insert(key, free);
-        free
+        let verdict = free(self, &traj);
+        self.direct_free.insert(key, verdict);
+        verdict
     }
 
     pub(super) fn straight_time(&self, x: &[f64], y: &[f64]) -> f64 {
