@@ -97,6 +97,8 @@ fn trajectory_key(traj: &Trajectory) -> Vec<u64> {
 pub struct Verdicts {
     certified: entry::WordMap<Vec<u64>, Option<f64>>,
     last_blocked: Option<Trajectory>,
+    /// Where the last motion judged by its verdict alone was hit, as a fraction of its duration.
+    hit_fraction: Option<f64>,
 }
 
 impl Verdicts {
@@ -106,6 +108,22 @@ impl Verdicts {
     pub fn blocked_at(&mut self, scene: &Scene, traj: &Trajectory, exempt: &Exemption, certify: bool) -> Option<f64> {
         let sampled = scene.trajectory_collides(traj, Some(exempt));
         self.blocked_after(scene, traj, exempt, certify, sampled)
+    }
+
+    /// [`Verdicts::blocked_at`] for a caller that uses only whether the
+    /// motion is blocked: its sampled check tests first where the previous
+    /// such motion was hit (the pair's blocked moves tend to hit the part at
+    /// the same stage of the motion), so the time returned may be another
+    /// collision's.
+    pub fn is_blocked(&mut self, scene: &Scene, traj: &Trajectory, exempt: &Exemption, certify: bool) -> bool {
+        let sampled = match self.hit_fraction {
+            Some(f) => scene.trajectory_collides_from(traj, Some(exempt), f),
+            None => scene.trajectory_collides(traj, Some(exempt)),
+        };
+        if let Some(t) = sampled {
+            self.hit_fraction = Some(t / traj.duration_s());
+        }
+        self.blocked_after(scene, traj, exempt, certify, sampled).is_some()
     }
 
     /// [`Verdicts::blocked_at`] of a motion whose sampled check is known
@@ -234,10 +252,7 @@ impl PairObjective for DirectObjective<'_, '_> {
     fn evaluate(&mut self, ta: f64, tb: f64, _bound_s: f64) -> Option<Candidate<Plan>> {
         let (t, p, x, y) = self.best(ta, tb)?;
         let traj = point_to_point(self.scene.params.law, &self.scene.limits, &x.q, &y.q);
-        let collides = self
-            .verdicts
-            .blocked_at(self.scene, &traj, &self.exempt, self.certify)
-            .is_some();
+        let collides = self.verdicts.is_blocked(self.scene, &traj, &self.exempt, self.certify);
         Some(Candidate {
             time_s: t,
             penalty_s: p,

@@ -154,7 +154,9 @@ impl<'s, 'a> RoadmapObjective<'s, 'a> {
 
     /// Whether the direct move between two configurations is certified free (cached).
     pub(super) fn direct_is_free(&mut self, x: &[f64], y: &[f64]) -> bool {
-        self.cached_direct(x, y, |o, traj| o.blocked_at(traj).is_none())
+        self.cached_direct(x, y, |o, traj| {
+            !o.verdicts.is_blocked(o.scene, traj, &o.exempt, o.certify)
+        })
     }
 
     /// [`RoadmapObjective::direct_is_free`] of a backing-off or approach

@@ -379,19 +379,41 @@ impl Scene<'_> {
     /// found after a few checks; a free trajectory costs the same as
     /// [`Scene::check_trajectory`] (whose precondition on the ends applies).
     pub fn trajectory_collides(&self, traj: &Trajectory, exempt: Option<&Exemption>) -> Option<f64> {
+        self.sampled_hit(traj, exempt, None)
+    }
+
+    /// [`Scene::trajectory_collides`] testing first the sample nearest
+    /// fraction `hint` of the duration, where a similar motion was hit:
+    /// the same verdict, but the collision returned may be another one,
+    /// for callers that use only the verdict.
+    pub fn trajectory_collides_from(&self, traj: &Trajectory, exempt: Option<&Exemption>, hint: f64) -> Option<f64> {
+        self.sampled_hit(traj, exempt, Some(hint))
+    }
+
+    /// The sampled check: the hinted sample, then the rest coarse to fine.
+    fn sampled_hit(&self, traj: &Trajectory, exempt: Option<&Exemption>, hint: Option<f64>) -> Option<f64> {
         let n = self.check_samples(traj);
         let d = traj.duration_s();
         let mut q = vec![0.0; traj.dof()];
+        let mut hit_at = |i: usize| {
+            let t = d * i as f64 / n as f64;
+            traj.eval_into(t, &mut q);
+            self.check_config(&q, exempt).map(|_| t)
+        };
+        let hinted = hint
+            .filter(|_| n >= 2)
+            .map(|f| ((f * n as f64).round() as usize).clamp(1, n - 1));
+        if let Some(t) = hinted.and_then(&mut hit_at) {
+            return Some(t);
+        }
         let mut stride = 16;
         let mut first = true;
         loop {
             let mut i = 0;
             while i <= n {
                 // After the first pass, the multiples of the previous stride are done.
-                if (first || i % (stride * 2) != 0) && i != 0 && i != n {
-                    let t = d * i as f64 / n as f64;
-                    traj.eval_into(t, &mut q);
-                    if self.check_config(&q, exempt).is_some() {
+                if (first || i % (stride * 2) != 0) && i != 0 && i != n && Some(i) != hinted {
+                    if let Some(t) = hit_at(i) {
                         return Some(t);
                     }
                 }
