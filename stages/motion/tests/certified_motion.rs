@@ -206,6 +206,75 @@ fn random_motion(scene: &Scene, rng: &mut rand_chacha::ChaCha8Rng) -> Option<Tra
     })
 }
 
+/// A random configuration free of the scene's obstacles, within 80 % of the joint ranges.
+fn free_config(scene: &Scene, rng: &mut rand_chacha::ChaCha8Rng) -> Vec<f64> {
+    loop {
+        let q: Vec<f64> = (0..6)
+            .map(|j| rng.random_range(scene.q_min[j]..scene.q_max[j]) * 0.8)
+            .collect();
+        if scene.check_config(&q, None).is_none() {
+            return q;
+        }
+    }
+}
+
+/// The hinted sampled check (for callers that use only the verdict) agrees
+/// with testing every sample, on moves between random free configurations
+/// among the boxes and small cubes, for hints at each colliding sample and
+/// its neighbours (the moves that graze a cube collide at a few samples
+/// only); the time it returns is a colliding sample, and a hint at the plain
+/// check's hit returns that hit.
+#[test]
+fn a_hinted_sampled_check_gives_the_same_verdict() {
+    let robot = RobotModel::shipped("viper_s650").unwrap();
+    let cubes = (0..24).fold(String::new(), |s, k| {
+        let a = k as f64 * 0.4;
+        let (x, y, z) = (480.0 * a.cos(), 480.0 * a.sin(), 150.0 + 16.0 * k as f64);
+        s + &format!(
+            "[[obstacles]]\nid = \"cube{k}\"\nrole = \"fixture\"\nshape = {{ kind = \"box\", center_mm = [{x}, {y}, {z}], half_extents_mm = [6, 6, 6] }}\n"
+        )
+    });
+    let part = parse_part(&boxes_part().replace("[[tasks]]", &(cubes + "[[tasks]]")))
+        .unwrap()
+        .validate("viper_s650", &|_| None)
+        .unwrap();
+    let p = coarse(5.0);
+    let scene = Scene::new(&robot, &part, &p).unwrap();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(41);
+    let (mut blocked, mut free, mut grazing) = (0, 0, 0);
+    for _ in 0..600 {
+        let (qa, qb) = (free_config(&scene, &mut rng), free_config(&scene, &mut rng));
+        let traj = point_to_point(MotionLaw::Cubic, &scene.limits, &qa, &qb);
+        let (n, d) = (scene.check_samples(&traj), traj.duration_s());
+        let colliding: Vec<usize> = (1..n)
+            .filter(|&i| scene.check_config(&traj.eval(d * i as f64 / n as f64), None).is_some())
+            .collect();
+        let plain = scene.trajectory_collides(&traj, None);
+        assert_eq!(plain.is_some(), !colliding.is_empty());
+        let Some(t0) = plain else {
+            free += 1;
+            let hint = rng.random_range(0.0..1.0);
+            assert_eq!(scene.trajectory_collides_from(&traj, None, hint), None);
+            continue;
+        };
+        blocked += 1;
+        grazing += usize::from(colliding.len() <= 3);
+        let hints = colliding.iter().flat_map(|&c| [c - 1, c, c + 1]);
+        for h in hints.chain([0, n]) {
+            let t = scene
+                .trajectory_collides_from(&traj, None, h as f64 / n as f64)
+                .expect("a colliding move stays blocked under any hint");
+            assert!(scene.check_config(&traj.eval(t), None).is_some(), "{t} s is free");
+        }
+        assert_eq!(scene.trajectory_collides_from(&traj, None, t0 / d), Some(t0));
+    }
+    println!("{blocked} blocked ({grazing} at three samples or fewer), {free} free motions");
+    assert!(
+        blocked >= 20 && grazing >= 5 && free >= 20,
+        "{blocked} blocked, {grazing} grazing, {free} free"
+    );
+}
+
 /// Every motion certified by the planner's acceptance check (sampled at 2
 /// deg, then certified) is free of the boxes at 0.02 deg steps of the
 /// trajectory itself (100 times finer), judged by parry on the raw link
