@@ -385,7 +385,8 @@ impl Scene<'_> {
     /// [`Scene::trajectory_collides`] testing first the sample nearest
     /// fraction `hint` of the duration, where a similar motion was hit:
     /// the same verdict, but the collision returned may be another one,
-    /// for callers that use only the verdict.
+    /// for callers that use only the verdict. The hint is ignored when the
+    /// scene marks the shadows of the part's other variants (family reuse).
     pub fn trajectory_collides_from(&self, traj: &Trajectory, exempt: Option<&Exemption>, hint: f64) -> Option<f64> {
         self.sampled_hit(traj, exempt, Some(hint))
     }
@@ -400,8 +401,13 @@ impl Scene<'_> {
             traj.eval_into(t, &mut q);
             self.check_config(&q, exempt).map(|_| t)
         };
+        // Among a family's variants a blocked move's mark names the obstacle
+        // that decides which variants reuse the pair: hinted hits gather on
+        // the obstacle of the last one and cut reuse (23 more pairs computed
+        // of 1,808 in a 10-variant family), so the hint waits for a part
+        // without other variants.
         let hinted = hint
-            .filter(|_| n >= 2)
+            .filter(|_| n >= 2 && self.shadows.is_empty())
             .map(|f| ((f * n as f64).round() as usize).clamp(1, n - 1));
         if let Some(t) = hinted.and_then(&mut hit_at) {
             return Some(t);
