@@ -445,6 +445,21 @@ fn inside_mesh(mesh: &Placed<'_>, other: &Placed<'_>) -> bool {
     }
 }
 
+/// `query` on a hull-box pair (either order, in the pair's order) with parry's support-map pair
+/// queries, the hull's support found by climbing its vertex graph ([`climb::Warm`]) where parry's
+/// `ConvexPolyhedron` scans every vertex (a link hull has a few hundred); `None` for other pairs.
+fn hull_box<R>(a: &Placed<'_>, b: &Placed<'_>, query: impl FnOnce(&dyn SupportMap, &dyn SupportMap) -> R) -> Option<R> {
+    match (a, b) {
+        (Placed::Convex(c, _), Placed::Obb(o)) => {
+            Some(query(&climb::Warm::new(&c.climb), &Cuboid::new(v(&o.half_extents_m))))
+        }
+        (Placed::Obb(o), Placed::Convex(c, _)) => {
+            Some(query(&Cuboid::new(v(&o.half_extents_m)), &climb::Warm::new(&c.climb)))
+        }
+        _ => None,
+    }
+}
+
 /// Exact signed distance and closest points; `None` if parry does not support the pair.
 ///
 /// # Performance
@@ -453,9 +468,22 @@ pub fn proximity(a: Placed<'_>, b: Placed<'_>) -> Option<Proximity> {
     let (pa, sa) = lower(&a);
     let (pb, sb) = lower(&b);
     let contained = inside_mesh(&a, &b) || inside_mesh(&b, &a);
-    let d = query::distance(&pa, sa.shape(), &pb, sb.shape()).ok()?.distance;
+    let pos12 = pa.inv_mul(&pb);
+    let d = match hull_box(&a, &b, |g1, g2| {
+        query::details::distance_support_map_support_map(&pos12, g1, g2)
+    }) {
+        Some(d) => d,
+        None => query::distance(&pa, sa.shape(), &pb, sb.shape()).ok()?.distance,
+    };
     if d > 0.0 && !contained {
-        return match query::closest_points(&pa, sa.shape(), &pb, sb.shape(), f64::MAX).ok()? {
+        let closest = hull_box(&a, &b, |g1, g2| {
+            query::details::closest_points_support_map_support_map(&pos12, g1, g2, f64::MAX).transform_by(&pa, &pb)
+        });
+        let closest = match closest {
+            Some(c) => c,
+            None => query::closest_points(&pa, sa.shape(), &pb, sb.shape(), f64::MAX).ok()?,
+        };
+        return match closest {
             query::ClosestPoints::WithinMargin(x, y) => Some(Proximity {
                 distance_m: d,
                 point_a: back(x),
@@ -499,6 +527,12 @@ pub fn within_margin(a: Placed<'_>, b: Placed<'_>, margin_m: f64) -> bool {
     let (pb, sb) = lower(&b);
     if inside_mesh(&a, &b) || inside_mesh(&b, &a) {
         return true;
+    }
+    let pos12 = pa.inv_mul(&pb);
+    if let Some(near) = hull_box(&a, &b, |g1, g2| {
+        query::details::closest_points_support_map_support_map(&pos12, g1, g2, margin_m)
+    }) {
+        return !matches!(near, query::ClosestPoints::Disjoint);
     }
     !matches!(
         query::closest_points(&pa, sa.shape(), &pb, sb.shape(), margin_m),

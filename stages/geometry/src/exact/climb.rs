@@ -288,4 +288,61 @@ mod tests {
             assert!((y - x).norm() <= r + 1e-12, "the enclosing capsule holds every vertex");
         }
     }
+
+    /// Hull-box queries through the climb ([`within_margin`], [`proximity`]) agree with parry's own on
+    /// the hull's `ConvexPolyhedron`, at random poses near, touching and overlapping a box.
+    #[test]
+    fn hull_box_queries_match_parry() {
+        let mut next = test_support::uniform_centred(0x9e37_79b9_7f4a_7c15);
+        let points: Vec<Point3<f64>> = (0..300)
+            .map(|_| Point3::new(0.2 * next(), 0.05 * next(), 0.08 * next()))
+            .collect();
+        let hull = ExactConvex::hull(&points).unwrap();
+        let obb = Obb::new(
+            Point3::new(0.05, -0.02, 0.01),
+            Vector3::new(0.06, 0.1, 0.04),
+            nalgebra::UnitQuaternion::from_euler_angles(0.3, -0.2, 0.9),
+        )
+        .unwrap();
+        let (mut near, mut far) = (0, 0);
+        for _ in 0..3000 {
+            let iso = Isometry3::new(
+                Vector3::new(next(), next(), next()) * 0.5,
+                Vector3::new(next(), next(), next()) * 6.0,
+            );
+            let (pa, pb) = (pose(&iso), pose(&obb.world_from_box()));
+            let cuboid = Cuboid::new(v(&obb.half_extents_m));
+            let margin = 0.02 * (next() + 0.5);
+            let parry_near = !matches!(
+                query::closest_points(&pa, &hull.shape, &pb, &cuboid, margin),
+                Ok(query::ClosestPoints::Disjoint)
+            );
+            let (a, b) = (Placed::Convex(&hull, &iso), Placed::Obb(&obb));
+            assert_eq!(within_margin(a, b, margin), parry_near);
+            assert_eq!(within_margin(b, a, margin), parry_near);
+            let d = query::distance(&pa, &hull.shape, &pb, &cuboid).unwrap().distance;
+            let ours = proximity(a, b).unwrap();
+            assert!(
+                (ours.distance_m - d.max(0.0)).abs() < 1e-12 || d <= 0.0,
+                "{} vs {d}",
+                ours.distance_m
+            );
+            if d > 0.0 {
+                let (x, y) = (ours.point_a, ours.point_b);
+                assert!(
+                    ((y - x).norm() - d).abs() < 1e-9,
+                    "closest points {} apart, distance {d}",
+                    (y - x).norm()
+                );
+                let back = proximity(b, a).unwrap();
+                assert!((back.distance_m - d).abs() < 1e-12 && (back.point_a - y).norm() < 1e-9);
+            }
+            if parry_near {
+                near += 1;
+            } else {
+                far += 1;
+            }
+        }
+        assert!(near > 300 && far > 300, "{near} near, {far} far");
+    }
 }
