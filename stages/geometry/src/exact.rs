@@ -550,6 +550,12 @@ pub fn intersects(a: Placed<'_>, b: Placed<'_>) -> bool {
     if inside_mesh(&a, &b) || inside_mesh(&b, &a) {
         return true;
     }
+    let pos12 = pa.inv_mul(&pb);
+    if let Some(hit) = hull_box(&a, &b, |g1, g2| {
+        query::details::intersection_test_support_map_support_map(&pos12, g1, g2)
+    }) {
+        return hit;
+    }
     query::intersection_test(&pa, sa.shape(), &pb, sb.shape())
         .map(|s| s.intersecting)
         .unwrap_or(true)

@@ -289,7 +289,7 @@ mod tests {
         }
     }
 
-    /// Hull-box queries through the climb ([`within_margin`], [`proximity`]) agree with parry's own on
+    /// Hull-box queries through the climb ([`within_margin`], [`intersects`], [`proximity`]) agree with parry's own on
     /// the hull's `ConvexPolyhedron`, at random poses near, touching and overlapping a box.
     #[test]
     fn hull_box_queries_match_parry() {
@@ -320,6 +320,10 @@ mod tests {
             let (a, b) = (Placed::Convex(&hull, &iso), Placed::Obb(&obb));
             assert_eq!(within_margin(a, b, margin), parry_near);
             assert_eq!(within_margin(b, a, margin), parry_near);
+            let parry_hit = query::intersection_test(&pa, &hull.shape, &pb, &cuboid)
+                .unwrap()
+                .intersecting;
+            assert_eq!((intersects(a, b), intersects(b, a)), (parry_hit, parry_hit));
             let d = query::distance(&pa, &hull.shape, &pb, &cuboid).unwrap().distance;
             let ours = proximity(a, b).unwrap();
             assert!(
