@@ -238,16 +238,21 @@ mod tests {
         Point3::new(v.x, v.y, v.z)
     }
 
+    /// The hull of 300 points drawn from `next` in a 0.2 x 0.05 x 0.08 m box.
+    fn scattered_hull(next: &mut impl FnMut() -> f64) -> ExactConvex {
+        let points: Vec<Point3<f64>> = (0..300)
+            .map(|_| Point3::new(0.2 * next(), 0.05 * next(), 0.08 * next()))
+            .collect();
+        ExactConvex::hull(&points).unwrap()
+    }
+
     /// The hill climb finds the same support value as a scan of every vertex, on a hull of 300 scattered
     /// points, cold and warm-started (one query's successive directions); the warm box is the posed
     /// hull's box; the slab bound holds every vertex.
     #[test]
     fn climb_matches_the_full_scan() {
         let mut next = test_support::uniform_centred(0x2545_f491_4f6c_dd1d);
-        let points: Vec<Point3<f64>> = (0..300)
-            .map(|_| Point3::new(0.2 * next(), 0.05 * next(), 0.08 * next()))
-            .collect();
-        let hull = ExactConvex::hull(&points).unwrap();
+        let hull = scattered_hull(&mut next);
         let warm = Warm::new(&hull.climb);
         for _ in 0..2000 {
             let dir = Vector::new(next(), next(), next());
@@ -294,10 +299,7 @@ mod tests {
     #[test]
     fn hull_box_queries_match_parry() {
         let mut next = test_support::uniform_centred(0x9e37_79b9_7f4a_7c15);
-        let points: Vec<Point3<f64>> = (0..300)
-            .map(|_| Point3::new(0.2 * next(), 0.05 * next(), 0.08 * next()))
-            .collect();
-        let hull = ExactConvex::hull(&points).unwrap();
+        let hull = scattered_hull(&mut next);
         let obb = Obb::new(
             Point3::new(0.05, -0.02, 0.01),
             Vector3::new(0.06, 0.1, 0.04),
