@@ -476,10 +476,9 @@ pub fn proximity(a: Placed<'_>, b: Placed<'_>) -> Option<Proximity> {
         None => query::distance(&pa, sa.shape(), &pb, sb.shape()).ok()?.distance,
     };
     if d > 0.0 && !contained {
-        let closest = hull_box(&a, &b, |g1, g2| {
+        let closest = match hull_box(&a, &b, |g1, g2| {
             query::details::closest_points_support_map_support_map(&pos12, g1, g2, f64::MAX).transform_by(&pa, &pb)
-        });
-        let closest = match closest {
+        }) {
             Some(c) => c,
             None => query::closest_points(&pa, sa.shape(), &pb, sb.shape(), f64::MAX).ok()?,
         };

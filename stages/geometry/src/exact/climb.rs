@@ -329,7 +329,7 @@ mod tests {
             let d = query::distance(&pa, &hull.shape, &pb, &cuboid).unwrap().distance;
             let ours = proximity(a, b).unwrap();
             assert!(
-                (ours.distance_m - d.max(0.0)).abs() < 1e-12 || d <= 0.0,
+                d <= 0.0 || (ours.distance_m - d).abs() < 1e-12,
                 "{} vs {d}",
                 ours.distance_m
             );
