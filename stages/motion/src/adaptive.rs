@@ -209,6 +209,7 @@ pub fn plan(
         max_evals: ap.nm_max_evals,
         f_tol: 1e-5,
         x_tol: 1e-4,
+        stall_evals: None,
     };
     let d_floor = ap.d_min_mm * 1e-3 * 0.2;
     nelder_mead::minimize(

@@ -32,8 +32,8 @@
 //!   `schemars::JsonSchema` for the pipeline's params schema):
 //!   `method = "direct" | "graph" | "adaptive" | "prm"`, `law = "cubic" |
 //!   "trapezoidal"`, `redundancy = { steps_deg, window_multipliers, refine,
-//!   refine_max_evals }`, `tool`, `graph`, `adaptive`, `prm`, check step,
-//!   margin, output sampling period.
+//!   refine_max_evals, refine_stall_evals }`, `tool`, `graph`, `adaptive`,
+//!   `prm`, check step, margin, output sampling period.
 //! - [`generator::generate`]`(n_parts, &GeneratorParams, seed) -> Vec<Part>`
 //!   and [`generator::to_toml`]: seeded catalogs of part variants (example
 //!   binary `generate_catalog`).

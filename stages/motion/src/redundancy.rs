@@ -8,7 +8,9 @@
 //! the most promising combinations are verified exactly
 //! (`PairObjective::evaluate`), which returns the same optimum as verifying
 //! every combination. The refinement is Nelder-Mead on (theta_A, theta_B) from
-//! the grid optimum, accepted only when it improves the verified time.
+//! the grid optimum, accepted only when it improves the verified time; it
+//! stops at its evaluation budget or after `refine_stall_evals` evaluations
+//! in a row that found nothing cheaper.
 
 use crate::nelder_mead::{self, NelderMeadOptions};
 use schemars::JsonSchema;
@@ -62,6 +64,9 @@ pub struct RedundancyParams {
     pub refine: bool,
     /// Function-evaluation budget of the refinement.
     pub refine_max_evals: usize,
+    /// Stop the refinement after this many evaluations in a row that do not
+    /// improve the verified time (0: only the budget stops it).
+    pub refine_stall_evals: usize,
 }
 
 impl Default for RedundancyParams {
@@ -71,6 +76,7 @@ impl Default for RedundancyParams {
             window_multipliers: vec![3.0, 3.0, 4.0],
             refine: true,
             refine_max_evals: 40,
+            refine_stall_evals: 12,
         }
     }
 }
@@ -203,8 +209,11 @@ pub fn search<O: PairObjective>(obj: &mut O, params: &RedundancyParams) -> Redun
                 max_evals: params.refine_max_evals,
                 f_tol: 1e-7,
                 x_tol: 1e-4,
+                stall_evals: (params.refine_stall_evals > 0).then_some(params.refine_stall_evals),
             };
-            nelder_mead::minimize(
+            // The grid optimum's cost is known: evaluating it again could only
+            // report "nothing cheaper" and give the simplex an infinite vertex.
+            nelder_mead::minimize_from(
                 |x| {
                     let lb = obj.lower_bound(x[0], x[1]);
                     if lb >= best_t {
@@ -225,6 +234,7 @@ pub fn search<O: PairObjective>(obj: &mut O, params: &RedundancyParams) -> Redun
                     }
                 },
                 &[*a0, *b0],
+                incumbent,
                 &[step, step],
                 &opts,
             );
