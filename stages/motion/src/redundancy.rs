@@ -7,7 +7,8 @@
 //! searched best-first on a lower bound (`PairObjective::lower_bound`) and only
 //! the most promising combinations are verified exactly
 //! (`PairObjective::evaluate`), which returns the same optimum as verifying
-//! every combination. The refinement is Nelder-Mead on (theta_A, theta_B) from
+//! every combination; a step's centre, the previous step's optimum, is not
+//! verified again. The refinement is Nelder-Mead on (theta_A, theta_B) from
 //! the grid optimum, accepted only when it improves the verified time; it
 //! stops at its evaluation budget or after `refine_stall_evals` evaluations
 //! in a row that found nothing cheaper.
@@ -142,6 +143,7 @@ pub fn search<O: PairObjective>(obj: &mut O, params: &RedundancyParams) -> Redun
     let mut steps = Vec::new();
     let (mut ca, mut cb) = (0.0f64, 0.0f64);
     let mut best: Option<(f64, f64, Candidate<O::Detail>)> = None;
+    let mut previous: Option<(f64, f64, Candidate<O::Detail>)> = None;
     for (k, &step) in params.steps_deg.iter().enumerate() {
         let (ga, gb) = if k == 0 {
             (grid(0.0, 180.0, step), grid(0.0, 180.0, step))
@@ -153,9 +155,15 @@ pub fn search<O: PairObjective>(obj: &mut O, params: &RedundancyParams) -> Redun
                 .unwrap_or(&4.0);
             (grid(ca, m * step, step), grid(cb, m * step, step))
         };
+        // A window's centre is the previous step's optimum: its candidate is
+        // known, so it is not verified again and its cost bounds the step.
+        let centre = previous.take().map(|s| ((ga.len() / 2, gb.len() / 2), s));
         let mut heap = BinaryHeap::new();
         for (i, &a) in ga.iter().enumerate() {
             for (j, &b) in gb.iter().enumerate() {
+                if centre.as_ref().is_some_and(|(ij, _)| *ij == (i, j)) {
+                    continue;
+                }
                 let lb = obj.lower_bound(a.to_radians(), b.to_radians());
                 if lb.is_finite() {
                     heap.push(Item(lb, false, i, j));
@@ -165,19 +173,24 @@ pub fn search<O: PairObjective>(obj: &mut O, params: &RedundancyParams) -> Redun
         let mut verified = 0;
         let mut incumbent = f64::INFINITY;
         let mut step_best: Option<(f64, f64, Candidate<O::Detail>)> = None;
-        let mut exact: std::collections::HashMap<(usize, usize), Candidate<O::Detail>> =
+        let mut exact: std::collections::HashMap<(usize, usize), (f64, f64, Candidate<O::Detail>)> =
             std::collections::HashMap::new();
+        if let Some((ij, seed)) = centre {
+            incumbent = seed.2.cost_s();
+            heap.push(Item(incumbent, true, ij.0, ij.1));
+            exact.insert(ij, seed);
+        }
         while let Some(Item(_, is_exact, i, j)) = heap.pop() {
             if is_exact {
-                let c = exact.remove(&(i, j)).expect("exact item has a candidate");
-                step_best = Some((ga[i].to_radians(), gb[j].to_radians(), c));
+                step_best = Some(exact.remove(&(i, j)).expect("exact item has a candidate"));
                 break;
             }
             verified += 1;
-            if let Some(c) = obj.evaluate(ga[i].to_radians(), gb[j].to_radians(), incumbent) {
+            let (a, b) = (ga[i].to_radians(), gb[j].to_radians());
+            if let Some(c) = obj.evaluate(a, b, incumbent) {
                 incumbent = incumbent.min(c.cost_s());
                 heap.push(Item(c.cost_s(), true, i, j));
-                exact.insert((i, j), c);
+                exact.insert((i, j), (a, b, c));
             }
         }
         steps.push(StepBest {
@@ -193,6 +206,7 @@ pub fn search<O: PairObjective>(obj: &mut O, params: &RedundancyParams) -> Redun
         if let Some(sb) = step_best {
             ca = sb.0.to_degrees();
             cb = sb.1.to_degrees();
+            previous = Some(sb.clone());
             if best.as_ref().is_none_or(|b| sb.2.cost_s() < b.2.cost_s()) {
                 best = Some(sb);
             }
@@ -250,8 +264,11 @@ pub fn search<O: PairObjective>(obj: &mut O, params: &RedundancyParams) -> Redun
 mod tests {
     use super::*;
 
+    #[derive(Default)]
     struct Bowl {
         evals: usize,
+        /// The angles of every exact evaluation, in order.
+        calls: Vec<(f64, f64)>,
     }
     impl PairObjective for Bowl {
         type Detail = ();
@@ -260,6 +277,7 @@ mod tests {
         }
         fn evaluate(&mut self, a: f64, b: f64, _bound: f64) -> Option<Candidate<()>> {
             self.evals += 1;
+            self.calls.push((a, b));
             Some(Candidate {
                 time_s: self.exact(a, b),
                 penalty_s: 0.0,
@@ -277,7 +295,7 @@ mod tests {
 
     #[test]
     fn table_2_redundancy_schedule_bounds() {
-        let mut o = Bowl { evals: 0 };
+        let mut o = Bowl::default();
         let r = search(
             &mut o,
             &RedundancyParams {
@@ -298,7 +316,7 @@ mod tests {
 
     #[test]
     fn refinement_improves_on_the_grid() {
-        let mut o = Bowl { evals: 0 };
+        let mut o = Bowl::default();
         let p = RedundancyParams {
             steps_deg: vec![30.0, 5.0],
             ..Default::default()
@@ -308,5 +326,31 @@ mod tests {
         let best = r.best.unwrap();
         assert!(best.2.time_s <= coarse);
         assert!((best.0.to_degrees() + 14.2).abs() < 0.5, "{}", best.0.to_degrees());
+    }
+
+    #[test]
+    fn a_step_does_not_verify_the_previous_optimum_again() {
+        let mut o = Bowl::default();
+        let p = RedundancyParams {
+            refine: false,
+            ..Default::default()
+        };
+        let r = search(&mut o, &p);
+        // The calls of step k follow those of the steps before it.
+        let mut start = 0;
+        for (k, step) in r.steps.iter().enumerate() {
+            let calls = &o.calls[start..start + step.verified];
+            start += step.verified;
+            if k > 0 {
+                let centre = (r.steps[k - 1].theta_a_rad, r.steps[k - 1].theta_b_rad);
+                let again = |&(a, b): &(f64, f64)| (a - centre.0).abs() < 1e-9 && (b - centre.1).abs() < 1e-9;
+                assert!(!calls.iter().any(again), "step {k} verified its centre {centre:?}");
+            }
+        }
+        assert_eq!(start, o.calls.len());
+        // Each step keeps or improves on the one before it.
+        assert!(r.steps.windows(2).all(|w| w[1].time_s <= w[0].time_s));
+        let (a, b, _) = r.best.unwrap();
+        assert!((a.to_degrees() + 14.0).abs() < 1e-9 && (b.to_degrees() - 23.0).abs() < 1e-9);
     }
 }
