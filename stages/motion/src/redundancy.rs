@@ -266,7 +266,6 @@ mod tests {
 
     #[derive(Default)]
     struct Bowl {
-        evals: usize,
         /// The angles of every exact evaluation, in order.
         calls: Vec<(f64, f64)>,
     }
@@ -276,7 +275,6 @@ mod tests {
             0.9 * self.exact(a, b)
         }
         fn evaluate(&mut self, a: f64, b: f64, _bound: f64) -> Option<Candidate<()>> {
-            self.evals += 1;
             self.calls.push((a, b));
             Some(Candidate {
                 time_s: self.exact(a, b),
@@ -311,7 +309,7 @@ mod tests {
         assert!((a.to_degrees() + 14.0).abs() < 1e-9 && (b.to_degrees() - 23.0).abs() < 1e-9);
         // Best-first verification needs far fewer exact evaluations than the grid.
         let total: usize = r.steps.iter().map(|s| s.combinations).sum();
-        assert!(o.evals < total / 2, "{} of {}", o.evals, total);
+        assert!(o.calls.len() < total / 2, "{} of {}", o.calls.len(), total);
     }
 
     #[test]
