@@ -527,9 +527,8 @@ pub fn within_margin(a: Placed<'_>, b: Placed<'_>, margin_m: f64) -> bool {
     if inside_mesh(&a, &b) || inside_mesh(&b, &a) {
         return true;
     }
-    let pos12 = pa.inv_mul(&pb);
     if let Some(near) = hull_box(&a, &b, |g1, g2| {
-        query::details::closest_points_support_map_support_map(&pos12, g1, g2, margin_m)
+        query::details::closest_points_support_map_support_map(&pa.inv_mul(&pb), g1, g2, margin_m)
     }) {
         return !matches!(near, query::ClosestPoints::Disjoint);
     }
@@ -549,9 +548,8 @@ pub fn intersects(a: Placed<'_>, b: Placed<'_>) -> bool {
     if inside_mesh(&a, &b) || inside_mesh(&b, &a) {
         return true;
     }
-    let pos12 = pa.inv_mul(&pb);
     if let Some(hit) = hull_box(&a, &b, |g1, g2| {
-        query::details::intersection_test_support_map_support_map(&pos12, g1, g2)
+        query::details::intersection_test_support_map_support_map(&pa.inv_mul(&pb), g1, g2)
     }) {
         return hit;
     }
