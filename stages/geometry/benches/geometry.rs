@@ -279,7 +279,7 @@ fn exact_mesh(c: &mut Criterion) {
         &mut g,
         "link_hulls_within_0_5mm_of_casting_400",
         &casting,
-        &hulls,
+        hulls,
         &poses,
     );
     g.bench_function("capsule_r30mm_hits_casting_400", |b| {
@@ -320,7 +320,7 @@ fn curved_mesh(c: &mut Criterion) {
     let poses = random_poses(12, [-0.06, -0.09, -0.09], [0.06, 0.09, 0.09]);
     let mut g = c.benchmark_group("curved_mesh");
     g.throughput(Throughput::Elements(poses.len() as u64));
-    bench_hulls_within(&mut g, "link_hulls_within_0_5mm_of_ring_400", &ring, &hulls, &poses);
+    bench_hulls_within(&mut g, "link_hulls_within_0_5mm_of_ring_400", &ring, hulls, &poses);
     let capsules: Vec<Capsule> = poses
         .iter()
         .map(|p| Capsule::new(*p * Point3::origin(), *p * Point3::new(0.0, 0.0, 0.15), 0.03))

@@ -166,9 +166,9 @@ impl Obstacle {
         match self {
             Obstacle::HalfSpace(h) => h.plane.eval(&c.a).max(h.plane.eval(&c.b)) >= -r,
             Obstacle::Planes(s) => s.best_separating(c).is_none_or(|(_, sep)| sep <= r),
-            Obstacle::Box(b) => segment_obb_distance(&c.a, &c.b, b).0 <= r,
+            Obstacle::Box(b) => segment_obb_within(&c.a, &c.b, b, r),
             Obstacle::Mesh(m) => {
-                segment_obb_distance(&c.a, &c.b, &m.obb).0 <= r
+                segment_obb_within(&c.a, &c.b, &m.obb, r)
                     && intersects(
                         Placed::Capsule(&c.inflated(margin_m)),
                         Placed::Mesh(&m.mesh, &Isometry3::identity()),
@@ -278,6 +278,26 @@ impl Scene {
         self.obstacles.push(obstacle);
         ObstacleId(self.obstacles.len() - 1)
     }
+}
+
+/// Whether segment a-b comes within `r` of a box: the same answer as
+/// `segment_obb_distance(a, b, obb).0 <= r`, bit for bit, but a segment
+/// beyond one of the box's slabs by more than `r` (most of the planner's
+/// near misses) is decided without the distance. In box coordinates every
+/// point of the segment then lies beyond that slab by at least the nearer
+/// end's (rounding is monotone), and the distance, at least that, is over `r`.
+pub fn segment_obb_within(a: &Point3<f64>, b: &Point3<f64>, obb: &Obb, r: f64) -> bool {
+    let inv = obb.rotation.inverse();
+    // The same box coordinates as `segment_obb_distance`'s, so that the far ends agree to the bit.
+    let pa = inv * (a - obb.centre);
+    let pb = pa + inv * (b - a);
+    let h = obb.half_extents_m;
+    for k in 0..3 {
+        if pa[k].min(pb[k]) - h[k] > r || -pa[k].max(pb[k]) - h[k] > r {
+            return false;
+        }
+    }
+    segment_obb_distance(a, b, obb).0 <= r
 }
 
 /// Exact distance between segment a-b and a box (0 when they meet), with the closest points (segment, box).

@@ -1,5 +1,6 @@
 //! The planner's capsule test [`Obstacle::capsule_hits`] on every obstacle
-//! kind: boxes agree with dense point sampling of the capsule axis, a closed
+//! kind: boxes agree with dense point sampling of the capsule axis (and the
+//! slab shortcut with the exact distance, to the bit), a closed
 //! box mesh agrees with the box, plane sets are conservative (never clear a
 //! capsule that meets the region), and [`Obb::fit`] boxes a point cloud no
 //! larger than either the axis-aligned or the principal-axis box.
@@ -68,6 +69,26 @@ proptest! {
         prop_assert_eq!(Obstacle::Box(obb).capsule_hits(&c, 0.0), dense <= r);
         // The margin grows the capsule.
         prop_assert_eq!(Obstacle::Box(obb).capsule_hits(&Capsule::new(c.a, c.b, 0.0), r), dense <= r);
+    }
+
+    #[test]
+    fn the_slab_shortcut_answers_as_the_distance(
+        ax in -0.6f64..0.6, ay in -0.8f64..0.4, az in -0.2f64..0.8,
+        bx in -0.6f64..0.6, by in -0.8f64..0.4, bz in -0.2f64..0.8,
+        r in 0.0f64..0.3, ulps in -3i64..=3,
+    ) {
+        let obb = rotated_box();
+        let (a, b) = (Point3::new(ax, ay, az), Point3::new(bx, by, bz));
+        let d = spindle_geometry::obstacle::segment_obb_distance(&a, &b, &obb).0;
+        // Radii at the distance itself and a few ulps either side: the
+        // shortcut must not flip the answer where the comparison is closest.
+        let at = f64::from_bits((d.to_bits() as i64 + ulps).max(0) as u64);
+        for radius in [r, at] {
+            prop_assert_eq!(
+                spindle_geometry::obstacle::segment_obb_within(&a, &b, &obb, radius),
+                d <= radius
+            );
+        }
     }
 
     #[test]
