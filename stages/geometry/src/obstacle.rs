@@ -287,17 +287,22 @@ impl Scene {
 /// point of the segment then lies beyond that slab by at least the nearer
 /// end's (rounding is monotone), and the distance, at least that, is over `r`.
 pub fn segment_obb_within(a: &Point3<f64>, b: &Point3<f64>, obb: &Obb, r: f64) -> bool {
-    let inv = obb.rotation.inverse();
-    // The same box coordinates as `segment_obb_distance`'s, so that the far ends agree to the bit.
-    let pa = inv * (a - obb.centre);
-    let pb = pa + inv * (b - a);
+    // The distance's own box coordinates, so that the far ends agree to the bit.
+    let (pa, d) = box_coordinates(a, b, obb);
+    let pb = pa + d;
     let h = obb.half_extents_m;
     for k in 0..3 {
         if pa[k].min(pb[k]) - h[k] > r || -pa[k].max(pb[k]) - h[k] > r {
             return false;
         }
     }
-    segment_obb_distance(a, b, obb).0 <= r
+    segment_box_distance_local(pa, d, obb).0 <= r
+}
+
+/// Segment a-b in box coordinates: its start and its direction (end minus start).
+fn box_coordinates(a: &Point3<f64>, b: &Point3<f64>, obb: &Obb) -> (Vector3<f64>, Vector3<f64>) {
+    let inv = obb.rotation.inverse();
+    (inv * (a - obb.centre), inv * (b - a))
 }
 
 /// Exact distance between segment a-b and a box (0 when they meet), with the closest points (segment, box).
@@ -306,9 +311,12 @@ pub fn segment_obb_within(a: &Point3<f64>, b: &Point3<f64>, obb: &Obb, r: f64) -
 /// quadratic in the segment parameter t, with breakpoints where `p_k(t) = +-h_k`; the minimum is found
 /// exactly by minimising each quadratic piece in closed form.
 pub fn segment_obb_distance(a: &Point3<f64>, b: &Point3<f64>, obb: &Obb) -> (f64, Point3<f64>, Point3<f64>) {
-    let inv = obb.rotation.inverse();
-    let pa = inv * (a - obb.centre);
-    let d = inv * (b - a);
+    let (pa, d) = box_coordinates(a, b, obb);
+    segment_box_distance_local(pa, d, obb)
+}
+
+/// [`segment_obb_distance`] of the segment from `pa` along `d`, both in box coordinates.
+fn segment_box_distance_local(pa: Vector3<f64>, d: Vector3<f64>, obb: &Obb) -> (f64, Point3<f64>, Point3<f64>) {
     let h = obb.half_extents_m;
     // At most six face crossings plus the two ends: a fixed array keeps the planner's hot loop allocation-free.
     let mut buf = [0.0f64; 8];
