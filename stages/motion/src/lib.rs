@@ -71,6 +71,7 @@ pub mod nelder_mead;
 pub mod params;
 pub mod penalty;
 pub mod redundancy;
+mod release;
 pub mod repulsion;
 pub mod roadmap;
 pub mod rrt;

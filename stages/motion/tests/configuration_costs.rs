@@ -112,7 +112,7 @@ fn the_cheapest_leg_is_the_direct_method_and_free_legs_bound_the_graph_method() 
             certification: Default::default(),
         };
         let params = MotionParams::default();
-        let limits = Scene::new(&robot, &part, &params).unwrap().limits;
+        let limits = Scene::new(&robot, &part, &params).unwrap().limits.clone();
         for l in free.iter().step_by((free.len() / 40).max(1)) {
             let (qa, qb) = (&config("A", l.config_a).joints_rad, &config("B", l.config_b).joints_rad);
             let traj = point_to_point(params.law, &limits, qa, qb);

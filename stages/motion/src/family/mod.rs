@@ -190,6 +190,14 @@ impl IkMemo {
     }
 }
 
+impl Drop for IkMemo {
+    fn drop(&mut self) {
+        let map = crate::release::take_map(&mut self.map);
+        let n = map.len();
+        crate::release::drop_large(map, n);
+    }
+}
+
 /// Results kept per key at most (the oldest give way).
 const PER_KEY: usize = 8;
 
@@ -217,6 +225,14 @@ impl MemStore {
         m.into_iter()
             .flat_map(|(k, v)| v.into_iter().map(move |r| (k, r)))
             .collect()
+    }
+}
+
+impl Drop for MemStore {
+    fn drop(&mut self) {
+        let map = crate::release::take_map(&mut self.map);
+        let n = map.len();
+        crate::release::drop_large(map, n);
     }
 }
 

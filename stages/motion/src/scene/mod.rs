@@ -167,6 +167,20 @@ pub struct Scene<'a> {
     ik_memo: Option<(std::sync::Arc<crate::family::IkMemo>, [u8; 32])>,
 }
 
+impl Drop for Scene<'_> {
+    fn drop(&mut self) {
+        use crate::release::take_map;
+        let caches = (
+            take_map(&mut self.ik_cache),
+            take_map(&mut self.departure_cache),
+            take_map(&mut self.departure_free),
+            take_map(&mut self.approach_free),
+        );
+        let entries = caches.0.len() + caches.1.len() + caches.2.len() + caches.3.len();
+        crate::release::drop_large(caches, entries);
+    }
+}
+
 /// `robot` as `part` mounts it (its base pose and, when it names one, its tool).
 pub fn mounted(robot: &RobotModel, part: &ResolvedPart) -> Result<RobotModel, String> {
     let model = robot
