@@ -15,6 +15,7 @@
 //! `pairs_cached`: from the part's previous run) depend on the schedule.
 
 use super::movement_costs::{one_line, CatalogStage, ResolvedItem};
+use rayon::prelude::*;
 use spindle_motion::catalog::PartObstacle;
 use spindle_motion::costs::{costs_reusing, PartCosts};
 use spindle_motion::family::ssv_bits;
@@ -121,13 +122,24 @@ impl FamilyReuse {
         let mut obstacles = vec![None; catalog.items.len()];
         let mut unions: HashMap<String, Vec<Member>> = HashMap::new();
         let mut ssv = vec![None; catalog.items.len()];
-        for ((i, part), label) in loaded.into_iter().zip(labels).filter(|_| enabled) {
-            let hashes = part_obstacle_hashes(catalog, i, part);
-            // Only the graph method's net depends on the safe volume.
-            let volume = match graph {
-                true => catalog.resolved_obstacles(i).map(|o| ssv_bits(ssv_of(&o))),
-                false => Some(None),
-            };
+        // Each part is resolved once (a mesh part's exact mesh is the dear
+        // part), in parallel, and dropped at once: the catalog may be large.
+        let keys: Vec<_> = loaded
+            .par_iter()
+            .filter(|_| enabled)
+            .map(|&(i, part)| {
+                let resolved = std::cell::OnceCell::new();
+                let resolved = || resolved.get_or_init(|| catalog.resolved_obstacles(i)).as_deref();
+                let hashes = part_obstacle_hashes(part, resolved);
+                // Only the graph method's net depends on the safe volume.
+                let volume = match graph {
+                    true => resolved().map(|o| ssv_bits(ssv_of(o))),
+                    false => Some(None),
+                };
+                (hashes, volume)
+            })
+            .collect();
+        for (((i, _), label), (hashes, volume)) in loaded.into_iter().zip(labels).zip(keys) {
             ssv[i] = volume;
             if let (Some(hashes), Some(volume)) = (&hashes, volume) {
                 let union = unions.entry(label.clone()).or_default();
@@ -378,23 +390,18 @@ impl FamilyReuse {
     }
 }
 
-/// The obstacle hashes of item `index` (`part`): a mesh obstacle by its
-/// resolved triangles, so variants holding the same mesh share it (`None`
-/// when a mesh part does not validate: then nothing is reused for it).
-fn part_obstacle_hashes(
-    catalog: &CatalogStage,
-    index: usize,
+/// The obstacle hashes of `part`: a mesh obstacle by its `resolved`
+/// triangles, so variants holding the same mesh share it (`None` when a
+/// mesh part does not validate: then nothing is reused for it).
+fn part_obstacle_hashes<'r>(
     part: &spindle_motion::catalog::Part,
+    resolved: impl FnOnce() -> Option<&'r [PartObstacle]>,
 ) -> Option<Vec<ObstacleHash>> {
     let meshes = part
         .obstacles
         .iter()
         .any(|o| matches!(o.shape, spindle_motion::catalog::Shape::Mesh { .. }));
-    let resolved = if meshes {
-        catalog.resolved_obstacles(index)?
-    } else {
-        Vec::new()
-    };
+    let resolved = if meshes { resolved()? } else { &[] };
     obstacle_hashes_by(part, &|i| match &resolved.get(i)?.shape {
         spindle_geometry::Obstacle::Mesh(m) => Some(mesh_content_hash(&m.mesh)),
         _ => None,
