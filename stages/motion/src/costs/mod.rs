@@ -21,7 +21,7 @@ mod reports;
 
 pub use configs::{configuration_costs, ConfigCosts, ConfigLeg, TaskConfig};
 use pairs::{pair_result, plan_pair};
-use reports::task_report;
+use reports::{task_report, with_contacts};
 
 /// Why a part could not be processed at all.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -294,10 +294,11 @@ pub fn costs_reusing(
         ));
     }
     let part_id = part.id.0.clone();
-    let (tasks, task_touch): (Vec<TaskReport>, Vec<Touched>) = (0..part.tasks.len())
+    let (tasks, task_touch): (Vec<_>, Vec<Touched>) = (0..part.tasks.len())
         .into_par_iter()
         .map(|t| scene.record(|| task_report(&scene, t)))
         .unzip();
+    let tasks = with_contacts(&scene, tasks);
     let ssv = match params.method {
         Method::Graph => ssv_bits(workpiece_ssv(&scene)),
         _ => None,

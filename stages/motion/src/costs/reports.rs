@@ -1,12 +1,13 @@
 //! Per-task reachability reports over the first redundancy grid.
 
-use crate::scene::{Hit, Scene};
+use crate::scene::{Hit, HitDetail, Scene};
 use nalgebra::Point3;
+use rayon::prelude::*;
 
 use super::{theta_grid, TaskReport};
 
 /// Reachability of task `t` over step 1 of the redundancy grid.
-pub(super) fn task_report(scene: &Scene, t: usize) -> TaskReport {
+pub(super) fn task_report(scene: &Scene, t: usize) -> (TaskReport, Vec<(Vec<f64>, Hit)>) {
     let thetas = theta_grid(scene.params.redundancy.steps_deg.first().copied().unwrap_or(30.0));
     let task = &scene.part.tasks[t];
     let p = Point3::from(task.world_from_tool.translation.vector);
@@ -39,23 +40,17 @@ pub(super) fn task_report(scene: &Scene, t: usize) -> TaskReport {
     } else {
         None
     };
-    // The least-colliding solution over the angles tried names what blocks the task:
-    // ranked by the hit capsule's distance, the exact depth for the best few.
-    let contact = (feasible == 0 && inside.is_none())
-        .then(|| {
-            let mut hits: Vec<(f64, Vec<f64>, Hit)> = thetas
-                .iter()
-                .flat_map(|&th| scene.task_ik_checked(t, th))
-                .filter_map(|(q, hit)| hit.map(|h| (scene.hit_capsule_distance_m(&q, &h), q, h)))
-                .collect();
-            hits.sort_by(|x, y| y.0.total_cmp(&x.0));
-            hits.iter()
-                .take(3)
-                .map(|(_, q, h)| scene.hit_detail(q, h))
-                .max_by(|x, y| x.distance_m.total_cmp(&y.distance_m))
-        })
-        .flatten();
-    TaskReport {
+    // What blocks an unreachable task is ranked later, over the pool ([`with_contacts`]).
+    let hits = if feasible == 0 && inside.is_none() {
+        thetas
+            .iter()
+            .flat_map(|&th| scene.task_ik_checked(t, th))
+            .filter_map(|(q, hit)| hit.map(|h| (q, h)))
+            .collect()
+    } else {
+        Vec::new()
+    };
+    let report = TaskReport {
         part_id: scene.part.id.0.clone(),
         task: task.id.0.clone(),
         reachable: reason.is_none(),
@@ -63,6 +58,57 @@ pub(super) fn task_report(scene: &Scene, t: usize) -> TaskReport {
         thetas_tried: thetas.len() as u32,
         reason,
         task_duration_s: task.task_duration_s,
-        contact,
+        contact: None,
+    };
+    (report, hits)
+}
+
+/// The reports with the contact of each unreachable task: the least-colliding
+/// of its `hits` over the angles tried, ranked by the hit capsule's distance,
+/// the exact depth for the best few. The distances are exact proximities,
+/// dear for a task buried in a meshed part, and read no recording: they run
+/// flat over every task's hits, so one such task does not hold a core alone.
+pub(super) fn with_contacts(scene: &Scene, reports: Vec<(TaskReport, Vec<(Vec<f64>, Hit)>)>) -> Vec<TaskReport> {
+    let flat: Vec<(usize, &Vec<f64>, &Hit)> = reports
+        .iter()
+        .enumerate()
+        .flat_map(|(t, (_, hits))| hits.iter().map(move |(q, h)| (t, q, h)))
+        .collect();
+    let distances: Vec<f64> = flat
+        .par_iter()
+        .with_max_len(1)
+        .map(|&(_, q, h)| scene.hit_capsule_distance_m(q, h))
+        .collect();
+    let mut ranked: Vec<Vec<(f64, &Vec<f64>, &Hit)>> = vec![Vec::new(); reports.len()];
+    for (&(t, q, h), d) in flat.iter().zip(distances) {
+        ranked[t].push((d, q, h));
     }
+    let best: Vec<(usize, &Vec<f64>, &Hit)> = ranked
+        .iter_mut()
+        .enumerate()
+        .flat_map(|(t, hits)| {
+            hits.sort_by(|x, y| y.0.total_cmp(&x.0));
+            hits.iter().take(3).map(move |&(_, q, h)| (t, q, h))
+        })
+        .collect();
+    let details: Vec<HitDetail> = best
+        .par_iter()
+        .with_max_len(1)
+        .map(|&(_, q, h)| scene.hit_detail(q, h))
+        .collect();
+    let mut contacts: Vec<Option<HitDetail>> = vec![None; reports.len()];
+    for (&(t, _, _), d) in best.iter().zip(details) {
+        // As `max_by`: the last of equally distant details.
+        if contacts[t]
+            .as_ref()
+            .is_none_or(|c| d.distance_m.total_cmp(&c.distance_m).is_ge())
+        {
+            contacts[t] = Some(d);
+        }
+    }
+    reports
+        .into_iter()
+        .zip(contacts)
+        .map(|((report, _), contact)| TaskReport { contact, ..report })
+        .collect()
 }
