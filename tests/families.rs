@@ -198,12 +198,9 @@ fn box_stl(centre: [f64; 3], half: [f64; 3]) -> String {
     s
 }
 
-#[test]
-fn a_copy_holding_the_same_mesh_clamp_reuses_every_pair_with_the_rows_of_costing_alone() {
-    let (tmp, parts, params) = six_task_parts_dir();
-    // The generated clamp as a closed mesh, one file both parts name: a mesh
-    // obstacle is hashed by its triangles, so the copy shares it.
-    let mut base = generate_families(1, 1, &params, 11).remove(0);
+/// A generated 6-task part whose clamp is a closed mesh, `clamp.stl` in `parts`.
+fn part_with_mesh_clamp(parts: &Path, params: &GeneratorParams) -> spindle_motion::catalog::Part {
+    let mut base = generate_families(1, 1, params, 11).remove(0);
     let clamp = base.obstacles.iter_mut().find(|o| o.id == "clamp").expect("a clamp");
     let spindle_motion::catalog::Shape::Box {
         center_mm,
@@ -218,6 +215,15 @@ fn a_copy_holding_the_same_mesh_clamp_reuses_every_pair_with_the_rows_of_costing
         path: "clamp.stl".into(),
         scale_to_m: None,
     };
+    base
+}
+
+#[test]
+fn a_copy_holding_the_same_mesh_clamp_reuses_every_pair_with_the_rows_of_costing_alone() {
+    let (tmp, parts, params) = six_task_parts_dir();
+    // One clamp file both parts name: a mesh obstacle is hashed by its
+    // triangles, so the copy shares it.
+    let base = part_with_mesh_clamp(&parts, &params);
     let out = run_base_and_copy(tmp.path(), &parts, &base);
     let n = base.tasks.len() as u64;
     let m = manifest(&out);
@@ -243,6 +249,42 @@ fn a_copy_holding_the_same_mesh_clamp_reuses_every_pair_with_the_rows_of_costing
             together.len(),
             rows.len(),
             "{t} of {id}: the family run differs from costing it alone"
+        );
+    }
+}
+
+#[test]
+fn a_meshed_part_alone_in_its_family_reruns_only_the_pairs_of_a_moved_task() {
+    // Alone in its family, a part's obstacle hashes come from its own
+    // resolution when it is costed: the run cache must still key on them.
+    let (tmp, parts, params) = six_task_parts_dir();
+    let mut part = part_with_mesh_clamp(&parts, &params);
+    let file = parts.join(format!("{}.toml", part.id.0));
+    std::fs::write(&file, to_toml(&part)).unwrap();
+    let p = pipeline(&tmp.path().join("run"), &parts);
+    run(&p, &[]);
+    let out = tmp.path().join("run/out");
+    let n = part.tasks.len() as u64;
+    assert_eq!(counter(&manifest(&out), "pairs_computed"), n * (n - 1) / 2);
+    part.tasks[0].position_mm[0] += 1.0;
+    std::fs::write(&file, to_toml(&part)).unwrap();
+    run(&p, &[]);
+    let m = manifest(&out);
+    assert_eq!(counter(&m, "pairs_computed"), n - 1, "the moved task's pairs: {m}");
+    assert_eq!(
+        counter(&m, "pairs_cached"),
+        (n - 1) * (n - 2) / 2,
+        "the other pairs: {m}"
+    );
+    let rerun: Vec<Vec<String>> = TABLES
+        .iter()
+        .map(|t| rows_of(&out.join(format!("{t}.parquet"))))
+        .collect();
+    run(&p, &["--force"]);
+    for (rows, t) in rerun.iter().zip(TABLES) {
+        assert!(
+            *rows == rows_of(&out.join(format!("{t}.parquet"))),
+            "{t}: the rerun differs from a full run"
         );
     }
 }

@@ -36,6 +36,9 @@ pub(super) struct FamilyReuse {
     families: Vec<Option<String>>,
     /// Obstacle hashes per item (loaded parts).
     obstacles: Vec<Option<Vec<ObstacleHash>>>,
+    /// Items alone in their family: no other member needs their hashes
+    /// early, so they come from the item's own resolution when it is costed.
+    alone: Vec<bool>,
     /// Per family, its distinct obstacles: hash, owning item and position
     /// there, and the safe volumes of the parts holding it.
     unions: HashMap<String, Vec<Member>>,
@@ -122,12 +125,21 @@ impl FamilyReuse {
         let mut obstacles = vec![None; catalog.items.len()];
         let mut unions: HashMap<String, Vec<Member>> = HashMap::new();
         let mut ssv = vec![None; catalog.items.len()];
+        let mut members: HashMap<&str, usize> = HashMap::new();
+        for label in &labels {
+            *members.entry(label.as_str()).or_default() += 1;
+        }
+        let mut alone = vec![false; catalog.items.len()];
         // Each part is resolved once (a mesh part's exact mesh is the dear
         // part), in parallel, and dropped at once: the catalog may be large.
         let keys: Vec<_> = loaded
             .par_iter()
+            .zip(&labels)
             .filter(|_| enabled)
-            .map(|&(i, part)| {
+            .map(|(&(i, part), label)| {
+                if members[label.as_str()] == 1 {
+                    return None;
+                }
                 let resolved = std::cell::OnceCell::new();
                 let resolved = || resolved.get_or_init(|| catalog.resolved_obstacles(i)).as_deref();
                 let hashes = part_obstacle_hashes(part, resolved);
@@ -136,10 +148,15 @@ impl FamilyReuse {
                     true => resolved().map(|o| ssv_bits(ssv_of(o))),
                     false => Some(None),
                 };
-                (hashes, volume)
+                Some((hashes, volume))
             })
             .collect();
-        for (((i, _), label), (hashes, volume)) in loaded.into_iter().zip(labels).zip(keys) {
+        for (((i, _), label), key) in loaded.into_iter().zip(labels).zip(keys) {
+            let Some((hashes, volume)) = key else {
+                alone[i] = true;
+                families[i] = Some(label);
+                continue;
+            };
             ssv[i] = volume;
             if let (Some(hashes), Some(volume)) = (&hashes, volume) {
                 let union = unions.entry(label.clone()).or_default();
@@ -166,6 +183,7 @@ impl FamilyReuse {
             leader_pool: OnceLock::new(),
             families,
             obstacles,
+            alone,
             unions,
             ssv,
             resolved: Mutex::new(HashMap::new()),
@@ -310,12 +328,16 @@ impl FamilyReuse {
         seed: u64,
     ) -> Result<PartCosts, String> {
         let model = &catalog.robot.model;
-        let key = match (
-            catalog.loaded(index),
-            &self.families[index],
-            &self.obstacles[index],
-            item.steering(),
-        ) {
+        let alone_hashes;
+        let own = match (&self.obstacles[index], self.alone[index], catalog.loaded(index)) {
+            (Some(own), _, _) => Some(own),
+            (None, true, Some((part, _))) => {
+                alone_hashes = part_obstacle_hashes(part, || Some(&item.resolved.obstacles));
+                alone_hashes.as_ref()
+            }
+            _ => None,
+        };
+        let key = match (catalog.loaded(index), &self.families[index], own, item.steering()) {
             (Some((part, _)), Some(family), Some(own), None) => {
                 SceneKey::new(part, &item.resolved, catalog.robot.fingerprint.as_bytes(), params, seed)
                     .map(|k| (k, family, own))
