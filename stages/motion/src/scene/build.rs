@@ -136,6 +136,20 @@ impl<'a> Scene<'a> {
                     .collect()
             })
             .collect();
+        let (target_clusters, unbounded_targets) = capsules
+            .iter()
+            .zip(&targets)
+            .map(|(c, targets): (_, &Vec<(usize, f64)>)| {
+                let own = half_length(&c.local) + c.local.radius_m + margin_m;
+                let bounded = targets.iter().filter_map(|&(oi, _)| obstacle_spheres[oi]);
+                let unbounded = targets
+                    .iter()
+                    .copied()
+                    .filter(|&(oi, _)| obstacle_spheres[oi].is_none())
+                    .collect();
+                (super::shadow::cluster(bounded.map(Some), own), unbounded)
+            })
+            .unzip();
         let mut self_pairs = Vec::new();
         if params.self_collision {
             // The geometry crate's self-collision rule (one rule for every caller) over the
@@ -181,6 +195,8 @@ impl<'a> Scene<'a> {
             capsules,
             obstacle_spheres,
             targets,
+            target_clusters,
+            unbounded_targets,
             self_pairs,
             sweep,
             margin_m,

@@ -75,7 +75,15 @@ impl Scene<'_> {
             for (ci, c) in caps.iter().enumerate() {
                 let group = self.capsules[ci].group;
                 let mid = nalgebra::center(&c.a, &c.b);
-                for &(oi, reach) in &self.targets[ci] {
+                // Beyond the cluster every bounded target fails its own sphere test below.
+                let beyond = self.target_clusters[ci]
+                    .is_some_and(|(centre, reach)| (mid - centre).norm_squared() > reach * reach);
+                let targets = if beyond {
+                    &self.unbounded_targets[ci]
+                } else {
+                    &self.targets[ci]
+                };
+                for &(oi, reach) in targets {
                     if let Some((centre, _)) = self.obstacle_spheres[oi] {
                         if (mid - centre).norm_squared() > reach * reach {
                             continue;

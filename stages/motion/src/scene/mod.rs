@@ -137,6 +137,12 @@ pub struct Scene<'a> {
     /// links left out), each with the capsule-centre distance to the
     /// obstacle's sphere centre beyond which they cannot meet.
     targets: Vec<Vec<(usize, f64)>>,
+    /// Per capsule, a sphere (centre, reach) holding the reach of every
+    /// bounded target: a capsule centre beyond it meets none of them and
+    /// only `unbounded_targets` are tested (`None`: no bounded target).
+    target_clusters: Vec<Option<(Point3<f64>, f64)>>,
+    /// Per capsule, its targets without a bounding sphere, in `targets`' order.
+    unbounded_targets: Vec<Vec<(usize, f64)>>,
     /// Joint-motion bound over every body of the scene (the tool's capsules included).
     sweep: SweepBound,
     /// Self-collision pairs with the centre distance beyond which they cannot meet.

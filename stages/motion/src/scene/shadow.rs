@@ -186,7 +186,10 @@ impl Scene<'_> {
 /// `own` plus the radius of each of `spheres` from that one's centre
 /// (`None` when one is unbounded or there are none): the triangle
 /// inequality, with the centroid as centre (and a nanometre for rounding).
-fn cluster(spheres: impl Iterator<Item = Option<(Point3<f64>, f64)>>, own: f64) -> Option<(Point3<f64>, f64)> {
+pub(super) fn cluster(
+    spheres: impl Iterator<Item = Option<(Point3<f64>, f64)>>,
+    own: f64,
+) -> Option<(Point3<f64>, f64)> {
     let all: Option<Vec<(Point3<f64>, f64)>> = spheres.collect();
     let all = all.filter(|a| !a.is_empty())?;
     let sum = all
