@@ -210,9 +210,11 @@ fn parse_model_file(text: &str, file: &str) -> Result<RobotFile, ModelError> {
         file: file.into(),
         message: e.to_string(),
     };
-    if is_tool_over_file(text) {
-        toml::from_str::<ToolOverFile>(text).map_err(toml_err)?.robot_file(file)
-    } else {
-        toml::from_str(text).map_err(toml_err)
+    // A model file needs `joints` and a tool-over file has none: only a text
+    // that is no model file is tried as the other (one parse of a long model file).
+    match toml::from_str(text) {
+        Ok(raw) => Ok(raw),
+        Err(_) if is_tool_over_file(text) => toml::from_str::<ToolOverFile>(text).map_err(toml_err)?.robot_file(file),
+        Err(e) => Err(toml_err(e)),
     }
 }
