@@ -74,11 +74,7 @@ pub(super) fn with_contacts(scene: &Scene, reports: Vec<(TaskReport, Vec<(Vec<f6
         .enumerate()
         .flat_map(|(t, (_, hits))| hits.iter().map(move |(q, h)| (t, q, h)))
         .collect();
-    let distances: Vec<f64> = flat
-        .par_iter()
-        .with_max_len(1)
-        .map(|&(_, q, h)| scene.hit_capsule_distance_m(q, h))
-        .collect();
+    let distances = one_per_job(&flat, |&(_, q, h)| scene.hit_capsule_distance_m(q, h));
     let mut ranked: Vec<Vec<(f64, &Vec<f64>, &Hit)>> = vec![Vec::new(); reports.len()];
     for (&(t, q, h), d) in flat.iter().zip(distances) {
         ranked[t].push((d, q, h));
@@ -91,11 +87,7 @@ pub(super) fn with_contacts(scene: &Scene, reports: Vec<(TaskReport, Vec<(Vec<f6
             hits.iter().take(3).map(move |&(_, q, h)| (t, q, h))
         })
         .collect();
-    let details: Vec<HitDetail> = best
-        .par_iter()
-        .with_max_len(1)
-        .map(|&(_, q, h)| scene.hit_detail(q, h))
-        .collect();
+    let details = one_per_job(&best, |&(_, q, h)| scene.hit_detail(q, h));
     let mut contacts: Vec<Option<HitDetail>> = vec![None; reports.len()];
     for (&(t, _, _), d) in best.iter().zip(details) {
         // As `max_by`: the last of equally distant details.
@@ -111,4 +103,9 @@ pub(super) fn with_contacts(scene: &Scene, reports: Vec<(TaskReport, Vec<(Vec<f6
         .zip(contacts)
         .map(|((report, _), contact)| TaskReport { contact, ..report })
         .collect()
+}
+
+/// `f` of every item in order, each item a job of the pool (an exact mesh query may take milliseconds).
+fn one_per_job<T: Sync, R: Send>(items: &[T], f: impl Fn(&T) -> R + Sync + Send) -> Vec<R> {
+    items.par_iter().with_max_len(1).map(f).collect()
 }
