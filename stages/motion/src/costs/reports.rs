@@ -6,8 +6,11 @@ use rayon::prelude::*;
 
 use super::{theta_grid, TaskReport};
 
+/// A task's report and, when it is unreachable, its colliding solutions (joints, hit) to rank.
+pub(super) type ReportAndHits = (TaskReport, Vec<(Vec<f64>, Hit)>);
+
 /// Reachability of task `t` over step 1 of the redundancy grid.
-pub(super) fn task_report(scene: &Scene, t: usize) -> (TaskReport, Vec<(Vec<f64>, Hit)>) {
+pub(super) fn task_report(scene: &Scene, t: usize) -> ReportAndHits {
     let thetas = theta_grid(scene.params.redundancy.steps_deg.first().copied().unwrap_or(30.0));
     let task = &scene.part.tasks[t];
     let p = Point3::from(task.world_from_tool.translation.vector);
@@ -68,7 +71,7 @@ pub(super) fn task_report(scene: &Scene, t: usize) -> (TaskReport, Vec<(Vec<f64>
 /// the exact depth for the best few. The distances are exact proximities,
 /// dear for a task buried in a meshed part, and read no recording: they run
 /// flat over every task's hits, so one such task does not hold a core alone.
-pub(super) fn with_contacts(scene: &Scene, reports: Vec<(TaskReport, Vec<(Vec<f64>, Hit)>)>) -> Vec<TaskReport> {
+pub(super) fn with_contacts(scene: &Scene, reports: Vec<ReportAndHits>) -> Vec<TaskReport> {
     let flat: Vec<(usize, &Vec<f64>, &Hit)> = reports
         .iter()
         .enumerate()
