@@ -125,9 +125,10 @@ impl FamilyReuse {
         let mut obstacles = vec![None; catalog.items.len()];
         let mut unions: HashMap<String, Vec<Member>> = HashMap::new();
         let mut ssv = vec![None; catalog.items.len()];
-        let mut members: HashMap<&str, usize> = HashMap::new();
-        for label in &labels {
-            *members.entry(label.as_str()).or_default() += 1;
+        // Members per family, each loaded part one (no family without reuse).
+        let mut remaining: HashMap<String, usize> = HashMap::new();
+        for label in labels.iter().filter(|_| enabled) {
+            *remaining.entry(label.clone()).or_default() += 1;
         }
         let mut alone = vec![false; catalog.items.len()];
         // Each part is resolved once (a mesh part's exact mesh is the dear
@@ -137,7 +138,7 @@ impl FamilyReuse {
             .zip(&labels)
             .filter(|_| enabled)
             .map(|(&(i, part), label)| {
-                if members[label.as_str()] == 1 {
+                if remaining[label] == 1 {
                     return None;
                 }
                 let resolved = std::cell::OnceCell::new();
@@ -171,10 +172,6 @@ impl FamilyReuse {
             }
             obstacles[i] = hashes;
             families[i] = Some(label);
-        }
-        let mut remaining: HashMap<String, usize> = HashMap::new();
-        for f in families.iter().flatten() {
-            *remaining.entry(f.clone()).or_default() += 1;
         }
         Self {
             remaining: Mutex::new(remaining),

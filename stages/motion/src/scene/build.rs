@@ -16,7 +16,7 @@ use std::collections::HashMap;
 use std::sync::atomic::AtomicU64;
 use std::sync::RwLock;
 
-use super::{half_length, mounted, BodyCapsule, Group, Scene};
+use super::{centre_reach, half_length, mounted, BodyCapsule, Group, Scene};
 
 impl<'a> Scene<'a> {
     /// Mounts `robot` for `part` and adds the tool envelope of `params`.
@@ -127,7 +127,7 @@ impl<'a> Scene<'a> {
                 if c.group == Group::Base {
                     return Vec::new();
                 }
-                let own = half_length(&c.local) + c.local.radius_m + margin_m;
+                let own = centre_reach(&c.local, margin_m);
                 part.obstacles
                     .iter()
                     .enumerate()
@@ -140,7 +140,7 @@ impl<'a> Scene<'a> {
             .iter()
             .zip(&targets)
             .map(|(c, targets): (_, &Vec<(usize, f64)>)| {
-                let own = half_length(&c.local) + c.local.radius_m + margin_m;
+                let own = centre_reach(&c.local, margin_m);
                 let bounded = targets.iter().filter_map(|&(oi, _)| obstacle_spheres[oi]);
                 let unbounded = targets
                     .iter()

@@ -57,7 +57,7 @@
 //! pieces' extremes). The planners treat a refusal as a collision at that
 //! time and search on; a motion is reported feasible only when certified.
 
-use super::{half_length, Exemption, Group, Hit, Scene};
+use super::{centre_reach, Exemption, Group, Hit, Scene};
 use crate::catalog::ObstacleRole;
 use crate::law::{Piece, Trajectory};
 use spindle_geometry::collision::capsule_obstacle;
@@ -212,7 +212,7 @@ impl Scene<'_> {
                     continue;
                 }
                 let mid = nalgebra::center(&c.a, &c.b);
-                let reach = half_length(c) + c.radius_m + self.margin_m;
+                let reach = centre_reach(c, self.margin_m);
                 for (ti, &(oi, _)) in self.targets[ci].iter().enumerate() {
                     let o = &self.part.obstacles[oi];
                     let hint = &mut hints[ci][ti];

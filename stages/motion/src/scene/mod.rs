@@ -208,3 +208,8 @@ pub fn tool_pose(task: &Isometry3<f64>, theta_rad: f64) -> Isometry3<f64> {
 fn half_length(c: &Capsule) -> f64 {
     0.5 * (c.b - c.a).norm()
 }
+
+/// How far from capsule `c`'s centre its body reaches, with the margin `margin_m`.
+fn centre_reach(c: &Capsule, margin_m: f64) -> f64 {
+    half_length(c) + c.radius_m + margin_m
+}

@@ -8,7 +8,7 @@ use spindle_geometry::collision::capsule_obstacle;
 use spindle_geometry::exact::HULL_ROUNDING_M;
 
 use super::certify::REFINE_BELOW_M;
-use super::{half_length, Group, Scene};
+use super::{centre_reach, Group, Scene};
 
 impl Scene<'_> {
     /// The scene recording, in every check, which own obstacle decided it
@@ -28,7 +28,7 @@ impl Scene<'_> {
                 if c.group == Group::Base {
                     return Vec::new();
                 }
-                let own = half_length(&c.local) + c.local.radius_m + self.margin_m;
+                let own = centre_reach(&c.local, self.margin_m);
                 shadows
                     .iter()
                     .enumerate()
@@ -42,7 +42,7 @@ impl Scene<'_> {
             .iter()
             .zip(&self.capsules)
             .map(|(targets, c)| {
-                let own = half_length(&c.local) + c.local.radius_m + self.margin_m;
+                let own = centre_reach(&c.local, self.margin_m);
                 cluster(targets.iter().map(|&(si, _)| self.shadow_spheres[si]), own)
             })
             .collect();

@@ -1,6 +1,6 @@
 //! The family marks of one certification clearance evaluation.
 
-use super::super::{half_length, Group, Scene};
+use super::super::{centre_reach, Group, Scene};
 use super::{Nearest, FAR_M, KAPPA};
 use crate::catalog::ObstacleRole;
 use crate::family::touch;
@@ -44,7 +44,7 @@ impl Scene<'_> {
                 let (bound, cap) = (out[body].0, mesh_caps[body]);
                 let reach_to = bound.max(cap);
                 let mid = nalgebra::center(&c.a, &c.b);
-                let reach = half_length(c) + c.radius_m + self.margin_m;
+                let reach = centre_reach(c, self.margin_m);
                 for &(si, _) in &self.shadow_targets[ci] {
                     if t.shadows[si] {
                         continue;
