@@ -7,7 +7,7 @@ use super::objective::{Item, RoadmapObjective};
 use super::Plan;
 use crate::law::{move_time_s, point_to_point, Trajectory};
 use crate::redundancy::{Candidate, PairObjective};
-use std::collections::{BinaryHeap, HashMap};
+use std::collections::BinaryHeap;
 use std::sync::Arc;
 
 /// Candidate kinds of one combination: a configuration pair, straight or
@@ -88,9 +88,8 @@ impl PairObjective for RoadmapObjective<'_, '_> {
         let dof = self.scene.dof();
         let law = self.scene.params.law;
         let mut best = f64::INFINITY;
-        let (mut ea, mut eb) = (LazyEntries::new(&ca), LazyEntries::new(&cb));
-        for (xi, x) in ca.iter().enumerate() {
-            for (yi, y) in cb.iter().enumerate() {
+        for x in ca.iter() {
+            for y in cb.iter() {
                 let p = half_penalty_s(x, y);
                 let straight = self.straight_time(&x.q, &y.q);
                 if straight + p >= best {
@@ -98,13 +97,9 @@ impl PairObjective for RoadmapObjective<'_, '_> {
                 }
                 // The direct time bounds from below whether or not the move
                 // is free; `evaluate` checks it only when it is the front-runner.
+                // A route over the net is never faster: each joint's time is
+                // subadditive in its travel, so stopping at nodes only adds.
                 best = best.min(move_time_s(law, &self.scene.limits, &x.q, &y.q, 0..dof) + p);
-                // The net time is at least the straight one: it can lower the bound only below that.
-                if straight + p >= best {
-                    continue;
-                }
-                let net = ea.get(self, xi).net_time(&eb.get(self, yi));
-                best = best.min(net.max(straight) + p);
             }
         }
         best
@@ -123,8 +118,10 @@ impl PairObjective for RoadmapObjective<'_, '_> {
         };
         let dof = self.scene.dof();
         let law = self.scene.params.law;
-        let mut cands: Vec<CandState> = Vec::new();
-        let mut heap = BinaryHeap::new();
+        // At most two candidates a combination, eight with departures.
+        let most = ca.len() * cb.len() * if self.departures { 8 } else { 2 };
+        let mut cands: Vec<CandState> = Vec::with_capacity(most);
+        let mut heap = BinaryHeap::with_capacity(most);
         let mut push = |heap: &mut BinaryHeap<Item>, t: f64, c: Cand, estimated: bool| {
             if t < bound_s {
                 heap.push(Item(t, false, cands.len()));
@@ -171,9 +168,10 @@ impl PairObjective for RoadmapObjective<'_, '_> {
                 }
             }
         }
-        // Verified plans with their movement time; the heap holds costs.
-        let mut verified: HashMap<usize, (f64, Plan)> = HashMap::new();
-        let mut attempts: HashMap<usize, usize> = HashMap::new();
+        // Verified plans with their movement time (the heap holds costs):
+        // a few per call, so a list. Recomputations by candidate id.
+        let mut verified: Vec<(usize, f64, Plan)> = Vec::new();
+        let mut attempts = vec![0u32; cands.len()];
         while let Some(Item(t, exact, id)) = heap.pop() {
             if t >= bound_s {
                 return None;
@@ -190,7 +188,8 @@ impl PairObjective for RoadmapObjective<'_, '_> {
             );
             let penalty = half_penalty_s(x, y);
             if exact {
-                let (time_s, plan) = verified.remove(&id)?;
+                let at = verified.iter().position(|v| v.0 == id)?;
+                let (_, time_s, plan) = verified.swap_remove(at);
                 return Some(Candidate {
                     time_s,
                     penalty_s: penalty,
@@ -234,7 +233,7 @@ impl PairObjective for RoadmapObjective<'_, '_> {
                     });
                 if legs_free && self.direct_is_free(qa, qb) {
                     let traj = self.with_legs(&c, ends, point_to_point(law, &self.scene.limits, qa, qb));
-                    verified.insert(id, (traj.duration_s(), plan(traj)));
+                    verified.push((id, traj.duration_s(), plan(traj)));
                     heap.push(Item(t, true, id));
                 }
                 continue;
@@ -270,7 +269,7 @@ impl PairObjective for RoadmapObjective<'_, '_> {
             match self.blocked_at(&traj) {
                 None => {
                     let time = traj.duration_s();
-                    verified.insert(id, (time, plan(traj)));
+                    verified.push((id, time, plan(traj)));
                     heap.push(Item(time + penalty, true, id));
                 }
                 Some(hit_t) => {
@@ -281,9 +280,8 @@ impl PairObjective for RoadmapObjective<'_, '_> {
                     if self.failed_checks > self.max_failed_checks {
                         return None;
                     }
-                    let n_att = attempts.entry(id).or_insert(0);
-                    *n_att += 1;
-                    if *n_att > self.max_recompute {
+                    attempts[id] += 1;
+                    if attempts[id] as usize > self.max_recompute {
                         continue;
                     }
                     // The route's time of the hit; one on a backing-off or
