@@ -95,9 +95,10 @@ impl PairStore for PartStore<'_> {
         if let Ok(mut s) = self.seen.lock() {
             s.push((*key, result.clone()));
         }
-        if origin == Origin::Cache {
+        match origin {
+            Origin::Family => self.family.used(key, result, origin),
             // A later variant of the family may use it too.
-            self.family.put(*key, result.clone());
+            Origin::Cache => self.family.put(*key, result.clone()),
         }
     }
 

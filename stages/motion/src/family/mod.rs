@@ -40,6 +40,7 @@ use nalgebra::Isometry3;
 use serde::Serialize;
 use spindle_geometry::ik::IkSolution;
 use std::collections::HashMap;
+use std::sync::atomic::{AtomicU32, Ordering};
 use std::sync::{Arc, RwLock};
 
 /// Key of one pair's candidates: everything its result depends on except
@@ -198,13 +199,19 @@ impl Drop for IkMemo {
     }
 }
 
-/// Results kept per key at most (the oldest give way).
+/// Results kept per key at most (the least used give way, the oldest first).
 const PER_KEY: usize = 8;
+
+/// A result held by a [`MemStore`] and how many parts took it.
+struct Held {
+    result: Arc<PairResult>,
+    uses: AtomicU32,
+}
 
 /// An in-memory store: one family's results during a run.
 #[derive(Default)]
 pub struct MemStore {
-    map: RwLock<HashMap<PairKey, Vec<Arc<PairResult>>>>,
+    map: RwLock<HashMap<PairKey, Vec<Held>>>,
     ik: Arc<IkMemo>,
 }
 
@@ -221,9 +228,11 @@ impl MemStore {
 
     /// Every result held, by key.
     pub fn entries(&self) -> Vec<(PairKey, Arc<PairResult>)> {
-        let m = self.map.read().map(|m| m.clone()).unwrap_or_default();
-        m.into_iter()
-            .flat_map(|(k, v)| v.into_iter().map(move |r| (k, r)))
+        let Ok(m) = self.map.read() else {
+            return Vec::new();
+        };
+        m.iter()
+            .flat_map(|(k, v)| v.iter().map(move |h| (*k, h.result.clone())))
             .collect()
     }
 }
@@ -242,19 +251,40 @@ impl PairStore for MemStore {
             return Vec::new();
         };
         m.get(key)
-            .map(|v| v.iter().map(|r| (r.clone(), Origin::Family)).collect())
+            .map(|v| v.iter().map(|h| (h.result.clone(), Origin::Family)).collect())
             .unwrap_or_default()
     }
 
     fn put(&self, key: PairKey, result: Arc<PairResult>) {
         if let Ok(mut m) = self.map.write() {
             let v = m.entry(key).or_default();
-            if !v.iter().any(|r| r.deps == result.deps) {
+            if !v.iter().any(|h| h.result.deps == result.deps) {
+                // A result that served other variants (the base's, say) outlives
+                // those of one-off contexts such as a variant's own safe volume.
                 if v.len() >= PER_KEY {
-                    v.remove(0);
+                    let least = (0..v.len()).min_by_key(|&i| v[i].uses.load(Ordering::Relaxed));
+                    v.remove(least.unwrap_or(0));
                 }
-                v.push(result);
+                v.push(Held {
+                    result,
+                    uses: AtomicU32::new(0),
+                });
             }
+        }
+    }
+
+    fn used(&self, key: &PairKey, result: &Arc<PairResult>, origin: Origin) {
+        if origin != Origin::Family {
+            return;
+        }
+        let Ok(m) = self.map.read() else {
+            return;
+        };
+        if let Some(h) = m
+            .get(key)
+            .and_then(|v| v.iter().find(|h| Arc::ptr_eq(&h.result, result)))
+        {
+            h.uses.fetch_add(1, Ordering::Relaxed);
         }
     }
 

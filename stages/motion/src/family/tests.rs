@@ -334,3 +334,31 @@ fn a_shadow_marks_a_configuration_check_exactly_when_holding_it_changes_the_verd
         "some capsule hits of the block are cleared by the hulls, and left unmarked"
     );
 }
+
+#[test]
+fn a_full_store_keeps_the_results_variants_took_and_drops_the_oldest_unused_one() {
+    let store = MemStore::default();
+    reusing(&sample(3), &[], &store);
+    let (key, base) = store.entries().swap_remove(0);
+    // One-off contexts of the same pair: the result under other safe volumes.
+    let one_off = |k: u64| {
+        let mut r = (*base).clone();
+        r.deps.ssv = Some([k; 7]);
+        Arc::new(r)
+    };
+    let held = |store: &MemStore, r: &Arc<PairResult>| store.candidates(&key).iter().any(|(c, _)| Arc::ptr_eq(c, r));
+    let fresh = MemStore::default();
+    fresh.put(key, base.clone());
+    fresh.used(&key, &base, Origin::Family);
+    let first = one_off(1);
+    fresh.put(key, first.clone());
+    for k in 2..PER_KEY as u64 {
+        fresh.put(key, one_off(k));
+    }
+    assert_eq!(fresh.candidates(&key).len(), PER_KEY);
+    assert!(held(&fresh, &base) && held(&fresh, &first));
+    fresh.put(key, one_off(100));
+    assert_eq!(fresh.candidates(&key).len(), PER_KEY);
+    assert!(held(&fresh, &base), "the result a variant took stays");
+    assert!(!held(&fresh, &first), "the oldest result nobody took gives way");
+}
