@@ -179,6 +179,23 @@ impl Verdicts {
     }
 }
 
+/// The least direct-move time plus half penalty over the branch pairs of
+/// tasks `a` and `b` at angles `ta`, `tb`, s: a lower bound of every method's
+/// time there, whether or not the move is free. A route over a net is never
+/// faster: each joint's time is subadditive in its travel, so stopping at
+/// nodes only adds.
+fn least_direct_s(scene: &Scene, a: usize, b: usize, ta: f64, tb: f64) -> f64 {
+    let (ca, cb) = (scene.task_configs(a, ta), scene.task_configs(b, tb));
+    let mut least = f64::INFINITY;
+    for x in ca.iter() {
+        for y in cb.iter() {
+            let t = move_time_s(scene.params.law, &scene.limits, &x.q, &y.q, 0..scene.dof());
+            least = least.min(t + half_penalty_s(x, y));
+        }
+    }
+    least
+}
+
 /// Half the sum of two end configurations' penalties, s.
 pub fn half_penalty_s(x: &Config, y: &Config) -> f64 {
     (x.penalty_s + y.penalty_s) / 2.0
@@ -247,7 +264,7 @@ impl<'s, 'a> DirectObjective<'s, 'a> {
 impl PairObjective for DirectObjective<'_, '_> {
     type Detail = Plan;
     fn lower_bound(&mut self, ta: f64, tb: f64) -> f64 {
-        self.best(ta, tb).map_or(f64::INFINITY, |b| b.0 + b.1)
+        least_direct_s(self.scene, self.a, self.b, ta, tb)
     }
     fn evaluate(&mut self, ta: f64, tb: f64, _bound_s: f64) -> Option<Candidate<Plan>> {
         let (t, p, x, y) = self.best(ta, tb)?;

@@ -2,9 +2,9 @@
 //! or their departures) and the search with checks, bans and recomputation.
 
 use super::entry::{bits, LazyEntries, WordSet};
-use super::half_penalty_s;
 use super::objective::{Item, RoadmapObjective};
 use super::Plan;
+use super::{half_penalty_s, least_direct_s};
 use crate::law::{move_time_s, point_to_point, Trajectory};
 use crate::redundancy::{Candidate, PairObjective};
 use std::collections::BinaryHeap;
@@ -83,26 +83,7 @@ impl PairObjective for RoadmapObjective<'_, '_> {
     type Detail = Plan;
 
     fn lower_bound(&mut self, ta: f64, tb: f64) -> f64 {
-        let ca = self.scene.task_configs(self.a, ta);
-        let cb = self.scene.task_configs(self.b, tb);
-        let dof = self.scene.dof();
-        let law = self.scene.params.law;
-        let mut best = f64::INFINITY;
-        for x in ca.iter() {
-            for y in cb.iter() {
-                let p = half_penalty_s(x, y);
-                let straight = self.straight_time(&x.q, &y.q);
-                if straight + p >= best {
-                    continue;
-                }
-                // The direct time bounds from below whether or not the move
-                // is free; `evaluate` checks it only when it is the front-runner.
-                // A route over the net is never faster: each joint's time is
-                // subadditive in its travel, so stopping at nodes only adds.
-                best = best.min(move_time_s(law, &self.scene.limits, &x.q, &y.q, 0..dof) + p);
-            }
-        }
-        best
+        least_direct_s(self.scene, self.a, self.b, ta, tb)
     }
 
     fn evaluate(&mut self, ta: f64, tb: f64, bound_s: f64) -> Option<Candidate<Plan>> {
@@ -171,7 +152,7 @@ impl PairObjective for RoadmapObjective<'_, '_> {
         // Verified plans with their movement time (the heap holds costs):
         // a few per call, so a list. Recomputations by candidate id.
         let mut verified: Vec<(usize, f64, Plan)> = Vec::new();
-        let mut attempts = vec![0u32; cands.len()];
+        let mut attempts = vec![0usize; cands.len()];
         while let Some(Item(t, exact, id)) = heap.pop() {
             if t >= bound_s {
                 return None;
@@ -281,7 +262,7 @@ impl PairObjective for RoadmapObjective<'_, '_> {
                         return None;
                     }
                     attempts[id] += 1;
-                    if attempts[id] as usize > self.max_recompute {
+                    if attempts[id] > self.max_recompute {
                         continue;
                     }
                     // The route's time of the hit; one on a backing-off or
