@@ -218,6 +218,18 @@ fn free_config(scene: &Scene, rng: &mut rand_chacha::ChaCha8Rng) -> Vec<f64> {
     }
 }
 
+/// The boxes with 24 small cubes on a helix among them, which moves graze.
+fn boxes_and_cubes_part() -> String {
+    let cubes = (0..24).fold(String::new(), |s, k| {
+        let a = k as f64 * 0.4;
+        let (x, y, z) = (480.0 * a.cos(), 480.0 * a.sin(), 150.0 + 16.0 * k as f64);
+        s + &format!(
+            "[[obstacles]]\nid = \"cube{k}\"\nrole = \"fixture\"\nshape = {{ kind = \"box\", center_mm = [{x}, {y}, {z}], half_extents_mm = [6, 6, 6] }}\n"
+        )
+    });
+    boxes_part().replace("[[tasks]]", &(cubes + "[[tasks]]"))
+}
+
 /// The hinted sampled check (for callers that use only the verdict) agrees
 /// with testing every sample, on moves between random free configurations
 /// among the boxes and small cubes, for hints at each colliding sample and
@@ -227,14 +239,7 @@ fn free_config(scene: &Scene, rng: &mut rand_chacha::ChaCha8Rng) -> Vec<f64> {
 #[test]
 fn a_hinted_sampled_check_gives_the_same_verdict() {
     let robot = RobotModel::shipped("viper_s650").unwrap();
-    let cubes = (0..24).fold(String::new(), |s, k| {
-        let a = k as f64 * 0.4;
-        let (x, y, z) = (480.0 * a.cos(), 480.0 * a.sin(), 150.0 + 16.0 * k as f64);
-        s + &format!(
-            "[[obstacles]]\nid = \"cube{k}\"\nrole = \"fixture\"\nshape = {{ kind = \"box\", center_mm = [{x}, {y}, {z}], half_extents_mm = [6, 6, 6] }}\n"
-        )
-    });
-    let part = parse_part(&boxes_part().replace("[[tasks]]", &(cubes + "[[tasks]]")))
+    let part = parse_part(&boxes_and_cubes_part())
         .unwrap()
         .validate("viper_s650", &|_| None)
         .unwrap();
@@ -272,6 +277,69 @@ fn a_hinted_sampled_check_gives_the_same_verdict() {
     assert!(
         blocked >= 20 && grazing >= 5 && free >= 20,
         "{blocked} blocked, {grazing} grazing, {free} free"
+    );
+}
+
+/// The sampled check for callers that read only the part of the motion hit
+/// (a route's branch) names the plain check's part, at a colliding sample,
+/// for hints at each colliding sample and its neighbours and at random
+/// times, on moves through a via point among the boxes and cubes, split
+/// into two to four parts at random times; a free move stays free.
+#[test]
+fn a_part_reading_sampled_check_names_the_plain_checks_part() {
+    let robot = RobotModel::shipped("viper_s650").unwrap();
+    let part = parse_part(&boxes_and_cubes_part())
+        .unwrap()
+        .validate("viper_s650", &|_| None)
+        .unwrap();
+    let p = coarse(5.0);
+    let scene = Scene::new(&robot, &part, &p).unwrap();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(43);
+    let (mut blocked, mut other_part, mut free) = (0, 0, 0);
+    for _ in 0..400 {
+        let (qa, via, qb) = (
+            free_config(&scene, &mut rng),
+            free_config(&scene, &mut rng),
+            free_config(&scene, &mut rng),
+        );
+        let traj = stop_at_waypoints(MotionLaw::Cubic, &scene.limits, &[qa, via, qb]);
+        let (n, d) = (scene.check_samples(&traj), traj.duration_s());
+        let mut cuts: Vec<f64> = (0..rng.random_range(1..4)).map(|_| rng.random_range(0.0..d)).collect();
+        cuts.sort_by(f64::total_cmp);
+        let part_of = |t: f64| cuts.partition_point(|&c| c < t);
+        let plain = scene.trajectory_collides(&traj, None);
+        let mut hints: Vec<f64> = (0..4).map(|_| rng.random_range(-0.1 * d..1.1 * d)).collect();
+        let Some(t0) = plain else {
+            free += 1;
+            for h in hints {
+                assert_eq!(scene.trajectory_collides_in(&traj, None, part_of, Some(h)), None);
+            }
+            continue;
+        };
+        blocked += 1;
+        let colliding = (1..n).filter(|&i| scene.check_config(&traj.eval(d * i as f64 / n as f64), None).is_some());
+        hints.extend(
+            colliding
+                .flat_map(|c| [c - 1, c, c + 1])
+                .map(|i| d * i as f64 / n as f64),
+        );
+        for h in hints {
+            let t = scene
+                .trajectory_collides_in(&traj, None, part_of, Some(h))
+                .expect("a colliding move stays blocked under any hint");
+            assert!(scene.check_config(&traj.eval(t), None).is_some(), "{t} s is free");
+            assert_eq!(
+                part_of(t),
+                part_of(t0),
+                "hint {h} s: {t} s against the plain check's {t0} s"
+            );
+            other_part += usize::from(part_of(h) != part_of(t0));
+        }
+    }
+    println!("{blocked} blocked, {free} free motions; {other_part} hints in another part than the answer");
+    assert!(
+        blocked >= 20 && free >= 20 && other_part >= 20,
+        "{blocked} blocked, {free} free, {other_part} hints elsewhere"
     );
 }
 

@@ -102,19 +102,27 @@ pub struct Verdicts {
 }
 
 impl Verdicts {
-    /// Where `traj` is blocked: the sampled check's first collision, else,
-    /// with `certify`, where certification refused it; `None` when free
-    /// (certified, with `certify`).
-    pub fn blocked_at(&mut self, scene: &Scene, traj: &Trajectory, exempt: &Exemption, certify: bool) -> Option<f64> {
-        let sampled = scene.trajectory_collides(traj, Some(exempt));
+    /// Where `traj` is blocked, for a caller that reads only the part
+    /// (`part_of` a time) of the motion hit: in the part of the sampled
+    /// check's first collision ([`Scene::trajectory_collides_in`], testing
+    /// first near `hint_s`), else, with `certify`, where certification
+    /// refused it; `None` when free (certified, with `certify`).
+    pub fn blocked_in(
+        &mut self,
+        scene: &Scene,
+        traj: &Trajectory,
+        exempt: &Exemption,
+        certify: bool,
+        part_of: impl Fn(f64) -> usize,
+        hint_s: Option<f64>,
+    ) -> Option<f64> {
+        let sampled = scene.trajectory_collides_in(traj, Some(exempt), part_of, hint_s);
         self.blocked_after(scene, traj, exempt, certify, sampled)
     }
 
-    /// [`Verdicts::blocked_at`] for a caller that uses only whether the
-    /// motion is blocked: its sampled check tests first where the previous
-    /// such motion was hit (the pair's blocked moves tend to hit the part at
-    /// the same stage of the motion), so the time returned may be another
-    /// collision's.
+    /// Whether `traj` is blocked (as [`Verdicts::blocked_in`]): its sampled
+    /// check tests first where the previous such motion was hit (the pair's
+    /// blocked moves tend to hit the part at the same stage of the motion).
     pub fn is_blocked(&mut self, scene: &Scene, traj: &Trajectory, exempt: &Exemption, certify: bool) -> bool {
         let sampled = match self.hit_fraction {
             Some(f) => scene.trajectory_collides_from(traj, Some(exempt), f),
@@ -126,8 +134,8 @@ impl Verdicts {
         self.blocked_after(scene, traj, exempt, certify, sampled).is_some()
     }
 
-    /// [`Verdicts::blocked_at`] of a motion whose sampled check is known
-    /// to be free (certified with `certify`).
+    /// Where a motion whose sampled check is known to be free is blocked
+    /// (refused by certification, with `certify`).
     pub fn sampled_free_blocked_at(
         &mut self,
         scene: &Scene,

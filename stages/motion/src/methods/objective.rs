@@ -47,6 +47,9 @@ pub struct RoadmapObjective<'s, 'a> {
     pub(super) certify: bool,
     /// The pair's verdicts so far (kept across its searches).
     pub(super) verdicts: Verdicts,
+    /// Where the pair's last route was hit on its entry or exit branch:
+    /// whether the exit, and the fraction of that branch's time from its task's end.
+    pub(super) route_hit: Option<(bool, f64)>,
 }
 
 #[derive(PartialEq)]
@@ -94,6 +97,7 @@ impl<'s, 'a> RoadmapObjective<'s, 'a> {
             departures,
             certify: true,
             verdicts: Verdicts::default(),
+            route_hit: None,
         }
     }
 
@@ -112,11 +116,6 @@ impl<'s, 'a> RoadmapObjective<'s, 'a> {
     /// The verdicts gathered (for the pair's next search).
     pub fn into_verdicts(self) -> Verdicts {
         self.verdicts
-    }
-
-    /// The acceptance check of a motion: sampled, then certified unless deferred.
-    pub(super) fn blocked_at(&mut self, traj: &Trajectory) -> Option<f64> {
-        self.verdicts.blocked_at(self.scene, traj, &self.exempt, self.certify)
     }
 
     pub(super) fn entry(&mut self, q: &[f64]) -> Arc<Entry> {

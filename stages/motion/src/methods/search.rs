@@ -247,7 +247,31 @@ impl PairObjective for RoadmapObjective<'_, '_> {
             let route = self.trajectory(qa, qb, &path);
             let route_knots = route.joints[0].knots_s.clone();
             let traj = self.with_legs(&c, ends, route);
-            match self.blocked_at(&traj) {
+            // The route's start in the motion, its end, and the branch a time
+            // falls on (0: the backing-off or approach move, then 1 + the index).
+            let t0 = traj.joints[0].knots_s[usize::from(c.depart_a)];
+            let last = route_knots.len() - 1;
+            let end = route_knots[last];
+            let branch_of = |t: f64| {
+                let r = t - t0;
+                if r < 0.0 || r > end {
+                    0
+                } else {
+                    1 + route_knots[1..].partition_point(|&kt| kt < r).min(path.len())
+                }
+            };
+            // A route of the pair blocked like the last one is hit at about the same stage of its end branch.
+            let hint = self.route_hit.map(|(exit, f)| {
+                if exit {
+                    t0 + end - f * (end - route_knots[last - 1])
+                } else {
+                    t0 + f * route_knots[1]
+                }
+            });
+            let blocked = self
+                .verdicts
+                .blocked_in(self.scene, &traj, &self.exempt, self.certify, branch_of, hint);
+            match blocked {
                 None => {
                     let time = traj.duration_s();
                     verified.push((id, time, plan(traj)));
@@ -265,16 +289,19 @@ impl PairObjective for RoadmapObjective<'_, '_> {
                     if attempts[id] > self.max_recompute {
                         continue;
                     }
-                    // The route's time of the hit; one on a backing-off or
-                    // approach move (free alone, but sampled differently
-                    // here) leaves nothing to ban.
-                    let t0 = traj.joints[0].knots_s[usize::from(c.depart_a)];
-                    let hit_r = hit_t - t0;
-                    if hit_r < 0.0 || hit_r > route_knots[route_knots.len() - 1] {
+                    // The branch (segment) being travelled at the collision;
+                    // one on a backing-off or approach move (free alone, but
+                    // sampled differently here) leaves nothing to ban.
+                    let Some(s) = branch_of(hit_t).checked_sub(1) else {
                         continue;
+                    };
+                    let (k0, k1) = (route_knots[s], route_knots[s + 1]);
+                    let into = (hit_t - t0 - k0) / (k1 - k0);
+                    if s == 0 {
+                        self.route_hit = Some((false, into));
+                    } else if s == last - 1 {
+                        self.route_hit = Some((true, 1.0 - into));
                     }
-                    // The branch (segment) being travelled at the collision.
-                    let s = route_knots[1..].partition_point(|&kt| kt < hit_r).min(path.len());
                     let n = self.map.nodes.len();
                     let mut full = vec![n];
                     full.extend(path.iter().copied());

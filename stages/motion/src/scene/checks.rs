@@ -404,10 +404,9 @@ impl Scene<'_> {
         let n = self.check_samples(traj);
         let d = traj.duration_s();
         let mut q = vec![0.0; traj.dof()];
-        let mut hit_at = |i: usize| {
-            let t = d * i as f64 / n as f64;
-            traj.eval_into(t, &mut q);
-            self.check_config(&q, exempt).map(|_| t)
+        let mut hits = |i: usize| {
+            traj.eval_into(d * i as f64 / n as f64, &mut q);
+            self.check_config(&q, exempt).is_some()
         };
         // Among a family's variants a blocked move's mark names the obstacle
         // that decides which variants reuse the pair: hinted hits gather on
@@ -417,29 +416,55 @@ impl Scene<'_> {
         let hinted = hint
             .filter(|_| n >= 2 && self.shadows.is_empty())
             .map(|f| ((f * n as f64).round() as usize).clamp(1, n - 1));
-        if let Some(t) = hinted.and_then(&mut hit_at) {
-            return Some(t);
+        if let Some(h) = hinted.filter(|&h| hits(h)) {
+            return Some(d * h as f64 / n as f64);
         }
-        let mut stride = 16;
-        let mut first = true;
-        loop {
-            let mut i = 0;
-            while i <= n {
-                // After the first pass, the multiples of the previous stride are done.
-                if (first || i % (stride * 2) != 0) && i != 0 && i != n && Some(i) != hinted {
-                    if let Some(t) = hit_at(i) {
-                        return Some(t);
-                    }
-                }
-                i += stride;
-            }
-            if stride == 1 {
-                break;
-            }
-            first = false;
-            stride /= 2;
+        coarse_to_fine(n, |i| Some(i) != hinted && hits(i)).map(|i| d * i as f64 / n as f64)
+    }
+
+    /// [`Scene::trajectory_collides`] for a caller that reads only the part
+    /// (`part_of` a time, e.g. a route's branch) where the sampled check's
+    /// first collision falls: the time returned lies in that same part, but
+    /// is found testing first a coarse sample of the part of `hint_s`, where
+    /// a similar motion was hit. When that sample collides, the samples of
+    /// its own part that the check would visit before it cannot change the
+    /// answer and are skipped; those of other parts are tested as the check
+    /// would. Without a hint, or when the scene marks the shadows of the
+    /// part's other variants (as for [`Scene::trajectory_collides_from`]),
+    /// it is the plain check.
+    pub fn trajectory_collides_in(
+        &self,
+        traj: &Trajectory,
+        exempt: Option<&Exemption>,
+        part_of: impl Fn(f64) -> usize,
+        hint_s: Option<f64>,
+    ) -> Option<f64> {
+        let n = self.check_samples(traj);
+        let d = traj.duration_s();
+        let time = |i: usize| d * i as f64 / n as f64;
+        let Some(h) = hint_s
+            .filter(|_| n >= 2 && self.shadows.is_empty())
+            .map(|t| coarse_sample_near(n, (t / d * n as f64).round() as usize, |i| part_of(time(i))))
+        else {
+            return self.sampled_hit(traj, exempt, None);
+        };
+        let mut q = vec![0.0; traj.dof()];
+        let mut hits = |i: usize| {
+            traj.eval_into(time(i), &mut q);
+            self.check_config(&q, exempt).is_some()
+        };
+        if !hits(h) {
+            return coarse_to_fine(n, |i| i != h && hits(i)).map(time);
         }
-        None
+        let own = part_of(time(h));
+        // The first collision the check would meet in another part, before it reaches `h`.
+        let other = coarse_to_fine(n, |i| i == h || part_of(time(i)) != own && hits(i)).filter(|&i| i != h);
+        let Some(o) = other else {
+            return Some(time(h));
+        };
+        // Unless a sample of `h`'s part visited before `o` collides, the answer is `o`'s part.
+        let before = coarse_to_fine(n, |i| i == o || i != h && part_of(time(i)) == own && hits(i));
+        Some(time(before.unwrap_or(o)))
     }
 
     /// Whether the approach from departure `index` of
@@ -485,4 +510,45 @@ impl Scene<'_> {
             radius_m: 0.8 * self.params.tool.approach_mm * 1e-3,
         }
     }
+}
+
+/// The first sample index of `1..n` (the ends are not checked), visited
+/// coarse to fine (stride 16, 8, 4, 2, 1, each pass skipping the previous
+/// passes' samples), at which `stop` holds.
+fn coarse_to_fine(n: usize, mut stop: impl FnMut(usize) -> bool) -> Option<usize> {
+    let mut stride = 16;
+    let mut first = true;
+    loop {
+        let mut i = 0;
+        while i <= n {
+            if (first || i % (stride * 2) != 0) && i != 0 && i != n && stop(i) {
+                return Some(i);
+            }
+            i += stride;
+        }
+        if stride == 1 {
+            return None;
+        }
+        first = false;
+        stride /= 2;
+    }
+}
+
+/// A sample near `near` that the coarse-to-fine order visits early: of the
+/// stride-16 samples, then 8, 4 and 2, the one nearest `near` when it lies
+/// in `near`'s part (`part_of` a sample); else `near` itself.
+fn coarse_sample_near(n: usize, near: usize, part_of: impl Fn(usize) -> usize) -> usize {
+    let near = near.clamp(1, n - 1);
+    let part = part_of(near);
+    [16, 8, 4, 2]
+        .into_iter()
+        .flat_map(|stride| {
+            let below = near / stride * stride;
+            [below, below + stride]
+                .into_iter()
+                .filter(|&i| i >= 1 && i < n)
+                .min_by_key(|&i| i.abs_diff(near))
+        })
+        .find(|&i| part_of(i) == part)
+        .unwrap_or(near)
 }
