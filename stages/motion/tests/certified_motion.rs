@@ -12,7 +12,7 @@ use spindle_geometry::fk::fk_unchecked;
 use spindle_geometry::model::RobotModel;
 use spindle_geometry::urdf::{load, UrdfOptions};
 use spindle_geometry::Obb;
-use spindle_motion::catalog::parse_part;
+use spindle_motion::catalog::{parse_part, ResolvedPart};
 use spindle_motion::costs::movement_costs;
 use spindle_motion::law::{point_to_point, spline_through, stop_at_waypoints, MotionLaw, Trajectory};
 use spindle_motion::params::{Method, MotionParams};
@@ -219,7 +219,7 @@ fn free_config(scene: &Scene, rng: &mut rand_chacha::ChaCha8Rng) -> Vec<f64> {
 }
 
 /// The boxes with 24 small cubes on a helix among them, which moves graze.
-fn boxes_and_cubes_part() -> String {
+fn boxes_and_cubes_part() -> ResolvedPart {
     let cubes = (0..24).fold(String::new(), |s, k| {
         let a = k as f64 * 0.4;
         let (x, y, z) = (480.0 * a.cos(), 480.0 * a.sin(), 150.0 + 16.0 * k as f64);
@@ -227,7 +227,10 @@ fn boxes_and_cubes_part() -> String {
             "[[obstacles]]\nid = \"cube{k}\"\nrole = \"fixture\"\nshape = {{ kind = \"box\", center_mm = [{x}, {y}, {z}], half_extents_mm = [6, 6, 6] }}\n"
         )
     });
-    boxes_part().replace("[[tasks]]", &(cubes + "[[tasks]]"))
+    parse_part(&boxes_part().replace("[[tasks]]", &(cubes + "[[tasks]]")))
+        .unwrap()
+        .validate("viper_s650", &|_| None)
+        .unwrap()
 }
 
 /// The hinted sampled check (for callers that use only the verdict) agrees
@@ -239,10 +242,7 @@ fn boxes_and_cubes_part() -> String {
 #[test]
 fn a_hinted_sampled_check_gives_the_same_verdict() {
     let robot = RobotModel::shipped("viper_s650").unwrap();
-    let part = parse_part(&boxes_and_cubes_part())
-        .unwrap()
-        .validate("viper_s650", &|_| None)
-        .unwrap();
+    let part = boxes_and_cubes_part();
     let p = coarse(5.0);
     let scene = Scene::new(&robot, &part, &p).unwrap();
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(41);
@@ -288,10 +288,7 @@ fn a_hinted_sampled_check_gives_the_same_verdict() {
 #[test]
 fn a_part_reading_sampled_check_names_the_plain_checks_part() {
     let robot = RobotModel::shipped("viper_s650").unwrap();
-    let part = parse_part(&boxes_and_cubes_part())
-        .unwrap()
-        .validate("viper_s650", &|_| None)
-        .unwrap();
+    let part = boxes_and_cubes_part();
     let p = coarse(5.0);
     let scene = Scene::new(&robot, &part, &p).unwrap();
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(43);
