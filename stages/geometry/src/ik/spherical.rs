@@ -121,9 +121,18 @@ impl SphericalArm {
     }
 
     fn wrist_measure(&self, q: &[f64]) -> f64 {
-        let r123 = rot(&self.w[0], q[0]) * rot(&self.w[1], q[1]) * rot(&self.w[2], q[2]);
-        let r4 = r123 * rot(&self.w[3], q[3]);
-        let r5 = r4 * rot(&self.w[4], q[4]);
+        self.wrist_measure_from(&self.joint_rotations(q))
+    }
+
+    /// The rotations of joints 1-5 at `q`, each computed once for the labels that share them.
+    fn joint_rotations(&self, q: &[f64]) -> [Rotation3<f64>; 5] {
+        std::array::from_fn(|k| rot(&self.w[k], q[k]))
+    }
+
+    fn wrist_measure_from(&self, r: &[Rotation3<f64>; 5]) -> f64 {
+        let r123 = r[0] * r[1] * r[2];
+        let r4 = r123 * r[3];
+        let r5 = r4 * r[4];
         let w4 = r123 * self.w[3];
         let w5 = r4 * self.w[4];
         let w6 = r5 * self.w[5];
@@ -132,15 +141,15 @@ impl SphericalArm {
 
     /// Shoulder, elbow and wrist flags and the singularity of a configuration.
     pub(crate) fn labels(&self, q: &[f64]) -> (Shoulder, Elbow, Wrist, Option<Singularity>) {
-        let (shoulder, elbow) = self.arm_labels(q);
-        let m = self.wrist_measure(q);
+        let r = self.joint_rotations(q);
+        let (shoulder, elbow, wrist_centre) = self.arm_labels_from(&r[0], &r[1], &r[2]);
+        let m = self.wrist_measure_from(&r);
         let wrist = if m * self.wrist_sign >= 0.0 {
             Wrist::NoFlip
         } else {
             Wrist::Flip
         };
-        let r1 = rot(&self.w[0], q[0]);
-        let pw = self.wrist_point(&r1, q) - self.r[0];
+        let pw = wrist_centre - self.r[0];
         let singular = if (pw - self.w[0] * self.w[0].dot(&pw)).norm() < 1e-9 {
             Some(Singularity::Shoulder)
         } else if m.abs() < 1e-9 {
@@ -152,13 +161,24 @@ impl SphericalArm {
     }
 
     pub(crate) fn arm_labels(&self, q: &[f64]) -> (Shoulder, Elbow) {
-        let r1 = rot(&self.w[0], q[0]);
+        let (shoulder, elbow, _) =
+            self.arm_labels_from(&rot(&self.w[0], q[0]), &rot(&self.w[1], q[1]), &rot(&self.w[2], q[2]));
+        (shoulder, elbow)
+    }
+
+    /// Shoulder and elbow flags and the wrist centre from the rotations of joints 1-3.
+    fn arm_labels_from(
+        &self,
+        r1: &Rotation3<f64>,
+        r2: &Rotation3<f64>,
+        r3: &Rotation3<f64>,
+    ) -> (Shoulder, Elbow, Point3<f64>) {
         let o = self.r[0];
-        let r2 = o + r1 * (self.r[1] - o);
+        let p2 = o + r1 * (self.r[1] - o);
         // e1 e2 applied to r3: rotate about axis 2 (through r2 at q=0), then axis 1.
-        let r3_after2 = self.r[1] + rot(&self.w[1], q[1]) * (self.r[2] - self.r[1]);
-        let r3 = o + r1 * (r3_after2 - o);
-        let pw = self.wrist_point(&r1, q);
+        let p3_after2 = self.r[1] + r2 * (self.r[2] - self.r[1]);
+        let p3 = o + r1 * (p3_after2 - o);
+        let pw = self.wrist_point(r1, r2, r3);
         let f = r1 * self.forward0;
         let shoulder = if (pw - o).dot(&f) >= 0.0 {
             Shoulder::Front
@@ -166,14 +186,14 @@ impl SphericalArm {
             Shoulder::Back
         };
         let f_arm = if shoulder == Shoulder::Front { f } else { -f };
-        let s = (r3 - r2).cross(&(pw - r3)).dot(&f_arm.cross(&self.up));
+        let s = (p3 - p2).cross(&(pw - p3)).dot(&f_arm.cross(&self.up));
         let elbow = if s < 0.0 { Elbow::Up } else { Elbow::Down };
-        (shoulder, elbow)
+        (shoulder, elbow, pw)
     }
 
-    fn wrist_point(&self, r1: &Rotation3<f64>, q: &[f64]) -> Point3<f64> {
-        let p3 = self.r[2] + rot(&self.w[2], q[2]) * (self.wrist0 - self.r[2]);
-        let p2 = self.r[1] + rot(&self.w[1], q[1]) * (p3 - self.r[1]);
+    fn wrist_point(&self, r1: &Rotation3<f64>, r2: &Rotation3<f64>, r3: &Rotation3<f64>) -> Point3<f64> {
+        let p3 = self.r[2] + r3 * (self.wrist0 - self.r[2]);
+        let p2 = self.r[1] + r2 * (p3 - self.r[1]);
         self.r[0] + r1 * (p2 - self.r[0])
     }
 
