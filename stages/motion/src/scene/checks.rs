@@ -399,15 +399,25 @@ impl Scene<'_> {
         self.sampled_hit(traj, exempt, Some(hint))
     }
 
+    /// Whether sample `i` of `n` along `traj` collides (one buffer for all samples).
+    fn sample_hits<'s>(
+        &'s self,
+        traj: &'s Trajectory,
+        exempt: Option<&'s Exemption>,
+        n: usize,
+    ) -> impl FnMut(usize) -> bool + 's {
+        let d = traj.duration_s();
+        let mut q = vec![0.0; traj.dof()];
+        move |i| {
+            traj.eval_into(d * i as f64 / n as f64, &mut q);
+            self.check_config(&q, exempt).is_some()
+        }
+    }
+
     /// The sampled check: the hinted sample, then the rest coarse to fine.
     fn sampled_hit(&self, traj: &Trajectory, exempt: Option<&Exemption>, hint: Option<f64>) -> Option<f64> {
         let n = self.check_samples(traj);
         let d = traj.duration_s();
-        let mut q = vec![0.0; traj.dof()];
-        let mut hits = |i: usize| {
-            traj.eval_into(d * i as f64 / n as f64, &mut q);
-            self.check_config(&q, exempt).is_some()
-        };
         // Among a family's variants a blocked move's mark names the obstacle
         // that decides which variants reuse the pair: hinted hits gather on
         // the obstacle of the last one and cut reuse (23 more pairs computed
@@ -416,10 +426,7 @@ impl Scene<'_> {
         let hinted = hint
             .filter(|_| n >= 2 && self.shadows.is_empty())
             .map(|f| ((f * n as f64).round() as usize).clamp(1, n - 1));
-        if let Some(h) = hinted.filter(|&h| hits(h)) {
-            return Some(d * h as f64 / n as f64);
-        }
-        coarse_to_fine(n, |i| Some(i) != hinted && hits(i)).map(|i| d * i as f64 / n as f64)
+        hinted_first(n, hinted, self.sample_hits(traj, exempt, n)).map(|i| d * i as f64 / n as f64)
     }
 
     /// [`Scene::trajectory_collides`] for a caller that reads only the part
@@ -442,20 +449,14 @@ impl Scene<'_> {
         let n = self.check_samples(traj);
         let d = traj.duration_s();
         let time = |i: usize| d * i as f64 / n as f64;
-        let Some(h) = hint_s
+        let hinted = hint_s
             .filter(|_| n >= 2 && self.shadows.is_empty())
-            .map(|t| coarse_sample_near(n, (t / d * n as f64).round() as usize, |i| part_of(time(i))))
-        else {
-            return self.sampled_hit(traj, exempt, None);
+            .map(|t| coarse_sample_near(n, (t / d * n as f64).round() as usize, |i| part_of(time(i))));
+        let mut hits = self.sample_hits(traj, exempt, n);
+        let first = hinted_first(n, hinted, &mut hits);
+        let Some(h) = hinted.filter(|&h| first == Some(h)) else {
+            return first.map(time);
         };
-        let mut q = vec![0.0; traj.dof()];
-        let mut hits = |i: usize| {
-            traj.eval_into(time(i), &mut q);
-            self.check_config(&q, exempt).is_some()
-        };
-        if !hits(h) {
-            return coarse_to_fine(n, |i| i != h && hits(i)).map(time);
-        }
         let own = part_of(time(h));
         // The first collision the check would meet in another part, before it reaches `h`.
         let other = coarse_to_fine(n, |i| i == h || part_of(time(i)) != own && hits(i)).filter(|&i| i != h);
@@ -532,6 +533,15 @@ fn coarse_to_fine(n: usize, mut stop: impl FnMut(usize) -> bool) -> Option<usize
         first = false;
         stride /= 2;
     }
+}
+
+/// The first colliding sample (`hits`) of `1..n`: `hinted` first, then the
+/// rest coarse to fine.
+fn hinted_first(n: usize, hinted: Option<usize>, mut hits: impl FnMut(usize) -> bool) -> Option<usize> {
+    if let Some(h) = hinted.filter(|&h| hits(h)) {
+        return Some(h);
+    }
+    coarse_to_fine(n, |i| Some(i) != hinted && hits(i))
 }
 
 /// A sample near `near` that the coarse-to-fine order visits early: of the
